@@ -1,0 +1,18 @@
+"""Errors that mean "the user gave us something wrong".
+
+The CLI turns a :class:`UserError` into one line on stderr and exit status 2;
+anything else is a bug and keeps its traceback.
+"""
+
+
+class UserError(Exception):
+    """Bad input: a missing or malformed file, an unknown name, an unreachable pose.
+
+    The message is one line and names the file (if any) and the problem, e.g.
+    ``robot.urdf: joint 'leg1_j4' not found``.
+    """
+
+
+def file_error(path, problem: str) -> UserError:
+    """A :class:`UserError` of the form ``PATH: PROBLEM``."""
+    return UserError(f"{path}: {problem}")

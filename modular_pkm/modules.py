@@ -1,0 +1,152 @@
+"""The module library: module types, the catalogue, and xacro expansion.
+
+The library itself is data: xacro macros under ``urdf_modules/`` (installed as
+``modular_pkm/urdf_modules``) and the numbers in ``urdf_modules/catalogue.yaml``.
+This module says, for each macro, what a configuration may pass to it, which
+joint (if any) it makes and where the next module attaches. It also runs xacro.
+
+Frame convention shared by every macro: a module is placed on its parent link by
+``xyz``/``rpy`` (URDF origin convention, m and rad); a moving module's joint
+frame is that placement and its axis is the frame's +z, so the joint frame is
+the local POE frame of the seed paper (eq. 1) and its twist is (0, 0, 0, 0, 0, 1)
+for a revolute joint, (0, 0, 1, 0, 0, 0) for a prismatic one.
+"""
+from __future__ import annotations
+
+import importlib.resources
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import yaml
+
+from .errors import UserError
+
+
+def library_dir() -> Path:
+    """Folder holding the xacro macros, ``catalogue.yaml`` and ``configs/``.
+
+    Found through the installed package (``modular_pkm.urdf_modules``), so a
+    wheel install works without the source tree.
+    """
+    return Path(str(importlib.resources.files("modular_pkm.urdf_modules")))
+
+
+def configs_dir() -> Path:
+    """Folder of the example configurations shipped with the package."""
+    return library_dir() / "configs"
+
+
+@lru_cache(maxsize=None)
+def load_catalogue(path: str | None = None) -> dict:
+    """The module catalogue (dimensions, masses, limits) as a dict."""
+    path = Path(path) if path else library_dir() / "catalogue.yaml"
+    try:
+        return yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise UserError(f"{path}: catalogue file not found") from None
+    except yaml.YAMLError as exc:
+        raise UserError(f"{path}: not valid YAML ({_one_line(exc)})") from None
+
+
+@dataclass(frozen=True)
+class ModuleType:
+    """What a configuration may say about one kind of module.
+
+    ``joint`` is the URDF joint the module makes ('revolute', 'prismatic'), the
+    pseudo-type 'spherical' for the ball (geometry plus a closure in the
+    sidecar), or None for rigid connectors. ``output`` is the link the next
+    module attaches to, as a pattern on the instance name.
+    """
+
+    name: str
+    macro_file: str
+    output: str
+    joint: str | None = None
+    active_by_default: bool = False
+    required: tuple[str, ...] = ()
+    optional: tuple[str, ...] = ()
+    catalogue_section: str | None = None  # where `model` is looked up
+    default_model: str | None = None
+    doc: str = ""
+    params: tuple[str, ...] = field(init=False, default=())
+
+    def __post_init__(self):
+        object.__setattr__(self, "params", self.required + self.optional)
+
+
+MODULE_TYPES: dict[str, ModuleType] = {
+    m.name: m
+    for m in [
+        ModuleType("rotary_actuator", "actuators.xacro", "{name}_link", joint="revolute",
+                   active_by_default=True, optional=("lower", "upper"),
+                   catalogue_section="rotary_actuators", default_model="PR90",
+                   doc="PowerCube-style rotary cube actuator (PR70, PR90, PR110)"),
+        ModuleType("linear_actuator", "actuators.xacro", "{name}_link", joint="prismatic",
+                   active_by_default=True, required=("stroke",),
+                   catalogue_section="linear_actuators", default_model="PL80",
+                   doc="linear actuator: rail along +z with a carriage, joint range [0, stroke]"),
+        ModuleType("rotary_joint", "passive_joints.xacro", "{name}_link", joint="revolute",
+                   optional=("lower", "upper"),
+                   doc="passive rotary joint with angle sensor, coaxial with its connector"),
+        ModuleType("pivot_joint", "passive_joints.xacro", "{name}_link", joint="revolute",
+                   optional=("lower", "upper"),
+                   doc="passive pivot (clevis) joint, axis across the connector"),
+        ModuleType("spherical_joint", "passive_joints.xacro", "{name}", joint="spherical",
+                   doc="passive spherical joint; its centre frame is the leg end"),
+        ModuleType("tube", "connectors.xacro", "{name}_end", required=("length",),
+                   doc="straight tube of `length` m along +z"),
+        ModuleType("elbow", "connectors.xacro", "{name}_end",
+                   required=("length1", "length2", "angle"),
+                   doc="angle connector: Tz(length1) Rx(angle) Tz(length2)"),
+        ModuleType("flange", "connectors.xacro", "{name}_end", optional=("thickness", "clock"),
+                   doc="flange adapter: Tz(thickness) Rz(clock)"),
+    ]
+}
+
+MACRO_FILES = ("common.xacro", "actuators.xacro", "passive_joints.xacro",
+               "connectors.xacro", "base_platform.xacro")
+
+
+def module_type(name: str, where: str) -> ModuleType:
+    """Look up a module type by its configuration name, or fail naming ``where``."""
+    try:
+        return MODULE_TYPES[name]
+    except KeyError:
+        known = ", ".join(sorted(MODULE_TYPES))
+        raise UserError(f"{where}: unknown module '{name}' (known: {known})") from None
+
+
+def check_model(mtype: ModuleType, model: str | None, where: str) -> str | None:
+    """The catalogue model for a module instance (the default if none given)."""
+    if mtype.catalogue_section is None:
+        if model is not None:
+            raise UserError(f"{where}: module '{mtype.name}' takes no 'model'")
+        return None
+    model = mtype.default_model if model is None else str(model)
+    models = load_catalogue()[mtype.catalogue_section]
+    if model not in models:
+        raise UserError(f"{where}: unknown {mtype.name} model '{model}' "
+                        f"(catalogue has: {', '.join(models)})")
+    return model
+
+
+def expand_xacro_file(path: Path) -> str:
+    """Expand a ``.urdf.xacro`` file into URDF text with the ``xacro`` package.
+
+    xacro resolves ``<xacro:include>`` relative to the file it processes, so
+    the assembled robot is written to disk first and expanded from there.
+    """
+    import xacro
+
+    try:
+        doc = xacro.process_file(str(path))
+    except xacro.XacroException as exc:
+        raise UserError(f"{path}: xacro failed: {_one_line(exc)}") from None
+    except Exception as exc:  # xacro lets NameError etc. through for bad expressions
+        raise UserError(f"{path}: xacro failed: {type(exc).__name__}: {_one_line(exc)}") from None
+    return doc.toprettyxml(indent="  ")
+
+
+def _one_line(exc: Exception) -> str:
+    return " ".join(str(exc).split())

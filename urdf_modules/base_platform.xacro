@@ -1,0 +1,96 @@
+<?xml version="1.0"?>
+<!-- Base plate with leg mounts, and the mobile platform (paper Fig. 4) with its anchor points.
+     The base link is the URDF root and the paper's base frame B (top face of the plate, z up). -->
+<robot xmlns:xacro="http://www.ros.org/wiki/xacro">
+  <xacro:include filename="common.xacro"/>
+
+  <!-- Base plate: a disc of the given radius whose top face is the frame B. -->
+  <xacro:macro name="base_plate" params="name radius">
+    <xacro:property name="c" value="${catalogue['base']}"/>
+    <xacro:property name="m" value="${c['density']*pi*radius*radius*c['thickness']}"/>
+    <link name="${name}">
+      <visual>
+        <origin xyz="0 0 ${-0.5*c['thickness']}" rpy="0 0 0"/>
+        <geometry><cylinder radius="${radius}" length="${c['thickness']}"/></geometry>
+        <material name="pkm_base"><color rgba="0.25 0.25 0.28 1"/></material>
+      </visual>
+      <collision>
+        <origin xyz="0 0 ${-0.5*c['thickness']}" rpy="0 0 0"/>
+        <geometry><cylinder radius="${radius}" length="${c['thickness']}"/></geometry>
+      </collision>
+      <xacro:tube_inertial m="${m}" ro="${radius}" ri="0" h="${c['thickness']}" cz="${-0.5*c['thickness']}"/>
+    </link>
+  </xacro:macro>
+
+  <!-- Leg mount: a block on the base whose frame is the paper's i0 (T_B,i0 = xyz/rpy). The block
+       stands on the plate below the frame. -->
+  <xacro:macro name="leg_mount" params="name parent xyz rpy:='0 0 0' height:=0.09">
+    <xacro:property name="c" value="${catalogue['base']}"/>
+    <xacro:property name="s" value="${c['mount_size']}"/>
+    <joint name="${name}_joint" type="fixed">
+      <parent link="${parent}"/>
+      <child link="${name}"/>
+      <origin xyz="${xyz}" rpy="${rpy}"/>
+    </joint>
+    <link name="${name}">
+      <visual>
+        <origin xyz="0 0 ${-0.5*height}" rpy="0 0 0"/>
+        <geometry><box size="${s} ${s} ${height}"/></geometry>
+        <material name="pkm_mount"><color rgba="0.35 0.35 0.4 1"/></material>
+      </visual>
+      <collision>
+        <origin xyz="0 0 ${-0.5*height}" rpy="0 0 0"/>
+        <geometry><box size="${s} ${s} ${height}"/></geometry>
+      </collision>
+      <xacro:box_inertial m="${c['mount_mass']}" x="${s}" y="${s}" z="${height}" cz="${-0.5*height}"/>
+    </link>
+  </xacro:macro>
+
+  <!-- Mobile platform: a disc whose centre is the frame A, hung on the base by a floating joint
+       (Pinocchio reads it as a free flyer; its configuration is the platform pose T_B,A). -->
+  <xacro:macro name="platform" params="name parent radius">
+    <xacro:property name="c" value="${catalogue['platform']}"/>
+    <xacro:property name="m" value="${c['density']*pi*radius*radius*c['thickness']}"/>
+    <joint name="${name}_float" type="floating">
+      <parent link="${parent}"/>
+      <child link="${name}"/>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+    </joint>
+    <link name="${name}">
+      <visual>
+        <origin xyz="0 0 ${0.5*c['thickness'] + 0.5*c['socket_diameter']}" rpy="0 0 0"/>
+        <geometry><cylinder radius="${radius}" length="${c['thickness']}"/></geometry>
+        <material name="pkm_platform"><color rgba="0.2 0.6 0.3 0.9"/></material>
+      </visual>
+      <collision>
+        <origin xyz="0 0 ${0.5*c['thickness'] + 0.5*c['socket_diameter']}" rpy="0 0 0"/>
+        <geometry><cylinder radius="${radius}" length="${c['thickness']}"/></geometry>
+      </collision>
+      <xacro:tube_inertial m="${m}" ro="${radius}" ri="0" h="${c['thickness']}"
+                           cz="${0.5*c['thickness'] + 0.5*c['socket_diameter']}"/>
+    </link>
+  </xacro:macro>
+
+  <!-- Platform anchor: the socket of a spherical joint, fixed to the platform at p''_i = xyz. -->
+  <xacro:macro name="platform_anchor" params="name parent xyz">
+    <xacro:property name="c" value="${catalogue['platform']}"/>
+    <joint name="${name}_joint" type="fixed">
+      <parent link="${parent}"/>
+      <child link="${name}"/>
+      <origin xyz="${xyz}" rpy="0 0 0"/>
+    </joint>
+    <link name="${name}">
+      <visual>
+        <origin xyz="0 0 ${0.25*c['socket_diameter']}" rpy="0 0 0"/>
+        <geometry><cylinder radius="${0.5*c['socket_diameter']}" length="${0.5*c['socket_diameter']}"/></geometry>
+        <material name="pkm_socket"><color rgba="0.2 0.5 0.25 1"/></material>
+      </visual>
+      <collision>
+        <origin xyz="0 0 ${0.25*c['socket_diameter']}" rpy="0 0 0"/>
+        <geometry><cylinder radius="${0.5*c['socket_diameter']}" length="${0.5*c['socket_diameter']}"/></geometry>
+      </collision>
+      <xacro:tube_inertial m="${c['socket_mass']}" ro="${0.5*c['socket_diameter']}" ri="0"
+                           h="${0.5*c['socket_diameter']}" cz="${0.25*c['socket_diameter']}"/>
+    </link>
+  </xacro:macro>
+</robot>

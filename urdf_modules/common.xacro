@@ -1,0 +1,47 @@
+<?xml version="1.0"?>
+<!-- Shared pieces of the modular-pkm module library: the catalogue and inertia helpers.
+     Every family file includes this one. All numbers come from catalogue.yaml. -->
+<robot xmlns:xacro="http://www.ros.org/wiki/xacro">
+  <!-- Loaded at include time so the relative path resolves beside this file. -->
+  <xacro:property name="catalogue" value="${xacro.load_yaml('catalogue.yaml')}" lazy_eval="false"/>
+
+  <!-- Solid box of mass m and edges x, y, z about its centre. -->
+  <xacro:macro name="box_inertial" params="m x y z cx:=0 cy:=0 cz:=0">
+    <inertial>
+      <origin xyz="${cx} ${cy} ${cz}" rpy="0 0 0"/>
+      <mass value="${m}"/>
+      <inertia ixx="${m*(y*y + z*z)/12.0}" ixy="0" ixz="0"
+               iyy="${m*(x*x + z*z)/12.0}" iyz="0" izz="${m*(x*x + y*y)/12.0}"/>
+    </inertial>
+  </xacro:macro>
+
+  <!-- Hollow cylinder (tube) along z, outer radius ro, inner radius ri, length h, centre (cx, cy, cz).
+       A solid cylinder is ri = 0. -->
+  <xacro:macro name="tube_inertial" params="m ro ri h cx:=0 cy:=0 cz:=0 rpy:='0 0 0'">
+    <inertial>
+      <origin xyz="${cx} ${cy} ${cz}" rpy="${rpy}"/>
+      <mass value="${m}"/>
+      <inertia ixx="${m*(3.0*(ro*ro + ri*ri) + h*h)/12.0}" ixy="0" ixz="0"
+               iyy="${m*(3.0*(ro*ro + ri*ri) + h*h)/12.0}" iyz="0" izz="${m*(ro*ro + ri*ri)/2.0}"/>
+    </inertial>
+  </xacro:macro>
+
+  <!-- Solid sphere of mass m and radius r. -->
+  <xacro:macro name="sphere_inertial" params="m r">
+    <inertial>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <mass value="${m}"/>
+      <inertia ixx="${0.4*m*r*r}" ixy="0" ixz="0" iyy="${0.4*m*r*r}" iyz="0" izz="${0.4*m*r*r}"/>
+    </inertial>
+  </xacro:macro>
+
+  <!-- A massless frame ("port") where the next module attaches, placed on its parent. -->
+  <xacro:macro name="port" params="name parent xyz:='0 0 0' rpy:='0 0 0'">
+    <joint name="${name}_joint" type="fixed">
+      <parent link="${parent}"/>
+      <child link="${name}"/>
+      <origin xyz="${xyz}" rpy="${rpy}"/>
+    </joint>
+    <link name="${name}"/>
+  </xacro:macro>
+</robot>

@@ -1,0 +1,124 @@
+<?xml version="1.0"?>
+<!-- Passive joint modules (paper Fig. 2): rotary, pivot and spherical. Rotary and pivot joints carry
+     an angle sensor, so they are ordinary (unactuated) revolute joints whose values are measured.
+     Frames as for the actuators: the placement xyz/rpy is the joint frame, the axis is its +z. -->
+<robot xmlns:xacro="http://www.ros.org/wiki/xacro">
+  <xacro:include filename="common.xacro"/>
+
+  <!-- Rotary joint: a bearing housing coaxial with the connector it continues. -->
+  <xacro:macro name="rotary_joint" params="name parent xyz:='0 0 0' rpy:='0 0 0' lower:='' upper:=''">
+    <xacro:property name="c" value="${catalogue['passive_joints']['rotary']}"/>
+    <joint name="${name}_mount" type="fixed">
+      <parent link="${parent}"/>
+      <child link="${name}_housing"/>
+      <origin xyz="${xyz}" rpy="${rpy}"/>
+    </joint>
+    <link name="${name}_housing">
+      <visual>
+        <origin xyz="0 0 ${-0.25*c['length']}" rpy="0 0 0"/>
+        <geometry><cylinder radius="${0.5*c['diameter']}" length="${0.5*c['length']}"/></geometry>
+        <material name="pkm_passive"><color rgba="0.85 0.55 0.15 1"/></material>
+      </visual>
+      <collision>
+        <origin xyz="0 0 ${-0.25*c['length']}" rpy="0 0 0"/>
+        <geometry><cylinder radius="${0.5*c['diameter']}" length="${0.5*c['length']}"/></geometry>
+      </collision>
+      <xacro:tube_inertial m="${0.5*c['mass']}" ro="${0.5*c['diameter']}" ri="0" h="${0.5*c['length']}"
+                           cz="${-0.25*c['length']}"/>
+    </link>
+    <joint name="${name}" type="revolute">
+      <parent link="${name}_housing"/>
+      <child link="${name}_link"/>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <axis xyz="0 0 1"/>
+      <limit lower="${c['lower'] if lower == '' else lower}" upper="${c['upper'] if upper == '' else upper}"
+             effort="0" velocity="10"/>
+    </joint>
+    <link name="${name}_link">
+      <visual>
+        <origin xyz="0 0 ${0.25*c['length']}" rpy="0 0 0"/>
+        <geometry><cylinder radius="${0.5*c['diameter']}" length="${0.5*c['length']}"/></geometry>
+        <material name="pkm_passive"><color rgba="0.85 0.55 0.15 1"/></material>
+      </visual>
+      <collision>
+        <origin xyz="0 0 ${0.25*c['length']}" rpy="0 0 0"/>
+        <geometry><cylinder radius="${0.5*c['diameter']}" length="${0.5*c['length']}"/></geometry>
+      </collision>
+      <xacro:tube_inertial m="${0.5*c['mass']}" ro="${0.5*c['diameter']}" ri="0" h="${0.5*c['length']}"
+                           cz="${0.25*c['length']}"/>
+    </link>
+  </xacro:macro>
+
+  <!-- Pivot joint: a clevis whose pin (the joint axis, +z) runs across the connector.
+       The fork (two cheeks) is on the parent side, the tongue turns with the joint. -->
+  <xacro:macro name="pivot_joint" params="name parent xyz:='0 0 0' rpy:='0 0 0' lower:='' upper:=''">
+    <xacro:property name="c" value="${catalogue['passive_joints']['pivot']}"/>
+    <xacro:property name="cheek" value="${0.15*c['fork_width']}"/>
+    <joint name="${name}_mount" type="fixed">
+      <parent link="${parent}"/>
+      <child link="${name}_fork"/>
+      <origin xyz="${xyz}" rpy="${rpy}"/>
+    </joint>
+    <link name="${name}_fork">
+      <visual>
+        <origin xyz="0 0 ${0.5*(c['fork_width'] - cheek)}" rpy="0 0 0"/>
+        <geometry><box size="${c['fork_depth']} ${c['fork_depth']} ${cheek}"/></geometry>
+        <material name="pkm_passive"><color rgba="0.85 0.55 0.15 1"/></material>
+      </visual>
+      <visual>
+        <origin xyz="0 0 ${-0.5*(c['fork_width'] - cheek)}" rpy="0 0 0"/>
+        <geometry><box size="${c['fork_depth']} ${c['fork_depth']} ${cheek}"/></geometry>
+        <material name="pkm_passive"><color rgba="0.85 0.55 0.15 1"/></material>
+      </visual>
+      <collision>
+        <geometry><box size="${c['fork_depth']} ${c['fork_depth']} ${c['fork_width']}"/></geometry>
+      </collision>
+      <xacro:box_inertial m="${0.6*c['mass']}" x="${c['fork_depth']}" y="${c['fork_depth']}" z="${c['fork_width']}"/>
+    </link>
+    <joint name="${name}" type="revolute">
+      <parent link="${name}_fork"/>
+      <child link="${name}_link"/>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <axis xyz="0 0 1"/>
+      <limit lower="${c['lower'] if lower == '' else lower}" upper="${c['upper'] if upper == '' else upper}"
+             effort="0" velocity="10"/>
+    </joint>
+    <link name="${name}_link">
+      <visual>
+        <geometry><cylinder radius="${0.5*c['pin_diameter']}" length="${c['fork_width']}"/></geometry>
+        <material name="pkm_pin"><color rgba="0.3 0.3 0.3 1"/></material>
+      </visual>
+      <visual>
+        <geometry><box size="${0.8*c['fork_depth']} ${0.8*c['fork_depth']} ${c['fork_width'] - 2.2*cheek}"/></geometry>
+        <material name="pkm_passive"><color rgba="0.85 0.55 0.15 1"/></material>
+      </visual>
+      <collision>
+        <geometry><box size="${0.8*c['fork_depth']} ${0.8*c['fork_depth']} ${c['fork_width'] - 2.2*cheek}"/></geometry>
+      </collision>
+      <xacro:box_inertial m="${0.4*c['mass']}" x="${0.8*c['fork_depth']}" y="${0.8*c['fork_depth']}"
+                          z="${c['fork_width'] - 2.2*cheek}"/>
+    </link>
+  </xacro:macro>
+
+  <!-- Spherical joint: URDF has no spherical joint type, so this module is the ball and its centre
+       frame "${name}" (the leg end, point A_i of the paper). The three rotations are closed by a
+       3-D point constraint with a platform anchor, declared in the robot's sidecar (robot.yaml). -->
+  <xacro:macro name="spherical_joint" params="name parent xyz:='0 0 0' rpy:='0 0 0'">
+    <xacro:property name="c" value="${catalogue['passive_joints']['spherical']}"/>
+    <joint name="${name}_mount" type="fixed">
+      <parent link="${parent}"/>
+      <child link="${name}"/>
+      <origin xyz="${xyz}" rpy="${rpy}"/>
+    </joint>
+    <link name="${name}">
+      <visual>
+        <geometry><sphere radius="${0.5*c['ball_diameter']}"/></geometry>
+        <material name="pkm_ball"><color rgba="0.8 0.1 0.1 1"/></material>
+      </visual>
+      <collision>
+        <geometry><sphere radius="${0.5*c['ball_diameter']}"/></geometry>
+      </collision>
+      <xacro:sphere_inertial m="${c['mass']}" r="${0.5*c['ball_diameter']}"/>
+    </link>
+  </xacro:macro>
+</robot>
