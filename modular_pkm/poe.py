@@ -1,0 +1,445 @@
+"""Local product-of-exponentials (local POE) kinematics of serial chains.
+
+Yang, Chen et al., "Self-calibration of three-legged modular reconfigurable
+parallel robots based on leg-end distance errors", section 3.1.  A chain of
+``n`` moving joints is described by
+
+* the initial poses ``T_{j-1,j}(0)`` of each joint frame in the previous one
+  (eq. 1-2; ``T_{B,1}(0) = T_{B,0} T_{0,1}(0)`` for the first, eq. 12),
+* the twist coordinates ``s_j = (v_j, w_j)`` of each joint expressed in its own
+  frame (eq. 3-4): ``(0, w)`` for a revolute joint, ``(v, 0)`` for a prismatic
+  one, with a unit axis,
+* the pose of the tip in the last joint frame (the leg end ``p'`` of eq. 8).
+
+Then ``T_{B,n}(q) = prod_j T_{j-1,j}(0) exp(s_j^ q_j)`` (eq. 7-8).
+
+Style: one small pure function per concept, numpy arrays in and out, in the
+manner of Lynch & Park's ``modern_robotics/core.py``.  The only object is the
+frozen :class:`Chain` record.  :func:`chain_from_urdf` builds a chain from a
+URDF (frame ``j`` = the URDF joint frame, fixed joints folded in) and
+:func:`chain_joint_origins` maps a (calibrated) chain back to URDF joint
+origins for :func:`modular_pkm.urdf_io.write_back`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+import pinocchio as pin
+
+from modular_pkm.errors import UserError, file_error
+from modular_pkm.urdf_io import parse_urdf
+
+__all__ = [
+    "Chain",
+    "skew",
+    "twist_hat",
+    "twist_exp",
+    "twist_exp_batch",
+    "inv_se3",
+    "chain_fk",
+    "chain_frames",
+    "chain_points",
+    "chain_from_urdf",
+    "chain_joint_origins",
+    "replace_chain",
+    "origin_to_xyz_rpy",
+    "xyz_rpy_to_origin",
+]
+
+#: Joint types a chain may contain (URDF ``continuous`` is stored as revolute).
+MOVING_TYPES = ("revolute", "prismatic")
+
+_EYE4 = np.eye(4)
+
+
+# ---------------------------------------------------------------------------
+# the chain record
+# ---------------------------------------------------------------------------
+
+
+def _frozen_array(a, shape, what) -> np.ndarray:
+    arr = np.array(a, dtype=float, copy=True)
+    if arr.shape != shape:
+        raise ValueError(f"{what} must have shape {shape}, got {arr.shape}")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Chain:
+    """A serial chain in local POE form (eq. 1, 7, 8, 12).
+
+    Attributes
+    ----------
+    root, tip_link : names of the base link B and of the tip link.
+    joint_names : URDF names of the ``n`` moving joints, base to tip.
+    joint_types : ``'revolute'`` or ``'prismatic'`` for each moving joint.
+    frames : (n,4,4) ``T_{j-1,j}(0)``; ``frames[0] = T_{B,1}(0)`` includes every
+        fixed joint between the root and the first moving joint (eq. 12),
+        ``frames[j]`` the fixed joints between moving joint ``j-1``'s child
+        link and moving joint ``j``.
+    twists : (n,6) twist coordinates ``s_j = (v, w)`` in frame ``j`` (eq. 3).
+    tip : (4,4) pose of the tip link in the last moving joint's frame
+        (fixed joints folded); ``tip[:3, 3]`` is the paper's ``p'``.
+    fixed_before : (n,4,4) product of the fixed joints preceding moving joint
+        ``j``'s own ``<origin>``: ``frames[j] = fixed_before[j] @ origin_j``.
+    tip_joint : the last fixed joint (whose child is the tip link), or None
+        if the tip link is the last moving joint's child.
+    tip_fixed_before : (4,4) product of the fixed joints between the last
+        moving joint and ``tip_joint``'s origin:
+        ``tip = tip_fixed_before @ origin(tip_joint)``.
+    """
+
+    root: str
+    tip_link: str
+    joint_names: tuple[str, ...]
+    joint_types: tuple[str, ...]
+    frames: np.ndarray
+    twists: np.ndarray
+    tip: np.ndarray = field(default_factory=lambda: np.eye(4))
+    fixed_before: Optional[np.ndarray] = None
+    tip_joint: Optional[str] = None
+    tip_fixed_before: Optional[np.ndarray] = None
+
+    def __post_init__(self):
+        names = tuple(self.joint_names)
+        types = tuple(self.joint_types)
+        n = len(names)
+        if len(types) != n:
+            raise ValueError(f"{n} joint names but {len(types)} joint types")
+        bad = [t for t in types if t not in MOVING_TYPES]
+        if bad:
+            raise ValueError(f"joint types must be 'revolute' or 'prismatic', got {bad}")
+        fb = np.broadcast_to(_EYE4, (n, 4, 4)) if self.fixed_before is None else self.fixed_before
+        tfb = _EYE4 if self.tip_fixed_before is None else self.tip_fixed_before
+        set_ = object.__setattr__
+        set_(self, "joint_names", names)
+        set_(self, "joint_types", types)
+        set_(self, "frames", _frozen_array(self.frames, (n, 4, 4), "frames"))
+        set_(self, "twists", _frozen_array(self.twists, (n, 6), "twists"))
+        set_(self, "tip", _frozen_array(self.tip, (4, 4), "tip"))
+        set_(self, "fixed_before", _frozen_array(fb, (n, 4, 4), "fixed_before"))
+        set_(self, "tip_fixed_before", _frozen_array(tfb, (4, 4), "tip_fixed_before"))
+
+    @property
+    def n(self) -> int:
+        """Number of moving joints."""
+        return len(self.joint_names)
+
+    @property
+    def end_point(self) -> np.ndarray:
+        """``p'``: the tip position in the last moving joint's frame (eq. 8)."""
+        return self.tip[:3, 3].copy()
+
+
+def replace_chain(chain: Chain, frames=None, tip=None, **changes) -> Chain:
+    """A copy of ``chain`` with new ``frames`` and/or ``tip`` (and any other
+    field given by keyword); a thin wrapper over :func:`dataclasses.replace`."""
+    if frames is not None:
+        changes["frames"] = frames
+    if tip is not None:
+        changes["tip"] = tip
+    return dataclasses.replace(chain, **changes)
+
+
+# ---------------------------------------------------------------------------
+# Lie-group helpers
+# ---------------------------------------------------------------------------
+
+
+def skew(w) -> np.ndarray:
+    """The 3x3 skew-symmetric matrix ``w^`` with ``w^ x = w x x`` (eq. 4)."""
+    w = np.asarray(w, dtype=float)
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def twist_hat(s) -> np.ndarray:
+    """The 4x4 twist matrix ``s^ = [[w^, v], [0, 0]]`` of ``s = (v, w)`` (eq. 3)."""
+    s = np.asarray(s, dtype=float)
+    out = np.zeros((4, 4))
+    out[:3, :3] = skew(s[3:])
+    out[:3, 3] = s[:3]
+    return out
+
+
+def inv_se3(T) -> np.ndarray:
+    """Inverse of a homogeneous transform: ``[[R^T, -R^T p], [0, 1]]``."""
+    T = np.asarray(T, dtype=float)
+    out = np.eye(4)
+    out[:3, :3] = T[:3, :3].T
+    out[:3, 3] = -T[:3, :3].T @ T[:3, 3]
+    return out
+
+
+def twist_exp_batch(s, q) -> np.ndarray:
+    """``exp(s^ q_k)`` for each ``q_k`` in the 1-D array ``q``; shape (m,4,4).
+
+    With ``||w|| = 1``, ``theta = q`` (eq. 5-6, Lynch & Park eq. 3.88):
+
+        R = I + sin(theta) w^ + (1 - cos(theta)) w^2
+        p = (I theta + (1 - cos(theta)) w^ + (theta - sin(theta)) w^2) v
+
+    which for the local twists of the paper reduces to eq. (5): ``p = 0`` for a
+    revolute ``(0, w)`` and ``R = I, p = v q`` for a prismatic ``(v, 0)``.
+    A non-unit ``w`` is handled by rescaling (``theta = ||w|| q``).
+    """
+    s = np.asarray(s, dtype=float)
+    q = np.atleast_1d(np.asarray(q, dtype=float))
+    v, w = s[:3], s[3:]
+    m = q.shape[0]
+    out = np.zeros((m, 4, 4))
+    out[:, 3, 3] = 1.0
+    wn = np.linalg.norm(w)
+    if wn < 1e-12:  # pure translation
+        out[:, 0, 0] = out[:, 1, 1] = out[:, 2, 2] = 1.0
+        out[:, :3, 3] = q[:, None] * v
+        return out
+    W = skew(w / wn)
+    W2 = W @ W
+    vn = v / wn
+    th = q * wn
+    st, ct = np.sin(th), np.cos(th)
+    out[:, :3, :3] = np.eye(3) + st[:, None, None] * W + (1.0 - ct)[:, None, None] * W2
+    out[:, :3, 3] = (
+        th[:, None] * vn + (1.0 - ct)[:, None] * (W @ vn) + (th - st)[:, None] * (W2 @ vn)
+    )
+    return out
+
+
+def twist_exp(s, q: float) -> np.ndarray:
+    """``exp(s^ q)`` as a 4x4 homogeneous matrix (eq. 5-6); see
+    :func:`twist_exp_batch` for the formula."""
+    return twist_exp_batch(s, [float(q)])[0]
+
+
+# ---------------------------------------------------------------------------
+# forward kinematics
+# ---------------------------------------------------------------------------
+
+
+def _check_q(chain: Chain, q) -> np.ndarray:
+    q = np.asarray(q, dtype=float).ravel()
+    if q.shape != (chain.n,):
+        raise ValueError(f"chain {chain.root}->{chain.tip_link} has {chain.n} joints, got q of shape {q.shape}")
+    return q
+
+
+def chain_frames(chain: Chain, q) -> np.ndarray:
+    """``T_{B,j}(q)`` for ``j = 1..n`` (after each joint's motion), and the tip
+    pose ``T_{B,tip}(q)`` last; shape (n+1,4,4).
+
+    ``T_{B,j}(q) = prod_{k<=j} T_{k-1,k}(0) exp(s_k^ q_k)`` (eq. 7); these are
+    the ``T_{B,ij}`` that multiply the error twists in eq. (15)/(19).
+    """
+    q = _check_q(chain, q)
+    out = np.empty((chain.n + 1, 4, 4))
+    T = np.eye(4)
+    for j in range(chain.n):
+        T = T @ chain.frames[j] @ twist_exp(chain.twists[j], q[j])
+        out[j] = T
+    out[chain.n] = T @ chain.tip
+    return out
+
+
+def chain_fk(chain: Chain, q) -> np.ndarray:
+    """``T_{B,tip}(q) = prod_j (T_{j-1,j}(0) exp(s_j^ q_j)) T_tip`` (eq. 7/8)."""
+    return chain_frames(chain, q)[-1]
+
+
+def chain_points(chain: Chain, Q) -> np.ndarray:
+    """Tip positions ``p`` (eq. 8) for a batch of configurations.
+
+    ``Q`` has shape (m, n); the result (m, 3).  Vectorised over poses: the
+    homogeneous point ``[p'; 1]`` is pushed from the tip to the base,
+    ``x <- T_{j-1,j}(0) exp(s_j^ q_j) x`` for ``j = n..1``.
+    """
+    Q = np.asarray(Q, dtype=float)
+    if Q.ndim == 1:
+        Q = Q[None, :]
+    if Q.ndim != 2 or Q.shape[1] != chain.n:
+        raise ValueError(f"chain {chain.root}->{chain.tip_link} has {chain.n} joints, got Q of shape {Q.shape}")
+    m = Q.shape[0]
+    x = np.broadcast_to(chain.tip[:, 3], (m, 4)).copy()
+    for j in range(chain.n - 1, -1, -1):
+        E = twist_exp_batch(chain.twists[j], Q[:, j])
+        x = np.einsum("mij,mj->mi", E, x)
+        x = x @ chain.frames[j].T
+    return x[:, :3]
+
+
+# ---------------------------------------------------------------------------
+# URDF origins
+# ---------------------------------------------------------------------------
+
+
+def xyz_rpy_to_origin(xyz, rpy) -> np.ndarray:
+    """The 4x4 transform of a URDF ``<origin xyz rpy>``:
+    ``R = Rz(yaw) Ry(pitch) Rx(roll)`` (``pinocchio.rpy.rpyToMatrix``)."""
+    xyz = np.asarray(xyz, dtype=float).ravel()
+    rpy = np.asarray(rpy, dtype=float).ravel()
+    T = np.eye(4)
+    T[:3, :3] = pin.rpy.rpyToMatrix(float(rpy[0]), float(rpy[1]), float(rpy[2]))
+    T[:3, 3] = xyz
+    return T
+
+
+def origin_to_xyz_rpy(T) -> tuple[np.ndarray, np.ndarray]:
+    """``(xyz, rpy)`` of a homogeneous transform, inverse of
+    :func:`xyz_rpy_to_origin` (``pinocchio.rpy.matrixToRpy``)."""
+    T = np.asarray(T, dtype=float)
+    rpy = np.asarray(pin.rpy.matrixToRpy(np.ascontiguousarray(T[:3, :3])), dtype=float)
+    return T[:3, 3].copy(), rpy
+
+
+def _floats(label, joint, el, attr, default):
+    text = el.get(attr)
+    if text is None:
+        return np.array(default, dtype=float)
+    try:
+        vals = [float(t) for t in text.split()]
+    except ValueError:
+        raise file_error(label, f"joint {joint!r}: <{el.tag} {attr}={text!r}> is not numbers") from None
+    if len(vals) != 3 or not np.all(np.isfinite(vals)):
+        raise file_error(label, f"joint {joint!r}: <{el.tag} {attr}={text!r}> needs 3 finite numbers")
+    return np.array(vals)
+
+
+def _joint_origin(label, name, joint_el) -> np.ndarray:
+    origin = joint_el.find("origin")
+    if origin is None:
+        return np.eye(4)
+    return xyz_rpy_to_origin(
+        _floats(label, name, origin, "xyz", (0.0, 0.0, 0.0)),
+        _floats(label, name, origin, "rpy", (0.0, 0.0, 0.0)),
+    )
+
+
+def _joint_twist(label, name, jtype, joint_el) -> np.ndarray:
+    axis_el = joint_el.find("axis")
+    axis = np.array([1.0, 0.0, 0.0]) if axis_el is None else _floats(label, name, axis_el, "xyz", (1.0, 0.0, 0.0))
+    norm = np.linalg.norm(axis)
+    if norm < 1e-12:
+        raise file_error(label, f"joint {name!r} has a zero <axis>")
+    axis = axis / norm
+    return np.concatenate([np.zeros(3), axis]) if jtype == "revolute" else np.concatenate([axis, np.zeros(3)])
+
+
+def chain_from_urdf(urdf, tip: str, root: Optional[str] = None, *, source=None) -> Chain:
+    """The local POE :class:`Chain` from ``root`` down to the link ``tip``.
+
+    ``urdf`` is a path or XML text.  ``root`` defaults to the top of the tree
+    above ``tip`` (the URDF root link).  Fixed joints are folded into the
+    next moving joint's frame (eq. 12) or into the tip; frame ``j`` is the
+    URDF joint frame, so ``frames[j]`` is (fixed joints) @ ``<origin>`` and the
+    twist is ``(0, axis)`` (revolute, continuous) or ``(axis, 0)``
+    (prismatic), with the axis normalised.  Missing ``<origin>``/``xyz``/
+    ``rpy`` are zero; a missing ``<axis>`` is (1, 0, 0).
+
+    ``source`` names XML text in error messages (e.g. the path it was read
+    from); by default it is ``<urdf string>``.
+
+    UserError (``FILE: problem``) for malformed XML, an unknown link, a tip not
+    below ``root``, a floating/planar/unknown joint or a mimic joint in the
+    chain, a zero axis, or a chain without moving joints.
+    """
+    label, robot = parse_urdf(urdf, source)
+    links = {el.get("name") for el in robot if el.tag == "link"}
+    by_child: dict = {}
+    for el in robot:
+        if el.tag != "joint":
+            continue
+        name = el.get("name")
+        parent, child = el.find("parent"), el.find("child")
+        if name is None or parent is None or child is None or parent.get("link") is None or child.get("link") is None:
+            raise file_error(label, f"joint {name!r} lacks a name, <parent link> or <child link>")
+        c = child.get("link")
+        if c in by_child:
+            raise file_error(label, f"link {c!r} is the child of two joints ({by_child[c].get('name')!r}, {name!r})")
+        by_child[c] = el
+        links.add(parent.get("link"))
+        links.add(c)
+    for what, link in (("tip", tip), ("root", root)):
+        if link is not None and link not in links:
+            raise file_error(label, f"unknown {what} link {link!r}")
+
+    path = []  # joints from tip up to root
+    link, seen = tip, {tip}
+    while link != root:
+        el = by_child.get(link)
+        if el is None:
+            if root is not None:
+                raise file_error(label, f"tip link {tip!r} is not below root link {root!r}")
+            root = link
+            break
+        path.append(el)
+        link = el.find("parent").get("link")
+        if link in seen:
+            raise file_error(label, f"the joints above link {tip!r} form a cycle")
+        seen.add(link)
+    path.reverse()
+
+    names, types, frames, twists, fixed_before = [], [], [], [], []
+    acc = np.eye(4)  # fixed joints since the last moving joint's child link
+    tip_joint, tip_fixed_before = None, np.eye(4)
+    for el in path:
+        name, jtype = el.get("name"), el.get("type")
+        origin = _joint_origin(label, name, el)
+        if jtype == "fixed":
+            tip_joint, tip_fixed_before = name, acc
+            acc = acc @ origin
+            continue
+        if jtype not in ("revolute", "continuous", "prismatic"):
+            raise file_error(
+                label, f"joint {name!r} of type {jtype!r} in the chain {root!r}->{tip!r} (only revolute, continuous, prismatic, fixed)"
+            )
+        if el.find("mimic") is not None:
+            raise file_error(label, f"joint {name!r} in the chain {root!r}->{tip!r} is a mimic joint")
+        kind = "prismatic" if jtype == "prismatic" else "revolute"
+        names.append(name)
+        types.append(kind)
+        fixed_before.append(acc)
+        frames.append(acc @ origin)
+        twists.append(_joint_twist(label, name, kind, el))
+        acc = np.eye(4)
+        tip_joint, tip_fixed_before = None, np.eye(4)
+    if not names:
+        raise file_error(label, f"no moving joint between root {root!r} and tip {tip!r}")
+    return Chain(
+        root=root,
+        tip_link=tip,
+        joint_names=tuple(names),
+        joint_types=tuple(types),
+        frames=np.array(frames),
+        twists=np.array(twists),
+        tip=acc,
+        fixed_before=np.array(fixed_before),
+        tip_joint=tip_joint,
+        tip_fixed_before=tip_fixed_before,
+    )
+
+
+def chain_joint_origins(chain: Chain, atol: float = 1e-12) -> dict:
+    """URDF joint origins ``{joint name: 4x4}`` that realise ``chain.frames``
+    and ``chain.tip``:
+
+        origin_j   = fixed_before[j]^-1 frames[j]      (moving joint j)
+        origin_tip = tip_fixed_before^-1 tip           (chain.tip_joint)
+
+    so a correction lands in the moving joint's own ``<origin>`` and the fixed
+    joints folded into it keep theirs.  UserError if ``tip`` differs from the
+    identity (by more than ``atol``) but ``tip_joint`` is None (the tip link is
+    a moving joint's child: no fixed joint can carry the tip pose).
+    """
+    out = {name: inv_se3(chain.fixed_before[j]) @ chain.frames[j] for j, name in enumerate(chain.joint_names)}
+    if chain.tip_joint is not None:
+        out[chain.tip_joint] = inv_se3(chain.tip_fixed_before) @ chain.tip
+    elif not np.allclose(chain.tip, np.eye(4), rtol=0.0, atol=atol):
+        raise UserError(
+            f"chain {chain.root}->{chain.tip_link}: tip pose changed but link {chain.tip_link!r} is the child of "
+            f"moving joint {chain.joint_names[-1]!r}; add a fixed joint to a tool link to carry it"
+        )
+    return out
