@@ -71,6 +71,16 @@ def configs():
         click.echo(f"{p.stem:20s} {first}")
 
 
+@main.command()
+@click.argument("urdf", type=click.Path(path_type=Path))
+@user_errors
+def info(urdf: Path):
+    """Load URDF + its sidecar (robot.yaml beside it) and print the legs, joints and loops."""
+    from .robot import load_robot
+
+    click.echo(robot_summary(load_robot(urdf)))
+
+
 def resolve_config(config: Path) -> Path:
     """A path as given, or the shipped example of that name."""
     from .modules import configs_dir

@@ -1,0 +1,34 @@
+"""Shared fixtures: robots generated once per test session from the shipped configurations."""
+from pathlib import Path
+
+import pytest
+
+from modular_pkm.assembly import generate
+from modular_pkm.modules import configs_dir
+from modular_pkm.robot import load_robot
+
+SHIPPED_CONFIGS = sorted(p.stem for p in configs_dir().glob("*.yaml"))
+
+
+@pytest.fixture(scope="session")
+def generated(tmp_path_factory):
+    """Function name -> path of robot.urdf generated from a shipped config (cached per session)."""
+    cache: dict[str, Path] = {}
+
+    def make(name: str) -> Path:
+        if name not in cache:
+            out = tmp_path_factory.mktemp(name)
+            cache[name] = generate(configs_dir() / f"{name}.yaml", out)["urdf"]
+        return cache[name]
+
+    return make
+
+
+@pytest.fixture(scope="session")
+def paper_urdf(generated) -> Path:
+    return generated("paper_rrrs")
+
+
+@pytest.fixture(scope="session")
+def paper_robot(paper_urdf):
+    return load_robot(paper_urdf)
