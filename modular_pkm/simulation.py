@@ -1,0 +1,216 @@
+"""The seed paper's measurement simulation (section 5) on any robot.
+
+1. sample reachable poses on the nominal robot; its IK gives the active joints;
+2. perturb the nominal kinematics with the errors of Table I (the "actual" robot);
+3. the actual robot's numerical forward displacement at those active readings
+   gives the passive readings;
+4. add Gaussian encoder noise.
+
+The actual robot is written as a URDF + sidecar (:func:`modular_pkm.robot.write_robot`)
+and loaded back, so its kinematics run on a real Pinocchio model and the truth can
+be handed to the calibration as a file.
+"""
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from . import kinematics as kin
+from . import poe
+from .errors import UserError
+from .robot import load_robot, write_robot
+
+#: Table I of the seed paper in SI units (m, rad).
+TABLE1 = {
+    "dt": (0.002, 0.002, 0.002, 0.02, 0.02, 0.02),  # dt_ij = (dv, dw): T^a(0) = T(0) e^{dt}
+    "ds_angle": 0.02,      # ds_ij: the axis w = z tilts to (0, sin .02, cos .02)
+    "dq_active": 0.02,     # dq_ij, j != 3 (active joints), rad
+    "dq_passive": 0.0,     # dq_i3
+    "dq_prismatic": 0.002, # not in the paper: a prismatic active joint's offset, m
+    "dp": (0.002, 0.002, 0.002),  # dp'_i on the leg-end point p'_i
+    "da": (0.002, 0.002, 0.002),  # da_12, da_23, da_31 on the anchor distances
+}
+
+ERROR_MODES = ("table1", "random", "none")
+
+
+def tilt_rotation(axis, angle: float) -> np.ndarray:
+    """The rotation R_t that tilts a unit joint axis ``axis`` by ``angle``.
+
+    For the local z axis it is Rx(-angle), taking z to (0, sin a, cos a): Table I's
+    ds = (0, 0, 0, 0, sin .02, -1 + cos .02). In general the rotation is about
+    axis x e_y (or axis x e_z when axis is along y), normalised."""
+    w = np.asarray(axis, dtype=float)
+    w = w / np.linalg.norm(w)
+    u = np.cross(w, [0.0, 1.0, 0.0])
+    if np.linalg.norm(u) < 1e-9:
+        u = np.cross(w, [0.0, 0.0, 1.0])
+    u = u / np.linalg.norm(u)
+    return poe.twist_exp(np.concatenate([np.zeros(3), u]), angle)[:3, :3]
+
+
+def _hom(R=None, p=None):
+    T = np.eye(4)
+    if R is not None:
+        T[:3, :3] = R
+    if p is not None:
+        T[:3, 3] = p
+    return T
+
+
+def perturb_chain(chain: poe.Chain, dt, tilt, dq, dp) -> poe.Chain:
+    """A chain whose nominal twists and readings realise the paper's perturbed leg.
+
+    Paper (sec. 5, step 3): T^a_{j-1,j}(0) = T_{j-1,j}(0) e^{dt_j}, tilted twists
+    s'_j = (R_t,j v_j, R_t,j w_j), joint offsets dq_j and p'^a = p' + dp' (Table I
+    calls it dp''_i; the text's step 3 puts it on p'_i, and so do we). Its leg end is
+
+        p = prod_j T^a_{j-1,j}(0) e^{s'_j (q_j + dq_j)} p'^a.
+
+    The URDF keeps the nominal axes, so fold the errors into the frames exactly:
+    e^{s' q} = R_t e^{s q} R_t^T (conjugation) and e^{s (q + dq)} = e^{s dq} e^{s q}:
+
+        F_j  = R_t,j-1^T T_{j-1,j}(0) e^{dt_j} R_t,j e^{s_j dq_j}    (R_t,0 = I)
+        tip  = R_t,n^T [tip rotation, p' + dp']
+
+    ``dt`` (n,6), ``tilt`` (n,) angles, ``dq`` (n,), ``dp`` (3,)."""
+    frames = []
+    prev = np.eye(4)
+    for j in range(chain.n):
+        s = chain.twists[j]
+        axis = s[3:] if chain.joint_types[j] == "revolute" else s[:3]
+        Rt = _hom(tilt_rotation(axis, tilt[j]))
+        F = prev @ chain.frames[j] @ poe.twist_exp(dt[j], 1.0) @ Rt @ poe.twist_exp(s, dq[j])
+        frames.append(F)
+        prev = poe.inv_se3(Rt)
+    tip = chain.tip.copy()
+    tip[:3, 3] = tip[:3, 3] + np.asarray(dp, dtype=float)
+    return poe.replace_chain(chain, frames=np.array(frames), tip=prev @ tip)
+
+
+def triangle_with_sides(nominal, sides) -> np.ndarray:
+    """Three points with the given side lengths (a_12, a_23, a_31) nearest to the
+    ``nominal`` (3,3) points: the triangle is built by the law of cosines and placed
+    by the least-squares rigid fit (Kabsch), which minimises sum |p_i - p_i^0|^2
+    over all such triangles. For an equilateral nominal and equal changes this is
+    the triangle scaled about its centroid."""
+    a12, a23, a31 = (float(x) for x in sides)
+    x = (a12 ** 2 + a31 ** 2 - a23 ** 2) / (2.0 * a12)
+    y2 = a31 ** 2 - x ** 2
+    if y2 <= 0:
+        raise UserError(f"anchor distances {sides} do not form a triangle")
+    tri = np.array([[0.0, 0.0, 0.0], [a12, 0.0, 0.0], [x, np.sqrt(y2), 0.0]])
+    T, _ = kin.fit_platform(tri, np.asarray(nominal, dtype=float)[None])
+    return tri @ T[0, :3, :3].T + T[0, :3, 3]
+
+
+def actual_robot_chains(robot, errors: str = "table1", seed: int = 0):
+    """The "actual" robot of the paper's simulation: (chains, anchor_points (k,3)).
+
+    ``table1``: Table I's values on every leg -- dt on every dyad, the 0.02 rad
+    axis tilt on every joint, dq = 0.02 rad on active joints (0 on passive ones;
+    2 mm on a prismatic active joint, our choice), dp' = 2 mm on each leg-end
+    point and 2 mm on each anchor distance. ``random``: the same magnitudes with
+    random signs drawn from ``seed``. ``none``: the nominal robot.
+    """
+    if errors not in ERROR_MODES:
+        raise UserError(f"unknown error model '{errors}' (choose from {', '.join(ERROR_MODES)})")
+    chains = [leg.chain for leg in robot.legs]
+    anchors = robot.anchor_points.copy()
+    if errors == "none":
+        return chains, anchors
+    if len(robot.legs) != 3:
+        raise UserError(f"{robot.urdf_path}: the Table I errors are defined for three legs, "
+                        f"this robot has {len(robot.legs)}")
+    rng = np.random.default_rng(seed)
+
+    def sign(shape):
+        return np.ones(shape) if errors == "table1" else rng.choice([-1.0, 1.0], size=shape)
+
+    out = []
+    for leg in robot.legs:
+        c = leg.chain
+        dt = np.asarray(TABLE1["dt"]) * sign((c.n, 6))
+        tilt = TABLE1["ds_angle"] * sign(c.n)
+        dq = np.array([(TABLE1["dq_active"] if t == "revolute" else TABLE1["dq_prismatic"]) if a
+                       else TABLE1["dq_passive"] for t, a in zip(c.joint_types, leg.active)]) * sign(c.n)
+        dp = np.asarray(TABLE1["dp"]) * sign(3)
+        out.append(perturb_chain(c, dt, tilt, dq, dp))
+    a0 = np.array([np.linalg.norm(anchors[(i + 1) % 3] - anchors[i]) for i in range(3)])
+    return out, triangle_with_sides(anchors, a0 + np.asarray(TABLE1["da"]) * sign(3))
+
+
+def _progress(total, enabled):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+    return tqdm(total=total, unit="pose", desc="forward displacement", file=sys.stderr)
+
+
+def simulate(robot, n_poses: int, seed: int = 0, noise: float = 0.0, errors: str = "table1",
+             truth_path=None, progress=None, chunk: int = 500):
+    """Simulated joint readings of the "actual" robot (the paper's section 5 protocol).
+
+    Returns ``(readings (n, N), info)``: readings in ``robot.joint_names`` order,
+    the active ones from the nominal IK of ``n`` random reachable poses
+    (:func:`~modular_pkm.kinematics.sample_poses`), the passive ones from the actual
+    robot's numerical forward displacement at those active readings (started from
+    the nominal joints); a pose whose actual forward displacement fails is
+    replaced by a fresh one. Then Gaussian noise of standard deviation ``noise``
+    (rad, or m for prismatic joints) on every joint. With ``truth_path`` the actual
+    robot's URDF + sidecar are written there (after everything else succeeded).
+    ``info``: nominal_poses, actual_poses, nominal_joints, actual_joints (noise-free),
+    passive_rms (rad, nominal IK vs actual FD passive joints), resampled, truth.
+    A progress bar (stderr) when ``progress`` is True, or by default for more than
+    2,000 poses on a terminal.
+    """
+    if n_poses < 1:
+        raise UserError(f"--poses must be at least 1, got {n_poses}")
+    if noise < 0 or not np.isfinite(noise):
+        raise UserError(f"--noise must be a finite number >= 0, got {noise}")
+    chains, anchors = actual_robot_chains(robot, errors, seed)
+    if truth_path is not None and Path(truth_path).resolve() == Path(robot.urdf_path).resolve():
+        raise UserError(f"{truth_path}: is the input robot; choose another truth path")
+    rng = np.random.default_rng(seed)
+    home = kin.home_pose(robot)
+    act, pas, _ = kin._index_sets(robot)
+    if progress is None:
+        progress = n_poses > 2000 and sys.stderr.isatty()
+    bar = _progress(n_poses, progress)
+    with tempfile.TemporaryDirectory(prefix="modular-pkm-sim-") as tmp:
+        actual = load_robot(write_robot(robot, chains, anchors, Path(tmp) / "actual.urdf",
+                                        note=f"simulated actual robot, errors={errors}, seed={seed}"))
+        keep = {"nominal_poses": [], "nominal_joints": [], "actual_joints": [], "actual_poses": []}
+        got, rounds, resampled = 0, 0, 0
+        while got < n_poses:
+            rounds += 1
+            if rounds > 20:
+                raise UserError(f"{robot.urdf_path}: the actual robot's forward displacement failed for "
+                                f"too many poses ({got} of {n_poses} found)")
+            need = n_poses - got
+            poses, nominal = kin.sample_poses(robot, need, seed=int(rng.integers(2 ** 31)), home=home)
+            for s in range(0, need, chunk):
+                sl = slice(s, min(s + chunk, need))
+                J, T, ok = kin.forward_displacement_batch(actual, nominal[sl][:, act], nominal[sl])
+                resampled += int((~ok).sum())
+                for k, v in (("nominal_poses", poses[sl]), ("nominal_joints", nominal[sl]),
+                             ("actual_joints", J), ("actual_poses", T)):
+                    keep[k].append(v[ok])
+                got += int(ok.sum())
+                if bar is not None:
+                    bar.update(int(ok.sum()))
+        if bar is not None:
+            bar.close()
+        info = {k: np.concatenate(v)[:n_poses] for k, v in keep.items()}
+        truth = None
+        if truth_path is not None:
+            truth = write_robot(robot, chains, anchors, truth_path,
+                                note=f"simulated actual robot, errors={errors}, seed={seed}")
+    readings = info["actual_joints"] + (rng.normal(0.0, noise, info["actual_joints"].shape) if noise > 0 else 0.0)
+    d = info["actual_joints"][:, pas] - info["nominal_joints"][:, pas]
+    info.update(passive_rms=float(np.sqrt(np.mean(d ** 2))) if d.size else 0.0,
+                resampled=resampled, truth=truth, errors=errors, noise=noise, seed=seed)
+    return readings, info
