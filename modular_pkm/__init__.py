@@ -8,5 +8,13 @@ URDF + sidecar -> ``robot`` (Pinocchio model + loop closures) -> ``poe``
 from .errors import UserError
 from .robot import Robot, load_robot
 
-__all__ = ["UserError", "Robot", "load_robot"]
+
+def calibrate(robot, measurements, **options):
+    """Self-calibrate ``robot`` from joint readings; see :func:`modular_pkm.calibration.calibrate`."""
+    from .calibration import calibrate as _calibrate
+
+    return _calibrate(robot, measurements, **options)
+
+
+__all__ = ["UserError", "Robot", "load_robot", "calibrate"]
 __version__ = "0.1.0"
