@@ -121,6 +121,245 @@ def demo(out_dir: Path):
     click.echo(f"[1] generated {paths['urdf']} (+ {paths['sidecar'].name})")
     click.echo(robot_summary(robot))
     # --- demo steps added by later features go below this line ---
+    _demo_calibration(robot, out_dir)
+
+
+@main.command()
+@click.argument("urdf", type=click.Path(path_type=Path))
+@click.option("--poses", type=click.Path(path_type=Path),
+              help="Measurement CSV (header: joint names): animate the forward displacement of its poses.")
+@click.option("--compare", type=click.Path(path_type=Path),
+              help="A second URDF of the same robot (e.g. calibrated), overlaid as a translucent ghost.")
+@click.option("--html", type=click.Path(path_type=Path),
+              help="Write a self-contained page (opens offline) instead of serving.")
+@click.option("--open", "open_browser", is_flag=True, help="Open the page or the served URL in a browser.")
+@click.option("--wait/--no-wait", default=None,
+              help="Serve until Ctrl-C (default: when run from a terminal; otherwise write a page and exit).")
+@user_errors
+def view(urdf: Path, poses, compare, html, open_browser: bool, wait):
+    """Show URDF (+ sidecar) in meshcat: modules, platform, spherical joints, loops.
+
+    Without --html it serves meshcat on localhost, prints the URL and keeps
+    serving until Ctrl-C. Run without a terminal (a script, CI) it writes the
+    page to a temp file instead and says where, rather than block.
+    """
+    from .viz import default_html_path, show
+
+    if wait is None:
+        wait = sys.stdin.isatty() and sys.stdout.isatty()
+    serve = html is None and wait
+    shown = show(urdf, poses=poses, compare=compare, html=html, open_browser=open_browser,
+                 serve=serve, echo=click.echo)
+    if not serve and html is None and shown.html_path is None:
+        path = shown.write_html(default_html_path(shown.robot))
+        click.echo(f"not serving (no terminal; --wait to serve): wrote {path}")
+    if serve:
+        click.echo(f"meshcat: {shown.url}  (Ctrl-C to stop)")
+        try:
+            shown.wait()
+        finally:
+            shown.close()
+        click.echo("stopped")
+
+
+@main.command()
+@click.argument("urdf", type=click.Path(path_type=Path))
+@click.option("--poses", "n_poses", default=50, show_default=True, type=int, help="Number of poses.")
+@click.option("--seed", default=0, show_default=True, type=int, help="Random seed (poses, noise, signs).")
+@click.option("--noise", default=0.0, show_default=True, type=float,
+              help="Encoder noise sigma on every joint (rad, or m for prismatic joints).")
+@click.option("--errors", default="table1", show_default=True,
+              type=click.Choice(["table1", "random", "none"]), help="Kinematic errors of the actual robot.")
+@click.option("-o", "--out", "out_csv", required=True, type=click.Path(path_type=Path),
+              help="Measurement CSV to write (header = joint names).")
+@click.option("--truth", "truth", default=None, type=click.Path(path_type=Path),
+              help="Write the actual robot here as URDF + sidecar.")
+@user_errors
+def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out_csv: Path, truth):
+    """Simulate joint readings of an "actual" URDF robot (seed paper, section 5)."""
+    from .measurements import write_measurements
+    from .robot import load_robot
+    from .sidecar import sidecar_path
+    from .simulation import simulate as _simulate
+
+    inputs = {Path(urdf).resolve(), sidecar_path(urdf).resolve()}
+    for p in [out_csv] + ([truth, sidecar_path(truth)] if truth else []):
+        if Path(p).resolve() in inputs:
+            raise UserError(f"{p}: would overwrite the input robot; choose another output path")
+        if not Path(p).resolve().parent.is_dir():
+            raise UserError(f"{p}: folder {Path(p).parent} does not exist")
+    if truth and Path(truth).resolve() == Path(out_csv).resolve():
+        raise UserError(f"{truth}: the truth URDF and the CSV must be different files")
+    robot = load_robot(urdf)
+    readings, info = _simulate(robot, n_poses, seed=seed, noise=noise, errors=errors, truth_path=truth)
+    write_measurements(out_csv, robot, readings)
+    click.echo(f"wrote {out_csv}: {readings.shape[0]} poses x {readings.shape[1]} joints "
+               f"({', '.join(robot.joint_names)})")
+    click.echo(f"errors={errors}, seed={seed}, noise={noise:g}; {info['resampled']} poses resampled")
+    if info["truth"] is not None:
+        click.echo(f"actual robot: {info['truth']} (+ {sidecar_path(info['truth']).name})")
+    click.echo(f"RMS nominal-IK vs actual passive joints: {info['passive_rms']:.6g} rad")
+
+
+@main.command()
+@click.argument("urdf", type=click.Path(path_type=Path))
+@click.argument("measurements", type=click.Path(path_type=Path))
+@click.option("-o", "--out", "out_urdf", required=True, type=click.Path(path_type=Path),
+              help="Calibrated URDF to write (its sidecar goes beside it).")
+@click.option("--report", "report_path", required=True, type=click.Path(path_type=Path),
+              help="JSON report to write (also when the calibration does not converge).")
+@click.option("--plot", "plot_path", default=None, type=click.Path(path_type=Path),
+              help="PNG: RMS per iteration (the paper's Fig. 9) and per-pose errors before/after.")
+@click.option("--known-distance", "known", multiple=True, metavar="NAME=M",
+              help="A measured anchor distance in m (a12, a23 or a31; repeatable). Pins the scale; "
+                   "default: the nominal perimeter a12+a23+a31.")
+@click.option("--holdout", default=0, show_default=True, type=int,
+              help="Leave the last K poses out of the fit and predict their passive joints.")
+@click.option("--max-iter", default=30, show_default=True, type=int, help="Maximum iterations.")
+@user_errors
+def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path, plot_path, known,
+              holdout: int, max_iter: int):
+    """Calibrate URDF from joint readings (MEASUREMENTS: CSV, header = joint names, rad/m).
+
+    Leg-end distance errors, seed paper section 4. Writes OUT (+ sidecar) with only
+    the affected joint origins changed, and the JSON report. Exit status 1 (report
+    written, no URDF) if the iteration does not converge.
+    """
+    import warnings
+
+    from .calibration import CalibrationWarning, calibrate as _calibrate
+    from .figures import save_calibration_plot
+    from .measurements import read_measurements
+    from .robot import load_robot
+    from .sidecar import sidecar_path
+
+    if max_iter < 1:
+        raise UserError(f"--max-iter must be at least 1, got {max_iter}")
+    known_distances = _parse_known(known)
+    _check_outputs(inputs=[urdf, sidecar_path(urdf), measurements],
+                   outputs=[out_urdf, sidecar_path(out_urdf), report_path] + ([plot_path] if plot_path else []))
+    robot = load_robot(urdf)
+    readings = read_measurements(measurements, robot)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", CalibrationWarning)
+        result = _calibrate(robot, readings, known_distances=known_distances, holdout=holdout,
+                            max_iter=max_iter, label=str(measurements))
+    for w in caught:
+        click.echo(f"modular-pkm: warning: {w.message}", err=True)
+    rep = result.report
+    result.write_report(report_path)
+    if plot_path:
+        save_calibration_plot(rep, plot_path)
+    click.echo(calibration_summary(rep))
+    if not result.converged:
+        click.echo(f"not converged ({rep['reason']}): wrote {report_path} only, no URDF", err=True)
+        sys.exit(1)
+    result.write(out_urdf)
+    click.echo(f"wrote {out_urdf} (+ {sidecar_path(out_urdf).name}), {report_path}"
+               + (f", {plot_path}" if plot_path else ""))
+
+
+@main.command()
+@click.argument("urdf", type=click.Path(path_type=Path))
+@click.argument("measurements", type=click.Path(path_type=Path))
+@user_errors
+def validate(urdf: Path, measurements: Path):
+    """Predict each pose's passive joints from its active ones (forward displacement of URDF)
+    and compare with MEASUREMENTS: a gauge-free measure of how good a model is."""
+    from .calibration import validate as _validate
+    from .measurements import read_measurements
+    from .robot import load_robot
+
+    robot = load_robot(urdf)
+    out = _validate(robot, read_measurements(measurements, robot), label=str(measurements))
+    by = ", ".join(f"{v:.3e} {u}" for u, v in out["rms_by_type"].items())
+    click.echo(f"{urdf}: {out['n_poses']} poses, passive-joint RMS {by}; "
+               f"{out['failed']} of {out['n_poses']} poses failed in the forward displacement")
+    if out["failed"] == out["n_poses"]:
+        sys.exit(1)
+
+
+def _parse_known(items) -> dict:
+    """('a12=0.710', ...) -> {'a12': 0.71}."""
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise UserError(f"--known-distance {item!r}: expected NAME=METRES, e.g. a12=0.710") from None
+        if not sep:
+            raise UserError(f"--known-distance {item!r}: expected NAME=METRES, e.g. a12=0.710")
+    return out
+
+
+def _check_outputs(inputs, outputs) -> None:
+    """Refuse an output that is an input or another output, or lies in a missing folder."""
+    ins = {Path(p).resolve() for p in inputs}
+    seen = set()
+    for p in outputs:
+        rp = Path(p).resolve()
+        if rp in ins:
+            raise UserError(f"{p}: would overwrite an input; choose another output path")
+        if rp in seen:
+            raise UserError(f"{p}: used for two outputs; give each output its own path")
+        if not rp.parent.is_dir():
+            raise UserError(f"{p}: folder {Path(p).parent} does not exist")
+        seen.add(rp)
+
+
+def calibration_summary(rep: dict) -> str:
+    """A few lines on a calibration report: RMS per iteration, rank, gauge, distances."""
+    lines = ["iteration  RMS leg-end distance error (eq. 31)"]
+    lines += [f"  {k:3d}      {v:.3e} m" for k, v in enumerate(rep["rms_history_m"])]
+    lines.append(f"converged: {rep['converged']} ({rep['reason']}), {rep['iterations']} iterations")
+    lines.append(f"rank {rep['rank']} of {rep['n_parameters']} (nominal model: {rep['rank_initial']}; "
+                 f"tolerance {rep['rank_tolerance']['relative']:g} s_max), condition number "
+                 f"{rep['condition_number']:.3g}, observability O1 {rep['observability_index']:.3g}")
+    lines.append(rep["gauge"]["text"])
+    lines.append("leg-end distances: " + ", ".join(
+        f"{k} {v:.9f} m ({v - rep['nominal_leg_end_distances_m'][k]:+.2e})"
+        for k, v in rep["leg_end_distances_m"].items()))
+    h = rep.get("heldout_passive_rms_rad")
+    if h:
+        lines.append(f"held-out {h['n_poses']} poses, passive RMS: nominal {h['before']:.3e} {h['unit']} "
+                     f"({h['failed_before']} failed), calibrated {h['after']:.3e} {h['unit']} "
+                     f"({h['failed_after']} failed)")
+    return "\n".join(lines)
+
+
+def _demo_calibration(robot, out_dir: Path) -> None:
+    """Demo steps 2-4: the seed paper's section 5 (Table I errors, 50 poses + 10 held out)."""
+    from .calibration import calibrate as _calibrate, validate as _validate
+    from .figures import save_calibration_plot
+    from .measurements import write_measurements
+    from .simulation import simulate as _simulate
+
+    readings, info = _simulate(robot, 60, seed=0, errors="table1", truth_path=out_dir / "actual.urdf")
+    write_measurements(out_dir / "measurements.csv", robot, readings)
+    click.echo(f"[2] simulated 60 poses of the Table I robot (50 to fit, 10 held out): "
+               f"{out_dir / 'measurements.csv'}, truth {out_dir / 'actual.urdf'}")
+    result = _calibrate(robot, readings, holdout=10)
+    rep = result.report
+    result.write_report(out_dir / "calibration.json")
+    save_calibration_plot(rep, out_dir / "calibration.png")
+    click.echo(f"[3] calibrated ({out_dir / 'calibration.json'}, {out_dir / 'calibration.png'})")
+    click.echo(calibration_summary(rep))
+    if not result.converged:
+        click.echo("calibration did not converge; no calibrated URDF written", err=True)
+        sys.exit(1)
+    cal_urdf = result.write(out_dir / "calibrated.urdf")
+    from .robot import anchor_distances, load_robot
+    actual = load_robot(out_dir / "actual.urdf")
+    held = readings[50:]
+    click.echo(f"[4] validate on the 10 held-out poses (passive joints predicted from the active ones):")
+    click.echo(f"    {'model':<12s} {'passive RMS':>12s}  failed   a12 / a23 / a31 (m)")
+    for name, rob in (("nominal", robot), ("calibrated", load_robot(cal_urdf)), ("actual", actual)):
+        v = _validate(rob, held)
+        d = " / ".join(f"{x:.6f}" for x in anchor_distances(rob))
+        click.echo(f"    {name:<12s} {v['rms']:12.3e}  {v['failed']:6d}   {d}")
+    click.echo("    (the perimeter gauge keeps the nominal size: the calibrated robot is the actual one "
+               "scaled to the nominal perimeter)")
 
 
 if __name__ == "__main__":  # pragma: no cover
