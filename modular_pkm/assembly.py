@@ -95,8 +95,12 @@ class Assembly:
 
 # ---------------------------------------------------------------- reading
 
-def load_config(path) -> Assembly:
-    """Read and validate a configuration file; raise :class:`UserError` on bad input."""
+def load_config(path, library: Path | None = None) -> Assembly:
+    """Read and validate a configuration file; raise :class:`UserError` on bad input.
+
+    ``library`` is the module library folder (default: the installed one); its
+    ``catalogue.yaml`` says which models exist.
+    """
     path = Path(path)
     try:
         text = path.read_text()
@@ -112,10 +116,10 @@ def load_config(path) -> Assembly:
         raise file_error(path, f"not valid YAML{at}") from None
     if not isinstance(cfg, dict):
         raise file_error(path, "expected a YAML mapping at the top (name, mounts, legs, platform)")
-    return assembly_from_dict(cfg, path)
+    return assembly_from_dict(cfg, path, library)
 
 
-def assembly_from_dict(cfg: dict, source: Path) -> Assembly:
+def assembly_from_dict(cfg: dict, source: Path, library: Path | None = None) -> Assembly:
     """Validate a configuration mapping (see the module docstring) into an :class:`Assembly`."""
     where = str(source)
     known = {"name", "description", "base", "mounts", "leg_template", "legs", "platform"}
@@ -152,7 +156,7 @@ def assembly_from_dict(cfg: dict, source: Path) -> Assembly:
         chain = leg_cfg.get("modules", template)
         if chain is None:
             raise UserError(f"{lw}: no 'modules' and no 'leg_template'")
-        legs.append(_leg(leg_name, mount, chain, lw))
+        legs.append(_leg(leg_name, mount, chain, lw, library))
     names = [leg.name for leg in legs]
     if len(set(names)) != len(names):
         raise UserError(f"{where}: leg names must be distinct, got {names}")
@@ -170,7 +174,7 @@ def assembly_from_dict(cfg: dict, source: Path) -> Assembly:
     return assembly
 
 
-def _leg(leg_name: str, mount: Placement, chain, where: str) -> Leg:
+def _leg(leg_name: str, mount: Placement, chain, where: str, library: Path | None = None) -> Leg:
     if not isinstance(chain, list) or not chain:
         raise UserError(f"{where}: modules must be a non-empty list")
     parent = f"{leg_name}_mount"
@@ -197,7 +201,7 @@ def _leg(leg_name: str, mount: Placement, chain, where: str) -> Leg:
                 params[p] = _number(mcfg[p], f"{mw}: {p}", positive=p in ("length", "length1", "length2", "stroke", "thickness"))
         if "lower" in params and "upper" in params and params["lower"] >= params["upper"]:
             raise UserError(f"{mw}: lower limit must be below upper limit")
-        model = modules.check_model(mtype, mcfg.get("model"), mw)
+        model = modules.check_model(mtype, mcfg.get("model"), mw, library)
         if mtype.joint in ("revolute", "prismatic"):
             n_joints += 1
             default_name = f"{leg_name}_q{n_joints}"
@@ -376,7 +380,8 @@ def sidecar(assembly: Assembly) -> dict:
     }
 
 
-def generate(config_path, out_dir, force: bool = False, stem: str = "robot") -> dict[str, Path]:
+def generate(config_path, out_dir, force: bool = False, stem: str = "robot",
+             library: Path | None = None) -> dict[str, Path]:
     """Write ``OUT/robot.urdf.xacro``, ``OUT/robot.urdf`` and ``OUT/robot.yaml`` from a configuration.
 
     Nothing is written if the configuration is bad or xacro fails. A file that
@@ -386,7 +391,7 @@ def generate(config_path, out_dir, force: bool = False, stem: str = "robot") -> 
     from .urdf_io import write_text_atomic
 
     config_path = Path(config_path)
-    assembly = load_config(config_path)
+    assembly = load_config(config_path, library)
     out_dir = Path(out_dir)
     paths = {"xacro": out_dir / f"{stem}.urdf.xacro", "urdf": out_dir / f"{stem}.urdf",
              "sidecar": out_dir / f"{stem}.yaml"}
@@ -398,7 +403,7 @@ def generate(config_path, out_dir, force: bool = False, stem: str = "robot") -> 
     if out_dir.exists() and not out_dir.is_dir():
         raise file_error(out_dir, "is not a folder")
 
-    xacro_text = to_xacro(assembly)
+    xacro_text = to_xacro(assembly, library)
     # Expand in a scratch file first so a xacro failure writes nothing in OUT.
     out_dir.mkdir(parents=True, exist_ok=True)
     tmp = out_dir / f".{stem}.{os.getpid()}.urdf.xacro"

@@ -362,5 +362,107 @@ def _demo_calibration(robot, out_dir: Path) -> None:
                "scaled to the nominal perimeter)")
 
 
+@main.command("new")
+@click.argument("config", type=click.Path(path_type=Path))
+@click.option("--legs", "leg_type", required=True, help="The three 1-DOF joints before the spherical joint, "
+              "each R or P (e.g. RRR, PRR); the first two are active, the third passive.")
+@click.option("--axes", default=None, help="Joint axis directions at q = 0 in the mount frame, one letter "
+              "each: x radial (inwards), y tangential, z vertical (default: the best-working "
+              "arrangement of `modular-pkm enumerate` for that leg type).")
+@click.option("--mount-radius", default=0.5, show_default=True, type=float, help="Leg mount circle radius (m).")
+@click.option("--platform-radius", default=0.41, show_default=True, type=float,
+              help="Platform anchor circle radius (m).")
+@click.option("--check/--no-check", default=True, show_default=True,
+              help="Generate the robot in a temporary folder and look for its home pose.")
+@click.option("--force", is_flag=True, help="Overwrite CONFIG if it exists.")
+@user_errors
+def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_radius: float,
+               check: bool, force: bool):
+    """Write a commented configuration CONFIG for a three-legged robot with LEGS legs."""
+    import tempfile
+
+    from .design import DEFAULT_AXES, LegDesign, config_text, design_config
+    from .urdf_io import write_text_atomic
+
+    leg_type = leg_type.upper()
+    if axes is None and leg_type not in DEFAULT_AXES:
+        raise UserError(f"--legs {leg_type}: give three joints, each R or P (e.g. RRR, PRR)")
+    design = LegDesign(leg_type, axes or DEFAULT_AXES[leg_type])
+    if config.exists() and not force:
+        raise UserError(f"{config}: exists (use --force to overwrite)")
+    text = config_text(design_config(design, mount_radius, platform_radius, name=config.stem), design)
+    if check:
+        from .assembly import generate as _generate
+        from .design import assess
+        from .robot import load_robot
+
+        with tempfile.TemporaryDirectory(prefix="modular-pkm-new-") as tmp:
+            cfg = Path(tmp) / config.name
+            cfg.write_text(text)
+            robot = load_robot(_generate(cfg, Path(tmp) / "robot")["urdf"])
+            verdict = assess(robot, home_search={})
+        if verdict["reason"]:
+            raise UserError(f"{config}: design {design.name} does not work with these radii "
+                            f"({verdict['reason']}); try other --axes or radii (see `modular-pkm enumerate`)")
+        click.echo(f"checked: home pose found, platform at z = {verdict['home_T_BA'][2][3]:.3f} m, "
+                   f"{verdict['mobility']}-DOF platform, actuation condition {verdict['actuation_condition']:.3g}")
+    write_text_atomic(config, text)
+    click.echo(f"wrote {config} ({design.joints}S legs, axes {design.arrangement()})")
+    click.echo(f"next: modular-pkm generate {config} -o DIR")
+
+
+@main.command("enumerate")
+@click.option("--catalogue", type=click.Path(path_type=Path), default=None,
+              help="Module catalogue to build from (default: the shipped urdf_modules/catalogue.yaml).")
+@click.option("--joints", default="RP", show_default=True,
+              help="Joint kinds to combine: R, P or RP (only those the catalogue has).")
+@click.option("-o", "--out", "out", type=click.Path(path_type=Path), default=None,
+              help="Write the table to TABLE.md (Markdown), TABLE.csv or TABLE.json (rows with each "
+              "working design's home pose); default: print it.")
+@click.option("--jobs", default=1, show_default=True, type=int, help="Worker processes.")
+@click.option("--cache", "cache_dir", type=click.Path(path_type=Path), default=None,
+              help="Cache folder for the per-design results (default: ~/.cache/modular-pkm/enumerate).")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the sampled poses.")
+@user_errors
+def enumerate_cmd(catalogue, joints: str, out, jobs: int, cache_dir, seed: int):
+    """Build every symmetric leg design the catalogue allows and tabulate which work.
+
+    For each design (three identical legs; joint types x axis arrangements) it
+    reports whether it assembles (a home pose within joint limits), the platform
+    mobility at home (6 expected), the actuation condition number, a workspace
+    estimate and the calibration identifiability (rank of the identification
+    matrix over 50 generic poses, parameters, condition number, scale observable).
+    Results are cached per design.
+    """
+    import tempfile
+
+    from .design import all_designs, catalogue_joint_letters, enumerate_designs, format_table, table_json, works
+    from .modules import library_with_catalogue, load_catalogue
+    from .urdf_io import write_text_atomic
+
+    if out is not None and out.suffix not in (".md", ".csv", ".json"):
+        raise UserError(f"{out}: the table must be .md, .csv or .json")
+    with tempfile.TemporaryDirectory(prefix="modular-pkm-lib-") as tmp:
+        library = library_with_catalogue(catalogue, Path(tmp)) if catalogue else None
+        allowed = catalogue_joint_letters(load_catalogue(str(catalogue) if catalogue else None))
+        letters = "".join(sorted(set(joints.upper()) & set(allowed)))
+        if not letters:
+            raise UserError(f"--joints {joints}: the catalogue only builds {allowed or 'no'} joints")
+        designs = all_designs(letters)
+        click.echo(f"{len(designs)} designs ({', '.join(sorted({d.joints for d in designs}))} x 27 axis "
+                   "arrangements)", err=True)
+        rows = enumerate_designs(designs, cache_dir=cache_dir, seed=seed, jobs=jobs,
+                                 progress=sys.stderr.isatty(), library=library)
+    fmt = out.suffix[1:] if out is not None else "md"
+    table = table_json(rows) if fmt == "json" else format_table(rows, fmt)
+    if out is None:
+        click.echo(table, nl=False)
+    else:
+        write_text_atomic(out, table)
+        click.echo(f"wrote {out}")
+    n_ok = sum(works(r) for r in rows)
+    click.echo(f"{n_ok} of {len(rows)} designs work (assemble, 6-DOF platform, finite condition)", err=True)
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -117,14 +117,18 @@ def module_type(name: str, where: str) -> ModuleType:
         raise UserError(f"{where}: unknown module '{name}' (known: {known})") from None
 
 
-def check_model(mtype: ModuleType, model: str | None, where: str) -> str | None:
-    """The catalogue model for a module instance (the default if none given)."""
+def check_model(mtype: ModuleType, model: str | None, where: str, library: Path | None = None) -> str | None:
+    """The catalogue model for a module instance (the default if none given).
+
+    ``library``: the module library folder whose catalogue to use (default: the installed one).
+    """
     if mtype.catalogue_section is None:
         if model is not None:
             raise UserError(f"{where}: module '{mtype.name}' takes no 'model'")
         return None
     model = mtype.default_model if model is None else str(model)
-    models = load_catalogue()[mtype.catalogue_section]
+    catalogue = load_catalogue(str(Path(library) / "catalogue.yaml") if library else None)
+    models = catalogue.get(mtype.catalogue_section) or {}
     if model not in models:
         raise UserError(f"{where}: unknown {mtype.name} model '{model}' "
                         f"(catalogue has: {', '.join(models)})")
@@ -150,3 +154,23 @@ def expand_xacro_file(path: Path) -> str:
 
 def _one_line(exc: Exception) -> str:
     return " ".join(str(exc).split())
+
+
+def library_with_catalogue(catalogue_path, dest: Path) -> Path:
+    """A copy of the module library in ``dest`` whose ``catalogue.yaml`` is ``catalogue_path``.
+
+    The macros read ``catalogue.yaml`` beside themselves, so another catalogue
+    means another library folder.
+    """
+    import shutil
+
+    catalogue_path = Path(catalogue_path)
+    cat = load_catalogue(str(catalogue_path))
+    if not isinstance(cat, dict):
+        raise UserError(f"{catalogue_path}: expected a YAML mapping of module families")
+    dest = Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    for f in MACRO_FILES:
+        shutil.copyfile(library_dir() / f, dest / f)
+    shutil.copyfile(catalogue_path, dest / "catalogue.yaml")
+    return dest

@@ -19,7 +19,9 @@ EXPECTED = {
     "01_assemble_and_view": ["my_robot.yaml", "my_robot/robot.urdf", "my_robot.html", "my_robot_poses.html"],
     "02_paper_calibration": ["measurements.csv", "calibration.png", "calibrated/robot.urdf",
                              "actual/robot.urdf", "nominal_vs_calibrated.html"],
-    "03_design_new_leg": ["rrrs_elbow.yaml", "rrrs_elbow/robot.urdf", "rrrs_elbow.html", "rrrs_elbow_poses.html"],
+    "03_design_new_leg": ["rrrs_elbow.yaml", "rrrs_elbow/robot.urdf", "rrrs_elbow.html", "rrrs_elbow_poses.html",
+                          "picked_prr.yaml", "picked_prr/robot.urdf", "picked_prr_calibrated.urdf",
+                          "picked_prr.html"],
 }
 
 

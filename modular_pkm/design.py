@@ -1,0 +1,562 @@
+"""Designing leg configurations: leg templates for any R/P joint string, enumeration.
+
+A *leg design* is the string of its three 1-DOF joints before the spherical
+joint (``R`` revolute, ``P`` prismatic; the first two active, the third
+passive, as in the seed paper) and the direction of each joint axis at q = 0
+in the leg's mount frame (``x`` radial, towards the centre; ``y`` tangential;
+``z`` vertical). So ``RRR/xzy`` is the paper's leg: a radial first axis, a
+vertical second axis at the top of the first link, a tangential third.
+
+Every design uses the same skeleton, so that designs differ only by their
+joints: joint 1 on the mount, a vertical link of ``link1`` m to joint 2, a
+radial link of ``link2`` m to joint 3, a radial link of ``link3`` m to the
+spherical joint. :func:`leg_template` turns a design into the modules of a
+configuration (see :mod:`modular_pkm.assembly`); :func:`evaluate` builds the
+robot and says whether it works.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import UserError
+
+#: Rotation taking a module's +z to each mount-frame direction.
+_AXIS_ROTATIONS = {
+    "x": pin.rpy.rpyToMatrix(0.0, math.pi / 2, 0.0),   # z -> x
+    "y": pin.rpy.rpyToMatrix(-math.pi / 2, 0.0, 0.0),  # z -> y
+    "z": np.eye(3),
+}
+_AXIS_VECTORS = {"x": np.array([1.0, 0, 0]), "y": np.array([0, 1.0, 0]), "z": np.array([0, 0, 1.0])}
+
+
+@dataclass(frozen=True)
+class LegDesign:
+    """Joint types (e.g. ``"PRR"``) and axis directions at q = 0 (e.g. ``"zyz"``)."""
+
+    joints: str
+    axes: str
+    link1: float = 0.30
+    link2: float = 0.12
+    link3: float = 0.25
+    stroke: float = 0.30
+
+    def __post_init__(self):
+        if len(self.joints) != 3 or set(self.joints) - set("RP"):
+            raise UserError(f"leg type '{self.joints}': give three joints, each R or P (e.g. RRR, PRR)")
+        if len(self.axes) != 3 or set(self.axes) - set("xyz"):
+            raise UserError(f"axes '{self.axes}': give three axis letters from x, y, z (e.g. xzy)")
+
+    @property
+    def name(self) -> str:
+        return f"{self.joints}/{self.axes}"
+
+    @property
+    def slug(self) -> str:
+        """A file-name-safe name."""
+        return f"{self.joints.lower()}_{self.axes}"
+
+    def arrangement(self) -> str:
+        """The axis relations in words: 'x | z ⊥ ...' as parallel (||) / perpendicular (⊥)."""
+        rel = ["||" if a == b else "⊥" for a, b in zip(self.axes, self.axes[1:])]
+        return f"{self.axes[0]} {rel[0]} {self.axes[1]} {rel[1]} {self.axes[2]}"
+
+
+def catalogue_joint_letters(catalogue: dict) -> str:
+    """Which joint kinds a catalogue can build: R needs rotary actuators and a passive
+    rotary or pivot joint, P a linear actuator (also used unpowered as a passive P)."""
+    letters = ""
+    passive = catalogue.get("passive_joints") or {}
+    if catalogue.get("rotary_actuators") and ("rotary" in passive or "pivot" in passive):
+        letters += "R"
+    if catalogue.get("linear_actuators"):
+        letters += "P"
+    return letters
+
+
+def all_designs(joint_letters: str = "RP") -> list[LegDesign]:
+    """Every leg type over ``joint_letters`` times every axis arrangement (27 per type)."""
+    letters = sorted(set(joint_letters.upper()))
+    if not letters or set(letters) - set("RP"):
+        raise UserError(f"--joints '{joint_letters}': use the letters R and/or P")
+    return [LegDesign("".join(j), "".join(a))
+            for j in itertools.product(letters, repeat=3)
+            for a in itertools.product("xyz", repeat=3)]
+
+
+def _rpy_deg(R: np.ndarray) -> list[float]:
+    """URDF rpy (degrees) of a rotation, tidied: these are multiples of 90 degrees here."""
+    rpy = np.degrees(pin.rpy.matrixToRpy(np.ascontiguousarray(R)))
+    out = []
+    for a in rpy:
+        a = round(float(a), 9)
+        out.append(float(round(a)) if abs(a - round(a)) < 1e-9 else a)
+    return [0.0 if a == 0 else a for a in out]
+
+
+def _models(catalogue: dict | None) -> dict:
+    """Which catalogue models a design uses: the biggest rotary cube for joint 1, the next for
+    joint 2, the first linear axis; and which passive revolute modules exist."""
+    from .modules import load_catalogue
+
+    cat = catalogue if catalogue is not None else load_catalogue()
+    rotary = sorted((cat.get("rotary_actuators") or {}).items(), key=lambda kv: -float(kv[1].get("cube", 0)))
+    linear = list(cat.get("linear_actuators") or {})
+    passive = set(cat.get("passive_joints") or {})
+    return {"rotary": [k for k, _ in rotary], "linear": linear, "passive": passive}
+
+
+def _joint_module(kind: str, index: int, axis: str, incoming: str, stroke: float, models: dict) -> dict:
+    """The module for joint ``index`` (0-based) of a design.
+
+    Joints 1 and 2 are actuators, joint 3 a passive module: a ``rotary_joint``
+    when its axis runs along the incoming connector, a ``pivot_joint`` across it,
+    and for a passive P an unpowered linear axis.
+    """
+    active = index < 2
+    if kind == "P":
+        if not models["linear"]:
+            raise UserError("the catalogue has no linear actuator for a P joint")
+        m = {"module": "linear_actuator", "model": models["linear"][0], "stroke": stroke}
+        if not active:
+            m["active"] = False
+        return m
+    if active:
+        if not models["rotary"]:
+            raise UserError("the catalogue has no rotary actuator for an R joint")
+        return {"module": "rotary_actuator", "model": models["rotary"][min(index, len(models["rotary"]) - 1)]}
+    kinds = ["rotary", "pivot"] if axis == incoming else ["pivot", "rotary"]
+    kind_ = next((k for k in kinds if k in models["passive"]), None)
+    if kind_ is None:
+        raise UserError("the catalogue has no passive rotary or pivot joint")
+    return {"module": f"{kind_}_joint"}
+
+
+def leg_template(design: LegDesign, catalogue: dict | None = None) -> list[dict]:
+    """The configuration modules of one leg (placements relative to the previous module).
+
+    Absolute frame rotations in the mount frame are worked out first (joint k's +z
+    on its axis, each tube's +z along its link), then each placement is the
+    previous frame's rotation transposed times the next one.
+    """
+    links = [("z", design.link1), ("x", design.link2), ("x", design.link3)]
+    models = _models(catalogue)
+    modules: list[dict] = []
+    R_prev = np.eye(3)          # rotation of the current output frame in the mount frame
+    incoming = "z"              # direction of the connector the next joint sits on
+    for k, (kind, axis) in enumerate(zip(design.joints, design.axes)):
+        R_joint = _AXIS_ROTATIONS[axis]
+        m = _joint_module(kind, k, axis, incoming, design.stroke, models)
+        if k == 0:
+            m["xyz"] = [0.0, 0.0, 0.06]   # joint 1 just above the mount block
+        m["rpy_deg"] = _rpy_deg(R_prev.T @ R_joint)
+        modules.append(m)
+        direction, length = links[k]
+        R_tube = _AXIS_ROTATIONS[direction]
+        modules.append({"module": "tube", "length": length, "rpy_deg": _rpy_deg(R_joint.T @ R_tube)})
+        R_prev, incoming = R_tube, direction
+    modules.append({"module": "spherical_joint"})
+    return modules
+
+
+def design_config(design: LegDesign, mount_radius: float = 0.5, platform_radius: float = 0.41,
+                  name: str | None = None, catalogue: dict | None = None) -> dict:
+    """A full configuration mapping: three identical legs at 240, 0 and 120 degrees."""
+    if not (platform_radius > 0 and mount_radius > 0):
+        raise UserError("mount and platform radii must be positive")
+    return {
+        "name": name or f"pkm_{design.slug}",
+        "description": f"three-legged {design.joints}S robot, axes {design.arrangement()} (modular-pkm new)",
+        "base": {"radius": round(mount_radius + 0.12, 6)},
+        "mounts": {"radius": mount_radius, "height": 0.09, "angles_deg": [240, 0, 120]},
+        "leg_template": leg_template(design, catalogue),
+        "platform": {"radius": round(platform_radius + 0.05, 6),
+                     "anchors": {"radius": platform_radius, "angles_deg": [240, 0, 120]}},
+    }
+
+
+def config_text(cfg: dict, design: LegDesign) -> str:
+    """The configuration as commented YAML, one module a line, for a user to edit."""
+    def flow(d: dict) -> str:
+        parts = []
+        for k, v in d.items():
+            if isinstance(v, list):
+                v = "[" + ", ".join(_num(x) for x in v) + "]"
+            elif isinstance(v, bool):
+                v = "true" if v else "false"
+            elif isinstance(v, (int, float)):
+                v = _num(v)
+            parts.append(f"{k}: {v}")
+        return "{" + ", ".join(parts) + "}"
+
+    notes = {0: "joint 1 (active)", 2: "joint 2 (active)", 4: "joint 3 (passive, measured)",
+             6: "leg end: the spherical joint centre"}
+    lines = [
+        f"# {cfg['description']}",
+        "# Written by `modular-pkm new`; edit it and run `modular-pkm generate THIS_FILE -o DIR`.",
+        "# Units: m and rad (rpy_deg in degrees). Each module is placed on the previous module's",
+        "# output by xyz/rpy; a joint's axis is the +z of its placement. Modules and their",
+        "# parameters: see the README (`modular-pkm configs` lists the shipped examples).",
+        f"# Axes at q = 0 in the mount frame (x radial inwards, y tangential, z up): {design.arrangement()}",
+        f"name: {cfg['name']}",
+        f"description: {cfg['description']}",
+        f"base: {flow(cfg['base'])}",
+        "# leg mounts T_B,i0 on a circle, facing the centre (the paper's section 5 layout)",
+        f"mounts: {flow(cfg['mounts'])}",
+        "leg_template:",
+    ]
+    for i, m in enumerate(cfg["leg_template"]):
+        note = notes.get(i)
+        lines.append(f"  - {flow(m)}" + (f"   # {note}" if note else ""))
+    p = cfg["platform"]
+    lines += ["# platform anchors p''_i (anchor i closes the loop with leg i)",
+              "platform:", f"  radius: {_num(p['radius'])}", f"  anchors: {flow(p['anchors'])}", ""]
+    return "\n".join(lines)
+
+
+def _num(x) -> str:
+    x = float(x)
+    return str(int(x)) if x.is_integer() and abs(x) < 1e6 else repr(x)
+
+
+def axis_vector(letter: str) -> np.ndarray:
+    return _AXIS_VECTORS[letter].copy()
+
+
+# ---------------------------------------------------------------- evaluation
+
+#: Sampling box around home for the workspace estimate: +-m per base axis, +-deg per rotation axis.
+WORKSPACE_BOX = (0.10, 20.0)
+#: Poses for the identifiability check (the paper's section 5 uses 50).
+IDENT_POSES = 50
+#: Home search used for the table: coarser than kinematics.home_pose's default (31 heights,
+#: yaw in 10 deg steps) so that a full enumeration stays in minutes.
+HOME_SEARCH = {"n_grid": 31, "yaw_deg": tuple(range(-60, 61, 10))}
+#: Bump when :func:`evaluate` changes, so cached rows are recomputed.
+EVALUATION_VERSION = 4
+
+
+def leg_dof(robot, leg: int, samples: int = 20, seed: int = 0) -> int:
+    """Largest rank of the leg-end Jacobian over random joint values within limits: 3 means
+    the leg end can move in space, less means its axes (with the links) confine it."""
+    from .kinematics import leg_limits, leg_points_jacobians
+
+    lo, hi = leg_limits(robot, leg)
+    rng = np.random.default_rng(seed)
+    Q = rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi), (samples, len(lo)))
+    _, J = leg_points_jacobians(robot.legs[leg].chain, Q)
+    return int(max(np.linalg.matrix_rank(Jk, tol=1e-9) for Jk in J))
+
+
+def closure_mobility(robot, joints, T_BA) -> tuple[int, int]:
+    """(rank of the stacked point-closure Jacobian, mobility = nv - rank) from Pinocchio's
+    PointAnchorConstraintModels at a closed configuration."""
+    from .robot import configuration
+
+    model, data = robot.model, robot.data
+    q = configuration(robot, joints, T_BA)
+    pin.computeJointJacobians(model, data, q)
+    pin.forwardKinematics(model, data, q)
+    J = []
+    for cm in robot.constraint_models:
+        cd = cm.createData()
+        cm.calc(model, data, cd)
+        J.append(cm.jacobian(model, data, cd))
+    J = np.vstack(J)
+    rank = int(np.linalg.matrix_rank(J, tol=1e-9 * max(1.0, np.abs(J).max())))
+    return rank, model.nv - rank
+
+
+def workspace_estimate(robot, home, n: int = 200, seed: int = 0) -> dict:
+    """Fraction of platform poses, uniform in the :data:`WORKSPACE_BOX` around home, that every
+    leg reaches within its limits; and the reachable range along each base axis and about each
+    platform axis, walking out from home (5 mm / 1 deg steps, up to the box)."""
+    from .kinematics import platform_ik_batch, _rotvec_to_matrix
+
+    T0, J0 = home
+    dmax, rmax = WORKSPACE_BOX
+    rng = np.random.default_rng(seed)
+    T = np.broadcast_to(T0, (n, 4, 4)).copy()
+    T[:, :3, 3] += rng.uniform(-dmax, dmax, (n, 3))
+    T[:, :3, :3] = T0[:3, :3] @ _rotvec_to_matrix(rng.uniform(-1, 1, (n, 3)) * math.radians(rmax))
+    _, ok = platform_ik_batch(robot, T, J0)
+
+    def walk(make):
+        steps = np.arange(1, 21) / 20.0
+        out = []
+        for sign in (-1.0, 1.0):
+            P = np.array([make(sign * s) for s in steps])
+            _, good = platform_ik_batch(robot, P, J0)
+            bad = np.flatnonzero(~good)
+            out.append(sign * (steps[bad[0] - 1] if bad.size and bad[0] > 0 else (0.0 if bad.size else 1.0)))
+        return out
+
+    ranges = {}
+    for k, axis in enumerate("xyz"):
+        def shift(s, k=k):
+            P = T0.copy()
+            P[k, 3] += s * dmax
+            return P
+
+        def turn(s, k=k):
+            P = T0.copy()
+            v = np.zeros(3)
+            v[k] = s * math.radians(rmax)
+            P[:3, :3] = T0[:3, :3] @ _rotvec_to_matrix(v[None])[0]
+            return P
+
+        lo, hi = walk(shift)
+        ranges[f"d{axis}_m"] = [round(lo * dmax, 4), round(hi * dmax, 4)]
+        lo, hi = walk(turn)
+        ranges[f"r{axis}_deg"] = [round(lo * rmax, 2), round(hi * rmax, 2)]
+    return {"reachable_fraction": float(ok.mean()), **ranges}
+
+
+def identifiability_at(robot, home=None, seed: int = 0) -> dict:
+    """Rank of the paper's identification matrix (eq. 27-28, distances unknown) over
+    :data:`IDENT_POSES` generic poses of the robot itself (so the model is exact there, as
+    at a calibrated model), its size, condition number, and whether scale is observable."""
+    from .calibration import (RANK_RTOL, SCALE_VISIBILITY_TOL, identifiability, identification_matrix,
+                              scale_visibility)
+    from .kinematics import sample_poses
+    from .robot import anchor_distances
+
+    # generic poses: any reachable ones (near-singular poses are as good as any for a rank)
+    _, J = sample_poses(robot, IDENT_POSES, seed=seed, home=home, max_condition=math.inf)
+    chains = [leg.chain for leg in robot.legs]
+    Qs = [J[:, sl] for sl in robot.joint_slices]
+    _, A, _ = identification_matrix(chains, Qs, anchor_distances(robot))
+    ident = identifiability(A, IDENT_POSES, RANK_RTOL)
+    return {"rank": ident["rank"], "n_parameters": A.shape[1],
+            "condition_number": ident["condition_number"],
+            "scale_observable": bool(scale_visibility(chains, Qs) > SCALE_VISIBILITY_TOL)}
+
+
+def assess(robot, home_search: dict | None = None) -> dict:
+    """Does ``robot`` work? Each leg end must move in space (leg Jacobian rank 3), a home pose
+    must exist within the joint limits, and at home the platform must have as many DOF as
+    there are active joints (closure Jacobian) with a finite actuation condition.
+
+    Returns ``assembles``, ``reason`` ('' when it works) and, once home is found,
+    ``home_T_BA``, ``home_joints``, ``closure_rank``, ``mobility``, ``actuation_condition``.
+    """
+    from .kinematics import actuation_condition, home_pose
+
+    dofs = [leg_dof(robot, i) for i in range(len(robot.legs))]
+    if min(dofs) < 3:
+        return {"assembles": False,
+                "reason": f"the leg end moves in only {min(dofs)} dimension(s): its axes and links are degenerate"}
+    try:
+        T0, J0 = home_pose(robot, **(HOME_SEARCH if home_search is None else home_search))
+    except UserError as exc:
+        return {"assembles": False, "reason": str(exc).split(": ", 1)[-1]}
+    rank, mobility = closure_mobility(robot, J0, T0)
+    out = {"assembles": True, "reason": "", "home_T_BA": T0.tolist(), "home_joints": J0.tolist(),
+           "closure_rank": rank, "mobility": mobility, "actuation_condition": float(actuation_condition(robot, J0))}
+    n_active = len(robot.active_names)
+    if mobility != n_active:
+        out["reason"] = f"platform has {mobility} DOF at home, {n_active} active joints"
+    elif not math.isfinite(out["actuation_condition"]):
+        out["reason"] = "the actuation Jacobian is singular at home"
+    return out
+
+
+def evaluate(design_or_config, workdir, seed: int = 0, library=None) -> dict:
+    """Build one design's robot in ``workdir`` and say whether and how well it works.
+
+    Returns a table row: ``assembles`` (a home pose exists within the joint limits),
+    ``reason`` when it does not, ``mobility`` (platform DOF at home from the closure
+    Jacobian; 6 expected), ``actuation_condition``, the workspace estimate and the
+    calibration identifiability.
+    """
+    from pathlib import Path
+
+    from .assembly import generate
+    from .robot import load_robot
+
+    workdir = Path(workdir)
+    if isinstance(design_or_config, LegDesign):
+        design = design_or_config
+        cfg_path = workdir / f"{design.slug}.yaml"
+        workdir.mkdir(parents=True, exist_ok=True)
+        cfg_path.write_text(config_text(design_config(design, catalogue=_library_catalogue(library)), design))
+        row = {"design": design.name, "joints": design.joints, "axes": design.arrangement()}
+    else:
+        cfg_path = Path(design_or_config)
+        row = {"design": cfg_path.stem, "joints": "", "axes": ""}
+    urdf = generate(cfg_path, workdir / "robot", force=True, library=library)["urdf"]
+    robot = load_robot(urdf)
+    row["urdf"] = str(urdf)
+    row.update(assess(robot))
+    if not row["assembles"]:
+        return row
+    home = (np.array(row["home_T_BA"]), np.array(row["home_joints"]))
+    row.update(workspace_estimate(robot, home, seed=seed))
+    try:
+        row.update(identifiability_at(robot, home, seed=seed))
+    except UserError as exc:
+        row["reason"] = (row["reason"] + "; " if row["reason"] else "") + "identifiability: " + str(exc).split(": ", 1)[-1]
+    return row
+
+
+# ---------------------------------------------------------------- enumeration
+
+TABLE_COLUMNS = ["design", "axes", "assembles", "mobility", "actuation_condition", "reachable_fraction",
+                 "dx_m", "dy_m", "dz_m", "rx_deg", "ry_deg", "rz_deg", "rank", "n_parameters",
+                 "condition_number", "scale_observable", "reason"]
+
+
+def _plain(value):
+    """numpy scalars and arrays to plain Python (for JSON and tables)."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _cache_key(design: LegDesign, library=None) -> str:
+    """Hash of what a row depends on: the configuration text, the catalogue and our version."""
+    import hashlib
+    from pathlib import Path
+
+    from . import __version__
+    from .modules import library_dir
+
+    h = hashlib.sha256()
+    h.update(config_text(design_config(design, catalogue=_library_catalogue(library)), design).encode())
+    lib = Path(library) if library else library_dir()
+    for f in sorted(lib.glob("*.xacro")) + [lib / "catalogue.yaml"]:
+        h.update(f.read_bytes())
+    h.update(f"{__version__}/{EVALUATION_VERSION}".encode())
+    return h.hexdigest()[:20]
+
+
+def _library_catalogue(library) -> dict | None:
+    from .modules import load_catalogue
+
+    return load_catalogue(str(library) + "/catalogue.yaml") if library else None
+
+
+def default_cache_dir():
+    import os
+    from pathlib import Path
+
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "modular-pkm" / "enumerate"
+
+
+def evaluate_cached(design: LegDesign, cache_dir, seed: int = 0, library=None) -> dict:
+    """:func:`evaluate` with its row stored in ``cache_dir`` under a hash of the design's
+    configuration, the module library and the package version."""
+    import json
+    import tempfile
+    from pathlib import Path
+
+    from .urdf_io import write_text_atomic
+
+    cache_dir = Path(cache_dir)
+    path = cache_dir / f"{design.slug}-{seed}-{_cache_key(design, library)}.json"
+    if path.exists():
+        return json.loads(path.read_text())
+    with tempfile.TemporaryDirectory(prefix="modular-pkm-enum-") as tmp:
+        row = _plain(evaluate(design, tmp, seed=seed, library=library))
+    row.pop("urdf", None)
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(path, json.dumps(row))
+    return row
+
+
+def _evaluate_job(args):
+    return evaluate_cached(*args)
+
+
+def enumerate_designs(designs, cache_dir=None, seed: int = 0, jobs: int = 1, progress: bool = True,
+                      library=None) -> list[dict]:
+    """Evaluate every design (cached), in ``jobs`` processes, with a progress bar.
+
+    ``library``: a module library folder (e.g. from
+    :func:`modular_pkm.modules.library_with_catalogue`), default the installed one.
+    """
+    from tqdm import tqdm
+
+    cache_dir = cache_dir or default_cache_dir()
+    args = [(d, cache_dir, seed, library) for d in designs]
+    bar = tqdm(total=len(args), desc="designs", unit="design", disable=not progress)
+    rows = []
+    if jobs > 1:
+        import multiprocessing
+
+        with multiprocessing.get_context("spawn").Pool(jobs) as pool:
+            for row in pool.imap(_evaluate_job, args):
+                rows.append(row)
+                bar.update()
+    else:
+        for a in args:
+            rows.append(_evaluate_job(a))
+            bar.update()
+    bar.close()
+    return rows
+
+
+def design_score(row: dict) -> float:
+    """How good a working design is, for picking defaults: reachable fraction of the
+    workspace box over the actuation condition number at home."""
+    return float(row["reachable_fraction"]) / float(row["actuation_condition"])
+
+
+#: The default axes `modular-pkm new` uses for each leg type: the working design with the best
+#: :func:`design_score` in the shipped table (``urdf_modules/designs.json``, made by
+#: ``modular-pkm enumerate -o urdf_modules/designs.json``). PPP has no working design on
+#: this skeleton (its legs cannot reach the anchors), so it has no default.
+DEFAULT_AXES: dict[str, str] = {"RRR": "xxy", "RRP": "zyx", "RPR": "xzy", "PRR": "yyz",
+                                "RPP": "zzx", "PRP": "zyy", "PPR": "zyy"}
+
+
+def works(row: dict) -> bool:
+    """A design works when it assembles with as many platform DOF as active joints (6) and a
+    finite actuation condition at home."""
+    return bool(row.get("assembles")) and not row.get("reason") and math.isfinite(row.get("actuation_condition", math.inf))
+
+
+def table_json(rows: list[dict]) -> str:
+    """The rows (with each working design's home pose) as JSON."""
+    import json
+
+    from . import __version__
+
+    return json.dumps({"generated_by": f"modular-pkm {__version__}: modular-pkm enumerate",
+                       "columns": TABLE_COLUMNS, "rows": rows}, indent=1) + "\n"
+
+
+def format_table(rows: list[dict], fmt: str = "md") -> str:
+    """The enumeration as a Markdown or CSV table (one row per design)."""
+    def cell(row, col):
+        v = row.get(col, "")
+        if isinstance(v, bool):
+            return "yes" if v else "no"
+        if isinstance(v, float):
+            return f"{v:.3g}"
+        if isinstance(v, list):
+            return "[" + ", ".join(f"{x:g}" for x in v) + "]"
+        return str(v)
+
+    if fmt == "csv":
+        import csv
+        import io
+
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        w.writerow(TABLE_COLUMNS)
+        for row in rows:
+            w.writerow([cell(row, c) for c in TABLE_COLUMNS])
+        return buf.getvalue()
+    lines = ["| " + " | ".join(TABLE_COLUMNS) + " |", "|" + "---|" * len(TABLE_COLUMNS)]
+    lines += ["| " + " | ".join(cell(r, c).replace("|", "\\|") for c in TABLE_COLUMNS) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
