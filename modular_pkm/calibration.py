@@ -42,8 +42,6 @@ Units are SI: m and rad.  All per-pose work is vectorised in numpy.
 """
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import functools
 import json
 import math
@@ -119,66 +117,16 @@ SUBSTEP = 0.05          # rad (or m): largest active-joint change per forward-di
 MAX_SUBSTEPS = 40
 
 
-@contextlib.contextmanager
 def single_threaded_blas():
-    """Run BLAS/LAPACK single-threaded inside the block, then restore the thread count.
+    """A context in which BLAS/LAPACK run single-threaded (threadpoolctl).
 
     The calibration's matrices are small (66 columns); waking OpenBLAS's worker
     threads for each of them costs more than the work (measured on 2 cores: a
-    whole calibration in 40 ms threaded, 18 ms single-threaded).  This is
-    threadpoolctl's trick in a few lines (OpenBLAS builds only, found among the
-    loaded libraries; anything unexpected leaves the threads alone).
+    whole calibration in 40 ms threaded, 18 ms single-threaded).
     """
-    restore = []
-    try:
-        for lib, get, set_ in _openblas_thread_controls():
-            n = get()
-            if n > 1:
-                set_(1)
-                restore.append((set_, n))
-    except Exception:  # pragma: no cover - never let a speed-up break a calibration
-        pass
-    try:
-        yield
-    finally:
-        for set_, n in restore:
-            try:
-                set_(n)
-            except Exception:  # pragma: no cover
-                pass
+    from threadpoolctl import threadpool_limits
 
-
-_BLAS_CONTROLS = None
-
-
-def _openblas_thread_controls():
-    """(path, get, set) for each loaded OpenBLAS (Linux /proc/self/maps); cached."""
-    global _BLAS_CONTROLS
-    if _BLAS_CONTROLS is not None:
-        return _BLAS_CONTROLS
-    out = []
-    try:
-        paths = sorted({ln.split()[-1] for ln in open("/proc/self/maps") if "openblas" in ln.lower()
-                        and ln.split()[-1].startswith("/")})
-    except OSError:
-        paths = []
-    for path in paths:
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for getn, setn in (("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
-                           ("scipy_openblas_get_num_threads", "scipy_openblas_set_num_threads"),
-                           ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
-                           ("openblas_get_num_threads", "openblas_set_num_threads")):
-            if hasattr(lib, getn) and hasattr(lib, setn):
-                get, set_ = getattr(lib, getn), getattr(lib, setn)
-                get.restype, get.argtypes = ctypes.c_int, []
-                set_.restype, set_.argtypes = None, [ctypes.c_int]
-                out.append((path, get, set_))
-                break
-    _BLAS_CONTROLS = out
-    return out
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 class CalibrationWarning(UserWarning):
