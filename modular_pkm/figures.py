@@ -67,6 +67,13 @@ def calibration_figure(report: dict) -> Figure:
 
 def save_calibration_plot(report: dict, path) -> Path:
     """Write :func:`calibration_figure` as a PNG (Agg) at ``path``."""
+    import io
+
+    from .urdf_io import write_text_atomic
+
     path = Path(path)
-    calibration_figure(report).savefig(path, dpi=110)
+    fig = calibration_figure(report)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    write_text_atomic(path, buf.getvalue())
     return path

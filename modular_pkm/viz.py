@@ -46,6 +46,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import UserError
+from .urdf_io import write_text_atomic
 
 __all__ = ["View", "show", "build_scene", "visual_links", "link_placements", "frame_camera",
            "SceneRecorder", "DiscreteAnimation"]
@@ -436,7 +437,7 @@ class View:
         path = Path(path)
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(self.static_html(), encoding="utf-8")
+            write_text_atomic(path, self.static_html())
         except OSError as exc:
             raise UserError(f"{path}: cannot write the page ({exc.strerror or exc})") from None
         self.html_path = path
