@@ -382,6 +382,9 @@ def frame_camera(vis, lo, hi, direction=_VIEW_DIRECTION):
     d = np.asarray(direction, dtype=float)
     offset = distance * d / np.linalg.norm(d)
     vis["/Cameras/default"].set_transform(_translation(target))
+    # meshcat's 20 m grid sits far outside the framed view and only shows as a sliver on the
+    # horizon; the base plate is the floor
+    vis["/Grid"].set_property("visible", False)
     vis["/Cameras/default/rotated/<object>"].set_property(
         "position", [float(offset[0]), float(offset[2]), float(-offset[1])])
     return target, offset
