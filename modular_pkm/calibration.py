@@ -124,9 +124,15 @@ def single_threaded_blas():
     threads for each of them costs more than the work (measured on 2 cores: a
     whole calibration in 40 ms threaded, 18 ms single-threaded).
     """
-    from threadpoolctl import threadpool_limits
+    return _blas_controller().limit(limits=1, user_api="blas")
 
-    return threadpool_limits(limits=1, user_api="blas")
+
+@functools.lru_cache(maxsize=None)
+def _blas_controller():
+    """threadpoolctl's view of the loaded BLAS libraries, found once (finding them costs ~1.5 ms)."""
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
 
 
 class CalibrationWarning(UserWarning):
@@ -926,8 +932,13 @@ def _warn_implausible(fit: FitResult, corr, a0, label) -> None:
 
 
 def _choose_gauge(chains, Qs, a0, known: dict) -> Gauge:
-    """Known distances if given; else the perimeter if scale is unobservable; else none."""
-    vis = scale_visibility(chains, Qs)
+    """Known distances if given; else the perimeter if scale is unobservable; else none.
+
+    Whether scale is visible is a property of the model and of the prismatic readings'
+    spread, so a dozen poses spread over the data decide it as well as all of them.
+    """
+    step = max(1, len(Qs[0]) // 12)
+    vis = scale_visibility(chains, [Q[::step] for Q in Qs])
     observable = vis > SCALE_VISIBILITY_TOL
     if known:
         return Gauge("known_distances", known=known, scale_observable=observable, scale_visibility=vis)
