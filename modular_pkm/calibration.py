@@ -667,29 +667,17 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
 # ---------------------------------------------------------------------------
 
 
-def triangle_from_sides(a12: float, a23: float, a31: float) -> np.ndarray:
-    """Three points (3, 3) in the xy-plane with |P2-P1| = a12, |P3-P2| = a23, |P1-P3| = a31."""
-    x = (a12 ** 2 + a31 ** 2 - a23 ** 2) / (2.0 * a12)
-    h2 = a31 ** 2 - x ** 2
-    if not (a12 > 0 and h2 > 0):
-        raise UserError(f"calibrated anchor distances {a12:.6f}, {a23:.6f}, {a31:.6f} m do not form a triangle")
-    return np.array([[0.0, 0.0, 0.0], [a12, 0.0, 0.0], [x, math.sqrt(h2), 0.0]])
-
-
 def place_anchors(nominal_anchors, a) -> np.ndarray:
     """Anchors p''_i (3, 3) whose pairwise distances are ``a`` (a_12, a_23, a_31), placed as
     close as possible to the nominal anchors: a rigid (Kabsch/Procrustes, no scaling)
-    least-squares fit of the triangle with those sides onto the nominal one."""
+    least-squares fit of the triangle with those sides onto the nominal one
+    (:func:`modular_pkm.kinematics.anchors_with_distances`)."""
+    from .kinematics import anchors_with_distances
+
     P0 = np.asarray(nominal_anchors, dtype=float)
     if P0.shape != (3, 3):
         raise UserError("calibration needs exactly three legs (three anchors)")
-    X = triangle_from_sides(*a)
-    cx, c0 = X.mean(axis=0), P0.mean(axis=0)
-    H = (X - cx).T @ (P0 - c0)
-    U, _, Vt = np.linalg.svd(H)
-    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T)) or 1.0])
-    Rm = Vt.T @ D @ U.T
-    return (X - cx) @ Rm.T + c0
+    return anchors_with_distances(P0, a)
 
 
 def frame_corrections(nominal, calibrated) -> list[dict]:

@@ -38,7 +38,7 @@ __all__ = [
     "IKResult", "PlatformIKResult", "FDResult",
     "leg_limits", "leg_points_jacobians", "leg_ik", "leg_ik_batch",
     "platform_ik", "platform_ik_batch",
-    "fit_platform", "sensor_forward_displacement", "sensor_forward_displacement_batch",
+    "fit_platform", "anchors_with_distances", "sensor_forward_displacement", "sensor_forward_displacement_batch",
     "distance_jacobian", "forward_displacement", "forward_displacement_batch",
     "actuation_jacobian", "actuation_condition", "actuation_condition_batch",
     "home_pose", "sample_poses",
@@ -546,6 +546,23 @@ def fit_platform(anchors, points):
     fit = np.einsum("mij,kj->mki", R, A) + t[:, None, :]
     rms = np.sqrt(np.mean(np.sum((fit - P) ** 2, axis=2), axis=1))
     return T, rms
+
+
+def anchors_with_distances(nominal, sides) -> np.ndarray:
+    """Three anchors (3,3) whose distances are ``sides`` = (a_12, a_23, a_31), as close as
+    possible to the ``nominal`` anchors: the triangle with those sides (law of cosines)
+    placed by the least-squares rigid fit (:func:`fit_platform`, no scaling), which
+    minimises sum |p_i - p_i^0|^2 over all such triangles. For an equilateral nominal and
+    equal sides this is the nominal triangle scaled about its centroid.
+    UserError if the sides do not form a triangle."""
+    a12, a23, a31 = (float(x) for x in sides)
+    x = (a12 ** 2 + a31 ** 2 - a23 ** 2) / (2.0 * a12) if a12 > 0 else 0.0
+    y2 = a31 ** 2 - x ** 2
+    if not (a12 > 0 and y2 > 0):
+        raise UserError(f"anchor distances {a12:.6f}, {a23:.6f}, {a31:.6f} m do not form a triangle")
+    tri = np.array([[0.0, 0.0, 0.0], [a12, 0.0, 0.0], [x, np.sqrt(y2), 0.0]])
+    T, _ = fit_platform(tri, np.asarray(nominal, dtype=float)[None])
+    return tri @ T[0, :3, :3].T + T[0, :3, 3]
 
 
 def _leg_ends(robot, joints):

@@ -91,22 +91,6 @@ def perturb_chain(chain: poe.Chain, dt, tilt, dq, dp) -> poe.Chain:
     return poe.replace_chain(chain, frames=np.array(frames), tip=prev @ tip)
 
 
-def triangle_with_sides(nominal, sides) -> np.ndarray:
-    """Three points with the given side lengths (a_12, a_23, a_31) nearest to the
-    ``nominal`` (3,3) points: the triangle is built by the law of cosines and placed
-    by the least-squares rigid fit (Kabsch), which minimises sum |p_i - p_i^0|^2
-    over all such triangles. For an equilateral nominal and equal changes this is
-    the triangle scaled about its centroid."""
-    a12, a23, a31 = (float(x) for x in sides)
-    x = (a12 ** 2 + a31 ** 2 - a23 ** 2) / (2.0 * a12)
-    y2 = a31 ** 2 - x ** 2
-    if y2 <= 0:
-        raise UserError(f"anchor distances {sides} do not form a triangle")
-    tri = np.array([[0.0, 0.0, 0.0], [a12, 0.0, 0.0], [x, np.sqrt(y2), 0.0]])
-    T, _ = kin.fit_platform(tri, np.asarray(nominal, dtype=float)[None])
-    return tri @ T[0, :3, :3].T + T[0, :3, 3]
-
-
 def actual_robot_chains(robot, errors: str = "table1", seed: int = 0):
     """The "actual" robot of the paper's simulation: (chains, anchor_points (k,3)).
 
@@ -140,7 +124,7 @@ def actual_robot_chains(robot, errors: str = "table1", seed: int = 0):
         dp = np.asarray(TABLE1["dp"]) * sign(3)
         out.append(perturb_chain(c, dt, tilt, dq, dp))
     a0 = np.array([np.linalg.norm(anchors[(i + 1) % 3] - anchors[i]) for i in range(3)])
-    return out, triangle_with_sides(anchors, a0 + np.asarray(TABLE1["da"]) * sign(3))
+    return out, kin.anchors_with_distances(anchors, a0 + np.asarray(TABLE1["da"]) * sign(3))
 
 
 def _progress(total, enabled):
