@@ -10,7 +10,6 @@ import sys
 from pathlib import Path
 
 import click
-import numpy as np
 
 from .errors import UserError
 
@@ -352,7 +351,7 @@ def _demo_calibration(robot, out_dir: Path) -> None:
     from .robot import anchor_distances, load_robot
     actual = load_robot(out_dir / "actual.urdf")
     held = readings[50:]
-    click.echo(f"[4] validate on the 10 held-out poses (passive joints predicted from the active ones):")
+    click.echo("[4] validate on the 10 held-out poses (passive joints predicted from the active ones):")
     click.echo(f"    {'model':<12s} {'passive RMS':>12s}  failed   a12 / a23 / a31 (m)")
     for name, rob in (("nominal", robot), ("calibrated", load_robot(cal_urdf)), ("actual", actual)):
         v = _validate(rob, held)

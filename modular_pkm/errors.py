@@ -16,3 +16,9 @@ class UserError(Exception):
 def file_error(path, problem: str) -> UserError:
     """A :class:`UserError` of the form ``PATH: PROBLEM``."""
     return UserError(f"{path}: {problem}")
+
+
+def one_line(message) -> str:
+    """``message`` (a string or an exception) with every run of whitespace, newlines
+    included, made one space: library errors often span lines."""
+    return " ".join(str(message).split())

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import yaml
 
-from .errors import UserError
+from .errors import UserError, one_line
 
 
 def library_dir() -> Path:
@@ -46,7 +46,7 @@ def load_catalogue(path: str | None = None) -> dict:
     except FileNotFoundError:
         raise UserError(f"{path}: catalogue file not found") from None
     except yaml.YAMLError as exc:
-        raise UserError(f"{path}: not valid YAML ({_one_line(exc)})") from None
+        raise UserError(f"{path}: not valid YAML ({one_line(exc)})") from None
 
 
 @dataclass(frozen=True)
@@ -146,14 +146,10 @@ def expand_xacro_file(path: Path) -> str:
     try:
         doc = xacro.process_file(str(path))
     except xacro.XacroException as exc:
-        raise UserError(f"{path}: xacro failed: {_one_line(exc)}") from None
+        raise UserError(f"{path}: xacro failed: {one_line(exc)}") from None
     except Exception as exc:  # xacro lets NameError etc. through for bad expressions
-        raise UserError(f"{path}: xacro failed: {type(exc).__name__}: {_one_line(exc)}") from None
+        raise UserError(f"{path}: xacro failed: {type(exc).__name__}: {one_line(exc)}") from None
     return doc.toprettyxml(indent="  ")
-
-
-def _one_line(exc: Exception) -> str:
-    return " ".join(str(exc).split())
 
 
 def library_with_catalogue(catalogue_path, dest: Path) -> Path:

@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import poe
-from .errors import UserError, file_error
+from .errors import file_error, one_line
 from .sidecar import read_sidecar, sidecar_path
 from .urdf_io import read_urdf_text
 
@@ -111,7 +111,7 @@ def load_robot(urdf_path) -> Robot:
     try:
         model = pin.buildModelFromXML(urdf_text)
     except (RuntimeError, ValueError) as exc:
-        raise file_error(urdf_path, f"Pinocchio cannot read it ({' '.join(str(exc).split())})") from None
+        raise file_error(urdf_path, f"Pinocchio cannot read it ({one_line(exc)})") from None
 
     plat_link = side["platform"]["link"]
     plat_frame = _frame_id(model, plat_link, spath)

@@ -27,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 from lxml import etree
 
-from modular_pkm.errors import file_error
+from modular_pkm.errors import file_error, one_line
 
 PathLike = Union[str, os.PathLike]
 
@@ -52,10 +52,6 @@ def read_urdf_bytes(path: PathLike) -> bytes:
         raise file_error(path, f"cannot read: {exc.strerror or exc}") from None
 
 
-def _one_line(msg: str) -> str:
-    return " ".join(str(msg).split())
-
-
 def parse_xml_bytes(data: bytes, label) -> etree._Element:
     """Parse URDF bytes with lxml and return the ``<robot>`` element.
 
@@ -69,7 +65,7 @@ def parse_xml_bytes(data: bytes, label) -> etree._Element:
     try:
         root = etree.fromstring(data, parser)
     except etree.XMLSyntaxError as exc:
-        raise file_error(label, f"malformed XML: {_one_line(exc)}") from None
+        raise file_error(label, f"malformed XML: {one_line(exc)}") from None
     if root is None:
         raise file_error(label, "malformed XML: empty document")
     if root.tag != "robot":
@@ -128,7 +124,7 @@ def read_urdf_text(path: PathLike) -> str:
     try:
         text = data.decode(encoding)
     except (LookupError, UnicodeDecodeError) as exc:
-        raise file_error(path, f"cannot decode as {encoding}: {_one_line(exc)}") from None
+        raise file_error(path, f"cannot decode as {encoding}: {one_line(exc)}") from None
     return text.lstrip("\ufeff")
 
 
@@ -311,7 +307,7 @@ def _joint_spans(data: bytes, label) -> dict[str, _JointSpans]:
     try:
         parser.Parse(data, True)
     except xml.parsers.expat.ExpatError as exc:
-        raise file_error(label, f"malformed XML: {_one_line(exc)}") from None
+        raise file_error(label, f"malformed XML: {one_line(exc)}") from None
     return joints
 
 

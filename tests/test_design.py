@@ -1,6 +1,5 @@
 """Leg designs: templates for any R/P leg, `new`, and the enumeration table."""
 import json
-import math
 import shutil
 import subprocess
 

@@ -181,7 +181,6 @@ def test_closed_form_agrees_with_damped_least_squares(paper_robot):
 
 
 def test_paper_leg_has_four_branches_for_an_interior_point(paper_robot):
-    L = paper_robot.legs[0]
     q = np.array([0.4, -0.3, 0.9])
     x = leg_end_position(paper_robot, 0, q)
     res = K.leg_ik(paper_robot, 0, x, seed=q)
