@@ -110,7 +110,11 @@ def robot_summary(robot) -> str:
               type=click.Path(path_type=Path), help="Folder for the demo's files.")
 @user_errors
 def demo(out_dir: Path):
-    """Generate the seed paper's RRRS robot and print a summary."""
+    """The seed paper's section 5 end to end: generate, simulate, calibrate, validate.
+
+    Generates the RRRS robot, simulates 60 poses of it with the Table I errors,
+    calibrates on 50 and predicts the passive joints of the other 10.
+    """
     from .assembly import generate as _generate
     from .modules import configs_dir
     from .robot import load_robot
