@@ -25,6 +25,7 @@ import numpy as np
 import scipy.optimize
 
 from modular_pkm import calibration as cal
+from modular_pkm import poe
 from modular_pkm.assembly import generate
 from modular_pkm.modules import configs_dir
 from modular_pkm.robot import anchor_distances, load_robot
@@ -52,7 +53,7 @@ def baseline_lm(chains, a0, Qs):
     kinematics code.
     """
     layout = cal.ParameterLayout(tuple(c.n for c in chains))
-    exps = [cal.joint_exps(c, Q) for c, Q in zip(chains, Qs)]
+    exps = [poe.chain_joint_exps(c, Q) for c, Q in zip(chains, Qs)]
 
     calls = [0]
 

@@ -63,8 +63,6 @@ __all__ = [
     "CalibrationWarning",
     "ParameterLayout",
     "position_transition",
-    "joint_exps",
-    "leg_frames_batch",
     "leg_end_jacobian",
     "leg_end_points",
     "distance_pairs",
@@ -250,36 +248,9 @@ def position_transition(p) -> np.ndarray:
     return out
 
 
-def joint_exps(chain: poe.Chain, Q) -> np.ndarray:
-    """``exp(s_j^ q_j)`` (n, m, 4, 4) for every joint and pose (eq. 5-6).
-
-    The error model leaves twists and readings alone (section 4.1), so these
-    stay fixed through the iteration: computed once per fit.
-    """
-    Q = np.atleast_2d(np.asarray(Q, dtype=float))
-    return np.stack([poe.twist_exp_batch(chain.twists[j], Q[:, j]) for j in range(chain.n)])
-
-
-def leg_frames_batch(chain: poe.Chain, Q, exps: Optional[np.ndarray] = None) -> np.ndarray:
-    """``T_{B,j}(q)`` for ``j = 0..n`` (``T_{B,0} = I``) and every pose: (n+1, m, 4, 4).
-
-    ``T_{B,j}(q) = T_{B,j-1}(q) T_{j-1,j}(0) exp(s_j^ q_j)`` (eq. 7, 12);
-    the loop runs over the few joints, every pose at once.  ``exps`` from
-    :func:`joint_exps` saves recomputing the joint motions.
-    """
-    E = joint_exps(chain, Q) if exps is None else exps
-    n, m = E.shape[0], E.shape[1]
-    out = np.empty((n + 1, m, 4, 4))
-    out[0] = np.eye(4)
-    out[1] = chain.frames[0] @ E[0]
-    for j in range(1, n):
-        out[j + 1] = (out[j] @ chain.frames[j]) @ E[j]
-    return out
-
-
 def leg_end_points(chain: poe.Chain, Q, exps: Optional[np.ndarray] = None) -> np.ndarray:
     """Leg ends ``p_i`` (m, 3) in the base frame (eq. 8/12)."""
-    T = leg_frames_batch(chain, Q, exps)[-1]
+    T = poe.chain_frames_batch(chain, Q, exps)[-1]
     return T[:, :3, :3] @ chain.tip[:3, 3] + T[:, :3, 3]
 
 
@@ -291,7 +262,7 @@ def leg_end_jacobian(chain: poe.Chain, Q, exps: Optional[np.ndarray] = None) -> 
     ``T_p = [I -p^]`` (eq. 16).  ``R T_{p_j} = [R  -(p - o_j)^ R]`` with
     ``o_j`` frame j's origin in B, which avoids forming ``p_j``.
     """
-    T = leg_frames_batch(chain, Q, exps)                 # (n+1, m, 4, 4)
+    T = poe.chain_frames_batch(chain, Q, exps)                 # (n+1, m, 4, 4)
     n = chain.n
     R, o = T[:, :, :3, :3], T[:, :, :3, 3]
     p = R[n] @ chain.tip[:3, 3] + o[n]                   # (m, 3)
@@ -593,7 +564,7 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
     L = float(length_scale or np.mean(a))
     cs = _column_scale(layout, L)
     m = Qs[0].shape[0]
-    exps = [joint_exps(c, Q) for c, Q in zip(chains, Qs)]
+    exps = [poe.chain_joint_exps(c, Q) for c, Q in zip(chains, Qs)]
     C0, _ = gauge_constraints(gauge, a, layout)
     basis = constraint_basis(C0 * cs)          # C is constant; only its right-hand side moves
 

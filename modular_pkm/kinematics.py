@@ -116,11 +116,8 @@ def leg_points_jacobians(chain: poe.Chain, Q) -> tuple[np.ndarray, np.ndarray]:
     """
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
     m, n = Q.shape
-    T = np.broadcast_to(np.eye(4), (m, 4, 4))
-    Ts = []
-    for j in range(n):
-        T = np.matmul(T @ chain.frames[j], poe.twist_exp_batch(chain.twists[j], Q[:, j]))
-        Ts.append(T)
+    Ts = poe.chain_frames_batch(chain, Q)[1:]       # T_B,j for j = 1..n, (n, m, 4, 4)
+    T = Ts[-1]
     p = T[:, :3, :3] @ chain.tip[:3, 3] + T[:, :3, 3]
     J = np.empty((m, 3, n))
     for j, Tj in enumerate(Ts):

@@ -43,6 +43,8 @@ __all__ = [
     "chain_fk",
     "chain_frames",
     "chain_points",
+    "chain_joint_exps",
+    "chain_frames_batch",
     "chain_from_urdf",
     "chain_joint_origins",
     "replace_chain",
@@ -248,6 +250,34 @@ def chain_frames(chain: Chain, q) -> np.ndarray:
 def chain_fk(chain: Chain, q) -> np.ndarray:
     """``T_{B,tip}(q) = prod_j (T_{j-1,j}(0) exp(s_j^ q_j)) T_tip`` (eq. 7/8)."""
     return chain_frames(chain, q)[-1]
+
+
+def chain_joint_exps(chain: Chain, Q) -> np.ndarray:
+    """``exp(s_j^ q_j)`` (n, m, 4, 4) for every joint and pose (eq. 5-6).
+
+    The calibration's error model leaves twists and readings alone (section
+    4.1), so it computes these once per fit and passes them to
+    :func:`chain_frames_batch`.
+    """
+    Q = np.atleast_2d(np.asarray(Q, dtype=float))
+    return np.stack([twist_exp_batch(chain.twists[j], Q[:, j]) for j in range(chain.n)])
+
+
+def chain_frames_batch(chain: Chain, Q, exps: Optional[np.ndarray] = None) -> np.ndarray:
+    """``T_{B,j}(q)`` for ``j = 0..n`` (``T_{B,0} = I``) and every pose: (n+1, m, 4, 4).
+
+    ``T_{B,j}(q) = T_{B,j-1}(q) T_{j-1,j}(0) exp(s_j^ q_j)`` (eq. 7, 12);
+    the loop runs over the few joints, every pose at once.  ``exps`` from
+    :func:`chain_joint_exps` saves recomputing the joint motions.
+    """
+    E = chain_joint_exps(chain, Q) if exps is None else exps
+    n, m = E.shape[0], E.shape[1]
+    out = np.empty((n + 1, m, 4, 4))
+    out[0] = np.eye(4)
+    out[1] = chain.frames[0] @ E[0]
+    for j in range(1, n):
+        out[j + 1] = (out[j] @ chain.frames[j]) @ E[j]
+    return out
 
 
 def chain_points(chain: Chain, Q) -> np.ndarray:
