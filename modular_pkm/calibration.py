@@ -984,10 +984,6 @@ def _holdout_report(robot, result: CalibrationResult, fit_rows: np.ndarray, held
             "unit": before["unit"], "n_poses": int(held.shape[0])}
 
 
-def _active_mask(robot) -> np.ndarray:
-    return np.array([a for leg in robot.legs for a in leg.active], dtype=bool)
-
-
 def nearest_guesses(robot, pool: np.ndarray, targets: np.ndarray, exclude_self: bool = False) -> np.ndarray:
     """For each target pose, the pool pose (full joint vector) nearest in active joints.
 
@@ -995,7 +991,7 @@ def nearest_guesses(robot, pool: np.ndarray, targets: np.ndarray, exclude_self: 
     (as a sweep starts each pose from the previous one).  With
     ``exclude_self`` (pool is targets) a pose never starts from its own reading.
     """
-    act = _active_mask(robot)
+    act = robot.active_mask
     D = np.linalg.norm(targets[:, None, act] - pool[None, :, act], axis=2)
     if exclude_self:
         np.fill_diagonal(D, np.inf)
@@ -1012,7 +1008,7 @@ def predict_passive(robot, M: np.ndarray, guesses=None) -> dict:
     from .kinematics import forward_displacement_batch
 
     M = np.asarray(M, dtype=float)
-    active = _active_mask(robot)
+    active = robot.active_mask
     types = np.array([t for leg in robot.legs for t in leg.chain.joint_types])
     if guesses is None:
         joints, _poses, ok = forward_displacement_batch(robot, M[:, active], None)

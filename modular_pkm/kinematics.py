@@ -594,13 +594,9 @@ def _pairs(k):
 
 def _index_sets(robot):
     """Positions of the active and passive joints in a full joint vector, and per leg."""
-    act, pas, leg_pas = [], [], []
-    for L, sl in zip(robot.legs, robot.joint_slices):
-        idx = np.arange(sl.start, sl.stop)
-        act += list(idx[np.array(L.active, dtype=bool)])
-        leg_pas.append(np.nonzero(~np.array(L.active, dtype=bool))[0])
-        pas += list(idx[leg_pas[-1]])
-    return np.array(act, dtype=int), np.array(pas, dtype=int), leg_pas
+    mask = robot.active_mask
+    leg_pas = [np.flatnonzero(~mask[sl]) for sl in robot.joint_slices]
+    return np.flatnonzero(mask), np.flatnonzero(~mask), leg_pas
 
 
 def distance_jacobian(robot, joints):

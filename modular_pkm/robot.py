@@ -84,6 +84,11 @@ class Robot:
         return [j for leg in self.legs for j in leg.passive_names]
 
     @property
+    def active_mask(self) -> np.ndarray:
+        """Which entries of a full joint vector (``joint_names`` order) are active."""
+        return np.array([a for leg in self.legs for a in leg.active], dtype=bool)
+
+    @property
     def anchor_points(self) -> np.ndarray:
         """(k,3) anchors p''_i in the platform frame."""
         return np.array([leg.anchor_point for leg in self.legs])

@@ -530,11 +530,6 @@ def _configuration_from(robot, q) -> np.ndarray:
                     f"({len(robot.joint_names)}: {robot.joint_names}), got {q.size} values")
 
 
-def _active_columns(robot) -> np.ndarray:
-    names = robot.joint_names
-    return np.array([names.index(n) for n in robot.active_names])
-
-
 def _fd_reason(robot, active, guess) -> str:
     from .kinematics import forward_displacement
 
@@ -567,7 +562,7 @@ def build_scene(robot, q=None, poses=None, compare=None, window=None, magnify=No
         _check_same_joints(robot, other)
     vis = meshcat.Visualizer(window=window if window is not None else SceneRecorder())
     view = View(vis=vis, robot=robot, compare=other)
-    cols = _active_columns(robot)
+    cols = np.flatnonzero(robot.active_mask)
 
     # --- configurations: a list of main joints (N,) and Pinocchio qs
     if poses is not None:

@@ -35,8 +35,7 @@ def _round_trip(robot, T, joints):
     """IK at T, then forward displacement from its active joints: the same pose back."""
     ik = platform_ik(robot, T, joints)
     assert ik.ok, ik.reason
-    active = np.array([a for leg in robot.legs for a in leg.active])
-    fd = forward_displacement(robot, ik.joints[active], guess=ik.joints)
+    fd = forward_displacement(robot, ik.joints[robot.active_mask], guess=ik.joints)
     assert fd.ok, fd.reason
     assert np.abs(fd.T_BA[:3, 3] - T[:3, 3]).max() < 1e-10
     assert np.abs(fd.T_BA[:3, :3] - T[:3, :3]).max() < 1e-10
