@@ -17,21 +17,51 @@ Each module is placed on the previous module's output port by ``xyz`` (m) and
 end, named ``<leg>_q1, <leg>_q2, ...`` unless the module has a ``name``; the
 leg must end in a ``spherical_joint``, whose centre link is the leg end.
 Platform anchor *i* closes the loop with leg *i*.
+
+A configuration is data, never code. What it may contain:
+
+* **names** (``name``, ``legs[i].name``, a module's ``name`` and ``model``; the
+  file's stem when ``name`` is missing) match :data:`NAME_PATTERN`,
+  ``[A-Za-z][A-Za-z0-9_]*``, at most :data:`NAME_MAX` characters. Every URDF
+  link and joint name the macros will make from them must be unique, and none
+  may be a name the robot already uses (``base``, ``platform``, ``anchorN``,
+  ``<leg>_mount``) or Pinocchio's ``universe``/``root_joint``;
+* **numbers** are finite and in a physical range: sizes (``length``,
+  ``length1``, ``length2``, ``stroke``, ``thickness``, every ``radius``) in
+  [:data:`SIZE_MIN`, :data:`SIZE_MAX`] m; positions (``xyz``, ``height``,
+  anchor points, ``z``) within +-:data:`POSITION_MAX` m; angles (``rpy``,
+  ``angle``, ``clock``, ``lower``, ``upper``) within +-:data:`ANGLE_MAX` rad,
+  in degrees (``rpy_deg``, ``angles_deg``, ``yaw_deg``) within +-720.
+
+Errors name the file and the key path, e.g. ``c.yaml: legs[1].modules[3].name: ...``.
+The xacro document is built as XML with lxml from validated names and numbers
+we format ourselves, so no configuration text reaches xacro's evaluator.
 """
 from __future__ import annotations
 
 import math
-import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
+from lxml import etree
 
 from . import modules
-from .errors import UserError, file_error
+from .errors import ConfigError, UserError, file_error
+from .safe_yaml import load_yaml_file
 from .sidecar import GENERATED_MARK, dump_sidecar
 
 _MODULE_KEYS = {"module", "name", "model", "xyz", "rpy", "rpy_deg", "active"}
+
+#: The identifier grammar of every name in a configuration.
+NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+NAME_MAX = 64
+SIZE_MIN, SIZE_MAX = 1e-4, 10.0          # m
+POSITION_MAX = 10.0                      # m
+ANGLE_MAX = 4 * math.pi                  # rad
+ANGLE_DEG_MAX = 720.0                    # deg
+_SIZES = ("length", "length1", "length2", "stroke", "thickness")
+_ANGLES = ("angle", "clock", "lower", "upper")
 
 
 @dataclass(frozen=True)
@@ -53,6 +83,7 @@ class ModuleInstance:
     model: str | None
     params: dict
     active: bool
+    key: str = ""  # the key path of its name in the configuration, for messages
 
     @property
     def output_link(self) -> str:
@@ -96,112 +127,125 @@ class Assembly:
 # ---------------------------------------------------------------- reading
 
 def load_config(path, library: Path | None = None) -> Assembly:
-    """Read and validate a configuration file; raise :class:`UserError` on bad input.
+    """Read and validate a configuration file; raise :class:`ConfigError` on bad input.
 
     ``library`` is the module library folder (default: the installed one); its
-    ``catalogue.yaml`` says which models exist.
+    ``catalogue.yaml`` says which models exist. The file is read with the safe
+    YAML loader (no aliases, at most :data:`~modular_pkm.safe_yaml.MAX_BYTES`).
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise file_error(path, "file not found") from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
-        raise file_error(path, f"cannot read ({exc.__class__.__name__})") from None
-    try:
-        cfg = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}" if mark is not None else ""
-        raise file_error(path, f"not valid YAML{at}") from None
+    cfg = load_yaml_file(path, ConfigError)
     if not isinstance(cfg, dict):
-        raise file_error(path, "expected a YAML mapping at the top (name, mounts, legs, platform)")
+        raise file_error(path, "expected a YAML mapping at the top (name, mounts, legs, platform)", ConfigError)
     return assembly_from_dict(cfg, path, library)
+
+
+def robot_name_from_stem(stem: str) -> str:
+    """A valid robot name made from a file stem (``my robot-2`` -> ``my_robot_2``,
+    ``2nd`` -> ``r_2nd``): what ``modular-pkm new`` writes as the ``name``."""
+    name = re.sub(r"[^A-Za-z0-9_]", "_", stem)[:NAME_MAX] or "robot"
+    return name if name[0].isalpha() else ("r_" + name)[:NAME_MAX]
 
 
 def assembly_from_dict(cfg: dict, source: Path, library: Path | None = None) -> Assembly:
     """Validate a configuration mapping (see the module docstring) into an :class:`Assembly`."""
     where = str(source)
     known = {"name", "description", "base", "mounts", "leg_template", "legs", "platform"}
-    unknown = set(cfg) - known
+    unknown = set(map(str, cfg)) - known
     if unknown:
-        raise UserError(f"{where}: unknown top-level key(s) {sorted(unknown)} (known: {sorted(known)})")
-    name = str(cfg.get("name") or source.stem)
+        raise ConfigError(f"{where}: unknown top-level key(s) {sorted(unknown)} (known: {sorted(known)})")
+    if "name" in cfg:
+        name = _name(cfg["name"], f"{where}: name")
+    else:
+        name = _name(source.stem, f"{where}: name (missing, so taken from the file name)")
+    if not isinstance(cfg.get("description", ""), str):
+        raise ConfigError(f"{where}: description: expected text, got {cfg['description']!r}")
     base = _mapping(cfg.get("base", {}), f"{where}: base")
-    base_radius = _number(base.get("radius", 0.6), f"{where}: base.radius", positive=True)
+    base_radius = _size(base.get("radius", 0.6), f"{where}: base.radius")
 
     legs_cfg = cfg.get("legs")
     template = cfg.get("leg_template")
     mounts = _mounts(cfg.get("mounts"), where)
     if legs_cfg is None:
         if template is None or mounts is None:
-            raise UserError(f"{where}: give 'legs', or 'leg_template' and 'mounts'")
+            raise ConfigError(f"{where}: give 'legs', or 'leg_template' and 'mounts'")
         legs_cfg = [{} for _ in mounts]
     if not isinstance(legs_cfg, list) or len(legs_cfg) < 2:
-        raise UserError(f"{where}: 'legs' must be a list of at least two legs")
+        raise ConfigError(f"{where}: legs: must be a list of at least two legs")
+    if len(legs_cfg) > 12:
+        raise ConfigError(f"{where}: legs: at most 12 legs, got {len(legs_cfg)}")
     if mounts is not None and len(mounts) != len(legs_cfg):
-        raise UserError(f"{where}: {len(mounts)} mounts for {len(legs_cfg)} legs")
+        raise ConfigError(f"{where}: {len(mounts)} mounts for {len(legs_cfg)} legs")
 
     legs = []
     for i, leg_cfg in enumerate(legs_cfg):
         lw = f"{where}: legs[{i}]"
         leg_cfg = _mapping(leg_cfg, lw)
-        leg_name = str(leg_cfg.get("name", f"leg{i + 1}"))
+        leg_name = _name(leg_cfg.get("name", f"leg{i + 1}"), f"{lw}.name")
         if "mount" in leg_cfg:
             mount = _placement(leg_cfg["mount"], f"{lw}.mount")
         elif mounts is not None:
             mount = mounts[i]
         else:
-            raise UserError(f"{lw}: no 'mount' and no top-level 'mounts'")
-        chain = leg_cfg.get("modules", template)
-        if chain is None:
-            raise UserError(f"{lw}: no 'modules' and no 'leg_template'")
-        legs.append(_leg(leg_name, mount, chain, lw, library))
-    names = [leg.name for leg in legs]
-    if len(set(names)) != len(names):
-        raise UserError(f"{where}: leg names must be distinct, got {names}")
+            raise ConfigError(f"{lw}: no 'mount' and no top-level 'mounts'")
+        if "modules" in leg_cfg:
+            chain, key = leg_cfg["modules"], f"{lw}.modules"
+        elif template is not None:
+            chain, key = template, f"{where}: leg_template"
+        else:
+            raise ConfigError(f"{lw}: no 'modules' and no 'leg_template'")
+        legs.append(_leg(leg_name, mount, chain, key, library))
 
     plat = _mapping(cfg.get("platform"), f"{where}: platform")
-    platform_radius = _number(plat.get("radius", 0.45), f"{where}: platform.radius", positive=True)
+    platform_radius = _size(plat.get("radius", 0.45), f"{where}: platform.radius")
     anchor_pts = _anchors(plat.get("anchors"), f"{where}: platform.anchors")
     if len(anchor_pts) != len(legs):
-        raise UserError(f"{where}: platform has {len(anchor_pts)} anchors for {len(legs)} legs")
+        raise ConfigError(f"{where}: platform has {len(anchor_pts)} anchors for {len(legs)} legs")
     anchors = tuple((f"anchor{i + 1}", p) for i, p in enumerate(anchor_pts))
     assembly = Assembly(name=name, source=source, base_link="base", base_radius=base_radius,
                         legs=tuple(legs), platform_link="platform",
                         platform_radius=platform_radius, anchors=anchors)
-    _check_unique_names(assembly, where)
+    urdf_names(assembly)  # every link/joint name unique, before xacro runs
     return assembly
 
 
 def _leg(leg_name: str, mount: Placement, chain, where: str, library: Path | None = None) -> Leg:
+    """One leg from its module list; ``where`` is the list's key path (``FILE: legs[i].modules``)."""
     if not isinstance(chain, list) or not chain:
-        raise UserError(f"{where}: modules must be a non-empty list")
+        raise ConfigError(f"{where}: must be a non-empty list of modules")
+    if len(chain) > 100:
+        raise ConfigError(f"{where}: at most 100 modules in a leg, got {len(chain)}")
     parent = f"{leg_name}_mount"
     counts: dict[str, int] = {}
     n_joints = 0
     instances = []
     for k, mcfg in enumerate(chain):
-        mw = f"{where}.modules[{k}]"
-        mcfg = _mapping(mcfg, mw)
+        key = f"{where}[{k}]"
+        mcfg = _mapping(mcfg, key)
         if "module" not in mcfg:
-            raise UserError(f"{mw}: missing 'module'")
-        mtype = modules.module_type(str(mcfg["module"]), mw)
-        mw = f"{mw} ({mtype.name})"
-        unknown = set(mcfg) - _MODULE_KEYS - set(mtype.params)
+            raise ConfigError(f"{key}: missing 'module'")
+        if not isinstance(mcfg["module"], str):
+            raise ConfigError(f"{key}.module: expected a module name, got {mcfg['module']!r}")
+        mtype = modules.module_type(mcfg["module"], f"{key}.module")
+        mw = f"{key} ({mtype.name})"
+        unknown = set(map(str, mcfg)) - _MODULE_KEYS - set(mtype.params)
         if unknown:
-            raise UserError(f"{mw}: unknown parameter(s) {sorted(unknown)}; "
-                            f"it takes {sorted(set(mtype.params) | (_MODULE_KEYS - {'module'}))}")
+            raise ConfigError(f"{mw}: unknown parameter(s) {sorted(unknown)}; "
+                              f"it takes {sorted(set(mtype.params) | (_MODULE_KEYS - {'module'}))}")
         params = {}
         for p in mtype.required:
             if p not in mcfg:
-                raise UserError(f"{mw}: missing parameter '{p}'")
+                raise ConfigError(f"{mw}: missing parameter '{p}'")
         for p in mtype.params:
             if p in mcfg:
-                params[p] = _number(mcfg[p], f"{mw}: {p}", positive=p in ("length", "length1", "length2", "stroke", "thickness"))
+                params[p] = (_size(mcfg[p], f"{key}.{p}") if p in _SIZES
+                             else _angle(mcfg[p], f"{key}.{p}"))
         if "lower" in params and "upper" in params and params["lower"] >= params["upper"]:
-            raise UserError(f"{mw}: lower limit must be below upper limit")
-        model = modules.check_model(mtype, mcfg.get("model"), mw, library)
+            raise ConfigError(f"{mw}: lower limit must be below upper limit")
+        model = mcfg.get("model")
+        if model is not None:
+            model = _name(model, f"{key}.model")
+        model = modules.check_model(mtype, model, mw, library)
         if mtype.joint in ("revolute", "prismatic"):
             n_joints += 1
             default_name = f"{leg_name}_q{n_joints}"
@@ -212,35 +256,57 @@ def _leg(leg_name: str, mount: Placement, chain, where: str, library: Path | Non
             default_name = f"{leg_name}_{mtype.name}{counts[mtype.name]}"
         active = mcfg.get("active", mtype.active_by_default)
         if not isinstance(active, bool):
-            raise UserError(f"{mw}: 'active' must be true or false")
+            raise ConfigError(f"{key}.active: must be true or false")
         if active and mtype.joint not in ("revolute", "prismatic"):
-            raise UserError(f"{mw}: only a 1-DOF joint module can be active")
-        inst = ModuleInstance(mtype=mtype, name=str(mcfg.get("name", default_name)), parent=parent,
-                              placement=_placement(mcfg, mw), model=model, params=params,
-                              active=active)
+            raise ConfigError(f"{mw}: only a 1-DOF joint module can be active")
+        inst = ModuleInstance(mtype=mtype, name=_name(mcfg.get("name", default_name), f"{key}.name"),
+                              parent=parent, placement=_placement(mcfg, key), model=model,
+                              params=params, active=active, key=f"{key}.name")
         instances.append(inst)
         parent = inst.output_link
     spherical = [m for m in instances if m.mtype.joint == "spherical"]
     if instances[-1].mtype.joint != "spherical" or len(spherical) != 1:
-        raise UserError(f"{where}: a leg must end in exactly one spherical_joint (its last module)")
+        raise ConfigError(f"{where}: a leg must end in exactly one spherical_joint (its last module)")
     if n_joints == 0:
-        raise UserError(f"{where}: a leg needs at least one 1-DOF joint before the spherical joint")
+        raise ConfigError(f"{where}: a leg needs at least one 1-DOF joint before the spherical joint")
     if not any(m.active for m in instances):
-        raise UserError(f"{where}: a leg needs at least one active joint")
+        raise ConfigError(f"{where}: a leg needs at least one active joint")
     return Leg(name=leg_name, mount=mount, modules=tuple(instances))
 
 
-def _check_unique_names(assembly: Assembly, where: str) -> None:
-    """Every link and joint name the macros will make must be unique in the URDF."""
-    seen: dict[str, str] = {}
-    for leg in assembly.legs:
+def urdf_names(assembly: Assembly) -> dict[str, str]:
+    """Every URDF link and joint name the macros will make, with the configuration
+    key it comes from (``{'leg1_q1_housing': 'FILE: leg_template[0].name (leg1)', ...}``).
+
+    Raises ConfigError on the first name made twice: URDF links and joints, and
+    Pinocchio's frames (which hold both), must all be distinct.
+    """
+    made: dict[str, str] = {}
+
+    def make(name: str, key: str) -> None:
+        if name in made:
+            same = made[name] == key
+            raise ConfigError(f"{key}: makes the URDF name '{name}'"
+                              + (" twice" if same else f", which {made[name]} makes too")
+                              + "; give the module another name")
+        made[name] = key
+
+    for name in modules.RESERVED_NAMES:
+        made[name] = f"Pinocchio (its own '{name}')"
+    src = str(assembly.source)
+    make(assembly.base_link, f"{src}: the base")
+    make(assembly.platform_link, f"{src}: the platform")
+    make(f"{assembly.platform_link}_float", f"{src}: the platform")
+    for i, (anchor, _) in enumerate(assembly.anchors):
+        make(anchor, f"{src}: platform.anchors[{i}]")
+        make(f"{anchor}_joint", f"{src}: platform.anchors[{i}]")
+    for i, leg in enumerate(assembly.legs):
+        make(leg.mount_link, f"{src}: legs[{i}].name (leg {leg.name})")
+        make(f"{leg.mount_link}_joint", f"{src}: legs[{i}].name (leg {leg.name})")
         for m in leg.modules:
-            if m.name in seen:
-                raise UserError(f"{where}: module name '{m.name}' used twice ({seen[m.name]} and {leg.name})")
-            seen[m.name] = leg.name
-        if leg.mount_link in seen:
-            raise UserError(f"{where}: name '{leg.mount_link}' used twice")
-        seen[leg.mount_link] = leg.name
+            for pattern in m.mtype.makes:
+                make(pattern.format(name=m.name), f"{m.key} (leg {leg.name}, {m.mtype.name} '{m.name}')")
+    return made
 
 
 def _mounts(spec, where: str):
@@ -254,11 +320,12 @@ def _mounts(spec, where: str):
     if isinstance(spec, list):
         return [_placement(m, f"{where}: mounts[{i}]") for i, m in enumerate(spec)]
     spec = _mapping(spec, f"{where}: mounts")
-    r = _number(spec.get("radius"), f"{where}: mounts.radius", positive=True)
-    h = _number(spec.get("height", 0.0), f"{where}: mounts.height")
-    angles = _numbers(spec.get("angles_deg"), None, f"{where}: mounts.angles_deg")
+    r = _size(spec.get("radius"), f"{where}: mounts.radius")
+    h = _position(spec.get("height", 0.0), f"{where}: mounts.height")
+    angles = _numbers(spec.get("angles_deg"), None, f"{where}: mounts.angles_deg", ANGLE_DEG_MAX)
     yaws = spec.get("yaw_deg")
-    yaws = [a + 180.0 for a in angles] if yaws is None else _numbers(yaws, len(angles), f"{where}: mounts.yaw_deg")
+    yaws = ([a + 180.0 for a in angles] if yaws is None
+            else _numbers(yaws, len(angles), f"{where}: mounts.yaw_deg", ANGLE_DEG_MAX))
     return [Placement((r * _cosd(a), r * _sind(a), h), (0.0, 0.0, _wrap(math.radians(y))))
             for a, y in zip(angles, yaws)]
 
@@ -266,48 +333,79 @@ def _mounts(spec, where: str):
 def _anchors(spec, where: str):
     """Platform anchor points p''_i: a list of [x, y, z] or polar {radius, angles_deg[, z]}."""
     if spec is None:
-        raise UserError(f"{where}: missing")
+        raise ConfigError(f"{where}: missing")
     if isinstance(spec, list):
-        return [tuple(_numbers(p, 3, f"{where}[{i}]")) for i, p in enumerate(spec)]
+        return [tuple(_numbers(p, 3, f"{where}[{i}]", POSITION_MAX)) for i, p in enumerate(spec)]
     spec = _mapping(spec, where)
-    r = _number(spec.get("radius"), f"{where}.radius", positive=True)
-    z = _number(spec.get("z", 0.0), f"{where}.z")
-    angles = _numbers(spec.get("angles_deg"), None, f"{where}.angles_deg")
+    r = _size(spec.get("radius"), f"{where}.radius")
+    z = _position(spec.get("z", 0.0), f"{where}.z")
+    angles = _numbers(spec.get("angles_deg"), None, f"{where}.angles_deg", ANGLE_DEG_MAX)
     return [(r * _cosd(a), r * _sind(a), z) for a in angles]
 
 
 def _placement(spec, where: str) -> Placement:
+    """``xyz`` (m) and ``rpy`` (rad) or ``rpy_deg`` of the mapping ``spec`` at key path ``where``."""
     spec = _mapping(spec, where)
-    xyz = _numbers(spec.get("xyz", [0, 0, 0]), 3, f"{where}: xyz")
+    xyz = _numbers(spec.get("xyz", [0, 0, 0]), 3, f"{where}.xyz", POSITION_MAX)
     if "rpy" in spec and "rpy_deg" in spec:
-        raise UserError(f"{where}: give 'rpy' (rad) or 'rpy_deg', not both")
+        raise ConfigError(f"{where}: give 'rpy' (rad) or 'rpy_deg', not both")
     if "rpy_deg" in spec:
-        rpy = [math.radians(a) for a in _numbers(spec["rpy_deg"], 3, f"{where}: rpy_deg")]
+        rpy = [math.radians(a) for a in _numbers(spec["rpy_deg"], 3, f"{where}.rpy_deg", ANGLE_DEG_MAX)]
     else:
-        rpy = _numbers(spec.get("rpy", [0, 0, 0]), 3, f"{where}: rpy")
+        rpy = _numbers(spec.get("rpy", [0, 0, 0]), 3, f"{where}.rpy", ANGLE_MAX)
     return Placement(tuple(xyz), tuple(rpy))
 
 
 def _mapping(value, where: str) -> dict:
     if not isinstance(value, dict):
-        raise UserError(f"{where}: expected a mapping, got {type(value).__name__}")
+        raise ConfigError(f"{where}: expected a mapping, got {type(value).__name__}")
     return value
 
 
-def _number(value, where: str, positive: bool = False) -> float:
+def _name(value, where: str) -> str:
+    """A name of the configuration: text matching :data:`NAME_PATTERN`, at most :data:`NAME_MAX` long."""
+    if not isinstance(value, str):
+        raise ConfigError(f"{where}: expected a name, got {value!r}")
+    if not value:
+        raise ConfigError(f"{where}: empty name")
+    if len(value) > NAME_MAX or not NAME_PATTERN.fullmatch(value):
+        shown = value if len(value) <= 40 else value[:37] + "..."
+        raise ConfigError(f"{where}: {shown!r} is not a valid name (a letter, then letters, digits "
+                          f"or _, at most {NAME_MAX} characters)")
+    return value
+
+
+def _number(value, where: str, low: float = -math.inf, high: float = math.inf, unit: str = "") -> float:
+    """A finite number in [low, high] (``unit`` for the message)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise UserError(f"{where}: expected a number, got {value!r}")
+        raise ConfigError(f"{where}: expected a number, got {value!r}")
     value = float(value)
-    if not math.isfinite(value) or (positive and value <= 0):
-        raise UserError(f"{where}: expected a {'positive ' if positive else ''}finite number, got {value!r}")
+    if not math.isfinite(value):
+        raise ConfigError(f"{where}: expected a finite number, got {value!r}")
+    if not low <= value <= high:
+        raise ConfigError(f"{where}: {value!r} is outside the accepted range [{low:g}, {high:g}]{unit}")
     return value
 
 
-def _numbers(value, n: int | None, where: str) -> list[float]:
-    if not isinstance(value, list) or (n is not None and len(value) != n) or not value:
+def _size(value, where: str) -> float:
+    """A size (length, radius, stroke, thickness) in [SIZE_MIN, SIZE_MAX] m."""
+    return _number(value, where, SIZE_MIN, SIZE_MAX, " m")
+
+
+def _position(value, where: str) -> float:
+    return _number(value, where, -POSITION_MAX, POSITION_MAX, " m")
+
+
+def _angle(value, where: str) -> float:
+    return _number(value, where, -ANGLE_MAX, ANGLE_MAX, " rad")
+
+
+def _numbers(value, n: int | None, where: str, bound: float) -> list[float]:
+    """A list of ``n`` (any number if None, at most 100) numbers each within +-``bound``."""
+    if not isinstance(value, list) or (n is not None and len(value) != n) or not value or len(value) > 100:
         size = f"{n} numbers" if n else "a list of numbers"
-        raise UserError(f"{where}: expected {size}, got {value!r}")
-    return [_number(v, where) for v in value]
+        raise ConfigError(f"{where}: expected {size}, got {value!r}"[:300])
+    return [_number(v, where, -bound, bound) for v in value]
 
 
 def _cosd(a: float) -> float:
@@ -326,42 +424,88 @@ def _wrap(a: float) -> float:
 
 # ---------------------------------------------------------------- writing
 
+XACRO_NS = "http://www.ros.org/wiki/xacro"
+#: ROS 2 package names (REP 144): lower-case letters, digits and _, starting with a letter.
+ROS_PACKAGE_PATTERN = re.compile(r"[a-z][a-z0-9_]{1,63}")
+MACROS_DIR = "urdf_modules"          # where a portable folder keeps its copy of the macros
+#: The xacro expression that reads ``calibration:=FILE`` (a file of corrected joint origins,
+#: see :mod:`modular_pkm.calibration_yaml`); without the argument it keeps the macros' default
+#: (no corrections). A relative FILE is found beside the top-level xacro file.
+CALIBRATION_EXPR = ("${xacro.load_yaml(xacro.arg('calibration'))['joint_origins'] "
+                    "if xacro.arg('calibration') else calibration}")
+
+
 def _f(x: float) -> str:
-    return repr(float(x))
+    return repr(float(x) + 0.0)
 
 
 def _vec(v) -> str:
     return " ".join(_f(x) for x in v)
 
 
-def to_xacro(assembly: Assembly, library: Path | None = None) -> str:
-    """The assembled robot as a ``.urdf.xacro`` document calling the library's macros."""
-    library = Path(library or modules.library_dir())
-    lines = [
-        '<?xml version="1.0"?>',
-        f"<!-- {GENERATED_MARK} from {assembly.source.name}: edit the configuration, not this file. -->",
-        f'<robot name="{assembly.name}" xmlns:xacro="http://www.ros.org/wiki/xacro">',
-    ]
-    lines += [f'  <xacro:include filename="{library / f}"/>' for f in modules.MACRO_FILES]
-    lines.append(f'  <xacro:base_plate name="{assembly.base_link}" radius="{_f(assembly.base_radius)}"/>')
+def xml_comment_text(text: str) -> str:
+    """``text`` made safe as the body of an XML comment: printable ASCII only, no ``--``
+    (ends a comment), no ``$``/``{`` (xacro syntax), no trailing ``-``."""
+    text = re.sub(r"[^A-Za-z0-9 _.,:;=+()/\[\]@*'>-]", "_", str(text))
+    text = re.sub(r"-{2,}", "-", text)
+    return " " + text.rstrip("-").strip() + " "
+
+
+def _xacro(tag: str) -> str:
+    return f"{{{XACRO_NS}}}{tag}"
+
+
+def xacro_tree(assembly: Assembly, include_dir: str = MACROS_DIR,
+               calibration_default: str = "") -> etree._ElementTree:
+    """The assembled robot as a xacro document (an lxml tree) calling the library's macros.
+
+    ``include_dir`` prefixes the macro file names (``urdf_modules`` beside the file,
+    or ``$(find PKG)/urdf/modules`` in a ROS package); ``calibration_default`` is the
+    default of the ``calibration`` argument. Every attribute is a validated name, a
+    number we format, or one of those two strings: no configuration text is evaluated.
+    """
+    from . import __version__
+
+    root = etree.Element("robot", nsmap={"xacro": XACRO_NS})
+    root.set("name", assembly.name)
+    doc = etree.ElementTree(root)
+    root.addprevious(etree.Comment(xml_comment_text(
+        f"{GENERATED_MARK} {__version__} from {assembly.source.name}: edit the configuration, not this "
+        "file. Expand it with: xacro robot.urdf.xacro [calibration:=C.calibration.yaml]")))
+
+    def call(macro: str, **attrs) -> None:
+        el = etree.SubElement(root, _xacro(macro))
+        for k, v in attrs.items():
+            el.set(k, v)
+
+    for f in modules.MACRO_FILES:
+        call("include", filename=f"{include_dir}/{f}")
+    # calibration:=FILE replaces the nominal origins of the joints it lists (after the
+    # includes, so it overrides common.xacro's empty default).
+    call("arg", name="calibration", default=calibration_default)
+    call("property", name="calibration", value=CALIBRATION_EXPR, lazy_eval="false")
+    call("base_plate", name=assembly.base_link, radius=_f(assembly.base_radius))
     for leg in assembly.legs:
-        lines.append(f"  <!-- {leg.name}: {' -> '.join(m.mtype.name for m in leg.modules)} -->")
-        lines.append(f'  <xacro:leg_mount name="{leg.mount_link}" parent="{assembly.base_link}" '
-                     f'xyz="{_vec(leg.mount.xyz)}" rpy="{_vec(leg.mount.rpy)}" '
-                     f'height="{_f(max(leg.mount.xyz[2], 0.01))}"/>')
+        root.append(etree.Comment(xml_comment_text(f"{leg.name}: " + " -> ".join(m.mtype.name for m in leg.modules))))
+        call("leg_mount", name=leg.mount_link, parent=assembly.base_link, xyz=_vec(leg.mount.xyz),
+             rpy=_vec(leg.mount.rpy), height=_f(max(leg.mount.xyz[2], 0.01)))
         for m in leg.modules:
-            attrs = [f'name="{m.name}"', f'parent="{m.parent}"',
-                     f'xyz="{_vec(m.placement.xyz)}"', f'rpy="{_vec(m.placement.rpy)}"']
+            attrs = {"name": m.name, "parent": m.parent, "xyz": _vec(m.placement.xyz),
+                     "rpy": _vec(m.placement.rpy)}
             if m.model is not None:
-                attrs.append(f'model="{m.model}"')
-            attrs += [f'{k}="{_f(v)}"' for k, v in m.params.items()]
-            lines.append(f"  <xacro:{m.mtype.name} {' '.join(attrs)}/>")
-    lines.append(f'  <xacro:platform name="{assembly.platform_link}" parent="{assembly.base_link}" '
-                 f'radius="{_f(assembly.platform_radius)}"/>')
+                attrs["model"] = m.model
+            attrs.update({k: _f(v) for k, v in m.params.items()})
+            call(m.mtype.name, **attrs)
+    call("platform", name=assembly.platform_link, parent=assembly.base_link, radius=_f(assembly.platform_radius))
     for name, p in assembly.anchors:
-        lines.append(f'  <xacro:platform_anchor name="{name}" parent="{assembly.platform_link}" xyz="{_vec(p)}"/>')
-    lines.append("</robot>")
-    return "\n".join(lines) + "\n"
+        call("platform_anchor", name=name, parent=assembly.platform_link, xyz=_vec(p))
+    return doc
+
+
+def to_xacro(assembly: Assembly, include_dir: str = MACROS_DIR, calibration_default: str = "") -> str:
+    """:func:`xacro_tree` as text (``robot.urdf.xacro``)."""
+    return etree.tostring(xacro_tree(assembly, include_dir, calibration_default), xml_declaration=True,
+                          encoding="UTF-8", pretty_print=True).decode("utf-8")
 
 
 def sidecar(assembly: Assembly) -> dict:
@@ -380,47 +524,210 @@ def sidecar(assembly: Assembly) -> dict:
     }
 
 
-def generate(config_path, out_dir, force: bool = False, stem: str = "robot",
-             library: Path | None = None) -> dict[str, Path]:
-    """Write ``OUT/robot.urdf.xacro``, ``OUT/robot.urdf`` and ``OUT/robot.yaml`` from a configuration.
+def _macro_copies(library: Path) -> dict[str, str]:
+    """The library's macro files and catalogue, each marked as a copy (file name -> text)."""
+    from . import __version__
 
-    Nothing is written if the configuration is bad or xacro fails. A file that
-    exists and was not written by modular-pkm is left alone unless ``force``;
-    the configuration file itself is never overwritten.
+    mark = f"{GENERATED_MARK} {__version__}: a copy of its module library file"
+    out = {}
+    for f in modules.MACRO_FILES:
+        text = (library / f).read_text()
+        decl_end = text.find("?>") + 2 if text.startswith("<?xml") else 0
+        out[f] = text[:decl_end] + f"\n<!-- {mark} {f} -->" + text[decl_end:]
+    out["catalogue.yaml"] = f"# {mark} catalogue.yaml\n" + (library / "catalogue.yaml").read_text()
+    return out
+
+
+def _package_xml(package: str, assembly: Assembly) -> str:
+    """A ROS 2 ``package.xml`` (format 3) for the description package ``package``."""
+    root = etree.Element("package", format="3")
+    root.addprevious(etree.Comment(xml_comment_text(f"{GENERATED_MARK} from {assembly.source.name}")))
+    for tag, text in [("name", package), ("version", "0.0.0"),
+                      ("description", f"Robot description (URDF, xacro, module macros) of the modular "
+                                      f"parallel robot {assembly.name}"),
+                      ("maintainer", "TODO"), ("license", "BSD-3-Clause"),
+                      ("buildtool_depend", "ament_cmake"), ("exec_depend", "xacro")]:
+        el = etree.SubElement(root, tag)
+        el.text = text
+        if tag == "maintainer":
+            el.set("email", "todo@example.com")
+    etree.SubElement(etree.SubElement(root, "export"), "build_type").text = "ament_cmake"
+    return etree.tostring(etree.ElementTree(root), xml_declaration=True, encoding="UTF-8",
+                          pretty_print=True).decode("utf-8")
+
+
+def _cmakelists(package: str) -> str:
+    return (f"# {GENERATED_MARK}: installs the description into share/{package}\n"
+            "cmake_minimum_required(VERSION 3.8)\n"
+            f"project({package} NONE)\n"
+            "find_package(ament_cmake REQUIRED)\n"
+            "install(DIRECTORY urdf config DESTINATION share/${PROJECT_NAME})\n"
+            "ament_package()\n")
+
+
+def description_layout(assembly: Assembly, library: Path, stem: str = "robot",
+                       ros_package: str | None = None) -> dict[str, str]:
+    """Every file of a self-contained description folder except the URDF (relative path -> text).
+
+    Plain: ``STEM.urdf.xacro`` with ``urdf_modules/*.xacro`` (+ catalogue) beside it and
+    the sidecar ``STEM.yaml``. ROS 2 package ``ros_package``: ``package.xml``,
+    ``CMakeLists.txt``, ``urdf/STEM.urdf.xacro`` (including ``$(find PKG)/urdf/modules/...``),
+    ``urdf/modules/``, ``urdf/STEM.yaml`` and ``config/calibration.yaml`` (no corrections:
+    the default ``calibration`` argument; replace it by a calibration to calibrate the package).
     """
-    from .urdf_io import write_text_atomic
+    from .calibration_yaml import calibration_yaml
+
+    macros = _macro_copies(library)
+    side = dump_sidecar(sidecar(assembly), assembly.source.name)
+    if ros_package is None:
+        files = {f"{stem}.urdf.xacro": to_xacro(assembly, MACROS_DIR), f"{stem}.yaml": side}
+        files.update({f"{MACROS_DIR}/{f}": t for f, t in macros.items()})
+        return files
+    if not ROS_PACKAGE_PATTERN.fullmatch(ros_package):
+        raise ConfigError(f"ROS package name {ros_package!r}: use lower-case letters, digits and _, "
+                          "starting with a letter (REP 144), 2 to 64 characters")
+    files = {"package.xml": _package_xml(ros_package, assembly), "CMakeLists.txt": _cmakelists(ros_package),
+             f"urdf/{stem}.urdf.xacro": to_xacro(assembly, f"$(find {ros_package})/urdf/modules",
+                                                 f"$(find {ros_package})/config/calibration.yaml"),
+             f"urdf/{stem}.yaml": side,
+             "config/calibration.yaml": calibration_yaml(assembly.name, {}, {"nominal": f"{stem}.urdf"})}
+    files.update({f"urdf/modules/{f}": t for f, t in macros.items()})
+    return files
+
+
+def generate(config_path, out_dir, force: bool = False, stem: str = "robot",
+             library: Path | None = None, ros_package: str | None = None) -> dict[str, Path]:
+    """Write a self-contained robot description folder OUT from a configuration.
+
+    ``OUT/robot.urdf``, its sidecar ``OUT/robot.yaml`` and ``OUT/robot.urdf.xacro``
+    with the macros it uses copied to ``OUT/urdf_modules/`` (relative includes), so
+    ``xacro robot.urdf.xacro`` in OUT, or in a copy of it anywhere, gives ``robot.urdf``
+    again, byte for byte. With ``ros_package`` OUT is a ROS 2 description package
+    instead (see :func:`description_layout`; the URDF is ``OUT/urdf/robot.urdf``).
+
+    The URDF is expanded and loaded (Pinocchio, sidecar) in a private temporary folder
+    first; the files are then written as a set: all of them or, on any error, none.
+    A file that exists and was not written by modular-pkm is left alone unless
+    ``force``; the configuration file itself is never overwritten. Returns the paths
+    (``urdf``, ``sidecar``, ``xacro``, ``macros``; ``package`` for a ROS package).
+    """
+    import tempfile
+
+    from .native_stderr import captured_native_stderr
+    from .robot import load_robot
 
     config_path = Path(config_path)
     assembly = load_config(config_path, library)
+    library = Path(library or modules.library_dir())
+    files = description_layout(assembly, library, stem, ros_package)
+    sub = "urdf/" if ros_package else ""
+    with tempfile.TemporaryDirectory(prefix="modular-pkm-generate-") as tmp:
+        tmp = Path(tmp)
+        staged = dict(files)
+        if ros_package:  # expand the same document with relative includes: no ROS needed here
+            staged[f"urdf/{stem}.urdf.xacro"] = to_xacro(assembly, "modules")
+        for rel, text in staged.items():
+            (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
+            (tmp / rel).write_text(text)
+        xacro_file = tmp / f"{sub}{stem}.urdf.xacro"
+        try:
+            urdf_text = _as_if_run_beside(modules.expand_xacro_file(xacro_file), xacro_file)
+        except UserError as exc:
+            raise ConfigError(f"{config_path}: xacro failed on the generated robot: "
+                              f"{str(exc).split('xacro failed: ', 1)[-1]}") from None
+        (tmp / f"{sub}{stem}.urdf").write_text(urdf_text)
+        try:
+            with captured_native_stderr():
+                load_robot(tmp / f"{sub}{stem}.urdf")
+        except UserError as exc:
+            raise ConfigError(f"{config_path}: the generated robot does not load: "
+                              f"{str(exc).replace(str(tmp) + '/', '')}") from None
+    files[f"{sub}{stem}.urdf"] = urdf_text
     out_dir = Path(out_dir)
-    paths = {"xacro": out_dir / f"{stem}.urdf.xacro", "urdf": out_dir / f"{stem}.urdf",
-             "sidecar": out_dir / f"{stem}.yaml"}
-    for p in paths.values():
-        if p.exists() and p.resolve() == config_path.resolve():
-            raise file_error(p, "is the input configuration; choose another output folder")
-        if p.exists() and not force and GENERATED_MARK not in p.read_text(errors="replace")[:600]:
-            raise file_error(p, "exists and was not written by modular-pkm (use --force to overwrite)")
-    if out_dir.exists() and not out_dir.is_dir():
-        raise file_error(out_dir, "is not a folder")
-
-    xacro_text = to_xacro(assembly, library)
-    # Expand in a scratch file first so a xacro failure writes nothing in OUT.
-    out_dir.mkdir(parents=True, exist_ok=True)
-    tmp = out_dir / f".{stem}.{os.getpid()}.urdf.xacro"
-    try:
-        tmp.write_text(xacro_text)
-        urdf_text = modules.expand_xacro_file(tmp)
-    finally:
-        tmp.unlink(missing_ok=True)
-    urdf_text = _mark_urdf(urdf_text, config_path.name)
-    write_text_atomic(paths["xacro"], xacro_text)
-    write_text_atomic(paths["urdf"], urdf_text)
-    write_text_atomic(paths["sidecar"], dump_sidecar(sidecar(assembly), config_path.name))
+    _write_all({out_dir / rel: text for rel, text in files.items()}, inputs=[config_path], force=force)
+    paths = {"xacro": out_dir / f"{sub}{stem}.urdf.xacro", "urdf": out_dir / f"{sub}{stem}.urdf",
+             "sidecar": out_dir / f"{sub}{stem}.yaml",
+             "macros": out_dir / ("urdf/modules" if ros_package else MACROS_DIR)}
+    if ros_package:
+        paths["package"] = out_dir / "package.xml"
     return paths
 
 
-def _mark_urdf(urdf_text: str, source: str) -> str:
-    """Put our 'generated' comment right after the XML declaration (xacro adds its own block)."""
-    decl_end = urdf_text.find("?>") + 2 if urdf_text.startswith("<?xml") else 0
-    return (urdf_text[:decl_end] + f"\n<!-- {GENERATED_MARK} from {source} -->"
-            + urdf_text[decl_end:])
+def _as_if_run_beside(urdf_text: str, xacro_file: Path) -> str:
+    """xacro's output names the input file in its banner; name it as ``xacro NAME`` run in
+    its own folder would, so the URDF does not depend on where it was expanded."""
+    line = " |    This document was autogenerated by xacro from %-30s | "
+    old = line % re.sub(r"-+", "-", str(xacro_file))
+    return urdf_text.replace(old, line % re.sub(r"-+", "-", xacro_file.name), 1)
+
+
+def _write_all(files: dict[Path, str], inputs=(), force: bool = False) -> None:
+    """Write ``files`` (path -> text) as a set: every file goes to a private temp file
+    (``mkstemp``: random name, ``O_EXCL``) beside its target first, and only when all are
+    written are they renamed into place. On an error nothing new is left behind.
+
+    Refuses (OutputError) an input file, a target that is not a regular file, and an
+    existing file modular-pkm did not write (unless ``force``).
+    """
+    import os
+    import tempfile
+
+    from .errors import OutputError
+
+    ins = [Path(p).resolve() for p in inputs]
+    for path in files:
+        if path.resolve() in ins:
+            raise file_error(path, "is an input (the configuration); choose another output folder", OutputError)
+        if path.is_symlink() or (path.exists() and not path.is_file()):
+            raise file_error(path, "exists and is not a regular file", OutputError)
+        if path.exists() and not force:
+            try:
+                head = path.read_text(errors="replace")[:600]
+            except OSError as exc:
+                raise file_error(path, f"cannot read: {exc.strerror}", OutputError) from None
+            if GENERATED_MARK not in head:
+                raise file_error(path, "exists and was not written by modular-pkm (use --force to overwrite)",
+                                 OutputError)
+    made: list[Path] = []
+    temps: dict[Path, str] = {}
+    try:
+        for path, text in files.items():
+            missing = [d for d in [path.parent, *path.parent.parents] if not d.exists()]
+            for d in reversed(missing):
+                d.mkdir()
+                made.append(d)
+            if not path.parent.is_dir():
+                raise file_error(path.parent, "is not a folder", OutputError)
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+            temps[path] = tmp
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                fh.write(text)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.chmod(tmp, 0o666 & ~_umask())
+        # The renames: only these can still fail, and practically only all of them at once.
+        for path, tmp in temps.items():
+            os.replace(tmp, path)
+    except BaseException as exc:
+        for tmp in temps.values():
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+        for d in reversed(made):
+            try:
+                d.rmdir()
+            except OSError:
+                pass
+        if isinstance(exc, OSError):
+            where = getattr(exc, "filename", None) or next(iter(files))
+            raise file_error(where, f"cannot write: {exc.strerror or exc}", OutputError) from None
+        raise
+
+
+def _umask() -> int:
+    import os
+
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask

@@ -799,16 +799,18 @@ class CalibrationResult:
             self._robot = load_robot(dst)
         return self._robot
 
-    def write(self, path, force: bool = False) -> Path:
+    def write(self, path, force: bool = False, measurements=None) -> Path:
         """Write the calibrated URDF + sidecar (only the affected origins change).
 
+        ``measurements``: the file the readings came from, named in the URDF's header.
         Refuses (UserError) when the calibration did not converge, unless ``force``.
         """
         from .robot import write_robot
         if not self.converged and not force:
             raise UserError(f"{path}: not written: the calibration did not converge ({self.report['reason']})")
+        of = f" of {Path(measurements).name}" if measurements else ""
         return write_robot(self.nominal, self.chains, self.anchor_points, path,
-                           note=f"calibrated from {self.report['n_poses_fit']} poses")
+                           note=f"calibrated from {self.report['n_poses_fit']} poses{of}")
 
     def write_report(self, path) -> Path:
         from .urdf_io import write_text_atomic

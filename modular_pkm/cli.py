@@ -41,22 +41,30 @@ def main():
 @main.command()
 @click.argument("config", type=click.Path(path_type=Path))
 @click.option("-o", "--out", "out_dir", required=True, type=click.Path(path_type=Path),
-              help="Output folder for robot.urdf, robot.yaml (sidecar) and robot.urdf.xacro.")
+              help="Output folder: robot.urdf, robot.yaml (sidecar), robot.urdf.xacro and the macros it "
+                   "uses (urdf_modules/), a self-contained description.")
+@click.option("--ros-package", "ros_package", default=None, metavar="NAME",
+              help="Make OUT a ROS 2 description package NAME instead (package.xml, urdf/, config/; "
+                   "the xacro includes $(find NAME)/urdf/modules/...).")
 @click.option("--force", is_flag=True, help="Overwrite files in OUT that modular-pkm did not write.")
 @user_errors
-def generate(config: Path, out_dir: Path, force: bool):
+def generate(config: Path, out_dir: Path, ros_package, force: bool):
     """Turn a module CONFIG (YAML) into OUT/robot.urdf plus its sidecar OUT/robot.yaml.
 
     CONFIG may also be the name of a shipped example (paper_rrrs, ...); see
-    `modular-pkm configs`.
+    `modular-pkm configs`. OUT also gets robot.urdf.xacro with copies of the
+    macros it uses, so `xacro robot.urdf.xacro` there (or in a copy of OUT)
+    gives robot.urdf again; `xacro robot.urdf.xacro calibration:=C.calibration.yaml`
+    gives the robot calibrated by `modular-pkm calibrate ... -o C.urdf`.
     """
     from .assembly import generate as _generate
     from .robot import load_robot
 
     config = resolve_config(config)
-    paths = _generate(config, out_dir, force=force)
+    paths = _generate(config, out_dir, force=force, ros_package=ros_package)
     robot = load_robot(paths["urdf"])
-    click.echo(f"wrote {paths['urdf']}, {paths['sidecar']} and {paths['xacro']}")
+    click.echo(f"wrote {paths['urdf']}, {paths['sidecar']}, {paths['xacro']} and {paths['macros']}/"
+               + (f" (ROS 2 package {ros_package}: {paths['package']})" if ros_package else ""))
     click.echo(robot_summary(robot))
 
 
@@ -231,7 +239,9 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     import warnings
 
     from .calibration import CalibrationWarning, calibrate as _calibrate
+    from .urdf_io import write_text_atomic
     from .figures import save_calibration_plot
+    from .calibration_yaml import calibration_file_text, calibration_path
     from .measurements import read_measurements
     from .robot import load_robot
     from .sidecar import sidecar_path
@@ -240,7 +250,8 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
         raise UserError(f"--max-iter must be at least 1, got {max_iter}")
     known_distances = _parse_known(known)
     _check_outputs(inputs=[urdf, sidecar_path(urdf), measurements],
-                   outputs=[out_urdf, sidecar_path(out_urdf), report_path] + ([plot_path] if plot_path else []))
+                   outputs=[out_urdf, sidecar_path(out_urdf), calibration_path(out_urdf), report_path]
+                   + ([plot_path] if plot_path else []))
     robot = load_robot(urdf)
     readings = read_measurements(measurements, robot)
     with warnings.catch_warnings(record=True) as caught:
@@ -257,9 +268,12 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     if not result.converged:
         click.echo(f"not converged ({rep['reason']}): wrote {report_path} only, no URDF", err=True)
         sys.exit(1)
-    result.write(out_urdf)
-    click.echo(f"wrote {out_urdf} (+ {sidecar_path(out_urdf).name}), {report_path}"
-               + (f", {plot_path}" if plot_path else ""))
+    result.write(out_urdf, measurements=measurements)
+    cal_text = calibration_file_text(urdf, out_urdf, robot.name, {"measurements": measurements,
+                                                                  "poses": rep["n_poses_fit"]})
+    write_text_atomic(calibration_path(out_urdf), cal_text)
+    click.echo(f"wrote {out_urdf} (+ {sidecar_path(out_urdf).name}, {calibration_path(out_urdf).name}), "
+               f"{report_path}" + (f", {plot_path}" if plot_path else ""))
 
 
 @main.command()
@@ -384,6 +398,7 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
     """Write a commented configuration CONFIG for a three-legged robot with LEGS legs."""
     import tempfile
 
+    from .assembly import robot_name_from_stem
     from .design import DEFAULT_AXES, LegDesign, config_text, design_config
     from .urdf_io import write_text_atomic
 
@@ -393,7 +408,8 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
     design = LegDesign(leg_type, axes or DEFAULT_AXES[leg_type])
     if config.exists() and not force:
         raise UserError(f"{config}: exists (use --force to overwrite)")
-    text = config_text(design_config(design, mount_radius, platform_radius, name=config.stem), design)
+    text = config_text(design_config(design, mount_radius, platform_radius, name=robot_name_from_stem(config.stem)),
+                       design)
     if check:
         from .assembly import generate as _generate
         from .design import assess

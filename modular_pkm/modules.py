@@ -18,9 +18,8 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
-import yaml
-
-from .errors import UserError, one_line
+from .errors import ConfigError, UserError, one_line
+from .safe_yaml import load_yaml_file
 
 
 def library_dir() -> Path:
@@ -39,14 +38,16 @@ def configs_dir() -> Path:
 
 @lru_cache(maxsize=None)
 def load_catalogue(path: str | None = None) -> dict:
-    """The module catalogue (dimensions, masses, limits) as a dict."""
+    """The module catalogue (dimensions, masses, limits) as a dict.
+
+    Read with the safe loader (no aliases, size limit); ConfigError if it is not
+    a mapping of module families.
+    """
     path = Path(path) if path else library_dir() / "catalogue.yaml"
-    try:
-        return yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise UserError(f"{path}: catalogue file not found") from None
-    except yaml.YAMLError as exc:
-        raise UserError(f"{path}: not valid YAML ({one_line(exc)})") from None
+    cat = load_yaml_file(path, ConfigError)
+    if not isinstance(cat, dict):
+        raise ConfigError(f"{path}: expected a YAML mapping of module families")
+    return cat
 
 
 @dataclass(frozen=True)
@@ -56,7 +57,8 @@ class ModuleType:
     ``joint`` is the URDF joint the module makes ('revolute', 'prismatic'), the
     pseudo-type 'spherical' for the ball (geometry plus a closure in the
     sidecar), or None for rigid connectors. ``output`` is the link the next
-    module attaches to, as a pattern on the instance name.
+    module attaches to, as a pattern on the instance name; ``makes`` every
+    URDF link and joint name the macro creates (checked unique before xacro runs).
     """
 
     name: str
@@ -69,6 +71,7 @@ class ModuleType:
     catalogue_section: str | None = None  # where `model` is looked up
     default_model: str | None = None
     doc: str = ""
+    makes: tuple[str, ...] = ()
     params: tuple[str, ...] = field(init=False, default=())
 
     def __post_init__(self):
@@ -81,31 +84,41 @@ MODULE_TYPES: dict[str, ModuleType] = {
         ModuleType("rotary_actuator", "actuators.xacro", "{name}_link", joint="revolute",
                    active_by_default=True, optional=("lower", "upper"),
                    catalogue_section="rotary_actuators", default_model="PR90",
+                   makes=("{name}_mount", "{name}_housing", "{name}", "{name}_link"),
                    doc="PowerCube-style rotary cube actuator (PR70, PR90, PR110)"),
         ModuleType("linear_actuator", "actuators.xacro", "{name}_link", joint="prismatic",
                    active_by_default=True, required=("stroke",),
                    catalogue_section="linear_actuators", default_model="PL80",
+                   makes=("{name}_mount", "{name}_rail", "{name}", "{name}_link"),
                    doc="linear actuator: rail along +z with a carriage, joint range [0, stroke]"),
         ModuleType("rotary_joint", "passive_joints.xacro", "{name}_link", joint="revolute",
                    optional=("lower", "upper"),
+                   makes=("{name}_mount", "{name}_housing", "{name}", "{name}_link"),
                    doc="passive rotary joint with angle sensor, coaxial with its connector"),
         ModuleType("pivot_joint", "passive_joints.xacro", "{name}_link", joint="revolute",
                    optional=("lower", "upper"),
+                   makes=("{name}_mount", "{name}_fork", "{name}", "{name}_link"),
                    doc="passive pivot (clevis) joint, axis across the connector"),
         ModuleType("spherical_joint", "passive_joints.xacro", "{name}", joint="spherical",
+                   makes=("{name}_mount", "{name}"),
                    doc="passive spherical joint; its centre frame is the leg end"),
         ModuleType("tube", "connectors.xacro", "{name}_end", required=("length",),
+                   makes=("{name}_mount", "{name}", "{name}_end_joint", "{name}_end"),
                    doc="straight tube of `length` m along +z"),
         ModuleType("elbow", "connectors.xacro", "{name}_end",
                    required=("length1", "length2", "angle"),
+                   makes=("{name}_mount", "{name}", "{name}_bend_joint", "{name}_bend", "{name}_end_joint", "{name}_end"),
                    doc="angle connector: Tz(length1) Rx(angle) Tz(length2)"),
         ModuleType("flange", "connectors.xacro", "{name}_end", optional=("thickness", "clock"),
+                   makes=("{name}_mount", "{name}", "{name}_end_joint", "{name}_end"),
                    doc="flange adapter: Tz(thickness) Rz(clock)"),
     ]
 }
 
 MACRO_FILES = ("common.xacro", "actuators.xacro", "passive_joints.xacro",
                "connectors.xacro", "base_platform.xacro")
+#: Names Pinocchio gives its own root joint and frame: no module may take them.
+RESERVED_NAMES = ("universe", "root_joint")
 
 
 def module_type(name: str, where: str) -> ModuleType:
@@ -114,7 +127,7 @@ def module_type(name: str, where: str) -> ModuleType:
         return MODULE_TYPES[name]
     except KeyError:
         known = ", ".join(sorted(MODULE_TYPES))
-        raise UserError(f"{where}: unknown module '{name}' (known: {known})") from None
+        raise ConfigError(f"{where}: unknown module '{name}' (known: {known})") from None
 
 
 def check_model(mtype: ModuleType, model: str | None, where: str, library: Path | None = None) -> str | None:
@@ -124,27 +137,29 @@ def check_model(mtype: ModuleType, model: str | None, where: str, library: Path 
     """
     if mtype.catalogue_section is None:
         if model is not None:
-            raise UserError(f"{where}: module '{mtype.name}' takes no 'model'")
+            raise ConfigError(f"{where}: module '{mtype.name}' takes no 'model'")
         return None
     model = mtype.default_model if model is None else str(model)
     catalogue = load_catalogue(str(Path(library) / "catalogue.yaml") if library else None)
     models = catalogue.get(mtype.catalogue_section) or {}
     if model not in models:
-        raise UserError(f"{where}: unknown {mtype.name} model '{model}' "
+        raise ConfigError(f"{where}: unknown {mtype.name} model '{model}' "
                         f"(catalogue has: {', '.join(models)})")
     return model
 
 
-def expand_xacro_file(path: Path) -> str:
+def expand_xacro_file(path: Path, args: dict | None = None) -> str:
     """Expand a ``.urdf.xacro`` file into URDF text with the ``xacro`` package.
 
     xacro resolves ``<xacro:include>`` relative to the file it processes, so
     the assembled robot is written to disk first and expanded from there.
+    ``args``: xacro arguments, as ``name:=value`` on xacro's command line
+    (e.g. ``{"calibration": "C.calibration.yaml"}``).
     """
     import xacro
 
     try:
-        doc = xacro.process_file(str(path))
+        doc = xacro.process_file(str(path), mappings=dict(args or {}))
     except xacro.XacroException as exc:
         raise UserError(f"{path}: xacro failed: {one_line(exc)}") from None
     except Exception as exc:  # xacro lets NameError etc. through for bad expressions
@@ -163,7 +178,7 @@ def library_with_catalogue(catalogue_path, dest: Path) -> Path:
     catalogue_path = Path(catalogue_path)
     cat = load_catalogue(str(catalogue_path))
     if not isinstance(cat, dict):
-        raise UserError(f"{catalogue_path}: expected a YAML mapping of module families")
+        raise ConfigError(f"{catalogue_path}: expected a YAML mapping of module families")
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     for f in MACRO_FILES:

@@ -20,6 +20,7 @@ import pinocchio as pin
 
 from . import poe
 from .errors import file_error, one_line
+from .native_stderr import captured_native_stderr
 from .sidecar import read_sidecar, sidecar_path
 from .urdf_io import read_urdf_text
 
@@ -114,7 +115,8 @@ def load_robot(urdf_path) -> Robot:
     side = read_sidecar(urdf_path)
     spath = sidecar_path(urdf_path)
     try:
-        model = pin.buildModelFromXML(urdf_text)
+        with captured_native_stderr():  # urdfdom's C++ error lines stay off the user's terminal
+            model = pin.buildModelFromXML(urdf_text)
     except (RuntimeError, ValueError) as exc:
         raise file_error(urdf_path, f"Pinocchio cannot read it ({one_line(exc)})") from None
 
@@ -261,8 +263,9 @@ def write_robot(robot: Robot, chains, anchor_points, dst_urdf, note: str = "") -
         origins[joint] = T
     if sidecar_path(dst_urdf).resolve() == sidecar_path(robot.urdf_path).resolve():
         raise file_error(dst_urdf, "is the input robot; choose another output path")
-    write_back(robot.urdf_path, dst_urdf, origins)
     source = f"{robot.urdf_path.name}" + (f" ({note})" if note else "")
+    write_back(robot.urdf_path, dst_urdf, origins, comment=f"{note} by modular-pkm (nominal: {robot.urdf_path.name}):"
+               f" joint origins of {', '.join(origins)} changed" if note else None)
     write_text_atomic(sidecar_path(dst_urdf), dump_sidecar(robot.sidecar, source))
     return dst_urdf
 

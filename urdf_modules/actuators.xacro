@@ -29,7 +29,7 @@
     <joint name="${name}" type="revolute">
       <parent link="${name}_housing"/>
       <child link="${name}_link"/>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <xacro:joint_origin joint="${name}"/>
       <axis xyz="0 0 1"/>
       <limit lower="${c['lower'] if lower == '' else lower}" upper="${c['upper'] if upper == '' else upper}"
              effort="${c['effort']}" velocity="${c['velocity']}"/>
@@ -76,7 +76,7 @@
     <joint name="${name}" type="prismatic">
       <parent link="${name}_rail"/>
       <child link="${name}_link"/>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <xacro:joint_origin joint="${name}"/>
       <axis xyz="0 0 1"/>
       <limit lower="0" upper="${stroke}" effort="${c['effort']}" velocity="${c['velocity']}"/>
     </joint>

@@ -77,7 +77,7 @@
     <joint name="${name}_joint" type="fixed">
       <parent link="${parent}"/>
       <child link="${name}"/>
-      <origin xyz="${xyz}" rpy="0 0 0"/>
+      <xacro:joint_origin joint="${name}_joint" xyz="${xyz}"/>
     </joint>
     <link name="${name}">
       <visual>

@@ -5,6 +5,22 @@
   <!-- Loaded at include time so the relative path resolves beside this file. -->
   <xacro:property name="catalogue" value="${xacro.load_yaml('catalogue.yaml')}" lazy_eval="false"/>
 
+  <!-- Calibration: corrected joint origins by joint name ({name: {xyz: [..], rpy: [..]}}, m and rad).
+       Empty here (the nominal robot); a generated robot.urdf.xacro sets it from its argument
+       calibration:=FILE (the joint_origins of a FILE written by `modular-pkm calibrate`). -->
+  <xacro:property name="calibration" value="${dict()}"/>
+
+  <!-- The <origin> of joint `joint`: its calibrated one if the calibration lists it, else xyz/rpy. -->
+  <xacro:macro name="joint_origin" params="joint xyz:='0 0 0' rpy:='0 0 0'">
+    <xacro:if value="${joint in calibration}">
+      <xacro:property name="o" value="${calibration[joint]}"/>
+      <origin xyz="${o['xyz'][0]} ${o['xyz'][1]} ${o['xyz'][2]}" rpy="${o['rpy'][0]} ${o['rpy'][1]} ${o['rpy'][2]}"/>
+    </xacro:if>
+    <xacro:unless value="${joint in calibration}">
+      <origin xyz="${xyz}" rpy="${rpy}"/>
+    </xacro:unless>
+  </xacro:macro>
+
   <!-- Solid box of mass m and edges x, y, z about its centre. -->
   <xacro:macro name="box_inertial" params="m x y z cx:=0 cy:=0 cz:=0">
     <inertial>

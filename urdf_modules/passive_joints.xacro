@@ -29,7 +29,7 @@
     <joint name="${name}" type="revolute">
       <parent link="${name}_housing"/>
       <child link="${name}_link"/>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <xacro:joint_origin joint="${name}"/>
       <axis xyz="0 0 1"/>
       <limit lower="${c['lower'] if lower == '' else lower}" upper="${c['upper'] if upper == '' else upper}"
              effort="0" velocity="10"/>
@@ -78,7 +78,7 @@
     <joint name="${name}" type="revolute">
       <parent link="${name}_fork"/>
       <child link="${name}_link"/>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <xacro:joint_origin joint="${name}"/>
       <axis xyz="0 0 1"/>
       <limit lower="${c['lower'] if lower == '' else lower}" upper="${c['upper'] if upper == '' else upper}"
              effort="0" velocity="10"/>
@@ -108,7 +108,7 @@
     <joint name="${name}_mount" type="fixed">
       <parent link="${parent}"/>
       <child link="${name}"/>
-      <origin xyz="${xyz}" rpy="${rpy}"/>
+      <xacro:joint_origin joint="${name}_mount" xyz="${xyz}" rpy="${rpy}"/>
     </joint>
     <link name="${name}">
       <visual>

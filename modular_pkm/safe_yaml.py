@@ -1,0 +1,171 @@
+"""One YAML loader for every file we read: configurations, the catalogue, sidecars.
+
+YAML files are untrusted input. :func:`load_yaml_file` reads one with PyYAML's
+safe loader (plain data only: no tags that build Python objects) and adds the
+limits a data file should have:
+
+* **bounded aliases** (``*name``): a "billion laughs" document of nested
+  aliases is a few lines that expand into gigabytes as soon as anything walks
+  it; a document whose aliases expand to more than :data:`MAX_NODES` values,
+  or nest deeper than :data:`MAX_DEPTH`, or refer to themselves, is refused
+  (``yaml.safe_dump`` writes aliases for shared lists, so they are allowed);
+* **no duplicate keys** in a mapping (PyYAML silently keeps the last one);
+* a **size limit** (:data:`MAX_BYTES`) and a nesting-depth limit;
+* only a **regular file** is opened (a FIFO would block forever, a folder or a
+  device is refused with one line).
+
+Every problem is a ``kind`` error (a :class:`~modular_pkm.errors.UserError`
+subclass) whose one-line message names the file and, where PyYAML knows it,
+the line.
+"""
+from __future__ import annotations
+
+import os
+import stat
+from pathlib import Path
+
+import yaml
+
+from .errors import UserError, file_error
+
+#: Largest YAML file we read (bytes). Our configurations are a few kB.
+MAX_BYTES = 1_000_000
+#: Deepest nesting of lists/mappings accepted, aliases expanded (our files use 4 or 5 levels).
+MAX_DEPTH = 50
+#: Most values (scalars, lists, mappings) a document may hold with its aliases expanded.
+MAX_NODES = 100_000
+
+
+class _Refused(yaml.YAMLError):
+    """A YAML construct we refuse; ``problem`` says which and where."""
+
+    def __init__(self, problem: str, mark=None):
+        super().__init__(problem)
+        self.problem = problem
+        self.problem_mark = mark
+
+
+class DataLoader(yaml.SafeLoader):
+    """:class:`yaml.SafeLoader` with bounded aliases, no duplicate keys and a depth limit."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent, index):
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                raise _Refused(f"nested deeper than {MAX_DEPTH} levels", self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def compose_document(self):
+        node = super().compose_document()
+        _check_expansion(node)
+        return node
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            try:
+                duplicate = key in seen
+            except TypeError:  # an unhashable key: let PyYAML say so
+                break
+            if duplicate:
+                raise _Refused(f"duplicate key {key!r}", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+def _check_expansion(root) -> None:
+    """Refuse a node graph whose aliases expand to more than MAX_NODES values, nest
+    deeper than MAX_DEPTH or loop (iterative: an alias chain must not exhaust the stack)."""
+    if root is None:
+        return
+    size: dict[int, int] = {}
+    depth: dict[int, int] = {}
+    open_: set[int] = set()
+    stack = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        children = _children(node)
+        if done:
+            open_.discard(key)
+            size[key] = 1 + sum(size[id(c)] for c in children)
+            depth[key] = 1 + max((depth[id(c)] for c in children), default=0)
+            if size[key] > MAX_NODES:
+                raise _Refused(f"its aliases expand to more than {MAX_NODES} values "
+                               "(a 'billion laughs' document?)", node.start_mark)
+            if depth[key] > MAX_DEPTH:
+                raise _Refused(f"nested deeper than {MAX_DEPTH} levels (aliases expanded)", node.start_mark)
+            continue
+        if key in size:
+            continue
+        if key in open_:
+            raise _Refused("an alias refers to the list or mapping that contains it", node.start_mark)
+        open_.add(key)
+        stack.append((node, True))
+        stack.extend((c, False) for c in children if id(c) not in size)
+
+
+def _children(node) -> list:
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    if isinstance(node, yaml.MappingNode):
+        return [x for pair in node.value for x in pair]
+    return []
+
+
+def load_yaml_text(text: str, label, kind: type = UserError):
+    """Parse YAML ``text`` (from ``label``, for messages) with :class:`DataLoader`."""
+    if len(text) > MAX_BYTES:
+        raise file_error(label, f"larger than {MAX_BYTES} bytes", kind)
+    try:
+        return yaml.load(text, Loader=DataLoader)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark is not None else ""
+        what = getattr(exc, "problem", None) if isinstance(exc, _Refused) else None
+        raise file_error(label, f"{what}{at}" if what else f"not valid YAML{at}", kind) from None
+    except RecursionError:
+        raise file_error(label, f"nested deeper than {MAX_DEPTH} levels", kind) from None
+
+
+def read_text_file(path, kind: type = UserError, limit: int = MAX_BYTES) -> str:
+    """The UTF-8 text of the regular file ``path`` (at most ``limit`` bytes), never blocking."""
+    path = Path(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise file_error(path, "file not found", kind) from None
+    except OSError as exc:
+        raise file_error(path, f"cannot read: {exc.strerror or exc}", kind) from None
+    if stat.S_ISDIR(st.st_mode):
+        raise file_error(path, "is a folder, not a file", kind)
+    if not stat.S_ISREG(st.st_mode):
+        raise file_error(path, "is not a regular file (a FIFO, socket or device)", kind)
+    if st.st_size > limit:
+        raise file_error(path, f"larger than {limit} bytes", kind)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+        with os.fdopen(fd, "rb") as fh:
+            data = fh.read(limit + 1)
+    except OSError as exc:
+        raise file_error(path, f"cannot read: {exc.strerror or exc}", kind) from None
+    if len(data) > limit:
+        raise file_error(path, f"larger than {limit} bytes", kind)
+    if b"\0" in data:
+        raise file_error(path, "is a binary file, not YAML text", kind)
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise file_error(path, f"is not UTF-8 text (byte {exc.start})", kind) from None
+
+
+def load_yaml_file(path, kind: type = UserError):
+    """Read and parse the YAML file ``path`` (see the module docstring for what is refused)."""
+    return load_yaml_text(read_text_file(path, kind), path, kind)
