@@ -664,7 +664,8 @@ def _as_if_run_beside(urdf_text: str, xacro_file: Path) -> str:
 def _write_all(files: dict[Path, str], inputs=(), force: bool = False) -> None:
     """Write ``files`` (path -> text) as a set: every file goes to a private temp file
     (``mkstemp``: random name, ``O_EXCL``) beside its target first, and only when all are
-    written are they renamed into place. On an error nothing new is left behind.
+    written are they renamed into place (a file they replace is put back if a later rename
+    fails). On an error nothing new is left behind.
 
     Refuses (OutputError) an input file, a target that is not a regular file, and an
     existing file modular-pkm did not write (unless ``force``).
@@ -690,8 +691,11 @@ def _write_all(files: dict[Path, str], inputs=(), force: bool = False) -> None:
                                  OutputError)
     made: list[Path] = []
     temps: dict[Path, str] = {}
+    placed: list[tuple[Path, str | None]] = []
+    current = next(iter(files))
     try:
         for path, text in files.items():
+            current = path
             missing = [d for d in [path.parent, *path.parent.parents] if not d.exists()]
             for d in reversed(missing):
                 d.mkdir()
@@ -705,10 +709,27 @@ def _write_all(files: dict[Path, str], inputs=(), force: bool = False) -> None:
                 fh.flush()
                 os.fsync(fh.fileno())
             os.chmod(tmp, 0o666 & ~_umask())
-        # The renames: only these can still fail, and practically only all of them at once.
-        for path, tmp in temps.items():
-            os.replace(tmp, path)
+        for path, tmp in temps.items():  # the old file is kept (hard link) until all are in place
+            current = path
+            backup = f"{tmp}.old"
+            try:
+                os.link(path, backup)
+            except FileNotFoundError:
+                backup = None
+            try:
+                os.replace(tmp, path)
+            except OSError:
+                if backup:
+                    os.unlink(backup)
+                raise
+            placed.append((path, backup))
     except BaseException as exc:
+        for path, backup in reversed(placed):
+            try:
+                os.replace(backup, path) if backup else os.unlink(path)
+            except OSError:
+                pass
+        placed = []
         for tmp in temps.values():
             try:
                 os.unlink(tmp)
@@ -720,9 +741,15 @@ def _write_all(files: dict[Path, str], inputs=(), force: bool = False) -> None:
             except OSError:
                 pass
         if isinstance(exc, OSError):
-            where = getattr(exc, "filename", None) or next(iter(files))
-            raise file_error(where, f"cannot write: {exc.strerror or exc}", OutputError) from None
+            raise file_error(current, f"cannot write: {exc.strerror or exc}", OutputError) from None
         raise
+    finally:
+        for _, backup in placed:
+            if backup:
+                try:
+                    os.unlink(backup)
+                except OSError:
+                    pass
 
 
 def _umask() -> int:

@@ -115,10 +115,14 @@ def load_robot(urdf_path) -> Robot:
     side = read_sidecar(urdf_path)
     spath = sidecar_path(urdf_path)
     try:
-        with captured_native_stderr():  # urdfdom's C++ error lines stay off the user's terminal
+        with captured_native_stderr() as cpp_lines:  # urdfdom's C++ lines stay off the user's terminal
             model = pin.buildModelFromXML(urdf_text)
     except (RuntimeError, ValueError) as exc:
         raise file_error(urdf_path, f"Pinocchio cannot read it ({one_line(exc)})") from None
+    errors = [ln.strip() for ln in cpp_lines if ln.strip().startswith("Error:")]
+    if errors:  # urdfdom skips what it cannot parse (an inertia, a limit) and says so only there
+        raise file_error(urdf_path, f"urdfdom cannot read it: {one_line(errors[0][6:])}"
+                         + (f" (and {len(errors) - 1} more errors)" if len(errors) > 1 else ""))
 
     plat_link = side["platform"]["link"]
     plat_frame = _frame_id(model, plat_link, spath)
