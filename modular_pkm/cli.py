@@ -239,12 +239,12 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     import warnings
 
     from .calibration import CalibrationWarning, calibrate as _calibrate
-    from .urdf_io import write_text_atomic
-    from .figures import save_calibration_plot
     from .calibration_yaml import calibration_file_text, calibration_path
+    from .figures import save_calibration_plot
     from .measurements import read_measurements
     from .robot import load_robot
     from .sidecar import sidecar_path
+    from .urdf_io import write_text_atomic
 
     if max_iter < 1:
         raise UserError(f"--max-iter must be at least 1, got {max_iter}")
