@@ -83,7 +83,7 @@ def main(argv=None) -> int:
 
     M50 = readings[:50]
     Qs = [M50[:, sl] for sl in robot.joint_slices]
-    gauge = cal._choose_gauge(chains, Qs, a0, {})
+    gauge = cal.choose_gauge(chains, Qs, a0, {})
     t_fit, fit = median_time(lambda: cal.fit_chains(chains, a0, Qs, gauge), args.repeat)
     t_api, res = median_time(lambda: cal.calibrate(robot, M50), args.repeat)
     t_lm, (rms_lm, nfev) = median_time(lambda: baseline_lm(chains, a0, Qs), max(1, args.repeat // 3))

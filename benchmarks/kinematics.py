@@ -44,8 +44,8 @@ def main():
         T0, J0 = K.home_pose(robot)
         poses, joints = K.sample_poses(robot, args.poses, seed=0, home=(T0, J0))
         m = len(poses)
-        P = K._anchors_in_base(robot, poses)
-        act, _, _ = K._index_sets(robot)
+        P = K.anchors_in_base(robot, poses)
+        act, _, _ = K.index_sets(robot)
 
         def ik():
             return [K.leg_ik_batch(robot, i, P[:, i], joints[:, sl]) for i, sl in enumerate(robot.joint_slices)]

@@ -269,7 +269,7 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
 def validate(urdf: Path, measurements: Path):
     """Predict each pose's passive joints from its active ones (forward displacement of URDF)
     and compare with MEASUREMENTS: a gauge-free measure of how good a model is."""
-    from .calibration import validate as _validate
+    from .validation import validate as _validate
     from .measurements import read_measurements
     from .robot import load_robot
 
@@ -333,7 +333,8 @@ def calibration_summary(rep: dict) -> str:
 
 def _demo_calibration(robot, out_dir: Path) -> None:
     """Demo steps 2-4: the seed paper's section 5 (Table I errors, 50 poses + 10 held out)."""
-    from .calibration import calibrate as _calibrate, validate as _validate
+    from .calibration import calibrate as _calibrate
+    from .validation import validate as _validate
     from .figures import save_calibration_plot
     from .measurements import write_measurements
     from .simulation import simulate as _simulate

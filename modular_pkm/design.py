@@ -275,14 +275,14 @@ def workspace_estimate(robot, home, n: int = 200, seed: int = 0) -> dict:
     """Fraction of platform poses, uniform in the :data:`WORKSPACE_BOX` around home, that every
     leg reaches within its limits; and the reachable range along each base axis and about each
     platform axis, walking out from home (5 mm / 1 deg steps, up to the box)."""
-    from .kinematics import platform_ik_batch, _rotvec_to_matrix
+    from .kinematics import platform_ik_batch, rotvec_to_matrix
 
     T0, J0 = home
     dmax, rmax = WORKSPACE_BOX
     rng = np.random.default_rng(seed)
     T = np.broadcast_to(T0, (n, 4, 4)).copy()
     T[:, :3, 3] += rng.uniform(-dmax, dmax, (n, 3))
-    T[:, :3, :3] = T0[:3, :3] @ _rotvec_to_matrix(rng.uniform(-1, 1, (n, 3)) * math.radians(rmax))
+    T[:, :3, :3] = T0[:3, :3] @ rotvec_to_matrix(rng.uniform(-1, 1, (n, 3)) * math.radians(rmax))
     _, ok = platform_ik_batch(robot, T, J0)
 
     def walk(make):
@@ -306,7 +306,7 @@ def workspace_estimate(robot, home, n: int = 200, seed: int = 0) -> dict:
             P = T0.copy()
             v = np.zeros(3)
             v[k] = s * math.radians(rmax)
-            P[:3, :3] = T0[:3, :3] @ _rotvec_to_matrix(v[None])[0]
+            P[:3, :3] = T0[:3, :3] @ rotvec_to_matrix(v[None])[0]
             return P
 
         lo, hi = walk(shift)

@@ -160,7 +160,7 @@ def simulate(robot, n_poses: int, seed: int = 0, noise: float = 0.0, errors: str
         raise UserError(f"{truth_path}: is the input robot; choose another truth path")
     rng = np.random.default_rng(seed)
     home = kin.home_pose(robot)
-    act, pas, _ = kin._index_sets(robot)
+    act, pas, _ = kin.index_sets(robot)
     if progress is None:
         progress = n_poses > 2000 and sys.stderr.isatty()
     bar = _progress(n_poses, progress)

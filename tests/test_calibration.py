@@ -213,7 +213,7 @@ def test_prismatic_robot_observes_scale(generated):
     M = np.tile(PRRS_HOME, 3)[None, :] + rng.uniform(-0.1, 0.1, (30, 9))
     Qs = [M[:, sl] for sl in robot.joint_slices]
     assert cal.scale_visibility(chains, Qs) > 1e-3
-    g = cal._choose_gauge(chains, Qs, anchor_distances(robot), {})
+    g = cal.choose_gauge(chains, Qs, anchor_distances(robot), {})
     assert g.kind == "none" and g.scale_observable
 
 

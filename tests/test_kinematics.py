@@ -33,12 +33,12 @@ def samples(robot):
 
 
 def _active(robot, joints):
-    act, _, _ = K._index_sets(robot)
+    act, _, _ = K.index_sets(robot)
     return np.asarray(joints)[..., act]
 
 
 def _passive(robot, joints):
-    _, pas, _ = K._index_sets(robot)
+    _, pas, _ = K.index_sets(robot)
     return np.asarray(joints)[..., pas]
 
 
@@ -82,7 +82,7 @@ def test_leg_jacobian_matches_pinocchio_constraint_jacobian(robot, samples):
 
 def test_distance_jacobian_matches_finite_differences(robot, samples):
     _, joints = samples
-    _, pas, _ = K._index_sets(robot)
+    _, pas, _ = K.index_sets(robot)
     h = 1e-6
     for x in joints[:5]:
         a, Jf, _, _ = K.distance_jacobian(robot, x)
@@ -107,7 +107,7 @@ def test_actuation_jacobian_matches_forward_displacement_differences(robot, samp
     """K maps active rates to the platform twist: compare with central differences of
     the numerical forward displacement, and check Pinocchio's closures J_c v = 0."""
     poses, joints = samples
-    act, pas, _ = K._index_sets(robot)
+    act, pas, _ = K.index_sets(robot)
     x = joints[3]
     Kj = K.actuation_jacobian(robot, x, poses[3])[0]
     h = 1e-5
@@ -150,7 +150,7 @@ def test_actuation_jacobian_matches_forward_displacement_differences(robot, samp
 
 def test_ik_branches_reach_the_point_within_limits(robot, samples):
     poses, joints = samples
-    P = K._anchors_in_base(robot, poses[:10])
+    P = K.anchors_in_base(robot, poses[:10])
     for i in range(len(robot.legs)):
         lo, hi = K.leg_limits(robot, i)
         for k in range(10):
@@ -165,9 +165,9 @@ def test_ik_branches_reach_the_point_within_limits(robot, samples):
 def test_closed_form_agrees_with_damped_least_squares(paper_robot):
     robot = paper_robot
     poses, joints = K.sample_poses(robot, 40, seed=3, translation=0.08, rotation_deg=10)
-    P = K._anchors_in_base(robot, poses)
+    P = K.anchors_in_base(robot, poses)
     for i, sl in enumerate(robot.joint_slices):
-        assert K._closed_form_geometry(robot.legs[i].chain)[0] == "A"   # axes 1 and 2 meet
+        assert K.closed_form_geometry(robot.legs[i].chain)[0] == "A"   # axes 1 and 2 meet
         Qc, okc = K.leg_ik_batch(robot, i, P[:, i], joints[:, sl], method="closed")
         Qd, okd = K.leg_ik_batch(robot, i, P[:, i], joints[:, sl] + 0.05, method="dls")
         assert okc.all() and okd.all()
@@ -222,12 +222,12 @@ def test_sensor_forward_displacement(robot, samples):
     T, res = K.sensor_forward_displacement(robot, joints[0])
     assert np.allclose(T, poses[0], atol=1e-12) and res < 1e-12
     bad = joints[0].copy()
-    _, pas, _ = K._index_sets(robot)
+    _, pas, _ = K.index_sets(robot)
     bad[pas[0]] += 0.01
     T2, res2 = K.sensor_forward_displacement(robot, bad)
     assert res2 > 1e-4
     # the fit is the least-squares one: no nearby pose does better
-    P = K._leg_ends(robot, bad[None])[0]
+    P = K.leg_ends(robot, bad[None])[0]
     def cost(T):
         return np.sum((robot.anchor_points @ T[:3, :3].T + T[:3, 3] - P) ** 2)
     for k in range(6):
@@ -249,7 +249,7 @@ def test_forward_displacement_detects_the_folded_self_motion(paper_robot):
 
 def test_forward_displacement_reports_another_branch(paper_robot):
     T, J = K.home_pose(paper_robot)
-    P = K._anchors_in_base(paper_robot, T[None])[0]
+    P = K.anchors_in_base(paper_robot, T[None])[0]
     other = [b for b in K.leg_ik(paper_robot, 0, P[0]).branches if np.max(np.abs(b - J[:3])) > 0.1]
     assert other
     guess = J.copy()
@@ -276,7 +276,7 @@ def test_home_pose_of_the_paper_robot(paper_robot):
     assert np.allclose(q3, q3[0]) and 0.1 < q3[0] < 0.6       # well away from pi/2 (folded)
     assert K.actuation_condition(paper_robot, J) < 3.0
     # the yaw-0 level pose at the same height is a direct singularity
-    T0 = K._level_pose(paper_robot, T[2, 3])[0]
+    T0 = K.level_pose(paper_robot, T[2, 3])[0]
     J0, ok = K.platform_ik_batch(paper_robot, T0[None], J)
     assert ok[0] and not np.isfinite(K.actuation_condition(paper_robot, J0[0]))
 

@@ -107,7 +107,7 @@ def test_simulated_csv_is_consistent_with_the_truth(paper_robot, tmp_path):
     assert np.array_equal(back, readings)                  # full precision
     actual = load_robot(truth)
     assert actual.joint_names == paper_robot.joint_names
-    act, pas, _ = K._index_sets(actual)
+    act, pas, _ = K.index_sets(actual)
     # start from the nominal home: the branch the readings were made on (the truth's own
     # home may be its mirror image, yaw -40 deg instead of +40 deg)
     J, T, ok = K.forward_displacement_batch(actual, back[:, act], K.home_pose(paper_robot)[1])
@@ -124,7 +124,7 @@ def test_errors_none_reproduces_the_nominal_passive_joints(paper_robot, tmp_path
     readings, info = simulate(paper_robot, 15, seed=2, errors="none")
     J, ok = K.platform_ik_batch(paper_robot, info["nominal_poses"])
     assert ok.all()
-    _, pas, _ = K._index_sets(paper_robot)
+    _, pas, _ = K.index_sets(paper_robot)
     assert np.max(np.abs(readings[:, pas] - J[:, pas])) < 1e-9
     _, res = K.sensor_forward_displacement_batch(paper_robot, readings)
     assert np.all(res < 1e-12)
@@ -141,7 +141,7 @@ def test_simulate_prismatic_robot(generated, tmp_path):
     robot = load_robot(generated("prrs"))
     readings, info = simulate(robot, 10, seed=0, truth_path=tmp_path / "t.urdf")
     actual = load_robot(tmp_path / "t.urdf")
-    act, pas, _ = K._index_sets(actual)
+    act, pas, _ = K.index_sets(actual)
     J, _, ok = K.forward_displacement_batch(actual, readings[:, act], info["nominal_joints"])
     assert ok.all() and np.max(np.abs(J[:, pas] - readings[:, pas])) < 1e-9
 

@@ -244,9 +244,9 @@ def test_compare_ghost_and_discrepancy(paper_robot, ghost_urdf, anim_view):
     cols = [paper_robot.joint_names.index(n) for n in paper_robot.active_names]
     Jg, _, okg = forward_displacement_batch(ghost, view.joints[:, cols], view.joints)
     assert okg.all()
-    from modular_pkm.kinematics import _leg_ends
+    from modular_pkm.kinematics import leg_ends
 
-    expected = np.linalg.norm(_leg_ends(paper_robot, view.joints) - _leg_ends(ghost, Jg), axis=2)
+    expected = np.linalg.norm(leg_ends(paper_robot, view.joints) - leg_ends(ghost, Jg), axis=2)
     np.testing.assert_allclose(view.discrepancy, expected, atol=1e-9)
     commands = viz.decode_static_commands(path.read_text())
     ghost_objects = [c for c in commands if c["type"] == "set_object" and c["path"].startswith("/meshcat/compare/links/")]

@@ -1,0 +1,92 @@
+"""Self-calibration from leg-end distance errors (seed paper, section 4).
+
+Yang, Chen, Lim, Yeo, "Self-calibration of three-legged modular reconfigurable
+parallel robots based on leg-end distance errors".  Every joint of every leg
+is read (the passive ones too), so each pose gives the leg ends ``p_i`` by the
+local POE forward kinematics of the legs alone (eq. 8/12) and three leg-end
+distances that must equal the platform's anchor distances ``a_12, a_23, a_31``.
+
+Error model (section 4.2-4.3, :mod:`.model`):
+
+* per leg, each initial pose ``T_{j-1,j}(0)`` is corrected on the left by a
+  twist ``dt_j = (dv, dw)`` expressed in frame ``j-1``:
+  ``T_new = exp(dt_j^) T_old`` (eq. 14, 30), and the leg-end point by ``dp'``
+  (frame ``n``): 6n+3 parameters per leg (21 for the paper's 3-joint legs);
+* the leg-end Jacobian ``dp_i = J_i dt_i`` (eq. 19);
+* the distance rows ``da_ik = u_ik^T (J_k dt_k - J_i dt_i)`` (eq. 21-23);
+* the "modified" model with the anchor distances unknown: ``y = [J  -I] x``
+  (eq. 27), 66 parameters for three 3-joint legs, stacked over poses (eq. 28)
+  and solved by SVD (eq. 29, :mod:`.identification`), iterated with the update
+  of eq. (30) (:mod:`.fit`); the fit is measured by the RMS leg-end distance
+  error of eq. (31).
+
+What this package adds to the paper:
+
+* **Identifiability.**  The stacked matrix is rank deficient (24 exact null
+  directions for the paper robot: the pose of the whole robot, and per joint a
+  rotation about and a slide along its axis that the next frame absorbs).  The
+  step is the minimum-norm solution in the identified subspace (truncated
+  SVD, relative tolerance :data:`RANK_RTOL`), and the report (:mod:`.report`)
+  gives the rank, the singular values, the condition number and the
+  observability index O1.
+* **Gauge.**  With every joint reading an angle, scaling every translation and
+  every distance by the same factor leaves all distance errors zero: an exact
+  null direction at a fitted model, weakly visible at a wrong one (rank 42 at
+  the nominal paper robot, 41 at the calibrated one).  Unpinned, the iteration
+  drifts along it (the paper's Table II shrinks the platform by 3.6 mm).  We pin it
+  by user-given anchor distances or, by default, by holding the perimeter
+  ``a_12 + a_23 + a_31`` at its nominal value: a linear equality constraint on
+  every step, solved in the constraint's null space.  A robot with a linear
+  axis measures length; then the scale is observable and is left free.
+* **Damping.**  A step that makes the RMS worse is halved until it does not.
+
+:func:`calibrate` (:mod:`.procedure`) runs it all on a loaded robot.
+Validation of a robot against readings is :mod:`modular_pkm.validation`.
+Units are SI: m and rad.  All per-pose work is vectorised in numpy.
+"""
+from .fit import (DEFAULT_MAX_ITER, MAX_HALVINGS, RMS_FLOOR, RMS_RTOL, STEP_TOL, FitResult, fit_chains,
+                  frame_corrections, place_anchors, single_threaded_blas)
+from .identification import (RANK_RTOL, SCALE_VISIBILITY_TOL, Gauge, Step, choose_gauge, column_scale,
+                             constrained_tsvd, constraint_basis, gauge_constraints, identifiability, qr_reduce,
+                             structural_rank)
+from .model import (ParameterLayout, apply_correction, distance_jacobian, distance_pairs, identification_matrix,
+                    leg_end_distances, leg_end_jacobian, leg_end_points, pair_names, position_transition,
+                    rms_distance_error, scale_direction, scale_visibility)
+from .procedure import CalibrationResult, calibrate
+from .readings import CalibrationWarning, check_measurements
+
+__all__ = [
+    "RANK_RTOL", "SCALE_VISIBILITY_TOL", "DEFAULT_MAX_ITER", "STEP_TOL", "RMS_RTOL", "RMS_FLOOR", "MAX_HALVINGS",
+    "CalibrationWarning",
+    "ParameterLayout",
+    "pair_names",
+    "position_transition",
+    "leg_end_jacobian",
+    "leg_end_points",
+    "distance_pairs",
+    "leg_end_distances",
+    "distance_jacobian",
+    "identification_matrix",
+    "apply_correction",
+    "rms_distance_error",
+    "scale_direction",
+    "scale_visibility",
+    "gauge_constraints",
+    "choose_gauge",
+    "column_scale",
+    "qr_reduce",
+    "constraint_basis",
+    "constrained_tsvd",
+    "identifiability",
+    "structural_rank",
+    "single_threaded_blas",
+    "fit_chains",
+    "place_anchors",
+    "frame_corrections",
+    "check_measurements",
+    "calibrate",
+    "CalibrationResult",
+    "FitResult",
+    "Gauge",
+    "Step",
+]

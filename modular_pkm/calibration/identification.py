@@ -1,0 +1,222 @@
+"""Identifiability and the gauge: the rank-revealing, constrained least-squares step.
+
+The stacked matrix of eq. (28) is rank deficient; the step is the minimum-norm
+solution in the identified subspace (truncated SVD, :data:`RANK_RTOL`), subject
+to the gauge that pins the scale (the perimeter, known distances, or nothing
+when a linear axis measures length).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+import scipy.linalg
+
+from .model import ParameterLayout, identification_matrix, scale_visibility
+
+#: Relative rank tolerance: a singular value counts when s > RANK_RTOL * s_max.
+#: The exact null directions of the stacked matrix sit at round-off,
+#: ~ max(shape) * eps * s_max ~ 1e-13 s_max; the weakest identifiable direction
+#: of the paper robot is ~1e-3 s_max.  1e-9 sits in that gap with four orders
+#: of margin on either side, and a scale direction that is visible only
+#: through a residual below ~1e-9 m of distance error counts as null.
+RANK_RTOL = 1e-9
+
+#: Scale counts as observable when scaling all translations changes the
+#: distances by more than this fraction of the change a pure scaling gives
+#: (exactly 0 up to round-off when every joint is revolute).
+SCALE_VISIBILITY_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class Gauge:
+    """What pins the scale: ``'perimeter'`` (a_12 + a_23 + a_31 held at
+    ``perimeter_m``), ``'known_distances'`` (``known`` {pair index: m}) or
+    ``'none'`` (scale observable from a prismatic joint's readings)."""
+
+    kind: str
+    perimeter_m: float = float("nan")
+    known: dict = field(default_factory=dict)
+    scale_observable: bool = False
+    scale_visibility: float = 0.0
+
+    def describe(self, names: Sequence[str]) -> dict:
+        out = {"kind": self.kind, "scale_observable": bool(self.scale_observable),
+               "scale_visibility": float(self.scale_visibility)}
+        if self.kind == "perimeter":
+            out["perimeter_m"] = float(self.perimeter_m)
+            out["text"] = (f"scale pinned: perimeter {'+'.join(names)} held at its nominal "
+                           f"{self.perimeter_m:.9f} m")
+        elif self.kind == "known_distances":
+            out["known_distances_m"] = {names[k]: float(v) for k, v in self.known.items()}
+            out["text"] = "scale pinned: " + ", ".join(f"{names[k]} = {v:.9f} m" for k, v in self.known.items())
+        else:
+            out["text"] = "scale not pinned: observable through the prismatic joints' length readings"
+        return out
+
+
+def gauge_constraints(gauge: Gauge, a, layout: ParameterLayout):
+    """Equality constraints ``C x = r`` on a step (eq. 30 then keeps them true).
+
+    perimeter: ``sum(da*) = P0 - sum(a)``; known distances: ``da*_k = a_k^known - a_k``.
+    """
+    a = np.asarray(a, dtype=float)
+    ds = layout.distance_slice
+    if gauge.kind == "perimeter":
+        C = np.zeros((1, layout.n))
+        C[0, ds] = 1.0
+        return C, np.array([gauge.perimeter_m - a.sum()])
+    if gauge.kind == "known_distances":
+        keys = sorted(gauge.known)
+        C = np.zeros((len(keys), layout.n))
+        for r, k in enumerate(keys):
+            C[r, layout.n_frame + k] = 1.0
+        return C, np.array([gauge.known[k] - a[k] for k in keys])
+    return np.zeros((0, layout.n)), np.zeros(0)
+
+
+# ---------------------------------------------------------------------------
+# the least-squares step (eq. 28-29) in the identified subspace
+# ---------------------------------------------------------------------------
+
+
+@dataclass
+class Step:
+    x: np.ndarray               # the step (scaled units)
+    singular_values: np.ndarray  # of the gauged matrix A N
+    rank: int
+    directions: np.ndarray      # (n, rank) orthonormal identified directions in x
+
+
+def qr_reduce(A, y):
+    """``(R, Q^T y)`` with ``|A x - y| = |R x - Q^T y|`` up to a constant (Householder QR).
+
+    A tall (3m, n) problem becomes an (n, n) one with the same singular values
+    and right singular vectors, so the SVD costs the same for 50 or 1,000 poses.
+    """
+    n = A.shape[1]
+    if A.shape[0] <= n:
+        return A, y
+    Rf = scipy.linalg.qr(np.column_stack([A, y]), mode="r", check_finite=False)[0]
+    return Rf[:n, :n], Rf[:n, n]
+
+
+def constraint_basis(C):
+    """``(C^+, N)``: the pseudoinverse of ``C`` (so ``x_p = C^+ r`` is the minimum-norm
+    solution of ``C x = r``) and an orthonormal basis N of its null space."""
+    n = C.shape[1]
+    if not C.shape[0]:
+        return np.zeros((n, 0)), np.eye(n)
+    Uc, sc, Vct = np.linalg.svd(C, full_matrices=True)
+    rc = int(np.sum(sc > sc[0] * 1e-12))
+    return Vct[:rc].T @ (Uc[:, :rc].T / sc[:rc, None]), Vct[rc:].T
+
+
+def constrained_tsvd(A, y, C, r, rtol: float = RANK_RTOL, basis=None) -> Step:
+    """Minimum-norm least squares ``min |A x - y|`` subject to ``C x = r``, by SVD.
+
+    ``x = x_p + N z``: ``x_p`` the minimum-norm solution of the constraint,
+    ``N`` an orthonormal basis of its null space, and ``z`` the truncated-SVD
+    (eq. 29 with the pseudoinverse restricted to singular values above
+    ``rtol * s_max``) solution of ``A N z = y - A x_p``.  As ``x_p`` is
+    orthogonal to ``N``, ``x`` is the minimum-norm constrained solution:
+    unidentifiable directions get no step.  ``basis`` = :func:`constraint_basis` (C).
+    """
+    Cp, N = constraint_basis(C) if basis is None else basis
+    xp = Cp @ r
+    R, qty = qr_reduce(A, y)
+    B = R @ N
+    U, s, Vt = np.linalg.svd(B, full_matrices=False)
+    rank = int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
+    z = Vt[:rank].T @ ((U[:, :rank].T @ (qty - R @ xp)) / s[:rank])
+    return Step(x=xp + N @ z, singular_values=s, rank=rank, directions=N @ Vt[:rank].T)
+
+
+def identifiability(A, m_poses: int, rtol: float = RANK_RTOL) -> dict:
+    """Rank, singular values, condition number and observability index of ``A``.
+
+    rank: singular values above ``rtol * s_max``; condition number
+    ``s_1 / s_r`` of the identifiable part; O1 = ``(s_1 ... s_r)^(1/r) / sqrt(m)``
+    with m the number of poses (Borm & Menq 1991).  ``A`` may be the R of
+    :func:`qr_reduce` (same singular values).
+    """
+    s = scipy.linalg.svdvals(A, check_finite=False)
+    r = int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
+    cond = float(s[0] / s[r - 1]) if r else float("inf")
+    o1 = float(np.exp(np.mean(np.log(s[:r]))) / math.sqrt(m_poses)) if r else 0.0
+    return {"rank": r, "singular_values": s, "condition_number": cond, "observability_index": o1,
+            "tolerance": float(rtol * s[0]) if s.size else 0.0}
+
+
+def column_scale(layout: ParameterLayout, length_scale: float) -> np.ndarray:
+    """Rotation columns divided by L so every column is metres of distance per metre of
+    parameter (a rotation dw counts as the displacement L*dw)."""
+    c = np.ones(layout.n)
+    c[layout.rotation_mask()] = 1.0 / length_scale
+    return c
+
+
+def structural_rank(chains, a, gauge: Gauge, Qs_data, rtol: float = RANK_RTOL, seed: int = 0) -> int:
+    """The number of identifiable parameter combinations for generic poses.
+
+    The gauged matrix at random joint values (loops need not close for the
+    Jacobian's structure): angles uniform in [-pi, pi], lengths over the
+    measured range.  The data's own rank is compared with it to spot poses
+    that are too few or too alike.
+    """
+    key = _structural_key(chains, a, gauge, Qs_data, rtol, seed)
+    if key not in _STRUCTURAL_RANKS:
+        if len(_STRUCTURAL_RANKS) > 32:
+            _STRUCTURAL_RANKS.clear()
+        _STRUCTURAL_RANKS[key] = _structural_rank(chains, a, gauge, Qs_data, rtol, seed)
+    return _STRUCTURAL_RANKS[key]
+
+
+#: structural ranks by model content (the rank is a property of the model, not of one call)
+_STRUCTURAL_RANKS: dict = {}
+
+
+def _structural_key(chains, a, gauge, Qs_data, rtol, seed):
+    ranges = tuple((round(float(Q[:, j].min()), 3), round(float(Q[:, j].max()), 3))
+                   for c, Q in zip(chains, Qs_data) for j, t in enumerate(c.joint_types) if t == "prismatic")
+    model = b"".join(c.frames.tobytes() + c.twists.tobytes() + c.tip.tobytes() for c in chains)
+    return (model, np.asarray(a, dtype=float).tobytes(), gauge.kind, tuple(sorted(gauge.known)), ranges, rtol, seed)
+
+
+def _structural_rank(chains, a, gauge: Gauge, Qs_data, rtol: float, seed: int) -> int:
+    rng = np.random.default_rng(seed)
+    layout = ParameterLayout(tuple(c.n for c in chains))
+    n_poses = max(60, layout.n)
+    Qs = []
+    for c, Qd in zip(chains, Qs_data):
+        cols = []
+        for j, t in enumerate(c.joint_types):
+            if t == "revolute":
+                cols.append(rng.uniform(-math.pi, math.pi, n_poses))
+            else:
+                lo, hi = float(Qd[:, j].min()), float(Qd[:, j].max())
+                span = max(hi - lo, 0.1)
+                cols.append(rng.uniform(lo - span, hi + span, n_poses))
+        Qs.append(np.stack(cols, axis=1))
+    y, A, _ = identification_matrix(chains, Qs, a, layout)
+    cs = column_scale(layout, float(np.mean(a)))
+    C, r = gauge_constraints(gauge, a, layout)
+    return constrained_tsvd(A * cs, y, C * cs, r, rtol).rank
+
+
+def choose_gauge(chains, Qs, a0, known: dict) -> Gauge:
+    """Known distances if given; else the perimeter if scale is unobservable; else none.
+
+    Whether scale is visible is a property of the model and of the prismatic readings'
+    spread, so a dozen poses spread over the data decide it as well as all of them.
+    """
+    step = max(1, len(Qs[0]) // 12)
+    vis = scale_visibility(chains, [Q[::step] for Q in Qs])
+    observable = vis > SCALE_VISIBILITY_TOL
+    if known:
+        return Gauge("known_distances", known=known, scale_observable=observable, scale_visibility=vis)
+    if observable:
+        return Gauge("none", scale_observable=True, scale_visibility=vis)
+    return Gauge("perimeter", perimeter_m=float(np.sum(a0)), scale_observable=False, scale_visibility=vis)

@@ -1,0 +1,261 @@
+"""The error model of the self-calibration (seed paper, sec. 4.2-4.3, eq. 12-30).
+
+Per leg, each initial pose ``T_{j-1,j}(0)`` is corrected on the left by a
+twist ``dt_j = (dv, dw)`` in frame ``j-1`` (eq. 14, 30) and the leg-end point
+by ``dp'``: 6n+3 parameters per leg. The leg-end Jacobian ``dp_i = J_i dt_i``
+(eq. 19), the distance rows ``da_ik = u_ik^T (J_k dt_k - J_i dt_i)``
+(eq. 21-23) and the stacked ``y = [J  -I] x`` (eq. 27-28); the uniform-scaling
+direction that distance errors cannot see when every joint is revolute.
+"""
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from .. import poe
+
+
+@dataclass(frozen=True)
+class ParameterLayout:
+    """Where each error parameter sits in x (eq. 27).
+
+    ``x = (dt_1, dt_2, dt_3, da*)`` with ``dt_i = (dt_i1, ..., dt_in, dp'_i)``
+    (eq. 19): per leg six per joint frame (dv then dw, frame j-1) and three for
+    the leg end, then one per anchor distance (a_12, a_23, a_31).
+    """
+
+    leg_sizes: tuple[int, ...]
+
+    @property
+    def n_legs(self) -> int:
+        return len(self.leg_sizes)
+
+    @functools.cached_property
+    def leg_counts(self) -> tuple[int, ...]:
+        return tuple(6 * n + 3 for n in self.leg_sizes)
+
+    @functools.cached_property
+    def leg_offsets(self) -> tuple[int, ...]:
+        return tuple(int(o) for o in np.concatenate([[0], np.cumsum(self.leg_counts)[:-1]]))
+
+    @property
+    def n_frame(self) -> int:
+        """Parameters of the legs (63 for the paper robot, eq. 25)."""
+        return int(sum(self.leg_counts))
+
+    @property
+    def n_pairs(self) -> int:
+        return self.n_legs
+
+    @property
+    def n(self) -> int:
+        """All parameters (66 for the paper robot, eq. 27)."""
+        return self.n_frame + self.n_pairs
+
+    @property
+    def distance_slice(self) -> slice:
+        return slice(self.n_frame, self.n)
+
+    def leg_slice(self, i: int) -> slice:
+        return slice(self.leg_offsets[i], self.leg_offsets[i] + self.leg_counts[i])
+
+    def rotation_mask(self) -> np.ndarray:
+        """True where a parameter is a rotation dw (rad); the rest are metres."""
+        mask = np.zeros(self.n, dtype=bool)
+        for i, n in enumerate(self.leg_sizes):
+            o = self.leg_offsets[i]
+            for j in range(n):
+                mask[o + 6 * j + 3:o + 6 * j + 6] = True
+        return mask
+
+    def labels(self, leg_names: Sequence[str], joint_names: Sequence[Sequence[str]]) -> list[dict]:
+        """One dict per parameter: leg, dyad ('0-1', ... as the paper's Table II), joint, component."""
+        out = []
+        for i, n in enumerate(self.leg_sizes):
+            for j in range(n):
+                for c in ("dv_x", "dv_y", "dv_z", "dw_x", "dw_y", "dw_z"):
+                    out.append({"leg": leg_names[i], "dyad": f"{j}-{j + 1}", "joint": joint_names[i][j],
+                                "component": c, "unit": "rad" if c.startswith("dw") else "m"})
+            for c in ("dp_x", "dp_y", "dp_z"):
+                out.append({"leg": leg_names[i], "dyad": "end", "joint": None, "component": c, "unit": "m"})
+        for name in pair_names(self.n_legs):
+            out.append({"leg": None, "dyad": None, "joint": None, "component": name, "unit": "m"})
+        return out
+
+
+def pair_names(k: int) -> list[str]:
+    """``['a12', 'a23', 'a31']`` for three legs (consecutive legs, as robot.anchor_distances)."""
+    return [f"a{i + 1}{(i + 1) % k + 1}" for i in range(k)]
+
+
+def distance_pairs(k: int) -> list[tuple[int, int]]:
+    """Leg index pairs of the distances a_12, a_23, a_31 (eq. 20-23)."""
+    return [(i, (i + 1) % k) for i in range(k)]
+
+
+# ---------------------------------------------------------------------------
+# leg-end kinematics and Jacobian (eq. 12-19)
+# ---------------------------------------------------------------------------
+
+
+def _skew_batch(p: np.ndarray) -> np.ndarray:
+    """``p^`` for a stack of 3-vectors (..., 3) -> (..., 3, 3)."""
+    out = np.zeros(p.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -p[..., 2], p[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = p[..., 2], -p[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -p[..., 1], p[..., 0]
+    return out
+
+
+def position_transition(p) -> np.ndarray:
+    """The positional transition matrix ``T_p = [I  -p^]`` (eq. 16-17).
+
+    ``dt^ [p; 1] = [T_p dt; 0]`` for ``dt = (dv, dw)``.  Works on a stack of
+    points (..., 3) -> (..., 3, 6).  Example: ``p = (1, 0, 0)`` and
+    ``dw = (0, 0, 1)`` move ``p`` by ``(0, 1, 0)``.
+    """
+    p = np.asarray(p, dtype=float)
+    out = np.zeros(p.shape[:-1] + (3, 6))
+    out[..., :, :3] = np.eye(3)
+    out[..., :, 3:] = -_skew_batch(p)
+    return out
+
+
+def leg_end_points(chain: poe.Chain, Q, exps: Optional[np.ndarray] = None) -> np.ndarray:
+    """Leg ends ``p_i`` (m, 3) in the base frame (eq. 8/12)."""
+    T = poe.chain_frames_batch(chain, Q, exps)[-1]
+    return T[:, :3, :3] @ chain.tip[:3, 3] + T[:, :3, 3]
+
+
+def leg_end_jacobian(chain: poe.Chain, Q, exps: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
+    """Leg ends ``p`` (m, 3) and ``J_i`` (m, 3, 6n+3) with ``dp = J_i dt_i`` (eq. 19).
+
+    ``J_i = [T_{p_B}  R_{B,1} T_{p_1}  ...  R_{B,n-1} T_{p_{n-1}}  R_{B,n}]``
+    where ``p_j`` is the leg end in frame j (after joint j's motion) and
+    ``T_p = [I -p^]`` (eq. 16).  ``R T_{p_j} = [R  -(p - o_j)^ R]`` with
+    ``o_j`` frame j's origin in B, which avoids forming ``p_j``.
+    """
+    T = poe.chain_frames_batch(chain, Q, exps)                 # (n+1, m, 4, 4)
+    n = chain.n
+    R, o = T[:, :, :3, :3], T[:, :, :3, 3]
+    p = R[n] @ chain.tip[:3, 3] + o[n]                   # (m, 3)
+    m = p.shape[0]
+    J = np.empty((m, 3, 6 * n + 3))
+    Rb = R[:n]                                           # frames j-1 = 0..n-1
+    lever = p[None] - o[:n]                              # (n, m, 3)
+    blocks = np.concatenate([Rb, -_skew_batch(lever) @ Rb], axis=-1)   # (n, m, 3, 6)
+    J[:, :, :6 * n] = blocks.transpose(1, 2, 0, 3).reshape(m, 3, 6 * n)
+    J[:, :, 6 * n:] = R[n]
+    return p, J
+
+
+# ---------------------------------------------------------------------------
+# leg-end distances and the identification matrix (eq. 20-28)
+# ---------------------------------------------------------------------------
+
+
+def _exps_or_none(exps, k):
+    return [None] * k if exps is None else exps
+
+
+def leg_end_distances(chains: Sequence[poe.Chain], Qs: Sequence[np.ndarray], exps=None) -> np.ndarray:
+    """Leg-end distances (m, k): ``a_ik = |p_k - p_i|`` per pose (eq. 20)."""
+    P = [leg_end_points(c, Q, e) for c, Q, e in zip(chains, Qs, _exps_or_none(exps, len(chains)))]
+    return np.stack([np.linalg.norm(P[k] - P[i], axis=1) for i, k in distance_pairs(len(chains))], axis=1)
+
+
+def distance_jacobian(chains, Qs, layout: Optional[ParameterLayout] = None, exps=None):
+    """Distances ``d`` (m, k) and their Jacobian (m, k, n_frame) in the leg parameters.
+
+    ``d(a_ik) = u_ik^T (J_k dt_k - J_i dt_i)`` with ``u_ik = (p_k - p_i)/a_ik``
+    (eq. 21-23, the matrix J of eq. 25).
+    """
+    layout = layout or ParameterLayout(tuple(c.n for c in chains))
+    legs = [leg_end_jacobian(c, Q, e) for c, Q, e in zip(chains, Qs, _exps_or_none(exps, len(chains)))]
+    m = legs[0][0].shape[0]
+    pairs = distance_pairs(len(chains))
+    d = np.empty((m, len(pairs)))
+    Jd = np.zeros((m, len(pairs), layout.n_frame))
+    for r, (i, k) in enumerate(pairs):
+        diff = legs[k][0] - legs[i][0]
+        d[:, r] = np.linalg.norm(diff, axis=1)
+        u = diff / d[:, r, None]
+        Jd[:, r, layout.leg_slice(k)] += np.einsum("mi,mij->mj", u, legs[k][1])
+        Jd[:, r, layout.leg_slice(i)] -= np.einsum("mi,mij->mj", u, legs[i][1])
+    return d, Jd
+
+
+def identification_matrix(chains, Qs, a, layout: Optional[ParameterLayout] = None, exps=None):
+    """The stacked ``y`` (3m,) and ``A`` (3m, n) of eq. (27)-(28).
+
+    ``y = a - d`` (current distances a minus the computed leg-end distances)
+    and ``A = [J  -I]`` pose by pose: rows a_12, a_23, a_31 of pose 1, then of
+    pose 2, ...  Also returns the distances d (m, k).
+    """
+    layout = layout or ParameterLayout(tuple(c.n for c in chains))
+    d, Jd = distance_jacobian(chains, Qs, layout, exps)
+    m, k = d.shape
+    A = np.empty((m, k, layout.n))
+    A[:, :, :layout.n_frame] = Jd
+    A[:, :, layout.n_frame:] = -np.eye(k)
+    y = np.asarray(a, dtype=float)[None, :] - d
+    return y.reshape(-1), A.reshape(m * k, layout.n), d
+
+
+def rms_distance_error(d: np.ndarray, a) -> float:
+    """The average leg-end distance error of eq. (31): RMS over poses and pairs of a - d."""
+    return float(np.sqrt(np.mean((np.asarray(a)[None, :] - d) ** 2)))
+
+
+def apply_correction(chains, a, x, layout: Optional[ParameterLayout] = None):
+    """The update of eq. (30): ``T_new = exp(dt^) T_old``, ``p'_new = p'_old + dp'``, ``a_new = a_old + da*``."""
+    layout = layout or ParameterLayout(tuple(c.n for c in chains))
+    x = np.asarray(x, dtype=float)
+    out = []
+    for i, chain in enumerate(chains):
+        xi = x[layout.leg_slice(i)]
+        # pin.exp6 is the SE(3) exponential of (v, w) (== poe.twist_exp(dt, 1)), 50x faster
+        frames = np.array([pin.exp6(xi[6 * j:6 * j + 6]).homogeneous @ chain.frames[j] for j in range(chain.n)])
+        tip = chain.tip.copy()
+        tip[:3, 3] += xi[6 * chain.n:]
+        out.append(poe.replace_chain(chain, frames=frames, tip=tip))
+    return out, np.asarray(a, dtype=float) + x[layout.distance_slice]
+
+
+# ---------------------------------------------------------------------------
+# the scale direction and the gauge
+# ---------------------------------------------------------------------------
+
+
+def scale_direction(chains, a, layout: Optional[ParameterLayout] = None) -> np.ndarray:
+    """The first-order uniform scaling of the robot about B, as a parameter vector.
+
+    Each frame's translation grows by itself (``dv = t_{j-1,j}``, in frame
+    j-1: ``exp((eps t, 0)^) T`` moves T's origin by ``eps t``), ``dp' = p'``
+    and ``da* = a``.  With revolute joints only, every leg end scales and
+    ``J s = d`` exactly, so ``A s = d - a = -y``: null at a fitted model.
+    """
+    layout = layout or ParameterLayout(tuple(c.n for c in chains))
+    s = np.zeros(layout.n)
+    for i, chain in enumerate(chains):
+        o = layout.leg_offsets[i]
+        for j in range(chain.n):
+            s[o + 6 * j:o + 6 * j + 3] = chain.frames[j][:3, 3]
+        s[o + 6 * chain.n:o + 6 * chain.n + 3] = chain.tip[:3, 3]
+    s[layout.distance_slice] = a
+    return s
+
+
+def scale_visibility(chains, Qs, layout: Optional[ParameterLayout] = None) -> float:
+    """``|J s_t - d| / |d|``: how much a uniform scaling of the legs is *not* a pure
+    rescaling of the distances.  0 (round-off) with revolute joints only: then
+    the distance errors cannot see the scale.  A prismatic joint, whose
+    reading is a length that does not scale, makes it positive."""
+    layout = layout or ParameterLayout(tuple(c.n for c in chains))
+    d, Jd = distance_jacobian(chains, Qs, layout)
+    s = scale_direction(chains, np.zeros(layout.n_pairs), layout)[:layout.n_frame]
+    return float(np.linalg.norm(Jd @ s - d) / np.linalg.norm(d))

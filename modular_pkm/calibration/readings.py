@@ -1,0 +1,44 @@
+"""Checks of a joint-reading table before calibration or validation."""
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from ..errors import file_error
+
+
+class CalibrationWarning(UserWarning):
+    """A doubtful input that calibration can still use (degrees, duplicates, few poses)."""
+
+
+def check_measurements(robot, M, label: str = "measurements") -> np.ndarray:
+    """The (m, N) joint readings as floats, after the checks that need no model.
+
+    UserError (one line): wrong shape, a NaN/inf.  CalibrationWarning:
+    revolute readings beyond 2*pi (degrees?), duplicate poses.
+    """
+    try:
+        M = np.array(M, dtype=float)
+    except (TypeError, ValueError):
+        raise file_error(label, "joint readings are not numbers") from None
+    names = robot.joint_names
+    if M.ndim != 2 or M.shape[1] != len(names):
+        raise file_error(label, f"expected a table of {len(names)} columns ({', '.join(names)}), "
+                                f"got shape {M.shape}")
+    bad = np.argwhere(~np.isfinite(M))
+    if bad.size:
+        i, j = bad[0]
+        raise file_error(label, f"pose {i + 1}, joint {names[j]} is {M[i, j]} ({len(bad)} non-finite "
+                                "readings); remove or re-measure those poses")
+    types = [t for leg in robot.legs for t in leg.chain.joint_types]
+    big = [names[j] for j, t in enumerate(types) if t == "revolute" and np.max(np.abs(M[:, j])) > 2 * math.pi]
+    if big:
+        warnings.warn(f"{label}: joint readings of {', '.join(big)} exceed 2*pi: they look like degrees; "
+                      "the CSV must hold radians (multiply degrees by pi/180)", CalibrationWarning, stacklevel=2)
+    n_unique = np.unique(np.round(M, 12), axis=0).shape[0]
+    if n_unique < M.shape[0]:
+        warnings.warn(f"{label}: {M.shape[0] - n_unique} of {M.shape[0]} poses repeat another pose and add "
+                      "no information; measure distinct poses", CalibrationWarning, stacklevel=2)
+    return M

@@ -1,0 +1,44 @@
+"""Kinematics of modular parallel robots: IK, forward displacement, workspace.
+
+Seed paper, section 3. Each leg i is a serial chain in local POE form (eq. 7-8)
+from the base B to its leg end A_i,
+
+    p_i(q_i) = T_B,i1(0) e^{s_i1 q_i1} ... T_i(n-1),in(0) e^{s_in q_in} p'_i        (8)
+
+and the platform pose T_B,A puts the anchors at p_i = T_B,A p''_i (eq. 11). The
+loops close when each leg end meets its anchor (a spherical joint).
+
+* :mod:`.legs` -- leg-end points and joint Jacobians, limits, index sets.
+* :mod:`.ik` -- inverse kinematics (sec. 3.3), leg by leg: Paden-Kahan
+  subproblems where two consecutive revolute axes intersect (the paper's RRR
+  legs), damped least squares on the POE leg Jacobian for any other leg.
+* :mod:`.forward` -- forward displacement (sec. 3.2): sensor-based (all joints
+  known: fit the platform frame to the leg ends) and numerical (active joints
+  known: Newton on the leg-end distances, eq. 9-10, then the sensor-based fit).
+* :mod:`.workspace` -- a home pose found automatically, random reachable
+  poses around it, and the condition number of the actuation Jacobian as a
+  singularity measure.
+
+Everything works on any :class:`~modular_pkm.robot.Robot` (any URDF + sidecar
+that loads), through the legs' POE chains (``Leg.chain``); the POE Jacobians
+are checked against Pinocchio's frame and constraint Jacobians in the tests.
+The batch functions are numpy-vectorised over poses. Units are SI (m, rad).
+"""
+from .forward import (FD_REASONS, NEWTON_TOL, SINGULAR_TOL, FDResult, anchors_with_distances,
+                      distance_jacobian, fit_platform, forward_displacement, forward_displacement_batch,
+                      sensor_forward_displacement, sensor_forward_displacement_batch)
+from .ik import IKResult, PlatformIKResult, closed_form_geometry, leg_ik, leg_ik_batch, platform_ik, platform_ik_batch
+from .legs import (SOLVED_TOL, anchors_in_base, index_sets, leg_ends, leg_limits, leg_points_jacobians,
+                   wrap_into_limits)
+from .workspace import (actuation_condition, actuation_condition_batch, actuation_jacobian, home_pose,
+                        level_pose, rotvec_to_matrix, sample_poses)
+
+__all__ = [
+    "IKResult", "PlatformIKResult", "FDResult", "FD_REASONS", "SOLVED_TOL", "NEWTON_TOL", "SINGULAR_TOL",
+    "leg_limits", "leg_points_jacobians", "leg_ends", "anchors_in_base", "index_sets", "wrap_into_limits",
+    "leg_ik", "leg_ik_batch", "closed_form_geometry", "platform_ik", "platform_ik_batch",
+    "fit_platform", "anchors_with_distances", "sensor_forward_displacement", "sensor_forward_displacement_batch",
+    "distance_jacobian", "forward_displacement", "forward_displacement_batch",
+    "actuation_jacobian", "actuation_condition", "actuation_condition_batch",
+    "home_pose", "level_pose", "sample_poses", "rotvec_to_matrix",
+]

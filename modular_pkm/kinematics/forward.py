@@ -1,0 +1,284 @@
+"""Forward displacement (seed paper, sec. 3.2): joints -> platform pose.
+
+Sensor-based (all joints known: fit the platform frame to the leg ends) and
+numerical (active joints known: Newton on the leg-end distances, eq. 9-10,
+then the sensor-based fit).
+"""
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import UserError
+from .legs import SOLVED_TOL, index_sets, leg_ends, leg_limits, leg_points_jacobians, wrap_into_limits
+
+#: Newton stops iterating a pose once its largest distance error is below this (m)
+NEWTON_TOL = 1e-13
+#: a leg Jacobian whose normalised determinant is below this is singular
+SINGULAR_TOL = 1e-6
+
+
+@dataclass
+class FDResult:
+    """Numerical forward displacement for one set of active joints.
+
+    ``joints`` (N,) all joints (``robot.joint_names`` order), ``T_BA`` the platform
+    pose, ``ok``, ``iterations`` (Newton steps), ``residual`` (largest leg-end
+    distance error, m) and ``reason`` (why not ok: no convergence, another branch,
+    folded self-motion / singular leg, passive joint out of limits)."""
+
+    joints: np.ndarray
+    T_BA: np.ndarray
+    ok: bool
+    iterations: int
+    residual: float
+    reason: str = ""
+
+
+def fit_platform(anchors, points):
+    """Least-squares rigid fit (Kabsch): T_B,A minimising sum |T p''_i - p_i|^2, batched.
+
+    ``anchors`` (k,3) p''_i in the platform frame, ``points`` (m,k,3) leg ends in the
+    base. With H = sum (p''_i - c'')(p_i - c)^T = U S V^T, R = V diag(1,1,det(V U^T)) U^T
+    and t = c - R c''. Returns poses (m,4,4) and the RMS fit residual (m,) in m."""
+    A = np.asarray(anchors, dtype=float)
+    P = np.asarray(points, dtype=float)
+    ca, cp = A.mean(axis=0), P.mean(axis=1)
+    H = np.einsum("ki,mkj->mij", A - ca, P - cp[:, None, :])
+    U, _, Vt = np.linalg.svd(H)
+    V = np.swapaxes(Vt, 1, 2)
+    d = np.sign(np.linalg.det(V @ np.swapaxes(U, 1, 2)))
+    d[d == 0] = 1.0
+    D = np.zeros((len(d), 3, 3))
+    D[:, 0, 0] = D[:, 1, 1] = 1.0
+    D[:, 2, 2] = d
+    R = V @ D @ np.swapaxes(U, 1, 2)
+    t = cp - R @ ca
+    T = np.zeros((len(d), 4, 4))
+    T[:, :3, :3], T[:, :3, 3], T[:, 3, 3] = R, t, 1.0
+    fit = np.einsum("mij,kj->mki", R, A) + t[:, None, :]
+    rms = np.sqrt(np.mean(np.sum((fit - P) ** 2, axis=2), axis=1))
+    return T, rms
+
+
+def anchors_with_distances(nominal, sides) -> np.ndarray:
+    """Three anchors (3,3) whose distances are ``sides`` = (a_12, a_23, a_31), as close as
+    possible to the ``nominal`` anchors: the triangle with those sides (law of cosines)
+    placed by the least-squares rigid fit (:func:`fit_platform`, no scaling), which
+    minimises sum |p_i - p_i^0|^2 over all such triangles. For an equilateral nominal and
+    equal sides this is the nominal triangle scaled about its centroid.
+    UserError if the sides do not form a triangle."""
+    a12, a23, a31 = (float(x) for x in sides)
+    x = (a12 ** 2 + a31 ** 2 - a23 ** 2) / (2.0 * a12) if a12 > 0 else 0.0
+    y2 = a31 ** 2 - x ** 2
+    if not (a12 > 0 and y2 > 0):
+        raise UserError(f"anchor distances {a12:.6f}, {a23:.6f}, {a31:.6f} m do not form a triangle")
+    tri = np.array([[0.0, 0.0, 0.0], [a12, 0.0, 0.0], [x, np.sqrt(y2), 0.0]])
+    T, _ = fit_platform(tri, np.asarray(nominal, dtype=float)[None])
+    return tri @ T[0, :3, :3].T + T[0, :3, 3]
+
+
+def sensor_forward_displacement_batch(robot, joints):
+    """Sensor-based forward displacement (sec. 3.2.1) for joints (m,N): poses (m,4,4), RMS (m,)."""
+    return fit_platform(robot.anchor_points, leg_ends(robot, joints))
+
+
+def sensor_forward_displacement(robot, joints):
+    """Sensor-based forward displacement (sec. 3.2.1): all joints known.
+
+    Each leg end p_i follows from eq. (8); the platform frame is the least-squares
+    rigid fit of the anchors p''_i onto them (:func:`fit_platform`). Returns
+    (T_B,A (4,4), residual_m: the RMS distance of the fitted anchors from the leg
+    ends, 0 for consistent readings)."""
+    T, rms = sensor_forward_displacement_batch(robot, np.asarray(joints, dtype=float)[None])
+    return T[0], float(rms[0])
+
+
+def _pairs(k):
+    """Leg pairs whose distances close the loops: (1,2), (2,3), (3,1) for three legs."""
+    if k == 3:
+        return [(0, 1), (1, 2), (2, 0)]
+    return list(itertools.combinations(range(k), 2))
+
+
+def distance_jacobian(robot, joints):
+    """Leg-end distances a (m,P) and J_f = da/dq_passive (m,P,n_p) of eq. (9), batched.
+
+    a_ab = |p_a - p_b|; with u = (p_a - p_b)/a_ab the row of pair (a,b) is
+    u^T dp_a/dq (leg a's passive columns) and -u^T dp_b/dq (leg b's). Also returns
+    the leg Jacobians (list of (m,3,n_i)) and leg ends (m,k,3)."""
+    joints = np.atleast_2d(np.asarray(joints, dtype=float))
+    m = joints.shape[0]
+    _, pas, leg_pas = index_sets(robot)
+    pts, jacs = [], []
+    for L, sl in zip(robot.legs, robot.joint_slices):
+        p, J = leg_points_jacobians(L.chain, joints[:, sl])
+        pts.append(p)
+        jacs.append(J)
+    pairs = _pairs(len(robot.legs))
+    col0 = np.cumsum([0] + [len(lp) for lp in leg_pas])
+    a = np.empty((m, len(pairs)))
+    Jf = np.zeros((m, len(pairs), len(pas)))
+    for r, (ia, ib) in enumerate(pairs):
+        d = pts[ia] - pts[ib]
+        a[:, r] = np.linalg.norm(d, axis=1)
+        u = d / a[:, r, None]
+        Jf[:, r, col0[ia]:col0[ia + 1]] += np.einsum("mi,mij->mj", u, jacs[ia][:, :, leg_pas[ia]])
+        Jf[:, r, col0[ib]:col0[ib + 1]] -= np.einsum("mi,mij->mj", u, jacs[ib][:, :, leg_pas[ib]])
+    return a, Jf, jacs, np.stack(pts, axis=1)
+
+
+def _target_distances(robot):
+    A = robot.anchor_points
+    return np.array([np.linalg.norm(A[a] - A[b]) for a, b in _pairs(len(robot.legs))])
+
+
+def _normalised_det(J):
+    """|det J| / prod |columns| in [0, 1] (Hadamard), signed: 0 at a singularity."""
+    norms = np.prod(np.linalg.norm(J, axis=-2), axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(norms > 0, np.linalg.det(J) / norms, 0.0)
+
+
+def _branch_state(robot, jacs, Jf):
+    """Signs that label the assembly branch: det of each square leg Jacobian and of
+    J_f (when square), plus per-leg singularity flags (folded, singular)."""
+    signs, folded, singular = [], [], []
+    for L, J in zip(robot.legs, jacs):
+        act = np.array(L.active, dtype=bool)
+        full = np.max(np.linalg.norm(J, axis=1), axis=1)
+        if act.any():
+            folded.append(np.min(np.linalg.norm(J[:, :, act], axis=1), axis=1) < SINGULAR_TOL * np.maximum(full, 1e-300))
+        else:
+            folded.append(np.zeros(J.shape[0], dtype=bool))
+        if J.shape[1] == J.shape[2]:
+            nd = _normalised_det(J)
+            signs.append(np.sign(nd))
+            singular.append(np.abs(nd) < SINGULAR_TOL)
+        else:
+            s = np.linalg.svd(J, compute_uv=False)
+            singular.append(s[:, -1] < SINGULAR_TOL * s[:, 0])
+    if Jf.shape[1] == Jf.shape[2]:
+        signs.append(np.sign(_normalised_det(Jf)))
+    return (np.stack(signs, axis=1) if signs else np.zeros((Jf.shape[0], 0)),
+            np.stack(folded, axis=1), np.stack(singular, axis=1))
+
+
+FD_REASONS = {
+    1: "Newton iteration did not converge (no assembly for these active joints, or a bad guess)",
+    2: "converged to another assembly branch than the guess's",
+    3: "converged to the folded self-motion (a leg end on its active joints' axes)",
+    4: "converged to a singular leg configuration",
+    5: "a passive joint is outside its limits at the solution",
+}
+
+
+def _fd_core(robot, active, guesses, max_iter=40, step_cap=0.3):
+    """Batched Newton on the leg-end distances (eq. 9-10) for the passive joints.
+
+    q_p <- q_p + J_f^-1 (a0 - a(q)), steps capped at ``step_cap`` rad (m for
+    prismatic / 6), from the guesses' passive joints. Returns joints (m,N), poses,
+    code (m,) (0 ok, see FD_REASONS), iterations (m,), residual (m,)."""
+    act, pas, _ = index_sets(robot)
+    active = np.atleast_2d(np.asarray(active, dtype=float))
+    m = active.shape[0]
+    N = len(robot.joint_names)
+    if active.shape[1] != len(act):
+        raise ValueError(f"{len(act)} active joints expected, got {active.shape[1]}")
+    if guesses is None:
+        from .workspace import home_pose   # workspace builds on forward displacement
+        guesses = home_pose(robot)[1]
+    G = np.array(np.broadcast_to(np.asarray(guesses, dtype=float), (m, N)))
+    _, Jf0, jacs0, _ = distance_jacobian(robot, G)
+    sig0, _, _ = _branch_state(robot, jacs0, Jf0)
+    X = G.copy()
+    X[:, act] = active
+    a0 = _target_distances(robot)
+    types = [t for L in robot.legs for t in L.chain.joint_types]
+    cap = np.array([step_cap if types[i] == "revolute" else step_cap / 6 for i in pas])
+    iters = np.zeros(m, dtype=int)
+    resid = np.full(m, np.inf)
+    live = np.ones(m, dtype=bool)
+    for it in range(max_iter + 1):
+        idx = np.nonzero(live)[0]
+        if idx.size == 0:
+            break
+        a, Jf, _, _ = distance_jacobian(robot, X[idx])
+        e = a0 - a
+        resid[idx] = np.max(np.abs(e), axis=1)
+        done = ~(resid[idx] >= NEWTON_TOL)         # also stops NaN rows
+        live[idx[done]] = False
+        idx, Jf, e = idx[~done], Jf[~done], e[~done]
+        if idx.size == 0 or it == max_iter:
+            break
+        if Jf.shape[1] == Jf.shape[2]:
+            JtJ = Jf + 1e-300 * np.eye(Jf.shape[1])
+            try:
+                dq = np.linalg.solve(JtJ, e[..., None])[..., 0]
+            except np.linalg.LinAlgError:
+                dq = _lstsq_normal(Jf, e)
+        else:
+            dq = _lstsq_normal(Jf, e)
+        s = np.max(np.abs(dq) / cap, axis=1)
+        dq = dq / np.maximum(np.nan_to_num(s, nan=1.0), 1.0)[:, None]
+        X[idx[:, None], pas[None, :]] += dq
+        iters[idx] += 1
+    code = np.where(resid < SOLVED_TOL, 0, 1)
+    # wrap the passive joints into their limits
+    lo = np.concatenate([leg_limits(robot, i)[0] for i in range(len(robot.legs))])
+    hi = np.concatenate([leg_limits(robot, i)[1] for i in range(len(robot.legs))])
+    revolute = np.array([t == "revolute" for t in types])
+    X, inside = wrap_into_limits(X, lo, hi, revolute)
+    _, Jf1, jacs1, pts = distance_jacobian(robot, X)
+    sig1, folded, singular = _branch_state(robot, jacs1, Jf1)
+    ok0 = code == 0
+    code[ok0 & ~inside] = 5
+    code[ok0 & singular.any(axis=1)] = 4
+    code[ok0 & folded.any(axis=1)] = 3
+    code[ok0 & np.any(sig1 != sig0, axis=1) & ~folded.any(axis=1) & ~singular.any(axis=1)] = 2
+    poses, _ = fit_platform(robot.anchor_points, pts)
+    return X, poses, code, iters, resid
+
+
+def _lstsq_normal(J, e):
+    JtJ = np.einsum("mij,mik->mjk", J, J)
+    lam = 1e-14 * np.trace(JtJ, axis1=1, axis2=2)[:, None, None] + 1e-300
+    return np.linalg.solve(JtJ + lam * np.eye(J.shape[2]), np.einsum("mij,mi->mj", J, e)[..., None])[..., 0]
+
+
+def forward_displacement_batch(robot, active, guesses=None):
+    """Numerical forward displacement for many active-joint sets, vectorised over poses.
+
+    ``active`` (m, n_active) in ``robot.active_names`` order; ``guesses`` (m,N) or
+    (N,) full joint vectors to start from (default: the home pose). Returns joints
+    (m,N), platform poses (m,4,4) and ok (m,) (converged, on the guess's branch,
+    not folded or singular, passive joints within limits). See
+    :func:`forward_displacement` for the method."""
+    X, poses, code, _, _ = _fd_core(robot, active, guesses)
+    return X, poses, code == 0
+
+
+def forward_displacement(robot, active, guess=None) -> FDResult:
+    """Numerical forward displacement (sec. 3.2.2): active joints -> passive joints and T_B,A.
+
+    The leg ends p_i(q) (eq. 8) must be as far apart as the anchors: for each
+    leg pair, a_ab(q) = |p_a - p_b| = |p''_a - p''_b|. Newton's method on the
+    passive joints, eq. (9)-(10):
+
+        da = J_f dq,    q^(k+1) = q^(k) + J_f^-1 (a0 - a(q^(k)))
+
+    with the analytic J_f of :func:`distance_jacobian` (POE leg Jacobians, equal
+    to Pinocchio's frame Jacobians). Then the platform pose by the sensor-based
+    fit. Starts from ``guess`` (a full joint vector: the previous pose) or the
+    home pose; steps are capped so the iterate stays near its branch, and the
+    result is checked: the signs of the leg Jacobians' and J_f's determinants
+    must be those at the guess, no leg may be folded (its end on its active axes:
+    the paper robot's q_i3 = pi/2 self-motion) or singular, and the passive
+    joints must be within limits. Failure is reported in ``ok``/``reason``.
+    """
+    X, poses, code, iters, resid = _fd_core(robot, np.asarray(active, dtype=float)[None], guess)
+    c = int(code[0])
+    return FDResult(joints=X[0], T_BA=poses[0], ok=c == 0, iterations=int(iters[0]),
+                    residual=float(resid[0]), reason=FD_REASONS.get(c, ""))

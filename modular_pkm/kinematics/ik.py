@@ -1,0 +1,403 @@
+"""Inverse kinematics (seed paper, sec. 3.3): per leg, then the whole platform.
+
+Paden-Kahan subproblems where two consecutive revolute axes intersect (the
+paper's RRR legs), damped least squares on the POE leg Jacobian for any other
+leg. The robot's solution exists iff every leg's does.
+"""
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import poe
+from .legs import SOLVED_TOL, anchors_in_base, leg_limits, leg_points_jacobians, wrap_into_limits
+
+
+@dataclass
+class IKResult:
+    """One leg's inverse kinematics: ``q`` (n,) the chosen branch, ``ok``, a one-line
+    ``reason`` when not ok, and ``branches``: every real solution found within limits."""
+
+    q: np.ndarray
+    ok: bool
+    reason: str = ""
+    branches: list = field(default_factory=list)
+
+
+@dataclass
+class PlatformIKResult:
+    """Inverse kinematics of the whole robot for one platform pose: ``joints`` (N,) in
+    ``robot.joint_names`` order, ``ok``, ``reason`` and the per-leg results ``legs``."""
+
+    joints: np.ndarray
+    ok: bool
+    reason: str = ""
+    legs: list = field(default_factory=list)
+
+
+# ---------------------------------------------------------------- Paden-Kahan
+
+def _rotate_points(w, r, theta, x):
+    """Points x (...,3) rotated by theta (...) about the axis (w, through r): Rodrigues."""
+    u = x - r
+    c, s = np.cos(theta)[..., None], np.sin(theta)[..., None]
+    return r + c * u + s * np.cross(w, u) + (1.0 - c) * (u @ w)[..., None] * w
+
+
+def _pk1(w, r, p, q):
+    """Paden-Kahan subproblem 1: theta with e^{xi theta} p = q (xi: unit axis w through r).
+
+    theta = atan2(w . (u' x v'), u' . v') with u', v' the parts of p - r and q - r
+    normal to w (Murray, Li & Sastry 1994, sec. 3.2)."""
+    u, v = p - r, q - r
+    up = u - (u @ w)[..., None] * w
+    vp = v - (v @ w)[..., None] * w
+    return np.arctan2(np.cross(up, vp) @ w, np.sum(up * vp, axis=-1))
+
+
+def _pk2(w1, w2, r, p, q):
+    """Paden-Kahan subproblem 2: e^{xi1 t1} e^{xi2 t2} p = q, axes w1, w2 meeting at r.
+
+    The intermediate point c = e^{xi2 t2} p = e^{-xi1 t1} q is r + a w1 + b w2 +
+    g (w1 x w2) with a + b w12 = w1.v, a w12 + b = w2.u (u = p - r, v = q - r)
+    and g^2 = (|u|^2 - a^2 - b^2 - 2ab w12) / |w1 x w2|^2. Returns t1, t2 (m,2)
+    and ok (m,) (g^2 >= 0, i.e. the two circles meet).
+    """
+    u, v = p - r, q - r
+    c12 = float(w1 @ w2)
+    den = c12 * c12 - 1.0
+    a = (c12 * (u @ w2) - v @ w1) / den
+    b = (c12 * (v @ w1) - u @ w2) / den
+    w12 = np.cross(w1, w2)
+    g2 = (np.sum(u * u, axis=-1) - a * a - b * b - 2.0 * a * b * c12) / float(w12 @ w12)
+    scale = np.maximum(np.sum(u * u, axis=-1), 1e-300)
+    ok = g2 >= -1e-10 * scale
+    g = np.sqrt(np.maximum(g2, 0.0))
+    t1 = np.empty(g.shape + (2,))
+    t2 = np.empty(g.shape + (2,))
+    for k, sgn in enumerate((1.0, -1.0)):
+        c = r + a[..., None] * w1 + b[..., None] * w2 + (sgn * g)[..., None] * w12
+        t2[..., k] = _pk1(w2, r, p, c)
+        t1[..., k] = _pk1(w1, r, c, q)
+    return t1, t2, ok
+
+
+def _pk3(w, r, p, q, delta):
+    """Paden-Kahan subproblem 3: theta with |e^{xi theta} p - q| = delta (xi: axis w through r).
+
+    theta = theta0 +- acos((|u'|^2 + |v'|^2 - delta'^2) / (2 |u'| |v'|)),
+    delta'^2 = delta^2 - (w.(p - q))^2. Returns theta (m,2) and ok (m,)."""
+    u, v = p - r, q - r
+    up = u - (u @ w)[..., None] * w
+    vp = v - (v @ w)[..., None] * w
+    nu, nv = np.linalg.norm(up, axis=-1), np.linalg.norm(vp, axis=-1)
+    th0 = np.arctan2(np.cross(up, vp) @ w, np.sum(up * vp, axis=-1))
+    d2 = delta ** 2 - ((p - q) @ w) ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = (nu * nu + nv * nv - d2) / (2.0 * nu * nv)
+    ok = np.isfinite(c) & (np.abs(c) <= 1.0 + 1e-10) & (nu > 1e-12) & (nv > 1e-12)
+    phi = np.arccos(np.clip(np.nan_to_num(c), -1.0, 1.0))
+    return np.stack([th0 + phi, th0 - phi], axis=-1), ok
+
+
+def _spatial_axes(chain: poe.Chain):
+    """Spatial joint axes at q = 0: directions w_j, points r_j on them, and the tip p0."""
+    T = np.eye(4)
+    ws, rs = [], []
+    for j in range(chain.n):
+        T = T @ chain.frames[j]
+        v, w = chain.twists[j, :3], chain.twists[j, 3:]
+        ws.append(T[:3, :3] @ w)
+        rs.append(T[:3, :3] @ np.cross(w, v) + T[:3, 3])  # w x v is on a zero-pitch axis
+    p0 = T[:3, :3] @ chain.tip[:3, 3] + T[:3, 3]
+    return np.array(ws), np.array(rs), p0
+
+
+def _axes_meet(w1, r1, w2, r2, tol=1e-9):
+    """The point where two lines meet, or None (parallel or skew)."""
+    n = np.cross(w1, w2)
+    nn = np.linalg.norm(n)
+    if nn < 1e-9:
+        return None
+    d = r2 - r1
+    if abs(d @ n) / nn > tol:
+        return None
+    A = np.stack([w1, -w2], axis=1)
+    t = np.linalg.lstsq(A, d, rcond=None)[0]
+    return 0.5 * (r1 + t[0] * w1 + r2 + t[1] * w2)
+
+
+_GEOMETRY = weakref.WeakKeyDictionary()
+
+
+def closed_form_geometry(chain: poe.Chain):
+    """How a leg's IK is solved: ``('A', ...)`` axes 1, 2 meet (paper RRR legs),
+    ``('B', ...)`` axes 2, 3 meet, or None (damped least squares)."""
+    if chain in _GEOMETRY:
+        return _GEOMETRY[chain]
+    geo = None
+    if chain.n == 3 and all(t == "revolute" for t in chain.joint_types) \
+            and np.allclose(np.einsum("ij,ij->i", chain.twists[:, :3], chain.twists[:, 3:]), 0.0):
+        w, r, p0 = _spatial_axes(chain)
+        c = _axes_meet(w[0], r[0], w[1], r[1])
+        if c is not None and np.linalg.norm(np.cross(w[2], p0 - r[2])) > 1e-9 \
+                and np.linalg.norm(np.cross(w[2], c - r[2])) > 1e-9:
+            geo = ("A", w, r, p0, c)
+        else:
+            c = _axes_meet(w[1], r[1], w[2], r[2])
+            if c is not None and np.linalg.norm(np.cross(w[0], c - r[0])) > 1e-9:
+                geo = ("B", w, r, p0, c)
+    _GEOMETRY[chain] = geo
+    return geo
+
+
+def _closed_form_branches(geo, X):
+    """All (up to 4) closed-form solutions for targets X (m,3): Q (m,4,3), ok (m,4)."""
+    kind, w, r, p0, c = geo
+    m = X.shape[0]
+    Q = np.zeros((m, 4, 3))
+    ok = np.zeros((m, 4), dtype=bool)
+    if kind == "A":
+        # |p - c| is kept by joints 1, 2: |e^{xi3 q3} p0 - c| = |X - c|  (subproblem 3)
+        th3, ok3 = _pk3(w[2], r[2], np.broadcast_to(p0, X.shape), np.broadcast_to(c, X.shape),
+                        np.linalg.norm(X - c, axis=1))
+        for a in range(2):
+            p3 = _rotate_points(w[2], r[2], th3[:, a], np.broadcast_to(p0, X.shape))
+            t1, t2, ok2 = _pk2(w[0], w[1], c, p3, X)        # e^{xi1 q1} e^{xi2 q2} p3 = X
+            for b in range(2):
+                k = 2 * a + b
+                Q[:, k] = np.stack([t1[:, b], t2[:, b], th3[:, a]], axis=1)
+                ok[:, k] = ok3 & ok2
+    else:
+        # joints 2, 3 keep |.-c|: |e^{-xi1 q1} X - c| = |p0 - c|  (subproblem 3 on -q1)
+        th1, ok1 = _pk3(w[0], r[0], X, np.broadcast_to(c, X.shape),
+                        np.full(m, np.linalg.norm(p0 - c)))
+        for a in range(2):
+            x1 = _rotate_points(w[0], r[0], th1[:, a], X)   # = e^{-xi1 q1} X
+            t2, t3, ok2 = _pk2(w[1], w[2], c, np.broadcast_to(p0, X.shape), x1)
+            for b in range(2):
+                k = 2 * a + b
+                Q[:, k] = np.stack([-th1[:, a], t2[:, b], t3[:, b]], axis=1)
+                ok[:, k] = ok1 & ok2
+    return Q, ok
+
+
+# ---------------------------------------------------------------- damped least squares
+
+def _newton_polish(chain, Q, X, tol=1e-13):
+    """One Newton step dq = J^+ (X - p) on the POE chain for the rows whose leg end is
+    more than ``tol`` off (batched); returns Q, |error| (m,)."""
+    Q = np.array(Q, dtype=float)
+    err = np.linalg.norm(X - poe.chain_points(chain, Q), axis=1)
+    idx = np.nonzero(err > tol)[0]
+    if idx.size:
+        p, J = leg_points_jacobians(chain, Q[idx])
+        Q[idx] += _lstsq_batch(J, X[idx] - p)
+        err[idx] = np.linalg.norm(X[idx] - poe.chain_points(chain, Q[idx]), axis=1)
+    return Q, err
+
+
+def _lstsq_batch(J, e, damping=None):
+    """Batched damped least squares dq = J^T (J J^T + lambda^2 I)^-1 e (m,3,n), (m,3)."""
+    JJt = np.einsum("mij,mkj->mik", J, J)
+    lam2 = 1e-14 * np.trace(JJt, axis1=1, axis2=2) + 1e-300
+    if damping is not None:
+        lam2 = lam2 + damping
+    A = JJt + lam2[:, None, None] * np.eye(J.shape[1])
+    y = np.linalg.solve(A, e[..., None])[..., 0]
+    return np.einsum("mij,mi->mj", J, y)
+
+
+def _dls_batch(chain, lo, hi, X, Q0, iters=60):
+    """Damped least squares on the POE leg Jacobian from starts Q0 (m,n) to targets X (m,3).
+
+    dq = J^T (J J^T + lambda^2 I)^-1 (X - p) with lambda^2 = 1e-3 |X - p| (m * m/rad^2 scale),
+    steps capped at 0.3 rad (0.05 m), iterates clamped to the joint limits; rows still
+    more than 1 mm off after 15 steps (1 um after 30) are abandoned.
+    Returns Q (m,n) and the final leg-end error (m,)."""
+    Q = np.clip(np.array(Q0, dtype=float), lo, hi)
+    cap = np.where(np.array([t == "prismatic" for t in chain.joint_types]), 0.05, 0.3)
+    active = np.ones(Q.shape[0], dtype=bool)
+    err = np.full(Q.shape[0], np.inf)
+    for it in range(iters):
+        idx = np.nonzero(active)[0]
+        if idx.size == 0:
+            break
+        p, J = leg_points_jacobians(chain, Q[idx])
+        e = X[idx] - p
+        ne = np.linalg.norm(e, axis=1)
+        err[idx] = ne
+        done = ne < 1e-14
+        if it == 15 or it == 30:          # still far off: give up (out of reach)
+            done |= ne > (1e-3 if it == 15 else 1e-6)
+        dq = _lstsq_batch(J, e, damping=1e-3 * ne)
+        s = np.max(np.abs(dq) / cap, axis=1)
+        dq = dq / np.maximum(s, 1.0)[:, None]
+        Q[idx] = np.clip(Q[idx] + dq, lo, hi)
+        active[idx[done]] = False
+    err = np.linalg.norm(X - poe.chain_points(chain, Q), axis=1)
+    return Q, err
+
+
+def _starts(lo, hi, k, rng_seed=12345):
+    """k deterministic, spread starts within the limits (revolute unbounded -> +-pi)."""
+    lo_ = np.where(np.isfinite(lo), lo, -np.pi)
+    hi_ = np.where(np.isfinite(hi), hi, np.pi)
+    rng = np.random.default_rng(rng_seed)
+    return lo_ + rng.random((k, lo.size)) * (hi_ - lo_)
+
+
+# ---------------------------------------------------------------- leg IK (public)
+
+def leg_ik_batch(robot, leg: int, points, seeds=None, method: str = "auto"):
+    """Inverse kinematics of leg ``leg`` for many leg-end points (sec. 3.3), vectorised.
+
+    ``points`` (m,3) in the base frame, ``seeds`` (m,n) or (n,) or None. Returns
+    ``Q`` (m,n) and ``ok`` (m,). Closed form (Paden-Kahan subproblems 3 then 2) for
+    RRR legs with two consecutive intersecting axes; the branch nearest the seed
+    (nearest q = 0 without a seed) among those within the joint limits. Otherwise
+    (``method='dls'`` or any other leg) damped least squares from the seed (or
+    from q = 0 clipped to the limits, then from spread restarts where that fails).
+    Rows with ok=False hold the best iterate found.
+    """
+    Q, ok, _ = _leg_ik_core(robot, leg, points, seeds, method)
+    return Q, ok
+
+
+def _leg_ik_core(robot, leg, points, seeds, method):
+    """(Q (m,n), ok (m,), code (m,)): code 0 ok, 1 out of reach, 2 outside limits, 3 no convergence."""
+    L = robot.legs[leg]
+    chain = L.chain
+    X = np.atleast_2d(np.asarray(points, dtype=float))
+    m, n = X.shape[0], chain.n
+    lo, hi = leg_limits(robot, leg)
+    revolute = np.array([t == "revolute" for t in chain.joint_types])
+    seeds_given = seeds is not None
+    if seeds_given:
+        S = np.broadcast_to(np.asarray(seeds, dtype=float), (m, n))
+    else:
+        S = np.broadcast_to(np.clip(np.zeros(n), lo, hi), (m, n))
+    code = np.zeros(m, dtype=int)
+    geo = closed_form_geometry(chain) if method in ("auto", "closed") else None
+    if method == "closed" and geo is None:
+        raise ValueError(f"leg {L.name} has no closed-form inverse kinematics")
+    if geo is not None:
+        B, okb = _closed_form_branches(geo, X)                       # (m,4,3)
+        real = okb.any(axis=1)
+        B, inside = wrap_into_limits(B, lo, hi, revolute)
+        okb &= inside
+        Bf = B.reshape(-1, n)
+        Bf, err = _newton_polish(chain, Bf, np.repeat(X, 4, axis=0))
+        okb &= (err < SOLVED_TOL).reshape(m, 4)
+        B = Bf.reshape(m, 4, n)
+        dist = np.where(okb, np.sum((B - S[:, None, :]) ** 2, axis=2), np.inf)
+        pick = np.argmin(dist, axis=1)
+        Q = B[np.arange(m), pick]
+        ok = okb[np.arange(m), pick]
+        code[~ok] = np.where(real[~ok], 2, 1)
+        return Q, ok, code
+    Q, err = _dls_batch(chain, lo, hi, X, S)
+    ok = err < SOLVED_TOL
+    if not seeds_given or not ok.all():
+        for start in _starts(lo, hi, 4):
+            bad = np.nonzero(~ok)[0]
+            if bad.size == 0:
+                break
+            Qb, eb = _dls_batch(chain, lo, hi, X[bad], np.broadcast_to(start, (bad.size, n)))
+            better = eb < err[bad]
+            Q[bad[better]], err[bad[better]] = Qb[better], eb[better]
+            ok = err < SOLVED_TOL
+    Q, inside = wrap_into_limits(Q, lo, hi, revolute)
+    ok &= inside
+    code[~ok] = 3
+    return Q, ok, code
+
+
+def leg_ik(robot, leg: int, point, seed=None, method: str = "auto") -> IKResult:
+    """Inverse kinematics of one leg: the joints that put its end at ``point`` (base frame).
+
+    Returns an :class:`IKResult`; ``branches`` lists every real solution within the
+    joint limits (closed form: up to 4, Paden-Kahan subproblem 3 gives two values
+    of the joint opposite the intersecting pair, subproblem 2 two more each; DLS:
+    the distinct solutions reached from the seed and 12 spread starts). ``q`` is
+    the branch nearest ``seed`` (nearest 0 without one). Unreachable -> ok=False.
+
+    Example (paper robot): leg 0's end 0.33 m straight above its first joint's
+    origin O_1 (the level, yaw-0 platform at z = 0.42 m) needs the elbow
+    q_13 = pi/6, since |p - O_1| = 0.33 sqrt(2 - 2 sin q_13); the other elbow,
+    5 pi/6, is outside the +-2.6 rad limit.
+    """
+    L = robot.legs[leg]
+    X = np.asarray(point, dtype=float).reshape(1, 3)
+    lo, hi = leg_limits(robot, leg)
+    revolute = np.array([t == "revolute" for t in L.chain.joint_types])
+    geo = closed_form_geometry(L.chain) if method in ("auto", "closed") else None
+    if geo is not None:
+        B, okb = _closed_form_branches(geo, X)
+        B, inside = wrap_into_limits(B[0], lo, hi, revolute)
+        Bp, err = _newton_polish(L.chain, B, np.repeat(X, 4, axis=0))
+        good = okb[0] & inside & (err < SOLVED_TOL)
+        branches = _distinct(Bp[good])
+    else:
+        starts = [np.clip(np.zeros(L.n), lo, hi) if seed is None else np.asarray(seed, dtype=float)]
+        starts = np.vstack([starts, _starts(lo, hi, 12)])
+        Qs, err = _dls_batch(L.chain, lo, hi, np.repeat(X, len(starts), axis=0), starts)
+        Qs, inside = wrap_into_limits(Qs, lo, hi, revolute)
+        branches = _distinct(Qs[(err < SOLVED_TOL) & inside])
+    if not branches:
+        Q, _, code = _leg_ik_core(robot, leg, X, seed, method)
+        why = {1: "out of reach", 2: "no solution within the joint limits",
+               3: "damped least squares did not converge (out of reach?)"}.get(int(code[0]), "no solution")
+        reason = f"leg {L.name}: point ({X[0, 0]:.6g}, {X[0, 1]:.6g}, {X[0, 2]:.6g}) m: {why}"
+        return IKResult(q=Q[0], ok=False, reason=reason, branches=[])
+    ref = np.zeros(L.n) if seed is None else np.asarray(seed, dtype=float)
+    q = min(branches, key=lambda b: float(np.sum((b - ref) ** 2)))
+    return IKResult(q=q.copy(), ok=True, reason="", branches=branches)
+
+
+def _distinct(Q, tol=1e-7):
+    out = []
+    for q in Q:
+        if all(np.max(np.abs(q - o)) > tol for o in out):
+            out.append(q.copy())
+    return out
+
+
+# ---------------------------------------------------------------- platform IK
+
+def platform_ik_batch(robot, poses, seeds=None):
+    """Inverse kinematics for many platform poses (m,4,4): joints (m,N), ok (m,).
+
+    Each leg is solved on its own for its anchor T_B,A p''_i (eq. 11); the robot's
+    solution exists iff every leg's does (sec. 3.3). ``seeds`` (m,N) or (N,) pick
+    the branches (default: the home pose's joints)."""
+    poses = np.asarray(poses, dtype=float).reshape(-1, 4, 4)
+    m = poses.shape[0]
+    if seeds is None:
+        from .workspace import home_pose   # workspace builds on IK
+        seeds = home_pose(robot)[1]
+    seeds = np.broadcast_to(np.asarray(seeds, dtype=float), (m, len(robot.joint_names)))
+    P = anchors_in_base(robot, poses)
+    out = np.empty((m, len(robot.joint_names)))
+    ok = np.ones(m, dtype=bool)
+    for i, sl in enumerate(robot.joint_slices):
+        Q, oki = leg_ik_batch(robot, i, P[:, i], seeds[:, sl])
+        out[:, sl] = Q
+        ok &= oki
+    return out, ok
+
+
+def platform_ik(robot, T_BA, seed_joints=None) -> PlatformIKResult:
+    """Inverse kinematics for one platform pose T_B,A (4x4): all joints, per-leg results."""
+    T = np.asarray(T_BA, dtype=float)
+    if seed_joints is None:
+        from .workspace import home_pose   # workspace builds on IK
+        seed_joints = home_pose(robot)[1]
+    seed_joints = np.asarray(seed_joints, dtype=float)
+    P = anchors_in_base(robot, T[None])[0]
+    legs = [leg_ik(robot, i, P[i], seed_joints[sl]) for i, sl in enumerate(robot.joint_slices)]
+    joints = np.concatenate([r.q for r in legs])
+    bad = [r.reason for r in legs if not r.ok]
+    return PlatformIKResult(joints=joints, ok=not bad, reason="; ".join(bad), legs=legs)
