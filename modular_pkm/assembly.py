@@ -665,11 +665,12 @@ def _write_all(files: dict[Path, str], inputs=(), force: bool = False) -> None:
     """Write ``files`` (path -> text) as a set: every file goes to a private temp file
     (``mkstemp``: random name, ``O_EXCL``) beside its target first, and only when all are
     written are they renamed into place (a file they replace is put back if a later rename
-    fails). On an error nothing new is left behind.
+    fails), under an ``flock`` of their common folder. On an error nothing new is left behind.
 
     Refuses (OutputError) an input file, a target that is not a regular file, and an
     existing file modular-pkm did not write (unless ``force``).
     """
+    import fcntl
     import os
     import tempfile
 
@@ -693,6 +694,7 @@ def _write_all(files: dict[Path, str], inputs=(), force: bool = False) -> None:
     temps: dict[Path, str] = {}
     placed: list[tuple[Path, str | None]] = []
     current = next(iter(files))
+    lock = None
     try:
         for path, text in files.items():
             current = path
@@ -709,6 +711,9 @@ def _write_all(files: dict[Path, str], inputs=(), force: bool = False) -> None:
                 fh.flush()
                 os.fsync(fh.fileno())
             os.chmod(tmp, 0o666 & ~_umask())
+        # One lock on the folder holding them all: two runs at once leave one run's whole set.
+        lock = os.open(os.path.commonpath([str(p.parent) for p in files]), os.O_RDONLY)
+        fcntl.flock(lock, fcntl.LOCK_EX)
         for path, tmp in temps.items():  # the old file is kept (hard link) until all are in place
             current = path
             backup = f"{tmp}.old"
@@ -750,6 +755,8 @@ def _write_all(files: dict[Path, str], inputs=(), force: bool = False) -> None:
                     os.unlink(backup)
                 except OSError:
                     pass
+        if lock is not None:
+            os.close(lock)  # releases the flock
 
 
 def _umask() -> int:
