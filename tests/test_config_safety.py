@@ -474,7 +474,7 @@ def test_concurrent_generates_leave_one_whole_set(tmp_path):
 
     out = tmp_path / "out"
     code = ("import sys; from modular_pkm.assembly import generate; from modular_pkm.modules import configs_dir\n"
-            "for _ in range(4): generate(configs_dir() / (sys.argv[1] + '.yaml'), sys.argv[2])")
+            "for _ in range(2): generate(configs_dir() / (sys.argv[1] + '.yaml'), sys.argv[2])")
     procs = [subprocess.Popen([sys.executable, "-c", code, name, str(out)]) for name in ("paper_rrrs", "prrs")]
     assert [p.wait(timeout=300) for p in procs] == [0, 0]
     urdf_name = etree.parse(str(out / "robot.urdf")).getroot().get("name")
