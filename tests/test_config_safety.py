@@ -481,3 +481,15 @@ def test_concurrent_generates_leave_one_whole_set(tmp_path):
     assert yaml.safe_load((out / "robot.yaml").read_text())["name"] == urdf_name
     assert f'name="{urdf_name}"' in (out / "robot.urdf.xacro").read_text()
     assert not [p for p in out.rglob(".*")]      # no temp file left
+
+
+def test_planted_symlink_is_not_followed(tmp_path):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "robot.urdf").symlink_to(victim)
+    res = _run(["generate", "paper_rrrs", "-o", out, "--force"])
+    assert res.exit_code == 2 and "robot.urdf: exists and is not a regular file" in res.output
+    assert victim.read_text() == "keep me"
+    assert sorted(p.name for p in out.iterdir()) == ["robot.urdf"]
