@@ -426,11 +426,15 @@ def _wrap(a: float) -> float:
 
 XACRO_NS = "http://www.ros.org/wiki/xacro"
 MACROS_DIR = "urdf_modules"          # where a portable folder keeps its copy of the macros
-#: The xacro expression that reads ``calibration:=FILE`` (a file of corrected joint origins,
-#: see :mod:`modular_pkm.calibration_yaml`); without the argument it keeps the macros' default
+#: The xacro expressions that read ``calibration:=FILE`` (a file of corrected joint origins,
+#: see :mod:`modular_pkm.calibration_yaml`) and apply it if it is a calibration of this robot
+#: (``{robot}``: the validated robot name); without the argument they keep the macros' default
 #: (no corrections). A relative FILE is found beside the top-level xacro file.
-CALIBRATION_EXPR = ("${xacro.load_yaml(xacro.arg('calibration'))['joint_origins'] "
-                    "if xacro.arg('calibration') else calibration}")
+CALIBRATION_FILE_EXPR = ("${xacro.load_yaml(xacro.arg('calibration')) if xacro.arg('calibration') "
+                         "else dict(robot='{robot}', joint_origins=calibration)}")
+CALIBRATION_EXPR = ("${calibration_file['joint_origins'] if calibration_file['robot'] == '{robot}' else "
+                    "xacro.fatal('calibration:=' + xacro.arg('calibration'), 'is a calibration of robot', "
+                    "calibration_file['robot'], 'not of {robot}')}")
 
 
 def _f(x: float) -> str:
@@ -481,7 +485,8 @@ def xacro_tree(assembly: Assembly, include_dir: str = MACROS_DIR,
     # calibration:=FILE replaces the nominal origins of the joints it lists (after the
     # includes, so it overrides common.xacro's empty default).
     call("arg", name="calibration", default=calibration_default)
-    call("property", name="calibration", value=CALIBRATION_EXPR, lazy_eval="false")
+    for prop, expr in (("calibration_file", CALIBRATION_FILE_EXPR), ("calibration", CALIBRATION_EXPR)):
+        call("property", name=prop, value=expr.replace("{robot}", assembly.name), lazy_eval="false")
     call("base_plate", name=assembly.base_link, radius=_f(assembly.base_radius))
     for leg in assembly.legs:
         root.append(etree.Comment(xml_comment_text(f"{leg.name}: " + " -> ".join(m.mtype.name for m in leg.modules))))
