@@ -233,8 +233,9 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     """Calibrate URDF from joint readings (MEASUREMENTS: CSV, header = joint names, rad/m).
 
     Leg-end distance errors, seed paper section 4. Writes OUT (+ sidecar) with only
-    the affected joint origins changed, and the JSON report. Exit status 1 (report
-    written, no URDF) if the iteration does not converge.
+    the affected joint origins changed, OUT's .calibration.yaml (those origins, for
+    `xacro robot.urdf.xacro calibration:=FILE`) and the JSON report. Exit status 1
+    (report written, no URDF) if the iteration does not converge.
     """
     import warnings
 
