@@ -129,8 +129,13 @@ def load_yaml_text(text: str, label, kind: type = UserError):
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}" if mark is not None else ""
-        what = getattr(exc, "problem", None) if isinstance(exc, _Refused) else None
-        raise file_error(label, f"{what}{at}" if what else f"not valid YAML{at}", kind) from None
+        if isinstance(exc, _Refused):
+            what = exc.problem
+        elif isinstance(exc, yaml.constructor.ConstructorError) and "tag" in str(exc.problem):
+            what = "YAML tags that build objects (!!python/...) are not accepted"
+        else:
+            what = "not valid YAML"
+        raise file_error(label, f"{what}{at}", kind) from None
     except RecursionError:
         raise file_error(label, f"nested deeper than {MAX_DEPTH} levels", kind) from None
 

@@ -254,7 +254,7 @@ def test_plain_aliases_are_still_fine(tmp_path):
     ("name: a\nname: b\n", "duplicate key 'name' at line 2"),
     ("a: &a [1, *a]\n", "refers to the list or mapping that contains it"),
     ("x: " + "[" * 80 + "]" * 80 + "\n", "nested deeper than 50 levels"),
-    ("name: !!python/object/apply:os.system ['true']\n", "not valid YAML at line 1"),
+    ("name: !!python/object/apply:os.system ['true']\n", "tags that build objects (!!python/...) are not accepted at line 1"),
     ("# big\n" + "x: 1\n" * 300_000, "larger than 1000000 bytes"),
 ])
 def test_yaml_limits(tmp_path, text, problem):
