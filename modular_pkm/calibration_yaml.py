@@ -66,14 +66,16 @@ def calibration_yaml(robot_name: str, origins: dict, source: dict, date: str | N
     """The calibration file text for ``origins`` (``{joint: (xyz, rpy)}``, m and rad).
 
     ``source`` says what it was computed from (file names, number of poses), ``date``
-    defaults to now (UTC, ISO 8601).
+    defaults to now (UTC, ISO 8601); ``""`` leaves it out (a file that must not change
+    from one run to the next, like a generated package's nominal calibration).
     """
-    date = date or datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    if date is None:
+        date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     data = {
         "robot": str(robot_name),
         "units": {"xyz": "m", "rpy": "rad (URDF roll-pitch-yaw: R = Rz(yaw) Ry(pitch) Rx(roll))"},
         "source": {k: (v if isinstance(v, (int, float)) else str(v)) for k, v in source.items()},
-        "date": date,
+        **({"date": date} if date else {}),
         "joint_origins": {str(j): {"xyz": [float(v) + 0.0 for v in xyz], "rpy": [float(v) + 0.0 for v in rpy]}
                           for j, (xyz, rpy) in origins.items()},
     }

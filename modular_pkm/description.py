@@ -93,7 +93,7 @@ def description_layout(assembly: Assembly, library: Path, stem: str = "robot",
              f"urdf/{stem}.urdf.xacro": to_xacro(assembly, f"$(find {ros_package})/urdf/modules",
                                                  f"$(find {ros_package})/config/calibration.yaml"),
              f"urdf/{stem}.yaml": side,
-             "config/calibration.yaml": calibration_yaml(assembly.name, {}, {"nominal": f"{stem}.urdf"})}
+             "config/calibration.yaml": calibration_yaml(assembly.name, {}, {"nominal": f"{stem}.urdf"}, date="")}
     files.update({f"urdf/modules/{f}": t for f, t in macros.items()})
     return files
 

@@ -237,3 +237,14 @@ def test_another_robots_calibration_is_refused(portable, calibrated, tmp_path):
                            f"calibration:={other}"], cwd=portable, capture_output=True, text=True)
     assert proc.returncode != 0
     assert f"calibration:={other} is a calibration of robot prrs not of paper_rrrs" in proc.stderr
+
+
+def test_generate_is_reproducible(tmp_path):
+    """Generating twice gives the same files, byte for byte (no dates, no absolute paths)."""
+    for d in ("a", "b"):
+        generate(configs_dir() / "prrs.yaml", tmp_path / d, ros_package="prrs_description")
+    files = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a").rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(tmp_path / "b") for p in (tmp_path / "b").rglob("*") if p.is_file())
+    for f in files:
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
+        assert str(tmp_path) not in (tmp_path / "a" / f).read_text()
