@@ -493,3 +493,37 @@ def test_planted_symlink_is_not_followed(tmp_path):
     assert res.exit_code == 2 and "robot.urdf: exists and is not a regular file" in res.output
     assert victim.read_text() == "keep me"
     assert sorted(p.name for p in out.iterdir()) == ["robot.urdf"]
+
+
+YAML_PIECES = st.sampled_from(["a", ": ", "- ", "[", "]", "{", "}", ",", "&x ", "*x", "&y ", "*y", "\n", "  ",
+                               "!!python/name:os.system", "!!binary ", "? ", "<<: ", "'", '"', "#", "|", ">",
+                               "1e300", ".nan", "~", "%YAML 1.1\n", "---\n", "...\n", "\t", "\x00", "é"])
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(YAML_PIECES, max_size=40).map("".join))
+def test_safe_loader_only_ever_raises_user_errors(text):
+    from modular_pkm.safe_yaml import load_yaml_text
+
+    try:
+        load_yaml_text(text, "f.yaml", ConfigError)
+    except ConfigError as exc:
+        assert str(exc).startswith("f.yaml: ") and "\n" not in str(exc)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_mutated_sidecars_give_one_line_errors(tmp_path, paper_urdf, data):
+    """A sidecar with a random value anywhere: the robot loads, or one UserError line naming a file."""
+    from modular_pkm.robot import load_robot
+
+    side = yaml.safe_load(paper_urdf.with_suffix(".yaml").read_text())
+    path = data.draw(st.sampled_from([p for p in _paths(side) if p]))
+    _set(side, path, data.draw(VALUES))
+    case = Path(tempfile.mkdtemp(dir=tmp_path))
+    (case / "r.urdf").write_bytes(paper_urdf.read_bytes())
+    (case / "r.yaml").write_text(yaml.safe_dump(side, allow_unicode=True))
+    try:
+        load_robot(case / "r.urdf")
+    except UserError as exc:
+        assert "\n" not in str(exc) and str(exc).startswith(str(case)), str(exc)
