@@ -352,13 +352,12 @@ def _demo_calibration(robot, out_dir: Path) -> None:
     if not result.converged:
         click.echo("calibration did not converge; no calibrated URDF written", err=True)
         sys.exit(1)
-    cal_urdf = result.write(out_dir / "calibrated.urdf")
-    from .robot import anchor_distances, load_robot
-    actual = load_robot(out_dir / "actual.urdf")
+    result.write(out_dir / "calibrated.urdf")
+    from .robot import anchor_distances
     held = readings[50:]
     click.echo("[4] validate on the 10 held-out poses (passive joints predicted from the active ones):")
     click.echo(f"    {'model':<12s} {'passive RMS':>12s}  failed   a12 / a23 / a31 (m)")
-    for name, rob in (("nominal", robot), ("calibrated", load_robot(cal_urdf)), ("actual", actual)):
+    for name, rob in (("nominal", robot), ("calibrated", result.model), ("actual", info["actual"])):
         v = _validate(rob, held)
         d = " / ".join(f"{x:.6f}" for x in anchor_distances(rob))
         click.echo(f"    {name:<12s} {v['rms']:12.3e}  {v['failed']:6d}   {d}")

@@ -243,12 +243,12 @@ EVALUATION_VERSION = 4
 def leg_dof(robot, leg: int, samples: int = 20, seed: int = 0) -> int:
     """Largest rank of the leg-end Jacobian over random joint values within limits: 3 means
     the leg end can move in space, less means its axes (with the links) confine it."""
-    from .kinematics import leg_limits, leg_points_jacobians
+    from .kinematics import leg_limits, leg_end_jacobian_wrt_joints
 
     lo, hi = leg_limits(robot, leg)
     rng = np.random.default_rng(seed)
     Q = rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi), (samples, len(lo)))
-    _, J = leg_points_jacobians(robot.legs[leg].chain, Q)
+    _, J = leg_end_jacobian_wrt_joints(robot.legs[leg].chain, Q)
     return int(max(np.linalg.matrix_rank(Jk, tol=1e-9) for Jk in J))
 
 
@@ -344,14 +344,15 @@ def assess(robot, home_search: dict | None = None) -> dict:
     Returns ``assembles``, ``reason`` ('' when it works) and, once home is found,
     ``home_T_BA``, ``home_joints``, ``closure_rank``, ``mobility``, ``actuation_condition``.
     """
-    from .kinematics import actuation_condition, home_pose
+    from .kinematics import actuation_condition, search_home
 
     dofs = [leg_dof(robot, i) for i in range(len(robot.legs))]
     if min(dofs) < 3:
         return {"assembles": False,
                 "reason": f"the leg end moves in only {min(dofs)} dimension(s): its axes and links are degenerate"}
     try:
-        T0, J0 = home_pose(robot, **(HOME_SEARCH if home_search is None else home_search))
+        mode = search_home(robot, **(HOME_SEARCH if home_search is None else home_search))
+        T0, J0 = np.array(mode.home_T_BA), np.array(mode.home_joints)
     except UserError as exc:
         return {"assembles": False, "reason": str(exc).split(": ", 1)[-1]}
     rank, mobility = closure_mobility(robot, J0, T0)

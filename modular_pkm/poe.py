@@ -106,6 +106,10 @@ class Chain:
     fixed_before: Optional[np.ndarray] = None
     tip_joint: Optional[str] = None
     tip_fixed_before: Optional[np.ndarray] = None
+    #: per joint: True for a revolute joint, precomputed so no code compares type strings
+    revolute: np.ndarray = field(init=False, repr=False)
+    #: per joint: True for a prismatic joint (``~revolute``)
+    prismatic: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
         names = tuple(self.joint_names)
@@ -126,6 +130,12 @@ class Chain:
         set_(self, "tip", _frozen_array(self.tip, (4, 4), "tip"))
         set_(self, "fixed_before", _frozen_array(fb, (n, 4, 4), "fixed_before"))
         set_(self, "tip_fixed_before", _frozen_array(tfb, (4, 4), "tip_fixed_before"))
+        rev = np.array([t == "revolute" for t in types], dtype=bool)
+        rev.setflags(write=False)
+        pri = ~rev
+        pri.setflags(write=False)
+        set_(self, "revolute", rev)
+        set_(self, "prismatic", pri)
 
     @property
     def n(self) -> int:
@@ -154,9 +164,15 @@ def replace_chain(chain: Chain, frames=None, tip=None, **changes) -> Chain:
 
 
 def skew(w) -> np.ndarray:
-    """The 3x3 skew-symmetric matrix ``w^`` with ``w^ x = w x x`` (eq. 4)."""
+    """The 3x3 skew-symmetric matrix ``w^`` with ``w^ x = w x x`` (eq. 4).
+
+    Works on a stack of vectors too: (..., 3) -> (..., 3, 3)."""
     w = np.asarray(w, dtype=float)
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    out = np.zeros(w.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -w[..., 2], w[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = w[..., 2], -w[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -w[..., 1], w[..., 0]
+    return out
 
 
 def twist_hat(s) -> np.ndarray:
@@ -280,12 +296,13 @@ def chain_frames_batch(chain: Chain, Q, exps: Optional[np.ndarray] = None) -> np
     return out
 
 
-def chain_points(chain: Chain, Q) -> np.ndarray:
-    """Tip positions ``p`` (eq. 8) for a batch of configurations.
+def chain_points(chain: Chain, Q, exps: Optional[np.ndarray] = None) -> np.ndarray:
+    """Tip positions ``p`` (eq. 8) for a batch of configurations: the one leg-end function.
 
     ``Q`` has shape (m, n); the result (m, 3).  Vectorised over poses: the
     homogeneous point ``[p'; 1]`` is pushed from the tip to the base,
-    ``x <- T_{j-1,j}(0) exp(s_j^ q_j) x`` for ``j = n..1``.
+    ``x <- T_{j-1,j}(0) exp(s_j^ q_j) x`` for ``j = n..1``.  ``exps`` from
+    :func:`chain_joint_exps` saves recomputing the joint motions.
     """
     Q = np.asarray(Q, dtype=float)
     if Q.ndim == 1:
@@ -295,7 +312,7 @@ def chain_points(chain: Chain, Q) -> np.ndarray:
     m = Q.shape[0]
     x = np.broadcast_to(chain.tip[:, 3], (m, 4)).copy()
     for j in range(chain.n - 1, -1, -1):
-        E = twist_exp_batch(chain.twists[j], Q[:, j])
+        E = twist_exp_batch(chain.twists[j], Q[:, j]) if exps is None else exps[j]
         x = np.einsum("mij,mj->mi", E, x)
         x = x @ chain.frames[j].T
     return x[:, :3]

@@ -14,105 +14,123 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 import pinocchio as pin
 
 from . import poe
 from .errors import file_error, one_line
-from .sidecar import read_sidecar, sidecar_path
-from .urdf_io import read_urdf_text
+from .model import KinematicLeg, KinematicModel, anchor_distances  # noqa: F401  (re-exported: robot API)
+from .sidecar import read_sidecar, sidecar_path, working_mode_from_yaml
+from .urdf_io import decode_urdf_bytes, read_urdf_bytes
 
 
-@dataclass(frozen=True)
-class Leg:
-    """One leg: its joints (root to end), which are active, its end and its anchor."""
+@dataclass(frozen=True, eq=False)
+class PinocchioLeg:
+    """One leg in the Pinocchio model: the ids of its joints and frames, and its
+    kinematic leg ``kin`` (chain, active joints, limits, anchor), whose fields it
+    passes through (``name``, ``joint_names``, ``active``, ``chain``, ...)."""
 
-    name: str
-    joint_names: tuple[str, ...]
-    active: tuple[bool, ...]
-    end_link: str
-    anchor_link: str
+    kin: KinematicLeg
     joint_ids: tuple[int, ...]     # Pinocchio joint ids
     idx_q: np.ndarray              # positions of the joints in Pinocchio's q
     idx_v: np.ndarray              # ... and in its velocity vector
     end_frame_id: int
     anchor_frame_id: int
-    anchor_point: np.ndarray       # p''_i: the anchor in the platform frame A
-    chain: poe.Chain               # the leg in local POE form (base B -> leg end)
 
-    @property
-    def n(self) -> int:
-        return len(self.joint_names)
-
-    @property
-    def active_names(self) -> list[str]:
-        return [j for j, a in zip(self.joint_names, self.active) if a]
-
-    @property
-    def passive_names(self) -> list[str]:
-        return [j for j, a in zip(self.joint_names, self.active) if not a]
+    name = property(lambda self: self.kin.name)
+    joint_names = property(lambda self: self.kin.joint_names)
+    active = property(lambda self: self.kin.active)
+    chain = property(lambda self: self.kin.chain)
+    anchor_point = property(lambda self: self.kin.anchor_point)
+    end_link = property(lambda self: self.kin.end_link)
+    anchor_link = property(lambda self: self.kin.anchor_link)
+    n = property(lambda self: self.kin.n)
+    active_names = property(lambda self: self.kin.active_names)
+    passive_names = property(lambda self: self.kin.passive_names)
 
 
 @dataclass
 class Robot:
-    """A URDF + sidecar loaded as a Pinocchio model with its loop closures."""
+    """A URDF + sidecar as a Pinocchio model with its loop closures, and its
+    Pinocchio-free kinematic model ``kin`` (:class:`~modular_pkm.model.KinematicModel`).
+
+    ``urdf_bytes`` is the URDF the Pinocchio model was built from: the file as
+    read, or (a robot derived in memory, :func:`with_kinematics`) the source
+    with its joint origins replaced, every other byte kept. ``urdf_path`` is the file it was read
+    from, or derived from.
+    """
 
     urdf_path: Path
     name: str
     model: pin.Model
     data: pin.Data
-    legs: tuple[Leg, ...]
+    legs: tuple[PinocchioLeg, ...]
     base_link: str
     platform_link: str
     platform_joint_id: int
     platform_idx_q: int            # first of the free flyer's 7 entries in q
     constraint_models: list
     sidecar: dict
+    kin: KinematicModel
+    urdf_bytes: bytes = b""
+
+    @property
+    def urdf_text(self) -> str:
+        return decode_urdf_bytes(self.urdf_bytes, self.urdf_path)
 
     @property
     def joint_names(self) -> list[str]:
         """All leg joints, leg by leg, root to end: the measurement CSV columns."""
-        return [j for leg in self.legs for j in leg.joint_names]
+        return list(self.kin.joint_names)
 
     @property
     def active_names(self) -> list[str]:
-        return [j for leg in self.legs for j in leg.active_names]
+        return self.kin.active_names
 
     @property
     def passive_names(self) -> list[str]:
-        return [j for leg in self.legs for j in leg.passive_names]
+        return self.kin.passive_names
 
     @property
     def active_mask(self) -> np.ndarray:
         """Which entries of a full joint vector (``joint_names`` order) are active."""
-        return np.array([a for leg in self.legs for a in leg.active], dtype=bool)
+        return self.kin.active_mask
 
     @property
     def anchor_points(self) -> np.ndarray:
         """(k,3) anchors p''_i in the platform frame."""
-        return np.array([leg.anchor_point for leg in self.legs])
+        return self.kin.anchor_points
 
     @property
     def joint_slices(self) -> list[slice]:
         """Where each leg's joints sit in a full joint vector (``joint_names`` order)."""
-        out, k = [], 0
-        for leg in self.legs:
-            out.append(slice(k, k + leg.n))
-            k += leg.n
-        return out
+        return list(self.kin.joint_slices)
 
 
 def load_robot(urdf_path) -> Robot:
-    """Read ``URDF`` and its sidecar into a :class:`Robot`.
+    """Read ``URDF`` and its sidecar into a :class:`Robot` (with its kinematic model ``kin``).
 
     Raises :class:`UserError` for a missing/malformed URDF, a missing sidecar,
     or a sidecar that names links or joints the URDF does not have.
     """
     urdf_path = Path(urdf_path)
-    urdf_text = read_urdf_text(urdf_path)
-    side = read_sidecar(urdf_path)
+    data = read_urdf_bytes(urdf_path)
+    return robot_from_urdf(data, read_sidecar(urdf_path), urdf_path)
+
+
+def robot_from_urdf(urdf_bytes: bytes, side: dict, urdf_path, kin: Optional[KinematicModel] = None) -> Robot:
+    """A :class:`Robot` from URDF bytes and a sidecar dict (no file is read).
+
+    ``urdf_path`` names the source in messages (and is where the sidecar would
+    be). ``kin``: the kinematic model to attach (a derived robot's, which must
+    match the URDF text); by default it is read from the URDF, with the
+    sidecar's working mode if it has one.
+    """
+    urdf_path = Path(urdf_path)
     spath = sidecar_path(urdf_path)
+    urdf_text = decode_urdf_bytes(urdf_bytes, urdf_path)
     try:
         model = pin.buildModelFromXML(urdf_text)
     except (RuntimeError, ValueError) as exc:
@@ -124,7 +142,9 @@ def load_robot(urdf_path) -> Robot:
     if model.joints[plat_jid].shortname() != "JointModelFreeFlyer":
         raise file_error(urdf_path, f"platform link '{plat_link}' must hang on a floating joint")
 
-    legs = []
+    lower = np.asarray(model.lowerPositionLimit, dtype=float)
+    upper = np.asarray(model.upperPositionLimit, dtype=float)
+    ids, kin_legs = [], []
     for leg_s, anchor in zip(side["legs"], side["platform"]["anchors"]):
         joint_ids = []
         for j in leg_s["joints"]:
@@ -145,25 +165,31 @@ def load_robot(urdf_path) -> Robot:
         if list(chain.joint_names) != list(leg_s["joints"]):
             raise file_error(spath, f"leg '{leg_s['name']}' joints {leg_s['joints']} are not the URDF chain "
                              f"to '{leg_s['end']}' ({list(chain.joint_names)})")
-        placement_in_platform = model.frames[anchor_fid].placement
-        legs.append(Leg(
-            name=str(leg_s["name"]), joint_names=tuple(leg_s["joints"]),
+        idx_q = np.array([model.joints[j].idx_q for j in joint_ids])
+        kin_legs.append(KinematicLeg(
+            name=str(leg_s["name"]), chain=chain,
             active=tuple(j in leg_s.get("active", []) for j in leg_s["joints"]),
-            end_link=leg_s["end"], anchor_link=anchor, joint_ids=tuple(joint_ids),
-            idx_q=np.array([model.joints[j].idx_q for j in joint_ids]),
-            idx_v=np.array([model.joints[j].idx_v for j in joint_ids]),
-            end_frame_id=end_fid, anchor_frame_id=anchor_fid,
-            anchor_point=placement_in_platform.translation.copy(), chain=chain))
-
+            lower=lower[idx_q], upper=upper[idx_q],
+            anchor_point=model.frames[anchor_fid].placement.translation.copy(),
+            end_link=leg_s["end"], anchor_link=anchor))
+        ids.append((tuple(joint_ids), idx_q, np.array([model.joints[j].idx_v for j in joint_ids]),
+                    end_fid, anchor_fid))
+    if kin is None:
+        joint_names = [j for leg in kin_legs for j in leg.joint_names]
+        mode = working_mode_from_yaml(side, urdf_path, joint_names, [leg.name for leg in kin_legs])
+        kin = KinematicModel(name=str(side.get("name", model.name)), source=str(urdf_path), legs=tuple(kin_legs),
+                             mode=mode)
+    legs = tuple(PinocchioLeg(kin=kl, joint_ids=j, idx_q=q, idx_v=v, end_frame_id=e, anchor_frame_id=a)
+                 for kl, (j, q, v, e, a) in zip(kin.legs, ids))
     constraints = [
         pin.PointAnchorConstraintModel(model, leg.joint_ids[-1], model.frames[leg.end_frame_id].placement,
                                        plat_jid, model.frames[leg.anchor_frame_id].placement)
         for leg in legs]
-    return Robot(urdf_path=urdf_path, name=str(side.get("name", model.name)), model=model,
-                 data=model.createData(), legs=tuple(legs), base_link=model.frames[1].name,
+    return Robot(urdf_path=urdf_path, name=kin.name, model=model,
+                 data=model.createData(), legs=legs, base_link=model.frames[1].name,
                  platform_link=plat_link, platform_joint_id=plat_jid,
                  platform_idx_q=model.joints[plat_jid].idx_q, constraint_models=constraints,
-                 sidecar=side)
+                 sidecar=side, kin=kin, urdf_bytes=urdf_bytes)
 
 
 def _frame_id(model: pin.Model, name: str, where) -> int:
@@ -216,12 +242,6 @@ def anchor_positions(robot: Robot, T_BA) -> np.ndarray:
     return robot.anchor_points @ T[:3, :3].T + T[:3, 3]
 
 
-def anchor_distances(robot: Robot) -> np.ndarray:
-    """Distances between consecutive anchors (a_12, a_23, a_31 for three legs)."""
-    p = robot.anchor_points
-    return np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1)
-
-
 def _leg_configuration(robot: Robot, leg: int, q_leg) -> np.ndarray:
     L = robot.legs[leg]
     q_leg = np.asarray(q_leg, dtype=float)
@@ -234,36 +254,54 @@ def _leg_configuration(robot: Robot, leg: int, q_leg) -> np.ndarray:
 
 # ---------------------------------------------------------------- write-back
 
-def write_robot(robot: Robot, chains, anchor_points, dst_urdf, note: str = "") -> Path:
-    """Write ``robot`` with new leg chains and anchors as ``dst_urdf`` + its sidecar.
-
-    ``chains`` are local POE chains (one per leg, same joints as the robot's,
-    e.g. calibrated ones); ``anchor_points`` (k,3) the anchors p''_i in the
-    platform frame. Only the affected joint ``<origin>`` attributes change
-    (moving joints' own origins, the last fixed joint to each leg end, the
-    anchors' fixed joints); every other byte of the URDF is kept. The sidecar
-    is copied beside it. The input URDF is never overwritten.
-    """
-    from .sidecar import dump_sidecar
-    from .urdf_io import write_back, write_text_atomic
-
-    dst_urdf = Path(dst_urdf)
+def joint_origins(robot: Robot, kin: KinematicModel) -> dict[str, np.ndarray]:
+    """The URDF joint ``<origin>`` transforms that realise ``kin``'s chains and anchors on
+    ``robot``'s URDF: moving joints' own origins, the last fixed joint to each leg end,
+    the anchors' fixed joints (rotation kept)."""
     origins: dict[str, np.ndarray] = {}
-    for leg, chain in zip(robot.legs, chains):
-        if tuple(chain.joint_names) != leg.joint_names:
-            raise ValueError(f"chain joints {chain.joint_names} do not match leg {leg.name}")
-        origins.update(poe.chain_joint_origins(chain))
-    for leg, p in zip(robot.legs, np.asarray(anchor_points, dtype=float)):
-        joint = _parent_fixed_joint(robot, leg.anchor_link)
+    for leg, kl in zip(robot.legs, kin.legs):
+        if tuple(kl.chain.joint_names) != leg.joint_names:
+            raise ValueError(f"chain joints {kl.chain.joint_names} do not match leg {leg.name}")
+        origins.update(poe.chain_joint_origins(kl.chain))
         T = np.eye(4)
         T[:3, :3] = robot.model.frames[leg.anchor_frame_id].placement.rotation
-        T[:3, 3] = p
-        origins[joint] = T
+        T[:3, 3] = kl.anchor_point
+        origins[_parent_fixed_joint(robot, leg.anchor_link)] = T
+    return origins
+
+
+def with_kinematics(robot: Robot, kin: KinematicModel) -> Robot:
+    """``robot`` with the frames and anchors of ``kin`` (a calibrated or perturbed copy of
+    ``robot.kin``), built in memory: the URDF text with only the affected joint
+    origins replaced, a Pinocchio model from it, and ``kin`` (with its working mode).
+    Nothing is written."""
+    from .urdf_io import splice_origins
+
+    data = splice_origins(robot.urdf_bytes, joint_origins(robot, kin), label=robot.urdf_path)
+    return robot_from_urdf(data, robot.sidecar, robot.urdf_path, kin=kin)
+
+
+def write_robot(robot: Robot, dst_urdf, note: str = "") -> Path:
+    """Write ``robot`` (loaded, or derived in memory by :func:`with_kinematics`) as
+    ``dst_urdf`` + its sidecar, atomically, the sidecar with the working mode.
+
+    The URDF is ``robot.urdf_bytes``: for a derived robot the source file with only
+    the affected joint ``<origin>`` attributes changed, every other byte kept.
+    The input URDF (``robot.urdf_path``) is never overwritten.
+    """
+    from .kinematics import working_mode
+    from .sidecar import dump_sidecar, working_mode_to_yaml
+    from .urdf_io import write_text_atomic
+
+    dst_urdf = Path(dst_urdf)
     if sidecar_path(dst_urdf).resolve() == sidecar_path(robot.urdf_path).resolve():
         raise file_error(dst_urdf, "is the input robot; choose another output path")
-    write_back(robot.urdf_path, dst_urdf, origins)
+    side = dict(robot.sidecar)
+    side["working_mode"] = working_mode_to_yaml(working_mode(robot), robot.joint_names,
+                                                [leg.name for leg in robot.legs])
+    write_text_atomic(dst_urdf, robot.urdf_bytes)
     source = f"{robot.urdf_path.name}" + (f" ({note})" if note else "")
-    write_text_atomic(sidecar_path(dst_urdf), dump_sidecar(robot.sidecar, source))
+    write_text_atomic(sidecar_path(dst_urdf), dump_sidecar(side, source))
     return dst_urdf
 
 

@@ -9,11 +9,20 @@ and adds ours::
     legs:
       - {name: leg1, joints: [leg1_q1, leg1_q2, leg1_q3], active: [leg1_q1, leg1_q2], end: leg1_end}
     platform: {link: platform, anchors: [anchor1, anchor2, anchor3]}
+    working_mode:                       # optional: the assembly the machine is in
+      home: {xyz: [x, y, z], rpy: [r, p, y], joints: {leg1_q1: q, ...}}   # platform pose T_B,A, m / rad
+      branches: {leg1: 1, leg2: 1, leg3: 1}   # sign of det(dp_i/dq_i) at home (0: leg Jacobian not square)
+
+A robot whose sidecar has no ``working_mode`` gets one found by
+:func:`modular_pkm.kinematics.search_home` (deterministic tie-break); the writers
+always write it, so a calibrated URDF read back keeps the mode it was measured in.
 """
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Optional, Sequence
 
+import numpy as np
 import yaml
 
 from .errors import UserError, file_error
@@ -72,3 +81,51 @@ def read_sidecar(urdf_path) -> dict:
     if any(t != "3D" for t in types):
         raise UserError(f"{path}: only 3D (spherical) loop closures are supported, got {types}")
     return data
+
+
+def working_mode_to_yaml(mode, joint_names: Sequence[str], leg_names: Sequence[str]) -> dict:
+    """The sidecar's ``working_mode`` entry of a :class:`~modular_pkm.model.WorkingMode`."""
+    from .poe import origin_to_xyz_rpy
+
+    xyz, rpy = origin_to_xyz_rpy(mode.home_T_BA)
+    return {"home": {"xyz": [float(v) for v in xyz], "rpy": [float(v) for v in rpy],
+                     "joints": {str(j): float(q) for j, q in zip(joint_names, mode.home_joints)}},
+            "branches": {str(n): int(b) for n, b in zip(leg_names, mode.branches)}}
+
+
+def working_mode_from_yaml(data: dict, urdf_path, joint_names: Sequence[str], leg_names: Sequence[str]):
+    """The :class:`~modular_pkm.model.WorkingMode` of a sidecar, or None if it has none.
+
+    UserError (naming the sidecar) for a malformed entry: missing keys, unknown or
+    missing joint / leg names, non-finite numbers, branch signs other than -1, 0, 1.
+    """
+    from .model import WorkingMode
+    from .poe import xyz_rpy_to_origin
+
+    entry = data.get("working_mode")
+    if entry is None:
+        return None
+    path = sidecar_path(urdf_path)
+    home = entry.get("home") if isinstance(entry, dict) else None
+    if not isinstance(home, dict) or not isinstance(home.get("joints"), dict) or "branches" not in entry:
+        raise file_error(path, "working_mode needs 'home' {xyz, rpy, joints} and 'branches'")
+
+    def numbers(value, n: Optional[int], what: str) -> np.ndarray:
+        try:
+            arr = np.array(value, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise file_error(path, f"working_mode {what} must be numbers") from None
+        if (n is not None and arr.shape != (n,)) or not np.all(np.isfinite(arr)):
+            raise file_error(path, f"working_mode {what} must be {n} finite numbers")
+        return arr
+
+    joints = home["joints"]
+    if set(map(str, joints)) != set(joint_names):
+        raise file_error(path, f"working_mode home joints must name exactly the legs' joints ({', '.join(joint_names)})")
+    q = numbers([joints[j] for j in joint_names], len(joint_names), "home joints")
+    T = xyz_rpy_to_origin(numbers(home.get("xyz"), 3, "home xyz"), numbers(home.get("rpy"), 3, "home rpy"))
+    branches = entry["branches"]
+    if not isinstance(branches, dict) or set(map(str, branches)) != set(leg_names) \
+            or any(b not in (-1, 0, 1) for b in branches.values()):
+        raise file_error(path, f"working_mode branches must give each leg ({', '.join(leg_names)}) -1, 0 or 1")
+    return WorkingMode(home_T_BA=T, home_joints=q, branches=tuple(int(branches[n]) for n in leg_names))

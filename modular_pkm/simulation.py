@@ -6,14 +6,13 @@
    gives the passive readings;
 4. add Gaussian encoder noise.
 
-The actual robot is written as a URDF + sidecar (:func:`modular_pkm.robot.write_robot`)
-and loaded back, so its kinematics run on a real Pinocchio model and the truth can
-be handed to the calibration as a file.
+The actual robot is built in memory (:func:`modular_pkm.robot.with_kinematics`: the
+URDF with perturbed joint origins, a Pinocchio model of it) and keeps the nominal
+robot's working mode; with ``truth_path`` it is also written as URDF + sidecar.
 """
 from __future__ import annotations
 
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +20,8 @@ import numpy as np
 from . import kinematics as kin
 from . import poe
 from .errors import UserError
-from .robot import load_robot, write_robot
+from .model import KinematicModel, ModelLike, as_model
+from .robot import Robot, with_kinematics, write_robot
 
 #: Table I of the seed paper in SI units (m, rad).
 TABLE1 = {
@@ -81,7 +81,7 @@ def perturb_chain(chain: poe.Chain, dt, tilt, dq, dp) -> poe.Chain:
     prev = np.eye(4)
     for j in range(chain.n):
         s = chain.twists[j]
-        axis = s[3:] if chain.joint_types[j] == "revolute" else s[:3]
+        axis = s[3:] if chain.revolute[j] else s[:3]
         Rt = _hom(tilt_rotation(axis, tilt[j]))
         F = prev @ chain.frames[j] @ poe.twist_exp(dt[j], 1.0) @ Rt @ poe.twist_exp(s, dq[j])
         frames.append(F)
@@ -91,7 +91,7 @@ def perturb_chain(chain: poe.Chain, dt, tilt, dq, dp) -> poe.Chain:
     return poe.replace_chain(chain, frames=np.array(frames), tip=prev @ tip)
 
 
-def actual_robot_chains(robot, errors: str = "table1", seed: int = 0):
+def actual_robot_chains(robot: ModelLike, errors: str = "table1", seed: int = 0):
     """The "actual" robot of the paper's simulation: (chains, anchor_points (k,3)).
 
     ``table1``: Table I's values on every leg -- dt on every dyad, the 0.02 rad
@@ -102,29 +102,39 @@ def actual_robot_chains(robot, errors: str = "table1", seed: int = 0):
     """
     if errors not in ERROR_MODES:
         raise UserError(f"unknown error model '{errors}' (choose from {', '.join(ERROR_MODES)})")
-    chains = [leg.chain for leg in robot.legs]
-    anchors = robot.anchor_points.copy()
+    model = as_model(robot)
+    chains = model.chains
+    anchors = model.anchor_points.copy()
     if errors == "none":
         return chains, anchors
-    if len(robot.legs) != 3:
-        raise UserError(f"{robot.urdf_path}: the Table I errors are defined for three legs, "
-                        f"this robot has {len(robot.legs)}")
+    if len(model.legs) != 3:
+        raise UserError(f"{model.source}: the Table I errors are defined for three legs, "
+                        f"this robot has {len(model.legs)}")
     rng = np.random.default_rng(seed)
 
     def sign(shape):
         return np.ones(shape) if errors == "table1" else rng.choice([-1.0, 1.0], size=shape)
 
     out = []
-    for leg in robot.legs:
+    for leg in model.legs:
         c = leg.chain
         dt = np.asarray(TABLE1["dt"]) * sign((c.n, 6))
         tilt = TABLE1["ds_angle"] * sign(c.n)
-        dq = np.array([(TABLE1["dq_active"] if t == "revolute" else TABLE1["dq_prismatic"]) if a
-                       else TABLE1["dq_passive"] for t, a in zip(c.joint_types, leg.active)]) * sign(c.n)
+        dq = np.where(leg.active_mask, np.where(c.revolute, TABLE1["dq_active"], TABLE1["dq_prismatic"]),
+                      TABLE1["dq_passive"]) * sign(c.n)
         dp = np.asarray(TABLE1["dp"]) * sign(3)
         out.append(perturb_chain(c, dt, tilt, dq, dp))
-    a0 = np.array([np.linalg.norm(anchors[(i + 1) % 3] - anchors[i]) for i in range(3)])
+    a0 = np.array([np.linalg.norm(anchors[j] - anchors[i]) for i, j in model.anchor_pairs])
     return out, kin.anchors_with_distances(anchors, a0 + np.asarray(TABLE1["da"]) * sign(3))
+
+
+def actual_model(robot: ModelLike, errors: str = "table1", seed: int = 0) -> KinematicModel:
+    """The "actual" robot's kinematic model (:func:`actual_robot_chains`), in the nominal
+    robot's working mode (the machine is assembled as the nominal model says)."""
+    model = as_model(robot)
+    chains, anchors = actual_robot_chains(model, errors, seed)
+    return model.replace(chains=chains, anchor_points=anchors,
+                         source=f"{model.source} (simulated actual robot, errors={errors}, seed={seed})")
 
 
 def _progress(total, enabled):
@@ -134,67 +144,69 @@ def _progress(total, enabled):
     return tqdm(total=total, unit="pose", desc="forward displacement", file=sys.stderr)
 
 
-def simulate(robot, n_poses: int, seed: int = 0, noise: float = 0.0, errors: str = "table1",
+def simulate(robot: ModelLike, n_poses: int, seed: int = 0, noise: float = 0.0, errors: str = "table1",
              truth_path=None, progress=None, chunk: int = 500):
     """Simulated joint readings of the "actual" robot (the paper's section 5 protocol).
 
     Returns ``(readings (n, N), info)``: readings in ``robot.joint_names`` order,
     the active ones from the nominal IK of ``n`` random reachable poses
-    (:func:`~modular_pkm.kinematics.sample_poses`), the passive ones from the actual
-    robot's numerical forward displacement at those active readings (started from
-    the nominal joints); a pose whose actual forward displacement fails is
-    replaced by a fresh one. Then Gaussian noise of standard deviation ``noise``
-    (rad, or m for prismatic joints) on every joint. With ``truth_path`` the actual
-    robot's URDF + sidecar are written there (after everything else succeeded).
+    (:func:`~modular_pkm.kinematics.sample_poses`, in the working mode), the passive
+    ones from the actual robot's numerical forward displacement at those active
+    readings (started from the nominal joints); a pose whose actual forward
+    displacement fails is replaced by a fresh one. Then Gaussian noise of standard
+    deviation ``noise`` (rad, or m for prismatic joints) on every joint. With
+    ``truth_path`` the actual robot's URDF + sidecar (with the working mode) are
+    written there (after everything else succeeded; ``robot`` must be a Robot).
     ``info``: nominal_poses, actual_poses, nominal_joints, actual_joints (noise-free),
-    passive_rms (rad, nominal IK vs actual FD passive joints), resampled, truth.
-    A progress bar (stderr) when ``progress`` is True, or by default for more than
-    2,000 poses on a terminal.
+    passive_rms (rad, nominal IK vs actual FD passive joints), resampled, truth
+    (the path written or None), actual (the actual robot: a Robot built in memory
+    when ``robot`` is one, else its model). A progress bar (stderr) when
+    ``progress`` is True, or by default for more than 2,000 poses on a terminal.
     """
     if n_poses < 1:
         raise UserError(f"--poses must be at least 1, got {n_poses}")
     if noise < 0 or not np.isfinite(noise):
         raise UserError(f"--noise must be a finite number >= 0, got {noise}")
-    chains, anchors = actual_robot_chains(robot, errors, seed)
-    if truth_path is not None and Path(truth_path).resolve() == Path(robot.urdf_path).resolve():
+    model = as_model(robot)
+    actual_kin = actual_model(model, errors, seed)
+    if truth_path is not None and not isinstance(robot, Robot):
+        raise TypeError("truth_path needs a Robot (its URDF is the template of the truth URDF)")
+    if truth_path is not None and Path(truth_path).resolve() == Path(model.source).resolve():
         raise UserError(f"{truth_path}: is the input robot; choose another truth path")
+    actual: ModelLike = with_kinematics(robot, actual_kin) if isinstance(robot, Robot) else actual_kin
     rng = np.random.default_rng(seed)
-    home = kin.home_pose(robot)
-    act, pas, _ = kin.index_sets(robot)
+    home = kin.home_pose(model)
+    act, pas, _ = kin.index_sets(model)
     if progress is None:
         progress = n_poses > 2000 and sys.stderr.isatty()
     bar = _progress(n_poses, progress)
-    with tempfile.TemporaryDirectory(prefix="modular-pkm-sim-") as tmp:
-        actual = load_robot(write_robot(robot, chains, anchors, Path(tmp) / "actual.urdf",
-                                        note=f"simulated actual robot, errors={errors}, seed={seed}"))
-        keep = {"nominal_poses": [], "nominal_joints": [], "actual_joints": [], "actual_poses": []}
-        got, rounds, resampled = 0, 0, 0
-        while got < n_poses:
-            rounds += 1
-            if rounds > 20:
-                raise UserError(f"{robot.urdf_path}: the actual robot's forward displacement failed for "
-                                f"too many poses ({got} of {n_poses} found)")
-            need = n_poses - got
-            poses, nominal = kin.sample_poses(robot, need, seed=int(rng.integers(2 ** 31)), home=home)
-            for s in range(0, need, chunk):
-                sl = slice(s, min(s + chunk, need))
-                J, T, ok = kin.forward_displacement_batch(actual, nominal[sl][:, act], nominal[sl])
-                resampled += int((~ok).sum())
-                for k, v in (("nominal_poses", poses[sl]), ("nominal_joints", nominal[sl]),
-                             ("actual_joints", J), ("actual_poses", T)):
-                    keep[k].append(v[ok])
-                got += int(ok.sum())
-                if bar is not None:
-                    bar.update(int(ok.sum()))
-        if bar is not None:
-            bar.close()
-        info = {k: np.concatenate(v)[:n_poses] for k, v in keep.items()}
-        truth = None
-        if truth_path is not None:
-            truth = write_robot(robot, chains, anchors, truth_path,
-                                note=f"simulated actual robot, errors={errors}, seed={seed}")
+    keep: dict[str, list] = {"nominal_poses": [], "nominal_joints": [], "actual_joints": [], "actual_poses": []}
+    got, rounds, resampled = 0, 0, 0
+    while got < n_poses:
+        rounds += 1
+        if rounds > 20:
+            raise UserError(f"{model.source}: the actual robot's forward displacement failed for "
+                            f"too many poses ({got} of {n_poses} found)")
+        need = n_poses - got
+        poses, nominal = kin.sample_poses(model, need, seed=int(rng.integers(2 ** 31)), home=home)
+        for s in range(0, need, chunk):
+            sl = slice(s, min(s + chunk, need))
+            J, T, ok = kin.forward_displacement_batch(actual_kin, nominal[sl][:, act], nominal[sl])
+            resampled += int((~ok).sum())
+            for k, v in (("nominal_poses", poses[sl]), ("nominal_joints", nominal[sl]),
+                         ("actual_joints", J), ("actual_poses", T)):
+                keep[k].append(v[ok])
+            got += int(ok.sum())
+            if bar is not None:
+                bar.update(int(ok.sum()))
+    if bar is not None:
+        bar.close()
+    info = {k: np.concatenate(v)[:n_poses] for k, v in keep.items()}
+    truth = None
+    if truth_path is not None and isinstance(actual, Robot):
+        truth = write_robot(actual, truth_path, note=f"simulated actual robot, errors={errors}, seed={seed}")
     readings = info["actual_joints"] + (rng.normal(0.0, noise, info["actual_joints"].shape) if noise > 0 else 0.0)
     d = info["actual_joints"][:, pas] - info["nominal_joints"][:, pas]
     info.update(passive_rms=float(np.sqrt(np.mean(d ** 2))) if d.size else 0.0,
-                resampled=resampled, truth=truth, errors=errors, noise=noise, seed=seed)
+                resampled=resampled, truth=truth, errors=errors, noise=noise, seed=seed, actual=actual)
     return readings, info

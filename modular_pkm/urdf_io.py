@@ -118,13 +118,18 @@ def read_urdf_text(path: PathLike) -> str:
     The text is decoded with the encoding of the XML declaration (UTF-8 by
     default).
     """
-    data = read_urdf_bytes(path)
-    root = parse_xml_bytes(data, path)
+    return decode_urdf_bytes(read_urdf_bytes(path), path)
+
+
+def decode_urdf_bytes(data: bytes, label) -> str:
+    """URDF bytes as text, checked to be well-formed XML with a ``<robot>`` root, decoded
+    with the encoding of the XML declaration (UTF-8 by default); see :func:`read_urdf_text`."""
+    root = parse_xml_bytes(data, label)
     encoding = root.getroottree().docinfo.encoding or "utf-8"
     try:
         text = data.decode(encoding)
     except (LookupError, UnicodeDecodeError) as exc:
-        raise file_error(path, f"cannot decode as {encoding}: {one_line(exc)}") from None
+        raise file_error(label, f"cannot decode as {encoding}: {one_line(exc)}") from None
     return text.lstrip("\ufeff")
 
 

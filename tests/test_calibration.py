@@ -20,6 +20,7 @@ import scipy.optimize
 from modular_pkm import calibration as cal
 from modular_pkm import poe
 from modular_pkm.errors import UserError
+from modular_pkm.model import anchor_pairs
 from modular_pkm.robot import anchor_distances, load_robot
 
 # the PRRS robot (vertical linear axes): kinematics.home_pose's joints, rounded
@@ -81,7 +82,7 @@ def full_residual(chains, a, Qs, x, layout):
     with the leg ends from poe.chain_points (not the Jacobian's code)."""
     new, na = cal.apply_correction(chains, a, x, layout)
     P = [poe.chain_points(c, Q) for c, Q in zip(new, Qs)]
-    d = np.stack([np.linalg.norm(P[k] - P[i], axis=1) for i, k in cal.distance_pairs(3)], axis=1)
+    d = np.stack([np.linalg.norm(P[k] - P[i], axis=1) for i, k in anchor_pairs(3)], axis=1)
     return (na[None, :] - d).ravel()
 
 
@@ -145,7 +146,7 @@ def test_leg_end_jacobian_matches_central_differences(types):
     rng = np.random.default_rng(len(types))
     chain = _random_chain(rng, types)
     Q = rng.uniform(-1.5, 1.5, (5, chain.n))
-    p, J = cal.leg_end_jacobian(chain, Q)
+    p, J = cal.leg_end_jacobian_wrt_parameters(chain, Q)
     assert np.allclose(p, poe.chain_points(chain, Q), atol=1e-14)
     lay = cal.ParameterLayout((chain.n,))
     h = 1e-6

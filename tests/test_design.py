@@ -11,7 +11,7 @@ from click.testing import CliRunner
 from modular_pkm import design as D
 from modular_pkm.assembly import generate
 from modular_pkm.cli import main
-from modular_pkm.kinematics import forward_displacement, home_pose, platform_ik
+from modular_pkm.kinematics import forward_displacement, home_pose, platform_ik, search_home
 from modular_pkm.modules import configs_dir, library_dir
 from modular_pkm.robot import load_robot
 from modular_pkm import poe
@@ -82,8 +82,8 @@ def test_new_gives_a_working_robot_for_every_leg_type(tmp_path, leg_type):
     robot = load_robot(urdf)
     kinds = ["".join("P" if t == "prismatic" else "R" for t in leg.chain.joint_types) for leg in robot.legs]
     assert kinds == [leg_type] * 3
-    T, joints = home_pose(robot, **D.HOME_SEARCH)
-    _round_trip(robot, T, joints)
+    mode = search_home(robot, **D.HOME_SEARCH)
+    _round_trip(robot, mode.home_T_BA, mode.home_joints)
 
 
 def test_new_checks_and_refuses_bad_input(tmp_path):

@@ -49,13 +49,13 @@ def test_leg_jacobian_matches_finite_differences_and_pinocchio(robot, samples):
     h = 1e-6
     for i, (L, sl) in enumerate(zip(robot.legs, robot.joint_slices)):
         Q = joints[:5, sl]
-        p, J = K.leg_points_jacobians(L.chain, Q)
+        p, J = K.leg_end_jacobian_wrt_joints(L.chain, Q)
         for k, q in enumerate(Q):
             assert np.allclose(p[k], leg_end_position(robot, i, q), atol=1e-12)
             Jp = leg_end_jacobian(robot, i, q)
             assert np.allclose(J[k], Jp, atol=1e-12)
-            Jfd = np.stack([(K.leg_points_jacobians(L.chain, (q + h * e)[None])[0][0]
-                             - K.leg_points_jacobians(L.chain, (q - h * e)[None])[0][0]) / (2 * h)
+            Jfd = np.stack([(K.leg_end_jacobian_wrt_joints(L.chain, (q + h * e)[None])[0][0]
+                             - K.leg_end_jacobian_wrt_joints(L.chain, (q - h * e)[None])[0][0]) / (2 * h)
                             for e in np.eye(L.n)], axis=1)
             assert np.linalg.norm(J[k] - Jfd) <= 1e-6 * np.linalg.norm(J[k])
 
@@ -74,7 +74,7 @@ def test_leg_jacobian_matches_pinocchio_constraint_jacobian(robot, samples):
         Jc = cm.jacobian(model, data, cd)
         assert np.linalg.norm(cd.constraint_position_error) < 1e-10   # the loop is closed
         R_end = data.oMf[L.end_frame_id].rotation
-        J = K.leg_points_jacobians(L.chain, joints[:1, sl])[1][0]
+        J = K.leg_end_jacobian_wrt_joints(L.chain, joints[:1, sl])[1][0]
         Jleg = R_end @ Jc[:, L.idx_v]
         assert np.allclose(np.abs(Jleg), np.abs(J), atol=1e-10)
         assert np.allclose(Jleg, J, atol=1e-10) or np.allclose(Jleg, -J, atol=1e-10)
@@ -85,13 +85,13 @@ def test_distance_jacobian_matches_finite_differences(robot, samples):
     _, pas, _ = K.index_sets(robot)
     h = 1e-6
     for x in joints[:5]:
-        a, Jf, _, _ = K.distance_jacobian(robot, x)
+        a, Jf, _, _ = K.distance_jacobian_wrt_passive(robot, x)
         cols = []
         for p in pas:
             xp, xm = x.copy(), x.copy()
             xp[p] += h
             xm[p] -= h
-            cols.append((K.distance_jacobian(robot, xp)[0][0] - K.distance_jacobian(robot, xm)[0][0]) / (2 * h))
+            cols.append((K.distance_jacobian_wrt_passive(robot, xp)[0][0] - K.distance_jacobian_wrt_passive(robot, xm)[0][0]) / (2 * h))
         Jfd = np.stack(cols, axis=1)
         assert np.linalg.norm(Jf[0] - Jfd) <= 1e-6 * np.linalg.norm(Jf[0])
 

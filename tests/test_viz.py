@@ -20,7 +20,7 @@ from lxml import etree
 from modular_pkm import viz
 from modular_pkm.cli import main
 from modular_pkm.kinematics import forward_displacement_batch, sample_poses
-from modular_pkm.robot import load_robot, write_robot
+from modular_pkm.robot import load_robot, with_kinematics, write_robot
 
 # meshcat's server module imports a deprecated pyzmq name; not ours to fix
 pytestmark = pytest.mark.filterwarnings("ignore:zmq.eventloop.ioloop is deprecated:DeprecationWarning")
@@ -55,8 +55,8 @@ def write_csv(path, names, M):
 def ghost_urdf(paper_robot, tmp_path_factory):
     """A second model of the paper robot: anchors moved by a few mm (a stand-in for a calibrated URDF)."""
     anchors = paper_robot.anchor_points + np.array([[0.004, 0.0, 0.0], [0.0, -0.003, 0.0], [0.0, 0.0, 0.002]])
-    chains = [leg.chain for leg in paper_robot.legs]
-    return write_robot(paper_robot, chains, anchors, tmp_path_factory.mktemp("ghost") / "ghost.urdf")
+    ghost = with_kinematics(paper_robot, paper_robot.kin.replace(anchor_points=anchors))
+    return write_robot(ghost, tmp_path_factory.mktemp("ghost") / "ghost.urdf")
 
 
 @pytest.fixture(scope="module")

@@ -49,9 +49,9 @@ from .fit import (DEFAULT_MAX_ITER, MAX_HALVINGS, RMS_FLOOR, RMS_RTOL, STEP_TOL,
 from .identification import (RANK_RTOL, SCALE_VISIBILITY_TOL, Gauge, Step, choose_gauge, column_scale,
                              constrained_tsvd, constraint_basis, gauge_constraints, identifiability, qr_reduce,
                              structural_rank)
-from .model import (ParameterLayout, apply_correction, distance_jacobian, distance_pairs, identification_matrix,
-                    leg_end_distances, leg_end_jacobian, leg_end_points, pair_names, position_transition,
-                    rms_distance_error, scale_direction, scale_visibility)
+from .model import (ParameterLayout, apply_correction, distance_jacobian_wrt_parameters, identification_matrix,
+                    leg_end_distances, leg_end_jacobian_wrt_parameters, position_transition, rms_distance_error,
+                    scale_direction, scale_visibility)
 from .procedure import CalibrationResult, calibrate
 from .readings import CalibrationWarning, check_measurements
 
@@ -59,13 +59,10 @@ __all__ = [
     "RANK_RTOL", "SCALE_VISIBILITY_TOL", "DEFAULT_MAX_ITER", "STEP_TOL", "RMS_RTOL", "RMS_FLOOR", "MAX_HALVINGS",
     "CalibrationWarning",
     "ParameterLayout",
-    "pair_names",
     "position_transition",
-    "leg_end_jacobian",
-    "leg_end_points",
-    "distance_pairs",
+    "leg_end_jacobian_wrt_parameters",
     "leg_end_distances",
-    "distance_jacobian",
+    "distance_jacobian_wrt_parameters",
     "identification_matrix",
     "apply_correction",
     "rms_distance_error",

@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from .. import poe
+from ..model import anchor_pair_names, anchor_pairs
 
 
 @dataclass(frozen=True)
@@ -49,7 +50,7 @@ class ParameterLayout:
 
     @property
     def n_pairs(self) -> int:
-        return self.n_legs
+        return len(anchor_pairs(self.n_legs))
 
     @property
     def n(self) -> int:
@@ -82,33 +83,14 @@ class ParameterLayout:
                                 "component": c, "unit": "rad" if c.startswith("dw") else "m"})
             for c in ("dp_x", "dp_y", "dp_z"):
                 out.append({"leg": leg_names[i], "dyad": "end", "joint": None, "component": c, "unit": "m"})
-        for name in pair_names(self.n_legs):
+        for name in anchor_pair_names(self.n_legs):
             out.append({"leg": None, "dyad": None, "joint": None, "component": name, "unit": "m"})
         return out
-
-
-def pair_names(k: int) -> list[str]:
-    """``['a12', 'a23', 'a31']`` for three legs (consecutive legs, as robot.anchor_distances)."""
-    return [f"a{i + 1}{(i + 1) % k + 1}" for i in range(k)]
-
-
-def distance_pairs(k: int) -> list[tuple[int, int]]:
-    """Leg index pairs of the distances a_12, a_23, a_31 (eq. 20-23)."""
-    return [(i, (i + 1) % k) for i in range(k)]
 
 
 # ---------------------------------------------------------------------------
 # leg-end kinematics and Jacobian (eq. 12-19)
 # ---------------------------------------------------------------------------
-
-
-def _skew_batch(p: np.ndarray) -> np.ndarray:
-    """``p^`` for a stack of 3-vectors (..., 3) -> (..., 3, 3)."""
-    out = np.zeros(p.shape[:-1] + (3, 3))
-    out[..., 0, 1], out[..., 0, 2] = -p[..., 2], p[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = p[..., 2], -p[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -p[..., 1], p[..., 0]
-    return out
 
 
 def position_transition(p) -> np.ndarray:
@@ -121,17 +103,11 @@ def position_transition(p) -> np.ndarray:
     p = np.asarray(p, dtype=float)
     out = np.zeros(p.shape[:-1] + (3, 6))
     out[..., :, :3] = np.eye(3)
-    out[..., :, 3:] = -_skew_batch(p)
+    out[..., :, 3:] = -poe.skew(p)
     return out
 
 
-def leg_end_points(chain: poe.Chain, Q, exps: Optional[np.ndarray] = None) -> np.ndarray:
-    """Leg ends ``p_i`` (m, 3) in the base frame (eq. 8/12)."""
-    T = poe.chain_frames_batch(chain, Q, exps)[-1]
-    return T[:, :3, :3] @ chain.tip[:3, 3] + T[:, :3, 3]
-
-
-def leg_end_jacobian(chain: poe.Chain, Q, exps: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
+def leg_end_jacobian_wrt_parameters(chain: poe.Chain, Q, exps: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
     """Leg ends ``p`` (m, 3) and ``J_i`` (m, 3, 6n+3) with ``dp = J_i dt_i`` (eq. 19).
 
     ``J_i = [T_{p_B}  R_{B,1} T_{p_1}  ...  R_{B,n-1} T_{p_{n-1}}  R_{B,n}]``
@@ -147,7 +123,7 @@ def leg_end_jacobian(chain: poe.Chain, Q, exps: Optional[np.ndarray] = None) -> 
     J = np.empty((m, 3, 6 * n + 3))
     Rb = R[:n]                                           # frames j-1 = 0..n-1
     lever = p[None] - o[:n]                              # (n, m, 3)
-    blocks = np.concatenate([Rb, -_skew_batch(lever) @ Rb], axis=-1)   # (n, m, 3, 6)
+    blocks = np.concatenate([Rb, -poe.skew(lever) @ Rb], axis=-1)   # (n, m, 3, 6)
     J[:, :, :6 * n] = blocks.transpose(1, 2, 0, 3).reshape(m, 3, 6 * n)
     J[:, :, 6 * n:] = R[n]
     return p, J
@@ -164,20 +140,20 @@ def _exps_or_none(exps, k):
 
 def leg_end_distances(chains: Sequence[poe.Chain], Qs: Sequence[np.ndarray], exps=None) -> np.ndarray:
     """Leg-end distances (m, k): ``a_ik = |p_k - p_i|`` per pose (eq. 20)."""
-    P = [leg_end_points(c, Q, e) for c, Q, e in zip(chains, Qs, _exps_or_none(exps, len(chains)))]
-    return np.stack([np.linalg.norm(P[k] - P[i], axis=1) for i, k in distance_pairs(len(chains))], axis=1)
+    P = [poe.chain_points(c, Q, e) for c, Q, e in zip(chains, Qs, _exps_or_none(exps, len(chains)))]
+    return np.stack([np.linalg.norm(P[k] - P[i], axis=1) for i, k in anchor_pairs(len(chains))], axis=1)
 
 
-def distance_jacobian(chains, Qs, layout: Optional[ParameterLayout] = None, exps=None):
+def distance_jacobian_wrt_parameters(chains, Qs, layout: Optional[ParameterLayout] = None, exps=None):
     """Distances ``d`` (m, k) and their Jacobian (m, k, n_frame) in the leg parameters.
 
     ``d(a_ik) = u_ik^T (J_k dt_k - J_i dt_i)`` with ``u_ik = (p_k - p_i)/a_ik``
     (eq. 21-23, the matrix J of eq. 25).
     """
     layout = layout or ParameterLayout(tuple(c.n for c in chains))
-    legs = [leg_end_jacobian(c, Q, e) for c, Q, e in zip(chains, Qs, _exps_or_none(exps, len(chains)))]
+    legs = [leg_end_jacobian_wrt_parameters(c, Q, e) for c, Q, e in zip(chains, Qs, _exps_or_none(exps, len(chains)))]
     m = legs[0][0].shape[0]
-    pairs = distance_pairs(len(chains))
+    pairs = anchor_pairs(len(chains))
     d = np.empty((m, len(pairs)))
     Jd = np.zeros((m, len(pairs), layout.n_frame))
     for r, (i, k) in enumerate(pairs):
@@ -197,7 +173,7 @@ def identification_matrix(chains, Qs, a, layout: Optional[ParameterLayout] = Non
     pose 2, ...  Also returns the distances d (m, k).
     """
     layout = layout or ParameterLayout(tuple(c.n for c in chains))
-    d, Jd = distance_jacobian(chains, Qs, layout, exps)
+    d, Jd = distance_jacobian_wrt_parameters(chains, Qs, layout, exps)
     m, k = d.shape
     A = np.empty((m, k, layout.n))
     A[:, :, :layout.n_frame] = Jd
@@ -256,6 +232,6 @@ def scale_visibility(chains, Qs, layout: Optional[ParameterLayout] = None) -> fl
     the distance errors cannot see the scale.  A prismatic joint, whose
     reading is a length that does not scale, makes it positive."""
     layout = layout or ParameterLayout(tuple(c.n for c in chains))
-    d, Jd = distance_jacobian(chains, Qs, layout)
+    d, Jd = distance_jacobian_wrt_parameters(chains, Qs, layout)
     s = scale_direction(chains, np.zeros(layout.n_pairs), layout)[:layout.n_frame]
     return float(np.linalg.norm(Jd @ s - d) / np.linalg.norm(d))

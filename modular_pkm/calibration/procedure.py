@@ -3,17 +3,18 @@ from __future__ import annotations
 
 import json
 import math
-import tempfile
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 
 from ..errors import UserError, file_error
+from ..model import KinematicModel, ModelLike, anchor_distances, anchor_pair_names, as_model
+from ..robot import Robot, with_kinematics, write_robot
 from .fit import DEFAULT_MAX_ITER, FitResult, fit_chains, frame_corrections, place_anchors
 from .identification import choose_gauge, structural_rank
-from .model import pair_names
 from .readings import CalibrationWarning, check_measurements
 from .report import build_report, holdout_report, warn_implausible
 
@@ -34,44 +35,50 @@ def _known_distance_dict(known, names) -> dict:
 
 @dataclass
 class CalibrationResult:
-    """A calibrated robot: ``chains`` and ``anchor_points`` to write back, the ``report``
-    (the JSON of ``modular-pkm calibrate``) and the nominal robot it came from."""
+    """A calibration: the calibrated kinematic ``model`` (in memory, with the nominal
+    robot's working mode), the ``report`` (the JSON of ``modular-pkm calibrate``),
+    the ``fit`` and the ``nominal`` robot it came from."""
 
-    nominal: object
-    chains: list
-    anchor_points: np.ndarray
+    nominal: ModelLike
+    model: KinematicModel
     distances: np.ndarray
     report: dict
     fit: FitResult
-    _robot: object = None
-    _tmp: object = None
+    _robot: Optional[Robot] = field(default=None, repr=False)
 
     @property
     def converged(self) -> bool:
         return bool(self.report["converged"])
 
     @property
-    def robot(self):
-        """The calibrated model as a loaded :class:`~modular_pkm.robot.Robot`
-        (written once to a private temporary folder and read back)."""
+    def chains(self) -> list:
+        """The calibrated legs as local-POE chains."""
+        return self.model.chains
+
+    @property
+    def anchor_points(self) -> np.ndarray:
+        """The calibrated anchors p''_i (k,3)."""
+        return self.model.anchor_points
+
+    @property
+    def robot(self) -> Robot:
+        """The calibrated :class:`~modular_pkm.robot.Robot`, built in memory from the
+        nominal one (its URDF with the calibrated joint origins; nothing is written)."""
         if self._robot is None:
-            from ..robot import load_robot, write_robot
-            self._tmp = tempfile.TemporaryDirectory(prefix="modular-pkm-cal-")
-            dst = Path(self._tmp.name) / self.nominal.urdf_path.name
-            write_robot(self.nominal, self.chains, self.anchor_points, dst, note="calibrated")
-            self._robot = load_robot(dst)
+            if not isinstance(self.nominal, Robot):
+                raise TypeError("the calibrated Robot needs a nominal Robot (with its URDF); use .model")
+            self._robot = with_kinematics(self.nominal, self.model)
         return self._robot
 
     def write(self, path, force: bool = False) -> Path:
-        """Write the calibrated URDF + sidecar (only the affected origins change).
+        """Write the calibrated URDF + sidecar (only the affected origins change; the
+        sidecar keeps the working mode).
 
         Refuses (UserError) when the calibration did not converge, unless ``force``.
         """
-        from ..robot import write_robot
         if not self.converged and not force:
             raise UserError(f"{path}: not written: the calibration did not converge ({self.report['reason']})")
-        return write_robot(self.nominal, self.chains, self.anchor_points, path,
-                           note=f"calibrated from {self.report['n_poses_fit']} poses")
+        return write_robot(self.robot, path, note=f"calibrated from {self.report['n_poses_fit']} poses")
 
     def write_report(self, path) -> Path:
         from ..urdf_io import write_text_atomic
@@ -79,10 +86,10 @@ class CalibrationResult:
         return Path(path)
 
 
-def calibrate(robot, measurements, known_distances=None, holdout: int = 0,
+def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int = 0,
               max_iter: int = DEFAULT_MAX_ITER, label: str = "measurements") -> CalibrationResult:
-    """Calibrate ``robot`` (a loaded nominal Robot) from joint readings (m, N) in
-    ``robot.joint_names`` order.
+    """Calibrate ``robot`` (a loaded nominal Robot, or its kinematic model) from joint
+    readings (m, N) in ``robot.joint_names`` order.
 
     ``known_distances``: {'a12': m, ...} pins the scale by measured anchor
     distances; otherwise the nominal perimeter pins it (all-revolute robots)
@@ -90,24 +97,25 @@ def calibrate(robot, measurements, known_distances=None, holdout: int = 0,
     ``holdout``: the last K poses are left out of the fit and their passive
     joints predicted through the forward displacement of the nominal and of
     the calibrated robot.  Raises UserError for input that cannot be
-    calibrated; warns (CalibrationWarning) for doubtful input.
+    calibrated; warns (CalibrationWarning) for doubtful input. The calibrated
+    model keeps the nominal robot's working mode (the readings are the
+    machine's, in that mode).
     """
-    from ..robot import anchor_distances
-
-    M = check_measurements(robot, measurements, label)
-    k = len(robot.legs)
+    nominal = as_model(robot)
+    M = check_measurements(nominal, measurements, label)
+    k = len(nominal.legs)
     if k != 3:
-        raise UserError(f"{robot.urdf_path}: calibration needs three legs, the robot has {k}")
+        raise UserError(f"{nominal.source}: calibration needs three legs, the robot has {k}")
     m_all = M.shape[0]
     holdout = int(holdout)
     if holdout < 0 or holdout >= m_all:
         raise UserError(f"--holdout {holdout}: must be between 0 and the number of poses minus one ({m_all - 1})")
     fit_rows, held_rows = M[:m_all - holdout], M[m_all - holdout:]
     m = fit_rows.shape[0]
-    Qs = [fit_rows[:, sl] for sl in robot.joint_slices]
-    chains0 = [leg.chain for leg in robot.legs]
-    names = pair_names(k)
-    a0 = anchor_distances(robot)
+    Qs = [fit_rows[:, sl] for sl in nominal.joint_slices]
+    chains0 = nominal.chains
+    names = anchor_pair_names(k)
+    a0 = anchor_distances(nominal)
 
     gauge = choose_gauge(chains0, Qs, a0, _known_distance_dict(known_distances, names))
     r_struct = structural_rank(chains0, a0, gauge, Qs)
@@ -128,10 +136,10 @@ def calibrate(robot, measurements, known_distances=None, holdout: int = 0,
                       CalibrationWarning, stacklevel=2)
     corrections = frame_corrections(chains0, fit.chains)
     warn_implausible(fit, corrections, a0, label)
-    anchors = place_anchors(robot.anchor_points, fit.a)
-    report = build_report(robot, fit, gauge, names, a0, chains0, corrections, anchors, m, r_struct, holdout)
-    result = CalibrationResult(nominal=robot, chains=fit.chains, anchor_points=anchors, distances=fit.a,
-                               report=report, fit=fit)
+    anchors = place_anchors(nominal.anchor_points, fit.a)
+    report = build_report(nominal, fit, gauge, names, a0, chains0, corrections, anchors, m, r_struct, holdout)
+    model = nominal.replace(chains=fit.chains, anchor_points=anchors, source=f"{nominal.source} (calibrated)")
+    result = CalibrationResult(nominal=robot, model=model, distances=fit.a, report=report, fit=fit)
     if holdout:
-        report["heldout_passive_rms_rad"] = holdout_report(robot, result, fit_rows, held_rows)
+        report["heldout_passive_rms_rad"] = holdout_report(nominal, model, held_rows)
     return result

@@ -7,13 +7,14 @@ import warnings
 import numpy as np
 
 from ..errors import file_error
+from ..model import ModelLike, as_model
 
 
 class CalibrationWarning(UserWarning):
     """A doubtful input that calibration can still use (degrees, duplicates, few poses)."""
 
 
-def check_measurements(robot, M, label: str = "measurements") -> np.ndarray:
+def check_measurements(robot: ModelLike, M, label: str = "measurements") -> np.ndarray:
     """The (m, N) joint readings as floats, after the checks that need no model.
 
     UserError (one line): wrong shape, a NaN/inf.  CalibrationWarning:
@@ -23,7 +24,8 @@ def check_measurements(robot, M, label: str = "measurements") -> np.ndarray:
         M = np.array(M, dtype=float)
     except (TypeError, ValueError):
         raise file_error(label, "joint readings are not numbers") from None
-    names = robot.joint_names
+    model = as_model(robot)
+    names = model.joint_names
     if M.ndim != 2 or M.shape[1] != len(names):
         raise file_error(label, f"expected a table of {len(names)} columns ({', '.join(names)}), "
                                 f"got shape {M.shape}")
@@ -32,8 +34,7 @@ def check_measurements(robot, M, label: str = "measurements") -> np.ndarray:
         i, j = bad[0]
         raise file_error(label, f"pose {i + 1}, joint {names[j]} is {M[i, j]} ({len(bad)} non-finite "
                                 "readings); remove or re-measure those poses")
-    types = [t for leg in robot.legs for t in leg.chain.joint_types]
-    big = [names[j] for j, t in enumerate(types) if t == "revolute" and np.max(np.abs(M[:, j])) > 2 * math.pi]
+    big = [names[j] for j in np.flatnonzero(model.revolute_mask & (np.max(np.abs(M), axis=0) > 2 * math.pi))]
     if big:
         warnings.warn(f"{label}: joint readings of {', '.join(big)} exceed 2*pi: they look like degrees; "
                       "the CSV must hold radians (multiply degrees by pi/180)", CalibrationWarning, stacklevel=2)

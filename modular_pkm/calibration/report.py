@@ -2,17 +2,15 @@
 from __future__ import annotations
 
 import warnings
-from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..model import KinematicModel
 from .fit import FitResult
 from .identification import RANK_RTOL
 from .model import ParameterLayout
 from .readings import CalibrationWarning
 
-if TYPE_CHECKING:
-    from .procedure import CalibrationResult
 
 
 #: corrections beyond these are not assembly errors: wrong units, wrong robot or wrong columns
@@ -35,14 +33,14 @@ def _per_pose_rms(d, a) -> list:
     return np.sqrt(np.mean((np.asarray(a)[None, :] - d) ** 2, axis=1)).tolist()
 
 
-def build_report(robot, fit: FitResult, gauge, names, a0, chains0, per_leg, anchors, m, r_struct, holdout):
+def build_report(model: KinematicModel, fit: FitResult, gauge, names, a0, chains0, per_leg, anchors, m, r_struct, holdout):
     layout = ParameterLayout(tuple(c.n for c in chains0))
-    labels = layout.labels([leg.name for leg in robot.legs], [leg.joint_names for leg in robot.legs])
+    labels = layout.labels([leg.name for leg in model.legs], [leg.joint_names for leg in model.legs])
     res_by_label = {(lb["leg"], lb["dyad"], lb["component"]): float(v) for lb, v in zip(labels, fit.resolution)}
     corrections = []
     n_per = [c.n + 1 for c in chains0]
     starts = np.concatenate([[0], np.cumsum(n_per)[:-1]])
-    for leg, s0, n in zip(robot.legs, starts, n_per):
+    for leg, s0, n in zip(model.legs, starts, n_per):
         for entry in per_leg[s0:s0 + n]:
             comps = ("dv_x", "dv_y", "dv_z", "dw_x", "dw_y", "dw_z") if entry["dyad"] != "end" else ("dp_x", "dp_y", "dp_z")
             entry = {"leg": leg.name, **entry,
@@ -54,7 +52,7 @@ def build_report(robot, fit: FitResult, gauge, names, a0, chains0, per_leg, anch
                             "resolution": [float(fit.resolution[layout.n_frame + k])]})
     fi, fn = fit.initial, fit.final
     return {
-        "robot": str(robot.urdf_path),
+        "robot": model.source,
         "converged": bool(fit.converged),
         "reason": fit.reason,
         "iterations": fit.iterations,
@@ -98,14 +96,13 @@ def build_report(robot, fit: FitResult, gauge, names, a0, chains0, per_leg, anch
     }
 
 
-def holdout_report(robot, result: CalibrationResult, fit_rows: np.ndarray, held: np.ndarray) -> dict:
-    """Passive joints of held-out poses predicted from their active ones (nominal vs calibrated),
-    each started from the fit pose nearest in active joints (the machine's branch)."""
-    from ..validation import nearest_guesses, predict_passive   # validation builds on calibration's checks
+def holdout_report(nominal: KinematicModel, calibrated: KinematicModel, held: np.ndarray) -> dict:
+    """Passive joints of held-out poses predicted from their active ones (nominal vs
+    calibrated), each started from the working mode's home (:func:`modular_pkm.validation.validate`)."""
+    from ..validation import predict_passive   # validation builds on calibration's reading checks
 
-    guesses = nearest_guesses(robot, fit_rows, held)
-    before = predict_passive(robot, held, guesses)
-    after = predict_passive(result.robot, held, guesses)
+    before = predict_passive(nominal, held)
+    after = predict_passive(calibrated, held)
     return {"before": before["rms"], "after": after["rms"],
             "failed_before": before["failed"], "failed_after": after["failed"],
             "unit": before["unit"], "n_poses": int(held.shape[0])}

@@ -15,30 +15,36 @@ loops close when each leg end meets its anchor (a spherical joint).
 * :mod:`.forward` -- forward displacement (sec. 3.2): sensor-based (all joints
   known: fit the platform frame to the leg ends) and numerical (active joints
   known: Newton on the leg-end distances, eq. 9-10, then the sensor-based fit).
-* :mod:`.workspace` -- a home pose found automatically, random reachable
-  poses around it, and the condition number of the actuation Jacobian as a
+* :mod:`.workspace` -- the working mode (home pose and leg branches: from the
+  sidecar, inherited, or found deterministically), random reachable poses
+  around home, and the condition number of the actuation Jacobian as a
   singularity measure.
 
-Everything works on any :class:`~modular_pkm.robot.Robot` (any URDF + sidecar
-that loads), through the legs' POE chains (``Leg.chain``); the POE Jacobians
+Everything works on a :class:`~modular_pkm.model.KinematicModel` or any
+:class:`~modular_pkm.robot.Robot` (its ``kin``), through the legs' POE chains;
+IK, forward displacement and sampling start from the working mode, so they
+stay in the machine's assembly mode. The POE Jacobians
 are checked against Pinocchio's frame and constraint Jacobians in the tests.
 The batch functions are numpy-vectorised over poses. Units are SI (m, rad).
 """
 from .forward import (FD_REASONS, NEWTON_TOL, SINGULAR_TOL, FDResult, anchors_with_distances,
-                      distance_jacobian, fit_platform, forward_displacement, forward_displacement_batch,
+                      distance_jacobian_wrt_passive, fit_platform, forward_displacement, forward_displacement_batch,
                       sensor_forward_displacement, sensor_forward_displacement_batch)
 from .ik import IKResult, PlatformIKResult, closed_form_geometry, leg_ik, leg_ik_batch, platform_ik, platform_ik_batch
-from .legs import (SOLVED_TOL, anchors_in_base, index_sets, leg_ends, leg_limits, leg_points_jacobians,
-                   wrap_into_limits)
-from .workspace import (actuation_condition, actuation_condition_batch, actuation_jacobian, home_pose,
-                        level_pose, rotvec_to_matrix, sample_poses)
+from .legs import (REASONS, SOLVED_TOL, Status, anchors_in_base, index_sets, leg_branch_signs,
+                   leg_end_jacobian_wrt_joints, leg_ends, leg_limits, wrap_into_limits)
+from .workspace import (HOME_TIE_RTOL, actuation_condition, actuation_condition_batch, actuation_jacobian,
+                        home_pose, level_pose, rotvec_to_matrix, sample_poses, search_home, settle_mode,
+                        working_mode)
 
 __all__ = [
-    "IKResult", "PlatformIKResult", "FDResult", "FD_REASONS", "SOLVED_TOL", "NEWTON_TOL", "SINGULAR_TOL",
-    "leg_limits", "leg_points_jacobians", "leg_ends", "anchors_in_base", "index_sets", "wrap_into_limits",
+    "IKResult", "PlatformIKResult", "FDResult", "Status", "REASONS", "FD_REASONS",
+    "SOLVED_TOL", "NEWTON_TOL", "SINGULAR_TOL", "HOME_TIE_RTOL",
+    "leg_limits", "leg_end_jacobian_wrt_joints", "leg_ends", "anchors_in_base", "index_sets", "wrap_into_limits",
+    "leg_branch_signs",
     "leg_ik", "leg_ik_batch", "closed_form_geometry", "platform_ik", "platform_ik_batch",
     "fit_platform", "anchors_with_distances", "sensor_forward_displacement", "sensor_forward_displacement_batch",
-    "distance_jacobian", "forward_displacement", "forward_displacement_batch",
+    "distance_jacobian_wrt_passive", "forward_displacement", "forward_displacement_batch",
     "actuation_jacobian", "actuation_condition", "actuation_condition_batch",
-    "home_pose", "level_pose", "sample_poses", "rotvec_to_matrix",
+    "working_mode", "search_home", "settle_mode", "home_pose", "level_pose", "sample_poses", "rotvec_to_matrix",
 ]

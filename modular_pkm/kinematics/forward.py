@@ -6,13 +6,14 @@ then the sensor-based fit).
 """
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import UserError
-from .legs import SOLVED_TOL, index_sets, leg_ends, leg_limits, leg_points_jacobians, wrap_into_limits
+from ..model import KinematicModel, ModelLike, as_model
+from .legs import (REASONS, SOLVED_TOL, Status, index_sets, leg_end_jacobian_wrt_joints, leg_ends,
+                   wrap_into_limits)
 
 #: Newton stops iterating a pose once its largest distance error is below this (m)
 NEWTON_TOL = 1e-13
@@ -80,12 +81,12 @@ def anchors_with_distances(nominal, sides) -> np.ndarray:
     return tri @ T[0, :3, :3].T + T[0, :3, 3]
 
 
-def sensor_forward_displacement_batch(robot, joints):
+def sensor_forward_displacement_batch(robot: ModelLike, joints) -> tuple[np.ndarray, np.ndarray]:
     """Sensor-based forward displacement (sec. 3.2.1) for joints (m,N): poses (m,4,4), RMS (m,)."""
-    return fit_platform(robot.anchor_points, leg_ends(robot, joints))
+    return fit_platform(as_model(robot).anchor_points, leg_ends(robot, joints))
 
 
-def sensor_forward_displacement(robot, joints):
+def sensor_forward_displacement(robot: ModelLike, joints) -> tuple[np.ndarray, float]:
     """Sensor-based forward displacement (sec. 3.2.1): all joints known.
 
     Each leg end p_i follows from eq. (8); the platform frame is the least-squares
@@ -96,28 +97,22 @@ def sensor_forward_displacement(robot, joints):
     return T[0], float(rms[0])
 
 
-def _pairs(k):
-    """Leg pairs whose distances close the loops: (1,2), (2,3), (3,1) for three legs."""
-    if k == 3:
-        return [(0, 1), (1, 2), (2, 0)]
-    return list(itertools.combinations(range(k), 2))
-
-
-def distance_jacobian(robot, joints):
+def distance_jacobian_wrt_passive(robot: ModelLike, joints):
     """Leg-end distances a (m,P) and J_f = da/dq_passive (m,P,n_p) of eq. (9), batched.
 
     a_ab = |p_a - p_b|; with u = (p_a - p_b)/a_ab the row of pair (a,b) is
     u^T dp_a/dq (leg a's passive columns) and -u^T dp_b/dq (leg b's). Also returns
     the leg Jacobians (list of (m,3,n_i)) and leg ends (m,k,3)."""
+    model = as_model(robot)
     joints = np.atleast_2d(np.asarray(joints, dtype=float))
     m = joints.shape[0]
-    _, pas, leg_pas = index_sets(robot)
+    _, pas, leg_pas = index_sets(model)
     pts, jacs = [], []
-    for L, sl in zip(robot.legs, robot.joint_slices):
-        p, J = leg_points_jacobians(L.chain, joints[:, sl])
+    for L, sl in zip(model.legs, model.joint_slices):
+        p, J = leg_end_jacobian_wrt_joints(L.chain, joints[:, sl])
         pts.append(p)
         jacs.append(J)
-    pairs = _pairs(len(robot.legs))
+    pairs = model.anchor_pairs
     col0 = np.cumsum([0] + [len(lp) for lp in leg_pas])
     a = np.empty((m, len(pairs)))
     Jf = np.zeros((m, len(pairs), len(pas)))
@@ -130,11 +125,6 @@ def distance_jacobian(robot, joints):
     return a, Jf, jacs, np.stack(pts, axis=1)
 
 
-def _target_distances(robot):
-    A = robot.anchor_points
-    return np.array([np.linalg.norm(A[a] - A[b]) for a, b in _pairs(len(robot.legs))])
-
-
 def _normalised_det(J):
     """|det J| / prod |columns| in [0, 1] (Hadamard), signed: 0 at a singularity."""
     norms = np.prod(np.linalg.norm(J, axis=-2), axis=-1)
@@ -142,12 +132,12 @@ def _normalised_det(J):
         return np.where(norms > 0, np.linalg.det(J) / norms, 0.0)
 
 
-def _branch_state(robot, jacs, Jf):
+def _branch_state(model: KinematicModel, jacs, Jf):
     """Signs that label the assembly branch: det of each square leg Jacobian and of
     J_f (when square), plus per-leg singularity flags (folded, singular)."""
     signs, folded, singular = [], [], []
-    for L, J in zip(robot.legs, jacs):
-        act = np.array(L.active, dtype=bool)
+    for L, J in zip(model.legs, jacs):
+        act = L.active_mask
         full = np.max(np.linalg.norm(J, axis=1), axis=1)
         if act.any():
             folded.append(np.min(np.linalg.norm(J[:, :, act], axis=1), axis=1) < SINGULAR_TOL * np.maximum(full, 1e-300))
@@ -166,38 +156,34 @@ def _branch_state(robot, jacs, Jf):
             np.stack(folded, axis=1), np.stack(singular, axis=1))
 
 
-FD_REASONS = {
-    1: "Newton iteration did not converge (no assembly for these active joints, or a bad guess)",
-    2: "converged to another assembly branch than the guess's",
-    3: "converged to the folded self-motion (a leg end on its active joints' axes)",
-    4: "converged to a singular leg configuration",
-    5: "a passive joint is outside its limits at the solution",
-}
+#: why a forward displacement is not ok, by :class:`~modular_pkm.kinematics.legs.Status` code
+FD_REASONS = {int(s): REASONS[s] for s in (Status.NEWTON_FAILED, Status.OTHER_BRANCH, Status.FOLDED,
+                                           Status.SINGULAR, Status.PASSIVE_OUTSIDE_LIMITS)}
 
 
-def _fd_core(robot, active, guesses, max_iter=40, step_cap=0.3):
+def _fd_core(model: KinematicModel, active, guesses, max_iter=40, step_cap=0.3):
     """Batched Newton on the leg-end distances (eq. 9-10) for the passive joints.
 
     q_p <- q_p + J_f^-1 (a0 - a(q)), steps capped at ``step_cap`` rad (m for
     prismatic / 6), from the guesses' passive joints. Returns joints (m,N), poses,
-    code (m,) (0 ok, see FD_REASONS), iterations (m,), residual (m,)."""
-    act, pas, _ = index_sets(robot)
+    code (m,) (:class:`Status`), iterations (m,), residual (m,)."""
+    act, pas, _ = index_sets(model)
     active = np.atleast_2d(np.asarray(active, dtype=float))
     m = active.shape[0]
-    N = len(robot.joint_names)
+    N = len(model.joint_names)
     if active.shape[1] != len(act):
         raise ValueError(f"{len(act)} active joints expected, got {active.shape[1]}")
     if guesses is None:
         from .workspace import home_pose   # workspace builds on forward displacement
-        guesses = home_pose(robot)[1]
+        guesses = home_pose(model)[1]
     G = np.array(np.broadcast_to(np.asarray(guesses, dtype=float), (m, N)))
-    _, Jf0, jacs0, _ = distance_jacobian(robot, G)
-    sig0, _, _ = _branch_state(robot, jacs0, Jf0)
+    _, Jf0, jacs0, _ = distance_jacobian_wrt_passive(model, G)
+    sig0, _, _ = _branch_state(model, jacs0, Jf0)
     X = G.copy()
     X[:, act] = active
-    a0 = _target_distances(robot)
-    types = [t for L in robot.legs for t in L.chain.joint_types]
-    cap = np.array([step_cap if types[i] == "revolute" else step_cap / 6 for i in pas])
+    A = model.anchor_points
+    a0 = np.array([np.linalg.norm(A[i] - A[j]) for i, j in model.anchor_pairs])
+    cap = np.where(model.revolute_mask[pas], step_cap, step_cap / 6)
     iters = np.zeros(m, dtype=int)
     resid = np.full(m, np.inf)
     live = np.ones(m, dtype=bool)
@@ -205,7 +191,7 @@ def _fd_core(robot, active, guesses, max_iter=40, step_cap=0.3):
         idx = np.nonzero(live)[0]
         if idx.size == 0:
             break
-        a, Jf, _, _ = distance_jacobian(robot, X[idx])
+        a, Jf, _, _ = distance_jacobian_wrt_passive(model, X[idx])
         e = a0 - a
         resid[idx] = np.max(np.abs(e), axis=1)
         done = ~(resid[idx] >= NEWTON_TOL)         # also stops NaN rows
@@ -225,20 +211,17 @@ def _fd_core(robot, active, guesses, max_iter=40, step_cap=0.3):
         dq = dq / np.maximum(np.nan_to_num(s, nan=1.0), 1.0)[:, None]
         X[idx[:, None], pas[None, :]] += dq
         iters[idx] += 1
-    code = np.where(resid < SOLVED_TOL, 0, 1)
+    code = np.where(resid < SOLVED_TOL, Status.OK, Status.NEWTON_FAILED)
     # wrap the passive joints into their limits
-    lo = np.concatenate([leg_limits(robot, i)[0] for i in range(len(robot.legs))])
-    hi = np.concatenate([leg_limits(robot, i)[1] for i in range(len(robot.legs))])
-    revolute = np.array([t == "revolute" for t in types])
-    X, inside = wrap_into_limits(X, lo, hi, revolute)
-    _, Jf1, jacs1, pts = distance_jacobian(robot, X)
-    sig1, folded, singular = _branch_state(robot, jacs1, Jf1)
-    ok0 = code == 0
-    code[ok0 & ~inside] = 5
-    code[ok0 & singular.any(axis=1)] = 4
-    code[ok0 & folded.any(axis=1)] = 3
-    code[ok0 & np.any(sig1 != sig0, axis=1) & ~folded.any(axis=1) & ~singular.any(axis=1)] = 2
-    poses, _ = fit_platform(robot.anchor_points, pts)
+    X, inside = wrap_into_limits(X, model.lower, model.upper, model.revolute_mask)
+    _, Jf1, jacs1, pts = distance_jacobian_wrt_passive(model, X)
+    sig1, folded, singular = _branch_state(model, jacs1, Jf1)
+    ok0 = code == Status.OK
+    code[ok0 & ~inside] = Status.PASSIVE_OUTSIDE_LIMITS
+    code[ok0 & singular.any(axis=1)] = Status.SINGULAR
+    code[ok0 & folded.any(axis=1)] = Status.FOLDED
+    code[ok0 & np.any(sig1 != sig0, axis=1) & ~folded.any(axis=1) & ~singular.any(axis=1)] = Status.OTHER_BRANCH
+    poses, _ = fit_platform(model.anchor_points, pts)
     return X, poses, code, iters, resid
 
 
@@ -248,19 +231,19 @@ def _lstsq_normal(J, e):
     return np.linalg.solve(JtJ + lam * np.eye(J.shape[2]), np.einsum("mij,mi->mj", J, e)[..., None])[..., 0]
 
 
-def forward_displacement_batch(robot, active, guesses=None):
+def forward_displacement_batch(robot: ModelLike, active, guesses=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Numerical forward displacement for many active-joint sets, vectorised over poses.
 
     ``active`` (m, n_active) in ``robot.active_names`` order; ``guesses`` (m,N) or
-    (N,) full joint vectors to start from (default: the home pose). Returns joints
+    (N,) full joint vectors to start from (default: the working mode's home). Returns joints
     (m,N), platform poses (m,4,4) and ok (m,) (converged, on the guess's branch,
     not folded or singular, passive joints within limits). See
     :func:`forward_displacement` for the method."""
-    X, poses, code, _, _ = _fd_core(robot, active, guesses)
-    return X, poses, code == 0
+    X, poses, code, _, _ = _fd_core(as_model(robot), active, guesses)
+    return X, poses, code == Status.OK
 
 
-def forward_displacement(robot, active, guess=None) -> FDResult:
+def forward_displacement(robot: ModelLike, active, guess=None) -> FDResult:
     """Numerical forward displacement (sec. 3.2.2): active joints -> passive joints and T_B,A.
 
     The leg ends p_i(q) (eq. 8) must be as far apart as the anchors: for each
@@ -269,16 +252,16 @@ def forward_displacement(robot, active, guess=None) -> FDResult:
 
         da = J_f dq,    q^(k+1) = q^(k) + J_f^-1 (a0 - a(q^(k)))
 
-    with the analytic J_f of :func:`distance_jacobian` (POE leg Jacobians, equal
+    with the analytic J_f of :func:`distance_jacobian_wrt_passive` (POE leg Jacobians, equal
     to Pinocchio's frame Jacobians). Then the platform pose by the sensor-based
     fit. Starts from ``guess`` (a full joint vector: the previous pose) or the
-    home pose; steps are capped so the iterate stays near its branch, and the
+    working mode's home; steps are capped so the iterate stays near its branch, and the
     result is checked: the signs of the leg Jacobians' and J_f's determinants
     must be those at the guess, no leg may be folded (its end on its active axes:
     the paper robot's q_i3 = pi/2 self-motion) or singular, and the passive
     joints must be within limits. Failure is reported in ``ok``/``reason``.
     """
-    X, poses, code, iters, resid = _fd_core(robot, np.asarray(active, dtype=float)[None], guess)
-    c = int(code[0])
-    return FDResult(joints=X[0], T_BA=poses[0], ok=c == 0, iterations=int(iters[0]),
-                    residual=float(resid[0]), reason=FD_REASONS.get(c, ""))
+    X, poses, code, iters, resid = _fd_core(as_model(robot), np.asarray(active, dtype=float)[None], guess)
+    c = Status(int(code[0]))
+    return FDResult(joints=X[0], T_BA=poses[0], ok=c == Status.OK, iterations=int(iters[0]),
+                    residual=float(resid[0]), reason=REASONS[c])

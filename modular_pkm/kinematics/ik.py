@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import poe
-from .legs import SOLVED_TOL, anchors_in_base, leg_limits, leg_points_jacobians, wrap_into_limits
+from ..model import KinematicModel, ModelLike, as_model
+from .legs import REASONS, SOLVED_TOL, Status, anchors_in_base, leg_end_jacobian_wrt_joints, wrap_into_limits
 
 
 @dataclass
@@ -138,7 +139,7 @@ def closed_form_geometry(chain: poe.Chain):
     if chain in _GEOMETRY:
         return _GEOMETRY[chain]
     geo = None
-    if chain.n == 3 and all(t == "revolute" for t in chain.joint_types) \
+    if chain.n == 3 and chain.revolute.all() \
             and np.allclose(np.einsum("ij,ij->i", chain.twists[:, :3], chain.twists[:, 3:]), 0.0):
         w, r, p0 = _spatial_axes(chain)
         c = _axes_meet(w[0], r[0], w[1], r[1])
@@ -193,7 +194,7 @@ def _newton_polish(chain, Q, X, tol=1e-13):
     err = np.linalg.norm(X - poe.chain_points(chain, Q), axis=1)
     idx = np.nonzero(err > tol)[0]
     if idx.size:
-        p, J = leg_points_jacobians(chain, Q[idx])
+        p, J = leg_end_jacobian_wrt_joints(chain, Q[idx])
         Q[idx] += _lstsq_batch(J, X[idx] - p)
         err[idx] = np.linalg.norm(X[idx] - poe.chain_points(chain, Q[idx]), axis=1)
     return Q, err
@@ -218,14 +219,14 @@ def _dls_batch(chain, lo, hi, X, Q0, iters=60):
     more than 1 mm off after 15 steps (1 um after 30) are abandoned.
     Returns Q (m,n) and the final leg-end error (m,)."""
     Q = np.clip(np.array(Q0, dtype=float), lo, hi)
-    cap = np.where(np.array([t == "prismatic" for t in chain.joint_types]), 0.05, 0.3)
+    cap = np.where(chain.prismatic, 0.05, 0.3)
     active = np.ones(Q.shape[0], dtype=bool)
     err = np.full(Q.shape[0], np.inf)
     for it in range(iters):
         idx = np.nonzero(active)[0]
         if idx.size == 0:
             break
-        p, J = leg_points_jacobians(chain, Q[idx])
+        p, J = leg_end_jacobian_wrt_joints(chain, Q[idx])
         e = X[idx] - p
         ne = np.linalg.norm(e, axis=1)
         err[idx] = ne
@@ -249,9 +250,67 @@ def _starts(lo, hi, k, rng_seed=12345):
     return lo_ + rng.random((k, lo.size)) * (hi_ - lo_)
 
 
-# ---------------------------------------------------------------- leg IK (public)
+# ---------------------------------------------------------------- leg IK: one path
 
-def leg_ik_batch(robot, leg: int, points, seeds=None, method: str = "auto"):
+def _leg_ik_candidates(model: KinematicModel, leg: int, X: np.ndarray, S: np.ndarray, method: str,
+                       all_branches: bool):
+    """Candidate solutions of leg ``leg`` for targets X (m,3) from seeds S (m,n).
+
+    Returns candidates (m,c,n), valid (m,c) (a solution within the limits),
+    error (m,c) (leg-end error, m) and status (m,) (:class:`Status`: OK if any
+    candidate is valid). Closed form: the (up to) 4 Paden-Kahan branches.
+    Damped least squares: from the seed, then from spread starts -- 12 for every
+    row when ``all_branches`` (to list the branches), else 4 only where the seed
+    fails."""
+    L = model.legs[leg]
+    chain = L.chain
+    m, n = X.shape[0], chain.n
+    lo, hi = L.lower, L.upper
+    geo = closed_form_geometry(chain) if method in ("auto", "closed") else None
+    if method == "closed" and geo is None:
+        raise ValueError(f"leg {L.name} has no closed-form inverse kinematics")
+    if geo is not None:
+        B, valid = _closed_form_branches(geo, X)                       # (m,4,3)
+        real = valid.any(axis=1)
+        B, inside = wrap_into_limits(B, lo, hi, chain.revolute)
+        Bf, err = _newton_polish(chain, B.reshape(-1, n), np.repeat(X, 4, axis=0))
+        err = err.reshape(m, 4)
+        valid &= inside & (err < SOLVED_TOL)
+        status = np.where(valid.any(axis=1), Status.OK, np.where(real, Status.OUTSIDE_LIMITS, Status.OUT_OF_REACH))
+        return Bf.reshape(m, 4, n), valid, err, status
+    starts = _starts(lo, hi, 12 if all_branches else 4)
+    cands = np.full((m, 1 + len(starts), n), np.nan)
+    err = np.full((m, 1 + len(starts)), np.inf)
+    cands[:, 0], err[:, 0] = _dls_batch(chain, lo, hi, X, S)
+    for k, start in enumerate(starts, start=1):
+        rows = np.arange(m) if all_branches else np.nonzero(~np.any(err < SOLVED_TOL, axis=1))[0]
+        if rows.size == 0:
+            break
+        cands[rows, k], err[rows, k] = _dls_batch(chain, lo, hi, X[rows], np.broadcast_to(start, (rows.size, n)))
+    run = np.isfinite(err)
+    wrapped, inside = wrap_into_limits(np.where(run[..., None], cands, 0.0), lo, hi, chain.revolute)
+    cands = np.where(run[..., None], wrapped, cands)
+    valid = run & inside & (err < SOLVED_TOL)
+    status = np.where(valid.any(axis=1), Status.OK, Status.NO_CONVERGENCE)
+    return cands, valid, err, status
+
+
+def _seeds(model: KinematicModel, leg: int, m: int, seeds) -> np.ndarray:
+    """(m,n) seeds: as given, or q = 0 clipped to the limits."""
+    L = model.legs[leg]
+    if seeds is None:
+        return np.broadcast_to(np.clip(np.zeros(L.n), L.lower, L.upper), (m, L.n))
+    return np.broadcast_to(np.asarray(seeds, dtype=float), (m, L.n))
+
+
+def _nearest(cands: np.ndarray, valid: np.ndarray, err: np.ndarray, S: np.ndarray) -> np.ndarray:
+    """Per row the valid candidate nearest the seed; rows without one: the smallest error."""
+    dist = np.where(valid, np.sum((np.nan_to_num(cands, nan=np.inf) - S[:, None, :]) ** 2, axis=2), np.inf)
+    pick = np.where(valid.any(axis=1), np.argmin(dist, axis=1), np.argmin(err, axis=1))
+    return cands[np.arange(cands.shape[0]), pick]
+
+
+def leg_ik_batch(robot: ModelLike, leg: int, points, seeds=None, method: str = "auto"):
     """Inverse kinematics of leg ``leg`` for many leg-end points (sec. 3.3), vectorised.
 
     ``points`` (m,3) in the base frame, ``seeds`` (m,n) or (n,) or None. Returns
@@ -262,60 +321,14 @@ def leg_ik_batch(robot, leg: int, points, seeds=None, method: str = "auto"):
     from q = 0 clipped to the limits, then from spread restarts where that fails).
     Rows with ok=False hold the best iterate found.
     """
-    Q, ok, _ = _leg_ik_core(robot, leg, points, seeds, method)
-    return Q, ok
-
-
-def _leg_ik_core(robot, leg, points, seeds, method):
-    """(Q (m,n), ok (m,), code (m,)): code 0 ok, 1 out of reach, 2 outside limits, 3 no convergence."""
-    L = robot.legs[leg]
-    chain = L.chain
+    model = as_model(robot)
     X = np.atleast_2d(np.asarray(points, dtype=float))
-    m, n = X.shape[0], chain.n
-    lo, hi = leg_limits(robot, leg)
-    revolute = np.array([t == "revolute" for t in chain.joint_types])
-    seeds_given = seeds is not None
-    if seeds_given:
-        S = np.broadcast_to(np.asarray(seeds, dtype=float), (m, n))
-    else:
-        S = np.broadcast_to(np.clip(np.zeros(n), lo, hi), (m, n))
-    code = np.zeros(m, dtype=int)
-    geo = closed_form_geometry(chain) if method in ("auto", "closed") else None
-    if method == "closed" and geo is None:
-        raise ValueError(f"leg {L.name} has no closed-form inverse kinematics")
-    if geo is not None:
-        B, okb = _closed_form_branches(geo, X)                       # (m,4,3)
-        real = okb.any(axis=1)
-        B, inside = wrap_into_limits(B, lo, hi, revolute)
-        okb &= inside
-        Bf = B.reshape(-1, n)
-        Bf, err = _newton_polish(chain, Bf, np.repeat(X, 4, axis=0))
-        okb &= (err < SOLVED_TOL).reshape(m, 4)
-        B = Bf.reshape(m, 4, n)
-        dist = np.where(okb, np.sum((B - S[:, None, :]) ** 2, axis=2), np.inf)
-        pick = np.argmin(dist, axis=1)
-        Q = B[np.arange(m), pick]
-        ok = okb[np.arange(m), pick]
-        code[~ok] = np.where(real[~ok], 2, 1)
-        return Q, ok, code
-    Q, err = _dls_batch(chain, lo, hi, X, S)
-    ok = err < SOLVED_TOL
-    if not seeds_given or not ok.all():
-        for start in _starts(lo, hi, 4):
-            bad = np.nonzero(~ok)[0]
-            if bad.size == 0:
-                break
-            Qb, eb = _dls_batch(chain, lo, hi, X[bad], np.broadcast_to(start, (bad.size, n)))
-            better = eb < err[bad]
-            Q[bad[better]], err[bad[better]] = Qb[better], eb[better]
-            ok = err < SOLVED_TOL
-    Q, inside = wrap_into_limits(Q, lo, hi, revolute)
-    ok &= inside
-    code[~ok] = 3
-    return Q, ok, code
+    S = _seeds(model, leg, X.shape[0], seeds)
+    cands, valid, err, status = _leg_ik_candidates(model, leg, X, S, method, all_branches=False)
+    return _nearest(cands, valid, err, S), status == Status.OK
 
 
-def leg_ik(robot, leg: int, point, seed=None, method: str = "auto") -> IKResult:
+def leg_ik(robot: ModelLike, leg: int, point, seed=None, method: str = "auto") -> IKResult:
     """Inverse kinematics of one leg: the joints that put its end at ``point`` (base frame).
 
     Returns an :class:`IKResult`; ``branches`` lists every real solution within the
@@ -329,32 +342,16 @@ def leg_ik(robot, leg: int, point, seed=None, method: str = "auto") -> IKResult:
     q_13 = pi/6, since |p - O_1| = 0.33 sqrt(2 - 2 sin q_13); the other elbow,
     5 pi/6, is outside the +-2.6 rad limit.
     """
-    L = robot.legs[leg]
+    model = as_model(robot)
     X = np.asarray(point, dtype=float).reshape(1, 3)
-    lo, hi = leg_limits(robot, leg)
-    revolute = np.array([t == "revolute" for t in L.chain.joint_types])
-    geo = closed_form_geometry(L.chain) if method in ("auto", "closed") else None
-    if geo is not None:
-        B, okb = _closed_form_branches(geo, X)
-        B, inside = wrap_into_limits(B[0], lo, hi, revolute)
-        Bp, err = _newton_polish(L.chain, B, np.repeat(X, 4, axis=0))
-        good = okb[0] & inside & (err < SOLVED_TOL)
-        branches = _distinct(Bp[good])
-    else:
-        starts = [np.clip(np.zeros(L.n), lo, hi) if seed is None else np.asarray(seed, dtype=float)]
-        starts = np.vstack([starts, _starts(lo, hi, 12)])
-        Qs, err = _dls_batch(L.chain, lo, hi, np.repeat(X, len(starts), axis=0), starts)
-        Qs, inside = wrap_into_limits(Qs, lo, hi, revolute)
-        branches = _distinct(Qs[(err < SOLVED_TOL) & inside])
-    if not branches:
-        Q, _, code = _leg_ik_core(robot, leg, X, seed, method)
-        why = {1: "out of reach", 2: "no solution within the joint limits",
-               3: "damped least squares did not converge (out of reach?)"}.get(int(code[0]), "no solution")
-        reason = f"leg {L.name}: point ({X[0, 0]:.6g}, {X[0, 1]:.6g}, {X[0, 2]:.6g}) m: {why}"
-        return IKResult(q=Q[0], ok=False, reason=reason, branches=[])
-    ref = np.zeros(L.n) if seed is None else np.asarray(seed, dtype=float)
-    q = min(branches, key=lambda b: float(np.sum((b - ref) ** 2)))
-    return IKResult(q=q.copy(), ok=True, reason="", branches=branches)
+    S = _seeds(model, leg, 1, seed)
+    cands, valid, err, status = _leg_ik_candidates(model, leg, X, S, method, all_branches=True)
+    q = _nearest(cands, valid, err, S)[0]
+    if status[0] != Status.OK:
+        reason = f"leg {model.legs[leg].name}: point ({X[0, 0]:.6g}, {X[0, 1]:.6g}, {X[0, 2]:.6g}) m: " \
+                 f"{REASONS[Status(int(status[0]))]}"
+        return IKResult(q=q, ok=False, reason=reason, branches=[])
+    return IKResult(q=q.copy(), ok=True, reason="", branches=_distinct(cands[0][valid[0]]))
 
 
 def _distinct(Q, tol=1e-7):
@@ -367,37 +364,41 @@ def _distinct(Q, tol=1e-7):
 
 # ---------------------------------------------------------------- platform IK
 
-def platform_ik_batch(robot, poses, seeds=None):
+def platform_ik_batch(robot: ModelLike, poses, seeds=None) -> tuple[np.ndarray, np.ndarray]:
     """Inverse kinematics for many platform poses (m,4,4): joints (m,N), ok (m,).
 
     Each leg is solved on its own for its anchor T_B,A p''_i (eq. 11); the robot's
     solution exists iff every leg's does (sec. 3.3). ``seeds`` (m,N) or (N,) pick
-    the branches (default: the home pose's joints)."""
+    the branches (default: the working mode's home joints, so the solutions are
+    in the machine's working mode)."""
+    model = as_model(robot)
     poses = np.asarray(poses, dtype=float).reshape(-1, 4, 4)
     m = poses.shape[0]
     if seeds is None:
         from .workspace import home_pose   # workspace builds on IK
-        seeds = home_pose(robot)[1]
-    seeds = np.broadcast_to(np.asarray(seeds, dtype=float), (m, len(robot.joint_names)))
-    P = anchors_in_base(robot, poses)
-    out = np.empty((m, len(robot.joint_names)))
+        seeds = home_pose(model)[1]
+    seeds = np.broadcast_to(np.asarray(seeds, dtype=float), (m, len(model.joint_names)))
+    P = anchors_in_base(model, poses)
+    out = np.empty((m, len(model.joint_names)))
     ok = np.ones(m, dtype=bool)
-    for i, sl in enumerate(robot.joint_slices):
-        Q, oki = leg_ik_batch(robot, i, P[:, i], seeds[:, sl])
+    for i, sl in enumerate(model.joint_slices):
+        Q, oki = leg_ik_batch(model, i, P[:, i], seeds[:, sl])
         out[:, sl] = Q
         ok &= oki
     return out, ok
 
 
-def platform_ik(robot, T_BA, seed_joints=None) -> PlatformIKResult:
-    """Inverse kinematics for one platform pose T_B,A (4x4): all joints, per-leg results."""
+def platform_ik(robot: ModelLike, T_BA, seed_joints=None) -> PlatformIKResult:
+    """Inverse kinematics for one platform pose T_B,A (4x4): all joints, per-leg results
+    (seeded by the working mode's home joints by default)."""
+    model = as_model(robot)
     T = np.asarray(T_BA, dtype=float)
     if seed_joints is None:
         from .workspace import home_pose   # workspace builds on IK
-        seed_joints = home_pose(robot)[1]
+        seed_joints = home_pose(model)[1]
     seed_joints = np.asarray(seed_joints, dtype=float)
-    P = anchors_in_base(robot, T[None])[0]
-    legs = [leg_ik(robot, i, P[i], seed_joints[sl]) for i, sl in enumerate(robot.joint_slices)]
+    P = anchors_in_base(model, T[None])[0]
+    legs = [leg_ik(model, i, P[i], seed_joints[sl]) for i, sl in enumerate(model.joint_slices)]
     joints = np.concatenate([r.q for r in legs])
     bad = [r.reason for r in legs if not r.ok]
     return PlatformIKResult(joints=joints, ok=not bad, reason="; ".join(bad), legs=legs)

@@ -8,23 +8,53 @@ the active / passive index sets, and wrapping revolute angles into limits.
 """
 from __future__ import annotations
 
+from enum import IntEnum
+
 import numpy as np
 
 from .. import poe
+from ..model import KinematicModel, ModelLike, as_model
 
 _TWO_PI = 2.0 * np.pi
 #: a leg-end position error below this (m) counts as a solution
 SOLVED_TOL = 1e-9
 
 
-def leg_limits(robot, leg: int) -> tuple[np.ndarray, np.ndarray]:
-    """Lower and upper joint limits (n,) of leg ``leg`` from Pinocchio's model."""
-    L = robot.legs[leg]
-    return (np.asarray(robot.model.lowerPositionLimit)[L.idx_q].astype(float),
-            np.asarray(robot.model.upperPositionLimit)[L.idx_q].astype(float))
+class Status(IntEnum):
+    """Why an inverse kinematics or forward displacement result is (not) a solution:
+    one code scheme for both (``0`` = ok); :data:`REASONS` says it in words."""
+
+    OK = 0
+    OUT_OF_REACH = 1
+    OUTSIDE_LIMITS = 2
+    NO_CONVERGENCE = 3
+    NEWTON_FAILED = 4
+    OTHER_BRANCH = 5
+    FOLDED = 6
+    SINGULAR = 7
+    PASSIVE_OUTSIDE_LIMITS = 8
 
 
-def leg_points_jacobians(chain: poe.Chain, Q) -> tuple[np.ndarray, np.ndarray]:
+REASONS = {
+    Status.OK: "",
+    Status.OUT_OF_REACH: "out of reach",
+    Status.OUTSIDE_LIMITS: "no solution within the joint limits",
+    Status.NO_CONVERGENCE: "damped least squares did not converge (out of reach?)",
+    Status.NEWTON_FAILED: "Newton iteration did not converge (no assembly for these active joints, or a bad guess)",
+    Status.OTHER_BRANCH: "converged to another assembly branch than the guess's",
+    Status.FOLDED: "converged to the folded self-motion (a leg end on its active joints' axes)",
+    Status.SINGULAR: "converged to a singular leg configuration",
+    Status.PASSIVE_OUTSIDE_LIMITS: "a passive joint is outside its limits at the solution",
+}
+
+
+def leg_limits(robot: ModelLike, leg: int) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper joint limits (n,) of leg ``leg``."""
+    L = as_model(robot).legs[leg]
+    return np.array(L.lower), np.array(L.upper)
+
+
+def leg_end_jacobian_wrt_joints(chain: poe.Chain, Q) -> tuple[np.ndarray, np.ndarray]:
     """Leg-end points p (m,3) of eq. (8) and their Jacobians dp/dq (m,3,n), batched.
 
     With T_B,j(q) = prod_{k<=j} T_k-1,k(0) e^{s_k q_k} = (R_j, o_j), the twist of
@@ -68,21 +98,35 @@ def wrap_into_limits(Q, lo, hi, revolute):
     return Q, inside
 
 
-def leg_ends(robot, joints):
-    """(m,k,3) leg ends p_i (eq. 8) for joint vectors (m,N)."""
+def leg_ends(robot: ModelLike, joints) -> np.ndarray:
+    """(m,k,3) leg ends p_i (eq. 8) of every leg for joint vectors (m,N)."""
+    model = as_model(robot)
     joints = np.atleast_2d(np.asarray(joints, dtype=float))
     return np.stack([poe.chain_points(L.chain, joints[:, sl])
-                     for L, sl in zip(robot.legs, robot.joint_slices)], axis=1)
+                     for L, sl in zip(model.legs, model.joint_slices)], axis=1)
 
 
-def anchors_in_base(robot, poses):
+def anchors_in_base(robot: ModelLike, poses) -> np.ndarray:
     """(m,k,3) anchors p_i = T_B,A p''_i (eq. 11) for poses (m,4,4)."""
     poses = np.asarray(poses, dtype=float)
-    return np.einsum("mij,kj->mki", poses[:, :3, :3], robot.anchor_points) + poses[:, None, :3, 3]
+    return np.einsum("mij,kj->mki", poses[:, :3, :3], as_model(robot).anchor_points) + poses[:, None, :3, 3]
 
 
-def index_sets(robot):
-    """Positions of the active and passive joints in a full joint vector, and per leg."""
-    mask = robot.active_mask
-    leg_pas = [np.flatnonzero(~mask[sl]) for sl in robot.joint_slices]
+def index_sets(robot: ModelLike) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    """Positions of the active and passive joints in a full joint vector, and per leg the passive ones."""
+    model = as_model(robot)
+    mask = model.active_mask
+    leg_pas = [np.flatnonzero(~mask[sl]) for sl in model.joint_slices]
     return np.flatnonzero(mask), np.flatnonzero(~mask), leg_pas
+
+
+def leg_branch_signs(model: KinematicModel, joints) -> np.ndarray:
+    """(m,k) sign of det(dp_i/dq_i) per leg (0 where the leg Jacobian is not square):
+    which side of its singularity each leg is on, the label of a working mode's branch."""
+    joints = np.atleast_2d(np.asarray(joints, dtype=float))
+    out = np.zeros((joints.shape[0], len(model.legs)), dtype=int)
+    for i, (L, sl) in enumerate(zip(model.legs, model.joint_slices)):
+        if L.n == 3:
+            _, J = leg_end_jacobian_wrt_joints(L.chain, joints[:, sl])
+            out[:, i] = np.sign(np.linalg.det(J)).astype(int)
+    return out

@@ -1,5 +1,12 @@
-"""Workspace: the actuation Jacobian's condition (a singularity measure), the home
-pose found automatically, and random reachable poses around it.
+"""Workspace: the actuation Jacobian's condition (a singularity measure), the working
+mode (home pose and leg branches), and random reachable poses around home.
+
+The working mode of a model comes from its sidecar (``model.mode``); a model
+without one gets the mode :func:`search_home` finds, deterministically. An
+inherited mode (a calibrated or perturbed copy of a model) is *settled* on the
+copy: the same home platform pose, each leg's IK branch with the mode's branch
+sign nearest the inherited home joints, so the copy's home joints close its
+own loops exactly.
 """
 from __future__ import annotations
 
@@ -10,12 +17,13 @@ import numpy as np
 
 from .. import poe
 from ..errors import UserError
+from ..model import KinematicModel, ModelLike, WorkingMode, as_model
 from .forward import sensor_forward_displacement_batch
 from .ik import leg_ik, leg_ik_batch, platform_ik_batch
-from .legs import anchors_in_base, index_sets, leg_limits, leg_points_jacobians
+from .legs import anchors_in_base, index_sets, leg_branch_signs, leg_end_jacobian_wrt_joints
 
 
-def actuation_jacobian(robot, joints, poses=None):
+def actuation_jacobian(robot: ModelLike, joints, poses=None) -> np.ndarray:
     """K (m,6,n_active): active joint rates -> platform twist (v at A's origin, w; base frame).
 
     Each closure i asks the leg-end velocity to equal the anchor's:
@@ -25,27 +33,28 @@ def actuation_jacobian(robot, joints, poses=None):
     actuation Jacobian (twist -> active rates); both have the same condition
     number. Rows with C singular (the folded self-motion, a direct singularity)
     come back as NaN."""
+    model = as_model(robot)
     joints = np.atleast_2d(np.asarray(joints, dtype=float))
     m = joints.shape[0]
     if poses is None:
-        poses, _ = sensor_forward_displacement_batch(robot, joints)
+        poses, _ = sensor_forward_displacement_batch(model, joints)
     poses = np.asarray(poses, dtype=float).reshape(-1, 4, 4)
-    act, pas, leg_pas = index_sets(robot)
-    k = len(robot.legs)
-    r = np.einsum("mij,kj->mki", poses[:, :3, :3], robot.anchor_points)
+    act, pas, _ = index_sets(model)
+    k = len(model.legs)
+    r = np.einsum("mij,kj->mki", poses[:, :3, :3], model.anchor_points)
     C = np.zeros((m, 3 * k, len(pas) + 6))
     B = np.zeros((m, 3 * k, len(act)))
     ca = cp = 0
-    for i, (L, sl) in enumerate(zip(robot.legs, robot.joint_slices)):
-        _, J = leg_points_jacobians(L.chain, joints[:, sl])
-        a_mask = np.array(L.active, dtype=bool)
+    for i, (L, sl) in enumerate(zip(model.legs, model.joint_slices)):
+        _, J = leg_end_jacobian_wrt_joints(L.chain, joints[:, sl])
+        a_mask = L.active_mask
         rows = slice(3 * i, 3 * i + 3)
         B[:, rows, ca:ca + a_mask.sum()] = J[:, :, a_mask]
         C[:, rows, cp:cp + (~a_mask).sum()] = J[:, :, ~a_mask]
         ca += a_mask.sum()
         cp += (~a_mask).sum()
         C[:, rows, len(pas):len(pas) + 3] = -np.eye(3)
-        C[:, rows, len(pas) + 3:] = np.array([poe.skew(x) for x in r[:, i]])   # -(-[r]x)
+        C[:, rows, len(pas) + 3:] = poe.skew(r[:, i])   # -(-[r]x)
     s = np.linalg.svd(C, compute_uv=False)
     bad = ~(s[:, -1] > 1e-12 * s[:, 0])
     C[bad] = np.eye(C.shape[1], C.shape[2])
@@ -58,22 +67,21 @@ def actuation_jacobian(robot, joints, poses=None):
     return K
 
 
-def _length_scale(robot):
+def _length_scale(model: KinematicModel) -> float:
     """RMS anchor radius about the platform origin (m): makes twists and rates commensurate."""
-    return float(np.sqrt(np.mean(np.sum(robot.anchor_points ** 2, axis=1)))) or 1.0
+    return float(np.sqrt(np.mean(np.sum(model.anchor_points ** 2, axis=1)))) or 1.0
 
 
-def actuation_condition_batch(robot, joints, poses=None):
+def actuation_condition_batch(robot: ModelLike, joints, poses=None) -> np.ndarray:
     """Condition numbers (m,) of the actuation Jacobian; inf at a singularity.
 
     Made dimensionless with the length L = RMS anchor radius: the twist as
     (v, L w), prismatic rates divided by L (revolute rates in rad/s)."""
-    K = actuation_jacobian(robot, joints, poses)
-    L = _length_scale(robot)
+    model = as_model(robot)
+    K = actuation_jacobian(model, joints, poses)
+    L = _length_scale(model)
     K[:, 3:, :] *= L
-    prism = np.array([t == "prismatic" for leg in robot.legs
-                      for t, a in zip(leg.chain.joint_types, leg.active) if a])
-    K[:, :, prism] *= L
+    K[:, :, model.prismatic_mask[model.active_mask]] *= L
     out = np.full(K.shape[0], np.inf)
     good = np.all(np.isfinite(K), axis=(1, 2))
     if good.any():
@@ -83,7 +91,7 @@ def actuation_condition_batch(robot, joints, poses=None):
     return out
 
 
-def actuation_condition(robot, joints) -> float:
+def actuation_condition(robot: ModelLike, joints) -> float:
     """Condition number sigma_max / sigma_min of the actuation Jacobian (a singularity
     measure: 1 is isotropic, inf singular), made dimensionless as in
     :func:`actuation_condition_batch` (twist at the platform origin). The pose
@@ -93,41 +101,39 @@ def actuation_condition(robot, joints) -> float:
 
 # =============================================================== workspace
 
-def level_pose(robot, z, yaw=0.0):
+def level_pose(robot: ModelLike, z, yaw=0.0) -> np.ndarray:
     """Level platform poses (m,4,4): heights z (m,), yaw about the base z (m,) or scalar,
     the anchor centroid above the centroid of the legs' first joint frames."""
-    mounts = np.array([L.chain.frames[0][:3, 3] for L in robot.legs]).mean(axis=0)
+    model = as_model(robot)
+    mounts = np.array([L.chain.frames[0][:3, 3] for L in model.legs]).mean(axis=0)
     z = np.atleast_1d(np.asarray(z, dtype=float))
     yaw = np.broadcast_to(np.asarray(yaw, dtype=float), z.shape)
     c, s = np.cos(yaw), np.sin(yaw)
     T = np.broadcast_to(np.eye(4), (z.size, 4, 4)).copy()
     T[:, 0, 0], T[:, 0, 1], T[:, 1, 0], T[:, 1, 1] = c, -s, s, c
-    ca = np.einsum("mij,j->mi", T[:, :3, :3], robot.anchor_points.mean(axis=0))
+    ca = np.einsum("mij,j->mi", T[:, :3, :3], model.anchor_points.mean(axis=0))
     T[:, 0, 3] = mounts[0] - ca[:, 0]
     T[:, 1, 3] = mounts[1] - ca[:, 1]
     T[:, 2, 3] = z - ca[:, 2]
     return T
 
 
-def _reach(robot):
+def _reach(model: KinematicModel) -> float:
     """An upper bound on a leg's reach: the lengths along it plus prismatic strokes."""
     best = 0.0
-    for i, L in enumerate(robot.legs):
+    for L in model.legs:
         c = L.chain
-        lo, hi = leg_limits(robot, i)
         length = sum(np.linalg.norm(f[:3, 3]) for f in c.frames[1:]) + np.linalg.norm(c.tip[:3, 3])
-        for j, t in enumerate(c.joint_types):
-            if t == "prismatic":
-                length += np.nan_to_num(max(abs(lo[j]), abs(hi[j])), posinf=1.0)
-        best = max(best, length)
+        stroke = np.nan_to_num(np.maximum(np.abs(L.lower), np.abs(L.upper)), posinf=1.0)
+        best = max(best, float(length + np.sum(stroke[c.prismatic])))
     return best
 
 
-def _all_legs_ok(robot, poses):
-    P = anchors_in_base(robot, poses)
+def _all_legs_ok(model: KinematicModel, poses) -> np.ndarray:
+    P = anchors_in_base(model, poses)
     ok = np.ones(len(poses), dtype=bool)
-    for i in range(len(robot.legs)):
-        ok &= leg_ik_batch(robot, i, P[:, i])[1]
+    for i in range(len(model.legs)):
+        ok &= leg_ik_batch(model, i, P[:, i])[1]
     return ok
 
 
@@ -144,11 +150,12 @@ def _longest_run(ok):
     return best
 
 
-_HOMES: dict = {}
+#: actuation conditions within this relative tolerance tie in :func:`search_home`
+HOME_TIE_RTOL = 1e-6
 
 
-def home_pose(robot, n_grid: int = 61, yaw_deg=None):
-    """The home pose: (T_B,A (4,4), joints (N,)), found automatically.
+def search_home(robot: ModelLike, n_grid: int = 61, yaw_deg=None) -> WorkingMode:
+    """Find a working mode: the home pose and the IK branches there, deterministically.
 
     The platform level (its z along the base z) with its anchor centroid above the
     centroid of the legs' first joint frames. For each yaw about the vertical in
@@ -157,27 +164,27 @@ def home_pose(robot, n_grid: int = 61, yaw_deg=None):
     reaches its anchor within its joint limits (a grid of ``n_grid`` heights over
     the legs' reach, the ends refined by bisection), and there the best IK branch
     combination. The yaw and branches with the smallest :func:`actuation_condition`
-    win (ties: smaller |yaw|, then positive). The yaw matters: the paper robot's
+    win. **Ties** -- conditions within :data:`HOME_TIE_RTOL` (relative), as the
+    paper robot's yaw +40 and -40 deg homes, mirror images with equal conditions
+    1.604616 -- go to the smaller |yaw|, then the positive yaw, then the first
+    branch combination in IK order. The yaw matters: the paper robot's
     yaw-0 level pose is a direct singularity for every height (each anchor lies in
     the plane of its leg normal to axis 1, so a yaw-and-heave twist moves the
     platform with the actives locked); its home is z = 0.39 m, yaw 40 deg.
-    Cached per robot object. UserError if no level pose is reachable.
+    UserError if no level pose is reachable.
     """
-    key = (id(robot), n_grid, None if yaw_deg is None else tuple(np.atleast_1d(yaw_deg)))
-    if key in _HOMES:
-        T, J = _HOMES[key]
-        return T.copy(), J.copy()
+    model = as_model(robot)
     yaws = np.deg2rad(np.arange(-60.0, 60.0 + 1e-9, 5.0) if yaw_deg is None
                       else np.atleast_1d(np.asarray(yaw_deg, dtype=float)))
-    mounts_z = np.mean([L.chain.frames[0][2, 3] for L in robot.legs])
-    reach = _reach(robot)
+    mounts_z = np.mean([L.chain.frames[0][2, 3] for L in model.legs])
+    reach = _reach(model)
     zs = mounts_z + np.linspace(0.0, reach, n_grid)[1:]
     Y, G = yaws.size, zs.size
-    ok = _all_legs_ok(robot, level_pose(robot, np.tile(zs, Y), np.repeat(yaws, G))).reshape(Y, G)
+    ok = _all_legs_ok(model, level_pose(model, np.tile(zs, Y), np.repeat(yaws, G))).reshape(Y, G)
     runs = [(k, _longest_run(ok[k])) for k in range(Y)]
     runs = [(k, r) for k, r in runs if r is not None]
     if not runs:
-        raise UserError(f"{robot.urdf_path}: no level platform pose is reachable by all legs")
+        raise UserError(f"{model.source}: no level platform pose is reachable by all legs")
     ks = np.array([k for k, _ in runs])
     lo_ok = np.array([zs[r[0]] for _, r in runs])
     hi_ok = np.array([zs[r[1]] for _, r in runs])
@@ -185,56 +192,112 @@ def home_pose(robot, n_grid: int = 61, yaw_deg=None):
     hi_bad = np.array([zs[r[1] + 1] if r[1] + 1 < G else mounts_z + reach for _, r in runs])
     for _ in range(12):
         m_lo, m_hi = 0.5 * (lo_ok + lo_bad), 0.5 * (hi_ok + hi_bad)
-        good = _all_legs_ok(robot, level_pose(robot, np.concatenate([m_lo, m_hi]),
-                                               np.concatenate([yaws[ks], yaws[ks]])))
+        good = _all_legs_ok(model, level_pose(model, np.concatenate([m_lo, m_hi]),
+                                              np.concatenate([yaws[ks], yaws[ks]])))
         g_lo, g_hi = good[: ks.size], good[ks.size:]
         lo_ok, lo_bad = np.where(g_lo, m_lo, lo_ok), np.where(g_lo, lo_bad, m_lo)
         hi_ok, hi_bad = np.where(g_hi, m_hi, hi_ok), np.where(g_hi, hi_bad, m_hi)
-    best = None
+    found = []          # (condition, |yaw|, -yaw, T, joints) of each yaw's best branch combination
     for k, z in zip(ks, 0.5 * (lo_ok + hi_ok)):
-        T = level_pose(robot, z, yaws[k])[0]
-        P = anchors_in_base(robot, T[None])[0]
-        branches = [leg_ik(robot, i, P[i]).branches for i in range(len(robot.legs))]
+        T = level_pose(model, z, yaws[k])[0]
+        P = anchors_in_base(model, T[None])[0]
+        branches = [leg_ik(model, i, P[i]).branches for i in range(len(model.legs))]
         combos = list(itertools.islice(itertools.product(*branches), 512))
         if not combos:
             continue
         J = np.array([np.concatenate(c) for c in combos])
-        cond = actuation_condition_batch(robot, J, np.broadcast_to(T, (len(J), 4, 4)))
-        j = int(np.argmin(cond))
-        rank = (round(float(cond[j]), 9), abs(round(float(yaws[k]), 12)), -float(yaws[k]))
-        if np.isfinite(cond[j]) and (best is None or rank < best[0]):
-            best = (rank, T, J[j].copy())
-    if best is None:
-        raise UserError(f"{robot.urdf_path}: every reachable level platform pose is singular")
-    _HOMES[key] = (best[1], best[2])
-    weakref.finalize(robot, _HOMES.pop, key, None)
-    return best[1].copy(), best[2].copy()
+        cond = actuation_condition_batch(model, J, np.broadcast_to(T, (len(J), 4, 4)))
+        if not np.isfinite(cond).any():
+            continue
+        j = int(np.flatnonzero(cond <= np.min(cond) * (1.0 + HOME_TIE_RTOL))[0])
+        found.append((float(cond[j]), abs(float(yaws[k])), -float(yaws[k]), T, J[j].copy()))
+    if not found:
+        raise UserError(f"{model.source}: every reachable level platform pose is singular")
+    c_min = min(f[0] for f in found)
+    best = min((f for f in found if f[0] <= c_min * (1.0 + HOME_TIE_RTOL)), key=lambda f: (f[1], f[2]))
+    T, J = best[3], best[4]
+    return WorkingMode(home_T_BA=T, home_joints=J, branches=tuple(leg_branch_signs(model, J)[0]))
 
 
-def rotvec_to_matrix(v):
+def settle_mode(robot: ModelLike, mode: WorkingMode) -> WorkingMode:
+    """``mode`` (e.g. inherited from the nominal model) made exact on ``robot``'s model:
+    the same home platform pose, and per leg the IK branch within the limits whose
+    branch sign is the mode's, nearest the mode's home joints. UserError if the
+    model cannot reach that home pose in that mode."""
+    model = as_model(robot)
+    P = anchors_in_base(model, mode.home_T_BA[None])[0]
+    joints = []
+    for i, (L, sl) in enumerate(zip(model.legs, model.joint_slices)):
+        ref = mode.home_joints[sl]
+        cands = [b for b in leg_ik(model, i, P[i], ref).branches
+                 if mode.branches[i] == 0 or _leg_sign(model, i, b) == mode.branches[i]]
+        if not cands:
+            raise UserError(f"{model.source}: leg {L.name} cannot reach the working mode's home pose "
+                            f"on its branch (sign {mode.branches[i]:+d})")
+        joints.append(min(cands, key=lambda b: float(np.sum((b - ref) ** 2))))
+    J = np.concatenate(joints)
+    return WorkingMode(home_T_BA=mode.home_T_BA, home_joints=J, branches=tuple(leg_branch_signs(model, J)[0]))
+
+
+def _leg_sign(model: KinematicModel, leg: int, q) -> int:
+    full = np.zeros(len(model.joint_names))
+    full[model.joint_slices[leg]] = q
+    return int(leg_branch_signs(model, full)[0, leg])
+
+
+_MODES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def working_mode(robot: ModelLike) -> WorkingMode:
+    """The working mode of ``robot``'s model: its own (from the sidecar) or the one of
+    the model it was derived from, settled on this model (:func:`settle_mode`), or
+    else the one :func:`search_home` finds. Computed once per model object."""
+    model = as_model(robot)
+    mode = _MODES.get(model)
+    if mode is None:
+        if model.mode is not None:
+            mode = settle_mode(model, model.mode)
+        elif model.inherits is not None:
+            mode = settle_mode(model, working_mode(model.inherits))
+        else:
+            mode = search_home(model)
+        _MODES[model] = mode
+    return mode
+
+
+def home_pose(robot: ModelLike) -> tuple[np.ndarray, np.ndarray]:
+    """The home pose of the working mode: (T_B,A (4,4), joints (N,)).
+
+    See :func:`working_mode` (where it comes from) and :func:`search_home` (how a
+    model without one gets it, ties included)."""
+    mode = working_mode(robot)
+    return np.array(mode.home_T_BA), np.array(mode.home_joints)
+
+
+def rotvec_to_matrix(v) -> np.ndarray:
     """Rotation matrices (m,3,3) from rotation vectors (m,3) (Rodrigues, eq. 6)."""
+    v = np.asarray(v, dtype=float)
     th = np.linalg.norm(v, axis=1)
-    w = v / np.where(th > 0, th, 1.0)[:, None]
-    W = np.zeros((len(v), 3, 3))
-    W[:, 0, 1], W[:, 0, 2], W[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
-    W = W - np.swapaxes(W, 1, 2)
+    W = poe.skew(v / np.where(th > 0, th, 1.0)[:, None])
     s, c = np.sin(th)[:, None, None], np.cos(th)[:, None, None]
     return np.eye(3) + s * W + (1 - c) * W @ W
 
 
-def sample_poses(robot, n: int, seed: int = 0, translation: float = 0.03, rotation_deg: float = 5.0,
-                 max_condition: float | None = None, home=None):
+def sample_poses(robot: ModelLike, n: int, seed: int = 0, translation: float = 0.03, rotation_deg: float = 5.0,
+                 max_condition: float | None = None, home=None) -> tuple[np.ndarray, np.ndarray]:
     """``n`` random reachable platform poses around home: (poses (n,4,4), joints (n,N)).
 
     Translations uniform in +-``translation`` m per base axis, rotations about the
     platform origin by a rotation vector uniform in +-``rotation_deg`` per axis;
-    kept when every leg's IK (seeded by home's branches) is within limits and the
-    actuation condition is at most ``max_condition`` (default 3x home's), so
-    away from singularities. ``home`` = (T, joints) to skip recomputing it.
-    UserError if too few poses qualify.
+    kept when every leg's IK (seeded by the working mode's home joints, so in that
+    mode) is within limits and the actuation condition is at most
+    ``max_condition`` (default 3x home's), so away from singularities.
+    ``home`` = (T, joints) to sample around another pose. UserError if too few
+    poses qualify.
     """
-    T0, J0 = home_pose(robot) if home is None else home
-    c0 = actuation_condition_batch(robot, J0[None], T0[None])[0]
+    model = as_model(robot)
+    T0, J0 = home_pose(model) if home is None else home
+    c0 = actuation_condition_batch(model, J0[None], T0[None])[0]
     cmax = 3.0 * c0 if max_condition is None else float(max_condition)
     rng = np.random.default_rng(seed)
     poses, joints = [], []
@@ -242,7 +305,7 @@ def sample_poses(robot, n: int, seed: int = 0, translation: float = 0.03, rotati
     while got < n:
         tries += 1
         if tries > 50:
-            raise UserError(f"{robot.urdf_path}: found only {got} of {n} reachable, well-conditioned poses "
+            raise UserError(f"{model.source}: found only {got} of {n} reachable, well-conditioned poses "
                             f"within {translation} m / {rotation_deg} deg of home")
         k = max(2 * (n - got), 16)
         dp = rng.uniform(-translation, translation, (k, 3))
@@ -250,10 +313,10 @@ def sample_poses(robot, n: int, seed: int = 0, translation: float = 0.03, rotati
         T = np.broadcast_to(T0, (k, 4, 4)).copy()
         T[:, :3, :3] = T0[:3, :3] @ rotvec_to_matrix(rv)
         T[:, :3, 3] += dp
-        J, ok = platform_ik_batch(robot, T, J0)
+        J, ok = platform_ik_batch(model, T, J0)
         if ok.any():
             cond = np.full(k, np.inf)
-            cond[ok] = actuation_condition_batch(robot, J[ok], T[ok])
+            cond[ok] = actuation_condition_batch(model, J[ok], T[ok])
             ok &= cond <= cmax
         take = np.nonzero(ok)[0][: n - got]
         poses.append(T[take])
