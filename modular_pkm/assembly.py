@@ -285,7 +285,7 @@ def _placement(spec, where: str) -> Placement:
         rpy = [math.radians(a) for a in _numbers(spec["rpy_deg"], 3, f"{where}: rpy_deg")]
     else:
         rpy = _numbers(spec.get("rpy", [0, 0, 0]), 3, f"{where}: rpy")
-    return Placement(tuple(xyz), tuple(rpy))
+    return Placement((xyz[0], xyz[1], xyz[2]), (rpy[0], rpy[1], rpy[2]))
 
 
 def _mapping(value, where: str) -> dict:

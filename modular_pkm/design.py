@@ -261,12 +261,12 @@ def closure_mobility(robot, joints, T_BA) -> tuple[int, int]:
     q = configuration(robot, joints, T_BA)
     pin.computeJointJacobians(model, data, q)
     pin.forwardKinematics(model, data, q)
-    J = []
+    rows = []
     for cm in robot.constraint_models:
         cd = cm.createData()
         cm.calc(model, data, cd)
-        J.append(cm.jacobian(model, data, cd))
-    J = np.vstack(J)
+        rows.append(cm.jacobian(model, data, cd))
+    J = np.vstack(rows)
     rank = int(np.linalg.matrix_rank(J, tol=1e-9 * max(1.0, np.abs(J).max())))
     return rank, model.nv - rank
 

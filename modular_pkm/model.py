@@ -21,9 +21,10 @@ back into files.
 """
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from dataclasses import dataclass, field
-from typing import Optional, Protocol, Sequence, Union
+from typing import Any, Optional, Protocol, Sequence, Union
 
 import numpy as np
 
@@ -225,11 +226,8 @@ class KinematicModel:
                               mode=mode, inherits=inherits)
 
 
-def _replace_leg(leg: KinematicLeg, **changes) -> KinematicLeg:
-    kw = dict(name=leg.name, chain=leg.chain, active=leg.active, lower=leg.lower, upper=leg.upper,
-              anchor_point=leg.anchor_point, end_link=leg.end_link, anchor_link=leg.anchor_link)
-    kw.update(changes)
-    return KinematicLeg(**kw)
+def _replace_leg(leg: KinematicLeg, **changes: Any) -> KinematicLeg:
+    return dataclasses.replace(leg, **changes)
 
 
 class HasModel(Protocol):

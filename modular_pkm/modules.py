@@ -40,9 +40,9 @@ def configs_dir() -> Path:
 @lru_cache(maxsize=None)
 def load_catalogue(path: str | None = None) -> dict:
     """The module catalogue (dimensions, masses, limits) as a dict."""
-    path = Path(path) if path else library_dir() / "catalogue.yaml"
+    file = Path(path) if path else library_dir() / "catalogue.yaml"
     try:
-        return yaml.safe_load(path.read_text())
+        return yaml.safe_load(file.read_text())
     except FileNotFoundError:
         raise UserError(f"{path}: catalogue file not found") from None
     except yaml.YAMLError as exc:

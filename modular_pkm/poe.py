@@ -441,7 +441,8 @@ def chain_from_urdf(urdf, tip: str, root: Optional[str] = None, *, source=None) 
             continue
         if jtype not in ("revolute", "continuous", "prismatic"):
             raise file_error(
-                label, f"joint {name!r} of type {jtype!r} in the chain {root!r}->{tip!r} (only revolute, continuous, prismatic, fixed)"
+                label, f"joint {name!r} of type {jtype!r} in the chain {root!r}->{tip!r} "
+                "(only revolute, continuous, prismatic, fixed)"
             )
         if el.find("mimic") is not None:
             raise file_error(label, f"joint {name!r} in the chain {root!r}->{tip!r} is a mimic joint")
@@ -456,7 +457,7 @@ def chain_from_urdf(urdf, tip: str, root: Optional[str] = None, *, source=None) 
     if not names:
         raise file_error(label, f"no moving joint between root {root!r} and tip {tip!r}")
     return Chain(
-        root=root,
+        root=str(root),
         tip_link=tip,
         joint_names=tuple(names),
         joint_types=tuple(types),
@@ -481,7 +482,8 @@ def chain_joint_origins(chain: Chain, atol: float = 1e-12) -> dict:
     identity (by more than ``atol``) but ``tip_joint`` is None (the tip link is
     a moving joint's child: no fixed joint can carry the tip pose).
     """
-    out = {name: inv_se3(chain.fixed_before[j]) @ chain.frames[j] for j, name in enumerate(chain.joint_names)}
+    fixed_before = chain.fixed_before if chain.fixed_before is not None else np.broadcast_to(_EYE4, (chain.n, 4, 4))
+    out = {name: inv_se3(fixed_before[j]) @ chain.frames[j] for j, name in enumerate(chain.joint_names)}
     if chain.tip_joint is not None:
         out[chain.tip_joint] = inv_se3(chain.tip_fixed_before) @ chain.tip
     elif not np.allclose(chain.tip, np.eye(4), rtol=0.0, atol=atol):

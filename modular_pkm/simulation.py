@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -24,7 +25,7 @@ from .model import KinematicModel, ModelLike, as_model
 from .robot import Robot, with_kinematics, write_robot
 
 #: Table I of the seed paper in SI units (m, rad).
-TABLE1 = {
+TABLE1: dict[str, Any] = {
     "dt": (0.002, 0.002, 0.002, 0.02, 0.02, 0.02),  # dt_ij = (dv, dw): T^a(0) = T(0) e^{dt}
     "ds_angle": 0.02,      # ds_ij: the axis w = z tilts to (0, sin .02, cos .02)
     "dq_active": 0.02,     # dq_ij, j != 3 (active joints), rad
@@ -201,7 +202,7 @@ def simulate(robot: ModelLike, n_poses: int, seed: int = 0, noise: float = 0.0, 
                 bar.update(int(ok.sum()))
     if bar is not None:
         bar.close()
-    info = {k: np.concatenate(v)[:n_poses] for k, v in keep.items()}
+    info: dict[str, Any] = {k: np.concatenate(v)[:n_poses] for k, v in keep.items()}
     truth = None
     if truth_path is not None and isinstance(actual, Robot):
         truth = write_robot(actual, truth_path, note=f"simulated actual robot, errors={errors}, seed={seed}")

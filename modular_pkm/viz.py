@@ -41,6 +41,7 @@ import time
 import webbrowser
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Optional
 
 import numpy as np
 import pinocchio as pin
@@ -404,19 +405,19 @@ class View:
     In a notebook a View displays itself inline (the static page in an iframe).
     """
 
-    vis: object
-    robot: object
-    compare: object = None
+    vis: Any
+    robot: Any
+    compare: Any = None
     frames: list = field(default_factory=list)
     skipped: list = field(default_factory=list)
-    platform_poses: np.ndarray = None
-    joints: np.ndarray = None
-    discrepancy: np.ndarray = None
-    magnify: float = None
+    platform_poses: Optional[np.ndarray] = None
+    joints: Optional[np.ndarray] = None
+    discrepancy: Optional[np.ndarray] = None
+    magnify: Optional[float] = None
     animation: object = None
     messages: list = field(default_factory=list)
-    html_path: Path = None
-    url: str = None
+    html_path: Optional[Path] = None
+    url: Optional[str] = None
     height: int = 480
 
     def __repr__(self) -> str:
@@ -569,11 +570,11 @@ def build_scene(robot, q=None, poses=None, compare=None, window=None, magnify=No
         M, label = _poses_array(robot, poses)
         J, T, ok = forward_displacement_batch(robot, M[:, cols], M)
         ok = np.asarray(ok, dtype=bool)
-        for i in np.flatnonzero(~ok):
+        for i in np.flatnonzero(~ok).tolist():
             view.skipped.append((int(i), f"unreachable: {_fd_reason(robot, M[i, cols], M[i])}"))
         if other is not None:
             Jc, Tc, okc = forward_displacement_batch(other, M[:, cols], M)
-            for i in np.flatnonzero(ok & ~np.asarray(okc, dtype=bool)):
+            for i in np.flatnonzero(ok & ~np.asarray(okc, dtype=bool)).tolist():
                 view.skipped.append((int(i), f"unreachable for {Path(other.urdf_path).name}: "
                                              f"{_fd_reason(other, M[i, cols], M[i])}"))
             ok = ok & np.asarray(okc, dtype=bool)
@@ -586,7 +587,7 @@ def build_scene(robot, q=None, poses=None, compare=None, window=None, magnify=No
                             f"(forward displacement failed for every one); nothing to show")
         view.joints, view.platform_poses = J[ok], T[ok]
         qs = [configuration(robot, j, t) for j, t in zip(view.joints, view.platform_poses)]
-        qs_other = [configuration(other, j, t) for j, t in zip(Jc[ok], Tc[ok])] if other is not None else None
+        qs_other: list = [configuration(other, j, t) for j, t in zip(Jc[ok], Tc[ok])] if other is not None else []
     else:
         if q is None:
             T0, J0 = home_pose(robot)
@@ -598,7 +599,7 @@ def build_scene(robot, q=None, poses=None, compare=None, window=None, magnify=No
         view.joints = np.array([q0[np.concatenate([leg.idx_q for leg in robot.legs])]])
         view.platform_poses = np.array([platform_pose(robot, q0)])
         qs = [q0]
-        qs_other = None
+        qs_other = []
         if other is not None:
             Jc, Tc, okc = forward_displacement_batch(other, view.joints[:, cols], view.joints)
             if bool(okc[0]):
@@ -725,7 +726,7 @@ def show(robot, q=None, poses=None, compare=None, html=None, open_browser=False,
             live = ViewerWindow(zmq_url=None, start_server=True, server_args=[])
         window = SceneRecorder(forward=live)
     view = build_scene(robot, q=q, poses=poses, compare=compare, window=window, magnify=magnify)
-    if serve:
+    if window is not None:
         view.url = window.web_url
     for msg in view.messages:
         say(msg)
@@ -748,6 +749,7 @@ def show(robot, q=None, poses=None, compare=None, html=None, open_browser=False,
             if view.html_path is None:
                 view.write_html(default_html_path(view.robot))
                 say(f"wrote {view.html_path}")
+            assert view.html_path is not None   # write_html sets it
             target = view.html_path.resolve().as_uri()
         if not _has_display() or not _open(target):
             if view.html_path is None:

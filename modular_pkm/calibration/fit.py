@@ -63,8 +63,8 @@ class FitResult:
     resolution: np.ndarray      # diag of the model resolution matrix (1 = identified alone)
     length_scale: float
     halvings: int
-    d_initial: np.ndarray = None   # leg-end distances (m, k) at the nominal model
-    d_final: np.ndarray = None     # ... at the calibrated model
+    d_initial: Optional[np.ndarray] = None   # leg-end distances (m, k) at the nominal model
+    d_final: Optional[np.ndarray] = None     # ... at the calibrated model
 
     @property
     def iterations(self) -> int:

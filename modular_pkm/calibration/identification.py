@@ -180,7 +180,7 @@ _STRUCTURAL_RANKS: dict = {}
 
 def _structural_key(chains, a, gauge, Qs_data, rtol, seed):
     ranges = tuple((round(float(Q[:, j].min()), 3), round(float(Q[:, j].max()), 3))
-                   for c, Q in zip(chains, Qs_data) for j, t in enumerate(c.joint_types) if t == "prismatic")
+                   for c, Q in zip(chains, Qs_data) for j in np.flatnonzero(c.prismatic))
     model = b"".join(c.frames.tobytes() + c.twists.tobytes() + c.tip.tobytes() for c in chains)
     return (model, np.asarray(a, dtype=float).tobytes(), gauge.kind, tuple(sorted(gauge.known)), ranges, rtol, seed)
 
@@ -192,8 +192,8 @@ def _structural_rank(chains, a, gauge: Gauge, Qs_data, rtol: float, seed: int) -
     Qs = []
     for c, Qd in zip(chains, Qs_data):
         cols = []
-        for j, t in enumerate(c.joint_types):
-            if t == "revolute":
+        for j in range(c.n):
+            if c.revolute[j]:
                 cols.append(rng.uniform(-math.pi, math.pi, n_poses))
             else:
                 lo, hi = float(Qd[:, j].min()), float(Qd[:, j].max())

@@ -75,7 +75,7 @@ class ParameterLayout:
 
     def labels(self, leg_names: Sequence[str], joint_names: Sequence[Sequence[str]]) -> list[dict]:
         """One dict per parameter: leg, dyad ('0-1', ... as the paper's Table II), joint, component."""
-        out = []
+        out: list[dict] = []
         for i, n in enumerate(self.leg_sizes):
             for j in range(n):
                 for c in ("dv_x", "dv_y", "dv_z", "dw_x", "dw_y", "dw_z"):

@@ -130,7 +130,7 @@ def _axes_meet(w1, r1, w2, r2, tol=1e-9):
     return 0.5 * (r1 + t[0] * w1 + r2 + t[1] * w2)
 
 
-_GEOMETRY = weakref.WeakKeyDictionary()
+_GEOMETRY: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def closed_form_geometry(chain: poe.Chain):

@@ -1,0 +1,190 @@
+"""The working mode: calibrated and simulated-actual robots stay in the machine's assembly mode.
+
+On the nominal paper robot the yaw +40 and -40 deg level homes tie exactly (mirror
+images), so a robot that searched its own home could land in the mirror working
+mode (active joints near -1.67, -1.22 instead of +1.61, +1.27). These tests check,
+on the paper's section-5 protocol (Table I errors, 60 poses), that every derived
+robot inherits the nominal's mode in memory and keeps it through its sidecar.
+Independent routes: the readings themselves (simulated by the actual robot), the
+nominal IK at the same platform poses, and per-leg Jacobian determinant signs.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from modular_pkm import kinematics as K
+from modular_pkm.calibration import calibrate
+from modular_pkm.cli import main
+from modular_pkm.errors import UserError
+from modular_pkm.measurements import write_measurements
+from modular_pkm.model import anchor_distances, anchor_pair_names, anchor_pairs
+from modular_pkm.robot import configuration, load_robot, with_kinematics, write_robot
+from modular_pkm.simulation import simulate
+from modular_pkm.validation import validate
+
+
+@pytest.fixture(scope="module")
+def section5(paper_robot, tmp_path_factory):
+    """Nominal robot, 60 simulated readings, the truth robot (in memory and read back), the
+    calibration and the calibrated robot written and read back."""
+    out = tmp_path_factory.mktemp("mode")
+    R, info = simulate(paper_robot, 60, seed=0, truth_path=out / "actual.urdf")
+    result = calibrate(paper_robot, R)
+    result.write(out / "calibrated.urdf")
+    return {"nominal": paper_robot, "R": R, "info": info, "out": out, "result": result,
+            "truth": load_robot(out / "actual.urdf"), "calibrated": load_robot(out / "calibrated.urdf")}
+
+
+def _yaw_deg(T):
+    return float(np.degrees(np.arctan2(T[1, 0], T[0, 0])))
+
+
+def test_nominal_tie_is_real_and_broken_towards_positive_yaw(paper_robot):
+    """The two mirrored homes have the same actuation condition; the documented tie-break
+    (smaller |yaw|, then positive) picks +40 deg, and a sidecar without a mode gets it."""
+    assert paper_robot.kin.mode is None                     # generated sidecars carry no mode
+    plus, minus = K.search_home(paper_robot, yaw_deg=[40.0]), K.search_home(paper_robot, yaw_deg=[-40.0])
+    c_plus = K.actuation_condition(paper_robot, plus.home_joints)
+    c_minus = K.actuation_condition(paper_robot, minus.home_joints)
+    assert abs(c_plus - c_minus) <= 1e-9 * c_plus           # an exact tie (mirror images)
+    T, J = K.home_pose(paper_robot)
+    assert _yaw_deg(T) == pytest.approx(40.0, abs=1e-9)
+    assert np.all(J[paper_robot.active_mask] > 1.0)         # +1.61, +1.27, not the mirror -1.67, -1.22
+    mode = K.working_mode(paper_robot)
+    assert mode.branches == tuple(K.leg_branch_signs(paper_robot, J)[0]) and 0 not in mode.branches
+
+
+@pytest.mark.parametrize("which", ["calibrated", "truth", "in_memory"])
+def test_every_single_pose_validates(section5, which):
+    """One-pose CSVs: each pose predicted from the working mode alone, 0 failed, and to the
+    precision the same model gives for the whole file."""
+    robot = section5["result"].model if which == "in_memory" else section5[which]
+    R = section5["R"]
+    whole = validate(robot, R)
+    assert whole["failed"] == 0
+    rms = []
+    for i in range(R.shape[0]):
+        one = validate(robot, R[i:i + 1])
+        assert one["failed"] == 0, f"pose {i + 1}"
+        rms.append(one["rms"])
+    assert max(rms) < 1e-6                                    # noise-free readings: the model is exact
+    assert np.sqrt(np.mean(np.square(rms))) == pytest.approx(whole["rms"], rel=1e-6, abs=1e-12)
+
+
+def test_cli_validates_one_pose_files(section5):
+    out, R, robot = section5["out"], section5["R"], section5["nominal"]
+    for i in (0, 31, 59):
+        csv = write_measurements(out / f"pose{i}.csv", robot, R[i:i + 1])
+        for urdf in ("calibrated.urdf", "actual.urdf"):
+            res = CliRunner().invoke(main, ["validate", str(out / urdf), str(csv)])
+            assert res.exit_code == 0, res.output
+            assert "0 of 1 poses failed" in res.output
+
+
+def test_platform_ik_of_the_calibrated_robot_is_in_the_measured_mode(section5):
+    nominal, R = section5["nominal"], section5["R"]
+    poses, J_nom = K.sample_poses(nominal, 2000, seed=5)
+    measured = K.leg_branch_signs(nominal, R)
+    assert np.all(measured == measured[0])                  # the machine is in one mode
+    for robot in (section5["calibrated"], section5["truth"]):
+        J, ok = K.platform_ik_batch(robot, poses)
+        assert ok.all()
+        assert np.all(K.leg_branch_signs(robot, J) == measured[0])
+        # the same assembly as the nominal IK at the same pose: millimetre-level model
+        # errors move joints by < 0.1 rad; the mirror mode is ~3 rad away
+        assert np.max(np.abs(J - J_nom)) < 0.1
+
+
+def test_forward_displacement_on_truth_with_default_guesses(section5):
+    truth, R, nominal = section5["truth"], section5["R"], section5["nominal"]
+    act = truth.active_mask
+    J, _, ok = K.forward_displacement_batch(truth, R[:, act])
+    assert ok.all() and np.max(np.abs(J - R)) < 1e-9         # the readings the truth robot produced
+    _, J_nom = K.sample_poses(nominal, 3000, seed=6)
+    _, _, ok = K.forward_displacement_batch(truth, J_nom[:, act])
+    assert ok.all()
+
+
+def test_simulate_on_a_calibrated_model_samples_the_same_mode(section5):
+    R, result = section5["R"], section5["result"]
+    R2, info = simulate(result.robot, 40, seed=3)
+    assert np.all(K.leg_branch_signs(result.model, R2) == K.leg_branch_signs(result.model, R[:1]))
+    assert np.max(np.abs(np.median(R2, axis=0) - np.median(R, axis=0))) < 0.2
+
+
+def test_written_robots_keep_the_working_mode(section5):
+    """The calibrated and truth URDFs carry the mode in their sidecars (beside Gepetto's keys);
+    reading them back gives the mode of the in-memory robot, without a new search."""
+    out, result = section5["out"], section5["result"]
+    side = yaml.safe_load((out / "calibrated.yaml").read_text())
+    assert {"closed_loop", "type", "name_mot", "legs", "platform", "working_mode"} <= set(side)
+    back = section5["calibrated"]
+    assert back.kin.mode is not None
+    mem = K.working_mode(result.model)
+    assert np.allclose(back.kin.mode.home_T_BA, mem.home_T_BA, atol=1e-12)
+    assert np.allclose(back.kin.mode.home_joints, mem.home_joints, atol=1e-12)
+    assert back.kin.mode.branches == mem.branches
+    # the stored home closes the loops of the calibrated model: settling it changes nothing
+    assert np.allclose(K.home_pose(back)[1], back.kin.mode.home_joints, atol=1e-10)
+    assert _yaw_deg(K.home_pose(section5["truth"])[0]) == pytest.approx(40.0, abs=1e-9)
+
+
+def test_in_memory_robot_equals_the_written_one(section5):
+    """with_kinematics builds the same Pinocchio model as writing and reading back."""
+    import pinocchio as pin
+
+    nominal, back = section5["nominal"], section5["calibrated"]
+    mem = section5["result"].robot
+    rng = np.random.default_rng(0)
+    q = configuration(mem, rng.uniform(-1.0, 1.0, len(mem.joint_names)), np.eye(4))
+    for r in (mem, back):
+        pin.framesForwardKinematics(r.model, r.data, q)
+    for leg in mem.legs:
+        assert np.allclose(mem.data.oMf[leg.end_frame_id].homogeneous, back.data.oMf[leg.end_frame_id].homogeneous,
+                           atol=1e-12)
+    # only joint origins differ from the nominal URDF (same lines, same count)
+    a, b = nominal.urdf_bytes.splitlines(), back.urdf_bytes.splitlines()
+    assert len(a) == len(b)
+    assert all(x == y or b"<origin" in x for x, y in zip(a, b))
+
+
+def test_bad_working_mode_is_a_one_line_error(section5, tmp_path):
+    robot = section5["calibrated"]
+    path = write_robot(robot, tmp_path / "r.urdf")
+    side = yaml.safe_load(path.with_suffix(".yaml").read_text())
+    side["working_mode"]["branches"]["leg1"] = 3
+    path.with_suffix(".yaml").write_text(yaml.safe_dump(side))
+    with pytest.raises(UserError, match=r"r\.yaml: working_mode branches"):
+        load_robot(path)
+    del side["working_mode"]["home"]["joints"][robot.joint_names[0]]
+    side["working_mode"]["branches"]["leg1"] = 1
+    path.with_suffix(".yaml").write_text(yaml.safe_dump(side))
+    with pytest.raises(UserError, match="home joints"):
+        load_robot(path)
+
+
+def test_derived_model_inherits_without_a_new_search(paper_robot):
+    """A corrected copy of a model whose mode is not known yet takes the source's mode."""
+    shifted = paper_robot.kin.replace(anchor_points=paper_robot.anchor_points * 1.001)
+    assert shifted.mode is None and shifted.inherits is paper_robot.kin
+    T, J = K.home_pose(shifted)
+    assert np.allclose(T, K.home_pose(paper_robot)[0])
+    assert K.working_mode(shifted).branches == K.working_mode(paper_robot).branches
+    P = K.anchors_in_base(shifted, T[None])[0]
+    assert np.max(np.abs(K.leg_ends(shifted, J)[0] - P)) < 1e-9    # its own loops close at home
+    ghost = with_kinematics(paper_robot, shifted)
+    assert ghost.kin is shifted and np.allclose(ghost.anchor_points, shifted.anchor_points)
+
+
+def test_anchor_pairs_beyond_three_legs():
+    assert anchor_pairs(3) == [(0, 1), (1, 2), (2, 0)] and anchor_pair_names(3) == ["a12", "a23", "a31"]
+    p4 = anchor_pairs(4)
+    assert len(p4) == 6 and len({frozenset(p) for p in p4}) == 6 and p4[:4] == [(0, 1), (1, 2), (2, 3), (3, 0)]
+
+
+def test_anchor_distances_follow_the_pairs(paper_robot):
+    P = paper_robot.anchor_points
+    assert np.allclose(anchor_distances(paper_robot), [np.linalg.norm(P[j] - P[i]) for i, j in anchor_pairs(3)])
