@@ -8,10 +8,14 @@ from __future__ import annotations
 import functools
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
 from .errors import UserError
+
+if TYPE_CHECKING:
+    from .robot import Robot
 
 
 def user_errors(fn):
@@ -90,7 +94,7 @@ def resolve_config(config: Path) -> Path:
     return shipped if shipped.exists() else config
 
 
-def robot_summary(robot) -> str:
+def robot_summary(robot: Robot) -> str:
     """A few lines on a loaded robot: legs, joints, loops, anchor distances."""
     from .robot import anchor_distances
 

@@ -19,11 +19,16 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
 from .errors import UserError
+
+if TYPE_CHECKING:
+    from .model import ModelLike
+    from .robot import Robot
 
 #: Rotation taking a module's +z to each mount-frame direction.
 _AXIS_ROTATIONS = {
@@ -240,19 +245,20 @@ HOME_SEARCH = {"n_grid": 31, "yaw_deg": tuple(range(-60, 61, 10))}
 EVALUATION_VERSION = 4
 
 
-def leg_dof(robot, leg: int, samples: int = 20, seed: int = 0) -> int:
+def leg_dof(robot: ModelLike, leg: int, samples: int = 20, seed: int = 0) -> int:
     """Largest rank of the leg-end Jacobian over random joint values within limits: 3 means
     the leg end can move in space, less means its axes (with the links) confine it."""
-    from .kinematics import leg_limits, leg_end_jacobian_wrt_joints
+    from .kinematics import leg_end_jacobian_wrt_joints
+    from .model import as_model
 
-    lo, hi = leg_limits(robot, leg)
+    L = as_model(robot).legs[leg]
     rng = np.random.default_rng(seed)
-    Q = rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi), (samples, len(lo)))
-    _, J = leg_end_jacobian_wrt_joints(robot.legs[leg].chain, Q)
+    Q = rng.uniform(np.maximum(L.lower, -np.pi), np.minimum(L.upper, np.pi), (samples, L.n))
+    _, J = leg_end_jacobian_wrt_joints(L.chain, Q)
     return int(max(np.linalg.matrix_rank(Jk, tol=1e-9) for Jk in J))
 
 
-def closure_mobility(robot, joints, T_BA) -> tuple[int, int]:
+def closure_mobility(robot: Robot, joints, T_BA) -> tuple[int, int]:
     """(rank of the stacked point-closure Jacobian, mobility = nv - rank) from Pinocchio's
     PointAnchorConstraintModels at a closed configuration."""
     from .robot import configuration
@@ -271,7 +277,7 @@ def closure_mobility(robot, joints, T_BA) -> tuple[int, int]:
     return rank, model.nv - rank
 
 
-def workspace_estimate(robot, home, n: int = 200, seed: int = 0) -> dict:
+def workspace_estimate(robot: ModelLike, home, n: int = 200, seed: int = 0) -> dict:
     """Fraction of platform poses, uniform in the :data:`WORKSPACE_BOX` around home, that every
     leg reaches within its limits; and the reachable range along each base axis and about each
     platform axis, walking out from home (5 mm / 1 deg steps, up to the box)."""
@@ -316,27 +322,28 @@ def workspace_estimate(robot, home, n: int = 200, seed: int = 0) -> dict:
     return {"reachable_fraction": float(ok.mean()), **ranges}
 
 
-def identifiability_at(robot, home=None, seed: int = 0) -> dict:
+def identifiability_at(robot: ModelLike, home=None, seed: int = 0) -> dict:
     """Rank of the paper's identification matrix (eq. 27-28, distances unknown) over
     :data:`IDENT_POSES` generic poses of the robot itself (so the model is exact there, as
     at a calibrated model), its size, condition number, and whether scale is observable."""
     from .calibration import (RANK_RTOL, SCALE_VISIBILITY_TOL, identifiability, identification_matrix,
                               scale_visibility)
     from .kinematics import sample_poses
-    from .robot import anchor_distances
+    from .model import anchor_distances, as_model
 
+    model = as_model(robot)
     # generic poses: any reachable ones (near-singular poses are as good as any for a rank)
-    _, J = sample_poses(robot, IDENT_POSES, seed=seed, home=home, max_condition=math.inf)
-    chains = [leg.chain for leg in robot.legs]
-    Qs = [J[:, sl] for sl in robot.joint_slices]
-    _, A, _ = identification_matrix(chains, Qs, anchor_distances(robot))
+    _, J = sample_poses(model, IDENT_POSES, seed=seed, home=home, max_condition=math.inf)
+    chains = model.chains
+    Qs = [J[:, sl] for sl in model.joint_slices]
+    _, A, _ = identification_matrix(chains, Qs, anchor_distances(model))
     ident = identifiability(A, IDENT_POSES, RANK_RTOL)
     return {"rank": ident["rank"], "n_parameters": A.shape[1],
             "condition_number": ident["condition_number"],
             "scale_observable": bool(scale_visibility(chains, Qs) > SCALE_VISIBILITY_TOL)}
 
 
-def assess(robot, home_search: dict | None = None) -> dict:
+def assess(robot: Robot, home_search: dict | None = None) -> dict:
     """Does ``robot`` work? Each leg end must move in space (leg Jacobian rank 3), a home pose
     must exist within the joint limits, and at home the platform must have as many DOF as
     there are active joints (closure Jacobian) with a finite actuation condition.

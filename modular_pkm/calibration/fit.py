@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -180,7 +180,7 @@ def place_anchors(nominal_anchors, a) -> np.ndarray:
     return anchors_with_distances(P0, a)
 
 
-def frame_corrections(nominal, calibrated) -> list[dict]:
+def frame_corrections(nominal: Sequence[poe.Chain], calibrated: Sequence[poe.Chain]) -> list[dict]:
     """The total correction of each frame, extracted by comparing calibrated with nominal
     frames (section 4.4): ``dt = log(T^c T^-1)`` (so ``T^c = exp(dt^) T``, frame j-1)
     and ``dp' = p'^c - p'``."""

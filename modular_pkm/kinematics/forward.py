@@ -64,7 +64,7 @@ def fit_platform(anchors, points):
     return T, rms
 
 
-def anchors_with_distances(nominal, sides) -> np.ndarray:
+def anchors_with_distances(nominal: np.ndarray, sides) -> np.ndarray:
     """Three anchors (3,3) whose distances are ``sides`` = (a_12, a_23, a_31), as close as
     possible to the ``nominal`` anchors: the triangle with those sides (law of cosines)
     placed by the least-squares rigid fit (:func:`fit_platform`, no scaling), which
