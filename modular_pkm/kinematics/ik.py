@@ -279,14 +279,20 @@ def _leg_ik_candidates(model: KinematicModel, leg: int, X: np.ndarray, S: np.nda
         status = np.where(valid.any(axis=1), Status.OK, np.where(real, Status.OUTSIDE_LIMITS, Status.OUT_OF_REACH))
         return Bf.reshape(m, 4, n), valid, err, status
     starts = _starts(lo, hi, 12 if all_branches else 4)
-    cands = np.full((m, 1 + len(starts), n), np.nan)
-    err = np.full((m, 1 + len(starts)), np.inf)
-    cands[:, 0], err[:, 0] = _dls_batch(chain, lo, hi, X, S)
-    for k, start in enumerate(starts, start=1):
-        rows = np.arange(m) if all_branches else np.nonzero(~np.any(err < SOLVED_TOL, axis=1))[0]
-        if rows.size == 0:
-            break
-        cands[rows, k], err[rows, k] = _dls_batch(chain, lo, hi, X[rows], np.broadcast_to(start, (rows.size, n)))
+    c = 1 + len(starts)
+    if all_branches:                      # every row from every start, in one batch
+        S_all = np.concatenate([S[:, None, :], np.broadcast_to(starts, (m, len(starts), n))], axis=1)
+        Q_all, e_all = _dls_batch(chain, lo, hi, np.repeat(X, c, axis=0), S_all.reshape(-1, n))
+        cands, err = Q_all.reshape(m, c, n), e_all.reshape(m, c)
+    else:                                 # the seed; spread restarts only where it fails
+        cands = np.full((m, c, n), np.nan)
+        err = np.full((m, c), np.inf)
+        cands[:, 0], err[:, 0] = _dls_batch(chain, lo, hi, X, S)
+        for k, start in enumerate(starts, start=1):
+            rows = np.nonzero(~np.any(err < SOLVED_TOL, axis=1))[0]
+            if rows.size == 0:
+                break
+            cands[rows, k], err[rows, k] = _dls_batch(chain, lo, hi, X[rows], np.broadcast_to(start, (rows.size, n)))
     run = np.isfinite(err)
     wrapped, inside = wrap_into_limits(np.where(run[..., None], cands, 0.0), lo, hi, chain.revolute)
     cands = np.where(run[..., None], wrapped, cands)
