@@ -335,7 +335,7 @@ def calibration_summary(rep: dict) -> str:
     return "\n".join(lines)
 
 
-def _demo_calibration(robot, out_dir: Path) -> None:
+def _demo_calibration(robot: Robot, out_dir: Path) -> None:
     """Demo steps 2-4: the seed paper's section 5 (Table I errors, 50 poses + 10 held out)."""
     from .calibration import calibrate as _calibrate
     from .validation import validate as _validate
