@@ -188,3 +188,18 @@ def test_anchor_pairs_beyond_three_legs():
 def test_anchor_distances_follow_the_pairs(paper_robot):
     P = paper_robot.anchor_points
     assert np.allclose(anchor_distances(paper_robot), [np.linalg.norm(P[j] - P[i]) for i, j in anchor_pairs(3)])
+
+
+def test_no_round_trips_through_files():
+    """Derived robots are built in memory: the computing modules neither make temp files nor
+    read robots back; URDFs are written by robot.write_robot (and assembly.generate) only."""
+    import modular_pkm
+
+    pkg = __import__("pathlib").Path(modular_pkm.__file__).parent
+    computing = [*sorted((pkg / "kinematics").glob("*.py")), *sorted((pkg / "calibration").glob("*.py")),
+                 pkg / "validation.py", pkg / "simulation.py", pkg / "model.py"]
+    for path in computing:
+        text = path.read_text()
+        assert "tempfile" not in text and "load_robot(" not in text, path.name
+    # the URDF of a derived robot is spliced in memory (robot.with_kinematics) and written by write_robot
+    assert [p.name for p in pkg.rglob("*.py") if "write_back(" in p.read_text() and p.name != "urdf_io.py"] == []
