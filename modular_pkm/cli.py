@@ -272,7 +272,10 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
 @user_errors
 def validate(urdf: Path, measurements: Path):
     """Predict each pose's passive joints from its active ones (forward displacement of URDF)
-    and compare with MEASUREMENTS: a gauge-free measure of how good a model is."""
+    and compare with MEASUREMENTS: a gauge-free measure of how good a model is.
+
+    Each pose is predicted on its own, from the robot's working mode (its sidecar's
+    working_mode, or the one found for the model): a one-pose file works."""
     from .validation import validate as _validate
     from .measurements import read_measurements
     from .robot import load_robot
