@@ -5,10 +5,16 @@ Pinocchio reads the URDF tree (``buildModelFromUrdf``); the platform's
 pose T_B,A. Each loop (leg end <-> platform anchor, a spherical joint) is a
 ``pinocchio.PointAnchorConstraintModel``: a 3-D point coincidence.
 
-A :class:`Robot` owns the model, its data, the constraint models and the
-sidecar's names; the algorithms are free functions (here and in
+A :class:`Robot` owns the model, its data, the constraint models, the
+sidecar's names and the Pinocchio-free kinematic model ``kin``
+(:mod:`modular_pkm.model`) that the kinematics, calibration, simulation and
+validation compute with; the algorithms are free functions (here and in
 ``kinematics``) in the manner of Pinocchio's own API. Joint values of a leg
 are the seed paper's q, in the order the sidecar lists the joints.
+
+Robots derived from a loaded one (calibrated, simulated-actual) are built in
+memory by :func:`with_kinematics`; :func:`write_robot` is the one place that
+writes a robot's URDF and sidecar (with its working mode).
 """
 from __future__ import annotations
 
