@@ -353,7 +353,7 @@ def _placement(spec, where: str) -> Placement:
         rpy = [math.radians(a) for a in _numbers(spec["rpy_deg"], 3, f"{where}.rpy_deg", ANGLE_DEG_MAX)]
     else:
         rpy = _numbers(spec.get("rpy", [0, 0, 0]), 3, f"{where}.rpy", ANGLE_MAX)
-    return Placement(tuple(xyz), tuple(rpy))
+    return Placement((xyz[0], xyz[1], xyz[2]), (rpy[0], rpy[1], rpy[2]))
 
 
 def _mapping(value, where: str) -> dict:
@@ -554,8 +554,8 @@ def generate(config_path, out_dir, force: bool = False, stem: str = "robot",
     library = Path(library or modules.library_dir())
     files = description_layout(assembly, library, stem, ros_package)
     sub = "urdf/" if ros_package else ""
-    with tempfile.TemporaryDirectory(prefix="modular-pkm-generate-") as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory(prefix="modular-pkm-generate-") as tmp_name:
+        tmp = Path(tmp_name)
         staged = dict(files)
         if ros_package:  # expand the same document with relative includes: no ROS needed here
             staged[f"urdf/{stem}.urdf.xacro"] = to_xacro(assembly, "modules")

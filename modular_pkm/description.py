@@ -147,9 +147,9 @@ def write_all(files: dict[Path, str], inputs=(), force: bool = False) -> None:
         fcntl.flock(lock, fcntl.LOCK_EX)
         for path, tmp in temps.items():  # the old file is kept (hard link) until all are in place
             current = path
-            backup = f"{tmp}.old"
+            backup: str | None = f"{tmp}.old"
             try:
-                os.link(path, backup)
+                os.link(path, f"{tmp}.old")
             except FileNotFoundError:
                 backup = None
             try:
@@ -160,9 +160,9 @@ def write_all(files: dict[Path, str], inputs=(), force: bool = False) -> None:
                 raise
             placed.append((path, backup))
     except BaseException as exc:
-        for path, backup in reversed(placed):
+        for path, old in reversed(placed):
             try:
-                os.replace(backup, path) if backup else os.unlink(path)
+                os.replace(old, path) if old else os.unlink(path)
             except OSError:
                 pass
         placed = []
@@ -180,10 +180,10 @@ def write_all(files: dict[Path, str], inputs=(), force: bool = False) -> None:
             raise file_error(current, f"cannot write: {exc.strerror or exc}", OutputError) from None
         raise
     finally:
-        for _, backup in placed:
-            if backup:
+        for _, old in placed:
+            if old:
                 try:
-                    os.unlink(backup)
+                    os.unlink(old)
                 except OSError:
                     pass
         if lock is not None:

@@ -40,13 +40,13 @@ def configs_dir() -> Path:
 def load_catalogue(path: str | None = None) -> dict:
     """The module catalogue (dimensions, masses, limits) as a dict.
 
-    Read with the safe loader (no aliases, size limit); ConfigError if it is not
-    a mapping of module families.
+    Read with the safe loader (bounded aliases, size limit); ConfigError if it is
+    not a mapping of module families.
     """
-    path = Path(path) if path else library_dir() / "catalogue.yaml"
-    cat = load_yaml_file(path, ConfigError)
+    file = Path(path) if path else library_dir() / "catalogue.yaml"
+    cat = load_yaml_file(file, ConfigError)
     if not isinstance(cat, dict):
-        raise ConfigError(f"{path}: expected a YAML mapping of module families")
+        raise ConfigError(f"{file}: expected a YAML mapping of module families")
     return cat
 
 

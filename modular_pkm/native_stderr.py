@@ -11,10 +11,11 @@ import contextlib
 import os
 import sys
 import tempfile
+from collections.abc import Iterator
 
 
 @contextlib.contextmanager
-def captured_native_stderr():
+def captured_native_stderr() -> Iterator[list[str]]:
     """Point file descriptor 2 at a temporary file for the duration of the block.
 
     Yields a list that, after the block, holds the captured lines (for an error
