@@ -82,7 +82,7 @@ def read_sidecar(urdf_path) -> dict:
         raise file_error(path, "'closed_loop' must have one [leg_end, anchor] pair per leg")
     for i, (leg, anchor, pair) in enumerate(zip(legs, plat["anchors"], loops)):
         if not isinstance(pair, list) or pair != [leg["end"], anchor]:
-            raise file_error(path, f"closed_loop[{i}] is {pair}, expected [{leg['end']}, {anchor}]")
+            raise file_error(path, f"closed_loop[{i}] is {pair!r}, expected [{leg['end']}, {anchor}]"[:300])
     types = data.get("type", ["3D"] * len(legs))
     if not isinstance(types, list) or any(t != "3D" for t in types):
         raise URDFError(f"{path}: only 3D (spherical) loop closures are supported, got {types}")
@@ -90,9 +90,9 @@ def read_sidecar(urdf_path) -> dict:
 
 
 def _names(value, path, key: str) -> None:
-    """URDFError unless ``value`` is a non-empty string or a list of them (sidecar ``key``)."""
+    """URDFError unless ``value`` is a non-empty one-line string or a list of them (sidecar ``key``)."""
     items = value if isinstance(value, list) else [value]
-    if not items or not all(isinstance(v, str) and v for v in items):
+    if not items or not all(isinstance(v, str) and v and v.isprintable() for v in items):
         raise file_error(path, f"{key}: expected {'names' if isinstance(value, list) else 'a name'}, "
                                f"got {value!r}"[:200], URDFError)
 

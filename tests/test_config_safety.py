@@ -273,6 +273,8 @@ def test_fifo_config_does_not_block(tmp_path):
     (lambda s: s["platform"].update(link=5), "platform.link: expected a name, got 5"),
     (lambda s: s["legs"][0].update(joints=[1, 2]), "legs[0].joints: expected names"),
     (lambda s: s.update(type="3D"), "only 3D"),
+    (lambda s: s["closed_loop"].__setitem__(0, "\n"), "closed_loop[0] is '\\n'"),   # found by hypothesis
+    (lambda s: s["platform"].update(link="a\nb"), "platform.link: expected a name, got 'a\\nb'"),
 ])
 def test_sidecar_types(tmp_path, paper_urdf, edit, problem):
     side = yaml.safe_load(paper_urdf.with_suffix(".yaml").read_text())

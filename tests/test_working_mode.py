@@ -145,8 +145,11 @@ def test_in_memory_robot_equals_the_written_one(section5):
     for leg in mem.legs:
         assert np.allclose(mem.data.oMf[leg.end_frame_id].homogeneous, back.data.oMf[leg.end_frame_id].homogeneous,
                            atol=1e-12)
-    # only joint origins differ from the nominal URDF (same lines, same count)
-    a, b = nominal.urdf_bytes.splitlines(), back.urdf_bytes.splitlines()
+    # only joint origins differ from the nominal URDF (same lines, same count), besides the
+    # header line that says what it was calibrated from
+    a = nominal.urdf_bytes.splitlines()
+    b = [ln for ln in back.urdf_bytes.splitlines() if not ln.startswith(b"<!-- calibrated from ")]
+    assert len(b) == len(back.urdf_bytes.splitlines()) - 1
     assert len(a) == len(b)
     assert all(x == y or b"<origin" in x for x, y in zip(a, b))
 
