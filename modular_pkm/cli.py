@@ -58,6 +58,7 @@ def generate(config: Path, out_dir: Path, force: bool):
     robot = load_robot(paths["urdf"])
     click.echo(f"wrote {paths['urdf']}, {paths['sidecar']} and {paths['xacro']}")
     click.echo(robot_summary(robot))
+    click.echo(collision_summary(robot))
 
 
 @main.command()
@@ -74,10 +75,13 @@ def configs():
 @click.argument("urdf", type=click.Path(path_type=Path))
 @user_errors
 def info(urdf: Path):
-    """Load URDF + its sidecar (robot.yaml beside it) and print the legs, joints and loops."""
+    """Load URDF + its sidecar (robot.yaml beside it) and print the legs, joints and loops,
+    and the pairs of bodies that collide at the home pose."""
     from .robot import load_robot
 
-    click.echo(robot_summary(load_robot(urdf)))
+    robot = load_robot(urdf)
+    click.echo(robot_summary(robot))
+    click.echo(collision_summary(robot, every=True))
 
 
 def resolve_config(config: Path) -> Path:
@@ -103,6 +107,25 @@ def robot_summary(robot) -> str:
     d = anchor_distances(robot)
     lines.append("  anchor distances: " + ", ".join(f"{x:.6f} m" for x in d) + "   (* = active)")
     return "\n".join(lines)
+
+
+def collision_summary(robot, every: bool = False) -> str:
+    """One line (or one per pair with ``every``) on self-collisions at the home pose."""
+    from .collisions import collision_model, home_collisions
+
+    try:
+        hits = home_collisions(robot)
+    except UserError as exc:
+        return f"  collisions: not checked ({str(exc).split(': ', 1)[-1]})"
+    n = collision_model(robot).n_pairs
+    if not hits:
+        return f"  collisions at home: none ({n} pairs of bodies checked)"
+    head = f"  collisions at home: {len(hits)} of {n} checked pairs overlap"
+    if every:
+        return "\n".join([head + ":"] + [f"    {a} / {b}: {-d * 1000:.1f} mm deep" for a, b, d in hits])
+    from .collisions import format_pairs
+
+    return f"{head}: {format_pairs(hits, limit=4)} (`modular-pkm info` lists all)"
 
 
 @main.command()

@@ -237,7 +237,7 @@ IDENT_POSES = 50
 #: yaw in 10 deg steps) so that a full enumeration stays in minutes.
 HOME_SEARCH = {"n_grid": 31, "yaw_deg": tuple(range(-60, 61, 10))}
 #: Bump when :func:`evaluate` changes, so cached rows are recomputed.
-EVALUATION_VERSION = 4
+EVALUATION_VERSION = 5
 
 
 def leg_dof(robot, leg: int, samples: int = 20, seed: int = 0) -> int:
@@ -273,8 +273,12 @@ def closure_mobility(robot, joints, T_BA) -> tuple[int, int]:
 
 def workspace_estimate(robot, home, n: int = 200, seed: int = 0) -> dict:
     """Fraction of platform poses, uniform in the :data:`WORKSPACE_BOX` around home, that every
-    leg reaches within its limits; and the reachable range along each base axis and about each
-    platform axis, walking out from home (5 mm / 1 deg steps, up to the box)."""
+    leg reaches within its limits (``reachable_fraction``), the fraction of those reached
+    without a collision (``collision_free_fraction``,
+    :func:`modular_pkm.collisions.collision_free`); and the reachable range along each base
+    axis and about each platform axis, walking out from home (5 mm / 1 deg steps, up to the box)."""
+    from .collisions import collision_free
+
     from .kinematics import platform_ik_batch, _rotvec_to_matrix
 
     T0, J0 = home
@@ -283,7 +287,8 @@ def workspace_estimate(robot, home, n: int = 200, seed: int = 0) -> dict:
     T = np.broadcast_to(T0, (n, 4, 4)).copy()
     T[:, :3, 3] += rng.uniform(-dmax, dmax, (n, 3))
     T[:, :3, :3] = T0[:3, :3] @ _rotvec_to_matrix(rng.uniform(-1, 1, (n, 3)) * math.radians(rmax))
-    _, ok = platform_ik_batch(robot, T, J0)
+    J, ok = platform_ik_batch(robot, T, J0)
+    free = collision_free(robot, J[ok], T[ok]) if ok.any() else np.zeros(0, dtype=bool)
 
     def walk(make):
         steps = np.arange(1, 21) / 20.0
@@ -313,7 +318,8 @@ def workspace_estimate(robot, home, n: int = 200, seed: int = 0) -> dict:
         ranges[f"d{axis}_m"] = [round(lo * dmax, 4), round(hi * dmax, 4)]
         lo, hi = walk(turn)
         ranges[f"r{axis}_deg"] = [round(lo * rmax, 2), round(hi * rmax, 2)]
-    return {"reachable_fraction": float(ok.mean()), **ranges}
+    return {"reachable_fraction": float(ok.mean()),
+            "collision_free_fraction": float(free.mean()) if free.size else 0.0, **ranges}
 
 
 def identifiability_at(robot, home=None, seed: int = 0) -> dict:
@@ -325,8 +331,8 @@ def identifiability_at(robot, home=None, seed: int = 0) -> dict:
     from .kinematics import sample_poses
     from .robot import anchor_distances
 
-    # generic poses: any reachable ones (near-singular poses are as good as any for a rank)
-    _, J = sample_poses(robot, IDENT_POSES, seed=seed, home=home, max_condition=math.inf)
+    # generic poses: any reachable ones (near-singular or colliding poses are as good as any for a rank)
+    _, J = sample_poses(robot, IDENT_POSES, seed=seed, home=home, max_condition=math.inf, collisions=False)
     chains = [leg.chain for leg in robot.legs]
     Qs = [J[:, sl] for sl in robot.joint_slices]
     _, A, _ = identification_matrix(chains, Qs, anchor_distances(robot))
@@ -342,7 +348,9 @@ def assess(robot, home_search: dict | None = None) -> dict:
     there are active joints (closure Jacobian) with a finite actuation condition.
 
     Returns ``assembles``, ``reason`` ('' when it works) and, once home is found,
-    ``home_T_BA``, ``home_joints``, ``closure_rank``, ``mobility``, ``actuation_condition``.
+    ``home_T_BA``, ``home_joints``, ``closure_rank``, ``mobility``, ``actuation_condition``,
+    ``collision_free_home`` and ``home_collisions`` (the colliding pairs there, 'link/link').
+    A collision does not make the design fail: the table says so and a builder moves modules.
     """
     from .kinematics import actuation_condition, home_pose
 
@@ -354,9 +362,13 @@ def assess(robot, home_search: dict | None = None) -> dict:
         T0, J0 = home_pose(robot, **(HOME_SEARCH if home_search is None else home_search))
     except UserError as exc:
         return {"assembles": False, "reason": str(exc).split(": ", 1)[-1]}
+    from .collisions import colliding_pairs
+
     rank, mobility = closure_mobility(robot, J0, T0)
+    hits = colliding_pairs(robot, J0, T0)
     out = {"assembles": True, "reason": "", "home_T_BA": T0.tolist(), "home_joints": J0.tolist(),
-           "closure_rank": rank, "mobility": mobility, "actuation_condition": float(actuation_condition(robot, J0))}
+           "closure_rank": rank, "mobility": mobility, "actuation_condition": float(actuation_condition(robot, J0)),
+           "collision_free_home": not hits, "home_collisions": [f"{a}/{b}" for a, b, _ in hits]}
     n_active = len(robot.active_names)
     if mobility != n_active:
         out["reason"] = f"platform has {mobility} DOF at home, {n_active} active joints"
@@ -406,7 +418,8 @@ def evaluate(design_or_config, workdir, seed: int = 0, library=None) -> dict:
 # ---------------------------------------------------------------- enumeration
 
 TABLE_COLUMNS = ["design", "axes", "assembles", "mobility", "actuation_condition", "reachable_fraction",
-                 "dx_m", "dy_m", "dz_m", "rx_deg", "ry_deg", "rz_deg", "rank", "n_parameters",
+                 "collision_free_home", "collision_free_fraction", "dx_m", "dy_m", "dz_m",
+                 "rx_deg", "ry_deg", "rz_deg", "rank", "n_parameters",
                  "condition_number", "scale_observable", "reason"]
 
 

@@ -989,14 +989,16 @@ def _rotvec_to_matrix(v):
 
 
 def sample_poses(robot, n: int, seed: int = 0, translation: float = 0.03, rotation_deg: float = 5.0,
-                 max_condition: float | None = None, home=None):
+                 max_condition: float | None = None, home=None, collisions: bool = True):
     """``n`` random reachable platform poses around home: (poses (n,4,4), joints (n,N)).
 
     Translations uniform in +-``translation`` m per base axis, rotations about the
     platform origin by a rotation vector uniform in +-``rotation_deg`` per axis;
-    kept when every leg's IK (seeded by home's branches) is within limits and the
+    kept when every leg's IK (seeded by home's branches) is within limits, the
     actuation condition is at most ``max_condition`` (default 3x home's), so
-    away from singularities. ``home`` = (T, joints) to skip recomputing it.
+    away from singularities, and no two bodies collide
+    (:func:`modular_pkm.collisions.collision_free`; ``collisions=False`` skips that).
+    ``home`` = (T, joints) to skip recomputing it.
     UserError if too few poses qualify.
     """
     T0, J0 = home_pose(robot) if home is None else home
@@ -1008,7 +1010,8 @@ def sample_poses(robot, n: int, seed: int = 0, translation: float = 0.03, rotati
     while got < n:
         tries += 1
         if tries > 50:
-            raise UserError(f"{robot.urdf_path}: found only {got} of {n} reachable, well-conditioned poses "
+            raise UserError(f"{robot.urdf_path}: found only {got} of {n} reachable, well-conditioned, "
+                            f"collision-free poses "
                             f"within {translation} m / {rotation_deg} deg of home")
         k = max(2 * (n - got), 16)
         dp = rng.uniform(-translation, translation, (k, 3))
@@ -1021,6 +1024,10 @@ def sample_poses(robot, n: int, seed: int = 0, translation: float = 0.03, rotati
             cond = np.full(k, np.inf)
             cond[ok] = actuation_condition_batch(robot, J[ok], T[ok])
             ok &= cond <= cmax
+        if collisions and ok.any():
+            from .collisions import collision_free
+
+            ok[ok] = collision_free(robot, J[ok], T[ok])
         take = np.nonzero(ok)[0][: n - got]
         poses.append(T[take])
         joints.append(J[take])

@@ -50,8 +50,11 @@
   </xacro:macro>
 
   <!-- Pivot joint: a clevis whose pin (the joint axis, +z) runs across the connector.
-       The fork (two cheeks) is on the parent side, the tongue turns with the joint. -->
-  <xacro:macro name="pivot_joint" params="name parent xyz:='0 0 0' rpy:='0 0 0' lower:='' upper:=''">
+       The fork (two cheeks) is on the parent side, the tongue turns with the joint.
+       offset: the clevis sits this far (m) along the pin axis from the joint frame, e.g. beside the
+       cube of the actuator before it when the pin axis passes through that cube's centre; the
+       joint (its frame and axis) is unchanged. -->
+  <xacro:macro name="pivot_joint" params="name parent xyz:='0 0 0' rpy:='0 0 0' lower:='' upper:='' offset:=0">
     <xacro:property name="c" value="${catalogue['passive_joints']['pivot']}"/>
     <xacro:property name="cheek" value="${0.15*c['fork_width']}"/>
     <joint name="${name}_mount" type="fixed">
@@ -61,19 +64,20 @@
     </joint>
     <link name="${name}_fork">
       <visual>
-        <origin xyz="0 0 ${0.5*(c['fork_width'] - cheek)}" rpy="0 0 0"/>
+        <origin xyz="0 0 ${offset + 0.5*(c['fork_width'] - cheek)}" rpy="0 0 0"/>
         <geometry><box size="${c['fork_depth']} ${c['fork_depth']} ${cheek}"/></geometry>
         <material name="pkm_passive"><color rgba="0.85 0.55 0.15 1"/></material>
       </visual>
       <visual>
-        <origin xyz="0 0 ${-0.5*(c['fork_width'] - cheek)}" rpy="0 0 0"/>
+        <origin xyz="0 0 ${offset - 0.5*(c['fork_width'] - cheek)}" rpy="0 0 0"/>
         <geometry><box size="${c['fork_depth']} ${c['fork_depth']} ${cheek}"/></geometry>
         <material name="pkm_passive"><color rgba="0.85 0.55 0.15 1"/></material>
       </visual>
       <collision>
+        <origin xyz="0 0 ${offset}" rpy="0 0 0"/>
         <geometry><box size="${c['fork_depth']} ${c['fork_depth']} ${c['fork_width']}"/></geometry>
       </collision>
-      <xacro:box_inertial m="${0.6*c['mass']}" x="${c['fork_depth']}" y="${c['fork_depth']}" z="${c['fork_width']}"/>
+      <xacro:box_inertial m="${0.6*c['mass']}" x="${c['fork_depth']}" y="${c['fork_depth']}" z="${c['fork_width']}" cz="${offset}"/>
     </link>
     <joint name="${name}" type="revolute">
       <parent link="${name}_fork"/>
@@ -85,18 +89,21 @@
     </joint>
     <link name="${name}_link">
       <visual>
+        <origin xyz="0 0 ${offset}" rpy="0 0 0"/>
         <geometry><cylinder radius="${0.5*c['pin_diameter']}" length="${c['fork_width']}"/></geometry>
         <material name="pkm_pin"><color rgba="0.3 0.3 0.3 1"/></material>
       </visual>
       <visual>
+        <origin xyz="0 0 ${offset}" rpy="0 0 0"/>
         <geometry><box size="${0.8*c['fork_depth']} ${0.8*c['fork_depth']} ${c['fork_width'] - 2.2*cheek}"/></geometry>
         <material name="pkm_passive"><color rgba="0.85 0.55 0.15 1"/></material>
       </visual>
       <collision>
+        <origin xyz="0 0 ${offset}" rpy="0 0 0"/>
         <geometry><box size="${0.8*c['fork_depth']} ${0.8*c['fork_depth']} ${c['fork_width'] - 2.2*cheek}"/></geometry>
       </collision>
       <xacro:box_inertial m="${0.4*c['mass']}" x="${0.8*c['fork_depth']}" y="${0.8*c['fork_depth']}"
-                          z="${c['fork_width'] - 2.2*cheek}"/>
+                          z="${c['fork_width'] - 2.2*cheek}" cz="${offset}"/>
     </link>
   </xacro:macro>
 

@@ -7,16 +7,22 @@
 #   p'_i     : (0, -330, 0) mm                      -> tube of 330 mm, spherical joint
 #   p''_i    : anchors on a 410 mm circle, so the anchor distances are 410*sqrt(3) mm.
 # Every joint axis is the local z of its frame, s = (0, 0, 0, 0, 0, 1).
+# Buildable (collision-free over the sampled workspace, `modular-pkm info` lists any overlap):
+#   the pivot axis passes through the PR90 cube's centre (T_i2,i3 has no offset), so its clevis
+#   sits 120 mm along the pin beside the cube (offset), and the 330 mm leg link p' is a straight
+#   tube from the clevis to the ball (length sqrt(330^2 + 120^2) mm, tilted back to p'): the
+#   kinematics stay eq. (8). The base plate's radius is the mount circle's (500 mm) so the second
+#   actuators swing clear of it.
 name: paper_rrrs
 description: three-legged RRRS modular parallel robot (seed paper, section 5)
-base: {radius: 0.62}
+base: {radius: 0.5}
 mounts: {radius: 0.5, height: 0.09, angles_deg: [240, 0, 120]}
 leg_template:
   - {module: rotary_actuator, model: PR110, xyz: [0.09, 0, 0], rpy_deg: [0, 90, 0]}   # q_i1 (active)
   - {module: tube, length: 0.33, rpy_deg: [0, -90, 0]}
   - {module: rotary_actuator, model: PR90, rpy_deg: [0, 0, 180]}                     # q_i2 (active)
-  - {module: pivot_joint, rpy_deg: [90, 90, 0]}                                      # q_i3 (passive)
-  - {module: tube, length: 0.33, rpy_deg: [90, 0, 0]}
+  - {module: pivot_joint, rpy_deg: [90, 90, 0], offset: 0.12}                         # q_i3 (passive)
+  - {module: tube, length: 0.35114099732158877, xyz: [0, 0, 0.12], rpy_deg: [109.98310652189998, 0, 0]}  # -> p'
   - {module: spherical_joint}
 platform:
   radius: 0.46

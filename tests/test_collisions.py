@@ -1,0 +1,149 @@
+"""Self-collision: pairs checked, distances against hand calculations, samplers, shipped configs."""
+import math
+
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from modular_pkm import collisions as C
+from modular_pkm.assembly import generate
+from modular_pkm.cli import main
+from modular_pkm.design import evaluate
+from modular_pkm.kinematics import home_pose, sample_poses
+from modular_pkm.modules import configs_dir, load_catalogue
+from modular_pkm.robot import load_robot
+
+SHIPPED = sorted(p.stem for p in configs_dir().glob("*.yaml"))
+
+
+def _paper_variant(tmp_path, offset=None, base_radius=None):
+    """The paper robot's config with the pivot clevis ``offset`` and base plate radius changed."""
+    cfg = yaml.safe_load((configs_dir() / "paper_rrrs.yaml").read_text())
+    if offset is not None:
+        cfg["leg_template"][3]["offset"] = offset
+        cfg["leg_template"][4] = {"module": "tube", "length": math.hypot(0.33, offset), "xyz": [0, 0, offset],
+                                  "rpy_deg": [math.degrees(math.atan2(0.33, -offset)), 0, 0]}
+    if base_radius is not None:
+        cfg["base"]["radius"] = base_radius
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    path = tmp_path / "variant.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    return load_robot(generate(path, tmp_path / "out")["urdf"])
+
+
+def _pair(robot, a, b):
+    return C.collision_model(robot).pairs.index((a, b))
+
+
+def _far_platform():
+    T = np.eye(4)
+    T[2, 3] = 3.0     # out of every leg's way: only the legs' own bodies can meet
+    return T
+
+
+def _tongue_and_cube():
+    """Half-sizes from the catalogue: the PR90 cube, the pivot tongue along the pin (z)."""
+    cat = load_catalogue()
+    piv = cat["passive_joints"]["pivot"]
+    cube_half = 0.5 * cat["rotary_actuators"]["PR90"]["cube"]
+    tongue_half_xy = 0.5 * 0.8 * piv["fork_depth"]
+    tongue_half_z = 0.5 * (piv["fork_width"] - 2.2 * 0.15 * piv["fork_width"])
+    return cube_half, tongue_half_xy, tongue_half_z
+
+
+@pytest.mark.parametrize("q3", [0.0, 0.7])
+def test_pivot_beside_the_cube_is_at_the_hand_computed_distance(tmp_path, q3):
+    """Two boxes with parallel faces: at q2 = 0 the tongue (centre `offset` along the pin axis,
+    which is a cube axis) faces the PR90 cube across offset - cube/2 - tongue/2, whatever q3
+    (the tongue's square section turns about the pin)."""
+    robot = _paper_variant(tmp_path, offset=0.12)
+    cube_half, _, tongue_half_z = _tongue_and_cube()
+    joints = np.zeros(9)
+    joints[2] = q3
+    d = C.pair_distances(robot, joints[None], _far_platform()[None])[0]
+    expected = 0.12 - cube_half - tongue_half_z
+    assert d[_pair(robot, "leg1_q2_housing", "leg1_q3_link")] == pytest.approx(expected, abs=1e-6)
+    assert expected > 0.04
+
+
+def test_pivot_inside_the_cube_overlaps_by_the_hand_computed_depth(tmp_path):
+    """With no clevis offset the tongue sits at the cube's centre: the least translation that
+    separates them is along a cube axis where the tongue is thinnest, cube/2 + tongue/2."""
+    robot = _paper_variant(tmp_path / "a", offset=0.0)
+    cube_half, tongue_half_xy, _ = _tongue_and_cube()
+    d = C.pair_distances(robot, np.zeros((1, 9)), _far_platform()[None])[0]
+    assert d[_pair(robot, "leg1_q2_housing", "leg1_q3_link")] == pytest.approx(-(cube_half + tongue_half_xy), abs=1e-6)
+    assert not C.collision_free(robot, np.zeros((1, 9)), _far_platform()[None])[0]
+    hits = C.colliding_pairs(robot, np.zeros(9), _far_platform())
+    assert ("leg1_q2_housing", "leg1_q3_link") in [(a, b) for a, b, _ in hits]
+
+
+def test_checked_pairs_skip_same_and_directly_coupled_bodies(paper_robot):
+    """No pair on one body or across one joint (parent/child, leg end/platform); grandparents are in."""
+    cm = C.collision_model(paper_robot)
+    model = paper_robot.model
+    coupled = C.coupled_joints(paper_robot)
+    for p in cm.geometry.collisionPairs:
+        ja = cm.geometry.geometryObjects[p.first].parentJoint
+        jb = cm.geometry.geometryObjects[p.second].parentJoint
+        assert ja != jb and frozenset((ja, jb)) not in coupled
+        assert model.parents[ja] != jb and model.parents[jb] != ja
+    pairs = set(cm.pairs)
+    assert ("base", "leg1_q2_link") in pairs                 # base vs second actuator's flange
+    assert ("leg1_q2_housing", "leg1_q3_link") in pairs      # pivot vs the cube two joints up
+    assert ("leg1_q1_housing", "leg1_q1_link") not in pairs  # housing and its own flange
+    assert ("leg1_end", "platform") not in pairs             # ball in its socket
+    assert ("leg2_end", "platform") not in pairs
+    assert any(a.startswith("leg1") and b.startswith("leg2") for a, b in pairs)
+
+
+def test_collision_free_agrees_with_the_distances(tmp_path):
+    """coal's collision test (bounding boxes, first hit) and its distances say the same, pose by pose,
+    on a robot whose legs hit the base plate in part of its workspace; clearance moves the line."""
+    robot = _paper_variant(tmp_path, base_radius=0.62)
+    P, J = sample_poses(robot, 120, seed=2, collisions=False)
+    D = C.pair_distances(robot, J, P)
+    free = C.collision_free(robot, J, P)
+    assert np.array_equal(free, (D >= 0).all(axis=1))
+    assert 0 < free.sum() < len(free)             # some of each, or the test says nothing
+    assert np.array_equal(C.collision_free(robot, J, P, clearance=0.01), (D >= 0.01).all(axis=1))
+    q = np.array([C._configurations(robot, j, p)[0] for j, p in zip(J, P)])
+    assert np.array_equal(C.collision_free(robot, q), free)   # Pinocchio q's work as well
+
+
+def test_pose_sampling_discards_colliding_poses(tmp_path):
+    robot = _paper_variant(tmp_path, base_radius=0.62)
+    P, J = sample_poses(robot, 60, seed=4)
+    assert C.collision_free(robot, J, P).all()
+    P, J = sample_poses(robot, 60, seed=4, collisions=False)
+    assert not C.collision_free(robot, J, P).all()
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_configs_are_collision_free_over_their_sampled_workspace(generated, name):
+    """Every pose `simulate` would sample (before any collision filter) is free, with 1 mm to spare
+    at home."""
+    robot = load_robot(generated(name))
+    T, J = home_pose(robot)
+    assert C.pair_distances(robot, J[None], T[None]).min() > 0.001
+    P, Q = sample_poses(robot, 200, seed=0, collisions=False)
+    d = C.pair_distances(robot, Q, P)
+    assert d.min() > 0, C.format_pairs(C.colliding_pairs(robot, Q[d.min(1).argmin()], P[d.min(1).argmin()]))
+
+
+def test_generate_and_info_report_collisions(tmp_path):
+    robot = _paper_variant(tmp_path / "a", offset=0.0)
+    res = CliRunner().invoke(main, ["info", str(robot.urdf_path)])
+    assert res.exit_code == 0, res.output
+    assert "collisions at home: " in res.output and "leg1_q2_housing / leg1_q3_link" in res.output
+    n = int(res.output.split("collisions at home: ")[1].split()[0])
+    assert n == len(C.home_collisions(robot)) > 3
+    res = CliRunner().invoke(main, ["generate", "paper_rrrs", "-o", str(tmp_path / "b")])
+    assert res.exit_code == 0 and "collisions at home: none" in res.output
+
+
+def test_evaluate_reports_collision_columns(tmp_path):
+    row = evaluate(configs_dir() / "paper_rrrs.yaml", tmp_path)
+    assert row["collision_free_home"] is True and row["home_collisions"] == []
+    assert 0.5 < row["collision_free_fraction"] <= 1.0
