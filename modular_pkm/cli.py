@@ -445,12 +445,18 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
 @click.option("-o", "--out", "out", type=click.Path(path_type=Path), default=None,
               help="Write the table to TABLE.md (Markdown), TABLE.csv or TABLE.json (rows with each "
               "working design's home pose); default: print it.")
-@click.option("--jobs", default=1, show_default=True, type=int, help="Worker processes.")
+@click.option("--jobs", default=1, show_default=True, type=int,
+              help="Worker processes: more than 1 runs the uncached designs on a Dask LocalCluster "
+              "of that many workers (needs modular-pkm[dask]).")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Run the uncached designs on the Dask cluster at ADDRESS (e.g. tcp://host:8786).")
+@click.option("--progress/--no-progress", default=True, show_default=True,
+              help="Progress on stderr: a bar on a terminal, a log line every 10 s otherwise.")
 @click.option("--cache", "cache_dir", type=click.Path(path_type=Path), default=None,
               help="Cache folder for the per-design results (default: ~/.cache/modular-pkm/enumerate).")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the sampled poses.")
 @user_errors
-def enumerate_cmd(catalogue, joints: str, out, jobs: int, cache_dir, seed: int):
+def enumerate_cmd(catalogue, joints: str, out, jobs: int, scheduler, progress: bool, cache_dir, seed: int):
     """Build every symmetric leg design the catalogue allows and tabulate which work.
 
     For each design (three identical legs; joint types x axis arrangements) it
@@ -458,16 +464,18 @@ def enumerate_cmd(catalogue, joints: str, out, jobs: int, cache_dir, seed: int):
     mobility at home (6 expected), the actuation condition number, a workspace
     estimate and the calibration identifiability (rank of the identification
     matrix over 50 generic poses, parameters, condition number, scale observable).
-    Results are cached per design.
+    Results are cached per design; cached designs are never sent to a worker.
     """
     import tempfile
 
-    from .design import all_designs, catalogue_joint_letters, enumerate_designs, format_table, table_json, works
+    from .design import (all_designs, catalogue_joint_letters, check_jobs, enumerate_designs, format_table,
+                         table_json, works)
     from .modules import library_with_catalogue, load_catalogue
     from .urdf_io import write_text_atomic
 
     if out is not None and out.suffix not in (".md", ".csv", ".json"):
         raise UserError(f"{out}: the table must be .md, .csv or .json")
+    check_jobs(jobs)
     with tempfile.TemporaryDirectory(prefix="modular-pkm-lib-") as tmp:
         library = library_with_catalogue(catalogue, Path(tmp)) if catalogue else None
         allowed = catalogue_joint_letters(load_catalogue(str(catalogue) if catalogue else None))
@@ -477,8 +485,8 @@ def enumerate_cmd(catalogue, joints: str, out, jobs: int, cache_dir, seed: int):
         designs = all_designs(letters)
         click.echo(f"{len(designs)} designs ({', '.join(sorted({d.joints for d in designs}))} x 27 axis "
                    "arrangements)", err=True)
-        rows = enumerate_designs(designs, cache_dir=cache_dir, seed=seed, jobs=jobs,
-                                 progress=sys.stderr.isatty(), library=library)
+        rows = enumerate_designs(designs, cache_dir=cache_dir, seed=seed, jobs=jobs, scheduler=scheduler,
+                                 progress=progress, library=library)
     fmt = out.suffix[1:] if out is not None else "md"
     table = table_json(rows) if fmt == "json" else format_table(rows, fmt)
     if out is None:

@@ -465,23 +465,36 @@ def default_cache_dir():
     return Path(base) / "modular-pkm" / "enumerate"
 
 
+def _cache_path(design: LegDesign, cache_dir, seed: int, library=None):
+    from pathlib import Path
+
+    return Path(cache_dir) / f"{design.slug}-{seed}-{_cache_key(design, library)}.json"
+
+
+def cached_row(design: LegDesign, cache_dir, seed: int = 0, library=None) -> dict | None:
+    """The design's cached table row, or None."""
+    import json
+
+    path = _cache_path(design, cache_dir, seed, library)
+    return json.loads(path.read_text()) if path.exists() else None
+
+
 def evaluate_cached(design: LegDesign, cache_dir, seed: int = 0, library=None) -> dict:
     """:func:`evaluate` with its row stored in ``cache_dir`` under a hash of the design's
     configuration, the module library and the package version."""
     import json
     import tempfile
-    from pathlib import Path
 
     from .urdf_io import write_text_atomic
 
-    cache_dir = Path(cache_dir)
-    path = cache_dir / f"{design.slug}-{seed}-{_cache_key(design, library)}.json"
-    if path.exists():
-        return json.loads(path.read_text())
+    row = cached_row(design, cache_dir, seed, library)
+    if row is not None:
+        return row
     with tempfile.TemporaryDirectory(prefix="modular-pkm-enum-") as tmp:
         row = _plain(evaluate(design, tmp, seed=seed, library=library))
     row.pop("urdf", None)
-    cache_dir.mkdir(parents=True, exist_ok=True)
+    path = _cache_path(design, cache_dir, seed, library)
+    path.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomic(path, json.dumps(row))
     return row
 
@@ -490,32 +503,82 @@ def _evaluate_job(args):
     return evaluate_cached(*args)
 
 
+#: Most worker processes `enumerate` starts on this machine.
+MAX_JOBS = 256
+
+
+def check_jobs(jobs: int) -> int:
+    """``jobs`` if it is a usable worker count (1..MAX_JOBS), else a UserError."""
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= MAX_JOBS:
+        raise UserError(f"--jobs must be a whole number from 1 to {MAX_JOBS}, got {jobs}")
+    return jobs
+
+
 def enumerate_designs(designs, cache_dir=None, seed: int = 0, jobs: int = 1, progress: bool = True,
-                      library=None) -> list[dict]:
-    """Evaluate every design (cached), in ``jobs`` processes, with a progress bar.
+                      library=None, scheduler: str | None = None, on_row=None) -> list[dict]:
+    """Evaluate every design (cached), in order, with progress on stderr.
 
-    ``library``: a module library folder (e.g. from
-    :func:`modular_pkm.modules.library_with_catalogue`), default the installed one.
+    The cache is read first: cached designs never reach a worker, and with every
+    design cached no worker starts. The rest run here one by one (``jobs`` 1), or
+    on Dask (``dask.distributed``): a ``LocalCluster`` of ``jobs`` single-threaded
+    worker processes, or the existing cluster at ``scheduler`` ('tcp://host:8786').
+    Rows are stored in the cache and passed to ``on_row(index, row)`` as they
+    finish. ``library``: a module library folder (e.g. from
+    :func:`modular_pkm.modules.library_with_catalogue`), default the installed one;
+    on a remote cluster it must be a path the workers can read.
     """
-    from tqdm import tqdm
+    from .progress import progress as make_progress
 
+    check_jobs(jobs)
     cache_dir = cache_dir or default_cache_dir()
-    args = [(d, cache_dir, seed, library) for d in designs]
-    bar = tqdm(total=len(args), desc="designs", unit="design", disable=not progress)
-    rows = []
-    if jobs > 1:
-        import multiprocessing
+    designs = list(designs)
+    rows: list = [cached_row(d, cache_dir, seed, library) for d in designs]
+    todo = [i for i, r in enumerate(rows) if r is None]
 
-        with multiprocessing.get_context("spawn").Pool(jobs) as pool:
-            for row in pool.imap(_evaluate_job, args):
-                rows.append(row)
+    def done(i, row):
+        rows[i] = row
+        if on_row is not None:
+            on_row(i, row)
+
+    with make_progress(len(designs), "designs", unit="design", enabled=progress) as bar:
+        bar.update(len(designs) - len(todo))
+        args = [(designs[i], cache_dir, seed, library) for i in todo]
+        if not todo:
+            pass
+        elif jobs == 1 and scheduler is None:
+            for i, a in zip(todo, args):
+                done(i, _evaluate_job(a))
                 bar.update()
-    else:
-        for a in args:
-            rows.append(_evaluate_job(a))
-            bar.update()
-    bar.close()
+        else:
+            for i, row in _run_on_dask(args, todo, jobs, scheduler):
+                done(i, row)
+                bar.update()
     return rows
+
+
+def _run_on_dask(args, index, jobs: int, scheduler: str | None):
+    """Yield (index, row) as each job finishes on a Dask cluster (local or at ``scheduler``)."""
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise UserError("enumerate on more than one worker needs Dask: pip install 'modular-pkm[dask]'") from None
+    import contextlib
+
+    with contextlib.ExitStack() as stack:
+        if scheduler:
+            try:
+                client = stack.enter_context(Client(scheduler, timeout="10s"))
+            except (OSError, TimeoutError) as exc:
+                raise UserError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+        else:
+            cluster = stack.enter_context(LocalCluster(n_workers=min(jobs, len(args)), threads_per_worker=1,
+                                                       processes=True, dashboard_address=None))
+            client = stack.enter_context(Client(cluster))
+        futures = [client.submit(_evaluate_job, a, key=f"design-{i}-{a[0].slug}", pure=False)
+                   for i, a in zip(index, args)]
+        where = {f.key: i for f, i in zip(futures, index)}
+        for fut in as_completed(futures):
+            yield where[fut.key], fut.result()
 
 
 def design_score(row: dict) -> float:

@@ -12,7 +12,6 @@ be handed to the calibration as a file.
 """
 from __future__ import annotations
 
-import sys
 import tempfile
 from pathlib import Path
 
@@ -130,8 +129,8 @@ def actual_robot_chains(robot, errors: str = "table1", seed: int = 0):
 def _progress(total, enabled):
     if not enabled:
         return None
-    from tqdm import tqdm
-    return tqdm(total=total, unit="pose", desc="forward displacement", file=sys.stderr)
+    from .progress import progress
+    return progress(total, "forward displacement", unit="pose")
 
 
 def simulate(robot, n_poses: int, seed: int = 0, noise: float = 0.0, errors: str = "table1",
@@ -148,8 +147,8 @@ def simulate(robot, n_poses: int, seed: int = 0, noise: float = 0.0, errors: str
     robot's URDF + sidecar are written there (after everything else succeeded).
     ``info``: nominal_poses, actual_poses, nominal_joints, actual_joints (noise-free),
     passive_rms (rad, nominal IK vs actual FD passive joints), resampled, truth.
-    A progress bar (stderr) when ``progress`` is True, or by default for more than
-    2,000 poses on a terminal.
+    Progress on stderr (:mod:`modular_pkm.progress`: a bar on a terminal, log lines
+    otherwise) when ``progress`` is True, or by default for more than 2,000 poses.
     """
     if n_poses < 1:
         raise UserError(f"--poses must be at least 1, got {n_poses}")
@@ -162,7 +161,7 @@ def simulate(robot, n_poses: int, seed: int = 0, noise: float = 0.0, errors: str
     home = kin.home_pose(robot)
     act, pas, _ = kin._index_sets(robot)
     if progress is None:
-        progress = n_poses > 2000 and sys.stderr.isatty()
+        progress = n_poses > 2000
     bar = _progress(n_poses, progress)
     with tempfile.TemporaryDirectory(prefix="modular-pkm-sim-") as tmp:
         actual = load_robot(write_robot(robot, chains, anchors, Path(tmp) / "actual.urdf",

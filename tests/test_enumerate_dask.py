@@ -1,0 +1,37 @@
+"""enumerate on Dask: same table as serial, cache read before any worker starts, --jobs bounded."""
+import pytest
+from click.testing import CliRunner
+
+from modular_pkm import design as D
+from modular_pkm.cli import main
+
+SMALL = [D.LegDesign("RRR", "xzy"), D.LegDesign("RRR", "yyy")]
+
+
+def test_local_cluster_table_equals_the_serial_one(tmp_path):
+    pytest.importorskip("dask.distributed")
+    serial = D.enumerate_designs(SMALL, cache_dir=tmp_path / "serial", progress=False)
+    seen = []
+    on_dask = D.enumerate_designs(SMALL, cache_dir=tmp_path / "dask", jobs=2, progress=False,
+                                  on_row=lambda i, row: seen.append(i))
+    assert sorted(seen) == [0, 1]                       # every row streamed in once
+    assert [r["design"] for r in on_dask] == [d.name for d in SMALL]   # table order, not finish order
+    assert on_dask == serial
+    assert D.works(serial[0]) and not D.works(serial[1])   # a mixed table, so equality means something
+
+
+def test_cached_designs_never_reach_a_worker(tmp_path, monkeypatch):
+    cache = tmp_path / "cache"
+    rows = D.enumerate_designs(SMALL[1:2], cache_dir=cache, progress=False)
+
+    def no_cluster(*a, **k):
+        raise AssertionError("a worker was started for a cached design")
+
+    monkeypatch.setattr(D, "_run_on_dask", no_cluster)
+    assert D.enumerate_designs(SMALL[1:2], cache_dir=cache, jobs=100, progress=False) == rows
+
+
+@pytest.mark.parametrize("jobs", ["0", "-1", "100000"])
+def test_jobs_out_of_range_is_refused(tmp_path, jobs):
+    res = CliRunner().invoke(main, ["enumerate", "--jobs", jobs, "--cache", str(tmp_path)])
+    assert res.exit_code == 2 and "--jobs must be a whole number from 1 to" in res.output
