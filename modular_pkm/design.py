@@ -115,9 +115,12 @@ def _joint_module(kind: str, index: int, axis: str, incoming: str, stroke: float
 
     Joints 1 and 2 are actuators, joint 3 a passive module: a ``rotary_joint``
     when its axis runs along the incoming connector, a ``pivot_joint`` across it,
-    and for a passive P an unpowered linear axis.
+    and for a passive P a ``linear_guide`` (back-drivable), or an unpowered linear
+    actuator when the catalogue has no guide.
     """
     active = index < 2
+    if kind == "P" and not active and "linear_guide" in models["passive"]:
+        return {"module": "linear_guide", "stroke": stroke}
     if kind == "P":
         if not models["linear"]:
             raise UserError("the catalogue has no linear actuator for a P joint")

@@ -39,10 +39,13 @@ def configs_dir() -> Path:
 
 @lru_cache(maxsize=None)
 def load_catalogue(path: str | None = None) -> dict:
-    """The module catalogue (dimensions, masses, limits) as a dict."""
+    """The module catalogue (dimensions, masses, limits) as a dict, checked against
+    :mod:`modular_pkm.catalogue_schema` (every number with its source)."""
+    from .catalogue_schema import check_catalogue
+
     path = Path(path) if path else library_dir() / "catalogue.yaml"
     try:
-        return yaml.safe_load(path.read_text())
+        return check_catalogue(yaml.safe_load(path.read_text()), path)
     except FileNotFoundError:
         raise UserError(f"{path}: catalogue file not found") from None
     except yaml.YAMLError as exc:
@@ -86,6 +89,9 @@ MODULE_TYPES: dict[str, ModuleType] = {
                    active_by_default=True, required=("stroke",),
                    catalogue_section="linear_actuators", default_model="PL80",
                    doc="linear actuator: rail along +z with a carriage, joint range [0, stroke]"),
+        ModuleType("linear_guide", "passive_joints.xacro", "{name}_link", joint="prismatic",
+                   required=("stroke",),
+                   doc="passive linear guide (unpowered, back-drivable) with a linear encoder, range [0, stroke]"),
         ModuleType("rotary_joint", "passive_joints.xacro", "{name}_link", joint="revolute",
                    optional=("lower", "upper"),
                    doc="passive rotary joint with angle sensor, coaxial with its connector"),

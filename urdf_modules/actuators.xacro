@@ -33,6 +33,7 @@
       <axis xyz="0 0 1"/>
       <limit lower="${c['lower'] if lower == '' else lower}" upper="${c['upper'] if upper == '' else upper}"
              effort="${c['effort']}" velocity="${c['velocity']}"/>
+      <dynamics damping="${c['damping']}" friction="${c['friction']}"/>
     </joint>
     <link name="${name}_link">
       <visual>
@@ -79,6 +80,7 @@
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <axis xyz="0 0 1"/>
       <limit lower="0" upper="${stroke}" effort="${c['effort']}" velocity="${c['velocity']}"/>
+      <dynamics damping="${c['damping']}" friction="${c['friction']}"/>
     </joint>
     <link name="${name}_link">
       <visual>

@@ -107,6 +107,54 @@
     </link>
   </xacro:macro>
 
+  <!-- Linear guide: a passive prismatic joint. A carriage on a profile rail along +z (no screw, so it
+       is back-drivable) with a linear encoder; joint value 0 puts the carriage at the start of the
+       stroke, the stroke runs to +stroke m. The rail is on the parent side, the carriage (on the rail's
+       +x face) moves with the joint. -->
+  <xacro:macro name="linear_guide" params="name parent stroke xyz:='0 0 0' rpy:='0 0 0'">
+    <xacro:property name="c" value="${catalogue['passive_joints']['linear_guide']}"/>
+    <xacro:property name="rail_length" value="${stroke + c['rail_extra']}"/>
+    <joint name="${name}_mount" type="fixed">
+      <parent link="${parent}"/>
+      <child link="${name}_rail"/>
+      <origin xyz="${xyz}" rpy="${rpy}"/>
+    </joint>
+    <link name="${name}_rail">
+      <visual>
+        <origin xyz="0 0 ${0.5*stroke}" rpy="0 0 0"/>
+        <geometry><box size="${c['width']} ${c['width']} ${rail_length}"/></geometry>
+        <material name="pkm_passive"><color rgba="0.85 0.55 0.15 1"/></material>
+      </visual>
+      <collision>
+        <origin xyz="0 0 ${0.5*stroke}" rpy="0 0 0"/>
+        <geometry><box size="${c['width']} ${c['width']} ${rail_length}"/></geometry>
+      </collision>
+      <xacro:box_inertial m="${c['mass_per_metre']*rail_length}" x="${c['width']}" y="${c['width']}"
+                          z="${rail_length}" cz="${0.5*stroke}"/>
+    </link>
+    <joint name="${name}" type="prismatic">
+      <parent link="${name}_rail"/>
+      <child link="${name}_link"/>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <axis xyz="0 0 1"/>
+      <limit lower="0" upper="${stroke}" effort="0" velocity="10"/>
+      <dynamics damping="${c['damping']}" friction="${c['friction']}"/>
+    </joint>
+    <link name="${name}_link">
+      <visual>
+        <origin xyz="${0.5*c['width'] + 0.5*c['carriage_height']} 0 0" rpy="0 0 0"/>
+        <geometry><box size="${c['carriage_height']} ${c['width']} ${c['carriage_length']}"/></geometry>
+        <material name="pkm_passive"><color rgba="0.85 0.55 0.15 1"/></material>
+      </visual>
+      <collision>
+        <origin xyz="${0.5*c['width'] + 0.5*c['carriage_height']} 0 0" rpy="0 0 0"/>
+        <geometry><box size="${c['carriage_height']} ${c['width']} ${c['carriage_length']}"/></geometry>
+      </collision>
+      <xacro:box_inertial m="${c['carriage_mass']}" x="${c['carriage_height']}" y="${c['width']}"
+                          z="${c['carriage_length']}" cx="${0.5*c['width'] + 0.5*c['carriage_height']}"/>
+    </link>
+  </xacro:macro>
+
   <!-- Spherical joint: URDF has no spherical joint type, so this module is the ball and its centre
        frame "${name}" (the leg end, point A_i of the paper). The three rotations are closed by a
        3-D point constraint with a platform anchor, declared in the robot's sidecar (robot.yaml). -->
