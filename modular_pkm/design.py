@@ -281,15 +281,14 @@ def workspace_estimate(robot, home, n: int = 200, seed: int = 0) -> dict:
     :func:`modular_pkm.collisions.collision_free`); and the reachable range along each base
     axis and about each platform axis, walking out from home (5 mm / 1 deg steps, up to the box)."""
     from .collisions import collision_free
-
-    from .kinematics import platform_ik_batch, _rotvec_to_matrix
+    from .kinematics import platform_ik_batch, rotvec_to_matrix
 
     T0, J0 = home
     dmax, rmax = WORKSPACE_BOX
     rng = np.random.default_rng(seed)
     T = np.broadcast_to(T0, (n, 4, 4)).copy()
     T[:, :3, 3] += rng.uniform(-dmax, dmax, (n, 3))
-    T[:, :3, :3] = T0[:3, :3] @ _rotvec_to_matrix(rng.uniform(-1, 1, (n, 3)) * math.radians(rmax))
+    T[:, :3, :3] = T0[:3, :3] @ rotvec_to_matrix(rng.uniform(-1, 1, (n, 3)) * math.radians(rmax))
     J, ok = platform_ik_batch(robot, T, J0)
     free = collision_free(robot, J[ok], T[ok]) if ok.any() else np.zeros(0, dtype=bool)
 
@@ -314,7 +313,7 @@ def workspace_estimate(robot, home, n: int = 200, seed: int = 0) -> dict:
             P = T0.copy()
             v = np.zeros(3)
             v[k] = s * math.radians(rmax)
-            P[:3, :3] = T0[:3, :3] @ _rotvec_to_matrix(v[None])[0]
+            P[:3, :3] = T0[:3, :3] @ rotvec_to_matrix(v[None])[0]
             return P
 
         lo, hi = walk(shift)
