@@ -443,6 +443,9 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
               help="Module catalogue to build from (default: the shipped urdf_modules/catalogue.yaml).")
 @click.option("--joints", default="RP", show_default=True,
               help="Joint kinds to combine: R, P or RP (only those the catalogue has).")
+@click.option("--spec", "spec_path", type=click.Path(path_type=Path), default=None,
+              help="Design-space spec (YAML): leg types, axes, link lengths, stroke, mount/platform radii "
+              "and rotary cube models as lists or {min, max, n} ranges; every combination is built.")
 @click.option("-o", "--out", "out", type=click.Path(path_type=Path), default=None,
               help="Write the table to TABLE.md (Markdown), TABLE.csv or TABLE.json (rows with each "
               "working design's home pose); default: print it.")
@@ -457,7 +460,8 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
               help="Cache folder for the per-design results (default: ~/.cache/modular-pkm/enumerate).")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the sampled poses.")
 @user_errors
-def enumerate_cmd(catalogue, joints: str, out, jobs: int, scheduler, progress: bool, cache_dir, seed: int):
+def enumerate_cmd(catalogue, joints: str, spec_path, out, jobs: int, scheduler, progress: bool, cache_dir,
+                  seed: int):
     """Build every symmetric leg design the catalogue allows and tabulate which work.
 
     For each design (three identical legs; joint types x axis arrangements) it
@@ -469,23 +473,30 @@ def enumerate_cmd(catalogue, joints: str, out, jobs: int, scheduler, progress: b
     """
     import tempfile
 
-    from .design import (all_designs, catalogue_joint_letters, check_jobs, enumerate_designs, format_table,
-                         table_json, works)
+    from .design import (all_designs, catalogue_joint_letters, check_jobs, design_space, enumerate_designs,
+                         format_table, load_spec, table_json, works)
     from .modules import library_with_catalogue, load_catalogue
     from .urdf_io import write_text_atomic
 
     if out is not None and out.suffix not in (".md", ".csv", ".json"):
         raise UserError(f"{out}: the table must be .md, .csv or .json")
     check_jobs(jobs)
+    spec = load_spec(spec_path) if spec_path is not None else None
     with tempfile.TemporaryDirectory(prefix="modular-pkm-lib-") as tmp:
         library = library_with_catalogue(catalogue, Path(tmp)) if catalogue else None
         allowed = catalogue_joint_letters(load_catalogue(str(catalogue) if catalogue else None))
         letters = "".join(sorted(set(joints.upper()) & set(allowed)))
         if not letters:
             raise UserError(f"--joints {joints}: the catalogue only builds {allowed or 'no'} joints")
-        designs = all_designs(letters)
-        click.echo(f"{len(designs)} designs ({', '.join(sorted({d.joints for d in designs}))} x 27 axis "
-                   "arrangements)", err=True)
+        if spec is None:
+            designs = all_designs(letters)
+            click.echo(f"{len(designs)} designs ({', '.join(sorted({d.joints for d in designs}))} x 27 axis "
+                       "arrangements)", err=True)
+        else:
+            designs = design_space(spec, letters)
+            if not designs:
+                raise UserError(f"{spec_path}: no design left (joint types vs --joints {joints} and the catalogue)")
+            click.echo(f"{len(designs)} designs from {spec_path}", err=True)
         rows = enumerate_designs(designs, cache_dir=cache_dir, seed=seed, jobs=jobs, scheduler=scheduler,
                                  progress=progress, library=library)
     fmt = out.suffix[1:] if out is not None else "md"

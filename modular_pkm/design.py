@@ -36,7 +36,9 @@ _AXIS_VECTORS = {"x": np.array([1.0, 0, 0]), "y": np.array([0, 1.0, 0]), "z": np
 
 @dataclass(frozen=True)
 class LegDesign:
-    """Joint types (e.g. ``"PRR"``) and axis directions at q = 0 (e.g. ``"zyz"``)."""
+    """Joint types (e.g. ``"PRR"``), axis directions at q = 0 (e.g. ``"zyz"``) and the sizes:
+    link lengths and prismatic stroke (m), leg mount and platform anchor circle radii (m),
+    and the rotary cubes of joints 1 and 2 (default: the catalogue's biggest, then the next)."""
 
     joints: str
     axes: str
@@ -44,21 +46,42 @@ class LegDesign:
     link2: float = 0.12
     link3: float = 0.25
     stroke: float = 0.30
+    mount_radius: float = 0.5
+    platform_radius: float = 0.41
+    rotary_models: tuple[str, ...] = ()
 
     def __post_init__(self):
         if len(self.joints) != 3 or set(self.joints) - set("RP"):
             raise UserError(f"leg type '{self.joints}': give three joints, each R or P (e.g. RRR, PRR)")
         if len(self.axes) != 3 or set(self.axes) - set("xyz"):
             raise UserError(f"axes '{self.axes}': give three axis letters from x, y, z (e.g. xzy)")
+        for f in ("link1", "link2", "link3", "stroke", "mount_radius", "platform_radius"):
+            v = getattr(self, f)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v < 100):
+                raise UserError(f"{f} {v!r}: give a length in metres, above 0")
+        object.__setattr__(self, "rotary_models", tuple(str(m) for m in self.rotary_models))
+
+    def sizes(self) -> dict:
+        """The sizes that differ from the defaults (empty for the standard skeleton)."""
+        default = LegDesign(self.joints, self.axes)
+        return {f: getattr(self, f) for f in ("link1", "link2", "link3", "stroke", "mount_radius",
+                                               "platform_radius", "rotary_models")
+                if getattr(self, f) != getattr(default, f)}
 
     @property
     def name(self) -> str:
-        return f"{self.joints}/{self.axes}"
+        sizes = self.sizes()
+        extra = " ".join(f"{k}={'+'.join(v) if isinstance(v, tuple) else f'{v:g}'}" for k, v in sizes.items())
+        return f"{self.joints}/{self.axes}" + (f" {extra}" if extra else "")
 
     @property
     def slug(self) -> str:
-        """A file-name-safe name."""
-        return f"{self.joints.lower()}_{self.axes}"
+        """A file-name-safe name (sizes other than the defaults as a short hash)."""
+        import hashlib
+
+        base = f"{self.joints.lower()}_{self.axes}"
+        sizes = self.sizes()
+        return base + ("_" + hashlib.sha256(repr(sorted(sizes.items())).encode()).hexdigest()[:8] if sizes else "")
 
     def arrangement(self) -> str:
         """The axis relations in words: 'x | z ⊥ ...' as parallel (||) / perpendicular (⊥)."""
@@ -88,6 +111,113 @@ def all_designs(joint_letters: str = "RP") -> list[LegDesign]:
             for a in itertools.product("xyz", repeat=3)]
 
 
+# ---------------------------------------------------------------- design space
+
+#: Most designs one spec may ask for.
+MAX_SPEC_DESIGNS = 100_000
+#: Spec keys that take lengths (m): a number, a list of numbers or {min, max, n}.
+SPEC_LENGTHS = ("link1", "link2", "link3", "stroke", "mount_radius", "platform_radius")
+
+
+def _spec_values(value, where: str) -> list[float]:
+    """A spec entry as a list of lengths: ``0.3``, ``[0.25, 0.3]`` or ``{min: 0.2, max: 0.3, n: 3}``."""
+    def number(v):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v < 100):
+            raise UserError(f"{where}: expected lengths in metres above 0, got {v!r}")
+        return float(v)
+
+    if isinstance(value, dict):
+        if set(value) != {"min", "max", "n"}:
+            raise UserError(f"{where}: a range is {{min: A, max: B, n: COUNT}}, got keys {sorted(value)}")
+        lo, hi, n = number(value["min"]), number(value["max"]), value["n"]
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 1000 or hi < lo:
+            raise UserError(f"{where}: need min <= max and n a whole number from 1 to 1000")
+        return [round(float(x), 12) for x in np.linspace(lo, hi, n)] if n > 1 else [lo]
+    if isinstance(value, list):
+        if not value:
+            raise UserError(f"{where}: empty list")
+        return [number(v) for v in value]
+    return [number(value)]
+
+
+def load_spec(path) -> dict:
+    """Read an enumeration spec (YAML): the design space as lists and ranges.
+
+    Keys (all optional): ``joints`` (leg types like [RRR, PRR], or letters "RP";
+    default all the catalogue builds), ``axes`` (list of arrangements like xzy;
+    default all 27), the lengths :data:`SPEC_LENGTHS` (a number, a list, or
+    ``{min, max, n}``), ``rotary_models`` (a list of [joint-1 model, joint-2 model]
+    pairs). The designs are every combination.
+    """
+    from pathlib import Path
+
+    import yaml
+
+    path = Path(path)
+    try:
+        if path.stat().st_size > 1_000_000:
+            raise UserError(f"{path}: spec larger than 1 MB")
+        spec = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise UserError(f"{path}: spec file not found") from None
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: not valid YAML ({type(exc).__name__})") from None
+    if spec is None:
+        spec = {}
+    if not isinstance(spec, dict):
+        raise UserError(f"{path}: expected a mapping of design-space keys")
+    known = {"joints", "axes", "rotary_models", *SPEC_LENGTHS}
+    unknown = set(spec) - known
+    if unknown:
+        raise UserError(f"{path}: unknown key '{sorted(map(str, unknown))[0]}' (known: {', '.join(sorted(known))})")
+    out: dict = {}
+    joints = spec.get("joints", "RP")
+    if isinstance(joints, str):
+        out["joints"] = None if set(joints.upper()) <= set("RP") and len(joints) <= 2 else [joints]
+        out["letters"] = joints.upper()
+    else:
+        out["joints"] = [str(j).upper() for j in (joints if isinstance(joints, list) else [joints])]
+        for j in out["joints"]:
+            if len(j) != 3 or set(j) - set("RP"):
+                raise UserError(f"{path}: joints: leg type '{j}': give three joints, each R or P (e.g. RRR, PRR)")
+    axes = spec.get("axes")
+    out["axes"] = None if axes is None else [str(a) for a in (axes if isinstance(axes, list) else [axes])]
+    for a in out["axes"] or []:
+        if len(a) != 3 or set(a) - set("xyz"):
+            raise UserError(f"{path}: axes '{a}': give three axis letters from x, y, z (e.g. xzy)")
+    for key in SPEC_LENGTHS:
+        out[key] = _spec_values(spec[key], f"{path}: {key}") if key in spec else [getattr(LegDesign("RRR", "xyz"), key)]
+    models = spec.get("rotary_models")
+    if models is None:
+        out["rotary_models"] = [()]
+    elif isinstance(models, list) and all(isinstance(m, list) and 1 <= len(m) <= 2 for m in models) and models:
+        out["rotary_models"] = [tuple(str(x) for x in m) for m in models]
+    else:
+        raise UserError(f"{path}: rotary_models: a list of [joint-1 model, joint-2 model] pairs, e.g. [[PR110, PR90]]")
+    out["path"] = str(path)
+    return out
+
+
+def design_space(spec: dict, joint_letters: str = "RP") -> list[LegDesign]:
+    """Every design a spec (:func:`load_spec`) asks for, restricted to ``joint_letters``."""
+    letters = set(joint_letters.upper())
+    if spec.get("joints") is None:
+        allowed = set(spec.get("letters", "RP")) & letters
+        types = ["".join(j) for j in itertools.product(sorted(allowed), repeat=3)]
+    else:
+        types = [j for j in spec["joints"] if set(j) <= letters]
+    axes = spec["axes"] or ["".join(a) for a in itertools.product("xyz", repeat=3)]
+    sizes = [spec[k] for k in SPEC_LENGTHS] + [spec["rotary_models"]]
+    count = len(types) * len(axes) * math.prod(len(v) for v in sizes)
+    if count > MAX_SPEC_DESIGNS:
+        raise UserError(f"{spec.get('path', 'spec')}: {count} designs, more than {MAX_SPEC_DESIGNS}; narrow the ranges")
+    out = []
+    for j, a in itertools.product(types, axes):
+        for combo in itertools.product(*sizes):
+            out.append(LegDesign(j, a, *combo))   # LegDesign checks the types and axes
+    return out
+
+
 def _rpy_deg(R: np.ndarray) -> list[float]:
     """URDF rpy (degrees) of a rotation, tidied: these are multiples of 90 degrees here."""
     rpy = np.degrees(pin.rpy.matrixToRpy(np.ascontiguousarray(R)))
@@ -110,7 +240,8 @@ def _models(catalogue: dict | None) -> dict:
     return {"rotary": [k for k, _ in rotary], "linear": linear, "passive": passive}
 
 
-def _joint_module(kind: str, index: int, axis: str, incoming: str, stroke: float, models: dict) -> dict:
+def _joint_module(kind: str, index: int, axis: str, incoming: str, stroke: float, models: dict,
+                  rotary_models: tuple[str, ...] = ()) -> dict:
     """The module for joint ``index`` (0-based) of a design.
 
     Joints 1 and 2 are actuators, joint 3 a passive module: a ``rotary_joint``
@@ -131,6 +262,11 @@ def _joint_module(kind: str, index: int, axis: str, incoming: str, stroke: float
     if active:
         if not models["rotary"]:
             raise UserError("the catalogue has no rotary actuator for an R joint")
+        if rotary_models:
+            model = rotary_models[min(index, len(rotary_models) - 1)]
+            if model not in models["rotary"]:
+                raise UserError(f"rotary model '{model}': the catalogue has {', '.join(models['rotary'])}")
+            return {"module": "rotary_actuator", "model": model}
         return {"module": "rotary_actuator", "model": models["rotary"][min(index, len(models["rotary"]) - 1)]}
     kinds = ["rotary", "pivot"] if axis == incoming else ["pivot", "rotary"]
     kind_ = next((k for k in kinds if k in models["passive"]), None)
@@ -153,7 +289,7 @@ def leg_template(design: LegDesign, catalogue: dict | None = None) -> list[dict]
     incoming = "z"              # direction of the connector the next joint sits on
     for k, (kind, axis) in enumerate(zip(design.joints, design.axes)):
         R_joint = _AXIS_ROTATIONS[axis]
-        m = _joint_module(kind, k, axis, incoming, design.stroke, models)
+        m = _joint_module(kind, k, axis, incoming, design.stroke, models, design.rotary_models)
         if k == 0:
             m["xyz"] = [0.0, 0.0, 0.06]   # joint 1 just above the mount block
         m["rpy_deg"] = _rpy_deg(R_prev.T @ R_joint)
@@ -166,9 +302,12 @@ def leg_template(design: LegDesign, catalogue: dict | None = None) -> list[dict]
     return modules
 
 
-def design_config(design: LegDesign, mount_radius: float = 0.5, platform_radius: float = 0.41,
+def design_config(design: LegDesign, mount_radius: float | None = None, platform_radius: float | None = None,
                   name: str | None = None, catalogue: dict | None = None) -> dict:
-    """A full configuration mapping: three identical legs at 240, 0 and 120 degrees."""
+    """A full configuration mapping: three identical legs at 240, 0 and 120 degrees
+    (radii: the design's unless given)."""
+    mount_radius = design.mount_radius if mount_radius is None else mount_radius
+    platform_radius = design.platform_radius if platform_radius is None else platform_radius
     if not (platform_radius > 0 and mount_radius > 0):
         raise UserError("mount and platform radii must be positive")
     return {
@@ -376,7 +515,27 @@ def assess(robot, home_search: dict | None = None) -> dict:
         out["reason"] = f"platform has {mobility} DOF at home, {n_active} active joints"
     elif not math.isfinite(out["actuation_condition"]):
         out["reason"] = "the actuation Jacobian is singular at home"
+    else:
+        out["reason"] = simulate_feasibility(robot, (T0, J0))
     return out
+
+
+#: Poses `simulate` samples by default; :func:`assess` asks for as many, in at most
+#: SIMULATE_TRIES batches (simulate allows 50), so a pass here leaves simulate a wide margin.
+SIMULATE_POSES, SIMULATE_TRIES = 50, 5
+
+
+def simulate_feasibility(robot, home) -> str:
+    """'' when ``simulate``'s pose sampling works around ``home`` (:data:`SIMULATE_POSES`
+    reachable, well-conditioned, collision-free poses within the joint limits), else why not:
+    the check that makes `new` and `simulate` agree (stricter than simulate, never looser)."""
+    from .kinematics import sample_poses
+
+    try:
+        sample_poses(robot, SIMULATE_POSES, seed=0, home=home, max_tries=SIMULATE_TRIES)
+    except UserError as exc:
+        return "simulate's pose sampling fails: " + str(exc).split(": ", 1)[-1]
+    return ""
 
 
 def evaluate(design_or_config, workdir, seed: int = 0, library=None) -> dict:
@@ -399,6 +558,8 @@ def evaluate(design_or_config, workdir, seed: int = 0, library=None) -> dict:
         workdir.mkdir(parents=True, exist_ok=True)
         cfg_path.write_text(config_text(design_config(design, catalogue=_library_catalogue(library)), design))
         row = {"design": design.name, "joints": design.joints, "axes": design.arrangement()}
+        if design.sizes():
+            row["sizes"] = {k: list(v) if isinstance(v, tuple) else v for k, v in design.sizes().items()}
     else:
         cfg_path = Path(design_or_config)
         row = {"design": cfg_path.stem, "joints": "", "axes": ""}
@@ -410,6 +571,8 @@ def evaluate(design_or_config, workdir, seed: int = 0, library=None) -> dict:
         return row
     home = (np.array(row["home_T_BA"]), np.array(row["home_joints"]))
     row.update(workspace_estimate(robot, home, seed=seed))
+    if row["reason"].startswith("simulate's"):   # no room to move around home: nothing to identify
+        return row
     try:
         row.update(identifiability_at(robot, home, seed=seed))
     except UserError as exc:
@@ -584,9 +747,10 @@ def _run_on_dask(args, index, jobs: int, scheduler: str | None):
 
 
 def design_score(row: dict) -> float:
-    """How good a working design is, for picking defaults: reachable fraction of the
-    workspace box over the actuation condition number at home."""
-    return float(row["reachable_fraction"]) / float(row["actuation_condition"])
+    """How good a working design is, for picking defaults: the fraction of the workspace box
+    reached without a collision over the actuation condition number at home."""
+    free = float(row.get("collision_free_fraction", 1.0)) if row.get("collision_free_home", True) else 0.0
+    return float(row["reachable_fraction"]) * free / float(row["actuation_condition"])
 
 
 #: The default axes `modular-pkm new` uses for each leg type: the working design with the best

@@ -161,7 +161,8 @@ def home_pose(robot, n_grid: int = 61, yaw_deg=None):
     yaw-0 level pose is a direct singularity for every height (each anchor lies in
     the plane of its leg normal to axis 1, so a yaw-and-heave twist moves the
     platform with the actives locked); its home is z = 0.39 m, yaw 40 deg.
-    Cached per robot object. UserError if no level pose is reachable.
+    When no level pose works, :func:`general_home_pose` searches tilted and
+    off-centre poses. Cached per robot object. UserError if neither finds one.
     """
     key = (id(robot), n_grid, None if yaw_deg is None else tuple(np.atleast_1d(yaw_deg)))
     if key in _HOMES:
@@ -177,7 +178,7 @@ def home_pose(robot, n_grid: int = 61, yaw_deg=None):
     runs = [(k, _longest_run(ok[k])) for k in range(Y)]
     runs = [(k, r) for k, r in runs if r is not None]
     if not runs:
-        raise UserError(f"{robot.urdf_path}: no level platform pose is reachable by all legs")
+        return _home_or_general(robot, key, "no level platform pose is reachable by all legs")
     ks = np.array([k for k, _ in runs])
     lo_ok = np.array([zs[r[0]] for _, r in runs])
     hi_ok = np.array([zs[r[1]] for _, r in runs])
@@ -205,10 +206,66 @@ def home_pose(robot, n_grid: int = 61, yaw_deg=None):
         if np.isfinite(cond[j]) and (best is None or rank < best[0]):
             best = (rank, T, J[j].copy())
     if best is None:
-        raise UserError(f"{robot.urdf_path}: every reachable level platform pose is singular")
+        return _home_or_general(robot, key, "every reachable level platform pose is singular")
     _HOMES[key] = (best[1], best[2])
     weakref.finalize(robot, _HOMES.pop, key, None)
     return best[1].copy(), best[2].copy()
+
+
+def _home_or_general(robot, key, level_reason):
+    try:
+        T, J = general_home_pose(robot)
+    except UserError as exc:
+        raise UserError(f"{robot.urdf_path}: {level_reason}, {str(exc).split(': ', 1)[-1]}") from None
+    _HOMES[key] = (T, J)
+    weakref.finalize(robot, _HOMES.pop, key, None)
+    return T.copy(), J.copy()
+
+
+#: Candidate poses of :func:`general_home_pose` and its largest platform tilt (deg).
+GENERAL_HOME_SAMPLES = (1500, 45.0)
+
+
+def general_home_pose(robot, seed: int = 0):
+    """A home pose not limited to level ones: (T_B,A, joints), or UserError.
+
+    Random platform poses: heights over the legs' reach above the centroid of their
+    first joint frames, yaw within +-60 deg, then horizontal offsets up to half the
+    reach and a tilt (rotation vector) up to :data:`GENERAL_HOME_SAMPLES` deg per
+    axis (a quarter of the candidates each within 2 %, 10 %, 30 % and all of those). Of those every leg reaches within
+    its limits, with a finite actuation condition and no collision
+    (:func:`modular_pkm.collisions.collision_free`), the one farthest from any
+    joint limit (each joint's margin as a fraction of its range) wins: a home with
+    room to move, e.g. mid-stroke for the Cartesian PPP legs.
+    """
+    from ..collisions import collision_free
+
+    n, tilt = GENERAL_HOME_SAMPLES
+    rng = np.random.default_rng(seed)
+    mounts = np.array([L.chain.frames[0][:3, 3] for L in robot.legs]).mean(axis=0)
+    reach = _reach(robot)
+    # a quarter of the candidates each within 2 %, 10 %, 30 % and all of the offsets and tilts
+    spread = np.repeat([0.02, 0.1, 0.3, 1.0], -(-n // 4))[:n, None]
+    T = level_pose(robot, np.zeros(n), rng.uniform(-np.pi / 3, np.pi / 3, n))   # yaw as the level search
+    T[:, :3, 3] = mounts + rng.uniform(-1.0, 1.0, (n, 3)) * spread * [0.5 * reach, 0.5 * reach, 0.0]
+    T[:, 2, 3] += rng.uniform(0.0, reach, n)
+    T[:, :3, :3] = rotvec_to_matrix(rng.uniform(-1.0, 1.0, (n, 3)) * spread * np.deg2rad(tilt)) @ T[:, :3, :3]
+    J, ok = platform_ik_batch(robot, T, np.zeros(len(robot.joint_names)))
+    if ok.any():
+        cond = np.full(n, np.inf)
+        cond[ok] = actuation_condition_batch(robot, J[ok], T[ok])
+        ok &= np.isfinite(cond)
+    if ok.any():
+        ok[ok] = collision_free(robot, J[ok], T[ok])
+    if not ok.any():
+        raise UserError(f"{robot.urdf_path}: nor any of {n} tilted or off-centre poses "
+                        "(reachable, non-singular, collision-free)")
+    lo = np.concatenate([leg_limits(robot, i)[0] for i in range(len(robot.legs))])
+    hi = np.concatenate([leg_limits(robot, i)[1] for i in range(len(robot.legs))])
+    span = np.where(np.isfinite(hi - lo), hi - lo, 2 * np.pi)
+    margin = np.min(np.minimum(J - lo, hi - J) / span, axis=1)
+    k = int(np.flatnonzero(ok)[np.argmax(margin[ok])])
+    return T[k].copy(), J[k].copy()
 
 
 def rotvec_to_matrix(v):
@@ -223,7 +280,8 @@ def rotvec_to_matrix(v):
 
 
 def sample_poses(robot, n: int, seed: int = 0, translation: float = 0.03, rotation_deg: float = 5.0,
-                 max_condition: float | None = None, home=None, collisions: bool = True):
+                 max_condition: float | None = None, home=None, collisions: bool = True,
+                 max_tries: int = 50):
     """``n`` random reachable platform poses around home: (poses (n,4,4), joints (n,N)).
 
     Translations uniform in +-``translation`` m per base axis, rotations about the
@@ -233,7 +291,7 @@ def sample_poses(robot, n: int, seed: int = 0, translation: float = 0.03, rotati
     away from singularities, and no two bodies collide
     (:func:`modular_pkm.collisions.collision_free`; ``collisions=False`` skips that).
     ``home`` = (T, joints) to skip recomputing it.
-    UserError if too few poses qualify.
+    UserError if too few poses qualify in ``max_tries`` batches of candidates.
     """
     T0, J0 = home_pose(robot) if home is None else home
     c0 = actuation_condition_batch(robot, J0[None], T0[None])[0]
@@ -243,9 +301,9 @@ def sample_poses(robot, n: int, seed: int = 0, translation: float = 0.03, rotati
     got, tries = 0, 0
     while got < n:
         tries += 1
-        if tries > 50:
-            raise UserError(f"{robot.urdf_path}: found only {got} of {n} reachable, well-conditioned, "
-                            f"collision-free poses "
+        if tries > max_tries:
+            raise UserError(f"{robot.urdf_path}: found only {got} of {n} reachable, well-conditioned"
+                            f"{', collision-free' if collisions else ''} poses "
                             f"within {translation} m / {rotation_deg} deg of home")
         k = max(2 * (n - got), 16)
         dp = rng.uniform(-translation, translation, (k, 3))
