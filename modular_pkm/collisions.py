@@ -2,22 +2,21 @@
 
 Pinocchio reads the ``<collision>`` elements into a ``GeometryModel`` (one
 geometry object per element, fixed to the body of its link's joint) and coal
-computes the distance of each pair. A pair is checked unless its two bodies
-(the rigid sets of links between moving joints) are allowed to touch by
-construction:
+computes the distance of each pair. A pair is checked unless the two pieces are
+allowed to touch by construction:
 
-- the same body (a housing and the tube screwed onto it: their overlap is how
-  the primitives join and never changes with the pose);
-- directly coupled bodies: a moving joint's parent and child body (the housing
-  and flange of an actuator, the fork and tongue of a pivot, a rail and its
-  carriage), and each leg's last body with the platform (the spherical joint:
-  the ball sits in its socket).
+- the same body (the rigid set of links between moving joints: a housing and the
+  tube screwed onto it; their overlap is how the primitives join and never
+  changes with the pose);
+- across one joint, pieces that already overlap at q = 0 (the housing and flange
+  of an actuator, the fork and tongue of a pivot, a rail and its carriage, a tube
+  leaving a bearing's centre): that is how the joint is built;
+- a leg's last body and the platform (the spherical joint: the ball in its socket).
 
-So a body against its grandparent (a pivot against the cube two joints up, the
-base plate against a leg's second actuator), leg against leg and a leg against
-the platform (except a leg's last body) are checked. Not checked, by that rule:
-a body against the far pieces of the body it moves on (the base plate against
-the first actuator's tube). A pose *collides* when some checked pair is closer
+Everything else is checked: a body against its grandparent (a pivot against the
+cube two joints up), against the far pieces of the body it moves on (the base
+plate against a leg's second cube), leg against leg, the platform against the
+base and against other legs. A pose *collides* when some checked pair is closer
 than ``clearance`` (default 0: the solids overlap).
 
 The geometry is built once per robot (cached by ``id(robot)`` as
@@ -58,40 +57,56 @@ def _link_name(geom_name: str) -> str:
     return head if tail.isdigit() else geom_name
 
 
-def coupled_joints(robot) -> set[frozenset[int]]:
-    """Pairs of Pinocchio joint ids whose bodies may touch: each moving joint with its parent
-    (the body it moves on), and each leg's last joint with the platform joint (the spherical
-    joint, which is not a URDF joint)."""
+def joint_pairs(robot) -> set[frozenset[int]]:
+    """Pairs of Pinocchio joint ids coupled by a physical joint: each leg joint with the body it
+    moves on (the platform's free flyer is not one: the platform must keep off the base)."""
     model = robot.model
-    out = {frozenset((j, model.parents[j])) for j in range(1, model.njoints)}
-    out |= {frozenset((leg.joint_ids[-1], robot.platform_joint_id)) for leg in robot.legs}
-    return out
+    return {frozenset((j, model.parents[j])) for j in range(1, model.njoints) if j != robot.platform_joint_id}
 
 
-def checked(geom_a, geom_b, coupled) -> bool:
-    """Whether a pair of geometry objects is checked: on different, not directly coupled bodies."""
-    ja, jb = geom_a.parentJoint, geom_b.parentJoint
-    return ja != jb and frozenset((ja, jb)) not in coupled
+def spherical_pairs(robot) -> set[frozenset[int]]:
+    """Each leg's last joint with the platform joint: the spherical joint, not a URDF joint."""
+    return {frozenset((leg.joint_ids[-1], robot.platform_joint_id)) for leg in robot.legs}
+
+
+def coupled_joints(robot) -> set[frozenset[int]]:
+    """Pairs of Pinocchio joint ids whose bodies are coupled by one joint."""
+    return joint_pairs(robot) | spherical_pairs(robot)
 
 
 def collision_model(robot) -> CollisionModel:
-    """The robot's :class:`CollisionModel` (built once per robot object)."""
+    """The robot's :class:`CollisionModel` (built once per robot object).
+
+    Candidate pairs: geometry on different bodies, not across a spherical joint. Of the
+    pairs across one physical joint, those overlapping at q = 0 are how the joint is built
+    (the flange on its cube, a tube leaving a bearing's centre) and are dropped; the rest
+    (apart at q = 0) must stay apart."""
     key = id(robot)
     if key in _MODELS:
         return _MODELS[key]
     from .urdf_io import read_urdf_text
 
-    geom = pin.buildGeomFromUrdfString(robot.model, read_urdf_text(robot.urdf_path), pin.GeometryType.COLLISION)
-    coupled = coupled_joints(robot)
-    pairs = []
+    model = robot.model
+    geom = pin.buildGeomFromUrdfString(model, read_urdf_text(robot.urdf_path), pin.GeometryType.COLLISION)
+    across_joint, spherical = joint_pairs(robot), spherical_pairs(robot)
     objs = geom.geometryObjects
+    built = []
     for a in range(len(objs)):
         for b in range(a + 1, len(objs)):
-            if checked(objs[a], objs[b], coupled):
-                geom.addCollisionPair(pin.CollisionPair(a, b))
-                pairs.append((_link_name(objs[a].name), _link_name(objs[b].name)))
-    data = pin.GeometryData(geom)
-    cm = CollisionModel(geometry=geom, data=data, pairs=pairs)
+            bodies = frozenset((objs[a].parentJoint, objs[b].parentJoint))
+            if len(bodies) == 1 or bodies in spherical:
+                continue
+            geom.addCollisionPair(pin.CollisionPair(a, b))
+            if bodies in across_joint:
+                built.append(len(geom.collisionPairs) - 1)
+    if built:
+        data = pin.GeometryData(geom)
+        pin.computeDistances(model, model.createData(), geom, data, pin.neutral(model))
+        for k in sorted(built, reverse=True):
+            if data.distanceResults[k].min_distance < TOUCH_TOL:
+                geom.removeCollisionPair(geom.collisionPairs[k])
+    pairs = [(_link_name(objs[p.first].name), _link_name(objs[p.second].name)) for p in geom.collisionPairs]
+    cm = CollisionModel(geometry=geom, data=pin.GeometryData(geom), pairs=pairs)
     _MODELS[key] = cm
     weakref.finalize(robot, _MODELS.pop, key, None)
     return cm

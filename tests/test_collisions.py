@@ -79,23 +79,39 @@ def test_pivot_inside_the_cube_overlaps_by_the_hand_computed_depth(tmp_path):
     assert ("leg1_q2_housing", "leg1_q3_link") in [(a, b) for a, b, _ in hits]
 
 
-def test_checked_pairs_skip_same_and_directly_coupled_bodies(paper_robot):
-    """No pair on one body or across one joint (parent/child, leg end/platform); grandparents are in."""
+def test_checked_pairs_skip_what_touches_by_construction(paper_robot):
+    """No pair on one body or across a spherical joint; across a moving joint only the pieces
+    apart at q = 0; the base against the platform and against a leg's far pieces are in."""
     cm = C.collision_model(paper_robot)
     model = paper_robot.model
-    coupled = C.coupled_joints(paper_robot)
+    spherical = C.spherical_pairs(paper_robot)
+    across = C.joint_pairs(paper_robot)
+    n_across = 0
     for p in cm.geometry.collisionPairs:
         ja = cm.geometry.geometryObjects[p.first].parentJoint
         jb = cm.geometry.geometryObjects[p.second].parentJoint
-        assert ja != jb and frozenset((ja, jb)) not in coupled
-        assert model.parents[ja] != jb and model.parents[jb] != ja
+        assert ja != jb and frozenset((ja, jb)) not in spherical
+        n_across += frozenset((ja, jb)) in across
+    assert n_across > 0
+    d0 = C.pair_distances(paper_robot, pin_neutral(paper_robot))[0]
+    kinds = [frozenset((cm.geometry.geometryObjects[p.first].parentJoint,
+                        cm.geometry.geometryObjects[p.second].parentJoint)) in across
+             for p in cm.geometry.collisionPairs]
+    assert (d0[np.array(kinds)] >= 0).all()            # the kept pairs across a joint start apart
     pairs = set(cm.pairs)
     assert ("base", "leg1_q2_link") in pairs                 # base vs second actuator's flange
+    assert ("base", "leg1_q2_housing") in pairs              # ... and its cube (same body as tube1)
+    assert ("base", "platform") in pairs                     # the platform must keep off the base
     assert ("leg1_q2_housing", "leg1_q3_link") in pairs      # pivot vs the cube two joints up
     assert ("leg1_q1_housing", "leg1_q1_link") not in pairs  # housing and its own flange
     assert ("leg1_end", "platform") not in pairs             # ball in its socket
-    assert ("leg2_end", "platform") not in pairs
     assert any(a.startswith("leg1") and b.startswith("leg2") for a, b in pairs)
+
+
+def pin_neutral(robot):
+    import pinocchio as pin
+
+    return pin.neutral(robot.model)[None]
 
 
 def test_collision_free_agrees_with_the_distances(tmp_path):

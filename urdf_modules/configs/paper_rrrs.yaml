@@ -11,11 +11,12 @@
 #   the pivot axis passes through the PR90 cube's centre (T_i2,i3 has no offset), so its clevis
 #   sits 120 mm along the pin beside the cube (offset), and the 330 mm leg link p' is a straight
 #   tube from the clevis to the ball (length sqrt(330^2 + 120^2) mm, tilted back to p'): the
-#   kinematics stay eq. (8). The base plate's radius is the mount circle's (500 mm) so the second
-#   actuators swing clear of it.
+#   kinematics stay eq. (8). The second cubes swing down to the height of the base plate, so the
+#   plate's radius is 440 mm, the inner edge of the leg mount blocks (the primitive library's base
+#   is a disc; a real one would be a three-armed plate under the mounts).
 name: paper_rrrs
 description: three-legged RRRS modular parallel robot (seed paper, section 5)
-base: {radius: 0.5}
+base: {radius: 0.44}
 mounts: {radius: 0.5, height: 0.09, angles_deg: [240, 0, 120]}
 leg_template:
   - {module: rotary_actuator, model: PR110, xyz: [0.09, 0, 0], rpy_deg: [0, 90, 0]}   # q_i1 (active)
