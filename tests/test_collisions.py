@@ -83,7 +83,6 @@ def test_checked_pairs_skip_what_touches_by_construction(paper_robot):
     """No pair on one body or across a spherical joint; across a moving joint only the pieces
     apart at q = 0; the base against the platform and against a leg's far pieces are in."""
     cm = C.collision_model(paper_robot)
-    model = paper_robot.model
     spherical = C.spherical_pairs(paper_robot)
     across = C.joint_pairs(paper_robot)
     n_across = 0
