@@ -413,7 +413,9 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
 
     leg_type = leg_type.upper()
     if axes is None and leg_type not in DEFAULT_AXES:
-        raise UserError(f"--legs {leg_type}: give three joints, each R or P (e.g. RRR, PRR)")
+        LegDesign(leg_type, "xyz")   # a bad leg type says so
+        raise UserError(f"--legs {leg_type}: no {leg_type} design works with the default sizes; give --axes "
+                        "and other radii (e.g. --axes xzy --platform-radius 0.1), see `enumerate --spec`")
     design = LegDesign(leg_type, axes or DEFAULT_AXES[leg_type])
     if config.exists() and not force:
         raise UserError(f"{config}: exists (use --force to overwrite)")

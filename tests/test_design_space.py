@@ -90,3 +90,9 @@ def test_new_refuses_what_simulate_cannot_sample(tmp_path):
     robot = load_robot(generate(tmp_path / "b.yaml", tmp_path / "b")["urdf"])
     readings, _ = simulate(robot, 50, seed=0)
     assert readings.shape == (50, 9)
+
+
+def test_new_ppp_without_axes_says_what_to_do(tmp_path):
+    res = CliRunner().invoke(main, ["new", str(tmp_path / "a.yaml"), "--legs", "PPP"])
+    assert res.exit_code == 2 and "no PPP design works with the default sizes" in res.output
+    assert "give three joints" not in res.output and not (tmp_path / "a.yaml").exists()
