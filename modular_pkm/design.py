@@ -754,11 +754,12 @@ def design_score(row: dict) -> float:
 
 
 #: The default axes `modular-pkm new` uses for each leg type: the working design with the best
-#: :func:`design_score` in the shipped table (``urdf_modules/designs.json``, made by
-#: ``modular-pkm enumerate -o urdf_modules/designs.json``). PPP has no working design on
-#: this skeleton (its legs cannot reach the anchors), so it has no default.
-DEFAULT_AXES: dict[str, str] = {"RRR": "xxy", "RRP": "zyx", "RPR": "xzy", "PRR": "yyz",
-                                "RPP": "zzx", "PRP": "zyy", "PPR": "zyy"}
+#: :func:`design_score` (collision-free workspace over conditioning) in the shipped table
+#: (``urdf_modules/designs.json``, made by ``modular-pkm enumerate -o urdf_modules/designs.json``).
+#: PPP has no working design with the default sizes (its legs cannot reach anchors on a 0.41 m
+#: circle), so it has no default; with ``platform_radius: 0.1`` PPP/xzy works.
+DEFAULT_AXES: dict[str, str] = {"RRR": "yzy", "RRP": "xzz", "RPR": "xzy", "PRR": "zxz",
+                                "RPP": "yxy", "PRP": "zyy", "PPR": "zyy"}
 
 
 def works(row: dict) -> bool:
@@ -784,9 +785,9 @@ def format_table(rows: list[dict], fmt: str = "md") -> str:
         if isinstance(v, bool):
             return "yes" if v else "no"
         if isinstance(v, float):
-            return f"{v:.3g}"
+            return f"{v + 0.0:.3g}"      # + 0.0: no '-0'
         if isinstance(v, list):
-            return "[" + ", ".join(f"{x:g}" for x in v) + "]"
+            return "[" + ", ".join(f"{x + 0.0:g}" for x in v) + "]"
         return str(v)
 
     if fmt == "csv":

@@ -138,8 +138,9 @@ def test_every_working_design_generates_and_round_trips(tmp_path):
     """Each design the table marks as working passes check_urdf, loads, and IK -> forward
     displacement returns its home pose."""
     working = [r for r in SHIPPED["rows"] if D.works(r)]
-    assert len(working) > 50
-    assert {r["design"].split("/")[0] for r in working} >= {"RRR", "RPR", "PRR", "RRP", "PPR", "PRP"}
+    # 33 since a design must also leave simulate collision-free poses around home
+    assert len(working) > 30
+    assert {r["design"].split("/")[0] for r in working} >= {"RRR", "RPR", "PRR", "RRP", "PPR", "PRP", "RPP"}
     for r in working:
         joints, axes = r["design"].split("/")
         robot = _robot(D.LegDesign(joints, axes), tmp_path)
