@@ -19,8 +19,10 @@ plate against a leg's second cube), leg against leg, the platform against the
 base and against other legs. A pose *collides* when some checked pair is closer
 than ``clearance`` (default 0: the solids overlap).
 
-The geometry is built once per robot (cached by ``id(robot)`` as
-``kinematics.home_pose`` does) from the robot's URDF file.
+The geometry is built once per robot (a :class:`~modular_pkm.robot.Robot`, cached by
+``id(robot)``) from the robot's URDF text. The Pinocchio-free kinematic model
+(``robot.kin``) has no geometry; :func:`collision_checker` finds the robot a model
+belongs to, so samplers handed either can check.
 """
 from __future__ import annotations
 
@@ -84,10 +86,8 @@ def collision_model(robot) -> CollisionModel:
     key = id(robot)
     if key in _MODELS:
         return _MODELS[key]
-    from .urdf_io import read_urdf_text
-
     model = robot.model
-    geom = pin.buildGeomFromUrdfString(model, read_urdf_text(robot.urdf_path), pin.GeometryType.COLLISION)
+    geom = pin.buildGeomFromUrdfString(model, robot.urdf_text, pin.GeometryType.COLLISION)
     across_joint, spherical = joint_pairs(robot), spherical_pairs(robot)
     objs = geom.geometryObjects
     built = []
@@ -110,6 +110,25 @@ def collision_model(robot) -> CollisionModel:
     _MODELS[key] = cm
     weakref.finalize(robot, _MODELS.pop, key, None)
     return cm
+
+
+_ROBOT_OF: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def collision_checker(robot_or_model):
+    """``f(joints (m,N), poses (m,4,4)) -> (m,) bool`` (:func:`collision_free`) for a Robot, or
+    for a kinematic model whose Robot has been seen here; None when no geometry is known
+    (a bare :class:`~modular_pkm.model.KinematicModel`): then nothing can be checked."""
+    if hasattr(robot_or_model, "model") and hasattr(robot_or_model, "urdf_text"):
+        robot = robot_or_model
+        if getattr(robot, "kin", None) is not None:
+            _ROBOT_OF[robot.kin] = weakref.ref(robot)
+    else:
+        ref = _ROBOT_OF.get(robot_or_model)
+        robot = ref() if ref is not None else None
+        if robot is None:
+            return None
+    return lambda joints, poses: collision_free(robot, joints, poses)
 
 
 def _configurations(robot, joints, poses=None) -> np.ndarray:

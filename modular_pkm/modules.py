@@ -43,9 +43,9 @@ def load_catalogue(path: str | None = None) -> dict:
     :mod:`modular_pkm.catalogue_schema` (every number with its source)."""
     from .catalogue_schema import check_catalogue
 
-    path = Path(path) if path else library_dir() / "catalogue.yaml"
+    file = Path(path) if path else library_dir() / "catalogue.yaml"
     try:
-        return check_catalogue(yaml.safe_load(path.read_text()), path)
+        return check_catalogue(yaml.safe_load(file.read_text()), file)
     except FileNotFoundError:
         raise UserError(f"{path}: catalogue file not found") from None
     except yaml.YAMLError as exc:
