@@ -565,7 +565,7 @@ def evaluate(design_or_config, workdir, seed: int = 0, library=None) -> dict:
         cfg_path = workdir / f"{design.slug}.yaml"
         workdir.mkdir(parents=True, exist_ok=True)
         cfg_path.write_text(config_text(design_config(design, catalogue=_library_catalogue(library)), design))
-        row = {"design": design.name, "joints": design.joints, "axes": design.arrangement()}
+        row: dict = {"design": design.name, "joints": design.joints, "axes": design.arrangement()}
         if design.sizes():
             row["sizes"] = {k: list(v) if isinstance(v, tuple) else v for k, v in design.sizes().items()}
     else:
