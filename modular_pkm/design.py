@@ -714,7 +714,7 @@ def enumerate_designs(designs, cache_dir=None, seed: int = 0, jobs: int = 1, pro
             on_row(i, row)
 
     with make_progress(len(designs), "designs", unit="design", enabled=progress) as bar:
-        bar.update(len(designs) - len(todo))
+        bar.skip(len(designs) - len(todo))
         args = [(designs[i], cache_dir, seed, library) for i in todo]
         if not todo:
             pass

@@ -54,6 +54,7 @@ class Progress:
         self.interval = interval
         self.clock = clock
         self.n = 0
+        self.skipped = 0
         self.start = clock()
         self._last = self.start
         self._bar = None
@@ -64,16 +65,23 @@ class Progress:
             self._bar = tqdm(total=self.total, desc=desc, unit=unit, file=self.stream)
 
     def line(self, now: float | None = None) -> str:
-        """The log line for the count so far."""
+        """The log line for the count so far (the rate counts only work done here, not skipped)."""
         now = self.clock() if now is None else now
         elapsed = max(now - self.start, 1e-12)
-        rate = self.n / elapsed
+        rate = (self.n - self.skipped) / elapsed
         pct = 100.0 * self.n / self.total if self.total else 100.0
-        head = f"modular-pkm: {self.desc} {self.n}/{self.total} ({pct:.1f}%), {rate:.3g} {self.unit}/s"
+        head = f"modular-pkm: {self.desc} {self.n}/{self.total} ({pct:.1f}%)"
+        head += f", {self.skipped} from cache" if self.skipped else ""
+        head += f", {rate:.3g} {self.unit}/s" if self.n > self.skipped else ""
         if self.n >= self.total:
             return f"{head}, done in {format_duration(elapsed)}"
         eta = (self.total - self.n) / rate if rate > 0 else float("inf")
         return f"{head}, ETA {format_duration(eta)}"
+
+    def skip(self, n: int) -> None:
+        """Count ``n`` items as done without work (e.g. found in a cache): not in the rate."""
+        self.skipped += int(n)
+        self.update(n)
 
     def update(self, n: int = 1) -> None:
         self.n += int(n)

@@ -57,3 +57,20 @@ def test_disabled_or_empty_is_silent():
 
 def test_format_duration():
     assert [format_duration(s) for s in (4.25, 59, 75, 3700)] == ["4.2s", "59s", "1m15s", "1h01m"]
+
+
+def test_cached_items_are_counted_but_not_in_the_rate():
+    out, clock = io.StringIO(), FakeClock()
+    from modular_pkm.progress import Progress
+
+    with Progress(10, "designs", unit="design", stream=out, interval=1e9, clock=clock) as bar:
+        bar.skip(6)
+        clock.t += 8.0
+        bar.update(2)                  # 2 computed in 8 s: 0.25 design/s, 2 left -> 8 s
+        assert bar.line() == "modular-pkm: designs 8/10 (80.0%), 6 from cache, 0.25 design/s, ETA 8.0s"
+        bar.skip(2)
+    assert out.getvalue() == "modular-pkm: designs 10/10 (100.0%), 8 from cache, 0.25 design/s, done in 8.0s\n"
+    out = io.StringIO()
+    with Progress(4, "designs", stream=out, interval=1e9, clock=clock) as bar:
+        bar.skip(4)
+    assert out.getvalue() == "modular-pkm: designs 4/4 (100.0%), 4 from cache, done in 0.0s\n"
