@@ -38,16 +38,13 @@ def configs_dir() -> Path:
 
 @lru_cache(maxsize=None)
 def load_catalogue(path: str | None = None) -> dict:
-    """The module catalogue (dimensions, masses, limits) as a dict.
+    """The module catalogue (dimensions, masses, limits) as a dict, read with the safe
+    loader (bounded aliases, size limit) and checked against
+    :mod:`modular_pkm.catalogue_schema` (every number with its source)."""
+    from .catalogue_schema import check_catalogue
 
-    Read with the safe loader (bounded aliases, size limit); ConfigError if it is
-    not a mapping of module families.
-    """
     file = Path(path) if path else library_dir() / "catalogue.yaml"
-    cat = load_yaml_file(file, ConfigError)
-    if not isinstance(cat, dict):
-        raise ConfigError(f"{file}: expected a YAML mapping of module families")
-    return cat
+    return check_catalogue(load_yaml_file(file, ConfigError), file)
 
 
 @dataclass(frozen=True)
@@ -91,12 +88,16 @@ MODULE_TYPES: dict[str, ModuleType] = {
                    catalogue_section="linear_actuators", default_model="PL80",
                    makes=("{name}_mount", "{name}_rail", "{name}", "{name}_link"),
                    doc="linear actuator: rail along +z with a carriage, joint range [0, stroke]"),
+        ModuleType("linear_guide", "passive_joints.xacro", "{name}_link", joint="prismatic",
+                   required=("stroke",),
+                   makes=("{name}_mount", "{name}_rail", "{name}", "{name}_link"),
+                   doc="passive linear guide (unpowered, back-drivable) with a linear encoder, range [0, stroke]"),
         ModuleType("rotary_joint", "passive_joints.xacro", "{name}_link", joint="revolute",
                    optional=("lower", "upper"),
                    makes=("{name}_mount", "{name}_housing", "{name}", "{name}_link"),
                    doc="passive rotary joint with angle sensor, coaxial with its connector"),
         ModuleType("pivot_joint", "passive_joints.xacro", "{name}_link", joint="revolute",
-                   optional=("lower", "upper"),
+                   optional=("lower", "upper", "offset"),
                    makes=("{name}_mount", "{name}_fork", "{name}", "{name}_link"),
                    doc="passive pivot (clevis) joint, axis across the connector"),
         ModuleType("spherical_joint", "passive_joints.xacro", "{name}", joint="spherical",
