@@ -191,23 +191,33 @@ def test_duplicate_module_names_across_legs(tmp_path):
     _fails_cleanly(tmp_path, yaml.safe_dump(cfg), "leg_template[0].name", "(leg leg2")
 
 
-@pytest.mark.parametrize("name", SHIPPED_CONFIGS)
-def test_predicted_urdf_names_are_the_generated_ones(generated, name):
-    """Every module type's `makes` list is what its macro really creates (all 8 types are shipped)."""
+EVERY_MODULE = dict(PAPER, name="every_module", leg_template=[
+    {"module": "rotary_actuator", "model": "PR110", "xyz": [0.09, 0, 0], "rpy_deg": [0, 90, 0]},
+    {"module": "flange", "thickness": 0.01, "clock": 0.2},
+    {"module": "linear_actuator", "stroke": 0.2},
+    {"module": "elbow", "length1": 0.1, "length2": 0.1, "angle": 0.5},
+    {"module": "linear_guide", "stroke": 0.1},
+    {"module": "rotary_joint"},
+    {"module": "tube", "length": 0.2},
+    {"module": "pivot_joint"},
+    {"module": "spherical_joint"},
+])
+
+
+def test_predicted_urdf_names_are_the_generated_ones(tmp_path):
+    """Every module type's `makes` list is what its macro really creates."""
     from lxml import etree
 
-    tree = etree.parse(str(generated(name)))
-    made = {el.get("name") for el in tree.getroot() if el.tag in ("link", "joint")}
-    predicted = set(urdf_names(load_config(configs_dir() / f"{name}.yaml"))) - set(RESERVED_NAMES)
-    assert made == predicted
-
-
-def test_shipped_configs_use_every_module_type():
     from modular_pkm.modules import MODULE_TYPES
 
-    used = {m.mtype.name for n in SHIPPED_CONFIGS for leg in load_config(configs_dir() / f"{n}.yaml").legs
-            for m in leg.modules}
-    assert used == set(MODULE_TYPES)
+    cfg = tmp_path / "every_module.yaml"
+    cfg.write_text(yaml.safe_dump(EVERY_MODULE))
+    assembly = load_config(cfg)
+    assert {m.mtype.name for m in assembly.legs[0].modules} == set(MODULE_TYPES)
+    tree = etree.parse(str(generate(cfg, tmp_path / "out")["urdf"]))
+    made = [el.get("name") for el in tree.getroot() if el.tag in ("link", "joint")]
+    assert len(made) == len(set(made))
+    assert set(made) == set(urdf_names(assembly)) - set(RESERVED_NAMES)
 
 
 # ---- YAML: bounded aliases, size limit, one line -----------------------------------------

@@ -72,12 +72,17 @@ def test_the_copied_catalogue_is_what_xacro_reads(portable, tmp_path):
     other = tmp_path / "edited"
     shutil.copytree(portable, other)
     cat_path = other / "urdf_modules" / "catalogue.yaml"
-    cat_text = cat_path.read_text()
-    assert "mass: 3.6" in cat_text      # PR110
-    cat_path.write_text(cat_text.replace("mass: 3.6", "mass: 4.6", 1))
+    cat = yaml.safe_load(cat_path.read_text())
+    pr110 = cat["rotary_actuators"]["PR110"]
+    housing = pr110["mass"] - pr110["output_mass"]                 # as the macro computes it
+    heavier = (pr110["mass"] + 1.0) - pr110["output_mass"]
+    text = cat_path.read_text()
+    assert text.count(f"mass: {pr110['mass']}\n") == 1
+    cat_path.write_text(text.replace(f"mass: {pr110['mass']}\n", f"mass: {pr110['mass'] + 1.0}\n"))
     edited = run_xacro(["robot.urdf.xacro"], cwd=other)
-    assert edited != (portable / "robot.urdf").read_text()
-    assert '<mass value="4.1"/>' in edited and '<mass value="4.1"/>' not in (portable / "robot.urdf").read_text()
+    original = (portable / "robot.urdf").read_text()
+    assert f'<mass value="{heavier}"/>' in edited and f'<mass value="{heavier}"/>' not in original
+    assert f'<mass value="{housing}"/>' in original
 
 
 # ---- ROS 2 description package ------------------------------------------------------------
