@@ -537,14 +537,18 @@ def table_json(rows: list[dict]) -> str:
 
 def format_table(rows: list[dict], fmt: str = "md") -> str:
     """The enumeration as a Markdown or CSV table (one row per design)."""
+    def num(x, spec):
+        s = f"{x:{spec}}"
+        return s[1:] if s.startswith("-") and float(s) == 0 else s      # no "-0" for a rounded zero
+
     def cell(row, col):
         v = row.get(col, "")
         if isinstance(v, bool):
             return "yes" if v else "no"
         if isinstance(v, float):
-            return f"{v:.3g}"
+            return num(v, ".3g")
         if isinstance(v, list):
-            return "[" + ", ".join(f"{x:g}" for x in v) + "]"
+            return "[" + ", ".join(num(x, "g") for x in v) + "]"
         return str(v)
 
     if fmt == "csv":

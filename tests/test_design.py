@@ -180,3 +180,13 @@ def test_enumerate_respects_the_catalogue(tmp_path):
     p.write_text(yaml.safe_dump(cat))
     res = CliRunner().invoke(main, ["enumerate", "--catalogue", str(p), "--joints", "P"])
     assert res.exit_code == 2 and "only builds R joints" in res.output
+
+
+def test_table_never_shows_minus_zero():
+    """A value that rounds to zero prints as 0, not -0 (designs.md showed '-0')."""
+    row = {"design": "RRR/xyz", "dx_m": -1e-5, "dy_m": -0.0, "rx_deg": -0.0004, "dz_m": -0.0123, "rank": [-0.0, 1.0]}
+    md = D.format_table([row], "md").splitlines()[2]
+    cells = [c.strip() for c in md.strip("|").split("|")]
+    assert "-0" not in cells and "[0, 1]" in cells
+    assert cells[D.TABLE_COLUMNS.index("dz_m")] == "-0.0123"           # real negatives keep their sign
+    assert cells[D.TABLE_COLUMNS.index("dx_m")] == "-1e-05"            # small but not zero at 3 digits
