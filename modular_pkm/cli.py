@@ -138,8 +138,14 @@ def demo(out_dir: Path):
 @click.option("--open", "open_browser", is_flag=True, help="Open the page or the served URL in a browser.")
 @click.option("--wait/--no-wait", default=None,
               help="Serve until Ctrl-C (default: when run from a terminal; otherwise write a page and exit).")
+@click.option("--magnify", type=click.FloatRange(min=0, min_open=True), default=None, metavar="K",
+              help="Draw the leg-end discrepancy segments K times their length (default: a 1-2-5 factor "
+                   "that makes the largest about 8 % of the robot's size).")
+@click.option("--speed", type=click.FloatRange(min=0, min_open=True), default=2.0, show_default=True,
+              help="Playback speed of --poses in poses per second (the page has a speed control too).")
+@click.option("--frames", is_flag=True, help="Show the legs' local POE joint frames (a toggle in the page).")
 @user_errors
-def view(urdf: Path, poses, compare, html, open_browser: bool, wait):
+def view(urdf: Path, poses, compare, html, open_browser: bool, wait, magnify, speed, frames):
     """Show URDF (+ sidecar) in meshcat: modules, platform, spherical joints, loops.
 
     Without --html it serves meshcat on localhost, prints the URL and keeps
@@ -152,7 +158,7 @@ def view(urdf: Path, poses, compare, html, open_browser: bool, wait):
         wait = sys.stdin.isatty() and sys.stdout.isatty()
     serve = html is None and wait
     shown = show(urdf, poses=poses, compare=compare, html=html, open_browser=open_browser,
-                 serve=serve, echo=click.echo)
+                 serve=serve, echo=click.echo, magnify=magnify, speed=speed, frames=frames)
     if not serve and html is None and shown.html_path is None:
         path = shown.write_html(default_html_path(shown.robot))
         click.echo(f"not serving (no terminal; --wait to serve): wrote {path}")

@@ -51,13 +51,23 @@ from .urdf_io import write_text_atomic
 __all__ = ["View", "show", "build_scene", "visual_links", "link_placements", "frame_camera",
            "SceneRecorder", "DiscreteAnimation"]
 
-#: meshcat paths of the two models and of the discrepancy markers
-ROBOT, COMPARE, DISCREPANCY = "robot", "compare", "discrepancy"
-#: colour and opacity of the compare model (the "ghost")
-GHOST_RGBA = (1.0, 0.55, 0.1, 0.35)
-END_RGB, ANCHOR_RGB, CLOSURE_RGB, DISCREPANCY_RGB = (0.9, 0.1, 0.1), (0.1, 0.75, 0.2), (0.95, 0.8, 0.1), (0.8, 0.0, 0.8)
-#: poses per second of the animation: the player's time is the pose number
-FPS = 1
+#: meshcat paths of the two models, of the discrepancy markers and of the joint frames
+ROBOT, COMPARE, DISCREPANCY, DISCREPANCY_RAW, FRAMES = "robot", "compare", "discrepancy", "discrepancy_raw", "frames"
+#: colour of the compare model (the "ghost"): cyan, far from every module colour (blues, greys,
+#: greens, the passive joints' orange, the balls' red) and from the leg colours
+GHOST_RGBA = (0.05, 0.85, 0.95, 0.3)
+#: the ghost's platform, fainter: it would otherwise veil the whole robot
+GHOST_PLATFORM_OPACITY = 0.12
+#: one colour per leg for its leg-end marker, anchor, closure and discrepancy segments
+LEG_RGB = ((1.0, 0.82, 0.0), (0.92, 0.18, 0.92), (0.55, 1.0, 0.25))
+#: the platform is drawn translucent so the legs, joints and markers behind it stay visible
+PLATFORM_OPACITY = 0.3
+#: poses per second of playback (the player's time is the pose number; the page's speed control changes it)
+SPEED = 2.0
+#: the largest automatic magnification of discrepancy segments (beyond it, noise is drawn)
+MAX_AUTO_MAGNIFY = 1000.0
+#: the smallest gauge-free discrepancy worth magnifying (m)
+VISIBLE_DISCREPANCY = 1e-6
 #: three.js THREE.InterpolateDiscrete: hold each pose, no blending between poses
 _INTERPOLATE_DISCRETE = 2300
 _VERTICAL_FOV_DEG = 75.0        # meshcat's default camera
@@ -163,6 +173,29 @@ _PAGE = """<!DOCTYPE html>
             }}
         </style>
         <script id="embedded-json"></script>
+        <!--modular-pkm-hud-->
+    </body>
+</html>
+"""
+#: where :meth:`View.static_html` puts the heads-up panel
+HUD_SLOT = "<!--modular-pkm-hud-->"
+
+#: the served page (meshcat's index.html with the panel): the viewer connects to the server's websocket
+_SERVED_PAGE = """<!DOCTYPE html>
+<html>
+    <head> <meta charset=utf-8> <title>MeshCat</title> </head>
+    <body>
+        <div id="meshcat-pane"></div>
+        <script type="text/javascript" src="main.min.js"></script>
+        <script>
+            var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+            try {{ viewer.connect(); }} catch (e) {{ console.info("Not connected to MeshCat websocket server: ", e); }}
+        </script>
+        <style>
+            body {{ margin: 0; }}
+            #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
+        </style>
+        {hud}
     </body>
 </html>
 """
@@ -176,7 +209,7 @@ class DiscreteAnimation:
     three.js' discrete interpolation; everything else is meshcat's Animation.
     """
 
-    def __init__(self, fps: int = FPS):
+    def __init__(self, fps: int = 1):
         from meshcat.animation import Animation
 
         self.inner = Animation(default_framerate=fps)
@@ -290,36 +323,55 @@ def _rgb_int(rgb) -> int:
 # =============================================================== the scene of one model
 
 class _ModelLayer:
-    """The nodes of one model (its links and markers) and their transforms per configuration."""
+    """The nodes of one model (its links and markers) and their transforms per configuration.
+
+    The main model keeps its URDF colours, with the platform made translucent; the
+    ghost leaves out the base (it would tint the whole scene) and is drawn in one
+    translucent colour. Leg-end and anchor markers are drawn on top of everything
+    (no depth test) in the leg's colour, so no part hides them.
+    """
 
     def __init__(self, robot, root: str, ghost: bool):
         self.robot, self.root, self.ghost = robot, root, ghost
         self.visuals = visual_links(robot)
+        if ghost:
+            self.visuals.pop(robot.base_link, None)
         self.links = list(self.visuals)
         ball = [float(_half_extents(v.geometry, np.eye(4)).max())
                 for leg in robot.legs for v in self.visuals.get(leg.end_link, [])]
         self.marker_radius = 1.25 * min(ball) if ball else 0.02
+
+    def material(self, link: str, rgba):
+        import meshcat.geometry as mg
+
+        if self.ghost:
+            opacity = GHOST_PLATFORM_OPACITY if link == self.robot.platform_link else float(GHOST_RGBA[3])
+            return mg.MeshPhongMaterial(color=_rgb_int(GHOST_RGBA), opacity=opacity, depthWrite=False)
+        if link == self.robot.platform_link:
+            return mg.MeshPhongMaterial(color=_rgb_int(rgba), opacity=PLATFORM_OPACITY, depthWrite=False)
+        return mg.MeshPhongMaterial(color=_rgb_int(rgba), opacity=float(rgba[3]))
 
     def load(self, vis):
         import meshcat.geometry as mg
 
         for link, visuals in self.visuals.items():
             for v in visuals:
-                rgba = GHOST_RGBA if self.ghost else v.rgba
-                material = mg.MeshPhongMaterial(color=_rgb_int(rgba), opacity=float(rgba[3]),
-                                                **({"depthWrite": False} if self.ghost else {}))
                 node = vis[self.root]["links"][link][v.name]
-                node.set_object(v.geometry, material)
+                node.set_object(v.geometry, self.material(link, v.rgba))
                 node.set_transform(v.offset)
         r = self.marker_radius
+        m = vis[self.root]["markers"]
         for i, _ in enumerate(self.robot.legs, start=1):
-            m = vis[self.root]["markers"]
+            rgb = LEG_RGB[(i - 1) % len(LEG_RGB)]
+            if self.ghost:
+                m[f"end{i}"].set_object(mg.Sphere(0.5 * r), mg.MeshPhongMaterial(
+                    color=_rgb_int(GHOST_RGBA), opacity=0.9, depthTest=False))
+                continue
             m[f"end{i}"].set_object(mg.Sphere(r), mg.MeshPhongMaterial(
-                color=_rgb_int(GHOST_RGBA if self.ghost else END_RGB), opacity=0.6 if self.ghost else 1.0))
-            if not self.ghost:
-                m[f"anchor{i}"].set_object(mg.Sphere(1.6 * r), mg.MeshPhongMaterial(
-                    color=_rgb_int(ANCHOR_RGB), opacity=0.35, depthWrite=False))
-                _load_segment(m[f"closure{i}"], 0.25 * r, CLOSURE_RGB)
+                color=_rgb_int(rgb), opacity=0.95, depthTest=False))
+            m[f"anchor{i}"].set_object(mg.Sphere(1.7 * r), mg.MeshBasicMaterial(
+                color=_rgb_int(rgb), opacity=0.9, wireframe=True, depthTest=False))
+            _load_segment(m[f"closure{i}"], 0.25 * r, rgb)
 
     def transforms(self, q) -> dict[tuple, np.ndarray]:
         """Path (tuple) -> 4x4 for every moving node at Pinocchio configuration ``q``."""
@@ -333,6 +385,8 @@ class _ModelLayer:
                 anchor = data.oMf[leg.anchor_frame_id].translation
                 out[(self.root, "markers", f"anchor{i}")] = _translation(anchor)
                 out[(self.root, "markers", f"closure{i}")] = _segment(end, anchor)
+                for j, T in enumerate(joint_frames(leg, q), start=1):
+                    out[(FRAMES, f"leg{i}", f"j{j}")] = T
         return out
 
     def leg_ends(self, q) -> np.ndarray:
@@ -351,18 +405,42 @@ class _ModelLayer:
         return lo, hi
 
 
+def joint_frames(leg, q) -> np.ndarray:
+    """The local POE joint frames ``T_{B,j}(q)`` (n,4,4) of ``leg`` at Pinocchio configuration ``q``.
+
+    From :func:`modular_pkm.poe.chain_frames` of the leg's chain (frame j = the URDF
+    joint frame, after the joint's motion), so the picture shows the frames the
+    calibration corrects, computed by the POE route, not by Pinocchio.
+    """
+    from .poe import chain_frames
+
+    return chain_frames(leg.chain, np.asarray(q, dtype=float)[leg.idx_q])[:-1]
+
+
+def _load_frames(vis, robot, size: float):
+    """One triad (x red, y green, z blue) per leg joint, hidden until switched on."""
+    import meshcat.geometry as mg
+
+    for i, leg in enumerate(robot.legs, start=1):
+        for j in range(1, leg.chain.n + 1):
+            vis[FRAMES][f"leg{i}"][f"j{j}"].set_object(mg.triad(size))
+    vis[FRAMES].set_property("visible", False)
+
+
 def _load_segment(node, radius: float, rgb):
     """A thin cylinder from (0,0,0) to (1,0,0) in ``node``: scale ``node`` along x to stretch it.
 
     The cylinder is the child ``bar`` (meshcat cylinders run along y: turned onto x and
     shifted by half its length), so the node's own transform is free for :func:`_segment`.
+    Drawn on top (translucent, so after the opaque parts, and without depth test).
     """
     import meshcat.geometry as mg
 
     T = np.eye(4)
     T[:3, :3] = pin.utils.rotate("z", -np.pi / 2)
     T[0, 3] = 0.5
-    node["bar"].set_object(mg.Cylinder(1.0, radius), mg.MeshPhongMaterial(color=_rgb_int(rgb)))
+    node["bar"].set_object(mg.Cylinder(1.0, radius), mg.MeshPhongMaterial(color=_rgb_int(rgb), opacity=0.95,
+                                                                          depthTest=False))
     node["bar"].set_transform(T)
 
 
@@ -396,11 +474,14 @@ def frame_camera(vis, lo, hi, direction=_VIEW_DIRECTION):
 class View:
     """A built scene: the meshcat visualizer, what was shown and what was skipped.
 
-    ``frames`` are the pose numbers (0-based rows of the poses) in the animation,
-    ``skipped`` (pose number, reason) the ones left out, ``platform_poses`` (n,4,4)
-    and ``joints`` (n,N) the forward-displacement results shown, ``discrepancy``
-    (n,k) the leg-end distance (m) to the compare model per shown pose, or None, and
-    ``magnify`` the factor its segments are drawn with.
+    ``frames`` are the pose numbers (0-based rows of the poses) in the animation
+    (also its key times), ``skipped`` (pose number, reason) the ones left out,
+    ``n_poses`` the number of rows, ``platform_poses`` (n,4,4) and ``joints`` (n,N)
+    the forward-displacement results shown, ``discrepancy`` (n,k) the raw leg-end
+    distance (m) to the compare model per shown pose, or None,
+    ``discrepancy_gauge_free`` the same after the best similarity ``gauge``
+    (:class:`~modular_pkm.alignment.Similarity`, with scale iff ``scale_free``),
+    and ``magnify`` the factor the segments are drawn with.
     In a notebook a View displays itself inline (the static page in an iframe).
     """
 
@@ -412,12 +493,20 @@ class View:
     platform_poses: np.ndarray = None
     joints: np.ndarray = None
     discrepancy: np.ndarray = None
+    discrepancy_gauge_free: np.ndarray = None
+    gauge: object = None
+    scale_free: bool = None
     magnify: float = None
     animation: object = None
     messages: list = field(default_factory=list)
     html_path: Path = None
     url: str = None
     height: int = 480
+    n_poses: int = 1
+    poses_label: str = None
+    speed: float = SPEED
+    show_frames: bool = False
+    _serve_root: object = None
 
     def __repr__(self) -> str:
         parts = [f"{len(self.frames)} frames, {len(self.skipped)} skipped" if self.frames else "still"]
@@ -434,7 +523,23 @@ class View:
         return self.vis.window
 
     def static_html(self) -> str:
-        return self.vis.static_html()
+        """The self-contained page: meshcat's viewer, the scene and the heads-up panel."""
+        from .hud import hud_html
+
+        return self.vis.static_html().replace(HUD_SLOT, hud_html(hud_data(self)), 1)
+
+    def summary(self) -> list[str]:
+        """What the page shows, in words (the CLI prints these lines)."""
+        out = []
+        if self.frames:
+            shown = ", ".join(str(i + 1) for i in self.frames[:12]) + (", ..." if len(self.frames) > 12 else "")
+            n = len(self.frames)
+            out.append(f"animation: {n} frame{'s' if n != 1 else ''} of {self.n_poses} poses, looping at "
+                       f"{self.speed:g} poses/s, the player's time is the pose number (poses {shown})"
+                       + (f"; {len(self.skipped)} skipped, marked in the page" if self.skipped else ""))
+        if self.discrepancy is not None:
+            out.append(discrepancy_sentence(self))
+        return out
 
     def write_html(self, path) -> Path:
         path = Path(path)
@@ -478,6 +583,76 @@ class View:
         if proc is not None and proc.poll() is None:
             proc.kill()
             proc.wait()
+        if self._serve_root is not None:
+            self._serve_root.cleanup()
+            self._serve_root = None
+
+
+def discrepancy_sentence(view) -> str:
+    """One sentence with both figures and which is which (the CLI and the page say it)."""
+    d, g = view.discrepancy, view.discrepancy_gauge_free
+    what = "rigid motion and scale" if view.scale_free else "rigid motion"
+    drawn = (f"drawn {view.magnify:g}x from the leg ends" if g.max() >= VISIBLE_DISCREPANCY or view.magnify != 1
+             else "below 1 µm: nothing to magnify")
+    return (f"leg-end discrepancy to {_file_name(view.compare)} after removing the best {what} (the gauge "
+            f"the joint readings cannot see): max {_mm(g.max())}, RMS {_mm(np.sqrt(np.mean(g ** 2)))}; "
+            f"raw, as each model places its base: max {_mm(d.max())}, RMS {_mm(np.sqrt(np.mean(d ** 2)))}, "
+            f"over {d.shape[0]} pose(s); {drawn}")
+
+
+def _mm(x: float) -> str:
+    """A length in m as mm with 4 significant digits (8.323 mm, 2.1e-09 mm)."""
+    return f"{1e3 * float(x):.4g} mm"
+
+
+def hud_data(view) -> dict:
+    """The heads-up panel's data: files, magnification, colours and one entry per pose slot."""
+    from .hud import css_rgb
+
+    k = len(view.robot.legs)
+    leg_colors = [css_rgb(LEG_RGB[i % len(LEG_RGB)]) for i in range(k)]
+    skipped = dict(view.skipped)
+    row_of = {pose: j for j, pose in enumerate(view.frames)} if view.frames else {0: 0}
+    slots, held = [], (view.frames[0] if view.frames else 0)
+    for pose in range(view.n_poses):
+        if pose in row_of:
+            held = pose
+            j = row_of[pose]
+            slot = {"pose": pose + 1, "skipped": None}
+            if view.discrepancy is not None:
+                slot["raw_mm"] = [round(1e3 * float(x), 6) for x in view.discrepancy[j]]
+                slot["gauge_mm"] = [round(1e3 * float(x), 6) for x in view.discrepancy_gauge_free[j]]
+        else:
+            slot = {"pose": pose + 1, "skipped": skipped.get(pose, "not solved"), "held": held + 1}
+        slots.append(slot)
+    legend = [{"color": leg_colors[i], "label": f"leg {i + 1}"} for i in range(k)]
+    legend.append({"color": css_rgb((0.2, 0.6, 0.3)), "label": f"platform ({PLATFORM_OPACITY:.0%} opaque)"})
+    if view.compare is not None:
+        legend.append({"color": css_rgb(GHOST_RGBA), "label": "ghost (no base)"})
+    note = ("Per leg: ball = leg end, wire sphere = its platform anchor"
+            + (", bar = its discrepancy" if view.compare is not None else "")
+            + ", all drawn on top of the parts. Joint frames: x red, y green, z blue; the long axes "
+            "at the base centre are the base frame B.")
+    if view.compare is not None:
+        what = "rigid motion and scale" if view.scale_free else "rigid motion"
+        note = (f"The ghost is moved by the best {what} of its leg ends onto the model's (the gauge "
+                "leg-end distances cannot see); untick 'remove gauge motion' for the raw placement. " + note)
+    model = getattr(view.robot, "urdf_path", None)
+    return {
+        "model": str(model) if model is not None else view.robot.name,
+        "ghost": (str(getattr(view.compare, "urdf_path", None) or view.compare.name)
+                  if view.compare is not None else None),
+        "poses": view.poses_label,
+        "n_poses": int(view.n_poses),
+        "speed": float(view.speed),
+        "magnify": float(view.magnify) if view.magnify is not None else None,
+        "frames": bool(view.show_frames),
+        "leg_colors": leg_colors,
+        "legend": legend,
+        "note": note,
+        "slots": slots,
+        "gauge_matrix": ([float(x) for x in view.gauge.matrix.T.ravel()] if view.gauge is not None else None),
+    }
 
 
 def _interrupt(signum, frame):
@@ -537,22 +712,31 @@ def _fd_reason(robot, active, guess) -> str:
     return r.reason or "no solution"
 
 
-def build_scene(robot, q=None, poses=None, compare=None, window=None, magnify=None) -> View:
+def build_scene(robot, q=None, poses=None, compare=None, window=None, magnify=None, speed: float = SPEED,
+                frames: bool = False) -> View:
     """Build the meshcat scene of ``robot`` (a Robot or a URDF path) into a :class:`View`.
 
     ``q``: Pinocchio configuration (nq,) or leg joints (N,) for a still picture
     (default: the home pose). ``poses``: a measurement CSV path or (m,N) joint
-    readings: an animation of their forward displacement (pose failures are
-    skipped and listed). ``compare``: a second model of the same robot (e.g. the
-    calibrated URDF), drawn translucent at the forward displacement of the same
-    active joints, with the leg-end discrepancy per pose: a segment from each leg
-    end towards the compare model's, ``magnify`` times its length (default: a
-    1-2-5 factor that draws the largest about 8 % of the robot's size; mm-sized
-    differences are invisible at true size). ``window``: a
-    :class:`SceneRecorder` (default: a new one, no server).
+    readings: a looping animation of their forward displacement, the player's time
+    being the pose number (pose k, 1-based, shows from time k-1 to k; a pose whose
+    forward displacement fails is skipped, listed, and marked in the page, the
+    previous pose held in its slot). ``speed``: poses per second of playback.
+    ``compare``: a second model of the same robot (e.g. the calibrated URDF), drawn as
+    a translucent ghost (without the base) at the forward displacement of the same
+    active joints. Leg-end distances cannot see a motion of the whole model (nor its
+    scale when every reading is an angle), so the ghost is drawn after the best
+    similarity of its leg ends onto the robot's over all poses
+    (:mod:`modular_pkm.alignment`), and the discrepancy segments run from each leg
+    end towards the aligned ghost's, ``magnify`` times their length (default: a 1-2-5
+    factor that draws the largest about 8 % of the robot's size, at most
+    ``MAX_AUTO_MAGNIFY``); the page can switch to the raw placement.
+    ``frames``: show the legs' local POE joint frames (the page can toggle them).
+    ``window``: a :class:`SceneRecorder` (default: a new one, no server).
     """
     import meshcat
 
+    from .alignment import gauge_free_residuals, scale_is_free
     from .kinematics import forward_displacement_batch, home_pose
     from .robot import configuration
 
@@ -560,13 +744,16 @@ def build_scene(robot, q=None, poses=None, compare=None, window=None, magnify=No
     other = _as_robot(compare) if compare is not None else None
     if other is not None:
         _check_same_joints(robot, other)
+    if not (np.isfinite(speed) and speed > 0):
+        raise UserError(f"speed: expected a positive number of poses per second, got {speed}")
     vis = meshcat.Visualizer(window=window if window is not None else SceneRecorder())
-    view = View(vis=vis, robot=robot, compare=other)
+    view = View(vis=vis, robot=robot, compare=other, speed=float(speed), show_frames=bool(frames))
     cols = np.flatnonzero(robot.active_mask)
 
     # --- configurations: a list of main joints (N,) and Pinocchio qs
     if poses is not None:
         M, label = _poses_array(robot, poses)
+        view.n_poses, view.poses_label = len(M), label
         J, T, ok = forward_displacement_batch(robot, M[:, cols], M)
         ok = np.asarray(ok, dtype=bool)
         for i in np.flatnonzero(~ok):
@@ -574,7 +761,7 @@ def build_scene(robot, q=None, poses=None, compare=None, window=None, magnify=No
         if other is not None:
             Jc, Tc, okc = forward_displacement_batch(other, M[:, cols], M)
             for i in np.flatnonzero(ok & ~np.asarray(okc, dtype=bool)):
-                view.skipped.append((int(i), f"unreachable for {Path(other.urdf_path).name}: "
+                view.skipped.append((int(i), f"unreachable for {_file_name(other)}: "
                                              f"{_fd_reason(other, M[i, cols], M[i])}"))
             ok = ok & np.asarray(okc, dtype=bool)
         view.skipped.sort()
@@ -608,7 +795,7 @@ def build_scene(robot, q=None, poses=None, compare=None, window=None, magnify=No
 
                 Tfit, _ = sensor_forward_displacement(other, view.joints[0])
                 qs_other = [configuration(other, view.joints[0], Tfit)]
-                view.messages.append(f"{Path(other.urdf_path).name}: forward displacement failed at this "
+                view.messages.append(f"{_file_name(other)}: forward displacement failed at this "
                                      "configuration; drawn with the same joints, platform fitted to its leg ends")
 
     # --- nodes
@@ -617,46 +804,75 @@ def build_scene(robot, q=None, poses=None, compare=None, window=None, magnify=No
         layers.append(_ModelLayer(other, COMPARE, ghost=True))
     for layer in layers:
         layer.load(vis)
+    r = layers[0].marker_radius
     if other is not None:
         for i, _ in enumerate(robot.legs, start=1):
-            _load_segment(vis[DISCREPANCY][f"leg{i}"], 0.2 * layers[0].marker_radius, DISCREPANCY_RGB)
+            rgb = LEG_RGB[(i - 1) % len(LEG_RGB)]
+            _load_segment(vis[DISCREPANCY][f"leg{i}"], 0.45 * r, rgb)
+            _load_segment(vis[DISCREPANCY_RAW][f"leg{i}"], 0.45 * r, rgb)
+        vis[DISCREPANCY_RAW].set_property("visible", False)
 
-    # --- the robot's extent over every frame (camera, discrepancy scale)
+    # --- the robot's extent over every frame (camera, discrepancy scale, frame size)
     boxes = [layers[0].extent(q_main) for q_main in qs]
     lo, hi = np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
+    size = float(np.linalg.norm(hi - lo))
+    _load_frames(vis, robot, 0.06 * size)
+    if frames:
+        vis[FRAMES].set_property("visible", True)
 
-    # --- leg-end discrepancy to the compare model: true size, or magnified to be seen
+    # --- leg-end discrepancy to the compare model: raw, and after removing the gauge motion
     if other is not None:
         ends = [(layers[0].leg_ends(a), layers[1].leg_ends(b)) for a, b in zip(qs, qs_other)]
-        view.discrepancy = np.array([np.linalg.norm(a - b, axis=1) for a, b in ends])
-        view.magnify = float(magnify) if magnify is not None else _nice_magnification(
-            0.08 * float(np.linalg.norm(hi - lo)), float(view.discrepancy.max()))
+        A = np.array([a for a, _ in ends])
+        B = np.array([b for _, b in ends])
+        view.discrepancy = np.linalg.norm(A - B, axis=2)
+        view.scale_free = scale_is_free(robot)
+        res, view.gauge = gauge_free_residuals(A.reshape(-1, 3), B.reshape(-1, 3), scale=view.scale_free)
+        view.discrepancy_gauge_free = res.reshape(A.shape[:2])
+        largest = float(view.discrepancy_gauge_free.max())
+        if magnify is not None:
+            view.magnify = float(magnify)
+        elif largest < VISIBLE_DISCREPANCY:
+            view.magnify = 1.0
+        else:
+            view.magnify = min(MAX_AUTO_MAGNIFY, _nice_magnification(0.08 * size, largest))
+        B_aligned = view.gauge.apply(B.reshape(-1, 3)).reshape(B.shape)
+        vis[COMPARE].set_transform(view.gauge.matrix)
 
     # --- transforms per frame
-    frames = []
+    keyframes = []
     for k, q_main in enumerate(qs):
         tf = layers[0].transforms(q_main)
         if other is not None:
             tf.update(layers[1].transforms(qs_other[k]))
-            a, b = ends[k]
             for i in range(len(robot.legs)):
-                tf[(DISCREPANCY, f"leg{i + 1}")] = _segment(a[i], a[i] + view.magnify * (b[i] - a[i]))
-        frames.append(tf)
+                a = A[k, i]
+                tf[(DISCREPANCY, f"leg{i + 1}")] = _segment(a, a + view.magnify * (B_aligned[k, i] - a))
+                tf[(DISCREPANCY_RAW, f"leg{i + 1}")] = _segment(a, a + view.magnify * (B[k, i] - a))
+        keyframes.append(tf)
 
-    for path, T in frames[0].items():
+    for path, T in keyframes[0].items():
         vis[path_str(path)].set_transform(T)
-    if len(frames) > 1:
+    if poses is not None and view.n_poses > 1:
+        # key times are pose numbers (0-based rows): a skipped pose leaves a gap (the previous pose
+        # is held), and a closing key at n_poses gives the last pose its full slot when looping
         anim = DiscreteAnimation()
-        for k, tf in enumerate(frames):
-            with anim.at_frame(vis, k) as frame:
+        times = view.frames + [view.n_poses]
+        for t, tf in zip(times, keyframes + keyframes[-1:]):
+            with anim.at_frame(vis, t) as frame:
                 for path, T in tf.items():
                     _animate(frame[path_str(path)], T, _is_segment(path))
-        vis.set_animation(anim, play=True, repetitions=1)
+        vis.set_animation(anim, play=True, repetitions=float("inf"))
         view.animation = anim
 
     # --- camera: on every visual over every frame
     frame_camera(vis, lo, hi)
     return view
+
+
+def _file_name(robot) -> str:
+    path = getattr(robot, "urdf_path", None)
+    return Path(path).name if path is not None else str(getattr(robot, "name", "robot"))
 
 
 def _nice_magnification(target: float, largest: float) -> float:
@@ -673,7 +889,7 @@ def path_str(path: tuple) -> str:
 
 
 def _is_segment(path: tuple) -> bool:
-    return path[0] == DISCREPANCY or path[-1].startswith("closure")
+    return path[0] in (DISCREPANCY, DISCREPANCY_RAW) or path[-1].startswith("closure")
 
 
 def _animate(frame, T, scaled: bool):
@@ -699,10 +915,10 @@ def default_html_path(robot) -> Path:
 
 
 def show(robot, q=None, poses=None, compare=None, html=None, open_browser=False, serve=False,
-         echo=print, magnify=None) -> View:
+         echo=print, magnify=None, speed: float = SPEED, frames: bool = False) -> View:
     """Show ``robot`` (a Robot or a URDF path) in meshcat; returns the :class:`View`.
 
-    * ``q``, ``poses``, ``compare``, ``magnify``: see :func:`build_scene`.
+    * ``q``, ``poses``, ``compare``, ``magnify``, ``speed``, ``frames``: see :func:`build_scene`.
     * ``html``: write the self-contained static page there (opens offline).
     * ``serve``: also start meshcat's server on localhost (``view.url``; stop it
       with ``view.close()``, keep it with ``view.wait()``).
@@ -721,24 +937,29 @@ def show(robot, q=None, poses=None, compare=None, html=None, open_browser=False,
 
         from meshcat.visualizer import ViewerWindow
 
+        root = tempfile.TemporaryDirectory(prefix="modular-pkm-serve-")
+        proc, zmq_url, web_url = _start_server(Path(root.name))
         with contextlib.redirect_stdout(io.StringIO()):    # meshcat prints the URL itself
-            live = ViewerWindow(zmq_url=None, start_server=True, server_args=[])
+            live = ViewerWindow(zmq_url=zmq_url, start_server=False, server_args=[])
+        live.server_proc, live.web_url = proc, web_url
         window = SceneRecorder(forward=live)
-    view = build_scene(robot, q=q, poses=poses, compare=compare, window=window, magnify=magnify)
+    try:
+        view = build_scene(robot, q=q, poses=poses, compare=compare, window=window, magnify=magnify,
+                           speed=speed, frames=frames)
+    except BaseException:
+        if serve:
+            proc.kill()
+            proc.wait()
+            root.cleanup()
+        raise
     if serve:
-        view.url = window.web_url
-    for msg in view.messages:
+        from .hud import hud_html
+
+        view.url, view._serve_root = window.web_url, root
+        (Path(root.name) / "index.html").write_text(_SERVED_PAGE.format(hud=hud_html(hud_data(view))),
+                                                    encoding="utf-8")
+    for msg in view.messages + view.summary():
         say(msg)
-    if view.frames:
-        shown = ", ".join(str(i + 1) for i in view.frames[:12]) + (", ..." if len(view.frames) > 12 else "")
-        n = len(view.frames)
-        say(f"animation: {n} frame{'s' if n != 1 else ''}, one per second of player time (poses {shown})"
-            + (f"; {len(view.skipped)} skipped" if view.skipped else ""))
-    if view.discrepancy is not None:
-        d = view.discrepancy
-        say(f"leg-end discrepancy to {Path(view.compare.urdf_path).name}: max {1e3 * d.max():.3f} mm, "
-            f"RMS {1e3 * np.sqrt(np.mean(d ** 2)):.3f} mm over {d.shape[0]} pose(s); "
-            f"drawn {view.magnify:g}x as purple segments from the leg ends")
     if html is not None:
         view.write_html(html)
         say(f"wrote {view.html_path}")
@@ -755,6 +976,37 @@ def show(robot, q=None, poses=None, compare=None, html=None, open_browser=False,
             say(f"no display available to open a browser: the scene is in {view.html_path}"
                 + (f" (and served at {view.url})" if view.url else "") + "; open it on a machine with one")
     return view
+
+
+def _start_server(root: Path):
+    """meshcat's server serving ``root`` (our index.html + meshcat's main.min.js): (process, zmq_url, web_url)."""
+    import atexit
+    import shutil
+    import subprocess
+
+    import meshcat
+
+    script = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
+    shutil.copyfile(script, root / "main.min.js")
+    (root / "index.html").write_text(_SERVED_PAGE.format(hud=""), encoding="utf-8")
+    proc = subprocess.Popen([sys.executable, "-u", "-m", "modular_pkm.meshcat_server", str(root)],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, start_new_session=True)
+    lines = {}
+    while len(lines) < 2:
+        line = proc.stdout.readline().decode("utf-8").strip()
+        if not line and proc.poll() is not None:
+            raise UserError(f"the meshcat server did not start (exit status {proc.returncode})")
+        key, sep, value = line.partition("=")
+        if sep and key in ("zmq_url", "web_url"):
+            lines[key] = value
+
+    def cleanup():
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+    atexit.register(cleanup)
+    return proc, lines["zmq_url"], lines["web_url"]
 
 
 def _open(target: str) -> bool:

@@ -109,9 +109,12 @@ def load_page(driver, url, n_links):
 
 
 def canvas_pixels(driver) -> np.ndarray:
+    """The canvas as drawn (the heads-up panel hidden: its colour swatches are not the scene)."""
     from PIL import Image
 
+    driver.execute_script("var h = document.getElementById('pkm-hud'); if (h) h.style.display = 'none';")
     png = driver.find_element("tag name", "canvas").screenshot_as_png
+    driver.execute_script("var h = document.getElementById('pkm-hud'); if (h) h.style.display = '';")
     return np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
 
 
@@ -215,8 +218,11 @@ def test_animation_frames_are_forward_displacement(paper_robot, poses_csv, anim_
     commands = viz.decode_static_commands(path.read_text())
     times, pos, track = animation_track(commands, "/meshcat/robot/links/platform", "position")
     _, quat, _ = animation_track(commands, "/meshcat/robot/links/platform", "quaternion")
-    assert times == list(range(6)) and track["interpolation"] == 2300      # one discrete frame per pose
-    np.testing.assert_allclose(pos, T[ok][:, :3, 3], atol=1e-12)
+    # key times are the CSV's pose numbers: the skipped pose 4 (row 3) leaves a gap, the frames after
+    # it do not shift; a closing key at 7 gives the last pose its slot when looping
+    assert times == [0, 1, 2, 4, 5, 6, 7] and track["interpolation"] == 2300
+    np.testing.assert_allclose(pos[:-1], T[ok][:, :3, 3], atol=1e-12)
+    np.testing.assert_allclose(pos[-1], pos[-2])
     for k, Tk in enumerate(T[ok]):
         x, y, z, w = quat[k]
         R = pin.Quaternion(w, x, y, z).toRotationMatrix()
@@ -224,7 +230,9 @@ def test_animation_frames_are_forward_displacement(paper_robot, poses_csv, anim_
     # the leg ends follow the solved joints
     _, ends, _ = animation_track(commands, "/meshcat/robot/markers/end2", "position")
     anchors = np.einsum("mij,j->mi", T[ok][:, :3, :3], paper_robot.anchor_points[1]) + T[ok][:, :3, 3]
-    np.testing.assert_allclose(ends, anchors, atol=1e-9)
+    np.testing.assert_allclose(ends[:-1], anchors, atol=1e-9)
+    anim = next(c for c in commands if c["type"] == "set_animation")
+    assert anim["options"]["repetitions"] == float("inf")                # loops
 
 
 def test_unreachable_pose_is_skipped_and_said(anim_view, poses_csv):
@@ -250,13 +258,40 @@ def test_compare_ghost_and_discrepancy(paper_robot, ghost_urdf, anim_view):
     np.testing.assert_allclose(view.discrepancy, expected, atol=1e-9)
     commands = viz.decode_static_commands(path.read_text())
     ghost_objects = [c for c in commands if c["type"] == "set_object" and c["path"].startswith("/meshcat/compare/links/")]
-    assert {c["path"].split("/")[4] for c in ghost_objects} == set(view.recorder.nodes("meshcat", "robot", "links"))
+    assert {c["path"].split("/")[4] for c in ghost_objects} == set(view.recorder.nodes("meshcat", "robot", "links")) - {"base"}
     assert all(c["object"]["materials"][0]["transparent"] and c["object"]["materials"][0]["opacity"] < 0.5
                for c in ghost_objects)
+    # the ghost leaves out the base and has a colour of its own
+    assert "base" not in {c["path"].split("/")[4] for c in ghost_objects}
+    part_colours = {c["object"]["materials"][0]["color"] for c in commands if c["type"] == "set_object"
+                    and c["path"].startswith("/meshcat/robot/links/")}
+    ghost_rgb = np.array(viz.GHOST_RGBA[:3])
+
+    def rgb(c):
+        return np.array([(c >> 16) & 255, (c >> 8) & 255, c & 255]) / 255
+
+    assert min(np.linalg.norm(rgb(c) - ghost_rgb) for c in part_colours) > 0.4
+    assert min(np.linalg.norm(np.array(c) - ghost_rgb) for c in viz.LEG_RGB) > 0.4
+    # segments: magnify x the discrepancy after removing the best similarity (all-revolute: scale free)
+    from modular_pkm.alignment import gauge_free_residuals
+
+    A = _leg_ends(paper_robot, view.joints).reshape(-1, 3)
+    res, g = gauge_free_residuals(A, _leg_ends(ghost, Jg).reshape(-1, 3), scale=True)
+    assert view.scale_free and g.s != 1.0
+    np.testing.assert_allclose(view.discrepancy_gauge_free, res.reshape(-1, 3), atol=1e-12)
+    assert view.discrepancy_gauge_free.max() < view.discrepancy.max()
     _, scale, _ = animation_track(commands, "/meshcat/discrepancy/leg1", "scale")
     assert view.magnify >= 1
-    np.testing.assert_allclose(scale[:, 0], view.magnify * view.discrepancy[:, 0], atol=1e-9)
-    assert any("leg-end discrepancy" in m and "mm" in m for m in messages)
+    np.testing.assert_allclose(scale[:-1, 0], view.magnify * view.discrepancy_gauge_free[:, 0], atol=1e-9)
+    _, raw, _ = animation_track(commands, "/meshcat/discrepancy_raw/leg1", "scale")
+    np.testing.assert_allclose(raw[:-1, 0], view.magnify * view.discrepancy[:, 0], atol=1e-9)
+    # the ghost is drawn aligned: its root node carries the similarity
+    root = [c for c in commands if c["type"] == "set_transform" and c["path"] == "/meshcat/compare"]
+    np.testing.assert_allclose(np.array(root[-1]["matrix"]).reshape(4, 4).T, g.matrix, atol=1e-6)
+    said = [m for m in messages if "leg-end discrepancy" in m]
+    assert len(said) == 1 and "after removing the best rigid motion and scale" in said[0] and "raw" in said[0]
+    assert f"max {1e3 * view.discrepancy_gauge_free.max():.4g} mm" in said[0]
+    assert f"max {1e3 * view.discrepancy.max():.4g} mm" in said[0]
 
 
 def test_compare_must_be_the_same_robot(paper_robot, generated):
@@ -275,7 +310,11 @@ def test_static_page_renders_in_chromium(browser, home_page, paper_urdf, tmp_pat
     h, w, _ = img.shape
     mask = robot_mask(img)
     assert mask.mean() > 0.15, f"robot covers only {mask.mean():.1%} of the view"
-    assert platform_green(img).mean() > 0.03
+    assert platform_green(img).mean() > 0.01
+    # the diagnostics are not hidden: every leg's marker colour shows (drawn on top of the parts)
+    for rgb in viz.LEG_RGB:
+        near = np.abs(img - 255 * np.array(rgb)).max(axis=2) < 60
+        assert near.mean() > 2e-4, f"leg marker colour {rgb} covers only {near.mean():.2%} of the view"
     ys, xs = np.nonzero(mask)
     # framed: the robot spans most of the view (meshcat's default camera shows it a quarter this size)
     assert (ys.max() - ys.min()) > 0.6 * h or (xs.max() - xs.min()) > 0.6 * w
@@ -287,14 +326,99 @@ def test_animation_plays_in_chromium(browser, anim_view, paper_urdf):
     path, view, _ = anim_view
     log = load_page(browser, path.as_uri(), len(visual_links_of(paper_urdf)))
     assert severe(log) == [], log
-    assert browser.execute_script("return viewer.animator.duration") == pytest.approx(len(view.frames) - 1)
+    assert browser.execute_script("return viewer.animator.duration") == pytest.approx(view.n_poses)
     matrices = browser.execute_script(
         "viewer.animator.pause(); var o = viewer.scene_tree.find(['meshcat', 'robot', 'links', 'platform']).object;"
-        "var out = []; for (var k = 0; k < arguments[0]; k++) {"
+        "var out = []; for (var k of arguments[0]) {"
         "  viewer.animator.seek(k + 0.5); o.updateMatrix(); out.push(o.matrix.elements.slice()); }"
-        "return out;", len(view.frames))
+        "return out;", view.frames)
     shown = np.array(matrices).reshape(-1, 4, 4).transpose(0, 2, 1)      # three.js: column-major
     np.testing.assert_allclose(shown, view.platform_poses, atol=1e-6)
+
+
+def hud_text(driver) -> str:
+    return driver.find_element("id", "pkm-hud").text
+
+
+def test_hud_names_files_and_follows_the_pose_number(browser, anim_view, paper_urdf, ghost_urdf, poses_csv):
+    """The panel: the model, ghost and poses files, the magnification; the pose number and its
+    error as the player moves, the skipped pose marked in its own slot; the speed control."""
+    path, view, _ = anim_view
+    log = load_page(browser, path.as_uri(), len(visual_links_of(paper_urdf)))
+    assert severe(log) == [], log
+    browser.execute_script("viewer.animator.pause()")     # software rendering of a playing scene slows every command
+    text = hud_text(browser)
+    assert str(paper_urdf) in text and str(ghost_urdf) in text and str(poses_csv[0]) in text
+    assert f"{view.magnify:g}\u00d7" in text and "7 poses" in text
+
+    def at(t):
+        browser.execute_script("viewer.animator.pause(); viewer.animator.seek(arguments[0]);"
+                               "viewer.animator.time = arguments[0];", t)
+        time.sleep(0.35)
+        return browser.find_element("id", "pkm-pose").text, browser.find_element("id", "pkm-error").text
+
+    pose, err = at(4.5)                           # row 4 = pose 5, the 4th frame shown
+    assert pose == "pose 5 of 7"
+    assert f"leg 2 {1e3 * view.discrepancy_gauge_free[3, 1]:.3f} mm" in err
+    pose, err = at(3.5)                           # pose 4 could not be solved: marked, pose 3 held
+    assert pose == "pose 4 of 7" and "skipped: unreachable" in err and "showing pose 3" in err
+    pose, _ = at(6.5)
+    assert pose == "pose 7 of 7"
+    # speed: the select drives the mixer's time scale; play/pause toggles the player
+    from selenium.webdriver.support.ui import Select
+
+    Select(browser.find_element("id", "pkm-speed")).select_by_value("5")
+    time.sleep(0.3)
+    assert browser.execute_script("return viewer.animator.mixer.timeScale") == 5
+    browser.find_element("id", "pkm-play").click()
+    assert browser.execute_script("var p = viewer.animator.playing; viewer.animator.pause(); return p") is True
+    # the gauge toggle: the ghost goes back to its raw placement, the raw segments show
+    browser.find_element("xpath", "//label[contains(., 'remove gauge motion')]/input").click()
+    shown = browser.execute_script(
+        "var f = function (p) { return viewer.scene_tree.find(p).object; };"
+        "return [f(['meshcat', 'discrepancy']).visible, f(['meshcat', 'discrepancy_raw']).visible,"
+        "        f(['meshcat', 'compare']).matrix.elements.slice()];")
+    assert shown[:2] == [False, True]
+    np.testing.assert_allclose(shown[2], np.eye(4).ravel(), atol=1e-12)
+
+
+def test_hud_shows_hostile_file_names_as_text(browser, paper_robot, paper_urdf, tmp_path):
+    """A file name is data: shown literally, never parsed as HTML or script."""
+    import shutil as sh
+
+    name = '<img src=x onerror="document.title=1"><b>"x'
+    hostile = tmp_path / f"{name}.urdf"
+    sh.copyfile(paper_urdf, hostile)
+    sh.copyfile(paper_urdf.with_suffix(".yaml"), hostile.with_suffix(".yaml"))
+    page = tmp_path / "hostile.html"
+    viz.show(hostile, html=page, echo=None)
+    log = load_page(browser, page.as_uri(), len(visual_links_of(paper_urdf)))
+    assert severe(log) == [], log
+    assert name in hud_text(browser)
+    assert browser.execute_script("return document.querySelectorAll('#pkm-hud img').length") == 0
+    assert browser.title == "MeshCat"
+
+
+def test_joint_frames_are_the_local_poe_frames(paper_robot):
+    """The triads sit at the POE joint frames, which are Pinocchio's joint placements (a second route)."""
+    import pinocchio as pin
+
+    view = viz.build_scene(paper_robot, frames=True)
+    from modular_pkm.robot import configuration
+
+    q = configuration(paper_robot, view.joints[0], view.platform_poses[0])
+    pin.forwardKinematics(paper_robot.model, paper_robot.data, q)
+    nodes = view.recorder.tree["meshcat"]["frames"]
+    import umsgpack
+
+    for i, leg in enumerate(paper_robot.legs, start=1):
+        assert len(nodes[f"leg{i}"].keys()) == leg.chain.n
+        for j, jid in enumerate(leg.joint_ids, start=1):
+            T = np.array(umsgpack.unpackb(nodes[f"leg{i}"][f"j{j}"].transform)["matrix"]).reshape(4, 4).T
+            np.testing.assert_allclose(T, paper_robot.data.oMi[jid].homogeneous, atol=1e-6)
+    hidden = viz.build_scene(paper_robot)
+    props = [umsgpack.unpackb(p) for p in hidden.recorder.tree["meshcat"]["frames"].properties]
+    assert {"property": "visible", "value": False}.items() <= props[-1].items()
 
 
 def test_served_scene_renders(browser, paper_robot, paper_urdf):
@@ -304,6 +428,8 @@ def test_served_scene_renders(browser, paper_robot, paper_urdf):
         log = load_page(browser, view.url, len(visual_links_of(paper_urdf)))
         assert severe(log) == [], log
         assert robot_mask(canvas_pixels(browser)).mean() > 0.15
+        # the served page carries the panel too
+        assert str(paper_urdf) in hud_text(browser) and "still picture" in hud_text(browser)
     finally:
         view.close()
     assert view.recorder.forward.server_proc.poll() is not None
