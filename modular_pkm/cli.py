@@ -219,6 +219,9 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
               help="JSON report to write (also when the calibration does not converge).")
 @click.option("--plot", "plot_path", default=None, type=click.Path(path_type=Path),
               help="PNG: RMS per iteration (the paper's Fig. 9) and per-pose errors before/after.")
+@click.option("--html-report", "html_report", default=None, type=click.Path(path_type=Path),
+              help="One self-contained HTML page: summary, tables, figures, identifiability, corrections, "
+                   "per-pose errors and the 3-D scene of nominal vs calibrated.")
 @click.option("--known-distance", "known", multiple=True, metavar="NAME=M",
               help="A measured anchor distance in m (a12, a23 or a31; repeatable). Pins the scale; "
                    "default: the nominal perimeter a12+a23+a31.")
@@ -226,7 +229,7 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
               help="Leave the last K poses out of the fit and predict their passive joints.")
 @click.option("--max-iter", default=30, show_default=True, type=int, help="Maximum iterations.")
 @user_errors
-def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path, plot_path, known,
+def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path, plot_path, html_report, known,
               holdout: int, max_iter: int):
     """Calibrate URDF from joint readings (MEASUREMENTS: CSV, header = joint names, rad/m).
 
@@ -246,7 +249,8 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
         raise UserError(f"--max-iter must be at least 1, got {max_iter}")
     known_distances = _parse_known(known)
     _check_outputs(inputs=[urdf, sidecar_path(urdf), measurements],
-                   outputs=[out_urdf, sidecar_path(out_urdf), report_path] + ([plot_path] if plot_path else []))
+                   outputs=[out_urdf, sidecar_path(out_urdf), report_path] + ([plot_path] if plot_path else [])
+                   + ([html_report] if html_report else []))
     robot = load_robot(urdf)
     readings = read_measurements(measurements, robot)
     with warnings.catch_warnings(record=True) as caught:
@@ -258,14 +262,20 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     rep = result.report
     result.write_report(report_path)
     if plot_path:
-        save_calibration_plot(rep, plot_path)
+        save_calibration_plot(rep, plot_path, robot=robot, readings=readings, measurements=measurements)
+    if html_report:
+        from .report_html import calibration_report_html
+        from .urdf_io import write_text_atomic
+
+        write_text_atomic(html_report, calibration_report_html(result, robot, readings, measurements=measurements,
+                                                               calibrated_label=out_urdf))
     click.echo(calibration_summary(rep))
     if not result.converged:
         click.echo(f"not converged ({rep['reason']}): wrote {report_path} only, no URDF", err=True)
         sys.exit(1)
     result.write(out_urdf)
     click.echo(f"wrote {out_urdf} (+ {sidecar_path(out_urdf).name}), {report_path}"
-               + (f", {plot_path}" if plot_path else ""))
+               + (f", {plot_path}" if plot_path else "") + (f", {html_report}" if html_report else ""))
 
 
 @main.command()

@@ -506,6 +506,7 @@ class View:
     poses_label: str = None
     speed: float = SPEED
     show_frames: bool = False
+    compare_label: str = None
     _serve_root: object = None
 
     def __repr__(self) -> str:
@@ -594,7 +595,8 @@ def discrepancy_sentence(view) -> str:
     what = "rigid motion and scale" if view.scale_free else "rigid motion"
     drawn = (f"drawn {view.magnify:g}x from the leg ends" if g.max() >= VISIBLE_DISCREPANCY or view.magnify != 1
              else "below 1 µm: nothing to magnify")
-    return (f"leg-end discrepancy to {_file_name(view.compare)} after removing the best {what} (the gauge "
+    ghost = Path(view.compare_label).name if view.compare_label else _file_name(view.compare)
+    return (f"leg-end discrepancy to {ghost} after removing the best {what} (the gauge "
             f"the joint readings cannot see): max {_mm(g.max())}, RMS {_mm(np.sqrt(np.mean(g ** 2)))}; "
             f"raw, as each model places its base: max {_mm(d.max())}, RMS {_mm(np.sqrt(np.mean(d ** 2)))}, "
             f"over {d.shape[0]} pose(s); {drawn}")
@@ -640,7 +642,7 @@ def hud_data(view) -> dict:
     model = getattr(view.robot, "urdf_path", None)
     return {
         "model": str(model) if model is not None else view.robot.name,
-        "ghost": (str(getattr(view.compare, "urdf_path", None) or view.compare.name)
+        "ghost": (str(view.compare_label or getattr(view.compare, "urdf_path", None) or view.compare.name)
                   if view.compare is not None else None),
         "poses": view.poses_label,
         "n_poses": int(view.n_poses),
@@ -713,7 +715,7 @@ def _fd_reason(robot, active, guess) -> str:
 
 
 def build_scene(robot, q=None, poses=None, compare=None, window=None, magnify=None, speed: float = SPEED,
-                frames: bool = False) -> View:
+                frames: bool = False, play: bool = True) -> View:
     """Build the meshcat scene of ``robot`` (a Robot or a URDF path) into a :class:`View`.
 
     ``q``: Pinocchio configuration (nq,) or leg joints (N,) for a still picture
@@ -732,6 +734,7 @@ def build_scene(robot, q=None, poses=None, compare=None, window=None, magnify=No
     factor that draws the largest about 8 % of the robot's size, at most
     ``MAX_AUTO_MAGNIFY``); the page can switch to the raw placement.
     ``frames``: show the legs' local POE joint frames (the page can toggle them).
+    ``play``: start playing when the page opens (else at pose 1, paused).
     ``window``: a :class:`SceneRecorder` (default: a new one, no server).
     """
     import meshcat
@@ -862,7 +865,7 @@ def build_scene(robot, q=None, poses=None, compare=None, window=None, magnify=No
             with anim.at_frame(vis, t) as frame:
                 for path, T in tf.items():
                     _animate(frame[path_str(path)], T, _is_segment(path))
-        vis.set_animation(anim, play=True, repetitions=float("inf"))
+        vis.set_animation(anim, play=bool(play), repetitions=float("inf"))
         view.animation = anim
 
     # --- camera: on every visual over every frame
