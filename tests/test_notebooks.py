@@ -18,11 +18,17 @@ NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 EXPECTED = {
     "01_assemble_and_view": ["my_robot.yaml", "my_robot/robot.urdf", "my_robot.html", "my_robot_poses.html"],
     "02_paper_calibration": ["measurements.csv", "calibration.png", "calibrated/robot.urdf",
-                             "actual/robot.urdf", "nominal_vs_calibrated.html"],
+                             "actual/robot.urdf", "nominal_vs_calibrated.html", "calibration_report.html"],
     "03_design_new_leg": ["rrrs_elbow.yaml", "rrrs_elbow/robot.urdf", "rrrs_elbow.html", "rrrs_elbow_poses.html",
                           "picked_prr.yaml", "picked_prr/robot.urdf", "picked_prr_calibrated.urdf",
                           "picked_prr.html"],
 }
+
+#: notebooks that must show figures inline (image/png outputs: the calibration figure)
+FIGURES = {"01_assemble_and_view": 0, "02_paper_calibration": 1, "03_design_new_leg": 1}
+
+#: what earlier texts described and the viewer does not draw (the look changed; the texts must follow)
+STALE_WORDS = ["purple", "orange ghost", "red balls", "green balls", "Open Controls"]
 
 
 def test_every_notebook_is_tested():
@@ -48,3 +54,23 @@ def test_notebook_runs(name, tmp_path, monkeypatch):
     # the views displayed inline: a meshcat page in an iframe
     html = [o for c in code for o in c.outputs if "text/html" in o.get("data", {})]
     assert any("MeshCat.Viewer" in o["data"]["text/html"] for o in html)
+    # the figures displayed inline: decodable PNGs of a real size, not "<Figure size ...>" text
+    import base64
+    import io
+
+    from PIL import Image
+
+    pngs = [o["data"]["image/png"] for c in code for o in c.outputs if "image/png" in o.get("data", {})]
+    assert len(pngs) >= FIGURES[name], f"{name}: {len(pngs)} inline images"
+    for png in pngs:
+        w, h = Image.open(io.BytesIO(base64.b64decode(png))).size
+        assert w > 400 and h > 300
+    assert not [o for c in code for o in c.outputs
+                if "<Figure size" in o.get("data", {}).get("text/plain", "") and "image/png" not in o.get("data", {})]
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_notebook_texts_describe_what_is_drawn(name):
+    nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
+    text = " ".join(c.source for c in nb.cells if c.cell_type == "markdown")
+    assert [w for w in STALE_WORDS if w.lower() in text.lower()] == []

@@ -3,13 +3,11 @@ from __future__ import annotations
 
 import re
 import time
-import warnings
 
 import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from modular_pkm.calibration import calibrate
 from modular_pkm.cli import main
 from modular_pkm.measurements import write_measurements
 from modular_pkm.report_html import calibration_report_html
@@ -50,13 +48,14 @@ def test_page_has_every_section_and_the_reports_numbers(cli_report):
     assert not re.search(r'(src|href)="(https?:)?//', text)
 
 
-def test_untrusted_names_are_escaped(paper_robot):
-    M, _ = simulate(paper_robot, 20, seed=1, errors="table1")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        result = calibrate(paper_robot, M)
+def test_untrusted_names_are_escaped(paper_robot, cli_report):
+    from modular_pkm.measurements import read_measurements
+
+    _, rep, _, tmp = cli_report
+    M = read_measurements(tmp / "meas.csv", paper_robot)
     evil = '<script>alert("x")</script>&.csv'
-    html = calibration_report_html(result, paper_robot, M, measurements=evil, scene=False)
+    rep = dict(rep, robot=f"/tmp/{evil}.urdf", corrections=[dict(c, leg=evil) for c in rep["corrections"]])
+    html = calibration_report_html(rep, paper_robot, M, measurements=evil, scene=False)
     assert evil not in html and "&lt;script&gt;alert(&quot;x&quot;)&lt;/script&gt;&amp;.csv" in html
     assert html.count("<script") == 0                          # the page without the scene has no script at all
 
