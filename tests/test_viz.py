@@ -275,8 +275,8 @@ def test_compare_ghost_and_discrepancy(paper_robot, ghost_urdf, anim_view):
     # segments: magnify x the discrepancy after removing the best similarity (all-revolute: scale free)
     from modular_pkm.alignment import gauge_free_residuals
 
-    A = _leg_ends(paper_robot, view.joints).reshape(-1, 3)
-    res, g = gauge_free_residuals(A, _leg_ends(ghost, Jg).reshape(-1, 3), scale=True)
+    A = leg_ends(paper_robot, view.joints).reshape(-1, 3)
+    res, g = gauge_free_residuals(A, leg_ends(ghost, Jg).reshape(-1, 3), scale=True)
     assert view.scale_free and g.s != 1.0
     np.testing.assert_allclose(view.discrepancy_gauge_free, res.reshape(-1, 3), atol=1e-12)
     assert view.discrepancy_gauge_free.max() < view.discrepancy.max()
