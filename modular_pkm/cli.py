@@ -140,7 +140,7 @@ def demo(out_dir: Path):
               help="Serve until Ctrl-C (default: when run from a terminal; otherwise write a page and exit).")
 @click.option("--magnify", type=click.FloatRange(min=0, min_open=True), default=None, metavar="K",
               help="Draw the leg-end discrepancy segments K times their length (default: a 1-2-5 factor "
-                   "that makes the largest about 8 % of the robot's size).")
+                   "that makes the largest about 15 % of the robot's size).")
 @click.option("--speed", type=click.FloatRange(min=0, min_open=True), default=2.0, show_default=True,
               help="Playback speed of --poses in poses per second (the page has a speed control too).")
 @click.option("--frames", is_flag=True, help="Show the legs' local POE joint frames (a toggle in the page).")

@@ -63,6 +63,9 @@ _TEMPLATE = r"""
   #pkm-hud label { margin-right: 10px; white-space: nowrap; }
   #pkm-controls, #pkm-toggles, #pkm-legend { margin-top: 4px; }
   #pkm-note { margin-top: 4px; color: #c9c9c9; }
+  #pkm-title { cursor: pointer; }
+  #pkm-hud.collapsed #pkm-files, #pkm-hud.collapsed #pkm-toggles, #pkm-hud.collapsed #pkm-legend,
+  #pkm-hud.collapsed #pkm-note { display: none; }
 </style>
 <script type="application/json" id="pkm-hud-data">@DATA@</script>
 <script>
@@ -88,7 +91,11 @@ _TEMPLATE = r"""
     return (Math.abs(mm) < 0.1) ? (1000 * mm).toFixed(2) + " \u00b5m" : mm.toFixed(3) + " mm";
   }
 
-  document.getElementById("pkm-title").textContent = "model: " + D.model;
+  var hud = document.getElementById("pkm-hud"), title = document.getElementById("pkm-title");
+  title.textContent = "model: " + D.model;
+  title.title = "click to show or hide the details";
+  title.addEventListener("click", function () { hud.classList.toggle("collapsed"); });
+  if (window.innerHeight < 500) hud.classList.add("collapsed");     // a small inline view (a notebook: 480 px)
   var files = document.getElementById("pkm-files");
   if (D.ghost) files.appendChild(el("div", "ghost: " + D.ghost));
   if (D.poses) files.appendChild(el("div", "poses: " + D.poses + " (" + D.n_poses + " poses)"));

@@ -64,6 +64,10 @@ LEG_RGB = ((1.0, 0.82, 0.0), (0.92, 0.18, 0.92), (0.55, 1.0, 0.25))
 PLATFORM_OPACITY = 0.3
 #: poses per second of playback (the player's time is the pose number; the page's speed control changes it)
 SPEED = 2.0
+#: the anchor marker's radius, in leg-end marker radii
+ANCHOR_MARKER = 1.5
+#: the automatic magnification draws the largest discrepancy this fraction of the robot's size long
+DRAWN_DISCREPANCY = 0.15
 #: the largest automatic magnification of discrepancy segments (beyond it, noise is drawn)
 MAX_AUTO_MAGNIFY = 1000.0
 #: the smallest gauge-free discrepancy worth magnifying (m)
@@ -369,7 +373,7 @@ class _ModelLayer:
                 continue
             m[f"end{i}"].set_object(mg.Sphere(r), mg.MeshPhongMaterial(
                 color=_rgb_int(rgb), opacity=0.95, depthTest=False))
-            m[f"anchor{i}"].set_object(mg.Sphere(1.7 * r), mg.MeshBasicMaterial(
+            m[f"anchor{i}"].set_object(mg.Sphere(ANCHOR_MARKER * r), mg.MeshBasicMaterial(
                 color=_rgb_int(rgb), opacity=0.9, wireframe=True, depthTest=False))
             _load_segment(m[f"closure{i}"], 0.25 * r, rgb)
 
@@ -731,7 +735,7 @@ def build_scene(robot, q=None, poses=None, compare=None, window=None, magnify=No
     similarity of its leg ends onto the robot's over all poses
     (:mod:`modular_pkm.alignment`), and the discrepancy segments run from each leg
     end towards the aligned ghost's, ``magnify`` times their length (default: a 1-2-5
-    factor that draws the largest about 8 % of the robot's size, at most
+    factor that draws the largest about 15 % of the robot's size and well out of the markers, at most
     ``MAX_AUTO_MAGNIFY``); the page can switch to the raw placement.
     ``frames``: show the legs' local POE joint frames (the page can toggle them).
     ``play``: start playing when the page opens (else at pose 1, paused).
@@ -838,7 +842,8 @@ def build_scene(robot, q=None, poses=None, compare=None, window=None, magnify=No
         elif largest < VISIBLE_DISCREPANCY:
             view.magnify = 1.0
         else:
-            view.magnify = min(MAX_AUTO_MAGNIFY, _nice_magnification(0.08 * size, largest))
+            target = max(DRAWN_DISCREPANCY * size, 4 * ANCHOR_MARKER * r)    # bars must leave the markers
+            view.magnify = min(MAX_AUTO_MAGNIFY, _nice_magnification(target, largest))
         B_aligned = view.gauge.apply(B.reshape(-1, 3)).reshape(B.shape)
         vis[COMPARE].set_transform(view.gauge.matrix)
 

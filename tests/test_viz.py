@@ -382,6 +382,22 @@ def test_hud_names_files_and_follows_the_pose_number(browser, anim_view, paper_u
     np.testing.assert_allclose(shown[2], np.eye(4).ravel(), atol=1e-12)
 
 
+def test_discrepancy_bars_show_outside_the_markers(browser, anim_view, paper_urdf):
+    """Hiding the bars changes the picture: they are drawn long enough to leave the markers."""
+    path, view, _ = anim_view
+    load_page(browser, path.as_uri(), len(visual_links_of(paper_urdf)))
+    browser.execute_script("viewer.animator.pause(); viewer.animator.seek(0.5);")
+
+    def shot(visible):
+        browser.execute_script("viewer.scene_tree.find(['meshcat', 'discrepancy']).object.visible = arguments[0];"
+                               "viewer.set_dirty();", visible)
+        time.sleep(0.4)
+        return canvas_pixels(browser)
+
+    changed = np.abs(shot(True) - shot(False)).sum(axis=2) > 60
+    assert changed.sum() > 300, f"the discrepancy bars cover only {changed.sum()} pixels"
+
+
 def test_hud_shows_hostile_file_names_as_text(browser, paper_robot, paper_urdf, tmp_path):
     """A file name is data: shown literally, never parsed as HTML or script."""
     import shutil as sh
@@ -451,10 +467,17 @@ def test_cli_writes_page(paper_urdf, tmp_path):
 
 def test_cli_poses_and_compare(paper_urdf, poses_csv, ghost_urdf, tmp_path):
     out = tmp_path / "anim.html"
-    result = run(paper_urdf, "--poses", poses_csv[0], "--compare", ghost_urdf, "--html", out)
+    result = run(paper_urdf, "--poses", poses_csv[0], "--compare", ghost_urdf, "--html", out,
+                 "--magnify", "50", "--speed", "0.5", "--frames")
     assert result.exit_code == 0, result.output
     assert "skipped pose 4" in result.output and "leg-end discrepancy" in result.output
-    assert out.exists()
+    assert "drawn 50x" in result.output and "looping at 0.5 poses/s" in result.output
+    said = [ln for ln in result.output.splitlines() if "leg-end discrepancy" in ln]
+    assert len(said) == 1 and "after removing the best rigid motion and scale" in said[0] and "raw" in said[0]
+    page = out.read_text()
+    assert '"magnify": 50.0' in page and '"speed": 0.5' in page and '"frames": true' in page
+    bad = run(paper_urdf, "--html", tmp_path / "y.html", "--magnify", "0")
+    assert bad.exit_code == 2 and "--magnify" in bad.output and not (tmp_path / "y.html").exists()
 
 
 def test_cli_without_terminal_writes_page_instead_of_serving(paper_urdf, tmp_path, monkeypatch):
