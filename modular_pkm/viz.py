@@ -12,20 +12,31 @@ Scene layout (meshcat paths under ``/meshcat``)::
     robot/links/<link>            one node per URDF link with visual geometry; its
                                   transform is the link frame in the base frame B
     robot/links/<link>/<visual>   the link's visual (box, cylinder, sphere) with the
-                                  URDF colour and its <visual><origin>
-    robot/markers/end<i>          the spherical joint centre of leg i (its leg end)
-    robot/markers/anchor<i>       platform anchor i (the loop's other side)
+                                  URDF colour and its <visual><origin>; the platform translucent
+    robot/markers/end<i>          the spherical joint centre of leg i (its leg end), leg colour
+    robot/markers/anchor<i>       platform anchor i (the loop's other side), a wire sphere
     robot/markers/closure<i>      a segment leg end -> anchor (zero length when closed)
-    compare/...                   the same for a second model, translucent (``compare=``)
-    discrepancy/leg<i>            segment from leg end i to the compare model's leg end i
+    frames/leg<i>/j<k>            the local POE joint frames (hidden unless ``frames=True``)
+    compare/...                   a second model (``compare=``): a translucent cyan ghost without
+                                  the base; the node ``compare`` carries the gauge similarity
+    discrepancy/leg<i>            segment from leg end i towards the aligned ghost's, magnified
+    discrepancy_raw/leg<i>        the same towards the ghost as placed (hidden; the panel switches)
+
+Leg-end and anchor markers and the segments are drawn on top of the parts (no depth
+test), so the translucent platform and the legs never hide them. The page carries a
+heads-up panel (:mod:`modular_pkm.hud`) naming the files, the colours and the
+magnification, with the current pose number and its discrepancy, play/pause, speed
+and looping; the served page too (meshcat's server pointed at a folder holding our
+``index.html``, :mod:`modular_pkm.meshcat_server`).
 
 The geometry comes from Pinocchio (``pinocchio.buildGeomFromUrdf``, which keeps the
 URDF ``<material>`` colours) and every placement from Pinocchio's forward kinematics
 of the configuration; this module does no kinematics of its own. Poses
-(``poses=``: a measurement CSV or an (m,N) array of joint readings) are shown as an
-animation (one frame per pose, a player and slider in the page) of the forward
-displacement: the active joints as read, the measured passive joints as the guess.
-A pose whose forward displacement fails is skipped and named in the messages.
+(``poses=``: a measurement CSV or an (m,N) array of joint readings) are shown as a
+looping animation whose time is the pose number (a player and slider in the page) of
+the forward displacement: the active joints as read, the measured passive joints as
+the guess. A pose whose forward displacement fails is skipped, named in the
+messages and marked in the page; the frames after it keep their pose numbers.
 
 The camera starts framed on the robot (meshcat's default camera sits 3 m away
 from the origin, which shows a one-metre robot as a speck).
