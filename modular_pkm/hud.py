@@ -49,7 +49,7 @@ _TEMPLATE = r"""
   <div id="pkm-note"></div>
 </div>
 <style>
-  #pkm-hud { position: fixed; left: 6px; top: 6px; max-width: 340px; z-index: 10;
+  #pkm-hud { position: fixed; left: 6px; top: 6px; max-width: 290px; z-index: 10;
              background: rgba(20, 22, 28, 0.78); color: #f2f2f2; border-radius: 6px;
              font: 11px/1.4 system-ui, sans-serif; padding: 6px 8px; }
   #pkm-hud b { font-weight: 600; }
