@@ -90,3 +90,14 @@ def test_report_renders_in_chromium(browser, cli_report, paper_urdf, tmp_path): 
     finally:
         browser.switch_to.default_content()
     assert severe(browser.get_log("browser")) == []
+
+
+def test_not_converged_still_writes_the_page_without_a_scene(cli_report, paper_urdf):
+    _, _, _, tmp = cli_report
+    page = tmp / "short.html"
+    result = CliRunner().invoke(main, ["calibrate", str(paper_urdf), str(tmp / "meas.csv"), "-o", str(tmp / "x.urdf"),
+                                       "--report", str(tmp / "x.json"), "--max-iter", "1", "--html-report", str(page)])
+    assert result.exit_code == 1, result.output
+    text = page.read_text()
+    assert "No 3-D scene: the calibration did not converge." in text and "<iframe" not in text
+    assert "False (" in text and not (tmp / "x.urdf").exists()
