@@ -1008,7 +1008,10 @@ def _start_server(root: Path):
     script = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
     shutil.copyfile(script, root / "main.min.js")
     (root / "index.html").write_text(_SERVED_PAGE.format(hud=""), encoding="utf-8")
-    proc = subprocess.Popen([sys.executable, "-u", "-m", "modular_pkm.meshcat_server", str(root)],
+    env = dict(os.environ)           # the child imports this package however this process found it
+    here = str(Path(__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    proc = subprocess.Popen([sys.executable, "-u", "-m", "modular_pkm.meshcat_server", str(root)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, start_new_session=True)
     lines = {}
     while len(lines) < 2:
