@@ -218,7 +218,8 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
 @click.option("--report", "report_path", required=True, type=click.Path(path_type=Path),
               help="JSON report to write (also when the calibration does not converge).")
 @click.option("--plot", "plot_path", default=None, type=click.Path(path_type=Path),
-              help="PNG: RMS per iteration (the paper's Fig. 9) and per-pose errors before/after.")
+              help="PNG: RMS per iteration (the paper's Fig. 9), per-pose errors before/after, the singular "
+                   "values with the rank cut-off and a leg-end error map.")
 @click.option("--html-report", "html_report", default=None, type=click.Path(path_type=Path),
               help="One self-contained HTML page: summary, tables, figures, identifiability, corrections, "
                    "per-pose errors and the 3-D scene of nominal vs calibrated.")
