@@ -106,6 +106,10 @@ class Chain:
     fixed_before: Optional[np.ndarray] = None
     tip_joint: Optional[str] = None
     tip_fixed_before: Optional[np.ndarray] = None
+    #: per joint: True for a revolute joint, precomputed so no code compares type strings
+    revolute: np.ndarray = field(init=False, repr=False)
+    #: per joint: True for a prismatic joint (``~revolute``)
+    prismatic: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
         names = tuple(self.joint_names)
@@ -126,6 +130,12 @@ class Chain:
         set_(self, "tip", _frozen_array(self.tip, (4, 4), "tip"))
         set_(self, "fixed_before", _frozen_array(fb, (n, 4, 4), "fixed_before"))
         set_(self, "tip_fixed_before", _frozen_array(tfb, (4, 4), "tip_fixed_before"))
+        rev = np.array([t == "revolute" for t in types], dtype=bool)
+        rev.setflags(write=False)
+        pri = ~rev
+        pri.setflags(write=False)
+        set_(self, "revolute", rev)
+        set_(self, "prismatic", pri)
 
     @property
     def n(self) -> int:
@@ -154,9 +164,15 @@ def replace_chain(chain: Chain, frames=None, tip=None, **changes) -> Chain:
 
 
 def skew(w) -> np.ndarray:
-    """The 3x3 skew-symmetric matrix ``w^`` with ``w^ x = w x x`` (eq. 4)."""
+    """The 3x3 skew-symmetric matrix ``w^`` with ``w^ x = w x x`` (eq. 4).
+
+    Works on a stack of vectors too: (..., 3) -> (..., 3, 3)."""
     w = np.asarray(w, dtype=float)
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    out = np.zeros(w.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -w[..., 2], w[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = w[..., 2], -w[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -w[..., 1], w[..., 0]
+    return out
 
 
 def twist_hat(s) -> np.ndarray:
@@ -280,12 +296,13 @@ def chain_frames_batch(chain: Chain, Q, exps: Optional[np.ndarray] = None) -> np
     return out
 
 
-def chain_points(chain: Chain, Q) -> np.ndarray:
-    """Tip positions ``p`` (eq. 8) for a batch of configurations.
+def chain_points(chain: Chain, Q, exps: Optional[np.ndarray] = None) -> np.ndarray:
+    """Tip positions ``p`` (eq. 8) for a batch of configurations: the one leg-end function.
 
     ``Q`` has shape (m, n); the result (m, 3).  Vectorised over poses: the
     homogeneous point ``[p'; 1]`` is pushed from the tip to the base,
-    ``x <- T_{j-1,j}(0) exp(s_j^ q_j) x`` for ``j = n..1``.
+    ``x <- T_{j-1,j}(0) exp(s_j^ q_j) x`` for ``j = n..1``.  ``exps`` from
+    :func:`chain_joint_exps` saves recomputing the joint motions.
     """
     Q = np.asarray(Q, dtype=float)
     if Q.ndim == 1:
@@ -295,7 +312,7 @@ def chain_points(chain: Chain, Q) -> np.ndarray:
     m = Q.shape[0]
     x = np.broadcast_to(chain.tip[:, 3], (m, 4)).copy()
     for j in range(chain.n - 1, -1, -1):
-        E = twist_exp_batch(chain.twists[j], Q[:, j])
+        E = twist_exp_batch(chain.twists[j], Q[:, j]) if exps is None else exps[j]
         x = np.einsum("mij,mj->mi", E, x)
         x = x @ chain.frames[j].T
     return x[:, :3]
@@ -424,7 +441,8 @@ def chain_from_urdf(urdf, tip: str, root: Optional[str] = None, *, source=None) 
             continue
         if jtype not in ("revolute", "continuous", "prismatic"):
             raise file_error(
-                label, f"joint {name!r} of type {jtype!r} in the chain {root!r}->{tip!r} (only revolute, continuous, prismatic, fixed)"
+                label, f"joint {name!r} of type {jtype!r} in the chain {root!r}->{tip!r} "
+                "(only revolute, continuous, prismatic, fixed)"
             )
         if el.find("mimic") is not None:
             raise file_error(label, f"joint {name!r} in the chain {root!r}->{tip!r} is a mimic joint")
@@ -439,7 +457,7 @@ def chain_from_urdf(urdf, tip: str, root: Optional[str] = None, *, source=None) 
     if not names:
         raise file_error(label, f"no moving joint between root {root!r} and tip {tip!r}")
     return Chain(
-        root=root,
+        root=str(root),
         tip_link=tip,
         joint_names=tuple(names),
         joint_types=tuple(types),
@@ -464,7 +482,8 @@ def chain_joint_origins(chain: Chain, atol: float = 1e-12) -> dict:
     identity (by more than ``atol``) but ``tip_joint`` is None (the tip link is
     a moving joint's child: no fixed joint can carry the tip pose).
     """
-    out = {name: inv_se3(chain.fixed_before[j]) @ chain.frames[j] for j, name in enumerate(chain.joint_names)}
+    fixed_before = chain.fixed_before if chain.fixed_before is not None else np.broadcast_to(_EYE4, (chain.n, 4, 4))
+    out = {name: inv_se3(fixed_before[j]) @ chain.frames[j] for j, name in enumerate(chain.joint_names)}
     if chain.tip_joint is not None:
         out[chain.tip_joint] = inv_se3(chain.tip_fixed_before) @ chain.tip
     elif not np.allclose(chain.tip, np.eye(4), rtol=0.0, atol=atol):

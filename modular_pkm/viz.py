@@ -52,6 +52,7 @@ import time
 import webbrowser
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Optional
 
 import numpy as np
 import pinocchio as pin
@@ -265,7 +266,9 @@ def visual_links(robot) -> dict[str, list[Visual]]:
     """
     import meshcat.geometry as mg
 
-    gm = pin.buildGeomFromUrdf(robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL)
+    text = getattr(robot, "urdf_text", None)           # a robot derived in memory has no file of its own
+    gm = (pin.buildGeomFromUrdfString(robot.model, text, pin.GeometryType.VISUAL) if text is not None
+          else pin.buildGeomFromUrdf(robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL))
     quarter = np.eye(4)
     quarter[:3, :3] = pin.utils.rotate("x", np.pi / 2)
     out: dict[str, list[Visual]] = {}
@@ -500,29 +503,29 @@ class View:
     In a notebook a View displays itself inline (the static page in an iframe).
     """
 
-    vis: object
-    robot: object
-    compare: object = None
+    vis: Any
+    robot: Any
+    compare: Any = None
     frames: list = field(default_factory=list)
     skipped: list = field(default_factory=list)
-    platform_poses: np.ndarray = None
-    joints: np.ndarray = None
-    discrepancy: np.ndarray = None
-    discrepancy_gauge_free: np.ndarray = None
-    gauge: object = None
-    scale_free: bool = None
-    magnify: float = None
+    platform_poses: Optional[np.ndarray] = None
+    joints: Optional[np.ndarray] = None
+    discrepancy: Optional[np.ndarray] = None
+    discrepancy_gauge_free: Optional[np.ndarray] = None
+    gauge: Any = None
+    scale_free: Optional[bool] = None
+    magnify: Optional[float] = None
     animation: object = None
     messages: list = field(default_factory=list)
-    html_path: Path = None
-    url: str = None
+    html_path: Optional[Path] = None
+    url: Optional[str] = None
     height: int = 480
     n_poses: int = 1
-    poses_label: str = None
+    poses_label: Optional[str] = None
     speed: float = SPEED
     show_frames: bool = False
-    compare_label: str = None
-    _serve_root: object = None
+    compare_label: Optional[str] = None
+    _serve_root: Any = None
 
     def __repr__(self) -> str:
         parts = [f"{len(self.frames)} frames, {len(self.skipped)} skipped" if self.frames else "still"]
@@ -766,6 +769,9 @@ def build_scene(robot, q=None, poses=None, compare=None, window=None, magnify=No
         raise UserError(f"speed: expected a positive number of poses per second, got {speed}")
     vis = meshcat.Visualizer(window=window if window is not None else SceneRecorder())
     view = View(vis=vis, robot=robot, compare=other, speed=float(speed), show_frames=bool(frames))
+    if other is not None and other is not robot and _file_name(other) == _file_name(robot) \
+            and getattr(other, "urdf_path", None) == getattr(robot, "urdf_path", None):
+        view.compare_label = f"{other.urdf_path} (a model derived in memory)"   # e.g. CalibrationResult.robot
     cols = np.flatnonzero(robot.active_mask)
 
     # --- configurations: a list of main joints (N,) and Pinocchio qs
@@ -774,11 +780,11 @@ def build_scene(robot, q=None, poses=None, compare=None, window=None, magnify=No
         view.n_poses, view.poses_label = len(M), label
         J, T, ok = forward_displacement_batch(robot, M[:, cols], M)
         ok = np.asarray(ok, dtype=bool)
-        for i in np.flatnonzero(~ok):
+        for i in np.flatnonzero(~ok).tolist():
             view.skipped.append((int(i), f"unreachable: {_fd_reason(robot, M[i, cols], M[i])}"))
         if other is not None:
             Jc, Tc, okc = forward_displacement_batch(other, M[:, cols], M)
-            for i in np.flatnonzero(ok & ~np.asarray(okc, dtype=bool)):
+            for i in np.flatnonzero(ok & ~np.asarray(okc, dtype=bool)).tolist():
                 view.skipped.append((int(i), f"unreachable for {_file_name(other)}: "
                                              f"{_fd_reason(other, M[i, cols], M[i])}"))
             ok = ok & np.asarray(okc, dtype=bool)
@@ -791,7 +797,7 @@ def build_scene(robot, q=None, poses=None, compare=None, window=None, magnify=No
                             f"(forward displacement failed for every one); nothing to show")
         view.joints, view.platform_poses = J[ok], T[ok]
         qs = [configuration(robot, j, t) for j, t in zip(view.joints, view.platform_poses)]
-        qs_other = [configuration(other, j, t) for j, t in zip(Jc[ok], Tc[ok])] if other is not None else None
+        qs_other: list = [configuration(other, j, t) for j, t in zip(Jc[ok], Tc[ok])] if other is not None else []
     else:
         if q is None:
             T0, J0 = home_pose(robot)
@@ -803,7 +809,7 @@ def build_scene(robot, q=None, poses=None, compare=None, window=None, magnify=No
         view.joints = np.array([q0[np.concatenate([leg.idx_q for leg in robot.legs])]])
         view.platform_poses = np.array([platform_pose(robot, q0)])
         qs = [q0]
-        qs_other = None
+        qs_other = []
         if other is not None:
             Jc, Tc, okc = forward_displacement_batch(other, view.joints[:, cols], view.joints)
             if bool(okc[0]):
@@ -988,6 +994,7 @@ def show(robot, q=None, poses=None, compare=None, html=None, open_browser=False,
             if view.html_path is None:
                 view.write_html(default_html_path(view.robot))
                 say(f"wrote {view.html_path}")
+            assert view.html_path is not None   # write_html sets it
             target = view.html_path.resolve().as_uri()
         if not _has_display() or not _open(target):
             if view.html_path is None:
