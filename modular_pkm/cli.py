@@ -267,7 +267,8 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     rep = result.report
     result.write_report(report_path)
     if plot_path:
-        save_calibration_plot(rep, plot_path, robot=robot, readings=readings, measurements=measurements)
+        save_calibration_plot(rep, plot_path, robot=robot, readings=readings, measurements=measurements,
+                              calibrated=result.robot if result.converged else None)
     if html_report:
         from .report_html import calibration_report_html
         from .urdf_io import write_text_atomic

@@ -23,7 +23,7 @@ from matplotlib.figure import Figure
 
 __all__ = ["PngFigure", "plot_rms_history", "plot_pose_errors", "plot_singular_values",
            "plot_leg_end_error_map", "plot_parameter_errors", "calibration_figure", "calibration_figures",
-           "save_calibration_plot", "png_bytes", "true_corrections"]
+           "save_calibration_plot", "png_bytes", "true_corrections", "leg_end_errors", "leg_end_positions"]
 
 #: per-pose bars up to this many poses; a histogram beyond (bars turn into a moiré)
 BARS_UP_TO = 60
@@ -136,15 +136,34 @@ def leg_end_positions(robot, readings) -> np.ndarray:
     return np.stack([chain_points(leg.chain, M[:, sl]) for leg, sl in zip(robot.legs, robot.joint_slices)], axis=1)
 
 
+def leg_end_errors(positions, distances_m: dict) -> np.ndarray:
+    """Per pose and leg end (m, k): the RMS of the distance errors ``|p_i - p_j| - a_ij`` (eq. 31's
+    terms) of the pairs leg end i is in. ``distances_m``: {'a12': m, 'a23': m, ...} (1-based legs)."""
+    P = np.asarray(positions, dtype=float)
+    sq, count = np.zeros(P.shape[:2]), np.zeros(P.shape[1])
+    for name, a in distances_m.items():
+        i, j = int(name[1]) - 1, int(name[2]) - 1
+        e = np.linalg.norm(P[:, i] - P[:, j], axis=1) - float(a)
+        sq[:, i] += e ** 2
+        sq[:, j] += e ** 2
+        count[[i, j]] += 1
+    return np.sqrt(sq / np.maximum(count, 1))
+
+
 def plot_leg_end_error_map(ax, positions, errors_m, title: str, norm=None):
-    """Where the errors are: each pose's leg ends (x, y; m) coloured by that pose's error (µm, log)."""
+    """Where the errors are: each pose's leg ends (x, y; m) coloured by their error (µm, log).
+
+    ``errors_m``: (m, k) per leg end (:func:`leg_end_errors`), or (m,) one per pose.
+    """
     P = np.asarray(positions, dtype=float)
     e = np.maximum(np.asarray(errors_m, dtype=float) * 1e6, _TINY)
+    if e.ndim == 1:
+        e = np.repeat(e[:, None], P.shape[1], axis=1)
     norm = norm or LogNorm(vmin=e.min(), vmax=max(e.max(), e.min() * 1.0001))
     markers = "o^s"
     sc = None
     for i in range(P.shape[1]):
-        sc = ax.scatter(P[:, i, 0], P[:, i, 1], c=e, norm=norm, cmap="viridis", s=14,
+        sc = ax.scatter(P[:, i, 0], P[:, i, 1], c=e[:, i], norm=norm, cmap="viridis", s=14,
                         marker=markers[i % 3], label=f"leg {i + 1}", edgecolors="none")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
@@ -215,10 +234,26 @@ def _title(report: dict, measurements=None, width: int = 110) -> str:
     return "\n".join(textwrap.wrap(text, width, break_long_words=True))
 
 
-def calibration_figures(report: dict, robot=None, readings=None, truth=None, measurements=None) -> dict:
+def _error_maps(report: dict, robot, readings, calibrated=None) -> list:
+    """[(positions, errors)] of the nominal and the calibrated model over the fitted poses: per leg end
+    (:func:`leg_end_errors`), or, without the ``calibrated`` robot, the report's per-pose RMS after."""
+    n = len(report["pose_rms_before_m"])
+    M = np.asarray(readings, dtype=float)[:n]
+    P0 = leg_end_positions(robot, M)
+    before = (P0, leg_end_errors(P0, report.get("nominal_leg_end_distances_m") or {})
+              if report.get("nominal_leg_end_distances_m") else np.asarray(report["pose_rms_before_m"]))
+    if calibrated is not None and report.get("leg_end_distances_m"):
+        P1 = leg_end_positions(calibrated, M)
+        return [before, (P1, leg_end_errors(P1, report["leg_end_distances_m"]))]
+    return [before, (P0, np.asarray(report["pose_rms_after_m"]))]
+
+
+def calibration_figures(report: dict, robot=None, readings=None, truth=None, measurements=None,
+                        calibrated=None) -> dict:
     """Each figure on its own, name -> :class:`PngFigure`: ``progress``, ``poses``, ``spectrum``,
-    ``error_map`` (with ``robot`` and the ``readings`` the fit used) and ``parameters``
-    (with the ``truth`` robot of a simulation). Titles carry the full file names."""
+    ``error_map`` (with ``robot`` and the ``readings`` the fit used; per leg end after calibration
+    too with the ``calibrated`` robot) and ``parameters`` (with the ``truth`` robot of a
+    simulation). Titles carry the full file names."""
     out = {}
 
     def fig(name, size=(6.2, 4.2)):
@@ -232,12 +267,11 @@ def calibration_figures(report: dict, robot=None, readings=None, truth=None, mea
     if report.get("singular_values"):
         plot_singular_values(fig("spectrum").subplots(), report)
     if robot is not None and readings is not None:
-        n = len(report["pose_rms_before_m"])
-        P = leg_end_positions(robot, np.asarray(readings, dtype=float)[:n])
         f = fig("error_map", size=(9.5, 4.4))
         ax1, ax2 = f.subplots(1, 2)
-        for ax, key, label in ((ax1, "pose_rms_before_m", "nominal"), (ax2, "pose_rms_after_m", "calibrated")):
-            sc = plot_leg_end_error_map(ax, P, report[key], f"leg-end distance error, {label} ({UM})")
+        for ax, (P, e), label in zip((ax1, ax2), _error_maps(report, robot, readings, calibrated),
+                                     ("nominal", "calibrated")):
+            sc = plot_leg_end_error_map(ax, P, e, f"leg-end distance error, {label} ({UM})")
             f.colorbar(sc, ax=ax, shrink=0.85, label=UM)
     if truth is not None:
         f = fig("parameters", size=(5.6, 5.0))
@@ -247,10 +281,12 @@ def calibration_figures(report: dict, robot=None, readings=None, truth=None, mea
     return out
 
 
-def calibration_figure(report: dict, robot=None, readings=None, truth=None, measurements=None) -> PngFigure:
+def calibration_figure(report: dict, robot=None, readings=None, truth=None, measurements=None,
+                       calibrated=None) -> PngFigure:
     """One figure with the panels available: RMS per iteration, per-pose errors
     before/after, the singular values, and, given ``robot`` and ``readings``, the
-    leg-end error map after calibration; given ``truth`` too, identified vs true
+    leg-end error map after calibration (per leg end with the ``calibrated`` robot,
+    else per pose); given ``truth`` too, identified vs true
     parameter errors. Shown inline in a notebook (a :class:`PngFigure`)."""
     panels = ["progress", "poses"] + (["spectrum"] if report.get("singular_values") else [])
     if robot is not None and readings is not None:
@@ -271,10 +307,8 @@ def calibration_figure(report: dict, robot=None, readings=None, truth=None, meas
         elif name == "spectrum":
             plot_singular_values(ax, report)
         elif name == "error_map":
-            n = len(report["pose_rms_after_m"])
-            P = leg_end_positions(robot, np.asarray(readings, dtype=float)[:n])
-            sc = plot_leg_end_error_map(ax, P, report["pose_rms_after_m"],
-                                        f"leg-end distance error after calibration ({UM})")
+            P, e = _error_maps(report, robot, readings, calibrated)[1]
+            sc = plot_leg_end_error_map(ax, P, e, f"leg-end distance error after calibration ({UM})")
             fig.colorbar(sc, ax=ax, shrink=0.85, label=UM)
         elif name == "parameters":
             sc = plot_parameter_errors(ax, report, true_corrections(robot, truth))

@@ -154,7 +154,10 @@ def calibration_report_html(result, robot, readings, measurements=None, truth=No
     from .figures import calibration_figures
 
     rep = result if isinstance(result, dict) else result.report
-    figs = calibration_figures(rep, robot=robot, readings=readings, truth=truth, measurements=measurements)
+    if calibrated is None and not isinstance(result, dict) and rep.get("converged"):
+        calibrated = result.robot
+    figs = calibration_figures(rep, robot=robot, readings=readings, truth=truth, measurements=measurements,
+                               calibrated=calibrated)
     captions = {"progress": "RMS leg-end distance error per iteration (the paper's Fig. 9)",
                 "poses": "leg-end distance errors per pose, before and after",
                 "spectrum": "singular values of the identification matrix and the rank cut-off",
@@ -164,8 +167,6 @@ def calibration_report_html(result, robot, readings, measurements=None, truth=No
     spectrum = _img(figs["spectrum"], captions["spectrum"]) if "spectrum" in figs else ""
     scene_html = "<p>No 3-D scene: the calibration did not converge.</p>"
     if scene and rep.get("converged"):
-        if calibrated is None and not isinstance(result, dict):
-            calibrated = result.robot
         if calibrated is not None:
             n_fit = int(rep.get("n_poses_fit") or len(readings))
             scene_html = _scene(robot, readings, calibrated, calibrated_label, n_fit, measurements)

@@ -96,11 +96,21 @@ def test_error_map_places_leg_ends_by_the_robot(simulated, paper_robot):
         pin.framesForwardKinematics(model, data, q)
         for i, leg in enumerate(paper_robot.legs):
             np.testing.assert_allclose(P[k, i], data.oMf[leg.end_frame_id].translation, atol=1e-9)
-    figs = F.calibration_figures(simulated["report"], robot=paper_robot, readings=M)
-    ax = figs["error_map"].axes[1]
-    points = ax.collections[0]
-    np.testing.assert_allclose(points.get_offsets(), P[:, 0, :2])
-    np.testing.assert_allclose(points.get_array(), np.asarray(simulated["report"]["pose_rms_after_m"]) * 1e6)
+    # per leg end: the mean square over the legs is the pose's mean square over the pairs (eq. 31's terms),
+    # which the calibration reported by its own route
+    rep = simulated["report"]
+    before = F.leg_end_errors(P, rep["nominal_leg_end_distances_m"])
+    np.testing.assert_allclose(np.sqrt(np.mean(before ** 2, axis=1)), rep["pose_rms_before_m"], rtol=1e-9)
+    calibrated = simulated["result"].robot
+    P1 = F.leg_end_positions(calibrated, M)
+    after = F.leg_end_errors(P1, rep["leg_end_distances_m"])
+    np.testing.assert_allclose(np.sqrt(np.mean(after ** 2, axis=1)), rep["pose_rms_after_m"], atol=1e-10)
+    figs = F.calibration_figures(rep, robot=paper_robot, readings=M, calibrated=calibrated)
+    left, right = figs["error_map"].axes[:2]
+    np.testing.assert_allclose(left.collections[1].get_offsets(), P[:, 1, :2])
+    np.testing.assert_allclose(left.collections[1].get_array(), before[:, 1] * 1e6)
+    np.testing.assert_allclose(right.collections[2].get_offsets(), P1[:, 2, :2])
+    np.testing.assert_allclose(right.collections[2].get_array(), np.maximum(after[:, 2] * 1e6, 1e-16))
 
 
 def test_identified_against_true_parameter_errors(simulated, paper_robot):
