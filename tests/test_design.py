@@ -190,3 +190,11 @@ def test_table_never_shows_minus_zero():
     assert "-0" not in cells and "[0, 1]" in cells
     assert cells[D.TABLE_COLUMNS.index("dz_m")] == "-0.0123"           # real negatives keep their sign
     assert cells[D.TABLE_COLUMNS.index("dx_m")] == "-1e-05"            # small but not zero at 3 digits
+
+
+def test_shipped_markdown_table_is_the_json_table_without_minus_zero():
+    rows = json.loads((library_dir() / "designs.json").read_text())["rows"]
+    md = (library_dir() / "designs.md").read_text()
+    assert md == D.format_table(rows, "md")
+    cells = [c.strip() for line in md.splitlines()[2:] for c in line.split("|")]
+    assert not [c for c in cells if c == "-0" or c.startswith("[-0,") or c.endswith(", -0]")]
