@@ -182,7 +182,9 @@ def true_corrections(nominal, truth) -> list[dict]:
 
 def _correction_vector(entries) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(values, is_rotation, resolution) of the per-leg corrections, component by component."""
-    vals, rot, res = [], [], []
+    vals: list[float] = []
+    rot: list[bool] = []
+    res: list[float] = []
     for c in entries:
         if c.get("leg") is None and "distance" in c:
             continue

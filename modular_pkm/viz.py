@@ -638,8 +638,8 @@ def hud_data(view) -> dict:
         if pose in row_of:
             held = pose
             j = row_of[pose]
-            slot = {"pose": pose + 1, "skipped": None}
-            if view.discrepancy is not None:
+            slot: dict[str, Any] = {"pose": pose + 1, "skipped": None}
+            if view.discrepancy is not None and view.discrepancy_gauge_free is not None:
                 slot["raw_mm"] = [round(1e3 * float(x), 6) for x in view.discrepancy[j]]
                 slot["gauge_mm"] = [round(1e3 * float(x), 6) for x in view.discrepancy_gauge_free[j]]
         else:
@@ -977,7 +977,7 @@ def show(robot, q=None, poses=None, compare=None, html=None, open_browser=False,
             proc.wait()
             root.cleanup()
         raise
-    if serve:
+    if serve and window is not None:
         from .hud import hud_html
 
         view.url, view._serve_root = window.web_url, root
@@ -1020,7 +1020,8 @@ def _start_server(root: Path):
     env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     proc = subprocess.Popen([sys.executable, "-u", "-m", "modular_pkm.meshcat_server", str(root)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, start_new_session=True)
-    lines = {}
+    lines: dict[str, str] = {}
+    assert proc.stdout is not None          # stdout=PIPE
     while len(lines) < 2:
         line = proc.stdout.readline().decode("utf-8").strip()
         if not line and proc.poll() is not None:
