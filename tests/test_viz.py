@@ -377,7 +377,7 @@ def test_hud_names_files_and_follows_the_pose_number(browser, anim_view, paper_u
     shown = browser.execute_script(
         "var f = function (p) { return viewer.scene_tree.find(p).object; };"
         "return [f(['meshcat', 'discrepancy']).visible, f(['meshcat', 'discrepancy_raw']).visible,"
-        "        f(['meshcat', 'compare']).matrix.elements.slice()];")
+        "        (f(['meshcat', 'compare']).updateMatrix(), f(['meshcat', 'compare']).matrix.elements.slice())];")
     assert shown[:2] == [False, True]
     np.testing.assert_allclose(shown[2], np.eye(4).ravel(), atol=1e-12)
 
