@@ -12,7 +12,6 @@ robot's working mode; with ``truth_path`` it is also written as URDF + sidecar.
 """
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -141,8 +140,8 @@ def actual_model(robot: ModelLike, errors: str = "table1", seed: int = 0) -> Kin
 def _progress(total, enabled):
     if not enabled:
         return None
-    from tqdm import tqdm
-    return tqdm(total=total, unit="pose", desc="forward displacement", file=sys.stderr)
+    from .progress import progress
+    return progress(total, "forward displacement", unit="pose")
 
 
 def simulate(robot: ModelLike, n_poses: int, seed: int = 0, noise: float = 0.0, errors: str = "table1",
@@ -161,8 +160,9 @@ def simulate(robot: ModelLike, n_poses: int, seed: int = 0, noise: float = 0.0, 
     ``info``: nominal_poses, actual_poses, nominal_joints, actual_joints (noise-free),
     passive_rms (rad, nominal IK vs actual FD passive joints), resampled, truth
     (the path written or None), actual (the actual robot: a Robot built in memory
-    when ``robot`` is one, else its model). A progress bar (stderr) when
-    ``progress`` is True, or by default for more than 2,000 poses on a terminal.
+    when ``robot`` is one, else its model). Progress on stderr
+    (:mod:`modular_pkm.progress`: a bar on a terminal, log lines otherwise) when
+    ``progress`` is True, or by default for more than 2,000 poses.
     """
     if n_poses < 1:
         raise UserError(f"--poses must be at least 1, got {n_poses}")
@@ -179,7 +179,7 @@ def simulate(robot: ModelLike, n_poses: int, seed: int = 0, noise: float = 0.0, 
     home = kin.home_pose(model)
     act, pas, _ = kin.index_sets(model)
     if progress is None:
-        progress = n_poses > 2000 and sys.stderr.isatty()
+        progress = n_poses > 2000
     bar = _progress(n_poses, progress)
     keep: dict[str, list] = {"nominal_poses": [], "nominal_joints": [], "actual_joints": [], "actual_poses": []}
     got, rounds, resampled = 0, 0, 0
@@ -189,7 +189,8 @@ def simulate(robot: ModelLike, n_poses: int, seed: int = 0, noise: float = 0.0, 
             raise UserError(f"{model.source}: the actual robot's forward displacement failed for "
                             f"too many poses ({got} of {n_poses} found)")
         need = n_poses - got
-        poses, nominal = kin.sample_poses(model, need, seed=int(rng.integers(2 ** 31)), home=home)
+        # the robot itself, not only its model: the sampler drops poses where its bodies collide
+        poses, nominal = kin.sample_poses(robot, need, seed=int(rng.integers(2 ** 31)), home=home)
         for s in range(0, need, chunk):
             sl = slice(s, min(s + chunk, need))
             J, T, ok = kin.forward_displacement_batch(actual_kin, nominal[sl][:, act], nominal[sl])
