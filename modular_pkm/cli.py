@@ -173,8 +173,14 @@ def demo(out_dir: Path):
 @click.option("--open", "open_browser", is_flag=True, help="Open the page or the served URL in a browser.")
 @click.option("--wait/--no-wait", default=None,
               help="Serve until Ctrl-C (default: when run from a terminal; otherwise write a page and exit).")
+@click.option("--magnify", type=click.FloatRange(min=0, min_open=True), default=None, metavar="K",
+              help="Draw the leg-end discrepancy segments K times their length (default: a 1-2-5 factor "
+                   "that makes the largest about 15 % of the robot's size).")
+@click.option("--speed", type=click.FloatRange(min=0, min_open=True), default=2.0, show_default=True,
+              help="Playback speed of --poses in poses per second (the page has a speed control too).")
+@click.option("--frames", is_flag=True, help="Show the legs' local POE joint frames (a toggle in the page).")
 @user_errors
-def view(urdf: Path, poses, compare, html, open_browser: bool, wait):
+def view(urdf: Path, poses, compare, html, open_browser: bool, wait, magnify, speed, frames):
     """Show URDF (+ sidecar) in meshcat: modules, platform, spherical joints, loops.
 
     Without --html it serves meshcat on localhost, prints the URL and keeps
@@ -187,7 +193,7 @@ def view(urdf: Path, poses, compare, html, open_browser: bool, wait):
         wait = sys.stdin.isatty() and sys.stdout.isatty()
     serve = html is None and wait
     shown = show(urdf, poses=poses, compare=compare, html=html, open_browser=open_browser,
-                 serve=serve, echo=click.echo)
+                 serve=serve, echo=click.echo, magnify=magnify, speed=speed, frames=frames)
     if not serve and html is None and shown.html_path is None:
         path = shown.write_html(default_html_path(shown.robot))
         click.echo(f"not serving (no terminal; --wait to serve): wrote {path}")
@@ -247,7 +253,11 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
 @click.option("--report", "report_path", required=True, type=click.Path(path_type=Path),
               help="JSON report to write (also when the calibration does not converge).")
 @click.option("--plot", "plot_path", default=None, type=click.Path(path_type=Path),
-              help="PNG: RMS per iteration (the paper's Fig. 9) and per-pose errors before/after.")
+              help="PNG: RMS per iteration (the paper's Fig. 9), per-pose errors before/after, the singular "
+                   "values with the rank cut-off and a leg-end error map.")
+@click.option("--html-report", "html_report", default=None, type=click.Path(path_type=Path),
+              help="One self-contained HTML page: summary, tables, figures, identifiability, corrections, "
+                   "per-pose errors and the 3-D scene of nominal vs calibrated.")
 @click.option("--known-distance", "known", multiple=True, metavar="NAME=M",
               help="A measured anchor distance in m (a12, a23 or a31; repeatable). Pins the scale; "
                    "default: the nominal perimeter a12+a23+a31.")
@@ -255,7 +265,7 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
               help="Leave the last K poses out of the fit and predict their passive joints.")
 @click.option("--max-iter", default=30, show_default=True, type=int, help="Maximum iterations.")
 @user_errors
-def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path, plot_path, known,
+def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path, plot_path, html_report, known,
               holdout: int, max_iter: int):
     """Calibrate URDF from joint readings (MEASUREMENTS: CSV, header = joint names, rad/m).
 
@@ -279,7 +289,7 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     known_distances = _parse_known(known)
     _check_outputs(inputs=[urdf, sidecar_path(urdf), measurements],
                    outputs=[out_urdf, sidecar_path(out_urdf), calibration_path(out_urdf), report_path]
-                   + ([plot_path] if plot_path else []))
+                   + ([plot_path] if plot_path else []) + ([html_report] if html_report else []))
     robot = load_robot(urdf)
     readings = read_measurements(measurements, robot)
     with warnings.catch_warnings(record=True) as caught:
@@ -291,7 +301,13 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     rep = result.report
     result.write_report(report_path)
     if plot_path:
-        save_calibration_plot(rep, plot_path)
+        save_calibration_plot(rep, plot_path, robot=robot, readings=readings, measurements=measurements,
+                              calibrated=result.robot if result.converged else None)
+    if html_report:
+        from .report_html import calibration_report_html
+
+        write_text_atomic(html_report, calibration_report_html(result, robot, readings, measurements=measurements,
+                                                               calibrated_label=out_urdf))
     click.echo(calibration_summary(rep))
     if not result.converged:
         click.echo(f"not converged ({rep['reason']}): wrote {report_path} only, no URDF", err=True)
@@ -301,7 +317,7 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
                                                                   "poses": rep["n_poses_fit"]})
     write_text_atomic(calibration_path(out_urdf), cal_text)
     click.echo(f"wrote {out_urdf} (+ {sidecar_path(out_urdf).name}, {calibration_path(out_urdf).name}), "
-               f"{report_path}" + (f", {plot_path}" if plot_path else ""))
+               f"{report_path}" + (f", {plot_path}" if plot_path else "") + (f", {html_report}" if html_report else ""))
 
 
 @main.command()
