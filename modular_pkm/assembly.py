@@ -282,18 +282,18 @@ def urdf_names(assembly: Assembly) -> dict[str, str]:
     Pinocchio's frames (which hold both), must all be distinct.
     """
     made: dict[str, str] = {}
+    src = str(assembly.source)
 
     def make(name: str, key: str) -> None:
         if name in made:
-            same = made[name] == key
+            other = made[name].removeprefix(f"{src}: ")
             raise ConfigError(f"{key}: makes the URDF name '{name}'"
-                              + (" twice" if same else f", which {made[name]} makes too")
+                              + (" twice" if made[name] == key else f", which {other} makes too")
                               + "; give the module another name")
         made[name] = key
 
     for name in modules.RESERVED_NAMES:
         made[name] = f"Pinocchio (its own '{name}')"
-    src = str(assembly.source)
     make(assembly.base_link, f"{src}: the base")
     make(assembly.platform_link, f"{src}: the platform")
     make(f"{assembly.platform_link}_float", f"{src}: the platform")
