@@ -750,6 +750,10 @@ def _structural_rank(chains, a, gauge: Gauge, Qs_data, rtol: float, seed: int) -
     return constrained_tsvd(A * cs, y, C * cs, r, rtol).rank
 
 
+#: A measured anchor distance outside this range (m) is a typo, not a robot.
+KNOWN_DISTANCE_RANGE_M = (1e-3, 100.0)
+
+
 def _known_distance_dict(known, names) -> dict:
     """{pair index: metres} from {'a12': 0.71, ...} (or pair index keys)."""
     out = {}
@@ -758,8 +762,9 @@ def _known_distance_dict(known, names) -> dict:
         if k is None or not 0 <= k < len(names):
             raise UserError(f"unknown anchor distance {key!r}: use one of {', '.join(names)}")
         v = float(val)
-        if not (math.isfinite(v) and v > 0):
-            raise UserError(f"known distance {key} = {val!r} must be a positive length in m")
+        lo, hi = KNOWN_DISTANCE_RANGE_M
+        if not (math.isfinite(v) and lo <= v <= hi):
+            raise UserError(f"known distance {key} = {val!r} m: must be a length between {lo:g} m and {hi:g} m")
         out[k] = v
     return out
 
@@ -799,8 +804,9 @@ class CalibrationResult:
             self._robot = load_robot(dst)
         return self._robot
 
-    def write(self, path, force: bool = False) -> Path:
-        """Write the calibrated URDF + sidecar (only the affected origins change).
+    def write(self, path, force: bool = False, out=None) -> Path:
+        """Write the calibrated URDF + sidecar (only the affected origins change), atomically
+        or into the :class:`~modular_pkm.outputs.OutputSet` ``out``.
 
         Refuses (UserError) when the calibration did not converge, unless ``force``.
         """
@@ -808,11 +814,15 @@ class CalibrationResult:
         if not self.converged and not force:
             raise UserError(f"{path}: not written: the calibration did not converge ({self.report['reason']})")
         return write_robot(self.nominal, self.chains, self.anchor_points, path,
-                           note=f"calibrated from {self.report['n_poses_fit']} poses")
+                           note=f"calibrated from {self.report['n_poses_fit']} poses", out=out)
 
-    def write_report(self, path) -> Path:
-        from .urdf_io import write_text_atomic
-        write_text_atomic(path, json.dumps(self.report, indent=2) + "\n")
+    def write_report(self, path, out=None) -> Path:
+        """Write the JSON report, atomically or into the OutputSet ``out``."""
+        from .outputs import joined
+        from .sidecar import sidecar_path
+        nominal = self.nominal.urdf_path
+        with joined(out, inputs=[nominal, sidecar_path(nominal)]) as o:
+            o.write_text(path, json.dumps(self.report, indent=2) + "\n")
         return Path(path)
 
 
@@ -838,7 +848,7 @@ def calibrate(robot, measurements, known_distances=None, holdout: int = 0,
     m_all = M.shape[0]
     holdout = int(holdout)
     if holdout < 0 or holdout >= m_all:
-        raise UserError(f"--holdout {holdout}: must be between 0 and the number of poses minus one ({m_all - 1})")
+        raise UserError(f"holdout {holdout}: must be between 0 and the number of poses minus one ({m_all - 1})")
     fit_rows, held_rows = M[:m_all - holdout], M[m_all - holdout:]
     m = fit_rows.shape[0]
     Qs = [fit_rows[:, sl] for sl in robot.joint_slices]

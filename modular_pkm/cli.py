@@ -1,17 +1,23 @@
 """``modular-pkm``: the command line. It parses arguments, calls the API and prints; no math here.
 
 Every user mistake (missing file, bad YAML/URDF/CSV, unknown name, unreachable
-pose) is a :class:`~modular_pkm.errors.UserError`: one line on stderr, exit 2.
+pose, a bad option) is one line on stderr, ``modular-pkm: error: <file or
+option>: <problem>``, and exit status 2. Every command names its inputs and
+outputs up front with :func:`command_files` (an
+:class:`~modular_pkm.outputs.OutputSet`), so no output can be an input and a
+command writes all of its outputs or none.
 """
 from __future__ import annotations
 
 import functools
+import math
+import os
 import sys
 from pathlib import Path
 
 import click
 
-from .errors import UserError
+from .errors import UserError, one_line
 
 
 def user_errors(fn):
@@ -22,13 +28,76 @@ def user_errors(fn):
         try:
             return fn(*args, **kwargs)
         except UserError as exc:
-            click.echo(f"modular-pkm: error: {exc}", err=True)
+            click.echo(f"modular-pkm: error: {one_line(exc)}", err=True)
             sys.exit(2)
 
     return wrapper
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class OneLineUsageError(click.ClickException):
+    """A click usage error (bad option value, missing argument) shown as our one line."""
+
+    exit_code = 2
+
+    def show(self, file=None) -> None:
+        click.echo(f"modular-pkm: error: {self.message}", err=True)
+
+
+class OneLineGroup(click.Group):
+    """click.Group whose usage errors are one line (not click's three) with exit status 2."""
+
+    @staticmethod
+    def _one_line(exc: click.UsageError) -> OneLineUsageError:
+        path = exc.ctx.command_path if exc.ctx is not None else "modular-pkm"
+        return OneLineUsageError(f"{one_line(exc.format_message())} (see `{path} --help`)")
+
+    def make_context(self, *args, **kwargs):
+        try:
+            return super().make_context(*args, **kwargs)
+        except click.exceptions.NoArgsIsHelpError:
+            raise
+        except click.UsageError as exc:
+            raise self._one_line(exc) from None
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except click.exceptions.NoArgsIsHelpError:
+            raise
+        except click.UsageError as exc:
+            raise self._one_line(exc) from None
+
+
+def command_files(inputs=(), outputs=(), robots_in=(), robots_out=(), make_folders: bool = False):
+    """Check a command's files before any work; the :class:`OutputSet` to write its outputs into.
+
+    ``inputs``: files it reads (each must be a readable regular file);
+    ``robots_in`` / ``robots_out``: URDFs read / written together with their sidecar;
+    ``outputs``: files it writes. ``None`` entries are skipped. Use as
+    ``with command_files(...) as out: ... out.write_text(path, text)``.
+    """
+    from .outputs import OutputSet, check_input, same_file
+    from .sidecar import sidecar_path
+
+    ins = [p for p in inputs if p is not None]
+    for p in ins:
+        check_input(p)
+    for p in robots_in:
+        if p is not None:
+            ins += [check_input(p), check_input(sidecar_path(p), missing_ok=True)]
+    robots_out = [p for p in robots_out if p is not None]
+    for p in outputs:
+        for r in robots_out:
+            if p is not None and same_file(p, sidecar_path(r)):
+                raise UserError(f"{p}: is the sidecar of the output {r} (written beside it); "
+                                "give each output its own path")
+    outs = [q for p in robots_out for q in (p, sidecar_path(p))] + list(outputs)
+    out = OutputSet(inputs=ins)
+    out.declare(*outs, make_folders=make_folders, distinct=True)
+    return out
+
+
+@click.group(cls=OneLineGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="modular-pkm")
 def main():
     """Modular reconfigurable three-legged parallel robots.
@@ -54,6 +123,7 @@ def generate(config: Path, out_dir: Path, force: bool):
     from .robot import load_robot
 
     config = resolve_config(config)
+    command_files(inputs=[config])
     paths = _generate(config, out_dir, force=force)
     robot = load_robot(paths["urdf"])
     click.echo(f"wrote {paths['urdf']}, {paths['sidecar']} and {paths['xacro']}")
@@ -77,6 +147,7 @@ def info(urdf: Path):
     """Load URDF + its sidecar (robot.yaml beside it) and print the legs, joints and loops."""
     from .robot import load_robot
 
+    command_files(robots_in=[urdf])
     click.echo(robot_summary(load_robot(urdf)))
 
 
@@ -105,26 +176,69 @@ def robot_summary(robot) -> str:
     return "\n".join(lines)
 
 
+#: The files `demo` writes in its folder.
+DEMO_FILES = ("robot.urdf.xacro", "robot.urdf", "robot.yaml", "actual.urdf", "actual.yaml",
+              "measurements.csv", "calibration.json", "calibration.png", "calibrated.urdf", "calibrated.yaml")
+
+
 @main.command()
 @click.option("-o", "--out", "out_dir", default="modular-pkm-demo", show_default=True,
               type=click.Path(path_type=Path), help="Folder for the demo's files.")
+@click.option("--force", is_flag=True, help="Overwrite files in OUT that modular-pkm did not write.")
 @user_errors
-def demo(out_dir: Path):
+def demo(out_dir: Path, force: bool):
     """The seed paper's section 5 end to end: generate, simulate, calibrate, validate.
 
     Generates the RRRS robot, simulates 60 poses of it with the Table I errors,
-    calibrates on 50 and predicts the passive joints of the other 10.
+    calibrates on 50 and predicts the passive joints of the other 10. As
+    `generate`, it never overwrites a file in OUT that it did not write (unless
+    --force); all of its files are written at the end, or none.
     """
+    import tempfile
+
     from .assembly import generate as _generate
     from .modules import configs_dir
+    from .outputs import read_bytes
     from .robot import load_robot
 
-    paths = _generate(configs_dir() / "paper_rrrs.yaml", out_dir, force=False)
-    robot = load_robot(paths["urdf"])
-    click.echo(f"[1] generated {paths['urdf']} (+ {paths['sidecar'].name})")
-    click.echo(robot_summary(robot))
-    # --- demo steps added by later features go below this line ---
-    _demo_calibration(robot, out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UserError(f"{out_dir}: is not a folder")
+    if not force:
+        for name in DEMO_FILES:
+            if os.path.lexists(out_dir / name) and not _written_by_modular_pkm(out_dir / name):
+                raise UserError(f"{out_dir / name}: exists and was not written by modular-pkm "
+                                "(use --force to overwrite, or -o another folder)")
+    with command_files(outputs=[out_dir / n for n in DEMO_FILES], make_folders=True) as out, \
+            tempfile.TemporaryDirectory(prefix="modular-pkm-demo-") as tmp:
+        paths = _generate(configs_dir() / "paper_rrrs.yaml", Path(tmp))
+        for key, p in paths.items():
+            out.write_bytes(out_dir / p.name, read_bytes(p))
+        robot = load_robot(paths["urdf"])
+        click.echo(f"[1] generated {out_dir / paths['urdf'].name} (+ {paths['sidecar'].name})")
+        click.echo(robot_summary(robot))
+        # --- demo steps added by later features go below this line ---
+        _demo_calibration(robot, out_dir, out)
+    _demo_validation(out_dir)
+
+
+def _written_by_modular_pkm(path: Path) -> bool:
+    """Whether a file in the demo folder carries our mark (so a rerun may replace it)."""
+    from .outputs import read_bytes
+    from .sidecar import GENERATED_MARK
+
+    try:
+        head = read_bytes(path)[:4096]
+    except UserError:
+        return False
+    if path.suffix in (".urdf", ".yaml", ".xacro"):
+        return GENERATED_MARK.encode() in head[:600]
+    if path.suffix == ".csv":
+        return head.startswith(b"# robot: ")
+    if path.suffix == ".json":
+        return b'"rms_history_m"' in head and head.lstrip().startswith(b"{")
+    if path.suffix == ".png":
+        return head.startswith(b"\x89PNG") and b"Matplotlib" in head[:400]
+    return False
 
 
 @main.command()
@@ -151,10 +265,13 @@ def view(urdf: Path, poses, compare, html, open_browser: bool, wait):
     if wait is None:
         wait = sys.stdin.isatty() and sys.stdout.isatty()
     serve = html is None and wait
+    # the page is view's only output: checked here, written atomically by show()
+    command_files(inputs=[poses], robots_in=[urdf, compare], outputs=[html])
     shown = show(urdf, poses=poses, compare=compare, html=html, open_browser=open_browser,
                  serve=serve, echo=click.echo)
     if not serve and html is None and shown.html_path is None:
-        path = shown.write_html(default_html_path(shown.robot))
+        # a fresh private folder, never a path built from names in the robot's files
+        path = shown.write_html(default_html_path())
         click.echo(f"not serving (no terminal; --wait to serve): wrote {path}")
     if serve:
         click.echo(f"meshcat: {shown.url}  (Ctrl-C to stop)")
@@ -185,17 +302,15 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
     from .sidecar import sidecar_path
     from .simulation import simulate as _simulate
 
-    inputs = {Path(urdf).resolve(), sidecar_path(urdf).resolve()}
-    for p in [out_csv] + ([truth, sidecar_path(truth)] if truth else []):
-        if Path(p).resolve() in inputs:
-            raise UserError(f"{p}: would overwrite the input robot; choose another output path")
-        if not Path(p).resolve().parent.is_dir():
-            raise UserError(f"{p}: folder {Path(p).parent} does not exist")
-    if truth and Path(truth).resolve() == Path(out_csv).resolve():
-        raise UserError(f"{truth}: the truth URDF and the CSV must be different files")
-    robot = load_robot(urdf)
-    readings, info = _simulate(robot, n_poses, seed=seed, noise=noise, errors=errors, truth_path=truth)
-    write_measurements(out_csv, robot, readings)
+    if n_poses < 1:
+        raise UserError(f"--poses: must be at least 1, got {n_poses}")
+    if noise < 0 or not math.isfinite(noise):
+        raise UserError(f"--noise: must be a finite number >= 0, got {noise}")
+    with command_files(robots_in=[urdf], outputs=[out_csv], robots_out=[truth]) as out:
+        robot = load_robot(urdf)
+        readings, info = _simulate(robot, n_poses, seed=seed, noise=noise, errors=errors,
+                                   truth_path=truth, out=out)
+        write_measurements(out_csv, robot, readings, out=out)
     click.echo(f"wrote {out_csv}: {readings.shape[0]} poses x {readings.shape[1]} joints "
                f"({', '.join(robot.joint_names)})")
     click.echo(f"errors={errors}, seed={seed}, noise={noise:g}; {info['resampled']} poses resampled")
@@ -237,27 +352,31 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     from .sidecar import sidecar_path
 
     if max_iter < 1:
-        raise UserError(f"--max-iter must be at least 1, got {max_iter}")
+        raise UserError(f"--max-iter: must be at least 1, got {max_iter}")
+    if holdout < 0:
+        raise UserError(f"--holdout: must be 0 or more, got {holdout}")
     known_distances = _parse_known(known)
-    _check_outputs(inputs=[urdf, sidecar_path(urdf), measurements],
-                   outputs=[out_urdf, sidecar_path(out_urdf), report_path] + ([plot_path] if plot_path else []))
-    robot = load_robot(urdf)
-    readings = read_measurements(measurements, robot)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", CalibrationWarning)
-        result = _calibrate(robot, readings, known_distances=known_distances, holdout=holdout,
-                            max_iter=max_iter, label=str(measurements))
-    for w in caught:
-        click.echo(f"modular-pkm: warning: {w.message}", err=True)
-    rep = result.report
-    result.write_report(report_path)
-    if plot_path:
-        save_calibration_plot(rep, plot_path)
+    # report, plot and URDF + sidecar are one set: all of them are written or none
+    with command_files(robots_in=[urdf], inputs=[measurements], robots_out=[out_urdf],
+                       outputs=[report_path, plot_path]) as out:
+        robot = load_robot(urdf)
+        readings = read_measurements(measurements, robot)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", CalibrationWarning)
+            result = _calibrate(robot, readings, known_distances=known_distances, holdout=holdout,
+                                max_iter=max_iter, label=str(measurements))
+        for w in caught:
+            click.echo(f"modular-pkm: warning: {w.message}", err=True)
+        rep = result.report
+        result.write_report(report_path, out=out)
+        if plot_path:
+            save_calibration_plot(rep, plot_path, out=out)
+        if result.converged:
+            result.write(out_urdf, out=out)
     click.echo(calibration_summary(rep))
     if not result.converged:
         click.echo(f"not converged ({rep['reason']}): wrote {report_path} only, no URDF", err=True)
         sys.exit(1)
-    result.write(out_urdf)
     click.echo(f"wrote {out_urdf} (+ {sidecar_path(out_urdf).name}), {report_path}"
                + (f", {plot_path}" if plot_path else ""))
 
@@ -273,42 +392,32 @@ def validate(urdf: Path, measurements: Path):
     from .measurements import read_measurements
     from .robot import load_robot
 
+    command_files(robots_in=[urdf], inputs=[measurements])
     robot = load_robot(urdf)
     out = _validate(robot, read_measurements(measurements, robot), label=str(measurements))
+    if out["failed"] == out["n_poses"]:     # an unreachable pose is a user mistake (README): exit 2
+        raise UserError(f"{measurements}: none of its {out['n_poses']} poses can be reached by the "
+                        f"forward displacement of {urdf} (another robot's readings, or wrong units?)")
     by = ", ".join(f"{v:.3e} {u}" for u, v in out["rms_by_type"].items())
     click.echo(f"{urdf}: {out['n_poses']} poses, passive-joint RMS {by}; "
                f"{out['failed']} of {out['n_poses']} poses failed in the forward displacement")
-    if out["failed"] == out["n_poses"]:
-        sys.exit(1)
 
 
 def _parse_known(items) -> dict:
-    """('a12=0.710', ...) -> {'a12': 0.71}."""
+    """('a12=0.710', ...) -> {'a12': 0.71} (the values are checked by calibrate())."""
     out = {}
     for item in items:
         name, sep, value = item.partition("=")
         try:
-            out[name.strip()] = float(value)
+            v = float(value)
         except ValueError:
-            raise UserError(f"--known-distance {item!r}: expected NAME=METRES, e.g. a12=0.710") from None
-        if not sep:
+            v = None
+        if not sep or v is None:
             raise UserError(f"--known-distance {item!r}: expected NAME=METRES, e.g. a12=0.710")
+        if name.strip() in out:
+            raise UserError(f"--known-distance {item!r}: {name.strip()} given twice")
+        out[name.strip()] = v
     return out
-
-
-def _check_outputs(inputs, outputs) -> None:
-    """Refuse an output that is an input or another output, or lies in a missing folder."""
-    ins = {Path(p).resolve() for p in inputs}
-    seen = set()
-    for p in outputs:
-        rp = Path(p).resolve()
-        if rp in ins:
-            raise UserError(f"{p}: would overwrite an input; choose another output path")
-        if rp in seen:
-            raise UserError(f"{p}: used for two outputs; give each output its own path")
-        if not rp.parent.is_dir():
-            raise UserError(f"{p}: folder {Path(p).parent} does not exist")
-        seen.add(rp)
 
 
 def calibration_summary(rep: dict) -> str:
@@ -331,30 +440,40 @@ def calibration_summary(rep: dict) -> str:
     return "\n".join(lines)
 
 
-def _demo_calibration(robot, out_dir: Path) -> None:
-    """Demo steps 2-4: the seed paper's section 5 (Table I errors, 50 poses + 10 held out)."""
-    from .calibration import calibrate as _calibrate, validate as _validate
+def _demo_calibration(robot, out_dir: Path, out) -> None:
+    """Demo steps 2-3: the seed paper's section 5 (Table I errors, 50 poses + 10 held out),
+    written into the OutputSet ``out``."""
+    from .calibration import calibrate as _calibrate
     from .figures import save_calibration_plot
     from .measurements import write_measurements
     from .simulation import simulate as _simulate
 
-    readings, info = _simulate(robot, 60, seed=0, errors="table1", truth_path=out_dir / "actual.urdf")
-    write_measurements(out_dir / "measurements.csv", robot, readings)
+    readings, info = _simulate(robot, 60, seed=0, errors="table1", truth_path=out_dir / "actual.urdf", out=out)
+    write_measurements(out_dir / "measurements.csv", robot, readings, out=out)
     click.echo(f"[2] simulated 60 poses of the Table I robot (50 to fit, 10 held out): "
                f"{out_dir / 'measurements.csv'}, truth {out_dir / 'actual.urdf'}")
     result = _calibrate(robot, readings, holdout=10)
     rep = result.report
-    result.write_report(out_dir / "calibration.json")
-    save_calibration_plot(rep, out_dir / "calibration.png")
+    result.write_report(out_dir / "calibration.json", out=out)
+    save_calibration_plot(rep, out_dir / "calibration.png", out=out)
     click.echo(f"[3] calibrated ({out_dir / 'calibration.json'}, {out_dir / 'calibration.png'})")
     click.echo(calibration_summary(rep))
     if not result.converged:
-        click.echo("calibration did not converge; no calibrated URDF written", err=True)
-        sys.exit(1)
-    cal_urdf = result.write(out_dir / "calibrated.urdf")
+        raise UserError(f"{out_dir}: the demo's calibration did not converge ({rep['reason']}); "
+                        "nothing written")
+    result.write(out_dir / "calibrated.urdf", out=out)
+
+
+def _demo_validation(out_dir: Path) -> None:
+    """Demo step 4: nominal, calibrated and actual robots on the 10 held-out poses."""
+    from .calibration import validate as _validate
+    from .measurements import read_measurements
     from .robot import anchor_distances, load_robot
+
+    robot = load_robot(out_dir / "robot.urdf")
     actual = load_robot(out_dir / "actual.urdf")
-    held = readings[50:]
+    cal_urdf = out_dir / "calibrated.urdf"
+    held = read_measurements(out_dir / "measurements.csv", robot)[50:]
     click.echo("[4] validate on the 10 held-out poses (passive joints predicted from the active ones):")
     click.echo(f"    {'model':<12s} {'passive RMS':>12s}  failed   a12 / a23 / a31 (m)")
     for name, rob in (("nominal", robot), ("calibrated", load_robot(cal_urdf)), ("actual", actual)):
@@ -385,13 +504,13 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
     import tempfile
 
     from .design import DEFAULT_AXES, LegDesign, config_text, design_config
-    from .urdf_io import write_text_atomic
 
     leg_type = leg_type.upper()
     if axes is None and leg_type not in DEFAULT_AXES:
         raise UserError(f"--legs {leg_type}: give three joints, each R or P (e.g. RRR, PRR)")
     design = LegDesign(leg_type, axes or DEFAULT_AXES[leg_type])
-    if config.exists() and not force:
+    out = command_files(outputs=[config])
+    if os.path.lexists(config) and not force:
         raise UserError(f"{config}: exists (use --force to overwrite)")
     text = config_text(design_config(design, mount_radius, platform_radius, name=config.stem), design)
     if check:
@@ -409,7 +528,8 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
                             f"({verdict['reason']}); try other --axes or radii (see `modular-pkm enumerate`)")
         click.echo(f"checked: home pose found, platform at z = {verdict['home_T_BA'][2][3]:.3f} m, "
                    f"{verdict['mobility']}-DOF platform, actuation condition {verdict['actuation_condition']:.3g}")
-    write_text_atomic(config, text)
+    with out:
+        out.write_text(config, text)
     click.echo(f"wrote {config} ({design.joints}S legs, axes {design.arrangement()})")
     click.echo(f"next: modular-pkm generate {config} -o DIR")
 
@@ -422,7 +542,8 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
 @click.option("-o", "--out", "out", type=click.Path(path_type=Path), default=None,
               help="Write the table to TABLE.md (Markdown), TABLE.csv or TABLE.json (rows with each "
               "working design's home pose); default: print it.")
-@click.option("--jobs", default=1, show_default=True, type=int, help="Worker processes.")
+@click.option("--jobs", default=1, show_default=True, type=click.IntRange(min=1),
+              help="Worker processes (at most the number of CPU cores).")
 @click.option("--cache", "cache_dir", type=click.Path(path_type=Path), default=None,
               help="Cache folder for the per-design results (default: ~/.cache/modular-pkm/enumerate).")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the sampled poses.")
@@ -441,10 +562,17 @@ def enumerate_cmd(catalogue, joints: str, out, jobs: int, cache_dir, seed: int):
 
     from .design import all_designs, catalogue_joint_letters, enumerate_designs, format_table, table_json, works
     from .modules import library_with_catalogue, load_catalogue
-    from .urdf_io import write_text_atomic
 
     if out is not None and out.suffix not in (".md", ".csv", ".json"):
         raise UserError(f"{out}: the table must be .md, .csv or .json")
+    files = command_files(inputs=[catalogue], outputs=[out])
+    if cache_dir is not None and os.path.exists(cache_dir) and not os.path.isdir(cache_dir):
+        raise UserError(f"{cache_dir}: is not a folder (--cache takes the cache folder)")
+    cores = os.cpu_count() or 1
+    if jobs > cores:
+        click.echo(f"modular-pkm: warning: --jobs {jobs}: this machine has {cores} cores; using {cores}",
+                   err=True)
+        jobs = cores
     with tempfile.TemporaryDirectory(prefix="modular-pkm-lib-") as tmp:
         library = library_with_catalogue(catalogue, Path(tmp)) if catalogue else None
         allowed = catalogue_joint_letters(load_catalogue(str(catalogue) if catalogue else None))
@@ -461,7 +589,8 @@ def enumerate_cmd(catalogue, joints: str, out, jobs: int, cache_dir, seed: int):
     if out is None:
         click.echo(table, nl=False)
     else:
-        write_text_atomic(out, table)
+        with files:
+            files.write_text(out, table)
         click.echo(f"wrote {out}")
     n_ok = sum(works(r) for r in rows)
     click.echo(f"{n_ok} of {len(rows)} designs work (assemble, 6-DOF platform, finite condition)", err=True)

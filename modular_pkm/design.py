@@ -82,7 +82,7 @@ def all_designs(joint_letters: str = "RP") -> list[LegDesign]:
     """Every leg type over ``joint_letters`` times every axis arrangement (27 per type)."""
     letters = sorted(set(joint_letters.upper()))
     if not letters or set(letters) - set("RP"):
-        raise UserError(f"--joints '{joint_letters}': use the letters R and/or P")
+        raise UserError(f"joint letters '{joint_letters}': use the letters R and/or P")
     return [LegDesign("".join(j), "".join(a))
             for j in itertools.product(letters, repeat=3)
             for a in itertools.product("xyz", repeat=3)]

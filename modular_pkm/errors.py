@@ -13,9 +13,25 @@ class UserError(Exception):
     """
 
 
-def file_error(path, problem: str) -> UserError:
-    """A :class:`UserError` of the form ``PATH: PROBLEM``."""
-    return UserError(f"{path}: {problem}")
+class ConfigError(UserError):
+    """A module configuration (YAML) or module catalogue that cannot be built."""
+
+
+class URDFError(UserError):
+    """A URDF or its sidecar that cannot be read as a robot."""
+
+
+class MeasurementError(UserError):
+    """A joint-reading CSV that is malformed or belongs to another robot."""
+
+
+class OutputError(UserError):
+    """An output that cannot or must not be written (an input, a folder, a read-only place)."""
+
+
+def file_error(path, problem: str, kind: type = UserError) -> UserError:
+    """A :class:`UserError` (or the subclass ``kind``) of the form ``PATH: PROBLEM``."""
+    return kind(f"{path}: {problem}")
 
 
 def one_line(message) -> str:

@@ -65,15 +65,17 @@ def calibration_figure(report: dict) -> Figure:
     return fig
 
 
-def save_calibration_plot(report: dict, path) -> Path:
-    """Write :func:`calibration_figure` as a PNG (Agg) at ``path``."""
+def save_calibration_plot(report: dict, path, out=None) -> Path:
+    """Write :func:`calibration_figure` as a PNG (Agg) at ``path`` (atomically, or into
+    the :class:`~modular_pkm.outputs.OutputSet` ``out``)."""
     import io
 
-    from .urdf_io import write_text_atomic
+    from .outputs import joined
 
     path = Path(path)
     fig = calibration_figure(report)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
-    write_text_atomic(path, buf.getvalue())
+    with joined(out) as o:
+        o.write_bytes(path, buf.getvalue())
     return path

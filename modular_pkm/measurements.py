@@ -3,18 +3,64 @@
 The header row names the joints (``robot.joint_names``: all legs' joints, leg by
 leg, root to end, as in the URDF + sidecar); columns may come in any order on
 reading. Values are written with full precision (``repr`` of each float).
+
+A file written for a robot starts with a comment naming it::
+
+    # robot: paper_rrrs sha256:3f1c0a9b27de
+    leg1_q1,leg1_q2,...
+
+(:func:`robot_fingerprint`: a hash of the joint names and types, leg by leg),
+so another robot's readings are refused rather than read as this robot's:
+every design uses the same joint names. ``numpy.loadtxt(path, delimiter=",",
+comments="#", skiprows=2)`` still reads the numbers. A file without the line
+(written by hand) is accepted.
 """
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import math
+import re
 from pathlib import Path
 
 import numpy as np
 
-from .errors import file_error
-from .urdf_io import write_text_atomic
+from .errors import MeasurementError
+from .errors import file_error as _file_error
+
+#: How far (rad for revolute, m for prismatic joints) a reading may lie outside the
+#: joint's limits before it is refused: encoder noise and calibration offsets, not typos.
+LIMIT_MARGIN = {"revolute": 0.1, "prismatic": 0.01}
+
+_ROBOT_LINE = re.compile(r"#\s*robot:\s*(?P<name>\S+)\s+sha256:(?P<hash>[0-9a-fA-F]+)\s*$")
+
+
+def file_error(path, problem: str) -> MeasurementError:
+    """Every error of this module is a MeasurementError ``PATH: problem``."""
+    return _file_error(path, problem, MeasurementError)
+
+
+def robot_fingerprint(robot) -> str:
+    """12 hex digits of the SHA-256 of the robot's legs, joint names and joint types.
+
+    ``leg1:RRRS:leg1_q1=revolute,leg1_q2=revolute,leg1_q3=revolute;leg2:...``: two
+    robots whose CSV columns mean the same thing have the same fingerprint
+    (a calibrated copy of a robot keeps it); an RRRS and a PRRS robot, which share
+    the joint names, do not.
+    """
+    parts = []
+    for leg in robot.legs:
+        types = list(leg.chain.joint_types)
+        letters = "".join("P" if t == "prismatic" else "R" for t in types) + "S"
+        joints = ",".join(f"{j}={t}" for j, t in zip(leg.joint_names, types))
+        parts.append(f"{leg.name}:{letters}:{joints}")
+    return hashlib.sha256(";".join(parts).encode()).hexdigest()[:12]
+
+
+def robot_line(robot) -> str:
+    """The first line of a CSV written for ``robot`` (no newline)."""
+    return f"# robot: {robot.name} sha256:{robot_fingerprint(robot)}"
 
 
 def _names(robot_or_names) -> list[str]:
@@ -26,19 +72,24 @@ def _names(robot_or_names) -> list[str]:
 def read_measurements(path, robot_or_names) -> np.ndarray:
     """Readings (m, N) in ``robot.joint_names`` order from the CSV at ``path``.
 
-    UserError (``PATH: problem``) for a missing/unreadable file, no header or no
-    rows, duplicate, unknown or missing columns (named), a row of the wrong
-    length, or a value that is not a finite number (with its line and column).
+    MeasurementError (``PATH: problem``) for a missing/unreadable/binary file, no
+    header or no rows, duplicate, unknown or missing columns (named), a row of the
+    wrong length, or a value that is not a finite number (with its line and column).
+    Given a robot (not just names), also for another robot's ``# robot:`` line and
+    for a reading outside its joint's limits by more than :data:`LIMIT_MARGIN`.
     """
+    from .outputs import read_text
+
     path = Path(path)
     names = _names(robot_or_names)
+    text = read_text(path, MeasurementError)
+    if hasattr(robot_or_names, "legs"):
+        check_robot_line(path, text, robot_or_names)
     try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise file_error(path, "no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise file_error(path, f"cannot read: {getattr(exc, 'strerror', None) or exc}") from None
-    rows = [(k + 1, r) for k, r in enumerate(csv.reader(io.StringIO(text))) if any(c.strip() for c in r)]
+        rows = [(k + 1, r) for k, r in enumerate(csv.reader(io.StringIO(text)))
+                if any(c.strip() for c in r) and not (r and r[0].lstrip().startswith("#"))]
+    except csv.Error as exc:
+        raise file_error(path, f"not a CSV file ({exc})") from None
     if not rows:
         raise file_error(path, "empty file (expected a header row of joint names and one row per pose)")
     header = [c.strip() for c in rows[0][1]]
@@ -70,20 +121,67 @@ def read_measurements(path, robot_or_names) -> np.ndarray:
             if not math.isfinite(v):
                 raise file_error(path, f"line {line}, column {header[col]}: {cell!r} is not a finite number")
             out[i, j] = v
+    if hasattr(robot_or_names, "legs"):
+        check_limits(path, robot_or_names, out, [line for line, _ in rows[1:]])
     return out
 
 
-def write_measurements(path, robot_or_names, readings) -> Path:
-    """Write readings (m, N) with a header of joint names, atomically, full precision."""
+def check_robot_line(path, text: str, robot) -> None:
+    """MeasurementError if ``text`` starts with a ``# robot:`` line of another robot."""
+    first = text.split("\n", 1)[0].strip()
+    if not first.startswith("#") or "robot:" not in first:
+        return
+    m = _ROBOT_LINE.match(first)
+    if m is None:
+        raise file_error(path, f"line 1: expected '# robot: NAME sha256:HEX', got {first[:80]!r}")
+    if m["hash"].lower() != robot_fingerprint(robot):
+        raise file_error(path, f"recorded from robot '{m['name']}' (sha256:{m['hash']}), not from "
+                         f"{robot.urdf_path} ('{robot.name}', sha256:{robot_fingerprint(robot)}): "
+                         "its joints differ")
+
+
+def check_limits(path, robot, readings: np.ndarray, lines=None) -> None:
+    """MeasurementError naming the pose and joint of the first reading outside its joint's
+    limits by more than :data:`LIMIT_MARGIN` (revolute angles count modulo 2 pi)."""
+    lo = np.asarray(robot.model.lowerPositionLimit, dtype=float)
+    hi = np.asarray(robot.model.upperPositionLimit, dtype=float)
+    k = 0
+    for leg in robot.legs:
+        for j, (name, kind) in enumerate(zip(leg.joint_names, leg.chain.joint_types)):
+            a, b = lo[leg.idx_q[j]], hi[leg.idx_q[j]]
+            margin = LIMIT_MARGIN.get(kind, 0.0)
+            v = readings[:, k]
+            if kind == "revolute":     # the representative of v (mod 2 pi) nearest the middle
+                mid = 0.5 * (a + b) if np.isfinite(a + b) else 0.0
+                v = v - 2 * np.pi * np.round((v - mid) / (2 * np.pi))
+            bad = np.flatnonzero((v < a - margin) | (v > b + margin))
+            if bad.size:
+                i = int(bad[0])
+                line = f"line {lines[i]}, " if lines is not None else ""
+                unit = "m" if kind == "prismatic" else "rad"
+                raise file_error(path, f"{line}pose {i + 1}, joint {name}: {readings[i, k]:.6g} {unit} is "
+                                 f"outside its limits [{a:.6g}, {b:.6g}] by more than {margin:g} {unit}")
+            k += 1
+
+
+def write_measurements(path, robot_or_names, readings, out=None) -> Path:
+    """Write readings (m, N) with a header of joint names, full precision, atomically
+    (or into the :class:`~modular_pkm.outputs.OutputSet` ``out``). Given a robot
+    (not just names), the first line is its :func:`robot_line`."""
+    from .outputs import joined
+
     path = Path(path)
     names = _names(robot_or_names)
     R = np.atleast_2d(np.asarray(readings, dtype=float))
     if R.shape[1] != len(names):
         raise ValueError(f"{len(names)} joint names but readings of shape {R.shape}")
     buf = io.StringIO()
+    if hasattr(robot_or_names, "legs"):
+        buf.write(robot_line(robot_or_names) + "\n")
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(names)
     for row in R:
         w.writerow([repr(float(v) + 0.0) for v in row])
-    write_text_atomic(path, buf.getvalue())
+    with joined(out) as o:
+        o.write_text(path, buf.getvalue())
     return path

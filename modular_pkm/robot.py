@@ -19,9 +19,15 @@ import numpy as np
 import pinocchio as pin
 
 from . import poe
-from .errors import file_error, one_line
+from .errors import URDFError, one_line
+from .errors import file_error as _file_error
 from .sidecar import read_sidecar, sidecar_path
 from .urdf_io import read_urdf_text
+
+
+def file_error(path, problem: str) -> URDFError:
+    """Every error of this module is a URDFError ``PATH: problem``."""
+    return _file_error(path, problem, URDFError)
 
 
 @dataclass(frozen=True)
@@ -234,7 +240,7 @@ def _leg_configuration(robot: Robot, leg: int, q_leg) -> np.ndarray:
 
 # ---------------------------------------------------------------- write-back
 
-def write_robot(robot: Robot, chains, anchor_points, dst_urdf, note: str = "") -> Path:
+def write_robot(robot: Robot, chains, anchor_points, dst_urdf, note: str = "", out=None) -> Path:
     """Write ``robot`` with new leg chains and anchors as ``dst_urdf`` + its sidecar.
 
     ``chains`` are local POE chains (one per leg, same joints as the robot's,
@@ -242,10 +248,12 @@ def write_robot(robot: Robot, chains, anchor_points, dst_urdf, note: str = "") -
     platform frame. Only the affected joint ``<origin>`` attributes change
     (moving joints' own origins, the last fixed joint to each leg end, the
     anchors' fixed joints); every other byte of the URDF is kept. The sidecar
-    is copied beside it. The input URDF is never overwritten.
+    is copied beside it. The input URDF and sidecar are never overwritten; both
+    outputs are written together (or into the OutputSet ``out``).
     """
+    from .outputs import joined
     from .sidecar import dump_sidecar
-    from .urdf_io import write_back, write_text_atomic
+    from .urdf_io import write_back
 
     dst_urdf = Path(dst_urdf)
     origins: dict[str, np.ndarray] = {}
@@ -259,11 +267,11 @@ def write_robot(robot: Robot, chains, anchor_points, dst_urdf, note: str = "") -
         T[:3, :3] = robot.model.frames[leg.anchor_frame_id].placement.rotation
         T[:3, 3] = p
         origins[joint] = T
-    if sidecar_path(dst_urdf).resolve() == sidecar_path(robot.urdf_path).resolve():
-        raise file_error(dst_urdf, "is the input robot; choose another output path")
-    write_back(robot.urdf_path, dst_urdf, origins)
     source = f"{robot.urdf_path.name}" + (f" ({note})" if note else "")
-    write_text_atomic(sidecar_path(dst_urdf), dump_sidecar(robot.sidecar, source))
+    with joined(out, inputs=[robot.urdf_path, sidecar_path(robot.urdf_path)]) as o:
+        o.declare(dst_urdf, sidecar_path(dst_urdf))
+        write_back(robot.urdf_path, dst_urdf, origins, out=o)
+        o.write_text(sidecar_path(dst_urdf), dump_sidecar(robot.sidecar, source))
     return dst_urdf
 
 

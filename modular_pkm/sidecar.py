@@ -34,11 +34,17 @@ def dump_sidecar(data: dict, source: str) -> str:
 
 def read_sidecar(urdf_path) -> dict:
     """Read and check the sidecar of ``urdf_path`` (structure only; names are checked by the loader)."""
+    import os
+
+    from .errors import URDFError
+    from .outputs import read_text
+
     path = sidecar_path(urdf_path)
-    if not path.exists():
+    if not os.path.lexists(path):
         raise file_error(urdf_path, f"no sidecar {path.name} beside it (it names legs, joints and loop closures)")
+    text = read_text(path, URDFError)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.safe_load(text)
     except yaml.YAMLError:
         raise file_error(path, "not valid YAML") from None
     if not isinstance(data, dict):

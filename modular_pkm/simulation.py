@@ -135,7 +135,7 @@ def _progress(total, enabled):
 
 
 def simulate(robot, n_poses: int, seed: int = 0, noise: float = 0.0, errors: str = "table1",
-             truth_path=None, progress=None, chunk: int = 500):
+             truth_path=None, progress=None, chunk: int = 500, out=None):
     """Simulated joint readings of the "actual" robot (the paper's section 5 protocol).
 
     Returns ``(readings (n, N), info)``: readings in ``robot.joint_names`` order,
@@ -145,19 +145,18 @@ def simulate(robot, n_poses: int, seed: int = 0, noise: float = 0.0, errors: str
     the nominal joints); a pose whose actual forward displacement fails is
     replaced by a fresh one. Then Gaussian noise of standard deviation ``noise``
     (rad, or m for prismatic joints) on every joint. With ``truth_path`` the actual
-    robot's URDF + sidecar are written there (after everything else succeeded).
+    robot's URDF + sidecar are written there (after everything else succeeded;
+    into the :class:`~modular_pkm.outputs.OutputSet` ``out`` if given).
     ``info``: nominal_poses, actual_poses, nominal_joints, actual_joints (noise-free),
     passive_rms (rad, nominal IK vs actual FD passive joints), resampled, truth.
     A progress bar (stderr) when ``progress`` is True, or by default for more than
     2,000 poses on a terminal.
     """
     if n_poses < 1:
-        raise UserError(f"--poses must be at least 1, got {n_poses}")
+        raise UserError(f"n_poses must be at least 1, got {n_poses}")
     if noise < 0 or not np.isfinite(noise):
-        raise UserError(f"--noise must be a finite number >= 0, got {noise}")
+        raise UserError(f"noise must be a finite number >= 0, got {noise}")
     chains, anchors = actual_robot_chains(robot, errors, seed)
-    if truth_path is not None and Path(truth_path).resolve() == Path(robot.urdf_path).resolve():
-        raise UserError(f"{truth_path}: is the input robot; choose another truth path")
     rng = np.random.default_rng(seed)
     home = kin.home_pose(robot)
     act, pas, _ = kin._index_sets(robot)
@@ -192,7 +191,7 @@ def simulate(robot, n_poses: int, seed: int = 0, noise: float = 0.0, errors: str
         truth = None
         if truth_path is not None:
             truth = write_robot(robot, chains, anchors, truth_path,
-                                note=f"simulated actual robot, errors={errors}, seed={seed}")
+                                note=f"simulated actual robot, errors={errors}, seed={seed}", out=out)
     readings = info["actual_joints"] + (rng.normal(0.0, noise, info["actual_joints"].shape) if noise > 0 else 0.0)
     d = info["actual_joints"][:, pas] - info["nominal_joints"][:, pas]
     info.update(passive_rms=float(np.sqrt(np.mean(d ** 2))) if d.size else 0.0,

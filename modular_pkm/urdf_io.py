@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import os
 import re
-import tempfile
 import xml.parsers.expat
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,7 +26,13 @@ import numpy as np
 import pinocchio as pin
 from lxml import etree
 
-from modular_pkm.errors import file_error, one_line
+from modular_pkm.errors import URDFError, one_line
+from modular_pkm.errors import file_error as _file_error
+
+
+def file_error(path, problem: str) -> URDFError:
+    """Every error of this module is a URDFError ``PATH: problem``."""
+    return _file_error(path, problem, URDFError)
 
 PathLike = Union[str, os.PathLike]
 
@@ -41,15 +46,10 @@ STRING_LABEL = "<urdf string>"
 
 
 def read_urdf_bytes(path: PathLike) -> bytes:
-    """The raw bytes of the file ``path``; UserError if it cannot be read."""
-    try:
-        return Path(path).read_bytes()
-    except FileNotFoundError:
-        raise file_error(path, "file not found") from None
-    except IsADirectoryError:
-        raise file_error(path, "is a directory, not a URDF file") from None
-    except OSError as exc:
-        raise file_error(path, f"cannot read: {exc.strerror or exc}") from None
+    """The raw bytes of the file ``path``; URDFError if it is not a readable regular file."""
+    from .outputs import read_bytes
+
+    return read_bytes(path, URDFError)
 
 
 def parse_xml_bytes(data: bytes, label) -> etree._Element:
@@ -163,52 +163,13 @@ def root_link(urdf_text: str, label=STRING_LABEL) -> str:
 def write_text_atomic(path: PathLike, text: Union[str, bytes]) -> None:
     """Write ``text`` (str -> UTF-8, or bytes as is) to ``path`` atomically.
 
-    The data goes to a temporary file in the same directory, is flushed and
-    fsync'ed, and then renamed over ``path`` with :func:`os.replace`, so a
-    reader sees either the old file or the complete new one, never a half
-    written file.  The new file keeps the mode of the file it replaces (or
-    gets the usual ``0o666 & ~umask``).
+    A set of one output of :mod:`modular_pkm.outputs`: a private temp file in the
+    same folder, fsync'ed, renamed over ``path``; a reader sees the old file or
+    the complete new one. The new file keeps the mode of the file it replaces.
     """
-    path = Path(path)
-    data = text.encode("utf-8") if isinstance(text, str) else bytes(text)
-    directory = path.parent if str(path.parent) else Path(".")
-    try:
-        mode = path.stat().st_mode & 0o7777
-    except FileNotFoundError:
-        umask = os.umask(0)
-        os.umask(umask)
-        mode = 0o666 & ~umask
-    except OSError as exc:
-        raise file_error(path, f"cannot write: {exc.strerror or exc}") from None
-    try:
-        fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as exc:
-        raise file_error(path, f"cannot write: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException as exc:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        if isinstance(exc, OSError):
-            raise file_error(path, f"cannot write: {exc.strerror or exc}") from None
-        raise
-    try:  # make the rename itself durable (POSIX)
-        dfd = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(dfd)
-    except OSError:
-        pass
-    finally:
-        os.close(dfd)
+    from .outputs import write_atomic
+
+    write_atomic(path, text)
 
 
 @dataclass
@@ -327,13 +288,6 @@ def origin_attr_values(T: np.ndarray) -> tuple[str, str]:
     return format_floats(T[:3, 3]), format_floats(rpy)
 
 
-def _same_file(a: PathLike, b: PathLike) -> bool:
-    try:
-        return os.path.samefile(a, b)
-    except OSError:
-        return os.path.realpath(a) == os.path.realpath(b)
-
-
 def splice_origins(data: bytes, joint_origins: Mapping[str, np.ndarray], label=STRING_LABEL) -> bytes:
     """``data`` (raw URDF bytes) with the ``xyz``/``rpy`` of the origin of
     each named joint replaced; every other byte unchanged.
@@ -391,20 +345,23 @@ def splice_origins(data: bytes, joint_origins: Mapping[str, np.ndarray], label=S
     return b"".join(out)
 
 
-def write_back(src_urdf_path: PathLike, dst_urdf_path: PathLike, joint_origins: Mapping[str, np.ndarray]) -> None:
+def write_back(src_urdf_path: PathLike, dst_urdf_path: PathLike, joint_origins: Mapping[str, np.ndarray],
+               out=None) -> None:
     """Write a copy of ``src_urdf_path`` to ``dst_urdf_path`` in which only
     the ``xyz``/``rpy`` of the ``<origin>`` directly inside each joint named in
     ``joint_origins`` (name -> 4x4 origin transform) change.
 
     Values are written as ``repr(float)`` (shortest round trip), so reading
     the output gives the same transforms to ~1e-15.  The destination is
-    written atomically.  UserError for an unknown joint name, a missing or
-    malformed source, or ``dst`` being the source file (an input file is
+    written atomically (or into the :class:`~modular_pkm.outputs.OutputSet`
+    ``out``).  URDFError for an unknown joint name, a missing or malformed
+    source; OutputError for ``dst`` being the source file (an input file is
     never overwritten).
     """
-    if _same_file(src_urdf_path, dst_urdf_path):
-        raise file_error(dst_urdf_path, "refusing to overwrite the source URDF; choose another output path")
-    data = read_urdf_bytes(src_urdf_path)
-    parse_xml_bytes(data, src_urdf_path)
-    out = splice_origins(data, joint_origins, label=src_urdf_path)
-    write_text_atomic(dst_urdf_path, out)
+    from .outputs import joined
+
+    with joined(out, inputs=[src_urdf_path]) as o:
+        o.declare(dst_urdf_path)
+        data = read_urdf_bytes(src_urdf_path)
+        parse_xml_bytes(data, src_urdf_path)
+        o.write_bytes(dst_urdf_path, splice_origins(data, joint_origins, label=src_urdf_path))

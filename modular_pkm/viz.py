@@ -45,8 +45,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .errors import UserError
-from .urdf_io import write_text_atomic
+from .errors import URDFError, UserError, one_line
 
 __all__ = ["View", "show", "build_scene", "visual_links", "link_placements", "frame_camera",
            "SceneRecorder", "DiscreteAnimation"]
@@ -217,7 +216,11 @@ def visual_links(robot) -> dict[str, list[Visual]]:
     """
     import meshcat.geometry as mg
 
-    gm = pin.buildGeomFromUrdf(robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL)
+    try:
+        gm = pin.buildGeomFromUrdf(robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL)
+    except (RuntimeError, ValueError) as exc:      # e.g. a <mesh> file that cannot be found
+        raise URDFError(f"{robot.urdf_path}: cannot load its visuals ({one_line(exc)}); "
+                        "the viewer draws boxes, cylinders and spheres") from None
     quarter = np.eye(4)
     quarter[:3, :3] = pin.utils.rotate("x", np.pi / 2)
     out: dict[str, list[Visual]] = {}
@@ -436,13 +439,17 @@ class View:
     def static_html(self) -> str:
         return self.vis.static_html()
 
-    def write_html(self, path) -> Path:
+    def write_html(self, path, out=None) -> Path:
+        """Write the static page to ``path`` (atomically, or as part of the OutputSet ``out``);
+        refused if ``path`` is one of the files the scene was built from."""
+        from .outputs import joined
+        from .sidecar import sidecar_path
+
         path = Path(path)
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            write_text_atomic(path, self.static_html())
-        except OSError as exc:
-            raise UserError(f"{path}: cannot write the page ({exc.strerror or exc})") from None
+        robots = [r for r in (self.robot, self.compare) if r is not None]
+        inputs = [p for r in robots for p in (r.urdf_path, sidecar_path(r.urdf_path))]
+        with joined(out, inputs) as o:
+            o.write_text(path, self.static_html())
         self.html_path = path
         return path
 
@@ -693,9 +700,10 @@ def _has_display() -> bool:
     return True
 
 
-def default_html_path(robot) -> Path:
-    """Where a page goes when one is needed and no path was given: the temp folder."""
-    return Path(tempfile.gettempdir()) / f"modular-pkm-view-{robot.name}.html"
+def default_html_path(robot=None) -> Path:
+    """Where a page goes when one is needed and no path was given: ``view.html`` in a
+    fresh private temp folder (never a name taken from the robot's files)."""
+    return Path(tempfile.mkdtemp(prefix="modular-pkm-view-")) / "view.html"
 
 
 def show(robot, q=None, poses=None, compare=None, html=None, open_browser=False, serve=False,

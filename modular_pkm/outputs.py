@@ -1,0 +1,423 @@
+"""File safety for every command: what it reads, what it writes, and writing all of it or none.
+
+Inputs are checked before they are opened (:func:`check_input`): a folder, a
+FIFO, a device or a symlink loop is refused with one line instead of a
+traceback or a read that blocks forever; :func:`read_bytes` / :func:`read_text`
+open with ``O_NONBLOCK`` and check the opened file again, so a FIFO swapped in
+between cannot hang us either.
+
+Outputs go through an :class:`OutputSet`, a small transaction::
+
+    with OutputSet(inputs=[urdf, sidecar_path(urdf), csv]) as out:
+        out.declare(report, plot)            # refused now, before any work
+        ...                                  # the work
+        out.write_text(report, text)         # a private temp file beside report
+        out.write_bytes(plot, png)
+    # leaving the block renames every temp file into place; an exception
+    # (or out.discard()) removes them instead: nothing new is left behind.
+
+Every output is refused (:class:`~modular_pkm.errors.OutputError`) when it is an
+input (same resolved path, or the same file through a symlink or a hard link),
+another output of the set, a folder, a FIFO or device (``/dev/null``), in a
+missing folder or in one we cannot write. Temp files are made by
+:func:`tempfile.mkstemp` (``O_CREAT | O_EXCL``, a random name, mode 0600), so a
+symlink planted in the folder is never followed. The renames run under an
+``flock`` of each target folder, so two runs writing the same folder at once
+leave one run's complete set, never a mix.
+"""
+from __future__ import annotations
+
+import errno
+import fcntl
+import os
+import secrets
+import stat
+import tempfile
+from pathlib import Path
+
+from .errors import OutputError, UserError, file_error
+
+__all__ = ["check_input", "read_bytes", "read_text", "OutputSet", "write_atomic", "same_file"]
+
+
+def _reason(exc: OSError) -> str:
+    if exc.errno == errno.ELOOP:
+        return "symlink loop"
+    return exc.strerror or str(exc)
+
+
+# ------------------------------------------------------------------ inputs
+
+def check_input(path, kind: type = UserError, missing_ok: bool = False) -> Path:
+    """``path`` as a :class:`~pathlib.Path` if it is a readable regular file (symlinks followed).
+
+    ``kind`` (a UserError subclass) for a missing file (unless ``missing_ok``),
+    a folder, a FIFO/device/socket, a symlink loop or a file we may not read.
+    The file is never opened, so a FIFO cannot block.
+    """
+    path = Path(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        if missing_ok:
+            return path
+        raise file_error(path, "no such file", kind) from None
+    except OSError as exc:
+        raise file_error(path, f"cannot read: {_reason(exc)}", kind) from None
+    if stat.S_ISDIR(st.st_mode):
+        raise file_error(path, "is a folder, not a file", kind)
+    if not stat.S_ISREG(st.st_mode):
+        raise file_error(path, "is not a regular file (a FIFO, socket or device)", kind)
+    if not os.access(path, os.R_OK):
+        raise file_error(path, "cannot read: Permission denied", kind)
+    return path
+
+
+def read_bytes(path, kind: type = UserError, limit: int | None = None) -> bytes:
+    """The bytes of the regular file ``path`` (at most ``limit`` bytes, else ``kind``)."""
+    path = check_input(path, kind)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError as exc:
+        raise file_error(path, f"cannot read: {_reason(exc)}", kind) from None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):        # swapped since check_input
+            raise file_error(path, "is not a regular file (a FIFO, socket or device)", kind)
+        os.set_blocking(fd, True)
+        with os.fdopen(fd, "rb", closefd=False) as fh:
+            data = fh.read() if limit is None else fh.read(limit + 1)
+    except OSError as exc:
+        raise file_error(path, f"cannot read: {_reason(exc)}", kind) from None
+    finally:
+        os.close(fd)
+    if limit is not None and len(data) > limit:
+        raise file_error(path, f"larger than {limit} bytes", kind)
+    return data
+
+
+def read_text(path, kind: type = UserError, limit: int | None = None) -> str:
+    """:func:`read_bytes` decoded as UTF-8; ``kind`` for a binary file."""
+    data = read_bytes(path, kind, limit)
+    if b"\0" in data:
+        raise file_error(path, "is a binary file, not text", kind)
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise file_error(path, f"is not UTF-8 text (byte {exc.start})", kind) from None
+
+
+def same_file(a, b) -> bool:
+    """True if ``a`` and ``b`` name one file: the same resolved path, or (both existing)
+    the same inode (a hard link, a bind mount)."""
+    try:
+        if os.path.realpath(a) == os.path.realpath(b):
+            return True
+    except OSError:
+        pass
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+# ------------------------------------------------------------------ outputs
+
+class OutputSet:
+    """The outputs of one command, written to private temp files and committed together.
+
+    ``inputs``: paths the command reads (``None`` entries are skipped); no output may
+    be one of them. Use as a context manager (commit on success, discard on any
+    exception) or call :meth:`commit` / :meth:`discard` yourself.
+    """
+
+    def __init__(self, inputs=()):
+        self.inputs: list[Path] = []
+        self._declared: dict[Path, bool] = {}    # output -> may create its folders
+        self._temps: dict[Path, str] = {}     # target -> temp file path
+        self._made_dirs: list[Path] = []      # folders we created, deepest last
+        self._done = False
+        self.add_inputs(*inputs)
+
+    # -- declaring
+
+    def add_inputs(self, *paths) -> None:
+        """Declare more inputs; an already declared output that is one of them is refused."""
+        for p in paths:
+            if p is None:
+                continue
+            p = Path(p)
+            self.inputs.append(p)
+            for out in self._declared:
+                if same_file(out, p):
+                    raise self._is_input(out, p)
+
+    def declare(self, *paths, make_folders: bool = False, distinct: bool = False) -> list[Path]:
+        """Check outputs now (before the work): see the module docstring for what is refused.
+
+        ``make_folders``: a missing folder is created when the first file goes into it
+        (and removed again if the set is discarded). ``distinct``: a path declared
+        before is refused (two of a command's outputs on one file); otherwise declaring
+        it again is a no-op (an API function confirming what its caller declared).
+        ``None`` entries are skipped.
+        """
+        out = []
+        for p in paths:
+            if p is None:
+                continue
+            p = Path(p)
+            if p in self._declared and not distinct:
+                self._declared[p] = self._declared[p] or make_folders
+                out.append(p)
+                continue
+            self._check_output(p, make_folders)
+            for d in self._declared:
+                if same_file(d, p):
+                    raise file_error(p, f"is also the output {d}; give each output its own path", OutputError)
+            self._declared[p] = make_folders
+            out.append(p)
+        return out
+
+    def _is_input(self, out: Path, inp: Path) -> OutputError:
+        what = "an input" if os.path.normpath(out) == os.path.normpath(inp) else f"the input {inp}"
+        return file_error(out, f"is {what}; choose another output path (inputs are never overwritten)",
+                          OutputError)
+
+    def _check_output(self, p: Path, make_folders: bool) -> None:
+        if not str(p) or p.name in ("", ".", ".."):
+            raise file_error(p, "is a folder, expected a file name", OutputError)
+        try:
+            st = os.stat(p)
+        except FileNotFoundError:
+            st = None
+        except OSError as exc:
+            raise file_error(p, f"cannot write: {_reason(exc)}", OutputError) from None
+        if st is not None:
+            if stat.S_ISDIR(st.st_mode):
+                raise file_error(p, "is a folder, expected a file name", OutputError)
+            if not stat.S_ISREG(st.st_mode):
+                raise file_error(p, "is not a regular file (a FIFO, socket or device); "
+                                 "choose a file path", OutputError)
+        for inp in self.inputs:
+            if same_file(p, inp):
+                raise self._is_input(p, inp)
+        folder = self._existing_folder(p, make_folders)
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise file_error(p, f"cannot write: folder {folder} is read-only", OutputError)
+
+    @staticmethod
+    def _existing_folder(p: Path, make_folders: bool) -> Path:
+        """The nearest existing ancestor of ``p`` (must be the parent unless ``make_folders``)."""
+        folder = p.parent
+        while True:
+            try:
+                st = os.stat(folder)
+            except FileNotFoundError:
+                if not make_folders:
+                    raise file_error(p, f"folder {folder} does not exist", OutputError) from None
+                if folder == folder.parent:
+                    raise file_error(p, f"folder {folder} does not exist", OutputError) from None
+                folder = folder.parent
+                continue
+            except OSError as exc:
+                raise file_error(p, f"cannot write: {folder}: {_reason(exc)}", OutputError) from None
+            if not stat.S_ISDIR(st.st_mode):
+                raise file_error(p, f"{folder} is not a folder", OutputError)
+            return folder
+
+    # -- writing
+
+    def write_text(self, path, text: str) -> Path:
+        """Write ``text`` (UTF-8) for ``path`` into a private temp file beside it."""
+        return self.write_bytes(path, text.encode("utf-8"))
+
+    def write_bytes(self, path, data: bytes) -> Path:
+        """Write ``data`` for ``path`` into a private temp file beside it (declared if not yet)."""
+        if self._done:
+            raise RuntimeError("OutputSet already committed or discarded")
+        path = Path(path)
+        if path in self._declared:      # again: the file system may have changed meanwhile
+            self._check_output(path, self._declared[path])
+        else:
+            self.declare(path)
+        self._make_folders(path.parent)
+        old = self._temps.pop(path, None)
+        if old is not None:
+            _unlink_quietly(old)
+        try:
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        except OSError as exc:
+            raise file_error(path, f"cannot write: {_reason(exc)}", OutputError) from None
+        self._temps[path] = tmp
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+        except OSError as exc:
+            raise file_error(path, f"cannot write: {_reason(exc)}", OutputError) from None
+        return path
+
+    def _make_folders(self, folder: Path) -> None:
+        missing = []
+        while not folder.exists():
+            missing.append(folder)
+            folder = folder.parent
+        for d in reversed(missing):
+            try:
+                d.mkdir()
+            except FileExistsError:
+                continue
+            except OSError as exc:
+                raise file_error(d, f"cannot create the folder: {_reason(exc)}", OutputError) from None
+            self._made_dirs.append(d)
+
+    # -- committing
+
+    def commit(self) -> list[Path]:
+        """Rename every temp file into place (under a lock of each folder); the targets.
+
+        If a rename fails, the files already renamed are put back as they were and
+        OutputError is raised.
+        """
+        if self._done:
+            raise RuntimeError("OutputSet already committed or discarded")
+        folders = sorted({str(p.parent.resolve()) for p in self._temps})
+        locks = []
+        placed: list[tuple[Path, str | None]] = []     # (target, backup of the old file or None)
+        current: Path | str = "output"
+        try:
+            for f in folders:
+                fd = os.open(f, os.O_RDONLY)
+                locks.append(fd)
+                fcntl.flock(fd, fcntl.LOCK_EX)
+            for target, tmp in self._temps.items():
+                current = target
+                os.chmod(tmp, _mode_for(target))
+                backup = _backup(target)
+                try:
+                    os.replace(tmp, target)
+                except OSError:
+                    if backup:
+                        _unlink_quietly(backup)
+                    raise
+                placed.append((target, backup))
+            for f in locks:
+                _fsync_quietly(f)
+        except OSError as exc:
+            for target, backup in reversed(placed):
+                if backup:
+                    os.replace(backup, target)
+                else:
+                    _unlink_quietly(target)
+            placed = []
+            self.discard()
+            raise file_error(current, f"cannot write: {_reason(exc)}", OutputError) from None
+        finally:
+            for _, backup in placed:
+                if backup:
+                    _unlink_quietly(backup)
+            for fd in locks:
+                os.close(fd)
+        targets = list(self._temps)
+        self._temps = {}
+        self._done = True
+        return targets
+
+    def discard(self) -> None:
+        """Remove every temp file and every folder this set created; nothing is left behind."""
+        for tmp in self._temps.values():
+            _unlink_quietly(tmp)
+        self._temps = {}
+        for d in reversed(self._made_dirs):
+            try:
+                d.rmdir()
+            except OSError:
+                pass
+        self._made_dirs = []
+        self._done = True
+
+    def __enter__(self) -> "OutputSet":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if self._done:
+            return
+        if exc_type is None:
+            self.commit()
+        else:
+            self.discard()
+
+
+class _Joined:
+    """Context manager of :func:`joined`: the outer set if given (it commits), else a new one."""
+
+    def __init__(self, out: OutputSet | None, inputs):
+        self.outer = out
+        self.set = out if out is not None else OutputSet()
+        self.set.add_inputs(*inputs)
+
+    def __enter__(self) -> OutputSet:
+        return self.set
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if self.outer is None:
+            self.set.__exit__(exc_type, exc, tb)
+
+
+def joined(out: OutputSet | None, inputs=()) -> _Joined:
+    """``with joined(out, inputs) as o:`` writes into ``out`` (committed by its owner) or,
+    when ``out`` is None, into a new set committed at the end of the block. Lets an API
+    function be used alone or as one part of a command's outputs."""
+    return _Joined(out, inputs)
+
+
+def write_atomic(path, data, inputs=()) -> Path:
+    """Write ``data`` (str -> UTF-8, or bytes) to ``path`` as a set of one output."""
+    with OutputSet(inputs) as out:
+        if isinstance(data, str):
+            out.write_text(path, data)
+        else:
+            out.write_bytes(path, bytes(data))
+    return Path(path)
+
+
+# ------------------------------------------------------------------ helpers
+
+def _mode_for(target: Path) -> int:
+    """The mode of the file ``target`` replaces, else ``0o666 & ~umask``."""
+    try:
+        return os.stat(target).st_mode & 0o7777
+    except OSError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
+
+
+def _backup(target: Path) -> str | None:
+    """A hard link to the file ``target`` replaces (to put it back if the commit fails)."""
+    if not os.path.lexists(target):
+        return None
+    for _ in range(5):
+        name = str(target.parent / f".{target.name}.{secrets.token_hex(6)}.bak")
+        try:
+            os.link(target, name, follow_symlinks=False)
+            return name
+        except FileExistsError:
+            continue
+        except OSError:
+            return None
+    return None
+
+
+def _unlink_quietly(path) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
+def _fsync_quietly(fd: int) -> None:
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
