@@ -61,7 +61,7 @@ def check_input(path, kind: type = UserError, missing_ok: bool = False) -> Path:
     except FileNotFoundError:
         if missing_ok:
             return path
-        raise file_error(path, "no such file", kind) from None
+        raise file_error(path, "file not found", kind) from None
     except OSError as exc:
         raise file_error(path, f"cannot read: {_reason(exc)}", kind) from None
     if stat.S_ISDIR(st.st_mode):
@@ -179,8 +179,7 @@ class OutputSet:
 
     def _is_input(self, out: Path, inp: Path) -> OutputError:
         what = "an input" if os.path.normpath(out) == os.path.normpath(inp) else f"the input {inp}"
-        return file_error(out, f"is {what}; choose another output path (inputs are never overwritten)",
-                          OutputError)
+        return file_error(out, f"would overwrite {what}; choose another output path", OutputError)
 
     def _check_output(self, p: Path, make_folders: bool) -> None:
         if not str(p) or p.name in ("", ".", ".."):

@@ -21,7 +21,7 @@ import pinocchio as pin
 import pytest
 
 from modular_pkm import urdf_io
-from modular_pkm.errors import UserError
+from modular_pkm.errors import OutputError, UserError
 from modular_pkm.poe import (
     chain_fk,
     chain_from_urdf,
@@ -383,12 +383,16 @@ def test_write_back_refuses_to_overwrite_source(fixture_urdf, tmp_path):
     before = fixture_urdf.read_bytes()
     for dst in (fixture_urdf, str(fixture_urdf), tmp_path / "." / "fixture.urdf", tmp_path / "sub" / ".." / "fixture.urdf"):
         (tmp_path / "sub").mkdir(exist_ok=True)
-        with pytest.raises(UserError, match="fixture.urdf: refusing to overwrite"):
+        with pytest.raises(OutputError, match="fixture.urdf: would overwrite (an|the) input"):
             write_back(fixture_urdf, dst, NEW)
     link = tmp_path / "link.urdf"
     os.symlink(fixture_urdf, link)
-    with pytest.raises(UserError, match="refusing to overwrite"):
+    with pytest.raises(OutputError, match="would overwrite the input"):
         write_back(fixture_urdf, link, NEW)
+    hard = tmp_path / "hard.urdf"
+    os.link(fixture_urdf, hard)
+    with pytest.raises(OutputError, match="hard.urdf: would overwrite the input"):
+        write_back(fixture_urdf, hard, NEW)
     assert fixture_urdf.read_bytes() == before
 
 

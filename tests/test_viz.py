@@ -335,8 +335,11 @@ def test_cli_without_terminal_writes_page_instead_of_serving(paper_urdf, tmp_pat
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     result = run(paper_urdf)                      # CliRunner: no TTY
     assert result.exit_code == 0, result.output
-    page = tmp_path / "modular-pkm-view-paper_rrrs.html"
-    assert page.exists() and "not serving" in result.output and str(page) in result.output
+    # a fresh private folder (mkdtemp), never a name taken from the robot's files
+    pages = list(tmp_path.glob("modular-pkm-view-*/view.html"))
+    assert len(pages) == 1 and "not serving" in result.output and str(pages[0]) in result.output
+    assert oct(pages[0].parent.stat().st_mode & 0o777) == "0o700"
+    assert run(paper_urdf).exit_code == 0 and len(list(tmp_path.glob("modular-pkm-view-*/view.html"))) == 2
 
 
 def test_cli_open_without_display(paper_urdf, tmp_path, monkeypatch):
