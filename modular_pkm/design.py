@@ -459,16 +459,26 @@ def evaluate_cached(design: LegDesign, cache_dir, seed: int = 0, library=None) -
     import tempfile
     from pathlib import Path
 
+    from .errors import OutputError
+    from .outputs import read_text
     from .urdf_io import write_text_atomic
 
     cache_dir = Path(cache_dir)
     path = cache_dir / f"{design.slug}-{seed}-{_cache_key(design, library)}.json"
     if path.exists():
-        return json.loads(path.read_text())
+        try:
+            row = json.loads(read_text(path))
+            if isinstance(row, dict):
+                return row
+        except (UserError, ValueError):
+            pass                    # a truncated or foreign cache file: compute the row again
     with tempfile.TemporaryDirectory(prefix="modular-pkm-enum-") as tmp:
         row = _plain(evaluate(design, tmp, seed=seed, library=library))
     row.pop("urdf", None)
-    cache_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        cache_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{cache_dir}: cannot use as the cache folder ({exc.strerror or exc})") from None
     write_text_atomic(path, json.dumps(row))
     return row
 

@@ -44,7 +44,8 @@ def file_error(path, problem: str) -> MeasurementError:
 def robot_fingerprint(robot) -> str:
     """12 hex digits of the SHA-256 of the robot's legs, joint names and joint types.
 
-    ``leg1:RRRS:leg1_q1=revolute,leg1_q2=revolute,leg1_q3=revolute;leg2:...``: two
+    ``leg1:RRRS:leg1_q1=revolute*,leg1_q2=revolute*,leg1_q3=revolute;leg2:...`` (``*``:
+    active): two
     robots whose CSV columns mean the same thing have the same fingerprint
     (a calibrated copy of a robot keeps it); an RRRS and a PRRS robot, which share
     the joint names, do not.
@@ -53,7 +54,7 @@ def robot_fingerprint(robot) -> str:
     for leg in robot.legs:
         types = list(leg.chain.joint_types)
         letters = "".join("P" if t == "prismatic" else "R" for t in types) + "S"
-        joints = ",".join(f"{j}={t}" for j, t in zip(leg.joint_names, types))
+        joints = ",".join(f"{j}={t}{'*' if a else ''}" for j, t, a in zip(leg.joint_names, types, leg.active))
         parts.append(f"{leg.name}:{letters}:{joints}")
     return hashlib.sha256(";".join(parts).encode()).hexdigest()[:12]
 
