@@ -388,7 +388,7 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
 def validate(urdf: Path, measurements: Path):
     """Predict each pose's passive joints from its active ones (forward displacement of URDF)
     and compare with MEASUREMENTS: a gauge-free measure of how good a model is."""
-    from .calibration import validate as _validate
+    from .validation import validate as _validate
     from .measurements import read_measurements
     from .robot import load_robot
 
@@ -466,7 +466,7 @@ def _demo_calibration(robot, out_dir: Path, out) -> None:
 
 def _demo_validation(out_dir: Path) -> None:
     """Demo step 4: nominal, calibrated and actual robots on the 10 held-out poses."""
-    from .calibration import validate as _validate
+    from .validation import validate as _validate
     from .measurements import read_measurements
     from .robot import anchor_distances, load_robot
 
