@@ -30,8 +30,15 @@ from typing import Optional
 import numpy as np
 import pinocchio as pin
 
-from modular_pkm.errors import UserError, file_error
+from modular_pkm.errors import URDFError, UserError
+from modular_pkm.errors import file_error as _file_error
 from modular_pkm.urdf_io import parse_urdf
+
+
+def file_error(path, problem: str) -> URDFError:
+    """Every file error of this module is a URDFError ``PATH: problem``."""
+    return _file_error(path, problem, URDFError)
+
 
 __all__ = [
     "Chain",

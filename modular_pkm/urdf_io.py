@@ -19,7 +19,6 @@ import os
 import re
 import xml.parsers.expat
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Mapping, Union
 
 import numpy as np

@@ -6,7 +6,13 @@ import warnings
 
 import numpy as np
 
-from ..errors import file_error
+from ..errors import MeasurementError
+from ..errors import file_error as _file_error
+
+
+def file_error(path, problem: str) -> MeasurementError:
+    """Every error here is a MeasurementError ``LABEL: problem``."""
+    return _file_error(path, problem, MeasurementError)
 
 
 class CalibrationWarning(UserWarning):
