@@ -477,3 +477,34 @@ def test_fuzzed_csvs_raise_only_measurement_errors(w, paper_robot, ops):
         assert "\n" not in str(exc) and str(exc).startswith(str(w / "fuzz.csv") + ": ")
     else:
         assert M.shape[1] == 9 and np.all(np.isfinite(M))
+
+
+# ---------------------------------------------------------------- the Python API: typed errors, no flags
+
+def test_api_raises_typed_errors_without_cli_flags(w, paper_robot, readings, monkeypatch):
+    from modular_pkm.calibration import calibrate
+    from modular_pkm.errors import OutputError, URDFError, UserError
+    from modular_pkm.robot import write_robot
+
+    with pytest.raises(URDFError, match="nope.urdf: file not found"):
+        load_robot(w / "nope.urdf")
+    with pytest.raises(URDFError, match="symlink loop"):
+        load_robot(w / "loop1")
+    with pytest.raises(MeasurementError, match="recorded from robot 'prrs'"):
+        read_measurements(w / "prrs.csv", paper_robot)
+    robot = load_robot(w / "robot.urdf")
+    with pytest.raises(OutputError, match="would overwrite"):
+        write_robot(robot, [leg.chain for leg in robot.legs], robot.anchor_points, w / "robot.urdf")
+    with pytest.raises(OutputError, match="would overwrite"):
+        simulate(robot, 2, truth_path=w / "robot.urdf")
+    for call in (lambda: simulate(robot, 0), lambda: simulate(robot, 2, noise=float("nan")),
+                 lambda: calibrate(robot, readings["paper"], known_distances={"a12": 1e-300}),
+                 lambda: calibrate(robot, readings["paper"], holdout=-1)):
+        with pytest.raises(UserError) as exc:
+            call()
+        assert "--" not in str(exc.value), str(exc.value)
+    real = os.access       # an unreadable file (as root nothing is: pretend)
+    monkeypatch.setattr(os, "access", lambda p, m, **k: False if str(p).endswith("m.csv") else real(p, m, **k))
+    with pytest.raises(MeasurementError, match="m.csv: cannot read: Permission denied"):
+        read_measurements(w / "m.csv", paper_robot)
+    assert "robot.urdf" in os.listdir(w) and not (w / "robot.urdf").is_symlink()
