@@ -288,7 +288,10 @@ class OutputSet:
             for f in folders:
                 fd = os.open(f, os.O_RDONLY)
                 locks.append(fd)
-                fcntl.flock(fd, fcntl.LOCK_EX)
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_EX)
+                except OSError:         # a file system without flock: the renames still happen
+                    pass
             for target, tmp in self._temps.items():
                 current = target
                 os.chmod(tmp, _mode_for(target))
