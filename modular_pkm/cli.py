@@ -17,7 +17,7 @@ from pathlib import Path
 
 import click
 
-from .errors import UserError, one_line
+from .errors import OutputError, UserError, one_line
 
 
 def user_errors(fn):
@@ -89,7 +89,7 @@ def command_files(inputs=(), outputs=(), robots_in=(), robots_out=(), make_folde
     for p in outputs:
         for r in robots_out:
             if p is not None and same_file(p, sidecar_path(r)):
-                raise UserError(f"{p}: is the sidecar of the output {r} (written beside it); "
+                raise OutputError(f"{p}: is the sidecar of the output {r} (written beside it); "
                                 "give each output its own path")
     outs = [q for p in robots_out for q in (p, sidecar_path(p))] + list(outputs)
     out = OutputSet(inputs=ins)
@@ -217,7 +217,10 @@ def demo(out_dir: Path, force: bool):
         click.echo(f"[1] generated {out_dir / paths['urdf'].name} (+ {paths['sidecar'].name})")
         click.echo(robot_summary(robot))
         # --- demo steps added by later features go below this line ---
-        _demo_calibration(robot, out_dir, out)
+        converged = _demo_calibration(robot, out_dir, out)
+    if not converged:       # as calibrate: the report is written, no calibrated URDF, exit 1
+        click.echo("calibration did not converge; no calibrated URDF written", err=True)
+        sys.exit(1)
     _demo_validation(out_dir)
 
 
@@ -440,9 +443,9 @@ def calibration_summary(rep: dict) -> str:
     return "\n".join(lines)
 
 
-def _demo_calibration(robot, out_dir: Path, out) -> None:
+def _demo_calibration(robot, out_dir: Path, out) -> bool:
     """Demo steps 2-3: the seed paper's section 5 (Table I errors, 50 poses + 10 held out),
-    written into the OutputSet ``out``."""
+    written into the OutputSet ``out``; whether the calibration converged."""
     from .calibration import calibrate as _calibrate
     from .figures import save_calibration_plot
     from .measurements import write_measurements
@@ -458,10 +461,9 @@ def _demo_calibration(robot, out_dir: Path, out) -> None:
     save_calibration_plot(rep, out_dir / "calibration.png", out=out)
     click.echo(f"[3] calibrated ({out_dir / 'calibration.json'}, {out_dir / 'calibration.png'})")
     click.echo(calibration_summary(rep))
-    if not result.converged:
-        raise UserError(f"{out_dir}: the demo's calibration did not converge ({rep['reason']}); "
-                        "nothing written")
-    result.write(out_dir / "calibrated.urdf", out=out)
+    if result.converged:
+        result.write(out_dir / "calibrated.urdf", out=out)
+    return result.converged
 
 
 def _demo_validation(out_dir: Path) -> None:
