@@ -176,9 +176,9 @@ def robot_summary(robot) -> str:
     return "\n".join(lines)
 
 
-#: The files `demo` writes in its folder.
-DEMO_FILES = ("robot.urdf.xacro", "robot.urdf", "robot.yaml", "actual.urdf", "actual.yaml",
-              "measurements.csv", "calibration.json", "calibration.png", "calibrated.urdf", "calibrated.yaml")
+#: The files `demo` writes in its folder besides what `generate` writes there.
+DEMO_FILES = ("actual.urdf", "actual.yaml", "measurements.csv", "calibration.json", "calibration.png",
+              "calibrated.urdf", "calibrated.yaml")
 
 
 @main.command()
@@ -203,36 +203,46 @@ def demo(out_dir: Path, force: bool):
 
     if out_dir.exists() and not out_dir.is_dir():
         raise UserError(f"{out_dir}: is not a folder")
-    if not force:
-        for name in DEMO_FILES:
-            if os.path.lexists(out_dir / name) and not _written_by_modular_pkm(out_dir / name):
-                raise UserError(f"{out_dir / name}: exists and was not written by modular-pkm "
-                                "(use --force to overwrite, or -o another folder)")
-    with command_files(outputs=[out_dir / n for n in DEMO_FILES], make_folders=True) as out, \
-            tempfile.TemporaryDirectory(prefix="modular-pkm-demo-") as tmp:
+    with tempfile.TemporaryDirectory(prefix="modular-pkm-demo-") as tmp:
+        # generate in private first: the robot's files join the demo's other outputs in one set
         paths = _generate(configs_dir() / "paper_rrrs.yaml", Path(tmp))
-        for key, p in paths.items():
-            out.write_bytes(out_dir / p.name, read_bytes(p))
-        robot = load_robot(paths["urdf"])
-        click.echo(f"[1] generated {out_dir / paths['urdf'].name} (+ {paths['sidecar'].name})")
-        click.echo(robot_summary(robot))
-        # --- demo steps added by later features go below this line ---
-        converged = _demo_calibration(robot, out_dir, out)
+        generated = {p.relative_to(tmp): read_bytes(p) for p in sorted(Path(tmp).rglob("*")) if p.is_file()}
+        targets = {out_dir / rel: data for rel, data in generated.items()}
+        for name in DEMO_FILES:
+            targets.setdefault(out_dir / name, None)
+        if not force:
+            for p, data in targets.items():
+                if os.path.lexists(p) and not _written_by_modular_pkm(p, data):
+                    raise UserError(f"{p}: exists and was not written by modular-pkm "
+                                    "(use --force to overwrite, or -o another folder)")
+        with command_files(outputs=list(targets), make_folders=True) as out:
+            for p, data in targets.items():
+                if data is not None:
+                    out.write_bytes(p, data)
+            robot = load_robot(paths["urdf"])
+            click.echo(f"[1] generated {out_dir / paths['urdf'].name} (+ {paths['sidecar'].name})")
+            click.echo(robot_summary(robot))
+            # --- demo steps added by later features go below this line ---
+            converged = _demo_calibration(robot, out_dir, out)
     if not converged:       # as calibrate: the report is written, no calibrated URDF, exit 1
         click.echo("calibration did not converge; no calibrated URDF written", err=True)
         sys.exit(1)
     _demo_validation(out_dir)
 
 
-def _written_by_modular_pkm(path: Path) -> bool:
-    """Whether a file in the demo folder carries our mark (so a rerun may replace it)."""
+def _written_by_modular_pkm(path: Path, new: bytes | None = None) -> bool:
+    """Whether a file in the demo folder carries our mark, or holds ``new`` already
+    (so a rerun may replace it)."""
     from .outputs import read_bytes
     from .sidecar import GENERATED_MARK
 
     try:
-        head = read_bytes(path)[:4096]
+        data = read_bytes(path)
     except UserError:
         return False
+    if new is not None and data == new:
+        return True
+    head = data[:4096]
     if path.suffix in (".urdf", ".yaml", ".xacro"):
         return GENERATED_MARK.encode() in head[:600]
     if path.suffix == ".csv":

@@ -147,6 +147,25 @@ def test_demo_keeps_a_users_files(w):
     refused(w, ["demo", "-o", w / "demo"], "measurements.csv", "not written by modular-pkm")
 
 
+def test_demo_reruns_and_a_failed_rerun_keeps_the_last_demo(w, monkeypatch):
+    r = cli("demo", "-o", w / "demo")
+    assert r.exit_code == 0, r.output
+    first = snapshot(w)
+    assert {Path(p).name for p in first} >= {"robot.urdf", "measurements.csv", "calibration.json", "calibrated.yaml"}
+    assert not [p for p in first if Path(p).name.startswith(".")]                   # no temp left
+    real = os.replace
+
+    def replace(src, dst):
+        if str(dst).endswith("calibrated.yaml"):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", replace)
+    # the rerun gets past the check of existing files (they are the demo's own) and fails at the
+    # very last rename: every file the rerun had already replaced is the first demo's again
+    refused(w, ["demo", "-o", w / "demo"], "calibrated.yaml", "No space left")
+
+
 def test_demo_recognises_its_own_files(w):
     """A rerun of the demo may replace what modular-pkm wrote (report, plot, CSV), nothing else."""
     from modular_pkm.cli import _written_by_modular_pkm
