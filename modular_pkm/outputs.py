@@ -165,17 +165,23 @@ class OutputSet:
             if p is None:
                 continue
             p = Path(p)
-            if p in self._declared and not distinct:
-                self._declared[p] = self._declared[p] or make_folders
-                out.append(p)
+            known = self._declared_as(p)
+            if known is not None and not distinct:
+                self._declared[known] = self._declared[known] or make_folders
+                out.append(known)
                 continue
+            if known is not None:
+                raise file_error(p, f"is also the output {known}; give each output its own path", OutputError)
             self._check_output(p, make_folders)
-            for d in self._declared:
-                if same_file(d, p):
-                    raise file_error(p, f"is also the output {d}; give each output its own path", OutputError)
             self._declared[p] = make_folders
             out.append(p)
         return out
+
+    def _declared_as(self, p: Path) -> Path | None:
+        """The declared output that is the file ``p`` (however spelt), or None."""
+        if p in self._declared:
+            return p
+        return next((d for d in self._declared if same_file(d, p)), None)
 
     def _is_input(self, out: Path, inp: Path) -> OutputError:
         what = "an input" if os.path.normpath(out) == os.path.normpath(inp) else f"the input {inp}"
@@ -234,7 +240,9 @@ class OutputSet:
         if self._done:
             raise RuntimeError("OutputSet already committed or discarded")
         path = Path(path)
-        if path in self._declared:      # again: the file system may have changed meanwhile
+        known = self._declared_as(path)
+        if known is not None:           # check again: the file system may have changed meanwhile
+            path = known
             self._check_output(path, self._declared[path])
         else:
             self.declare(path)

@@ -67,10 +67,14 @@ def test_two_outputs_on_one_file_are_refused(tmp_path):
     out = OutputSet()
     out.declare(tmp_path / "a.json")
     with pytest.raises(OutputError, match="is also the output"):
-        out.declare(tmp_path / "x" / ".." / "a.json")
+        out.declare(tmp_path / "x" / ".." / "a.json", distinct=True)
     with pytest.raises(OutputError, match="is also the output"):
         out.declare(tmp_path / "a.json", distinct=True)
     out.declare(tmp_path / "a.json")     # the same output confirmed again (an API layer) is fine
+    out.write_text(tmp_path / "x" / ".." / "a.json", "1")      # ... however it is spelt
+    out.write_text(tmp_path / "a.json", "2")
+    out.commit()
+    assert (tmp_path / "a.json").read_text() == "2" and sorted(os.listdir(tmp_path)) == ["a.json", "x"]
 
 
 def test_bad_output_places(tmp_path):
