@@ -156,6 +156,11 @@ def simulate(robot, n_poses: int, seed: int = 0, noise: float = 0.0, errors: str
         raise UserError(f"n_poses must be at least 1, got {n_poses}")
     if noise < 0 or not np.isfinite(noise):
         raise UserError(f"noise must be a finite number >= 0, got {noise}")
+    if truth_path is not None:      # refuse a truth path onto the robot now, not after the work
+        from .outputs import OutputSet
+        from .sidecar import sidecar_path
+        OutputSet(inputs=[robot.urdf_path, sidecar_path(robot.urdf_path)]).declare(
+            truth_path, sidecar_path(truth_path), distinct=True)
     chains, anchors = actual_robot_chains(robot, errors, seed)
     rng = np.random.default_rng(seed)
     home = kin.home_pose(robot)
