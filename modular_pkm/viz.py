@@ -439,15 +439,15 @@ class View:
     def static_html(self) -> str:
         return self.vis.static_html()
 
-    def write_html(self, path, out=None) -> Path:
+    def write_html(self, path, out=None, inputs=()) -> Path:
         """Write the static page to ``path`` (atomically, or as part of the OutputSet ``out``);
-        refused if ``path`` is one of the files the scene was built from."""
+        refused if ``path`` is one of the files the scene was built from (or ``inputs``)."""
         from .outputs import joined
         from .sidecar import sidecar_path
 
         path = Path(path)
         robots = [r for r in (self.robot, self.compare) if r is not None]
-        inputs = [p for r in robots for p in (r.urdf_path, sidecar_path(r.urdf_path))]
+        inputs = [p for r in robots for p in (r.urdf_path, sidecar_path(r.urdf_path))] + list(inputs)
         with joined(out, inputs) as o:
             o.write_text(path, self.static_html())
         self.html_path = path
@@ -748,7 +748,7 @@ def show(robot, q=None, poses=None, compare=None, html=None, open_browser=False,
             f"RMS {1e3 * np.sqrt(np.mean(d ** 2)):.3f} mm over {d.shape[0]} pose(s); "
             f"drawn {view.magnify:g}x as purple segments from the leg ends")
     if html is not None:
-        view.write_html(html)
+        view.write_html(html, inputs=[poses] if isinstance(poses, (str, os.PathLike)) else [])
         say(f"wrote {view.html_path}")
     if open_browser:
         target = view.url

@@ -522,6 +522,9 @@ def test_api_raises_typed_errors_without_cli_flags(w, paper_robot, readings, mon
         with pytest.raises(UserError) as exc:
             call()
         assert "--" not in str(exc.value), str(exc.value)
+    from modular_pkm.viz import show
+    with pytest.raises(OutputError, match="would overwrite"):
+        show(robot, poses=w / "m.csv", html=w / "m.csv", echo=None)
     real = os.access       # an unreadable file (as root nothing is: pretend)
     monkeypatch.setattr(os, "access", lambda p, m, **k: False if str(p).endswith("m.csv") else real(p, m, **k))
     with pytest.raises(MeasurementError, match="m.csv: cannot read: Permission denied"):
