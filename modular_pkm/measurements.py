@@ -33,7 +33,7 @@ from .errors import file_error as _file_error
 #: joint's limits before it is refused: encoder noise and calibration offsets, not typos.
 LIMIT_MARGIN = {"revolute": 0.1, "prismatic": 0.01}
 
-_ROBOT_LINE = re.compile(r"#\s*robot:\s*(?P<name>\S+)\s+sha256:(?P<hash>[0-9a-fA-F]+)\s*$")
+_ROBOT_LINE = re.compile(r"#\s*robot:\s*(?P<name>.*?)\s*sha256:(?P<hash>[0-9a-fA-F]+)\s*$")
 
 
 def file_error(path, problem: str) -> MeasurementError:
@@ -60,8 +60,9 @@ def robot_fingerprint(robot) -> str:
 
 
 def robot_line(robot) -> str:
-    """The first line of a CSV written for ``robot`` (no newline)."""
-    return f"# robot: {robot.name} sha256:{robot_fingerprint(robot)}"
+    """The first line of a CSV written for ``robot`` (no newline; blanks in the name made ``_``)."""
+    name = "_".join(str(robot.name).split()) or "robot"
+    return f"# robot: {name} sha256:{robot_fingerprint(robot)}"
 
 
 def _names(robot_or_names) -> list[str]:

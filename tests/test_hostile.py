@@ -368,6 +368,11 @@ def test_robot_line_is_numpy_readable_and_optional(w, paper_robot, readings):
     np.testing.assert_array_equal(M, readings["paper"])
     (w / "hand.csv").write_text("\n".join(lines[1:]) + "\n")               # a user's file: no robot line
     np.testing.assert_array_equal(read_measurements(w / "hand.csv", paper_robot), readings["paper"])
+    named = load_robot(w / "robot.urdf")
+    named.name = "a robot\nwith blanks"                                  # a hand-written URDF's name
+    write_measurements(w / "named.csv", named, readings["paper"])
+    assert (w / "named.csv").read_text().startswith("# robot: a_robot_with_blanks sha256:")
+    np.testing.assert_array_equal(read_measurements(w / "named.csv", named), readings["paper"])
     (w / "bad.csv").write_text("# robot: paper_rrrs md5:abc\n" + "\n".join(lines[1:]))
     with pytest.raises(MeasurementError, match="line 1"):
         read_measurements(w / "bad.csv", paper_robot)
