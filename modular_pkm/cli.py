@@ -30,6 +30,13 @@ def user_errors(fn):
         except UserError as exc:
             click.echo(f"modular-pkm: error: {one_line(exc)}", err=True)
             sys.exit(2)
+        except OSError as exc:
+            # a file the system refused (disk full, read-only, ...) that no check caught: the
+            # user's environment, not a bug, so one line too; without a file name it is a bug
+            if exc.filename is None:
+                raise
+            click.echo(f"modular-pkm: error: {exc.filename}: {one_line(exc.strerror or exc)}", err=True)
+            sys.exit(2)
 
     return wrapper
 

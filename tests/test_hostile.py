@@ -331,6 +331,16 @@ def test_truncated_cache_file_is_computed_again(tmp_path, monkeypatch):
     assert path.read_text().startswith('{"assembles": true')
 
 
+def test_an_unforeseen_file_error_is_one_line(w, monkeypatch):
+    import modular_pkm.robot as robot_module
+
+    def load(path):
+        raise OSError(errno.EROFS, os.strerror(errno.EROFS), str(path))
+
+    monkeypatch.setattr(robot_module, "load_robot", load)
+    refused(w, ["info", w / "robot.urdf"], "robot.urdf: Read-only file system")
+
+
 def test_usage_errors_are_one_line(w):
     refused(w, ["simulate", w / "robot.urdf", "--poses", "abc", "-o", w / "x.csv"], "--poses")
     refused(w, ["simulate", w / "robot.urdf", "--errors", "huge", "-o", w / "x.csv"], "--errors")
