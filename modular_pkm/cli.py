@@ -14,10 +14,14 @@ import math
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
 from .errors import OutputError, UserError, one_line
+
+if TYPE_CHECKING:
+    from .robot import Robot
 
 
 def user_errors(fn):
@@ -168,7 +172,7 @@ def resolve_config(config: Path) -> Path:
     return shipped if shipped.exists() else config
 
 
-def robot_summary(robot) -> str:
+def robot_summary(robot: Robot) -> str:
     """A few lines on a loaded robot: legs, joints, loops, anchor distances."""
     from .robot import anchor_distances
 
@@ -214,7 +218,7 @@ def demo(out_dir: Path, force: bool):
         # generate in private first: the robot's files join the demo's other outputs in one set
         paths = _generate(configs_dir() / "paper_rrrs.yaml", Path(tmp))
         generated = {p.relative_to(tmp): read_bytes(p) for p in sorted(Path(tmp).rglob("*")) if p.is_file()}
-        targets = {out_dir / rel: data for rel, data in generated.items()}
+        targets: dict[Path, bytes | None] = {out_dir / rel: data for rel, data in generated.items()}
         for name in DEMO_FILES:
             targets.setdefault(out_dir / name, None)
         if not force:
@@ -230,11 +234,11 @@ def demo(out_dir: Path, force: bool):
             click.echo(f"[1] generated {out_dir / paths['urdf'].name} (+ {paths['sidecar'].name})")
             click.echo(robot_summary(robot))
             # --- demo steps added by later features go below this line ---
-            converged = _demo_calibration(robot, out_dir, out)
-    if not converged:       # as calibrate: the report is written, no calibrated URDF, exit 1
+            readings, info, result = _demo_calibration(robot, out_dir, out)
+    if not result.converged:       # as calibrate: the report is written, no calibrated URDF, exit 1
         click.echo("calibration did not converge; no calibrated URDF written", err=True)
         sys.exit(1)
-    _demo_validation(out_dir)
+    _demo_validation(robot, readings[50:], info["actual"], result.model)
 
 
 def _written_by_modular_pkm(path: Path, new: bytes | None = None) -> bool:
@@ -407,7 +411,10 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
 @user_errors
 def validate(urdf: Path, measurements: Path):
     """Predict each pose's passive joints from its active ones (forward displacement of URDF)
-    and compare with MEASUREMENTS: a gauge-free measure of how good a model is."""
+    and compare with MEASUREMENTS: a gauge-free measure of how good a model is.
+
+    Each pose is predicted on its own, from the robot's working mode (its sidecar's
+    working_mode, or the one found for the model): a one-pose file works."""
     from .validation import validate as _validate
     from .measurements import read_measurements
     from .robot import load_robot
@@ -460,9 +467,9 @@ def calibration_summary(rep: dict) -> str:
     return "\n".join(lines)
 
 
-def _demo_calibration(robot, out_dir: Path, out) -> bool:
+def _demo_calibration(robot: Robot, out_dir: Path, out):
     """Demo steps 2-3: the seed paper's section 5 (Table I errors, 50 poses + 10 held out),
-    written into the OutputSet ``out``; whether the calibration converged."""
+    written into the OutputSet ``out``; ``(readings, simulation info, calibration result)``."""
     from .calibration import calibrate as _calibrate
     from .figures import save_calibration_plot
     from .measurements import write_measurements
@@ -480,22 +487,17 @@ def _demo_calibration(robot, out_dir: Path, out) -> bool:
     click.echo(calibration_summary(rep))
     if result.converged:
         result.write(out_dir / "calibrated.urdf", out=out)
-    return result.converged
+    return readings, info, result
 
 
-def _demo_validation(out_dir: Path) -> None:
+def _demo_validation(robot: Robot, held, actual, calibrated) -> None:
     """Demo step 4: nominal, calibrated and actual robots on the 10 held-out poses."""
+    from .robot import anchor_distances
     from .validation import validate as _validate
-    from .measurements import read_measurements
-    from .robot import anchor_distances, load_robot
 
-    robot = load_robot(out_dir / "robot.urdf")
-    actual = load_robot(out_dir / "actual.urdf")
-    cal_urdf = out_dir / "calibrated.urdf"
-    held = read_measurements(out_dir / "measurements.csv", robot)[50:]
     click.echo("[4] validate on the 10 held-out poses (passive joints predicted from the active ones):")
     click.echo(f"    {'model':<12s} {'passive RMS':>12s}  failed   a12 / a23 / a31 (m)")
-    for name, rob in (("nominal", robot), ("calibrated", load_robot(cal_urdf)), ("actual", actual)):
+    for name, rob in (("nominal", robot), ("calibrated", calibrated), ("actual", actual)):
         v = _validate(rob, held)
         d = " / ".join(f"{x:.6f}" for x in anchor_distances(rob))
         click.echo(f"    {name:<12s} {v['rms']:12.3e}  {v['failed']:6d}   {d}")

@@ -27,7 +27,6 @@ from pathlib import Path
 import numpy as np
 
 from .errors import MeasurementError
-from .errors import file_error as _file_error
 
 #: How far (rad for revolute, m for prismatic joints) a reading may lie outside the
 #: joint's limits before it is refused: encoder noise and calibration offsets, not typos.
@@ -38,7 +37,7 @@ _ROBOT_LINE = re.compile(r"#\s*robot:\s*(?P<name>.*?)\s*sha256:(?P<hash>[0-9a-fA
 
 def file_error(path, problem: str) -> MeasurementError:
     """Every error of this module is a MeasurementError ``PATH: problem``."""
-    return _file_error(path, problem, MeasurementError)
+    return MeasurementError(f"{path}: {problem}")
 
 
 def robot_fingerprint(robot) -> str:

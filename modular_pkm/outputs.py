@@ -130,7 +130,7 @@ class OutputSet:
     exception) or call :meth:`commit` / :meth:`discard` yourself.
     """
 
-    def __init__(self, inputs=()):
+    def __init__(self, inputs=()) -> None:
         self.inputs: list[Path] = []
         self._declared: dict[Path, bool] = {}    # output -> may create its folders
         self._temps: dict[Path, str] = {}     # target -> temp file path
@@ -183,7 +183,7 @@ class OutputSet:
             return p
         return next((d for d in self._declared if same_file(d, p)), None)
 
-    def _is_input(self, out: Path, inp: Path) -> OutputError:
+    def _is_input(self, out: Path, inp: Path) -> UserError:
         what = "an input" if os.path.normpath(out) == os.path.normpath(inp) else f"the input {inp}"
         return file_error(out, f"would overwrite {what}; choose another output path", OutputError)
 
@@ -311,8 +311,8 @@ class OutputSet:
                         _unlink_quietly(backup)
                     raise
                 placed.append((target, backup))
-            for f in locks:
-                _fsync_quietly(f)
+            for lock in locks:
+                _fsync_quietly(lock)
         except OSError as exc:
             for target, backup in reversed(placed):
                 if backup:

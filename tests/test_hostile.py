@@ -528,7 +528,7 @@ def test_api_raises_typed_errors_without_cli_flags(w, paper_robot, readings, mon
         read_measurements(w / "prrs.csv", paper_robot)
     robot = load_robot(w / "robot.urdf")
     with pytest.raises(OutputError, match="would overwrite"):
-        write_robot(robot, [leg.chain for leg in robot.legs], robot.anchor_points, w / "robot.urdf")
+        write_robot(robot, w / "robot.urdf")
     with pytest.raises(OutputError, match="would overwrite"):
         simulate(robot, 2, truth_path=w / "robot.urdf")
     for call in (lambda: simulate(robot, 0), lambda: simulate(robot, 2, noise=float("nan")),

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -63,8 +63,8 @@ class FitResult:
     resolution: np.ndarray      # diag of the model resolution matrix (1 = identified alone)
     length_scale: float
     halvings: int
-    d_initial: np.ndarray = None   # leg-end distances (m, k) at the nominal model
-    d_final: np.ndarray = None     # ... at the calibrated model
+    d_initial: Optional[np.ndarray] = None   # leg-end distances (m, k) at the nominal model
+    d_final: Optional[np.ndarray] = None     # ... at the calibrated model
 
     @property
     def iterations(self) -> int:
@@ -180,7 +180,7 @@ def place_anchors(nominal_anchors, a) -> np.ndarray:
     return anchors_with_distances(P0, a)
 
 
-def frame_corrections(nominal, calibrated) -> list[dict]:
+def frame_corrections(nominal: Sequence[poe.Chain], calibrated: Sequence[poe.Chain]) -> list[dict]:
     """The total correction of each frame, extracted by comparing calibrated with nominal
     frames (section 4.4): ``dt = log(T^c T^-1)`` (so ``T^c = exp(dt^) T``, frame j-1)
     and ``dp' = p'^c - p'``."""
