@@ -315,15 +315,16 @@ def test_enumerate_caps_jobs_at_the_cores(w, monkeypatch):
         return []
 
     monkeypatch.setattr(design, "enumerate_designs", fake)
-    r = cli("enumerate", "--jobs", 1000, "--cache", w / "cache")
+    r = cli("enumerate", "--jobs", 200, "--cache", w / "cache")
     assert r.exit_code == 0, r.output
-    assert seen["jobs"] == (os.cpu_count() or 1) and "warning: --jobs 1000" in r.stderr
+    assert seen["jobs"] == (os.cpu_count() or 1) and "warning: --jobs 200" in r.stderr
+    refused(w, ["enumerate", "--jobs", "1000", "--cache", w / "cache"], "--jobs")
 
 
 def test_truncated_cache_file_is_computed_again(tmp_path, monkeypatch):
     import modular_pkm.design as design
     d = design.LegDesign("RRR", "zyz")
-    path = tmp_path / f"{d.slug}-0-{design._cache_key(d, None)}.json"
+    path = design._cache_path(d, tmp_path, 0)
     path.write_text('{"assembles": tr')                     # cut off mid-write
     monkeypatch.setattr(design, "evaluate", lambda *a, **k: {"assembles": True, "design": d.name})
     assert design.evaluate_cached(d, tmp_path) == {"assembles": True, "design": d.name}
