@@ -299,8 +299,14 @@ def _written_by_modular_pkm(path: Path, new: bytes | None = None) -> bool:
 @click.option("--open", "open_browser", is_flag=True, help="Open the page or the served URL in a browser.")
 @click.option("--wait/--no-wait", default=None,
               help="Serve until Ctrl-C (default: when run from a terminal; otherwise write a page and exit).")
+@click.option("--magnify", type=click.FloatRange(min=0, min_open=True), default=None, metavar="K",
+              help="Draw the leg-end discrepancy segments K times their length (default: a 1-2-5 factor "
+                   "that makes the largest about 15 % of the robot's size).")
+@click.option("--speed", type=click.FloatRange(min=0, min_open=True), default=2.0, show_default=True,
+              help="Playback speed of --poses in poses per second (the page has a speed control too).")
+@click.option("--frames", is_flag=True, help="Show the legs' local POE joint frames (a toggle in the page).")
 @user_errors
-def view(urdf: Path, poses, compare, html, open_browser: bool, wait):
+def view(urdf: Path, poses, compare, html, open_browser: bool, wait, magnify, speed, frames):
     """Show URDF (+ sidecar) in meshcat: modules, platform, spherical joints, loops.
 
     Without --html it serves meshcat on localhost, prints the URL and keeps
@@ -315,7 +321,7 @@ def view(urdf: Path, poses, compare, html, open_browser: bool, wait):
     # the page is view's only output: checked here, written atomically by show()
     command_files(inputs=[poses], robots_in=[urdf, compare], outputs=[html])
     shown = show(urdf, poses=poses, compare=compare, html=html, open_browser=open_browser,
-                 serve=serve, echo=click.echo)
+                 serve=serve, echo=click.echo, magnify=magnify, speed=speed, frames=frames)
     if not serve and html is None and shown.html_path is None:
         # a fresh private folder, never a path built from names in the robot's files
         path = shown.write_html(default_html_path())
@@ -374,7 +380,11 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
 @click.option("--report", "report_path", required=True, type=click.Path(path_type=Path),
               help="JSON report to write (also when the calibration does not converge).")
 @click.option("--plot", "plot_path", default=None, type=click.Path(path_type=Path),
-              help="PNG: RMS per iteration (the paper's Fig. 9) and per-pose errors before/after.")
+              help="PNG: RMS per iteration (the paper's Fig. 9), per-pose errors before/after, the singular "
+                   "values with the rank cut-off and a leg-end error map.")
+@click.option("--html-report", "html_report", default=None, type=click.Path(path_type=Path),
+              help="One self-contained HTML page: summary, tables, figures, identifiability, corrections, "
+                   "per-pose errors and the 3-D scene of nominal vs calibrated.")
 @click.option("--known-distance", "known", multiple=True, metavar="NAME=M",
               help="A measured anchor distance in m (a12, a23 or a31; repeatable). Pins the scale; "
                    "default: the nominal perimeter a12+a23+a31.")
@@ -382,7 +392,7 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
               help="Leave the last K poses out of the fit and predict their passive joints.")
 @click.option("--max-iter", default=30, show_default=True, type=int, help="Maximum iterations.")
 @user_errors
-def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path, plot_path, known,
+def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path, plot_path, html_report, known,
               holdout: int, max_iter: int):
     """Calibrate URDF from joint readings (MEASUREMENTS: CSV, header = joint names, rad/m).
 
@@ -403,9 +413,9 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     if holdout < 0:
         raise UserError(f"--holdout: must be 0 or more, got {holdout}")
     known_distances = _parse_known(known)
-    # report, plot and URDF + sidecar are one set: all of them are written or none
+    # report, plot, HTML page and URDF + sidecar are one set: all of them are written or none
     with command_files(robots_in=[urdf], inputs=[measurements], robots_out=[out_urdf],
-                       outputs=[report_path, plot_path]) as out:
+                       outputs=[report_path, plot_path, html_report]) as out:
         robot = load_robot(urdf)
         readings = read_measurements(measurements, robot)
         with warnings.catch_warnings(record=True) as caught:
@@ -417,7 +427,13 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
         rep = result.report
         result.write_report(report_path, out=out)
         if plot_path:
-            save_calibration_plot(rep, plot_path, out=out)
+            save_calibration_plot(rep, plot_path, out=out, robot=robot, readings=readings,
+                                  measurements=measurements, calibrated=result.robot if result.converged else None)
+        if html_report:
+            from .report_html import calibration_report_html
+
+            out.write_text(html_report, calibration_report_html(result, robot, readings, measurements=measurements,
+                                                                calibrated_label=out_urdf))
         if result.converged:
             result.write(out_urdf, out=out)
     click.echo(calibration_summary(rep))
@@ -425,7 +441,7 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
         click.echo(f"not converged ({rep['reason']}): wrote {report_path} only, no URDF", err=True)
         sys.exit(1)
     click.echo(f"wrote {out_urdf} (+ {sidecar_path(out_urdf).name}), {report_path}"
-               + (f", {plot_path}" if plot_path else ""))
+               + (f", {plot_path}" if plot_path else "") + (f", {html_report}" if html_report else ""))
 
 
 @main.command()
