@@ -121,19 +121,22 @@ def test_simulate_through_a_hard_link_and_a_symlink(w):
     refused(w, ["simulate", w / "robot.urdf", "--poses", 3, "-o", w / "soft.csv"], "would overwrite the input")
 
 
-@pytest.mark.parametrize("where", ["-o csv", "--report urdf", "--plot sidecar", "-o same as report"])
+@pytest.mark.parametrize("where", ["-o csv", "--report urdf", "--plot sidecar", "-o same as report",
+                                   "--html-report csv"])
 def test_calibrate_outputs_onto_inputs(w, where):
-    out, rep, plot = w / "cal.urdf", w / "r.json", None
+    out, rep, plot, page = w / "cal.urdf", w / "r.json", None, None
     if where == "-o csv":
         out = w / "m.csv"
     elif where == "--report urdf":
         rep = w / "robot.urdf"
     elif where == "--plot sidecar":
         plot = w / "robot.yaml"
+    elif where == "--html-report csv":
+        page = w / "m.csv"
     else:
         rep = w / "cal.urdf"
     args = ["calibrate", w / "robot.urdf", w / "m.csv", "-o", out, "--report", rep]
-    refused(w, args + (["--plot", plot] if plot else []))
+    refused(w, args + (["--plot", plot] if plot else []) + (["--html-report", page] if page else []))
 
 
 def test_enumerate_table_onto_its_catalogue(w):
@@ -203,7 +206,7 @@ def test_calibrate_failing_on_the_urdf_leaves_no_report(w, monkeypatch, errno_):
 
     monkeypatch.setattr(os, "replace", replace)
     refused(w, ["calibrate", w / "robot.urdf", w / "m.csv", "-o", w / "cal.urdf", "--report", w / "r.json",
-                "--plot", w / "p.png"], "cal.urdf", os.strerror(errno_))
+                "--plot", w / "p.png", "--html-report", w / "r.html"], "cal.urdf", os.strerror(errno_))
 
 
 def test_calibrate_sidecar_path_a_folder(w):
