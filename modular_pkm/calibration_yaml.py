@@ -83,10 +83,3 @@ def calibration_yaml(robot_name: str, origins: dict, source: dict, date: str | N
             "# Apply: xacro robot.urdf.xacro calibration:=THIS_FILE  (a relative path is found beside\n"
             "# robot.urdf.xacro). Joints not listed keep their nominal origin.\n")
     return head + yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=120)
-
-
-def calibration_file_text(nominal_urdf, calibrated_urdf, robot_name: str, source: dict) -> str:
-    """The calibration file of ``calibrated_urdf`` against ``nominal_urdf`` (both paths)."""
-    return calibration_yaml(robot_name, changed_joint_origins(nominal_urdf, calibrated_urdf),
-                            {"nominal": Path(nominal_urdf).name, "calibrated": Path(calibrated_urdf).name,
-                             **source})

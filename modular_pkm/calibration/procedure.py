@@ -19,6 +19,10 @@ from .readings import CalibrationWarning, check_measurements
 from .report import build_report, holdout_report, warn_implausible
 
 
+#: A measured anchor distance outside this range (m) is a typo, not a robot.
+KNOWN_DISTANCE_RANGE_M = (1e-3, 100.0)
+
+
 def _known_distance_dict(known, names) -> dict:
     """{pair index: metres} from {'a12': 0.71, ...} (or pair index keys)."""
     out = {}
@@ -27,8 +31,9 @@ def _known_distance_dict(known, names) -> dict:
         if k is None or not 0 <= k < len(names):
             raise UserError(f"unknown anchor distance {key!r}: use one of {', '.join(names)}")
         v = float(val)
-        if not (math.isfinite(v) and v > 0):
-            raise UserError(f"known distance {key} = {val!r} must be a positive length in m")
+        lo, hi = KNOWN_DISTANCE_RANGE_M
+        if not (math.isfinite(v) and lo <= v <= hi):
+            raise UserError(f"known distance {key} = {val!r} m: must be a length between {lo:g} m and {hi:g} m")
         out[k] = v
     return out
 
@@ -70,9 +75,10 @@ class CalibrationResult:
             self._robot = with_kinematics(self.nominal, self.model)
         return self._robot
 
-    def write(self, path, force: bool = False, measurements=None) -> Path:
+    def write(self, path, force: bool = False, out=None, measurements=None) -> Path:
         """Write the calibrated URDF + sidecar (only the affected origins change; the
-        sidecar keeps the working mode).
+        sidecar keeps the working mode), atomically or into the
+        :class:`~modular_pkm.outputs.OutputSet` ``out``.
 
         ``measurements``: the file the readings came from, named in the URDF's header.
         Refuses (UserError) when the calibration did not converge, unless ``force``.
@@ -80,11 +86,16 @@ class CalibrationResult:
         if not self.converged and not force:
             raise UserError(f"{path}: not written: the calibration did not converge ({self.report['reason']})")
         of = f" of {Path(measurements).name}" if measurements else ""
-        return write_robot(self.robot, path, note=f"calibrated from {self.report['n_poses_fit']} poses{of}")
+        return write_robot(self.robot, path, note=f"calibrated from {self.report['n_poses_fit']} poses{of}", out=out)
 
-    def write_report(self, path) -> Path:
-        from ..urdf_io import write_text_atomic
-        write_text_atomic(path, json.dumps(self.report, indent=2) + "\n")
+    def write_report(self, path, out=None) -> Path:
+        """Write the JSON report, atomically or into the OutputSet ``out``."""
+        from ..outputs import joined
+        from ..sidecar import sidecar_path
+        nominal = getattr(self.nominal, "urdf_path", None)       # None: calibrated from a model
+        inputs = [nominal, sidecar_path(nominal)] if nominal is not None else []
+        with joined(out, inputs=inputs) as o:
+            o.write_text(path, json.dumps(self.report, indent=2) + "\n")
         return Path(path)
 
 
@@ -111,7 +122,7 @@ def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int
     m_all = M.shape[0]
     holdout = int(holdout)
     if holdout < 0 or holdout >= m_all:
-        raise UserError(f"--holdout {holdout}: must be between 0 and the number of poses minus one ({m_all - 1})")
+        raise UserError(f"holdout {holdout}: must be between 0 and the number of poses minus one ({m_all - 1})")
     fit_rows, held_rows = M[:m_all - holdout], M[m_all - holdout:]
     m = fit_rows.shape[0]
     Qs = [fit_rows[:, sl] for sl in nominal.joint_slices]

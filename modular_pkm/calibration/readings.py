@@ -6,8 +6,13 @@ import warnings
 
 import numpy as np
 
-from ..errors import file_error
+from ..errors import MeasurementError
 from ..model import ModelLike, as_model
+
+
+def file_error(path, problem: str) -> MeasurementError:
+    """Every error here is a MeasurementError ``LABEL: problem``."""
+    return MeasurementError(f"{path}: {problem}")
 
 
 class CalibrationWarning(UserWarning):
