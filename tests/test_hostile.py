@@ -191,7 +191,7 @@ def test_calibrate_writes_all_its_outputs_together(w):
     r = cli("calibrate", w / "robot.urdf", w / "m.csv", "-o", w / "cal.urdf", "--report", w / "r.json",
             "--plot", w / "p.png")
     assert r.exit_code == 0, r.output
-    assert set(os.listdir(w)) - before == {"cal.urdf", "cal.yaml", "r.json", "p.png"}    # no temp left
+    assert set(os.listdir(w)) - before == {"cal.urdf", "cal.yaml", "cal.calibration.yaml", "r.json", "p.png"}  # no temp
 
 
 @pytest.mark.parametrize("errno_", [errno.ENOSPC, errno.EACCES])
