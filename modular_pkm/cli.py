@@ -80,6 +80,33 @@ def info(urdf: Path):
     click.echo(robot_summary(load_robot(urdf)))
 
 
+@main.command()
+@click.argument("urdf", type=click.Path(path_type=Path))
+@click.option("--mjcf", "mjcf_path", type=click.Path(path_type=Path),
+              help="MuJoCo MJCF to write: the tree, one ball-joint `connect` per loop, position "
+                   "actuators on the active joints, a keyframe 'home'.")
+@click.option("--kp", default=None, type=float,
+              help="Position-actuator stiffness, N m/rad or N/m (default 20000).")
+@user_errors
+def export(urdf: Path, mjcf_path, kp):
+    """Write URDF (+ sidecar) in another simulator's format (so far: --mjcf for MuJoCo).
+
+    A plain URDF import into MuJoCo loses the loop closures; this keeps them.
+    Load it with `mujoco.MjModel.from_xml_path(OUT)`; `mj_resetDataKeyframe(m, d, 0)`
+    puts the robot at home.
+    """
+    from .mjcf import export_mjcf
+    from .sidecar import sidecar_path
+
+    if mjcf_path is None:
+        raise UserError("export: give an output format, e.g. --mjcf OUT.xml")
+    _check_outputs(inputs=[urdf, sidecar_path(urdf)], outputs=[mjcf_path])
+    path, notes = export_mjcf(urdf, mjcf_path, **({} if kp is None else {"kp": kp}))
+    for note in notes:
+        click.echo(f"modular-pkm: note: {note}", err=True)
+    click.echo(f"wrote {path} (MJCF: connect equalities for the loops, keyframe 'home')")
+
+
 def resolve_config(config: Path) -> Path:
     """A path as given, or the shipped example of that name."""
     from .modules import configs_dir
