@@ -375,6 +375,7 @@ def sidecar(assembly: Assembly) -> dict:
         "closed_loop": [[leg.end_link, anchor] for leg, (anchor, _) in zip(assembly.legs, assembly.anchors)],
         "type": ["3D"] * len(assembly.legs),
         "name_mot": [j for leg in legs for j in leg["active"]],
+        "joint_name": [], "joint_type": [],    # Gepetto's loader indexes both (no joint rewrites here)
         "legs": legs,
         "platform": {"link": assembly.platform_link, "anchors": [a for a, _ in assembly.anchors]},
     }

@@ -117,6 +117,9 @@ def load_robot(urdf_path) -> Robot:
         model = pin.buildModelFromXML(urdf_text)
     except (RuntimeError, ValueError) as exc:
         raise file_error(urdf_path, f"Pinocchio cannot read it ({one_line(exc)})") from None
+    if "legs" not in side:                   # a Gepetto robot.yaml: legs and platform from the tree
+        from .gepetto import infer_legs
+        side = infer_legs(model, side, spath)
 
     plat_link = side["platform"]["link"]
     plat_frame = _frame_id(model, plat_link, spath)
