@@ -9,14 +9,14 @@
   <!-- Rotary cube actuator. model: a key of catalogue.rotary_actuators (PR70, PR90, PR110).
        The housing (cube centred on the joint frame) belongs to the parent side, the output
        flange (on the +z face) turns with the joint. lower/upper override the catalogue limits. -->
-  <xacro:macro name="rotary_actuator" params="name parent model:=PR90 xyz:='0 0 0' rpy:='0 0 0' lower:='' upper:=''">
+  <xacro:macro name="pkm_rotary_actuator" params="name parent *origin prefix:='' model:=PR90 lower:='' upper:=''">
     <xacro:property name="c" value="${catalogue['rotary_actuators'][model]}"/>
-    <joint name="${name}_mount" type="fixed">
+    <joint name="${prefix}${name}_mount" type="fixed">
       <parent link="${parent}"/>
-      <child link="${name}_housing"/>
-      <origin xyz="${xyz}" rpy="${rpy}"/>
+      <child link="${prefix}${name}_housing"/>
+      <xacro:insert_block name="origin"/>
     </joint>
-    <link name="${name}_housing">
+    <link name="${prefix}${name}_housing">
       <visual>
         <geometry><box size="${c['cube']} ${c['cube']} ${c['cube']}"/></geometry>
         <material name="pkm_actuator"><color rgba="0.15 0.35 0.75 1"/></material>
@@ -26,15 +26,15 @@
       </collision>
       <xacro:box_inertial m="${c['mass'] - c['output_mass']}" x="${c['cube']}" y="${c['cube']}" z="${c['cube']}"/>
     </link>
-    <joint name="${name}" type="revolute">
-      <parent link="${name}_housing"/>
-      <child link="${name}_link"/>
+    <joint name="${prefix}${name}" type="revolute">
+      <parent link="${prefix}${name}_housing"/>
+      <child link="${prefix}${name}_link"/>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <axis xyz="0 0 1"/>
       <limit lower="${c['lower'] if lower == '' else lower}" upper="${c['upper'] if upper == '' else upper}"
              effort="${c['effort']}" velocity="${c['velocity']}"/>
     </joint>
-    <link name="${name}_link">
+    <link name="${prefix}${name}_link">
       <visual>
         <origin xyz="0 0 ${0.5*c['cube'] + 0.5*c['flange_thickness']}" rpy="0 0 0"/>
         <geometry><cylinder radius="${0.5*c['flange_diameter']}" length="${c['flange_thickness']}"/></geometry>
@@ -48,19 +48,22 @@
                            h="${c['flange_thickness']}" cz="${0.5*c['cube'] + 0.5*c['flange_thickness']}"/>
     </link>
   </xacro:macro>
+  <xacro:macro name="rotary_actuator" params="name parent model:=PR90 xyz:='0 0 0' rpy:='0 0 0' lower:='' upper:='' prefix:=''">
+    <xacro:pkm_rotary_actuator name="${name}" parent="${parent}" model="${model}" lower="${lower}" upper="${upper}" prefix="${prefix}"><origin xyz="${xyz}" rpy="${rpy}"/></xacro:pkm_rotary_actuator>
+  </xacro:macro>
 
   <!-- Linear actuator: a rail along the joint axis (+z) with a carriage on its +x face.
        Joint value 0 puts the carriage at the start of the stroke; the stroke runs to +stroke m.
        model: a key of catalogue.linear_actuators (PL80). -->
-  <xacro:macro name="linear_actuator" params="name parent model:=PL80 stroke:=0.3 xyz:='0 0 0' rpy:='0 0 0'">
+  <xacro:macro name="pkm_linear_actuator" params="name parent *origin prefix:='' model:=PL80 stroke:=0.3">
     <xacro:property name="c" value="${catalogue['linear_actuators'][model]}"/>
     <xacro:property name="rail_length" value="${stroke + c['rail_extra']}"/>
-    <joint name="${name}_mount" type="fixed">
+    <joint name="${prefix}${name}_mount" type="fixed">
       <parent link="${parent}"/>
-      <child link="${name}_rail"/>
-      <origin xyz="${xyz}" rpy="${rpy}"/>
+      <child link="${prefix}${name}_rail"/>
+      <xacro:insert_block name="origin"/>
     </joint>
-    <link name="${name}_rail">
+    <link name="${prefix}${name}_rail">
       <visual>
         <origin xyz="0 0 ${0.5*stroke}" rpy="0 0 0"/>
         <geometry><box size="${c['width']} ${c['width']} ${rail_length}"/></geometry>
@@ -73,14 +76,14 @@
       <xacro:box_inertial m="${c['mass_per_metre']*rail_length}" x="${c['width']}" y="${c['width']}"
                           z="${rail_length}" cz="${0.5*stroke}"/>
     </link>
-    <joint name="${name}" type="prismatic">
-      <parent link="${name}_rail"/>
-      <child link="${name}_link"/>
+    <joint name="${prefix}${name}" type="prismatic">
+      <parent link="${prefix}${name}_rail"/>
+      <child link="${prefix}${name}_link"/>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <axis xyz="0 0 1"/>
       <limit lower="0" upper="${stroke}" effort="${c['effort']}" velocity="${c['velocity']}"/>
     </joint>
-    <link name="${name}_link">
+    <link name="${prefix}${name}_link">
       <visual>
         <origin xyz="${0.5*c['width'] + 0.5*c['carriage_height']} 0 0" rpy="0 0 0"/>
         <geometry><box size="${c['carriage_height']} ${c['width']} ${c['carriage_length']}"/></geometry>
@@ -93,5 +96,8 @@
       <xacro:box_inertial m="${c['carriage_mass']}" x="${c['carriage_height']}" y="${c['width']}"
                           z="${c['carriage_length']}" cx="${0.5*c['width'] + 0.5*c['carriage_height']}"/>
     </link>
+  </xacro:macro>
+  <xacro:macro name="linear_actuator" params="name parent model:=PL80 stroke:=0.3 xyz:='0 0 0' rpy:='0 0 0' prefix:=''">
+    <xacro:pkm_linear_actuator name="${name}" parent="${parent}" model="${model}" stroke="${stroke}" prefix="${prefix}"><origin xyz="${xyz}" rpy="${rpy}"/></xacro:pkm_linear_actuator>
   </xacro:macro>
 </robot>

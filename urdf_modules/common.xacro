@@ -35,13 +35,24 @@
     </inertial>
   </xacro:macro>
 
-  <!-- A massless frame ("port") where the next module attaches, placed on its parent. -->
-  <xacro:macro name="port" params="name parent xyz:='0 0 0' rpy:='0 0 0'">
-    <joint name="${name}_joint" type="fixed">
+  <!-- Every module comes as two macros. pkm_X follows the ROS conventions (as ur_description
+       does): the placement on `parent` is an <origin> block, and `prefix` is prepended to every
+       link and joint name the macro creates (not to `parent`, which names an existing link):
+         <xacro:pkm_tube prefix="left_" name="tube1" parent="base" length="0.3">
+           <origin xyz="0 0 0.1" rpy="0 0 0"/>
+         </xacro:pkm_tube>
+       X (no pkm_) takes the placement as xyz/rpy attributes instead; `modular-pkm generate`
+       writes those calls. Both make the same elements.
+       A massless frame ("port") where the next module attaches, placed on its parent. -->
+  <xacro:macro name="pkm_port" params="name parent *origin prefix:=''">
+    <joint name="${prefix}${name}_joint" type="fixed">
       <parent link="${parent}"/>
-      <child link="${name}"/>
-      <origin xyz="${xyz}" rpy="${rpy}"/>
+      <child link="${prefix}${name}"/>
+      <xacro:insert_block name="origin"/>
     </joint>
-    <link name="${name}"/>
+    <link name="${prefix}${name}"/>
+  </xacro:macro>
+  <xacro:macro name="port" params="name parent xyz:='0 0 0' rpy:='0 0 0' prefix:=''">
+    <xacro:pkm_port prefix="${prefix}" name="${name}" parent="${parent}"><origin xyz="${xyz}" rpy="${rpy}"/></xacro:pkm_port>
   </xacro:macro>
 </robot>

@@ -24,47 +24,53 @@
   </xacro:macro>
 
   <!-- Straight tube of the given length (m) along its +z. -->
-  <xacro:macro name="tube" params="name parent length xyz:='0 0 0' rpy:='0 0 0'">
+  <xacro:macro name="pkm_tube" params="name parent *origin prefix:='' length">
     <xacro:property name="c" value="${catalogue['connectors']['tube']}"/>
-    <joint name="${name}_mount" type="fixed">
+    <joint name="${prefix}${name}_mount" type="fixed">
       <parent link="${parent}"/>
-      <child link="${name}"/>
-      <origin xyz="${xyz}" rpy="${rpy}"/>
+      <child link="${prefix}${name}"/>
+      <xacro:insert_block name="origin"/>
     </joint>
-    <xacro:_tube_link name="${name}" length="${length}" c="${c}"/>
-    <xacro:port name="${name}_end" parent="${name}" xyz="0 0 ${length}"/>
+    <xacro:_tube_link name="${prefix}${name}" length="${length}" c="${c}"/>
+    <xacro:port name="${prefix}${name}_end" parent="${prefix}${name}" xyz="0 0 ${length}"/>
+  </xacro:macro>
+  <xacro:macro name="tube" params="name parent length xyz:='0 0 0' rpy:='0 0 0' prefix:=''">
+    <xacro:pkm_tube name="${name}" parent="${parent}" length="${length}" prefix="${prefix}"><origin xyz="${xyz}" rpy="${rpy}"/></xacro:pkm_tube>
   </xacro:macro>
 
   <!-- Elbow (angle connector): length1 along +z, a bend of `angle` rad about x, then length2 along
        the new +z. The end port is Tz(length1) Rx(angle) Tz(length2). -->
-  <xacro:macro name="elbow" params="name parent length1 length2 angle xyz:='0 0 0' rpy:='0 0 0'">
+  <xacro:macro name="pkm_elbow" params="name parent *origin prefix:='' length1 length2 angle">
     <xacro:property name="c" value="${catalogue['connectors']['elbow']}"/>
-    <joint name="${name}_mount" type="fixed">
+    <joint name="${prefix}${name}_mount" type="fixed">
       <parent link="${parent}"/>
-      <child link="${name}"/>
-      <origin xyz="${xyz}" rpy="${rpy}"/>
+      <child link="${prefix}${name}"/>
+      <xacro:insert_block name="origin"/>
     </joint>
-    <xacro:_tube_link name="${name}" length="${length1}" c="${c}"/>
-    <joint name="${name}_bend_joint" type="fixed">
-      <parent link="${name}"/>
-      <child link="${name}_bend"/>
+    <xacro:_tube_link name="${prefix}${name}" length="${length1}" c="${c}"/>
+    <joint name="${prefix}${name}_bend_joint" type="fixed">
+      <parent link="${prefix}${name}"/>
+      <child link="${prefix}${name}_bend"/>
       <origin xyz="0 0 ${length1}" rpy="${angle} 0 0"/>
     </joint>
-    <xacro:_tube_link name="${name}_bend" length="${length2}" c="${c}"/>
-    <xacro:port name="${name}_end" parent="${name}_bend" xyz="0 0 ${length2}"/>
+    <xacro:_tube_link name="${prefix}${name}_bend" length="${length2}" c="${c}"/>
+    <xacro:port name="${prefix}${name}_end" parent="${prefix}${name}_bend" xyz="0 0 ${length2}"/>
+  </xacro:macro>
+  <xacro:macro name="elbow" params="name parent length1 length2 angle xyz:='0 0 0' rpy:='0 0 0' prefix:=''">
+    <xacro:pkm_elbow name="${name}" parent="${parent}" length1="${length1}" length2="${length2}" angle="${angle}" prefix="${prefix}"><origin xyz="${xyz}" rpy="${rpy}"/></xacro:pkm_elbow>
   </xacro:macro>
 
   <!-- Flange adapter: a plate of the given thickness; the end port is Tz(thickness) Rz(clock),
        i.e. it can also turn the next module about the connector axis. -->
-  <xacro:macro name="flange" params="name parent thickness:=0.012 clock:=0 xyz:='0 0 0' rpy:='0 0 0'">
+  <xacro:macro name="pkm_flange" params="name parent *origin prefix:='' thickness:=0.012 clock:=0">
     <xacro:property name="c" value="${catalogue['connectors']['flange']}"/>
     <xacro:property name="r" value="${0.5*c['diameter']}"/>
-    <joint name="${name}_mount" type="fixed">
+    <joint name="${prefix}${name}_mount" type="fixed">
       <parent link="${parent}"/>
-      <child link="${name}"/>
-      <origin xyz="${xyz}" rpy="${rpy}"/>
+      <child link="${prefix}${name}"/>
+      <xacro:insert_block name="origin"/>
     </joint>
-    <link name="${name}">
+    <link name="${prefix}${name}">
       <visual>
         <origin xyz="0 0 ${0.5*thickness}" rpy="0 0 0"/>
         <geometry><cylinder radius="${r}" length="${thickness}"/></geometry>
@@ -77,6 +83,9 @@
       <xacro:tube_inertial m="${c['density']*pi*r*r*thickness}" ro="${r}" ri="0" h="${thickness}"
                            cz="${0.5*thickness}"/>
     </link>
-    <xacro:port name="${name}_end" parent="${name}" xyz="0 0 ${thickness}" rpy="0 0 ${clock}"/>
+    <xacro:port name="${prefix}${name}_end" parent="${prefix}${name}" xyz="0 0 ${thickness}" rpy="0 0 ${clock}"/>
+  </xacro:macro>
+  <xacro:macro name="flange" params="name parent thickness:=0.012 clock:=0 xyz:='0 0 0' rpy:='0 0 0' prefix:=''">
+    <xacro:pkm_flange name="${name}" parent="${parent}" thickness="${thickness}" clock="${clock}" prefix="${prefix}"><origin xyz="${xyz}" rpy="${rpy}"/></xacro:pkm_flange>
   </xacro:macro>
 </robot>

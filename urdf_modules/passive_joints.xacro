@@ -6,14 +6,14 @@
   <xacro:include filename="common.xacro"/>
 
   <!-- Rotary joint: a bearing housing coaxial with the connector it continues. -->
-  <xacro:macro name="rotary_joint" params="name parent xyz:='0 0 0' rpy:='0 0 0' lower:='' upper:=''">
+  <xacro:macro name="pkm_rotary_joint" params="name parent *origin prefix:='' lower:='' upper:=''">
     <xacro:property name="c" value="${catalogue['passive_joints']['rotary']}"/>
-    <joint name="${name}_mount" type="fixed">
+    <joint name="${prefix}${name}_mount" type="fixed">
       <parent link="${parent}"/>
-      <child link="${name}_housing"/>
-      <origin xyz="${xyz}" rpy="${rpy}"/>
+      <child link="${prefix}${name}_housing"/>
+      <xacro:insert_block name="origin"/>
     </joint>
-    <link name="${name}_housing">
+    <link name="${prefix}${name}_housing">
       <visual>
         <origin xyz="0 0 ${-0.25*c['length']}" rpy="0 0 0"/>
         <geometry><cylinder radius="${0.5*c['diameter']}" length="${0.5*c['length']}"/></geometry>
@@ -26,15 +26,15 @@
       <xacro:tube_inertial m="${0.5*c['mass']}" ro="${0.5*c['diameter']}" ri="0" h="${0.5*c['length']}"
                            cz="${-0.25*c['length']}"/>
     </link>
-    <joint name="${name}" type="revolute">
-      <parent link="${name}_housing"/>
-      <child link="${name}_link"/>
+    <joint name="${prefix}${name}" type="revolute">
+      <parent link="${prefix}${name}_housing"/>
+      <child link="${prefix}${name}_link"/>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <axis xyz="0 0 1"/>
       <limit lower="${c['lower'] if lower == '' else lower}" upper="${c['upper'] if upper == '' else upper}"
              effort="0" velocity="10"/>
     </joint>
-    <link name="${name}_link">
+    <link name="${prefix}${name}_link">
       <visual>
         <origin xyz="0 0 ${0.25*c['length']}" rpy="0 0 0"/>
         <geometry><cylinder radius="${0.5*c['diameter']}" length="${0.5*c['length']}"/></geometry>
@@ -48,18 +48,21 @@
                            cz="${0.25*c['length']}"/>
     </link>
   </xacro:macro>
+  <xacro:macro name="rotary_joint" params="name parent xyz:='0 0 0' rpy:='0 0 0' lower:='' upper:='' prefix:=''">
+    <xacro:pkm_rotary_joint name="${name}" parent="${parent}" lower="${lower}" upper="${upper}" prefix="${prefix}"><origin xyz="${xyz}" rpy="${rpy}"/></xacro:pkm_rotary_joint>
+  </xacro:macro>
 
   <!-- Pivot joint: a clevis whose pin (the joint axis, +z) runs across the connector.
        The fork (two cheeks) is on the parent side, the tongue turns with the joint. -->
-  <xacro:macro name="pivot_joint" params="name parent xyz:='0 0 0' rpy:='0 0 0' lower:='' upper:=''">
+  <xacro:macro name="pkm_pivot_joint" params="name parent *origin prefix:='' lower:='' upper:=''">
     <xacro:property name="c" value="${catalogue['passive_joints']['pivot']}"/>
     <xacro:property name="cheek" value="${0.15*c['fork_width']}"/>
-    <joint name="${name}_mount" type="fixed">
+    <joint name="${prefix}${name}_mount" type="fixed">
       <parent link="${parent}"/>
-      <child link="${name}_fork"/>
-      <origin xyz="${xyz}" rpy="${rpy}"/>
+      <child link="${prefix}${name}_fork"/>
+      <xacro:insert_block name="origin"/>
     </joint>
-    <link name="${name}_fork">
+    <link name="${prefix}${name}_fork">
       <visual>
         <origin xyz="0 0 ${0.5*(c['fork_width'] - cheek)}" rpy="0 0 0"/>
         <geometry><box size="${c['fork_depth']} ${c['fork_depth']} ${cheek}"/></geometry>
@@ -75,15 +78,15 @@
       </collision>
       <xacro:box_inertial m="${0.6*c['mass']}" x="${c['fork_depth']}" y="${c['fork_depth']}" z="${c['fork_width']}"/>
     </link>
-    <joint name="${name}" type="revolute">
-      <parent link="${name}_fork"/>
-      <child link="${name}_link"/>
+    <joint name="${prefix}${name}" type="revolute">
+      <parent link="${prefix}${name}_fork"/>
+      <child link="${prefix}${name}_link"/>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <axis xyz="0 0 1"/>
       <limit lower="${c['lower'] if lower == '' else lower}" upper="${c['upper'] if upper == '' else upper}"
              effort="0" velocity="10"/>
     </joint>
-    <link name="${name}_link">
+    <link name="${prefix}${name}_link">
       <visual>
         <geometry><cylinder radius="${0.5*c['pin_diameter']}" length="${c['fork_width']}"/></geometry>
         <material name="pkm_pin"><color rgba="0.3 0.3 0.3 1"/></material>
@@ -99,18 +102,21 @@
                           z="${c['fork_width'] - 2.2*cheek}"/>
     </link>
   </xacro:macro>
+  <xacro:macro name="pivot_joint" params="name parent xyz:='0 0 0' rpy:='0 0 0' lower:='' upper:='' prefix:=''">
+    <xacro:pkm_pivot_joint name="${name}" parent="${parent}" lower="${lower}" upper="${upper}" prefix="${prefix}"><origin xyz="${xyz}" rpy="${rpy}"/></xacro:pkm_pivot_joint>
+  </xacro:macro>
 
   <!-- Spherical joint: URDF has no spherical joint type, so this module is the ball and its centre
        frame "${name}" (the leg end, point A_i of the paper). The three rotations are closed by a
        3-D point constraint with a platform anchor, declared in the robot's sidecar (robot.yaml). -->
-  <xacro:macro name="spherical_joint" params="name parent xyz:='0 0 0' rpy:='0 0 0'">
+  <xacro:macro name="pkm_spherical_joint" params="name parent *origin prefix:=''">
     <xacro:property name="c" value="${catalogue['passive_joints']['spherical']}"/>
-    <joint name="${name}_mount" type="fixed">
+    <joint name="${prefix}${name}_mount" type="fixed">
       <parent link="${parent}"/>
-      <child link="${name}"/>
-      <origin xyz="${xyz}" rpy="${rpy}"/>
+      <child link="${prefix}${name}"/>
+      <xacro:insert_block name="origin"/>
     </joint>
-    <link name="${name}">
+    <link name="${prefix}${name}">
       <visual>
         <geometry><sphere radius="${0.5*c['ball_diameter']}"/></geometry>
         <material name="pkm_ball"><color rgba="0.8 0.1 0.1 1"/></material>
@@ -120,5 +126,8 @@
       </collision>
       <xacro:sphere_inertial m="${c['mass']}" r="${0.5*c['ball_diameter']}"/>
     </link>
+  </xacro:macro>
+  <xacro:macro name="spherical_joint" params="name parent xyz:='0 0 0' rpy:='0 0 0' prefix:=''">
+    <xacro:pkm_spherical_joint name="${name}" parent="${parent}" prefix="${prefix}"><origin xyz="${xyz}" rpy="${rpy}"/></xacro:pkm_spherical_joint>
   </xacro:macro>
 </robot>
