@@ -11,8 +11,14 @@ must coincide, ``type``) and the motors (``name_mot``). Ours adds ``legs`` and
   ``model.parents`` walks back), root first; its active joints are those in
   ``name_mot``;
 * legs are named ``leg1``, ``leg2``, ... in closed_loop order.
+
+Written robots (a calibration's ``C.urdf`` + ``C.yaml``) also name their files
+with Gepetto's ``name_urdf``/``name_yaml`` (the arguments of its
+``completeRobotLoader(path, name_urdf, name_yaml)``), see :func:`with_file_names`.
 """
 from __future__ import annotations
+
+from pathlib import Path
 
 import pinocchio as pin
 
@@ -43,6 +49,14 @@ def infer_legs(model: pin.Model, sidecar: dict, where) -> dict:
     out["legs"] = legs
     out["platform"] = {"link": body_of_joint(model, platform_joint), "anchors": anchors}
     return out
+
+
+def with_file_names(sidecar: dict, urdf_path) -> dict:
+    """``sidecar`` plus ``name_urdf``/``name_yaml``: the file names of ``urdf_path`` and its sidecar,
+    so ``completeRobotLoader(folder, side['name_urdf'], side['name_yaml'])`` finds them."""
+    from .sidecar import sidecar_path
+
+    return {**sidecar, "name_urdf": Path(urdf_path).name, "name_yaml": sidecar_path(urdf_path).name}
 
 
 def joints_from_root(model: pin.Model, joint_id: int) -> list[str]:

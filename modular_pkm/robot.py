@@ -266,7 +266,8 @@ def write_robot(robot: Robot, chains, anchor_points, dst_urdf, note: str = "") -
         raise file_error(dst_urdf, "is the input robot; choose another output path")
     write_back(robot.urdf_path, dst_urdf, origins)
     source = f"{robot.urdf_path.name}" + (f" ({note})" if note else "")
-    write_text_atomic(sidecar_path(dst_urdf), dump_sidecar(robot.sidecar, source))
+    from .gepetto import with_file_names
+    write_text_atomic(sidecar_path(dst_urdf), dump_sidecar(with_file_names(robot.sidecar, dst_urdf), source))
     return dst_urdf
 
 

@@ -8,15 +8,15 @@ from click.testing import CliRunner
 
 from modular_pkm.cli import main
 from modular_pkm.kinematics import home_pose
-from modular_pkm.robot import configuration, load_robot
+from modular_pkm.robot import configuration, load_robot, write_robot
 
 
-def gepetto_load(urdf):
+def gepetto_load(urdf, name_yaml=None):
     """What example_parallel_robots.loader_tools.completeRobotLoader builds from URDF + robot.yaml:
     the Pinocchio tree, one RigidConstraintModel per closed_loop pair (3D for '3D'/'3d',
     6D otherwise) in the LOCAL frame, and the actuated joint ids from name_mot. (It also
     rebuilds the model to apply joint_name/joint_type rewrites; with none it is the same tree.)"""
-    content = yaml.safe_load(urdf.with_suffix(".yaml").read_text())
+    content = yaml.safe_load((urdf.parent / name_yaml if name_yaml else urdf.with_suffix(".yaml")).read_text())
     model = pin.buildModelFromUrdf(str(urdf))
     assert content["joint_name"] == [] and content["joint_type"] == []   # Gepetto indexes both keys
     constraints = []
@@ -131,3 +131,19 @@ def test_bad_gepetto_yaml_is_one_line_error(paper_urdf, tmp_path, changes, words
     assert res.exit_code == 2
     assert words in res.output and "robot.yaml" in res.output
     assert len(res.output.strip().splitlines()) == 1 and "Traceback" not in res.output
+
+
+def test_written_robot_names_its_files_for_gepetto(paper_robot, tmp_path):
+    """A written (e.g. calibrated) robot C.urdf + C.yaml says name_urdf/name_yaml, and loading
+    the folder by those names, as completeRobotLoader(path, name_urdf, name_yaml) does, gives
+    its constraints."""
+    chains = [L.chain for L in paper_robot.legs]
+    anchors = paper_robot.anchor_points * 1.01
+    out = write_robot(paper_robot, chains, anchors, tmp_path / "C.urdf")
+    side = yaml.safe_load(out.with_suffix(".yaml").read_text())
+    assert (side["name_urdf"], side["name_yaml"]) == ("C.urdf", "C.yaml")
+    model, constraints, _ = gepetto_load(tmp_path / side["name_urdf"], side["name_yaml"])
+    robot = load_robot(out)
+    for g, ours in zip(constraints, robot.constraint_models):
+        assert g.joint2_placement.isApprox(ours.joint2_placement, 1e-15)
+    assert abs(constraints[0].joint2_placement.translation - anchors[0]).max() < 1e-12
