@@ -36,7 +36,7 @@ import numpy as np
 import pinocchio as pin
 from lxml import etree
 
-from .errors import file_error
+from .errors import UserError, file_error
 
 #: Position-actuator gains (SI: N m/rad or N/m, and damping ratio) used unless given.
 DEFAULT_KP = 20000.0
@@ -189,6 +189,8 @@ def robot_to_mjcf(robot, home=None, kp: float = DEFAULT_KP,
     """
     from .urdf_io import parse_urdf
 
+    if not (kp > 0 and np.isfinite(kp)):
+        raise UserError(f"actuator stiffness kp must be a positive number, got {kp!r}")
     if home is None:
         from .kinematics import home_pose
         home = home_pose(robot)
@@ -255,8 +257,11 @@ def robot_to_mjcf(robot, home=None, kp: float = DEFAULT_KP,
     qpos, ctrl = home_qpos(robot, home, world), home_ctrl(robot, home, act)
     key = etree.SubElement(mj, "keyframe")
     etree.SubElement(key, "key", name="home", qpos=_fmt(qpos), ctrl=_fmt(ctrl))
+    # where it came from, as data (an attribute is escaped; a file name in a comment could end it)
+    custom = etree.SubElement(mj, "custom")
+    etree.SubElement(custom, "text", name="modular_pkm_source", data=Path(robot.urdf_path).name)
     etree.indent(mj, space="  ")
-    head = f"<!-- MJCF of {Path(robot.urdf_path).name} written by modular-pkm (closures as connect equalities) -->\n"
+    head = "<!-- MJCF written by modular-pkm: loop closures as connect equalities, keyframe 'home' -->\n"
     return head + etree.tostring(mj, encoding="unicode") + "\n", notes
 
 

@@ -3,6 +3,8 @@
 The MuJoCo tests are skipped when ``mujoco`` is not installed (it is in the
 ``test`` extra, so CI runs them).
 """
+import re
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -129,3 +131,17 @@ def test_names_from_files_are_escaped(paper_urdf, tmp_path):
     doc = etree.fromstring(text.encode())
     assert doc.get("model") == side["name"]
     assert doc.find(".//evil") is None
+    assert doc.find("custom/text").get("data") == "robot.urdf"
+
+
+def test_meshes_are_left_out_with_a_note(paper_urdf, paper_robot, tmp_path):
+    text = re.sub(r'<sphere radius="[^"]*"/>', '<mesh filename="ball.stl"/>', paper_urdf.read_text(), count=1)
+    assert "ball.stl" in text
+    urdf = tmp_path / "robot.urdf"
+    urdf.write_text(text)
+    urdf.with_suffix(".yaml").write_bytes(paper_urdf.with_suffix(".yaml").read_bytes())
+    out, notes = robot_to_mjcf(load_robot(urdf), home=home_pose(paper_robot))
+    assert len(notes) == 1 and "not a box/cylinder/sphere" in notes[0]
+    assert "ball.stl" not in out
+    res = CliRunner().invoke(main, ["export", str(paper_urdf), "--mjcf", str(tmp_path / "a.xml"), "--kp", "-1"])
+    assert res.exit_code == 2 and "kp" in res.output and not (tmp_path / "a.xml").exists()
