@@ -207,7 +207,7 @@ def robot_to_mjcf(robot, home=None, kp: float = DEFAULT_KP,
     world = etree.SubElement(mj, "worldbody")
     ends = {leg.end_link for leg in robot.legs}
     anchors = {leg.anchor_link for leg in robot.legs}
-    free_bodies = []                       # (MJCF body, URDF link): hung on floating joints
+    free_bodies = []                       # bodies on URDF floating joints, moved to the world below
 
     def build(parent_body, link_name):
         _link_contents(parent_body, links[link_name], notes)
