@@ -17,7 +17,7 @@ loop closure (``neq = 0``) and leaves the platform a free body that falls.
   configuration", where our loops are open);
 * a ``<position>`` actuator on every active joint (``name_mot``), its force
   limited to the URDF ``effort``;
-* a keyframe ``home``: the robot's home pose (:func:`kinematics.home_pose`),
+* a keyframe ``home``: the home of the robot's working mode (:func:`kinematics.home_pose`),
   passive joints and platform included, actuator targets at the home values;
 * URDF box/cylinder/sphere visuals and collisions as geoms (visuals in group 1
   without contacts; collisions in group 3, ``contype=1 conaffinity=0`` so they

@@ -8,7 +8,7 @@ from click.testing import CliRunner
 
 from modular_pkm.cli import main
 from modular_pkm.kinematics import home_pose
-from modular_pkm.robot import configuration, load_robot, write_robot
+from modular_pkm.robot import configuration, load_robot, with_kinematics, write_robot
 
 
 def gepetto_load(urdf, name_yaml=None):
@@ -137,9 +137,9 @@ def test_written_robot_names_its_files_for_gepetto(paper_robot, tmp_path):
     """A written (e.g. calibrated) robot C.urdf + C.yaml says name_urdf/name_yaml, and loading
     the folder by those names, as completeRobotLoader(path, name_urdf, name_yaml) does, gives
     its constraints."""
-    chains = [L.chain for L in paper_robot.legs]
     anchors = paper_robot.anchor_points * 1.01
-    out = write_robot(paper_robot, chains, anchors, tmp_path / "C.urdf")
+    moved = with_kinematics(paper_robot, paper_robot.kin.replace(anchor_points=anchors))
+    out = write_robot(moved, tmp_path / "C.urdf")
     side = yaml.safe_load(out.with_suffix(".yaml").read_text())
     assert (side["name_urdf"], side["name_yaml"]) == ("C.urdf", "C.yaml")
     model, constraints, _ = gepetto_load(tmp_path / side["name_urdf"], side["name_yaml"])
