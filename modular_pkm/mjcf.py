@@ -139,8 +139,8 @@ def inertial_element(urdf_inertial):
     mass = float(urdf_inertial.find("mass").get("value"))
     if mass <= 0:
         return None
-    I = urdf_inertial.find("inertia")
-    full = [float(I.get(k, 0.0)) for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")]
+    inertia = urdf_inertial.find("inertia")
+    full = [float(inertia.get(k, 0.0)) for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")]
     el = etree.Element("inertial", mass=repr(mass), fullinertia=_fmt(full))
     pos, quat = origin_pos_quat(urdf_inertial.find("origin"))
     el.set("pos", _fmt(pos))
@@ -278,7 +278,7 @@ def home_qpos(robot, home, world) -> np.ndarray:
     values = dict(zip(robot.joint_names, np.asarray(joints, dtype=float)))
     q = configuration(robot, joints, T)
     pin.forwardKinematics(robot.model, robot.data, q)
-    out = []
+    out: list[float] = []
     for el in world.iter("joint", "freejoint"):
         if el.tag == "freejoint":
             jid = robot.model.getJointId(el.get("name"))
