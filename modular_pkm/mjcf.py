@@ -6,7 +6,8 @@ loop closure (``neq = 0``) and leaves the platform a free body that falls.
 
 * the URDF tree as nested ``<body>`` elements, one per link, placed by its
   joint's ``<origin>``; revolute/continuous -> ``hinge``, prismatic ->
-  ``slide`` (axis in the child frame, at its origin, as in URDF), fixed -> a
+  ``slide`` (axis in the child frame, at its origin, as in URDF; URDF
+  ``<dynamics damping friction>`` -> ``damping``/``frictionloss``), fixed -> a
   body without a joint (welded to its parent);
 * the platform (the link on a URDF ``floating`` joint) as a top-level body
   with a ``<freejoint/>``: it is held up *only* by the closures below;
@@ -173,8 +174,9 @@ def joint_element(urdf_joint):
     if jtype != "continuous" and limit is not None and limit.get("lower") is not None:
         el.set("range", _fmt([float(limit.get("lower")), float(limit.get("upper", 0.0))]))
     dyn = urdf_joint.find("dynamics")
-    if dyn is not None and dyn.get("damping"):
-        el.set("damping", repr(float(dyn.get("damping"))))
+    for urdf_key, mj_key in (("damping", "damping"), ("friction", "frictionloss")):   # N m s/rad, N m
+        if dyn is not None and dyn.get(urdf_key):
+            el.set(mj_key, repr(float(dyn.get(urdf_key))))
     return el
 
 

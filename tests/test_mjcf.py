@@ -51,6 +51,11 @@ def test_mjcf_has_the_loops_actuators_and_home(exported, mujoco):
     assert [m.body(m.jnt_bodyid[j]).name for j in free] == [robot.platform_link]
     # masses: MuJoCo's total is the URDF's (Pinocchio's) total
     assert abs(m.body_subtreemass[0] - sum(I.mass for I in robot.model.inertias)) < 1e-9
+    # joint damping and friction: the URDF's <dynamics> as Pinocchio read it
+    for j in robot.joint_names:
+        jid, dof = robot.model.getJointId(j), m.joint(j).dofadr[0]
+        assert m.dof_damping[dof] == robot.model.damping[robot.model.joints[jid].idx_v]
+        assert m.dof_frictionloss[dof] == robot.model.friction[robot.model.joints[jid].idx_v]
 
 
 def test_home_keyframe_matches_pinocchio_and_closes_the_loops(exported, mujoco):
