@@ -6,8 +6,7 @@ import subprocess
 import pytest
 from lxml import etree
 
-from modular_pkm.assembly import load_config, to_xacro
-from modular_pkm.modules import MACRO_FILES, MODULE_TYPES, configs_dir, expand_xacro_file, library_dir
+from modular_pkm.modules import MACRO_FILES, MODULE_TYPES, expand_xacro_file, library_dir
 
 from conftest import SHIPPED_CONFIGS
 
@@ -37,12 +36,13 @@ def to_block_form(xacro_text: str) -> str:
 def test_block_form_macros_build_the_generated_urdf(generated, tmp_path, name):
     """Each shipped robot written with the pkm_X macros and <origin> blocks expands to exactly
     the robot.urdf `generate` makes with the attribute form."""
-    assembly = load_config(configs_dir() / f"{name}.yaml")
-    doc = to_block_form(to_xacro(assembly))
+    urdf = generated(name)
+    folder = shutil.copytree(urdf.parent, tmp_path / "robot")    # the xacro's includes resolve as in OUT
+    doc = to_block_form((folder / "robot.urdf.xacro").read_text())
     assert "xacro:pkm_rotary_actuator" in doc or "xacro:pkm_linear_actuator" in doc
-    path = tmp_path / "robot.urdf.xacro"
+    path = folder / "block_form.urdf.xacro"
     path.write_text(doc)
-    assert c14n(expand_xacro_file(path)) == c14n(generated(name).read_text())
+    assert c14n(expand_xacro_file(path)) == c14n(urdf.read_text())
 
 
 USER_XACRO = """<?xml version="1.0"?>
