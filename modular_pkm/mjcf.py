@@ -296,16 +296,20 @@ def home_ctrl(robot, home, actuators) -> np.ndarray:
     return np.array([values[a.get("joint")] for a in actuators])
 
 
-def export_mjcf(urdf_path, out_path, **options) -> tuple[Path, list[str]]:
-    """Load ``urdf_path`` (+ sidecar) and write its MJCF to ``out_path`` atomically.
+def export_mjcf(urdf_path, out_path, out=None, **options) -> tuple[Path, list[str]]:
+    """Load ``urdf_path`` (+ sidecar) and write its MJCF to ``out_path`` atomically
+    (or into the :class:`~modular_pkm.outputs.OutputSet` ``out``).
 
     Returns (out_path, notes). The input is never overwritten.
     """
+    from .outputs import joined
     from .robot import load_robot
-    from .urdf_io import write_text_atomic
+    from .sidecar import sidecar_path
 
     urdf_path, out_path = Path(urdf_path), Path(out_path)
-    robot = load_robot(urdf_path)
-    text, notes = robot_to_mjcf(robot, **options)
-    write_text_atomic(out_path, text)
+    with joined(out, inputs=[urdf_path, sidecar_path(urdf_path)]) as o:
+        o.declare(out_path)
+        robot = load_robot(urdf_path)
+        text, notes = robot_to_mjcf(robot, **options)
+        o.write_text(out_path, text)
     return out_path, notes

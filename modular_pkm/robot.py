@@ -26,10 +26,15 @@ import numpy as np
 import pinocchio as pin
 
 from . import poe
-from .errors import file_error, one_line
+from .errors import URDFError, one_line
 from .model import KinematicLeg, KinematicModel, anchor_distances  # noqa: F401  (re-exported: robot API)
 from .sidecar import read_sidecar, sidecar_path, working_mode_from_yaml
 from .urdf_io import decode_urdf_bytes, read_urdf_bytes
+
+
+def file_error(path, problem: str) -> URDFError:
+    """Every error of this module is a URDFError ``PATH: problem``."""
+    return URDFError(f"{path}: {problem}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -290,28 +295,29 @@ def with_kinematics(robot: Robot, kin: KinematicModel) -> Robot:
     return robot_from_urdf(data, robot.sidecar, robot.urdf_path, kin=kin)
 
 
-def write_robot(robot: Robot, dst_urdf, note: str = "") -> Path:
+def write_robot(robot: Robot, dst_urdf, note: str = "", out=None) -> Path:
     """Write ``robot`` (loaded, or derived in memory by :func:`with_kinematics`) as
-    ``dst_urdf`` + its sidecar, atomically, the sidecar with the working mode.
+    ``dst_urdf`` + its sidecar, the sidecar with the working mode: both together,
+    atomically, or into the :class:`~modular_pkm.outputs.OutputSet` ``out``.
 
     The URDF is ``robot.urdf_bytes``: for a derived robot the source file with only
     the affected joint ``<origin>`` attributes changed, every other byte kept.
-    The input URDF (``robot.urdf_path``) is never overwritten.
+    The input URDF (``robot.urdf_path``) and its sidecar are never overwritten.
     """
     from .kinematics import working_mode
+    from .gepetto import with_file_names
+    from .outputs import joined
     from .sidecar import dump_sidecar, working_mode_to_yaml
-    from .urdf_io import write_text_atomic
 
     dst_urdf = Path(dst_urdf)
-    if sidecar_path(dst_urdf).resolve() == sidecar_path(robot.urdf_path).resolve():
-        raise file_error(dst_urdf, "is the input robot; choose another output path")
-    side = dict(robot.sidecar)
-    side["working_mode"] = working_mode_to_yaml(working_mode(robot), robot.joint_names,
-                                                [leg.name for leg in robot.legs])
-    write_text_atomic(dst_urdf, robot.urdf_bytes)
-    source = f"{robot.urdf_path.name}" + (f" ({note})" if note else "")
-    from .gepetto import with_file_names
-    write_text_atomic(sidecar_path(dst_urdf), dump_sidecar(with_file_names(side, dst_urdf), source))
+    with joined(out, inputs=[robot.urdf_path, sidecar_path(robot.urdf_path)]) as o:
+        o.declare(dst_urdf, sidecar_path(dst_urdf))
+        side = dict(robot.sidecar)
+        side["working_mode"] = working_mode_to_yaml(working_mode(robot), robot.joint_names,
+                                                    [leg.name for leg in robot.legs])
+        source = f"{robot.urdf_path.name}" + (f" ({note})" if note else "")
+        o.write_bytes(dst_urdf, robot.urdf_bytes)
+        o.write_text(sidecar_path(dst_urdf), dump_sidecar(with_file_names(side, dst_urdf), source))
     return dst_urdf
 
 
