@@ -152,6 +152,9 @@ def robot_from_urdf(urdf_bytes: bytes, side: dict, urdf_path, kin: Optional[Kine
     if errors:  # urdfdom skips what it cannot parse (an inertia, a limit) and says so only there
         raise file_error(urdf_path, f"urdfdom cannot read it: {one_line(errors[0][6:])}"
                          + (f" (and {len(errors) - 1} more errors)" if len(errors) > 1 else ""))
+    if "legs" not in side:                   # a Gepetto robot.yaml: legs and platform from the tree
+        from .gepetto import infer_legs
+        side = infer_legs(model, side, spath)
 
     plat_link = side["platform"]["link"]
     plat_frame = _frame_id(model, plat_link, spath)
@@ -308,6 +311,7 @@ def write_robot(robot: Robot, dst_urdf, note: str = "", out=None) -> Path:
     The input URDF (``robot.urdf_path``) and its sidecar are never overwritten.
     """
     from .kinematics import working_mode
+    from .gepetto import with_file_names
     from .outputs import joined
     from .urdf_io import add_header_comment
     from .sidecar import dump_sidecar, working_mode_to_yaml
@@ -323,7 +327,7 @@ def write_robot(robot: Robot, dst_urdf, note: str = "", out=None) -> Path:
         if note:  # the header says it is not the nominal robot any more, and from what
             data = add_header_comment(data, f"{note} by modular-pkm (nominal: {robot.urdf_path.name})")
         o.write_bytes(dst_urdf, data)
-        o.write_text(sidecar_path(dst_urdf), dump_sidecar(side, source))
+        o.write_text(sidecar_path(dst_urdf), dump_sidecar(with_file_names(side, dst_urdf), source))
     return dst_urdf
 
 
