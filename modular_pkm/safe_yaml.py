@@ -12,7 +12,8 @@ limits a data file should have:
 * **no duplicate keys** in a mapping (PyYAML silently keeps the last one);
 * a **size limit** (:data:`MAX_BYTES`) and a nesting-depth limit;
 * only a **regular file** is opened (a FIFO would block forever, a folder or a
-  device is refused with one line).
+  device is refused with one line): the file is read by
+  :func:`modular_pkm.outputs.read_text`, the one reader of every input.
 
 Every problem is a ``kind`` error (a :class:`~modular_pkm.errors.UserError`
 subclass) whose one-line message names the file and, where PyYAML knows it,
@@ -20,13 +21,10 @@ the line.
 """
 from __future__ import annotations
 
-import os
-import stat
-from pathlib import Path
-
 import yaml
 
 from .errors import UserError, file_error
+from .outputs import read_text
 
 #: Largest YAML file we read (bytes). Our configurations are a few kB.
 MAX_BYTES = 1_000_000
@@ -140,37 +138,6 @@ def load_yaml_text(text: str, label, kind: type = UserError):
         raise file_error(label, f"nested deeper than {MAX_DEPTH} levels", kind) from None
 
 
-def read_text_file(path, kind: type = UserError, limit: int = MAX_BYTES) -> str:
-    """The UTF-8 text of the regular file ``path`` (at most ``limit`` bytes), never blocking."""
-    path = Path(path)
-    try:
-        st = os.stat(path)
-    except FileNotFoundError:
-        raise file_error(path, "file not found", kind) from None
-    except OSError as exc:
-        raise file_error(path, f"cannot read: {exc.strerror or exc}", kind) from None
-    if stat.S_ISDIR(st.st_mode):
-        raise file_error(path, "is a folder, not a file", kind)
-    if not stat.S_ISREG(st.st_mode):
-        raise file_error(path, "is not a regular file (a FIFO, socket or device)", kind)
-    if st.st_size > limit:
-        raise file_error(path, f"larger than {limit} bytes", kind)
-    try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
-        with os.fdopen(fd, "rb") as fh:
-            data = fh.read(limit + 1)
-    except OSError as exc:
-        raise file_error(path, f"cannot read: {exc.strerror or exc}", kind) from None
-    if len(data) > limit:
-        raise file_error(path, f"larger than {limit} bytes", kind)
-    if b"\0" in data:
-        raise file_error(path, "is a binary file, not YAML text", kind)
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise file_error(path, f"is not UTF-8 text (byte {exc.start})", kind) from None
-
-
 def load_yaml_file(path, kind: type = UserError):
     """Read and parse the YAML file ``path`` (see the module docstring for what is refused)."""
-    return load_yaml_text(read_text_file(path, kind), path, kind)
+    return load_yaml_text(read_text(path, kind, limit=MAX_BYTES), path, kind)
