@@ -546,8 +546,9 @@ def generate(config_path, out_dir, force: bool = False, stem: str = "robot",
     """
     import tempfile
 
-    from .description import description_layout, write_all
+    from .description import description_layout
     from .native_stderr import captured_native_stderr
+    from .outputs import OutputSet
     from .robot import load_robot
 
     config_path = Path(config_path)
@@ -578,7 +579,11 @@ def generate(config_path, out_dir, force: bool = False, stem: str = "robot",
                               f"{str(exc).replace(str(tmp) + '/', '')}") from None
     files[f"{sub}{stem}.urdf"] = urdf_text
     out_dir = Path(out_dir)
-    write_all({out_dir / rel: text for rel, text in files.items()}, inputs=[config_path], force=force)
+    with OutputSet(inputs=[config_path]) as out:
+        targets = out.declare(*(out_dir / rel for rel in files), make_folders=True, distinct=True,
+                              refuse_links=True, only_if_marked=None if force else GENERATED_MARK)
+        for path, text in zip(targets, files.values()):
+            out.write_text(path, text)
     paths = {"xacro": out_dir / f"{sub}{stem}.urdf.xacro", "urdf": out_dir / f"{sub}{stem}.urdf",
              "sidecar": out_dir / f"{sub}{stem}.yaml",
              "macros": out_dir / ("urdf/modules" if ros_package else MACROS_DIR)}

@@ -5,22 +5,19 @@ in ``urdf_modules/`` (relative includes), and the sidecar ``robot.yaml``. Or a
 ROS 2 description package (``package.xml``, ``CMakeLists.txt``, ``urdf/``,
 ``config/``) whose xacro includes ``$(find PKG)/urdf/modules/...``. Either way
 the folder reproduces its ``robot.urdf`` without this package installed, and an
-upgrade of modular-pkm cannot change it. :func:`write_all` writes such a set of
-files all at once or not at all.
+upgrade of modular-pkm cannot change it. ``generate`` writes the folder as one
+:class:`~modular_pkm.outputs.OutputSet`: all of its files or none.
 """
 from __future__ import annotations
 
-import fcntl
-import os
 import re
-import tempfile
 from pathlib import Path
 
 from lxml import etree
 
 from . import modules
 from .assembly import MACROS_DIR, Assembly, sidecar, to_xacro, xml_comment_text
-from .errors import ConfigError, OutputError, file_error
+from .errors import ConfigError
 from .sidecar import GENERATED_MARK, dump_sidecar
 
 #: ROS 2 package names (REP 144): lower-case letters, digits and _, starting with a letter.
@@ -96,101 +93,3 @@ def description_layout(assembly: Assembly, library: Path, stem: str = "robot",
              "config/calibration.yaml": calibration_yaml(assembly.name, {}, {"nominal": f"{stem}.urdf"}, date="")}
     files.update({f"urdf/modules/{f}": t for f, t in macros.items()})
     return files
-
-
-def write_all(files: dict[Path, str], inputs=(), force: bool = False) -> None:
-    """Write ``files`` (path -> text) as a set: every file goes to a private temp file
-    (``mkstemp``: random name, ``O_EXCL``) beside its target first, and only when all are
-    written are they renamed into place (a file they replace is put back if a later rename
-    fails), under an ``flock`` of their common folder. On an error nothing new is left behind.
-
-    Refuses (OutputError) an input file, a target that is not a regular file, and an
-    existing file modular-pkm did not write (unless ``force``).
-    """
-    ins = [Path(p).resolve() for p in inputs]
-    for path in files:
-        if path.resolve() in ins:
-            raise file_error(path, "is an input (the configuration); choose another output folder", OutputError)
-        if path.is_symlink() or (path.exists() and not path.is_file()):
-            raise file_error(path, "exists and is not a regular file", OutputError)
-        if path.exists() and not force:
-            try:
-                head = path.read_text(errors="replace")[:600]
-            except OSError as exc:
-                raise file_error(path, f"cannot read: {exc.strerror}", OutputError) from None
-            if GENERATED_MARK not in head:
-                raise file_error(path, "exists and was not written by modular-pkm (use --force to overwrite)",
-                                 OutputError)
-    made: list[Path] = []
-    temps: dict[Path, str] = {}
-    placed: list[tuple[Path, str | None]] = []
-    current = next(iter(files))
-    lock = None
-    try:
-        for path, text in files.items():
-            current = path
-            missing = [d for d in [path.parent, *path.parent.parents] if not d.exists()]
-            for d in reversed(missing):
-                d.mkdir()
-                made.append(d)
-            if not path.parent.is_dir():
-                raise file_error(path.parent, "is not a folder", OutputError)
-            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-            temps[path] = tmp
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                fh.write(text)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.chmod(tmp, 0o666 & ~_umask())
-        # One lock on the folder holding them all: two runs at once leave one run's whole set.
-        lock = os.open(os.path.commonpath([str(p.parent) for p in files]), os.O_RDONLY)
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        for path, tmp in temps.items():  # the old file is kept (hard link) until all are in place
-            current = path
-            backup: str | None = f"{tmp}.old"
-            try:
-                os.link(path, f"{tmp}.old")
-            except FileNotFoundError:
-                backup = None
-            try:
-                os.replace(tmp, path)
-            except OSError:
-                if backup:
-                    os.unlink(backup)
-                raise
-            placed.append((path, backup))
-    except BaseException as exc:
-        for path, old in reversed(placed):
-            try:
-                os.replace(old, path) if old else os.unlink(path)
-            except OSError:
-                pass
-        placed = []
-        for tmp in temps.values():
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-        for d in reversed(made):
-            try:
-                d.rmdir()
-            except OSError:
-                pass
-        if isinstance(exc, OSError):
-            raise file_error(current, f"cannot write: {exc.strerror or exc}", OutputError) from None
-        raise
-    finally:
-        for _, old in placed:
-            if old:
-                try:
-                    os.unlink(old)
-                except OSError:
-                    pass
-        if lock is not None:
-            os.close(lock)  # releases the flock
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask

@@ -23,7 +23,9 @@ missing folder or in one we cannot write. Temp files are made by
 :func:`tempfile.mkstemp` (``O_CREAT | O_EXCL``, a random name, mode 0600), so a
 symlink planted in the folder is never followed. The renames run under an
 ``flock`` of each target folder, so two runs writing the same folder at once
-leave one run's complete set, never a mix.
+leave one run's complete set, never a mix. A command may also refuse a symlink
+at an output path, or an existing file it did not write (``declare(...,
+refuse_links=True, only_if_marked=MARK)``, as ``generate`` does without ``--force``).
 """
 from __future__ import annotations
 
@@ -34,6 +36,7 @@ import secrets
 import stat
 import tempfile
 from pathlib import Path
+from typing import NamedTuple
 
 from .errors import OutputError, UserError, file_error
 
@@ -122,6 +125,19 @@ def same_file(a, b) -> bool:
 
 # ------------------------------------------------------------------ outputs
 
+class _Rules(NamedTuple):
+    """How one declared output may be written (see :meth:`OutputSet.declare`)."""
+
+    make_folders: bool = False
+    refuse_links: bool = False
+    only_if_marked: str | None = None
+
+    def merged(self, other: "_Rules") -> "_Rules":
+        """Both declarations' rules (the stricter one where they differ)."""
+        return _Rules(self.make_folders or other.make_folders, self.refuse_links or other.refuse_links,
+                      self.only_if_marked or other.only_if_marked)
+
+
 class OutputSet:
     """The outputs of one command, written to private temp files and committed together.
 
@@ -132,7 +148,7 @@ class OutputSet:
 
     def __init__(self, inputs=()) -> None:
         self.inputs: list[Path] = []
-        self._declared: dict[Path, bool] = {}    # output -> may create its folders
+        self._declared: dict[Path, _Rules] = {}   # output -> how it may be written
         self._temps: dict[Path, str] = {}     # target -> temp file path
         self._made_dirs: list[Path] = []      # folders we created, deepest last
         self._done = False
@@ -151,15 +167,20 @@ class OutputSet:
                 if same_file(out, p):
                     raise self._is_input(out, p)
 
-    def declare(self, *paths, make_folders: bool = False, distinct: bool = False) -> list[Path]:
+    def declare(self, *paths, make_folders: bool = False, distinct: bool = False,
+                refuse_links: bool = False, only_if_marked: str | None = None) -> list[Path]:
         """Check outputs now (before the work): see the module docstring for what is refused.
 
         ``make_folders``: a missing folder is created when the first file goes into it
         (and removed again if the set is discarded). ``distinct``: a path declared
         before is refused (two of a command's outputs on one file); otherwise declaring
-        it again is a no-op (an API function confirming what its caller declared).
-        ``None`` entries are skipped.
+        it again is a no-op (an API function confirming what its caller declared; the
+        stricter rules of the two hold). ``refuse_links``: a symlink at the path is
+        refused instead of replaced. ``only_if_marked``: an existing file is replaced
+        only if its first 600 characters hold this text (a file we wrote; e.g.
+        ``GENERATED_MARK`` unless ``--force``). ``None`` entries are skipped.
         """
+        rules = _Rules(make_folders, refuse_links, only_if_marked)
         out = []
         for p in paths:
             if p is None:
@@ -167,13 +188,16 @@ class OutputSet:
             p = Path(p)
             known = self._declared_as(p)
             if known is not None and not distinct:
-                self._declared[known] = self._declared[known] or make_folders
+                merged = self._declared[known].merged(rules)
+                if merged != self._declared[known]:      # new rules: check it by them
+                    self._check_output(known, merged)
+                    self._declared[known] = merged
                 out.append(known)
                 continue
             if known is not None:
                 raise file_error(p, f"is also the output {known}; give each output its own path", OutputError)
-            self._check_output(p, make_folders)
-            self._declared[p] = make_folders
+            self._check_output(p, rules)
+            self._declared[p] = rules
             out.append(p)
         return out
 
@@ -187,7 +211,7 @@ class OutputSet:
         what = "an input" if os.path.normpath(out) == os.path.normpath(inp) else f"the input {inp}"
         return file_error(out, f"would overwrite {what}; choose another output path", OutputError)
 
-    def _check_output(self, p: Path, make_folders: bool) -> None:
+    def _check_output(self, p: Path, rules: _Rules) -> None:
         if not str(p) or p.name in ("", ".", ".."):
             raise file_error(p, "is a folder, expected a file name", OutputError)
         try:
@@ -205,7 +229,12 @@ class OutputSet:
         for inp in self.inputs:
             if same_file(p, inp):
                 raise self._is_input(p, inp)
-        folder = self._existing_folder(p, make_folders)
+        if rules.refuse_links and os.path.islink(p):
+            raise file_error(p, "exists and is not a regular file (a symlink)", OutputError)
+        if st is not None and rules.only_if_marked and not _carries(p, rules.only_if_marked):
+            raise file_error(p, "exists and was not written by modular-pkm (use --force to overwrite)",
+                             OutputError)
+        folder = self._existing_folder(p, rules.make_folders)
         if not os.access(folder, os.W_OK | os.X_OK):
             raise file_error(p, f"cannot write: folder {folder} is read-only", OutputError)
 
@@ -392,6 +421,21 @@ def write_atomic(path, data, inputs=()) -> Path:
 
 
 # ------------------------------------------------------------------ helpers
+
+def _carries(path: Path, mark: str) -> bool:
+    """Whether the first 600 characters of the regular file ``path`` hold ``mark``."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError as exc:
+        raise file_error(path, f"cannot read: {_reason(exc)}", OutputError) from None
+    try:
+        head = os.read(fd, 4 * 600)        # 600 characters of UTF-8 at the most
+    except OSError as exc:
+        raise file_error(path, f"cannot read: {_reason(exc)}", OutputError) from None
+    finally:
+        os.close(fd)
+    return mark in head.decode("utf-8", errors="replace")[:600]
+
 
 def _mode_for(target: Path) -> int:
     """The mode of the file ``target`` replaces, else ``0o666 & ~umask``."""

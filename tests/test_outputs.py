@@ -198,3 +198,27 @@ def test_inputs_are_checked_before_opening(tmp_path):
 
 def test_same_file():
     assert same_file("/tmp", "/tmp/.") and not same_file("/tmp/a-file-that-is-not", "/tmp/another")
+
+
+def test_declare_can_refuse_links_and_files_we_did_not_write(tmp_path):
+    """generate's rules: a symlink is refused (not replaced), and an existing file only replaced
+    if it carries our mark in its first 600 characters; declaring again with these rules checks."""
+    (tmp_path / "ours.txt").write_text("# MARK\nold")
+    (tmp_path / "theirs.txt").write_text("hand-made")
+    (tmp_path / "late.txt").write_text("x" * 600 + "MARK")
+    os.symlink(tmp_path / "ours.txt", tmp_path / "link.txt")
+    with OutputSet() as out:
+        for name, rules, problem in [("theirs.txt", {"only_if_marked": "MARK"}, "exists and was not written by modular-pkm"),
+                                     ("late.txt", {"only_if_marked": "MARK"}, "exists and was not written by modular-pkm"),
+                                     ("link.txt", {"refuse_links": True}, "exists and is not a regular file")]:
+            with pytest.raises(OutputError, match=f"{name}: {problem}"):
+                out.declare(tmp_path / name, **rules)
+        out.declare(tmp_path / "theirs.txt")              # no rules: fine ...
+        with pytest.raises(OutputError, match="theirs.txt: exists and was not written"):
+            out.declare(tmp_path / "theirs.txt", only_if_marked="MARK")    # ... until they are asked for
+        out.declare(tmp_path / "ours.txt", tmp_path / "new.txt", only_if_marked="MARK", refuse_links=True)
+        out.write_text(tmp_path / "ours.txt", "# MARK\nnew")
+        out.write_text(tmp_path / "new.txt", "# MARK\nfresh")
+    assert (tmp_path / "ours.txt").read_text() == "# MARK\nnew" and (tmp_path / "new.txt").exists()
+    assert (tmp_path / "theirs.txt").read_text() == "hand-made" and os.path.islink(tmp_path / "link.txt")
+    assert listing(tmp_path) == ["late.txt", "link.txt", "new.txt", "ours.txt", "theirs.txt"]
