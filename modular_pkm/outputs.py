@@ -79,23 +79,29 @@ def check_input(path, kind: type = UserError, missing_ok: bool = False) -> Path:
 def read_bytes(path, kind: type = UserError, limit: int | None = None) -> bytes:
     """The bytes of the regular file ``path`` (at most ``limit`` bytes, else ``kind``)."""
     path = check_input(path, kind)
+    data = _read_regular(path, kind, None if limit is None else limit + 1)
+    if limit is not None and len(data) > limit:
+        raise file_error(path, f"larger than {limit} bytes", kind)
+    return data
+
+
+def _read_regular(path: Path, kind: type, most: int | None) -> bytes:
+    """The first ``most`` bytes (None: all) of ``path``, opened ``O_NONBLOCK`` and refused
+    (``kind``) unless the opened file is a regular one: a FIFO swapped in cannot block."""
     try:
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except OSError as exc:
         raise file_error(path, f"cannot read: {_reason(exc)}", kind) from None
     try:
-        if not stat.S_ISREG(os.fstat(fd).st_mode):        # swapped since check_input
+        if not stat.S_ISREG(os.fstat(fd).st_mode):        # swapped since it was checked
             raise file_error(path, "is not a regular file (a FIFO, socket or device)", kind)
         os.set_blocking(fd, True)
         with os.fdopen(fd, "rb", closefd=False) as fh:
-            data = fh.read() if limit is None else fh.read(limit + 1)
+            return fh.read() if most is None else fh.read(most)
     except OSError as exc:
         raise file_error(path, f"cannot read: {_reason(exc)}", kind) from None
     finally:
         os.close(fd)
-    if limit is not None and len(data) > limit:
-        raise file_error(path, f"larger than {limit} bytes", kind)
-    return data
 
 
 def read_text(path, kind: type = UserError, limit: int | None = None) -> str:
@@ -424,16 +430,7 @@ def write_atomic(path, data, inputs=()) -> Path:
 
 def _carries(path: Path, mark: str) -> bool:
     """Whether the first 600 characters of the regular file ``path`` hold ``mark``."""
-    try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
-    except OSError as exc:
-        raise file_error(path, f"cannot read: {_reason(exc)}", OutputError) from None
-    try:
-        head = os.read(fd, 4 * 600)        # 600 characters of UTF-8 at the most
-    except OSError as exc:
-        raise file_error(path, f"cannot read: {_reason(exc)}", OutputError) from None
-    finally:
-        os.close(fd)
+    head = _read_regular(path, OutputError, 4 * 600)      # 600 characters of UTF-8 at the most
     return mark in head.decode("utf-8", errors="replace")[:600]
 
 
