@@ -4,9 +4,28 @@ Pipeline, one module per step: configuration (YAML) -> ``assembly`` -> xacro ->
 URDF + sidecar -> ``robot`` (Pinocchio model + loop closures) -> ``poe``
 (local product of exponentials) -> ``kinematics`` -> ``calibration`` ->
 ``urdf_io`` write-back; ``viz`` and ``cli`` sit on top.
+
+The names below are imported on first use (PEP 562 module ``__getattr__``), so
+``import modular_pkm`` and ``modular-pkm --help`` do not load Pinocchio.
 """
 from .errors import UserError
-from .robot import Robot, load_robot
+
+#: public name -> module that defines it (imported when the name is first used)
+_LAZY = {"Robot": ".robot", "load_robot": ".robot"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value          # later look-ups skip __getattr__
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
 
 
 def calibrate(robot, measurements, **options):

@@ -231,7 +231,6 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     import warnings
 
     from .calibration import CalibrationWarning, calibrate as _calibrate
-    from .figures import save_calibration_plot
     from .measurements import read_measurements
     from .robot import load_robot
     from .sidecar import sidecar_path
@@ -252,6 +251,8 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     rep = result.report
     result.write_report(report_path)
     if plot_path:
+        from .figures import save_calibration_plot      # matplotlib: only for --plot
+
         save_calibration_plot(rep, plot_path)
     click.echo(calibration_summary(rep))
     if not result.converged:

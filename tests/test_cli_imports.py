@@ -1,0 +1,66 @@
+"""Heavy libraries are imported only where they are used (issue 12: command latency).
+
+Each check runs a fresh interpreter (``sys.modules`` of this test process already
+holds everything) and looks at which modules the command left loaded. No timing
+is asserted; the figures are in ``benchmarks/commands.py``.
+"""
+import json
+import subprocess
+import sys
+
+import pytest
+
+HEAVY = ("pinocchio", "matplotlib", "scipy")
+
+
+def loaded_after(code: str) -> dict:
+    """Run ``code`` in a fresh interpreter; which of HEAVY it left in sys.modules."""
+    probe = code + f"\nimport json, sys\nprint(json.dumps({{m: m in sys.modules for m in {HEAVY!r}}}))\n"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_importing_the_cli_loads_no_heavy_library():
+    assert loaded_after("import modular_pkm.cli") == {m: False for m in HEAVY}
+
+
+def test_help_of_every_command_loads_no_heavy_library():
+    code = (
+        "from modular_pkm.cli import main\n"
+        "for cmd in [[]] + [[name] for name in main.commands]:\n"
+        "    try:\n"
+        "        main(cmd + ['--help'], standalone_mode=False)\n"
+        "    except SystemExit:\n"
+        "        pass\n"
+    )
+    assert loaded_after(code) == {m: False for m in HEAVY}
+
+
+def test_package_names_load_on_first_use():
+    got = loaded_after("import modular_pkm\nassert 'load_robot' in dir(modular_pkm)")
+    assert not got["pinocchio"]
+    got = loaded_after("import modular_pkm\nfrom modular_pkm import Robot, load_robot\n"
+                       "assert Robot.__module__ == 'modular_pkm.robot' and callable(load_robot)")
+    assert got["pinocchio"]
+    with pytest.raises(AttributeError, match="no attribute 'nonexistent'"):
+        import modular_pkm
+
+        modular_pkm.nonexistent  # noqa: B018
+
+
+@pytest.mark.parametrize("plot", [False, True])
+def test_calibrate_imports_matplotlib_only_with_plot(paper_robot, paper_urdf, tmp_path, plot):
+    from modular_pkm.measurements import write_measurements
+    from modular_pkm.simulation import simulate
+
+    readings, _ = simulate(paper_robot, 50, seed=0, errors="table1")
+    csv = tmp_path / "m.csv"
+    write_measurements(csv, paper_robot, readings)
+    args = [str(paper_urdf), str(csv), "-o", str(tmp_path / "cal.urdf"), "--report", str(tmp_path / "r.json")]
+    if plot:
+        args += ["--plot", str(tmp_path / "fig.png")]
+    got = loaded_after(f"from modular_pkm.cli import main\nmain(['calibrate'] + {args!r}, standalone_mode=False)")
+    assert (tmp_path / "cal.urdf").is_file() and json.loads((tmp_path / "r.json").read_text())["converged"]
+    assert got["pinocchio"]                          # the command did load the robot
+    assert got["matplotlib"] is plot
+    assert (tmp_path / "fig.png").is_file() is plot
