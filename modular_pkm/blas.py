@@ -1,0 +1,73 @@
+"""How many threads BLAS/LAPACK may use in modular-pkm's hot paths: one, decided here.
+
+Our linear algebra is many small matrices (batches of 3x3 leg Jacobians, 66-column
+identification matrices). Waking OpenBLAS's worker threads for each of them costs
+more than the work, and on a shared machine the threads fight over the same cores:
+measured on 2 cores, the generic-rank check of a calibration took 120-940 ms
+multi-threaded and 2-7 ms single-threaded, a whole calibration 40 ms against 18 ms.
+In ``enumerate``'s worker processes every worker would otherwise start its own
+BLAS threads too.
+
+So every entry point that does heavy numerics (``calibrate``, the forward
+displacement, a design evaluation) is wrapped in :func:`single_threaded_blas`.
+The limit is set by the outermost wrapped call and restored when it returns, so
+a user's own numpy code outside our calls keeps its threads, and nested calls
+cost nothing. threadpoolctl does the work; this module only owns the decision.
+"""
+from __future__ import annotations
+
+import contextlib
+import functools
+import sys
+import threading
+
+__all__ = ["single_threaded_blas", "single_threaded"]
+
+_lock = threading.Lock()
+_depth = 0
+_controller = None
+_modules_seen = -1
+
+
+def _blas_controller():
+    """threadpoolctl's view of the loaded BLAS libraries (a scan costs ~2-4 ms).
+
+    Rescanned only when modules were imported since the last scan: a library
+    loaded later (scipy brings its own OpenBLAS) comes with a new extension module.
+    """
+    global _controller, _modules_seen
+    n = len(sys.modules)
+    if _controller is None or n != _modules_seen:
+        from threadpoolctl import ThreadpoolController
+
+        _controller, _modules_seen = ThreadpoolController(), n
+    return _controller
+
+
+@contextlib.contextmanager
+def single_threaded():
+    """A context in which BLAS/LAPACK run single-threaded (re-entrant: only the
+    outermost level changes and later restores the thread counts)."""
+    global _depth
+    with _lock:
+        outer = _depth == 0
+        _depth += 1
+    limiter = _blas_controller().limit(limits=1, user_api="blas") if outer else None
+    try:
+        yield
+    finally:
+        if limiter is not None:
+            limiter.restore_original_limits()
+        with _lock:
+            _depth -= 1
+
+
+def single_threaded_blas(fn):
+    """Decorator: run ``fn`` inside :func:`single_threaded`."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with single_threaded():
+            return fn(*args, **kwargs)
+
+    return wrapper
