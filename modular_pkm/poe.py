@@ -206,9 +206,10 @@ def twist_exp_batch(s, q) -> np.ndarray:
     th = q * wn
     st, ct = np.sin(th), np.cos(th)
     out[:, :3, :3] = np.eye(3) + st[:, None, None] * W + (1.0 - ct)[:, None, None] * W2
-    out[:, :3, 3] = (
-        th[:, None] * vn + (1.0 - ct)[:, None] * (W @ vn) + (th - st)[:, None] * (W2 @ vn)
-    )
+    if vn.any():  # a local revolute twist (0, w) has p = 0: skip the work
+        out[:, :3, 3] = (
+            th[:, None] * vn + (1.0 - ct)[:, None] * (W @ vn) + (th - st)[:, None] * (W2 @ vn)
+        )
     return out
 
 
@@ -276,7 +277,8 @@ def chain_frames_batch(chain: Chain, Q, exps: Optional[np.ndarray] = None) -> np
     out[0] = np.eye(4)
     out[1] = chain.frames[0] @ E[0]
     for j in range(1, n):
-        out[j + 1] = (out[j] @ chain.frames[j]) @ E[j]
+        # (m,4,4) @ (4,4) as one (4m,4) @ (4,4) product: numpy's stacked matmul is ~5x slower
+        out[j + 1] = (out[j].reshape(-1, 4) @ chain.frames[j]).reshape(m, 4, 4) @ E[j]
     return out
 
 
@@ -284,21 +286,35 @@ def chain_points(chain: Chain, Q) -> np.ndarray:
     """Tip positions ``p`` (eq. 8) for a batch of configurations.
 
     ``Q`` has shape (m, n); the result (m, 3).  Vectorised over poses: the
-    homogeneous point ``[p'; 1]`` is pushed from the tip to the base,
-    ``x <- T_{j-1,j}(0) exp(s_j^ q_j) x`` for ``j = n..1``.
+    point ``p'`` is pushed from the tip to the base,
+    ``x <- T_{j-1,j}(0) exp(s_j^ q_j) x`` for ``j = n..1`` (:func:`_move_points`).
     """
     Q = np.asarray(Q, dtype=float)
     if Q.ndim == 1:
         Q = Q[None, :]
     if Q.ndim != 2 or Q.shape[1] != chain.n:
         raise ValueError(f"chain {chain.root}->{chain.tip_link} has {chain.n} joints, got Q of shape {Q.shape}")
-    m = Q.shape[0]
-    x = np.broadcast_to(chain.tip[:, 3], (m, 4)).copy()
+    x = np.broadcast_to(chain.tip[:3, 3], (Q.shape[0], 3))
     for j in range(chain.n - 1, -1, -1):
-        E = twist_exp_batch(chain.twists[j], Q[:, j])
-        x = np.einsum("mij,mj->mi", E, x)
-        x = x @ chain.frames[j].T
-    return x[:, :3]
+        x = _move_points(chain.twists[j], Q[:, j], x)
+        x = x @ chain.frames[j][:3, :3].T + chain.frames[j][:3, 3]
+    return x
+
+
+def _move_points(s, q, x) -> np.ndarray:
+    """``exp(s^ q_k) x_k`` for points x (m,3): Rodrigues on the points for a local revolute
+    twist (0, w), |w| = 1 (eq. 5), a shift ``x + v q`` for a prismatic (v, 0); any other
+    twist through :func:`twist_exp_batch`. No 4x4 matrices for the common cases."""
+    v, w = s[:3], s[3:]
+    if not v.any() and abs(w @ w - 1.0) < 1e-15:
+        c, sn = np.cos(q)[:, None], np.sin(q)[:, None]
+        wx = np.stack([w[1] * x[:, 2] - w[2] * x[:, 1], w[2] * x[:, 0] - w[0] * x[:, 2],
+                       w[0] * x[:, 1] - w[1] * x[:, 0]], axis=1)
+        return c * x + sn * wx + (1.0 - c) * (x @ w)[:, None] * w
+    if not w.any():
+        return x + q[:, None] * v
+    E = twist_exp_batch(s, q)
+    return np.einsum("mij,mj->mi", E[:, :3, :3], x) + E[:, :3, 3]
 
 
 # ---------------------------------------------------------------------------
