@@ -50,9 +50,11 @@ def test_a_blas_loaded_later_is_limited_too(two_threads):
     """scipy brings its own OpenBLAS; a scan made before it was imported must not miss it."""
     with single_threaded():
         pass                                      # scan with whatever is loaded now
-    import scipy.linalg  # noqa: F401
+    import importlib
 
     from threadpoolctl import threadpool_limits
+
+    importlib.import_module("scipy.linalg")
 
     with threadpool_limits(limits=2, user_api="blas"):
         with single_threaded():

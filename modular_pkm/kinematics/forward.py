@@ -13,6 +13,8 @@ import numpy as np
 
 from ..errors import UserError
 from .legs import SOLVED_TOL, index_sets, leg_ends, leg_limits, leg_points_jacobians, wrap_into_limits
+from .held import hold_actives
+from .vec3 import cross, det3, dot, matvec, solve3, unit, vecmat
 
 #: Newton stops iterating a pose once its largest distance error is below this (m)
 NEWTON_TOL = 1e-13
@@ -42,11 +44,29 @@ def fit_platform(anchors, points):
 
     ``anchors`` (k,3) p''_i in the platform frame, ``points`` (m,k,3) leg ends in the
     base. With H = sum (p''_i - c'')(p_i - c)^T = U S V^T, R = V diag(1,1,det(V U^T)) U^T
-    and t = c - R c''. Returns poses (m,4,4) and the RMS fit residual (m,) in m."""
+    and t = c - R c''. Three anchors take the closed form of :func:`_fit_rotation_three`
+    (the same R, without a batched SVD). Returns poses (m,4,4) and the RMS fit residual
+    (m,) in m."""
     A = np.asarray(anchors, dtype=float)
     P = np.asarray(points, dtype=float)
     ca, cp = A.mean(axis=0), P.mean(axis=1)
-    H = np.einsum("ki,mkj->mij", A - ca, P - cp[:, None, :])
+    if A.shape[0] == 3:
+        R, good = _fit_rotation_three(A - ca, P - cp[:, None, :])
+        if not good.all():
+            R[~good] = _kabsch(A - ca, P[~good] - cp[~good, None, :])
+    else:
+        R = _kabsch(A - ca, P - cp[:, None, :])
+    t = cp - matvec(R, ca)
+    T = np.zeros((len(P), 4, 4))
+    T[:, :3, :3], T[:, :3, 3], T[:, 3, 3] = R, t, 1.0
+    fit = np.einsum("mij,kj->mki", R, A) + t[:, None, :]
+    rms = np.sqrt(np.mean(np.sum((fit - P) ** 2, axis=2), axis=1))
+    return T, rms
+
+
+def _kabsch(a, p):
+    """Rotations R (m,3,3) maximising sum p_i . R a_i for centred a (k,3), p (m,k,3) (SVD)."""
+    H = np.einsum("ki,mkj->mij", a, p)
     U, _, Vt = np.linalg.svd(H)
     V = np.swapaxes(Vt, 1, 2)
     d = np.sign(np.linalg.det(V @ np.swapaxes(U, 1, 2)))
@@ -54,13 +74,38 @@ def fit_platform(anchors, points):
     D = np.zeros((len(d), 3, 3))
     D[:, 0, 0] = D[:, 1, 1] = 1.0
     D[:, 2, 2] = d
-    R = V @ D @ np.swapaxes(U, 1, 2)
-    t = cp - R @ ca
-    T = np.zeros((len(d), 4, 4))
-    T[:, :3, :3], T[:, :3, 3], T[:, 3, 3] = R, t, 1.0
-    fit = np.einsum("mij,kj->mki", R, A) + t[:, None, :]
-    rms = np.sqrt(np.mean(np.sum((fit - P) ** 2, axis=2), axis=1))
-    return T, rms
+    return V @ D @ np.swapaxes(U, 1, 2)
+
+
+def _fit_rotation_three(a, p):
+    """Kabsch's R for three centred anchors a (3,3) and points p (m,3,3), in closed form.
+
+    Three points span a plane, so H has rank 2 and R maps the anchors' plane normal
+    n_a onto +-n_p. With orthonormal frames (e1 = a_0/|a_0|, n x e1, n) in each plane,
+    R = [e1_p, s e2_p, s n_p] Rot_z(theta) [e1_a, e2_a, n_a]^T, where theta is the 2-D
+    Procrustes angle atan2(sum alpha_i x pi_i, sum alpha_i . pi_i) of the in-plane
+    coordinates and s = +-1 the side that fits better (a bigger
+    |(sum alpha . pi, sum alpha x pi)|). Returns R and good (m,): False for collinear
+    points (no plane), left to the SVD."""
+    na, _ = unit(np.cross(a[1] - a[0], a[2] - a[0]))
+    e1a, _ = unit(a[0])
+    Fa = np.stack([e1a, np.cross(na, e1a), na], axis=1)            # columns e1, e2, n
+    npl, sn = unit(cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
+    e1p, s1 = unit(p[:, 0])
+    e2p = cross(npl, e1p)
+    al = a @ Fa[:, :2]                                              # (3,2) in-plane anchors
+    px, py = dot(p, e1p[:, None, :]), dot(p, e2p[:, None, :])       # (m,3) in-plane points
+    C, S = px @ al[:, 0] + py @ al[:, 1], py @ al[:, 0] - px @ al[:, 1]
+    Cm, Sm = px @ al[:, 0] - py @ al[:, 1], -py @ al[:, 0] - px @ al[:, 1]   # the other side
+    flip = Cm * Cm + Sm * Sm > C * C + S * S
+    sgn = np.where(flip, -1.0, 1.0)[:, None]
+    th = np.arctan2(np.where(flip, Sm, S), np.where(flip, Cm, C))
+    c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+    f2 = sgn * e2p
+    G = np.stack([c * e1p + s * f2, c * f2 - s * e1p, sgn * npl], axis=2)
+    R = (G.reshape(-1, 3) @ Fa.T).reshape(G.shape)
+    good = (sn > 1e-12 * s1 * s1) & np.isfinite(R).all(axis=(1, 2))
+    return R, good
 
 
 def anchors_with_distances(nominal, sides) -> np.ndarray:
@@ -110,23 +155,15 @@ def distance_jacobian(robot, joints):
     u^T dp_a/dq (leg a's passive columns) and -u^T dp_b/dq (leg b's). Also returns
     the leg Jacobians (list of (m,3,n_i)) and leg ends (m,k,3)."""
     joints = np.atleast_2d(np.asarray(joints, dtype=float))
-    m = joints.shape[0]
     _, pas, leg_pas = index_sets(robot)
     pts, jacs = [], []
     for L, sl in zip(robot.legs, robot.joint_slices):
         p, J = leg_points_jacobians(L.chain, joints[:, sl])
         pts.append(p)
         jacs.append(J)
-    pairs = _pairs(len(robot.legs))
     col0 = np.cumsum([0] + [len(lp) for lp in leg_pas])
-    a = np.empty((m, len(pairs)))
-    Jf = np.zeros((m, len(pairs), len(pas)))
-    for r, (ia, ib) in enumerate(pairs):
-        d = pts[ia] - pts[ib]
-        a[:, r] = np.linalg.norm(d, axis=1)
-        u = d / a[:, r, None]
-        Jf[:, r, col0[ia]:col0[ia + 1]] += np.einsum("mi,mij->mj", u, jacs[ia][:, :, leg_pas[ia]])
-        Jf[:, r, col0[ib]:col0[ib + 1]] -= np.einsum("mi,mij->mj", u, jacs[ib][:, :, leg_pas[ib]])
+    a, Jf = _distances_and_jacobian(pts, [J[:, :, lp] for J, lp in zip(jacs, leg_pas)],
+                                    _pairs(len(robot.legs)), col0, len(pas))
     return a, Jf, jacs, np.stack(pts, axis=1)
 
 
@@ -138,8 +175,9 @@ def _target_distances(robot):
 def _normalised_det(J):
     """|det J| / prod |columns| in [0, 1] (Hadamard), signed: 0 at a singularity."""
     norms = np.prod(np.linalg.norm(J, axis=-2), axis=-1)
+    det = det3(J) if J.shape[-2:] == (3, 3) else np.linalg.det(J)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(norms > 0, np.linalg.det(J) / norms, 0.0)
+        return np.where(norms > 0, det / norms, 0.0)
 
 
 def _branch_state(robot, jacs, Jf):
@@ -179,9 +217,11 @@ def _fd_core(robot, active, guesses, max_iter=40, step_cap=0.3):
     """Batched Newton on the leg-end distances (eq. 9-10) for the passive joints.
 
     q_p <- q_p + J_f^-1 (a0 - a(q)), steps capped at ``step_cap`` rad (m for
-    prismatic / 6), from the guesses' passive joints. Returns joints (m,N), poses,
-    code (m,) (0 ok, see FD_REASONS), iterations (m,), residual (m,)."""
-    act, pas, _ = index_sets(robot)
+    prismatic / 6), from the guesses' passive joints. The legs are held at the
+    active joints once (:func:`~.held.hold_actives`), so a step evaluates only the
+    passive joints' motion; rows leave the batch as they converge. Returns joints
+    (m,N), poses, code (m,) (0 ok, see FD_REASONS), iterations (m,), residual (m,)."""
+    act, pas, leg_pas = index_sets(robot)
     active = np.atleast_2d(np.asarray(active, dtype=float))
     m = active.shape[0]
     N = len(robot.joint_names)
@@ -190,56 +230,77 @@ def _fd_core(robot, active, guesses, max_iter=40, step_cap=0.3):
     if guesses is None:
         from .workspace import home_pose   # workspace builds on forward displacement
         guesses = home_pose(robot)[1]
-    G = np.array(np.broadcast_to(np.asarray(guesses, dtype=float), (m, N)))
-    _, Jf0, jacs0, _ = distance_jacobian(robot, G)
+    guesses = np.asarray(guesses, dtype=float)
+    # the branch to stay on: one guess for all rows is labelled once, not m times
+    _, Jf0, jacs0, _ = distance_jacobian(robot, guesses.reshape(-1, N))
     sig0, _, _ = _branch_state(robot, jacs0, Jf0)
-    X = G.copy()
+    X = np.array(np.broadcast_to(guesses, (m, N)))
     X[:, act] = active
+    held = [hold_actives(L.chain, lp, X[:, sl]) for L, sl, lp in zip(robot.legs, robot.joint_slices, leg_pas)]
     a0 = _target_distances(robot)
+    pairs = _pairs(len(robot.legs))
+    col0 = np.cumsum([0] + [len(lp) for lp in leg_pas])
     types = [t for L in robot.legs for t in L.chain.joint_types]
     cap = np.array([step_cap if types[i] == "revolute" else step_cap / 6 for i in pas])
+    Qp = X[:, pas]                       # the passive joints of every row, updated as rows finish
     iters = np.zeros(m, dtype=int)
     resid = np.full(m, np.inf)
-    live = np.ones(m, dtype=bool)
+    rows, q, legs = np.arange(m), Qp.copy(), held
     for it in range(max_iter + 1):
-        idx = np.nonzero(live)[0]
-        if idx.size == 0:
-            break
-        a, Jf, _, _ = distance_jacobian(robot, X[idx])
+        ends = [L.end(q[:, col0[i]:col0[i + 1]]) for i, L in enumerate(legs)]
+        a, Jf = _distances_and_jacobian([p for p, _ in ends], [J for _, J in ends], pairs, col0, len(pas))
         e = a0 - a
-        resid[idx] = np.max(np.abs(e), axis=1)
-        done = ~(resid[idx] >= NEWTON_TOL)         # also stops NaN rows
-        live[idx[done]] = False
-        idx, Jf, e = idx[~done], Jf[~done], e[~done]
-        if idx.size == 0 or it == max_iter:
+        resid[rows] = np.max(np.abs(e), axis=1)
+        Qp[rows] = q
+        done = ~(resid[rows] >= NEWTON_TOL)         # also stops NaN rows
+        if done.any():
+            keep = ~done
+            rows, q, Jf, e = rows[keep], q[keep], Jf[keep], e[keep]
+            legs = [L.take(keep) for L in legs]
+        if rows.size == 0 or it == max_iter:
             break
-        if Jf.shape[1] == Jf.shape[2]:
-            JtJ = Jf + 1e-300 * np.eye(Jf.shape[1])
-            try:
-                dq = np.linalg.solve(JtJ, e[..., None])[..., 0]
-            except np.linalg.LinAlgError:
-                dq = _lstsq_normal(Jf, e)
-        else:
-            dq = _lstsq_normal(Jf, e)
+        dq = solve3(Jf, e) if Jf.shape[1:] == (3, 3) else _lstsq_normal(Jf, e)
+        bad = ~np.all(np.isfinite(dq), axis=1)
+        if bad.any():
+            dq[bad] = _lstsq_normal(Jf[bad], e[bad])
         s = np.max(np.abs(dq) / cap, axis=1)
-        dq = dq / np.maximum(np.nan_to_num(s, nan=1.0), 1.0)[:, None]
-        X[idx[:, None], pas[None, :]] += dq
-        iters[idx] += 1
+        q = q + dq / np.maximum(np.nan_to_num(s, nan=1.0), 1.0)[:, None]
+        iters[rows] += 1
+    X[:, pas] = Qp
     code = np.where(resid < SOLVED_TOL, 0, 1)
     # wrap the passive joints into their limits
     lo = np.concatenate([leg_limits(robot, i)[0] for i in range(len(robot.legs))])
     hi = np.concatenate([leg_limits(robot, i)[1] for i in range(len(robot.legs))])
     revolute = np.array([t == "revolute" for t in types])
     X, inside = wrap_into_limits(X, lo, hi, revolute)
-    _, Jf1, jacs1, pts = distance_jacobian(robot, X)
+    # the branch reached: whole leg Jacobians from the held legs (angles mod 2 pi do not matter)
+    ends = [L.jacobian(Qp[:, col0[i]:col0[i + 1]]) for i, L in enumerate(held)]
+    pts, jacs1 = [p for p, _ in ends], [J for _, J in ends]
+    _, Jf1 = _distances_and_jacobian(pts, [J[:, :, lp] for J, lp in zip(jacs1, leg_pas)], pairs, col0, len(pas))
     sig1, folded, singular = _branch_state(robot, jacs1, Jf1)
     ok0 = code == 0
     code[ok0 & ~inside] = 5
     code[ok0 & singular.any(axis=1)] = 4
     code[ok0 & folded.any(axis=1)] = 3
     code[ok0 & np.any(sig1 != sig0, axis=1) & ~folded.any(axis=1) & ~singular.any(axis=1)] = 2
-    poses, _ = fit_platform(robot.anchor_points, pts)
+    poses, _ = fit_platform(robot.anchor_points, np.stack(pts, axis=1))
     return X, poses, code, iters, resid
+
+
+def _distances_and_jacobian(pts, jacs, pairs, col0, n_passive):
+    """Leg-end distances a (m,P) and J_f (m,P,n_p) (eq. 9) from the leg ends (list of (m,3))
+    and their passive-joint Jacobians (list of (m,3,k_i)): row (a,b) is u^T dp_a/dq_a and
+    -u^T dp_b/dq_b with u = (p_a - p_b)/a_ab."""
+    m = pts[0].shape[0]
+    a = np.empty((m, len(pairs)))
+    Jf = np.zeros((m, len(pairs), n_passive))
+    for r, (ia, ib) in enumerate(pairs):
+        d = pts[ia] - pts[ib]
+        a[:, r] = np.sqrt(dot(d, d))
+        u = d / a[:, r, None]
+        Jf[:, r, col0[ia]:col0[ia + 1]] += vecmat(u, jacs[ia])
+        Jf[:, r, col0[ib]:col0[ib + 1]] -= vecmat(u, jacs[ib])
+    return a, Jf
 
 
 def _lstsq_normal(J, e):

@@ -13,6 +13,7 @@ import numpy as np
 
 from .. import poe
 from .legs import SOLVED_TOL, anchors_in_base, leg_limits, leg_points_jacobians, wrap_into_limits
+from .vec3 import cross, dot, rotate_about
 
 
 @dataclass
@@ -39,22 +40,14 @@ class PlatformIKResult:
 
 # ---------------------------------------------------------------- Paden-Kahan
 
-def _rotate_points(w, r, theta, x):
-    """Points x (...,3) rotated by theta (...) about the axis (w, through r): Rodrigues."""
-    u = x - r
-    c, s = np.cos(theta)[..., None], np.sin(theta)[..., None]
-    return r + c * u + s * np.cross(w, u) + (1.0 - c) * (u @ w)[..., None] * w
-
-
 def _pk1(w, r, p, q):
     """Paden-Kahan subproblem 1: theta with e^{xi theta} p = q (xi: unit axis w through r).
 
-    theta = atan2(w . (u' x v'), u' . v') with u', v' the parts of p - r and q - r
-    normal to w (Murray, Li & Sastry 1994, sec. 3.2)."""
+    theta = atan2(w . (u' x v'), u' . v') with u', v' the parts of u = p - r and
+    v = q - r normal to w (Murray, Li & Sastry 1994, sec. 3.2); expanded,
+    w . (u' x v') = w . (u x v) and u' . v' = u . v - (u . w)(v . w)."""
     u, v = p - r, q - r
-    up = u - (u @ w)[..., None] * w
-    vp = v - (v @ w)[..., None] * w
-    return np.arctan2(np.cross(up, vp) @ w, np.sum(up * vp, axis=-1))
+    return np.arctan2(dot(w, cross(u, v)), dot(u, v) - (u @ w) * (v @ w))
 
 
 def _pk2(w1, w2, r, p, q):
@@ -68,17 +61,19 @@ def _pk2(w1, w2, r, p, q):
     u, v = p - r, q - r
     c12 = float(w1 @ w2)
     den = c12 * c12 - 1.0
-    a = (c12 * (u @ w2) - v @ w1) / den
-    b = (c12 * (v @ w1) - u @ w2) / den
+    uw2, vw1 = u @ w2, v @ w1
+    a = (c12 * uw2 - vw1) / den
+    b = (c12 * vw1 - uw2) / den
     w12 = np.cross(w1, w2)
-    g2 = (np.sum(u * u, axis=-1) - a * a - b * b - 2.0 * a * b * c12) / float(w12 @ w12)
-    scale = np.maximum(np.sum(u * u, axis=-1), 1e-300)
-    ok = g2 >= -1e-10 * scale
+    uu = dot(u, u)
+    g2 = (uu - a * a - b * b - 2.0 * a * b * c12) / float(w12 @ w12)
+    ok = g2 >= -1e-10 * np.maximum(uu, 1e-300)
     g = np.sqrt(np.maximum(g2, 0.0))
+    base = r + a[..., None] * w1 + b[..., None] * w2
     t1 = np.empty(g.shape + (2,))
     t2 = np.empty(g.shape + (2,))
     for k, sgn in enumerate((1.0, -1.0)):
-        c = r + a[..., None] * w1 + b[..., None] * w2 + (sgn * g)[..., None] * w12
+        c = base + (sgn * g)[..., None] * w12
         t2[..., k] = _pk1(w2, r, p, c)
         t1[..., k] = _pk1(w1, r, c, q)
     return t1, t2, ok
@@ -88,16 +83,16 @@ def _pk3(w, r, p, q, delta):
     """Paden-Kahan subproblem 3: theta with |e^{xi theta} p - q| = delta (xi: axis w through r).
 
     theta = theta0 +- acos((|u'|^2 + |v'|^2 - delta'^2) / (2 |u'| |v'|)),
-    delta'^2 = delta^2 - (w.(p - q))^2. Returns theta (m,2) and ok (m,)."""
+    delta'^2 = delta^2 - (w.(p - q))^2, theta0 as in subproblem 1. Returns theta
+    (m,2) and ok (m,)."""
     u, v = p - r, q - r
-    up = u - (u @ w)[..., None] * w
-    vp = v - (v @ w)[..., None] * w
-    nu, nv = np.linalg.norm(up, axis=-1), np.linalg.norm(vp, axis=-1)
-    th0 = np.arctan2(np.cross(up, vp) @ w, np.sum(up * vp, axis=-1))
-    d2 = delta ** 2 - ((p - q) @ w) ** 2
+    uw, vw = u @ w, v @ w
+    nu2, nv2 = np.maximum(dot(u, u) - uw * uw, 0.0), np.maximum(dot(v, v) - vw * vw, 0.0)
+    th0 = np.arctan2(dot(w, cross(u, v)), dot(u, v) - uw * vw)
+    d2 = delta ** 2 - (uw - vw) ** 2
     with np.errstate(divide="ignore", invalid="ignore"):
-        c = (nu * nu + nv * nv - d2) / (2.0 * nu * nv)
-    ok = np.isfinite(c) & (np.abs(c) <= 1.0 + 1e-10) & (nu > 1e-12) & (nv > 1e-12)
+        c = (nu2 + nv2 - d2) / (2.0 * np.sqrt(nu2 * nv2))
+    ok = np.isfinite(c) & (np.abs(c) <= 1.0 + 1e-10) & (nu2 > 1e-24) & (nv2 > 1e-24)
     phi = np.arccos(np.clip(np.nan_to_num(c), -1.0, 1.0))
     return np.stack([th0 + phi, th0 - phi], axis=-1), ok
 
@@ -162,24 +157,24 @@ def _closed_form_branches(geo, X):
     if kind == "A":
         # |p - c| is kept by joints 1, 2: |e^{xi3 q3} p0 - c| = |X - c|  (subproblem 3)
         th3, ok3 = _pk3(w[2], r[2], np.broadcast_to(p0, X.shape), np.broadcast_to(c, X.shape),
-                        np.linalg.norm(X - c, axis=1))
+                        np.sqrt(dot(X - c, X - c)))
         for a in range(2):
-            p3 = _rotate_points(w[2], r[2], th3[:, a], np.broadcast_to(p0, X.shape))
+            p3 = rotate_about(w[2], r[2], th3[:, a], np.broadcast_to(p0, X.shape))
             t1, t2, ok2 = _pk2(w[0], w[1], c, p3, X)        # e^{xi1 q1} e^{xi2 q2} p3 = X
             for b in range(2):
                 k = 2 * a + b
-                Q[:, k] = np.stack([t1[:, b], t2[:, b], th3[:, a]], axis=1)
+                Q[:, k, 0], Q[:, k, 1], Q[:, k, 2] = t1[:, b], t2[:, b], th3[:, a]
                 ok[:, k] = ok3 & ok2
     else:
         # joints 2, 3 keep |.-c|: |e^{-xi1 q1} X - c| = |p0 - c|  (subproblem 3 on -q1)
         th1, ok1 = _pk3(w[0], r[0], X, np.broadcast_to(c, X.shape),
                         np.full(m, np.linalg.norm(p0 - c)))
         for a in range(2):
-            x1 = _rotate_points(w[0], r[0], th1[:, a], X)   # = e^{-xi1 q1} X
+            x1 = rotate_about(w[0], r[0], th1[:, a], X)   # = e^{-xi1 q1} X
             t2, t3, ok2 = _pk2(w[1], w[2], c, np.broadcast_to(p0, X.shape), x1)
             for b in range(2):
                 k = 2 * a + b
-                Q[:, k] = np.stack([-th1[:, a], t2[:, b], t3[:, b]], axis=1)
+                Q[:, k, 0], Q[:, k, 1], Q[:, k, 2] = -th1[:, a], t2[:, b], t3[:, b]
                 ok[:, k] = ok1 & ok2
     return Q, ok
 
@@ -190,12 +185,14 @@ def _newton_polish(chain, Q, X, tol=1e-13):
     """One Newton step dq = J^+ (X - p) on the POE chain for the rows whose leg end is
     more than ``tol`` off (batched); returns Q, |error| (m,)."""
     Q = np.array(Q, dtype=float)
-    err = np.linalg.norm(X - poe.chain_points(chain, Q), axis=1)
+    d = X - poe.chain_points(chain, Q)
+    err = np.sqrt(dot(d, d))
     idx = np.nonzero(err > tol)[0]
     if idx.size:
         p, J = leg_points_jacobians(chain, Q[idx])
         Q[idx] += _lstsq_batch(J, X[idx] - p)
-        err[idx] = np.linalg.norm(X[idx] - poe.chain_points(chain, Q[idx]), axis=1)
+        d = X[idx] - poe.chain_points(chain, Q[idx])
+        err[idx] = np.sqrt(dot(d, d))
     return Q, err
 
 
@@ -287,15 +284,7 @@ def _leg_ik_core(robot, leg, points, seeds, method):
         B, okb = _closed_form_branches(geo, X)                       # (m,4,3)
         real = okb.any(axis=1)
         B, inside = wrap_into_limits(B, lo, hi, revolute)
-        okb &= inside
-        Bf = B.reshape(-1, n)
-        Bf, err = _newton_polish(chain, Bf, np.repeat(X, 4, axis=0))
-        okb &= (err < SOLVED_TOL).reshape(m, 4)
-        B = Bf.reshape(m, 4, n)
-        dist = np.where(okb, np.sum((B - S[:, None, :]) ** 2, axis=2), np.inf)
-        pick = np.argmin(dist, axis=1)
-        Q = B[np.arange(m), pick]
-        ok = okb[np.arange(m), pick]
+        Q, ok = _nearest_checked_branch(chain, B, okb & inside, X, S)
         code[~ok] = np.where(real[~ok], 2, 1)
         return Q, ok, code
     Q, err = _dls_batch(chain, lo, hi, X, S)
@@ -313,6 +302,30 @@ def _leg_ik_core(robot, leg, points, seeds, method):
     ok &= inside
     code[~ok] = 3
     return Q, ok, code
+
+
+def _nearest_checked_branch(chain, B, usable, X, S):
+    """Per row the usable closed-form branch (B (m,4,n), usable (m,4)) nearest the seed S
+    that also checks out (polished leg end within SOLVED_TOL of X); only the picked branch
+    is checked, the next nearest tried only where it fails. Returns Q (m,n), ok (m,);
+    rows with no branch hold their first branch, polished."""
+    m = B.shape[0]
+    dist = np.sum((B - S[:, None, :]) ** 2, axis=2)
+    dist[~usable] = np.inf
+    Q = np.empty((m, B.shape[2]))
+    ok = np.zeros(m, dtype=bool)
+    todo = np.arange(m)
+    for _ in range(B.shape[1]):
+        pick = np.argmin(dist[todo], axis=1)
+        Qc, err = _newton_polish(chain, B[todo, pick], X[todo])
+        has = np.isfinite(dist[todo, pick])
+        Q[todo], ok[todo] = Qc, has & (err < SOLVED_TOL)
+        retry = has & ~ok[todo]
+        dist[todo[retry], pick[retry]] = np.inf
+        todo = todo[retry]
+        if todo.size == 0:
+            break
+    return Q, ok
 
 
 def leg_ik(robot, leg: int, point, seed=None, method: str = "auto") -> IKResult:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import poe
+from .vec3 import cross, matvec
 
 _TWO_PI = 2.0 * np.pi
 #: a leg-end position error below this (m) counts as a solution
@@ -24,7 +25,7 @@ def leg_limits(robot, leg: int) -> tuple[np.ndarray, np.ndarray]:
             np.asarray(robot.model.upperPositionLimit)[L.idx_q].astype(float))
 
 
-def leg_points_jacobians(chain: poe.Chain, Q) -> tuple[np.ndarray, np.ndarray]:
+def leg_points_jacobians(chain: poe.Chain, Q, exps=None) -> tuple[np.ndarray, np.ndarray]:
     """Leg-end points p (m,3) of eq. (8) and their Jacobians dp/dq (m,3,n), batched.
 
     With T_B,j(q) = prod_{k<=j} T_k-1,k(0) e^{s_k q_k} = (R_j, o_j), the twist of
@@ -34,26 +35,19 @@ def leg_points_jacobians(chain: poe.Chain, Q) -> tuple[np.ndarray, np.ndarray]:
 
     (revolute: w x r; prismatic: the axis R_j v_j). Example: one revolute joint
     about z with p' = (1, 0, 0) and q = pi/2 gives p = (0, 1, 0), dp/dq = (-1, 0, 0).
+    ``exps`` (n,m,4,4): the joint exponentials if already known
+    (:func:`modular_pkm.poe.chain_joint_exps`).
     """
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
     m, n = Q.shape
-    Ts = poe.chain_frames_batch(chain, Q)[1:]       # T_B,j for j = 1..n, (n, m, 4, 4)
+    Ts = poe.chain_frames_batch(chain, Q, exps)[1:]  # T_B,j for j = 1..n, (n, m, 4, 4)
     T = Ts[-1]
-    p = T[:, :3, :3] @ chain.tip[:3, 3] + T[:, :3, 3]
+    p = matvec(T[:, :3, :3], chain.tip[:3, 3]) + T[:, :3, 3]
     J = np.empty((m, 3, n))
     for j, Tj in enumerate(Ts):
         R, o = Tj[:, :3, :3], Tj[:, :3, 3]
-        J[:, :, j] = _cross(R @ chain.twists[j, 3:], p - o) + R @ chain.twists[j, :3]
+        J[:, :, j] = cross(matvec(R, chain.twists[j, 3:]), p - o) + matvec(R, chain.twists[j, :3])
     return p, J
-
-
-def _cross(a, b):
-    """Row-wise cross product of (...,3) arrays (cheaper than np.cross for small rows)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out
 
 
 def wrap_into_limits(Q, lo, hi, revolute):
