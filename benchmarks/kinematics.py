@@ -1,65 +1,149 @@
-"""Benchmark: leg IK and forward-displacement solves per second (single core, batch API).
+"""Benchmark: forward displacement and leg IK solves per second, beside the previous algorithms.
 
-    python benchmarks/kinematics.py [--poses 20000]
+    python benchmarks/kinematics.py [--poses 20000] [--repeat 7]
 
 Generates the seed paper's RRRS robot in a temporary folder, samples reachable
-poses around home, and times ``leg_ik_batch`` (closed form, all three legs) and
-``forward_displacement_batch`` (Newton from the home pose). Targets of issue 3:
->= 50,000 leg IK/s and >= 5,000 FD/s. Prints figures; asserts only correctness.
+poses around home (+-3 cm, +-5 deg) and times, in the same run:
+
+* ``forward_displacement_batch`` from the home pose (held legs: the active
+  joints' motion computed once per batch) beside the previous algorithm, kept
+  here as :func:`baseline_fd` (Newton on the full-chain leg Jacobians, every
+  joint's exponential every step, the branch labelled per row, SVD fit);
+* ``leg_ik_batch`` (closed form, only the seed-nearest branch checked) beside
+  :func:`baseline_leg_ik` (all four branches polished and checked).
+
+Both baselines run on today's helpers (poe, 3x3 algebra), so they are faster
+than the code they replaced was. Targets (issue 12): >= 80,000 FD/s with 100 %
+of the poses on the working-mode branch from home, >= 400,000 leg IK/s.
+Rates are best (median, worst) over the repeats: the machine is shared, the
+best is what it gives unloaded. Asserts only correctness, never a time.
 """
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
-import time
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")          # single core
+os.environ.setdefault("OMP_NUM_THREADS", "1")          # single core, as the package's hot paths
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
+from _machine import describe, rate_range, timings  # noqa: E402
 from modular_pkm import kinematics as K  # noqa: E402
 from modular_pkm.assembly import generate  # noqa: E402
+from modular_pkm.kinematics import forward, ik  # noqa: E402
 from modular_pkm.modules import configs_dir  # noqa: E402
 from modular_pkm.robot import load_robot  # noqa: E402
 
 
-def best_of(fn, repeat=3):
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return min(times), out
+def baseline_fd(robot, active, guess, max_iter=40, step_cap=0.3):
+    """The previous batched forward displacement (same equations, same checks).
+
+    Each Newton step rebuilds every leg's frames from all joint exponentials
+    (``distance_jacobian``), solves J_f dq = e with ``np.linalg.solve``; the guess's
+    branch signs are computed for each of the m copies of the guess; the platform
+    pose comes from the SVD fit. Returns joints (m,N) and ok (m,)."""
+    act, pas, _ = K.index_sets(robot)
+    m, N = active.shape[0], len(robot.joint_names)
+    G = np.array(np.broadcast_to(guess, (m, N)))
+    _, Jf0, jacs0, _ = K.distance_jacobian(robot, G)
+    sig0, _, _ = forward._branch_state(robot, jacs0, Jf0)
+    X = G.copy()
+    X[:, act] = active
+    a0 = forward._target_distances(robot)
+    types = [t for L in robot.legs for t in L.chain.joint_types]
+    cap = np.array([step_cap if types[i] == "revolute" else step_cap / 6 for i in pas])
+    resid = np.full(m, np.inf)
+    live = np.ones(m, dtype=bool)
+    for it in range(max_iter + 1):
+        idx = np.nonzero(live)[0]
+        a, Jf, _, _ = K.distance_jacobian(robot, X[idx])
+        e = a0 - a
+        resid[idx] = np.max(np.abs(e), axis=1)
+        done = ~(resid[idx] >= K.NEWTON_TOL)
+        live[idx[done]] = False
+        idx, Jf, e = idx[~done], Jf[~done], e[~done]
+        if idx.size == 0 or it == max_iter:
+            break
+        dq = np.linalg.solve(Jf, e[..., None])[..., 0]
+        s = np.max(np.abs(dq) / cap, axis=1)
+        X[idx[:, None], pas[None, :]] += dq / np.maximum(s, 1.0)[:, None]
+    lo = np.concatenate([K.leg_limits(robot, i)[0] for i in range(len(robot.legs))])
+    hi = np.concatenate([K.leg_limits(robot, i)[1] for i in range(len(robot.legs))])
+    X, inside = K.wrap_into_limits(X, lo, hi, np.array([t == "revolute" for t in types]))
+    _, Jf1, jacs1, pts = K.distance_jacobian(robot, X)
+    sig1, folded, singular = forward._branch_state(robot, jacs1, Jf1)
+    A = robot.anchor_points
+    forward._kabsch(A - A.mean(axis=0), pts - pts.mean(axis=1)[:, None, :])
+    ok = (resid < K.SOLVED_TOL) & inside & ~folded.any(axis=1) & ~singular.any(axis=1) & np.all(sig1 == sig0, axis=1)
+    return X, ok
 
 
-def main():
+def baseline_leg_ik(robot, leg, X, S):
+    """The previous batched closed-form leg IK: all four Paden-Kahan branches wrapped,
+    polished and checked, then the checked branch nearest the seed."""
+    chain = robot.legs[leg].chain
+    lo, hi = K.leg_limits(robot, leg)
+    B, okb = ik._closed_form_branches(K.closed_form_geometry(chain), X)
+    B, inside = K.wrap_into_limits(B, lo, hi, np.array([t == "revolute" for t in chain.joint_types]))
+    Bf, err = ik._newton_polish(chain, B.reshape(-1, chain.n), np.repeat(X, 4, axis=0))
+    okb &= inside & (err < K.SOLVED_TOL).reshape(-1, 4)
+    B = Bf.reshape(-1, 4, chain.n)
+    dist = np.where(okb, np.sum((B - S[:, None, :]) ** 2, axis=2), np.inf)
+    pick = np.argmin(dist, axis=1)
+    rows = np.arange(len(X))
+    return B[rows, pick], okb[rows, pick]
+
+
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--poses", type=int, default=20000)
-    args = ap.parse_args()
+    ap.add_argument("--repeat", type=int, default=7)
+    args = ap.parse_args(argv)
+    print(describe())
     with tempfile.TemporaryDirectory() as tmp:
         robot = load_robot(generate(configs_dir() / "paper_rrrs.yaml", tmp)["urdf"])
-        T0, J0 = K.home_pose(robot)
-        poses, joints = K.sample_poses(robot, args.poses, seed=0, home=(T0, J0))
-        m = len(poses)
-        P = K.anchors_in_base(robot, poses)
-        act, _, _ = K.index_sets(robot)
+    T0, J0 = K.home_pose(robot)
+    poses, joints = K.sample_poses(robot, args.poses, seed=0, home=(T0, J0))
+    m = len(poses)
+    P = K.anchors_in_base(robot, poses)
+    act, _, _ = K.index_sets(robot)
+    A = joints[:, act]
+    print(f"robot {robot.name}: {m} poses within 3 cm / 5 deg of home (z = {T0[2, 3]:.4f} m), "
+          f"best (median, worst) of {args.repeat} runs\n")
 
-        def ik():
-            return [K.leg_ik_batch(robot, i, P[:, i], joints[:, sl]) for i, sl in enumerate(robot.joint_slices)]
+    t_fd, (X, T, ok) = timings(lambda: K.forward_displacement_batch(robot, A, J0), args.repeat)
+    assert np.max(np.abs(T - poses)) < 1e-9 and np.max(np.abs(X - joints)) < 1e-9
+    t_fd0, (X0, ok0) = timings(lambda: baseline_fd(robot, A, J0), max(3, args.repeat // 2))
+    assert np.max(np.abs(X0 - joints)) < 1e-9
 
-        t_ik, res = best_of(ik)
-        assert all(ok.all() for _, ok in res)
-        t_fd, (J, T, ok) = best_of(lambda: K.forward_displacement_batch(robot, joints[:, act], J0))
-        assert ok.all() and np.max(np.abs(T - poses)) < 1e-10
-        t_pik, (Jp, okp) = best_of(lambda: K.platform_ik_batch(robot, poses, J0))
-        print(f"robot {robot.name}: {m} poses around home (z = {T0[2, 3]:.4f} m)")
-        print(f"leg IK (closed form, batch):        {3 * m / t_ik:12,.0f} leg IK/s   (target 50,000)")
-        print(f"platform IK (3 legs, batch):        {m / t_pik:12,.0f} poses/s")
-        print(f"forward displacement (Newton, batch):{m / t_fd:12,.0f} FD/s       (target 5,000)")
+    def leg_ik(solver):
+        return [solver(robot, i, P[:, i], joints[:, sl]) for i, sl in enumerate(robot.joint_slices)]
+
+    t_ik, res = timings(lambda: leg_ik(K.leg_ik_batch), args.repeat)
+    assert all(o.all() for _, o in res) and all(np.max(np.abs(Q - joints[:, sl])) < 1e-9
+                                               for (Q, _), sl in zip(res, robot.joint_slices))
+    t_ik0, res0 = timings(lambda: leg_ik(baseline_leg_ik), max(3, args.repeat // 2))
+    assert all(o.all() for _, o in res0)
+    t_pik, (_, okp) = timings(lambda: K.platform_ik_batch(robot, poses, J0), args.repeat)
+    assert okp.all()
+
+    rows = [
+        ("forward displacement from home", rate_range(m, t_fd), rate_range(m, t_fd0), "FD/s",
+         f">= 80,000; {100 * ok.mean():.1f} % on the working-mode branch (baseline {100 * ok0.mean():.1f} %)"),
+        ("leg IK, closed form", rate_range(3 * m, t_ik), rate_range(3 * m, t_ik0), "leg IK/s", ">= 400,000"),
+        ("platform IK (3 legs)", rate_range(m, t_pik), "", "poses/s", ""),
+    ]
+    print(f"  {'':32s} {'new: best (median, worst)':>32s} {'baseline: best (median, worst)':>32s}")
+    for name, new, old, unit, note in rows:
+        print(f"  {name:32s} {new:>32s} {old:>32s}  {unit:9s} {note}")
+    print(f"\n  speed-up (best vs best): forward displacement {max(m / t for t in t_fd) / max(m / t for t in t_fd0):.1f}x, "
+          f"leg IK {min(t_ik0) / min(t_ik):.1f}x")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

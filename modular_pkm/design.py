@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from .blas import single_threaded_blas
 from .errors import UserError
 
 #: Rotation taking a module's +z to each mount-frame direction.
@@ -365,6 +366,7 @@ def assess(robot, home_search: dict | None = None) -> dict:
     return out
 
 
+@single_threaded_blas
 def evaluate(design_or_config, workdir, seed: int = 0, library=None) -> dict:
     """Build one design's robot in ``workdir`` and say whether and how well it works.
 

@@ -46,6 +46,7 @@ def test_held_leg_matches_the_full_chain_for_every_passive_joint(any_robot):
             np.testing.assert_allclose(dp, J_ref[:, :, j:j + 1], rtol=0, atol=1e-12)
             sub = H.take(np.arange(0, 40, 3))
             np.testing.assert_allclose(sub.end(Q[::3, j:j + 1])[0], p_ref[::3], rtol=0, atol=1e-13)
+            np.testing.assert_allclose(sub.end(Q[::3, j:j + 1])[1], J_ref[::3, :, j:j + 1], rtol=0, atol=1e-12)
 
 
 def test_held_chain_with_two_passive_joints_matches_the_full_chain(any_robot):

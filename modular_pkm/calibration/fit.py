@@ -1,15 +1,14 @@
 """The iteration of Fig. 8 (eq. 28-30) to convergence, and the calibrated chains and anchors."""
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
 import pinocchio as pin
-import scipy.linalg
 
 from .. import poe
+from ..blas import single_threaded_blas
 from ..errors import UserError
 from .identification import (RANK_RTOL, Gauge, column_scale, constrained_tsvd, constraint_basis,
                              gauge_constraints, identifiability, qr_reduce)
@@ -21,24 +20,6 @@ STEP_TOL = 1e-10        # m: norm of a step (rotations weighted by the length sc
 RMS_RTOL = 1e-6         # relative change of the eq. (31) RMS between iterations
 RMS_FLOOR = 1e-14       # m: below this the fit is at double-precision round-off
 MAX_HALVINGS = 30
-
-
-def single_threaded_blas():
-    """A context in which BLAS/LAPACK run single-threaded (threadpoolctl).
-
-    The calibration's matrices are small (66 columns); waking OpenBLAS's worker
-    threads for each of them costs more than the work (measured on 2 cores: a
-    whole calibration in 40 ms threaded, 18 ms single-threaded).
-    """
-    return _blas_controller().limit(limits=1, user_api="blas")
-
-
-@functools.lru_cache(maxsize=None)
-def _blas_controller():
-    """threadpoolctl's view of the loaded BLAS libraries, found once (finding them costs ~1.5 ms)."""
-    from threadpoolctl import ThreadpoolController
-
-    return ThreadpoolController()
 
 
 # ---------------------------------------------------------------------------
@@ -71,11 +52,11 @@ class FitResult:
         return len(self.rms_history) - 1
 
 
+@single_threaded_blas
 def fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX_ITER,
                rtol: float = RANK_RTOL, length_scale: Optional[float] = None) -> FitResult:
     """Iterative least squares of Fig. 8 / eq. (28)-(30); see :func:`_fit_chains`."""
-    with single_threaded_blas():
-        return _fit_chains(chains, a_nominal, Qs, gauge, max_iter, rtol, length_scale)
+    return _fit_chains(chains, a_nominal, Qs, gauge, max_iter, rtol, length_scale)
 
 
 def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX_ITER,
@@ -106,7 +87,7 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
         # |A s| / (|s| s_max) for the scale direction s (scaled units): ~ the relative RMS
         # residual when every joint is revolute, O(1) when a linear axis sees the scale
         sd = scale_direction(chains, a, layout) / cs
-        return float(np.linalg.norm(R @ sd) / (np.linalg.norm(sd) * scipy.linalg.svdvals(R)[0]))
+        return float(np.linalg.norm(R @ sd) / (np.linalg.norm(sd) * np.linalg.svd(R, compute_uv=False)[0]))
 
     R, qty, d = linearise(chains, a)
     d_initial = d

@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
-import scipy.linalg
 
 from .model import ParameterLayout, identification_matrix, scale_visibility
 
@@ -99,7 +98,7 @@ def qr_reduce(A, y):
     n = A.shape[1]
     if A.shape[0] <= n:
         return A, y
-    Rf = scipy.linalg.qr(np.column_stack([A, y]), mode="r", check_finite=False)[0]
+    Rf = np.linalg.qr(np.column_stack([A, y]), mode="r")
     return Rf[:n, :n], Rf[:n, n]
 
 
@@ -142,7 +141,7 @@ def identifiability(A, m_poses: int, rtol: float = RANK_RTOL) -> dict:
     with m the number of poses (Borm & Menq 1991).  ``A`` may be the R of
     :func:`qr_reduce` (same singular values).
     """
-    s = scipy.linalg.svdvals(A, check_finite=False)
+    s = np.linalg.svd(A, compute_uv=False)
     r = int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
     cond = float(s[0] / s[r - 1]) if r else float("inf")
     o1 = float(np.exp(np.mean(np.log(s[:r]))) / math.sqrt(m_poses)) if r else 0.0

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..blas import single_threaded_blas
 from ..errors import UserError, file_error
 from .fit import DEFAULT_MAX_ITER, FitResult, fit_chains, frame_corrections, place_anchors
 from .identification import choose_gauge, structural_rank
@@ -79,6 +80,7 @@ class CalibrationResult:
         return Path(path)
 
 
+@single_threaded_blas
 def calibrate(robot, measurements, known_distances=None, holdout: int = 0,
               max_iter: int = DEFAULT_MAX_ITER, label: str = "measurements") -> CalibrationResult:
     """Calibrate ``robot`` (a loaded nominal Robot) from joint readings (m, N) in

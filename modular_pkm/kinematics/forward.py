@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..blas import single_threaded_blas
 from ..errors import UserError
 from .legs import SOLVED_TOL, index_sets, leg_ends, leg_limits, leg_points_jacobians, wrap_into_limits
 from .held import hold_actives
@@ -213,6 +214,7 @@ FD_REASONS = {
 }
 
 
+@single_threaded_blas
 def _fd_core(robot, active, guesses, max_iter=40, step_cap=0.3):
     """Batched Newton on the leg-end distances (eq. 9-10) for the passive joints.
 

@@ -52,14 +52,16 @@ class HeldLeg:
     a: np.ndarray
     b: np.ndarray | None
     j: int
-    d: np.ndarray
-    o: np.ndarray
+    d: np.ndarray | None
+    o: np.ndarray | None
     revolute: np.ndarray
 
     def take(self, rows) -> "HeldLeg":
-        """The same legs for a subset of the poses (index or boolean mask)."""
+        """The same legs for a subset of the poses (index or boolean mask), for :meth:`end`
+        only: the axes stay behind (the Newton loop drops converged rows every step and
+        needs only c, a, b; the whole-leg :meth:`jacobian` is asked of the full batch)."""
         return HeldLeg(self.c[rows], self.a[rows], None if self.b is None else self.b[rows],
-                       self.j, self.d[rows], self.o[rows], self.revolute)
+                       self.j, None, None, self.revolute)
 
     def end(self, q):
         """Leg ends (m,3) and dp/dq (m,3,1) at the passive values q (m,1)."""
