@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-HEAVY = ("pinocchio", "matplotlib", "scipy")
+HEAVY = ("pinocchio", "matplotlib", "scipy", "numpy.ma")
 
 
 def loaded_after(code: str) -> dict:
@@ -63,4 +63,17 @@ def test_calibrate_imports_matplotlib_only_with_plot(paper_robot, paper_urdf, tm
     assert (tmp_path / "cal.urdf").is_file() and json.loads((tmp_path / "r.json").read_text())["converged"]
     assert got["pinocchio"]                          # the command did load the robot
     assert got["matplotlib"] is plot
+    if not plot:                                       # (matplotlib itself uses numpy.ma)
+        assert not got["scipy"] and not got["numpy.ma"]   # numpy.linalg suffices; no np.unique(axis=0)
     assert (tmp_path / "fig.png").is_file() is plot
+
+
+def test_count_distinct_rows_equals_numpy_unique():
+    import numpy as np
+
+    from modular_pkm.calibration.readings import count_distinct_rows
+
+    rng = np.random.default_rng(0)
+    M = rng.normal(size=(200, 9))
+    M = np.vstack([M, M[:17], M[:3] + 1e-14, np.zeros((1, 9)), -np.zeros((1, 9))])
+    assert count_distinct_rows(M) == np.unique(np.round(M, 12), axis=0).shape[0] == 201

@@ -15,7 +15,7 @@ from ..errors import UserError, file_error
 from .fit import DEFAULT_MAX_ITER, FitResult, fit_chains, frame_corrections, place_anchors
 from .identification import choose_gauge, structural_rank
 from .model import pair_names
-from .readings import CalibrationWarning, check_measurements
+from .readings import CalibrationWarning, check_measurements, count_distinct_rows
 from .report import build_report, holdout_report, warn_implausible
 
 
@@ -113,7 +113,7 @@ def calibrate(robot, measurements, known_distances=None, holdout: int = 0,
 
     gauge = choose_gauge(chains0, Qs, a0, _known_distance_dict(known_distances, names))
     r_struct = structural_rank(chains0, a0, gauge, Qs)
-    n_distinct = np.unique(np.round(fit_rows, 12), axis=0).shape[0]
+    n_distinct = count_distinct_rows(fit_rows)
     if 3 * n_distinct <= r_struct:
         raise file_error(label, f"{n_distinct} distinct poses give {3 * n_distinct} distance equations for "
                                 f"{r_struct} identifiable parameters; measure at least {r_struct // 3 + 1} "

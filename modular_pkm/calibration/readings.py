@@ -37,8 +37,17 @@ def check_measurements(robot, M, label: str = "measurements") -> np.ndarray:
     if big:
         warnings.warn(f"{label}: joint readings of {', '.join(big)} exceed 2*pi: they look like degrees; "
                       "the CSV must hold radians (multiply degrees by pi/180)", CalibrationWarning, stacklevel=2)
-    n_unique = np.unique(np.round(M, 12), axis=0).shape[0]
+    n_unique = count_distinct_rows(M)
     if n_unique < M.shape[0]:
         warnings.warn(f"{label}: {M.shape[0] - n_unique} of {M.shape[0]} poses repeat another pose and add "
                       "no information; measure distinct poses", CalibrationWarning, stacklevel=2)
     return M
+
+
+def count_distinct_rows(M, decimals: int = 12) -> int:
+    """How many different poses (rows of M rounded to ``decimals``) there are.
+
+    The same count as ``np.unique(np.round(M, decimals), axis=0)`` without its import of
+    numpy.ma (60-70 ms of every ``calibrate`` command); -0.0 counts as 0.0."""
+    R = np.round(np.asarray(M, dtype=float), decimals) + 0.0
+    return len({row.tobytes() for row in R})
