@@ -269,16 +269,51 @@ def chain_frames_batch(chain: Chain, Q, exps: Optional[np.ndarray] = None) -> np
 
     ``T_{B,j}(q) = T_{B,j-1}(q) T_{j-1,j}(0) exp(s_j^ q_j)`` (eq. 7, 12);
     the loop runs over the few joints, every pose at once.  ``exps`` from
-    :func:`chain_joint_exps` saves recomputing the joint motions.
+    :func:`chain_joint_exps` saves recomputing the joint motions; without them
+    each joint's motion is applied by :func:`_times_joint_exp` (no 4x4 exponentials).
     """
-    E = chain_joint_exps(chain, Q) if exps is None else exps
-    n, m = E.shape[0], E.shape[1]
+    if exps is None:
+        Q = np.atleast_2d(np.asarray(Q, dtype=float))
+        n, m = chain.n, Q.shape[0]
+    else:
+        n, m = exps.shape[0], exps.shape[1]
     out = np.empty((n + 1, m, 4, 4))
     out[0] = np.eye(4)
-    out[1] = chain.frames[0] @ E[0]
-    for j in range(1, n):
+    for j in range(n):
         # (m,4,4) @ (4,4) as one (4m,4) @ (4,4) product: numpy's stacked matmul is ~5x slower
-        out[j + 1] = (out[j].reshape(-1, 4) @ chain.frames[j]).reshape(m, 4, 4) @ E[j]
+        M = chain.frames[0] if j == 0 else (out[j].reshape(-1, 4) @ chain.frames[j]).reshape(m, 4, 4)
+        out[j + 1] = M @ exps[j] if exps is not None else _times_joint_exp(M, chain.twists[j], Q[:, j])
+    return out
+
+
+def _times_joint_exp(M, s, q) -> np.ndarray:
+    """``M exp(s^ q_k)`` for each pose k: M (4,4) or (m,4,4), q (m,).
+
+    With S = s^ / |w| and theta = |w| q (Lynch & Park eq. 3.88 for a unit screw axis),
+    ``exp(S theta) = I + sin(theta) S + (1 - cos(theta)) S^2 + (theta - sin(theta)) (S^3 + S)``
+    (the last term vanishes for a zero-pitch revolute twist, where S^3 = -S), and
+    ``exp(s^ q) = I + q s^`` for a prismatic twist (w = 0). So
+    ``M exp = M + c1 (M S) + c2 (M S^2) + c3 (M S^3)``: three (4m,4) @ (4,4) products."""
+    q = np.asarray(q, dtype=float)
+    wn = float(np.linalg.norm(s[3:]))
+    m = q.shape[0]
+    flat = M.reshape(-1, 4)
+    if wn < 1e-12:
+        S = twist_hat(s)
+        terms = [(q, S)]
+    else:
+        S = twist_hat(s) / wn
+        th = q * wn
+        st, ct = np.sin(th), np.cos(th)
+        S2 = S @ S
+        S3 = S2 @ S
+        terms = [(st, S), (1.0 - ct, S2)]
+        if np.abs(S3 + S).max() > 0.0:           # a screw with pitch: theta S + (theta - sin) S^3
+            terms = [(th, S), (1.0 - ct, S2), (th - st, S3)]
+    out = np.broadcast_to(M, (m, 4, 4)).copy()
+    for c, K in terms:
+        MK = (flat @ K).reshape(-1, 4, 4)
+        out += c[:, None, None] * MK
     return out
 
 

@@ -40,42 +40,37 @@ class PlatformIKResult:
 
 # ---------------------------------------------------------------- Paden-Kahan
 
-def _pk1(w, r, p, q):
-    """Paden-Kahan subproblem 1: theta with e^{xi theta} p = q (xi: unit axis w through r).
-
-    theta = atan2(w . (u' x v'), u' . v') with u', v' the parts of u = p - r and
-    v = q - r normal to w (Murray, Li & Sastry 1994, sec. 3.2); expanded,
-    w . (u' x v') = w . (u x v) and u' . v' = u . v - (u . w)(v . w)."""
-    u, v = p - r, q - r
-    return np.arctan2(dot(w, cross(u, v)), dot(u, v) - (u @ w) * (v @ w))
-
-
 def _pk2(w1, w2, r, p, q):
     """Paden-Kahan subproblem 2: e^{xi1 t1} e^{xi2 t2} p = q, axes w1, w2 meeting at r.
 
     The intermediate point c = e^{xi2 t2} p = e^{-xi1 t1} q is r + a w1 + b w2 +
     g (w1 x w2) with a + b w12 = w1.v, a w12 + b = w2.u (u = p - r, v = q - r)
-    and g^2 = (|u|^2 - a^2 - b^2 - 2ab w12) / |w1 x w2|^2. Returns t1, t2 (m,2)
+    and g^2 = (|u|^2 - a^2 - b^2 - 2ab w12) / |w1 x w2|^2. Then t2 and t1 are
+    subproblem 1 (Murray, Li & Sastry 1994, sec. 3.2: theta with e^{xi theta} x = y is
+    atan2(w . (x x y), x . y - (x . w)(y . w)), x, y relative to r) for p -> c and
+    c -> q; with c - r = a w1 + b w2 +- g w12 both signs expand into dot products of
+    u and v with w1, w2, w12 and k2 = w12 x w2, k1 = w1 x w12 (one small matrix
+    product each), e.g. w2 . (u x (c - r)) = a u.w12 +- g u.k2. Returns t1, t2 (m,2)
     and ok (m,) (g^2 >= 0, i.e. the two circles meet).
     """
     u, v = p - r, q - r
     c12 = float(w1 @ w2)
     den = c12 * c12 - 1.0
-    uw2, vw1 = u @ w2, v @ w1
-    a = (c12 * uw2 - vw1) / den
-    b = (c12 * vw1 - uw2) / den
-    w12 = np.cross(w1, w2)
+    w12 = cross(w1, w2)
+    du = u @ np.stack([w1, w2, w12, cross(w12, w2)], axis=1)         # u.w1, u.w2, u.w12, u.k2
+    dv = v @ np.stack([w1, w2, w12, cross(w1, w12)], axis=1)         # v.w1, v.w2, v.w12, v.k1
+    a = (c12 * du[:, 1] - dv[:, 0]) / den
+    b = (c12 * dv[:, 0] - du[:, 1]) / den
     uu = dot(u, u)
     g2 = (uu - a * a - b * b - 2.0 * a * b * c12) / float(w12 @ w12)
     ok = g2 >= -1e-10 * np.maximum(uu, 1e-300)
     g = np.sqrt(np.maximum(g2, 0.0))
-    base = r + a[..., None] * w1 + b[..., None] * w2
-    t1 = np.empty(g.shape + (2,))
-    t2 = np.empty(g.shape + (2,))
-    for k, sgn in enumerate((1.0, -1.0)):
-        c = base + (sgn * g)[..., None] * w12
-        t2[..., k] = _pk1(w2, r, p, c)
-        t1[..., k] = _pk1(w1, r, c, q)
+    y2, gy2 = a * du[:, 2], g * du[:, 3]
+    x2, gx2 = a * du[:, 0] + b * du[:, 1] - du[:, 1] * (a * c12 + b), g * du[:, 2]
+    y1, gy1 = b * dv[:, 2], g * dv[:, 3]
+    x1, gx1 = a * dv[:, 0] + b * dv[:, 1] - dv[:, 0] * (a + b * c12), g * dv[:, 2]
+    t1 = np.stack([np.arctan2(y1 + gy1, x1 + gx1), np.arctan2(y1 - gy1, x1 - gx1)], axis=-1)
+    t2 = np.stack([np.arctan2(y2 + gy2, x2 + gx2), np.arctan2(y2 - gy2, x2 - gx2)], axis=-1)
     return t1, t2, ok
 
 
@@ -156,10 +151,10 @@ def _closed_form_branches(geo, X):
     ok = np.zeros((m, 4), dtype=bool)
     if kind == "A":
         # |p - c| is kept by joints 1, 2: |e^{xi3 q3} p0 - c| = |X - c|  (subproblem 3)
-        th3, ok3 = _pk3(w[2], r[2], np.broadcast_to(p0, X.shape), np.broadcast_to(c, X.shape),
-                        np.sqrt(dot(X - c, X - c)))
+        # (p0 and c are single points: their terms are computed once, not m times)
+        th3, ok3 = _pk3(w[2], r[2], p0, c, np.sqrt(dot(X - c, X - c)))
         for a in range(2):
-            p3 = rotate_about(w[2], r[2], th3[:, a], np.broadcast_to(p0, X.shape))
+            p3 = rotate_about(w[2], r[2], th3[:, a], p0)
             t1, t2, ok2 = _pk2(w[0], w[1], c, p3, X)        # e^{xi1 q1} e^{xi2 q2} p3 = X
             for b in range(2):
                 k = 2 * a + b

@@ -55,10 +55,9 @@ def wrap_into_limits(Q, lo, hi, revolute):
     (never clipped); returns (Q', inside (m,): all joints within limits)."""
     Q = np.array(Q, dtype=float)
     mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
-    k = np.where(revolute, np.round((Q - mid) / _TWO_PI), 0.0)
-    Q = Q - k * _TWO_PI
+    Q -= np.round((Q - mid) * (1.0 / _TWO_PI)) * np.where(revolute, _TWO_PI, 0.0)
     eps = 1e-12
-    inside = np.all((Q >= lo - eps) & (Q <= hi + eps), axis=-1)
+    inside = ((Q >= lo - eps) & (Q <= hi + eps)).all(axis=-1)
     return Q, inside
 
 
