@@ -35,17 +35,24 @@ def describe() -> str:
 
 
 def timings(fn, repeat: int):
-    """Wall times of ``repeat`` calls of ``fn`` (after one warm-up) and the last result."""
+    """Wall and CPU (process) times of ``repeat`` calls of ``fn`` (after one warm-up), and
+    the last result. On a shared machine the CPU time is what the work costs; the wall
+    time adds the waits for a core."""
     out = fn()
     times = []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         out = fn()
-        times.append(time.perf_counter() - t)
+        times.append((time.perf_counter() - t, time.process_time() - c))
     return times, out
 
 
-def rate_range(count: int, times) -> str:
-    """'best (median, worst)' of count / time: the best is what an unloaded machine gives."""
-    rates = sorted(count / t for t in times)
-    return f"{rates[-1]:>10,.0f} ({statistics.median(rates):,.0f}, {rates[0]:,.0f})"
+def rates(count: int, times) -> dict:
+    """Solves per second from :func:`timings`: wall best / median / worst and CPU best."""
+    wall = sorted(count / w for w, _ in times)
+    return {"best": wall[-1], "median": statistics.median(wall), "worst": wall[0],
+            "cpu": max(count / max(c, 1e-9) for _, c in times)}
+
+
+def rate_cells(r: dict) -> str:
+    return f"{r['best']:>10,.0f} {r['median']:>10,.0f} {r['worst']:>10,.0f} {r['cpu']:>10,.0f}"

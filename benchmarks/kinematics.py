@@ -15,8 +15,9 @@ poses around home (+-3 cm, +-5 deg) and times, in the same run:
 Both baselines run on today's helpers (poe, 3x3 algebra), so they are faster
 than the code they replaced was. Targets (issue 12): >= 80,000 FD/s with 100 %
 of the poses on the working-mode branch from home, >= 400,000 leg IK/s.
-Rates are best (median, worst) over the repeats: the machine is shared, the
-best is what it gives unloaded. Asserts only correctness, never a time.
+Rates: wall-clock best, median and worst over the repeats, and the best by CPU
+(process) time, which other processes waiting for the same cores do not
+inflate. Asserts only correctness, never a time.
 """
 from __future__ import annotations
 
@@ -31,7 +32,7 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from _machine import describe, rate_range, timings  # noqa: E402
+from _machine import describe, rate_cells, rates, timings  # noqa: E402
 from modular_pkm import kinematics as K  # noqa: E402
 from modular_pkm.assembly import generate  # noqa: E402
 from modular_pkm.kinematics import forward, ik  # noqa: E402
@@ -112,8 +113,8 @@ def main(argv=None) -> int:
     P = K.anchors_in_base(robot, poses)
     act, _, _ = K.index_sets(robot)
     A = joints[:, act]
-    print(f"robot {robot.name}: {m} poses within 3 cm / 5 deg of home (z = {T0[2, 3]:.4f} m), "
-          f"best (median, worst) of {args.repeat} runs\n")
+    print(f"robot {robot.name}: {m:,} poses within 3 cm / 5 deg of home (z = {T0[2, 3]:.4f} m), "
+          f"{args.repeat} runs (baselines {max(3, args.repeat // 2)})\n")
 
     t_fd, (X, T, ok) = timings(lambda: K.forward_displacement_batch(robot, A, J0), args.repeat)
     assert np.max(np.abs(T - poses)) < 1e-9 and np.max(np.abs(X - joints)) < 1e-9
@@ -131,17 +132,23 @@ def main(argv=None) -> int:
     t_pik, (_, okp) = timings(lambda: K.platform_ik_batch(robot, poses, J0), args.repeat)
     assert okp.all()
 
+    fd, fd0 = rates(m, t_fd), rates(m, t_fd0)
+    lik, lik0 = rates(3 * m, t_ik), rates(3 * m, t_ik0)
     rows = [
-        ("forward displacement from home", rate_range(m, t_fd), rate_range(m, t_fd0), "FD/s",
-         f">= 80,000; {100 * ok.mean():.1f} % on the working-mode branch (baseline {100 * ok0.mean():.1f} %)"),
-        ("leg IK, closed form", rate_range(3 * m, t_ik), rate_range(3 * m, t_ik0), "leg IK/s", ">= 400,000"),
-        ("platform IK (3 legs)", rate_range(m, t_pik), "", "poses/s", ""),
+        ("forward displacement (FD/s)", fd, fd0),
+        ("leg IK, closed form (leg IK/s)", lik, lik0),
+        ("platform IK, 3 legs (poses/s)", rates(m, t_pik), None),
     ]
-    print(f"  {'':32s} {'new: best (median, worst)':>32s} {'baseline: best (median, worst)':>32s}")
-    for name, new, old, unit, note in rows:
-        print(f"  {name:32s} {new:>32s} {old:>32s}  {unit:9s} {note}")
-    print(f"\n  speed-up (best vs best): forward displacement {max(m / t for t in t_fd) / max(m / t for t in t_fd0):.1f}x, "
-          f"leg IK {min(t_ik0) / min(t_ik):.1f}x")
+    head = f"{'wall best':>10s} {'median':>10s} {'worst':>10s} {'CPU best':>10s}"
+    print(f"  {'':31s} {'new':^43s} | {'baseline (previous algorithm)':^43s}")
+    print(f"  {'':31s} {head} | {head}")
+    for name, new, old in rows:
+        print(f"  {name:31s} {rate_cells(new)} | {rate_cells(old) if old else ''}")
+    print(f"\n  forward displacement: {fd['best'] / fd0['best']:.1f}x the baseline (wall best), "
+          f"{fd['cpu'] / fd0['cpu']:.1f}x (CPU); {100 * ok.mean():.1f} % of the poses on the working-mode "
+          f"branch from home (baseline {100 * ok0.mean():.1f} %); target >= 80,000 FD/s, 100 %")
+    print(f"  leg IK: {lik['best'] / lik0['best']:.1f}x the baseline (wall best), {lik['cpu'] / lik0['cpu']:.1f}x (CPU); "
+          "target >= 400,000 leg IK/s")
     return 0
 
 
