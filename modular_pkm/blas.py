@@ -9,7 +9,8 @@ In ``enumerate``'s worker processes every worker would otherwise start its own
 BLAS threads too.
 
 So every entry point that does heavy numerics (``calibrate``, the forward
-displacement, a design evaluation) is wrapped in :func:`single_threaded_blas`.
+displacement, a design evaluation, ``validate``) runs inside
+:func:`single_threaded_blas` (``@single_threaded_blas()`` or ``with single_threaded_blas():``).
 The limit is set by the outermost wrapped call and restored when it returns, so
 a user's own numpy code outside our calls keeps its threads, and nested calls
 cost nothing. threadpoolctl does the work; this module only owns the decision.
@@ -17,11 +18,10 @@ cost nothing. threadpoolctl does the work; this module only owns the decision.
 from __future__ import annotations
 
 import contextlib
-import functools
 import sys
 import threading
 
-__all__ = ["single_threaded_blas", "single_threaded"]
+__all__ = ["single_threaded_blas"]
 
 _lock = threading.Lock()
 _depth = 0
@@ -45,9 +45,10 @@ def _blas_controller():
 
 
 @contextlib.contextmanager
-def single_threaded():
-    """A context in which BLAS/LAPACK run single-threaded (re-entrant: only the
-    outermost level changes and later restores the thread counts)."""
+def single_threaded_blas():
+    """A context (or, called, a decorator: ``@single_threaded_blas()``) in which BLAS/LAPACK
+    run single-threaded. Re-entrant: only the outermost level changes and later restores
+    the thread counts."""
     global _depth
     with _lock:
         outer = _depth == 0
@@ -60,14 +61,3 @@ def single_threaded():
             limiter.restore_original_limits()
         with _lock:
             _depth -= 1
-
-
-def single_threaded_blas(fn):
-    """Decorator: run ``fn`` inside :func:`single_threaded`."""
-
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        with single_threaded():
-            return fn(*args, **kwargs)
-
-    return wrapper

@@ -366,7 +366,7 @@ def assess(robot, home_search: dict | None = None) -> dict:
     return out
 
 
-@single_threaded_blas
+@single_threaded_blas()
 def evaluate(design_or_config, workdir, seed: int = 0, library=None) -> dict:
     """Build one design's robot in ``workdir`` and say whether and how well it works.
 

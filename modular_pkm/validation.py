@@ -86,7 +86,7 @@ def predict_passive(robot, M: np.ndarray, guesses=None) -> dict:
             "failed": int(np.sum(~ok)), "ok": ok, "errors": err}
 
 
-@single_threaded_blas
+@single_threaded_blas()
 def validate(robot, measurements, label: str = "measurements") -> dict:
     """How well ``robot`` predicts measured passive joints from the active ones (gauge-free).
 

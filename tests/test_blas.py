@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from threadpoolctl import threadpool_info
 
-from modular_pkm.blas import single_threaded, single_threaded_blas
+from modular_pkm.blas import single_threaded_blas
 
 
 def blas_threads() -> list[int]:
@@ -24,9 +24,9 @@ def two_threads():
 
 def test_single_threaded_inside_restored_after_nested(two_threads):
     before = blas_threads()
-    with single_threaded():
+    with single_threaded_blas():
         assert set(blas_threads()) == {1}
-        with single_threaded():
+        with single_threaded_blas():
             assert set(blas_threads()) == {1}
         assert set(blas_threads()) == {1}         # the inner exit did not restore early
     assert blas_threads() == before
@@ -35,7 +35,7 @@ def test_single_threaded_inside_restored_after_nested(two_threads):
 def test_decorator_restores_after_an_exception(two_threads):
     seen = []
 
-    @single_threaded_blas
+    @single_threaded_blas()
     def work():
         seen.append(blas_threads())
         raise RuntimeError("boom")
@@ -48,7 +48,7 @@ def test_decorator_restores_after_an_exception(two_threads):
 
 def test_a_blas_loaded_later_is_limited_too(two_threads):
     """scipy brings its own OpenBLAS; a scan made before it was imported must not miss it."""
-    with single_threaded():
+    with single_threaded_blas():
         pass                                      # scan with whatever is loaded now
     import importlib
 
@@ -57,5 +57,5 @@ def test_a_blas_loaded_later_is_limited_too(two_threads):
     importlib.import_module("scipy.linalg")
 
     with threadpool_limits(limits=2, user_api="blas"):
-        with single_threaded():
+        with single_threaded_blas():
             assert set(blas_threads()) == {1}

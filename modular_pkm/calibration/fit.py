@@ -52,11 +52,11 @@ class FitResult:
         return len(self.rms_history) - 1
 
 
-@single_threaded_blas
 def fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX_ITER,
                rtol: float = RANK_RTOL, length_scale: Optional[float] = None) -> FitResult:
     """Iterative least squares of Fig. 8 / eq. (28)-(30); see :func:`_fit_chains`."""
-    return _fit_chains(chains, a_nominal, Qs, gauge, max_iter, rtol, length_scale)
+    with single_threaded_blas():
+        return _fit_chains(chains, a_nominal, Qs, gauge, max_iter, rtol, length_scale)
 
 
 def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX_ITER,

@@ -80,7 +80,7 @@ class CalibrationResult:
         return Path(path)
 
 
-@single_threaded_blas
+@single_threaded_blas()
 def calibrate(robot, measurements, known_distances=None, holdout: int = 0,
               max_iter: int = DEFAULT_MAX_ITER, label: str = "measurements") -> CalibrationResult:
     """Calibrate ``robot`` (a loaded nominal Robot) from joint readings (m, N) in

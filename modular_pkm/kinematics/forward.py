@@ -214,7 +214,7 @@ FD_REASONS = {
 }
 
 
-@single_threaded_blas
+@single_threaded_blas()
 def _fd_core(robot, active, guesses, max_iter=40, step_cap=0.3):
     """Batched Newton on the leg-end distances (eq. 9-10) for the passive joints.
 
