@@ -24,6 +24,7 @@ origins for :func:`modular_pkm.urdf_io.write_back`.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -293,28 +294,34 @@ def _times_joint_exp(M, s, q) -> np.ndarray:
     ``exp(S theta) = I + sin(theta) S + (1 - cos(theta)) S^2 + (theta - sin(theta)) (S^3 + S)``
     (the last term vanishes for a zero-pitch revolute twist, where S^3 = -S), and
     ``exp(s^ q) = I + q s^`` for a prismatic twist (w = 0). So
-    ``M exp = M + c1 (M S) + c2 (M S^2) + c3 (M S^3)``: three (4m,4) @ (4,4) products."""
+    ``M exp = M + c1 (M S) + c2 (M S^2) + c3 (M S^3)``: two or three (4m,4) @ (4,4) products."""
     q = np.asarray(q, dtype=float)
-    wn = float(np.linalg.norm(s[3:]))
-    m = q.shape[0]
+    wn, S, S2, S3 = _screw_powers(tuple(float(x) for x in s))
     flat = M.reshape(-1, 4)
-    if wn < 1e-12:
-        S = twist_hat(s)
+    if S2 is None:                                   # prismatic
         terms = [(q, S)]
     else:
-        S = twist_hat(s) / wn
         th = q * wn
         st, ct = np.sin(th), np.cos(th)
-        S2 = S @ S
-        S3 = S2 @ S
-        terms = [(st, S), (1.0 - ct, S2)]
-        if np.abs(S3 + S).max() > 0.0:           # a screw with pitch: theta S + (theta - sin) S^3
-            terms = [(th, S), (1.0 - ct, S2), (th - st, S3)]
-    out = np.broadcast_to(M, (m, 4, 4)).copy()
+        terms = [(st, S), (1.0 - ct, S2)] if S3 is None else [(th, S), (1.0 - ct, S2), (th - st, S3)]
+    out = np.broadcast_to(M, (q.shape[0], 4, 4)).copy()
     for c, K in terms:
-        MK = (flat @ K).reshape(-1, 4, 4)
-        out += c[:, None, None] * MK
+        out += c[:, None, None] * (flat @ K).reshape(-1, 4, 4)
     return out
+
+
+@functools.lru_cache(maxsize=4096)
+def _screw_powers(s: tuple):
+    """(|w|, S, S^2, S^3) of the twist s = (v, w) with S = s^ / |w| (S^2, S^3 None for a
+    prismatic twist, S^3 None for zero pitch): per twist once, not per call."""
+    s = np.array(s)
+    wn = float(np.linalg.norm(s[3:]))
+    if wn < 1e-12:
+        return 1.0, twist_hat(s), None, None
+    S = twist_hat(s) / wn
+    S2 = S @ S
+    S3 = S2 @ S
+    return wn, S, S2, (S3 if np.abs(S3 + S).max() > 1e-15 else None)
 
 
 def chain_points(chain: Chain, Q) -> np.ndarray:
