@@ -50,18 +50,19 @@ def baseline_fd(robot, active, guess, max_iter=40, step_cap=0.3):
     act, pas, _ = K.index_sets(robot)
     m, N = active.shape[0], len(robot.joint_names)
     G = np.array(np.broadcast_to(guess, (m, N)))
-    _, Jf0, jacs0, _ = K.distance_jacobian(robot, G)
-    sig0, _, _ = forward._branch_state(robot, jacs0, Jf0)
+    _, Jf0, jacs0, _ = K.distance_jacobian_wrt_passive(robot, G)
+    sig0, _, _ = forward._branch_state(robot.kin, jacs0, Jf0)
     X = G.copy()
     X[:, act] = active
-    a0 = forward._target_distances(robot)
-    types = [t for L in robot.legs for t in L.chain.joint_types]
-    cap = np.array([step_cap if types[i] == "revolute" else step_cap / 6 for i in pas])
+    A = robot.anchor_points
+    a0 = np.array([np.linalg.norm(A[i] - A[j]) for i, j in robot.kin.anchor_pairs])
+    model = robot.kin
+    cap = np.where(model.revolute_mask[pas], step_cap, step_cap / 6)
     resid = np.full(m, np.inf)
     live = np.ones(m, dtype=bool)
     for it in range(max_iter + 1):
         idx = np.nonzero(live)[0]
-        a, Jf, _, _ = K.distance_jacobian(robot, X[idx])
+        a, Jf, _, _ = K.distance_jacobian_wrt_passive(robot, X[idx])
         e = a0 - a
         resid[idx] = np.max(np.abs(e), axis=1)
         done = ~(resid[idx] >= K.NEWTON_TOL)
@@ -72,12 +73,9 @@ def baseline_fd(robot, active, guess, max_iter=40, step_cap=0.3):
         dq = np.linalg.solve(Jf, e[..., None])[..., 0]
         s = np.max(np.abs(dq) / cap, axis=1)
         X[idx[:, None], pas[None, :]] += dq / np.maximum(s, 1.0)[:, None]
-    lo = np.concatenate([K.leg_limits(robot, i)[0] for i in range(len(robot.legs))])
-    hi = np.concatenate([K.leg_limits(robot, i)[1] for i in range(len(robot.legs))])
-    X, inside = K.wrap_into_limits(X, lo, hi, np.array([t == "revolute" for t in types]))
-    _, Jf1, jacs1, pts = K.distance_jacobian(robot, X)
-    sig1, folded, singular = forward._branch_state(robot, jacs1, Jf1)
-    A = robot.anchor_points
+    X, inside = K.wrap_into_limits(X, model.lower, model.upper, model.revolute_mask)
+    _, Jf1, jacs1, pts = K.distance_jacobian_wrt_passive(robot, X)
+    sig1, folded, singular = forward._branch_state(robot.kin, jacs1, Jf1)
     forward._kabsch(A - A.mean(axis=0), pts - pts.mean(axis=1)[:, None, :])
     ok = (resid < K.SOLVED_TOL) & inside & ~folded.any(axis=1) & ~singular.any(axis=1) & np.all(sig1 == sig0, axis=1)
     return X, ok
@@ -89,7 +87,7 @@ def baseline_leg_ik(robot, leg, X, S):
     chain = robot.legs[leg].chain
     lo, hi = K.leg_limits(robot, leg)
     B, okb = ik._closed_form_branches(K.closed_form_geometry(chain), X)
-    B, inside = K.wrap_into_limits(B, lo, hi, np.array([t == "revolute" for t in chain.joint_types]))
+    B, inside = K.wrap_into_limits(B, lo, hi, chain.revolute)
     Bf, err = ik._newton_polish(chain, B.reshape(-1, chain.n), np.repeat(X, 4, axis=0))
     okb &= inside & (err < K.SOLVED_TOL).reshape(-1, 4)
     B = Bf.reshape(-1, 4, chain.n)

@@ -1,13 +1,18 @@
 """modular-pkm: modular reconfigurable three-legged parallel robots.
 
 Pipeline, one module per step: configuration (YAML) -> ``assembly`` -> xacro ->
-URDF + sidecar -> ``robot`` (Pinocchio model + loop closures) -> ``poe``
+URDF + sidecar -> ``robot`` (Pinocchio model + loop closures, and ``model``: the
+plain kinematic model with the working mode) -> ``poe``
 (local product of exponentials) -> ``kinematics`` -> ``calibration`` ->
 ``urdf_io`` write-back; ``viz`` and ``cli`` sit on top.
 
 The names below are imported on first use (PEP 562 module ``__getattr__``), so
 ``import modular_pkm`` and ``modular-pkm --help`` do not load Pinocchio.
 """
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 from .errors import UserError
 
 #: public name -> module that defines it (imported when the name is first used)
@@ -28,7 +33,12 @@ def __dir__():
     return sorted(set(globals()) | set(_LAZY))
 
 
-def calibrate(robot, measurements, **options):
+if TYPE_CHECKING:
+    from .calibration import CalibrationResult
+    from .model import ModelLike
+
+
+def calibrate(robot: ModelLike, measurements, **options) -> CalibrationResult:
     """Self-calibrate ``robot`` from joint readings; see :func:`modular_pkm.calibration.calibrate`."""
     from .calibration import calibrate as _calibrate
 

@@ -8,10 +8,14 @@ from __future__ import annotations
 import functools
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
 from .errors import UserError
+
+if TYPE_CHECKING:
+    from .robot import Robot
 
 
 def user_errors(fn):
@@ -90,7 +94,7 @@ def resolve_config(config: Path) -> Path:
     return shipped if shipped.exists() else config
 
 
-def robot_summary(robot) -> str:
+def robot_summary(robot: Robot) -> str:
     """A few lines on a loaded robot: legs, joints, loops, anchor distances."""
     from .robot import anchor_distances
 
@@ -269,7 +273,10 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
 @user_errors
 def validate(urdf: Path, measurements: Path):
     """Predict each pose's passive joints from its active ones (forward displacement of URDF)
-    and compare with MEASUREMENTS: a gauge-free measure of how good a model is."""
+    and compare with MEASUREMENTS: a gauge-free measure of how good a model is.
+
+    Each pose is predicted on its own, from the robot's working mode (its sidecar's
+    working_mode, or the one found for the model): a one-pose file works."""
     from .validation import validate as _validate
     from .measurements import read_measurements
     from .robot import load_robot
@@ -332,7 +339,7 @@ def calibration_summary(rep: dict) -> str:
     return "\n".join(lines)
 
 
-def _demo_calibration(robot, out_dir: Path) -> None:
+def _demo_calibration(robot: Robot, out_dir: Path) -> None:
     """Demo steps 2-4: the seed paper's section 5 (Table I errors, 50 poses + 10 held out)."""
     from .calibration import calibrate as _calibrate
     from .validation import validate as _validate
@@ -353,13 +360,12 @@ def _demo_calibration(robot, out_dir: Path) -> None:
     if not result.converged:
         click.echo("calibration did not converge; no calibrated URDF written", err=True)
         sys.exit(1)
-    cal_urdf = result.write(out_dir / "calibrated.urdf")
-    from .robot import anchor_distances, load_robot
-    actual = load_robot(out_dir / "actual.urdf")
+    result.write(out_dir / "calibrated.urdf")
+    from .robot import anchor_distances
     held = readings[50:]
     click.echo("[4] validate on the 10 held-out poses (passive joints predicted from the active ones):")
     click.echo(f"    {'model':<12s} {'passive RMS':>12s}  failed   a12 / a23 / a31 (m)")
-    for name, rob in (("nominal", robot), ("calibrated", load_robot(cal_urdf)), ("actual", actual)):
+    for name, rob in (("nominal", robot), ("calibrated", result.model), ("actual", info["actual"])):
         v = _validate(rob, held)
         d = " / ".join(f"{x:.6f}" for x in anchor_distances(rob))
         click.echo(f"    {name:<12s} {v['rms']:12.3e}  {v['failed']:6d}   {d}")

@@ -34,7 +34,7 @@ def _random_joints(robot, leg, m, seed):
 def test_held_leg_matches_the_full_chain_for_every_passive_joint(any_robot):
     for leg, L in enumerate(any_robot.legs):
         Q = _random_joints(any_robot, leg, 40, seed=leg)
-        p_ref, J_ref = K.leg_points_jacobians(L.chain, Q)
+        p_ref, J_ref = K.leg_end_jacobian_wrt_joints(L.chain, Q)
         for j in range(L.n):
             H = held.hold_actives(L.chain, [j], np.where(np.arange(L.n) == j, 9.9, Q))  # column j ignored
             assert isinstance(H, held.HeldLeg)
@@ -54,7 +54,7 @@ def test_held_chain_with_two_passive_joints_matches_the_full_chain(any_robot):
     Q = _random_joints(any_robot, 0, 30, seed=5)
     H = held.hold_actives(L.chain, [0, 2], Q)
     assert isinstance(H, held.HeldChain)
-    p_ref, J_ref = K.leg_points_jacobians(L.chain, Q)
+    p_ref, J_ref = K.leg_end_jacobian_wrt_joints(L.chain, Q)
     p, dp = H.end(Q[:, [0, 2]])
     np.testing.assert_allclose(p, p_ref, rtol=0, atol=1e-13)
     np.testing.assert_allclose(dp, J_ref[:, :, [0, 2]], rtol=0, atol=1e-12)

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import poe
-from .legs import leg_points_jacobians
+from .legs import leg_end_jacobian_wrt_joints
 from .vec3 import cross, dot, matvec, rotate_about
 
 
@@ -32,7 +32,7 @@ def joint_axes(chain: poe.Chain, frames) -> tuple[np.ndarray, np.ndarray, np.nda
     directions d (m,n,3) (R_j w_j revolute, R_j v_j prismatic), points o (m,n,3) on them
     (R_j (w_j x v_j) + t_j: the axis point nearest frame j's origin), and revolute (n,)."""
     tw = chain.twists
-    revolute = np.array([t == "revolute" for t in chain.joint_types])
+    revolute = chain.revolute
     dirs = np.where(revolute[:, None], tw[:, 3:], tw[:, :3])
     on_axis = np.cross(tw[:, 3:], tw[:, :3])
     d = np.stack([matvec(frames[j + 1, :, :3, :3], dirs[j]) for j in range(chain.n)], axis=1)
@@ -109,7 +109,7 @@ class HeldChain:
         Q[:, self.pas] = q
         for k, j in enumerate(self.pas):
             E[j] = poe.twist_exp_batch(self.chain.twists[j], q[:, k])
-        return leg_points_jacobians(self.chain, Q, E)
+        return leg_end_jacobian_wrt_joints(self.chain, Q, E)
 
     def end(self, q):
         """Leg ends (m,3) and dp/dq_passive (m,3,k)."""
