@@ -330,11 +330,11 @@ def _times_joint_exp(M, s, q) -> np.ndarray:
 def _screw_powers(s: tuple):
     """(|w|, S, S^2, S^3) of the twist s = (v, w) with S = s^ / |w| (S^2, S^3 None for a
     prismatic twist, S^3 None for zero pitch): per twist once, not per call."""
-    s = np.array(s)
-    wn = float(np.linalg.norm(s[3:]))
+    tw = np.array(s)
+    wn = float(np.linalg.norm(tw[3:]))
     if wn < 1e-12:
-        return 1.0, twist_hat(s), None, None
-    S = twist_hat(s) / wn
+        return 1.0, twist_hat(tw), None, None
+    S = twist_hat(tw) / wn
     S2 = S @ S
     S3 = S2 @ S
     return wn, S, S2, (S3 if np.abs(S3 + S).max() > 1e-15 else None)
