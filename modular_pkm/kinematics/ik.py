@@ -384,6 +384,17 @@ def leg_ik(robot: ModelLike, leg: int, point, seed=None, method: str = "auto") -
     return IKResult(q=q.copy(), ok=True, reason="", branches=_distinct(cands[0][valid[0]]))
 
 
+def leg_branches_batch(robot: ModelLike, leg: int, points, method: str = "auto") -> list[list[np.ndarray]]:
+    """Every solution within the joint limits of leg ``leg`` for each of the points (m,3):
+    per point the list ``leg_ik(robot, leg, point).branches`` gives (seed q = 0), in one
+    batch instead of m calls."""
+    model = as_model(robot)
+    X = np.atleast_2d(np.asarray(points, dtype=float))
+    S = _seeds(model, leg, X.shape[0], None)
+    cands, valid, _, _ = _leg_ik_candidates(model, leg, X, S, method, all_branches=True)
+    return [_distinct(cands[r][valid[r]]) for r in range(X.shape[0])]
+
+
 def _distinct(Q, tol=1e-7):
     out = []
     for q in Q:

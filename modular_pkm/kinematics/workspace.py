@@ -19,7 +19,7 @@ from .. import poe
 from ..errors import UserError
 from ..model import KinematicModel, ModelLike, WorkingMode, as_model
 from .forward import sensor_forward_displacement_batch
-from .ik import leg_ik, leg_ik_batch, platform_ik_batch
+from .ik import leg_branches_batch, leg_ik, leg_ik_batch, platform_ik_batch
 from .legs import anchors_in_base, index_sets, leg_branch_signs, leg_end_jacobian_wrt_joints
 
 
@@ -197,20 +197,25 @@ def search_home(robot: ModelLike, n_grid: int = 61, yaw_deg=None) -> WorkingMode
         g_lo, g_hi = good[: ks.size], good[ks.size:]
         lo_ok, lo_bad = np.where(g_lo, m_lo, lo_ok), np.where(g_lo, lo_bad, m_lo)
         hi_ok, hi_bad = np.where(g_hi, m_hi, hi_ok), np.where(g_hi, hi_bad, m_hi)
+    # each yaw's candidate home: every branch combination, all yaws in one batch per leg
+    # (IK) and one for the conditions (a call per yaw and leg was most of the search)
+    Ts = level_pose(model, 0.5 * (lo_ok + hi_ok), yaws[ks])
+    P = anchors_in_base(model, Ts)
+    branches = [leg_branches_batch(model, i, P[:, i]) for i in range(len(model.legs))]
+    combos = [list(itertools.islice(itertools.product(*(b[r] for b in branches)), 512)) for r in range(ks.size)]
+    rows = [r for r in range(ks.size) if combos[r]]
     found = []          # (condition, |yaw|, -yaw, T, joints) of each yaw's best branch combination
-    for k, z in zip(ks, 0.5 * (lo_ok + hi_ok)):
-        T = level_pose(model, z, yaws[k])[0]
-        P = anchors_in_base(model, T[None])[0]
-        branches = [leg_ik(model, i, P[i]).branches for i in range(len(model.legs))]
-        combos = list(itertools.islice(itertools.product(*branches), 512))
-        if not combos:
-            continue
-        J = np.array([np.concatenate(c) for c in combos])
-        cond = actuation_condition_batch(model, J, np.broadcast_to(T, (len(J), 4, 4)))
-        if not np.isfinite(cond).any():
-            continue
-        j = int(np.flatnonzero(cond <= np.min(cond) * (1.0 + HOME_TIE_RTOL))[0])
-        found.append((float(cond[j]), abs(float(yaws[k])), -float(yaws[k]), T, J[j].copy()))
+    if rows:
+        J_all = np.array([np.concatenate(c) for r in rows for c in combos[r]])
+        T_all = np.concatenate([np.broadcast_to(Ts[r], (len(combos[r]), 4, 4)) for r in rows])
+        cond_all = actuation_condition_batch(model, J_all, T_all)
+        ends = np.cumsum([len(combos[r]) for r in rows])
+        for r, cond, J in zip(rows, np.split(cond_all, ends[:-1]), np.split(J_all, ends[:-1])):
+            if not np.isfinite(cond).any():
+                continue
+            j = int(np.flatnonzero(cond <= np.min(cond) * (1.0 + HOME_TIE_RTOL))[0])
+            yaw = float(yaws[ks[r]])
+            found.append((float(cond[j]), abs(yaw), -yaw, Ts[r], J[j].copy()))
     if not found:
         raise UserError(f"{model.source}: every reachable level platform pose is singular")
     c_min = min(f[0] for f in found)
