@@ -127,3 +127,21 @@ def test_forward_displacement_one_guess_equals_a_guess_per_row(paper_robot):
     assert ok1.all() and (ok1 == okm).all()
     np.testing.assert_allclose(X1, Xm, rtol=0, atol=1e-15)
     np.testing.assert_allclose(X1, joints, rtol=0, atol=1e-10)
+
+
+def test_leg_branches_batch_lists_what_leg_ik_lists(any_robot):
+    """search_home lists every yaw's branches in one batch: the same lists as one leg_ik per point."""
+    from modular_pkm.kinematics.ik import leg_branches_batch
+
+    T0, _ = K.home_pose(any_robot)
+    rng = np.random.default_rng(8)
+    poses = np.broadcast_to(T0, (6, 4, 4)).copy()
+    poses[:, :3, 3] += rng.uniform(-0.04, 0.04, (6, 3))
+    P = K.anchors_in_base(any_robot, poses)
+    for leg in range(len(any_robot.legs)):
+        batch = leg_branches_batch(any_robot, leg, P[:, leg])
+        for k in range(6):
+            single = K.leg_ik(any_robot, leg, P[k, leg]).branches
+            assert len(batch[k]) == len(single) >= 1
+            for a, b in zip(batch[k], single):
+                np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
