@@ -302,17 +302,17 @@ def _polish_branches(chain: poe.Chain, B: np.ndarray, usable: np.ndarray, X: np.
     ``all_branches``: every branch. Otherwise, per row, only the usable branch nearest
     the seed S, then the next nearest where that one fails the check (the picked
     branch is the one checking every branch would pick); rows with no usable branch
-    get all of theirs (their best iterate is returned). Checking all four branches
-    was 58 % of the batch IK."""
+    get the errors of all of theirs, unpolished (the smallest is returned as the best
+    iterate). Checking all four branches was 58 % of the batch IK."""
     m, c, n = B.shape
     if all_branches:
         Bf, err = _newton_polish(chain, B.reshape(-1, n), np.repeat(X, c, axis=0))
         return Bf.reshape(m, c, n), err.reshape(m, c)
     err = np.full((m, c), np.inf)
     none = np.flatnonzero(~usable.any(axis=1))
-    if none.size:
-        Bf, e = _newton_polish(chain, B[none].reshape(-1, n), np.repeat(X[none], c, axis=0))
-        B[none], err[none] = Bf.reshape(-1, c, n), e.reshape(-1, c)
+    if none.size:                          # no solution here: measured, not polished
+        d = np.repeat(X[none], c, axis=0) - poe.chain_points(chain, B[none].reshape(-1, n))
+        err[none] = np.sqrt(dot(d, d)).reshape(-1, c)
     d = B - S[:, None, :]
     dist = np.where(usable, np.einsum("mcn,mcn->mc", d, d), np.inf)
     todo = np.flatnonzero(usable.any(axis=1))
