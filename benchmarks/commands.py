@@ -7,7 +7,9 @@ in a temporary folder, then runs each command as a fresh process, ``--repeat``
 times, recording wall time and peak resident memory (``wait4`` rusage of that
 child). Targets (issue 12):
 
-* ``calibrate`` on 50 poses <= 2x ``python -c "import pinocchio"``;
+* ``calibrate`` on 50 poses <= 2x ``python -c "import pinocchio"`` (a freshly generated
+  robot's sidecar has no ``working_mode``: writing the calibrated robot searches the
+  home first; the calibrated robot's own sidecar has one, so it is timed too);
 * ``modular-pkm --help`` <= 0.15 s;
 * ``validate`` on 5,000 poses <= 2x the 50-pose command and <= 400 MB peak
   (likewise ``calibrate --holdout`` predicting 4,950 held-out poses).
@@ -79,6 +81,9 @@ def main(argv=None) -> int:
             ("python -c 'import pinocchio'", [sys.executable, "-c", "import pinocchio"]),
             ("modular-pkm --help", cli + ["--help"]),
             ("calibrate, 50 poses", cli + [a if a is not None else small for a in cal]),
+            # the calibrated robot's sidecar has a working_mode: no home search on loading it
+            ("calibrate, 50 poses, mode in sidecar", cli + ["calibrate", out / "cal.urdf", small, "-o", out / "cal2.urdf",
+                                                           "--report", out / "report2.json"]),
             ("validate, 50 poses", cli + ["validate", urdf, small]),
             (f"validate, {args.large:,} poses", cli + ["validate", urdf, large]),
             (f"calibrate, 50 + {args.large - 50:,} held out",
@@ -88,14 +93,15 @@ def main(argv=None) -> int:
 
     print(describe())
     names = [n for n, _ in cases]
-    pin, helpt, cal50, val50, valN, holdN = (res[n] for n in names)
+    pin, helpt, cal50, cal50m, val50, valN, holdN = (res[n] for n in names)
     print(f"\n{args.large:,} simulated poses of the paper RRRS robot (Table I errors); {args.repeat} runs each\n")
     print(f"  {'command':36s} {'best':>8s} {'median':>8s} {'worst':>8s} {'peak RSS':>10s}")
     for n in names:
         r = res[n]
         print(f"  {n:36s} {r['best']:7.3f}s {r['median']:7.3f}s {r['worst']:7.3f}s {r['rss']:7.0f} MB")
     print()
-    print(f"  calibrate 50 / import pinocchio:        {cal50['best'] / pin['best']:5.2f}x   (target <= 2)")
+    print(f"  calibrate 50 / import pinocchio:        {cal50['best'] / pin['best']:5.2f}x   (target <= 2); "
+          f"{cal50m['best'] / pin['best']:.2f}x with the working mode in the sidecar (no home search)")
     print(f"  --help:                                 {helpt['best']:5.3f} s  (target <= 0.15 s)")
     print(f"  validate {args.large:,} / validate 50:         {valN['best'] / val50['best']:5.2f}x   (target <= 2), "
           f"peak {valN['rss']:.0f} MB (target <= 400 MB)")

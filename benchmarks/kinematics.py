@@ -138,10 +138,10 @@ def main(argv=None) -> int:
         ("platform IK, 3 legs (poses/s)", rates(m, t_pik), None),
     ]
     head = f"{'wall best':>10s} {'median':>10s} {'worst':>10s} {'CPU best':>10s}"
-    print(f"  {'':31s} {'new':^43s} | {'baseline (previous algorithm)':^43s}")
+    print(f"  {'':31s} {'new':^43s} | {'baseline (previous algorithm)':^43s}".rstrip())
     print(f"  {'':31s} {head} | {head}")
     for name, new, old in rows:
-        print(f"  {name:31s} {rate_cells(new)} | {rate_cells(old) if old else ''}")
+        print(f"  {name:31s} {rate_cells(new)} | {rate_cells(old) if old else ''}".rstrip())
     print(f"\n  forward displacement: {fd['best'] / fd0['best']:.1f}x the baseline (wall best), "
           f"{fd['cpu'] / fd0['cpu']:.1f}x (CPU); {100 * ok.mean():.1f} % of the poses on the working-mode "
           f"branch from home (baseline {100 * ok0.mean():.1f} %); target >= 80,000 FD/s, 100 %")
