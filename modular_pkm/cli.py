@@ -62,6 +62,7 @@ def generate(config: Path, out_dir: Path, force: bool):
     robot = load_robot(paths["urdf"])
     click.echo(f"wrote {paths['urdf']}, {paths['sidecar']} and {paths['xacro']}")
     click.echo(robot_summary(robot))
+    click.echo(collision_summary(robot))
 
 
 @main.command()
@@ -78,10 +79,13 @@ def configs():
 @click.argument("urdf", type=click.Path(path_type=Path))
 @user_errors
 def info(urdf: Path):
-    """Load URDF + its sidecar (robot.yaml beside it) and print the legs, joints and loops."""
+    """Load URDF + its sidecar (robot.yaml beside it) and print the legs, joints and loops,
+    and the pairs of bodies that collide at the home pose."""
     from .robot import load_robot
 
-    click.echo(robot_summary(load_robot(urdf)))
+    robot = load_robot(urdf)
+    click.echo(robot_summary(robot))
+    click.echo(collision_summary(robot, every=True))
 
 
 def resolve_config(config: Path) -> Path:
@@ -107,6 +111,25 @@ def robot_summary(robot: Robot) -> str:
     d = anchor_distances(robot)
     lines.append("  anchor distances: " + ", ".join(f"{x:.6f} m" for x in d) + "   (* = active)")
     return "\n".join(lines)
+
+
+def collision_summary(robot, every: bool = False) -> str:
+    """One line (or one per pair with ``every``) on self-collisions at the home pose."""
+    from .collisions import collision_model, home_collisions
+
+    try:
+        hits = home_collisions(robot)
+    except UserError as exc:
+        return f"  collisions: not checked ({str(exc).split(': ', 1)[-1]})"
+    n = collision_model(robot).n_pairs
+    if not hits:
+        return f"  collisions at home: none ({n} pairs of bodies checked)"
+    head = f"  collisions at home: {len(hits)} of {n} checked pairs overlap"
+    if every:
+        return "\n".join([head + ":"] + [f"    {a} / {b}: {-d * 1000:.1f} mm deep" for a, b, d in hits])
+    from .collisions import format_pairs
+
+    return f"{head}: {format_pairs(hits, limit=4)} (`modular-pkm info` lists all)"
 
 
 @main.command()
@@ -397,7 +420,9 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
 
     leg_type = leg_type.upper()
     if axes is None and leg_type not in DEFAULT_AXES:
-        raise UserError(f"--legs {leg_type}: give three joints, each R or P (e.g. RRR, PRR)")
+        LegDesign(leg_type, "xyz")   # a bad leg type says so
+        raise UserError(f"--legs {leg_type}: no {leg_type} design works with the default sizes; give --axes "
+                        "and other radii (e.g. --axes xzy --platform-radius 0.1), see `enumerate --spec`")
     design = LegDesign(leg_type, axes or DEFAULT_AXES[leg_type])
     if config.exists() and not force:
         raise UserError(f"{config}: exists (use --force to overwrite)")
@@ -427,15 +452,25 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
               help="Module catalogue to build from (default: the shipped urdf_modules/catalogue.yaml).")
 @click.option("--joints", default="RP", show_default=True,
               help="Joint kinds to combine: R, P or RP (only those the catalogue has).")
+@click.option("--spec", "spec_path", type=click.Path(path_type=Path), default=None,
+              help="Design-space spec (YAML): leg types, axes, link lengths, stroke, mount/platform radii "
+              "and rotary cube models as lists or {min, max, n} ranges; every combination is built.")
 @click.option("-o", "--out", "out", type=click.Path(path_type=Path), default=None,
               help="Write the table to TABLE.md (Markdown), TABLE.csv or TABLE.json (rows with each "
               "working design's home pose); default: print it.")
-@click.option("--jobs", default=1, show_default=True, type=int, help="Worker processes.")
+@click.option("--jobs", default=1, show_default=True, type=int,
+              help="Worker processes: more than 1 runs the uncached designs on a Dask LocalCluster "
+              "of that many workers (needs modular-pkm[dask]).")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Run the uncached designs on the Dask cluster at ADDRESS (e.g. tcp://host:8786).")
+@click.option("--progress/--no-progress", default=True, show_default=True,
+              help="Progress on stderr: a bar on a terminal, a log line every 10 s otherwise.")
 @click.option("--cache", "cache_dir", type=click.Path(path_type=Path), default=None,
               help="Cache folder for the per-design results (default: ~/.cache/modular-pkm/enumerate).")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the sampled poses.")
 @user_errors
-def enumerate_cmd(catalogue, joints: str, out, jobs: int, cache_dir, seed: int):
+def enumerate_cmd(catalogue, joints: str, spec_path, out, jobs: int, scheduler, progress: bool, cache_dir,
+                  seed: int):
     """Build every symmetric leg design the catalogue allows and tabulate which work.
 
     For each design (three identical legs; joint types x axis arrangements) it
@@ -443,27 +478,36 @@ def enumerate_cmd(catalogue, joints: str, out, jobs: int, cache_dir, seed: int):
     mobility at home (6 expected), the actuation condition number, a workspace
     estimate and the calibration identifiability (rank of the identification
     matrix over 50 generic poses, parameters, condition number, scale observable).
-    Results are cached per design.
+    Results are cached per design; cached designs are never sent to a worker.
     """
     import tempfile
 
-    from .design import all_designs, catalogue_joint_letters, enumerate_designs, format_table, table_json, works
+    from .design import (all_designs, catalogue_joint_letters, check_jobs, design_space, enumerate_designs,
+                         format_table, load_spec, table_json, works)
     from .modules import library_with_catalogue, load_catalogue
     from .urdf_io import write_text_atomic
 
     if out is not None and out.suffix not in (".md", ".csv", ".json"):
         raise UserError(f"{out}: the table must be .md, .csv or .json")
+    check_jobs(jobs)
+    spec = load_spec(spec_path) if spec_path is not None else None
     with tempfile.TemporaryDirectory(prefix="modular-pkm-lib-") as tmp:
         library = library_with_catalogue(catalogue, Path(tmp)) if catalogue else None
         allowed = catalogue_joint_letters(load_catalogue(str(catalogue) if catalogue else None))
         letters = "".join(sorted(set(joints.upper()) & set(allowed)))
         if not letters:
             raise UserError(f"--joints {joints}: the catalogue only builds {allowed or 'no'} joints")
-        designs = all_designs(letters)
-        click.echo(f"{len(designs)} designs ({', '.join(sorted({d.joints for d in designs}))} x 27 axis "
-                   "arrangements)", err=True)
-        rows = enumerate_designs(designs, cache_dir=cache_dir, seed=seed, jobs=jobs,
-                                 progress=sys.stderr.isatty(), library=library)
+        if spec is None:
+            designs = all_designs(letters)
+            click.echo(f"{len(designs)} designs ({', '.join(sorted({d.joints for d in designs}))} x 27 axis "
+                       "arrangements)", err=True)
+        else:
+            designs = design_space(spec, letters)
+            if not designs:
+                raise UserError(f"{spec_path}: no design left (joint types vs --joints {joints} and the catalogue)")
+            click.echo(f"{len(designs)} designs from {spec_path}", err=True)
+        rows = enumerate_designs(designs, cache_dir=cache_dir, seed=seed, jobs=jobs, scheduler=scheduler,
+                                 progress=progress, library=library)
     fmt = out.suffix[1:] if out is not None else "md"
     table = table_json(rows) if fmt == "json" else format_table(rows, fmt)
     if out is None:

@@ -42,7 +42,9 @@ _AXIS_VECTORS = {"x": np.array([1.0, 0, 0]), "y": np.array([0, 1.0, 0]), "z": np
 
 @dataclass(frozen=True)
 class LegDesign:
-    """Joint types (e.g. ``"PRR"``) and axis directions at q = 0 (e.g. ``"zyz"``)."""
+    """Joint types (e.g. ``"PRR"``), axis directions at q = 0 (e.g. ``"zyz"``) and the sizes:
+    link lengths and prismatic stroke (m), leg mount and platform anchor circle radii (m),
+    and the rotary cubes of joints 1 and 2 (default: the catalogue's biggest, then the next)."""
 
     joints: str
     axes: str
@@ -50,21 +52,42 @@ class LegDesign:
     link2: float = 0.12
     link3: float = 0.25
     stroke: float = 0.30
+    mount_radius: float = 0.5
+    platform_radius: float = 0.41
+    rotary_models: tuple[str, ...] = ()
 
     def __post_init__(self):
         if len(self.joints) != 3 or set(self.joints) - set("RP"):
             raise UserError(f"leg type '{self.joints}': give three joints, each R or P (e.g. RRR, PRR)")
         if len(self.axes) != 3 or set(self.axes) - set("xyz"):
             raise UserError(f"axes '{self.axes}': give three axis letters from x, y, z (e.g. xzy)")
+        for f in ("link1", "link2", "link3", "stroke", "mount_radius", "platform_radius"):
+            v = getattr(self, f)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v < 100):
+                raise UserError(f"{f} {v!r}: give a length in metres, above 0")
+        object.__setattr__(self, "rotary_models", tuple(str(m) for m in self.rotary_models))
+
+    def sizes(self) -> dict:
+        """The sizes that differ from the defaults (empty for the standard skeleton)."""
+        default = LegDesign(self.joints, self.axes)
+        return {f: getattr(self, f) for f in ("link1", "link2", "link3", "stroke", "mount_radius",
+                                               "platform_radius", "rotary_models")
+                if getattr(self, f) != getattr(default, f)}
 
     @property
     def name(self) -> str:
-        return f"{self.joints}/{self.axes}"
+        sizes = self.sizes()
+        extra = " ".join(f"{k}={'+'.join(v) if isinstance(v, tuple) else f'{v:g}'}" for k, v in sizes.items())
+        return f"{self.joints}/{self.axes}" + (f" {extra}" if extra else "")
 
     @property
     def slug(self) -> str:
-        """A file-name-safe name."""
-        return f"{self.joints.lower()}_{self.axes}"
+        """A file-name-safe name (sizes other than the defaults as a short hash)."""
+        import hashlib
+
+        base = f"{self.joints.lower()}_{self.axes}"
+        sizes = self.sizes()
+        return base + ("_" + hashlib.sha256(repr(sorted(sizes.items())).encode()).hexdigest()[:8] if sizes else "")
 
     def arrangement(self) -> str:
         """The axis relations in words: 'x | z ⊥ ...' as parallel (||) / perpendicular (⊥)."""
@@ -94,6 +117,113 @@ def all_designs(joint_letters: str = "RP") -> list[LegDesign]:
             for a in itertools.product("xyz", repeat=3)]
 
 
+# ---------------------------------------------------------------- design space
+
+#: Most designs one spec may ask for.
+MAX_SPEC_DESIGNS = 100_000
+#: Spec keys that take lengths (m): a number, a list of numbers or {min, max, n}.
+SPEC_LENGTHS = ("link1", "link2", "link3", "stroke", "mount_radius", "platform_radius")
+
+
+def _spec_values(value, where: str) -> list[float]:
+    """A spec entry as a list of lengths: ``0.3``, ``[0.25, 0.3]`` or ``{min: 0.2, max: 0.3, n: 3}``."""
+    def number(v):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v < 100):
+            raise UserError(f"{where}: expected lengths in metres above 0, got {v!r}")
+        return float(v)
+
+    if isinstance(value, dict):
+        if set(value) != {"min", "max", "n"}:
+            raise UserError(f"{where}: a range is {{min: A, max: B, n: COUNT}}, got keys {sorted(value)}")
+        lo, hi, n = number(value["min"]), number(value["max"]), value["n"]
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 1000 or hi < lo:
+            raise UserError(f"{where}: need min <= max and n a whole number from 1 to 1000")
+        return [round(float(x), 12) for x in np.linspace(lo, hi, n)] if n > 1 else [lo]
+    if isinstance(value, list):
+        if not value:
+            raise UserError(f"{where}: empty list")
+        return [number(v) for v in value]
+    return [number(value)]
+
+
+def load_spec(path) -> dict:
+    """Read an enumeration spec (YAML): the design space as lists and ranges.
+
+    Keys (all optional): ``joints`` (leg types like [RRR, PRR], or letters "RP";
+    default all the catalogue builds), ``axes`` (list of arrangements like xzy;
+    default all 27), the lengths :data:`SPEC_LENGTHS` (a number, a list, or
+    ``{min, max, n}``), ``rotary_models`` (a list of [joint-1 model, joint-2 model]
+    pairs). The designs are every combination.
+    """
+    from pathlib import Path
+
+    import yaml
+
+    path = Path(path)
+    try:
+        if path.stat().st_size > 1_000_000:
+            raise UserError(f"{path}: spec larger than 1 MB")
+        spec = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise UserError(f"{path}: spec file not found") from None
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: not valid YAML ({type(exc).__name__})") from None
+    if spec is None:
+        spec = {}
+    if not isinstance(spec, dict):
+        raise UserError(f"{path}: expected a mapping of design-space keys")
+    known = {"joints", "axes", "rotary_models", *SPEC_LENGTHS}
+    unknown = set(spec) - known
+    if unknown:
+        raise UserError(f"{path}: unknown key '{sorted(map(str, unknown))[0]}' (known: {', '.join(sorted(known))})")
+    out: dict = {}
+    joints = spec.get("joints", "RP")
+    if isinstance(joints, str):
+        out["joints"] = None if set(joints.upper()) <= set("RP") and len(joints) <= 2 else [joints]
+        out["letters"] = joints.upper()
+    else:
+        out["joints"] = [str(j).upper() for j in (joints if isinstance(joints, list) else [joints])]
+        for j in out["joints"]:
+            if len(j) != 3 or set(j) - set("RP"):
+                raise UserError(f"{path}: joints: leg type '{j}': give three joints, each R or P (e.g. RRR, PRR)")
+    axes = spec.get("axes")
+    out["axes"] = None if axes is None else [str(a) for a in (axes if isinstance(axes, list) else [axes])]
+    for a in out["axes"] or []:
+        if len(a) != 3 or set(a) - set("xyz"):
+            raise UserError(f"{path}: axes '{a}': give three axis letters from x, y, z (e.g. xzy)")
+    for key in SPEC_LENGTHS:
+        out[key] = _spec_values(spec[key], f"{path}: {key}") if key in spec else [getattr(LegDesign("RRR", "xyz"), key)]
+    models = spec.get("rotary_models")
+    if models is None:
+        out["rotary_models"] = [()]
+    elif isinstance(models, list) and all(isinstance(m, list) and 1 <= len(m) <= 2 for m in models) and models:
+        out["rotary_models"] = [tuple(str(x) for x in m) for m in models]
+    else:
+        raise UserError(f"{path}: rotary_models: a list of [joint-1 model, joint-2 model] pairs, e.g. [[PR110, PR90]]")
+    out["path"] = str(path)
+    return out
+
+
+def design_space(spec: dict, joint_letters: str = "RP") -> list[LegDesign]:
+    """Every design a spec (:func:`load_spec`) asks for, restricted to ``joint_letters``."""
+    letters = set(joint_letters.upper())
+    if spec.get("joints") is None:
+        allowed = set(spec.get("letters", "RP")) & letters
+        types = ["".join(j) for j in itertools.product(sorted(allowed), repeat=3)]
+    else:
+        types = [j for j in spec["joints"] if set(j) <= letters]
+    axes = spec["axes"] or ["".join(a) for a in itertools.product("xyz", repeat=3)]
+    sizes = [spec[k] for k in SPEC_LENGTHS] + [spec["rotary_models"]]
+    count = len(types) * len(axes) * math.prod(len(v) for v in sizes)
+    if count > MAX_SPEC_DESIGNS:
+        raise UserError(f"{spec.get('path', 'spec')}: {count} designs, more than {MAX_SPEC_DESIGNS}; narrow the ranges")
+    out = []
+    for j, a in itertools.product(types, axes):
+        for combo in itertools.product(*sizes):
+            out.append(LegDesign(j, a, *combo))   # LegDesign checks the types and axes
+    return out
+
+
 def _rpy_deg(R: np.ndarray) -> list[float]:
     """URDF rpy (degrees) of a rotation, tidied: these are multiples of 90 degrees here."""
     rpy = np.degrees(pin.rpy.matrixToRpy(np.ascontiguousarray(R)))
@@ -116,14 +246,18 @@ def _models(catalogue: dict | None) -> dict:
     return {"rotary": [k for k, _ in rotary], "linear": linear, "passive": passive}
 
 
-def _joint_module(kind: str, index: int, axis: str, incoming: str, stroke: float, models: dict) -> dict:
+def _joint_module(kind: str, index: int, axis: str, incoming: str, stroke: float, models: dict,
+                  rotary_models: tuple[str, ...] = ()) -> dict:
     """The module for joint ``index`` (0-based) of a design.
 
     Joints 1 and 2 are actuators, joint 3 a passive module: a ``rotary_joint``
     when its axis runs along the incoming connector, a ``pivot_joint`` across it,
-    and for a passive P an unpowered linear axis.
+    and for a passive P a ``linear_guide`` (back-drivable), or an unpowered linear
+    actuator when the catalogue has no guide.
     """
     active = index < 2
+    if kind == "P" and not active and "linear_guide" in models["passive"]:
+        return {"module": "linear_guide", "stroke": stroke}
     if kind == "P":
         if not models["linear"]:
             raise UserError("the catalogue has no linear actuator for a P joint")
@@ -134,6 +268,11 @@ def _joint_module(kind: str, index: int, axis: str, incoming: str, stroke: float
     if active:
         if not models["rotary"]:
             raise UserError("the catalogue has no rotary actuator for an R joint")
+        if rotary_models:
+            model = rotary_models[min(index, len(rotary_models) - 1)]
+            if model not in models["rotary"]:
+                raise UserError(f"rotary model '{model}': the catalogue has {', '.join(models['rotary'])}")
+            return {"module": "rotary_actuator", "model": model}
         return {"module": "rotary_actuator", "model": models["rotary"][min(index, len(models["rotary"]) - 1)]}
     kinds = ["rotary", "pivot"] if axis == incoming else ["pivot", "rotary"]
     kind_ = next((k for k in kinds if k in models["passive"]), None)
@@ -156,7 +295,7 @@ def leg_template(design: LegDesign, catalogue: dict | None = None) -> list[dict]
     incoming = "z"              # direction of the connector the next joint sits on
     for k, (kind, axis) in enumerate(zip(design.joints, design.axes)):
         R_joint = _AXIS_ROTATIONS[axis]
-        m = _joint_module(kind, k, axis, incoming, design.stroke, models)
+        m = _joint_module(kind, k, axis, incoming, design.stroke, models, design.rotary_models)
         if k == 0:
             m["xyz"] = [0.0, 0.0, 0.06]   # joint 1 just above the mount block
         m["rpy_deg"] = _rpy_deg(R_prev.T @ R_joint)
@@ -169,9 +308,12 @@ def leg_template(design: LegDesign, catalogue: dict | None = None) -> list[dict]
     return modules
 
 
-def design_config(design: LegDesign, mount_radius: float = 0.5, platform_radius: float = 0.41,
+def design_config(design: LegDesign, mount_radius: float | None = None, platform_radius: float | None = None,
                   name: str | None = None, catalogue: dict | None = None) -> dict:
-    """A full configuration mapping: three identical legs at 240, 0 and 120 degrees."""
+    """A full configuration mapping: three identical legs at 240, 0 and 120 degrees
+    (radii: the design's unless given)."""
+    mount_radius = design.mount_radius if mount_radius is None else mount_radius
+    platform_radius = design.platform_radius if platform_radius is None else platform_radius
     if not (platform_radius > 0 and mount_radius > 0):
         raise UserError("mount and platform radii must be positive")
     return {
@@ -243,7 +385,7 @@ IDENT_POSES = 50
 #: yaw in 10 deg steps) so that a full enumeration stays in minutes.
 HOME_SEARCH = {"n_grid": 31, "yaw_deg": tuple(range(-60, 61, 10))}
 #: Bump when :func:`evaluate` changes, so cached rows are recomputed.
-EVALUATION_VERSION = 4
+EVALUATION_VERSION = 5
 
 
 def leg_dof(robot: ModelLike, leg: int, samples: int = 20, seed: int = 0) -> int:
@@ -280,8 +422,11 @@ def closure_mobility(robot: Robot, joints, T_BA) -> tuple[int, int]:
 
 def workspace_estimate(robot: ModelLike, home, n: int = 200, seed: int = 0) -> dict:
     """Fraction of platform poses, uniform in the :data:`WORKSPACE_BOX` around home, that every
-    leg reaches within its limits; and the reachable range along each base axis and about each
-    platform axis, walking out from home (5 mm / 1 deg steps, up to the box)."""
+    leg reaches within its limits (``reachable_fraction``), the fraction of those reached
+    without a collision (``collision_free_fraction``,
+    :func:`modular_pkm.collisions.collision_free`); and the reachable range along each base
+    axis and about each platform axis, walking out from home (5 mm / 1 deg steps, up to the box)."""
+    from .collisions import collision_free
     from .kinematics import platform_ik_batch, rotvec_to_matrix
 
     T0, J0 = home
@@ -290,7 +435,8 @@ def workspace_estimate(robot: ModelLike, home, n: int = 200, seed: int = 0) -> d
     T = np.broadcast_to(T0, (n, 4, 4)).copy()
     T[:, :3, 3] += rng.uniform(-dmax, dmax, (n, 3))
     T[:, :3, :3] = T0[:3, :3] @ rotvec_to_matrix(rng.uniform(-1, 1, (n, 3)) * math.radians(rmax))
-    _, ok = platform_ik_batch(robot, T, J0)
+    J, ok = platform_ik_batch(robot, T, J0)
+    free = collision_free(robot, J[ok], T[ok]) if ok.any() else np.zeros(0, dtype=bool)
 
     def walk(make):
         steps = np.arange(1, 21) / 20.0
@@ -320,7 +466,8 @@ def workspace_estimate(robot: ModelLike, home, n: int = 200, seed: int = 0) -> d
         ranges[f"d{axis}_m"] = [round(lo * dmax, 4), round(hi * dmax, 4)]
         lo, hi = walk(turn)
         ranges[f"r{axis}_deg"] = [round(lo * rmax, 2), round(hi * rmax, 2)]
-    return {"reachable_fraction": float(ok.mean()), **ranges}
+    return {"reachable_fraction": float(ok.mean()),
+            "collision_free_fraction": float(free.mean()) if free.size else 0.0, **ranges}
 
 
 def identifiability_at(robot: ModelLike, home=None, seed: int = 0) -> dict:
@@ -333,8 +480,8 @@ def identifiability_at(robot: ModelLike, home=None, seed: int = 0) -> dict:
     from .model import anchor_distances, as_model
 
     model = as_model(robot)
-    # generic poses: any reachable ones (near-singular poses are as good as any for a rank)
-    _, J = sample_poses(model, IDENT_POSES, seed=seed, home=home, max_condition=math.inf)
+    # generic poses: any reachable ones (near-singular or colliding poses are as good as any for a rank)
+    _, J = sample_poses(model, IDENT_POSES, seed=seed, home=home, max_condition=math.inf, collisions=False)
     chains = model.chains
     Qs = [J[:, sl] for sl in model.joint_slices]
     _, A, _ = identification_matrix(chains, Qs, anchor_distances(model))
@@ -350,7 +497,9 @@ def assess(robot: Robot, home_search: dict | None = None) -> dict:
     there are active joints (closure Jacobian) with a finite actuation condition.
 
     Returns ``assembles``, ``reason`` ('' when it works) and, once home is found,
-    ``home_T_BA``, ``home_joints``, ``closure_rank``, ``mobility``, ``actuation_condition``.
+    ``home_T_BA``, ``home_joints``, ``closure_rank``, ``mobility``, ``actuation_condition``,
+    ``collision_free_home`` and ``home_collisions`` (the colliding pairs there, 'link/link').
+    A collision does not make the design fail: the table says so and a builder moves modules.
     """
     from .kinematics import actuation_condition, search_home
 
@@ -363,15 +512,39 @@ def assess(robot: Robot, home_search: dict | None = None) -> dict:
         T0, J0 = np.array(mode.home_T_BA), np.array(mode.home_joints)
     except UserError as exc:
         return {"assembles": False, "reason": str(exc).split(": ", 1)[-1]}
+    from .collisions import colliding_pairs
+
     rank, mobility = closure_mobility(robot, J0, T0)
+    hits = colliding_pairs(robot, J0, T0)
     out = {"assembles": True, "reason": "", "home_T_BA": T0.tolist(), "home_joints": J0.tolist(),
-           "closure_rank": rank, "mobility": mobility, "actuation_condition": float(actuation_condition(robot, J0))}
+           "closure_rank": rank, "mobility": mobility, "actuation_condition": float(actuation_condition(robot, J0)),
+           "collision_free_home": not hits, "home_collisions": [f"{a}/{b}" for a, b, _ in hits]}
     n_active = len(robot.active_names)
     if mobility != n_active:
         out["reason"] = f"platform has {mobility} DOF at home, {n_active} active joints"
     elif not math.isfinite(out["actuation_condition"]):
         out["reason"] = "the actuation Jacobian is singular at home"
+    else:
+        out["reason"] = simulate_feasibility(robot, (T0, J0))
     return out
+
+
+#: Poses `simulate` samples by default; :func:`assess` asks for as many, in at most
+#: SIMULATE_TRIES batches (simulate allows 50), so a pass here leaves simulate a wide margin.
+SIMULATE_POSES, SIMULATE_TRIES = 50, 5
+
+
+def simulate_feasibility(robot, home) -> str:
+    """'' when ``simulate``'s pose sampling works around ``home`` (:data:`SIMULATE_POSES`
+    reachable, well-conditioned, collision-free poses within the joint limits), else why not:
+    the check that makes `new` and `simulate` agree (stricter than simulate, never looser)."""
+    from .kinematics import sample_poses
+
+    try:
+        sample_poses(robot, SIMULATE_POSES, seed=0, home=home, max_tries=SIMULATE_TRIES)
+    except UserError as exc:
+        return "simulate's pose sampling fails: " + str(exc).split(": ", 1)[-1]
+    return ""
 
 
 @single_threaded_blas()
@@ -394,7 +567,9 @@ def evaluate(design_or_config, workdir, seed: int = 0, library=None) -> dict:
         cfg_path = workdir / f"{design.slug}.yaml"
         workdir.mkdir(parents=True, exist_ok=True)
         cfg_path.write_text(config_text(design_config(design, catalogue=_library_catalogue(library)), design))
-        row = {"design": design.name, "joints": design.joints, "axes": design.arrangement()}
+        row: dict = {"design": design.name, "joints": design.joints, "axes": design.arrangement()}
+        if design.sizes():
+            row["sizes"] = {k: list(v) if isinstance(v, tuple) else v for k, v in design.sizes().items()}
     else:
         cfg_path = Path(design_or_config)
         row = {"design": cfg_path.stem, "joints": "", "axes": ""}
@@ -406,6 +581,8 @@ def evaluate(design_or_config, workdir, seed: int = 0, library=None) -> dict:
         return row
     home = (np.array(row["home_T_BA"]), np.array(row["home_joints"]))
     row.update(workspace_estimate(robot, home, seed=seed))
+    if row["reason"].startswith("simulate's"):   # no room to move around home: nothing to identify
+        return row
     try:
         row.update(identifiability_at(robot, home, seed=seed))
     except UserError as exc:
@@ -416,7 +593,8 @@ def evaluate(design_or_config, workdir, seed: int = 0, library=None) -> dict:
 # ---------------------------------------------------------------- enumeration
 
 TABLE_COLUMNS = ["design", "axes", "assembles", "mobility", "actuation_condition", "reachable_fraction",
-                 "dx_m", "dy_m", "dz_m", "rx_deg", "ry_deg", "rz_deg", "rank", "n_parameters",
+                 "collision_free_home", "collision_free_fraction", "dx_m", "dy_m", "dz_m",
+                 "rx_deg", "ry_deg", "rz_deg", "rank", "n_parameters",
                  "condition_number", "scale_observable", "reason"]
 
 
@@ -462,23 +640,36 @@ def default_cache_dir():
     return Path(base) / "modular-pkm" / "enumerate"
 
 
+def _cache_path(design: LegDesign, cache_dir, seed: int, library=None):
+    from pathlib import Path
+
+    return Path(cache_dir) / f"{design.slug}-{seed}-{_cache_key(design, library)}.json"
+
+
+def cached_row(design: LegDesign, cache_dir, seed: int = 0, library=None) -> dict | None:
+    """The design's cached table row, or None."""
+    import json
+
+    path = _cache_path(design, cache_dir, seed, library)
+    return json.loads(path.read_text()) if path.exists() else None
+
+
 def evaluate_cached(design: LegDesign, cache_dir, seed: int = 0, library=None) -> dict:
     """:func:`evaluate` with its row stored in ``cache_dir`` under a hash of the design's
     configuration, the module library and the package version."""
     import json
     import tempfile
-    from pathlib import Path
 
     from .urdf_io import write_text_atomic
 
-    cache_dir = Path(cache_dir)
-    path = cache_dir / f"{design.slug}-{seed}-{_cache_key(design, library)}.json"
-    if path.exists():
-        return json.loads(path.read_text())
+    row = cached_row(design, cache_dir, seed, library)
+    if row is not None:
+        return row
     with tempfile.TemporaryDirectory(prefix="modular-pkm-enum-") as tmp:
         row = _plain(evaluate(design, tmp, seed=seed, library=library))
     row.pop("urdf", None)
-    cache_dir.mkdir(parents=True, exist_ok=True)
+    path = _cache_path(design, cache_dir, seed, library)
+    path.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomic(path, json.dumps(row))
     return row
 
@@ -487,46 +678,98 @@ def _evaluate_job(args):
     return evaluate_cached(*args)
 
 
+#: Most worker processes `enumerate` starts on this machine.
+MAX_JOBS = 256
+
+
+def check_jobs(jobs: int) -> int:
+    """``jobs`` if it is a usable worker count (1..MAX_JOBS), else a UserError."""
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= MAX_JOBS:
+        raise UserError(f"--jobs must be a whole number from 1 to {MAX_JOBS}, got {jobs}")
+    return jobs
+
+
 def enumerate_designs(designs, cache_dir=None, seed: int = 0, jobs: int = 1, progress: bool = True,
-                      library=None) -> list[dict]:
-    """Evaluate every design (cached), in ``jobs`` processes, with a progress bar.
+                      library=None, scheduler: str | None = None, on_row=None) -> list[dict]:
+    """Evaluate every design (cached), in order, with progress on stderr.
 
-    ``library``: a module library folder (e.g. from
-    :func:`modular_pkm.modules.library_with_catalogue`), default the installed one.
+    The cache is read first: cached designs never reach a worker, and with every
+    design cached no worker starts. The rest run here one by one (``jobs`` 1), or
+    on Dask (``dask.distributed``): a ``LocalCluster`` of ``jobs`` single-threaded
+    worker processes, or the existing cluster at ``scheduler`` ('tcp://host:8786').
+    Rows are stored in the cache and passed to ``on_row(index, row)`` as they
+    finish. ``library``: a module library folder (e.g. from
+    :func:`modular_pkm.modules.library_with_catalogue`), default the installed one;
+    on a remote cluster it must be a path the workers can read.
     """
-    from tqdm import tqdm
+    from .progress import progress as make_progress
 
+    check_jobs(jobs)
     cache_dir = cache_dir or default_cache_dir()
-    args = [(d, cache_dir, seed, library) for d in designs]
-    bar = tqdm(total=len(args), desc="designs", unit="design", disable=not progress)
-    rows = []
-    if jobs > 1:
-        import multiprocessing
+    designs = list(designs)
+    rows: list = [cached_row(d, cache_dir, seed, library) for d in designs]
+    todo = [i for i, r in enumerate(rows) if r is None]
 
-        with multiprocessing.get_context("spawn").Pool(jobs) as pool:
-            for row in pool.imap(_evaluate_job, args):
-                rows.append(row)
+    def done(i, row):
+        rows[i] = row
+        if on_row is not None:
+            on_row(i, row)
+
+    with make_progress(len(designs), "designs", unit="design", enabled=progress) as bar:
+        bar.skip(len(designs) - len(todo))
+        args = [(designs[i], cache_dir, seed, library) for i in todo]
+        if not todo:
+            pass
+        elif jobs == 1 and scheduler is None:
+            for i, a in zip(todo, args):
+                done(i, _evaluate_job(a))
                 bar.update()
-    else:
-        for a in args:
-            rows.append(_evaluate_job(a))
-            bar.update()
-    bar.close()
+        else:
+            for i, row in _run_on_dask(args, todo, jobs, scheduler):
+                done(i, row)
+                bar.update()
     return rows
 
 
+def _run_on_dask(args, index, jobs: int, scheduler: str | None):
+    """Yield (index, row) as each job finishes on a Dask cluster (local or at ``scheduler``)."""
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise UserError("enumerate on more than one worker needs Dask: pip install 'modular-pkm[dask]'") from None
+    import contextlib
+
+    with contextlib.ExitStack() as stack:
+        if scheduler:
+            try:
+                client = stack.enter_context(Client(scheduler, timeout="10s"))
+            except (OSError, TimeoutError) as exc:
+                raise UserError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+        else:
+            cluster = stack.enter_context(LocalCluster(n_workers=min(jobs, len(args)), threads_per_worker=1,
+                                                       processes=True, dashboard_address=None))
+            client = stack.enter_context(Client(cluster))
+        futures = [client.submit(_evaluate_job, a, key=f"design-{i}-{a[0].slug}", pure=False)
+                   for i, a in zip(index, args)]
+        where = {f.key: i for f, i in zip(futures, index)}
+        for fut in as_completed(futures):
+            yield where[fut.key], fut.result()
+
+
 def design_score(row: dict) -> float:
-    """How good a working design is, for picking defaults: reachable fraction of the
-    workspace box over the actuation condition number at home."""
-    return float(row["reachable_fraction"]) / float(row["actuation_condition"])
+    """How good a working design is, for picking defaults: the fraction of the workspace box
+    reached without a collision over the actuation condition number at home."""
+    free = float(row.get("collision_free_fraction", 1.0)) if row.get("collision_free_home", True) else 0.0
+    return float(row["reachable_fraction"]) * free / float(row["actuation_condition"])
 
 
 #: The default axes `modular-pkm new` uses for each leg type: the working design with the best
-#: :func:`design_score` in the shipped table (``urdf_modules/designs.json``, made by
-#: ``modular-pkm enumerate -o urdf_modules/designs.json``). PPP has no working design on
-#: this skeleton (its legs cannot reach the anchors), so it has no default.
-DEFAULT_AXES: dict[str, str] = {"RRR": "xxy", "RRP": "zyx", "RPR": "xzy", "PRR": "yyz",
-                                "RPP": "zzx", "PRP": "zyy", "PPR": "zyy"}
+#: :func:`design_score` (collision-free workspace over conditioning) in the shipped table
+#: (``urdf_modules/designs.json``, made by ``modular-pkm enumerate -o urdf_modules/designs.json``).
+#: PPP has no working design with the default sizes (its legs cannot reach anchors on a 0.41 m
+#: circle), so it has no default; with ``platform_radius: 0.1`` PPP/xzy works.
+DEFAULT_AXES: dict[str, str] = {"RRR": "yzy", "RRP": "xzz", "RPR": "xzy", "PRR": "zxz",
+                                "RPP": "yxy", "PRP": "zyy", "PPR": "zyy"}
 
 
 def works(row: dict) -> bool:
@@ -552,9 +795,9 @@ def format_table(rows: list[dict], fmt: str = "md") -> str:
         if isinstance(v, bool):
             return "yes" if v else "no"
         if isinstance(v, float):
-            return f"{v:.3g}"
+            return f"{v + 0.0:.3g}"      # + 0.0: no '-0'
         if isinstance(v, list):
-            return "[" + ", ".join(f"{x:g}" for x in v) + "]"
+            return "[" + ", ".join(f"{x + 0.0:g}" for x in v) + "]"
         return str(v)
 
     if fmt == "csv":

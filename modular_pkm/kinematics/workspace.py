@@ -171,7 +171,8 @@ def search_home(robot: ModelLike, n_grid: int = 61, yaw_deg=None) -> WorkingMode
     yaw-0 level pose is a direct singularity for every height (each anchor lies in
     the plane of its leg normal to axis 1, so a yaw-and-heave twist moves the
     platform with the actives locked); its home is z = 0.39 m, yaw 40 deg.
-    UserError if no level pose is reachable.
+    When no level pose works, :func:`general_home_pose` searches tilted and
+    off-centre poses. UserError if neither finds one.
     """
     model = as_model(robot)
     yaws = np.deg2rad(np.arange(-60.0, 60.0 + 1e-9, 5.0) if yaw_deg is None
@@ -184,7 +185,7 @@ def search_home(robot: ModelLike, n_grid: int = 61, yaw_deg=None) -> WorkingMode
     runs = [(k, _longest_run(ok[k])) for k in range(Y)]
     runs = [(k, r) for k, r in runs if r is not None]
     if not runs:
-        raise UserError(f"{model.source}: no level platform pose is reachable by all legs")
+        return _general_mode(robot, "no level platform pose is reachable by all legs")
     ks = np.array([k for k, _ in runs])
     lo_ok = np.array([zs[r[0]] for _, r in runs])
     hi_ok = np.array([zs[r[1]] for _, r in runs])
@@ -217,11 +218,68 @@ def search_home(robot: ModelLike, n_grid: int = 61, yaw_deg=None) -> WorkingMode
             yaw = float(yaws[ks[r]])
             found.append((float(cond[j]), abs(yaw), -yaw, Ts[r], J[j].copy()))
     if not found:
-        raise UserError(f"{model.source}: every reachable level platform pose is singular")
+        return _general_mode(robot, "every reachable level platform pose is singular")
     c_min = min(f[0] for f in found)
     best = min((f for f in found if f[0] <= c_min * (1.0 + HOME_TIE_RTOL)), key=lambda f: (f[1], f[2]))
     T, J = best[3], best[4]
     return WorkingMode(home_T_BA=T, home_joints=J, branches=tuple(leg_branch_signs(model, J)[0]))
+
+
+def _general_mode(robot: ModelLike, level_reason: str) -> WorkingMode:
+    model = as_model(robot)
+    try:
+        T, J = general_home_pose(robot)
+    except UserError as exc:
+        raise UserError(f"{model.source}: {level_reason}, {str(exc).split(': ', 1)[-1]}") from None
+    return WorkingMode(home_T_BA=T, home_joints=J, branches=tuple(leg_branch_signs(model, J)[0]))
+
+
+#: Candidate poses of :func:`general_home_pose` and its largest platform tilt (deg).
+GENERAL_HOME_SAMPLES = (1500, 45.0)
+
+
+def general_home_pose(robot: ModelLike, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """A home pose not limited to level ones: (T_B,A, joints), or UserError.
+
+    Random platform poses: heights over the legs' reach above the centroid of their
+    first joint frames, yaw within +-60 deg, then horizontal offsets up to half the
+    reach and a tilt (rotation vector) up to :data:`GENERAL_HOME_SAMPLES` deg per
+    axis (a quarter of the candidates each within 2 %, 10 %, 30 % and all of those).
+    Of those every leg reaches within its limits, with a finite actuation condition
+    and (for a robot with geometry) no collision
+    (:func:`modular_pkm.collisions.collision_checker`), the one farthest from any
+    joint limit (each joint's margin as a fraction of its range) wins: a home with
+    room to move, e.g. mid-stroke for Cartesian PPP legs.
+    """
+    from ..collisions import collision_checker
+
+    model = as_model(robot)
+    n, tilt = GENERAL_HOME_SAMPLES
+    rng = np.random.default_rng(seed)
+    mounts = np.array([L.chain.frames[0][:3, 3] for L in model.legs]).mean(axis=0)
+    reach = _reach(model)
+    spread = np.repeat([0.02, 0.1, 0.3, 1.0], -(-n // 4))[:n, None]
+    T = level_pose(model, np.zeros(n), rng.uniform(-np.pi / 3, np.pi / 3, n))   # yaw as the level search
+    T[:, :3, 3] = mounts + rng.uniform(-1.0, 1.0, (n, 3)) * spread * [0.5 * reach, 0.5 * reach, 0.0]
+    T[:, 2, 3] += rng.uniform(0.0, reach, n)
+    T[:, :3, :3] = rotvec_to_matrix(rng.uniform(-1.0, 1.0, (n, 3)) * spread * np.deg2rad(tilt)) @ T[:, :3, :3]
+    J, ok = platform_ik_batch(model, T, np.zeros(len(model.joint_names)))
+    if ok.any():
+        cond = np.full(n, np.inf)
+        cond[ok] = actuation_condition_batch(model, J[ok], T[ok])
+        ok &= np.isfinite(cond)
+    free = collision_checker(robot)
+    if free is not None and ok.any():
+        ok[ok] = free(J[ok], T[ok])
+    if not ok.any():
+        raise UserError(f"{model.source}: nor any of {n} tilted or off-centre poses "
+                        "(reachable, non-singular, collision-free)")
+    lo = np.concatenate([L.lower for L in model.legs])
+    hi = np.concatenate([L.upper for L in model.legs])
+    span = np.where(np.isfinite(hi - lo), hi - lo, 2 * np.pi)
+    margin = np.min(np.minimum(J - lo, hi - J) / span, axis=1)
+    k = int(np.flatnonzero(ok)[np.argmax(margin[ok])])
+    return T[k].copy(), J[k].copy()
 
 
 def settle_mode(robot: ModelLike, mode: WorkingMode) -> WorkingMode:
@@ -289,18 +347,24 @@ def rotvec_to_matrix(v) -> np.ndarray:
 
 
 def sample_poses(robot: ModelLike, n: int, seed: int = 0, translation: float = 0.03, rotation_deg: float = 5.0,
-                 max_condition: float | None = None, home=None) -> tuple[np.ndarray, np.ndarray]:
+                 max_condition: float | None = None, home=None, collisions: bool = True,
+                 max_tries: int = 50) -> tuple[np.ndarray, np.ndarray]:
     """``n`` random reachable platform poses around home: (poses (n,4,4), joints (n,N)).
 
     Translations uniform in +-``translation`` m per base axis, rotations about the
     platform origin by a rotation vector uniform in +-``rotation_deg`` per axis;
     kept when every leg's IK (seeded by the working mode's home joints, so in that
     mode) is within limits and the actuation condition is at most
-    ``max_condition`` (default 3x home's), so away from singularities.
+    ``max_condition`` (default 3x home's), so away from singularities, and, for a
+    robot with collision geometry, no two bodies collide
+    (:func:`modular_pkm.collisions.collision_checker`; ``collisions=False`` skips that).
     ``home`` = (T, joints) to sample around another pose. UserError if too few
-    poses qualify.
+    poses qualify in ``max_tries`` batches of candidates.
     """
+    from ..collisions import collision_checker
+
     model = as_model(robot)
+    free = collision_checker(robot) if collisions else None
     T0, J0 = home_pose(model) if home is None else home
     c0 = actuation_condition_batch(model, J0[None], T0[None])[0]
     cmax = 3.0 * c0 if max_condition is None else float(max_condition)
@@ -309,8 +373,9 @@ def sample_poses(robot: ModelLike, n: int, seed: int = 0, translation: float = 0
     got, tries = 0, 0
     while got < n:
         tries += 1
-        if tries > 50:
-            raise UserError(f"{model.source}: found only {got} of {n} reachable, well-conditioned poses "
+        if tries > max_tries:
+            raise UserError(f"{model.source}: found only {got} of {n} reachable, well-conditioned"
+                            f"{', collision-free' if free is not None else ''} poses "
                             f"within {translation} m / {rotation_deg} deg of home")
         k = max(2 * (n - got), 16)
         dp = rng.uniform(-translation, translation, (k, 3))
@@ -323,6 +388,8 @@ def sample_poses(robot: ModelLike, n: int, seed: int = 0, translation: float = 0
             cond = np.full(k, np.inf)
             cond[ok] = actuation_condition_batch(model, J[ok], T[ok])
             ok &= cond <= cmax
+        if free is not None and ok.any():
+            ok[ok] = free(J[ok], T[ok])
         take = np.nonzero(ok)[0][: n - got]
         poses.append(T[take])
         joints.append(J[take])
