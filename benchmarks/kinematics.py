@@ -106,7 +106,8 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         robot = load_robot(generate(configs_dir() / "paper_rrrs.yaml", tmp)["urdf"])
     T0, J0 = K.home_pose(robot)
-    poses, joints = K.sample_poses(robot, args.poses, seed=0, home=(T0, J0))
+    # (no collision filter: it changes which poses, not how fast they solve)
+    poses, joints = K.sample_poses(robot, args.poses, seed=0, home=(T0, J0), collisions=False)
     m = len(poses)
     P = K.anchors_in_base(robot, poses)
     act, _, _ = K.index_sets(robot)
