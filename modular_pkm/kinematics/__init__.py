@@ -15,6 +15,10 @@ loops close when each leg end meets its anchor (a spherical joint).
 * :mod:`.forward` -- forward displacement (sec. 3.2): sensor-based (all joints
   known: fit the platform frame to the leg ends) and numerical (active joints
   known: Newton on the leg-end distances, eq. 9-10, then the sensor-based fit).
+* :mod:`.held` -- a leg with its active joints held: its end as a function of
+  the passive joints alone (what the forward displacement iterates on).
+* :mod:`.vec3` -- batched 3-vector and 3x3 algebra written out (cheaper than
+  numpy's general routines on thousands of 3-vectors).
 * :mod:`.workspace` -- the working mode (home pose and leg branches: from the
   sidecar, inherited, or found deterministically), random reachable poses
   around home, and the condition number of the actuation Jacobian as a
