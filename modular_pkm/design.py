@@ -111,7 +111,7 @@ def all_designs(joint_letters: str = "RP") -> list[LegDesign]:
     """Every leg type over ``joint_letters`` times every axis arrangement (27 per type)."""
     letters = sorted(set(joint_letters.upper()))
     if not letters or set(letters) - set("RP"):
-        raise UserError(f"--joints '{joint_letters}': use the letters R and/or P")
+        raise UserError(f"joint letters '{joint_letters}': use the letters R and/or P")
     return [LegDesign("".join(j), "".join(a))
             for j in itertools.product(letters, repeat=3)
             for a in itertools.product("xyz", repeat=3)]
@@ -647,11 +647,20 @@ def _cache_path(design: LegDesign, cache_dir, seed: int, library=None):
 
 
 def cached_row(design: LegDesign, cache_dir, seed: int = 0, library=None) -> dict | None:
-    """The design's cached table row, or None."""
+    """The design's cached table row, or None (also for a truncated or foreign cache file:
+    the row is then computed again and the file replaced)."""
     import json
 
+    from .outputs import read_text
+
     path = _cache_path(design, cache_dir, seed, library)
-    return json.loads(path.read_text()) if path.exists() else None
+    if not path.exists():
+        return None
+    try:
+        row = json.loads(read_text(path))
+    except (UserError, ValueError):
+        return None
+    return row if isinstance(row, dict) else None
 
 
 def evaluate_cached(design: LegDesign, cache_dir, seed: int = 0, library=None) -> dict:
@@ -660,6 +669,7 @@ def evaluate_cached(design: LegDesign, cache_dir, seed: int = 0, library=None) -
     import json
     import tempfile
 
+    from .errors import OutputError
     from .urdf_io import write_text_atomic
 
     row = cached_row(design, cache_dir, seed, library)
@@ -669,7 +679,10 @@ def evaluate_cached(design: LegDesign, cache_dir, seed: int = 0, library=None) -
         row = _plain(evaluate(design, tmp, seed=seed, library=library))
     row.pop("urdf", None)
     path = _cache_path(design, cache_dir, seed, library)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{path.parent}: cannot use as the cache folder ({exc.strerror or exc})") from None
     write_text_atomic(path, json.dumps(row))
     return row
 
