@@ -371,9 +371,14 @@ def test_bad_measurements(paper):
     with pytest.raises(UserError, match="at least 14"):
         cal.calibrate(robot, M[:12])
     with pytest.warns(cal.CalibrationWarning) as caught:
-        cal.calibrate(robot, np.degrees(M))
-    text = " ".join(str(w.message) for w in caught)
-    assert "look like degrees" in text and "more than assembly errors" in text
+        res = cal.calibrate(robot, np.degrees(M))
+    assert "look like degrees" in " ".join(str(w.message) for w in caught)
+    # degrees fit no robot: the default (MAP) fit stays near the nominal with an absurd noise level
+    assert not res.converged and "noise" in res.report["failed_checks"]
+    with pytest.warns(cal.CalibrationWarning) as caught:
+        res = cal.calibrate(robot, np.degrees(M), prior="none")
+    assert "more than assembly errors" in " ".join(str(w.message) for w in caught)
+    assert not res.converged
     with pytest.warns(cal.CalibrationWarning, match="repeat"):
         cal.calibrate(robot, np.vstack([M, M[:5]]), max_iter=2)
 

@@ -107,3 +107,14 @@ platform:
   socket_diameter: 0.050   # spherical socket at each anchor, estimated
   socket_mass: 0.2
   source: "estimated"
+
+# Assembly tolerances: the prior of the calibration (modular-pkm calibrate, MAP estimate).
+# One standard deviation of a module's mounting error at its joint frame (position in m,
+# orientation in rad, the joint's zero offset included in the angle), of the leg-end point of
+# a spherical joint, and of a platform anchor distance.
+tolerances:
+  rotary_actuator: {position: 0.002, angle: 0.02, source: "estimated: the seed paper's Table I error sizes"}
+  linear_actuator: {position: 0.002, angle: 0.02, source: "estimated: the seed paper's Table I error sizes"}
+  passive_joint: {position: 0.002, angle: 0.02, source: "estimated: the seed paper's Table I error sizes"}
+  spherical_joint: {position: 0.002, source: "estimated: Table I's dp' (2 mm)"}
+  platform: {distance: 0.002, source: "estimated: Table I's da (2 mm)"}

@@ -39,12 +39,23 @@ What this package adds to the paper:
   every step, solved in the constraint's null space.  A robot with a linear
   axis measures length; then the scale is observable and is left free.
 * **Damping.**  A step that makes the RMS worse is halved until it does not.
+* **Noise** (the default estimator, :func:`.fit.fit_map`).  Readings are noisy
+  (errors in variables): each pose's residual is whitened by the covariance its
+  reading noise induces (:mod:`.noise`), the corrections get a Gaussian prior
+  from the modules' assembly tolerances (:mod:`.prior`, MAP), a robust loss
+  (Cauchy IRLS) limits gross errors, and the noise level is estimated or given.
+  ``prior='none'`` is the paper's plain method.
+* **Trust.**  A fit that reached a degenerate model (collapsed rank, leg ends
+  that stop moving, a residual far below the noise, corrections beyond the
+  tolerances) is reported as a failure, never as converged (:mod:`.trust`);
+  :mod:`.uncertainty` gives the covariance, standard deviations, correlations
+  and predicted leg-end accuracy.
 
 :func:`calibrate` (:mod:`.procedure`) runs it all on a loaded robot.
 Validation of a robot against readings is :mod:`modular_pkm.validation`.
 Units are SI: m and rad.  All per-pose work is vectorised in numpy.
 """
-from .fit import (DEFAULT_MAX_ITER, MAX_HALVINGS, RMS_FLOOR, RMS_RTOL, STEP_TOL, FitResult, fit_chains,
+from .fit import (DEFAULT_MAX_ITER, MAX_HALVINGS, RMS_FLOOR, RMS_RTOL, STEP_TOL, FitResult, fit_chains, fit_map,
                   frame_corrections, place_anchors, single_threaded_blas)
 from .identification import (RANK_RTOL, SCALE_VISIBILITY_TOL, Gauge, Step, choose_gauge, column_scale,
                              constrained_tsvd, constraint_basis, gauge_constraints, identifiability, qr_reduce,
@@ -53,7 +64,9 @@ from .model import (ParameterLayout, apply_correction, distance_jacobian, distan
                     leg_end_distances, leg_end_jacobian, leg_end_points, pair_names, position_transition,
                     rms_distance_error, scale_direction, scale_visibility)
 from .procedure import CalibrationResult, calibrate
+from .prior import Prior, catalogue_tolerances, tolerance_prior
 from .readings import CalibrationWarning, check_measurements
+from .trust import trust_checks
 
 __all__ = [
     "RANK_RTOL", "SCALE_VISIBILITY_TOL", "DEFAULT_MAX_ITER", "STEP_TOL", "RMS_RTOL", "RMS_FLOOR", "MAX_HALVINGS",
@@ -81,6 +94,11 @@ __all__ = [
     "structural_rank",
     "single_threaded_blas",
     "fit_chains",
+    "fit_map",
+    "Prior",
+    "catalogue_tolerances",
+    "tolerance_prior",
+    "trust_checks",
     "place_anchors",
     "frame_corrections",
     "check_measurements",

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 from typing import Optional
 
@@ -11,10 +12,11 @@ import scipy.linalg
 
 from .. import poe
 from ..errors import UserError
+from . import noise as nz
 from .identification import (RANK_RTOL, Gauge, column_scale, constrained_tsvd, constraint_basis,
                              gauge_constraints, identifiability, qr_reduce)
-from .model import (ParameterLayout, apply_correction, identification_matrix, leg_end_distances,
-                    rms_distance_error, scale_direction)
+from .model import (ParameterLayout, apply_correction, distance_jacobian, identification_matrix,
+                    leg_end_distances, rms_distance_error, scale_direction)
 
 DEFAULT_MAX_ITER = 30
 STEP_TOL = 1e-10        # m: norm of a step (rotations weighted by the length scale)
@@ -65,6 +67,17 @@ class FitResult:
     halvings: int
     d_initial: np.ndarray = None   # leg-end distances (m, k) at the nominal model
     d_final: np.ndarray = None     # ... at the calibrated model
+    # the errors-in-variables MAP fit (:func:`fit_map`) also gives:
+    estimator: str = "plain"       # 'plain' (eq. 28-30 as the paper) or 'map'
+    sigma: float = float("nan")    # joint-reading noise (rad / m): given, or estimated from the residual
+    sigma_given: bool = False
+    pose_weights: np.ndarray = None   # robust IRLS weight of each pose (1: a good pose)
+    pose_t: np.ndarray = None      # each pose's whitened residual norm, in sigma
+    covariance: np.ndarray = None  # posterior covariance of x (n, n), SI units, gauge fixed
+    covariance_data: np.ndarray = None  # ... from the readings alone: in the identifiable subspace
+    correction: np.ndarray = None  # the total correction x (first order sum of the steps)
+    gauged_rank_initial: int = -1  # rank of the gauge-fixed problem at the nominal model
+    cost_history: list = None
 
     @property
     def iterations(self) -> int:
@@ -160,6 +173,187 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
                      reason=reason, initial=initial, final=final,
                      gauged_singular_values=step.singular_values, gauged_rank=step.rank,
                      resolution=resolution, length_scale=L, halvings=halvings, d_initial=d_initial, d_final=d)
+
+
+# ---------------------------------------------------------------------------
+# the errors-in-variables MAP fit (the default of calibrate)
+# ---------------------------------------------------------------------------
+
+#: stop when a step is this many posterior standard deviations (|R step|)
+MAP_STEP_TOL = 1e-2
+#: rad: readings this consistent are exact (no encoder is this good: 24 bits is 4e-7 rad), so the
+#: prior's pull is below round-off and the fit finishes with the plain minimum-norm steps, which
+#: converge quadratically where MAP steps with a vanishing sigma crawl along weakly visible
+#: (scale-like) directions
+POLISH_SIGMA = 1e-7
+SIGMA_FLOOR = 1e-12     # rad: a whitened residual below this is round-off
+
+
+def fit_map(chains, a_nominal, Qs, gauge: Gauge, prior=None, noise: Optional[float] = None,
+            robust: str = "cauchy", max_iter: int = DEFAULT_MAX_ITER, rtol: float = RANK_RTOL,
+            length_scale: Optional[float] = None) -> FitResult:
+    """The errors-in-variables MAP fit (:mod:`.noise`, :mod:`.prior`), single-threaded BLAS."""
+    with single_threaded_blas():
+        return _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol, length_scale)
+
+
+def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol, length_scale) -> FitResult:
+    """Gauss-Newton on ``sum_i w_i |W_i y_i|^2 / sigma^2 + |L x|^2`` subject to the gauge.
+
+    Per iteration: whiten each pose by the noise its readings induce (``W_i``,
+    :func:`.noise.whitening`), robust weights ``w_i`` from the whitened norms,
+    one QR of the data rows in the gauge's null space, then sigma and the step
+    together (unless ``noise`` is given): sigma^2 = the step's predicted weighted
+    residual / dof, so a model error still in the residual does not inflate
+    sigma and let the prior hold the step back.  Damped by halving as
+    :func:`fit_chains`.  Stops when a step is below :data:`MAP_STEP_TOL`
+    standard deviations.  ``prior`` None: weighted, robust least squares with
+    minimum-norm steps in the identified subspace.
+    """
+    layout = ParameterLayout(tuple(c.n for c in chains))
+    a = np.asarray(a_nominal, dtype=float).copy()
+    L = float(length_scale or np.mean(a))
+    cs = column_scale(layout, L)
+    m, k = Qs[0].shape[0], len(chains)
+    exps = [poe.chain_joint_exps(c, Q) for c, Q in zip(chains, Qs)]
+    C0, _ = gauge_constraints(gauge, a, layout)
+    basis = constraint_basis(C0 * cs)
+    Cp, N = basis
+    Lp = None if prior is None else prior.sqrt_info * cs
+    LpN = None if prior is None else Lp @ N
+    n_id = min(N.shape[1], m * k - 1)
+    eye = np.eye(k)
+    xt = np.zeros(layout.n)
+
+    def linearise(chains, a):
+        d, Jd, Jq = distance_jacobian(chains, Qs, layout, exps, joints=True)
+        A = np.empty((m, k, layout.n))
+        A[:, :, :layout.n_frame] = Jd
+        A[:, :, layout.n_frame:] = -eye
+        return a[None] - d, A, nz.whitening(Jq), d
+
+    def cost(y, W, s2, w, x):
+        c = float(np.sum(w * nz.whitened_norms(W, y))) / s2
+        return c + (float(np.sum((prior.sqrt_info @ x) ** 2)) if prior is not None else 0.0)
+
+    y, A, W, d = linearise(chains, a)
+    d_initial = d
+    R0 = qr_reduce((A * cs).reshape(m * k, layout.n), y.reshape(-1))[0]
+    initial = identifiability(R0, m, rtol)
+    initial["scale_gain"] = _scale_gain(R0, chains, a, layout, cs, initial["singular_values"][0])
+    s_init = np.linalg.svd(R0 @ N, compute_uv=False)
+    rank_init = int(np.sum(s_init > rtol * s_init[0]))
+    rms_hist, costs, norms, halvings = [rms_distance_error(d, a)], [], [], 0
+    converged, reason = False, f"no convergence in {max_iter} iterations"
+    polish = False
+    s2 = noise ** 2 if noise is not None else 1.0
+    w = np.ones(m)
+    for _ in range(max_iter):
+        t2 = nz.whitened_norms(W, y)
+        s2w = noise ** 2 if noise is not None else nz.robust_sigma2(t2, k, n_id)
+        w = nz.robust_weights(t2, s2w, robust)
+        sw = np.sqrt(w)[:, None, None]
+        B = (sw * (W @ A)).reshape(m * k, layout.n) * cs
+        rhs = (sw * (W @ y[..., None]))[..., 0].reshape(-1)
+        _, r = gauge_constraints(gauge, a, layout)
+        xp = Cp @ r
+        if prior is not None and not polish:
+            Rd = scipy.linalg.qr(np.column_stack([B @ N, rhs - B @ xp]), mode="r", check_finite=False)[0]
+            nn = N.shape[1]
+            Rn, qn = Rd[:nn, :nn], Rd[:nn, nn]
+            e0 = float(Rd[nn, nn]) if Rd.shape[0] > nn else 0.0
+            pr = -prior.sqrt_info @ xt - Lp @ xp
+            dof = max(k * float(np.sum(w)) - n_id, 1.0)
+            sig2 = s2w
+            for _fp in range(1 if noise is not None else 10):
+                sg = math.sqrt(sig2)
+                Rz, qz = qr_reduce(np.vstack([Rn / sg, LpN]), np.concatenate([qn / sg, pr]))
+                z = scipy.linalg.solve_triangular(Rz, qz, check_finite=False)
+                new2 = (float(np.sum((Rn @ z - qn) ** 2)) + e0 ** 2) / dof
+                if noise is not None or abs(new2 - sig2) <= 1e-3 * sig2:
+                    break
+                sig2 = max(new2, 1e-300)
+            s2 = sig2
+            xs = xp + N @ z
+            mnorm = float(np.linalg.norm(Rz @ z))
+        else:
+            s2 = s2w
+            Rr, qty = qr_reduce(B, rhs)
+            xs = constrained_tsvd(Rr, qty, None, r, rtol, basis).x
+            mnorm = float(np.linalg.norm(Rr @ xs)) / math.sqrt(max(s2, 1e-300))
+        x = xs * cs
+        c0 = cost(y, W, s2, w, xt)
+        costs.append(c0)
+        lam, accepted = 1.0, False
+        for _h in range(MAX_HALVINGS):
+            tc, ta = apply_correction(chains, a, lam * x, layout)
+            c1 = cost(ta[None] - leg_end_distances(tc, Qs, exps), W, s2, w, xt + lam * x)
+            if np.isfinite(c1) and c1 <= c0 * (1 + 1e-12) + 1e-300:
+                accepted = True
+                break
+            lam *= 0.5
+            halvings += 1
+        if not accepted:
+            converged, reason = True, "at a minimum: no damped step lowers the cost"
+            break
+        chains, a, xt = tc, ta, xt + lam * x
+        norms.append(float(np.linalg.norm(lam * xs)))
+        y, A, W, d = linearise(chains, a)
+        rms_hist.append(rms_distance_error(d, a))
+        s_act = math.sqrt(nz.weighted_sigma2(nz.whitened_norms(W, y), w, k, n_id))
+        polish = polish or s_act < POLISH_SIGMA
+        if s_act < SIGMA_FLOOR:
+            converged, reason = True, f"residual at round-off (sigma {s_act:.1e} < {SIGMA_FLOOR:g})"
+            break
+        if rms_hist[-1] < RMS_FLOOR:
+            converged, reason = True, f"RMS {rms_hist[-1]:.2e} m < {RMS_FLOOR:g} m (round-off)"
+            break
+        if lam * mnorm < MAP_STEP_TOL:
+            converged, reason = True, f"step {lam * mnorm:.1e} standard deviations < {MAP_STEP_TOL:g}"
+            break
+
+    # the final model: noise level, weights, identifiability and covariance
+    t2 = nz.whitened_norms(W, y)
+    if noise is None:
+        s2w = nz.robust_sigma2(t2, k, n_id)
+        w = nz.robust_weights(t2, s2w, robust)
+        s2 = nz.weighted_sigma2(t2, w, k, n_id) if robust not in (None, "none") else \
+            float(np.sum(t2)) / max(m * k - n_id, 1)
+    else:
+        s2 = noise ** 2
+        w = nz.robust_weights(t2, s2, robust)
+    Rf = qr_reduce((A * cs).reshape(m * k, layout.n), y.reshape(-1))[0]
+    final = identifiability(Rf, m, rtol)
+    final["scale_gain"] = _scale_gain(Rf, chains, a, layout, cs, final["singular_values"][0])
+    sw = np.sqrt(w / max(s2, 1e-300))[:, None, None]
+    Bd = (sw * (W @ A)).reshape(m * k, layout.n) * cs
+    Rb = qr_reduce(Bd @ N, np.zeros(m * k))[0]
+    U, sv, Vt = np.linalg.svd(Rb)
+    rank = int(np.sum(sv > rtol * sv[0])) if sv.size and sv[0] > 0 else 0
+    V = Vt[:rank].T
+    cov_data = (N @ ((V / sv[:rank] ** 2) @ V.T) @ N.T) * np.outer(cs, cs)
+    if prior is not None:
+        Rpost = qr_reduce(np.vstack([Rb, LpN]), np.zeros(Rb.shape[0] + LpN.shape[0]))[0]
+        Ri = scipy.linalg.solve_triangular(Rpost, np.eye(Rpost.shape[0]), check_finite=False)
+        cov = (N @ (Ri @ Ri.T) @ N.T) * np.outer(cs, cs)
+    else:
+        cov = cov_data
+    directions = N @ Vt[:rank].T
+    # the gauged singular values of the unweighted problem, as fit_chains reports them
+    s_g = np.linalg.svd(Rf @ N, compute_uv=False)
+    return FitResult(chains=list(chains), a=a, rms_history=rms_hist, step_norms=norms, converged=converged,
+                     reason=reason, initial=initial, final=final, gauged_singular_values=s_g,
+                     gauged_rank=int(np.sum(s_g > rtol * s_g[0])), resolution=np.sum(directions ** 2, axis=1),
+                     length_scale=L, halvings=halvings, d_initial=d_initial, d_final=d, estimator="map",
+                     sigma=math.sqrt(s2), sigma_given=noise is not None, pose_weights=w,
+                     pose_t=np.sqrt(t2 / max(s2, 1e-300)), covariance=cov, covariance_data=cov_data, correction=xt,
+                     gauged_rank_initial=rank_init, cost_history=costs)
+
+
+def _scale_gain(R, chains, a, layout, cs, s_max) -> float:
+    """``|A s| / (|s| s_max)`` for the scale direction s (scaled units), as in :func:`fit_chains`."""
+    sd = scale_direction(chains, a, layout) / cs
+    return float(np.linalg.norm(R @ sd) / (np.linalg.norm(sd) * s_max))
 
 
 # ---------------------------------------------------------------------------

@@ -131,13 +131,18 @@ def leg_end_points(chain: poe.Chain, Q, exps: Optional[np.ndarray] = None) -> np
     return T[:, :3, :3] @ chain.tip[:3, 3] + T[:, :3, 3]
 
 
-def leg_end_jacobian(chain: poe.Chain, Q, exps: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
+def leg_end_jacobian(chain: poe.Chain, Q, exps: Optional[np.ndarray] = None,
+                     joints: bool = False) -> tuple[np.ndarray, ...]:
     """Leg ends ``p`` (m, 3) and ``J_i`` (m, 3, 6n+3) with ``dp = J_i dt_i`` (eq. 19).
 
     ``J_i = [T_{p_B}  R_{B,1} T_{p_1}  ...  R_{B,n-1} T_{p_{n-1}}  R_{B,n}]``
     where ``p_j`` is the leg end in frame j (after joint j's motion) and
     ``T_p = [I -p^]`` (eq. 16).  ``R T_{p_j} = [R  -(p - o_j)^ R]`` with
     ``o_j`` frame j's origin in B, which avoids forming ``p_j``.
+
+    With ``joints`` also ``J_q`` (m, 3, n) = dp/dq (how a reading error moves the
+    leg end): ``dp/dq_j = R_j v_j + (R_j w_j) x (p - o_j)`` for the local twist
+    ``s_j = (v_j, w_j)``, which commutes with its own exponential.
     """
     T = poe.chain_frames_batch(chain, Q, exps)                 # (n+1, m, 4, 4)
     n = chain.n
@@ -150,7 +155,12 @@ def leg_end_jacobian(chain: poe.Chain, Q, exps: Optional[np.ndarray] = None) -> 
     blocks = np.concatenate([Rb, -_skew_batch(lever) @ Rb], axis=-1)   # (n, m, 3, 6)
     J[:, :, :6 * n] = blocks.transpose(1, 2, 0, 3).reshape(m, 3, 6 * n)
     J[:, :, 6 * n:] = R[n]
-    return p, J
+    if not joints:
+        return p, J
+    v = np.einsum("nmij,nj->nmi", R[1:], chain.twists[:, :3])
+    w = np.einsum("nmij,nj->nmi", R[1:], chain.twists[:, 3:])
+    Jq = v + np.cross(w, p[None] - o[1:])                # (n, m, 3)
+    return p, J, Jq.transpose(1, 2, 0)
 
 
 # ---------------------------------------------------------------------------
@@ -168,25 +178,32 @@ def leg_end_distances(chains: Sequence[poe.Chain], Qs: Sequence[np.ndarray], exp
     return np.stack([np.linalg.norm(P[k] - P[i], axis=1) for i, k in distance_pairs(len(chains))], axis=1)
 
 
-def distance_jacobian(chains, Qs, layout: Optional[ParameterLayout] = None, exps=None):
+def distance_jacobian(chains, Qs, layout: Optional[ParameterLayout] = None, exps=None, joints: bool = False):
     """Distances ``d`` (m, k) and their Jacobian (m, k, n_frame) in the leg parameters.
 
     ``d(a_ik) = u_ik^T (J_k dt_k - J_i dt_i)`` with ``u_ik = (p_k - p_i)/a_ik``
-    (eq. 21-23, the matrix J of eq. 25).
+    (eq. 21-23, the matrix J of eq. 25).  With ``joints`` also their Jacobian
+    (m, k, N) in the joint readings (all legs' joints, ``robot.joint_names`` order):
+    ``d(a_ik) = u_ik^T (J_q,k dq_k - J_q,i dq_i)``.
     """
     layout = layout or ParameterLayout(tuple(c.n for c in chains))
-    legs = [leg_end_jacobian(c, Q, e) for c, Q, e in zip(chains, Qs, _exps_or_none(exps, len(chains)))]
+    legs = [leg_end_jacobian(c, Q, e, joints) for c, Q, e in zip(chains, Qs, _exps_or_none(exps, len(chains)))]
     m = legs[0][0].shape[0]
     pairs = distance_pairs(len(chains))
     d = np.empty((m, len(pairs)))
     Jd = np.zeros((m, len(pairs), layout.n_frame))
+    qs = np.concatenate([[0], np.cumsum(layout.leg_sizes)])
+    Jq = np.zeros((m, len(pairs), qs[-1])) if joints else None
     for r, (i, k) in enumerate(pairs):
         diff = legs[k][0] - legs[i][0]
         d[:, r] = np.linalg.norm(diff, axis=1)
         u = diff / d[:, r, None]
         Jd[:, r, layout.leg_slice(k)] += np.einsum("mi,mij->mj", u, legs[k][1])
         Jd[:, r, layout.leg_slice(i)] -= np.einsum("mi,mij->mj", u, legs[i][1])
-    return d, Jd
+        if joints:
+            Jq[:, r, qs[k]:qs[k + 1]] += np.einsum("mi,mij->mj", u, legs[k][2])
+            Jq[:, r, qs[i]:qs[i + 1]] -= np.einsum("mi,mij->mj", u, legs[i][2])
+    return (d, Jd, Jq) if joints else (d, Jd)
 
 
 def identification_matrix(chains, Qs, a, layout: Optional[ParameterLayout] = None, exps=None):

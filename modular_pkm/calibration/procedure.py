@@ -7,13 +7,19 @@ import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 
 from ..errors import UserError, file_error
-from .fit import DEFAULT_MAX_ITER, FitResult, fit_chains, frame_corrections, place_anchors
-from .identification import choose_gauge, structural_rank
-from .model import pair_names
+from .fit import (DEFAULT_MAX_ITER, FitResult, fit_chains, fit_map, frame_corrections, place_anchors,
+                  single_threaded_blas)
+from .identification import RANK_RTOL, choose_gauge, structural_rank
+from .model import ParameterLayout, pair_names
+from .noise import ROBUST_LOSSES
+from .prior import tolerance_prior
+from .trust import trust_checks
+from .uncertainty import data_covariance, uncertainty_report
 from .readings import CalibrationWarning, check_measurements
 from .report import build_report, holdout_report, warn_implausible
 
@@ -80,7 +86,8 @@ class CalibrationResult:
 
 
 def calibrate(robot, measurements, known_distances=None, holdout: int = 0,
-              max_iter: int = DEFAULT_MAX_ITER, label: str = "measurements") -> CalibrationResult:
+              max_iter: int = DEFAULT_MAX_ITER, label: str = "measurements", noise: Optional[float] = None,
+              prior="catalogue", robust: str = "cauchy") -> CalibrationResult:
     """Calibrate ``robot`` (a loaded nominal Robot) from joint readings (m, N) in
     ``robot.joint_names`` order.
 
@@ -89,8 +96,19 @@ def calibrate(robot, measurements, known_distances=None, holdout: int = 0,
     or nothing does (scale observable through prismatic joints).
     ``holdout``: the last K poses are left out of the fit and their passive
     joints predicted through the forward displacement of the nominal and of
-    the calibrated robot.  Raises UserError for input that cannot be
-    calibrated; warns (CalibrationWarning) for doubtful input.
+    the calibrated robot.
+
+    Estimator (:mod:`.noise`, :mod:`.prior`, :func:`.fit.fit_map`): by default the
+    errors-in-variables MAP fit -- each pose whitened by the noise its readings
+    induce, the modules' assembly tolerances (``prior='catalogue'``, or a
+    tolerances dict) as a Gaussian prior, a robust loss (``robust`` 'cauchy',
+    'huber' or 'none') -- with the reading noise ``noise`` (rad, m) given or
+    estimated.  ``prior='none'``: the paper's plain least squares (eq. 28-30).
+    Either way the result is checked (:mod:`.trust`); a degenerate fit has
+    ``converged`` False and the reason in the report.
+
+    Raises UserError for input that cannot be calibrated; warns
+    (CalibrationWarning) for doubtful input.
     """
     from ..robot import anchor_distances
 
@@ -98,6 +116,10 @@ def calibrate(robot, measurements, known_distances=None, holdout: int = 0,
     k = len(robot.legs)
     if k != 3:
         raise UserError(f"{robot.urdf_path}: calibration needs three legs, the robot has {k}")
+    if noise is not None and not (math.isfinite(float(noise)) and float(noise) > 0):
+        raise UserError(f"--noise {noise}: must be a positive reading noise in rad (m for prismatic joints)")
+    if robust not in ROBUST_LOSSES:
+        raise UserError(f"--robust {robust}: choose from {', '.join(ROBUST_LOSSES)}")
     m_all = M.shape[0]
     holdout = int(holdout)
     if holdout < 0 or holdout >= m_all:
@@ -108,9 +130,14 @@ def calibrate(robot, measurements, known_distances=None, holdout: int = 0,
     chains0 = [leg.chain for leg in robot.legs]
     names = pair_names(k)
     a0 = anchor_distances(robot)
+    if isinstance(prior, str) and prior not in ("catalogue", "none"):
+        raise UserError(f"--prior {prior}: choose 'catalogue' (module tolerances) or 'none' (the paper's method)")
+    # the tolerances also bound the corrections of a plain fit (trust checks)
+    tol_prior = tolerance_prior(robot, prior if isinstance(prior, dict) else None)
 
-    gauge = choose_gauge(chains0, Qs, a0, _known_distance_dict(known_distances, names))
-    r_struct = structural_rank(chains0, a0, gauge, Qs)
+    with single_threaded_blas():
+        gauge = choose_gauge(chains0, Qs, a0, _known_distance_dict(known_distances, names))
+        r_struct = structural_rank(chains0, a0, gauge, Qs)
     n_distinct = np.unique(np.round(fit_rows, 12), axis=0).shape[0]
     if 3 * n_distinct <= r_struct:
         raise file_error(label, f"{n_distinct} distinct poses give {3 * n_distinct} distance equations for "
@@ -121,17 +148,87 @@ def calibrate(robot, measurements, known_distances=None, holdout: int = 0,
                       f"the fit has little redundancy: measure {r_struct} poses or more", CalibrationWarning,
                       stacklevel=2)
 
-    fit = fit_chains(chains0, a0, Qs, gauge, max_iter=max_iter)
+    plain = isinstance(prior, str) and prior == "none"
+    if plain:
+        fit = fit_chains(chains0, a0, Qs, gauge, max_iter=max_iter)
+        rank0 = gauged_rank(chains0, a0, Qs, gauge)
+    else:
+        fit = fit_map(chains0, a0, Qs, gauge, prior=tol_prior, noise=noise, robust=robust, max_iter=max_iter)
+        rank0 = fit.gauged_rank_initial
     if fit.gauged_rank < r_struct:
         warnings.warn(f"{label}: these poses identify only {fit.gauged_rank} of the {r_struct} parameter "
                       "combinations generic poses would; spread the poses over the workspace",
                       CalibrationWarning, stacklevel=2)
+    checks = trust_checks(fit, chains0, a0, Qs, prior=tol_prior, noise=noise, rank_initial=rank0,
+                          leg_names=[leg.name for leg in robot.legs])
+    if plain:
+        fit.sigma = next((c["sigma"] for c in checks if c["check"] == "noise" and "sigma" in c), noise or float("nan"))
+        fit.sigma_given = noise is not None
+        with single_threaded_blas():
+            fit.covariance = fit.covariance_data = data_covariance(fit.chains, fit.a, Qs, gauge, fit.sigma,
+                                                                   RANK_RTOL)
     corrections = frame_corrections(chains0, fit.chains)
     warn_implausible(fit, corrections, a0, label)
-    anchors = place_anchors(robot.anchor_points, fit.a)
+    try:
+        anchors = place_anchors(robot.anchor_points, fit.a)
+    except UserError as err:
+        checks.append({"check": "anchors", "ok": False, "text": str(err)})
+        anchors = np.asarray(robot.anchor_points, dtype=float)
+    failures = [c for c in checks if not c["ok"]]
     report = build_report(robot, fit, gauge, names, a0, chains0, corrections, anchors, m, r_struct, holdout)
+    report["estimator"] = describe_estimator(plain, tol_prior, noise, robust)
+    report["trust_checks"] = checks
+    report["uncertainty"] = uncertainty_report(fit, fit.chains, Qs, ParameterLayout(
+        tuple(c.n for c in chains0)).labels([leg.name for leg in robot.legs],
+                                            [leg.joint_names for leg in robot.legs]), names)
+    report["outliers"] = outlier_report(fit, checks)
+    if failures:
+        report["converged"] = False
+        why = "; ".join(c["text"] for c in failures)
+        report["reason"] = (f"not trustworthy: {why}" if fit.converged else f"{fit.reason}; {why}")
+        report["failed_checks"] = [c["check"] for c in failures]
     result = CalibrationResult(nominal=robot, chains=fit.chains, anchor_points=anchors, distances=fit.a,
                                report=report, fit=fit)
-    if holdout:
+    if holdout and not any(c["check"] == "anchors" for c in failures):
         report["heldout_passive_rms_rad"] = holdout_report(robot, result, fit_rows, held_rows)
     return result
+
+
+def gauged_rank(chains, a, Qs, gauge) -> int:
+    """Rank of the gauge-fixed identification matrix of these readings at a model."""
+    from .identification import column_scale, constrained_tsvd, gauge_constraints
+    from .model import identification_matrix
+
+    layout = ParameterLayout(tuple(c.n for c in chains))
+    y, A, _ = identification_matrix(chains, Qs, a, layout)
+    cs = column_scale(layout, float(np.mean(a)))
+    C, r = gauge_constraints(gauge, a, layout)
+    with single_threaded_blas():
+        return constrained_tsvd(A * cs, y, C * cs, r, RANK_RTOL).rank
+
+
+def describe_estimator(plain: bool, prior, noise, robust) -> dict:
+    if plain:
+        return {"kind": "plain", "text": "the paper's least squares on leg-end distance errors (eq. 28-30), "
+                                         "no noise model, no prior (--prior none)"}
+    return {"kind": "map", "noise": {"sigma": noise, "given": noise is not None},
+            "weighting": "each pose whitened by the covariance its reading noise induces (J_q J_q^T)",
+            "prior": {"kind": "catalogue tolerances", "sources": prior.sources},
+            "robust_loss": robust,
+            "text": ("errors-in-variables MAP: pose residuals whitened by J_q J_q^T, assembly-tolerance prior "
+                     f"from the catalogue, {robust} robust loss, noise "
+                     + (f"given {noise:g}" if noise is not None else "estimated"))}
+
+
+def outlier_report(fit, checks) -> dict:
+    """Poses whose whitened residual is beyond OUTLIER_SIGMAS (1-based pose numbers of the fit rows)."""
+    from .noise import OUTLIER_SIGMAS
+    t = fit.pose_t
+    if t is None:
+        t = np.zeros(0)
+    bad = np.nonzero(t > OUTLIER_SIGMAS)[0]
+    return {"threshold_sigmas": OUTLIER_SIGMAS, "flagged_poses": [int(i) + 1 for i in bad],
+            "flagged_sigmas": [float(t[i]) for i in bad],
+            "weights": None if fit.pose_weights is None else [float(v) for v in fit.pose_weights],
+            "note": "pose numbers count the fit rows from 1 (the CSV's data rows); a flagged pose's "
+                    "whitened residual is beyond the threshold; robust weights < 1 reduced its influence"}

@@ -1,0 +1,101 @@
+"""The prior on the corrections: manufacturing and assembly tolerances of the modules (MAP).
+
+A module is mounted with a small error at its joint frame j: ``T(0) exp(e)``
+with ``e = (e_v, e_w) ~ N(0, diag(tau_p^2 I, tau_a^2 I))`` (position and
+orientation tolerance of the module, from ``urdf_modules/catalogue.yaml``,
+section ``tolerances``).  The calibration's parameters correct frames on the
+left, in frame j-1 (eq. 30): ``exp(x) T(0) = T(0) exp(e)``, so
+``x = Ad_{T(0)} e`` and the prior's square-root information is
+
+    L_j = diag(1/tau) Ad_{T(0)^-1},        -2 log p(x) = |L x|^2 + const.
+
+The leg-end points get ``tau_tip`` per axis and the anchor distances
+``tau_distance``.  The MAP estimate minimises ``|W y|^2 / sigma^2 + |L x|^2``;
+directions that the distance errors cannot see stay at the prior's mean (no
+correction), as the paper's minimum-norm step leaves them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import poe
+from ..errors import UserError
+from .model import ParameterLayout
+
+#: which catalogue tolerance applies to a joint frame
+FRAME_MODULE = {("revolute", True): "rotary_actuator", ("prismatic", True): "linear_actuator",
+                ("revolute", False): "passive_joint", ("prismatic", False): "passive_joint"}
+
+
+@dataclass(frozen=True)
+class Prior:
+    """Gaussian prior on x (eq. 27 layout): ``sqrt_info`` L (n, n) and the marginal std (n,)."""
+
+    sqrt_info: np.ndarray
+    std: np.ndarray
+    sources: dict = field(default_factory=dict)
+
+    def whitened(self, x) -> np.ndarray:
+        """``L x``: each component in tolerance standard deviations."""
+        return self.sqrt_info @ np.asarray(x, dtype=float)
+
+
+def adjoint(T) -> np.ndarray:
+    """``Ad_T`` (6, 6) for twists ordered (v, w): ``[[R, p^ R], [0, R]]``."""
+    R, p = T[:3, :3], T[:3, 3]
+    A = np.zeros((6, 6))
+    A[:3, :3] = R
+    A[:3, 3:] = poe.skew(p) @ R
+    A[3:, 3:] = R
+    return A
+
+
+def catalogue_tolerances(catalogue: dict | None = None) -> dict:
+    """The ``tolerances`` section of the module catalogue, checked (positive numbers, a source)."""
+    if catalogue is None:
+        from ..modules import load_catalogue
+        catalogue = load_catalogue()
+    tol = catalogue.get("tolerances")
+    need = {"rotary_actuator": ("position", "angle"), "linear_actuator": ("position", "angle"),
+            "passive_joint": ("position", "angle"), "spherical_joint": ("position",), "platform": ("distance",)}
+    if not isinstance(tol, dict):
+        raise UserError("catalogue.yaml: no 'tolerances' section (needed for the calibration prior; "
+                        "use --prior none for the paper's plain least squares)")
+    for mod, keys in need.items():
+        entry = tol.get(mod)
+        if not isinstance(entry, dict):
+            raise UserError(f"catalogue.yaml: tolerances.{mod} is missing")
+        for key in keys:
+            v = entry.get(key)
+            if not isinstance(v, (int, float)) or not v > 0:
+                raise UserError(f"catalogue.yaml: tolerances.{mod}.{key} must be a positive number, got {v!r}")
+        if not entry.get("source"):
+            raise UserError(f"catalogue.yaml: tolerances.{mod} needs a 'source' (or 'estimated: ...')")
+    return tol
+
+
+def tolerance_prior(robot, tolerances: dict | None = None) -> Prior:
+    """The prior of the module docstring for ``robot``'s legs (nominal frames)."""
+    tol = catalogue_tolerances() if tolerances is None else tolerances
+    chains = [leg.chain for leg in robot.legs]
+    layout = ParameterLayout(tuple(c.n for c in chains))
+    L = np.zeros((layout.n, layout.n))
+    std = np.zeros(layout.n)
+    for i, (leg, c) in enumerate(zip(robot.legs, chains)):
+        o = layout.leg_offsets[i]
+        for j in range(c.n):
+            t = tol[FRAME_MODULE[(c.joint_types[j], bool(leg.active[j]))]]
+            tau = np.array([t["position"]] * 3 + [t["angle"]] * 3, dtype=float)
+            sl = slice(o + 6 * j, o + 6 * j + 6)
+            L[sl, sl] = adjoint(poe.inv_se3(c.frames[j])) / tau[:, None]
+            A = adjoint(c.frames[j])
+            std[sl] = np.sqrt(np.einsum("ij,j,ij->i", A, tau ** 2, A))
+        s = slice(o + 6 * c.n, o + 6 * c.n + 3)
+        L[s, s] = np.eye(3) / tol["spherical_joint"]["position"]
+        std[s] = tol["spherical_joint"]["position"]
+    ds = layout.distance_slice
+    L[ds, ds] = np.eye(layout.n_pairs) / tol["platform"]["distance"]
+    std[ds] = tol["platform"]["distance"]
+    return Prior(sqrt_info=L, std=std, sources={k: v.get("source") for k, v in tol.items() if isinstance(v, dict)})

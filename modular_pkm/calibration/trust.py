@@ -1,0 +1,131 @@
+"""Is a converged fit a calibration?  Checks that turn a degenerate fit into a failure.
+
+Least squares on leg-end distance errors can reach a tiny residual by making
+the leg ends insensitive to the joints (in the limit: leg ends that do not
+move, which fit any readings, random ones included).  Such a fit "converges"
+and is wrong.  Each check below compares the calibrated model with what a
+real calibration of this robot can be:
+
+* rank: the gauge-fixed identification matrix keeps the nominal model's rank
+  on these readings (a collapse loses directions);
+* mobility: each leg end moves with its joints about as much as in the
+  nominal model (median |dp/dq| over the poses, at least half);
+* noise: the residual, whitened by the noise the readings induce
+  (:mod:`.noise`), is what the stated noise predicts (chi-square, both tails
+  at p = 1e-6) or, with the noise estimated, a noise level an encoder can have;
+* tolerances: no correction exceeds :data:`TOLERANCE_SIGMAS` of the modules'
+  assembly tolerances (:mod:`.prior`);
+* outliers: at most :data:`MAX_OUTLIER_FRACTION` of the poses disagree.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.stats
+
+from . import noise as nz
+from .fit import frame_corrections
+from .model import ParameterLayout, distance_jacobian, leg_end_jacobian
+
+MOBILITY_RATIO = 0.5         # calibrated / nominal leg-end motion per joint motion
+CHI2_P = 1e-6                # two-sided chi-square test of the stated noise
+MAX_PLAUSIBLE_NOISE = 1e-2   # rad (or m): an estimated reading noise beyond this is no encoder
+TOLERANCE_SIGMAS = 10.0      # a correction beyond this many tolerance std is no assembly error
+MAX_OUTLIER_FRACTION = 0.25
+
+
+def correction_vector(chains0, chains, a0, a, layout: ParameterLayout) -> np.ndarray:
+    """The total correction x (eq. 27 layout) of the calibrated model: frame_corrections as a vector."""
+    x = np.zeros(layout.n)
+    pos = 0
+    for entry in frame_corrections(chains0, chains):
+        vals = entry["dv_m"] + entry["dw_rad"] if "dv_m" in entry else entry["dp_m"]
+        x[pos:pos + len(vals)] = vals
+        pos += len(vals)
+    x[layout.distance_slice] = np.asarray(a) - np.asarray(a0)
+    return x
+
+
+def leg_mobility(chains, Qs) -> np.ndarray:
+    """Per leg: the median over poses of ``|dp/dq|_F`` (m per rad): how much the leg end moves."""
+    return np.array([float(np.median(np.linalg.norm(leg_end_jacobian(c, Q, joints=True)[2], axis=(1, 2))))
+                     for c, Q in zip(chains, Qs)])
+
+
+def whitened_sigma(chains, a, Qs, n_params: int) -> tuple[float, np.ndarray]:
+    """(sigma, t^2 per pose) of a model's residual whitened by the reading noise (:mod:`.noise`)."""
+    d, _, Jq = distance_jacobian(chains, Qs, joints=True)
+    t2 = nz.whitened_norms(nz.whitening(Jq), np.asarray(a)[None] - d)
+    m, k = d.shape
+    return float(np.sqrt(np.sum(t2) / max(m * k - n_params, 1))), t2
+
+
+def _check(name, ok, text, **values) -> dict:
+    return {"check": name, "ok": bool(ok), "text": text, **{k: _plain(v) for k, v in values.items()}}
+
+
+def _plain(v):
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    return v
+
+
+def trust_checks(fit, chains0, a0, Qs, prior=None, noise=None, rank_initial=None, leg_names=None) -> list[dict]:
+    """The checks of the module docstring on a finished fit; each {'check', 'ok', 'text', ...}."""
+    layout = ParameterLayout(tuple(c.n for c in chains0))
+    m, k = Qs[0].shape[0], len(chains0)
+    leg_names = leg_names or [f"leg{i + 1}" for i in range(k)]
+    out = []
+    r0 = fit.gauged_rank_initial if rank_initial is None else rank_initial
+    out.append(_check("rank", fit.gauged_rank >= r0,
+                      f"gauge-fixed rank {fit.gauged_rank} at the calibrated model, {r0} at the nominal one"
+                      + ("" if fit.gauged_rank >= r0 else ": the fit collapsed onto a degenerate model"),
+                      rank=fit.gauged_rank, rank_nominal=r0))
+    ratio = leg_mobility(fit.chains, Qs) / np.maximum(leg_mobility(chains0, Qs), 1e-300)
+    still = [f"{n} ({r:.2g})" for n, r in zip(leg_names, ratio) if r < MOBILITY_RATIO]
+    out.append(_check("mobility", not still,
+                      "leg ends move with the joints as in the nominal model" if not still else
+                      "leg ends that stop moving with their joints (calibrated/nominal |dp/dq|): " + ", ".join(still),
+                      ratio=ratio, limit=MOBILITY_RATIO))
+    n_id = fit.gauged_rank
+    if fit.estimator == "map" and fit.pose_t is not None:
+        t = fit.pose_t
+        sigma = fit.sigma
+    else:
+        sigma, t2 = whitened_sigma(fit.chains, fit.a, Qs, n_id)
+        sigma = noise if noise is not None else sigma
+        t = np.sqrt(t2) / max(sigma, 1e-300)
+    good = t <= nz.OUTLIER_SIGMAS
+    if noise is not None:
+        chi2 = float(np.sum(t[good] ** 2))
+        dof = max(int(k * good.sum()) - n_id, 1)
+        lo, hi = scipy.stats.chi2.ppf(CHI2_P, dof), scipy.stats.chi2.isf(CHI2_P, dof)
+        if chi2 < lo:
+            text = (f"the residual is far below the stated noise {noise:g} (chi-square {chi2:.3g} < {lo:.3g} "
+                    f"for {dof} dof): the fit explains noise, the model is degenerate")
+        elif chi2 > hi:
+            text = (f"the residual is far above the stated noise {noise:g} (chi-square {chi2:.3g} > {hi:.3g} "
+                    f"for {dof} dof): the readings do not fit this robot (or --noise is too small)")
+        else:
+            text = f"residual consistent with the stated noise {noise:g} (chi-square {chi2:.3g}, {dof} dof)"
+        out.append(_check("noise", lo <= chi2 <= hi, text, chi2=chi2, dof=dof, chi2_low=lo, chi2_high=hi))
+    else:
+        ok = sigma <= MAX_PLAUSIBLE_NOISE
+        out.append(_check("noise", ok, f"estimated reading noise {sigma:.3g} rad"
+                          + ("" if ok else f" > {MAX_PLAUSIBLE_NOISE:g}: no encoder is this noisy; the readings "
+                             "do not belong to this robot (other design, wrong columns, units?)"),
+                          sigma=sigma, limit=MAX_PLAUSIBLE_NOISE))
+    if prior is not None:
+        x = correction_vector(chains0, fit.chains, a0, fit.a, layout)
+        worst = float(np.max(np.abs(prior.whitened(x))))
+        ok = worst <= TOLERANCE_SIGMAS
+        out.append(_check("tolerances", ok, f"largest correction {worst:.2g} tolerance std"
+                          + ("" if ok else f" > {TOLERANCE_SIGMAS:g}: not an assembly error"),
+                          worst_sigmas=worst, limit=TOLERANCE_SIGMAS))
+    frac = float(np.mean(~good))
+    out.append(_check("outliers", frac <= MAX_OUTLIER_FRACTION,
+                      f"{int((~good).sum())} of {m} poses beyond {nz.OUTLIER_SIGMAS:.2f} sigma"
+                      + ("" if frac <= MAX_OUTLIER_FRACTION else ": most of the readings disagree with the model"),
+                      fraction=frac, limit=MAX_OUTLIER_FRACTION))
+    return out

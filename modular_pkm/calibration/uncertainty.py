@@ -1,0 +1,107 @@
+"""How well the readings determine the calibrated model: covariance, standard deviations,
+correlations and the predicted accuracy of the leg ends and the anchor distances.
+
+The covariance of the corrections x is ``sigma^2 (B^T B)^+`` with B the whitened,
+robustly weighted, gauge-fixed identification matrix at the final model, the
+pseudo-inverse taken in the identifiable subspace (directions distance errors
+cannot see have no variance there: they are fixed by convention, not by data).
+The MAP fit also gives the posterior ``(B^T B / sigma^2 + L^T L)^-1``, in which
+those directions keep the prior's variance.  A leg end's predicted accuracy is
+``J_i Sigma_i J_i^T`` (eq. 19) at each pose; a distance's is ``a_r Sigma a_r^T``
+for its row ``a_r = [J -I]`` (eq. 27), which is gauge-free.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .model import ParameterLayout, identification_matrix, leg_end_jacobian
+
+CORRELATION_LIMIT = 0.9
+MAX_CORRELATION_PAIRS = 50
+
+
+def standard_deviations(cov: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.clip(np.diag(cov), 0.0, None))
+
+
+def strong_correlations(cov: np.ndarray, labels: list[str], limit: float = CORRELATION_LIMIT,
+                        max_pairs: int = MAX_CORRELATION_PAIRS) -> list[dict]:
+    """Pairs of parameters with |correlation| > limit (strongest first, at most max_pairs)."""
+    std = standard_deviations(cov)
+    live = std > 1e-12 * max(float(std.max()), 1e-300)
+    C = np.zeros_like(cov)
+    C[np.ix_(live, live)] = cov[np.ix_(live, live)] / np.outer(std[live], std[live])
+    iu = np.triu_indices(len(std), 1)
+    r = C[iu]
+    order = np.argsort(-np.abs(r))
+    out = []
+    for idx in order[:max_pairs]:
+        if abs(r[idx]) <= limit:
+            break
+        out.append({"a": labels[iu[0][idx]], "b": labels[iu[1][idx]], "correlation": float(r[idx])})
+    return out
+
+
+def leg_end_accuracy(chains, Qs, cov: np.ndarray) -> list[float]:
+    """Per leg: RMS over the poses of the leg end's predicted position std (m), sqrt(tr J S J^T)."""
+    layout = ParameterLayout(tuple(c.n for c in chains))
+    out = []
+    for i, (c, Q) in enumerate(zip(chains, Qs)):
+        sl = layout.leg_slice(i)
+        J = leg_end_jacobian(c, Q)[1]
+        var = np.einsum("mij,jk,mik->m", J, cov[sl, sl], J)
+        out.append(float(np.sqrt(np.mean(np.clip(var, 0.0, None)))))
+    return out
+
+
+def distance_accuracy(chains, a, Qs, cov: np.ndarray) -> list[float]:
+    """Per anchor pair: RMS over the poses of the predicted std of the leg-end distance error (m)."""
+    _, A, _ = identification_matrix(chains, Qs, a)
+    k = len(chains)
+    A = A.reshape(-1, k, A.shape[1])
+    var = np.einsum("mri,ij,mrj->mr", A, cov, A)
+    return np.sqrt(np.mean(np.clip(var, 0.0, None), axis=0)).tolist()
+
+
+def uncertainty_report(fit, chains, Qs, labels: list[dict], pair_names: list[str]) -> dict:
+    """The report's ``uncertainty`` section (SI units; std of every parameter in the layout order)."""
+    names = [f"{lb['leg']}/{lb['dyad']}/{lb['component']}" if lb["leg"] else lb["component"] for lb in labels]
+    cov = fit.covariance_data
+    out = {
+        "sigma": float(fit.sigma),
+        "sigma_source": "given (--noise)" if fit.sigma_given else "estimated from the whitened residual",
+        "unit": "rad (m for prismatic joints): noise of one joint reading",
+        "parameter_std_identifiable": standard_deviations(cov).tolist(),
+        "parameter_names": names,
+        "correlations_above_0.9": strong_correlations(cov, names),
+        "leg_end_position_std_m": leg_end_accuracy(chains, Qs, cov),
+        "distance_std_m": dict(zip(pair_names, distance_accuracy(chains, fit.a, Qs, cov))),
+        "note": ("parameter_std_identifiable: sigma^2 (B^T B)^+ in the identifiable subspace (gauge fixed; "
+                 "directions the distances cannot see have no variance there). parameter_std_posterior "
+                 "(MAP): with the tolerance prior. leg_end_position_std_m: RMS over the fit poses of the "
+                 "predicted leg-end position std (gauge-fixed); distance_std_m: of the leg-end distances."),
+    }
+    if fit.covariance is not fit.covariance_data:
+        out["parameter_std_posterior"] = standard_deviations(fit.covariance).tolist()
+    return out
+
+
+def data_covariance(chains, a, Qs, gauge, sigma: float, rtol: float) -> np.ndarray:
+    """``sigma^2 (B^T B)^+`` (SI units) at a model, B whitened by the reading noise (:mod:`.noise`)
+    and gauge-fixed, for a fit that did not compute it (the plain method)."""
+    from . import noise as nz
+    from .identification import column_scale, constraint_basis, gauge_constraints
+    from .model import distance_jacobian
+
+    layout = ParameterLayout(tuple(c.n for c in chains))
+    d, Jd, Jq = distance_jacobian(chains, Qs, layout, joints=True)
+    m, k = d.shape
+    A = np.concatenate([Jd, np.broadcast_to(-np.eye(k), (m, k, k))], axis=2)
+    cs = column_scale(layout, float(np.mean(a)))
+    C, _ = gauge_constraints(gauge, a, layout)
+    N = constraint_basis(C * cs)[1]
+    B = ((nz.whitening(Jq) @ A) / sigma).reshape(m * k, layout.n) * cs @ N
+    _, s, Vt = np.linalg.svd(B, full_matrices=False)
+    r = int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
+    V = N @ Vt[:r].T
+    return ((V / s[:r] ** 2) @ V.T) * np.outer(cs, cs)
