@@ -219,9 +219,17 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
 @click.option("--holdout", default=0, show_default=True, type=int,
               help="Leave the last K poses out of the fit and predict their passive joints.")
 @click.option("--max-iter", default=30, show_default=True, type=int, help="Maximum iterations.")
+@click.option("--noise", default=None, type=float, metavar="SIGMA",
+              help="Joint-reading noise (std, rad; m for prismatic joints). Default: estimated from the "
+                   "residual. Given, the residual is tested against it (chi-square).")
+@click.option("--prior", default="catalogue", show_default=True, type=click.Choice(["catalogue", "none"]),
+              help="catalogue: MAP fit with the modules' assembly tolerances (catalogue.yaml) as prior and "
+                   "noise-whitened poses; none: the paper's plain least squares (section 4.4).")
+@click.option("--robust", default="cauchy", show_default=True, type=click.Choice(["cauchy", "huber", "none"]),
+              help="Robust loss against gross reading errors (flagged poses are named in the report).")
 @user_errors
 def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path, plot_path, known,
-              holdout: int, max_iter: int):
+              holdout: int, max_iter: int, noise, prior: str, robust: str):
     """Calibrate URDF from joint readings (MEASUREMENTS: CSV, header = joint names, rad/m).
 
     Leg-end distance errors, seed paper section 4. Writes OUT (+ sidecar) with only
@@ -246,7 +254,8 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", CalibrationWarning)
         result = _calibrate(robot, readings, known_distances=known_distances, holdout=holdout,
-                            max_iter=max_iter, label=str(measurements))
+                            max_iter=max_iter, label=str(measurements), noise=noise, prior=prior,
+                            robust=robust)
     for w in caught:
         click.echo(f"modular-pkm: warning: {w.message}", err=True)
     rep = result.report
@@ -323,6 +332,17 @@ def calibration_summary(rep: dict) -> str:
     lines.append("leg-end distances: " + ", ".join(
         f"{k} {v:.9f} m ({v - rep['nominal_leg_end_distances_m'][k]:+.2e})"
         for k, v in rep["leg_end_distances_m"].items()))
+    u = rep.get("uncertainty")
+    if u:
+        lines.append(f"{rep['estimator']['kind']} fit; reading noise {u['sigma']:.3g} ({u['sigma_source']}); "
+                     "leg-end position std " + ", ".join(f"{v * 1e3:.3g}" for v in u["leg_end_position_std_m"])
+                     + " mm")
+    if rep.get("outliers", {}).get("flagged_poses"):
+        lines.append("suspect poses (residual beyond {:.1f} sigma): {}".format(
+            rep["outliers"]["threshold_sigmas"], ", ".join(map(str, rep["outliers"]["flagged_poses"]))))
+    for c in rep.get("trust_checks", []):
+        if not c["ok"]:
+            lines.append(f"FAILED check {c['check']}: {c['text']}")
     h = rep.get("heldout_passive_rms_rad")
     if h:
         lines.append(f"held-out {h['n_poses']} poses, passive RMS: nominal {h['before']:.3e} {h['unit']} "

@@ -221,7 +221,6 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     Cp, N = basis
     Lp = None if prior is None else prior.sqrt_info * cs
     LpN = None if prior is None else Lp @ N
-    n_id = min(N.shape[1], m * k - 1)
     eye = np.eye(k)
     xt = np.zeros(layout.n)
 
@@ -243,6 +242,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     initial["scale_gain"] = _scale_gain(R0, chains, a, layout, cs, initial["singular_values"][0])
     s_init = np.linalg.svd(R0 @ N, compute_uv=False)
     rank_init = int(np.sum(s_init > rtol * s_init[0]))
+    n_id = min(rank_init, m * k - 1)           # parameters the readings determine: the dof correction
     rms_hist, costs, norms, halvings = [rms_distance_error(d, a)], [], [], 0
     converged, reason = False, f"no convergence in {max_iter} iterations"
     polish = False

@@ -64,26 +64,31 @@ def distance_accuracy(chains, a, Qs, cov: np.ndarray) -> list[float]:
 
 
 def uncertainty_report(fit, chains, Qs, labels: list[dict], pair_names: list[str]) -> dict:
-    """The report's ``uncertainty`` section (SI units; std of every parameter in the layout order)."""
+    """The report's ``uncertainty`` section (SI units; std of every parameter in the layout order).
+
+    std, correlations and accuracies from the estimator's covariance (MAP: the posterior;
+    plain: the identifiable subspace), plus the identifiable-subspace std and leg-end accuracy.
+    """
     names = [f"{lb['leg']}/{lb['dyad']}/{lb['component']}" if lb["leg"] else lb["component"] for lb in labels]
-    cov = fit.covariance_data
-    out = {
+    cov, cov_d = fit.covariance, fit.covariance_data
+    return {
         "sigma": float(fit.sigma),
         "sigma_source": "given (--noise)" if fit.sigma_given else "estimated from the whitened residual",
         "unit": "rad (m for prismatic joints): noise of one joint reading",
-        "parameter_std_identifiable": standard_deviations(cov).tolist(),
+        "covariance": "posterior (MAP, tolerance prior)" if fit.estimator == "map" else "identifiable subspace",
         "parameter_names": names,
+        "parameter_std": standard_deviations(cov).tolist(),
+        "parameter_std_identifiable": standard_deviations(cov_d).tolist(),
         "correlations_above_0.9": strong_correlations(cov, names),
         "leg_end_position_std_m": leg_end_accuracy(chains, Qs, cov),
+        "leg_end_position_std_identifiable_m": leg_end_accuracy(chains, Qs, cov_d),
         "distance_std_m": dict(zip(pair_names, distance_accuracy(chains, fit.a, Qs, cov))),
-        "note": ("parameter_std_identifiable: sigma^2 (B^T B)^+ in the identifiable subspace (gauge fixed; "
-                 "directions the distances cannot see have no variance there). parameter_std_posterior "
-                 "(MAP): with the tolerance prior. leg_end_position_std_m: RMS over the fit poses of the "
-                 "predicted leg-end position std (gauge-fixed); distance_std_m: of the leg-end distances."),
+        "note": ("parameter_std: from the estimator's covariance (MAP: the posterior, in which directions the "
+                 "distances cannot see keep the prior's tolerance); *_identifiable: sigma^2 (B^T B)^+ in the "
+                 "identifiable subspace (gauge fixed, those directions have no variance). "
+                 "leg_end_position_std_m: RMS over the fit poses of the predicted leg-end position std; "
+                 "distance_std_m: of the leg-end distance errors (gauge-free)."),
     }
-    if fit.covariance is not fit.covariance_data:
-        out["parameter_std_posterior"] = standard_deviations(fit.covariance).tolist()
-    return out
 
 
 def data_covariance(chains, a, Qs, gauge, sigma: float, rtol: float) -> np.ndarray:

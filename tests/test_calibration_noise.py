@@ -1,0 +1,202 @@
+"""Calibration under encoder noise (issue 11): the errors-in-variables MAP fit, the trust checks,
+uncertainty and outliers.
+
+Independent routes: the joint Jacobian against central differences of the leg-end
+distances; the prior's adjoint against pin.exp6 products; the predicted standard
+deviations against the scatter of fits over noise realisations (Monte Carlo); the
+calibrated robots judged by the forward displacement (kinematics) on held-out,
+noise-free poses of the simulated truth.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from modular_pkm import calibration as cal
+from modular_pkm import poe
+from modular_pkm.calibration.noise import OUTLIER_SIGMAS
+from modular_pkm.robot import anchor_distances
+from modular_pkm.simulation import simulate
+from modular_pkm.validation import nearest_guesses, predict_passive
+
+
+@pytest.fixture(scope="module")
+def roll_robot(generated):
+    from modular_pkm.robot import load_robot
+    return load_robot(generated("rrrs_roll"))
+
+
+@pytest.fixture(scope="module")
+def paper_clean(paper_robot):
+    """90 noise-free readings of the Table I actual paper robot: 60 to fit, 30 held out."""
+    return simulate(paper_robot, 90, seed=1)[0]
+
+
+@pytest.fixture(scope="module")
+def roll_clean(roll_robot):
+    return simulate(roll_robot, 90, seed=1)[0]
+
+
+def noisy(M, sigma, seed=0):
+    return M + np.random.default_rng(seed).normal(0.0, sigma, M.shape)
+
+
+def heldout_error(robot, result, clean):
+    """Passive-joint RMS (rad) of the calibrated model on the 30 unseen noise-free poses."""
+    held = clean[60:]
+    return predict_passive(result.robot, held, nearest_guesses(robot, clean[:60], held))["rms"]
+
+
+def nominal_error(robot, clean):
+    held = clean[60:]
+    return predict_passive(robot, held, nearest_guesses(robot, clean[:60], held))["rms"]
+
+
+# ---------------------------------------------------------------- the noise model's pieces
+
+def test_joint_jacobian_matches_finite_differences(paper_robot, paper_clean):
+    chains = [leg.chain for leg in paper_robot.legs]
+    M = paper_clean[:5]
+    Qs = [M[:, sl] for sl in paper_robot.joint_slices]
+    d, _, Jq = cal.distance_jacobian(chains, Qs, joints=True)
+    h = 1e-6
+    for j in range(M.shape[1]):
+        dM = np.zeros_like(M)
+        dM[:, j] = h
+        plus = cal.leg_end_distances(chains, [(M + dM)[:, sl] for sl in paper_robot.joint_slices])
+        minus = cal.leg_end_distances(chains, [(M - dM)[:, sl] for sl in paper_robot.joint_slices])
+        assert np.allclose(Jq[:, :, j], (plus - minus) / (2 * h), atol=1e-8)
+
+
+def test_tolerance_prior_is_a_right_error_seen_on_the_left(paper_robot):
+    """exp(x) T = T exp(e) with L x = e / tau, per frame (pin.exp6 as the independent route)."""
+    prior = cal.tolerance_prior(paper_robot)
+    tol = cal.catalogue_tolerances()
+    assert all(v["source"] for v in tol.values())
+    chains = [leg.chain for leg in paper_robot.legs]
+    rng = np.random.default_rng(0)
+    T = chains[1].frames[2]
+    e = rng.normal(0, 1e-3, 6)
+    x = pin.log6(pin.SE3(T @ pin.exp6(e).homogeneous @ poe.inv_se3(T))).vector
+    layout = cal.ParameterLayout(tuple(c.n for c in chains))
+    full = np.zeros(layout.n)
+    sl = slice(layout.leg_offsets[1] + 12, layout.leg_offsets[1] + 18)
+    full[sl] = x
+    t = tol["passive_joint"]
+    assert np.allclose(prior.whitened(full)[sl], e / np.array([t["position"]] * 3 + [t["angle"]] * 3), rtol=1e-5)
+    assert np.count_nonzero(np.abs(prior.whitened(full)) > 1e-12) == 6
+
+
+# ---------------------------------------------------------------- never call a degenerate fit converged
+
+@pytest.mark.parametrize("prior", ["catalogue", "none"])
+def test_random_and_foreign_readings_fail(paper_robot, paper_clean, roll_clean, prior):
+    rng = np.random.default_rng(3)
+    uniform = rng.uniform(-np.pi, np.pi, paper_clean[:60].shape)
+    for M in (uniform, roll_clean[:60]):
+        res = cal.calibrate(paper_robot, M, prior=prior)
+        assert not res.converged
+        assert res.report["failed_checks"] and "not trustworthy" in res.report["reason"]
+        with pytest.raises(Exception, match="did not converge"):
+            res.write("/nonexistent/never.urdf")
+    # the plain method's degenerate fit is the collapse the issue describes: caught by rank and mobility
+    if prior == "none":
+        failed = set(res.report["failed_checks"])
+        assert {"rank", "mobility"} <= failed
+
+
+def test_noise_far_below_or_above_the_stated_noise_fails(paper_robot, paper_clean):
+    M = noisy(paper_clean[:60], 1e-4)
+    assert cal.calibrate(paper_robot, M, noise=1e-4).converged
+    low = cal.calibrate(paper_robot, paper_clean[:60], noise=1e-4)   # exact readings, 1e-4 stated
+    assert not low.converged and "far below the stated noise" in low.report["reason"]
+    high = cal.calibrate(paper_robot, M, noise=1e-5)
+    assert not high.converged and "far above the stated noise" in high.report["reason"]
+
+
+def test_cli_refuses_random_readings(paper_robot, tmp_path):
+    from click.testing import CliRunner
+
+    from modular_pkm.cli import main
+    from modular_pkm.measurements import write_measurements
+    M = np.random.default_rng(5).uniform(-np.pi, np.pi, (60, 9))
+    csv = write_measurements(tmp_path / "random.csv", paper_robot, M)
+    out, rep = tmp_path / "cal.urdf", tmp_path / "cal.json"
+    r = CliRunner().invoke(main, ["calibrate", str(paper_robot.urdf_path), str(csv), "-o", str(out),
+                                  "--report", str(rep)])
+    assert r.exit_code == 1, r.output
+    assert not out.exists() and rep.exists()
+    report = json.loads(rep.read_text())
+    assert report["converged"] is False and "noise" in report["failed_checks"]
+    assert "FAILED check noise" in r.output
+
+
+# ---------------------------------------------------------------- right under noise
+
+def test_noisy_rrrs_roll_does_not_collapse(roll_robot, roll_clean):
+    """sigma = 1e-3: the plain method collapses (rank 21 of 41); the default fit predicts unseen
+    poses to about the noise and at least 3x better than the nominal model."""
+    M = noisy(roll_clean[:60], 1e-3)
+    plain = cal.calibrate(roll_robot, M, prior="none")
+    assert not plain.converged and "rank" in plain.report["failed_checks"]
+    res = cal.calibrate(roll_robot, M)
+    assert res.converged, res.report["reason"]
+    err, nom = heldout_error(roll_robot, res, roll_clean), nominal_error(roll_robot, roll_clean)
+    assert err < 2e-3 and 3 * err < nom
+    assert res.report["uncertainty"]["sigma"] == pytest.approx(1e-3, rel=0.25)
+
+
+def test_heldout_error_grows_linearly_with_noise(paper_robot, paper_clean):
+    errs = []
+    for sigma in (1e-4, 1e-3):
+        res = cal.calibrate(paper_robot, noisy(paper_clean[:60], sigma))
+        assert res.converged, res.report["reason"]
+        errs.append(heldout_error(paper_robot, res, paper_clean))
+    assert errs[1] / errs[0] <= 15
+    assert 3 * errs[1] < nominal_error(paper_robot, paper_clean)
+
+
+def test_noise_free_stays_exact(paper_robot, paper_clean):
+    res = cal.calibrate(paper_robot, paper_clean[:60])
+    assert res.converged and heldout_error(paper_robot, res, paper_clean) < 1e-10
+
+
+# ---------------------------------------------------------------- uncertainty
+
+def test_predicted_std_matches_monte_carlo(paper_robot, paper_clean):
+    """The reported std of the leg-end distance errors (gauge-free: a - d at the fit poses)
+    against their scatter over 12 noise draws of the same poses."""
+    sigma = 3e-4
+    M = paper_clean[:60]
+    Qs = [M[:, sl] for sl in paper_robot.joint_slices]
+    fits = [cal.calibrate(paper_robot, noisy(M, sigma, seed=s)) for s in range(12)]
+    assert all(f.converged for f in fits)
+    e = np.array([f.distances[None] - cal.leg_end_distances(f.chains, Qs) for f in fits])   # (12, m, 3)
+    scatter = np.sqrt(np.mean(e.std(axis=0, ddof=1) ** 2, axis=0))
+    u = fits[0].report["uncertainty"]
+    predicted = np.array(list(u["distance_std_m"].values()))
+    assert np.all(scatter > 0.6 * predicted) and np.all(scatter < 1.5 * predicted), (scatter, predicted)
+    assert np.mean([f.fit.sigma for f in fits]) == pytest.approx(sigma, rel=0.15)
+    assert len(u["leg_end_position_std_m"]) == 3 and all(0 < v < 1e-2 for v in u["leg_end_position_std_m"])
+    assert all(abs(c["correlation"]) > 0.9 for c in u["correlations_above_0.9"])
+
+
+# ---------------------------------------------------------------- outliers
+
+def test_gross_errors_are_flagged_and_do_not_spoil_the_fit(paper_robot, paper_clean):
+    clean_fit = cal.calibrate(paper_robot, noisy(paper_clean[:60], 1e-4))
+    M = noisy(paper_clean[:60], 1e-4)
+    bad = [4, 17, 41]                                   # 5 % of 60 poses
+    M[bad, [0, 5, 7]] += 1e-2
+    res = cal.calibrate(paper_robot, M)
+    assert res.converged
+    assert set(np.array(bad) + 1) <= set(res.report["outliers"]["flagged_poses"])
+    assert res.report["outliers"]["threshold_sigmas"] == pytest.approx(OUTLIER_SIGMAS)
+    e_clean, e_bad = heldout_error(paper_robot, clean_fit, paper_clean), heldout_error(paper_robot, res, paper_clean)
+    assert e_bad < 1.5 * e_clean
+    # without the robust loss the same readings do worse
+    plain = cal.calibrate(paper_robot, M, robust="none")
+    assert heldout_error(paper_robot, plain, paper_clean) > e_bad
