@@ -291,6 +291,50 @@ def validate(urdf: Path, measurements: Path):
         sys.exit(1)
 
 
+@main.command("plan-poses")
+@click.argument("urdf", type=click.Path(path_type=Path))
+@click.option("-n", "n_poses", default=50, show_default=True, type=int, help="Number of poses to plan.")
+@click.option("-o", "--out", "out_csv", required=True, type=click.Path(path_type=Path),
+              help="Measurement CSV to write: active joints to command, passive joints the model expects.")
+@click.option("--candidates", default=5000, show_default=True, type=int,
+              help="Reachable candidate poses to choose from (random platform poses around home).")
+@click.option("--criterion", default="D", show_default=True, type=click.Choice(["D", "O1", "cond"]),
+              help="D: log det of the information; O1: observability index (same poses as D); "
+                   "cond: condition number of the identification matrix.")
+@click.option("--noise", default=1e-4, show_default=True, type=float,
+              help="Reading noise (rad) for the predicted parameter standard deviations.")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the candidate poses.")
+@user_errors
+def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criterion: str, noise: float, seed: int):
+    """Choose N calibration poses of URDF by optimal design (greedy exchange on the noise-whitened,
+    gauge-fixed identification matrix). Candidates are reachable (every leg's IK within its
+    limits, away from singularities); collisions are not checked."""
+    import numpy as np
+
+    from .calibration.model import ParameterLayout
+    from .calibration.planning import plan_poses as _plan
+    from .measurements import write_measurements
+    from .robot import load_robot
+    from .sidecar import sidecar_path
+
+    if not (noise > 0):
+        raise UserError(f"--noise {noise}: must be a positive reading noise in rad")
+    _check_outputs(inputs=[urdf, sidecar_path(urdf)], outputs=[out_csv])
+    robot = load_robot(urdf)
+    plan = _plan(robot, n=n_poses, candidates=candidates, criterion=criterion, sigma=noise, seed=seed)
+    write_measurements(out_csv, robot, plan.joints)
+    layout = ParameterLayout(tuple(leg.n for leg in robot.legs))
+    rot = layout.rotation_mask()
+    std = plan.predicted_std
+    live = std > 0
+    click.echo(f"wrote {out_csv}: {n_poses} poses chosen from {candidates} reachable candidates "
+               f"(criterion {criterion} = {plan.value:.4g}, {plan.exchanges} exchanges, rank {plan.rank})")
+    click.echo(f"predicted parameter std at noise {noise:g}: translations median "
+               f"{np.median(std[live & ~rot]) * 1e3:.3g} mm, max {np.max(std[live & ~rot]) * 1e3:.3g} mm; "
+               f"rotations median {np.median(std[live & rot]):.3g} rad, max {np.max(std[live & rot]):.3g} rad "
+               f"(identifiable subspace; {int(np.sum(~live))} parameters not seen by distances)")
+
+
 def _parse_known(items) -> dict:
     """('a12=0.710', ...) -> {'a12': 0.71}."""
     out = {}

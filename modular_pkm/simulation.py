@@ -198,3 +198,17 @@ def simulate(robot, n_poses: int, seed: int = 0, noise: float = 0.0, errors: str
     info.update(passive_rms=float(np.sqrt(np.mean(d ** 2))) if d.size else 0.0,
                 resampled=resampled, truth=truth, errors=errors, noise=noise, seed=seed)
     return readings, info
+
+
+def simulate_at(robot, joints, noise: float = 0.0, errors: str = "table1", seed: int = 0):
+    """Readings of the "actual" robot (:func:`actual_robot_chains`) at given poses: its forward
+    displacement at the active joints of ``joints`` (n, N), started from them, plus Gaussian
+    noise.  For planned poses (``modular-pkm plan-poses``).  Returns (readings, ok)."""
+    chains, anchors = actual_robot_chains(robot, errors, seed)
+    joints = np.asarray(joints, dtype=float)
+    act = robot.active_mask
+    with tempfile.TemporaryDirectory(prefix="modular-pkm-sim-") as tmp:
+        actual = load_robot(write_robot(robot, chains, anchors, Path(tmp) / "actual.urdf"))
+        X, _, ok = kin.forward_displacement_batch(actual, joints[:, act], joints)
+    rng = np.random.default_rng(seed)
+    return X + (rng.normal(0.0, noise, X.shape) if noise > 0 else 0.0), np.asarray(ok, dtype=bool)

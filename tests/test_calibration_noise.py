@@ -200,3 +200,47 @@ def test_gross_errors_are_flagged_and_do_not_spoil_the_fit(paper_robot, paper_cl
     # without the robust loss the same readings do worse
     plain = cal.calibrate(paper_robot, M, robust="none")
     assert heldout_error(paper_robot, plain, paper_clean) > e_bad
+
+
+# ---------------------------------------------------------------- pose planning
+
+def test_planned_poses_beat_random_ones(paper_robot, paper_clean):
+    """sigma = 1e-4, 50 poses: the I-optimal plan from 1,000 reachable candidates against 50 random
+    candidates, both measured on the Table I truth, judged on the 30 unseen poses (4 noise seeds).
+    (From 5,000 candidates the plan is >= 30 % better: benchmarks/plan_poses.py; too slow for a test.)"""
+    from modular_pkm.calibration.planning import plan_poses
+    from modular_pkm.kinematics import home_pose, sample_poses
+    from modular_pkm.simulation import simulate_at
+
+    plan = plan_poses(paper_robot, n=50, candidates=1000, criterion="I", sigma=1e-4, seed=4)
+    assert plan.joints.shape == (50, 9) and len(set(plan.chosen.tolist())) == 50
+    assert plan.rank == 41 and np.all(plan.predicted_std >= 0)
+    _, cand = sample_poses(paper_robot, 1000, seed=4, home=home_pose(paper_robot))
+    assert np.allclose(cand[plan.chosen], plan.joints)    # the plan is made of reachable candidates
+    errs = {"planned": [], "random": []}
+    for s in range(4):
+        idx = np.random.default_rng(s).choice(1000, 50, replace=False)
+        for kind, J in (("planned", plan.joints), ("random", cand[idx])):
+            M, ok = simulate_at(paper_robot, J, noise=1e-4, seed=s)
+            assert ok.all()
+            res = cal.calibrate(paper_robot, M)
+            held = paper_clean[60:]
+            errs[kind].append(predict_passive(res.robot, held, nearest_guesses(paper_robot, paper_clean[:60],
+                                                                                 held))["rms"])
+    assert np.mean(errs["planned"]) < 0.85 * np.mean(errs["random"]), errs
+
+
+def test_cli_plan_poses(paper_robot, tmp_path):
+    from click.testing import CliRunner
+
+    from modular_pkm.cli import main
+    from modular_pkm.measurements import read_measurements
+    out = tmp_path / "poses.csv"
+    r = CliRunner().invoke(main, ["plan-poses", str(paper_robot.urdf_path), "-n", "20", "-o", str(out),
+                                  "--candidates", "300", "--criterion", "cond"])
+    assert r.exit_code == 0, r.output
+    M = read_measurements(out, paper_robot)
+    assert M.shape == (20, 9) and "predicted parameter std" in r.output
+    r = CliRunner().invoke(main, ["plan-poses", str(paper_robot.urdf_path), "-n", "5", "-o", str(out),
+                                  "--candidates", "300"])
+    assert r.exit_code == 2 and "cannot identify" in r.output

@@ -1,0 +1,180 @@
+"""Choosing calibration poses: optimal experimental design on the identification matrix.
+
+Each candidate pose i contributes the information ``G_i^T G_i`` with
+``G_i = W_i [J -I]_i N V`` (r columns): its three distance rows (eq. 27),
+whitened by the covariance the reading noise induces (:mod:`.noise`), in the
+gauge's null space N and restricted to the identifiable subspace V of all
+candidates together (rotation columns scaled by the length scale, as the fit).
+For m chosen poses ``M = sum_i G_i^T G_i`` and the parameters' covariance is
+``sigma^2 V M^-1 V^T``.
+
+Criteria (larger is better): D, ``log det M`` (the volume of the confidence
+ellipsoid); O1, ``log (det M)^(1/2r) / sqrt(m)`` (Borm & Menq's observability
+index, monotone in det M at fixed m, so it selects the same poses as D); cond,
+``-log(s_1 / s_r)`` (the condition number of the identification matrix).
+
+The search is DETMAX-like (Mitchell 1974): a greedy forward selection by the D
+gain ``log det(I + G_i M^-1 G_i^T)`` (Sherman-Morrison-Woodbury, all
+candidates at once), then exchanges -- add the best candidate, drop the
+chosen pose whose removal costs least -- while the criterion improves.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .fit import single_threaded_blas
+from .identification import RANK_RTOL, choose_gauge, column_scale, constraint_basis, gauge_constraints, qr_reduce
+from .model import ParameterLayout, distance_jacobian
+from .noise import whitening
+
+CRITERIA = ("I", "D", "O1", "cond")
+MAX_EXCHANGES = 200
+
+
+@dataclass
+class PosePlan:
+    """Chosen poses (indices into the candidates, their joints) and what they predict."""
+
+    joints: np.ndarray           # (n, N) nominal joints: active to command, passive the model expects
+    chosen: np.ndarray           # indices into the candidates
+    criterion: str
+    value: float
+    rank: int
+    predicted_std: np.ndarray    # (n_params,) SI units, per unit ... at the given sigma
+    exchanges: int
+
+
+def information_rows(robot, joints):
+    """(G (m, k, r), V (n, r), column scale (n,), Q (r, r)): whitened, gauge-fixed identification
+    rows of each candidate pose at the nominal model, in the identifiable subspace V of all of
+    them, and Q = mean of P_i^T P_i over the candidates for the passive-joint prediction rows
+    ``P_i = (dd/dq_passive)^-1 [J -I]_i`` (the I criterion's weight)."""
+    from ..robot import anchor_distances
+
+    chains = [leg.chain for leg in robot.legs]
+    a = anchor_distances(robot)
+    layout = ParameterLayout(tuple(c.n for c in chains))
+    Qs = [joints[:, sl] for sl in robot.joint_slices]
+    d, Jd, Jq = distance_jacobian(chains, Qs, layout, joints=True)
+    m, k = d.shape
+    A = np.concatenate([Jd, np.broadcast_to(-np.eye(k), (m, k, k))], axis=2)
+    cs = column_scale(layout, float(np.mean(a)))
+    gauge = choose_gauge(chains, Qs, a, {})
+    C, _ = gauge_constraints(gauge, a, layout)
+    N = constraint_basis(C * cs)[1]
+    G = (whitening(Jq) @ A) * cs @ N
+    # passive joints predicted from the active ones: d(q_passive) = (dd/dq_passive)^-1 [J -I] dx
+    P = np.linalg.solve(Jq[:, :, ~robot.active_mask], A) * cs @ N
+    # identifiable subspace of all candidates: SVD of the QR-reduced stack (the Gram matrix's
+    # eigenvalues could not resolve the 1e-9 relative rank tolerance)
+    R = qr_reduce(G.reshape(m * k, -1), np.zeros(m * k))[0]
+    _, s, Vt = np.linalg.svd(R)
+    V = Vt[s > RANK_RTOL * s[0]].T
+    return G @ V, N @ V, cs, np.einsum("mki,mkj->ij", P @ V, P @ V) / m
+
+
+def criterion_value(M: np.ndarray, criterion: str, m: int, Q=None) -> float:
+    """The criterion of the module docstring for the information matrix M of m poses."""
+    if criterion == "I":
+        try:
+            return float(-np.trace(np.linalg.solve(M, Q)))
+        except np.linalg.LinAlgError:
+            return -math.inf
+    ev = np.linalg.eigvalsh(M)
+    if ev[0] <= 0:
+        return -math.inf
+    if criterion == "D":
+        return float(np.sum(np.log(ev)))
+    if criterion == "O1":
+        return float(0.5 * np.mean(np.log(ev)) - 0.5 * math.log(m))
+    if criterion == "cond":
+        return float(-0.5 * (math.log(ev[-1]) - math.log(ev[0])))
+    raise ValueError(f"unknown criterion {criterion!r} (choose from {', '.join(CRITERIA)})")
+
+
+def greedy_exchange(G: np.ndarray, n: int, criterion: str = "D", max_exchanges: int = MAX_EXCHANGES,
+                    ridge: float = 1e-9, Q=None):
+    """(indices (n,), criterion value, exchanges made) of n rows of G chosen as the module docstring."""
+    m, k, r = G.shape
+    info = np.einsum("mki,mkj->mij", G, G)
+    reg = ridge * np.trace(info.sum(0)) / (m * r) * np.eye(r)
+    M = reg.copy()
+    chosen: list[int] = []
+    free = np.ones(m, dtype=bool)
+    eye = np.eye(k)
+    for _ in range(n):
+        GM = G @ np.linalg.inv(M)
+        gain = np.linalg.slogdet(eye + np.einsum("mkr,mjr->mkj", GM, G))[1]
+        gain[~free] = -np.inf
+        i = int(np.argmax(gain))
+        chosen.append(i)
+        free[i] = False
+        M = M + info[i]
+    M = M - reg
+    best = criterion_value(M, criterion, n, Q)
+    done = 0
+    for _ in range(max_exchanges):
+        Minv = np.linalg.inv(M)
+        GM = G @ Minv
+        quad = np.einsum("mkr,mjr->mkj", GM, G)
+        if criterion == "I":
+            # decrease of tr(M^-1 Q) on adding i / increase on dropping j (Woodbury)
+            B = np.einsum("mkr,rs,mjs->mkj", GM, Q, GM)
+            gain = np.trace(np.linalg.solve(eye + quad, B), axis1=1, axis2=2)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                cost = np.trace(np.linalg.solve(eye - quad[chosen], B[chosen]), axis1=1, axis2=2)
+            loss = np.where(np.isfinite(cost) & (cost > 0), -cost, -np.inf)
+        else:
+            gain = np.linalg.slogdet(eye + quad)[1]
+            loss = np.nan_to_num(np.linalg.slogdet(eye - quad[chosen])[1], nan=-np.inf)
+        gain[~free] = -np.inf
+        if criterion == "cond":
+            adds, drops = np.argsort(gain)[-10:], np.argsort(loss)[::-1][:6]
+        else:
+            adds, drops = [int(np.argmax(gain))], [int(np.argmax(loss))]
+        val, i, j = max((criterion_value(M + info[i] - info[chosen[j]], criterion, n, Q), int(i), int(j))
+                        for i in adds for j in drops)
+        if not val > best + 1e-9 * abs(best):
+            break
+        free[chosen[j]], free[i] = True, False
+        M = M + info[i] - info[chosen[j]]
+        chosen[j] = i
+        best = val
+        done += 1
+    return np.array(chosen), best, done
+
+
+def predicted_std(G, V, cs, chosen, sigma: float) -> np.ndarray:
+    """Each parameter's std (n,) for reading noise sigma with the chosen poses:
+    ``sqrt(diag(sigma^2 V M^-1 V^T))`` in SI units (identifiable subspace, gauge fixed)."""
+    M = np.einsum("mki,mkj->ij", G[chosen], G[chosen])
+    cov = sigma ** 2 * (V @ np.linalg.inv(M) @ V.T)
+    return np.sqrt(np.clip(np.diag(cov), 0.0, None)) * cs
+
+
+def plan_poses(robot, n: int = 50, candidates: int = 5000, criterion: str = "I", sigma: float = 1e-4,
+               seed: int = 0, translation: float = 0.03, rotation_deg: float = 5.0) -> PosePlan:
+    """n calibration poses chosen among ``candidates`` reachable ones (kinematics.sample_poses:
+    random platform poses around home, every leg's IK within limits, away from singularities)."""
+    from ..errors import UserError
+    from ..kinematics import home_pose, sample_poses
+
+    if criterion not in CRITERIA:
+        raise UserError(f"--criterion {criterion}: choose from {', '.join(CRITERIA)}")
+    if n < 1 or candidates < n:
+        raise UserError(f"-n {n} / --candidates {candidates}: need 1 <= n <= candidates")
+    _, J = sample_poses(robot, candidates, seed=seed, home=home_pose(robot), translation=translation,
+                        rotation_deg=rotation_deg)
+    with single_threaded_blas():
+        G, V, cs, Q = information_rows(robot, J)
+        r = V.shape[1]
+        if 3 * n <= r:
+            raise UserError(f"-n {n}: {3 * n} distance equations cannot identify {r} parameter combinations; "
+                            f"plan at least {r // 3 + 1} poses")
+        chosen, value, done = greedy_exchange(G, n, criterion, Q=Q)
+        std = predicted_std(G, V, cs, chosen, sigma)
+    return PosePlan(joints=J[chosen], chosen=chosen, criterion=criterion, value=value, rank=r,
+                    predicted_std=std, exchanges=done)
