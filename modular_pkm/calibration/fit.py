@@ -78,6 +78,7 @@ class FitResult:
     correction: np.ndarray = None  # the total correction x (first order sum of the steps)
     gauged_rank_initial: int = -1  # rank of the gauge-fixed problem at the nominal model
     cost_history: list = None
+    mobility: tuple = None         # (nominal, final) per leg: median |dd/dq_leg| (trust check)
 
     @property
     def iterations(self) -> int:
@@ -221,14 +222,20 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     Cp, N = basis
     Lp = None if prior is None else prior.sqrt_info * cs
     LpN = None if prior is None else Lp @ N
+    Hp = None if prior is None else LpN.T @ LpN
     eye = np.eye(k)
     xt = np.zeros(layout.n)
+
+    qcols = np.concatenate([[0], np.cumsum(layout.leg_sizes)])
+    mobility = []       # per leg: median |dd/dq_leg|_F, how much the distances move with its joints
 
     def linearise(chains, a):
         d, Jd, Jq = distance_jacobian(chains, Qs, layout, exps, joints=True)
         A = np.empty((m, k, layout.n))
         A[:, :, :layout.n_frame] = Jd
         A[:, :, layout.n_frame:] = -eye
+        mobility[:] = [float(np.median(np.linalg.norm(Jq[:, :, qcols[i]:qcols[i + 1]], axis=(1, 2))))
+                       for i in range(k)]
         return a[None] - d, A, nz.whitening(Jq), d
 
     def cost(y, W, s2, w, x):
@@ -236,7 +243,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
         return c + (float(np.sum((prior.sqrt_info @ x) ** 2)) if prior is not None else 0.0)
 
     y, A, W, d = linearise(chains, a)
-    d_initial = d
+    d_initial, mobility_initial = d, list(mobility)
     R0 = qr_reduce((A * cs).reshape(m * k, layout.n), y.reshape(-1))[0]
     initial = identifiability(R0, m, rtol)
     initial["scale_gain"] = _scale_gain(R0, chains, a, layout, cs, initial["singular_values"][0])
@@ -264,18 +271,19 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
             e0 = float(Rd[nn, nn]) if Rd.shape[0] > nn else 0.0
             pr = -prior.sqrt_info @ xt - Lp @ xp
             dof = max(k * float(np.sum(w)) - n_id, 1.0)
+            Hd, gd = Rn.T @ Rn, Rn.T @ qn            # normal equations: the prior bounds their condition
+            gp = LpN.T @ pr
             sig2 = s2w
             for _fp in range(1 if noise is not None else 10):
-                sg = math.sqrt(sig2)
-                Rz, qz = qr_reduce(np.vstack([Rn / sg, LpN]), np.concatenate([qn / sg, pr]))
-                z = scipy.linalg.solve_triangular(Rz, qz, check_finite=False)
+                H = Hd / sig2 + Hp
+                z = _map_step(H, gd / sig2 + gp, Rn, qn, LpN, pr, sig2)
                 new2 = (float(np.sum((Rn @ z - qn) ** 2)) + e0 ** 2) / dof
                 if noise is not None or abs(new2 - sig2) <= 1e-3 * sig2:
                     break
                 sig2 = max(new2, 1e-300)
             s2 = sig2
             xs = xp + N @ z
-            mnorm = float(np.linalg.norm(Rz @ z))
+            mnorm = float(np.sqrt(max(z @ H @ z, 0.0)))
         else:
             s2 = s2w
             Rr, qty = qr_reduce(B, rhs)
@@ -347,7 +355,19 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
                      length_scale=L, halvings=halvings, d_initial=d_initial, d_final=d, estimator="map",
                      sigma=math.sqrt(s2), sigma_given=noise is not None, pose_weights=w,
                      pose_t=np.sqrt(t2 / max(s2, 1e-300)), covariance=cov, covariance_data=cov_data, correction=xt,
-                     gauged_rank_initial=rank_init, cost_history=costs)
+                     gauged_rank_initial=rank_init, cost_history=costs,
+                     mobility=(np.array(mobility_initial), np.array(mobility)))
+
+
+def _map_step(H, g, Rn, qn, LpN, pr, sig2) -> np.ndarray:
+    """``argmin |Rn z - qn|^2 / sig2 + |LpN z - pr|^2``: Cholesky of the normal equations ``H z = g``
+    (fast; the prior keeps them well conditioned while sigma is not at round-off), else QR."""
+    try:
+        return scipy.linalg.cho_solve(scipy.linalg.cho_factor(H, check_finite=False), g, check_finite=False)
+    except np.linalg.LinAlgError:
+        sg = math.sqrt(sig2)
+        Rz, qz = qr_reduce(np.vstack([Rn / sg, LpN]), np.concatenate([qn / sg, pr]))
+        return scipy.linalg.solve_triangular(Rz, qz, check_finite=False)
 
 
 def _scale_gain(R, chains, a, layout, cs, s_max) -> float:

@@ -8,8 +8,8 @@ real calibration of this robot can be:
 
 * rank: the gauge-fixed identification matrix keeps the nominal model's rank
   on these readings (a collapse loses directions);
-* mobility: each leg end moves with its joints about as much as in the
-  nominal model (median |dp/dq| over the poses, at least half);
+* mobility: the leg-end distances move with each leg's joints about as much
+  as in the nominal model (median |dd/dq_leg| over the poses, at least half);
 * noise: the residual, whitened by the noise the readings induce
   (:mod:`.noise`), is what the stated noise predicts (chi-square, both tails
   at p = 1e-6) or, with the noise estimated, a noise level an encoder can have;
@@ -24,7 +24,7 @@ import scipy.stats
 
 from . import noise as nz
 from .fit import frame_corrections
-from .model import ParameterLayout, distance_jacobian, leg_end_jacobian
+from .model import ParameterLayout, distance_jacobian
 
 MOBILITY_RATIO = 0.5         # calibrated / nominal leg-end motion per joint motion
 CHI2_P = 1e-6                # two-sided chi-square test of the stated noise
@@ -46,9 +46,12 @@ def correction_vector(chains0, chains, a0, a, layout: ParameterLayout) -> np.nda
 
 
 def leg_mobility(chains, Qs) -> np.ndarray:
-    """Per leg: the median over poses of ``|dp/dq|_F`` (m per rad): how much the leg end moves."""
-    return np.array([float(np.median(np.linalg.norm(leg_end_jacobian(c, Q, joints=True)[2], axis=(1, 2))))
-                     for c, Q in zip(chains, Qs)])
+    """Per leg: the median over poses of ``|dd/dq_leg|_F`` (m per rad): how much the leg-end
+    distances move with that leg's joints (0 when its leg end stops moving)."""
+    _, _, Jq = distance_jacobian(chains, Qs, joints=True)
+    cols = np.concatenate([[0], np.cumsum([c.n for c in chains])])
+    return np.array([float(np.median(np.linalg.norm(Jq[:, :, cols[i]:cols[i + 1]], axis=(1, 2))))
+                     for i in range(len(chains))])
 
 
 def whitened_sigma(chains, a, Qs, n_params: int) -> tuple[float, np.ndarray]:
@@ -82,7 +85,9 @@ def trust_checks(fit, chains0, a0, Qs, prior=None, noise=None, rank_initial=None
                       f"gauge-fixed rank {fit.gauged_rank} at the calibrated model, {r0} at the nominal one"
                       + ("" if fit.gauged_rank >= r0 else ": the fit collapsed onto a degenerate model"),
                       rank=fit.gauged_rank, rank_nominal=r0))
-    ratio = leg_mobility(fit.chains, Qs) / np.maximum(leg_mobility(chains0, Qs), 1e-300)
+    mob0, mob1 = (fit.mobility if fit.mobility is not None
+                  else (leg_mobility(chains0, Qs), leg_mobility(fit.chains, Qs)))
+    ratio = mob1 / np.maximum(mob0, 1e-300)
     still = [f"{n} ({r:.2g})" for n, r in zip(leg_names, ratio) if r < MOBILITY_RATIO]
     out.append(_check("mobility", not still,
                       "leg ends move with the joints as in the nominal model" if not still else

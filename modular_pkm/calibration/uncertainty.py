@@ -42,13 +42,14 @@ def strong_correlations(cov: np.ndarray, labels: list[str], limit: float = CORRE
     return out
 
 
-def leg_end_accuracy(chains, Qs, cov: np.ndarray) -> list[float]:
-    """Per leg: RMS over the poses of the leg end's predicted position std (m), sqrt(tr J S J^T)."""
+def leg_end_accuracy(chains, Qs, cov: np.ndarray, jacobians=None) -> list[float]:
+    """Per leg: RMS over the poses of the leg end's predicted position std (m), sqrt(tr J S J^T).
+    ``jacobians``: the legs' J (eq. 19) if already computed."""
     layout = ParameterLayout(tuple(c.n for c in chains))
+    Js = jacobians or [leg_end_jacobian(c, Q)[1] for c, Q in zip(chains, Qs)]
     out = []
-    for i, (c, Q) in enumerate(zip(chains, Qs)):
+    for i, J in enumerate(Js):
         sl = layout.leg_slice(i)
-        J = leg_end_jacobian(c, Q)[1]
         var = np.einsum("mij,jk,mik->m", J, cov[sl, sl], J)
         out.append(float(np.sqrt(np.mean(np.clip(var, 0.0, None)))))
     return out
@@ -71,6 +72,7 @@ def uncertainty_report(fit, chains, Qs, labels: list[dict], pair_names: list[str
     """
     names = [f"{lb['leg']}/{lb['dyad']}/{lb['component']}" if lb["leg"] else lb["component"] for lb in labels]
     cov, cov_d = fit.covariance, fit.covariance_data
+    Js = [leg_end_jacobian(c, Q)[1] for c, Q in zip(chains, Qs)]
     return {
         "sigma": float(fit.sigma),
         "sigma_source": "given (--noise)" if fit.sigma_given else "estimated from the whitened residual",
@@ -80,8 +82,8 @@ def uncertainty_report(fit, chains, Qs, labels: list[dict], pair_names: list[str
         "parameter_std": standard_deviations(cov).tolist(),
         "parameter_std_identifiable": standard_deviations(cov_d).tolist(),
         "correlations_above_0.9": strong_correlations(cov, names),
-        "leg_end_position_std_m": leg_end_accuracy(chains, Qs, cov),
-        "leg_end_position_std_identifiable_m": leg_end_accuracy(chains, Qs, cov_d),
+        "leg_end_position_std_m": leg_end_accuracy(chains, Qs, cov, Js),
+        "leg_end_position_std_identifiable_m": leg_end_accuracy(chains, Qs, cov_d, Js),
         "distance_std_m": dict(zip(pair_names, distance_accuracy(chains, fit.a, Qs, cov))),
         "note": ("parameter_std: from the estimator's covariance (MAP: the posterior, in which directions the "
                  "distances cannot see keep the prior's tolerance); *_identifiable: sigma^2 (B^T B)^+ in the "
