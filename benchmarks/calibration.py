@@ -1,16 +1,18 @@
 """Benchmark: calibration of the seed paper's RRRS robot (section 5, Table I errors).
 
-    python benchmarks/calibration.py [--repeat 7] [--sizes 50,100,200,500,1000]
+    python benchmarks/calibration.py [--repeat 7] [--sizes 50,200,1000,5000]
 
-Prints, for 50 poses: the median time of our SVD iteration (``fit_chains``, the
-calibration proper) and of the whole ``calibrate()`` call (input checks,
-generic-rank check, report; no hold-out), beside
+Prints, for 50 poses, noise-free and with 1e-4 rad reading noise: the median time
+of the paper's SVD iteration (``fit_chains``), of the whole ``calibrate()`` call
+(input checks, generic-rank check, fit, trust checks, uncertainty, report; no
+hold-out) with the default errors-in-variables MAP estimator and with
+``prior='none'`` (the paper's plain method), beside
 ``scipy.optimize.least_squares(method="lm")`` with a finite-difference Jacobian on
 the same residuals (leg-end distance errors of eq. 31) and the same gauge (the
 perimeter held at its nominal value by eliminating a_31), with the final RMS of
-both; then how our time grows with the number of poses.  Targets (issue 4):
-< 20 ms per calibration and >= 20x faster than the baseline at equal final RMS.
-Figures only; not a timed test.
+each; then how calibrate()'s time grows with the number of poses.  Targets
+(issue 12): calibrate() <= 7 ms at 50 poses, >= 100x the baseline, linear in the
+poses up to 5,000 (<= 350 ms there).  Figures only; not a timed test.
 """
 from __future__ import annotations
 
@@ -71,7 +73,7 @@ def baseline_lm(chains, a0, Qs):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=7)
-    ap.add_argument("--sizes", default="50,100,200,500,1000")
+    ap.add_argument("--sizes", default="50,200,1000,5000")
     args = ap.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",")]
 
@@ -82,32 +84,38 @@ def main(argv=None) -> int:
     a0 = anchor_distances(robot)
 
     M50 = readings[:50]
-    Qs = [M50[:, sl] for sl in robot.joint_slices]
-    gauge = cal.choose_gauge(chains, Qs, a0, {})
-    t_fit, fit = median_time(lambda: cal.fit_chains(chains, a0, Qs, gauge), args.repeat)
-    t_api, res = median_time(lambda: cal.calibrate(robot, M50), args.repeat)
-    t_lm, (rms_lm, nfev) = median_time(lambda: baseline_lm(chains, a0, Qs), max(1, args.repeat // 3))
+    rng = np.random.default_rng(1)
+    for label, M in (("noise-free", M50), ("1e-4 rad noise", M50 + rng.normal(0.0, 1e-4, M50.shape))):
+        Qs = [M[:, sl] for sl in robot.joint_slices]
+        gauge = cal.choose_gauge(chains, Qs, a0, {})
+        t_fit, fit = median_time(lambda: cal.fit_chains(chains, a0, Qs, gauge), args.repeat)
+        t_map, res = median_time(lambda: cal.calibrate(robot, M), args.repeat)
+        t_pl, res_pl = median_time(lambda: cal.calibrate(robot, M, prior="none"), args.repeat)
+        t_lm, (rms_lm, nfev) = median_time(lambda: baseline_lm(chains, a0, Qs), max(1, args.repeat // 3))
+        print(f"paper RRRS robot, Table I errors, 50 poses, {label} (median of runs)")
+        print(f"  {'method':<46s} {'time':>10s} {'final RMS (m)':>14s}  notes")
+        print(f"  {'SVD iteration, fit_chains (eq. 28-30)':<46s} {t_fit * 1e3:8.2f} ms {fit.rms_history[-1]:14.3e}  "
+              f"{fit.iterations} iterations, rank {fit.final['rank']}")
+        for name, t, r in (("calibrate() default (MAP, trust, uncertainty)", t_map, res),
+                           ("calibrate(prior='none') (the paper's method)", t_pl, res_pl)):
+            print(f"  {name:<46s} {t * 1e3:8.2f} ms {r.report['rms_history_m'][-1]:14.3e}  "
+                  f"{r.report['iterations']} iterations, converged {r.converged}")
+        print(f"  {'scipy least_squares lm, FD Jacobian':<46s} {t_lm * 1e3:8.2f} ms {rms_lm:14.3e}  "
+              f"{nfev} residual evaluations")
+        print(f"  speed-up vs baseline: {t_lm / t_map:.0f}x (calibrate() default), {t_lm / t_pl:.0f}x (plain), "
+              f"{t_lm / t_fit:.0f}x (fit_chains)")
+        print(f"  targets: calibrate() <= 7 ms -> {'met' if t_map <= 0.007 else 'NOT met'} (default), "
+              f"{'met' if t_pl <= 0.007 else 'NOT met'} (plain); >= 100x -> "
+              f"{'met' if t_lm / t_map >= 100 else 'NOT met'} (default)\n")
 
-    print("paper RRRS robot, Table I errors, 50 noise-free poses (median of runs)")
-    print(f"  {'method':<44s} {'time':>10s} {'final RMS (m)':>14s}  notes")
-    print(f"  {'SVD iteration, fit_chains (eq. 28-30)':<44s} {t_fit * 1e3:8.2f} ms {fit.rms_history[-1]:14.3e}  "
-          f"{fit.iterations} iterations, rank {fit.final['rank']}")
-    print(f"  {'calibrate() (checks + fit + report)':<44s} {t_api * 1e3:8.2f} ms "
-          f"{res.report['rms_history_m'][-1]:14.3e}")
-    print(f"  {'scipy least_squares lm, FD Jacobian':<44s} {t_lm * 1e3:8.2f} ms {rms_lm:14.3e}  "
-          f"{nfev} residual evaluations")
-    print(f"  speed-up vs baseline: {t_lm / t_fit:.0f}x (fit_chains), {t_lm / t_api:.0f}x (calibrate())")
-    print(f"  targets: < 20 ms per calibration -> {'met' if t_fit < 0.02 else 'NOT met'} (fit_chains), "
-          f"{'met' if t_api < 0.02 else 'NOT met'} (calibrate()); >= 20x -> "
-          f"{'met' if t_lm / t_fit >= 20 else 'NOT met'}")
-
-    print("\ntime vs number of poses (fit_chains, median)")
-    print(f"  {'poses':>6s} {'time':>10s} {'per pose':>10s} {'iterations':>10s} {'final RMS (m)':>14s}")
+    print("calibrate() default vs number of poses (1e-4 rad noise, median)")
+    print(f"  {'poses':>6s} {'time':>10s} {'per pose':>10s} {'iterations':>10s} {'sigma est.':>11s}")
     for n in sizes:
-        M = readings[:n]
-        Qn = [M[:, sl] for sl in robot.joint_slices]
-        t, f = median_time(lambda: cal.fit_chains(chains, a0, Qn, gauge), max(3, args.repeat // 2))
-        print(f"  {n:6d} {t * 1e3:8.2f} ms {t / n * 1e6:7.1f} us {f.iterations:10d} {f.rms_history[-1]:14.3e}")
+        M = readings[:n] + rng.normal(0.0, 1e-4, readings[:n].shape)
+        t, r = median_time(lambda: cal.calibrate(robot, M), max(3, args.repeat // 2))
+        print(f"  {n:6d} {t * 1e3:8.2f} ms {t / n * 1e6:7.1f} us {r.report['iterations']:10d} "
+              f"{r.report['uncertainty']['sigma']:11.3e}")
+    print("  target: <= 350 ms at 5,000 poses, linear")
     return 0
 
 

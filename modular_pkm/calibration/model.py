@@ -157,9 +157,11 @@ def leg_end_jacobian(chain: poe.Chain, Q, exps: Optional[np.ndarray] = None,
     J[:, :, 6 * n:] = R[n]
     if not joints:
         return p, J
-    v = np.einsum("nmij,nj->nmi", R[1:], chain.twists[:, :3])
-    w = np.einsum("nmij,nj->nmi", R[1:], chain.twists[:, 3:])
-    Jq = v + np.cross(w, p[None] - o[1:])                # (n, m, 3)
+    v = (R[1:] @ chain.twists[:, None, :3, None])[..., 0]          # R_j v_j (n, m, 3)
+    w = (R[1:] @ chain.twists[:, None, 3:, None])[..., 0]
+    r = p[None] - o[1:]
+    Jq = v + np.stack([w[..., 1] * r[..., 2] - w[..., 2] * r[..., 1], w[..., 2] * r[..., 0] - w[..., 0] * r[..., 2],
+                       w[..., 0] * r[..., 1] - w[..., 1] * r[..., 0]], axis=-1)    # + w x (p - o_j)
     return p, J, Jq.transpose(1, 2, 0)
 
 
@@ -198,11 +200,12 @@ def distance_jacobian(chains, Qs, layout: Optional[ParameterLayout] = None, exps
         diff = legs[k][0] - legs[i][0]
         d[:, r] = np.linalg.norm(diff, axis=1)
         u = diff / d[:, r, None]
-        Jd[:, r, layout.leg_slice(k)] += np.einsum("mi,mij->mj", u, legs[k][1])
-        Jd[:, r, layout.leg_slice(i)] -= np.einsum("mi,mij->mj", u, legs[i][1])
+        ut = u[:, None, :]                  # u^T J as a batched matmul (einsum is slower here)
+        Jd[:, r, layout.leg_slice(k)] += (ut @ legs[k][1])[:, 0]
+        Jd[:, r, layout.leg_slice(i)] -= (ut @ legs[i][1])[:, 0]
         if joints:
-            Jq[:, r, qs[k]:qs[k + 1]] += np.einsum("mi,mij->mj", u, legs[k][2])
-            Jq[:, r, qs[i]:qs[i + 1]] -= np.einsum("mi,mij->mj", u, legs[i][2])
+            Jq[:, r, qs[k]:qs[k + 1]] += (ut @ legs[k][2])[:, 0]
+            Jq[:, r, qs[i]:qs[i + 1]] -= (ut @ legs[i][2])[:, 0]
     return (d, Jd, Jq) if joints else (d, Jd)
 
 

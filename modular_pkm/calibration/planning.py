@@ -107,7 +107,7 @@ def greedy_exchange(G: np.ndarray, n: int, criterion: str = "D", max_exchanges: 
     eye = np.eye(k)
     for _ in range(n):
         GM = G @ np.linalg.inv(M)
-        gain = np.linalg.slogdet(eye + np.einsum("mkr,mjr->mkj", GM, G))[1]
+        gain = np.linalg.slogdet(eye + GM @ G.transpose(0, 2, 1))[1]
         gain[~free] = -np.inf
         i = int(np.argmax(gain))
         chosen.append(i)
@@ -119,10 +119,10 @@ def greedy_exchange(G: np.ndarray, n: int, criterion: str = "D", max_exchanges: 
     for _ in range(max_exchanges):
         Minv = np.linalg.inv(M)
         GM = G @ Minv
-        quad = np.einsum("mkr,mjr->mkj", GM, G)
+        quad = GM @ G.transpose(0, 2, 1)
         if criterion == "I":
             # decrease of tr(M^-1 Q) on adding i / increase on dropping j (Woodbury)
-            B = np.einsum("mkr,rs,mjs->mkj", GM, Q, GM)
+            B = (GM @ Q) @ GM.transpose(0, 2, 1)
             gain = np.trace(np.linalg.solve(eye + quad, B), axis1=1, axis2=2)
             with np.errstate(invalid="ignore", divide="ignore"):
                 cost = np.trace(np.linalg.solve(eye - quad[chosen], B[chosen]), axis1=1, axis2=2)

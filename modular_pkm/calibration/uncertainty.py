@@ -50,7 +50,7 @@ def leg_end_accuracy(chains, Qs, cov: np.ndarray, jacobians=None) -> list[float]
     out = []
     for i, J in enumerate(Js):
         sl = layout.leg_slice(i)
-        var = np.einsum("mij,jk,mik->m", J, cov[sl, sl], J)
+        var = np.sum((J @ cov[sl, sl]) * J, axis=(1, 2))
         out.append(float(np.sqrt(np.mean(np.clip(var, 0.0, None)))))
     return out
 
@@ -60,7 +60,7 @@ def distance_accuracy(chains, a, Qs, cov: np.ndarray) -> list[float]:
     _, A, _ = identification_matrix(chains, Qs, a)
     k = len(chains)
     A = A.reshape(-1, k, A.shape[1])
-    var = np.einsum("mri,ij,mrj->mr", A, cov, A)
+    var = np.sum((A @ cov) * A, axis=-1)
     return np.sqrt(np.mean(np.clip(var, 0.0, None), axis=0)).tolist()
 
 
