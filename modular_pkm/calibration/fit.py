@@ -265,19 +265,21 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
         _, r = gauge_constraints(gauge, a, layout)
         xp = Cp @ r
         if prior is not None and not polish:
-            Rd = scipy.linalg.qr(np.column_stack([B @ N, rhs - B @ xp]), mode="r", check_finite=False)[0]
-            nn = N.shape[1]
-            Rn, qn = Rd[:nn, :nn], Rd[:nn, nn]
-            e0 = float(Rd[nn, nn]) if Rd.shape[0] > nn else 0.0
+            # normal equations of the data in the gauge's null space around xp (B^T B is one BLAS
+            # call; a QR of the 3m tall rows costs ten times more): the prior bounds their condition
+            BtB, Btr = B.T @ B, B.T @ rhs
+            Hd = N.T @ BtB @ N
+            gd = N.T @ (Btr - BtB @ xp)
+            r0 = float(rhs @ rhs - 2.0 * Btr @ xp + xp @ BtB @ xp)      # |rhs - B xp|^2
             pr = -prior.sqrt_info @ xt - Lp @ xp
             dof = max(k * float(np.sum(w)) - n_id, 1.0)
-            Hd, gd = Rn.T @ Rn, Rn.T @ qn            # normal equations: the prior bounds their condition
             gp = LpN.T @ pr
             sig2 = s2w
             for _fp in range(1 if noise is not None else 10):
                 H = Hd / sig2 + Hp
-                z = _map_step(H, gd / sig2 + gp, Rn, qn, LpN, pr, sig2)
-                new2 = (float(np.sum((Rn @ z - qn) ** 2)) + e0 ** 2) / dof
+                z = _map_step(H, gd / sig2 + gp, lambda: (B @ N, rhs - B @ xp), LpN, pr, sig2)
+                # the step's predicted residual |rhs - B xp - B N z|^2 (relative round-off ~1e-16 |rhs|^2)
+                new2 = max(r0 - 2.0 * float(gd @ z) + float(z @ Hd @ z), 0.0) / dof
                 if noise is not None or abs(new2 - sig2) <= 1e-3 * sig2:
                     break
                 sig2 = max(new2, 1e-300)
@@ -359,14 +361,16 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
                      mobility=(np.array(mobility_initial), np.array(mobility)))
 
 
-def _map_step(H, g, Rn, qn, LpN, pr, sig2) -> np.ndarray:
-    """``argmin |Rn z - qn|^2 / sig2 + |LpN z - pr|^2``: Cholesky of the normal equations ``H z = g``
-    (fast; the prior keeps them well conditioned while sigma is not at round-off), else QR."""
+def _map_step(H, g, data_rows, LpN, pr, sig2) -> np.ndarray:
+    """``argmin |D z - e|^2 / sig2 + |LpN z - pr|^2`` for ``(D, e) = data_rows()``: Cholesky of the
+    normal equations ``H z = g`` (fast; well conditioned while sigma is not at round-off), else
+    a QR of the stacked rows."""
     try:
         return scipy.linalg.cho_solve(scipy.linalg.cho_factor(H, check_finite=False), g, check_finite=False)
     except np.linalg.LinAlgError:
+        D, e = data_rows()
         sg = math.sqrt(sig2)
-        Rz, qz = qr_reduce(np.vstack([Rn / sg, LpN]), np.concatenate([qn / sg, pr]))
+        Rz, qz = qr_reduce(np.vstack([D / sg, LpN]), np.concatenate([e / sg, pr]))
         return scipy.linalg.solve_triangular(Rz, qz, check_finite=False)
 
 

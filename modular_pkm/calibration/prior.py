@@ -16,6 +16,7 @@ correction), as the paper's minimum-norm step leaves them.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -53,11 +54,24 @@ def adjoint(T) -> np.ndarray:
 
 
 def catalogue_tolerances(catalogue: dict | None = None) -> dict:
-    """The ``tolerances`` section of the module catalogue, checked (positive numbers, a source)."""
+    """The ``tolerances`` section of the module catalogue, checked (positive numbers, a source).
+    Default: the installed catalogue's (read once per file version: parsing the YAML costs
+    more than a calibration)."""
     if catalogue is None:
-        from ..modules import load_catalogue
-        catalogue = load_catalogue()
-    tol = catalogue.get("tolerances")
+        from ..modules import library_dir
+        path = library_dir() / "catalogue.yaml"
+        return _installed_tolerances(str(path), path.stat().st_mtime_ns)
+    return _checked_tolerances(catalogue)
+
+
+@functools.lru_cache(maxsize=4)
+def _installed_tolerances(path: str, mtime_ns: int) -> dict:
+    from ..modules import load_catalogue
+    return _checked_tolerances(load_catalogue(path))
+
+
+def _checked_tolerances(catalogue: dict) -> dict:
+    tol = catalogue.get("tolerances") if isinstance(catalogue, dict) else None
     need = {"rotary_actuator": ("position", "angle"), "linear_actuator": ("position", "angle"),
             "passive_joint": ("position", "angle"), "spherical_joint": ("position",), "platform": ("distance",)}
     if not isinstance(tol, dict):
