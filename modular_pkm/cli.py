@@ -233,8 +233,12 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     """Calibrate URDF from joint readings (MEASUREMENTS: CSV, header = joint names, rad/m).
 
     Leg-end distance errors, seed paper section 4. Writes OUT (+ sidecar) with only
-    the affected joint origins changed, and the JSON report. Exit status 1 (report
-    written, no URDF) if the iteration does not converge.
+    the affected joint origins changed, and the JSON report. By default an
+    errors-in-variables MAP fit (noise-whitened poses, the catalogue's assembly
+    tolerances as prior, a robust loss); --prior none is the paper's plain method.
+    Exit status 1 (report written, no URDF) if the iteration does not converge or the
+    result fails a trust check (collapsed rank, leg ends that stop moving, a residual
+    unlike the noise, corrections beyond the tolerances, mostly outliers).
     """
     import warnings
 
@@ -379,8 +383,8 @@ def calibration_summary(rep: dict) -> str:
     u = rep.get("uncertainty")
     if u:
         lines.append(f"{rep['estimator']['kind']} fit; reading noise {u['sigma']:.3g} ({u['sigma_source']}); "
-                     "leg-end position std " + ", ".join(f"{v * 1e3:.3g}" for v in u["leg_end_position_std_m"])
-                     + " mm")
+                     "leg-end position std from the readings " + ", ".join(
+                         f"{v * 1e3:.3g}" for v in u["leg_end_position_std_identifiable_m"]) + " mm")
     if rep.get("outliers", {}).get("flagged_poses"):
         lines.append("suspect poses (residual beyond {:.1f} sigma): {}".format(
             rep["outliers"]["threshold_sigmas"], ", ".join(map(str, rep["outliers"]["flagged_poses"]))))

@@ -187,7 +187,7 @@ MAP_STEP_TOL = 1e-2
 #: converge quadratically where MAP steps with a vanishing sigma crawl along weakly visible
 #: (scale-like) directions
 POLISH_SIGMA = 1e-7
-SIGMA_FLOOR = 1e-12     # rad: a whitened residual below this is round-off
+SIGMA_FLOOR = 1e-14     # rad: a whitened residual below this is round-off
 
 
 def fit_map(chains, a_nominal, Qs, gauge: Gauge, prior=None, noise: Optional[float] = None,

@@ -12,8 +12,8 @@ from typing import Optional
 import numpy as np
 
 from ..errors import UserError, file_error
-from .fit import (DEFAULT_MAX_ITER, FitResult, fit_chains, fit_map, frame_corrections, place_anchors,
-                  single_threaded_blas)
+from .fit import (DEFAULT_MAX_ITER, POLISH_SIGMA, FitResult, fit_chains, fit_map, frame_corrections,
+                  place_anchors, single_threaded_blas)
 from .identification import RANK_RTOL, choose_gauge, structural_rank
 from .model import ParameterLayout, pair_names
 from .noise import ROBUST_LOSSES
@@ -226,7 +226,8 @@ def outlier_report(fit, checks) -> dict:
     t = fit.pose_t
     if t is None:
         t = np.zeros(0)
-    bad = np.nonzero(t > OUTLIER_SIGMAS)[0]
+    # exact (simulated) readings: the residual is round-off, not Gaussian noise; nothing to flag
+    bad = np.nonzero(t > OUTLIER_SIGMAS)[0] if not fit.sigma < POLISH_SIGMA else np.zeros(0, dtype=int)
     return {"threshold_sigmas": OUTLIER_SIGMAS, "flagged_poses": [int(i) + 1 for i in bad],
             "flagged_sigmas": [float(t[i]) for i in bad],
             "weights": None if fit.pose_weights is None else [float(v) for v in fit.pose_weights],

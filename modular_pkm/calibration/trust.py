@@ -23,7 +23,7 @@ import numpy as np
 import scipy.stats
 
 from . import noise as nz
-from .fit import frame_corrections
+from .fit import POLISH_SIGMA, frame_corrections
 from .model import ParameterLayout, distance_jacobian
 
 MOBILITY_RATIO = 0.5         # calibrated / nominal leg-end motion per joint motion
@@ -101,7 +101,7 @@ def trust_checks(fit, chains0, a0, Qs, prior=None, noise=None, rank_initial=None
         sigma, t2 = whitened_sigma(fit.chains, fit.a, Qs, n_id)
         sigma = noise if noise is not None else sigma
         t = np.sqrt(t2) / max(sigma, 1e-300)
-    good = t <= nz.OUTLIER_SIGMAS
+    good = (t <= nz.OUTLIER_SIGMAS) | (sigma < POLISH_SIGMA)    # exact readings: round-off is no outlier
     if noise is not None:
         chi2 = float(np.sum(t[good] ** 2))
         dof = max(int(k * good.sum()) - n_id, 1)
