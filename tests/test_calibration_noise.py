@@ -149,6 +149,15 @@ def test_noisy_rrrs_roll_does_not_collapse(roll_robot, roll_clean):
     assert res.report["uncertainty"]["sigma"] == pytest.approx(1e-3, rel=0.25)
 
 
+def test_paper_robot_at_1e3_no_triangle_error(paper_robot, paper_clean):
+    """The plain method's anchor distances at 1e-3 rad formed no triangle (exit 2 before): now a
+    failed calibration with the reason; the default fit converges."""
+    M = noisy(paper_clean[:60], 1e-3)
+    plain = cal.calibrate(paper_robot, M, prior="none")
+    assert not plain.converged and plain.report["failed_checks"]
+    assert cal.calibrate(paper_robot, M).converged
+
+
 def test_heldout_error_grows_linearly_with_noise(paper_robot, paper_clean):
     errs = []
     for sigma in (1e-4, 1e-3):
