@@ -180,8 +180,9 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
 # the errors-in-variables MAP fit (the default of calibrate)
 # ---------------------------------------------------------------------------
 
-#: stop when a step is this many posterior standard deviations (|R step|)
-MAP_STEP_TOL = 1e-2
+#: stop when a step is this many posterior standard deviations (|R step|): the estimate is then
+#: within ~0.1^2 std of the optimum (quadratic convergence), far inside its own uncertainty
+MAP_STEP_TOL = 0.1
 #: rad: readings this consistent are exact (no encoder is this good: 24 bits is 4e-7 rad), so the
 #: prior's pull is below round-off and the fit finishes with the plain minimum-norm steps, which
 #: converge quadratically where MAP steps with a vanishing sigma crawl along weakly visible
