@@ -149,12 +149,7 @@ def calibrate(robot, measurements, known_distances=None, holdout: int = 0,
                       stacklevel=2)
 
     plain = isinstance(prior, str) and prior == "none"
-    if plain:
-        fit = fit_chains(chains0, a0, Qs, gauge, max_iter=max_iter)
-        rank0 = gauged_rank(chains0, a0, Qs, gauge)
-    else:
-        fit = fit_map(chains0, a0, Qs, gauge, prior=tol_prior, noise=noise, robust=robust, max_iter=max_iter)
-        rank0 = fit.gauged_rank_initial
+    fit, rank0 = _run_fit(plain, chains0, a0, Qs, gauge, tol_prior, noise, robust, max_iter)
     if fit.gauged_rank < r_struct:
         warnings.warn(f"{label}: these poses identify only {fit.gauged_rank} of the {r_struct} parameter "
                       "combinations generic poses would; spread the poses over the workspace",
@@ -162,36 +157,47 @@ def calibrate(robot, measurements, known_distances=None, holdout: int = 0,
     checks = trust_checks(fit, chains0, a0, Qs, prior=tol_prior, noise=noise, rank_initial=rank0,
                           leg_names=[leg.name for leg in robot.legs])
     if plain:
-        fit.sigma = next((c["sigma"] for c in checks if c["check"] == "noise" and "sigma" in c), noise or float("nan"))
-        fit.sigma_given = noise is not None
-        with single_threaded_blas():
-            fit.covariance = fit.covariance_data = data_covariance(fit.chains, fit.a, Qs, gauge, fit.sigma,
-                                                                   RANK_RTOL)
+        _plain_uncertainty(fit, checks, Qs, gauge, noise)
     corrections = frame_corrections(chains0, fit.chains)
     warn_implausible(fit, corrections, a0, label)
     try:
         anchors = place_anchors(robot.anchor_points, fit.a)
-    except UserError as err:
+    except UserError as err:        # the distances form no triangle: a failed fit, not a user error
         checks.append({"check": "anchors", "ok": False, "text": str(err)})
         anchors = np.asarray(robot.anchor_points, dtype=float)
-    failures = [c for c in checks if not c["ok"]]
     report = build_report(robot, fit, gauge, names, a0, chains0, corrections, anchors, m, r_struct, holdout)
-    report["estimator"] = describe_estimator(plain, tol_prior, noise, robust)
-    report["trust_checks"] = checks
-    report["uncertainty"] = uncertainty_report(fit, fit.chains, Qs, ParameterLayout(
-        tuple(c.n for c in chains0)).labels([leg.name for leg in robot.legs],
-                                            [leg.joint_names for leg in robot.legs]), names)
-    report["outliers"] = outlier_report(fit, checks)
+    labels = ParameterLayout(tuple(c.n for c in chains0)).labels([leg.name for leg in robot.legs],
+                                                                [leg.joint_names for leg in robot.legs])
+    report.update(estimator=describe_estimator(plain, tol_prior, noise, robust), trust_checks=checks,
+                  uncertainty=uncertainty_report(fit, fit.chains, Qs, labels, names),
+                  outliers=outlier_report(fit))
+    failures = [c for c in checks if not c["ok"]]
     if failures:
-        report["converged"] = False
         why = "; ".join(c["text"] for c in failures)
-        report["reason"] = (f"not trustworthy: {why}" if fit.converged else f"{fit.reason}; {why}")
-        report["failed_checks"] = [c["check"] for c in failures]
+        report.update(converged=False, failed_checks=[c["check"] for c in failures],
+                      reason=f"not trustworthy: {why}" if fit.converged else f"{fit.reason}; {why}")
     result = CalibrationResult(nominal=robot, chains=fit.chains, anchor_points=anchors, distances=fit.a,
                                report=report, fit=fit)
     if holdout and not any(c["check"] == "anchors" for c in failures):
         report["heldout_passive_rms_rad"] = holdout_report(robot, result, fit_rows, held_rows)
     return result
+
+
+def _run_fit(plain, chains0, a0, Qs, gauge, prior, noise, robust, max_iter):
+    """(fit, gauge-fixed rank at the nominal model): the paper's plain iteration or the MAP fit."""
+    if plain:
+        return fit_chains(chains0, a0, Qs, gauge, max_iter=max_iter), gauged_rank(chains0, a0, Qs, gauge)
+    fit = fit_map(chains0, a0, Qs, gauge, prior=prior, noise=noise, robust=robust, max_iter=max_iter)
+    return fit, fit.gauged_rank_initial
+
+
+def _plain_uncertainty(fit, checks, Qs, gauge, noise) -> None:
+    """Noise level and covariance for a plain fit (which computes neither): the trust check's
+    whitened estimate (or the stated noise) and sigma^2 (B^T B)^+ at the final model."""
+    fit.sigma = noise if noise is not None else next(c["sigma"] for c in checks if c["check"] == "noise")
+    fit.sigma_given = noise is not None
+    with single_threaded_blas():
+        fit.covariance = fit.covariance_data = data_covariance(fit.chains, fit.a, Qs, gauge, fit.sigma, RANK_RTOL)
 
 
 def gauged_rank(chains, a, Qs, gauge) -> int:
@@ -220,7 +226,7 @@ def describe_estimator(plain: bool, prior, noise, robust) -> dict:
                      + (f"given {noise:g}" if noise is not None else "estimated"))}
 
 
-def outlier_report(fit, checks) -> dict:
+def outlier_report(fit) -> dict:
     """Poses whose whitened residual is beyond OUTLIER_SIGMAS (1-based pose numbers of the fit rows)."""
     from .noise import OUTLIER_SIGMAS
     t = fit.pose_t
