@@ -302,9 +302,10 @@ def validate(urdf: Path, measurements: Path):
               help="Measurement CSV to write: active joints to command, passive joints the model expects.")
 @click.option("--candidates", default=5000, show_default=True, type=int,
               help="Reachable candidate poses to choose from (random platform poses around home).")
-@click.option("--criterion", default="D", show_default=True, type=click.Choice(["D", "O1", "cond"]),
-              help="D: log det of the information; O1: observability index (same poses as D); "
-                   "cond: condition number of the identification matrix.")
+@click.option("--criterion", default="I", show_default=True, type=click.Choice(["I", "D", "O1", "cond"]),
+              help="I: mean predicted variance of the passive joints over the candidates (what a "
+                   "held-out check measures); D: log det of the information; O1: observability index "
+                   "(same poses as D); cond: condition number of the identification matrix.")
 @click.option("--noise", default=1e-4, show_default=True, type=float,
               help="Reading noise (rad) for the predicted parameter standard deviations.")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the candidate poses.")
@@ -331,7 +332,7 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
     rot = layout.rotation_mask()
     std = plan.predicted_std
     live = std > 0
-    click.echo(f"wrote {out_csv}: {n_poses} poses chosen from {candidates} reachable candidates "
+    click.echo(f"wrote {out_csv}: {n_poses} poses chosen from {candidates} reachable (not collision-checked) candidates "
                f"(criterion {criterion} = {plan.value:.4g}, {plan.exchanges} exchanges, rank {plan.rank})")
     click.echo(f"predicted parameter std at noise {noise:g}: translations median "
                f"{np.median(std[live & ~rot]) * 1e3:.3g} mm, max {np.max(std[live & ~rot]) * 1e3:.3g} mm; "
