@@ -92,7 +92,8 @@ def print_table(name, rows, out=sys.stdout):
         p_ok = "yes" if r["plain_ok"] else f"no:{r['plain_why'][:11]}"
         m_ok = "yes" if r["map_ok"] else "no"
         print(f"{r['sigma']:8.0e} {r['nominal']:9.2e} {r['plain']:9.2e} {p_ok:>14} {r['map']:9.2e} {m_ok:>8} "
-              f"{r.get('sigma_hat', float('nan')):9.2e} {r['truth_floor']:12.2e} {r.get('map_noisy', float('nan')):9.2e}",
+              f"{r.get('sigma_hat', float('nan')):9.2e} {r['truth_floor']:12.2e} "
+              f"{r.get('map_noisy', float('nan')):9.2e}",
               file=out)
     by = {r["sigma"]: r for r in rows}
     if 1e-4 in by and 1e-3 in by:

@@ -332,7 +332,8 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
     rot = layout.rotation_mask()
     std = plan.predicted_std
     live = std > 0
-    click.echo(f"wrote {out_csv}: {n_poses} poses chosen from {candidates} reachable (not collision-checked) candidates "
+    click.echo(f"wrote {out_csv}: {n_poses} poses chosen from {candidates} reachable candidates "
+               "(not collision-checked) "
                f"(criterion {criterion} = {plan.value:.4g}, {plan.exchanges} exchanges, rank {plan.rank})")
     click.echo(f"predicted parameter std at noise {noise:g}: translations median "
                f"{np.median(std[live & ~rot]) * 1e3:.3g} mm, max {np.max(std[live & ~rot]) * 1e3:.3g} mm; "
