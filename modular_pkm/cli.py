@@ -338,7 +338,9 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
     click.echo(f"predicted parameter std at noise {noise:g}: translations median "
                f"{np.median(std[live & ~rot]) * 1e3:.3g} mm, max {np.max(std[live & ~rot]) * 1e3:.3g} mm; "
                f"rotations median {np.median(std[live & rot]):.3g} rad, max {np.max(std[live & rot]):.3g} rad "
-               f"(identifiable subspace; {int(np.sum(~live))} parameters not seen by distances)")
+               "(identifiable subspace)")
+    click.echo(f"predicted passive-joint RMS error of the calibrated model over the candidate region: "
+               f"{plan.predicted_passive_rms:.3g} rad")
 
 
 def _parse_known(items) -> dict:

@@ -237,6 +237,8 @@ def test_planned_poses_beat_random_ones(paper_robot, paper_clean):
             errs[kind].append(predict_passive(res.robot, held, nearest_guesses(paper_robot, paper_clean[:60],
                                                                                  held))["rms"])
     assert np.mean(errs["planned"]) < 0.85 * np.mean(errs["random"]), errs
+    # the plan's own prediction of that error (sigma^2 tr(M^-1 Q), first order) is about right
+    assert 0.5 < np.mean(errs["planned"]) / plan.predicted_passive_rms < 2.0
 
 
 def test_cli_plan_poses(paper_robot, tmp_path):

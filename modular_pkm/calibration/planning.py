@@ -43,8 +43,9 @@ class PosePlan:
     criterion: str
     value: float
     rank: int
-    predicted_std: np.ndarray    # (n_params,) SI units, per unit ... at the given sigma
+    predicted_std: np.ndarray    # (n_params,) SI units at the given sigma (identifiable subspace)
     exchanges: int
+    predicted_passive_rms: float = float("nan")   # rad: passive joints predicted over the candidates
 
 
 def information_rows(robot, joints):
@@ -176,5 +177,7 @@ def plan_poses(robot, n: int = 50, candidates: int = 5000, criterion: str = "I",
                             f"plan at least {r // 3 + 1} poses")
         chosen, value, done = greedy_exchange(G, n, criterion, Q=Q)
         std = predicted_std(G, V, cs, chosen, sigma)
+        M = np.einsum("mki,mkj->ij", G[chosen], G[chosen])
+        passive = sigma * math.sqrt(max(float(np.trace(np.linalg.solve(M, Q))), 0.0) / G.shape[1])
     return PosePlan(joints=J[chosen], chosen=chosen, criterion=criterion, value=value, rank=r,
-                    predicted_std=std, exchanges=done)
+                    predicted_std=std, exchanges=done, predicted_passive_rms=passive)
