@@ -75,7 +75,7 @@ def test_tolerance_prior_is_a_right_error_seen_on_the_left(paper_robot):
     """exp(x) T = T exp(e) with L x = e / tau, per frame (pin.exp6 as the independent route)."""
     prior = cal.tolerance_prior(paper_robot)
     tol = cal.catalogue_tolerances()
-    assert all(v["source"] for v in tol.values())
+    assert all(all(v["source"][key] for key in v if key != "source") for v in tol.values())
     chains = [leg.chain for leg in paper_robot.legs]
     rng = np.random.default_rng(0)
     T = chains[1].frames[2]

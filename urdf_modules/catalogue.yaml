@@ -109,12 +109,33 @@ platform:
   source: "estimated"
 
 # Assembly tolerances: the prior of the calibration (modular-pkm calibrate, MAP estimate).
-# One standard deviation of a module's mounting error at its joint frame (position in m,
-# orientation in rad, the joint's zero offset included in the angle), of the leg-end point of
-# a spherical joint, and of a platform anchor distance.
+# One standard deviation of a module's mounting error at its joint frame (position in m per
+# axis, orientation in rad per axis, the joint's zero offset included in the angle), of the
+# leg-end point of a spherical joint, and of a platform anchor distance.
 tolerances:
-  rotary_actuator: {position: 0.002, angle: 0.02, source: "estimated: the seed paper's Table I error sizes"}
-  linear_actuator: {position: 0.002, angle: 0.02, source: "estimated: the seed paper's Table I error sizes"}
-  passive_joint: {position: 0.002, angle: 0.02, source: "estimated: the seed paper's Table I error sizes"}
-  spherical_joint: {position: 0.002, source: "estimated: Table I's dp' (2 mm)"}
-  platform: {distance: 0.002, source: "estimated: Table I's da (2 mm)"}
+  rotary_actuator:
+    position: 0.002
+    angle: 0.02
+    source:
+      position: "estimated: the seed paper's Table I frame errors (2 mm per axis)"
+      angle: "estimated: the seed paper's Table I frame errors (0.02 rad per axis, as its axis tilt and zero offset)"
+  linear_actuator:
+    position: 0.002
+    angle: 0.02
+    source:
+      position: "estimated: as the rotary actuator (Table I)"
+      angle: "estimated: as the rotary actuator (Table I)"
+  passive_joint:
+    position: 0.002
+    angle: 0.02
+    source:
+      position: "estimated: as the rotary actuator (Table I)"
+      angle: "estimated: as the rotary actuator (Table I)"
+  spherical_joint:
+    position: 0.002
+    source:
+      position: "estimated: the seed paper's Table I leg-end error dp' (2 mm per axis)"
+  platform:
+    distance: 0.002
+    source:
+      distance: "estimated: the seed paper's Table I anchor-distance error da (2 mm)"

@@ -85,8 +85,11 @@ def _checked_tolerances(catalogue: dict) -> dict:
             v = entry.get(key)
             if not isinstance(v, (int, float)) or not v > 0:
                 raise UserError(f"catalogue.yaml: tolerances.{mod}.{key} must be a positive number, got {v!r}")
-        if not entry.get("source"):
-            raise UserError(f"catalogue.yaml: tolerances.{mod} needs a 'source' (or 'estimated: ...')")
+        src = entry.get("source")
+        missing = [key for key in keys if not (isinstance(src, dict) and str(src.get(key) or "").strip())]
+        if missing:
+            raise UserError(f"catalogue.yaml: tolerances.{mod}.{missing[0]} needs a source "
+                            f"(under source: '{missing[0]}: \"estimated: why\"')")
     return tol
 
 
