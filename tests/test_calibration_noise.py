@@ -18,7 +18,6 @@ import pytest
 from modular_pkm import calibration as cal
 from modular_pkm import poe
 from modular_pkm.calibration.noise import OUTLIER_SIGMAS
-from modular_pkm.robot import anchor_distances
 from modular_pkm.simulation import simulate
 from modular_pkm.validation import nearest_guesses, predict_passive
 

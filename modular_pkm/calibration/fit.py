@@ -65,20 +65,20 @@ class FitResult:
     resolution: np.ndarray      # diag of the model resolution matrix (1 = identified alone)
     length_scale: float
     halvings: int
-    d_initial: np.ndarray = None   # leg-end distances (m, k) at the nominal model
-    d_final: np.ndarray = None     # ... at the calibrated model
+    d_initial: Optional[np.ndarray] = None   # leg-end distances (m, k) at the nominal model
+    d_final: Optional[np.ndarray] = None     # ... at the calibrated model
     # the errors-in-variables MAP fit (:func:`fit_map`) also gives:
     estimator: str = "plain"       # 'plain' (eq. 28-30 as the paper) or 'map'
     sigma: float = float("nan")    # joint-reading noise (rad / m): given, or estimated from the residual
     sigma_given: bool = False
-    pose_weights: np.ndarray = None   # robust IRLS weight of each pose (1: a good pose)
-    pose_t: np.ndarray = None      # each pose's whitened residual norm, in sigma
-    covariance: np.ndarray = None  # posterior covariance of x (n, n), SI units, gauge fixed
-    covariance_data: np.ndarray = None  # ... from the readings alone: in the identifiable subspace
-    correction: np.ndarray = None  # the total correction x (first order sum of the steps)
+    pose_weights: Optional[np.ndarray] = None   # robust IRLS weight of each pose (1: a good pose)
+    pose_t: Optional[np.ndarray] = None      # each pose's whitened residual norm, in sigma
+    covariance: Optional[np.ndarray] = None  # posterior covariance of x (n, n), SI units, gauge fixed
+    covariance_data: Optional[np.ndarray] = None  # ... from the readings alone: in the identifiable subspace
+    correction: Optional[np.ndarray] = None  # the total correction x (first order sum of the steps)
     gauged_rank_initial: int = -1  # rank of the gauge-fixed problem at the nominal model
-    cost_history: list = None
-    mobility: tuple = None         # (nominal, final) per leg: median |dd/dq_leg| (trust check)
+    cost_history: Optional[list] = None
+    mobility: Optional[tuple] = None         # (nominal, final) per leg: median |dd/dq_leg| (trust check)
 
     @property
     def iterations(self) -> int:
@@ -221,14 +221,15 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     C0, _ = gauge_constraints(gauge, a, layout)
     basis = constraint_basis(C0 * cs)
     Cp, N = basis
-    Lp = None if prior is None else prior.sqrt_info * cs
-    LpN = None if prior is None else Lp @ N
-    Hp = None if prior is None else LpN.T @ LpN
+    L0 = prior.sqrt_info if prior is not None else np.zeros((0, layout.n))    # no prior: no rows
+    Lp = L0 * cs
+    LpN = Lp @ N
+    Hp = LpN.T @ LpN
     eye = np.eye(k)
     xt = np.zeros(layout.n)
 
     qcols = np.concatenate([[0], np.cumsum(layout.leg_sizes)])
-    mobility = []       # per leg: median |dd/dq_leg|_F, how much the distances move with its joints
+    mobility: list[float] = []       # per leg: median |dd/dq_leg|_F, how much the distances move with its joints
 
     def linearise(chains, a):
         d, Jd, Jq = distance_jacobian(chains, Qs, layout, exps, joints=True)
@@ -241,7 +242,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
 
     def cost(y, W, s2, w, x):
         c = float(np.sum(w * nz.whitened_norms(W, y))) / s2
-        return c + (float(np.sum((prior.sqrt_info @ x) ** 2)) if prior is not None else 0.0)
+        return c + float(np.sum((L0 @ x) ** 2))
 
     y, A, W, d = linearise(chains, a)
     d_initial, mobility_initial = d, list(mobility)
@@ -272,7 +273,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
             Hd = N.T @ BtB @ N
             gd = N.T @ (Btr - BtB @ xp)
             r0 = float(rhs @ rhs - 2.0 * Btr @ xp + xp @ BtB @ xp)      # |rhs - B xp|^2
-            pr = -prior.sqrt_info @ xt - Lp @ xp
+            pr = -L0 @ xt - Lp @ xp
             dof = max(k * float(np.sum(w)) - n_id, 1.0)
             gp = LpN.T @ pr
             sig2 = s2w

@@ -195,7 +195,7 @@ def distance_jacobian(chains, Qs, layout: Optional[ParameterLayout] = None, exps
     d = np.empty((m, len(pairs)))
     Jd = np.zeros((m, len(pairs), layout.n_frame))
     qs = np.concatenate([[0], np.cumsum(layout.leg_sizes)])
-    Jq = np.zeros((m, len(pairs), qs[-1])) if joints else None
+    Jq = np.zeros((m, len(pairs), qs[-1] if joints else 0))
     for r, (i, k) in enumerate(pairs):
         diff = legs[k][0] - legs[i][0]
         d[:, r] = np.linalg.norm(diff, axis=1)

@@ -133,7 +133,7 @@ def greedy_exchange(G: np.ndarray, n: int, criterion: str = "D", max_exchanges: 
             loss = np.nan_to_num(np.linalg.slogdet(eye - quad[chosen])[1], nan=-np.inf)
         gain[~free] = -np.inf
         if criterion == "cond":
-            adds, drops = np.argsort(gain)[-10:], np.argsort(loss)[::-1][:6]
+            adds, drops = list(np.argsort(gain)[-10:]), list(np.argsort(loss)[::-1][:6])
         else:
             adds, drops = [int(np.argmax(gain))], [int(np.argmax(loss))]
         val, i, j = max((criterion_value(M + info[i] - info[chosen[j]], criterion, n, Q), int(i), int(j))
