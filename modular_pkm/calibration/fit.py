@@ -272,16 +272,17 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
             BtB, Btr = B.T @ B, B.T @ rhs
             Hd = N.T @ BtB @ N
             gd = N.T @ (Btr - BtB @ xp)
-            r0 = float(rhs @ rhs - 2.0 * Btr @ xp + xp @ BtB @ xp)      # |rhs - B xp|^2
+            r0 = rhs - B @ xp
             pr = -L0 @ xt - Lp @ xp
             dof = max(k * float(np.sum(w)) - n_id, 1.0)
             gp = LpN.T @ pr
             sig2 = s2w
             for _fp in range(1 if noise is not None else 10):
                 H = Hd / sig2 + Hp
-                z = _map_step(H, gd / sig2 + gp, lambda: (B @ N, rhs - B @ xp), LpN, pr, sig2)
-                # the step's predicted residual |rhs - B xp - B N z|^2 (relative round-off ~1e-16 |rhs|^2)
-                new2 = max(r0 - 2.0 * float(gd @ z) + float(z @ Hd @ z), 0.0) / dof
+                z = _map_step(H, gd / sig2 + gp, lambda: (B @ N, r0), LpN, pr, sig2)
+                # the step's predicted residual |rhs - B xp - B N z|^2, formed directly (expanding
+                # it cancels catastrophically when the gauge moves xp)
+                new2 = float(np.sum((r0 - B @ (N @ z)) ** 2)) / dof
                 if noise is not None or abs(new2 - sig2) <= 1e-3 * sig2:
                     break
                 sig2 = max(new2, 1e-300)
