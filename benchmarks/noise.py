@@ -31,7 +31,7 @@ from modular_pkm.assembly import generate
 from modular_pkm.modules import configs_dir
 from modular_pkm.robot import load_robot
 from modular_pkm.simulation import simulate
-from modular_pkm.validation import nearest_guesses, predict_passive
+from modular_pkm.validation import predict_passive
 
 N_FIT, N_HELD = 60, 30
 
@@ -49,7 +49,7 @@ def build(name: str, tmp: Path):
 
 
 def heldout(model, robot, fit_clean, held) -> float:
-    return predict_passive(model, held, nearest_guesses(robot, fit_clean, held))["rms"]
+    return predict_passive(model, held)["rms"]
 
 
 def sweep(robot, truth, clean, sigmas, seed=0):

@@ -28,7 +28,7 @@ from modular_pkm.kinematics import home_pose, sample_poses
 from modular_pkm.modules import configs_dir
 from modular_pkm.robot import load_robot
 from modular_pkm.simulation import simulate, simulate_at
-from modular_pkm.validation import nearest_guesses, predict_passive
+from modular_pkm.validation import predict_passive
 
 
 def main(argv=None) -> int:
@@ -56,7 +56,7 @@ def main(argv=None) -> int:
             for kind, J in list(sets.items()) + [("random", cand[idx])]:
                 M, _ = simulate_at(robot, J, noise=args.noise, seed=s)
                 res = cal.calibrate(robot, M)
-                errs[kind].append(predict_passive(res.robot, held, nearest_guesses(robot, fit_clean, held))["rms"])
+                errs[kind].append(predict_passive(res.robot, held)["rms"])
     base = np.mean(errs["random"])
     print(f"\n{args.robot}, sigma {args.noise:g}, 50 poses, unseen passive-joint RMS (rad) per noise seed:")
     for kind, v in errs.items():

@@ -19,7 +19,7 @@ from modular_pkm import calibration as cal
 from modular_pkm import poe
 from modular_pkm.calibration.noise import OUTLIER_SIGMAS
 from modular_pkm.simulation import simulate
-from modular_pkm.validation import nearest_guesses, predict_passive
+from modular_pkm.validation import predict_passive
 
 
 @pytest.fixture(scope="module")
@@ -46,12 +46,12 @@ def noisy(M, sigma, seed=0):
 def heldout_error(robot, result, clean):
     """Passive-joint RMS (rad) of the calibrated model on the 30 unseen noise-free poses."""
     held = clean[60:]
-    return predict_passive(result.robot, held, nearest_guesses(robot, clean[:60], held))["rms"]
+    return predict_passive(result.robot, held)["rms"]
 
 
 def nominal_error(robot, clean):
     held = clean[60:]
-    return predict_passive(robot, held, nearest_guesses(robot, clean[:60], held))["rms"]
+    return predict_passive(robot, held)["rms"]
 
 
 # ---------------------------------------------------------------- the noise model's pieces
@@ -60,7 +60,7 @@ def test_joint_jacobian_matches_finite_differences(paper_robot, paper_clean):
     chains = [leg.chain for leg in paper_robot.legs]
     M = paper_clean[:5]
     Qs = [M[:, sl] for sl in paper_robot.joint_slices]
-    d, _, Jq = cal.distance_jacobian(chains, Qs, joints=True)
+    d, _, Jq = cal.distance_jacobian_wrt_parameters(chains, Qs, joints=True)
     h = 1e-6
     for j in range(M.shape[1]):
         dM = np.zeros_like(M)
@@ -233,8 +233,7 @@ def test_planned_poses_beat_random_ones(paper_robot, paper_clean):
             assert ok.all()
             res = cal.calibrate(paper_robot, M)
             held = paper_clean[60:]
-            errs[kind].append(predict_passive(res.robot, held, nearest_guesses(paper_robot, paper_clean[:60],
-                                                                                 held))["rms"])
+            errs[kind].append(predict_passive(res.robot, held)["rms"])
     assert np.mean(errs["planned"]) < 0.85 * np.mean(errs["random"]), errs
     # the plan's own prediction of that error (sigma^2 tr(M^-1 Q), first order) is about right
     assert 0.5 < np.mean(errs["planned"]) / plan.predicted_passive_rms < 2.0

@@ -4,7 +4,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -15,7 +15,7 @@ from ..errors import UserError
 from . import noise as nz
 from .identification import (RANK_RTOL, Gauge, column_scale, constrained_tsvd, constraint_basis,
                              gauge_constraints, identifiability, qr_reduce)
-from .model import (ParameterLayout, apply_correction, distance_jacobian, identification_matrix,
+from .model import (ParameterLayout, apply_correction, distance_jacobian_wrt_parameters, identification_matrix,
                     leg_end_distances, rms_distance_error, scale_direction)
 
 DEFAULT_MAX_ITER = 30
@@ -232,7 +232,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     mobility: list[float] = []       # per leg: median |dd/dq_leg|_F, how much the distances move with its joints
 
     def linearise(chains, a):
-        d, Jd, Jq = distance_jacobian(chains, Qs, layout, exps, joints=True)
+        d, Jd, Jq = distance_jacobian_wrt_parameters(chains, Qs, layout, exps, joints=True)
         A = np.empty((m, k, layout.n))
         A[:, :, :layout.n_frame] = Jd
         A[:, :, layout.n_frame:] = -eye
@@ -401,7 +401,7 @@ def place_anchors(nominal_anchors, a) -> np.ndarray:
     return anchors_with_distances(P0, a)
 
 
-def frame_corrections(nominal, calibrated) -> list[dict]:
+def frame_corrections(nominal: Sequence[poe.Chain], calibrated: Sequence[poe.Chain]) -> list[dict]:
     """The total correction of each frame, extracted by comparing calibrated with nominal
     frames (section 4.4): ``dt = log(T^c T^-1)`` (so ``T^c = exp(dt^) T``, frame j-1)
     and ``dp' = p'^c - p'``."""

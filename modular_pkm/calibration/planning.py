@@ -27,7 +27,7 @@ import numpy as np
 
 from .fit import single_threaded_blas
 from .identification import RANK_RTOL, choose_gauge, column_scale, constraint_basis, gauge_constraints, qr_reduce
-from .model import ParameterLayout, distance_jacobian
+from .model import ParameterLayout, distance_jacobian_wrt_parameters
 from .noise import whitening
 
 CRITERIA = ("I", "D", "O1", "cond")
@@ -53,13 +53,14 @@ def information_rows(robot, joints):
     rows of each candidate pose at the nominal model, in the identifiable subspace V of all of
     them, and Q = mean of P_i^T P_i over the candidates for the passive-joint prediction rows
     ``P_i = (dd/dq_passive)^-1 [J -I]_i`` (the I criterion's weight)."""
-    from ..robot import anchor_distances
+    from ..model import anchor_distances, as_model
 
-    chains = [leg.chain for leg in robot.legs]
+    robot = as_model(robot)
+    chains = robot.chains
     a = anchor_distances(robot)
     layout = ParameterLayout(tuple(c.n for c in chains))
     Qs = [joints[:, sl] for sl in robot.joint_slices]
-    d, Jd, Jq = distance_jacobian(chains, Qs, layout, joints=True)
+    d, Jd, Jq = distance_jacobian_wrt_parameters(chains, Qs, layout, joints=True)
     m, k = d.shape
     A = np.concatenate([Jd, np.broadcast_to(-np.eye(k), (m, k, k))], axis=2)
     cs = column_scale(layout, float(np.mean(a)))

@@ -95,8 +95,11 @@ def _checked_tolerances(catalogue: dict) -> dict:
 
 def tolerance_prior(robot, tolerances: dict | None = None) -> Prior:
     """The prior of the module docstring for ``robot``'s legs (nominal frames)."""
+    from ..model import as_model
+
     tol = catalogue_tolerances() if tolerances is None else tolerances
-    chains = [leg.chain for leg in robot.legs]
+    robot = as_model(robot)
+    chains = robot.chains
     layout = ParameterLayout(tuple(c.n for c in chains))
     L = np.zeros((layout.n, layout.n))
     std = np.zeros(layout.n)

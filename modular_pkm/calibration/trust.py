@@ -24,7 +24,7 @@ import scipy.stats
 
 from . import noise as nz
 from .fit import POLISH_SIGMA, frame_corrections
-from .model import ParameterLayout, distance_jacobian
+from .model import ParameterLayout, distance_jacobian_wrt_parameters
 
 MOBILITY_RATIO = 0.5         # calibrated / nominal leg-end motion per joint motion
 CHI2_P = 1e-6                # two-sided chi-square test of the stated noise
@@ -48,7 +48,7 @@ def correction_vector(chains0, chains, a0, a, layout: ParameterLayout) -> np.nda
 def leg_mobility(chains, Qs) -> np.ndarray:
     """Per leg: the median over poses of ``|dd/dq_leg|_F`` (m per rad): how much the leg-end
     distances move with that leg's joints (0 when its leg end stops moving)."""
-    _, _, Jq = distance_jacobian(chains, Qs, joints=True)
+    _, _, Jq = distance_jacobian_wrt_parameters(chains, Qs, joints=True)
     cols = np.concatenate([[0], np.cumsum([c.n for c in chains])])
     return np.array([float(np.median(np.linalg.norm(Jq[:, :, cols[i]:cols[i + 1]], axis=(1, 2))))
                      for i in range(len(chains))])
@@ -56,7 +56,7 @@ def leg_mobility(chains, Qs) -> np.ndarray:
 
 def whitened_sigma(chains, a, Qs, n_params: int) -> tuple[float, np.ndarray]:
     """(sigma, t^2 per pose) of a model's residual whitened by the reading noise (:mod:`.noise`)."""
-    d, _, Jq = distance_jacobian(chains, Qs, joints=True)
+    d, _, Jq = distance_jacobian_wrt_parameters(chains, Qs, joints=True)
     t2 = nz.whitened_norms(nz.whitening(Jq), np.asarray(a)[None] - d)
     m, k = d.shape
     return float(np.sqrt(np.sum(t2) / max(m * k - n_params, 1))), t2

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import ParameterLayout, identification_matrix, leg_end_jacobian
+from .model import ParameterLayout, identification_matrix, leg_end_jacobian_wrt_parameters
 
 CORRELATION_LIMIT = 0.9
 MAX_CORRELATION_PAIRS = 50
@@ -46,7 +46,7 @@ def leg_end_accuracy(chains, Qs, cov: np.ndarray, jacobians=None) -> list[float]
     """Per leg: RMS over the poses of the leg end's predicted position std (m), sqrt(tr J S J^T).
     ``jacobians``: the legs' J (eq. 19) if already computed."""
     layout = ParameterLayout(tuple(c.n for c in chains))
-    Js = jacobians or [leg_end_jacobian(c, Q)[1] for c, Q in zip(chains, Qs)]
+    Js = jacobians or [leg_end_jacobian_wrt_parameters(c, Q)[1] for c, Q in zip(chains, Qs)]
     out = []
     for i, J in enumerate(Js):
         sl = layout.leg_slice(i)
@@ -72,7 +72,7 @@ def uncertainty_report(fit, chains, Qs, labels: list[dict], pair_names: list[str
     """
     names = [f"{lb['leg']}/{lb['dyad']}/{lb['component']}" if lb["leg"] else lb["component"] for lb in labels]
     cov, cov_d = fit.covariance, fit.covariance_data
-    Js = [leg_end_jacobian(c, Q)[1] for c, Q in zip(chains, Qs)]
+    Js = [leg_end_jacobian_wrt_parameters(c, Q)[1] for c, Q in zip(chains, Qs)]
     return {
         "sigma": float(fit.sigma),
         "sigma_source": "given (--noise)" if fit.sigma_given else "estimated from the whitened residual",
@@ -98,10 +98,10 @@ def data_covariance(chains, a, Qs, gauge, sigma: float, rtol: float) -> np.ndarr
     and gauge-fixed, for a fit that did not compute it (the plain method)."""
     from . import noise as nz
     from .identification import column_scale, constraint_basis, gauge_constraints
-    from .model import distance_jacobian
+    from .model import distance_jacobian_wrt_parameters
 
     layout = ParameterLayout(tuple(c.n for c in chains))
-    d, Jd, Jq = distance_jacobian(chains, Qs, layout, joints=True)
+    d, Jd, Jq = distance_jacobian_wrt_parameters(chains, Qs, layout, joints=True)
     m, k = d.shape
     A = np.concatenate([Jd, np.broadcast_to(-np.eye(k), (m, k, k))], axis=2)
     cs = column_scale(layout, float(np.mean(a)))
