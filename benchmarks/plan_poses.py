@@ -60,7 +60,7 @@ def main(argv=None) -> int:
     base = np.mean(errs["random"])
     print(f"\n{args.robot}, sigma {args.noise:g}, 50 poses, unseen passive-joint RMS (rad) per noise seed:")
     for kind, v in errs.items():
-        red = "" if kind == "random" else f"   {100 * (1 - np.mean(v) / base):+.0f} % vs random"
+        red = "" if kind == "random" else f"   {100 * (1 - np.mean(v) / base):.0f} % lower than random"
         print(f"  {kind:7s} " + " ".join(f"{e:.2e}" for e in v) + f"   mean {np.mean(v):.2e}{red}")
     return 0
 
