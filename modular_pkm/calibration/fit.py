@@ -347,7 +347,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     cov_data = (N @ ((V / sv[:rank] ** 2) @ V.T) @ N.T) * np.outer(cs, cs)
     if prior is not None:
         Rpost = qr_reduce(np.vstack([Rb, LpN]), np.zeros(Rb.shape[0] + LpN.shape[0]))[0]
-        Ri = scipy.linalg.solve_triangular(Rpost, np.eye(Rpost.shape[0]), check_finite=False)
+        Ri = np.linalg.inv(Rpost)
         cov = (N @ (Ri @ Ri.T) @ N.T) * np.outer(cs, cs)
     else:
         cov = cov_data
@@ -369,12 +369,13 @@ def _map_step(H, g, data_rows, LpN, pr, sig2) -> np.ndarray:
     normal equations ``H z = g`` (fast; well conditioned while sigma is not at round-off), else
     a QR of the stacked rows."""
     try:
-        return scipy.linalg.cho_solve(scipy.linalg.cho_factor(H, check_finite=False), g, check_finite=False)
+        np.linalg.cholesky(H)           # raises LinAlgError unless H is numerically positive definite
+        return np.linalg.solve(H, g)
     except np.linalg.LinAlgError:
         D, e = data_rows()
         sg = math.sqrt(sig2)
         Rz, qz = qr_reduce(np.vstack([D / sg, LpN]), np.concatenate([e / sg, pr]))
-        return scipy.linalg.solve_triangular(Rz, qz, check_finite=False)
+        return np.linalg.solve(Rz, qz)
 
 
 def _scale_gain(R, chains, a, layout, cs, s_max) -> float:

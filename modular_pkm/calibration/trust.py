@@ -20,7 +20,6 @@ real calibration of this robot can be:
 from __future__ import annotations
 
 import numpy as np
-import scipy.stats
 
 from . import noise as nz
 from .fit import POLISH_SIGMA, frame_corrections
@@ -105,7 +104,8 @@ def trust_checks(fit, chains0, a0, Qs, prior=None, noise=None, rank_initial=None
     if noise is not None:
         chi2 = float(np.sum(t[good] ** 2))
         dof = max(int(k * good.sum()) - n_id, 1)
-        lo, hi = scipy.stats.chi2.ppf(CHI2_P, dof), scipy.stats.chi2.isf(CHI2_P, dof)
+        import scipy.stats      # only with a stated noise: scipy.stats costs ~0.3 s to import
+        lo, hi = float(scipy.stats.chi2.ppf(CHI2_P, dof)), float(scipy.stats.chi2.isf(CHI2_P, dof))
         if chi2 < lo:
             text = (f"the residual is far below the stated noise {noise:g} (chi-square {chi2:.3g} < {lo:.3g} "
                     f"for {dof} dof): the fit explains noise, the model is degenerate")
