@@ -128,17 +128,29 @@ def leg_end_jacobian_wrt_parameters(chain: poe.Chain, Q, exps: Optional[np.ndarr
     J = np.empty((m, 3, 6 * n + 3))
     Rb = R[:n]                                           # frames j-1 = 0..n-1
     lever = p[None] - o[:n]                              # (n, m, 3)
-    blocks = np.concatenate([Rb, -poe.skew(lever) @ Rb], axis=-1)   # (n, m, 3, 6)
-    J[:, :, :6 * n] = blocks.transpose(1, 2, 0, 3).reshape(m, 3, 6 * n)
+    Jv = J[:, :, :6 * n].reshape(m, 3, n, 6)             # a view: blocks written in place
+    Jv[..., :3] = Rb.transpose(1, 2, 0, 3)
+    Jv[..., 3:] = _cross_columns(Rb, lever).transpose(1, 2, 0, 3)   # -(p - o_j)^ R = columns R_c x lever
     J[:, :, 6 * n:] = R[n]
     if not joints:
         return p, J
     v = (R[1:] @ chain.twists[:, None, :3, None])[..., 0]          # R_j v_j (n, m, 3)
     w = (R[1:] @ chain.twists[:, None, 3:, None])[..., 0]
-    r = p[None] - o[1:]
-    Jq = v + np.stack([w[..., 1] * r[..., 2] - w[..., 2] * r[..., 1], w[..., 2] * r[..., 0] - w[..., 0] * r[..., 2],
-                       w[..., 0] * r[..., 1] - w[..., 1] * r[..., 0]], axis=-1)    # + w x (p - o_j)
+    Jq = v + _cross(w, p[None] - o[1:])                  # + (R_j w_j) x (p - o_j)
     return p, J, Jq.transpose(1, 2, 0)
+
+
+def _cross(a, b):
+    """Row-wise ``a x b`` of (..., 3) arrays (elementwise: cheaper than np.cross on small rows)."""
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
+def _cross_columns(R, b):
+    """``-b^ R`` for stacks R (..., 3, 3), b (..., 3): each column c is ``R[:, c] x b``."""
+    x, y, z = R[..., 0, :], R[..., 1, :], R[..., 2, :]
+    bx, by, bz = b[..., 0, None], b[..., 1, None], b[..., 2, None]
+    return np.stack([y * bz - z * by, z * bx - x * bz, x * by - y * bx], axis=-2)
 
 
 # ---------------------------------------------------------------------------
