@@ -160,7 +160,8 @@ def predicted_std(G, V, cs, chosen, sigma: float) -> np.ndarray:
 def plan_poses(robot, n: int = 50, candidates: int = 5000, criterion: str = "I", sigma: float = 1e-4,
                seed: int = 0, translation: float = 0.03, rotation_deg: float = 5.0) -> PosePlan:
     """n calibration poses chosen among ``candidates`` reachable ones (kinematics.sample_poses:
-    random platform poses around home, every leg's IK within limits, away from singularities)."""
+    random platform poses around home, every leg's IK within limits, away from singularities,
+    and collision-free when ``robot`` is a Robot with collision geometry)."""
     from ..errors import UserError
     from ..kinematics import home_pose, sample_poses
 
