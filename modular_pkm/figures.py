@@ -319,10 +319,12 @@ def calibration_figure(report: dict, robot=None, readings=None, truth=None, meas
     return fig
 
 
-def save_calibration_plot(report: dict, path, **kwargs) -> Path:
-    """Write :func:`calibration_figure` (same keyword arguments) as a PNG (Agg) at ``path``."""
-    from .urdf_io import write_text_atomic
+def save_calibration_plot(report: dict, path, out=None, **kwargs) -> Path:
+    """Write :func:`calibration_figure` (same keyword arguments) as a PNG (Agg) at ``path``
+    (atomically, or into the :class:`~modular_pkm.outputs.OutputSet` ``out``)."""
+    from .outputs import joined
 
     path = Path(path)
-    write_text_atomic(path, png_bytes(calibration_figure(report, **kwargs)))
+    with joined(out) as o:
+        o.write_bytes(path, png_bytes(calibration_figure(report, **kwargs)))
     return path

@@ -12,7 +12,6 @@ robot's working mode; with ``truth_path`` it is also written as URDF + sidecar.
 """
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -145,7 +144,7 @@ def _progress(total, enabled):
 
 
 def simulate(robot: ModelLike, n_poses: int, seed: int = 0, noise: float = 0.0, errors: str = "table1",
-             truth_path=None, progress=None, chunk: int = 500):
+             truth_path=None, progress=None, chunk: int = 500, out=None):
     """Simulated joint readings of the "actual" robot (the paper's section 5 protocol).
 
     Returns ``(readings (n, N), info)``: readings in ``robot.joint_names`` order,
@@ -156,7 +155,8 @@ def simulate(robot: ModelLike, n_poses: int, seed: int = 0, noise: float = 0.0, 
     displacement fails is replaced by a fresh one. Then Gaussian noise of standard
     deviation ``noise`` (rad, or m for prismatic joints) on every joint. With
     ``truth_path`` the actual robot's URDF + sidecar (with the working mode) are
-    written there (after everything else succeeded; ``robot`` must be a Robot).
+    written there (after everything else succeeded; ``robot`` must be a Robot;
+    into the :class:`~modular_pkm.outputs.OutputSet` ``out`` if given).
     ``info``: nominal_poses, actual_poses, nominal_joints, actual_joints (noise-free),
     passive_rms (rad, nominal IK vs actual FD passive joints), resampled, truth
     (the path written or None), actual (the actual robot: a Robot built in memory
@@ -165,15 +165,18 @@ def simulate(robot: ModelLike, n_poses: int, seed: int = 0, noise: float = 0.0, 
     ``progress`` is True, or by default for more than 2,000 poses.
     """
     if n_poses < 1:
-        raise UserError(f"--poses must be at least 1, got {n_poses}")
+        raise UserError(f"n_poses must be at least 1, got {n_poses}")
     if noise < 0 or not np.isfinite(noise):
-        raise UserError(f"--noise must be a finite number >= 0, got {noise}")
+        raise UserError(f"noise must be a finite number >= 0, got {noise}")
     model = as_model(robot)
     actual_kin = actual_model(model, errors, seed)
     if truth_path is not None and not isinstance(robot, Robot):
         raise TypeError("truth_path needs a Robot (its URDF is the template of the truth URDF)")
-    if truth_path is not None and Path(truth_path).resolve() == Path(model.source).resolve():
-        raise UserError(f"{truth_path}: is the input robot; choose another truth path")
+    if truth_path is not None and isinstance(robot, Robot):   # refuse a truth path onto the robot now
+        from .outputs import OutputSet
+        from .sidecar import sidecar_path
+        OutputSet(inputs=[robot.urdf_path, sidecar_path(robot.urdf_path)]).declare(
+            truth_path, sidecar_path(truth_path), distinct=True)
     actual: ModelLike = with_kinematics(robot, actual_kin) if isinstance(robot, Robot) else actual_kin
     rng = np.random.default_rng(seed)
     home = kin.home_pose(model)
@@ -206,7 +209,8 @@ def simulate(robot: ModelLike, n_poses: int, seed: int = 0, noise: float = 0.0, 
     info: dict[str, Any] = {k: np.concatenate(v)[:n_poses] for k, v in keep.items()}
     truth = None
     if truth_path is not None and isinstance(actual, Robot):
-        truth = write_robot(actual, truth_path, note=f"simulated actual robot, errors={errors}, seed={seed}")
+        truth = write_robot(actual, truth_path, note=f"simulated actual robot, errors={errors}, seed={seed}",
+                            out=out)
     readings = info["actual_joints"] + (rng.normal(0.0, noise, info["actual_joints"].shape) if noise > 0 else 0.0)
     d = info["actual_joints"][:, pas] - info["nominal_joints"][:, pas]
     info.update(passive_rms=float(np.sqrt(np.mean(d ** 2))) if d.size else 0.0,

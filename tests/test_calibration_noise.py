@@ -18,6 +18,7 @@ import pytest
 from modular_pkm import calibration as cal
 from modular_pkm import poe
 from modular_pkm.calibration.noise import OUTLIER_SIGMAS
+from modular_pkm.model import as_model
 from modular_pkm.simulation import simulate
 from modular_pkm.validation import predict_passive
 
@@ -94,7 +95,8 @@ def test_tolerance_prior_is_a_right_error_seen_on_the_left(paper_robot):
 @pytest.mark.parametrize("prior", ["catalogue", "none"])
 def test_random_and_foreign_readings_fail(paper_robot, paper_clean, roll_clean, prior):
     rng = np.random.default_rng(3)
-    uniform = rng.uniform(-np.pi, np.pi, paper_clean[:60].shape)
+    kin = as_model(paper_robot)
+    uniform = rng.uniform(np.maximum(kin.lower, -np.pi), np.minimum(kin.upper, np.pi), paper_clean[:60].shape)
     for M in (uniform, roll_clean[:60]):
         res = cal.calibrate(paper_robot, M, prior=prior)
         assert not res.converged
@@ -121,7 +123,8 @@ def test_cli_refuses_random_readings(paper_robot, tmp_path):
 
     from modular_pkm.cli import main
     from modular_pkm.measurements import write_measurements
-    M = np.random.default_rng(5).uniform(-np.pi, np.pi, (60, 9))
+    kin = as_model(paper_robot)       # uniformly random readings within every joint's limits
+    M = np.random.default_rng(5).uniform(np.maximum(kin.lower, -np.pi), np.minimum(kin.upper, np.pi), (60, 9))
     csv = write_measurements(tmp_path / "random.csv", paper_robot, M)
     out, rep = tmp_path / "cal.urdf", tmp_path / "cal.json"
     r = CliRunner().invoke(main, ["calibrate", str(paper_robot.urdf_path), str(csv), "-o", str(out),
