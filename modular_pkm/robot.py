@@ -146,6 +146,9 @@ def robot_from_urdf(urdf_bytes: bytes, side: dict, urdf_path, kin: Optional[Kine
         model = pin.buildModelFromXML(urdf_text)
     except (RuntimeError, ValueError) as exc:
         raise file_error(urdf_path, f"Pinocchio cannot read it ({one_line(exc)})") from None
+    if "legs" not in side:                   # a Gepetto robot.yaml: legs and platform from the tree
+        from .gepetto import infer_legs
+        side = infer_legs(model, side, spath)
 
     plat_link = side["platform"]["link"]
     plat_frame = _frame_id(model, plat_link, spath)
@@ -302,6 +305,7 @@ def write_robot(robot: Robot, dst_urdf, note: str = "", out=None) -> Path:
     The input URDF (``robot.urdf_path``) and its sidecar are never overwritten.
     """
     from .kinematics import working_mode
+    from .gepetto import with_file_names
     from .outputs import joined
     from .sidecar import dump_sidecar, working_mode_to_yaml
 
@@ -313,7 +317,7 @@ def write_robot(robot: Robot, dst_urdf, note: str = "", out=None) -> Path:
                                                     [leg.name for leg in robot.legs])
         source = f"{robot.urdf_path.name}" + (f" ({note})" if note else "")
         o.write_bytes(dst_urdf, robot.urdf_bytes)
-        o.write_text(sidecar_path(dst_urdf), dump_sidecar(side, source))
+        o.write_text(sidecar_path(dst_urdf), dump_sidecar(with_file_names(side, dst_urdf), source))
     return dst_urdf
 
 

@@ -16,6 +16,10 @@ and adds ours::
 A robot whose sidecar has no ``working_mode`` gets one found by
 :func:`modular_pkm.kinematics.search_home` (deterministic tie-break); the writers
 always write it, so a calibrated URDF read back keeps the mode it was measured in.
+
+A Gepetto ``robot.yaml`` (no ``legs``/``platform``) is read too: the loader
+infers them from the URDF tree (:func:`modular_pkm.gepetto.infer_legs`). Loop
+types are case-insensitive as in Gepetto (``3d`` = ``3D``).
 """
 from __future__ import annotations
 
@@ -25,7 +29,7 @@ from typing import Optional, Sequence
 import numpy as np
 import yaml
 
-from .errors import URDFError, UserError
+from .errors import URDFError
 
 
 def file_error(path, problem: str) -> URDFError:
@@ -63,6 +67,8 @@ def read_sidecar(urdf_path) -> dict:
         raise file_error(path, "not valid YAML") from None
     if not isinstance(data, dict):
         raise file_error(path, "expected a YAML mapping")
+    if "legs" not in data and "platform" not in data:     # a Gepetto robot.yaml: legs inferred later
+        return _check_gepetto_keys(data, path)
     for key in ("closed_loop", "legs", "platform"):
         if key not in data:
             raise file_error(path, f"missing key '{key}'")
@@ -88,9 +94,35 @@ def read_sidecar(urdf_path) -> dict:
     for i, (leg, anchor, pair) in enumerate(zip(legs, plat["anchors"], loops)):
         if list(pair) != [leg["end"], anchor]:
             raise file_error(path, f"closed_loop[{i}] is {pair}, expected [{leg['end']}, {anchor}]")
-    types = data.get("type", ["3D"] * len(legs))
-    if any(t != "3D" for t in types):
-        raise UserError(f"{path}: only 3D (spherical) loop closures are supported, got {types}")
+    _check_loop_types(data, path)
+    return data
+
+
+def _check_loop_types(data: dict, path: Path) -> None:
+    """``type``: one per loop, ``3D``/``3d`` (Gepetto reads any case); 6D is refused."""
+    types = data.get("type", ["3D"] * len(data["closed_loop"]))
+    if not isinstance(types, list) or len(types) != len(data["closed_loop"]):
+        raise file_error(path, "'type' must have one entry per closed_loop pair")
+    bad = [t for t in types if str(t).upper() != "3D"]
+    if any(str(t).upper() == "6D" for t in bad):
+        raise file_error(path, "6D loop closures (welded frames) are not supported: a leg ends in a "
+                         "spherical joint, so every loop is a 3D point closure")
+    if bad:
+        raise file_error(path, f"loop type {bad[0]!r} is not 3D (or 3d)")
+
+
+def _check_gepetto_keys(data: dict, path: Path) -> dict:
+    """Structure of a Gepetto-style sidecar: closed_loop pairs, types, name_mot, no joint rewrites."""
+    loops = data.get("closed_loop")
+    if not isinstance(loops, list) or not loops or not all(
+            isinstance(p, list) and len(p) == 2 and all(isinstance(n, str) for n in p) for p in loops):
+        raise file_error(path, "'closed_loop' must be a non-empty list of [frame, frame] pairs")
+    if not isinstance(data.get("name_mot", []), list):
+        raise file_error(path, "'name_mot' must be a list of joint names")
+    if data.get("joint_name"):
+        raise file_error(path, f"joint_name/joint_type rewrite URDF joints ({data['joint_name']}); "
+                         "modular-pkm needs the URDF's own 1-DOF joints, so leave them empty")
+    _check_loop_types(data, path)
     return data
 
 
