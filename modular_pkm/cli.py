@@ -121,23 +121,31 @@ def main():
 @main.command()
 @click.argument("config", type=click.Path(path_type=Path))
 @click.option("-o", "--out", "out_dir", required=True, type=click.Path(path_type=Path),
-              help="Output folder for robot.urdf, robot.yaml (sidecar) and robot.urdf.xacro.")
+              help="Output folder: robot.urdf, robot.yaml (sidecar), robot.urdf.xacro and the macros it "
+                   "uses (urdf_modules/), a self-contained description.")
+@click.option("--ros-package", "ros_package", default=None, metavar="NAME",
+              help="Make OUT a ROS 2 description package NAME instead (package.xml, urdf/, config/; "
+                   "the xacro includes $(find NAME)/urdf/modules/...).")
 @click.option("--force", is_flag=True, help="Overwrite files in OUT that modular-pkm did not write.")
 @user_errors
-def generate(config: Path, out_dir: Path, force: bool):
+def generate(config: Path, out_dir: Path, ros_package, force: bool):
     """Turn a module CONFIG (YAML) into OUT/robot.urdf plus its sidecar OUT/robot.yaml.
 
     CONFIG may also be the name of a shipped example (paper_rrrs, ...); see
-    `modular-pkm configs`.
+    `modular-pkm configs`. OUT also gets robot.urdf.xacro with copies of the
+    macros it uses, so `xacro robot.urdf.xacro` there (or in a copy of OUT)
+    gives robot.urdf again; `xacro robot.urdf.xacro calibration:=C.calibration.yaml`
+    gives the robot calibrated by `modular-pkm calibrate ... -o C.urdf`.
     """
     from .assembly import generate as _generate
     from .robot import load_robot
 
     config = resolve_config(config)
     command_files(inputs=[config])
-    paths = _generate(config, out_dir, force=force)
+    paths = _generate(config, out_dir, force=force, ros_package=ros_package)
     robot = load_robot(paths["urdf"])
-    click.echo(f"wrote {paths['urdf']}, {paths['sidecar']} and {paths['xacro']}")
+    click.echo(f"wrote {paths['urdf']}, {paths['sidecar']}, {paths['xacro']} and {paths['macros']}/"
+               + (f" (ROS 2 package {ros_package}: {paths['package']})" if ros_package else ""))
     click.echo(robot_summary(robot))
     click.echo(collision_summary(robot))
 
@@ -431,7 +439,8 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     """Calibrate URDF from joint readings (MEASUREMENTS: CSV, header = joint names, rad/m).
 
     Leg-end distance errors, seed paper section 4. Writes OUT (+ sidecar) with only
-    the affected joint origins changed, and the JSON report. By default an
+    the affected joint origins changed, OUT's .calibration.yaml (those origins, for
+    `xacro robot.urdf.xacro calibration:=FILE`) and the JSON report. By default an
     errors-in-variables MAP fit (noise-whitened poses, the catalogue's assembly
     tolerances as prior, a robust loss); --prior none is the paper's plain method.
     Exit status 1 (report written, no URDF) if the iteration does not converge or the
@@ -441,6 +450,7 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     import warnings
 
     from .calibration import CalibrationWarning, calibrate as _calibrate
+    from .calibration_yaml import calibration_path, calibration_yaml, changed_joint_origins
     from .figures import save_calibration_plot
     from .measurements import read_measurements
     from .robot import load_robot
@@ -474,13 +484,18 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
             out.write_text(html_report, calibration_report_html(result, robot, readings, measurements=measurements,
                                                                 calibrated_label=out_urdf))
         if result.converged:
-            result.write(out_urdf, out=out)
+            result.write(out_urdf, out=out, measurements=measurements)
+            # the corrected joint origins for `xacro robot.urdf.xacro calibration:=FILE`, in the same set
+            out.write_text(calibration_path(out_urdf), calibration_yaml(
+                robot.name, changed_joint_origins(robot.urdf_bytes, result.robot.urdf_bytes),
+                {"nominal": Path(urdf).name, "calibrated": Path(out_urdf).name, "measurements": measurements,
+                 "poses": rep["n_poses_fit"]}))
     click.echo(calibration_summary(rep))
     if not result.converged:
         click.echo(f"not converged ({rep['reason']}): wrote {report_path} only, no URDF", err=True)
         sys.exit(1)
-    click.echo(f"wrote {out_urdf} (+ {sidecar_path(out_urdf).name}), {report_path}"
-               + (f", {plot_path}" if plot_path else "") + (f", {html_report}" if html_report else ""))
+    click.echo(f"wrote {out_urdf} (+ {sidecar_path(out_urdf).name}, {calibration_path(out_urdf).name}), "
+               f"{report_path}" + (f", {plot_path}" if plot_path else "") + (f", {html_report}" if html_report else ""))
 
 
 @main.command()
@@ -659,6 +674,7 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
     """Write a commented configuration CONFIG for a three-legged robot with LEGS legs."""
     import tempfile
 
+    from .assembly import robot_name_from_stem
     from .design import DEFAULT_AXES, LegDesign, config_text, design_config
 
     leg_type = leg_type.upper()
@@ -670,7 +686,8 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
     out = command_files(outputs=[config])
     if os.path.lexists(config) and not force:
         raise UserError(f"{config}: exists (use --force to overwrite)")
-    text = config_text(design_config(design, mount_radius, platform_radius, name=config.stem), design)
+    text = config_text(design_config(design, mount_radius, platform_radius, name=robot_name_from_stem(config.stem)),
+                       design)
     if check:
         from .assembly import generate as _generate
         from .design import assess

@@ -27,6 +27,7 @@ import pinocchio as pin
 
 from . import poe
 from .errors import URDFError, one_line
+from .native_stderr import captured_native_stderr
 from .model import KinematicLeg, KinematicModel, anchor_distances  # noqa: F401  (re-exported: robot API)
 from .sidecar import read_sidecar, sidecar_path, working_mode_from_yaml
 from .urdf_io import decode_urdf_bytes, read_urdf_bytes
@@ -143,9 +144,14 @@ def robot_from_urdf(urdf_bytes: bytes, side: dict, urdf_path, kin: Optional[Kine
     spath = sidecar_path(urdf_path)
     urdf_text = decode_urdf_bytes(urdf_bytes, urdf_path)
     try:
-        model = pin.buildModelFromXML(urdf_text)
+        with captured_native_stderr() as cpp_lines:  # urdfdom's C++ lines stay off the user's terminal
+            model = pin.buildModelFromXML(urdf_text)
     except (RuntimeError, ValueError) as exc:
         raise file_error(urdf_path, f"Pinocchio cannot read it ({one_line(exc)})") from None
+    errors = [ln.strip() for ln in cpp_lines if ln.strip().startswith("Error:")]
+    if errors:  # urdfdom skips what it cannot parse (an inertia, a limit) and says so only there
+        raise file_error(urdf_path, f"urdfdom cannot read it: {one_line(errors[0][6:])}"
+                         + (f" (and {len(errors) - 1} more errors)" if len(errors) > 1 else ""))
     if "legs" not in side:                   # a Gepetto robot.yaml: legs and platform from the tree
         from .gepetto import infer_legs
         side = infer_legs(model, side, spath)
@@ -307,6 +313,7 @@ def write_robot(robot: Robot, dst_urdf, note: str = "", out=None) -> Path:
     from .kinematics import working_mode
     from .gepetto import with_file_names
     from .outputs import joined
+    from .urdf_io import add_header_comment
     from .sidecar import dump_sidecar, working_mode_to_yaml
 
     dst_urdf = Path(dst_urdf)
@@ -316,7 +323,10 @@ def write_robot(robot: Robot, dst_urdf, note: str = "", out=None) -> Path:
         side["working_mode"] = working_mode_to_yaml(working_mode(robot), robot.joint_names,
                                                     [leg.name for leg in robot.legs])
         source = f"{robot.urdf_path.name}" + (f" ({note})" if note else "")
-        o.write_bytes(dst_urdf, robot.urdf_bytes)
+        data = robot.urdf_bytes
+        if note:  # the header says it is not the nominal robot any more, and from what
+            data = add_header_comment(data, f"{note} by modular-pkm (nominal: {robot.urdf_path.name})")
+        o.write_bytes(dst_urdf, data)
         o.write_text(sidecar_path(dst_urdf), dump_sidecar(with_file_names(side, dst_urdf), source))
     return dst_urdf
 

@@ -30,6 +30,7 @@ import numpy as np
 import yaml
 
 from .errors import URDFError
+from .safe_yaml import load_yaml_file
 
 
 def file_error(path, problem: str) -> URDFError:
@@ -46,6 +47,7 @@ def sidecar_path(urdf_path) -> Path:
 
 def dump_sidecar(data: dict, source: str) -> str:
     """Sidecar YAML text with a header comment saying who wrote it and from what."""
+    source = " ".join(str(source).split())  # one comment line, whatever the file name holds
     head = f"# {GENERATED_MARK} from {source}\n# Joint values are the seed paper's q (rad or m).\n"
     return head + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
 
@@ -55,16 +57,11 @@ def read_sidecar(urdf_path) -> dict:
     import os
 
     from .errors import URDFError
-    from .outputs import read_text
 
     path = sidecar_path(urdf_path)
     if not os.path.lexists(path):
         raise file_error(urdf_path, f"no sidecar {path.name} beside it (it names legs, joints and loop closures)")
-    text = read_text(path, URDFError)
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError:
-        raise file_error(path, "not valid YAML") from None
+    data = load_yaml_file(path, URDFError)   # bounded aliases, size limit, regular files only
     if not isinstance(data, dict):
         raise file_error(path, "expected a YAML mapping")
     if "legs" not in data and "platform" not in data:     # a Gepetto robot.yaml: legs inferred later
@@ -78,22 +75,28 @@ def read_sidecar(urdf_path) -> dict:
     for i, leg in enumerate(legs):
         if not isinstance(leg, dict) or not {"name", "joints", "end"} <= set(leg):
             raise file_error(path, f"legs[{i}] needs 'name', 'joints' and 'end'")
+        _names(leg["name"], path, f"legs[{i}].name")
+        _names(leg["end"], path, f"legs[{i}].end")
         if not isinstance(leg["joints"], list) or not leg["joints"]:
             raise file_error(path, f"legs[{i}].joints must be a non-empty list")
+        _names(leg["joints"], path, f"legs[{i}].joints")
         active = leg.get("active", [])
-        if not isinstance(active, list) or not set(active) <= set(leg["joints"]):
+        if not isinstance(active, list) or not all(isinstance(a, str) for a in active) \
+                or not set(active) <= set(leg["joints"]):
             raise file_error(path, f"legs[{i}].active must list some of its joints")
     plat = data["platform"]
     if not isinstance(plat, dict) or "link" not in plat or not isinstance(plat.get("anchors"), list):
         raise file_error(path, "'platform' needs 'link' and a list 'anchors'")
+    _names(plat["link"], path, "platform.link")
+    _names(plat["anchors"], path, "platform.anchors")
     if len(plat["anchors"]) != len(legs):
         raise file_error(path, f"{len(plat['anchors'])} platform anchors for {len(legs)} legs")
     loops = data["closed_loop"]
     if not isinstance(loops, list) or len(loops) != len(legs):
         raise file_error(path, "'closed_loop' must have one [leg_end, anchor] pair per leg")
     for i, (leg, anchor, pair) in enumerate(zip(legs, plat["anchors"], loops)):
-        if list(pair) != [leg["end"], anchor]:
-            raise file_error(path, f"closed_loop[{i}] is {pair}, expected [{leg['end']}, {anchor}]")
+        if not isinstance(pair, list) or pair != [leg["end"], anchor]:
+            raise file_error(path, f"closed_loop[{i}] is {pair!r}, expected [{leg['end']}, {anchor}]"[:300])
     _check_loop_types(data, path)
     return data
 
@@ -124,6 +127,14 @@ def _check_gepetto_keys(data: dict, path: Path) -> dict:
                          "modular-pkm needs the URDF's own 1-DOF joints, so leave them empty")
     _check_loop_types(data, path)
     return data
+
+
+def _names(value, path, key: str) -> None:
+    """URDFError unless ``value`` is a non-empty one-line string or a list of them (sidecar ``key``)."""
+    items = value if isinstance(value, list) else [value]
+    if not items or not all(isinstance(v, str) and v and v.isprintable() for v in items):
+        raise file_error(path, f"{key}: expected {'names' if isinstance(value, list) else 'a name'}, "
+                               f"got {value!r}"[:200])
 
 
 def working_mode_to_yaml(mode, joint_names: Sequence[str], leg_names: Sequence[str]) -> dict:

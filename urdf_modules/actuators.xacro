@@ -29,7 +29,7 @@
     <joint name="${prefix}${name}" type="revolute">
       <parent link="${prefix}${name}_housing"/>
       <child link="${prefix}${name}_link"/>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <xacro:joint_origin joint="${prefix}${name}"/>
       <axis xyz="0 0 1"/>
       <limit lower="${c['lower'] if lower == '' else lower}" upper="${c['upper'] if upper == '' else upper}"
              effort="${c['effort']}" velocity="${c['velocity']}"/>
@@ -80,7 +80,7 @@
     <joint name="${prefix}${name}" type="prismatic">
       <parent link="${prefix}${name}_rail"/>
       <child link="${prefix}${name}_link"/>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <xacro:joint_origin joint="${prefix}${name}"/>
       <axis xyz="0 0 1"/>
       <limit lower="0" upper="${stroke}" effort="${c['effort']}" velocity="${c['velocity']}"/>
       <dynamics damping="${c['damping']}" friction="${c['friction']}"/>

@@ -103,6 +103,6 @@
     </link>
   </xacro:macro>
   <xacro:macro name="platform_anchor" params="name parent xyz prefix:=''">
-    <xacro:pkm_platform_anchor name="${name}" parent="${parent}" prefix="${prefix}"><origin xyz="${xyz}" rpy="0 0 0"/></xacro:pkm_platform_anchor>
+    <xacro:pkm_platform_anchor name="${name}" parent="${parent}" prefix="${prefix}"><xacro:joint_origin joint="${prefix}${name}_joint" xyz="${xyz}"/></xacro:pkm_platform_anchor>
   </xacro:macro>
 </robot>

@@ -29,7 +29,7 @@
     <joint name="${prefix}${name}" type="revolute">
       <parent link="${prefix}${name}_housing"/>
       <child link="${prefix}${name}_link"/>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <xacro:joint_origin joint="${prefix}${name}"/>
       <axis xyz="0 0 1"/>
       <limit lower="${c['lower'] if lower == '' else lower}" upper="${c['upper'] if upper == '' else upper}"
              effort="0" velocity="10"/>
@@ -85,7 +85,7 @@
     <joint name="${prefix}${name}" type="revolute">
       <parent link="${prefix}${name}_fork"/>
       <child link="${prefix}${name}_link"/>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <xacro:joint_origin joint="${prefix}${name}"/>
       <axis xyz="0 0 1"/>
       <limit lower="${c['lower'] if lower == '' else lower}" upper="${c['upper'] if upper == '' else upper}"
              effort="0" velocity="10"/>
@@ -141,7 +141,7 @@
     <joint name="${prefix}${name}" type="prismatic">
       <parent link="${prefix}${name}_rail"/>
       <child link="${prefix}${name}_link"/>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <xacro:joint_origin joint="${prefix}${name}"/>
       <axis xyz="0 0 1"/>
       <limit lower="0" upper="${stroke}" effort="0" velocity="10"/>
       <dynamics damping="${c['damping']}" friction="${c['friction']}"/>
@@ -186,6 +186,6 @@
     </link>
   </xacro:macro>
   <xacro:macro name="spherical_joint" params="name parent xyz:='0 0 0' rpy:='0 0 0' prefix:=''">
-    <xacro:pkm_spherical_joint name="${name}" parent="${parent}" prefix="${prefix}"><origin xyz="${xyz}" rpy="${rpy}"/></xacro:pkm_spherical_joint>
+    <xacro:pkm_spherical_joint name="${name}" parent="${parent}" prefix="${prefix}"><xacro:joint_origin joint="${prefix}${name}_mount" xyz="${xyz}" rpy="${rpy}"/></xacro:pkm_spherical_joint>
   </xacro:macro>
 </robot>

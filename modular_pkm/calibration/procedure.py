@@ -81,16 +81,18 @@ class CalibrationResult:
             self._robot = with_kinematics(self.nominal, self.model)
         return self._robot
 
-    def write(self, path, force: bool = False, out=None) -> Path:
+    def write(self, path, force: bool = False, out=None, measurements=None) -> Path:
         """Write the calibrated URDF + sidecar (only the affected origins change; the
         sidecar keeps the working mode), atomically or into the
         :class:`~modular_pkm.outputs.OutputSet` ``out``.
 
+        ``measurements``: the file the readings came from, named in the URDF's header.
         Refuses (UserError) when the calibration did not converge, unless ``force``.
         """
         if not self.converged and not force:
             raise UserError(f"{path}: not written: the calibration did not converge ({self.report['reason']})")
-        return write_robot(self.robot, path, note=f"calibrated from {self.report['n_poses_fit']} poses", out=out)
+        of = f" of {Path(measurements).name}" if measurements else ""
+        return write_robot(self.robot, path, note=f"calibrated from {self.report['n_poses_fit']} poses{of}", out=out)
 
     def write_report(self, path, out=None) -> Path:
         """Write the JSON report, atomically or into the OutputSet ``out``."""
