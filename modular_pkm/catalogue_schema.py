@@ -31,6 +31,10 @@ REQUIRED: dict[str, tuple[bool, dict[str, tuple[str, ...]]]] = {
                           "flange": ("diameter", "density")}),
     "base": (False, {"*": ("thickness", "density", "mount_size", "mount_mass")}),
     "platform": (False, {"*": ("thickness", "density", "socket_diameter", "socket_mass")}),
+    # assembly tolerances (one std, m / rad): the calibration's prior (calibration.prior)
+    "tolerances": (True, {"rotary_actuator": ("position", "angle"), "linear_actuator": ("position", "angle"),
+                          "passive_joint": ("position", "angle"), "spherical_joint": ("position",),
+                          "platform": ("distance",)}),
 }
 
 #: How a provenance may start.

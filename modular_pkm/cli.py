@@ -121,23 +121,31 @@ def main():
 @main.command()
 @click.argument("config", type=click.Path(path_type=Path))
 @click.option("-o", "--out", "out_dir", required=True, type=click.Path(path_type=Path),
-              help="Output folder for robot.urdf, robot.yaml (sidecar) and robot.urdf.xacro.")
+              help="Output folder: robot.urdf, robot.yaml (sidecar), robot.urdf.xacro and the macros it "
+                   "uses (urdf_modules/), a self-contained description.")
+@click.option("--ros-package", "ros_package", default=None, metavar="NAME",
+              help="Make OUT a ROS 2 description package NAME instead (package.xml, urdf/, config/; "
+                   "the xacro includes $(find NAME)/urdf/modules/...).")
 @click.option("--force", is_flag=True, help="Overwrite files in OUT that modular-pkm did not write.")
 @user_errors
-def generate(config: Path, out_dir: Path, force: bool):
+def generate(config: Path, out_dir: Path, ros_package, force: bool):
     """Turn a module CONFIG (YAML) into OUT/robot.urdf plus its sidecar OUT/robot.yaml.
 
     CONFIG may also be the name of a shipped example (paper_rrrs, ...); see
-    `modular-pkm configs`.
+    `modular-pkm configs`. OUT also gets robot.urdf.xacro with copies of the
+    macros it uses, so `xacro robot.urdf.xacro` there (or in a copy of OUT)
+    gives robot.urdf again; `xacro robot.urdf.xacro calibration:=C.calibration.yaml`
+    gives the robot calibrated by `modular-pkm calibrate ... -o C.urdf`.
     """
     from .assembly import generate as _generate
     from .robot import load_robot
 
     config = resolve_config(config)
     command_files(inputs=[config])
-    paths = _generate(config, out_dir, force=force)
+    paths = _generate(config, out_dir, force=force, ros_package=ros_package)
     robot = load_robot(paths["urdf"])
-    click.echo(f"wrote {paths['urdf']}, {paths['sidecar']} and {paths['xacro']}")
+    click.echo(f"wrote {paths['urdf']}, {paths['sidecar']}, {paths['xacro']} and {paths['macros']}/"
+               + (f" (ROS 2 package {ros_package}: {paths['package']})" if ros_package else ""))
     click.echo(robot_summary(robot))
     click.echo(collision_summary(robot))
 
@@ -417,18 +425,32 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
 @click.option("--holdout", default=0, show_default=True, type=int,
               help="Leave the last K poses out of the fit and predict their passive joints.")
 @click.option("--max-iter", default=30, show_default=True, type=int, help="Maximum iterations.")
+@click.option("--noise", default=None, type=float, metavar="SIGMA",
+              help="Joint-reading noise (std, rad; m for prismatic joints). Default: estimated from the "
+                   "residual. Given, the residual is tested against it (chi-square).")
+@click.option("--prior", default="catalogue", show_default=True, type=click.Choice(["catalogue", "none"]),
+              help="catalogue: MAP fit with the modules' assembly tolerances (catalogue.yaml) as prior and "
+                   "noise-whitened poses; none: the paper's plain least squares (section 4.4).")
+@click.option("--robust", default="cauchy", show_default=True, type=click.Choice(["cauchy", "huber", "none"]),
+              help="Robust loss against gross reading errors (flagged poses are named in the report).")
 @user_errors
 def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path, plot_path, html_report, known,
-              holdout: int, max_iter: int):
+              holdout: int, max_iter: int, noise, prior: str, robust: str):
     """Calibrate URDF from joint readings (MEASUREMENTS: CSV, header = joint names, rad/m).
 
     Leg-end distance errors, seed paper section 4. Writes OUT (+ sidecar) with only
-    the affected joint origins changed, and the JSON report. Exit status 1 (report
-    written, no URDF) if the iteration does not converge.
+    the affected joint origins changed, OUT's .calibration.yaml (those origins, for
+    `xacro robot.urdf.xacro calibration:=FILE`) and the JSON report. By default an
+    errors-in-variables MAP fit (noise-whitened poses, the catalogue's assembly
+    tolerances as prior, a robust loss); --prior none is the paper's plain method.
+    Exit status 1 (report written, no URDF) if the iteration does not converge or the
+    result fails a trust check (collapsed rank, leg ends that stop moving, a residual
+    unlike the noise, corrections beyond the tolerances, mostly outliers).
     """
     import warnings
 
     from .calibration import CalibrationWarning, calibrate as _calibrate
+    from .calibration_yaml import calibration_path, calibration_yaml, changed_joint_origins
     from .measurements import read_measurements
     from .robot import load_robot
     from .sidecar import sidecar_path
@@ -446,7 +468,8 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", CalibrationWarning)
             result = _calibrate(robot, readings, known_distances=known_distances, holdout=holdout,
-                                max_iter=max_iter, label=str(measurements))
+                                max_iter=max_iter, label=str(measurements), noise=noise, prior=prior,
+                                robust=robust)
         for w in caught:
             click.echo(f"modular-pkm: warning: {w.message}", err=True)
         rep = result.report
@@ -462,13 +485,18 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
             out.write_text(html_report, calibration_report_html(result, robot, readings, measurements=measurements,
                                                                 calibrated_label=out_urdf))
         if result.converged:
-            result.write(out_urdf, out=out)
+            result.write(out_urdf, out=out, measurements=measurements)
+            # the corrected joint origins for `xacro robot.urdf.xacro calibration:=FILE`, in the same set
+            out.write_text(calibration_path(out_urdf), calibration_yaml(
+                robot.name, changed_joint_origins(robot.urdf_bytes, result.robot.urdf_bytes),
+                {"nominal": Path(urdf).name, "calibrated": Path(out_urdf).name, "measurements": measurements,
+                 "poses": rep["n_poses_fit"]}))
     click.echo(calibration_summary(rep))
     if not result.converged:
         click.echo(f"not converged ({rep['reason']}): wrote {report_path} only, no URDF", err=True)
         sys.exit(1)
-    click.echo(f"wrote {out_urdf} (+ {sidecar_path(out_urdf).name}), {report_path}"
-               + (f", {plot_path}" if plot_path else "") + (f", {html_report}" if html_report else ""))
+    click.echo(f"wrote {out_urdf} (+ {sidecar_path(out_urdf).name}, {calibration_path(out_urdf).name}), "
+               f"{report_path}" + (f", {plot_path}" if plot_path else "") + (f", {html_report}" if html_report else ""))
 
 
 @main.command()
@@ -494,6 +522,52 @@ def validate(urdf: Path, measurements: Path):
     by = ", ".join(f"{v:.3e} {u}" for u, v in out["rms_by_type"].items())
     click.echo(f"{urdf}: {out['n_poses']} poses, passive-joint RMS {by}; "
                f"{out['failed']} of {out['n_poses']} poses failed in the forward displacement")
+
+
+@main.command("plan-poses")
+@click.argument("urdf", type=click.Path(path_type=Path))
+@click.option("-n", "n_poses", default=50, show_default=True, type=int, help="Number of poses to plan.")
+@click.option("-o", "--out", "out_csv", required=True, type=click.Path(path_type=Path),
+              help="Measurement CSV to write: active joints to command, passive joints the model expects.")
+@click.option("--candidates", default=5000, show_default=True, type=int,
+              help="Reachable, collision-free candidate poses to choose from (random platform poses around home).")
+@click.option("--criterion", default="I", show_default=True, type=click.Choice(["I", "D", "O1", "cond"]),
+              help="I: mean predicted variance of the passive joints over the candidates (what a "
+                   "held-out check measures); D: log det of the information; O1: observability index "
+                   "(same poses as D); cond: condition number of the identification matrix.")
+@click.option("--noise", default=1e-4, show_default=True, type=float,
+              help="Reading noise (rad) for the predicted parameter standard deviations.")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the candidate poses.")
+@user_errors
+def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criterion: str, noise: float, seed: int):
+    """Choose N calibration poses of URDF by optimal design (greedy exchange on the noise-whitened,
+    gauge-fixed identification matrix). Candidates are reachable (every leg's IK within its
+    limits, away from singularities) and collision-free (the robot's collision geometry)."""
+    import numpy as np
+
+    from .calibration.model import ParameterLayout
+    from .calibration.planning import plan_poses as _plan
+    from .measurements import write_measurements
+    from .robot import load_robot
+
+    if not (noise > 0):
+        raise UserError(f"--noise {noise}: must be a positive reading noise in rad")
+    with command_files(robots_in=[urdf], outputs=[out_csv]) as out:
+        robot = load_robot(urdf)
+        plan = _plan(robot, n=n_poses, candidates=candidates, criterion=criterion, sigma=noise, seed=seed)
+        write_measurements(out_csv, robot, plan.joints, out=out)
+    layout = ParameterLayout(tuple(leg.n for leg in robot.legs))
+    rot = layout.rotation_mask()
+    std = plan.predicted_std
+    live = std > 0
+    click.echo(f"wrote {out_csv}: {n_poses} poses chosen from {candidates} reachable, collision-free candidates "
+               f"(criterion {criterion} = {plan.value:.4g}, {plan.exchanges} exchanges, rank {plan.rank})")
+    click.echo(f"predicted parameter std at noise {noise:g}: translations median "
+               f"{np.median(std[live & ~rot]) * 1e3:.3g} mm, max {np.max(std[live & ~rot]) * 1e3:.3g} mm; "
+               f"rotations median {np.median(std[live & rot]):.3g} rad, max {np.max(std[live & rot]):.3g} rad "
+               "(identifiable subspace)")
+    click.echo(f"predicted passive-joint RMS error of the calibrated model over the candidate region: "
+               f"{plan.predicted_passive_rms:.3g} rad")
 
 
 def _parse_known(items) -> dict:
@@ -525,6 +599,17 @@ def calibration_summary(rep: dict) -> str:
     lines.append("leg-end distances: " + ", ".join(
         f"{k} {v:.9f} m ({v - rep['nominal_leg_end_distances_m'][k]:+.2e})"
         for k, v in rep["leg_end_distances_m"].items()))
+    u = rep.get("uncertainty")
+    if u:
+        lines.append(f"{rep['estimator']['kind']} fit; reading noise {u['sigma']:.3g} ({u['sigma_source']}); "
+                     "leg-end position std from the readings " + ", ".join(
+                         f"{v * 1e3:.3g}" for v in u["leg_end_position_std_identifiable_m"]) + " mm")
+    if rep.get("outliers", {}).get("flagged_poses"):
+        lines.append("suspect poses (residual beyond {:.1f} sigma): {}".format(
+            rep["outliers"]["threshold_sigmas"], ", ".join(map(str, rep["outliers"]["flagged_poses"]))))
+    for c in rep.get("trust_checks", []):
+        if not c["ok"]:
+            lines.append(f"FAILED check {c['check']}: {c['text']}")
     h = rep.get("heldout_passive_rms_rad")
     if h:
         lines.append(f"held-out {h['n_poses']} poses, passive RMS: nominal {h['before']:.3e} {h['unit']} "
@@ -590,6 +675,7 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
     """Write a commented configuration CONFIG for a three-legged robot with LEGS legs."""
     import tempfile
 
+    from .assembly import robot_name_from_stem
     from .design import DEFAULT_AXES, LegDesign, config_text, design_config
 
     leg_type = leg_type.upper()
@@ -601,7 +687,8 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
     out = command_files(outputs=[config])
     if os.path.lexists(config) and not force:
         raise UserError(f"{config}: exists (use --force to overwrite)")
-    text = config_text(design_config(design, mount_radius, platform_radius, name=config.stem), design)
+    text = config_text(design_config(design, mount_radius, platform_radius, name=robot_name_from_stem(config.stem)),
+                       design)
     if check:
         from .assembly import generate as _generate
         from .design import assess

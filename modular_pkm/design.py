@@ -157,17 +157,11 @@ def load_spec(path) -> dict:
     """
     from pathlib import Path
 
-    import yaml
+    from .errors import ConfigError
+    from .safe_yaml import load_yaml_file
 
     path = Path(path)
-    try:
-        if path.stat().st_size > 1_000_000:
-            raise UserError(f"{path}: spec larger than 1 MB")
-        spec = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise UserError(f"{path}: spec file not found") from None
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: not valid YAML ({type(exc).__name__})") from None
+    spec = load_yaml_file(path, ConfigError)   # bounded aliases, at most 1 MB, regular files only
     if spec is None:
         spec = {}
     if not isinstance(spec, dict):

@@ -216,3 +216,16 @@ def simulate(robot: ModelLike, n_poses: int, seed: int = 0, noise: float = 0.0, 
     info.update(passive_rms=float(np.sqrt(np.mean(d ** 2))) if d.size else 0.0,
                 resampled=resampled, truth=truth, errors=errors, noise=noise, seed=seed, actual=actual)
     return readings, info
+
+
+def simulate_at(robot: ModelLike, joints, noise: float = 0.0, errors: str = "table1", seed: int = 0):
+    """Readings of the "actual" robot (:func:`actual_model`) at given poses: its forward
+    displacement at the active joints of ``joints`` (n, N), started from them, plus Gaussian
+    noise.  For planned poses (``modular-pkm plan-poses``).  Returns (readings, ok)."""
+    model = as_model(robot)
+    actual_kin = actual_model(model, errors, seed)
+    joints = np.asarray(joints, dtype=float)
+    act = model.active_mask
+    X, _, ok = kin.forward_displacement_batch(actual_kin, joints[:, act], joints)
+    rng = np.random.default_rng(seed)
+    return X + (rng.normal(0.0, noise, X.shape) if noise > 0 else 0.0), np.asarray(ok, dtype=bool)

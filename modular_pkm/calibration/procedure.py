@@ -14,8 +14,13 @@ from ..blas import single_threaded_blas
 from ..errors import UserError, file_error
 from ..model import KinematicModel, ModelLike, anchor_distances, anchor_pair_names, as_model
 from ..robot import Robot, with_kinematics, write_robot
-from .fit import DEFAULT_MAX_ITER, FitResult, fit_chains, frame_corrections, place_anchors
-from .identification import choose_gauge, structural_rank
+from .fit import DEFAULT_MAX_ITER, POLISH_SIGMA, FitResult, fit_chains, fit_map, frame_corrections, place_anchors
+from .identification import RANK_RTOL, choose_gauge, structural_rank
+from .model import ParameterLayout
+from .noise import ROBUST_LOSSES
+from .prior import tolerance_prior
+from .trust import trust_checks
+from .uncertainty import data_covariance, uncertainty_report
 from .readings import CalibrationWarning, check_measurements, count_distinct_rows
 from .report import build_report, holdout_report, warn_implausible
 
@@ -76,16 +81,18 @@ class CalibrationResult:
             self._robot = with_kinematics(self.nominal, self.model)
         return self._robot
 
-    def write(self, path, force: bool = False, out=None) -> Path:
+    def write(self, path, force: bool = False, out=None, measurements=None) -> Path:
         """Write the calibrated URDF + sidecar (only the affected origins change; the
         sidecar keeps the working mode), atomically or into the
         :class:`~modular_pkm.outputs.OutputSet` ``out``.
 
+        ``measurements``: the file the readings came from, named in the URDF's header.
         Refuses (UserError) when the calibration did not converge, unless ``force``.
         """
         if not self.converged and not force:
             raise UserError(f"{path}: not written: the calibration did not converge ({self.report['reason']})")
-        return write_robot(self.robot, path, note=f"calibrated from {self.report['n_poses_fit']} poses", out=out)
+        of = f" of {Path(measurements).name}" if measurements else ""
+        return write_robot(self.robot, path, note=f"calibrated from {self.report['n_poses_fit']} poses{of}", out=out)
 
     def write_report(self, path, out=None) -> Path:
         """Write the JSON report, atomically or into the OutputSet ``out``."""
@@ -100,7 +107,8 @@ class CalibrationResult:
 
 @single_threaded_blas()
 def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int = 0,
-              max_iter: int = DEFAULT_MAX_ITER, label: str = "measurements") -> CalibrationResult:
+              max_iter: int = DEFAULT_MAX_ITER, label: str = "measurements", noise: Optional[float] = None,
+              prior="catalogue", robust: str = "cauchy") -> CalibrationResult:
     """Calibrate ``robot`` (a loaded nominal Robot, or its kinematic model) from joint
     readings (m, N) in ``robot.joint_names`` order.
 
@@ -109,16 +117,30 @@ def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int
     or nothing does (scale observable through prismatic joints).
     ``holdout``: the last K poses are left out of the fit and their passive
     joints predicted through the forward displacement of the nominal and of
-    the calibrated robot.  Raises UserError for input that cannot be
-    calibrated; warns (CalibrationWarning) for doubtful input. The calibrated
-    model keeps the nominal robot's working mode (the readings are the
-    machine's, in that mode).
+    the calibrated robot.
+
+    Estimator (:mod:`.noise`, :mod:`.prior`, :func:`.fit.fit_map`): by default the
+    errors-in-variables MAP fit -- each pose whitened by the noise its readings
+    induce, the modules' assembly tolerances (``prior='catalogue'``, or a
+    tolerances dict) as a Gaussian prior, a robust loss (``robust`` 'cauchy',
+    'huber' or 'none') -- with the reading noise ``noise`` (rad, m) given or
+    estimated.  ``prior='none'``: the paper's plain least squares (eq. 28-30).
+    Either way the result is checked (:mod:`.trust`); a degenerate fit has
+    ``converged`` False and the reason in the report.
+
+    Raises UserError for input that cannot be calibrated; warns
+    (CalibrationWarning) for doubtful input. The calibrated model keeps the
+    nominal robot's working mode (the readings are the machine's, in that mode).
     """
     nominal = as_model(robot)
     M = check_measurements(nominal, measurements, label)
     k = len(nominal.legs)
     if k != 3:
         raise UserError(f"{nominal.source}: calibration needs three legs, the robot has {k}")
+    if noise is not None and not (math.isfinite(float(noise)) and float(noise) > 0):
+        raise UserError(f"--noise {noise}: must be a positive reading noise in rad (m for prismatic joints)")
+    if robust not in ROBUST_LOSSES:
+        raise UserError(f"--robust {robust}: choose from {', '.join(ROBUST_LOSSES)}")
     m_all = M.shape[0]
     holdout = int(holdout)
     if holdout < 0 or holdout >= m_all:
@@ -129,6 +151,10 @@ def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int
     chains0 = nominal.chains
     names = anchor_pair_names(k)
     a0 = anchor_distances(nominal)
+    if isinstance(prior, str) and prior not in ("catalogue", "none"):
+        raise UserError(f"--prior {prior}: choose 'catalogue' (module tolerances) or 'none' (the paper's method)")
+    # the tolerances also bound the corrections of a plain fit (trust checks)
+    tol_prior = tolerance_prior(nominal, prior if isinstance(prior, dict) else None)
 
     gauge = choose_gauge(chains0, Qs, a0, _known_distance_dict(known_distances, names))
     r_struct = structural_rank(chains0, a0, gauge, Qs)
@@ -142,17 +168,94 @@ def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int
                       f"the fit has little redundancy: measure {r_struct} poses or more", CalibrationWarning,
                       stacklevel=2)
 
-    fit = fit_chains(chains0, a0, Qs, gauge, max_iter=max_iter)
+    plain = isinstance(prior, str) and prior == "none"
+    fit, rank0 = _run_fit(plain, chains0, a0, Qs, gauge, tol_prior, noise, robust, max_iter)
     if fit.gauged_rank < r_struct:
         warnings.warn(f"{label}: these poses identify only {fit.gauged_rank} of the {r_struct} parameter "
                       "combinations generic poses would; spread the poses over the workspace",
                       CalibrationWarning, stacklevel=2)
+    checks = trust_checks(fit, chains0, a0, Qs, prior=tol_prior, noise=noise, rank_initial=rank0,
+                          leg_names=[leg.name for leg in nominal.legs])
+    if plain:
+        _plain_uncertainty(fit, checks, Qs, gauge, noise)
     corrections = frame_corrections(chains0, fit.chains)
     warn_implausible(fit, corrections, a0, label)
-    anchors = place_anchors(nominal.anchor_points, fit.a)
+    try:
+        anchors = place_anchors(nominal.anchor_points, fit.a)
+    except UserError as err:        # the distances form no triangle: a failed fit, not a user error
+        checks.append({"check": "anchors", "ok": False, "text": str(err)})
+        anchors = np.asarray(nominal.anchor_points, dtype=float)
     report = build_report(nominal, fit, gauge, names, a0, chains0, corrections, anchors, m, r_struct, holdout)
+    labels = ParameterLayout(tuple(c.n for c in chains0)).labels([leg.name for leg in nominal.legs],
+                                                                [leg.joint_names for leg in nominal.legs])
+    report.update(estimator=describe_estimator(plain, tol_prior, noise, robust), trust_checks=checks,
+                  uncertainty=uncertainty_report(fit, fit.chains, Qs, labels, names),
+                  outliers=outlier_report(fit))
+    failures = [c for c in checks if not c["ok"]]
+    if failures:
+        why = "; ".join(c["text"] for c in failures)
+        report.update(converged=False, failed_checks=[c["check"] for c in failures],
+                      reason=f"not trustworthy: {why}" if fit.converged else f"{fit.reason}; {why}")
     model = nominal.replace(chains=fit.chains, anchor_points=anchors, source=f"{nominal.source} (calibrated)")
     result = CalibrationResult(nominal=robot, model=model, distances=fit.a, report=report, fit=fit)
-    if holdout:
+    if holdout and not any(c["check"] == "anchors" for c in failures):
         report["heldout_passive_rms_rad"] = holdout_report(nominal, model, held_rows)
     return result
+
+
+def _run_fit(plain, chains0, a0, Qs, gauge, prior, noise, robust, max_iter):
+    """(fit, gauge-fixed rank at the nominal model): the paper's plain iteration or the MAP fit."""
+    if plain:
+        return fit_chains(chains0, a0, Qs, gauge, max_iter=max_iter), gauged_rank(chains0, a0, Qs, gauge)
+    fit = fit_map(chains0, a0, Qs, gauge, prior=prior, noise=noise, robust=robust, max_iter=max_iter)
+    return fit, fit.gauged_rank_initial
+
+
+def _plain_uncertainty(fit, checks, Qs, gauge, noise) -> None:
+    """Noise level and covariance for a plain fit (which computes neither): the trust check's
+    whitened estimate (or the stated noise) and sigma^2 (B^T B)^+ at the final model."""
+    fit.sigma = noise if noise is not None else next(c["sigma"] for c in checks if c["check"] == "noise")
+    fit.sigma_given = noise is not None
+    with single_threaded_blas():
+        fit.covariance = fit.covariance_data = data_covariance(fit.chains, fit.a, Qs, gauge, fit.sigma, RANK_RTOL)
+
+
+def gauged_rank(chains, a, Qs, gauge) -> int:
+    """Rank of the gauge-fixed identification matrix of these readings at a model."""
+    from .identification import column_scale, constrained_tsvd, gauge_constraints
+    from .model import identification_matrix
+
+    layout = ParameterLayout(tuple(c.n for c in chains))
+    y, A, _ = identification_matrix(chains, Qs, a, layout)
+    cs = column_scale(layout, float(np.mean(a)))
+    C, r = gauge_constraints(gauge, a, layout)
+    with single_threaded_blas():
+        return constrained_tsvd(A * cs, y, C * cs, r, RANK_RTOL).rank
+
+
+def describe_estimator(plain: bool, prior, noise, robust) -> dict:
+    if plain:
+        return {"kind": "plain", "text": "the paper's least squares on leg-end distance errors (eq. 28-30), "
+                                         "no noise model, no prior (--prior none)"}
+    return {"kind": "map", "noise": {"sigma": noise, "given": noise is not None},
+            "weighting": "each pose whitened by the covariance its reading noise induces (J_q J_q^T)",
+            "prior": {"kind": "catalogue tolerances", "sources": prior.sources},
+            "robust_loss": robust,
+            "text": ("errors-in-variables MAP: pose residuals whitened by J_q J_q^T, assembly-tolerance prior "
+                     f"from the catalogue, {robust} robust loss, noise "
+                     + (f"given {noise:g}" if noise is not None else "estimated"))}
+
+
+def outlier_report(fit) -> dict:
+    """Poses whose whitened residual is beyond OUTLIER_SIGMAS (1-based pose numbers of the fit rows)."""
+    from .noise import OUTLIER_SIGMAS
+    t = fit.pose_t
+    if t is None:
+        t = np.zeros(0)
+    # exact (simulated) readings: the residual is round-off, not Gaussian noise; nothing to flag
+    bad = np.nonzero(t > OUTLIER_SIGMAS)[0] if not fit.sigma < POLISH_SIGMA else np.zeros(0, dtype=int)
+    return {"threshold_sigmas": OUTLIER_SIGMAS, "flagged_poses": [int(i) + 1 for i in bad],
+            "flagged_sigmas": [float(t[i]) for i in bad],
+            "weights": None if fit.pose_weights is None else [float(v) for v in fit.pose_weights],
+            "note": "pose numbers count the fit rows from 1 (the CSV's data rows); a flagged pose's "
+                    "whitened residual is beyond the threshold; robust weights < 1 reduced its influence"}
