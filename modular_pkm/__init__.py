@@ -5,13 +5,33 @@ URDF + sidecar -> ``robot`` (Pinocchio model + loop closures, and ``model``: the
 plain kinematic model with the working mode) -> ``poe``
 (local product of exponentials) -> ``kinematics`` -> ``calibration`` ->
 ``urdf_io`` write-back; ``viz`` and ``cli`` sit on top.
+
+The names below are imported on first use (PEP 562 module ``__getattr__``), so
+``import modular_pkm`` and ``modular-pkm --help`` do not load Pinocchio.
 """
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
 from .errors import UserError
-from .robot import Robot, load_robot
+
+#: public name -> module that defines it (imported when the name is first used)
+_LAZY = {"Robot": ".robot", "load_robot": ".robot"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value          # later look-ups skip __getattr__
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
+
 
 if TYPE_CHECKING:
     from .calibration import CalibrationResult

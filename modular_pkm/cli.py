@@ -425,21 +425,32 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
 @click.option("--holdout", default=0, show_default=True, type=int,
               help="Leave the last K poses out of the fit and predict their passive joints.")
 @click.option("--max-iter", default=30, show_default=True, type=int, help="Maximum iterations.")
+@click.option("--noise", default=None, type=float, metavar="SIGMA",
+              help="Joint-reading noise (std, rad; m for prismatic joints). Default: estimated from the "
+                   "residual. Given, the residual is tested against it (chi-square).")
+@click.option("--prior", default="catalogue", show_default=True, type=click.Choice(["catalogue", "none"]),
+              help="catalogue: MAP fit with the modules' assembly tolerances (catalogue.yaml) as prior and "
+                   "noise-whitened poses; none: the paper's plain least squares (section 4.4).")
+@click.option("--robust", default="cauchy", show_default=True, type=click.Choice(["cauchy", "huber", "none"]),
+              help="Robust loss against gross reading errors (flagged poses are named in the report).")
 @user_errors
 def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path, plot_path, html_report, known,
-              holdout: int, max_iter: int):
+              holdout: int, max_iter: int, noise, prior: str, robust: str):
     """Calibrate URDF from joint readings (MEASUREMENTS: CSV, header = joint names, rad/m).
 
     Leg-end distance errors, seed paper section 4. Writes OUT (+ sidecar) with only
     the affected joint origins changed, OUT's .calibration.yaml (those origins, for
-    `xacro robot.urdf.xacro calibration:=FILE`) and the JSON report. Exit status 1
-    (report written, no URDF) if the iteration does not converge.
+    `xacro robot.urdf.xacro calibration:=FILE`) and the JSON report. By default an
+    errors-in-variables MAP fit (noise-whitened poses, the catalogue's assembly
+    tolerances as prior, a robust loss); --prior none is the paper's plain method.
+    Exit status 1 (report written, no URDF) if the iteration does not converge or the
+    result fails a trust check (collapsed rank, leg ends that stop moving, a residual
+    unlike the noise, corrections beyond the tolerances, mostly outliers).
     """
     import warnings
 
     from .calibration import CalibrationWarning, calibrate as _calibrate
     from .calibration_yaml import calibration_path, calibration_yaml, changed_joint_origins
-    from .figures import save_calibration_plot
     from .measurements import read_measurements
     from .robot import load_robot
     from .sidecar import sidecar_path
@@ -457,12 +468,15 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", CalibrationWarning)
             result = _calibrate(robot, readings, known_distances=known_distances, holdout=holdout,
-                                max_iter=max_iter, label=str(measurements))
+                                max_iter=max_iter, label=str(measurements), noise=noise, prior=prior,
+                                robust=robust)
         for w in caught:
             click.echo(f"modular-pkm: warning: {w.message}", err=True)
         rep = result.report
         result.write_report(report_path, out=out)
         if plot_path:
+            from .figures import save_calibration_plot      # matplotlib: only for --plot
+
             save_calibration_plot(rep, plot_path, out=out, robot=robot, readings=readings,
                                   measurements=measurements, calibrated=result.robot if result.converged else None)
         if html_report:
@@ -510,6 +524,52 @@ def validate(urdf: Path, measurements: Path):
                f"{out['failed']} of {out['n_poses']} poses failed in the forward displacement")
 
 
+@main.command("plan-poses")
+@click.argument("urdf", type=click.Path(path_type=Path))
+@click.option("-n", "n_poses", default=50, show_default=True, type=int, help="Number of poses to plan.")
+@click.option("-o", "--out", "out_csv", required=True, type=click.Path(path_type=Path),
+              help="Measurement CSV to write: active joints to command, passive joints the model expects.")
+@click.option("--candidates", default=5000, show_default=True, type=int,
+              help="Reachable, collision-free candidate poses to choose from (random platform poses around home).")
+@click.option("--criterion", default="I", show_default=True, type=click.Choice(["I", "D", "O1", "cond"]),
+              help="I: mean predicted variance of the passive joints over the candidates (what a "
+                   "held-out check measures); D: log det of the information; O1: observability index "
+                   "(same poses as D); cond: condition number of the identification matrix.")
+@click.option("--noise", default=1e-4, show_default=True, type=float,
+              help="Reading noise (rad) for the predicted parameter standard deviations.")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the candidate poses.")
+@user_errors
+def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criterion: str, noise: float, seed: int):
+    """Choose N calibration poses of URDF by optimal design (greedy exchange on the noise-whitened,
+    gauge-fixed identification matrix). Candidates are reachable (every leg's IK within its
+    limits, away from singularities) and collision-free (the robot's collision geometry)."""
+    import numpy as np
+
+    from .calibration.model import ParameterLayout
+    from .calibration.planning import plan_poses as _plan
+    from .measurements import write_measurements
+    from .robot import load_robot
+
+    if not (noise > 0):
+        raise UserError(f"--noise {noise}: must be a positive reading noise in rad")
+    with command_files(robots_in=[urdf], outputs=[out_csv]) as out:
+        robot = load_robot(urdf)
+        plan = _plan(robot, n=n_poses, candidates=candidates, criterion=criterion, sigma=noise, seed=seed)
+        write_measurements(out_csv, robot, plan.joints, out=out)
+    layout = ParameterLayout(tuple(leg.n for leg in robot.legs))
+    rot = layout.rotation_mask()
+    std = plan.predicted_std
+    live = std > 0
+    click.echo(f"wrote {out_csv}: {n_poses} poses chosen from {candidates} reachable, collision-free candidates "
+               f"(criterion {criterion} = {plan.value:.4g}, {plan.exchanges} exchanges, rank {plan.rank})")
+    click.echo(f"predicted parameter std at noise {noise:g}: translations median "
+               f"{np.median(std[live & ~rot]) * 1e3:.3g} mm, max {np.max(std[live & ~rot]) * 1e3:.3g} mm; "
+               f"rotations median {np.median(std[live & rot]):.3g} rad, max {np.max(std[live & rot]):.3g} rad "
+               "(identifiable subspace)")
+    click.echo(f"predicted passive-joint RMS error of the calibrated model over the candidate region: "
+               f"{plan.predicted_passive_rms:.3g} rad")
+
+
 def _parse_known(items) -> dict:
     """('a12=0.710', ...) -> {'a12': 0.71} (the values are checked by calibrate())."""
     out = {}
@@ -539,6 +599,17 @@ def calibration_summary(rep: dict) -> str:
     lines.append("leg-end distances: " + ", ".join(
         f"{k} {v:.9f} m ({v - rep['nominal_leg_end_distances_m'][k]:+.2e})"
         for k, v in rep["leg_end_distances_m"].items()))
+    u = rep.get("uncertainty")
+    if u:
+        lines.append(f"{rep['estimator']['kind']} fit; reading noise {u['sigma']:.3g} ({u['sigma_source']}); "
+                     "leg-end position std from the readings " + ", ".join(
+                         f"{v * 1e3:.3g}" for v in u["leg_end_position_std_identifiable_m"]) + " mm")
+    if rep.get("outliers", {}).get("flagged_poses"):
+        lines.append("suspect poses (residual beyond {:.1f} sigma): {}".format(
+            rep["outliers"]["threshold_sigmas"], ", ".join(map(str, rep["outliers"]["flagged_poses"]))))
+    for c in rep.get("trust_checks", []):
+        if not c["ok"]:
+            lines.append(f"FAILED check {c['check']}: {c['text']}")
     h = rep.get("heldout_passive_rms_rad")
     if h:
         lines.append(f"held-out {h['n_poses']} poses, passive RMS: nominal {h['before']:.3e} {h['unit']} "

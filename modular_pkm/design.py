@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
+from .blas import single_threaded_blas
 from .errors import UserError
 
 if TYPE_CHECKING:
@@ -540,6 +541,7 @@ def simulate_feasibility(robot, home) -> str:
     return ""
 
 
+@single_threaded_blas()
 def evaluate(design_or_config, workdir, seed: int = 0, library=None) -> dict:
     """Build one design's robot in ``workdir`` and say whether and how well it works.
 

@@ -24,6 +24,7 @@ origins for :func:`modular_pkm.urdf_io.write_back`.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -228,9 +229,10 @@ def twist_exp_batch(s, q) -> np.ndarray:
     th = q * wn
     st, ct = np.sin(th), np.cos(th)
     out[:, :3, :3] = np.eye(3) + st[:, None, None] * W + (1.0 - ct)[:, None, None] * W2
-    out[:, :3, 3] = (
-        th[:, None] * vn + (1.0 - ct)[:, None] * (W @ vn) + (th - st)[:, None] * (W2 @ vn)
-    )
+    if vn.any():  # a local revolute twist (0, w) has p = 0: skip the work
+        out[:, :3, 3] = (
+            th[:, None] * vn + (1.0 - ct)[:, None] * (W @ vn) + (th - st)[:, None] * (W2 @ vn)
+        )
     return out
 
 
@@ -290,38 +292,97 @@ def chain_frames_batch(chain: Chain, Q, exps: Optional[np.ndarray] = None) -> np
 
     ``T_{B,j}(q) = T_{B,j-1}(q) T_{j-1,j}(0) exp(s_j^ q_j)`` (eq. 7, 12);
     the loop runs over the few joints, every pose at once.  ``exps`` from
-    :func:`chain_joint_exps` saves recomputing the joint motions.
+    :func:`chain_joint_exps` saves recomputing the joint motions; without them
+    each joint's motion is applied by :func:`_times_joint_exp` (no 4x4 exponentials).
     """
-    E = chain_joint_exps(chain, Q) if exps is None else exps
-    n, m = E.shape[0], E.shape[1]
+    if exps is None:
+        Q = np.atleast_2d(np.asarray(Q, dtype=float))
+        n, m = chain.n, Q.shape[0]
+    else:
+        n, m = exps.shape[0], exps.shape[1]
     out = np.empty((n + 1, m, 4, 4))
     out[0] = np.eye(4)
-    out[1] = chain.frames[0] @ E[0]
-    for j in range(1, n):
-        out[j + 1] = (out[j] @ chain.frames[j]) @ E[j]
+    for j in range(n):
+        # (m,4,4) @ (4,4) as one (4m,4) @ (4,4) product: numpy's stacked matmul is ~5x slower
+        M = chain.frames[0] if j == 0 else (out[j].reshape(-1, 4) @ chain.frames[j]).reshape(m, 4, 4)
+        out[j + 1] = M @ exps[j] if exps is not None else _times_joint_exp(M, chain.twists[j], Q[:, j])
     return out
+
+
+def _times_joint_exp(M, s, q) -> np.ndarray:
+    """``M exp(s^ q_k)`` for each pose k: M (4,4) or (m,4,4), q (m,).
+
+    With S = s^ / |w| and theta = |w| q (Lynch & Park eq. 3.88 for a unit screw axis),
+    ``exp(S theta) = I + sin(theta) S + (1 - cos(theta)) S^2 + (theta - sin(theta)) (S^3 + S)``
+    (the last term vanishes for a zero-pitch revolute twist, where S^3 = -S), and
+    ``exp(s^ q) = I + q s^`` for a prismatic twist (w = 0). So
+    ``M exp = M + c1 (M S) + c2 (M S^2) + c3 (M S^3)``: two or three (4m,4) @ (4,4) products."""
+    q = np.asarray(q, dtype=float)
+    wn, S, S2, S3 = _screw_powers(tuple(float(x) for x in s))
+    flat = M.reshape(-1, 4)
+    if S2 is None:                                   # prismatic
+        terms = [(q, S)]
+    else:
+        th = q * wn
+        st, ct = np.sin(th), np.cos(th)
+        terms = [(st, S), (1.0 - ct, S2)] if S3 is None else [(th, S), (1.0 - ct, S2), (th - st, S3)]
+    out = np.broadcast_to(M, (q.shape[0], 4, 4)).copy()
+    for c, K in terms:
+        out += c[:, None, None] * (flat @ K).reshape(-1, 4, 4)
+    return out
+
+
+@functools.lru_cache(maxsize=4096)
+def _screw_powers(s: tuple):
+    """(|w|, S, S^2, S^3) of the twist s = (v, w) with S = s^ / |w| (S^2, S^3 None for a
+    prismatic twist, S^3 None for zero pitch): per twist once, not per call."""
+    tw = np.array(s)
+    wn = float(np.linalg.norm(tw[3:]))
+    if wn < 1e-12:
+        return 1.0, twist_hat(tw), None, None
+    S = twist_hat(tw) / wn
+    S2 = S @ S
+    S3 = S2 @ S
+    return wn, S, S2, (S3 if np.abs(S3 + S).max() > 1e-15 else None)
 
 
 def chain_points(chain: Chain, Q, exps: Optional[np.ndarray] = None) -> np.ndarray:
     """Tip positions ``p`` (eq. 8) for a batch of configurations: the one leg-end function.
 
     ``Q`` has shape (m, n); the result (m, 3).  Vectorised over poses: the
-    homogeneous point ``[p'; 1]`` is pushed from the tip to the base,
-    ``x <- T_{j-1,j}(0) exp(s_j^ q_j) x`` for ``j = n..1``.  ``exps`` from
-    :func:`chain_joint_exps` saves recomputing the joint motions.
+    point ``p'`` is pushed from the tip to the base,
+    ``x <- T_{j-1,j}(0) exp(s_j^ q_j) x`` for ``j = n..1`` (:func:`_move_points`).
+    ``exps`` from :func:`chain_joint_exps` saves recomputing the joint motions.
     """
     Q = np.asarray(Q, dtype=float)
     if Q.ndim == 1:
         Q = Q[None, :]
     if Q.ndim != 2 or Q.shape[1] != chain.n:
         raise ValueError(f"chain {chain.root}->{chain.tip_link} has {chain.n} joints, got Q of shape {Q.shape}")
-    m = Q.shape[0]
-    x = np.broadcast_to(chain.tip[:, 3], (m, 4)).copy()
+    x = np.broadcast_to(chain.tip[:3, 3], (Q.shape[0], 3))
     for j in range(chain.n - 1, -1, -1):
-        E = twist_exp_batch(chain.twists[j], Q[:, j]) if exps is None else exps[j]
-        x = np.einsum("mij,mj->mi", E, x)
-        x = x @ chain.frames[j].T
-    return x[:, :3]
+        if exps is None:
+            x = _move_points(chain.twists[j], Q[:, j], x)
+        else:
+            x = np.einsum("mij,mj->mi", exps[j][:, :3, :3], x) + exps[j][:, :3, 3]
+        x = x @ chain.frames[j][:3, :3].T + chain.frames[j][:3, 3]
+    return x
+
+
+def _move_points(s, q, x) -> np.ndarray:
+    """``exp(s^ q_k) x_k`` for points x (m,3): Rodrigues on the points for a local revolute
+    twist (0, w), |w| = 1 (eq. 5), a shift ``x + v q`` for a prismatic (v, 0); any other
+    twist through :func:`twist_exp_batch`. No 4x4 matrices for the common cases."""
+    v, w = s[:3], s[3:]
+    if not v.any() and abs(w @ w - 1.0) < 1e-15:
+        c, sn = np.cos(q)[:, None], np.sin(q)[:, None]
+        wx = np.stack([w[1] * x[:, 2] - w[2] * x[:, 1], w[2] * x[:, 0] - w[0] * x[:, 2],
+                       w[0] * x[:, 1] - w[1] * x[:, 0]], axis=1)
+        return c * x + sn * wx + (1.0 - c) * (x @ w)[:, None] * w
+    if not w.any():
+        return x + q[:, None] * v
+    E = twist_exp_batch(s, q)
+    return np.einsum("mij,mj->mi", E[:, :3, :3], x) + E[:, :3, 3]
 
 
 # ---------------------------------------------------------------------------

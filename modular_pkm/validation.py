@@ -9,10 +9,9 @@ the file, and stays in the machine's assembly mode.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from .blas import single_threaded_blas
 from .calibration.readings import check_measurements
 from .model import ModelLike, as_model
 
@@ -26,7 +25,8 @@ def predict_passive(robot: ModelLike, M: np.ndarray, guesses=None) -> dict:
     Continuation: the active joints walk from the guess (default: the working
     mode's home joints) to each target in steps of at most :data:`SUBSTEP`, each
     forward displacement started from the last (a sweep), so the solution stays
-    on the guess's branch instead of jumping to another assembly.
+    on the guess's branch instead of jumping to another assembly. Each pose takes
+    as many steps as its own walk needs, and memory is linear in the poses.
 
     Returns {'rms': RMS over the solved poses' passive joints (rad; m if every passive
     joint is prismatic), 'rms_by_type', 'unit', 'failed': count, 'ok', 'errors'}.
@@ -40,11 +40,14 @@ def predict_passive(robot: ModelLike, M: np.ndarray, guesses=None) -> dict:
         guesses = home_pose(model)[1]
     X = np.array(np.broadcast_to(guesses, M.shape), dtype=float)
     start, goal = X[:, active].copy(), M[:, active]
-    n_sub = int(min(MAX_SUBSTEPS, max(1, math.ceil(np.max(np.abs(goal - start), initial=0.0) / SUBSTEP))))
+    # each pose takes its own number of sub-steps (its largest active change / SUBSTEP),
+    # so one far pose does not make every pose walk in 40 steps; a pose that fails stops
+    n_sub = np.clip(np.ceil(np.max(np.abs(goal - start), axis=1, initial=0.0) / SUBSTEP), 1, MAX_SUBSTEPS)
     ok = np.ones(M.shape[0], dtype=bool)
-    for t in np.linspace(0.0, 1.0, n_sub + 1)[1:]:
-        X, _poses, ok_t = forward_displacement_batch(model, (1 - t) * start + t * goal, X)
-        ok &= ok_t
+    for k in range(1, int(n_sub.max(initial=1)) + 1):
+        rows = np.flatnonzero(ok & (n_sub >= k))
+        t = (k / n_sub[rows])[:, None]
+        X[rows], _poses, ok[rows] = forward_displacement_batch(model, (1 - t) * start[rows] + t * goal[rows], X[rows])
     err = X[:, ~active] - M[:, ~active]
     revolute = model.revolute_mask[~active]
     by_type = {}
@@ -57,6 +60,7 @@ def predict_passive(robot: ModelLike, M: np.ndarray, guesses=None) -> dict:
             "failed": int(np.sum(~ok)), "ok": ok, "errors": err}
 
 
+@single_threaded_blas()
 def validate(robot: ModelLike, measurements, label: str = "measurements") -> dict:
     """How well ``robot`` predicts measured passive joints from the active ones (gauge-free).
 

@@ -107,13 +107,18 @@ def position_transition(p) -> np.ndarray:
     return out
 
 
-def leg_end_jacobian_wrt_parameters(chain: poe.Chain, Q, exps: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
+def leg_end_jacobian_wrt_parameters(chain: poe.Chain, Q, exps: Optional[np.ndarray] = None,
+                                     joints: bool = False) -> tuple[np.ndarray, ...]:
     """Leg ends ``p`` (m, 3) and ``J_i`` (m, 3, 6n+3) with ``dp = J_i dt_i`` (eq. 19).
 
     ``J_i = [T_{p_B}  R_{B,1} T_{p_1}  ...  R_{B,n-1} T_{p_{n-1}}  R_{B,n}]``
     where ``p_j`` is the leg end in frame j (after joint j's motion) and
     ``T_p = [I -p^]`` (eq. 16).  ``R T_{p_j} = [R  -(p - o_j)^ R]`` with
     ``o_j`` frame j's origin in B, which avoids forming ``p_j``.
+
+    With ``joints`` also ``J_q`` (m, 3, n) = dp/dq (how a reading error moves the
+    leg end): ``dp/dq_j = R_j v_j + (R_j w_j) x (p - o_j)`` for the local twist
+    ``s_j = (v_j, w_j)``, which commutes with its own exponential.
     """
     T = poe.chain_frames_batch(chain, Q, exps)                 # (n+1, m, 4, 4)
     n = chain.n
@@ -123,10 +128,29 @@ def leg_end_jacobian_wrt_parameters(chain: poe.Chain, Q, exps: Optional[np.ndarr
     J = np.empty((m, 3, 6 * n + 3))
     Rb = R[:n]                                           # frames j-1 = 0..n-1
     lever = p[None] - o[:n]                              # (n, m, 3)
-    blocks = np.concatenate([Rb, -poe.skew(lever) @ Rb], axis=-1)   # (n, m, 3, 6)
-    J[:, :, :6 * n] = blocks.transpose(1, 2, 0, 3).reshape(m, 3, 6 * n)
+    Jv = J[:, :, :6 * n].reshape(m, 3, n, 6)             # a view: blocks written in place
+    Jv[..., :3] = Rb.transpose(1, 2, 0, 3)
+    Jv[..., 3:] = _cross_columns(Rb, lever).transpose(1, 2, 0, 3)   # -(p - o_j)^ R = columns R_c x lever
     J[:, :, 6 * n:] = R[n]
-    return p, J
+    if not joints:
+        return p, J
+    v = (R[1:] @ chain.twists[:, None, :3, None])[..., 0]          # R_j v_j (n, m, 3)
+    w = (R[1:] @ chain.twists[:, None, 3:, None])[..., 0]
+    Jq = v + _cross(w, p[None] - o[1:])                  # + (R_j w_j) x (p - o_j)
+    return p, J, Jq.transpose(1, 2, 0)
+
+
+def _cross(a, b):
+    """Row-wise ``a x b`` of (..., 3) arrays (elementwise: cheaper than np.cross on small rows)."""
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
+def _cross_columns(R, b):
+    """``-b^ R`` for stacks R (..., 3, 3), b (..., 3): each column c is ``R[:, c] x b``."""
+    x, y, z = R[..., 0, :], R[..., 1, :], R[..., 2, :]
+    bx, by, bz = b[..., 0, None], b[..., 1, None], b[..., 2, None]
+    return np.stack([y * bz - z * by, z * bx - x * bz, x * by - y * bx], axis=-2)
 
 
 # ---------------------------------------------------------------------------
@@ -144,25 +168,35 @@ def leg_end_distances(chains: Sequence[poe.Chain], Qs: Sequence[np.ndarray], exp
     return np.stack([np.linalg.norm(P[k] - P[i], axis=1) for i, k in anchor_pairs(len(chains))], axis=1)
 
 
-def distance_jacobian_wrt_parameters(chains, Qs, layout: Optional[ParameterLayout] = None, exps=None):
+def distance_jacobian_wrt_parameters(chains, Qs, layout: Optional[ParameterLayout] = None, exps=None,
+                                     joints: bool = False):
     """Distances ``d`` (m, k) and their Jacobian (m, k, n_frame) in the leg parameters.
 
     ``d(a_ik) = u_ik^T (J_k dt_k - J_i dt_i)`` with ``u_ik = (p_k - p_i)/a_ik``
-    (eq. 21-23, the matrix J of eq. 25).
+    (eq. 21-23, the matrix J of eq. 25).  With ``joints`` also their Jacobian
+    (m, k, N) in the joint readings (all legs' joints, ``robot.joint_names`` order):
+    ``d(a_ik) = u_ik^T (J_q,k dq_k - J_q,i dq_i)``.
     """
     layout = layout or ParameterLayout(tuple(c.n for c in chains))
-    legs = [leg_end_jacobian_wrt_parameters(c, Q, e) for c, Q, e in zip(chains, Qs, _exps_or_none(exps, len(chains)))]
+    legs = [leg_end_jacobian_wrt_parameters(c, Q, e, joints)
+            for c, Q, e in zip(chains, Qs, _exps_or_none(exps, len(chains)))]
     m = legs[0][0].shape[0]
     pairs = anchor_pairs(len(chains))
     d = np.empty((m, len(pairs)))
     Jd = np.zeros((m, len(pairs), layout.n_frame))
+    qs = np.concatenate([[0], np.cumsum(layout.leg_sizes)])
+    Jq = np.zeros((m, len(pairs), qs[-1] if joints else 0))
     for r, (i, k) in enumerate(pairs):
         diff = legs[k][0] - legs[i][0]
         d[:, r] = np.linalg.norm(diff, axis=1)
         u = diff / d[:, r, None]
-        Jd[:, r, layout.leg_slice(k)] += np.einsum("mi,mij->mj", u, legs[k][1])
-        Jd[:, r, layout.leg_slice(i)] -= np.einsum("mi,mij->mj", u, legs[i][1])
-    return d, Jd
+        ut = u[:, None, :]                  # u^T J as a batched matmul (einsum is slower here)
+        Jd[:, r, layout.leg_slice(k)] += (ut @ legs[k][1])[:, 0]
+        Jd[:, r, layout.leg_slice(i)] -= (ut @ legs[i][1])[:, 0]
+        if joints:
+            Jq[:, r, qs[k]:qs[k + 1]] += (ut @ legs[k][2])[:, 0]
+            Jq[:, r, qs[i]:qs[i + 1]] -= (ut @ legs[i][2])[:, 0]
+    return (d, Jd, Jq) if joints else (d, Jd)
 
 
 def identification_matrix(chains, Qs, a, layout: Optional[ParameterLayout] = None, exps=None):

@@ -14,6 +14,7 @@ import numpy as np
 from .. import poe
 from ..model import KinematicModel, ModelLike, as_model
 from .legs import REASONS, SOLVED_TOL, Status, anchors_in_base, leg_end_jacobian_wrt_joints, wrap_into_limits
+from .vec3 import cross, dot, rotate_about
 
 
 @dataclass
@@ -40,48 +41,37 @@ class PlatformIKResult:
 
 # ---------------------------------------------------------------- Paden-Kahan
 
-def _rotate_points(w, r, theta, x):
-    """Points x (...,3) rotated by theta (...) about the axis (w, through r): Rodrigues."""
-    u = x - r
-    c, s = np.cos(theta)[..., None], np.sin(theta)[..., None]
-    return r + c * u + s * np.cross(w, u) + (1.0 - c) * (u @ w)[..., None] * w
-
-
-def _pk1(w, r, p, q):
-    """Paden-Kahan subproblem 1: theta with e^{xi theta} p = q (xi: unit axis w through r).
-
-    theta = atan2(w . (u' x v'), u' . v') with u', v' the parts of p - r and q - r
-    normal to w (Murray, Li & Sastry 1994, sec. 3.2)."""
-    u, v = p - r, q - r
-    up = u - (u @ w)[..., None] * w
-    vp = v - (v @ w)[..., None] * w
-    return np.arctan2(np.cross(up, vp) @ w, np.sum(up * vp, axis=-1))
-
-
 def _pk2(w1, w2, r, p, q):
     """Paden-Kahan subproblem 2: e^{xi1 t1} e^{xi2 t2} p = q, axes w1, w2 meeting at r.
 
     The intermediate point c = e^{xi2 t2} p = e^{-xi1 t1} q is r + a w1 + b w2 +
     g (w1 x w2) with a + b w12 = w1.v, a w12 + b = w2.u (u = p - r, v = q - r)
-    and g^2 = (|u|^2 - a^2 - b^2 - 2ab w12) / |w1 x w2|^2. Returns t1, t2 (m,2)
+    and g^2 = (|u|^2 - a^2 - b^2 - 2ab w12) / |w1 x w2|^2. Then t2 and t1 are
+    subproblem 1 (Murray, Li & Sastry 1994, sec. 3.2: theta with e^{xi theta} x = y is
+    atan2(w . (x x y), x . y - (x . w)(y . w)), x, y relative to r) for p -> c and
+    c -> q; with c - r = a w1 + b w2 +- g w12 both signs expand into dot products of
+    u and v with w1, w2, w12 and k2 = w12 x w2, k1 = w1 x w12 (one small matrix
+    product each), e.g. w2 . (u x (c - r)) = a u.w12 +- g u.k2. Returns t1, t2 (m,2)
     and ok (m,) (g^2 >= 0, i.e. the two circles meet).
     """
     u, v = p - r, q - r
     c12 = float(w1 @ w2)
     den = c12 * c12 - 1.0
-    a = (c12 * (u @ w2) - v @ w1) / den
-    b = (c12 * (v @ w1) - u @ w2) / den
-    w12 = np.cross(w1, w2)
-    g2 = (np.sum(u * u, axis=-1) - a * a - b * b - 2.0 * a * b * c12) / float(w12 @ w12)
-    scale = np.maximum(np.sum(u * u, axis=-1), 1e-300)
-    ok = g2 >= -1e-10 * scale
+    w12 = cross(w1, w2)
+    du = u @ np.stack([w1, w2, w12, cross(w12, w2)], axis=1)         # u.w1, u.w2, u.w12, u.k2
+    dv = v @ np.stack([w1, w2, w12, cross(w1, w12)], axis=1)         # v.w1, v.w2, v.w12, v.k1
+    a = (c12 * du[:, 1] - dv[:, 0]) / den
+    b = (c12 * dv[:, 0] - du[:, 1]) / den
+    uu = dot(u, u)
+    g2 = (uu - a * a - b * b - 2.0 * a * b * c12) / float(w12 @ w12)
+    ok = g2 >= -1e-10 * np.maximum(uu, 1e-300)
     g = np.sqrt(np.maximum(g2, 0.0))
-    t1 = np.empty(g.shape + (2,))
-    t2 = np.empty(g.shape + (2,))
-    for k, sgn in enumerate((1.0, -1.0)):
-        c = r + a[..., None] * w1 + b[..., None] * w2 + (sgn * g)[..., None] * w12
-        t2[..., k] = _pk1(w2, r, p, c)
-        t1[..., k] = _pk1(w1, r, c, q)
+    y2, gy2 = a * du[:, 2], g * du[:, 3]
+    x2, gx2 = a * du[:, 0] + b * du[:, 1] - du[:, 1] * (a * c12 + b), g * du[:, 2]
+    y1, gy1 = b * dv[:, 2], g * dv[:, 3]
+    x1, gx1 = a * dv[:, 0] + b * dv[:, 1] - dv[:, 0] * (a + b * c12), g * dv[:, 2]
+    t1 = np.stack([np.arctan2(y1 + gy1, x1 + gx1), np.arctan2(y1 - gy1, x1 - gx1)], axis=-1)
+    t2 = np.stack([np.arctan2(y2 + gy2, x2 + gx2), np.arctan2(y2 - gy2, x2 - gx2)], axis=-1)
     return t1, t2, ok
 
 
@@ -89,16 +79,16 @@ def _pk3(w, r, p, q, delta):
     """Paden-Kahan subproblem 3: theta with |e^{xi theta} p - q| = delta (xi: axis w through r).
 
     theta = theta0 +- acos((|u'|^2 + |v'|^2 - delta'^2) / (2 |u'| |v'|)),
-    delta'^2 = delta^2 - (w.(p - q))^2. Returns theta (m,2) and ok (m,)."""
+    delta'^2 = delta^2 - (w.(p - q))^2, theta0 as in subproblem 1. Returns theta
+    (m,2) and ok (m,)."""
     u, v = p - r, q - r
-    up = u - (u @ w)[..., None] * w
-    vp = v - (v @ w)[..., None] * w
-    nu, nv = np.linalg.norm(up, axis=-1), np.linalg.norm(vp, axis=-1)
-    th0 = np.arctan2(np.cross(up, vp) @ w, np.sum(up * vp, axis=-1))
-    d2 = delta ** 2 - ((p - q) @ w) ** 2
+    uw, vw = u @ w, v @ w
+    nu2, nv2 = np.maximum(dot(u, u) - uw * uw, 0.0), np.maximum(dot(v, v) - vw * vw, 0.0)
+    th0 = np.arctan2(dot(w, cross(u, v)), dot(u, v) - uw * vw)
+    d2 = delta ** 2 - (uw - vw) ** 2
     with np.errstate(divide="ignore", invalid="ignore"):
-        c = (nu * nu + nv * nv - d2) / (2.0 * nu * nv)
-    ok = np.isfinite(c) & (np.abs(c) <= 1.0 + 1e-10) & (nu > 1e-12) & (nv > 1e-12)
+        c = (nu2 + nv2 - d2) / (2.0 * np.sqrt(nu2 * nv2))
+    ok = np.isfinite(c) & (np.abs(c) <= 1.0 + 1e-10) & (nu2 > 1e-24) & (nv2 > 1e-24)
     phi = np.arccos(np.clip(np.nan_to_num(c), -1.0, 1.0))
     return np.stack([th0 + phi, th0 - phi], axis=-1), ok
 
@@ -162,25 +152,25 @@ def _closed_form_branches(geo, X):
     ok = np.zeros((m, 4), dtype=bool)
     if kind == "A":
         # |p - c| is kept by joints 1, 2: |e^{xi3 q3} p0 - c| = |X - c|  (subproblem 3)
-        th3, ok3 = _pk3(w[2], r[2], np.broadcast_to(p0, X.shape), np.broadcast_to(c, X.shape),
-                        np.linalg.norm(X - c, axis=1))
+        # (p0 and c are single points: their terms are computed once, not m times)
+        th3, ok3 = _pk3(w[2], r[2], p0, c, np.sqrt(dot(X - c, X - c)))
         for a in range(2):
-            p3 = _rotate_points(w[2], r[2], th3[:, a], np.broadcast_to(p0, X.shape))
+            p3 = rotate_about(w[2], r[2], th3[:, a], p0)
             t1, t2, ok2 = _pk2(w[0], w[1], c, p3, X)        # e^{xi1 q1} e^{xi2 q2} p3 = X
             for b in range(2):
                 k = 2 * a + b
-                Q[:, k] = np.stack([t1[:, b], t2[:, b], th3[:, a]], axis=1)
+                Q[:, k, 0], Q[:, k, 1], Q[:, k, 2] = t1[:, b], t2[:, b], th3[:, a]
                 ok[:, k] = ok3 & ok2
     else:
         # joints 2, 3 keep |.-c|: |e^{-xi1 q1} X - c| = |p0 - c|  (subproblem 3 on -q1)
         th1, ok1 = _pk3(w[0], r[0], X, np.broadcast_to(c, X.shape),
                         np.full(m, np.linalg.norm(p0 - c)))
         for a in range(2):
-            x1 = _rotate_points(w[0], r[0], th1[:, a], X)   # = e^{-xi1 q1} X
+            x1 = rotate_about(w[0], r[0], th1[:, a], X)   # = e^{-xi1 q1} X
             t2, t3, ok2 = _pk2(w[1], w[2], c, np.broadcast_to(p0, X.shape), x1)
             for b in range(2):
                 k = 2 * a + b
-                Q[:, k] = np.stack([-th1[:, a], t2[:, b], t3[:, b]], axis=1)
+                Q[:, k, 0], Q[:, k, 1], Q[:, k, 2] = -th1[:, a], t2[:, b], t3[:, b]
                 ok[:, k] = ok1 & ok2
     return Q, ok
 
@@ -191,12 +181,14 @@ def _newton_polish(chain, Q, X, tol=1e-13):
     """One Newton step dq = J^+ (X - p) on the POE chain for the rows whose leg end is
     more than ``tol`` off (batched); returns Q, |error| (m,)."""
     Q = np.array(Q, dtype=float)
-    err = np.linalg.norm(X - poe.chain_points(chain, Q), axis=1)
+    d = X - poe.chain_points(chain, Q)
+    err = np.sqrt(dot(d, d))
     idx = np.nonzero(err > tol)[0]
     if idx.size:
         p, J = leg_end_jacobian_wrt_joints(chain, Q[idx])
         Q[idx] += _lstsq_batch(J, X[idx] - p)
-        err[idx] = np.linalg.norm(X[idx] - poe.chain_points(chain, Q[idx]), axis=1)
+        d = X[idx] - poe.chain_points(chain, Q[idx])
+        err[idx] = np.sqrt(dot(d, d))
     return Q, err
 
 
@@ -270,14 +262,14 @@ def _leg_ik_candidates(model: KinematicModel, leg: int, X: np.ndarray, S: np.nda
     if method == "closed" and geo is None:
         raise ValueError(f"leg {L.name} has no closed-form inverse kinematics")
     if geo is not None:
-        B, valid = _closed_form_branches(geo, X)                       # (m,4,3)
-        real = valid.any(axis=1)
+        B, real4 = _closed_form_branches(geo, X)                       # (m,4,3)
+        real = real4.any(axis=1)
         B, inside = wrap_into_limits(B, lo, hi, chain.revolute)
-        Bf, err = _newton_polish(chain, B.reshape(-1, n), np.repeat(X, 4, axis=0))
-        err = err.reshape(m, 4)
-        valid &= inside & (err < SOLVED_TOL)
+        usable = real4 & inside
+        B, err = _polish_branches(chain, B, usable, X, S, all_branches)
+        valid = usable & (err < SOLVED_TOL)
         status = np.where(valid.any(axis=1), Status.OK, np.where(real, Status.OUTSIDE_LIMITS, Status.OUT_OF_REACH))
-        return Bf.reshape(m, 4, n), valid, err, status
+        return B, valid, err, status
     starts = _starts(lo, hi, 12 if all_branches else 4)
     c = 1 + len(starts)
     if all_branches:                      # every row from every start, in one batch
@@ -301,6 +293,37 @@ def _leg_ik_candidates(model: KinematicModel, leg: int, X: np.ndarray, S: np.nda
     return cands, valid, err, status
 
 
+def _polish_branches(chain: poe.Chain, B: np.ndarray, usable: np.ndarray, X: np.ndarray, S: np.ndarray,
+                     all_branches: bool):
+    """Polish (one Newton step) and check closed-form branches B (m,c,n) for targets X:
+    returns B (polished in place) and the leg-end errors (m,c), inf where a branch was
+    not checked.
+
+    ``all_branches``: every branch. Otherwise, per row, only the usable branch nearest
+    the seed S, then the next nearest where that one fails the check (the picked
+    branch is the one checking every branch would pick); rows with no usable branch
+    get the errors of all of theirs, unpolished (the smallest is returned as the best
+    iterate). Checking all four branches was 58 % of the batch IK."""
+    m, c, n = B.shape
+    if all_branches:
+        Bf, err = _newton_polish(chain, B.reshape(-1, n), np.repeat(X, c, axis=0))
+        return Bf.reshape(m, c, n), err.reshape(m, c)
+    err = np.full((m, c), np.inf)
+    none = np.flatnonzero(~usable.any(axis=1))
+    if none.size:                          # no solution here: measured, not polished
+        d = np.repeat(X[none], c, axis=0) - poe.chain_points(chain, B[none].reshape(-1, n))
+        err[none] = np.sqrt(dot(d, d)).reshape(-1, c)
+    d = B - S[:, None, :]
+    dist = np.where(usable, np.einsum("mcn,mcn->mc", d, d), np.inf)
+    todo = np.flatnonzero(usable.any(axis=1))
+    while todo.size:
+        pick = np.argmin(dist[todo], axis=1)
+        B[todo, pick], err[todo, pick] = _newton_polish(chain, B[todo, pick], X[todo])
+        dist[todo, pick] = np.inf
+        todo = todo[(err[todo, pick] >= SOLVED_TOL) & np.isfinite(dist[todo]).any(axis=1)]
+    return B, err
+
+
 def _seeds(model: KinematicModel, leg: int, m: int, seeds) -> np.ndarray:
     """(m,n) seeds: as given, or q = 0 clipped to the limits."""
     L = model.legs[leg]
@@ -311,7 +334,8 @@ def _seeds(model: KinematicModel, leg: int, m: int, seeds) -> np.ndarray:
 
 def _nearest(cands: np.ndarray, valid: np.ndarray, err: np.ndarray, S: np.ndarray) -> np.ndarray:
     """Per row the valid candidate nearest the seed; rows without one: the smallest error."""
-    dist = np.where(valid, np.sum((np.nan_to_num(cands, nan=np.inf) - S[:, None, :]) ** 2, axis=2), np.inf)
+    d = cands - S[:, None, :]
+    dist = np.where(valid, np.einsum("mcn,mcn->mc", d, d), np.inf)    # (NaN candidates are never valid)
     pick = np.where(valid.any(axis=1), np.argmin(dist, axis=1), np.argmin(err, axis=1))
     return cands[np.arange(cands.shape[0]), pick]
 
@@ -358,6 +382,17 @@ def leg_ik(robot: ModelLike, leg: int, point, seed=None, method: str = "auto") -
                  f"{REASONS[Status(int(status[0]))]}"
         return IKResult(q=q, ok=False, reason=reason, branches=[])
     return IKResult(q=q.copy(), ok=True, reason="", branches=_distinct(cands[0][valid[0]]))
+
+
+def leg_branches_batch(robot: ModelLike, leg: int, points, method: str = "auto") -> list[list[np.ndarray]]:
+    """Every solution within the joint limits of leg ``leg`` for each of the points (m,3):
+    per point the list ``leg_ik(robot, leg, point).branches`` gives (seed q = 0), in one
+    batch instead of m calls."""
+    model = as_model(robot)
+    X = np.atleast_2d(np.asarray(points, dtype=float))
+    S = _seeds(model, leg, X.shape[0], None)
+    cands, valid, _, _ = _leg_ik_candidates(model, leg, X, S, method, all_branches=True)
+    return [_distinct(cands[r][valid[r]]) for r in range(X.shape[0])]
 
 
 def _distinct(Q, tol=1e-7):
