@@ -56,7 +56,8 @@ Validation of a robot against readings is :mod:`modular_pkm.validation`.
 Units are SI: m and rad.  All per-pose work is vectorised in numpy.
 """
 from .fit import (DEFAULT_MAX_ITER, MAX_HALVINGS, RMS_FLOOR, RMS_RTOL, STEP_TOL, FitResult, fit_chains, fit_map,
-                  frame_corrections, place_anchors, single_threaded_blas)
+                  frame_corrections, place_anchors)
+from ..blas import single_threaded_blas
 from .identification import (RANK_RTOL, SCALE_VISIBILITY_TOL, Gauge, Step, choose_gauge, column_scale,
                              constrained_tsvd, constraint_basis, gauge_constraints, identifiability, qr_reduce,
                              structural_rank)

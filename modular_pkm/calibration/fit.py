@@ -66,6 +66,23 @@ class FitResult:
         return len(self.rms_history) - 1
 
 
+
+def damped_step(chains, a, x, layout: ParameterLayout, value, limit: float):
+    """Step halving (Fig. 8's damped step): try lam = 1, 1/2, 1/4, ... (at most MAX_HALVINGS
+    times) until the corrected model's ``value(chains, a, lam)`` is finite and <= ``limit``.
+
+    Returns (accepted, lam, chains, a, value, halvings), halvings being the rejected tries;
+    when none is accepted, the last try's model and value (the caller stops there).
+    """
+    lam = 1.0
+    for h in range(MAX_HALVINGS):
+        tc, ta = apply_correction(chains, a, lam * x, layout)
+        v = value(tc, ta, lam)
+        if np.isfinite(v) and v <= limit:
+            return True, lam, tc, ta, v, h
+        lam *= 0.5
+    return False, lam, tc, ta, v, MAX_HALVINGS
+
 def fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX_ITER,
                rtol: float = RANK_RTOL, length_scale: Optional[float] = None) -> FitResult:
     """Iterative least squares of Fig. 8 / eq. (28)-(30); see :func:`_fit_chains`."""
@@ -114,16 +131,11 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
         _, r = gauge_constraints(gauge, a, layout)
         step = constrained_tsvd(R, qty, None, r, rtol, basis)
         x = step.x * cs
-        lam, accepted = 1.0, False
-        for _h in range(MAX_HALVINGS):
-            tc, ta = apply_correction(chains, a, lam * x, layout)
-            trms = rms_distance_error(leg_end_distances(tc, Qs, exps), ta)
-            # accept ties at round-off: near the floor the RMS is noise
-            if np.isfinite(trms) and trms <= rms * (1.0 + 1e-9) + 1e-15:
-                accepted = True
-                break
-            lam *= 0.5
-            halvings += 1
+        # accept ties at round-off: near the floor the RMS is noise
+        accepted, lam, tc, ta, trms, h = damped_step(
+            chains, a, x, layout, lambda c, aa, _lam: rms_distance_error(leg_end_distances(c, Qs, exps), aa),
+            rms * (1.0 + 1e-9) + 1e-15)
+        halvings += h
         snorm = float(np.linalg.norm(lam * step.x))
         if not accepted:
             converged = float(np.linalg.norm(step.x)) < 1e-6
@@ -278,15 +290,11 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
         x = xs * cs
         c0 = cost(y, W, s2, w, xt)
         costs.append(c0)
-        lam, accepted = 1.0, False
-        for _h in range(MAX_HALVINGS):
-            tc, ta = apply_correction(chains, a, lam * x, layout)
-            c1 = cost(ta[None] - leg_end_distances(tc, Qs, exps), W, s2, w, xt + lam * x)
-            if np.isfinite(c1) and c1 <= c0 * (1 + 1e-12) + 1e-300:
-                accepted = True
-                break
-            lam *= 0.5
-            halvings += 1
+        accepted, lam, tc, ta, _, h = damped_step(
+            chains, a, x, layout,
+            lambda c, aa, lam_: cost(aa[None] - leg_end_distances(c, Qs, exps), W, s2, w, xt + lam_ * x),
+            c0 * (1 + 1e-12) + 1e-300)
+        halvings += h
         if not accepted:
             converged, reason = True, "at a minimum: no damped step lowers the cost"
             break

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fit import single_threaded_blas
+from ..blas import single_threaded_blas
 from .identification import RANK_RTOL, choose_gauge, column_scale, constraint_basis, gauge_constraints, qr_reduce
 from .model import ParameterLayout, distance_jacobian_wrt_parameters
 from .noise import whitening

@@ -216,8 +216,7 @@ def _plain_uncertainty(fit, checks, Qs, gauge, noise) -> None:
     whitened estimate (or the stated noise) and sigma^2 (B^T B)^+ at the final model."""
     fit.sigma = noise if noise is not None else next(c["sigma"] for c in checks if c["check"] == "noise")
     fit.sigma_given = noise is not None
-    with single_threaded_blas():
-        fit.covariance = fit.covariance_data = data_covariance(fit.chains, fit.a, Qs, gauge, fit.sigma, RANK_RTOL)
+    fit.covariance = fit.covariance_data = data_covariance(fit.chains, fit.a, Qs, gauge, fit.sigma, RANK_RTOL)
 
 
 def gauged_rank(chains, a, Qs, gauge) -> int:
