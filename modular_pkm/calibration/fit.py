@@ -14,8 +14,8 @@ from ..errors import UserError
 from . import noise as nz
 from .identification import (RANK_RTOL, Gauge, column_scale, constrained_tsvd, constraint_basis,
                              gauge_constraints, identifiability, qr_reduce)
-from .model import (ParameterLayout, apply_correction, distance_jacobian_wrt_parameters, identification_matrix,
-                    leg_end_distances, rms_distance_error, scale_direction)
+from . import legs
+from .model import ParameterLayout, rms_distance_error, stacked_rows
 
 DEFAULT_MAX_ITER = 30
 STEP_TOL = 1e-10        # m: norm of a step (rotations weighted by the length scale)
@@ -67,21 +67,36 @@ class FitResult:
 
 
 
-def damped_step(chains, a, x, layout: ParameterLayout, value, limit: float):
+def damped_step(model: legs.LegArrays, x, layout: ParameterLayout, value, limit: float):
     """Step halving (Fig. 8's damped step): try lam = 1, 1/2, 1/4, ... (at most MAX_HALVINGS
-    times) until the corrected model's ``value(chains, a, lam)`` is finite and <= ``limit``.
+    times) until the corrected model's ``value(model, lam)`` is finite and <= ``limit``.
 
-    Returns (accepted, lam, chains, a, value, halvings), halvings being the rejected tries;
+    Returns (accepted, lam, model, value, halvings), halvings being the rejected tries;
     when none is accepted, the last try's model and value (the caller stops there).
     """
     lam = 1.0
     for h in range(MAX_HALVINGS):
-        tc, ta = apply_correction(chains, a, lam * x, layout)
-        v = value(tc, ta, lam)
+        trial = legs.corrected(model, lam * x, layout)
+        v = value(trial, lam)
         if np.isfinite(v) and v <= limit:
-            return True, lam, tc, ta, v, h
+            return True, lam, trial, v, h
         lam *= 0.5
-    return False, lam, tc, ta, v, MAX_HALVINGS
+    return False, lam, trial, v, MAX_HALVINGS
+
+
+def linearise(model: legs.LegArrays, motion: legs.JointMotion, joints: bool = False):
+    """The rows of eq. (27) at a model: ``y = a - d`` (m, k), ``A = [J  -I]`` (m, k, n), the
+    distances d (m, k) and, with ``joints``, their Jacobian in the readings (m, k, N)."""
+    P, J, *Jq = legs.leg_end_jacobians(legs.leg_frames(model, motion), model, motion, joints)
+    d, Jd, *Jqd = legs.distance_jacobians(P, J, motion, *Jq)
+    y, A = stacked_rows(d, Jd, model.a)
+    return (y, A, d, *Jqd)
+
+
+def trial_distances(model: legs.LegArrays, motion: legs.JointMotion) -> np.ndarray:
+    """Leg-end distances (m, k) of a trial model: leg ends only, no Jacobians."""
+    return legs.pair_distances(legs.leg_end_points(model, motion))
+
 
 def fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX_ITER,
                rtol: float = RANK_RTOL, length_scale: Optional[float] = None) -> FitResult:
@@ -101,39 +116,38 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
     against translations in the SVD (default: the mean anchor distance).
     """
     layout = ParameterLayout(tuple(c.n for c in chains))
-    a = np.asarray(a_nominal, dtype=float).copy()
-    L = float(length_scale or np.mean(a))
+    chains0, model = chains, legs.leg_arrays(chains, a_nominal)
+    L = float(length_scale or np.mean(model.a))
     cs = column_scale(layout, L)
     m = Qs[0].shape[0]
-    exps = [poe.chain_joint_exps(c, Q) for c, Q in zip(chains, Qs)]
-    C0, _ = gauge_constraints(gauge, a, layout)
+    motion = legs.joint_motion(chains, Qs)
+    C0, _ = gauge_constraints(gauge, model.a, layout)
     basis = constraint_basis(C0 * cs)          # C is constant; only its right-hand side moves
 
-    def linearise(chains, a):
-        y, A, d = identification_matrix(chains, Qs, a, layout, exps)
-        R, qty = qr_reduce(A * cs, y)
+    def reduced(model):
+        y, A, d = linearise(model, motion)
+        R, qty = qr_reduce((A * cs).reshape(-1, layout.n), y.reshape(-1))
         return R, qty, d
 
-    def scale_gain(R, chains, a):
+    def scale_gain(R, model, s_max):
         # |A s| / (|s| s_max) for the scale direction s (scaled units): ~ the relative RMS
         # residual when every joint is revolute, O(1) when a linear axis sees the scale
-        sd = scale_direction(chains, a, layout) / cs
-        return float(np.linalg.norm(R @ sd) / (np.linalg.norm(sd) * np.linalg.svd(R, compute_uv=False)[0]))
+        return _scale_gain(R, model, layout, cs, s_max)
 
-    R, qty, d = linearise(chains, a)
+    R, qty, d = reduced(model)
     d_initial = d
-    rms = rms_distance_error(d, a)
+    rms = rms_distance_error(d, model.a)
     initial = identifiability(R, m, rtol)
-    initial["scale_gain"] = scale_gain(R, chains, a)
+    initial["scale_gain"] = scale_gain(R, model, initial["singular_values"][0])
     hist, norms, halvings = [rms], [], 0
     converged, reason = False, f"no convergence in {max_iter} iterations"
     for _ in range(max_iter):
-        _, r = gauge_constraints(gauge, a, layout)
+        _, r = gauge_constraints(gauge, model.a, layout)
         step = constrained_tsvd(R, qty, None, r, rtol, basis)
         x = step.x * cs
         # accept ties at round-off: near the floor the RMS is noise
-        accepted, lam, tc, ta, trms, h = damped_step(
-            chains, a, x, layout, lambda c, aa, _lam: rms_distance_error(leg_end_distances(c, Qs, exps), aa),
+        accepted, lam, trial, trms, h = damped_step(
+            model, x, layout, lambda t, _lam: rms_distance_error(trial_distances(t, motion), t.a),
             rms * (1.0 + 1e-9) + 1e-15)
         halvings += h
         snorm = float(np.linalg.norm(lam * step.x))
@@ -142,7 +156,7 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
             reason = ("stalled at a minimum: no damped step lowers the RMS" if converged
                       else "stalled: no damped step lowers the RMS")
             break
-        chains, a = tc, ta
+        model = trial
         drms = abs(rms - trms)
         hist.append(trms)
         norms.append(snorm)
@@ -153,18 +167,18 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
             converged, reason = True, f"RMS {rms:.2e} m < {RMS_FLOOR:g} m (round-off)"
         elif drms <= RMS_RTOL * prev:
             converged, reason = True, f"RMS change {drms:.2e} m <= {RMS_RTOL:g} x RMS"
-        R, qty, d = linearise(chains, a)
+        R, qty, d = reduced(model)
         if converged:
             break
 
     final = identifiability(R, m, rtol)
-    final["scale_gain"] = scale_gain(R, chains, a)
-    _, r = gauge_constraints(gauge, a, layout)
+    final["scale_gain"] = scale_gain(R, model, final["singular_values"][0])
+    _, r = gauge_constraints(gauge, model.a, layout)
     step = constrained_tsvd(R, qty, None, r, rtol, basis)
     # resolution of each (scaled) parameter: its squared component in the identified subspace
     resolution = np.sum(step.directions ** 2, axis=1)
-    return FitResult(chains=list(chains), a=a, rms_history=hist, step_norms=norms, converged=converged,
-                     reason=reason, initial=initial, final=final,
+    return FitResult(chains=legs.chains_from_arrays(chains0, model), a=model.a, rms_history=hist, step_norms=norms,
+                     converged=converged, reason=reason, initial=initial, final=final,
                      gauged_singular_values=step.singular_values, gauged_rank=step.rank,
                      resolution=resolution, length_scale=L, halvings=halvings, d_initial=d_initial, d_final=d)
 
@@ -206,46 +220,39 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     minimum-norm steps in the identified subspace.
     """
     layout = ParameterLayout(tuple(c.n for c in chains))
-    a = np.asarray(a_nominal, dtype=float).copy()
-    L = float(length_scale or np.mean(a))
+    chains0, model = chains, legs.leg_arrays(chains, a_nominal)
+    L = float(length_scale or np.mean(model.a))
     cs = column_scale(layout, L)
     m, k = Qs[0].shape[0], len(chains)
-    exps = [poe.chain_joint_exps(c, Q) for c, Q in zip(chains, Qs)]
-    C0, _ = gauge_constraints(gauge, a, layout)
+    motion = legs.joint_motion(chains, Qs)
+    C0, _ = gauge_constraints(gauge, model.a, layout)
     basis = constraint_basis(C0 * cs)
     Cp, N = basis
     L0 = prior.sqrt_info if prior is not None else np.zeros((0, layout.n))    # no prior: no rows
     Lp = L0 * cs
     LpN = Lp @ N
     Hp = LpN.T @ LpN
-    eye = np.eye(k)
     xt = np.zeros(layout.n)
+    mobility: list = [None]      # per leg: median |dd/dq_leg|_F, how much the distances move with its joints
 
-    qcols = np.concatenate([[0], np.cumsum(layout.leg_sizes)])
-    mobility: list[float] = []       # per leg: median |dd/dq_leg|_F, how much the distances move with its joints
-
-    def linearise(chains, a):
-        d, Jd, Jq = distance_jacobian_wrt_parameters(chains, Qs, layout, exps, joints=True)
-        A = np.empty((m, k, layout.n))
-        A[:, :, :layout.n_frame] = Jd
-        A[:, :, layout.n_frame:] = -eye
-        mobility[:] = [nz.median(np.linalg.norm(Jq[:, :, qcols[i]:qcols[i + 1]], axis=(1, 2)))
-                       for i in range(k)]
-        return a[None] - d, A, nz.whitening(Jq), d
+    def whitened_rows(model):
+        y, A, d, Jq = linearise(model, motion, joints=True)
+        mobility[0] = legs.leg_mobility(Jq, motion.joints)
+        return y, A, nz.whitening(Jq), d
 
     def cost(y, W, s2, w, x):
         c = float(np.sum(w * nz.whitened_norms(W, y))) / s2
         return c + float(np.sum((L0 @ x) ** 2))
 
-    y, A, W, d = linearise(chains, a)
-    d_initial, mobility_initial = d, list(mobility)
+    y, A, W, d = whitened_rows(model)
+    d_initial, mobility_initial = d, mobility[0]
     R0 = qr_reduce((A * cs).reshape(m * k, layout.n), y.reshape(-1))[0]
     initial = identifiability(R0, m, rtol)
-    initial["scale_gain"] = _scale_gain(R0, chains, a, layout, cs, initial["singular_values"][0])
+    initial["scale_gain"] = _scale_gain(R0, model, layout, cs, initial["singular_values"][0])
     s_init = np.linalg.svd(R0 @ N, compute_uv=False)
     rank_init = int(np.sum(s_init > rtol * s_init[0]))
     n_id = min(rank_init, m * k - 1)           # parameters the readings determine: the dof correction
-    rms_hist, costs, norms, halvings = [rms_distance_error(d, a)], [], [], 0
+    rms_hist, costs, norms, halvings = [rms_distance_error(d, model.a)], [], [], 0
     converged, reason = False, f"no convergence in {max_iter} iterations"
     polish = False
     s2 = noise ** 2 if noise is not None else 1.0
@@ -257,7 +264,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
         sw = np.sqrt(w)[:, None, None]
         B = (sw * (W @ A)).reshape(m * k, layout.n) * cs
         rhs = (sw * (W @ y[..., None]))[..., 0].reshape(-1)
-        _, r = gauge_constraints(gauge, a, layout)
+        _, r = gauge_constraints(gauge, model.a, layout)
         xp = Cp @ r
         if prior is not None and not polish:
             # normal equations of the data in the gauge's null space around xp (B^T B is one BLAS
@@ -290,18 +297,18 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
         x = xs * cs
         c0 = cost(y, W, s2, w, xt)
         costs.append(c0)
-        accepted, lam, tc, ta, _, h = damped_step(
-            chains, a, x, layout,
-            lambda c, aa, lam_: cost(aa[None] - leg_end_distances(c, Qs, exps), W, s2, w, xt + lam_ * x),
+        accepted, lam, trial, _, h = damped_step(
+            model, x, layout,
+            lambda t, lam_: cost(t.a[None] - trial_distances(t, motion), W, s2, w, xt + lam_ * x),
             c0 * (1 + 1e-12) + 1e-300)
         halvings += h
         if not accepted:
             converged, reason = True, "at a minimum: no damped step lowers the cost"
             break
-        chains, a, xt = tc, ta, xt + lam * x
+        model, xt = trial, xt + lam * x
         norms.append(float(np.linalg.norm(lam * xs)))
-        y, A, W, d = linearise(chains, a)
-        rms_hist.append(rms_distance_error(d, a))
+        y, A, W, d = whitened_rows(model)
+        rms_hist.append(rms_distance_error(d, model.a))
         s_act = math.sqrt(nz.weighted_sigma2(nz.whitened_norms(W, y), w, k, n_id))
         polish = polish or s_act < POLISH_SIGMA
         if s_act < SIGMA_FLOOR:
@@ -326,7 +333,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
         w = nz.robust_weights(t2, s2, robust)
     Rf = qr_reduce((A * cs).reshape(m * k, layout.n), y.reshape(-1))[0]
     final = identifiability(Rf, m, rtol)
-    final["scale_gain"] = _scale_gain(Rf, chains, a, layout, cs, final["singular_values"][0])
+    final["scale_gain"] = _scale_gain(Rf, model, layout, cs, final["singular_values"][0])
     sw = np.sqrt(w / max(s2, 1e-300))[:, None, None]
     Bd = (sw * (W @ A)).reshape(m * k, layout.n) * cs
     Rb = qr_reduce(Bd @ N, np.zeros(m * k))[0]
@@ -343,14 +350,15 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     directions = N @ Vt[:rank].T
     # the gauged singular values of the unweighted problem, as fit_chains reports them
     s_g = np.linalg.svd(Rf @ N, compute_uv=False)
-    return FitResult(chains=list(chains), a=a, rms_history=rms_hist, step_norms=norms, converged=converged,
+    return FitResult(chains=legs.chains_from_arrays(chains0, model), a=model.a, rms_history=rms_hist,
+                     step_norms=norms, converged=converged,
                      reason=reason, initial=initial, final=final, gauged_singular_values=s_g,
                      gauged_rank=int(np.sum(s_g > rtol * s_g[0])), resolution=np.sum(directions ** 2, axis=1),
                      length_scale=L, halvings=halvings, d_initial=d_initial, d_final=d, estimator="map",
                      sigma=math.sqrt(s2), sigma_given=noise is not None, pose_weights=w,
                      pose_t=np.sqrt(t2 / max(s2, 1e-300)), covariance=cov, covariance_data=cov_data, correction=xt,
                      gauged_rank_initial=rank_init, cost_history=costs,
-                     mobility=(np.array(mobility_initial), np.array(mobility)))
+                     mobility=(mobility_initial, mobility[0]))
 
 
 def _map_step(H, g, data_rows, LpN, pr, sig2) -> np.ndarray:
@@ -367,9 +375,10 @@ def _map_step(H, g, data_rows, LpN, pr, sig2) -> np.ndarray:
         return np.linalg.solve(Rz, qz)
 
 
-def _scale_gain(R, chains, a, layout, cs, s_max) -> float:
-    """``|A s| / (|s| s_max)`` for the scale direction s (scaled units), as in :func:`fit_chains`."""
-    sd = scale_direction(chains, a, layout) / cs
+def _scale_gain(R, model: legs.LegArrays, layout, cs, s_max) -> float:
+    """``|A s| / (|s| s_max)`` for the scale direction s (scaled units): ~ the relative RMS
+    residual when every joint is revolute, O(1) when a linear axis sees the scale."""
+    sd = legs.scale_direction(model, layout) / cs
     return float(np.linalg.norm(R @ sd) / (np.linalg.norm(sd) * s_max))
 
 

@@ -199,7 +199,7 @@ def _structural_rank(chains, a, gauge: Gauge, Qs_data, rtol: float, seed: int) -
                 span = max(hi - lo, 0.1)
                 cols.append(rng.uniform(lo - span, hi + span, n_poses))
         Qs.append(np.stack(cols, axis=1))
-    y, A, _ = identification_matrix(chains, Qs, a, layout)
+    y, A, _ = identification_matrix(chains, Qs, a)
     cs = column_scale(layout, float(np.mean(a)))
     C, r = gauge_constraints(gauge, a, layout)
     return constrained_tsvd(A * cs, y, C * cs, r, rtol).rank

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 from typing import Optional, Sequence
 
 import numpy as np
-import pinocchio as pin
 
 from .. import poe
+from . import legs
 from ..model import anchor_pair_names, anchor_pairs
 
 
@@ -107,50 +107,13 @@ def position_transition(p) -> np.ndarray:
     return out
 
 
-def leg_end_jacobian_wrt_parameters(chain: poe.Chain, Q, exps: Optional[np.ndarray] = None,
-                                     joints: bool = False) -> tuple[np.ndarray, ...]:
-    """Leg ends ``p`` (m, 3) and ``J_i`` (m, 3, 6n+3) with ``dp = J_i dt_i`` (eq. 19).
-
-    ``J_i = [T_{p_B}  R_{B,1} T_{p_1}  ...  R_{B,n-1} T_{p_{n-1}}  R_{B,n}]``
-    where ``p_j`` is the leg end in frame j (after joint j's motion) and
-    ``T_p = [I -p^]`` (eq. 16).  ``R T_{p_j} = [R  -(p - o_j)^ R]`` with
-    ``o_j`` frame j's origin in B, which avoids forming ``p_j``.
-
-    With ``joints`` also ``J_q`` (m, 3, n) = dp/dq (how a reading error moves the
-    leg end): ``dp/dq_j = R_j v_j + (R_j w_j) x (p - o_j)`` for the local twist
-    ``s_j = (v_j, w_j)``, which commutes with its own exponential.
+def leg_end_jacobian_wrt_parameters(chain: poe.Chain, Q, joints: bool = False) -> tuple[np.ndarray, ...]:
+    """Leg ends ``p`` (m, 3) and ``J_i`` (m, 3, 6n+3) with ``dp = J_i dt_i`` (eq. 19); with
+    ``joints`` also ``J_q`` (m, 3, n) = dp/dq.  One leg of :func:`.legs.leg_end_jacobians`
+    (the formulas are there).
     """
-    T = poe.chain_frames_batch(chain, Q, exps)                 # (n+1, m, 4, 4)
-    n = chain.n
-    R, o = T[:, :, :3, :3], T[:, :, :3, 3]
-    p = R[n] @ chain.tip[:3, 3] + o[n]                   # (m, 3)
-    m = p.shape[0]
-    J = np.empty((m, 3, 6 * n + 3))
-    Rb = R[:n]                                           # frames j-1 = 0..n-1
-    lever = p[None] - o[:n]                              # (n, m, 3)
-    Jv = J[:, :, :6 * n].reshape(m, 3, n, 6)             # a view: blocks written in place
-    Jv[..., :3] = Rb.transpose(1, 2, 0, 3)
-    Jv[..., 3:] = _cross_columns(Rb, lever).transpose(1, 2, 0, 3)   # -(p - o_j)^ R = columns R_c x lever
-    J[:, :, 6 * n:] = R[n]
-    if not joints:
-        return p, J
-    v = (R[1:] @ chain.twists[:, None, :3, None])[..., 0]          # R_j v_j (n, m, 3)
-    w = (R[1:] @ chain.twists[:, None, 3:, None])[..., 0]
-    Jq = v + _cross(w, p[None] - o[1:])                  # + (R_j w_j) x (p - o_j)
-    return p, J, Jq.transpose(1, 2, 0)
-
-
-def _cross(a, b):
-    """Row-wise ``a x b`` of (..., 3) arrays (elementwise: cheaper than np.cross on small rows)."""
-    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
-
-
-def _cross_columns(R, b):
-    """``-b^ R`` for stacks R (..., 3, 3), b (..., 3): each column c is ``R[:, c] x b``."""
-    x, y, z = R[..., 0, :], R[..., 1, :], R[..., 2, :]
-    bx, by, bz = b[..., 0, None], b[..., 1, None], b[..., 2, None]
-    return np.stack([y * bz - z * by, z * bx - x * bz, x * by - y * bx], axis=-2)
+    model, motion = legs.leg_arrays([chain], ()), legs.joint_motion([chain], [Q])
+    return tuple(v[0] for v in legs.leg_end_jacobians(legs.leg_frames(model, motion), model, motion, joints))
 
 
 # ---------------------------------------------------------------------------
@@ -163,57 +126,42 @@ def _exps_or_none(exps, k):
 
 
 def leg_end_distances(chains: Sequence[poe.Chain], Qs: Sequence[np.ndarray], exps=None) -> np.ndarray:
-    """Leg-end distances (m, k): ``a_ik = |p_k - p_i|`` per pose (eq. 20)."""
+    """Leg-end distances (m, k): ``a_ik = |p_k - p_i|`` per pose (eq. 20), the leg ends by
+    :func:`modular_pkm.poe.chain_points` (``exps``: per leg :func:`~modular_pkm.poe.chain_joint_exps`)."""
     P = [poe.chain_points(c, Q, e) for c, Q, e in zip(chains, Qs, _exps_or_none(exps, len(chains)))]
     return np.stack([np.linalg.norm(P[k] - P[i], axis=1) for i, k in anchor_pairs(len(chains))], axis=1)
 
 
-def distance_jacobian_wrt_parameters(chains, Qs, layout: Optional[ParameterLayout] = None, exps=None,
-                                     joints: bool = False):
-    """Distances ``d`` (m, k) and their Jacobian (m, k, n_frame) in the leg parameters.
-
-    ``d(a_ik) = u_ik^T (J_k dt_k - J_i dt_i)`` with ``u_ik = (p_k - p_i)/a_ik``
-    (eq. 21-23, the matrix J of eq. 25).  With ``joints`` also their Jacobian
-    (m, k, N) in the joint readings (all legs' joints, ``robot.joint_names`` order):
-    ``d(a_ik) = u_ik^T (J_q,k dq_k - J_q,i dq_i)``.
+def distance_jacobian_wrt_parameters(chains, Qs, joints: bool = False):
+    """Distances ``d`` (m, k) and their Jacobian (m, k, n_frame) in the leg parameters
+    (eq. 21-23, the matrix J of eq. 25); with ``joints`` also their Jacobian (m, k, N) in
+    the joint readings (all legs' joints, ``robot.joint_names`` order):
+    :func:`.legs.distance_jacobians` of the legs' :func:`.legs.leg_end_jacobians`.
     """
-    layout = layout or ParameterLayout(tuple(c.n for c in chains))
-    legs = [leg_end_jacobian_wrt_parameters(c, Q, e, joints)
-            for c, Q, e in zip(chains, Qs, _exps_or_none(exps, len(chains)))]
-    m = legs[0][0].shape[0]
-    pairs = anchor_pairs(len(chains))
-    d = np.empty((m, len(pairs)))
-    Jd = np.zeros((m, len(pairs), layout.n_frame))
-    qs = np.concatenate([[0], np.cumsum(layout.leg_sizes)])
-    Jq = np.zeros((m, len(pairs), qs[-1] if joints else 0))
-    for r, (i, k) in enumerate(pairs):
-        diff = legs[k][0] - legs[i][0]
-        d[:, r] = np.linalg.norm(diff, axis=1)
-        u = diff / d[:, r, None]
-        ut = u[:, None, :]                  # u^T J as a batched matmul (einsum is slower here)
-        Jd[:, r, layout.leg_slice(k)] += (ut @ legs[k][1])[:, 0]
-        Jd[:, r, layout.leg_slice(i)] -= (ut @ legs[i][1])[:, 0]
-        if joints:
-            Jq[:, r, qs[k]:qs[k + 1]] += (ut @ legs[k][2])[:, 0]
-            Jq[:, r, qs[i]:qs[i + 1]] -= (ut @ legs[i][2])[:, 0]
-    return (d, Jd, Jq) if joints else (d, Jd)
+    model, motion = legs.leg_arrays(chains, ()), legs.joint_motion(chains, Qs)
+    P, J, *Jq = legs.leg_end_jacobians(legs.leg_frames(model, motion), model, motion, joints)
+    return legs.distance_jacobians(P, J, motion, *Jq)
 
 
-def identification_matrix(chains, Qs, a, layout: Optional[ParameterLayout] = None, exps=None):
+def stacked_rows(d, Jd, a) -> tuple[np.ndarray, np.ndarray]:
+    """Per pose the rows of eq. (27): ``y = a - d`` (m, k) and ``A = [J  -I]`` (m, k, n)."""
+    m, k = d.shape
+    A = np.empty((m, k, Jd.shape[2] + k))
+    A[:, :, :Jd.shape[2]] = Jd
+    A[:, :, Jd.shape[2]:] = -np.eye(k)
+    return np.asarray(a, dtype=float)[None, :] - d, A
+
+
+def identification_matrix(chains, Qs, a):
     """The stacked ``y`` (3m,) and ``A`` (3m, n) of eq. (27)-(28).
 
     ``y = a - d`` (current distances a minus the computed leg-end distances)
     and ``A = [J  -I]`` pose by pose: rows a_12, a_23, a_31 of pose 1, then of
     pose 2, ...  Also returns the distances d (m, k).
     """
-    layout = layout or ParameterLayout(tuple(c.n for c in chains))
-    d, Jd = distance_jacobian_wrt_parameters(chains, Qs, layout, exps)
-    m, k = d.shape
-    A = np.empty((m, k, layout.n))
-    A[:, :, :layout.n_frame] = Jd
-    A[:, :, layout.n_frame:] = -np.eye(k)
-    y = np.asarray(a, dtype=float)[None, :] - d
-    return y.reshape(-1), A.reshape(m * k, layout.n), d
+    d, Jd = distance_jacobian_wrt_parameters(chains, Qs)
+    y, A = stacked_rows(d, Jd, a)
+    return y.reshape(-1), A.reshape(-1, A.shape[2]), d
 
 
 def rms_distance_error(d: np.ndarray, a) -> float:
@@ -222,18 +170,11 @@ def rms_distance_error(d: np.ndarray, a) -> float:
 
 
 def apply_correction(chains, a, x, layout: Optional[ParameterLayout] = None):
-    """The update of eq. (30): ``T_new = exp(dt^) T_old``, ``p'_new = p'_old + dp'``, ``a_new = a_old + da*``."""
+    """The update of eq. (30): ``T_new = exp(dt^) T_old``, ``p'_new = p'_old + dp'``, ``a_new = a_old + da*``
+    (:func:`.legs.corrected`)."""
     layout = layout or ParameterLayout(tuple(c.n for c in chains))
-    x = np.asarray(x, dtype=float)
-    out = []
-    for i, chain in enumerate(chains):
-        xi = x[layout.leg_slice(i)]
-        # pin.exp6 is the SE(3) exponential of (v, w) (== poe.twist_exp(dt, 1)), 50x faster
-        frames = np.array([pin.exp6(xi[6 * j:6 * j + 6]).homogeneous @ chain.frames[j] for j in range(chain.n)])
-        tip = chain.tip.copy()
-        tip[:3, 3] += xi[6 * chain.n:]
-        out.append(poe.replace_chain(chain, frames=frames, tip=tip))
-    return out, np.asarray(a, dtype=float) + x[layout.distance_slice]
+    new = legs.corrected(legs.leg_arrays(chains, a), x, layout)
+    return legs.chains_from_arrays(chains, new), new.a
 
 
 # ---------------------------------------------------------------------------
@@ -242,22 +183,15 @@ def apply_correction(chains, a, x, layout: Optional[ParameterLayout] = None):
 
 
 def scale_direction(chains, a, layout: Optional[ParameterLayout] = None) -> np.ndarray:
-    """The first-order uniform scaling of the robot about B, as a parameter vector.
+    """The first-order uniform scaling of the robot about B, as a parameter vector
+    (:func:`.legs.scale_direction`).
 
-    Each frame's translation grows by itself (``dv = t_{j-1,j}``, in frame
-    j-1: ``exp((eps t, 0)^) T`` moves T's origin by ``eps t``), ``dp' = p'``
-    and ``da* = a``.  With revolute joints only, every leg end scales and
-    ``J s = d`` exactly, so ``A s = d - a = -y``: null at a fitted model.
+    Each frame's translation grows by itself, ``dp' = p'`` and ``da* = a``.  With
+    revolute joints only, every leg end scales and ``J s = d`` exactly, so
+    ``A s = d - a = -y``: null at a fitted model.
     """
     layout = layout or ParameterLayout(tuple(c.n for c in chains))
-    s = np.zeros(layout.n)
-    for i, chain in enumerate(chains):
-        o = layout.leg_offsets[i]
-        for j in range(chain.n):
-            s[o + 6 * j:o + 6 * j + 3] = chain.frames[j][:3, 3]
-        s[o + 6 * chain.n:o + 6 * chain.n + 3] = chain.tip[:3, 3]
-    s[layout.distance_slice] = a
-    return s
+    return legs.scale_direction(legs.leg_arrays(chains, a), layout)
 
 
 def scale_visibility(chains, Qs, layout: Optional[ParameterLayout] = None) -> float:
@@ -266,6 +200,6 @@ def scale_visibility(chains, Qs, layout: Optional[ParameterLayout] = None) -> fl
     the distance errors cannot see the scale.  A prismatic joint, whose
     reading is a length that does not scale, makes it positive."""
     layout = layout or ParameterLayout(tuple(c.n for c in chains))
-    d, Jd = distance_jacobian_wrt_parameters(chains, Qs, layout)
+    d, Jd = distance_jacobian_wrt_parameters(chains, Qs)
     s = scale_direction(chains, np.zeros(layout.n_pairs), layout)[:layout.n_frame]
     return float(np.linalg.norm(Jd @ s - d) / np.linalg.norm(d))

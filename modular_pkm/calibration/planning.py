@@ -60,7 +60,7 @@ def information_rows(robot, joints):
     a = anchor_distances(robot)
     layout = ParameterLayout(tuple(c.n for c in chains))
     Qs = [joints[:, sl] for sl in robot.joint_slices]
-    d, Jd, Jq = distance_jacobian_wrt_parameters(chains, Qs, layout, joints=True)
+    d, Jd, Jq = distance_jacobian_wrt_parameters(chains, Qs, joints=True)
     m, k = d.shape
     A = np.concatenate([Jd, np.broadcast_to(-np.eye(k), (m, k, k))], axis=2)
     cs = column_scale(layout, float(np.mean(a)))

@@ -225,7 +225,7 @@ def gauged_rank(chains, a, Qs, gauge) -> int:
     from .model import identification_matrix
 
     layout = ParameterLayout(tuple(c.n for c in chains))
-    y, A, _ = identification_matrix(chains, Qs, a, layout)
+    y, A, _ = identification_matrix(chains, Qs, a)
     cs = column_scale(layout, float(np.mean(a)))
     C, r = gauge_constraints(gauge, a, layout)
     with single_threaded_blas():

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import legs
 from . import noise as nz
 from .fit import POLISH_SIGMA, frame_corrections
 from .model import ParameterLayout, distance_jacobian_wrt_parameters
@@ -48,9 +49,7 @@ def leg_mobility(chains, Qs) -> np.ndarray:
     """Per leg: the median over poses of ``|dd/dq_leg|_F`` (m per rad): how much the leg-end
     distances move with that leg's joints (0 when its leg end stops moving)."""
     _, _, Jq = distance_jacobian_wrt_parameters(chains, Qs, joints=True)
-    cols = np.concatenate([[0], np.cumsum([c.n for c in chains])])
-    return np.array([nz.median(np.linalg.norm(Jq[:, :, cols[i]:cols[i + 1]], axis=(1, 2)))
-                     for i in range(len(chains))])
+    return legs.leg_mobility(Jq, [c.n for c in chains])
 
 
 def whitened_sigma(chains, a, Qs, n_params: int) -> tuple[float, np.ndarray]:

@@ -101,7 +101,7 @@ def data_covariance(chains, a, Qs, gauge, sigma: float, rtol: float) -> np.ndarr
     from .model import distance_jacobian_wrt_parameters
 
     layout = ParameterLayout(tuple(c.n for c in chains))
-    d, Jd, Jq = distance_jacobian_wrt_parameters(chains, Qs, layout, joints=True)
+    d, Jd, Jq = distance_jacobian_wrt_parameters(chains, Qs, joints=True)
     m, k = d.shape
     A = np.concatenate([Jd, np.broadcast_to(-np.eye(k), (m, k, k))], axis=2)
     cs = column_scale(layout, float(np.mean(a)))

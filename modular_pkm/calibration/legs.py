@@ -1,0 +1,322 @@
+"""All legs at once: the leg-end kinematics of the calibration as one batch (eq. 7-8, 19-23).
+
+The fit evaluates the leg ends, their parameter Jacobians (eq. 19) and joint
+Jacobians of every leg at the same readings once per iteration, and the leg
+ends alone for every damped trial step.  Leg by leg that is thousands of small
+numpy calls; here the legs are padded to one joint count ``n`` (a missing
+joint: identity frame, zero twist, reading 0, so it does not move and its
+columns are dropped) and the poses of all ``k`` legs form one batch (k, m).
+
+* :class:`LegArrays` -- a model as arrays: frames ``T_{j-1,j}(0)`` (k, n, 4, 4),
+  leg-end points ``p'`` (k, 3) and the anchor distances;
+* :class:`JointMotion` -- what the readings fix for a whole fit: the joint
+  exponentials ``exp(s_j^ q_j)`` (n, k, m, 4, 4) and the twists;
+* :func:`leg_end_points` (trial steps), :func:`leg_frames`,
+  :func:`leg_end_jacobians`, :func:`pair_distances` and
+  :func:`distance_jacobians` (the linearisation);
+* :func:`corrected` -- the update of eq. (30) for all frames by one batched
+  SE(3) exponential (:func:`se3_exp_batch`).
+
+The per-chain functions of :mod:`.model` are these with ``k = 1`` or the
+robot's legs, so each formula exists once.
+"""
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .. import poe
+from ..model import anchor_pairs
+
+
+# ---------------------------------------------------------------------------
+# the model and the readings as padded arrays
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class LegArrays:
+    """A robot's legs as arrays, padded to ``n`` joints: ``frames`` (k, n, 4, 4)
+    ``T_{j-1,j}(0)`` (identity for a padded joint), ``tips`` (k, 3) the leg-end
+    points ``p'`` in the last real joint's frame, and ``a`` the anchor distances."""
+
+    frames: np.ndarray
+    tips: np.ndarray
+    a: np.ndarray
+
+
+@dataclass(frozen=True)
+class JointMotion:
+    """What the readings fix for a fit: ``exps`` (n, k, m, 4, 4) ``exp(s_j^ q_j)`` per joint,
+    leg and pose (identity for a padded joint), ``twists`` (n, k, 6) (zero when padded) and
+    ``joints`` the real joint count of each leg."""
+
+    exps: np.ndarray
+    twists: np.ndarray
+    joints: tuple
+
+    @property
+    def n_poses(self) -> int:
+        return self.exps.shape[2]
+
+
+def leg_arrays(chains: Sequence[poe.Chain], a) -> LegArrays:
+    """The :class:`LegArrays` of chains (padded with identity frames to the longest leg)."""
+    n = max(c.n for c in chains)
+    frames = np.broadcast_to(np.eye(4), (len(chains), n, 4, 4)).copy()
+    for i, c in enumerate(chains):
+        frames[i, :c.n] = c.frames
+    tips = np.array([c.tip[:3, 3] for c in chains])
+    return LegArrays(frames, tips, np.asarray(a, dtype=float).copy())
+
+
+def joint_motion(chains: Sequence[poe.Chain], Qs: Sequence[np.ndarray]) -> JointMotion:
+    """The :class:`JointMotion` of readings ``Qs`` (one (m, n_i) array per leg), by
+    :func:`modular_pkm.poe.chain_joint_exps` (eq. 5-6)."""
+    n, k = max(c.n for c in chains), len(chains)
+    m = np.atleast_2d(Qs[0]).shape[0]
+    exps = np.broadcast_to(np.eye(4), (n, k, m, 4, 4)).copy()
+    twists = np.zeros((n, k, 6))
+    for i, (c, Q) in enumerate(zip(chains, Qs)):
+        exps[:c.n, i] = poe.chain_joint_exps(c, Q)
+        twists[:c.n, i] = c.twists
+    return JointMotion(exps, twists, tuple(c.n for c in chains))
+
+
+def chains_from_arrays(chains: Sequence[poe.Chain], model: LegArrays) -> list:
+    """The chains with the frames and leg-end points of ``model`` (all else kept)."""
+    out = []
+    for i, c in enumerate(chains):
+        tip = c.tip.copy()
+        tip[:3, 3] = model.tips[i]
+        out.append(poe.replace_chain(c, frames=model.frames[i, :c.n], tip=tip))
+    return out
+
+
+# ---------------------------------------------------------------------------
+# leg ends, frames and Jacobians (eq. 7-8, 19)
+# ---------------------------------------------------------------------------
+
+
+def leg_end_points(model: LegArrays, motion: JointMotion) -> np.ndarray:
+    """Leg ends ``p`` (k, m, 3) (eq. 8): ``p'`` pushed from the tip to the base,
+    ``x <- T_{j-1,j}(0) exp(s_j^ q_j) x`` for ``j = n..1``."""
+    F, E = model.frames, motion.exps
+    x = np.broadcast_to(model.tips[:, None, :], (F.shape[0], motion.n_poses, 3))
+    for j in range(F.shape[1] - 1, -1, -1):
+        x = (E[j, :, :, :3, :3] @ x[..., None])[..., 0] + E[j, :, :, :3, 3]
+        x = x @ F[:, j, :3, :3].transpose(0, 2, 1) + F[:, j, None, :3, 3]
+    return x
+
+
+def leg_frames(model: LegArrays, motion: JointMotion) -> np.ndarray:
+    """``T_{B,j}(q)`` for ``j = 0..n`` (``T_{B,0} = I``), every leg and pose: (n+1, k, m, 4, 4).
+
+    ``T_{B,j} = T_{B,j-1} T_{j-1,j}(0) exp(s_j^ q_j)`` (eq. 7, 12): per joint one
+    stacked (4m, 4) @ (4, 4) product per leg and one batched product with the
+    exponentials.
+    """
+    F, E = model.frames, motion.exps
+    k, n, m = F.shape[0], F.shape[1], motion.n_poses
+    out = np.empty((n + 1, k, m, 4, 4))
+    out[0] = np.eye(4)
+    for j in range(n):
+        M = F[:, j, None] if j == 0 else (out[j].reshape(k, 4 * m, 4) @ F[:, j]).reshape(k, m, 4, 4)
+        np.matmul(M, E[j], out=out[j + 1])
+    return out
+
+
+def leg_end_jacobians(T: np.ndarray, model: LegArrays, motion: JointMotion, joints: bool = False):
+    """Leg ends ``p`` (k, m, 3) and ``J`` (k, m, 3, 6n+3) with ``dp = J dt`` (eq. 19), from the
+    frames ``T`` of :func:`leg_frames`.
+
+    ``J = [T_{p_B}  R_{B,1} T_{p_1}  ...  R_{B,n-1} T_{p_{n-1}}  R_{B,n}]`` where ``p_j`` is
+    the leg end in frame j and ``T_p = [I -p^]`` (eq. 16); ``R T_{p_j} = [R  -(p - o_j)^ R]``
+    with ``o_j`` frame j's origin in B, which avoids forming ``p_j``.  With ``joints`` also
+    ``J_q`` (k, m, 3, n) = dp/dq: ``dp/dq_j = R_j v_j + (R_j w_j) x (p - o_j)`` for the local
+    twist ``s_j = (v_j, w_j)``, which commutes with its own exponential.  A padded joint's
+    columns are there (zero in ``J_q``); :func:`distance_jacobians` drops them.
+    """
+    n = T.shape[0] - 1
+    k, m = T.shape[1], T.shape[2]
+    R, o = T[..., :3, :3], T[..., :3, 3]
+    p = (R[n] @ model.tips[:, None, :, None])[..., 0] + o[n]          # (k, m, 3)
+    J = np.empty((k, m, 3, 6 * n + 3))
+    Jv = J[..., :6 * n].reshape(k, m, 3, n, 6)                      # a view: blocks written in place
+    Rb = np.moveaxis(R[:n], 0, -2)                                   # (k, m, 3, n, 3): frames j-1
+    lever = p[None] - o[:n]                                          # (n, k, m, 3)
+    Jv[..., :3] = Rb
+    Jv[..., 3:] = np.moveaxis(_cross_columns(R[:n], lever), 0, -2)   # -(p - o_j)^ R: columns R_c x lever
+    J[..., 6 * n:] = R[n]
+    if not joints:
+        return p, J
+    tw = motion.twists[:, :, None, :]                                # (n, k, 1, 6)
+    Rj = R[1:]
+    v = np.sum(Rj * tw[..., None, :3], axis=-1)                      # R_j v_j (n, k, m, 3)
+    w = np.sum(Rj * tw[..., None, 3:], axis=-1)
+    Jq = v + _cross(w, p[None] - o[1:])                              # + (R_j w_j) x (p - o_j)
+    return p, J, np.moveaxis(Jq, 0, -1)
+
+
+def _cross(a, b):
+    """Row-wise ``a x b`` of (..., 3) arrays (elementwise: cheaper than np.cross on small rows)."""
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
+def _cross_columns(R, b):
+    """``-b^ R`` for stacks R (..., 3, 3), b (..., 3): each column c is ``R[:, c] x b``."""
+    x, y, z = R[..., 0, :], R[..., 1, :], R[..., 2, :]
+    bx, by, bz = b[..., 0, None], b[..., 1, None], b[..., 2, None]
+    return np.stack([y * bz - z * by, z * bx - x * bz, x * by - y * bx], axis=-2)
+
+
+# ---------------------------------------------------------------------------
+# leg-end distances and their Jacobians (eq. 20-23)
+# ---------------------------------------------------------------------------
+
+
+def pair_distances(P: np.ndarray) -> np.ndarray:
+    """Leg-end distances (m, pairs) ``a_ik = |p_k - p_i|`` (eq. 20) of leg ends P (k, m, 3)."""
+    first, second = _pair_legs(P.shape[0])
+    diff = P[second] - P[first]                                      # (pairs, m, 3)
+    return np.sqrt(np.sum(diff * diff, axis=-1)).T
+
+
+@functools.lru_cache(maxsize=16)
+def _pair_legs(k: int):
+    """(first legs, second legs) of the anchor pairs, as index arrays."""
+    pairs = np.array(anchor_pairs(k)).reshape(-1, 2)
+    return pairs[:, 0], pairs[:, 1]
+
+
+@functools.lru_cache(maxsize=16)
+def _pair_signs(k: int) -> np.ndarray:
+    """(k, pairs): +1 where a leg is its pair's second, -1 its first, 0 elsewhere."""
+    first, second = _pair_legs(k)
+    S = np.zeros((k, len(first)))
+    S[second, np.arange(len(first))] = 1.0
+    S[first, np.arange(len(first))] = -1.0
+    return S
+
+
+@functools.lru_cache(maxsize=16)
+def _kept_columns(joints: tuple, per_joint: int, per_tip: int) -> np.ndarray | None:
+    """Columns of the legs' padded blocks (leg by leg, ``per_joint`` per joint then ``per_tip``)
+    that belong to real joints, or None when no leg is padded."""
+    n = max(joints)
+    if all(j == n for j in joints):
+        return None
+    width = per_joint * n + per_tip
+    cols = [i * width + np.r_[np.arange(per_joint * j), per_joint * n + np.arange(per_tip)]
+            for i, j in enumerate(joints)]
+    return np.concatenate(cols)
+
+
+def distance_jacobians(P, J, motion: JointMotion, Jq=None):
+    """Distances ``d`` (m, pairs), their Jacobian (m, pairs, n_frame) in the leg parameters
+    (eq. 21-23, the J of eq. 25) and, with ``Jq``, in the joint readings (m, pairs, N),
+    all legs' joints in ``robot.joint_names`` order.
+
+    ``d(a_ik) = u_ik^T (J_k dt_k - J_i dt_i)`` with ``u_ik = (p_k - p_i)/a_ik``: leg l's
+    rows are ``U_l J_l`` with ``U_l`` the pairs' signed unit vectors (+u where l is
+    the pair's second leg, -u its first, 0 elsewhere), one batched product for all legs.
+    """
+    k, m = P.shape[0], P.shape[1]
+    first, second = _pair_legs(k)
+    diff = P[second] - P[first]                                      # (pairs, m, 3)
+    d = np.sqrt(np.sum(diff * diff, axis=-1))
+    u = (diff / d[..., None]).transpose(1, 0, 2)                     # (m, pairs, 3)
+    U = _pair_signs(k)[:, None, :, None] * u[None]                   # (k, m, pairs, 3)
+    Jd = _legs_to_columns(U @ J, _kept_columns(motion.joints, 6, 3))
+    if Jq is None:
+        return d.T, Jd
+    return d.T, Jd, _legs_to_columns(U @ Jq, _kept_columns(motion.joints, 1, 0))
+
+
+def _legs_to_columns(G, keep):
+    """(k, m, pairs, c) per-leg blocks -> (m, pairs, k*c) leg after leg, padded columns dropped."""
+    k, m, r, c = G.shape
+    out = G.transpose(1, 2, 0, 3).reshape(m, r, k * c)
+    return out if keep is None else out[..., keep]
+
+
+# ---------------------------------------------------------------------------
+# the update of eq. (30)
+# ---------------------------------------------------------------------------
+
+
+def se3_exp_batch(x) -> np.ndarray:
+    """``exp(x^)`` (..., 4, 4) of twists ``x = (v, w)`` (..., 6) (Lynch & Park eq. 3.88 with
+    ``theta = |w|``): ``R = I + A w^ + B w^2``, ``p = (I + B w^ + C w^2) v`` with
+    ``A = sin(theta)/theta``, ``B = (1 - cos theta)/theta^2``, ``C = (theta - sin theta)/theta^3``
+    (their Taylor series near 0).  Equals ``pinocchio.exp6``."""
+    x = np.asarray(x, dtype=float)
+    v, w = x[..., :3], x[..., 3:]
+    t2 = np.sum(w * w, axis=-1)
+    th = np.sqrt(t2)
+    small = th < 1e-6
+    ths = np.where(small, 1.0, th)
+    st = np.sin(ths)
+    A = np.where(small, 1.0 - t2 / 6.0, st / ths)
+    B = np.where(small, 0.5 - t2 / 24.0, 2.0 * (np.sin(0.5 * ths) / ths) ** 2)     # 1 - cos = 2 sin^2(theta/2)
+    C = np.where(small, 1.0 / 6.0 - t2 / 120.0, (ths - st) / ths ** 3)
+    W = poe.skew(w)
+    W2 = W @ W
+    out = np.zeros(x.shape[:-1] + (4, 4))
+    out[..., :3, :3] = np.eye(3) + A[..., None, None] * W + B[..., None, None] * W2
+    V = np.eye(3) + B[..., None, None] * W + C[..., None, None] * W2
+    out[..., :3, 3] = (V @ v[..., None])[..., 0]
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def corrected(model: LegArrays, x, layout) -> LegArrays:
+    """The update of eq. (30) for every frame at once: ``T_new = exp(dt^) T_old``,
+    ``p'_new = p'_old + dp'``, ``a_new = a_old + da*`` (``layout``: a
+    :class:`~.model.ParameterLayout`)."""
+    x = np.asarray(x, dtype=float)
+    k, n = model.frames.shape[:2]
+    if all(nj == n for nj in layout.leg_sizes):                     # no padding: x is (k, 6n+3) leg by leg
+        xl = x[:layout.n_frame].reshape(k, 6 * n + 3)
+        dt, dp = xl[:, :6 * n].reshape(k, n, 6), xl[:, 6 * n:]
+    else:
+        dt, dp = np.zeros((k, n, 6)), np.empty((k, 3))
+        for i, nj in enumerate(layout.leg_sizes):
+            xi = x[layout.leg_slice(i)]
+            dt[i, :nj] = xi[:6 * nj].reshape(nj, 6)
+            dp[i] = xi[6 * nj:]
+    return LegArrays(se3_exp_batch(dt) @ model.frames, model.tips + dp, model.a + x[layout.distance_slice])
+
+
+# ---------------------------------------------------------------------------
+# the scale direction and the legs' mobility
+# ---------------------------------------------------------------------------
+
+
+def scale_direction(model: LegArrays, layout) -> np.ndarray:
+    """The first-order uniform scaling of the robot about B as a parameter vector (eq. 27
+    layout): each frame's translation grows by itself (``dv = t_{j-1,j}``: ``exp((eps t,
+    0)^) T`` moves T's origin by ``eps t``), ``dp' = p'`` and ``da* = a``."""
+    s = np.zeros(layout.n)
+    for i, nj in enumerate(layout.leg_sizes):
+        o = layout.leg_offsets[i]
+        s[o:o + 6 * nj].reshape(nj, 6)[:, :3] = model.frames[i, :nj, :3, 3]
+        s[o + 6 * nj:o + 6 * nj + 3] = model.tips[i]
+    s[layout.distance_slice] = model.a
+    return s
+
+
+def leg_mobility(Jq: np.ndarray, joints: Sequence[int]) -> np.ndarray:
+    """Per leg: the median over poses of ``|dd/dq_leg|_F`` (m per rad) from the distances'
+    joint Jacobian ``Jq`` (m, pairs, N): how much the leg-end distances move with that
+    leg's joints (0 when its leg end stops moving)."""
+    from .noise import median
+
+    cols = np.concatenate([[0], np.cumsum(joints)])
+    per_joint = np.sum(Jq * Jq, axis=1)                              # (m, N)
+    return np.array([median(np.sqrt(np.sum(per_joint[:, cols[i]:cols[i + 1]], axis=1)))
+                     for i in range(len(joints))])
