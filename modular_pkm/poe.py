@@ -46,6 +46,7 @@ __all__ = [
     "twist_hat",
     "twist_exp",
     "twist_exp_batch",
+    "cross",
     "inv_se3",
     "chain_fk",
     "chain_frames",
@@ -200,8 +201,15 @@ def inv_se3(T) -> np.ndarray:
     return out
 
 
+def cross(a, b) -> np.ndarray:
+    """Row-wise ``a x b`` of (..., 3) arrays (elementwise: cheaper than np.cross on small rows)."""
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
 def twist_exp_batch(s, q) -> np.ndarray:
-    """``exp(s^ q_k)`` for each ``q_k`` in the 1-D array ``q``; shape (m,4,4).
+    """``exp(s^ q_k)`` for each ``q_k`` in ``q``: a twist s (6,) and q (m,) give (m,4,4);
+    twists (..., 6) with readings (..., m) give (..., m, 4, 4).
 
     With ``||w|| = 1``, ``theta = q`` (eq. 5-6, Lynch & Park eq. 3.88):
 
@@ -209,30 +217,29 @@ def twist_exp_batch(s, q) -> np.ndarray:
         p = (I theta + (1 - cos(theta)) w^ + (theta - sin(theta)) w^2) v
 
     which for the local twists of the paper reduces to eq. (5): ``p = 0`` for a
-    revolute ``(0, w)`` and ``R = I, p = v q`` for a prismatic ``(v, 0)``.
-    A non-unit ``w`` is handled by rescaling (``theta = ||w|| q``).
+    revolute ``(0, w)`` and ``R = I, p = v q`` for a prismatic ``(v, 0)`` (w = 0: the
+    same formula with ``w^ = 0``).  A non-unit ``w`` is handled by rescaling
+    (``theta = ||w|| q``).
     """
     s = np.asarray(s, dtype=float)
-    q = np.atleast_1d(np.asarray(q, dtype=float))
-    v, w = s[:3], s[3:]
-    m = q.shape[0]
-    out = np.zeros((m, 4, 4))
-    out[:, 3, 3] = 1.0
-    wn = np.linalg.norm(w)
-    if wn < 1e-12:  # pure translation
-        out[:, 0, 0] = out[:, 1, 1] = out[:, 2, 2] = 1.0
-        out[:, :3, 3] = q[:, None] * v
-        return out
-    W = skew(w / wn)
+    q = np.asarray(q, dtype=float)
+    q = np.atleast_1d(q) if s.ndim == 1 else q
+    v, w = s[..., :3], s[..., 3:]
+    wn = np.linalg.norm(w, axis=-1)
+    wn = np.where(wn < 1e-12, 1.0, wn)[..., None]         # pure translation: w^ = 0, theta = q
+    W = skew(w / wn)                                       # (..., 3, 3)
     W2 = W @ W
     vn = v / wn
-    th = q * wn
+    th = q * wn                                            # (..., m)
     st, ct = np.sin(th), np.cos(th)
-    out[:, :3, :3] = np.eye(3) + st[:, None, None] * W + (1.0 - ct)[:, None, None] * W2
+    out = np.zeros(th.shape + (4, 4))
+    out[..., 3, 3] = 1.0
+    out[..., :3, :3] = (np.eye(3) + st[..., None, None] * W[..., None, :, :]
+                        + (1.0 - ct)[..., None, None] * W2[..., None, :, :])
     if vn.any():  # a local revolute twist (0, w) has p = 0: skip the work
-        out[:, :3, 3] = (
-            th[:, None] * vn + (1.0 - ct)[:, None] * (W @ vn) + (th - st)[:, None] * (W2 @ vn)
-        )
+        Wv, W2v = (W @ vn[..., None])[..., 0], (W2 @ vn[..., None])[..., 0]
+        out[..., :3, 3] = (th[..., None] * vn[..., None, :] + (1.0 - ct)[..., None] * Wv[..., None, :]
+                           + (th - st)[..., None] * W2v[..., None, :])
     return out
 
 
@@ -284,7 +291,7 @@ def chain_joint_exps(chain: Chain, Q) -> np.ndarray:
     :func:`chain_frames_batch`.
     """
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
-    return np.stack([twist_exp_batch(chain.twists[j], Q[:, j]) for j in range(chain.n)])
+    return twist_exp_batch(chain.twists, Q.T)
 
 
 def chain_frames_batch(chain: Chain, Q, exps: Optional[np.ndarray] = None) -> np.ndarray:

@@ -60,6 +60,8 @@ class FitResult:
     gauged_rank_initial: int = -1  # rank of the gauge-fixed problem at the nominal model
     cost_history: Optional[list] = None
     mobility: Optional[tuple] = None         # (nominal, final) per leg: median |dd/dq_leg| (trust check)
+    #: at the final model: (per leg J (m, 3, 6n+3) of eq. 19, the rows A (m, k, n) of eq. 27)
+    jacobians: Optional[tuple] = None
 
     @property
     def iterations(self) -> int:
@@ -86,11 +88,12 @@ def damped_step(model: legs.LegArrays, x, layout: ParameterLayout, value, limit:
 
 def linearise(model: legs.LegArrays, motion: legs.JointMotion, joints: bool = False):
     """The rows of eq. (27) at a model: ``y = a - d`` (m, k), ``A = [J  -I]`` (m, k, n), the
-    distances d (m, k) and, with ``joints``, their Jacobian in the readings (m, k, N)."""
+    distances d (m, k), the legs' J (k, m, 3, 6n+3) of eq. (19) and, with ``joints``, the
+    distances' Jacobian in the readings (m, k, N)."""
     P, J, *Jq = legs.leg_end_jacobians(legs.leg_frames(model, motion), model, motion, joints)
     d, Jd, *Jqd = legs.distance_jacobians(P, J, motion, *Jq)
     y, A = stacked_rows(d, Jd, model.a)
-    return (y, A, d, *Jqd)
+    return (y, A, d, J, *Jqd)
 
 
 def trial_distances(model: legs.LegArrays, motion: legs.JointMotion) -> np.ndarray:
@@ -123,9 +126,11 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
     motion = legs.joint_motion(chains, Qs)
     C0, _ = gauge_constraints(gauge, model.a, layout)
     basis = constraint_basis(C0 * cs)          # C is constant; only its right-hand side moves
+    final_jacobians: list = []
 
     def reduced(model):
-        y, A, d = linearise(model, motion)
+        y, A, d, J = linearise(model, motion)
+        final_jacobians[:] = [legs.per_leg(J, motion.joints), A]
         R, qty = qr_reduce((A * cs).reshape(-1, layout.n), y.reshape(-1))
         return R, qty, d
 
@@ -180,7 +185,8 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
     return FitResult(chains=legs.chains_from_arrays(chains0, model), a=model.a, rms_history=hist, step_norms=norms,
                      converged=converged, reason=reason, initial=initial, final=final,
                      gauged_singular_values=step.singular_values, gauged_rank=step.rank,
-                     resolution=resolution, length_scale=L, halvings=halvings, d_initial=d_initial, d_final=d)
+                     resolution=resolution, length_scale=L, halvings=halvings, d_initial=d_initial, d_final=d,
+                     jacobians=tuple(final_jacobians))
 
 
 # ---------------------------------------------------------------------------
@@ -234,10 +240,12 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     Hp = LpN.T @ LpN
     xt = np.zeros(layout.n)
     mobility: list = [None]      # per leg: median |dd/dq_leg|_F, how much the distances move with its joints
+    final_jacobians: list = []   # of the last linearisation
 
     def whitened_rows(model):
-        y, A, d, Jq = linearise(model, motion, joints=True)
+        y, A, d, J, Jq = linearise(model, motion, joints=True)
         mobility[0] = legs.leg_mobility(Jq, motion.joints)
+        final_jacobians[:] = [legs.per_leg(J, motion.joints), A]
         return y, A, nz.whitening(Jq), d
 
     def cost(y, W, s2, w, x):
@@ -358,7 +366,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
                      sigma=math.sqrt(s2), sigma_given=noise is not None, pose_weights=w,
                      pose_t=np.sqrt(t2 / max(s2, 1e-300)), covariance=cov, covariance_data=cov_data, correction=xt,
                      gauged_rank_initial=rank_init, cost_history=costs,
-                     mobility=(mobility_initial, mobility[0]))
+                     mobility=(mobility_initial, mobility[0]), jacobians=tuple(final_jacobians))
 
 
 def _map_step(H, g, data_rows, LpN, pr, sig2) -> np.ndarray:

@@ -14,8 +14,7 @@ columns are dropped) and the poses of all ``k`` legs form one batch (k, m).
 * :func:`leg_end_points` (trial steps), :func:`leg_frames`,
   :func:`leg_end_jacobians`, :func:`pair_distances` and
   :func:`distance_jacobians` (the linearisation);
-* :func:`corrected` -- the update of eq. (30) for all frames by one batched
-  SE(3) exponential (:func:`se3_exp_batch`).
+* :func:`corrected` -- the update of eq. (30) for all frames.
 
 The per-chain functions of :mod:`.model` are these with ``k = 1`` or the
 robot's legs, so each formula exists once.
@@ -27,6 +26,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+import pinocchio as pin
 
 from .. import poe
 from ..model import anchor_pairs
@@ -74,16 +74,16 @@ def leg_arrays(chains: Sequence[poe.Chain], a) -> LegArrays:
 
 
 def joint_motion(chains: Sequence[poe.Chain], Qs: Sequence[np.ndarray]) -> JointMotion:
-    """The :class:`JointMotion` of readings ``Qs`` (one (m, n_i) array per leg), by
-    :func:`modular_pkm.poe.chain_joint_exps` (eq. 5-6)."""
+    """The :class:`JointMotion` of readings ``Qs`` (one (m, n_i) array per leg): every
+    ``exp(s_j^ q_j)`` (eq. 5-6) by one :func:`modular_pkm.poe.twist_exp_batch`."""
     n, k = max(c.n for c in chains), len(chains)
     m = np.atleast_2d(Qs[0]).shape[0]
-    exps = np.broadcast_to(np.eye(4), (n, k, m, 4, 4)).copy()
+    Q = np.zeros((n, k, m))                    # padded joints: zero twist, zero reading
     twists = np.zeros((n, k, 6))
-    for i, (c, Q) in enumerate(zip(chains, Qs)):
-        exps[:c.n, i] = poe.chain_joint_exps(c, Q)
+    for i, (c, Qi) in enumerate(zip(chains, Qs)):
+        Q[:c.n, i] = np.atleast_2d(Qi).T
         twists[:c.n, i] = c.twists
-    return JointMotion(exps, twists, tuple(c.n for c in chains))
+    return JointMotion(poe.twist_exp_batch(twists, Q), twists, tuple(c.n for c in chains))
 
 
 def chains_from_arrays(chains: Sequence[poe.Chain], model: LegArrays) -> list:
@@ -157,14 +157,8 @@ def leg_end_jacobians(T: np.ndarray, model: LegArrays, motion: JointMotion, join
     Rj = R[1:]
     v = np.sum(Rj * tw[..., None, :3], axis=-1)                      # R_j v_j (n, k, m, 3)
     w = np.sum(Rj * tw[..., None, 3:], axis=-1)
-    Jq = v + _cross(w, p[None] - o[1:])                              # + (R_j w_j) x (p - o_j)
+    Jq = v + poe.cross(w, p[None] - o[1:])                              # + (R_j w_j) x (p - o_j)
     return p, J, np.moveaxis(Jq, 0, -1)
-
-
-def _cross(a, b):
-    """Row-wise ``a x b`` of (..., 3) arrays (elementwise: cheaper than np.cross on small rows)."""
-    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
 
 
 def _cross_columns(R, b):
@@ -237,6 +231,13 @@ def distance_jacobians(P, J, motion: JointMotion, Jq=None):
     return d.T, Jd, _legs_to_columns(U @ Jq, _kept_columns(motion.joints, 1, 0))
 
 
+def per_leg(J: np.ndarray, joints: Sequence[int]) -> list:
+    """The legs' parameter Jacobians (k, m, 3, 6n+3) of :func:`leg_end_jacobians` as one
+    (m, 3, 6n_i+3) array per leg, a padded leg's padded columns dropped."""
+    n = max(joints)
+    return [J[i] if nj == n else J[i][..., np.r_[:6 * nj, 6 * n:6 * n + 3]] for i, nj in enumerate(joints)]
+
+
 def _legs_to_columns(G, keep):
     """(k, m, pairs, c) per-leg blocks -> (m, pairs, k*c) leg after leg, padded columns dropped."""
     k, m, r, c = G.shape
@@ -249,29 +250,11 @@ def _legs_to_columns(G, keep):
 # ---------------------------------------------------------------------------
 
 
-def se3_exp_batch(x) -> np.ndarray:
-    """``exp(x^)`` (..., 4, 4) of twists ``x = (v, w)`` (..., 6) (Lynch & Park eq. 3.88 with
-    ``theta = |w|``): ``R = I + A w^ + B w^2``, ``p = (I + B w^ + C w^2) v`` with
-    ``A = sin(theta)/theta``, ``B = (1 - cos theta)/theta^2``, ``C = (theta - sin theta)/theta^3``
-    (their Taylor series near 0).  Equals ``pinocchio.exp6``."""
-    x = np.asarray(x, dtype=float)
-    v, w = x[..., :3], x[..., 3:]
-    t2 = np.sum(w * w, axis=-1)
-    th = np.sqrt(t2)
-    small = th < 1e-6
-    ths = np.where(small, 1.0, th)
-    st = np.sin(ths)
-    A = np.where(small, 1.0 - t2 / 6.0, st / ths)
-    B = np.where(small, 0.5 - t2 / 24.0, 2.0 * (np.sin(0.5 * ths) / ths) ** 2)     # 1 - cos = 2 sin^2(theta/2)
-    C = np.where(small, 1.0 / 6.0 - t2 / 120.0, (ths - st) / ths ** 3)
-    W = poe.skew(w)
-    W2 = W @ W
-    out = np.zeros(x.shape[:-1] + (4, 4))
-    out[..., :3, :3] = np.eye(3) + A[..., None, None] * W + B[..., None, None] * W2
-    V = np.eye(3) + B[..., None, None] * W + C[..., None, None] * W2
-    out[..., :3, 3] = (V @ v[..., None])[..., 0]
-    out[..., 3, 3] = 1.0
-    return out
+def _exp6(dt) -> np.ndarray:
+    """``exp(dt^)`` (..., 4, 4) of error twists (..., 6) (v, w) by ``pinocchio.exp6``: for the few
+    frames of a robot a loop over the C++ exponential is faster than any numpy batch."""
+    flat = dt.reshape(-1, 6)
+    return np.array([pin.exp6(t).homogeneous for t in flat]).reshape(dt.shape[:-1] + (4, 4))
 
 
 def corrected(model: LegArrays, x, layout) -> LegArrays:
@@ -289,7 +272,7 @@ def corrected(model: LegArrays, x, layout) -> LegArrays:
             xi = x[layout.leg_slice(i)]
             dt[i, :nj] = xi[:6 * nj].reshape(nj, 6)
             dp[i] = xi[6 * nj:]
-    return LegArrays(se3_exp_batch(dt) @ model.frames, model.tips + dp, model.a + x[layout.distance_slice])
+    return LegArrays(_exp6(dt) @ model.frames, model.tips + dp, model.a + x[layout.distance_slice])
 
 
 # ---------------------------------------------------------------------------
@@ -314,9 +297,8 @@ def leg_mobility(Jq: np.ndarray, joints: Sequence[int]) -> np.ndarray:
     """Per leg: the median over poses of ``|dd/dq_leg|_F`` (m per rad) from the distances'
     joint Jacobian ``Jq`` (m, pairs, N): how much the leg-end distances move with that
     leg's joints (0 when its leg end stops moving)."""
-    from .noise import median
+    from .noise import column_medians
 
-    cols = np.concatenate([[0], np.cumsum(joints)])
     per_joint = np.sum(Jq * Jq, axis=1)                              # (m, N)
-    return np.array([median(np.sqrt(np.sum(per_joint[:, cols[i]:cols[i + 1]], axis=1)))
-                     for i in range(len(joints))])
+    per_leg = np.add.reduceat(per_joint, np.concatenate([[0], np.cumsum(joints)[:-1]]), axis=1)
+    return column_medians(np.sqrt(per_leg))

@@ -40,12 +40,18 @@ def median(x) -> float:
     Not ``np.median``: its NaN check imports numpy.ma on first use, 60-70 ms of every
     ``calibrate`` command.
     """
-    v = np.sort(np.ravel(x))
-    n = v.size
-    return float(0.5 * (v[(n - 1) // 2] + v[n // 2]))
+    return float(column_medians(np.ravel(x)[:, None])[0])
+
+
+def column_medians(X) -> np.ndarray:
+    """The :func:`median` of each column of X (n, c)."""
+    v = np.sort(X, axis=0)
+    n = v.shape[0]
+    return 0.5 * (v[(n - 1) // 2] + v[n // 2])
 
 def whitening(Jq: np.ndarray, joint_scale=None) -> np.ndarray:
-    """``W`` (m, k, k) with ``W S W^T = I`` for ``S = J_q diag(joint_scale^2) J_q^T`` (per pose).
+    """``W`` (m, k, k) with ``W S W^T = I`` for ``S = J_q diag(joint_scale^2) J_q^T`` (per pose):
+    ``W = L^-1`` for the Cholesky factor ``S = L L^T`` (lower triangular).
 
     ``joint_scale`` (N,): relative noise of each joint (1 = the common sigma).
     """
@@ -55,7 +61,31 @@ def whitening(Jq: np.ndarray, joint_scale=None) -> np.ndarray:
     # a pose whose leg ends do not move with the joints (S -> 0) stays finite; it is caught by the
     # trust checks, not by a failed Cholesky factorisation
     S = S + 1e-18 * np.eye(k)
+    if k == 3:
+        return inverse_cholesky_3x3(S)
     return np.linalg.inv(np.linalg.cholesky(S))
+
+
+def inverse_cholesky_3x3(S: np.ndarray) -> np.ndarray:
+    """``L^-1`` (m, 3, 3) for symmetric positive definite S (m, 3, 3) = ``L L^T``, written out
+    (numpy's batched Cholesky and inverse cost more in call overhead than the arithmetic):
+
+        l11 = sqrt(s11), l21 = s21/l11, l31 = s31/l11, l22 = sqrt(s22 - l21^2),
+        l32 = (s32 - l31 l21)/l22, l33 = sqrt(s33 - l31^2 - l32^2);
+        L^-1 = [[1/l11, 0, 0], [-l21/(l11 l22), 1/l22, 0],
+                [(l21 l32 - l22 l31)/(l11 l22 l33), -l32/(l22 l33), 1/l33]].
+    """
+    l11 = np.sqrt(S[:, 0, 0])
+    l21, l31 = S[:, 1, 0] / l11, S[:, 2, 0] / l11
+    l22 = np.sqrt(S[:, 1, 1] - l21 * l21)
+    l32 = (S[:, 2, 1] - l31 * l21) / l22
+    l33 = np.sqrt(S[:, 2, 2] - l31 * l31 - l32 * l32)
+    W = np.zeros(S.shape)
+    W[:, 0, 0], W[:, 1, 1], W[:, 2, 2] = 1.0 / l11, 1.0 / l22, 1.0 / l33
+    W[:, 1, 0] = -l21 / (l11 * l22)
+    W[:, 2, 1] = -l32 / (l22 * l33)
+    W[:, 2, 0] = (l21 * l32 - l22 * l31) / (l11 * l22 * l33)
+    return W
 
 
 def whitened_norms(W: np.ndarray, y: np.ndarray) -> np.ndarray:

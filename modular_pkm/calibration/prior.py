@@ -17,6 +17,7 @@ correction), as the paper's minimum-norm step leaves them.
 from __future__ import annotations
 
 import functools
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -94,11 +95,26 @@ def _checked_tolerances(catalogue: dict) -> dict:
 
 
 def tolerance_prior(robot, tolerances: dict | None = None) -> Prior:
-    """The prior of the module docstring for ``robot``'s legs (nominal frames)."""
+    """The prior of the module docstring for ``robot``'s legs (nominal frames).
+
+    With the catalogue's tolerances, once per (frozen) model and catalogue version."""
     from ..model import as_model
 
     tol = catalogue_tolerances() if tolerances is None else tolerances
     robot = as_model(robot)
+    if tolerances is not None:
+        return _tolerance_prior(robot, tol)
+    cached = _CATALOGUE_PRIORS.get(robot)
+    if cached is None or cached[0] is not tol:      # catalogue_tolerances gives one dict per file version
+        cached = _CATALOGUE_PRIORS[robot] = (tol, _tolerance_prior(robot, tol))
+    return cached[1]
+
+
+#: catalogue priors by model: a model is frozen, its prior a function of it and the catalogue
+_CATALOGUE_PRIORS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _tolerance_prior(robot, tol: dict) -> Prior:
     chains = robot.chains
     layout = ParameterLayout(tuple(c.n for c in chains))
     L = np.zeros((layout.n, layout.n))
@@ -118,4 +134,6 @@ def tolerance_prior(robot, tolerances: dict | None = None) -> Prior:
     ds = layout.distance_slice
     L[ds, ds] = np.eye(layout.n_pairs) / tol["platform"]["distance"]
     std[ds] = tol["platform"]["distance"]
+    L.setflags(write=False)         # shared by every calibration of this model
+    std.setflags(write=False)
     return Prior(sqrt_info=L, std=std, sources={k: v.get("source") for k, v in tol.items() if isinstance(v, dict)})

@@ -174,11 +174,11 @@ def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int
         warnings.warn(f"{label}: these poses identify only {fit.gauged_rank} of the {r_struct} parameter "
                       "combinations generic poses would; spread the poses over the workspace",
                       CalibrationWarning, stacklevel=2)
+    corrections = frame_corrections(chains0, fit.chains)
     checks = trust_checks(fit, chains0, a0, Qs, prior=tol_prior, noise=noise, rank_initial=rank0,
-                          leg_names=[leg.name for leg in nominal.legs])
+                          leg_names=[leg.name for leg in nominal.legs], corrections=corrections)
     if plain:
         _plain_uncertainty(fit, checks, Qs, gauge, noise)
-    corrections = frame_corrections(chains0, fit.chains)
     warn_implausible(fit, corrections, a0, label)
     try:
         anchors = place_anchors(nominal.anchor_points, fit.a)

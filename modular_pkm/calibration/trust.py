@@ -33,11 +33,12 @@ TOLERANCE_SIGMAS = 10.0      # a correction beyond this many tolerance std is no
 MAX_OUTLIER_FRACTION = 0.25
 
 
-def correction_vector(chains0, chains, a0, a, layout: ParameterLayout) -> np.ndarray:
-    """The total correction x (eq. 27 layout) of the calibrated model: frame_corrections as a vector."""
+def correction_vector(chains0, chains, a0, a, layout: ParameterLayout, corrections=None) -> np.ndarray:
+    """The total correction x (eq. 27 layout) of the calibrated model: frame_corrections
+    (or ``corrections``, already computed) as a vector."""
     x = np.zeros(layout.n)
     pos = 0
-    for entry in frame_corrections(chains0, chains):
+    for entry in corrections or frame_corrections(chains0, chains):
         vals = entry["dv_m"] + entry["dw_rad"] if "dv_m" in entry else entry["dp_m"]
         x[pos:pos + len(vals)] = vals
         pos += len(vals)
@@ -72,8 +73,10 @@ def _plain(v):
     return v
 
 
-def trust_checks(fit, chains0, a0, Qs, prior=None, noise=None, rank_initial=None, leg_names=None) -> list[dict]:
-    """The checks of the module docstring on a finished fit; each {'check', 'ok', 'text', ...}."""
+def trust_checks(fit, chains0, a0, Qs, prior=None, noise=None, rank_initial=None, leg_names=None,
+                 corrections=None) -> list[dict]:
+    """The checks of the module docstring on a finished fit; each {'check', 'ok', 'text', ...}.
+    ``corrections``: :func:`.fit.frame_corrections` of the fit, if already computed."""
     layout = ParameterLayout(tuple(c.n for c in chains0))
     m, k = Qs[0].shape[0], len(chains0)
     leg_names = leg_names or [f"leg{i + 1}" for i in range(k)]
@@ -121,7 +124,7 @@ def trust_checks(fit, chains0, a0, Qs, prior=None, noise=None, rank_initial=None
                              "do not belong to this robot (other design, wrong columns, units?)"),
                           sigma=sigma, limit=MAX_PLAUSIBLE_NOISE))
     if prior is not None:
-        x = correction_vector(chains0, fit.chains, a0, fit.a, layout)
+        x = correction_vector(chains0, fit.chains, a0, fit.a, layout, corrections)
         worst = float(np.max(np.abs(prior.whitened(x))))
         ok = worst <= TOLERANCE_SIGMAS
         out.append(_check("tolerances", ok, f"largest correction {worst:.2g} tolerance std"

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import ParameterLayout, identification_matrix, leg_end_jacobian_wrt_parameters
+from . import legs
+from .model import ParameterLayout, identification_matrix, leg_end_jacobian_wrt_parameters, stacked_rows
 
 CORRELATION_LIMIT = 0.9
 MAX_CORRELATION_PAIRS = 50
@@ -55,13 +56,23 @@ def leg_end_accuracy(chains, Qs, cov: np.ndarray, jacobians=None) -> list[float]
     return out
 
 
-def distance_accuracy(chains, a, Qs, cov: np.ndarray) -> list[float]:
-    """Per anchor pair: RMS over the poses of the predicted std of the leg-end distance error (m)."""
-    _, A, _ = identification_matrix(chains, Qs, a)
-    k = len(chains)
-    A = A.reshape(-1, k, A.shape[1])
-    var = np.sum((A @ cov) * A, axis=-1)
+def distance_accuracy(chains, a, Qs, cov: np.ndarray, rows=None) -> list[float]:
+    """Per anchor pair: RMS over the poses of the predicted std of the leg-end distance error (m).
+    ``rows``: the identification rows A (m, k, n) of eq. (27) if already computed."""
+    if rows is None:
+        _, A, _ = identification_matrix(chains, Qs, a)
+        rows = A.reshape(-1, len(chains), A.shape[1])
+    var = np.sum((rows @ cov) * rows, axis=-1)
     return np.sqrt(np.mean(np.clip(var, 0.0, None), axis=0)).tolist()
+
+
+def final_jacobians(chains, a, Qs):
+    """(per leg J (m, 3, 6n+3) of eq. 19, the rows A (m, k, n) of eq. 27) at a model, from one
+    all-legs evaluation (:mod:`.legs`), for a fit that did not keep them (``fit.jacobians``)."""
+    model, motion = legs.leg_arrays(chains, a), legs.joint_motion(chains, Qs)
+    P, J = legs.leg_end_jacobians(legs.leg_frames(model, motion), model, motion)
+    d, Jd = legs.distance_jacobians(P, J, motion)
+    return legs.per_leg(J, motion.joints), stacked_rows(d, Jd, a)[1]
 
 
 def uncertainty_report(fit, chains, Qs, labels: list[dict], pair_names: list[str]) -> dict:
@@ -72,7 +83,7 @@ def uncertainty_report(fit, chains, Qs, labels: list[dict], pair_names: list[str
     """
     names = [f"{lb['leg']}/{lb['dyad']}/{lb['component']}" if lb["leg"] else lb["component"] for lb in labels]
     cov, cov_d = fit.covariance, fit.covariance_data
-    Js = [leg_end_jacobian_wrt_parameters(c, Q)[1] for c, Q in zip(chains, Qs)]
+    Js, rows = fit.jacobians or final_jacobians(chains, fit.a, Qs)
     return {
         "sigma": float(fit.sigma),
         "sigma_source": "given (--noise)" if fit.sigma_given else "estimated from the whitened residual",
@@ -84,7 +95,7 @@ def uncertainty_report(fit, chains, Qs, labels: list[dict], pair_names: list[str
         "correlations_above_0.9": strong_correlations(cov, names),
         "leg_end_position_std_m": leg_end_accuracy(chains, Qs, cov, Js),
         "leg_end_position_std_identifiable_m": leg_end_accuracy(chains, Qs, cov_d, Js),
-        "distance_std_m": dict(zip(pair_names, distance_accuracy(chains, fit.a, Qs, cov))),
+        "distance_std_m": dict(zip(pair_names, distance_accuracy(chains, fit.a, Qs, cov, rows))),
         "note": ("parameter_std: from the estimator's covariance (MAP: the posterior, in which directions the "
                  "distances cannot see keep the prior's tolerance); *_identifiable: sigma^2 (B^T B)^+ in the "
                  "identifiable subspace (gauge fixed, those directions have no variance). "
