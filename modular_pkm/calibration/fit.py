@@ -88,12 +88,29 @@ def damped_step(model: legs.LegArrays, x, layout: ParameterLayout, value, limit:
 
 def linearise(model: legs.LegArrays, motion: legs.JointMotion, joints: bool = False):
     """The rows of eq. (27) at a model: ``y = a - d`` (m, k), ``A = [J  -I]`` (m, k, n), the
-    distances d (m, k), the legs' J (k, m, 3, 6n+3) of eq. (19) and, with ``joints``, the
-    distances' Jacobian in the readings (m, k, N)."""
-    P, J, *Jq = legs.leg_end_jacobians(legs.leg_frames(model, motion), model, motion, joints)
-    d, Jd, *Jqd = legs.distance_jacobians(P, J, motion, *Jq)
-    y, A = stacked_rows(d, Jd, model.a)
-    return (y, A, d, J, *Jqd)
+    distances d (m, k) and, with ``joints``, their Jacobian in the readings (m, k, N); block by
+    block of poses (:data:`.legs.POSE_BLOCK`)."""
+    def block(motion):
+        d, Jd, *Jq = legs.distance_jacobians(legs.leg_frames(model, motion), model, motion, joints)
+        return (*stacked_rows(d, Jd, model.a), d, *Jq)
+
+    return _by_pose_blocks(block, motion)
+
+
+def leg_jacobians(model: legs.LegArrays, motion: legs.JointMotion) -> list:
+    """The legs' J (eq. 19) at a model, one (m, 3, 6n_i+3) array per leg."""
+    def block(motion):
+        return (np.moveaxis(legs.leg_end_jacobians(legs.leg_frames(model, motion), model, motion)[1], 0, 1),)
+
+    return legs.per_leg(np.moveaxis(_by_pose_blocks(block, motion)[0], 1, 0), motion.joints)
+
+
+def _by_pose_blocks(fn, motion: legs.JointMotion) -> tuple:
+    """``fn(motion)`` (a tuple of arrays with the poses first) over blocks of poses, joined."""
+    if motion.n_poses <= legs.POSE_BLOCK:
+        return fn(motion)
+    parts = [fn(motion.poses(sl)) for sl in legs.pose_blocks(motion.n_poses)]
+    return tuple(np.concatenate(p, axis=0) for p in zip(*parts))
 
 
 def trial_distances(model: legs.LegArrays, motion: legs.JointMotion) -> np.ndarray:
@@ -126,11 +143,11 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
     motion = legs.joint_motion(chains, Qs)
     C0, _ = gauge_constraints(gauge, model.a, layout)
     basis = constraint_basis(C0 * cs)          # C is constant; only its right-hand side moves
-    final_jacobians: list = []
+    final_rows: list = [None]
 
     def reduced(model):
-        y, A, d, J = linearise(model, motion)
-        final_jacobians[:] = [legs.per_leg(J, motion.joints), A]
+        y, A, d = linearise(model, motion)
+        final_rows[0] = A
         R, qty = qr_reduce((A * cs).reshape(-1, layout.n), y.reshape(-1))
         return R, qty, d
 
@@ -186,7 +203,7 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
                      converged=converged, reason=reason, initial=initial, final=final,
                      gauged_singular_values=step.singular_values, gauged_rank=step.rank,
                      resolution=resolution, length_scale=L, halvings=halvings, d_initial=d_initial, d_final=d,
-                     jacobians=tuple(final_jacobians))
+                     jacobians=(leg_jacobians(model, motion), final_rows[0]))
 
 
 # ---------------------------------------------------------------------------
@@ -240,12 +257,10 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     Hp = LpN.T @ LpN
     xt = np.zeros(layout.n)
     mobility: list = [None]      # per leg: median |dd/dq_leg|_F, how much the distances move with its joints
-    final_jacobians: list = []   # of the last linearisation
 
     def whitened_rows(model):
-        y, A, d, J, Jq = linearise(model, motion, joints=True)
+        y, A, d, Jq = linearise(model, motion, joints=True)
         mobility[0] = legs.leg_mobility(Jq, motion.joints)
-        final_jacobians[:] = [legs.per_leg(J, motion.joints), A]
         return y, A, nz.whitening(Jq), d
 
     def cost(y, W, s2, w, x):
@@ -366,7 +381,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
                      sigma=math.sqrt(s2), sigma_given=noise is not None, pose_weights=w,
                      pose_t=np.sqrt(t2 / max(s2, 1e-300)), covariance=cov, covariance_data=cov_data, correction=xt,
                      gauged_rank_initial=rank_init, cost_history=costs,
-                     mobility=(mobility_initial, mobility[0]), jacobians=tuple(final_jacobians))
+                     mobility=(mobility_initial, mobility[0]), jacobians=(leg_jacobians(model, motion), A))
 
 
 def _map_step(H, g, data_rows, LpN, pr, sig2) -> np.ndarray:

@@ -62,6 +62,21 @@ class JointMotion:
     def n_poses(self) -> int:
         return self.exps.shape[2]
 
+    def poses(self, sl: slice) -> "JointMotion":
+        """The motion of the poses ``sl`` (a view)."""
+        return JointMotion(self.exps[:, :, sl], self.twists, self.joints)
+
+
+#: poses per block of a linearisation: the per-pose temporaries (a few hundred kB) then stay in
+#: the cache; whole-array temporaries of thousands of poses are several MB each and the
+#: elementwise work on them is bound by memory, not arithmetic
+POSE_BLOCK = 256
+
+
+def pose_blocks(m: int) -> list:
+    """Slices of at most :data:`POSE_BLOCK` poses covering ``range(m)``."""
+    return [slice(i, min(i + POSE_BLOCK, m)) for i in range(0, m, POSE_BLOCK)]
+
 
 def leg_arrays(chains: Sequence[poe.Chain], a) -> LegArrays:
     """The :class:`LegArrays` of chains (padded with identity frames to the longest leg)."""
@@ -129,43 +144,58 @@ def leg_frames(model: LegArrays, motion: JointMotion) -> np.ndarray:
     return out
 
 
+def leg_ends(T: np.ndarray, model: LegArrays) -> np.ndarray:
+    """Leg ends ``p = R_{B,n} p' + o_{B,n}`` (k, m, 3) (eq. 8) from the frames of :func:`leg_frames`."""
+    return np.einsum("kmij,kj->kmi", T[-1, ..., :3, :3], model.tips) + T[-1, ..., :3, 3]
+
+
+def frame_wrenches(T: np.ndarray, P: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Forces ``F`` (k, m, c, 3) acting at the leg ends ``P`` (k, m, 3), as wrenches in every
+    frame ``j = 0..n`` of :func:`leg_frames`: (n+1, k, m, c, 6), ``(f_j, tau_j)`` with
+
+        f_j = R_j^T f,        tau_j = R_j^T ((p - o_j) x f)
+
+    for ``T_{B,j} = (R_j, o_j)``.  Paired with a twist ``xi = (v, w)`` in frame j, ``f_j.v +
+    tau_j.w = f . (dp)`` is the work of f on the leg end's motion ``dp = R_j v + (R_j w) x
+    (p - o_j)`` (the dual of the twist's adjoint map): with ``f`` a unit vector these are the
+    rows of the leg-end Jacobian (eq. 19), with ``f = u_ik`` those of the distance Jacobian
+    (eq. 21-23), per frame correction and, with the joint twists, per joint.
+    """
+    R, o = T[..., :3, :3], T[..., :3, 3]
+    lever = P[None] - o                                              # (n+1, k, m, 3)
+    Fb = np.broadcast_to(F, (T.shape[0],) + F.shape)
+    Y = np.concatenate([Fb, poe.cross(lever[:, :, :, None, :], Fb)], axis=-2)   # rows f, then tau (in B)
+    W = Y @ R                                                        # rows y^T R = (R^T y)^T
+    c = F.shape[-2]
+    return np.concatenate([W[..., :c, :], W[..., c:, :]], axis=-1)
+
+
+def parameter_rows(W: np.ndarray) -> np.ndarray:
+    """The rows ``f . dp`` (k, m, c, 6n+3) in the error parameters of each leg (eq. 19 layout:
+    ``dt_1 .. dt_n`` then ``dp'``) from the wrenches of :func:`frame_wrenches`: the correction
+    of ``T_{j-1,j}(0)`` acts in frame j-1 (``W_{j-1}``, j = 1..n) and ``dp'`` in frame n."""
+    n = W.shape[0] - 1
+    k, m, c = W.shape[1:4]
+    return np.concatenate([np.moveaxis(W[:n], 0, -2).reshape(k, m, c, 6 * n), W[n, ..., :3]], axis=-1)
+
+
+def joint_rows(W: np.ndarray, motion: JointMotion) -> np.ndarray:
+    """The rows ``f . dp/dq_j`` (k, m, c, n) in the joint readings: joint j's twist ``s_j`` acts
+    in frame j (after its motion, which it commutes with): ``W_j . s_j`` for j = 1..n."""
+    return np.einsum("nkmcs,nks->kmcn", W[1:], motion.twists)
+
+
 def leg_end_jacobians(T: np.ndarray, model: LegArrays, motion: JointMotion, joints: bool = False):
     """Leg ends ``p`` (k, m, 3) and ``J`` (k, m, 3, 6n+3) with ``dp = J dt`` (eq. 19), from the
-    frames ``T`` of :func:`leg_frames`.
+    frames ``T`` of :func:`leg_frames`, by :func:`frame_wrenches` with unit forces.
 
-    ``J = [T_{p_B}  R_{B,1} T_{p_1}  ...  R_{B,n-1} T_{p_{n-1}}  R_{B,n}]`` where ``p_j`` is
-    the leg end in frame j and ``T_p = [I -p^]`` (eq. 16); ``R T_{p_j} = [R  -(p - o_j)^ R]``
-    with ``o_j`` frame j's origin in B, which avoids forming ``p_j``.  With ``joints`` also
-    ``J_q`` (k, m, 3, n) = dp/dq: ``dp/dq_j = R_j v_j + (R_j w_j) x (p - o_j)`` for the local
-    twist ``s_j = (v_j, w_j)``, which commutes with its own exponential.  A padded joint's
-    columns are there (zero in ``J_q``); :func:`distance_jacobians` drops them.
+    ``J = [T_{p_B}  R_{B,1} T_{p_1}  ...  R_{B,n-1} T_{p_{n-1}}  R_{B,n}]`` where ``p_j`` is the
+    leg end in frame j and ``T_p = [I -p^]`` (eq. 16).  With ``joints`` also ``J_q`` (k, m, 3, n)
+    = dp/dq.  A padded joint's columns are there (zero in ``J_q``); :func:`per_leg` drops them.
     """
-    n = T.shape[0] - 1
-    k, m = T.shape[1], T.shape[2]
-    R, o = T[..., :3, :3], T[..., :3, 3]
-    p = (R[n] @ model.tips[:, None, :, None])[..., 0] + o[n]          # (k, m, 3)
-    J = np.empty((k, m, 3, 6 * n + 3))
-    Jv = J[..., :6 * n].reshape(k, m, 3, n, 6)                      # a view: blocks written in place
-    Rb = np.moveaxis(R[:n], 0, -2)                                   # (k, m, 3, n, 3): frames j-1
-    lever = p[None] - o[:n]                                          # (n, k, m, 3)
-    Jv[..., :3] = Rb
-    Jv[..., 3:] = np.moveaxis(_cross_columns(R[:n], lever), 0, -2)   # -(p - o_j)^ R: columns R_c x lever
-    J[..., 6 * n:] = R[n]
-    if not joints:
-        return p, J
-    tw = motion.twists[:, :, None, :]                                # (n, k, 1, 6)
-    Rj = R[1:]
-    v = np.sum(Rj * tw[..., None, :3], axis=-1)                      # R_j v_j (n, k, m, 3)
-    w = np.sum(Rj * tw[..., None, 3:], axis=-1)
-    Jq = v + poe.cross(w, p[None] - o[1:])                              # + (R_j w_j) x (p - o_j)
-    return p, J, np.moveaxis(Jq, 0, -1)
-
-
-def _cross_columns(R, b):
-    """``-b^ R`` for stacks R (..., 3, 3), b (..., 3): each column c is ``R[:, c] x b``."""
-    x, y, z = R[..., 0, :], R[..., 1, :], R[..., 2, :]
-    bx, by, bz = b[..., 0, None], b[..., 1, None], b[..., 2, None]
-    return np.stack([y * bz - z * by, z * bx - x * bz, x * by - y * bx], axis=-2)
+    P = leg_ends(T, model)
+    W = frame_wrenches(T, P, np.broadcast_to(np.eye(3), P.shape[:2] + (3, 3)))
+    return (P, parameter_rows(W), joint_rows(W, motion)) if joints else (P, parameter_rows(W))
 
 
 # ---------------------------------------------------------------------------
@@ -188,13 +218,13 @@ def _pair_legs(k: int):
 
 
 @functools.lru_cache(maxsize=16)
-def _pair_signs(k: int) -> np.ndarray:
-    """(k, pairs): +1 where a leg is its pair's second, -1 its first, 0 elsewhere."""
+def _leg_pairs(k: int):
+    """Per leg the pairs it is in (k, k-1) and its sign there (k, k-1, 1, 1): +1 as the pair's
+    second leg (``d a_ik = u^T (dp_k - dp_i)``), -1 as its first."""
     first, second = _pair_legs(k)
-    S = np.zeros((k, len(first)))
-    S[second, np.arange(len(first))] = 1.0
-    S[first, np.arange(len(first))] = -1.0
-    return S
+    index = np.array([[r for r in range(len(first)) if l in (first[r], second[r])] for l in range(k)])
+    sign = np.where(second[index] == np.arange(k)[:, None], 1.0, -1.0)
+    return index, sign[..., None, None]
 
 
 @functools.lru_cache(maxsize=16)
@@ -210,25 +240,38 @@ def _kept_columns(joints: tuple, per_joint: int, per_tip: int) -> np.ndarray | N
     return np.concatenate(cols)
 
 
-def distance_jacobians(P, J, motion: JointMotion, Jq=None):
+def distance_jacobians(T: np.ndarray, model: LegArrays, motion: JointMotion, joints: bool = False):
     """Distances ``d`` (m, pairs), their Jacobian (m, pairs, n_frame) in the leg parameters
-    (eq. 21-23, the J of eq. 25) and, with ``Jq``, in the joint readings (m, pairs, N),
-    all legs' joints in ``robot.joint_names`` order.
+    (eq. 21-23, the J of eq. 25) and, with ``joints``, in the joint readings (m, pairs, N),
+    all legs' joints in ``robot.joint_names`` order; from the frames ``T`` of :func:`leg_frames`.
 
-    ``d(a_ik) = u_ik^T (J_k dt_k - J_i dt_i)`` with ``u_ik = (p_k - p_i)/a_ik``: leg l's
-    rows are ``U_l J_l`` with ``U_l`` the pairs' signed unit vectors (+u where l is
-    the pair's second leg, -u its first, 0 elsewhere), one batched product for all legs.
+    ``d(a_ik) = u_ik^T (J_k dt_k - J_i dt_i)`` with ``u_ik = (p_k - p_i)/a_ik``: the force
+    ``+u_ik`` at leg end k and ``-u_ik`` at leg end i, in the frames of each leg
+    (:func:`frame_wrenches`), gives the rows without forming the legs' J.
     """
+    P = leg_ends(T, model)
     k, m = P.shape[0], P.shape[1]
     first, second = _pair_legs(k)
     diff = P[second] - P[first]                                      # (pairs, m, 3)
     d = np.sqrt(np.sum(diff * diff, axis=-1))
-    u = (diff / d[..., None]).transpose(1, 0, 2)                     # (m, pairs, 3)
-    U = _pair_signs(k)[:, None, :, None] * u[None]                   # (k, m, pairs, 3)
-    Jd = _legs_to_columns(U @ J, _kept_columns(motion.joints, 6, 3))
-    if Jq is None:
+    u = diff / d[..., None]
+    index, sign = _leg_pairs(k)
+    F = (u[index] * sign).transpose(0, 2, 1, 3)                      # (k, m, k-1, 3): each leg's forces
+    W = frame_wrenches(T, P, F)
+    Jd = _pairs_to_columns(parameter_rows(W), index, len(first), _kept_columns(motion.joints, 6, 3))
+    if not joints:
         return d.T, Jd
-    return d.T, Jd, _legs_to_columns(U @ Jq, _kept_columns(motion.joints, 1, 0))
+    return d.T, Jd, _pairs_to_columns(joint_rows(W, motion), index, len(first), _kept_columns(motion.joints, 1, 0))
+
+
+def _pairs_to_columns(G, index, n_pairs, keep):
+    """Per-leg rows (k, m, k-1, c) of the pairs ``index`` (k, k-1) -> (m, pairs, k*c): leg after
+    leg, zero where a leg is not in the pair, padded columns dropped."""
+    k, m, _, c = G.shape
+    out = np.zeros((m, n_pairs, k, c))
+    out[:, index, np.arange(k)[:, None]] = G.transpose(1, 0, 2, 3)
+    out = out.reshape(m, n_pairs, k * c)
+    return out if keep is None else out[..., keep]
 
 
 def per_leg(J: np.ndarray, joints: Sequence[int]) -> list:
@@ -236,13 +279,6 @@ def per_leg(J: np.ndarray, joints: Sequence[int]) -> list:
     (m, 3, 6n_i+3) array per leg, a padded leg's padded columns dropped."""
     n = max(joints)
     return [J[i] if nj == n else J[i][..., np.r_[:6 * nj, 6 * n:6 * n + 3]] for i, nj in enumerate(joints)]
-
-
-def _legs_to_columns(G, keep):
-    """(k, m, pairs, c) per-leg blocks -> (m, pairs, k*c) leg after leg, padded columns dropped."""
-    k, m, r, c = G.shape
-    out = G.transpose(1, 2, 0, 3).reshape(m, r, k * c)
-    return out if keep is None else out[..., keep]
 
 
 # ---------------------------------------------------------------------------

@@ -136,11 +136,10 @@ def distance_jacobian_wrt_parameters(chains, Qs, joints: bool = False):
     """Distances ``d`` (m, k) and their Jacobian (m, k, n_frame) in the leg parameters
     (eq. 21-23, the matrix J of eq. 25); with ``joints`` also their Jacobian (m, k, N) in
     the joint readings (all legs' joints, ``robot.joint_names`` order):
-    :func:`.legs.distance_jacobians` of the legs' :func:`.legs.leg_end_jacobians`.
+    :func:`.legs.distance_jacobians`.
     """
     model, motion = legs.leg_arrays(chains, ()), legs.joint_motion(chains, Qs)
-    P, J, *Jq = legs.leg_end_jacobians(legs.leg_frames(model, motion), model, motion, joints)
-    return legs.distance_jacobians(P, J, motion, *Jq)
+    return legs.distance_jacobians(legs.leg_frames(model, motion), model, motion, joints)
 
 
 def stacked_rows(d, Jd, a) -> tuple[np.ndarray, np.ndarray]:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import legs
-from .model import ParameterLayout, identification_matrix, leg_end_jacobian_wrt_parameters, stacked_rows
+from .model import ParameterLayout, identification_matrix, leg_end_jacobian_wrt_parameters
 
 CORRELATION_LIMIT = 0.9
 MAX_CORRELATION_PAIRS = 50
@@ -67,12 +67,12 @@ def distance_accuracy(chains, a, Qs, cov: np.ndarray, rows=None) -> list[float]:
 
 
 def final_jacobians(chains, a, Qs):
-    """(per leg J (m, 3, 6n+3) of eq. 19, the rows A (m, k, n) of eq. 27) at a model, from one
-    all-legs evaluation (:mod:`.legs`), for a fit that did not keep them (``fit.jacobians``)."""
+    """(per leg J (m, 3, 6n+3) of eq. 19, the rows A (m, k, n) of eq. 27) at a model, for a fit
+    that did not keep them (``fit.jacobians``)."""
+    from .fit import leg_jacobians, linearise
+
     model, motion = legs.leg_arrays(chains, a), legs.joint_motion(chains, Qs)
-    P, J = legs.leg_end_jacobians(legs.leg_frames(model, motion), model, motion)
-    d, Jd = legs.distance_jacobians(P, J, motion)
-    return legs.per_leg(J, motion.joints), stacked_rows(d, Jd, a)[1]
+    return leg_jacobians(model, motion), linearise(model, motion)[1]
 
 
 def uncertainty_report(fit, chains, Qs, labels: list[dict], pair_names: list[str]) -> dict:
