@@ -257,11 +257,14 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     Hp = LpN.T @ LpN
     xt = np.zeros(layout.n)
     mobility: list = [None]      # per leg: median |dd/dq_leg|_F, how much the distances move with its joints
+    rows: list = [None]          # the last linearisation's A (SI units)
 
     def whitened_rows(model):
+        # A in scaled units (rotation columns per length scale): every use below wants it so
         y, A, d, Jq = linearise(model, motion, joints=True)
         mobility[0] = legs.leg_mobility(Jq, motion.joints)
-        return y, A, nz.whitening(Jq), d
+        rows[0] = A
+        return y, A * cs, nz.whitening(Jq), d
 
     def cost(y, W, s2, w, x):
         c = float(np.sum(w * nz.whitened_norms(W, y))) / s2
@@ -269,7 +272,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
 
     y, A, W, d = whitened_rows(model)
     d_initial, mobility_initial = d, mobility[0]
-    R0 = qr_reduce((A * cs).reshape(m * k, layout.n), y.reshape(-1))[0]
+    R0 = qr_reduce(A.reshape(m * k, layout.n), y.reshape(-1))[0]
     initial = identifiability(R0, m, rtol)
     initial["scale_gain"] = _scale_gain(R0, model, layout, cs, initial["singular_values"][0])
     s_init = np.linalg.svd(R0 @ N, compute_uv=False)
@@ -285,7 +288,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
         s2w = noise ** 2 if noise is not None else nz.robust_sigma2(t2, k, n_id)
         w = nz.robust_weights(t2, s2w, robust)
         sw = np.sqrt(w)[:, None, None]
-        B = (sw * (W @ A)).reshape(m * k, layout.n) * cs
+        B = (sw * (W @ A)).reshape(m * k, layout.n)
         rhs = (sw * (W @ y[..., None]))[..., 0].reshape(-1)
         _, r = gauge_constraints(gauge, model.a, layout)
         xp = Cp @ r
@@ -354,11 +357,11 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     else:
         s2 = noise ** 2
         w = nz.robust_weights(t2, s2, robust)
-    Rf = qr_reduce((A * cs).reshape(m * k, layout.n), y.reshape(-1))[0]
+    Rf = qr_reduce(A.reshape(m * k, layout.n), y.reshape(-1))[0]
     final = identifiability(Rf, m, rtol)
     final["scale_gain"] = _scale_gain(Rf, model, layout, cs, final["singular_values"][0])
     sw = np.sqrt(w / max(s2, 1e-300))[:, None, None]
-    Bd = (sw * (W @ A)).reshape(m * k, layout.n) * cs
+    Bd = (sw * (W @ A)).reshape(m * k, layout.n)
     Rb = qr_reduce(Bd @ N, np.zeros(m * k))[0]
     U, sv, Vt = np.linalg.svd(Rb)
     rank = int(np.sum(sv > rtol * sv[0])) if sv.size and sv[0] > 0 else 0
@@ -381,7 +384,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
                      sigma=math.sqrt(s2), sigma_given=noise is not None, pose_weights=w,
                      pose_t=np.sqrt(t2 / max(s2, 1e-300)), covariance=cov, covariance_data=cov_data, correction=xt,
                      gauged_rank_initial=rank_init, cost_history=costs,
-                     mobility=(mobility_initial, mobility[0]), jacobians=(leg_jacobians(model, motion), A))
+                     mobility=(mobility_initial, mobility[0]), jacobians=(leg_jacobians(model, motion), rows[0]))
 
 
 def _map_step(H, g, data_rows, LpN, pr, sig2) -> np.ndarray:

@@ -146,7 +146,8 @@ def leg_frames(model: LegArrays, motion: JointMotion) -> np.ndarray:
 
 def leg_ends(T: np.ndarray, model: LegArrays) -> np.ndarray:
     """Leg ends ``p = R_{B,n} p' + o_{B,n}`` (k, m, 3) (eq. 8) from the frames of :func:`leg_frames`."""
-    return np.einsum("kmij,kj->kmi", T[-1, ..., :3, :3], model.tips) + T[-1, ..., :3, 3]
+    R, t = T[-1, ..., :3, :3], model.tips[:, None, None, :]          # R p' column by column (no einsum: 10x slower)
+    return R[..., 0] * t[..., 0] + R[..., 1] * t[..., 1] + R[..., 2] * t[..., 2] + T[-1, ..., :3, 3]
 
 
 def frame_wrenches(T: np.ndarray, P: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -155,7 +156,7 @@ def frame_wrenches(T: np.ndarray, P: np.ndarray, F: np.ndarray) -> np.ndarray:
 
         f_j = R_j^T f,        tau_j = R_j^T ((p - o_j) x f)
 
-    for ``T_{B,j} = (R_j, o_j)``.  Paired with a twist ``xi = (v, w)`` in frame j, ``f_j.v +
+    for ``T_{B,j} = (R_j, o_j)`` (``T_{B,0} = I``, as :func:`leg_frames` gives).  Paired with a twist ``xi = (v, w)`` in frame j, ``f_j.v +
     tau_j.w = f . (dp)`` is the work of f on the leg end's motion ``dp = R_j v + (R_j w) x
     (p - o_j)`` (the dual of the twist's adjoint map): with ``f`` a unit vector these are the
     rows of the leg-end Jacobian (eq. 19), with ``f = u_ik`` those of the distance Jacobian
@@ -165,7 +166,9 @@ def frame_wrenches(T: np.ndarray, P: np.ndarray, F: np.ndarray) -> np.ndarray:
     lever = P[None] - o                                              # (n+1, k, m, 3)
     Fb = np.broadcast_to(F, (T.shape[0],) + F.shape)
     Y = np.concatenate([Fb, poe.cross(lever[:, :, :, None, :], Fb)], axis=-2)   # rows f, then tau (in B)
-    W = Y @ R                                                        # rows y^T R = (R^T y)^T
+    W = np.empty(Y.shape)
+    W[0] = Y[0]                                                      # T_{B,0} = I
+    np.matmul(Y[1:], R[1:], out=W[1:])                               # rows y^T R = (R^T y)^T
     c = F.shape[-2]
     return np.concatenate([W[..., :c, :], W[..., c:, :]], axis=-1)
 

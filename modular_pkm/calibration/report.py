@@ -20,9 +20,8 @@ PLAUSIBLE_ROTATION = 0.2        # rad
 
 def warn_implausible(fit: FitResult, corr, a0, label) -> None:
     """Warn when the calibrated model moved further from the nominal than assembly errors can."""
-    t = max([float(np.max(np.abs(c.get("dv_m", c.get("dp_m"))))) for c in corr]
-            + [float(np.max(np.abs(fit.a - a0)))])
-    w = max(float(np.max(np.abs(c["dw_rad"]))) for c in corr if "dw_rad" in c)
+    t = max([abs(v) for c in corr for v in c.get("dv_m", c.get("dp_m"))] + [float(np.max(np.abs(fit.a - a0)))])
+    w = max(abs(v) for c in corr for v in c.get("dw_rad", ()))
     if t > PLAUSIBLE_TRANSLATION * float(np.mean(a0)) or w > PLAUSIBLE_ROTATION:
         warnings.warn(f"{label}: the calibration moved the model by up to {t * 1e3:.0f} mm / {w:.2f} rad, "
                       "more than assembly errors do; check the units (rad, m), the joint columns and the "
