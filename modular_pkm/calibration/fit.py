@@ -433,8 +433,7 @@ def frame_corrections(nominal: Sequence[poe.Chain], calibrated: Sequence[poe.Cha
     out = []
     for cn, cc in zip(nominal, calibrated):
         for j in range(cn.n):
-            M = cc.frames[j] @ poe.inv_se3(cn.frames[j])
-            v = pin.log6(pin.SE3(M[:3, :3], M[:3, 3])).vector
+            v = pin.log6(pin.SE3(cc.frames[j]) * pin.SE3(cn.frames[j]).inverse()).vector
             out.append({"dyad": f"{j}-{j + 1}", "joint": cn.joint_names[j],
                         "dv_m": v[:3].tolist(), "dw_rad": v[3:].tolist()})
         out.append({"dyad": "end", "joint": None, "dp_m": (cc.tip[:3, 3] - cn.tip[:3, 3]).tolist()})

@@ -10,6 +10,7 @@ direction that distance errors cannot see when every joint is revolute.
 from __future__ import annotations
 
 import functools
+import itertools
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
@@ -41,23 +42,23 @@ class ParameterLayout:
 
     @functools.cached_property
     def leg_offsets(self) -> tuple[int, ...]:
-        return tuple(int(o) for o in np.concatenate([[0], np.cumsum(self.leg_counts)[:-1]]))
+        return (0, *itertools.accumulate(self.leg_counts[:-1]))
 
-    @property
+    @functools.cached_property
     def n_frame(self) -> int:
         """Parameters of the legs (63 for the paper robot, eq. 25)."""
-        return int(sum(self.leg_counts))
+        return sum(self.leg_counts)
 
-    @property
+    @functools.cached_property
     def n_pairs(self) -> int:
         return len(anchor_pairs(self.n_legs))
 
-    @property
+    @functools.cached_property
     def n(self) -> int:
         """All parameters (66 for the paper robot, eq. 27)."""
         return self.n_frame + self.n_pairs
 
-    @property
+    @functools.cached_property
     def distance_slice(self) -> slice:
         return slice(self.n_frame, self.n)
 
@@ -69,8 +70,7 @@ class ParameterLayout:
         mask = np.zeros(self.n, dtype=bool)
         for i, n in enumerate(self.leg_sizes):
             o = self.leg_offsets[i]
-            for j in range(n):
-                mask[o + 6 * j + 3:o + 6 * j + 6] = True
+            mask[o:o + 6 * n].reshape(n, 6)[:, 3:] = True
         return mask
 
     def labels(self, leg_names: Sequence[str], joint_names: Sequence[Sequence[str]]) -> list[dict]:

@@ -185,9 +185,10 @@ def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int
     except UserError as err:        # the distances form no triangle: a failed fit, not a user error
         checks.append({"check": "anchors", "ok": False, "text": str(err)})
         anchors = np.asarray(nominal.anchor_points, dtype=float)
-    report = build_report(nominal, fit, gauge, names, a0, chains0, corrections, anchors, m, r_struct, holdout)
     labels = ParameterLayout(tuple(c.n for c in chains0)).labels([leg.name for leg in nominal.legs],
                                                                 [leg.joint_names for leg in nominal.legs])
+    report = build_report(nominal, fit, gauge, names, a0, chains0, corrections, anchors, m, r_struct, holdout,
+                          labels=labels)
     report.update(estimator=describe_estimator(plain, tol_prior, noise, robust), trust_checks=checks,
                   uncertainty=uncertainty_report(fit, fit.chains, Qs, labels, names),
                   outliers=outlier_report(fit))

@@ -32,9 +32,12 @@ def _per_pose_rms(d, a) -> list:
     return np.sqrt(np.mean((np.asarray(a)[None, :] - d) ** 2, axis=1)).tolist()
 
 
-def build_report(model: KinematicModel, fit: FitResult, gauge, names, a0, chains0, per_leg, anchors, m, r_struct, holdout):
+def build_report(model: KinematicModel, fit: FitResult, gauge, names, a0, chains0, per_leg, anchors, m, r_struct, holdout,
+                 labels=None):
+    """The report's fit, rank, gauge and corrections sections; ``labels``: the layout's
+    parameter labels, if already made."""
     layout = ParameterLayout(tuple(c.n for c in chains0))
-    labels = layout.labels([leg.name for leg in model.legs], [leg.joint_names for leg in model.legs])
+    labels = labels or layout.labels([leg.name for leg in model.legs], [leg.joint_names for leg in model.legs])
     res_by_label = {(lb["leg"], lb["dyad"], lb["component"]): float(v) for lb, v in zip(labels, fit.resolution)}
     corrections = []
     n_per = [c.n + 1 for c in chains0]

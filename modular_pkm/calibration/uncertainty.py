@@ -51,7 +51,8 @@ def leg_end_accuracy(chains, Qs, cov: np.ndarray, jacobians=None) -> list[float]
     out = []
     for i, J in enumerate(Js):
         sl = layout.leg_slice(i)
-        var = np.sum((J @ cov[sl, sl]) * J, axis=(1, 2))
+        Jf = J.reshape(-1, J.shape[-1])                 # one (3m, c) @ (c, c) product, not m small ones
+        var = np.sum(((Jf @ cov[sl, sl]) * Jf).reshape(J.shape[0], -1), axis=1)
         out.append(float(np.sqrt(np.mean(np.clip(var, 0.0, None)))))
     return out
 
@@ -62,7 +63,8 @@ def distance_accuracy(chains, a, Qs, cov: np.ndarray, rows=None) -> list[float]:
     if rows is None:
         _, A, _ = identification_matrix(chains, Qs, a)
         rows = A.reshape(-1, len(chains), A.shape[1])
-    var = np.sum((rows @ cov) * rows, axis=-1)
+    flat = rows.reshape(-1, rows.shape[-1])             # one (mk, n) @ (n, n) product
+    var = np.sum((flat @ cov) * flat, axis=-1).reshape(rows.shape[:2])
     return np.sqrt(np.mean(np.clip(var, 0.0, None), axis=0)).tolist()
 
 
