@@ -153,3 +153,17 @@ def test_tree_qr_has_the_same_r_up_to_row_signs():
     assert np.allclose(R.T @ R, A.T @ A, rtol=1e-12, atol=1e-9)
     s, s0 = np.linalg.svd(R, compute_uv=False), np.linalg.svd(A, compute_uv=False)
     assert np.allclose(s, s0, atol=1e-10) and s[-1] < 1e-12 * s[0]
+
+
+def test_linearisation_by_blocks_of_poses_is_the_whole(legs_and_readings, monkeypatch):
+    from modular_pkm.calibration import fit
+
+    chains, Qs = legs_and_readings
+    model, motion = legs.leg_arrays(chains, np.ones(3)), legs.joint_motion(chains, Qs)
+    whole, J = fit.linearise(model, motion, joints=True), fit.leg_jacobians(model, motion)
+    monkeypatch.setattr(legs, "POSE_BLOCK", 3)                   # 7 poses: blocks of 3, 3, 1
+    assert legs.pose_blocks(7) == [slice(0, 3), slice(3, 6), slice(6, 7)]
+    for a, b in zip(whole, fit.linearise(model, motion, joints=True)):
+        assert a.shape == b.shape and np.allclose(a, b, atol=1e-15)
+    for a, b in zip(J, fit.leg_jacobians(model, motion)):
+        assert a.shape == b.shape and np.allclose(a, b, atol=1e-15)

@@ -67,10 +67,9 @@ class JointMotion:
         return JointMotion(self.exps[:, :, sl], self.twists, self.joints)
 
 
-#: poses per block of a linearisation: the per-pose temporaries (a few hundred kB) then stay in
-#: the cache; whole-array temporaries of thousands of poses are several MB each and the
-#: elementwise work on them is bound by memory, not arithmetic
-POSE_BLOCK = 256
+#: poses per block of a linearisation: bounds the per-pose temporaries (a few MB a block, however
+#: many poses); at 5,000 poses 1,024 measured faster than smaller blocks and than none
+POSE_BLOCK = 1024
 
 
 def pose_blocks(m: int) -> list:
@@ -122,7 +121,9 @@ def leg_end_points(model: LegArrays, motion: JointMotion) -> np.ndarray:
     F, E = model.frames, motion.exps
     x = np.broadcast_to(model.tips[:, None, :], (F.shape[0], motion.n_poses, 3))
     for j in range(F.shape[1] - 1, -1, -1):
-        x = (E[j, :, :, :3, :3] @ x[..., None])[..., 0] + E[j, :, :, :3, 3]
+        Ej = E[j]                           # column by column: a batched 3x3 product per pose is slower
+        x = Ej[..., :3, 0] * x[..., 0, None] + Ej[..., :3, 1] * x[..., 1, None] + Ej[..., :3, 2] * x[..., 2, None] \
+            + Ej[..., :3, 3]
         x = x @ F[:, j, :3, :3].transpose(0, 2, 1) + F[:, j, None, :3, 3]
     return x
 
