@@ -266,11 +266,12 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
         rows[0] = A
         return y, A * cs, nz.whitening(Jq), d
 
-    def cost(y, W, s2, w, x):
-        c = float(np.sum(w * nz.whitened_norms(W, y))) / s2
-        return c + float(np.sum((L0 @ x) ** 2))
+    def cost(t2, s2, w, x):
+        # the objective for whitened residual norms t2 (:func:`.noise.whitened_norms`)
+        return float(np.sum(w * t2)) / s2 + float(np.sum((L0 @ x) ** 2))
 
     y, A, W, d = whitened_rows(model)
+    t2 = nz.whitened_norms(W, y)
     d_initial, mobility_initial = d, mobility[0]
     R0 = qr_reduce(A.reshape(m * k, layout.n), y.reshape(-1))[0]
     initial = identifiability(R0, m, rtol)
@@ -284,7 +285,6 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     s2 = noise ** 2 if noise is not None else 1.0
     w = np.ones(m)
     for _ in range(max_iter):
-        t2 = nz.whitened_norms(W, y)
         s2w = noise ** 2 if noise is not None else nz.robust_sigma2(t2, k, n_id)
         w = nz.robust_weights(t2, s2w, robust)
         sw = np.sqrt(w)[:, None, None]
@@ -321,12 +321,12 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
             xs = constrained_tsvd(Rr, qty, None, r, rtol, basis).x
             mnorm = float(np.linalg.norm(Rr @ xs)) / math.sqrt(max(s2, 1e-300))
         x = xs * cs
-        c0 = cost(y, W, s2, w, xt)
+        c0 = cost(t2, s2, w, xt)
         costs.append(c0)
-        accepted, lam, trial, _, h = damped_step(
-            model, x, layout,
-            lambda t, lam_: cost(t.a[None] - trial_distances(t, motion), W, s2, w, xt + lam_ * x),
-            c0 * (1 + 1e-12) + 1e-300)
+        def trial_cost(t, lam_):
+            return cost(nz.whitened_norms(W, t.a[None] - trial_distances(t, motion)), s2, w, xt + lam_ * x)
+
+        accepted, lam, trial, _, h = damped_step(model, x, layout, trial_cost, c0 * (1 + 1e-12) + 1e-300)
         halvings += h
         if not accepted:
             converged, reason = True, "at a minimum: no damped step lowers the cost"
@@ -335,7 +335,8 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
         norms.append(float(np.linalg.norm(lam * xs)))
         y, A, W, d = whitened_rows(model)
         rms_hist.append(rms_distance_error(d, model.a))
-        s_act = math.sqrt(nz.weighted_sigma2(nz.whitened_norms(W, y), w, k, n_id))
+        t2 = nz.whitened_norms(W, y)
+        s_act = math.sqrt(nz.weighted_sigma2(t2, w, k, n_id))
         polish = polish or s_act < POLISH_SIGMA
         if s_act < SIGMA_FLOOR:
             converged, reason = True, f"residual at round-off (sigma {s_act:.1e} < {SIGMA_FLOOR:g})"
@@ -348,7 +349,6 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
             break
 
     # the final model: noise level, weights, identifiability and covariance
-    t2 = nz.whitened_norms(W, y)
     if noise is None:
         s2w = nz.robust_sigma2(t2, k, n_id)
         w = nz.robust_weights(t2, s2w, robust)

@@ -157,11 +157,12 @@ def frame_wrenches(T: np.ndarray, P: np.ndarray, F: np.ndarray) -> np.ndarray:
 
         f_j = R_j^T f,        tau_j = R_j^T ((p - o_j) x f)
 
-    for ``T_{B,j} = (R_j, o_j)`` (``T_{B,0} = I``, as :func:`leg_frames` gives).  Paired with a twist ``xi = (v, w)`` in frame j, ``f_j.v +
-    tau_j.w = f . (dp)`` is the work of f on the leg end's motion ``dp = R_j v + (R_j w) x
-    (p - o_j)`` (the dual of the twist's adjoint map): with ``f`` a unit vector these are the
-    rows of the leg-end Jacobian (eq. 19), with ``f = u_ik`` those of the distance Jacobian
-    (eq. 21-23), per frame correction and, with the joint twists, per joint.
+    for ``T_{B,j} = (R_j, o_j)`` (``T_{B,0} = I``, as :func:`leg_frames` gives).  Paired with
+    a twist ``xi = (v, w)`` in frame j, ``f_j.v + tau_j.w = f . dp`` is the work of f on the
+    leg end's motion ``dp = R_j v + (R_j w) x (p - o_j)`` (the dual of the twist's adjoint
+    map): with ``f`` a unit vector these are the rows of the leg-end Jacobian (eq. 19), with
+    ``f = u_ik`` those of the distance Jacobian (eq. 21-23), per frame correction and, with
+    the joint twists, per joint.
     """
     R, o = T[..., :3, :3], T[..., :3, 3]
     lever = P[None] - o                                              # (n+1, k, m, 3)
@@ -226,7 +227,7 @@ def _leg_pairs(k: int):
     """Per leg the pairs it is in (k, k-1) and its sign there (k, k-1, 1, 1): +1 as the pair's
     second leg (``d a_ik = u^T (dp_k - dp_i)``), -1 as its first."""
     first, second = _pair_legs(k)
-    index = np.array([[r for r in range(len(first)) if l in (first[r], second[r])] for l in range(k)])
+    index = np.array([[r for r in range(len(first)) if leg in (first[r], second[r])] for leg in range(k)])
     sign = np.where(second[index] == np.arange(k)[:, None], 1.0, -1.0)
     return index, sign[..., None, None]
 
@@ -254,7 +255,7 @@ def distance_jacobians(T: np.ndarray, model: LegArrays, motion: JointMotion, joi
     (:func:`frame_wrenches`), gives the rows without forming the legs' J.
     """
     P = leg_ends(T, model)
-    k, m = P.shape[0], P.shape[1]
+    k = P.shape[0]
     first, second = _pair_legs(k)
     diff = P[second] - P[first]                                      # (pairs, m, 3)
     d = np.sqrt(np.sum(diff * diff, axis=-1))
