@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Sequence, cast
 
 import numpy as np
 
@@ -115,9 +115,14 @@ def tall_qr_r(A) -> np.ndarray:
     b = TSQR_ROWS_PER_COLUMN * c
     nb = r // b
     if nb < 2:
-        return np.linalg.qr(A, mode="r")
-    blocks = np.linalg.qr(A[:nb * b].reshape(nb, b, c), mode="r")        # (nb, c, c)
-    return np.linalg.qr(np.concatenate([blocks.reshape(-1, c), A[nb * b:]]), mode="r")
+        return _r_factor(A)
+    blocks = _r_factor(A[:nb * b].reshape(nb, b, c))                     # (nb, c, c)
+    return _r_factor(np.concatenate([blocks.reshape(-1, c), A[nb * b:]]))
+
+
+def _r_factor(A) -> np.ndarray:
+    """numpy's ``qr(A, mode='r')`` (an array, whatever its stubs say), stacks of matrices too."""
+    return cast(np.ndarray, np.linalg.qr(A, mode="r"))
 
 
 def constraint_basis(C):
