@@ -287,9 +287,9 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     for _ in range(max_iter):
         s2w = noise ** 2 if noise is not None else nz.robust_sigma2(t2, k, n_id)
         w = nz.robust_weights(t2, s2w, robust)
-        sw = np.sqrt(w)[:, None, None]
-        B = (sw * (W @ A)).reshape(m * k, layout.n)
-        rhs = (sw * (W @ y[..., None]))[..., 0].reshape(-1)
+        Ws = np.sqrt(w)[:, None, None] * W           # robust weight folded into the 3x3 whitening
+        B = (Ws @ A).reshape(m * k, layout.n)
+        rhs = (Ws @ y[..., None])[..., 0].reshape(-1)
         _, r = gauge_constraints(gauge, model.a, layout)
         xp = Cp @ r
         if prior is not None and not polish:
@@ -360,8 +360,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     Rf = qr_reduce(A.reshape(m * k, layout.n), y.reshape(-1))[0]
     final = identifiability(Rf, m, rtol)
     final["scale_gain"] = _scale_gain(Rf, model, layout, cs, final["singular_values"][0])
-    sw = np.sqrt(w / max(s2, 1e-300))[:, None, None]
-    Bd = (sw * (W @ A)).reshape(m * k, layout.n)
+    Bd = ((np.sqrt(w / max(s2, 1e-300))[:, None, None] * W) @ A).reshape(m * k, layout.n)
     Rb = qr_reduce(Bd @ N, np.zeros(m * k))[0]
     U, sv, Vt = np.linalg.svd(Rb)
     rank = int(np.sum(sv > rtol * sv[0])) if sv.size and sv[0] > 0 else 0
