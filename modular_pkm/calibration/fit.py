@@ -268,7 +268,8 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
 
     def cost(t2, s2, w, x):
         # the objective for whitened residual norms t2 (:func:`.noise.whitened_norms`)
-        return float(np.sum(w * t2)) / s2 + float(np.sum((L0 @ x) ** 2))
+        Lx = L0 @ x
+        return float(w @ t2) / s2 + float(Lx @ Lx)
 
     y, A, W, d = whitened_rows(model)
     t2 = nz.whitened_norms(W, y)
@@ -300,7 +301,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
             gd = N.T @ (Btr - BtB @ xp)
             r0 = rhs - B @ xp
             pr = -L0 @ xt - Lp @ xp
-            dof = max(k * float(np.sum(w)) - n_id, 1.0)
+            dof = max(k * float(w.sum()) - n_id, 1.0)
             gp = LpN.T @ pr
             sig2 = s2w
             for _fp in range(1 if noise is not None else 10):
@@ -308,7 +309,8 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
                 z = _map_step(H, gd / sig2 + gp, lambda: (B @ N, r0), LpN, pr, sig2)
                 # the step's predicted residual |rhs - B xp - B N z|^2, formed directly (expanding
                 # it cancels catastrophically when the gauge moves xp)
-                new2 = float(np.sum((r0 - B @ (N @ z)) ** 2)) / dof
+                e = r0 - B @ (N @ z)
+                new2 = float(e @ e) / dof
                 if noise is not None or abs(new2 - sig2) <= 1e-3 * sig2:
                     break
                 sig2 = max(new2, 1e-300)

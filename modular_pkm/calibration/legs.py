@@ -212,7 +212,7 @@ def pair_distances(P: np.ndarray) -> np.ndarray:
     """Leg-end distances (m, pairs) ``a_ik = |p_k - p_i|`` (eq. 20) of leg ends P (k, m, 3)."""
     first, second = _pair_legs(P.shape[0])
     diff = P[second] - P[first]                                      # (pairs, m, 3)
-    return np.sqrt(np.sum(diff * diff, axis=-1)).T
+    return np.sqrt((diff * diff).sum(axis=-1)).T
 
 
 @functools.lru_cache(maxsize=16)
@@ -258,7 +258,7 @@ def distance_jacobians(T: np.ndarray, model: LegArrays, motion: JointMotion, joi
     k = P.shape[0]
     first, second = _pair_legs(k)
     diff = P[second] - P[first]                                      # (pairs, m, 3)
-    d = np.sqrt(np.sum(diff * diff, axis=-1))
+    d = np.sqrt((diff * diff).sum(axis=-1))
     u = diff / d[..., None]
     index, sign = _leg_pairs(k)
     F = (u[index] * sign).transpose(0, 2, 1, 3)                      # (k, m, k-1, 3): each leg's forces

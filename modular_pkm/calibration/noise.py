@@ -90,7 +90,8 @@ def inverse_cholesky_3x3(S: np.ndarray) -> np.ndarray:
 
 def whitened_norms(W: np.ndarray, y: np.ndarray) -> np.ndarray:
     """``t_i^2 = |W_i y_i|^2`` per pose (m,) for residuals y (m, k)."""
-    return np.sum((W @ y[..., None])[..., 0] ** 2, axis=1)
+    v = (W @ y[..., None])[..., 0]
+    return (v * v).sum(axis=1)
 
 
 def robust_sigma2(t2: np.ndarray, k: int, n_params: int) -> float:
@@ -115,4 +116,4 @@ def robust_weights(t2: np.ndarray, sigma2: float, loss: str = "cauchy") -> np.nd
 
 def weighted_sigma2(t2: np.ndarray, w: np.ndarray, k: int, n_params: int) -> float:
     """sigma^2 = sum w t^2 / (k sum w - p): the IRLS residual variance per reading-equivalent."""
-    return float(np.sum(w * t2)) / max(k * float(np.sum(w)) - n_params, 1.0)
+    return float(w @ t2) / max(k * float(w.sum()) - n_params, 1.0)
