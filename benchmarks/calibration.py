@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import scipy.optimize
 
+from _machine import describe
 from modular_pkm import calibration as cal
 from modular_pkm import poe
 from modular_pkm.assembly import generate
@@ -76,6 +77,7 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", default="50,200,1000,5000")
     args = ap.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",")]
+    print(describe())
 
     with tempfile.TemporaryDirectory() as tmp:
         robot = load_robot(generate(configs_dir() / "paper_rrrs.yaml", Path(tmp))["urdf"])
