@@ -13,6 +13,7 @@ import functools
 import math
 import os
 import sys
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -30,7 +31,9 @@ def user_errors(fn):
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
-            return fn(*args, **kwargs)
+            with warnings.catch_warnings():
+                warnings.showwarning = functools.partial(_warning_line, warnings.showwarning)
+                return fn(*args, **kwargs)
         except UserError as exc:
             click.echo(f"modular-pkm: error: {one_line(exc)}", err=True)
             sys.exit(2)
@@ -43,6 +46,15 @@ def user_errors(fn):
             sys.exit(2)
 
     return wrapper
+
+
+def _warning_line(show, message, category, filename, lineno, file=None, line=None):
+    """A UserWarning (doubtful input, e.g. a CSV's old robot line) as one line
+    ``modular-pkm: warning: ...``; any other warning as ``show`` (Python's) shows it."""
+    if issubclass(category, UserWarning):
+        click.echo(f"modular-pkm: warning: {one_line(message)}", err=True)
+    else:
+        show(message, category, filename, lineno, file, line)
 
 
 class OneLineUsageError(click.ClickException):

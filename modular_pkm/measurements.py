@@ -9,11 +9,14 @@ A file written for a robot starts with a comment naming it::
     # robot: paper_rrrs sha256:3f1c0a9b27de
     leg1_q1,leg1_q2,...
 
-(:func:`robot_fingerprint`: a hash of the joint names and types, leg by leg),
-so another robot's readings are refused rather than read as this robot's:
-every design uses the same joint names. ``numpy.loadtxt(path, delimiter=",",
-comments="#", skiprows=2)`` still reads the numbers. A file without the line
-(written by hand) is accepted.
+(:func:`robot_fingerprint`: a hash of the joint names, types, active flags and
+axes, leg by leg), so another robot's readings are refused rather than read as
+this robot's: every design uses the same joint names. ``numpy.loadtxt(path,
+delimiter=",", comments="#", skiprows=2)`` still reads the numbers. A file
+without the line (written by hand) is accepted; so is a file with the older
+fingerprint of joint names and types only (:func:`legacy_fingerprint`), with a
+:class:`MeasurementWarning`: that fingerprint still matched, and refusing it
+while accepting no line at all would only make users delete the line.
 """
 from __future__ import annotations
 
@@ -22,6 +25,7 @@ import hashlib
 import io
 import math
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -40,22 +44,65 @@ def file_error(path, problem: str) -> MeasurementError:
     return MeasurementError(f"{path}: {problem}")
 
 
-def robot_fingerprint(robot) -> str:
-    """12 hex digits of the SHA-256 of the robot's legs, joint names and joint types.
+class MeasurementWarning(UserWarning):
+    """A CSV that is read, but whose identity could not be fully checked."""
 
-    ``leg1:RRRS:leg1_q1=revolute*,leg1_q2=revolute*,leg1_q3=revolute;leg2:...`` (``*``:
-    active): two
-    robots whose CSV columns mean the same thing have the same fingerprint
-    (a calibrated copy of a robot keeps it); an RRRS and a PRRS robot, which share
-    the joint names, do not.
+
+#: Decimals the joint axes are rounded to in the fingerprint: far above float round-off,
+#: far below any difference between two designs' axes.
+AXIS_DECIMALS = 6
+
+
+def assembled_axis(chain, j: int) -> np.ndarray:
+    """Unit axis of moving joint ``j`` in the frame of the link it is mounted on, through
+    the fixed joints only: ``R(fixed_before[j]) a_j``, with ``a_j`` the URDF ``<axis>``
+    (``w`` of a revolute, ``v`` of a prismatic joint's twist, eq. 3).
+
+    That frame is the previous moving joint's child link (the base B for ``j = 0``),
+    so this is the axis as the modules were assembled (the connectors' rotations are
+    the fixed joints). Calibration rewrites only the moving joints' own ``<origin>``
+    (:func:`modular_pkm.poe.chain_joint_origins`), so a calibrated or simulated-actual
+    robot keeps it; two designs whose URDF ``<axis>`` are all local z (ours) differ here.
+    Example: paper_rrrs leg 1 joint 1 (mount at 240 deg, Ry(90)): (0.5, 0.866, 0).
     """
+    s = chain.twists[j]
+    a = s[3:] if chain.revolute[j] else s[:3]
+    return chain.fixed_before[j][:3, :3] @ a
+
+
+def _axis_text(a) -> str:
+    """``x,y,z`` rounded to :data:`AXIS_DECIMALS` (``-0`` made ``0``)."""
+    return ",".join(f"{round(float(v), AXIS_DECIMALS) + 0.0:.{AXIS_DECIMALS}f}" for v in a)
+
+
+def _fingerprint(robot, with_axes: bool) -> str:
     parts = []
     for leg in robot.legs:
         types = list(leg.chain.joint_types)
         letters = "".join("P" if t == "prismatic" else "R" for t in types) + "S"
-        joints = ",".join(f"{j}={t}{'*' if a else ''}" for j, t, a in zip(leg.joint_names, types, leg.active))
+        joints = ",".join(f"{j}={t}{'*' if a else ''}" + (f"@{_axis_text(assembled_axis(leg.chain, k))}"
+                                                           if with_axes else "")
+                          for k, (j, t, a) in enumerate(zip(leg.joint_names, types, leg.active)))
         parts.append(f"{leg.name}:{letters}:{joints}")
     return hashlib.sha256(";".join(parts).encode()).hexdigest()[:12]
+
+
+def robot_fingerprint(robot) -> str:
+    """12 hex digits of the SHA-256 of the robot's legs, joint names, types and axes.
+
+    ``leg1:RRRS:leg1_q1=revolute*@0.500000,0.866025,0.000000,leg1_q2=...;leg2:...``
+    (``*``: active; ``@``: :func:`assembled_axis`, rounded to :data:`AXIS_DECIMALS`).
+    Two robots whose CSV columns mean the same thing have the same fingerprint (a
+    calibrated copy of a robot keeps it); an RRRS and a PRRS robot, which share the
+    joint names, do not, nor do paper_rrrs and rrrs_roll, which share the joint types too.
+    """
+    return _fingerprint(robot, with_axes=True)
+
+
+def legacy_fingerprint(robot) -> str:
+    """The fingerprint CSVs were written with before it covered the axes: joint names,
+    types and active flags only (``leg1:RRRS:leg1_q1=revolute*,...``)."""
+    return _fingerprint(robot, with_axes=False)
 
 
 def robot_line(robot) -> str:
@@ -128,17 +175,25 @@ def read_measurements(path, robot_or_names) -> np.ndarray:
 
 
 def check_robot_line(path, text: str, robot) -> None:
-    """MeasurementError if ``text`` starts with a ``# robot:`` line of another robot."""
+    """MeasurementError if ``text`` starts with a ``# robot:`` line of another robot;
+    a :class:`MeasurementWarning` if the line has this robot's :func:`legacy_fingerprint`."""
     first = text.split("\n", 1)[0].strip()
     if not first.startswith("#") or "robot:" not in first:
         return
     m = _ROBOT_LINE.match(first)
     if m is None:
         raise file_error(path, f"line 1: expected '# robot: NAME sha256:HEX', got {first[:80]!r}")
-    if m["hash"].lower() != robot_fingerprint(robot):
-        raise file_error(path, f"recorded from robot '{m['name']}' (sha256:{m['hash']}), not from "
-                         f"{robot.urdf_path} ('{robot.name}', sha256:{robot_fingerprint(robot)}): "
-                         "its joints differ")
+    got, want = m["hash"].lower(), robot_fingerprint(robot)
+    if got == want:
+        return
+    if got == legacy_fingerprint(robot):
+        warnings.warn(f"{path}: line 1 has the older robot fingerprint (joint names and types, not axes), "
+                      f"so it cannot tell '{robot.name}' from a design with other joint axes; if these are "
+                      f"its readings, make line 1 '{robot_line(robot)}'", MeasurementWarning, stacklevel=3)
+        return
+    raise file_error(path, f"recorded from robot '{m['name']}' (sha256:{m['hash']}), not from "
+                     f"{robot.urdf_path} ('{robot.name}', sha256:{want}): "
+                     "its joints (names, types or axes) differ")
 
 
 def check_limits(path, robot, readings: np.ndarray, lines=None) -> None:

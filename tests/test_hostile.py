@@ -22,7 +22,8 @@ from hypothesis import strategies as st
 
 from modular_pkm.cli import main
 from modular_pkm.errors import MeasurementError
-from modular_pkm.measurements import read_measurements, robot_fingerprint, write_measurements
+from modular_pkm.measurements import (MeasurementWarning, assembled_axis, legacy_fingerprint, read_measurements,
+                                      robot_fingerprint, write_measurements)
 from modular_pkm.modules import configs_dir
 from modular_pkm.robot import load_robot
 from modular_pkm.simulation import simulate
@@ -373,6 +374,67 @@ def test_fingerprint_is_the_joint_structure(paper_robot, generated, readings):
     fewer = load_robot(generated("paper_rrrs"))
     fewer.legs = fewer.legs[:2]                                          # a joint list of its own
     assert robot_fingerprint(fewer) != robot_fingerprint(paper_robot)
+
+
+def test_fingerprint_covers_the_joint_axes(w, paper_robot, generated):
+    """paper_rrrs and rrrs_roll share joint names, types, active flags and URDF <axis>
+    (all local z): only the axes as assembled (through the fixed joints) tell them apart."""
+    roll = load_robot(generated("rrrs_roll"))
+    assert roll.joint_names == paper_robot.joint_names
+    assert [leg.chain.joint_types for leg in roll.legs] == [leg.chain.joint_types for leg in paper_robot.legs]
+    assert all(np.array_equal(a.chain.twists, b.chain.twists) for a, b in zip(roll.legs, paper_robot.legs))
+    assert legacy_fingerprint(roll) == legacy_fingerprint(paper_robot)          # the old gap
+    assert robot_fingerprint(roll) != robot_fingerprint(paper_robot)
+    np.testing.assert_allclose(assembled_axis(paper_robot.legs[0].chain, 0), [0.5, np.sqrt(3) / 2, 0], atol=1e-12)
+    write_measurements(w / "roll.csv", roll, simulate(roll, 6, seed=1)[0])
+    r = refused(w, ["validate", w / "robot.urdf", w / "roll.csv"], "roll.csv", "recorded from robot 'rrrs_roll'",
+                "axes")
+    assert "Traceback" not in r.output
+    # one URDF <axis> turned: a fingerprint of its own
+    text = (w / "robot.urdf").read_text()
+    i = text.index("<axis", text.index('<joint name="leg1_q3"'))
+    j = text.index("/>", i)
+    (w / "turned.urdf").write_text(text[:i] + '<axis xyz="0 1 0"' + text[j:])
+    shutil.copy(w / "robot.yaml", w / "turned.yaml")
+    assert robot_fingerprint(load_robot(w / "turned.urdf")) != robot_fingerprint(paper_robot)
+
+
+def test_calibration_and_simulation_keep_the_fingerprint(w, paper_robot, readings):
+    """Calibration rewrites joint origins, never axes: the calibrated robot (in memory and
+    read back from its file) and the simulated actual robot keep the nominal fingerprint."""
+    from modular_pkm.calibration import calibrate
+
+    cal = calibrate(paper_robot, readings["paper"]).robot
+    moved = [np.abs(a.chain.frames - b.chain.frames).max() for a, b in zip(cal.legs, paper_robot.legs)]
+    assert min(moved) > 1e-3                                                 # the frames did change
+    assert robot_fingerprint(cal) == robot_fingerprint(paper_robot)
+    simulate(paper_robot, 3, seed=2, truth_path=w / "truth.urdf")
+    assert robot_fingerprint(load_robot(w / "truth.urdf")) == robot_fingerprint(paper_robot)
+    r = cli("calibrate", w / "robot.urdf", w / "m.csv", "-o", w / "cal.urdf", "--report", w / "r.json")
+    assert r.exit_code == 0, r.output
+    assert robot_fingerprint(load_robot(w / "cal.urdf")) == robot_fingerprint(paper_robot)
+    r = cli("validate", w / "cal.urdf", w / "m.csv")
+    assert r.exit_code == 0, r.output
+    assert "modular-pkm: warning" not in r.stderr
+
+
+def test_a_csv_with_the_older_fingerprint_is_read_with_a_warning(w, paper_robot, readings):
+    """CSVs written before the axes were covered: this robot's old hash is read with one
+    warning line saying how to update line 1; another robot's old hash is still refused."""
+    lines = (w / "m.csv").read_text().splitlines()
+    (w / "old.csv").write_text("\n".join([f"# robot: paper_rrrs sha256:{legacy_fingerprint(paper_robot)}"]
+                                         + lines[1:]) + "\n")
+    with pytest.warns(MeasurementWarning, match="older robot fingerprint"):
+        np.testing.assert_array_equal(read_measurements(w / "old.csv", paper_robot), readings["paper"])
+    r = cli("validate", w / "robot.urdf", w / "old.csv")
+    assert r.exit_code == 0, r.output
+    warn = [ln for ln in r.stderr.splitlines() if "warning" in ln]
+    assert len(warn) == 1 and warn[0].startswith("modular-pkm: warning: ")
+    assert lines[0] in warn[0]                                 # the line to write instead
+    prrs = readings["prrs"][0]
+    (w / "old_prrs.csv").write_text("\n".join([f"# robot: prrs sha256:{legacy_fingerprint(prrs)}"]
+                                              + lines[1:]) + "\n")
+    refused(w, ["validate", w / "robot.urdf", w / "old_prrs.csv"], "old_prrs.csv", "recorded from robot 'prrs'")
 
 
 def test_robot_line_is_numpy_readable_and_optional(w, paper_robot, readings):
