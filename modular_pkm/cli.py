@@ -644,8 +644,12 @@ def _demo_calibration(robot: Robot, out_dir: Path, out):
                f"{out_dir / 'measurements.csv'}, truth {out_dir / 'actual.urdf'}")
     result = _calibrate(robot, readings, holdout=10)
     rep = result.report
+    rep["robot"] = str(out_dir / robot.urdf_path.name)   # not the private folder it was generated in
     result.write_report(out_dir / "calibration.json", out=out)
-    save_calibration_plot(rep, out_dir / "calibration.png", out=out)
+    # the figures of `calibrate --plot`, and identified vs true: the demo knows the truth
+    save_calibration_plot(rep, out_dir / "calibration.png", out=out, robot=robot, readings=readings,
+                          truth=info["actual"], measurements=out_dir / "measurements.csv",
+                          calibrated=result.robot if result.converged else None)
     click.echo(f"[3] calibrated ({out_dir / 'calibration.json'}, {out_dir / 'calibration.png'})")
     click.echo(calibration_summary(rep))
     if result.converged:

@@ -479,9 +479,26 @@ def test_paper_section5_with_table1_errors(paper_robot):
     assert h["failed_after"] == 0 and h["before"] > 20 * h["after"]
 
 
-def test_demo_runs_generate_simulate_calibrate_validate(tmp_path):
+def test_demo_runs_generate_simulate_calibrate_validate(tmp_path, monkeypatch):
+    from PIL import Image
+
+    from modular_pkm import figures
+
+    drawn, real = [], figures.calibration_figure         # the figure the demo saves, kept to look at
+    monkeypatch.setattr(figures, "calibration_figure", lambda *a, **k: drawn.append(real(*a, **k)) or drawn[-1])
     r = _cli(["demo", "-o", tmp_path / "demo"])
     assert r.exit_code == 0, r.output
+    # calibration.png has the FIGAROH-style panels of `calibrate --plot`, identified vs true too
+    (fig,) = drawn
+    titles = [ax.get_title() for ax in fig.axes if ax.get_visible() and ax.get_title()]
+    assert titles[:2] == ["calibration progress (Fig. 9)", "leg-end distance errors, 50 poses, before and after"]
+    assert any(t.startswith("identification matrix: rank 41 of") for t in titles)
+    assert "leg-end distance error after calibration (\u00b5m)" in titles
+    assert "identified vs true parameter errors" in titles
+    title = fig.get_suptitle().replace("\n", " ")
+    assert f"{tmp_path / 'demo' / 'robot.urdf'} from {tmp_path / 'demo' / 'measurements.csv'}" in title
+    with Image.open(tmp_path / "demo" / "calibration.png") as im:
+        assert im.size == tuple(round(v * 110) for v in fig.get_size_inches())
     assert "rank 41 of 66" in r.output and "calibrated" in r.output
     assert (tmp_path / "demo" / "calibrated.urdf").exists() and (tmp_path / "demo" / "calibration.png").exists()
     rows = {ln.split()[0]: float(ln.split()[1]) for ln in r.output.splitlines()
