@@ -495,8 +495,8 @@ def test_demo_runs_generate_simulate_calibrate_validate(tmp_path, monkeypatch):
     assert any(t.startswith("identification matrix: rank 41 of") for t in titles)
     assert "leg-end distance error after calibration (\u00b5m)" in titles
     assert "identified vs true parameter errors" in titles
-    title = fig.get_suptitle().replace("\n", " ")
-    assert f"{tmp_path / 'demo' / 'robot.urdf'} from {tmp_path / 'demo' / 'measurements.csv'}" in title
+    title = "".join(fig.get_suptitle().split())             # wrapped at blanks and hyphens
+    assert f"{tmp_path / 'demo' / 'robot.urdf'}from{tmp_path / 'demo' / 'measurements.csv'}" in title
     with Image.open(tmp_path / "demo" / "calibration.png") as im:
         assert im.size == tuple(round(v * 110) for v in fig.get_size_inches())
     assert "rank 41 of 66" in r.output and "calibrated" in r.output
