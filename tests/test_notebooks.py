@@ -16,7 +16,8 @@ NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 
 #: files each notebook must leave in its output folder
 EXPECTED = {
-    "01_assemble_and_view": ["my_robot.yaml", "my_robot/robot.urdf", "my_robot.html", "my_robot_poses.html"],
+    "01_assemble_and_view": ["my_robot.yaml", "my_robot/robot.urdf", "my_robot.png", "my_robot.html",
+                             "my_robot_poses.html"],
     "02_paper_calibration": ["measurements.csv", "calibration.png", "calibrated/robot.urdf",
                              "actual/robot.urdf", "nominal_vs_calibrated.html", "calibration_report.html"],
     "03_design_new_leg": ["rrrs_elbow.yaml", "rrrs_elbow/robot.urdf", "rrrs_elbow.html", "rrrs_elbow_poses.html",
@@ -24,8 +25,8 @@ EXPECTED = {
                           "picked_prr.html"],
 }
 
-#: notebooks that must show figures inline (image/png outputs: the calibration figure)
-FIGURES = {"01_assemble_and_view": 0, "02_paper_calibration": 1, "03_design_new_leg": 1}
+#: notebooks that must show figures inline (image/png outputs: the robot's picture, the calibration figure)
+FIGURES = {"01_assemble_and_view": 1, "02_paper_calibration": 1, "03_design_new_leg": 1}
 
 #: what earlier texts described and the viewer does not draw (the look changed; the texts must follow)
 STALE_WORDS = ["purple", "orange ghost", "red balls", "green balls", "Open Controls"]
