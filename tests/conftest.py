@@ -32,3 +32,17 @@ def paper_urdf(generated) -> Path:
 @pytest.fixture(scope="session")
 def paper_robot(paper_urdf):
     return load_robot(paper_urdf)
+
+
+@pytest.fixture
+def design_robot(tmp_path):
+    """Function LegDesign -> its Robot: the design's config (``design.config_text``) written
+    into the test's ``tmp_path`` and generated there (one folder per design slug)."""
+    from modular_pkm import design as D
+
+    def make(design):
+        cfg = tmp_path / f"{design.slug}.yaml"
+        cfg.write_text(D.config_text(D.design_config(design), design))
+        return load_robot(generate(cfg, tmp_path / design.slug)["urdf"])
+
+    return make

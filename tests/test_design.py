@@ -11,19 +11,13 @@ from click.testing import CliRunner
 from modular_pkm import design as D
 from modular_pkm.assembly import generate
 from modular_pkm.cli import main
-from modular_pkm.kinematics import forward_displacement, home_pose, platform_ik, search_home
+from modular_pkm.kinematics import forward_displacement, platform_ik, search_home
 from modular_pkm.modules import configs_dir, library_dir
 from modular_pkm.robot import load_robot
 from modular_pkm import poe
 
 SHIPPED = json.loads((library_dir() / "designs.json").read_text())
 ROWS = {r["design"]: r for r in SHIPPED["rows"]}
-
-
-def _robot(design, tmp_path):
-    cfg = tmp_path / f"{design.slug}.yaml"
-    cfg.write_text(D.config_text(D.design_config(design), design))
-    return load_robot(generate(cfg, tmp_path / design.slug)["urdf"])
 
 
 def _check_urdf(path):
@@ -42,9 +36,9 @@ def _round_trip(robot, T, joints):
 
 
 @pytest.mark.parametrize("joints,axes", [("RRR", "xzy"), ("PRR", "zyz"), ("RPR", "yxz")])
-def test_template_puts_the_axes_where_the_design_says(tmp_path, joints, axes):
+def test_template_puts_the_axes_where_the_design_says(design_robot, joints, axes):
     design = D.LegDesign(joints, axes)
-    robot = _robot(design, tmp_path)
+    robot = design_robot(design)
     for leg in robot.legs:
         chain = leg.chain
         mount = robot.model.frames[robot.model.getFrameId(f"{leg.name}_mount")].placement.homogeneous
@@ -134,7 +128,7 @@ def test_shipped_table_is_reproducible(tmp_path):
         assert row["actuation_condition"] == pytest.approx(ref["actuation_condition"], rel=1e-6)
 
 
-def test_every_working_design_generates_and_round_trips(tmp_path):
+def test_every_working_design_generates_and_round_trips(design_robot):
     """Each design the table marks as working passes check_urdf, loads, and IK -> forward
     displacement returns its home pose."""
     working = [r for r in SHIPPED["rows"] if D.works(r)]
@@ -143,7 +137,7 @@ def test_every_working_design_generates_and_round_trips(tmp_path):
     assert {r["design"].split("/")[0] for r in working} >= {"RRR", "RPR", "PRR", "RRP", "PPR", "PRP", "RPP"}
     for r in working:
         joints, axes = r["design"].split("/")
-        robot = _robot(D.LegDesign(joints, axes), tmp_path)
+        robot = design_robot(D.LegDesign(joints, axes))
         _check_urdf(robot.urdf_path)
         assert r["mobility"] == 6
         _round_trip(robot, np.array(r["home_T_BA"]), np.array(r["home_joints"]))

@@ -13,12 +13,6 @@ from modular_pkm.robot import load_robot
 from modular_pkm.simulation import simulate
 
 
-def _robot(design, tmp_path):
-    cfg = tmp_path / f"{design.slug}.yaml"
-    cfg.write_text(D.config_text(D.design_config(design), design))
-    return load_robot(generate(cfg, tmp_path / design.slug)["urdf"])
-
-
 def test_spec_ranges_give_every_combination(tmp_path):
     spec = tmp_path / "s.yaml"
     spec.write_text("joints: [RRR, PPP]\naxes: [xzy]\nlink1: {min: 0.2, max: 0.3, n: 3}\n"
@@ -65,8 +59,8 @@ def test_enumerate_spec_table_names_the_sizes(tmp_path):
     assert rows["PPP/xzy platform_radius=0.1"]["sizes"] == {"platform_radius": 0.1}
 
 
-def test_general_home_is_reachable_within_limits_and_free(tmp_path):
-    robot = _robot(D.LegDesign("PPP", "xzy", platform_radius=0.1), tmp_path)
+def test_general_home_is_reachable_within_limits_and_free(design_robot):
+    robot = design_robot(D.LegDesign("PPP", "xzy", platform_radius=0.1))
     T, J = general_home_pose(robot)
     ik = platform_ik(robot, T, J)
     assert ik.ok and np.abs(ik.joints - J).max() < 1e-9
@@ -76,12 +70,12 @@ def test_general_home_is_reachable_within_limits_and_free(tmp_path):
     assert C.collision_free(robot, J[None], T[None])[0]
 
 
-def test_new_refuses_what_simulate_cannot_sample(tmp_path):
+def test_new_refuses_what_simulate_cannot_sample(design_robot, tmp_path):
     """PRR/xzy has a level home but no room around it: `new` says so instead of writing a robot
     `simulate` then rejects; a design `new` accepts simulates."""
     res = CliRunner().invoke(main, ["new", str(tmp_path / "a.yaml"), "--legs", "PRR", "--axes", "xzy"])
     assert res.exit_code == 2 and "simulate's pose sampling fails" in res.output
-    robot = _robot(D.LegDesign("PRR", "xzy"), tmp_path)
+    robot = design_robot(D.LegDesign("PRR", "xzy"))
     with pytest.raises(Exception, match="found only"):
         simulate(robot, 50, seed=0)
     res = CliRunner().invoke(main, ["new", str(tmp_path / "b.yaml"), "--legs", "PPP", "--axes", "xzy",
