@@ -8,9 +8,15 @@ allowed to touch by construction:
 - the same body (the rigid set of links between moving joints: a housing and the
   tube screwed onto it; their overlap is how the primitives join and never
   changes with the pose);
-- across one joint, pieces that already overlap at q = 0 (the housing and flange
-  of an actuator, the fork and tongue of a pivot, a rail and its carriage, a tube
-  leaving a bearing's centre): that is how the joint is built;
+- across a revolute joint, pieces that overlap at q = 0 *on the joint's axis*: the
+  axis passes through a point common to both (the housing and flange of an actuator,
+  the fork and tongue of a pivot, a tube leaving a bearing's centre, two tubes meeting
+  end to end at a hinge): that is how the joint is built (:func:`joined_on_axis`).
+  Pieces across a revolute joint that overlap at q = 0 away from its axis are not the
+  joint's own (a tube passing through the neighbouring actuator) and are checked;
+- across a prismatic joint, pieces that overlap at q = 0 (a rail, its carriage and
+  the block the rail stands on): a prismatic joint has a direction but no axis line,
+  so there is no "on the axis" to tell its own overlaps from others;
 - a leg's last body and the platform (the spherical joint: the ball in its socket).
 
 Everything else is checked: a body against its grandparent (a pivot against the
@@ -19,6 +25,12 @@ plate against a leg's second cube), leg against leg, the platform against the
 base and against other legs. A pose *collides* when some checked pair is closer
 than ``clearance`` (default 0: the solids overlap).
 
+Pieces whose shape is not a primitive (a mesh) cannot be tested against the axis:
+across any joint they follow the prismatic rule. A joint's own pieces stay unchecked
+against each other at every pose (a pivot's tongue swinging into the base of its fork):
+with solid primitives for a fork they always overlap, and keeping them clear is the
+joint's range in the catalogue.
+
 The geometry is built once per robot (a :class:`~modular_pkm.robot.Robot`, cached by
 ``id(robot)``) from the robot's URDF text. The Pinocchio-free kinematic model
 (``robot.kin``) has no geometry; :func:`collision_checker` finds the robot a model
@@ -26,15 +38,22 @@ belongs to, so samplers handed either can check.
 """
 from __future__ import annotations
 
+import math
 import weakref
 from dataclasses import dataclass
+from typing import Optional
 
+import coal
 import numpy as np
 import pinocchio as pin
 
 #: Distances below this (m) count as overlap; coal's signed distance of two touching solids
 #: is 0 up to rounding, and a flange seated on a cube face touches exactly.
 TOUCH_TOL = 1e-9
+
+#: How far (m) a point of a joint's axis may lie outside a piece and still count as in it: a
+#: tube that starts on the axis has the axis on its end face, where round-off decides.
+AXIS_TOL = 1e-6
 
 
 @dataclass
@@ -76,13 +95,99 @@ def coupled_joints(robot) -> set[frozenset[int]]:
     return joint_pairs(robot) | spherical_pairs(robot)
 
 
+# ---------------------------------------------------------------- a joint's own overlaps
+
+def _slab(o: float, v: float, h: float) -> Optional[tuple[float, float]]:
+    """The t with ``|o + t v| <= h`` (one pair of faces of a box, or a cylinder's ends)."""
+    if abs(v) < 1e-12:
+        return (-math.inf, math.inf) if abs(o) <= h else None
+    t0, t1 = sorted(((-h - o) / v, (h - o) / v))
+    return t0, t1
+
+
+def _ball(o: np.ndarray, v: np.ndarray, r: float) -> Optional[tuple[float, float]]:
+    """The t with ``|o + t v| <= r``: roots of ``|v|^2 t^2 + 2 (o.v) t + |o|^2 - r^2``."""
+    a, b, c = float(v @ v), float(o @ v), float(o @ o) - r * r
+    if a < 1e-24:
+        return (-math.inf, math.inf) if c <= 0 else None
+    disc = b * b - a * c
+    if disc < 0:
+        return None
+    s = math.sqrt(disc)
+    return (-b - s) / a, (-b + s) / a
+
+
+def _common(*intervals) -> Optional[tuple[float, float]]:
+    if any(i is None for i in intervals):
+        return None
+    lo, hi = max(i[0] for i in intervals), min(i[1] for i in intervals)
+    return (lo, hi) if lo <= hi else None
+
+
+def line_interval(shape, placement: pin.SE3, point, direction, grow: float = 0.0) -> Optional[tuple[float, float]]:
+    """The ``t`` for which ``point + t direction`` lies in the primitive ``shape`` (a coal Box,
+    Cylinder, Sphere or Capsule, its axis local z) placed at ``placement``, grown by ``grow``
+    m; None if the line misses it. TypeError for any other shape (a mesh).
+
+    In the shape's frame the line is ``o + t v`` (``o = R^T (point - c)``, ``v = R^T d``):
+    a box is three slabs ``|o_k + t v_k| <= h_k``; a cylinder the disc
+    ``|o_xy + t v_xy| <= r`` and the slab of its ends; a sphere ``|o + t v| <= r``; a
+    capsule the hull of its cylinder and end spheres. Example: the unit cube at the
+    origin and the x axis: (-0.5, 0.5).
+    """
+    o = placement.rotation.T @ (np.asarray(point, dtype=float) - placement.translation)
+    v = placement.rotation.T @ np.asarray(direction, dtype=float)
+    if isinstance(shape, coal.Box):
+        return _common(*(_slab(o[k], v[k], shape.halfSide[k] + grow) for k in range(3)))
+    if isinstance(shape, coal.Sphere):
+        return _ball(o, v, shape.radius + grow)
+    flat = np.array([1.0, 1.0, 0.0])
+    if isinstance(shape, coal.Cylinder):
+        return _common(_ball(o * flat, v * flat, shape.radius + grow), _slab(o[2], v[2], shape.halfLength + grow))
+    if isinstance(shape, coal.Capsule):
+        h, r = shape.halfLength, shape.radius + grow
+        parts = [i for i in (_common(_ball(o * flat, v * flat, r), _slab(o[2], v[2], h)),
+                             _ball(o - [0, 0, h], v, r), _ball(o + [0, 0, h], v, r)) if i is not None]
+        return (min(i[0] for i in parts), max(i[1] for i in parts)) if parts else None
+    raise TypeError(f"no line test for a {type(shape).__name__}")
+
+
+def revolute_axis(model: pin.Model, data: pin.Data, joint_id: int) -> Optional[tuple[np.ndarray, np.ndarray]]:
+    """(point, unit direction) of a 1-DOF revolute joint's axis in the world at the placement in
+    ``data`` (after forward kinematics), from its motion subspace ``S`` in the joint frame
+    (``(0, w)`` for a revolute joint); None for any other joint (prismatic, free flyer, ...)."""
+    if model.joints[joint_id].nv != 1:
+        return None
+    S = pin.getJointJacobian(model, data, joint_id, pin.ReferenceFrame.LOCAL)[:, model.joints[joint_id].idx_v]
+    if np.linalg.norm(S[:3]) > 1e-9 or np.linalg.norm(S[3:]) < 1e-9:
+        return None
+    M = data.oMi[joint_id]
+    return M.translation.copy(), M.rotation @ (S[3:] / np.linalg.norm(S[3:]))
+
+
+def joined_on_axis(geom: pin.GeometryModel, gdata: pin.GeometryData, a: int, b: int, axis) -> bool:
+    """Whether the line ``axis`` = (point, direction) passes through a point common to the pieces
+    ``a`` and ``b`` (their :func:`line_interval` overlap, within :data:`AXIS_TOL`): the two are
+    joined on the joint's axis. True for a piece without a line test (the old rule: any
+    overlap at q = 0 counts as the joint's own)."""
+    objs = geom.geometryObjects
+    point, direction = axis
+    try:
+        ia, ib = (line_interval(objs[k].geometry, gdata.oMg[k], point, direction, grow=AXIS_TOL) for k in (a, b))
+    except TypeError:
+        return True
+    return _common(ia, ib) is not None
+
+
 def collision_model(robot) -> CollisionModel:
     """The robot's :class:`CollisionModel` (built once per robot object).
 
     Candidate pairs: geometry on different bodies, not across a spherical joint. Of the
-    pairs across one physical joint, those overlapping at q = 0 are how the joint is built
-    (the flange on its cube, a tube leaving a bearing's centre) and are dropped; the rest
-    (apart at q = 0) must stay apart."""
+    pairs across one physical joint that overlap at q = 0, those that are how the joint is
+    built are dropped: across a revolute joint, the ones joined on its axis
+    (:func:`joined_on_axis`: the flange on its cube, a tube leaving a bearing's centre);
+    across a prismatic joint, all of them. The rest must stay apart (a pair across a
+    revolute joint overlapping off its axis already collides at q = 0)."""
     key = id(robot)
     if key in _MODELS:
         return _MODELS[key]
@@ -100,11 +205,17 @@ def collision_model(robot) -> CollisionModel:
             if bodies in across_joint:
                 built.append(len(geom.collisionPairs) - 1)
     if built:
-        data = pin.GeometryData(geom)
-        pin.computeDistances(model, model.createData(), geom, data, pin.neutral(model))
+        data, mdata, q0 = pin.GeometryData(geom), model.createData(), pin.neutral(model)
+        pin.computeJointJacobians(model, mdata, q0)
+        pin.computeDistances(model, mdata, geom, data, q0)
         for k in sorted(built, reverse=True):
-            if data.distanceResults[k].min_distance < TOUCH_TOL:
-                geom.removeCollisionPair(geom.collisionPairs[k])
+            if data.distanceResults[k].min_distance >= TOUCH_TOL:
+                continue
+            pair = geom.collisionPairs[k]
+            child = max(objs[pair.first].parentJoint, objs[pair.second].parentJoint)   # parents come first
+            axis = revolute_axis(model, mdata, child)
+            if axis is None or joined_on_axis(geom, data, pair.first, pair.second, axis):
+                geom.removeCollisionPair(pair)
     pairs = [(_link_name(objs[p.first].name), _link_name(objs[p.second].name)) for p in geom.collisionPairs]
     cm = CollisionModel(geometry=geom, data=pin.GeometryData(geom), pairs=pairs)
     _MODELS[key] = cm

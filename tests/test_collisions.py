@@ -107,6 +107,103 @@ def test_checked_pairs_skip_what_touches_by_construction(paper_robot):
     assert any(a.startswith("leg1") and b.startswith("leg2") for a, b in pairs)
 
 
+# ---------------------------------------------------------------- overlaps across a joint at q = 0
+
+@pytest.mark.parametrize("kind", ["box", "cylinder", "sphere", "capsule"])
+def test_line_interval_agrees_with_coal_point_tests(kind):
+    """Where a line enters and leaves a primitive, against coal's signed distance of points on it
+    (an independent route): inside just within the ends, outside just beyond; a miss is None and
+    its closest point is outside."""
+    import coal
+    import pinocchio as pin
+
+    shape = {"box": coal.Box(0.3, 0.12, 0.2), "cylinder": coal.Cylinder(0.07, 0.4),
+             "sphere": coal.Sphere(0.09), "capsule": coal.Capsule(0.05, 0.3)}[kind]
+    dot, req = coal.Sphere(1e-9), coal.DistanceRequest()
+
+    def signed(M, x):
+        res = coal.DistanceResult()
+        return coal.distance(shape, coal.Transform3s(M.rotation, M.translation), dot,
+                             coal.Transform3s(np.eye(3), np.asarray(x)), req, res)
+
+    rng = np.random.default_rng(7)
+    hits = misses = 0
+    for _ in range(60):
+        M = pin.SE3(pin.exp3(rng.normal(size=3)), rng.uniform(-0.05, 0.05, 3))
+        p, d = M.translation + rng.uniform(-0.13, 0.13, 3), rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        iv = C.line_interval(shape, M, p, d)
+        if iv is None:
+            misses += 1
+            t = -(p - M.translation) @ d                     # closest approach to the centre
+            assert signed(M, p + t * d) > 0
+            continue
+        hits += 1
+        t0, t1 = iv
+        for t in (t0 + 1e-5, 0.5 * (t0 + t1), t1 - 1e-5):
+            assert signed(M, p + t * d) < 0
+        for t in (t0 - 1e-5, t1 + 1e-5):
+            assert signed(M, p + t * d) > 0
+    assert hits > 10 and misses > 5
+
+
+def _with_ball_on(tmp_path, robot, link, world_point, radius=0.005):
+    """``robot``'s URDF with a collision ball of ``radius`` added to ``link``, centred at
+    ``world_point`` at q = 0 (so on ``link``'s body): the robot reloaded, and the ball's index."""
+    import pinocchio as pin
+
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, pin.neutral(robot.model))
+    local = data.oMf[robot.model.getFrameId(link)].actInv(np.asarray(world_point, dtype=float))
+    text = robot.urdf_text
+    at = text.index("</link>", text.index(f'<link name="{link}"'))
+    ball = (f'<collision><origin xyz="{float(local[0])!r} {float(local[1])!r} {float(local[2])!r}"/>'
+            f'<geometry><sphere radius="{radius}"/></geometry></collision>')
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    (tmp_path / "robot.urdf").write_text(text[:at] + ball + text[at:])
+    (tmp_path / "robot.yaml").write_bytes(robot.urdf_path.with_suffix(".yaml").read_bytes())
+    out = load_robot(tmp_path / "robot.urdf")
+    objs = C.collision_model(out).geometry.geometryObjects
+    return out, next(k for k, o in enumerate(objs) if o.name == f"{link}_1")
+
+
+def test_an_overlap_across_a_joint_off_its_axis_is_checked(tmp_path, paper_robot):
+    """A piece of the pivot's body (leg1_tube2) that overlaps the PR90's flange at q = 0 away from
+    the pivot axis is not how the pivot is built: the pair is checked and collides at q = 0. The
+    same ball on the pivot axis, inside the fork, is the joint's own and stays out."""
+    import pinocchio as pin
+
+    model, data = paper_robot.model, paper_robot.model.createData()
+    q0 = pin.neutral(model)
+    pin.framesForwardKinematics(model, data, q0)
+    pivot = model.getJointId("leg1_q3")
+    o, axis = data.oMi[pivot].translation, data.oMi[pivot].rotation[:, 2]
+    geom = C.collision_model(paper_robot).geometry
+    gdata = pin.GeometryData(geom)
+    pin.updateGeometryPlacements(model, data, geom, gdata, q0)
+    flange = gdata.oMg[geom.getGeometryId("leg1_q2_link_0")].translation    # the flange's centre
+    off = flange - o - ((flange - o) @ axis) * axis
+    assert np.linalg.norm(off) > 0.02                                        # well off the pivot axis
+
+    def pairs_of(robot, ball):
+        g = C.collision_model(robot).geometry
+        return {g.geometryObjects[p.second if p.first == ball else p.first].name
+                for p in g.collisionPairs if ball in (p.first, p.second)}
+
+    robot, ball = _with_ball_on(tmp_path / "off", paper_robot, "leg1_tube2", flange)
+    assert "leg1_q2_link_0" in pairs_of(robot, ball)
+    hits = C.colliding_pairs(robot, np.zeros(9), _far_platform())            # q = 0, platform away
+    assert [(a, b) for a, b, _ in hits] == [("leg1_q2_link", "leg1_tube2")] and hits[0][2] < -0.004
+    fork = geom.getGeometryId("leg1_q3_fork_0")
+    c = gdata.oMg[fork].translation
+    pin_point = o + ((c - o) @ axis) * axis                 # on the pivot axis (the pin), in the fork
+    t0, t1 = C.line_interval(geom.geometryObjects[fork].geometry, gdata.oMg[fork], o, axis)
+    assert t0 < (c - o) @ axis < t1
+    robot, ball = _with_ball_on(tmp_path / "on", paper_robot, "leg1_tube2", pin_point)
+    assert "leg1_q3_fork_0" not in pairs_of(robot, ball)
+    assert C.colliding_pairs(robot, np.zeros(9), _far_platform()) == []
+
+
 def pin_neutral(robot):
     import pinocchio as pin
 
