@@ -9,11 +9,12 @@ allowed to touch by construction:
   tube screwed onto it; their overlap is how the primitives join and never
   changes with the pose);
 - across a revolute joint, pieces that overlap at q = 0 *on the joint's axis*: the
-  axis passes through a point common to both (the housing and flange of an actuator,
-  the fork and tongue of a pivot, a tube leaving a bearing's centre, two tubes meeting
-  end to end at a hinge): that is how the joint is built (:func:`joined_on_axis`).
-  Pieces across a revolute joint that overlap at q = 0 away from its axis are not the
-  joint's own (a tube passing through the neighbouring actuator) and are checked;
+  axis passes within :data:`JOINT_CLEARANCE` of a point common to both (the housing
+  and flange of an actuator, the fork and tongue of a pivot, a tube leaving a
+  bearing's centre, two tubes meeting end to end at a hinge): that is how the joint
+  is built (:func:`joined_on_axis`). Pieces across a revolute joint that overlap at
+  q = 0 away from its axis are not the joint's own (a tube passing through the
+  neighbouring actuator) and are checked;
 - across a prismatic joint, pieces that overlap at q = 0 (a rail, its carriage and
   the block the rail stands on): a prismatic joint has a direction but no axis line,
   so there is no "on the axis" to tell its own overlaps from others;
@@ -51,9 +52,13 @@ import pinocchio as pin
 #: is 0 up to rounding, and a flange seated on a cube face touches exactly.
 TOUCH_TOL = 1e-9
 
-#: How far (m) a point of a joint's axis may lie outside a piece and still count as in it: a
-#: tube that starts on the axis has the axis on its end face, where round-off decides.
-AXIS_TOL = 1e-6
+#: How far (m) from a revolute joint's axis an overlap across it still counts as the joint's own
+#: (:func:`joined_on_axis`). A tube that starts on the axis has the axis on its end face, where
+#: round-off decides, and a calibrated or simulated robot's joint frames are moved off their
+#: pieces by its frame corrections: simulated Table I errors need up to 3 mm, and a calibration
+#: is trusted with corrections up to 10 times the catalogue's 2 mm assembly tolerance. So 20 mm,
+#: and a derived robot keeps its nominal robot's pairs; the modules are 50 to 110 mm across.
+JOINT_CLEARANCE = 0.02
 
 
 @dataclass
@@ -165,15 +170,16 @@ def revolute_axis(model: pin.Model, data: pin.Data, joint_id: int) -> Optional[t
     return M.translation.copy(), M.rotation @ (S[3:] / np.linalg.norm(S[3:]))
 
 
-def joined_on_axis(geom: pin.GeometryModel, gdata: pin.GeometryData, a: int, b: int, axis) -> bool:
+def joined_on_axis(geom: pin.GeometryModel, gdata: pin.GeometryData, a: int, b: int, axis,
+                   clearance: float = JOINT_CLEARANCE) -> bool:
     """Whether the line ``axis`` = (point, direction) passes through a point common to the pieces
-    ``a`` and ``b`` (their :func:`line_interval` overlap, within :data:`AXIS_TOL`): the two are
-    joined on the joint's axis. True for a piece without a line test (the old rule: any
-    overlap at q = 0 counts as the joint's own)."""
+    ``a`` and ``b``, each grown by ``clearance`` (their :func:`line_interval` overlap): the two
+    are joined on the joint's axis. True for a piece without a line test (then any overlap at
+    q = 0 counts as the joint's own, as across a prismatic joint)."""
     objs = geom.geometryObjects
     point, direction = axis
     try:
-        ia, ib = (line_interval(objs[k].geometry, gdata.oMg[k], point, direction, grow=AXIS_TOL) for k in (a, b))
+        ia, ib = (line_interval(objs[k].geometry, gdata.oMg[k], point, direction, grow=clearance) for k in (a, b))
     except TypeError:
         return True
     return _common(ia, ib) is not None

@@ -183,7 +183,7 @@ def test_an_overlap_across_a_joint_off_its_axis_is_checked(tmp_path, paper_robot
     pin.updateGeometryPlacements(model, data, geom, gdata, q0)
     flange = gdata.oMg[geom.getGeometryId("leg1_q2_link_0")].translation    # the flange's centre
     off = flange - o - ((flange - o) @ axis) * axis
-    assert np.linalg.norm(off) > 0.02                                        # well off the pivot axis
+    assert np.linalg.norm(off) > C.JOINT_CLEARANCE + 0.005 + 0.02           # well off the pivot axis
 
     def pairs_of(robot, ball):
         g = C.collision_model(robot).geometry
@@ -202,6 +202,29 @@ def test_an_overlap_across_a_joint_off_its_axis_is_checked(tmp_path, paper_robot
     robot, ball = _with_ball_on(tmp_path / "on", paper_robot, "leg1_tube2", pin_point)
     assert "leg1_q3_fork_0" not in pairs_of(robot, ball)
     assert C.colliding_pairs(robot, np.zeros(9), _far_platform()) == []
+
+
+def test_calibrated_and_simulated_robots_keep_the_nominal_robots_pairs(paper_robot):
+    """Their joint frames are moved off their pieces by the frame errors (Table I, and random
+    ones): no pair the nominal robot leaves out as a joint's own comes back overlapping, so they
+    are as collision-free at home as the nominal robot."""
+    import warnings
+
+    from modular_pkm.calibration import calibrate
+    from modular_pkm.simulation import simulate
+
+    nominal = set(C.collision_model(paper_robot).pairs)
+    for errors, seed in (("table1", 0), ("random", 3)):
+        M, info = simulate(paper_robot, 40, seed=seed, errors=errors)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            calibrated = calibrate(paper_robot, M).robot
+        for robot in (info["actual"], calibrated):
+            cm = C.collision_model(robot)
+            d0 = C.pair_distances(robot, np.zeros(9)[None], _far_platform()[None])[0]
+            back = [k for k, pair in enumerate(cm.pairs) if pair not in nominal]
+            assert (d0[back] >= 0).all(), [cm.pairs[k] for k in back if d0[k] < 0]
+            assert C.home_collisions(robot) == []
 
 
 def pin_neutral(robot):
