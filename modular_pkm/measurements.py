@@ -76,14 +76,16 @@ def _axis_text(a) -> str:
 
 
 def _fingerprint(robot, with_axes: bool) -> str:
+    """The hash of :func:`robot_fingerprint` (``with_axes``) or :func:`legacy_fingerprint`."""
     parts = []
     for leg in robot.legs:
         types = list(leg.chain.joint_types)
         letters = "".join("P" if t == "prismatic" else "R" for t in types) + "S"
-        joints = ",".join(f"{j}={t}{'*' if a else ''}" + (f"@{_axis_text(assembled_axis(leg.chain, k))}"
-                                                           if with_axes else "")
-                          for k, (j, t, a) in enumerate(zip(leg.joint_names, types, leg.active)))
-        parts.append(f"{leg.name}:{letters}:{joints}")
+        joints = []
+        for k, (name, kind, active) in enumerate(zip(leg.joint_names, types, leg.active)):
+            text = f"{name}={kind}{'*' if active else ''}"
+            joints.append(text + f"@{_axis_text(assembled_axis(leg.chain, k))}" if with_axes else text)
+        parts.append(f"{leg.name}:{letters}:{','.join(joints)}")
     return hashlib.sha256(";".join(parts).encode()).hexdigest()[:12]
 
 
