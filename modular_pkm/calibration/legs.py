@@ -11,10 +11,17 @@ columns are dropped) and the poses of all ``k`` legs form one batch (k, m).
   leg-end points ``p'`` (k, 3) and the anchor distances;
 * :class:`JointMotion` -- what the readings fix for a whole fit: the joint
   exponentials ``exp(s_j^ q_j)`` (n, k, m, 4, 4) and the twists;
-* :func:`leg_end_points` (trial steps), :func:`leg_frames`,
-  :func:`leg_end_jacobians`, :func:`pair_distances` and
-  :func:`distance_jacobians` (the linearisation);
-* :func:`corrected` -- the update of eq. (30) for all frames.
+* :func:`leg_end_points` (trial steps) and :func:`pair_distances`;
+* :func:`leg_frames` and :func:`frame_wrenches`, the one formula behind both
+  Jacobians: a force f at a leg end, seen in each leg frame as the wrench
+  ``(R^T f, R^T ((p - o) x f))``, paired with a frame's error twist or a joint's
+  twist, is ``f . dp``; unit forces give the leg-end Jacobian
+  (:func:`leg_end_jacobians`, eq. 19), the pairs' unit vectors the distance rows
+  (:func:`distance_jacobians`, eq. 21-23) without forming the legs' J;
+* :func:`corrected` -- the update of eq. (30) for all frames;
+  :func:`scale_direction` and :func:`leg_mobility` on the same arrays.
+
+Thousands of poses are linearised in blocks (:data:`POSE_BLOCK`).
 
 The per-chain functions of :mod:`.model` are these with ``k = 1`` or the
 robot's legs, so each formula exists once.
