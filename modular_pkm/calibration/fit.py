@@ -294,21 +294,22 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
         _, r = gauge_constraints(gauge, model.a, layout)
         xp = Cp @ r
         if prior is not None and not polish:
-            # normal equations of the data in the gauge's null space around xp ((BN)^T BN is one
-            # BLAS call; a QR of the 3m tall rows costs ten times more): the prior bounds their condition
-            BN = B @ N
+            # normal equations of the data in the gauge's null space around xp (B^T B is one BLAS
+            # call; a QR of the 3m tall rows costs ten times more): the prior bounds their condition
+            BtB, Btr = B.T @ B, B.T @ rhs
+            Hd = N.T @ BtB @ N
+            gd = N.T @ (Btr - BtB @ xp)
             r0 = rhs - B @ xp
-            Hd, gd = BN.T @ BN, BN.T @ r0
             pr = -L0 @ xt - Lp @ xp
             dof = max(k * float(w.sum()) - n_id, 1.0)
             gp = LpN.T @ pr
             sig2 = s2w
             for _fp in range(1 if noise is not None else 10):
                 H = Hd / sig2 + Hp
-                z = _map_step(H, gd / sig2 + gp, lambda: (BN, r0), LpN, pr, sig2)
+                z = _map_step(H, gd / sig2 + gp, lambda: (B @ N, r0), LpN, pr, sig2)
                 # the step's predicted residual |rhs - B xp - B N z|^2, formed directly (expanding
                 # it cancels catastrophically when the gauge moves xp)
-                e = r0 - BN @ z
+                e = r0 - B @ (N @ z)
                 new2 = float(e @ e) / dof
                 if noise is not None or abs(new2 - sig2) <= 1e-3 * sig2:
                     break
