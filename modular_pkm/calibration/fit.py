@@ -13,7 +13,7 @@ from ..blas import single_threaded_blas
 from ..errors import UserError
 from . import noise as nz
 from .identification import (RANK_RTOL, Gauge, column_scale, constrained_tsvd, constraint_basis,
-                             gauge_constraints, identifiability, qr_reduce)
+                             gauge_constraints, identifiability, qr_reduce, triangular_factor)
 from . import legs
 from .model import ParameterLayout, rms_distance_error, stacked_rows
 
@@ -274,7 +274,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     y, A, W, d = whitened_rows(model)
     t2 = nz.whitened_norms(W, y)
     d_initial, mobility_initial = d, mobility[0]
-    R0 = qr_reduce(A.reshape(m * k, layout.n), y.reshape(-1))[0]
+    R0 = triangular_factor(A.reshape(m * k, layout.n))
     initial = identifiability(R0, m, rtol)
     initial["scale_gain"] = _scale_gain(R0, model, layout, cs, initial["singular_values"][0])
     s_init = np.linalg.svd(R0 @ N, compute_uv=False)
@@ -359,17 +359,17 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     else:
         s2 = noise ** 2
         w = nz.robust_weights(t2, s2, robust)
-    Rf = qr_reduce(A.reshape(m * k, layout.n), y.reshape(-1))[0]
+    Rf = triangular_factor(A.reshape(m * k, layout.n))
     final = identifiability(Rf, m, rtol)
     final["scale_gain"] = _scale_gain(Rf, model, layout, cs, final["singular_values"][0])
     Bd = ((np.sqrt(w / max(s2, 1e-300))[:, None, None] * W) @ A).reshape(m * k, layout.n)
-    Rb = qr_reduce(Bd @ N, np.zeros(m * k))[0]
+    Rb = triangular_factor(Bd @ N)
     U, sv, Vt = np.linalg.svd(Rb)
     rank = int(np.sum(sv > rtol * sv[0])) if sv.size and sv[0] > 0 else 0
     V = Vt[:rank].T
     cov_data = (N @ ((V / sv[:rank] ** 2) @ V.T) @ N.T) * np.outer(cs, cs)
     if prior is not None:
-        Rpost = qr_reduce(np.vstack([Rb, LpN]), np.zeros(Rb.shape[0] + LpN.shape[0]))[0]
+        Rpost = triangular_factor(np.vstack([Rb, LpN]))
         Ri = np.linalg.inv(Rpost)
         cov = (N @ (Ri @ Ri.T) @ N.T) * np.outer(cs, cs)
     else:

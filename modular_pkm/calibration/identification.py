@@ -102,6 +102,12 @@ def qr_reduce(A, y):
     return Rf[:n, :n], Rf[:n, n]
 
 
+def triangular_factor(A) -> np.ndarray:
+    """R with ``|A x| = |R x|`` for every x: :func:`qr_reduce` without a right-hand side
+    (same singular values and right singular vectors as A, n x n for a tall A)."""
+    return A if A.shape[0] <= A.shape[1] else tall_qr_r(A)
+
+
 #: rows per block of :func:`tall_qr_r`, per column
 TSQR_ROWS_PER_COLUMN = 12
 

@@ -26,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..blas import single_threaded_blas
-from .identification import RANK_RTOL, choose_gauge, column_scale, constraint_basis, gauge_constraints, qr_reduce
+from .identification import (RANK_RTOL, choose_gauge, column_scale, constraint_basis, gauge_constraints,
+                             triangular_factor)
 from .model import ParameterLayout, distance_jacobian_wrt_parameters
 from .noise import whitening
 
@@ -72,7 +73,7 @@ def information_rows(robot, joints):
     P = np.linalg.solve(Jq[:, :, ~robot.active_mask], A) * cs @ N
     # identifiable subspace of all candidates: SVD of the QR-reduced stack (the Gram matrix's
     # eigenvalues could not resolve the 1e-9 relative rank tolerance)
-    R = qr_reduce(G.reshape(m * k, -1), np.zeros(m * k))[0]
+    R = triangular_factor(G.reshape(m * k, -1))
     _, s, Vt = np.linalg.svd(R)
     V = Vt[s > RANK_RTOL * s[0]].T
     return G @ V, N @ V, cs, np.einsum("mki,mkj->ij", P @ V, P @ V) / m
