@@ -172,14 +172,15 @@ def frame_wrenches(T: np.ndarray, P: np.ndarray, F: np.ndarray) -> np.ndarray:
     the joint twists, per joint.
     """
     R, o = T[..., :3, :3], T[..., :3, 3]
-    lever = P[None] - o                                              # (n+1, k, m, 3)
-    Fb = np.broadcast_to(F, (T.shape[0],) + F.shape)
-    Y = np.concatenate([Fb, poe.cross(lever[:, :, :, None, :], Fb)], axis=-2)   # rows f, then tau (in B)
+    n1, k, m, c = T.shape[0], T.shape[1], T.shape[2], F.shape[-2]
+    Y = np.empty((n1, k, m, c, 2, 3))                                # per force: f, then tau (in B)
+    Y[..., 0, :] = F
+    Y[..., 1, :] = poe.cross((P[None] - o)[:, :, :, None, :], F)
     W = np.empty(Y.shape)
     W[0] = Y[0]                                                      # T_{B,0} = I
-    np.matmul(Y[1:], R[1:], out=W[1:])                               # rows y^T R = (R^T y)^T
-    c = F.shape[-2]
-    return np.concatenate([W[..., :c, :], W[..., c:, :]], axis=-1)
+    rows = (n1 - 1, k, m, 2 * c, 3)
+    np.matmul(Y[1:].reshape(rows), R[1:], out=W[1:].reshape(rows))   # rows y^T R = (R^T y)^T
+    return W.reshape(n1, k, m, c, 6)
 
 
 def parameter_rows(W: np.ndarray) -> np.ndarray:
@@ -188,7 +189,10 @@ def parameter_rows(W: np.ndarray) -> np.ndarray:
     of ``T_{j-1,j}(0)`` acts in frame j-1 (``W_{j-1}``, j = 1..n) and ``dp'`` in frame n."""
     n = W.shape[0] - 1
     k, m, c = W.shape[1:4]
-    return np.concatenate([np.moveaxis(W[:n], 0, -2).reshape(k, m, c, 6 * n), W[n, ..., :3]], axis=-1)
+    out = np.empty((k, m, c, 6 * n + 3))
+    out[..., :6 * n].reshape(k, m, c, n, 6)[...] = np.moveaxis(W[:n], 0, -2)   # a view: blocks in place
+    out[..., 6 * n:] = W[n, ..., :3]
+    return out
 
 
 def joint_rows(W: np.ndarray, motion: JointMotion) -> np.ndarray:
