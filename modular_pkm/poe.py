@@ -52,6 +52,7 @@ __all__ = [
     "chain_frames",
     "chain_points",
     "chain_joint_exps",
+    "joint_exp_terms",
     "chain_frames_batch",
     "chain_from_urdf",
     "chain_joint_origins",
@@ -316,25 +317,30 @@ def chain_frames_batch(chain: Chain, Q, exps: Optional[np.ndarray] = None) -> np
     return out
 
 
-def _times_joint_exp(M, s, q) -> np.ndarray:
-    """``M exp(s^ q_k)`` for each pose k: M (4,4) or (m,4,4), q (m,).
+def joint_exp_terms(s, q) -> list:
+    """``exp(s^ q_k) = I + sum_t c_t[k] K_t``: the terms ``[(c_t (m,), K_t (4,4)), ...]``.
 
     With S = s^ / |w| and theta = |w| q (Lynch & Park eq. 3.88 for a unit screw axis),
-    ``exp(S theta) = I + sin(theta) S + (1 - cos(theta)) S^2 + (theta - sin(theta)) (S^3 + S)``
-    (the last term vanishes for a zero-pitch revolute twist, where S^3 = -S), and
-    ``exp(s^ q) = I + q s^`` for a prismatic twist (w = 0). So
-    ``M exp = M + c1 (M S) + c2 (M S^2) + c3 (M S^3)``: two or three (4m,4) @ (4,4) products."""
+    ``exp(S theta) = I + theta S + (1 - cos(theta)) S^2 + (theta - sin(theta)) S^3``, which
+    for a zero-pitch revolute twist (S^3 = -S) is ``I + sin(theta) S + (1 - cos(theta)) S^2``,
+    and ``exp(s^ q) = I + q s^`` for a prismatic twist (w = 0): one to three terms, the
+    matrices fixed per twist, the coefficients per reading."""
     q = np.asarray(q, dtype=float)
     wn, S, S2, S3 = _screw_powers(tuple(float(x) for x in s))
-    flat = M.reshape(-1, 4)
     if S2 is None:                                   # prismatic
-        terms = [(q, S)]
-    else:
-        th = q * wn
-        st, ct = np.sin(th), np.cos(th)
-        terms = [(st, S), (1.0 - ct, S2)] if S3 is None else [(th, S), (1.0 - ct, S2), (th - st, S3)]
+        return [(q, S)]
+    th = q * wn
+    st, ct = np.sin(th), np.cos(th)
+    return [(st, S), (1.0 - ct, S2)] if S3 is None else [(th, S), (1.0 - ct, S2), (th - st, S3)]
+
+
+def _times_joint_exp(M, s, q) -> np.ndarray:
+    """``M exp(s^ q_k)`` for each pose k: M (4,4) or (m,4,4), q (m,): ``M + sum_t c_t (M K_t)``
+    (:func:`joint_exp_terms`), two or three (4m,4) @ (4,4) products."""
+    q = np.asarray(q, dtype=float)
+    flat = M.reshape(-1, 4)
     out = np.broadcast_to(M, (q.shape[0], 4, 4)).copy()
-    for c, K in terms:
+    for c, K in joint_exp_terms(s, q):
         out += c[:, None, None] * (flat @ K).reshape(-1, 4, 4)
     return out
 

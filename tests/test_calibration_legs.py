@@ -125,6 +125,17 @@ def test_twist_exp_batch_of_many_twists_is_pinocchio_exp6():
         assert np.array_equal(E[i], poe.twist_exp_batch(s, Q[i]))
 
 
+def test_joint_exp_terms_sum_to_pinocchio_exp6():
+    """exp(s^ q) = I + sum_t c_t K_t, the form leg_frames and leg_end_points use."""
+    rng = np.random.default_rng(7)
+    twists = [np.r_[0, 0, 0, rng.normal(size=3)], np.r_[rng.normal(size=3), 0, 0, 0], rng.normal(size=6)]
+    q = rng.uniform(-3.0, 3.0, 5)
+    for s in twists:
+        E = np.eye(4) + sum(c[:, None, None] * K for c, K in poe.joint_exp_terms(s, q))
+        for k in range(len(q)):
+            assert np.allclose(E[k], pin.exp6(s * q[k]).homogeneous, atol=1e-13)
+
+
 def test_closed_form_whitening_is_the_inverse_cholesky_factor():
     rng = np.random.default_rng(2)
     Jq = rng.normal(size=(40, 3, 9))

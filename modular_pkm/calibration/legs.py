@@ -10,7 +10,8 @@ columns are dropped) and the poses of all ``k`` legs form one batch (k, m).
 * :class:`LegArrays` -- a model as arrays: frames ``T_{j-1,j}(0)`` (k, n, 4, 4),
   leg-end points ``p'`` (k, 3) and the anchor distances;
 * :class:`JointMotion` -- what the readings fix for a whole fit: the joint
-  exponentials ``exp(s_j^ q_j)`` (n, k, m, 4, 4) and the twists;
+  exponentials ``exp(s_j^ q_j)`` as fixed matrices with per-reading coefficients, and
+  the twists;
 * :func:`leg_end_points` (trial steps) and :func:`pair_distances`;
 * :func:`leg_frames` and :func:`frame_wrenches`, the one formula behind both
   Jacobians: a force f at a leg end, seen in each leg frame as the wrench
@@ -57,21 +58,23 @@ class LegArrays:
 
 @dataclass(frozen=True)
 class JointMotion:
-    """What the readings fix for a fit: ``exps`` (n, k, m, 4, 4) ``exp(s_j^ q_j)`` per joint,
-    leg and pose (identity for a padded joint), ``twists`` (n, k, 6) (zero when padded) and
-    ``joints`` the real joint count of each leg."""
+    """What the readings fix for a fit: each joint's motion ``exp(s_j^ q_j) = I + sum_t c_t K_t``
+    (:func:`modular_pkm.poe.joint_exp_terms`) as ``coeffs`` (n, T, k, m) and ``screws``
+    (n, T, k, 4, 4) (zero for a missing term and a padded joint), ``twists`` (n, k, 6) (zero
+    when padded) and ``joints`` the real joint count of each leg."""
 
-    exps: np.ndarray
+    coeffs: np.ndarray
+    screws: np.ndarray
     twists: np.ndarray
     joints: tuple
 
     @property
     def n_poses(self) -> int:
-        return self.exps.shape[2]
+        return self.coeffs.shape[3]
 
     def poses(self, sl: slice) -> "JointMotion":
         """The motion of the poses ``sl`` (a view)."""
-        return JointMotion(self.exps[:, :, sl], self.twists, self.joints)
+        return JointMotion(self.coeffs[..., sl], self.screws, self.twists, self.joints)
 
 
 #: poses per block of a linearisation: bounds the per-pose temporaries (a few MB a block, however
@@ -95,16 +98,20 @@ def leg_arrays(chains: Sequence[poe.Chain], a) -> LegArrays:
 
 
 def joint_motion(chains: Sequence[poe.Chain], Qs: Sequence[np.ndarray]) -> JointMotion:
-    """The :class:`JointMotion` of readings ``Qs`` (one (m, n_i) array per leg): every
-    ``exp(s_j^ q_j)`` (eq. 5-6) by one :func:`modular_pkm.poe.twist_exp_batch`."""
+    """The :class:`JointMotion` of readings ``Qs`` (one (m, n_i) array per leg), each joint's
+    terms by :func:`modular_pkm.poe.joint_exp_terms` (eq. 5-6)."""
     n, k = max(c.n for c in chains), len(chains)
     m = np.atleast_2d(Qs[0]).shape[0]
-    Q = np.zeros((n, k, m))                    # padded joints: zero twist, zero reading
+    coeffs, screws = np.zeros((n, 3, k, m)), np.zeros((n, 3, k, 4, 4))
     twists = np.zeros((n, k, 6))
     for i, (c, Qi) in enumerate(zip(chains, Qs)):
-        Q[:c.n, i] = np.atleast_2d(Qi).T
+        Qi = np.atleast_2d(Qi)
         twists[:c.n, i] = c.twists
-    return JointMotion(poe.twist_exp_batch(twists, Q), twists, tuple(c.n for c in chains))
+        for j in range(c.n):
+            for t, (cf, K) in enumerate(poe.joint_exp_terms(c.twists[j], Qi[:, j])):
+                coeffs[j, t, i], screws[j, t, i] = cf, K
+    used = screws.any(axis=(0, 2, 3, 4))             # no pitched joint: two terms
+    return JointMotion(coeffs[:, used], screws[:, used], twists, tuple(c.n for c in chains))
 
 
 def chains_from_arrays(chains: Sequence[poe.Chain], model: LegArrays) -> list:
@@ -124,31 +131,35 @@ def chains_from_arrays(chains: Sequence[poe.Chain], model: LegArrays) -> list:
 
 def leg_end_points(model: LegArrays, motion: JointMotion) -> np.ndarray:
     """Leg ends ``p`` (k, m, 3) (eq. 8): ``p'`` pushed from the tip to the base,
-    ``x <- T_{j-1,j}(0) exp(s_j^ q_j) x`` for ``j = n..1``."""
-    F, E = model.frames, motion.exps
-    x = np.broadcast_to(model.tips[:, None, :], (F.shape[0], motion.n_poses, 3))
+    ``x <- T_{j-1,j}(0) exp(s_j^ q_j) x`` for ``j = n..1`` (homogeneous x; the exponential
+    as ``x + sum_t c_t K_t x``, stacked (m, 4) @ (4, 4) products per leg)."""
+    F, C, K = model.frames, motion.coeffs, motion.screws
+    k, m = F.shape[0], motion.n_poses
+    x = np.ones((k, m, 4))
+    x[..., :3] = model.tips[:, None, :]
     for j in range(F.shape[1] - 1, -1, -1):
-        Ej = E[j]                           # column by column: a batched 3x3 product per pose is slower
-        x = Ej[..., :3, 0] * x[..., 0, None] + Ej[..., :3, 1] * x[..., 1, None] + Ej[..., :3, 2] * x[..., 2, None] \
-            + Ej[..., :3, 3]
-        x = x @ F[:, j, :3, :3].transpose(0, 2, 1) + F[:, j, None, :3, 3]
-    return x
+        x = x + sum(C[j, t][..., None] * (x @ K[j, t].transpose(0, 2, 1)) for t in range(C.shape[1]))
+        x = x @ F[:, j].transpose(0, 2, 1)
+    return x[..., :3]
 
 
 def leg_frames(model: LegArrays, motion: JointMotion) -> np.ndarray:
     """``T_{B,j}(q)`` for ``j = 0..n`` (``T_{B,0} = I``), every leg and pose: (n+1, k, m, 4, 4).
 
-    ``T_{B,j} = T_{B,j-1} T_{j-1,j}(0) exp(s_j^ q_j)`` (eq. 7, 12): per joint one
-    stacked (4m, 4) @ (4, 4) product per leg and one batched product with the
-    exponentials.
+    ``T_{B,j} = M_j exp(s_j^ q_j) = M_j + sum_t c_t M_j K_t`` with ``M_j = T_{B,j-1} T_{j-1,j}(0)``
+    (eq. 7, 12): per joint a few stacked (4m, 4) @ (4, 4) products per leg (a batched
+    4x4 product per pose is slower).
     """
-    F, E = model.frames, motion.exps
+    F, C, K = model.frames, motion.coeffs, motion.screws
     k, n, m = F.shape[0], F.shape[1], motion.n_poses
     out = np.empty((n + 1, k, m, 4, 4))
     out[0] = np.eye(4)
     for j in range(n):
-        M = F[:, j, None] if j == 0 else (out[j].reshape(k, 4 * m, 4) @ F[:, j]).reshape(k, m, 4, 4)
-        np.matmul(M, E[j], out=out[j + 1])
+        M = F[:, j] if j == 0 else out[j].reshape(k, 4 * m, 4) @ F[:, j]          # (k, 4, 4) or (k, 4m, 4)
+        Tj = out[j + 1]
+        Tj[...] = M.reshape(k, -1, 4, 4)
+        for t in range(C.shape[1]):
+            Tj += C[j, t][..., None, None] * (M @ K[j, t]).reshape(k, -1, 4, 4)
     return out
 
 
