@@ -54,10 +54,10 @@ def count_distinct_rows(M, decimals: int = 12) -> int:
     """How many different poses (rows of M rounded to ``decimals``) there are.
 
     The same count as ``np.unique(np.round(M, decimals), axis=0)`` without its import of
-    numpy.ma (60-70 ms of every ``calibrate`` command): rows sorted lexicographically, then
-    the changes between neighbours counted; -0.0 counts as 0.0."""
-    R = np.round(np.asarray(M, dtype=float), decimals) + 0.0
+    numpy.ma (60-70 ms of every ``calibrate`` command): the rows' bytes sorted, then the
+    changes between neighbours counted; -0.0 counts as 0.0."""
+    R = np.ascontiguousarray(np.round(np.asarray(M, dtype=float), decimals) + 0.0)
     if R.shape[0] < 2:
         return R.shape[0]
-    S = R[np.lexsort(R.T[::-1])]                 # equal rows end up next to each other
-    return 1 + int(np.count_nonzero(np.any(S[1:] != S[:-1], axis=1)))
+    rows = np.sort(R.view(np.dtype((np.void, R.itemsize * R.shape[1]))).ravel())   # equal rows adjacent
+    return 1 + int(np.count_nonzero(rows[1:] != rows[:-1]))
