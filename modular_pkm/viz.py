@@ -693,7 +693,8 @@ def _as_robot(robot):
 
 
 def _check_same_joints(robot, other):
-    """The compare model must read the same joints: names, active ones and joint types."""
+    """The compare model must read the same joints: names, active ones, joint types and
+    assembled axes (:func:`~modular_pkm.measurements.robot_fingerprint`)."""
     def kinds(r):
         return [t for leg in r.legs for t in leg.chain.joint_types]
 
@@ -703,6 +704,13 @@ def _check_same_joints(robot, other):
     if kinds(other) != kinds(robot):
         raise UserError(f"{other.urdf_path}: its joint types {kinds(other)} are not those of "
                         f"{robot.urdf_path} ({kinds(robot)}); compare models of the same robot")
+    from .measurements import robot_fingerprint   # the CSVs' test: names, types and assembled axes
+
+    mine, theirs = robot_fingerprint(robot), robot_fingerprint(other)
+    if mine != theirs:     # another design with the same joint names and types (paper_rrrs, rrrs_roll)
+        raise UserError(f"{other.urdf_path}: robot '{other.name}' (sha256:{theirs}) is another design than "
+                        f"{robot.urdf_path} ('{robot.name}', sha256:{mine}): its joint axes differ; "
+                        "compare models of the same robot")
 
 
 def _poses_array(robot, poses) -> tuple[np.ndarray, str]:

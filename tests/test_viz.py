@@ -299,6 +299,17 @@ def test_compare_must_be_the_same_robot(paper_robot, generated):
         viz.build_scene(paper_robot, compare=generated("prrs"))
 
 
+def test_compare_must_be_the_same_design(paper_robot, generated, ghost_urdf):
+    """rrrs_roll has paper_rrrs's joint names, active joints and types (RRRS): only the
+    assembled axes (the CSV fingerprint) tell them apart, and a ghost of another design
+    would draw a meaningless discrepancy. A moved copy of the robot itself is accepted."""
+    roll = load_robot(generated("rrrs_roll"))
+    assert roll.joint_names == paper_robot.joint_names and roll.active_names == paper_robot.active_names
+    with pytest.raises(viz.UserError, match="another design.*same robot"):
+        viz.build_scene(paper_robot, compare=roll)
+    assert viz.build_scene(paper_robot, compare=ghost_urdf).compare is not None
+
+
 # ---------------------------------------------------------------- in the browser
 
 def test_static_page_renders_in_chromium(browser, home_page, paper_urdf, tmp_path):
@@ -501,7 +512,7 @@ def test_cli_open_without_display(paper_urdf, tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("case", ["missing urdf", "missing poses", "wrong columns", "no pose solvable",
-                                  "other robot"])
+                                  "other robot", "other design"])
 def test_cli_bad_input(case, paper_urdf, generated, poses_csv, paper_robot, tmp_path):
     args = [paper_urdf, "--html", tmp_path / "x.html"]
     if case == "missing urdf":
@@ -521,6 +532,8 @@ def test_cli_bad_input(case, paper_urdf, generated, poses_csv, paper_robot, tmp_
         args += ["--poses", bad]
     elif case == "other robot":
         args += ["--compare", generated("prrs")]
+    elif case == "other design":
+        args += ["--compare", generated("rrrs_roll")]
     result = run(*args)
     assert result.exit_code == 2, result.output
     lines = result.output.strip().splitlines()
