@@ -169,6 +169,9 @@ def plan_poses(robot, n: int = 50, candidates: int = 5000, criterion: str = "I",
         raise UserError(f"--criterion {criterion}: choose from {', '.join(CRITERIA)}")
     if n < 1 or candidates < n:
         raise UserError(f"-n {n} / --candidates {candidates}: need 1 <= n <= candidates")
+    if len(robot.legs) != 3:   # the gauge and distances a12, a23, a31 are three legs' (a traceback before)
+        raise UserError(f"{getattr(robot, 'urdf_path', robot.name)}: calibration needs three legs, "
+                        f"the robot has {len(robot.legs)}")
     _, J = sample_poses(robot, candidates, seed=seed, home=home_pose(robot), translation=translation,
                         rotation_deg=rotation_deg)
     with single_threaded_blas():
