@@ -166,10 +166,13 @@ def generate(config: Path, out_dir: Path, ros_package, force: bool):
 def configs():
     """List the example configurations shipped with the package."""
     from .modules import configs_dir
+    from .safe_yaml import load_yaml_file
 
-    for p in sorted(configs_dir().glob("*.yaml")):
+    for p in sorted(configs_dir().glob("*.yaml")):   # its one-line description (a comment line may stop mid-sentence)
+        cfg = load_yaml_file(p)
+        about = cfg.get("description") if isinstance(cfg, dict) else None
         first = next((ln[2:].strip() for ln in p.read_text().splitlines() if ln.startswith("# ")), "")
-        click.echo(f"{p.stem:20s} {first}")
+        click.echo(f"{p.stem:20s} {about or first}")
 
 
 @main.command()

@@ -47,3 +47,18 @@ def test_plan_poses_of_a_two_legged_robot(two_legged, tmp_path):
     one_line_error(run("plan-poses", two_legged, "-n", "20", "--candidates", "100", "-o", out),
                    str(two_legged), "three legs", "has 2")
     assert not out.exists()
+
+
+def test_configs_lists_each_description_whole():
+    """`configs` printed each file's first comment line, which for rrrs_roll stops mid-sentence
+    ('... (vertical axis, active), a'); it prints the configuration's own description."""
+    from modular_pkm.safe_yaml import load_yaml_file
+
+    result = run("configs")
+    assert result.exit_code == 0, result.output
+    lines = result.output.splitlines()
+    shipped = sorted(configs_dir().glob("*.yaml"))
+    assert len(lines) == len(shipped)
+    for line, path in zip(lines, shipped):
+        name, about = line.split(None, 1)
+        assert name == path.stem and about == load_yaml_file(path)["description"]
