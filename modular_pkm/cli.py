@@ -109,6 +109,10 @@ def command_files(inputs=(), outputs=(), robots_in=(), robots_out=(), make_folde
         if p is not None:
             ins += [check_input(p), check_input(sidecar_path(p), missing_ok=True)]
     robots_out = [p for p in robots_out if p is not None]
+    for r in robots_out:
+        if sidecar_path(r) == Path(r):     # NAME.yaml's sidecar would be NAME.yaml itself
+            raise OutputError(f"{r}: a URDF cannot be named {Path(r).suffix} (its sidecar "
+                              f"{sidecar_path(r).name} goes beside it); give a name ending in .urdf")
     for p in outputs:
         for r in robots_out:
             if p is not None and same_file(p, sidecar_path(r)):
@@ -118,6 +122,14 @@ def command_files(inputs=(), outputs=(), robots_in=(), robots_out=(), make_folde
     out = OutputSet(inputs=ins)
     out.declare(*outs, make_folders=make_folders, distinct=True)
     return out
+
+
+def require_suffix(path, option: str, suffixes: tuple[str, ...]) -> None:
+    """OutputError unless ``path`` (None: skipped) ends in one of ``suffixes``: the file's name
+    must say what it holds (--plot a.pdf got PNG bytes, --html-report a.png an HTML page)."""
+    if path is not None and Path(path).suffix.lower() not in suffixes:
+        raise OutputError(f"{path}: {option} writes {suffixes[0][1:].upper()}; "
+                          f"give a name ending in {' or '.join(suffixes)}")
 
 
 @click.group(cls=OneLineGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -369,6 +381,7 @@ def view(urdf: Path, poses, compare, html, open_browser: bool, wait, magnify, sp
     serve = html is None and wait
     # the page is view's only output: checked here, written atomically by show()
     command_files(inputs=[poses], robots_in=[urdf, compare], outputs=[html])
+    require_suffix(html, "--html", (".html", ".htm"))
     shown = show(urdf, poses=poses, compare=compare, html=html, open_browser=open_browser,
                  serve=serve, echo=click.echo, magnify=magnify, speed=speed, frames=frames)
     if not serve and html is None and shown.html_path is None:
@@ -478,6 +491,8 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     # report, plot, HTML page and URDF + sidecar are one set: all of them are written or none
     with command_files(robots_in=[urdf], inputs=[measurements], robots_out=[out_urdf],
                        outputs=[report_path, plot_path, html_report]) as out:
+        require_suffix(plot_path, "--plot", (".png",))
+        require_suffix(html_report, "--html-report", (".html", ".htm"))
         robot = load_robot(urdf)
         readings = read_measurements(measurements, robot)
         with warnings.catch_warnings(record=True) as caught:

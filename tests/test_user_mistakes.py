@@ -62,3 +62,41 @@ def test_configs_lists_each_description_whole():
     for line, path in zip(lines, shipped):
         name, about = line.split(None, 1)
         assert name == path.stem and about == load_yaml_file(path)["description"]
+
+
+@pytest.fixture(scope="module")
+def paper_files(paper_urdf, tmp_path_factory) -> tuple[Path, Path]:
+    """The paper robot and 30 of its simulated poses."""
+    csv = tmp_path_factory.mktemp("meas") / "m.csv"
+    assert run("simulate", paper_urdf, "--poses", "30", "-o", csv).exit_code == 0
+    return paper_urdf, csv
+
+
+@pytest.mark.parametrize("option, name, want", [("--plot", "cal.pdf", ".png"), ("--plot", "cal.jpg", ".png"),
+                                                ("--html-report", "cal.png", ".html")])
+def test_calibrate_output_named_as_another_format(paper_files, tmp_path, option, name, want):
+    """--plot cal.pdf wrote PNG bytes into cal.pdf, --html-report cal.png an HTML page into
+    cal.png (swapped arguments): refused before any work, nothing written."""
+    urdf, csv = paper_files
+    one_line_error(run("calibrate", urdf, csv, "-o", tmp_path / "c.urdf", "--report", tmp_path / "c.json",
+                       option, tmp_path / name), name, option, want)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_view_html_named_as_another_format(paper_files, tmp_path):
+    one_line_error(run("view", paper_files[0], "--html", tmp_path / "v.png"), "v.png", "--html", ".html")
+    assert list(tmp_path.iterdir()) == []
+    result = run("view", paper_files[0], "--html", tmp_path / "v.HTM")     # any case of .html or .htm
+    assert result.exit_code == 0 and (tmp_path / "v.HTM").read_text().lstrip().startswith("<")
+
+
+@pytest.mark.parametrize("cmd", ["calibrate", "simulate"])
+def test_urdf_output_named_yaml(paper_files, tmp_path, cmd):
+    """A URDF output called X.yaml has itself as sidecar: it was refused as 'X.yaml: is also
+    the output X.yaml', which does not say what to change."""
+    urdf, csv = paper_files
+    bad = tmp_path / "X.yaml"
+    args = {"calibrate": ["calibrate", urdf, csv, "-o", bad, "--report", tmp_path / "c.json"],
+            "simulate": ["simulate", urdf, "--poses", "3", "-o", tmp_path / "m.csv", "--truth", bad]}[cmd]
+    one_line_error(run(*args), "X.yaml", "a URDF cannot be named .yaml", ".urdf")
+    assert list(tmp_path.iterdir()) == []
