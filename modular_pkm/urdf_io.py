@@ -44,9 +44,13 @@ STRING_LABEL = "<urdf string>"
 
 
 def read_urdf_bytes(path: PathLike) -> bytes:
-    """The raw bytes of the file ``path``; URDFError if it is not a readable regular file."""
+    """The raw bytes of the file ``path``; URDFError if it is not a readable regular file,
+    or is named ``.yaml``/``.yml`` (a configuration or a sidecar given where the URDF goes)."""
     from .outputs import read_bytes
 
+    if os.path.splitext(os.fspath(path))[1].lower() in (".yaml", ".yml"):
+        raise file_error(path, "is YAML, not a URDF (a configuration becomes a URDF with "
+                         "`modular-pkm generate CONFIG -o DIR`; then give DIR/robot.urdf)")
     return read_bytes(path, URDFError)
 
 

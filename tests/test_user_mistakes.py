@@ -100,3 +100,16 @@ def test_urdf_output_named_yaml(paper_files, tmp_path, cmd):
             "simulate": ["simulate", urdf, "--poses", "3", "-o", tmp_path / "m.csv", "--truth", bad]}[cmd]
     one_line_error(run(*args), "X.yaml", "a URDF cannot be named .yaml", ".urdf")
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("cmd", ["info", "validate", "export"])
+@pytest.mark.parametrize("which", ["config", "sidecar"])
+def test_yaml_given_as_the_urdf(paper_files, tmp_path, cmd, which):
+    """`info CONFIG.yaml` said "missing key 'closed_loop'" (the file was read as its own
+    sidecar), `info robot.yaml` "malformed XML: Start tag expected"."""
+    urdf, csv = paper_files
+    given = configs_dir() / "paper_rrrs.yaml" if which == "config" else urdf.with_suffix(".yaml")
+    args = {"info": ["info", given], "validate": ["validate", given, csv],
+            "export": ["export", given, "--mjcf", tmp_path / "x.xml"]}[cmd]
+    one_line_error(run(*args), str(given), "is YAML, not a URDF", "modular-pkm generate")
+    assert list(tmp_path.iterdir()) == []
