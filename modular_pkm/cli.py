@@ -234,7 +234,10 @@ def resolve_config(config: Path) -> Path:
     if config.exists() or config.suffix:
         return config
     shipped = configs_dir() / f"{config}.yaml"
-    return shipped if shipped.exists() else config
+    if not shipped.exists():    # a typo of a shipped name would only say "file not found"
+        names = ", ".join(sorted(p.stem for p in configs_dir().glob("*.yaml")))
+        raise UserError(f"{config}: no such file, nor a shipped example ({names}; see `modular-pkm configs`)")
+    return shipped
 
 
 def robot_summary(robot: Robot) -> str:

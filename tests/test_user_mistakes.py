@@ -113,3 +113,11 @@ def test_yaml_given_as_the_urdf(paper_files, tmp_path, cmd, which):
             "export": ["export", given, "--mjcf", tmp_path / "x.xml"]}[cmd]
     one_line_error(run(*args), str(given), "is YAML, not a URDF", "modular-pkm generate")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_generate_a_misspelt_shipped_name(tmp_path):
+    """`generate paper_rrs` said only 'paper_rrs: file not found'; it names the shipped examples."""
+    one_line_error(run("generate", "paper_rrs", "-o", tmp_path / "out"), "paper_rrs", "no such file",
+                   "paper_rrrs", "prrs", "rrrs_roll")
+    assert list(tmp_path.iterdir()) == []
+    one_line_error(run("generate", tmp_path / "mine.yaml", "-o", tmp_path / "out"), "mine.yaml", "not found")
