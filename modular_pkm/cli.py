@@ -709,10 +709,11 @@ def _demo_validation(robot: Robot, held, actual, calibrated) -> None:
 @user_errors
 def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_radius: float,
                check: bool, force: bool):
-    """Write a commented configuration CONFIG for a three-legged robot with LEGS legs."""
+    """Write a commented configuration CONFIG (.yaml) for a three-legged robot whose legs are
+    of type --legs (e.g. PRR), checked by generating it unless --no-check."""
     import tempfile
 
-    from .assembly import robot_name_from_stem
+    from .assembly import assembly_from_dict, robot_name_from_stem
     from .design import DEFAULT_AXES, LegDesign, config_text, design_config
 
     leg_type = leg_type.upper()
@@ -722,10 +723,16 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
                         "and other radii (e.g. --axes xzy --platform-radius 0.1), see `enumerate --spec`")
     design = LegDesign(leg_type, axes or DEFAULT_AXES[leg_type])
     out = command_files(outputs=[config])
+    if config.suffix.lower() not in (".yaml", ".yml"):
+        raise UserError(f"{config}: a configuration is YAML; give a name ending in .yaml")
     if os.path.lexists(config) and not force:
         raise UserError(f"{config}: exists (use --force to overwrite)")
-    text = config_text(design_config(design, mount_radius, platform_radius, name=robot_name_from_stem(config.stem)),
-                       design)
+    cfg_dict = design_config(design, mount_radius, platform_radius, name=robot_name_from_stem(config.stem))
+    try:        # the sizes the radii make, checked here: --check would name its temp copy, --no-check nothing
+        assembly_from_dict(cfg_dict, config)
+    except UserError as exc:
+        raise UserError(f"--mount-radius {mount_radius:g} / --platform-radius {platform_radius:g}: {exc}") from None
+    text = config_text(cfg_dict, design)
     if check:
         from .assembly import generate as _generate
         from .design import assess

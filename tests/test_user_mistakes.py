@@ -121,3 +121,21 @@ def test_generate_a_misspelt_shipped_name(tmp_path):
                    "paper_rrrs", "prrs", "rrrs_roll")
     assert list(tmp_path.iterdir()) == []
     one_line_error(run("generate", tmp_path / "mine.yaml", "-o", tmp_path / "out"), "mine.yaml", "not found")
+
+
+@pytest.mark.parametrize("check", ["--check", "--no-check"])
+def test_new_with_radii_too_large(tmp_path, check):
+    """`new --mount-radius 50` named a temp file (/tmp/modular-pkm-new-.../x.yaml: base.radius ...),
+    and with --no-check wrote a configuration that generate refuses."""
+    cfg = tmp_path / "big.yaml"
+    line = one_line_error(run("new", cfg, "--legs", "PRR", "--mount-radius", "50", check),
+                          "--mount-radius 50", "big.yaml", "base.radius", "outside the accepted range")
+    assert "modular-pkm-new-" not in line
+    assert not cfg.exists()
+
+
+@pytest.mark.parametrize("name", ["robot.urdf", "my_prr"])
+def test_new_config_not_named_yaml(tmp_path, name):
+    """`new my.urdf` wrote YAML into a .urdf file."""
+    one_line_error(run("new", tmp_path / name, "--legs", "PRR", "--no-check"), name, ".yaml")
+    assert list(tmp_path.iterdir()) == []
