@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import yaml
 
-from .errors import UserError, file_error
+from .errors import UserError, file_error, one_line
 from .outputs import read_text
 
 #: Largest YAML file we read (bytes). Our configurations are a few kB.
@@ -131,7 +131,11 @@ def load_yaml_text(text: str, label, kind: type = UserError):
             what = exc.problem
         elif isinstance(exc, yaml.constructor.ConstructorError) and "tag" in str(exc.problem):
             what = "YAML tags that build objects (!!python/...) are not accepted"
-        else:
+        elif text.lstrip("\ufeff \t\r\n").startswith("<"):     # a URDF or xacro given as a YAML file
+            what, at = "is XML (a URDF?), not YAML", ""
+        else:      # PyYAML's own problem text ('mapping values are not allowed here') helps find the typo
+            problem = getattr(exc, "problem", None)
+            at += f": {one_line(problem)}" if problem else ""
             what = "not valid YAML"
         raise file_error(label, f"{what}{at}", kind) from None
     except RecursionError:

@@ -139,3 +139,13 @@ def test_new_config_not_named_yaml(tmp_path, name):
     """`new my.urdf` wrote YAML into a .urdf file."""
     one_line_error(run("new", tmp_path / name, "--legs", "PRR", "--no-check"), name, ".yaml")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_generate_given_a_urdf_or_broken_yaml(paper_urdf, tmp_path):
+    """`generate robot.urdf` said 'not valid YAML at line 6'; a broken file said only the line."""
+    one_line_error(run("generate", paper_urdf, "-o", tmp_path / "out"), str(paper_urdf), "is XML (a URDF?), not YAML")
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("name: x\nbase: {radius: 0.44\nmounts: 1\n")
+    line = one_line_error(run("generate", broken, "-o", tmp_path / "out"), "broken.yaml", "not valid YAML at line")
+    assert line.split("not valid YAML at line ", 1)[1].split(":", 1)[1].strip()    # PyYAML's problem text
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["broken.yaml"]
