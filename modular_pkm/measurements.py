@@ -148,6 +148,8 @@ def read_measurements(path, robot_or_names) -> np.ndarray:
         raise file_error(path, f"duplicate columns {dup}")
     unknown = [c for c in header if c not in names]
     missing = [n for n in names if n not in header]
+    if len(unknown) == len(header):          # not one joint named: say why rather than list them all
+        check_header_form(path, rows[0][0], header, names)
     if unknown or missing:
         parts = []
         if unknown:
@@ -174,6 +176,26 @@ def read_measurements(path, robot_or_names) -> np.ndarray:
     if hasattr(robot_or_names, "legs"):
         check_limits(path, robot_or_names, out, [line for line, _ in rows[1:]])
     return out
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
+
+
+def check_header_form(path, line: int, header: list[str], names: list[str]) -> None:
+    """MeasurementError for a header row that names no joint because it is not one: a row of
+    numbers (the header left out) or one column holding ``;``, tab or blank separated names."""
+    if all(_is_number(c) for c in header):
+        raise file_error(path, f"line {line}: numbers where the header row of joint names goes "
+                         f"(the first row names the columns: {','.join(names)})")
+    seps = [s for s in (";", "\t", " ") if len(header) == 1 and s in header[0]]
+    if seps:
+        what = {";": "semicolons", "\t": "tabs", " ": "blanks"}[seps[0]]
+        raise file_error(path, f"line {line}: columns separated by {what}; separate them by commas")
 
 
 def check_robot_line(path, text: str, robot) -> None:

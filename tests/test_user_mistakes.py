@@ -149,3 +149,24 @@ def test_generate_given_a_urdf_or_broken_yaml(paper_urdf, tmp_path):
     line = one_line_error(run("generate", broken, "-o", tmp_path / "out"), "broken.yaml", "not valid YAML at line")
     assert line.split("not valid YAML at line ", 1)[1].split(":", 1)[1].strip()    # PyYAML's problem text
     assert sorted(p.name for p in tmp_path.iterdir()) == ["broken.yaml"]
+
+
+@pytest.mark.parametrize("form", ["no header", "semicolons", "tabs"])
+def test_csv_whose_header_is_not_one(paper_files, form):
+    """A CSV without its header row, or separated by ';' or tabs (a spreadsheet's export),
+    was refused with every joint listed as unknown and missing; the message says what it is."""
+    urdf, csv = paper_files
+    lines = csv.read_text().splitlines()
+    header, rows = lines[1], lines[2:]
+    bad = csv.with_name(f"{form.replace(' ', '_')}.csv")
+    if form == "no header":
+        bad.write_text("\n".join(rows) + "\n")
+        words = ["line 1", "numbers where the header row", header]
+    else:
+        sep = ";" if form == "semicolons" else "\t"
+        bad.write_text("\n".join(ln.replace(",", sep) for ln in [header] + rows) + "\n")
+        words = ["line 1", f"separated by {form}", "commas"]
+    for cmd in (["validate", urdf, bad], ["calibrate", urdf, bad, "-o", bad.with_suffix(".urdf"),
+                                          "--report", bad.with_suffix(".json")]):
+        one_line_error(run(*cmd), str(bad), *words)
+    assert not bad.with_suffix(".json").exists()
