@@ -414,7 +414,13 @@ def view(urdf: Path, poses, compare, html, open_browser: bool, wait, magnify, sp
               help="Write the actual robot here as URDF + sidecar.")
 @user_errors
 def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out_csv: Path, truth):
-    """Simulate joint readings of an "actual" URDF robot (seed paper, section 5)."""
+    """Simulate joint readings of an "actual" URDF robot (seed paper, section 5).
+
+    The actual robot is URDF with kinematic errors (--errors: the paper's Table I, the same
+    sizes with random signs, or none). For N reachable, collision-free platform poses around home,
+    the active joints come from the nominal URDF's IK and the passive ones from the actual
+    robot's forward displacement, plus encoder noise: what calibrate and validate read.
+    """
     from .measurements import write_measurements
     from .robot import load_robot
     from .sidecar import sidecar_path

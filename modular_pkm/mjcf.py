@@ -192,7 +192,7 @@ def robot_to_mjcf(robot, home=None, kp: float = DEFAULT_KP,
     from .urdf_io import parse_urdf
 
     if not (kp > 0 and np.isfinite(kp)):
-        raise UserError(f"actuator stiffness kp must be a positive number, got {kp!r}")
+        raise UserError(f"--kp {kp!r}: the actuators' stiffness kp must be a positive number (N m/rad or N/m)")
     if home is None:
         from .kinematics import home_pose
         home = home_pose(robot)

@@ -170,3 +170,10 @@ def test_csv_whose_header_is_not_one(paper_files, form):
                                           "--report", bad.with_suffix(".json")]):
         one_line_error(run(*cmd), str(bad), *words)
     assert not bad.with_suffix(".json").exists()
+
+
+@pytest.mark.parametrize("kp", ["-5", "0", "nan"])
+def test_export_bad_kp_names_the_option(paper_urdf, tmp_path, kp):
+    one_line_error(run("export", paper_urdf, "--mjcf", tmp_path / "x.xml", "--kp", kp), f"--kp {float(kp)!r}",
+                   "positive")
+    assert list(tmp_path.iterdir()) == []
