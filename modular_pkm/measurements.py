@@ -240,8 +240,27 @@ def check_limits(path, robot, readings: np.ndarray, lines=None) -> None:
                 line = f"line {lines[i]}, " if lines is not None else ""
                 unit = "m" if kind == "prismatic" else "rad"
                 raise file_error(path, f"{line}pose {i + 1}, joint {name}: {readings[i, k]:.6g} {unit} is "
-                                 f"outside its limits [{a:.6g}, {b:.6g}] by more than {margin:g} {unit}")
+                                 f"outside its limits [{a:.6g}, {b:.6g}] by more than {margin:g} {unit}"
+                                 + _unit_hint(readings[:, k], kind, a - margin, b + margin))
             k += 1
+
+
+#: The unit a column was probably written in when, read in it, every value fits its limits.
+UNIT_SLIPS = {"revolute": ("degrees", math.pi / 180.0, "rad"), "prismatic": ("mm", 1e-3, "m")}
+
+
+def _unit_hint(column: np.ndarray, kind: str, lo: float, hi: float) -> str:
+    """`` (degrees? readings are in rad)`` when most of the column lies outside the limits
+    as written (not one typo) and all of it fits read as degrees (mm for a prismatic
+    joint), else ``""``."""
+    if kind not in UNIT_SLIPS or np.mean((column < lo) | (column > hi)) < 0.5:
+        return ""
+    what, scale, unit = UNIT_SLIPS[kind]
+    v = column * scale
+    if kind == "revolute":
+        mid = 0.5 * (lo + hi) if np.isfinite(lo + hi) else 0.0
+        v = v - 2 * np.pi * np.round((v - mid) / (2 * np.pi))
+    return f" ({what}? readings are in {unit})" if np.all((v >= lo) & (v <= hi)) else ""
 
 
 def write_measurements(path, robot_or_names, readings, out=None) -> Path:

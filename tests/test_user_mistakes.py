@@ -177,3 +177,37 @@ def test_export_bad_kp_names_the_option(paper_urdf, tmp_path, kp):
     one_line_error(run("export", paper_urdf, "--mjcf", tmp_path / "x.xml", "--kp", kp), f"--kp {float(kp)!r}",
                    "positive")
     assert list(tmp_path.iterdir()) == []
+
+
+def _rewrite(csv: Path, out: Path, change) -> Path:
+    """``csv`` with each reading row's cells passed through ``change(j, value)``."""
+    lines = csv.read_text().splitlines()
+    rows = [",".join(repr(change(j, float(c))) for j, c in enumerate(ln.split(","))) for ln in lines[2:]]
+    out.write_text("\n".join(lines[:2] + rows) + "\n")
+    return out
+
+
+def test_readings_in_degrees_or_mm_get_a_hint(paper_files, generated, tmp_path):
+    """A file of degrees was refused as '-109.592 rad is outside its limits'; when most of a
+    column is outside and all of it fits read as degrees (mm for a linear joint), say so."""
+    import math
+
+    urdf, csv = paper_files
+    deg = _rewrite(csv, tmp_path / "deg.csv", lambda j, v: math.degrees(v))
+    one_line_error(run("validate", urdf, deg), "deg.csv", "outside its limits", "(degrees? readings are in rad)")
+    typo = _rewrite(csv, tmp_path / "typo.csv", lambda j, v: v)
+    lines = typo.read_text().splitlines()
+    cells = lines[2].split(",")
+    lines[2] = ",".join(cells[:2] + ["9.0"] + cells[3:])          # one wild reading of leg1_q3 (pivot, +-2.6 rad)
+    typo.write_text("\n".join(lines) + "\n")
+    line = one_line_error(run("validate", urdf, typo), "typo.csv", "leg1_q3: 9 rad is outside its limits")
+    assert "degrees?" not in line
+
+    prrs = generated("prrs")
+    m = tmp_path / "prrs.csv"
+    assert run("simulate", prrs, "--poses", "5", "-o", m).exit_code == 0
+    from modular_pkm.robot import load_robot
+
+    kinds = [t for leg in load_robot(prrs).legs for t in leg.chain.joint_types]
+    mm = _rewrite(m, tmp_path / "mm.csv", lambda j, v: 1e3 * v if kinds[j] == "prismatic" else v)
+    one_line_error(run("validate", prrs, mm), "mm.csv", "(mm? readings are in m)")
