@@ -15,6 +15,9 @@ from .blas import single_threaded_blas
 from .calibration.readings import check_measurements
 from .model import ModelLike, as_model
 
+#: A leg is three 1-DOF joints and a spherical joint (6 DOF), so the platform keeps its 6 DOF
+#: and only 6 or more active joints fix it (the forward displacement's premise).
+PLATFORM_DOF = 6
 SUBSTEP = 0.05          # rad (or m): largest active-joint change per forward-displacement sub-step
 MAX_SUBSTEPS = 40
 
@@ -69,6 +72,13 @@ def validate(robot: ModelLike, measurements, label: str = "measurements") -> dic
     inside a larger one.
     """
     M = check_measurements(robot, measurements, label)
+    model = as_model(robot)
+    n_active = int(np.sum(model.active_mask))
+    if n_active < PLATFORM_DOF:   # e.g. two legs of two actuators: any passive joints fit, none are predicted
+        from .errors import UserError
+
+        raise UserError(f"{model.source}: its {n_active} active joints cannot fix the platform's "
+                        f"{PLATFORM_DOF} degrees of freedom, so its passive joints cannot be predicted")
     out = predict_passive(robot, M)
     out["n_poses"] = int(M.shape[0])
     return out

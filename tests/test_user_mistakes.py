@@ -211,3 +211,11 @@ def test_readings_in_degrees_or_mm_get_a_hint(paper_files, generated, tmp_path):
     kinds = [t for leg in load_robot(prrs).legs for t in leg.chain.joint_types]
     mm = _rewrite(m, tmp_path / "mm.csv", lambda j, v: 1e3 * v if kinds[j] == "prismatic" else v)
     one_line_error(run("validate", prrs, mm), "mm.csv", "(mm? readings are in m)")
+
+
+def test_validate_an_underactuated_robot(two_legged, tmp_path):
+    """Two legs of two actuators leave the platform 2 DOF: validate on the robot's own
+    noise-free readings printed a passive RMS of 6.5e-2 rad and '0 failed' (exit 0)."""
+    m = tmp_path / "m.csv"
+    assert run("simulate", two_legged, "--errors", "none", "--poses", "5", "-o", m).exit_code == 0
+    one_line_error(run("validate", two_legged, m), str(two_legged), "4 active joints", "6 degrees of freedom")
