@@ -150,6 +150,9 @@ def read_measurements(path, robot_or_names) -> np.ndarray:
     missing = [n for n in names if n not in header]
     if len(unknown) == len(header):          # not one joint named: say why rather than list them all
         check_header_form(path, rows[0][0], header, names)
+    if "" in header:                         # a spreadsheet's trailing comma, pandas' index column
+        raise file_error(path, f"line {rows[0][0]}: column {header.index('') + 1} of the header has no name "
+                         "(a trailing comma, or pandas' index: write with to_csv(..., index=False))")
     if unknown or missing:
         parts = []
         if unknown:

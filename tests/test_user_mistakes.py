@@ -219,3 +219,20 @@ def test_validate_an_underactuated_robot(two_legged, tmp_path):
     m = tmp_path / "m.csv"
     assert run("simulate", two_legged, "--errors", "none", "--poses", "5", "-o", m).exit_code == 0
     one_line_error(run("validate", two_legged, m), str(two_legged), "4 active joints", "6 degrees of freedom")
+
+
+@pytest.mark.parametrize("form", ["pandas index", "trailing comma"])
+def test_csv_with_an_unnamed_column(paper_files, tmp_path, form):
+    """`DataFrame.to_csv(path)` writes an unnamed index column first, a spreadsheet a trailing
+    comma: refused as "unknown columns ['']"; the message says which column and why."""
+    urdf, csv = paper_files
+    lines = csv.read_text().splitlines()
+    if form == "pandas index":
+        body = ["," + lines[1]] + [f"{i},{ln}" for i, ln in enumerate(lines[2:])]
+        col = "column 1"
+    else:
+        body = [ln + "," for ln in lines[1:]]
+        col = f"column {len(lines[1].split(',')) + 1}"
+    bad = tmp_path / "bad.csv"
+    bad.write_text("\n".join(body) + "\n")
+    one_line_error(run("validate", urdf, bad), "bad.csv", "line 1", col, "has no name", "index=False")
