@@ -169,6 +169,9 @@ def simulate(robot: ModelLike, n_poses: int, seed: int = 0, noise: float = 0.0, 
     if noise < 0 or not np.isfinite(noise):
         raise UserError(f"noise must be a finite number >= 0, got {noise}")
     model = as_model(robot)
+    if np.all(model.active_mask):   # `active: true` on every joint: nothing follows the actual robot
+        raise UserError(f"{model.source}: every joint is active; simulate needs passive joints, "
+                        "whose readings follow the actual robot's forward displacement")
     actual_kin = actual_model(model, errors, seed)
     if truth_path is not None and not isinstance(robot, Robot):
         raise TypeError("truth_path needs a Robot (its URDF is the template of the truth URDF)")

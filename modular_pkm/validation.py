@@ -74,11 +74,13 @@ def validate(robot: ModelLike, measurements, label: str = "measurements") -> dic
     M = check_measurements(robot, measurements, label)
     model = as_model(robot)
     n_active = int(np.sum(model.active_mask))
-    if n_active < PLATFORM_DOF:   # e.g. two legs of two actuators: any passive joints fit, none are predicted
-        from .errors import UserError
+    from .errors import UserError
 
+    if n_active < PLATFORM_DOF:   # e.g. two legs of two actuators: any passive joints fit, none are predicted
         raise UserError(f"{model.source}: its {n_active} active joints cannot fix the platform's "
                         f"{PLATFORM_DOF} degrees of freedom, so its passive joints cannot be predicted")
+    if n_active == model.active_mask.size:
+        raise UserError(f"{model.source}: every joint is active: there are no passive joints to predict")
     out = predict_passive(robot, M)
     out["n_poses"] = int(M.shape[0])
     return out

@@ -45,7 +45,7 @@ def two_legged(tmp_path_factory) -> Path:
 def test_plan_poses_of_a_two_legged_robot(two_legged, tmp_path):
     out = tmp_path / "poses.csv"
     one_line_error(run("plan-poses", two_legged, "-n", "20", "--candidates", "100", "-o", out),
-                   str(two_legged), "three legs", "has 2")
+                   str(two_legged), "three legs with one passive joint each", "has 2 legs")
     assert not out.exists()
 
 
@@ -236,3 +236,29 @@ def test_csv_with_an_unnamed_column(paper_files, tmp_path, form):
     bad = tmp_path / "bad.csv"
     bad.write_text("\n".join(body) + "\n")
     one_line_error(run("validate", urdf, bad), "bad.csv", "line 1", col, "has no name", "index=False")
+
+
+@pytest.fixture(scope="module")
+def all_active(tmp_path_factory) -> Path:
+    """The paper robot with `active: true` on its passive pivot joints: every joint active."""
+    tmp = tmp_path_factory.mktemp("all_active")
+    text = (configs_dir() / "paper_rrrs.yaml").read_text()
+    old = "{module: pivot_joint, rpy_deg: [90, 90, 0], offset: 0.12}"
+    assert text.count(old) == 1
+    cfg = tmp / "all_active.yaml"
+    cfg.write_text(text.replace(old, old[:-1] + ", active: true}"))
+    return generate(cfg, tmp / "all_active")["urdf"]
+
+
+def test_every_joint_active(all_active, paper_files, tmp_path):
+    """simulate ended in numpy's 'zero-size array to reduction operation maximum' traceback;
+    validate has nothing to predict."""
+    out = tmp_path / "m.csv"
+    one_line_error(run("simulate", all_active, "--poses", "5", "-o", out), str(all_active), "every joint is active")
+    assert not out.exists()
+    lines = paper_files[1].read_text().splitlines()     # the paper robot's readings, fingerprint line dropped
+    out.write_text("\n".join(lines[1:]) + "\n")
+    one_line_error(run("validate", all_active, out), str(all_active), "no passive joints")
+    one_line_error(run("plan-poses", all_active, "-n", "20", "--candidates", "100", "-o", tmp_path / "p.csv"),
+                   str(all_active), "one passive joint each", "0 passive joints")
+    assert not (tmp_path / "p.csv").exists()

@@ -169,9 +169,10 @@ def plan_poses(robot, n: int = 50, candidates: int = 5000, criterion: str = "I",
         raise UserError(f"--criterion {criterion}: choose from {', '.join(CRITERIA)}")
     if n < 1 or candidates < n:
         raise UserError(f"-n {n} / --candidates {candidates}: need 1 <= n <= candidates")
-    if len(robot.legs) != 3:   # the gauge and distances a12, a23, a31 are three legs' (a traceback before)
-        raise UserError(f"{getattr(robot, 'urdf_path', robot.name)}: calibration needs three legs, "
-                        f"the robot has {len(robot.legs)}")
+    n_passive = int(np.sum(~np.asarray(robot.active_mask)))   # information_rows solves for 3 passive joints
+    if len(robot.legs) != 3 or n_passive != 3:   # (a traceback before): the paper's three legs
+        raise UserError(f"{getattr(robot, 'urdf_path', robot.name)}: plan-poses needs three legs with one passive "
+                        f"joint each; the robot has {len(robot.legs)} legs and {n_passive} passive joints")
     _, J = sample_poses(robot, candidates, seed=seed, home=home_pose(robot), translation=translation,
                         rotation_deg=rotation_deg)
     with single_threaded_blas():
