@@ -109,6 +109,10 @@ def command_files(inputs=(), outputs=(), robots_in=(), robots_out=(), make_folde
         if p is not None:
             ins += [check_input(p), check_input(sidecar_path(p), missing_ok=True)]
     robots_out = [p for p in robots_out if p is not None]
+    for r in robots_out:
+        if sidecar_path(r) == Path(r):     # NAME.yaml's sidecar would be NAME.yaml itself
+            raise OutputError(f"{r}: a URDF cannot be named {Path(r).suffix} (its sidecar "
+                              f"{sidecar_path(r).name} goes beside it); give a name ending in .urdf")
     for p in outputs:
         for r in robots_out:
             if p is not None and same_file(p, sidecar_path(r)):
@@ -118,6 +122,14 @@ def command_files(inputs=(), outputs=(), robots_in=(), robots_out=(), make_folde
     out = OutputSet(inputs=ins)
     out.declare(*outs, make_folders=make_folders, distinct=True)
     return out
+
+
+def require_suffix(path, option: str, suffixes: tuple[str, ...]) -> None:
+    """OutputError unless ``path`` (None: skipped) ends in one of ``suffixes``: the file's name
+    must say what it holds (--plot a.pdf got PNG bytes, --html-report a.png an HTML page)."""
+    if path is not None and Path(path).suffix.lower() not in suffixes:
+        raise OutputError(f"{path}: {option} writes {suffixes[0][1:].upper()}; "
+                          f"give a name ending in {' or '.join(suffixes)}")
 
 
 @click.group(cls=OneLineGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -166,10 +178,13 @@ def generate(config: Path, out_dir: Path, ros_package, force: bool):
 def configs():
     """List the example configurations shipped with the package."""
     from .modules import configs_dir
+    from .safe_yaml import load_yaml_file
 
-    for p in sorted(configs_dir().glob("*.yaml")):
+    for p in sorted(configs_dir().glob("*.yaml")):   # its one-line description (a comment line may stop mid-sentence)
+        cfg = load_yaml_file(p)
+        about = cfg.get("description") if isinstance(cfg, dict) else None
         first = next((ln[2:].strip() for ln in p.read_text().splitlines() if ln.startswith("# ")), "")
-        click.echo(f"{p.stem:20s} {first}")
+        click.echo(f"{p.stem:20s} {about or first}")
 
 
 @main.command()
@@ -219,7 +234,10 @@ def resolve_config(config: Path) -> Path:
     if config.exists() or config.suffix:
         return config
     shipped = configs_dir() / f"{config}.yaml"
-    return shipped if shipped.exists() else config
+    if not shipped.exists():    # a typo of a shipped name would only say "file not found"
+        names = ", ".join(sorted(p.stem for p in configs_dir().glob("*.yaml")))
+        raise UserError(f"{config}: no such file, nor a shipped example ({names}; see `modular-pkm configs`)")
+    return shipped
 
 
 def robot_summary(robot: Robot) -> str:
@@ -366,6 +384,7 @@ def view(urdf: Path, poses, compare, html, open_browser: bool, wait, magnify, sp
     serve = html is None and wait
     # the page is view's only output: checked here, written atomically by show()
     command_files(inputs=[poses], robots_in=[urdf, compare], outputs=[html])
+    require_suffix(html, "--html", (".html", ".htm"))
     shown = show(urdf, poses=poses, compare=compare, html=html, open_browser=open_browser,
                  serve=serve, echo=click.echo, magnify=magnify, speed=speed, frames=frames)
     if not serve and html is None and shown.html_path is None:
@@ -395,7 +414,13 @@ def view(urdf: Path, poses, compare, html, open_browser: bool, wait, magnify, sp
               help="Write the actual robot here as URDF + sidecar.")
 @user_errors
 def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out_csv: Path, truth):
-    """Simulate joint readings of an "actual" URDF robot (seed paper, section 5)."""
+    """Simulate joint readings of an "actual" URDF robot (seed paper, section 5).
+
+    The actual robot is URDF with kinematic errors (--errors: the paper's Table I, the same
+    sizes with random signs, or none). For N reachable, collision-free platform poses around home,
+    the active joints come from the nominal URDF's IK and the passive ones from the actual
+    robot's forward displacement, plus encoder noise: what calibrate and validate read.
+    """
     from .measurements import write_measurements
     from .robot import load_robot
     from .sidecar import sidecar_path
@@ -475,6 +500,8 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     # report, plot, HTML page and URDF + sidecar are one set: all of them are written or none
     with command_files(robots_in=[urdf], inputs=[measurements], robots_out=[out_urdf],
                        outputs=[report_path, plot_path, html_report]) as out:
+        require_suffix(plot_path, "--plot", (".png",))
+        require_suffix(html_report, "--html-report", (".html", ".htm"))
         robot = load_robot(urdf)
         readings = read_measurements(measurements, robot)
         with warnings.catch_warnings(record=True) as caught:
@@ -688,10 +715,11 @@ def _demo_validation(robot: Robot, held, actual, calibrated) -> None:
 @user_errors
 def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_radius: float,
                check: bool, force: bool):
-    """Write a commented configuration CONFIG for a three-legged robot with LEGS legs."""
+    """Write a commented configuration CONFIG (.yaml) for a three-legged robot whose legs are
+    of type --legs (e.g. PRR), checked by generating it unless --no-check."""
     import tempfile
 
-    from .assembly import robot_name_from_stem
+    from .assembly import assembly_from_dict, robot_name_from_stem
     from .design import DEFAULT_AXES, LegDesign, config_text, design_config
 
     leg_type = leg_type.upper()
@@ -701,10 +729,16 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
                         "and other radii (e.g. --axes xzy --platform-radius 0.1), see `enumerate --spec`")
     design = LegDesign(leg_type, axes or DEFAULT_AXES[leg_type])
     out = command_files(outputs=[config])
+    if config.suffix.lower() not in (".yaml", ".yml"):
+        raise UserError(f"{config}: a configuration is YAML; give a name ending in .yaml")
     if os.path.lexists(config) and not force:
         raise UserError(f"{config}: exists (use --force to overwrite)")
-    text = config_text(design_config(design, mount_radius, platform_radius, name=robot_name_from_stem(config.stem)),
-                       design)
+    cfg_dict = design_config(design, mount_radius, platform_radius, name=robot_name_from_stem(config.stem))
+    try:        # the sizes the radii make, checked here: --check would name its temp copy, --no-check nothing
+        assembly_from_dict(cfg_dict, config)
+    except UserError as exc:
+        raise UserError(f"--mount-radius {mount_radius:g} / --platform-radius {platform_radius:g}: {exc}") from None
+    text = config_text(cfg_dict, design)
     if check:
         from .assembly import generate as _generate
         from .design import assess

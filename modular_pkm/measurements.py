@@ -148,6 +148,11 @@ def read_measurements(path, robot_or_names) -> np.ndarray:
         raise file_error(path, f"duplicate columns {dup}")
     unknown = [c for c in header if c not in names]
     missing = [n for n in names if n not in header]
+    if len(unknown) == len(header):          # not one joint named: say why rather than list them all
+        check_header_form(path, rows[0][0], header, names)
+    if "" in header:                         # a spreadsheet's trailing comma, pandas' index column
+        raise file_error(path, f"line {rows[0][0]}: column {header.index('') + 1} of the header has no name "
+                         "(a trailing comma, or pandas' index: write with to_csv(..., index=False))")
     if unknown or missing:
         parts = []
         if unknown:
@@ -174,6 +179,26 @@ def read_measurements(path, robot_or_names) -> np.ndarray:
     if hasattr(robot_or_names, "legs"):
         check_limits(path, robot_or_names, out, [line for line, _ in rows[1:]])
     return out
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
+
+
+def check_header_form(path, line: int, header: list[str], names: list[str]) -> None:
+    """MeasurementError for a header row that names no joint because it is not one: a row of
+    numbers (the header left out) or one column holding ``;``, tab or blank separated names."""
+    if all(_is_number(c) for c in header):
+        raise file_error(path, f"line {line}: numbers where the header row of joint names goes "
+                         f"(the first row names the columns: {','.join(names)})")
+    seps = [s for s in (";", "\t", " ") if len(header) == 1 and s in header[0]]
+    if seps:
+        what = {";": "semicolons", "\t": "tabs", " ": "blanks"}[seps[0]]
+        raise file_error(path, f"line {line}: columns separated by {what}; separate them by commas")
 
 
 def check_robot_line(path, text: str, robot) -> None:
@@ -218,8 +243,27 @@ def check_limits(path, robot, readings: np.ndarray, lines=None) -> None:
                 line = f"line {lines[i]}, " if lines is not None else ""
                 unit = "m" if kind == "prismatic" else "rad"
                 raise file_error(path, f"{line}pose {i + 1}, joint {name}: {readings[i, k]:.6g} {unit} is "
-                                 f"outside its limits [{a:.6g}, {b:.6g}] by more than {margin:g} {unit}")
+                                 f"outside its limits [{a:.6g}, {b:.6g}] by more than {margin:g} {unit}"
+                                 + _unit_hint(readings[:, k], kind, a - margin, b + margin))
             k += 1
+
+
+#: The unit a column was probably written in when, read in it, every value fits its limits.
+UNIT_SLIPS = {"revolute": ("degrees", math.pi / 180.0, "rad"), "prismatic": ("mm", 1e-3, "m")}
+
+
+def _unit_hint(column: np.ndarray, kind: str, lo: float, hi: float) -> str:
+    """`` (degrees? readings are in rad)`` when most of the column lies outside the limits
+    as written (not one typo) and all of it fits read as degrees (mm for a prismatic
+    joint), else ``""``."""
+    if kind not in UNIT_SLIPS or np.mean((column < lo) | (column > hi)) < 0.5:
+        return ""
+    what, scale, unit = UNIT_SLIPS[kind]
+    v = column * scale
+    if kind == "revolute":
+        mid = 0.5 * (lo + hi) if np.isfinite(lo + hi) else 0.0
+        v = v - 2 * np.pi * np.round((v - mid) / (2 * np.pi))
+    return f" ({what}? readings are in {unit})" if np.all((v >= lo) & (v <= hi)) else ""
 
 
 def write_measurements(path, robot_or_names, readings, out=None) -> Path:
