@@ -97,6 +97,31 @@ def linearise(model: legs.LegArrays, motion: legs.JointMotion, joints: bool = Fa
     return _by_pose_blocks(block, motion)
 
 
+@dataclass(frozen=True)
+class Linearisation:
+    """The readings' joint motion and :func:`linearise` (with the joints) at a model:
+    ``y`` (m, k), ``A`` (m, k, n), ``d`` (m, k), ``Jq`` (m, k, N)."""
+
+    model: legs.LegArrays
+    motion: legs.JointMotion
+    y: np.ndarray
+    A: np.ndarray
+    d: np.ndarray
+    Jq: np.ndarray
+
+    @property
+    def distance_rows(self) -> tuple:
+        """``(d, J)``: the distances and their Jacobian (m, k, n_frame) in the leg parameters."""
+        return self.d, self.A[..., :self.A.shape[2] - self.d.shape[1]]
+
+
+def nominal_linearisation(chains, a, Qs) -> Linearisation:
+    """The :class:`Linearisation` of readings ``Qs`` at chains and anchor distances ``a``: the
+    MAP fit's first (``fit_map(start=...)``), and the gauge's scale visibility rows."""
+    model, motion = legs.leg_arrays(chains, a), legs.joint_motion(chains, Qs)
+    return Linearisation(model, motion, *linearise(model, motion, joints=True))
+
+
 def leg_jacobians(model: legs.LegArrays, motion: legs.JointMotion) -> list:
     """The legs' J (eq. 19) at a model, one (m, 3, 6n_i+3) array per leg."""
     def block(motion):
@@ -223,13 +248,15 @@ SIGMA_FLOOR = 1e-14     # rad: a whitened residual below this is round-off
 
 def fit_map(chains, a_nominal, Qs, gauge: Gauge, prior=None, noise: Optional[float] = None,
             robust: str = "cauchy", max_iter: int = DEFAULT_MAX_ITER, rtol: float = RANK_RTOL,
-            length_scale: Optional[float] = None) -> FitResult:
-    """The errors-in-variables MAP fit (:mod:`.noise`, :mod:`.prior`), single-threaded BLAS."""
+            length_scale: Optional[float] = None, start: Optional[Linearisation] = None) -> FitResult:
+    """The errors-in-variables MAP fit (:mod:`.noise`, :mod:`.prior`), single-threaded BLAS.
+    ``start``: :func:`nominal_linearisation` of these chains and readings, if already computed."""
     with single_threaded_blas():
-        return _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol, length_scale)
+        return _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol, length_scale, start)
 
 
-def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol, length_scale) -> FitResult:
+def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol, length_scale,
+             start=None) -> FitResult:
     """Gauss-Newton on ``sum_i w_i |W_i y_i|^2 / sigma^2 + |L x|^2`` subject to the gauge.
 
     Per iteration: whiten each pose by the noise its readings induce (``W_i``,
@@ -243,11 +270,11 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     minimum-norm steps in the identified subspace.
     """
     layout = ParameterLayout(tuple(c.n for c in chains))
-    chains0, model = chains, legs.leg_arrays(chains, a_nominal)
+    start = start or nominal_linearisation(chains, a_nominal, Qs)
+    chains0, model, motion = chains, start.model, start.motion
     L = float(length_scale or np.mean(model.a))
     cs = column_scale(layout, L)
     m, k = Qs[0].shape[0], len(chains)
-    motion = legs.joint_motion(chains, Qs)
     C0, _ = gauge_constraints(gauge, model.a, layout)
     basis = constraint_basis(C0 * cs)
     Cp, N = basis
@@ -255,14 +282,16 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     Lp = L0 * cs
     LpN = Lp @ N
     Hp = LpN.T @ LpN
+    hp_range = _eigen_range(Hp) if prior is not None else (0.0, 0.0)
     xt = np.zeros(layout.n)
-    mobility: list = [None]      # per leg: median |dd/dq_leg|_F, how much the distances move with its joints
+    joint_rows: list = [None]    # the last linearisation's dd/dq (m, k, N): the legs' mobility at the end
     rows: list = [None]          # the last linearisation's A (SI units)
 
-    def whitened_rows(model):
-        # A in scaled units (rotation columns per length scale): every use below wants it so
-        y, A, d, Jq = linearise(model, motion, joints=True)
-        mobility[0] = legs.leg_mobility(Jq, motion.joints)
+    def whitened_rows(model, done=None):
+        # A in scaled units (rotation columns per length scale): every use below wants it so;
+        # ``done``: linearise's output at this model, if already computed
+        y, A, d, Jq = done or linearise(model, motion, joints=True)
+        joint_rows[0] = Jq
         rows[0] = A
         return y, A * cs, nz.whitening(Jq), d
 
@@ -271,9 +300,10 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
         Lx = L0 @ x
         return float(w @ t2) / s2 + float(Lx @ Lx)
 
-    y, A, W, d = whitened_rows(model)
+    y, A, W, d = whitened_rows(model, (start.y, start.A, start.d, start.Jq))
     t2 = nz.whitened_norms(W, y)
-    d_initial, mobility_initial = d, mobility[0]
+    # per leg: median |dd/dq_leg|_F, how much the distances move with its joints (trust check)
+    d_initial, mobility_initial = d, legs.leg_mobility(joint_rows[0], motion.joints)
     R0 = triangular_factor(A.reshape(m * k, layout.n))
     initial = identifiability(R0, m, rtol)
     initial["scale_gain"] = _scale_gain(R0, model, layout, cs, initial["singular_values"][0])
@@ -284,6 +314,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     converged, reason = False, f"no convergence in {max_iter} iterations"
     polish = False
     s2 = noise ** 2 if noise is not None else 1.0
+    s2_fixed = None              # the last iteration's sigma^2 fixed point: the next one starts there
     w = np.ones(m)
     for _ in range(max_iter):
         s2w = noise ** 2 if noise is not None else nz.robust_sigma2(t2, k, n_id)
@@ -303,10 +334,14 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
             pr = -L0 @ xt - Lp @ xp
             dof = max(k * float(w.sum()) - n_id, 1.0)
             gp = LpN.T @ pr
-            sig2 = s2w
+            hd_max = float(np.trace(Hd))        # >= its largest eigenvalue (Hd is PSD)
+            # the fixed point moves little between iterations (the residual's model error is gone
+            # after the first): starting at the last one takes 1-3 solves instead of up to 7
+            sig2 = s2w if s2_fixed is None else s2_fixed
             for _fp in range(1 if noise is not None else 10):
                 H = Hd / sig2 + Hp
-                z = _map_step(H, gd / sig2 + gp, lambda: (B @ N, r0), LpN, pr, sig2)
+                bound = (hd_max / sig2 + hp_range[1]) / max(hp_range[0], 1e-300)    # >= cond H
+                z = _map_step(H, gd / sig2 + gp, lambda: (B @ N, r0), LpN, pr, sig2, bound)
                 # the step's predicted residual |rhs - B xp - B N z|^2, formed directly (expanding
                 # it cancels catastrophically when the gauge moves xp)
                 e = r0 - B @ (N @ z)
@@ -314,7 +349,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
                 if noise is not None or abs(new2 - sig2) <= 1e-3 * sig2:
                     break
                 sig2 = max(new2, 1e-300)
-            s2 = sig2
+            s2 = s2_fixed = sig2
             xs = xp + N @ z
             mnorm = float(np.sqrt(max(z @ H @ z, 0.0)))
         else:
@@ -385,21 +420,35 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
                      sigma=math.sqrt(s2), sigma_given=noise is not None, pose_weights=w,
                      pose_t=np.sqrt(t2 / max(s2, 1e-300)), covariance=cov, covariance_data=cov_data, correction=xt,
                      gauged_rank_initial=rank_init, cost_history=costs,
-                     mobility=(mobility_initial, mobility[0]), jacobians=(leg_jacobians(model, motion), rows[0]))
+                     mobility=(mobility_initial, legs.leg_mobility(joint_rows[0], motion.joints)),
+                     jacobians=(leg_jacobians(model, motion), rows[0]))
 
 
-def _map_step(H, g, data_rows, LpN, pr, sig2) -> np.ndarray:
-    """``argmin |D z - e|^2 / sig2 + |LpN z - pr|^2`` for ``(D, e) = data_rows()``: Cholesky of the
-    normal equations ``H z = g`` (fast; well conditioned while sigma is not at round-off), else
-    a QR of the stacked rows."""
+#: a condition number bound below which the normal equations are solved without a Cholesky test
+#: (that succeeds up to ~1 / (n eps) ~ 1e13 for n ~ 66; four orders of margin)
+SAFE_CONDITION = 1e9
+
+
+def _map_step(H, g, data_rows, LpN, pr, sig2, condition_bound=math.inf) -> np.ndarray:
+    """``argmin |D z - e|^2 / sig2 + |LpN z - pr|^2`` for ``(D, e) = data_rows()``: the normal
+    equations ``H z = g`` when H is numerically positive definite (fast; so while sigma is not at
+    round-off): surely when ``condition_bound`` (>= cond H) is below :data:`SAFE_CONDITION`, else
+    when its Cholesky factorisation succeeds; otherwise a QR of the stacked rows."""
     try:
-        np.linalg.cholesky(H)           # raises LinAlgError unless H is numerically positive definite
+        if condition_bound > SAFE_CONDITION:
+            np.linalg.cholesky(H)       # raises LinAlgError unless H is numerically positive definite
         return np.linalg.solve(H, g)
     except np.linalg.LinAlgError:
         D, e = data_rows()
         sg = math.sqrt(sig2)
         Rz, qz = qr_reduce(np.vstack([D / sg, LpN]), np.concatenate([e / sg, pr]))
         return np.linalg.solve(Rz, qz)
+
+
+def _eigen_range(H) -> tuple[float, float]:
+    """(smallest eigenvalue, trace) of a symmetric positive semi-definite H: the trace bounds the
+    largest eigenvalue from above."""
+    return float(np.linalg.eigvalsh(H)[0]), float(np.trace(H))
 
 
 def _scale_gain(R, model: legs.LegArrays, layout, cs, s_max) -> float:

@@ -133,7 +133,24 @@ def _r_factor(A) -> np.ndarray:
 
 def constraint_basis(C):
     """``(C^+, N)``: the pseudoinverse of ``C`` (so ``x_p = C^+ r`` is the minimum-norm
-    solution of ``C x = r``) and an orthonormal basis N of its null space."""
+    solution of ``C x = r``) and an orthonormal basis N of its null space (read-only arrays,
+    kept per C: a robot's fits share their gauge)."""
+    C = np.ascontiguousarray(C, dtype=float)
+    key = (C.shape, C.tobytes())
+    if key not in _CONSTRAINT_BASES:
+        if len(_CONSTRAINT_BASES) > 32:
+            _CONSTRAINT_BASES.clear()
+        basis = _constraint_basis(C)
+        for v in basis:
+            v.flags.writeable = False
+        _CONSTRAINT_BASES[key] = basis
+    return _CONSTRAINT_BASES[key]
+
+
+_CONSTRAINT_BASES: dict = {}
+
+
+def _constraint_basis(C):
     n = C.shape[1]
     if not C.shape[0]:
         return np.zeros((n, 0)), np.eye(n)
@@ -234,14 +251,17 @@ def _structural_rank(chains, a, gauge: Gauge, Qs_data, rtol: float, seed: int) -
     return constrained_tsvd(A * cs, y, C * cs, r, rtol).rank
 
 
-def choose_gauge(chains, Qs, a0, known: dict) -> Gauge:
+def choose_gauge(chains, Qs, a0, known: dict, rows=None) -> Gauge:
     """Known distances if given; else the perimeter if scale is unobservable; else none.
 
     Whether scale is visible is a property of the model and of the prismatic readings'
     spread, so a dozen poses spread over the data decide it as well as all of them.
+    ``rows``: the distances (m, k) and their Jacobian (m, k, n_frame) at all the readings,
+    if already computed (the fit's first linearisation): those of the dozen are taken from them.
     """
     step = max(1, len(Qs[0]) // 12)
-    vis = scale_visibility(chains, [Q[::step] for Q in Qs])
+    vis = scale_visibility(chains, [Q[::step] for Q in Qs],
+                           rows=None if rows is None else tuple(r[::step] for r in rows))
     observable = vis > SCALE_VISIBILITY_TOL
     if known:
         return Gauge("known_distances", known=known, scale_observable=observable, scale_visibility=vis)

@@ -193,12 +193,13 @@ def scale_direction(chains, a, layout: Optional[ParameterLayout] = None) -> np.n
     return legs.scale_direction(legs.leg_arrays(chains, a), layout)
 
 
-def scale_visibility(chains, Qs, layout: Optional[ParameterLayout] = None) -> float:
+def scale_visibility(chains, Qs, layout: Optional[ParameterLayout] = None, rows=None) -> float:
     """``|J s_t - d| / |d|``: how much a uniform scaling of the legs is *not* a pure
     rescaling of the distances.  0 (round-off) with revolute joints only: then
     the distance errors cannot see the scale.  A prismatic joint, whose
-    reading is a length that does not scale, makes it positive."""
+    reading is a length that does not scale, makes it positive.  ``rows``: the
+    distances and their Jacobian ``(d, J)`` at these readings, if already computed."""
     layout = layout or ParameterLayout(tuple(c.n for c in chains))
-    d, Jd = distance_jacobian_wrt_parameters(chains, Qs)
+    d, Jd = distance_jacobian_wrt_parameters(chains, Qs) if rows is None else rows
     s = scale_direction(chains, np.zeros(layout.n_pairs), layout)[:layout.n_frame]
     return float(np.linalg.norm(Jd @ s - d) / np.linalg.norm(d))

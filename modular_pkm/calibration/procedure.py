@@ -14,7 +14,8 @@ from ..blas import single_threaded_blas
 from ..errors import UserError, file_error
 from ..model import KinematicModel, ModelLike, anchor_distances, anchor_pair_names, as_model
 from ..robot import Robot, with_kinematics, write_robot
-from .fit import DEFAULT_MAX_ITER, POLISH_SIGMA, FitResult, fit_chains, fit_map, frame_corrections, place_anchors
+from .fit import (DEFAULT_MAX_ITER, POLISH_SIGMA, FitResult, fit_chains, fit_map, frame_corrections,
+                  nominal_linearisation, place_anchors)
 from .identification import RANK_RTOL, choose_gauge, structural_rank
 from .model import ParameterLayout
 from .noise import ROBUST_LOSSES
@@ -156,7 +157,11 @@ def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int
     # the tolerances also bound the corrections of a plain fit (trust checks)
     tol_prior = tolerance_prior(nominal, prior if isinstance(prior, dict) else None)
 
-    gauge = choose_gauge(chains0, Qs, a0, _known_distance_dict(known_distances, names))
+    plain = isinstance(prior, str) and prior == "none"
+    # the MAP fit's first linearisation also gives the gauge's scale visibility
+    start = None if plain else nominal_linearisation(chains0, a0, Qs)
+    gauge = choose_gauge(chains0, Qs, a0, _known_distance_dict(known_distances, names),
+                         rows=None if start is None else start.distance_rows)
     r_struct = structural_rank(chains0, a0, gauge, Qs)
     n_distinct = count_distinct_rows(fit_rows)
     if 3 * n_distinct <= r_struct:
@@ -168,8 +173,7 @@ def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int
                       f"the fit has little redundancy: measure {r_struct} poses or more", CalibrationWarning,
                       stacklevel=2)
 
-    plain = isinstance(prior, str) and prior == "none"
-    fit, rank0 = _run_fit(plain, chains0, a0, Qs, gauge, tol_prior, noise, robust, max_iter)
+    fit, rank0 = _run_fit(plain, chains0, a0, Qs, gauge, tol_prior, noise, robust, max_iter, start)
     if fit.gauged_rank < r_struct:
         warnings.warn(f"{label}: these poses identify only {fit.gauged_rank} of the {r_struct} parameter "
                       "combinations generic poses would; spread the poses over the workspace",
@@ -204,11 +208,12 @@ def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int
     return result
 
 
-def _run_fit(plain, chains0, a0, Qs, gauge, prior, noise, robust, max_iter):
-    """(fit, gauge-fixed rank at the nominal model): the paper's plain iteration or the MAP fit."""
+def _run_fit(plain, chains0, a0, Qs, gauge, prior, noise, robust, max_iter, start=None):
+    """(fit, gauge-fixed rank at the nominal model): the paper's plain iteration or the MAP fit
+    (``start``: its first linearisation, :func:`.fit.nominal_linearisation`)."""
     if plain:
         return fit_chains(chains0, a0, Qs, gauge, max_iter=max_iter), gauged_rank(chains0, a0, Qs, gauge)
-    fit = fit_map(chains0, a0, Qs, gauge, prior=prior, noise=noise, robust=robust, max_iter=max_iter)
+    fit = fit_map(chains0, a0, Qs, gauge, prior=prior, noise=noise, robust=robust, max_iter=max_iter, start=start)
     return fit, fit.gauged_rank_initial
 
 
