@@ -360,8 +360,11 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
         x = xs * cs
         c0 = cost(t2, s2, w, xt)
         costs.append(c0)
+        trial_d: list = [None]        # the last trial's distances (the accepted one's, on acceptance)
+
         def trial_cost(t, lam_):
-            return cost(nz.whitened_norms(W, t.a[None] - trial_distances(t, motion)), s2, w, xt + lam_ * x)
+            trial_d[0] = trial_distances(t, motion)
+            return cost(nz.whitened_norms(W, t.a[None] - trial_d[0]), s2, w, xt + lam_ * x)
 
         accepted, lam, trial, _, h = damped_step(model, x, layout, trial_cost, c0 * (1 + 1e-12) + 1e-300)
         halvings += h
@@ -370,7 +373,15 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
             break
         model, xt = trial, xt + lam * x
         norms.append(float(np.linalg.norm(lam * xs)))
-        y, A, W, d = whitened_rows(model)
+        last = lam * mnorm < MAP_STEP_TOL
+        if last:
+            # converged (whichever check below names it): the step moved the model by less than
+            # MAP_STEP_TOL standard deviations, so the rows it came from serve the final figures
+            # (the same to first order in the step); only the distances are new, the trial's
+            d = trial_d[0]
+            y = model.a[None] - d
+        else:
+            y, A, W, d = whitened_rows(model)
         rms_hist.append(rms_distance_error(d, model.a))
         t2 = nz.whitened_norms(W, y)
         s_act = math.sqrt(nz.weighted_sigma2(t2, w, k, n_id))
@@ -381,7 +392,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
         if rms_hist[-1] < RMS_FLOOR:
             converged, reason = True, f"RMS {rms_hist[-1]:.2e} m < {RMS_FLOOR:g} m (round-off)"
             break
-        if lam * mnorm < MAP_STEP_TOL:
+        if last:
             converged, reason = True, f"step {lam * mnorm:.1e} standard deviations < {MAP_STEP_TOL:g}"
             break
 
