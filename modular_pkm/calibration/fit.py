@@ -13,7 +13,7 @@ from ..blas import single_threaded_blas
 from ..errors import UserError
 from . import noise as nz
 from .identification import (RANK_RTOL, Gauge, column_scale, constrained_tsvd, constraint_basis,
-                             gauge_constraints, identifiability, qr_reduce, triangular_factor)
+                             gauge_constraints, identifiability, memo, qr_reduce, triangular_factor)
 from . import legs
 from .model import ParameterLayout, rms_distance_error, stacked_rows
 
@@ -373,11 +373,13 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
             break
         model, xt = trial, xt + lam * x
         norms.append(float(np.linalg.norm(lam * xs)))
-        last = lam * mnorm < MAP_STEP_TOL
+        # a polish step is the plain fit's, and ends as there: shorter than STEP_TOL
+        short = polish and norms[-1] < STEP_TOL
+        last = lam * mnorm < MAP_STEP_TOL or short
         if last:
             # converged (whichever check below names it): the step moved the model by less than
-            # MAP_STEP_TOL standard deviations, so the rows it came from serve the final figures
-            # (the same to first order in the step); only the distances are new, the trial's
+            # MAP_STEP_TOL standard deviations (or STEP_TOL), so the rows it came from serve the final
+            # figures (the same to first order in the step); only the distances are new, the trial's
             d = trial_d[0]
             y = model.a[None] - d
         else:
@@ -393,7 +395,8 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
             converged, reason = True, f"RMS {rms_hist[-1]:.2e} m < {RMS_FLOOR:g} m (round-off)"
             break
         if last:
-            converged, reason = True, f"step {lam * mnorm:.1e} standard deviations < {MAP_STEP_TOL:g}"
+            converged, reason = True, (f"step norm {norms[-1]:.2e} < {STEP_TOL:g} (plain polish steps)" if short else
+                                       f"step {lam * mnorm:.1e} standard deviations < {MAP_STEP_TOL:g}")
             break
 
     # the final model: noise level, weights, identifiability and covariance
@@ -457,9 +460,12 @@ def _map_step(H, g, data_rows, LpN, pr, sig2, condition_bound=math.inf) -> np.nd
 
 
 def _eigen_range(H) -> tuple[float, float]:
-    """(smallest eigenvalue, trace) of a symmetric positive semi-definite H: the trace bounds the
-    largest eigenvalue from above."""
-    return float(np.linalg.eigvalsh(H)[0]), float(np.trace(H))
+    """(smallest eigenvalue, trace) of a symmetric positive semi-definite H (the trace bounds the
+    largest eigenvalue from above), kept per H: a robot's fits share their prior's."""
+    return memo(_EIGEN_RANGES, H.tobytes(), lambda: (float(np.linalg.eigvalsh(H)[0]), float(np.trace(H))))
+
+
+_EIGEN_RANGES: dict = {}
 
 
 def _scale_gain(R, model: legs.LegArrays, layout, cs, s_max) -> float:

@@ -136,21 +136,20 @@ def constraint_basis(C):
     solution of ``C x = r``) and an orthonormal basis N of its null space (read-only arrays,
     kept per C: a robot's fits share their gauge)."""
     C = np.ascontiguousarray(C, dtype=float)
-    key = (C.shape, C.tobytes())
-    if key not in _CONSTRAINT_BASES:
-        if len(_CONSTRAINT_BASES) > 32:
-            _CONSTRAINT_BASES.clear()
-        basis = _constraint_basis(C)
-        for v in basis:
-            v.flags.writeable = False
-        _CONSTRAINT_BASES[key] = basis
-    return _CONSTRAINT_BASES[key]
+    return memo(_CONSTRAINT_BASES, (C.shape, C.tobytes()), lambda: _constraint_basis(C))
 
 
 _CONSTRAINT_BASES: dict = {}
 
 
 def _constraint_basis(C):
+    basis = _pseudoinverse_and_null_space(C)
+    for v in basis:
+        v.flags.writeable = False
+    return basis
+
+
+def _pseudoinverse_and_null_space(C):
     n = C.shape[1]
     if not C.shape[0]:
         return np.zeros((n, 0)), np.eye(n)
@@ -211,12 +210,18 @@ def structural_rank(chains, a, gauge: Gauge, Qs_data, rtol: float = RANK_RTOL, s
     measured range.  The data's own rank is compared with it to spot poses
     that are too few or too alike.
     """
-    key = _structural_key(chains, a, gauge, Qs_data, rtol, seed)
-    if key not in _STRUCTURAL_RANKS:
-        if len(_STRUCTURAL_RANKS) > 32:
-            _STRUCTURAL_RANKS.clear()
-        _STRUCTURAL_RANKS[key] = _structural_rank(chains, a, gauge, Qs_data, rtol, seed)
-    return _STRUCTURAL_RANKS[key]
+    return memo(_STRUCTURAL_RANKS, _structural_key(chains, a, gauge, Qs_data, rtol, seed),
+                lambda: _structural_rank(chains, a, gauge, Qs_data, rtol, seed))
+
+
+def memo(cache: dict, key, compute, size: int = 32):
+    """``cache[key]``, computed by ``compute()`` the first time (the cache emptied beyond ``size``
+    entries): for what a robot's fits share (its gauge, its prior), keyed by content."""
+    if key not in cache:
+        if len(cache) > size:
+            cache.clear()
+        cache[key] = compute()
+    return cache[key]
 
 
 #: structural ranks by model content (the rank is a property of the model, not of one call)
