@@ -12,6 +12,8 @@ for its row ``a_r = [J -I]`` (eq. 27), which is gauge-free.
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from . import legs
@@ -30,10 +32,10 @@ def strong_correlations(cov: np.ndarray, labels: list[str], limit: float = CORRE
     """Pairs of parameters with |correlation| > limit (strongest first, at most max_pairs)."""
     std = standard_deviations(cov)
     live = std > 1e-12 * max(float(std.max()), 1e-300)
-    C = np.zeros_like(cov)
-    C[np.ix_(live, live)] = cov[np.ix_(live, live)] / np.outer(std[live], std[live])
-    iu = np.triu_indices(len(std), 1)
-    r = C[iu]
+    iu = _upper_triangle(len(std))
+    # correlations of the pairs above the diagonal, 0 where a parameter has no variance
+    s = np.where(live, std, 1.0)
+    r = np.where(live[iu[0]] & live[iu[1]], cov[iu] / s[iu[0]] / s[iu[1]], 0.0)
     order = np.argsort(-np.abs(r))
     out = []
     for idx in order[:max_pairs]:
@@ -41,6 +43,12 @@ def strong_correlations(cov: np.ndarray, labels: list[str], limit: float = CORRE
             break
         out.append({"a": labels[iu[0][idx]], "b": labels[iu[1][idx]], "correlation": float(r[idx])})
     return out
+
+
+@functools.lru_cache(maxsize=8)
+def _upper_triangle(n: int) -> tuple:
+    """``np.triu_indices(n, 1)`` (kept: a robot's reports share it)."""
+    return np.triu_indices(n, 1)
 
 
 def leg_end_accuracy(chains, Qs, cov: np.ndarray, jacobians=None) -> list[float]:
