@@ -261,13 +261,16 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
 
     Per iteration: whiten each pose by the noise its readings induce (``W_i``,
     :func:`.noise.whitening`), robust weights ``w_i`` from the whitened norms,
-    one QR of the data rows in the gauge's null space, then sigma and the step
-    together (unless ``noise`` is given): sigma^2 = the step's predicted weighted
-    residual / dof, so a model error still in the residual does not inflate
-    sigma and let the prior hold the step back.  Damped by halving as
-    :func:`fit_chains`.  Stops when a step is below :data:`MAP_STEP_TOL`
-    standard deviations.  ``prior`` None: weighted, robust least squares with
-    minimum-norm steps in the identified subspace.
+    the normal equations of the data rows in the gauge's null space, then sigma and
+    the step together (unless ``noise`` is given): sigma^2 = the step's predicted
+    weighted residual / dof (a fixed point, started at the previous iteration's),
+    so a model error still in the residual does not inflate sigma and let the
+    prior hold the step back.  Damped by halving as :func:`fit_chains`.  Stops
+    when a step is below :data:`MAP_STEP_TOL` standard deviations (a polish step:
+    below :data:`STEP_TOL`, as :func:`fit_chains`), the rows that step came from
+    giving the final figures, or when the residual is at round-off.  ``prior``
+    None: weighted, robust least squares with minimum-norm steps in the
+    identified subspace.
     """
     layout = ParameterLayout(tuple(c.n for c in chains))
     start = start or nominal_linearisation(chains, a_nominal, Qs)
