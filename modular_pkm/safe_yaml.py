@@ -43,12 +43,10 @@ class _Refused(yaml.YAMLError):
         self.problem_mark = mark
 
 
-class DataLoader(yaml.SafeLoader):
-    """:class:`yaml.SafeLoader` with bounded aliases, no duplicate keys and a depth limit."""
+class _Limits:
+    """The limits, on top of a PyYAML loader: bounded aliases, no duplicate keys, a depth limit."""
 
-    def __init__(self, stream):
-        super().__init__(stream)
-        self._depth = 0
+    _depth = 0
 
     def compose_node(self, parent, index):
         self._depth += 1
@@ -76,6 +74,34 @@ class DataLoader(yaml.SafeLoader):
                 raise _Refused(f"duplicate key {key!r}", key_node.start_mark)
             seen.add(key)
         return super().construct_mapping(node, deep=deep)
+
+
+class DataLoader(_Limits, yaml.SafeLoader):
+    """:class:`yaml.SafeLoader` with bounded aliases, no duplicate keys and a depth limit
+    (PyYAML's pure-Python scanner and parser)."""
+
+
+try:
+    from yaml._yaml import CParser
+except ImportError:          # PyYAML built without libyaml: DataLoader is the only loader
+    CParser = None
+
+if CParser is not None:
+    class FastDataLoader(_Limits, yaml.composer.Composer, CParser, yaml.constructor.SafeConstructor,
+                         yaml.resolver.Resolver):
+        """:class:`DataLoader` on libyaml's scanner and parser: a tenth of the time (the
+        catalogue took 26 ms in pure Python, longer than a calibration). Only the events
+        come from C; the composer (nodes, aliases, the depth limit), the constructor (plain
+        data, duplicate keys) and the resolver are PyYAML's Python ones, as in DataLoader."""
+
+        def __init__(self, stream):
+            CParser.__init__(self, stream)
+            yaml.composer.Composer.__init__(self)
+            yaml.constructor.SafeConstructor.__init__(self)
+            yaml.resolver.Resolver.__init__(self)
+
+#: The loader :func:`load_yaml_text` uses.
+LOADER = FastDataLoader if CParser is not None else DataLoader
 
 
 def _check_expansion(root) -> None:
@@ -119,11 +145,12 @@ def _children(node) -> list:
 
 
 def load_yaml_text(text: str, label, kind: type = UserError):
-    """Parse YAML ``text`` (from ``label``, for messages) with :class:`DataLoader`."""
+    """Parse YAML ``text`` (from ``label``, for messages) with :data:`LOADER` (:class:`DataLoader`'s
+    limits, on libyaml's parser when PyYAML has it)."""
     if len(text) > MAX_BYTES:
         raise file_error(label, f"larger than {MAX_BYTES} bytes", kind)
     try:
-        return yaml.load(text, Loader=DataLoader)
+        return yaml.load(text, Loader=LOADER)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}" if mark is not None else ""
@@ -136,6 +163,8 @@ def load_yaml_text(text: str, label, kind: type = UserError):
         raise file_error(label, f"{what}{at}", kind) from None
     except RecursionError:
         raise file_error(label, f"nested deeper than {MAX_DEPTH} levels", kind) from None
+    except UnicodeEncodeError:     # a lone surrogate: libyaml takes the text as UTF-8
+        raise file_error(label, "not valid YAML", kind) from None
 
 
 def load_yaml_file(path, kind: type = UserError):
