@@ -529,7 +529,8 @@ def sidecar(assembly: Assembly) -> dict:
 
 
 def generate(config_path, out_dir, force: bool = False, stem: str = "robot",
-             library: Path | None = None, ros_package: str | None = None) -> dict[str, Path]:
+             library: Path | None = None, ros_package: str | None = None,
+             find_home: bool = True) -> dict[str, Path]:
     """Write a self-contained robot description folder OUT from a configuration.
 
     ``OUT/robot.urdf``, its sidecar ``OUT/robot.yaml`` and ``OUT/robot.urdf.xacro``
@@ -540,6 +541,11 @@ def generate(config_path, out_dir, force: bool = False, stem: str = "robot",
 
     The URDF is expanded and loaded (Pinocchio, sidecar) in a private temporary folder
     first; the files are then written as a set: all of them or, on any error, none.
+    The sidecar gets the nominal robot's working mode (``working_mode``: home pose,
+    home joints, branch signs; :func:`modular_pkm.kinematics.search_home`), so no
+    later command searches it again; ``find_home=False`` skips that (a robot that
+    is only assessed, with its own search), as does a robot with no home pose (its
+    commands then say so).
     A file that exists and was not written by modular-pkm is left alone unless
     ``force``; the configuration file itself is never overwritten. Returns the paths
     (``urdf``, ``sidecar``, ``xacro``, ``macros``; ``package`` for a ROS package).
@@ -573,11 +579,13 @@ def generate(config_path, out_dir, force: bool = False, stem: str = "robot",
         (tmp / f"{sub}{stem}.urdf").write_text(urdf_text)
         try:
             with captured_native_stderr():
-                load_robot(tmp / f"{sub}{stem}.urdf")
+                robot = load_robot(tmp / f"{sub}{stem}.urdf")
         except UserError as exc:
             raise ConfigError(f"{config_path}: the generated robot does not load: "
                               f"{str(exc).replace(str(tmp) + '/', '')}") from None
     files[f"{sub}{stem}.urdf"] = urdf_text
+    if find_home:
+        files[f"{sub}{stem}.yaml"] = _sidecar_with_mode(assembly, robot)
     out_dir = Path(out_dir)
     with OutputSet(inputs=[config_path]) as out:
         targets = out.declare(*(out_dir / rel for rel in files), make_folders=True, distinct=True,
@@ -590,6 +598,21 @@ def generate(config_path, out_dir, force: bool = False, stem: str = "robot",
     if ros_package:
         paths["package"] = out_dir / "package.xml"
     return paths
+
+
+def _sidecar_with_mode(assembly: Assembly, robot) -> str:
+    """The sidecar text with the nominal robot's working mode, or without one if it has no
+    home pose (found once here: the search is the slowest part of loading a robot)."""
+    from .kinematics import working_mode
+    from .sidecar import dump_sidecar, working_mode_to_yaml
+
+    side = sidecar(assembly)
+    try:
+        side["working_mode"] = working_mode_to_yaml(working_mode(robot), robot.joint_names,
+                                                    [leg.name for leg in robot.legs])
+    except UserError:
+        pass
+    return dump_sidecar(side, assembly.source.name)
 
 
 def _as_if_run_beside(urdf_text: str, xacro_file: Path) -> str:

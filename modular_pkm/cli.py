@@ -697,7 +697,7 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
         with tempfile.TemporaryDirectory(prefix="modular-pkm-new-") as tmp:
             cfg = Path(tmp) / config.name
             cfg.write_text(text)
-            robot = load_robot(_generate(cfg, Path(tmp) / "robot")["urdf"])
+            robot = load_robot(_generate(cfg, Path(tmp) / "robot", find_home=False)["urdf"])  # assess searches
             verdict = assess(robot, home_search={})
         if verdict["reason"]:
             raise UserError(f"{config}: design {design.name} does not work with these radii "

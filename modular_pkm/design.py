@@ -567,7 +567,8 @@ def evaluate(design_or_config, workdir, seed: int = 0, library=None) -> dict:
     else:
         cfg_path = Path(design_or_config)
         row = {"design": cfg_path.stem, "joints": "", "axes": ""}
-    urdf = generate(cfg_path, workdir / "robot", force=True, library=library)["urdf"]
+    # no working mode in the sidecar: assess() searches the table's (coarser) home itself
+    urdf = generate(cfg_path, workdir / "robot", force=True, library=library, find_home=False)["urdf"]
     robot = load_robot(urdf)
     row["urdf"] = str(urdf)
     row.update(assess(robot))

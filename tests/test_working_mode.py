@@ -44,8 +44,11 @@ def _yaw_deg(T):
 
 def test_nominal_tie_is_real_and_broken_towards_positive_yaw(paper_robot):
     """The two mirrored homes have the same actuation condition; the documented tie-break
-    (smaller |yaw|, then positive) picks +40 deg, and a sidecar without a mode gets it."""
-    assert paper_robot.kin.mode is None                     # generated sidecars carry no mode
+    (smaller |yaw|, then positive) picks +40 deg: generate wrote it into the sidecar."""
+    stored, searched = paper_robot.kin.mode, K.search_home(paper_robot)
+    assert stored is not None                               # generated sidecars carry the mode
+    assert np.allclose(stored.home_T_BA, searched.home_T_BA, atol=1e-12)
+    assert np.allclose(stored.home_joints, searched.home_joints, atol=1e-12) and stored.branches == searched.branches
     plus, minus = K.search_home(paper_robot, yaw_deg=[40.0]), K.search_home(paper_robot, yaw_deg=[-40.0])
     c_plus = K.actuation_condition(paper_robot, plus.home_joints)
     c_minus = K.actuation_condition(paper_robot, minus.home_joints)
@@ -171,8 +174,11 @@ def test_bad_working_mode_is_a_one_line_error(section5, tmp_path):
 
 def test_derived_model_inherits_without_a_new_search(paper_robot):
     """A corrected copy of a model whose mode is not known yet takes the source's mode."""
-    shifted = paper_robot.kin.replace(anchor_points=paper_robot.anchor_points * 1.001)
-    assert shifted.mode is None and shifted.inherits is paper_robot.kin
+    import dataclasses
+
+    bare = dataclasses.replace(paper_robot.kin, mode=None)        # as a sidecar without working_mode
+    shifted = bare.replace(anchor_points=paper_robot.anchor_points * 1.001)
+    assert shifted.mode is None and shifted.inherits is bare
     T, J = K.home_pose(shifted)
     assert np.allclose(T, K.home_pose(paper_robot)[0])
     assert K.working_mode(shifted).branches == K.working_mode(paper_robot).branches

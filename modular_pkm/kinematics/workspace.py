@@ -20,7 +20,7 @@ from ..errors import UserError
 from ..model import KinematicModel, ModelLike, WorkingMode, as_model
 from .forward import sensor_forward_displacement_batch
 from .ik import leg_branches_batch, leg_ik, leg_ik_batch, platform_ik_batch
-from .legs import anchors_in_base, index_sets, leg_branch_signs, leg_end_jacobian_wrt_joints
+from .legs import anchors_in_base, index_sets, leg_branch_signs, leg_end_jacobian_wrt_joints, leg_ends
 
 
 def actuation_jacobian(robot: ModelLike, joints, poses=None) -> np.ndarray:
@@ -285,21 +285,63 @@ def general_home_pose(robot: ModelLike, seed: int = 0) -> tuple[np.ndarray, np.n
 def settle_mode(robot: ModelLike, mode: WorkingMode) -> WorkingMode:
     """``mode`` (e.g. inherited from the nominal model) made exact on ``robot``'s model:
     the same home platform pose, and per leg the IK branch within the limits whose
-    branch sign is the mode's, nearest the mode's home joints. UserError if the
-    model cannot reach that home pose in that mode."""
+    branch sign is the mode's, nearest the mode's home joints. A mode that is already
+    exact on the model (:func:`mode_fits`: a sidecar's, read back) is returned as it is.
+    UserError if the model cannot reach that home pose in that mode."""
     model = as_model(robot)
+    if mode_fits(model, mode):
+        return mode
     P = anchors_in_base(model, mode.home_T_BA[None])[0]
     joints = []
     for i, (L, sl) in enumerate(zip(model.legs, model.joint_slices)):
         ref = mode.home_joints[sl]
-        cands = [b for b in leg_ik(model, i, P[i], ref).branches
-                 if mode.branches[i] == 0 or _leg_sign(model, i, b) == mode.branches[i]]
-        if not cands:
-            raise UserError(f"{model.source}: leg {L.name} cannot reach the working mode's home pose "
-                            f"on its branch (sign {mode.branches[i]:+d})")
-        joints.append(min(cands, key=lambda b: float(np.sum((b - ref) ** 2))))
+        q = _nearby_branch(model, i, P[i], ref, mode.branches[i])
+        if q is None:
+            cands = [b for b in leg_ik(model, i, P[i], ref).branches
+                     if mode.branches[i] == 0 or _leg_sign(model, i, b) == mode.branches[i]]
+            if not cands:
+                raise UserError(f"{model.source}: leg {L.name} cannot reach the working mode's home pose "
+                                f"on its branch (sign {mode.branches[i]:+d}); without a working_mode in "
+                                "its sidecar a home is searched afresh")
+            q = min(cands, key=lambda b: float(np.sum((b - ref) ** 2)))
+        joints.append(q)
     J = np.concatenate(joints)
     return WorkingMode(home_T_BA=mode.home_T_BA, home_joints=J, branches=tuple(leg_branch_signs(model, J)[0]))
+
+
+#: :func:`mode_fits`: how far (m) a leg end may be from its anchor at the mode's home
+MODE_CLOSURE_TOL = 1e-9
+#: :func:`settle_mode`: a branch reached from the mode's home joints this close to them
+#: (rad or m, Euclidean per leg) is the nearest: IK branches of one leg are far apart
+NEARBY_BRANCH = 0.1
+
+
+def mode_fits(robot: ModelLike, mode: WorkingMode) -> bool:
+    """Whether ``mode`` is exact on ``robot``'s model as it stands: at its home joints
+    (within the joint limits) every leg end meets its anchor at the home pose to
+    :data:`MODE_CLOSURE_TOL` and every leg is on the mode's branch. One forward
+    kinematics per leg instead of the IK of :func:`settle_mode`."""
+    model = as_model(robot)
+    J = mode.home_joints
+    if J.shape != (len(model.joint_names),) or not np.all((J >= model.lower) & (J <= model.upper)):
+        return False
+    gap = leg_ends(model, J)[0] - anchors_in_base(model, mode.home_T_BA[None])[0]
+    if not np.max(np.linalg.norm(gap, axis=1)) <= MODE_CLOSURE_TOL:
+        return False
+    return tuple(int(b) for b in leg_branch_signs(model, J)[0]) == tuple(mode.branches)
+
+
+def _nearby_branch(model: KinematicModel, leg: int, point, ref, sign: int):
+    """The IK solution of ``leg`` for ``point`` reached from ``ref`` when it is within
+    :data:`NEARBY_BRANCH` of ``ref`` and on branch ``sign`` (so the one settle_mode's
+    search over every branch would pick, found in a few iterations), else None."""
+    Q, ok = leg_ik_batch(model, leg, np.asarray(point)[None], seeds=np.asarray(ref)[None])
+    q = Q[0]
+    if not ok[0] or not np.linalg.norm(q - ref) < NEARBY_BRANCH:
+        return None
+    if sign != 0 and _leg_sign(model, leg, q) != sign:
+        return None
+    return q.copy()
 
 
 def _leg_sign(model: KinematicModel, leg: int, q) -> int:
