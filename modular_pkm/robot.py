@@ -30,7 +30,7 @@ from .errors import URDFError, one_line
 from .native_stderr import captured_native_stderr
 from .model import KinematicLeg, KinematicModel, anchor_distances  # noqa: F401  (re-exported: robot API)
 from .sidecar import read_sidecar, sidecar_path, working_mode_from_yaml
-from .urdf_io import decode_urdf_bytes, read_urdf_bytes
+from .urdf_io import decode_urdf_bytes, parse_xml_bytes, read_urdf_bytes
 
 
 def file_error(path, problem: str) -> URDFError:
@@ -142,7 +142,8 @@ def robot_from_urdf(urdf_bytes: bytes, side: dict, urdf_path, kin: Optional[Kine
     """
     urdf_path = Path(urdf_path)
     spath = sidecar_path(urdf_path)
-    urdf_text = decode_urdf_bytes(urdf_bytes, urdf_path)
+    root = parse_xml_bytes(urdf_bytes, urdf_path)      # parsed once: the text and every leg's chain
+    urdf_text = decode_urdf_bytes(urdf_bytes, urdf_path, root=root)
     try:
         with captured_native_stderr() as cpp_lines:  # urdfdom's C++ lines stay off the user's terminal
             model = pin.buildModelFromXML(urdf_text)
@@ -164,8 +165,10 @@ def robot_from_urdf(urdf_bytes: bytes, side: dict, urdf_path, kin: Optional[Kine
 
     lower = np.asarray(model.lowerPositionLimit, dtype=float)
     upper = np.asarray(model.upperPositionLimit, dtype=float)
+    if kin is not None and len(kin.legs) != len(side["legs"]):
+        raise ValueError(f"{len(kin.legs)} kinematic legs for the {len(side['legs'])} of {spath}")
     ids, kin_legs = [], []
-    for leg_s, anchor in zip(side["legs"], side["platform"]["anchors"]):
+    for i, (leg_s, anchor) in enumerate(zip(side["legs"], side["platform"]["anchors"])):
         joint_ids = []
         for j in leg_s["joints"]:
             if not model.existJointName(j):
@@ -181,17 +184,19 @@ def robot_from_urdf(urdf_bytes: bytes, side: dict, urdf_path, kin: Optional[Kine
                              "by fixed joints only")
         if model.frames[anchor_fid].parentJoint != plat_jid:
             raise file_error(spath, f"anchor '{anchor}' must be fixed to the platform '{plat_link}'")
-        chain = poe.chain_from_urdf(urdf_text, tip=leg_s["end"], source=urdf_path)
+        # a derived robot's chains are its model's (the URDF was spliced from them)
+        chain = poe.chain_from_urdf(root, tip=leg_s["end"], source=urdf_path) if kin is None else kin.legs[i].chain
         if list(chain.joint_names) != list(leg_s["joints"]):
             raise file_error(spath, f"leg '{leg_s['name']}' joints {leg_s['joints']} are not the URDF chain "
                              f"to '{leg_s['end']}' ({list(chain.joint_names)})")
         idx_q = np.array([model.joints[j].idx_q for j in joint_ids])
-        kin_legs.append(KinematicLeg(
-            name=str(leg_s["name"]), chain=chain,
-            active=tuple(j in leg_s.get("active", []) for j in leg_s["joints"]),
-            lower=lower[idx_q], upper=upper[idx_q],
-            anchor_point=model.frames[anchor_fid].placement.translation.copy(),
-            end_link=leg_s["end"], anchor_link=anchor))
+        if kin is None:
+            kin_legs.append(KinematicLeg(
+                name=str(leg_s["name"]), chain=chain,
+                active=tuple(j in leg_s.get("active", []) for j in leg_s["joints"]),
+                lower=lower[idx_q], upper=upper[idx_q],
+                anchor_point=model.frames[anchor_fid].placement.translation.copy(),
+                end_link=leg_s["end"], anchor_link=anchor))
         ids.append((tuple(joint_ids), idx_q, np.array([model.joints[j].idx_v for j in joint_ids]),
                     end_fid, anchor_fid))
     if kin is None:

@@ -83,8 +83,11 @@ def parse_urdf(urdf, source=None) -> tuple[str, etree._Element]:
     A ``str``/``bytes`` whose first non-blank character is ``<`` is XML text,
     labelled ``source`` (e.g. the file it was read from) or
     :data:`STRING_LABEL` in error messages; anything else is a file path
-    (label = the path).
+    (label = the path). An lxml ``<robot>`` element (parsed already, e.g. by
+    :func:`parse_xml_bytes`) is taken as it is: one parse for many readers.
     """
+    if isinstance(urdf, etree._Element):
+        return (STRING_LABEL if source is None else os.fspath(source)), urdf
     if _is_xml_text(urdf):
         label = STRING_LABEL if source is None else os.fspath(source)
         data = urdf.encode("utf-8") if isinstance(urdf, str) else bytes(urdf)
@@ -119,10 +122,12 @@ def read_urdf_text(path: PathLike) -> str:
     return decode_urdf_bytes(read_urdf_bytes(path), path)
 
 
-def decode_urdf_bytes(data: bytes, label) -> str:
+def decode_urdf_bytes(data: bytes, label, root=None) -> str:
     """URDF bytes as text, checked to be well-formed XML with a ``<robot>`` root, decoded
-    with the encoding of the XML declaration (UTF-8 by default); see :func:`read_urdf_text`."""
-    root = parse_xml_bytes(data, label)
+    with the encoding of the XML declaration (UTF-8 by default); see :func:`read_urdf_text`.
+    ``root``: the ``<robot>`` element :func:`parse_xml_bytes` made of ``data`` already."""
+    if root is None:
+        root = parse_xml_bytes(data, label)
     encoding = root.getroottree().docinfo.encoding or "utf-8"
     try:
         text = data.decode(encoding)
