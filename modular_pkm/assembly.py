@@ -50,6 +50,7 @@ from . import modules
 from .errors import ConfigError, UserError, file_error
 from .safe_yaml import load_yaml_file
 from .sidecar import GENERATED_MARK
+from .urdf_io import xml_comment_text  # noqa: F401  (description imports it from here)
 
 _MODULE_KEYS = {"module", "name", "model", "xyz", "rpy", "rpy_deg", "active"}
 
@@ -443,14 +444,6 @@ def _f(x: float) -> str:
 
 def _vec(v) -> str:
     return " ".join(_f(x) for x in v)
-
-
-def xml_comment_text(text: str) -> str:
-    """``text`` made safe as the body of an XML comment: printable ASCII only, no ``--``
-    (ends a comment), no ``$``/``{`` (xacro syntax), no trailing ``-``."""
-    text = re.sub(r"[^A-Za-z0-9 _.,:;=+()/\[\]@*'>-]", "_", str(text))
-    text = re.sub(r"-{2,}", "-", text)
-    return " " + text.rstrip("-").strip() + " "
 
 
 def _xacro(tag: str) -> str:

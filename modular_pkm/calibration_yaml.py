@@ -25,8 +25,7 @@ from __future__ import annotations
 import datetime
 from pathlib import Path
 
-import yaml
-
+from .safe_yaml import dump_yaml
 from .sidecar import GENERATED_MARK
 
 SUFFIX = ".calibration.yaml"
@@ -82,4 +81,4 @@ def calibration_yaml(robot_name: str, origins: dict, source: dict, date: str | N
     head = (f"# {GENERATED_MARK}: corrected joint origins (URDF <origin> of each joint listed).\n"
             "# Apply: xacro robot.urdf.xacro calibration:=THIS_FILE  (a relative path is found beside\n"
             "# robot.urdf.xacro). Joints not listed keep their nominal origin.\n")
-    return head + yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=120)
+    return head + dump_yaml(data, sort_keys=False, default_flow_style=None, width=120)

@@ -13,7 +13,6 @@ for a revolute joint, (0, 0, 1, 0, 0, 0) for a prismatic one.
 """
 from __future__ import annotations
 
-import importlib.resources
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -28,7 +27,9 @@ def library_dir() -> Path:
     Found through the installed package (``modular_pkm.urdf_modules``), so a
     wheel install works without the source tree.
     """
-    return Path(str(importlib.resources.files("modular_pkm.urdf_modules")))
+    from . import urdf_modules    # its __path__ is the folder (importlib.resources costs ~5 ms per command)
+
+    return Path(next(iter(urdf_modules.__path__)))
 
 
 def configs_dir() -> Path:

@@ -32,7 +32,6 @@ from __future__ import annotations
 import errno
 import fcntl
 import os
-import secrets
 import stat
 import tempfile
 from pathlib import Path
@@ -449,7 +448,7 @@ def _backup(target: Path) -> str | None:
     if not os.path.lexists(target):
         return None
     for _ in range(5):
-        name = str(target.parent / f".{target.name}.{secrets.token_hex(6)}.bak")
+        name = str(target.parent / f".{target.name}.{os.urandom(6).hex()}.bak")
         try:
             os.link(target, name, follow_symlinks=False)
             return name

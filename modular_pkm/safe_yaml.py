@@ -47,19 +47,27 @@ class _Limits:
     """The limits, on top of a PyYAML loader: bounded aliases, no duplicate keys, a depth limit."""
 
     _depth = 0
+    _nodes = 0          # nodes composed, and aliases met, in this document
+    _aliases = 0
 
     def compose_node(self, parent, index):
         self._depth += 1
         try:
             if self._depth > MAX_DEPTH:
                 raise _Refused(f"nested deeper than {MAX_DEPTH} levels", self.peek_event().start_mark)
+            if self.check_event(yaml.AliasEvent):
+                self._aliases += 1
+            else:
+                self._nodes += 1
             return super().compose_node(parent, index)
         finally:
             self._depth -= 1
 
     def compose_document(self):
+        self._nodes = self._aliases = 0
         node = super().compose_document()
-        _check_expansion(node)
+        if self._aliases or self._nodes > MAX_NODES:
+            _check_expansion(node)      # without aliases the nodes are a tree, its depth checked above
         return node
 
     def construct_mapping(self, node, deep=False):
@@ -170,3 +178,9 @@ def load_yaml_text(text: str, label, kind: type = UserError):
 def load_yaml_file(path, kind: type = UserError):
     """Read and parse the YAML file ``path`` (see the module docstring for what is refused)."""
     return load_yaml_text(read_text(path, kind, limit=MAX_BYTES), path, kind)
+
+
+def dump_yaml(data, **options) -> str:
+    """``yaml.safe_dump(data, **options)``: the same text, from libyaml's emitter when PyYAML
+    has it (a sidecar in 0.6 ms instead of 2.5 ms)."""
+    return yaml.dump(data, Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper), **options)

@@ -27,10 +27,9 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 import numpy as np
-import yaml
 
 from .errors import URDFError
-from .safe_yaml import load_yaml_file
+from .safe_yaml import dump_yaml, load_yaml_file
 
 
 def file_error(path, problem: str) -> URDFError:
@@ -49,7 +48,7 @@ def dump_sidecar(data: dict, source: str) -> str:
     """Sidecar YAML text with a header comment saying who wrote it and from what."""
     source = " ".join(str(source).split())  # one comment line, whatever the file name holds
     head = f"# {GENERATED_MARK} from {source}\n# Joint values are the seed paper's q (rad or m).\n"
-    return head + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
+    return head + dump_yaml(data, sort_keys=False, default_flow_style=None)
 
 
 def read_sidecar(urdf_path) -> dict:

@@ -57,3 +57,33 @@ def test_aliases_duplicates_and_depth_limits_hold_on_the_fast_loader():
         _load(safe_yaml.FastDataLoader, "a: 1\na: 2\n")
     with pytest.raises(UserError, match="nested deeper than 50 levels"):
         _load(safe_yaml.FastDataLoader, "a: [" * 60)
+
+
+def test_a_large_tree_without_aliases_is_still_refused():
+    text = "[" + ",".join(["a"] * safe_yaml.MAX_NODES) + "]"      # MAX_NODES + 1 values
+    for loader in (safe_yaml.DataLoader, safe_yaml.FastDataLoader):
+        with pytest.raises(UserError, match="more than 100000 values"):
+            _load(loader, text)
+    assert len(_load(safe_yaml.FastDataLoader, "[" + ",".join(["a"] * (safe_yaml.MAX_NODES - 1)) + "]")) \
+        == safe_yaml.MAX_NODES - 1
+
+
+@pytest.mark.parametrize("data", [
+    {"name": "robot é ünïcode 🤖", "long": "a" * 200, "l": [1.0, -0.0, 1e-300, float("inf"), 3]},
+    {"s": "line1\nline2", "t": "  lead", "u": "a: b", "v": "#c", "w": "'q'", "e": "", "n": None, "k": "yes"},
+    {"deep": [[1, [2, [3, {"a": [4.5] * 40}]]]], "joints": [f"leg_{i}_joint" for i in range(40)]},
+])
+def test_dump_yaml_writes_what_safe_dump_writes(data):
+    import yaml
+
+    for kw in ({"sort_keys": False, "default_flow_style": None}, {"sort_keys": False, "width": 120}):
+        assert safe_yaml.dump_yaml(data, **kw) == yaml.safe_dump(data, **kw)
+
+
+def test_written_sidecar_is_what_safe_dump_writes(paper_robot):
+    import yaml
+
+    from modular_pkm.sidecar import dump_sidecar, read_sidecar
+
+    side = read_sidecar(paper_robot.urdf_path)
+    assert dump_sidecar(side, "x").split("\n", 2)[2] == yaml.safe_dump(side, sort_keys=False, default_flow_style=None)
