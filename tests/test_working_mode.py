@@ -212,3 +212,78 @@ def test_no_round_trips_through_files():
         assert "tempfile" not in text and "load_robot(" not in text, path.name
     # the URDF of a derived robot is spliced in memory (robot.with_kinematics) and written by write_robot
     assert [p.name for p in pkg.rglob("*.py") if "write_back(" in p.read_text() and p.name != "urdf_io.py"] == []
+
+
+def _listed_branch(model, mode, leg):
+    """settle_mode's answer by the general route: every IK branch of the leg at the home
+    pose, those on the mode's branch, the nearest the mode's home joints."""
+    P = K.anchors_in_base(model, mode.home_T_BA[None])[0]
+    ref = mode.home_joints[model.joint_slices[leg]]
+    full = np.zeros(len(model.joint_names))
+    cands = []
+    for b in K.leg_ik(model, leg, P[leg], ref).branches:
+        full[model.joint_slices[leg]] = b
+        if K.leg_branch_signs(model, full)[0, leg] == mode.branches[leg]:
+            cands.append(b)
+    return min(cands, key=lambda b: float(np.sum((b - ref) ** 2)))
+
+
+def test_settling_by_newton_picks_the_branch_listing_every_branch_picks(section5):
+    """The calibrated model settles the nominal mode from its home joints by Newton steps;
+    the answer is the one listing all IK branches (12 DLS starts on these non-closed-form
+    legs) gives, and it closes the calibrated model's loops."""
+    model, nominal = section5["result"].model, K.working_mode(section5["nominal"])
+    assert not K.mode_fits(model, nominal)                  # the frames moved: the home joints must move
+    settled = K.settle_mode(model, nominal)
+    for i in range(3):
+        q = settled.home_joints[model.joint_slices[i]]
+        assert np.max(np.abs(q - _listed_branch(model, nominal, i))) < 1e-9
+        assert 0.01 < np.linalg.norm(q - nominal.home_joints[model.joint_slices[i]]) < 0.5
+    assert settled.branches == nominal.branches
+    assert K.mode_fits(model, settled)
+
+
+def test_a_sidecar_mode_that_closes_the_loops_is_used_as_it_is(section5, tmp_path):
+    back = section5["calibrated"]
+    assert K.mode_fits(back, back.kin.mode)
+    assert K.working_mode(back) is back.kin.mode            # trusted: no IK
+    # home joints off by 1e-3 rad: the loops do not close there, the mode is settled again
+    path = write_robot(back, tmp_path / "r.urdf")
+    side = yaml.safe_load(path.with_suffix(".yaml").read_text())
+    joints = side["working_mode"]["home"]["joints"]
+    for j in joints:
+        joints[j] += 1e-3
+    path.with_suffix(".yaml").write_text(yaml.safe_dump(side))
+    off = load_robot(path)
+    assert not K.mode_fits(off, off.kin.mode)
+    settled = K.working_mode(off)
+    assert np.allclose(settled.home_joints, back.kin.mode.home_joints, atol=1e-9)
+    assert settled.branches == back.kin.mode.branches
+
+
+def test_a_sidecar_home_the_robot_cannot_reach_is_a_clear_error(section5, tmp_path):
+    path = write_robot(section5["calibrated"], tmp_path / "r.urdf")
+    side = yaml.safe_load(path.with_suffix(".yaml").read_text())
+    side["working_mode"]["home"]["xyz"][2] += 5.0           # 5 m above the legs' reach
+    path.with_suffix(".yaml").write_text(yaml.safe_dump(side))
+    with pytest.raises(UserError, match=r"r\.urdf: leg leg1 cannot reach the working mode's home pose.*working_mode"):
+        K.working_mode(load_robot(path))
+
+
+@pytest.mark.parametrize("ros", [False, True])
+def test_generate_writes_the_nominal_working_mode(tmp_path, ros):
+    """Plain folder and ROS package alike: the sidecar holds the mode search_home finds, so
+    loading the robot searches nothing; find_home=False leaves it out."""
+    from modular_pkm.assembly import generate
+    from modular_pkm.modules import configs_dir
+
+    paths = generate(configs_dir() / "paper_rrrs.yaml", tmp_path / "g", ros_package="paper_description" if ros else None)
+    robot = load_robot(paths["urdf"])
+    assert "working_mode" in yaml.safe_load(paths["sidecar"].read_text())
+    searched = K.search_home(robot)
+    assert np.allclose(robot.kin.mode.home_T_BA, searched.home_T_BA, atol=1e-12)
+    assert np.allclose(robot.kin.mode.home_joints, searched.home_joints, atol=1e-12)
+    assert robot.kin.mode.branches == searched.branches
+    assert K.working_mode(robot) is robot.kin.mode
+    bare = generate(configs_dir() / "paper_rrrs.yaml", tmp_path / "b", find_home=False)
+    assert "working_mode" not in yaml.safe_load(bare["sidecar"].read_text())

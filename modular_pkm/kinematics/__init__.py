@@ -34,7 +34,8 @@ The batch functions are numpy-vectorised over poses. Units are SI (m, rad).
 from .forward import (FD_REASONS, NEWTON_TOL, SINGULAR_TOL, FDResult, anchors_with_distances,
                       distance_jacobian_wrt_passive, fit_platform, forward_displacement, forward_displacement_batch,
                       sensor_forward_displacement, sensor_forward_displacement_batch)
-from .ik import IKResult, PlatformIKResult, closed_form_geometry, leg_ik, leg_ik_batch, platform_ik, platform_ik_batch
+from .ik import (IKResult, PlatformIKResult, closed_form_geometry, leg_ik, leg_ik_batch, leg_ik_newton, platform_ik,
+                 platform_ik_batch)
 from .legs import (REASONS, SOLVED_TOL, Status, anchors_in_base, index_sets, leg_branch_signs,
                    leg_end_jacobian_wrt_joints, leg_ends, leg_limits, wrap_into_limits)
 from .workspace import (HOME_TIE_RTOL, actuation_condition, actuation_condition_batch, actuation_jacobian,
@@ -46,7 +47,7 @@ __all__ = [
     "SOLVED_TOL", "NEWTON_TOL", "SINGULAR_TOL", "HOME_TIE_RTOL",
     "leg_limits", "leg_end_jacobian_wrt_joints", "leg_ends", "anchors_in_base", "index_sets", "wrap_into_limits",
     "leg_branch_signs",
-    "leg_ik", "leg_ik_batch", "closed_form_geometry", "platform_ik", "platform_ik_batch",
+    "leg_ik", "leg_ik_batch", "leg_ik_newton", "closed_form_geometry", "platform_ik", "platform_ik_batch",
     "fit_platform", "anchors_with_distances", "sensor_forward_displacement", "sensor_forward_displacement_batch",
     "distance_jacobian_wrt_passive", "forward_displacement", "forward_displacement_batch",
     "actuation_jacobian", "actuation_condition", "actuation_condition_batch",

@@ -340,6 +340,27 @@ def _nearest(cands: np.ndarray, valid: np.ndarray, err: np.ndarray, S: np.ndarra
     return cands[np.arange(cands.shape[0]), pick]
 
 
+def leg_ik_newton(robot: ModelLike, leg: int, point, seed, iters: int = 8) -> tuple[np.ndarray, bool]:
+    """Inverse kinematics of leg ``leg`` by Newton steps from a ``seed`` close to a solution
+    (a model's home joints on a slightly corrected copy of it): ``(q, ok)``, ok when the leg
+    end is within SOLVED_TOL of ``point`` and q within the limits. Converges quadratically,
+    to the solution next to the seed; the general :func:`leg_ik_batch` costs several times more."""
+    model = as_model(robot)
+    L = model.legs[leg]
+    X = np.asarray(point, dtype=float).reshape(1, 3)
+    Q = np.array(seed, dtype=float).reshape(1, L.n)
+    err = np.inf
+    for _ in range(iters + 1):
+        p, J = leg_end_jacobian_wrt_joints(L.chain, Q)
+        e = X - p
+        err = float(np.sqrt(dot(e, e))[0])
+        if not err > 1e-13:                # converged (or NaN: failed)
+            break
+        Q += _lstsq_batch(J, e)            # dq = J^+ (X - p)
+    Q, inside = wrap_into_limits(Q, L.lower, L.upper, L.chain.revolute)
+    return Q[0], bool(inside[0] and err < SOLVED_TOL)
+
+
 def leg_ik_batch(robot: ModelLike, leg: int, points, seeds=None, method: str = "auto"):
     """Inverse kinematics of leg ``leg`` for many leg-end points (sec. 3.3), vectorised.
 

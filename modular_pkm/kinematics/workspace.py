@@ -19,7 +19,7 @@ from .. import poe
 from ..errors import UserError
 from ..model import KinematicModel, ModelLike, WorkingMode, as_model
 from .forward import sensor_forward_displacement_batch
-from .ik import leg_branches_batch, leg_ik, leg_ik_batch, platform_ik_batch
+from .ik import leg_branches_batch, leg_ik, leg_ik_batch, leg_ik_newton, platform_ik_batch
 from .legs import anchors_in_base, index_sets, leg_branch_signs, leg_end_jacobian_wrt_joints, leg_ends
 
 
@@ -311,9 +311,11 @@ def settle_mode(robot: ModelLike, mode: WorkingMode) -> WorkingMode:
 
 #: :func:`mode_fits`: how far (m) a leg end may be from its anchor at the mode's home
 MODE_CLOSURE_TOL = 1e-9
-#: :func:`settle_mode`: a branch reached from the mode's home joints this close to them
-#: (rad or m, Euclidean per leg) is the nearest: IK branches of one leg are far apart
-NEARBY_BRANCH = 0.1
+#: :func:`settle_mode`: a solution Newton reaches from the mode's home joints this close
+#: to them (rad or m, Euclidean per leg) is taken as the nearest branch: the branches of
+#: one leg lie far apart (the paper robot's elbow branches 2.6 rad; Table I errors move
+#: the home joints 0.08 rad), so a closer second one would mean a leg at a singularity
+NEARBY_BRANCH = 0.5
 
 
 def mode_fits(robot: ModelLike, mode: WorkingMode) -> bool:
@@ -332,12 +334,12 @@ def mode_fits(robot: ModelLike, mode: WorkingMode) -> bool:
 
 
 def _nearby_branch(model: KinematicModel, leg: int, point, ref, sign: int):
-    """The IK solution of ``leg`` for ``point`` reached from ``ref`` when it is within
-    :data:`NEARBY_BRANCH` of ``ref`` and on branch ``sign`` (so the one settle_mode's
-    search over every branch would pick, found in a few iterations), else None."""
-    Q, ok = leg_ik_batch(model, leg, np.asarray(point)[None], seeds=np.asarray(ref)[None])
-    q = Q[0]
-    if not ok[0] or not np.linalg.norm(q - ref) < NEARBY_BRANCH:
+    """The IK solution of ``leg`` for ``point`` that Newton reaches from ``ref``
+    (:func:`~modular_pkm.kinematics.ik.leg_ik_newton`, 4-5 steps) when it is within
+    :data:`NEARBY_BRANCH` of ``ref`` and on branch ``sign``: the one settle_mode's listing
+    of every branch would pick, at a fraction of the cost. Else None."""
+    q, ok = leg_ik_newton(model, leg, point, ref)
+    if not ok or not np.linalg.norm(q - ref) < NEARBY_BRANCH:
         return None
     if sign != 0 and _leg_sign(model, leg, q) != sign:
         return None
