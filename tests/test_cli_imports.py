@@ -11,11 +11,21 @@ import sys
 import pytest
 
 HEAVY = ("pinocchio", "matplotlib", "scipy", "numpy.ma")
+#: What loading a robot, calibrating and validating do without (each cost ms per command):
+#: generating (assembly: xacro, the module library), collision geometry, design
+#: evaluation, figures, the viewer, simulation; importlib.resources (library_dir).
+NOT_ON_THE_CALIBRATE_PATH = ("modular_pkm.assembly", "modular_pkm.description", "modular_pkm.collisions",
+                             "modular_pkm.design", "modular_pkm.figures", "modular_pkm.viz",
+                             "modular_pkm.simulation", "modular_pkm.report_html", "xacro", "importlib.resources")
+#: Run inside a probe: fail if the working mode is searched (a generated robot's sidecar has it).
+NO_HOME_SEARCH = ("import modular_pkm.kinematics.workspace as W\n"
+                  "def _searched(*a, **k):\n    raise AssertionError('search_home ran')\n"
+                  "W.search_home = _searched\n")
 
 
-def loaded_after(code: str) -> dict:
-    """Run ``code`` in a fresh interpreter; which of HEAVY it left in sys.modules."""
-    probe = code + f"\nimport json, sys\nprint(json.dumps({{m: m in sys.modules for m in {HEAVY!r}}}))\n"
+def loaded_after(code: str, modules=HEAVY) -> dict:
+    """Run ``code`` in a fresh interpreter; which of ``modules`` it left in sys.modules."""
+    probe = code + f"\nimport json, sys\nprint(json.dumps({{m: m in sys.modules for m in {tuple(modules)!r}}}))\n"
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -59,13 +69,52 @@ def test_calibrate_imports_matplotlib_only_with_plot(paper_robot, paper_urdf, tm
     args = [str(paper_urdf), str(csv), "-o", str(tmp_path / "cal.urdf"), "--report", str(tmp_path / "r.json")]
     if plot:
         args += ["--plot", str(tmp_path / "fig.png")]
-    got = loaded_after(f"from modular_pkm.cli import main\nmain(['calibrate'] + {args!r}, standalone_mode=False)")
+    got = loaded_after(NO_HOME_SEARCH + f"from modular_pkm.cli import main\n"
+                       f"main(['calibrate'] + {args!r}, standalone_mode=False)", HEAVY + NOT_ON_THE_CALIBRATE_PATH)
     assert (tmp_path / "cal.urdf").is_file() and json.loads((tmp_path / "r.json").read_text())["converged"]
     assert got["pinocchio"]                          # the command did load the robot
     assert got["matplotlib"] is plot
     if not plot:                                       # (matplotlib itself uses numpy.ma)
         assert not got["scipy"] and not got["numpy.ma"]   # numpy.linalg suffices; no np.unique(axis=0)
     assert (tmp_path / "fig.png").is_file() is plot
+    lazy = {m: got[m] for m in NOT_ON_THE_CALIBRATE_PATH       # (matplotlib uses importlib.resources)
+            if m != "modular_pkm.figures" and not (plot and m == "importlib.resources")}
+    assert lazy == {m: False for m in lazy}
+    assert got["modular_pkm.figures"] is plot
+
+
+def test_validate_loads_neither_generation_nor_collisions_nor_searches_home(paper_robot, paper_urdf, tmp_path):
+    from modular_pkm.measurements import write_measurements
+    from modular_pkm.simulation import simulate
+
+    csv = tmp_path / "m.csv"
+    write_measurements(csv, paper_robot, simulate(paper_robot, 50, seed=0, errors="table1")[0])
+    got = loaded_after(NO_HOME_SEARCH + "from modular_pkm.cli import main\n"
+                       f"main(['validate', {str(paper_urdf)!r}, {str(csv)!r}], standalone_mode=False)",
+                       HEAVY + NOT_ON_THE_CALIBRATE_PATH)
+    assert got["pinocchio"]
+    assert {m: v for m, v in got.items() if m != "pinocchio"} == {m: False for m in got if m != "pinocchio"}
+
+
+def test_the_probe_would_see_a_home_search(paper_robot, tmp_path):
+    """NO_HOME_SEARCH does catch a search: a sidecar without working_mode makes calibrate search."""
+    import yaml
+
+    from modular_pkm.measurements import write_measurements
+    from modular_pkm.robot import write_robot
+    from modular_pkm.simulation import simulate
+
+    urdf = write_robot(paper_robot, tmp_path / "old.urdf")
+    side = yaml.safe_load(urdf.with_suffix(".yaml").read_text())
+    del side["working_mode"]                                     # a sidecar from before generate wrote it
+    urdf.with_suffix(".yaml").write_text(yaml.safe_dump(side))
+    csv = tmp_path / "m.csv"
+    write_measurements(csv, paper_robot, simulate(paper_robot, 50, seed=0, errors="table1")[0])
+    code = NO_HOME_SEARCH + ("from modular_pkm.cli import main\n"
+                             f"main(['calibrate', {str(urdf)!r}, {str(csv)!r}, '-o', {str(tmp_path / 'c.urdf')!r}, "
+                             f"'--report', {str(tmp_path / 'r.json')!r}], standalone_mode=False)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode != 0 and "search_home ran" in out.stderr
 
 
 def test_count_distinct_rows_equals_numpy_unique():

@@ -331,7 +331,7 @@ def test_generate_checks_the_robot_before_writing(tmp_path, monkeypatch):
 @pytest.mark.parametrize("fail_at", ["write", "rename"])
 def test_generate_disk_full_leaves_nothing_new(tmp_path, monkeypatch, fail_at):
     out = tmp_path / "out"
-    generate(configs_dir() / "prrs.yaml", out)
+    generate(configs_dir() / "prrs.yaml", out, find_home=False)     # (its home search: 3 s, beside the point)
     before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
     calls = {"n": 0}
     real = os.fsync if fail_at == "write" else os.replace
@@ -487,7 +487,7 @@ def test_concurrent_generates_leave_one_whole_set(tmp_path):
 
     out = tmp_path / "out"
     code = ("import sys; from modular_pkm.assembly import generate; from modular_pkm.modules import configs_dir\n"
-            "for _ in range(2): generate(configs_dir() / (sys.argv[1] + '.yaml'), sys.argv[2])")
+            "for _ in range(2): generate(configs_dir() / (sys.argv[1] + '.yaml'), sys.argv[2], find_home=False)")
     procs = [subprocess.Popen([sys.executable, "-c", code, name, str(out)]) for name in ("paper_rrrs", "prrs")]
     assert [p.wait(timeout=300) for p in procs] == [0, 0]
     urdf_name = etree.parse(str(out / "robot.urdf")).getroot().get("name")
