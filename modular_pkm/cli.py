@@ -451,6 +451,7 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
 
     from .calibration import CalibrationWarning, calibrate as _calibrate
     from .calibration_yaml import calibration_path, calibration_yaml, changed_joint_origins
+    from .kinematics import mode_for_readings
     from .measurements import read_measurements
     from .robot import load_robot
     from .sidecar import sidecar_path
@@ -465,6 +466,7 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
                        outputs=[report_path, plot_path, html_report]) as out:
         robot = load_robot(urdf)
         readings = read_measurements(measurements, robot)
+        mode_for_readings(robot, readings)   # a sidecar without working_mode: the mode the readings are in
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", CalibrationWarning)
             result = _calibrate(robot, readings, known_distances=known_distances, holdout=holdout,

@@ -68,7 +68,10 @@ def validate(robot: ModelLike, measurements, label: str = "measurements") -> dic
     from its own reading or another pose's: a one-pose file validates as it does
     inside a larger one.
     """
+    from .kinematics import mode_for_readings
+
     M = check_measurements(robot, measurements, label)
+    mode_for_readings(robot, M)      # a robot without a working mode: the one its readings are in
     out = predict_passive(robot, M)
     out["n_poses"] = int(M.shape[0])
     return out

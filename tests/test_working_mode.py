@@ -287,3 +287,36 @@ def test_generate_writes_the_nominal_working_mode(tmp_path, ros):
     assert K.working_mode(robot) is robot.kin.mode
     bare = generate(configs_dir() / "paper_rrrs.yaml", tmp_path / "b", find_home=False)
     assert "working_mode" not in yaml.safe_load(bare["sidecar"].read_text())
+
+
+def test_a_sidecar_without_mode_takes_the_mode_its_readings_are_in(paper_robot, tmp_path):
+    """An old sidecar (no working_mode): the search alone prefers the +40 deg home, branches
+    (1,1,1); readings taken in the mirror mode (-40 deg, branches (-1,-1,-1)) make validate
+    and calibrate search among the homes on their branches instead, so the nominal robot
+    predicts its own mirror-mode readings exactly."""
+    import dataclasses
+
+    mirror = K.search_home(paper_robot, yaw_deg=[-40.0])
+    assert mirror.branches == (-1, -1, -1) and K.search_home(paper_robot).branches == (1, 1, 1)
+    R, _ = simulate(dataclasses.replace(paper_robot.kin, mode=mirror), 30, seed=2, errors="none")
+    assert K.readings_branches(paper_robot, R) == (-1, -1, -1)
+
+    urdf = write_robot(paper_robot, tmp_path / "old.urdf")
+    side = yaml.safe_load(urdf.with_suffix(".yaml").read_text())
+    del side["working_mode"]
+    urdf.with_suffix(".yaml").write_text(yaml.safe_dump(side))
+    old = load_robot(urdf)
+    assert old.kin.mode is None
+    v = validate(old, R)
+    assert v["failed"] == 0 and v["rms"] < 1e-9
+    assert K.working_mode(old).branches == (-1, -1, -1)
+    assert _yaw_deg(K.home_pose(old)[0]) == pytest.approx(-40.0, abs=1e-9)
+    # without the readings the search would have taken the other mode
+    assert K.working_mode(load_robot(urdf)).branches == (1, 1, 1)
+    # the calibrate command does the same before writing the calibrated robot's mode
+    csv = tmp_path / "m.csv"
+    write_measurements(csv, paper_robot, R)
+    res = CliRunner().invoke(main, ["calibrate", str(urdf), str(csv), "-o", str(tmp_path / "c.urdf"),
+                                    "--report", str(tmp_path / "r.json"), "--prior", "none"])
+    assert res.exit_code == 0, res.output
+    assert load_robot(tmp_path / "c.urdf").kin.mode.branches == (-1, -1, -1)

@@ -39,8 +39,8 @@ from .ik import (IKResult, PlatformIKResult, closed_form_geometry, leg_ik, leg_i
 from .legs import (REASONS, SOLVED_TOL, Status, anchors_in_base, index_sets, leg_branch_signs,
                    leg_end_jacobian_wrt_joints, leg_ends, leg_limits, wrap_into_limits)
 from .workspace import (HOME_TIE_RTOL, actuation_condition, actuation_condition_batch, actuation_jacobian,
-                        home_pose, level_pose, mode_fits, rotvec_to_matrix, sample_poses, search_home, settle_mode,
-                        working_mode)
+                        home_pose, level_pose, mode_fits, mode_for_readings, readings_branches, rotvec_to_matrix,
+                        sample_poses, search_home, settle_mode, working_mode)
 
 __all__ = [
     "IKResult", "PlatformIKResult", "FDResult", "Status", "REASONS", "FD_REASONS",
@@ -51,5 +51,6 @@ __all__ = [
     "fit_platform", "anchors_with_distances", "sensor_forward_displacement", "sensor_forward_displacement_batch",
     "distance_jacobian_wrt_passive", "forward_displacement", "forward_displacement_batch",
     "actuation_jacobian", "actuation_condition", "actuation_condition_batch",
-    "working_mode", "search_home", "settle_mode", "mode_fits", "home_pose", "level_pose", "sample_poses", "rotvec_to_matrix",
+    "working_mode", "search_home", "settle_mode", "mode_fits", "mode_for_readings", "readings_branches",
+    "home_pose", "level_pose", "sample_poses", "rotvec_to_matrix",
 ]

@@ -154,7 +154,7 @@ def _longest_run(ok):
 HOME_TIE_RTOL = 1e-6
 
 
-def search_home(robot: ModelLike, n_grid: int = 61, yaw_deg=None) -> WorkingMode:
+def search_home(robot: ModelLike, n_grid: int = 61, yaw_deg=None, branches=None) -> WorkingMode:
     """Find a working mode: the home pose and the IK branches there, deterministically.
 
     The platform level (its z along the base z) with its anchor centroid above the
@@ -173,6 +173,10 @@ def search_home(robot: ModelLike, n_grid: int = 61, yaw_deg=None) -> WorkingMode
     platform with the actives locked); its home is z = 0.39 m, yaw 40 deg.
     When no level pose works, :func:`general_home_pose` searches tilted and
     off-centre poses. UserError if neither finds one.
+
+    ``branches`` (one sign per leg, 0 = any): only branch combinations with these
+    signs compete, when some level home has them (the mode joint readings are in,
+    :func:`mode_for_readings`; the paper robot's mirror home has the opposite signs).
     """
     model = as_model(robot)
     yaws = np.deg2rad(np.arange(-60.0, 60.0 + 1e-9, 5.0) if yaw_deg is None
@@ -202,14 +206,19 @@ def search_home(robot: ModelLike, n_grid: int = 61, yaw_deg=None) -> WorkingMode
     # (IK) and one for the conditions (a call per yaw and leg was most of the search)
     Ts = level_pose(model, 0.5 * (lo_ok + hi_ok), yaws[ks])
     P = anchors_in_base(model, Ts)
-    branches = [leg_branches_batch(model, i, P[:, i]) for i in range(len(model.legs))]
-    combos = [list(itertools.islice(itertools.product(*(b[r] for b in branches)), 512)) for r in range(ks.size)]
+    per_leg = [leg_branches_batch(model, i, P[:, i]) for i in range(len(model.legs))]
+    combos = [list(itertools.islice(itertools.product(*(b[r] for b in per_leg)), 512)) for r in range(ks.size)]
     rows = [r for r in range(ks.size) if combos[r]]
     found = []          # (condition, |yaw|, -yaw, T, joints) of each yaw's best branch combination
     if rows:
         J_all = np.array([np.concatenate(c) for r in rows for c in combos[r]])
         T_all = np.concatenate([np.broadcast_to(Ts[r], (len(combos[r]), 4, 4)) for r in rows])
         cond_all = actuation_condition_batch(model, J_all, T_all)
+        if branches is not None:
+            want = np.asarray(branches, dtype=int)
+            match = np.all((leg_branch_signs(model, J_all) == want) | (want == 0), axis=1)
+            if np.any(match & np.isfinite(cond_all)):
+                cond_all = np.where(match, cond_all, np.inf)
         ends = np.cumsum([len(combos[r]) for r in rows])
         for r, cond, J in zip(rows, np.split(cond_all, ends[:-1]), np.split(J_all, ends[:-1])):
             if not np.isfinite(cond).any():
@@ -353,6 +362,28 @@ def _leg_sign(model: KinematicModel, leg: int, q) -> int:
 
 
 _MODES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def readings_branches(robot: ModelLike, joints) -> tuple[int, ...]:
+    """Per leg the branch sign most of the joint readings (m,N) are on (0 where the
+    leg has no sign or no reading decides)."""
+    signs = leg_branch_signs(as_model(robot), joints)
+    return tuple(int(np.sign(np.sum(signs[:, i]))) for i in range(signs.shape[1]))
+
+
+def mode_for_readings(robot: ModelLike, joints) -> WorkingMode:
+    """The working mode of ``robot``, found (when its sidecar has none and it inherits
+    none) among the homes on the branches the joint readings ``joints`` (m,N) are on.
+
+    A robot written before sidecars carried ``working_mode`` (an old calibrated URDF)
+    would otherwise get the mode :func:`search_home` prefers, which may be the mirror
+    of the machine's (the paper robot's +-40 deg yaw homes; calibration errors break
+    their tie either way); the readings are the machine's, so their branch signs say
+    which. A robot with a mode keeps it; so does one whose mode was found already."""
+    model = as_model(robot)
+    if model.mode is None and model.inherits is None and model not in _MODES:
+        _MODES[model] = search_home(model, branches=readings_branches(model, joints))
+    return working_mode(model)
 
 
 def working_mode(robot: ModelLike) -> WorkingMode:
