@@ -301,27 +301,32 @@ def settle_mode(robot: ModelLike, mode: WorkingMode) -> WorkingMode:
     if mode_fits(model, mode):
         return mode
     P = anchors_in_base(model, mode.home_T_BA[None])[0]
-    joints = []
+    J = np.array(mode.home_joints, dtype=float)
+    near = np.zeros(len(model.legs), dtype=bool)     # Newton from the mode's home joints: close and solved
+    for i, sl in enumerate(model.joint_slices):
+        q, ok = leg_ik_newton(model, i, P[i], mode.home_joints[sl])
+        if ok and np.linalg.norm(q - mode.home_joints[sl]) < NEARBY_BRANCH:
+            J[sl], near[i] = q, True
+    signs = leg_branch_signs(model, J)[0]
     for i, (L, sl) in enumerate(zip(model.legs, model.joint_slices)):
+        if near[i] and (mode.branches[i] == 0 or signs[i] == mode.branches[i]):
+            continue                                  # the branch listing every branch would pick
         ref = mode.home_joints[sl]
-        q = _nearby_branch(model, i, P[i], ref, mode.branches[i])
-        if q is None:
-            cands = [b for b in leg_ik(model, i, P[i], ref).branches
-                     if mode.branches[i] == 0 or _leg_sign(model, i, b) == mode.branches[i]]
-            if not cands:
-                raise UserError(f"{model.source}: leg {L.name} cannot reach the working mode's home pose "
-                                f"on its branch (sign {mode.branches[i]:+d}); without a working_mode in "
-                                "its sidecar a home is searched afresh")
-            q = min(cands, key=lambda b: float(np.sum((b - ref) ** 2)))
-        joints.append(q)
-    J = np.concatenate(joints)
+        cands = [b for b in leg_ik(model, i, P[i], ref).branches
+                 if mode.branches[i] == 0 or _leg_sign(model, i, b) == mode.branches[i]]
+        if not cands:
+            raise UserError(f"{model.source}: leg {L.name} cannot reach the working mode's home pose "
+                            f"on its branch (sign {mode.branches[i]:+d}); without a working_mode in "
+                            "its sidecar a home is searched afresh")
+        J[sl] = min(cands, key=lambda b: float(np.sum((b - ref) ** 2)))
     return WorkingMode(home_T_BA=mode.home_T_BA, home_joints=J, branches=tuple(leg_branch_signs(model, J)[0]))
 
 
 #: :func:`mode_fits`: how far (m) a leg end may be from its anchor at the mode's home
 MODE_CLOSURE_TOL = 1e-9
-#: :func:`settle_mode`: a solution Newton reaches from the mode's home joints this close
-#: to them (rad or m, Euclidean per leg) is taken as the nearest branch: the branches of
+#: :func:`settle_mode`: a solution Newton (:func:`~modular_pkm.kinematics.ik.leg_ik_newton`,
+#: 4-5 steps) reaches from the mode's home joints this close to them (rad or m, Euclidean
+#: per leg), on the mode's branch, is taken as the nearest branch: the branches of
 #: one leg lie far apart (the paper robot's elbow branches 2.6 rad; Table I errors move
 #: the home joints 0.08 rad), so a closer second one would mean a leg at a singularity
 NEARBY_BRANCH = 0.5
@@ -340,19 +345,6 @@ def mode_fits(robot: ModelLike, mode: WorkingMode) -> bool:
     if not np.max(np.linalg.norm(gap, axis=1)) <= MODE_CLOSURE_TOL:
         return False
     return tuple(int(b) for b in leg_branch_signs(model, J)[0]) == tuple(mode.branches)
-
-
-def _nearby_branch(model: KinematicModel, leg: int, point, ref, sign: int):
-    """The IK solution of ``leg`` for ``point`` that Newton reaches from ``ref``
-    (:func:`~modular_pkm.kinematics.ik.leg_ik_newton`, 4-5 steps) when it is within
-    :data:`NEARBY_BRANCH` of ``ref`` and on branch ``sign``: the one settle_mode's listing
-    of every branch would pick, at a fraction of the cost. Else None."""
-    q, ok = leg_ik_newton(model, leg, point, ref)
-    if not ok or not np.linalg.norm(q - ref) < NEARBY_BRANCH:
-        return None
-    if sign != 0 and _leg_sign(model, leg, q) != sign:
-        return None
-    return q.copy()
 
 
 def _leg_sign(model: KinematicModel, leg: int, q) -> int:
