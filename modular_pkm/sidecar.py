@@ -13,9 +13,12 @@ and adds ours::
       home: {xyz: [x, y, z], rpy: [r, p, y], joints: {leg1_q1: q, ...}}   # platform pose T_B,A, m / rad
       branches: {leg1: 1, leg2: 1, leg3: 1}   # sign of det(dp_i/dq_i) at home (0: leg Jacobian not square)
 
-A robot whose sidecar has no ``working_mode`` gets one found by
-:func:`modular_pkm.kinematics.search_home` (deterministic tie-break); the writers
-always write it, so a calibrated URDF read back keeps the mode it was measured in.
+``generate`` and the writers always write ``working_mode``, so loading a robot
+searches nothing and a calibrated URDF read back keeps the mode it was measured in;
+a mode whose home joints close the loops is used as it is
+(:func:`modular_pkm.kinematics.mode_fits`). A robot whose sidecar has none (an
+older file) gets one found by :func:`modular_pkm.kinematics.search_home`
+(deterministic tie-break; on the branches of its readings where there are some).
 
 A Gepetto ``robot.yaml`` (no ``legs``/``platform``) is read too: the loader
 infers them from the URDF tree (:func:`modular_pkm.gepetto.infer_legs`). Loop
