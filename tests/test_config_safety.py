@@ -422,7 +422,7 @@ def test_mutated_configs_never_run_code(tmp_path, monkeypatch, data):
     cfg_path.write_text(yaml.safe_dump(cfg, allow_unicode=True))
     out = case / "out"
     try:
-        paths = generate(cfg_path, out)
+        paths = generate(cfg_path, out, find_home=False)     # the home search (up to seconds) is beside the point
         OUTCOMES.append("ok")
     except UserError as exc:
         OUTCOMES.append(type(exc).__name__)

@@ -23,7 +23,7 @@ ROWS = {r["design"]: r for r in SHIPPED["rows"]}
 def _robot(design, tmp_path):
     cfg = tmp_path / f"{design.slug}.yaml"
     cfg.write_text(D.config_text(D.design_config(design), design))
-    return load_robot(generate(cfg, tmp_path / design.slug)["urdf"])
+    return load_robot(generate(cfg, tmp_path / design.slug, find_home=False)["urdf"])   # the table has the homes
 
 
 def _check_urdf(path):
