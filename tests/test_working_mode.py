@@ -268,6 +268,11 @@ def test_a_sidecar_home_the_robot_cannot_reach_is_a_clear_error(section5, tmp_pa
     path.with_suffix(".yaml").write_text(yaml.safe_dump(side))
     with pytest.raises(UserError, match=r"r\.urdf: leg leg1 cannot reach the working mode's home pose.*working_mode"):
         K.working_mode(load_robot(path))
+    csv = tmp_path / "m.csv"
+    write_measurements(csv, section5["nominal"], section5["R"][:3])
+    res = CliRunner().invoke(main, ["validate", str(path), str(csv)])
+    assert res.exit_code == 2 and "Traceback" not in res.output
+    assert res.output.count("\n") == 1 and "cannot reach the working mode's home pose" in res.output
 
 
 @pytest.mark.parametrize("ros", [False, True])
