@@ -298,6 +298,11 @@ def settle_mode(robot: ModelLike, mode: WorkingMode) -> WorkingMode:
     exact on the model (:func:`mode_fits`: a sidecar's, read back) is returned as it is.
     UserError if the model cannot reach that home pose in that mode."""
     model = as_model(robot)
+    with np.errstate(all="ignore"):      # a hostile sidecar's 1e300 home: refused below, not warned about
+        return _settled(model, mode)
+
+
+def _settled(model: KinematicModel, mode: WorkingMode) -> WorkingMode:
     if mode_fits(model, mode):
         return mode
     P = anchors_in_base(model, mode.home_T_BA[None])[0]
@@ -316,8 +321,8 @@ def settle_mode(robot: ModelLike, mode: WorkingMode) -> WorkingMode:
                  if mode.branches[i] == 0 or _leg_sign(model, i, b) == mode.branches[i]]
         if not cands:
             raise UserError(f"{model.source}: leg {L.name} cannot reach the working mode's home pose "
-                            f"on its branch (sign {mode.branches[i]:+d}); without a working_mode in "
-                            "its sidecar a home is searched afresh")
+                            f"on its branch (sign {mode.branches[i]:+d}); remove working_mode from "
+                            "its sidecar to search a home afresh")
         J[sl] = min(cands, key=lambda b: float(np.sum((b - ref) ** 2)))
     return WorkingMode(home_T_BA=mode.home_T_BA, home_joints=J, branches=tuple(leg_branch_signs(model, J)[0]))
 
