@@ -325,3 +325,28 @@ def test_a_sidecar_without_mode_takes_the_mode_its_readings_are_in(paper_robot, 
                                     "--report", str(tmp_path / "r.json"), "--prior", "none"])
     assert res.exit_code == 0, res.output
     assert load_robot(tmp_path / "c.urdf").kin.mode.branches == (-1, -1, -1)
+
+
+@pytest.mark.parametrize("field", ["xyz", "joints"])
+def test_an_absurd_sidecar_home_is_refused_or_resolved_without_numpy_warnings(section5, tmp_path, field):
+    """A hostile home of 1e300: the pose is refused in one line; absurd joints at a good pose
+    are solved again at that pose. Neither spills numpy overflow warnings on the user."""
+    import warnings
+
+    path = write_robot(section5["calibrated"], tmp_path / "r.urdf")
+    side = yaml.safe_load(path.with_suffix(".yaml").read_text())
+    home = side["working_mode"]["home"]
+    if field == "xyz":
+        home["xyz"] = [1e300, -1e300, 1e300]
+    else:
+        home["joints"] = {j: 1e300 for j in home["joints"]}
+    path.with_suffix(".yaml").write_text(yaml.safe_dump(side))
+    robot = load_robot(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        if field == "xyz":
+            with pytest.raises(UserError, match="cannot reach the working mode's home pose"):
+                K.working_mode(robot)
+        else:
+            mode = K.working_mode(robot)
+            assert np.allclose(mode.home_joints, section5["calibrated"].kin.mode.home_joints, atol=1e-9)
