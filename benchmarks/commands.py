@@ -15,8 +15,10 @@ child). Targets (issue 12):
   (likewise ``calibrate --holdout`` predicting 4,950 held-out poses).
 
 Times are best (median, worst) over the repeats: the machine may be shared,
-the best is what it gives unloaded; ratios are best over best. Peak memory is
-GNU time's maximum resident set size. Figures only, never asserted in a test.
+the best is what it gives unloaded; ratios are best over best. CPU best is the
+child's user + system time (all its threads), less disturbed by other jobs than
+the wall time. Peak memory is GNU time's maximum resident set size. Figures only,
+never asserted in a test.
 
 The commands run with a bytecode cache (``PYTHONPYCACHEPREFIX`` in the temporary
 folder, filled by the warm-up run), as an installed package has its ``.pyc``
@@ -30,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -44,28 +47,34 @@ from _machine import describe
 TIME = shutil.which("time", path="/usr/bin:/bin")
 
 
-def run(cmd, scratch: Path, env=None) -> tuple[float, float]:
-    """Wall time (s) and peak RSS (MB) of one run of ``cmd`` (output discarded).
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def run(cmd, scratch: Path, env=None) -> tuple[float, float, float]:
+    """Wall time (s), CPU time (s: user + system, all threads) and peak RSS (MB) of one
+    run of ``cmd`` (output discarded).
 
     The peak comes from GNU time (``%M``): a child forked from this Python process
     would count this process's pages in its own maximum before its exec."""
     report = scratch / "time.txt"
     wrapped = [TIME, "-f", "%M", "-o", str(report)] + cmd if TIME else cmd
-    t = time.perf_counter()
+    cpu, t = _children_cpu(), time.perf_counter()
     p = subprocess.run(wrapped, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
-    wall = time.perf_counter() - t
+    wall, cpu = time.perf_counter() - t, _children_cpu() - cpu
     if p.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed ({p.returncode}): {p.stderr.strip()}")
     rss = float(report.read_text().split()[-1]) / 1024.0 if TIME else float("nan")
-    return wall, rss
+    return wall, cpu, rss
 
 
 def measure(cmd, repeat: int, scratch: Path, env=None) -> dict:
     run(cmd, scratch, env)                      # warm the file cache (and the bytecode cache)
     runs = [run(cmd, scratch, env) for _ in range(repeat)]
-    walls = sorted(w for w, _ in runs)
+    walls = sorted(w for w, _, _ in runs)
     return {"best": walls[0], "median": statistics.median(walls), "worst": walls[-1],
-            "rss": max(r for _, r in runs)}
+            "cpu": min(c for _, c, _ in runs), "rss": max(r for _, _, r in runs)}
 
 
 def main(argv=None) -> int:
@@ -111,13 +120,15 @@ def main(argv=None) -> int:
     names = [n for n, _ in cases]
     pin, helpt, cal50, cal50m, val50, valN, holdN = (res[n] for n in names[:7])
     print(f"\n{args.large:,} simulated poses of the paper RRRS robot (Table I errors); {args.repeat} runs each\n")
-    print(f"  {'command':36s} {'best':>8s} {'median':>8s} {'worst':>8s} {'peak RSS':>10s}")
+    print(f"  {'command':38s} {'best':>8s} {'median':>8s} {'worst':>8s} {'CPU best':>9s} {'peak RSS':>10s}")
     for n in names:
         r = res[n]
-        print(f"  {n:36s} {r['best']:7.3f}s {r['median']:7.3f}s {r['worst']:7.3f}s {r['rss']:7.0f} MB")
+        print(f"  {n:38s} {r['best']:7.3f}s {r['median']:7.3f}s {r['worst']:7.3f}s {r['cpu']:8.3f}s "
+              f"{r['rss']:7.0f} MB")
     print()
     print(f"  calibrate 50 / import pinocchio:        {cal50['best'] / pin['best']:5.2f}x   (target <= 2); "
-          f"{cal50m['best'] / pin['best']:.2f}x of the calibrated robot")
+          f"{cal50m['best'] / pin['best']:.2f}x of the calibrated robot; CPU {cal50['cpu'] / pin['cpu']:.2f}x "
+          f"and {cal50m['cpu'] / pin['cpu']:.2f}x")
     print(f"  --help:                                 {helpt['best']:5.3f} s  (target <= 0.15 s)")
     print(f"  validate {args.large:,} / validate 50:         {valN['best'] / val50['best']:5.2f}x   (target <= 2), "
           f"peak {valN['rss']:.0f} MB (target <= 400 MB)")
