@@ -141,7 +141,8 @@ def main():
 @click.option("--force", is_flag=True, help="Overwrite files in OUT that modular-pkm did not write.")
 @user_errors
 def generate(config: Path, out_dir: Path, ros_package, force: bool):
-    """Turn a module CONFIG (YAML) into OUT/robot.urdf plus its sidecar OUT/robot.yaml.
+    """Turn a module CONFIG (YAML) into OUT/robot.urdf plus its sidecar OUT/robot.yaml
+    (legs, loops and the robot's working mode: its home pose, searched once here).
 
     CONFIG may also be the name of a shipped example (paper_rrrs, ...); see
     `modular-pkm configs`. OUT also gets robot.urdf.xacro with copies of the
