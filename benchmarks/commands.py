@@ -16,8 +16,8 @@ child). Targets (issue 12):
 
 Times are best (median, worst) over the repeats: the machine may be shared,
 the best is what it gives unloaded; ratios are best over best. CPU best is the
-child's user + system time (all its threads), less disturbed by other jobs than
-the wall time. Peak memory is GNU time's maximum resident set size. Figures only,
+child's user + system time, all its threads (OpenBLAS's worker threads spin at
+``import numpy``, so it can exceed the wall time; no ratio is taken of it). Peak memory is GNU time's maximum resident set size. Figures only,
 never asserted in a test.
 
 The commands run with a bytecode cache (``PYTHONPYCACHEPREFIX`` in the temporary
@@ -127,8 +127,7 @@ def main(argv=None) -> int:
               f"{r['rss']:7.0f} MB")
     print()
     print(f"  calibrate 50 / import pinocchio:        {cal50['best'] / pin['best']:5.2f}x   (target <= 2); "
-          f"{cal50m['best'] / pin['best']:.2f}x of the calibrated robot; CPU {cal50['cpu'] / pin['cpu']:.2f}x "
-          f"and {cal50m['cpu'] / pin['cpu']:.2f}x")
+          f"{cal50m['best'] / pin['best']:.2f}x of the calibrated robot")
     print(f"  --help:                                 {helpt['best']:5.3f} s  (target <= 0.15 s)")
     print(f"  validate {args.large:,} / validate 50:         {valN['best'] / val50['best']:5.2f}x   (target <= 2), "
           f"peak {valN['rss']:.0f} MB (target <= 400 MB)")
