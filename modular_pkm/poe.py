@@ -46,11 +46,13 @@ __all__ = [
     "twist_hat",
     "twist_exp",
     "twist_exp_batch",
+    "cross",
     "inv_se3",
     "chain_fk",
     "chain_frames",
     "chain_points",
     "chain_joint_exps",
+    "joint_exp_terms",
     "chain_frames_batch",
     "chain_from_urdf",
     "chain_joint_origins",
@@ -200,8 +202,15 @@ def inv_se3(T) -> np.ndarray:
     return out
 
 
+def cross(a, b) -> np.ndarray:
+    """Row-wise ``a x b`` of (..., 3) arrays (elementwise: cheaper than np.cross on small rows)."""
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
 def twist_exp_batch(s, q) -> np.ndarray:
-    """``exp(s^ q_k)`` for each ``q_k`` in the 1-D array ``q``; shape (m,4,4).
+    """``exp(s^ q_k)`` for each ``q_k`` in ``q``: a twist s (6,) and q (m,) give (m,4,4);
+    twists (..., 6) with readings (..., m) give (..., m, 4, 4).
 
     With ``||w|| = 1``, ``theta = q`` (eq. 5-6, Lynch & Park eq. 3.88):
 
@@ -209,30 +218,29 @@ def twist_exp_batch(s, q) -> np.ndarray:
         p = (I theta + (1 - cos(theta)) w^ + (theta - sin(theta)) w^2) v
 
     which for the local twists of the paper reduces to eq. (5): ``p = 0`` for a
-    revolute ``(0, w)`` and ``R = I, p = v q`` for a prismatic ``(v, 0)``.
-    A non-unit ``w`` is handled by rescaling (``theta = ||w|| q``).
+    revolute ``(0, w)`` and ``R = I, p = v q`` for a prismatic ``(v, 0)`` (w = 0: the
+    same formula with ``w^ = 0``).  A non-unit ``w`` is handled by rescaling
+    (``theta = ||w|| q``).
     """
     s = np.asarray(s, dtype=float)
-    q = np.atleast_1d(np.asarray(q, dtype=float))
-    v, w = s[:3], s[3:]
-    m = q.shape[0]
-    out = np.zeros((m, 4, 4))
-    out[:, 3, 3] = 1.0
-    wn = np.linalg.norm(w)
-    if wn < 1e-12:  # pure translation
-        out[:, 0, 0] = out[:, 1, 1] = out[:, 2, 2] = 1.0
-        out[:, :3, 3] = q[:, None] * v
-        return out
-    W = skew(w / wn)
+    q = np.asarray(q, dtype=float)
+    q = np.atleast_1d(q) if s.ndim == 1 else q
+    v, w = s[..., :3], s[..., 3:]
+    wn = np.linalg.norm(w, axis=-1)
+    wn = np.where(wn < 1e-12, 1.0, wn)[..., None]         # pure translation: w^ = 0, theta = q
+    W = skew(w / wn)                                       # (..., 3, 3)
     W2 = W @ W
     vn = v / wn
-    th = q * wn
+    th = q * wn                                            # (..., m)
     st, ct = np.sin(th), np.cos(th)
-    out[:, :3, :3] = np.eye(3) + st[:, None, None] * W + (1.0 - ct)[:, None, None] * W2
+    out = np.zeros(th.shape + (4, 4))
+    out[..., 3, 3] = 1.0
+    out[..., :3, :3] = (np.eye(3) + st[..., None, None] * W[..., None, :, :]
+                        + (1.0 - ct)[..., None, None] * W2[..., None, :, :])
     if vn.any():  # a local revolute twist (0, w) has p = 0: skip the work
-        out[:, :3, 3] = (
-            th[:, None] * vn + (1.0 - ct)[:, None] * (W @ vn) + (th - st)[:, None] * (W2 @ vn)
-        )
+        Wv, W2v = (W @ vn[..., None])[..., 0], (W2 @ vn[..., None])[..., 0]
+        out[..., :3, 3] = (th[..., None] * vn[..., None, :] + (1.0 - ct)[..., None] * Wv[..., None, :]
+                           + (th - st)[..., None] * W2v[..., None, :])
     return out
 
 
@@ -284,7 +292,7 @@ def chain_joint_exps(chain: Chain, Q) -> np.ndarray:
     :func:`chain_frames_batch`.
     """
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
-    return np.stack([twist_exp_batch(chain.twists[j], Q[:, j]) for j in range(chain.n)])
+    return twist_exp_batch(chain.twists, Q.T)
 
 
 def chain_frames_batch(chain: Chain, Q, exps: Optional[np.ndarray] = None) -> np.ndarray:
@@ -309,25 +317,30 @@ def chain_frames_batch(chain: Chain, Q, exps: Optional[np.ndarray] = None) -> np
     return out
 
 
-def _times_joint_exp(M, s, q) -> np.ndarray:
-    """``M exp(s^ q_k)`` for each pose k: M (4,4) or (m,4,4), q (m,).
+def joint_exp_terms(s, q) -> list:
+    """``exp(s^ q_k) = I + sum_t c_t[k] K_t``: the terms ``[(c_t (m,), K_t (4,4)), ...]``.
 
     With S = s^ / |w| and theta = |w| q (Lynch & Park eq. 3.88 for a unit screw axis),
-    ``exp(S theta) = I + sin(theta) S + (1 - cos(theta)) S^2 + (theta - sin(theta)) (S^3 + S)``
-    (the last term vanishes for a zero-pitch revolute twist, where S^3 = -S), and
-    ``exp(s^ q) = I + q s^`` for a prismatic twist (w = 0). So
-    ``M exp = M + c1 (M S) + c2 (M S^2) + c3 (M S^3)``: two or three (4m,4) @ (4,4) products."""
+    ``exp(S theta) = I + theta S + (1 - cos(theta)) S^2 + (theta - sin(theta)) S^3``, which
+    for a zero-pitch revolute twist (S^3 = -S) is ``I + sin(theta) S + (1 - cos(theta)) S^2``,
+    and ``exp(s^ q) = I + q s^`` for a prismatic twist (w = 0): one to three terms, the
+    matrices fixed per twist, the coefficients per reading."""
     q = np.asarray(q, dtype=float)
     wn, S, S2, S3 = _screw_powers(tuple(float(x) for x in s))
-    flat = M.reshape(-1, 4)
     if S2 is None:                                   # prismatic
-        terms = [(q, S)]
-    else:
-        th = q * wn
-        st, ct = np.sin(th), np.cos(th)
-        terms = [(st, S), (1.0 - ct, S2)] if S3 is None else [(th, S), (1.0 - ct, S2), (th - st, S3)]
+        return [(q, S)]
+    th = q * wn
+    st, ct = np.sin(th), np.cos(th)
+    return [(st, S), (1.0 - ct, S2)] if S3 is None else [(th, S), (1.0 - ct, S2), (th - st, S3)]
+
+
+def _times_joint_exp(M, s, q) -> np.ndarray:
+    """``M exp(s^ q_k)`` for each pose k: M (4,4) or (m,4,4), q (m,): ``M + sum_t c_t (M K_t)``
+    (:func:`joint_exp_terms`), two or three (4m,4) @ (4,4) products."""
+    q = np.asarray(q, dtype=float)
+    flat = M.reshape(-1, 4)
     out = np.broadcast_to(M, (q.shape[0], 4, 4)).copy()
-    for c, K in terms:
+    for c, K in joint_exp_terms(s, q):
         out += c[:, None, None] * (flat @ K).reshape(-1, 4, 4)
     return out
 

@@ -26,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..blas import single_threaded_blas
-from .identification import RANK_RTOL, choose_gauge, column_scale, constraint_basis, gauge_constraints, qr_reduce
+from .identification import (RANK_RTOL, choose_gauge, column_scale, constraint_basis, gauge_constraints,
+                             triangular_factor)
 from .model import ParameterLayout, distance_jacobian_wrt_parameters
 from .noise import whitening
 
@@ -60,7 +61,7 @@ def information_rows(robot, joints):
     a = anchor_distances(robot)
     layout = ParameterLayout(tuple(c.n for c in chains))
     Qs = [joints[:, sl] for sl in robot.joint_slices]
-    d, Jd, Jq = distance_jacobian_wrt_parameters(chains, Qs, layout, joints=True)
+    d, Jd, Jq = distance_jacobian_wrt_parameters(chains, Qs, joints=True)
     m, k = d.shape
     A = np.concatenate([Jd, np.broadcast_to(-np.eye(k), (m, k, k))], axis=2)
     cs = column_scale(layout, float(np.mean(a)))
@@ -72,7 +73,7 @@ def information_rows(robot, joints):
     P = np.linalg.solve(Jq[:, :, ~robot.active_mask], A) * cs @ N
     # identifiable subspace of all candidates: SVD of the QR-reduced stack (the Gram matrix's
     # eigenvalues could not resolve the 1e-9 relative rank tolerance)
-    R = qr_reduce(G.reshape(m * k, -1), np.zeros(m * k))[0]
+    R = triangular_factor(G.reshape(m * k, -1))
     _, s, Vt = np.linalg.svd(R)
     V = Vt[s > RANK_RTOL * s[0]].T
     return G @ V, N @ V, cs, np.einsum("mki,mkj->ij", P @ V, P @ V) / m

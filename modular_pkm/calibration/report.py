@@ -20,9 +20,8 @@ PLAUSIBLE_ROTATION = 0.2        # rad
 
 def warn_implausible(fit: FitResult, corr, a0, label) -> None:
     """Warn when the calibrated model moved further from the nominal than assembly errors can."""
-    t = max([float(np.max(np.abs(c.get("dv_m", c.get("dp_m"))))) for c in corr]
-            + [float(np.max(np.abs(fit.a - a0)))])
-    w = max(float(np.max(np.abs(c["dw_rad"]))) for c in corr if "dw_rad" in c)
+    t = max([abs(v) for c in corr for v in c.get("dv_m", c.get("dp_m"))] + [float(np.max(np.abs(fit.a - a0)))])
+    w = max(abs(v) for c in corr for v in c.get("dw_rad", ()))
     if t > PLAUSIBLE_TRANSLATION * float(np.mean(a0)) or w > PLAUSIBLE_ROTATION:
         warnings.warn(f"{label}: the calibration moved the model by up to {t * 1e3:.0f} mm / {w:.2f} rad, "
                       "more than assembly errors do; check the units (rad, m), the joint columns and the "
@@ -33,9 +32,12 @@ def _per_pose_rms(d, a) -> list:
     return np.sqrt(np.mean((np.asarray(a)[None, :] - d) ** 2, axis=1)).tolist()
 
 
-def build_report(model: KinematicModel, fit: FitResult, gauge, names, a0, chains0, per_leg, anchors, m, r_struct, holdout):
+def build_report(model: KinematicModel, fit: FitResult, gauge, names, a0, chains0, per_leg, anchors, m, r_struct, holdout,
+                 labels=None):
+    """The report's fit, rank, gauge and corrections sections; ``labels``: the layout's
+    parameter labels, if already made."""
     layout = ParameterLayout(tuple(c.n for c in chains0))
-    labels = layout.labels([leg.name for leg in model.legs], [leg.joint_names for leg in model.legs])
+    labels = labels or layout.labels([leg.name for leg in model.legs], [leg.joint_names for leg in model.legs])
     res_by_label = {(lb["leg"], lb["dyad"], lb["component"]): float(v) for lb, v in zip(labels, fit.resolution)}
     corrections = []
     n_per = [c.n + 1 for c in chains0]
