@@ -581,7 +581,7 @@ def generate(config_path, out_dir, force: bool = False, stem: str = "robot",
     out_dir = Path(out_dir)
     with OutputSet(inputs=[config_path]) as out:
         targets = out.declare(*(out_dir / rel for rel in files), make_folders=True, distinct=True,
-                              refuse_links=True, only_if_marked=None if force else GENERATED_MARK)
+                              refuse_links=True, only_ours=not force)
         for path, text in zip(targets, files.values()):
             out.write_text(path, text)
     paths = {"xacro": out_dir / f"{sub}{stem}.urdf.xacro", "urdf": out_dir / f"{sub}{stem}.urdf",

@@ -24,14 +24,20 @@ missing folder or in one we cannot write. Temp files are made by
 symlink planted in the folder is never followed. The renames run under an
 ``flock`` of each target folder, so two runs writing the same folder at once
 leave one run's complete set, never a mix. A command may also refuse a symlink
-at an output path, or an existing file it did not write (``declare(...,
-refuse_links=True, only_if_marked=MARK)``, as ``generate`` does without ``--force``).
+at an output path (``declare(..., refuse_links=True)``, as ``generate`` does).
+
+Every command's outputs follow one rule: an existing file is replaced only if
+modular-pkm wrote it (:func:`written_by_modular_pkm`: the mark each kind of file
+we write carries), or with ``--force`` (``OutputSet(only_ours=True)``, which
+:func:`modular_pkm.cli.command_files` makes unless ``--force``). A hand-made CSV
+of real readings at ``simulate -o`` is refused, never replaced.
 """
 from __future__ import annotations
 
 import errno
 import fcntl
 import os
+import re
 import secrets
 import stat
 import tempfile
@@ -40,7 +46,8 @@ from typing import NamedTuple
 
 from .errors import OutputError, UserError, file_error
 
-__all__ = ["check_input", "read_bytes", "read_text", "OutputSet", "write_atomic", "same_file"]
+__all__ = ["check_input", "read_bytes", "read_text", "OutputSet", "write_atomic", "same_file",
+           "written_by_modular_pkm"]
 
 
 def _reason(exc: OSError) -> str:
@@ -136,23 +143,26 @@ class _Rules(NamedTuple):
 
     make_folders: bool = False
     refuse_links: bool = False
-    only_if_marked: str | None = None
+    only_ours: bool = False
 
     def merged(self, other: "_Rules") -> "_Rules":
         """Both declarations' rules (the stricter one where they differ)."""
         return _Rules(self.make_folders or other.make_folders, self.refuse_links or other.refuse_links,
-                      self.only_if_marked or other.only_if_marked)
+                      self.only_ours or other.only_ours)
 
 
 class OutputSet:
     """The outputs of one command, written to private temp files and committed together.
 
     ``inputs``: paths the command reads (``None`` entries are skipped); no output may
-    be one of them. Use as a context manager (commit on success, discard on any
+    be one of them. ``only_ours``: every output of the set (declared or just written)
+    may replace an existing file only if :func:`written_by_modular_pkm` (a command
+    without ``--force``). Use as a context manager (commit on success, discard on any
     exception) or call :meth:`commit` / :meth:`discard` yourself.
     """
 
-    def __init__(self, inputs=()) -> None:
+    def __init__(self, inputs=(), only_ours: bool = False) -> None:
+        self.only_ours = only_ours
         self.inputs: list[Path] = []
         self._declared: dict[Path, _Rules] = {}   # output -> how it may be written
         self._temps: dict[Path, str] = {}     # target -> temp file path
@@ -174,7 +184,7 @@ class OutputSet:
                     raise self._is_input(out, p)
 
     def declare(self, *paths, make_folders: bool = False, distinct: bool = False,
-                refuse_links: bool = False, only_if_marked: str | None = None) -> list[Path]:
+                refuse_links: bool = False, only_ours: bool = False) -> list[Path]:
         """Check outputs now (before the work): see the module docstring for what is refused.
 
         ``make_folders``: a missing folder is created when the first file goes into it
@@ -182,11 +192,11 @@ class OutputSet:
         before is refused (two of a command's outputs on one file); otherwise declaring
         it again is a no-op (an API function confirming what its caller declared; the
         stricter rules of the two hold). ``refuse_links``: a symlink at the path is
-        refused instead of replaced. ``only_if_marked``: an existing file is replaced
-        only if its first 600 characters hold this text (a file we wrote; e.g.
-        ``GENERATED_MARK`` unless ``--force``). ``None`` entries are skipped.
+        refused instead of replaced. ``only_ours``: an existing file is replaced only
+        if :func:`written_by_modular_pkm` (always so in a set made ``only_ours``).
+        ``None`` entries are skipped.
         """
-        rules = _Rules(make_folders, refuse_links, only_if_marked)
+        rules = _Rules(make_folders, refuse_links, only_ours or self.only_ours)
         out = []
         for p in paths:
             if p is None:
@@ -237,9 +247,8 @@ class OutputSet:
                 raise self._is_input(p, inp)
         if rules.refuse_links and os.path.islink(p):
             raise file_error(p, "exists and is not a regular file (a symlink)", OutputError)
-        if st is not None and rules.only_if_marked and not _carries(p, rules.only_if_marked):
-            raise file_error(p, "exists and was not written by modular-pkm (use --force to overwrite)",
-                             OutputError)
+        if st is not None and rules.only_ours and not written_by_modular_pkm(p):
+            raise file_error(p, "exists and was not written by modular-pkm (--force replaces it)", OutputError)
         folder = self._existing_folder(p, rules.make_folders)
         if not os.access(folder, os.W_OK | os.X_OK):
             raise file_error(p, f"cannot write: folder {folder} is read-only", OutputError)
@@ -428,10 +437,54 @@ def write_atomic(path, data, inputs=()) -> Path:
 
 # ------------------------------------------------------------------ helpers
 
-def _carries(path: Path, mark: str) -> bool:
-    """Whether the first 600 characters of the regular file ``path`` hold ``mark``."""
-    head = _read_regular(path, OutputError, 4 * 600)      # 600 characters of UTF-8 at the most
-    return mark in head.decode("utf-8", errors="replace")[:600]
+#: The words every text file we write says in its header comment: "generated by modular-pkm"
+#: (generate, sidecars, calibration YAML), "written by modular-pkm" (MJCF), "calibrated from
+#: ... by modular-pkm" (the note write_robot adds to a calibrated or simulated-actual URDF).
+BY_US = b"by modular-pkm"
+#: The header rows of `enumerate`'s tables (design.TABLE_COLUMNS; not imported: design is heavy).
+TABLE_HEADS = {".csv": b"design,axes,assembles,", ".md": b"| design | axes | assembles |"}
+#: The <meta> of the HTML pages we write (calibrate --html-report, view --html).
+HTML_GENERATOR = '<meta name="generator" content="modular-pkm">'
+
+
+def written_by_modular_pkm(path) -> bool:
+    """Whether the existing regular file ``path`` carries the mark of a file modular-pkm
+    writes, so a command may replace it without ``--force``. The mark, by the kind of file
+    its name says:
+
+    * ``.urdf``, ``.xacro``, ``.xml`` (URDF, xacro macros, MJCF, package.xml): :data:`BY_US`
+      in the prolog (the comments before the root element);
+    * ``.csv``: the ``# robot:`` first line (simulate, plan-poses, demo), or enumerate's header;
+    * ``.md``: enumerate's header row; ``.json``: a calibration report (``"rms_history_m"``)
+      or enumerate's ``"generated_by": "modular-pkm``;
+    * ``.png``: a PNG whose ``Software`` chunk (first 400 bytes) says Matplotlib;
+    * ``.html`` / ``.htm``: :data:`HTML_GENERATOR` in the first 600 characters;
+    * any other file (``.yaml``, CMakeLists.txt): :data:`BY_US` in its first 600 characters.
+
+    A file we cannot read (a folder, a FIFO, no permission) is not ours.
+    """
+    path = Path(path)
+    kind = path.suffix.lower()
+    try:
+        head = _read_regular(path, OutputError, 1 << 16)
+    except (UserError, OSError):
+        return False
+    if kind in (".urdf", ".xacro", ".xml"):
+        root = re.search(rb"<[A-Za-z_]", head)
+        return BY_US in head[:root.start() if root else len(head)]
+    if kind in TABLE_HEADS and head.startswith(TABLE_HEADS[kind]):
+        return True
+    if kind == ".csv":
+        return head.startswith(b"# robot: ")
+    if kind == ".json":
+        top = head[:4096]
+        return top.lstrip().startswith(b"{") and (b'"rms_history_m"' in top
+                                                  or b'"generated_by": "modular-pkm' in top)
+    if kind == ".png":
+        return head.startswith(b"\x89PNG") and b"Matplotlib" in head[:400]
+    if kind in (".html", ".htm"):
+        return HTML_GENERATOR in head[:2400].decode("utf-8", errors="replace")[:600]
+    return BY_US in head[:2400].decode("utf-8", errors="replace")[:600].encode()
 
 
 def _mode_for(target: Path) -> int:

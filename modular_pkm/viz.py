@@ -168,7 +168,7 @@ class SceneRecorder:
 
 _PAGE = """<!DOCTYPE html>
 <html>
-    <head> <meta charset=utf-8> <title>MeshCat</title> </head>
+    <head> <meta charset=utf-8> <meta name="generator" content="modular-pkm"> <title>MeshCat</title> </head>
     <body>
         <div id="meshcat-pane">
         </div>

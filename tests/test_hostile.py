@@ -172,7 +172,7 @@ def test_demo_reruns_and_a_failed_rerun_keeps_the_last_demo(w, monkeypatch):
 
 def test_demo_recognises_its_own_files(w):
     """A rerun of the demo may replace what modular-pkm wrote (report, plot, CSV), nothing else."""
-    from modular_pkm.cli import _written_by_modular_pkm
+    from modular_pkm.outputs import written_by_modular_pkm as _written_by_modular_pkm
     r = cli("calibrate", w / "robot.urdf", w / "m.csv", "-o", w / "cal.urdf", "--report", w / "r.json",
             "--plot", w / "p.png")
     assert r.exit_code == 0, r.output
