@@ -91,12 +91,15 @@ class OneLineGroup(click.Group):
             raise self._one_line(exc) from None
 
 
-def command_files(inputs=(), outputs=(), robots_in=(), robots_out=(), make_folders: bool = False):
+def command_files(inputs=(), outputs=(), robots_in=(), robots_out=(), make_folders: bool = False,
+                  force: bool = False):
     """Check a command's files before any work; the :class:`OutputSet` to write its outputs into.
 
     ``inputs``: files it reads (each must be a readable regular file);
     ``robots_in`` / ``robots_out``: URDFs read / written together with their sidecar;
-    ``outputs``: files it writes. ``None`` entries are skipped. Use as
+    ``outputs``: files it writes. ``None`` entries are skipped. An existing output (or
+    one written into the set later) is replaced only if modular-pkm wrote it, unless
+    ``force`` (:func:`~modular_pkm.outputs.written_by_modular_pkm`). Use as
     ``with command_files(...) as out: ... out.write_text(path, text)``.
     """
     from .outputs import OutputSet, check_input, same_file
@@ -119,9 +122,14 @@ def command_files(inputs=(), outputs=(), robots_in=(), robots_out=(), make_folde
                 raise OutputError(f"{p}: is the sidecar of the output {r} (written beside it); "
                                 "give each output its own path")
     outs = [q for p in robots_out for q in (p, sidecar_path(p))] + list(outputs)
-    out = OutputSet(inputs=ins)
+    out = OutputSet(inputs=ins, only_ours=not force)
     out.declare(*outs, make_folders=make_folders, distinct=True)
     return out
+
+
+#: ``--force`` of the commands that write files (generate and demo say it of their folder).
+force_option = click.option("--force", is_flag=True,
+                            help="Replace output files that exist and were not written by modular-pkm.")
 
 
 def require_suffix(path, option: str, suffixes: tuple[str, ...]) -> None:
@@ -142,7 +150,7 @@ def main():
     """
 
 
-@main.command()
+@main.command(short_help="Turn a module CONFIG (YAML) into URDF + sidecar.")
 @click.argument("config", type=click.Path(path_type=Path))
 @click.option("-o", "--out", "out_dir", required=True, type=click.Path(path_type=Path),
               help="Output folder: robot.urdf, robot.yaml (sidecar), robot.urdf.xacro and the macros it "
@@ -187,7 +195,7 @@ def configs():
         click.echo(f"{p.stem:20s} {about or first}")
 
 
-@main.command()
+@main.command(short_help="Print a robot's legs, joints, loops and collisions.")
 @click.argument("urdf", type=click.Path(path_type=Path))
 @user_errors
 def info(urdf: Path):
@@ -198,18 +206,21 @@ def info(urdf: Path):
     command_files(robots_in=[urdf])
     robot = load_robot(urdf)
     click.echo(robot_summary(robot))
+    if robot.sidecar.get("working_mode") is not None:     # a found one would be a guess, not the machine's
+        click.echo(home_summary(robot.kin.mode))
     click.echo(collision_summary(robot, every=True))
 
 
-@main.command()
+@main.command(short_help="Write URDF in another simulator's format (MJCF).")
 @click.argument("urdf", type=click.Path(path_type=Path))
 @click.option("--mjcf", "mjcf_path", type=click.Path(path_type=Path),
               help="MuJoCo MJCF to write: the tree, one ball-joint `connect` per loop, position "
                    "actuators on the active joints, a keyframe 'home'.")
 @click.option("--kp", default=None, type=float,
               help="Position-actuator stiffness, N m/rad or N/m (default 20000).")
+@force_option
 @user_errors
-def export(urdf: Path, mjcf_path, kp):
+def export(urdf: Path, mjcf_path, kp, force: bool):
     """Write URDF (+ sidecar) in another simulator's format (so far: --mjcf for MuJoCo).
 
     A plain URDF import into MuJoCo loses the loop closures; this keeps them.
@@ -220,7 +231,7 @@ def export(urdf: Path, mjcf_path, kp):
 
     if mjcf_path is None:
         raise UserError("export: give an output format, e.g. --mjcf OUT.xml")
-    with command_files(robots_in=[urdf], outputs=[mjcf_path]) as out:
+    with command_files(robots_in=[urdf], outputs=[mjcf_path], force=force) as out:
         path, notes = export_mjcf(urdf, mjcf_path, out=out, **({} if kp is None else {"kp": kp}))
     for note in notes:
         click.echo(f"modular-pkm: note: {note}", err=True)
@@ -255,6 +266,16 @@ def robot_summary(robot: Robot) -> str:
     return "\n".join(lines)
 
 
+def home_summary(mode) -> str:
+    """One line on a working mode's home pose: platform position (mm) and yaw (deg)."""
+    from .poe import origin_to_xyz_rpy
+
+    xyz, rpy = origin_to_xyz_rpy(mode.home_T_BA)
+    return (f"  home (sidecar working_mode): platform at x {xyz[0] * 1e3:.1f}, y {xyz[1] * 1e3:.1f}, "
+            f"z {xyz[2] * 1e3:.1f} mm, yaw {math.degrees(rpy[2]):.2f} deg; branches "
+            + " ".join(f"{b:+d}" for b in mode.branches))
+
+
 def collision_summary(robot, every: bool = False) -> str:
     """One line (or one per pair with ``every``) on self-collisions at the home pose."""
     from .collisions import collision_model, home_collisions
@@ -279,7 +300,7 @@ DEMO_FILES = ("actual.urdf", "actual.yaml", "measurements.csv", "calibration.jso
               "calibrated.urdf", "calibrated.yaml")
 
 
-@main.command()
+@main.command(short_help="Run the seed paper's section 5 end to end.")
 @click.option("-o", "--out", "out_dir", default="modular-pkm-demo", show_default=True,
               type=click.Path(path_type=Path), help="Folder for the demo's files.")
 @click.option("--force", is_flag=True, help="Overwrite files in OUT that modular-pkm did not write.")
@@ -308,12 +329,7 @@ def demo(out_dir: Path, force: bool):
         targets: dict[Path, bytes | None] = {out_dir / rel: data for rel, data in generated.items()}
         for name in DEMO_FILES:
             targets.setdefault(out_dir / name, None)
-        if not force:
-            for p, data in targets.items():
-                if os.path.lexists(p) and not _written_by_modular_pkm(p, data):
-                    raise UserError(f"{p}: exists and was not written by modular-pkm "
-                                    "(use --force to overwrite, or -o another folder)")
-        with command_files(outputs=list(targets), make_folders=True) as out:
+        with command_files(outputs=list(targets), make_folders=True, force=force) as out:
             for p, data in targets.items():
                 if data is not None:
                     out.write_bytes(p, data)
@@ -328,31 +344,7 @@ def demo(out_dir: Path, force: bool):
     _demo_validation(robot, readings[50:], info["actual"], result.model)
 
 
-def _written_by_modular_pkm(path: Path, new: bytes | None = None) -> bool:
-    """Whether a file in the demo folder carries our mark, or holds ``new`` already
-    (so a rerun may replace it)."""
-    from .outputs import read_bytes
-    from .sidecar import GENERATED_MARK
-
-    try:
-        data = read_bytes(path)
-    except UserError:
-        return False
-    if new is not None and data == new:
-        return True
-    head = data[:4096]
-    if path.suffix in (".urdf", ".yaml", ".xacro"):
-        return GENERATED_MARK.encode() in head[:600]
-    if path.suffix == ".csv":
-        return head.startswith(b"# robot: ")
-    if path.suffix == ".json":
-        return b'"rms_history_m"' in head and head.lstrip().startswith(b"{")
-    if path.suffix == ".png":
-        return head.startswith(b"\x89PNG") and b"Matplotlib" in head[:400]
-    return False
-
-
-@main.command()
+@main.command(short_help="Show URDF in meshcat (served, or as a page).")
 @click.argument("urdf", type=click.Path(path_type=Path))
 @click.option("--poses", type=click.Path(path_type=Path),
               help="Measurement CSV (header: joint names): animate the forward displacement of its poses.")
@@ -369,8 +361,9 @@ def _written_by_modular_pkm(path: Path, new: bytes | None = None) -> bool:
 @click.option("--speed", type=click.FloatRange(min=0, min_open=True), default=2.0, show_default=True,
               help="Playback speed of --poses in poses per second (the page has a speed control too).")
 @click.option("--frames", is_flag=True, help="Show the legs' local POE joint frames (a toggle in the page).")
+@force_option
 @user_errors
-def view(urdf: Path, poses, compare, html, open_browser: bool, wait, magnify, speed, frames):
+def view(urdf: Path, poses, compare, html, open_browser: bool, wait, magnify, speed, frames, force: bool):
     """Show URDF (+ sidecar) in meshcat: modules, platform, spherical joints, loops.
 
     Without --html it serves meshcat on localhost, prints the URL and keeps
@@ -383,7 +376,7 @@ def view(urdf: Path, poses, compare, html, open_browser: bool, wait, magnify, sp
         wait = sys.stdin.isatty() and sys.stdout.isatty()
     serve = html is None and wait
     # the page is view's only output: checked here, written atomically by show()
-    command_files(inputs=[poses], robots_in=[urdf, compare], outputs=[html])
+    command_files(inputs=[poses], robots_in=[urdf, compare], outputs=[html], force=force)
     require_suffix(html, "--html", (".html", ".htm"))
     shown = show(urdf, poses=poses, compare=compare, html=html, open_browser=open_browser,
                  serve=serve, echo=click.echo, magnify=magnify, speed=speed, frames=frames)
@@ -400,7 +393,7 @@ def view(urdf: Path, poses, compare, html, open_browser: bool, wait, magnify, sp
         click.echo("stopped")
 
 
-@main.command()
+@main.command(short_help="Simulate joint readings of an actual robot.")
 @click.argument("urdf", type=click.Path(path_type=Path))
 @click.option("--poses", "n_poses", default=50, show_default=True, type=int, help="Number of poses.")
 @click.option("--seed", default=0, show_default=True, type=int, help="Random seed (poses, noise, signs).")
@@ -412,8 +405,9 @@ def view(urdf: Path, poses, compare, html, open_browser: bool, wait, magnify, sp
               help="Measurement CSV to write (header = joint names).")
 @click.option("--truth", "truth", default=None, type=click.Path(path_type=Path),
               help="Write the actual robot here as URDF + sidecar.")
+@force_option
 @user_errors
-def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out_csv: Path, truth):
+def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out_csv: Path, truth, force: bool):
     """Simulate joint readings of an "actual" URDF robot (seed paper, section 5).
 
     The actual robot is URDF with kinematic errors (--errors: the paper's Table I, the same
@@ -430,7 +424,7 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
         raise UserError(f"--poses: must be at least 1, got {n_poses}")
     if noise < 0 or not math.isfinite(noise):
         raise UserError(f"--noise: must be a finite number >= 0, got {noise}")
-    with command_files(robots_in=[urdf], outputs=[out_csv], robots_out=[truth]) as out:
+    with command_files(robots_in=[urdf], outputs=[out_csv], robots_out=[truth], force=force) as out:
         robot = load_robot(urdf)
         readings, info = _simulate(robot, n_poses, seed=seed, noise=noise, errors=errors,
                                    truth_path=truth, out=out)
@@ -443,7 +437,7 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
     click.echo(f"RMS nominal-IK vs actual passive joints: {info['passive_rms']:.6g} rad")
 
 
-@main.command()
+@main.command(short_help="Calibrate URDF from a CSV of joint readings.")
 @click.argument("urdf", type=click.Path(path_type=Path))
 @click.argument("measurements", type=click.Path(path_type=Path))
 @click.option("-o", "--out", "out_urdf", required=True, type=click.Path(path_type=Path),
@@ -470,9 +464,10 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
                    "noise-whitened poses; none: the paper's plain least squares (section 4.4).")
 @click.option("--robust", default="cauchy", show_default=True, type=click.Choice(["cauchy", "huber", "none"]),
               help="Robust loss against gross reading errors (flagged poses are named in the report).")
+@force_option
 @user_errors
 def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path, plot_path, html_report, known,
-              holdout: int, max_iter: int, noise, prior: str, robust: str):
+              holdout: int, max_iter: int, noise, prior: str, robust: str, force: bool):
     """Calibrate URDF from joint readings (MEASUREMENTS: CSV, header = joint names, rad/m).
 
     Leg-end distance errors, seed paper section 4. Writes OUT (+ sidecar) with only
@@ -498,12 +493,13 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
         raise UserError(f"--holdout: must be 0 or more, got {holdout}")
     known_distances = _parse_known(known)
     # report, plot, HTML page and URDF + sidecar are one set: all of them are written or none
-    with command_files(robots_in=[urdf], inputs=[measurements], robots_out=[out_urdf],
+    with command_files(robots_in=[urdf], inputs=[measurements], robots_out=[out_urdf], force=force,
                        outputs=[report_path, plot_path, html_report]) as out:
+        out.declare(calibration_path(out_urdf), distinct=True)      # checked now, not after the fit
         require_suffix(plot_path, "--plot", (".png",))
         require_suffix(html_report, "--html-report", (".html", ".htm"))
         robot = load_robot(urdf)
-        readings = read_measurements(measurements, robot)
+        readings = read_measurements(measurements, robot, measured=True)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", CalibrationWarning)
             result = _calibrate(robot, readings, known_distances=known_distances, holdout=holdout,
@@ -538,7 +534,7 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
                f"{report_path}" + (f", {plot_path}" if plot_path else "") + (f", {html_report}" if html_report else ""))
 
 
-@main.command()
+@main.command(short_help="Compare a model's passive joints with readings.")
 @click.argument("urdf", type=click.Path(path_type=Path))
 @click.argument("measurements", type=click.Path(path_type=Path))
 @user_errors
@@ -554,7 +550,7 @@ def validate(urdf: Path, measurements: Path):
 
     command_files(robots_in=[urdf], inputs=[measurements])
     robot = load_robot(urdf)
-    out = _validate(robot, read_measurements(measurements, robot), label=str(measurements))
+    out = _validate(robot, read_measurements(measurements, robot, measured=True), label=str(measurements))
     if out["failed"] == out["n_poses"]:     # an unreachable pose is a user mistake (README): exit 2
         raise UserError(f"{measurements}: none of its {out['n_poses']} poses can be reached by the "
                         f"forward displacement of {urdf} (another robot's readings, or wrong units?)")
@@ -563,7 +559,7 @@ def validate(urdf: Path, measurements: Path):
                f"{out['failed']} of {out['n_poses']} poses failed in the forward displacement")
 
 
-@main.command("plan-poses")
+@main.command("plan-poses", short_help="Choose N calibration poses by optimal design.")
 @click.argument("urdf", type=click.Path(path_type=Path))
 @click.option("-n", "n_poses", default=50, show_default=True, type=int, help="Number of poses to plan.")
 @click.option("-o", "--out", "out_csv", required=True, type=click.Path(path_type=Path),
@@ -577,8 +573,10 @@ def validate(urdf: Path, measurements: Path):
 @click.option("--noise", default=1e-4, show_default=True, type=float,
               help="Reading noise (rad) for the predicted parameter standard deviations.")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the candidate poses.")
+@force_option
 @user_errors
-def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criterion: str, noise: float, seed: int):
+def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criterion: str, noise: float, seed: int,
+               force: bool):
     """Choose N calibration poses of URDF by optimal design (greedy exchange on the noise-whitened,
     gauge-fixed identification matrix). Candidates are reachable (every leg's IK within its
     limits, away from singularities) and collision-free (the robot's collision geometry)."""
@@ -591,10 +589,10 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
 
     if not (noise > 0):
         raise UserError(f"--noise {noise}: must be a positive reading noise in rad")
-    with command_files(robots_in=[urdf], outputs=[out_csv]) as out:
+    with command_files(robots_in=[urdf], outputs=[out_csv], force=force) as out:
         robot = load_robot(urdf)
         plan = _plan(robot, n=n_poses, candidates=candidates, criterion=criterion, sigma=noise, seed=seed)
-        write_measurements(out_csv, robot, plan.joints, out=out)
+        write_measurements(out_csv, robot, plan.joints, out=out, planned=True)
     layout = ParameterLayout(tuple(leg.n for leg in robot.legs))
     rot = layout.rotation_mask()
     std = plan.predicted_std
@@ -699,7 +697,7 @@ def _demo_validation(robot: Robot, held, actual, calibrated) -> None:
                "scaled to the nominal perimeter)")
 
 
-@main.command("new")
+@main.command("new", short_help="Write a configuration for a three-legged robot.")
 @click.argument("config", type=click.Path(path_type=Path))
 @click.option("--legs", "leg_type", required=True, help="The three 1-DOF joints before the spherical joint, "
               "each R or P (e.g. RRR, PRR); the first two are active, the third passive.")
@@ -728,7 +726,7 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
         raise UserError(f"--legs {leg_type}: no {leg_type} design works with the default sizes; give --axes "
                         "and other radii (e.g. --axes xzy --platform-radius 0.1), see `enumerate --spec`")
     design = LegDesign(leg_type, axes or DEFAULT_AXES[leg_type])
-    out = command_files(outputs=[config])
+    out = command_files(outputs=[config], force=force)
     if config.suffix.lower() not in (".yaml", ".yml"):
         raise UserError(f"{config}: a configuration is YAML; give a name ending in .yaml")
     if os.path.lexists(config) and not force:
@@ -760,7 +758,7 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
     click.echo(f"next: modular-pkm generate {config} -o DIR")
 
 
-@main.command("enumerate")
+@main.command("enumerate", short_help="Tabulate which symmetric leg designs work.")
 @click.option("--catalogue", type=click.Path(path_type=Path), default=None,
               help="Module catalogue to build from (default: the shipped urdf_modules/catalogue.yaml).")
 @click.option("--joints", default="RP", show_default=True,
@@ -781,9 +779,10 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
 @click.option("--cache", "cache_dir", type=click.Path(path_type=Path), default=None,
               help="Cache folder for the per-design results (default: ~/.cache/modular-pkm/enumerate).")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the sampled poses.")
+@force_option
 @user_errors
 def enumerate_cmd(catalogue, joints: str, spec_path, out, jobs: int, scheduler, progress: bool, cache_dir,
-                  seed: int):
+                  seed: int, force: bool):
     """Build every symmetric leg design the catalogue allows and tabulate which work.
 
     For each design (three identical legs; joint types x axis arrangements) it
@@ -801,7 +800,7 @@ def enumerate_cmd(catalogue, joints: str, spec_path, out, jobs: int, scheduler, 
 
     if out is not None and out.suffix not in (".md", ".csv", ".json"):
         raise UserError(f"{out}: the table must be .md, .csv or .json")
-    files = command_files(inputs=[catalogue, spec_path], outputs=[out])
+    files = command_files(inputs=[catalogue, spec_path], outputs=[out], force=force)
     if cache_dir is not None and os.path.exists(cache_dir) and not os.path.isdir(cache_dir):
         raise UserError(f"{cache_dir}: is not a folder (--cache takes the cache folder)")
     check_jobs(jobs)

@@ -17,6 +17,17 @@ without the line (written by hand) is accepted; so is a file with the older
 fingerprint of joint names and types only (:func:`legacy_fingerprint`), with a
 :class:`MeasurementWarning`: that fingerprint still matched, and refusing it
 while accepting no line at all would only make users delete the line.
+
+A file of planned poses (``plan-poses``) says so in a comment below the header::
+
+    # robot: paper_rrrs sha256:3f1c0a9b27de
+    leg1_q1,leg1_q2,...
+    # planned: passive joints are the nominal model's predictions; measure them
+
+(below the header, not above it: ``skiprows=2`` counts comment lines too). Its
+passive columns are what the nominal model predicts, so calibrating it would
+"succeed" with zero corrections: :func:`read_measurements` refuses it where
+measurements are needed (``measured=True``: calibrate, validate); view shows it.
 """
 from __future__ import annotations
 
@@ -37,6 +48,9 @@ from .errors import MeasurementError
 LIMIT_MARGIN = {"revolute": 0.1, "prismatic": 0.01}
 
 _ROBOT_LINE = re.compile(r"#\s*robot:\s*(?P<name>.*?)\s*sha256:(?P<hash>[0-9a-fA-F]+)\s*$")
+#: The comment line (below the header) of a file of planned poses, not measurements.
+PLANNED_LINE = "# planned: passive joints are the nominal model's predictions; measure them"
+_PLANNED = re.compile(r"#\s*planned:")
 
 
 def file_error(path, problem: str) -> MeasurementError:
@@ -119,8 +133,11 @@ def _names(robot_or_names) -> list[str]:
     return [str(n) for n in robot_or_names]
 
 
-def read_measurements(path, robot_or_names) -> np.ndarray:
+def read_measurements(path, robot_or_names, measured: bool = False) -> np.ndarray:
     """Readings (m, N) in ``robot.joint_names`` order from the CSV at ``path``.
+
+    ``measured``: refuse a file of planned poses (its ``# planned:`` line, see the
+    module docstring), whose passive joints were predicted, not read.
 
     MeasurementError (``PATH: problem``) for a missing/unreadable/binary file, no
     header or no rows, duplicate, unknown or missing columns (named), a row of the
@@ -140,6 +157,10 @@ def read_measurements(path, robot_or_names) -> np.ndarray:
                 if any(c.strip() for c in r) and not (r and r[0].lstrip().startswith("#"))]
     except csv.Error as exc:
         raise file_error(path, f"not a CSV file ({exc})") from None
+    if measured and is_planned(text):
+        raise file_error(path, "planned poses (plan-poses), not measurements: its passive joints are the "
+                         "nominal model's predictions; drive the robot to each pose, record all its joints and "
+                         "give that file (or delete its '# planned:' line once the rows are readings)")
     if not rows:
         raise file_error(path, "empty file (expected a header row of joint names and one row per pose)")
     header = [c.strip() for c in rows[0][1]]
@@ -179,6 +200,18 @@ def read_measurements(path, robot_or_names) -> np.ndarray:
     if hasattr(robot_or_names, "legs"):
         check_limits(path, robot_or_names, out, [line for line, _ in rows[1:]])
     return out
+
+
+def is_planned(text: str) -> bool:
+    """Whether CSV ``text`` is a file of planned poses: a ``# planned:`` comment line
+    before its first row of numbers (:data:`PLANNED_LINE`)."""
+    for line in text.splitlines():
+        cell = line.strip()
+        if _PLANNED.match(cell):
+            return True
+        if cell and not cell.startswith("#") and _is_number(cell.split(",", 1)[0].strip()):
+            return False       # the readings began: a comment further down is the user's
+    return False
 
 
 def _is_number(cell: str) -> bool:
@@ -266,10 +299,12 @@ def _unit_hint(column: np.ndarray, kind: str, lo: float, hi: float) -> str:
     return f" ({what}? readings are in {unit})" if np.all((v >= lo) & (v <= hi)) else ""
 
 
-def write_measurements(path, robot_or_names, readings, out=None) -> Path:
+def write_measurements(path, robot_or_names, readings, out=None, planned: bool = False) -> Path:
     """Write readings (m, N) with a header of joint names, full precision, atomically
     (or into the :class:`~modular_pkm.outputs.OutputSet` ``out``). Given a robot
-    (not just names), the first line is its :func:`robot_line`."""
+    (not just names), the first line is its :func:`robot_line`. ``planned``: the
+    rows are planned poses (passive joints predicted), said by :data:`PLANNED_LINE`
+    below the header."""
     from .outputs import joined
 
     path = Path(path)
@@ -282,6 +317,8 @@ def write_measurements(path, robot_or_names, readings, out=None) -> Path:
         buf.write(robot_line(robot_or_names) + "\n")
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(names)
+    if planned:
+        buf.write(PLANNED_LINE + "\n")
     for row in R:
         w.writerow([repr(float(v) + 0.0) for v in row])
     with joined(out) as o:
