@@ -174,20 +174,21 @@ def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int
         warnings.warn(f"{label}: these poses identify only {fit.gauged_rank} of the {r_struct} parameter "
                       "combinations generic poses would; spread the poses over the workspace",
                       CalibrationWarning, stacklevel=2)
+    corrections = frame_corrections(chains0, fit.chains)
     checks = trust_checks(fit, chains0, a0, Qs, prior=tol_prior, noise=noise, rank_initial=rank0,
-                          leg_names=[leg.name for leg in nominal.legs])
+                          leg_names=[leg.name for leg in nominal.legs], corrections=corrections)
     if plain:
         _plain_uncertainty(fit, checks, Qs, gauge, noise)
-    corrections = frame_corrections(chains0, fit.chains)
     warn_implausible(fit, corrections, a0, label)
     try:
         anchors = place_anchors(nominal.anchor_points, fit.a)
     except UserError as err:        # the distances form no triangle: a failed fit, not a user error
         checks.append({"check": "anchors", "ok": False, "text": str(err)})
         anchors = np.asarray(nominal.anchor_points, dtype=float)
-    report = build_report(nominal, fit, gauge, names, a0, chains0, corrections, anchors, m, r_struct, holdout)
     labels = ParameterLayout(tuple(c.n for c in chains0)).labels([leg.name for leg in nominal.legs],
                                                                 [leg.joint_names for leg in nominal.legs])
+    report = build_report(nominal, fit, gauge, names, a0, chains0, corrections, anchors, m, r_struct, holdout,
+                          labels=labels)
     report.update(estimator=describe_estimator(plain, tol_prior, noise, robust), trust_checks=checks,
                   uncertainty=uncertainty_report(fit, fit.chains, Qs, labels, names),
                   outliers=outlier_report(fit))
@@ -225,7 +226,7 @@ def gauged_rank(chains, a, Qs, gauge) -> int:
     from .model import identification_matrix
 
     layout = ParameterLayout(tuple(c.n for c in chains))
-    y, A, _ = identification_matrix(chains, Qs, a, layout)
+    y, A, _ = identification_matrix(chains, Qs, a)
     cs = column_scale(layout, float(np.mean(a)))
     C, r = gauge_constraints(gauge, a, layout)
     with single_threaded_blas():

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import legs
 from .model import ParameterLayout, identification_matrix, leg_end_jacobian_wrt_parameters
 
 CORRELATION_LIMIT = 0.9
@@ -50,18 +51,30 @@ def leg_end_accuracy(chains, Qs, cov: np.ndarray, jacobians=None) -> list[float]
     out = []
     for i, J in enumerate(Js):
         sl = layout.leg_slice(i)
-        var = np.sum((J @ cov[sl, sl]) * J, axis=(1, 2))
+        Jf = J.reshape(-1, J.shape[-1])                 # one (3m, c) @ (c, c) product, not m small ones
+        var = np.sum(((Jf @ cov[sl, sl]) * Jf).reshape(J.shape[0], -1), axis=1)
         out.append(float(np.sqrt(np.mean(np.clip(var, 0.0, None)))))
     return out
 
 
-def distance_accuracy(chains, a, Qs, cov: np.ndarray) -> list[float]:
-    """Per anchor pair: RMS over the poses of the predicted std of the leg-end distance error (m)."""
-    _, A, _ = identification_matrix(chains, Qs, a)
-    k = len(chains)
-    A = A.reshape(-1, k, A.shape[1])
-    var = np.sum((A @ cov) * A, axis=-1)
+def distance_accuracy(chains, a, Qs, cov: np.ndarray, rows=None) -> list[float]:
+    """Per anchor pair: RMS over the poses of the predicted std of the leg-end distance error (m).
+    ``rows``: the identification rows A (m, k, n) of eq. (27) if already computed."""
+    if rows is None:
+        _, A, _ = identification_matrix(chains, Qs, a)
+        rows = A.reshape(-1, len(chains), A.shape[1])
+    flat = rows.reshape(-1, rows.shape[-1])             # one (mk, n) @ (n, n) product
+    var = np.sum((flat @ cov) * flat, axis=-1).reshape(rows.shape[:2])
     return np.sqrt(np.mean(np.clip(var, 0.0, None), axis=0)).tolist()
+
+
+def final_jacobians(chains, a, Qs):
+    """(per leg J (m, 3, 6n+3) of eq. 19, the rows A (m, k, n) of eq. 27) at a model, for a fit
+    that did not keep them (``fit.jacobians``)."""
+    from .fit import leg_jacobians, linearise
+
+    model, motion = legs.leg_arrays(chains, a), legs.joint_motion(chains, Qs)
+    return leg_jacobians(model, motion), linearise(model, motion)[1]
 
 
 def uncertainty_report(fit, chains, Qs, labels: list[dict], pair_names: list[str]) -> dict:
@@ -72,7 +85,7 @@ def uncertainty_report(fit, chains, Qs, labels: list[dict], pair_names: list[str
     """
     names = [f"{lb['leg']}/{lb['dyad']}/{lb['component']}" if lb["leg"] else lb["component"] for lb in labels]
     cov, cov_d = fit.covariance, fit.covariance_data
-    Js = [leg_end_jacobian_wrt_parameters(c, Q)[1] for c, Q in zip(chains, Qs)]
+    Js, rows = fit.jacobians or final_jacobians(chains, fit.a, Qs)
     return {
         "sigma": float(fit.sigma),
         "sigma_source": "given (--noise)" if fit.sigma_given else "estimated from the whitened residual",
@@ -84,7 +97,7 @@ def uncertainty_report(fit, chains, Qs, labels: list[dict], pair_names: list[str
         "correlations_above_0.9": strong_correlations(cov, names),
         "leg_end_position_std_m": leg_end_accuracy(chains, Qs, cov, Js),
         "leg_end_position_std_identifiable_m": leg_end_accuracy(chains, Qs, cov_d, Js),
-        "distance_std_m": dict(zip(pair_names, distance_accuracy(chains, fit.a, Qs, cov))),
+        "distance_std_m": dict(zip(pair_names, distance_accuracy(chains, fit.a, Qs, cov, rows))),
         "note": ("parameter_std: from the estimator's covariance (MAP: the posterior, in which directions the "
                  "distances cannot see keep the prior's tolerance); *_identifiable: sigma^2 (B^T B)^+ in the "
                  "identifiable subspace (gauge fixed, those directions have no variance). "
@@ -101,7 +114,7 @@ def data_covariance(chains, a, Qs, gauge, sigma: float, rtol: float) -> np.ndarr
     from .model import distance_jacobian_wrt_parameters
 
     layout = ParameterLayout(tuple(c.n for c in chains))
-    d, Jd, Jq = distance_jacobian_wrt_parameters(chains, Qs, layout, joints=True)
+    d, Jd, Jq = distance_jacobian_wrt_parameters(chains, Qs, joints=True)
     m, k = d.shape
     A = np.concatenate([Jd, np.broadcast_to(-np.eye(k), (m, k, k))], axis=2)
     cs = column_scale(layout, float(np.mean(a)))
