@@ -6,7 +6,7 @@ reading. Values are written with full precision (``repr`` of each float).
 
 A file written for a robot starts with a comment naming it::
 
-    # robot: paper_rrrs sha256:3f1c0a9b27de
+    # robot: paper_rrrs sha256:3f1c0a9b27de (written by modular-pkm)
     leg1_q1,leg1_q2,...
 
 (:func:`robot_fingerprint`: a hash of the joint names, types, active flags and
@@ -20,7 +20,7 @@ while accepting no line at all would only make users delete the line.
 
 A file of planned poses (``plan-poses``) says so in a comment below the header::
 
-    # robot: paper_rrrs sha256:3f1c0a9b27de
+    # robot: paper_rrrs sha256:3f1c0a9b27de (written by modular-pkm)
     leg1_q1,leg1_q2,...
     # planned: passive joints are the nominal model's predictions; measure them
 
@@ -47,7 +47,13 @@ from .errors import MeasurementError
 #: joint's limits before it is refused: encoder noise and calibration offsets, not typos.
 LIMIT_MARGIN = {"revolute": 0.1, "prismatic": 0.01}
 
-_ROBOT_LINE = re.compile(r"#\s*robot:\s*(?P<name>.*?)\s*sha256:(?P<hash>[0-9a-fA-F]+)\s*$")
+_ROBOT_LINE = re.compile(r"#\s*robot:\s*(?P<name>.*?)\s*sha256:(?P<hash>[0-9a-fA-F]+)"
+                         r"(?:\s+\(written by modular-pkm\))?\s*$")
+#: What the robot line of a file modular-pkm wrote ends with: the mark that lets a later
+#: command replace the file without --force. A user who adds the robot line to their own
+#: readings (as the old-fingerprint warning asks) writes it without the mark, so their
+#: file is never replaced silently (:func:`modular_pkm.outputs.written_by_modular_pkm`).
+WRITTEN_MARK = "(written by modular-pkm)"
 #: The comment line (below the header) of a file of planned poses, not measurements.
 PLANNED_LINE = "# planned: passive joints are the nominal model's predictions; measure them"
 _PLANNED = re.compile(r"#\s*planned:")
@@ -121,10 +127,11 @@ def legacy_fingerprint(robot) -> str:
     return _fingerprint(robot, with_axes=False)
 
 
-def robot_line(robot) -> str:
-    """The first line of a CSV written for ``robot`` (no newline; blanks in the name made ``_``)."""
+def robot_line(robot, written: bool = False) -> str:
+    """The first line of a CSV of ``robot``'s readings (no newline; blanks in the name made
+    ``_``); ``written``: followed by :data:`WRITTEN_MARK`, as in the files we write."""
     name = "_".join(str(robot.name).split()) or "robot"
-    return f"# robot: {name} sha256:{robot_fingerprint(robot)}"
+    return f"# robot: {name} sha256:{robot_fingerprint(robot)}" + (f" {WRITTEN_MARK}" if written else "")
 
 
 def _names(robot_or_names) -> list[str]:
@@ -314,7 +321,7 @@ def write_measurements(path, robot_or_names, readings, out=None, planned: bool =
         raise ValueError(f"{len(names)} joint names but readings of shape {R.shape}")
     buf = io.StringIO()
     if hasattr(robot_or_names, "legs"):
-        buf.write(robot_line(robot_or_names) + "\n")
+        buf.write(robot_line(robot_or_names, written=True) + "\n")
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(names)
     if planned:

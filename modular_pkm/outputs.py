@@ -454,7 +454,8 @@ def written_by_modular_pkm(path) -> bool:
 
     * ``.urdf``, ``.xacro``, ``.xml`` (URDF, xacro macros, MJCF, package.xml): :data:`BY_US`
       in the prolog (the comments before the root element);
-    * ``.csv``: the ``# robot:`` first line (simulate, plan-poses, demo), or enumerate's header;
+    * ``.csv``: a ``# robot:`` first line ending in ``(written by modular-pkm)`` (simulate,
+      plan-poses, demo; not the bare line a user adds to their own readings), or enumerate's header;
     * ``.md``: enumerate's header row; ``.json``: a calibration report (``"rms_history_m"``)
       or enumerate's ``"generated_by": "modular-pkm``;
     * ``.png``: a PNG whose ``Software`` chunk (first 400 bytes) says Matplotlib;
@@ -475,7 +476,8 @@ def written_by_modular_pkm(path) -> bool:
     if kind in TABLE_HEADS and head.startswith(TABLE_HEADS[kind]):
         return True
     if kind == ".csv":
-        return head.startswith(b"# robot: ")
+        first = head.split(b"\n", 1)[0].rstrip()
+        return first.startswith(b"# robot: ") and first.endswith(b"(written by modular-pkm)")
     if kind == ".json":
         top = head[:4096]
         return top.lstrip().startswith(b"{") and (b'"rms_history_m"' in top

@@ -430,7 +430,8 @@ def test_a_csv_with_the_older_fingerprint_is_read_with_a_warning(w, paper_robot,
     assert r.exit_code == 0, r.output
     warn = [ln for ln in r.stderr.splitlines() if "warning" in ln]
     assert len(warn) == 1 and warn[0].startswith("modular-pkm: warning: ")
-    assert lines[0] in warn[0]                                 # the line to write instead
+    # the line to write instead: without the mark of our own files, so theirs stays theirs
+    assert f"make line 1 '{lines[0].removesuffix(' (written by modular-pkm)')}'" in warn[0]
     prrs = readings["prrs"][0]
     (w / "old_prrs.csv").write_text("\n".join([f"# robot: prrs sha256:{legacy_fingerprint(prrs)}"]
                                               + lines[1:]) + "\n")
@@ -439,7 +440,7 @@ def test_a_csv_with_the_older_fingerprint_is_read_with_a_warning(w, paper_robot,
 
 def test_robot_line_is_numpy_readable_and_optional(w, paper_robot, readings):
     lines = (w / "m.csv").read_text().splitlines()
-    assert lines[0] == f"# robot: paper_rrrs sha256:{robot_fingerprint(paper_robot)}"
+    assert lines[0] == f"# robot: paper_rrrs sha256:{robot_fingerprint(paper_robot)} (written by modular-pkm)"
     M = np.loadtxt(w / "m.csv", delimiter=",", comments="#", skiprows=2)
     np.testing.assert_array_equal(M, readings["paper"])
     (w / "hand.csv").write_text("\n".join(lines[1:]) + "\n")               # a user's file: no robot line
