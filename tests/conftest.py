@@ -43,6 +43,7 @@ def design_robot(tmp_path):
     def make(design):
         cfg = tmp_path / f"{design.slug}.yaml"
         cfg.write_text(D.config_text(D.design_config(design), design))
-        return load_robot(generate(cfg, tmp_path / design.slug)["urdf"])
+        # no home search in generate (seconds for some designs): a test that needs the mode finds it
+        return load_robot(generate(cfg, tmp_path / design.slug, find_home=False)["urdf"])
 
     return make

@@ -44,8 +44,11 @@ def _yaw_deg(T):
 
 def test_nominal_tie_is_real_and_broken_towards_positive_yaw(paper_robot):
     """The two mirrored homes have the same actuation condition; the documented tie-break
-    (smaller |yaw|, then positive) picks +40 deg, and a sidecar without a mode gets it."""
-    assert paper_robot.kin.mode is None                     # generated sidecars carry no mode
+    (smaller |yaw|, then positive) picks +40 deg: generate wrote it into the sidecar."""
+    stored, searched = paper_robot.kin.mode, K.search_home(paper_robot)
+    assert stored is not None                               # generated sidecars carry the mode
+    assert np.allclose(stored.home_T_BA, searched.home_T_BA, atol=1e-12)
+    assert np.allclose(stored.home_joints, searched.home_joints, atol=1e-12) and stored.branches == searched.branches
     plus, minus = K.search_home(paper_robot, yaw_deg=[40.0]), K.search_home(paper_robot, yaw_deg=[-40.0])
     c_plus = K.actuation_condition(paper_robot, plus.home_joints)
     c_minus = K.actuation_condition(paper_robot, minus.home_joints)
@@ -171,8 +174,11 @@ def test_bad_working_mode_is_a_one_line_error(section5, tmp_path):
 
 def test_derived_model_inherits_without_a_new_search(paper_robot):
     """A corrected copy of a model whose mode is not known yet takes the source's mode."""
-    shifted = paper_robot.kin.replace(anchor_points=paper_robot.anchor_points * 1.001)
-    assert shifted.mode is None and shifted.inherits is paper_robot.kin
+    import dataclasses
+
+    bare = dataclasses.replace(paper_robot.kin, mode=None)        # as a sidecar without working_mode
+    shifted = bare.replace(anchor_points=paper_robot.anchor_points * 1.001)
+    assert shifted.mode is None and shifted.inherits is bare
     T, J = K.home_pose(shifted)
     assert np.allclose(T, K.home_pose(paper_robot)[0])
     assert K.working_mode(shifted).branches == K.working_mode(paper_robot).branches
@@ -206,3 +212,141 @@ def test_no_round_trips_through_files():
         assert "tempfile" not in text and "load_robot(" not in text, path.name
     # the URDF of a derived robot is spliced in memory (robot.with_kinematics) and written by write_robot
     assert [p.name for p in pkg.rglob("*.py") if "write_back(" in p.read_text() and p.name != "urdf_io.py"] == []
+
+
+def _listed_branch(model, mode, leg):
+    """settle_mode's answer by the general route: every IK branch of the leg at the home
+    pose, those on the mode's branch, the nearest the mode's home joints."""
+    P = K.anchors_in_base(model, mode.home_T_BA[None])[0]
+    ref = mode.home_joints[model.joint_slices[leg]]
+    full = np.zeros(len(model.joint_names))
+    cands = []
+    for b in K.leg_ik(model, leg, P[leg], ref).branches:
+        full[model.joint_slices[leg]] = b
+        if K.leg_branch_signs(model, full)[0, leg] == mode.branches[leg]:
+            cands.append(b)
+    return min(cands, key=lambda b: float(np.sum((b - ref) ** 2)))
+
+
+def test_settling_by_newton_picks_the_branch_listing_every_branch_picks(section5):
+    """The calibrated model settles the nominal mode from its home joints by Newton steps;
+    the answer is the one listing all IK branches (12 DLS starts on these non-closed-form
+    legs) gives, and it closes the calibrated model's loops."""
+    model, nominal = section5["result"].model, K.working_mode(section5["nominal"])
+    assert not K.mode_fits(model, nominal)                  # the frames moved: the home joints must move
+    settled = K.settle_mode(model, nominal)
+    for i in range(3):
+        q = settled.home_joints[model.joint_slices[i]]
+        assert np.max(np.abs(q - _listed_branch(model, nominal, i))) < 1e-9
+        assert 0.01 < np.linalg.norm(q - nominal.home_joints[model.joint_slices[i]]) < 0.5
+    assert settled.branches == nominal.branches
+    assert K.mode_fits(model, settled)
+
+
+def test_a_sidecar_mode_that_closes_the_loops_is_used_as_it_is(section5, tmp_path):
+    back = section5["calibrated"]
+    assert K.mode_fits(back, back.kin.mode)
+    assert K.working_mode(back) is back.kin.mode            # trusted: no IK
+    # home joints off by 1e-3 rad: the loops do not close there, the mode is settled again
+    path = write_robot(back, tmp_path / "r.urdf")
+    side = yaml.safe_load(path.with_suffix(".yaml").read_text())
+    joints = side["working_mode"]["home"]["joints"]
+    for j in joints:
+        joints[j] += 1e-3
+    path.with_suffix(".yaml").write_text(yaml.safe_dump(side))
+    off = load_robot(path)
+    assert not K.mode_fits(off, off.kin.mode)
+    settled = K.working_mode(off)
+    assert np.allclose(settled.home_joints, back.kin.mode.home_joints, atol=1e-9)
+    assert settled.branches == back.kin.mode.branches
+
+
+def test_a_sidecar_home_the_robot_cannot_reach_is_a_clear_error(section5, tmp_path):
+    path = write_robot(section5["calibrated"], tmp_path / "r.urdf")
+    side = yaml.safe_load(path.with_suffix(".yaml").read_text())
+    side["working_mode"]["home"]["xyz"][2] += 5.0           # 5 m above the legs' reach
+    path.with_suffix(".yaml").write_text(yaml.safe_dump(side))
+    with pytest.raises(UserError, match=r"r\.urdf: leg leg1 cannot reach the working mode's home pose.*working_mode"):
+        K.working_mode(load_robot(path))
+    csv = tmp_path / "m.csv"
+    write_measurements(csv, section5["nominal"], section5["R"][:3])
+    res = CliRunner().invoke(main, ["validate", str(path), str(csv)])
+    assert res.exit_code == 2 and "Traceback" not in res.output
+    assert res.output.count("\n") == 1 and "cannot reach the working mode's home pose" in res.output
+
+
+@pytest.mark.parametrize("ros", [False, True])
+def test_generate_writes_the_nominal_working_mode(tmp_path, ros):
+    """Plain folder and ROS package alike: the sidecar holds the mode search_home finds, so
+    loading the robot searches nothing; find_home=False leaves it out."""
+    from modular_pkm.assembly import generate
+    from modular_pkm.modules import configs_dir
+
+    paths = generate(configs_dir() / "paper_rrrs.yaml", tmp_path / "g", ros_package="paper_description" if ros else None)
+    robot = load_robot(paths["urdf"])
+    assert "working_mode" in yaml.safe_load(paths["sidecar"].read_text())
+    searched = K.search_home(robot)
+    assert np.allclose(robot.kin.mode.home_T_BA, searched.home_T_BA, atol=1e-12)
+    assert np.allclose(robot.kin.mode.home_joints, searched.home_joints, atol=1e-12)
+    assert robot.kin.mode.branches == searched.branches
+    assert K.working_mode(robot) is robot.kin.mode
+    bare = generate(configs_dir() / "paper_rrrs.yaml", tmp_path / "b", find_home=False)
+    assert "working_mode" not in yaml.safe_load(bare["sidecar"].read_text())
+
+
+def test_a_sidecar_without_mode_takes_the_mode_its_readings_are_in(paper_robot, tmp_path):
+    """An old sidecar (no working_mode): the search alone prefers the +40 deg home, branches
+    (1,1,1); readings taken in the mirror mode (-40 deg, branches (-1,-1,-1)) make validate
+    and calibrate search among the homes on their branches instead, so the nominal robot
+    predicts its own mirror-mode readings exactly."""
+    import dataclasses
+
+    mirror = K.search_home(paper_robot, yaw_deg=[-40.0])
+    assert mirror.branches == (-1, -1, -1) and K.search_home(paper_robot).branches == (1, 1, 1)
+    R, _ = simulate(dataclasses.replace(paper_robot.kin, mode=mirror), 30, seed=2, errors="none")
+    assert K.readings_branches(paper_robot, R) == (-1, -1, -1)
+
+    urdf = write_robot(paper_robot, tmp_path / "old.urdf")
+    side = yaml.safe_load(urdf.with_suffix(".yaml").read_text())
+    del side["working_mode"]
+    urdf.with_suffix(".yaml").write_text(yaml.safe_dump(side))
+    old = load_robot(urdf)
+    assert old.kin.mode is None
+    v = validate(old, R)
+    assert v["failed"] == 0 and v["rms"] < 1e-9
+    assert K.working_mode(old).branches == (-1, -1, -1)
+    assert _yaw_deg(K.home_pose(old)[0]) == pytest.approx(-40.0, abs=1e-9)
+    # without the readings the search would have taken the other mode
+    assert K.working_mode(load_robot(urdf)).branches == (1, 1, 1)
+    # the calibrate command does the same before writing the calibrated robot's mode
+    csv = tmp_path / "m.csv"
+    write_measurements(csv, paper_robot, R)
+    res = CliRunner().invoke(main, ["calibrate", str(urdf), str(csv), "-o", str(tmp_path / "c.urdf"),
+                                    "--report", str(tmp_path / "r.json"), "--prior", "none"])
+    assert res.exit_code == 0, res.output
+    assert load_robot(tmp_path / "c.urdf").kin.mode.branches == (-1, -1, -1)
+
+
+@pytest.mark.parametrize("field", ["xyz", "joints"])
+def test_an_absurd_sidecar_home_is_refused_or_resolved_without_numpy_warnings(section5, tmp_path, field):
+    """A hostile home of 1e300: the pose is refused in one line; absurd joints at a good pose
+    are solved again at that pose. Neither spills numpy overflow warnings on the user."""
+    import warnings
+
+    path = write_robot(section5["calibrated"], tmp_path / "r.urdf")
+    side = yaml.safe_load(path.with_suffix(".yaml").read_text())
+    home = side["working_mode"]["home"]
+    if field == "xyz":
+        home["xyz"] = [1e300, -1e300, 1e300]
+    else:
+        home["joints"] = {j: 1e300 for j in home["joints"]}
+    path.with_suffix(".yaml").write_text(yaml.safe_dump(side))
+    robot = load_robot(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        if field == "xyz":
+            with pytest.raises(UserError, match="cannot reach the working mode's home pose"):
+                K.working_mode(robot)
+        else:
+            mode = K.working_mode(robot)
+            assert np.allclose(mode.home_joints, section5["calibrated"].kin.mode.home_joints, atol=1e-9)

@@ -19,8 +19,8 @@ from .. import poe
 from ..errors import UserError
 from ..model import KinematicModel, ModelLike, WorkingMode, as_model
 from .forward import sensor_forward_displacement_batch
-from .ik import leg_branches_batch, leg_ik, leg_ik_batch, platform_ik_batch
-from .legs import anchors_in_base, index_sets, leg_branch_signs, leg_end_jacobian_wrt_joints
+from .ik import leg_branches_batch, leg_ik, leg_ik_batch, leg_ik_newton, platform_ik_batch
+from .legs import anchors_in_base, index_sets, leg_branch_signs, leg_end_jacobian_wrt_joints, leg_ends
 
 
 def actuation_jacobian(robot: ModelLike, joints, poses=None) -> np.ndarray:
@@ -154,7 +154,7 @@ def _longest_run(ok):
 HOME_TIE_RTOL = 1e-6
 
 
-def search_home(robot: ModelLike, n_grid: int = 61, yaw_deg=None) -> WorkingMode:
+def search_home(robot: ModelLike, n_grid: int = 61, yaw_deg=None, branches=None) -> WorkingMode:
     """Find a working mode: the home pose and the IK branches there, deterministically.
 
     The platform level (its z along the base z) with its anchor centroid above the
@@ -173,6 +173,10 @@ def search_home(robot: ModelLike, n_grid: int = 61, yaw_deg=None) -> WorkingMode
     platform with the actives locked); its home is z = 0.39 m, yaw 40 deg.
     When no level pose works, :func:`general_home_pose` searches tilted and
     off-centre poses. UserError if neither finds one.
+
+    ``branches`` (one sign per leg, 0 = any): only branch combinations with these
+    signs compete, when some level home has them (the mode joint readings are in,
+    :func:`mode_for_readings`; the paper robot's mirror home has the opposite signs).
     """
     model = as_model(robot)
     yaws = np.deg2rad(np.arange(-60.0, 60.0 + 1e-9, 5.0) if yaw_deg is None
@@ -202,14 +206,19 @@ def search_home(robot: ModelLike, n_grid: int = 61, yaw_deg=None) -> WorkingMode
     # (IK) and one for the conditions (a call per yaw and leg was most of the search)
     Ts = level_pose(model, 0.5 * (lo_ok + hi_ok), yaws[ks])
     P = anchors_in_base(model, Ts)
-    branches = [leg_branches_batch(model, i, P[:, i]) for i in range(len(model.legs))]
-    combos = [list(itertools.islice(itertools.product(*(b[r] for b in branches)), 512)) for r in range(ks.size)]
+    per_leg = [leg_branches_batch(model, i, P[:, i]) for i in range(len(model.legs))]
+    combos = [list(itertools.islice(itertools.product(*(b[r] for b in per_leg)), 512)) for r in range(ks.size)]
     rows = [r for r in range(ks.size) if combos[r]]
     found = []          # (condition, |yaw|, -yaw, T, joints) of each yaw's best branch combination
     if rows:
         J_all = np.array([np.concatenate(c) for r in rows for c in combos[r]])
         T_all = np.concatenate([np.broadcast_to(Ts[r], (len(combos[r]), 4, 4)) for r in rows])
         cond_all = actuation_condition_batch(model, J_all, T_all)
+        if branches is not None:
+            want = np.asarray(branches, dtype=int)
+            match = np.all((leg_branch_signs(model, J_all) == want) | (want == 0), axis=1)
+            if np.any(match & np.isfinite(cond_all)):
+                cond_all = np.where(match, cond_all, np.inf)
         ends = np.cumsum([len(combos[r]) for r in rows])
         for r, cond, J in zip(rows, np.split(cond_all, ends[:-1]), np.split(J_all, ends[:-1])):
             if not np.isfinite(cond).any():
@@ -285,21 +294,62 @@ def general_home_pose(robot: ModelLike, seed: int = 0) -> tuple[np.ndarray, np.n
 def settle_mode(robot: ModelLike, mode: WorkingMode) -> WorkingMode:
     """``mode`` (e.g. inherited from the nominal model) made exact on ``robot``'s model:
     the same home platform pose, and per leg the IK branch within the limits whose
-    branch sign is the mode's, nearest the mode's home joints. UserError if the
-    model cannot reach that home pose in that mode."""
+    branch sign is the mode's, nearest the mode's home joints. A mode that is already
+    exact on the model (:func:`mode_fits`: a sidecar's, read back) is returned as it is.
+    UserError if the model cannot reach that home pose in that mode."""
     model = as_model(robot)
+    with np.errstate(all="ignore"):      # a hostile sidecar's 1e300 home: refused below, not warned about
+        return _settled(model, mode)
+
+
+def _settled(model: KinematicModel, mode: WorkingMode) -> WorkingMode:
+    if mode_fits(model, mode):
+        return mode
     P = anchors_in_base(model, mode.home_T_BA[None])[0]
-    joints = []
+    J = np.array(mode.home_joints, dtype=float)
+    near = np.zeros(len(model.legs), dtype=bool)     # Newton from the mode's home joints: close and solved
+    for i, sl in enumerate(model.joint_slices):
+        q, ok = leg_ik_newton(model, i, P[i], mode.home_joints[sl])
+        if ok and np.linalg.norm(q - mode.home_joints[sl]) < NEARBY_BRANCH:
+            J[sl], near[i] = q, True
+    signs = leg_branch_signs(model, J)[0]
     for i, (L, sl) in enumerate(zip(model.legs, model.joint_slices)):
+        if near[i] and (mode.branches[i] == 0 or signs[i] == mode.branches[i]):
+            continue                                  # the branch listing every branch would pick
         ref = mode.home_joints[sl]
         cands = [b for b in leg_ik(model, i, P[i], ref).branches
                  if mode.branches[i] == 0 or _leg_sign(model, i, b) == mode.branches[i]]
         if not cands:
             raise UserError(f"{model.source}: leg {L.name} cannot reach the working mode's home pose "
-                            f"on its branch (sign {mode.branches[i]:+d})")
-        joints.append(min(cands, key=lambda b: float(np.sum((b - ref) ** 2))))
-    J = np.concatenate(joints)
+                            f"on its branch (sign {mode.branches[i]:+d}); remove working_mode from "
+                            "its sidecar to search a home afresh")
+        J[sl] = min(cands, key=lambda b: float(np.sum((b - ref) ** 2)))
     return WorkingMode(home_T_BA=mode.home_T_BA, home_joints=J, branches=tuple(leg_branch_signs(model, J)[0]))
+
+
+#: :func:`mode_fits`: how far (m) a leg end may be from its anchor at the mode's home
+MODE_CLOSURE_TOL = 1e-9
+#: :func:`settle_mode`: a solution Newton (:func:`~modular_pkm.kinematics.ik.leg_ik_newton`,
+#: 4-5 steps) reaches from the mode's home joints this close to them (rad or m, Euclidean
+#: per leg), on the mode's branch, is taken as the nearest branch: the branches of
+#: one leg lie far apart (the paper robot's elbow branches 2.6 rad; Table I errors move
+#: the home joints 0.08 rad), so a closer second one would mean a leg at a singularity
+NEARBY_BRANCH = 0.5
+
+
+def mode_fits(robot: ModelLike, mode: WorkingMode) -> bool:
+    """Whether ``mode`` is exact on ``robot``'s model as it stands: at its home joints
+    (within the joint limits) every leg end meets its anchor at the home pose to
+    :data:`MODE_CLOSURE_TOL` and every leg is on the mode's branch. One forward
+    kinematics per leg instead of the IK of :func:`settle_mode`."""
+    model = as_model(robot)
+    J = mode.home_joints
+    if J.shape != (len(model.joint_names),) or not np.all((J >= model.lower) & (J <= model.upper)):
+        return False
+    gap = leg_ends(model, J)[0] - anchors_in_base(model, mode.home_T_BA[None])[0]
+    if not np.max(np.linalg.norm(gap, axis=1)) <= MODE_CLOSURE_TOL:
+        return False
+    return tuple(int(b) for b in leg_branch_signs(model, J)[0]) == tuple(mode.branches)
 
 
 def _leg_sign(model: KinematicModel, leg: int, q) -> int:
@@ -309,6 +359,28 @@ def _leg_sign(model: KinematicModel, leg: int, q) -> int:
 
 
 _MODES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def readings_branches(robot: ModelLike, joints) -> tuple[int, ...]:
+    """Per leg the branch sign most of the joint readings (m,N) are on (0 where the
+    leg has no sign or no reading decides)."""
+    signs = leg_branch_signs(as_model(robot), joints)
+    return tuple(int(np.sign(np.sum(signs[:, i]))) for i in range(signs.shape[1]))
+
+
+def mode_for_readings(robot: ModelLike, joints) -> WorkingMode:
+    """The working mode of ``robot``, found (when its sidecar has none and it inherits
+    none) among the homes on the branches the joint readings ``joints`` (m,N) are on.
+
+    A robot written before sidecars carried ``working_mode`` (an old calibrated URDF)
+    would otherwise get the mode :func:`search_home` prefers, which may be the mirror
+    of the machine's (the paper robot's +-40 deg yaw homes; calibration errors break
+    their tie either way); the readings are the machine's, so their branch signs say
+    which. A robot with a mode keeps it; so does one whose mode was found already."""
+    model = as_model(robot)
+    if model.mode is None and model.inherits is None and model not in _MODES:
+        _MODES[model] = search_home(model, branches=readings_branches(model, joints))
+    return working_mode(model)
 
 
 def working_mode(robot: ModelLike) -> WorkingMode:
