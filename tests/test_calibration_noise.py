@@ -18,7 +18,7 @@ import pytest
 from modular_pkm import calibration as cal
 from modular_pkm import poe
 from modular_pkm.calibration.noise import OUTLIER_SIGMAS
-from modular_pkm.model import as_model
+from modular_pkm.model import anchor_distances, as_model
 from modular_pkm.simulation import simulate
 from modular_pkm.validation import predict_passive
 
@@ -193,6 +193,40 @@ def test_predicted_std_matches_monte_carlo(paper_robot, paper_clean):
     assert np.mean([f.fit.sigma for f in fits]) == pytest.approx(sigma, rel=0.15)
     assert len(u["leg_end_position_std_m"]) == 3 and all(0 < v < 1e-2 for v in u["leg_end_position_std_m"])
     assert all(abs(c["correlation"]) > 0.9 for c in u["correlations_above_0.9"])
+
+
+
+def test_final_figures_from_the_last_step_rows_match_the_final_model(paper_robot, paper_clean):
+    """A fit that ends on a step below MAP_STEP_TOL std keeps the rows that step came from for its
+    final figures: the data covariance against sigma^2 (B^T B)^+ recomputed at the final model
+    (:func:`.uncertainty.data_covariance`, no robust weights so the two are the same matrix)."""
+    from modular_pkm.calibration.uncertainty import data_covariance
+    M = noisy(paper_clean[:60], 1e-4)
+    res = cal.calibrate(paper_robot, M, robust="none")
+    assert res.converged and res.fit.reason.startswith("step ")
+    Qs = [M[:, sl] for sl in paper_robot.joint_slices]
+    gauge = cal.choose_gauge(as_model(paper_robot).chains, Qs, anchor_distances(paper_robot), {})
+    again = data_covariance(res.chains, res.distances, Qs, gauge, res.fit.sigma, cal.RANK_RTOL)
+    std, std_again = np.sqrt(np.diag(res.fit.covariance_data)), np.sqrt(np.diag(again))
+    live = std_again > 1e-9 * std_again.max()
+    assert live.sum() >= 40
+    assert np.max(np.abs(std[live] / std_again[live] - 1.0)) < 1e-4     # ~1e-6 measured
+
+
+def test_shared_first_linearisation_changes_nothing(paper_robot, paper_clean):
+    """calibrate() linearises the nominal model once for the gauge and the fit's first iteration:
+    the same gauge and the same fit as computing each on its own."""
+    from modular_pkm.calibration.fit import nominal_linearisation
+    M = noisy(paper_clean[:60], 1e-4)
+    Qs = [M[:, sl] for sl in paper_robot.joint_slices]
+    chains, a0 = as_model(paper_robot).chains, anchor_distances(paper_robot)
+    start = nominal_linearisation(chains, a0, Qs)
+    g0, g1 = cal.choose_gauge(chains, Qs, a0, {}), cal.choose_gauge(chains, Qs, a0, {}, rows=start.distance_rows)
+    assert (g0.kind, g0.perimeter_m) == (g1.kind, g1.perimeter_m)
+    assert g1.scale_visibility == pytest.approx(g0.scale_visibility, abs=1e-14)
+    prior = cal.tolerance_prior(paper_robot)
+    f0, f1 = cal.fit_map(chains, a0, Qs, g0, prior=prior), cal.fit_map(chains, a0, Qs, g0, prior=prior, start=start)
+    assert f0.iterations == f1.iterations and np.array_equal(f0.correction, f1.correction)
 
 
 # ---------------------------------------------------------------- outliers
