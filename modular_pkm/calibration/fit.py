@@ -162,7 +162,7 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
     initial = identifiability(R, m, rtol)
     initial["scale_gain"] = scale_gain(R, model, initial["singular_values"][0])
     hist, norms, halvings = [rms], [], 0
-    converged, reason = False, f"no convergence in {max_iter} iterations"
+    converged, reason = False, f"no convergence in {max_iter} iteration{'' if max_iter == 1 else 's'}"
     for _ in range(max_iter):
         _, r = gauge_constraints(gauge, model.a, layout)
         step = constrained_tsvd(R, qty, None, r, rtol, basis)
@@ -281,7 +281,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     rank_init = int(np.sum(s_init > rtol * s_init[0]))
     n_id = min(rank_init, m * k - 1)           # parameters the readings determine: the dof correction
     rms_hist, costs, norms, halvings = [rms_distance_error(d, model.a)], [], [], 0
-    converged, reason = False, f"no convergence in {max_iter} iterations"
+    converged, reason = False, f"no convergence in {max_iter} iteration{'' if max_iter == 1 else 's'}"
     polish = False
     s2 = noise ** 2 if noise is not None else 1.0
     w = np.ones(m)

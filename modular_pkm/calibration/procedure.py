@@ -35,7 +35,7 @@ def _known_distance_dict(known, names) -> dict:
     for key, val in (known or {}).items():
         k = names.index(key) if key in names else (int(key) if isinstance(key, int) else None)
         if k is None or not 0 <= k < len(names):
-            raise UserError(f"unknown anchor distance {key!r}: use one of {', '.join(names)}")
+            raise UserError(f"known_distances: unknown anchor distance {key!r}; use one of {', '.join(names)}")
         v = float(val)
         lo, hi = KNOWN_DISTANCE_RANGE_M
         if not (math.isfinite(v) and lo <= v <= hi):
@@ -144,7 +144,7 @@ def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int
     m_all = M.shape[0]
     holdout = int(holdout)
     if holdout < 0 or holdout >= m_all:
-        raise UserError(f"holdout {holdout}: must be between 0 and the number of poses minus one ({m_all - 1})")
+        raise UserError(f"holdout={holdout}: must be between 0 and the number of poses minus one ({m_all - 1})")
     fit_rows, held_rows = M[:m_all - holdout], M[m_all - holdout:]
     m = fit_rows.shape[0]
     Qs = [fit_rows[:, sl] for sl in nominal.joint_slices]
