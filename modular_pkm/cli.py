@@ -502,6 +502,9 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
         readings = read_measurements(measurements, robot, measured=True)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", CalibrationWarning)
+            if holdout >= len(readings):    # (calibrate()'s own check names its parameter, not the option)
+                raise UserError(f"--holdout {holdout}: leaves no pose to fit; {measurements} has {len(readings)} "
+                                f"poses, hold out at most {len(readings) - 1}")
             result = _calibrate(robot, readings, known_distances=known_distances, holdout=holdout,
                                 max_iter=max_iter, label=str(measurements), noise=noise, prior=prior,
                                 robust=robust)
@@ -528,7 +531,8 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
                  "poses": rep["n_poses_fit"]}))
     click.echo(calibration_summary(rep))
     if not result.converged:
-        click.echo(f"not converged ({rep['reason']}): wrote {report_path} only, no URDF", err=True)
+        more = ", the --max-iter limit" if rep["reason"].startswith("no convergence in") else ""
+        click.echo(f"not converged ({rep['reason']}{more}): wrote {report_path} only, no URDF", err=True)
         sys.exit(1)
     click.echo(f"wrote {out_urdf} (+ {sidecar_path(out_urdf).name}, {calibration_path(out_urdf).name}), "
                f"{report_path}" + (f", {plot_path}" if plot_path else "") + (f", {html_report}" if html_report else ""))
@@ -598,17 +602,47 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
     std = plan.predicted_std
     live = std > 0
     click.echo(f"wrote {out_csv}: {n_poses} poses chosen from {candidates} reachable, collision-free candidates "
-               f"(criterion {criterion} = {plan.value:.4g}, {plan.exchanges} exchanges, rank {plan.rank})")
+               f"by criterion {criterion} ({plan.exchanges} exchanges, rank {plan.rank})")
+    click.echo(_criterion_line(criterion, plan.value, plan.random_value, n_poses))
     click.echo(f"predicted parameter std at noise {noise:g}: translations median "
                f"{np.median(std[live & ~rot]) * 1e3:.3g} mm, max {np.max(std[live & ~rot]) * 1e3:.3g} mm; "
                f"rotations median {np.median(std[live & rot]):.3g} rad, max {np.max(std[live & rot]):.3g} rad "
                "(identifiable subspace)")
     click.echo(f"predicted passive-joint RMS error of the calibrated model over the candidate region: "
-               f"{plan.predicted_passive_rms:.3g} rad")
+               f"{plan.predicted_passive_rms:.3g} rad = {plan.predicted_passive_rms / noise:.3g} x the noise "
+               f"({n_poses} random candidates: {plan.random_passive_rms:.3g} rad)")
+
+
+def _criterion_line(criterion: str, value: float, random_value: float, n: int) -> str:
+    """plan-poses' criterion in words, with its figure for as many random candidates
+    (calibration/planning.py: I = -tr(M^-1 Q), D = log det M, O1 = its log, cond = -log(s_1/s_r))."""
+    import math
+
+    def fig(v, f):
+        return "singular" if not math.isfinite(v) else f"{f(v):.4g}"
+
+    what = {
+        "I": ("the passive joints' predicted variance (sum over the joints, mean over the candidates) "
+              "in units of the reading noise's sigma^2", lambda v: -v, " sigma^2", "smaller is better"),
+        "D": ("log det of the information matrix (noise-whitened, identifiable subspace)", lambda v: v, "",
+              "larger is better"),
+        "O1": ("observability index (s_1...s_r)^(1/r)/sqrt(m) of the noise-whitened identification matrix",
+               math.exp, "", "larger is better"),
+        "cond": ("condition number s_1/s_r of the noise-whitened identification matrix", lambda v: math.exp(-v),
+                 "", "smaller is better"),
+    }[criterion]
+    text, f, unit, better = what
+    return (f"criterion {criterion}: {text}: {fig(value, f)}{unit} ({n} random candidates: "
+            f"{fig(random_value, f)}{unit}; {better})")
 
 
 def _parse_known(items) -> dict:
-    """('a12=0.710', ...) -> {'a12': 0.71} (the values are checked by calibrate())."""
+    """('a12=0.710', ...) -> {'a12': 0.71}: names and ranges checked here too, so that the
+    message names the option (calibrate()'s own checks name its known_distances)."""
+    from .calibration.procedure import KNOWN_DISTANCE_RANGE_M
+    from .model import anchor_pair_names
+
+    names, (lo, hi) = anchor_pair_names(3), KNOWN_DISTANCE_RANGE_M      # calibration needs three legs
     out = {}
     for item in items:
         name, sep, value = item.partition("=")
@@ -620,6 +654,11 @@ def _parse_known(items) -> dict:
             raise UserError(f"--known-distance {item!r}: expected NAME=METRES, e.g. a12=0.710")
         if name.strip() in out:
             raise UserError(f"--known-distance {item!r}: {name.strip()} given twice")
+        if name.strip() not in names:
+            raise UserError(f"--known-distance {item!r}: unknown anchor distance {name.strip()!r}; "
+                            f"use one of {', '.join(names)}")
+        if not (math.isfinite(v) and lo <= v <= hi):
+            raise UserError(f"--known-distance {item!r}: must be a length between {lo:g} m and {hi:g} m")
         out[name.strip()] = v
     return out
 

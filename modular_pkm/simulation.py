@@ -12,6 +12,7 @@ robot's working mode; with ``truth_path`` it is also written as URDF + sidecar.
 """
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
@@ -34,6 +35,39 @@ TABLE1: dict[str, Any] = {
 }
 
 ERROR_MODES = ("table1", "random", "none")
+
+#: Encoder noise above this (rad for revolute joints, m for prismatic ones), or above
+#: NOISE_RANGE_FRACTION of the smallest joint range of that kind, is warned about: no encoder
+#: is that bad, it is rather a value in the wrong unit (degrees, mm) or a typo.
+NOISE_DOUBTFUL = {"rad": 0.05, "m": 0.01}
+NOISE_RANGE_FRACTION = 0.1
+
+
+class NoiseWarning(UserWarning):
+    """A simulated encoder noise no real encoder has (the command line shows it as one line)."""
+
+
+def check_noise(model: KinematicModel, noise: float) -> None:
+    """Refuse a negative or non-finite ``noise``; warn (:class:`NoiseWarning`) when it is more
+    than NOISE_DOUBTFUL or NOISE_RANGE_FRACTION of the smallest limited joint range of a kind."""
+    if not np.isfinite(noise) or noise < 0:
+        raise UserError(f"noise must be a finite number >= 0, got {noise}")
+    span = np.asarray(model.upper, dtype=float) - np.asarray(model.lower, dtype=float)
+    for mask, kind, unit in ((model.revolute_mask, "revolute", "rad"), (model.prismatic_mask, "prismatic", "m")):
+        if not np.any(mask):
+            continue
+        limited = np.flatnonzero(np.asarray(mask, dtype=bool) & np.isfinite(span))
+        cap, why = NOISE_DOUBTFUL[unit], f"{NOISE_DOUBTFUL[unit]:g} {unit}"
+        if limited.size:
+            j = int(limited[np.argmin(span[limited])])
+            if NOISE_RANGE_FRACTION * span[j] < cap:
+                cap = NOISE_RANGE_FRACTION * span[j]
+                why = (f"a tenth of the smallest {kind} joint range ({model.joint_names[j]}: "
+                       f"{span[j]:.4g} {unit})")
+        if noise > cap:
+            warnings.warn(f"noise {noise:g} {unit} on the {kind} joints is more than {why}: no encoder is that "
+                          f"noisy (a value in degrees or mm, or a typo?)", NoiseWarning, stacklevel=3)
+            return
 
 
 def tilt_rotation(axis, angle: float) -> np.ndarray:
@@ -153,7 +187,8 @@ def simulate(robot: ModelLike, n_poses: int, seed: int = 0, noise: float = 0.0, 
     ones from the actual robot's numerical forward displacement at those active
     readings (started from the nominal joints); a pose whose actual forward
     displacement fails is replaced by a fresh one. Then Gaussian noise of standard
-    deviation ``noise`` (rad, or m for prismatic joints) on every joint. With
+    deviation ``noise`` (rad, or m for prismatic joints) on every joint (a
+    :class:`NoiseWarning` when no encoder is that noisy, :func:`check_noise`). With
     ``truth_path`` the actual robot's URDF + sidecar (with the working mode) are
     written there (after everything else succeeded; ``robot`` must be a Robot;
     into the :class:`~modular_pkm.outputs.OutputSet` ``out`` if given).
@@ -166,9 +201,8 @@ def simulate(robot: ModelLike, n_poses: int, seed: int = 0, noise: float = 0.0, 
     """
     if n_poses < 1:
         raise UserError(f"n_poses must be at least 1, got {n_poses}")
-    if noise < 0 or not np.isfinite(noise):
-        raise UserError(f"noise must be a finite number >= 0, got {noise}")
     model = as_model(robot)
+    check_noise(model, noise)
     if np.all(model.active_mask):   # `active: true` on every joint: nothing follows the actual robot
         raise UserError(f"{model.source}: every joint is active; simulate needs passive joints, "
                         "whose readings follow the actual robot's forward displacement")
@@ -226,6 +260,7 @@ def simulate_at(robot: ModelLike, joints, noise: float = 0.0, errors: str = "tab
     displacement at the active joints of ``joints`` (n, N), started from them, plus Gaussian
     noise.  For planned poses (``modular-pkm plan-poses``).  Returns (readings, ok)."""
     model = as_model(robot)
+    check_noise(model, noise)
     actual_kin = actual_model(model, errors, seed)
     joints = np.asarray(joints, dtype=float)
     act = model.active_mask

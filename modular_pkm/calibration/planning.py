@@ -8,7 +8,10 @@ candidates together (rotation columns scaled by the length scale, as the fit).
 For m chosen poses ``M = sum_i G_i^T G_i`` and the parameters' covariance is
 ``sigma^2 V M^-1 V^T``.
 
-Criteria (larger is better): D, ``log det M`` (the volume of the confidence
+Criteria (larger is better): I, ``-tr(M^-1 Q)`` with Q the mean over the candidates
+of ``P_i^T P_i`` (:func:`information_rows`): minus the variance of the passive joints the
+calibrated model predicts from the active ones, summed over the passive joints and averaged
+over the candidates, in units of sigma^2; D, ``log det M`` (the volume of the confidence
 ellipsoid); O1, ``log (det M)^(1/2r) / sqrt(m)`` (Borm & Menq's observability
 index, monotone in det M at fixed m, so it selects the same poses as D); cond,
 ``-log(s_1 / s_r)`` (the condition number of the identification matrix).
@@ -47,6 +50,9 @@ class PosePlan:
     predicted_std: np.ndarray    # (n_params,) SI units at the given sigma (identifiable subspace)
     exchanges: int
     predicted_passive_rms: float = float("nan")   # rad: passive joints predicted over the candidates
+    #: the same two figures for as many candidates drawn at random (what planning gains over that)
+    random_value: float = float("nan")
+    random_passive_rms: float = float("nan")
 
 
 def information_rows(robot, joints):
@@ -184,7 +190,22 @@ def plan_poses(robot, n: int = 50, candidates: int = 5000, criterion: str = "I",
                             f"plan at least {r // 3 + 1} poses")
         chosen, value, done = greedy_exchange(G, n, criterion, Q=Q)
         std = predicted_std(G, V, cs, chosen, sigma)
-        M = np.einsum("mki,mkj->ij", G[chosen], G[chosen])
-        passive = sigma * math.sqrt(max(float(np.trace(np.linalg.solve(M, Q))), 0.0) / G.shape[1])
+        passive = passive_rms(G, chosen, Q, sigma)
+        # the baseline: n candidates drawn at random (its own stream, the candidates' seed untouched)
+        rnd = np.random.default_rng([seed, 1]).choice(G.shape[0], n, replace=False)
+        random_value = criterion_value(np.einsum("mki,mkj->ij", G[rnd], G[rnd]), criterion, n, Q)
+        random_passive = passive_rms(G, rnd, Q, sigma)
     return PosePlan(joints=J[chosen], chosen=chosen, criterion=criterion, value=value, rank=r,
-                    predicted_std=std, exchanges=done, predicted_passive_rms=passive)
+                    predicted_std=std, exchanges=done, predicted_passive_rms=passive,
+                    random_value=random_value, random_passive_rms=random_passive)
+
+
+def passive_rms(G, chosen, Q, sigma: float) -> float:
+    """RMS (rad) of the passive joints the model calibrated from the chosen poses predicts over
+    the candidates, per joint: ``sigma sqrt(tr(M^-1 Q) / k)`` (first order; inf when the poses
+    do not identify the parameters)."""
+    M = np.einsum("mki,mkj->ij", G[chosen], G[chosen])
+    try:
+        return sigma * math.sqrt(max(float(np.trace(np.linalg.solve(M, Q))), 0.0) / G.shape[1])
+    except np.linalg.LinAlgError:
+        return math.inf
