@@ -161,7 +161,8 @@ def main():
 @click.option("--force", is_flag=True, help="Overwrite files in OUT that modular-pkm did not write.")
 @user_errors
 def generate(config: Path, out_dir: Path, ros_package, force: bool):
-    """Turn a module CONFIG (YAML) into OUT/robot.urdf plus its sidecar OUT/robot.yaml.
+    """Turn a module CONFIG (YAML) into OUT/robot.urdf plus its sidecar OUT/robot.yaml
+    (legs, loops and the robot's working mode: its home pose, searched once here).
 
     CONFIG may also be the name of a shipped example (paper_rrrs, ...); see
     `modular-pkm configs`. OUT also gets robot.urdf.xacro with copies of the
@@ -483,6 +484,7 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
 
     from .calibration import CalibrationWarning, calibrate as _calibrate
     from .calibration_yaml import calibration_path, calibration_yaml, changed_joint_origins
+    from .kinematics import mode_for_readings
     from .measurements import read_measurements
     from .robot import load_robot
     from .sidecar import sidecar_path
@@ -500,6 +502,7 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
         require_suffix(html_report, "--html-report", (".html", ".htm"))
         robot = load_robot(urdf)
         readings = read_measurements(measurements, robot, measured=True)
+        mode_for_readings(robot, readings)   # a sidecar without working_mode: the mode the readings are in
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", CalibrationWarning)
             if holdout >= len(readings):    # (calibrate()'s own check names its parameter, not the option)
@@ -784,7 +787,7 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
         with tempfile.TemporaryDirectory(prefix="modular-pkm-new-") as tmp:
             cfg = Path(tmp) / config.name
             cfg.write_text(text)
-            robot = load_robot(_generate(cfg, Path(tmp) / "robot")["urdf"])
+            robot = load_robot(_generate(cfg, Path(tmp) / "robot", find_home=False)["urdf"])  # assess searches
             verdict = assess(robot, home_search={})
         if verdict["reason"]:
             raise UserError(f"{config}: design {design.name} does not work with these radii "

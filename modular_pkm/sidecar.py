@@ -13,9 +13,12 @@ and adds ours::
       home: {xyz: [x, y, z], rpy: [r, p, y], joints: {leg1_q1: q, ...}}   # platform pose T_B,A, m / rad
       branches: {leg1: 1, leg2: 1, leg3: 1}   # sign of det(dp_i/dq_i) at home (0: leg Jacobian not square)
 
-A robot whose sidecar has no ``working_mode`` gets one found by
-:func:`modular_pkm.kinematics.search_home` (deterministic tie-break); the writers
-always write it, so a calibrated URDF read back keeps the mode it was measured in.
+``generate`` and the writers always write ``working_mode``, so loading a robot
+searches nothing and a calibrated URDF read back keeps the mode it was measured in;
+a mode whose home joints close the loops is used as it is
+(:func:`modular_pkm.kinematics.mode_fits`). A robot whose sidecar has none (an
+older file) gets one found by :func:`modular_pkm.kinematics.search_home`
+(deterministic tie-break; on the branches of its readings where there are some).
 
 A Gepetto ``robot.yaml`` (no ``legs``/``platform``) is read too: the loader
 infers them from the URDF tree (:func:`modular_pkm.gepetto.infer_legs`). Loop
@@ -27,10 +30,9 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 import numpy as np
-import yaml
 
 from .errors import URDFError
-from .safe_yaml import load_yaml_file
+from .safe_yaml import dump_yaml, load_yaml_file
 
 
 def file_error(path, problem: str) -> URDFError:
@@ -49,7 +51,7 @@ def dump_sidecar(data: dict, source: str) -> str:
     """Sidecar YAML text with a header comment saying who wrote it and from what."""
     source = " ".join(str(source).split())  # one comment line, whatever the file name holds
     head = f"# {GENERATED_MARK} from {source}\n# Joint values are the seed paper's q (rad or m).\n"
-    return head + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
+    return head + dump_yaml(data, sort_keys=False, default_flow_style=None)
 
 
 def read_sidecar(urdf_path) -> dict:

@@ -71,6 +71,8 @@ def validate(robot: ModelLike, measurements, label: str = "measurements") -> dic
     from its own reading or another pose's: a one-pose file validates as it does
     inside a larger one.
     """
+    from .kinematics import mode_for_readings
+
     M = check_measurements(robot, measurements, label)
     model = as_model(robot)
     n_active = int(np.sum(model.active_mask))
@@ -81,6 +83,7 @@ def validate(robot: ModelLike, measurements, label: str = "measurements") -> dic
                         f"{PLATFORM_DOF} degrees of freedom, so its passive joints cannot be predicted")
     if n_active == model.active_mask.size:
         raise UserError(f"{model.source}: every joint is active: there are no passive joints to predict")
+    mode_for_readings(robot, M)      # a robot without a working mode: the one its readings are in
     out = predict_passive(robot, M)
     out["n_poses"] = int(M.shape[0])
     return out
