@@ -46,6 +46,18 @@ def median_time(fn, repeat: int) -> tuple[float, object]:
     return statistics.median(times), out
 
 
+def empty_per_robot_caches() -> None:
+    """Forget what calibrate() keeps per robot model between calls (the generic rank, the
+    gauge's constraint bases, the prior and its eigenvalue range), as in a fresh process."""
+    from modular_pkm.calibration import fit, identification, prior
+
+    identification._STRUCTURAL_RANKS.clear()
+    identification._CONSTRAINT_BASES.clear()
+    fit._EIGEN_RANGES.clear()
+    prior._CATALOGUE_PRIORS.clear()
+    prior._installed_tolerances.cache_clear()
+
+
 def baseline_lm(chains, a0, Qs):
     """scipy's MINPACK Levenberg-Marquardt, finite-difference Jacobian, same residuals and gauge.
 
@@ -93,6 +105,7 @@ def main(argv=None) -> int:
         t_fit, fit = median_time(lambda: cal.fit_chains(chains, a0, Qs, gauge), args.repeat)
         t_map, res = median_time(lambda: cal.calibrate(robot, M), args.repeat)
         t_pl, res_pl = median_time(lambda: cal.calibrate(robot, M, prior="none"), args.repeat)
+        t_cold, _ = median_time(lambda: (empty_per_robot_caches(), cal.calibrate(robot, M)), args.repeat)
         t_lm, (rms_lm, nfev) = median_time(lambda: baseline_lm(chains, a0, Qs), max(1, args.repeat // 3))
         print(f"paper RRRS robot, Table I errors, 50 poses, {label} (median of runs)")
         print(f"  {'method':<46s} {'time':>10s} {'final RMS (m)':>14s}  notes")
@@ -102,6 +115,8 @@ def main(argv=None) -> int:
                            ("calibrate(prior='none') (the paper's method)", t_pl, res_pl)):
             print(f"  {name:<46s} {t * 1e3:8.2f} ms {r.report['rms_history_m'][-1]:14.3e}  "
                   f"{r.report['iterations']} iterations, converged {r.converged}")
+        print(f"  {'calibrate() default, first call on the robot':<46s} {t_cold * 1e3:8.2f} ms {'':14s}  "
+              "per-robot caches empty (generic rank, gauge bases, prior)")
         print(f"  {'scipy least_squares lm, FD Jacobian':<46s} {t_lm * 1e3:8.2f} ms {rms_lm:14.3e}  "
               f"{nfev} residual evaluations")
         print(f"  speed-up vs baseline: {t_lm / t_map:.0f}x (calibrate() default), {t_lm / t_pl:.0f}x (plain), "
