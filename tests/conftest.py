@@ -10,6 +10,26 @@ from modular_pkm.robot import load_robot
 SHIPPED_CONFIGS = sorted(p.stem for p in configs_dir().glob("*.yaml"))
 
 
+def cli_run(*args):
+    """``modular-pkm ARGS`` in-process (click's runner); arguments made strings."""
+    from click.testing import CliRunner
+
+    from modular_pkm.cli import main
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def one_error_line(result, *words) -> str:
+    """The result is exit 2 with exactly one ``modular-pkm: error:`` line, no traceback,
+    holding every one of ``words``; returns that line."""
+    assert result.exit_code == 2, result.output
+    assert "Traceback" not in result.output
+    errors = [ln for ln in result.output.splitlines() if ln.startswith("modular-pkm: error: ")]
+    assert len(errors) == 1, result.output
+    for w in words:
+        assert w in errors[0], errors[0]
+    return errors[0]
+
+
 @pytest.fixture(scope="session")
 def generated(tmp_path_factory):
     """Function name -> path of robot.urdf generated from a shipped config (cached per session)."""

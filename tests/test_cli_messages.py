@@ -10,27 +10,11 @@ import warnings
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
+from conftest import cli_run, one_error_line
 
-from modular_pkm.cli import main
 from modular_pkm.errors import UserError
 from modular_pkm.measurements import read_measurements
 from modular_pkm.robot import load_robot
-
-
-def run(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
-
-
-def error_line(result, *words) -> str:
-    """Exit 2, exactly one ``modular-pkm: error:`` line, holding every word."""
-    assert result.exit_code == 2, result.output
-    assert "Traceback" not in result.output
-    errors = [ln for ln in result.output.splitlines() if ln.startswith("modular-pkm: error: ")]
-    assert len(errors) == 1, result.output
-    for w in words:
-        assert w in errors[0], errors[0]
-    return errors[0]
 
 
 def warning_lines(result) -> list[str]:
@@ -41,7 +25,7 @@ def warning_lines(result) -> list[str]:
 def files(paper_urdf, tmp_path_factory):
     """The paper robot and 30 of its simulated poses."""
     csv = tmp_path_factory.mktemp("meas") / "m.csv"
-    r = run("simulate", paper_urdf, "--poses", "30", "-o", csv)
+    r = cli_run("simulate", paper_urdf, "--poses", "30", "-o", csv)
     assert r.exit_code == 0, r.output
     return paper_urdf, csv
 
@@ -52,7 +36,7 @@ def files(paper_urdf, tmp_path_factory):
 def test_holdout_of_every_pose_names_the_option(files, tmp_path, k):
     """Was 'holdout 30: must be between 0 and ...' (calibrate()'s text) on the command line."""
     urdf, csv = files
-    line = error_line(run("calibrate", urdf, csv, "-o", tmp_path / "c.urdf", "--report", tmp_path / "r.json",
+    line = one_error_line(cli_run("calibrate", urdf, csv, "-o", tmp_path / "c.urdf", "--report", tmp_path / "r.json",
                           "--holdout", k), f"--holdout {k}", "30 poses", "at most 29")
     assert "m.csv" in line
     assert not list(tmp_path.iterdir())
@@ -70,10 +54,10 @@ def test_holdout_in_the_api_names_its_parameter(paper_robot, files):
 def test_unknown_anchor_distance_names_the_option_and_the_names(files, tmp_path):
     """Was "unknown anchor distance 'a13': use one of ..." without the option it came from."""
     urdf, csv = files
-    error_line(run("calibrate", urdf, csv, "-o", tmp_path / "c.urdf", "--report", tmp_path / "r.json",
+    one_error_line(cli_run("calibrate", urdf, csv, "-o", tmp_path / "c.urdf", "--report", tmp_path / "r.json",
                    "--known-distance", "a13=0.7"),
                "--known-distance 'a13=0.7'", "unknown anchor distance 'a13'", "a12, a23, a31")
-    error_line(run("calibrate", urdf, csv, "-o", tmp_path / "c.urdf", "--report", tmp_path / "r.json",
+    one_error_line(cli_run("calibrate", urdf, csv, "-o", tmp_path / "c.urdf", "--report", tmp_path / "r.json",
                    "--known-distance", "a12=1e-300"), "--known-distance 'a12=1e-300'", "between 0.001 m and 100 m")
     assert not list(tmp_path.iterdir())
 
@@ -92,7 +76,7 @@ def test_no_convergence_names_max_iter_in_the_singular(files, tmp_path):
     """Was 'not converged (no convergence in 1 iterations)': plural, and no hint of --max-iter.
     Not a user error: exit 1 with the report written (as documented)."""
     urdf, csv = files
-    r = run("calibrate", urdf, csv, "-o", tmp_path / "c.urdf", "--report", tmp_path / "r.json", "--max-iter", 1)
+    r = cli_run("calibrate", urdf, csv, "-o", tmp_path / "c.urdf", "--report", tmp_path / "r.json", "--max-iter", 1)
     assert r.exit_code == 1, r.output
     line = [ln for ln in r.output.splitlines() if ln.startswith("not converged")]
     assert line == [f"not converged (no convergence in 1 iteration, the --max-iter limit): wrote "
@@ -134,7 +118,7 @@ def test_plan_poses_prints_the_i_criterion_as_a_variance(paper_urdf, tmp_path):
     robot = load_robot(paper_urdf)
     out = tmp_path / "plan.csv"
     sigma = 2e-4
-    r = run("plan-poses", paper_urdf, "-n", 20, "--candidates", 300, "--noise", sigma, "--seed", 3, "-o", out)
+    r = cli_run("plan-poses", paper_urdf, "-n", 20, "--candidates", 300, "--noise", sigma, "--seed", 3, "-o", out)
     assert r.exit_code == 0, r.output
     m = re.search(r"^criterion I: the passive joints' predicted variance \(sum over the joints, mean over the "
                   r"candidates\) in units of the reading noise's sigma\^2: ([0-9.e+-]+) sigma\^2 "
@@ -161,7 +145,7 @@ def test_plan_poses_prints_the_d_criterion_as_log_det(paper_urdf, tmp_path):
 
     robot = load_robot(paper_urdf)
     out = tmp_path / "plan.csv"
-    r = run("plan-poses", paper_urdf, "-n", 20, "--candidates", 300, "--criterion", "D", "-o", out)
+    r = cli_run("plan-poses", paper_urdf, "-n", 20, "--candidates", 300, "--criterion", "D", "-o", out)
     assert r.exit_code == 0, r.output
     m = re.search(r"^criterion D: log det of the information matrix \(noise-whitened, identifiable subspace\): "
                   r"([0-9.e+-]+) \(20 random candidates: ([0-9.e+-]+); larger is better\)$", r.output, re.M)
@@ -178,17 +162,17 @@ def test_plan_poses_prints_the_d_criterion_as_log_det(paper_urdf, tmp_path):
 
 def test_simulate_warns_about_a_noise_no_encoder_has(paper_urdf, tmp_path):
     """`simulate --noise 0.5` (rad) was accepted without comment."""
-    r = run("simulate", paper_urdf, "--poses", 3, "--noise", 0.5, "-o", tmp_path / "a.csv")
+    r = cli_run("simulate", paper_urdf, "--poses", 3, "--noise", 0.5, "-o", tmp_path / "a.csv")
     assert r.exit_code == 0, r.output
     assert warning_lines(r) == ["modular-pkm: warning: noise 0.5 rad on the revolute joints is more than 0.05 rad: "
                                 "no encoder is that noisy (a value in degrees or mm, or a typo?)"], r.output
     assert (tmp_path / "a.csv").exists()               # a warning, not a refusal
-    r = run("simulate", paper_urdf, "--poses", 3, "--noise", 1e-3, "-o", tmp_path / "b.csv")
+    r = cli_run("simulate", paper_urdf, "--poses", 3, "--noise", 1e-3, "-o", tmp_path / "b.csv")
     assert r.exit_code == 0 and warning_lines(r) == [], r.output
 
 
 def test_simulate_warns_about_prismatic_noise(generated, tmp_path):
-    r = run("simulate", generated("prrs"), "--poses", 3, "--noise", 0.02, "-o", tmp_path / "a.csv")
+    r = cli_run("simulate", generated("prrs"), "--poses", 3, "--noise", 0.02, "-o", tmp_path / "a.csv")
     assert r.exit_code == 0, r.output
     lines = warning_lines(r)
     assert len(lines) == 1 and "0.02 m on the prismatic joints is more than 0.01 m" in lines[0], r.output
@@ -196,7 +180,7 @@ def test_simulate_warns_about_prismatic_noise(generated, tmp_path):
 
 @pytest.mark.parametrize("value", ["-0.001", "nan", "inf", "-inf"])
 def test_simulate_refuses_a_negative_or_non_finite_noise(paper_urdf, tmp_path, value):
-    error_line(run("simulate", paper_urdf, "--poses", 3, "--noise", value, "-o", tmp_path / "a.csv"), "--noise")
+    one_error_line(cli_run("simulate", paper_urdf, "--poses", 3, "--noise", value, "-o", tmp_path / "a.csv"), "--noise")
     assert not list(tmp_path.iterdir())
 
 

@@ -9,26 +9,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from click.testing import CliRunner
+from conftest import cli_run, one_error_line
 
 from modular_pkm.assembly import generate
-from modular_pkm.cli import main
 from modular_pkm.modules import configs_dir
-
-
-def run(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
-
-
-def one_line_error(result, *words) -> str:
-    """The result is exit 2 with exactly one ``modular-pkm: error:`` line holding ``words``."""
-    assert result.exit_code == 2, result.output
-    assert "Traceback" not in result.output
-    errors = [ln for ln in result.output.splitlines() if ln.startswith("modular-pkm: error: ")]
-    assert len(errors) == 1, result.output
-    for w in words:
-        assert w in errors[0], errors[0]
-    return errors[0]
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +28,7 @@ def two_legged(tmp_path_factory) -> Path:
 
 def test_plan_poses_of_a_two_legged_robot(two_legged, tmp_path):
     out = tmp_path / "poses.csv"
-    one_line_error(run("plan-poses", two_legged, "-n", "20", "--candidates", "100", "-o", out),
+    one_error_line(cli_run("plan-poses", two_legged, "-n", "20", "--candidates", "100", "-o", out),
                    str(two_legged), "three legs with one passive joint each", "has 2 legs")
     assert not out.exists()
 
@@ -54,7 +38,7 @@ def test_configs_lists_each_description_whole():
     ('... (vertical axis, active), a'); it prints the configuration's own description."""
     from modular_pkm.safe_yaml import load_yaml_file
 
-    result = run("configs")
+    result = cli_run("configs")
     assert result.exit_code == 0, result.output
     lines = result.output.splitlines()
     shipped = sorted(configs_dir().glob("*.yaml"))
@@ -68,7 +52,7 @@ def test_configs_lists_each_description_whole():
 def paper_files(paper_urdf, tmp_path_factory) -> tuple[Path, Path]:
     """The paper robot and 30 of its simulated poses."""
     csv = tmp_path_factory.mktemp("meas") / "m.csv"
-    assert run("simulate", paper_urdf, "--poses", "30", "-o", csv).exit_code == 0
+    assert cli_run("simulate", paper_urdf, "--poses", "30", "-o", csv).exit_code == 0
     return paper_urdf, csv
 
 
@@ -78,15 +62,15 @@ def test_calibrate_output_named_as_another_format(paper_files, tmp_path, option,
     """--plot cal.pdf wrote PNG bytes into cal.pdf, --html-report cal.png an HTML page into
     cal.png (swapped arguments): refused before any work, nothing written."""
     urdf, csv = paper_files
-    one_line_error(run("calibrate", urdf, csv, "-o", tmp_path / "c.urdf", "--report", tmp_path / "c.json",
+    one_error_line(cli_run("calibrate", urdf, csv, "-o", tmp_path / "c.urdf", "--report", tmp_path / "c.json",
                        option, tmp_path / name), name, option, want)
     assert list(tmp_path.iterdir()) == []
 
 
 def test_view_html_named_as_another_format(paper_files, tmp_path):
-    one_line_error(run("view", paper_files[0], "--html", tmp_path / "v.png"), "v.png", "--html", ".html")
+    one_error_line(cli_run("view", paper_files[0], "--html", tmp_path / "v.png"), "v.png", "--html", ".html")
     assert list(tmp_path.iterdir()) == []
-    result = run("view", paper_files[0], "--html", tmp_path / "v.HTM")     # any case of .html or .htm
+    result = cli_run("view", paper_files[0], "--html", tmp_path / "v.HTM")     # any case of .html or .htm
     assert result.exit_code == 0 and (tmp_path / "v.HTM").read_text().lstrip().startswith("<")
 
 
@@ -98,7 +82,7 @@ def test_urdf_output_named_yaml(paper_files, tmp_path, cmd):
     bad = tmp_path / "X.yaml"
     args = {"calibrate": ["calibrate", urdf, csv, "-o", bad, "--report", tmp_path / "c.json"],
             "simulate": ["simulate", urdf, "--poses", "3", "-o", tmp_path / "m.csv", "--truth", bad]}[cmd]
-    one_line_error(run(*args), "X.yaml", "a URDF cannot be named .yaml", ".urdf")
+    one_error_line(cli_run(*args), "X.yaml", "a URDF cannot be named .yaml", ".urdf")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -111,16 +95,16 @@ def test_yaml_given_as_the_urdf(paper_files, tmp_path, cmd, which):
     given = configs_dir() / "paper_rrrs.yaml" if which == "config" else urdf.with_suffix(".yaml")
     args = {"info": ["info", given], "validate": ["validate", given, csv],
             "export": ["export", given, "--mjcf", tmp_path / "x.xml"]}[cmd]
-    one_line_error(run(*args), str(given), "is YAML, not a URDF", "modular-pkm generate")
+    one_error_line(cli_run(*args), str(given), "is YAML, not a URDF", "modular-pkm generate")
     assert list(tmp_path.iterdir()) == []
 
 
 def test_generate_a_misspelt_shipped_name(tmp_path):
     """`generate paper_rrs` said only 'paper_rrs: file not found'; it names the shipped examples."""
-    one_line_error(run("generate", "paper_rrs", "-o", tmp_path / "out"), "paper_rrs", "no such file",
+    one_error_line(cli_run("generate", "paper_rrs", "-o", tmp_path / "out"), "paper_rrs", "no such file",
                    "paper_rrrs", "prrs", "rrrs_roll")
     assert list(tmp_path.iterdir()) == []
-    one_line_error(run("generate", tmp_path / "mine.yaml", "-o", tmp_path / "out"), "mine.yaml", "not found")
+    one_error_line(cli_run("generate", tmp_path / "mine.yaml", "-o", tmp_path / "out"), "mine.yaml", "not found")
 
 
 @pytest.mark.parametrize("check", ["--check", "--no-check"])
@@ -128,7 +112,7 @@ def test_new_with_radii_too_large(tmp_path, check):
     """`new --mount-radius 50` named a temp file (/tmp/modular-pkm-new-.../x.yaml: base.radius ...),
     and with --no-check wrote a configuration that generate refuses."""
     cfg = tmp_path / "big.yaml"
-    line = one_line_error(run("new", cfg, "--legs", "PRR", "--mount-radius", "50", check),
+    line = one_error_line(cli_run("new", cfg, "--legs", "PRR", "--mount-radius", "50", check),
                           "--mount-radius 50", "big.yaml", "base.radius", "outside the accepted range")
     assert "modular-pkm-new-" not in line
     assert not cfg.exists()
@@ -137,16 +121,16 @@ def test_new_with_radii_too_large(tmp_path, check):
 @pytest.mark.parametrize("name", ["robot.urdf", "my_prr"])
 def test_new_config_not_named_yaml(tmp_path, name):
     """`new my.urdf` wrote YAML into a .urdf file."""
-    one_line_error(run("new", tmp_path / name, "--legs", "PRR", "--no-check"), name, ".yaml")
+    one_error_line(cli_run("new", tmp_path / name, "--legs", "PRR", "--no-check"), name, ".yaml")
     assert list(tmp_path.iterdir()) == []
 
 
 def test_generate_given_a_urdf_or_broken_yaml(paper_urdf, tmp_path):
     """`generate robot.urdf` said 'not valid YAML at line 6'; a broken file said only the line."""
-    one_line_error(run("generate", paper_urdf, "-o", tmp_path / "out"), str(paper_urdf), "is XML (a URDF?), not YAML")
+    one_error_line(cli_run("generate", paper_urdf, "-o", tmp_path / "out"), str(paper_urdf), "is XML (a URDF?), not YAML")
     broken = tmp_path / "broken.yaml"
     broken.write_text("name: x\nbase: {radius: 0.44\nmounts: 1\n")
-    line = one_line_error(run("generate", broken, "-o", tmp_path / "out"), "broken.yaml", "not valid YAML at line")
+    line = one_error_line(cli_run("generate", broken, "-o", tmp_path / "out"), "broken.yaml", "not valid YAML at line")
     assert line.split("not valid YAML at line ", 1)[1].split(":", 1)[1].strip()    # PyYAML's problem text
     assert sorted(p.name for p in tmp_path.iterdir()) == ["broken.yaml"]
 
@@ -168,13 +152,13 @@ def test_csv_whose_header_is_not_one(paper_files, form):
         words = ["line 1", f"separated by {form}", "commas"]
     for cmd in (["validate", urdf, bad], ["calibrate", urdf, bad, "-o", bad.with_suffix(".urdf"),
                                           "--report", bad.with_suffix(".json")]):
-        one_line_error(run(*cmd), str(bad), *words)
+        one_error_line(cli_run(*cmd), str(bad), *words)
     assert not bad.with_suffix(".json").exists()
 
 
 @pytest.mark.parametrize("kp", ["-5", "0", "nan"])
 def test_export_bad_kp_names_the_option(paper_urdf, tmp_path, kp):
-    one_line_error(run("export", paper_urdf, "--mjcf", tmp_path / "x.xml", "--kp", kp), f"--kp {float(kp)!r}",
+    one_error_line(cli_run("export", paper_urdf, "--mjcf", tmp_path / "x.xml", "--kp", kp), f"--kp {float(kp)!r}",
                    "positive")
     assert list(tmp_path.iterdir()) == []
 
@@ -194,31 +178,31 @@ def test_readings_in_degrees_or_mm_get_a_hint(paper_files, generated, tmp_path):
 
     urdf, csv = paper_files
     deg = _rewrite(csv, tmp_path / "deg.csv", lambda j, v: math.degrees(v))
-    one_line_error(run("validate", urdf, deg), "deg.csv", "outside its limits", "(degrees? readings are in rad)")
+    one_error_line(cli_run("validate", urdf, deg), "deg.csv", "outside its limits", "(degrees? readings are in rad)")
     typo = _rewrite(csv, tmp_path / "typo.csv", lambda j, v: v)
     lines = typo.read_text().splitlines()
     cells = lines[2].split(",")
     lines[2] = ",".join(cells[:2] + ["9.0"] + cells[3:])          # one wild reading of leg1_q3 (pivot, +-2.6 rad)
     typo.write_text("\n".join(lines) + "\n")
-    line = one_line_error(run("validate", urdf, typo), "typo.csv", "leg1_q3: 9 rad is outside its limits")
+    line = one_error_line(cli_run("validate", urdf, typo), "typo.csv", "leg1_q3: 9 rad is outside its limits")
     assert "degrees?" not in line
 
     prrs = generated("prrs")
     m = tmp_path / "prrs.csv"
-    assert run("simulate", prrs, "--poses", "5", "-o", m).exit_code == 0
+    assert cli_run("simulate", prrs, "--poses", "5", "-o", m).exit_code == 0
     from modular_pkm.robot import load_robot
 
     kinds = [t for leg in load_robot(prrs).legs for t in leg.chain.joint_types]
     mm = _rewrite(m, tmp_path / "mm.csv", lambda j, v: 1e3 * v if kinds[j] == "prismatic" else v)
-    one_line_error(run("validate", prrs, mm), "mm.csv", "(mm? readings are in m)")
+    one_error_line(cli_run("validate", prrs, mm), "mm.csv", "(mm? readings are in m)")
 
 
 def test_validate_an_underactuated_robot(two_legged, tmp_path):
     """Two legs of two actuators leave the platform 2 DOF: validate on the robot's own
     noise-free readings printed a passive RMS of 6.5e-2 rad and '0 failed' (exit 0)."""
     m = tmp_path / "m.csv"
-    assert run("simulate", two_legged, "--errors", "none", "--poses", "5", "-o", m).exit_code == 0
-    one_line_error(run("validate", two_legged, m), str(two_legged), "4 active joints", "6 degrees of freedom")
+    assert cli_run("simulate", two_legged, "--errors", "none", "--poses", "5", "-o", m).exit_code == 0
+    one_error_line(cli_run("validate", two_legged, m), str(two_legged), "4 active joints", "6 degrees of freedom")
 
 
 @pytest.mark.parametrize("form", ["pandas index", "trailing comma"])
@@ -235,7 +219,7 @@ def test_csv_with_an_unnamed_column(paper_files, tmp_path, form):
         col = f"column {len(lines[1].split(',')) + 1}"
     bad = tmp_path / "bad.csv"
     bad.write_text("\n".join(body) + "\n")
-    one_line_error(run("validate", urdf, bad), "bad.csv", "line 1", col, "has no name", "index=False")
+    one_error_line(cli_run("validate", urdf, bad), "bad.csv", "line 1", col, "has no name", "index=False")
 
 
 @pytest.fixture(scope="module")
@@ -254,11 +238,11 @@ def test_every_joint_active(all_active, paper_files, tmp_path):
     """simulate ended in numpy's 'zero-size array to reduction operation maximum' traceback;
     validate has nothing to predict."""
     out = tmp_path / "m.csv"
-    one_line_error(run("simulate", all_active, "--poses", "5", "-o", out), str(all_active), "every joint is active")
+    one_error_line(cli_run("simulate", all_active, "--poses", "5", "-o", out), str(all_active), "every joint is active")
     assert not out.exists()
     lines = paper_files[1].read_text().splitlines()     # the paper robot's readings, fingerprint line dropped
     out.write_text("\n".join(lines[1:]) + "\n")
-    one_line_error(run("validate", all_active, out), str(all_active), "no passive joints")
-    one_line_error(run("plan-poses", all_active, "-n", "20", "--candidates", "100", "-o", tmp_path / "p.csv"),
+    one_error_line(cli_run("validate", all_active, out), str(all_active), "no passive joints")
+    one_error_line(cli_run("plan-poses", all_active, "-n", "20", "--candidates", "100", "-o", tmp_path / "p.csv"),
                    str(all_active), "one passive joint each", "0 passive joints")
     assert not (tmp_path / "p.csv").exists()
