@@ -209,17 +209,20 @@ class KinematicModel:
         when first needed, so a derived robot cannot land in another mode).
         """
         legs = list(self.legs)
+        changes: list[dict] = [{} for _ in legs]        # one replace per leg (each validates its arrays)
         if chains is not None:
             chains = list(chains)
             if len(chains) != len(legs):
                 raise ValueError(f"{len(chains)} chains for {len(legs)} legs")
-            for leg, c in zip(legs, chains):
+            for leg, c, ch in zip(legs, chains, changes):
                 if tuple(c.joint_names) != leg.joint_names or tuple(c.joint_types) != leg.chain.joint_types:
                     raise ValueError(f"chain joints {c.joint_names} do not match leg {leg.name}")
-            legs = [_replace_leg(leg, chain=c) for leg, c in zip(legs, chains)]
+                ch["chain"] = c
         if anchor_points is not None:
             P = np.asarray(anchor_points, dtype=float).reshape(len(legs), 3)
-            legs = [_replace_leg(leg, anchor_point=p) for leg, p in zip(legs, P)]
+            for p, ch in zip(P, changes):
+                ch["anchor_point"] = p
+        legs = [_replace_leg(leg, **ch) if ch else leg for leg, ch in zip(legs, changes)]
         mode = self.mode if mode is None else mode
         inherits = None if mode is not None else (self.inherits or self)
         return KinematicModel(name=self.name, source=self.source if source is None else source, legs=tuple(legs),
