@@ -13,6 +13,7 @@ from typing import Sequence, cast
 
 import numpy as np
 
+from ..blas import single_threaded_blas
 from .model import ParameterLayout, identification_matrix, scale_visibility
 
 #: Relative rank tolerance: a singular value counts when s > RANK_RTOL * s_max.
@@ -250,10 +251,21 @@ def _structural_rank(chains, a, gauge: Gauge, Qs_data, rtol: float, seed: int) -
                 span = max(hi - lo, 0.1)
                 cols.append(rng.uniform(lo - span, hi + span, n_poses))
         Qs.append(np.stack(cols, axis=1))
-    y, A, _ = identification_matrix(chains, Qs, a)
+    return gauged_rank(chains, a, Qs, gauge, rtol)
+
+
+@single_threaded_blas()
+def gauged_rank(chains, a, Qs, gauge: Gauge, rtol: float = RANK_RTOL) -> int:
+    """Rank of the gauge-fixed identification matrix ``A N`` of readings ``Qs`` at a model
+    (rotation columns scaled by the mean anchor distance, as the fits): its singular values
+    only, through the triangular factor of A (no singular vectors: only the rank is wanted)."""
+    layout = ParameterLayout(tuple(c.n for c in chains))
+    _, A, _ = identification_matrix(chains, Qs, a)
     cs = column_scale(layout, float(np.mean(a)))
-    C, r = gauge_constraints(gauge, a, layout)
-    return constrained_tsvd(A * cs, y, C * cs, r, rtol).rank
+    C, _ = gauge_constraints(gauge, a, layout)
+    _, N = constraint_basis(C * cs)
+    s = np.linalg.svd(triangular_factor(A * cs) @ N, compute_uv=False)
+    return int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
 
 
 def choose_gauge(chains, Qs, a0, known: dict, rows=None) -> Gauge:

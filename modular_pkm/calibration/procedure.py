@@ -16,7 +16,7 @@ from ..model import KinematicModel, ModelLike, anchor_distances, anchor_pair_nam
 from ..robot import Robot, with_kinematics, write_robot
 from .fit import (DEFAULT_MAX_ITER, POLISH_SIGMA, FitResult, fit_chains, fit_map, frame_corrections,
                   nominal_linearisation, place_anchors)
-from .identification import RANK_RTOL, choose_gauge, structural_rank
+from .identification import RANK_RTOL, choose_gauge, gauged_rank, structural_rank
 from .model import ParameterLayout
 from .noise import ROBUST_LOSSES
 from .prior import tolerance_prior
@@ -223,19 +223,6 @@ def _plain_uncertainty(fit, checks, Qs, gauge, noise) -> None:
     fit.sigma = noise if noise is not None else next(c["sigma"] for c in checks if c["check"] == "noise")
     fit.sigma_given = noise is not None
     fit.covariance = fit.covariance_data = data_covariance(fit.chains, fit.a, Qs, gauge, fit.sigma, RANK_RTOL)
-
-
-def gauged_rank(chains, a, Qs, gauge) -> int:
-    """Rank of the gauge-fixed identification matrix of these readings at a model."""
-    from .identification import column_scale, constrained_tsvd, gauge_constraints
-    from .model import identification_matrix
-
-    layout = ParameterLayout(tuple(c.n for c in chains))
-    y, A, _ = identification_matrix(chains, Qs, a)
-    cs = column_scale(layout, float(np.mean(a)))
-    C, r = gauge_constraints(gauge, a, layout)
-    with single_threaded_blas():
-        return constrained_tsvd(A * cs, y, C * cs, r, RANK_RTOL).rank
 
 
 def describe_estimator(plain: bool, prior, noise, robust) -> dict:
