@@ -680,9 +680,12 @@ def calibration_summary(rep: dict) -> str:
         for k, v in rep["leg_end_distances_m"].items()))
     u = rep.get("uncertainty")
     if u:
+        # the distance std, not the leg-end position std: distances fix no position (the gauge's
+        # directions keep the prior's tolerance there), so the position figure reads as an error
+        # the calibration does not have; it stays in the JSON report with its note
         lines.append(f"{rep['estimator']['kind']} fit; reading noise {u['sigma']:.3g} ({u['sigma_source']}); "
-                     "leg-end position std from the readings " + ", ".join(
-                         f"{v * 1e3:.3g}" for v in u["leg_end_position_std_identifiable_m"]) + " mm")
+                     "predicted leg-end distance std " + ", ".join(
+                         f"{k} {v * 1e3:.3g}" for k, v in u["distance_std_m"].items()) + " mm")
     if rep.get("outliers", {}).get("flagged_poses"):
         lines.append("suspect poses (residual beyond {:.1f} sigma): {}".format(
             rep["outliers"]["threshold_sigmas"], ", ".join(map(str, rep["outliers"]["flagged_poses"]))))

@@ -290,3 +290,29 @@ def test_cli_plan_poses(paper_robot, tmp_path):
     r = CliRunner().invoke(main, ["plan-poses", str(paper_robot.urdf_path), "-n", "5", "-o", str(out),
                                   "--candidates", "300"])
     assert r.exit_code == 2 and "cannot identify" in r.output
+
+
+def test_cli_summary_gives_the_gauge_free_distance_std(paper_robot, tmp_path):
+    """calibrate's summary line quotes the predicted distance std of each anchor pair (the
+    gauge-free figure) in mm, the report's own numbers, not the leg-end position std that the
+    gauge leaves at the prior's size."""
+    import json
+    import re
+
+    from conftest import cli_run
+
+    from modular_pkm.measurements import write_measurements
+    from modular_pkm.simulation import simulate
+
+    M, _ = simulate(paper_robot, 40, seed=3, errors="table1", noise=1e-4)
+    write_measurements(tmp_path / "m.csv", paper_robot, M)
+    r = cli_run("calibrate", paper_robot.urdf_path, tmp_path / "m.csv", "-o", tmp_path / "c.urdf",
+                "--report", tmp_path / "c.json")
+    assert r.exit_code == 0, r.output
+    line = next(ln for ln in r.output.splitlines() if "predicted leg-end distance std" in ln)
+    shown = dict(re.findall(r"(a\d\d) ([0-9.e+-]+)", line.split("distance std", 1)[1]))
+    want = json.loads((tmp_path / "c.json").read_text())["uncertainty"]["distance_std_m"]
+    assert set(shown) == set(want) and len(want) == 3
+    for k, v in want.items():
+        assert float(shown[k]) == pytest.approx(v * 1e3, rel=5e-3)
+    assert "position std" not in r.output
