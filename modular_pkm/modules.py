@@ -129,7 +129,8 @@ def module_type(name: str, where: str) -> ModuleType:
         return MODULE_TYPES[name]
     except KeyError:
         known = ", ".join(sorted(MODULE_TYPES))
-        raise ConfigError(f"{where}: unknown module '{name}' (known: {known})") from None
+        # quoted as a repr: a name with a newline in it stays one line, shown as it is
+        raise ConfigError(f"{where}: unknown module {str(name)!r} (known: {known})") from None
 
 
 def check_model(mtype: ModuleType, model: str | None, where: str, library: Path | None = None) -> str | None:
