@@ -10,7 +10,8 @@ hold-out) with the default errors-in-variables MAP estimator and with
 ``scipy.optimize.least_squares(method="lm")`` with a finite-difference Jacobian on
 the same residuals (leg-end distance errors of eq. 31) and the same gauge (the
 perimeter held at its nominal value by eliminating a_31), with the final RMS of
-each; then how calibrate()'s time grows with the number of poses.  Targets
+each, and the cost of one baseline residual evaluation (so the ratio can
+be read as "calibrate() costs as much as K evaluations"); then how calibrate()'s time grows with the number of poses.  Targets
 (issue 12): calibrate() <= 7 ms at 50 poses, >= 100x the baseline, linear in the
 poses up to 5,000 (<= 350 ms there).  Figures only; not a timed test.
 """
@@ -58,6 +59,19 @@ def empty_per_robot_caches() -> None:
     prior._installed_tolerances.cache_clear()
 
 
+def baseline_residuals(chains, a0, Qs):
+    """The baseline's residual function of z (the 65 free parameters): leg-end distance errors."""
+    layout = cal.ParameterLayout(tuple(c.n for c in chains))
+    exps = [poe.chain_joint_exps(c, Q) for c, Q in zip(chains, Qs)]
+
+    def full(z):
+        x = np.concatenate([z, [-(z[-2] + z[-1])]])
+        new, a = cal.apply_correction(chains, a0, x, layout)
+        return (cal.leg_end_distances(new, Qs, exps) - a[None, :]).ravel()
+
+    return full, layout.n - 1
+
+
 def baseline_lm(chains, a0, Qs):
     """scipy's MINPACK Levenberg-Marquardt, finite-difference Jacobian, same residuals and gauge.
 
@@ -67,18 +81,14 @@ def baseline_lm(chains, a0, Qs):
     cached joint exponentials, so the comparison is of the algorithms, not of the
     kinematics code.
     """
-    layout = cal.ParameterLayout(tuple(c.n for c in chains))
-    exps = [poe.chain_joint_exps(c, Q) for c, Q in zip(chains, Qs)]
-
+    residuals, n_free = baseline_residuals(chains, a0, Qs)
     calls = [0]
 
     def full(z):
         calls[0] += 1
-        x = np.concatenate([z, [-(z[-2] + z[-1])]])
-        new, a = cal.apply_correction(chains, a0, x, layout)
-        return (cal.leg_end_distances(new, Qs, exps) - a[None, :]).ravel()
+        return residuals(z)
 
-    sol = scipy.optimize.least_squares(full, np.zeros(layout.n - 1), method="lm", xtol=1e-15, ftol=1e-15,
+    sol = scipy.optimize.least_squares(full, np.zeros(n_free), method="lm", xtol=1e-15, ftol=1e-15,
                                        gtol=1e-15, max_nfev=20000)
     return float(np.sqrt(np.mean(sol.fun ** 2))), calls[0]
 
@@ -119,6 +129,11 @@ def main(argv=None) -> int:
               "per-robot caches empty (generic rank, gauge bases, prior)")
         print(f"  {'scipy least_squares lm, FD Jacobian':<46s} {t_lm * 1e3:8.2f} ms {rms_lm:14.3e}  "
               f"{nfev} residual evaluations")
+        residuals, n_free = baseline_residuals(chains, a0, Qs)
+        t_eval, _ = median_time(lambda: residuals(np.zeros(n_free)), 50 * args.repeat)
+        print(f"  one baseline residual evaluation {t_eval * 1e3:.3f} ms: its FD Jacobian is {n_free + 1} of them "
+              f"({(n_free + 1) * t_eval * 1e3:.1f} ms); calibrate() costs {t_map / t_eval:.0f} evaluations, "
+              f"100x needs <= {nfev / 100:.0f}")
         print(f"  speed-up vs baseline: {t_lm / t_map:.0f}x (calibrate() default), {t_lm / t_pl:.0f}x (plain), "
               f"{t_lm / t_fit:.0f}x (fit_chains)")
         print(f"  targets: calibrate() <= 7 ms -> {'met' if t_map <= 0.007 else 'NOT met'} (default), "
