@@ -10,8 +10,9 @@ hold-out) with the default errors-in-variables MAP estimator and with
 ``scipy.optimize.least_squares(method="lm")`` with a finite-difference Jacobian on
 the same residuals (leg-end distance errors of eq. 31) and the same gauge (the
 perimeter held at its nominal value by eliminating a_31), with the final RMS of
-each, and the cost of one baseline residual evaluation (so the ratio can
-be read as "calibrate() costs as much as K evaluations"); then how calibrate()'s time grows with the number of poses.  Targets
+each, and the cost of one baseline residual evaluation (so the ratio reads as
+"calibrate() costs as much as K evaluations"); then how calibrate()'s time
+grows with the number of poses.  Targets
 (issue 12): calibrate() <= 7 ms at 50 poses, >= 100x the baseline, linear in the
 poses up to 5,000 (<= 350 ms there).  Figures only; not a timed test.
 """
@@ -60,7 +61,8 @@ def empty_per_robot_caches() -> None:
 
 
 def baseline_residuals(chains, a0, Qs):
-    """The baseline's residual function of z (the 65 free parameters): leg-end distance errors."""
+    """(residuals(z), len(z)): the baseline's leg-end distance errors as a function of the free
+    parameters z (every correction but da_31, which the perimeter gauge fixes)."""
     layout = cal.ParameterLayout(tuple(c.n for c in chains))
     exps = [poe.chain_joint_exps(c, Q) for c, Q in zip(chains, Qs)]
 
