@@ -66,12 +66,12 @@ def baseline_residuals(chains, a0, Qs):
     layout = cal.ParameterLayout(tuple(c.n for c in chains))
     exps = [poe.chain_joint_exps(c, Q) for c, Q in zip(chains, Qs)]
 
-    def full(z):
+    def residuals(z):
         x = np.concatenate([z, [-(z[-2] + z[-1])]])
         new, a = cal.apply_correction(chains, a0, x, layout)
         return (cal.leg_end_distances(new, Qs, exps) - a[None, :]).ravel()
 
-    return full, layout.n - 1
+    return residuals, layout.n - 1
 
 
 def baseline_lm(chains, a0, Qs):
