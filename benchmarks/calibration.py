@@ -27,14 +27,15 @@ from pathlib import Path
 
 import numpy as np
 import scipy.optimize
-
 from _machine import describe
+
 from modular_pkm import calibration as cal
-from modular_pkm import poe
-from modular_pkm.assembly import generate
-from modular_pkm.modules import configs_dir
-from modular_pkm.robot import anchor_distances, load_robot
-from modular_pkm.simulation import simulate
+from modular_pkm.description.modules import configs_dir
+from modular_pkm.design.generate import generate
+from modular_pkm.experiment.simulation import simulate
+from modular_pkm.kinematics import load_robot
+from modular_pkm.model import poe
+from modular_pkm.model.robot import anchor_distances
 
 
 def median_time(fn, repeat: int) -> tuple[float, object]:

@@ -43,7 +43,6 @@ from pathlib import Path
 
 from _machine import describe
 
-
 TIME = shutil.which("time", path="/usr/bin:/bin")
 
 

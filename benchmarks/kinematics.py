@@ -31,13 +31,12 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
-
 from _machine import describe, rate_cells, rates, timings  # noqa: E402
+
 from modular_pkm import kinematics as K  # noqa: E402
-from modular_pkm.assembly import generate  # noqa: E402
-from modular_pkm.kinematics import forward, ik  # noqa: E402
-from modular_pkm.modules import configs_dir  # noqa: E402
-from modular_pkm.robot import load_robot  # noqa: E402
+from modular_pkm.description.modules import configs_dir  # noqa: E402
+from modular_pkm.design.generate import generate  # noqa: E402
+from modular_pkm.kinematics import forward, ik, load_robot  # noqa: E402
 
 
 def baseline_fd(robot, active, guess, max_iter=40, step_cap=0.3):

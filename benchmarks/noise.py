@@ -3,7 +3,7 @@
     python benchmarks/noise.py [--robots paper_rrrs,rrrs_roll,prrs,new:RRP,new:PRR]
                                [--sigmas 1e-5,3e-5,1e-4,3e-4,1e-3,3e-3] [--png noise.png]
 
-For each robot: the Table I actual robot (modular_pkm.simulation, seed 1), 90
+For each robot: the Table I actual robot (modular_pkm.experiment.simulation, seed 1), 90
 noise-free poses of it; the first 60 get Gaussian noise sigma on every joint and
 are calibrated (a) by the default errors-in-variables MAP fit and (b) by the
 paper's plain least squares (``prior='none'``); the last 30 are unseen.  Printed:
@@ -27,11 +27,11 @@ from pathlib import Path
 import numpy as np
 
 from modular_pkm import calibration as cal
-from modular_pkm.assembly import generate
-from modular_pkm.modules import configs_dir
-from modular_pkm.robot import load_robot
-from modular_pkm.simulation import simulate
-from modular_pkm.validation import predict_passive
+from modular_pkm.description.modules import configs_dir
+from modular_pkm.design.generate import generate
+from modular_pkm.experiment.simulation import simulate
+from modular_pkm.experiment.validation import predict_passive
+from modular_pkm.kinematics import load_robot
 
 N_FIT, N_HELD = 60, 30
 
@@ -39,7 +39,7 @@ N_FIT, N_HELD = 60, 30
 def build(name: str, tmp: Path):
     """A shipped config by name, or `new:LEGS` through design.design_config (as `modular-pkm new`)."""
     if name.startswith("new:"):
-        from modular_pkm.design import DEFAULT_AXES, LegDesign, config_text, design_config
+        from modular_pkm.design.space import DEFAULT_AXES, LegDesign, config_text, design_config
         legs = name[4:]
         design = LegDesign(legs, DEFAULT_AXES[legs])
         cfg = tmp / f"new_{legs}.yaml"

@@ -22,13 +22,12 @@ from pathlib import Path
 import numpy as np
 
 from modular_pkm import calibration as cal
-from modular_pkm.assembly import generate
 from modular_pkm.calibration.planning import plan_poses
-from modular_pkm.kinematics import home_pose, sample_poses
-from modular_pkm.modules import configs_dir
-from modular_pkm.robot import load_robot
-from modular_pkm.simulation import simulate, simulate_at
-from modular_pkm.validation import predict_passive
+from modular_pkm.description.modules import configs_dir
+from modular_pkm.design.generate import generate
+from modular_pkm.experiment.simulation import simulate, simulate_at
+from modular_pkm.experiment.validation import predict_passive
+from modular_pkm.kinematics import home_pose, load_robot, sample_poses
 
 
 def main(argv=None) -> int:

@@ -13,10 +13,10 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from .errors import UserError
+from modular_pkm.support.errors import UserError
 
 #: public name -> module that defines it (imported when the name is first used)
-_LAZY = {"Robot": ".robot", "load_robot": ".robot"}
+_LAZY = {"Robot": "modular_pkm.model.robot", "load_robot": "modular_pkm.kinematics"}
 
 
 def __getattr__(name):
@@ -34,16 +34,16 @@ def __dir__():
 
 
 if TYPE_CHECKING:
-    from .calibration import CalibrationResult
-    from .model import ModelLike
+    from modular_pkm.calibration import CalibrationResult
+    from modular_pkm.model.kinematic_model import ModelLike
 
 
 def calibrate(robot: ModelLike, measurements, **options) -> CalibrationResult:
     """Self-calibrate ``robot`` from joint readings; see :func:`modular_pkm.calibration.calibrate`."""
-    from .calibration import calibrate as _calibrate
+    from modular_pkm.calibration import calibrate as _calibrate
 
     return _calibrate(robot, measurements, **options)
 
 
 __all__ = ["UserError", "Robot", "load_robot", "calibrate"]
-__version__ = "0.1.0"
+from modular_pkm.support.version import __version__  # noqa: E402,F401

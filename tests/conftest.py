@@ -3,9 +3,9 @@ from pathlib import Path
 
 import pytest
 
-from modular_pkm.assembly import generate
-from modular_pkm.modules import configs_dir
-from modular_pkm.robot import load_robot
+from modular_pkm.description.modules import configs_dir
+from modular_pkm.design.generate import generate
+from modular_pkm.kinematics import load_robot
 
 SHIPPED_CONFIGS = sorted(p.stem for p in configs_dir().glob("*.yaml"))
 
@@ -14,7 +14,7 @@ def cli_run(*args):
     """``modular-pkm ARGS`` in-process (click's runner); arguments made strings."""
     from click.testing import CliRunner
 
-    from modular_pkm.cli import main
+    from modular_pkm.cli.app import main
     return CliRunner().invoke(main, [str(a) for a in args])
 
 
@@ -58,7 +58,7 @@ def paper_robot(paper_urdf):
 def design_robot(tmp_path):
     """Function LegDesign -> its Robot: the design's config (``design.config_text``) written
     into the test's ``tmp_path`` and generated there (one folder per design slug)."""
-    from modular_pkm import design as D
+    from modular_pkm.design import space as D
 
     def make(design):
         cfg = tmp_path / f"{design.slug}.yaml"

@@ -6,7 +6,7 @@ import pytest
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
-from modular_pkm.alignment import gauge_free_residuals, scale_is_free, similarity_fit
+from modular_pkm.viz.alignment import gauge_free_residuals, scale_is_free, similarity_fit
 
 
 def _least_squares_fit(P, Q, scale):
@@ -56,7 +56,7 @@ def test_a_mirror_image_is_not_fitted_by_a_reflection():
 
 
 def test_scale_is_free_only_without_linear_joints(paper_robot, generated):
-    from modular_pkm.robot import load_robot
+    from modular_pkm.kinematics import load_robot
 
     assert scale_is_free(paper_robot)
     assert not scale_is_free(load_robot(generated("prrs")))

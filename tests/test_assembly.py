@@ -11,15 +11,15 @@ import pytest
 import yaml
 import yourdfpy
 from click.testing import CliRunner
+from conftest import SHIPPED_CONFIGS
 from lxml import etree
 
-from modular_pkm.assembly import load_config, to_xacro
-from modular_pkm.cli import main
-from modular_pkm.modules import configs_dir, expand_xacro_file, load_catalogue
-from modular_pkm.robot import anchor_distances, leg_end_jacobian, leg_end_position, load_robot
-from modular_pkm import poe
-
-from conftest import SHIPPED_CONFIGS
+from modular_pkm.cli.app import main
+from modular_pkm.description.assembly import load_config, to_xacro
+from modular_pkm.description.modules import configs_dir, expand_xacro_file, load_catalogue
+from modular_pkm.kinematics import load_robot
+from modular_pkm.model import poe
+from modular_pkm.model.robot import anchor_distances, leg_end_jacobian, leg_end_position
 
 S3 = math.sqrt(3.0)
 
@@ -177,7 +177,8 @@ def test_sidecar_structure(paper_urdf, paper_robot):
 def test_point_closures_vanish_on_a_closed_pose(paper_robot):
     """Close the loops by an independent route (scipy on eq. 8) and check Pinocchio's constraints are zero."""
     from scipy.optimize import fsolve
-    from modular_pkm.robot import configuration
+
+    from modular_pkm.model.robot import configuration
 
     r = paper_robot
     T = np.eye(4)
@@ -227,8 +228,9 @@ def test_template_and_explicit_legs_agree(tmp_path):
 
 def test_wheel_ships_the_module_library(tmp_path):
     """A built wheel carries the macros, the catalogue and the example configs inside the package."""
-    import modular_pkm
     from pathlib import Path
+
+    import modular_pkm
 
     src = Path(modular_pkm.__file__).resolve().parents[1]
     if not (src / "pyproject.toml").exists():

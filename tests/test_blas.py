@@ -1,9 +1,9 @@
-"""modular_pkm.blas: BLAS single-threaded inside the hot paths, restored outside them."""
+"""modular_pkm.support.blas: BLAS single-threaded inside the hot paths, restored outside them."""
 import numpy as np
 import pytest
 from threadpoolctl import threadpool_info
 
-from modular_pkm.blas import single_threaded_blas
+from modular_pkm.support.blas import single_threaded_blas
 
 
 def blas_threads() -> list[int]:

@@ -18,10 +18,11 @@ import scipy.linalg
 import scipy.optimize
 
 from modular_pkm import calibration as cal
-from modular_pkm import poe
-from modular_pkm.errors import UserError
-from modular_pkm.model import anchor_pairs
-from modular_pkm.robot import anchor_distances, load_robot
+from modular_pkm.kinematics import load_robot
+from modular_pkm.model import poe
+from modular_pkm.model.kinematic_model import anchor_pairs
+from modular_pkm.model.robot import anchor_distances
+from modular_pkm.support.errors import UserError
 
 # the PRRS robot (vertical linear axes): kinematics.home_pose's joints, rounded
 PRRS_HOME = np.array([0.2, -0.825468, 0.444027])
@@ -396,13 +397,15 @@ def test_not_converged_refuses_to_write(paper, tmp_path):
 
 def _cli(args):
     from click.testing import CliRunner
-    from modular_pkm.cli import main
+
+    from modular_pkm.cli.app import main
     return CliRunner().invoke(main, [str(a) for a in args])
 
 
 def test_cli_calibrate_and_validate(paper, tmp_path):
     from lxml import etree
-    from modular_pkm.measurements import write_measurements
+
+    from modular_pkm.io.measurements import write_measurements
     robot = paper["robot"]
     csv = write_measurements(tmp_path / "m.csv", robot, paper["M"])
     csv_bytes = csv.read_bytes()
@@ -433,7 +436,7 @@ def test_cli_calibrate_and_validate(paper, tmp_path):
 
 
 def test_cli_bad_input_writes_nothing(paper, tmp_path):
-    from modular_pkm.measurements import write_measurements
+    from modular_pkm.io.measurements import write_measurements
     robot = paper["robot"]
     bad = tmp_path / "bad.csv"
     bad.write_text(",".join(robot.joint_names[:-1]) + "\n" + ",".join(["0.1"] * 8) + "\n")
@@ -453,12 +456,12 @@ def test_cli_bad_input_writes_nothing(paper, tmp_path):
     assert outs[1].exists() and not outs[0].exists()
 
 
-# ---------------------------------------------------------------- section 5 through modular_pkm.simulation
+# ---------------------------------------------------------------- section 5 through modular_pkm.experiment.simulation
 
 def test_paper_section5_with_table1_errors(paper_robot):
     """simulation.simulate's Table I actual robot (dt, axis tilts, joint offsets, dp', da),
     50 poses to fit + 10 held out, noise-free, then 1e-4 rad encoder noise."""
-    from modular_pkm.simulation import actual_robot_chains, simulate
+    from modular_pkm.experiment.simulation import actual_robot_chains, simulate
     M, _ = simulate(paper_robot, 60, seed=0, errors="table1")
     _, anchors = actual_robot_chains(paper_robot, "table1")
     a_act = np.linalg.norm(np.roll(anchors, -1, 0) - anchors, axis=1)
@@ -482,7 +485,7 @@ def test_paper_section5_with_table1_errors(paper_robot):
 def test_demo_runs_generate_simulate_calibrate_validate(tmp_path, monkeypatch):
     from PIL import Image
 
-    from modular_pkm import figures
+    from modular_pkm.viz import figures
 
     drawn, real = [], figures.calibration_figure         # the figure the demo saves, kept to look at
     monkeypatch.setattr(figures, "calibration_figure", lambda *a, **k: drawn.append(real(*a, **k)) or drawn[-1])

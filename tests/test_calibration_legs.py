@@ -1,4 +1,4 @@
-"""Tests of modular_pkm.calibration.legs (all legs at once) and the fast kernels of the fit.
+"""Tests of modular_pkm.calibration.batch (all legs at once) and the fast kernels of the fit.
 
 Independent routes: the leg ends by poe.chain_points leg by leg; every Jacobian against
 central finite differences of leg_end_distances / chain_points with the corrections applied
@@ -14,8 +14,9 @@ import pinocchio as pin
 import pytest
 
 from modular_pkm import calibration as cal
-from modular_pkm import poe
-from modular_pkm.calibration import identification, legs, noise
+from modular_pkm.calibration import batch as legs
+from modular_pkm.calibration import identification, noise
+from modular_pkm.model import poe
 
 
 def _with_extra_joint(chain: poe.Chain) -> poe.Chain:

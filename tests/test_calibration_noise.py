@@ -16,16 +16,16 @@ import pinocchio as pin
 import pytest
 
 from modular_pkm import calibration as cal
-from modular_pkm import poe
 from modular_pkm.calibration.noise import OUTLIER_SIGMAS
-from modular_pkm.model import anchor_distances, as_model
-from modular_pkm.simulation import simulate
-from modular_pkm.validation import predict_passive
+from modular_pkm.experiment.simulation import simulate
+from modular_pkm.experiment.validation import predict_passive
+from modular_pkm.model import poe
+from modular_pkm.model.kinematic_model import anchor_distances, as_model
 
 
 @pytest.fixture(scope="module")
 def roll_robot(generated):
-    from modular_pkm.robot import load_robot
+    from modular_pkm.kinematics import load_robot
     return load_robot(generated("rrrs_roll"))
 
 
@@ -121,8 +121,8 @@ def test_noise_far_below_or_above_the_stated_noise_fails(paper_robot, paper_clea
 def test_cli_refuses_random_readings(paper_robot, tmp_path):
     from click.testing import CliRunner
 
-    from modular_pkm.cli import main
-    from modular_pkm.measurements import write_measurements
+    from modular_pkm.cli.app import main
+    from modular_pkm.io.measurements import write_measurements
     kin = as_model(paper_robot)       # uniformly random readings within every joint's limits
     M = np.random.default_rng(5).uniform(np.maximum(kin.lower, -np.pi), np.minimum(kin.upper, np.pi), (60, 9))
     csv = write_measurements(tmp_path / "random.csv", paper_robot, M)
@@ -254,8 +254,8 @@ def test_planned_poses_beat_random_ones(paper_robot, paper_clean):
     candidates, both measured on the Table I truth, judged on the 30 unseen poses (4 noise seeds).
     (From 5,000 candidates the plan is >= 30 % better: benchmarks/plan_poses.py; too slow for a test.)"""
     from modular_pkm.calibration.planning import plan_poses
+    from modular_pkm.experiment.simulation import simulate_at
     from modular_pkm.kinematics import home_pose, sample_poses
-    from modular_pkm.simulation import simulate_at
 
     plan = plan_poses(paper_robot, n=50, candidates=1000, criterion="I", sigma=1e-4, seed=4)
     assert plan.joints.shape == (50, 9) and len(set(plan.chosen.tolist())) == 50
@@ -279,8 +279,8 @@ def test_planned_poses_beat_random_ones(paper_robot, paper_clean):
 def test_cli_plan_poses(paper_robot, tmp_path):
     from click.testing import CliRunner
 
-    from modular_pkm.cli import main
-    from modular_pkm.measurements import read_measurements
+    from modular_pkm.cli.app import main
+    from modular_pkm.io.measurements import read_measurements
     out = tmp_path / "poses.csv"
     r = CliRunner().invoke(main, ["plan-poses", str(paper_robot.urdf_path), "-n", "20", "-o", str(out),
                                   "--candidates", "300", "--criterion", "cond"])
@@ -301,8 +301,8 @@ def test_cli_summary_gives_the_gauge_free_distance_std(paper_robot, tmp_path):
 
     from conftest import cli_run
 
-    from modular_pkm.measurements import write_measurements
-    from modular_pkm.simulation import simulate
+    from modular_pkm.experiment.simulation import simulate
+    from modular_pkm.io.measurements import write_measurements
 
     M, _ = simulate(paper_robot, 40, seed=3, errors="table1", noise=1e-4)
     write_measurements(tmp_path / "m.csv", paper_robot, M)

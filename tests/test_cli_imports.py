@@ -14,11 +14,11 @@ HEAVY = ("pinocchio", "matplotlib", "scipy", "numpy.ma")
 #: What loading a robot, calibrating and validating do without (each cost ms per command):
 #: generating (assembly: xacro, the module library), collision geometry, design
 #: evaluation, figures, the viewer, simulation; importlib.resources (library_dir).
-NOT_ON_THE_CALIBRATE_PATH = ("modular_pkm.assembly", "modular_pkm.description", "modular_pkm.collisions",
-                             "modular_pkm.design", "modular_pkm.figures", "modular_pkm.viz",
-                             "modular_pkm.simulation", "modular_pkm.report_html", "xacro", "importlib.resources")
+NOT_ON_THE_CALIBRATE_PATH = ("modular_pkm.description.assembly", "modular_pkm.description.layout", "modular_pkm.model.collisions",
+                             "modular_pkm.design.space", "modular_pkm.viz.figures", "modular_pkm.viz.scene",
+                             "modular_pkm.experiment.simulation", "modular_pkm.viz.report_html", "xacro", "importlib.resources")
 #: Run inside a probe: fail if the working mode is searched (a generated robot's sidecar has it).
-NO_HOME_SEARCH = ("import modular_pkm.kinematics.workspace as W\n"
+NO_HOME_SEARCH = ("import modular_pkm.kinematics.modes as W\n"
                   "def _searched(*a, **k):\n    raise AssertionError('search_home ran')\n"
                   "W.search_home = _searched\n")
 
@@ -31,12 +31,12 @@ def loaded_after(code: str, modules=HEAVY) -> dict:
 
 
 def test_importing_the_cli_loads_no_heavy_library():
-    assert loaded_after("import modular_pkm.cli") == {m: False for m in HEAVY}
+    assert loaded_after("import modular_pkm.cli.app") == {m: False for m in HEAVY}
 
 
 def test_help_of_every_command_loads_no_heavy_library():
     code = (
-        "from modular_pkm.cli import main\n"
+        "from modular_pkm.cli.app import main\n"
         "for cmd in [[]] + [[name] for name in main.commands]:\n"
         "    try:\n"
         "        main(cmd + ['--help'], standalone_mode=False)\n"
@@ -50,7 +50,7 @@ def test_package_names_load_on_first_use():
     got = loaded_after("import modular_pkm\nassert 'load_robot' in dir(modular_pkm)")
     assert not got["pinocchio"]
     got = loaded_after("import modular_pkm\nfrom modular_pkm import Robot, load_robot\n"
-                       "assert Robot.__module__ == 'modular_pkm.robot' and callable(load_robot)")
+                       "assert Robot.__module__ == 'modular_pkm.model.robot' and callable(load_robot)")
     assert got["pinocchio"]
     with pytest.raises(AttributeError, match="no attribute 'nonexistent'"):
         import modular_pkm
@@ -60,8 +60,8 @@ def test_package_names_load_on_first_use():
 
 @pytest.mark.parametrize("plot", [False, True])
 def test_calibrate_imports_matplotlib_only_with_plot(paper_robot, paper_urdf, tmp_path, plot):
-    from modular_pkm.measurements import write_measurements
-    from modular_pkm.simulation import simulate
+    from modular_pkm.experiment.simulation import simulate
+    from modular_pkm.io.measurements import write_measurements
 
     readings, _ = simulate(paper_robot, 50, seed=0, errors="table1")
     csv = tmp_path / "m.csv"
@@ -69,7 +69,7 @@ def test_calibrate_imports_matplotlib_only_with_plot(paper_robot, paper_urdf, tm
     args = [str(paper_urdf), str(csv), "-o", str(tmp_path / "cal.urdf"), "--report", str(tmp_path / "r.json")]
     if plot:
         args += ["--plot", str(tmp_path / "fig.png")]
-    got = loaded_after(NO_HOME_SEARCH + f"from modular_pkm.cli import main\n"
+    got = loaded_after(NO_HOME_SEARCH + f"from modular_pkm.cli.app import main\n"
                        f"main(['calibrate'] + {args!r}, standalone_mode=False)", HEAVY + NOT_ON_THE_CALIBRATE_PATH)
     assert (tmp_path / "cal.urdf").is_file() and json.loads((tmp_path / "r.json").read_text())["converged"]
     assert got["pinocchio"]                          # the command did load the robot
@@ -78,18 +78,18 @@ def test_calibrate_imports_matplotlib_only_with_plot(paper_robot, paper_urdf, tm
         assert not got["scipy"] and not got["numpy.ma"]   # numpy.linalg suffices; no np.unique(axis=0)
     assert (tmp_path / "fig.png").is_file() is plot
     lazy = {m: got[m] for m in NOT_ON_THE_CALIBRATE_PATH       # (matplotlib uses importlib.resources)
-            if m != "modular_pkm.figures" and not (plot and m == "importlib.resources")}
+            if m != "modular_pkm.viz.figures" and not (plot and m == "importlib.resources")}
     assert lazy == {m: False for m in lazy}
-    assert got["modular_pkm.figures"] is plot
+    assert got["modular_pkm.viz.figures"] is plot
 
 
 def test_validate_loads_neither_generation_nor_collisions_nor_searches_home(paper_robot, paper_urdf, tmp_path):
-    from modular_pkm.measurements import write_measurements
-    from modular_pkm.simulation import simulate
+    from modular_pkm.experiment.simulation import simulate
+    from modular_pkm.io.measurements import write_measurements
 
     csv = tmp_path / "m.csv"
     write_measurements(csv, paper_robot, simulate(paper_robot, 50, seed=0, errors="table1")[0])
-    got = loaded_after(NO_HOME_SEARCH + "from modular_pkm.cli import main\n"
+    got = loaded_after(NO_HOME_SEARCH + "from modular_pkm.cli.app import main\n"
                        f"main(['validate', {str(paper_urdf)!r}, {str(csv)!r}], standalone_mode=False)",
                        HEAVY + NOT_ON_THE_CALIBRATE_PATH)
     assert got["pinocchio"]
@@ -100,9 +100,9 @@ def test_the_probe_would_see_a_home_search(paper_robot, tmp_path):
     """NO_HOME_SEARCH does catch a search: a sidecar without working_mode makes calibrate search."""
     import yaml
 
-    from modular_pkm.measurements import write_measurements
-    from modular_pkm.robot import write_robot
-    from modular_pkm.simulation import simulate
+    from modular_pkm.experiment.simulation import simulate
+    from modular_pkm.io.measurements import write_measurements
+    from modular_pkm.model.robot import write_robot
 
     urdf = write_robot(paper_robot, tmp_path / "old.urdf")
     side = yaml.safe_load(urdf.with_suffix(".yaml").read_text())
@@ -110,7 +110,7 @@ def test_the_probe_would_see_a_home_search(paper_robot, tmp_path):
     urdf.with_suffix(".yaml").write_text(yaml.safe_dump(side))
     csv = tmp_path / "m.csv"
     write_measurements(csv, paper_robot, simulate(paper_robot, 50, seed=0, errors="table1")[0])
-    code = NO_HOME_SEARCH + ("from modular_pkm.cli import main\n"
+    code = NO_HOME_SEARCH + ("from modular_pkm.cli.app import main\n"
                              f"main(['calibrate', {str(urdf)!r}, {str(csv)!r}, '-o', {str(tmp_path / 'c.urdf')!r}, "
                              f"'--report', {str(tmp_path / 'r.json')!r}], standalone_mode=False)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
@@ -120,7 +120,7 @@ def test_the_probe_would_see_a_home_search(paper_robot, tmp_path):
 def test_count_distinct_rows_equals_numpy_unique():
     import numpy as np
 
-    from modular_pkm.calibration.readings import count_distinct_rows
+    from modular_pkm.model.readings import count_distinct_rows
 
     rng = np.random.default_rng(0)
     M = rng.normal(size=(200, 9))

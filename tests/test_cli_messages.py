@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from conftest import cli_run, one_error_line
 
-from modular_pkm.errors import UserError
-from modular_pkm.measurements import read_measurements
-from modular_pkm.robot import load_robot
+from modular_pkm.io.measurements import read_measurements
+from modular_pkm.kinematics import load_robot
+from modular_pkm.support.errors import UserError
 
 
 def warning_lines(result) -> list[str]:
@@ -186,8 +186,8 @@ def test_simulate_refuses_a_negative_or_non_finite_noise(paper_urdf, tmp_path, v
 
 def test_noise_check_against_the_smallest_joint_range(paper_robot):
     """A tenth of the smallest limited range of a kind, when that is below 0.05 rad / 0.01 m."""
-    from modular_pkm.model import as_model
-    from modular_pkm.simulation import NoiseWarning, check_noise, simulate_at
+    from modular_pkm.experiment.simulation import NoiseWarning, check_noise, simulate_at
+    from modular_pkm.model.kinematic_model import as_model
 
     model = as_model(paper_robot)
     leg = model.legs[1]

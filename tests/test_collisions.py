@@ -6,13 +6,12 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from modular_pkm import collisions as C
-from modular_pkm.assembly import generate
-from modular_pkm.cli import main
-from modular_pkm.design import evaluate
-from modular_pkm.kinematics import home_pose, sample_poses
-from modular_pkm.modules import configs_dir, load_catalogue
-from modular_pkm.robot import load_robot
+from modular_pkm.cli.app import main
+from modular_pkm.description.modules import configs_dir, load_catalogue
+from modular_pkm.design.generate import generate
+from modular_pkm.design.space import evaluate
+from modular_pkm.kinematics import home_pose, load_robot, sample_poses
+from modular_pkm.model import collisions as C
 
 SHIPPED = sorted(p.stem for p in configs_dir().glob("*.yaml"))
 
@@ -211,7 +210,7 @@ def test_calibrated_and_simulated_robots_keep_the_nominal_robots_pairs(paper_rob
     import warnings
 
     from modular_pkm.calibration import calibrate
-    from modular_pkm.simulation import simulate
+    from modular_pkm.experiment.simulation import simulate
 
     nominal = set(C.collision_model(paper_robot).pairs)
     for errors, seed in (("table1", 0), ("random", 3)):

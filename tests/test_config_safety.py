@@ -17,14 +17,15 @@ from pathlib import Path
 import pytest
 import yaml
 from click.testing import CliRunner
-from hypothesis import HealthCheck, given, settings, strategies as st
-
-from modular_pkm.assembly import generate, load_config, robot_name_from_stem, urdf_names
-from modular_pkm.cli import main
-from modular_pkm.errors import ConfigError, UserError
-from modular_pkm.modules import RESERVED_NAMES, configs_dir
-
 from conftest import SHIPPED_CONFIGS
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from modular_pkm.cli.app import main
+from modular_pkm.description.assembly import load_config, robot_name_from_stem, urdf_names
+from modular_pkm.description.modules import RESERVED_NAMES, configs_dir
+from modular_pkm.design.generate import generate
+from modular_pkm.support.errors import ConfigError, UserError
 
 PAPER = yaml.safe_load((configs_dir() / "paper_rrrs.yaml").read_text())
 
@@ -208,7 +209,7 @@ def test_predicted_urdf_names_are_the_generated_ones(tmp_path):
     """Every module type's `makes` list is what its macro really creates."""
     from lxml import etree
 
-    from modular_pkm.modules import MODULE_TYPES
+    from modular_pkm.description.modules import MODULE_TYPES
 
     cfg = tmp_path / "every_module.yaml"
     cfg.write_text(yaml.safe_dump(EVERY_MODULE))
@@ -314,12 +315,12 @@ def test_urdfdom_lines_do_not_leak(tmp_path, paper_urdf):
 
 def test_generate_checks_the_robot_before_writing(tmp_path, monkeypatch):
     """If the generated robot does not load, the message names the config and nothing is written."""
-    import modular_pkm.robot as robot_mod
+    import modular_pkm.design.generate as generate_mod
 
     def reject(path):
         raise UserError(f"{path}: Pinocchio cannot read it (simulated)")
 
-    monkeypatch.setattr(robot_mod, "load_robot", reject)
+    monkeypatch.setattr(generate_mod, "read_tree", reject)
     with pytest.raises(ConfigError) as exc:
         generate(configs_dir() / "paper_rrrs.yaml", tmp_path / "out")
     assert str(exc.value).startswith(f"{configs_dir() / 'paper_rrrs.yaml'}: the generated robot does not load: "
@@ -471,7 +472,7 @@ def test_xacro_document_is_built_as_xml_not_pasted():
 
     from lxml import etree
 
-    from modular_pkm.assembly import XACRO_NS, to_xacro
+    from modular_pkm.description.assembly import XACRO_NS, to_xacro
 
     hostile = 'r" /><xacro:include filename="/etc/passwd"/><x a="'
     a = dataclasses.replace(load_config(configs_dir() / "paper_rrrs.yaml"), name=hostile)
@@ -486,7 +487,7 @@ def test_concurrent_generates_leave_one_whole_set(tmp_path):
     from lxml import etree
 
     out = tmp_path / "out"
-    code = ("import sys; from modular_pkm.assembly import generate; from modular_pkm.modules import configs_dir\n"
+    code = ("import sys; from modular_pkm.design.generate import generate; from modular_pkm.description.modules import configs_dir\n"
             "for _ in range(2): generate(configs_dir() / (sys.argv[1] + '.yaml'), sys.argv[2], find_home=False)")
     procs = [subprocess.Popen([sys.executable, "-c", code, name, str(out)]) for name in ("paper_rrrs", "prrs")]
     assert [p.wait(timeout=300) for p in procs] == [0, 0]
@@ -516,7 +517,7 @@ YAML_PIECES = st.sampled_from(["a", ": ", "- ", "[", "]", "{", "}", ",", "&x ", 
 @settings(max_examples=300, deadline=None)
 @given(st.lists(YAML_PIECES, max_size=40).map("".join))
 def test_safe_loader_only_ever_raises_user_errors(text):
-    from modular_pkm.safe_yaml import load_yaml_text
+    from modular_pkm.io.safe_yaml import load_yaml_text
 
     try:
         load_yaml_text(text, "f.yaml", ConfigError)
@@ -528,7 +529,7 @@ def test_safe_loader_only_ever_raises_user_errors(text):
 @given(data=st.data())
 def test_mutated_sidecars_give_one_line_errors(tmp_path, paper_urdf, data):
     """A sidecar with a random value anywhere: the robot loads, or one UserError line naming a file."""
-    from modular_pkm.robot import load_robot
+    from modular_pkm.kinematics import load_robot
 
     side = yaml.safe_load(paper_urdf.with_suffix(".yaml").read_text())
     path = data.draw(st.sampled_from([p for p in _paths(side) if p]))

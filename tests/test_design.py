@@ -8,13 +8,12 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from modular_pkm import design as D
-from modular_pkm.assembly import generate
-from modular_pkm.cli import main
-from modular_pkm.kinematics import forward_displacement, platform_ik, search_home
-from modular_pkm.modules import configs_dir, library_dir
-from modular_pkm.robot import load_robot
-from modular_pkm import poe
+from modular_pkm.cli.app import main
+from modular_pkm.description.modules import configs_dir, library_dir
+from modular_pkm.design import space as D
+from modular_pkm.design.generate import generate
+from modular_pkm.kinematics import forward_displacement, load_robot, platform_ik, search_home
+from modular_pkm.model import poe
 
 SHIPPED = json.loads((library_dir() / "designs.json").read_text())
 ROWS = {r["design"]: r for r in SHIPPED["rows"]}
@@ -98,7 +97,7 @@ def test_new_checks_and_refuses_bad_input(tmp_path):
 def test_paper_robot_identifiability_equals_the_calibration(tmp_path, paper_robot):
     """The table's rank for the paper robot is the rank calibration reports at its final model."""
     from modular_pkm.calibration import calibrate
-    from modular_pkm.simulation import simulate
+    from modular_pkm.experiment.simulation import simulate
 
     row = D.evaluate(configs_dir() / "paper_rrrs.yaml", tmp_path)
     assert row["assembles"] and row["mobility"] == 6

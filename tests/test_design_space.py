@@ -3,14 +3,13 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from modular_pkm import collisions as C
-from modular_pkm import design as D
-from modular_pkm.assembly import generate
-from modular_pkm.cli import main
-from modular_pkm.kinematics import leg_limits, platform_ik
-from modular_pkm.kinematics.workspace import general_home_pose
-from modular_pkm.robot import load_robot
-from modular_pkm.simulation import simulate
+from modular_pkm.cli.app import main
+from modular_pkm.design import space as D
+from modular_pkm.design.generate import generate
+from modular_pkm.experiment.simulation import simulate
+from modular_pkm.kinematics import leg_limits, load_robot, platform_ik
+from modular_pkm.kinematics.modes import general_home_pose
+from modular_pkm.model import collisions as C
 
 
 def test_spec_ranges_give_every_combination(tmp_path):
@@ -61,7 +60,7 @@ def test_enumerate_spec_table_names_the_sizes(tmp_path):
 
 def test_general_home_is_reachable_within_limits_and_free(design_robot):
     robot = design_robot(D.LegDesign("PPP", "xzy", platform_radius=0.1))
-    T, J = general_home_pose(robot)
+    T, J = general_home_pose(robot, collision_free=C.collision_checker(robot))
     ik = platform_ik(robot, T, J)
     assert ik.ok and np.abs(ik.joints - J).max() < 1e-9
     lo = np.concatenate([leg_limits(robot, i)[0] for i in range(3)])

@@ -2,8 +2,8 @@
 import pytest
 from click.testing import CliRunner
 
-from modular_pkm import design as D
-from modular_pkm.cli import main
+from modular_pkm.cli.app import main
+from modular_pkm.design import space as D
 
 SMALL = [D.LegDesign("RRR", "xzy"), D.LegDesign("RRR", "yyy")]
 

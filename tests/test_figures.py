@@ -10,10 +10,10 @@ import pinocchio as pin
 import pytest
 from PIL import Image
 
-from modular_pkm import figures as F
 from modular_pkm.calibration import calibrate
-from modular_pkm.robot import load_robot
-from modular_pkm.simulation import simulate
+from modular_pkm.experiment.simulation import simulate
+from modular_pkm.kinematics import load_robot
+from modular_pkm.viz import figures as F
 
 
 @pytest.fixture(scope="module")

@@ -6,9 +6,9 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from modular_pkm.cli import main
-from modular_pkm.kinematics import home_pose
-from modular_pkm.robot import configuration, load_robot, with_kinematics, write_robot
+from modular_pkm.cli.app import main
+from modular_pkm.kinematics import home_pose, load_robot
+from modular_pkm.model.robot import configuration, with_kinematics, write_robot
 
 
 def gepetto_load(urdf, name_yaml=None):

@@ -20,14 +20,20 @@ from click.testing import CliRunner
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from modular_pkm.cli import main
-from modular_pkm.errors import MeasurementError
-from modular_pkm.measurements import (MeasurementWarning, assembled_axis, legacy_fingerprint, read_measurements,
-                                      robot_fingerprint, write_measurements)
-from modular_pkm.modules import configs_dir
-from modular_pkm.robot import load_robot
-from modular_pkm.simulation import simulate
-
+from modular_pkm.cli.app import main
+from modular_pkm.description.modules import configs_dir
+from modular_pkm.experiment.simulation import simulate
+from modular_pkm.io.measurements import (
+    MeasurementWarning,
+    assembled_axis,
+    legacy_fingerprint,
+    read_measurements,
+    robot_fingerprint,
+    write_measurements,
+)
+from modular_pkm.kinematics import load_robot
+from modular_pkm.model.robot import read_tree
+from modular_pkm.support.errors import MeasurementError, UserError
 
 # ---------------------------------------------------------------- fixtures and helpers
 
@@ -172,7 +178,7 @@ def test_demo_reruns_and_a_failed_rerun_keeps_the_last_demo(w, monkeypatch):
 
 def test_demo_recognises_its_own_files(w):
     """A rerun of the demo may replace what modular-pkm wrote (report, plot, CSV), nothing else."""
-    from modular_pkm.outputs import written_by_modular_pkm as _written_by_modular_pkm
+    from modular_pkm.io.outputs import written_by_modular_pkm as _written_by_modular_pkm
     r = cli("calibrate", w / "robot.urdf", w / "m.csv", "-o", w / "cal.urdf", "--report", w / "r.json",
             "--plot", w / "p.png")
     assert r.exit_code == 0, r.output
@@ -311,7 +317,7 @@ def test_enumerate_bad_catalogue_cache_and_jobs(w):
 
 
 def test_enumerate_caps_jobs_at_the_cores(w, monkeypatch):
-    import modular_pkm.design as design
+    import modular_pkm.design.space as design
     seen = {}
 
     def fake(designs, **kw):
@@ -326,7 +332,7 @@ def test_enumerate_caps_jobs_at_the_cores(w, monkeypatch):
 
 
 def test_truncated_cache_file_is_computed_again(tmp_path, monkeypatch):
-    import modular_pkm.design as design
+    import modular_pkm.design.space as design
     d = design.LegDesign("RRR", "zyz")
     path = design._cache_path(d, tmp_path, 0)
     path.write_text('{"assembles": tr')                     # cut off mid-write
@@ -337,12 +343,12 @@ def test_truncated_cache_file_is_computed_again(tmp_path, monkeypatch):
 
 
 def test_an_unforeseen_file_error_is_one_line(w, monkeypatch):
-    import modular_pkm.robot as robot_module
+    import modular_pkm.kinematics as kinematics
 
-    def load(path):
+    def load(path, **options):
         raise OSError(errno.EROFS, os.strerror(errno.EROFS), str(path))
 
-    monkeypatch.setattr(robot_module, "load_robot", load)
+    monkeypatch.setattr(kinematics, "load_robot", load)
     refused(w, ["info", w / "robot.urdf"], "robot.urdf: Read-only file system")
 
 
@@ -396,7 +402,11 @@ def test_fingerprint_covers_the_joint_axes(w, paper_robot, generated):
     j = text.index("/>", i)
     (w / "turned.urdf").write_text(text[:i] + '<axis xyz="0 1 0"' + text[j:])
     shutil.copy(w / "robot.yaml", w / "turned.yaml")
-    assert robot_fingerprint(load_robot(w / "turned.urdf")) != robot_fingerprint(paper_robot)
+    # the nominal working mode does not fit the turned leg: refused where the model is made
+    with pytest.raises(UserError, match="turned.urdf: leg leg1 cannot reach the working mode's home pose"):
+        load_robot(w / "turned.urdf")
+    _tree, turned, _mode = read_tree(w / "turned.urdf")      # its legs, before any working mode
+    assert robot_fingerprint(turned) != robot_fingerprint(paper_robot)
 
 
 def test_calibration_and_simulation_keep_the_fingerprint(w, paper_robot, readings):
@@ -584,8 +594,8 @@ def test_fuzzed_csvs_raise_only_measurement_errors(w, paper_robot, ops):
 
 def test_api_raises_typed_errors_without_cli_flags(w, paper_robot, readings, monkeypatch):
     from modular_pkm.calibration import calibrate
-    from modular_pkm.errors import OutputError, URDFError, UserError
-    from modular_pkm.robot import write_robot
+    from modular_pkm.model.robot import write_robot
+    from modular_pkm.support.errors import OutputError, URDFError, UserError
 
     with pytest.raises(URDFError, match="nope.urdf: file not found"):
         load_robot(w / "nope.urdf")
@@ -604,7 +614,7 @@ def test_api_raises_typed_errors_without_cli_flags(w, paper_robot, readings, mon
         with pytest.raises(UserError) as exc:
             call()
         assert "--" not in str(exc.value), str(exc.value)
-    from modular_pkm.viz import show
+    from modular_pkm.viz.scene import show
     with pytest.raises(OutputError, match="would overwrite"):
         show(robot, poses=w / "m.csv", html=w / "m.csv", echo=None)
     real = os.access       # an unreadable file (as root nothing is: pretend)

@@ -13,7 +13,8 @@ import pinocchio as pin
 import pytest
 
 from modular_pkm import kinematics as K
-from modular_pkm.robot import configuration, leg_end_jacobian, leg_end_position, load_robot
+from modular_pkm.kinematics import load_robot
+from modular_pkm.model.robot import configuration, leg_end_jacobian, leg_end_position
 
 
 @pytest.fixture(scope="module")

@@ -16,8 +16,7 @@ import numpy as np
 import pytest
 
 from modular_pkm import kinematics as K
-from modular_pkm.kinematics import forward, held, vec3
-from modular_pkm.robot import load_robot
+from modular_pkm.kinematics import forward, held, load_robot, vec3
 
 
 @pytest.fixture(scope="module", params=["paper_rrrs", "prrs", "rrrs_roll"])

@@ -4,11 +4,10 @@ import shutil
 import subprocess
 
 import pytest
+from conftest import SHIPPED_CONFIGS
 from lxml import etree
 
-from modular_pkm.modules import MACRO_FILES, MODULE_TYPES, expand_xacro_file, library_dir
-
-from conftest import SHIPPED_CONFIGS
+from modular_pkm.description.modules import MACRO_FILES, MODULE_TYPES, expand_xacro_file, library_dir
 
 XACRO_NS = "http://www.ros.org/wiki/xacro"
 PLACED = set(MODULE_TYPES) | {"leg_mount", "platform_anchor", "platform", "port"}

@@ -12,10 +12,10 @@ import yaml
 from click.testing import CliRunner
 from lxml import etree
 
-from modular_pkm.cli import main
-from modular_pkm.kinematics import home_pose
-from modular_pkm.mjcf import robot_to_mjcf
-from modular_pkm.robot import configuration, load_robot
+from modular_pkm.cli.app import main
+from modular_pkm.export.mjcf import robot_to_mjcf
+from modular_pkm.kinematics import home_pose, load_robot
+from modular_pkm.model.robot import configuration
 
 CONFIGS = ["paper_rrrs", "prrs", "rrrs_roll"]
 

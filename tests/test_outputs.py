@@ -1,12 +1,12 @@
-"""modular_pkm.outputs: inputs checked before opening, outputs written all together or not at all."""
+"""modular_pkm.io.outputs: inputs checked before opening, outputs written all together or not at all."""
 import errno
 import os
 import threading
 
 import pytest
 
-from modular_pkm.errors import OutputError, UserError
-from modular_pkm.outputs import OutputSet, check_input, joined, read_bytes, read_text, same_file, write_atomic
+from modular_pkm.io.outputs import OutputSet, check_input, joined, read_bytes, read_text, same_file, write_atomic
+from modular_pkm.support.errors import OutputError, UserError
 
 
 def listing(folder):

@@ -14,12 +14,12 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from modular_pkm.cli import main
-from modular_pkm.measurements import PLANNED_LINE, is_planned, read_measurements, write_measurements
-from modular_pkm.outputs import OutputSet, written_by_modular_pkm
-from modular_pkm.errors import OutputError
-from modular_pkm.robot import load_robot
-from modular_pkm.simulation import simulate
+from modular_pkm.cli.app import main
+from modular_pkm.experiment.simulation import simulate
+from modular_pkm.io.measurements import PLANNED_LINE, is_planned, read_measurements, write_measurements
+from modular_pkm.io.outputs import OutputSet, written_by_modular_pkm
+from modular_pkm.kinematics import load_robot
+from modular_pkm.support.errors import OutputError
 
 
 def cli(*args):

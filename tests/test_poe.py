@@ -1,4 +1,4 @@
-"""Tests of modular_pkm.poe: local POE kinematics (Yang, Chen et al. eq. 1-8, 12).
+"""Tests of modular_pkm.model.poe: local POE kinematics (Yang, Chen et al. eq. 1-8, 12).
 
 Forward kinematics is checked against Pinocchio's URDF parser and kinematics
 (an independent implementation) on example-robot-data arms and on a
@@ -18,8 +18,7 @@ import pytest
 import scipy.linalg
 from lxml import etree
 
-from modular_pkm.errors import UserError
-from modular_pkm.poe import (
+from modular_pkm.model.poe import (
     Chain,
     chain_fk,
     chain_frames,
@@ -35,6 +34,7 @@ from modular_pkm.poe import (
     twist_hat,
     xyz_rpy_to_origin,
 )
+from modular_pkm.support.errors import UserError
 
 ERD = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
 

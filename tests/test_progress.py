@@ -1,7 +1,7 @@
 """Progress: log lines with count, rate and ETA when the stream is not a terminal."""
 import io
 
-from modular_pkm.progress import format_duration, progress
+from modular_pkm.support.progress import format_duration, progress
 
 
 class FakeClock:
@@ -14,7 +14,7 @@ class FakeClock:
 
 def test_log_lines_on_a_non_terminal_stream():
     out, clock = io.StringIO(), FakeClock()
-    from modular_pkm.progress import Progress
+    from modular_pkm.support.progress import Progress
 
     with Progress(200, "designs", unit="design", stream=out, interval=10.0, clock=clock) as bar:
         for _ in range(40):            # 40 in 5 s: no line yet (interval 10 s)
@@ -35,7 +35,7 @@ def test_log_lines_on_a_non_terminal_stream():
 
 def test_final_line_says_done_and_no_bar_characters():
     out, clock = io.StringIO(), FakeClock()
-    from modular_pkm.progress import Progress
+    from modular_pkm.support.progress import Progress
 
     bar = Progress(3, "poses", unit="pose", stream=out, interval=1e9, clock=clock)
     clock.t += 90.0
@@ -61,7 +61,7 @@ def test_format_duration():
 
 def test_cached_items_are_counted_but_not_in_the_rate():
     out, clock = io.StringIO(), FakeClock()
-    from modular_pkm.progress import Progress
+    from modular_pkm.support.progress import Progress
 
     with Progress(10, "designs", unit="design", stream=out, interval=1e9, clock=clock) as bar:
         bar.skip(6)

@@ -6,12 +6,12 @@ import time
 
 import pytest
 from click.testing import CliRunner
-
-from modular_pkm.cli import main
-from modular_pkm.measurements import write_measurements
-from modular_pkm.report_html import calibration_report_html
-from modular_pkm.simulation import simulate
 from test_viz import browser, canvas_pixels, robot_mask, severe  # noqa: F401  (browser is a fixture)
+
+from modular_pkm.cli.app import main
+from modular_pkm.experiment.simulation import simulate
+from modular_pkm.io.measurements import write_measurements
+from modular_pkm.viz.report_html import calibration_report_html
 
 pytestmark = pytest.mark.filterwarnings("ignore:zmq.eventloop.ioloop is deprecated:DeprecationWarning")
 
@@ -48,7 +48,7 @@ def test_page_has_every_section_and_the_reports_numbers(cli_report):
 
 
 def test_untrusted_names_are_escaped(paper_robot, cli_report):
-    from modular_pkm.measurements import read_measurements
+    from modular_pkm.io.measurements import read_measurements
 
     _, rep, _, tmp = cli_report
     M = read_measurements(tmp / "meas.csv", paper_robot)

@@ -2,9 +2,9 @@
 what it refuses (issue 12: the catalogue took longer to parse than a calibration)."""
 import pytest
 
-from modular_pkm import safe_yaml
-from modular_pkm.errors import UserError
-from modular_pkm.modules import configs_dir, library_dir
+from modular_pkm.description.modules import configs_dir, library_dir
+from modular_pkm.io import safe_yaml
+from modular_pkm.support.errors import UserError
 
 pytestmark = pytest.mark.skipif(safe_yaml.CParser is None, reason="PyYAML without libyaml")
 
@@ -83,7 +83,7 @@ def test_dump_yaml_writes_what_safe_dump_writes(data):
 def test_written_sidecar_is_what_safe_dump_writes(paper_robot):
     import yaml
 
-    from modular_pkm.sidecar import dump_sidecar, read_sidecar
+    from modular_pkm.io.sidecar import dump_sidecar, read_sidecar
 
     side = read_sidecar(paper_robot.urdf_path)
     assert dump_sidecar(side, "x").split("\n", 2)[2] == yaml.safe_dump(side, sort_keys=False, default_flow_style=None)

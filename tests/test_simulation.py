@@ -1,4 +1,4 @@
-"""Tests of modular_pkm.simulation, modular_pkm.measurements and `modular-pkm simulate`.
+"""Tests of modular_pkm.experiment.simulation, modular_pkm.io.measurements and `modular-pkm simulate`.
 
 Independent routes: the paper's unfolded error formula (tilted twists, joint
 offsets, p' + dp') computed with scipy.linalg.expm against the folded chains;
@@ -16,12 +16,12 @@ import scipy.linalg
 from click.testing import CliRunner
 
 from modular_pkm import kinematics as K
-from modular_pkm import poe
-from modular_pkm.cli import main
-from modular_pkm.errors import UserError
-from modular_pkm.measurements import read_measurements, write_measurements
-from modular_pkm.robot import load_robot
-from modular_pkm.simulation import TABLE1, actual_robot_chains, simulate
+from modular_pkm.cli.app import main
+from modular_pkm.experiment.simulation import TABLE1, actual_robot_chains, simulate
+from modular_pkm.io.measurements import read_measurements, write_measurements
+from modular_pkm.kinematics import load_robot
+from modular_pkm.model import poe
+from modular_pkm.support.errors import UserError
 
 
 def _hat(s):

@@ -1,4 +1,4 @@
-"""The static robot picture (modular_pkm.sketch): points checked against Pinocchio's forward
+"""The static robot picture (modular_pkm.viz.sketch): points checked against Pinocchio's forward
 kinematics (an independent route from the local POE), the drawing against the points."""
 from __future__ import annotations
 
@@ -10,13 +10,13 @@ import pytest
 from PIL import Image
 
 from modular_pkm.kinematics import home_pose, sample_poses
-from modular_pkm.robot import configuration
-from modular_pkm.sketch import leg_points, platform_points, robot_figure
+from modular_pkm.model.robot import configuration
+from modular_pkm.viz.sketch import leg_points, platform_points, robot_figure
 
 
 @pytest.mark.parametrize("name", ["paper_rrrs", "prrs"])
 def test_points_are_pinocchios_joint_origins_and_anchors(name, generated):
-    from modular_pkm.robot import load_robot
+    from modular_pkm.kinematics import load_robot
 
     robot = load_robot(generated(name))
     T, J = home_pose(robot)

@@ -1,4 +1,4 @@
-"""Tests of modular_pkm.urdf_io: byte-preserving write-back of joint origins.
+"""Tests of modular_pkm.io.urdf: byte-preserving write-back of joint origins.
 
 The byte-preservation check does not use the module's own span finder: the
 fixture is a template whose placeholders mark the only places that may
@@ -20,16 +20,16 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from modular_pkm import urdf_io
-from modular_pkm.errors import OutputError, UserError
-from modular_pkm.poe import (
+from modular_pkm.io import urdf as urdf_io
+from modular_pkm.io.urdf import read_urdf_text, root_link, write_back, write_text_atomic
+from modular_pkm.model.poe import (
     chain_fk,
     chain_from_urdf,
     chain_joint_origins,
     replace_chain,
     xyz_rpy_to_origin,
 )
-from modular_pkm.urdf_io import read_urdf_text, root_link, write_back, write_text_atomic
+from modular_pkm.support.errors import OutputError, UserError
 
 ERD = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
 

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 from conftest import cli_run, one_error_line
 
-from modular_pkm.assembly import generate
-from modular_pkm.modules import configs_dir
+from modular_pkm.description.modules import configs_dir
+from modular_pkm.design.generate import generate
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +36,7 @@ def test_plan_poses_of_a_two_legged_robot(two_legged, tmp_path):
 def test_configs_lists_each_description_whole():
     """`configs` printed each file's first comment line, which for rrrs_roll stops mid-sentence
     ('... (vertical axis, active), a'); it prints the configuration's own description."""
-    from modular_pkm.safe_yaml import load_yaml_file
+    from modular_pkm.io.safe_yaml import load_yaml_file
 
     result = cli_run("configs")
     assert result.exit_code == 0, result.output
@@ -190,7 +190,7 @@ def test_readings_in_degrees_or_mm_get_a_hint(paper_files, generated, tmp_path):
     prrs = generated("prrs")
     m = tmp_path / "prrs.csv"
     assert cli_run("simulate", prrs, "--poses", "5", "-o", m).exit_code == 0
-    from modular_pkm.robot import load_robot
+    from modular_pkm.kinematics import load_robot
 
     kinds = [t for leg in load_robot(prrs).legs for t in leg.chain.joint_types]
     mm = _rewrite(m, tmp_path / "mm.csv", lambda j, v: 1e3 * v if kinds[j] == "prismatic" else v)

@@ -1,4 +1,4 @@
-"""modular_pkm.validation scales linearly (issue 12) and still predicts right.
+"""modular_pkm.experiment.validation scales linearly (issue 12) and still predicts right.
 
 * memory: validating N poses holds no N x N array (tracemalloc peak), and each
   pose walks its own number of forward-displacement sub-steps;
@@ -12,8 +12,8 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from modular_pkm.simulation import simulate
-from modular_pkm.validation import predict_passive, validate
+from modular_pkm.experiment.simulation import simulate
+from modular_pkm.experiment.validation import predict_passive, validate
 
 
 @pytest.fixture(scope="module")

@@ -17,10 +17,10 @@ import pytest
 from click.testing import CliRunner
 from lxml import etree
 
-from modular_pkm import viz
-from modular_pkm.cli import main
-from modular_pkm.kinematics import forward_displacement_batch, sample_poses
-from modular_pkm.robot import load_robot, with_kinematics, write_robot
+from modular_pkm.cli.app import main
+from modular_pkm.kinematics import forward_displacement_batch, load_robot, sample_poses
+from modular_pkm.model.robot import with_kinematics, write_robot
+from modular_pkm.viz import scene as viz
 
 # meshcat's server module imports a deprecated pyzmq name; not ours to fix
 pytestmark = pytest.mark.filterwarnings("ignore:zmq.eventloop.ioloop is deprecated:DeprecationWarning")
@@ -174,7 +174,7 @@ def test_still_picture_is_the_home_pose(paper_robot, home_page):
 
 def test_still_picture_from_leg_joints(paper_robot):
     from modular_pkm.kinematics import home_pose, sample_poses
-    from modular_pkm.robot import configuration
+    from modular_pkm.model.robot import configuration
 
     T, J = sample_poses(paper_robot, 1, seed=7)
     view = viz.build_scene(paper_robot, q=J[0])              # leg joints: platform fitted to the leg ends
@@ -273,7 +273,7 @@ def test_compare_ghost_and_discrepancy(paper_robot, ghost_urdf, anim_view):
     assert min(np.linalg.norm(rgb(c) - ghost_rgb) for c in part_colours) > 0.4
     assert min(np.linalg.norm(np.array(c) - ghost_rgb) for c in viz.LEG_RGB) > 0.4
     # segments: magnify x the discrepancy after removing the best similarity (all-revolute: scale free)
-    from modular_pkm.alignment import gauge_free_residuals
+    from modular_pkm.viz.alignment import gauge_free_residuals
 
     A = leg_ends(paper_robot, view.joints).reshape(-1, 3)
     res, g = gauge_free_residuals(A, leg_ends(ghost, Jg).reshape(-1, 3), scale=True)
@@ -431,7 +431,7 @@ def test_joint_frames_are_the_local_poe_frames(paper_robot):
     import pinocchio as pin
 
     view = viz.build_scene(paper_robot, frames=True)
-    from modular_pkm.robot import configuration
+    from modular_pkm.model.robot import configuration
 
     q = configuration(paper_robot, view.joints[0], view.platform_poses[0])
     pin.forwardKinematics(paper_robot.model, paper_robot.data, q)

@@ -17,13 +17,14 @@ from click.testing import CliRunner
 
 from modular_pkm import kinematics as K
 from modular_pkm.calibration import calibrate
-from modular_pkm.cli import main
-from modular_pkm.errors import UserError
-from modular_pkm.measurements import write_measurements
-from modular_pkm.model import anchor_distances, anchor_pair_names, anchor_pairs
-from modular_pkm.robot import configuration, load_robot, with_kinematics, write_robot
-from modular_pkm.simulation import simulate
-from modular_pkm.validation import validate
+from modular_pkm.cli.app import main
+from modular_pkm.experiment.simulation import simulate
+from modular_pkm.experiment.validation import validate
+from modular_pkm.io.measurements import write_measurements
+from modular_pkm.kinematics import load_robot
+from modular_pkm.model.kinematic_model import anchor_distances, anchor_pair_names, anchor_pairs
+from modular_pkm.model.robot import configuration, with_kinematics, write_robot
+from modular_pkm.support.errors import UserError
 
 
 @pytest.fixture(scope="module")
@@ -172,20 +173,31 @@ def test_bad_working_mode_is_a_one_line_error(section5, tmp_path):
         load_robot(path)
 
 
-def test_derived_model_inherits_without_a_new_search(paper_robot):
-    """A corrected copy of a model whose mode is not known yet takes the source's mode."""
-    import dataclasses
-
-    bare = dataclasses.replace(paper_robot.kin, mode=None)        # as a sidecar without working_mode
-    shifted = bare.replace(anchor_points=paper_robot.anchor_points * 1.001)
-    assert shifted.mode is None and shifted.inherits is bare
+def test_derived_model_settles_the_parent_mode(paper_robot):
+    """A corrected copy keeps its parent's working mode, settled on its own geometry: the same
+    home pose and branches, home joints that close its own loops (no new search)."""
+    shifted = K.with_geometry(paper_robot.kin, anchor_points=paper_robot.anchor_points * 1.001)
     T, J = K.home_pose(shifted)
     assert np.allclose(T, K.home_pose(paper_robot)[0])
-    assert K.working_mode(shifted).branches == K.working_mode(paper_robot).branches
+    assert shifted.mode.branches == paper_robot.kin.mode.branches and shifted.mode.origin == "sidecar"
     P = K.anchors_in_base(shifted, T[None])[0]
     assert np.max(np.abs(K.leg_ends(shifted, J)[0] - P)) < 1e-9    # its own loops close at home
+    stale = paper_robot.kin.replace(anchor_points=paper_robot.anchor_points * 1.001)   # plain replace: no settling
+    assert stale.mode is paper_robot.kin.mode and not K.mode_fits(stale, stale.mode)
     ghost = with_kinematics(paper_robot, shifted)
     assert ghost.kin is shifted and np.allclose(ghost.anchor_points, shifted.anchor_points)
+
+
+def test_a_model_cannot_be_made_without_a_mode(paper_robot):
+    """The working mode is a required field: no model exists without one."""
+    import dataclasses
+
+    with pytest.raises(AttributeError):
+        dataclasses.replace(paper_robot.kin, mode=None)
+    legs = K.search_home.__globals__["LegSet"](name="x", source="x", legs=paper_robot.kin.legs)
+    with pytest.raises(TypeError, match="without a working mode"):
+        K.home_pose(legs)
+    assert K.search_home(legs).branches == paper_robot.kin.mode.branches    # the search works on bare legs
 
 
 def test_anchor_pairs_beyond_three_legs():
@@ -206,12 +218,12 @@ def test_no_round_trips_through_files():
 
     pkg = __import__("pathlib").Path(modular_pkm.__file__).parent
     computing = [*sorted((pkg / "kinematics").glob("*.py")), *sorted((pkg / "calibration").glob("*.py")),
-                 pkg / "validation.py", pkg / "simulation.py", pkg / "model.py"]
+                 *sorted((pkg / "experiment").glob("*.py")), pkg / "model" / "kinematic_model.py"]
     for path in computing:
         text = path.read_text()
-        assert "tempfile" not in text and "load_robot(" not in text, path.name
+        assert "tempfile" not in text and ("load_robot(" not in text or path.name == "modes.py"), path.name
     # the URDF of a derived robot is spliced in memory (robot.with_kinematics) and written by write_robot
-    assert [p.name for p in pkg.rglob("*.py") if "write_back(" in p.read_text() and p.name != "urdf_io.py"] == []
+    assert [p.name for p in pkg.rglob("*.py") if "write_back(" in p.read_text() and p.name != "urdf.py"] == []
 
 
 def _listed_branch(model, mode, leg):
@@ -254,9 +266,9 @@ def test_a_sidecar_mode_that_closes_the_loops_is_used_as_it_is(section5, tmp_pat
     for j in joints:
         joints[j] += 1e-3
     path.with_suffix(".yaml").write_text(yaml.safe_dump(side))
-    off = load_robot(path)
-    assert not K.mode_fits(off, off.kin.mode)
-    settled = K.working_mode(off)
+    off = load_robot(path)                                  # settled once, where the model is made
+    settled = off.kin.mode
+    assert K.mode_fits(off, settled)
     assert np.allclose(settled.home_joints, back.kin.mode.home_joints, atol=1e-9)
     assert settled.branches == back.kin.mode.branches
 
@@ -267,7 +279,7 @@ def test_a_sidecar_home_the_robot_cannot_reach_is_a_clear_error(section5, tmp_pa
     side["working_mode"]["home"]["xyz"][2] += 5.0           # 5 m above the legs' reach
     path.with_suffix(".yaml").write_text(yaml.safe_dump(side))
     with pytest.raises(UserError, match=r"r\.urdf: leg leg1 cannot reach the working mode's home pose.*working_mode"):
-        K.working_mode(load_robot(path))
+        load_robot(path)
     csv = tmp_path / "m.csv"
     write_measurements(csv, section5["nominal"], section5["R"][:3])
     res = CliRunner().invoke(main, ["validate", str(path), str(csv)])
@@ -279,8 +291,8 @@ def test_a_sidecar_home_the_robot_cannot_reach_is_a_clear_error(section5, tmp_pa
 def test_generate_writes_the_nominal_working_mode(tmp_path, ros):
     """Plain folder and ROS package alike: the sidecar holds the mode search_home finds, so
     loading the robot searches nothing; find_home=False leaves it out."""
-    from modular_pkm.assembly import generate
-    from modular_pkm.modules import configs_dir
+    from modular_pkm.description.modules import configs_dir
+    from modular_pkm.design.generate import generate
 
     paths = generate(configs_dir() / "paper_rrrs.yaml", tmp_path / "g", ros_package="paper_description" if ros else None)
     robot = load_robot(paths["urdf"])
@@ -294,30 +306,35 @@ def test_generate_writes_the_nominal_working_mode(tmp_path, ros):
     assert "working_mode" not in yaml.safe_load(bare["sidecar"].read_text())
 
 
-def test_a_sidecar_without_mode_takes_the_mode_its_readings_are_in(paper_robot, tmp_path):
-    """An old sidecar (no working_mode): the search alone prefers the +40 deg home, branches
-    (1,1,1); readings taken in the mirror mode (-40 deg, branches (-1,-1,-1)) make validate
-    and calibrate search among the homes on their branches instead, so the nominal robot
-    predicts its own mirror-mode readings exactly."""
-    import dataclasses
-
-    mirror = K.search_home(paper_robot, yaw_deg=[-40.0])
-    assert mirror.branches == (-1, -1, -1) and K.search_home(paper_robot).branches == (1, 1, 1)
-    R, _ = simulate(dataclasses.replace(paper_robot.kin, mode=mirror), 30, seed=2, errors="none")
-    assert K.readings_branches(paper_robot, R) == (-1, -1, -1)
-
-    urdf = write_robot(paper_robot, tmp_path / "old.urdf")
+def _old_sidecar(robot, path):
+    """``robot`` written at ``path`` with a sidecar from before working_mode (none)."""
+    urdf = write_robot(robot, path)
     side = yaml.safe_load(urdf.with_suffix(".yaml").read_text())
     del side["working_mode"]
     urdf.with_suffix(".yaml").write_text(yaml.safe_dump(side))
+    return urdf
+
+
+def test_a_sidecar_without_mode_takes_the_mode_its_readings_are_in(paper_robot, tmp_path):
+    """An old sidecar (no working_mode): the search alone prefers the +40 deg home, branches
+    (1,1,1); readings taken in the mirror mode (-40 deg, branches (-1,-1,-1)) make validate
+    and calibrate take the homes on their branches instead, so the nominal robot predicts
+    its own mirror-mode readings exactly."""
+    mirror = K.search_home(paper_robot, yaw_deg=[-40.0])
+    assert mirror.branches == (-1, -1, -1) and K.search_home(paper_robot).branches == (1, 1, 1)
+    R, _ = simulate(paper_robot.kin.replace(mode=mirror), 30, seed=2, errors="none")
+    assert K.readings_branches(paper_robot, R) == (-1, -1, -1)
+
+    urdf = _old_sidecar(paper_robot, tmp_path / "old.urdf")
     old = load_robot(urdf)
-    assert old.kin.mode is None
+    assert old.kin.mode.origin == "search" and old.kin.mode.branches == (1, 1, 1)   # a guess
     v = validate(old, R)
     assert v["failed"] == 0 and v["rms"] < 1e-9
-    assert K.working_mode(old).branches == (-1, -1, -1)
-    assert _yaw_deg(K.home_pose(old)[0]) == pytest.approx(-40.0, abs=1e-9)
-    # without the readings the search would have taken the other mode
-    assert K.working_mode(load_robot(urdf)).branches == (1, 1, 1)
+    assert old.kin.mode.branches == (1, 1, 1)              # models are immutable: nothing was cached on it
+    with_readings = load_robot(urdf, readings=R)
+    assert with_readings.kin.mode.branches == (-1, -1, -1) and with_readings.kin.mode.origin == "readings"
+    assert _yaw_deg(K.home_pose(with_readings)[0]) == pytest.approx(-40.0, abs=1e-9)
+    assert K.with_readings_mode(old, R).kin.mode.branches == (-1, -1, -1)
     # the calibrate command does the same before writing the calibrated robot's mode
     csv = tmp_path / "m.csv"
     write_measurements(csv, paper_robot, R)
@@ -325,6 +342,33 @@ def test_a_sidecar_without_mode_takes_the_mode_its_readings_are_in(paper_robot, 
                                     "--report", str(tmp_path / "r.json"), "--prior", "none"])
     assert res.exit_code == 0, res.output
     assert load_robot(tmp_path / "c.urdf").kin.mode.branches == (-1, -1, -1)
+
+
+def test_api_and_cli_calibrate_mirror_mode_readings_to_the_same_mode(paper_robot, tmp_path):
+    """The bug of the old module cache: on a sidecar without working_mode and readings of the
+    Table I robot taken in the mirror mode, ``calibrate(load_robot(u), readings).write(...)``
+    wrote the other mode while the command got it right. Both now write the mirror mode,
+    the same corrections, and every reading validates alone against the written robot."""
+    import modular_pkm
+
+    mirror = K.search_home(paper_robot, yaw_deg=[-40.0])
+    R, _ = simulate(paper_robot.kin.replace(mode=mirror), 40, seed=3)    # Table I errors, exact readings
+    urdf = _old_sidecar(paper_robot, tmp_path / "old.urdf")
+    api = tmp_path / "api.urdf"
+    modular_pkm.calibrate(modular_pkm.load_robot(urdf), R).write(api)
+    csv = tmp_path / "m.csv"
+    write_measurements(csv, paper_robot, R)
+    res = CliRunner().invoke(main, ["calibrate", str(urdf), str(csv), "-o", str(tmp_path / "cli.urdf"),
+                                    "--report", str(tmp_path / "r.json")])
+    assert res.exit_code == 0, res.output
+    by_api, by_cli = load_robot(api), load_robot(tmp_path / "cli.urdf")
+    assert by_api.kin.mode.branches == by_cli.kin.mode.branches == (-1, -1, -1)
+    assert np.allclose(by_api.kin.mode.home_joints, by_cli.kin.mode.home_joints, atol=1e-12)
+    for a, b in zip(by_api.kin.chains, by_cli.kin.chains):
+        assert np.allclose(np.array(a.frames), np.array(b.frames), atol=1e-12)
+    for row in R[:10]:                                       # each reading on its own
+        v = validate(by_api, row[None])
+        assert v["failed"] == 0 and v["rms"] < 1e-8
 
 
 @pytest.mark.parametrize("field", ["xyz", "joints"])
@@ -341,12 +385,11 @@ def test_an_absurd_sidecar_home_is_refused_or_resolved_without_numpy_warnings(se
     else:
         home["joints"] = {j: 1e300 for j in home["joints"]}
     path.with_suffix(".yaml").write_text(yaml.safe_dump(side))
-    robot = load_robot(path)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         if field == "xyz":
             with pytest.raises(UserError, match="cannot reach the working mode's home pose"):
-                K.working_mode(robot)
+                load_robot(path)
         else:
-            mode = K.working_mode(robot)
+            mode = load_robot(path).kin.mode
             assert np.allclose(mode.home_joints, section5["calibrated"].kin.mode.home_joints, atol=1e-9)

@@ -52,22 +52,52 @@ What this package adds to the paper:
   and predicted leg-end accuracy.
 
 :func:`calibrate` (:mod:`.procedure`) runs it all on a loaded robot.
-Validation of a robot against readings is :mod:`modular_pkm.validation`.
+Validation of a robot against readings is :mod:`modular_pkm.experiment.validation`.
 Units are SI: m and rad.  All per-pose work is vectorised in numpy.
 """
-from .fit import (DEFAULT_MAX_ITER, MAX_HALVINGS, RMS_FLOOR, RMS_RTOL, STEP_TOL, FitResult, fit_chains, fit_map,
-                  frame_corrections, place_anchors)
-from ..blas import single_threaded_blas
-from .identification import (RANK_RTOL, SCALE_VISIBILITY_TOL, Gauge, Step, choose_gauge, column_scale,
-                             constrained_tsvd, constraint_basis, gauge_constraints, identifiability, qr_reduce,
-                             structural_rank)
-from .model import (ParameterLayout, apply_correction, distance_jacobian_wrt_parameters, identification_matrix,
-                    leg_end_distances, leg_end_jacobian_wrt_parameters, position_transition, rms_distance_error,
-                    scale_direction, scale_visibility)
-from .procedure import CalibrationResult, calibrate
-from .prior import Prior, catalogue_tolerances, tolerance_prior
-from .readings import CalibrationWarning, check_measurements
-from .trust import trust_checks
+from modular_pkm.calibration.error_model import (
+                  ParameterLayout,
+                  apply_correction,
+                  distance_jacobian_wrt_parameters,
+                  identification_matrix,
+                  leg_end_distances,
+                  leg_end_jacobian_wrt_parameters,
+                  position_transition,
+                  rms_distance_error,
+                  scale_direction,
+                  scale_visibility,
+)
+from modular_pkm.calibration.fit import (
+                  DEFAULT_MAX_ITER,
+                  MAX_HALVINGS,
+                  RMS_FLOOR,
+                  RMS_RTOL,
+                  STEP_TOL,
+                  FitResult,
+                  fit_chains,
+                  fit_map,
+                  frame_corrections,
+                  place_anchors,
+)
+from modular_pkm.calibration.identification import (
+                  RANK_RTOL,
+                  SCALE_VISIBILITY_TOL,
+                  Gauge,
+                  Step,
+                  choose_gauge,
+                  column_scale,
+                  constrained_tsvd,
+                  constraint_basis,
+                  gauge_constraints,
+                  identifiability,
+                  qr_reduce,
+                  structural_rank,
+)
+from modular_pkm.calibration.prior import Prior, catalogue_tolerances, tolerance_prior
+from modular_pkm.calibration.procedure import CalibrationResult, calibrate
+from modular_pkm.calibration.trust import trust_checks
+from modular_pkm.model.readings import CalibrationWarning, check_measurements
+from modular_pkm.support.blas import single_threaded_blas
 
 __all__ = [
     "RANK_RTOL", "SCALE_VISIBILITY_TOL", "DEFAULT_MAX_ITER", "STEP_TOL", "RMS_RTOL", "RMS_FLOOR", "MAX_HALVINGS",

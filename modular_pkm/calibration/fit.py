@@ -8,14 +8,24 @@ from typing import Optional, Sequence
 import numpy as np
 import pinocchio as pin
 
-from .. import poe
-from ..blas import single_threaded_blas
-from ..errors import UserError
-from . import noise as nz
-from .identification import (RANK_RTOL, Gauge, column_scale, constrained_tsvd, constraint_basis,
-                             gauge_constraints, identifiability, memo, qr_reduce, triangular_factor)
-from . import legs
-from .model import ParameterLayout, rms_distance_error, stacked_rows
+from modular_pkm.calibration import batch as legs
+from modular_pkm.calibration import noise as nz
+from modular_pkm.calibration.error_model import ParameterLayout, rms_distance_error, stacked_rows
+from modular_pkm.calibration.identification import (
+    RANK_RTOL,
+    Gauge,
+    column_scale,
+    constrained_tsvd,
+    constraint_basis,
+    gauge_constraints,
+    identifiability,
+    memo,
+    qr_reduce,
+    triangular_factor,
+)
+from modular_pkm.model import poe
+from modular_pkm.support.blas import single_threaded_blas
+from modular_pkm.support.errors import UserError
 
 DEFAULT_MAX_ITER = 30
 STEP_TOL = 1e-10        # m: norm of a step (rotations weighted by the length scale)
@@ -488,7 +498,7 @@ def place_anchors(nominal_anchors, a) -> np.ndarray:
     close as possible to the nominal anchors: a rigid (Kabsch/Procrustes, no scaling)
     least-squares fit of the triangle with those sides onto the nominal one
     (:func:`modular_pkm.kinematics.anchors_with_distances`)."""
-    from ..kinematics import anchors_with_distances
+    from modular_pkm.kinematics import anchors_with_distances
 
     P0 = np.asarray(nominal_anchors, dtype=float)
     if P0.shape != (3, 3):

@@ -13,8 +13,8 @@ from typing import Sequence, cast
 
 import numpy as np
 
-from ..blas import single_threaded_blas
-from .model import ParameterLayout, identification_matrix, scale_visibility
+from modular_pkm.calibration.error_model import ParameterLayout, identification_matrix, scale_visibility
+from modular_pkm.support.blas import single_threaded_blas
 
 #: Relative rank tolerance: a singular value counts when s > RANK_RTOL * s_max.
 #: The exact null directions of the stacked matrix sit at round-off,

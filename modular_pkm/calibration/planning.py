@@ -28,11 +28,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..blas import single_threaded_blas
-from .identification import (RANK_RTOL, choose_gauge, column_scale, constraint_basis, gauge_constraints,
-                             triangular_factor)
-from .model import ParameterLayout, distance_jacobian_wrt_parameters
-from .noise import whitening
+from modular_pkm.calibration.error_model import ParameterLayout, distance_jacobian_wrt_parameters
+from modular_pkm.calibration.identification import (
+    RANK_RTOL,
+    choose_gauge,
+    column_scale,
+    constraint_basis,
+    gauge_constraints,
+    triangular_factor,
+)
+from modular_pkm.calibration.noise import whitening
+from modular_pkm.support.blas import single_threaded_blas
 
 CRITERIA = ("I", "D", "O1", "cond")
 MAX_EXCHANGES = 200
@@ -60,7 +66,7 @@ def information_rows(robot, joints):
     rows of each candidate pose at the nominal model, in the identifiable subspace V of all of
     them, and Q = mean of P_i^T P_i over the candidates for the passive-joint prediction rows
     ``P_i = (dd/dq_passive)^-1 [J -I]_i`` (the I criterion's weight)."""
-    from ..model import anchor_distances, as_model
+    from modular_pkm.model.kinematic_model import anchor_distances, as_model
 
     robot = as_model(robot)
     chains = robot.chains
@@ -169,8 +175,8 @@ def plan_poses(robot, n: int = 50, candidates: int = 5000, criterion: str = "I",
     """n calibration poses chosen among ``candidates`` reachable ones (kinematics.sample_poses:
     random platform poses around home, every leg's IK within limits, away from singularities,
     and collision-free when ``robot`` is a Robot with collision geometry)."""
-    from ..errors import UserError
-    from ..kinematics import home_pose, sample_poses
+    from modular_pkm.kinematics import home_pose, sample_poses
+    from modular_pkm.support.errors import UserError
 
     if criterion not in CRITERIA:
         raise UserError(f"--criterion {criterion}: choose from {', '.join(CRITERIA)}")

@@ -22,9 +22,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import poe
-from ..errors import UserError
-from .model import ParameterLayout
+from modular_pkm.calibration.error_model import ParameterLayout
+from modular_pkm.model import poe
+from modular_pkm.support.errors import UserError
 
 #: which catalogue tolerance applies to a joint frame
 FRAME_MODULE = {("revolute", True): "rotary_actuator", ("prismatic", True): "linear_actuator",
@@ -59,7 +59,7 @@ def catalogue_tolerances(catalogue: dict | None = None) -> dict:
     Default: the installed catalogue's (read once per file version: parsing the YAML costs
     more than a calibration)."""
     if catalogue is None:
-        from ..modules import library_dir
+        from modular_pkm.description.modules import library_dir
         path = library_dir() / "catalogue.yaml"
         return _installed_tolerances(str(path), path.stat().st_mtime_ns)
     return _checked_tolerances(catalogue)
@@ -67,7 +67,7 @@ def catalogue_tolerances(catalogue: dict | None = None) -> dict:
 
 @functools.lru_cache(maxsize=4)
 def _installed_tolerances(path: str, mtime_ns: int) -> dict:
-    from ..modules import load_catalogue
+    from modular_pkm.description.modules import load_catalogue
     return _checked_tolerances(load_catalogue(path))
 
 
@@ -98,7 +98,7 @@ def tolerance_prior(robot, tolerances: dict | None = None) -> Prior:
     """The prior of the module docstring for ``robot``'s legs (nominal frames).
 
     With the catalogue's tolerances, once per (frozen) model and catalogue version."""
-    from ..model import as_model
+    from modular_pkm.model.kinematic_model import as_model
 
     tol = catalogue_tolerances() if tolerances is None else tolerances
     robot = as_model(robot)

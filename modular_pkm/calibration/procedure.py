@@ -10,21 +10,29 @@ from typing import Optional
 
 import numpy as np
 
-from ..blas import single_threaded_blas
-from ..errors import UserError, file_error
-from ..model import KinematicModel, ModelLike, anchor_distances, anchor_pair_names, as_model
-from ..robot import Robot, with_kinematics, write_robot
-from .fit import (DEFAULT_MAX_ITER, POLISH_SIGMA, FitResult, fit_chains, fit_map, frame_corrections,
-                  nominal_linearisation, place_anchors)
-from .identification import RANK_RTOL, choose_gauge, gauged_rank, structural_rank
-from .model import ParameterLayout
-from .noise import ROBUST_LOSSES
-from .prior import tolerance_prior
-from .trust import trust_checks
-from .uncertainty import data_covariance, uncertainty_report
-from .readings import CalibrationWarning, check_measurements, count_distinct_rows
-from .report import build_report, holdout_report, warn_implausible
-
+from modular_pkm.calibration.error_model import ParameterLayout
+from modular_pkm.calibration.fit import (
+    DEFAULT_MAX_ITER,
+    POLISH_SIGMA,
+    FitResult,
+    fit_chains,
+    fit_map,
+    frame_corrections,
+    nominal_linearisation,
+    place_anchors,
+)
+from modular_pkm.calibration.identification import RANK_RTOL, choose_gauge, gauged_rank, structural_rank
+from modular_pkm.calibration.noise import ROBUST_LOSSES
+from modular_pkm.calibration.prior import tolerance_prior
+from modular_pkm.calibration.report import build_report, holdout_report, warn_implausible
+from modular_pkm.calibration.trust import trust_checks
+from modular_pkm.calibration.uncertainty import data_covariance, uncertainty_report
+from modular_pkm.kinematics.modes import with_geometry, with_readings_mode
+from modular_pkm.model.kinematic_model import KinematicModel, ModelLike, anchor_distances, anchor_pair_names, as_model
+from modular_pkm.model.readings import CalibrationWarning, check_measurements, count_distinct_rows
+from modular_pkm.model.robot import Robot, with_kinematics, write_robot
+from modular_pkm.support.blas import single_threaded_blas
+from modular_pkm.support.errors import UserError
 
 #: A measured anchor distance outside this range (m) is a typo, not a robot.
 KNOWN_DISTANCE_RANGE_M = (1e-3, 100.0)
@@ -74,7 +82,7 @@ class CalibrationResult:
 
     @property
     def robot(self) -> Robot:
-        """The calibrated :class:`~modular_pkm.robot.Robot`, built in memory from the
+        """The calibrated :class:`~modular_pkm.model.robot.Robot`, built in memory from the
         nominal one (its URDF with the calibrated joint origins; nothing is written)."""
         if self._robot is None:
             if not isinstance(self.nominal, Robot):
@@ -85,7 +93,7 @@ class CalibrationResult:
     def write(self, path, force: bool = False, out=None, measurements=None) -> Path:
         """Write the calibrated URDF + sidecar (only the affected origins change; the
         sidecar keeps the working mode), atomically or into the
-        :class:`~modular_pkm.outputs.OutputSet` ``out``.
+        :class:`~modular_pkm.io.outputs.OutputSet` ``out``.
 
         ``measurements``: the file the readings came from, named in the URDF's header.
         Refuses (UserError) when the calibration did not converge, unless ``force``.
@@ -97,8 +105,8 @@ class CalibrationResult:
 
     def write_report(self, path, out=None) -> Path:
         """Write the JSON report, atomically or into the OutputSet ``out``."""
-        from ..outputs import joined
-        from ..sidecar import sidecar_path
+        from modular_pkm.io.outputs import joined
+        from modular_pkm.io.sidecar import sidecar_path
         nominal = getattr(self.nominal, "urdf_path", None)       # None: calibrated from a model
         inputs = [nominal, sidecar_path(nominal)] if nominal is not None else []
         with joined(out, inputs=inputs) as o:
@@ -133,8 +141,9 @@ def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int
     (CalibrationWarning) for doubtful input. The calibrated model keeps the
     nominal robot's working mode (the readings are the machine's, in that mode).
     """
+    M = check_measurements(robot, measurements, label)
+    robot = with_readings_mode(robot, M)      # a mode only guessed by the search yields to the readings'
     nominal = as_model(robot)
-    M = check_measurements(nominal, measurements, label)
     k = len(nominal.legs)
     if k != 3:
         raise UserError(f"{nominal.source}: calibration needs three legs, the robot has {k}")
@@ -165,7 +174,7 @@ def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int
     r_struct = structural_rank(chains0, a0, gauge, Qs)
     n_distinct = count_distinct_rows(fit_rows)
     if 3 * n_distinct <= r_struct:
-        raise file_error(label, f"{n_distinct} distinct poses give {3 * n_distinct} distance equations for "
+        raise UserError.at(label, f"{n_distinct} distinct poses give {3 * n_distinct} distance equations for "
                                 f"{r_struct} identifiable parameters; measure at least {r_struct // 3 + 1} "
                                 f"distinct poses (2-3 times that is better)")
     if n_distinct < r_struct:
@@ -201,7 +210,13 @@ def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int
         why = "; ".join(c["text"] for c in failures)
         report.update(converged=False, failed_checks=[c["check"] for c in failures],
                       reason=f"not trustworthy: {why}" if fit.converged else f"{fit.reason}; {why}")
-    model = nominal.replace(chains=fit.chains, anchor_points=anchors, source=f"{nominal.source} (calibrated)")
+    try:
+        model = with_geometry(nominal, chains=fit.chains, anchor_points=anchors, source=f"{nominal.source} (calibrated)")
+    except UserError as exc:     # the calibrated robot cannot reach its home in the machine's mode
+        model = nominal.replace(chains=fit.chains, anchor_points=anchors, source=f"{nominal.source} (calibrated)")
+        failures.append({"check": "working_mode", "ok": False, "text": str(exc).split(": ", 1)[-1]})
+        report.update(converged=False, failed_checks=[c["check"] for c in failures],
+                      reason=f"not trustworthy: {failures[-1]['text']}")
     result = CalibrationResult(nominal=robot, model=model, distances=fit.a, report=report, fit=fit)
     if holdout and not any(c["check"] == "anchors" for c in failures):
         report["heldout_passive_rms_rad"] = holdout_report(nominal, model, held_rows)
@@ -240,7 +255,7 @@ def describe_estimator(plain: bool, prior, noise, robust) -> dict:
 
 def outlier_report(fit) -> dict:
     """Poses whose whitened residual is beyond OUTLIER_SIGMAS (1-based pose numbers of the fit rows)."""
-    from .noise import OUTLIER_SIGMAS
+    from modular_pkm.calibration.noise import OUTLIER_SIGMAS
     t = fit.pose_t
     if t is None:
         t = np.zeros(0)

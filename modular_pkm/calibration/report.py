@@ -5,13 +5,11 @@ import warnings
 
 import numpy as np
 
-from ..model import KinematicModel
-from .fit import FitResult
-from .identification import RANK_RTOL
-from .model import ParameterLayout
-from .readings import CalibrationWarning
-
-
+from modular_pkm.calibration.error_model import ParameterLayout
+from modular_pkm.calibration.fit import FitResult
+from modular_pkm.calibration.identification import RANK_RTOL
+from modular_pkm.model.kinematic_model import KinematicModel
+from modular_pkm.model.readings import CalibrationWarning
 
 #: corrections beyond these are not assembly errors: wrong units, wrong robot or wrong columns
 PLAUSIBLE_TRANSLATION = 0.05    # fraction of the mean anchor distance
@@ -100,8 +98,8 @@ def build_report(model: KinematicModel, fit: FitResult, gauge, names, a0, chains
 
 def holdout_report(nominal: KinematicModel, calibrated: KinematicModel, held: np.ndarray) -> dict:
     """Passive joints of held-out poses predicted from their active ones (nominal vs
-    calibrated), each started from the working mode's home (:func:`modular_pkm.validation.validate`)."""
-    from ..validation import predict_passive   # validation builds on calibration's reading checks
+    calibrated), each started from the working mode's home (:func:`modular_pkm.experiment.validation.validate`)."""
+    from modular_pkm.experiment.validation import predict_passive  # validation builds on calibration's reading checks
 
     before = predict_passive(nominal, held)
     after = predict_passive(calibrated, held)

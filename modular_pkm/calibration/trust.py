@@ -21,10 +21,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import legs
-from . import noise as nz
-from .fit import POLISH_SIGMA, frame_corrections
-from .model import ParameterLayout, distance_jacobian_wrt_parameters
+from modular_pkm.calibration import batch as legs
+from modular_pkm.calibration import noise as nz
+from modular_pkm.calibration.error_model import ParameterLayout, distance_jacobian_wrt_parameters
+from modular_pkm.calibration.fit import POLISH_SIGMA, frame_corrections
 
 MOBILITY_RATIO = 0.5         # calibrated / nominal leg-end motion per joint motion
 CHI2_P = 1e-6                # two-sided chi-square test of the stated noise
@@ -106,7 +106,7 @@ def trust_checks(fit, chains0, a0, Qs, prior=None, noise=None, rank_initial=None
     if noise is not None:
         chi2 = float(np.sum(t[good] ** 2))
         dof = max(int(k * good.sum()) - n_id, 1)
-        import scipy.stats      # only with a stated noise: scipy.stats costs ~0.3 s to import
+        import scipy.stats  # only with a stated noise: scipy.stats costs ~0.3 s to import
         lo, hi = float(scipy.stats.chi2.ppf(CHI2_P, dof)), float(scipy.stats.chi2.isf(CHI2_P, dof))
         if chi2 < lo:
             text = (f"the residual is far below the stated noise {noise:g} (chi-square {chi2:.3g} < {lo:.3g} "

@@ -16,8 +16,8 @@ import functools
 
 import numpy as np
 
-from . import legs
-from .model import ParameterLayout, identification_matrix, leg_end_jacobian_wrt_parameters
+from modular_pkm.calibration import batch as legs
+from modular_pkm.calibration.error_model import ParameterLayout, identification_matrix, leg_end_jacobian_wrt_parameters
 
 CORRELATION_LIMIT = 0.9
 MAX_CORRELATION_PAIRS = 50
@@ -79,7 +79,7 @@ def distance_accuracy(chains, a, Qs, cov: np.ndarray, rows=None) -> list[float]:
 def final_jacobians(chains, a, Qs):
     """(per leg J (m, 3, 6n+3) of eq. 19, the rows A (m, k, n) of eq. 27) at a model, for a fit
     that did not keep them (``fit.jacobians``)."""
-    from .fit import leg_jacobians, linearise
+    from modular_pkm.calibration.fit import leg_jacobians, linearise
 
     model, motion = legs.leg_arrays(chains, a), legs.joint_motion(chains, Qs)
     return leg_jacobians(model, motion), linearise(model, motion)[1]
@@ -117,9 +117,9 @@ def uncertainty_report(fit, chains, Qs, labels: list[dict], pair_names: list[str
 def data_covariance(chains, a, Qs, gauge, sigma: float, rtol: float) -> np.ndarray:
     """``sigma^2 (B^T B)^+`` (SI units) at a model, B whitened by the reading noise (:mod:`.noise`)
     and gauge-fixed, for a fit that did not compute it (the plain method)."""
-    from . import noise as nz
-    from .identification import column_scale, constraint_basis, gauge_constraints
-    from .model import distance_jacobian_wrt_parameters
+    from modular_pkm.calibration import noise as nz
+    from modular_pkm.calibration.error_model import distance_jacobian_wrt_parameters
+    from modular_pkm.calibration.identification import column_scale, constraint_basis, gauge_constraints
 
     layout = ParameterLayout(tuple(c.n for c in chains))
     d, Jd, Jq = distance_jacobian_wrt_parameters(chains, Qs, joints=True)

@@ -19,38 +19,84 @@ loops close when each leg end meets its anchor (a spherical joint).
   the passive joints alone (what the forward displacement iterates on).
 * :mod:`.vec3` -- batched 3-vector and 3x3 algebra written out (cheaper than
   numpy's general routines on thousands of 3-vectors).
-* :mod:`.workspace` -- the working mode (home pose and leg branches: from the
-  sidecar, inherited, or found deterministically), random reachable poses
-  around home, and the condition number of the actuation Jacobian as a
-  singularity measure.
+* :mod:`.actuation` -- the actuation Jacobian and its condition number (a
+  singularity measure).
+* :mod:`.modes` -- the working mode (home pose and leg branches), resolved
+  once where a robot is loaded: from the sidecar, the readings, or the documented
+  search; :func:`load_robot`.
+* :mod:`.workspace` -- random reachable poses around home.
 
-Everything works on a :class:`~modular_pkm.model.KinematicModel` or any
-:class:`~modular_pkm.robot.Robot` (its ``kin``), through the legs' POE chains;
+Everything works on a :class:`~modular_pkm.model.kinematic_model.KinematicModel` or any
+:class:`~modular_pkm.model.robot.Robot` (its ``kin``), through the legs' POE chains;
 IK, forward displacement and sampling start from the working mode, so they
 stay in the machine's assembly mode. The POE Jacobians
 are checked against Pinocchio's frame and constraint Jacobians in the tests.
 The batch functions are numpy-vectorised over poses. Units are SI (m, rad).
 """
-from .forward import (FD_REASONS, NEWTON_TOL, SINGULAR_TOL, FDResult, anchors_with_distances,
-                      distance_jacobian_wrt_passive, fit_platform, forward_displacement, forward_displacement_batch,
-                      sensor_forward_displacement, sensor_forward_displacement_batch)
-from .ik import (IKResult, PlatformIKResult, closed_form_geometry, leg_ik, leg_ik_batch, leg_ik_newton, platform_ik,
-                 platform_ik_batch)
-from .legs import (REASONS, SOLVED_TOL, Status, anchors_in_base, index_sets, leg_branch_signs,
-                   leg_end_jacobian_wrt_joints, leg_ends, leg_limits, wrap_into_limits)
-from .workspace import (HOME_TIE_RTOL, actuation_condition, actuation_condition_batch, actuation_jacobian,
-                        home_pose, level_pose, mode_fits, mode_for_readings, readings_branches, rotvec_to_matrix,
-                        sample_poses, search_home, settle_mode, working_mode)
+from modular_pkm.kinematics.actuation import actuation_condition, actuation_condition_batch, actuation_jacobian
+from modular_pkm.kinematics.forward import (
+                                            FD_REASONS,
+                                            NEWTON_TOL,
+                                            SINGULAR_TOL,
+                                            FDResult,
+                                            anchors_with_distances,
+                                            distance_jacobian_wrt_passive,
+                                            fit_platform,
+                                            forward_displacement,
+                                            forward_displacement_batch,
+                                            sensor_forward_displacement,
+                                            sensor_forward_displacement_batch,
+)
+from modular_pkm.kinematics.ik import (
+                                            IKResult,
+                                            PlatformIKResult,
+                                            closed_form_geometry,
+                                            leg_ik,
+                                            leg_ik_batch,
+                                            leg_ik_newton,
+                                            platform_ik,
+                                            platform_ik_batch,
+)
+from modular_pkm.kinematics.legs import (
+                                            REASONS,
+                                            SOLVED_TOL,
+                                            Status,
+                                            anchors_in_base,
+                                            index_sets,
+                                            leg_branch_signs,
+                                            leg_end_jacobian_wrt_joints,
+                                            leg_ends,
+                                            leg_limits,
+                                            wrap_into_limits,
+)
+from modular_pkm.kinematics.modes import (
+                                            HOME_TIE_RTOL,
+                                            CollisionCheck,
+                                            general_home_pose,
+                                            level_pose,
+                                            load_robot,
+                                            mode_fits,
+                                            readings_branches,
+                                            resolve_working_mode,
+                                            search_home,
+                                            settle_mode,
+                                            with_geometry,
+                                            with_readings_mode,
+)
+from modular_pkm.kinematics.vec3 import rotvec_to_matrix
+from modular_pkm.kinematics.workspace import sample_poses
+from modular_pkm.model.kinematic_model import home_pose, working_mode
 
 __all__ = [
     "IKResult", "PlatformIKResult", "FDResult", "Status", "REASONS", "FD_REASONS",
-    "SOLVED_TOL", "NEWTON_TOL", "SINGULAR_TOL", "HOME_TIE_RTOL",
+    "SOLVED_TOL", "NEWTON_TOL", "SINGULAR_TOL", "HOME_TIE_RTOL", "CollisionCheck",
     "leg_limits", "leg_end_jacobian_wrt_joints", "leg_ends", "anchors_in_base", "index_sets", "wrap_into_limits",
     "leg_branch_signs",
     "leg_ik", "leg_ik_batch", "leg_ik_newton", "closed_form_geometry", "platform_ik", "platform_ik_batch",
     "fit_platform", "anchors_with_distances", "sensor_forward_displacement", "sensor_forward_displacement_batch",
     "distance_jacobian_wrt_passive", "forward_displacement", "forward_displacement_batch",
     "actuation_jacobian", "actuation_condition", "actuation_condition_batch",
-    "working_mode", "search_home", "settle_mode", "mode_fits", "mode_for_readings", "readings_branches",
+    "working_mode", "search_home", "general_home_pose", "settle_mode", "mode_fits", "readings_branches",
+    "resolve_working_mode", "load_robot", "with_readings_mode", "with_geometry",
     "home_pose", "level_pose", "sample_poses", "rotvec_to_matrix",
 ]

@@ -10,13 +10,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..blas import single_threaded_blas
-from ..errors import UserError
-from ..model import KinematicModel, ModelLike, as_model
-from .held import hold_actives
-from .legs import (REASONS, SOLVED_TOL, Status, index_sets, leg_end_jacobian_wrt_joints, leg_ends,
-                   wrap_into_limits)
-from .vec3 import cross, det3, dot, matvec, solve3, unit, vecmat
+from modular_pkm.kinematics.held import hold_actives
+from modular_pkm.kinematics.legs import (
+    REASONS,
+    SOLVED_TOL,
+    Status,
+    index_sets,
+    leg_end_jacobian_wrt_joints,
+    leg_ends,
+    wrap_into_limits,
+)
+from modular_pkm.kinematics.vec3 import cross, det3, dot, matvec, solve3, unit, vecmat
+from modular_pkm.model.kinematic_model import LegSet, LegsLike, as_legs, working_mode
+from modular_pkm.support.blas import single_threaded_blas
+from modular_pkm.support.errors import UserError
 
 #: Newton stops iterating a pose once its largest distance error is below this (m)
 NEWTON_TOL = 1e-13
@@ -128,12 +135,12 @@ def anchors_with_distances(nominal: np.ndarray, sides) -> np.ndarray:
     return (tri - ct) @ R.T + c0
 
 
-def sensor_forward_displacement_batch(robot: ModelLike, joints) -> tuple[np.ndarray, np.ndarray]:
+def sensor_forward_displacement_batch(robot: LegsLike, joints) -> tuple[np.ndarray, np.ndarray]:
     """Sensor-based forward displacement (sec. 3.2.1) for joints (m,N): poses (m,4,4), RMS (m,)."""
-    return fit_platform(as_model(robot).anchor_points, leg_ends(robot, joints))
+    return fit_platform(as_legs(robot).anchor_points, leg_ends(robot, joints))
 
 
-def sensor_forward_displacement(robot: ModelLike, joints) -> tuple[np.ndarray, float]:
+def sensor_forward_displacement(robot: LegsLike, joints) -> tuple[np.ndarray, float]:
     """Sensor-based forward displacement (sec. 3.2.1): all joints known.
 
     Each leg end p_i follows from eq. (8); the platform frame is the least-squares
@@ -144,13 +151,13 @@ def sensor_forward_displacement(robot: ModelLike, joints) -> tuple[np.ndarray, f
     return T[0], float(rms[0])
 
 
-def distance_jacobian_wrt_passive(robot: ModelLike, joints):
+def distance_jacobian_wrt_passive(robot: LegsLike, joints):
     """Leg-end distances a (m,P) and J_f = da/dq_passive (m,P,n_p) of eq. (9), batched.
 
     a_ab = |p_a - p_b|; with u = (p_a - p_b)/a_ab the row of pair (a,b) is
     u^T dp_a/dq (leg a's passive columns) and -u^T dp_b/dq (leg b's). Also returns
     the leg Jacobians (list of (m,3,n_i)) and leg ends (m,k,3)."""
-    model = as_model(robot)
+    model = as_legs(robot)
     joints = np.atleast_2d(np.asarray(joints, dtype=float))
     _, pas, leg_pas = index_sets(model)
     pts, jacs = [], []
@@ -172,7 +179,7 @@ def _normalised_det(J):
         return np.where(norms > 0, det / norms, 0.0)
 
 
-def _branch_state(model: KinematicModel, jacs, Jf):
+def _branch_state(model: LegSet, jacs, Jf):
     """Signs that label the assembly branch: det of each square leg Jacobian and of
     J_f (when square), plus per-leg singularity flags (folded, singular)."""
     signs, folded, singular = [], [], []
@@ -202,7 +209,7 @@ FD_REASONS = {int(s): REASONS[s] for s in (Status.NEWTON_FAILED, Status.OTHER_BR
 
 
 @single_threaded_blas()
-def _fd_core(model: KinematicModel, active, guesses, max_iter=40, step_cap=0.3):
+def _fd_core(model: LegSet, active, guesses, max_iter=40, step_cap=0.3):
     """Batched Newton on the leg-end distances (eq. 9-10) for the passive joints.
 
     q_p <- q_p + J_f^-1 (a0 - a(q)), steps capped at ``step_cap`` rad (m for
@@ -217,8 +224,7 @@ def _fd_core(model: KinematicModel, active, guesses, max_iter=40, step_cap=0.3):
     if active.shape[1] != len(act):
         raise ValueError(f"{len(act)} active joints expected, got {active.shape[1]}")
     if guesses is None:
-        from .workspace import home_pose   # workspace builds on forward displacement
-        guesses = home_pose(model)[1]
+        guesses = working_mode(model).home_joints
     guesses = np.asarray(guesses, dtype=float)
     # the branch to stay on: one guess for all rows is labelled once, not m times
     _, Jf0, jacs0, _ = distance_jacobian_wrt_passive(model, guesses.reshape(-1, N))
@@ -295,7 +301,7 @@ def _lstsq_normal(J, e):
     return np.linalg.solve(JtJ + lam * np.eye(J.shape[2]), np.einsum("mij,mi->mj", J, e)[..., None])[..., 0]
 
 
-def forward_displacement_batch(robot: ModelLike, active, guesses=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def forward_displacement_batch(robot: LegsLike, active, guesses=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Numerical forward displacement for many active-joint sets, vectorised over poses.
 
     ``active`` (m, n_active) in ``robot.active_names`` order; ``guesses`` (m,N) or
@@ -303,11 +309,11 @@ def forward_displacement_batch(robot: ModelLike, active, guesses=None) -> tuple[
     (m,N), platform poses (m,4,4) and ok (m,) (converged, on the guess's branch,
     not folded or singular, passive joints within limits). See
     :func:`forward_displacement` for the method."""
-    X, poses, code, _, _ = _fd_core(as_model(robot), active, guesses)
+    X, poses, code, _, _ = _fd_core(as_legs(robot), active, guesses)
     return X, poses, code == Status.OK
 
 
-def forward_displacement(robot: ModelLike, active, guess=None) -> FDResult:
+def forward_displacement(robot: LegsLike, active, guess=None) -> FDResult:
     """Numerical forward displacement (sec. 3.2.2): active joints -> passive joints and T_B,A.
 
     The leg ends p_i(q) (eq. 8) must be as far apart as the anchors: for each
@@ -325,7 +331,7 @@ def forward_displacement(robot: ModelLike, active, guess=None) -> FDResult:
     the paper robot's q_i3 = pi/2 self-motion) or singular, and the passive
     joints must be within limits. Failure is reported in ``ok``/``reason``.
     """
-    X, poses, code, iters, resid = _fd_core(as_model(robot), np.asarray(active, dtype=float)[None], guess)
+    X, poses, code, iters, resid = _fd_core(as_legs(robot), np.asarray(active, dtype=float)[None], guess)
     c = Status(int(code[0]))
     return FDResult(joints=X[0], T_BA=poses[0], ok=c == Status.OK, iterations=int(iters[0]),
                     residual=float(resid[0]), reason=REASONS[c])

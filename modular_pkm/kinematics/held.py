@@ -22,9 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import poe
-from .legs import leg_end_jacobian_wrt_joints
-from .vec3 import cross, dot, matvec, rotate_about
+from modular_pkm.kinematics.legs import leg_end_jacobian_wrt_joints
+from modular_pkm.kinematics.vec3 import cross, dot, matvec, rotate_about
+from modular_pkm.model import poe
 
 
 def joint_axes(chain: poe.Chain, frames) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

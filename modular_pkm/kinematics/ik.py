@@ -11,10 +11,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import poe
-from ..model import KinematicModel, ModelLike, as_model
-from .legs import REASONS, SOLVED_TOL, Status, anchors_in_base, leg_end_jacobian_wrt_joints, wrap_into_limits
-from .vec3 import cross, dot, rotate_about
+from modular_pkm.kinematics.legs import (
+    REASONS,
+    SOLVED_TOL,
+    Status,
+    anchors_in_base,
+    leg_end_jacobian_wrt_joints,
+    wrap_into_limits,
+)
+from modular_pkm.kinematics.vec3 import cross, dot, rotate_about
+from modular_pkm.model import poe
+from modular_pkm.model.kinematic_model import LegSet, LegsLike, as_legs, working_mode
 
 
 @dataclass
@@ -244,7 +251,7 @@ def _starts(lo, hi, k, rng_seed=12345):
 
 # ---------------------------------------------------------------- leg IK: one path
 
-def _leg_ik_candidates(model: KinematicModel, leg: int, X: np.ndarray, S: np.ndarray, method: str,
+def _leg_ik_candidates(model: LegSet, leg: int, X: np.ndarray, S: np.ndarray, method: str,
                        all_branches: bool):
     """Candidate solutions of leg ``leg`` for targets X (m,3) from seeds S (m,n).
 
@@ -324,7 +331,7 @@ def _polish_branches(chain: poe.Chain, B: np.ndarray, usable: np.ndarray, X: np.
     return B, err
 
 
-def _seeds(model: KinematicModel, leg: int, m: int, seeds) -> np.ndarray:
+def _seeds(model: LegSet, leg: int, m: int, seeds) -> np.ndarray:
     """(m,n) seeds: as given, or q = 0 clipped to the limits."""
     L = model.legs[leg]
     if seeds is None:
@@ -340,12 +347,12 @@ def _nearest(cands: np.ndarray, valid: np.ndarray, err: np.ndarray, S: np.ndarra
     return cands[np.arange(cands.shape[0]), pick]
 
 
-def leg_ik_newton(robot: ModelLike, leg: int, point, seed, iters: int = 8) -> tuple[np.ndarray, bool]:
+def leg_ik_newton(robot: LegsLike, leg: int, point, seed, iters: int = 8) -> tuple[np.ndarray, bool]:
     """Inverse kinematics of leg ``leg`` by Newton steps from a ``seed`` close to a solution
     (a model's home joints on a slightly corrected copy of it): ``(q, ok)``, ok when the leg
     end is within SOLVED_TOL of ``point`` and q within the limits. Converges quadratically,
     to the solution next to the seed; the general :func:`leg_ik_batch` costs several times more."""
-    model = as_model(robot)
+    model = as_legs(robot)
     L = model.legs[leg]
     X = np.asarray(point, dtype=float).reshape(1, 3)
     Q = np.array(seed, dtype=float).reshape(1, L.n)
@@ -361,7 +368,7 @@ def leg_ik_newton(robot: ModelLike, leg: int, point, seed, iters: int = 8) -> tu
     return Q[0], bool(inside[0] and err < SOLVED_TOL)
 
 
-def leg_ik_batch(robot: ModelLike, leg: int, points, seeds=None, method: str = "auto"):
+def leg_ik_batch(robot: LegsLike, leg: int, points, seeds=None, method: str = "auto"):
     """Inverse kinematics of leg ``leg`` for many leg-end points (sec. 3.3), vectorised.
 
     ``points`` (m,3) in the base frame, ``seeds`` (m,n) or (n,) or None. Returns
@@ -372,14 +379,14 @@ def leg_ik_batch(robot: ModelLike, leg: int, points, seeds=None, method: str = "
     from q = 0 clipped to the limits, then from spread restarts where that fails).
     Rows with ok=False hold the best iterate found.
     """
-    model = as_model(robot)
+    model = as_legs(robot)
     X = np.atleast_2d(np.asarray(points, dtype=float))
     S = _seeds(model, leg, X.shape[0], seeds)
     cands, valid, err, status = _leg_ik_candidates(model, leg, X, S, method, all_branches=False)
     return _nearest(cands, valid, err, S), status == Status.OK
 
 
-def leg_ik(robot: ModelLike, leg: int, point, seed=None, method: str = "auto") -> IKResult:
+def leg_ik(robot: LegsLike, leg: int, point, seed=None, method: str = "auto") -> IKResult:
     """Inverse kinematics of one leg: the joints that put its end at ``point`` (base frame).
 
     Returns an :class:`IKResult`; ``branches`` lists every real solution within the
@@ -393,7 +400,7 @@ def leg_ik(robot: ModelLike, leg: int, point, seed=None, method: str = "auto") -
     q_13 = pi/6, since |p - O_1| = 0.33 sqrt(2 - 2 sin q_13); the other elbow,
     5 pi/6, is outside the +-2.6 rad limit.
     """
-    model = as_model(robot)
+    model = as_legs(robot)
     X = np.asarray(point, dtype=float).reshape(1, 3)
     S = _seeds(model, leg, 1, seed)
     cands, valid, err, status = _leg_ik_candidates(model, leg, X, S, method, all_branches=True)
@@ -405,11 +412,11 @@ def leg_ik(robot: ModelLike, leg: int, point, seed=None, method: str = "auto") -
     return IKResult(q=q.copy(), ok=True, reason="", branches=_distinct(cands[0][valid[0]]))
 
 
-def leg_branches_batch(robot: ModelLike, leg: int, points, method: str = "auto") -> list[list[np.ndarray]]:
+def leg_branches_batch(robot: LegsLike, leg: int, points, method: str = "auto") -> list[list[np.ndarray]]:
     """Every solution within the joint limits of leg ``leg`` for each of the points (m,3):
     per point the list ``leg_ik(robot, leg, point).branches`` gives (seed q = 0), in one
     batch instead of m calls."""
-    model = as_model(robot)
+    model = as_legs(robot)
     X = np.atleast_2d(np.asarray(points, dtype=float))
     S = _seeds(model, leg, X.shape[0], None)
     cands, valid, _, _ = _leg_ik_candidates(model, leg, X, S, method, all_branches=True)
@@ -426,19 +433,18 @@ def _distinct(Q, tol=1e-7):
 
 # ---------------------------------------------------------------- platform IK
 
-def platform_ik_batch(robot: ModelLike, poses, seeds=None) -> tuple[np.ndarray, np.ndarray]:
+def platform_ik_batch(robot: LegsLike, poses, seeds=None) -> tuple[np.ndarray, np.ndarray]:
     """Inverse kinematics for many platform poses (m,4,4): joints (m,N), ok (m,).
 
     Each leg is solved on its own for its anchor T_B,A p''_i (eq. 11); the robot's
     solution exists iff every leg's does (sec. 3.3). ``seeds`` (m,N) or (N,) pick
     the branches (default: the working mode's home joints, so the solutions are
     in the machine's working mode)."""
-    model = as_model(robot)
+    model = as_legs(robot)
     poses = np.asarray(poses, dtype=float).reshape(-1, 4, 4)
     m = poses.shape[0]
     if seeds is None:
-        from .workspace import home_pose   # workspace builds on IK
-        seeds = home_pose(model)[1]
+        seeds = working_mode(robot).home_joints
     seeds = np.broadcast_to(np.asarray(seeds, dtype=float), (m, len(model.joint_names)))
     P = anchors_in_base(model, poses)
     out = np.empty((m, len(model.joint_names)))
@@ -450,14 +456,13 @@ def platform_ik_batch(robot: ModelLike, poses, seeds=None) -> tuple[np.ndarray, 
     return out, ok
 
 
-def platform_ik(robot: ModelLike, T_BA, seed_joints=None) -> PlatformIKResult:
+def platform_ik(robot: LegsLike, T_BA, seed_joints=None) -> PlatformIKResult:
     """Inverse kinematics for one platform pose T_B,A (4x4): all joints, per-leg results
     (seeded by the working mode's home joints by default)."""
-    model = as_model(robot)
+    model = as_legs(robot)
     T = np.asarray(T_BA, dtype=float)
     if seed_joints is None:
-        from .workspace import home_pose   # workspace builds on IK
-        seed_joints = home_pose(model)[1]
+        seed_joints = working_mode(robot).home_joints
     seed_joints = np.asarray(seed_joints, dtype=float)
     P = anchors_in_base(model, T[None])[0]
     legs = [leg_ik(model, i, P[i], seed_joints[sl]) for i, sl in enumerate(model.joint_slices)]

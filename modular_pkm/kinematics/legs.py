@@ -12,9 +12,9 @@ from enum import IntEnum
 
 import numpy as np
 
-from .. import poe
-from ..model import KinematicModel, ModelLike, as_model
-from .vec3 import cross, matvec
+from modular_pkm.kinematics.vec3 import cross, matvec
+from modular_pkm.model import poe
+from modular_pkm.model.kinematic_model import LegSet, LegsLike, as_legs
 
 _TWO_PI = 2.0 * np.pi
 #: a leg-end position error below this (m) counts as a solution
@@ -49,9 +49,9 @@ REASONS = {
 }
 
 
-def leg_limits(robot: ModelLike, leg: int) -> tuple[np.ndarray, np.ndarray]:
+def leg_limits(robot: LegsLike, leg: int) -> tuple[np.ndarray, np.ndarray]:
     """Lower and upper joint limits (n,) of leg ``leg``."""
-    L = as_model(robot).legs[leg]
+    L = as_legs(robot).legs[leg]
     return np.array(L.lower), np.array(L.upper)
 
 
@@ -66,7 +66,7 @@ def leg_end_jacobian_wrt_joints(chain: poe.Chain, Q, exps=None) -> tuple[np.ndar
     (revolute: w x r; prismatic: the axis R_j v_j). Example: one revolute joint
     about z with p' = (1, 0, 0) and q = pi/2 gives p = (0, 1, 0), dp/dq = (-1, 0, 0).
     ``exps`` (n,m,4,4): the joint exponentials if already known
-    (:func:`modular_pkm.poe.chain_joint_exps`).
+    (:func:`modular_pkm.model.poe.chain_joint_exps`).
     """
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
     m, n = Q.shape
@@ -91,29 +91,29 @@ def wrap_into_limits(Q, lo, hi, revolute):
     return Q, inside
 
 
-def leg_ends(robot: ModelLike, joints) -> np.ndarray:
+def leg_ends(robot: LegsLike, joints) -> np.ndarray:
     """(m,k,3) leg ends p_i (eq. 8) of every leg for joint vectors (m,N)."""
-    model = as_model(robot)
+    model = as_legs(robot)
     joints = np.atleast_2d(np.asarray(joints, dtype=float))
     return np.stack([poe.chain_points(L.chain, joints[:, sl])
                      for L, sl in zip(model.legs, model.joint_slices)], axis=1)
 
 
-def anchors_in_base(robot: ModelLike, poses) -> np.ndarray:
+def anchors_in_base(robot: LegsLike, poses) -> np.ndarray:
     """(m,k,3) anchors p_i = T_B,A p''_i (eq. 11) for poses (m,4,4)."""
     poses = np.asarray(poses, dtype=float)
-    return np.einsum("mij,kj->mki", poses[:, :3, :3], as_model(robot).anchor_points) + poses[:, None, :3, 3]
+    return np.einsum("mij,kj->mki", poses[:, :3, :3], as_legs(robot).anchor_points) + poses[:, None, :3, 3]
 
 
-def index_sets(robot: ModelLike) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+def index_sets(robot: LegsLike) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
     """Positions of the active and passive joints in a full joint vector, and per leg the passive ones."""
-    model = as_model(robot)
+    model = as_legs(robot)
     mask = model.active_mask
     leg_pas = [np.flatnonzero(~mask[sl]) for sl in model.joint_slices]
     return np.flatnonzero(mask), np.flatnonzero(~mask), leg_pas
 
 
-def leg_branch_signs(model: KinematicModel, joints) -> np.ndarray:
+def leg_branch_signs(model: LegSet, joints) -> np.ndarray:
     """(m,k) sign of det(dp_i/dq_i) per leg (0 where the leg Jacobian is not square):
     which side of its singularity each leg is on, the label of a working mode's branch."""
     joints = np.atleast_2d(np.asarray(joints, dtype=float))

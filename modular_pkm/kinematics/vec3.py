@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from modular_pkm.model import poe
+
 
 def cross(a, b):
     """a x b over the last axis of (...,3) arrays."""
@@ -67,3 +69,12 @@ def rotate_about(w, r, theta, x):
     c, s = np.cos(theta)[..., None], np.sin(theta)[..., None]
     w = np.broadcast_to(w, u.shape)
     return r + c * u + s * cross(w, u) + (1.0 - c) * dot(u, w)[..., None] * w
+
+
+def rotvec_to_matrix(v) -> np.ndarray:
+    """Rotation matrices (m,3,3) from rotation vectors (m,3) (Rodrigues, eq. 6)."""
+    v = np.asarray(v, dtype=float)
+    th = np.linalg.norm(v, axis=1)
+    W = poe.skew(v / np.where(th > 0, th, 1.0)[:, None])
+    s, c = np.sin(th)[:, None, None], np.cos(th)[:, None, None]
+    return np.eye(3) + s * W + (1 - c) * W @ W

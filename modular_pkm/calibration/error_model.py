@@ -1,0 +1,205 @@
+"""The error model of the self-calibration (seed paper, sec. 4.2-4.3, eq. 12-30).
+
+Per leg, each initial pose ``T_{j-1,j}(0)`` is corrected on the left by a
+twist ``dt_j = (dv, dw)`` in frame ``j-1`` (eq. 14, 30) and the leg-end point
+by ``dp'``: 6n+3 parameters per leg. The leg-end Jacobian ``dp_i = J_i dt_i``
+(eq. 19), the distance rows ``da_ik = u_ik^T (J_k dt_k - J_i dt_i)``
+(eq. 21-23) and the stacked ``y = [J  -I] x`` (eq. 27-28); the uniform-scaling
+direction that distance errors cannot see when every joint is revolute.
+"""
+from __future__ import annotations
+
+import functools
+import itertools
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+
+from modular_pkm.calibration import batch as legs
+from modular_pkm.model import poe
+from modular_pkm.model.kinematic_model import anchor_pair_names, anchor_pairs
+
+
+@dataclass(frozen=True)
+class ParameterLayout:
+    """Where each error parameter sits in x (eq. 27).
+
+    ``x = (dt_1, dt_2, dt_3, da*)`` with ``dt_i = (dt_i1, ..., dt_in, dp'_i)``
+    (eq. 19): per leg six per joint frame (dv then dw, frame j-1) and three for
+    the leg end, then one per anchor distance (a_12, a_23, a_31).
+    """
+
+    leg_sizes: tuple[int, ...]
+
+    @property
+    def n_legs(self) -> int:
+        return len(self.leg_sizes)
+
+    @functools.cached_property
+    def leg_counts(self) -> tuple[int, ...]:
+        return tuple(6 * n + 3 for n in self.leg_sizes)
+
+    @functools.cached_property
+    def leg_offsets(self) -> tuple[int, ...]:
+        return (0, *itertools.accumulate(self.leg_counts[:-1]))
+
+    @functools.cached_property
+    def n_frame(self) -> int:
+        """Parameters of the legs (63 for the paper robot, eq. 25)."""
+        return sum(self.leg_counts)
+
+    @functools.cached_property
+    def n_pairs(self) -> int:
+        return len(anchor_pairs(self.n_legs))
+
+    @functools.cached_property
+    def n(self) -> int:
+        """All parameters (66 for the paper robot, eq. 27)."""
+        return self.n_frame + self.n_pairs
+
+    @functools.cached_property
+    def distance_slice(self) -> slice:
+        return slice(self.n_frame, self.n)
+
+    def leg_slice(self, i: int) -> slice:
+        return slice(self.leg_offsets[i], self.leg_offsets[i] + self.leg_counts[i])
+
+    def rotation_mask(self) -> np.ndarray:
+        """True where a parameter is a rotation dw (rad); the rest are metres."""
+        mask = np.zeros(self.n, dtype=bool)
+        for i, n in enumerate(self.leg_sizes):
+            o = self.leg_offsets[i]
+            mask[o:o + 6 * n].reshape(n, 6)[:, 3:] = True
+        return mask
+
+    def labels(self, leg_names: Sequence[str], joint_names: Sequence[Sequence[str]]) -> list[dict]:
+        """One dict per parameter: leg, dyad ('0-1', ... as the paper's Table II), joint, component."""
+        out: list[dict] = []
+        for i, n in enumerate(self.leg_sizes):
+            for j in range(n):
+                for c in ("dv_x", "dv_y", "dv_z", "dw_x", "dw_y", "dw_z"):
+                    out.append({"leg": leg_names[i], "dyad": f"{j}-{j + 1}", "joint": joint_names[i][j],
+                                "component": c, "unit": "rad" if c.startswith("dw") else "m"})
+            for c in ("dp_x", "dp_y", "dp_z"):
+                out.append({"leg": leg_names[i], "dyad": "end", "joint": None, "component": c, "unit": "m"})
+        for name in anchor_pair_names(self.n_legs):
+            out.append({"leg": None, "dyad": None, "joint": None, "component": name, "unit": "m"})
+        return out
+
+
+# ---------------------------------------------------------------------------
+# leg-end kinematics and Jacobian (eq. 12-19)
+# ---------------------------------------------------------------------------
+
+
+def position_transition(p) -> np.ndarray:
+    """The positional transition matrix ``T_p = [I  -p^]`` (eq. 16-17).
+
+    ``dt^ [p; 1] = [T_p dt; 0]`` for ``dt = (dv, dw)``.  Works on a stack of
+    points (..., 3) -> (..., 3, 6).  Example: ``p = (1, 0, 0)`` and
+    ``dw = (0, 0, 1)`` move ``p`` by ``(0, 1, 0)``.
+    """
+    p = np.asarray(p, dtype=float)
+    out = np.zeros(p.shape[:-1] + (3, 6))
+    out[..., :, :3] = np.eye(3)
+    out[..., :, 3:] = -poe.skew(p)
+    return out
+
+
+def leg_end_jacobian_wrt_parameters(chain: poe.Chain, Q, joints: bool = False) -> tuple[np.ndarray, ...]:
+    """Leg ends ``p`` (m, 3) and ``J_i`` (m, 3, 6n+3) with ``dp = J_i dt_i`` (eq. 19); with
+    ``joints`` also ``J_q`` (m, 3, n) = dp/dq.  One leg of :func:`.legs.leg_end_jacobians`
+    (the formulas are there).
+    """
+    model, motion = legs.leg_arrays([chain], ()), legs.joint_motion([chain], [Q])
+    return tuple(v[0] for v in legs.leg_end_jacobians(legs.leg_frames(model, motion), model, motion, joints))
+
+
+# ---------------------------------------------------------------------------
+# leg-end distances and the identification matrix (eq. 20-28)
+# ---------------------------------------------------------------------------
+
+
+def _exps_or_none(exps, k):
+    return [None] * k if exps is None else exps
+
+
+def leg_end_distances(chains: Sequence[poe.Chain], Qs: Sequence[np.ndarray], exps=None) -> np.ndarray:
+    """Leg-end distances (m, k): ``a_ik = |p_k - p_i|`` per pose (eq. 20), the leg ends by
+    :func:`modular_pkm.model.poe.chain_points` (``exps``: per leg :func:`~modular_pkm.model.poe.chain_joint_exps`)."""
+    P = [poe.chain_points(c, Q, e) for c, Q, e in zip(chains, Qs, _exps_or_none(exps, len(chains)))]
+    return np.stack([np.linalg.norm(P[k] - P[i], axis=1) for i, k in anchor_pairs(len(chains))], axis=1)
+
+
+def distance_jacobian_wrt_parameters(chains, Qs, joints: bool = False):
+    """Distances ``d`` (m, k) and their Jacobian (m, k, n_frame) in the leg parameters
+    (eq. 21-23, the matrix J of eq. 25); with ``joints`` also their Jacobian (m, k, N) in
+    the joint readings (all legs' joints, ``robot.joint_names`` order):
+    :func:`.legs.distance_jacobians`.
+    """
+    model, motion = legs.leg_arrays(chains, ()), legs.joint_motion(chains, Qs)
+    return legs.distance_jacobians(legs.leg_frames(model, motion), model, motion, joints)
+
+
+def stacked_rows(d, Jd, a) -> tuple[np.ndarray, np.ndarray]:
+    """Per pose the rows of eq. (27): ``y = a - d`` (m, k) and ``A = [J  -I]`` (m, k, n)."""
+    m, k = d.shape
+    A = np.empty((m, k, Jd.shape[2] + k))
+    A[:, :, :Jd.shape[2]] = Jd
+    A[:, :, Jd.shape[2]:] = -np.eye(k)
+    return np.asarray(a, dtype=float)[None, :] - d, A
+
+
+def identification_matrix(chains, Qs, a):
+    """The stacked ``y`` (3m,) and ``A`` (3m, n) of eq. (27)-(28).
+
+    ``y = a - d`` (current distances a minus the computed leg-end distances)
+    and ``A = [J  -I]`` pose by pose: rows a_12, a_23, a_31 of pose 1, then of
+    pose 2, ...  Also returns the distances d (m, k).
+    """
+    d, Jd = distance_jacobian_wrt_parameters(chains, Qs)
+    y, A = stacked_rows(d, Jd, a)
+    return y.reshape(-1), A.reshape(-1, A.shape[2]), d
+
+
+def rms_distance_error(d: np.ndarray, a) -> float:
+    """The average leg-end distance error of eq. (31): RMS over poses and pairs of a - d."""
+    return float(np.sqrt(np.mean((np.asarray(a)[None, :] - d) ** 2)))
+
+
+def apply_correction(chains, a, x, layout: Optional[ParameterLayout] = None):
+    """The update of eq. (30): ``T_new = exp(dt^) T_old``, ``p'_new = p'_old + dp'``, ``a_new = a_old + da*``
+    (:func:`.legs.corrected`)."""
+    layout = layout or ParameterLayout(tuple(c.n for c in chains))
+    new = legs.corrected(legs.leg_arrays(chains, a), x, layout)
+    return legs.chains_from_arrays(chains, new), new.a
+
+
+# ---------------------------------------------------------------------------
+# the scale direction and the gauge
+# ---------------------------------------------------------------------------
+
+
+def scale_direction(chains, a, layout: Optional[ParameterLayout] = None) -> np.ndarray:
+    """The first-order uniform scaling of the robot about B, as a parameter vector
+    (:func:`.legs.scale_direction`).
+
+    Each frame's translation grows by itself, ``dp' = p'`` and ``da* = a``.  With
+    revolute joints only, every leg end scales and ``J s = d`` exactly, so
+    ``A s = d - a = -y``: null at a fitted model.
+    """
+    layout = layout or ParameterLayout(tuple(c.n for c in chains))
+    return legs.scale_direction(legs.leg_arrays(chains, a), layout)
+
+
+def scale_visibility(chains, Qs, layout: Optional[ParameterLayout] = None, rows=None) -> float:
+    """``|J s_t - d| / |d|``: how much a uniform scaling of the legs is *not* a pure
+    rescaling of the distances.  0 (round-off) with revolute joints only: then
+    the distance errors cannot see the scale.  A prismatic joint, whose
+    reading is a length that does not scale, makes it positive.  ``rows``: the
+    distances and their Jacobian ``(d, J)`` at these readings, if already computed."""
+    layout = layout or ParameterLayout(tuple(c.n for c in chains))
+    d, Jd = distance_jacobian_wrt_parameters(chains, Qs) if rows is None else rows
+    s = scale_direction(chains, np.zeros(layout.n_pairs), layout)[:layout.n_frame]
+    return float(np.linalg.norm(Jd @ s - d) / np.linalg.norm(d))

@@ -1,0 +1,269 @@
+"""The seed paper's measurement simulation (section 5) on any robot.
+
+1. sample reachable poses on the nominal robot; its IK gives the active joints;
+2. perturb the nominal kinematics with the errors of Table I (the "actual" robot);
+3. the actual robot's numerical forward displacement at those active readings
+   gives the passive readings;
+4. add Gaussian encoder noise.
+
+The actual robot is built in memory (:func:`modular_pkm.model.robot.with_kinematics`: the
+URDF with perturbed joint origins, a Pinocchio model of it) and keeps the nominal
+robot's working mode; with ``truth_path`` it is also written as URDF + sidecar.
+"""
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+
+from modular_pkm import kinematics as kin
+from modular_pkm.model import poe
+from modular_pkm.model.kinematic_model import KinematicModel, ModelLike, as_model
+from modular_pkm.model.robot import Robot, with_kinematics, write_robot
+from modular_pkm.support.errors import UserError
+
+#: Table I of the seed paper in SI units (m, rad).
+TABLE1: dict[str, Any] = {
+    "dt": (0.002, 0.002, 0.002, 0.02, 0.02, 0.02),  # dt_ij = (dv, dw): T^a(0) = T(0) e^{dt}
+    "ds_angle": 0.02,      # ds_ij: the axis w = z tilts to (0, sin .02, cos .02)
+    "dq_active": 0.02,     # dq_ij, j != 3 (active joints), rad
+    "dq_passive": 0.0,     # dq_i3
+    "dq_prismatic": 0.002, # not in the paper: a prismatic active joint's offset, m
+    "dp": (0.002, 0.002, 0.002),  # dp'_i on the leg-end point p'_i
+    "da": (0.002, 0.002, 0.002),  # da_12, da_23, da_31 on the anchor distances
+}
+
+ERROR_MODES = ("table1", "random", "none")
+
+#: Encoder noise above this (rad for revolute joints, m for prismatic ones), or above
+#: NOISE_RANGE_FRACTION of the smallest joint range of that kind, is warned about: no encoder
+#: is that bad, it is rather a value in the wrong unit (degrees, mm) or a typo.
+NOISE_DOUBTFUL = {"rad": 0.05, "m": 0.01}
+NOISE_RANGE_FRACTION = 0.1
+
+
+class NoiseWarning(UserWarning):
+    """A simulated encoder noise no real encoder has (the command line shows it as one line)."""
+
+
+def check_noise(model: KinematicModel, noise: float) -> None:
+    """Refuse a negative or non-finite ``noise``; warn (:class:`NoiseWarning`) when it is more
+    than NOISE_DOUBTFUL or NOISE_RANGE_FRACTION of the smallest limited joint range of a kind."""
+    if not np.isfinite(noise) or noise < 0:
+        raise UserError(f"noise must be a finite number >= 0, got {noise}")
+    span = np.asarray(model.upper, dtype=float) - np.asarray(model.lower, dtype=float)
+    for mask, kind, unit in ((model.revolute_mask, "revolute", "rad"), (model.prismatic_mask, "prismatic", "m")):
+        if not np.any(mask):
+            continue
+        limited = np.flatnonzero(np.asarray(mask, dtype=bool) & np.isfinite(span))
+        cap, why = NOISE_DOUBTFUL[unit], f"{NOISE_DOUBTFUL[unit]:g} {unit}"
+        if limited.size:
+            j = int(limited[np.argmin(span[limited])])
+            if NOISE_RANGE_FRACTION * span[j] < cap:
+                cap = NOISE_RANGE_FRACTION * span[j]
+                why = (f"a tenth of the smallest {kind} joint range ({model.joint_names[j]}: "
+                       f"{span[j]:.4g} {unit})")
+        if noise > cap:
+            warnings.warn(f"noise {noise:g} {unit} on the {kind} joints is more than {why}: no encoder is that "
+                          f"noisy (a value in degrees or mm, or a typo?)", NoiseWarning, stacklevel=3)
+            return
+
+
+def tilt_rotation(axis, angle: float) -> np.ndarray:
+    """The rotation R_t that tilts a unit joint axis ``axis`` by ``angle``.
+
+    For the local z axis it is Rx(-angle), taking z to (0, sin a, cos a): Table I's
+    ds = (0, 0, 0, 0, sin .02, -1 + cos .02). In general the rotation is about
+    axis x e_y (or axis x e_z when axis is along y), normalised."""
+    w = np.asarray(axis, dtype=float)
+    w = w / np.linalg.norm(w)
+    u = np.cross(w, [0.0, 1.0, 0.0])
+    if np.linalg.norm(u) < 1e-9:
+        u = np.cross(w, [0.0, 0.0, 1.0])
+    u = u / np.linalg.norm(u)
+    return poe.twist_exp(np.concatenate([np.zeros(3), u]), angle)[:3, :3]
+
+
+def _hom(R=None, p=None):
+    T = np.eye(4)
+    if R is not None:
+        T[:3, :3] = R
+    if p is not None:
+        T[:3, 3] = p
+    return T
+
+
+def perturb_chain(chain: poe.Chain, dt, tilt, dq, dp) -> poe.Chain:
+    """A chain whose nominal twists and readings realise the paper's perturbed leg.
+
+    Paper (sec. 5, step 3): T^a_{j-1,j}(0) = T_{j-1,j}(0) e^{dt_j}, tilted twists
+    s'_j = (R_t,j v_j, R_t,j w_j), joint offsets dq_j and p'^a = p' + dp' (Table I
+    calls it dp''_i; the text's step 3 puts it on p'_i, and so do we). Its leg end is
+
+        p = prod_j T^a_{j-1,j}(0) e^{s'_j (q_j + dq_j)} p'^a.
+
+    The URDF keeps the nominal axes, so fold the errors into the frames exactly:
+    e^{s' q} = R_t e^{s q} R_t^T (conjugation) and e^{s (q + dq)} = e^{s dq} e^{s q}:
+
+        F_j  = R_t,j-1^T T_{j-1,j}(0) e^{dt_j} R_t,j e^{s_j dq_j}    (R_t,0 = I)
+        tip  = R_t,n^T [tip rotation, p' + dp']
+
+    ``dt`` (n,6), ``tilt`` (n,) angles, ``dq`` (n,), ``dp`` (3,)."""
+    frames = []
+    prev = np.eye(4)
+    for j in range(chain.n):
+        s = chain.twists[j]
+        axis = s[3:] if chain.revolute[j] else s[:3]
+        Rt = _hom(tilt_rotation(axis, tilt[j]))
+        F = prev @ chain.frames[j] @ poe.twist_exp(dt[j], 1.0) @ Rt @ poe.twist_exp(s, dq[j])
+        frames.append(F)
+        prev = poe.inv_se3(Rt)
+    tip = chain.tip.copy()
+    tip[:3, 3] = tip[:3, 3] + np.asarray(dp, dtype=float)
+    return poe.replace_chain(chain, frames=np.array(frames), tip=prev @ tip)
+
+
+def actual_robot_chains(robot: ModelLike, errors: str = "table1", seed: int = 0):
+    """The "actual" robot of the paper's simulation: (chains, anchor_points (k,3)).
+
+    ``table1``: Table I's values on every leg -- dt on every dyad, the 0.02 rad
+    axis tilt on every joint, dq = 0.02 rad on active joints (0 on passive ones;
+    2 mm on a prismatic active joint, our choice), dp' = 2 mm on each leg-end
+    point and 2 mm on each anchor distance. ``random``: the same magnitudes with
+    random signs drawn from ``seed``. ``none``: the nominal robot.
+    """
+    if errors not in ERROR_MODES:
+        raise UserError(f"unknown error model '{errors}' (choose from {', '.join(ERROR_MODES)})")
+    model = as_model(robot)
+    chains = model.chains
+    anchors = model.anchor_points.copy()
+    if errors == "none":
+        return chains, anchors
+    if len(model.legs) != 3:
+        raise UserError(f"{model.source}: the Table I errors are defined for three legs, "
+                        f"this robot has {len(model.legs)}")
+    rng = np.random.default_rng(seed)
+
+    def sign(shape):
+        return np.ones(shape) if errors == "table1" else rng.choice([-1.0, 1.0], size=shape)
+
+    out = []
+    for leg in model.legs:
+        c = leg.chain
+        dt = np.asarray(TABLE1["dt"]) * sign((c.n, 6))
+        tilt = TABLE1["ds_angle"] * sign(c.n)
+        dq = np.where(leg.active_mask, np.where(c.revolute, TABLE1["dq_active"], TABLE1["dq_prismatic"]),
+                      TABLE1["dq_passive"]) * sign(c.n)
+        dp = np.asarray(TABLE1["dp"]) * sign(3)
+        out.append(perturb_chain(c, dt, tilt, dq, dp))
+    a0 = np.array([np.linalg.norm(anchors[j] - anchors[i]) for i, j in model.anchor_pairs])
+    return out, kin.anchors_with_distances(anchors, a0 + np.asarray(TABLE1["da"]) * sign(3))
+
+
+def actual_model(robot: ModelLike, errors: str = "table1", seed: int = 0) -> KinematicModel:
+    """The "actual" robot's kinematic model (:func:`actual_robot_chains`), in the nominal
+    robot's working mode (the machine is assembled as the nominal model says)."""
+    model = as_model(robot)
+    chains, anchors = actual_robot_chains(model, errors, seed)
+    return kin.with_geometry(model, chains=chains, anchor_points=anchors,
+                             source=f"{model.source} (simulated actual robot, errors={errors}, seed={seed})")
+
+
+def _progress(total, enabled):
+    if not enabled:
+        return None
+    from modular_pkm.support.progress import progress
+    return progress(total, "forward displacement", unit="pose")
+
+
+def simulate(robot: ModelLike, n_poses: int, seed: int = 0, noise: float = 0.0, errors: str = "table1",
+             truth_path=None, progress=None, chunk: int = 500, out=None):
+    """Simulated joint readings of the "actual" robot (the paper's section 5 protocol).
+
+    Returns ``(readings (n, N), info)``: readings in ``robot.joint_names`` order,
+    the active ones from the nominal IK of ``n`` random reachable poses
+    (:func:`~modular_pkm.kinematics.sample_poses`, in the working mode), the passive
+    ones from the actual robot's numerical forward displacement at those active
+    readings (started from the nominal joints); a pose whose actual forward
+    displacement fails is replaced by a fresh one. Then Gaussian noise of standard
+    deviation ``noise`` (rad, or m for prismatic joints) on every joint (a
+    :class:`NoiseWarning` when no encoder is that noisy, :func:`check_noise`). With
+    ``truth_path`` the actual robot's URDF + sidecar (with the working mode) are
+    written there (after everything else succeeded; ``robot`` must be a Robot;
+    into the :class:`~modular_pkm.io.outputs.OutputSet` ``out`` if given).
+    ``info``: nominal_poses, actual_poses, nominal_joints, actual_joints (noise-free),
+    passive_rms (rad, nominal IK vs actual FD passive joints), resampled, truth
+    (the path written or None), actual (the actual robot: a Robot built in memory
+    when ``robot`` is one, else its model). Progress on stderr
+    (:mod:`modular_pkm.support.progress`: a bar on a terminal, log lines otherwise) when
+    ``progress`` is True, or by default for more than 2,000 poses.
+    """
+    if n_poses < 1:
+        raise UserError(f"n_poses must be at least 1, got {n_poses}")
+    model = as_model(robot)
+    check_noise(model, noise)
+    if np.all(model.active_mask):   # `active: true` on every joint: nothing follows the actual robot
+        raise UserError(f"{model.source}: every joint is active; simulate needs passive joints, "
+                        "whose readings follow the actual robot's forward displacement")
+    actual_kin = actual_model(model, errors, seed)
+    if truth_path is not None and not isinstance(robot, Robot):
+        raise TypeError("truth_path needs a Robot (its URDF is the template of the truth URDF)")
+    if truth_path is not None and isinstance(robot, Robot):   # refuse a truth path onto the robot now
+        from modular_pkm.io.outputs import OutputSet
+        from modular_pkm.io.sidecar import sidecar_path
+        OutputSet(inputs=[robot.urdf_path, sidecar_path(robot.urdf_path)]).declare(
+            truth_path, sidecar_path(truth_path), distinct=True)
+    actual: ModelLike = with_kinematics(robot, actual_kin) if isinstance(robot, Robot) else actual_kin
+    rng = np.random.default_rng(seed)
+    home = kin.home_pose(model)
+    act, pas, _ = kin.index_sets(model)
+    if progress is None:
+        progress = n_poses > 2000
+    bar = _progress(n_poses, progress)
+    keep: dict[str, list] = {"nominal_poses": [], "nominal_joints": [], "actual_joints": [], "actual_poses": []}
+    got, rounds, resampled = 0, 0, 0
+    while got < n_poses:
+        rounds += 1
+        if rounds > 20:
+            raise UserError(f"{model.source}: the actual robot's forward displacement failed for "
+                            f"too many poses ({got} of {n_poses} found)")
+        need = n_poses - got
+        # the robot itself, not only its model: the sampler drops poses where its bodies collide
+        poses, nominal = kin.sample_poses(robot, need, seed=int(rng.integers(2 ** 31)), home=home)
+        for s in range(0, need, chunk):
+            sl = slice(s, min(s + chunk, need))
+            J, T, ok = kin.forward_displacement_batch(actual_kin, nominal[sl][:, act], nominal[sl])
+            resampled += int((~ok).sum())
+            for k, v in (("nominal_poses", poses[sl]), ("nominal_joints", nominal[sl]),
+                         ("actual_joints", J), ("actual_poses", T)):
+                keep[k].append(v[ok])
+            got += int(ok.sum())
+            if bar is not None:
+                bar.update(int(ok.sum()))
+    if bar is not None:
+        bar.close()
+    info: dict[str, Any] = {k: np.concatenate(v)[:n_poses] for k, v in keep.items()}
+    truth = None
+    if truth_path is not None and isinstance(actual, Robot):
+        truth = write_robot(actual, truth_path, note=f"simulated actual robot, errors={errors}, seed={seed}",
+                            out=out)
+    readings = info["actual_joints"] + (rng.normal(0.0, noise, info["actual_joints"].shape) if noise > 0 else 0.0)
+    d = info["actual_joints"][:, pas] - info["nominal_joints"][:, pas]
+    info.update(passive_rms=float(np.sqrt(np.mean(d ** 2))) if d.size else 0.0,
+                resampled=resampled, truth=truth, errors=errors, noise=noise, seed=seed, actual=actual)
+    return readings, info
+
+
+def simulate_at(robot: ModelLike, joints, noise: float = 0.0, errors: str = "table1", seed: int = 0):
+    """Readings of the "actual" robot (:func:`actual_model`) at given poses: its forward
+    displacement at the active joints of ``joints`` (n, N), started from them, plus Gaussian
+    noise.  For planned poses (``modular-pkm plan-poses``).  Returns (readings, ok)."""
+    model = as_model(robot)
+    check_noise(model, noise)
+    actual_kin = actual_model(model, errors, seed)
+    joints = np.asarray(joints, dtype=float)
+    act = model.active_mask
+    X, _, ok = kin.forward_displacement_batch(actual_kin, joints[:, act], joints)
+    rng = np.random.default_rng(seed)
+    return X + (rng.normal(0.0, noise, X.shape) if noise > 0 else 0.0), np.asarray(ok, dtype=bool)

@@ -1,0 +1,2 @@
+"""Export to other tools: MuJoCo MJCF of the closed-loop robot.
+"""

@@ -1,0 +1,328 @@
+"""Joint-reading files: one CSV row per pose, one column per leg joint (rad or m).
+
+The header row names the joints (``robot.joint_names``: all legs' joints, leg by
+leg, root to end, as in the URDF + sidecar); columns may come in any order on
+reading. Values are written with full precision (``repr`` of each float).
+
+A file written for a robot starts with a comment naming it::
+
+    # robot: paper_rrrs sha256:3f1c0a9b27de (written by modular-pkm)
+    leg1_q1,leg1_q2,...
+
+(:func:`robot_fingerprint`: a hash of the joint names, types, active flags and
+axes, leg by leg), so another robot's readings are refused rather than read as
+this robot's: every design uses the same joint names. ``numpy.loadtxt(path,
+delimiter=",", comments="#", skiprows=2)`` still reads the numbers. A file
+without the line (written by hand) is accepted; so is a file with the older
+fingerprint of joint names and types only (:func:`legacy_fingerprint`), with a
+:class:`MeasurementWarning`: that fingerprint still matched, and refusing it
+while accepting no line at all would only make users delete the line.
+
+A file of planned poses (``plan-poses``) says so in a comment below the header::
+
+    # robot: paper_rrrs sha256:3f1c0a9b27de (written by modular-pkm)
+    leg1_q1,leg1_q2,...
+    # planned: passive joints are the nominal model's predictions; measure them
+
+(below the header, not above it: ``skiprows=2`` counts comment lines too). Its
+passive columns are what the nominal model predicts, so calibrating it would
+"succeed" with zero corrections: :func:`read_measurements` refuses it where
+measurements are needed (``measured=True``: calibrate, validate); view shows it.
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import math
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from modular_pkm.support.errors import MeasurementError
+
+#: How far (rad for revolute, m for prismatic joints) a reading may lie outside the
+#: joint's limits before it is refused: encoder noise and calibration offsets, not typos.
+LIMIT_MARGIN = {"revolute": 0.1, "prismatic": 0.01}
+
+_ROBOT_LINE = re.compile(r"#\s*robot:\s*(?P<name>.*?)\s*sha256:(?P<hash>[0-9a-fA-F]+)"
+                         r"(?:\s+\(written by modular-pkm\))?\s*$")
+#: What the robot line of a file modular-pkm wrote ends with: the mark that lets a later
+#: command replace the file without --force. A user who adds the robot line to their own
+#: readings (as the old-fingerprint warning asks) writes it without the mark, so their
+#: file is never replaced silently (:func:`modular_pkm.io.outputs.written_by_modular_pkm`).
+WRITTEN_MARK = "(written by modular-pkm)"
+#: The comment line (below the header) of a file of planned poses, not measurements.
+PLANNED_LINE = "# planned: passive joints are the nominal model's predictions; measure them"
+_PLANNED = re.compile(r"#\s*planned:")
+
+
+class MeasurementWarning(UserWarning):
+    """A CSV that is read, but whose identity could not be fully checked."""
+
+
+#: Decimals the joint axes are rounded to in the fingerprint: far above float round-off,
+#: far below any difference between two designs' axes.
+AXIS_DECIMALS = 6
+
+
+def assembled_axis(chain, j: int) -> np.ndarray:
+    """Unit axis of moving joint ``j`` in the frame of the link it is mounted on, through
+    the fixed joints only: ``R(fixed_before[j]) a_j``, with ``a_j`` the URDF ``<axis>``
+    (``w`` of a revolute, ``v`` of a prismatic joint's twist, eq. 3).
+
+    That frame is the previous moving joint's child link (the base B for ``j = 0``),
+    so this is the axis as the modules were assembled (the connectors' rotations are
+    the fixed joints). Calibration rewrites only the moving joints' own ``<origin>``
+    (:func:`modular_pkm.model.poe.chain_joint_origins`), so a calibrated or simulated-actual
+    robot keeps it; two designs whose URDF ``<axis>`` are all local z (ours) differ here.
+    Example: paper_rrrs leg 1 joint 1 (mount at 240 deg, Ry(90)): (0.5, 0.866, 0).
+    """
+    s = chain.twists[j]
+    a = s[3:] if chain.revolute[j] else s[:3]
+    return chain.fixed_before[j][:3, :3] @ a
+
+
+def _axis_text(a) -> str:
+    """``x,y,z`` rounded to :data:`AXIS_DECIMALS` (``-0`` made ``0``)."""
+    return ",".join(f"{round(float(v), AXIS_DECIMALS) + 0.0:.{AXIS_DECIMALS}f}" for v in a)
+
+
+def _fingerprint(robot, with_axes: bool) -> str:
+    """The hash of :func:`robot_fingerprint` (``with_axes``) or :func:`legacy_fingerprint`."""
+    parts = []
+    for leg in robot.legs:
+        types = list(leg.chain.joint_types)
+        letters = "".join("P" if t == "prismatic" else "R" for t in types) + "S"
+        joints = []
+        for k, (name, kind, active) in enumerate(zip(leg.joint_names, types, leg.active)):
+            text = f"{name}={kind}{'*' if active else ''}"
+            joints.append(text + f"@{_axis_text(assembled_axis(leg.chain, k))}" if with_axes else text)
+        parts.append(f"{leg.name}:{letters}:{','.join(joints)}")
+    return hashlib.sha256(";".join(parts).encode()).hexdigest()[:12]
+
+
+def robot_fingerprint(robot) -> str:
+    """12 hex digits of the SHA-256 of the robot's legs, joint names, types and axes.
+
+    ``leg1:RRRS:leg1_q1=revolute*@0.500000,0.866025,0.000000,leg1_q2=...;leg2:...``
+    (``*``: active; ``@``: :func:`assembled_axis`, rounded to :data:`AXIS_DECIMALS`).
+    Two robots whose CSV columns mean the same thing have the same fingerprint (a
+    calibrated copy of a robot keeps it); an RRRS and a PRRS robot, which share the
+    joint names, do not, nor do paper_rrrs and rrrs_roll, which share the joint types too.
+    """
+    return _fingerprint(robot, with_axes=True)
+
+
+def legacy_fingerprint(robot) -> str:
+    """The fingerprint CSVs were written with before it covered the axes: joint names,
+    types and active flags only (``leg1:RRRS:leg1_q1=revolute*,...``)."""
+    return _fingerprint(robot, with_axes=False)
+
+
+def robot_line(robot, written: bool = False) -> str:
+    """The first line of a CSV of ``robot``'s readings (no newline; blanks in the name made
+    ``_``); ``written``: followed by :data:`WRITTEN_MARK`, as in the files we write."""
+    name = "_".join(str(robot.name).split()) or "robot"
+    return f"# robot: {name} sha256:{robot_fingerprint(robot)}" + (f" {WRITTEN_MARK}" if written else "")
+
+
+def _names(robot_or_names) -> list[str]:
+    if hasattr(robot_or_names, "joint_names"):
+        return list(robot_or_names.joint_names)
+    return [str(n) for n in robot_or_names]
+
+
+def read_measurements(path, robot_or_names, measured: bool = False) -> np.ndarray:
+    """Readings (m, N) in ``robot.joint_names`` order from the CSV at ``path``.
+
+    ``measured``: refuse a file of planned poses (its ``# planned:`` line, see the
+    module docstring), whose passive joints were predicted, not read.
+
+    MeasurementError (``PATH: problem``) for a missing/unreadable/binary file, no
+    header or no rows, duplicate, unknown or missing columns (named), a row of the
+    wrong length, or a value that is not a finite number (with its line and column).
+    Given a robot (not just names), also for another robot's ``# robot:`` line and
+    for a reading outside its joint's limits by more than :data:`LIMIT_MARGIN`.
+    """
+    from modular_pkm.io.outputs import read_text
+
+    path = Path(path)
+    names = _names(robot_or_names)
+    text = read_text(path, MeasurementError)
+    if hasattr(robot_or_names, "legs"):
+        check_robot_line(path, text, robot_or_names)
+    try:
+        rows = [(k + 1, r) for k, r in enumerate(csv.reader(io.StringIO(text)))
+                if any(c.strip() for c in r) and not (r and r[0].lstrip().startswith("#"))]
+    except csv.Error as exc:
+        raise MeasurementError.at(path, f"not a CSV file ({exc})") from None
+    if measured and is_planned(text):
+        raise MeasurementError.at(path, "planned poses (plan-poses), not measurements: its passive joints are the "
+                         "nominal model's predictions; drive the robot to each pose, record all its joints and "
+                         "give that file (or delete its '# planned:' line once the rows are readings)")
+    if not rows:
+        raise MeasurementError.at(path, "empty file (expected a header row of joint names and one row per pose)")
+    header = [c.strip() for c in rows[0][1]]
+    dup = sorted({c for c in header if header.count(c) > 1})
+    if dup:
+        raise MeasurementError.at(path, f"duplicate columns {dup}")
+    unknown = [c for c in header if c not in names]
+    missing = [n for n in names if n not in header]
+    if len(unknown) == len(header):          # not one joint named: say why rather than list them all
+        check_header_form(path, rows[0][0], header, names)
+    if "" in header:                         # a spreadsheet's trailing comma, pandas' index column
+        raise MeasurementError.at(path, f"line {rows[0][0]}: column {header.index('') + 1} of the header has no name "
+                         "(a trailing comma, or pandas' index: write with to_csv(..., index=False))")
+    if unknown or missing:
+        parts = []
+        if unknown:
+            parts.append(f"unknown columns {unknown}")
+        if missing:
+            parts.append(f"missing columns {missing}")
+        raise MeasurementError.at(path, "; ".join(parts) + " (the header must name the robot's leg joints)")
+    if len(rows) == 1:
+        raise MeasurementError.at(path, "no readings below the header")
+    order = [header.index(n) for n in names]
+    out = np.empty((len(rows) - 1, len(names)))
+    for i, (line, row) in enumerate(rows[1:]):
+        if len(row) != len(header):
+            raise MeasurementError.at(path, f"line {line}: {len(row)} values, expected {len(header)}")
+        for j, col in enumerate(order):
+            cell = row[col].strip()
+            try:
+                v = float(cell)
+            except ValueError:
+                raise MeasurementError.at(path, f"line {line}, column {header[col]}: {cell!r} is not a number") from None
+            if not math.isfinite(v):
+                raise MeasurementError.at(path, f"line {line}, column {header[col]}: {cell!r} is not a finite number")
+            out[i, j] = v
+    if hasattr(robot_or_names, "legs"):
+        check_limits(path, robot_or_names, out, [line for line, _ in rows[1:]])
+    return out
+
+
+def is_planned(text: str) -> bool:
+    """Whether CSV ``text`` is a file of planned poses: a ``# planned:`` comment line
+    before its first row of numbers (:data:`PLANNED_LINE`)."""
+    for line in text.splitlines():
+        cell = line.strip()
+        if _PLANNED.match(cell):
+            return True
+        if cell and not cell.startswith("#") and _is_number(cell.split(",", 1)[0].strip()):
+            return False       # the readings began: a comment further down is the user's
+    return False
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
+
+
+def check_header_form(path, line: int, header: list[str], names: list[str]) -> None:
+    """MeasurementError for a header row that names no joint because it is not one: a row of
+    numbers (the header left out) or one column holding ``;``, tab or blank separated names."""
+    if all(_is_number(c) for c in header):
+        raise MeasurementError.at(path, f"line {line}: numbers where the header row of joint names goes "
+                         f"(the first row names the columns: {','.join(names)})")
+    seps = [s for s in (";", "\t", " ") if len(header) == 1 and s in header[0]]
+    if seps:
+        what = {";": "semicolons", "\t": "tabs", " ": "blanks"}[seps[0]]
+        raise MeasurementError.at(path, f"line {line}: columns separated by {what}; separate them by commas")
+
+
+def check_robot_line(path, text: str, robot) -> None:
+    """MeasurementError if ``text`` starts with a ``# robot:`` line of another robot;
+    a :class:`MeasurementWarning` if the line has this robot's :func:`legacy_fingerprint`."""
+    first = text.split("\n", 1)[0].strip()
+    if not first.startswith("#") or "robot:" not in first:
+        return
+    m = _ROBOT_LINE.match(first)
+    if m is None:
+        raise MeasurementError.at(path, f"line 1: expected '# robot: NAME sha256:HEX', got {first[:80]!r}")
+    got, want = m["hash"].lower(), robot_fingerprint(robot)
+    if got == want:
+        return
+    if got == legacy_fingerprint(robot):
+        warnings.warn(f"{path}: line 1 has the older robot fingerprint (joint names and types, not axes), "
+                      f"so it cannot tell '{robot.name}' from a design with other joint axes; if these are "
+                      f"its readings, make line 1 '{robot_line(robot)}'", MeasurementWarning, stacklevel=3)
+        return
+    raise MeasurementError.at(path, f"recorded from robot '{m['name']}' (sha256:{m['hash']}), not from "
+                     f"{robot.urdf_path} ('{robot.name}', sha256:{want}): "
+                     "its joints (names, types or axes) differ")
+
+
+def check_limits(path, robot, readings: np.ndarray, lines=None) -> None:
+    """MeasurementError naming the pose and joint of the first reading outside its joint's
+    limits by more than :data:`LIMIT_MARGIN` (revolute angles count modulo 2 pi)."""
+    lo = np.asarray(robot.model.lowerPositionLimit, dtype=float)
+    hi = np.asarray(robot.model.upperPositionLimit, dtype=float)
+    k = 0
+    for leg in robot.legs:
+        for j, (name, kind) in enumerate(zip(leg.joint_names, leg.chain.joint_types)):
+            a, b = lo[leg.idx_q[j]], hi[leg.idx_q[j]]
+            margin = LIMIT_MARGIN.get(kind, 0.0)
+            v = readings[:, k]
+            if kind == "revolute":     # the representative of v (mod 2 pi) nearest the middle
+                mid = 0.5 * (a + b) if np.isfinite(a + b) else 0.0
+                v = v - 2 * np.pi * np.round((v - mid) / (2 * np.pi))
+            bad = np.flatnonzero((v < a - margin) | (v > b + margin))
+            if bad.size:
+                i = int(bad[0])
+                line = f"line {lines[i]}, " if lines is not None else ""
+                unit = "m" if kind == "prismatic" else "rad"
+                raise MeasurementError.at(path, f"{line}pose {i + 1}, joint {name}: {readings[i, k]:.6g} {unit} is "
+                                 f"outside its limits [{a:.6g}, {b:.6g}] by more than {margin:g} {unit}"
+                                 + _unit_hint(readings[:, k], kind, a - margin, b + margin))
+            k += 1
+
+
+#: The unit a column was probably written in when, read in it, every value fits its limits.
+UNIT_SLIPS = {"revolute": ("degrees", math.pi / 180.0, "rad"), "prismatic": ("mm", 1e-3, "m")}
+
+
+def _unit_hint(column: np.ndarray, kind: str, lo: float, hi: float) -> str:
+    """`` (degrees? readings are in rad)`` when most of the column lies outside the limits
+    as written (not one typo) and all of it fits read as degrees (mm for a prismatic
+    joint), else ``""``."""
+    if kind not in UNIT_SLIPS or np.mean((column < lo) | (column > hi)) < 0.5:
+        return ""
+    what, scale, unit = UNIT_SLIPS[kind]
+    v = column * scale
+    if kind == "revolute":
+        mid = 0.5 * (lo + hi) if np.isfinite(lo + hi) else 0.0
+        v = v - 2 * np.pi * np.round((v - mid) / (2 * np.pi))
+    return f" ({what}? readings are in {unit})" if np.all((v >= lo) & (v <= hi)) else ""
+
+
+def write_measurements(path, robot_or_names, readings, out=None, planned: bool = False) -> Path:
+    """Write readings (m, N) with a header of joint names, full precision, atomically
+    (or into the :class:`~modular_pkm.io.outputs.OutputSet` ``out``). Given a robot
+    (not just names), the first line is its :func:`robot_line`. ``planned``: the
+    rows are planned poses (passive joints predicted), said by :data:`PLANNED_LINE`
+    below the header."""
+    from modular_pkm.io.outputs import joined
+
+    path = Path(path)
+    names = _names(robot_or_names)
+    R = np.atleast_2d(np.asarray(readings, dtype=float))
+    if R.shape[1] != len(names):
+        raise ValueError(f"{len(names)} joint names but readings of shape {R.shape}")
+    buf = io.StringIO()
+    if hasattr(robot_or_names, "legs"):
+        buf.write(robot_line(robot_or_names, written=True) + "\n")
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(names)
+    if planned:
+        buf.write(PLANNED_LINE + "\n")
+    for row in R:
+        w.writerow([repr(float(v) + 0.0) for v in row])
+    with joined(out) as o:
+        o.write_text(path, buf.getvalue())
+    return path

@@ -1,0 +1,528 @@
+"""File safety for every command: what it reads, what it writes, and writing all of it or none.
+
+Inputs are checked before they are opened (:func:`check_input`): a folder, a
+FIFO, a device or a symlink loop is refused with one line instead of a
+traceback or a read that blocks forever; :func:`read_bytes` / :func:`read_text`
+open with ``O_NONBLOCK`` and check the opened file again, so a FIFO swapped in
+between cannot hang us either.
+
+Outputs go through an :class:`OutputSet`, a small transaction::
+
+    with OutputSet(inputs=[urdf, sidecar_path(urdf), csv]) as out:
+        out.declare(report, plot)            # refused now, before any work
+        ...                                  # the work
+        out.write_text(report, text)         # a private temp file beside report
+        out.write_bytes(plot, png)
+    # leaving the block renames every temp file into place; an exception
+    # (or out.discard()) removes them instead: nothing new is left behind.
+
+Every output is refused (:class:`~modular_pkm.support.errors.OutputError`) when it is an
+input (same resolved path, or the same file through a symlink or a hard link),
+another output of the set, a folder, a FIFO or device (``/dev/null``), in a
+missing folder or in one we cannot write. Temp files are made by
+:func:`tempfile.mkstemp` (``O_CREAT | O_EXCL``, a random name, mode 0600), so a
+symlink planted in the folder is never followed. The renames run under an
+``flock`` of each target folder, so two runs writing the same folder at once
+leave one run's complete set, never a mix. A command may also refuse a symlink
+at an output path (``declare(..., refuse_links=True)``, as ``generate`` does).
+
+Every command's outputs follow one rule: an existing file is replaced only if
+modular-pkm wrote it (:func:`written_by_modular_pkm`: the mark each kind of file
+we write carries), or with ``--force`` (``OutputSet(only_ours=True)``, which
+:func:`modular_pkm.cli.app.command_files` makes unless ``--force``). A hand-made CSV
+of real readings at ``simulate -o`` is refused, never replaced.
+"""
+from __future__ import annotations
+
+import errno
+import fcntl
+import os
+import re
+import stat
+import tempfile
+from pathlib import Path
+from typing import NamedTuple
+
+from modular_pkm.support.errors import OutputError, UserError
+
+__all__ = ["check_input", "read_bytes", "read_text", "OutputSet", "write_atomic", "same_file",
+           "written_by_modular_pkm"]
+
+
+def _reason(exc: OSError) -> str:
+    if exc.errno == errno.ELOOP:
+        return "symlink loop"
+    return exc.strerror or str(exc)
+
+
+# ------------------------------------------------------------------ inputs
+
+def check_input(path, kind: type[UserError] = UserError, missing_ok: bool = False) -> Path:
+    """``path`` as a :class:`~pathlib.Path` if it is a readable regular file (symlinks followed).
+
+    ``kind`` (a UserError subclass) for a missing file (unless ``missing_ok``),
+    a folder, a FIFO/device/socket, a symlink loop or a file we may not read.
+    The file is never opened, so a FIFO cannot block.
+    """
+    path = Path(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        if missing_ok:
+            return path
+        raise kind.at(path, "file not found") from None
+    except OSError as exc:
+        raise kind.at(path, f"cannot read: {_reason(exc)}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise kind.at(path, "is a folder, not a file")
+    if not stat.S_ISREG(st.st_mode):
+        raise kind.at(path, "is not a regular file (a FIFO, socket or device)")
+    if not os.access(path, os.R_OK):
+        raise kind.at(path, "cannot read: Permission denied")
+    return path
+
+
+def read_bytes(path, kind: type[UserError] = UserError, limit: int | None = None) -> bytes:
+    """The bytes of the regular file ``path`` (at most ``limit`` bytes, else ``kind``)."""
+    path = check_input(path, kind)
+    data = _read_regular(path, kind, None if limit is None else limit + 1)
+    if limit is not None and len(data) > limit:
+        raise kind.at(path, f"larger than {limit} bytes")
+    return data
+
+
+def _read_regular(path: Path, kind: type[UserError], most: int | None) -> bytes:
+    """The first ``most`` bytes (None: all) of ``path``, opened ``O_NONBLOCK`` and refused
+    (``kind``) unless the opened file is a regular one: a FIFO swapped in cannot block."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError as exc:
+        raise kind.at(path, f"cannot read: {_reason(exc)}") from None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):        # swapped since it was checked
+            raise kind.at(path, "is not a regular file (a FIFO, socket or device)")
+        os.set_blocking(fd, True)
+        with os.fdopen(fd, "rb", closefd=False) as fh:
+            return fh.read() if most is None else fh.read(most)
+    except OSError as exc:
+        raise kind.at(path, f"cannot read: {_reason(exc)}") from None
+    finally:
+        os.close(fd)
+
+
+def read_text(path, kind: type[UserError] = UserError, limit: int | None = None) -> str:
+    """:func:`read_bytes` decoded as UTF-8; ``kind`` for a binary file."""
+    data = read_bytes(path, kind, limit)
+    if b"\0" in data:
+        raise kind.at(path, "is a binary file, not text")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise kind.at(path, f"is not UTF-8 text (byte {exc.start})") from None
+
+
+def same_file(a, b) -> bool:
+    """True if ``a`` and ``b`` name one file: the same resolved path, or (both existing)
+    the same inode (a hard link, a bind mount)."""
+    try:
+        if os.path.realpath(a) == os.path.realpath(b):
+            return True
+    except OSError:
+        pass
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+# ------------------------------------------------------------------ outputs
+
+class _Rules(NamedTuple):
+    """How one declared output may be written (see :meth:`OutputSet.declare`)."""
+
+    make_folders: bool = False
+    refuse_links: bool = False
+    only_ours: bool = False
+
+    def merged(self, other: "_Rules") -> "_Rules":
+        """Both declarations' rules (the stricter one where they differ)."""
+        return _Rules(self.make_folders or other.make_folders, self.refuse_links or other.refuse_links,
+                      self.only_ours or other.only_ours)
+
+
+class OutputSet:
+    """The outputs of one command, written to private temp files and committed together.
+
+    ``inputs``: paths the command reads (``None`` entries are skipped); no output may
+    be one of them. ``only_ours``: every output of the set (declared or just written)
+    may replace an existing file only if :func:`written_by_modular_pkm` (a command
+    without ``--force``). Use as a context manager (commit on success, discard on any
+    exception) or call :meth:`commit` / :meth:`discard` yourself.
+    """
+
+    def __init__(self, inputs=(), only_ours: bool = False) -> None:
+        self.only_ours = only_ours
+        self.inputs: list[Path] = []
+        self._declared: dict[Path, _Rules] = {}   # output -> how it may be written
+        self._temps: dict[Path, str] = {}     # target -> temp file path
+        self._made_dirs: list[Path] = []      # folders we created, deepest last
+        self._done = False
+        self.add_inputs(*inputs)
+
+    # -- declaring
+
+    def add_inputs(self, *paths) -> None:
+        """Declare more inputs; an already declared output that is one of them is refused."""
+        for p in paths:
+            if p is None:
+                continue
+            p = Path(p)
+            self.inputs.append(p)
+            for out in self._declared:
+                if same_file(out, p):
+                    raise self._is_input(out, p)
+
+    def declare(self, *paths, make_folders: bool = False, distinct: bool = False,
+                refuse_links: bool = False, only_ours: bool = False) -> list[Path]:
+        """Check outputs now (before the work): see the module docstring for what is refused.
+
+        ``make_folders``: a missing folder is created when the first file goes into it
+        (and removed again if the set is discarded). ``distinct``: a path declared
+        before is refused (two of a command's outputs on one file); otherwise declaring
+        it again is a no-op (an API function confirming what its caller declared; the
+        stricter rules of the two hold). ``refuse_links``: a symlink at the path is
+        refused instead of replaced. ``only_ours``: an existing file is replaced only
+        if :func:`written_by_modular_pkm` (always so in a set made ``only_ours``).
+        ``None`` entries are skipped.
+        """
+        rules = _Rules(make_folders, refuse_links, only_ours or self.only_ours)
+        out = []
+        for p in paths:
+            if p is None:
+                continue
+            p = Path(p)
+            known = self._declared_as(p)
+            if known is not None and not distinct:
+                merged = self._declared[known].merged(rules)
+                if merged != self._declared[known]:      # new rules: check it by them
+                    self._check_output(known, merged)
+                    self._declared[known] = merged
+                out.append(known)
+                continue
+            if known is not None:
+                raise OutputError.at(p, f"is also the output {known}; give each output its own path")
+            self._check_output(p, rules)
+            self._declared[p] = rules
+            out.append(p)
+        return out
+
+    def _declared_as(self, p: Path) -> Path | None:
+        """The declared output that is the file ``p`` (however spelt), or None."""
+        if p in self._declared:
+            return p
+        return next((d for d in self._declared if same_file(d, p)), None)
+
+    def _is_input(self, out: Path, inp: Path) -> UserError:
+        what = "an input" if os.path.normpath(out) == os.path.normpath(inp) else f"the input {inp}"
+        return OutputError.at(out, f"would overwrite {what}; choose another output path")
+
+    def _check_output(self, p: Path, rules: _Rules) -> None:
+        if not str(p) or p.name in ("", ".", ".."):
+            raise OutputError.at(p, "is a folder, expected a file name")
+        try:
+            st = os.stat(p)
+        except FileNotFoundError:
+            st = None
+        except OSError as exc:
+            raise OutputError.at(p, f"cannot write: {_reason(exc)}") from None
+        if st is not None:
+            if stat.S_ISDIR(st.st_mode):
+                raise OutputError.at(p, "is a folder, expected a file name")
+            if not stat.S_ISREG(st.st_mode):
+                raise OutputError.at(p, "is not a regular file (a FIFO, socket or device); "
+                                 "choose a file path")
+        for inp in self.inputs:
+            if same_file(p, inp):
+                raise self._is_input(p, inp)
+        if rules.refuse_links and os.path.islink(p):
+            raise OutputError.at(p, "exists and is not a regular file (a symlink)")
+        if st is not None and rules.only_ours and not written_by_modular_pkm(p):
+            raise OutputError.at(p, "exists and was not written by modular-pkm (--force replaces it)")
+        folder = self._existing_folder(p, rules.make_folders)
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise OutputError.at(p, f"cannot write: folder {folder} is read-only")
+
+    @staticmethod
+    def _existing_folder(p: Path, make_folders: bool) -> Path:
+        """The nearest existing ancestor of ``p`` (must be the parent unless ``make_folders``)."""
+        folder = p.parent
+        while True:
+            try:
+                st = os.stat(folder)
+            except FileNotFoundError:
+                if not make_folders:
+                    raise OutputError.at(p, f"folder {folder} does not exist") from None
+                if folder == folder.parent:
+                    raise OutputError.at(p, f"folder {folder} does not exist") from None
+                folder = folder.parent
+                continue
+            except OSError as exc:
+                raise OutputError.at(p, f"cannot write: {folder}: {_reason(exc)}") from None
+            if not stat.S_ISDIR(st.st_mode):
+                raise OutputError.at(p, f"{folder} is not a folder")
+            return folder
+
+    # -- writing
+
+    def write_text(self, path, text: str) -> Path:
+        """Write ``text`` (UTF-8) for ``path`` into a private temp file beside it."""
+        return self.write_bytes(path, text.encode("utf-8"))
+
+    def write_bytes(self, path, data: bytes) -> Path:
+        """Write ``data`` for ``path`` into a private temp file beside it (declared if not yet)."""
+        if self._done:
+            raise RuntimeError("OutputSet already committed or discarded")
+        path = Path(path)
+        known = self._declared_as(path)
+        if known is not None:           # check again: the file system may have changed meanwhile
+            path = known
+            self._check_output(path, self._declared[path])
+        else:
+            self.declare(path)
+        self._make_folders(path.parent)
+        old = self._temps.pop(path, None)
+        if old is not None:
+            _unlink_quietly(old)
+        try:
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        except OSError as exc:
+            raise OutputError.at(path, f"cannot write: {_reason(exc)}") from None
+        self._temps[path] = tmp
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+        except OSError as exc:
+            raise OutputError.at(path, f"cannot write: {_reason(exc)}") from None
+        return path
+
+    def _make_folders(self, folder: Path) -> None:
+        missing = []
+        while not folder.exists():
+            missing.append(folder)
+            folder = folder.parent
+        for d in reversed(missing):
+            try:
+                d.mkdir()
+            except FileExistsError:
+                continue
+            except OSError as exc:
+                raise OutputError.at(d, f"cannot create the folder: {_reason(exc)}") from None
+            self._made_dirs.append(d)
+
+    # -- committing
+
+    def commit(self) -> list[Path]:
+        """Rename every temp file into place (under a lock of each folder); the targets.
+
+        If a rename fails, the files already renamed are put back as they were and
+        OutputError is raised.
+        """
+        if self._done:
+            raise RuntimeError("OutputSet already committed or discarded")
+        folders = sorted({str(p.parent.resolve()) for p in self._temps})
+        locks = []
+        placed: list[tuple[Path, str | None]] = []     # (target, backup of the old file or None)
+        current: Path | str = "output"
+        try:
+            for f in folders:
+                fd = os.open(f, os.O_RDONLY)
+                locks.append(fd)
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_EX)
+                except OSError:         # a file system without flock: the renames still happen
+                    pass
+            for target, tmp in self._temps.items():
+                current = target
+                os.chmod(tmp, _mode_for(target))
+                backup = _backup(target)
+                try:
+                    os.replace(tmp, target)
+                except OSError:
+                    if backup:
+                        _unlink_quietly(backup)
+                    raise
+                placed.append((target, backup))
+            for lock in locks:
+                _fsync_quietly(lock)
+        except OSError as exc:
+            for target, backup in reversed(placed):
+                if backup:
+                    os.replace(backup, target)
+                else:
+                    _unlink_quietly(target)
+            placed = []
+            self.discard()
+            raise OutputError.at(current, f"cannot write: {_reason(exc)}") from None
+        finally:
+            for _, backup in placed:
+                if backup:
+                    _unlink_quietly(backup)
+            for fd in locks:
+                os.close(fd)
+        targets = list(self._temps)
+        self._temps = {}
+        self._done = True
+        return targets
+
+    def discard(self) -> None:
+        """Remove every temp file and every folder this set created; nothing is left behind."""
+        for tmp in self._temps.values():
+            _unlink_quietly(tmp)
+        self._temps = {}
+        for d in reversed(self._made_dirs):
+            try:
+                d.rmdir()
+            except OSError:
+                pass
+        self._made_dirs = []
+        self._done = True
+
+    def __enter__(self) -> "OutputSet":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if self._done:
+            return
+        if exc_type is None:
+            self.commit()
+        else:
+            self.discard()
+
+
+class _Joined:
+    """Context manager of :func:`joined`: the outer set if given (it commits), else a new one."""
+
+    def __init__(self, out: OutputSet | None, inputs):
+        self.outer = out
+        self.set = out if out is not None else OutputSet()
+        self.set.add_inputs(*inputs)
+
+    def __enter__(self) -> OutputSet:
+        return self.set
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if self.outer is None:
+            self.set.__exit__(exc_type, exc, tb)
+
+
+def joined(out: OutputSet | None, inputs=()) -> _Joined:
+    """``with joined(out, inputs) as o:`` writes into ``out`` (committed by its owner) or,
+    when ``out`` is None, into a new set committed at the end of the block. Lets an API
+    function be used alone or as one part of a command's outputs."""
+    return _Joined(out, inputs)
+
+
+def write_atomic(path, data, inputs=()) -> Path:
+    """Write ``data`` (str -> UTF-8, or bytes) to ``path`` as a set of one output."""
+    with OutputSet(inputs) as out:
+        if isinstance(data, str):
+            out.write_text(path, data)
+        else:
+            out.write_bytes(path, bytes(data))
+    return Path(path)
+
+
+# ------------------------------------------------------------------ helpers
+
+#: The words every text file we write says in its header comment: "generated by modular-pkm"
+#: (generate, sidecars, calibration YAML), "written by modular-pkm" (MJCF), "calibrated from
+#: ... by modular-pkm" (the note write_robot adds to a calibrated or simulated-actual URDF).
+BY_US = b"by modular-pkm"
+#: The header rows of `enumerate`'s tables (design.TABLE_COLUMNS; not imported: design is heavy).
+TABLE_HEADS = {".csv": b"design,axes,assembles,", ".md": b"| design | axes | assembles |"}
+#: The <meta> of the HTML pages we write (calibrate --html-report, view --html).
+HTML_GENERATOR = '<meta name="generator" content="modular-pkm">'
+
+
+def written_by_modular_pkm(path) -> bool:
+    """Whether the existing regular file ``path`` carries the mark of a file modular-pkm
+    writes, so a command may replace it without ``--force``. The mark, by the kind of file
+    its name says:
+
+    * ``.urdf``, ``.xacro``, ``.xml`` (URDF, xacro macros, MJCF, package.xml): :data:`BY_US`
+      in the prolog (the comments before the root element);
+    * ``.csv``: a ``# robot:`` first line ending in ``(written by modular-pkm)`` (simulate,
+      plan-poses, demo; not the bare line a user adds to their own readings), or enumerate's header;
+    * ``.md``: enumerate's header row; ``.json``: a calibration report (``"rms_history_m"``)
+      or enumerate's ``"generated_by": "modular-pkm``;
+    * ``.png``: a PNG whose ``Software`` chunk (first 400 bytes) says Matplotlib;
+    * ``.html`` / ``.htm``: :data:`HTML_GENERATOR` in the first 600 characters;
+    * any other file (``.yaml``, CMakeLists.txt): :data:`BY_US` in its first 600 characters.
+
+    A file we cannot read (a folder, a FIFO, no permission) is not ours.
+    """
+    path = Path(path)
+    kind = path.suffix.lower()
+    try:
+        head = _read_regular(path, OutputError, 1 << 16)
+    except (UserError, OSError):
+        return False
+    if kind in (".urdf", ".xacro", ".xml"):
+        root = re.search(rb"<[A-Za-z_]", head)
+        return BY_US in head[:root.start() if root else len(head)]
+    if kind in TABLE_HEADS and head.startswith(TABLE_HEADS[kind]):
+        return True
+    if kind == ".csv":
+        first = head.split(b"\n", 1)[0].rstrip()
+        return first.startswith(b"# robot: ") and first.endswith(b"(written by modular-pkm)")
+    if kind == ".json":
+        top = head[:4096]
+        return top.lstrip().startswith(b"{") and (b'"rms_history_m"' in top
+                                                  or b'"generated_by": "modular-pkm' in top)
+    if kind == ".png":
+        return head.startswith(b"\x89PNG") and b"Matplotlib" in head[:400]
+    if kind in (".html", ".htm"):
+        return HTML_GENERATOR in head[:2400].decode("utf-8", errors="replace")[:600]
+    return BY_US in head[:2400].decode("utf-8", errors="replace")[:600].encode()
+
+
+def _mode_for(target: Path) -> int:
+    """The mode of the file ``target`` replaces, else ``0o666 & ~umask``."""
+    try:
+        return os.stat(target).st_mode & 0o7777
+    except OSError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
+
+
+def _backup(target: Path) -> str | None:
+    """A hard link to the file ``target`` replaces (to put it back if the commit fails)."""
+    if not os.path.lexists(target):
+        return None
+    for _ in range(5):
+        name = str(target.parent / f".{target.name}.{os.urandom(6).hex()}.bak")
+        try:
+            os.link(target, name, follow_symlinks=False)
+            return name
+        except FileExistsError:
+            continue
+        except OSError:
+            return None
+    return None
+
+
+def _unlink_quietly(path) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
+def _fsync_quietly(fd: int) -> None:
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass

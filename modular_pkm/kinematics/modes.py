@@ -1,0 +1,380 @@
+"""The working mode: found once where a model is made, then carried by the model.
+
+A parallel robot reaches a platform pose in several assembly modes; the joint
+readings of a real machine belong to one. Every model carries its mode
+(:class:`~modular_pkm.model.working_mode.WorkingMode`), resolved once, here, by
+:func:`resolve_working_mode` when :func:`load_robot` reads a robot:
+
+* the sidecar's ``working_mode`` (what ``generate`` and the writers write),
+  *settled* on the model (:func:`settle_mode`: exact home joints on its branches);
+* else the documented search (:func:`search_home`: deterministic, ties broken
+  by a stated rule), on the branches of the joint readings when they are given.
+
+A mode found by the search alone is a guess (``origin == "search"``): the
+calibration and the validation give the robot the mode of their readings instead
+(:func:`with_readings_mode`), so the library and the command line agree whatever
+the order of calls. A derived model (calibrated, simulated actual) keeps its
+parent's mode, settled on its own geometry (:func:`with_geometry`).
+"""
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+from typing import Any, Callable, Optional, Sequence, TypeVar, cast
+
+import numpy as np
+
+from modular_pkm.kinematics.actuation import actuation_condition_batch
+from modular_pkm.kinematics.ik import leg_branches_batch, leg_ik, leg_ik_batch, leg_ik_newton, platform_ik_batch
+from modular_pkm.kinematics.legs import anchors_in_base, leg_branch_signs, leg_ends
+from modular_pkm.kinematics.vec3 import rotvec_to_matrix
+from modular_pkm.model import poe
+from modular_pkm.model.kinematic_model import KinematicModel, LegSet, LegsLike, ModelLike, as_legs, as_model
+from modular_pkm.model.robot import Robot, RobotTree, read_robot, robot_with_model
+from modular_pkm.model.working_mode import ModeOrigin, WorkingMode
+from modular_pkm.support.errors import UserError
+
+#: ``f(joints (m,N), poses (m,4,4)) -> (m,) bool``: True where no two bodies collide.
+CollisionCheck = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+def level_pose(robot: LegsLike, z: Any, yaw: Any = 0.0) -> np.ndarray:
+    """Level platform poses (m,4,4): heights z (m,), yaw about the base z (m,) or scalar,
+    the anchor centroid above the centroid of the legs' first joint frames."""
+    model = as_legs(robot)
+    mounts = np.array([L.chain.frames[0][:3, 3] for L in model.legs]).mean(axis=0)
+    z = np.atleast_1d(np.asarray(z, dtype=float))
+    yaw = np.broadcast_to(np.asarray(yaw, dtype=float), z.shape)
+    c, s = np.cos(yaw), np.sin(yaw)
+    T = np.broadcast_to(np.eye(4), (z.size, 4, 4)).copy()
+    T[:, 0, 0], T[:, 0, 1], T[:, 1, 0], T[:, 1, 1] = c, -s, s, c
+    ca = np.einsum("mij,j->mi", T[:, :3, :3], model.anchor_points.mean(axis=0))
+    T[:, 0, 3] = mounts[0] - ca[:, 0]
+    T[:, 1, 3] = mounts[1] - ca[:, 1]
+    T[:, 2, 3] = z - ca[:, 2]
+    return T
+
+
+def _reach(model: LegSet) -> float:
+    """An upper bound on a leg's reach: the lengths along it plus prismatic strokes."""
+    best = 0.0
+    for L in model.legs:
+        c = L.chain
+        length = sum(np.linalg.norm(f[:3, 3]) for f in c.frames[1:]) + np.linalg.norm(c.tip[:3, 3])
+        stroke = np.nan_to_num(np.maximum(np.abs(L.lower), np.abs(L.upper)), posinf=1.0)
+        best = max(best, float(length + np.sum(stroke[c.prismatic])))
+    return best
+
+
+def _all_legs_ok(model: LegSet, poses) -> np.ndarray:
+    P = anchors_in_base(model, poses)
+    ok = np.ones(len(poses), dtype=bool)
+    for i in range(len(model.legs)):
+        ok &= leg_ik_batch(model, i, P[:, i])[1]
+    return ok
+
+
+def _longest_run(ok):
+    """(first, last) index of the longest run of True in a 1-D bool array, or None."""
+    best, start = None, None
+    for k, good in enumerate(list(ok) + [False]):
+        if good and start is None:
+            start = k
+        elif not good and start is not None:
+            if best is None or k - start > best[1] - best[0] + 1:
+                best = (start, k - 1)
+            start = None
+    return best
+
+
+#: actuation conditions within this relative tolerance tie in :func:`search_home`
+HOME_TIE_RTOL = 1e-6
+
+
+def search_home(robot: LegsLike, n_grid: int = 61, yaw_deg: Any = None, branches: Any = None,
+                collision_free: Optional[CollisionCheck] = None) -> WorkingMode:
+    """Find a working mode: the home pose and the IK branches there, deterministically.
+
+    The platform level (its z along the base z) with its anchor centroid above the
+    centroid of the legs' first joint frames. For each yaw about the vertical in
+    ``yaw_deg`` (default -60..60 deg, 5 deg steps): the height mid-way through
+    the longest run of heights above the mounts (base z up) where every leg
+    reaches its anchor within its joint limits (a grid of ``n_grid`` heights over
+    the legs' reach, the ends refined by bisection), and there the best IK branch
+    combination. The yaw and branches with the smallest :func:`actuation_condition`
+    win. **Ties** -- conditions within :data:`HOME_TIE_RTOL` (relative), as the
+    paper robot's yaw +40 and -40 deg homes, mirror images with equal conditions
+    1.604616 -- go to the smaller |yaw|, then the positive yaw, then the first
+    branch combination in IK order. The yaw matters: the paper robot's
+    yaw-0 level pose is a direct singularity for every height (each anchor lies in
+    the plane of its leg normal to axis 1, so a yaw-and-heave twist moves the
+    platform with the actives locked); its home is z = 0.39 m, yaw 40 deg.
+    When no level pose works, :func:`general_home_pose` searches tilted and
+    off-centre poses. UserError if neither finds one.
+
+    ``branches`` (one sign per leg, 0 = any): only branch combinations with these
+    signs compete, when some level home has them (the mode joint readings are in,
+    :func:`with_readings_mode`; the paper robot's mirror home has the opposite signs).
+    ``collision_free`` (``f(joints, poses) -> ok``) is the collision test of the
+    general search (:func:`general_home_pose`); none, no test. The mode's ``origin``
+    is ``"search"``, or ``"readings"`` with ``branches``.
+    """
+    model = as_legs(robot)
+    origin: ModeOrigin = "search" if branches is None else "readings"
+    yaws = np.deg2rad(np.arange(-60.0, 60.0 + 1e-9, 5.0) if yaw_deg is None
+                      else np.atleast_1d(np.asarray(yaw_deg, dtype=float)))
+    mounts_z = np.mean([L.chain.frames[0][2, 3] for L in model.legs])
+    reach = _reach(model)
+    zs = mounts_z + np.linspace(0.0, reach, n_grid)[1:]
+    Y, G = yaws.size, zs.size
+    ok = _all_legs_ok(model, level_pose(model, np.tile(zs, Y), np.repeat(yaws, G))).reshape(Y, G)
+    runs = [(k, _longest_run(ok[k])) for k in range(Y)]
+    runs = [(k, r) for k, r in runs if r is not None]
+    if not runs:
+        return _general_mode(robot, "no level platform pose is reachable by all legs", collision_free, origin)
+    ks = np.array([k for k, _ in runs])
+    lo_ok = np.array([zs[r[0]] for _, r in runs])
+    hi_ok = np.array([zs[r[1]] for _, r in runs])
+    lo_bad = np.array([zs[r[0] - 1] if r[0] > 0 else mounts_z for _, r in runs])
+    hi_bad = np.array([zs[r[1] + 1] if r[1] + 1 < G else mounts_z + reach for _, r in runs])
+    for _ in range(12):
+        m_lo, m_hi = 0.5 * (lo_ok + lo_bad), 0.5 * (hi_ok + hi_bad)
+        good = _all_legs_ok(model, level_pose(model, np.concatenate([m_lo, m_hi]),
+                                              np.concatenate([yaws[ks], yaws[ks]])))
+        g_lo, g_hi = good[: ks.size], good[ks.size:]
+        lo_ok, lo_bad = np.where(g_lo, m_lo, lo_ok), np.where(g_lo, lo_bad, m_lo)
+        hi_ok, hi_bad = np.where(g_hi, m_hi, hi_ok), np.where(g_hi, hi_bad, m_hi)
+    # each yaw's candidate home: every branch combination, all yaws in one batch per leg
+    # (IK) and one for the conditions (a call per yaw and leg was most of the search)
+    Ts = level_pose(model, 0.5 * (lo_ok + hi_ok), yaws[ks])
+    P = anchors_in_base(model, Ts)
+    per_leg = [leg_branches_batch(model, i, P[:, i]) for i in range(len(model.legs))]
+    combos = [list(itertools.islice(itertools.product(*(b[r] for b in per_leg)), 512)) for r in range(ks.size)]
+    rows = [r for r in range(ks.size) if combos[r]]
+    found = []          # (condition, |yaw|, -yaw, T, joints) of each yaw's best branch combination
+    if rows:
+        J_all = np.array([np.concatenate(c) for r in rows for c in combos[r]])
+        T_all = np.concatenate([np.broadcast_to(Ts[r], (len(combos[r]), 4, 4)) for r in rows])
+        cond_all = actuation_condition_batch(model, J_all, T_all)
+        if branches is not None:
+            want = np.asarray(branches, dtype=int)
+            match = np.all((leg_branch_signs(model, J_all) == want) | (want == 0), axis=1)
+            if np.any(match & np.isfinite(cond_all)):
+                cond_all = np.where(match, cond_all, np.inf)
+        ends = np.cumsum([len(combos[r]) for r in rows])
+        for r, cond, J in zip(rows, np.split(cond_all, ends[:-1]), np.split(J_all, ends[:-1])):
+            if not np.isfinite(cond).any():
+                continue
+            j = int(np.flatnonzero(cond <= np.min(cond) * (1.0 + HOME_TIE_RTOL))[0])
+            yaw = float(yaws[ks[r]])
+            found.append((float(cond[j]), abs(yaw), -yaw, Ts[r], J[j].copy()))
+    if not found:
+        return _general_mode(robot, "every reachable level platform pose is singular", collision_free, origin)
+    c_min = min(f[0] for f in found)
+    best = min((f for f in found if f[0] <= c_min * (1.0 + HOME_TIE_RTOL)), key=lambda f: (f[1], f[2]))
+    T, J = best[3], best[4]
+    return WorkingMode(home_T_BA=T, home_joints=J, branches=tuple(leg_branch_signs(model, J)[0]), origin=origin)
+
+
+def _general_mode(robot: LegsLike, level_reason: str, collision_free: Optional[CollisionCheck],
+                  origin: ModeOrigin) -> WorkingMode:
+    model = as_legs(robot)
+    try:
+        T, J = general_home_pose(robot, collision_free=collision_free)
+    except UserError as exc:
+        raise UserError(f"{model.source}: {level_reason}, {str(exc).split(': ', 1)[-1]}") from None
+    return WorkingMode(home_T_BA=T, home_joints=J, branches=tuple(leg_branch_signs(model, J)[0]), origin=origin)
+
+
+#: Candidate poses of :func:`general_home_pose` and its largest platform tilt (deg).
+GENERAL_HOME_SAMPLES = (1500, 45.0)
+
+
+def general_home_pose(robot: LegsLike, seed: int = 0,
+                      collision_free: Optional[CollisionCheck] = None) -> tuple[np.ndarray, np.ndarray]:
+    """A home pose not limited to level ones: (T_B,A, joints), or UserError.
+
+    Random platform poses: heights over the legs' reach above the centroid of their
+    first joint frames, yaw within +-60 deg, then horizontal offsets up to half the
+    reach and a tilt (rotation vector) up to :data:`GENERAL_HOME_SAMPLES` deg per
+    axis (a quarter of the candidates each within 2 %, 10 %, 30 % and all of those).
+    Of those every leg reaches within its limits, with a finite actuation condition
+    and no collision (``collision_free``, e.g.
+    :func:`modular_pkm.model.collisions.collision_checker`), the one farthest from any
+    joint limit (each joint's margin as a fraction of its range) wins: a home with
+    room to move, e.g. mid-stroke for Cartesian PPP legs.
+    """
+    model = as_legs(robot)
+    n, tilt = GENERAL_HOME_SAMPLES
+    rng = np.random.default_rng(seed)
+    mounts = np.array([L.chain.frames[0][:3, 3] for L in model.legs]).mean(axis=0)
+    reach = _reach(model)
+    spread = np.repeat([0.02, 0.1, 0.3, 1.0], -(-n // 4))[:n, None]
+    T = level_pose(model, np.zeros(n), rng.uniform(-np.pi / 3, np.pi / 3, n))   # yaw as the level search
+    T[:, :3, 3] = mounts + rng.uniform(-1.0, 1.0, (n, 3)) * spread * [0.5 * reach, 0.5 * reach, 0.0]
+    T[:, 2, 3] += rng.uniform(0.0, reach, n)
+    T[:, :3, :3] = rotvec_to_matrix(rng.uniform(-1.0, 1.0, (n, 3)) * spread * np.deg2rad(tilt)) @ T[:, :3, :3]
+    J, ok = platform_ik_batch(model, T, np.zeros(len(model.joint_names)))
+    if ok.any():
+        cond = np.full(n, np.inf)
+        cond[ok] = actuation_condition_batch(model, J[ok], T[ok])
+        ok &= np.isfinite(cond)
+    free = collision_free
+    if free is not None and ok.any():
+        ok[ok] = free(J[ok], T[ok])
+    if not ok.any():
+        raise UserError(f"{model.source}: nor any of {n} tilted or off-centre poses "
+                        "(reachable, non-singular, collision-free)")
+    lo = np.concatenate([L.lower for L in model.legs])
+    hi = np.concatenate([L.upper for L in model.legs])
+    span = np.where(np.isfinite(hi - lo), hi - lo, 2 * np.pi)
+    margin = np.min(np.minimum(J - lo, hi - J) / span, axis=1)
+    k = int(np.flatnonzero(ok)[np.argmax(margin[ok])])
+    return T[k].copy(), J[k].copy()
+
+
+def settle_mode(robot: LegsLike, mode: WorkingMode) -> WorkingMode:
+    """``mode`` (e.g. inherited from the nominal model) made exact on ``robot``'s model:
+    the same home platform pose, and per leg the IK branch within the limits whose
+    branch sign is the mode's, nearest the mode's home joints. A mode that is already
+    exact on the model (:func:`mode_fits`: a sidecar's, read back) is returned as it is.
+    UserError if the model cannot reach that home pose in that mode."""
+    model = as_legs(robot)
+    with np.errstate(all="ignore"):      # a hostile sidecar's 1e300 home: refused below, not warned about
+        return _settled(model, mode)
+
+
+def _settled(model: LegSet, mode: WorkingMode) -> WorkingMode:
+    if mode_fits(model, mode):
+        return mode
+    P = anchors_in_base(model, mode.home_T_BA[None])[0]
+    J = np.array(mode.home_joints, dtype=float)
+    near = np.zeros(len(model.legs), dtype=bool)     # Newton from the mode's home joints: close and solved
+    for i, sl in enumerate(model.joint_slices):
+        q, ok = leg_ik_newton(model, i, P[i], mode.home_joints[sl])
+        if ok and np.linalg.norm(q - mode.home_joints[sl]) < NEARBY_BRANCH:
+            J[sl], near[i] = q, True
+    signs = leg_branch_signs(model, J)[0]
+    for i, (L, sl) in enumerate(zip(model.legs, model.joint_slices)):
+        if near[i] and (mode.branches[i] == 0 or signs[i] == mode.branches[i]):
+            continue                                  # the branch listing every branch would pick
+        ref = mode.home_joints[sl]
+        cands = [b for b in leg_ik(model, i, P[i], ref).branches
+                 if mode.branches[i] == 0 or _leg_sign(model, i, b) == mode.branches[i]]
+        if not cands:
+            raise UserError(f"{model.source}: leg {L.name} cannot reach the working mode's home pose "
+                            f"on its branch (sign {mode.branches[i]:+d}); remove working_mode from "
+                            "its sidecar to search a home afresh")
+        J[sl] = min(cands, key=lambda b: float(np.sum((b - ref) ** 2)))
+    return WorkingMode(home_T_BA=mode.home_T_BA, home_joints=J, branches=tuple(leg_branch_signs(model, J)[0]),
+                       origin=mode.origin)
+
+
+#: :func:`mode_fits`: how far (m) a leg end may be from its anchor at the mode's home
+MODE_CLOSURE_TOL = 1e-9
+
+
+#: :func:`settle_mode`: a solution Newton (:func:`~modular_pkm.kinematics.ik.leg_ik_newton`,
+#: 4-5 steps) reaches from the mode's home joints this close to them (rad or m, Euclidean
+#: per leg), on the mode's branch, is taken as the nearest branch: the branches of
+#: one leg lie far apart (the paper robot's elbow branches 2.6 rad; Table I errors move
+#: the home joints 0.08 rad), so a closer second one would mean a leg at a singularity
+NEARBY_BRANCH = 0.5
+
+
+def mode_fits(robot: LegsLike, mode: WorkingMode) -> bool:
+    """Whether ``mode`` is exact on ``robot``'s model as it stands: at its home joints
+    (within the joint limits) every leg end meets its anchor at the home pose to
+    :data:`MODE_CLOSURE_TOL` and every leg is on the mode's branch. One forward
+    kinematics per leg instead of the IK of :func:`settle_mode`."""
+    model = as_legs(robot)
+    J = mode.home_joints
+    if J.shape != (len(model.joint_names),) or not np.all((J >= model.lower) & (J <= model.upper)):
+        return False
+    gap = leg_ends(model, J)[0] - anchors_in_base(model, mode.home_T_BA[None])[0]
+    if not np.max(np.linalg.norm(gap, axis=1)) <= MODE_CLOSURE_TOL:
+        return False
+    return tuple(int(b) for b in leg_branch_signs(model, J)[0]) == tuple(mode.branches)
+
+
+def _leg_sign(model: LegSet, leg: int, q) -> int:
+    full = np.zeros(len(model.joint_names))
+    full[model.joint_slices[leg]] = q
+    return int(leg_branch_signs(model, full)[0, leg])
+
+
+def readings_branches(robot: LegsLike, joints: Any) -> tuple[int, ...]:
+    """Per leg the branch sign most of the joint readings (m,N) are on (0 where the
+    leg has no sign or no reading decides)."""
+    signs = leg_branch_signs(as_legs(robot), joints)
+    return tuple(int(np.sign(np.sum(signs[:, i]))) for i in range(signs.shape[1]))
+
+
+
+# =============================================================== resolved once
+
+def resolve_working_mode(tree: Optional[RobotTree], legs: LegSet, declared: Optional[WorkingMode],
+                         readings: Any = None) -> WorkingMode:
+    """The working mode a model made from ``legs`` gets: the ``declared`` one (a sidecar's)
+    settled on the legs (:func:`settle_mode`), else the one :func:`search_home` finds, on
+    the branches of the joint ``readings`` (m,N) when given, with the collision test of
+    ``tree`` (the robot's geometry) when given."""
+    if declared is not None:
+        return settle_mode(legs, declared)
+    from modular_pkm.model.collisions import collision_checker  # coal: only when a mode is searched
+
+    branches = None if readings is None else readings_branches(legs, np.atleast_2d(np.asarray(readings, dtype=float)))
+    return search_home(legs, branches=branches,
+                       collision_free=collision_checker(tree) if tree is not None else None)
+
+
+def load_robot(urdf_path: Any, *, readings: Any = None) -> Robot:
+    """Read a URDF and its sidecar into a :class:`~modular_pkm.model.robot.Robot` whose model
+    carries its working mode (:func:`resolve_working_mode`): the sidecar's, or, for a
+    sidecar without one (an older file), the one the joint ``readings`` are in, or the
+    documented search's.
+
+    >>> robot = load_robot(paper_robot.urdf_path)        # a generated robot: its sidecar has the mode
+    >>> robot.kin.mode.origin, robot.kin.mode.branches
+    ('sidecar', (1, 1, 1))
+    """
+    def resolve(tree: RobotTree, legs: LegSet, declared: Optional[WorkingMode]) -> WorkingMode:
+        return resolve_working_mode(tree, legs, declared, readings)
+
+    return read_robot(Path(urdf_path), resolve_mode=resolve)
+
+
+Derived = TypeVar("Derived", bound=ModelLike)
+
+
+def with_readings_mode(robot: Derived, readings: Any) -> Derived:
+    """``robot`` in the working mode its joint ``readings`` (m,N) are in, when its own mode
+    was only found by the search (``origin == "search"``: a sidecar without
+    ``working_mode``) and the readings' branches differ; else ``robot`` itself.
+
+    The search prefers one of two mirror homes that tie on the paper robot (+-40 deg
+    yaw) and a calibration breaks the tie either way; the readings are the machine's,
+    so their branch signs decide. The calibration and the validation call this, so
+    the library and the command line give the same answer in any order of calls."""
+    model = as_model(robot)
+    if model.mode.origin != "search":
+        return robot
+    M = np.atleast_2d(np.asarray(readings, dtype=float))
+    wanted = readings_branches(model, M)
+    if all(w == 0 or w == b for w, b in zip(wanted, model.mode.branches)):
+        return robot
+    tree = robot if isinstance(robot, Robot) else None
+    mode = resolve_working_mode(tree, model, None, M)
+    if isinstance(robot, Robot):
+        return cast(Derived, robot_with_model(robot, robot.kin.replace(mode=mode)))
+    return cast(Derived, model.replace(mode=mode))
+
+
+def with_geometry(model: KinematicModel, chains: Optional[Sequence[poe.Chain]] = None, anchor_points: Any = None,
+                  source: Optional[str] = None) -> KinematicModel:
+    """``model`` with new leg ``chains`` and/or ``anchor_points`` (a calibrated or perturbed
+    copy), in ``model``'s working mode settled on the new geometry (:func:`settle_mode`:
+    the same home pose and branches, home joints that close the copy's loops exactly).
+    UserError if the copy cannot reach that home in that mode."""
+    copy = model.replace(chains=chains, anchor_points=anchor_points, source=source)
+    return copy.replace(mode=settle_mode(copy, model.mode))

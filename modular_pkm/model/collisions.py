@@ -1,0 +1,319 @@
+"""Self-collision of a robot's modules, from the URDF's collision geometry.
+
+Pinocchio reads the ``<collision>`` elements into a ``GeometryModel`` (one
+geometry object per element, fixed to the body of its link's joint) and coal
+computes the distance of each pair. A pair is checked unless the two pieces are
+allowed to touch by construction:
+
+- the same body (the rigid set of links between moving joints: a housing and the
+  tube screwed onto it; their overlap is how the primitives join and never
+  changes with the pose);
+- across a revolute joint, pieces that overlap at q = 0 *on the joint's axis*: the
+  axis passes within :data:`JOINT_CLEARANCE` of a point common to both (the housing
+  and flange of an actuator, the fork and tongue of a pivot, a tube leaving a
+  bearing's centre, two tubes meeting end to end at a hinge): that is how the joint
+  is built (:func:`joined_on_axis`). Pieces across a revolute joint that overlap at
+  q = 0 away from its axis are not the joint's own (a tube passing through the
+  neighbouring actuator) and are checked;
+- across a prismatic joint, pieces that overlap at q = 0 (a rail, its carriage and
+  the block the rail stands on): a prismatic joint has a direction but no axis line,
+  so there is no "on the axis" to tell its own overlaps from others;
+- a leg's last body and the platform (the spherical joint: the ball in its socket).
+
+Everything else is checked: a body against its grandparent (a pivot against the
+cube two joints up), against the far pieces of the body it moves on (the base
+plate against a leg's second cube), leg against leg, the platform against the
+base and against other legs. A pose *collides* when some checked pair is closer
+than ``clearance`` (default 0: the solids overlap).
+
+Pieces whose shape is not a primitive (a mesh) cannot be tested against the axis:
+across any joint they follow the prismatic rule. A joint's own pieces stay unchecked
+against each other at every pose (a pivot's tongue swinging into the base of its fork):
+with solid primitives for a fork they always overlap, and keeping them clear is the
+joint's range in the catalogue.
+
+The geometry is built once per robot (a :class:`~modular_pkm.model.robot.Robot`, cached by
+``id(robot)``) from the robot's URDF text. The Pinocchio-free kinematic model
+(``robot.kin``) has no geometry; :func:`collision_checker` finds the robot a model
+belongs to, so samplers handed either can check.
+"""
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass
+from typing import Optional
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+#: Distances below this (m) count as overlap; coal's signed distance of two touching solids
+#: is 0 up to rounding, and a flange seated on a cube face touches exactly.
+TOUCH_TOL = 1e-9
+
+#: How far (m) from a revolute joint's axis an overlap across it still counts as the joint's own
+#: (:func:`joined_on_axis`). A tube that starts on the axis has the axis on its end face, where
+#: round-off decides, and a calibrated or simulated robot's joint frames are moved off their
+#: pieces by its frame corrections: simulated Table I errors need up to 3 mm, and a calibration
+#: is trusted with corrections up to 10 times the catalogue's 2 mm assembly tolerance. So 20 mm,
+#: and a derived robot keeps its nominal robot's pairs; the modules are 50 to 110 mm across.
+JOINT_CLEARANCE = 0.02
+
+
+@dataclass
+class CollisionModel:
+    """The robot's collision geometry, the pairs that are checked and Pinocchio's scratch."""
+
+    geometry: pin.GeometryModel
+    data: pin.GeometryData
+    pairs: list[tuple[str, str]]   # (link, link) of each checked pair, in geometry order
+
+    @property
+    def n_pairs(self) -> int:
+        return len(self.pairs)
+
+
+_MODELS: dict = {}
+
+
+def _link_name(geom_name: str) -> str:
+    """Pinocchio names a link's k-th collision element ``link_k``."""
+    head, _, tail = geom_name.rpartition("_")
+    return head if tail.isdigit() else geom_name
+
+
+def joint_pairs(robot) -> set[frozenset[int]]:
+    """Pairs of Pinocchio joint ids coupled by a physical joint: each leg joint with the body it
+    moves on (the platform's free flyer is not one: the platform must keep off the base)."""
+    model = robot.model
+    return {frozenset((j, model.parents[j])) for j in range(1, model.njoints) if j != robot.platform_joint_id}
+
+
+def spherical_pairs(robot) -> set[frozenset[int]]:
+    """Each leg's last joint with the platform joint: the spherical joint, not a URDF joint."""
+    return {frozenset((leg.joint_ids[-1], robot.platform_joint_id)) for leg in robot.legs}
+
+
+def coupled_joints(robot) -> set[frozenset[int]]:
+    """Pairs of Pinocchio joint ids whose bodies are coupled by one joint."""
+    return joint_pairs(robot) | spherical_pairs(robot)
+
+
+# ---------------------------------------------------------------- a joint's own overlaps
+
+def _slab(o: float, v: float, h: float) -> Optional[tuple[float, float]]:
+    """The t with ``|o + t v| <= h`` (one pair of faces of a box, or a cylinder's ends)."""
+    if abs(v) < 1e-12:
+        return (-math.inf, math.inf) if abs(o) <= h else None
+    t0, t1 = sorted(((-h - o) / v, (h - o) / v))
+    return t0, t1
+
+
+def _ball(o: np.ndarray, v: np.ndarray, r: float) -> Optional[tuple[float, float]]:
+    """The t with ``|o + t v| <= r``: roots of ``|v|^2 t^2 + 2 (o.v) t + |o|^2 - r^2``."""
+    a, b, c = float(v @ v), float(o @ v), float(o @ o) - r * r
+    if a < 1e-24:
+        return (-math.inf, math.inf) if c <= 0 else None
+    disc = b * b - a * c
+    if disc < 0:
+        return None
+    s = math.sqrt(disc)
+    return (-b - s) / a, (-b + s) / a
+
+
+def _common(*intervals) -> Optional[tuple[float, float]]:
+    if any(i is None for i in intervals):
+        return None
+    lo, hi = max(i[0] for i in intervals), min(i[1] for i in intervals)
+    return (lo, hi) if lo <= hi else None
+
+
+def line_interval(shape, placement: pin.SE3, point, direction, grow: float = 0.0) -> Optional[tuple[float, float]]:
+    """The ``t`` for which ``point + t direction`` lies in the primitive ``shape`` (a coal Box,
+    Cylinder, Sphere or Capsule, its axis local z) placed at ``placement``, grown by ``grow``
+    m; None if the line misses it. TypeError for any other shape (a mesh).
+
+    In the shape's frame the line is ``o + t v`` (``o = R^T (point - c)``, ``v = R^T d``):
+    a box is three slabs ``|o_k + t v_k| <= h_k``; a cylinder the disc
+    ``|o_xy + t v_xy| <= r`` and the slab of its ends; a sphere ``|o + t v| <= r``; a
+    capsule the hull of its cylinder and end spheres. Example: the unit cube at the
+    origin and the x axis: (-0.5, 0.5).
+    """
+    o = placement.rotation.T @ (np.asarray(point, dtype=float) - placement.translation)
+    v = placement.rotation.T @ np.asarray(direction, dtype=float)
+    if isinstance(shape, coal.Box):
+        return _common(*(_slab(o[k], v[k], shape.halfSide[k] + grow) for k in range(3)))
+    if isinstance(shape, coal.Sphere):
+        return _ball(o, v, shape.radius + grow)
+    flat = np.array([1.0, 1.0, 0.0])
+    if isinstance(shape, coal.Cylinder):
+        return _common(_ball(o * flat, v * flat, shape.radius + grow), _slab(o[2], v[2], shape.halfLength + grow))
+    if isinstance(shape, coal.Capsule):
+        h, r = shape.halfLength, shape.radius + grow
+        parts = [i for i in (_common(_ball(o * flat, v * flat, r), _slab(o[2], v[2], h)),
+                             _ball(o - [0, 0, h], v, r), _ball(o + [0, 0, h], v, r)) if i is not None]
+        return (min(i[0] for i in parts), max(i[1] for i in parts)) if parts else None
+    raise TypeError(f"no line test for a {type(shape).__name__}")
+
+
+def revolute_axis(model: pin.Model, data: pin.Data, joint_id: int) -> Optional[tuple[np.ndarray, np.ndarray]]:
+    """(point, unit direction) of a 1-DOF revolute joint's axis in the world at the placement in
+    ``data`` (after forward kinematics), from its motion subspace ``S`` in the joint frame
+    (``(0, w)`` for a revolute joint); None for any other joint (prismatic, free flyer, ...)."""
+    if model.joints[joint_id].nv != 1:
+        return None
+    S = pin.getJointJacobian(model, data, joint_id, pin.ReferenceFrame.LOCAL)[:, model.joints[joint_id].idx_v]
+    if np.linalg.norm(S[:3]) > 1e-9 or np.linalg.norm(S[3:]) < 1e-9:
+        return None
+    M = data.oMi[joint_id]
+    return M.translation.copy(), M.rotation @ (S[3:] / np.linalg.norm(S[3:]))
+
+
+def joined_on_axis(geom: pin.GeometryModel, gdata: pin.GeometryData, a: int, b: int, axis,
+                   clearance: float = JOINT_CLEARANCE) -> bool:
+    """Whether the line ``axis`` = (point, direction) passes through a point common to the pieces
+    ``a`` and ``b``, each grown by ``clearance`` (their :func:`line_interval` overlap): the two
+    are joined on the joint's axis. True for a piece without a line test (then any overlap at
+    q = 0 counts as the joint's own, as across a prismatic joint)."""
+    objs = geom.geometryObjects
+    point, direction = axis
+    try:
+        ia, ib = (line_interval(objs[k].geometry, gdata.oMg[k], point, direction, grow=clearance) for k in (a, b))
+    except TypeError:
+        return True
+    return _common(ia, ib) is not None
+
+
+def collision_model(robot) -> CollisionModel:
+    """The robot's :class:`CollisionModel` (built once per robot object).
+
+    Candidate pairs: geometry on different bodies, not across a spherical joint. Of the
+    pairs across one physical joint that overlap at q = 0, those that are how the joint is
+    built are dropped: across a revolute joint, the ones joined on its axis
+    (:func:`joined_on_axis`: the flange on its cube, a tube leaving a bearing's centre);
+    across a prismatic joint, all of them. The rest must stay apart (a pair across a
+    revolute joint overlapping off its axis already collides at q = 0)."""
+    key = id(robot)
+    if key in _MODELS:
+        return _MODELS[key]
+    model = robot.model
+    geom = pin.buildGeomFromUrdfString(model, robot.urdf_text, pin.GeometryType.COLLISION)
+    across_joint, spherical = joint_pairs(robot), spherical_pairs(robot)
+    objs = geom.geometryObjects
+    built = []
+    for a in range(len(objs)):
+        for b in range(a + 1, len(objs)):
+            bodies = frozenset((objs[a].parentJoint, objs[b].parentJoint))
+            if len(bodies) == 1 or bodies in spherical:
+                continue
+            geom.addCollisionPair(pin.CollisionPair(a, b))
+            if bodies in across_joint:
+                built.append(len(geom.collisionPairs) - 1)
+    if built:
+        data, mdata, q0 = pin.GeometryData(geom), model.createData(), pin.neutral(model)
+        pin.computeJointJacobians(model, mdata, q0)
+        pin.computeDistances(model, mdata, geom, data, q0)
+        for k in sorted(built, reverse=True):
+            if data.distanceResults[k].min_distance >= TOUCH_TOL:
+                continue
+            pair = geom.collisionPairs[k]
+            child = max(objs[pair.first].parentJoint, objs[pair.second].parentJoint)   # parents come first
+            axis = revolute_axis(model, mdata, child)
+            if axis is None or joined_on_axis(geom, data, pair.first, pair.second, axis):
+                geom.removeCollisionPair(pair)
+    pairs = [(_link_name(objs[p.first].name), _link_name(objs[p.second].name)) for p in geom.collisionPairs]
+    cm = CollisionModel(geometry=geom, data=pin.GeometryData(geom), pairs=pairs)
+    _MODELS[key] = cm
+    weakref.finalize(robot, _MODELS.pop, key, None)
+    return cm
+
+
+_ROBOT_OF: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def collision_checker(robot_or_model):
+    """``f(joints (m,N), poses (m,4,4)) -> (m,) bool`` (:func:`collision_free`) for a Robot, or
+    for a kinematic model whose Robot has been seen here; None when no geometry is known
+    (a bare :class:`~modular_pkm.model.kinematic_model.KinematicModel`): then nothing can be checked."""
+    if hasattr(robot_or_model, "model") and hasattr(robot_or_model, "urdf_text"):
+        robot = robot_or_model
+        if getattr(robot, "kin", None) is not None:
+            _ROBOT_OF[robot.kin] = weakref.ref(robot)
+    else:
+        ref = _ROBOT_OF.get(robot_or_model)
+        robot = ref() if ref is not None else None
+        if robot is None:
+            return None
+    return lambda joints, poses: collision_free(robot, joints, poses)
+
+
+def _configurations(robot, joints, poses=None) -> np.ndarray:
+    """Pinocchio q's (m, nq) from leg joints (m, N) and platform poses (m,4,4), or q's as given."""
+    from modular_pkm.model.robot import configuration
+
+    J = np.atleast_2d(np.asarray(joints, dtype=float))
+    if poses is None:
+        if J.shape[1] != robot.model.nq:
+            raise ValueError(f"give platform poses with leg joints, or q's of size {robot.model.nq}")
+        return J
+    P = np.asarray(poses, dtype=float).reshape(-1, 4, 4)
+    P = np.broadcast_to(P, (len(J), 4, 4))
+    return np.array([configuration(robot, j, p) for j, p in zip(J, P)])
+
+
+def pair_distances(robot, joints, poses=None) -> np.ndarray:
+    """Signed distance (m) of every checked pair at each pose: (m, n_pairs), negative = overlap.
+
+    ``joints`` (m, N) leg joints with ``poses`` (m,4,4) platform poses T_B,A, or (m, nq)
+    Pinocchio configurations with ``poses`` None.
+    """
+    cm = collision_model(robot)
+    Q = _configurations(robot, joints, poses)
+    out = np.empty((len(Q), cm.n_pairs))
+    model, data = robot.model, robot.data
+    for k, q in enumerate(Q):
+        pin.computeDistances(model, data, cm.geometry, cm.data, q)
+        out[k] = [r.min_distance for r in cm.data.distanceResults]
+    return out
+
+
+def collision_free(robot, joints, poses=None, clearance: float = 0.0) -> np.ndarray:
+    """(m,) bool: no checked pair of bodies is closer than ``clearance`` m at each pose.
+
+    The one test every sampler applies (workspace estimate, pose sampling, simulate).
+    Inputs as :func:`pair_distances`. Uses coal's collision test (bounding boxes first,
+    stops at the first hit), several times faster than the distances.
+    """
+    cm = collision_model(robot)
+    Q = _configurations(robot, joints, poses)
+    if cm.n_pairs == 0:
+        return np.ones(len(Q), dtype=bool)
+    for req in cm.data.collisionRequests:
+        req.security_margin = clearance - TOUCH_TOL
+    model, data = robot.model, robot.data
+    return np.array([not pin.computeCollisions(model, data, cm.geometry, cm.data, q, True) for q in Q],
+                    dtype=bool)
+
+
+def colliding_pairs(robot, joints, poses=None, clearance: float = 0.0) -> list[tuple[str, str, float]]:
+    """The pairs closer than ``clearance`` at one pose: (link, link, distance m), worst first.
+
+    ``joints`` (N,) with ``poses`` (4,4), or one q (nq,).
+    """
+    cm = collision_model(robot)
+    d = pair_distances(robot, joints, None if poses is None else np.asarray(poses)[None])[0]
+    bad = np.flatnonzero(d < clearance - TOUCH_TOL)
+    return sorted(((*cm.pairs[k], float(d[k])) for k in bad), key=lambda t: t[2])
+
+
+def home_collisions(robot) -> list[tuple[str, str, float]]:
+    """:func:`colliding_pairs` at the home pose of the robot's working mode."""
+    mode = robot.kin.mode
+    return colliding_pairs(robot, mode.home_joints, mode.home_T_BA)
+
+
+def format_pairs(pairs, limit: int = 12) -> str:
+    """Colliding pairs as one short text: 'a / b (-12.3 mm), ...'."""
+    text = ", ".join(f"{a} / {b} ({d * 1000:.1f} mm)" for a, b, d in pairs[:limit])
+    return text + (f", and {len(pairs) - limit} more" if len(pairs) > limit else "")

@@ -1,0 +1,93 @@
+"""Gepetto example-parallel-robots compatibility: a ``robot.yaml`` without ``legs``.
+
+Gepetto's sidecar names only the loops (``closed_loop``: pairs of frames that
+must coincide, ``type``) and the motors (``name_mot``). Ours adds ``legs`` and
+``platform``; :func:`infer_legs` derives them from the Pinocchio tree:
+
+* the platform is the body common to every loop: the one joint that carries a
+  frame of *every* closed_loop pair (in each pair that frame is the anchor,
+  the other the leg end);
+* a leg is the path of joints from the root to its end frame (the chain
+  ``model.parents`` walks back), root first; its active joints are those in
+  ``name_mot``;
+* legs are named ``leg1``, ``leg2``, ... in closed_loop order.
+
+Written robots (a calibration's ``C.urdf`` + ``C.yaml``) also name their files
+with Gepetto's ``name_urdf``/``name_yaml`` (the arguments of its
+``completeRobotLoader(path, name_urdf, name_yaml)``), see :func:`with_file_names`.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pinocchio as pin
+
+from modular_pkm.support.errors import UserError
+
+
+def infer_legs(model: pin.Model, sidecar: dict, where) -> dict:
+    """``sidecar`` completed with ``legs`` and ``platform`` inferred from ``model``.
+
+    ``where`` (the sidecar's path) names the file in errors. The input dict is
+    not changed; the returned one keeps every key it had.
+    """
+    pairs = [[_frame(model, name, where) for name in pair] for pair in sidecar["closed_loop"]]
+    platform_joint = _common_joint(model, pairs, where)
+    legs, anchors = [], []
+    for k, (f1, f2) in enumerate(pairs):
+        end, anchor = (f2, f1) if model.frames[f1].parentJoint == platform_joint else (f1, f2)
+        joints = joints_from_root(model, model.frames[end].parentJoint)
+        mot = set(sidecar.get("name_mot", []))
+        legs.append({"name": f"leg{k + 1}", "joints": joints, "active": [j for j in joints if j in mot],
+                     "end": model.frames[end].name})
+        anchors.append(model.frames[anchor].name)
+    unknown = set(sidecar.get("name_mot", [])) - {j for leg in legs for j in leg["joints"]}
+    if unknown:
+        raise UserError.at(where, f"name_mot names {sorted(unknown)}, which are in no leg")
+    out = dict(sidecar)
+    out["closed_loop"] = [[leg["end"], a] for leg, a in zip(legs, anchors)]
+    out["legs"] = legs
+    out["platform"] = {"link": body_of_joint(model, platform_joint), "anchors": anchors}
+    return out
+
+
+def with_file_names(sidecar: dict, urdf_path) -> dict:
+    """``sidecar`` plus ``name_urdf``/``name_yaml``: the file names of ``urdf_path`` and its sidecar,
+    so ``completeRobotLoader(folder, side['name_urdf'], side['name_yaml'])`` finds them."""
+    from modular_pkm.io.sidecar import sidecar_path
+
+    return {**sidecar, "name_urdf": Path(urdf_path).name, "name_yaml": sidecar_path(urdf_path).name}
+
+
+def joints_from_root(model: pin.Model, joint_id: int) -> list[str]:
+    """Names of the joints from the root down to ``joint_id`` (root first, universe left out)."""
+    chain = []
+    while joint_id > 0:
+        chain.append(model.names[joint_id])
+        joint_id = model.parents[joint_id]
+    return chain[::-1]
+
+
+def body_of_joint(model: pin.Model, joint_id: int) -> str:
+    """The URDF link a joint moves: the BODY frame right after the joint's own frame."""
+    for f in model.frames:
+        if (f.type == pin.FrameType.BODY and f.parentJoint == joint_id
+                and model.frames[f.parentFrame].type == pin.FrameType.JOINT):
+            return f.name
+    return model.names[joint_id]
+
+
+def _frame(model: pin.Model, name: str, where) -> int:
+    if not model.existFrame(name):
+        raise UserError.at(where, f"closed_loop names frame '{name}' that the URDF does not have")
+    return model.getFrameId(name)
+
+
+def _common_joint(model: pin.Model, pairs, where) -> int:
+    """The one joint carrying a frame of every pair (the platform's)."""
+    sets = [{model.frames[f].parentJoint for f in pair} for pair in pairs]
+    common = set.intersection(*sets)
+    if len(pairs) < 2 or len(common) != 1:
+        raise UserError.at(where, "cannot tell the platform: no single body carries one frame of "
+                         "every closed_loop pair (give 'legs' and 'platform')")
+    return common.pop()

@@ -1,0 +1,58 @@
+"""Checks of a joint-reading table before calibration or validation."""
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from modular_pkm.model.kinematic_model import ModelLike, as_model
+from modular_pkm.support.errors import MeasurementError
+
+
+class CalibrationWarning(UserWarning):
+    """A doubtful input that calibration can still use (degrees, duplicates, few poses)."""
+
+
+def check_measurements(robot: ModelLike, M, label: str = "measurements") -> np.ndarray:
+    """The (m, N) joint readings as floats, after the checks that need no model.
+
+    UserError (one line): wrong shape, a NaN/inf.  CalibrationWarning:
+    revolute readings beyond 2*pi (degrees?), duplicate poses.
+    """
+    try:
+        M = np.array(M, dtype=float)
+    except (TypeError, ValueError):
+        raise MeasurementError.at(label, "joint readings are not numbers") from None
+    model = as_model(robot)
+    names = model.joint_names
+    if M.ndim != 2 or M.shape[1] != len(names):
+        raise MeasurementError.at(label, f"expected a table of {len(names)} columns ({', '.join(names)}), "
+                                f"got shape {M.shape}")
+    bad = np.argwhere(~np.isfinite(M))
+    if bad.size:
+        i, j = bad[0]
+        raise MeasurementError.at(label, f"pose {i + 1}, joint {names[j]} is {M[i, j]} ({len(bad)} non-finite "
+                                "readings); remove or re-measure those poses")
+    big = [names[j] for j in np.flatnonzero(model.revolute_mask & (np.max(np.abs(M), axis=0) > 2 * math.pi))]
+    if big:
+        warnings.warn(f"{label}: joint readings of {', '.join(big)} exceed 2*pi: they look like degrees; "
+                      "the CSV must hold radians (multiply degrees by pi/180)", CalibrationWarning, stacklevel=2)
+    n_unique = count_distinct_rows(M)
+    if n_unique < M.shape[0]:
+        warnings.warn(f"{label}: {M.shape[0] - n_unique} of {M.shape[0]} poses repeat another pose and add "
+                      "no information; measure distinct poses", CalibrationWarning, stacklevel=2)
+    return M
+
+
+def count_distinct_rows(M, decimals: int = 12) -> int:
+    """How many different poses (rows of M rounded to ``decimals``) there are.
+
+    The same count as ``np.unique(np.round(M, decimals), axis=0)`` without its import of
+    numpy.ma (60-70 ms of every ``calibrate`` command): the rows' bytes sorted, then the
+    changes between neighbours counted; -0.0 counts as 0.0."""
+    R = np.ascontiguousarray(np.round(np.asarray(M, dtype=float), decimals) + 0.0)
+    if R.shape[0] < 2:
+        return R.shape[0]
+    rows = np.sort(R.view(np.dtype((np.void, R.itemsize * R.shape[1]))).ravel())   # equal rows adjacent
+    return 1 + int(np.count_nonzero(rows[1:] != rows[:-1]))

@@ -1,0 +1,398 @@
+"""A closed-loop robot: the URDF tree in Pinocchio, plus the sidecar's legs and loops.
+
+Pinocchio reads the URDF tree (``buildModelFromUrdf``); the platform's
+``floating`` joint becomes a free flyer whose configuration is the platform
+pose T_B,A. Each loop (leg end <-> platform anchor, a spherical joint) is a
+``pinocchio.PointAnchorConstraintModel``: a 3-D point coincidence.
+
+A :class:`Robot` owns the model, its data, the constraint models, the
+sidecar's names and the Pinocchio-free kinematic model ``kin``
+(:mod:`modular_pkm.model.kinematic_model`) that the kinematics, calibration, simulation and
+validation compute with; the algorithms are free functions (here and in
+``kinematics``) in the manner of Pinocchio's own API. Joint values of a leg
+are the seed paper's q, in the order the sidecar lists the joints.
+
+Robots derived from a loaded one (calibrated, simulated-actual) are built in
+memory by :func:`with_kinematics`; :func:`write_robot` is the one place that
+writes a robot's URDF and sidecar (with its working mode).
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Optional, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from modular_pkm.io.sidecar import dump_sidecar, read_sidecar, sidecar_path
+from modular_pkm.io.urdf import decode_urdf_bytes, parse_xml_bytes, read_urdf_bytes
+from modular_pkm.model import poe
+from modular_pkm.model.kinematic_model import KinematicLeg, KinematicModel, LegSet, anchor_distances  # noqa: F401  (re-exported: robot API)
+from modular_pkm.model.working_mode import WorkingMode, working_mode_from_yaml, working_mode_to_yaml
+from modular_pkm.support.errors import URDFError, one_line
+from modular_pkm.support.native_stderr import captured_native_stderr
+
+
+@dataclass(frozen=True, eq=False)
+class PinocchioLeg:
+    """One leg in the Pinocchio model: the ids of its joints and frames, and its
+    kinematic leg ``kin`` (chain, active joints, limits, anchor), whose fields it
+    passes through (``name``, ``joint_names``, ``active``, ``chain``, ...)."""
+
+    kin: KinematicLeg
+    joint_ids: tuple[int, ...]     # Pinocchio joint ids
+    idx_q: np.ndarray              # positions of the joints in Pinocchio's q
+    idx_v: np.ndarray              # ... and in its velocity vector
+    end_frame_id: int
+    anchor_frame_id: int
+
+    name = property(lambda self: self.kin.name)
+    joint_names = property(lambda self: self.kin.joint_names)
+    active = property(lambda self: self.kin.active)
+    chain = property(lambda self: self.kin.chain)
+    anchor_point = property(lambda self: self.kin.anchor_point)
+    end_link = property(lambda self: self.kin.end_link)
+    anchor_link = property(lambda self: self.kin.anchor_link)
+    n = property(lambda self: self.kin.n)
+    active_names = property(lambda self: self.kin.active_names)
+    passive_names = property(lambda self: self.kin.passive_names)
+
+
+@dataclass(eq=False)
+class RobotTree:
+    """The Pinocchio side of a robot: the URDF tree as a model with its loop closures and
+    the sidecar's names, before its working mode is fixed (what collision checks and
+    configurations need).
+
+    ``urdf_bytes`` is the URDF the Pinocchio model was built from: the file as
+    read, or (a robot derived in memory, :func:`with_kinematics`) the source
+    with its joint origins replaced, every other byte kept. ``urdf_path`` is the file it was read
+    from, or derived from.
+    """
+
+    urdf_path: Path
+    name: str
+    model: pin.Model
+    data: pin.Data
+    legs: tuple[PinocchioLeg, ...]
+    base_link: str
+    platform_link: str
+    platform_joint_id: int
+    platform_idx_q: int            # first of the free flyer's 7 entries in q
+    constraint_models: list[Any]
+    sidecar: dict[str, Any]
+    urdf_bytes: bytes
+
+    def __repr__(self) -> str:
+        return (f"{type(self).__name__}({self.name!r} from {self.urdf_path.name}: {len(self.legs)} legs, "
+                f"nq={self.model.nq})")
+
+    @property
+    def urdf_text(self) -> str:
+        return decode_urdf_bytes(self.urdf_bytes, self.urdf_path)
+
+    @property
+    def joint_names(self) -> list[str]:
+        """All leg joints, leg by leg, root to end: the measurement CSV columns."""
+        return [j for leg in self.legs for j in leg.joint_names]
+
+    @property
+    def joint_slices(self) -> list[slice]:
+        """Where each leg's joints sit in a full joint vector (``joint_names`` order)."""
+        ends = np.cumsum([0] + [leg.n for leg in self.legs])
+        return [slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:])]
+
+
+@dataclass(eq=False, repr=False)
+class Robot(RobotTree):
+    """A URDF + sidecar as a Pinocchio model with its loop closures (:class:`RobotTree`),
+    and its Pinocchio-free kinematic model ``kin``
+    (:class:`~modular_pkm.model.kinematic_model.KinematicModel`, with the working mode).
+    """
+
+    kin: KinematicModel
+
+    @property
+    def active_names(self) -> list[str]:
+        return self.kin.active_names
+
+    @property
+    def passive_names(self) -> list[str]:
+        return self.kin.passive_names
+
+    @property
+    def active_mask(self) -> np.ndarray:
+        """Which entries of a full joint vector (``joint_names`` order) are active."""
+        return self.kin.active_mask
+
+    @property
+    def anchor_points(self) -> np.ndarray:
+        """(k,3) anchors p''_i in the platform frame."""
+        return self.kin.anchor_points
+
+
+#: How a robot without a working mode in its sidecar gets one: called with the robot's
+#: tree (for collision checks), its legs and the sidecar's mode (None if it has none).
+ModeResolver = Callable[[RobotTree, LegSet, Optional[WorkingMode]], WorkingMode]
+
+
+def read_robot(urdf_path: Any, *, resolve_mode: Optional[ModeResolver] = None) -> Robot:
+    """Read ``URDF`` and its sidecar into a :class:`Robot` (with its kinematic model ``kin``).
+
+    The working mode is the sidecar's, or what ``resolve_mode`` makes of it
+    (:func:`modular_pkm.kinematics.load_robot` passes the one that settles a
+    sidecar's mode and searches one where there is none). Raises
+    :class:`UserError` for a missing/malformed URDF, a missing sidecar, a sidecar
+    that names links or joints the URDF does not have, or (with no
+    ``resolve_mode``) a sidecar without a working mode.
+    """
+    urdf_path = Path(urdf_path)
+    data = read_urdf_bytes(urdf_path)
+    return robot_from_urdf(data, read_sidecar(urdf_path), urdf_path, resolve_mode=resolve_mode)
+
+
+def read_tree(urdf_path: Any) -> tuple[RobotTree, LegSet, Optional[WorkingMode]]:
+    """The Pinocchio tree, the legs and the sidecar's working mode of a URDF file and its
+    sidecar (:func:`tree_from_urdf`): a robot before its working mode is fixed (what the
+    home search of ``generate`` and of the design evaluation starts from)."""
+    urdf_path = Path(urdf_path)
+    return tree_from_urdf(read_urdf_bytes(urdf_path), read_sidecar(urdf_path), urdf_path)
+
+
+def robot_from_urdf(urdf_bytes: bytes, side: dict[str, Any], urdf_path: Any, *,
+                    kin: Optional[KinematicModel] = None, resolve_mode: Optional[ModeResolver] = None) -> Robot:
+    """A :class:`Robot` from URDF bytes and a sidecar dict (no file is read).
+
+    ``urdf_path`` names the source in messages (and is where the sidecar would
+    be). ``kin``: the kinematic model to attach (a derived robot's, which must
+    match the URDF text); by default it is read from the URDF, with the
+    sidecar's working mode as ``resolve_mode`` makes it (see :func:`read_robot`).
+    """
+    tree, legs, declared = tree_from_urdf(urdf_bytes, side, urdf_path,
+                                          chains=None if kin is None else kin.chains)
+    if kin is None:
+        if resolve_mode is not None:
+            mode = resolve_mode(tree, legs, declared)
+        elif declared is None:
+            raise URDFError.at(sidecar_path(tree.urdf_path), "has no working_mode (modular_pkm.load_robot finds one)")
+        else:
+            mode = declared
+        kin = legs.with_mode(mode)
+    return robot_with_model(tree, kin)
+
+
+def robot_with_model(tree: RobotTree, kin: KinematicModel) -> Robot:
+    """The :class:`Robot` of ``tree`` with the kinematic model ``kin`` (its legs, its working mode)."""
+    if len(kin.legs) != len(tree.legs):
+        raise ValueError(f"{len(kin.legs)} kinematic legs for the {len(tree.legs)} of {tree.urdf_path}")
+    fields = {f.name: getattr(tree, f.name) for f in dataclasses.fields(RobotTree)}
+    fields["legs"] = tuple(dataclasses.replace(pl, kin=kl) for pl, kl in zip(tree.legs, kin.legs))
+    return Robot(**fields, kin=kin)
+
+
+def tree_from_urdf(urdf_bytes: bytes, side: dict[str, Any], urdf_path: Any,
+                   chains: Optional[Sequence[poe.Chain]] = None) -> tuple[RobotTree, LegSet, Optional[WorkingMode]]:
+    """The Pinocchio tree, the legs and the sidecar's working mode (None if it has none) of a
+    URDF's bytes and its sidecar dict. ``chains``: the legs' chains (a derived robot's: the
+    URDF was spliced from them) instead of reading them from the URDF again."""
+    urdf_path = Path(urdf_path)
+    spath = sidecar_path(urdf_path)
+    root = parse_xml_bytes(urdf_bytes, urdf_path)      # parsed once: the text and every leg's chain
+    urdf_text = decode_urdf_bytes(urdf_bytes, urdf_path, root=root)
+    try:
+        with captured_native_stderr() as cpp_lines:  # urdfdom's C++ lines stay off the user's terminal
+            model = pin.buildModelFromXML(urdf_text)
+    except (RuntimeError, ValueError) as exc:
+        raise URDFError.at(urdf_path, f"Pinocchio cannot read it ({one_line(exc)})") from None
+    errors = [ln.strip() for ln in cpp_lines if ln.strip().startswith("Error:")]
+    if errors:  # urdfdom skips what it cannot parse (an inertia, a limit) and says so only there
+        raise URDFError.at(urdf_path, f"urdfdom cannot read it: {one_line(errors[0][6:])}"
+                         + (f" (and {len(errors) - 1} more errors)" if len(errors) > 1 else ""))
+    if "legs" not in side:                   # a Gepetto robot.yaml: legs and platform from the tree
+        from modular_pkm.model.gepetto import infer_legs
+        side = infer_legs(model, side, spath)
+
+    plat_link = side["platform"]["link"]
+    plat_frame = _frame_id(model, plat_link, spath)
+    plat_jid = model.frames[plat_frame].parentJoint
+    if model.joints[plat_jid].shortname() != "JointModelFreeFlyer":
+        raise URDFError.at(urdf_path, f"platform link '{plat_link}' must hang on a floating joint")
+
+    lower = np.asarray(model.lowerPositionLimit, dtype=float)
+    upper = np.asarray(model.upperPositionLimit, dtype=float)
+    if chains is not None and len(chains) != len(side["legs"]):
+        raise ValueError(f"{len(chains)} chains for the {len(side['legs'])} legs of {spath}")
+    ids, kin_legs = [], []
+    for i, (leg_s, anchor) in enumerate(zip(side["legs"], side["platform"]["anchors"])):
+        joint_ids = []
+        for j in leg_s["joints"]:
+            if not model.existJointName(j):
+                raise URDFError.at(spath, f"leg '{leg_s['name']}' names joint '{j}' that {urdf_path.name} does not have")
+            jid = model.getJointId(j)
+            if model.joints[jid].nq != 1:
+                raise URDFError.at(spath, f"joint '{j}' is not a 1-DOF joint")
+            joint_ids.append(jid)
+        end_fid = _frame_id(model, leg_s["end"], spath)
+        anchor_fid = _frame_id(model, anchor, spath)
+        if model.frames[end_fid].parentJoint != joint_ids[-1]:
+            raise URDFError.at(spath, f"leg end '{leg_s['end']}' must hang off joint '{leg_s['joints'][-1]}' "
+                             "by fixed joints only")
+        if model.frames[anchor_fid].parentJoint != plat_jid:
+            raise URDFError.at(spath, f"anchor '{anchor}' must be fixed to the platform '{plat_link}'")
+        # a derived robot's chains are its model's (the URDF was spliced from them)
+        chain = poe.chain_from_urdf(root, tip=leg_s["end"], source=urdf_path) if chains is None else chains[i]
+        if list(chain.joint_names) != list(leg_s["joints"]):
+            raise URDFError.at(spath, f"leg '{leg_s['name']}' joints {leg_s['joints']} are not the URDF chain "
+                             f"to '{leg_s['end']}' ({list(chain.joint_names)})")
+        idx_q = np.array([model.joints[j].idx_q for j in joint_ids])
+        kin_legs.append(KinematicLeg(
+            name=str(leg_s["name"]), chain=chain,
+            active=tuple(j in leg_s.get("active", []) for j in leg_s["joints"]),
+            lower=lower[idx_q], upper=upper[idx_q],
+            anchor_point=model.frames[anchor_fid].placement.translation.copy(),
+            end_link=leg_s["end"], anchor_link=anchor))
+        ids.append((tuple(joint_ids), idx_q, np.array([model.joints[j].idx_v for j in joint_ids]),
+                    end_fid, anchor_fid))
+    legs = tuple(PinocchioLeg(kin=kl, joint_ids=j, idx_q=q, idx_v=v, end_frame_id=e, anchor_frame_id=a)
+                 for kl, (j, q, v, e, a) in zip(kin_legs, ids))
+    constraints = [
+        pin.PointAnchorConstraintModel(model, leg.joint_ids[-1], model.frames[leg.end_frame_id].placement,
+                                       plat_jid, model.frames[leg.anchor_frame_id].placement)
+        for leg in legs]
+    name = str(side.get("name", model.name))
+    tree = RobotTree(urdf_path=urdf_path, name=name, model=model,
+                     data=model.createData(), legs=legs, base_link=model.frames[1].name,
+                     platform_link=plat_link, platform_joint_id=plat_jid,
+                     platform_idx_q=model.joints[plat_jid].idx_q, constraint_models=constraints,
+                     sidecar=side, urdf_bytes=urdf_bytes)
+    leg_set = LegSet(name=name, source=str(urdf_path), legs=tuple(kin_legs))
+    declared = working_mode_from_yaml(side, urdf_path, leg_set.joint_names, [leg.name for leg in kin_legs])
+    return tree, leg_set, declared
+
+
+def _frame_id(model: pin.Model, name: str, where) -> int:
+    if not model.existFrame(name):
+        raise URDFError.at(where, f"names link '{name}' that the URDF does not have")
+    return model.getFrameId(name)
+
+
+# ---------------------------------------------------------------- configurations
+
+def configuration(robot: Robot, joints, platform=None) -> np.ndarray:
+    """Pinocchio's q from leg joint values (``robot.joint_names`` order) and a platform pose.
+
+    ``platform`` is a 4x4 T_B,A or a ``pin.SE3`` (identity if None).
+    """
+    q = pin.neutral(robot.model)
+    joints = np.asarray(joints, dtype=float)
+    for leg, sl in zip(robot.legs, robot.joint_slices):
+        q[leg.idx_q] = joints[sl]
+    if platform is not None:
+        M = platform if isinstance(platform, pin.SE3) else pin.SE3(np.asarray(platform))
+        q[robot.platform_idx_q:robot.platform_idx_q + 7] = pin.SE3ToXYZQUAT(M)
+    return q
+
+
+def platform_pose(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """T_B,A (4x4) from Pinocchio's q."""
+    return pin.XYZQUATToSE3(q[robot.platform_idx_q:robot.platform_idx_q + 7]).homogeneous
+
+
+def leg_end_position(robot: Robot, leg: int, q_leg) -> np.ndarray:
+    """p_i of eq. (8): the leg end in the base frame, from Pinocchio's forward kinematics."""
+    q = _leg_configuration(robot, leg, q_leg)
+    model, data = robot.model, robot.data
+    pin.forwardKinematics(model, data, q)
+    return pin.updateFramePlacement(model, data, robot.legs[leg].end_frame_id).translation.copy()
+
+
+def leg_end_jacobian(robot: Robot, leg: int, q_leg) -> np.ndarray:
+    """d p_i / d q_leg (3 x n): the leg-end frame Jacobian from Pinocchio (LOCAL_WORLD_ALIGNED)."""
+    q = _leg_configuration(robot, leg, q_leg)
+    L = robot.legs[leg]
+    J = pin.computeFrameJacobian(robot.model, robot.data, q, L.end_frame_id, pin.LOCAL_WORLD_ALIGNED)
+    return J[:3, L.idx_v].copy()
+
+
+def anchor_positions(robot: Robot, T_BA) -> np.ndarray:
+    """(k,3) anchor points in the base frame for a platform pose T_B,A (eq. 11)."""
+    T = np.asarray(T_BA)
+    return robot.anchor_points @ T[:3, :3].T + T[:3, 3]
+
+
+def _leg_configuration(robot: Robot, leg: int, q_leg) -> np.ndarray:
+    L = robot.legs[leg]
+    q_leg = np.asarray(q_leg, dtype=float)
+    if q_leg.shape != (L.n,):
+        raise ValueError(f"leg {L.name} takes {L.n} joint values, got shape {q_leg.shape}")
+    q = pin.neutral(robot.model)
+    q[L.idx_q] = q_leg
+    return q
+
+
+# ---------------------------------------------------------------- write-back
+
+def joint_origins(robot: Robot, kin: KinematicModel) -> dict[str, np.ndarray]:
+    """The URDF joint ``<origin>`` transforms that realise ``kin``'s chains and anchors on
+    ``robot``'s URDF: moving joints' own origins, the last fixed joint to each leg end,
+    the anchors' fixed joints (rotation kept)."""
+    origins: dict[str, np.ndarray] = {}
+    for leg, kl in zip(robot.legs, kin.legs):
+        if tuple(kl.chain.joint_names) != leg.joint_names:
+            raise ValueError(f"chain joints {kl.chain.joint_names} do not match leg {leg.name}")
+        origins.update(poe.chain_joint_origins(kl.chain))
+        T = np.eye(4)
+        T[:3, :3] = robot.model.frames[leg.anchor_frame_id].placement.rotation
+        T[:3, 3] = kl.anchor_point
+        origins[_parent_fixed_joint(robot, leg.anchor_link)] = T
+    return origins
+
+
+def with_kinematics(robot: Robot, kin: KinematicModel) -> Robot:
+    """``robot`` with the frames and anchors of ``kin`` (a calibrated or perturbed copy of
+    ``robot.kin``), built in memory: the URDF text with only the affected joint
+    origins replaced, a Pinocchio model from it, and ``kin`` (with its working mode).
+    Nothing is written."""
+    from modular_pkm.io.urdf import splice_origins
+
+    data = splice_origins(robot.urdf_bytes, joint_origins(robot, kin), label=robot.urdf_path)
+    return robot_from_urdf(data, robot.sidecar, robot.urdf_path, kin=kin)
+
+
+def write_robot(robot: Robot, dst_urdf, note: str = "", out=None) -> Path:
+    """Write ``robot`` (loaded, or derived in memory by :func:`with_kinematics`) as
+    ``dst_urdf`` + its sidecar, the sidecar with the working mode: both together,
+    atomically, or into the :class:`~modular_pkm.io.outputs.OutputSet` ``out``.
+
+    The URDF is ``robot.urdf_bytes``: for a derived robot the source file with only
+    the affected joint ``<origin>`` attributes changed, every other byte kept.
+    The input URDF (``robot.urdf_path``) and its sidecar are never overwritten.
+    """
+    from modular_pkm.io.outputs import joined
+    from modular_pkm.io.urdf import add_header_comment
+    from modular_pkm.model.gepetto import with_file_names
+
+    dst_urdf = Path(dst_urdf)
+    with joined(out, inputs=[robot.urdf_path, sidecar_path(robot.urdf_path)]) as o:
+        o.declare(dst_urdf, sidecar_path(dst_urdf))
+        side = dict(robot.sidecar)
+        side["working_mode"] = working_mode_to_yaml(robot.kin.mode, robot.joint_names,
+                                                    [leg.name for leg in robot.legs])
+        source = f"{robot.urdf_path.name}" + (f" ({note})" if note else "")
+        data = robot.urdf_bytes
+        if note:  # the header says it is not the nominal robot any more, and from what
+            data = add_header_comment(data, f"{note} by modular-pkm (nominal: {robot.urdf_path.name})")
+        o.write_bytes(dst_urdf, data)
+        o.write_text(sidecar_path(dst_urdf), dump_sidecar(with_file_names(side, dst_urdf), source))
+    return dst_urdf
+
+
+def _parent_fixed_joint(robot: Robot, link: str) -> str:
+    """Name of the fixed URDF joint whose child is ``link`` (Pinocchio keeps it as a frame)."""
+    frame = robot.model.frames[robot.model.getFrameId(link)]
+    parent = robot.model.frames[frame.parentFrame]
+    if parent.type != pin.FrameType.FIXED_JOINT:
+        raise URDFError.at(robot.urdf_path, f"link '{link}' does not hang on a fixed joint")
+    return parent.name

@@ -1,0 +1,190 @@
+"""The heads-up panel over a meshcat page: what is shown, in which colours, and the current pose.
+
+One HTML fragment (a ``<div>``, a ``<style>`` and a ``<script>``) that goes into
+the static page and the served page alike. It names the model, the ghost and the
+poses files, the magnification and the colours, and shows the current pose
+number with its leg-end discrepancy (after removing the gauge motion, and raw),
+with play/pause, a speed control, looping, and toggles for the joint frames, the
+ghost and the gauge alignment. It reads the player's time from meshcat's
+``viewer.animator`` and changes nodes through ``viewer.scene_tree``.
+
+Every string comes from files (names, paths, reasons) and is untrusted: the data
+travel as JSON inside a ``<script type="application/json">`` (``<`` escaped, so
+nothing can close the script early) and the panel sets them with ``textContent``
+only, never as HTML.
+"""
+from __future__ import annotations
+
+import json
+
+__all__ = ["hud_html", "css_rgb"]
+
+
+def css_rgb(rgb) -> str:
+    """``(r, g, b)`` in 0..1 -> ``'rgb(R, G, B)'``."""
+    r, g, b = (int(round(255 * float(c))) for c in rgb[:3])
+    return f"rgb({r}, {g}, {b})"
+
+
+def _json_for_script(data: dict) -> str:
+    """JSON that is safe inside a <script> element: no '<', '>' or '&' characters left."""
+    text = json.dumps(data, allow_nan=False)
+    return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
+
+
+def hud_html(data: dict) -> str:
+    """The panel for ``data`` (see :func:`modular_pkm.viz.scene.hud_data` for the keys)."""
+    return _TEMPLATE.replace("@DATA@", _json_for_script(data))
+
+
+_TEMPLATE = r"""
+<div id="pkm-hud" role="region" aria-label="legend">
+  <div id="pkm-title"></div>
+  <div id="pkm-files"></div>
+  <div id="pkm-pose"></div>
+  <div id="pkm-error"></div>
+  <div id="pkm-controls"></div>
+  <div id="pkm-toggles"></div>
+  <div id="pkm-legend"></div>
+  <div id="pkm-note"></div>
+</div>
+<style>
+  #pkm-hud { position: fixed; left: 6px; top: 6px; max-width: 290px; z-index: 10;
+             background: rgba(20, 22, 28, 0.78); color: #f2f2f2; border-radius: 6px;
+             font: 11px/1.4 system-ui, sans-serif; padding: 6px 8px; }
+  #pkm-hud b { font-weight: 600; }
+  #pkm-title { font-size: 12px; font-weight: 600; word-break: break-all; }
+  #pkm-files div { word-break: break-all; }
+  #pkm-pose { font-size: 12px; font-weight: 600; margin-top: 3px; }
+  #pkm-hud .sw { display: inline-block; width: 10px; height: 10px; border-radius: 2px;
+                 margin: 0 3px -1px 6px; border: 1px solid #000; }
+  #pkm-hud .skipped { color: #ffb3b3; }
+  #pkm-hud button, #pkm-hud select { font: inherit; margin-right: 6px; }
+  #pkm-hud label { margin-right: 10px; white-space: nowrap; }
+  #pkm-controls, #pkm-toggles, #pkm-legend { margin-top: 4px; }
+  #pkm-note { margin-top: 4px; color: #c9c9c9; }
+  #pkm-title { cursor: pointer; }
+  #pkm-hud.collapsed #pkm-files, #pkm-hud.collapsed #pkm-toggles, #pkm-hud.collapsed #pkm-legend,
+  #pkm-hud.collapsed #pkm-note { display: none; }
+</style>
+<script type="application/json" id="pkm-hud-data">@DATA@</script>
+<script>
+(function () {
+  var D = JSON.parse(document.getElementById("pkm-hud-data").textContent);
+  var state = {speed: D.speed, loop: true, aligned: true};
+  function el(tag, text, cls) {
+    var e = document.createElement(tag);
+    if (text !== undefined && text !== null) e.textContent = text;
+    if (cls) e.className = cls;
+    return e;
+  }
+  function swatch(color) { var s = el("span", null, "sw"); s.style.background = color; return s; }
+  function node(path) {
+    return (typeof viewer === "undefined") ? null : viewer.scene_tree.find(path);
+  }
+  function setVisible(path, on) {
+    var n = node(path);
+    if (n) { n.object.visible = on; viewer.set_dirty(); }
+  }
+  function fmt(mm) {
+    if (mm === null || mm === undefined) return "-";
+    return (Math.abs(mm) < 0.1) ? (1000 * mm).toFixed(2) + " \u00b5m" : mm.toFixed(3) + " mm";
+  }
+
+  var hud = document.getElementById("pkm-hud"), title = document.getElementById("pkm-title");
+  title.textContent = "model: " + D.model;
+  title.title = "click to show or hide the details";
+  title.addEventListener("click", function () { hud.classList.toggle("collapsed"); });
+  if (window.innerHeight < 500) hud.classList.add("collapsed");     // a small inline view (a notebook: 480 px)
+  var files = document.getElementById("pkm-files");
+  if (D.ghost) files.appendChild(el("div", "ghost: " + D.ghost));
+  if (D.poses) files.appendChild(el("div", "poses: " + D.poses + " (" + D.n_poses + " poses)"));
+  if (D.ghost) files.appendChild(el("div", "discrepancy segments drawn " + D.magnify + "\u00d7 their length"));
+
+  var controls = document.getElementById("pkm-controls");
+  var toggles = document.getElementById("pkm-toggles");
+  function checkbox(parent, label, on, onchange) {
+    var l = el("label"); var c = el("input"); c.type = "checkbox"; c.checked = on;
+    c.addEventListener("change", function () { onchange(c.checked); });
+    l.appendChild(c); l.appendChild(document.createTextNode(" " + label)); parent.appendChild(l);
+    return c;
+  }
+  if (D.n_poses > 1) {
+    var play = el("button", "pause"); play.id = "pkm-play";
+    play.addEventListener("click", function () {
+      if (viewer.animator.playing) { viewer.animator.pause(); } else { viewer.animator.play(); }
+    });
+    controls.appendChild(play);
+    var sel = el("select"); sel.id = "pkm-speed";
+    [0.25, 0.5, 1, 2, 5, 10, 20].concat([D.speed]).filter(function (v, i, a) { return a.indexOf(v) === i; })
+      .sort(function (a, b) { return a - b; }).forEach(function (v) {
+        var o = el("option", v + " poses/s"); o.value = v; if (v === D.speed) o.selected = true; sel.appendChild(o);
+      });
+    sel.addEventListener("change", function () { state.speed = parseFloat(sel.value); });
+    controls.appendChild(document.createTextNode("speed "));
+    controls.appendChild(sel);
+    checkbox(controls, "loop", true, function (on) {
+      state.loop = on;
+      viewer.animator.actions.forEach(function (a) { a.setLoop(on ? 2201 : 2200, on ? Infinity : 1); });
+    });
+  }
+  checkbox(toggles, "joint frames (local POE)", D.frames, function (on) { setVisible(["meshcat", "frames"], on); });
+  if (D.ghost) {
+    checkbox(toggles, "ghost", true, function (on) { setVisible(["meshcat", "compare"], on); });
+    checkbox(toggles, "remove gauge motion", true, function (on) {
+      state.aligned = on;
+      var n = node(["meshcat", "compare"]);
+      if (n) n.set_transform(on ? D.gauge_matrix : [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]);
+      setVisible(["meshcat", "discrepancy"], on);
+      setVisible(["meshcat", "discrepancy_raw"], !on);
+      update(true);
+    });
+  }
+
+  var legend = document.getElementById("pkm-legend");
+  D.legend.forEach(function (item) {
+    var chip = el("span"); chip.style.whiteSpace = "nowrap";
+    chip.appendChild(swatch(item.color)); chip.appendChild(document.createTextNode(item.label));
+    legend.appendChild(chip); legend.appendChild(document.createTextNode(" "));
+  });
+  document.getElementById("pkm-note").textContent = D.note;
+
+  var pose = document.getElementById("pkm-pose"), error = document.getElementById("pkm-error");
+  var shown = -1;
+  function update(force) {
+    var slot = 0;
+    if (D.n_poses > 1 && typeof viewer !== "undefined" && viewer.animator) {
+      var a = viewer.animator;
+      if (a.mixer.timeScale !== state.speed) a.mixer.timeScale = state.speed;
+      slot = Math.max(0, Math.min(D.n_poses - 1, Math.floor(a.time + 1e-9)));
+      var btn = document.getElementById("pkm-play");
+      if (btn) btn.textContent = a.playing ? "pause" : "play";
+    }
+    if (slot === shown && !force) return;
+    shown = slot;
+    var s = D.slots[slot];
+    pose.textContent = (D.n_poses > 1) ? "pose " + s.pose + " of " + D.n_poses : "still picture";
+    pose.className = s.skipped ? "skipped" : "";
+    while (error.firstChild) error.removeChild(error.firstChild);
+    if (s.skipped) {
+      error.appendChild(el("div", "skipped: " + s.skipped + " (showing pose " + s.held + ")", "skipped"));
+      return;
+    }
+    if (!D.ghost) return;
+    var vals = state.aligned ? s.gauge_mm : s.raw_mm;
+    error.appendChild(el("div", state.aligned ? "leg-end discrepancy, gauge motion removed:"
+                                               : "leg-end discrepancy, raw placement:"));
+    var row = el("div");
+    vals.forEach(function (v, i) {
+      row.appendChild(swatch(D.leg_colors[i % D.leg_colors.length]));
+      row.appendChild(document.createTextNode("leg " + (i + 1) + " " + fmt(v)));
+    });
+    error.appendChild(row);
+    error.appendChild(el("div", "(" + (state.aligned ? "raw" : "gauge removed") + ": max " +
+                         fmt(Math.max.apply(null, state.aligned ? s.raw_mm : s.gauge_mm)) + ")"));
+  }
+  update(true);
+  setInterval(update, 100);
+})();
+</script>
+"""
