@@ -39,7 +39,7 @@ N_FIT, N_HELD = 60, 30
 def build(name: str, tmp: Path):
     """A shipped config by name, or `new:LEGS` through design.design_config (as `modular-pkm new`)."""
     if name.startswith("new:"):
-        from modular_pkm.design.space import DEFAULT_AXES, LegDesign, config_text, design_config
+        from modular_pkm.design import DEFAULT_AXES, LegDesign, config_text, design_config
         legs = name[4:]
         design = LegDesign(legs, DEFAULT_AXES[legs])
         cfg = tmp / f"new_{legs}.yaml"

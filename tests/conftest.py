@@ -58,7 +58,7 @@ def paper_robot(paper_urdf):
 def design_robot(tmp_path):
     """Function LegDesign -> its Robot: the design's config (``design.config_text``) written
     into the test's ``tmp_path`` and generated there (one folder per design slug)."""
-    from modular_pkm.design import space as D
+    from modular_pkm import design as D
 
     def make(design):
         cfg = tmp_path / f"{design.slug}.yaml"

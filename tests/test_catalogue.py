@@ -9,7 +9,7 @@ from lxml import etree
 from modular_pkm.cli.app import main
 from modular_pkm.description.catalogue_schema import SOURCE_KINDS, check_catalogue
 from modular_pkm.description.modules import library_dir, load_catalogue
-from modular_pkm.design import space as D
+from modular_pkm import design as D
 from modular_pkm.design.generate import generate
 from modular_pkm.support.errors import UserError
 

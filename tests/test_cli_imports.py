@@ -15,7 +15,7 @@ HEAVY = ("pinocchio", "matplotlib", "scipy", "numpy.ma")
 #: generating (assembly: xacro, the module library), collision geometry, design
 #: evaluation, figures, the viewer, simulation; importlib.resources (library_dir).
 NOT_ON_THE_CALIBRATE_PATH = ("modular_pkm.description.assembly", "modular_pkm.description.layout", "modular_pkm.model.collisions",
-                             "modular_pkm.design.space", "modular_pkm.viz.figures", "modular_pkm.viz.scene",
+                             "modular_pkm.design", "modular_pkm.viz.figures", "modular_pkm.viz.scene",
                              "modular_pkm.experiment.simulation", "modular_pkm.viz.report_html", "xacro", "importlib.resources")
 #: Run inside a probe: fail if the working mode is searched (a generated robot's sidecar has it).
 NO_HOME_SEARCH = ("import modular_pkm.kinematics.modes as W\n"

@@ -9,7 +9,7 @@ from click.testing import CliRunner
 from modular_pkm.cli.app import main
 from modular_pkm.description.modules import configs_dir, load_catalogue
 from modular_pkm.design.generate import generate
-from modular_pkm.design.space import evaluate
+from modular_pkm.design import evaluate
 from modular_pkm.kinematics import home_pose, load_robot, sample_poses
 from modular_pkm.model import collisions as C
 

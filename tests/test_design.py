@@ -10,7 +10,8 @@ from click.testing import CliRunner
 
 from modular_pkm.cli.app import main
 from modular_pkm.description.modules import configs_dir, library_dir
-from modular_pkm.design import space as D
+from modular_pkm import design as D
+from modular_pkm.design import enumeration
 from modular_pkm.design.generate import generate
 from modular_pkm.kinematics import forward_displacement, load_robot, platform_ik, search_home
 from modular_pkm.model import poe
@@ -119,7 +120,7 @@ def test_shipped_table_is_reproducible(tmp_path):
     """Rows recomputed from scratch equal the shipped table's (same seed)."""
     for name in ["RRR/xzy", "PRR/zyz"]:
         joints, axes = name.split("/")
-        row = D._plain(D.evaluate(D.LegDesign(joints, axes), tmp_path / joints))
+        row = enumeration._plain(D.evaluate(D.LegDesign(joints, axes), tmp_path / joints))
         ref = ROWS[name]
         for key in ["assembles", "mobility", "rank", "n_parameters", "scale_observable", "reachable_fraction",
                     "dx_m", "dz_m", "rz_deg"]:
@@ -157,7 +158,7 @@ def test_enumerate_cli_uses_the_cache(tmp_path):
     for r in SHIPPED["rows"]:
         joints, axes = r["design"].split("/")
         d = D.LegDesign(joints, axes)
-        (cache / f"{d.slug}-0-{D._cache_key(d)}.json").write_text(json.dumps(r))
+        (cache / f"{d.slug}-0-{enumeration._cache_key(d)}.json").write_text(json.dumps(r))
     out = tmp_path / "t.csv"
     res = CliRunner().invoke(main, ["enumerate", "--cache", str(cache), "-o", str(out)])
     assert res.exit_code == 0, res.output

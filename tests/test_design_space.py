@@ -4,7 +4,7 @@ import pytest
 from click.testing import CliRunner
 
 from modular_pkm.cli.app import main
-from modular_pkm.design import space as D
+from modular_pkm import design as D
 from modular_pkm.design.generate import generate
 from modular_pkm.experiment.simulation import simulate
 from modular_pkm.kinematics import leg_limits, load_robot, platform_ik

@@ -3,7 +3,8 @@ import pytest
 from click.testing import CliRunner
 
 from modular_pkm.cli.app import main
-from modular_pkm.design import space as D
+from modular_pkm import design as D
+from modular_pkm.design import enumeration
 
 SMALL = [D.LegDesign("RRR", "xzy"), D.LegDesign("RRR", "yyy")]
 
@@ -27,7 +28,7 @@ def test_cached_designs_never_reach_a_worker(tmp_path, monkeypatch):
     def no_cluster(*a, **k):
         raise AssertionError("a worker was started for a cached design")
 
-    monkeypatch.setattr(D, "_run_on_dask", no_cluster)
+    monkeypatch.setattr(enumeration, "_run_on_dask", no_cluster)
     assert D.enumerate_designs(SMALL[1:2], cache_dir=cache, jobs=100, progress=False) == rows
 
 

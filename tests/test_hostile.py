@@ -317,7 +317,7 @@ def test_enumerate_bad_catalogue_cache_and_jobs(w):
 
 
 def test_enumerate_caps_jobs_at_the_cores(w, monkeypatch):
-    import modular_pkm.design.space as design
+    import modular_pkm.design as design
     seen = {}
 
     def fake(designs, **kw):
@@ -332,7 +332,7 @@ def test_enumerate_caps_jobs_at_the_cores(w, monkeypatch):
 
 
 def test_truncated_cache_file_is_computed_again(tmp_path, monkeypatch):
-    import modular_pkm.design.space as design
+    import modular_pkm.design.enumeration as design
     d = design.LegDesign("RRR", "zyz")
     path = design._cache_path(d, tmp_path, 0)
     path.write_text('{"assembles": tr')                     # cut off mid-write

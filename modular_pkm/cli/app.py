@@ -762,7 +762,7 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
     import tempfile
 
     from modular_pkm.description.assembly import assembly_from_dict, robot_name_from_stem
-    from modular_pkm.design.space import DEFAULT_AXES, LegDesign, config_text, design_config
+    from modular_pkm.design import DEFAULT_AXES, LegDesign, config_text, design_config
 
     leg_type = leg_type.upper()
     if axes is None and leg_type not in DEFAULT_AXES:
@@ -783,7 +783,7 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
     text = config_text(cfg_dict, design)
     if check:
         from modular_pkm.design.generate import generate as _generate
-        from modular_pkm.design.space import assess
+        from modular_pkm.design import assess
         from modular_pkm.model.robot import read_tree
 
         with tempfile.TemporaryDirectory(prefix="modular-pkm-new-") as tmp:
@@ -839,7 +839,7 @@ def enumerate_cmd(catalogue, joints: str, spec_path, out, jobs: int, scheduler, 
     import tempfile
 
     from modular_pkm.description.modules import library_with_catalogue, load_catalogue
-    from modular_pkm.design.space import (
+    from modular_pkm.design import (
         all_designs,
         catalogue_joint_letters,
         check_jobs,

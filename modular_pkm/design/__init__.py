@@ -1,4 +1,60 @@
-"""Design: leg templates for any R/P joint string, configurations generated from them, their evaluation
-and the enumeration of a design space (on Dask when asked); generating a robot description with its
-home.
+"""Design: leg templates for any R/P joint string (:mod:`.legs`), the design space of a spec
+(:mod:`.spec`), the evaluation of one design (:mod:`.evaluation`) and the enumeration of many,
+on Dask when asked (:mod:`.enumeration`); generating a robot description with its home
+(:mod:`.generate`).
+
+The public names of the first four are re-exported here, so ``from modular_pkm import design
+as D; D.evaluate(D.LegDesign("RRR", "xzy"))`` works; the private helpers stay in their modules.
+``generate`` is not: the name is its module's (``from modular_pkm.design.generate import generate``).
 """
+from modular_pkm.design.legs import (
+    DEFAULT_AXES,
+    LegDesign,
+    all_designs,
+    axis_vector,
+    catalogue_joint_letters,
+    config_text,
+    design_config,
+    leg_template,
+    library_catalogue,
+)
+from modular_pkm.design.spec import MAX_SPEC_DESIGNS, SPEC_LENGTHS, design_space, load_spec
+from modular_pkm.design.evaluation import (
+    EVALUATION_VERSION,
+    HOME_SEARCH,
+    IDENT_POSES,
+    SIMULATE_POSES,
+    SIMULATE_TRIES,
+    WORKSPACE_BOX,
+    assess,
+    closure_mobility,
+    evaluate,
+    identifiability_at,
+    leg_dof,
+    simulate_feasibility,
+    workspace_estimate,
+)
+from modular_pkm.design.enumeration import (
+    MAX_JOBS,
+    TABLE_COLUMNS,
+    cached_row,
+    check_jobs,
+    default_cache_dir,
+    design_score,
+    enumerate_designs,
+    evaluate_cached,
+    format_table,
+    table_json,
+    works,
+)
+
+__all__ = [
+    "DEFAULT_AXES", "LegDesign", "all_designs", "axis_vector", "catalogue_joint_letters", "config_text",
+    "design_config", "leg_template", "library_catalogue",
+    "MAX_SPEC_DESIGNS", "SPEC_LENGTHS", "design_space", "load_spec",
+    "EVALUATION_VERSION", "HOME_SEARCH", "IDENT_POSES", "SIMULATE_POSES", "SIMULATE_TRIES", "WORKSPACE_BOX",
+    "assess", "closure_mobility", "evaluate", "identifiability_at", "leg_dof", "simulate_feasibility",
+    "workspace_estimate",
+    "MAX_JOBS", "TABLE_COLUMNS", "cached_row", "check_jobs", "default_cache_dir", "design_score",
+    "enumerate_designs", "evaluate_cached", "format_table", "table_json", "works",
+]
