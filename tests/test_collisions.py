@@ -277,7 +277,7 @@ def test_generate_and_info_report_collisions(tmp_path):
     assert res.exit_code == 0 and "collisions at home: none" in res.output
 
 
-def test_evaluate_reports_collision_columns(tmp_path):
-    row = evaluate(configs_dir() / "paper_rrrs.yaml", tmp_path)
+def test_evaluate_reports_collision_columns():
+    row = evaluate(configs_dir() / "paper_rrrs.yaml")
     assert row["collision_free_home"] is True and row["home_collisions"] == []
     assert 0.5 < row["collision_free_fraction"] <= 1.0

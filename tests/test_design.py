@@ -95,12 +95,12 @@ def test_new_checks_and_refuses_bad_input(tmp_path):
     assert res.exit_code == 2 and not (tmp_path / "c.yaml").exists()
 
 
-def test_paper_robot_identifiability_equals_the_calibration(tmp_path, paper_robot):
+def test_paper_robot_identifiability_equals_the_calibration(paper_robot):
     """The table's rank for the paper robot is the rank calibration reports at its final model."""
     from modular_pkm.calibration import calibrate
     from modular_pkm.experiment.simulation import simulate
 
-    row = D.evaluate(configs_dir() / "paper_rrrs.yaml", tmp_path)
+    row = D.evaluate(configs_dir() / "paper_rrrs.yaml")
     assert row["assembles"] and row["mobility"] == 6
     assert (row["rank"], row["n_parameters"], row["scale_observable"]) == (41, 66, False)
     M, _ = simulate(paper_robot, 50, seed=3, errors="table1")
@@ -108,10 +108,10 @@ def test_paper_robot_identifiability_equals_the_calibration(tmp_path, paper_robo
     assert report["rank"] == row["rank"] and report["n_parameters"] == row["n_parameters"]
 
 
-def test_degenerate_designs_are_marked_with_a_reason(tmp_path):
-    row = D.evaluate(D.LegDesign("RRR", "yyy"), tmp_path / "a")
+def test_degenerate_designs_are_marked_with_a_reason():
+    row = D.evaluate(D.LegDesign("RRR", "yyy"))
     assert not row["assembles"] and "moves in only 2 dimension" in row["reason"]
-    row = D.evaluate(D.LegDesign("RRR", "zzz"), tmp_path / "b")
+    row = D.evaluate(D.LegDesign("RRR", "zzz"))
     assert not D.works(row) and row["reason"]
     assert not D.works(ROWS["RRR/yyy"]) and "dimension" in ROWS["RRR/yyy"]["reason"]
 
@@ -120,7 +120,7 @@ def test_shipped_table_is_reproducible(tmp_path):
     """Rows recomputed from scratch equal the shipped table's (same seed)."""
     for name in ["RRR/xzy", "PRR/zyz"]:
         joints, axes = name.split("/")
-        row = enumeration._plain(D.evaluate(D.LegDesign(joints, axes), tmp_path / joints))
+        row = enumeration._plain(D.evaluate(D.LegDesign(joints, axes)))
         ref = ROWS[name]
         for key in ["assembles", "mobility", "rank", "n_parameters", "scale_observable", "reachable_fraction",
                     "dx_m", "dz_m", "rz_deg"]:

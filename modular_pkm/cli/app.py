@@ -752,15 +752,13 @@ def _demo_validation(robot: Robot, held, actual, calibrated) -> None:
 @click.option("--platform-radius", default=0.41, show_default=True, type=float,
               help="Platform anchor circle radius (m).")
 @click.option("--check/--no-check", default=True, show_default=True,
-              help="Generate the robot in a temporary folder and look for its home pose.")
+              help="Build the robot (in memory) and look for its home pose.")
 @click.option("--force", is_flag=True, help="Overwrite CONFIG if it exists.")
 @user_errors
 def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_radius: float,
                check: bool, force: bool):
     """Write a commented configuration CONFIG (.yaml) for a three-legged robot whose legs are
-    of type --legs (e.g. PRR), checked by generating it unless --no-check."""
-    import tempfile
-
+    of type --legs (e.g. PRR), checked by building it unless --no-check."""
     from modular_pkm.description.assembly import assembly_from_dict, robot_name_from_stem
     from modular_pkm.design import DEFAULT_AXES, LegDesign, config_text, design_config
 
@@ -776,21 +774,15 @@ def new_config(config: Path, leg_type: str, axes, mount_radius: float, platform_
     if os.path.lexists(config) and not force:
         raise UserError(f"{config}: exists (use --force to overwrite)")
     cfg_dict = design_config(design, mount_radius, platform_radius, name=robot_name_from_stem(config.stem))
-    try:        # the sizes the radii make, checked here: --check would name its temp copy, --no-check nothing
-        assembly_from_dict(cfg_dict, config)
+    try:        # the sizes the radii make, checked here: --no-check would check nothing
+        assembly = assembly_from_dict(cfg_dict, config)
     except UserError as exc:
         raise UserError(f"--mount-radius {mount_radius:g} / --platform-radius {platform_radius:g}: {exc}") from None
     text = config_text(cfg_dict, design)
-    if check:
-        from modular_pkm.design.generate import generate as _generate
-        from modular_pkm.design import assess
-        from modular_pkm.model.robot import read_tree
+    if check:   # the robot the written CONFIG makes, built in memory; assess searches its home
+        from modular_pkm.design import assess, build_tree
 
-        with tempfile.TemporaryDirectory(prefix="modular-pkm-new-") as tmp:
-            cfg = Path(tmp) / config.name
-            cfg.write_text(text)
-            tree, legs, _ = read_tree(_generate(cfg, Path(tmp) / "robot", find_home=False)["urdf"])  # assess searches
-            verdict, _robot = assess(tree, legs, home_search={})
+        verdict, _robot = assess(*build_tree(assembly), home_search={})
         if verdict["reason"]:
             raise UserError(f"{config}: design {design.name} does not work with these radii "
                             f"({verdict['reason']}); try other --axes or radii (see `modular-pkm enumerate`)")

@@ -14,7 +14,6 @@ import io
 import json
 import math
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -84,9 +83,7 @@ def evaluate_cached(design: LegDesign, cache_dir, seed: int = 0, library=None) -
     row = cached_row(design, cache_dir, seed, library)
     if row is not None:
         return row
-    with tempfile.TemporaryDirectory(prefix="modular-pkm-enum-") as tmp:
-        row = _plain(evaluate(design, tmp, seed=seed, library=library))
-    row.pop("urdf", None)
+    row = _plain(evaluate(design, seed=seed, library=library))
     path = _cache_path(design, cache_dir, seed, library)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -9,12 +9,15 @@ calibration identifiability: one row of the enumeration table.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
-from modular_pkm.design.legs import LegDesign, config_text, design_config, library_catalogue  # noqa: F401
+from modular_pkm.description.assembly import load_config
+from modular_pkm.design.build import build_tree, design_assembly
+from modular_pkm.design.legs import LegDesign
 from modular_pkm.support.blas import single_threaded_blas
 from modular_pkm.support.errors import UserError
 
@@ -197,36 +200,26 @@ def simulate_feasibility(robot, home) -> str:
 
 
 @single_threaded_blas()
-def evaluate(design_or_config, workdir, seed: int = 0, library=None) -> dict:
-    """Build one design's robot in ``workdir`` and say whether and how well it works.
+def evaluate(design_or_config, *, seed: int = 0, library=None) -> dict:
+    """Build one design's robot (a :class:`~modular_pkm.design.legs.LegDesign`, or a
+    configuration file) in memory and say whether and how well it works.
 
     Returns a table row: ``assembles`` (a home pose exists within the joint limits),
     ``reason`` when it does not, ``mobility`` (platform DOF at home from the closure
     Jacobian; 6 expected), ``actuation_condition``, the workspace estimate and the
-    calibration identifiability.
+    calibration identifiability. ``library``: a module library folder (default the installed one).
     """
-    from pathlib import Path
-
-    from modular_pkm.design.generate import generate
-    from modular_pkm.model.robot import read_tree
-
-    workdir = Path(workdir)
     if isinstance(design_or_config, LegDesign):
         design = design_or_config
-        cfg_path = workdir / f"{design.slug}.yaml"
-        workdir.mkdir(parents=True, exist_ok=True)
-        cfg_path.write_text(config_text(design_config(design, catalogue=library_catalogue(library)), design))
+        assembly = design_assembly(design, library)
         row: dict = {"design": design.name, "joints": design.joints, "axes": design.arrangement()}
         if design.sizes():
             row["sizes"] = {k: list(v) if isinstance(v, tuple) else v for k, v in design.sizes().items()}
     else:
-        cfg_path = Path(design_or_config)
-        row = {"design": cfg_path.stem, "joints": "", "axes": ""}
-    # no working mode in the sidecar: assess() searches the table's (coarser) home itself
-    urdf = generate(cfg_path, workdir / "robot", force=True, library=library, find_home=False)["urdf"]
-    tree, legs, _ = read_tree(urdf)
-    row["urdf"] = str(urdf)
-    verdict, robot = assess(tree, legs)
+        assembly = load_config(Path(design_or_config), library)
+        row = {"design": Path(design_or_config).stem, "joints": "", "axes": ""}
+    tree, legs = build_tree(assembly, library)
+    verdict, robot = assess(tree, legs)     # the table's (coarser) home search: HOME_SEARCH
     row.update(verdict)
     if robot is None:
         return row
