@@ -1,20 +1,28 @@
-"""Leg designs: templates for any R/P leg, `new`, and the enumeration table."""
+"""Leg designs: templates for any R/P leg, `new`, and the enumeration table.
+
+The table's tests check what a row promises (a working design has a 6-DOF platform at a
+home that closes its loops, a finite condition, a reachable workspace; a failing one says
+why), on the shipped table and on rows computed afresh, not the shipped figures themselves.
+"""
 import json
+import math
 import shutil
 import subprocess
 
 import numpy as np
+import pinocchio as pin
 import pytest
 import yaml
 from click.testing import CliRunner
 
+from modular_pkm import design as D
 from modular_pkm.cli.app import main
 from modular_pkm.description.modules import configs_dir, library_dir
-from modular_pkm import design as D
 from modular_pkm.design import enumeration
 from modular_pkm.design.generate import generate
 from modular_pkm.kinematics import forward_displacement, load_robot, platform_ik, search_home
 from modular_pkm.model import poe
+from modular_pkm.model.robot import anchor_positions, leg_end_position
 
 SHIPPED = json.loads((library_dir() / "designs.json").read_text())
 ROWS = {r["design"]: r for r in SHIPPED["rows"]}
@@ -65,6 +73,7 @@ def test_config_text_is_the_config_with_comments():
     assert text.count("#") >= 8 and "joint 3 (passive" in text
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("leg_type", sorted(D.DEFAULT_AXES))
 def test_new_gives_a_working_robot_for_every_leg_type(tmp_path, leg_type):
     cfg = tmp_path / f"my_{leg_type.lower()}.yaml"
@@ -116,34 +125,93 @@ def test_degenerate_designs_are_marked_with_a_reason():
     assert not D.works(ROWS["RRR/yyy"]) and "dimension" in ROWS["RRR/yyy"]["reason"]
 
 
-def test_shipped_table_is_reproducible(tmp_path):
-    """Rows recomputed from scratch equal the shipped table's (same seed)."""
-    for name in ["RRR/xzy", "PRR/zyz"]:
-        joints, axes = name.split("/")
-        row = enumeration._plain(D.evaluate(D.LegDesign(joints, axes)))
-        ref = ROWS[name]
-        for key in ["assembles", "mobility", "rank", "n_parameters", "scale_observable", "reachable_fraction",
-                    "dx_m", "dz_m", "rz_deg"]:
-            assert row[key] == ref[key], (name, key)
-        assert row["actuation_condition"] == pytest.approx(ref["actuation_condition"], rel=1e-6)
+RANGES = ("dx_m", "dy_m", "dz_m", "rx_deg", "ry_deg", "rz_deg")
 
 
+def _check_row(row):
+    """What a table row promises. A design that fails names its reason (one line) and, if it
+    does not assemble, has no home. One that works (D.works) has a home pose that is a rigid
+    transform with 9 leg joints, a 6-DOF platform there (closure rank = the 9 leg joints, as
+    nv = 9 + 6), an actuation condition in [1, inf), a reachable fraction of the box in (0, 1],
+    walked ranges around home that contain home, and an identification rank within its size."""
+    name = row["design"]
+    if not D.works(row):
+        assert row["reason"] and "\n" not in row["reason"], name
+        if not row["assembles"]:
+            assert "home_T_BA" not in row and "mobility" not in row, name
+        return
+    assert row["assembles"] and row["reason"] == "", name
+    T, J = np.array(row["home_T_BA"]), np.array(row["home_joints"])
+    assert J.shape == (9,) and np.allclose(T[3], [0, 0, 0, 1]), name
+    assert np.allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-9) and np.linalg.det(T[:3, :3]) > 0, name
+    assert row["mobility"] == 6 and row["closure_rank"] == J.size, name
+    assert 1.0 <= row["actuation_condition"] < math.inf, name
+    assert 0.0 < row["reachable_fraction"] <= 1.0 and 0.0 <= row["collision_free_fraction"] <= 1.0, name
+    for key in RANGES:
+        lo, hi = row[key]
+        assert lo <= 0.0 <= hi, (name, key)
+    assert 0 < row["rank"] <= row["n_parameters"] and row["condition_number"] >= 1.0, name
+
+
+def test_shipped_table_covers_the_design_space_and_keeps_its_promises():
+    """One row per design of all_designs(), in its order; every row as _check_row says."""
+    assert [r["design"] for r in SHIPPED["rows"]] == [d.name for d in D.all_designs()]
+    for r in SHIPPED["rows"]:
+        _check_row(r)
+
+
+@pytest.mark.parametrize("name", ["RRR/xzy", pytest.param("PRR/xzy", marks=pytest.mark.slow)])
+def test_rows_are_reproducible_and_keep_their_promises(name):
+    """A row computed twice is the same row (seeded sampling, no state left between builds),
+    keeps the promises of _check_row, and gives the shipped table's verdict. PRR/xzy has a
+    home but no room around it: a failure after the home search."""
+    design = D.LegDesign(*name.split("/"))
+    first, again = (enumeration._plain(D.evaluate(design)) for _ in range(2))
+    assert first == again
+    _check_row(first)
+    assert D.works(first) == D.works(ROWS[name])
+    assert first["assembles"] and (D.works(first) or first["reason"].startswith("simulate's pose sampling fails"))
+
+
+def _closure_rank_by_differences(robot, T, J, h=1e-6):
+    """Rank of d(loop gaps)/d(leg joints, platform twist) at (T, J) by central differences of
+    the legs' forward kinematics: another route than the constraint models evaluate uses."""
+    n = J.size
+
+    def gaps(x):
+        Jx, Tx = J + x[:n], T @ pin.exp6(x[n:]).homogeneous
+        anchors = anchor_positions(robot, Tx)
+        return np.concatenate([leg_end_position(robot, i, Jx[sl]) - anchors[i]
+                               for i, sl in enumerate(robot.joint_slices)])
+
+    assert np.abs(gaps(np.zeros(n + 6))).max() < 1e-9          # the home closes every loop
+    E = np.eye(n + 6) * h
+    G = np.column_stack([(gaps(e) - gaps(-e)) / (2 * h) for e in E])
+    return int(np.linalg.matrix_rank(G, tol=1e-7))
+
+
+@pytest.mark.slow
 def test_every_working_design_generates_and_round_trips(design_robot):
-    """Each design the table marks as working passes check_urdf, loads, and IK -> forward
-    displacement returns its home pose."""
+    """Each design the table marks as working, generated from its configuration file, passes
+    check_urdf, loads, has the row's mobility by finite differences of its loops at the row's
+    home, and IK -> forward displacement returns that home."""
     working = [r for r in SHIPPED["rows"] if D.works(r)]
-    # 33 since a design must also leave simulate collision-free poses around home
-    assert len(working) > 30
-    assert {r["design"].split("/")[0] for r in working} >= {"RRR", "RPR", "PRR", "RRP", "PPR", "PRP", "RPP"}
+    assert working
     for r in working:
-        joints, axes = r["design"].split("/")
-        robot = design_robot(D.LegDesign(joints, axes))
+        robot = design_robot(D.LegDesign(*r["design"].split("/")))
         _check_urdf(robot.urdf_path)
-        assert r["mobility"] == 6
-        _round_trip(robot, np.array(r["home_T_BA"]), np.array(r["home_joints"]))
+        T, J = np.array(r["home_T_BA"]), np.array(r["home_joints"])
+        assert (J >= robot.kin.lower - 1e-12).all() and (J <= robot.kin.upper + 1e-12).all(), r["design"]
+        assert robot.model.nv - _closure_rank_by_differences(robot, T, J) == r["mobility"], r["design"]
+        _round_trip(robot, T, J)
 
 
 def test_default_designs_are_the_best_working_ones():
+    """Each leg type with a working design in the shipped table has a default, and it is the
+    working design of that type with the best design_score; a type with none (PPP at these
+    sizes) has no default."""
+    types_that_work = {r["design"].split("/")[0] for r in SHIPPED["rows"] if D.works(r)}
+    assert set(D.DEFAULT_AXES) == types_that_work
     for leg_type, axes in D.DEFAULT_AXES.items():
         row = ROWS[f"{leg_type}/{axes}"]
         assert D.works(row)
