@@ -69,6 +69,7 @@ def test_general_home_is_reachable_within_limits_and_free(design_robot):
     assert C.collision_free(robot, J[None], T[None])[0]
 
 
+@pytest.mark.slow
 def test_new_refuses_what_simulate_cannot_sample(design_robot, tmp_path):
     """PRR/xzy has a level home but no room around it: `new` says so instead of writing a robot
     `simulate` then rejects; a design `new` accepts simulates."""

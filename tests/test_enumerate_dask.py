@@ -9,6 +9,7 @@ from modular_pkm.design import enumeration
 SMALL = [D.LegDesign("RRR", "xzy"), D.LegDesign("RRR", "yyy")]
 
 
+@pytest.mark.slow
 def test_local_cluster_table_equals_the_serial_one(tmp_path):
     pytest.importorskip("dask.distributed")
     serial = D.enumerate_designs(SMALL, cache_dir=tmp_path / "serial", progress=False)
@@ -38,6 +39,7 @@ def test_jobs_out_of_range_is_refused(tmp_path, jobs):
     assert res.exit_code == 2 and "--jobs must be a whole number from 1 to" in res.output
 
 
+@pytest.mark.slow
 def test_scheduler_address_runs_on_that_cluster(tmp_path):
     """--scheduler ADDRESS sends the uncached designs to an existing cluster; a bad address is one line."""
     distributed = pytest.importorskip("dask.distributed")

@@ -312,6 +312,7 @@ def test_compare_must_be_the_same_design(paper_robot, generated, ghost_urdf):
 
 # ---------------------------------------------------------------- in the browser
 
+@pytest.mark.slow
 def test_static_page_renders_in_chromium(browser, home_page, paper_urdf, tmp_path):
     path, _ = home_page
     log = load_page(browser, path.as_uri(), len(visual_links_of(paper_urdf)))
@@ -332,6 +333,7 @@ def test_static_page_renders_in_chromium(browser, home_page, paper_urdf, tmp_pat
     assert 0.3 * w < xs.mean() < 0.7 * w and 0.25 * h < ys.mean() < 0.75 * h
 
 
+@pytest.mark.slow
 def test_animation_plays_in_chromium(browser, anim_view, paper_urdf):
     """The page's player: seek to each frame and read the platform node's matrix."""
     path, view, _ = anim_view
@@ -351,6 +353,7 @@ def hud_text(driver) -> str:
     return driver.find_element("id", "pkm-hud").text
 
 
+@pytest.mark.slow
 def test_hud_names_files_and_follows_the_pose_number(browser, anim_view, paper_urdf, ghost_urdf, poses_csv):
     """The panel: the model, ghost and poses files, the magnification; the pose number and its
     error as the player moves, the skipped pose marked in its own slot; the speed control."""
@@ -393,6 +396,7 @@ def test_hud_names_files_and_follows_the_pose_number(browser, anim_view, paper_u
     np.testing.assert_allclose(shown[2], np.eye(4).ravel(), atol=1e-12)
 
 
+@pytest.mark.slow
 def test_discrepancy_bars_show_outside_the_markers(browser, anim_view, paper_urdf):
     """Hiding the bars changes the picture: they are drawn long enough to leave the markers."""
     path, view, _ = anim_view
@@ -409,6 +413,7 @@ def test_discrepancy_bars_show_outside_the_markers(browser, anim_view, paper_urd
     assert changed.sum() > 300, f"the discrepancy bars cover only {changed.sum()} pixels"
 
 
+@pytest.mark.slow
 def test_hud_shows_hostile_file_names_as_text(browser, paper_robot, paper_urdf, tmp_path):
     """A file name is data: shown literally, never parsed as HTML or script."""
     import shutil as sh
@@ -448,6 +453,7 @@ def test_joint_frames_are_the_local_poe_frames(paper_robot):
     assert {"property": "visible", "value": False}.items() <= props[-1].items()
 
 
+@pytest.mark.slow
 def test_served_scene_renders(browser, paper_robot, paper_urdf):
     view = viz.show(paper_robot, serve=True, echo=None)
     try:
