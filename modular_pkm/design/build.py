@@ -22,6 +22,7 @@ from modular_pkm.model.robot import RobotTree, tree_from_urdf
 from modular_pkm.support.errors import ConfigError, UserError, one_line
 from modular_pkm.support.native_stderr import captured_native_stderr
 
+
 def design_assembly(design: LegDesign, library: Path | None = None) -> Assembly:
     """The assembly of a design's configuration (:func:`~modular_pkm.design.legs.design_config`),
     named ``SLUG.yaml`` as the file ``modular-pkm new`` would write for it."""
@@ -39,14 +40,14 @@ def expand_xacro(assembly: Assembly, library: Path | None = None, stem: str = "r
     ``generate`` does. A library path with ``*``, ``?`` or ``[`` is refused: xacro would take
     the macros' own includes there for file patterns.
     """
-    import xacro
+    import xacro   # here, not at the top: `new --no-check` and a fully cached `enumerate` build no robot
 
     library = Path(library or modules.library_dir()).resolve()
     if re.search(r"[*?[]", str(library)):
         raise ConfigError.at(library, "a module library path with '*', '?' or '[' (xacro reads them as "
                              "a file pattern); move or rename the folder")
     name = f"{stem}.urdf.xacro"
-    # the document's includes are './FAMILY.xacro' and nothing else: names we wrote, not configuration text
+    # xacro keeps the file being processed in a module-level stack: start it at the virtual file
     xacro.init_stacks(str(library / name))
     del xacro.all_includes[:]
     try:

@@ -55,7 +55,8 @@ def _cache_key(design: LegDesign, library=None) -> str:
     return h.hexdigest()[:20]
 
 
-def default_cache_dir():
+def default_cache_dir() -> Path:
+    """Where `enumerate` caches its rows unless told: $XDG_CACHE_HOME (or ~/.cache)/modular-pkm/enumerate."""
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
     return Path(base) / "modular-pkm" / "enumerate"
 

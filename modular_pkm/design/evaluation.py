@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -18,12 +17,10 @@ import pinocchio as pin
 from modular_pkm.description.assembly import load_config
 from modular_pkm.design.build import build_tree, design_assembly
 from modular_pkm.design.legs import LegDesign
+from modular_pkm.model.kinematic_model import LegSet, LegsLike, ModelLike, anchor_distances, as_legs, as_model
+from modular_pkm.model.robot import Robot, RobotTree, configuration, robot_with_model
 from modular_pkm.support.blas import single_threaded_blas
 from modular_pkm.support.errors import UserError
-
-if TYPE_CHECKING:
-    from modular_pkm.model.kinematic_model import LegSet, LegsLike, ModelLike
-    from modular_pkm.model.robot import Robot, RobotTree
 
 #: Sampling box around home for the workspace estimate: +-m per base axis, +-deg per rotation axis.
 WORKSPACE_BOX = (0.10, 20.0)
@@ -40,7 +37,6 @@ def leg_dof(robot: LegsLike, leg: int, samples: int = 20, seed: int = 0) -> int:
     """Largest rank of the leg-end Jacobian over random joint values within limits: 3 means
     the leg end can move in space, less means its axes (with the links) confine it."""
     from modular_pkm.kinematics import leg_end_jacobian_wrt_joints
-    from modular_pkm.model.kinematic_model import as_legs
 
     L = as_legs(robot).legs[leg]
     rng = np.random.default_rng(seed)
@@ -52,8 +48,6 @@ def leg_dof(robot: LegsLike, leg: int, samples: int = 20, seed: int = 0) -> int:
 def closure_mobility(robot: Robot, joints, T_BA) -> tuple[int, int]:
     """(rank of the stacked point-closure Jacobian, mobility = nv - rank) from Pinocchio's
     PointAnchorConstraintModels at a closed configuration."""
-    from modular_pkm.model.robot import configuration
-
     model, data = robot.model, robot.data
     q = configuration(robot, joints, T_BA)
     pin.computeJointJacobians(model, data, q)
@@ -124,7 +118,6 @@ def identifiability_at(robot: ModelLike, home=None, seed: int = 0) -> dict:
     at a calibrated model), its size, condition number, and whether scale is observable."""
     from modular_pkm.calibration import RANK_RTOL, SCALE_VISIBILITY_TOL, identifiability, identification_matrix, scale_visibility
     from modular_pkm.kinematics import sample_poses
-    from modular_pkm.model.kinematic_model import anchor_distances, as_model
 
     model = as_model(robot)
     # generic poses: any reachable ones (near-singular or colliding poses are as good as any for a rank)
@@ -152,7 +145,6 @@ def assess(tree: RobotTree, legs: LegSet, home_search: dict | None = None) -> tu
     """
     from modular_pkm.kinematics import actuation_condition, search_home
     from modular_pkm.model.collisions import colliding_pairs, collision_checker
-    from modular_pkm.model.robot import robot_with_model
 
     dofs = [leg_dof(legs, i) for i in range(len(legs.legs))]
     if min(dofs) < 3:
