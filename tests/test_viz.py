@@ -11,6 +11,7 @@ import io
 import shutil
 import tempfile
 import time
+import warnings
 
 import numpy as np
 import pytest
@@ -20,9 +21,14 @@ from lxml import etree
 from modular_pkm.cli.app import main
 from modular_pkm.kinematics import forward_displacement_batch, load_robot, sample_poses
 from modular_pkm.model.robot import with_kinematics, write_robot
-from modular_pkm.viz import scene as viz
+from modular_pkm.support.errors import UserError
 
-# meshcat's server module imports a deprecated pyzmq name; not ours to fix
+# meshcat's server module imports a deprecated pyzmq name (on `import meshcat`); not ours to fix
+with warnings.catch_warnings():
+    warnings.filterwarnings("ignore", "zmq.eventloop.ioloop is deprecated", DeprecationWarning)
+    from modular_pkm.viz import scene as viz
+    from modular_pkm.viz.model_nodes import GHOST_RGBA, LEG_RGB, rgb_int
+    from modular_pkm.viz.recorder import decode_static_commands
 pytestmark = pytest.mark.filterwarnings("ignore:zmq.eventloop.ioloop is deprecated:DeprecationWarning")
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -150,14 +156,14 @@ def test_one_node_per_visual_link(paper_robot, paper_urdf, home_page):
     expected = visual_links_of(paper_urdf)
     assert set(view.recorder.nodes("meshcat", "robot", "links")) == expected
     # ... and in the page a user gets: every geometry under robot/links/<link>/<visual>
-    commands = viz.decode_static_commands(path.read_text())
+    commands = decode_static_commands(path.read_text())
     objects = [c["path"].split("/") for c in commands if c["type"] == "set_object"]
     linked = {p[4] for p in objects if p[1:4] == ["meshcat", "robot", "links"]}
     assert linked == expected
     # the URDF colours: the actuators' blue material
     colours = {c["object"]["materials"][0]["color"] for c in commands if c["type"] == "set_object"
                and c["path"].startswith("/meshcat/robot/links/leg1_q1_housing/")}
-    assert colours == {viz._rgb_int((0.15, 0.35, 0.75))}
+    assert colours == {rgb_int((0.15, 0.35, 0.75))}
     # spherical joint centres and anchors marked, one per leg
     assert {"end1", "end2", "end3", "anchor1", "anchor2", "anchor3"} <= set(view.recorder.nodes("meshcat", "robot", "markers"))
 
@@ -181,14 +187,14 @@ def test_still_picture_from_leg_joints(paper_robot):
     np.testing.assert_allclose(view.platform_poses[0], T[0], atol=1e-9)
     q = configuration(paper_robot, *reversed(home_pose(paper_robot)))
     np.testing.assert_allclose(viz.build_scene(paper_robot, q=q).platform_poses[0], home_pose(paper_robot)[0])
-    with pytest.raises(viz.UserError, match="expected Pinocchio's q"):
+    with pytest.raises(UserError, match="expected Pinocchio's q"):
         viz.build_scene(paper_robot, q=[0.0, 1.0])
-    assert repr(view) == "<View of paper_rrrs: still>"
+    assert repr(view) == "<Viewer of paper_rrrs: still>"
 
 
 def test_camera_framed_on_robot(home_page):
     path, _ = home_page
-    commands = viz.decode_static_commands(path.read_text())
+    commands = decode_static_commands(path.read_text())
     cam = [c for c in commands if c["path"] == "/Cameras/default/rotated/<object>" and c["type"] == "set_property"]
     assert cam and cam[0]["property"] == "position"
     distance = np.linalg.norm(cam[0]["value"])
@@ -215,7 +221,7 @@ def test_animation_frames_are_forward_displacement(paper_robot, poses_csv, anim_
     assert view.frames == [0, 1, 2, 4, 5, 6]
     np.testing.assert_allclose(view.platform_poses, T[ok], atol=1e-12)
 
-    commands = viz.decode_static_commands(path.read_text())
+    commands = decode_static_commands(path.read_text())
     times, pos, track = animation_track(commands, "/meshcat/robot/links/platform", "position")
     _, quat, _ = animation_track(commands, "/meshcat/robot/links/platform", "quaternion")
     # key times are the CSV's pose numbers: the skipped pose 4 (row 3) leaves a gap, the frames after
@@ -256,7 +262,7 @@ def test_compare_ghost_and_discrepancy(paper_robot, ghost_urdf, anim_view):
 
     expected = np.linalg.norm(leg_ends(paper_robot, view.joints) - leg_ends(ghost, Jg), axis=2)
     np.testing.assert_allclose(view.discrepancy, expected, atol=1e-9)
-    commands = viz.decode_static_commands(path.read_text())
+    commands = decode_static_commands(path.read_text())
     ghost_objects = [c for c in commands if c["type"] == "set_object" and c["path"].startswith("/meshcat/compare/links/")]
     assert {c["path"].split("/")[4] for c in ghost_objects} == set(view.recorder.nodes("meshcat", "robot", "links")) - {"base"}
     assert all(c["object"]["materials"][0]["transparent"] and c["object"]["materials"][0]["opacity"] < 0.5
@@ -265,13 +271,13 @@ def test_compare_ghost_and_discrepancy(paper_robot, ghost_urdf, anim_view):
     assert "base" not in {c["path"].split("/")[4] for c in ghost_objects}
     part_colours = {c["object"]["materials"][0]["color"] for c in commands if c["type"] == "set_object"
                     and c["path"].startswith("/meshcat/robot/links/")}
-    ghost_rgb = np.array(viz.GHOST_RGBA[:3])
+    ghost_rgb = np.array(GHOST_RGBA[:3])
 
     def rgb(c):
         return np.array([(c >> 16) & 255, (c >> 8) & 255, c & 255]) / 255
 
     assert min(np.linalg.norm(rgb(c) - ghost_rgb) for c in part_colours) > 0.4
-    assert min(np.linalg.norm(np.array(c) - ghost_rgb) for c in viz.LEG_RGB) > 0.4
+    assert min(np.linalg.norm(np.array(c) - ghost_rgb) for c in LEG_RGB) > 0.4
     # segments: magnify x the discrepancy after removing the best similarity (all-revolute: scale free)
     from modular_pkm.viz.alignment import gauge_free_residuals
 
@@ -295,7 +301,7 @@ def test_compare_ghost_and_discrepancy(paper_robot, ghost_urdf, anim_view):
 
 
 def test_compare_must_be_the_same_robot(paper_robot, generated):
-    with pytest.raises(viz.UserError, match="same robot"):
+    with pytest.raises(UserError, match="same robot"):
         viz.build_scene(paper_robot, compare=generated("prrs"))
 
 
@@ -305,7 +311,7 @@ def test_compare_must_be_the_same_design(paper_robot, generated, ghost_urdf):
     would draw a meaningless discrepancy. A moved copy of the robot itself is accepted."""
     roll = load_robot(generated("rrrs_roll"))
     assert roll.joint_names == paper_robot.joint_names and roll.active_names == paper_robot.active_names
-    with pytest.raises(viz.UserError, match="another design.*same robot"):
+    with pytest.raises(UserError, match="another design.*same robot"):
         viz.build_scene(paper_robot, compare=roll)
     assert viz.build_scene(paper_robot, compare=ghost_urdf).compare is not None
 
@@ -323,7 +329,7 @@ def test_static_page_renders_in_chromium(browser, home_page, paper_urdf, tmp_pat
     assert mask.mean() > 0.15, f"robot covers only {mask.mean():.1%} of the view"
     assert platform_green(img).mean() > 0.01
     # the diagnostics are not hidden: every leg's marker colour shows (drawn on top of the parts)
-    for rgb in viz.LEG_RGB:
+    for rgb in LEG_RGB:
         near = np.abs(img - 255 * np.array(rgb)).max(axis=2) < 60
         assert near.mean() > 2e-4, f"leg marker colour {rgb} covers only {near.mean():.2%} of the view"
     ys, xs = np.nonzero(mask)

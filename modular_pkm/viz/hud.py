@@ -16,8 +16,11 @@ only, never as HTML.
 from __future__ import annotations
 
 import json
+from typing import Any
 
-__all__ = ["hud_html", "css_rgb"]
+from modular_pkm.viz.model_nodes import GHOST_RGBA, PLATFORM_OPACITY, leg_rgb
+
+__all__ = ["hud_html", "hud_data", "css_rgb"]
 
 
 def css_rgb(rgb) -> str:
@@ -33,8 +36,66 @@ def _json_for_script(data: dict) -> str:
 
 
 def hud_html(data: dict) -> str:
-    """The panel for ``data`` (see :func:`modular_pkm.viz.scene.hud_data` for the keys)."""
+    """The panel for ``data`` (see :func:`hud_data` for the keys)."""
     return _TEMPLATE.replace("@DATA@", _json_for_script(data))
+
+
+def _slots(view) -> list[dict]:
+    """One entry per pose number: its discrepancy (mm) if shown, else why it was skipped and which pose is held."""
+    skipped = dict(view.skipped)
+    row_of = {pose: j for j, pose in enumerate(view.frames)} if view.frames else {0: 0}
+    slots, held = [], (view.frames[0] if view.frames else 0)
+    for pose in range(view.n_poses):
+        if pose in row_of:
+            held = pose
+            j = row_of[pose]
+            slot: dict[str, Any] = {"pose": pose + 1, "skipped": None}
+            if view.discrepancy is not None and view.discrepancy_gauge_free is not None:
+                slot["raw_mm"] = [round(1e3 * float(x), 6) for x in view.discrepancy[j]]
+                slot["gauge_mm"] = [round(1e3 * float(x), 6) for x in view.discrepancy_gauge_free[j]]
+        else:
+            slot = {"pose": pose + 1, "skipped": skipped.get(pose, "not solved"), "held": held + 1}
+        slots.append(slot)
+    return slots
+
+
+def _note(view) -> str:
+    note = ("Per leg: ball = leg end, wire sphere = its platform anchor"
+            + (", bar = its discrepancy" if view.compare is not None else "")
+            + ", all drawn on top of the parts. Joint frames: x red, y green, z blue; the long axes "
+            "at the base centre are the base frame B.")
+    if view.compare is not None:
+        what = "rigid motion and scale" if view.scale_free else "rigid motion"
+        note = (f"The ghost is moved by the best {what} of its leg ends onto the model's (the gauge "
+                "leg-end distances cannot see); untick 'remove gauge motion' for the raw placement. " + note)
+    return note
+
+
+def hud_data(view) -> dict:
+    """The heads-up panel's data for ``view`` (a :class:`~modular_pkm.viz.viewer.Viewer`): files,
+    magnification, colours and one entry per pose slot."""
+    k = len(view.robot.legs)
+    leg_colors = [css_rgb(leg_rgb(i)) for i in range(k)]
+    legend = [{"color": leg_colors[i], "label": f"leg {i + 1}"} for i in range(k)]
+    legend.append({"color": css_rgb((0.2, 0.6, 0.3)), "label": f"platform ({PLATFORM_OPACITY:.0%} opaque)"})
+    if view.compare is not None:
+        legend.append({"color": css_rgb(GHOST_RGBA), "label": "ghost (no base)"})
+    model = getattr(view.robot, "urdf_path", None)
+    return {
+        "model": str(model) if model is not None else view.robot.name,
+        "ghost": (str(view.compare_label or getattr(view.compare, "urdf_path", None) or view.compare.name)
+                  if view.compare is not None else None),
+        "poses": view.poses_label,
+        "n_poses": int(view.n_poses),
+        "speed": float(view.speed),
+        "magnify": float(view.magnify) if view.magnify is not None else None,
+        "frames": bool(view.show_frames),
+        "leg_colors": leg_colors,
+        "legend": legend,
+        "note": _note(view),
+        "slots": _slots(view),
+        "gauge_matrix": ([float(x) for x in view.gauge.matrix.T.ravel()] if view.gauge is not None else None),
+    }
 
 
 _TEMPLATE = r"""

@@ -2,7 +2,7 @@
 
 meshcat's ``zmqserver`` serves ``index.html`` and ``main.min.js`` from its own
 package folder; this runs the same server with ``VIEWER_ROOT`` pointed at ``ROOT``
-(prepared by :func:`modular_pkm.viz.scene.show`: meshcat's ``main.min.js`` and an
+(prepared by :func:`modular_pkm.viz.serving.start_server`: meshcat's ``main.min.js`` and an
 ``index.html`` that adds the heads-up panel), so the served page carries the
 legend too. Everything else (ports, websocket, zmq) is meshcat's own.
 """

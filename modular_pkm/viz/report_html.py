@@ -128,7 +128,8 @@ def _per_pose(rep: dict) -> str:
 
 
 def _scene(robot, readings, calibrated, ghost_label, n_fit, measurements) -> str:
-    from modular_pkm.viz.scene import build_scene, discrepancy_sentence
+    from modular_pkm.viz.discrepancy import discrepancy_sentence
+    from modular_pkm.viz.scene import build_scene
 
     # paused at pose 1 (the panel's play button starts it): a report should not keep the CPU busy
     view = build_scene(robot, poses=np.asarray(readings, dtype=float)[:n_fit], compare=calibrated, play=False)

@@ -1,7 +1,7 @@
 """A static picture of a robot: each leg as a stick figure of its joint frames, the platform
 triangle of its anchors, and the sampled workspace, in a 3-D view and two plan views.
 
-The meshcat views (:mod:`modular_pkm.viz.scene`) are the real look; this is the picture that
+The meshcat views (:mod:`modular_pkm.viz.viewer`) are the real look; this is the picture that
 goes where a page cannot: a notebook saved as PNG, a report, a printout. It uses the
 kinematic model only (local POE, eq. 7-8), no geometry: a point per moving joint frame
 ``T_{B,j}(q)`` and the leg end ``p``; the anchors ``p''`` placed by ``T_{B,A}`` (eq. 11).

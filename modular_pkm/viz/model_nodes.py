@@ -1,0 +1,283 @@
+"""How one model is drawn in meshcat: its links' geometry, the loop markers, the joint frames, the camera.
+
+The geometry comes from Pinocchio (``pinocchio.buildGeomFromUrdf``, which keeps the
+URDF ``<material>`` colours) and every placement from Pinocchio's forward kinematics
+of a configuration; nothing here does kinematics of its own. :class:`ModelNodes`
+sends a model's objects once (:meth:`ModelNodes.load`) and then gives the transform
+of every moving node at a configuration (:meth:`ModelNodes.transforms`), which a
+viewer sends as a still picture or records as one frame of an animation.
+
+Leg-end and anchor markers and the segments are drawn on top of the parts (no depth
+test), so the translucent platform and the legs never hide them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import meshcat.geometry as mg
+import numpy as np
+import pinocchio as pin
+
+from modular_pkm.model.poe import chain_frames
+from modular_pkm.support.errors import URDFError, one_line
+
+__all__ = ["ModelNodes", "Visual", "visual_links", "link_placements", "joint_frames", "frame_camera",
+           "GHOST_RGBA", "LEG_RGB", "PLATFORM_OPACITY"]
+
+#: meshcat paths of the joint frames
+FRAMES = "frames"
+#: colour of the compare model (the "ghost"): cyan, far from every module colour (blues, greys,
+#: greens, the passive joints' orange, the balls' red) and from the leg colours
+GHOST_RGBA = (0.05, 0.85, 0.95, 0.3)
+#: the ghost's platform, fainter: it would otherwise veil the whole robot
+GHOST_PLATFORM_OPACITY = 0.12
+#: one colour per leg for its leg-end marker, anchor, closure and discrepancy segments
+LEG_RGB = ((1.0, 0.82, 0.0), (0.92, 0.18, 0.92), (0.55, 1.0, 0.25))
+#: the platform is drawn translucent so the legs, joints and markers behind it stay visible
+PLATFORM_OPACITY = 0.3
+#: the anchor marker's radius, in leg-end marker radii
+ANCHOR_MARKER = 1.5
+_VERTICAL_FOV_DEG = 75.0        # meshcat's default camera
+_VIEW_DIRECTION = np.array([1.0, -0.8, 0.7])
+
+
+@dataclass(frozen=True)
+class Visual:
+    """One ``<visual>`` of a link: its name, meshcat geometry, rgba and placement in the link frame."""
+
+    name: str
+    geometry: object
+    rgba: tuple
+    offset: np.ndarray
+
+
+def visual_links(robot) -> dict[str, list[Visual]]:
+    """Link name -> its visuals, from Pinocchio's visual GeometryModel of the URDF.
+
+    Boxes, cylinders and spheres (the module library's primitives) map to meshcat's;
+    a meshcat cylinder runs along its y axis, a URDF one along z, so a cylinder's
+    offset carries the quarter turn about x. Links without a visual are left out.
+    """
+    text = getattr(robot, "urdf_text", None)           # a robot derived in memory has no file of its own
+    try:
+        gm = (pin.buildGeomFromUrdfString(robot.model, text, pin.GeometryType.VISUAL) if text is not None
+              else pin.buildGeomFromUrdf(robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL))
+    except (RuntimeError, ValueError) as exc:      # e.g. a <mesh> file that cannot be found
+        raise URDFError.at(robot.urdf_path, f"cannot load its visuals ({one_line(exc)}); "
+                                            "the viewer draws boxes, cylinders and spheres") from None
+    quarter = np.eye(4)
+    quarter[:3, :3] = pin.utils.rotate("x", np.pi / 2)
+    out: dict[str, list[Visual]] = {}
+    for go in gm.geometryObjects:
+        frame = robot.model.frames[go.parentFrame]
+        offset = (frame.placement.inverse() * go.placement).homogeneous
+        g = go.geometry
+        kind = type(g).__name__
+        if kind == "Box":
+            geom = mg.Box([float(x) for x in 2.0 * np.asarray(g.halfSide)])
+        elif kind == "Cylinder":
+            geom = mg.Cylinder(float(2.0 * g.halfLength), float(g.radius))
+            offset = offset @ quarter
+        elif kind == "Sphere":
+            geom = mg.Sphere(float(g.radius))
+        else:
+            raise URDFError.at(robot.urdf_path, f"link '{frame.name}' has a {kind} visual; "
+                                                "the viewer draws boxes, cylinders and spheres")
+        out.setdefault(frame.name, []).append(
+            Visual(go.name, geom, tuple(float(c) for c in go.meshColor), offset))
+    return out
+
+
+def half_extents(geometry, T) -> np.ndarray:
+    """Half sizes (3,) of the base-frame axis-aligned box around meshcat ``geometry`` placed at ``T``.
+
+    A box's is ``|R| h`` (h its half sizes); a cylinder of half length l and radius r
+    along the unit axis a has ``l |a| + r sqrt(1 - a^2)`` per coordinate; a sphere's is r.
+    """
+    lowered = geometry.lower(None)
+    R = np.abs(np.asarray(T)[:3, :3])
+    if lowered["type"] == "BoxGeometry":
+        return R @ (0.5 * np.array([lowered["width"], lowered["height"], lowered["depth"]], dtype=float))
+    if lowered["type"] == "CylinderGeometry":            # axis: the node's y
+        a = R[:, 1]
+        r = max(lowered["radiusTop"], lowered["radiusBottom"])
+        return 0.5 * lowered["height"] * a + r * np.sqrt(np.clip(1.0 - a ** 2, 0.0, 1.0))
+    return np.full(3, float(lowered.get("radius", 0.0)))
+
+
+def link_placements(robot, q, links) -> dict[str, np.ndarray]:
+    """World (base B) placement 4x4 of each link in ``links`` at Pinocchio configuration ``q``."""
+    model, data = robot.model, robot.data
+    pin.framesForwardKinematics(model, data, np.asarray(q, dtype=float))
+    return {name: data.oMf[model.getFrameId(name, pin.FrameType.BODY)].homogeneous.copy() for name in links}
+
+
+def translation(p) -> np.ndarray:
+    """The 4x4 translation by ``p``."""
+    T = np.eye(4)
+    T[:3, 3] = p
+    return T
+
+
+def segment(p0, p1) -> np.ndarray:
+    """Transform taking the unit segment [0,1] on x onto p0 -> p1 (rotation, then x scaled by the length)."""
+    d = np.asarray(p1, dtype=float) - np.asarray(p0, dtype=float)
+    length = float(np.linalg.norm(d))
+    x = d / length if length > 1e-12 else np.array([1.0, 0.0, 0.0])
+    helper = np.array([0.0, 0.0, 1.0]) if abs(x[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    y = np.cross(helper, x)
+    y /= np.linalg.norm(y)
+    R = np.column_stack([x, y, np.cross(x, y)])
+    T = np.eye(4)
+    T[:3, :3] = R @ np.diag([max(length, 1e-6), 1.0, 1.0])
+    T[:3, 3] = p0
+    return T
+
+
+def rgb_int(rgb) -> int:
+    """``(r, g, b)`` in 0..1 -> three.js' 0xRRGGBB."""
+    r, g, b = (int(round(255 * float(c))) for c in rgb[:3])
+    return (r << 16) + (g << 8) + b
+
+
+def leg_rgb(i: int) -> tuple:
+    """The colour of leg ``i`` (0-based)."""
+    return LEG_RGB[i % len(LEG_RGB)]
+
+
+class ModelNodes:
+    """The nodes of one model (its links and markers) under ``root`` and their transforms per configuration.
+
+    The main model keeps its URDF colours, with the platform made translucent; the
+    ghost leaves out the base (it would tint the whole scene) and is drawn in one
+    translucent colour. Leg-end and anchor markers are drawn on top of everything
+    (no depth test) in the leg's colour, so no part hides them.
+    """
+
+    def __init__(self, robot, root: str, ghost: bool):
+        self.robot, self.root, self.ghost = robot, root, ghost
+        self.visuals = visual_links(robot)
+        if ghost:
+            self.visuals.pop(robot.base_link, None)
+        self.links = list(self.visuals)
+        ball = [float(half_extents(v.geometry, np.eye(4)).max())
+                for leg in robot.legs for v in self.visuals.get(leg.end_link, [])]
+        self.marker_radius = 1.25 * min(ball) if ball else 0.02
+
+    def material(self, link: str, rgba):
+        if self.ghost:
+            opacity = GHOST_PLATFORM_OPACITY if link == self.robot.platform_link else float(GHOST_RGBA[3])
+            return mg.MeshPhongMaterial(color=rgb_int(GHOST_RGBA), opacity=opacity, depthWrite=False)
+        if link == self.robot.platform_link:
+            return mg.MeshPhongMaterial(color=rgb_int(rgba), opacity=PLATFORM_OPACITY, depthWrite=False)
+        return mg.MeshPhongMaterial(color=rgb_int(rgba), opacity=float(rgba[3]))
+
+    def load(self, vis):
+        """Send every object of this model (its visuals and markers) to meshcat: done once per viewer."""
+        for link, visuals in self.visuals.items():
+            for v in visuals:
+                node = vis[self.root]["links"][link][v.name]
+                node.set_object(v.geometry, self.material(link, v.rgba))
+                node.set_transform(v.offset)
+        r = self.marker_radius
+        m = vis[self.root]["markers"]
+        for i, _ in enumerate(self.robot.legs, start=1):
+            rgb = leg_rgb(i - 1)
+            if self.ghost:
+                m[f"end{i}"].set_object(mg.Sphere(0.5 * r), mg.MeshPhongMaterial(
+                    color=rgb_int(GHOST_RGBA), opacity=0.9, depthTest=False))
+                continue
+            m[f"end{i}"].set_object(mg.Sphere(r), mg.MeshPhongMaterial(
+                color=rgb_int(rgb), opacity=0.95, depthTest=False))
+            m[f"anchor{i}"].set_object(mg.Sphere(ANCHOR_MARKER * r), mg.MeshBasicMaterial(
+                color=rgb_int(rgb), opacity=0.9, wireframe=True, depthTest=False))
+            load_segment(m[f"closure{i}"], 0.25 * r, rgb)
+
+    def transforms(self, q) -> dict[tuple, np.ndarray]:
+        """Path (tuple) -> 4x4 for every moving node at Pinocchio configuration ``q``."""
+        robot = self.robot
+        out = {(self.root, "links", link): T for link, T in link_placements(robot, q, self.links).items()}
+        data = robot.data
+        for i, leg in enumerate(robot.legs, start=1):
+            end = data.oMf[leg.end_frame_id].translation
+            out[(self.root, "markers", f"end{i}")] = translation(end)
+            if not self.ghost:
+                anchor = data.oMf[leg.anchor_frame_id].translation
+                out[(self.root, "markers", f"anchor{i}")] = translation(anchor)
+                out[(self.root, "markers", f"closure{i}")] = segment(end, anchor)
+                for j, T in enumerate(joint_frames(leg, q), start=1):
+                    out[(FRAMES, f"leg{i}", f"j{j}")] = T
+        return out
+
+    def leg_ends(self, q) -> np.ndarray:
+        """The leg ends (k,3) in the base frame at Pinocchio configuration ``q``."""
+        pin.framesForwardKinematics(self.robot.model, self.robot.data, np.asarray(q, dtype=float))
+        return np.array([self.robot.data.oMf[leg.end_frame_id].translation for leg in self.robot.legs])
+
+    def extent(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper corners (3,) of the base-frame box around every visual at ``q`` (for the camera)."""
+        P = link_placements(self.robot, q, self.links)
+        lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+        for link, visuals in self.visuals.items():
+            for v in visuals:
+                T = P[link] @ v.offset
+                h = half_extents(v.geometry, T)
+                lo, hi = np.minimum(lo, T[:3, 3] - h), np.maximum(hi, T[:3, 3] + h)
+        return lo, hi
+
+
+def joint_frames(leg, q) -> np.ndarray:
+    """The local POE joint frames ``T_{B,j}(q)`` (n,4,4) of ``leg`` at Pinocchio configuration ``q``.
+
+    From :func:`modular_pkm.model.poe.chain_frames` of the leg's chain (frame j = the URDF
+    joint frame, after the joint's motion), so the picture shows the frames the
+    calibration corrects, computed by the POE route, not by Pinocchio.
+    """
+    return chain_frames(leg.chain, np.asarray(q, dtype=float)[leg.idx_q])[:-1]
+
+
+def load_frames(vis, robot, size: float):
+    """One triad (x red, y green, z blue) of ``size`` per leg joint, hidden until switched on."""
+    for i, leg in enumerate(robot.legs, start=1):
+        for j in range(1, leg.chain.n + 1):
+            vis[FRAMES][f"leg{i}"][f"j{j}"].set_object(mg.triad(size))
+    vis[FRAMES].set_property("visible", False)
+
+
+def load_segment(node, radius: float, rgb):
+    """A thin cylinder from (0,0,0) to (1,0,0) in ``node``: scale ``node`` along x to stretch it.
+
+    The cylinder is the child ``bar`` (meshcat cylinders run along y: turned onto x and
+    shifted by half its length), so the node's own transform is free for :func:`segment`.
+    Drawn on top (translucent, so after the opaque parts, and without depth test).
+    """
+    T = np.eye(4)
+    T[:3, :3] = pin.utils.rotate("z", -np.pi / 2)
+    T[0, 3] = 0.5
+    node["bar"].set_object(mg.Cylinder(1.0, radius), mg.MeshPhongMaterial(color=rgb_int(rgb), opacity=0.95,
+                                                                         depthTest=False))
+    node["bar"].set_transform(T)
+
+
+def frame_camera(vis, lo, hi, direction=_VIEW_DIRECTION):
+    """Aim meshcat's default camera at the box [lo, hi] (base frame) so that it fills the view.
+
+    The orbit target is the origin of ``/Cameras/default``; the camera sits in
+    ``/Cameras/default/rotated``, whose axes are three.js' (y up), so a base-frame
+    offset (x, y, z) is (x, z, -y) there. The distance d puts the box's bounding
+    sphere (radius r) in the vertical field of view: ``d = 0.85 r / tan(fov / 2)``.
+    Returns (target, offset) in the base frame.
+    """
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    target = 0.5 * (lo + hi)
+    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 0.05)
+    distance = 0.85 * radius / np.tan(np.deg2rad(_VERTICAL_FOV_DEG) / 2)
+    d = np.asarray(direction, dtype=float)
+    offset = distance * d / np.linalg.norm(d)
+    vis["/Cameras/default"].set_transform(translation(target))
+    # meshcat's 20 m grid sits far outside the framed view and only shows as a sliver on the
+    # horizon; the base plate is the floor
+    vis["/Grid"].set_property("visible", False)
+    vis["/Cameras/default/rotated/<object>"].set_property(
+        "position", [float(offset[0]), float(offset[2]), float(-offset[1])])
+    return target, offset
