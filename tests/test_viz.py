@@ -28,7 +28,8 @@ with warnings.catch_warnings():
     warnings.filterwarnings("ignore", "zmq.eventloop.ioloop is deprecated", DeprecationWarning)
     from modular_pkm.viz import scene as viz
     from modular_pkm.viz.model_nodes import GHOST_RGBA, LEG_RGB, rgb_int
-    from modular_pkm.viz.recorder import decode_static_commands
+    from modular_pkm.viz.recorder import SceneRecorder, decode_static_commands
+    from modular_pkm.viz.viewer import Viewer
 pytestmark = pytest.mark.filterwarnings("ignore:zmq.eventloop.ioloop is deprecated:DeprecationWarning")
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -316,6 +317,113 @@ def test_compare_must_be_the_same_design(paper_robot, generated, ghost_urdf):
     assert viz.build_scene(paper_robot, compare=ghost_urdf).compare is not None
 
 
+# ---------------------------------------------------------------- the Viewer: load once, display, play
+
+def node_matrix(recorder, *path) -> np.ndarray:
+    """The 4x4 a node's last set_transform gave it, from the recorded scene tree."""
+    import umsgpack
+
+    node = recorder.tree["meshcat"]
+    for p in path:
+        node = node[p]
+    return np.array(umsgpack.unpackb(node.transform)["matrix"]).reshape(4, 4).T      # column-major
+
+
+def test_viewer_display_puts_links_where_pinocchio_places_them(paper_robot):
+    """display(readings): the platform from the forward displacement of the active joints (the
+    sampled poses come from the IK route), and each visual where Pinocchio's geometry placements
+    put it (``updateGeometryPlacements``, what Pinocchio's own MeshcatVisualizer sends)."""
+    import pinocchio as pin
+
+    from modular_pkm.model.robot import configuration
+
+    T, J = sample_poses(paper_robot, 2, seed=11)
+    model = paper_robot.model
+    gm = pin.buildGeomFromUrdf(model, str(paper_robot.urdf_path), pin.GeometryType.VISUAL)
+    gd, data = pin.GeometryData(gm), model.createData()
+    quarter = np.eye(4)
+    quarter[:3, :3] = pin.utils.rotate("x", np.pi / 2)       # meshcat cylinders run along y, URDF's along z
+    viewer = Viewer(paper_robot)
+    for k, shown in enumerate([J[0], configuration(paper_robot, J[1], T[1])]):    # readings, then Pinocchio's q
+        assert viewer.display(shown) is viewer
+        np.testing.assert_allclose(viewer.platform_poses[0], T[k], atol=1e-9)
+        pin.forwardKinematics(model, data, configuration(paper_robot, J[k], T[k]))
+        pin.updateGeometryPlacements(model, data, gm, gd)
+        for go, oMg in zip(gm.geometryObjects, gd.oMg):
+            link = model.frames[go.parentFrame].name
+            drawn = node_matrix(viewer.recorder, "robot", "links", link) @ \
+                node_matrix(viewer.recorder, "robot", "links", link, go.name)
+            expected = oMg.homogeneous @ (quarter if type(go.geometry).__name__ == "Cylinder" else np.eye(4))
+            np.testing.assert_allclose(drawn, expected, atol=1e-9, err_msg=go.name)
+    assert len(gm.geometryObjects) > 20 and viewer.frames == [] and viewer.animation is None
+    with pytest.raises(UserError, match="forward displacement of its active joints failed"):
+        far = J[0].copy()
+        far[paper_robot.joint_names.index("leg1_q2")] += 1.5
+        viewer.display(far)
+
+
+def test_viewer_play_records_one_frame_per_pose(paper_robot):
+    T, J = sample_poses(paper_robot, 5, seed=4)
+    viewer = Viewer(paper_robot).play(J, dt=0.25)
+    assert viewer.frames == [0, 1, 2, 3, 4] and viewer.n_poses == 5 and viewer.speed == 4.0
+    commands = decode_static_commands(viewer.static_html())
+    anim = next(c for c in commands if c["type"] == "set_animation")
+    links = set(viewer.recorder.nodes("meshcat", "robot", "links"))
+    animated = {a["path"].split("/")[-1] for a in anim["animations"] if a["path"].startswith("/meshcat/robot/links/")}
+    assert animated == links
+    # one key per pose at its pose number, and the closing key that holds the last pose for its slot
+    times, pos, _ = animation_track(commands, "/meshcat/robot/links/platform", "position")
+    assert times == [0, 1, 2, 3, 4, 5]
+    np.testing.assert_allclose(pos[:-1], T[:, :3, 3], atol=1e-9)
+    np.testing.assert_allclose(pos[-1], pos[-2])
+    # Pinocchio configurations are played as given: the same frames
+    from modular_pkm.model.robot import configuration
+
+    again = Viewer(paper_robot).play([configuration(paper_robot, j, t) for j, t in zip(J, T)])
+    _, pos_q, _ = animation_track(decode_static_commands(again.static_html()), "/meshcat/robot/links/platform",
+                                  "position")
+    np.testing.assert_allclose(pos_q[:-1], T[:, :3, 3], atol=1e-12)
+    assert again.speed == viz.SPEED
+    with pytest.raises(UserError, match="dt: expected a positive"):
+        again.play(J, dt=0)
+    with pytest.raises(UserError, match="poses: expected"):
+        again.play(np.zeros((2, 5)))
+
+
+class CountingRecorder(SceneRecorder):
+    """A SceneRecorder that counts the geometry it is sent (``set_object`` commands)."""
+
+    def __init__(self):
+        super().__init__()
+        self.objects = 0
+
+    def send(self, command):
+        self.objects += command.lower()["type"] == "set_object"
+        super().send(command)
+
+
+def test_viewer_loads_the_geometry_once(paper_robot, paper_urdf, ghost_urdf):
+    """Every object is sent by the constructor; display and play only move nodes. The count is
+    the URDF's <visual> elements (the ghost's without the base), three markers per leg (end ball,
+    anchor, closure bar), the ghost's leg ends, two discrepancy bars per leg and one triad per joint."""
+    root = etree.parse(str(paper_urdf)).getroot()
+    visuals = {link.get("name"): len(link.findall("visual")) for link in root.iter("link")}
+    k = len(paper_robot.legs)
+    expected = (sum(visuals.values()) + sum(visuals.values()) - visuals[paper_robot.base_link]
+                + 3 * k + k + 2 * k + len(paper_robot.joint_names))
+    window = CountingRecorder()
+    viewer = Viewer(paper_robot, compare=ghost_urdf, window=window)
+    assert window.objects == expected
+    _, J = sample_poses(paper_robot, 3, seed=2)
+    viewer.display()
+    viewer.display(J[1])
+    viewer.play(J)
+    viewer.display()
+    assert window.objects == expected
+    assert viewer.animation is None and viewer.recorder.tree["meshcat"].animation is None   # the still clears the player
+    assert viewer.discrepancy.shape == (1, k) and viewer.magnify >= 1
+
+
 # ---------------------------------------------------------------- in the browser
 
 def test_static_page_renders_in_chromium(browser, home_page, paper_urdf, tmp_path):
@@ -351,6 +459,60 @@ def test_animation_plays_in_chromium(browser, anim_view, paper_urdf):
         "return out;", view.frames)
     shown = np.array(matrices).reshape(-1, 4, 4).transpose(0, 2, 1)      # three.js: column-major
     np.testing.assert_allclose(shown, view.platform_poses, atol=1e-6)
+
+
+def platform_matrix(driver, t=None) -> np.ndarray:
+    """The platform node's matrix in the page (at player time ``t`` if given)."""
+    m = driver.execute_script(
+        "if (arguments[0] !== null) { viewer.animator.pause(); viewer.animator.seek(arguments[0]); }"
+        "var o = viewer.scene_tree.find(['meshcat', 'robot', 'links', 'platform']).object;"
+        "o.updateMatrix(); return o.matrix.elements.slice();", t)
+    return np.array(m).reshape(4, 4).T
+
+
+def test_viewer_pages_render_in_chromium(browser, paper_robot, paper_urdf, tmp_path):
+    """The page of a Viewer's calls: a still, then the played poses, then a still again (the player cleared)."""
+    T, J = sample_poses(paper_robot, 4, seed=5)
+    viewer = Viewer(paper_robot)
+    pages = {"still": viewer.display(J[0]).write_html(tmp_path / "still.html"),
+             "played": viewer.play(J, dt=0.5, autoplay=False).write_html(tmp_path / "played.html"),
+             "home": viewer.display().write_html(tmp_path / "home.html")}
+    n = len(visual_links_of(paper_urdf))
+    log = load_page(browser, pages["still"].as_uri(), n)
+    assert severe(log) == [], log
+    assert robot_mask(canvas_pixels(browser)).mean() > 0.15
+    np.testing.assert_allclose(platform_matrix(browser), T[0], atol=1e-6)
+    log = load_page(browser, pages["played"].as_uri(), n)
+    assert severe(log) == [], log
+    assert browser.execute_script("return viewer.animator.duration") == pytest.approx(4)
+    np.testing.assert_allclose(platform_matrix(browser), T[0], atol=1e-6)      # paused at pose 1
+    browser.execute_script("viewer.animator.play()")     # meshcat seeks only actions that have been started
+    for k in range(4):
+        np.testing.assert_allclose(platform_matrix(browser, k + 0.5), T[k], atol=1e-6)
+    log = load_page(browser, pages["home"].as_uri(), n)
+    assert severe(log) == [], log
+    assert browser.execute_script("return viewer.animator.duration") == 0
+    from modular_pkm.kinematics import home_pose
+
+    np.testing.assert_allclose(platform_matrix(browser), home_pose(paper_robot)[0], atol=1e-6)
+
+
+def test_served_viewer_follows_display(browser, paper_robot, paper_urdf):
+    """serve=True: each display() reaches the open browser through meshcat's server."""
+    T, J = sample_poses(paper_robot, 1, seed=9)
+    viewer = Viewer(paper_robot, serve=True)
+    try:
+        viewer.display()
+        log = load_page(browser, viewer.url, len(visual_links_of(paper_urdf)))
+        assert severe(log) == [], log
+        viewer.display(J[0])
+        deadline = time.monotonic() + 10
+        while np.abs(platform_matrix(browser) - T[0]).max() > 1e-6 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        np.testing.assert_allclose(platform_matrix(browser), T[0], atol=1e-6)
+    finally:
+        viewer.close()
+    assert viewer.server.proc.poll() is not None
 
 
 def hud_text(driver) -> str:
