@@ -1,3 +1,3 @@
-"""Pictures: meshcat scenes and static pages, matplotlib figures, the HTML calibration report, static
-sketches.
+"""Pictures: the meshcat Viewer (``viewer``: load once, display, play) and its static pages, the one-call
+``scene.build_scene``/``scene.show``, matplotlib figures, the HTML calibration report, static sketches.
 """
