@@ -180,10 +180,12 @@ class Viewer:
         seconds per pose, or ``speed``: poses per second (default ``SPEED``); ``autoplay``:
         start playing when the page opens (else paused at pose 1).
         """
-        self.speed = _speed(dt, speed)
+        per_second = _speed(dt, speed)
         M, label = pose_rows(self.robot, qs)
-        self._show(solve_poses(self.robot, self.compare, M, label), n_poses=len(M), label=label, autoplay=autoplay,
-                   still=False, inputs=[qs] if isinstance(qs, (str, os.PathLike)) else [])
+        solved = solve_poses(self.robot, self.compare, M, label)
+        self.speed = per_second                 # only once the poses are good: a refused call changes nothing
+        self._show(solved, n_poses=len(M), label=label, autoplay=autoplay, still=False,
+                   inputs=[qs] if isinstance(qs, (str, os.PathLike)) else [])
         return self
 
     def _show(self, solved: Solved, n_poses: int, label: Optional[str], autoplay: bool, still: bool,
