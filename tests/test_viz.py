@@ -472,6 +472,7 @@ def platform_matrix(driver, t=None) -> np.ndarray:
     return np.array(m).reshape(4, 4).T
 
 
+@pytest.mark.slow
 def test_viewer_pages_render_in_chromium(browser, paper_robot, paper_urdf, tmp_path):
     """The page of a Viewer's calls: a still, then the played poses, then a still again (the player cleared)."""
     T, J = sample_poses(paper_robot, 4, seed=5)
@@ -499,6 +500,7 @@ def test_viewer_pages_render_in_chromium(browser, paper_robot, paper_urdf, tmp_p
     np.testing.assert_allclose(platform_matrix(browser), home_pose(paper_robot)[0], atol=1e-6)
 
 
+@pytest.mark.slow
 def test_served_viewer_follows_display(browser, paper_robot, paper_urdf):
     """serve=True: each display() reaches the open browser through meshcat's server."""
     T, J = sample_poses(paper_robot, 1, seed=9)
