@@ -215,3 +215,34 @@ def passive_rms(G, chosen, Q, sigma: float) -> float:
         return sigma * math.sqrt(max(float(np.trace(np.linalg.solve(M, Q))), 0.0) / G.shape[1])
     except np.linalg.LinAlgError:
         return math.inf
+
+
+def criterion_figure(criterion: str, value: float) -> float:
+    """The figure a criterion value (:func:`criterion_value`, larger is better) stands for:
+    I, the passive joints' predicted variance ``tr(M^-1 Q)`` in units of sigma^2, is ``-value``;
+    D, ``log det M``, is ``value``; O1, the observability index ``(s_1...s_r)^(1/r) / sqrt(m)``,
+    is ``exp(value)``; cond, the condition number ``s_1 / s_r``, is ``exp(-value)``.
+
+    >>> criterion_figure("cond", -math.log(20.0)), criterion_figure("I", -0.25)
+    (20.0, 0.25)
+    """
+    if criterion == "I":
+        return -value
+    if criterion == "D":
+        return value
+    if criterion == "O1":
+        return math.exp(value)
+    if criterion == "cond":
+        return math.exp(-value)
+    raise ValueError(f"unknown criterion {criterion!r} (choose from {', '.join(CRITERIA)})")
+
+
+def predicted_std_by_kind(plan: PosePlan, robot) -> dict[str, tuple[float, float]]:
+    """(median, max) of the plan's predicted parameter std over the identifiable parameters
+    (std > 0), by kind: ``"translation"`` in m (dv, dp, the anchor distances) and ``"rotation"``
+    in rad (dw), the rotation columns of :meth:`ParameterLayout.rotation_mask` for ``robot``'s legs."""
+    rot = ParameterLayout(tuple(leg.n for leg in robot.legs)).rotation_mask()
+    std = plan.predicted_std
+    live = std > 0
+    return {kind: (float(np.median(std[live & mask])), float(np.max(std[live & mask])))
+            for kind, mask in (("translation", ~rot), ("rotation", rot))}
