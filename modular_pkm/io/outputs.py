@@ -29,7 +29,7 @@ at an output path (``declare(..., refuse_links=True)``, as ``generate`` does).
 Every command's outputs follow one rule: an existing file is replaced only if
 modular-pkm wrote it (:func:`written_by_modular_pkm`: the mark each kind of file
 we write carries), or with ``--force`` (``OutputSet(only_ours=True)``, which
-:func:`modular_pkm.cli.app.command_files` makes unless ``--force``). A hand-made CSV
+:func:`modular_pkm.cli.conventions.command_files` makes unless ``--force``). A hand-made CSV
 of real readings at ``simulate -o`` is refused, never replaced.
 """
 from __future__ import annotations

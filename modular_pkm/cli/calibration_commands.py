@@ -1,0 +1,256 @@
+"""Commands of the calibration workflow: simulate, calibrate, validate, plan-poses."""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import click
+
+from modular_pkm.cli.conventions import command_files, force_option, require_suffix, user_errors
+from modular_pkm.cli.summaries import calibration_summary, criterion_line
+from modular_pkm.support.errors import UserError
+
+
+@click.command(short_help="Simulate joint readings of an actual robot.")
+@click.argument("urdf", type=click.Path(path_type=Path))
+@click.option("--poses", "n_poses", default=50, show_default=True, type=int, help="Number of poses.")
+@click.option("--seed", default=0, show_default=True, type=int, help="Random seed (poses, noise, signs).")
+@click.option("--noise", default=0.0, show_default=True, type=float,
+              help="Encoder noise sigma on every joint (rad, or m for prismatic joints).")
+@click.option("--errors", default="table1", show_default=True,
+              type=click.Choice(["table1", "random", "none"]), help="Kinematic errors of the actual robot.")
+@click.option("-o", "--out", "out_csv", required=True, type=click.Path(path_type=Path),
+              help="Measurement CSV to write (header = joint names).")
+@click.option("--truth", "truth", default=None, type=click.Path(path_type=Path),
+              help="Write the actual robot here as URDF + sidecar.")
+@force_option
+@user_errors
+def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out_csv: Path, truth, force: bool):
+    """Simulate joint readings of an "actual" URDF robot (seed paper, section 5).
+
+    The actual robot is URDF with kinematic errors (--errors: the paper's Table I, the same
+    sizes with random signs, or none). For N reachable, collision-free platform poses around home,
+    the active joints come from the nominal URDF's IK and the passive ones from the actual
+    robot's forward displacement, plus encoder noise: what calibrate and validate read.
+    """
+    from modular_pkm.experiment.simulation import simulate as _simulate
+    from modular_pkm.io.measurements import write_measurements
+    from modular_pkm.io.sidecar import sidecar_path
+    from modular_pkm.kinematics import load_robot
+
+    if n_poses < 1:
+        raise UserError(f"--poses: must be at least 1, got {n_poses}")
+    if noise < 0 or not math.isfinite(noise):
+        raise UserError(f"--noise: must be a finite number >= 0, got {noise}")
+    with command_files(robots_in=[urdf], outputs=[out_csv], robots_out=[truth], force=force) as out:
+        robot = load_robot(urdf)
+        readings, info = _simulate(robot, n_poses, seed=seed, noise=noise, errors=errors,
+                                   truth_path=truth, out=out)
+        write_measurements(out_csv, robot, readings, out=out)
+    click.echo(f"wrote {out_csv}: {readings.shape[0]} poses x {readings.shape[1]} joints "
+               f"({', '.join(robot.joint_names)})")
+    click.echo(f"errors={errors}, seed={seed}, noise={noise:g}; {info['resampled']} poses resampled")
+    if info["truth"] is not None:
+        click.echo(f"actual robot: {info['truth']} (+ {sidecar_path(info['truth']).name})")
+    click.echo(f"RMS nominal-IK vs actual passive joints: {info['passive_rms']:.6g} rad")
+
+
+@click.command(short_help="Calibrate URDF from a CSV of joint readings.")
+@click.argument("urdf", type=click.Path(path_type=Path))
+@click.argument("measurements", type=click.Path(path_type=Path))
+@click.option("-o", "--out", "out_urdf", required=True, type=click.Path(path_type=Path),
+              help="Calibrated URDF to write (its sidecar goes beside it).")
+@click.option("--report", "report_path", required=True, type=click.Path(path_type=Path),
+              help="JSON report to write (also when the calibration does not converge).")
+@click.option("--plot", "plot_path", default=None, type=click.Path(path_type=Path),
+              help="PNG: RMS per iteration (the paper's Fig. 9), per-pose errors before/after, the singular "
+                   "values with the rank cut-off and a leg-end error map.")
+@click.option("--html-report", "html_report", default=None, type=click.Path(path_type=Path),
+              help="One self-contained HTML page: summary, tables, figures, identifiability, corrections, "
+                   "per-pose errors and the 3-D scene of nominal vs calibrated.")
+@click.option("--known-distance", "known", multiple=True, metavar="NAME=M",
+              help="A measured anchor distance in m (a12, a23 or a31; repeatable). Pins the scale; "
+                   "default: the nominal perimeter a12+a23+a31.")
+@click.option("--holdout", default=0, show_default=True, type=int,
+              help="Leave the last K poses out of the fit and predict their passive joints.")
+@click.option("--max-iter", default=30, show_default=True, type=int, help="Maximum iterations.")
+@click.option("--noise", default=None, type=float, metavar="SIGMA",
+              help="Joint-reading noise (std, rad; m for prismatic joints). Default: estimated from the "
+                   "residual. Given, the residual is tested against it (chi-square).")
+@click.option("--prior", default="catalogue", show_default=True, type=click.Choice(["catalogue", "none"]),
+              help="catalogue: MAP fit with the modules' assembly tolerances (catalogue.yaml) as prior and "
+                   "noise-whitened poses; none: the paper's plain least squares (section 4.4).")
+@click.option("--robust", default="cauchy", show_default=True, type=click.Choice(["cauchy", "huber", "none"]),
+              help="Robust loss against gross reading errors (flagged poses are named in the report).")
+@force_option
+@user_errors
+def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path, plot_path, html_report, known,
+              holdout: int, max_iter: int, noise, prior: str, robust: str, force: bool):
+    """Calibrate URDF from joint readings (MEASUREMENTS: CSV, header = joint names, rad/m).
+
+    Leg-end distance errors, seed paper section 4. Writes OUT (+ sidecar) with only
+    the affected joint origins changed, OUT's .calibration.yaml (those origins, for
+    `xacro robot.urdf.xacro calibration:=FILE`) and the JSON report. By default an
+    errors-in-variables MAP fit (noise-whitened poses, the catalogue's assembly
+    tolerances as prior, a robust loss); --prior none is the paper's plain method.
+    Exit status 1 (report written, no URDF) if the iteration does not converge or the
+    result fails a trust check (collapsed rank, leg ends that stop moving, a residual
+    unlike the noise, corrections beyond the tolerances, mostly outliers).
+    """
+    import warnings
+
+    from modular_pkm.calibration import CalibrationWarning
+    from modular_pkm.calibration import calibrate as _calibrate
+    from modular_pkm.io.calibration_yaml import calibration_path, calibration_yaml, changed_joint_origins
+    from modular_pkm.io.measurements import read_measurements
+    from modular_pkm.io.sidecar import sidecar_path
+    from modular_pkm.kinematics import load_robot
+
+    if max_iter < 1:
+        raise UserError(f"--max-iter: must be at least 1, got {max_iter}")
+    if holdout < 0:
+        raise UserError(f"--holdout: must be 0 or more, got {holdout}")
+    known_distances = _parse_known(known)
+    # report, plot, HTML page and URDF + sidecar are one set: all of them are written or none
+    with command_files(robots_in=[urdf], inputs=[measurements], robots_out=[out_urdf], force=force,
+                       outputs=[report_path, plot_path, html_report]) as out:
+        out.declare(calibration_path(out_urdf), distinct=True)      # checked now, not after the fit
+        require_suffix(plot_path, "--plot", (".png",))
+        require_suffix(html_report, "--html-report", (".html", ".htm"))
+        robot = load_robot(urdf)
+        readings = read_measurements(measurements, robot, measured=True)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", CalibrationWarning)
+            if holdout >= len(readings):    # (calibrate()'s own check names its parameter, not the option)
+                raise UserError(f"--holdout {holdout}: leaves no pose to fit; {measurements} has {len(readings)} "
+                                f"poses, hold out at most {len(readings) - 1}")
+            result = _calibrate(robot, readings, known_distances=known_distances, holdout=holdout,
+                                max_iter=max_iter, label=str(measurements), noise=noise, prior=prior,
+                                robust=robust)
+        for w in caught:
+            click.echo(f"modular-pkm: warning: {w.message}", err=True)
+        rep = result.report
+        result.write_report(report_path, out=out)
+        if plot_path:
+            from modular_pkm.viz.figures import save_calibration_plot  # matplotlib: only for --plot
+
+            save_calibration_plot(rep, plot_path, out=out, robot=robot, readings=readings,
+                                  measurements=measurements, calibrated=result.robot if result.converged else None)
+        if html_report:
+            from modular_pkm.viz.report_html import calibration_report_html
+
+            out.write_text(html_report, calibration_report_html(result, robot, readings, measurements=measurements,
+                                                                calibrated_label=out_urdf))
+        if result.converged:
+            result.write(out_urdf, out=out, measurements=measurements)
+            # the corrected joint origins for `xacro robot.urdf.xacro calibration:=FILE`, in the same set
+            out.write_text(calibration_path(out_urdf), calibration_yaml(
+                robot.name, changed_joint_origins(robot.urdf_bytes, result.robot.urdf_bytes),
+                {"nominal": Path(urdf).name, "calibrated": Path(out_urdf).name, "measurements": measurements,
+                 "poses": rep["n_poses_fit"]}))
+    click.echo(calibration_summary(rep))
+    if not result.converged:
+        more = ", the --max-iter limit" if rep["reason"].startswith("no convergence in") else ""
+        click.echo(f"not converged ({rep['reason']}{more}): wrote {report_path} only, no URDF", err=True)
+        sys.exit(1)
+    click.echo(f"wrote {out_urdf} (+ {sidecar_path(out_urdf).name}, {calibration_path(out_urdf).name}), "
+               f"{report_path}" + (f", {plot_path}" if plot_path else "") + (f", {html_report}" if html_report else ""))
+
+
+@click.command(short_help="Compare a model's passive joints with readings.")
+@click.argument("urdf", type=click.Path(path_type=Path))
+@click.argument("measurements", type=click.Path(path_type=Path))
+@user_errors
+def validate(urdf: Path, measurements: Path):
+    """Predict each pose's passive joints from its active ones (forward displacement of URDF)
+    and compare with MEASUREMENTS: a gauge-free measure of how good a model is.
+
+    Each pose is predicted on its own, from the robot's working mode (its sidecar's
+    working_mode, or the one found for the model): a one-pose file works."""
+    from modular_pkm.experiment.validation import validate as _validate
+    from modular_pkm.io.measurements import read_measurements
+    from modular_pkm.kinematics import load_robot
+
+    command_files(robots_in=[urdf], inputs=[measurements])
+    robot = load_robot(urdf)
+    out = _validate(robot, read_measurements(measurements, robot, measured=True), label=str(measurements))
+    if out["failed"] == out["n_poses"]:     # an unreachable pose is a user mistake (README): exit 2
+        raise UserError(f"{measurements}: none of its {out['n_poses']} poses can be reached by the "
+                        f"forward displacement of {urdf} (another robot's readings, or wrong units?)")
+    by = ", ".join(f"{v:.3e} {u}" for u, v in out["rms_by_type"].items())
+    click.echo(f"{urdf}: {out['n_poses']} poses, passive-joint RMS {by}; "
+               f"{out['failed']} of {out['n_poses']} poses failed in the forward displacement")
+
+
+@click.command("plan-poses", short_help="Choose N calibration poses by optimal design.")
+@click.argument("urdf", type=click.Path(path_type=Path))
+@click.option("-n", "n_poses", default=50, show_default=True, type=int, help="Number of poses to plan.")
+@click.option("-o", "--out", "out_csv", required=True, type=click.Path(path_type=Path),
+              help="Measurement CSV to write: active joints to command, passive joints the model expects.")
+@click.option("--candidates", default=5000, show_default=True, type=int,
+              help="Reachable, collision-free candidate poses to choose from (random platform poses around home).")
+@click.option("--criterion", default="I", show_default=True, type=click.Choice(["I", "D", "O1", "cond"]),
+              help="I: mean predicted variance of the passive joints over the candidates (what a "
+                   "held-out check measures); D: log det of the information; O1: observability index "
+                   "(same poses as D); cond: condition number of the identification matrix.")
+@click.option("--noise", default=1e-4, show_default=True, type=float,
+              help="Reading noise (rad) for the predicted parameter standard deviations.")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the candidate poses.")
+@force_option
+@user_errors
+def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criterion: str, noise: float, seed: int,
+               force: bool):
+    """Choose N calibration poses of URDF by optimal design (greedy exchange on the noise-whitened,
+    gauge-fixed identification matrix). Candidates are reachable (every leg's IK within its
+    limits, away from singularities) and collision-free (the robot's collision geometry)."""
+    from modular_pkm.calibration.planning import plan_poses as _plan
+    from modular_pkm.calibration.planning import predicted_std_by_kind
+    from modular_pkm.io.measurements import write_measurements
+    from modular_pkm.kinematics import load_robot
+
+    if not (noise > 0):
+        raise UserError(f"--noise {noise}: must be a positive reading noise in rad")
+    with command_files(robots_in=[urdf], outputs=[out_csv], force=force) as out:
+        robot = load_robot(urdf)
+        plan = _plan(robot, n=n_poses, candidates=candidates, criterion=criterion, sigma=noise, seed=seed)
+        write_measurements(out_csv, robot, plan.joints, out=out, planned=True)
+    click.echo(f"wrote {out_csv}: {n_poses} poses chosen from {candidates} reachable, collision-free candidates "
+               f"by criterion {criterion} ({plan.exchanges} exchanges, rank {plan.rank})")
+    click.echo(criterion_line(criterion, plan.value, plan.random_value, n_poses))
+    std = predicted_std_by_kind(plan, robot)
+    (t_median, t_max), (r_median, r_max) = std["translation"], std["rotation"]
+    click.echo(f"predicted parameter std at noise {noise:g}: translations median "
+               f"{t_median * 1e3:.3g} mm, max {t_max * 1e3:.3g} mm; "
+               f"rotations median {r_median:.3g} rad, max {r_max:.3g} rad "
+               "(identifiable subspace)")
+    click.echo(f"predicted passive-joint RMS error of the calibrated model over the candidate region: "
+               f"{plan.predicted_passive_rms:.3g} rad = {plan.predicted_passive_rms / noise:.3g} x the noise "
+               f"({n_poses} random candidates: {plan.random_passive_rms:.3g} rad)")
+
+
+def _parse_known(items) -> dict:
+    """('a12=0.710', ...) -> {'a12': 0.71}: names and ranges checked here too, so that the
+    message names the option (calibrate()'s own checks name its known_distances)."""
+    from modular_pkm.calibration.procedure import KNOWN_DISTANCE_RANGE_M
+    from modular_pkm.model.kinematic_model import anchor_pair_names
+
+    names, (lo, hi) = anchor_pair_names(3), KNOWN_DISTANCE_RANGE_M      # calibration needs three legs
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        try:
+            v = float(value)
+        except ValueError:
+            v = None
+        if not sep or v is None:
+            raise UserError(f"--known-distance {item!r}: expected NAME=METRES, e.g. a12=0.710")
+        if name.strip() in out:
+            raise UserError(f"--known-distance {item!r}: {name.strip()} given twice")
+        if name.strip() not in names:
+            raise UserError(f"--known-distance {item!r}: unknown anchor distance {name.strip()!r}; "
+                            f"use one of {', '.join(names)}")
+        if not (math.isfinite(v) and lo <= v <= hi):
+            raise UserError(f"--known-distance {item!r}: must be a length between {lo:g} m and {hi:g} m")
+        out[name.strip()] = v
+    return out

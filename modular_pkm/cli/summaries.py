@@ -1,0 +1,110 @@
+"""The text the commands print about a robot, its home pose, its collisions, a calibration
+and a pose plan's criterion: a few lines each, computed by the layers below."""
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from modular_pkm.support.errors import UserError
+
+if TYPE_CHECKING:
+    from modular_pkm.model.robot import Robot
+
+
+def robot_summary(robot: Robot) -> str:
+    """A few lines on a loaded robot: legs, joints, loops, anchor distances."""
+    from modular_pkm.model.robot import anchor_distances
+
+    lines = [f"robot '{robot.name}': {len(robot.legs)} legs, {robot.model.nq} Pinocchio q entries, "
+             f"{len(robot.constraint_models)} point closures"]
+    for leg in robot.legs:
+        kinds = "".join("P" if t == "prismatic" else "R" for t in leg.chain.joint_types) + "S"
+        joints = ", ".join(f"{j}{'*' if a else ''}" for j, a in zip(leg.joint_names, leg.active))
+        lines.append(f"  {leg.name} ({kinds}): {joints}  end {leg.end_link} <-> {leg.anchor_link}")
+    d = anchor_distances(robot)
+    lines.append("  anchor distances: " + ", ".join(f"{x:.6f} m" for x in d) + "   (* = active)")
+    return "\n".join(lines)
+
+
+def home_summary(mode) -> str:
+    """One line on a working mode's home pose: platform position (mm) and yaw (deg)."""
+    from modular_pkm.io.urdf import origin_to_xyz_rpy
+
+    xyz, rpy = origin_to_xyz_rpy(mode.home_T_BA)
+    return (f"  home (sidecar working_mode): platform at x {xyz[0] * 1e3:.1f}, y {xyz[1] * 1e3:.1f}, "
+            f"z {xyz[2] * 1e3:.1f} mm, yaw {math.degrees(rpy[2]):.2f} deg; branches "
+            + " ".join(f"{b:+d}" for b in mode.branches))
+
+
+def collision_summary(robot, every: bool = False) -> str:
+    """One line (or one per pair with ``every``) on self-collisions at the home pose."""
+    from modular_pkm.model.collisions import collision_model, home_collisions
+
+    try:
+        hits = home_collisions(robot)
+    except UserError as exc:
+        return f"  collisions: not checked ({str(exc).split(': ', 1)[-1]})"
+    n = collision_model(robot).n_pairs
+    if not hits:
+        return f"  collisions at home: none ({n} pairs of bodies checked)"
+    head = f"  collisions at home: {len(hits)} of {n} checked pairs overlap"
+    if every:
+        return "\n".join([head + ":"] + [f"    {a} / {b}: {-d * 1000:.1f} mm deep" for a, b, d in hits])
+    from modular_pkm.model.collisions import format_pairs
+
+    return f"{head}: {format_pairs(hits, limit=4)} (`modular-pkm info` lists all)"
+
+
+def calibration_summary(rep: dict) -> str:
+    """A few lines on a calibration report: RMS per iteration, rank, gauge, distances."""
+    lines = ["iteration  RMS leg-end distance error (eq. 31)"]
+    lines += [f"  {k:3d}      {v:.3e} m" for k, v in enumerate(rep["rms_history_m"])]
+    lines.append(f"converged: {rep['converged']} ({rep['reason']}), {rep['iterations']} iterations")
+    lines.append(f"rank {rep['rank']} of {rep['n_parameters']} (nominal model: {rep['rank_initial']}; "
+                 f"tolerance {rep['rank_tolerance']['relative']:g} s_max), condition number "
+                 f"{rep['condition_number']:.3g}, observability O1 {rep['observability_index']:.3g}")
+    lines.append(rep["gauge"]["text"])
+    lines.append("leg-end distances: " + ", ".join(
+        f"{k} {v:.9f} m ({v - rep['nominal_leg_end_distances_m'][k]:+.2e})"
+        for k, v in rep["leg_end_distances_m"].items()))
+    u = rep.get("uncertainty")
+    if u:
+        # the distance std, not the leg-end position std: distances fix no position (the gauge's
+        # directions keep the prior's tolerance there), so the position figure reads as an error
+        # the calibration does not have; it stays in the JSON report with its note
+        lines.append(f"{rep['estimator']['kind']} fit; reading noise {u['sigma']:.3g} ({u['sigma_source']}); "
+                     "predicted leg-end distance std " + ", ".join(
+                         f"{k} {v * 1e3:.3g}" for k, v in u["distance_std_m"].items()) + " mm")
+    if rep.get("outliers", {}).get("flagged_poses"):
+        lines.append("suspect poses (residual beyond {:.1f} sigma): {}".format(
+            rep["outliers"]["threshold_sigmas"], ", ".join(map(str, rep["outliers"]["flagged_poses"]))))
+    for c in rep.get("trust_checks", []):
+        if not c["ok"]:
+            lines.append(f"FAILED check {c['check']}: {c['text']}")
+    h = rep.get("heldout_passive_rms_rad")
+    if h:
+        lines.append(f"held-out {h['n_poses']} poses, passive RMS: nominal {h['before']:.3e} {h['unit']} "
+                     f"({h['failed_before']} failed), calibrated {h['after']:.3e} {h['unit']} "
+                     f"({h['failed_after']} failed)")
+    return "\n".join(lines)
+
+
+def criterion_line(criterion: str, value: float, random_value: float, n: int) -> str:
+    """plan-poses' criterion in words, with its figure
+    (:func:`~modular_pkm.calibration.planning.criterion_figure`) for the plan and for as many
+    random candidates; a criterion value that is not finite (the poses identify nothing) is "singular"."""
+    from modular_pkm.calibration.planning import criterion_figure
+
+    def fig(v):
+        return "singular" if not math.isfinite(v) else f"{criterion_figure(criterion, v):.4g}"
+
+    text, unit, better = {
+        "I": ("the passive joints' predicted variance (sum over the joints, mean over the candidates) "
+              "in units of the reading noise's sigma^2", " sigma^2", "smaller is better"),
+        "D": ("log det of the information matrix (noise-whitened, identifiable subspace)", "", "larger is better"),
+        "O1": ("observability index (s_1...s_r)^(1/r)/sqrt(m) of the noise-whitened identification matrix",
+               "", "larger is better"),
+        "cond": ("condition number s_1/s_r of the noise-whitened identification matrix", "", "smaller is better"),
+    }[criterion]
+    return (f"criterion {criterion}: {text}: {fig(value)}{unit} ({n} random candidates: "
+            f"{fig(random_value)}{unit}; {better})")
