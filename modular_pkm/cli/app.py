@@ -70,6 +70,7 @@ COMMANDS = (
 )
 for _command in COMMANDS:
     main.add_command(_command)
+del _command
 
 
 if __name__ == "__main__":  # pragma: no cover
