@@ -1,4 +1,9 @@
-"""Shared fixtures: robots generated once per test session from the shipped configurations."""
+"""Shared fixtures: robots generated once per test session from the shipped configurations; the one
+way the tests run the command line (:func:`cli_run`, :func:`cli_process`) and check a refusal
+(:func:`one_error_line`)."""
+import subprocess
+import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -10,23 +15,55 @@ from modular_pkm.kinematics import load_robot
 SHIPPED_CONFIGS = sorted(p.stem for p in configs_dir().glob("*.yaml"))
 
 
-def cli_run(*args):
-    """``modular-pkm ARGS`` in-process (click's runner); arguments made strings."""
+def cli_run(*args, **invoke_options):
+    """``modular-pkm ARGS`` in-process (click's runner, the group ``python -m modular_pkm.cli`` runs):
+    arguments may be Paths or numbers (each made a string); click's Result: ``exit_code``,
+    ``output`` (stdout and stderr as printed), ``stdout``, ``stderr``. A crash raises in the test
+    with its traceback (``catch_exceptions=False``); other options go to ``CliRunner.invoke``."""
     from click.testing import CliRunner
 
     from modular_pkm.cli.app import main
-    return CliRunner().invoke(main, [str(a) for a in args])
+    invoke_options.setdefault("catch_exceptions", False)
+    return CliRunner().invoke(main, [str(a) for a in args], **invoke_options)
 
 
-def one_error_line(result, *words) -> str:
-    """The result is exit 2 with exactly one ``modular-pkm: error:`` line, no traceback,
-    holding every one of ``words``; returns that line."""
+@dataclass
+class ProcessResult:
+    """What :func:`cli_process` saw, under the names of click's Result."""
+
+    exit_code: int
+    stdout: str
+    stderr: str
+
+    @property
+    def output(self) -> str:
+        return self.stdout + self.stderr
+
+
+def cli_process(*args, timeout: float = 120) -> ProcessResult:
+    """``python -m modular_pkm.cli ARGS`` as a real process (for what a runner in this process
+    cannot show: C++ libraries writing to the real stderr, FIFOs that would block); arguments as
+    :func:`cli_run`'s. It inherits PYTHONPATH, so it runs the code under test."""
+    proc = subprocess.run([sys.executable, "-m", "modular_pkm.cli", *map(str, args)], capture_output=True,
+                          text=True, timeout=timeout)
+    return ProcessResult(proc.returncode, proc.stdout, proc.stderr)
+
+
+def one_error_line(result, *words, alone_on: str | None = None) -> str:
+    """The result (:func:`cli_run` or :func:`cli_process`) is exit 2 with exactly one
+    ``modular-pkm: error:`` line, on stderr, no traceback, holding every one of ``words``;
+    ``alone_on="stderr"``: no other line on stderr (no warning); ``alone_on="output"``: nothing
+    else printed at all. Returns that line."""
     assert result.exit_code == 2, result.output
     assert "Traceback" not in result.output
     errors = [ln for ln in result.output.splitlines() if ln.startswith("modular-pkm: error: ")]
     assert len(errors) == 1, result.output
+    assert errors[0] in result.stderr.splitlines(), result.stderr
     for w in words:
         assert w in errors[0], errors[0]
+    if alone_on is not None:
+        printed = {"stderr": result.stderr, "output": result.output}[alone_on]
+        assert printed.splitlines() == errors, printed
     return errors[0]
 
 

@@ -10,11 +10,9 @@ import pinocchio as pin
 import pytest
 import yaml
 import yourdfpy
-from click.testing import CliRunner
-from conftest import SHIPPED_CONFIGS
+from conftest import SHIPPED_CONFIGS, cli_run, one_error_line
 from lxml import etree
 
-from modular_pkm.cli.app import main
 from modular_pkm.description.assembly import load_config, to_xacro
 from modular_pkm.description.modules import configs_dir, expand_xacro_file, load_catalogue
 from modular_pkm.kinematics import load_robot
@@ -270,44 +268,33 @@ def _bad_config(kind):
     return yaml.safe_dump(cfg)
 
 
-def _run(args):
-    return CliRunner().invoke(main, args, catch_exceptions=False)
-
-
 @pytest.mark.parametrize("kind", sorted(BAD))
 def test_bad_config_fails_cleanly(tmp_path, kind):
     cfg = tmp_path / "bad.yaml"
     cfg.write_text(_bad_config(kind))
     out = tmp_path / "out"
-    res = _run(["generate", str(cfg), "-o", str(out)])
-    assert res.exit_code == 2
-    lines = res.output.strip().splitlines()
-    assert len(lines) == 1 and str(cfg) in lines[0] and BAD[kind][1] in lines[0], res.output
+    one_error_line(cli_run("generate", cfg, "-o", out), str(cfg), BAD[kind][1], alone_on="output")
     assert not out.exists() or not any(out.iterdir())
 
 
 def test_not_yaml_and_missing_file(tmp_path):
     cfg = tmp_path / "broken.yaml"
     cfg.write_text("legs: [unclosed\n  - {")
-    res = _run(["generate", str(cfg), "-o", str(tmp_path / "o")])
-    assert res.exit_code == 2 and "broken.yaml: not valid YAML" in res.output
-    res = _run(["generate", str(tmp_path / "nope.yaml"), "-o", str(tmp_path / "o")])
-    assert res.exit_code == 2 and "nope.yaml: file not found" in res.output
+    one_error_line(cli_run("generate", cfg, "-o", tmp_path / "o"), "broken.yaml: not valid YAML")
+    one_error_line(cli_run("generate", tmp_path / "nope.yaml", "-o", tmp_path / "o"), "nope.yaml: file not found")
 
 
 def test_urdf_without_sidecar(tmp_path, paper_urdf):
     lone = tmp_path / "lone.urdf"
     lone.write_text(paper_urdf.read_text())
-    res = _run(["info", str(lone)])
-    assert res.exit_code == 2 and "no sidecar lone.yaml" in res.output and len(res.output.splitlines()) == 1
+    one_error_line(cli_run("info", lone), "no sidecar lone.yaml", alone_on="output")
 
 
 def test_sidecar_naming_a_missing_link(tmp_path, paper_urdf):
     (tmp_path / "r.urdf").write_text(paper_urdf.read_text())
     side = paper_urdf.with_suffix(".yaml").read_text().replace("anchor2", "anchor9")
     (tmp_path / "r.yaml").write_text(side)
-    res = _run(["info", str(tmp_path / "r.urdf")])
-    assert res.exit_code == 2 and "anchor9" in res.output
+    one_error_line(cli_run("info", tmp_path / "r.urdf"), "anchor9")
 
 
 def test_generate_never_overwrites_foreign_files(tmp_path):
@@ -315,16 +302,15 @@ def test_generate_never_overwrites_foreign_files(tmp_path):
     out.mkdir()
     mine = out / "robot.urdf"
     mine.write_text("<robot name='hand-made'/>")
-    res = _run(["generate", "paper_rrrs", "-o", str(out)])
-    assert res.exit_code == 2 and "was not written by modular-pkm" in res.output
+    one_error_line(cli_run("generate", "paper_rrrs", "-o", out), "was not written by modular-pkm")
     assert mine.read_text() == "<robot name='hand-made'/>"
     assert not (out / "robot.yaml").exists()
-    assert _run(["generate", "paper_rrrs", "-o", str(out), "--force"]).exit_code == 0
+    assert cli_run("generate", "paper_rrrs", "-o", out, "--force").exit_code == 0
     # a second run over its own output is fine without --force
-    assert _run(["generate", "paper_rrrs", "-o", str(out)]).exit_code == 0
+    assert cli_run("generate", "paper_rrrs", "-o", out).exit_code == 0
     # the configuration itself is never overwritten, even with --force
     cfg = out / "robot.yaml"
     cfg.write_text((configs_dir() / "paper_rrrs.yaml").read_text())
     before = cfg.read_text()
-    res = _run(["generate", str(cfg), "-o", str(out), "--force"])
-    assert res.exit_code == 2 and cfg.read_text() == before
+    one_error_line(cli_run("generate", cfg, "-o", out, "--force"))
+    assert cfg.read_text() == before

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 import scipy.optimize
+from conftest import cli_run, one_error_line
 
 from modular_pkm import calibration as cal
 from modular_pkm.kinematics import load_robot
@@ -395,13 +396,6 @@ def test_not_converged_refuses_to_write(paper, tmp_path):
 
 # ---------------------------------------------------------------- command line
 
-def _cli(args):
-    from click.testing import CliRunner
-
-    from modular_pkm.cli.app import main
-    return CliRunner().invoke(main, [str(a) for a in args])
-
-
 def test_cli_calibrate_and_validate(paper, tmp_path):
     from lxml import etree
 
@@ -410,8 +404,8 @@ def test_cli_calibrate_and_validate(paper, tmp_path):
     csv = write_measurements(tmp_path / "m.csv", robot, paper["M"])
     csv_bytes = csv.read_bytes()
     out, rep, png = tmp_path / "cal.urdf", tmp_path / "cal.json", tmp_path / "cal.png"
-    r = _cli(["calibrate", robot.urdf_path, csv, "-o", out, "--report", rep, "--plot", png,
-              "--holdout", 10, "--known-distance", f"a23={float(paper['a_act'][1])!r}"])
+    r = cli_run("calibrate", robot.urdf_path, csv, "-o", out, "--report", rep, "--plot", png,
+                "--holdout", 10, "--known-distance", f"a23={float(paper['a_act'][1])!r}")
     assert r.exit_code == 0, r.output
     assert out.exists() and (tmp_path / "cal.yaml").exists() and png.stat().st_size > 10000
     assert csv.read_bytes() == csv_bytes
@@ -428,8 +422,8 @@ def test_cli_calibrate_and_validate(paper, tmp_path):
         return [(el.tag, el.get("name")) for el in root.iter("link", "joint")]
     assert names(out) == names(robot.urdf_path)
 
-    v_nom = _cli(["validate", robot.urdf_path, csv])
-    v_cal = _cli(["validate", out, csv])
+    v_nom = cli_run("validate", robot.urdf_path, csv)
+    v_cal = cli_run("validate", out, csv)
     assert v_nom.exit_code == 0 and v_cal.exit_code == 0
     rms = [float(t.output.split("passive-joint RMS ")[1].split()[0]) for t in (v_nom, v_cal)]
     assert rms[1] < 1e-8 < 1e-3 < rms[0]
@@ -441,17 +435,14 @@ def test_cli_bad_input_writes_nothing(paper, tmp_path):
     bad = tmp_path / "bad.csv"
     bad.write_text(",".join(robot.joint_names[:-1]) + "\n" + ",".join(["0.1"] * 8) + "\n")
     outs = [tmp_path / "o.urdf", tmp_path / "o.json"]
-    r = _cli(["calibrate", robot.urdf_path, bad, "-o", outs[0], "--report", outs[1]])
-    assert r.exit_code == 2 and "missing columns" in r.output
+    one_error_line(cli_run("calibrate", robot.urdf_path, bad, "-o", outs[0], "--report", outs[1]), "missing columns")
     few = write_measurements(tmp_path / "few.csv", robot, paper["M"][:10])
-    r = _cli(["calibrate", robot.urdf_path, few, "-o", outs[0], "--report", outs[1]])
-    assert r.exit_code == 2 and "distinct poses" in r.output
-    r = _cli(["calibrate", robot.urdf_path, few, "-o", few, "--report", outs[1]])
-    assert r.exit_code == 2 and "overwrite an input" in r.output
+    one_error_line(cli_run("calibrate", robot.urdf_path, few, "-o", outs[0], "--report", outs[1]), "distinct poses")
+    one_error_line(cli_run("calibrate", robot.urdf_path, few, "-o", few, "--report", outs[1]), "overwrite an input")
     assert not any(p.exists() for p in outs)
     # not converged: exit 1, the report but no URDF
     good = write_measurements(tmp_path / "good.csv", robot, paper["M"][:50])
-    r = _cli(["calibrate", robot.urdf_path, good, "-o", outs[0], "--report", outs[1], "--max-iter", 1])
+    r = cli_run("calibrate", robot.urdf_path, good, "-o", outs[0], "--report", outs[1], "--max-iter", 1)
     assert r.exit_code == 1 and "not converged" in r.output
     assert outs[1].exists() and not outs[0].exists()
 
@@ -489,7 +480,7 @@ def test_demo_runs_generate_simulate_calibrate_validate(tmp_path, monkeypatch):
 
     drawn, real = [], figures.calibration_figure         # the figure the demo saves, kept to look at
     monkeypatch.setattr(figures, "calibration_figure", lambda *a, **k: drawn.append(real(*a, **k)) or drawn[-1])
-    r = _cli(["demo", "-o", tmp_path / "demo"])
+    r = cli_run("demo", "-o", tmp_path / "demo")
     assert r.exit_code == 0, r.output
     # calibration.png has the FIGAROH-style panels of `calibrate --plot`, identified vs true too
     (fig,) = drawn

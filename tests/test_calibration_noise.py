@@ -14,6 +14,7 @@ import json
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import cli_run, one_error_line
 
 from modular_pkm import calibration as cal
 from modular_pkm.calibration.noise import OUTLIER_SIGMAS
@@ -119,16 +120,12 @@ def test_noise_far_below_or_above_the_stated_noise_fails(paper_robot, paper_clea
 
 
 def test_cli_refuses_random_readings(paper_robot, tmp_path):
-    from click.testing import CliRunner
-
-    from modular_pkm.cli.app import main
     from modular_pkm.io.measurements import write_measurements
     kin = as_model(paper_robot)       # uniformly random readings within every joint's limits
     M = np.random.default_rng(5).uniform(np.maximum(kin.lower, -np.pi), np.minimum(kin.upper, np.pi), (60, 9))
     csv = write_measurements(tmp_path / "random.csv", paper_robot, M)
     out, rep = tmp_path / "cal.urdf", tmp_path / "cal.json"
-    r = CliRunner().invoke(main, ["calibrate", str(paper_robot.urdf_path), str(csv), "-o", str(out),
-                                  "--report", str(rep)])
+    r = cli_run("calibrate", paper_robot.urdf_path, csv, "-o", out, "--report", rep)
     assert r.exit_code == 1, r.output
     assert not out.exists() and rep.exists()
     report = json.loads(rep.read_text())
@@ -277,19 +274,15 @@ def test_planned_poses_beat_random_ones(paper_robot, paper_clean):
 
 
 def test_cli_plan_poses(paper_robot, tmp_path):
-    from click.testing import CliRunner
-
-    from modular_pkm.cli.app import main
     from modular_pkm.io.measurements import read_measurements
     out = tmp_path / "poses.csv"
-    r = CliRunner().invoke(main, ["plan-poses", str(paper_robot.urdf_path), "-n", "20", "-o", str(out),
-                                  "--candidates", "300", "--criterion", "cond"])
+    r = cli_run("plan-poses", paper_robot.urdf_path, "-n", "20", "-o", out, "--candidates", "300",
+                "--criterion", "cond")
     assert r.exit_code == 0, r.output
     M = read_measurements(out, paper_robot)
     assert M.shape == (20, 9) and "predicted parameter std" in r.output
-    r = CliRunner().invoke(main, ["plan-poses", str(paper_robot.urdf_path), "-n", "5", "-o", str(out),
-                                  "--candidates", "300"])
-    assert r.exit_code == 2 and "cannot identify" in r.output
+    one_error_line(cli_run("plan-poses", paper_robot.urdf_path, "-n", "5", "-o", out, "--candidates", "300"),
+                   "cannot identify")
 
 
 def test_cli_summary_gives_the_gauge_free_distance_std(paper_robot, tmp_path):
@@ -298,8 +291,6 @@ def test_cli_summary_gives_the_gauge_free_distance_std(paper_robot, tmp_path):
     gauge leaves at the prior's size."""
     import json
     import re
-
-    from conftest import cli_run
 
     from modular_pkm.experiment.simulation import simulate
     from modular_pkm.io.measurements import write_measurements

@@ -3,10 +3,9 @@ import copy
 
 import pytest
 import yaml
-from click.testing import CliRunner
 from lxml import etree
+from conftest import cli_run, one_error_line
 
-from modular_pkm.cli.app import main
 from modular_pkm.description.catalogue_schema import SOURCE_KINDS, check_catalogue
 from modular_pkm.description.modules import library_dir, load_catalogue
 from modular_pkm.design import space as D
@@ -66,9 +65,8 @@ def test_bad_catalogue_is_one_clear_line(tmp_path, change, message):
         check_catalogue(cat, "cat.yaml")
     p = tmp_path / "cat.yaml"
     p.write_text(yaml.safe_dump(cat))
-    res = CliRunner().invoke(main, ["enumerate", "--catalogue", str(p), "--joints", "R", "--cache", str(tmp_path)])
-    assert res.exit_code == 2 and len(res.output.strip().splitlines()) == 1
-    assert str(p) in res.output and message.split(":")[-1].strip()[:12] in res.output
+    one_error_line(cli_run("enumerate", "--catalogue", p, "--joints", "R", "--cache", tmp_path), str(p),
+                   message.split(":")[-1].strip()[:12], alone_on="output")
 
 
 def test_drive_figures_end_up_in_the_urdf(paper_urdf):

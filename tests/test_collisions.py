@@ -4,9 +4,8 @@ import math
 import numpy as np
 import pytest
 import yaml
-from click.testing import CliRunner
+from conftest import cli_run
 
-from modular_pkm.cli.app import main
 from modular_pkm.description.modules import configs_dir, load_catalogue
 from modular_pkm.design.generate import generate
 from modular_pkm.design.space import evaluate
@@ -268,12 +267,12 @@ def test_shipped_configs_are_collision_free_over_their_sampled_workspace(generat
 
 def test_generate_and_info_report_collisions(tmp_path):
     robot = _paper_variant(tmp_path / "a", offset=0.0)
-    res = CliRunner().invoke(main, ["info", str(robot.urdf_path)])
+    res = cli_run("info", robot.urdf_path)
     assert res.exit_code == 0, res.output
     assert "collisions at home: " in res.output and "leg1_q2_housing / leg1_q3_link" in res.output
     n = int(res.output.split("collisions at home: ")[1].split()[0])
     assert n == len(C.home_collisions(robot)) > 3
-    res = CliRunner().invoke(main, ["generate", "paper_rrrs", "-o", str(tmp_path / "b")])
+    res = cli_run("generate", "paper_rrrs", "-o", tmp_path / "b")
     assert res.exit_code == 0 and "collisions at home: none" in res.output
 
 

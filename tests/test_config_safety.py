@@ -16,22 +16,16 @@ from pathlib import Path
 
 import pytest
 import yaml
-from click.testing import CliRunner
-from conftest import SHIPPED_CONFIGS
+from conftest import SHIPPED_CONFIGS, cli_process, cli_run, one_error_line
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from modular_pkm.cli.app import main
 from modular_pkm.description.assembly import load_config, robot_name_from_stem, urdf_names
 from modular_pkm.description.modules import RESERVED_NAMES, configs_dir
 from modular_pkm.design.generate import generate
 from modular_pkm.support.errors import ConfigError, UserError
 
 PAPER = yaml.safe_load((configs_dir() / "paper_rrrs.yaml").read_text())
-
-
-def _run(args):
-    return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
 
 
 def _explicit(cfg: dict) -> dict:
@@ -50,15 +44,9 @@ def _fails_cleanly(tmp_path, cfg_text: str, *expected, name: str = "bad.yaml"):
     cfg = tmp_path / name
     cfg.write_text(cfg_text)
     out = tmp_path / "out"
-    res = _run(["generate", cfg, "-o", out])
-    lines = res.output.strip().splitlines()
-    assert res.exit_code == 2, res.output
-    assert len(lines) == 1 and lines[0].startswith("modular-pkm: error: "), res.output
-    assert str(cfg) in lines[0], res.output
-    for piece in expected:
-        assert piece in lines[0], res.output
+    line = one_error_line(cli_run("generate", cfg, "-o", out), str(cfg), *expected, alone_on="output")
     assert not out.exists() or not any(out.rglob("*"))
-    return lines[0]
+    return line
 
 
 # ---- names are never code ----------------------------------------------------------------
@@ -129,12 +117,12 @@ def test_new_sanitises_the_file_stem(tmp_path):
     assert robot_name_from_stem("r${6*7}") == "r__6_7_"
     assert robot_name_from_stem("2nd robot") == "r_2nd_robot"
     target = tmp_path / "r${6*7}.yaml"
-    res = _run(["new", target, "--legs", "RRR", "--no-check"])
+    res = cli_run("new", target, "--legs", "RRR", "--no-check")
     assert res.exit_code == 0, res.output
     cfg = yaml.safe_load(target.read_text())
     assert cfg["name"] == "r__6_7_"
     out = tmp_path / "out"
-    assert _run(["generate", target, "-o", out]).exit_code == 0
+    assert cli_run("generate", target, "-o", out).exit_code == 0
     assert '<robot name="r__6_7_">' in (out / "robot.urdf").read_text()
 
 
@@ -240,12 +228,9 @@ def test_alias_bomb_fails_fast(tmp_path):
 def test_alias_bomb_in_a_sidecar_and_a_catalogue(tmp_path, paper_urdf):
     (tmp_path / "r.urdf").write_text(paper_urdf.read_text())
     (tmp_path / "r.yaml").write_text(_billion_laughs())
-    res = _run(["info", tmp_path / "r.urdf"])
-    assert res.exit_code == 2 and len(res.output.splitlines()) == 1
-    assert f"{tmp_path / 'r.yaml'}: its aliases expand" in res.output
+    one_error_line(cli_run("info", tmp_path / "r.urdf"), f"{tmp_path / 'r.yaml'}: its aliases expand", alone_on="output")
     (tmp_path / "cat.yaml").write_text(_billion_laughs())
-    res = _run(["enumerate", "--catalogue", tmp_path / "cat.yaml"])
-    assert res.exit_code == 2 and "cat.yaml: its aliases expand" in res.output
+    one_error_line(cli_run("enumerate", "--catalogue", tmp_path / "cat.yaml"), "cat.yaml: its aliases expand")
 
 
 def test_plain_aliases_are_still_fine(tmp_path):
@@ -275,8 +260,7 @@ def test_yaml_limits(tmp_path, text, problem):
 def test_fifo_config_does_not_block(tmp_path):
     fifo = tmp_path / "c.yaml"
     os.mkfifo(fifo)
-    res = _run(["generate", fifo, "-o", tmp_path / "o"])
-    assert res.exit_code == 2 and "not a regular file" in res.output
+    one_error_line(cli_run("generate", fifo, "-o", tmp_path / "o"), "not a regular file")
 
 
 @pytest.mark.parametrize("edit, problem", [
@@ -292,9 +276,7 @@ def test_sidecar_types(tmp_path, paper_urdf, edit, problem):
     edit(side)
     (tmp_path / "r.urdf").write_text(paper_urdf.read_text())
     (tmp_path / "r.yaml").write_text(yaml.safe_dump(side))
-    res = _run(["info", tmp_path / "r.urdf"])
-    assert res.exit_code == 2 and len(res.output.splitlines()) == 1, res.output
-    assert f"{tmp_path / 'r.yaml'}: " in res.output and problem in res.output, res.output
+    one_error_line(cli_run("info", tmp_path / "r.urdf"), f"{tmp_path / 'r.yaml'}: ", problem, alone_on="output")
 
 
 # ---- messages and C++ noise --------------------------------------------------------------
@@ -304,9 +286,8 @@ def test_urdfdom_lines_do_not_leak(tmp_path, paper_urdf):
     text = paper_urdf.read_text()
     (tmp_path / "r.urdf").write_text(text.replace('ixx="', 'ixx="abc', 1))
     (tmp_path / "r.yaml").write_text(paper_urdf.with_suffix(".yaml").read_text())
-    proc = subprocess.run([sys.executable, "-m", "modular_pkm.cli", "info", str(tmp_path / "r.urdf")],
-                          capture_output=True, text=True)
-    assert proc.returncode == 2
+    proc = cli_process("info", tmp_path / "r.urdf")
+    assert proc.exit_code == 2
     assert proc.stderr.strip().splitlines() == [
         f"modular-pkm: error: {tmp_path / 'r.urdf'}: urdfdom cannot read it: "
         "Inertial: inertia element ixx is not a valid double (and 1 more errors)"], proc.stderr
@@ -503,8 +484,7 @@ def test_planted_symlink_is_not_followed(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "robot.urdf").symlink_to(victim)
-    res = _run(["generate", "paper_rrrs", "-o", out, "--force"])
-    assert res.exit_code == 2 and "robot.urdf: exists and is not a regular file" in res.output
+    one_error_line(cli_run("generate", "paper_rrrs", "-o", out, "--force"), "robot.urdf: exists and is not a regular file")
     assert victim.read_text() == "keep me"
     assert sorted(p.name for p in out.iterdir()) == ["robot.urdf"]
 

@@ -6,9 +6,8 @@ import subprocess
 import numpy as np
 import pytest
 import yaml
-from click.testing import CliRunner
+from conftest import cli_run, one_error_line
 
-from modular_pkm.cli.app import main
 from modular_pkm.description.modules import configs_dir, library_dir
 from modular_pkm.design import space as D
 from modular_pkm.design.generate import generate
@@ -67,7 +66,7 @@ def test_config_text_is_the_config_with_comments():
 @pytest.mark.parametrize("leg_type", sorted(D.DEFAULT_AXES))
 def test_new_gives_a_working_robot_for_every_leg_type(tmp_path, leg_type):
     cfg = tmp_path / f"my_{leg_type.lower()}.yaml"
-    res = CliRunner().invoke(main, ["new", str(cfg), "--legs", leg_type.lower(), "--no-check"])
+    res = cli_run("new", cfg, "--legs", leg_type.lower(), "--no-check")
     assert res.exit_code == 0, res.output
     assert cfg.read_text().startswith("# three-legged")
     urdf = generate(cfg, tmp_path / "robot")["urdf"]
@@ -81,17 +80,16 @@ def test_new_gives_a_working_robot_for_every_leg_type(tmp_path, leg_type):
 
 def test_new_checks_and_refuses_bad_input(tmp_path):
     cfg = tmp_path / "a.yaml"
-    res = CliRunner().invoke(main, ["new", str(cfg), "--legs", "RRR"])
+    res = cli_run("new", cfg, "--legs", "RRR")
     assert res.exit_code == 0 and "home pose found" in res.output
     before = cfg.read_text()
-    res = CliRunner().invoke(main, ["new", str(cfg), "--legs", "PRR"])
-    assert res.exit_code == 2 and "exists" in res.output and cfg.read_text() == before
-    res = CliRunner().invoke(main, ["new", str(tmp_path / "b.yaml"), "--legs", "RXR"])
-    assert res.exit_code == 2 and len(res.output.strip().splitlines()) == 1
+    one_error_line(cli_run("new", cfg, "--legs", "PRR"), "exists")
+    assert cfg.read_text() == before
+    one_error_line(cli_run("new", tmp_path / "b.yaml", "--legs", "RXR"), alone_on="output")
     assert not (tmp_path / "b.yaml").exists()
     # a design that cannot assemble is refused by the check, nothing written
-    res = CliRunner().invoke(main, ["new", str(tmp_path / "c.yaml"), "--legs", "RRR", "--axes", "yyy"])
-    assert res.exit_code == 2 and not (tmp_path / "c.yaml").exists()
+    one_error_line(cli_run("new", tmp_path / "c.yaml", "--legs", "RRR", "--axes", "yyy"))
+    assert not (tmp_path / "c.yaml").exists()
 
 
 def test_paper_robot_identifiability_equals_the_calibration(tmp_path, paper_robot):
@@ -159,7 +157,7 @@ def test_enumerate_cli_uses_the_cache(tmp_path):
         d = D.LegDesign(joints, axes)
         (cache / f"{d.slug}-0-{D._cache_key(d)}.json").write_text(json.dumps(r))
     out = tmp_path / "t.csv"
-    res = CliRunner().invoke(main, ["enumerate", "--cache", str(cache), "-o", str(out)])
+    res = cli_run("enumerate", "--cache", cache, "-o", out)
     assert res.exit_code == 0, res.output
     lines = out.read_text().strip().splitlines()
     assert len(lines) == 1 + 216 and lines[0].startswith("design,axes,assembles")
@@ -172,8 +170,7 @@ def test_enumerate_respects_the_catalogue(tmp_path):
     del cat["linear_actuators"]
     p = tmp_path / "cat.yaml"
     p.write_text(yaml.safe_dump(cat))
-    res = CliRunner().invoke(main, ["enumerate", "--catalogue", str(p), "--joints", "P"])
-    assert res.exit_code == 2 and "only builds R joints" in res.output
+    one_error_line(cli_run("enumerate", "--catalogue", p, "--joints", "P"), "only builds R joints")
 
 
 def test_table_never_shows_minus_zero():

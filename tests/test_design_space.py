@@ -1,9 +1,8 @@
 """The design space: sizes in a spec, homes off the level, and `new`'s check agreeing with simulate."""
 import numpy as np
 import pytest
-from click.testing import CliRunner
+from conftest import cli_run, one_error_line
 
-from modular_pkm.cli.app import main
 from modular_pkm.design import space as D
 from modular_pkm.design.generate import generate
 from modular_pkm.experiment.simulation import simulate
@@ -38,16 +37,14 @@ def test_spec_ranges_give_every_combination(tmp_path):
 def test_bad_spec_is_one_line(tmp_path, text, message):
     spec = tmp_path / "s.yaml"
     spec.write_text(text)
-    res = CliRunner().invoke(main, ["enumerate", "--spec", str(spec), "--cache", str(tmp_path / "c")])
-    assert res.exit_code == 2 and message in res.output and len(res.output.strip().splitlines()) == 1
+    one_error_line(cli_run("enumerate", "--spec", spec, "--cache", tmp_path / "c"), message, alone_on="output")
 
 
 def test_enumerate_spec_table_names_the_sizes(tmp_path):
     spec = tmp_path / "s.yaml"
     spec.write_text("joints: [PPP]\naxes: [xzy]\nplatform_radius: [0.1, 0.41]\n")
     out = tmp_path / "t.json"
-    res = CliRunner().invoke(main, ["enumerate", "--spec", str(spec), "--cache", str(tmp_path / "c"),
-                                    "-o", str(out), "--no-progress"])
+    res = cli_run("enumerate", "--spec", spec, "--cache", tmp_path / "c", "-o", out, "--no-progress")
     assert res.exit_code == 0, res.output
     import json
 
@@ -72,13 +69,11 @@ def test_general_home_is_reachable_within_limits_and_free(design_robot):
 def test_new_refuses_what_simulate_cannot_sample(design_robot, tmp_path):
     """PRR/xzy has a level home but no room around it: `new` says so instead of writing a robot
     `simulate` then rejects; a design `new` accepts simulates."""
-    res = CliRunner().invoke(main, ["new", str(tmp_path / "a.yaml"), "--legs", "PRR", "--axes", "xzy"])
-    assert res.exit_code == 2 and "simulate's pose sampling fails" in res.output
+    one_error_line(cli_run("new", tmp_path / "a.yaml", "--legs", "PRR", "--axes", "xzy"), "simulate's pose sampling fails")
     robot = design_robot(D.LegDesign("PRR", "xzy"))
     with pytest.raises(Exception, match="found only"):
         simulate(robot, 50, seed=0)
-    res = CliRunner().invoke(main, ["new", str(tmp_path / "b.yaml"), "--legs", "PPP", "--axes", "xzy",
-                                    "--platform-radius", "0.1"])
+    res = cli_run("new", tmp_path / "b.yaml", "--legs", "PPP", "--axes", "xzy", "--platform-radius", "0.1")
     assert res.exit_code == 0, res.output
     robot = load_robot(generate(tmp_path / "b.yaml", tmp_path / "b")["urdf"])
     readings, _ = simulate(robot, 50, seed=0)
@@ -86,6 +81,6 @@ def test_new_refuses_what_simulate_cannot_sample(design_robot, tmp_path):
 
 
 def test_new_ppp_without_axes_says_what_to_do(tmp_path):
-    res = CliRunner().invoke(main, ["new", str(tmp_path / "a.yaml"), "--legs", "PPP"])
-    assert res.exit_code == 2 and "no PPP design works with the default sizes" in res.output
+    res = cli_run("new", tmp_path / "a.yaml", "--legs", "PPP")
+    one_error_line(res, "no PPP design works with the default sizes")
     assert "give three joints" not in res.output and not (tmp_path / "a.yaml").exists()

@@ -1,8 +1,7 @@
 """enumerate on Dask: same table as serial, cache read before any worker starts, --jobs bounded."""
 import pytest
-from click.testing import CliRunner
+from conftest import cli_run, one_error_line
 
-from modular_pkm.cli.app import main
 from modular_pkm.design import space as D
 
 SMALL = [D.LegDesign("RRR", "xzy"), D.LegDesign("RRR", "yyy")]
@@ -33,8 +32,7 @@ def test_cached_designs_never_reach_a_worker(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("jobs", ["0", "-1", "100000"])
 def test_jobs_out_of_range_is_refused(tmp_path, jobs):
-    res = CliRunner().invoke(main, ["enumerate", "--jobs", jobs, "--cache", str(tmp_path)])
-    assert res.exit_code == 2 and "--jobs must be a whole number from 1 to" in res.output
+    one_error_line(cli_run("enumerate", "--jobs", jobs, "--cache", tmp_path), "--jobs must be a whole number from 1 to")
 
 
 def test_scheduler_address_runs_on_that_cluster(tmp_path):
@@ -44,13 +42,12 @@ def test_scheduler_address_runs_on_that_cluster(tmp_path):
     spec.write_text("joints: [RRR]\naxes: [yyy]\n")            # degenerate: quick to evaluate
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
-        res = CliRunner().invoke(main, ["enumerate", "--spec", str(spec), "--cache", str(tmp_path / "c"),
-                                        "--scheduler", cluster.scheduler_address, "-o", str(tmp_path / "t.csv")])
+        res = cli_run("enumerate", "--spec", spec, "--cache", tmp_path / "c", "--scheduler", cluster.scheduler_address,
+                      "-o", tmp_path / "t.csv")
         with distributed.Client(cluster) as client:
             prefixes = client.run_on_scheduler(lambda dask_scheduler: sorted(dask_scheduler.task_prefixes))
     assert res.exit_code == 0, res.output
     assert "RRR/yyy" in (tmp_path / "t.csv").read_text()
     assert "design" in prefixes            # the design task ran on that cluster's scheduler
-    res = CliRunner().invoke(main, ["enumerate", "--spec", str(spec), "--cache", str(tmp_path / "d"),
-                                    "--scheduler", "tcp://127.0.0.1:9"])
-    assert res.exit_code == 2 and "--scheduler tcp://127.0.0.1:9: cannot connect" in res.output
+    one_error_line(cli_run("enumerate", "--spec", spec, "--cache", tmp_path / "d", "--scheduler", "tcp://127.0.0.1:9"),
+                   "--scheduler tcp://127.0.0.1:9: cannot connect")

@@ -4,9 +4,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yaml
-from click.testing import CliRunner
+from conftest import cli_run, one_error_line
 
-from modular_pkm.cli.app import main
 from modular_pkm.kinematics import home_pose, load_robot
 from modular_pkm.model.robot import configuration, with_kinematics, write_robot
 
@@ -100,7 +99,7 @@ def test_gepetto_yaml_without_legs_loads_as_the_same_robot(generated, tmp_path, 
     for a, b in zip(inferred.constraint_models, full.constraint_models):
         assert (a.joint1_id, a.joint2_id) == (b.joint1_id, b.joint2_id)
         assert a.joint1_placement.isApprox(b.joint1_placement) and a.joint2_placement.isApprox(b.joint2_placement)
-    res = CliRunner().invoke(main, ["info", str(tmp_path / "robot.urdf")])
+    res = cli_run("info", tmp_path / "robot.urdf")
     assert res.exit_code == 0 and "3 point closures" in res.output
 
 
@@ -127,10 +126,7 @@ def test_bad_gepetto_yaml_is_one_line_error(paper_urdf, tmp_path, changes, words
     if "closed_loop" in changes and "type" not in changes:
         changes["type"] = ["3d"] * len(changes["closed_loop"])
     urdf = _gepetto_style(paper_urdf, tmp_path, **changes)
-    res = CliRunner().invoke(main, ["info", str(urdf)])
-    assert res.exit_code == 2
-    assert words in res.output and "robot.yaml" in res.output
-    assert len(res.output.strip().splitlines()) == 1 and "Traceback" not in res.output
+    one_error_line(cli_run("info", urdf), words, "robot.yaml", alone_on="output")
 
 
 def test_written_robot_names_its_files_for_gepetto(paper_robot, tmp_path):

@@ -2,25 +2,22 @@
 
 Every case: exit status 2, exactly one stderr line ``modular-pkm: error: ...``, no
 traceback, no new (or changed) file in the folder, every input byte-identical.
-Most run in-process with click's CliRunner; the FIFO cases (which would block
+Most run in-process (conftest's ``cli_run``); the FIFO cases (which would block
 forever if a file were opened before its type is checked) run as real processes
-with a timeout.
+(``cli_process``) with a timeout.
 """
 import errno
 import os
 import shutil
 import stat
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
+from conftest import cli_process, cli_run, one_error_line
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from modular_pkm.cli.app import main
 from modular_pkm.description.modules import configs_dir
 from modular_pkm.experiment.simulation import simulate
 from modular_pkm.io.measurements import (
@@ -76,25 +73,16 @@ def snapshot(folder: Path) -> dict:
     return out
 
 
-def cli(*args, **kw):
-    return CliRunner().invoke(main, [str(a) for a in args], **kw)
-
-
 def assert_refused(result, folder, before, *words):
     """Exit 2, one stderr line naming the problem, no traceback, the folder unchanged."""
-    assert result.exit_code == 2, (result.output, result.exception)
+    one_error_line(result, *words, alone_on="stderr")
     assert isinstance(result.exception, SystemExit), result.exception
-    err = result.stderr.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("modular-pkm: error: "), result.stderr
-    assert "Traceback" not in result.output
-    for word in words:
-        assert word in err[0], err[0]
     assert snapshot(folder) == before
 
 
 def refused(folder, args, *words, **kw):
     before = snapshot(folder)
-    result = cli(*args, **kw)
+    result = cli_run(*args, **kw)
     assert_refused(result, folder, before, *words)
     return result
 
@@ -158,7 +146,7 @@ def test_demo_keeps_a_users_files(w):
 
 
 def test_demo_reruns_and_a_failed_rerun_keeps_the_last_demo(w, monkeypatch):
-    r = cli("demo", "-o", w / "demo")
+    r = cli_run("demo", "-o", w / "demo")
     assert r.exit_code == 0, r.output
     first = snapshot(w)
     assert {Path(p).name for p in first} >= {"robot.urdf", "measurements.csv", "calibration.json", "calibrated.yaml"}
@@ -179,7 +167,7 @@ def test_demo_reruns_and_a_failed_rerun_keeps_the_last_demo(w, monkeypatch):
 def test_demo_recognises_its_own_files(w):
     """A rerun of the demo may replace what modular-pkm wrote (report, plot, CSV), nothing else."""
     from modular_pkm.io.outputs import written_by_modular_pkm as _written_by_modular_pkm
-    r = cli("calibrate", w / "robot.urdf", w / "m.csv", "-o", w / "cal.urdf", "--report", w / "r.json",
+    r = cli_run("calibrate", w / "robot.urdf", w / "m.csv", "-o", w / "cal.urdf", "--report", w / "r.json",
             "--plot", w / "p.png")
     assert r.exit_code == 0, r.output
     for name in ("cal.urdf", "cal.yaml", "r.json", "p.png", "m.csv", "robot.urdf", "robot.yaml"):
@@ -195,7 +183,7 @@ def test_demo_recognises_its_own_files(w):
 
 def test_calibrate_writes_all_its_outputs_together(w):
     before = set(os.listdir(w))
-    r = cli("calibrate", w / "robot.urdf", w / "m.csv", "-o", w / "cal.urdf", "--report", w / "r.json",
+    r = cli_run("calibrate", w / "robot.urdf", w / "m.csv", "-o", w / "cal.urdf", "--report", w / "r.json",
             "--plot", w / "p.png")
     assert r.exit_code == 0, r.output
     assert set(os.listdir(w)) - before == {"cal.urdf", "cal.yaml", "cal.calibration.yaml", "r.json", "p.png"}  # no temp
@@ -325,7 +313,7 @@ def test_enumerate_caps_jobs_at_the_cores(w, monkeypatch):
         return []
 
     monkeypatch.setattr(design, "enumerate_designs", fake)
-    r = cli("enumerate", "--jobs", 200, "--cache", w / "cache")
+    r = cli_run("enumerate", "--jobs", 200, "--cache", w / "cache")
     assert r.exit_code == 0, r.output
     assert seen["jobs"] == (os.cpu_count() or 1) and "warning: --jobs 200" in r.stderr
     refused(w, ["enumerate", "--jobs", "1000", "--cache", w / "cache"], "--jobs")
@@ -420,10 +408,10 @@ def test_calibration_and_simulation_keep_the_fingerprint(w, paper_robot, reading
     assert robot_fingerprint(cal) == robot_fingerprint(paper_robot)
     simulate(paper_robot, 3, seed=2, truth_path=w / "truth.urdf")
     assert robot_fingerprint(load_robot(w / "truth.urdf")) == robot_fingerprint(paper_robot)
-    r = cli("calibrate", w / "robot.urdf", w / "m.csv", "-o", w / "cal.urdf", "--report", w / "r.json")
+    r = cli_run("calibrate", w / "robot.urdf", w / "m.csv", "-o", w / "cal.urdf", "--report", w / "r.json")
     assert r.exit_code == 0, r.output
     assert robot_fingerprint(load_robot(w / "cal.urdf")) == robot_fingerprint(paper_robot)
-    r = cli("validate", w / "cal.urdf", w / "m.csv")
+    r = cli_run("validate", w / "cal.urdf", w / "m.csv")
     assert r.exit_code == 0, r.output
     assert "modular-pkm: warning" not in r.stderr
 
@@ -436,7 +424,7 @@ def test_a_csv_with_the_older_fingerprint_is_read_with_a_warning(w, paper_robot,
                                          + lines[1:]) + "\n")
     with pytest.warns(MeasurementWarning, match="older robot fingerprint"):
         np.testing.assert_array_equal(read_measurements(w / "old.csv", paper_robot), readings["paper"])
-    r = cli("validate", w / "robot.urdf", w / "old.csv")
+    r = cli_run("validate", w / "robot.urdf", w / "old.csv")
     assert r.exit_code == 0, r.output
     warn = [ln for ln in r.stderr.splitlines() if "warning" in ln]
     assert len(warn) == 1 and warn[0].startswith("modular-pkm: warning: ")
@@ -466,9 +454,9 @@ def test_robot_line_is_numpy_readable_and_optional(w, paper_robot, readings):
 
 
 def test_calibrated_robot_reads_the_nominal_robots_csv(w):
-    r = cli("calibrate", w / "robot.urdf", w / "m.csv", "-o", w / "cal.urdf", "--report", w / "r.json")
+    r = cli_run("calibrate", w / "robot.urdf", w / "m.csv", "-o", w / "cal.urdf", "--report", w / "r.json")
     assert r.exit_code == 0, r.output
-    r = cli("validate", w / "cal.urdf", w / "m.csv")
+    r = cli_run("validate", w / "cal.urdf", w / "m.csv")
     assert r.exit_code == 0, r.output
 
 
@@ -498,7 +486,7 @@ def test_headless_view_writes_only_into_a_fresh_temp_folder(w, monkeypatch, tmp_
     monkeypatch.setattr("tempfile.tempdir", str(tmp))
     side = (w / "robot.yaml").read_text()
     before = snapshot(w)
-    r = cli("view", w / "robot.urdf")
+    r = cli_run("view", w / "robot.urdf")
     assert r.exit_code == 0, r.output
     assert snapshot(w) == before and "../" not in side
     (page,) = tmp.glob("modular-pkm-view-*/view.html")
@@ -512,22 +500,18 @@ def test_fifos_never_block(w):
     os.mkfifo(w / "fifo.csv")
     shutil.copy(w / "robot.urdf", w / "f.urdf")
     os.mkfifo(w / "f.yaml")
-    exe = [sys.executable, "-m", "modular_pkm.cli"]
     before = snapshot(w)
     for args in (["generate", w / "fifo.yaml", "-o", w / "out"], ["validate", w / "robot.urdf", w / "fifo.csv"],
                  ["simulate", w / "robot.urdf", "--poses", "2", "-o", w / "fifo.csv"], ["info", w / "f.urdf"]):
-        p = subprocess.run(exe + [str(a) for a in args], capture_output=True, text=True, timeout=120)
-        err = p.stderr.strip().splitlines()
-        assert p.returncode == 2 and len(err) == 1 and "not a regular file" in err[0], p.stderr
+        one_error_line(cli_process(*args, timeout=120), "not a regular file", alone_on="stderr")
     assert snapshot(w) == before
 
 
 def test_real_process_one_line_and_nothing_written(w):
-    exe = [sys.executable, "-m", "modular_pkm.cli"]
     before = snapshot(w)
-    p = subprocess.run(exe + ["view", str(w / "robot.urdf"), "--html", str(w / "robot.urdf")],
-                       capture_output=True, text=True, timeout=120)
-    assert p.returncode == 2 and p.stderr.count("\n") == 1 and p.stderr.startswith("modular-pkm: error: ")
+    p = cli_process("view", w / "robot.urdf", "--html", w / "robot.urdf", timeout=120)
+    one_error_line(p, alone_on="stderr")
+    assert p.stderr.count("\n") == 1 and p.stderr.startswith("modular-pkm: error: ")
     assert snapshot(w) == before
 
 
@@ -566,7 +550,7 @@ def test_fuzzed_csvs_never_traceback_never_leave_a_file(w, ops):
     html = w / "v.html"
     html.unlink(missing_ok=True)
     before = snapshot(w)
-    r = cli("view", w / "robot.urdf", "--poses", w / "fuzz.csv", "--html", html)
+    r = cli_run("view", w / "robot.urdf", "--poses", w / "fuzz.csv", "--html", html)
     assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
     assert "Traceback" not in r.output
     if r.exit_code == 0:

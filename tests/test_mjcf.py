@@ -9,10 +9,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yaml
-from click.testing import CliRunner
 from lxml import etree
+from conftest import cli_run, one_error_line
 
-from modular_pkm.cli.app import main
 from modular_pkm.export.mjcf import robot_to_mjcf
 from modular_pkm.kinematics import home_pose, load_robot
 from modular_pkm.model.robot import configuration
@@ -112,16 +111,14 @@ def test_two_seconds_under_gravity_the_loops_hold(exported, mujoco):
 
 def test_export_command_writes_mjcf_and_refuses_its_input(paper_urdf, tmp_path):
     out = tmp_path / "robot.xml"
-    res = CliRunner().invoke(main, ["export", str(paper_urdf), "--mjcf", str(out)])
+    res = cli_run("export", paper_urdf, "--mjcf", out)
     assert res.exit_code == 0, res.output
     doc = etree.parse(str(out)).getroot()
     assert doc.tag == "mujoco"
     assert [c.get("site1") for c in doc.iter("connect")] == ["leg1_end", "leg2_end", "leg3_end"]
     assert doc.find("keyframe/key").get("name") == "home"
-    res = CliRunner().invoke(main, ["export", str(paper_urdf), "--mjcf", str(paper_urdf)])
-    assert res.exit_code == 2 and "input" in res.output
-    res = CliRunner().invoke(main, ["export", str(paper_urdf)])
-    assert res.exit_code == 2
+    one_error_line(cli_run("export", paper_urdf, "--mjcf", paper_urdf), "input")
+    one_error_line(cli_run("export", paper_urdf))
 
 
 def test_names_from_files_are_escaped(paper_urdf, tmp_path):
@@ -148,5 +145,5 @@ def test_meshes_are_left_out_with_a_note(paper_urdf, paper_robot, tmp_path):
     out, notes = robot_to_mjcf(load_robot(urdf), home=home_pose(paper_robot))
     assert len(notes) == 1 and "not a box/cylinder/sphere" in notes[0]
     assert "ball.stl" not in out
-    res = CliRunner().invoke(main, ["export", str(paper_urdf), "--mjcf", str(tmp_path / "a.xml"), "--kp", "-1"])
-    assert res.exit_code == 2 and "kp" in res.output and not (tmp_path / "a.xml").exists()
+    one_error_line(cli_run("export", paper_urdf, "--mjcf", tmp_path / "a.xml", "--kp", "-1"), "kp")
+    assert not (tmp_path / "a.xml").exists()

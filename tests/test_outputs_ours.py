@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from click.testing import CliRunner
+from conftest import cli_run, one_error_line
 
 from modular_pkm.cli.app import main
 from modular_pkm.experiment.simulation import simulate
@@ -20,10 +20,6 @@ from modular_pkm.io.measurements import PLANNED_LINE, is_planned, read_measureme
 from modular_pkm.io.outputs import OutputSet, written_by_modular_pkm
 from modular_pkm.kinematics import load_robot
 from modular_pkm.support.errors import OutputError
-
-
-def cli(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 def sha(path) -> str:
@@ -36,10 +32,8 @@ def listing(folder) -> dict:
 
 def assert_kept(result, folder, before, name):
     """Exit 2, one stderr line naming ``name``, saying who wrote it and what --force does; nothing written."""
-    assert result.exit_code == 2, result.output
-    err = result.stderr.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith(f"modular-pkm: error: {folder / name}: "), err
-    assert "not written by modular-pkm" in err[0] and "--force" in err[0], err[0]
+    line = one_error_line(result, "not written by modular-pkm", "--force", alone_on="stderr")
+    assert line.startswith(f"modular-pkm: error: {folder / name}: "), line
     assert listing(folder) == before
 
 
@@ -107,14 +101,14 @@ def test_simulate_keeps_a_hand_made_csv(w):
     hand = w / "real.csv"
     hand.write_text("leg1_q1,leg1_q2\n0.1,0.2\n")        # readings of the real machine
     before = listing(w)
-    assert_kept(cli("simulate", w / "robot.urdf", "--poses", 3, "-o", hand), w, before, "real.csv")
+    assert_kept(cli_run("simulate", w / "robot.urdf", "--poses", 3, "-o", hand), w, before, "real.csv")
     assert sha(hand) == before["real.csv"]
     # its own output: a second run replaces it (another seed, other numbers)
     first = sha(w / "m.csv")
-    r = cli("simulate", w / "robot.urdf", "--poses", 3, "--seed", 7, "-o", w / "m.csv")
+    r = cli_run("simulate", w / "robot.urdf", "--poses", 3, "--seed", 7, "-o", w / "m.csv")
     assert r.exit_code == 0, r.output
     assert sha(w / "m.csv") != first and read_measurements(w / "m.csv", load_robot(w / "robot.urdf")).shape == (3, 9)
-    r = cli("simulate", w / "robot.urdf", "--poses", 3, "-o", hand, "--force")
+    r = cli_run("simulate", w / "robot.urdf", "--poses", 3, "-o", hand, "--force")
     assert r.exit_code == 0, r.output
     assert hand.read_text().startswith("# robot: paper_rrrs sha256:")
 
@@ -128,15 +122,15 @@ def test_calibrate_keeps_a_hand_edited_urdf(w):
     (w / "mine.urdf").write_text(hand)
     args = [w / "robot.urdf", w / "m.csv", "--report", w / "r.json"]
     before = listing(w)
-    assert_kept(cli("calibrate", *args, "-o", w / "mine.urdf"), w, before, "mine.urdf")
-    r = cli("calibrate", *args, "-o", w / "mine.urdf", "--force")
+    assert_kept(cli_run("calibrate", *args, "-o", w / "mine.urdf"), w, before, "mine.urdf")
+    r = cli_run("calibrate", *args, "-o", w / "mine.urdf", "--force")
     assert r.exit_code == 0, r.output
     assert "by modular-pkm" in (w / "mine.urdf").read_text()[:2000] and sha(w / "mine.urdf") != before["mine.urdf"]
     (w / "r.json").write_text("{}")        # one of its outputs the user's again: refused, nothing written
     before = listing(w)
-    assert_kept(cli("calibrate", *args, "-o", w / "mine.urdf"), w, before, "r.json")
+    assert_kept(cli_run("calibrate", *args, "-o", w / "mine.urdf"), w, before, "r.json")
     (w / "r.json").unlink()
-    r = cli("calibrate", *args, "-o", w / "mine.urdf")     # every output its own: replaced
+    r = cli_run("calibrate", *args, "-o", w / "mine.urdf")     # every output its own: replaced
     assert r.exit_code == 0, r.output
     assert (w / "r.json").exists() and "by modular-pkm" in (w / "mine.urdf").read_text()[:2000]
 
@@ -152,13 +146,13 @@ def test_every_command_keeps_files_it_did_not_write(w, command, name):
     (w / name).write_text("the user's own file\n")
     before = listing(w)
     args = [a.format(u=w / "robot.urdf", m=w / "m.csv", d=w) for a in command]
-    assert_kept(cli(*args), w, before, name)
+    assert_kept(cli_run(*args), w, before, name)
 
 
 # ---------------------------------------------------------------- planned poses
 
 def test_planned_poses_are_not_measurements(w):
-    r = cli("plan-poses", w / "robot.urdf", "-n", 20, "--candidates", 200, "-o", w / "plan.csv")
+    r = cli_run("plan-poses", w / "robot.urdf", "-n", 20, "--candidates", 200, "-o", w / "plan.csv")
     assert r.exit_code == 0, r.output
     lines = (w / "plan.csv").read_text().splitlines()
     assert lines[0].startswith("# robot: ") and lines[2] == PLANNED_LINE
@@ -169,13 +163,10 @@ def test_planned_poses_are_not_measurements(w):
     before = listing(w)
     for args in (["calibrate", w / "robot.urdf", w / "plan.csv", "-o", w / "cal.urdf", "--report", w / "r.json"],
                  ["validate", w / "robot.urdf", w / "plan.csv"]):
-        r = cli(*args)
-        assert r.exit_code == 2, r.output
-        err = r.stderr.strip().splitlines()
-        assert len(err) == 1 and err[0].startswith(f"modular-pkm: error: {w / 'plan.csv'}: planned poses"), err
-        assert "record all its joints" in err[0]
+        line = one_error_line(cli_run(*args), "record all its joints", alone_on="stderr")
+        assert line.startswith(f"modular-pkm: error: {w / 'plan.csv'}: planned poses"), line
         assert listing(w) == before
-    r = cli("view", w / "robot.urdf", "--poses", w / "plan.csv", "--html", w / "page.html")
+    r = cli_run("view", w / "robot.urdf", "--poses", w / "plan.csv", "--html", w / "page.html")
     assert r.exit_code == 0, r.output
     assert "20 frames of 20 poses" in r.output and (w / "page.html").exists()      # view shows all of them
 
@@ -185,7 +176,7 @@ def test_measured_csvs_are_unaffected(w, readings):
     assert not is_planned(text) and PLANNED_LINE not in text
     robot = load_robot(w / "robot.urdf")
     assert np.array_equal(read_measurements(w / "m.csv", robot, measured=True), readings)
-    r = cli("validate", w / "robot.urdf", w / "m.csv")
+    r = cli_run("validate", w / "robot.urdf", w / "m.csv")
     assert r.exit_code == 0 and "30 poses" in r.output, r.output
     # a '# planned:' comment of the user's below the readings does not make a file planned
     assert not is_planned(text + "# planned: the next session\n")
@@ -195,7 +186,7 @@ def test_measured_csvs_are_unaffected(w, readings):
 # ---------------------------------------------------------------- --help and info
 
 def test_top_level_help_lists_whole_summaries():
-    r = CliRunner().invoke(main, ["--help"], terminal_width=80)
+    r = cli_run("--help", terminal_width=80)
     assert r.exit_code == 0
     listed = r.output.split("Commands:", 1)[1].strip().splitlines()
     names = [ln.split()[0] for ln in listed]
@@ -204,10 +195,10 @@ def test_top_level_help_lists_whole_summaries():
 
 
 def test_info_prints_the_sidecars_home_pose(w):
-    r = cli("simulate", w / "robot.urdf", "--poses", 2, "-o", w / "s.csv", "--truth", w / "actual.urdf")
+    r = cli_run("simulate", w / "robot.urdf", "--poses", 2, "-o", w / "s.csv", "--truth", w / "actual.urdf")
     assert r.exit_code == 0, r.output
     home = yaml.safe_load((w / "actual.yaml").read_text())["working_mode"]["home"]
-    r = cli("info", w / "actual.urdf")
+    r = cli_run("info", w / "actual.urdf")
     assert r.exit_code == 0, r.output
     line = next(ln for ln in r.output.splitlines() if "home (sidecar working_mode)" in ln)
     xyz = [float(re.search(rf"\b{c} (-?[\d.]+)", line)[1]) for c in "xyz"]
@@ -216,4 +207,4 @@ def test_info_prints_the_sidecars_home_pose(w):
     assert abs(yaw - np.degrees(home["rpy"][2])) < 0.006
     side = yaml.safe_load((w / "robot.yaml").read_text())
     if "working_mode" not in side:           # a mode found by search is not printed as the machine's
-        assert "home (sidecar" not in cli("info", w / "robot.urdf").output
+        assert "home (sidecar" not in cli_run("info", w / "robot.urdf").output

@@ -5,10 +5,9 @@ import re
 import time
 
 import pytest
-from click.testing import CliRunner
 from test_viz import browser, canvas_pixels, robot_mask, severe  # noqa: F401  (browser is a fixture)
+from conftest import cli_run
 
-from modular_pkm.cli.app import main
 from modular_pkm.experiment.simulation import simulate
 from modular_pkm.io.measurements import write_measurements
 from modular_pkm.viz.report_html import calibration_report_html
@@ -23,9 +22,8 @@ def cli_report(paper_robot, paper_urdf, tmp_path_factory):
     M, _ = simulate(paper_robot, 30, seed=5, errors="table1")
     csv = write_measurements(tmp / "meas.csv", paper_robot, M)
     page = tmp / "report.html"
-    result = CliRunner().invoke(main, ["calibrate", str(paper_urdf), str(csv), "-o", str(tmp / "cal.urdf"),
-                                       "--report", str(tmp / "cal.json"), "--holdout", "5",
-                                       "--html-report", str(page)])
+    result = cli_run("calibrate", paper_urdf, csv, "-o", tmp / "cal.urdf", "--report", tmp / "cal.json", "--holdout", "5",
+                     "--html-report", page)
     assert result.exit_code == 0, result.output
     import json
 
@@ -94,8 +92,8 @@ def test_report_renders_in_chromium(browser, cli_report, paper_urdf, tmp_path): 
 def test_not_converged_still_writes_the_page_without_a_scene(cli_report, paper_urdf):
     _, _, _, tmp = cli_report
     page = tmp / "short.html"
-    result = CliRunner().invoke(main, ["calibrate", str(paper_urdf), str(tmp / "meas.csv"), "-o", str(tmp / "x.urdf"),
-                                       "--report", str(tmp / "x.json"), "--max-iter", "1", "--html-report", str(page)])
+    result = cli_run("calibrate", paper_urdf, tmp / "meas.csv", "-o", tmp / "x.urdf", "--report", tmp / "x.json",
+                     "--max-iter", "1", "--html-report", page)
     assert result.exit_code == 1, result.output
     text = page.read_text()
     assert "No 3-D scene: the calibration did not converge." in text and "<iframe" not in text

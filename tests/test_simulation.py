@@ -13,10 +13,9 @@ import shutil
 import numpy as np
 import pytest
 import scipy.linalg
-from click.testing import CliRunner
+from conftest import cli_run, one_error_line
 
 from modular_pkm import kinematics as K
-from modular_pkm.cli.app import main
 from modular_pkm.experiment.simulation import TABLE1, actual_robot_chains, simulate
 from modular_pkm.io.measurements import read_measurements, write_measurements
 from modular_pkm.kinematics import load_robot
@@ -192,8 +191,8 @@ def _digest(path):
 def test_cli_simulate(paper_urdf, tmp_path):
     before = _digest(paper_urdf)
     out, truth = tmp_path / "m.csv", tmp_path / "truth.urdf"
-    r = CliRunner().invoke(main, ["simulate", str(paper_urdf), "--poses", "12", "--seed", "3",
-                                  "--noise", "0", "--errors", "random", "-o", str(out), "--truth", str(truth)])
+    r = cli_run("simulate", paper_urdf, "--poses", "12", "--seed", "3", "--noise", "0", "--errors", "random",
+                "-o", out, "--truth", truth)
     assert r.exit_code == 0, r.output
     assert "12 poses x 9 joints" in r.output and "truth.urdf" in r.output and "RMS" in r.output
     assert truth.exists() and truth.with_suffix(".yaml").exists()
@@ -225,11 +224,8 @@ def test_cli_simulate_bad_input(paper_urdf, tmp_path, case):
     elif case == "missing_urdf":
         args[1] = str(tmp_path / "absent.urdf")
     before = _digest(urdf)
-    r = CliRunner().invoke(main, args)
-    assert r.exit_code == 2, r.output
-    if case != "bad_errors":      # click's own usage error has its own format
-        lines = [ln for ln in r.output.splitlines() if ln.strip()]
-        assert len(lines) == 1 and lines[0].startswith("modular-pkm: error: ")
+    r = cli_run(*args)
+    one_error_line(r, alone_on="output")      # click's own usage errors too (--errors tableX)
     assert not out.exists()
     assert _digest(urdf) == before
     if case == "missing_link":

@@ -14,10 +14,9 @@ import time
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 from lxml import etree
+from conftest import cli_run, one_error_line
 
-from modular_pkm.cli.app import main
 from modular_pkm.kinematics import forward_displacement_batch, load_robot, sample_poses
 from modular_pkm.model.robot import with_kinematics, write_robot
 from modular_pkm.viz import scene as viz
@@ -464,22 +463,17 @@ def test_served_scene_renders(browser, paper_robot, paper_urdf):
 
 # ---------------------------------------------------------------- the command line
 
-def run(*args):
-    result = CliRunner().invoke(main, ["view", *map(str, args)])
-    return result
-
-
 def test_cli_writes_page(paper_urdf, tmp_path):
     out = tmp_path / "robot.html"
-    result = run(paper_urdf, "--html", out)
+    result = cli_run("view", paper_urdf, "--html", out)
     assert result.exit_code == 0, result.output
     assert out.exists() and out.stat().st_size > 100_000 and f"wrote {out}" in result.output
 
 
 def test_cli_poses_and_compare(paper_urdf, poses_csv, ghost_urdf, tmp_path):
     out = tmp_path / "anim.html"
-    result = run(paper_urdf, "--poses", poses_csv[0], "--compare", ghost_urdf, "--html", out,
-                 "--magnify", "50", "--speed", "0.5", "--frames")
+    result = cli_run("view", paper_urdf, "--poses", poses_csv[0], "--compare", ghost_urdf, "--html", out,
+                     "--magnify", "50", "--speed", "0.5", "--frames")
     assert result.exit_code == 0, result.output
     assert "skipped pose 4" in result.output and "leg-end discrepancy" in result.output
     assert "drawn 50x" in result.output and "looping at 0.5 poses/s" in result.output
@@ -487,26 +481,27 @@ def test_cli_poses_and_compare(paper_urdf, poses_csv, ghost_urdf, tmp_path):
     assert len(said) == 1 and "after removing the best rigid motion and scale" in said[0] and "raw" in said[0]
     page = out.read_text()
     assert '"magnify": 50.0' in page and '"speed": 0.5' in page and '"frames": true' in page
-    bad = run(paper_urdf, "--html", tmp_path / "y.html", "--magnify", "0")
-    assert bad.exit_code == 2 and "--magnify" in bad.output and not (tmp_path / "y.html").exists()
+    one_error_line(cli_run("view", paper_urdf, "--html", tmp_path / "y.html", "--magnify", "0"), "--magnify")
+    assert not (tmp_path / "y.html").exists()
 
 
 def test_cli_without_terminal_writes_page_instead_of_serving(paper_urdf, tmp_path, monkeypatch):
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
-    result = run(paper_urdf)                      # CliRunner: no TTY
+    result = cli_run("view", paper_urdf)           # click's runner: no TTY
     assert result.exit_code == 0, result.output
     # a fresh private folder (mkdtemp), never a name taken from the robot's files
     pages = list(tmp_path.glob("modular-pkm-view-*/view.html"))
     assert len(pages) == 1 and "not serving" in result.output and str(pages[0]) in result.output
     assert oct(pages[0].parent.stat().st_mode & 0o777) == "0o700"
-    assert run(paper_urdf).exit_code == 0 and len(list(tmp_path.glob("modular-pkm-view-*/view.html"))) == 2
+    assert cli_run("view", paper_urdf).exit_code == 0
+    assert len(list(tmp_path.glob("modular-pkm-view-*/view.html"))) == 2
 
 
 def test_cli_open_without_display(paper_urdf, tmp_path, monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     out = tmp_path / "x.html"
-    result = run(paper_urdf, "--html", out, "--open")
+    result = cli_run("view", paper_urdf, "--html", out, "--open")
     assert result.exit_code == 0, result.output
     assert "no display available" in result.output and str(out) in result.output and out.exists()
 
@@ -534,9 +529,7 @@ def test_cli_bad_input(case, paper_urdf, generated, poses_csv, paper_robot, tmp_
         args += ["--compare", generated("prrs")]
     elif case == "other design":
         args += ["--compare", generated("rrrs_roll")]
-    result = run(*args)
-    assert result.exit_code == 2, result.output
-    lines = result.output.strip().splitlines()
-    assert lines[-1].startswith("modular-pkm: error: ") and "Traceback" not in result.output
-    assert len([ln for ln in lines if ln.startswith("modular-pkm: error")]) == 1
+    result = cli_run("view", *args)
+    line = one_error_line(result)
+    assert result.output.strip().splitlines()[-1] == line, result.output     # the last word
     assert not (tmp_path / "x.html").exists()

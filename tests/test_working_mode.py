@@ -13,11 +13,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import yaml
-from click.testing import CliRunner
+from conftest import cli_run, one_error_line
 
 from modular_pkm import kinematics as K
 from modular_pkm.calibration import calibrate
-from modular_pkm.cli.app import main
 from modular_pkm.experiment.simulation import simulate
 from modular_pkm.experiment.validation import validate
 from modular_pkm.io.measurements import write_measurements
@@ -83,7 +82,7 @@ def test_cli_validates_one_pose_files(section5):
     for i in (0, 31, 59):
         csv = write_measurements(out / f"pose{i}.csv", robot, R[i:i + 1])
         for urdf in ("calibrated.urdf", "actual.urdf"):
-            res = CliRunner().invoke(main, ["validate", str(out / urdf), str(csv)])
+            res = cli_run("validate", out / urdf, csv)
             assert res.exit_code == 0, res.output
             assert "0 of 1 poses failed" in res.output
 
@@ -282,9 +281,9 @@ def test_a_sidecar_home_the_robot_cannot_reach_is_a_clear_error(section5, tmp_pa
         load_robot(path)
     csv = tmp_path / "m.csv"
     write_measurements(csv, section5["nominal"], section5["R"][:3])
-    res = CliRunner().invoke(main, ["validate", str(path), str(csv)])
-    assert res.exit_code == 2 and "Traceback" not in res.output
-    assert res.output.count("\n") == 1 and "cannot reach the working mode's home pose" in res.output
+    res = cli_run("validate", path, csv)
+    one_error_line(res, "cannot reach the working mode's home pose", alone_on="output")
+    assert res.output.count("\n") == 1
 
 
 @pytest.mark.parametrize("ros", [False, True])
@@ -338,8 +337,8 @@ def test_a_sidecar_without_mode_takes_the_mode_its_readings_are_in(paper_robot, 
     # the calibrate command does the same before writing the calibrated robot's mode
     csv = tmp_path / "m.csv"
     write_measurements(csv, paper_robot, R)
-    res = CliRunner().invoke(main, ["calibrate", str(urdf), str(csv), "-o", str(tmp_path / "c.urdf"),
-                                    "--report", str(tmp_path / "r.json"), "--prior", "none"])
+    res = cli_run("calibrate", urdf, csv, "-o", tmp_path / "c.urdf", "--report", tmp_path / "r.json",
+                  "--prior", "none")
     assert res.exit_code == 0, res.output
     assert load_robot(tmp_path / "c.urdf").kin.mode.branches == (-1, -1, -1)
 
@@ -358,8 +357,7 @@ def test_api_and_cli_calibrate_mirror_mode_readings_to_the_same_mode(paper_robot
     modular_pkm.calibrate(modular_pkm.load_robot(urdf), R).write(api)
     csv = tmp_path / "m.csv"
     write_measurements(csv, paper_robot, R)
-    res = CliRunner().invoke(main, ["calibrate", str(urdf), str(csv), "-o", str(tmp_path / "cli.urdf"),
-                                    "--report", str(tmp_path / "r.json")])
+    res = cli_run("calibrate", urdf, csv, "-o", tmp_path / "cli.urdf", "--report", tmp_path / "r.json")
     assert res.exit_code == 0, res.output
     by_api, by_cli = load_robot(api), load_robot(tmp_path / "cli.urdf")
     assert by_api.kin.mode.branches == by_cli.kin.mode.branches == (-1, -1, -1)
