@@ -273,6 +273,47 @@ def test_planned_poses_beat_random_ones(paper_robot, paper_clean):
     assert 0.5 < np.mean(errs["planned"]) / plan.predicted_passive_rms < 2.0
 
 
+def test_criterion_figures_are_the_quantities_they_name(paper_robot):
+    """criterion_figure (what plan-poses prints) undoes criterion_value (larger is better, from the
+    eigenvalues of M): checked against the singular values s of the stacked rows B (M = B^T B)."""
+    from modular_pkm.calibration.planning import criterion_figure, criterion_value, information_rows
+    from modular_pkm.kinematics import home_pose, sample_poses
+
+    _, J = sample_poses(paper_robot, 40, seed=2, home=home_pose(paper_robot))
+    G, _, _, Q = information_rows(paper_robot, J)
+    m, B = G.shape[0], G.reshape(-1, G.shape[2])
+    s = np.linalg.svd(B, compute_uv=False)
+    M = B.T @ B
+
+    def figure(criterion):
+        return criterion_figure(criterion, criterion_value(M, criterion, m, Q))
+
+    assert figure("O1") == pytest.approx(np.exp(np.mean(np.log(s))) / np.sqrt(m), rel=1e-6)
+    assert figure("cond") == pytest.approx(s[0] / s[-1], rel=1e-6)
+    assert figure("D") == pytest.approx(2 * np.sum(np.log(s)), rel=1e-6)
+    assert figure("I") == pytest.approx(np.trace(np.linalg.pinv(B) @ np.linalg.pinv(B).T @ Q), rel=1e-6)
+    with pytest.raises(ValueError, match="unknown criterion"):
+        criterion_figure("E", 1.0)
+
+
+def test_predicted_std_by_kind_splits_metres_from_radians(paper_robot):
+    """The translation / rotation split of plan-poses' std line follows the parameters' units
+    (ParameterLayout.labels), over the identifiable ones only (std > 0)."""
+    from modular_pkm.calibration.error_model import ParameterLayout
+    from modular_pkm.calibration.planning import plan_poses, predicted_std_by_kind
+
+    plan = plan_poses(paper_robot, n=20, candidates=200, seed=1)
+    legs = paper_robot.legs
+    units = np.array([p["unit"] for p in ParameterLayout(tuple(leg.n for leg in legs)).labels(
+        [leg.name for leg in legs], [leg.joint_names for leg in legs])])
+    got = predicted_std_by_kind(plan, paper_robot)
+    assert set(got) == {"translation", "rotation"}
+    for kind, unit in (("translation", "m"), ("rotation", "rad")):
+        std = plan.predicted_std[units == unit]
+        assert len(std) == {"m": 39, "rad": 27}[unit]   # 3 legs x (3 joints x 3 dv + 3 dp) + 3 distances; 3 x 3 x 3 dw
+        assert got[kind] == pytest.approx((np.median(std[std > 0]), np.max(std)), rel=1e-12)
+
+
 def test_cli_plan_poses(paper_robot, tmp_path):
     from modular_pkm.io.measurements import read_measurements
     out = tmp_path / "poses.csv"
