@@ -14,6 +14,7 @@ import json
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import cli_run, one_error_line
 
 from modular_pkm import calibration as cal
 from modular_pkm.calibration.noise import OUTLIER_SIGMAS
@@ -119,16 +120,12 @@ def test_noise_far_below_or_above_the_stated_noise_fails(paper_robot, paper_clea
 
 
 def test_cli_refuses_random_readings(paper_robot, tmp_path):
-    from click.testing import CliRunner
-
-    from modular_pkm.cli.app import main
     from modular_pkm.io.measurements import write_measurements
     kin = as_model(paper_robot)       # uniformly random readings within every joint's limits
     M = np.random.default_rng(5).uniform(np.maximum(kin.lower, -np.pi), np.minimum(kin.upper, np.pi), (60, 9))
     csv = write_measurements(tmp_path / "random.csv", paper_robot, M)
     out, rep = tmp_path / "cal.urdf", tmp_path / "cal.json"
-    r = CliRunner().invoke(main, ["calibrate", str(paper_robot.urdf_path), str(csv), "-o", str(out),
-                                  "--report", str(rep)])
+    r = cli_run("calibrate", paper_robot.urdf_path, csv, "-o", out, "--report", rep)
     assert r.exit_code == 1, r.output
     assert not out.exists() and rep.exists()
     report = json.loads(rep.read_text())
@@ -276,20 +273,57 @@ def test_planned_poses_beat_random_ones(paper_robot, paper_clean):
     assert 0.5 < np.mean(errs["planned"]) / plan.predicted_passive_rms < 2.0
 
 
-def test_cli_plan_poses(paper_robot, tmp_path):
-    from click.testing import CliRunner
+def test_criterion_figures_are_the_quantities_they_name(paper_robot):
+    """criterion_figure (what plan-poses prints) undoes criterion_value (larger is better, from the
+    eigenvalues of M): checked against the singular values s of the stacked rows B (M = B^T B)."""
+    from modular_pkm.calibration.planning import criterion_figure, criterion_value, information_rows
+    from modular_pkm.kinematics import home_pose, sample_poses
 
-    from modular_pkm.cli.app import main
+    _, J = sample_poses(paper_robot, 40, seed=2, home=home_pose(paper_robot))
+    G, _, _, Q = information_rows(paper_robot, J)
+    m, B = G.shape[0], G.reshape(-1, G.shape[2])
+    s = np.linalg.svd(B, compute_uv=False)
+    M = B.T @ B
+
+    def figure(criterion):
+        return criterion_figure(criterion, criterion_value(M, criterion, m, Q))
+
+    assert figure("O1") == pytest.approx(np.exp(np.mean(np.log(s))) / np.sqrt(m), rel=1e-6)
+    assert figure("cond") == pytest.approx(s[0] / s[-1], rel=1e-6)
+    assert figure("D") == pytest.approx(2 * np.sum(np.log(s)), rel=1e-6)
+    assert figure("I") == pytest.approx(np.trace(np.linalg.pinv(B) @ np.linalg.pinv(B).T @ Q), rel=1e-6)
+    with pytest.raises(ValueError, match="unknown criterion"):
+        criterion_figure("E", 1.0)
+
+
+def test_predicted_std_by_kind_splits_metres_from_radians(paper_robot):
+    """The translation / rotation split of plan-poses' std line follows the parameters' units
+    (ParameterLayout.labels), over the identifiable ones only (std > 0)."""
+    from modular_pkm.calibration.error_model import ParameterLayout
+    from modular_pkm.calibration.planning import plan_poses, predicted_std_by_kind
+
+    plan = plan_poses(paper_robot, n=20, candidates=200, seed=1)
+    legs = paper_robot.legs
+    units = np.array([p["unit"] for p in ParameterLayout(tuple(leg.n for leg in legs)).labels(
+        [leg.name for leg in legs], [leg.joint_names for leg in legs])])
+    got = predicted_std_by_kind(plan, paper_robot)
+    assert set(got) == {"translation", "rotation"}
+    for kind, unit in (("translation", "m"), ("rotation", "rad")):
+        std = plan.predicted_std[units == unit]
+        assert len(std) == {"m": 39, "rad": 27}[unit]   # 3 legs x (3 joints x 3 dv + 3 dp) + 3 distances; 3 x 3 x 3 dw
+        assert got[kind] == pytest.approx((np.median(std[std > 0]), np.max(std)), rel=1e-12)
+
+
+def test_cli_plan_poses(paper_robot, tmp_path):
     from modular_pkm.io.measurements import read_measurements
     out = tmp_path / "poses.csv"
-    r = CliRunner().invoke(main, ["plan-poses", str(paper_robot.urdf_path), "-n", "20", "-o", str(out),
-                                  "--candidates", "300", "--criterion", "cond"])
+    r = cli_run("plan-poses", paper_robot.urdf_path, "-n", "20", "-o", out, "--candidates", "300",
+                "--criterion", "cond")
     assert r.exit_code == 0, r.output
     M = read_measurements(out, paper_robot)
     assert M.shape == (20, 9) and "predicted parameter std" in r.output
-    r = CliRunner().invoke(main, ["plan-poses", str(paper_robot.urdf_path), "-n", "5", "-o", str(out),
-                                  "--candidates", "300"])
-    assert r.exit_code == 2 and "cannot identify" in r.output
+    one_error_line(cli_run("plan-poses", paper_robot.urdf_path, "-n", "5", "-o", out, "--candidates", "300"),
+                   "cannot identify")
 
 
 def test_cli_summary_gives_the_gauge_free_distance_std(paper_robot, tmp_path):
@@ -298,8 +332,6 @@ def test_cli_summary_gives_the_gauge_free_distance_std(paper_robot, tmp_path):
     gauge leaves at the prior's size."""
     import json
     import re
-
-    from conftest import cli_run
 
     from modular_pkm.experiment.simulation import simulate
     from modular_pkm.io.measurements import write_measurements
