@@ -44,6 +44,9 @@ plugins:
           # the package from this checkout, read from its source (nothing is imported)
           paths: [.]
           options:
+            # the docstrings' >>> examples as Python sessions, not Markdown quotes
+            extensions:
+              - docs/hooks/doctest_fences.py:DoctestFences
             docstring_style: google
             show_source: false
             show_root_heading: true
