@@ -31,13 +31,18 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import Sequence
+from typing import TYPE_CHECKING, Optional, Sequence
 
 import numpy as np
+import numpy.typing as npt
 import pinocchio as pin
 
 from modular_pkm.model import poe
-from modular_pkm.model.kinematic_model import anchor_pairs
+from modular_pkm.model.kinematic_model import anchor_distances, anchor_pairs  # noqa: F401  (the examples use anchor_distances)
+from modular_pkm.support.arrays import FloatArray, IntArray
+
+if TYPE_CHECKING:
+    from modular_pkm.calibration.error_model import ParameterLayout
 
 # ---------------------------------------------------------------------------
 # the model and the readings as padded arrays
@@ -50,9 +55,9 @@ class LegArrays:
     ``T_{j-1,j}(0)`` (identity for a padded joint), ``tips`` (k, 3) the leg-end
     points ``p'`` in the last real joint's frame, and ``a`` the anchor distances."""
 
-    frames: np.ndarray
-    tips: np.ndarray
-    a: np.ndarray
+    frames: FloatArray
+    tips: FloatArray
+    a: FloatArray
 
 
 @dataclass(frozen=True)
@@ -62,17 +67,22 @@ class JointMotion:
     (n, T, k, 4, 4) (zero for a missing term and a padded joint), ``twists`` (n, k, 6) (zero
     when padded) and ``joints`` the real joint count of each leg."""
 
-    coeffs: np.ndarray
-    screws: np.ndarray
-    twists: np.ndarray
-    joints: tuple
+    coeffs: FloatArray
+    screws: FloatArray
+    twists: FloatArray
+    joints: tuple[int, ...]
 
     @property
     def n_poses(self) -> int:
-        return self.coeffs.shape[3]
+        return int(self.coeffs.shape[3])
 
     def poses(self, sl: slice) -> "JointMotion":
-        """The motion of the poses ``sl`` (a view)."""
+        """The motion of the poses ``sl`` (a view).
+
+        >>> motion = joint_motion(paper_robot.kin.chains, [np.zeros((10, 3))] * 3)
+        >>> motion.n_poses, motion.poses(slice(2, 5)).n_poses
+        (10, 3)
+        """
         return JointMotion(self.coeffs[..., sl], self.screws, self.twists, self.joints)
 
 
@@ -81,13 +91,22 @@ class JointMotion:
 POSE_BLOCK = 1024
 
 
-def pose_blocks(m: int) -> list:
-    """Slices of at most :data:`POSE_BLOCK` poses covering ``range(m)``."""
+def pose_blocks(m: int) -> list[slice]:
+    """Slices of at most :data:`POSE_BLOCK` poses covering ``range(m)``.
+
+    >>> pose_blocks(2500)
+    [slice(0, 1024, None), slice(1024, 2048, None), slice(2048, 2500, None)]
+    """
     return [slice(i, min(i + POSE_BLOCK, m)) for i in range(0, m, POSE_BLOCK)]
 
 
-def leg_arrays(chains: Sequence[poe.Chain], a) -> LegArrays:
-    """The :class:`LegArrays` of chains (padded with identity frames to the longest leg)."""
+def leg_arrays(chains: Sequence[poe.Chain], a: npt.ArrayLike) -> LegArrays:
+    """The :class:`LegArrays` of chains (padded with identity frames to the longest leg).
+
+    >>> model = leg_arrays(paper_robot.kin.chains, anchor_distances(paper_robot))
+    >>> model.frames.shape, model.tips.shape, bool(np.array_equal(model.frames[2], paper_robot.kin.chains[2].frames))
+    ((3, 3, 4, 4), (3, 3), True)
+    """
     n = max(c.n for c in chains)
     frames = np.broadcast_to(np.eye(4), (len(chains), n, 4, 4)).copy()
     for i, c in enumerate(chains):
@@ -96,9 +115,18 @@ def leg_arrays(chains: Sequence[poe.Chain], a) -> LegArrays:
     return LegArrays(frames, tips, np.asarray(a, dtype=float).copy())
 
 
-def joint_motion(chains: Sequence[poe.Chain], Qs: Sequence[np.ndarray]) -> JointMotion:
+def joint_motion(chains: Sequence[poe.Chain], Qs: Sequence[FloatArray]) -> JointMotion:
     """The :class:`JointMotion` of readings ``Qs`` (one (m, n_i) array per leg), each joint's
-    terms by :func:`modular_pkm.model.poe.joint_exp_terms` (eq. 5-6)."""
+    terms by :func:`modular_pkm.model.poe.joint_exp_terms` (eq. 5-6).
+
+    A revolute joint's ``exp(s^ q) = I + sin q K + (1 - cos q) K^2``: two terms.
+
+    >>> motion = joint_motion(paper_robot.kin.chains, [np.array([[0.5, 0.0, 0.0]])] * 3)
+    >>> motion.coeffs.shape, motion.n_poses, motion.joints
+    ((3, 2, 3, 1), 1, (3, 3, 3))
+    >>> np.round(motion.coeffs[0, :, 0, 0], 6).tolist()             # sin 0.5, 1 - cos 0.5
+    [0.479426, 0.122417]
+    """
     n, k = max(c.n for c in chains), len(chains)
     m = np.atleast_2d(Qs[0]).shape[0]
     coeffs, screws = np.zeros((n, 3, k, m)), np.zeros((n, 3, k, 4, 4))
@@ -113,8 +141,14 @@ def joint_motion(chains: Sequence[poe.Chain], Qs: Sequence[np.ndarray]) -> Joint
     return JointMotion(coeffs[:, used], screws[:, used], twists, tuple(c.n for c in chains))
 
 
-def chains_from_arrays(chains: Sequence[poe.Chain], model: LegArrays) -> list:
-    """The chains with the frames and leg-end points of ``model`` (all else kept)."""
+def chains_from_arrays(chains: Sequence[poe.Chain], model: LegArrays) -> list[poe.Chain]:
+    """The chains with the frames and leg-end points of ``model`` (all else kept).
+
+    >>> model = leg_arrays(paper_robot.kin.chains, anchor_distances(paper_robot))
+    >>> back = chains_from_arrays(paper_robot.kin.chains, model)
+    >>> bool(np.array_equal(back[0].tip, paper_robot.kin.chains[0].tip)), back[0].joint_names
+    (True, ('leg1_q1', 'leg1_q2', 'leg1_q3'))
+    """
     out = []
     for i, c in enumerate(chains):
         tip = c.tip.copy()
@@ -128,10 +162,20 @@ def chains_from_arrays(chains: Sequence[poe.Chain], model: LegArrays) -> list:
 # ---------------------------------------------------------------------------
 
 
-def leg_end_points(model: LegArrays, motion: JointMotion) -> np.ndarray:
+def leg_end_points(model: LegArrays, motion: JointMotion) -> FloatArray:
     """Leg ends ``p`` (k, m, 3) (eq. 8): ``p'`` pushed from the tip to the base,
     ``x <- T_{j-1,j}(0) exp(s_j^ q_j) x`` for ``j = n..1`` (homogeneous x; the exponential
-    as ``x + sum_t c_t K_t x``, stacked (m, 4) @ (4, 4) products per leg)."""
+    as ``x + sum_t c_t K_t x``, stacked (m, 4) @ (4, 4) products per leg).
+
+    The same points as the chain's own forward kinematics:
+
+    >>> chains = paper_robot.kin.chains
+    >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (4, 3)) for i in range(3)]
+    >>> model, motion = leg_arrays(chains, anchor_distances(paper_robot)), joint_motion(chains, Qs)
+    >>> P = leg_end_points(model, motion)
+    >>> P.shape, bool(np.allclose(P[1], poe.chain_points(chains[1], Qs[1]), atol=1e-14))
+    ((3, 4, 3), True)
+    """
     F, C, K = model.frames, motion.coeffs, motion.screws
     k, m = F.shape[0], motion.n_poses
     x = np.ones((k, m, 4))
@@ -139,15 +183,23 @@ def leg_end_points(model: LegArrays, motion: JointMotion) -> np.ndarray:
     for j in range(F.shape[1] - 1, -1, -1):
         x = x + sum(C[j, t][..., None] * (x @ K[j, t].transpose(0, 2, 1)) for t in range(C.shape[1]))
         x = x @ F[:, j].transpose(0, 2, 1)
-    return x[..., :3]
+    P: FloatArray = x[..., :3]
+    return P
 
 
-def leg_frames(model: LegArrays, motion: JointMotion) -> np.ndarray:
+def leg_frames(model: LegArrays, motion: JointMotion) -> FloatArray:
     """``T_{B,j}(q)`` for ``j = 0..n`` (``T_{B,0} = I``), every leg and pose: (n+1, k, m, 4, 4).
 
     ``T_{B,j} = M_j exp(s_j^ q_j) = M_j + sum_t c_t M_j K_t`` with ``M_j = T_{B,j-1} T_{j-1,j}(0)``
     (eq. 7, 12): per joint a few stacked (4m, 4) @ (4, 4) products per leg (a batched
     4x4 product per pose is slower).
+
+    >>> chains = paper_robot.kin.chains
+    >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (4, 3)) for i in range(3)]
+    >>> model, motion = leg_arrays(chains, anchor_distances(paper_robot)), joint_motion(chains, Qs)
+    >>> T = leg_frames(model, motion)
+    >>> T.shape, bool(np.allclose(T[1:, 0, 2], poe.chain_frames(chains[0], Qs[0][2])[:3]))
+    ((4, 3, 4, 4, 4), True)
     """
     F, C, K = model.frames, motion.coeffs, motion.screws
     k, n, m = F.shape[0], F.shape[1], motion.n_poses
@@ -162,13 +214,21 @@ def leg_frames(model: LegArrays, motion: JointMotion) -> np.ndarray:
     return out
 
 
-def leg_ends(T: np.ndarray, model: LegArrays) -> np.ndarray:
-    """Leg ends ``p = R_{B,n} p' + o_{B,n}`` (k, m, 3) (eq. 8) from the frames of :func:`leg_frames`."""
+def leg_ends(T: FloatArray, model: LegArrays) -> FloatArray:
+    """Leg ends ``p = R_{B,n} p' + o_{B,n}`` (k, m, 3) (eq. 8) from the frames of :func:`leg_frames`.
+
+    >>> chains = paper_robot.kin.chains
+    >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (4, 3)) for i in range(3)]
+    >>> model, motion = leg_arrays(chains, anchor_distances(paper_robot)), joint_motion(chains, Qs)
+    >>> bool(np.allclose(leg_ends(leg_frames(model, motion), model), leg_end_points(model, motion)))
+    True
+    """
     R, t = T[-1, ..., :3, :3], model.tips[:, None, None, :]          # R p' column by column (no einsum: 10x slower)
-    return R[..., 0] * t[..., 0] + R[..., 1] * t[..., 1] + R[..., 2] * t[..., 2] + T[-1, ..., :3, 3]
+    P: FloatArray = R[..., 0] * t[..., 0] + R[..., 1] * t[..., 1] + R[..., 2] * t[..., 2] + T[-1, ..., :3, 3]
+    return P
 
 
-def frame_wrenches(T: np.ndarray, P: np.ndarray, F: np.ndarray) -> np.ndarray:
+def frame_wrenches(T: FloatArray, P: FloatArray, F: FloatArray) -> FloatArray:
     """Forces ``F`` (k, m, c, 3) acting at the leg ends ``P`` (k, m, 3), as wrenches in every
     frame ``j = 0..n`` of :func:`leg_frames`: (n+1, k, m, c, 6), ``(f_j, tau_j)`` with
 
@@ -180,6 +240,16 @@ def frame_wrenches(T: np.ndarray, P: np.ndarray, F: np.ndarray) -> np.ndarray:
     map): with ``f`` a unit vector these are the rows of the leg-end Jacobian (eq. 19), with
     ``f = u_ik`` those of the distance Jacobian (eq. 21-23), per frame correction and, with
     the joint twists, per joint.
+
+    The wrench in the base frame (j = 0) of a unit force along x at p is ``(e_x, p x e_x)``:
+
+    >>> chains = paper_robot.kin.chains
+    >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (4, 3)) for i in range(3)]
+    >>> model, motion = leg_arrays(chains, anchor_distances(paper_robot)), joint_motion(chains, Qs)
+    >>> T, P = leg_frames(model, motion), leg_end_points(model, motion)
+    >>> W = frame_wrenches(T, P, np.broadcast_to([[1.0, 0.0, 0.0]], P.shape[:2] + (1, 3)))
+    >>> bool(np.allclose(W[0, 0, 0, 0], np.r_[1.0, 0.0, 0.0, np.cross(P[0, 0], [1.0, 0.0, 0.0])]))
+    True
     """
     R, o = T[..., :3, :3], T[..., :3, 3]
     n1, k, m, c = T.shape[0], T.shape[1], T.shape[2], F.shape[-2]
@@ -190,13 +260,19 @@ def frame_wrenches(T: np.ndarray, P: np.ndarray, F: np.ndarray) -> np.ndarray:
     W[0] = Y[0]                                                      # T_{B,0} = I
     rows = (n1 - 1, k, m, 2 * c, 3)
     np.matmul(Y[1:].reshape(rows), R[1:], out=W[1:].reshape(rows))   # rows y^T R = (R^T y)^T
-    return W.reshape(n1, k, m, c, 6)
+    out: FloatArray = W.reshape(n1, k, m, c, 6)
+    return out
 
 
-def parameter_rows(W: np.ndarray) -> np.ndarray:
+def parameter_rows(W: FloatArray) -> FloatArray:
     """The rows ``f . dp`` (k, m, c, 6n+3) in the error parameters of each leg (eq. 19 layout:
     ``dt_1 .. dt_n`` then ``dp'``) from the wrenches of :func:`frame_wrenches`: the correction
-    of ``T_{j-1,j}(0)`` acts in frame j-1 (``W_{j-1}``, j = 1..n) and ``dp'`` in frame n."""
+    of ``T_{j-1,j}(0)`` acts in frame j-1 (``W_{j-1}``, j = 1..n) and ``dp'`` in frame n.
+
+    >>> W = np.arange(2 * 1 * 1 * 1 * 6, dtype=float).reshape(2, 1, 1, 1, 6)     # one joint: frames 0, 1
+    >>> parameter_rows(W)[0, 0, 0].tolist()            # frame 0's wrench, then frame 1's force
+    [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]
+    """
     n = W.shape[0] - 1
     k, m, c = W.shape[1:4]
     out = np.empty((k, m, c, 6 * n + 3))
@@ -205,19 +281,39 @@ def parameter_rows(W: np.ndarray) -> np.ndarray:
     return out
 
 
-def joint_rows(W: np.ndarray, motion: JointMotion) -> np.ndarray:
+def joint_rows(W: FloatArray, motion: JointMotion) -> FloatArray:
     """The rows ``f . dp/dq_j`` (k, m, c, n) in the joint readings: joint j's twist ``s_j`` acts
-    in frame j (after its motion, which it commutes with): ``W_j . s_j`` for j = 1..n."""
-    return np.einsum("nkmcs,nks->kmcn", W[1:], motion.twists)
+    in frame j (after its motion, which it commutes with): ``W_j . s_j`` for j = 1..n.
+
+    A revolute joint about z picks the wrench's torque about z:
+
+    >>> motion = JointMotion(np.zeros((1, 2, 1, 1)), np.zeros((1, 2, 1, 4, 4)), np.array([[[0, 0, 0, 0, 0, 1.0]]]), (1,))
+    >>> W = np.zeros((2, 1, 1, 1, 6)); W[1, ..., 5] = 7.0
+    >>> joint_rows(W, motion).tolist()
+    [[[[7.0]]]]
+    """
+    rows: FloatArray = np.einsum("nkmcs,nks->kmcn", W[1:], motion.twists)
+    return rows
 
 
-def leg_end_jacobians(T: np.ndarray, model: LegArrays, motion: JointMotion, joints: bool = False):
+def leg_end_jacobians(T: FloatArray, model: LegArrays, motion: JointMotion,
+                      joints: bool = False) -> tuple[FloatArray, ...]:
     """Leg ends ``p`` (k, m, 3) and ``J`` (k, m, 3, 6n+3) with ``dp = J dt`` (eq. 19), from the
     frames ``T`` of :func:`leg_frames`, by :func:`frame_wrenches` with unit forces.
 
     ``J = [T_{p_B}  R_{B,1} T_{p_1}  ...  R_{B,n-1} T_{p_{n-1}}  R_{B,n}]`` where ``p_j`` is the
     leg end in frame j and ``T_p = [I -p^]`` (eq. 16).  With ``joints`` also ``J_q`` (k, m, 3, n)
     = dp/dq.  A padded joint's columns are there (zero in ``J_q``); :func:`per_leg` drops them.
+
+    ``J_q`` against the chain's joint Jacobian (:func:`modular_pkm.kinematics.leg_end_jacobian_wrt_joints`):
+
+    >>> chains = paper_robot.kin.chains
+    >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (4, 3)) for i in range(3)]
+    >>> model, motion = leg_arrays(chains, anchor_distances(paper_robot)), joint_motion(chains, Qs)
+    >>> from modular_pkm.kinematics import leg_end_jacobian_wrt_joints
+    >>> P, J, Jq = leg_end_jacobians(leg_frames(model, motion), model, motion, joints=True)
+    >>> J.shape, bool(np.allclose(Jq[2], leg_end_jacobian_wrt_joints(chains[2], Qs[2])[1]))
+    ((3, 4, 3, 21), True)
     """
     P = leg_ends(T, model)
     W = frame_wrenches(T, P, np.broadcast_to(np.eye(3), P.shape[:2] + (3, 3)))
@@ -229,22 +325,27 @@ def leg_end_jacobians(T: np.ndarray, model: LegArrays, motion: JointMotion, join
 # ---------------------------------------------------------------------------
 
 
-def pair_distances(P: np.ndarray) -> np.ndarray:
-    """Leg-end distances (m, pairs) ``a_ik = |p_k - p_i|`` (eq. 20) of leg ends P (k, m, 3)."""
+def pair_distances(P: FloatArray) -> FloatArray:
+    """Leg-end distances (m, pairs) ``a_ik = |p_k - p_i|`` (eq. 20) of leg ends P (k, m, 3).
+
+    >>> pair_distances(np.array([[[0.0, 0, 0]], [[3.0, 0, 0]], [[3.0, 4.0, 0]]]))     # a12, a23, a31
+    array([[3., 4., 5.]])
+    """
     first, second = _pair_legs(P.shape[0])
     diff = P[second] - P[first]                                      # (pairs, m, 3)
-    return np.sqrt((diff * diff).sum(axis=-1)).T
+    d: FloatArray = np.sqrt((diff * diff).sum(axis=-1)).T
+    return d
 
 
 @functools.lru_cache(maxsize=16)
-def _pair_legs(k: int):
+def _pair_legs(k: int) -> tuple[IntArray, IntArray]:
     """(first legs, second legs) of the anchor pairs, as index arrays."""
     pairs = np.array(anchor_pairs(k)).reshape(-1, 2)
     return pairs[:, 0], pairs[:, 1]
 
 
 @functools.lru_cache(maxsize=16)
-def _leg_pairs(k: int):
+def _leg_pairs(k: int) -> tuple[IntArray, FloatArray]:
     """Per leg the pairs it is in (k, k-1) and its sign there (k, k-1, 1, 1): +1 as the pair's
     second leg (``d a_ik = u^T (dp_k - dp_i)``), -1 as its first."""
     first, second = _pair_legs(k)
@@ -254,7 +355,7 @@ def _leg_pairs(k: int):
 
 
 @functools.lru_cache(maxsize=16)
-def _kept_columns(joints: tuple, per_joint: int, per_tip: int) -> np.ndarray | None:
+def _kept_columns(joints: tuple[int, ...], per_joint: int, per_tip: int) -> IntArray | None:
     """Columns of the legs' padded blocks (leg by leg, ``per_joint`` per joint then ``per_tip``)
     that belong to real joints, or None when no leg is padded."""
     n = max(joints)
@@ -266,7 +367,8 @@ def _kept_columns(joints: tuple, per_joint: int, per_tip: int) -> np.ndarray | N
     return np.concatenate(cols)
 
 
-def distance_jacobians(T: np.ndarray, model: LegArrays, motion: JointMotion, joints: bool = False):
+def distance_jacobians(T: FloatArray, model: LegArrays, motion: JointMotion,
+                       joints: bool = False) -> tuple[FloatArray, ...]:
     """Distances ``d`` (m, pairs), their Jacobian (m, pairs, n_frame) in the leg parameters
     (eq. 21-23, the J of eq. 25) and, with ``joints``, in the joint readings (m, pairs, N),
     all legs' joints in ``robot.joint_names`` order; from the frames ``T`` of :func:`leg_frames`.
@@ -274,6 +376,18 @@ def distance_jacobians(T: np.ndarray, model: LegArrays, motion: JointMotion, joi
     ``d(a_ik) = u_ik^T (J_k dt_k - J_i dt_i)`` with ``u_ik = (p_k - p_i)/a_ik``: the force
     ``+u_ik`` at leg end k and ``-u_ik`` at leg end i, in the frames of each leg
     (:func:`frame_wrenches`), gives the rows without forming the legs' J.
+
+    The rows are ``u^T (J_k - J_i)`` of the legs' J:
+
+    >>> chains = paper_robot.kin.chains
+    >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (4, 3)) for i in range(3)]
+    >>> model, motion = leg_arrays(chains, anchor_distances(paper_robot)), joint_motion(chains, Qs)
+    >>> T = leg_frames(model, motion)
+    >>> P, J = leg_end_jacobians(T, model, motion)
+    >>> d, Jd = distance_jacobians(T, model, motion)
+    >>> u = (P[1] - P[0]) / d[:, :1]                                 # a12: legs 1 and 2
+    >>> bool(np.allclose(Jd[:, 0, 21:42], np.einsum("mi,mij->mj", u, J[1]))), Jd.shape
+    (True, (4, 3, 63))
     """
     P = leg_ends(T, model)
     k = P.shape[0]
@@ -290,19 +404,25 @@ def distance_jacobians(T: np.ndarray, model: LegArrays, motion: JointMotion, joi
     return d.T, Jd, _pairs_to_columns(joint_rows(W, motion), index, len(first), _kept_columns(motion.joints, 1, 0))
 
 
-def _pairs_to_columns(G, index, n_pairs, keep):
+def _pairs_to_columns(G: FloatArray, index: IntArray, n_pairs: int, keep: Optional[IntArray]) -> FloatArray:
     """Per-leg rows (k, m, k-1, c) of the pairs ``index`` (k, k-1) -> (m, pairs, k*c): leg after
     leg, zero where a leg is not in the pair, padded columns dropped."""
     k, m, _, c = G.shape
     out = np.zeros((m, n_pairs, k, c))
     out[:, index, np.arange(k)[:, None]] = G.transpose(1, 0, 2, 3)
-    out = out.reshape(m, n_pairs, k * c)
-    return out if keep is None else out[..., keep]
+    flat: FloatArray = out.reshape(m, n_pairs, k * c)
+    return flat if keep is None else flat[..., keep]
 
 
-def per_leg(J: np.ndarray, joints: Sequence[int]) -> list:
+def per_leg(J: FloatArray, joints: Sequence[int]) -> list[FloatArray]:
     """The legs' parameter Jacobians (k, m, 3, 6n+3) of :func:`leg_end_jacobians` as one
-    (m, 3, 6n_i+3) array per leg, a padded leg's padded columns dropped."""
+    (m, 3, 6n_i+3) array per leg, a padded leg's padded columns dropped.
+
+    A 2-joint leg padded to 3 joints loses the 6 columns of its padded frame:
+
+    >>> [j.shape for j in per_leg(np.zeros((2, 5, 3, 21)), [3, 2])]
+    [(5, 3, 21), (5, 3, 15)]
+    """
     n = max(joints)
     return [J[i] if nj == n else J[i][..., np.r_[:6 * nj, 6 * n:6 * n + 3]] for i, nj in enumerate(joints)]
 
@@ -312,17 +432,29 @@ def per_leg(J: np.ndarray, joints: Sequence[int]) -> list:
 # ---------------------------------------------------------------------------
 
 
-def _exp6(dt) -> np.ndarray:
+def _exp6(dt: FloatArray) -> FloatArray:
     """``exp(dt^)`` (..., 4, 4) of error twists (..., 6) (v, w) by ``pinocchio.exp6``: for the few
     frames of a robot a loop over the C++ exponential is faster than any numpy batch."""
     flat = dt.reshape(-1, 6)
-    return np.array([pin.exp6(t).homogeneous for t in flat]).reshape(dt.shape[:-1] + (4, 4))
+    out: FloatArray = np.array([pin.exp6(t).homogeneous for t in flat]).reshape(dt.shape[:-1] + (4, 4))
+    return out
 
 
-def corrected(model: LegArrays, x, layout) -> LegArrays:
+def corrected(model: LegArrays, x: npt.ArrayLike, layout: ParameterLayout) -> LegArrays:
     """The update of eq. (30) for every frame at once: ``T_new = exp(dt^) T_old``,
     ``p'_new = p'_old + dp'``, ``a_new = a_old + da*`` (``layout``: a
-    :class:`~.model.ParameterLayout`)."""
+    :class:`~.error_model.ParameterLayout`).
+
+    A rotation dw_z = 0.1 rad on leg 2's second frame, and 1 mm on a31:
+
+    >>> from modular_pkm.calibration.error_model import ParameterLayout
+    >>> model = leg_arrays(paper_robot.kin.chains, anchor_distances(paper_robot))
+    >>> x = np.zeros(66); x[21 + 6 + 5], x[65] = 0.1, 1e-3
+    >>> new = corrected(model, x, ParameterLayout((3, 3, 3)))
+    >>> R = new.frames[1, 1, :3, :3] @ model.frames[1, 1, :3, :3].T
+    >>> round(float(np.arctan2(R[1, 0], R[0, 0])), 12), round(float(new.a[2] - model.a[2]), 12)
+    (0.1, 0.001)
+    """
     x = np.asarray(x, dtype=float)
     k, n = model.frames.shape[:2]
     if all(nj == n for nj in layout.leg_sizes):                     # no padding: x is (k, 6n+3) leg by leg
@@ -342,10 +474,17 @@ def corrected(model: LegArrays, x, layout) -> LegArrays:
 # ---------------------------------------------------------------------------
 
 
-def scale_direction(model: LegArrays, layout) -> np.ndarray:
+def scale_direction(model: LegArrays, layout: ParameterLayout) -> FloatArray:
     """The first-order uniform scaling of the robot about B as a parameter vector (eq. 27
     layout): each frame's translation grows by itself (``dv = t_{j-1,j}``: ``exp((eps t,
-    0)^) T`` moves T's origin by ``eps t``), ``dp' = p'`` and ``da* = a``."""
+    0)^) T`` moves T's origin by ``eps t``), ``dp' = p'`` and ``da* = a``.
+
+    >>> from modular_pkm.calibration.error_model import ParameterLayout
+    >>> model = leg_arrays(paper_robot.kin.chains, anchor_distances(paper_robot))
+    >>> s = scale_direction(model, ParameterLayout((3, 3, 3)))
+    >>> bool(np.array_equal(s[:3], model.frames[0, 0, :3, 3])), bool(np.array_equal(s[63:], model.a))
+    (True, True)
+    """
     s = np.zeros(layout.n)
     for i, nj in enumerate(layout.leg_sizes):
         o = layout.leg_offsets[i]
@@ -355,10 +494,15 @@ def scale_direction(model: LegArrays, layout) -> np.ndarray:
     return s
 
 
-def leg_mobility(Jq: np.ndarray, joints: Sequence[int]) -> np.ndarray:
+def leg_mobility(Jq: FloatArray, joints: Sequence[int]) -> FloatArray:
     """Per leg: the median over poses of ``|dd/dq_leg|_F`` (m per rad) from the distances'
     joint Jacobian ``Jq`` (m, pairs, N): how much the leg-end distances move with that
-    leg's joints (0 when its leg end stops moving)."""
+    leg's joints (0 when its leg end stops moving).
+
+    >>> Jq = np.zeros((3, 3, 9)); Jq[:, 0, 0] = [1.0, 2.0, 3.0]; Jq[:, :, 4] = 1.0
+    >>> leg_mobility(Jq, [3, 3, 3]).tolist()             # leg 1: median 2; leg 2: sqrt(3); leg 3: still
+    [2.0, 1.7320508075688772, 0.0]
+    """
     from modular_pkm.calibration.noise import column_medians
 
     per_joint = np.sum(Jq * Jq, axis=1)                              # (m, N)

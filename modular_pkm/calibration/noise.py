@@ -21,8 +21,12 @@ or Huber ``min(1, c sigma / t)``.
 from __future__ import annotations
 
 import math
+from typing import Optional
 
 import numpy as np
+import numpy.typing as npt
+
+from modular_pkm.support.arrays import FloatArray
 
 #: median of the chi-square distribution with 3 degrees of freedom (scipy.stats.chi2(3).median())
 CHI2_3_MEDIAN = 2.365973884375338
@@ -34,26 +38,40 @@ ROBUST_C = {"cauchy": 3.0, "huber": 2.0}
 
 
 
-def median(x) -> float:
+def median(x: npt.ArrayLike) -> float:
     """Median of the entries of ``x`` (the mean of the two middle ones for an even count).
 
     Not ``np.median``: its NaN check imports numpy.ma on first use, 60-70 ms of every
     ``calibrate`` command.
+
+    >>> median([3.0, 1.0, 2.0]), median([[4.0, 1.0], [3.0, 2.0]])
+    (2.0, 2.5)
     """
     return float(column_medians(np.ravel(x)[:, None])[0])
 
 
-def column_medians(X) -> np.ndarray:
-    """The :func:`median` of each column of X (n, c)."""
-    v = np.sort(X, axis=0)
-    n = v.shape[0]
-    return 0.5 * (v[(n - 1) // 2] + v[n // 2])
+def column_medians(X: npt.ArrayLike) -> FloatArray:
+    """The :func:`median` of each column of X (n, c).
 
-def whitening(Jq: np.ndarray, joint_scale=None) -> np.ndarray:
+    >>> column_medians(np.array([[1.0, 10.0], [3.0, 20.0], [2.0, 40.0], [9.0, 30.0]]))
+    array([ 2.5, 25. ])
+    """
+    v = np.sort(np.asarray(X, dtype=float), axis=0)
+    n = v.shape[0]
+    out: FloatArray = 0.5 * (v[(n - 1) // 2] + v[n // 2])
+    return out
+
+
+def whitening(Jq: FloatArray, joint_scale: Optional[npt.ArrayLike] = None) -> FloatArray:
     """``W`` (m, k, k) with ``W S W^T = I`` for ``S = J_q diag(joint_scale^2) J_q^T`` (per pose):
     ``W = L^-1`` for the Cholesky factor ``S = L L^T`` (lower triangular).
 
     ``joint_scale`` (N,): relative noise of each joint (1 = the common sigma).
+
+    >>> Jq = np.random.default_rng(0).normal(size=(2, 3, 9))       # two poses, 3 distances, 9 joints
+    >>> W = whitening(Jq)
+    >>> bool(np.allclose(W @ Jq @ Jq.transpose(0, 2, 1) @ W.transpose(0, 2, 1), np.eye(3)))
+    True
     """
     Jw = Jq if joint_scale is None else Jq * np.asarray(joint_scale, dtype=float)
     S = Jw @ Jw.transpose(0, 2, 1)
@@ -63,10 +81,11 @@ def whitening(Jq: np.ndarray, joint_scale=None) -> np.ndarray:
     S = S + 1e-18 * np.eye(k)
     if k == 3:
         return inverse_cholesky_3x3(S)
-    return np.linalg.inv(np.linalg.cholesky(S))
+    W: FloatArray = np.linalg.inv(np.linalg.cholesky(S))
+    return W
 
 
-def inverse_cholesky_3x3(S: np.ndarray) -> np.ndarray:
+def inverse_cholesky_3x3(S: FloatArray) -> FloatArray:
     """``L^-1`` (m, 3, 3) for symmetric positive definite S (m, 3, 3) = ``L L^T``, written out
     (numpy's batched Cholesky and inverse cost more in call overhead than the arithmetic):
 
@@ -74,6 +93,10 @@ def inverse_cholesky_3x3(S: np.ndarray) -> np.ndarray:
         l32 = (s32 - l31 l21)/l22, l33 = sqrt(s33 - l31^2 - l32^2);
         L^-1 = [[1/l11, 0, 0], [-l21/(l11 l22), 1/l22, 0],
                 [(l21 l32 - l22 l31)/(l11 l22 l33), -l32/(l22 l33), 1/l33]].
+
+    >>> S = np.array([[[4.0, 2.0, 0.0], [2.0, 5.0, 1.0], [0.0, 1.0, 3.0]]])
+    >>> bool(np.allclose(inverse_cholesky_3x3(S)[0], np.linalg.inv(np.linalg.cholesky(S[0]))))
+    True
     """
     l11 = np.sqrt(S[:, 0, 0])
     l21, l31 = S[:, 1, 0] / l11, S[:, 2, 0] / l11
@@ -88,32 +111,60 @@ def inverse_cholesky_3x3(S: np.ndarray) -> np.ndarray:
     return W
 
 
-def whitened_norms(W: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """``t_i^2 = |W_i y_i|^2`` per pose (m,) for residuals y (m, k)."""
+def whitened_norms(W: FloatArray, y: FloatArray) -> FloatArray:
+    """``t_i^2 = |W_i y_i|^2`` per pose (m,) for residuals y (m, k).
+
+    >>> whitened_norms(np.array([np.eye(3), 2 * np.eye(3)]), np.array([[1.0, 2.0, 2.0], [1.0, 0.0, 0.0]]))
+    array([9., 4.])
+    """
     v = (W @ y[..., None])[..., 0]
-    return (v * v).sum(axis=1)
+    t2: FloatArray = (v * v).sum(axis=1)
+    return t2
 
 
-def robust_sigma2(t2: np.ndarray, k: int, n_params: int) -> float:
+def robust_sigma2(t2: FloatArray, k: int, n_params: int) -> float:
     """sigma^2 from the median of ``t^2`` (robust to a minority of gross errors; three legs, so
     ``t^2 / sigma^2`` is chi-square with 3 dof), with the
-    degrees-of-freedom correction ``mk / (mk - p)`` for the ``p`` fitted parameters."""
+    degrees-of-freedom correction ``mk / (mk - p)`` for the ``p`` fitted parameters.
+
+    Chi-square(3) norms of sigma = 0.01, and a gross error that does not move the estimate:
+
+    >>> t2 = 1e-4 * np.random.default_rng(1).chisquare(3, 2000)
+    >>> t2[0] = 1.0
+    >>> round(float(np.sqrt(robust_sigma2(t2, 3, 0))), 3)
+    0.01
+    """
     m = t2.shape[0]
-    return median(t2) / CHI2_3_MEDIAN * (m * k) / max(m * k - n_params, 1)
+    return float(median(t2) / CHI2_3_MEDIAN * (m * k) / max(m * k - n_params, 1))
 
 
-def robust_weights(t2: np.ndarray, sigma2: float, loss: str = "cauchy") -> np.ndarray:
-    """IRLS weights (m,) in [0, 1] of poses with whitened norms ``t^2`` at noise ``sigma2``."""
+def robust_weights(t2: FloatArray, sigma2: float, loss: Optional[str] = "cauchy") -> FloatArray:
+    """IRLS weights (m,) in [0, 1] of poses with whitened norms ``t^2`` at noise ``sigma2``.
+
+    A pose at 3 sigma keeps Cauchy weight 1/2 (its constant is 3), one at 30 sigma 1/101:
+
+    >>> robust_weights(np.array([0.0, 9.0, 900.0]), 1.0, "cauchy")
+    array([1.        , 0.5       , 0.00990099])
+    >>> robust_weights(np.array([1.0, 16.0]), 1.0, "huber")
+    array([1. , 0.5])
+    """
     if loss in (None, "none"):
         return np.ones_like(t2)
     c2 = ROBUST_C[loss] ** 2 * max(sigma2, 1e-300)
+    w: FloatArray
     if loss == "cauchy":
-        return 1.0 / (1.0 + t2 / c2)
+        w = 1.0 / (1.0 + t2 / c2)
+        return w
     if loss == "huber":
-        return np.minimum(1.0, np.sqrt(c2 / np.maximum(t2, 1e-300)))
+        w = np.minimum(1.0, np.sqrt(c2 / np.maximum(t2, 1e-300)))
+        return w
     raise ValueError(f"unknown robust loss {loss!r} (choose from {', '.join(ROBUST_LOSSES)})")
 
 
-def weighted_sigma2(t2: np.ndarray, w: np.ndarray, k: int, n_params: int) -> float:
-    """sigma^2 = sum w t^2 / (k sum w - p): the IRLS residual variance per reading-equivalent."""
+def weighted_sigma2(t2: FloatArray, w: FloatArray, k: int, n_params: int) -> float:
+    """sigma^2 = sum w t^2 / (k sum w - p): the IRLS residual variance per reading-equivalent.
+
+    >>> weighted_sigma2(np.array([3.0, 3.0, 300.0]), np.array([1.0, 1.0, 0.0]), 3, 0)
+    1.0
+    """
     return float(w @ t2) / max(k * float(w.sum()) - n_params, 1.0)

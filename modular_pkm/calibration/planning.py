@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -38,6 +39,8 @@ from modular_pkm.calibration.identification import (
     triangular_factor,
 )
 from modular_pkm.calibration.noise import whitening
+from modular_pkm.model.kinematic_model import ModelLike, anchor_distances, as_model
+from modular_pkm.support.arrays import FloatArray, IntArray
 from modular_pkm.support.blas import single_threaded_blas
 
 CRITERIA = ("I", "D", "O1", "cond")
@@ -48,12 +51,12 @@ MAX_EXCHANGES = 200
 class PosePlan:
     """Chosen poses (indices into the candidates, their joints) and what they predict."""
 
-    joints: np.ndarray           # (n, N) nominal joints: active to command, passive the model expects
-    chosen: np.ndarray           # indices into the candidates
+    joints: FloatArray           # (n, N) nominal joints: active to command, passive the model expects
+    chosen: IntArray             # indices into the candidates
     criterion: str
     value: float
     rank: int
-    predicted_std: np.ndarray    # (n_params,) SI units at the given sigma (identifiable subspace)
+    predicted_std: FloatArray    # (n_params,) SI units at the given sigma (identifiable subspace)
     exchanges: int
     predicted_passive_rms: float = float("nan")   # rad: passive joints predicted over the candidates
     #: the same two figures for as many candidates drawn at random (what planning gains over that)
@@ -61,18 +64,25 @@ class PosePlan:
     random_passive_rms: float = float("nan")
 
 
-def information_rows(robot, joints):
+def information_rows(robot: ModelLike, joints: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """(G (m, k, r), V (n, r), column scale (n,), Q (r, r)): whitened, gauge-fixed identification
     rows of each candidate pose at the nominal model, in the identifiable subspace V of all of
     them, and Q = mean of P_i^T P_i over the candidates for the passive-joint prediction rows
-    ``P_i = (dd/dq_passive)^-1 [J -I]_i`` (the I criterion's weight)."""
-    from modular_pkm.model.kinematic_model import anchor_distances, as_model
+    ``P_i = (dd/dq_passive)^-1 [J -I]_i`` (the I criterion's weight).
 
-    robot = as_model(robot)
-    chains = robot.chains
-    a = anchor_distances(robot)
+    60 candidates of the paper robot: 41 identifiable combinations (the perimeter pinned):
+
+    >>> from modular_pkm.kinematics import sample_poses
+    >>> _, J = sample_poses(paper_robot, 60, seed=0)
+    >>> G, V, cs, Q = information_rows(paper_robot, J)
+    >>> G.shape, V.shape, Q.shape
+    ((60, 3, 41), (66, 41), (41, 41))
+    """
+    model = as_model(robot)
+    chains = model.chains
+    a = anchor_distances(model)
     layout = ParameterLayout(tuple(c.n for c in chains))
-    Qs = [joints[:, sl] for sl in robot.joint_slices]
+    Qs = [joints[:, sl] for sl in model.joint_slices]
     d, Jd, Jq = distance_jacobian_wrt_parameters(chains, Qs, joints=True)
     m, k = d.shape
     A = np.concatenate([Jd, np.broadcast_to(-np.eye(k), (m, k, k))], axis=2)
@@ -82,7 +92,7 @@ def information_rows(robot, joints):
     N = constraint_basis(C * cs)[1]
     G = (whitening(Jq) @ A) * cs @ N
     # passive joints predicted from the active ones: d(q_passive) = (dd/dq_passive)^-1 [J -I] dx
-    P = np.linalg.solve(Jq[:, :, ~robot.active_mask], A) * cs @ N
+    P = np.linalg.solve(Jq[:, :, ~model.active_mask], A) * cs @ N
     # identifiable subspace of all candidates: SVD of the QR-reduced stack (the Gram matrix's
     # eigenvalues could not resolve the 1e-9 relative rank tolerance)
     R = triangular_factor(G.reshape(m * k, -1))
@@ -91,9 +101,15 @@ def information_rows(robot, joints):
     return G @ V, N @ V, cs, np.einsum("mki,mkj->ij", P @ V, P @ V) / m
 
 
-def criterion_value(M: np.ndarray, criterion: str, m: int, Q=None) -> float:
-    """The criterion of the module docstring for the information matrix M of m poses."""
+def criterion_value(M: FloatArray, criterion: str, m: int, Q: Optional[FloatArray] = None) -> float:
+    """The criterion of the module docstring for the information matrix M of m poses.
+
+    >>> M = np.diag([4.0, 1.0])
+    >>> [round(criterion_value(M, c, 1, np.eye(2)), 6) for c in CRITERIA]      # -tr(M^-1), log 4, log 2 / 2, -log 2
+    [-1.25, 1.386294, 0.346574, -0.693147]
+    """
     if criterion == "I":
+        assert Q is not None, "criterion I needs the prediction weight Q (information_rows)"
         try:
             return float(-np.trace(np.linalg.solve(M, Q)))
         except np.linalg.LinAlgError:
@@ -110,9 +126,21 @@ def criterion_value(M: np.ndarray, criterion: str, m: int, Q=None) -> float:
     raise ValueError(f"unknown criterion {criterion!r} (choose from {', '.join(CRITERIA)})")
 
 
-def greedy_exchange(G: np.ndarray, n: int, criterion: str = "D", max_exchanges: int = MAX_EXCHANGES,
-                    ridge: float = 1e-9, Q=None):
-    """(indices (n,), criterion value, exchanges made) of n rows of G chosen as the module docstring."""
+def greedy_exchange(G: FloatArray, n: int, criterion: str = "D", max_exchanges: int = MAX_EXCHANGES,
+                    ridge: float = 1e-9, Q: Optional[FloatArray] = None) -> tuple[IntArray, float, int]:
+    """(indices (n,), criterion value, exchanges made) of n rows of G chosen as the module docstring.
+
+    16 of 60 candidates by D: no exchange improves on the greedy choice here, and the value is
+    the log det of the chosen poses' information:
+
+    >>> from modular_pkm.kinematics import sample_poses
+    >>> _, J = sample_poses(paper_robot, 60, seed=0)
+    >>> G, V, cs, Q = information_rows(paper_robot, J)
+    >>> chosen, value, exchanges = greedy_exchange(G, 16, "D")
+    >>> M = np.einsum("mki,mkj->ij", G[chosen], G[chosen])
+    >>> len(set(chosen.tolist())), exchanges, bool(np.isclose(value, np.linalg.slogdet(M)[1]))
+    (16, 0, True)
+    """
     m, k, r = G.shape
     info = np.einsum("mki,mkj->mij", G, G)
     reg = ridge * np.trace(info.sum(0)) / (m * r) * np.eye(r)
@@ -136,6 +164,7 @@ def greedy_exchange(G: np.ndarray, n: int, criterion: str = "D", max_exchanges: 
         GM = G @ Minv
         quad = GM @ G.transpose(0, 2, 1)
         if criterion == "I":
+            assert Q is not None, "criterion I needs the prediction weight Q (information_rows)"
             # decrease of tr(M^-1 Q) on adding i / increase on dropping j (Woodbury)
             B = (GM @ Q) @ GM.transpose(0, 2, 1)
             gain = np.trace(np.linalg.solve(eye + quad, B), axis1=1, axis2=2)
@@ -162,19 +191,37 @@ def greedy_exchange(G: np.ndarray, n: int, criterion: str = "D", max_exchanges: 
     return np.array(chosen), best, done
 
 
-def predicted_std(G, V, cs, chosen, sigma: float) -> np.ndarray:
+def predicted_std(G: FloatArray, V: FloatArray, cs: FloatArray, chosen: IntArray, sigma: float) -> FloatArray:
     """Each parameter's std (n,) for reading noise sigma with the chosen poses:
-    ``sqrt(diag(sigma^2 V M^-1 V^T))`` in SI units (identifiable subspace, gauge fixed)."""
+    ``sqrt(diag(sigma^2 V M^-1 V^T))`` in SI units (identifiable subspace, gauge fixed).
+
+    Linear in sigma:
+
+    >>> from modular_pkm.kinematics import sample_poses
+    >>> _, J = sample_poses(paper_robot, 60, seed=0)
+    >>> G, V, cs, Q = information_rows(paper_robot, J)
+    >>> chosen = np.arange(20)
+    >>> bool(np.allclose(predicted_std(G, V, cs, chosen, 2e-4), 2 * predicted_std(G, V, cs, chosen, 1e-4)))
+    True
+    """
     M = np.einsum("mki,mkj->ij", G[chosen], G[chosen])
     cov = sigma ** 2 * (V @ np.linalg.inv(M) @ V.T)
-    return np.sqrt(np.clip(np.diag(cov), 0.0, None)) * cs
+    std: FloatArray = np.sqrt(np.clip(np.diag(cov), 0.0, None)) * cs
+    return std
 
 
-def plan_poses(robot, n: int = 50, candidates: int = 5000, criterion: str = "I", sigma: float = 1e-4,
+def plan_poses(robot: ModelLike, n: int = 50, candidates: int = 5000, criterion: str = "I", sigma: float = 1e-4,
                seed: int = 0, translation: float = 0.03, rotation_deg: float = 5.0) -> PosePlan:
     """n calibration poses chosen among ``candidates`` reachable ones (kinematics.sample_poses:
     random platform poses around home, every leg's IK within limits, away from singularities,
-    and collision-free when ``robot`` is a Robot with collision geometry)."""
+    and collision-free when ``robot`` is a Robot with collision geometry).
+
+    16 planned poses predict the passive joints better than 16 drawn at random:
+
+    >>> plan = plan_poses(paper_robot, n=16, candidates=120)
+    >>> plan.joints.shape, plan.rank, bool(plan.predicted_passive_rms < plan.random_passive_rms)
+    ((16, 9), 41, True)
+    """
     from modular_pkm.kinematics import home_pose, sample_poses
     from modular_pkm.support.errors import UserError
 
@@ -182,10 +229,11 @@ def plan_poses(robot, n: int = 50, candidates: int = 5000, criterion: str = "I",
         raise UserError(f"--criterion {criterion}: choose from {', '.join(CRITERIA)}")
     if n < 1 or candidates < n:
         raise UserError(f"-n {n} / --candidates {candidates}: need 1 <= n <= candidates")
-    n_passive = int(np.sum(~np.asarray(robot.active_mask)))   # information_rows solves for 3 passive joints
-    if len(robot.legs) != 3 or n_passive != 3:   # (a traceback before): the paper's three legs
-        raise UserError(f"{getattr(robot, 'urdf_path', robot.name)}: plan-poses needs three legs with one passive "
-                        f"joint each; the robot has {len(robot.legs)} legs and {n_passive} passive joints")
+    model = as_model(robot)
+    n_passive = int(np.sum(~np.asarray(model.active_mask)))   # information_rows solves for 3 passive joints
+    if len(model.legs) != 3 or n_passive != 3:   # (a traceback before): the paper's three legs
+        raise UserError(f"{getattr(robot, 'urdf_path', model.name)}: plan-poses needs three legs with one passive "
+                        f"joint each; the robot has {len(model.legs)} legs and {n_passive} passive joints")
     _, J = sample_poses(robot, candidates, seed=seed, home=home_pose(robot), translation=translation,
                         rotation_deg=rotation_deg)
     with single_threaded_blas():
@@ -206,10 +254,19 @@ def plan_poses(robot, n: int = 50, candidates: int = 5000, criterion: str = "I",
                     random_value=random_value, random_passive_rms=random_passive)
 
 
-def passive_rms(G, chosen, Q, sigma: float) -> float:
+def passive_rms(G: FloatArray, chosen: IntArray, Q: FloatArray, sigma: float) -> float:
     """RMS (rad) of the passive joints the model calibrated from the chosen poses predicts over
     the candidates, per joint: ``sigma sqrt(tr(M^-1 Q) / k)`` (first order; inf when the poses
-    do not identify the parameters)."""
+    do not identify the parameters).
+
+    All 60 candidates predict better than a third of them:
+
+    >>> from modular_pkm.kinematics import sample_poses
+    >>> _, J = sample_poses(paper_robot, 60, seed=0)
+    >>> G, V, cs, Q = information_rows(paper_robot, J)
+    >>> bool(passive_rms(G, np.arange(60), Q, 1e-4) < passive_rms(G, np.arange(20), Q, 1e-4))
+    True
+    """
     M = np.einsum("mki,mkj->ij", G[chosen], G[chosen])
     try:
         return sigma * math.sqrt(max(float(np.trace(np.linalg.solve(M, Q))), 0.0) / G.shape[1])

@@ -19,11 +19,15 @@ from __future__ import annotations
 import functools
 import weakref
 from dataclasses import dataclass, field
+from typing import Any, Mapping, Optional
 
 import numpy as np
+import numpy.typing as npt
 
 from modular_pkm.calibration.error_model import ParameterLayout
 from modular_pkm.model import poe
+from modular_pkm.model.kinematic_model import KinematicModel, ModelLike, as_model
+from modular_pkm.support.arrays import FloatArray
 from modular_pkm.support.errors import UserError
 
 #: which catalogue tolerance applies to a joint frame
@@ -33,19 +37,33 @@ FRAME_MODULE = {("revolute", True): "rotary_actuator", ("prismatic", True): "lin
 
 @dataclass(frozen=True)
 class Prior:
-    """Gaussian prior on x (eq. 27 layout): ``sqrt_info`` L (n, n) and the marginal std (n,)."""
+    """Gaussian prior on x (eq. 27 layout): ``sqrt_info`` L (n, n), the marginal std (n,) and
+    where each tolerance comes from (``sources``: the catalogue's notes, per module)."""
 
-    sqrt_info: np.ndarray
-    std: np.ndarray
-    sources: dict = field(default_factory=dict)
+    sqrt_info: FloatArray
+    std: FloatArray
+    sources: Mapping[str, Any] = field(default_factory=dict)
 
-    def whitened(self, x) -> np.ndarray:
-        """``L x``: each component in tolerance standard deviations."""
-        return self.sqrt_info @ np.asarray(x, dtype=float)
+    def whitened(self, x: npt.ArrayLike) -> FloatArray:
+        """``L x``: each component in tolerance standard deviations.
+
+        >>> Prior(np.diag([1e3, 1e2]), np.array([1e-3, 1e-2])).whitened([2e-3, -1e-2])
+        array([ 2., -1.])
+        """
+        Lx: FloatArray = self.sqrt_info @ np.asarray(x, dtype=float)
+        return Lx
 
 
-def adjoint(T) -> np.ndarray:
-    """``Ad_T`` (6, 6) for twists ordered (v, w): ``[[R, p^ R], [0, R]]``."""
+def adjoint(T: FloatArray) -> FloatArray:
+    """``Ad_T`` (6, 6) for twists ordered (v, w): ``[[R, p^ R], [0, R]]``: the twist of frame
+    T's coordinates in the outer frame, ``exp((Ad_T e)^) = T exp(e^) T^-1``.
+
+    A rotation about z seen from a frame 1 m along x moves that frame's origin along y:
+
+    >>> T = np.eye(4); T[0, 3] = 1.0
+    >>> adjoint(T) @ [0, 0, 0, 0, 0, 1]
+    array([ 0., -1.,  0.,  0.,  0.,  1.])
+    """
     R, p = T[:3, :3], T[:3, 3]
     A = np.zeros((6, 6))
     A[:3, :3] = R
@@ -54,10 +72,19 @@ def adjoint(T) -> np.ndarray:
     return A
 
 
-def catalogue_tolerances(catalogue: dict | None = None) -> dict:
+def catalogue_tolerances(catalogue: Optional[Mapping[str, Any]] = None) -> dict[str, Any]:
     """The ``tolerances`` section of the module catalogue, checked (positive numbers, a source).
     Default: the installed catalogue's (read once per file version: parsing the YAML costs
-    more than a calibration)."""
+    more than a calibration).
+
+    >>> tol = catalogue_tolerances()
+    >>> sorted(tol)[:3], tol["platform"]["distance"] > 0
+    (['linear_actuator', 'passive_joint', 'platform'], True)
+    >>> catalogue_tolerances({"modules": {}})
+    Traceback (most recent call last):
+    modular_pkm.support.errors.UserError: catalogue.yaml: no 'tolerances' section (needed for the calibration prior;
+    use --prior none for the paper's plain least squares)
+    """
     if catalogue is None:
         from modular_pkm.description.modules import library_dir
         path = library_dir() / "catalogue.yaml"
@@ -66,12 +93,12 @@ def catalogue_tolerances(catalogue: dict | None = None) -> dict:
 
 
 @functools.lru_cache(maxsize=4)
-def _installed_tolerances(path: str, mtime_ns: int) -> dict:
+def _installed_tolerances(path: str, mtime_ns: int) -> dict[str, Any]:
     from modular_pkm.description.modules import load_catalogue
     return _checked_tolerances(load_catalogue(path))
 
 
-def _checked_tolerances(catalogue: dict) -> dict:
+def _checked_tolerances(catalogue: Mapping[str, Any]) -> dict[str, Any]:
     tol = catalogue.get("tolerances") if isinstance(catalogue, dict) else None
     need = {"rotary_actuator": ("position", "angle"), "linear_actuator": ("position", "angle"),
             "passive_joint": ("position", "angle"), "spherical_joint": ("position",), "platform": ("distance",)}
@@ -94,12 +121,17 @@ def _checked_tolerances(catalogue: dict) -> dict:
     return tol
 
 
-def tolerance_prior(robot, tolerances: dict | None = None) -> Prior:
+def tolerance_prior(robot: ModelLike, tolerances: Optional[Mapping[str, Any]] = None) -> Prior:
     """The prior of the module docstring for ``robot``'s legs (nominal frames).
 
-    With the catalogue's tolerances, once per (frozen) model and catalogue version."""
-    from modular_pkm.model.kinematic_model import as_model
+    With the catalogue's tolerances, once per (frozen) model and catalogue version.
 
+    The paper robot's 66 parameters; an anchor distance's std is the platform's tolerance:
+
+    >>> prior = tolerance_prior(paper_robot)
+    >>> prior.sqrt_info.shape, bool(prior.std[-1] == catalogue_tolerances()["platform"]["distance"])
+    ((66, 66), True)
+    """
     tol = catalogue_tolerances() if tolerances is None else tolerances
     robot = as_model(robot)
     if tolerances is not None:
@@ -111,10 +143,11 @@ def tolerance_prior(robot, tolerances: dict | None = None) -> Prior:
 
 
 #: catalogue priors by model: a model is frozen, its prior a function of it and the catalogue
-_CATALOGUE_PRIORS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_CATALOGUE_PRIORS: weakref.WeakKeyDictionary[KinematicModel, tuple[Mapping[str, Any], Prior]] = \
+    weakref.WeakKeyDictionary()
 
 
-def _tolerance_prior(robot, tol: dict) -> Prior:
+def _tolerance_prior(robot: KinematicModel, tol: Mapping[str, Any]) -> Prior:
     chains = robot.chains
     layout = ParameterLayout(tuple(c.n for c in chains))
     L = np.zeros((layout.n, layout.n))
