@@ -106,7 +106,7 @@ def main(argv=None) -> int:
 
     with tempfile.TemporaryDirectory() as tmp:
         robot = load_robot(generate(configs_dir() / "paper_rrrs.yaml", Path(tmp))["urdf"])
-        readings, _ = simulate(robot, max(sizes + [50]), seed=0, errors="table1")
+        readings = simulate(robot, max(sizes + [50]), seed=0, errors="table1").readings
     chains = [leg.chain for leg in robot.legs]
     a0 = anchor_distances(robot)
 

@@ -49,7 +49,7 @@ def build(name: str, tmp: Path):
 
 
 def heldout(model, robot, fit_clean, held) -> float:
-    return predict_passive(model, held)["rms"]
+    return predict_passive(model, held).rms
 
 
 def sweep(robot, truth, clean, sigmas, seed=0):
@@ -139,9 +139,8 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.robots.split(","):
             robot = build(name, Path(tmp))
-            truth_path = Path(tmp) / f"{name.replace(':', '_')}_truth.urdf"
-            readings, info = simulate(robot, N_FIT + N_HELD, seed=args.seed, truth_path=truth_path)
-            truth = load_robot(truth_path)
+            sim = simulate(robot, N_FIT + N_HELD, seed=args.seed)
+            readings, truth = sim.readings, sim.actual      # the actual robot in memory, in the nominal mode
             results[name] = sweep(robot, truth, readings, sigmas)
             print_table(name, results[name])
             sys.stdout.flush()

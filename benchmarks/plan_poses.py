@@ -41,7 +41,7 @@ def main(argv=None) -> int:
     warnings.simplefilter("ignore")
     with tempfile.TemporaryDirectory() as tmp:
         robot = load_robot(generate(configs_dir() / f"{args.robot}.yaml", Path(tmp))["urdf"])
-        clean = simulate(robot, 90, seed=1)[0]
+        clean = simulate(robot, 90, seed=1).readings
         fit_clean, held = clean[:60], clean[60:]
         _, cand = sample_poses(robot, args.candidates, seed=4, home=home_pose(robot))
         sets = {}
@@ -55,7 +55,7 @@ def main(argv=None) -> int:
             for kind, J in list(sets.items()) + [("random", cand[idx])]:
                 M, _ = simulate_at(robot, J, noise=args.noise, seed=s)
                 res = cal.calibrate(robot, M)
-                errs[kind].append(predict_passive(res.robot, held)["rms"])
+                errs[kind].append(predict_passive(res.robot, held).rms)
     base = np.mean(errs["random"])
     print(f"\n{args.robot}, sigma {args.noise:g}, 50 poses, unseen passive-joint RMS (rad) per noise seed:")
     for kind, v in errs.items():

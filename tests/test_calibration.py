@@ -462,7 +462,7 @@ def test_paper_section5_with_table1_errors(paper_robot):
     """simulation.simulate's Table I actual robot (dt, axis tilts, joint offsets, dp', da),
     50 poses to fit + 10 held out, noise-free, then 1e-4 rad encoder noise."""
     from modular_pkm.experiment.simulation import actual_robot_chains, simulate
-    M, _ = simulate(paper_robot, 60, seed=0, errors="table1")
+    M = simulate(paper_robot, 60, seed=0, errors="table1").readings
     _, anchors = actual_robot_chains(paper_robot, "table1")
     a_act = np.linalg.norm(np.roll(anchors, -1, 0) - anchors, axis=1)
     rep = cal.calibrate(paper_robot, M, holdout=10).report
@@ -475,7 +475,7 @@ def test_paper_section5_with_table1_errors(paper_robot):
     assert np.all(np.abs(a_c / a_act - 1) < 0.01)
     assert np.allclose(a_c, a_act * a_c.sum() / a_act.sum(), rtol=1e-9)
 
-    Mn, _ = simulate(paper_robot, 60, seed=0, errors="table1", noise=1e-4)
+    Mn = simulate(paper_robot, 60, seed=0, errors="table1", noise=1e-4).readings
     rep = cal.calibrate(paper_robot, Mn, holdout=10).report
     h = rep["heldout_passive_rms_rad"]
     assert rep["converged"] and rep["rms_history_m"][-1] < 1e-4

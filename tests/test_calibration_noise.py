@@ -32,12 +32,12 @@ def roll_robot(generated):
 @pytest.fixture(scope="module")
 def paper_clean(paper_robot):
     """90 noise-free readings of the Table I actual paper robot: 60 to fit, 30 held out."""
-    return simulate(paper_robot, 90, seed=1)[0]
+    return simulate(paper_robot, 90, seed=1).readings
 
 
 @pytest.fixture(scope="module")
 def roll_clean(roll_robot):
-    return simulate(roll_robot, 90, seed=1)[0]
+    return simulate(roll_robot, 90, seed=1).readings
 
 
 def noisy(M, sigma, seed=0):
@@ -47,12 +47,12 @@ def noisy(M, sigma, seed=0):
 def heldout_error(robot, result, clean):
     """Passive-joint RMS (rad) of the calibrated model on the 30 unseen noise-free poses."""
     held = clean[60:]
-    return predict_passive(result.robot, held)["rms"]
+    return predict_passive(result.robot, held).rms
 
 
 def nominal_error(robot, clean):
     held = clean[60:]
-    return predict_passive(robot, held)["rms"]
+    return predict_passive(robot, held).rms
 
 
 # ---------------------------------------------------------------- the noise model's pieces
@@ -216,7 +216,7 @@ def test_final_figures_from_the_last_step_rows_match_the_final_model(paper_robot
 def test_shared_first_linearisation_changes_nothing(paper_robot, paper_clean):
     """calibrate() linearises the nominal model once for the gauge and the fit's first iteration:
     the same gauge and the same fit as computing each on its own."""
-    from modular_pkm.calibration.fit import nominal_linearisation
+    from modular_pkm.calibration.linearisation import nominal_linearisation
     M = noisy(paper_clean[:60], 1e-4)
     Qs = [M[:, sl] for sl in paper_robot.joint_slices]
     chains, a0 = as_model(paper_robot).chains, anchor_distances(paper_robot)
@@ -270,7 +270,7 @@ def test_planned_poses_beat_random_ones(paper_robot, paper_clean):
             assert ok.all()
             res = cal.calibrate(paper_robot, M)
             held = paper_clean[60:]
-            errs[kind].append(predict_passive(res.robot, held)["rms"])
+            errs[kind].append(predict_passive(res.robot, held).rms)
     assert np.mean(errs["planned"]) < 0.85 * np.mean(errs["random"]), errs
     # the plan's own prediction of that error (sigma^2 tr(M^-1 Q), first order) is about right
     assert 0.5 < np.mean(errs["planned"]) / plan.predicted_passive_rms < 2.0
@@ -304,7 +304,7 @@ def test_cli_summary_gives_the_gauge_free_distance_std(paper_robot, tmp_path):
     from modular_pkm.experiment.simulation import simulate
     from modular_pkm.io.measurements import write_measurements
 
-    M, _ = simulate(paper_robot, 40, seed=3, errors="table1", noise=1e-4)
+    M = simulate(paper_robot, 40, seed=3, errors="table1", noise=1e-4).readings
     write_measurements(tmp_path / "m.csv", paper_robot, M)
     r = cli_run("calibrate", paper_robot.urdf_path, tmp_path / "m.csv", "-o", tmp_path / "c.urdf",
                 "--report", tmp_path / "c.json")

@@ -63,7 +63,7 @@ def test_calibrate_imports_matplotlib_only_with_plot(paper_robot, paper_urdf, tm
     from modular_pkm.experiment.simulation import simulate
     from modular_pkm.io.measurements import write_measurements
 
-    readings, _ = simulate(paper_robot, 50, seed=0, errors="table1")
+    readings = simulate(paper_robot, 50, seed=0, errors="table1").readings
     csv = tmp_path / "m.csv"
     write_measurements(csv, paper_robot, readings)
     args = [str(paper_urdf), str(csv), "-o", str(tmp_path / "cal.urdf"), "--report", str(tmp_path / "r.json")]
@@ -88,7 +88,7 @@ def test_validate_loads_neither_generation_nor_collisions_nor_searches_home(pape
     from modular_pkm.io.measurements import write_measurements
 
     csv = tmp_path / "m.csv"
-    write_measurements(csv, paper_robot, simulate(paper_robot, 50, seed=0, errors="table1")[0])
+    write_measurements(csv, paper_robot, simulate(paper_robot, 50, seed=0, errors="table1").readings)
     got = loaded_after(NO_HOME_SEARCH + "from modular_pkm.cli.app import main\n"
                        f"main(['validate', {str(paper_urdf)!r}, {str(csv)!r}], standalone_mode=False)",
                        HEAVY + NOT_ON_THE_CALIBRATE_PATH)
@@ -109,7 +109,7 @@ def test_the_probe_would_see_a_home_search(paper_robot, tmp_path):
     del side["working_mode"]                                     # a sidecar from before generate wrote it
     urdf.with_suffix(".yaml").write_text(yaml.safe_dump(side))
     csv = tmp_path / "m.csv"
-    write_measurements(csv, paper_robot, simulate(paper_robot, 50, seed=0, errors="table1")[0])
+    write_measurements(csv, paper_robot, simulate(paper_robot, 50, seed=0, errors="table1").readings)
     code = NO_HOME_SEARCH + ("from modular_pkm.cli.app import main\n"
                              f"main(['calibrate', {str(urdf)!r}, {str(csv)!r}, '-o', {str(tmp_path / 'c.urdf')!r}, "
                              f"'--report', {str(tmp_path / 'r.json')!r}], standalone_mode=False)")

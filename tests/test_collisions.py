@@ -214,11 +214,11 @@ def test_calibrated_and_simulated_robots_keep_the_nominal_robots_pairs(paper_rob
 
     nominal = set(C.collision_model(paper_robot).pairs)
     for errors, seed in (("table1", 0), ("random", 3)):
-        M, info = simulate(paper_robot, 40, seed=seed, errors=errors)
+        sim = simulate(paper_robot, 40, seed=seed, errors=errors)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            calibrated = calibrate(paper_robot, M).robot
-        for robot in (info["actual"], calibrated):
+            calibrated = calibrate(paper_robot, sim.readings).robot
+        for robot in (sim.actual, calibrated):
             cm = C.collision_model(robot)
             d0 = C.pair_distances(robot, np.zeros(9)[None], _far_platform()[None])[0]
             back = [k for k, pair in enumerate(cm.pairs) if pair not in nominal]

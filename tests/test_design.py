@@ -102,7 +102,7 @@ def test_paper_robot_identifiability_equals_the_calibration(tmp_path, paper_robo
     row = D.evaluate(configs_dir() / "paper_rrrs.yaml", tmp_path)
     assert row["assembles"] and row["mobility"] == 6
     assert (row["rank"], row["n_parameters"], row["scale_observable"]) == (41, 66, False)
-    M, _ = simulate(paper_robot, 50, seed=3, errors="table1")
+    M = simulate(paper_robot, 50, seed=3, errors="table1").readings
     report = calibrate(paper_robot, M).report
     assert report["rank"] == row["rank"] and report["n_parameters"] == row["n_parameters"]
 

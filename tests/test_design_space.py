@@ -81,7 +81,7 @@ def test_new_refuses_what_simulate_cannot_sample(design_robot, tmp_path):
                                     "--platform-radius", "0.1"])
     assert res.exit_code == 0, res.output
     robot = load_robot(generate(tmp_path / "b.yaml", tmp_path / "b")["urdf"])
-    readings, _ = simulate(robot, 50, seed=0)
+    readings = simulate(robot, 50, seed=0).readings
     assert readings.shape == (50, 9)
 
 

@@ -13,6 +13,7 @@ from PIL import Image
 from modular_pkm.calibration import calibrate
 from modular_pkm.experiment.simulation import simulate
 from modular_pkm.kinematics import load_robot
+from modular_pkm.model.robot import write_robot
 from modular_pkm.viz import figures as F
 
 
@@ -20,7 +21,9 @@ from modular_pkm.viz import figures as F
 def simulated(paper_robot, tmp_path_factory):
     """40 poses of the Table I robot, its truth, and a calibration of them."""
     truth_path = tmp_path_factory.mktemp("truth") / "actual.urdf"
-    M, _ = simulate(paper_robot, 40, seed=2, errors="table1", truth_path=truth_path)
+    sim = simulate(paper_robot, 40, seed=2, errors="table1")
+    write_robot(sim.actual, truth_path, note=sim.note)
+    M = sim.readings
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         result = calibrate(paper_robot, M)

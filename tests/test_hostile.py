@@ -32,7 +32,7 @@ from modular_pkm.io.measurements import (
     write_measurements,
 )
 from modular_pkm.kinematics import load_robot
-from modular_pkm.model.robot import read_tree
+from modular_pkm.model.robot import read_tree, write_robot
 from modular_pkm.support.errors import MeasurementError, UserError
 
 # ---------------------------------------------------------------- fixtures and helpers
@@ -41,7 +41,7 @@ from modular_pkm.support.errors import MeasurementError, UserError
 def readings(paper_robot, generated):
     """45 simulated poses of the paper robot, and 6 of the PRRS robot (same joint names)."""
     prrs = load_robot(generated("prrs"))
-    return {"paper": simulate(paper_robot, 45, seed=1)[0], "prrs": (prrs, simulate(prrs, 6, seed=1)[0])}
+    return {"paper": simulate(paper_robot, 45, seed=1).readings, "prrs": (prrs, simulate(prrs, 6, seed=1).readings)}
 
 
 @pytest.fixture
@@ -392,7 +392,7 @@ def test_fingerprint_covers_the_joint_axes(w, paper_robot, generated):
     assert legacy_fingerprint(roll) == legacy_fingerprint(paper_robot)          # the old gap
     assert robot_fingerprint(roll) != robot_fingerprint(paper_robot)
     np.testing.assert_allclose(assembled_axis(paper_robot.legs[0].chain, 0), [0.5, np.sqrt(3) / 2, 0], atol=1e-12)
-    write_measurements(w / "roll.csv", roll, simulate(roll, 6, seed=1)[0])
+    write_measurements(w / "roll.csv", roll, simulate(roll, 6, seed=1).readings)
     r = refused(w, ["validate", w / "robot.urdf", w / "roll.csv"], "roll.csv", "recorded from robot 'rrrs_roll'",
                 "axes")
     assert "Traceback" not in r.output
@@ -418,7 +418,7 @@ def test_calibration_and_simulation_keep_the_fingerprint(w, paper_robot, reading
     moved = [np.abs(a.chain.frames - b.chain.frames).max() for a, b in zip(cal.legs, paper_robot.legs)]
     assert min(moved) > 1e-3                                                 # the frames did change
     assert robot_fingerprint(cal) == robot_fingerprint(paper_robot)
-    simulate(paper_robot, 3, seed=2, truth_path=w / "truth.urdf")
+    write_robot(simulate(paper_robot, 3, seed=2).actual, w / "truth.urdf")
     assert robot_fingerprint(load_robot(w / "truth.urdf")) == robot_fingerprint(paper_robot)
     r = cli("calibrate", w / "robot.urdf", w / "m.csv", "-o", w / "cal.urdf", "--report", w / "r.json")
     assert r.exit_code == 0, r.output
@@ -606,8 +606,8 @@ def test_api_raises_typed_errors_without_cli_flags(w, paper_robot, readings, mon
     robot = load_robot(w / "robot.urdf")
     with pytest.raises(OutputError, match="would overwrite"):
         write_robot(robot, w / "robot.urdf")
-    with pytest.raises(OutputError, match="would overwrite"):
-        simulate(robot, 2, truth_path=w / "robot.urdf")
+    with pytest.raises(OutputError, match="would overwrite"):     # the simulated truth written onto its nominal
+        write_robot(simulate(robot, 2).actual, w / "robot.urdf")
     for call in (lambda: simulate(robot, 0), lambda: simulate(robot, 2, noise=float("nan")),
                  lambda: calibrate(robot, readings["paper"], known_distances={"a12": 1e-300}),
                  lambda: calibrate(robot, readings["paper"], holdout=-1)):

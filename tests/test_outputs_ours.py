@@ -45,7 +45,7 @@ def assert_kept(result, folder, before, name):
 
 @pytest.fixture(scope="module")
 def readings(paper_robot):
-    return simulate(paper_robot, 30, seed=3)[0]
+    return simulate(paper_robot, 30, seed=3).readings
 
 
 @pytest.fixture

@@ -20,7 +20,7 @@ pytestmark = pytest.mark.filterwarnings("ignore:zmq.eventloop.ioloop is deprecat
 def cli_report(paper_robot, paper_urdf, tmp_path_factory):
     """`modular-pkm calibrate ... --html-report` on 30 simulated poses (5 held out)."""
     tmp = tmp_path_factory.mktemp("report")
-    M, _ = simulate(paper_robot, 30, seed=5, errors="table1")
+    M = simulate(paper_robot, 30, seed=5, errors="table1").readings
     csv = write_measurements(tmp / "meas.csv", paper_robot, M)
     page = tmp / "report.html"
     result = CliRunner().invoke(main, ["calibrate", str(paper_urdf), str(csv), "-o", str(tmp / "cal.urdf"),

@@ -21,6 +21,7 @@ from modular_pkm.experiment.simulation import TABLE1, actual_robot_chains, simul
 from modular_pkm.io.measurements import read_measurements, write_measurements
 from modular_pkm.kinematics import load_robot
 from modular_pkm.model import poe
+from modular_pkm.model.robot import write_robot
 from modular_pkm.support.errors import UserError
 
 
@@ -100,7 +101,11 @@ def test_actual_anchor_distances_are_scaled(paper_robot):
 
 def test_simulated_csv_is_consistent_with_the_truth(paper_robot, tmp_path):
     truth = tmp_path / "truth.urdf"
-    readings, info = simulate(paper_robot, 25, seed=1, truth_path=truth)
+    sim = simulate(paper_robot, 25, seed=1)
+    readings = sim.readings
+    assert list(tmp_path.iterdir()) == []                   # simulate writes nothing; write_robot does
+    write_robot(sim.actual, truth, note=sim.note)
+    assert "simulated actual robot, errors=table1, seed=1" in truth.read_text()
     csv = tmp_path / "meas.csv"
     write_measurements(csv, paper_robot, readings)
     back = read_measurements(csv, paper_robot)
@@ -116,33 +121,38 @@ def test_simulated_csv_is_consistent_with_the_truth(paper_robot, tmp_path):
     # the nominal robot cannot explain the readings: its loops do not close
     _, res = K.sensor_forward_displacement_batch(paper_robot, back)
     assert np.all(res > 1e-4)
-    assert 1e-3 < info["passive_rms"] < 0.2
-    assert np.allclose(back[:, act], info["nominal_joints"][:, act])
+    assert 1e-3 < sim.passive_rms < 0.2
+    assert np.allclose(back[:, act], sim.nominal_joints[:, act])
+    # the passive RMS recomputed from the joints, and the actual platform where the truth puts it
+    assert sim.passive_rms == pytest.approx(np.sqrt(np.mean((sim.actual_joints - sim.nominal_joints)[:, pas] ** 2)))
+    assert np.allclose(T, sim.actual_poses, atol=1e-9)
 
 
 def test_errors_none_reproduces_the_nominal_passive_joints(paper_robot, tmp_path):
-    readings, info = simulate(paper_robot, 15, seed=2, errors="none")
-    J, ok = K.platform_ik_batch(paper_robot, info["nominal_poses"])
+    sim = simulate(paper_robot, 15, seed=2, errors="none")
+    readings = sim.readings
+    J, ok = K.platform_ik_batch(paper_robot, sim.nominal_poses)
     assert ok.all()
     _, pas, _ = K.index_sets(paper_robot)
     assert np.max(np.abs(readings[:, pas] - J[:, pas])) < 1e-9
     _, res = K.sensor_forward_displacement_batch(paper_robot, readings)
     assert np.all(res < 1e-12)
-    assert info["passive_rms"] < 1e-9
+    assert sim.passive_rms < 1e-9
 
 
 def test_noise_has_the_requested_sigma(paper_robot):
-    readings, info = simulate(paper_robot, 150, seed=4, noise=1e-3, errors="none")
-    d = readings - info["actual_joints"]
+    sim = simulate(paper_robot, 150, seed=4, noise=1e-3, errors="none")
+    d = sim.readings - sim.actual_joints
     assert 0.9e-3 < d.std() < 1.1e-3 and abs(d.mean()) < 2e-4
 
 
 def test_simulate_prismatic_robot(generated, tmp_path):
     robot = load_robot(generated("prrs"))
-    readings, info = simulate(robot, 10, seed=0, truth_path=tmp_path / "t.urdf")
-    actual = load_robot(tmp_path / "t.urdf")
+    sim = simulate(robot, 10, seed=0)
+    readings = sim.readings
+    actual = load_robot(write_robot(sim.actual, tmp_path / "t.urdf"))
     act, pas, _ = K.index_sets(actual)
-    J, _, ok = K.forward_displacement_batch(actual, readings[:, act], info["nominal_joints"])
+    J, _, ok = K.forward_displacement_batch(actual, readings[:, act], sim.nominal_joints)
     assert ok.all() and np.max(np.abs(J[:, pas] - readings[:, pas])) < 1e-9
 
 

@@ -18,13 +18,13 @@ from modular_pkm.experiment.validation import predict_passive, validate
 
 @pytest.fixture(scope="module")
 def readings(paper_robot):
-    return simulate(paper_robot, 300, seed=3, errors="none")[0]
+    return simulate(paper_robot, 300, seed=3, errors="none").readings
 
 
 def test_validate_memory_is_linear(paper_robot, readings):
     """1,200 poses: an N x N float matrix alone would be 11.5 MB, the old nearest-guess
     difference tensor 6 times that; the peak stays near a few per-pose arrays."""
-    M = simulate(paper_robot, 1200, seed=5, errors="none")[0]
+    M = simulate(paper_robot, 1200, seed=5, errors="none").readings
     validate(paper_robot, M[:10])                   # warm caches (home, geometry)
     peaks = []
     for n in (300, 1200):
@@ -34,15 +34,15 @@ def test_validate_memory_is_linear(paper_robot, readings):
             peaks.append(tracemalloc.get_traced_memory()[1])
         finally:
             tracemalloc.stop()
-        assert out["failed"] == 0
+        assert out.failed == 0
     assert peaks[1] < 8 * 2 ** 20, f"peak {peaks[1] / 2 ** 20:.1f} MB"
     assert peaks[1] < 6 * peaks[0]                  # 4x the poses: about 4x the memory, not 16x
 
 
 def test_true_robot_predicts_its_own_passive_joints(paper_robot, readings):
     out = validate(paper_robot, readings)
-    assert out["failed"] == 0 and out["n_poses"] == len(readings)
-    assert out["rms"] < 1e-9
+    assert out.failed == 0 and out.n_poses == len(readings)
+    assert out.rms < 1e-9
 
 
 def test_each_pose_walks_its_own_number_of_substeps(paper_robot, readings):
@@ -51,5 +51,5 @@ def test_each_pose_walks_its_own_number_of_substeps(paper_robot, readings):
     guesses = np.broadcast_to(readings[0], readings.shape).copy()
     guesses[1::2] = readings[1::2]
     out = predict_passive(paper_robot, readings, guesses)
-    assert out["failed"] == 0
-    assert np.max(np.abs(out["errors"])) < 1e-9
+    assert out.failed == 0
+    assert np.max(np.abs(out.errors)) < 1e-9

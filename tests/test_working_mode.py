@@ -32,10 +32,12 @@ def section5(paper_robot, tmp_path_factory):
     """Nominal robot, 60 simulated readings, the truth robot (in memory and read back), the
     calibration and the calibrated robot written and read back."""
     out = tmp_path_factory.mktemp("mode")
-    R, info = simulate(paper_robot, 60, seed=0, truth_path=out / "actual.urdf")
+    sim = simulate(paper_robot, 60, seed=0)
+    write_robot(sim.actual, out / "actual.urdf", note=sim.note)
+    R = sim.readings
     result = calibrate(paper_robot, R)
     result.write(out / "calibrated.urdf")
-    return {"nominal": paper_robot, "R": R, "info": info, "out": out, "result": result,
+    return {"nominal": paper_robot, "R": R, "sim": sim, "out": out, "result": result,
             "truth": load_robot(out / "actual.urdf"), "calibrated": load_robot(out / "calibrated.urdf")}
 
 
@@ -68,14 +70,14 @@ def test_every_single_pose_validates(section5, which):
     robot = section5["result"].model if which == "in_memory" else section5[which]
     R = section5["R"]
     whole = validate(robot, R)
-    assert whole["failed"] == 0
+    assert whole.failed == 0
     rms = []
     for i in range(R.shape[0]):
         one = validate(robot, R[i:i + 1])
-        assert one["failed"] == 0, f"pose {i + 1}"
-        rms.append(one["rms"])
+        assert one.failed == 0, f"pose {i + 1}"
+        rms.append(one.rms)
     assert max(rms) < 1e-6                                    # noise-free readings: the model is exact
-    assert np.sqrt(np.mean(np.square(rms))) == pytest.approx(whole["rms"], rel=1e-6, abs=1e-12)
+    assert np.sqrt(np.mean(np.square(rms))) == pytest.approx(whole.rms, rel=1e-6, abs=1e-12)
 
 
 def test_cli_validates_one_pose_files(section5):
@@ -114,7 +116,7 @@ def test_forward_displacement_on_truth_with_default_guesses(section5):
 
 def test_simulate_on_a_calibrated_model_samples_the_same_mode(section5):
     R, result = section5["R"], section5["result"]
-    R2, info = simulate(result.robot, 40, seed=3)
+    R2 = simulate(result.robot, 40, seed=3).readings
     assert np.all(K.leg_branch_signs(result.model, R2) == K.leg_branch_signs(result.model, R[:1]))
     assert np.max(np.abs(np.median(R2, axis=0) - np.median(R, axis=0))) < 0.2
 
@@ -322,14 +324,14 @@ def test_a_sidecar_without_mode_takes_the_mode_its_readings_are_in(paper_robot, 
     its own mirror-mode readings exactly."""
     mirror = K.search_home(paper_robot, yaw_deg=[-40.0])
     assert mirror.branches == (-1, -1, -1) and K.search_home(paper_robot).branches == (1, 1, 1)
-    R, _ = simulate(paper_robot.kin.replace(mode=mirror), 30, seed=2, errors="none")
+    R = simulate(paper_robot.kin.replace(mode=mirror), 30, seed=2, errors="none").readings
     assert K.readings_branches(paper_robot, R) == (-1, -1, -1)
 
     urdf = _old_sidecar(paper_robot, tmp_path / "old.urdf")
     old = load_robot(urdf)
     assert old.kin.mode.origin == "search" and old.kin.mode.branches == (1, 1, 1)   # a guess
     v = validate(old, R)
-    assert v["failed"] == 0 and v["rms"] < 1e-9
+    assert v.failed == 0 and v.rms < 1e-9
     assert old.kin.mode.branches == (1, 1, 1)              # models are immutable: nothing was cached on it
     with_readings = load_robot(urdf, readings=R)
     assert with_readings.kin.mode.branches == (-1, -1, -1) and with_readings.kin.mode.origin == "readings"
@@ -352,7 +354,7 @@ def test_api_and_cli_calibrate_mirror_mode_readings_to_the_same_mode(paper_robot
     import modular_pkm
 
     mirror = K.search_home(paper_robot, yaw_deg=[-40.0])
-    R, _ = simulate(paper_robot.kin.replace(mode=mirror), 40, seed=3)    # Table I errors, exact readings
+    R = simulate(paper_robot.kin.replace(mode=mirror), 40, seed=3).readings    # Table I errors, exact readings
     urdf = _old_sidecar(paper_robot, tmp_path / "old.urdf")
     api = tmp_path / "api.urdf"
     modular_pkm.calibrate(modular_pkm.load_robot(urdf), R).write(api)
@@ -368,7 +370,7 @@ def test_api_and_cli_calibrate_mirror_mode_readings_to_the_same_mode(paper_robot
         assert np.allclose(np.array(a.frames), np.array(b.frames), atol=1e-12)
     for row in R[:10]:                                       # each reading on its own
         v = validate(by_api, row[None])
-        assert v["failed"] == 0 and v["rms"] < 1e-8
+        assert v.failed == 0 and v.rms < 1e-8
 
 
 @pytest.mark.parametrize("field", ["xyz", "joints"])

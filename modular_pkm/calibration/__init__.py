@@ -51,7 +51,8 @@ What this package adds to the paper:
   :mod:`.uncertainty` gives the covariance, standard deviations, correlations
   and predicted leg-end accuracy.
 
-:func:`calibrate` (:mod:`.procedure`) runs it all on a loaded robot.
+:func:`calibrate` (:mod:`.procedure`) runs it all on a loaded robot and returns a
+:class:`CalibrationResult` (:mod:`.result`), whose ``report`` is the JSON of ``modular-pkm calibrate``.
 Validation of a robot against readings is :mod:`modular_pkm.experiment.validation`.
 Units are SI: m and rad.  All per-pose work is vectorised in numpy.
 """
@@ -76,9 +77,8 @@ from modular_pkm.calibration.fit import (
                   FitResult,
                   fit_chains,
                   fit_map,
-                  frame_corrections,
-                  place_anchors,
 )
+from modular_pkm.calibration.corrections import frame_corrections, place_anchors
 from modular_pkm.calibration.identification import (
                   RANK_RTOL,
                   SCALE_VISIBILITY_TOL,
@@ -94,8 +94,11 @@ from modular_pkm.calibration.identification import (
                   structural_rank,
 )
 from modular_pkm.calibration.prior import Prior, catalogue_tolerances, tolerance_prior
-from modular_pkm.calibration.procedure import CalibrationResult, calibrate
-from modular_pkm.calibration.trust import trust_checks
+from modular_pkm.calibration.procedure import calibrate
+from modular_pkm.calibration.report import HeldOut, Outliers
+from modular_pkm.calibration.result import CalibrationResult
+from modular_pkm.calibration.trust import TrustCheck, trust_checks
+from modular_pkm.calibration.uncertainty import Uncertainty
 from modular_pkm.model.readings import CalibrationWarning, check_measurements
 from modular_pkm.support.blas import single_threaded_blas
 
@@ -132,6 +135,10 @@ __all__ = [
     "check_measurements",
     "calibrate",
     "CalibrationResult",
+    "TrustCheck",
+    "HeldOut",
+    "Outliers",
+    "Uncertainty",
     "FitResult",
     "Gauge",
     "Step",

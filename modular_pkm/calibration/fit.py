@@ -1,16 +1,20 @@
-"""The iteration of Fig. 8 (eq. 28-30) to convergence, and the calibrated chains and anchors."""
+"""The fits: the iteration of Fig. 8 (eq. 28-30) to convergence, and the errors-in-variables MAP fit.
+
+Both linearise the distance rows of eq. (27) at the current model (:mod:`.linearisation`),
+take a gauge-constrained step (:mod:`.identification`) and damp it by halving; the calibrated
+model goes back to a robot through :mod:`.corrections`.
+"""
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional, Sequence
+from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
-import pinocchio as pin
 
 from modular_pkm.calibration import batch as legs
 from modular_pkm.calibration import noise as nz
-from modular_pkm.calibration.error_model import ParameterLayout, rms_distance_error, stacked_rows
+from modular_pkm.calibration.error_model import ParameterLayout, rms_distance_error
 from modular_pkm.calibration.identification import (
     RANK_RTOL,
     Gauge,
@@ -23,9 +27,11 @@ from modular_pkm.calibration.identification import (
     qr_reduce,
     triangular_factor,
 )
+from modular_pkm.calibration.linearisation import Linearisation, leg_jacobians, linearise, nominal_linearisation, trial_distances
+from modular_pkm.calibration.prior import Prior
 from modular_pkm.model import poe
+from modular_pkm.support.arrays import FloatArray
 from modular_pkm.support.blas import single_threaded_blas
-from modular_pkm.support.errors import UserError
 
 DEFAULT_MAX_ITER = 30
 STEP_TOL = 1e-10        # m: norm of a step (rotations weighted by the length scale)
@@ -41,37 +47,39 @@ MAX_HALVINGS = 30
 
 @dataclass
 class FitResult:
-    """The outcome of :func:`fit_chains`."""
+    """The outcome of :func:`fit_chains` or :func:`fit_map`: the calibrated chains and anchor
+    distances ``a``, the RMS of eq. (31) per iteration, why it stopped, the identifiability
+    at the first and the final model, and (the MAP fit) the noise, weights and covariances."""
 
-    chains: list
-    a: np.ndarray
-    rms_history: list
-    step_norms: list
+    chains: list[poe.Chain]
+    a: FloatArray
+    rms_history: list[float]
+    step_norms: list[float]
     converged: bool
     reason: str
-    initial: dict               # identifiability of the unconstrained A at the start
-    final: dict                 # ... at the final model
-    gauged_singular_values: np.ndarray
+    initial: dict[str, Any]     # identifiability of the unconstrained A at the start
+    final: dict[str, Any]       # ... at the final model
+    gauged_singular_values: FloatArray
     gauged_rank: int
-    resolution: np.ndarray      # diag of the model resolution matrix (1 = identified alone)
+    resolution: FloatArray      # diag of the model resolution matrix (1 = identified alone)
     length_scale: float
     halvings: int
-    d_initial: Optional[np.ndarray] = None   # leg-end distances (m, k) at the nominal model
-    d_final: Optional[np.ndarray] = None     # ... at the calibrated model
+    d_initial: Optional[FloatArray] = None   # leg-end distances (m, k) at the nominal model
+    d_final: Optional[FloatArray] = None     # ... at the calibrated model
     # the errors-in-variables MAP fit (:func:`fit_map`) also gives:
     estimator: str = "plain"       # 'plain' (eq. 28-30 as the paper) or 'map'
     sigma: float = float("nan")    # joint-reading noise (rad / m): given, or estimated from the residual
     sigma_given: bool = False
-    pose_weights: Optional[np.ndarray] = None   # robust IRLS weight of each pose (1: a good pose)
-    pose_t: Optional[np.ndarray] = None      # each pose's whitened residual norm, in sigma
-    covariance: Optional[np.ndarray] = None  # posterior covariance of x (n, n), SI units, gauge fixed
-    covariance_data: Optional[np.ndarray] = None  # ... from the readings alone: in the identifiable subspace
-    correction: Optional[np.ndarray] = None  # the total correction x (first order sum of the steps)
+    pose_weights: Optional[FloatArray] = None   # robust IRLS weight of each pose (1: a good pose)
+    pose_t: Optional[FloatArray] = None      # each pose's whitened residual norm, in sigma
+    covariance: Optional[FloatArray] = None  # posterior covariance of x (n, n), SI units, gauge fixed
+    covariance_data: Optional[FloatArray] = None  # ... from the readings alone: in the identifiable subspace
+    correction: Optional[FloatArray] = None  # the total correction x (first order sum of the steps)
     gauged_rank_initial: int = -1  # rank of the gauge-fixed problem at the nominal model
-    cost_history: Optional[list] = None
-    mobility: Optional[tuple] = None         # (nominal, final) per leg: median |dd/dq_leg| (trust check)
+    cost_history: Optional[list[float]] = None
+    mobility: Optional[tuple[FloatArray, FloatArray]] = None   # (nominal, final) per leg: median |dd/dq_leg|
     #: at the final model: (per leg J (m, 3, 6n+3) of eq. 19, the rows A (m, k, n) of eq. 27)
-    jacobians: Optional[tuple] = None
+    jacobians: Optional[tuple[list[FloatArray], FloatArray]] = None
 
     @property
     def iterations(self) -> int:
@@ -79,12 +87,23 @@ class FitResult:
 
 
 
-def damped_step(model: legs.LegArrays, x, layout: ParameterLayout, value, limit: float):
+def damped_step(model: legs.LegArrays, x: FloatArray, layout: ParameterLayout,
+                value: Callable[[legs.LegArrays, float], float],
+                limit: float) -> tuple[bool, float, legs.LegArrays, float, int]:
     """Step halving (Fig. 8's damped step): try lam = 1, 1/2, 1/4, ... (at most MAX_HALVINGS
     times) until the corrected model's ``value(model, lam)`` is finite and <= ``limit``.
 
     Returns (accepted, lam, model, value, halvings), halvings being the rejected tries;
     when none is accepted, the last try's model and value (the caller stops there).
+
+    A value that only accepts steps of at most a quarter: two halvings.
+
+    >>> from modular_pkm.model.kinematic_model import anchor_distances
+    >>> model = legs.leg_arrays(paper_robot.kin.chains, anchor_distances(paper_robot))
+    >>> ok, lam, trial, v, halvings = damped_step(model, np.zeros(66), ParameterLayout((3, 3, 3)),
+    ...                                           lambda trial, lam: lam, 0.25)
+    >>> ok, lam, halvings
+    (True, 0.25, 2)
     """
     lam = 1.0
     for h in range(MAX_HALVINGS):
@@ -96,72 +115,28 @@ def damped_step(model: legs.LegArrays, x, layout: ParameterLayout, value, limit:
     return False, lam, trial, v, MAX_HALVINGS
 
 
-def linearise(model: legs.LegArrays, motion: legs.JointMotion, joints: bool = False):
-    """The rows of eq. (27) at a model: ``y = a - d`` (m, k), ``A = [J  -I]`` (m, k, n), the
-    distances d (m, k) and, with ``joints``, their Jacobian in the readings (m, k, N); block by
-    block of poses (:data:`.legs.POSE_BLOCK`)."""
-    def block(motion):
-        d, Jd, *Jq = legs.distance_jacobians(legs.leg_frames(model, motion), model, motion, joints)
-        return (*stacked_rows(d, Jd, model.a), d, *Jq)
+def fit_chains(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[FloatArray], gauge: Gauge,
+               max_iter: int = DEFAULT_MAX_ITER, rtol: float = RANK_RTOL,
+               length_scale: Optional[float] = None) -> FitResult:
+    """Iterative least squares of Fig. 8 / eq. (28)-(30), single-threaded BLAS; see :func:`_fit_chains`.
 
-    return _by_pose_blocks(block, motion)
+    The paper's plain method on exact readings of the Table I robot: the RMS of eq. (31)
+    falls from millimetres to round-off in a few iterations.
 
-
-@dataclass(frozen=True)
-class Linearisation:
-    """The readings' joint motion and :func:`linearise` (with the joints) at a model:
-    ``y`` (m, k), ``A`` (m, k, n), ``d`` (m, k), ``Jq`` (m, k, N)."""
-
-    model: legs.LegArrays
-    motion: legs.JointMotion
-    y: np.ndarray
-    A: np.ndarray
-    d: np.ndarray
-    Jq: np.ndarray
-
-    @property
-    def distance_rows(self) -> tuple:
-        """``(d, J)``: the distances and their Jacobian (m, k, n_frame) in the leg parameters."""
-        return self.d, self.A[..., :self.A.shape[2] - self.d.shape[1]]
-
-
-def nominal_linearisation(chains, a, Qs) -> Linearisation:
-    """The :class:`Linearisation` of readings ``Qs`` at chains and anchor distances ``a``: the
-    MAP fit's first (``fit_map(start=...)``), and the gauge's scale visibility rows."""
-    model, motion = legs.leg_arrays(chains, a), legs.joint_motion(chains, Qs)
-    return Linearisation(model, motion, *linearise(model, motion, joints=True))
-
-
-def leg_jacobians(model: legs.LegArrays, motion: legs.JointMotion) -> list:
-    """The legs' J (eq. 19) at a model, one (m, 3, 6n_i+3) array per leg."""
-    def block(motion):
-        return (np.moveaxis(legs.leg_end_jacobians(legs.leg_frames(model, motion), model, motion)[1], 0, 1),)
-
-    return legs.per_leg(np.moveaxis(_by_pose_blocks(block, motion)[0], 1, 0), motion.joints)
-
-
-def _by_pose_blocks(fn, motion: legs.JointMotion) -> tuple:
-    """``fn(motion)`` (a tuple of arrays with the poses first) over blocks of poses, joined."""
-    if motion.n_poses <= legs.POSE_BLOCK:
-        return fn(motion)
-    parts = [fn(motion.poses(sl)) for sl in legs.pose_blocks(motion.n_poses)]
-    return tuple(np.concatenate(p, axis=0) for p in zip(*parts))
-
-
-def trial_distances(model: legs.LegArrays, motion: legs.JointMotion) -> np.ndarray:
-    """Leg-end distances (m, k) of a trial model: leg ends only, no Jacobians."""
-    return legs.pair_distances(legs.leg_end_points(model, motion))
-
-
-def fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX_ITER,
-               rtol: float = RANK_RTOL, length_scale: Optional[float] = None) -> FitResult:
-    """Iterative least squares of Fig. 8 / eq. (28)-(30); see :func:`_fit_chains`."""
+    >>> from modular_pkm.model.kinematic_model import anchor_distances
+    >>> R = mp.simulate(paper_robot, 45, seed=2).readings
+    >>> Qs, a0 = [R[:, sl] for sl in paper_robot.joint_slices], anchor_distances(paper_robot)
+    >>> fit = fit_chains(paper_robot.kin.chains, a0, Qs, Gauge("perimeter", perimeter_m=float(a0.sum())))
+    >>> fit.converged, fit.gauged_rank, bool(fit.rms_history[0] > 1e-4 > 1e-12 > fit.rms_history[-1])
+    (True, 41, True)
+    """
     with single_threaded_blas():
         return _fit_chains(chains, a_nominal, Qs, gauge, max_iter, rtol, length_scale)
 
 
-def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX_ITER,
-                rtol: float = RANK_RTOL, length_scale: Optional[float] = None) -> FitResult:
+def _fit_chains(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[FloatArray], gauge: Gauge,
+                max_iter: int = DEFAULT_MAX_ITER, rtol: float = RANK_RTOL,
+                length_scale: Optional[float] = None) -> FitResult:
     """Iterative least squares of Fig. 8 / eq. (28)-(30) to convergence.
 
     Stops when a step is shorter than :data:`STEP_TOL`, or the RMS of eq. (31)
@@ -178,15 +153,15 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
     motion = legs.joint_motion(chains, Qs)
     C0, _ = gauge_constraints(gauge, model.a, layout)
     basis = constraint_basis(C0 * cs)          # C is constant; only its right-hand side moves
-    final_rows: list = [None]
+    final_rows: list[FloatArray] = [np.zeros(0)]
 
-    def reduced(model):
+    def reduced(model: legs.LegArrays) -> tuple[FloatArray, FloatArray, FloatArray]:
         y, A, d = linearise(model, motion)
         final_rows[0] = A
         R, qty = qr_reduce((A * cs).reshape(-1, layout.n), y.reshape(-1))
         return R, qty, d
 
-    def scale_gain(R, model, s_max):
+    def scale_gain(R: FloatArray, model: legs.LegArrays, s_max: float) -> float:
         # |A s| / (|s| s_max) for the scale direction s (scaled units): ~ the relative RMS
         # residual when every joint is revolute, O(1) when a linear axis sees the scale
         return _scale_gain(R, model, layout, cs, s_max)
@@ -256,17 +231,33 @@ POLISH_SIGMA = 1e-7
 SIGMA_FLOOR = 1e-14     # rad: a whitened residual below this is round-off
 
 
-def fit_map(chains, a_nominal, Qs, gauge: Gauge, prior=None, noise: Optional[float] = None,
-            robust: str = "cauchy", max_iter: int = DEFAULT_MAX_ITER, rtol: float = RANK_RTOL,
-            length_scale: Optional[float] = None, start: Optional[Linearisation] = None) -> FitResult:
-    """The errors-in-variables MAP fit (:mod:`.noise`, :mod:`.prior`), single-threaded BLAS.
-    ``start``: :func:`nominal_linearisation` of these chains and readings, if already computed."""
+def fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[FloatArray], gauge: Gauge,
+            prior: Optional[Prior] = None, noise: Optional[float] = None, robust: str = "cauchy",
+            max_iter: int = DEFAULT_MAX_ITER, rtol: float = RANK_RTOL, length_scale: Optional[float] = None,
+            start: Optional[Linearisation] = None) -> FitResult:
+    """The errors-in-variables MAP fit (:mod:`.noise`, :mod:`.prior`), single-threaded BLAS;
+    see :func:`_fit_map`. ``start``: :func:`.linearisation.nominal_linearisation` of these
+    chains and readings, if already computed.
+
+    Readings with 1e-4 rad of noise: the noise level is estimated to about 10 %, and the
+    catalogue prior keeps the corrections within the tolerances.
+
+    >>> from modular_pkm.calibration.prior import tolerance_prior
+    >>> from modular_pkm.model.kinematic_model import anchor_distances
+    >>> R = mp.simulate(paper_robot, 60, seed=3, noise=1e-4).readings
+    >>> Qs, a0 = [R[:, sl] for sl in paper_robot.joint_slices], anchor_distances(paper_robot)
+    >>> fit = fit_map(paper_robot.kin.chains, a0, Qs, Gauge("perimeter", perimeter_m=float(a0.sum())),
+    ...               prior=tolerance_prior(paper_robot))
+    >>> fit.converged, fit.estimator, round(fit.sigma, 5), fit.covariance.shape
+    (True, 'map', 0.0001, (66, 66))
+    """
     with single_threaded_blas():
         return _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol, length_scale, start)
 
 
-def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol, length_scale,
-             start=None) -> FitResult:
+def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[FloatArray], gauge: Gauge,
+             prior: Optional[Prior], noise: Optional[float], robust: str, max_iter: int, rtol: float,
+             length_scale: Optional[float], start: Optional[Linearisation] = None) -> FitResult:
     """Gauss-Newton on ``sum_i w_i |W_i y_i|^2 / sigma^2 + |L x|^2`` subject to the gauge.
 
     Per iteration: whiten each pose by the noise its readings induce (``W_i``,
@@ -297,10 +288,11 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     Hp = LpN.T @ LpN
     hp_range = _eigen_range(Hp) if prior is not None else (0.0, 0.0)
     xt = np.zeros(layout.n)
-    joint_rows: list = [None]    # the last linearisation's dd/dq (m, k, N): the legs' mobility at the end
-    rows: list = [None]          # the last linearisation's A (SI units)
+    joint_rows: list[FloatArray] = [start.Jq]    # the last linearisation's dd/dq (m, k, N): the legs' mobility
+    rows: list[FloatArray] = [start.A]           # the last linearisation's A (SI units)
 
-    def whitened_rows(model, done=None):
+    def whitened_rows(model: legs.LegArrays, done: Optional[tuple[FloatArray, ...]] = None
+                      ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         # A in scaled units (rotation columns per length scale): every use below wants it so;
         # ``done``: linearise's output at this model, if already computed
         y, A, d, Jq = done or linearise(model, motion, joints=True)
@@ -308,7 +300,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
         rows[0] = A
         return y, A * cs, nz.whitening(Jq), d
 
-    def cost(t2, s2, w, x):
+    def cost(t2: FloatArray, s2: float, w: FloatArray, x: FloatArray) -> float:
         # the objective for whitened residual norms t2 (:func:`.noise.whitened_norms`)
         Lx = L0 @ x
         return float(w @ t2) / s2 + float(Lx @ Lx)
@@ -328,7 +320,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     polish = False
     s2 = noise ** 2 if noise is not None else 1.0
     s2_fixed = None              # the last iteration's sigma^2 fixed point: the next one starts there
-    w = np.ones(m)
+    w: FloatArray = np.ones(m)
     for _ in range(max_iter):
         s2w = noise ** 2 if noise is not None else nz.robust_sigma2(t2, k, n_id)
         w = nz.robust_weights(t2, s2w, robust)
@@ -363,7 +355,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
                     break
                 sig2 = max(new2, 1e-300)
             s2 = s2_fixed = sig2
-            xs = xp + N @ z
+            xs: FloatArray = xp + N @ z
             mnorm = float(np.sqrt(max(z @ H @ z, 0.0)))
         else:
             s2 = s2w
@@ -373,9 +365,9 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
         x = xs * cs
         c0 = cost(t2, s2, w, xt)
         costs.append(c0)
-        trial_d: list = [None]        # the last trial's distances (the accepted one's, on acceptance)
+        trial_d: list[FloatArray] = [d]        # the last trial's distances (the accepted one's, on acceptance)
 
-        def trial_cost(t, lam_):
+        def trial_cost(t: legs.LegArrays, lam_: float) -> float:
             trial_d[0] = trial_distances(t, motion)
             return cost(nz.whitened_norms(W, t.a[None] - trial_d[0]), s2, w, xt + lam_ * x)
 
@@ -438,7 +430,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
         cov = cov_data
     directions = N @ Vt[:rank].T
     # the gauged singular values of the unweighted problem, as fit_chains reports them
-    s_g = np.linalg.svd(Rf @ N, compute_uv=False)
+    s_g: FloatArray = np.linalg.svd(Rf @ N, compute_uv=False)
     return FitResult(chains=legs.chains_from_arrays(chains0, model), a=model.a, rms_history=rms_hist,
                      step_norms=norms, converged=converged,
                      reason=reason, initial=initial, final=final, gauged_singular_values=s_g,
@@ -456,7 +448,8 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
 SAFE_CONDITION = 1e9
 
 
-def _map_step(H, g, data_rows, LpN, pr, sig2, condition_bound=math.inf) -> np.ndarray:
+def _map_step(H: FloatArray, g: FloatArray, data_rows: Callable[[], tuple[FloatArray, FloatArray]], LpN: FloatArray,
+              pr: FloatArray, sig2: float, condition_bound: float = math.inf) -> FloatArray:
     """``argmin |D z - e|^2 / sig2 + |LpN z - pr|^2`` for ``(D, e) = data_rows()``: the normal
     equations ``H z = g`` when H is numerically positive definite (fast; so while sigma is not at
     round-off): surely when ``condition_bound`` (>= cond H) is below :data:`SAFE_CONDITION`, else
@@ -464,57 +457,26 @@ def _map_step(H, g, data_rows, LpN, pr, sig2, condition_bound=math.inf) -> np.nd
     try:
         if condition_bound > SAFE_CONDITION:
             np.linalg.cholesky(H)       # raises LinAlgError unless H is numerically positive definite
-        return np.linalg.solve(H, g)
+        z: FloatArray = np.linalg.solve(H, g)
     except np.linalg.LinAlgError:
         D, e = data_rows()
         sg = math.sqrt(sig2)
         Rz, qz = qr_reduce(np.vstack([D / sg, LpN]), np.concatenate([e / sg, pr]))
-        return np.linalg.solve(Rz, qz)
+        z = np.linalg.solve(Rz, qz)
+    return z
 
 
-def _eigen_range(H) -> tuple[float, float]:
+def _eigen_range(H: FloatArray) -> tuple[float, float]:
     """(smallest eigenvalue, trace) of a symmetric positive semi-definite H (the trace bounds the
     largest eigenvalue from above), kept per H: a robot's fits share their prior's."""
     return memo(_EIGEN_RANGES, H.tobytes(), lambda: (float(np.linalg.eigvalsh(H)[0]), float(np.trace(H))))
 
 
-_EIGEN_RANGES: dict = {}
+_EIGEN_RANGES: dict[bytes, tuple[float, float]] = {}
 
 
-def _scale_gain(R, model: legs.LegArrays, layout, cs, s_max) -> float:
+def _scale_gain(R: FloatArray, model: legs.LegArrays, layout: ParameterLayout, cs: FloatArray, s_max: float) -> float:
     """``|A s| / (|s| s_max)`` for the scale direction s (scaled units): ~ the relative RMS
     residual when every joint is revolute, O(1) when a linear axis sees the scale."""
     sd = legs.scale_direction(model, layout) / cs
     return float(np.linalg.norm(R @ sd) / (np.linalg.norm(sd) * s_max))
-
-
-# ---------------------------------------------------------------------------
-# from the fit back to a robot
-# ---------------------------------------------------------------------------
-
-
-def place_anchors(nominal_anchors, a) -> np.ndarray:
-    """Anchors p''_i (3, 3) whose pairwise distances are ``a`` (a_12, a_23, a_31), placed as
-    close as possible to the nominal anchors: a rigid (Kabsch/Procrustes, no scaling)
-    least-squares fit of the triangle with those sides onto the nominal one
-    (:func:`modular_pkm.kinematics.anchors_with_distances`)."""
-    from modular_pkm.kinematics import anchors_with_distances
-
-    P0 = np.asarray(nominal_anchors, dtype=float)
-    if P0.shape != (3, 3):
-        raise UserError("calibration needs exactly three legs (three anchors)")
-    return anchors_with_distances(P0, a)
-
-
-def frame_corrections(nominal: Sequence[poe.Chain], calibrated: Sequence[poe.Chain]) -> list[dict]:
-    """The total correction of each frame, extracted by comparing calibrated with nominal
-    frames (section 4.4): ``dt = log(T^c T^-1)`` (so ``T^c = exp(dt^) T``, frame j-1)
-    and ``dp' = p'^c - p'``."""
-    out = []
-    for cn, cc in zip(nominal, calibrated):
-        for j in range(cn.n):
-            v = pin.log6(pin.SE3(cc.frames[j]) * pin.SE3(cn.frames[j]).inverse()).vector
-            out.append({"dyad": f"{j}-{j + 1}", "joint": cn.joint_names[j],
-                        "dv_m": v[:3].tolist(), "dw_rad": v[3:].tolist()})
-        out.append({"dyad": "end", "joint": None, "dp_m": (cc.tip[:3, 3] - cn.tip[:3, 3]).tolist()})
-    return out

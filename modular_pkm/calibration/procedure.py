@@ -1,45 +1,57 @@
-"""The robot-level calibration procedure: readings -> gauge -> fit -> report -> result."""
+"""The robot-level calibration procedure: readings -> gauge -> fit -> checks -> :class:`~.result.CalibrationResult`."""
 from __future__ import annotations
 
-import json
 import math
+import os
 import warnings
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Optional
+from typing import Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
 from modular_pkm.calibration.error_model import ParameterLayout
-from modular_pkm.calibration.fit import (
-    DEFAULT_MAX_ITER,
-    POLISH_SIGMA,
-    FitResult,
-    fit_chains,
-    fit_map,
-    frame_corrections,
-    nominal_linearisation,
-    place_anchors,
-)
-from modular_pkm.calibration.identification import RANK_RTOL, choose_gauge, gauged_rank, structural_rank
+from modular_pkm.calibration.corrections import frame_corrections, place_anchors
+from modular_pkm.calibration.fit import DEFAULT_MAX_ITER, FitResult, fit_chains, fit_map
+from modular_pkm.calibration.identification import RANK_RTOL, Gauge, choose_gauge, gauged_rank, structural_rank
+from modular_pkm.calibration.linearisation import Linearisation, nominal_linearisation
 from modular_pkm.calibration.noise import ROBUST_LOSSES
-from modular_pkm.calibration.prior import tolerance_prior
-from modular_pkm.calibration.report import build_report, holdout_report, warn_implausible
-from modular_pkm.calibration.trust import trust_checks
-from modular_pkm.calibration.uncertainty import data_covariance, uncertainty_report
+from modular_pkm.calibration.prior import Prior, tolerance_prior
+from modular_pkm.calibration.report import (
+    flag_outliers,
+    gauged_condition_number,
+    holdout_report,
+    report_details,
+    warn_implausible,
+)
+from modular_pkm.calibration.result import CalibrationResult
+from modular_pkm.calibration.trust import TrustCheck, trust_checks
+from modular_pkm.calibration.uncertainty import data_covariance, fit_uncertainty
 from modular_pkm.kinematics.modes import with_geometry, with_readings_mode
-from modular_pkm.model.kinematic_model import KinematicModel, ModelLike, anchor_distances, anchor_pair_names, as_model
+from modular_pkm.model import poe
+from modular_pkm.io.measurements import read_readings
+from modular_pkm.model.kinematic_model import ModelLike, anchor_distances, anchor_pair_names, as_model
 from modular_pkm.model.readings import CalibrationWarning, check_measurements, count_distinct_rows
-from modular_pkm.model.robot import Robot, with_kinematics, write_robot
+from modular_pkm.support.arrays import FloatArray
 from modular_pkm.support.blas import single_threaded_blas
 from modular_pkm.support.errors import UserError
 
 #: A measured anchor distance outside this range (m) is a typo, not a robot.
 KNOWN_DISTANCE_RANGE_M = (1e-3, 100.0)
 
+#: ``prior``: the catalogue's assembly tolerances, none (the paper's plain method), or tolerances
+#: in the catalogue's form ({'rotary_actuator': {'position': m, 'angle': rad, ...}, ...})
+PriorChoice = Union[str, Mapping[str, Any]]
 
-def _known_distance_dict(known, names) -> dict:
-    """{pair index: metres} from {'a12': 0.71, ...} (or pair index keys)."""
+
+def known_distance_dict(known: Optional[Mapping[Any, Any]], names: Sequence[str]) -> dict[int, float]:
+    """{pair index: metres} from {'a12': 0.71, ...} (or pair index keys), each checked to be a
+    length in :data:`KNOWN_DISTANCE_RANGE_M`.
+
+    >>> known_distance_dict({"a23": 0.712}, ["a12", "a23", "a31"])
+    {1: 0.712}
+    >>> known_distance_dict({"a13": 0.7}, ["a12", "a23", "a31"])
+    Traceback (most recent call last):
+    modular_pkm.support.errors.UserError: known_distances: unknown anchor distance 'a13'; use one of a12, a23, a31
+    """
     out = {}
     for key, val in (known or {}).items():
         k = names.index(key) if key in names else (int(key) if isinstance(key, int) else None)
@@ -53,80 +65,21 @@ def _known_distance_dict(known, names) -> dict:
     return out
 
 
-@dataclass
-class CalibrationResult:
-    """A calibration: the calibrated kinematic ``model`` (in memory, with the nominal
-    robot's working mode), the ``report`` (the JSON of ``modular-pkm calibrate``),
-    the ``fit`` and the ``nominal`` robot it came from."""
-
-    nominal: ModelLike
-    model: KinematicModel
-    distances: np.ndarray
-    report: dict
-    fit: FitResult
-    _robot: Optional[Robot] = field(default=None, repr=False)
-
-    @property
-    def converged(self) -> bool:
-        return bool(self.report["converged"])
-
-    @property
-    def chains(self) -> list:
-        """The calibrated legs as local-POE chains."""
-        return self.model.chains
-
-    @property
-    def anchor_points(self) -> np.ndarray:
-        """The calibrated anchors p''_i (k,3)."""
-        return self.model.anchor_points
-
-    @property
-    def robot(self) -> Robot:
-        """The calibrated :class:`~modular_pkm.model.robot.Robot`, built in memory from the
-        nominal one (its URDF with the calibrated joint origins; nothing is written)."""
-        if self._robot is None:
-            if not isinstance(self.nominal, Robot):
-                raise TypeError("the calibrated Robot needs a nominal Robot (with its URDF); use .model")
-            self._robot = with_kinematics(self.nominal, self.model)
-        return self._robot
-
-    def write(self, path, force: bool = False, out=None, measurements=None) -> Path:
-        """Write the calibrated URDF + sidecar (only the affected origins change; the
-        sidecar keeps the working mode), atomically or into the
-        :class:`~modular_pkm.io.outputs.OutputSet` ``out``.
-
-        ``measurements``: the file the readings came from, named in the URDF's header.
-        Refuses (UserError) when the calibration did not converge, unless ``force``.
-        """
-        if not self.converged and not force:
-            raise UserError(f"{path}: not written: the calibration did not converge ({self.report['reason']})")
-        of = f" of {Path(measurements).name}" if measurements else ""
-        return write_robot(self.robot, path, note=f"calibrated from {self.report['n_poses_fit']} poses{of}", out=out)
-
-    def write_report(self, path, out=None) -> Path:
-        """Write the JSON report, atomically or into the OutputSet ``out``."""
-        from modular_pkm.io.outputs import joined
-        from modular_pkm.io.sidecar import sidecar_path
-        nominal = getattr(self.nominal, "urdf_path", None)       # None: calibrated from a model
-        inputs = [nominal, sidecar_path(nominal)] if nominal is not None else []
-        with joined(out, inputs=inputs) as o:
-            o.write_text(path, json.dumps(self.report, indent=2) + "\n")
-        return Path(path)
-
-
 @single_threaded_blas()
-def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int = 0,
-              max_iter: int = DEFAULT_MAX_ITER, label: str = "measurements", noise: Optional[float] = None,
-              prior="catalogue", robust: str = "cauchy") -> CalibrationResult:
+def calibrate(robot: ModelLike, readings: Any, *, known_distances: Optional[Mapping[str, float]] = None,
+              holdout: int = 0, max_iter: int = DEFAULT_MAX_ITER, noise: Optional[float] = None,
+              prior: PriorChoice = "catalogue", robust: str = "cauchy",
+              label: Optional[str] = None) -> CalibrationResult:
     """Calibrate ``robot`` (a loaded nominal Robot, or its kinematic model) from joint
-    readings (m, N) in ``robot.joint_names`` order.
+    readings: an (m, N) array in ``robot.joint_names`` order, or the path of a
+    measurement CSV (read with the robot's checks, :func:`~modular_pkm.io.measurements.read_readings`).
 
     ``known_distances``: {'a12': m, ...} pins the scale by measured anchor
     distances; otherwise the nominal perimeter pins it (all-revolute robots)
     or nothing does (scale observable through prismatic joints).
     ``holdout``: the last K poses are left out of the fit and their passive
     joints predicted through the forward displacement of the nominal and of
-    the calibrated robot.
+    the calibrated robot (``result.heldout``).
 
     Estimator (:mod:`.noise`, :mod:`.prior`, :func:`.fit.fit_map`): by default the
     errors-in-variables MAP fit -- each pose whitened by the noise its readings
@@ -135,13 +88,34 @@ def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int
     'huber' or 'none') -- with the reading noise ``noise`` (rad, m) given or
     estimated.  ``prior='none'``: the paper's plain least squares (eq. 28-30).
     Either way the result is checked (:mod:`.trust`); a degenerate fit has
-    ``converged`` False and the reason in the report.
+    ``converged`` False and the reason in ``result.reason``.
 
     Raises UserError for input that cannot be calibrated; warns
-    (CalibrationWarning) for doubtful input. The calibrated model keeps the
-    nominal robot's working mode (the readings are the machine's, in that mode).
+    (CalibrationWarning) for doubtful input, naming ``label`` (default: the CSV's
+    path, else 'measurements'). The calibrated model keeps the nominal robot's
+    working mode (the readings are the machine's, in that mode).
+
+    Table I errors, 42 exact readings: the fit converges to round-off and the
+    calibrated model predicts the passive joints of 8 held-out poses exactly.
+
+    >>> sim = mp.simulate(paper_robot, 50, seed=0)
+    >>> result = mp.calibrate(paper_robot, sim.readings, holdout=8)
+    >>> result
+    CalibrationResult('paper_rrrs': converged; RMS ... m after 4 iterations, rank 41 of 66, 42 poses,
+                      reading noise ... (estimated))
+    >>> bool(result.rms < 1e-12), bool(result.heldout.calibrated_rms < 1e-9 < result.heldout.nominal_rms)
+    (True, True)
+
+    The perimeter gauge keeps the nominal perimeter; the true robot's distances are 2 mm longer each:
+
+    >>> float(np.round(result.distances.sum() - result.nominal_distances.sum(), 12))
+    0.0
     """
-    M = check_measurements(robot, measurements, label)
+    if isinstance(readings, (str, os.PathLike)):
+        label = str(readings) if label is None else label
+        readings = read_readings(readings, robot)
+    label = "measurements" if label is None else label
+    M = check_measurements(robot, readings, label)
     robot = with_readings_mode(robot, M)      # a mode only guessed by the search yields to the readings'
     nominal = as_model(robot)
     k = len(nominal.legs)
@@ -169,7 +143,7 @@ def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int
     plain = isinstance(prior, str) and prior == "none"
     # the MAP fit's first linearisation also gives the gauge's scale visibility
     start = None if plain else nominal_linearisation(chains0, a0, Qs)
-    gauge = choose_gauge(chains0, Qs, a0, _known_distance_dict(known_distances, names),
+    gauge = choose_gauge(chains0, Qs, a0, known_distance_dict(known_distances, names),
                          rows=None if start is None else start.distance_rows)
     r_struct = structural_rank(chains0, a0, gauge, Qs)
     n_distinct = count_distinct_rows(fit_rows)
@@ -180,13 +154,13 @@ def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int
     if n_distinct < r_struct:
         warnings.warn(f"{label}: only {n_distinct} distinct poses for {r_struct} identifiable parameters; "
                       f"the fit has little redundancy: measure {r_struct} poses or more", CalibrationWarning,
-                      stacklevel=2)
+                      stacklevel=3)
 
     fit, rank0 = _run_fit(plain, chains0, a0, Qs, gauge, tol_prior, noise, robust, max_iter, start)
     if fit.gauged_rank < r_struct:
         warnings.warn(f"{label}: these poses identify only {fit.gauged_rank} of the {r_struct} parameter "
                       "combinations generic poses would; spread the poses over the workspace",
-                      CalibrationWarning, stacklevel=2)
+                      CalibrationWarning, stacklevel=3)
     corrections = frame_corrections(chains0, fit.chains)
     checks = trust_checks(fit, chains0, a0, Qs, prior=tol_prior, noise=noise, rank_initial=rank0,
                           leg_names=[leg.name for leg in nominal.legs], corrections=corrections)
@@ -196,34 +170,39 @@ def calibrate(robot: ModelLike, measurements, known_distances=None, holdout: int
     try:
         anchors = place_anchors(nominal.anchor_points, fit.a)
     except UserError as err:        # the distances form no triangle: a failed fit, not a user error
-        checks.append({"check": "anchors", "ok": False, "text": str(err)})
+        checks.append(TrustCheck("anchors", False, str(err)))
         anchors = np.asarray(nominal.anchor_points, dtype=float)
     labels = ParameterLayout(tuple(c.n for c in chains0)).labels([leg.name for leg in nominal.legs],
                                                                 [leg.joint_names for leg in nominal.legs])
-    report = build_report(nominal, fit, gauge, names, a0, chains0, corrections, anchors, m, r_struct, holdout,
-                          labels=labels)
-    report.update(estimator=describe_estimator(plain, tol_prior, noise, robust), trust_checks=checks,
-                  uncertainty=uncertainty_report(fit, fit.chains, Qs, labels, names),
-                  outliers=outlier_report(fit))
-    failures = [c for c in checks if not c["ok"]]
-    if failures:
-        why = "; ".join(c["text"] for c in failures)
-        report.update(converged=False, failed_checks=[c["check"] for c in failures],
-                      reason=f"not trustworthy: {why}" if fit.converged else f"{fit.reason}; {why}")
+    details = report_details(nominal, fit, gauge, names, a0, chains0, corrections, anchors, r_struct, labels=labels)
+    details["estimator"] = describe_estimator(plain, tol_prior, noise, robust)
+    failures = [(c.name, c.text) for c in checks if not c.ok]
     try:
         model = with_geometry(nominal, chains=fit.chains, anchor_points=anchors, source=f"{nominal.source} (calibrated)")
     except UserError as exc:     # the calibrated robot cannot reach its home in the machine's mode
         model = nominal.replace(chains=fit.chains, anchor_points=anchors, source=f"{nominal.source} (calibrated)")
-        failures.append({"check": "working_mode", "ok": False, "text": str(exc).split(": ", 1)[-1]})
-        report.update(converged=False, failed_checks=[c["check"] for c in failures],
-                      reason=f"not trustworthy: {failures[-1]['text']}")
-    result = CalibrationResult(nominal=robot, model=model, distances=fit.a, report=report, fit=fit)
-    if holdout and not any(c["check"] == "anchors" for c in failures):
-        report["heldout_passive_rms_rad"] = holdout_report(nominal, model, held_rows)
-    return result
+        failures.append(("working_mode", str(exc).split(": ", 1)[-1]))
+    reason = fit.reason
+    if failures:
+        why = "; ".join(text for _, text in failures)
+        reason = f"not trustworthy: {why}" if fit.converged else f"{fit.reason}; {why}"
+    heldout = (holdout_report(nominal, model, held_rows)
+               if holdout and not any(name == "anchors" for name, _ in failures) else None)
+    return CalibrationResult(
+        nominal=robot, model=model, fit=fit, converged=bool(fit.converged) and not failures, reason=reason,
+        distance_names=tuple(names), distances=np.asarray(fit.a, dtype=float), nominal_distances=a0,
+        rms_history=tuple(float(v) for v in fit.rms_history), n_poses=int(m), n_heldout=holdout,
+        n_parameters=ParameterLayout(tuple(c.n for c in chains0)).n, rank=int(fit.final["rank"]),
+        rank_gauged=int(fit.gauged_rank), condition_number=gauged_condition_number(fit),
+        observability_index=float(fit.final["observability_index"]),
+        uncertainty=fit_uncertainty(fit, fit.chains, Qs, labels, names), trust_checks=tuple(checks),
+        failed_checks=tuple(name for name, _ in failures), outliers=flag_outliers(fit), heldout=heldout,
+        details=details)
 
 
-def _run_fit(plain, chains0, a0, Qs, gauge, prior, noise, robust, max_iter, start=None):
+def _run_fit(plain: bool, chains0: Sequence[poe.Chain], a0: FloatArray, Qs: Sequence[FloatArray], gauge: Gauge,
+             prior: Prior, noise: Optional[float], robust: str, max_iter: int,
+             start: Optional[Linearisation] = None) -> tuple[FitResult, int]:
     """(fit, gauge-fixed rank at the nominal model): the paper's plain iteration or the MAP fit
     (``start``: its first linearisation, :func:`.fit.nominal_linearisation`)."""
     if plain:
@@ -232,15 +211,21 @@ def _run_fit(plain, chains0, a0, Qs, gauge, prior, noise, robust, max_iter, star
     return fit, fit.gauged_rank_initial
 
 
-def _plain_uncertainty(fit, checks, Qs, gauge, noise) -> None:
+def _plain_uncertainty(fit: FitResult, checks: Sequence[TrustCheck], Qs: Sequence[FloatArray], gauge: Gauge,
+                       noise: Optional[float]) -> None:
     """Noise level and covariance for a plain fit (which computes neither): the trust check's
     whitened estimate (or the stated noise) and sigma^2 (B^T B)^+ at the final model."""
-    fit.sigma = noise if noise is not None else next(c["sigma"] for c in checks if c["check"] == "noise")
+    fit.sigma = noise if noise is not None else float(next(c.figures["sigma"] for c in checks if c.name == "noise"))
     fit.sigma_given = noise is not None
     fit.covariance = fit.covariance_data = data_covariance(fit.chains, fit.a, Qs, gauge, fit.sigma, RANK_RTOL)
 
 
-def describe_estimator(plain: bool, prior, noise, robust) -> dict:
+def describe_estimator(plain: bool, prior: Prior, noise: Optional[float], robust: str) -> dict[str, Any]:
+    """The report's ``estimator`` section: which fit ran, with what noise, prior and loss.
+
+    >>> describe_estimator(True, None, None, "cauchy")["kind"]
+    'plain'
+    """
     if plain:
         return {"kind": "plain", "text": "the paper's least squares on leg-end distance errors (eq. 28-30), "
                                          "no noise model, no prior (--prior none)"}
@@ -251,18 +236,3 @@ def describe_estimator(plain: bool, prior, noise, robust) -> dict:
             "text": ("errors-in-variables MAP: pose residuals whitened by J_q J_q^T, assembly-tolerance prior "
                      f"from the catalogue, {robust} robust loss, noise "
                      + (f"given {noise:g}" if noise is not None else "estimated"))}
-
-
-def outlier_report(fit) -> dict:
-    """Poses whose whitened residual is beyond OUTLIER_SIGMAS (1-based pose numbers of the fit rows)."""
-    from modular_pkm.calibration.noise import OUTLIER_SIGMAS
-    t = fit.pose_t
-    if t is None:
-        t = np.zeros(0)
-    # exact (simulated) readings: the residual is round-off, not Gaussian noise; nothing to flag
-    bad = np.nonzero(t > OUTLIER_SIGMAS)[0] if not fit.sigma < POLISH_SIGMA else np.zeros(0, dtype=int)
-    return {"threshold_sigmas": OUTLIER_SIGMAS, "flagged_poses": [int(i) + 1 for i in bad],
-            "flagged_sigmas": [float(t[i]) for i in bad],
-            "weights": None if fit.pose_weights is None else [float(v) for v in fit.pose_weights],
-            "note": "pose numbers count the fit rows from 1 (the CSV's data rows); a flagged pose's "
-                    "whitened residual is beyond the threshold; robust weights < 1 reduced its influence"}

@@ -19,12 +19,20 @@ real calibration of this robot can be:
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Optional, Sequence
+
 import numpy as np
 
 from modular_pkm.calibration import batch as legs
 from modular_pkm.calibration import noise as nz
 from modular_pkm.calibration.error_model import ParameterLayout, distance_jacobian_wrt_parameters
-from modular_pkm.calibration.fit import POLISH_SIGMA, frame_corrections
+from modular_pkm.calibration.corrections import frame_corrections
+from modular_pkm.calibration.fit import POLISH_SIGMA, FitResult
+from modular_pkm.calibration.prior import Prior
+from modular_pkm.model import poe
+from modular_pkm.model.kinematic_model import anchor_distances  # noqa: F401  (the examples use it)
+from modular_pkm.support.arrays import FloatArray
 
 MOBILITY_RATIO = 0.5         # calibrated / nominal leg-end motion per joint motion
 CHI2_P = 1e-6                # two-sided chi-square test of the stated noise
@@ -33,9 +41,38 @@ TOLERANCE_SIGMAS = 10.0      # a correction beyond this many tolerance std is no
 MAX_OUTLIER_FRACTION = 0.25
 
 
-def correction_vector(chains0, chains, a0, a, layout: ParameterLayout, corrections=None) -> np.ndarray:
+@dataclass(frozen=True)
+class TrustCheck:
+    """One check of :mod:`.trust` on a finished fit: its ``name`` ('rank', 'mobility',
+    'noise', 'tolerances', 'outliers'; 'anchors' when the distances form no triangle),
+    whether it passed, a sentence saying what was found, and its figures (``sigma``, ...).
+
+    >>> TrustCheck("noise", True, "estimated reading noise 1e-4 rad", {"sigma": 1e-4}).to_dict()
+    {'check': 'noise', 'ok': True, 'text': 'estimated reading noise 1e-4 rad', 'sigma': 0.0001}
+    """
+
+    name: str
+    ok: bool
+    text: str
+    figures: Mapping[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The report's entry: ``{'check', 'ok', 'text', figures...}``."""
+        return {"check": self.name, "ok": self.ok, "text": self.text, **self.figures}
+
+
+def correction_vector(chains0: Sequence[poe.Chain], chains: Sequence[poe.Chain], a0: FloatArray, a: FloatArray,
+                      layout: ParameterLayout, corrections: Optional[Sequence[Mapping[str, Any]]] = None) -> FloatArray:
     """The total correction x (eq. 27 layout) of the calibrated model: frame_corrections
-    (or ``corrections``, already computed) as a vector."""
+    (or ``corrections``, already computed) as a vector.
+
+    The nominal model against itself with a12 1 mm longer:
+
+    >>> chains, a0 = paper_robot.kin.chains, anchor_distances(paper_robot)
+    >>> x = correction_vector(chains, chains, a0, a0 + [1e-3, 0, 0], ParameterLayout((3, 3, 3)))
+    >>> x.shape, np.flatnonzero(np.round(x, 12)).tolist(), round(float(x[63]), 12)
+    ((66,), [63], 0.001)
+    """
     x = np.zeros(layout.n)
     pos = 0
     for entry in corrections or frame_corrections(chains0, chains):
@@ -46,26 +83,42 @@ def correction_vector(chains0, chains, a0, a, layout: ParameterLayout, correctio
     return x
 
 
-def leg_mobility(chains, Qs) -> np.ndarray:
+def leg_mobility(chains: Sequence[poe.Chain], Qs: Sequence[FloatArray]) -> FloatArray:
     """Per leg: the median over poses of ``|dd/dq_leg|_F`` (m per rad): how much the leg-end
-    distances move with that leg's joints (0 when its leg end stops moving)."""
+    distances move with that leg's joints (0 when its leg end stops moving).
+
+    >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (5, 3)) for i in range(3)]
+    >>> np.round(leg_mobility(paper_robot.kin.chains, Qs), 3)
+    array([0.43 , 0.537, 0.415])
+    """
     _, _, Jq = distance_jacobian_wrt_parameters(chains, Qs, joints=True)
     return legs.leg_mobility(Jq, [c.n for c in chains])
 
 
-def whitened_sigma(chains, a, Qs, n_params: int) -> tuple[float, np.ndarray]:
-    """(sigma, t^2 per pose) of a model's residual whitened by the reading noise (:mod:`.noise`)."""
+def whitened_sigma(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArray],
+                   n_params: int) -> tuple[float, FloatArray]:
+    """(sigma, t^2 per pose) of a model's residual whitened by the reading noise (:mod:`.noise`).
+
+    At the robot that made the readings the residual is the noise alone: 1e-4 rad comes
+    back within 10 %:
+
+    >>> sim = mp.simulate(paper_robot, 40, seed=5, noise=1e-4)
+    >>> Qs = [sim.readings[:, sl] for sl in paper_robot.joint_slices]
+    >>> sigma, t2 = whitened_sigma(sim.actual.kin.chains, anchor_distances(sim.actual), Qs, 0)
+    >>> round(sigma, 4), t2.shape
+    (0.0001, (40,))
+    """
     d, _, Jq = distance_jacobian_wrt_parameters(chains, Qs, joints=True)
     t2 = nz.whitened_norms(nz.whitening(Jq), np.asarray(a)[None] - d)
     m, k = d.shape
     return float(np.sqrt(np.sum(t2) / max(m * k - n_params, 1))), t2
 
 
-def _check(name, ok, text, **values) -> dict:
-    return {"check": name, "ok": bool(ok), "text": text, **{k: _plain(v) for k, v in values.items()}}
+def _check(name: str, ok: bool | np.bool_, text: str, **values: Any) -> TrustCheck:
+    return TrustCheck(name, bool(ok), text, {k: _plain(v) for k, v in values.items()})
 
 
-def _plain(v):
+def _plain(v: Any) -> Any:
     if isinstance(v, np.ndarray):
         return v.tolist()
     if isinstance(v, (np.floating, np.integer)):
@@ -73,14 +126,26 @@ def _plain(v):
     return v
 
 
-def trust_checks(fit, chains0, a0, Qs, prior=None, noise=None, rank_initial=None, leg_names=None,
-                 corrections=None) -> list[dict]:
-    """The checks of the module docstring on a finished fit; each {'check', 'ok', 'text', ...}.
-    ``corrections``: :func:`.fit.frame_corrections` of the fit, if already computed."""
+def trust_checks(fit: FitResult, chains0: Sequence[poe.Chain], a0: FloatArray, Qs: Sequence[FloatArray],
+                 prior: Optional[Prior] = None, noise: Optional[float] = None, rank_initial: Optional[int] = None,
+                 leg_names: Optional[Sequence[str]] = None,
+                 corrections: Optional[Sequence[Mapping[str, Any]]] = None) -> list[TrustCheck]:
+    """The checks of the module docstring on a finished fit (:class:`TrustCheck`).
+    ``corrections``: :func:`.corrections.frame_corrections` of the fit, if already computed.
+
+    A calibration of noisy readings passes every check:
+
+    >>> sim = mp.simulate(paper_robot, 50, seed=5, noise=1e-4)
+    >>> result = mp.calibrate(paper_robot, sim.readings)
+    >>> Qs = [sim.readings[:, sl] for sl in paper_robot.joint_slices]
+    >>> checks = trust_checks(result.fit, paper_robot.kin.chains, anchor_distances(paper_robot), Qs)
+    >>> [(c.name, c.ok) for c in checks]
+    [('rank', True), ('mobility', True), ('noise', True), ('outliers', True)]
+    """
     layout = ParameterLayout(tuple(c.n for c in chains0))
     m, k = Qs[0].shape[0], len(chains0)
     leg_names = leg_names or [f"leg{i + 1}" for i in range(k)]
-    out = []
+    out: list[TrustCheck] = []
     r0 = fit.gauged_rank_initial if rank_initial is None else rank_initial
     out.append(_check("rank", fit.gauged_rank >= r0,
                       f"gauge-fixed rank {fit.gauged_rank} at the calibrated model, {r0} at the nominal one"

@@ -13,23 +13,90 @@ for its row ``a_r = [J -I]`` (eq. 27), which is gauge-free.
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence
 
 import numpy as np
 
 from modular_pkm.calibration import batch as legs
 from modular_pkm.calibration.error_model import ParameterLayout, identification_matrix, leg_end_jacobian_wrt_parameters
+from modular_pkm.calibration.linearisation import leg_jacobians, linearise
+from modular_pkm.model import poe
+from modular_pkm.support.arrays import FloatArray, IntArray
+
+if TYPE_CHECKING:
+    from modular_pkm.calibration.fit import FitResult
+    from modular_pkm.calibration.identification import Gauge
 
 CORRELATION_LIMIT = 0.9
 MAX_CORRELATION_PAIRS = 50
 
 
-def standard_deviations(cov: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.clip(np.diag(cov), 0.0, None))
+@dataclass(frozen=True, eq=False)
+class Uncertainty:
+    """How well the readings determine the calibrated model (:mod:`.uncertainty`).
+
+    ``sigma``: the joint-reading noise (rad; m for prismatic joints), ``sigma_given``
+    (the caller's) or estimated from the whitened residual; ``covariance``: which
+    covariance the figures come from; per parameter (``parameter_names``, eq. 27
+    layout) its ``parameter_std`` and ``parameter_std_identifiable``; the
+    ``correlations`` beyond 0.9; per leg the ``leg_end_position_std`` (m, RMS over
+    the poses) and per anchor pair the ``distance_std`` (m, gauge-free).
+    """
+
+    sigma: float
+    sigma_given: bool
+    covariance: str
+    parameter_names: tuple[str, ...]
+    parameter_std: FloatArray
+    parameter_std_identifiable: FloatArray
+    correlations: tuple[Mapping[str, Any], ...]
+    leg_end_position_std: tuple[float, ...]
+    leg_end_position_std_identifiable: tuple[float, ...]
+    distance_std: Mapping[str, float]
+
+    NOTE = ("parameter_std: from the estimator's covariance (MAP: the posterior, in which directions the "
+            "distances cannot see keep the prior's tolerance); *_identifiable: sigma^2 (B^T B)^+ in the "
+            "identifiable subspace (gauge fixed, those directions have no variance). "
+            "leg_end_position_std_m: RMS over the fit poses of the predicted leg-end position std; "
+            "distance_std_m: of the leg-end distance errors (gauge-free).")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The report's ``uncertainty`` section (plain lists and numbers, with its notes)."""
+        return {
+            "sigma": self.sigma,
+            "sigma_source": "given (--noise)" if self.sigma_given else "estimated from the whitened residual",
+            "unit": "rad (m for prismatic joints): noise of one joint reading",
+            "covariance": self.covariance,
+            "parameter_names": list(self.parameter_names),
+            "parameter_std": self.parameter_std.tolist(),
+            "parameter_std_identifiable": self.parameter_std_identifiable.tolist(),
+            "correlations_above_0.9": [dict(c) for c in self.correlations],
+            "leg_end_position_std_m": list(self.leg_end_position_std),
+            "leg_end_position_std_identifiable_m": list(self.leg_end_position_std_identifiable),
+            "distance_std_m": dict(self.distance_std),
+            "note": self.NOTE,
+        }
 
 
-def strong_correlations(cov: np.ndarray, labels: list[str], limit: float = CORRELATION_LIMIT,
-                        max_pairs: int = MAX_CORRELATION_PAIRS) -> list[dict]:
-    """Pairs of parameters with |correlation| > limit (strongest first, at most max_pairs)."""
+def standard_deviations(cov: FloatArray) -> FloatArray:
+    """The square roots of the diagonal of a covariance (negative round-off clipped to 0).
+
+    >>> standard_deviations(np.diag([4.0, 9.0, -1e-30]))
+    array([2., 3., 0.])
+    """
+    std: FloatArray = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    return std
+
+
+def strong_correlations(cov: FloatArray, labels: Sequence[str], limit: float = CORRELATION_LIMIT,
+                        max_pairs: int = MAX_CORRELATION_PAIRS) -> list[dict[str, Any]]:
+    """Pairs of parameters with |correlation| > limit (strongest first, at most max_pairs).
+
+    >>> cov = np.array([[1.0, 0.95, 0.0], [0.95, 1.0, 0.5], [0.0, 0.5, 4.0]])
+    >>> strong_correlations(cov, ["x", "y", "z"])                    # y, z: 0.5 / (1 * 2) = 0.25
+    [{'a': 'x', 'b': 'y', 'correlation': 0.95}]
+    """
     std = standard_deviations(cov)
     live = std > 1e-12 * max(float(std.max()), 1e-300)
     iu = _upper_triangle(len(std))
@@ -46,14 +113,24 @@ def strong_correlations(cov: np.ndarray, labels: list[str], limit: float = CORRE
 
 
 @functools.lru_cache(maxsize=8)
-def _upper_triangle(n: int) -> tuple:
+def _upper_triangle(n: int) -> tuple[IntArray, IntArray]:
     """``np.triu_indices(n, 1)`` (kept: a robot's reports share it)."""
     return np.triu_indices(n, 1)
 
 
-def leg_end_accuracy(chains, Qs, cov: np.ndarray, jacobians=None) -> list[float]:
+def leg_end_accuracy(chains: Sequence[poe.Chain], Qs: Sequence[FloatArray], cov: FloatArray,
+                     jacobians: Optional[Sequence[FloatArray]] = None) -> list[float]:
     """Per leg: RMS over the poses of the leg end's predicted position std (m), sqrt(tr J S J^T).
-    ``jacobians``: the legs' J (eq. 19) if already computed."""
+    ``jacobians``: the legs' J (eq. 19) if already computed.
+
+    Only leg 2's leg-end point uncertain, by 1 mm per axis: its end's std is sqrt(3) mm
+    at every pose (dp' turns with the leg, its length does not):
+
+    >>> cov = np.zeros((66, 66)); cov[39:42, 39:42] = 1e-6 * np.eye(3)
+    >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (4, 3)) for i in range(3)]
+    >>> np.round(leg_end_accuracy(paper_robot.kin.chains, Qs, cov), 9).tolist()
+    [0.0, 0.001732051, 0.0]
+    """
     layout = ParameterLayout(tuple(c.n for c in chains))
     Js = jacobians or [leg_end_jacobian_wrt_parameters(c, Q)[1] for c, Q in zip(chains, Qs)]
     out = []
@@ -65,58 +142,95 @@ def leg_end_accuracy(chains, Qs, cov: np.ndarray, jacobians=None) -> list[float]
     return out
 
 
-def distance_accuracy(chains, a, Qs, cov: np.ndarray, rows=None) -> list[float]:
+def distance_accuracy(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArray], cov: FloatArray,
+                      rows: Optional[FloatArray] = None) -> list[float]:
     """Per anchor pair: RMS over the poses of the predicted std of the leg-end distance error (m).
-    ``rows``: the identification rows A (m, k, n) of eq. (27) if already computed."""
+    ``rows``: the identification rows A (m, k, n) of eq. (27) if already computed.
+
+    Only a12 uncertain (1 mm): its row is -1 there, the other pairs' 0:
+
+    >>> from modular_pkm.model.kinematic_model import anchor_distances
+    >>> cov = np.zeros((66, 66)); cov[63, 63] = 1e-6
+    >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (4, 3)) for i in range(3)]
+    >>> np.round(distance_accuracy(paper_robot.kin.chains, anchor_distances(paper_robot), Qs, cov), 9).tolist()
+    [0.001, 0.0, 0.0]
+    """
     if rows is None:
         _, A, _ = identification_matrix(chains, Qs, a)
         rows = A.reshape(-1, len(chains), A.shape[1])
     flat = rows.reshape(-1, rows.shape[-1])             # one (mk, n) @ (n, n) product
     var = np.sum((flat @ cov) * flat, axis=-1).reshape(rows.shape[:2])
-    return np.sqrt(np.mean(np.clip(var, 0.0, None), axis=0)).tolist()
+    std: list[float] = np.sqrt(np.mean(np.clip(var, 0.0, None), axis=0)).tolist()
+    return std
 
 
-def final_jacobians(chains, a, Qs):
+def final_jacobians(chains: Sequence[poe.Chain], a: FloatArray,
+                    Qs: Sequence[FloatArray]) -> tuple[list[FloatArray], FloatArray]:
     """(per leg J (m, 3, 6n+3) of eq. 19, the rows A (m, k, n) of eq. 27) at a model, for a fit
-    that did not keep them (``fit.jacobians``)."""
-    from modular_pkm.calibration.fit import leg_jacobians, linearise
+    that did not keep them (``fit.jacobians``).
 
+    >>> from modular_pkm.model.kinematic_model import anchor_distances
+    >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (4, 3)) for i in range(3)]
+    >>> Js, A = final_jacobians(paper_robot.kin.chains, anchor_distances(paper_robot), Qs)
+    >>> [J.shape for J in Js], A.shape
+    ([(4, 3, 21), (4, 3, 21), (4, 3, 21)], (4, 3, 66))
+    """
     model, motion = legs.leg_arrays(chains, a), legs.joint_motion(chains, Qs)
     return leg_jacobians(model, motion), linearise(model, motion)[1]
 
 
-def uncertainty_report(fit, chains, Qs, labels: list[dict], pair_names: list[str]) -> dict:
-    """The report's ``uncertainty`` section (SI units; std of every parameter in the layout order).
+def fit_uncertainty(fit: FitResult, chains: Sequence[poe.Chain], Qs: Sequence[FloatArray],
+                    labels: Sequence[Mapping[str, Any]], pair_names: Sequence[str]) -> Uncertainty:
+    """The :class:`Uncertainty` of a finished fit (SI units; the std of every parameter in the
+    layout order): std, correlations and accuracies from the estimator's covariance (MAP: the
+    posterior; plain: the identifiable subspace), plus the identifiable-subspace std and
+    leg-end accuracy. ``labels``: the layout's (:meth:`.error_model.ParameterLayout.labels`).
 
-    std, correlations and accuracies from the estimator's covariance (MAP: the posterior;
-    plain: the identifiable subspace), plus the identifiable-subspace std and leg-end accuracy.
+    Readings with 1e-4 rad of noise: sigma estimated within 10 %, and each anchor distance
+    known to tens of micrometres:
+
+    >>> sim = mp.simulate(paper_robot, 50, seed=5, noise=1e-4)
+    >>> fit = mp.calibrate(paper_robot, sim.readings).fit
+    >>> labels = ParameterLayout((3, 3, 3)).labels(["leg1", "leg2", "leg3"], [["q1", "q2", "q3"]] * 3)
+    >>> u = fit_uncertainty(fit, fit.chains, [sim.readings[:, sl] for sl in paper_robot.joint_slices], labels,
+    ...                     ["a12", "a23", "a31"])
+    >>> round(u.sigma, 4), u.parameter_names[3], all(1e-6 < v < 1e-4 for v in u.distance_std.values())
+    (0.0001, 'leg1/0-1/dw_x', True)
     """
-    names = [f"{lb['leg']}/{lb['dyad']}/{lb['component']}" if lb["leg"] else lb["component"] for lb in labels]
+    names = tuple(f"{lb['leg']}/{lb['dyad']}/{lb['component']}" if lb["leg"] else str(lb["component"])
+                  for lb in labels)
     cov, cov_d = fit.covariance, fit.covariance_data
+    assert cov is not None and cov_d is not None, "the fit has no covariance (calibrate() gives every fit one)"
     Js, rows = fit.jacobians or final_jacobians(chains, fit.a, Qs)
-    return {
-        "sigma": float(fit.sigma),
-        "sigma_source": "given (--noise)" if fit.sigma_given else "estimated from the whitened residual",
-        "unit": "rad (m for prismatic joints): noise of one joint reading",
-        "covariance": "posterior (MAP, tolerance prior)" if fit.estimator == "map" else "identifiable subspace",
-        "parameter_names": names,
-        "parameter_std": standard_deviations(cov).tolist(),
-        "parameter_std_identifiable": standard_deviations(cov_d).tolist(),
-        "correlations_above_0.9": strong_correlations(cov, names),
-        "leg_end_position_std_m": leg_end_accuracy(chains, Qs, cov, Js),
-        "leg_end_position_std_identifiable_m": leg_end_accuracy(chains, Qs, cov_d, Js),
-        "distance_std_m": dict(zip(pair_names, distance_accuracy(chains, fit.a, Qs, cov, rows))),
-        "note": ("parameter_std: from the estimator's covariance (MAP: the posterior, in which directions the "
-                 "distances cannot see keep the prior's tolerance); *_identifiable: sigma^2 (B^T B)^+ in the "
-                 "identifiable subspace (gauge fixed, those directions have no variance). "
-                 "leg_end_position_std_m: RMS over the fit poses of the predicted leg-end position std; "
-                 "distance_std_m: of the leg-end distance errors (gauge-free)."),
-    }
+    return Uncertainty(
+        sigma=float(fit.sigma), sigma_given=fit.sigma_given,
+        covariance="posterior (MAP, tolerance prior)" if fit.estimator == "map" else "identifiable subspace",
+        parameter_names=names, parameter_std=standard_deviations(cov),
+        parameter_std_identifiable=standard_deviations(cov_d),
+        correlations=tuple(strong_correlations(cov, names)),
+        leg_end_position_std=tuple(leg_end_accuracy(chains, Qs, cov, Js)),
+        leg_end_position_std_identifiable=tuple(leg_end_accuracy(chains, Qs, cov_d, Js)),
+        distance_std=dict(zip(pair_names, distance_accuracy(chains, fit.a, Qs, cov, rows))))
 
 
-def data_covariance(chains, a, Qs, gauge, sigma: float, rtol: float) -> np.ndarray:
+def data_covariance(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArray], gauge: Gauge,
+                    sigma: float, rtol: float) -> FloatArray:
     """``sigma^2 (B^T B)^+`` (SI units) at a model, B whitened by the reading noise (:mod:`.noise`)
-    and gauge-fixed, for a fit that did not compute it (the plain method)."""
+    and gauge-fixed, for a fit that did not compute it (the plain method).
+
+    Symmetric, of the identifiable rank, and proportional to sigma^2:
+
+    >>> from modular_pkm.calibration.identification import Gauge
+    >>> from modular_pkm.model.kinematic_model import anchor_distances
+    >>> a = anchor_distances(paper_robot)
+    >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (30, 3)) for i in range(3)]
+    >>> gauge = Gauge("perimeter", perimeter_m=float(a.sum()))
+    >>> cov = data_covariance(paper_robot.kin.chains, a, Qs, gauge, 1e-4, 1e-9)
+    >>> bool(np.allclose(cov, cov.T)), int(np.linalg.matrix_rank(cov, tol=1e-12 * np.abs(cov).max()))
+    (True, 41)
+    >>> bool(np.allclose(data_covariance(paper_robot.kin.chains, a, Qs, gauge, 2e-4, 1e-9), 4 * cov))
+    True
+    """
     from modular_pkm.calibration import noise as nz
     from modular_pkm.calibration.error_model import distance_jacobian_wrt_parameters
     from modular_pkm.calibration.identification import column_scale, constraint_basis, gauge_constraints
@@ -132,4 +246,5 @@ def data_covariance(chains, a, Qs, gauge, sigma: float, rtol: float) -> np.ndarr
     _, s, Vt = np.linalg.svd(B, full_matrices=False)
     r = int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
     V = N @ Vt[:r].T
-    return ((V / s[:r] ** 2) @ V.T) * np.outer(cs, cs)
+    cov: FloatArray = ((V / s[:r] ** 2) @ V.T) * np.outer(cs, cs)
+    return cov

@@ -241,15 +241,9 @@ def export(urdf: Path, mjcf_path, kp, force: bool):
 
 def resolve_config(config: Path) -> Path:
     """A path as given, or the shipped example of that name."""
-    from modular_pkm.description.modules import configs_dir
+    from modular_pkm.description.modules import resolve_config as resolved
 
-    if config.exists() or config.suffix:
-        return config
-    shipped = configs_dir() / f"{config}.yaml"
-    if not shipped.exists():    # a typo of a shipped name would only say "file not found"
-        names = ", ".join(sorted(p.stem for p in configs_dir().glob("*.yaml")))
-        raise UserError(f"{config}: no such file, nor a shipped example ({names}; see `modular-pkm configs`)")
-    return shipped
+    return resolved(config)
 
 
 def robot_summary(robot: Robot) -> str:
@@ -338,11 +332,11 @@ def demo(out_dir: Path, force: bool):
             click.echo(f"[1] generated {out_dir / paths['urdf'].name} (+ {paths['sidecar'].name})")
             click.echo(robot_summary(robot))
             # --- demo steps added by later features go below this line ---
-            readings, info, result = _demo_calibration(robot, out_dir, out)
+            sim, result = _demo_calibration(robot, out_dir, out)
     if not result.converged:       # as calibrate: the report is written, no calibrated URDF, exit 1
         click.echo("calibration did not converge; no calibrated URDF written", err=True)
         sys.exit(1)
-    _demo_validation(robot, readings[50:], info["actual"], result.model)
+    _demo_validation(robot, sim.readings[50:], sim.actual, result.model)
 
 
 @main.command(short_help="Show URDF in meshcat (served, or as a page).")
@@ -420,6 +414,7 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
     from modular_pkm.io.measurements import write_measurements
     from modular_pkm.io.sidecar import sidecar_path
     from modular_pkm.kinematics import load_robot
+    from modular_pkm.model.robot import write_robot
 
     if n_poses < 1:
         raise UserError(f"--poses: must be at least 1, got {n_poses}")
@@ -427,15 +422,16 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
         raise UserError(f"--noise: must be a finite number >= 0, got {noise}")
     with command_files(robots_in=[urdf], outputs=[out_csv], robots_out=[truth], force=force) as out:
         robot = load_robot(urdf)
-        readings, info = _simulate(robot, n_poses, seed=seed, noise=noise, errors=errors,
-                                   truth_path=truth, out=out)
-        write_measurements(out_csv, robot, readings, out=out)
-    click.echo(f"wrote {out_csv}: {readings.shape[0]} poses x {readings.shape[1]} joints "
+        sim = _simulate(robot, n_poses, seed=seed, noise=noise, errors=errors)
+        write_measurements(out_csv, robot, sim.readings, out=out)
+        if truth is not None:
+            write_robot(sim.actual, truth, note=sim.note, out=out)
+    click.echo(f"wrote {out_csv}: {sim.n_poses} poses x {sim.readings.shape[1]} joints "
                f"({', '.join(robot.joint_names)})")
-    click.echo(f"errors={errors}, seed={seed}, noise={noise:g}; {info['resampled']} poses resampled")
-    if info["truth"] is not None:
-        click.echo(f"actual robot: {info['truth']} (+ {sidecar_path(info['truth']).name})")
-    click.echo(f"RMS nominal-IK vs actual passive joints: {info['passive_rms']:.6g} rad")
+    click.echo(f"errors={errors}, seed={seed}, noise={noise:g}; {sim.resampled} poses resampled")
+    if truth is not None:
+        click.echo(f"actual robot: {truth} (+ {sidecar_path(truth).name})")
+    click.echo(f"RMS nominal-IK vs actual passive joints: {sim.passive_rms:.6g} rad")
 
 
 @main.command(short_help="Calibrate URDF from a CSV of joint readings.")
@@ -557,12 +553,12 @@ def validate(urdf: Path, measurements: Path):
     command_files(robots_in=[urdf], inputs=[measurements])
     robot = load_robot(urdf)
     out = _validate(robot, read_measurements(measurements, robot, measured=True), label=str(measurements))
-    if out["failed"] == out["n_poses"]:     # an unreachable pose is a user mistake (README): exit 2
-        raise UserError(f"{measurements}: none of its {out['n_poses']} poses can be reached by the "
+    if out.failed == out.n_poses:     # an unreachable pose is a user mistake (README): exit 2
+        raise UserError(f"{measurements}: none of its {out.n_poses} poses can be reached by the "
                         f"forward displacement of {urdf} (another robot's readings, or wrong units?)")
-    by = ", ".join(f"{v:.3e} {u}" for u, v in out["rms_by_type"].items())
-    click.echo(f"{urdf}: {out['n_poses']} poses, passive-joint RMS {by}; "
-               f"{out['failed']} of {out['n_poses']} poses failed in the forward displacement")
+    by = ", ".join(f"{v:.3e} {u}" for u, v in out.rms_by_type.items())
+    click.echo(f"{urdf}: {out.n_poses} poses, passive-joint RMS {by}; "
+               f"{out.failed} of {out.n_poses} poses failed in the forward displacement")
 
 
 @main.command("plan-poses", short_help="Choose N calibration poses by optimal design.")
@@ -701,13 +697,16 @@ def calibration_summary(rep: dict) -> str:
 
 def _demo_calibration(robot: Robot, out_dir: Path, out):
     """Demo steps 2-3: the seed paper's section 5 (Table I errors, 50 poses + 10 held out),
-    written into the OutputSet ``out``; ``(readings, simulation info, calibration result)``."""
+    written into the OutputSet ``out``; ``(simulation, calibration result)``."""
     from modular_pkm.calibration import calibrate as _calibrate
     from modular_pkm.experiment.simulation import simulate as _simulate
     from modular_pkm.io.measurements import write_measurements
+    from modular_pkm.model.robot import write_robot
     from modular_pkm.viz.figures import save_calibration_plot
 
-    readings, info = _simulate(robot, 60, seed=0, errors="table1", truth_path=out_dir / "actual.urdf", out=out)
+    sim = _simulate(robot, 60, seed=0, errors="table1")
+    readings = sim.readings
+    write_robot(sim.actual, out_dir / "actual.urdf", note=sim.note, out=out)
     write_measurements(out_dir / "measurements.csv", robot, readings, out=out)
     click.echo(f"[2] simulated 60 poses of the Table I robot (50 to fit, 10 held out): "
                f"{out_dir / 'measurements.csv'}, truth {out_dir / 'actual.urdf'}")
@@ -717,13 +716,13 @@ def _demo_calibration(robot: Robot, out_dir: Path, out):
     result.write_report(out_dir / "calibration.json", out=out)
     # the figures of `calibrate --plot`, and identified vs true: the demo knows the truth
     save_calibration_plot(rep, out_dir / "calibration.png", out=out, robot=robot, readings=readings,
-                          truth=info["actual"], measurements=out_dir / "measurements.csv",
+                          truth=sim.actual, measurements=out_dir / "measurements.csv",
                           calibrated=result.robot if result.converged else None)
     click.echo(f"[3] calibrated ({out_dir / 'calibration.json'}, {out_dir / 'calibration.png'})")
     click.echo(calibration_summary(rep))
     if result.converged:
         result.write(out_dir / "calibrated.urdf", out=out)
-    return readings, info, result
+    return sim, result
 
 
 def _demo_validation(robot: Robot, held, actual, calibrated) -> None:
@@ -736,7 +735,7 @@ def _demo_validation(robot: Robot, held, actual, calibrated) -> None:
     for name, rob in (("nominal", robot), ("calibrated", calibrated), ("actual", actual)):
         v = _validate(rob, held)
         d = " / ".join(f"{x:.6f}" for x in anchor_distances(rob))
-        click.echo(f"    {name:<12s} {v['rms']:12.3e}  {v['failed']:6d}   {d}")
+        click.echo(f"    {name:<12s} {v.rms:12.3e}  {v.failed:6d}   {d}")
     click.echo("    (the perimeter gauge keeps the nominal size: the calibrated robot is the actual one "
                "scaled to the nominal perimeter)")
 

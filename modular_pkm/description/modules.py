@@ -13,6 +13,7 @@ for a revolute joint, (0, 0, 1, 0, 0, 0) for a prismatic one.
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -38,6 +39,19 @@ def library_dir() -> Path:
 def configs_dir() -> Path:
     """Folder of the example configurations shipped with the package."""
     return library_dir() / "configs"
+
+
+def resolve_config(config: str | os.PathLike[str]) -> Path:
+    """A configuration path as given, or the shipped example of that name (``"paper_rrrs"``:
+    a name with no suffix that is no file); UserError naming the shipped ones for a typo."""
+    config = Path(config)
+    if config.exists() or config.suffix:
+        return config
+    shipped = configs_dir() / f"{config}.yaml"
+    if not shipped.exists():    # a typo of a shipped name would only say "file not found"
+        names = ", ".join(sorted(p.stem for p in configs_dir().glob("*.yaml")))
+        raise UserError(f"{config}: no such file, nor a shipped example ({names}; see `modular-pkm configs`)")
+    return shipped
 
 
 @lru_cache(maxsize=None)

@@ -9,11 +9,18 @@ the file, and stays in the machine's assembly mode.
 """
 from __future__ import annotations
 
+import os
+from dataclasses import dataclass
+from typing import Any, Mapping, Optional
+
 import numpy as np
 
+from modular_pkm.io.measurements import read_readings
 from modular_pkm.model.kinematic_model import ModelLike, as_model
 from modular_pkm.model.readings import check_measurements
+from modular_pkm.support.arrays import BoolArray, FloatArray
 from modular_pkm.support.blas import single_threaded_blas
+from modular_pkm.support.errors import UserError
 
 #: A leg is three 1-DOF joints and a spherical joint (6 DOF), so the platform keeps its 6 DOF
 #: and only 6 or more active joints fix it (the forward displacement's premise).
@@ -22,7 +29,41 @@ SUBSTEP = 0.05          # rad (or m): largest active-joint change per forward-di
 MAX_SUBSTEPS = 40
 
 
-def predict_passive(robot: ModelLike, M: np.ndarray, guesses=None) -> dict:
+@dataclass(frozen=True, eq=False, repr=False)
+class Validation:
+    """How well a robot predicted the passive joints of some readings (:func:`validate`).
+
+    ``rms``: RMS over the solved poses' passive joints of predicted minus read, in
+    ``unit`` (rad; m when every passive joint is prismatic), NaN when no pose was
+    solved; ``rms_by_type``: the same per kind of joint ({'rad': ..., 'm': ...});
+    ``failed``: poses whose forward displacement failed (no prediction); ``ok`` (n,):
+    which poses were solved; ``errors`` (n, passive joints): predicted minus read
+    (a failed pose's row is what its last sub-step reached); ``n_poses``; ``robot``:
+    the name of the robot that predicted.
+
+    ``rms`` is the RMS of ``errors`` over the solved poses:
+
+    >>> v = mp.validate(paper_robot, mp.simulate(paper_robot, 4, seed=3).readings)
+    >>> bool(np.isclose(v.rms, np.sqrt(np.mean(v.errors[v.ok] ** 2)))), v.errors.shape, v.ok.tolist()
+    (True, (4, 3), [True, True, True, True])
+    """
+
+    rms: float
+    rms_by_type: Mapping[str, float]
+    unit: str
+    failed: int
+    ok: BoolArray
+    errors: FloatArray
+    n_poses: int
+    robot: str = ""
+
+    def __repr__(self) -> str:
+        by = ", ".join(f"{v:.3g} {u}" for u, v in self.rms_by_type.items()) or f"nan {self.unit}"
+        return (f"Validation({self.n_poses} poses, robot {self.robot!r}: passive-joint RMS {by}, "
+                f"{self.failed} failed)")
+
+
+def predict_passive(robot: ModelLike, M: FloatArray, guesses: Optional[FloatArray] = None) -> Validation:
     """Predict each pose's passive joints from its active joints and compare with the readings.
 
     Continuation: the active joints walk from the guess (default: the working
@@ -30,18 +71,21 @@ def predict_passive(robot: ModelLike, M: np.ndarray, guesses=None) -> dict:
     forward displacement started from the last (a sweep), so the solution stays
     on the guess's branch instead of jumping to another assembly. Each pose takes
     as many steps as its own walk needs, and memory is linear in the poses.
+    No checks of the readings (:func:`validate` makes them).
 
-    Returns {'rms': RMS over the solved poses' passive joints (rad; m if every passive
-    joint is prismatic), 'rms_by_type', 'unit', 'failed': count, 'ok', 'errors'}.
+    The nominal robot predicts its own home exactly:
+
+    >>> v = predict_passive(paper_robot, paper_robot.kin.mode.home_joints[None])
+    >>> v.failed, bool(v.rms < 1e-12), v.errors.shape
+    (0, True, (1, 3))
     """
     from modular_pkm.kinematics import forward_displacement_batch, home_pose
 
     model = as_model(robot)
     M = np.asarray(M, dtype=float)
     active = model.active_mask
-    if guesses is None:
-        guesses = home_pose(model)[1]
-    X = np.array(np.broadcast_to(guesses, M.shape), dtype=float)
+    start_joints = home_pose(model)[1] if guesses is None else guesses
+    X = np.array(np.broadcast_to(start_joints, M.shape), dtype=float)
     start, goal = X[:, active].copy(), M[:, active]
     # each pose takes its own number of sub-steps (its largest active change / SUBSTEP),
     # so one far pose does not make every pose walk in 40 steps; a pose that fails stops
@@ -59,31 +103,44 @@ def predict_passive(robot: ModelLike, M: np.ndarray, guesses=None) -> dict:
             e = err[ok][:, cols]
             by_type[unit] = float(np.sqrt(np.mean(e ** 2))) if e.size else float("nan")
     unit = "rad" if "rad" in by_type else "m"
-    return {"rms": by_type.get(unit, float("nan")), "rms_by_type": by_type, "unit": unit,
-            "failed": int(np.sum(~ok)), "ok": ok, "errors": err}
+    return Validation(rms=by_type.get(unit, float("nan")), rms_by_type=by_type, unit=unit,
+                      failed=int(np.sum(~ok)), ok=ok, errors=err, n_poses=int(M.shape[0]), robot=model.name)
 
 
 @single_threaded_blas()
-def validate(robot: ModelLike, measurements, label: str = "measurements") -> dict:
+def validate(robot: ModelLike, readings: Any, *, label: Optional[str] = None) -> Validation:
     """How well ``robot`` predicts measured passive joints from the active ones (gauge-free).
 
+    ``readings``: joint readings (m, N) in ``robot.joint_names`` order, or the path of a
+    measurement CSV (read with the robot's checks, :func:`~modular_pkm.io.measurements.read_readings`).
     Each pose is predicted from the working mode (:func:`predict_passive`), never
     from its own reading or another pose's: a one-pose file validates as it does
-    inside a larger one.
+    inside a larger one. ``label`` names the readings in messages (default: the CSV's path).
+    UserError when the robot cannot predict passive joints (fewer than six active
+    joints, or no passive ones) or the readings are not its table.
+
+    Readings of the Table I robot: the nominal robot misses them by the errors'
+    effect, the actual robot predicts them to round-off.
+
+    >>> sim = mp.simulate(paper_robot, 3, seed=2)
+    >>> mp.validate(paper_robot, sim.readings)
+    Validation(3 poses, robot 'paper_rrrs': passive-joint RMS 0.0... rad, 0 failed)
+    >>> bool(mp.validate(sim.actual, sim.readings).rms < 1e-9)
+    True
     """
     from modular_pkm.kinematics import with_readings_mode
 
-    M = check_measurements(robot, measurements, label)
+    if isinstance(readings, (str, os.PathLike)):
+        label = str(readings) if label is None else label
+        readings = read_readings(readings, robot)
+    label = "measurements" if label is None else label
+    M = check_measurements(robot, readings, label)
     model = as_model(robot)
     n_active = int(np.sum(model.active_mask))
-    from modular_pkm.support.errors import UserError
-
     if n_active < PLATFORM_DOF:   # e.g. two legs of two actuators: any passive joints fit, none are predicted
         raise UserError(f"{model.source}: its {n_active} active joints cannot fix the platform's "
                         f"{PLATFORM_DOF} degrees of freedom, so its passive joints cannot be predicted")
     if n_active == model.active_mask.size:
         raise UserError(f"{model.source}: every joint is active: there are no passive joints to predict")
     robot = with_readings_mode(robot, M)      # a mode only guessed by the search yields to the readings'
-    out = predict_passive(robot, M)
-    out["n_poses"] = int(M.shape[0])
-    return out
+    return predict_passive(robot, M)

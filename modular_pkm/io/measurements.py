@@ -35,9 +35,11 @@ import csv
 import hashlib
 import io
 import math
+import os
 import re
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -326,3 +328,26 @@ def write_measurements(path, robot_or_names, readings, out=None, planned: bool =
     with joined(out) as o:
         o.write_text(path, buf.getvalue())
     return path
+
+
+def read_readings(csv: str | os.PathLike[str], robot: Any) -> np.ndarray:
+    """A robot's joint readings (m, N) from a measurement CSV, in ``robot.joint_names`` order:
+    :func:`read_measurements` with every check (the ``# robot:`` line, the joint limits),
+    refusing a file of planned poses (its passive joints were predicted, not read).
+
+    >>> csv = write_readings(tmp / "readings.csv", paper_robot, paper_robot.kin.mode.home_joints[None])
+    >>> read_readings(csv, paper_robot).shape
+    (1, 9)
+    """
+    return read_measurements(csv, robot, measured=True)
+
+
+def write_readings(csv: str | os.PathLike[str], robot: Any, readings: Any) -> Path:
+    """Write joint readings (m, N) as a measurement CSV for ``robot`` (its ``# robot:`` line,
+    a header of joint names, full precision), atomically: :func:`write_measurements`.
+
+    >>> path = write_readings(tmp / "home.csv", paper_robot, paper_robot.kin.mode.home_joints[None])
+    >>> path.read_text().splitlines()[1]
+    'leg1_q1,leg1_q2,leg1_q3,leg2_q1,leg2_q2,leg2_q3,leg3_q1,leg3_q2,leg3_q3'
+    """
+    return write_measurements(csv, robot, readings)

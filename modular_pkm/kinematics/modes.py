@@ -328,7 +328,7 @@ def resolve_working_mode(tree: Optional[RobotTree], legs: LegSet, declared: Opti
                        collision_free=collision_checker(tree) if tree is not None else None)
 
 
-def load_robot(urdf_path: Any, *, readings: Any = None) -> Robot:
+def load_robot(urdf: Any, *, readings: Any = None) -> Robot:
     """Read a URDF and its sidecar into a :class:`~modular_pkm.model.robot.Robot` whose model
     carries its working mode (:func:`resolve_working_mode`): the sidecar's, or, for a
     sidecar without one (an older file), the one the joint ``readings`` are in, or the
@@ -341,7 +341,7 @@ def load_robot(urdf_path: Any, *, readings: Any = None) -> Robot:
     def resolve(tree: RobotTree, legs: LegSet, declared: Optional[WorkingMode]) -> WorkingMode:
         return resolve_working_mode(tree, legs, declared, readings)
 
-    return read_robot(Path(urdf_path), resolve_mode=resolve)
+    return read_robot(Path(urdf), resolve_mode=resolve)
 
 
 Derived = TypeVar("Derived", bound=ModelLike)

@@ -114,6 +114,10 @@ class Robot(RobotTree):
 
     kin: KinematicModel
 
+    def __repr__(self) -> str:
+        return (f"Robot({self.name!r} from {self.urdf_path.name}: {len(self.legs)} legs, {len(self.joint_names)} joints "
+                f"({int(self.kin.active_mask.sum())} active), nq={self.model.nq}, mode from {self.kin.mode.origin})")
+
     @property
     def active_names(self) -> list[str]:
         return self.kin.active_names
@@ -361,20 +365,22 @@ def with_kinematics(robot: Robot, kin: KinematicModel) -> Robot:
     return robot_from_urdf(data, robot.sidecar, robot.urdf_path, kin=kin)
 
 
-def write_robot(robot: Robot, dst_urdf, note: str = "", out=None) -> Path:
-    """Write ``robot`` (loaded, or derived in memory by :func:`with_kinematics`) as
-    ``dst_urdf`` + its sidecar, the sidecar with the working mode: both together,
+def write_robot(robot: Robot, path: Any, *, note: str = "", out: Any = None) -> Path:
+    """Write ``robot`` (loaded, or derived in memory by :func:`with_kinematics`) as the URDF
+    ``path`` + its sidecar, the sidecar with the working mode: both together,
     atomically, or into the :class:`~modular_pkm.io.outputs.OutputSet` ``out``.
 
     The URDF is ``robot.urdf_bytes``: for a derived robot the source file with only
-    the affected joint ``<origin>`` attributes changed, every other byte kept.
+    the affected joint ``<origin>`` attributes changed, every other byte kept; ``note``
+    (what the robot is: calibrated, simulated) goes into its header comment.
     The input URDF (``robot.urdf_path``) and its sidecar are never overwritten.
+    Returns ``path``.
     """
     from modular_pkm.io.outputs import joined
     from modular_pkm.io.urdf import add_header_comment
     from modular_pkm.model.gepetto import with_file_names
 
-    dst_urdf = Path(dst_urdf)
+    dst_urdf = Path(path)
     with joined(out, inputs=[robot.urdf_path, sidecar_path(robot.urdf_path)]) as o:
         o.declare(dst_urdf, sidecar_path(dst_urdf))
         side = dict(robot.sidecar)
