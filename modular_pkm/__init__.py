@@ -10,6 +10,7 @@ The workflow, one name per step (``import modular_pkm as mp``)::
     mp.validate(result.model, sim.readings)              # passive joints predicted vs read
     mp.write_robot(result.robot, "calibrated.urdf")
     mp.view(robot, poses=sim.readings, compare=result.robot, html="view.html")
+    mp.Viewer(robot).play(sim.readings, dt=0.5).write_html("poses.html")   # as Pinocchio's visualizers
 
 The layers below (one folder each, imports only go down): ``support`` < ``io`` <
 ``description`` < ``model`` < ``kinematics`` < ``experiment`` < ``calibration`` <
@@ -50,6 +51,7 @@ _LAZY = {
     "calibrate": ("modular_pkm.calibration.procedure", "calibrate"),
     "CalibrationResult": ("modular_pkm.calibration.result", "CalibrationResult"),
     "view": ("modular_pkm.viz.scene", "show"),
+    "Viewer": ("modular_pkm.viz.viewer", "Viewer"),
 }
 
 
@@ -79,6 +81,7 @@ if TYPE_CHECKING:   # what a type checker and an editor see: the real objects an
     from modular_pkm.model.robot import Robot, write_robot
     from modular_pkm.model.working_mode import WorkingMode
     from modular_pkm.viz.scene import show as view
+    from modular_pkm.viz.viewer import Viewer
 
 
 def generate(config: str | os.PathLike[str], out_dir: str | os.PathLike[str], *, force: bool = False,
@@ -101,5 +104,5 @@ def generate(config: str | os.PathLike[str], out_dir: str | os.PathLike[str], *,
 
 
 __all__ = ["generate", "load_robot", "read_readings", "write_readings", "simulate", "calibrate", "validate",
-           "write_robot", "view", "Robot", "KinematicModel", "WorkingMode", "CalibrationResult", "Simulation",
+           "write_robot", "view", "Viewer", "Robot", "KinematicModel", "WorkingMode", "CalibrationResult", "Simulation",
            "Validation", "UserError", "__version__"]

@@ -22,7 +22,7 @@ from modular_pkm.support.errors import MeasurementError
 
 #: the names the user documentation is written against (README, docs site)
 PUBLIC = ["generate", "load_robot", "read_readings", "write_readings", "simulate", "calibrate", "validate",
-          "write_robot", "view", "Robot", "KinematicModel", "WorkingMode", "CalibrationResult", "Simulation",
+          "write_robot", "view", "Viewer", "Robot", "KinematicModel", "WorkingMode", "CalibrationResult", "Simulation",
           "Validation", "UserError", "__version__"]
 
 
@@ -59,9 +59,10 @@ def test_the_names_are_the_functions_themselves():
     from modular_pkm.experiment.validation import validate
     from modular_pkm.model.robot import write_robot
     from modular_pkm.viz.scene import show
+    from modular_pkm.viz.viewer import Viewer
 
     assert mp.calibrate is calibrate and mp.simulate is simulate and mp.validate is validate
-    assert mp.write_robot is write_robot and mp.view is show
+    assert mp.write_robot is write_robot and mp.view is show and mp.Viewer is Viewer
 
 
 @pytest.mark.parametrize("name", ["generate", "load_robot", "read_readings", "write_readings", "simulate",

@@ -11,18 +11,24 @@ import io
 import shutil
 import tempfile
 import time
+import warnings
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 from lxml import etree
+from conftest import cli_run, one_error_line
 
-from modular_pkm.cli.app import main
 from modular_pkm.kinematics import forward_displacement_batch, load_robot, sample_poses
 from modular_pkm.model.robot import with_kinematics, write_robot
-from modular_pkm.viz import scene as viz
+from modular_pkm.support.errors import UserError
 
-# meshcat's server module imports a deprecated pyzmq name; not ours to fix
+# meshcat's server module imports a deprecated pyzmq name (on `import meshcat`); not ours to fix
+with warnings.catch_warnings():
+    warnings.filterwarnings("ignore", "zmq.eventloop.ioloop is deprecated", DeprecationWarning)
+    from modular_pkm.viz import scene as viz
+    from modular_pkm.viz.model_nodes import GHOST_RGBA, LEG_RGB, rgb_int
+    from modular_pkm.viz.recorder import SceneRecorder, decode_static_commands
+    from modular_pkm.viz.viewer import Viewer
 pytestmark = pytest.mark.filterwarnings("ignore:zmq.eventloop.ioloop is deprecated:DeprecationWarning")
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -150,14 +156,14 @@ def test_one_node_per_visual_link(paper_robot, paper_urdf, home_page):
     expected = visual_links_of(paper_urdf)
     assert set(view.recorder.nodes("meshcat", "robot", "links")) == expected
     # ... and in the page a user gets: every geometry under robot/links/<link>/<visual>
-    commands = viz.decode_static_commands(path.read_text())
+    commands = decode_static_commands(path.read_text())
     objects = [c["path"].split("/") for c in commands if c["type"] == "set_object"]
     linked = {p[4] for p in objects if p[1:4] == ["meshcat", "robot", "links"]}
     assert linked == expected
     # the URDF colours: the actuators' blue material
     colours = {c["object"]["materials"][0]["color"] for c in commands if c["type"] == "set_object"
                and c["path"].startswith("/meshcat/robot/links/leg1_q1_housing/")}
-    assert colours == {viz._rgb_int((0.15, 0.35, 0.75))}
+    assert colours == {rgb_int((0.15, 0.35, 0.75))}
     # spherical joint centres and anchors marked, one per leg
     assert {"end1", "end2", "end3", "anchor1", "anchor2", "anchor3"} <= set(view.recorder.nodes("meshcat", "robot", "markers"))
 
@@ -181,14 +187,14 @@ def test_still_picture_from_leg_joints(paper_robot):
     np.testing.assert_allclose(view.platform_poses[0], T[0], atol=1e-9)
     q = configuration(paper_robot, *reversed(home_pose(paper_robot)))
     np.testing.assert_allclose(viz.build_scene(paper_robot, q=q).platform_poses[0], home_pose(paper_robot)[0])
-    with pytest.raises(viz.UserError, match="expected Pinocchio's q"):
+    with pytest.raises(UserError, match="expected Pinocchio's q"):
         viz.build_scene(paper_robot, q=[0.0, 1.0])
-    assert repr(view) == "<View of paper_rrrs: still>"
+    assert repr(view) == "<Viewer of paper_rrrs: still>"
 
 
 def test_camera_framed_on_robot(home_page):
     path, _ = home_page
-    commands = viz.decode_static_commands(path.read_text())
+    commands = decode_static_commands(path.read_text())
     cam = [c for c in commands if c["path"] == "/Cameras/default/rotated/<object>" and c["type"] == "set_property"]
     assert cam and cam[0]["property"] == "position"
     distance = np.linalg.norm(cam[0]["value"])
@@ -215,7 +221,7 @@ def test_animation_frames_are_forward_displacement(paper_robot, poses_csv, anim_
     assert view.frames == [0, 1, 2, 4, 5, 6]
     np.testing.assert_allclose(view.platform_poses, T[ok], atol=1e-12)
 
-    commands = viz.decode_static_commands(path.read_text())
+    commands = decode_static_commands(path.read_text())
     times, pos, track = animation_track(commands, "/meshcat/robot/links/platform", "position")
     _, quat, _ = animation_track(commands, "/meshcat/robot/links/platform", "quaternion")
     # key times are the CSV's pose numbers: the skipped pose 4 (row 3) leaves a gap, the frames after
@@ -256,7 +262,7 @@ def test_compare_ghost_and_discrepancy(paper_robot, ghost_urdf, anim_view):
 
     expected = np.linalg.norm(leg_ends(paper_robot, view.joints) - leg_ends(ghost, Jg), axis=2)
     np.testing.assert_allclose(view.discrepancy, expected, atol=1e-9)
-    commands = viz.decode_static_commands(path.read_text())
+    commands = decode_static_commands(path.read_text())
     ghost_objects = [c for c in commands if c["type"] == "set_object" and c["path"].startswith("/meshcat/compare/links/")]
     assert {c["path"].split("/")[4] for c in ghost_objects} == set(view.recorder.nodes("meshcat", "robot", "links")) - {"base"}
     assert all(c["object"]["materials"][0]["transparent"] and c["object"]["materials"][0]["opacity"] < 0.5
@@ -265,13 +271,13 @@ def test_compare_ghost_and_discrepancy(paper_robot, ghost_urdf, anim_view):
     assert "base" not in {c["path"].split("/")[4] for c in ghost_objects}
     part_colours = {c["object"]["materials"][0]["color"] for c in commands if c["type"] == "set_object"
                     and c["path"].startswith("/meshcat/robot/links/")}
-    ghost_rgb = np.array(viz.GHOST_RGBA[:3])
+    ghost_rgb = np.array(GHOST_RGBA[:3])
 
     def rgb(c):
         return np.array([(c >> 16) & 255, (c >> 8) & 255, c & 255]) / 255
 
     assert min(np.linalg.norm(rgb(c) - ghost_rgb) for c in part_colours) > 0.4
-    assert min(np.linalg.norm(np.array(c) - ghost_rgb) for c in viz.LEG_RGB) > 0.4
+    assert min(np.linalg.norm(np.array(c) - ghost_rgb) for c in LEG_RGB) > 0.4
     # segments: magnify x the discrepancy after removing the best similarity (all-revolute: scale free)
     from modular_pkm.viz.alignment import gauge_free_residuals
 
@@ -295,7 +301,7 @@ def test_compare_ghost_and_discrepancy(paper_robot, ghost_urdf, anim_view):
 
 
 def test_compare_must_be_the_same_robot(paper_robot, generated):
-    with pytest.raises(viz.UserError, match="same robot"):
+    with pytest.raises(UserError, match="same robot"):
         viz.build_scene(paper_robot, compare=generated("prrs"))
 
 
@@ -305,9 +311,116 @@ def test_compare_must_be_the_same_design(paper_robot, generated, ghost_urdf):
     would draw a meaningless discrepancy. A moved copy of the robot itself is accepted."""
     roll = load_robot(generated("rrrs_roll"))
     assert roll.joint_names == paper_robot.joint_names and roll.active_names == paper_robot.active_names
-    with pytest.raises(viz.UserError, match="another design.*same robot"):
+    with pytest.raises(UserError, match="another design.*same robot"):
         viz.build_scene(paper_robot, compare=roll)
     assert viz.build_scene(paper_robot, compare=ghost_urdf).compare is not None
+
+
+# ---------------------------------------------------------------- the Viewer: load once, display, play
+
+def node_matrix(recorder, *path) -> np.ndarray:
+    """The 4x4 a node's last set_transform gave it, from the recorded scene tree."""
+    import umsgpack
+
+    node = recorder.tree["meshcat"]
+    for p in path:
+        node = node[p]
+    return np.array(umsgpack.unpackb(node.transform)["matrix"]).reshape(4, 4).T      # column-major
+
+
+def test_viewer_display_puts_links_where_pinocchio_places_them(paper_robot):
+    """display(readings): the platform from the forward displacement of the active joints (the
+    sampled poses come from the IK route), and each visual where Pinocchio's geometry placements
+    put it (``updateGeometryPlacements``, what Pinocchio's own MeshcatVisualizer sends)."""
+    import pinocchio as pin
+
+    from modular_pkm.model.robot import configuration
+
+    T, J = sample_poses(paper_robot, 2, seed=11)
+    model = paper_robot.model
+    gm = pin.buildGeomFromUrdf(model, str(paper_robot.urdf_path), pin.GeometryType.VISUAL)
+    gd, data = pin.GeometryData(gm), model.createData()
+    quarter = np.eye(4)
+    quarter[:3, :3] = pin.utils.rotate("x", np.pi / 2)       # meshcat cylinders run along y, URDF's along z
+    viewer = Viewer(paper_robot)
+    for k, shown in enumerate([J[0], configuration(paper_robot, J[1], T[1])]):    # readings, then Pinocchio's q
+        assert viewer.display(shown) is viewer
+        np.testing.assert_allclose(viewer.platform_poses[0], T[k], atol=1e-9)
+        pin.forwardKinematics(model, data, configuration(paper_robot, J[k], T[k]))
+        pin.updateGeometryPlacements(model, data, gm, gd)
+        for go, oMg in zip(gm.geometryObjects, gd.oMg):
+            link = model.frames[go.parentFrame].name
+            drawn = node_matrix(viewer.recorder, "robot", "links", link) @ \
+                node_matrix(viewer.recorder, "robot", "links", link, go.name)
+            expected = oMg.homogeneous @ (quarter if type(go.geometry).__name__ == "Cylinder" else np.eye(4))
+            np.testing.assert_allclose(drawn, expected, atol=1e-9, err_msg=go.name)
+    assert len(gm.geometryObjects) > 20 and viewer.frames == [] and viewer.animation is None
+    with pytest.raises(UserError, match="forward displacement of its active joints failed"):
+        far = J[0].copy()
+        far[paper_robot.joint_names.index("leg1_q2")] += 1.5
+        viewer.display(far)
+
+
+def test_viewer_play_records_one_frame_per_pose(paper_robot):
+    T, J = sample_poses(paper_robot, 5, seed=4)
+    viewer = Viewer(paper_robot).play(J, dt=0.25)
+    assert viewer.frames == [0, 1, 2, 3, 4] and viewer.n_poses == 5 and viewer.speed == 4.0
+    commands = decode_static_commands(viewer.static_html())
+    anim = next(c for c in commands if c["type"] == "set_animation")
+    links = set(viewer.recorder.nodes("meshcat", "robot", "links"))
+    animated = {a["path"].split("/")[-1] for a in anim["animations"] if a["path"].startswith("/meshcat/robot/links/")}
+    assert animated == links
+    # one key per pose at its pose number, and the closing key that holds the last pose for its slot
+    times, pos, _ = animation_track(commands, "/meshcat/robot/links/platform", "position")
+    assert times == [0, 1, 2, 3, 4, 5]
+    np.testing.assert_allclose(pos[:-1], T[:, :3, 3], atol=1e-9)
+    np.testing.assert_allclose(pos[-1], pos[-2])
+    # Pinocchio configurations are played as given: the same frames
+    from modular_pkm.model.robot import configuration
+
+    again = Viewer(paper_robot).play([configuration(paper_robot, j, t) for j, t in zip(J, T)])
+    _, pos_q, _ = animation_track(decode_static_commands(again.static_html()), "/meshcat/robot/links/platform",
+                                  "position")
+    np.testing.assert_allclose(pos_q[:-1], T[:, :3, 3], atol=1e-12)
+    assert again.speed == viz.SPEED
+    with pytest.raises(UserError, match="dt: expected a positive"):
+        again.play(J, dt=0)
+    with pytest.raises(UserError, match="poses: expected"):
+        again.play(np.zeros((2, 5)))
+
+
+class CountingRecorder(SceneRecorder):
+    """A SceneRecorder that counts the geometry it is sent (``set_object`` commands)."""
+
+    def __init__(self):
+        super().__init__()
+        self.objects = 0
+
+    def send(self, command):
+        self.objects += command.lower()["type"] == "set_object"
+        super().send(command)
+
+
+def test_viewer_loads_the_geometry_once(paper_robot, paper_urdf, ghost_urdf):
+    """Every object is sent by the constructor; display and play only move nodes. The count is
+    the URDF's <visual> elements (the ghost's without the base), three markers per leg (end ball,
+    anchor, closure bar), the ghost's leg ends, two discrepancy bars per leg and one triad per joint."""
+    root = etree.parse(str(paper_urdf)).getroot()
+    visuals = {link.get("name"): len(link.findall("visual")) for link in root.iter("link")}
+    k = len(paper_robot.legs)
+    expected = (sum(visuals.values()) + sum(visuals.values()) - visuals[paper_robot.base_link]
+                + 3 * k + k + 2 * k + len(paper_robot.joint_names))
+    window = CountingRecorder()
+    viewer = Viewer(paper_robot, compare=ghost_urdf, window=window)
+    assert window.objects == expected
+    _, J = sample_poses(paper_robot, 3, seed=2)
+    viewer.display()
+    viewer.display(J[1])
+    viewer.play(J)
+    viewer.display()
+    assert window.objects == expected
+    assert viewer.animation is None and viewer.recorder.tree["meshcat"].animation is None   # the still clears the player
+    assert viewer.discrepancy.shape == (1, k) and viewer.magnify >= 1
 
 
 # ---------------------------------------------------------------- in the browser
@@ -323,7 +436,7 @@ def test_static_page_renders_in_chromium(browser, home_page, paper_urdf, tmp_pat
     assert mask.mean() > 0.15, f"robot covers only {mask.mean():.1%} of the view"
     assert platform_green(img).mean() > 0.01
     # the diagnostics are not hidden: every leg's marker colour shows (drawn on top of the parts)
-    for rgb in viz.LEG_RGB:
+    for rgb in LEG_RGB:
         near = np.abs(img - 255 * np.array(rgb)).max(axis=2) < 60
         assert near.mean() > 2e-4, f"leg marker colour {rgb} covers only {near.mean():.2%} of the view"
     ys, xs = np.nonzero(mask)
@@ -345,6 +458,60 @@ def test_animation_plays_in_chromium(browser, anim_view, paper_urdf):
         "return out;", view.frames)
     shown = np.array(matrices).reshape(-1, 4, 4).transpose(0, 2, 1)      # three.js: column-major
     np.testing.assert_allclose(shown, view.platform_poses, atol=1e-6)
+
+
+def platform_matrix(driver, t=None) -> np.ndarray:
+    """The platform node's matrix in the page (at player time ``t`` if given)."""
+    m = driver.execute_script(
+        "if (arguments[0] !== null) { viewer.animator.pause(); viewer.animator.seek(arguments[0]); }"
+        "var o = viewer.scene_tree.find(['meshcat', 'robot', 'links', 'platform']).object;"
+        "o.updateMatrix(); return o.matrix.elements.slice();", t)
+    return np.array(m).reshape(4, 4).T
+
+
+def test_viewer_pages_render_in_chromium(browser, paper_robot, paper_urdf, tmp_path):
+    """The page of a Viewer's calls: a still, then the played poses, then a still again (the player cleared)."""
+    T, J = sample_poses(paper_robot, 4, seed=5)
+    viewer = Viewer(paper_robot)
+    pages = {"still": viewer.display(J[0]).write_html(tmp_path / "still.html"),
+             "played": viewer.play(J, dt=0.5, autoplay=False).write_html(tmp_path / "played.html"),
+             "home": viewer.display().write_html(tmp_path / "home.html")}
+    n = len(visual_links_of(paper_urdf))
+    log = load_page(browser, pages["still"].as_uri(), n)
+    assert severe(log) == [], log
+    assert robot_mask(canvas_pixels(browser)).mean() > 0.15
+    np.testing.assert_allclose(platform_matrix(browser), T[0], atol=1e-6)
+    log = load_page(browser, pages["played"].as_uri(), n)
+    assert severe(log) == [], log
+    assert browser.execute_script("return viewer.animator.duration") == pytest.approx(4)
+    np.testing.assert_allclose(platform_matrix(browser), T[0], atol=1e-6)      # paused at pose 1
+    browser.execute_script("viewer.animator.play()")     # meshcat seeks only actions that have been started
+    for k in range(4):
+        np.testing.assert_allclose(platform_matrix(browser, k + 0.5), T[k], atol=1e-6)
+    log = load_page(browser, pages["home"].as_uri(), n)
+    assert severe(log) == [], log
+    assert browser.execute_script("return viewer.animator.duration") == 0
+    from modular_pkm.kinematics import home_pose
+
+    np.testing.assert_allclose(platform_matrix(browser), home_pose(paper_robot)[0], atol=1e-6)
+
+
+def test_served_viewer_follows_display(browser, paper_robot, paper_urdf):
+    """serve=True: each display() reaches the open browser through meshcat's server."""
+    T, J = sample_poses(paper_robot, 1, seed=9)
+    viewer = Viewer(paper_robot, serve=True)
+    try:
+        viewer.display()
+        log = load_page(browser, viewer.url, len(visual_links_of(paper_urdf)))
+        assert severe(log) == [], log
+        viewer.display(J[0])
+        deadline = time.monotonic() + 10
+        while np.abs(platform_matrix(browser) - T[0]).max() > 1e-6 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        np.testing.assert_allclose(platform_matrix(browser), T[0], atol=1e-6)
+    finally:
+        viewer.close()
+    assert viewer.server.proc.poll() is not None
 
 
 def hud_text(driver) -> str:
@@ -464,22 +631,17 @@ def test_served_scene_renders(browser, paper_robot, paper_urdf):
 
 # ---------------------------------------------------------------- the command line
 
-def run(*args):
-    result = CliRunner().invoke(main, ["view", *map(str, args)])
-    return result
-
-
 def test_cli_writes_page(paper_urdf, tmp_path):
     out = tmp_path / "robot.html"
-    result = run(paper_urdf, "--html", out)
+    result = cli_run("view", paper_urdf, "--html", out)
     assert result.exit_code == 0, result.output
     assert out.exists() and out.stat().st_size > 100_000 and f"wrote {out}" in result.output
 
 
 def test_cli_poses_and_compare(paper_urdf, poses_csv, ghost_urdf, tmp_path):
     out = tmp_path / "anim.html"
-    result = run(paper_urdf, "--poses", poses_csv[0], "--compare", ghost_urdf, "--html", out,
-                 "--magnify", "50", "--speed", "0.5", "--frames")
+    result = cli_run("view", paper_urdf, "--poses", poses_csv[0], "--compare", ghost_urdf, "--html", out,
+                     "--magnify", "50", "--speed", "0.5", "--frames")
     assert result.exit_code == 0, result.output
     assert "skipped pose 4" in result.output and "leg-end discrepancy" in result.output
     assert "drawn 50x" in result.output and "looping at 0.5 poses/s" in result.output
@@ -487,26 +649,27 @@ def test_cli_poses_and_compare(paper_urdf, poses_csv, ghost_urdf, tmp_path):
     assert len(said) == 1 and "after removing the best rigid motion and scale" in said[0] and "raw" in said[0]
     page = out.read_text()
     assert '"magnify": 50.0' in page and '"speed": 0.5' in page and '"frames": true' in page
-    bad = run(paper_urdf, "--html", tmp_path / "y.html", "--magnify", "0")
-    assert bad.exit_code == 2 and "--magnify" in bad.output and not (tmp_path / "y.html").exists()
+    one_error_line(cli_run("view", paper_urdf, "--html", tmp_path / "y.html", "--magnify", "0"), "--magnify")
+    assert not (tmp_path / "y.html").exists()
 
 
 def test_cli_without_terminal_writes_page_instead_of_serving(paper_urdf, tmp_path, monkeypatch):
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
-    result = run(paper_urdf)                      # CliRunner: no TTY
+    result = cli_run("view", paper_urdf)           # click's runner: no TTY
     assert result.exit_code == 0, result.output
     # a fresh private folder (mkdtemp), never a name taken from the robot's files
     pages = list(tmp_path.glob("modular-pkm-view-*/view.html"))
     assert len(pages) == 1 and "not serving" in result.output and str(pages[0]) in result.output
     assert oct(pages[0].parent.stat().st_mode & 0o777) == "0o700"
-    assert run(paper_urdf).exit_code == 0 and len(list(tmp_path.glob("modular-pkm-view-*/view.html"))) == 2
+    assert cli_run("view", paper_urdf).exit_code == 0
+    assert len(list(tmp_path.glob("modular-pkm-view-*/view.html"))) == 2
 
 
 def test_cli_open_without_display(paper_urdf, tmp_path, monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     out = tmp_path / "x.html"
-    result = run(paper_urdf, "--html", out, "--open")
+    result = cli_run("view", paper_urdf, "--html", out, "--open")
     assert result.exit_code == 0, result.output
     assert "no display available" in result.output and str(out) in result.output and out.exists()
 
@@ -534,9 +697,7 @@ def test_cli_bad_input(case, paper_urdf, generated, poses_csv, paper_robot, tmp_
         args += ["--compare", generated("prrs")]
     elif case == "other design":
         args += ["--compare", generated("rrrs_roll")]
-    result = run(*args)
-    assert result.exit_code == 2, result.output
-    lines = result.output.strip().splitlines()
-    assert lines[-1].startswith("modular-pkm: error: ") and "Traceback" not in result.output
-    assert len([ln for ln in lines if ln.startswith("modular-pkm: error")]) == 1
+    result = cli_run("view", *args)
+    line = one_error_line(result)
+    assert result.output.strip().splitlines()[-1] == line, result.output     # the last word
     assert not (tmp_path / "x.html").exists()
