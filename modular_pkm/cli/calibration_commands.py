@@ -38,6 +38,7 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
     from modular_pkm.io.measurements import write_measurements
     from modular_pkm.io.sidecar import sidecar_path
     from modular_pkm.kinematics import load_robot
+    from modular_pkm.model.robot import write_robot
 
     if n_poses < 1:
         raise UserError(f"--poses: must be at least 1, got {n_poses}")
@@ -45,15 +46,16 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
         raise UserError(f"--noise: must be a finite number >= 0, got {noise}")
     with command_files(robots_in=[urdf], outputs=[out_csv], robots_out=[truth], force=force) as out:
         robot = load_robot(urdf)
-        readings, info = _simulate(robot, n_poses, seed=seed, noise=noise, errors=errors,
-                                   truth_path=truth, out=out)
-        write_measurements(out_csv, robot, readings, out=out)
-    click.echo(f"wrote {out_csv}: {readings.shape[0]} poses x {readings.shape[1]} joints "
+        sim = _simulate(robot, n_poses, seed=seed, noise=noise, errors=errors)
+        write_measurements(out_csv, robot, sim.readings, out=out)
+        if truth is not None:     # declared above, written with the CSV: both or neither
+            write_robot(sim.actual, truth, note=sim.note, out=out)
+    click.echo(f"wrote {out_csv}: {sim.n_poses} poses x {sim.readings.shape[1]} joints "
                f"({', '.join(robot.joint_names)})")
-    click.echo(f"errors={errors}, seed={seed}, noise={noise:g}; {info['resampled']} poses resampled")
-    if info["truth"] is not None:
-        click.echo(f"actual robot: {info['truth']} (+ {sidecar_path(info['truth']).name})")
-    click.echo(f"RMS nominal-IK vs actual passive joints: {info['passive_rms']:.6g} rad")
+    click.echo(f"errors={errors}, seed={seed}, noise={noise:g}; {sim.resampled} poses resampled")
+    if truth is not None:
+        click.echo(f"actual robot: {truth} (+ {sidecar_path(truth).name})")
+    click.echo(f"RMS nominal-IK vs actual passive joints: {sim.passive_rms:.6g} rad")
 
 
 @click.command(short_help="Calibrate URDF from a CSV of joint readings.")
@@ -175,12 +177,12 @@ def validate(urdf: Path, measurements: Path):
     command_files(robots_in=[urdf], inputs=[measurements])
     robot = load_robot(urdf)
     out = _validate(robot, read_measurements(measurements, robot, measured=True), label=str(measurements))
-    if out["failed"] == out["n_poses"]:     # an unreachable pose is a user mistake (README): exit 2
-        raise UserError(f"{measurements}: none of its {out['n_poses']} poses can be reached by the "
+    if out.failed == out.n_poses:     # an unreachable pose is a user mistake (README): exit 2
+        raise UserError(f"{measurements}: none of its {out.n_poses} poses can be reached by the "
                         f"forward displacement of {urdf} (another robot's readings, or wrong units?)")
-    by = ", ".join(f"{v:.3e} {u}" for u, v in out["rms_by_type"].items())
-    click.echo(f"{urdf}: {out['n_poses']} poses, passive-joint RMS {by}; "
-               f"{out['failed']} of {out['n_poses']} poses failed in the forward displacement")
+    by = ", ".join(f"{v:.3e} {u}" for u, v in out.rms_by_type.items())
+    click.echo(f"{urdf}: {out.n_poses} poses, passive-joint RMS {by}; "
+               f"{out.failed} of {out.n_poses} poses failed in the forward displacement")
 
 
 @click.command("plan-poses", short_help="Choose N calibration poses by optimal design.")

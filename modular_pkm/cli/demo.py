@@ -57,21 +57,24 @@ def demo(out_dir: Path, force: bool):
             click.echo(f"[1] generated {out_dir / paths['urdf'].name} (+ {paths['sidecar'].name})")
             click.echo(robot_summary(robot))
             # --- demo steps added by later features go below this line ---
-            readings, info, result = _demo_calibration(robot, out_dir, out)
+            sim, result = _demo_calibration(robot, out_dir, out)
     if not result.converged:       # as calibrate: the report is written, no calibrated URDF, exit 1
         click.echo("calibration did not converge; no calibrated URDF written", err=True)
         sys.exit(1)
-    _demo_validation(robot, readings[50:], info["actual"], result.model)
+    _demo_validation(robot, sim.readings[50:], sim.actual, result.model)
 
 def _demo_calibration(robot: Robot, out_dir: Path, out):
     """Demo steps 2-3: the seed paper's section 5 (Table I errors, 50 poses + 10 held out),
-    written into the OutputSet ``out``; ``(readings, simulation info, calibration result)``."""
+    written into the OutputSet ``out``; ``(simulation, calibration result)``."""
     from modular_pkm.calibration import calibrate as _calibrate
     from modular_pkm.experiment.simulation import simulate as _simulate
     from modular_pkm.io.measurements import write_measurements
+    from modular_pkm.model.robot import write_robot
     from modular_pkm.viz.figures import save_calibration_plot
 
-    readings, info = _simulate(robot, 60, seed=0, errors="table1", truth_path=out_dir / "actual.urdf", out=out)
+    sim = _simulate(robot, 60, seed=0, errors="table1")
+    readings = sim.readings
+    write_robot(sim.actual, out_dir / "actual.urdf", note=sim.note, out=out)
     write_measurements(out_dir / "measurements.csv", robot, readings, out=out)
     click.echo(f"[2] simulated 60 poses of the Table I robot (50 to fit, 10 held out): "
                f"{out_dir / 'measurements.csv'}, truth {out_dir / 'actual.urdf'}")
@@ -81,13 +84,13 @@ def _demo_calibration(robot: Robot, out_dir: Path, out):
     result.write_report(out_dir / "calibration.json", out=out)
     # the figures of `calibrate --plot`, and identified vs true: the demo knows the truth
     save_calibration_plot(rep, out_dir / "calibration.png", out=out, robot=robot, readings=readings,
-                          truth=info["actual"], measurements=out_dir / "measurements.csv",
+                          truth=sim.actual, measurements=out_dir / "measurements.csv",
                           calibrated=result.robot if result.converged else None)
     click.echo(f"[3] calibrated ({out_dir / 'calibration.json'}, {out_dir / 'calibration.png'})")
     click.echo(calibration_summary(rep))
     if result.converged:
         result.write(out_dir / "calibrated.urdf", out=out)
-    return readings, info, result
+    return sim, result
 
 
 def _demo_validation(robot: Robot, held, actual, calibrated) -> None:
@@ -100,6 +103,6 @@ def _demo_validation(robot: Robot, held, actual, calibrated) -> None:
     for name, rob in (("nominal", robot), ("calibrated", calibrated), ("actual", actual)):
         v = _validate(rob, held)
         d = " / ".join(f"{x:.6f}" for x in anchor_distances(rob))
-        click.echo(f"    {name:<12s} {v['rms']:12.3e}  {v['failed']:6d}   {d}")
+        click.echo(f"    {name:<12s} {v.rms:12.3e}  {v.failed:6d}   {d}")
     click.echo("    (the perimeter gauge keeps the nominal size: the calibrated robot is the actual one "
                "scaled to the nominal perimeter)")
