@@ -136,23 +136,56 @@ def test_written_robots_keep_the_working_mode(section5):
     assert _yaw_deg(K.home_pose(section5["truth"])[0]) == pytest.approx(40.0, abs=1e-9)
 
 
-def test_in_memory_robot_equals_the_written_one(section5):
-    """with_kinematics builds the same Pinocchio model as writing and reading back."""
+def _pinocchio_figures(robot, q):
+    """Every frame placement, every frame Jacobian (LOCAL_WORLD_ALIGNED) and the stacked loop
+    closure Jacobian of ``robot`` at Pinocchio's configuration ``q``."""
     import pinocchio as pin
 
-    nominal, back = section5["nominal"], section5["calibrated"]
-    mem = section5["result"].robot
+    model, data = robot.model, robot.data
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    placements = np.array([data.oMf[f].homogeneous for f in range(len(model.frames))])
+    jacobians = np.array([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)
+                          for f in range(len(model.frames))])
+    rows = []
+    for cm in robot.constraint_models:
+        cd = cm.createData()
+        cm.calc(model, data, cd)
+        rows.append(cm.jacobian(model, data, cd))
+    return placements, jacobians, np.vstack(rows)
+
+
+@pytest.mark.parametrize("which", ["calibrated", "truth"])
+def test_in_memory_robot_equals_the_written_one(section5, which):
+    """with_kinematics edits a copy of the Pinocchio model in memory (joint and frame
+    placements, loop closures); writing the robot and reading it back parses the spliced
+    URDF instead. Both give the same frame placements, frame and closure Jacobians and
+    inertias, for the calibrated and the simulated-actual robot; and the derived model is
+    not the nominal one (a no-op edit would fail here)."""
+
+    nominal, back = section5["nominal"], section5[which]
+    mem = section5["result"].robot if which == "calibrated" else section5["info"]["actual"]
+    assert mem.urdf_bytes is nominal.urdf_bytes and mem.edited_origins       # nothing parsed: edited in memory
     rng = np.random.default_rng(0)
-    q = configuration(mem, rng.uniform(-1.0, 1.0, len(mem.joint_names)), np.eye(4))
-    for r in (mem, back):
-        pin.framesForwardKinematics(r.model, r.data, q)
-    for leg in mem.legs:
-        assert np.allclose(mem.data.oMf[leg.end_frame_id].homogeneous, back.data.oMf[leg.end_frame_id].homogeneous,
-                           atol=1e-12)
+    for _ in range(3):
+        T = np.eye(4)
+        T[:3, 3] = rng.uniform(-0.1, 0.1, 3) + [0.0, 0.0, 0.4]
+        q = configuration(mem, rng.uniform(-1.0, 1.0, len(mem.joint_names)), T)
+        got, want, before = (_pinocchio_figures(r, q) for r in (mem, back, nominal))
+        for a, b, c in zip(got, want, before):
+            assert a.shape == b.shape and np.max(np.abs(a - b)) < 1e-12
+            assert np.max(np.abs(a - c)) > 1e-4                                  # and it moved
+    for a, b in zip(mem.model.inertias, back.model.inertias):
+        assert np.max(np.abs(a.matrix() - b.matrix())) < 1e-12
+    # the edited model realises the kinematic model it carries: Pinocchio's leg ends are the POE ones
+    J = rng.uniform(-1.0, 1.0, (1, len(mem.joint_names)))
+    pin_ends = _pinocchio_figures(mem, configuration(mem, J[0]))[0][[leg.end_frame_id for leg in mem.legs], :3, 3]
+    assert np.max(np.abs(pin_ends - K.leg_ends(mem, J)[0])) < 1e-12
+    assert np.max(np.abs(mem.anchor_points - back.anchor_points)) < 1e-15
     # only joint origins differ from the nominal URDF (same lines, same count), besides the
-    # header line that says what it was calibrated from
+    # header line that says what it was derived from
     a = nominal.urdf_bytes.splitlines()
-    b = [ln for ln in back.urdf_bytes.splitlines() if not ln.startswith(b"<!-- calibrated from ")]
+    b = [ln for ln in back.urdf_bytes.splitlines() if b" by modular-pkm (nominal: " not in ln]
     assert len(b) == len(back.urdf_bytes.splitlines()) - 1
     assert len(a) == len(b)
     assert all(x == y or b"<origin" in x for x, y in zip(a, b))
@@ -222,8 +255,11 @@ def test_no_round_trips_through_files():
     for path in computing:
         text = path.read_text()
         assert "tempfile" not in text and ("load_robot(" not in text or path.name == "modes.py"), path.name
-    # the URDF of a derived robot is spliced in memory (robot.with_kinematics) and written by write_robot
+    # a derived robot's Pinocchio model is edited in memory (robot.with_kinematics); its URDF text is
+    # spliced only where it is written (robot.written_urdf_bytes, for write_robot)
     assert [p.name for p in pkg.rglob("*.py") if "write_back(" in p.read_text() and p.name != "urdf.py"] == []
+    assert sorted(str(p.relative_to(pkg)) for p in pkg.rglob("*.py")
+                  if "splice_origins(" in p.read_text()) == ["io/urdf.py", "model/robot.py"]
 
 
 def _listed_branch(model, mode, leg):

@@ -488,6 +488,7 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     from modular_pkm.io.measurements import read_measurements
     from modular_pkm.io.sidecar import sidecar_path
     from modular_pkm.kinematics import load_robot
+    from modular_pkm.model.robot import written_urdf_bytes
 
     if max_iter < 1:
         raise UserError(f"--max-iter: must be at least 1, got {max_iter}")
@@ -528,7 +529,7 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
             result.write(out_urdf, out=out, measurements=measurements)
             # the corrected joint origins for `xacro robot.urdf.xacro calibration:=FILE`, in the same set
             out.write_text(calibration_path(out_urdf), calibration_yaml(
-                robot.name, changed_joint_origins(robot.urdf_bytes, result.robot.urdf_bytes),
+                robot.name, changed_joint_origins(robot.urdf_bytes, written_urdf_bytes(result.robot)),
                 {"nominal": Path(urdf).name, "calibrated": Path(out_urdf).name, "measurements": measurements,
                  "poses": rep["n_poses_fit"]}))
     click.echo(calibration_summary(rep))

@@ -20,7 +20,7 @@ from modular_pkm.io.sidecar import dump_sidecar
 from modular_pkm.kinematics.modes import resolve_working_mode
 from modular_pkm.model.kinematic_model import LegSet
 from modular_pkm.model.robot import RobotTree, read_tree
-from modular_pkm.model.working_mode import working_mode_to_yaml
+from modular_pkm.model.working_mode import sidecar_with_mode
 from modular_pkm.support.errors import ConfigError, UserError
 from modular_pkm.support.native_stderr import captured_native_stderr
 
@@ -100,7 +100,7 @@ def _sidecar_with_mode(assembly: Assembly, tree: RobotTree, legs: LegSet) -> str
     except UserError:
         pass
     else:
-        side["working_mode"] = working_mode_to_yaml(mode, legs.joint_names, [leg.name for leg in legs.legs])
+        side = sidecar_with_mode(side, mode, legs.joint_names, [leg.name for leg in legs.legs])
     return dump_sidecar(side, assembly.source.name)
 
 

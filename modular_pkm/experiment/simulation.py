@@ -6,9 +6,9 @@
    gives the passive readings;
 4. add Gaussian encoder noise.
 
-The actual robot is built in memory (:func:`modular_pkm.model.robot.with_kinematics`: the
-URDF with perturbed joint origins, a Pinocchio model of it) and keeps the nominal
-robot's working mode; with ``truth_path`` it is also written as URDF + sidecar.
+The actual robot is built in memory (:func:`modular_pkm.model.robot.with_kinematics`: a
+copy of the nominal Pinocchio model with the perturbed joint placements) and keeps the
+nominal robot's working mode; with ``truth_path`` it is also written as URDF + sidecar.
 """
 from __future__ import annotations
 

@@ -13,8 +13,12 @@ validation compute with; the algorithms are free functions (here and in
 are the seed paper's q, in the order the sidecar lists the joints.
 
 Robots derived from a loaded one (calibrated, simulated-actual) are built in
-memory by :func:`with_kinematics`; :func:`write_robot` is the one place that
-writes a robot's URDF and sidecar (with its working mode).
+memory by :func:`with_kinematics`, as Pinocchio's own examples update a model
+after reading its URDF: a copy of the model with new joint placements
+(``model.jointPlacements[j] = ...``) and frame placements, the loop closures
+made again; no URDF text is written or parsed. :func:`write_robot` is the one
+place that writes a robot's URDF (the nominal bytes with the edited joint
+origins spliced in) and sidecar (with its working mode).
 """
 from __future__ import annotations
 
@@ -30,7 +34,7 @@ from modular_pkm.io.sidecar import dump_sidecar, read_sidecar, sidecar_path
 from modular_pkm.io.urdf import decode_urdf_bytes, parse_xml_bytes, read_urdf_bytes
 from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import KinematicLeg, KinematicModel, LegSet, anchor_distances  # noqa: F401  (re-exported: robot API)
-from modular_pkm.model.working_mode import WorkingMode, working_mode_from_yaml, working_mode_to_yaml
+from modular_pkm.model.working_mode import WorkingMode, sidecar_with_mode, working_mode_from_yaml
 from modular_pkm.support.errors import URDFError, one_line
 from modular_pkm.support.native_stderr import captured_native_stderr
 
@@ -66,10 +70,12 @@ class RobotTree:
     the sidecar's names, before its working mode is fixed (what collision checks and
     configurations need).
 
-    ``urdf_bytes`` is the URDF the Pinocchio model was built from: the file as
-    read, or (a robot derived in memory, :func:`with_kinematics`) the source
-    with its joint origins replaced, every other byte kept. ``urdf_path`` is the file it was read
-    from, or derived from.
+    ``urdf_bytes`` is the URDF the Pinocchio model was first built from: the file as
+    read (for a robot derived in memory, :func:`with_kinematics`, its nominal's).
+    ``edited_origins`` are the URDF joint origins (joint name -> 4x4) the model was
+    edited to in memory, empty for a robot as read: what :func:`write_robot` splices
+    into ``urdf_bytes`` (:func:`written_urdf_bytes`). ``urdf_path`` is the file it was
+    read from, or derived from.
     """
 
     urdf_path: Path
@@ -84,6 +90,7 @@ class RobotTree:
     constraint_models: list[Any]
     sidecar: dict[str, Any]
     urdf_bytes: bytes
+    edited_origins: dict[str, np.ndarray]
 
     def __repr__(self) -> str:
         return (f"{type(self).__name__}({self.name!r} from {self.urdf_path.name}: {len(self.legs)} legs, "
@@ -162,25 +169,21 @@ def read_tree(urdf_path: Any) -> tuple[RobotTree, LegSet, Optional[WorkingMode]]
 
 
 def robot_from_urdf(urdf_bytes: bytes, side: dict[str, Any], urdf_path: Any, *,
-                    kin: Optional[KinematicModel] = None, resolve_mode: Optional[ModeResolver] = None) -> Robot:
+                    resolve_mode: Optional[ModeResolver] = None) -> Robot:
     """A :class:`Robot` from URDF bytes and a sidecar dict (no file is read).
 
     ``urdf_path`` names the source in messages (and is where the sidecar would
-    be). ``kin``: the kinematic model to attach (a derived robot's, which must
-    match the URDF text); by default it is read from the URDF, with the
-    sidecar's working mode as ``resolve_mode`` makes it (see :func:`read_robot`).
+    be). The kinematic model is read from the URDF, with the sidecar's working
+    mode as ``resolve_mode`` makes it (see :func:`read_robot`).
     """
-    tree, legs, declared = tree_from_urdf(urdf_bytes, side, urdf_path,
-                                          chains=None if kin is None else kin.chains)
-    if kin is None:
-        if resolve_mode is not None:
-            mode = resolve_mode(tree, legs, declared)
-        elif declared is None:
-            raise URDFError.at(sidecar_path(tree.urdf_path), "has no working_mode (modular_pkm.load_robot finds one)")
-        else:
-            mode = declared
-        kin = legs.with_mode(mode)
-    return robot_with_model(tree, kin)
+    tree, legs, declared = tree_from_urdf(urdf_bytes, side, urdf_path)
+    if resolve_mode is not None:
+        mode = resolve_mode(tree, legs, declared)
+    elif declared is None:
+        raise URDFError.at(sidecar_path(tree.urdf_path), "has no working_mode (modular_pkm.load_robot finds one)")
+    else:
+        mode = declared
+    return robot_with_model(tree, legs.with_mode(mode))
 
 
 def robot_with_model(tree: RobotTree, kin: KinematicModel) -> Robot:
@@ -192,11 +195,10 @@ def robot_with_model(tree: RobotTree, kin: KinematicModel) -> Robot:
     return Robot(**fields, kin=kin)
 
 
-def tree_from_urdf(urdf_bytes: bytes, side: dict[str, Any], urdf_path: Any,
-                   chains: Optional[Sequence[poe.Chain]] = None) -> tuple[RobotTree, LegSet, Optional[WorkingMode]]:
+def tree_from_urdf(urdf_bytes: bytes, side: dict[str, Any],
+                   urdf_path: Any) -> tuple[RobotTree, LegSet, Optional[WorkingMode]]:
     """The Pinocchio tree, the legs and the sidecar's working mode (None if it has none) of a
-    URDF's bytes and its sidecar dict. ``chains``: the legs' chains (a derived robot's: the
-    URDF was spliced from them) instead of reading them from the URDF again."""
+    URDF's bytes and its sidecar dict."""
     urdf_path = Path(urdf_path)
     spath = sidecar_path(urdf_path)
     root = parse_xml_bytes(urdf_bytes, urdf_path)      # parsed once: the text and every leg's chain
@@ -222,10 +224,8 @@ def tree_from_urdf(urdf_bytes: bytes, side: dict[str, Any], urdf_path: Any,
 
     lower = np.asarray(model.lowerPositionLimit, dtype=float)
     upper = np.asarray(model.upperPositionLimit, dtype=float)
-    if chains is not None and len(chains) != len(side["legs"]):
-        raise ValueError(f"{len(chains)} chains for the {len(side['legs'])} legs of {spath}")
     ids, kin_legs = [], []
-    for i, (leg_s, anchor) in enumerate(zip(side["legs"], side["platform"]["anchors"])):
+    for leg_s, anchor in zip(side["legs"], side["platform"]["anchors"]):
         joint_ids = []
         for j in leg_s["joints"]:
             if not model.existJointName(j):
@@ -241,8 +241,7 @@ def tree_from_urdf(urdf_bytes: bytes, side: dict[str, Any], urdf_path: Any,
                              "by fixed joints only")
         if model.frames[anchor_fid].parentJoint != plat_jid:
             raise URDFError.at(spath, f"anchor '{anchor}' must be fixed to the platform '{plat_link}'")
-        # a derived robot's chains are its model's (the URDF was spliced from them)
-        chain = poe.chain_from_urdf(root, tip=leg_s["end"], source=urdf_path) if chains is None else chains[i]
+        chain = poe.chain_from_urdf(root, tip=leg_s["end"], source=urdf_path)
         if list(chain.joint_names) != list(leg_s["joints"]):
             raise URDFError.at(spath, f"leg '{leg_s['name']}' joints {leg_s['joints']} are not the URDF chain "
                              f"to '{leg_s['end']}' ({list(chain.joint_names)})")
@@ -257,19 +256,24 @@ def tree_from_urdf(urdf_bytes: bytes, side: dict[str, Any], urdf_path: Any,
                     end_fid, anchor_fid))
     legs = tuple(PinocchioLeg(kin=kl, joint_ids=j, idx_q=q, idx_v=v, end_frame_id=e, anchor_frame_id=a)
                  for kl, (j, q, v, e, a) in zip(kin_legs, ids))
-    constraints = [
-        pin.PointAnchorConstraintModel(model, leg.joint_ids[-1], model.frames[leg.end_frame_id].placement,
-                                       plat_jid, model.frames[leg.anchor_frame_id].placement)
-        for leg in legs]
     name = str(side.get("name", model.name))
     tree = RobotTree(urdf_path=urdf_path, name=name, model=model,
                      data=model.createData(), legs=legs, base_link=model.frames[1].name,
                      platform_link=plat_link, platform_joint_id=plat_jid,
-                     platform_idx_q=model.joints[plat_jid].idx_q, constraint_models=constraints,
-                     sidecar=side, urdf_bytes=urdf_bytes)
+                     platform_idx_q=model.joints[plat_jid].idx_q,
+                     constraint_models=loop_closures(model, legs, plat_jid),
+                     sidecar=side, urdf_bytes=urdf_bytes, edited_origins={})
     leg_set = LegSet(name=name, source=str(urdf_path), legs=tuple(kin_legs))
     declared = working_mode_from_yaml(side, urdf_path, leg_set.joint_names, [leg.name for leg in kin_legs])
     return tree, leg_set, declared
+
+
+def loop_closures(model: pin.Model, legs: Sequence[PinocchioLeg], platform_joint_id: int) -> list[Any]:
+    """One ``pinocchio.PointAnchorConstraintModel`` per leg: its end frame's origin (on the
+    leg's last joint) coincides with its anchor frame's origin (on the platform joint)."""
+    return [pin.PointAnchorConstraintModel(model, leg.joint_ids[-1], model.frames[leg.end_frame_id].placement,
+                                           platform_joint_id, model.frames[leg.anchor_frame_id].placement)
+            for leg in legs]
 
 
 def _frame_id(model: pin.Model, name: str, where) -> int:
@@ -332,33 +336,103 @@ def _leg_configuration(robot: Robot, leg: int, q_leg) -> np.ndarray:
     return q
 
 
-# ---------------------------------------------------------------- write-back
+# ---------------------------------------------------------------- derived robots
 
 def joint_origins(robot: Robot, kin: KinematicModel) -> dict[str, np.ndarray]:
     """The URDF joint ``<origin>`` transforms that realise ``kin``'s chains and anchors on
-    ``robot``'s URDF: moving joints' own origins, the last fixed joint to each leg end,
-    the anchors' fixed joints (rotation kept)."""
+    ``robot``'s URDF: moving joints' own origins, the last fixed joint to each leg end
+    (:func:`~modular_pkm.model.poe.chain_joint_origins`), and each anchor's fixed joint,
+    whose origin O puts the anchor frame at ``(R, p''_i)`` on the platform joint (rotation
+    R kept): ``P O = (R, p''_i)`` for the placement P of the frame it hangs on."""
+    model = robot.model
     origins: dict[str, np.ndarray] = {}
     for leg, kl in zip(robot.legs, kin.legs):
         if tuple(kl.chain.joint_names) != leg.joint_names:
             raise ValueError(f"chain joints {kl.chain.joint_names} do not match leg {leg.name}")
         origins.update(poe.chain_joint_origins(kl.chain))
+        joint = _parent_fixed_joint(robot, leg.anchor_link)
         T = np.eye(4)
-        T[:3, :3] = robot.model.frames[leg.anchor_frame_id].placement.rotation
+        T[:3, :3] = model.frames[leg.anchor_frame_id].placement.rotation
         T[:3, 3] = kl.anchor_point
-        origins[_parent_fixed_joint(robot, leg.anchor_link)] = T
+        parent = model.frames[model.frames[model.getFrameId(joint, pin.FrameType.FIXED_JOINT)].parentFrame]
+        origins[joint] = parent.placement.inverse().homogeneous @ T
     return origins
+
+
+def model_with_joint_origins(model: pin.Model, origins: dict[str, np.ndarray]) -> pin.Model:
+    """A copy of ``model`` with the URDF joint origins ``origins`` (joint name -> 4x4): the
+    model Pinocchio would build from the URDF with those ``<origin>`` elements, edited in
+    memory as Pinocchio's example update-model-after-urdf does.
+
+    Pinocchio folds fixed joints into frames: each frame's placement P_f is relative to
+    its parent joint, ``P_f = P_parent O_f`` for a fixed joint with origin O_f (P_parent:
+    the placement of the frame it hangs on), a moving joint's placement
+    ``M_j = P_parent O_j``. Walking the frames from the root, a frame whose origin is
+    given gets ``P_parent O``, any other frame on the same joint moves with its parent
+    frame, ``P_f <- D_parent P_f`` with ``D = P_new P_old^-1``, and a moving joint below
+    a moved frame ``M_j <- D_parent M_j``. The links folded into a joint's body move with
+    their frames: ``I_joint += P_new(I_f) - P_old(I_f)`` (an inertia moved by a placement).
+    """
+    new = pin.Model(model)
+    moved = [pin.SE3.Identity() for _ in range(len(model.frames))]       # D of each frame
+    known = set()
+    for fid in range(1, len(model.frames)):
+        old = model.frames[fid]
+        parent = old.parentFrame
+        if parent >= fid:
+            raise ValueError(f"frame {old.name!r} comes before its parent frame: not a URDF model")
+        given = old.name in origins and old.type in (pin.FrameType.JOINT, pin.FrameType.FIXED_JOINT)
+        if given:
+            known.add(old.name)
+            placement = new.frames[parent].placement * pin.SE3(np.asarray(origins[old.name], dtype=float))
+        if old.type == pin.FrameType.JOINT:                 # a moving joint: its placement in the parent joint
+            jid = old.parentJoint
+            new.jointPlacements[jid] = placement if given else moved[parent] * model.jointPlacements[jid]
+            continue                                         # its frame stays at the joint
+        if not given:
+            placement = moved[parent] * old.placement
+        moved[fid] = placement * old.placement.inverse()
+        frame = new.frames[fid]
+        frame.placement = placement
+        new.frames[fid] = frame
+        if old.inertia.mass > 0.0:
+            jid = old.parentJoint
+            new.inertias[jid] = new.inertias[jid] + placement.act(old.inertia) - old.placement.act(old.inertia)
+    unknown = sorted(set(origins) - known)
+    if unknown:
+        raise ValueError(f"no joint named {', '.join(map(repr, unknown))} in the model")
+    return new
 
 
 def with_kinematics(robot: Robot, kin: KinematicModel) -> Robot:
     """``robot`` with the frames and anchors of ``kin`` (a calibrated or perturbed copy of
-    ``robot.kin``), built in memory: the URDF text with only the affected joint
-    origins replaced, a Pinocchio model from it, and ``kin`` (with its working mode).
-    Nothing is written."""
+    ``robot.kin``: the same joints and axes), built in memory: a copy of the Pinocchio
+    model with the joint origins of :func:`joint_origins` (:func:`model_with_joint_origins`),
+    its loop closures made again, and ``kin`` (with its working mode). Nothing is written
+    or parsed; :func:`write_robot` writes it."""
+    for leg, kl in zip(robot.legs, kin.legs):
+        if kl.chain.twists.shape != leg.chain.twists.shape or not np.array_equal(kl.chain.twists, leg.chain.twists):
+            raise ValueError(f"leg {leg.name}: a derived robot keeps the joint axes (only frames and anchors change)")
+    origins = joint_origins(robot, kin)
+    model = model_with_joint_origins(robot.model, origins)
+    tree = dataclasses.replace(robot, model=model, data=model.createData(),
+                               constraint_models=loop_closures(model, robot.legs, robot.platform_joint_id),
+                               edited_origins={**robot.edited_origins, **origins})
+    return robot_with_model(tree, kin)
+
+
+# ---------------------------------------------------------------- writing
+
+def written_urdf_bytes(robot: RobotTree) -> bytes:
+    """The URDF of ``robot`` as :func:`write_robot` writes it (before its header note):
+    ``robot.urdf_bytes`` with the joint origins of its in-memory edits spliced in
+    (:func:`~modular_pkm.io.urdf.splice_origins`: only those ``<origin>`` attributes
+    change, every other byte is kept)."""
+    if not robot.edited_origins:
+        return robot.urdf_bytes
     from modular_pkm.io.urdf import splice_origins
 
-    data = splice_origins(robot.urdf_bytes, joint_origins(robot, kin), label=robot.urdf_path)
-    return robot_from_urdf(data, robot.sidecar, robot.urdf_path, kin=kin)
+    return splice_origins(robot.urdf_bytes, robot.edited_origins, label=robot.urdf_path)
 
 
 def write_robot(robot: Robot, dst_urdf, note: str = "", out=None) -> Path:
@@ -366,7 +440,7 @@ def write_robot(robot: Robot, dst_urdf, note: str = "", out=None) -> Path:
     ``dst_urdf`` + its sidecar, the sidecar with the working mode: both together,
     atomically, or into the :class:`~modular_pkm.io.outputs.OutputSet` ``out``.
 
-    The URDF is ``robot.urdf_bytes``: for a derived robot the source file with only
+    The URDF is :func:`written_urdf_bytes`: for a derived robot the source file with only
     the affected joint ``<origin>`` attributes changed, every other byte kept.
     The input URDF (``robot.urdf_path``) and its sidecar are never overwritten.
     """
@@ -377,11 +451,9 @@ def write_robot(robot: Robot, dst_urdf, note: str = "", out=None) -> Path:
     dst_urdf = Path(dst_urdf)
     with joined(out, inputs=[robot.urdf_path, sidecar_path(robot.urdf_path)]) as o:
         o.declare(dst_urdf, sidecar_path(dst_urdf))
-        side = dict(robot.sidecar)
-        side["working_mode"] = working_mode_to_yaml(robot.kin.mode, robot.joint_names,
-                                                    [leg.name for leg in robot.legs])
+        side = sidecar_with_mode(robot.sidecar, robot.kin.mode, robot.joint_names, [leg.name for leg in robot.legs])
         source = f"{robot.urdf_path.name}" + (f" ({note})" if note else "")
-        data = robot.urdf_bytes
+        data = written_urdf_bytes(robot)
         if note:  # the header says it is not the nominal robot any more, and from what
             data = add_header_comment(data, f"{note} by modular-pkm (nominal: {robot.urdf_path.name})")
         o.write_bytes(dst_urdf, data)

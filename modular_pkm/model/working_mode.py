@@ -66,6 +66,13 @@ def working_mode_to_yaml(mode: WorkingMode, joint_names: Sequence[str], leg_name
             "branches": {str(n): int(b) for n, b in zip(leg_names, mode.branches)}}
 
 
+def sidecar_with_mode(side: dict[str, Any], mode: WorkingMode, joint_names: Sequence[str],
+                      leg_names: Sequence[str]) -> dict[str, Any]:
+    """A copy of the sidecar dict ``side`` with ``mode`` as its ``working_mode`` entry
+    (:func:`working_mode_to_yaml`): what ``generate`` and the robot writer write."""
+    return {**side, "working_mode": working_mode_to_yaml(mode, joint_names, leg_names)}
+
+
 def working_mode_from_yaml(data: dict[str, Any], urdf_path: Any, joint_names: Sequence[str],
                            leg_names: Sequence[str]) -> Optional[WorkingMode]:
     """The :class:`WorkingMode` of a sidecar, or None if it has none.
