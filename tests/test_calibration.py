@@ -341,7 +341,7 @@ def test_corrections_rebuild_the_calibrated_frames(paper_result, paper):
         assert np.allclose(T, paper_result.chains[leg].frames[j], atol=1e-12)
 
 
-def test_write_back_reproduces_the_calibrated_model(paper_result, paper, tmp_path):
+def test_the_written_robot_reproduces_the_calibrated_model(paper_result, paper, tmp_path):
     src_bytes = paper["robot"].urdf_path.read_bytes()
     out = paper_result.write(tmp_path / "cal.urdf")
     assert (tmp_path / "cal.yaml").exists()

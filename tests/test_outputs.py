@@ -43,6 +43,27 @@ def test_mode_of_replaced_file_is_kept(tmp_path):
     assert p.read_text() == "new" and p.stat().st_mode & 0o777 == 0o751
 
 
+def test_write_atomic_text_bytes_and_a_failed_write(tmp_path, monkeypatch):
+    """Text is written as UTF-8, bytes as they are; a failure before the rename leaves the
+    old file and no temp file behind, with a one-line FILE: problem message."""
+    from modular_pkm.io import outputs
+
+    path = tmp_path / "f.txt"
+    write_atomic(path, "hello \u00b5\n")
+    assert path.read_bytes() == "hello \u00b5\n".encode()
+    write_atomic(path, b"bytes too")
+    assert path.read_bytes() == b"bytes too"
+
+    def boom(fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(outputs.os, "fsync", boom)
+    with pytest.raises(OutputError, match="f.txt: cannot write: No space left on device"):
+        write_atomic(path, "new content")
+    assert path.read_bytes() == b"bytes too"
+    assert listing(tmp_path) == ["f.txt"]
+
+
 @pytest.mark.parametrize("how", ["same path", "dot path", "symlink", "hard link"])
 def test_output_that_is_an_input_is_refused(tmp_path, how):
     src = tmp_path / "in.csv"

@@ -1,4 +1,5 @@
-"""Tests of modular_pkm.io.urdf: byte-preserving write-back of joint origins.
+"""Tests of modular_pkm.io.urdf: byte-preserving splicing of new joint origins (what the robot
+writer, modular_pkm.model.robot.write_robot, writes for a calibrated robot).
 
 The byte-preservation check does not use the module's own span finder: the
 fixture is a template whose placeholders mark the only places that may
@@ -20,8 +21,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from modular_pkm.io import urdf as urdf_io
-from modular_pkm.io.urdf import read_urdf_text, root_link, write_back, write_text_atomic
+from modular_pkm.io.urdf import read_urdf_bytes, read_urdf_text, root_link, splice_origins
 from modular_pkm.model.poe import (
     chain_fk,
     chain_from_urdf,
@@ -29,6 +29,7 @@ from modular_pkm.model.poe import (
     replace_chain,
     xyz_rpy_to_origin,
 )
+from modular_pkm.kinematics import load_robot
 from modular_pkm.support.errors import OutputError, UserError
 
 ERD = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
@@ -36,6 +37,12 @@ ERD = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share" / "examp
 
 def sha(path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def splice_file(src, dst, origins):
+    """``dst`` = the bytes of ``src`` with the joint ``origins`` spliced in: the splice that
+    write_robot applies to a robot's URDF, here on URDFs that are not robots (no sidecar)."""
+    Path(dst).write_bytes(splice_origins(read_urdf_bytes(src), origins, label=src))
 
 
 def perturb(T, rng, scale=1e-3):
@@ -47,13 +54,13 @@ def perturb(T, rng, scale=1e-3):
 # byte preservation
 # ---------------------------------------------------------------------------
 
-# @@NAME@@ marks a place that write_back may change:
+# @@NAME@@ marks a place that splice_origins may change:
 #   *_XYZ / *_RPY : an attribute value that is replaced,
 #   *_ADD_RPY     : ` rpy="..."` added to an origin that lacks it,
 #   *_ADD_BOTH    : ` xyz="..." rpy="..."` added to an origin without attributes,
 #   *_ORIGIN      : `<ws><origin xyz=".." rpy=".."/>` inserted after a start tag.
 TEMPLATE = """<?xml version='1.0' encoding='UTF-8'?>
-<!-- Fixture for write_back. Non-ASCII bytes shift offsets: µm, ü, ∆.
+<!-- Fixture for splice_origins. Non-ASCII bytes shift offsets: µm, ü, ∆.
      A naive regex would find this joint:
      <joint name="j1" type="revolute"><origin xyz="9 9 9" rpy="9 9 9"/></joint>
      and this one: <joint name='j2'> <origin xyz='8 8 8'/> </joint> -->
@@ -169,7 +176,7 @@ def test_template_regex_is_strict(fixture_urdf, tmp_path):
     """Negative controls: the checker must notice a change anywhere outside
     the placeholders (so a passing byte-preservation test means something)."""
     dst = tmp_path / "out.urdf"
-    write_back(fixture_urdf, dst, NEW)
+    splice_file(fixture_urdf, dst, NEW)
     out = dst.read_text(encoding="utf-8")
     rx = template_regex()
     assert rx.fullmatch(out)
@@ -193,11 +200,11 @@ def test_template_regex_is_strict(fixture_urdf, tmp_path):
     # (not fed to Pinocchio: its urdfdom/tinyxml2 parser rejects the <?pi?> line)
 
 
-def test_write_back_changes_only_origin_values(fixture_urdf, tmp_path):
+def test_splice_changes_only_origin_values(fixture_urdf, tmp_path):
     before = fixture_urdf.read_bytes()
     dst = tmp_path / "out" / "calibrated.urdf"
     dst.parent.mkdir()
-    write_back(fixture_urdf, dst, NEW)
+    splice_file(fixture_urdf, dst, NEW)
     assert fixture_urdf.read_bytes() == before  # input untouched
     out = dst.read_bytes().decode("utf-8")
     m = template_regex().fullmatch(out)
@@ -226,15 +233,15 @@ def test_write_back_changes_only_origin_values(fixture_urdf, tmp_path):
     np.testing.assert_allclose(chain.tip, NEW["tip_joint"], atol=1e-15)
 
 
-def test_write_back_is_idempotent_in_layout(fixture_urdf, tmp_path):
-    """A second write-back on the output only changes values, never layout."""
+def test_splice_is_idempotent_in_layout(fixture_urdf, tmp_path):
+    """A second splice on the output only changes values, never layout."""
     d1, d2 = tmp_path / "a.urdf", tmp_path / "b.urdf"
-    write_back(fixture_urdf, d1, NEW)
-    write_back(d1, d2, NEW)
+    splice_file(fixture_urdf, d1, NEW)
+    splice_file(d1, d2, NEW)
     assert d1.read_bytes() == d2.read_bytes()
 
 
-def test_write_back_latin1_file_keeps_bytes(tmp_path):
+def test_splice_latin1_file_keeps_bytes(tmp_path):
     src = tmp_path / "latin.urdf"
     text = (
         '<?xml version="1.0" encoding="ISO-8859-1"?>\n<!-- caf\xe9 \xb5m -->\n<robot name="r\xe9">'
@@ -244,14 +251,14 @@ def test_write_back_latin1_file_keeps_bytes(tmp_path):
     data = text.encode("latin-1")
     src.write_bytes(data)
     dst = tmp_path / "out.urdf"
-    write_back(src, dst, {"j": xyz_rpy_to_origin([0.5, 0, 0], [0, 0, 0])})
+    splice_file(src, dst, {"j": xyz_rpy_to_origin([0.5, 0, 0], [0, 0, 0])})
     out = dst.read_bytes()
     assert out == data.replace(b'xyz="1 2 3"', b'xyz="0.5 0.0 0.0" rpy="0.0 0.0 0.0"')
     assert "caf\xe9" in read_urdf_text(dst)
 
 
 # ---------------------------------------------------------------------------
-# round trips: chain -> perturb -> origins -> write_back -> chain
+# round trips: chain -> perturb -> origins -> splice -> chain
 # ---------------------------------------------------------------------------
 
 ROUND_TRIP = [
@@ -304,7 +311,7 @@ def _round_trip(src, tip, root, dst, seed):
     frames = np.array([perturb(F, rng) for F in chain.frames])
     new_tip = perturb(chain.tip, rng) if chain.tip_joint is not None else chain.tip
     moved = replace_chain(chain, frames=frames, tip=new_tip)
-    write_back(src, dst, chain_joint_origins(moved))
+    splice_file(src, dst, chain_joint_origins(moved))
     again = chain_from_urdf(dst, tip, root)
     np.testing.assert_allclose(again.frames, moved.frames, rtol=0, atol=1e-12)
     np.testing.assert_allclose(again.tip, moved.tip, rtol=0, atol=1e-12)
@@ -368,7 +375,7 @@ def test_round_trip_many_random_perturbations(tmp_path):
         frames = np.array([perturb(F, rng, scale=0.5) for F in chain.frames])
         moved = replace_chain(chain, frames=frames, tip=perturb(chain.tip, rng, scale=1e-7))
         dst = tmp_path / f"out{seed}.urdf"
-        write_back(src, dst, chain_joint_origins(moved))
+        splice_file(src, dst, chain_joint_origins(moved))
         again = chain_from_urdf(dst, "tool")
         np.testing.assert_allclose(again.frames, moved.frames, rtol=0, atol=1e-12)
         np.testing.assert_allclose(again.tip, moved.tip, rtol=0, atol=1e-12)
@@ -379,47 +386,53 @@ def test_round_trip_many_random_perturbations(tmp_path):
 # ---------------------------------------------------------------------------
 
 
-def test_write_back_refuses_to_overwrite_source(fixture_urdf, tmp_path):
-    before = fixture_urdf.read_bytes()
-    for dst in (fixture_urdf, str(fixture_urdf), tmp_path / "." / "fixture.urdf", tmp_path / "sub" / ".." / "fixture.urdf"):
-        (tmp_path / "sub").mkdir(exist_ok=True)
-        with pytest.raises(OutputError, match="fixture.urdf: would overwrite (an|the) input"):
-            write_back(fixture_urdf, dst, NEW)
+def test_the_robot_writer_refuses_to_overwrite_its_input(paper_robot, tmp_path):
+    """The one URDF writer (write_robot) never writes over the URDF it was read from, by
+    any name for it: the path, a path with ``.``/``..``, a symlink, a hard link."""
+    from modular_pkm.model.robot import with_kinematics, write_robot
+
+    src = tmp_path / "robot.urdf"
+    src.write_bytes(paper_robot.urdf_bytes)
+    src.with_suffix(".yaml").write_bytes(paper_robot.urdf_path.with_suffix(".yaml").read_bytes())
+    robot = load_robot(src)
+    derived = with_kinematics(robot, robot.kin.replace(anchor_points=robot.anchor_points * 1.001))
+    before = src.read_bytes()
+    (tmp_path / "sub").mkdir()
+    for dst in (src, str(src), tmp_path / "." / "robot.urdf", tmp_path / "sub" / ".." / "robot.urdf"):
+        with pytest.raises(OutputError, match="robot.urdf: would overwrite (an|the) input"):
+            write_robot(derived, dst)
     link = tmp_path / "link.urdf"
-    os.symlink(fixture_urdf, link)
+    os.symlink(src, link)
     with pytest.raises(OutputError, match="would overwrite the input"):
-        write_back(fixture_urdf, link, NEW)
+        write_robot(derived, link)
     hard = tmp_path / "hard.urdf"
-    os.link(fixture_urdf, hard)
+    os.link(src, hard)
     with pytest.raises(OutputError, match="hard.urdf: would overwrite the input"):
-        write_back(fixture_urdf, hard, NEW)
-    assert fixture_urdf.read_bytes() == before
+        write_robot(derived, hard)
+    assert src.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["hard.urdf", "link.urdf", "robot.urdf", "robot.yaml", "sub"]
 
 
-def test_write_back_unknown_joint(fixture_urdf, tmp_path):
-    dst = tmp_path / "out.urdf"
+def test_splice_unknown_joint(fixture_urdf):
     # 'gazebo_only' does not exist; 'j1' also appears inside <transmission>/<gazebo> but that is not a joint
     with pytest.raises(UserError, match=r"fixture.urdf: joint\(s\) not found: 'nope'") as exc:
-        write_back(fixture_urdf, dst, {"j1": np.eye(4), "nope": np.eye(4)})
+        splice_origins(fixture_urdf.read_bytes(), {"j1": np.eye(4), "nope": np.eye(4)}, label=fixture_urdf)
     assert "\n" not in str(exc.value)
-    assert not dst.exists()
-    assert [p.name for p in tmp_path.iterdir()] == ["fixture.urdf"]
 
 
-def test_write_back_malformed_and_missing_source(tmp_path):
+def test_splice_malformed_and_missing_source(tmp_path):
     bad = tmp_path / "broken.urdf"
     bad.write_text('<robot name="x"><joint name="j"><origin xyz="1 2 3"/></robot>')
     with pytest.raises(UserError, match="broken.urdf: malformed XML") as exc:
-        write_back(bad, tmp_path / "out.urdf", {"j": np.eye(4)})
+        splice_origins(bad.read_bytes(), {"j": np.eye(4)}, label=bad)
     assert "\n" not in str(exc.value)
     with pytest.raises(UserError, match="absent.urdf: file not found"):
-        write_back(tmp_path / "absent.urdf", tmp_path / "out.urdf", {})
-    assert not (tmp_path / "out.urdf").exists()
+        read_urdf_bytes(tmp_path / "absent.urdf")
 
 
-def test_write_back_bad_matrix(fixture_urdf, tmp_path):
+def test_splice_bad_matrix(fixture_urdf):
     with pytest.raises(UserError, match="joint 'j1'"):
-        write_back(fixture_urdf, tmp_path / "o.urdf", {"j1": np.eye(3)})
+        splice_origins(fixture_urdf.read_bytes(), {"j1": np.eye(3)}, label=fixture_urdf)
 
 
 def test_read_urdf_text_and_root_link(tmp_path):
@@ -439,24 +452,3 @@ def test_read_urdf_text_and_root_link(tmp_path):
         root_link('<robot name="r"><link name="a"/><link name="b"/></robot>')
     with pytest.raises(UserError, match="no <link>"):
         root_link('<robot name="r"/>')
-
-
-def test_write_text_atomic(tmp_path, monkeypatch):
-    path = tmp_path / "f.txt"
-    write_text_atomic(path, "hello µ\n")
-    assert path.read_bytes() == "hello µ\n".encode()
-    os.chmod(path, 0o640)
-    write_text_atomic(path, b"bytes too")
-    assert path.read_bytes() == b"bytes too"
-    assert (path.stat().st_mode & 0o777) == 0o640
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.txt"]
-
-    # a failure before the rename leaves the old file and no temp file behind
-    def boom(fd):
-        raise OSError(28, "No space left on device")
-
-    monkeypatch.setattr(urdf_io.os, "fsync", boom)
-    with pytest.raises(UserError, match="f.txt: cannot write: No space left on device"):
-        write_text_atomic(path, "new content")
-    assert path.read_bytes() == b"bytes too"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.txt"]

@@ -669,7 +669,7 @@ def evaluate_cached(design: LegDesign, cache_dir, seed: int = 0, library=None) -
     import json
     import tempfile
 
-    from modular_pkm.io.urdf import write_text_atomic
+    from modular_pkm.io.outputs import write_atomic
     from modular_pkm.support.errors import OutputError
 
     row = cached_row(design, cache_dir, seed, library)
@@ -683,7 +683,7 @@ def evaluate_cached(design: LegDesign, cache_dir, seed: int = 0, library=None) -
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(f"{path.parent}: cannot use as the cache folder ({exc.strerror or exc})") from None
-    write_text_atomic(path, json.dumps(row))
+    write_atomic(path, json.dumps(row))
     return row
 
 

@@ -1,13 +1,14 @@
-"""Reading and writing URDF files without disturbing them.
+"""Reading URDF files, and splicing new joint origins into their bytes without disturbing them.
 
 Reading goes through lxml (:func:`parse_urdf`, :func:`read_urdf_text`).
-Writing a calibrated URDF (:func:`write_back`) does *not* re-serialise the
-document: it finds the byte spans of the ``xyz``/``rpy`` attribute values of
-the ``<origin>`` directly inside each named ``<joint>`` (with
-:mod:`xml.parsers.expat`, which reports the byte offset of every start tag)
-and splices new values into the raw bytes, so comments, whitespace, attribute
-order and quoting, CDATA, ``<gazebo>``/``<transmission>`` blocks and unknown
-tags stay exactly as they were.
+New joint origins (a calibrated robot's, written by
+:func:`modular_pkm.model.robot.write_robot`) are *not* written by re-serialising the
+document: :func:`splice_origins` finds the byte spans of the ``xyz``/``rpy``
+attribute values of the ``<origin>`` directly inside each named ``<joint>`` (with
+:mod:`xml.parsers.expat`, which reports the byte offset of every start tag) and
+splices new values into the raw bytes, so comments, whitespace, attribute order
+and quoting, CDATA, ``<gazebo>``/``<transmission>`` blocks and unknown tags stay
+exactly as they were.
 
 Every function raises :class:`modular_pkm.support.errors.UserError` with a one-line
 ``FILE: problem`` message for bad input.
@@ -166,18 +167,6 @@ def root_link(urdf_text: str, label=STRING_LABEL) -> str:
 # ---------------------------------------------------------------------------
 
 
-def write_text_atomic(path: PathLike, text: Union[str, bytes]) -> None:
-    """Write ``text`` (str -> UTF-8, or bytes as is) to ``path`` atomically.
-
-    A set of one output of :mod:`modular_pkm.io.outputs`: a private temp file in the
-    same folder, fsync'ed, renamed over ``path``; a reader sees the old file or
-    the complete new one. The new file keeps the mode of the file it replaces.
-    """
-    from modular_pkm.io.outputs import write_atomic
-
-    write_atomic(path, text)
-
-
 @dataclass
 class _StartTag:
     """Byte layout of one start tag in the raw document."""
@@ -306,7 +295,7 @@ def splice_origins(data: bytes, joint_origins: Mapping[str, np.ndarray], label=S
     start tag, so the indentation of what follows is kept).
     """
     if data.startswith((b"\xff\xfe", b"\xfe\xff")) or data[:4] in (b"<\x00?\x00", b"\x00<\x00?"):
-        raise URDFError.at(label, "UTF-16 URDF files are not supported by write-back")
+        raise URDFError.at(label, "UTF-16 URDF files are not supported (new joint origins are spliced into UTF-8 bytes)")
     spans = _joint_spans(data, label)
     unknown = [name for name in joint_origins if name not in spans]
     if unknown:
@@ -351,28 +340,6 @@ def splice_origins(data: bytes, joint_origins: Mapping[str, np.ndarray], label=S
         pos = e
     out.append(data[pos:])
     return b"".join(out)
-
-
-def write_back(src_urdf_path: PathLike, dst_urdf_path: PathLike, joint_origins: Mapping[str, np.ndarray],
-               out=None) -> None:
-    """Write a copy of ``src_urdf_path`` to ``dst_urdf_path`` in which only
-    the ``xyz``/``rpy`` of the ``<origin>`` directly inside each joint named in
-    ``joint_origins`` (name -> 4x4 origin transform) change.
-
-    Values are written as ``repr(float)`` (shortest round trip), so reading
-    the output gives the same transforms to ~1e-15.  The destination is
-    written atomically (or into the :class:`~modular_pkm.io.outputs.OutputSet`
-    ``out``).  URDFError for an unknown joint name, a missing or malformed
-    source; OutputError for ``dst`` being the source file (an input file is
-    never overwritten).
-    """
-    from modular_pkm.io.outputs import joined
-
-    with joined(out, inputs=[src_urdf_path]) as o:
-        o.declare(dst_urdf_path)
-        data = read_urdf_bytes(src_urdf_path)
-        parse_xml_bytes(data, src_urdf_path)
-        o.write_bytes(dst_urdf_path, splice_origins(data, joint_origins, label=src_urdf_path))
 
 
 def xml_comment_text(text: str) -> str:

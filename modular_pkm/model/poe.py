@@ -18,7 +18,8 @@ manner of Lynch & Park's ``modern_robotics/core.py``.  The only object is the
 frozen :class:`Chain` record.  :func:`chain_from_urdf` builds a chain from a
 URDF (frame ``j`` = the URDF joint frame, fixed joints folded in) and
 :func:`chain_joint_origins` maps a (calibrated) chain back to URDF joint
-origins for :func:`modular_pkm.io.urdf.write_back`.
+origins (what :func:`modular_pkm.model.robot.with_kinematics` sets and
+:func:`modular_pkm.model.robot.write_robot` writes).
 """
 
 from __future__ import annotations
