@@ -1,4 +1,4 @@
-"""Tests of modular_pkm.model.poe: local POE kinematics (Yang, Chen et al. eq. 1-8, 12).
+"""Tests of modular_pkm.model.poe and poe_urdf: local POE kinematics (Yang, Chen et al. eq. 1-8, 12).
 
 Forward kinematics is checked against Pinocchio's URDF parser and kinematics
 (an independent implementation) on example-robot-data arms and on a
@@ -18,22 +18,20 @@ import pytest
 import scipy.linalg
 from lxml import etree
 
+from modular_pkm.io.urdf import origin_to_xyz_rpy, xyz_rpy_to_origin
 from modular_pkm.model.poe import (
     Chain,
     chain_fk,
     chain_frames,
-    chain_from_urdf,
-    chain_joint_origins,
     chain_points,
     inv_se3,
-    origin_to_xyz_rpy,
     replace_chain,
     skew,
     twist_exp,
     twist_exp_batch,
     twist_hat,
-    xyz_rpy_to_origin,
 )
+from modular_pkm.model.poe_urdf import chain_from_urdf, chain_joint_origins
 from modular_pkm.support.errors import UserError
 
 ERD = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"

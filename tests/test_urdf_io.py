@@ -21,14 +21,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from modular_pkm.io.urdf import read_urdf_bytes, read_urdf_text, root_link, splice_origins
-from modular_pkm.model.poe import (
-    chain_fk,
-    chain_from_urdf,
-    chain_joint_origins,
-    replace_chain,
-    xyz_rpy_to_origin,
-)
+from modular_pkm.io.urdf import read_urdf_bytes, read_urdf_text, root_link, splice_origins, xyz_rpy_to_origin
+from modular_pkm.model.poe import chain_fk, replace_chain
+from modular_pkm.model.poe_urdf import chain_from_urdf, chain_joint_origins
 from modular_pkm.kinematics import load_robot
 from modular_pkm.support.errors import OutputError, UserError
 

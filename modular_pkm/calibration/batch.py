@@ -36,6 +36,7 @@ from typing import Sequence
 import numpy as np
 import pinocchio as pin
 
+from modular_pkm.kinematics.vec3 import cross
 from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import anchor_pairs
 
@@ -185,7 +186,7 @@ def frame_wrenches(T: np.ndarray, P: np.ndarray, F: np.ndarray) -> np.ndarray:
     n1, k, m, c = T.shape[0], T.shape[1], T.shape[2], F.shape[-2]
     Y = np.empty((n1, k, m, c, 2, 3))                                # per force: f, then tau (in B)
     Y[..., 0, :] = F
-    Y[..., 1, :] = poe.cross((P[None] - o)[:, :, :, None, :], F)
+    Y[..., 1, :] = cross((P[None] - o)[:, :, :, None, :], F)
     W = np.empty(Y.shape)
     W[0] = Y[0]                                                      # T_{B,0} = I
     rows = (n1 - 1, k, m, 2 * c, 3)

@@ -76,7 +76,7 @@ def assembled_axis(chain, j: int) -> np.ndarray:
     That frame is the previous moving joint's child link (the base B for ``j = 0``),
     so this is the axis as the modules were assembled (the connectors' rotations are
     the fixed joints). Calibration rewrites only the moving joints' own ``<origin>``
-    (:func:`modular_pkm.model.poe.chain_joint_origins`), so a calibrated or simulated-actual
+    (:func:`modular_pkm.model.poe_urdf.chain_joint_origins`), so a calibrated or simulated-actual
     robot keeps it; two designs whose URDF ``<axis>`` are all local z (ours) differ here.
     Example: paper_rrrs leg 1 joint 1 (mount at 240 deg, Ry(90)): (0.5, 0.866, 0).
     """

@@ -32,7 +32,7 @@ import pinocchio as pin
 
 from modular_pkm.io.sidecar import dump_sidecar, read_sidecar, sidecar_path
 from modular_pkm.io.urdf import decode_urdf_bytes, parse_xml_bytes, read_urdf_bytes
-from modular_pkm.model import poe
+from modular_pkm.model.poe_urdf import chain_from_urdf, chain_joint_origins
 from modular_pkm.model.kinematic_model import KinematicLeg, KinematicModel, LegSet, anchor_distances  # noqa: F401  (re-exported: robot API)
 from modular_pkm.model.working_mode import WorkingMode, sidecar_with_mode, working_mode_from_yaml
 from modular_pkm.support.errors import URDFError, one_line
@@ -241,7 +241,7 @@ def tree_from_urdf(urdf_bytes: bytes, side: dict[str, Any],
                              "by fixed joints only")
         if model.frames[anchor_fid].parentJoint != plat_jid:
             raise URDFError.at(spath, f"anchor '{anchor}' must be fixed to the platform '{plat_link}'")
-        chain = poe.chain_from_urdf(root, tip=leg_s["end"], source=urdf_path)
+        chain = chain_from_urdf(root, tip=leg_s["end"], source=urdf_path)
         if list(chain.joint_names) != list(leg_s["joints"]):
             raise URDFError.at(spath, f"leg '{leg_s['name']}' joints {leg_s['joints']} are not the URDF chain "
                              f"to '{leg_s['end']}' ({list(chain.joint_names)})")
@@ -341,7 +341,7 @@ def _leg_configuration(robot: Robot, leg: int, q_leg) -> np.ndarray:
 def joint_origins(robot: Robot, kin: KinematicModel) -> dict[str, np.ndarray]:
     """The URDF joint ``<origin>`` transforms that realise ``kin``'s chains and anchors on
     ``robot``'s URDF: moving joints' own origins, the last fixed joint to each leg end
-    (:func:`~modular_pkm.model.poe.chain_joint_origins`), and each anchor's fixed joint,
+    (:func:`~modular_pkm.model.poe_urdf.chain_joint_origins`), and each anchor's fixed joint,
     whose origin O puts the anchor frame at ``(R, p''_i)`` on the platform joint (rotation
     R kept): ``P O = (R, p''_i)`` for the placement P of the frame it hangs on."""
     model = robot.model
@@ -349,7 +349,7 @@ def joint_origins(robot: Robot, kin: KinematicModel) -> dict[str, np.ndarray]:
     for leg, kl in zip(robot.legs, kin.legs):
         if tuple(kl.chain.joint_names) != leg.joint_names:
             raise ValueError(f"chain joints {kl.chain.joint_names} do not match leg {leg.name}")
-        origins.update(poe.chain_joint_origins(kl.chain))
+        origins.update(chain_joint_origins(kl.chain))
         joint = _parent_fixed_joint(robot, leg.anchor_link)
         T = np.eye(4)
         T[:3, :3] = model.frames[leg.anchor_frame_id].placement.rotation
