@@ -16,6 +16,7 @@ import pytest
 from modular_pkm import calibration as cal
 from modular_pkm.calibration import batch as legs
 from modular_pkm.calibration import identification, noise
+from modular_pkm.kinematics.legs import jacobian_wrt_joints_from_frames, leg_end_jacobian_wrt_joints, leg_ends_from_frames
 from modular_pkm.model import poe
 
 
@@ -56,8 +57,8 @@ def _corrected_points(chains, Qs, x, layout):
 def test_leg_ends_match_chain_points(legs_and_readings):
     chains, Qs = legs_and_readings
     model, motion = legs.leg_arrays(chains, np.zeros(3)), legs.joint_motion(chains, Qs)
-    P = legs.leg_end_points(model, motion)
-    P2 = legs.leg_ends(legs.leg_frames(model, motion), model)
+    P = legs.leg_ends_by_leg(model, motion)
+    P2 = leg_ends_from_frames(legs.leg_frames(model, motion)[-1], model.tips[:, None, :])
     for i, (c, Q) in enumerate(zip(chains, Qs)):
         assert np.allclose(P[i], poe.chain_points(c, Q), atol=1e-14)
         assert np.allclose(P2[i], poe.chain_points(c, Q), atol=1e-14)
@@ -95,10 +96,14 @@ def test_distance_and_leg_jacobians_match_finite_differences(legs_and_readings):
 def test_stacked_leg_jacobians_are_the_per_chain_ones(legs_and_readings):
     chains, Qs = legs_and_readings
     model, motion = legs.leg_arrays(chains, np.zeros(3)), legs.joint_motion(chains, Qs)
-    _, J, Jq = legs.leg_end_jacobians(legs.leg_frames(model, motion), model, motion, joints=True)
+    T = legs.leg_frames(model, motion)
+    P, J = legs.leg_end_jacobians_wrt_parameters(T, model)
+    # the joint Jacobians of the distance rows come from the same padded frames
+    Jq = jacobian_wrt_joints_from_frames(T[1:], motion.twists[:, :, None, :], P)
     for i, (c, Q) in enumerate(zip(chains, Qs)):
-        p, Ji, Jqi = cal.leg_end_jacobian_wrt_parameters(c, Q, joints=True)
-        assert np.array_equal(legs.per_leg(J, motion.joints)[i], Ji)
+        p, Ji = cal.leg_end_jacobian_wrt_parameters(c, Q)
+        assert np.array_equal(legs.per_leg(J, motion.joints)[i], Ji) and np.array_equal(P[i], p)
+        _, Jqi = leg_end_jacobian_wrt_joints(c, Q)
         assert np.allclose(Jq[i][..., :c.n], Jqi, atol=1e-15) and not Jq[i][..., c.n:].any()
 
 
@@ -127,7 +132,7 @@ def test_twist_exp_batch_of_many_twists_is_pinocchio_exp6():
 
 
 def test_joint_exp_terms_sum_to_pinocchio_exp6():
-    """exp(s^ q) = I + sum_t c_t K_t, the form leg_frames and leg_end_points use."""
+    """exp(s^ q) = I + sum_t c_t K_t, the form leg_frames and leg_ends_by_leg use."""
     rng = np.random.default_rng(7)
     twists = [np.r_[0, 0, 0, rng.normal(size=3)], np.r_[rng.normal(size=3), 0, 0, 0], rng.normal(size=6)]
     q = rng.uniform(-3.0, 3.0, 5)
@@ -172,10 +177,10 @@ def test_linearisation_by_blocks_of_poses_is_the_whole(legs_and_readings, monkey
 
     chains, Qs = legs_and_readings
     model, motion = legs.leg_arrays(chains, np.ones(3)), legs.joint_motion(chains, Qs)
-    whole, J = fit.linearise(model, motion, joints=True), fit.leg_jacobians(model, motion)
+    whole, J = fit.linearise(model, motion, joints=True), fit.per_leg_jacobians_wrt_parameters(model, motion)
     monkeypatch.setattr(legs, "POSE_BLOCK", 3)                   # 7 poses: blocks of 3, 3, 1
     assert legs.pose_blocks(7) == [slice(0, 3), slice(3, 6), slice(6, 7)]
     for a, b in zip(whole, fit.linearise(model, motion, joints=True)):
         assert a.shape == b.shape and np.allclose(a, b, atol=1e-15)
-    for a, b in zip(J, fit.leg_jacobians(model, motion)):
+    for a, b in zip(J, fit.per_leg_jacobians_wrt_parameters(model, motion)):
         assert a.shape == b.shape and np.allclose(a, b, atol=1e-15)

@@ -1,7 +1,7 @@
 """The batched fast paths of modular_pkm.kinematics checked against the general routes.
 
 * held legs (:mod:`modular_pkm.kinematics.held`) against the full-chain POE
-  points and Jacobians (``leg_points_jacobians``), for every choice of passive
+  points and Jacobians (``leg_end_jacobian_wrt_joints``), for every choice of passive
   joint on every shipped leg kind (revolute and prismatic, first, middle, last);
 * the 3x3 helpers against numpy.linalg;
 * the closed-form three-point platform fit against the SVD (Kabsch) fit, with
@@ -36,7 +36,7 @@ def test_held_leg_matches_the_full_chain_for_every_passive_joint(any_robot):
         p_ref, J_ref = K.leg_end_jacobian_wrt_joints(L.chain, Q)
         for j in range(L.n):
             H = held.hold_actives(L.chain, [j], np.where(np.arange(L.n) == j, 9.9, Q))  # column j ignored
-            assert isinstance(H, held.HeldLeg)
+            assert H.circle is not None                   # one passive joint: the circle / line
             p, J = H.jacobian(Q[:, j:j + 1])
             np.testing.assert_allclose(p, p_ref, rtol=0, atol=1e-13)
             np.testing.assert_allclose(J, J_ref, rtol=0, atol=1e-12)
@@ -52,11 +52,13 @@ def test_held_chain_with_two_passive_joints_matches_the_full_chain(any_robot):
     L = any_robot.legs[0]
     Q = _random_joints(any_robot, 0, 30, seed=5)
     H = held.hold_actives(L.chain, [0, 2], Q)
-    assert isinstance(H, held.HeldChain)
+    assert H.circle is None and H.exps is not None
     p_ref, J_ref = K.leg_end_jacobian_wrt_joints(L.chain, Q)
     p, dp = H.end(Q[:, [0, 2]])
     np.testing.assert_allclose(p, p_ref, rtol=0, atol=1e-13)
     np.testing.assert_allclose(dp, J_ref[:, :, [0, 2]], rtol=0, atol=1e-12)
+    sub = H.take(np.arange(0, 30, 4))
+    np.testing.assert_allclose(sub.end(Q[::4][:, [0, 2]])[1], J_ref[::4][:, :, [0, 2]], rtol=0, atol=1e-12)
 
 
 def test_three_by_three_helpers_match_numpy():

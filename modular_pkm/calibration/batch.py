@@ -5,26 +5,29 @@ Jacobians of every leg at the same readings once per iteration, and the leg
 ends alone for every damped trial step.  Leg by leg that is thousands of small
 numpy calls; here the legs are padded to one joint count ``n`` (a missing
 joint: identity frame, zero twist, reading 0, so it does not move and its
-columns are dropped) and the poses of all ``k`` legs form one batch (k, m).
+columns are dropped) and the poses of all ``k`` legs form one batch: arrays here
+are leg-major, (k, m, ...).
 
-* :class:`LegArrays` -- a model as arrays: frames ``T_{j-1,j}(0)`` (k, n, 4, 4),
+* :class:`LegArrays` -- the fit's legs as arrays: frames ``T_{j-1,j}(0)`` (k, n, 4, 4),
   leg-end points ``p'`` (k, 3) and the anchor distances;
 * :class:`JointMotion` -- what the readings fix for a whole fit: the joint
   exponentials ``exp(s_j^ q_j)`` as fixed matrices with per-reading coefficients, and
   the twists;
-* :func:`leg_end_points` (trial steps) and :func:`pair_distances`;
-* :func:`leg_frames` and :func:`frame_wrenches`, the one formula behind both
+* :func:`leg_ends_by_leg` (trial steps: no frames) and :func:`pair_distances`;
+* :func:`leg_frames` and :func:`frame_wrenches`, the one formula behind the parameter
   Jacobians: a force f at a leg end, seen in each leg frame as the wrench
-  ``(R^T f, R^T ((p - o) x f))``, paired with a frame's error twist or a joint's
-  twist, is ``f . dp``; unit forces give the leg-end Jacobian
-  (:func:`leg_end_jacobians`, eq. 19), the pairs' unit vectors the distance rows
-  (:func:`distance_jacobians`, eq. 21-23) without forming the legs' J;
+  ``(R^T f, R^T ((p - o) x f))``, paired with a frame's error twist, is ``f . dp``;
+  unit forces give the leg-end Jacobian (:func:`leg_end_jacobians_wrt_parameters`,
+  eq. 19), the pairs' unit vectors the distance rows (:func:`distance_rows`,
+  eq. 21-23) without forming the legs' J; the joint Jacobians are the kinematics'
+  (:func:`~modular_pkm.kinematics.legs.jacobian_wrt_joints_from_frames`,
+  :func:`~modular_pkm.kinematics.legs.distance_jacobian_wrt_joints`) on these frames;
 * :func:`corrected` -- the update of eq. (30) for all frames;
   :func:`scale_direction` and :func:`leg_mobility` on the same arrays.
 
 Thousands of poses are linearised in blocks (:data:`POSE_BLOCK`).
 
-The per-chain functions of :mod:`.model` are these with ``k = 1`` or the
+The per-chain functions of :mod:`.error_model` are these with ``k = 1`` or the
 robot's legs, so each formula exists once.
 """
 from __future__ import annotations
@@ -36,6 +39,7 @@ from typing import Sequence
 import numpy as np
 import pinocchio as pin
 
+from modular_pkm.kinematics.legs import distance_jacobian_wrt_joints, jacobian_wrt_joints_from_frames, leg_ends_from_frames
 from modular_pkm.kinematics.vec3 import cross
 from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import anchor_pairs
@@ -129,10 +133,11 @@ def chains_from_arrays(chains: Sequence[poe.Chain], model: LegArrays) -> list:
 # ---------------------------------------------------------------------------
 
 
-def leg_end_points(model: LegArrays, motion: JointMotion) -> np.ndarray:
-    """Leg ends ``p`` (k, m, 3) (eq. 8): ``p'`` pushed from the tip to the base,
-    ``x <- T_{j-1,j}(0) exp(s_j^ q_j) x`` for ``j = n..1`` (homogeneous x; the exponential
-    as ``x + sum_t c_t K_t x``, stacked (m, 4) @ (4, 4) products per leg)."""
+def leg_ends_by_leg(model: LegArrays, motion: JointMotion) -> np.ndarray:
+    """Leg ends ``p`` (k, m, 3) (eq. 8) without the frames (the fit's trial steps): ``p'``
+    pushed from the tip to the base, ``x <- T_{j-1,j}(0) exp(s_j^ q_j) x`` for ``j = n..1``
+    (homogeneous x; the exponential as ``x + sum_t c_t K_t x``, stacked (m, 4) @ (4, 4)
+    products per leg): :func:`~modular_pkm.model.poe.chain_points` for all legs at once."""
     F, C, K = model.frames, motion.coeffs, motion.screws
     k, m = F.shape[0], motion.n_poses
     x = np.ones((k, m, 4))
@@ -163,10 +168,9 @@ def leg_frames(model: LegArrays, motion: JointMotion) -> np.ndarray:
     return out
 
 
-def leg_ends(T: np.ndarray, model: LegArrays) -> np.ndarray:
-    """Leg ends ``p = R_{B,n} p' + o_{B,n}`` (k, m, 3) (eq. 8) from the frames of :func:`leg_frames`."""
-    R, t = T[-1, ..., :3, :3], model.tips[:, None, None, :]          # R p' column by column (no einsum: 10x slower)
-    return R[..., 0] * t[..., 0] + R[..., 1] * t[..., 1] + R[..., 2] * t[..., 2] + T[-1, ..., :3, 3]
+def _leg_ends_of_frames(T: np.ndarray, model: LegArrays) -> np.ndarray:
+    """Leg ends (k, m, 3) from the frames of :func:`leg_frames` (eq. 8)."""
+    return leg_ends_from_frames(T[-1], model.tips[:, None, :])
 
 
 def frame_wrenches(T: np.ndarray, P: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -179,8 +183,7 @@ def frame_wrenches(T: np.ndarray, P: np.ndarray, F: np.ndarray) -> np.ndarray:
     a twist ``xi = (v, w)`` in frame j, ``f_j.v + tau_j.w = f . dp`` is the work of f on the
     leg end's motion ``dp = R_j v + (R_j w) x (p - o_j)`` (the dual of the twist's adjoint
     map): with ``f`` a unit vector these are the rows of the leg-end Jacobian (eq. 19), with
-    ``f = u_ik`` those of the distance Jacobian (eq. 21-23), per frame correction and, with
-    the joint twists, per joint.
+    ``f = u_ik`` those of the distance Jacobian (eq. 21-23), per frame correction.
     """
     R, o = T[..., :3, :3], T[..., :3, 3]
     n1, k, m, c = T.shape[0], T.shape[1], T.shape[2], F.shape[-2]
@@ -206,23 +209,17 @@ def parameter_rows(W: np.ndarray) -> np.ndarray:
     return out
 
 
-def joint_rows(W: np.ndarray, motion: JointMotion) -> np.ndarray:
-    """The rows ``f . dp/dq_j`` (k, m, c, n) in the joint readings: joint j's twist ``s_j`` acts
-    in frame j (after its motion, which it commutes with): ``W_j . s_j`` for j = 1..n."""
-    return np.einsum("nkmcs,nks->kmcn", W[1:], motion.twists)
-
-
-def leg_end_jacobians(T: np.ndarray, model: LegArrays, motion: JointMotion, joints: bool = False):
+def leg_end_jacobians_wrt_parameters(T: np.ndarray, model: LegArrays) -> tuple[np.ndarray, np.ndarray]:
     """Leg ends ``p`` (k, m, 3) and ``J`` (k, m, 3, 6n+3) with ``dp = J dt`` (eq. 19), from the
     frames ``T`` of :func:`leg_frames`, by :func:`frame_wrenches` with unit forces.
 
     ``J = [T_{p_B}  R_{B,1} T_{p_1}  ...  R_{B,n-1} T_{p_{n-1}}  R_{B,n}]`` where ``p_j`` is the
-    leg end in frame j and ``T_p = [I -p^]`` (eq. 16).  With ``joints`` also ``J_q`` (k, m, 3, n)
-    = dp/dq.  A padded joint's columns are there (zero in ``J_q``); :func:`per_leg` drops them.
+    leg end in frame j and ``T_p = [I -p^]`` (eq. 16).  A padded joint's columns are there;
+    :func:`per_leg` drops them.
     """
-    P = leg_ends(T, model)
+    P = _leg_ends_of_frames(T, model)
     W = frame_wrenches(T, P, np.broadcast_to(np.eye(3), P.shape[:2] + (3, 3)))
-    return (P, parameter_rows(W), joint_rows(W, motion)) if joints else (P, parameter_rows(W))
+    return P, parameter_rows(W)
 
 
 # ---------------------------------------------------------------------------
@@ -267,16 +264,19 @@ def _kept_columns(joints: tuple, per_joint: int, per_tip: int) -> np.ndarray | N
     return np.concatenate(cols)
 
 
-def distance_jacobians(T: np.ndarray, model: LegArrays, motion: JointMotion, joints: bool = False):
+def distance_rows(T: np.ndarray, model: LegArrays, motion: JointMotion, joints: bool = False):
     """Distances ``d`` (m, pairs), their Jacobian (m, pairs, n_frame) in the leg parameters
     (eq. 21-23, the J of eq. 25) and, with ``joints``, in the joint readings (m, pairs, N),
     all legs' joints in ``robot.joint_names`` order; from the frames ``T`` of :func:`leg_frames`.
 
     ``d(a_ik) = u_ik^T (J_k dt_k - J_i dt_i)`` with ``u_ik = (p_k - p_i)/a_ik``: the force
     ``+u_ik`` at leg end k and ``-u_ik`` at leg end i, in the frames of each leg
-    (:func:`frame_wrenches`), gives the rows without forming the legs' J.
+    (:func:`frame_wrenches`), gives the rows without forming the legs' J.  The joint rows
+    are the kinematics' distance Jacobian
+    (:func:`~modular_pkm.kinematics.legs.distance_jacobian_wrt_joints`) of the legs' joint
+    Jacobians on these frames.
     """
-    P = leg_ends(T, model)
+    P = _leg_ends_of_frames(T, model)
     k = P.shape[0]
     first, second = _pair_legs(k)
     diff = P[second] - P[first]                                      # (pairs, m, 3)
@@ -288,7 +288,9 @@ def distance_jacobians(T: np.ndarray, model: LegArrays, motion: JointMotion, joi
     Jd = _pairs_to_columns(parameter_rows(W), index, len(first), _kept_columns(motion.joints, 6, 3))
     if not joints:
         return d.T, Jd
-    return d.T, Jd, _pairs_to_columns(joint_rows(W, motion), index, len(first), _kept_columns(motion.joints, 1, 0))
+    Jq = jacobian_wrt_joints_from_frames(T[1:], motion.twists[:, :, None, :], P)      # (k, m, 3, n)
+    _, Jdq = distance_jacobian_wrt_joints(P, Jq, anchor_pairs(k), widths=motion.joints)
+    return d.T, Jd, Jdq
 
 
 def _pairs_to_columns(G, index, n_pairs, keep):
@@ -302,7 +304,7 @@ def _pairs_to_columns(G, index, n_pairs, keep):
 
 
 def per_leg(J: np.ndarray, joints: Sequence[int]) -> list:
-    """The legs' parameter Jacobians (k, m, 3, 6n+3) of :func:`leg_end_jacobians` as one
+    """The legs' parameter Jacobians (k, m, 3, 6n+3) of :func:`leg_end_jacobians_wrt_parameters` as one
     (m, 3, 6n_i+3) array per leg, a padded leg's padded columns dropped."""
     n = max(joints)
     return [J[i] if nj == n else J[i][..., np.r_[:6 * nj, 6 * n:6 * n + 3]] for i, nj in enumerate(joints)]

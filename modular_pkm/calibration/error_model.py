@@ -16,7 +16,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from modular_pkm.calibration import batch as legs
+from modular_pkm.calibration import batch
 from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import anchor_pair_names, anchor_pairs
 
@@ -107,13 +107,14 @@ def position_transition(p) -> np.ndarray:
     return out
 
 
-def leg_end_jacobian_wrt_parameters(chain: poe.Chain, Q, joints: bool = False) -> tuple[np.ndarray, ...]:
-    """Leg ends ``p`` (m, 3) and ``J_i`` (m, 3, 6n+3) with ``dp = J_i dt_i`` (eq. 19); with
-    ``joints`` also ``J_q`` (m, 3, n) = dp/dq.  One leg of :func:`.legs.leg_end_jacobians`
-    (the formulas are there).
+def leg_end_jacobian_wrt_parameters(chain: poe.Chain, Q) -> tuple[np.ndarray, np.ndarray]:
+    """Leg ends ``p`` (m, 3) and ``J_i`` (m, 3, 6n+3) with ``dp = J_i dt_i`` (eq. 19): one leg
+    of :func:`.batch.leg_end_jacobians_wrt_parameters` (the formulas are there).  The
+    Jacobian in the joints is :func:`modular_pkm.kinematics.leg_end_jacobian_wrt_joints`.
     """
-    model, motion = legs.leg_arrays([chain], ()), legs.joint_motion([chain], [Q])
-    return tuple(v[0] for v in legs.leg_end_jacobians(legs.leg_frames(model, motion), model, motion, joints))
+    model, motion = batch.leg_arrays([chain], ()), batch.joint_motion([chain], [Q])
+    P, J = batch.leg_end_jacobians_wrt_parameters(batch.leg_frames(model, motion), model)
+    return P[0], J[0]
 
 
 # ---------------------------------------------------------------------------
@@ -136,10 +137,10 @@ def distance_jacobian_wrt_parameters(chains, Qs, joints: bool = False):
     """Distances ``d`` (m, k) and their Jacobian (m, k, n_frame) in the leg parameters
     (eq. 21-23, the matrix J of eq. 25); with ``joints`` also their Jacobian (m, k, N) in
     the joint readings (all legs' joints, ``robot.joint_names`` order):
-    :func:`.legs.distance_jacobians`.
+    :func:`.batch.distance_rows`.
     """
-    model, motion = legs.leg_arrays(chains, ()), legs.joint_motion(chains, Qs)
-    return legs.distance_jacobians(legs.leg_frames(model, motion), model, motion, joints)
+    model, motion = batch.leg_arrays(chains, ()), batch.joint_motion(chains, Qs)
+    return batch.distance_rows(batch.leg_frames(model, motion), model, motion, joints)
 
 
 def stacked_rows(d, Jd, a) -> tuple[np.ndarray, np.ndarray]:
@@ -170,10 +171,10 @@ def rms_distance_error(d: np.ndarray, a) -> float:
 
 def apply_correction(chains, a, x, layout: Optional[ParameterLayout] = None):
     """The update of eq. (30): ``T_new = exp(dt^) T_old``, ``p'_new = p'_old + dp'``, ``a_new = a_old + da*``
-    (:func:`.legs.corrected`)."""
+    (:func:`.batch.corrected`)."""
     layout = layout or ParameterLayout(tuple(c.n for c in chains))
-    new = legs.corrected(legs.leg_arrays(chains, a), x, layout)
-    return legs.chains_from_arrays(chains, new), new.a
+    new = batch.corrected(batch.leg_arrays(chains, a), x, layout)
+    return batch.chains_from_arrays(chains, new), new.a
 
 
 # ---------------------------------------------------------------------------
@@ -183,14 +184,14 @@ def apply_correction(chains, a, x, layout: Optional[ParameterLayout] = None):
 
 def scale_direction(chains, a, layout: Optional[ParameterLayout] = None) -> np.ndarray:
     """The first-order uniform scaling of the robot about B, as a parameter vector
-    (:func:`.legs.scale_direction`).
+    (:func:`.batch.scale_direction`).
 
     Each frame's translation grows by itself, ``dp' = p'`` and ``da* = a``.  With
     revolute joints only, every leg end scales and ``J s = d`` exactly, so
     ``A s = d - a = -y``: null at a fitted model.
     """
     layout = layout or ParameterLayout(tuple(c.n for c in chains))
-    return legs.scale_direction(legs.leg_arrays(chains, a), layout)
+    return batch.scale_direction(batch.leg_arrays(chains, a), layout)
 
 
 def scale_visibility(chains, Qs, layout: Optional[ParameterLayout] = None, rows=None) -> float:

@@ -8,7 +8,7 @@ from typing import Optional, Sequence
 import numpy as np
 import pinocchio as pin
 
-from modular_pkm.calibration import batch as legs
+from modular_pkm.calibration import batch
 from modular_pkm.calibration import noise as nz
 from modular_pkm.calibration.error_model import ParameterLayout, rms_distance_error, stacked_rows
 from modular_pkm.calibration.identification import (
@@ -79,7 +79,7 @@ class FitResult:
 
 
 
-def damped_step(model: legs.LegArrays, x, layout: ParameterLayout, value, limit: float):
+def damped_step(model: batch.LegArrays, x, layout: ParameterLayout, value, limit: float):
     """Step halving (Fig. 8's damped step): try lam = 1, 1/2, 1/4, ... (at most MAX_HALVINGS
     times) until the corrected model's ``value(model, lam)`` is finite and <= ``limit``.
 
@@ -88,7 +88,7 @@ def damped_step(model: legs.LegArrays, x, layout: ParameterLayout, value, limit:
     """
     lam = 1.0
     for h in range(MAX_HALVINGS):
-        trial = legs.corrected(model, lam * x, layout)
+        trial = batch.corrected(model, lam * x, layout)
         v = value(trial, lam)
         if np.isfinite(v) and v <= limit:
             return True, lam, trial, v, h
@@ -96,12 +96,12 @@ def damped_step(model: legs.LegArrays, x, layout: ParameterLayout, value, limit:
     return False, lam, trial, v, MAX_HALVINGS
 
 
-def linearise(model: legs.LegArrays, motion: legs.JointMotion, joints: bool = False):
+def linearise(model: batch.LegArrays, motion: batch.JointMotion, joints: bool = False):
     """The rows of eq. (27) at a model: ``y = a - d`` (m, k), ``A = [J  -I]`` (m, k, n), the
     distances d (m, k) and, with ``joints``, their Jacobian in the readings (m, k, N); block by
-    block of poses (:data:`.legs.POSE_BLOCK`)."""
+    block of poses (:data:`.batch.POSE_BLOCK`)."""
     def block(motion):
-        d, Jd, *Jq = legs.distance_jacobians(legs.leg_frames(model, motion), model, motion, joints)
+        d, Jd, *Jq = batch.distance_rows(batch.leg_frames(model, motion), model, motion, joints)
         return (*stacked_rows(d, Jd, model.a), d, *Jq)
 
     return _by_pose_blocks(block, motion)
@@ -112,8 +112,8 @@ class Linearisation:
     """The readings' joint motion and :func:`linearise` (with the joints) at a model:
     ``y`` (m, k), ``A`` (m, k, n), ``d`` (m, k), ``Jq`` (m, k, N)."""
 
-    model: legs.LegArrays
-    motion: legs.JointMotion
+    model: batch.LegArrays
+    motion: batch.JointMotion
     y: np.ndarray
     A: np.ndarray
     d: np.ndarray
@@ -128,29 +128,30 @@ class Linearisation:
 def nominal_linearisation(chains, a, Qs) -> Linearisation:
     """The :class:`Linearisation` of readings ``Qs`` at chains and anchor distances ``a``: the
     MAP fit's first (``fit_map(start=...)``), and the gauge's scale visibility rows."""
-    model, motion = legs.leg_arrays(chains, a), legs.joint_motion(chains, Qs)
+    model, motion = batch.leg_arrays(chains, a), batch.joint_motion(chains, Qs)
     return Linearisation(model, motion, *linearise(model, motion, joints=True))
 
 
-def leg_jacobians(model: legs.LegArrays, motion: legs.JointMotion) -> list:
-    """The legs' J (eq. 19) at a model, one (m, 3, 6n_i+3) array per leg."""
+def per_leg_jacobians_wrt_parameters(model: batch.LegArrays, motion: batch.JointMotion) -> list:
+    """The legs' J (eq. 19) at a model, one (m, 3, 6n_i+3) array per leg, block by block of poses
+    (:func:`.batch.leg_end_jacobians_wrt_parameters`)."""
     def block(motion):
-        return (np.moveaxis(legs.leg_end_jacobians(legs.leg_frames(model, motion), model, motion)[1], 0, 1),)
+        return (np.moveaxis(batch.leg_end_jacobians_wrt_parameters(batch.leg_frames(model, motion), model)[1], 0, 1),)
 
-    return legs.per_leg(np.moveaxis(_by_pose_blocks(block, motion)[0], 1, 0), motion.joints)
+    return batch.per_leg(np.moveaxis(_by_pose_blocks(block, motion)[0], 1, 0), motion.joints)
 
 
-def _by_pose_blocks(fn, motion: legs.JointMotion) -> tuple:
+def _by_pose_blocks(fn, motion: batch.JointMotion) -> tuple:
     """``fn(motion)`` (a tuple of arrays with the poses first) over blocks of poses, joined."""
-    if motion.n_poses <= legs.POSE_BLOCK:
+    if motion.n_poses <= batch.POSE_BLOCK:
         return fn(motion)
-    parts = [fn(motion.poses(sl)) for sl in legs.pose_blocks(motion.n_poses)]
+    parts = [fn(motion.poses(sl)) for sl in batch.pose_blocks(motion.n_poses)]
     return tuple(np.concatenate(p, axis=0) for p in zip(*parts))
 
 
-def trial_distances(model: legs.LegArrays, motion: legs.JointMotion) -> np.ndarray:
+def trial_distances(model: batch.LegArrays, motion: batch.JointMotion) -> np.ndarray:
     """Leg-end distances (m, k) of a trial model: leg ends only, no Jacobians."""
-    return legs.pair_distances(legs.leg_end_points(model, motion))
+    return batch.pair_distances(batch.leg_ends_by_leg(model, motion))
 
 
 def fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX_ITER,
@@ -171,11 +172,11 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
     against translations in the SVD (default: the mean anchor distance).
     """
     layout = ParameterLayout(tuple(c.n for c in chains))
-    chains0, model = chains, legs.leg_arrays(chains, a_nominal)
+    chains0, model = chains, batch.leg_arrays(chains, a_nominal)
     L = float(length_scale or np.mean(model.a))
     cs = column_scale(layout, L)
     m = Qs[0].shape[0]
-    motion = legs.joint_motion(chains, Qs)
+    motion = batch.joint_motion(chains, Qs)
     C0, _ = gauge_constraints(gauge, model.a, layout)
     basis = constraint_basis(C0 * cs)          # C is constant; only its right-hand side moves
     final_rows: list = [None]
@@ -234,11 +235,11 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
     step = constrained_tsvd(R, qty, None, r, rtol, basis)
     # resolution of each (scaled) parameter: its squared component in the identified subspace
     resolution = np.sum(step.directions ** 2, axis=1)
-    return FitResult(chains=legs.chains_from_arrays(chains0, model), a=model.a, rms_history=hist, step_norms=norms,
+    return FitResult(chains=batch.chains_from_arrays(chains0, model), a=model.a, rms_history=hist, step_norms=norms,
                      converged=converged, reason=reason, initial=initial, final=final,
                      gauged_singular_values=step.singular_values, gauged_rank=step.rank,
                      resolution=resolution, length_scale=L, halvings=halvings, d_initial=d_initial, d_final=d,
-                     jacobians=(leg_jacobians(model, motion), final_rows[0]))
+                     jacobians=(per_leg_jacobians_wrt_parameters(model, motion), final_rows[0]))
 
 
 # ---------------------------------------------------------------------------
@@ -316,7 +317,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     y, A, W, d = whitened_rows(model, (start.y, start.A, start.d, start.Jq))
     t2 = nz.whitened_norms(W, y)
     # per leg: median |dd/dq_leg|_F, how much the distances move with its joints (trust check)
-    d_initial, mobility_initial = d, legs.leg_mobility(joint_rows[0], motion.joints)
+    d_initial, mobility_initial = d, batch.leg_mobility(joint_rows[0], motion.joints)
     R0 = triangular_factor(A.reshape(m * k, layout.n))
     initial = identifiability(R0, m, rtol)
     initial["scale_gain"] = _scale_gain(R0, model, layout, cs, initial["singular_values"][0])
@@ -439,7 +440,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     directions = N @ Vt[:rank].T
     # the gauged singular values of the unweighted problem, as fit_chains reports them
     s_g = np.linalg.svd(Rf @ N, compute_uv=False)
-    return FitResult(chains=legs.chains_from_arrays(chains0, model), a=model.a, rms_history=rms_hist,
+    return FitResult(chains=batch.chains_from_arrays(chains0, model), a=model.a, rms_history=rms_hist,
                      step_norms=norms, converged=converged,
                      reason=reason, initial=initial, final=final, gauged_singular_values=s_g,
                      gauged_rank=int(np.sum(s_g > rtol * s_g[0])), resolution=np.sum(directions ** 2, axis=1),
@@ -447,8 +448,8 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
                      sigma=math.sqrt(s2), sigma_given=noise is not None, pose_weights=w,
                      pose_t=np.sqrt(t2 / max(s2, 1e-300)), covariance=cov, covariance_data=cov_data, correction=xt,
                      gauged_rank_initial=rank_init, cost_history=costs,
-                     mobility=(mobility_initial, legs.leg_mobility(joint_rows[0], motion.joints)),
-                     jacobians=(leg_jacobians(model, motion), rows[0]))
+                     mobility=(mobility_initial, batch.leg_mobility(joint_rows[0], motion.joints)),
+                     jacobians=(per_leg_jacobians_wrt_parameters(model, motion), rows[0]))
 
 
 #: a condition number bound below which the normal equations are solved without a Cholesky test
@@ -481,10 +482,10 @@ def _eigen_range(H) -> tuple[float, float]:
 _EIGEN_RANGES: dict = {}
 
 
-def _scale_gain(R, model: legs.LegArrays, layout, cs, s_max) -> float:
+def _scale_gain(R, model: batch.LegArrays, layout, cs, s_max) -> float:
     """``|A s| / (|s| s_max)`` for the scale direction s (scaled units): ~ the relative RMS
     residual when every joint is revolute, O(1) when a linear axis sees the scale."""
-    sd = legs.scale_direction(model, layout) / cs
+    sd = batch.scale_direction(model, layout) / cs
     return float(np.linalg.norm(R @ sd) / (np.linalg.norm(sd) * s_max))
 
 

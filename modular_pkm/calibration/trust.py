@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from modular_pkm.calibration import batch as legs
+from modular_pkm.calibration import batch
 from modular_pkm.calibration import noise as nz
 from modular_pkm.calibration.error_model import ParameterLayout, distance_jacobian_wrt_parameters
 from modular_pkm.calibration.fit import POLISH_SIGMA, frame_corrections
@@ -50,7 +50,7 @@ def leg_mobility(chains, Qs) -> np.ndarray:
     """Per leg: the median over poses of ``|dd/dq_leg|_F`` (m per rad): how much the leg-end
     distances move with that leg's joints (0 when its leg end stops moving)."""
     _, _, Jq = distance_jacobian_wrt_parameters(chains, Qs, joints=True)
-    return legs.leg_mobility(Jq, [c.n for c in chains])
+    return batch.leg_mobility(Jq, [c.n for c in chains])
 
 
 def whitened_sigma(chains, a, Qs, n_params: int) -> tuple[float, np.ndarray]:

@@ -16,7 +16,7 @@ import functools
 
 import numpy as np
 
-from modular_pkm.calibration import batch as legs
+from modular_pkm.calibration import batch
 from modular_pkm.calibration.error_model import ParameterLayout, identification_matrix, leg_end_jacobian_wrt_parameters
 
 CORRELATION_LIMIT = 0.9
@@ -79,10 +79,10 @@ def distance_accuracy(chains, a, Qs, cov: np.ndarray, rows=None) -> list[float]:
 def final_jacobians(chains, a, Qs):
     """(per leg J (m, 3, 6n+3) of eq. 19, the rows A (m, k, n) of eq. 27) at a model, for a fit
     that did not keep them (``fit.jacobians``)."""
-    from modular_pkm.calibration.fit import leg_jacobians, linearise
+    from modular_pkm.calibration.fit import linearise, per_leg_jacobians_wrt_parameters
 
-    model, motion = legs.leg_arrays(chains, a), legs.joint_motion(chains, Qs)
-    return leg_jacobians(model, motion), linearise(model, motion)[1]
+    model, motion = batch.leg_arrays(chains, a), batch.joint_motion(chains, Qs)
+    return per_leg_jacobians_wrt_parameters(model, motion), linearise(model, motion)[1]
 
 
 def uncertainty_report(fit, chains, Qs, labels: list[dict], pair_names: list[str]) -> dict:

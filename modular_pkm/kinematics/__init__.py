@@ -8,7 +8,8 @@ from the base B to its leg end A_i,
 and the platform pose T_B,A puts the anchors at p_i = T_B,A p''_i (eq. 11). The
 loops close when each leg end meets its anchor (a spherical joint).
 
-* :mod:`.legs` -- leg-end points and joint Jacobians, limits, index sets.
+* :mod:`.legs` -- leg-end points, their joint Jacobians and the leg-end distances'
+  joint Jacobian (one home for each), limits, index sets.
 * :mod:`.ik` -- inverse kinematics (sec. 3.3), leg by leg: Paden-Kahan
   subproblems where two consecutive revolute axes intersect (the paper's RRR
   legs), damped least squares on the POE leg Jacobian for any other leg.
@@ -62,10 +63,13 @@ from modular_pkm.kinematics.legs import (
                                             SOLVED_TOL,
                                             Status,
                                             anchors_in_base,
+                                            distance_jacobian_wrt_joints,
                                             index_sets,
+                                            jacobian_wrt_joints_from_frames,
                                             leg_branch_signs,
                                             leg_end_jacobian_wrt_joints,
                                             leg_ends,
+                                            leg_ends_from_frames,
                                             leg_limits,
                                             wrap_into_limits,
 )
@@ -90,8 +94,8 @@ from modular_pkm.model.kinematic_model import home_pose, working_mode
 __all__ = [
     "IKResult", "PlatformIKResult", "FDResult", "Status", "REASONS", "FD_REASONS",
     "SOLVED_TOL", "NEWTON_TOL", "SINGULAR_TOL", "HOME_TIE_RTOL", "CollisionCheck",
-    "leg_limits", "leg_end_jacobian_wrt_joints", "leg_ends", "anchors_in_base", "index_sets", "wrap_into_limits",
-    "leg_branch_signs",
+    "leg_limits", "leg_end_jacobian_wrt_joints", "leg_ends", "leg_ends_from_frames", "jacobian_wrt_joints_from_frames",
+    "distance_jacobian_wrt_joints", "anchors_in_base", "index_sets", "wrap_into_limits", "leg_branch_signs",
     "leg_ik", "leg_ik_batch", "leg_ik_newton", "closed_form_geometry", "platform_ik", "platform_ik_batch",
     "fit_platform", "anchors_with_distances", "sensor_forward_displacement", "sensor_forward_displacement_batch",
     "distance_jacobian_wrt_passive", "forward_displacement", "forward_displacement_batch",

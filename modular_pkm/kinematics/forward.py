@@ -15,12 +15,13 @@ from modular_pkm.kinematics.legs import (
     REASONS,
     SOLVED_TOL,
     Status,
+    distance_jacobian_wrt_joints,
     index_sets,
     leg_end_jacobian_wrt_joints,
     leg_ends,
     wrap_into_limits,
 )
-from modular_pkm.kinematics.vec3 import cross, det3, dot, matvec, solve3, unit, vecmat
+from modular_pkm.kinematics.vec3 import cross, det3, dot, matvec, solve3, unit
 from modular_pkm.model.kinematic_model import LegSet, LegsLike, as_legs, working_mode
 from modular_pkm.support.blas import single_threaded_blas
 from modular_pkm.support.errors import UserError
@@ -152,22 +153,18 @@ def sensor_forward_displacement(robot: LegsLike, joints) -> tuple[np.ndarray, fl
 
 
 def distance_jacobian_wrt_passive(robot: LegsLike, joints):
-    """Leg-end distances a (m,P) and J_f = da/dq_passive (m,P,n_p) of eq. (9), batched.
-
-    a_ab = |p_a - p_b|; with u = (p_a - p_b)/a_ab the row of pair (a,b) is
-    u^T dp_a/dq (leg a's passive columns) and -u^T dp_b/dq (leg b's). Also returns
-    the leg Jacobians (list of (m,3,n_i)) and leg ends (m,k,3)."""
+    """Leg-end distances a (m,P) and J_f = da/dq_passive (m,P,n_p) of eq. (9), batched: the
+    passive columns of :func:`~modular_pkm.kinematics.legs.distance_jacobian_wrt_joints`.
+    Also returns the leg Jacobians (list of (m,3,n_i)) and leg ends (m,k,3)."""
     model = as_legs(robot)
     joints = np.atleast_2d(np.asarray(joints, dtype=float))
-    _, pas, leg_pas = index_sets(model)
+    _, _, leg_pas = index_sets(model)
     pts, jacs = [], []
     for L, sl in zip(model.legs, model.joint_slices):
         p, J = leg_end_jacobian_wrt_joints(L.chain, joints[:, sl])
         pts.append(p)
         jacs.append(J)
-    col0 = np.cumsum([0] + [len(lp) for lp in leg_pas])
-    a, Jf = _distances_and_jacobian(pts, [J[:, :, lp] for J, lp in zip(jacs, leg_pas)],
-                                    model.anchor_pairs, col0, len(pas))
+    a, Jf = distance_jacobian_wrt_joints(pts, [J[:, :, lp] for J, lp in zip(jacs, leg_pas)], model.anchor_pairs)
     return a, Jf, jacs, np.stack(pts, axis=1)
 
 
@@ -243,7 +240,7 @@ def _fd_core(model: LegSet, active, guesses, max_iter=40, step_cap=0.3):
     rows, q, legs = np.arange(m), Qp.copy(), held
     for it in range(max_iter + 1):
         ends = [L.end(q[:, col0[i]:col0[i + 1]]) for i, L in enumerate(legs)]
-        a, Jf = _distances_and_jacobian([p for p, _ in ends], [J for _, J in ends], pairs, col0, len(pas))
+        a, Jf = distance_jacobian_wrt_joints([p for p, _ in ends], [J for _, J in ends], pairs)
         e = a0 - a
         resid[rows] = np.max(np.abs(e), axis=1)
         Qp[rows] = q
@@ -268,7 +265,7 @@ def _fd_core(model: LegSet, active, guesses, max_iter=40, step_cap=0.3):
     # the branch reached: whole leg Jacobians from the held legs (angles mod 2 pi do not matter)
     ends = [L.jacobian(Qp[:, col0[i]:col0[i + 1]]) for i, L in enumerate(held)]
     pts, jacs1 = [p for p, _ in ends], [J for _, J in ends]
-    _, Jf1 = _distances_and_jacobian(pts, [J[:, :, lp] for J, lp in zip(jacs1, leg_pas)], pairs, col0, len(pas))
+    _, Jf1 = distance_jacobian_wrt_joints(pts, [J[:, :, lp] for J, lp in zip(jacs1, leg_pas)], pairs)
     sig1, folded, singular = _branch_state(model, jacs1, Jf1)
     ok0 = code == Status.OK
     code[ok0 & ~inside] = Status.PASSIVE_OUTSIDE_LIMITS
@@ -277,22 +274,6 @@ def _fd_core(model: LegSet, active, guesses, max_iter=40, step_cap=0.3):
     code[ok0 & np.any(sig1 != sig0, axis=1) & ~folded.any(axis=1) & ~singular.any(axis=1)] = Status.OTHER_BRANCH
     poses, _ = fit_platform(model.anchor_points, np.stack(pts, axis=1))
     return X, poses, code, iters, resid
-
-
-def _distances_and_jacobian(pts, jacs, pairs, col0, n_passive):
-    """Leg-end distances a (m,P) and J_f (m,P,n_p) (eq. 9) from the leg ends (list of (m,3))
-    and their passive-joint Jacobians (list of (m,3,k_i)): row (a,b) is u^T dp_a/dq_a and
-    -u^T dp_b/dq_b with u = (p_a - p_b)/a_ab."""
-    m = pts[0].shape[0]
-    a = np.empty((m, len(pairs)))
-    Jf = np.zeros((m, len(pairs), n_passive))
-    for r, (ia, ib) in enumerate(pairs):
-        d = pts[ia] - pts[ib]
-        a[:, r] = np.sqrt(dot(d, d))
-        u = d / a[:, r, None]
-        Jf[:, r, col0[ia]:col0[ia + 1]] += vecmat(u, jacs[ia])
-        Jf[:, r, col0[ib]:col0[ib + 1]] -= vecmat(u, jacs[ib])
-    return a, Jf
 
 
 def _lstsq_normal(J, e):

@@ -14,125 +14,98 @@ with, for the leg end p0 at q = 0 and u = p0 - o_j,
 c = o_j + (u . d_j) d_j, a = u - (u . d_j) d_j, b = d_j x u (revolute) or
 c = p0, a = d_j (prismatic): a Newton step costs a sine and a cosine per leg.
 Any other leg (several passive joints, or none) keeps its active joints'
-exponentials and recomputes only the passive ones (:class:`HeldChain`).
+exponentials and recomputes only the passive ones. The whole leg Jacobian (the
+branch check after the iteration) is the leg's own
+(:func:`~modular_pkm.kinematics.legs.leg_end_jacobian_wrt_joints`).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
-from modular_pkm.kinematics.legs import leg_end_jacobian_wrt_joints
-from modular_pkm.kinematics.vec3 import cross, dot, matvec, rotate_about
+from modular_pkm.kinematics.legs import leg_end_jacobian_wrt_joints, leg_ends_from_frames
+from modular_pkm.kinematics.vec3 import cross, dot, matvec
 from modular_pkm.model import poe
 
-
-def joint_axes(chain: poe.Chain, frames) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Every joint's axis in the base frame from ``frames`` = chain_frames_batch(chain, Q):
-    directions d (m,n,3) (R_j w_j revolute, R_j v_j prismatic), points o (m,n,3) on them
-    (R_j (w_j x v_j) + t_j: the axis point nearest frame j's origin), and revolute (n,)."""
-    tw = chain.twists
-    revolute = chain.revolute
-    dirs = np.where(revolute[:, None], tw[:, 3:], tw[:, :3])
-    on_axis = np.cross(tw[:, 3:], tw[:, :3])
-    d = np.stack([matvec(frames[j + 1, :, :3, :3], dirs[j]) for j in range(chain.n)], axis=1)
-    o = np.stack([matvec(frames[j + 1, :, :3, :3], on_axis[j]) + frames[j + 1, :, :3, 3]
-                  for j in range(chain.n)], axis=1)
-    return d, o, revolute
+#: the circle (or line) a leg end with one passive joint moves on: c, a, b (m,3) of the
+#: module docstring (b None: a prismatic joint)
+Circle = tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]
 
 
 @dataclass
 class HeldLeg:
-    """A leg with one passive joint ``j``, its active joints held (batched over m poses).
+    """A leg with its active joints held at readings, batched over m poses: its end as a
+    function of the ``passive`` joints (leg joint indices) alone.
 
-    ``c``, ``a``, ``b`` (m,3) as in the module docstring (``b`` None: prismatic);
-    ``d``, ``o`` (m,n,3) every joint's axis at q_j = 0, for the whole leg Jacobian."""
-
-    c: np.ndarray
-    a: np.ndarray
-    b: np.ndarray | None
-    j: int
-    d: np.ndarray | None
-    o: np.ndarray | None
-    revolute: np.ndarray
-
-    def take(self, rows) -> "HeldLeg":
-        """The same legs for a subset of the poses (index or boolean mask), for :meth:`end`
-        only: the axes stay behind (the Newton loop drops converged rows every step and
-        needs only c, a, b; the whole-leg :meth:`jacobian` is asked of the full batch)."""
-        return HeldLeg(self.c[rows], self.a[rows], None if self.b is None else self.b[rows],
-                       self.j, None, None, self.revolute)
-
-    def end(self, q):
-        """Leg ends (m,3) and dp/dq (m,3,1) at the passive values q (m,1)."""
-        q = q[:, 0]
-        if self.b is None:
-            return self.c + self.a * q[:, None], self.a[:, :, None]
-        cq, sq = np.cos(q)[:, None], np.sin(q)[:, None]
-        return self.c + self.a * cq + self.b * sq, (self.b * cq - self.a * sq)[:, :, None]
-
-    def jacobian(self, q):
-        """Leg ends (m,3) and the whole leg Jacobian dp/dq (m,3,n) at the passive values q (m,1).
-
-        Column i is d_i x (p - o_i) (revolute) or d_i (prismatic); the axes of the joints
-        after j are carried along by j's motion (turned about, or shifted along, axis j)."""
-        p, _ = self.end(q)
-        d, o, j = self.d, self.o, self.j
-        if j + 1 < d.shape[1]:
-            d, o = d.copy(), o.copy()
-            if self.b is None:
-                o[:, j + 1:] += (self.a * q)[:, None, :]
-            else:
-                w, r, th = d[:, j, None, :], o[:, j, None, :], q
-                d[:, j + 1:] = rotate_about(w, 0.0, th, d[:, j + 1:])
-                o[:, j + 1:] = rotate_about(w, r, th, o[:, j + 1:])
-        J = np.where(self.revolute[None, :, None], cross(d, p[:, None, :] - o), d)
-        return p, np.swapaxes(J, 1, 2)
-
-
-@dataclass
-class HeldChain:
-    """Any other leg with its active joints held: their exponentials ``E`` (n,m,4,4) are
-    kept, the passive joints' (indices ``pas``) recomputed at each call."""
+    ``Q`` (m,n) the readings (the passive columns are set at each call). A leg with one
+    passive joint has its ``circle`` (module docstring); any other keeps ``exps``
+    (n,m,4,4), the held joints' exponentials."""
 
     chain: poe.Chain
-    pas: np.ndarray
+    passive: np.ndarray
     Q: np.ndarray
-    E: np.ndarray
+    circle: Optional[Circle] = None
+    exps: Optional[np.ndarray] = None
 
-    def take(self, rows) -> "HeldChain":
-        return HeldChain(self.chain, self.pas, self.Q[rows], self.E[:, rows])
-
-    def jacobian(self, q):
-        """Leg ends (m,3) and the whole leg Jacobian (m,3,n) at the passive values q (m,k)."""
-        Q, E = self.Q.copy(), self.E.copy()
-        Q[:, self.pas] = q
-        for k, j in enumerate(self.pas):
-            E[j] = poe.twist_exp_batch(self.chain.twists[j], q[:, k])
-        return leg_end_jacobian_wrt_joints(self.chain, Q, E)
+    def take(self, rows) -> HeldLeg:
+        """The same leg for a subset of the poses (index or boolean mask): the Newton loop
+        drops the converged rows every step."""
+        circle = None
+        if self.circle is not None:
+            c, a, b = self.circle
+            circle = (c[rows], a[rows], None if b is None else b[rows])
+        return HeldLeg(self.chain, self.passive, self.Q[rows], circle,
+                       None if self.exps is None else self.exps[:, rows])
 
     def end(self, q):
-        """Leg ends (m,3) and dp/dq_passive (m,3,k)."""
-        p, J = self.jacobian(q)
-        return p, J[:, :, self.pas]
+        """Leg ends (m,3) and dp/dq_passive (m,3,k) at the passive values q (m,k)."""
+        if self.circle is None:
+            p, J = self.jacobian(q)
+            return p, J[:, :, self.passive]
+        c, a, b = self.circle
+        q = q[:, 0]
+        if b is None:
+            return c + a * q[:, None], a[:, :, None]
+        cq, sq = np.cos(q)[:, None], np.sin(q)[:, None]
+        return c + a * cq + b * sq, (b * cq - a * sq)[:, :, None]
+
+    def jacobian(self, q):
+        """Leg ends (m,3) and the whole leg Jacobian dp/dq (m,3,n) at the passive values q (m,k)."""
+        Q = self.Q.copy()
+        Q[:, self.passive] = q
+        exps = None
+        if self.exps is not None:
+            exps = self.exps.copy()
+            for k, j in enumerate(self.passive):
+                exps[j] = poe.twist_exp_batch(self.chain.twists[j], q[:, k])
+        return leg_end_jacobian_wrt_joints(self.chain, Q, exps)
 
 
-def hold_actives(chain: poe.Chain, passive, Q):
-    """The leg ``chain`` with the joints not in ``passive`` (leg joint indices) held at the
-    readings Q (m,n) (its passive columns are ignored): a :class:`HeldLeg` when there is
-    one passive joint, else a :class:`HeldChain`."""
-    passive = np.asarray(passive, dtype=int)
+def _passive_circle(chain: poe.Chain, j: int, Q: np.ndarray) -> Circle:
+    """The circle (revolute) or line (prismatic) the leg end moves on as joint j turns, the
+    others held at Q (m,n): axis d_j = R_j w_j (R_j v_j prismatic) through
+    o_j = R_j (w_j x v_j) + t_j (the axis point nearest frame j's origin) at q_j = 0."""
     Q = np.array(Q, dtype=float)
-    if passive.size != 1:
-        return HeldChain(chain, passive, Q, poe.chain_joint_exps(chain, Q))
-    j = int(passive[0])
     Q[:, j] = 0.0
     F = poe.chain_frames_batch(chain, Q)                  # (n+1,m,4,4) with q_j = 0
-    d, o, revolute = joint_axes(chain, F)
-    p0 = matvec(F[-1, :, :3, :3], chain.tip[:3, 3]) + F[-1, :, :3, 3]
-    if not revolute[j]:
-        return HeldLeg(p0, d[:, j], None, j, d, o, revolute)
-    w, r = d[:, j], o[:, j]
-    u = p0 - r
-    along = dot(u, w)[:, None] * w
-    return HeldLeg(r + along, u - along, cross(w, u), j, d, o, revolute)
+    v, w = chain.twists[j, :3], chain.twists[j, 3:]
+    R, t = F[j + 1, :, :3, :3], F[j + 1, :, :3, 3]
+    p0 = leg_ends_from_frames(F[-1], chain.tip[:3, 3])
+    if not chain.revolute[j]:
+        return p0, matvec(R, v), None
+    d, o = matvec(R, w), matvec(R, np.cross(w, v)) + t
+    u = p0 - o
+    along = dot(u, d)[:, None] * d
+    return o + along, u - along, cross(d, u)
+
+
+def hold_actives(chain: poe.Chain, passive, Q) -> HeldLeg:
+    """The leg ``chain`` with the joints not in ``passive`` (leg joint indices) held at the
+    readings Q (m,n) (its passive columns are ignored)."""
+    passive = np.asarray(passive, dtype=int)
+    Q = np.array(Q, dtype=float)
+    if passive.size == 1:
+        return HeldLeg(chain, passive, Q, circle=_passive_circle(chain, int(passive[0]), Q))
+    return HeldLeg(chain, passive, Q, exps=poe.chain_joint_exps(chain, Q))

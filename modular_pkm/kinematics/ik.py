@@ -17,6 +17,7 @@ from modular_pkm.kinematics.legs import (
     Status,
     anchors_in_base,
     leg_end_jacobian_wrt_joints,
+    leg_ends_from_frames,
     wrap_into_limits,
 )
 from modular_pkm.kinematics.vec3 import cross, dot, rotate_about
@@ -109,7 +110,7 @@ def _spatial_axes(chain: poe.Chain):
         v, w = chain.twists[j, :3], chain.twists[j, 3:]
         ws.append(T[:3, :3] @ w)
         rs.append(T[:3, :3] @ np.cross(w, v) + T[:3, 3])  # w x v is on a zero-pitch axis
-    p0 = T[:3, :3] @ chain.tip[:3, 3] + T[:3, 3]
+    p0 = leg_ends_from_frames(T, chain.tip[:3, 3])
     return np.array(ws), np.array(rs), p0
 
 

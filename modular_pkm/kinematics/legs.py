@@ -3,16 +3,18 @@
 Each leg i is a serial chain in local POE form (seed paper eq. 7-8) from the
 base B to its leg end A_i; the platform pose T_B,A puts the anchors at
 p_i = T_B,A p''_i (eq. 11). This module holds what every solver needs: joint
-limits, leg-end points and their joint Jacobians, the anchors in the base,
-the active / passive index sets, and wrapping revolute angles into limits.
+limits, leg-end points and their joint Jacobians, the leg-end distances and
+their joint Jacobian, the anchors in the base, the active / passive index sets,
+and wrapping revolute angles into limits.
 """
 from __future__ import annotations
 
+import functools
 from enum import IntEnum
 
 import numpy as np
 
-from modular_pkm.kinematics.vec3 import cross, matvec
+from modular_pkm.kinematics.vec3 import cross, dot, matvec
 from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import LegSet, LegsLike, as_legs
 
@@ -55,29 +57,103 @@ def leg_limits(robot: LegsLike, leg: int) -> tuple[np.ndarray, np.ndarray]:
     return np.array(L.lower), np.array(L.upper)
 
 
-def leg_end_jacobian_wrt_joints(chain: poe.Chain, Q, exps=None) -> tuple[np.ndarray, np.ndarray]:
-    """Leg-end points p (m,3) of eq. (8) and their Jacobians dp/dq (m,3,n), batched.
+def leg_ends_from_frames(last_frames: np.ndarray, tips: np.ndarray) -> np.ndarray:
+    """Leg ends p = R_B,n p' + o_B,n (eq. 8) from the last joint frames T_B,n (...,4,4)
+    after the joints' motion and the leg-end points p' (...,3) in them (broadcast).
 
-    With T_B,j(q) = prod_{k<=j} T_k-1,k(0) e^{s_k q_k} = (R_j, o_j), the twist of
-    joint j seen in the base is Ad_{T_B,j} s_j, so column j is
+    Example: a last frame turned a quarter turn about z and moved to (0, 0, 1) carries
+    p' = (1, 0, 0) to (0, 1, 1).
+    """
+    return matvec(last_frames[..., :3, :3], tips) + last_frames[..., :3, 3]
+
+
+def jacobian_wrt_joints_from_frames(frames: np.ndarray, twists: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """dp/dq (...,3,n) of points p (...,3) carried by the last of n joints, from the joint
+    frames T_B,j = (R_j, o_j) after each joint's motion, ``frames`` (n,...,4,4), and the
+    joints' twists s_j = (v_j, w_j) in their own frames, ``twists`` (n,...,6) (broadcast
+    against the frames' leading axes: (n,1,6) for one chain's m poses).
+
+    Joint j's twist seen in the base is Ad_{T_B,j} s_j, so column j is
 
         dp/dq_j = (R_j w_j) x (p - o_j) + R_j v_j
 
-    (revolute: w x r; prismatic: the axis R_j v_j). Example: one revolute joint
-    about z with p' = (1, 0, 0) and q = pi/2 gives p = (0, 1, 0), dp/dq = (-1, 0, 0).
-    ``exps`` (n,m,4,4): the joint exponentials if already known
-    (:func:`modular_pkm.model.poe.chain_joint_exps`).
+    (revolute: w x r; prismatic: the axis R_j v_j); all joints at once, a term that no joint
+    has (v of revolute joints, w of prismatic ones) skipped.
+    """
+    R, o = frames[..., :3, :3], frames[..., :3, 3]
+    v, w = twists[..., :3], twists[..., 3:]
+    columns = cross(matvec(R, w), points - o) if w.any() else np.zeros(np.broadcast_shapes(o.shape, points.shape))
+    if v.any():
+        columns = columns + matvec(R, v)
+    return np.moveaxis(columns, 0, -1)                                # (n,...,3) -> (...,3,n)
+
+
+def leg_end_jacobian_wrt_joints(chain: poe.Chain, Q, exps=None) -> tuple[np.ndarray, np.ndarray]:
+    """Leg-end points p (m,3) of eq. (8) and their Jacobians dp/dq (m,3,n), batched: the
+    frames T_B,j(q) = prod_{k<=j} T_k-1,k(0) e^{s_k q_k} (:func:`~modular_pkm.model.poe.chain_frames_batch`),
+    :func:`leg_ends_from_frames` and :func:`jacobian_wrt_joints_from_frames`.
+
+    Example: one revolute joint about z with p' = (1, 0, 0) and q = pi/2 gives
+    p = (0, 1, 0), dp/dq = (-1, 0, 0). ``exps`` (n,m,4,4): the joint exponentials if
+    already known (:func:`modular_pkm.model.poe.chain_joint_exps`).
     """
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
-    m, n = Q.shape
     Ts = poe.chain_frames_batch(chain, Q, exps)[1:]  # T_B,j for j = 1..n, (n, m, 4, 4)
-    T = Ts[-1]
-    p = matvec(T[:, :3, :3], chain.tip[:3, 3]) + T[:, :3, 3]
-    J = np.empty((m, 3, n))
-    for j, Tj in enumerate(Ts):
-        R, o = Tj[:, :3, :3], Tj[:, :3, 3]
-        J[:, :, j] = cross(matvec(R, chain.twists[j, 3:]), p - o) + matvec(R, chain.twists[j, :3])
-    return p, J
+    p = leg_ends_from_frames(Ts[-1], chain.tip[:3, 3])
+    return p, jacobian_wrt_joints_from_frames(Ts, chain.twists[:, None, :], p)
+
+
+def distance_jacobian_wrt_joints(points, jacobians, pairs, widths=None) -> tuple[np.ndarray, np.ndarray]:
+    """Leg-end distances a (m,P) and their Jacobian da/dq (m,P,sum n_i) in the joints whose
+    columns ``jacobians`` hold (eq. 9-10, 21-23), columns leg by leg.
+
+    ``points``: the leg ends, (k,m,3) or one (m,3) per leg; ``jacobians``: their Jacobians,
+    one (m,3,n_i) per leg (all of a leg's joints, or some of them), or (k,m,3,n) padded to
+    n columns with ``widths`` the real ones per leg; ``pairs``: the leg pairs (a, b). For the
+    pair (a, b), a_ab = |p_a - p_b| and with u = (p_a - p_b)/a_ab the row is u^T dp_a/dq in
+    leg a's columns and -u^T dp_b/dq in leg b's: every pair at once.
+    """
+    P = np.asarray(points)
+    if widths is None:
+        widths = [J.shape[2] for J in jacobians]
+        Js = _padded(jacobians, max(widths))
+    else:
+        Js = np.asarray(jacobians)
+    k, m, n = P.shape[0], P.shape[1], Js.shape[3]
+    first, second = _pair_indices(tuple(tuple(int(i) for i in pr) for pr in pairs))
+    d = P[first] - P[second]                                        # (P, m, 3)
+    a = np.sqrt(dot(d, d))
+    u = d / a[..., None]
+    by_leg = np.zeros((m, len(first), k, n))                        # each pair's row, in each leg's columns
+    r = np.arange(len(first))
+    by_leg[:, r, first] = _u_times(u, Js[first]).transpose(1, 0, 2)
+    by_leg[:, r, second] = -_u_times(u, Js[second]).transpose(1, 0, 2)
+    rows = by_leg.reshape(m, len(first), k * n)
+    if any(w != n for w in widths):                                  # drop the padded columns
+        rows = rows[..., np.concatenate([i * n + np.arange(w) for i, w in enumerate(widths)])]
+    return a.T, rows
+
+
+def _u_times(u, J):
+    """u^T J (..., n) for u (..., 3) and J (..., 3, n), written out (no stacked matmul)."""
+    return u[..., 0, None] * J[..., 0, :] + u[..., 1, None] * J[..., 1, :] + u[..., 2, None] * J[..., 2, :]
+
+
+def _padded(jacobians, n: int) -> np.ndarray:
+    """One (m,3,n_i) Jacobian per leg as (k,m,3,n), zero columns after each leg's own."""
+    if all(J.shape[2] == n for J in jacobians):
+        return np.stack(jacobians)
+    out = np.zeros((len(jacobians),) + jacobians[0].shape[:2] + (n,))
+    for i, J in enumerate(jacobians):
+        out[i, ..., :J.shape[2]] = J
+    return out
+
+
+@functools.lru_cache(maxsize=16)
+def _pair_indices(pairs: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """The first and the second legs of ``pairs`` as index arrays."""
+    arr = np.array(pairs, dtype=int).reshape(-1, 2)
+    return arr[:, 0], arr[:, 1]
 
 
 def wrap_into_limits(Q, lo, hi, revolute):
