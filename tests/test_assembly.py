@@ -19,7 +19,7 @@ from modular_pkm.description.assembly import load_config, to_xacro
 from modular_pkm.description.modules import configs_dir, expand_xacro_file, load_catalogue
 from modular_pkm.kinematics import load_robot
 from modular_pkm.model import poe
-from modular_pkm.model.robot import anchor_distances, leg_end_jacobian, leg_end_position
+from modular_pkm.model.robot import anchor_distances, pinocchio_leg_end_jacobian_wrt_joints, pinocchio_leg_end
 
 S3 = math.sqrt(3.0)
 
@@ -52,7 +52,7 @@ def test_paper_robot_is_eq8(paper_robot):
         for _ in range(25):
             q = rng.uniform(-math.pi, math.pi, 3)
             expected = paper_leg_end_m(leg, q)
-            assert np.abs(leg_end_position(paper_robot, leg, q) - expected).max() < 1e-9
+            assert np.abs(pinocchio_leg_end(paper_robot, leg, q) - expected).max() < 1e-9
             assert np.abs(poe.chain_fk(paper_robot.legs[leg].chain, q)[:3, 3] - expected).max() < 1e-9
 
 
@@ -84,9 +84,9 @@ def test_leg_end_jacobian_matches_finite_differences(generated):
         robot = load_robot(generated(name))
         for leg in range(len(robot.legs)):
             q = rng.uniform(0.05, 0.3, robot.legs[leg].n)
-            J = leg_end_jacobian(robot, leg, q)
+            J = pinocchio_leg_end_jacobian_wrt_joints(robot, leg, q)
             h = 1e-6
-            Jfd = np.array([(leg_end_position(robot, leg, q + h * e) - leg_end_position(robot, leg, q - h * e)) / (2 * h)
+            Jfd = np.array([(pinocchio_leg_end(robot, leg, q + h * e) - pinocchio_leg_end(robot, leg, q - h * e)) / (2 * h)
                             for e in np.eye(len(q))]).T
             assert np.abs(J - Jfd).max() <= 1e-6 * max(1.0, np.abs(J).max())
 
@@ -117,7 +117,7 @@ def test_second_reader_agrees_with_pinocchio(generated, name):
             joints.update(dict(zip(leg.joint_names, q)))
             ydf.update_cfg({**{j: 0.0 for j in ydf.actuated_joint_names if j not in joints}, **joints})
             T = ydf.get_transform(leg.end_link, "base")
-            assert np.abs(T[:3, 3] - leg_end_position(robot, leg_i, q)).max() < 1e-9
+            assert np.abs(T[:3, 3] - pinocchio_leg_end(robot, leg_i, q)).max() < 1e-9
 
 
 @pytest.mark.parametrize("name", SHIPPED_CONFIGS)

@@ -14,7 +14,7 @@ import pytest
 
 from modular_pkm import kinematics as K
 from modular_pkm.kinematics import load_robot
-from modular_pkm.model.robot import configuration, leg_end_jacobian, leg_end_position
+from modular_pkm.model.robot import configuration, pinocchio_leg_end_jacobian_wrt_joints, pinocchio_leg_end
 
 
 @pytest.fixture(scope="module")
@@ -52,8 +52,8 @@ def test_leg_jacobian_matches_finite_differences_and_pinocchio(robot, samples):
         Q = joints[:5, sl]
         p, J = K.leg_end_jacobian_wrt_joints(L.chain, Q)
         for k, q in enumerate(Q):
-            assert np.allclose(p[k], leg_end_position(robot, i, q), atol=1e-12)
-            Jp = leg_end_jacobian(robot, i, q)
+            assert np.allclose(p[k], pinocchio_leg_end(robot, i, q), atol=1e-12)
+            Jp = pinocchio_leg_end_jacobian_wrt_joints(robot, i, q)
             assert np.allclose(J[k], Jp, atol=1e-12)
             Jfd = np.stack([(K.leg_end_jacobian_wrt_joints(L.chain, (q + h * e)[None])[0][0]
                              - K.leg_end_jacobian_wrt_joints(L.chain, (q - h * e)[None])[0][0]) / (2 * h)
@@ -159,7 +159,7 @@ def test_ik_branches_reach_the_point_within_limits(robot, samples):
             assert res.ok and res.branches
             assert np.allclose(res.q, joints[k, robot.joint_slices[i]], atol=1e-8)
             for b in res.branches:
-                assert np.linalg.norm(leg_end_position(robot, i, b) - P[k, i]) < 1e-10   # Pinocchio FK
+                assert np.linalg.norm(pinocchio_leg_end(robot, i, b) - P[k, i]) < 1e-10   # Pinocchio FK
                 assert np.all(b >= lo - 1e-12) and np.all(b <= hi + 1e-12)
 
 
@@ -183,7 +183,7 @@ def test_closed_form_agrees_with_damped_least_squares(paper_robot):
 
 def test_paper_leg_has_four_branches_for_an_interior_point(paper_robot):
     q = np.array([0.4, -0.3, 0.9])
-    x = leg_end_position(paper_robot, 0, q)
+    x = pinocchio_leg_end(paper_robot, 0, q)
     res = K.leg_ik(paper_robot, 0, x, seed=q)
     assert res.ok and np.allclose(res.q, q, atol=1e-10)
     assert len(res.branches) == 4          # two elbows x two shoulders, all within limits

@@ -118,13 +118,13 @@ def joint_motion(chains: Sequence[poe.Chain], Qs: Sequence[np.ndarray]) -> Joint
     return JointMotion(coeffs[:, used], screws[:, used], twists, tuple(c.n for c in chains))
 
 
-def chains_from_arrays(chains: Sequence[poe.Chain], model: LegArrays) -> list:
-    """The chains with the frames and leg-end points of ``model`` (all else kept)."""
+def chains_from_arrays(chains: Sequence[poe.Chain], arrays: LegArrays) -> list:
+    """The chains with the frames and leg-end points of ``arrays`` (all else kept)."""
     out = []
     for i, c in enumerate(chains):
         tip = c.tip.copy()
-        tip[:3, 3] = model.tips[i]
-        out.append(poe.replace_chain(c, frames=model.frames[i, :c.n], tip=tip))
+        tip[:3, 3] = arrays.tips[i]
+        out.append(poe.replace_chain(c, frames=arrays.frames[i, :c.n], tip=tip))
     return out
 
 
@@ -133,29 +133,29 @@ def chains_from_arrays(chains: Sequence[poe.Chain], model: LegArrays) -> list:
 # ---------------------------------------------------------------------------
 
 
-def leg_ends_by_leg(model: LegArrays, motion: JointMotion) -> np.ndarray:
+def leg_ends_by_leg(arrays: LegArrays, motion: JointMotion) -> np.ndarray:
     """Leg ends ``p`` (k, m, 3) (eq. 8) without the frames (the fit's trial steps): ``p'``
     pushed from the tip to the base, ``x <- T_{j-1,j}(0) exp(s_j^ q_j) x`` for ``j = n..1``
     (homogeneous x; the exponential as ``x + sum_t c_t K_t x``, stacked (m, 4) @ (4, 4)
     products per leg): :func:`~modular_pkm.model.poe.chain_points` for all legs at once."""
-    F, C, K = model.frames, motion.coeffs, motion.screws
+    F, C, K = arrays.frames, motion.coeffs, motion.screws
     k, m = F.shape[0], motion.n_poses
     x = np.ones((k, m, 4))
-    x[..., :3] = model.tips[:, None, :]
+    x[..., :3] = arrays.tips[:, None, :]
     for j in range(F.shape[1] - 1, -1, -1):
         x = x + sum(C[j, t][..., None] * (x @ K[j, t].transpose(0, 2, 1)) for t in range(C.shape[1]))
         x = x @ F[:, j].transpose(0, 2, 1)
     return x[..., :3]
 
 
-def leg_frames(model: LegArrays, motion: JointMotion) -> np.ndarray:
+def leg_frames(arrays: LegArrays, motion: JointMotion) -> np.ndarray:
     """``T_{B,j}(q)`` for ``j = 0..n`` (``T_{B,0} = I``), every leg and pose: (n+1, k, m, 4, 4).
 
     ``T_{B,j} = M_j exp(s_j^ q_j) = M_j + sum_t c_t M_j K_t`` with ``M_j = T_{B,j-1} T_{j-1,j}(0)``
     (eq. 7, 12): per joint a few stacked (4m, 4) @ (4, 4) products per leg (a batched
     4x4 product per pose is slower).
     """
-    F, C, K = model.frames, motion.coeffs, motion.screws
+    F, C, K = arrays.frames, motion.coeffs, motion.screws
     k, n, m = F.shape[0], F.shape[1], motion.n_poses
     out = np.empty((n + 1, k, m, 4, 4))
     out[0] = np.eye(4)
@@ -168,9 +168,9 @@ def leg_frames(model: LegArrays, motion: JointMotion) -> np.ndarray:
     return out
 
 
-def _leg_ends_of_frames(T: np.ndarray, model: LegArrays) -> np.ndarray:
+def _leg_ends_of_frames(T: np.ndarray, arrays: LegArrays) -> np.ndarray:
     """Leg ends (k, m, 3) from the frames of :func:`leg_frames` (eq. 8)."""
-    return leg_ends_from_frames(T[-1], model.tips[:, None, :])
+    return leg_ends_from_frames(T[-1], arrays.tips[:, None, :])
 
 
 def frame_wrenches(T: np.ndarray, P: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -209,7 +209,7 @@ def parameter_rows(W: np.ndarray) -> np.ndarray:
     return out
 
 
-def leg_end_jacobians_wrt_parameters(T: np.ndarray, model: LegArrays) -> tuple[np.ndarray, np.ndarray]:
+def leg_end_jacobians_wrt_parameters(T: np.ndarray, arrays: LegArrays) -> tuple[np.ndarray, np.ndarray]:
     """Leg ends ``p`` (k, m, 3) and ``J`` (k, m, 3, 6n+3) with ``dp = J dt`` (eq. 19), from the
     frames ``T`` of :func:`leg_frames`, by :func:`frame_wrenches` with unit forces.
 
@@ -217,7 +217,7 @@ def leg_end_jacobians_wrt_parameters(T: np.ndarray, model: LegArrays) -> tuple[n
     leg end in frame j and ``T_p = [I -p^]`` (eq. 16).  A padded joint's columns are there;
     :func:`per_leg` drops them.
     """
-    P = _leg_ends_of_frames(T, model)
+    P = _leg_ends_of_frames(T, arrays)
     W = frame_wrenches(T, P, np.broadcast_to(np.eye(3), P.shape[:2] + (3, 3)))
     return P, parameter_rows(W)
 
@@ -264,7 +264,7 @@ def _kept_columns(joints: tuple, per_joint: int, per_tip: int) -> np.ndarray | N
     return np.concatenate(cols)
 
 
-def distance_rows(T: np.ndarray, model: LegArrays, motion: JointMotion, joints: bool = False):
+def distance_rows(T: np.ndarray, arrays: LegArrays, motion: JointMotion, joints: bool = False):
     """Distances ``d`` (m, pairs), their Jacobian (m, pairs, n_frame) in the leg parameters
     (eq. 21-23, the J of eq. 25) and, with ``joints``, in the joint readings (m, pairs, N),
     all legs' joints in ``robot.joint_names`` order; from the frames ``T`` of :func:`leg_frames`.
@@ -276,7 +276,7 @@ def distance_rows(T: np.ndarray, model: LegArrays, motion: JointMotion, joints: 
     (:func:`~modular_pkm.kinematics.legs.distance_jacobian_wrt_joints`) of the legs' joint
     Jacobians on these frames.
     """
-    P = _leg_ends_of_frames(T, model)
+    P = _leg_ends_of_frames(T, arrays)
     k = P.shape[0]
     first, second = _pair_legs(k)
     diff = P[second] - P[first]                                      # (pairs, m, 3)
@@ -322,12 +322,12 @@ def _exp6(dt) -> np.ndarray:
     return np.array([pin.exp6(t).homogeneous for t in flat]).reshape(dt.shape[:-1] + (4, 4))
 
 
-def corrected(model: LegArrays, x, layout) -> LegArrays:
+def corrected(arrays: LegArrays, x, layout) -> LegArrays:
     """The update of eq. (30) for every frame at once: ``T_new = exp(dt^) T_old``,
     ``p'_new = p'_old + dp'``, ``a_new = a_old + da*`` (``layout``: a
-    :class:`~.model.ParameterLayout`)."""
+    :class:`~.error_model.ParameterLayout`)."""
     x = np.asarray(x, dtype=float)
-    k, n = model.frames.shape[:2]
+    k, n = arrays.frames.shape[:2]
     if all(nj == n for nj in layout.leg_sizes):                     # no padding: x is (k, 6n+3) leg by leg
         xl = x[:layout.n_frame].reshape(k, 6 * n + 3)
         dt, dp = xl[:, :6 * n].reshape(k, n, 6), xl[:, 6 * n:]
@@ -337,7 +337,7 @@ def corrected(model: LegArrays, x, layout) -> LegArrays:
             xi = x[layout.leg_slice(i)]
             dt[i, :nj] = xi[:6 * nj].reshape(nj, 6)
             dp[i] = xi[6 * nj:]
-    return LegArrays(_exp6(dt) @ model.frames, model.tips + dp, model.a + x[layout.distance_slice])
+    return LegArrays(_exp6(dt) @ arrays.frames, arrays.tips + dp, arrays.a + x[layout.distance_slice])
 
 
 # ---------------------------------------------------------------------------
@@ -345,16 +345,16 @@ def corrected(model: LegArrays, x, layout) -> LegArrays:
 # ---------------------------------------------------------------------------
 
 
-def scale_direction(model: LegArrays, layout) -> np.ndarray:
+def scale_direction(arrays: LegArrays, layout) -> np.ndarray:
     """The first-order uniform scaling of the robot about B as a parameter vector (eq. 27
     layout): each frame's translation grows by itself (``dv = t_{j-1,j}``: ``exp((eps t,
     0)^) T`` moves T's origin by ``eps t``), ``dp' = p'`` and ``da* = a``."""
     s = np.zeros(layout.n)
     for i, nj in enumerate(layout.leg_sizes):
         o = layout.leg_offsets[i]
-        s[o:o + 6 * nj].reshape(nj, 6)[:, :3] = model.frames[i, :nj, :3, 3]
-        s[o + 6 * nj:o + 6 * nj + 3] = model.tips[i]
-    s[layout.distance_slice] = model.a
+        s[o:o + 6 * nj].reshape(nj, 6)[:, :3] = arrays.frames[i, :nj, :3, 3]
+        s[o + 6 * nj:o + 6 * nj + 3] = arrays.tips[i]
+    s[layout.distance_slice] = arrays.a
     return s
 
 

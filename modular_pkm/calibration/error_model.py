@@ -112,8 +112,8 @@ def leg_end_jacobian_wrt_parameters(chain: poe.Chain, Q) -> tuple[np.ndarray, np
     of :func:`.batch.leg_end_jacobians_wrt_parameters` (the formulas are there).  The
     Jacobian in the joints is :func:`modular_pkm.kinematics.leg_end_jacobian_wrt_joints`.
     """
-    model, motion = batch.leg_arrays([chain], ()), batch.joint_motion([chain], [Q])
-    P, J = batch.leg_end_jacobians_wrt_parameters(batch.leg_frames(model, motion), model)
+    arrays, motion = batch.leg_arrays([chain], ()), batch.joint_motion([chain], [Q])
+    P, J = batch.leg_end_jacobians_wrt_parameters(batch.leg_frames(arrays, motion), arrays)
     return P[0], J[0]
 
 
@@ -139,8 +139,8 @@ def distance_jacobian_wrt_parameters(chains, Qs, joints: bool = False):
     the joint readings (all legs' joints, ``robot.joint_names`` order):
     :func:`.batch.distance_rows`.
     """
-    model, motion = batch.leg_arrays(chains, ()), batch.joint_motion(chains, Qs)
-    return batch.distance_rows(batch.leg_frames(model, motion), model, motion, joints)
+    arrays, motion = batch.leg_arrays(chains, ()), batch.joint_motion(chains, Qs)
+    return batch.distance_rows(batch.leg_frames(arrays, motion), arrays, motion, joints)
 
 
 def stacked_rows(d, Jd, a) -> tuple[np.ndarray, np.ndarray]:

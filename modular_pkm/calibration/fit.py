@@ -79,7 +79,7 @@ class FitResult:
 
 
 
-def damped_step(model: batch.LegArrays, x, layout: ParameterLayout, value, limit: float):
+def damped_step(arrays: batch.LegArrays, x, layout: ParameterLayout, value, limit: float):
     """Step halving (Fig. 8's damped step): try lam = 1, 1/2, 1/4, ... (at most MAX_HALVINGS
     times) until the corrected model's ``value(model, lam)`` is finite and <= ``limit``.
 
@@ -88,7 +88,7 @@ def damped_step(model: batch.LegArrays, x, layout: ParameterLayout, value, limit
     """
     lam = 1.0
     for h in range(MAX_HALVINGS):
-        trial = batch.corrected(model, lam * x, layout)
+        trial = batch.corrected(arrays, lam * x, layout)
         v = value(trial, lam)
         if np.isfinite(v) and v <= limit:
             return True, lam, trial, v, h
@@ -96,13 +96,13 @@ def damped_step(model: batch.LegArrays, x, layout: ParameterLayout, value, limit
     return False, lam, trial, v, MAX_HALVINGS
 
 
-def linearise(model: batch.LegArrays, motion: batch.JointMotion, joints: bool = False):
+def linearise(arrays: batch.LegArrays, motion: batch.JointMotion, joints: bool = False):
     """The rows of eq. (27) at a model: ``y = a - d`` (m, k), ``A = [J  -I]`` (m, k, n), the
     distances d (m, k) and, with ``joints``, their Jacobian in the readings (m, k, N); block by
     block of poses (:data:`.batch.POSE_BLOCK`)."""
     def block(motion):
-        d, Jd, *Jq = batch.distance_rows(batch.leg_frames(model, motion), model, motion, joints)
-        return (*stacked_rows(d, Jd, model.a), d, *Jq)
+        d, Jd, *Jq = batch.distance_rows(batch.leg_frames(arrays, motion), arrays, motion, joints)
+        return (*stacked_rows(d, Jd, arrays.a), d, *Jq)
 
     return _by_pose_blocks(block, motion)
 
@@ -112,7 +112,7 @@ class Linearisation:
     """The readings' joint motion and :func:`linearise` (with the joints) at a model:
     ``y`` (m, k), ``A`` (m, k, n), ``d`` (m, k), ``Jq`` (m, k, N)."""
 
-    model: batch.LegArrays
+    arrays: batch.LegArrays
     motion: batch.JointMotion
     y: np.ndarray
     A: np.ndarray
@@ -128,15 +128,15 @@ class Linearisation:
 def nominal_linearisation(chains, a, Qs) -> Linearisation:
     """The :class:`Linearisation` of readings ``Qs`` at chains and anchor distances ``a``: the
     MAP fit's first (``fit_map(start=...)``), and the gauge's scale visibility rows."""
-    model, motion = batch.leg_arrays(chains, a), batch.joint_motion(chains, Qs)
-    return Linearisation(model, motion, *linearise(model, motion, joints=True))
+    arrays, motion = batch.leg_arrays(chains, a), batch.joint_motion(chains, Qs)
+    return Linearisation(arrays, motion, *linearise(arrays, motion, joints=True))
 
 
-def per_leg_jacobians_wrt_parameters(model: batch.LegArrays, motion: batch.JointMotion) -> list:
+def per_leg_jacobians_wrt_parameters(arrays: batch.LegArrays, motion: batch.JointMotion) -> list:
     """The legs' J (eq. 19) at a model, one (m, 3, 6n_i+3) array per leg, block by block of poses
     (:func:`.batch.leg_end_jacobians_wrt_parameters`)."""
     def block(motion):
-        return (np.moveaxis(batch.leg_end_jacobians_wrt_parameters(batch.leg_frames(model, motion), model)[1], 0, 1),)
+        return (np.moveaxis(batch.leg_end_jacobians_wrt_parameters(batch.leg_frames(arrays, motion), arrays)[1], 0, 1),)
 
     return batch.per_leg(np.moveaxis(_by_pose_blocks(block, motion)[0], 1, 0), motion.joints)
 
@@ -149,9 +149,9 @@ def _by_pose_blocks(fn, motion: batch.JointMotion) -> tuple:
     return tuple(np.concatenate(p, axis=0) for p in zip(*parts))
 
 
-def trial_distances(model: batch.LegArrays, motion: batch.JointMotion) -> np.ndarray:
+def trial_distances(arrays: batch.LegArrays, motion: batch.JointMotion) -> np.ndarray:
     """Leg-end distances (m, k) of a trial model: leg ends only, no Jacobians."""
-    return batch.pair_distances(batch.leg_ends_by_leg(model, motion))
+    return batch.pair_distances(batch.leg_ends_by_leg(arrays, motion))
 
 
 def fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX_ITER,
@@ -172,40 +172,40 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
     against translations in the SVD (default: the mean anchor distance).
     """
     layout = ParameterLayout(tuple(c.n for c in chains))
-    chains0, model = chains, batch.leg_arrays(chains, a_nominal)
-    L = float(length_scale or np.mean(model.a))
+    chains0, arrays = chains, batch.leg_arrays(chains, a_nominal)
+    L = float(length_scale or np.mean(arrays.a))
     cs = column_scale(layout, L)
     m = Qs[0].shape[0]
     motion = batch.joint_motion(chains, Qs)
-    C0, _ = gauge_constraints(gauge, model.a, layout)
+    C0, _ = gauge_constraints(gauge, arrays.a, layout)
     basis = constraint_basis(C0 * cs)          # C is constant; only its right-hand side moves
     final_rows: list = [None]
 
-    def reduced(model):
-        y, A, d = linearise(model, motion)
+    def reduced(arrays):
+        y, A, d = linearise(arrays, motion)
         final_rows[0] = A
         R, qty = qr_reduce((A * cs).reshape(-1, layout.n), y.reshape(-1))
         return R, qty, d
 
-    def scale_gain(R, model, s_max):
+    def scale_gain(R, arrays, s_max):
         # |A s| / (|s| s_max) for the scale direction s (scaled units): ~ the relative RMS
         # residual when every joint is revolute, O(1) when a linear axis sees the scale
-        return _scale_gain(R, model, layout, cs, s_max)
+        return _scale_gain(R, arrays, layout, cs, s_max)
 
-    R, qty, d = reduced(model)
+    R, qty, d = reduced(arrays)
     d_initial = d
-    rms = rms_distance_error(d, model.a)
+    rms = rms_distance_error(d, arrays.a)
     initial = identifiability(R, m, rtol)
-    initial["scale_gain"] = scale_gain(R, model, initial["singular_values"][0])
+    initial["scale_gain"] = scale_gain(R, arrays, initial["singular_values"][0])
     hist, norms, halvings = [rms], [], 0
     converged, reason = False, f"no convergence in {max_iter} iteration{'' if max_iter == 1 else 's'}"
     for _ in range(max_iter):
-        _, r = gauge_constraints(gauge, model.a, layout)
+        _, r = gauge_constraints(gauge, arrays.a, layout)
         step = constrained_tsvd(R, qty, None, r, rtol, basis)
         x = step.x * cs
         # accept ties at round-off: near the floor the RMS is noise
         accepted, lam, trial, trms, h = damped_step(
-            model, x, layout, lambda t, _lam: rms_distance_error(trial_distances(t, motion), t.a),
+            arrays, x, layout, lambda t, _lam: rms_distance_error(trial_distances(t, motion), t.a),
             rms * (1.0 + 1e-9) + 1e-15)
         halvings += h
         snorm = float(np.linalg.norm(lam * step.x))
@@ -214,7 +214,7 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
             reason = ("stalled at a minimum: no damped step lowers the RMS" if converged
                       else "stalled: no damped step lowers the RMS")
             break
-        model = trial
+        arrays = trial
         drms = abs(rms - trms)
         hist.append(trms)
         norms.append(snorm)
@@ -225,21 +225,21 @@ def _fit_chains(chains, a_nominal, Qs, gauge: Gauge, max_iter: int = DEFAULT_MAX
             converged, reason = True, f"RMS {rms:.2e} m < {RMS_FLOOR:g} m (round-off)"
         elif drms <= RMS_RTOL * prev:
             converged, reason = True, f"RMS change {drms:.2e} m <= {RMS_RTOL:g} x RMS"
-        R, qty, d = reduced(model)
+        R, qty, d = reduced(arrays)
         if converged:
             break
 
     final = identifiability(R, m, rtol)
-    final["scale_gain"] = scale_gain(R, model, final["singular_values"][0])
-    _, r = gauge_constraints(gauge, model.a, layout)
+    final["scale_gain"] = scale_gain(R, arrays, final["singular_values"][0])
+    _, r = gauge_constraints(gauge, arrays.a, layout)
     step = constrained_tsvd(R, qty, None, r, rtol, basis)
     # resolution of each (scaled) parameter: its squared component in the identified subspace
     resolution = np.sum(step.directions ** 2, axis=1)
-    return FitResult(chains=batch.chains_from_arrays(chains0, model), a=model.a, rms_history=hist, step_norms=norms,
+    return FitResult(chains=batch.chains_from_arrays(chains0, arrays), a=arrays.a, rms_history=hist, step_norms=norms,
                      converged=converged, reason=reason, initial=initial, final=final,
                      gauged_singular_values=step.singular_values, gauged_rank=step.rank,
                      resolution=resolution, length_scale=L, halvings=halvings, d_initial=d_initial, d_final=d,
-                     jacobians=(per_leg_jacobians_wrt_parameters(model, motion), final_rows[0]))
+                     jacobians=(per_leg_jacobians_wrt_parameters(arrays, motion), final_rows[0]))
 
 
 # ---------------------------------------------------------------------------
@@ -285,11 +285,11 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     """
     layout = ParameterLayout(tuple(c.n for c in chains))
     start = start or nominal_linearisation(chains, a_nominal, Qs)
-    chains0, model, motion = chains, start.model, start.motion
-    L = float(length_scale or np.mean(model.a))
+    chains0, arrays, motion = chains, start.arrays, start.motion
+    L = float(length_scale or np.mean(arrays.a))
     cs = column_scale(layout, L)
     m, k = Qs[0].shape[0], len(chains)
-    C0, _ = gauge_constraints(gauge, model.a, layout)
+    C0, _ = gauge_constraints(gauge, arrays.a, layout)
     basis = constraint_basis(C0 * cs)
     Cp, N = basis
     L0 = prior.sqrt_info if prior is not None else np.zeros((0, layout.n))    # no prior: no rows
@@ -301,10 +301,10 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     joint_rows: list = [None]    # the last linearisation's dd/dq (m, k, N): the legs' mobility at the end
     rows: list = [None]          # the last linearisation's A (SI units)
 
-    def whitened_rows(model, done=None):
+    def whitened_rows(arrays, done=None):
         # A in scaled units (rotation columns per length scale): every use below wants it so;
         # ``done``: linearise's output at this model, if already computed
-        y, A, d, Jq = done or linearise(model, motion, joints=True)
+        y, A, d, Jq = done or linearise(arrays, motion, joints=True)
         joint_rows[0] = Jq
         rows[0] = A
         return y, A * cs, nz.whitening(Jq), d
@@ -314,17 +314,17 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
         Lx = L0 @ x
         return float(w @ t2) / s2 + float(Lx @ Lx)
 
-    y, A, W, d = whitened_rows(model, (start.y, start.A, start.d, start.Jq))
+    y, A, W, d = whitened_rows(arrays, (start.y, start.A, start.d, start.Jq))
     t2 = nz.whitened_norms(W, y)
     # per leg: median |dd/dq_leg|_F, how much the distances move with its joints (trust check)
     d_initial, mobility_initial = d, batch.leg_mobility(joint_rows[0], motion.joints)
     R0 = triangular_factor(A.reshape(m * k, layout.n))
     initial = identifiability(R0, m, rtol)
-    initial["scale_gain"] = _scale_gain(R0, model, layout, cs, initial["singular_values"][0])
+    initial["scale_gain"] = _scale_gain(R0, arrays, layout, cs, initial["singular_values"][0])
     s_init = np.linalg.svd(R0 @ N, compute_uv=False)
     rank_init = int(np.sum(s_init > rtol * s_init[0]))
     n_id = min(rank_init, m * k - 1)           # parameters the readings determine: the dof correction
-    rms_hist, costs, norms, halvings = [rms_distance_error(d, model.a)], [], [], 0
+    rms_hist, costs, norms, halvings = [rms_distance_error(d, arrays.a)], [], [], 0
     converged, reason = False, f"no convergence in {max_iter} iteration{'' if max_iter == 1 else 's'}"
     polish = False
     s2 = noise ** 2 if noise is not None else 1.0
@@ -336,7 +336,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
         Ws = np.sqrt(w)[:, None, None] * W           # robust weight folded into the 3x3 whitening
         B = (Ws @ A).reshape(m * k, layout.n)
         rhs = (Ws @ y[..., None])[..., 0].reshape(-1)
-        _, r = gauge_constraints(gauge, model.a, layout)
+        _, r = gauge_constraints(gauge, arrays.a, layout)
         xp = Cp @ r
         if prior is not None and not polish:
             # normal equations of the data in the gauge's null space around xp (B^T B is one BLAS
@@ -380,12 +380,12 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
             trial_d[0] = trial_distances(t, motion)
             return cost(nz.whitened_norms(W, t.a[None] - trial_d[0]), s2, w, xt + lam_ * x)
 
-        accepted, lam, trial, _, h = damped_step(model, x, layout, trial_cost, c0 * (1 + 1e-12) + 1e-300)
+        accepted, lam, trial, _, h = damped_step(arrays, x, layout, trial_cost, c0 * (1 + 1e-12) + 1e-300)
         halvings += h
         if not accepted:
             converged, reason = True, "at a minimum: no damped step lowers the cost"
             break
-        model, xt = trial, xt + lam * x
+        arrays, xt = trial, xt + lam * x
         norms.append(float(np.linalg.norm(lam * xs)))
         # a polish step is the plain fit's, and ends as there: shorter than STEP_TOL
         short = polish and norms[-1] < STEP_TOL
@@ -395,10 +395,10 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
             # MAP_STEP_TOL standard deviations (or STEP_TOL), so the rows it came from serve the final
             # figures (the same to first order in the step); only the distances are new, the trial's
             d = trial_d[0]
-            y = model.a[None] - d
+            y = arrays.a[None] - d
         else:
-            y, A, W, d = whitened_rows(model)
-        rms_hist.append(rms_distance_error(d, model.a))
+            y, A, W, d = whitened_rows(arrays)
+        rms_hist.append(rms_distance_error(d, arrays.a))
         t2 = nz.whitened_norms(W, y)
         s_act = math.sqrt(nz.weighted_sigma2(t2, w, k, n_id))
         polish = polish or s_act < POLISH_SIGMA
@@ -424,7 +424,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
         w = nz.robust_weights(t2, s2, robust)
     Rf = triangular_factor(A.reshape(m * k, layout.n))
     final = identifiability(Rf, m, rtol)
-    final["scale_gain"] = _scale_gain(Rf, model, layout, cs, final["singular_values"][0])
+    final["scale_gain"] = _scale_gain(Rf, arrays, layout, cs, final["singular_values"][0])
     Bd = ((np.sqrt(w / max(s2, 1e-300))[:, None, None] * W) @ A).reshape(m * k, layout.n)
     Rb = triangular_factor(Bd @ N)
     U, sv, Vt = np.linalg.svd(Rb)
@@ -440,7 +440,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
     directions = N @ Vt[:rank].T
     # the gauged singular values of the unweighted problem, as fit_chains reports them
     s_g = np.linalg.svd(Rf @ N, compute_uv=False)
-    return FitResult(chains=batch.chains_from_arrays(chains0, model), a=model.a, rms_history=rms_hist,
+    return FitResult(chains=batch.chains_from_arrays(chains0, arrays), a=arrays.a, rms_history=rms_hist,
                      step_norms=norms, converged=converged,
                      reason=reason, initial=initial, final=final, gauged_singular_values=s_g,
                      gauged_rank=int(np.sum(s_g > rtol * s_g[0])), resolution=np.sum(directions ** 2, axis=1),
@@ -449,7 +449,7 @@ def _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol,
                      pose_t=np.sqrt(t2 / max(s2, 1e-300)), covariance=cov, covariance_data=cov_data, correction=xt,
                      gauged_rank_initial=rank_init, cost_history=costs,
                      mobility=(mobility_initial, batch.leg_mobility(joint_rows[0], motion.joints)),
-                     jacobians=(per_leg_jacobians_wrt_parameters(model, motion), rows[0]))
+                     jacobians=(per_leg_jacobians_wrt_parameters(arrays, motion), rows[0]))
 
 
 #: a condition number bound below which the normal equations are solved without a Cholesky test
@@ -482,10 +482,10 @@ def _eigen_range(H) -> tuple[float, float]:
 _EIGEN_RANGES: dict = {}
 
 
-def _scale_gain(R, model: batch.LegArrays, layout, cs, s_max) -> float:
+def _scale_gain(R, arrays: batch.LegArrays, layout, cs, s_max) -> float:
     """``|A s| / (|s| s_max)`` for the scale direction s (scaled units): ~ the relative RMS
     residual when every joint is revolute, O(1) when a linear axis sees the scale."""
-    sd = batch.scale_direction(model, layout) / cs
+    sd = batch.scale_direction(arrays, layout) / cs
     return float(np.linalg.norm(R @ sd) / (np.linalg.norm(sd) * s_max))
 
 

@@ -5,7 +5,7 @@ for a prismatic joint).  The distance error of a pose is then, to first order,
 
     y(q) = y(q_true) - J_q e,     cov(y) = sigma^2 S,   S = J_q J_q^T     (3 x 3)
 
-with ``J_q = dd/dq`` (:func:`~.model.distance_jacobian_wrt_parameters` with ``joints``).  Plain
+with ``J_q = dd/dq`` (:func:`~.error_model.distance_jacobian_wrt_parameters` with ``joints``).  Plain
 least squares on y (the paper's eq. 28) ignores that ``S`` depends on the
 model: ``E|y|^2 = |y(q_true)|^2 + sigma^2 tr S`` rewards models whose leg ends
 move less with the joints, and with noise the iteration walks there (leg ends

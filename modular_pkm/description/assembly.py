@@ -92,7 +92,11 @@ class ModuleInstance:
 
 
 @dataclass(frozen=True)
-class Leg:
+class AssemblyLeg:
+    """One leg of a configuration: its mount on the base and its modules, root to end
+    (what the xacro document is made of; the kinematic leg is
+    :class:`~modular_pkm.model.kinematic_model.KinematicLeg`)."""
+
     name: str
     mount: Placement
     modules: tuple[ModuleInstance, ...]
@@ -119,7 +123,7 @@ class Assembly:
     source: Path
     base_link: str
     base_radius: float
-    legs: tuple[Leg, ...]
+    legs: tuple[AssemblyLeg, ...]
     platform_link: str
     platform_radius: float
     anchors: tuple[tuple[str, tuple[float, float, float]], ...]
@@ -210,7 +214,7 @@ def assembly_from_dict(cfg: dict, source: Path, library: Path | None = None) -> 
     return assembly
 
 
-def _leg(leg_name: str, mount: Placement, chain, where: str, library: Path | None = None) -> Leg:
+def _leg(leg_name: str, mount: Placement, chain, where: str, library: Path | None = None) -> AssemblyLeg:
     """One leg from its module list; ``where`` is the list's key path (``FILE: legs[i].modules``)."""
     if not isinstance(chain, list) or not chain:
         raise ConfigError(f"{where}: must be a non-empty list of modules")
@@ -272,7 +276,7 @@ def _leg(leg_name: str, mount: Placement, chain, where: str, library: Path | Non
         raise ConfigError(f"{where}: a leg needs at least one 1-DOF joint before the spherical joint")
     if not any(m.active for m in instances):
         raise ConfigError(f"{where}: a leg needs at least one active joint")
-    return Leg(name=leg_name, mount=mount, modules=tuple(instances))
+    return AssemblyLeg(name=leg_name, mount=mount, modules=tuple(instances))
 
 
 def urdf_names(assembly: Assembly) -> dict[str, str]:

@@ -20,19 +20,19 @@ def actuation_jacobian(robot: LegsLike, joints, poses=None) -> np.ndarray:
     actuation Jacobian (twist -> active rates); both have the same condition
     number. Rows with C singular (the folded self-motion, a direct singularity)
     come back as NaN."""
-    model = as_legs(robot)
+    kin = as_legs(robot)
     joints = np.atleast_2d(np.asarray(joints, dtype=float))
     m = joints.shape[0]
     if poses is None:
-        poses, _ = sensor_forward_displacement_batch(model, joints)
+        poses, _ = sensor_forward_displacement_batch(kin, joints)
     poses = np.asarray(poses, dtype=float).reshape(-1, 4, 4)
-    act, pas, _ = index_sets(model)
-    k = len(model.legs)
-    r = np.einsum("mij,kj->mki", poses[:, :3, :3], model.anchor_points)
+    act, pas, _ = index_sets(kin)
+    k = len(kin.legs)
+    r = np.einsum("mij,kj->mki", poses[:, :3, :3], kin.anchor_points)
     C = np.zeros((m, 3 * k, len(pas) + 6))
     B = np.zeros((m, 3 * k, len(act)))
     ca = cp = 0
-    for i, (L, sl) in enumerate(zip(model.legs, model.joint_slices)):
+    for i, (L, sl) in enumerate(zip(kin.legs, kin.joint_slices)):
         _, J = leg_end_jacobian_wrt_joints(L.chain, joints[:, sl])
         a_mask = L.active_mask
         rows = slice(3 * i, 3 * i + 3)
@@ -54,9 +54,9 @@ def actuation_jacobian(robot: LegsLike, joints, poses=None) -> np.ndarray:
     return K
 
 
-def _length_scale(model: LegSet) -> float:
+def _length_scale(kin: LegSet) -> float:
     """RMS anchor radius about the platform origin (m): makes twists and rates commensurate."""
-    return float(np.sqrt(np.mean(np.sum(model.anchor_points ** 2, axis=1)))) or 1.0
+    return float(np.sqrt(np.mean(np.sum(kin.anchor_points ** 2, axis=1)))) or 1.0
 
 
 def actuation_condition_batch(robot: LegsLike, joints, poses=None) -> np.ndarray:
@@ -64,11 +64,11 @@ def actuation_condition_batch(robot: LegsLike, joints, poses=None) -> np.ndarray
 
     Made dimensionless with the length L = RMS anchor radius: the twist as
     (v, L w), prismatic rates divided by L (revolute rates in rad/s)."""
-    model = as_legs(robot)
-    K = actuation_jacobian(model, joints, poses)
-    L = _length_scale(model)
+    kin = as_legs(robot)
+    K = actuation_jacobian(kin, joints, poses)
+    L = _length_scale(kin)
     K[:, 3:, :] *= L
-    K[:, :, model.prismatic_mask[model.active_mask]] *= L
+    K[:, :, kin.prismatic_mask[kin.active_mask]] *= L
     out = np.full(K.shape[0], np.inf)
     good = np.all(np.isfinite(K), axis=(1, 2))
     if good.any():

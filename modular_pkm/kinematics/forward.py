@@ -156,15 +156,15 @@ def distance_jacobian_wrt_passive(robot: LegsLike, joints):
     """Leg-end distances a (m,P) and J_f = da/dq_passive (m,P,n_p) of eq. (9), batched: the
     passive columns of :func:`~modular_pkm.kinematics.legs.distance_jacobian_wrt_joints`.
     Also returns the leg Jacobians (list of (m,3,n_i)) and leg ends (m,k,3)."""
-    model = as_legs(robot)
+    kin = as_legs(robot)
     joints = np.atleast_2d(np.asarray(joints, dtype=float))
-    _, _, leg_pas = index_sets(model)
+    _, _, leg_pas = index_sets(kin)
     pts, jacs = [], []
-    for L, sl in zip(model.legs, model.joint_slices):
+    for L, sl in zip(kin.legs, kin.joint_slices):
         p, J = leg_end_jacobian_wrt_joints(L.chain, joints[:, sl])
         pts.append(p)
         jacs.append(J)
-    a, Jf = distance_jacobian_wrt_joints(pts, [J[:, :, lp] for J, lp in zip(jacs, leg_pas)], model.anchor_pairs)
+    a, Jf = distance_jacobian_wrt_joints(pts, [J[:, :, lp] for J, lp in zip(jacs, leg_pas)], kin.anchor_pairs)
     return a, Jf, jacs, np.stack(pts, axis=1)
 
 
@@ -176,11 +176,11 @@ def _normalised_det(J):
         return np.where(norms > 0, det / norms, 0.0)
 
 
-def _branch_state(model: LegSet, jacs, Jf):
+def _branch_state(kin: LegSet, jacs, Jf):
     """Signs that label the assembly branch: det of each square leg Jacobian and of
     J_f (when square), plus per-leg singularity flags (folded, singular)."""
     signs, folded, singular = [], [], []
-    for L, J in zip(model.legs, jacs):
+    for L, J in zip(kin.legs, jacs):
         act = L.active_mask
         full = np.max(np.linalg.norm(J, axis=1), axis=1)
         if act.any():
@@ -206,7 +206,7 @@ FD_REASONS = {int(s): REASONS[s] for s in (Status.NEWTON_FAILED, Status.OTHER_BR
 
 
 @single_threaded_blas()
-def _fd_core(model: LegSet, active, guesses, max_iter=40, step_cap=0.3):
+def _fd_core(kin: LegSet, active, guesses, max_iter=40, step_cap=0.3):
     """Batched Newton on the leg-end distances (eq. 9-10) for the passive joints.
 
     q_p <- q_p + J_f^-1 (a0 - a(q)), steps capped at ``step_cap`` rad (m for
@@ -214,26 +214,26 @@ def _fd_core(model: LegSet, active, guesses, max_iter=40, step_cap=0.3):
     active joints once (:func:`~.held.hold_actives`), so a step evaluates only the
     passive joints' motion; rows leave the batch as they converge. Returns joints
     (m,N), poses, code (m,) (:class:`Status`), iterations (m,), residual (m,)."""
-    act, pas, leg_pas = index_sets(model)
+    act, pas, leg_pas = index_sets(kin)
     active = np.atleast_2d(np.asarray(active, dtype=float))
     m = active.shape[0]
-    N = len(model.joint_names)
+    N = len(kin.joint_names)
     if active.shape[1] != len(act):
         raise ValueError(f"{len(act)} active joints expected, got {active.shape[1]}")
     if guesses is None:
-        guesses = working_mode(model).home_joints
+        guesses = working_mode(kin).home_joints
     guesses = np.asarray(guesses, dtype=float)
     # the branch to stay on: one guess for all rows is labelled once, not m times
-    _, Jf0, jacs0, _ = distance_jacobian_wrt_passive(model, guesses.reshape(-1, N))
-    sig0, _, _ = _branch_state(model, jacs0, Jf0)
+    _, Jf0, jacs0, _ = distance_jacobian_wrt_passive(kin, guesses.reshape(-1, N))
+    sig0, _, _ = _branch_state(kin, jacs0, Jf0)
     X = np.array(np.broadcast_to(guesses, (m, N)))
     X[:, act] = active
-    held = [hold_actives(L.chain, lp, X[:, sl]) for L, sl, lp in zip(model.legs, model.joint_slices, leg_pas)]
-    A = model.anchor_points
-    pairs = model.anchor_pairs
+    held = [hold_actives(L.chain, lp, X[:, sl]) for L, sl, lp in zip(kin.legs, kin.joint_slices, leg_pas)]
+    A = kin.anchor_points
+    pairs = kin.anchor_pairs
     a0 = np.array([np.linalg.norm(A[i] - A[j]) for i, j in pairs])
     col0 = np.cumsum([0] + [len(lp) for lp in leg_pas])
-    cap = np.where(model.revolute_mask[pas], step_cap, step_cap / 6)
+    cap = np.where(kin.revolute_mask[pas], step_cap, step_cap / 6)
     Qp = X[:, pas]                       # the passive joints of every row, updated as rows finish
     iters = np.zeros(m, dtype=int)
     resid = np.full(m, np.inf)
@@ -261,18 +261,18 @@ def _fd_core(model: LegSet, active, guesses, max_iter=40, step_cap=0.3):
     X[:, pas] = Qp
     code = np.where(resid < SOLVED_TOL, Status.OK, Status.NEWTON_FAILED)
     # wrap the passive joints into their limits
-    X, inside = wrap_into_limits(X, model.lower, model.upper, model.revolute_mask)
+    X, inside = wrap_into_limits(X, kin.lower, kin.upper, kin.revolute_mask)
     # the branch reached: whole leg Jacobians from the held legs (angles mod 2 pi do not matter)
     ends = [L.jacobian(Qp[:, col0[i]:col0[i + 1]]) for i, L in enumerate(held)]
     pts, jacs1 = [p for p, _ in ends], [J for _, J in ends]
     _, Jf1 = distance_jacobian_wrt_joints(pts, [J[:, :, lp] for J, lp in zip(jacs1, leg_pas)], pairs)
-    sig1, folded, singular = _branch_state(model, jacs1, Jf1)
+    sig1, folded, singular = _branch_state(kin, jacs1, Jf1)
     ok0 = code == Status.OK
     code[ok0 & ~inside] = Status.PASSIVE_OUTSIDE_LIMITS
     code[ok0 & singular.any(axis=1)] = Status.SINGULAR
     code[ok0 & folded.any(axis=1)] = Status.FOLDED
     code[ok0 & np.any(sig1 != sig0, axis=1) & ~folded.any(axis=1) & ~singular.any(axis=1)] = Status.OTHER_BRANCH
-    poses, _ = fit_platform(model.anchor_points, np.stack(pts, axis=1))
+    poses, _ = fit_platform(kin.anchor_points, np.stack(pts, axis=1))
     return X, poses, code, iters, resid
 
 

@@ -252,7 +252,7 @@ def _starts(lo, hi, k, rng_seed=12345):
 
 # ---------------------------------------------------------------- leg IK: one path
 
-def _leg_ik_candidates(model: LegSet, leg: int, X: np.ndarray, S: np.ndarray, method: str,
+def _leg_ik_candidates(kin: LegSet, leg: int, X: np.ndarray, S: np.ndarray, method: str,
                        all_branches: bool):
     """Candidate solutions of leg ``leg`` for targets X (m,3) from seeds S (m,n).
 
@@ -262,7 +262,7 @@ def _leg_ik_candidates(model: LegSet, leg: int, X: np.ndarray, S: np.ndarray, me
     Damped least squares: from the seed, then from spread starts -- 12 for every
     row when ``all_branches`` (to list the branches), else 4 only where the seed
     fails."""
-    L = model.legs[leg]
+    L = kin.legs[leg]
     chain = L.chain
     m, n = X.shape[0], chain.n
     lo, hi = L.lower, L.upper
@@ -332,9 +332,9 @@ def _polish_branches(chain: poe.Chain, B: np.ndarray, usable: np.ndarray, X: np.
     return B, err
 
 
-def _seeds(model: LegSet, leg: int, m: int, seeds) -> np.ndarray:
+def _seeds(kin: LegSet, leg: int, m: int, seeds) -> np.ndarray:
     """(m,n) seeds: as given, or q = 0 clipped to the limits."""
-    L = model.legs[leg]
+    L = kin.legs[leg]
     if seeds is None:
         return np.broadcast_to(np.clip(np.zeros(L.n), L.lower, L.upper), (m, L.n))
     return np.broadcast_to(np.asarray(seeds, dtype=float), (m, L.n))
@@ -353,8 +353,8 @@ def leg_ik_newton(robot: LegsLike, leg: int, point, seed, iters: int = 8) -> tup
     (a model's home joints on a slightly corrected copy of it): ``(q, ok)``, ok when the leg
     end is within SOLVED_TOL of ``point`` and q within the limits. Converges quadratically,
     to the solution next to the seed; the general :func:`leg_ik_batch` costs several times more."""
-    model = as_legs(robot)
-    L = model.legs[leg]
+    kin = as_legs(robot)
+    L = kin.legs[leg]
     X = np.asarray(point, dtype=float).reshape(1, 3)
     Q = np.array(seed, dtype=float).reshape(1, L.n)
     err = np.inf
@@ -380,10 +380,10 @@ def leg_ik_batch(robot: LegsLike, leg: int, points, seeds=None, method: str = "a
     from q = 0 clipped to the limits, then from spread restarts where that fails).
     Rows with ok=False hold the best iterate found.
     """
-    model = as_legs(robot)
+    kin = as_legs(robot)
     X = np.atleast_2d(np.asarray(points, dtype=float))
-    S = _seeds(model, leg, X.shape[0], seeds)
-    cands, valid, err, status = _leg_ik_candidates(model, leg, X, S, method, all_branches=False)
+    S = _seeds(kin, leg, X.shape[0], seeds)
+    cands, valid, err, status = _leg_ik_candidates(kin, leg, X, S, method, all_branches=False)
     return _nearest(cands, valid, err, S), status == Status.OK
 
 
@@ -401,13 +401,13 @@ def leg_ik(robot: LegsLike, leg: int, point, seed=None, method: str = "auto") ->
     q_13 = pi/6, since |p - O_1| = 0.33 sqrt(2 - 2 sin q_13); the other elbow,
     5 pi/6, is outside the +-2.6 rad limit.
     """
-    model = as_legs(robot)
+    kin = as_legs(robot)
     X = np.asarray(point, dtype=float).reshape(1, 3)
-    S = _seeds(model, leg, 1, seed)
-    cands, valid, err, status = _leg_ik_candidates(model, leg, X, S, method, all_branches=True)
+    S = _seeds(kin, leg, 1, seed)
+    cands, valid, err, status = _leg_ik_candidates(kin, leg, X, S, method, all_branches=True)
     q = _nearest(cands, valid, err, S)[0]
     if status[0] != Status.OK:
-        reason = f"leg {model.legs[leg].name}: point ({X[0, 0]:.6g}, {X[0, 1]:.6g}, {X[0, 2]:.6g}) m: " \
+        reason = f"leg {kin.legs[leg].name}: point ({X[0, 0]:.6g}, {X[0, 1]:.6g}, {X[0, 2]:.6g}) m: " \
                  f"{REASONS[Status(int(status[0]))]}"
         return IKResult(q=q, ok=False, reason=reason, branches=[])
     return IKResult(q=q.copy(), ok=True, reason="", branches=_distinct(cands[0][valid[0]]))
@@ -417,10 +417,10 @@ def leg_branches_batch(robot: LegsLike, leg: int, points, method: str = "auto") 
     """Every solution within the joint limits of leg ``leg`` for each of the points (m,3):
     per point the list ``leg_ik(robot, leg, point).branches`` gives (seed q = 0), in one
     batch instead of m calls."""
-    model = as_legs(robot)
+    kin = as_legs(robot)
     X = np.atleast_2d(np.asarray(points, dtype=float))
-    S = _seeds(model, leg, X.shape[0], None)
-    cands, valid, _, _ = _leg_ik_candidates(model, leg, X, S, method, all_branches=True)
+    S = _seeds(kin, leg, X.shape[0], None)
+    cands, valid, _, _ = _leg_ik_candidates(kin, leg, X, S, method, all_branches=True)
     return [_distinct(cands[r][valid[r]]) for r in range(X.shape[0])]
 
 
@@ -441,17 +441,17 @@ def platform_ik_batch(robot: LegsLike, poses, seeds=None) -> tuple[np.ndarray, n
     solution exists iff every leg's does (sec. 3.3). ``seeds`` (m,N) or (N,) pick
     the branches (default: the working mode's home joints, so the solutions are
     in the machine's working mode)."""
-    model = as_legs(robot)
+    kin = as_legs(robot)
     poses = np.asarray(poses, dtype=float).reshape(-1, 4, 4)
     m = poses.shape[0]
     if seeds is None:
         seeds = working_mode(robot).home_joints
-    seeds = np.broadcast_to(np.asarray(seeds, dtype=float), (m, len(model.joint_names)))
-    P = anchors_in_base(model, poses)
-    out = np.empty((m, len(model.joint_names)))
+    seeds = np.broadcast_to(np.asarray(seeds, dtype=float), (m, len(kin.joint_names)))
+    P = anchors_in_base(kin, poses)
+    out = np.empty((m, len(kin.joint_names)))
     ok = np.ones(m, dtype=bool)
-    for i, sl in enumerate(model.joint_slices):
-        Q, oki = leg_ik_batch(model, i, P[:, i], seeds[:, sl])
+    for i, sl in enumerate(kin.joint_slices):
+        Q, oki = leg_ik_batch(kin, i, P[:, i], seeds[:, sl])
         out[:, sl] = Q
         ok &= oki
     return out, ok
@@ -460,13 +460,13 @@ def platform_ik_batch(robot: LegsLike, poses, seeds=None) -> tuple[np.ndarray, n
 def platform_ik(robot: LegsLike, T_BA, seed_joints=None) -> PlatformIKResult:
     """Inverse kinematics for one platform pose T_B,A (4x4): all joints, per-leg results
     (seeded by the working mode's home joints by default)."""
-    model = as_legs(robot)
+    kin = as_legs(robot)
     T = np.asarray(T_BA, dtype=float)
     if seed_joints is None:
         seed_joints = working_mode(robot).home_joints
     seed_joints = np.asarray(seed_joints, dtype=float)
-    P = anchors_in_base(model, T[None])[0]
-    legs = [leg_ik(model, i, P[i], seed_joints[sl]) for i, sl in enumerate(model.joint_slices)]
+    P = anchors_in_base(kin, T[None])[0]
+    legs = [leg_ik(kin, i, P[i], seed_joints[sl]) for i, sl in enumerate(kin.joint_slices)]
     joints = np.concatenate([r.q for r in legs])
     bad = [r.reason for r in legs if not r.ok]
     return PlatformIKResult(joints=joints, ok=not bad, reason="; ".join(bad), legs=legs)

@@ -169,10 +169,10 @@ def wrap_into_limits(Q, lo, hi, revolute):
 
 def leg_ends(robot: LegsLike, joints) -> np.ndarray:
     """(m,k,3) leg ends p_i (eq. 8) of every leg for joint vectors (m,N)."""
-    model = as_legs(robot)
+    kin = as_legs(robot)
     joints = np.atleast_2d(np.asarray(joints, dtype=float))
     return np.stack([poe.chain_points(L.chain, joints[:, sl])
-                     for L, sl in zip(model.legs, model.joint_slices)], axis=1)
+                     for L, sl in zip(kin.legs, kin.joint_slices)], axis=1)
 
 
 def anchors_in_base(robot: LegsLike, poses) -> np.ndarray:
@@ -183,18 +183,18 @@ def anchors_in_base(robot: LegsLike, poses) -> np.ndarray:
 
 def index_sets(robot: LegsLike) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
     """Positions of the active and passive joints in a full joint vector, and per leg the passive ones."""
-    model = as_legs(robot)
-    mask = model.active_mask
-    leg_pas = [np.flatnonzero(~mask[sl]) for sl in model.joint_slices]
+    kin = as_legs(robot)
+    mask = kin.active_mask
+    leg_pas = [np.flatnonzero(~mask[sl]) for sl in kin.joint_slices]
     return np.flatnonzero(mask), np.flatnonzero(~mask), leg_pas
 
 
-def leg_branch_signs(model: LegSet, joints) -> np.ndarray:
+def leg_branch_signs(kin: LegSet, joints) -> np.ndarray:
     """(m,k) sign of det(dp_i/dq_i) per leg (0 where the leg Jacobian is not square):
     which side of its singularity each leg is on, the label of a working mode's branch."""
     joints = np.atleast_2d(np.asarray(joints, dtype=float))
-    out = np.zeros((joints.shape[0], len(model.legs)), dtype=int)
-    for i, (L, sl) in enumerate(zip(model.legs, model.joint_slices)):
+    out = np.zeros((joints.shape[0], len(kin.legs)), dtype=int)
+    for i, (L, sl) in enumerate(zip(kin.legs, kin.joint_slices)):
         if L.n == 3:
             _, J = leg_end_jacobian_wrt_joints(L.chain, joints[:, sl])
             out[:, i] = np.sign(np.linalg.det(J)).astype(int)

@@ -41,24 +41,24 @@ CollisionCheck = Callable[[np.ndarray, np.ndarray], np.ndarray]
 def level_pose(robot: LegsLike, z: Any, yaw: Any = 0.0) -> np.ndarray:
     """Level platform poses (m,4,4): heights z (m,), yaw about the base z (m,) or scalar,
     the anchor centroid above the centroid of the legs' first joint frames."""
-    model = as_legs(robot)
-    mounts = np.array([L.chain.frames[0][:3, 3] for L in model.legs]).mean(axis=0)
+    kin = as_legs(robot)
+    mounts = np.array([L.chain.frames[0][:3, 3] for L in kin.legs]).mean(axis=0)
     z = np.atleast_1d(np.asarray(z, dtype=float))
     yaw = np.broadcast_to(np.asarray(yaw, dtype=float), z.shape)
     c, s = np.cos(yaw), np.sin(yaw)
     T = np.broadcast_to(np.eye(4), (z.size, 4, 4)).copy()
     T[:, 0, 0], T[:, 0, 1], T[:, 1, 0], T[:, 1, 1] = c, -s, s, c
-    ca = np.einsum("mij,j->mi", T[:, :3, :3], model.anchor_points.mean(axis=0))
+    ca = np.einsum("mij,j->mi", T[:, :3, :3], kin.anchor_points.mean(axis=0))
     T[:, 0, 3] = mounts[0] - ca[:, 0]
     T[:, 1, 3] = mounts[1] - ca[:, 1]
     T[:, 2, 3] = z - ca[:, 2]
     return T
 
 
-def _reach(model: LegSet) -> float:
+def _reach(kin: LegSet) -> float:
     """An upper bound on a leg's reach: the lengths along it plus prismatic strokes."""
     best = 0.0
-    for L in model.legs:
+    for L in kin.legs:
         c = L.chain
         length = sum(np.linalg.norm(f[:3, 3]) for f in c.frames[1:]) + np.linalg.norm(c.tip[:3, 3])
         stroke = np.nan_to_num(np.maximum(np.abs(L.lower), np.abs(L.upper)), posinf=1.0)
@@ -66,11 +66,11 @@ def _reach(model: LegSet) -> float:
     return best
 
 
-def _all_legs_ok(model: LegSet, poses) -> np.ndarray:
-    P = anchors_in_base(model, poses)
+def _all_legs_ok(kin: LegSet, poses) -> np.ndarray:
+    P = anchors_in_base(kin, poses)
     ok = np.ones(len(poses), dtype=bool)
-    for i in range(len(model.legs)):
-        ok &= leg_ik_batch(model, i, P[:, i])[1]
+    for i in range(len(kin.legs)):
+        ok &= leg_ik_batch(kin, i, P[:, i])[1]
     return ok
 
 
@@ -119,15 +119,15 @@ def search_home(robot: LegsLike, n_grid: int = 61, yaw_deg: Any = None, branches
     general search (:func:`general_home_pose`); none, no test. The mode's ``origin``
     is ``"search"``, or ``"readings"`` with ``branches``.
     """
-    model = as_legs(robot)
+    kin = as_legs(robot)
     origin: ModeOrigin = "search" if branches is None else "readings"
     yaws = np.deg2rad(np.arange(-60.0, 60.0 + 1e-9, 5.0) if yaw_deg is None
                       else np.atleast_1d(np.asarray(yaw_deg, dtype=float)))
-    mounts_z = np.mean([L.chain.frames[0][2, 3] for L in model.legs])
-    reach = _reach(model)
+    mounts_z = np.mean([L.chain.frames[0][2, 3] for L in kin.legs])
+    reach = _reach(kin)
     zs = mounts_z + np.linspace(0.0, reach, n_grid)[1:]
     Y, G = yaws.size, zs.size
-    ok = _all_legs_ok(model, level_pose(model, np.tile(zs, Y), np.repeat(yaws, G))).reshape(Y, G)
+    ok = _all_legs_ok(kin, level_pose(kin, np.tile(zs, Y), np.repeat(yaws, G))).reshape(Y, G)
     runs = [(k, _longest_run(ok[k])) for k in range(Y)]
     runs = [(k, r) for k, r in runs if r is not None]
     if not runs:
@@ -139,26 +139,26 @@ def search_home(robot: LegsLike, n_grid: int = 61, yaw_deg: Any = None, branches
     hi_bad = np.array([zs[r[1] + 1] if r[1] + 1 < G else mounts_z + reach for _, r in runs])
     for _ in range(12):
         m_lo, m_hi = 0.5 * (lo_ok + lo_bad), 0.5 * (hi_ok + hi_bad)
-        good = _all_legs_ok(model, level_pose(model, np.concatenate([m_lo, m_hi]),
+        good = _all_legs_ok(kin, level_pose(kin, np.concatenate([m_lo, m_hi]),
                                               np.concatenate([yaws[ks], yaws[ks]])))
         g_lo, g_hi = good[: ks.size], good[ks.size:]
         lo_ok, lo_bad = np.where(g_lo, m_lo, lo_ok), np.where(g_lo, lo_bad, m_lo)
         hi_ok, hi_bad = np.where(g_hi, m_hi, hi_ok), np.where(g_hi, hi_bad, m_hi)
     # each yaw's candidate home: every branch combination, all yaws in one batch per leg
     # (IK) and one for the conditions (a call per yaw and leg was most of the search)
-    Ts = level_pose(model, 0.5 * (lo_ok + hi_ok), yaws[ks])
-    P = anchors_in_base(model, Ts)
-    per_leg = [leg_branches_batch(model, i, P[:, i]) for i in range(len(model.legs))]
+    Ts = level_pose(kin, 0.5 * (lo_ok + hi_ok), yaws[ks])
+    P = anchors_in_base(kin, Ts)
+    per_leg = [leg_branches_batch(kin, i, P[:, i]) for i in range(len(kin.legs))]
     combos = [list(itertools.islice(itertools.product(*(b[r] for b in per_leg)), 512)) for r in range(ks.size)]
     rows = [r for r in range(ks.size) if combos[r]]
     found = []          # (condition, |yaw|, -yaw, T, joints) of each yaw's best branch combination
     if rows:
         J_all = np.array([np.concatenate(c) for r in rows for c in combos[r]])
         T_all = np.concatenate([np.broadcast_to(Ts[r], (len(combos[r]), 4, 4)) for r in rows])
-        cond_all = actuation_condition_batch(model, J_all, T_all)
+        cond_all = actuation_condition_batch(kin, J_all, T_all)
         if branches is not None:
             want = np.asarray(branches, dtype=int)
-            match = np.all((leg_branch_signs(model, J_all) == want) | (want == 0), axis=1)
+            match = np.all((leg_branch_signs(kin, J_all) == want) | (want == 0), axis=1)
             if np.any(match & np.isfinite(cond_all)):
                 cond_all = np.where(match, cond_all, np.inf)
         ends = np.cumsum([len(combos[r]) for r in rows])
@@ -173,17 +173,17 @@ def search_home(robot: LegsLike, n_grid: int = 61, yaw_deg: Any = None, branches
     c_min = min(f[0] for f in found)
     best = min((f for f in found if f[0] <= c_min * (1.0 + HOME_TIE_RTOL)), key=lambda f: (f[1], f[2]))
     T, J = best[3], best[4]
-    return WorkingMode(home_T_BA=T, home_joints=J, branches=tuple(leg_branch_signs(model, J)[0]), origin=origin)
+    return WorkingMode(home_T_BA=T, home_joints=J, branches=tuple(leg_branch_signs(kin, J)[0]), origin=origin)
 
 
 def _general_mode(robot: LegsLike, level_reason: str, collision_free: Optional[CollisionCheck],
                   origin: ModeOrigin) -> WorkingMode:
-    model = as_legs(robot)
+    kin = as_legs(robot)
     try:
         T, J = general_home_pose(robot, collision_free=collision_free)
     except UserError as exc:
-        raise UserError(f"{model.source}: {level_reason}, {str(exc).split(': ', 1)[-1]}") from None
-    return WorkingMode(home_T_BA=T, home_joints=J, branches=tuple(leg_branch_signs(model, J)[0]), origin=origin)
+        raise UserError(f"{kin.source}: {level_reason}, {str(exc).split(': ', 1)[-1]}") from None
+    return WorkingMode(home_T_BA=T, home_joints=J, branches=tuple(leg_branch_signs(kin, J)[0]), origin=origin)
 
 
 #: Candidate poses of :func:`general_home_pose` and its largest platform tilt (deg).
@@ -204,29 +204,29 @@ def general_home_pose(robot: LegsLike, seed: int = 0,
     joint limit (each joint's margin as a fraction of its range) wins: a home with
     room to move, e.g. mid-stroke for Cartesian PPP legs.
     """
-    model = as_legs(robot)
+    kin = as_legs(robot)
     n, tilt = GENERAL_HOME_SAMPLES
     rng = np.random.default_rng(seed)
-    mounts = np.array([L.chain.frames[0][:3, 3] for L in model.legs]).mean(axis=0)
-    reach = _reach(model)
+    mounts = np.array([L.chain.frames[0][:3, 3] for L in kin.legs]).mean(axis=0)
+    reach = _reach(kin)
     spread = np.repeat([0.02, 0.1, 0.3, 1.0], -(-n // 4))[:n, None]
-    T = level_pose(model, np.zeros(n), rng.uniform(-np.pi / 3, np.pi / 3, n))   # yaw as the level search
+    T = level_pose(kin, np.zeros(n), rng.uniform(-np.pi / 3, np.pi / 3, n))   # yaw as the level search
     T[:, :3, 3] = mounts + rng.uniform(-1.0, 1.0, (n, 3)) * spread * [0.5 * reach, 0.5 * reach, 0.0]
     T[:, 2, 3] += rng.uniform(0.0, reach, n)
     T[:, :3, :3] = rotvec_to_matrix(rng.uniform(-1.0, 1.0, (n, 3)) * spread * np.deg2rad(tilt)) @ T[:, :3, :3]
-    J, ok = platform_ik_batch(model, T, np.zeros(len(model.joint_names)))
+    J, ok = platform_ik_batch(kin, T, np.zeros(len(kin.joint_names)))
     if ok.any():
         cond = np.full(n, np.inf)
-        cond[ok] = actuation_condition_batch(model, J[ok], T[ok])
+        cond[ok] = actuation_condition_batch(kin, J[ok], T[ok])
         ok &= np.isfinite(cond)
     free = collision_free
     if free is not None and ok.any():
         ok[ok] = free(J[ok], T[ok])
     if not ok.any():
-        raise UserError(f"{model.source}: nor any of {n} tilted or off-centre poses "
+        raise UserError(f"{kin.source}: nor any of {n} tilted or off-centre poses "
                         "(reachable, non-singular, collision-free)")
-    lo = np.concatenate([L.lower for L in model.legs])
-    hi = np.concatenate([L.upper for L in model.legs])
+    lo = np.concatenate([L.lower for L in kin.legs])
+    hi = np.concatenate([L.upper for L in kin.legs])
     span = np.where(np.isfinite(hi - lo), hi - lo, 2 * np.pi)
     margin = np.min(np.minimum(J - lo, hi - J) / span, axis=1)
     k = int(np.flatnonzero(ok)[np.argmax(margin[ok])])
@@ -239,34 +239,34 @@ def settle_mode(robot: LegsLike, mode: WorkingMode) -> WorkingMode:
     branch sign is the mode's, nearest the mode's home joints. A mode that is already
     exact on the model (:func:`mode_fits`: a sidecar's, read back) is returned as it is.
     UserError if the model cannot reach that home pose in that mode."""
-    model = as_legs(robot)
+    kin = as_legs(robot)
     with np.errstate(all="ignore"):      # a hostile sidecar's 1e300 home: refused below, not warned about
-        return _settled(model, mode)
+        return _settled(kin, mode)
 
 
-def _settled(model: LegSet, mode: WorkingMode) -> WorkingMode:
-    if mode_fits(model, mode):
+def _settled(kin: LegSet, mode: WorkingMode) -> WorkingMode:
+    if mode_fits(kin, mode):
         return mode
-    P = anchors_in_base(model, mode.home_T_BA[None])[0]
+    P = anchors_in_base(kin, mode.home_T_BA[None])[0]
     J = np.array(mode.home_joints, dtype=float)
-    near = np.zeros(len(model.legs), dtype=bool)     # Newton from the mode's home joints: close and solved
-    for i, sl in enumerate(model.joint_slices):
-        q, ok = leg_ik_newton(model, i, P[i], mode.home_joints[sl])
+    near = np.zeros(len(kin.legs), dtype=bool)     # Newton from the mode's home joints: close and solved
+    for i, sl in enumerate(kin.joint_slices):
+        q, ok = leg_ik_newton(kin, i, P[i], mode.home_joints[sl])
         if ok and np.linalg.norm(q - mode.home_joints[sl]) < NEARBY_BRANCH:
             J[sl], near[i] = q, True
-    signs = leg_branch_signs(model, J)[0]
-    for i, (L, sl) in enumerate(zip(model.legs, model.joint_slices)):
+    signs = leg_branch_signs(kin, J)[0]
+    for i, (L, sl) in enumerate(zip(kin.legs, kin.joint_slices)):
         if near[i] and (mode.branches[i] == 0 or signs[i] == mode.branches[i]):
             continue                                  # the branch listing every branch would pick
         ref = mode.home_joints[sl]
-        cands = [b for b in leg_ik(model, i, P[i], ref).branches
-                 if mode.branches[i] == 0 or _leg_sign(model, i, b) == mode.branches[i]]
+        cands = [b for b in leg_ik(kin, i, P[i], ref).branches
+                 if mode.branches[i] == 0 or _leg_sign(kin, i, b) == mode.branches[i]]
         if not cands:
-            raise UserError(f"{model.source}: leg {L.name} cannot reach the working mode's home pose "
+            raise UserError(f"{kin.source}: leg {L.name} cannot reach the working mode's home pose "
                             f"on its branch (sign {mode.branches[i]:+d}); remove working_mode from "
                             "its sidecar to search a home afresh")
         J[sl] = min(cands, key=lambda b: float(np.sum((b - ref) ** 2)))
-    return WorkingMode(home_T_BA=mode.home_T_BA, home_joints=J, branches=tuple(leg_branch_signs(model, J)[0]),
+    return WorkingMode(home_T_BA=mode.home_T_BA, home_joints=J, branches=tuple(leg_branch_signs(kin, J)[0]),
                        origin=mode.origin)
 
 
@@ -287,20 +287,20 @@ def mode_fits(robot: LegsLike, mode: WorkingMode) -> bool:
     (within the joint limits) every leg end meets its anchor at the home pose to
     :data:`MODE_CLOSURE_TOL` and every leg is on the mode's branch. One forward
     kinematics per leg instead of the IK of :func:`settle_mode`."""
-    model = as_legs(robot)
+    kin = as_legs(robot)
     J = mode.home_joints
-    if J.shape != (len(model.joint_names),) or not np.all((J >= model.lower) & (J <= model.upper)):
+    if J.shape != (len(kin.joint_names),) or not np.all((J >= kin.lower) & (J <= kin.upper)):
         return False
-    gap = leg_ends(model, J)[0] - anchors_in_base(model, mode.home_T_BA[None])[0]
+    gap = leg_ends(kin, J)[0] - anchors_in_base(kin, mode.home_T_BA[None])[0]
     if not np.max(np.linalg.norm(gap, axis=1)) <= MODE_CLOSURE_TOL:
         return False
-    return tuple(int(b) for b in leg_branch_signs(model, J)[0]) == tuple(mode.branches)
+    return tuple(int(b) for b in leg_branch_signs(kin, J)[0]) == tuple(mode.branches)
 
 
-def _leg_sign(model: LegSet, leg: int, q) -> int:
-    full = np.zeros(len(model.joint_names))
-    full[model.joint_slices[leg]] = q
-    return int(leg_branch_signs(model, full)[0, leg])
+def _leg_sign(kin: LegSet, leg: int, q) -> int:
+    full = np.zeros(len(kin.joint_names))
+    full[kin.joint_slices[leg]] = q
+    return int(leg_branch_signs(kin, full)[0, leg])
 
 
 def readings_branches(robot: LegsLike, joints: Any) -> tuple[int, ...]:
@@ -356,25 +356,25 @@ def with_readings_mode(robot: Derived, readings: Any) -> Derived:
     yaw) and a calibration breaks the tie either way; the readings are the machine's,
     so their branch signs decide. The calibration and the validation call this, so
     the library and the command line give the same answer in any order of calls."""
-    model = as_model(robot)
-    if model.mode.origin != "search":
+    kin = as_model(robot)
+    if kin.mode.origin != "search":
         return robot
     M = np.atleast_2d(np.asarray(readings, dtype=float))
-    wanted = readings_branches(model, M)
-    if all(w == 0 or w == b for w, b in zip(wanted, model.mode.branches)):
+    wanted = readings_branches(kin, M)
+    if all(w == 0 or w == b for w, b in zip(wanted, kin.mode.branches)):
         return robot
     tree = robot if isinstance(robot, Robot) else None
-    mode = resolve_working_mode(tree, model, None, M)
+    mode = resolve_working_mode(tree, kin, None, M)
     if isinstance(robot, Robot):
         return cast(Derived, robot_with_model(robot, robot.kin.replace(mode=mode)))
-    return cast(Derived, model.replace(mode=mode))
+    return cast(Derived, kin.replace(mode=mode))
 
 
-def with_geometry(model: KinematicModel, chains: Optional[Sequence[poe.Chain]] = None, anchor_points: Any = None,
+def with_geometry(kin: KinematicModel, chains: Optional[Sequence[poe.Chain]] = None, anchor_points: Any = None,
                   source: Optional[str] = None) -> KinematicModel:
-    """``model`` with new leg ``chains`` and/or ``anchor_points`` (a calibrated or perturbed
-    copy), in ``model``'s working mode settled on the new geometry (:func:`settle_mode`:
+    """``kin`` with new leg ``chains`` and/or ``anchor_points`` (a calibrated or perturbed
+    copy), in ``kin``'s working mode settled on the new geometry (:func:`settle_mode`:
     the same home pose and branches, home joints that close the copy's loops exactly).
     UserError if the copy cannot reach that home in that mode."""
-    copy = model.replace(chains=chains, anchor_points=anchor_points, source=source)
-    return copy.replace(mode=settle_mode(copy, model.mode))
+    copy = kin.replace(chains=chains, anchor_points=anchor_points, source=source)
+    return copy.replace(mode=settle_mode(copy, kin.mode))

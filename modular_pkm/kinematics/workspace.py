@@ -27,10 +27,10 @@ def sample_poses(robot: ModelLike, n: int, seed: int = 0, translation: float = 0
     """
     from modular_pkm.model.collisions import collision_checker  # coal: only where poses are sampled
 
-    model = as_model(robot)
+    kin = as_model(robot)
     free = collision_checker(robot) if collisions else None
-    T0, J0 = home_pose(model) if home is None else home
-    c0 = actuation_condition_batch(model, J0[None], T0[None])[0]
+    T0, J0 = home_pose(kin) if home is None else home
+    c0 = actuation_condition_batch(kin, J0[None], T0[None])[0]
     cmax = 3.0 * c0 if max_condition is None else float(max_condition)
     rng = np.random.default_rng(seed)
     poses, joints = [], []
@@ -38,7 +38,7 @@ def sample_poses(robot: ModelLike, n: int, seed: int = 0, translation: float = 0
     while got < n:
         tries += 1
         if tries > max_tries:
-            raise UserError(f"{model.source}: found only {got} of {n} reachable, well-conditioned"
+            raise UserError(f"{kin.source}: found only {got} of {n} reachable, well-conditioned"
                             f"{', collision-free' if free is not None else ''} poses "
                             f"within {translation} m / {rotation_deg} deg of home")
         k = max(2 * (n - got), 16)
@@ -47,10 +47,10 @@ def sample_poses(robot: ModelLike, n: int, seed: int = 0, translation: float = 0
         T = np.broadcast_to(T0, (k, 4, 4)).copy()
         T[:, :3, :3] = T0[:3, :3] @ rotvec_to_matrix(rv)
         T[:, :3, 3] += dp
-        J, ok = platform_ik_batch(model, T, J0)
+        J, ok = platform_ik_batch(kin, T, J0)
         if ok.any():
             cond = np.full(k, np.inf)
-            cond[ok] = actuation_condition_batch(model, J[ok], T[ok])
+            cond[ok] = actuation_condition_batch(kin, J[ok], T[ok])
             ok &= cond <= cmax
         if free is not None and ok.any():
             ok[ok] = free(J[ok], T[ok])

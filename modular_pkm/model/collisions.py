@@ -86,8 +86,8 @@ def _link_name(geom_name: str) -> str:
 def joint_pairs(robot) -> set[frozenset[int]]:
     """Pairs of Pinocchio joint ids coupled by a physical joint: each leg joint with the body it
     moves on (the platform's free flyer is not one: the platform must keep off the base)."""
-    model = robot.model
-    return {frozenset((j, model.parents[j])) for j in range(1, model.njoints) if j != robot.platform_joint_id}
+    pin_model = robot.model
+    return {frozenset((j, pin_model.parents[j])) for j in range(1, pin_model.njoints) if j != robot.platform_joint_id}
 
 
 def spherical_pairs(robot) -> set[frozenset[int]]:
@@ -157,13 +157,13 @@ def line_interval(shape, placement: pin.SE3, point, direction, grow: float = 0.0
     raise TypeError(f"no line test for a {type(shape).__name__}")
 
 
-def revolute_axis(model: pin.Model, data: pin.Data, joint_id: int) -> Optional[tuple[np.ndarray, np.ndarray]]:
+def revolute_axis(pin_model: pin.Model, data: pin.Data, joint_id: int) -> Optional[tuple[np.ndarray, np.ndarray]]:
     """(point, unit direction) of a 1-DOF revolute joint's axis in the world at the placement in
     ``data`` (after forward kinematics), from its motion subspace ``S`` in the joint frame
     (``(0, w)`` for a revolute joint); None for any other joint (prismatic, free flyer, ...)."""
-    if model.joints[joint_id].nv != 1:
+    if pin_model.joints[joint_id].nv != 1:
         return None
-    S = pin.getJointJacobian(model, data, joint_id, pin.ReferenceFrame.LOCAL)[:, model.joints[joint_id].idx_v]
+    S = pin.getJointJacobian(pin_model, data, joint_id, pin.ReferenceFrame.LOCAL)[:, pin_model.joints[joint_id].idx_v]
     if np.linalg.norm(S[:3]) > 1e-9 or np.linalg.norm(S[3:]) < 1e-9:
         return None
     M = data.oMi[joint_id]
@@ -197,8 +197,8 @@ def collision_model(robot) -> CollisionModel:
     key = id(robot)
     if key in _MODELS:
         return _MODELS[key]
-    model = robot.model
-    geom = pin.buildGeomFromUrdfString(model, robot.urdf_text, pin.GeometryType.COLLISION)
+    pin_model = robot.model
+    geom = pin.buildGeomFromUrdfString(pin_model, robot.urdf_text, pin.GeometryType.COLLISION)
     across_joint, spherical = joint_pairs(robot), spherical_pairs(robot)
     objs = geom.geometryObjects
     built = []
@@ -211,15 +211,15 @@ def collision_model(robot) -> CollisionModel:
             if bodies in across_joint:
                 built.append(len(geom.collisionPairs) - 1)
     if built:
-        data, mdata, q0 = pin.GeometryData(geom), model.createData(), pin.neutral(model)
-        pin.computeJointJacobians(model, mdata, q0)
-        pin.computeDistances(model, mdata, geom, data, q0)
+        data, mdata, q0 = pin.GeometryData(geom), pin_model.createData(), pin.neutral(pin_model)
+        pin.computeJointJacobians(pin_model, mdata, q0)
+        pin.computeDistances(pin_model, mdata, geom, data, q0)
         for k in sorted(built, reverse=True):
             if data.distanceResults[k].min_distance >= TOUCH_TOL:
                 continue
             pair = geom.collisionPairs[k]
             child = max(objs[pair.first].parentJoint, objs[pair.second].parentJoint)   # parents come first
-            axis = revolute_axis(model, mdata, child)
+            axis = revolute_axis(pin_model, mdata, child)
             if axis is None or joined_on_axis(geom, data, pair.first, pair.second, axis):
                 geom.removeCollisionPair(pair)
     pairs = [(_link_name(objs[p.first].name), _link_name(objs[p.second].name)) for p in geom.collisionPairs]
@@ -271,9 +271,9 @@ def pair_distances(robot, joints, poses=None) -> np.ndarray:
     cm = collision_model(robot)
     Q = _configurations(robot, joints, poses)
     out = np.empty((len(Q), cm.n_pairs))
-    model, data = robot.model, robot.data
+    pin_model, data = robot.model, robot.data
     for k, q in enumerate(Q):
-        pin.computeDistances(model, data, cm.geometry, cm.data, q)
+        pin.computeDistances(pin_model, data, cm.geometry, cm.data, q)
         out[k] = [r.min_distance for r in cm.data.distanceResults]
     return out
 
@@ -291,8 +291,8 @@ def collision_free(robot, joints, poses=None, clearance: float = 0.0) -> np.ndar
         return np.ones(len(Q), dtype=bool)
     for req in cm.data.collisionRequests:
         req.security_margin = clearance - TOUCH_TOL
-    model, data = robot.model, robot.data
-    return np.array([not pin.computeCollisions(model, data, cm.geometry, cm.data, q, True) for q in Q],
+    pin_model, data = robot.model, robot.data
+    return np.array([not pin.computeCollisions(pin_model, data, cm.geometry, cm.data, q, True) for q in Q],
                     dtype=bool)
 
 

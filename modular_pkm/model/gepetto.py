@@ -25,29 +25,29 @@ import pinocchio as pin
 from modular_pkm.support.errors import UserError
 
 
-def infer_legs(model: pin.Model, sidecar: dict, where) -> dict:
+def infer_legs(pin_model: pin.Model, sidecar: dict, where) -> dict:
     """``sidecar`` completed with ``legs`` and ``platform`` inferred from ``model``.
 
     ``where`` (the sidecar's path) names the file in errors. The input dict is
     not changed; the returned one keeps every key it had.
     """
-    pairs = [[_frame(model, name, where) for name in pair] for pair in sidecar["closed_loop"]]
-    platform_joint = _common_joint(model, pairs, where)
+    pairs = [[_frame(pin_model, name, where) for name in pair] for pair in sidecar["closed_loop"]]
+    platform_joint = _common_joint(pin_model, pairs, where)
     legs, anchors = [], []
     for k, (f1, f2) in enumerate(pairs):
-        end, anchor = (f2, f1) if model.frames[f1].parentJoint == platform_joint else (f1, f2)
-        joints = joints_from_root(model, model.frames[end].parentJoint)
+        end, anchor = (f2, f1) if pin_model.frames[f1].parentJoint == platform_joint else (f1, f2)
+        joints = joints_from_root(pin_model, pin_model.frames[end].parentJoint)
         mot = set(sidecar.get("name_mot", []))
         legs.append({"name": f"leg{k + 1}", "joints": joints, "active": [j for j in joints if j in mot],
-                     "end": model.frames[end].name})
-        anchors.append(model.frames[anchor].name)
+                     "end": pin_model.frames[end].name})
+        anchors.append(pin_model.frames[anchor].name)
     unknown = set(sidecar.get("name_mot", [])) - {j for leg in legs for j in leg["joints"]}
     if unknown:
         raise UserError.at(where, f"name_mot names {sorted(unknown)}, which are in no leg")
     out = dict(sidecar)
     out["closed_loop"] = [[leg["end"], a] for leg, a in zip(legs, anchors)]
     out["legs"] = legs
-    out["platform"] = {"link": body_of_joint(model, platform_joint), "anchors": anchors}
+    out["platform"] = {"link": body_of_joint(pin_model, platform_joint), "anchors": anchors}
     return out
 
 
@@ -59,33 +59,33 @@ def with_file_names(sidecar: dict, urdf_path) -> dict:
     return {**sidecar, "name_urdf": Path(urdf_path).name, "name_yaml": sidecar_path(urdf_path).name}
 
 
-def joints_from_root(model: pin.Model, joint_id: int) -> list[str]:
+def joints_from_root(pin_model: pin.Model, joint_id: int) -> list[str]:
     """Names of the joints from the root down to ``joint_id`` (root first, universe left out)."""
     chain = []
     while joint_id > 0:
-        chain.append(model.names[joint_id])
-        joint_id = model.parents[joint_id]
+        chain.append(pin_model.names[joint_id])
+        joint_id = pin_model.parents[joint_id]
     return chain[::-1]
 
 
-def body_of_joint(model: pin.Model, joint_id: int) -> str:
+def body_of_joint(pin_model: pin.Model, joint_id: int) -> str:
     """The URDF link a joint moves: the BODY frame right after the joint's own frame."""
-    for f in model.frames:
+    for f in pin_model.frames:
         if (f.type == pin.FrameType.BODY and f.parentJoint == joint_id
-                and model.frames[f.parentFrame].type == pin.FrameType.JOINT):
+                and pin_model.frames[f.parentFrame].type == pin.FrameType.JOINT):
             return f.name
-    return model.names[joint_id]
+    return pin_model.names[joint_id]
 
 
-def _frame(model: pin.Model, name: str, where) -> int:
-    if not model.existFrame(name):
+def _frame(pin_model: pin.Model, name: str, where) -> int:
+    if not pin_model.existFrame(name):
         raise UserError.at(where, f"closed_loop names frame '{name}' that the URDF does not have")
-    return model.getFrameId(name)
+    return pin_model.getFrameId(name)
 
 
-def _common_joint(model: pin.Model, pairs, where) -> int:
+def _common_joint(pin_model: pin.Model, pairs, where) -> int:
     """The one joint carrying a frame of every pair (the platform's)."""
-    sets = [{model.frames[f].parentJoint for f in pair} for pair in pairs]
+    sets = [{pin_model.frames[f].parentJoint for f in pair} for pair in pairs]
     common = set.intersection(*sets)
     if len(pairs) < 2 or len(common) != 1:
         raise UserError.at(where, "cannot tell the platform: no single body carries one frame of "

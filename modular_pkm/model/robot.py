@@ -205,7 +205,7 @@ def tree_from_urdf(urdf_bytes: bytes, side: dict[str, Any],
     urdf_text = decode_urdf_bytes(urdf_bytes, urdf_path, root=root)
     try:
         with captured_native_stderr() as cpp_lines:  # urdfdom's C++ lines stay off the user's terminal
-            model = pin.buildModelFromXML(urdf_text)
+            pin_model = pin.buildModelFromXML(urdf_text)
     except (RuntimeError, ValueError) as exc:
         raise URDFError.at(urdf_path, f"Pinocchio cannot read it ({one_line(exc)})") from None
     errors = [ln.strip() for ln in cpp_lines if ln.strip().startswith("Error:")]
@@ -214,72 +214,72 @@ def tree_from_urdf(urdf_bytes: bytes, side: dict[str, Any],
                          + (f" (and {len(errors) - 1} more errors)" if len(errors) > 1 else ""))
     if "legs" not in side:                   # a Gepetto robot.yaml: legs and platform from the tree
         from modular_pkm.model.gepetto import infer_legs
-        side = infer_legs(model, side, spath)
+        side = infer_legs(pin_model, side, spath)
 
     plat_link = side["platform"]["link"]
-    plat_frame = _frame_id(model, plat_link, spath)
-    plat_jid = model.frames[plat_frame].parentJoint
-    if model.joints[plat_jid].shortname() != "JointModelFreeFlyer":
+    plat_frame = _frame_id(pin_model, plat_link, spath)
+    plat_jid = pin_model.frames[plat_frame].parentJoint
+    if pin_model.joints[plat_jid].shortname() != "JointModelFreeFlyer":
         raise URDFError.at(urdf_path, f"platform link '{plat_link}' must hang on a floating joint")
 
-    lower = np.asarray(model.lowerPositionLimit, dtype=float)
-    upper = np.asarray(model.upperPositionLimit, dtype=float)
+    lower = np.asarray(pin_model.lowerPositionLimit, dtype=float)
+    upper = np.asarray(pin_model.upperPositionLimit, dtype=float)
     ids, kin_legs = [], []
     for leg_s, anchor in zip(side["legs"], side["platform"]["anchors"]):
         joint_ids = []
         for j in leg_s["joints"]:
-            if not model.existJointName(j):
+            if not pin_model.existJointName(j):
                 raise URDFError.at(spath, f"leg '{leg_s['name']}' names joint '{j}' that {urdf_path.name} does not have")
-            jid = model.getJointId(j)
-            if model.joints[jid].nq != 1:
+            jid = pin_model.getJointId(j)
+            if pin_model.joints[jid].nq != 1:
                 raise URDFError.at(spath, f"joint '{j}' is not a 1-DOF joint")
             joint_ids.append(jid)
-        end_fid = _frame_id(model, leg_s["end"], spath)
-        anchor_fid = _frame_id(model, anchor, spath)
-        if model.frames[end_fid].parentJoint != joint_ids[-1]:
+        end_fid = _frame_id(pin_model, leg_s["end"], spath)
+        anchor_fid = _frame_id(pin_model, anchor, spath)
+        if pin_model.frames[end_fid].parentJoint != joint_ids[-1]:
             raise URDFError.at(spath, f"leg end '{leg_s['end']}' must hang off joint '{leg_s['joints'][-1]}' "
                              "by fixed joints only")
-        if model.frames[anchor_fid].parentJoint != plat_jid:
+        if pin_model.frames[anchor_fid].parentJoint != plat_jid:
             raise URDFError.at(spath, f"anchor '{anchor}' must be fixed to the platform '{plat_link}'")
         chain = chain_from_urdf(root, tip=leg_s["end"], source=urdf_path)
         if list(chain.joint_names) != list(leg_s["joints"]):
             raise URDFError.at(spath, f"leg '{leg_s['name']}' joints {leg_s['joints']} are not the URDF chain "
                              f"to '{leg_s['end']}' ({list(chain.joint_names)})")
-        idx_q = np.array([model.joints[j].idx_q for j in joint_ids])
+        idx_q = np.array([pin_model.joints[j].idx_q for j in joint_ids])
         kin_legs.append(KinematicLeg(
             name=str(leg_s["name"]), chain=chain,
             active=tuple(j in leg_s.get("active", []) for j in leg_s["joints"]),
             lower=lower[idx_q], upper=upper[idx_q],
-            anchor_point=model.frames[anchor_fid].placement.translation.copy(),
+            anchor_point=pin_model.frames[anchor_fid].placement.translation.copy(),
             end_link=leg_s["end"], anchor_link=anchor))
-        ids.append((tuple(joint_ids), idx_q, np.array([model.joints[j].idx_v for j in joint_ids]),
+        ids.append((tuple(joint_ids), idx_q, np.array([pin_model.joints[j].idx_v for j in joint_ids]),
                     end_fid, anchor_fid))
     legs = tuple(PinocchioLeg(kin=kl, joint_ids=j, idx_q=q, idx_v=v, end_frame_id=e, anchor_frame_id=a)
                  for kl, (j, q, v, e, a) in zip(kin_legs, ids))
-    name = str(side.get("name", model.name))
-    tree = RobotTree(urdf_path=urdf_path, name=name, model=model,
-                     data=model.createData(), legs=legs, base_link=model.frames[1].name,
+    name = str(side.get("name", pin_model.name))
+    tree = RobotTree(urdf_path=urdf_path, name=name, model=pin_model,
+                     data=pin_model.createData(), legs=legs, base_link=pin_model.frames[1].name,
                      platform_link=plat_link, platform_joint_id=plat_jid,
-                     platform_idx_q=model.joints[plat_jid].idx_q,
-                     constraint_models=loop_closures(model, legs, plat_jid),
+                     platform_idx_q=pin_model.joints[plat_jid].idx_q,
+                     constraint_models=loop_closures(pin_model, legs, plat_jid),
                      sidecar=side, urdf_bytes=urdf_bytes, edited_origins={})
     leg_set = LegSet(name=name, source=str(urdf_path), legs=tuple(kin_legs))
     declared = working_mode_from_yaml(side, urdf_path, leg_set.joint_names, [leg.name for leg in kin_legs])
     return tree, leg_set, declared
 
 
-def loop_closures(model: pin.Model, legs: Sequence[PinocchioLeg], platform_joint_id: int) -> list[Any]:
+def loop_closures(pin_model: pin.Model, legs: Sequence[PinocchioLeg], platform_joint_id: int) -> list[Any]:
     """One ``pinocchio.PointAnchorConstraintModel`` per leg: its end frame's origin (on the
     leg's last joint) coincides with its anchor frame's origin (on the platform joint)."""
-    return [pin.PointAnchorConstraintModel(model, leg.joint_ids[-1], model.frames[leg.end_frame_id].placement,
-                                           platform_joint_id, model.frames[leg.anchor_frame_id].placement)
+    return [pin.PointAnchorConstraintModel(pin_model, leg.joint_ids[-1], pin_model.frames[leg.end_frame_id].placement,
+                                           platform_joint_id, pin_model.frames[leg.anchor_frame_id].placement)
             for leg in legs]
 
 
-def _frame_id(model: pin.Model, name: str, where) -> int:
-    if not model.existFrame(name):
+def _frame_id(pin_model: pin.Model, name: str, where) -> int:
+    if not pin_model.existFrame(name):
         raise URDFError.at(where, f"names link '{name}' that the URDF does not have")
-    return model.getFrameId(name)
+    return pin_model.getFrameId(name)
 
 
 # ---------------------------------------------------------------- configurations
@@ -304,16 +304,18 @@ def platform_pose(robot: Robot, q: np.ndarray) -> np.ndarray:
     return pin.XYZQUATToSE3(q[robot.platform_idx_q:robot.platform_idx_q + 7]).homogeneous
 
 
-def leg_end_position(robot: Robot, leg: int, q_leg) -> np.ndarray:
-    """p_i of eq. (8): the leg end in the base frame, from Pinocchio's forward kinematics."""
+def pinocchio_leg_end(robot: Robot, leg: int, q_leg) -> np.ndarray:
+    """p_i of eq. (8) by Pinocchio's forward kinematics: the leg end in the base frame (3,),
+    the independent route beside the POE one (:func:`modular_pkm.kinematics.leg_ends`)."""
     q = _leg_configuration(robot, leg, q_leg)
-    model, data = robot.model, robot.data
-    pin.forwardKinematics(model, data, q)
-    return pin.updateFramePlacement(model, data, robot.legs[leg].end_frame_id).translation.copy()
+    pin_model, data = robot.model, robot.data
+    pin.forwardKinematics(pin_model, data, q)
+    return pin.updateFramePlacement(pin_model, data, robot.legs[leg].end_frame_id).translation.copy()
 
 
-def leg_end_jacobian(robot: Robot, leg: int, q_leg) -> np.ndarray:
-    """d p_i / d q_leg (3 x n): the leg-end frame Jacobian from Pinocchio (LOCAL_WORLD_ALIGNED)."""
+def pinocchio_leg_end_jacobian_wrt_joints(robot: Robot, leg: int, q_leg) -> np.ndarray:
+    """d p_i / d q_leg (3 x n) by Pinocchio: the leg-end frame Jacobian (LOCAL_WORLD_ALIGNED),
+    beside the POE one (:func:`modular_pkm.kinematics.leg_end_jacobian_wrt_joints`)."""
     q = _leg_configuration(robot, leg, q_leg)
     L = robot.legs[leg]
     J = pin.computeFrameJacobian(robot.model, robot.data, q, L.end_frame_id, pin.LOCAL_WORLD_ALIGNED)
@@ -344,7 +346,7 @@ def joint_origins(robot: Robot, kin: KinematicModel) -> dict[str, np.ndarray]:
     (:func:`~modular_pkm.model.poe_urdf.chain_joint_origins`), and each anchor's fixed joint,
     whose origin O puts the anchor frame at ``(R, p''_i)`` on the platform joint (rotation
     R kept): ``P O = (R, p''_i)`` for the placement P of the frame it hangs on."""
-    model = robot.model
+    pin_model = robot.model
     origins: dict[str, np.ndarray] = {}
     for leg, kl in zip(robot.legs, kin.legs):
         if tuple(kl.chain.joint_names) != leg.joint_names:
@@ -352,14 +354,14 @@ def joint_origins(robot: Robot, kin: KinematicModel) -> dict[str, np.ndarray]:
         origins.update(chain_joint_origins(kl.chain))
         joint = _parent_fixed_joint(robot, leg.anchor_link)
         T = np.eye(4)
-        T[:3, :3] = model.frames[leg.anchor_frame_id].placement.rotation
+        T[:3, :3] = pin_model.frames[leg.anchor_frame_id].placement.rotation
         T[:3, 3] = kl.anchor_point
-        parent = model.frames[model.frames[model.getFrameId(joint, pin.FrameType.FIXED_JOINT)].parentFrame]
+        parent = pin_model.frames[pin_model.frames[pin_model.getFrameId(joint, pin.FrameType.FIXED_JOINT)].parentFrame]
         origins[joint] = parent.placement.inverse().homogeneous @ T
     return origins
 
 
-def model_with_joint_origins(model: pin.Model, origins: dict[str, np.ndarray]) -> pin.Model:
+def model_with_joint_origins(pin_model: pin.Model, origins: dict[str, np.ndarray]) -> pin.Model:
     """A copy of ``model`` with the URDF joint origins ``origins`` (joint name -> 4x4): the
     model Pinocchio would build from the URDF with those ``<origin>`` elements, edited in
     memory as Pinocchio's example update-model-after-urdf does.
@@ -373,11 +375,11 @@ def model_with_joint_origins(model: pin.Model, origins: dict[str, np.ndarray]) -
     a moved frame ``M_j <- D_parent M_j``. The links folded into a joint's body move with
     their frames: ``I_joint += P_new(I_f) - P_old(I_f)`` (an inertia moved by a placement).
     """
-    new = pin.Model(model)
-    moved = [pin.SE3.Identity() for _ in range(len(model.frames))]       # D of each frame
+    new = pin.Model(pin_model)
+    moved = [pin.SE3.Identity() for _ in range(len(pin_model.frames))]       # D of each frame
     known = set()
-    for fid in range(1, len(model.frames)):
-        old = model.frames[fid]
+    for fid in range(1, len(pin_model.frames)):
+        old = pin_model.frames[fid]
         parent = old.parentFrame
         if parent >= fid:
             raise ValueError(f"frame {old.name!r} comes before its parent frame: not a URDF model")
@@ -387,7 +389,7 @@ def model_with_joint_origins(model: pin.Model, origins: dict[str, np.ndarray]) -
             placement = new.frames[parent].placement * pin.SE3(np.asarray(origins[old.name], dtype=float))
         if old.type == pin.FrameType.JOINT:                 # a moving joint: its placement in the parent joint
             jid = old.parentJoint
-            new.jointPlacements[jid] = placement if given else moved[parent] * model.jointPlacements[jid]
+            new.jointPlacements[jid] = placement if given else moved[parent] * pin_model.jointPlacements[jid]
             continue                                         # its frame stays at the joint
         if not given:
             placement = moved[parent] * old.placement
@@ -414,9 +416,9 @@ def with_kinematics(robot: Robot, kin: KinematicModel) -> Robot:
         if kl.chain.twists.shape != leg.chain.twists.shape or not np.array_equal(kl.chain.twists, leg.chain.twists):
             raise ValueError(f"leg {leg.name}: a derived robot keeps the joint axes (only frames and anchors change)")
     origins = joint_origins(robot, kin)
-    model = model_with_joint_origins(robot.model, origins)
-    tree = dataclasses.replace(robot, model=model, data=model.createData(),
-                               constraint_models=loop_closures(model, robot.legs, robot.platform_joint_id),
+    pin_model = model_with_joint_origins(robot.model, origins)
+    tree = dataclasses.replace(robot, model=pin_model, data=pin_model.createData(),
+                               constraint_models=loop_closures(pin_model, robot.legs, robot.platform_joint_id),
                                edited_origins={**robot.edited_origins, **origins})
     return robot_with_model(tree, kin)
 
