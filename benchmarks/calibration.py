@@ -35,7 +35,7 @@ from modular_pkm.design.generate import generate
 from modular_pkm.experiment.simulation import simulate
 from modular_pkm.kinematics import load_robot
 from modular_pkm.model import poe
-from modular_pkm.model.robot import anchor_distances
+from modular_pkm.model.kinematic_model import anchor_distances
 
 
 def median_time(fn, repeat: int) -> tuple[float, object]:

@@ -19,7 +19,8 @@ from modular_pkm.description.assembly import load_config, to_xacro
 from modular_pkm.description.modules import configs_dir, expand_xacro_file, load_catalogue
 from modular_pkm.kinematics import load_robot
 from modular_pkm.model import poe
-from modular_pkm.model.robot import anchor_distances, pinocchio_leg_end_jacobian_wrt_joints, pinocchio_leg_end
+from modular_pkm.model.kinematic_model import anchor_distances
+from modular_pkm.model.robot import pinocchio_leg_end, pinocchio_leg_end_jacobian_wrt_joints
 
 S3 = math.sqrt(3.0)
 

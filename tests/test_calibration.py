@@ -21,7 +21,7 @@ from modular_pkm import calibration as cal
 from modular_pkm.kinematics import load_robot
 from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import anchor_pairs
-from modular_pkm.model.robot import anchor_distances
+from modular_pkm.model.kinematic_model import anchor_distances
 from modular_pkm.support.errors import UserError
 
 # the PRRS robot (vertical linear axes): kinematics.home_pose's joints, rounded

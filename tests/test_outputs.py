@@ -5,7 +5,8 @@ import threading
 
 import pytest
 
-from modular_pkm.io.outputs import OutputSet, check_input, joined, read_bytes, read_text, same_file, write_atomic
+from modular_pkm.io.inputs import check_input, read_bytes, read_text, same_file
+from modular_pkm.io.outputs import OutputSet, joined, write_atomic
 from modular_pkm.support.errors import OutputError, UserError
 
 

@@ -102,7 +102,8 @@ def command_files(inputs=(), outputs=(), robots_in=(), robots_out=(), make_folde
     ``force`` (:func:`~modular_pkm.io.outputs.written_by_modular_pkm`). Use as
     ``with command_files(...) as out: ... out.write_text(path, text)``.
     """
-    from modular_pkm.io.outputs import OutputSet, check_input, same_file
+    from modular_pkm.io.inputs import check_input, same_file
+    from modular_pkm.io.outputs import OutputSet
     from modular_pkm.io.sidecar import sidecar_path
 
     ins = [p for p in inputs if p is not None]
@@ -254,7 +255,7 @@ def resolve_config(config: Path) -> Path:
 
 def robot_summary(robot: Robot) -> str:
     """A few lines on a loaded robot: legs, joints, loops, anchor distances."""
-    from modular_pkm.model.robot import anchor_distances
+    from modular_pkm.model.kinematic_model import anchor_distances
 
     lines = [f"robot '{robot.name}': {len(robot.legs)} legs, {robot.model.nq} Pinocchio q entries, "
              f"{len(robot.constraint_models)} point closures"]
@@ -318,7 +319,7 @@ def demo(out_dir: Path, force: bool):
 
     from modular_pkm.description.modules import configs_dir
     from modular_pkm.design.generate import generate as _generate
-    from modular_pkm.io.outputs import read_bytes
+    from modular_pkm.io.inputs import read_bytes
     from modular_pkm.kinematics import load_robot
 
     if out_dir.exists() and not out_dir.is_dir():
@@ -730,7 +731,7 @@ def _demo_calibration(robot: Robot, out_dir: Path, out):
 def _demo_validation(robot: Robot, held, actual, calibrated) -> None:
     """Demo step 4: nominal, calibrated and actual robots on the 10 held-out poses."""
     from modular_pkm.experiment.validation import validate as _validate
-    from modular_pkm.model.robot import anchor_distances
+    from modular_pkm.model.kinematic_model import anchor_distances
 
     click.echo("[4] validate on the 10 held-out poses (passive joints predicted from the active ones):")
     click.echo(f"    {'model':<12s} {'passive RMS':>12s}  failed   a12 / a23 / a31 (m)")

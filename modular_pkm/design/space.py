@@ -651,7 +651,7 @@ def cached_row(design: LegDesign, cache_dir, seed: int = 0, library=None) -> dic
     the row is then computed again and the file replaced)."""
     import json
 
-    from modular_pkm.io.outputs import read_text
+    from modular_pkm.io.inputs import read_text
 
     path = _cache_path(design, cache_dir, seed, library)
     if not path.exists():

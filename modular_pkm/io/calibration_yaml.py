@@ -24,26 +24,39 @@ from __future__ import annotations
 
 import datetime
 from pathlib import Path
+from typing import Any
 
 from modular_pkm.io.safe_yaml import dump_yaml
 from modular_pkm.io.sidecar import GENERATED_MARK
+from modular_pkm.support.paths import StrPath
+
+#: ``{joint: (xyz, rpy)}``: URDF joint origins as their attribute values (m, rad)
+Origins = dict[str, tuple[list[float], list[float]]]
 
 SUFFIX = ".calibration.yaml"
 
 
-def calibration_path(urdf_path) -> Path:
-    """``C.urdf`` -> ``C.calibration.yaml`` (same folder)."""
+def calibration_path(urdf_path: StrPath) -> Path:
+    """``C.urdf`` -> ``C.calibration.yaml`` (same folder).
+
+    >>> calibration_path("out/C.urdf").name
+    'C.calibration.yaml'
+    """
     p = Path(urdf_path)
     return p.with_name(p.stem + SUFFIX)
 
 
-def joint_origins(urdf) -> dict[str, tuple[list[float], list[float]]]:
+def joint_origins(urdf: Any) -> Origins:
     """``{joint: (xyz, rpy)}`` of every top-level ``<joint>`` of a URDF (path or text);
-    a missing ``<origin>`` or attribute is zero, as in URDF."""
+    a missing ``<origin>`` or attribute is zero, as in URDF.
+
+    >>> joint_origins('<robot name="r"><joint name="j" type="fixed"><origin xyz="1 2 3"/></joint></robot>')
+    {'j': ([1.0, 2.0, 3.0], [0.0, 0.0, 0.0])}
+    """
     from modular_pkm.io.urdf import parse_urdf
 
     _, robot = parse_urdf(urdf)
-    out = {}
+    out: Origins = {}
     for joint in robot.findall("joint"):
         origin = joint.find("origin")
         values = []
@@ -54,14 +67,19 @@ def joint_origins(urdf) -> dict[str, tuple[list[float], list[float]]]:
     return out
 
 
-def changed_joint_origins(nominal_urdf, calibrated_urdf) -> dict[str, tuple[list[float], list[float]]]:
+def changed_joint_origins(nominal_urdf: Any, calibrated_urdf: Any) -> Origins:
     """The joints of ``calibrated_urdf`` whose origin differs from ``nominal_urdf``'s, with
-    their calibrated origin (every joint of the calibrated robot must exist in the nominal)."""
+    their calibrated origin (every joint of the calibrated robot must exist in the nominal).
+
+    >>> changed_joint_origins('<robot name="r"><joint name="a"/><joint name="b"/></robot>',
+    ...                       '<robot name="r"><joint name="a"/><joint name="b"><origin rpy="0 0 1"/></joint></robot>')
+    {'b': ([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])}
+    """
     nominal, calibrated = joint_origins(nominal_urdf), joint_origins(calibrated_urdf)
     return {j: o for j, o in calibrated.items() if nominal.get(j) != o}
 
 
-def calibration_yaml(robot_name: str, origins: dict, source: dict, date: str | None = None) -> str:
+def calibration_yaml(robot_name: str, origins: Origins, source: dict[str, Any], date: str | None = None) -> str:
     """The calibration file text for ``origins`` (``{joint: (xyz, rpy)}``, m and rad).
 
     ``source`` says what it was computed from (file names, number of poses), ``date``

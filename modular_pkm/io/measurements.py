@@ -38,10 +38,20 @@ import math
 import re
 import warnings
 from pathlib import Path
+from typing import Any, Optional, Sequence
 
 import numpy as np
+import numpy.typing as npt
 
+from modular_pkm.io.inputs import read_text
+from modular_pkm.io.outputs import OutputSet, joined
 from modular_pkm.support.errors import MeasurementError
+from modular_pkm.support.paths import StrPath
+
+#: A robot as this module reads it (a layer below the model: duck-typed): ``name``, ``legs``
+#: (each with ``name``, ``joint_names``, ``active``, ``chain``, ``idx_q``), ``joint_names``, ``model``
+#: (Pinocchio's, for the limits), ``urdf_path``.
+RobotLike = Any
 
 #: How far (rad for revolute, m for prismatic joints) a reading may lie outside the
 #: joint's limits before it is refused: encoder noise and calibration offsets, not typos.
@@ -68,7 +78,7 @@ class MeasurementWarning(UserWarning):
 AXIS_DECIMALS = 6
 
 
-def assembled_axis(chain, j: int) -> np.ndarray:
+def assembled_axis(chain: Any, j: int) -> np.ndarray:
     """Unit axis of moving joint ``j`` in the frame of the link it is mounted on, through
     the fixed joints only: ``R(fixed_before[j]) a_j``, with ``a_j`` the URDF ``<axis>``
     (``w`` of a revolute, ``v`` of a prismatic joint's twist, eq. 3).
@@ -82,15 +92,15 @@ def assembled_axis(chain, j: int) -> np.ndarray:
     """
     s = chain.twists[j]
     a = s[3:] if chain.revolute[j] else s[:3]
-    return chain.fixed_before[j][:3, :3] @ a
+    return np.asarray(chain.fixed_before[j][:3, :3] @ a)
 
 
-def _axis_text(a) -> str:
+def _axis_text(a: npt.ArrayLike) -> str:
     """``x,y,z`` rounded to :data:`AXIS_DECIMALS` (``-0`` made ``0``)."""
-    return ",".join(f"{round(float(v), AXIS_DECIMALS) + 0.0:.{AXIS_DECIMALS}f}" for v in a)
+    return ",".join(f"{round(float(v), AXIS_DECIMALS) + 0.0:.{AXIS_DECIMALS}f}" for v in np.asarray(a, dtype=float))
 
 
-def _fingerprint(robot, with_axes: bool) -> str:
+def _fingerprint(robot: RobotLike, with_axes: bool) -> str:
     """The hash of :func:`robot_fingerprint` (``with_axes``) or :func:`legacy_fingerprint`."""
     parts = []
     for leg in robot.legs:
@@ -104,7 +114,7 @@ def _fingerprint(robot, with_axes: bool) -> str:
     return hashlib.sha256(";".join(parts).encode()).hexdigest()[:12]
 
 
-def robot_fingerprint(robot) -> str:
+def robot_fingerprint(robot: RobotLike) -> str:
     """12 hex digits of the SHA-256 of the robot's legs, joint names, types and axes.
 
     ``leg1:RRRS:leg1_q1=revolute*@0.500000,0.866025,0.000000,leg1_q2=...;leg2:...``
@@ -112,30 +122,33 @@ def robot_fingerprint(robot) -> str:
     Two robots whose CSV columns mean the same thing have the same fingerprint (a
     calibrated copy of a robot keeps it); an RRRS and a PRRS robot, which share the
     joint names, do not, nor do paper_rrrs and rrrs_roll, which share the joint types too.
+
+    >>> robot_fingerprint(paper_robot) == robot_fingerprint(paper_robot.kin), len(robot_fingerprint(paper_robot))
+    (True, 12)
     """
     return _fingerprint(robot, with_axes=True)
 
 
-def legacy_fingerprint(robot) -> str:
+def legacy_fingerprint(robot: RobotLike) -> str:
     """The fingerprint CSVs were written with before it covered the axes: joint names,
     types and active flags only (``leg1:RRRS:leg1_q1=revolute*,...``)."""
     return _fingerprint(robot, with_axes=False)
 
 
-def robot_line(robot, written: bool = False) -> str:
+def robot_line(robot: RobotLike, written: bool = False) -> str:
     """The first line of a CSV of ``robot``'s readings (no newline; blanks in the name made
     ``_``); ``written``: followed by :data:`WRITTEN_MARK`, as in the files we write."""
     name = "_".join(str(robot.name).split()) or "robot"
     return f"# robot: {name} sha256:{robot_fingerprint(robot)}" + (f" {WRITTEN_MARK}" if written else "")
 
 
-def _names(robot_or_names) -> list[str]:
+def _names(robot_or_names: Any) -> list[str]:
     if hasattr(robot_or_names, "joint_names"):
         return list(robot_or_names.joint_names)
     return [str(n) for n in robot_or_names]
 
 
-def read_measurements(path, robot_or_names, measured: bool = False) -> np.ndarray:
+def read_measurements(path: StrPath, robot_or_names: Any, measured: bool = False) -> np.ndarray:
     """Readings (m, N) in ``robot.joint_names`` order from the CSV at ``path``.
 
     ``measured``: refuse a file of planned poses (its ``# planned:`` line, see the
@@ -147,8 +160,6 @@ def read_measurements(path, robot_or_names, measured: bool = False) -> np.ndarra
     Given a robot (not just names), also for another robot's ``# robot:`` line and
     for a reading outside its joint's limits by more than :data:`LIMIT_MARGIN`.
     """
-    from modular_pkm.io.outputs import read_text
-
     path = Path(path)
     names = _names(robot_or_names)
     text = read_text(path, MeasurementError)
@@ -224,7 +235,7 @@ def _is_number(cell: str) -> bool:
     return True
 
 
-def check_header_form(path, line: int, header: list[str], names: list[str]) -> None:
+def check_header_form(path: StrPath, line: int, header: list[str], names: list[str]) -> None:
     """MeasurementError for a header row that names no joint because it is not one: a row of
     numbers (the header left out) or one column holding ``;``, tab or blank separated names."""
     if all(_is_number(c) for c in header):
@@ -236,7 +247,7 @@ def check_header_form(path, line: int, header: list[str], names: list[str]) -> N
         raise MeasurementError.at(path, f"line {line}: columns separated by {what}; separate them by commas")
 
 
-def check_robot_line(path, text: str, robot) -> None:
+def check_robot_line(path: StrPath, text: str, robot: RobotLike) -> None:
     """MeasurementError if ``text`` starts with a ``# robot:`` line of another robot;
     a :class:`MeasurementWarning` if the line has this robot's :func:`legacy_fingerprint`."""
     first = text.split("\n", 1)[0].strip()
@@ -258,7 +269,7 @@ def check_robot_line(path, text: str, robot) -> None:
                      "its joints (names, types or axes) differ")
 
 
-def check_limits(path, robot, readings: np.ndarray, lines=None) -> None:
+def check_limits(path: StrPath, robot: RobotLike, readings: np.ndarray, lines: Optional[Sequence[int]] = None) -> None:
     """MeasurementError naming the pose and joint of the first reading outside its joint's
     limits by more than :data:`LIMIT_MARGIN` (revolute angles count modulo 2 pi)."""
     lo = np.asarray(robot.model.lowerPositionLimit, dtype=float)
@@ -301,14 +312,20 @@ def _unit_hint(column: np.ndarray, kind: str, lo: float, hi: float) -> str:
     return f" ({what}? readings are in {unit})" if np.all((v >= lo) & (v <= hi)) else ""
 
 
-def write_measurements(path, robot_or_names, readings, out=None, planned: bool = False) -> Path:
+def write_measurements(path: StrPath, robot_or_names: Any, readings: npt.ArrayLike, out: Optional[OutputSet] = None,
+                       planned: bool = False) -> Path:
     """Write readings (m, N) with a header of joint names, full precision, atomically
     (or into the :class:`~modular_pkm.io.outputs.OutputSet` ``out``). Given a robot
     (not just names), the first line is its :func:`robot_line`. ``planned``: the
     rows are planned poses (passive joints predicted), said by :data:`PLANNED_LINE`
-    below the header."""
-    from modular_pkm.io.outputs import joined
+    below the header.
 
+    >>> p = write_measurements(tmp / "m.csv", ["q1", "q2"], [[0.5, -1.0]])
+    >>> p.read_text()
+    'q1,q2\\n0.5,-1.0\\n'
+    >>> read_measurements(p, ["q2", "q1"])       # columns by name, in the order asked
+    array([[-1. ,  0.5]])
+    """
     path = Path(path)
     names = _names(robot_or_names)
     R = np.atleast_2d(np.asarray(readings, dtype=float))

@@ -1,10 +1,7 @@
-"""File safety for every command: what it reads, what it writes, and writing all of it or none.
+"""File safety for every command's outputs: what it writes, and writing all of it or none.
 
-Inputs are checked before they are opened (:func:`check_input`): a folder, a
-FIFO, a device or a symlink loop is refused with one line instead of a
-traceback or a read that blocks forever; :func:`read_bytes` / :func:`read_text`
-open with ``O_NONBLOCK`` and check the opened file again, so a FIFO swapped in
-between cannot hang us either.
+Inputs are read by :mod:`modular_pkm.io.inputs` (never blocking on a FIFO); an
+output that is one of a command's inputs is refused here.
 
 Outputs go through an :class:`OutputSet`, a small transaction::
 
@@ -34,108 +31,21 @@ of real readings at ``simulate -o`` is refused, never replaced.
 """
 from __future__ import annotations
 
-import errno
 import fcntl
 import os
 import re
 import stat
 import tempfile
 from pathlib import Path
-from typing import NamedTuple
+from types import TracebackType
+from typing import Iterable, NamedTuple, Optional, Union
 
+from modular_pkm.io.inputs import os_error_reason, read_regular, same_file
 from modular_pkm.support.errors import OutputError, UserError
+from modular_pkm.support.paths import StrPath
 
-__all__ = ["check_input", "read_bytes", "read_text", "OutputSet", "write_atomic", "same_file",
-           "written_by_modular_pkm"]
+__all__ = ["OutputSet", "joined", "write_atomic", "written_by_modular_pkm"]
 
-
-def _reason(exc: OSError) -> str:
-    if exc.errno == errno.ELOOP:
-        return "symlink loop"
-    return exc.strerror or str(exc)
-
-
-# ------------------------------------------------------------------ inputs
-
-def check_input(path, kind: type[UserError] = UserError, missing_ok: bool = False) -> Path:
-    """``path`` as a :class:`~pathlib.Path` if it is a readable regular file (symlinks followed).
-
-    ``kind`` (a UserError subclass) for a missing file (unless ``missing_ok``),
-    a folder, a FIFO/device/socket, a symlink loop or a file we may not read.
-    The file is never opened, so a FIFO cannot block.
-    """
-    path = Path(path)
-    try:
-        st = os.stat(path)
-    except FileNotFoundError:
-        if missing_ok:
-            return path
-        raise kind.at(path, "file not found") from None
-    except OSError as exc:
-        raise kind.at(path, f"cannot read: {_reason(exc)}") from None
-    if stat.S_ISDIR(st.st_mode):
-        raise kind.at(path, "is a folder, not a file")
-    if not stat.S_ISREG(st.st_mode):
-        raise kind.at(path, "is not a regular file (a FIFO, socket or device)")
-    if not os.access(path, os.R_OK):
-        raise kind.at(path, "cannot read: Permission denied")
-    return path
-
-
-def read_bytes(path, kind: type[UserError] = UserError, limit: int | None = None) -> bytes:
-    """The bytes of the regular file ``path`` (at most ``limit`` bytes, else ``kind``)."""
-    path = check_input(path, kind)
-    data = _read_regular(path, kind, None if limit is None else limit + 1)
-    if limit is not None and len(data) > limit:
-        raise kind.at(path, f"larger than {limit} bytes")
-    return data
-
-
-def _read_regular(path: Path, kind: type[UserError], most: int | None) -> bytes:
-    """The first ``most`` bytes (None: all) of ``path``, opened ``O_NONBLOCK`` and refused
-    (``kind``) unless the opened file is a regular one: a FIFO swapped in cannot block."""
-    try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
-    except OSError as exc:
-        raise kind.at(path, f"cannot read: {_reason(exc)}") from None
-    try:
-        if not stat.S_ISREG(os.fstat(fd).st_mode):        # swapped since it was checked
-            raise kind.at(path, "is not a regular file (a FIFO, socket or device)")
-        os.set_blocking(fd, True)
-        with os.fdopen(fd, "rb", closefd=False) as fh:
-            return fh.read() if most is None else fh.read(most)
-    except OSError as exc:
-        raise kind.at(path, f"cannot read: {_reason(exc)}") from None
-    finally:
-        os.close(fd)
-
-
-def read_text(path, kind: type[UserError] = UserError, limit: int | None = None) -> str:
-    """:func:`read_bytes` decoded as UTF-8; ``kind`` for a binary file."""
-    data = read_bytes(path, kind, limit)
-    if b"\0" in data:
-        raise kind.at(path, "is a binary file, not text")
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise kind.at(path, f"is not UTF-8 text (byte {exc.start})") from None
-
-
-def same_file(a, b) -> bool:
-    """True if ``a`` and ``b`` name one file: the same resolved path, or (both existing)
-    the same inode (a hard link, a bind mount)."""
-    try:
-        if os.path.realpath(a) == os.path.realpath(b):
-            return True
-    except OSError:
-        pass
-    try:
-        return os.path.samefile(a, b)
-    except OSError:
-        return False
-
-
-# ------------------------------------------------------------------ outputs
 
 class _Rules(NamedTuple):
     """How one declared output may be written (see :meth:`OutputSet.declare`)."""
@@ -160,7 +70,7 @@ class OutputSet:
     exception) or call :meth:`commit` / :meth:`discard` yourself.
     """
 
-    def __init__(self, inputs=(), only_ours: bool = False) -> None:
+    def __init__(self, inputs: Iterable[Optional[StrPath]] = (), only_ours: bool = False) -> None:
         self.only_ours = only_ours
         self.inputs: list[Path] = []
         self._declared: dict[Path, _Rules] = {}   # output -> how it may be written
@@ -171,7 +81,7 @@ class OutputSet:
 
     # -- declaring
 
-    def add_inputs(self, *paths) -> None:
+    def add_inputs(self, *paths: Optional[StrPath]) -> None:
         """Declare more inputs; an already declared output that is one of them is refused."""
         for p in paths:
             if p is None:
@@ -182,7 +92,7 @@ class OutputSet:
                 if same_file(out, p):
                     raise self._is_input(out, p)
 
-    def declare(self, *paths, make_folders: bool = False, distinct: bool = False,
+    def declare(self, *paths: Optional[StrPath], make_folders: bool = False, distinct: bool = False,
                 refuse_links: bool = False, only_ours: bool = False) -> list[Path]:
         """Check outputs now (before the work): see the module docstring for what is refused.
 
@@ -234,7 +144,7 @@ class OutputSet:
         except FileNotFoundError:
             st = None
         except OSError as exc:
-            raise OutputError.at(p, f"cannot write: {_reason(exc)}") from None
+            raise OutputError.at(p, f"cannot write: {os_error_reason(exc)}") from None
         if st is not None:
             if stat.S_ISDIR(st.st_mode):
                 raise OutputError.at(p, "is a folder, expected a file name")
@@ -267,18 +177,18 @@ class OutputSet:
                 folder = folder.parent
                 continue
             except OSError as exc:
-                raise OutputError.at(p, f"cannot write: {folder}: {_reason(exc)}") from None
+                raise OutputError.at(p, f"cannot write: {folder}: {os_error_reason(exc)}") from None
             if not stat.S_ISDIR(st.st_mode):
                 raise OutputError.at(p, f"{folder} is not a folder")
             return folder
 
     # -- writing
 
-    def write_text(self, path, text: str) -> Path:
+    def write_text(self, path: StrPath, text: str) -> Path:
         """Write ``text`` (UTF-8) for ``path`` into a private temp file beside it."""
         return self.write_bytes(path, text.encode("utf-8"))
 
-    def write_bytes(self, path, data: bytes) -> Path:
+    def write_bytes(self, path: StrPath, data: bytes) -> Path:
         """Write ``data`` for ``path`` into a private temp file beside it (declared if not yet)."""
         if self._done:
             raise RuntimeError("OutputSet already committed or discarded")
@@ -296,7 +206,7 @@ class OutputSet:
         try:
             fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
         except OSError as exc:
-            raise OutputError.at(path, f"cannot write: {_reason(exc)}") from None
+            raise OutputError.at(path, f"cannot write: {os_error_reason(exc)}") from None
         self._temps[path] = tmp
         try:
             with os.fdopen(fd, "wb") as fh:
@@ -304,7 +214,7 @@ class OutputSet:
                 fh.flush()
                 os.fsync(fh.fileno())
         except OSError as exc:
-            raise OutputError.at(path, f"cannot write: {_reason(exc)}") from None
+            raise OutputError.at(path, f"cannot write: {os_error_reason(exc)}") from None
         return path
 
     def _make_folders(self, folder: Path) -> None:
@@ -318,7 +228,7 @@ class OutputSet:
             except FileExistsError:
                 continue
             except OSError as exc:
-                raise OutputError.at(d, f"cannot create the folder: {_reason(exc)}") from None
+                raise OutputError.at(d, f"cannot create the folder: {os_error_reason(exc)}") from None
             self._made_dirs.append(d)
 
     # -- committing
@@ -364,7 +274,7 @@ class OutputSet:
                     _unlink_quietly(target)
             placed = []
             self.discard()
-            raise OutputError.at(current, f"cannot write: {_reason(exc)}") from None
+            raise OutputError.at(current, f"cannot write: {os_error_reason(exc)}") from None
         finally:
             for _, backup in placed:
                 if backup:
@@ -392,7 +302,8 @@ class OutputSet:
     def __enter__(self) -> "OutputSet":
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> None:
+    def __exit__(self, exc_type: Optional[type[BaseException]], exc: Optional[BaseException],
+                 tb: Optional[TracebackType]) -> None:
         if self._done:
             return
         if exc_type is None:
@@ -404,7 +315,7 @@ class OutputSet:
 class _Joined:
     """Context manager of :func:`joined`: the outer set if given (it commits), else a new one."""
 
-    def __init__(self, out: OutputSet | None, inputs):
+    def __init__(self, out: OutputSet | None, inputs: Iterable[Optional[StrPath]]):
         self.outer = out
         self.set = out if out is not None else OutputSet()
         self.set.add_inputs(*inputs)
@@ -412,20 +323,41 @@ class _Joined:
     def __enter__(self) -> OutputSet:
         return self.set
 
-    def __exit__(self, exc_type, exc, tb) -> None:
+    def __exit__(self, exc_type: Optional[type[BaseException]], exc: Optional[BaseException],
+                 tb: Optional[TracebackType]) -> None:
         if self.outer is None:
             self.set.__exit__(exc_type, exc, tb)
 
 
-def joined(out: OutputSet | None, inputs=()) -> _Joined:
+def joined(out: OutputSet | None, inputs: Iterable[Optional[StrPath]] = ()) -> _Joined:
     """``with joined(out, inputs) as o:`` writes into ``out`` (committed by its owner) or,
     when ``out`` is None, into a new set committed at the end of the block. Lets an API
-    function be used alone or as one part of a command's outputs."""
+    function be used alone or as one part of a command's outputs.
+
+    A failure anywhere in the set leaves none of its files:
+
+    >>> try:
+    ...     with OutputSet() as out:
+    ...         with joined(out) as o:
+    ...             _ = o.write_text(tmp / "a.txt", "a")
+    ...         raise RuntimeError("the work failed")
+    ... except RuntimeError:
+    ...     pass
+    >>> sorted(p.name for p in tmp.iterdir())
+    []
+    """
     return _Joined(out, inputs)
 
 
-def write_atomic(path, data, inputs=()) -> Path:
-    """Write ``data`` (str -> UTF-8, or bytes) to ``path`` as a set of one output."""
+def write_atomic(path: StrPath, data: Union[str, bytes], inputs: Iterable[Optional[StrPath]] = ()) -> Path:
+    """Write ``data`` (str -> UTF-8, or bytes) to ``path`` as a set of one output.
+
+    >>> write_atomic(tmp / "r.json", "{}").read_text()
+    '{}'
+    >>> write_atomic(tmp / "r.json", "{}", inputs=[tmp / "r.json"])
+    Traceback (most recent call last):
+    modular_pkm.support.errors.OutputError: ...r.json: would overwrite an input; choose another output path
+    """
     with OutputSet(inputs) as out:
         if isinstance(data, str):
             out.write_text(path, data)
@@ -446,7 +378,7 @@ TABLE_HEADS = {".csv": b"design,axes,assembles,", ".md": b"| design | axes | ass
 HTML_GENERATOR = '<meta name="generator" content="modular-pkm">'
 
 
-def written_by_modular_pkm(path) -> bool:
+def written_by_modular_pkm(path: StrPath) -> bool:
     """Whether the existing regular file ``path`` carries the mark of a file modular-pkm
     writes, so a command may replace it without ``--force``. The mark, by the kind of file
     its name says:
@@ -466,7 +398,7 @@ def written_by_modular_pkm(path) -> bool:
     path = Path(path)
     kind = path.suffix.lower()
     try:
-        head = _read_regular(path, OutputError, 1 << 16)
+        head = read_regular(path, OutputError, 1 << 16)
     except (UserError, OSError):
         return False
     if kind in (".urdf", ".xacro", ".xml"):
@@ -514,7 +446,7 @@ def _backup(target: Path) -> str | None:
     return None
 
 
-def _unlink_quietly(path) -> None:
+def _unlink_quietly(path: StrPath) -> None:
     try:
         os.unlink(path)
     except OSError:

@@ -13,18 +13,25 @@ limits a data file should have:
 * a **size limit** (:data:`MAX_BYTES`) and a nesting-depth limit;
 * only a **regular file** is opened (a FIFO would block forever, a folder or a
   device is refused with one line): the file is read by
-  :func:`modular_pkm.io.outputs.read_text`, the one reader of every input.
+  :func:`modular_pkm.io.inputs.read_text`, the one reader of every input.
 
 Every problem is a ``kind`` error (a :class:`~modular_pkm.support.errors.UserError`
 subclass) whose one-line message names the file and, where PyYAML knows it,
 the line.
+
+PyYAML ships no type information (to mypy its classes are ``Any``), so the loader
+classes below subclass ``Any`` and call methods mypy cannot see: those lines carry
+``type: ignore`` comments that say so.
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import yaml
 
-from modular_pkm.io.outputs import read_text
+from modular_pkm.io.inputs import read_text
 from modular_pkm.support.errors import UserError, one_line
+from modular_pkm.support.paths import StrPath
 
 #: Largest YAML file we read (bytes). Our configurations are a few kB.
 MAX_BYTES = 1_000_000
@@ -34,10 +41,10 @@ MAX_DEPTH = 50
 MAX_NODES = 100_000
 
 
-class _Refused(yaml.YAMLError):
+class _Refused(yaml.YAMLError):  # type: ignore[misc]  # PyYAML's classes are Any to mypy
     """A YAML construct we refuse; ``problem`` says which and where."""
 
-    def __init__(self, problem: str, mark=None):
+    def __init__(self, problem: str, mark: Any = None):
         super().__init__(problem)
         self.problem = problem
         self.problem_mark = mark
@@ -50,7 +57,12 @@ class _Limits:
     _nodes = 0          # nodes composed, and aliases met, in this document
     _aliases = 0
 
-    def compose_node(self, parent, index):
+    if TYPE_CHECKING:    # what the PyYAML loader this is mixed into provides
+        def peek_event(self) -> Any: ...
+        def check_event(self, *choices: Any) -> bool: ...
+        def construct_object(self, node: Any, deep: bool = False) -> Any: ...
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
         self._depth += 1
         try:
             if self._depth > MAX_DEPTH:
@@ -59,19 +71,19 @@ class _Limits:
                 self._aliases += 1
             else:
                 self._nodes += 1
-            return super().compose_node(parent, index)
+            return super().compose_node(parent, index)  # type: ignore[misc]  # the PyYAML loader's
         finally:
             self._depth -= 1
 
-    def compose_document(self):
+    def compose_document(self) -> Any:
         self._nodes = self._aliases = 0
-        node = super().compose_document()
+        node = super().compose_document()  # type: ignore[misc]  # the PyYAML loader's
         if self._aliases or self._nodes > MAX_NODES:
             _check_expansion(node)      # without aliases the nodes are a tree, its depth checked above
         return node
 
-    def construct_mapping(self, node, deep=False):
-        seen = set()
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        seen: set[Any] = set()
         for key_node, _ in node.value:
             key = self.construct_object(key_node, deep=True)
             try:
@@ -81,10 +93,10 @@ class _Limits:
             if duplicate:
                 raise _Refused(f"duplicate key {key!r}", key_node.start_mark)
             seen.add(key)
-        return super().construct_mapping(node, deep=deep)
+        return super().construct_mapping(node, deep=deep)  # type: ignore[misc]  # the PyYAML loader's
 
 
-class DataLoader(_Limits, yaml.SafeLoader):
+class DataLoader(_Limits, yaml.SafeLoader):  # type: ignore[misc]  # PyYAML's classes are Any to mypy
     """:class:`yaml.SafeLoader` with bounded aliases, no duplicate keys and a depth limit
     (PyYAML's pure-Python scanner and parser)."""
 
@@ -95,14 +107,14 @@ except ImportError:          # PyYAML built without libyaml: DataLoader is the o
     CParser = None
 
 if CParser is not None:
-    class FastDataLoader(_Limits, yaml.composer.Composer, CParser, yaml.constructor.SafeConstructor,
-                         yaml.resolver.Resolver):
+    class FastDataLoader(_Limits, yaml.composer.Composer, CParser,  # type: ignore[misc]  # PyYAML's classes are Any
+                         yaml.constructor.SafeConstructor, yaml.resolver.Resolver):  # type: ignore[misc]
         """:class:`DataLoader` on libyaml's scanner and parser: a tenth of the time (the
         catalogue took 26 ms in pure Python, longer than a calibration). Only the events
         come from C; the composer (nodes, aliases, the depth limit), the constructor (plain
         data, duplicate keys) and the resolver are PyYAML's Python ones, as in DataLoader."""
 
-        def __init__(self, stream):
+        def __init__(self, stream: str) -> None:
             CParser.__init__(self, stream)
             yaml.composer.Composer.__init__(self)
             yaml.constructor.SafeConstructor.__init__(self)
@@ -112,7 +124,7 @@ if CParser is not None:
 LOADER = FastDataLoader if CParser is not None else DataLoader
 
 
-def _check_expansion(root) -> None:
+def _check_expansion(root: Any) -> None:
     """Refuse a node graph whose aliases expand to more than MAX_NODES values, nest
     deeper than MAX_DEPTH or loop (iterative: an alias chain must not exhaust the stack)."""
     if root is None:
@@ -144,7 +156,7 @@ def _check_expansion(root) -> None:
         stack.extend((c, False) for c in children if id(c) not in size)
 
 
-def _children(node) -> list:
+def _children(node: Any) -> list[Any]:
     if isinstance(node, yaml.SequenceNode):
         return list(node.value)
     if isinstance(node, yaml.MappingNode):
@@ -152,9 +164,19 @@ def _children(node) -> list:
     return []
 
 
-def load_yaml_text(text: str, label, kind: type[UserError] = UserError):
+def load_yaml_text(text: str, label: object, kind: type[UserError] = UserError) -> Any:
     """Parse YAML ``text`` (from ``label``, for messages) with :data:`LOADER` (:class:`DataLoader`'s
-    limits, on libyaml's parser when PyYAML has it)."""
+    limits, on libyaml's parser when PyYAML has it).
+
+    >>> load_yaml_text("legs: [leg1, leg2]", "robot.yaml")
+    {'legs': ['leg1', 'leg2']}
+    >>> load_yaml_text("a: 1\\na: 2", "robot.yaml")
+    Traceback (most recent call last):
+    modular_pkm.support.errors.UserError: robot.yaml: duplicate key 'a' at line 2
+    >>> load_yaml_text("a: &x [1, *x]", "robot.yaml")
+    Traceback (most recent call last):
+    modular_pkm.support.errors.UserError: robot.yaml: an alias refers to the list or mapping that contains it at line 1
+    """
     if len(text) > MAX_BYTES:
         raise kind.at(label, f"larger than {MAX_BYTES} bytes")
     try:
@@ -179,12 +201,16 @@ def load_yaml_text(text: str, label, kind: type[UserError] = UserError):
         raise kind.at(label, "not valid YAML") from None
 
 
-def load_yaml_file(path, kind: type[UserError] = UserError):
+def load_yaml_file(path: StrPath, kind: type[UserError] = UserError) -> Any:
     """Read and parse the YAML file ``path`` (see the module docstring for what is refused)."""
     return load_yaml_text(read_text(path, kind, limit=MAX_BYTES), path, kind)
 
 
-def dump_yaml(data, **options) -> str:
+def dump_yaml(data: Any, **options: Any) -> str:
     """``yaml.safe_dump(data, **options)``: the same text, from libyaml's emitter when PyYAML
-    has it (a sidecar in 0.6 ms instead of 2.5 ms)."""
-    return yaml.dump(data, Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper), **options)
+    has it (a sidecar in 0.6 ms instead of 2.5 ms).
+
+    >>> dump_yaml({"home": {"xyz": [0.0, 0.0, 0.39]}}, default_flow_style=None)
+    'home:\\n  xyz: [0.0, 0.0, 0.39]\\n'
+    """
+    return str(yaml.dump(data, Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper), **options))

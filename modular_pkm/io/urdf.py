@@ -20,14 +20,15 @@ import os
 import re
 import xml.parsers.expat
 from dataclasses import dataclass, field
-from typing import Mapping, Union
+from typing import Any, Mapping, Optional, Union
 
 import numpy as np
+import numpy.typing as npt
 from lxml import etree
 
+from modular_pkm.io.inputs import read_bytes
 from modular_pkm.support.errors import URDFError, one_line
-
-PathLike = Union[str, os.PathLike]
+from modular_pkm.support.paths import StrPath
 
 #: The label used in error messages for a URDF given as an XML string.
 STRING_LABEL = "<urdf string>"
@@ -38,23 +39,27 @@ STRING_LABEL = "<urdf string>"
 # ---------------------------------------------------------------------------
 
 
-def read_urdf_bytes(path: PathLike) -> bytes:
+def read_urdf_bytes(path: StrPath) -> bytes:
     """The raw bytes of the file ``path``; URDFError if it is not a readable regular file,
     or is named ``.yaml``/``.yml`` (a configuration or a sidecar given where the URDF goes)."""
-    from modular_pkm.io.outputs import read_bytes
-
     if os.path.splitext(os.fspath(path))[1].lower() in (".yaml", ".yml"):
         raise URDFError.at(path, "is YAML, not a URDF (a configuration becomes a URDF with "
                          "`modular-pkm generate CONFIG -o DIR`; then give DIR/robot.urdf)")
     return read_bytes(path, URDFError)
 
 
-def parse_xml_bytes(data: bytes, label) -> etree._Element:
+def parse_xml_bytes(data: bytes, label: object) -> etree._Element:
     """Parse URDF bytes with lxml and return the ``<robot>`` element.
 
     ``label`` names the source in error messages (a path or
     :data:`STRING_LABEL`).  Malformed XML or a root element other than
     ``<robot>`` raises UserError.
+
+    >>> parse_xml_bytes(b"<robot name='r'><link name='a'/></robot>", "r.urdf").get("name")
+    'r'
+    >>> parse_xml_bytes(b"<sdf/>", "r.urdf")
+    Traceback (most recent call last):
+    modular_pkm.support.errors.URDFError: r.urdf: root element is <sdf>, expected <robot>
     """
     parser = etree.XMLParser(
         remove_blank_text=False, resolve_entities=False, no_network=True, huge_tree=False
@@ -70,13 +75,13 @@ def parse_xml_bytes(data: bytes, label) -> etree._Element:
     return root
 
 
-def _is_xml_text(urdf) -> bool:
+def _is_xml_text(urdf: object) -> bool:
     if isinstance(urdf, (bytes, bytearray)):
         return True
     return isinstance(urdf, str) and urdf.lstrip().startswith("<")
 
 
-def parse_urdf(urdf, source=None) -> tuple[str, etree._Element]:
+def parse_urdf(urdf: Any, source: Optional[StrPath] = None) -> tuple[str, etree._Element]:
     """``(label, robot_element)`` for a URDF given as a path or as XML text.
 
     A ``str``/``bytes`` whose first non-blank character is ``<`` is XML text,
@@ -110,7 +115,7 @@ def _strip_encoding_decl(data: bytes) -> bytes:
     return data[:start] + decl + data[end:]
 
 
-def read_urdf_text(path: PathLike) -> str:
+def read_urdf_text(path: StrPath) -> str:
     """The text of the URDF file ``path``, checked to be well-formed XML.
 
     UserError (``PATH: problem``) for a missing/unreadable file, malformed
@@ -121,7 +126,7 @@ def read_urdf_text(path: PathLike) -> str:
     return decode_urdf_bytes(read_urdf_bytes(path), path)
 
 
-def decode_urdf_bytes(data: bytes, label, root=None) -> str:
+def decode_urdf_bytes(data: bytes, label: object, root: Optional[etree._Element] = None) -> str:
     """URDF bytes as text, checked to be well-formed XML with a ``<robot>`` root, decoded
     with the encoding of the XML declaration (UTF-8 by default); see :func:`read_urdf_text`.
     ``root``: the ``<robot>`` element :func:`parse_xml_bytes` made of ``data`` already."""
@@ -129,30 +134,34 @@ def decode_urdf_bytes(data: bytes, label, root=None) -> str:
         root = parse_xml_bytes(data, label)
     encoding = root.getroottree().docinfo.encoding or "utf-8"
     try:
-        text = data.decode(encoding)
+        text: str = data.decode(encoding)
     except (LookupError, UnicodeDecodeError) as exc:
         raise URDFError.at(label, f"cannot decode as {encoding}: {one_line(exc)}") from None
     return text.lstrip("\ufeff")
 
 
-def root_link(urdf_text: str, label=STRING_LABEL) -> str:
+def root_link(urdf_text: Union[str, bytes], label: object = STRING_LABEL) -> str:
     """The root link of a URDF: the one link that is no joint's child.
 
     ``urdf_text`` is XML text (str or bytes).  UserError if there is no link,
     no root (a cycle) or more than one root.
+
+    >>> root_link('<robot name="r"><link name="b"/><link name="a"/>'
+    ...           '<joint name="j" type="fixed"><parent link="a"/><child link="b"/></joint></robot>')
+    'a'
     """
     data = urdf_text.encode("utf-8") if isinstance(urdf_text, str) else urdf_text
     if isinstance(urdf_text, str):
         data = _strip_encoding_decl(data)
     robot = parse_xml_bytes(data, label)
     links = [el.get("name") for el in robot if el.tag == "link"]
-    children = set()
+    children: set[str] = set()
     for el in robot:
         if el.tag == "joint":
             child = el.find("child")
             if child is not None:
                 children.add(child.get("link"))
-    roots = [name for name in links if name not in children]
+    roots: list[str] = [name for name in links if name not in children]
     if not links:
         raise URDFError.at(label, "no <link> elements")
     if not roots:
@@ -176,14 +185,14 @@ class _StartTag:
     self_closing: bool
     name_end: int  # offset just past the element name
     # attribute name -> (value_start, value_end, quote byte)
-    attrs: dict = field(default_factory=dict)
+    attrs: dict[str, tuple[int, int, bytes]] = field(default_factory=dict)
     last_attr_end: int = 0  # offset just past the last attribute's closing quote
 
 
 _WS = b" \t\r\n"
 
 
-def _scan_start_tag(data: bytes, start: int, name: str, label) -> _StartTag:
+def _scan_start_tag(data: bytes, start: int, name: str, label: object) -> _StartTag:
     """Tokenise the start tag at ``data[start]`` (which must be ``<name``)."""
     bname = name.encode("utf-8")
     if data[start : start + 1 + len(bname)] != b"<" + bname:
@@ -229,15 +238,15 @@ class _JointSpans:
     origin: _StartTag | None = None
 
 
-def _joint_spans(data: bytes, label) -> dict[str, _JointSpans]:
+def _joint_spans(data: bytes, label: object) -> dict[str, _JointSpans]:
     """Start-tag layout of every ``<joint>`` that is a direct child of the
     root element, and of the first ``<origin>`` directly inside it."""
     parser = xml.parsers.expat.ParserCreate()
     stack: list[str] = []
     joints: dict[str, _JointSpans] = {}
-    current: list = [None]  # the _JointSpans of the open top-level joint
+    current: list[Optional[_JointSpans]] = [None]  # the _JointSpans of the open top-level joint
 
-    def start(name, attrs):
+    def start(name: str, attrs: dict[str, str]) -> None:
         depth = len(stack)
         if depth == 1 and name == "joint":
             jname = attrs.get("name")
@@ -253,7 +262,7 @@ def _joint_spans(data: bytes, label) -> dict[str, _JointSpans]:
                 current[0].origin = _scan_start_tag(data, parser.CurrentByteIndex, name, label)
         stack.append(name)
 
-    def end(name):
+    def end(name: str) -> None:
         stack.pop()
         if len(stack) == 1 and name == "joint":
             current[0] = None
@@ -267,15 +276,25 @@ def _joint_spans(data: bytes, label) -> dict[str, _JointSpans]:
     return joints
 
 
-def format_floats(values) -> str:
-    """Space-separated shortest round-trip ``repr`` of each float (no ``-0.0``)."""
+def format_floats(values: npt.ArrayLike) -> str:
+    """Space-separated shortest round-trip ``repr`` of each float (no ``-0.0``).
+
+    >>> format_floats([0.1, -0.0, 1 / 3])
+    '0.1 0.0 0.3333333333333333'
+    """
     return " ".join(repr(float(v) + 0.0) for v in np.asarray(values, dtype=float).ravel())
 
 
-def origin_attr_values(T: np.ndarray) -> tuple[str, str]:
+def origin_attr_values(T: npt.ArrayLike) -> tuple[str, str]:
     """``(xyz, rpy)`` attribute strings for the homogeneous transform ``T``
     (URDF convention R = Rz(yaw) Ry(pitch) Rx(roll), via
-    ``pinocchio.rpy.matrixToRpy``), written with full precision."""
+    ``pinocchio.rpy.matrixToRpy``), written with full precision.
+
+    A quarter turn about z, 1 m along x:
+
+    >>> origin_attr_values([[0, -1, 0, 1], [1, 0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
+    ('1.0 0.0 0.0', '0.0 0.0 1.5707963267948966')
+    """
     import pinocchio as pin  # only here: reading a URDF (and generate's assembly) does without it
 
     T = np.asarray(T, dtype=float)
@@ -285,7 +304,7 @@ def origin_attr_values(T: np.ndarray) -> tuple[str, str]:
     return format_floats(T[:3, 3]), format_floats(rpy)
 
 
-def splice_origins(data: bytes, joint_origins: Mapping[str, np.ndarray], label=STRING_LABEL) -> bytes:
+def splice_origins(data: bytes, joint_origins: Mapping[str, npt.ArrayLike], label: object = STRING_LABEL) -> bytes:
     """``data`` (raw URDF bytes) with the ``xyz``/``rpy`` of the origin of
     each named joint replaced; every other byte unchanged.
 
@@ -293,6 +312,10 @@ def splice_origins(data: bytes, joint_origins: Mapping[str, np.ndarray], label=S
     attribute; a joint without ``<origin>`` gets ``<origin xyz=".." rpy=".."/>``
     right after its start tag (preceded by the whitespace that follows the
     start tag, so the indentation of what follows is kept).
+
+    >>> urdf = b'<robot name="r"><joint name="j" type="fixed"><origin xyz="1 2 3"/></joint></robot>'
+    >>> splice_origins(urdf, {"j": np.eye(4)})
+    b'<robot name="r"><joint name="j" type="fixed"><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/></joint></robot>'
     """
     if data.startswith((b"\xff\xfe", b"\xfe\xff")) or data[:4] in (b"<\x00?\x00", b"\x00<\x00?"):
         raise URDFError.at(label, "UTF-16 URDF files are not supported (new joint origins are spliced into UTF-8 bytes)")
@@ -344,7 +367,11 @@ def splice_origins(data: bytes, joint_origins: Mapping[str, np.ndarray], label=S
 
 def xml_comment_text(text: str) -> str:
     """``text`` made safe as the body of an XML comment: printable ASCII only, no ``--``
-    (ends a comment), no ``$``/``{`` (xacro syntax), no trailing ``-``."""
+    (ends a comment), no ``$``/``{`` (xacro syntax), no trailing ``-``.
+
+    >>> xml_comment_text("a--b ${x} -")
+    ' a-b __x_ '
+    """
     text = re.sub(r"[^A-Za-z0-9 _.,:;=+()/\[\]@*'>-]", "_", str(text))
     text = re.sub(r"-{2,}", "-", text)
     return " " + text.rstrip("-").strip() + " "
@@ -353,7 +380,11 @@ def xml_comment_text(text: str) -> str:
 def add_header_comment(data: bytes, text: str) -> bytes:
     """URDF bytes ``data`` with ``<!-- text -->`` (made safe for a comment) on a line of its own
     after the last comment before the root element (or after the XML declaration, or at the
-    start): e.g. what a calibration changed, below the "generated by" line."""
+    start): e.g. what a calibration changed, below the "generated by" line.
+
+    >>> add_header_comment(b'<?xml version="1.0"?>\\n<!-- generated -->\\n<robot name="r"/>', "calibrated")
+    b'<?xml version="1.0"?>\\n<!-- generated -->\\n<!-- calibrated -->\\n<robot name="r"/>'
+    """
     new = b"\n<!--" + xml_comment_text(text).encode("ascii") + b"-->"
     root = data.find(b"<robot")
     end = data.rfind(b"-->", 0, root if root >= 0 else len(data))
@@ -368,9 +399,16 @@ def add_header_comment(data: bytes, text: str) -> bytes:
 
 # ---------------------------------------------------------------- origins
 
-def xyz_rpy_to_origin(xyz, rpy) -> np.ndarray:
+def xyz_rpy_to_origin(xyz: npt.ArrayLike, rpy: npt.ArrayLike) -> np.ndarray:
     """The 4x4 transform of a URDF ``<origin xyz rpy>``:
-    ``R = Rz(yaw) Ry(pitch) Rx(roll)`` (``pinocchio.rpy.rpyToMatrix``)."""
+    ``R = Rz(yaw) Ry(pitch) Rx(roll)`` (``pinocchio.rpy.rpyToMatrix``).
+
+    A quarter turn in yaw takes x to y:
+
+    >>> T = xyz_rpy_to_origin([1, 2, 3], [0, 0, np.pi / 2])
+    >>> np.round(T @ [1, 0, 0, 1], 12)
+    array([1., 3., 3., 1.])
+    """
     import pinocchio as pin  # only here: reading a URDF's text needs no Pinocchio
 
     xyz = np.asarray(xyz, dtype=float).ravel()
@@ -381,9 +419,14 @@ def xyz_rpy_to_origin(xyz, rpy) -> np.ndarray:
     return T
 
 
-def origin_to_xyz_rpy(T) -> tuple[np.ndarray, np.ndarray]:
+def origin_to_xyz_rpy(T: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """``(xyz, rpy)`` of a homogeneous transform, inverse of
-    :func:`xyz_rpy_to_origin` (``pinocchio.rpy.matrixToRpy``)."""
+    :func:`xyz_rpy_to_origin` (``pinocchio.rpy.matrixToRpy``).
+
+    >>> xyz, rpy = origin_to_xyz_rpy(xyz_rpy_to_origin([1, 2, 3], [0.1, -0.2, 0.3]))
+    >>> xyz, np.round(rpy, 12)
+    (array([1., 2., 3.]), array([ 0.1, -0.2,  0.3]))
+    """
     import pinocchio as pin
 
     T = np.asarray(T, dtype=float)

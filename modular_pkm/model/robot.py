@@ -33,7 +33,7 @@ import pinocchio as pin
 from modular_pkm.io.sidecar import dump_sidecar, read_sidecar, sidecar_path
 from modular_pkm.io.urdf import decode_urdf_bytes, parse_xml_bytes, read_urdf_bytes
 from modular_pkm.model.poe_urdf import chain_from_urdf, chain_joint_origins
-from modular_pkm.model.kinematic_model import KinematicLeg, KinematicModel, LegSet, anchor_distances  # noqa: F401  (re-exported: robot API)
+from modular_pkm.model.kinematic_model import KinematicLeg, KinematicModel, LegSet
 from modular_pkm.model.working_mode import WorkingMode, sidecar_with_mode, working_mode_from_yaml
 from modular_pkm.support.errors import URDFError, one_line
 from modular_pkm.support.native_stderr import captured_native_stderr

@@ -1,3 +1,3 @@
-"""Support: the error types every layer raises, the package version, BLAS threads, progress bars and
-native stderr capture. Imports nothing of the package.
+"""Support: the error types every layer raises, the package version, the path type, BLAS threads,
+progress bars and native stderr capture. Imports nothing of the package.
 """

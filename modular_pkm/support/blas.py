@@ -20,16 +20,18 @@ from __future__ import annotations
 import contextlib
 import sys
 import threading
+from collections.abc import Iterator
+from typing import Any
 
 __all__ = ["single_threaded_blas"]
 
 _lock = threading.Lock()
 _depth = 0
-_controller = None
+_controller: Any = None      # a threadpoolctl.ThreadpoolController (untyped)
 _modules_seen = -1
 
 
-def _blas_controller():
+def _blas_controller() -> Any:
     """threadpoolctl's view of the loaded BLAS libraries (a scan costs ~2-4 ms).
 
     Rescanned only when modules were imported since the last scan: a library
@@ -45,10 +47,16 @@ def _blas_controller():
 
 
 @contextlib.contextmanager
-def single_threaded_blas():
+def single_threaded_blas() -> Iterator[None]:
     """A context (or, called, a decorator: ``@single_threaded_blas()``) in which BLAS/LAPACK
     run single-threaded. Re-entrant: only the outermost level changes and later restores
-    the thread counts."""
+    the thread counts.
+
+    >>> with single_threaded_blas():
+    ...     with single_threaded_blas():          # nested: nothing more to do
+    ...         float(np.linalg.det(2.0 * np.eye(3)))
+    8.0
+    """
     global _depth
     with _lock:
         outer = _depth == 0

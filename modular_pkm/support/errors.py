@@ -38,7 +38,11 @@ class OutputError(UserError):
     """An output that cannot or must not be written (an input, a folder, a read-only place)."""
 
 
-def one_line(message) -> str:
+def one_line(message: object) -> str:
     """``message`` (a string or an exception) with every run of whitespace, newlines
-    included, made one space: library errors often span lines."""
+    included, made one space: library errors often span lines.
+
+    >>> one_line(ValueError("line 1\\n   line 2"))
+    'line 1 line 2'
+    """
     return " ".join(str(message).split())

@@ -21,13 +21,18 @@ from __future__ import annotations
 import os
 import sys
 import time
+from typing import Any, Callable, Literal, Optional, TextIO
 
 #: Seconds between log lines when the stream is not a terminal (env MODULAR_PKM_PROGRESS_INTERVAL).
 DEFAULT_INTERVAL = 10.0
 
 
 def format_duration(seconds: float) -> str:
-    """``75`` -> ``'1m15s'``, ``3700`` -> ``'1h01m'``, ``4.2`` -> ``'4.2s'``."""
+    """``75`` -> ``'1m15s'``, ``3700`` -> ``'1h01m'``, ``4.2`` -> ``'4.2s'``.
+
+    >>> format_duration(75), format_duration(3700), format_duration(4.2), format_duration(float("nan"))
+    ('1m15s', '1h01m', '4.2s', '?')
+    """
     if seconds != seconds or seconds == float("inf"):
         return "?"
     if seconds < 10:
@@ -44,8 +49,8 @@ class Progress:
     ``enabled=False`` reports nothing. ``clock`` (seconds, monotonic) is for tests.
     """
 
-    def __init__(self, total: int, desc: str, unit: str = "item", stream=None, enabled: bool = True,
-                 interval: float | None = None, clock=time.monotonic):
+    def __init__(self, total: int, desc: str, unit: str = "item", stream: Optional[TextIO] = None,
+                 enabled: bool = True, interval: float | None = None, clock: Callable[[], float] = time.monotonic):
         self.total, self.desc, self.unit = int(total), desc, unit
         self.stream = sys.stderr if stream is None else stream
         self.enabled = bool(enabled) and self.total > 0
@@ -57,7 +62,7 @@ class Progress:
         self.skipped = 0
         self.start = clock()
         self._last = self.start
-        self._bar = None
+        self._bar: Any = None        # a tqdm bar on a terminal (tqdm is untyped)
         self._closed = False
         if self.enabled and _is_terminal(self.stream):
             from tqdm import tqdm
@@ -110,22 +115,33 @@ class Progress:
         self.stream.write(text + "\n")
         self.stream.flush()
 
-    def __enter__(self):
+    def __enter__(self) -> Progress:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> Literal[False]:
         self.close()
         return False
 
 
-def _is_terminal(stream) -> bool:
+def _is_terminal(stream: TextIO) -> bool:
     try:
         return bool(stream.isatty())
     except (AttributeError, ValueError):
         return False
 
 
-def progress(total: int, desc: str, unit: str = "item", stream=None, enabled: bool = True,
+def progress(total: int, desc: str, unit: str = "item", stream: Optional[TextIO] = None, enabled: bool = True,
              interval: float | None = None) -> Progress:
-    """A :class:`Progress` for ``total`` items: the one way long commands report progress."""
+    """A :class:`Progress` for ``total`` items: the one way long commands report progress.
+
+    Off a terminal a line goes out every ``interval`` seconds and one at the end:
+
+    >>> import io
+    >>> out = io.StringIO()
+    >>> with progress(4, "poses", unit="pose", stream=out, interval=1e9) as bar:
+    ...     bar.skip(1)
+    ...     bar.update(3)
+    >>> out.getvalue().split(",")[0]
+    'modular-pkm: poses 4/4 (100.0%)'
+    """
     return Progress(total, desc, unit=unit, stream=stream, enabled=enabled, interval=interval)
