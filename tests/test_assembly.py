@@ -20,7 +20,7 @@ from modular_pkm.description.modules import configs_dir, expand_xacro_file, load
 from modular_pkm.kinematics import load_robot
 from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import anchor_distances
-from modular_pkm.model.robot import pinocchio_leg_end, pinocchio_leg_end_jacobian_wrt_joints
+from modular_pkm.model.pinocchio_legs import pinocchio_leg_end, pinocchio_leg_end_jacobian_wrt_joints
 
 S3 = math.sqrt(3.0)
 

@@ -14,7 +14,8 @@ import pytest
 
 from modular_pkm import kinematics as K
 from modular_pkm.kinematics import load_robot
-from modular_pkm.model.robot import configuration, pinocchio_leg_end, pinocchio_leg_end_jacobian_wrt_joints
+from modular_pkm.model.pinocchio_legs import pinocchio_leg_end, pinocchio_leg_end_jacobian_wrt_joints
+from modular_pkm.model.robot import configuration
 
 
 @pytest.fixture(scope="module")

@@ -42,11 +42,20 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass
-from typing import Optional
+from typing import Any, Callable, Optional, Union
 
 import coal
 import numpy as np
+import numpy.typing as npt
 import pinocchio as pin
+
+from modular_pkm.model.kinematic_model import LegSet
+from modular_pkm.model.robot import Robot, RobotTree, configuration
+
+#: ``f(joints (m,N), poses (m,4,4)) -> (m,) bool``: True where no two bodies collide.
+CollisionCheck = Callable[[np.ndarray, np.ndarray], np.ndarray]
+#: A range of a line's parameter t, or None (the line misses).
+Interval = Optional[tuple[float, float]]
 
 #: Distances below this (m) count as overlap; coal's signed distance of two touching solids
 #: is 0 up to rounding, and a flange seated on a cube face touches exactly.
@@ -74,7 +83,7 @@ class CollisionModel:
         return len(self.pairs)
 
 
-_MODELS: dict = {}
+_MODELS: dict[int, CollisionModel] = {}
 
 
 def _link_name(geom_name: str) -> str:
@@ -83,20 +92,33 @@ def _link_name(geom_name: str) -> str:
     return head if tail.isdigit() else geom_name
 
 
-def joint_pairs(robot) -> set[frozenset[int]]:
+def joint_pairs(robot: RobotTree) -> set[frozenset[int]]:
     """Pairs of Pinocchio joint ids coupled by a physical joint: each leg joint with the body it
-    moves on (the platform's free flyer is not one: the platform must keep off the base)."""
+    moves on (the platform's free flyer is not one: the platform must keep off the base).
+
+    >>> sorted(tuple(sorted(p)) for p in joint_pairs(paper_robot))[:4]       # leg 1: joints 1-3 on 0
+    [(0, 1), (0, 4), (0, 7), (1, 2)]
+    """
     pin_model = robot.model
-    return {frozenset((j, pin_model.parents[j])) for j in range(1, pin_model.njoints) if j != robot.platform_joint_id}
+    return {frozenset((j, int(pin_model.parents[j]))) for j in range(1, pin_model.njoints)
+            if j != robot.platform_joint_id}
 
 
-def spherical_pairs(robot) -> set[frozenset[int]]:
-    """Each leg's last joint with the platform joint: the spherical joint, not a URDF joint."""
+def spherical_pairs(robot: RobotTree) -> set[frozenset[int]]:
+    """Each leg's last joint with the platform joint: the spherical joint, not a URDF joint.
+
+    >>> sorted(tuple(sorted(p)) for p in spherical_pairs(paper_robot))     # the platform is joint 10
+    [(3, 10), (6, 10), (9, 10)]
+    """
     return {frozenset((leg.joint_ids[-1], robot.platform_joint_id)) for leg in robot.legs}
 
 
-def coupled_joints(robot) -> set[frozenset[int]]:
-    """Pairs of Pinocchio joint ids whose bodies are coupled by one joint."""
+def coupled_joints(robot: RobotTree) -> set[frozenset[int]]:
+    """Pairs of Pinocchio joint ids whose bodies are coupled by one joint.
+
+    >>> len(coupled_joints(paper_robot))           # 9 leg joints and 3 spherical joints
+    12
+    """
     return joint_pairs(robot) | spherical_pairs(robot)
 
 
@@ -122,14 +144,16 @@ def _ball(o: np.ndarray, v: np.ndarray, r: float) -> Optional[tuple[float, float
     return (-b - s) / a, (-b + s) / a
 
 
-def _common(*intervals) -> Optional[tuple[float, float]]:
-    if any(i is None for i in intervals):
+def _common(*intervals: Interval) -> Interval:
+    known = [i for i in intervals if i is not None]
+    if len(known) < len(intervals):
         return None
-    lo, hi = max(i[0] for i in intervals), min(i[1] for i in intervals)
+    lo, hi = max(i[0] for i in known), min(i[1] for i in known)
     return (lo, hi) if lo <= hi else None
 
 
-def line_interval(shape, placement: pin.SE3, point, direction, grow: float = 0.0) -> Optional[tuple[float, float]]:
+def line_interval(shape: Any, placement: pin.SE3, point: npt.ArrayLike, direction: npt.ArrayLike,
+                  grow: float = 0.0) -> Interval:
     """The ``t`` for which ``point + t direction`` lies in the primitive ``shape`` (a coal Box,
     Cylinder, Sphere or Capsule, its axis local z) placed at ``placement``, grown by ``grow``
     m; None if the line misses it. TypeError for any other shape (a mesh).
@@ -137,8 +161,13 @@ def line_interval(shape, placement: pin.SE3, point, direction, grow: float = 0.0
     In the shape's frame the line is ``o + t v`` (``o = R^T (point - c)``, ``v = R^T d``):
     a box is three slabs ``|o_k + t v_k| <= h_k``; a cylinder the disc
     ``|o_xy + t v_xy| <= r`` and the slab of its ends; a sphere ``|o + t v| <= r``; a
-    capsule the hull of its cylinder and end spheres. Example: the unit cube at the
-    origin and the x axis: (-0.5, 0.5).
+    capsule the hull of its cylinder and end spheres. The unit cube at the origin and the
+    x axis, and a sphere of radius 1 at (0, 3, 0) and the y axis:
+
+    >>> [float(t) for t in line_interval(coal.Box(1, 1, 1), pin.SE3.Identity(), [0, 0, 0], [1, 0, 0])]
+    [-0.5, 0.5]
+    >>> line_interval(coal.Sphere(1.0), pin.SE3(np.eye(3), np.array([0.0, 3.0, 0.0])), [0, 0, 0], [0, 1, 0])
+    (2.0, 4.0)
     """
     o = placement.rotation.T @ (np.asarray(point, dtype=float) - placement.translation)
     v = placement.rotation.T @ np.asarray(direction, dtype=float)
@@ -153,29 +182,54 @@ def line_interval(shape, placement: pin.SE3, point, direction, grow: float = 0.0
         h, r = shape.halfLength, shape.radius + grow
         parts = [i for i in (_common(_ball(o * flat, v * flat, r), _slab(o[2], v[2], h)),
                              _ball(o - [0, 0, h], v, r), _ball(o + [0, 0, h], v, r)) if i is not None]
-        return (min(i[0] for i in parts), max(i[1] for i in parts)) if parts else None
+        return (min(i[0] for i in parts if i is not None), max(i[1] for i in parts if i is not None)) if parts else None
     raise TypeError(f"no line test for a {type(shape).__name__}")
 
 
 def revolute_axis(pin_model: pin.Model, data: pin.Data, joint_id: int) -> Optional[tuple[np.ndarray, np.ndarray]]:
     """(point, unit direction) of a 1-DOF revolute joint's axis in the world at the placement in
     ``data`` (after forward kinematics), from its motion subspace ``S`` in the joint frame
-    (``(0, w)`` for a revolute joint); None for any other joint (prismatic, free flyer, ...)."""
+    (``(0, w)`` for a revolute joint); None for any other joint (prismatic, free flyer, ...).
+
+    Leg 1's first joint of the paper robot: on its mount, the axis in the base plane at 60 deg:
+
+    >>> data = paper_robot.model.createData()
+    >>> pin.computeJointJacobians(paper_robot.model, data, pin.neutral(paper_robot.model))
+    array(...)
+    >>> point, direction = revolute_axis(paper_robot.model, data, paper_robot.legs[0].joint_ids[0])
+    >>> point.round(4), direction.round(4)
+    (array([-0.205 , -0.3551,  0.09  ]), array([0.5  , 0.866, 0.   ]))
+    >>> revolute_axis(paper_robot.model, data, paper_robot.platform_joint_id) is None      # a free flyer
+    True
+    """
     if pin_model.joints[joint_id].nv != 1:
         return None
     S = pin.getJointJacobian(pin_model, data, joint_id, pin.ReferenceFrame.LOCAL)[:, pin_model.joints[joint_id].idx_v]
     if np.linalg.norm(S[:3]) > 1e-9 or np.linalg.norm(S[3:]) < 1e-9:
         return None
     M = data.oMi[joint_id]
-    return M.translation.copy(), M.rotation @ (S[3:] / np.linalg.norm(S[3:]))
+    return np.array(M.translation), np.asarray(M.rotation @ (S[3:] / np.linalg.norm(S[3:])))
 
 
-def joined_on_axis(geom: pin.GeometryModel, gdata: pin.GeometryData, a: int, b: int, axis,
-                   clearance: float = JOINT_CLEARANCE) -> bool:
+def joined_on_axis(geom: pin.GeometryModel, gdata: pin.GeometryData, a: int, b: int,
+                   axis: tuple[np.ndarray, np.ndarray], clearance: float = JOINT_CLEARANCE) -> bool:
     """Whether the line ``axis`` = (point, direction) passes through a point common to the pieces
     ``a`` and ``b``, each grown by ``clearance`` (their :func:`line_interval` overlap): the two
     are joined on the joint's axis. True for a piece without a line test (then any overlap at
-    q = 0 counts as the joint's own, as across a prismatic joint)."""
+    q = 0 counts as the joint's own, as across a prismatic joint).
+
+    Two unit cubes side by side along x, and the z axis through their common face or 2 m off it:
+
+    >>> geom = pin.GeometryModel()
+    >>> for k, x in enumerate((-0.5, 0.5)):
+    ...     _ = geom.addGeometryObject(pin.GeometryObject(f"cube{k}", 0, 0, pin.SE3(np.eye(3), np.array([x, 0.0, 0.0])),
+    ...                                                   coal.Box(1.0, 1.0, 1.0)))
+    >>> gdata = pin.GeometryData(geom)
+    >>> pin.updateGeometryPlacements(pin.Model(), pin.Data(pin.Model()), geom, gdata, np.zeros(0))
+    >>> z = np.array([0.0, 0.0, 1.0])
+    >>> joined_on_axis(geom, gdata, 0, 1, (np.zeros(3), z)), joined_on_axis(geom, gdata, 0, 1, (np.array([0.0, 2.0, 0.0]), z))
+    (True, False)
+    """
     objs = geom.geometryObjects
     point, direction = axis
     try:
@@ -185,7 +239,7 @@ def joined_on_axis(geom: pin.GeometryModel, gdata: pin.GeometryData, a: int, b: 
     return _common(ia, ib) is not None
 
 
-def collision_model(robot) -> CollisionModel:
+def collision_model(robot: RobotTree) -> CollisionModel:
     """The robot's :class:`CollisionModel` (built once per robot object).
 
     Candidate pairs: geometry on different bodies, not across a spherical joint. Of the
@@ -193,7 +247,12 @@ def collision_model(robot) -> CollisionModel:
     built are dropped: across a revolute joint, the ones joined on its axis
     (:func:`joined_on_axis`: the flange on its cube, a tube leaving a bearing's centre);
     across a prismatic joint, all of them. The rest must stay apart (a pair across a
-    revolute joint overlapping off its axis already collides at q = 0)."""
+    revolute joint overlapping off its axis already collides at q = 0).
+
+    >>> cm = collision_model(paper_robot)
+    >>> cm.n_pairs, cm.pairs[0]
+    (496, ('base', 'leg1_q1_link'))
+    """
     key = id(robot)
     if key in _MODELS:
         return _MODELS[key]
@@ -201,7 +260,7 @@ def collision_model(robot) -> CollisionModel:
     geom = pin.buildGeomFromUrdfString(pin_model, robot.urdf_text, pin.GeometryType.COLLISION)
     across_joint, spherical = joint_pairs(robot), spherical_pairs(robot)
     objs = geom.geometryObjects
-    built = []
+    built: list[int] = []
     for a in range(len(objs)):
         for b in range(a + 1, len(objs)):
             bodies = frozenset((objs[a].parentJoint, objs[b].parentJoint))
@@ -229,29 +288,35 @@ def collision_model(robot) -> CollisionModel:
     return cm
 
 
-_ROBOT_OF: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_ROBOT_OF: "weakref.WeakKeyDictionary[LegSet, weakref.ref[RobotTree]]" = weakref.WeakKeyDictionary()
 
 
-def collision_checker(robot_or_model):
+def collision_checker(robot_or_model: Union[RobotTree, LegSet]) -> Optional[CollisionCheck]:
     """``f(joints (m,N), poses (m,4,4)) -> (m,) bool`` (:func:`collision_free`) for a Robot, or
     for a kinematic model whose Robot has been seen here; None when no geometry is known
-    (a bare :class:`~modular_pkm.model.kinematic_model.KinematicModel`): then nothing can be checked."""
-    if hasattr(robot_or_model, "model") and hasattr(robot_or_model, "urdf_text"):
+    (a bare :class:`~modular_pkm.model.kinematic_model.KinematicModel`): then nothing can be checked.
+
+    >>> free = collision_checker(paper_robot)
+    >>> mode = paper_robot.kin.mode
+    >>> free(mode.home_joints[None], mode.home_T_BA[None]), collision_checker(paper_robot.kin) is not None
+    (array([ True]), True)
+    """
+    robot: Optional[RobotTree]
+    if isinstance(robot_or_model, RobotTree):
         robot = robot_or_model
-        if getattr(robot, "kin", None) is not None:
+        if isinstance(robot, Robot):
             _ROBOT_OF[robot.kin] = weakref.ref(robot)
     else:
         ref = _ROBOT_OF.get(robot_or_model)
         robot = ref() if ref is not None else None
-        if robot is None:
-            return None
-    return lambda joints, poses: collision_free(robot, joints, poses)
+    if robot is None:
+        return None
+    tree = robot
+    return lambda joints, poses: collision_free(tree, joints, poses)
 
 
-def _configurations(robot, joints, poses=None) -> np.ndarray:
+def _configurations(robot: RobotTree, joints: npt.ArrayLike, poses: Optional[npt.ArrayLike] = None) -> np.ndarray:
     """Pinocchio q's (m, nq) from leg joints (m, N) and platform poses (m,4,4), or q's as given."""
-    from modular_pkm.model.robot import configuration
-
     J = np.atleast_2d(np.asarray(joints, dtype=float))
     if poses is None:
         if J.shape[1] != robot.model.nq:
@@ -262,11 +327,18 @@ def _configurations(robot, joints, poses=None) -> np.ndarray:
     return np.array([configuration(robot, j, p) for j, p in zip(J, P)])
 
 
-def pair_distances(robot, joints, poses=None) -> np.ndarray:
+def pair_distances(robot: RobotTree, joints: npt.ArrayLike, poses: Optional[npt.ArrayLike] = None) -> np.ndarray:
     """Signed distance (m) of every checked pair at each pose: (m, n_pairs), negative = overlap.
 
     ``joints`` (m, N) leg joints with ``poses`` (m,4,4) platform poses T_B,A, or (m, nq)
     Pinocchio configurations with ``poses`` None.
+
+    At the paper robot's home the closest pair is 5 mm apart:
+
+    >>> mode = paper_robot.kin.mode
+    >>> d = pair_distances(paper_robot, mode.home_joints[None], mode.home_T_BA[None])
+    >>> d.shape, round(float(d.min()), 4)
+    ((1, 496), 0.005)
     """
     cm = collision_model(robot)
     Q = _configurations(robot, joints, poses)
@@ -278,12 +350,19 @@ def pair_distances(robot, joints, poses=None) -> np.ndarray:
     return out
 
 
-def collision_free(robot, joints, poses=None, clearance: float = 0.0) -> np.ndarray:
+def collision_free(robot: RobotTree, joints: npt.ArrayLike, poses: Optional[npt.ArrayLike] = None,
+                   clearance: float = 0.0) -> np.ndarray:
     """(m,) bool: no checked pair of bodies is closer than ``clearance`` m at each pose.
 
     The one test every sampler applies (workspace estimate, pose sampling, simulate).
     Inputs as :func:`pair_distances`. Uses coal's collision test (bounding boxes first,
     stops at the first hit), several times faster than the distances.
+
+    Home is free, and 4 mm clear but not 6 mm (its closest pair: 5 mm):
+
+    >>> mode = paper_robot.kin.mode
+    >>> [bool(collision_free(paper_robot, mode.home_joints, mode.home_T_BA, clearance=c)[0]) for c in (0.0, 0.004, 0.006)]
+    [True, True, False]
     """
     cm = collision_model(robot)
     Q = _configurations(robot, joints, poses)
@@ -296,10 +375,17 @@ def collision_free(robot, joints, poses=None, clearance: float = 0.0) -> np.ndar
                     dtype=bool)
 
 
-def colliding_pairs(robot, joints, poses=None, clearance: float = 0.0) -> list[tuple[str, str, float]]:
+def colliding_pairs(robot: RobotTree, joints: npt.ArrayLike, poses: Optional[npt.ArrayLike] = None,
+                    clearance: float = 0.0) -> list[tuple[str, str, float]]:
     """The pairs closer than ``clearance`` at one pose: (link, link, distance m), worst first.
 
-    ``joints`` (N,) with ``poses`` (4,4), or one q (nq,).
+    ``joints`` (N,) with ``poses`` (4,4), or one q (nq,). Leg 1's first joint turned to
+    -2.5 rad swings its first tube into the base plate:
+
+    >>> mode = paper_robot.kin.mode
+    >>> J = mode.home_joints.copy(); J[0] = -2.5
+    >>> [(a, b, round(d, 3)) for a, b, d in colliding_pairs(paper_robot, J, mode.home_T_BA)]
+    [('base', 'leg1_tube1', -0.049)]
     """
     cm = collision_model(robot)
     d = pair_distances(robot, joints, None if poses is None else np.asarray(poses)[None])[0]
@@ -307,13 +393,21 @@ def colliding_pairs(robot, joints, poses=None, clearance: float = 0.0) -> list[t
     return sorted(((*cm.pairs[k], float(d[k])) for k in bad), key=lambda t: t[2])
 
 
-def home_collisions(robot) -> list[tuple[str, str, float]]:
-    """:func:`colliding_pairs` at the home pose of the robot's working mode."""
+def home_collisions(robot: Robot) -> list[tuple[str, str, float]]:
+    """:func:`colliding_pairs` at the home pose of the robot's working mode.
+
+    >>> home_collisions(paper_robot)
+    []
+    """
     mode = robot.kin.mode
     return colliding_pairs(robot, mode.home_joints, mode.home_T_BA)
 
 
-def format_pairs(pairs, limit: int = 12) -> str:
-    """Colliding pairs as one short text: 'a / b (-12.3 mm), ...'."""
+def format_pairs(pairs: list[tuple[str, str, float]], limit: int = 12) -> str:
+    """Colliding pairs as one short text: 'a / b (-12.3 mm), ...'.
+
+    >>> format_pairs([("base", "leg1_tube1", -0.0123), ("base", "leg1_q2_housing", -0.001)], limit=1)
+    'base / leg1_tube1 (-12.3 mm), and 1 more'
+    """
     text = ", ".join(f"{a} / {b} ({d * 1000:.1f} mm)" for a, b, d in pairs[:limit])
     return text + (f", and {len(pairs) - limit} more" if len(pairs) > limit else "")

@@ -42,6 +42,9 @@ def anchor_pairs(k: int) -> list[tuple[int, int]]:
     Consecutive legs first, (1,2), (2,3), ..., (k,1) -- the paper's a_12, a_23,
     a_31 for three legs (eq. 20) -- then, beyond three legs, every other pair,
     so the distances make the anchors a rigid body for any number of legs.
+
+    >>> anchor_pairs(3), anchor_pairs(4)
+    ([(0, 1), (1, 2), (2, 0)], [(0, 1), (1, 2), (2, 3), (3, 0), (0, 2), (1, 3)])
     """
     if k < 2:
         return []
@@ -53,7 +56,11 @@ def anchor_pairs(k: int) -> list[tuple[int, int]]:
 
 
 def anchor_pair_names(k: int) -> list[str]:
-    """``['a12', 'a23', 'a31']`` for three legs: one name per :func:`anchor_pairs` pair."""
+    """``['a12', 'a23', 'a31']`` for three legs: one name per :func:`anchor_pairs` pair.
+
+    >>> anchor_pair_names(4)
+    ['a12', 'a23', 'a34', 'a41', 'a13', 'a24']
+    """
     return [f"a{i + 1}{j + 1}" for i, j in anchor_pairs(k)]
 
 
@@ -64,6 +71,12 @@ class KinematicLeg:
     ``active`` one flag per joint; ``lower``/``upper`` (n,) joint limits (rad or m,
     +-inf when unlimited); ``anchor_point`` p''_i (3,) in the platform frame;
     ``end_link``/``anchor_link`` the URDF links of the loop closure.
+
+    The paper robot's first leg: two actuated joints and a passive elbow (+-2.6 rad):
+
+    >>> leg = paper_robot.kin.legs[0]
+    >>> leg.n, leg.active_names, leg.passive_names, float(leg.upper[2])
+    (3, ['leg1_q1', 'leg1_q2'], ['leg1_q3'], 2.6)
     """
 
     name: str
@@ -88,18 +101,22 @@ class KinematicLeg:
 
     @property
     def n(self) -> int:
+        """Number of joints."""
         return self.chain.n
 
     @property
     def joint_names(self) -> tuple[str, ...]:
+        """The joints, root to end."""
         return self.chain.joint_names
 
     @property
     def active_names(self) -> list[str]:
+        """The active joints, root to end."""
         return [j for j, a in zip(self.joint_names, self.active) if a]
 
     @property
     def passive_names(self) -> list[str]:
+        """The passive joints, root to end."""
         return [j for j, a in zip(self.joint_names, self.active) if not a]
 
 
@@ -112,6 +129,10 @@ class LegSet:
     legs came from (a URDF path, or what they were derived from) for messages. Joint
     vectors of all legs are in ``joint_names`` order (leg by leg, root to end: the
     measurement CSV columns). The per-joint masks and limits below are precomputed once.
+
+    >>> legs = LegSet("paper", "robot.urdf", paper_robot.kin.legs)
+    >>> legs, legs.joint_slices[2], legs.active_mask[:3]
+    (LegSet('paper', 3 legs, 9 joints), slice(6, 9, None), array([ True,  True, False]))
     """
 
     name: str
@@ -148,10 +169,12 @@ class LegSet:
 
     @property
     def active_names(self) -> list[str]:
+        """The active joints, leg by leg."""
         return [j for leg in self.legs for j in leg.active_names]
 
     @property
     def passive_names(self) -> list[str]:
+        """The passive joints, leg by leg."""
         return [j for leg in self.legs for j in leg.passive_names]
 
     @property
@@ -161,10 +184,15 @@ class LegSet:
 
     @property
     def chains(self) -> list[poe.Chain]:
+        """Each leg's local-POE chain."""
         return [leg.chain for leg in self.legs]
 
     def with_mode(self, mode: WorkingMode) -> KinematicModel:
-        """The :class:`KinematicModel` of these legs in working mode ``mode``."""
+        """The :class:`KinematicModel` of these legs in working mode ``mode``.
+
+        >>> LegSet("paper", "robot.urdf", paper_robot.kin.legs).with_mode(paper_robot.kin.mode)
+        KinematicModel('paper', 3 legs, 9 joints, mode from sidecar)
+        """
         return KinematicModel(name=self.name, source=self.source, legs=self.legs, mode=mode)
 
 
@@ -176,6 +204,12 @@ class KinematicModel(LegSet):
     model is made (:func:`modular_pkm.kinematics.load_robot`: from the sidecar, from
     the readings, or by the documented search), and IK, forward displacement,
     sampling and validation start from it.
+
+    >>> paper_robot.kin
+    KinematicModel('paper_rrrs', 3 legs, 9 joints, mode from sidecar)
+    >>> paper_robot.kin.replace(mode=paper_robot.kin.mode.__class__(np.eye(4), np.zeros(8), (1, 1, 1)))
+    Traceback (most recent call last):
+    ValueError: ...: the working mode has 8 home joints, the legs 9
     """
 
     mode: WorkingMode
@@ -198,6 +232,12 @@ class KinematicModel(LegSet):
         assembly, whose home joints are then those of this model; a derived model
         whose loops must close exactly at home takes
         :func:`modular_pkm.kinematics.with_geometry` instead (it settles the mode).
+
+        The anchors twice as far out, in the same (now inexact) mode:
+
+        >>> wide = paper_robot.kin.replace(anchor_points=paper_robot.anchor_points * 2)
+        >>> wide.anchor_points[0].round(4), wide.mode is paper_robot.kin.mode
+        (array([-0.41  , -0.7101,  0.    ]), True)
         """
         legs = list(self.legs)
         changes: list[dict[str, Any]] = [{} for _ in legs]        # one replace per leg (each validates its arrays)
@@ -238,7 +278,14 @@ LegsLike = Union[LegSet, HasModel]
 def as_model(robot: LegsLike) -> KinematicModel:
     """The :class:`KinematicModel` of ``robot`` (a Robot's ``kin``, or the model itself).
 
-    TypeError for a bare :class:`LegSet`: it has no working mode yet."""
+    TypeError for a bare :class:`LegSet`: it has no working mode yet.
+
+    >>> as_model(paper_robot) is paper_robot.kin
+    True
+    >>> as_model(LegSet("paper", "robot.urdf", paper_robot.kin.legs))
+    Traceback (most recent call last):
+    TypeError: robot.urdf: a leg set without a working mode (modular_pkm.kinematics.search_home finds one)
+    """
     if isinstance(robot, KinematicModel):
         return robot
     if isinstance(robot, LegSet):
@@ -248,23 +295,44 @@ def as_model(robot: LegsLike) -> KinematicModel:
 
 
 def as_legs(robot: LegsLike) -> LegSet:
-    """The legs of ``robot``: a :class:`LegSet` (or model) itself, or a Robot's ``kin``."""
+    """The legs of ``robot``: a :class:`LegSet` (or model) itself, or a Robot's ``kin``.
+
+    >>> as_legs(paper_robot) is paper_robot.kin, as_legs(paper_robot.kin) is paper_robot.kin
+    (True, True)
+    """
     return robot if isinstance(robot, LegSet) else robot.kin
 
 
 def working_mode(robot: LegsLike) -> WorkingMode:
-    """The working mode of ``robot``'s model (always there: fixed when the model was made)."""
+    """The working mode of ``robot``'s model (always there: fixed when the model was made).
+
+    >>> working_mode(paper_robot)
+    WorkingMode(home z=0.3848 m, branches=(1, 1, 1), origin='sidecar')
+    """
     return as_model(robot).mode
 
 
 def home_pose(robot: LegsLike) -> tuple[np.ndarray, np.ndarray]:
-    """The home pose of the working mode: (T_B,A (4,4), joints (N,)), as writable copies."""
+    """The home pose of the working mode: (T_B,A (4,4), joints (N,)), as writable copies.
+
+    The paper robot's home: the platform 0.3848 m up, turned 40 deg, each leg alike:
+
+    >>> T, joints = home_pose(paper_robot)
+    >>> round(float(T[2, 3]), 4), round(float(np.degrees(np.arctan2(T[1, 0], T[0, 0]))), 6), joints[:3].round(4)
+    (0.3848, 40.0, array([1.6132, 1.2667, 0.2423]))
+    """
     mode = as_model(robot).mode
     return np.array(mode.home_T_BA), np.array(mode.home_joints)
 
 
 def anchor_distances(robot: LegsLike) -> np.ndarray:
-    """Distances between the anchors of each :func:`anchor_pairs` pair (a_12, a_23, a_31 for three legs)."""
+    """Distances between the anchors of each :func:`anchor_pairs` pair (a_12, a_23, a_31 for three legs).
+
+    The paper robot's anchors: an equilateral triangle of circumradius 0.41 m, sides 0.41 sqrt(3):
+
+    >>> anchor_distances(paper_robot).round(6), round(0.41 * 3 ** 0.5, 6)
+    (array([0.710141, 0.710141, 0.710141]), 0.710141)
+    """
     P = as_legs(robot).anchor_points
     pairs = anchor_pairs(len(P))
     return np.array([np.linalg.norm(P[j] - P[i]) for i, j in pairs])

@@ -24,9 +24,10 @@ from __future__ import annotations
 import dataclasses
 import functools
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Any, Optional
 
 import numpy as np
+import numpy.typing as npt
 
 __all__ = [
     "Chain",
@@ -55,7 +56,7 @@ _EYE4 = np.eye(4)
 # ---------------------------------------------------------------------------
 
 
-def _frozen_array(a, shape, what) -> np.ndarray:
+def _frozen_array(a: npt.ArrayLike, shape: tuple[int, ...], what: str) -> np.ndarray:
     arr = np.array(a, dtype=float, copy=True)
     if arr.shape != shape:
         raise ValueError(f"{what} must have shape {shape}, got {arr.shape}")
@@ -86,6 +87,13 @@ class Chain:
     tip_fixed_before : (4,4) product of the fixed joints between the last
         moving joint and ``tip_joint``'s origin:
         ``tip = tip_fixed_before @ origin(tip_joint)``.
+
+    A one-joint chain: a revolute joint about z at the base, its tip 1 m along x:
+
+    >>> T = np.eye(4); T[0, 3] = 1.0
+    >>> arm = Chain("B", "tip", ("q",), ("revolute",), frames=[np.eye(4)], twists=[[0, 0, 0, 0, 0, 1]], tip=T)
+    >>> arm.n, arm.end_point, arm.revolute
+    (1, array([1., 0., 0.]), array([ True]))
     """
 
     root: str
@@ -103,7 +111,7 @@ class Chain:
     #: per joint: True for a prismatic joint (``~revolute``)
     prismatic: np.ndarray = field(init=False, repr=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         names = tuple(self.joint_names)
         types = tuple(self.joint_types)
         n = len(names)
@@ -137,12 +145,19 @@ class Chain:
     @property
     def end_point(self) -> np.ndarray:
         """``p'``: the tip position in the last moving joint's frame (eq. 8)."""
-        return self.tip[:3, 3].copy()
+        return np.array(self.tip[:3, 3])
 
 
-def replace_chain(chain: Chain, frames=None, tip=None, **changes) -> Chain:
+def replace_chain(chain: Chain, frames: Optional[npt.ArrayLike] = None, tip: Optional[npt.ArrayLike] = None,
+                  **changes: Any) -> Chain:
     """A copy of ``chain`` with new ``frames`` and/or ``tip`` (and any other
-    field given by keyword); a thin wrapper over :func:`dataclasses.replace`."""
+    field given by keyword); a thin wrapper over :func:`dataclasses.replace`.
+
+    >>> arm = Chain("B", "tip", ("q",), ("revolute",), frames=[np.eye(4)], twists=[[0, 0, 0, 0, 0, 1]])
+    >>> T = np.eye(4); T[:3, 3] = (0.5, 0.0, 0.0)
+    >>> replace_chain(arm, tip=T).end_point, arm.end_point
+    (array([0.5, 0. , 0. ]), array([0., 0., 0.]))
+    """
     if frames is not None:
         changes["frames"] = frames
     if tip is not None:
@@ -155,10 +170,14 @@ def replace_chain(chain: Chain, frames=None, tip=None, **changes) -> Chain:
 # ---------------------------------------------------------------------------
 
 
-def skew(w) -> np.ndarray:
+def skew(w: npt.ArrayLike) -> np.ndarray:
     """The 3x3 skew-symmetric matrix ``w^`` with ``w^ x = w x x`` (eq. 4).
 
-    Works on a stack of vectors too: (..., 3) -> (..., 3, 3)."""
+    Works on a stack of vectors too: (..., 3) -> (..., 3, 3).
+
+    >>> skew([1, 2, 3]) @ [4, 5, 6]            # = (1, 2, 3) x (4, 5, 6)
+    array([-3.,  6., -3.])
+    """
     w = np.asarray(w, dtype=float)
     out = np.zeros(w.shape[:-1] + (3, 3))
     out[..., 0, 1], out[..., 0, 2] = -w[..., 2], w[..., 1]
@@ -167,8 +186,14 @@ def skew(w) -> np.ndarray:
     return out
 
 
-def twist_hat(s) -> np.ndarray:
-    """The 4x4 twist matrix ``s^ = [[w^, v], [0, 0]]`` of ``s = (v, w)`` (eq. 3)."""
+def twist_hat(s: npt.ArrayLike) -> np.ndarray:
+    """The 4x4 twist matrix ``s^ = [[w^, v], [0, 0]]`` of ``s = (v, w)`` (eq. 3).
+
+    A turn about z with a drift along x, applied to the point (0, 1, 0):
+
+    >>> twist_hat([1, 0, 0, 0, 0, 1]) @ [0, 1, 0, 1]
+    array([0., 0., 0., 0.])
+    """
     s = np.asarray(s, dtype=float)
     out = np.zeros((4, 4))
     out[:3, :3] = skew(s[3:])
@@ -176,8 +201,18 @@ def twist_hat(s) -> np.ndarray:
     return out
 
 
-def inv_se3(T) -> np.ndarray:
-    """Inverse of a homogeneous transform: ``[[R^T, -R^T p], [0, 1]]``."""
+def inv_se3(T: npt.ArrayLike) -> np.ndarray:
+    """Inverse of a homogeneous transform: ``[[R^T, -R^T p], [0, 1]]``.
+
+    The frame T turned a quarter turn about z, its origin at (1, 0, 0): the base point (1, 1, 0)
+    is (1, 0, 0) in it:
+
+    >>> T = twist_exp([0, 0, 0, 0, 0, 1], np.pi / 2); T[:3, 3] = (1, 0, 0)
+    >>> (inv_se3(T) @ [1, 1, 0, 1]).round(12)
+    array([1., 0., 0., 1.])
+    >>> np.allclose(inv_se3(T) @ T, np.eye(4))
+    True
+    """
     T = np.asarray(T, dtype=float)
     out = np.eye(4)
     out[:3, :3] = T[:3, :3].T
@@ -185,7 +220,7 @@ def inv_se3(T) -> np.ndarray:
     return out
 
 
-def twist_exp_batch(s, q) -> np.ndarray:
+def twist_exp_batch(s: npt.ArrayLike, q: npt.ArrayLike) -> np.ndarray:
     """``exp(s^ q_k)`` for each ``q_k`` in ``q``: a twist s (6,) and q (m,) give (m,4,4);
     twists (..., 6) with readings (..., m) give (..., m, 4, 4).
 
@@ -198,6 +233,12 @@ def twist_exp_batch(s, q) -> np.ndarray:
     revolute ``(0, w)`` and ``R = I, p = v q`` for a prismatic ``(v, 0)`` (w = 0: the
     same formula with ``w^ = 0``).  A non-unit ``w`` is handled by rescaling
     (``theta = ||w|| q``).
+
+    A prismatic joint along x moved 0.5 m and 2 m:
+
+    >>> twist_exp_batch([1, 0, 0, 0, 0, 0], [0.5, 2.0])[:, :3, 3]
+    array([[0.5, 0. , 0. ],
+           [2. , 0. , 0. ]])
     """
     s = np.asarray(s, dtype=float)
     q = np.asarray(q, dtype=float)
@@ -221,10 +262,20 @@ def twist_exp_batch(s, q) -> np.ndarray:
     return out
 
 
-def twist_exp(s, q: float) -> np.ndarray:
+def twist_exp(s: npt.ArrayLike, q: float) -> np.ndarray:
     """``exp(s^ q)`` as a 4x4 homogeneous matrix (eq. 5-6); see
-    :func:`twist_exp_batch` for the formula."""
-    return twist_exp_batch(s, [float(q)])[0]
+    :func:`twist_exp_batch` for the formula.
+
+    A quarter turn about z takes x to y:
+
+    >>> twist_exp([0, 0, 0, 0, 0, 1], np.pi / 2).round(12)
+    array([[ 0., -1.,  0.,  0.],
+           [ 1.,  0.,  0.,  0.],
+           [ 0.,  0.,  1.,  0.],
+           [ 0.,  0.,  0.,  1.]])
+    """
+    out: np.ndarray = twist_exp_batch(s, [float(q)])[0]
+    return out
 
 
 # ---------------------------------------------------------------------------
@@ -232,19 +283,30 @@ def twist_exp(s, q: float) -> np.ndarray:
 # ---------------------------------------------------------------------------
 
 
-def _check_q(chain: Chain, q) -> np.ndarray:
+def _check_q(chain: Chain, q: npt.ArrayLike) -> np.ndarray:
     q = np.asarray(q, dtype=float).ravel()
     if q.shape != (chain.n,):
         raise ValueError(f"chain {chain.root}->{chain.tip_link} has {chain.n} joints, got q of shape {q.shape}")
     return q
 
 
-def chain_frames(chain: Chain, q) -> np.ndarray:
+def chain_frames(chain: Chain, q: npt.ArrayLike) -> np.ndarray:
     """``T_{B,j}(q)`` for ``j = 1..n`` (after each joint's motion), and the tip
     pose ``T_{B,tip}(q)`` last; shape (n+1,4,4).
 
     ``T_{B,j}(q) = prod_{k<=j} T_{k-1,k}(0) exp(s_k^ q_k)`` (eq. 7); these are
     the ``T_{B,ij}`` that multiply the error twists in eq. (15)/(19).
+
+    A planar arm of two 1 m links, the first turned a quarter turn up, the second back:
+    its second joint sits at (0, 1, 0), its tip at (1, 1, 0).
+
+    >>> Tx = np.eye(4); Tx[0, 3] = 1.0                    # 1 m along x
+    >>> arm = Chain("B", "tip", ("q1", "q2"), ("revolute", "revolute"), frames=[np.eye(4), Tx],
+    ...             twists=[[0, 0, 0, 0, 0, 1]] * 2, tip=Tx)
+    >>> chain_frames(arm, [np.pi / 2, -np.pi / 2])[:, :3, 3].round(12)
+    array([[0., 0., 0.],
+           [0., 1., 0.],
+           [1., 1., 0.]])
     """
     q = _check_q(chain, q)
     out = np.empty((chain.n + 1, 4, 4))
@@ -256,54 +318,90 @@ def chain_frames(chain: Chain, q) -> np.ndarray:
     return out
 
 
-def chain_fk(chain: Chain, q) -> np.ndarray:
-    """``T_{B,tip}(q) = prod_j (T_{j-1,j}(0) exp(s_j^ q_j)) T_tip`` (eq. 7/8)."""
-    return chain_frames(chain, q)[-1]
+def chain_fk(chain: Chain, q: npt.ArrayLike) -> np.ndarray:
+    """``T_{B,tip}(q) = prod_j (T_{j-1,j}(0) exp(s_j^ q_j)) T_tip`` (eq. 7/8).
+
+    >>> Tx = np.eye(4); Tx[0, 3] = 1.0                    # 1 m along x
+    >>> arm = Chain("B", "tip", ("q1", "q2"), ("revolute", "revolute"), frames=[np.eye(4), Tx],
+    ...             twists=[[0, 0, 0, 0, 0, 1]] * 2, tip=Tx)
+    >>> chain_fk(arm, [np.pi / 2, 0.0]).round(12)            # straight up: the tip at (0, 2, 0)
+    array([[ 0., -1.,  0.,  0.],
+           [ 1.,  0.,  0.,  2.],
+           [ 0.,  0.,  1.,  0.],
+           [ 0.,  0.,  0.,  1.]])
+    """
+    out: np.ndarray = chain_frames(chain, q)[-1]
+    return out
 
 
-def chain_joint_exps(chain: Chain, Q) -> np.ndarray:
+def chain_joint_exps(chain: Chain, Q: npt.ArrayLike) -> np.ndarray:
     """``exp(s_j^ q_j)`` (n, m, 4, 4) for every joint and pose (eq. 5-6).
 
     The calibration's error model leaves twists and readings alone (section
     4.1), so it computes these once per fit and passes them to
     :func:`chain_frames_batch`.
+
+    >>> Tx = np.eye(4); Tx[0, 3] = 1.0                    # 1 m along x
+    >>> arm = Chain("B", "tip", ("q1", "q2"), ("revolute", "revolute"), frames=[np.eye(4), Tx],
+    ...             twists=[[0, 0, 0, 0, 0, 1]] * 2, tip=Tx)
+    >>> E = chain_joint_exps(arm, [[np.pi / 2, 0.0], [0.0, np.pi]])
+    >>> E.shape, float(E[0, 0, 1, 0].round(12)), float(E[1, 1, 0, 0].round(12))     # sin(pi/2), cos(pi)
+    ((2, 2, 4, 4), 1.0, -1.0)
     """
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
     return twist_exp_batch(chain.twists, Q.T)
 
 
-def chain_frames_batch(chain: Chain, Q, exps: Optional[np.ndarray] = None) -> np.ndarray:
+def chain_frames_batch(chain: Chain, Q: npt.ArrayLike, exps: Optional[np.ndarray] = None) -> np.ndarray:
     """``T_{B,j}(q)`` for ``j = 0..n`` (``T_{B,0} = I``) and every pose: (n+1, m, 4, 4).
 
     ``T_{B,j}(q) = T_{B,j-1}(q) T_{j-1,j}(0) exp(s_j^ q_j)`` (eq. 7, 12);
     the loop runs over the few joints, every pose at once.  ``exps`` from
     :func:`chain_joint_exps` saves recomputing the joint motions; without them
     each joint's motion is applied by :func:`_times_joint_exp` (no 4x4 exponentials).
+    Unlike :func:`chain_frames` it starts at the base and leaves the tip out:
+
+    >>> Tx = np.eye(4); Tx[0, 3] = 1.0                    # 1 m along x
+    >>> arm = Chain("B", "tip", ("q1", "q2"), ("revolute", "revolute"), frames=[np.eye(4), Tx],
+    ...             twists=[[0, 0, 0, 0, 0, 1]] * 2, tip=Tx)
+    >>> Q = [[np.pi / 2, -np.pi / 2], [0.0, 0.0]]
+    >>> F = chain_frames_batch(arm, Q)
+    >>> F.shape, F[2, :, :3, 3].round(12)                 # the second joint's frame in both poses
+    ((3, 2, 4, 4), array([[0., 1., 0.],
+           [1., 0., 0.]]))
+    >>> np.allclose(F, chain_frames_batch(arm, Q, chain_joint_exps(arm, Q)))
+    True
     """
-    if exps is None:
-        Q = np.atleast_2d(np.asarray(Q, dtype=float))
-        n, m = chain.n, Q.shape[0]
-    else:
-        n, m = exps.shape[0], exps.shape[1]
+    readings = np.atleast_2d(np.asarray(Q, dtype=float))
+    n, m = (chain.n, readings.shape[0]) if exps is None else (exps.shape[0], exps.shape[1])
     out = np.empty((n + 1, m, 4, 4))
     out[0] = np.eye(4)
     for j in range(n):
         # (m,4,4) @ (4,4) as one (4m,4) @ (4,4) product: numpy's stacked matmul is ~5x slower
         M = chain.frames[0] if j == 0 else (out[j].reshape(-1, 4) @ chain.frames[j]).reshape(m, 4, 4)
-        out[j + 1] = M @ exps[j] if exps is not None else _times_joint_exp(M, chain.twists[j], Q[:, j])
+        out[j + 1] = M @ exps[j] if exps is not None else _times_joint_exp(M, chain.twists[j], readings[:, j])
     return out
 
 
-def joint_exp_terms(s, q) -> list:
+def joint_exp_terms(s: npt.ArrayLike, q: npt.ArrayLike) -> list[tuple[np.ndarray, np.ndarray]]:
     """``exp(s^ q_k) = I + sum_t c_t[k] K_t``: the terms ``[(c_t (m,), K_t (4,4)), ...]``.
 
     With S = s^ / |w| and theta = |w| q (Lynch & Park eq. 3.88 for a unit screw axis),
     ``exp(S theta) = I + theta S + (1 - cos(theta)) S^2 + (theta - sin(theta)) S^3``, which
     for a zero-pitch revolute twist (S^3 = -S) is ``I + sin(theta) S + (1 - cos(theta)) S^2``,
     and ``exp(s^ q) = I + q s^`` for a prismatic twist (w = 0): one to three terms, the
-    matrices fixed per twist, the coefficients per reading."""
+    matrices fixed per twist, the coefficients per reading.
+
+    A revolute joint about z at a quarter turn: sin = 1, 1 - cos = 1, and the sum is the turn:
+
+    >>> terms = joint_exp_terms([0, 0, 0, 0, 0, 1], [np.pi / 2])
+    >>> [c.round(12) for c, _ in terms]
+    [array([1.]), array([1.])]
+    >>> np.allclose(np.eye(4) + sum(c[0] * K for c, K in terms), twist_exp([0, 0, 0, 0, 0, 1], np.pi / 2))
+    True
+    """
     q = np.asarray(q, dtype=float)
-    wn, S, S2, S3 = _screw_powers(tuple(float(x) for x in s))
+    wn, S, S2, S3 = _screw_powers(tuple(float(x) for x in np.asarray(s, dtype=float)))
     if S2 is None:                                   # prismatic
         return [(q, S)]
     th = q * wn
@@ -311,19 +409,19 @@ def joint_exp_terms(s, q) -> list:
     return [(st, S), (1.0 - ct, S2)] if S3 is None else [(th, S), (1.0 - ct, S2), (th - st, S3)]
 
 
-def _times_joint_exp(M, s, q) -> np.ndarray:
+def _times_joint_exp(M: np.ndarray, s: np.ndarray, q: npt.ArrayLike) -> np.ndarray:
     """``M exp(s^ q_k)`` for each pose k: M (4,4) or (m,4,4), q (m,): ``M + sum_t c_t (M K_t)``
     (:func:`joint_exp_terms`), two or three (4m,4) @ (4,4) products."""
     q = np.asarray(q, dtype=float)
     flat = M.reshape(-1, 4)
-    out = np.broadcast_to(M, (q.shape[0], 4, 4)).copy()
+    out: np.ndarray = np.broadcast_to(M, (q.shape[0], 4, 4)).copy()
     for c, K in joint_exp_terms(s, q):
         out += c[:, None, None] * (flat @ K).reshape(-1, 4, 4)
     return out
 
 
 @functools.lru_cache(maxsize=4096)
-def _screw_powers(s: tuple):
+def _screw_powers(s: tuple[float, ...]) -> tuple[float, np.ndarray, Optional[np.ndarray], Optional[np.ndarray]]:
     """(|w|, S, S^2, S^3) of the twist s = (v, w) with S = s^ / |w| (S^2, S^3 None for a
     prismatic twist, S^3 None for zero pitch): per twist once, not per call."""
     tw = np.array(s)
@@ -336,13 +434,20 @@ def _screw_powers(s: tuple):
     return wn, S, S2, (S3 if np.abs(S3 + S).max() > 1e-15 else None)
 
 
-def chain_points(chain: Chain, Q, exps: Optional[np.ndarray] = None) -> np.ndarray:
+def chain_points(chain: Chain, Q: npt.ArrayLike, exps: Optional[np.ndarray] = None) -> np.ndarray:
     """Tip positions ``p`` (eq. 8) for a batch of configurations: the one leg-end function.
 
     ``Q`` has shape (m, n); the result (m, 3).  Vectorised over poses: the
     point ``p'`` is pushed from the tip to the base,
     ``x <- T_{j-1,j}(0) exp(s_j^ q_j) x`` for ``j = n..1`` (:func:`_move_points`).
     ``exps`` from :func:`chain_joint_exps` saves recomputing the joint motions.
+
+    >>> Tx = np.eye(4); Tx[0, 3] = 1.0                    # 1 m along x
+    >>> arm = Chain("B", "tip", ("q1", "q2"), ("revolute", "revolute"), frames=[np.eye(4), Tx],
+    ...             twists=[[0, 0, 0, 0, 0, 1]] * 2, tip=Tx)
+    >>> chain_points(arm, [[np.pi / 2, -np.pi / 2], [np.pi, 0.0]]).round(12)
+    array([[ 1.,  1.,  0.],
+           [-2.,  0.,  0.]])
     """
     Q = np.asarray(Q, dtype=float)
     if Q.ndim == 1:
@@ -359,7 +464,7 @@ def chain_points(chain: Chain, Q, exps: Optional[np.ndarray] = None) -> np.ndarr
     return x
 
 
-def _move_points(s, q, x) -> np.ndarray:
+def _move_points(s: np.ndarray, q: np.ndarray, x: np.ndarray) -> np.ndarray:
     """``exp(s^ q_k) x_k`` for points x (m,3): Rodrigues on the points for a local revolute
     twist (0, w), |w| = 1 (eq. 5), a shift ``x + v q`` for a prismatic (v, 0); any other
     twist through :func:`twist_exp_batch`. No 4x4 matrices for the common cases."""
@@ -368,8 +473,11 @@ def _move_points(s, q, x) -> np.ndarray:
         c, sn = np.cos(q)[:, None], np.sin(q)[:, None]
         wx = np.stack([w[1] * x[:, 2] - w[2] * x[:, 1], w[2] * x[:, 0] - w[0] * x[:, 2],
                        w[0] * x[:, 1] - w[1] * x[:, 0]], axis=1)
-        return c * x + sn * wx + (1.0 - c) * (x @ w)[:, None] * w
+        turned: np.ndarray = c * x + sn * wx + (1.0 - c) * (x @ w)[:, None] * w
+        return turned
     if not w.any():
-        return x + q[:, None] * v
+        shifted: np.ndarray = x + q[:, None] * v
+        return shifted
     E = twist_exp_batch(s, q)
-    return np.einsum("mij,mj->mi", E[:, :3, :3], x) + E[:, :3, 3]
+    moved: np.ndarray = np.einsum("mij,mj->mi", E[:, :3, :3], x) + E[:, :3, 3]
+    return moved

@@ -11,20 +11,22 @@ the URDF joint ``<origin>`` transforms that realise it (what
 
 from __future__ import annotations
 
-from typing import Optional
+from typing import Any, Optional
 
 import numpy as np
+from lxml import etree
 
 from modular_pkm.io.urdf import parse_urdf, xyz_rpy_to_origin
 from modular_pkm.model.poe import Chain, inv_se3
 from modular_pkm.support.errors import URDFError, UserError
+from modular_pkm.support.paths import StrPath
 
 __all__ = ["chain_from_urdf", "chain_joint_origins"]
 
 _EYE4 = np.eye(4)
 
 
-def _floats(label, joint, el, attr, default):
+def _floats(label: object, joint: str, el: etree._Element, attr: str, default: tuple[float, ...]) -> np.ndarray:
     text = el.get(attr)
     if text is None:
         return np.array(default, dtype=float)
@@ -37,7 +39,7 @@ def _floats(label, joint, el, attr, default):
     return np.array(vals)
 
 
-def _joint_origin(label, name, joint_el) -> np.ndarray:
+def _joint_origin(label: object, name: str, joint_el: etree._Element) -> np.ndarray:
     origin = joint_el.find("origin")
     if origin is None:
         return np.eye(4)
@@ -47,7 +49,7 @@ def _joint_origin(label, name, joint_el) -> np.ndarray:
     )
 
 
-def _joint_twist(label, name, jtype, joint_el) -> np.ndarray:
+def _joint_twist(label: object, name: str, jtype: str, joint_el: etree._Element) -> np.ndarray:
     axis_el = joint_el.find("axis")
     axis = np.array([1.0, 0.0, 0.0]) if axis_el is None else _floats(label, name, axis_el, "xyz", (1.0, 0.0, 0.0))
     norm = np.linalg.norm(axis)
@@ -57,7 +59,7 @@ def _joint_twist(label, name, jtype, joint_el) -> np.ndarray:
     return np.concatenate([np.zeros(3), axis]) if jtype == "revolute" else np.concatenate([axis, np.zeros(3)])
 
 
-def chain_from_urdf(urdf, tip: str, root: Optional[str] = None, *, source=None) -> Chain:
+def chain_from_urdf(urdf: Any, tip: str, root: Optional[str] = None, *, source: Optional[StrPath] = None) -> Chain:
     """The local POE :class:`Chain` from ``root`` down to the link ``tip``.
 
     ``urdf`` is a path or XML text.  ``root`` defaults to the top of the tree
@@ -74,10 +76,23 @@ def chain_from_urdf(urdf, tip: str, root: Optional[str] = None, *, source=None) 
     UserError (``FILE: problem``) for malformed XML, an unknown link, a tip not
     below ``root``, a floating/planar/unknown joint or a mimic joint in the
     chain, a zero axis, or a chain without moving joints.
+
+    One revolute joint 0.1 m above the base (a fixed mount folded into its frame), its axis
+    normalised, the tool 1 m along the link:
+
+    >>> urdf = ('<robot name="arm"><link name="base"/><link name="mount"/><link name="l1"/><link name="tool"/>'
+    ...         '<joint name="m" type="fixed"><parent link="base"/><child link="mount"/><origin xyz="0 0 0.1"/></joint>'
+    ...         '<joint name="q1" type="revolute"><parent link="mount"/><child link="l1"/><axis xyz="0 0 2"/>'
+    ...         '<limit lower="-3" upper="3" effort="1" velocity="1"/></joint>'
+    ...         '<joint name="t" type="fixed"><parent link="l1"/><child link="tool"/><origin xyz="1 0 0"/></joint>'
+    ...         '</robot>')
+    >>> arm = chain_from_urdf(urdf, "tool")
+    >>> arm.joint_names, arm.frames[0][:3, 3], arm.twists[0], arm.end_point, arm.tip_joint
+    (('q1',), array([0. , 0. , 0.1]), array([0., 0., 0., 0., 0., 1.]), array([1., 0., 0.]), 't')
     """
     label, robot = parse_urdf(urdf, source)
     links = {el.get("name") for el in robot if el.tag == "link"}
-    by_child: dict = {}
+    by_child: dict[str, etree._Element] = {}
     for el in robot:
         if el.tag != "joint":
             continue
@@ -152,7 +167,7 @@ def chain_from_urdf(urdf, tip: str, root: Optional[str] = None, *, source=None) 
     )
 
 
-def chain_joint_origins(chain: Chain, atol: float = 1e-12) -> dict:
+def chain_joint_origins(chain: Chain, atol: float = 1e-12) -> dict[str, np.ndarray]:
     """URDF joint origins ``{joint name: 4x4}`` that realise ``chain.frames``
     and ``chain.tip``:
 
@@ -163,11 +178,27 @@ def chain_joint_origins(chain: Chain, atol: float = 1e-12) -> dict:
     joints folded into it keep theirs.  UserError if ``tip`` differs from the
     identity (by more than ``atol``) but ``tip_joint`` is None (the tip link is
     a moving joint's child: no fixed joint can carry the tip pose).
+
+    A calibrated frame lands in the joint's own origin; the mount keeps its 0.1 m:
+
+    >>> urdf = ('<robot name="arm"><link name="base"/><link name="mount"/><link name="l1"/><link name="tool"/>'
+    ...         '<joint name="m" type="fixed"><parent link="base"/><child link="mount"/><origin xyz="0 0 0.1"/></joint>'
+    ...         '<joint name="q1" type="revolute"><parent link="mount"/><child link="l1"/><axis xyz="0 0 2"/>'
+    ...         '<limit lower="-3" upper="3" effort="1" velocity="1"/></joint>'
+    ...         '<joint name="t" type="fixed"><parent link="l1"/><child link="tool"/><origin xyz="1 0 0"/></joint>'
+    ...         '</robot>')
+    >>> arm = chain_from_urdf(urdf, "tool")
+    >>> moved = arm.frames.copy(); moved[0, 0, 3] = 0.002                       # 2 mm along x
+    >>> from modular_pkm.model.poe import replace_chain
+    >>> origins = chain_joint_origins(replace_chain(arm, frames=moved))
+    >>> sorted(origins), origins["q1"][:3, 3], origins["t"][:3, 3]
+    (['q1', 't'], array([0.002, 0.   , 0.   ]), array([1., 0., 0.]))
     """
     fixed_before = chain.fixed_before if chain.fixed_before is not None else np.broadcast_to(_EYE4, (chain.n, 4, 4))
     out = {name: inv_se3(fixed_before[j]) @ chain.frames[j] for j, name in enumerate(chain.joint_names)}
     if chain.tip_joint is not None:
-        out[chain.tip_joint] = inv_se3(chain.tip_fixed_before) @ chain.tip
+        tip_fixed_before = _EYE4 if chain.tip_fixed_before is None else chain.tip_fixed_before
+        out[chain.tip_joint] = inv_se3(tip_fixed_before) @ chain.tip
     elif not np.allclose(chain.tip, np.eye(4), rtol=0.0, atol=atol):
         raise UserError(
             f"chain {chain.root}->{chain.tip_link}: tip pose changed but link {chain.tip_link!r} is the child of "

@@ -25,18 +25,23 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Optional, Sequence
+from typing import Any, Callable, Optional, Sequence, Union
 
 import numpy as np
+import numpy.typing as npt
 import pinocchio as pin
 
+from modular_pkm.io.outputs import OutputSet, joined
 from modular_pkm.io.sidecar import dump_sidecar, read_sidecar, sidecar_path
-from modular_pkm.io.urdf import decode_urdf_bytes, parse_xml_bytes, read_urdf_bytes
-from modular_pkm.model.poe_urdf import chain_from_urdf, chain_joint_origins
+from modular_pkm.io.urdf import add_header_comment, decode_urdf_bytes, parse_xml_bytes, read_urdf_bytes, splice_origins
+from modular_pkm.model.gepetto import infer_legs, with_file_names
 from modular_pkm.model.kinematic_model import KinematicLeg, KinematicModel, LegSet
+from modular_pkm.model.origin_edit import model_with_joint_origins
+from modular_pkm.model.poe_urdf import chain_from_urdf, chain_joint_origins
 from modular_pkm.model.working_mode import WorkingMode, sidecar_with_mode, working_mode_from_yaml
 from modular_pkm.support.errors import URDFError, one_line
 from modular_pkm.support.native_stderr import captured_native_stderr
+from modular_pkm.support.paths import StrPath
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,16 +103,25 @@ class RobotTree:
 
     @property
     def urdf_text(self) -> str:
+        """``urdf_bytes`` decoded (the encoding of its XML declaration)."""
         return decode_urdf_bytes(self.urdf_bytes, self.urdf_path)
 
     @property
     def joint_names(self) -> list[str]:
-        """All leg joints, leg by leg, root to end: the measurement CSV columns."""
+        """All leg joints, leg by leg, root to end: the measurement CSV columns.
+
+        >>> paper_robot.joint_names[:4]
+        ['leg1_q1', 'leg1_q2', 'leg1_q3', 'leg2_q1']
+        """
         return [j for leg in self.legs for j in leg.joint_names]
 
     @property
     def joint_slices(self) -> list[slice]:
-        """Where each leg's joints sit in a full joint vector (``joint_names`` order)."""
+        """Where each leg's joints sit in a full joint vector (``joint_names`` order).
+
+        >>> paper_robot.joint_slices[1]
+        slice(3, 6, None)
+        """
         ends = np.cumsum([0] + [leg.n for leg in self.legs])
         return [slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:])]
 
@@ -123,10 +137,12 @@ class Robot(RobotTree):
 
     @property
     def active_names(self) -> list[str]:
+        """The active (actuated) joints, ``joint_names`` order."""
         return self.kin.active_names
 
     @property
     def passive_names(self) -> list[str]:
+        """The passive joints, ``joint_names`` order."""
         return self.kin.passive_names
 
     @property
@@ -145,7 +161,7 @@ class Robot(RobotTree):
 ModeResolver = Callable[[RobotTree, LegSet, Optional[WorkingMode]], WorkingMode]
 
 
-def read_robot(urdf_path: Any, *, resolve_mode: Optional[ModeResolver] = None) -> Robot:
+def read_robot(urdf_path: StrPath, *, resolve_mode: Optional[ModeResolver] = None) -> Robot:
     """Read ``URDF`` and its sidecar into a :class:`Robot` (with its kinematic model ``kin``).
 
     The working mode is the sidecar's, or what ``resolve_mode`` makes of it
@@ -154,27 +170,45 @@ def read_robot(urdf_path: Any, *, resolve_mode: Optional[ModeResolver] = None) -
     :class:`UserError` for a missing/malformed URDF, a missing sidecar, a sidecar
     that names links or joints the URDF does not have, or (with no
     ``resolve_mode``) a sidecar without a working mode.
+
+    >>> read_robot(paper_robot.urdf_path)                 # a generated robot: its sidecar has the mode
+    Robot('paper_rrrs' from robot.urdf: 3 legs, nq=16)
+    >>> read_robot(tmp / "robot.urdf")
+    Traceback (most recent call last):
+    modular_pkm.support.errors.URDFError: ...robot.urdf: file not found
     """
-    urdf_path = Path(urdf_path)
-    data = read_urdf_bytes(urdf_path)
-    return robot_from_urdf(data, read_sidecar(urdf_path), urdf_path, resolve_mode=resolve_mode)
+    path = Path(urdf_path)
+    return robot_from_urdf(read_urdf_bytes(path), read_sidecar(path), path, resolve_mode=resolve_mode)
 
 
-def read_tree(urdf_path: Any) -> tuple[RobotTree, LegSet, Optional[WorkingMode]]:
+def read_tree(urdf_path: StrPath) -> tuple[RobotTree, LegSet, Optional[WorkingMode]]:
     """The Pinocchio tree, the legs and the sidecar's working mode of a URDF file and its
     sidecar (:func:`tree_from_urdf`): a robot before its working mode is fixed (what the
-    home search of ``generate`` and of the design evaluation starts from)."""
-    urdf_path = Path(urdf_path)
-    return tree_from_urdf(read_urdf_bytes(urdf_path), read_sidecar(urdf_path), urdf_path)
+    home search of ``generate`` and of the design evaluation starts from).
+
+    >>> tree, legs, declared = read_tree(paper_robot.urdf_path)
+    >>> tree, legs, declared.branches
+    (RobotTree('paper_rrrs' from robot.urdf: 3 legs, nq=16), LegSet('paper_rrrs', 3 legs, 9 joints), (1, 1, 1))
+    """
+    path = Path(urdf_path)
+    return tree_from_urdf(read_urdf_bytes(path), read_sidecar(path), path)
 
 
-def robot_from_urdf(urdf_bytes: bytes, side: dict[str, Any], urdf_path: Any, *,
+def robot_from_urdf(urdf_bytes: bytes, side: dict[str, Any], urdf_path: StrPath, *,
                     resolve_mode: Optional[ModeResolver] = None) -> Robot:
     """A :class:`Robot` from URDF bytes and a sidecar dict (no file is read).
 
     ``urdf_path`` names the source in messages (and is where the sidecar would
     be). The kinematic model is read from the URDF, with the sidecar's working
     mode as ``resolve_mode`` makes it (see :func:`read_robot`).
+
+    >>> side = {k: v for k, v in paper_robot.sidecar.items() if k != "working_mode"}
+    >>> robot_from_urdf(paper_robot.urdf_bytes, side, "x/robot.urdf")
+    Traceback (most recent call last):
+    modular_pkm.support.errors.URDFError: x/robot.yaml: has no working_mode (modular_pkm.load_robot finds one)
+    >>> robot_from_urdf(paper_robot.urdf_bytes, side, "x/robot.urdf",
+    ...                 resolve_mode=lambda tree, legs, declared: paper_robot.kin.mode).kin.mode.branches
+    (1, 1, 1)
     """
     tree, legs, declared = tree_from_urdf(urdf_bytes, side, urdf_path)
     if resolve_mode is not None:
@@ -187,7 +221,12 @@ def robot_from_urdf(urdf_bytes: bytes, side: dict[str, Any], urdf_path: Any, *,
 
 
 def robot_with_model(tree: RobotTree, kin: KinematicModel) -> Robot:
-    """The :class:`Robot` of ``tree`` with the kinematic model ``kin`` (its legs, its working mode)."""
+    """The :class:`Robot` of ``tree`` with the kinematic model ``kin`` (its legs, its working mode).
+
+    >>> tree, legs, declared = read_tree(paper_robot.urdf_path)
+    >>> robot_with_model(tree, legs.with_mode(declared)).legs[0].anchor_point.round(4)      # 0.41 m out at 240 deg
+    array([-0.205 , -0.3551,  0.    ])
+    """
     if len(kin.legs) != len(tree.legs):
         raise ValueError(f"{len(kin.legs)} kinematic legs for the {len(tree.legs)} of {tree.urdf_path}")
     fields = {f.name: getattr(tree, f.name) for f in dataclasses.fields(RobotTree)}
@@ -196,9 +235,16 @@ def robot_with_model(tree: RobotTree, kin: KinematicModel) -> Robot:
 
 
 def tree_from_urdf(urdf_bytes: bytes, side: dict[str, Any],
-                   urdf_path: Any) -> tuple[RobotTree, LegSet, Optional[WorkingMode]]:
+                   urdf_path: StrPath) -> tuple[RobotTree, LegSet, Optional[WorkingMode]]:
     """The Pinocchio tree, the legs and the sidecar's working mode (None if it has none) of a
-    URDF's bytes and its sidecar dict."""
+    URDF's bytes and its sidecar dict.
+
+    >>> side = dict(paper_robot.sidecar, legs=paper_robot.sidecar["legs"][:2] + [{**paper_robot.sidecar["legs"][2],
+    ...                                                                           "joints": ["leg3_q1", "leg3_q3"]}])
+    >>> tree_from_urdf(paper_robot.urdf_bytes, side, "x/robot.urdf")
+    Traceback (most recent call last):
+    modular_pkm.support.errors.URDFError: x/robot.yaml: leg 'leg3' joints ['leg3_q1', 'leg3_q3'] are not the URDF chain ...
+    """
     urdf_path = Path(urdf_path)
     spath = sidecar_path(urdf_path)
     root = parse_xml_bytes(urdf_bytes, urdf_path)      # parsed once: the text and every leg's chain
@@ -213,7 +259,6 @@ def tree_from_urdf(urdf_bytes: bytes, side: dict[str, Any],
         raise URDFError.at(urdf_path, f"urdfdom cannot read it: {one_line(errors[0][6:])}"
                          + (f" (and {len(errors) - 1} more errors)" if len(errors) > 1 else ""))
     if "legs" not in side:                   # a Gepetto robot.yaml: legs and platform from the tree
-        from modular_pkm.model.gepetto import infer_legs
         side = infer_legs(pin_model, side, spath)
 
     plat_link = side["platform"]["link"]
@@ -270,26 +315,36 @@ def tree_from_urdf(urdf_bytes: bytes, side: dict[str, Any],
 
 def loop_closures(pin_model: pin.Model, legs: Sequence[PinocchioLeg], platform_joint_id: int) -> list[Any]:
     """One ``pinocchio.PointAnchorConstraintModel`` per leg: its end frame's origin (on the
-    leg's last joint) coincides with its anchor frame's origin (on the platform joint)."""
+    leg's last joint) coincides with its anchor frame's origin (on the platform joint).
+
+    >>> [c.joint1_id for c in loop_closures(paper_robot.model, paper_robot.legs, paper_robot.platform_joint_id)]
+    [3, 6, 9]
+    """
     return [pin.PointAnchorConstraintModel(pin_model, leg.joint_ids[-1], pin_model.frames[leg.end_frame_id].placement,
                                            platform_joint_id, pin_model.frames[leg.anchor_frame_id].placement)
             for leg in legs]
 
 
-def _frame_id(pin_model: pin.Model, name: str, where) -> int:
+def _frame_id(pin_model: pin.Model, name: str, where: object) -> int:
     if not pin_model.existFrame(name):
         raise URDFError.at(where, f"names link '{name}' that the URDF does not have")
-    return pin_model.getFrameId(name)
+    return int(pin_model.getFrameId(name))
 
 
 # ---------------------------------------------------------------- configurations
 
-def configuration(robot: Robot, joints, platform=None) -> np.ndarray:
+def configuration(robot: RobotTree, joints: npt.ArrayLike, platform: Union[npt.ArrayLike, pin.SE3, None] = None) -> np.ndarray:
     """Pinocchio's q from leg joint values (``robot.joint_names`` order) and a platform pose.
 
     ``platform`` is a 4x4 T_B,A or a ``pin.SE3`` (identity if None).
+
+    The paper robot's q: 9 leg joints and the platform's free flyer (position, quaternion):
+
+    >>> q = configuration(paper_robot, np.arange(9) / 10)
+    >>> q.shape, q[:3], q[-4:]
+    ((16,), array([0. , 0.1, 0.2]), array([0., 0., 0., 1.]))
     """
-    q = pin.neutral(robot.model)
+    q: np.ndarray = pin.neutral(robot.model)
     joints = np.asarray(joints, dtype=float)
     for leg, sl in zip(robot.legs, robot.joint_slices):
         q[leg.idx_q] = joints[sl]
@@ -299,43 +354,14 @@ def configuration(robot: Robot, joints, platform=None) -> np.ndarray:
     return q
 
 
-def platform_pose(robot: Robot, q: np.ndarray) -> np.ndarray:
-    """T_B,A (4x4) from Pinocchio's q."""
-    return pin.XYZQUATToSE3(q[robot.platform_idx_q:robot.platform_idx_q + 7]).homogeneous
+def platform_pose(robot: RobotTree, q: np.ndarray) -> np.ndarray:
+    """T_B,A (4x4) from Pinocchio's q.
 
-
-def pinocchio_leg_end(robot: Robot, leg: int, q_leg) -> np.ndarray:
-    """p_i of eq. (8) by Pinocchio's forward kinematics: the leg end in the base frame (3,),
-    the independent route beside the POE one (:func:`modular_pkm.kinematics.leg_ends`)."""
-    q = _leg_configuration(robot, leg, q_leg)
-    pin_model, data = robot.model, robot.data
-    pin.forwardKinematics(pin_model, data, q)
-    return pin.updateFramePlacement(pin_model, data, robot.legs[leg].end_frame_id).translation.copy()
-
-
-def pinocchio_leg_end_jacobian_wrt_joints(robot: Robot, leg: int, q_leg) -> np.ndarray:
-    """d p_i / d q_leg (3 x n) by Pinocchio: the leg-end frame Jacobian (LOCAL_WORLD_ALIGNED),
-    beside the POE one (:func:`modular_pkm.kinematics.leg_end_jacobian_wrt_joints`)."""
-    q = _leg_configuration(robot, leg, q_leg)
-    L = robot.legs[leg]
-    J = pin.computeFrameJacobian(robot.model, robot.data, q, L.end_frame_id, pin.LOCAL_WORLD_ALIGNED)
-    return J[:3, L.idx_v].copy()
-
-
-def anchor_positions(robot: Robot, T_BA) -> np.ndarray:
-    """(k,3) anchor points in the base frame for a platform pose T_B,A (eq. 11)."""
-    T = np.asarray(T_BA)
-    return robot.anchor_points @ T[:3, :3].T + T[:3, 3]
-
-
-def _leg_configuration(robot: Robot, leg: int, q_leg) -> np.ndarray:
-    L = robot.legs[leg]
-    q_leg = np.asarray(q_leg, dtype=float)
-    if q_leg.shape != (L.n,):
-        raise ValueError(f"leg {L.name} takes {L.n} joint values, got shape {q_leg.shape}")
-    q = pin.neutral(robot.model)
-    q[L.idx_q] = q_leg
-    return q
+    >>> T = np.eye(4); T[:3, 3] = (0.0, 0.0, 0.4)
+    >>> platform_pose(paper_robot, configuration(paper_robot, np.zeros(9), T))[:3, 3]
+    array([0. , 0. , 0.4])
+    """
+    return np.array(pin.XYZQUATToSE3(q[robot.platform_idx_q:robot.platform_idx_q + 7]).homogeneous)
 
 
 # ---------------------------------------------------------------- derived robots
@@ -345,7 +371,12 @@ def joint_origins(robot: Robot, kin: KinematicModel) -> dict[str, np.ndarray]:
     ``robot``'s URDF: moving joints' own origins, the last fixed joint to each leg end
     (:func:`~modular_pkm.model.poe_urdf.chain_joint_origins`), and each anchor's fixed joint,
     whose origin O puts the anchor frame at ``(R, p''_i)`` on the platform joint (rotation
-    R kept): ``P O = (R, p''_i)`` for the placement P of the frame it hangs on."""
+    R kept): ``P O = (R, p''_i)`` for the placement P of the frame it hangs on.
+
+    >>> origins = joint_origins(paper_robot, paper_robot.kin)
+    >>> len(origins), origins["anchor1_joint"][:3, 3].round(4)      # 9 joints, 3 leg ends, 3 anchors
+    (15, array([-0.205 , -0.3551,  0.    ]))
+    """
     pin_model = robot.model
     origins: dict[str, np.ndarray] = {}
     for leg, kl in zip(robot.legs, kin.legs):
@@ -361,57 +392,22 @@ def joint_origins(robot: Robot, kin: KinematicModel) -> dict[str, np.ndarray]:
     return origins
 
 
-def model_with_joint_origins(pin_model: pin.Model, origins: dict[str, np.ndarray]) -> pin.Model:
-    """A copy of ``model`` with the URDF joint origins ``origins`` (joint name -> 4x4): the
-    model Pinocchio would build from the URDF with those ``<origin>`` elements, edited in
-    memory as Pinocchio's example update-model-after-urdf does.
-
-    Pinocchio folds fixed joints into frames: each frame's placement P_f is relative to
-    its parent joint, ``P_f = P_parent O_f`` for a fixed joint with origin O_f (P_parent:
-    the placement of the frame it hangs on), a moving joint's placement
-    ``M_j = P_parent O_j``. Walking the frames from the root, a frame whose origin is
-    given gets ``P_parent O``, any other frame on the same joint moves with its parent
-    frame, ``P_f <- D_parent P_f`` with ``D = P_new P_old^-1``, and a moving joint below
-    a moved frame ``M_j <- D_parent M_j``. The links folded into a joint's body move with
-    their frames: ``I_joint += P_new(I_f) - P_old(I_f)`` (an inertia moved by a placement).
-    """
-    new = pin.Model(pin_model)
-    moved = [pin.SE3.Identity() for _ in range(len(pin_model.frames))]       # D of each frame
-    known = set()
-    for fid in range(1, len(pin_model.frames)):
-        old = pin_model.frames[fid]
-        parent = old.parentFrame
-        if parent >= fid:
-            raise ValueError(f"frame {old.name!r} comes before its parent frame: not a URDF model")
-        given = old.name in origins and old.type in (pin.FrameType.JOINT, pin.FrameType.FIXED_JOINT)
-        if given:
-            known.add(old.name)
-            placement = new.frames[parent].placement * pin.SE3(np.asarray(origins[old.name], dtype=float))
-        if old.type == pin.FrameType.JOINT:                 # a moving joint: its placement in the parent joint
-            jid = old.parentJoint
-            new.jointPlacements[jid] = placement if given else moved[parent] * pin_model.jointPlacements[jid]
-            continue                                         # its frame stays at the joint
-        if not given:
-            placement = moved[parent] * old.placement
-        moved[fid] = placement * old.placement.inverse()
-        frame = new.frames[fid]
-        frame.placement = placement
-        new.frames[fid] = frame
-        if old.inertia.mass > 0.0:
-            jid = old.parentJoint
-            new.inertias[jid] = new.inertias[jid] + placement.act(old.inertia) - old.placement.act(old.inertia)
-    unknown = sorted(set(origins) - known)
-    if unknown:
-        raise ValueError(f"no joint named {', '.join(map(repr, unknown))} in the model")
-    return new
-
-
 def with_kinematics(robot: Robot, kin: KinematicModel) -> Robot:
     """``robot`` with the frames and anchors of ``kin`` (a calibrated or perturbed copy of
     ``robot.kin``: the same joints and axes), built in memory: a copy of the Pinocchio
-    model with the joint origins of :func:`joint_origins` (:func:`model_with_joint_origins`),
+    model with the joint origins of :func:`joint_origins`
+    (:func:`~modular_pkm.model.origin_edit.model_with_joint_origins`),
     its loop closures made again, and ``kin`` (with its working mode). Nothing is written
-    or parsed; :func:`write_robot` writes it."""
+    or parsed; :func:`write_robot` writes it.
+
+    The platform's anchors 1 % farther out: the closures move with them, the nominal stays:
+
+    >>> ghost = with_kinematics(paper_robot, paper_robot.kin.replace(anchor_points=paper_robot.anchor_points * 1.01))
+    >>> ghost.constraint_models[0].joint2_placement.translation.round(4), ghost.urdf_bytes is paper_robot.urdf_bytes
+    (array([-0.2071, -0.3586,  0.    ]), True)
+    >>> paper_robot.constraint_models[0].joint2_placement.translation.round(4)
+    array([-0.205 , -0.3551,  0.    ])
+    """
     for leg, kl in zip(robot.legs, kin.legs):
         if kl.chain.twists.shape != leg.chain.twists.shape or not np.array_equal(kl.chain.twists, leg.chain.twists):
             raise ValueError(f"leg {leg.name}: a derived robot keeps the joint axes (only frames and anchors change)")
@@ -429,15 +425,20 @@ def written_urdf_bytes(robot: RobotTree) -> bytes:
     """The URDF of ``robot`` as :func:`write_robot` writes it (before its header note):
     ``robot.urdf_bytes`` with the joint origins of its in-memory edits spliced in
     (:func:`~modular_pkm.io.urdf.splice_origins`: only those ``<origin>`` attributes
-    change, every other byte is kept)."""
+    change, every other byte is kept).
+
+    >>> ghost = with_kinematics(paper_robot, paper_robot.kin.replace(anchor_points=paper_robot.anchor_points * 1.01))
+    >>> written_urdf_bytes(paper_robot) is paper_robot.urdf_bytes
+    True
+    >>> len(written_urdf_bytes(ghost).splitlines()) == len(paper_robot.urdf_bytes.splitlines())
+    True
+    """
     if not robot.edited_origins:
         return robot.urdf_bytes
-    from modular_pkm.io.urdf import splice_origins
-
     return splice_origins(robot.urdf_bytes, robot.edited_origins, label=robot.urdf_path)
 
 
-def write_robot(robot: Robot, dst_urdf, note: str = "", out=None) -> Path:
+def write_robot(robot: Robot, dst_urdf: StrPath, note: str = "", out: Optional[OutputSet] = None) -> Path:
     """Write ``robot`` (loaded, or derived in memory by :func:`with_kinematics`) as
     ``dst_urdf`` + its sidecar, the sidecar with the working mode: both together,
     atomically, or into the :class:`~modular_pkm.io.outputs.OutputSet` ``out``.
@@ -445,28 +446,29 @@ def write_robot(robot: Robot, dst_urdf, note: str = "", out=None) -> Path:
     The URDF is :func:`written_urdf_bytes`: for a derived robot the source file with only
     the affected joint ``<origin>`` attributes changed, every other byte kept.
     The input URDF (``robot.urdf_path``) and its sidecar are never overwritten.
-    """
-    from modular_pkm.io.outputs import joined
-    from modular_pkm.io.urdf import add_header_comment
-    from modular_pkm.model.gepetto import with_file_names
 
-    dst_urdf = Path(dst_urdf)
+    >>> ghost = with_kinematics(paper_robot, paper_robot.kin.replace(anchor_points=paper_robot.anchor_points * 1.01))
+    >>> path = write_robot(ghost, tmp / "ghost.urdf", note="anchors 1 % out")
+    >>> read_robot(path).anchor_points[0].round(4), sorted(p.name for p in tmp.iterdir())
+    (array([-0.2071, -0.3586,  0.    ]), ['ghost.urdf', 'ghost.yaml'])
+    """
+    dst = Path(dst_urdf)
     with joined(out, inputs=[robot.urdf_path, sidecar_path(robot.urdf_path)]) as o:
-        o.declare(dst_urdf, sidecar_path(dst_urdf))
+        o.declare(dst, sidecar_path(dst))
         side = sidecar_with_mode(robot.sidecar, robot.kin.mode, robot.joint_names, [leg.name for leg in robot.legs])
         source = f"{robot.urdf_path.name}" + (f" ({note})" if note else "")
         data = written_urdf_bytes(robot)
         if note:  # the header says it is not the nominal robot any more, and from what
             data = add_header_comment(data, f"{note} by modular-pkm (nominal: {robot.urdf_path.name})")
-        o.write_bytes(dst_urdf, data)
-        o.write_text(sidecar_path(dst_urdf), dump_sidecar(with_file_names(side, dst_urdf), source))
-    return dst_urdf
+        o.write_bytes(dst, data)
+        o.write_text(sidecar_path(dst), dump_sidecar(with_file_names(side, dst), source))
+    return dst
 
 
-def _parent_fixed_joint(robot: Robot, link: str) -> str:
+def _parent_fixed_joint(robot: RobotTree, link: str) -> str:
     """Name of the fixed URDF joint whose child is ``link`` (Pinocchio keeps it as a frame)."""
     frame = robot.model.frames[robot.model.getFrameId(link)]
     parent = robot.model.frames[frame.parentFrame]
     if parent.type != pin.FrameType.FIXED_JOINT:
         raise URDFError.at(robot.urdf_path, f"link '{link}' does not hang on a fixed joint")
-    return parent.name
+    return str(parent.name)

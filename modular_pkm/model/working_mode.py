@@ -24,7 +24,11 @@ ModeOrigin = Literal["sidecar", "readings", "search"]
 
 
 def frozen_array(a: Any, dtype: Any = float) -> np.ndarray:
-    """A read-only copy of ``a`` (the fields of the frozen model classes)."""
+    """A read-only copy of ``a`` (the fields of the frozen model classes).
+
+    >>> frozen_array([1, 2]).flags.writeable
+    False
+    """
     arr = np.array(a, dtype=dtype, copy=True)
     arr.setflags(write=False)
     return arr
@@ -39,6 +43,10 @@ class WorkingMode:
     sign of the determinant of the leg's joint Jacobian dp_i/dq_i at home (the
     elbow side of an RRR leg; 0 for a leg whose Jacobian is not square).
     ``origin``: see :data:`ModeOrigin`.
+
+    >>> T = np.eye(4); T[2, 3] = 0.39
+    >>> WorkingMode(home_T_BA=T, home_joints=[0.5, -0.5], branches=(1, -1))
+    WorkingMode(home z=0.3900 m, branches=(1, -1), origin='sidecar')
     """
 
     home_T_BA: np.ndarray
@@ -58,8 +66,16 @@ class WorkingMode:
         return f"WorkingMode(home z={z:.4f} m, branches={self.branches}, origin={self.origin!r})"
 
 
-def working_mode_to_yaml(mode: WorkingMode, joint_names: Sequence[str], leg_names: Sequence[str]) -> dict:
-    """The sidecar's ``working_mode`` entry of a :class:`WorkingMode`."""
+def working_mode_to_yaml(mode: WorkingMode, joint_names: Sequence[str], leg_names: Sequence[str]) -> dict[str, Any]:
+    """The sidecar's ``working_mode`` entry of a :class:`WorkingMode`.
+
+    A home a quarter turn in yaw, 0.39 m up:
+
+    >>> T = np.array([[0.0, -1, 0, 0], [1, 0, 0, 0], [0, 0, 1, 0.39], [0, 0, 0, 1]])
+    >>> entry = working_mode_to_yaml(WorkingMode(T, [0.5, -0.5], (1, -1)), ["q1", "q2"], ["leg1", "leg2"])
+    >>> entry["home"]["xyz"], round(entry["home"]["rpy"][2], 12), entry["home"]["joints"], entry["branches"]
+    ([0.0, 0.0, 0.39], 1.570796326795, {'q1': 0.5, 'q2': -0.5}, {'leg1': 1, 'leg2': -1})
+    """
     xyz, rpy = origin_to_xyz_rpy(mode.home_T_BA)
     return {"home": {"xyz": [float(v) for v in xyz], "rpy": [float(v) for v in rpy],
                      "joints": {str(j): float(q) for j, q in zip(joint_names, mode.home_joints)}},
@@ -69,7 +85,12 @@ def working_mode_to_yaml(mode: WorkingMode, joint_names: Sequence[str], leg_name
 def sidecar_with_mode(side: dict[str, Any], mode: WorkingMode, joint_names: Sequence[str],
                       leg_names: Sequence[str]) -> dict[str, Any]:
     """A copy of the sidecar dict ``side`` with ``mode`` as its ``working_mode`` entry
-    (:func:`working_mode_to_yaml`): what ``generate`` and the robot writer write."""
+    (:func:`working_mode_to_yaml`): what ``generate`` and the robot writer write.
+
+    >>> side = sidecar_with_mode({"name_mot": ["q1"]}, WorkingMode(np.eye(4), [0.5], (1,)), ["q1"], ["leg1"])
+    >>> sorted(side), side["working_mode"]["branches"]
+    (['name_mot', 'working_mode'], {'leg1': 1})
+    """
     return {**side, "working_mode": working_mode_to_yaml(mode, joint_names, leg_names)}
 
 
@@ -79,6 +100,16 @@ def working_mode_from_yaml(data: dict[str, Any], urdf_path: Any, joint_names: Se
 
     UserError (naming the sidecar) for a malformed entry: missing keys, unknown or
     missing joint / leg names, non-finite numbers, branch signs other than -1, 0, 1.
+
+    >>> entry = {"home": {"xyz": [0, 0, 0.39], "rpy": [0, 0, 0], "joints": {"q1": 0.5}}, "branches": {"leg1": 1}}
+    >>> working_mode_from_yaml({"working_mode": entry}, "out/robot.urdf", ["q1"], ["leg1"])
+    WorkingMode(home z=0.3900 m, branches=(1,), origin='sidecar')
+    >>> working_mode_from_yaml({}, "out/robot.urdf", ["q1"], ["leg1"]) is None
+    True
+    >>> entry["branches"] = {"leg1": 2}
+    >>> working_mode_from_yaml({"working_mode": entry}, "out/robot.urdf", ["q1"], ["leg1"])
+    Traceback (most recent call last):
+    modular_pkm.support.errors.URDFError: out/robot.yaml: working_mode branches must give each leg (leg1) -1, 0 or 1
     """
     entry = data.get("working_mode")
     if entry is None:
@@ -88,7 +119,7 @@ def working_mode_from_yaml(data: dict[str, Any], urdf_path: Any, joint_names: Se
     if not isinstance(home, dict) or not isinstance(home.get("joints"), dict) or "branches" not in entry:
         raise URDFError.at(path, "working_mode needs 'home' {xyz, rpy, joints} and 'branches'")
 
-    def numbers(value, n: Optional[int], what: str) -> np.ndarray:
+    def numbers(value: Any, n: Optional[int], what: str) -> np.ndarray:
         try:
             arr = np.array(value, dtype=float).reshape(-1)
         except (TypeError, ValueError):
