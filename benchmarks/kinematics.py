@@ -36,7 +36,7 @@ from _machine import describe, rate_cells, rates, timings  # noqa: E402
 from modular_pkm import kinematics as K  # noqa: E402
 from modular_pkm.description.modules import configs_dir  # noqa: E402
 from modular_pkm.design.generate import generate  # noqa: E402
-from modular_pkm.kinematics import forward, ik, load_robot  # noqa: E402
+from modular_pkm.kinematics import forward, ik, load_robot, paden_kahan  # noqa: E402
 
 
 def baseline_fd(robot, active, guess, max_iter=40, step_cap=0.3):
@@ -85,7 +85,7 @@ def baseline_leg_ik(robot, leg, X, S):
     polished and checked, then the checked branch nearest the seed."""
     chain = robot.legs[leg].chain
     lo, hi = K.leg_limits(robot, leg)
-    B, okb = ik._closed_form_branches(K.closed_form_geometry(chain), X)
+    B, okb = paden_kahan.closed_form_branches(K.closed_form_geometry(chain), X)
     B, inside = K.wrap_into_limits(B, lo, hi, chain.revolute)
     Bf, err = ik._newton_polish(chain, B.reshape(-1, chain.n), np.repeat(X, 4, axis=0))
     okb &= inside & (err < K.SOLVED_TOL).reshape(-1, 4)

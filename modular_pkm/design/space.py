@@ -414,7 +414,7 @@ def closure_mobility(robot: Robot, joints, T_BA) -> tuple[int, int]:
     return rank, model.nv - rank
 
 
-def workspace_estimate(robot: ModelLike, home, n: int = 200, seed: int = 0) -> dict:
+def workspace_estimate(robot: Robot, home, n: int = 200, seed: int = 0) -> dict:
     """Fraction of platform poses, uniform in the :data:`WORKSPACE_BOX` around home, that every
     leg reaches within its limits (``reachable_fraction``), the fraction of those reached
     without a collision (``collision_free_fraction``,

@@ -57,7 +57,15 @@ def check_input(path: StrPath, kind: type[UserError] = UserError, missing_ok: bo
 
 
 def read_bytes(path: StrPath, kind: type[UserError] = UserError, limit: int | None = None) -> bytes:
-    """The bytes of the regular file ``path`` (at most ``limit`` bytes, else ``kind``)."""
+    """The bytes of the regular file ``path`` (at most ``limit`` bytes, else ``kind``).
+
+    >>> _ = (tmp / "a.txt").write_bytes(b"12345")
+    >>> read_bytes(tmp / "a.txt")
+    b'12345'
+    >>> read_bytes(tmp / "a.txt", limit=4)
+    Traceback (most recent call last):
+    modular_pkm.support.errors.UserError: ...a.txt: larger than 4 bytes
+    """
     path = check_input(path, kind)
     data = read_regular(path, kind, None if limit is None else limit + 1)
     if limit is not None and len(data) > limit:
@@ -102,7 +110,12 @@ def read_text(path: StrPath, kind: type[UserError] = UserError, limit: int | Non
 
 def same_file(a: StrPath, b: StrPath) -> bool:
     """True if ``a`` and ``b`` name one file: the same resolved path, or (both existing)
-    the same inode (a hard link, a bind mount)."""
+    the same inode (a hard link, a bind mount).
+
+    >>> _ = (tmp / "a.txt").write_text("x"); os.link(tmp / "a.txt", tmp / "b.txt")
+    >>> same_file(tmp / "a.txt", tmp / "b.txt"), same_file(tmp / "a.txt", tmp / "sub" / ".." / "a.txt")
+    (True, True)
+    """
     try:
         if os.path.realpath(a) == os.path.realpath(b):
             return True

@@ -89,6 +89,9 @@ def assembled_axis(chain: Any, j: int) -> np.ndarray:
     (:func:`modular_pkm.model.poe_urdf.chain_joint_origins`), so a calibrated or simulated-actual
     robot keeps it; two designs whose URDF ``<axis>`` are all local z (ours) differ here.
     Example: paper_rrrs leg 1 joint 1 (mount at 240 deg, Ry(90)): (0.5, 0.866, 0).
+
+    >>> assembled_axis(paper_robot.kin.legs[0].chain, 0).round(6) + 0.0
+    array([0.5     , 0.866025, 0.      ])
     """
     s = chain.twists[j]
     a = s[3:] if chain.revolute[j] else s[:3]
@@ -131,13 +134,21 @@ def robot_fingerprint(robot: RobotLike) -> str:
 
 def legacy_fingerprint(robot: RobotLike) -> str:
     """The fingerprint CSVs were written with before it covered the axes: joint names,
-    types and active flags only (``leg1:RRRS:leg1_q1=revolute*,...``)."""
+    types and active flags only (``leg1:RRRS:leg1_q1=revolute*,...``).
+
+    >>> legacy_fingerprint(paper_robot) != robot_fingerprint(paper_robot)
+    True
+    """
     return _fingerprint(robot, with_axes=False)
 
 
 def robot_line(robot: RobotLike, written: bool = False) -> str:
     """The first line of a CSV of ``robot``'s readings (no newline; blanks in the name made
-    ``_``); ``written``: followed by :data:`WRITTEN_MARK`, as in the files we write."""
+    ``_``); ``written``: followed by :data:`WRITTEN_MARK`, as in the files we write.
+
+    >>> robot_line(paper_robot) == "# robot: paper_rrrs sha256:" + robot_fingerprint(paper_robot)
+    True
+    """
     name = "_".join(str(robot.name).split()) or "robot"
     return f"# robot: {name} sha256:{robot_fingerprint(robot)}" + (f" {WRITTEN_MARK}" if written else "")
 
@@ -217,7 +228,11 @@ def read_measurements(path: StrPath, robot_or_names: Any, measured: bool = False
 
 def is_planned(text: str) -> bool:
     """Whether CSV ``text`` is a file of planned poses: a ``# planned:`` comment line
-    before its first row of numbers (:data:`PLANNED_LINE`)."""
+    before its first row of numbers (:data:`PLANNED_LINE`).
+
+    >>> is_planned("q1,q2\\n" + PLANNED_LINE + "\\n0.1,0.2\\n"), is_planned("q1,q2\\n0.1,0.2\\n# planned: mine\\n")
+    (True, False)
+    """
     for line in text.splitlines():
         cell = line.strip()
         if _PLANNED.match(cell):

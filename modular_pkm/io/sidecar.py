@@ -60,7 +60,15 @@ def dump_sidecar(data: dict[str, Any], source: str) -> str:
 
 
 def read_sidecar(urdf_path: StrPath) -> dict[str, Any]:
-    """Read and check the sidecar of ``urdf_path`` (structure only; names are checked by the loader)."""
+    """Read and check the sidecar of ``urdf_path`` (structure only; names are checked by the loader).
+
+    >>> read_sidecar(paper_robot.urdf_path)["closed_loop"][0]
+    ['leg1_end', 'anchor1']
+    >>> _ = (tmp / "r.yaml").write_text("closed_loop: []\\nlegs: []\\nplatform: {}\\n")
+    >>> read_sidecar(tmp / "r.urdf")
+    Traceback (most recent call last):
+    modular_pkm.support.errors.URDFError: ...r.yaml: 'legs' must be a non-empty list
+    """
     path = sidecar_path(urdf_path)
     if not os.path.lexists(path):
         raise URDFError.at(urdf_path, f"no sidecar {path.name} beside it (it names legs, joints and loop closures)")

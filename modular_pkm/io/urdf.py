@@ -41,7 +41,14 @@ STRING_LABEL = "<urdf string>"
 
 def read_urdf_bytes(path: StrPath) -> bytes:
     """The raw bytes of the file ``path``; URDFError if it is not a readable regular file,
-    or is named ``.yaml``/``.yml`` (a configuration or a sidecar given where the URDF goes)."""
+    or is named ``.yaml``/``.yml`` (a configuration or a sidecar given where the URDF goes).
+
+    >>> read_urdf_bytes(paper_robot.urdf_path) == paper_robot.urdf_bytes
+    True
+    >>> read_urdf_bytes("robot.yaml")
+    Traceback (most recent call last):
+    modular_pkm.support.errors.URDFError: robot.yaml: is YAML, not a URDF (...)
+    """
     if os.path.splitext(os.fspath(path))[1].lower() in (".yaml", ".yml"):
         raise URDFError.at(path, "is YAML, not a URDF (a configuration becomes a URDF with "
                          "`modular-pkm generate CONFIG -o DIR`; then give DIR/robot.urdf)")
@@ -89,6 +96,9 @@ def parse_urdf(urdf: Any, source: Optional[StrPath] = None) -> tuple[str, etree.
     :data:`STRING_LABEL` in error messages; anything else is a file path
     (label = the path). An lxml ``<robot>`` element (parsed already, e.g. by
     :func:`parse_xml_bytes`) is taken as it is: one parse for many readers.
+
+    >>> parse_urdf('<robot name="r"/>')[0], parse_urdf('<robot name="r"/>', source="r.urdf")[0]
+    ('<urdf string>', 'r.urdf')
     """
     if isinstance(urdf, etree._Element):
         return (STRING_LABEL if source is None else os.fspath(source)), urdf
@@ -122,6 +132,9 @@ def read_urdf_text(path: StrPath) -> str:
     XML, a root element that is not ``<robot>`` or undecodable bytes.
     The text is decoded with the encoding of the XML declaration (UTF-8 by
     default).
+
+    >>> read_urdf_text(paper_robot.urdf_path) == paper_robot.urdf_text
+    True
     """
     return decode_urdf_bytes(read_urdf_bytes(path), path)
 
@@ -129,7 +142,11 @@ def read_urdf_text(path: StrPath) -> str:
 def decode_urdf_bytes(data: bytes, label: object, root: Optional[etree._Element] = None) -> str:
     """URDF bytes as text, checked to be well-formed XML with a ``<robot>`` root, decoded
     with the encoding of the XML declaration (UTF-8 by default); see :func:`read_urdf_text`.
-    ``root``: the ``<robot>`` element :func:`parse_xml_bytes` made of ``data`` already."""
+    ``root``: the ``<robot>`` element :func:`parse_xml_bytes` made of ``data`` already.
+
+    >>> decode_urdf_bytes('<?xml version="1.0" encoding="ISO-8859-1"?><robot name="caf\\xe9"/>'.encode("latin-1"), "r.urdf")
+    '<?xml version="1.0" encoding="ISO-8859-1"?><robot name="café"/>'
+    """
     if root is None:
         root = parse_xml_bytes(data, label)
     encoding = root.getroottree().docinfo.encoding or "utf-8"

@@ -12,7 +12,8 @@ loops close when each leg end meets its anchor (a spherical joint).
   joint Jacobian (one home for each), limits, index sets.
 * :mod:`.ik` -- inverse kinematics (sec. 3.3), leg by leg: Paden-Kahan
   subproblems where two consecutive revolute axes intersect (the paper's RRR
-  legs), damped least squares on the POE leg Jacobian for any other leg.
+  legs, :mod:`.paden_kahan`), damped least squares on the POE leg Jacobian for
+  any other leg.
 * :mod:`.forward` -- forward displacement (sec. 3.2): sensor-based (all joints
   known: fit the platform frame to the leg ends) and numerical (active joints
   known: Newton on the leg-end distances, eq. 9-10, then the sensor-based fit).
@@ -51,7 +52,6 @@ from modular_pkm.kinematics.forward import (
 from modular_pkm.kinematics.ik import (
                                             IKResult,
                                             PlatformIKResult,
-                                            closed_form_geometry,
                                             leg_ik,
                                             leg_ik_batch,
                                             leg_ik_newton,
@@ -87,6 +87,7 @@ from modular_pkm.kinematics.modes import (
                                             with_geometry,
                                             with_readings_mode,
 )
+from modular_pkm.kinematics.paden_kahan import closed_form_geometry
 from modular_pkm.kinematics.vec3 import rotvec_to_matrix
 from modular_pkm.kinematics.workspace import sample_poses
 from modular_pkm.model.kinematic_model import home_pose, working_mode

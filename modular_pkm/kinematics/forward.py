@@ -7,8 +7,10 @@ then the sensor-based fit).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
+import numpy.typing as npt
 
 from modular_pkm.kinematics.held import hold_actives
 from modular_pkm.kinematics.legs import (
@@ -39,7 +41,13 @@ class FDResult:
     ``joints`` (N,) all joints (``robot.joint_names`` order), ``T_BA`` the platform
     pose, ``ok``, ``iterations`` (Newton steps), ``residual`` (largest leg-end
     distance error, m) and ``reason`` (why not ok: no convergence, another branch,
-    folded self-motion / singular leg, passive joint out of limits)."""
+    folded self-motion / singular leg, passive joints out of limits); what
+    :func:`forward_displacement` returns:
+
+    >>> fd = forward_displacement(paper_robot, paper_robot.kin.mode.home_joints[paper_robot.active_mask])
+    >>> fd.ok, fd.iterations, round(float(fd.T_BA[2, 3]), 4)
+    (True, 0, 0.3848)
+    """
 
     joints: np.ndarray
     T_BA: np.ndarray
@@ -49,14 +57,27 @@ class FDResult:
     reason: str = ""
 
 
-def fit_platform(anchors, points):
+def fit_platform(anchors: npt.ArrayLike, points: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Least-squares rigid fit (Kabsch): T_B,A minimising sum |T p''_i - p_i|^2, batched.
 
     ``anchors`` (k,3) p''_i in the platform frame, ``points`` (m,k,3) leg ends in the
     base. With H = sum (p''_i - c'')(p_i - c)^T = U S V^T, R = V diag(1,1,det(V U^T)) U^T
     and t = c - R c''. Three anchors take the closed form of :func:`_fit_rotation_three`
     (the same R, without a batched SVD). Returns poses (m,4,4) and the RMS fit residual
-    (m,) in m."""
+    (m,) in m.
+
+    Three anchors turned a quarter turn about z and raised 1 m:
+
+    >>> A = np.array([[1.0, 0, 0], [0, 1, 0], [-1, 0, 0]])
+    >>> Rz = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])
+    >>> P = A @ Rz.T + [0, 0, 1]
+    >>> T, rms = fit_platform(A, P[None])
+    >>> T[0].round(12) + 0.0, float(rms[0]) < 1e-15
+    (array([[ 0., -1.,  0.,  0.],
+           [ 1.,  0.,  0.,  0.],
+           [ 0.,  0.,  1.,  1.],
+           [ 0.,  0.,  0.,  1.]]), True)
+    """
     A = np.asarray(anchors, dtype=float)
     P = np.asarray(points, dtype=float)
     ca, cp = A.mean(axis=0), P.mean(axis=1)
@@ -74,7 +95,7 @@ def fit_platform(anchors, points):
     return T, rms
 
 
-def _kabsch(a, p):
+def _kabsch(a: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Rotations R (m,3,3) maximising sum p_i . R a_i for centred a (k,3), p (m,k,3) (SVD)."""
     H = np.swapaxes(p, 1, 2) @ a                                   # (m,3,3): H^T = sum p_i a_i^T
     W, _, Xt = np.linalg.svd(H)                                     # H^T = W S Xt, so U = Xt^T, V = W
@@ -82,10 +103,11 @@ def _kabsch(a, p):
     d = np.sign(np.linalg.det(W) * np.linalg.det(Xt))
     d[d == 0] = 1.0
     W[:, :, 2] *= d[:, None]
-    return W @ Xt
+    R: np.ndarray = W @ Xt
+    return R
 
 
-def _fit_rotation_three(a, p):
+def _fit_rotation_three(a: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Kabsch's R for three centred anchors a (3,3) and points p (m,3,3), in closed form.
 
     Three points span a plane, so H has rank 2 and R maps the anchors' plane normal
@@ -116,14 +138,26 @@ def _fit_rotation_three(a, p):
     return R, good
 
 
-def anchors_with_distances(nominal: np.ndarray, sides) -> np.ndarray:
+def anchors_with_distances(nominal: npt.ArrayLike, sides: npt.ArrayLike) -> np.ndarray:
     """Three anchors (3,3) whose distances are ``sides`` = (a_12, a_23, a_31), as close as
     possible to the ``nominal`` anchors: the triangle with those sides (law of cosines)
     placed by the least-squares rigid fit (:func:`fit_platform`, no scaling), which
     minimises sum |p_i - p_i^0|^2 over all such triangles. For an equilateral nominal and
     equal sides this is the nominal triangle scaled about its centroid.
-    UserError if the sides do not form a triangle."""
-    a12, a23, a31 = (float(x) for x in sides)
+    UserError if the sides do not form a triangle.
+
+    The paper robot's anchors (circumradius 0.41 m) with sides of 0.72 m: the triangle
+    grows about its centre to circumradius 0.72 / sqrt(3) = 0.4157 m:
+
+    >>> anchors_with_distances(paper_robot.anchor_points, [0.72, 0.72, 0.72]).round(4) + 0.0
+    array([[-0.2078, -0.36  ,  0.    ],
+           [ 0.4157,  0.    ,  0.    ],
+           [-0.2078,  0.36  ,  0.    ]])
+    >>> anchors_with_distances(paper_robot.anchor_points, [0.1, 0.1, 0.3])
+    Traceback (most recent call last):
+    modular_pkm.support.errors.UserError: anchor distances 0.100000, 0.100000, 0.300000 m do not form a triangle
+    """
+    a12, a23, a31 = (float(x) for x in np.asarray(sides, dtype=float))
     x = (a12 ** 2 + a31 ** 2 - a23 ** 2) / (2.0 * a12) if a12 > 0 else 0.0
     y2 = a31 ** 2 - x ** 2
     if not (a12 > 0 and y2 > 0):
@@ -133,29 +167,53 @@ def anchors_with_distances(nominal: np.ndarray, sides) -> np.ndarray:
     ct, c0 = tri.mean(axis=0), P0.mean(axis=0)
     # one triangle: one 3x3 SVD (fit_platform's batched closed form costs 15x more for m = 1)
     R = _kabsch(tri - ct, (P0 - c0)[None])[0]
-    return (tri - ct) @ R.T + c0
+    out: np.ndarray = (tri - ct) @ R.T + c0
+    return out
 
 
-def sensor_forward_displacement_batch(robot: LegsLike, joints) -> tuple[np.ndarray, np.ndarray]:
-    """Sensor-based forward displacement (sec. 3.2.1) for joints (m,N): poses (m,4,4), RMS (m,)."""
+def sensor_forward_displacement_batch(robot: LegsLike, joints: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Sensor-based forward displacement (sec. 3.2.1) for joints (m,N): poses (m,4,4), RMS (m,).
+
+    At home the fit is exact; an elbow reading 10 mrad off leaves a residual of 1.2 mm:
+
+    >>> J = paper_robot.kin.mode.home_joints
+    >>> bad = J.copy(); bad[2] += 0.01
+    >>> poses, rms = sensor_forward_displacement_batch(paper_robot, np.stack([J, bad]))
+    >>> np.allclose(poses[0], paper_robot.kin.mode.home_T_BA), rms.round(6)
+    (True, array([0.      , 0.001249]))
+    """
     return fit_platform(as_legs(robot).anchor_points, leg_ends(robot, joints))
 
 
-def sensor_forward_displacement(robot: LegsLike, joints) -> tuple[np.ndarray, float]:
+def sensor_forward_displacement(robot: LegsLike, joints: npt.ArrayLike) -> tuple[np.ndarray, float]:
     """Sensor-based forward displacement (sec. 3.2.1): all joints known.
 
     Each leg end p_i follows from eq. (8); the platform frame is the least-squares
     rigid fit of the anchors p''_i onto them (:func:`fit_platform`). Returns
     (T_B,A (4,4), residual_m: the RMS distance of the fitted anchors from the leg
-    ends, 0 for consistent readings)."""
+    ends, 0 for consistent readings).
+
+    >>> T, residual = sensor_forward_displacement(paper_robot, paper_robot.kin.mode.home_joints)
+    >>> round(float(T[2, 3]), 4), residual < 1e-15
+    (0.3848, True)
+    """
     T, rms = sensor_forward_displacement_batch(robot, np.asarray(joints, dtype=float)[None])
     return T[0], float(rms[0])
 
 
-def distance_jacobian_wrt_passive(robot: LegsLike, joints):
+def distance_jacobian_wrt_passive(robot: LegsLike,
+                                  joints: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, list[np.ndarray], np.ndarray]:
     """Leg-end distances a (m,P) and J_f = da/dq_passive (m,P,n_p) of eq. (9), batched: the
     passive columns of :func:`~modular_pkm.kinematics.legs.distance_jacobian_wrt_joints`.
-    Also returns the leg Jacobians (list of (m,3,n_i)) and leg ends (m,k,3)."""
+    Also returns the leg Jacobians (list of (m,3,n_i)) and leg ends (m,k,3).
+
+    At home the paper robot's leg ends are as far apart as its anchors, 0.41 sqrt(3) m; its
+    three elbows, the passive joints, change the three distances:
+
+    >>> a, Jf, jacs, ends = distance_jacobian_wrt_passive(paper_robot, paper_robot.kin.mode.home_joints)
+    >>> a.round(6), Jf.shape, len(jacs), ends.shape
+    (array([[0.710141, 0.710141, 0.710141]]), (1, 3, 3), 3, (1, 3, 3))
+    """
     kin = as_legs(robot)
     joints = np.atleast_2d(np.asarray(joints, dtype=float))
     _, _, leg_pas = index_sets(kin)
@@ -168,18 +226,21 @@ def distance_jacobian_wrt_passive(robot: LegsLike, joints):
     return a, Jf, jacs, np.stack(pts, axis=1)
 
 
-def _normalised_det(J):
+def _normalised_det(J: np.ndarray) -> np.ndarray:
     """|det J| / prod |columns| in [0, 1] (Hadamard), signed: 0 at a singularity."""
     norms = np.prod(np.linalg.norm(J, axis=-2), axis=-1)
     det = det3(J) if J.shape[-2:] == (3, 3) else np.linalg.det(J)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(norms > 0, det / norms, 0.0)
+        out: np.ndarray = np.where(norms > 0, det / norms, 0.0)
+    return out
 
 
-def _branch_state(kin: LegSet, jacs, Jf):
+def _branch_state(kin: LegSet, jacs: list[np.ndarray], Jf: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Signs that label the assembly branch: det of each square leg Jacobian and of
     J_f (when square), plus per-leg singularity flags (folded, singular)."""
-    signs, folded, singular = [], [], []
+    signs: list[np.ndarray] = []
+    folded: list[np.ndarray] = []
+    singular: list[np.ndarray] = []
     for L, J in zip(kin.legs, jacs):
         act = L.active_mask
         full = np.max(np.linalg.norm(J, axis=1), axis=1)
@@ -206,7 +267,8 @@ FD_REASONS = {int(s): REASONS[s] for s in (Status.NEWTON_FAILED, Status.OTHER_BR
 
 
 @single_threaded_blas()
-def _fd_core(kin: LegSet, active, guesses, max_iter=40, step_cap=0.3):
+def _fd_core(kin: LegSet, active: npt.ArrayLike, guesses: Optional[npt.ArrayLike], max_iter: int = 40,
+             step_cap: float = 0.3) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Batched Newton on the leg-end distances (eq. 9-10) for the passive joints.
 
     q_p <- q_p + J_f^-1 (a0 - a(q)), steps capped at ``step_cap`` rad (m for
@@ -276,25 +338,36 @@ def _fd_core(kin: LegSet, active, guesses, max_iter=40, step_cap=0.3):
     return X, poses, code, iters, resid
 
 
-def _lstsq_normal(J, e):
+def _lstsq_normal(J: np.ndarray, e: np.ndarray) -> np.ndarray:
     JtJ = np.einsum("mij,mik->mjk", J, J)
     lam = 1e-14 * np.trace(JtJ, axis1=1, axis2=2)[:, None, None] + 1e-300
-    return np.linalg.solve(JtJ + lam * np.eye(J.shape[2]), np.einsum("mij,mi->mj", J, e)[..., None])[..., 0]
+    out: np.ndarray = np.linalg.solve(JtJ + lam * np.eye(J.shape[2]), np.einsum("mij,mi->mj", J, e)[..., None])[..., 0]
+    return out
 
 
-def forward_displacement_batch(robot: LegsLike, active, guesses=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def forward_displacement_batch(robot: LegsLike, active: npt.ArrayLike,
+                               guesses: Optional[npt.ArrayLike] = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Numerical forward displacement for many active-joint sets, vectorised over poses.
 
     ``active`` (m, n_active) in ``robot.active_names`` order; ``guesses`` (m,N) or
     (N,) full joint vectors to start from (default: the working mode's home). Returns joints
     (m,N), platform poses (m,4,4) and ok (m,) (converged, on the guess's branch,
     not folded or singular, passive joints within limits). See
-    :func:`forward_displacement` for the method."""
+    :func:`forward_displacement` for the method.
+
+    The home actives give home back; every active joint 10 mrad further lowers the platform
+    3.2 mm, on the same branch:
+
+    >>> a = paper_robot.kin.mode.home_joints[paper_robot.active_mask]
+    >>> X, poses, ok = forward_displacement_batch(paper_robot, np.stack([a, a + 0.01]))
+    >>> ok, np.allclose(X[0], paper_robot.kin.mode.home_joints), poses[:, 2, 3].round(4)
+    (array([ True,  True]), True, array([0.3848, 0.3816]))
+    """
     X, poses, code, _, _ = _fd_core(as_legs(robot), active, guesses)
     return X, poses, code == Status.OK
 
 
-def forward_displacement(robot: LegsLike, active, guess=None) -> FDResult:
+def forward_displacement(robot: LegsLike, active: npt.ArrayLike, guess: Optional[npt.ArrayLike] = None) -> FDResult:
     """Numerical forward displacement (sec. 3.2.2): active joints -> passive joints and T_B,A.
 
     The leg ends p_i(q) (eq. 8) must be as far apart as the anchors: for each
@@ -311,6 +384,14 @@ def forward_displacement(robot: LegsLike, active, guess=None) -> FDResult:
     must be those at the guess, no leg may be folded (its end on its active axes:
     the paper robot's q_i3 = pi/2 self-motion) or singular, and the passive
     joints must be within limits. Failure is reported in ``ok``/``reason``.
+
+    >>> a = paper_robot.kin.mode.home_joints[paper_robot.active_mask]
+    >>> fd = forward_displacement(paper_robot, a + 0.01)
+    >>> fd.ok, fd.iterations, fd.residual < 1e-13, fd.joints[2::3].round(4)      # the elbows
+    (True, 3, True, array([0.2651, 0.2651, 0.2651]))
+    >>> far = forward_displacement(paper_robot, a + 1.5)                  # 1.5 rad on every actuator
+    >>> far.ok, far.reason
+    (False, "converged to the folded self-motion (a leg end on its active joints' axes)")
     """
     X, poses, code, iters, resid = _fd_core(as_legs(robot), np.asarray(active, dtype=float)[None], guess)
     c = Status(int(code[0]))

@@ -1,15 +1,16 @@
 """Inverse kinematics (seed paper, sec. 3.3): per leg, then the whole platform.
 
 Paden-Kahan subproblems where two consecutive revolute axes intersect (the
-paper's RRR legs), damped least squares on the POE leg Jacobian for any other
-leg. The robot's solution exists iff every leg's does.
+paper's RRR legs: :mod:`.paden_kahan`), damped least squares on the POE leg
+Jacobian for any other leg. The robot's solution exists iff every leg's does.
 """
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
+import numpy.typing as npt
 
 from modular_pkm.kinematics.legs import (
     REASONS,
@@ -17,10 +18,10 @@ from modular_pkm.kinematics.legs import (
     Status,
     anchors_in_base,
     leg_end_jacobian_wrt_joints,
-    leg_ends_from_frames,
     wrap_into_limits,
 )
-from modular_pkm.kinematics.vec3 import cross, dot, rotate_about
+from modular_pkm.kinematics.paden_kahan import closed_form_branches, closed_form_geometry
+from modular_pkm.kinematics.vec3 import dot
 from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import LegSet, LegsLike, as_legs, working_mode
 
@@ -28,179 +29,56 @@ from modular_pkm.model.kinematic_model import LegSet, LegsLike, as_legs, working
 @dataclass
 class IKResult:
     """One leg's inverse kinematics: ``q`` (n,) the chosen branch, ``ok``, a one-line
-    ``reason`` when not ok, and ``branches``: every real solution found within limits."""
+    ``reason`` when not ok, and ``branches``: every real solution found within limits;
+    what :func:`leg_ik` returns:
+
+    >>> res = leg_ik(paper_robot, 0, paper_robot.kin.legs[0].chain.frames[0][:3, 3] + [0, 0, 0.33])
+    >>> res.ok, res.reason, len(res.branches)
+    (True, '', 2)
+    """
 
     q: np.ndarray
     ok: bool
     reason: str = ""
-    branches: list = field(default_factory=list)
+    branches: list[np.ndarray] = field(default_factory=list)
 
 
 @dataclass
 class PlatformIKResult:
     """Inverse kinematics of the whole robot for one platform pose: ``joints`` (N,) in
-    ``robot.joint_names`` order, ``ok``, ``reason`` and the per-leg results ``legs``."""
+    ``robot.joint_names`` order, ``ok``, ``reason`` and the per-leg results ``legs``;
+    what :func:`platform_ik` returns:
+
+    >>> T = paper_robot.kin.mode.home_T_BA.copy(); T[2, 3] += 0.5
+    >>> res = platform_ik(paper_robot, T)
+    >>> res.ok, [leg.ok for leg in res.legs], res.reason.count("out of reach")
+    (False, [False, False, False], 3)
+    """
 
     joints: np.ndarray
     ok: bool
     reason: str = ""
-    legs: list = field(default_factory=list)
-
-
-# ---------------------------------------------------------------- Paden-Kahan
-
-def _pk2(w1, w2, r, p, q):
-    """Paden-Kahan subproblem 2: e^{xi1 t1} e^{xi2 t2} p = q, axes w1, w2 meeting at r.
-
-    The intermediate point c = e^{xi2 t2} p = e^{-xi1 t1} q is r + a w1 + b w2 +
-    g (w1 x w2) with a + b w12 = w1.v, a w12 + b = w2.u (u = p - r, v = q - r)
-    and g^2 = (|u|^2 - a^2 - b^2 - 2ab w12) / |w1 x w2|^2. Then t2 and t1 are
-    subproblem 1 (Murray, Li & Sastry 1994, sec. 3.2: theta with e^{xi theta} x = y is
-    atan2(w . (x x y), x . y - (x . w)(y . w)), x, y relative to r) for p -> c and
-    c -> q; with c - r = a w1 + b w2 +- g w12 both signs expand into dot products of
-    u and v with w1, w2, w12 and k2 = w12 x w2, k1 = w1 x w12 (one small matrix
-    product each), e.g. w2 . (u x (c - r)) = a u.w12 +- g u.k2. Returns t1, t2 (m,2)
-    and ok (m,) (g^2 >= 0, i.e. the two circles meet).
-    """
-    u, v = p - r, q - r
-    c12 = float(w1 @ w2)
-    den = c12 * c12 - 1.0
-    w12 = cross(w1, w2)
-    du = u @ np.stack([w1, w2, w12, cross(w12, w2)], axis=1)         # u.w1, u.w2, u.w12, u.k2
-    dv = v @ np.stack([w1, w2, w12, cross(w1, w12)], axis=1)         # v.w1, v.w2, v.w12, v.k1
-    a = (c12 * du[:, 1] - dv[:, 0]) / den
-    b = (c12 * dv[:, 0] - du[:, 1]) / den
-    uu = dot(u, u)
-    g2 = (uu - a * a - b * b - 2.0 * a * b * c12) / float(w12 @ w12)
-    ok = g2 >= -1e-10 * np.maximum(uu, 1e-300)
-    g = np.sqrt(np.maximum(g2, 0.0))
-    y2, gy2 = a * du[:, 2], g * du[:, 3]
-    x2, gx2 = a * du[:, 0] + b * du[:, 1] - du[:, 1] * (a * c12 + b), g * du[:, 2]
-    y1, gy1 = b * dv[:, 2], g * dv[:, 3]
-    x1, gx1 = a * dv[:, 0] + b * dv[:, 1] - dv[:, 0] * (a + b * c12), g * dv[:, 2]
-    t1 = np.stack([np.arctan2(y1 + gy1, x1 + gx1), np.arctan2(y1 - gy1, x1 - gx1)], axis=-1)
-    t2 = np.stack([np.arctan2(y2 + gy2, x2 + gx2), np.arctan2(y2 - gy2, x2 - gx2)], axis=-1)
-    return t1, t2, ok
-
-
-def _pk3(w, r, p, q, delta):
-    """Paden-Kahan subproblem 3: theta with |e^{xi theta} p - q| = delta (xi: axis w through r).
-
-    theta = theta0 +- acos((|u'|^2 + |v'|^2 - delta'^2) / (2 |u'| |v'|)),
-    delta'^2 = delta^2 - (w.(p - q))^2, theta0 as in subproblem 1. Returns theta
-    (m,2) and ok (m,)."""
-    u, v = p - r, q - r
-    uw, vw = u @ w, v @ w
-    nu2, nv2 = np.maximum(dot(u, u) - uw * uw, 0.0), np.maximum(dot(v, v) - vw * vw, 0.0)
-    th0 = np.arctan2(dot(w, cross(u, v)), dot(u, v) - uw * vw)
-    d2 = delta ** 2 - (uw - vw) ** 2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        c = (nu2 + nv2 - d2) / (2.0 * np.sqrt(nu2 * nv2))
-    ok = np.isfinite(c) & (np.abs(c) <= 1.0 + 1e-10) & (nu2 > 1e-24) & (nv2 > 1e-24)
-    phi = np.arccos(np.clip(np.nan_to_num(c), -1.0, 1.0))
-    return np.stack([th0 + phi, th0 - phi], axis=-1), ok
-
-
-def _spatial_axes(chain: poe.Chain):
-    """Spatial joint axes at q = 0: directions w_j, points r_j on them, and the tip p0."""
-    T = np.eye(4)
-    ws, rs = [], []
-    for j in range(chain.n):
-        T = T @ chain.frames[j]
-        v, w = chain.twists[j, :3], chain.twists[j, 3:]
-        ws.append(T[:3, :3] @ w)
-        rs.append(T[:3, :3] @ np.cross(w, v) + T[:3, 3])  # w x v is on a zero-pitch axis
-    p0 = leg_ends_from_frames(T, chain.tip[:3, 3])
-    return np.array(ws), np.array(rs), p0
-
-
-def _axes_meet(w1, r1, w2, r2, tol=1e-9):
-    """The point where two lines meet, or None (parallel or skew)."""
-    n = np.cross(w1, w2)
-    nn = np.linalg.norm(n)
-    if nn < 1e-9:
-        return None
-    d = r2 - r1
-    if abs(d @ n) / nn > tol:
-        return None
-    A = np.stack([w1, -w2], axis=1)
-    t = np.linalg.lstsq(A, d, rcond=None)[0]
-    return 0.5 * (r1 + t[0] * w1 + r2 + t[1] * w2)
-
-
-_GEOMETRY: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def closed_form_geometry(chain: poe.Chain):
-    """How a leg's IK is solved: ``('A', ...)`` axes 1, 2 meet (paper RRR legs),
-    ``('B', ...)`` axes 2, 3 meet, or None (damped least squares)."""
-    if chain in _GEOMETRY:
-        return _GEOMETRY[chain]
-    geo = None
-    if chain.n == 3 and chain.revolute.all() \
-            and np.allclose(np.einsum("ij,ij->i", chain.twists[:, :3], chain.twists[:, 3:]), 0.0):
-        w, r, p0 = _spatial_axes(chain)
-        c = _axes_meet(w[0], r[0], w[1], r[1])
-        if c is not None and np.linalg.norm(np.cross(w[2], p0 - r[2])) > 1e-9 \
-                and np.linalg.norm(np.cross(w[2], c - r[2])) > 1e-9:
-            geo = ("A", w, r, p0, c)
-        else:
-            c = _axes_meet(w[1], r[1], w[2], r[2])
-            if c is not None and np.linalg.norm(np.cross(w[0], c - r[0])) > 1e-9:
-                geo = ("B", w, r, p0, c)
-    _GEOMETRY[chain] = geo
-    return geo
-
-
-def _closed_form_branches(geo, X):
-    """All (up to 4) closed-form solutions for targets X (m,3): Q (m,4,3), ok (m,4)."""
-    kind, w, r, p0, c = geo
-    m = X.shape[0]
-    Q = np.zeros((m, 4, 3))
-    ok = np.zeros((m, 4), dtype=bool)
-    if kind == "A":
-        # |p - c| is kept by joints 1, 2: |e^{xi3 q3} p0 - c| = |X - c|  (subproblem 3)
-        # (p0 and c are single points: their terms are computed once, not m times)
-        th3, ok3 = _pk3(w[2], r[2], p0, c, np.sqrt(dot(X - c, X - c)))
-        for a in range(2):
-            p3 = rotate_about(w[2], r[2], th3[:, a], p0)
-            t1, t2, ok2 = _pk2(w[0], w[1], c, p3, X)        # e^{xi1 q1} e^{xi2 q2} p3 = X
-            for b in range(2):
-                k = 2 * a + b
-                Q[:, k, 0], Q[:, k, 1], Q[:, k, 2] = t1[:, b], t2[:, b], th3[:, a]
-                ok[:, k] = ok3 & ok2
-    else:
-        # joints 2, 3 keep |.-c|: |e^{-xi1 q1} X - c| = |p0 - c|  (subproblem 3 on -q1)
-        th1, ok1 = _pk3(w[0], r[0], X, np.broadcast_to(c, X.shape),
-                        np.full(m, np.linalg.norm(p0 - c)))
-        for a in range(2):
-            x1 = rotate_about(w[0], r[0], th1[:, a], X)   # = e^{-xi1 q1} X
-            t2, t3, ok2 = _pk2(w[1], w[2], c, np.broadcast_to(p0, X.shape), x1)
-            for b in range(2):
-                k = 2 * a + b
-                Q[:, k, 0], Q[:, k, 1], Q[:, k, 2] = -th1[:, a], t2[:, b], t3[:, b]
-                ok[:, k] = ok1 & ok2
-    return Q, ok
+    legs: list[IKResult] = field(default_factory=list)
 
 
 # ---------------------------------------------------------------- damped least squares
 
-def _newton_polish(chain, Q, X, tol=1e-13):
+def _newton_polish(chain: poe.Chain, Q: npt.ArrayLike, X: np.ndarray, tol: float = 1e-13) -> tuple[np.ndarray, np.ndarray]:
     """One Newton step dq = J^+ (X - p) on the POE chain for the rows whose leg end is
     more than ``tol`` off (batched); returns Q, |error| (m,)."""
-    Q = np.array(Q, dtype=float)
-    d = X - poe.chain_points(chain, Q)
+    out = np.array(Q, dtype=float)
+    d = X - poe.chain_points(chain, out)
     err = np.sqrt(dot(d, d))
     idx = np.nonzero(err > tol)[0]
     if idx.size:
-        p, J = leg_end_jacobian_wrt_joints(chain, Q[idx])
-        Q[idx] += _lstsq_batch(J, X[idx] - p)
-        d = X[idx] - poe.chain_points(chain, Q[idx])
+        p, J = leg_end_jacobian_wrt_joints(chain, out[idx])
+        out[idx] += _lstsq_batch(J, X[idx] - p)
+        d = X[idx] - poe.chain_points(chain, out[idx])
         err[idx] = np.sqrt(dot(d, d))
-    return Q, err
+    return out, err
 
 
-def _lstsq_batch(J, e, damping=None):
+def _lstsq_batch(J: np.ndarray, e: np.ndarray, damping: Optional[np.ndarray] = None) -> np.ndarray:
     """Batched damped least squares dq = J^T (J J^T + lambda^2 I)^-1 e (m,3,n), (m,3)."""
     JJt = np.einsum("mij,mkj->mik", J, J)
     lam2 = 1e-14 * np.trace(JJt, axis1=1, axis2=2) + 1e-300
@@ -208,10 +86,12 @@ def _lstsq_batch(J, e, damping=None):
         lam2 = lam2 + damping
     A = JJt + lam2[:, None, None] * np.eye(J.shape[1])
     y = np.linalg.solve(A, e[..., None])[..., 0]
-    return np.einsum("mij,mi->mj", J, y)
+    dq: np.ndarray = np.einsum("mij,mi->mj", J, y)
+    return dq
 
 
-def _dls_batch(chain, lo, hi, X, Q0, iters=60):
+def _dls_batch(chain: poe.Chain, lo: np.ndarray, hi: np.ndarray, X: np.ndarray, Q0: npt.ArrayLike,
+               iters: int = 60) -> tuple[np.ndarray, np.ndarray]:
     """Damped least squares on the POE leg Jacobian from starts Q0 (m,n) to targets X (m,3).
 
     dq = J^T (J J^T + lambda^2 I)^-1 (X - p) with lambda^2 = 1e-3 |X - p| (m * m/rad^2 scale),
@@ -242,18 +122,19 @@ def _dls_batch(chain, lo, hi, X, Q0, iters=60):
     return Q, err
 
 
-def _starts(lo, hi, k, rng_seed=12345):
+def _starts(lo: np.ndarray, hi: np.ndarray, k: int, rng_seed: int = 12345) -> np.ndarray:
     """k deterministic, spread starts within the limits (revolute unbounded -> +-pi)."""
     lo_ = np.where(np.isfinite(lo), lo, -np.pi)
     hi_ = np.where(np.isfinite(hi), hi, np.pi)
     rng = np.random.default_rng(rng_seed)
-    return lo_ + rng.random((k, lo.size)) * (hi_ - lo_)
+    starts: np.ndarray = lo_ + rng.random((k, lo.size)) * (hi_ - lo_)
+    return starts
 
 
 # ---------------------------------------------------------------- leg IK: one path
 
 def _leg_ik_candidates(kin: LegSet, leg: int, X: np.ndarray, S: np.ndarray, method: str,
-                       all_branches: bool):
+                       all_branches: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Candidate solutions of leg ``leg`` for targets X (m,3) from seeds S (m,n).
 
     Returns candidates (m,c,n), valid (m,c) (a solution within the limits),
@@ -270,7 +151,7 @@ def _leg_ik_candidates(kin: LegSet, leg: int, X: np.ndarray, S: np.ndarray, meth
     if method == "closed" and geo is None:
         raise ValueError(f"leg {L.name} has no closed-form inverse kinematics")
     if geo is not None:
-        B, real4 = _closed_form_branches(geo, X)                       # (m,4,3)
+        B, real4 = closed_form_branches(geo, X)                       # (m,4,3)
         real = real4.any(axis=1)
         B, inside = wrap_into_limits(B, lo, hi, chain.revolute)
         usable = real4 & inside
@@ -302,7 +183,7 @@ def _leg_ik_candidates(kin: LegSet, leg: int, X: np.ndarray, S: np.ndarray, meth
 
 
 def _polish_branches(chain: poe.Chain, B: np.ndarray, usable: np.ndarray, X: np.ndarray, S: np.ndarray,
-                     all_branches: bool):
+                     all_branches: bool) -> tuple[np.ndarray, np.ndarray]:
     """Polish (one Newton step) and check closed-form branches B (m,c,n) for targets X:
     returns B (polished in place) and the leg-end errors (m,c), inf where a branch was
     not checked.
@@ -332,7 +213,7 @@ def _polish_branches(chain: poe.Chain, B: np.ndarray, usable: np.ndarray, X: np.
     return B, err
 
 
-def _seeds(kin: LegSet, leg: int, m: int, seeds) -> np.ndarray:
+def _seeds(kin: LegSet, leg: int, m: int, seeds: Optional[npt.ArrayLike]) -> np.ndarray:
     """(m,n) seeds: as given, or q = 0 clipped to the limits."""
     L = kin.legs[leg]
     if seeds is None:
@@ -345,14 +226,24 @@ def _nearest(cands: np.ndarray, valid: np.ndarray, err: np.ndarray, S: np.ndarra
     d = cands - S[:, None, :]
     dist = np.where(valid, np.einsum("mcn,mcn->mc", d, d), np.inf)    # (NaN candidates are never valid)
     pick = np.where(valid.any(axis=1), np.argmin(dist, axis=1), np.argmin(err, axis=1))
-    return cands[np.arange(cands.shape[0]), pick]
+    nearest: np.ndarray = cands[np.arange(cands.shape[0]), pick]
+    return nearest
 
 
-def leg_ik_newton(robot: LegsLike, leg: int, point, seed, iters: int = 8) -> tuple[np.ndarray, bool]:
+def leg_ik_newton(robot: LegsLike, leg: int, point: npt.ArrayLike, seed: npt.ArrayLike,
+                  iters: int = 8) -> tuple[np.ndarray, bool]:
     """Inverse kinematics of leg ``leg`` by Newton steps from a ``seed`` close to a solution
     (a model's home joints on a slightly corrected copy of it): ``(q, ok)``, ok when the leg
     end is within SOLVED_TOL of ``point`` and q within the limits. Converges quadratically,
-    to the solution next to the seed; the general :func:`leg_ik_batch` costs several times more."""
+    to the solution next to the seed; the general :func:`leg_ik_batch` costs several times more.
+
+    Leg 1's anchor at the paper robot's home moved 1 mm along x, from the home joints:
+
+    >>> T, J = paper_robot.kin.mode.home_T_BA, paper_robot.kin.mode.home_joints
+    >>> q, ok = leg_ik_newton(paper_robot, 0, T[:3, :3] @ paper_robot.anchor_points[0] + T[:3, 3] + [0.001, 0, 0], J[:3])
+    >>> ok, (q - J[:3]).round(4)
+    (True, array([ 0.0001, -0.0014, -0.0026]))
+    """
     kin = as_legs(robot)
     L = kin.legs[leg]
     X = np.asarray(point, dtype=float).reshape(1, 3)
@@ -369,7 +260,8 @@ def leg_ik_newton(robot: LegsLike, leg: int, point, seed, iters: int = 8) -> tup
     return Q[0], bool(inside[0] and err < SOLVED_TOL)
 
 
-def leg_ik_batch(robot: LegsLike, leg: int, points, seeds=None, method: str = "auto"):
+def leg_ik_batch(robot: LegsLike, leg: int, points: npt.ArrayLike, seeds: Optional[npt.ArrayLike] = None,
+                 method: str = "auto") -> tuple[np.ndarray, np.ndarray]:
     """Inverse kinematics of leg ``leg`` for many leg-end points (sec. 3.3), vectorised.
 
     ``points`` (m,3) in the base frame, ``seeds`` (m,n) or (n,) or None. Returns
@@ -379,6 +271,13 @@ def leg_ik_batch(robot: LegsLike, leg: int, points, seeds=None, method: str = "a
     (``method='dls'`` or any other leg) damped least squares from the seed (or
     from q = 0 clipped to the limits, then from spread restarts where that fails).
     Rows with ok=False hold the best iterate found.
+
+    0.33 m above leg 1's first joint (see :func:`leg_ik`), and 0.8 m above it (out of reach):
+
+    >>> O1 = paper_robot.kin.legs[0].chain.frames[0][:3, 3]
+    >>> Q, ok = leg_ik_batch(paper_robot, 0, [O1 + [0, 0, 0.33], O1 + [0, 0, 0.8]])
+    >>> Q[0].round(4), ok
+    (array([-1.0472, -1.5708,  0.5236]), array([ True, False]))
     """
     kin = as_legs(robot)
     X = np.atleast_2d(np.asarray(points, dtype=float))
@@ -387,7 +286,8 @@ def leg_ik_batch(robot: LegsLike, leg: int, points, seeds=None, method: str = "a
     return _nearest(cands, valid, err, S), status == Status.OK
 
 
-def leg_ik(robot: LegsLike, leg: int, point, seed=None, method: str = "auto") -> IKResult:
+def leg_ik(robot: LegsLike, leg: int, point: npt.ArrayLike, seed: Optional[npt.ArrayLike] = None,
+           method: str = "auto") -> IKResult:
     """Inverse kinematics of one leg: the joints that put its end at ``point`` (base frame).
 
     Returns an :class:`IKResult`; ``branches`` lists every real solution within the
@@ -399,7 +299,14 @@ def leg_ik(robot: LegsLike, leg: int, point, seed=None, method: str = "auto") ->
     Example (paper robot): leg 0's end 0.33 m straight above its first joint's
     origin O_1 (the level, yaw-0 platform at z = 0.42 m) needs the elbow
     q_13 = pi/6, since |p - O_1| = 0.33 sqrt(2 - 2 sin q_13); the other elbow,
-    5 pi/6, is outside the +-2.6 rad limit.
+    5 pi/6, is outside the +-2.6 rad limit, so two branches remain (q_11, q_12 = +-pi/3, +-pi/2):
+
+    >>> O1 = paper_robot.kin.legs[0].chain.frames[0][:3, 3]
+    >>> res = leg_ik(paper_robot, 0, O1 + [0, 0, 0.33])
+    >>> res.ok, round(float(res.q[2]), 6), round(np.pi / 6, 6), [b.round(4) for b in res.branches]
+    (True, 0.523599, 0.523599, [array([-1.0472, -1.5708,  0.5236]), array([1.0472, 1.5708, 0.5236])])
+    >>> leg_ik(paper_robot, 0, O1 + [0, 0, 0.8]).reason
+    'leg leg1: point (-0.205, -0.35507, 0.89) m: out of reach'
     """
     kin = as_legs(robot)
     X = np.asarray(point, dtype=float).reshape(1, 3)
@@ -413,10 +320,15 @@ def leg_ik(robot: LegsLike, leg: int, point, seed=None, method: str = "auto") ->
     return IKResult(q=q.copy(), ok=True, reason="", branches=_distinct(cands[0][valid[0]]))
 
 
-def leg_branches_batch(robot: LegsLike, leg: int, points, method: str = "auto") -> list[list[np.ndarray]]:
+def leg_branches_batch(robot: LegsLike, leg: int, points: npt.ArrayLike, method: str = "auto") -> list[list[np.ndarray]]:
     """Every solution within the joint limits of leg ``leg`` for each of the points (m,3):
     per point the list ``leg_ik(robot, leg, point).branches`` gives (seed q = 0), in one
-    batch instead of m calls."""
+    batch instead of m calls.
+
+    >>> O1 = paper_robot.kin.legs[0].chain.frames[0][:3, 3]
+    >>> [len(b) for b in leg_branches_batch(paper_robot, 0, [O1 + [0, 0, 0.33], O1 + [0, 0, 0.8]])]
+    [2, 0]
+    """
     kin = as_legs(robot)
     X = np.atleast_2d(np.asarray(points, dtype=float))
     S = _seeds(kin, leg, X.shape[0], None)
@@ -424,8 +336,8 @@ def leg_branches_batch(robot: LegsLike, leg: int, points, method: str = "auto") 
     return [_distinct(cands[r][valid[r]]) for r in range(X.shape[0])]
 
 
-def _distinct(Q, tol=1e-7):
-    out = []
+def _distinct(Q: np.ndarray, tol: float = 1e-7) -> list[np.ndarray]:
+    out: list[np.ndarray] = []
     for q in Q:
         if all(np.max(np.abs(q - o)) > tol for o in out):
             out.append(q.copy())
@@ -434,39 +346,50 @@ def _distinct(Q, tol=1e-7):
 
 # ---------------------------------------------------------------- platform IK
 
-def platform_ik_batch(robot: LegsLike, poses, seeds=None) -> tuple[np.ndarray, np.ndarray]:
+def platform_ik_batch(robot: LegsLike, poses: npt.ArrayLike,
+                      seeds: Optional[npt.ArrayLike] = None) -> tuple[np.ndarray, np.ndarray]:
     """Inverse kinematics for many platform poses (m,4,4): joints (m,N), ok (m,).
 
     Each leg is solved on its own for its anchor T_B,A p''_i (eq. 11); the robot's
     solution exists iff every leg's does (sec. 3.3). ``seeds`` (m,N) or (N,) pick
     the branches (default: the working mode's home joints, so the solutions are
-    in the machine's working mode)."""
+    in the machine's working mode).
+
+    Home, and home raised 0.5 m (out of reach):
+
+    >>> T = np.stack([paper_robot.kin.mode.home_T_BA] * 2); T[1, 2, 3] += 0.5
+    >>> J, ok = platform_ik_batch(paper_robot, T)
+    >>> np.allclose(J[0], paper_robot.kin.mode.home_joints), ok
+    (True, array([ True, False]))
+    """
     kin = as_legs(robot)
-    poses = np.asarray(poses, dtype=float).reshape(-1, 4, 4)
-    m = poses.shape[0]
-    if seeds is None:
-        seeds = working_mode(robot).home_joints
-    seeds = np.broadcast_to(np.asarray(seeds, dtype=float), (m, len(kin.joint_names)))
-    P = anchors_in_base(kin, poses)
+    T = np.asarray(poses, dtype=float).reshape(-1, 4, 4)
+    m = T.shape[0]
+    S = np.broadcast_to(np.asarray(working_mode(robot).home_joints if seeds is None else seeds, dtype=float),
+                        (m, len(kin.joint_names)))
+    P = anchors_in_base(kin, T)
     out = np.empty((m, len(kin.joint_names)))
     ok = np.ones(m, dtype=bool)
     for i, sl in enumerate(kin.joint_slices):
-        Q, oki = leg_ik_batch(kin, i, P[:, i], seeds[:, sl])
+        Q, oki = leg_ik_batch(kin, i, P[:, i], S[:, sl])
         out[:, sl] = Q
         ok &= oki
     return out, ok
 
 
-def platform_ik(robot: LegsLike, T_BA, seed_joints=None) -> PlatformIKResult:
+def platform_ik(robot: LegsLike, T_BA: npt.ArrayLike, seed_joints: Optional[npt.ArrayLike] = None) -> PlatformIKResult:
     """Inverse kinematics for one platform pose T_B,A (4x4): all joints, per-leg results
-    (seeded by the working mode's home joints by default)."""
+    (seeded by the working mode's home joints by default).
+
+    >>> res = platform_ik(paper_robot, paper_robot.kin.mode.home_T_BA)
+    >>> res.ok, np.allclose(res.joints, paper_robot.kin.mode.home_joints), [len(leg.branches) for leg in res.legs]
+    (True, True, [2, 2, 2])
+    """
     kin = as_legs(robot)
     T = np.asarray(T_BA, dtype=float)
-    if seed_joints is None:
-        seed_joints = working_mode(robot).home_joints
-    seed_joints = np.asarray(seed_joints, dtype=float)
+    seeds = np.asarray(working_mode(robot).home_joints if seed_joints is None else seed_joints, dtype=float)
     P = anchors_in_base(kin, T[None])[0]
-    legs = [leg_ik(kin, i, P[i], seed_joints[sl]) for i, sl in enumerate(kin.joint_slices)]
+    legs = [leg_ik(kin, i, P[i], seeds[sl]) for i, sl in enumerate(kin.joint_slices)]
     joints = np.concatenate([r.q for r in legs])
     bad = [r.reason for r in legs if not r.ok]
     return PlatformIKResult(joints=joints, ok=not bad, reason="; ".join(bad), legs=legs)

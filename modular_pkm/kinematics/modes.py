@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any, Callable, Optional, Sequence, TypeVar, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from modular_pkm.kinematics.actuation import actuation_condition_batch
 from modular_pkm.kinematics.ik import leg_branches_batch, leg_ik, leg_ik_batch, leg_ik_newton, platform_ik_batch
@@ -38,20 +39,29 @@ from modular_pkm.support.errors import UserError
 CollisionCheck = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
-def level_pose(robot: LegsLike, z: Any, yaw: Any = 0.0) -> np.ndarray:
+def level_pose(robot: LegsLike, z: npt.ArrayLike, yaw: npt.ArrayLike = 0.0) -> np.ndarray:
     """Level platform poses (m,4,4): heights z (m,), yaw about the base z (m,) or scalar,
-    the anchor centroid above the centroid of the legs' first joint frames."""
+    the anchor centroid above the centroid of the legs' first joint frames.
+
+    The paper robot's anchors and mounts are both centred on the base z axis:
+
+    >>> level_pose(paper_robot, [0.39], np.pi / 2).round(4)
+    array([[[ 0.  , -1.  ,  0.  ,  0.  ],
+            [ 1.  ,  0.  ,  0.  ,  0.  ],
+            [ 0.  ,  0.  ,  1.  ,  0.39],
+            [ 0.  ,  0.  ,  0.  ,  1.  ]]])
+    """
     kin = as_legs(robot)
     mounts = np.array([L.chain.frames[0][:3, 3] for L in kin.legs]).mean(axis=0)
-    z = np.atleast_1d(np.asarray(z, dtype=float))
-    yaw = np.broadcast_to(np.asarray(yaw, dtype=float), z.shape)
-    c, s = np.cos(yaw), np.sin(yaw)
-    T = np.broadcast_to(np.eye(4), (z.size, 4, 4)).copy()
+    heights = np.atleast_1d(np.asarray(z, dtype=float))
+    yaws = np.broadcast_to(np.asarray(yaw, dtype=float), heights.shape)
+    c, s = np.cos(yaws), np.sin(yaws)
+    T: np.ndarray = np.broadcast_to(np.eye(4), (heights.size, 4, 4)).copy()
     T[:, 0, 0], T[:, 0, 1], T[:, 1, 0], T[:, 1, 1] = c, -s, s, c
     ca = np.einsum("mij,j->mi", T[:, :3, :3], kin.anchor_points.mean(axis=0))
     T[:, 0, 3] = mounts[0] - ca[:, 0]
     T[:, 1, 3] = mounts[1] - ca[:, 1]
-    T[:, 2, 3] = z - ca[:, 2]
+    T[:, 2, 3] = heights - ca[:, 2]
     return T
 
 
@@ -66,7 +76,7 @@ def _reach(kin: LegSet) -> float:
     return best
 
 
-def _all_legs_ok(kin: LegSet, poses) -> np.ndarray:
+def _all_legs_ok(kin: LegSet, poses: np.ndarray) -> np.ndarray:
     P = anchors_in_base(kin, poses)
     ok = np.ones(len(poses), dtype=bool)
     for i in range(len(kin.legs)):
@@ -74,9 +84,10 @@ def _all_legs_ok(kin: LegSet, poses) -> np.ndarray:
     return ok
 
 
-def _longest_run(ok):
+def _longest_run(ok: np.ndarray) -> Optional[tuple[int, int]]:
     """(first, last) index of the longest run of True in a 1-D bool array, or None."""
-    best, start = None, None
+    best: Optional[tuple[int, int]] = None
+    start: Optional[int] = None
     for k, good in enumerate(list(ok) + [False]):
         if good and start is None:
             start = k
@@ -118,6 +129,14 @@ def search_home(robot: LegsLike, n_grid: int = 61, yaw_deg: Any = None, branches
     ``collision_free`` (``f(joints, poses) -> ok``) is the collision test of the
     general search (:func:`general_home_pose`); none, no test. The mode's ``origin``
     is ``"search"``, or ``"readings"`` with ``branches``.
+
+    The paper robot's tie, and the mirror home on the other branches:
+
+    >>> search_home(paper_robot, yaw_deg=[-40, 40])
+    WorkingMode(home z=0.3848 m, branches=(1, 1, 1), origin='search')
+    >>> mirror = search_home(paper_robot, yaw_deg=[-40, 40], branches=(-1, -1, -1))
+    >>> mirror, mirror.home_joints[:3].round(4)
+    (WorkingMode(home z=0.3848 m, branches=(-1, -1, -1), origin='readings'), array([-1.6132, -1.2667,  0.2423]))
     """
     kin = as_legs(robot)
     origin: ModeOrigin = "search" if branches is None else "readings"
@@ -128,8 +147,8 @@ def search_home(robot: LegsLike, n_grid: int = 61, yaw_deg: Any = None, branches
     zs = mounts_z + np.linspace(0.0, reach, n_grid)[1:]
     Y, G = yaws.size, zs.size
     ok = _all_legs_ok(kin, level_pose(kin, np.tile(zs, Y), np.repeat(yaws, G))).reshape(Y, G)
-    runs = [(k, _longest_run(ok[k])) for k in range(Y)]
-    runs = [(k, r) for k, r in runs if r is not None]
+    found_runs = [(k, _longest_run(ok[k])) for k in range(Y)]
+    runs = [(k, r) for k, r in found_runs if r is not None]
     if not runs:
         return _general_mode(robot, "no level platform pose is reachable by all legs", collision_free, origin)
     ks = np.array([k for k, _ in runs])
@@ -203,6 +222,11 @@ def general_home_pose(robot: LegsLike, seed: int = 0,
     :func:`modular_pkm.model.collisions.collision_checker`), the one farthest from any
     joint limit (each joint's margin as a fraction of its range) wins: a home with
     room to move, e.g. mid-stroke for Cartesian PPP legs.
+
+    >>> from modular_pkm.kinematics import anchors_in_base, leg_ends
+    >>> T, J = general_home_pose(paper_robot)
+    >>> float(np.abs(leg_ends(paper_robot, J) - anchors_in_base(paper_robot, T[None])).max()) < 1e-9
+    True
     """
     kin = as_legs(robot)
     n, tilt = GENERAL_HOME_SAMPLES
@@ -238,7 +262,18 @@ def settle_mode(robot: LegsLike, mode: WorkingMode) -> WorkingMode:
     the same home platform pose, and per leg the IK branch within the limits whose
     branch sign is the mode's, nearest the mode's home joints. A mode that is already
     exact on the model (:func:`mode_fits`: a sidecar's, read back) is returned as it is.
-    UserError if the model cannot reach that home pose in that mode."""
+    UserError if the model cannot reach that home pose in that mode.
+
+    The paper robot's anchors 0.1 % farther out: the same home pose and branches, the home
+    joints moved by less than 2 mrad so its loops close:
+
+    >>> wide = paper_robot.kin.replace(anchor_points=paper_robot.anchor_points * 1.001)
+    >>> mode = settle_mode(wide, paper_robot.kin.mode)
+    >>> mode, float(np.abs(mode.home_joints - paper_robot.kin.mode.home_joints).max()) < 2e-3
+    (WorkingMode(home z=0.3848 m, branches=(1, 1, 1), origin='sidecar'), True)
+    >>> mode_fits(wide, paper_robot.kin.mode), mode_fits(wide, mode)
+    (False, True)
+    """
     kin = as_legs(robot)
     with np.errstate(all="ignore"):      # a hostile sidecar's 1e300 home: refused below, not warned about
         return _settled(kin, mode)
@@ -286,7 +321,11 @@ def mode_fits(robot: LegsLike, mode: WorkingMode) -> bool:
     """Whether ``mode`` is exact on ``robot``'s model as it stands: at its home joints
     (within the joint limits) every leg end meets its anchor at the home pose to
     :data:`MODE_CLOSURE_TOL` and every leg is on the mode's branch. One forward
-    kinematics per leg instead of the IK of :func:`settle_mode`."""
+    kinematics per leg instead of the IK of :func:`settle_mode` (examples there).
+
+    >>> mode_fits(paper_robot, paper_robot.kin.mode)
+    True
+    """
     kin = as_legs(robot)
     J = mode.home_joints
     if J.shape != (len(kin.joint_names),) or not np.all((J >= kin.lower) & (J <= kin.upper)):
@@ -297,7 +336,7 @@ def mode_fits(robot: LegsLike, mode: WorkingMode) -> bool:
     return tuple(int(b) for b in leg_branch_signs(kin, J)[0]) == tuple(mode.branches)
 
 
-def _leg_sign(kin: LegSet, leg: int, q) -> int:
+def _leg_sign(kin: LegSet, leg: int, q: np.ndarray) -> int:
     full = np.zeros(len(kin.joint_names))
     full[kin.joint_slices[leg]] = q
     return int(leg_branch_signs(kin, full)[0, leg])
@@ -305,7 +344,14 @@ def _leg_sign(kin: LegSet, leg: int, q) -> int:
 
 def readings_branches(robot: LegsLike, joints: Any) -> tuple[int, ...]:
     """Per leg the branch sign most of the joint readings (m,N) are on (0 where the
-    leg has no sign or no reading decides)."""
+    leg has no sign or no reading decides).
+
+    Two readings at home and one in the mirror mode: the home's branches win:
+
+    >>> J = paper_robot.kin.mode.home_joints
+    >>> readings_branches(paper_robot, [J, J, search_home(paper_robot, yaw_deg=[-40]).home_joints])
+    (1, 1, 1)
+    """
     signs = leg_branch_signs(as_legs(robot), joints)
     return tuple(int(np.sign(np.sum(signs[:, i]))) for i in range(signs.shape[1]))
 
@@ -318,7 +364,13 @@ def resolve_working_mode(tree: Optional[RobotTree], legs: LegSet, declared: Opti
     """The working mode a model made from ``legs`` gets: the ``declared`` one (a sidecar's)
     settled on the legs (:func:`settle_mode`), else the one :func:`search_home` finds, on
     the branches of the joint ``readings`` (m,N) when given, with the collision test of
-    ``tree`` (the robot's geometry) when given."""
+    ``tree`` (the robot's geometry) when given.
+
+    >>> resolve_working_mode(None, paper_robot.kin, paper_robot.kin.mode)      # exact already: kept
+    WorkingMode(home z=0.3848 m, branches=(1, 1, 1), origin='sidecar')
+    >>> resolve_working_mode(None, paper_robot.kin, None)
+    WorkingMode(home z=0.3848 m, branches=(1, 1, 1), origin='search')
+    """
     if declared is not None:
         return settle_mode(legs, declared)
     from modular_pkm.model.collisions import collision_checker  # coal: only when a mode is searched
@@ -355,7 +407,17 @@ def with_readings_mode(robot: Derived, readings: Any) -> Derived:
     The search prefers one of two mirror homes that tie on the paper robot (+-40 deg
     yaw) and a calibration breaks the tie either way; the readings are the machine's,
     so their branch signs decide. The calibration and the validation call this, so
-    the library and the command line give the same answer in any order of calls."""
+    the library and the command line give the same answer in any order of calls.
+
+    A model whose mode was only searched, and readings in the mirror mode:
+
+    >>> searched = paper_robot.kin.replace(mode=search_home(paper_robot))
+    >>> mirror = search_home(paper_robot, yaw_deg=[-40]).home_joints
+    >>> with_readings_mode(searched, mirror[None]).mode
+    WorkingMode(home z=0.3848 m, branches=(-1, -1, -1), origin='readings')
+    >>> with_readings_mode(paper_robot, mirror[None]) is paper_robot           # a sidecar's mode stays
+    True
+    """
     kin = as_model(robot)
     if kin.mode.origin != "search":
         return robot
@@ -375,6 +437,11 @@ def with_geometry(kin: KinematicModel, chains: Optional[Sequence[poe.Chain]] = N
     """``kin`` with new leg ``chains`` and/or ``anchor_points`` (a calibrated or perturbed
     copy), in ``kin``'s working mode settled on the new geometry (:func:`settle_mode`:
     the same home pose and branches, home joints that close the copy's loops exactly).
-    UserError if the copy cannot reach that home in that mode."""
+    UserError if the copy cannot reach that home in that mode.
+
+    >>> wide = with_geometry(paper_robot.kin, anchor_points=paper_robot.anchor_points * 1.001)
+    >>> mode_fits(wide, wide.mode), wide.mode.branches
+    (True, (1, 1, 1))
+    """
     copy = kin.replace(chains=chains, anchor_points=anchor_points, source=source)
     return copy.replace(mode=settle_mode(copy, kin.mode))

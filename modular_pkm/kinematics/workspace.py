@@ -1,6 +1,8 @@
 """Workspace: random reachable, well-conditioned, collision-free platform poses around home."""
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 
 from modular_pkm.kinematics.actuation import actuation_condition_batch
@@ -11,8 +13,8 @@ from modular_pkm.support.errors import UserError
 
 
 def sample_poses(robot: ModelLike, n: int, seed: int = 0, translation: float = 0.03, rotation_deg: float = 5.0,
-                 max_condition: float | None = None, home=None, collisions: bool = True,
-                 max_tries: int = 50) -> tuple[np.ndarray, np.ndarray]:
+                 max_condition: float | None = None, home: Optional[tuple[np.ndarray, np.ndarray]] = None,
+                 collisions: bool = True, max_tries: int = 50) -> tuple[np.ndarray, np.ndarray]:
     """``n`` random reachable platform poses around home: (poses (n,4,4), joints (n,N)).
 
     Translations uniform in +-``translation`` m per base axis, rotations about the
@@ -24,6 +26,17 @@ def sample_poses(robot: ModelLike, n: int, seed: int = 0, translation: float = 0
     (:func:`modular_pkm.model.collisions.collision_checker`; ``collisions=False`` skips that).
     ``home`` = (T, joints) to sample around another pose. UserError if too few
     poses qualify in ``max_tries`` batches of candidates.
+
+    Five poses of the paper robot: within 3 cm of home, each leg end on its anchor:
+
+    >>> from modular_pkm.kinematics import anchors_in_base, leg_ends
+    >>> poses, joints = sample_poses(paper_robot, 5, seed=1, collisions=False)
+    >>> poses.shape, joints.shape
+    ((5, 4, 4), (5, 9))
+    >>> bool(np.all(np.abs(poses[:, :3, 3] - paper_robot.kin.mode.home_T_BA[:3, 3]) <= 0.03))
+    True
+    >>> float(np.abs(leg_ends(paper_robot, joints) - anchors_in_base(paper_robot, poses)).max()) < 1e-9
+    True
     """
     from modular_pkm.model.collisions import collision_checker  # coal: only where poses are sampled
 
@@ -33,7 +46,8 @@ def sample_poses(robot: ModelLike, n: int, seed: int = 0, translation: float = 0
     c0 = actuation_condition_batch(kin, J0[None], T0[None])[0]
     cmax = 3.0 * c0 if max_condition is None else float(max_condition)
     rng = np.random.default_rng(seed)
-    poses, joints = [], []
+    poses: list[np.ndarray] = []
+    joints: list[np.ndarray] = []
     got, tries = 0, 0
     while got < n:
         tries += 1

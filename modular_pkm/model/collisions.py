@@ -49,7 +49,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from modular_pkm.model.kinematic_model import LegSet
+from modular_pkm.model.kinematic_model import HasModel, LegSet
 from modular_pkm.model.robot import Robot, RobotTree, configuration
 
 #: ``f(joints (m,N), poses (m,4,4)) -> (m,) bool``: True where no two bodies collide.
@@ -72,7 +72,11 @@ JOINT_CLEARANCE = 0.02
 
 @dataclass
 class CollisionModel:
-    """The robot's collision geometry, the pairs that are checked and Pinocchio's scratch."""
+    """The robot's collision geometry, the pairs that are checked and Pinocchio's scratch.
+
+    >>> collision_model(paper_robot).n_pairs                  # built by :func:`collision_model`
+    496
+    """
 
     geometry: pin.GeometryModel
     data: pin.GeometryData
@@ -80,6 +84,7 @@ class CollisionModel:
 
     @property
     def n_pairs(self) -> int:
+        """How many pairs are checked."""
         return len(self.pairs)
 
 
@@ -291,7 +296,7 @@ def collision_model(robot: RobotTree) -> CollisionModel:
 _ROBOT_OF: "weakref.WeakKeyDictionary[LegSet, weakref.ref[RobotTree]]" = weakref.WeakKeyDictionary()
 
 
-def collision_checker(robot_or_model: Union[RobotTree, LegSet]) -> Optional[CollisionCheck]:
+def collision_checker(robot_or_model: Union[RobotTree, LegSet, HasModel]) -> Optional[CollisionCheck]:
     """``f(joints (m,N), poses (m,4,4)) -> (m,) bool`` (:func:`collision_free`) for a Robot, or
     for a kinematic model whose Robot has been seen here; None when no geometry is known
     (a bare :class:`~modular_pkm.model.kinematic_model.KinematicModel`): then nothing can be checked.
@@ -307,7 +312,7 @@ def collision_checker(robot_or_model: Union[RobotTree, LegSet]) -> Optional[Coll
         if isinstance(robot, Robot):
             _ROBOT_OF[robot.kin] = weakref.ref(robot)
     else:
-        ref = _ROBOT_OF.get(robot_or_model)
+        ref = _ROBOT_OF.get(robot_or_model if isinstance(robot_or_model, LegSet) else robot_or_model.kin)
         robot = ref() if ref is not None else None
     if robot is None:
         return None

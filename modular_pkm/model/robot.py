@@ -48,7 +48,12 @@ from modular_pkm.support.paths import StrPath
 class PinocchioLeg:
     """One leg in the Pinocchio model: the ids of its joints and frames, and its
     kinematic leg ``kin`` (chain, active joints, limits, anchor), whose fields it
-    passes through (``name``, ``joint_names``, ``active``, ``chain``, ...)."""
+    passes through (``name``, ``joint_names``, ``active``, ``chain``, ...).
+
+    >>> leg = paper_robot.legs[0]
+    >>> leg.name, leg.joint_ids, leg.idx_q, paper_robot.model.frames[leg.end_frame_id].name
+    ('leg1', (1, 2, 3), array([0, 1, 2]), 'leg1_end')
+    """
 
     kin: KinematicLeg
     joint_ids: tuple[int, ...]     # Pinocchio joint ids
@@ -81,6 +86,11 @@ class RobotTree:
     edited to in memory, empty for a robot as read: what :func:`write_robot` splices
     into ``urdf_bytes`` (:func:`written_urdf_bytes`). ``urdf_path`` is the file it was
     read from, or derived from.
+
+    The paper robot: 9 leg joints and the platform's free flyer (7 entries of q from the 10th):
+
+    >>> paper_robot.base_link, paper_robot.platform_link, paper_robot.platform_joint_id, paper_robot.platform_idx_q
+    ('base', 'platform', 10, 9)
     """
 
     urdf_path: Path
@@ -131,6 +141,9 @@ class Robot(RobotTree):
     """A URDF + sidecar as a Pinocchio model with its loop closures (:class:`RobotTree`),
     and its Pinocchio-free kinematic model ``kin``
     (:class:`~modular_pkm.model.kinematic_model.KinematicModel`, with the working mode).
+
+    >>> paper_robot, paper_robot.kin.mode.origin, paper_robot.active_names[:2]
+    (Robot('paper_rrrs' from robot.urdf: 3 legs, nq=16), 'sidecar', ['leg1_q1', 'leg1_q2'])
     """
 
     kin: KinematicModel
