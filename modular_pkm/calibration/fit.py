@@ -81,10 +81,10 @@ class FitResult:
 
 def damped_step(arrays: batch.LegArrays, x, layout: ParameterLayout, value, limit: float):
     """Step halving (Fig. 8's damped step): try lam = 1, 1/2, 1/4, ... (at most MAX_HALVINGS
-    times) until the corrected model's ``value(model, lam)`` is finite and <= ``limit``.
+    times) until the corrected arrays' ``value(arrays, lam)`` is finite and <= ``limit``.
 
-    Returns (accepted, lam, model, value, halvings), halvings being the rejected tries;
-    when none is accepted, the last try's model and value (the caller stops there).
+    Returns (accepted, lam, arrays, value, halvings), halvings being the rejected tries;
+    when none is accepted, the last try's arrays and value (the caller stops there).
     """
     lam = 1.0
     for h in range(MAX_HALVINGS):

@@ -81,8 +81,8 @@ def final_jacobians(chains, a, Qs):
     that did not keep them (``fit.jacobians``)."""
     from modular_pkm.calibration.fit import linearise, per_leg_jacobians_wrt_parameters
 
-    model, motion = batch.leg_arrays(chains, a), batch.joint_motion(chains, Qs)
-    return per_leg_jacobians_wrt_parameters(model, motion), linearise(model, motion)[1]
+    arrays, motion = batch.leg_arrays(chains, a), batch.joint_motion(chains, Qs)
+    return per_leg_jacobians_wrt_parameters(arrays, motion), linearise(arrays, motion)[1]
 
 
 def uncertainty_report(fit, chains, Qs, labels: list[dict], pair_names: list[str]) -> dict:
