@@ -162,7 +162,7 @@ def distance_jacobian_wrt_joints(points: npt.ArrayLike, jacobians: Union[Sequenc
     else:
         Js = np.asarray(jacobians)
     k, m, n = P.shape[0], P.shape[1], Js.shape[3]
-    first, second = _pair_indices(tuple(tuple(int(i) for i in pr) for pr in pairs))
+    first, second = _pair_indices(tuple(map(tuple, pairs)))
     d = P[first] - P[second]                                        # (P, m, 3)
     a = np.sqrt(dot(d, d))
     u = d / a[..., None]
