@@ -101,16 +101,10 @@ def export(urdf: Path, mjcf_path, kp, force: bool):
 
 
 def resolve_config(config: Path) -> Path:
-    """A path as given, or the shipped example of that name."""
-    from modular_pkm.description.modules import configs_dir
+    """A path as given, or the shipped example of that name (as ``modular_pkm.generate`` takes it)."""
+    from modular_pkm.description.modules import resolve_config as resolved
 
-    if config.exists() or config.suffix:
-        return config
-    shipped = configs_dir() / f"{config}.yaml"
-    if not shipped.exists():    # a typo of a shipped name would only say "file not found"
-        names = ", ".join(sorted(p.stem for p in configs_dir().glob("*.yaml")))
-        raise UserError(f"{config}: no such file, nor a shipped example ({names}; see `modular-pkm configs`)")
-    return shipped
+    return resolved(config)
 
 
 @click.command("new", short_help="Write a configuration for a three-legged robot.")

@@ -142,11 +142,17 @@ class Robot(RobotTree):
     and its Pinocchio-free kinematic model ``kin``
     (:class:`~modular_pkm.model.kinematic_model.KinematicModel`, with the working mode).
 
-    >>> paper_robot, paper_robot.kin.mode.origin, paper_robot.active_names[:2]
-    (Robot('paper_rrrs' from robot.urdf: 3 legs, nq=16), 'sidecar', ['leg1_q1', 'leg1_q2'])
+    >>> paper_robot
+    Robot('paper_rrrs' from robot.urdf: 3 legs, 9 joints (6 active), nq=16, mode from sidecar)
+    >>> paper_robot.kin.mode.origin, paper_robot.active_names[:2]
+    ('sidecar', ['leg1_q1', 'leg1_q2'])
     """
 
     kin: KinematicModel
+
+    def __repr__(self) -> str:
+        return (f"Robot({self.name!r} from {self.urdf_path.name}: {len(self.legs)} legs, {len(self.joint_names)} joints "
+                f"({int(self.kin.active_mask.sum())} active), nq={self.model.nq}, mode from {self.kin.mode.origin})")
 
     @property
     def active_names(self) -> list[str]:
@@ -185,7 +191,7 @@ def read_robot(urdf_path: StrPath, *, resolve_mode: Optional[ModeResolver] = Non
     ``resolve_mode``) a sidecar without a working mode.
 
     >>> read_robot(paper_robot.urdf_path)                 # a generated robot: its sidecar has the mode
-    Robot('paper_rrrs' from robot.urdf: 3 legs, nq=16)
+    Robot('paper_rrrs' from robot.urdf: 3 legs, 9 joints (6 active), nq=16, mode from sidecar)
     >>> read_robot(tmp / "robot.urdf")
     Traceback (most recent call last):
     modular_pkm.support.errors.URDFError: ...robot.urdf: file not found
@@ -451,21 +457,23 @@ def written_urdf_bytes(robot: RobotTree) -> bytes:
     return splice_origins(robot.urdf_bytes, robot.edited_origins, label=robot.urdf_path)
 
 
-def write_robot(robot: Robot, dst_urdf: StrPath, note: str = "", out: Optional[OutputSet] = None) -> Path:
-    """Write ``robot`` (loaded, or derived in memory by :func:`with_kinematics`) as
-    ``dst_urdf`` + its sidecar, the sidecar with the working mode: both together,
+def write_robot(robot: Robot, path: StrPath, *, note: str = "", out: Optional[OutputSet] = None) -> Path:
+    """Write ``robot`` (loaded, or derived in memory by :func:`with_kinematics`) as the URDF
+    ``path`` + its sidecar, the sidecar with the working mode: both together,
     atomically, or into the :class:`~modular_pkm.io.outputs.OutputSet` ``out``.
 
     The URDF is :func:`written_urdf_bytes`: for a derived robot the source file with only
-    the affected joint ``<origin>`` attributes changed, every other byte kept.
+    the affected joint ``<origin>`` attributes changed, every other byte kept; ``note``
+    (what the robot is: calibrated, simulated) goes into its header comment.
     The input URDF (``robot.urdf_path``) and its sidecar are never overwritten.
+    Returns ``path``.
 
     >>> ghost = with_kinematics(paper_robot, paper_robot.kin.replace(anchor_points=paper_robot.anchor_points * 1.01))
     >>> path = write_robot(ghost, tmp / "ghost.urdf", note="anchors 1 % out")
     >>> read_robot(path).anchor_points[0].round(4), sorted(p.name for p in tmp.iterdir())
     (array([-0.2071, -0.3586,  0.    ]), ['ghost.urdf', 'ghost.yaml'])
     """
-    dst = Path(dst_urdf)
+    dst = Path(path)
     with joined(out, inputs=[robot.urdf_path, sidecar_path(robot.urdf_path)]) as o:
         o.declare(dst, sidecar_path(dst))
         side = sidecar_with_mode(robot.sidecar, robot.kin.mode, robot.joint_names, [leg.name for leg in robot.legs])
