@@ -22,7 +22,7 @@ from modular_pkm import calibration as cal
 from modular_pkm.kinematics import load_robot
 from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import anchor_pairs
-from modular_pkm.model.robot import anchor_distances
+from modular_pkm.model.kinematic_model import anchor_distances
 from modular_pkm.support.errors import UserError
 
 # the PRRS robot (vertical linear axes): kinematics.home_pose's joints, rounded
@@ -342,7 +342,7 @@ def test_corrections_rebuild_the_calibrated_frames(paper_result, paper):
         assert np.allclose(T, paper_result.chains[leg].frames[j], atol=1e-12)
 
 
-def test_write_back_reproduces_the_calibrated_model(paper_result, paper, tmp_path):
+def test_the_written_robot_reproduces_the_calibrated_model(paper_result, paper, tmp_path):
     src_bytes = paper["robot"].urdf_path.read_bytes()
     out = paper_result.write(tmp_path / "cal.urdf")
     assert (tmp_path / "cal.yaml").exists()

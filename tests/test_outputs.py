@@ -5,7 +5,8 @@ import threading
 
 import pytest
 
-from modular_pkm.io.outputs import OutputSet, check_input, joined, read_bytes, read_text, same_file, write_atomic
+from modular_pkm.io.inputs import check_input, read_bytes, read_text, same_file
+from modular_pkm.io.outputs import OutputSet, joined, write_atomic
 from modular_pkm.support.errors import OutputError, UserError
 
 
@@ -41,6 +42,27 @@ def test_mode_of_replaced_file_is_kept(tmp_path):
     os.chmod(p, 0o751)
     write_atomic(p, "new")
     assert p.read_text() == "new" and p.stat().st_mode & 0o777 == 0o751
+
+
+def test_write_atomic_text_bytes_and_a_failed_write(tmp_path, monkeypatch):
+    """Text is written as UTF-8, bytes as they are; a failure before the rename leaves the
+    old file and no temp file behind, with a one-line FILE: problem message."""
+    from modular_pkm.io import outputs
+
+    path = tmp_path / "f.txt"
+    write_atomic(path, "hello \u00b5\n")
+    assert path.read_bytes() == "hello \u00b5\n".encode()
+    write_atomic(path, b"bytes too")
+    assert path.read_bytes() == b"bytes too"
+
+    def boom(fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(outputs.os, "fsync", boom)
+    with pytest.raises(OutputError, match="f.txt: cannot write: No space left on device"):
+        write_atomic(path, "new content")
+    assert path.read_bytes() == b"bytes too"
+    assert listing(tmp_path) == ["f.txt"]
 
 
 @pytest.mark.parametrize("how", ["same path", "dot path", "symlink", "hard link"])

@@ -5,26 +5,29 @@ Jacobians of every leg at the same readings once per iteration, and the leg
 ends alone for every damped trial step.  Leg by leg that is thousands of small
 numpy calls; here the legs are padded to one joint count ``n`` (a missing
 joint: identity frame, zero twist, reading 0, so it does not move and its
-columns are dropped) and the poses of all ``k`` legs form one batch (k, m).
+columns are dropped) and the poses of all ``k`` legs form one batch: arrays here
+are leg-major, (k, m, ...).
 
-* :class:`LegArrays` -- a model as arrays: frames ``T_{j-1,j}(0)`` (k, n, 4, 4),
+* :class:`LegArrays` -- the fit's legs as arrays: frames ``T_{j-1,j}(0)`` (k, n, 4, 4),
   leg-end points ``p'`` (k, 3) and the anchor distances;
 * :class:`JointMotion` -- what the readings fix for a whole fit: the joint
   exponentials ``exp(s_j^ q_j)`` as fixed matrices with per-reading coefficients, and
   the twists;
-* :func:`leg_end_points` (trial steps) and :func:`pair_distances`;
-* :func:`leg_frames` and :func:`frame_wrenches`, the one formula behind both
+* :func:`leg_ends_by_leg` (trial steps: no frames) and :func:`pair_distances`;
+* :func:`leg_frames` and :func:`frame_wrenches`, the one formula behind the parameter
   Jacobians: a force f at a leg end, seen in each leg frame as the wrench
-  ``(R^T f, R^T ((p - o) x f))``, paired with a frame's error twist or a joint's
-  twist, is ``f . dp``; unit forces give the leg-end Jacobian
-  (:func:`leg_end_jacobians`, eq. 19), the pairs' unit vectors the distance rows
-  (:func:`distance_jacobians`, eq. 21-23) without forming the legs' J;
+  ``(R^T f, R^T ((p - o) x f))``, paired with a frame's error twist, is ``f . dp``;
+  unit forces give the leg-end Jacobian (:func:`leg_end_jacobians_wrt_parameters`,
+  eq. 19), the pairs' unit vectors the distance rows (:func:`distance_rows`,
+  eq. 21-23) without forming the legs' J; the joint Jacobians are the kinematics'
+  (:func:`~modular_pkm.kinematics.legs.jacobian_wrt_joints_from_frames`,
+  :func:`~modular_pkm.kinematics.legs.distance_jacobian_wrt_joints`) on these frames;
 * :func:`corrected` -- the update of eq. (30) for all frames;
   :func:`scale_direction` and :func:`leg_mobility` on the same arrays.
 
 Thousands of poses are linearised in blocks (:data:`POSE_BLOCK`).
 
-The per-chain functions of :mod:`.model` are these with ``k = 1`` or the
+The per-chain functions of :mod:`.error_model` are these with ``k = 1`` or the
 robot's legs, so each formula exists once.
 """
 from __future__ import annotations
@@ -37,6 +40,8 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from modular_pkm.kinematics.legs import distance_jacobian_wrt_joints, jacobian_wrt_joints_from_frames, leg_ends_from_frames
+from modular_pkm.kinematics.vec3 import cross
 from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import anchor_distances, anchor_pairs  # noqa: F401  (the examples use anchor_distances)
 from modular_pkm.support.arrays import FloatArray, IntArray
@@ -103,8 +108,8 @@ def pose_blocks(m: int) -> list[slice]:
 def leg_arrays(chains: Sequence[poe.Chain], a: npt.ArrayLike) -> LegArrays:
     """The :class:`LegArrays` of chains (padded with identity frames to the longest leg).
 
-    >>> model = leg_arrays(paper_robot.kin.chains, anchor_distances(paper_robot))
-    >>> model.frames.shape, model.tips.shape, bool(np.array_equal(model.frames[2], paper_robot.kin.chains[2].frames))
+    >>> arrays = leg_arrays(paper_robot.kin.chains, anchor_distances(paper_robot))
+    >>> arrays.frames.shape, arrays.tips.shape, bool(np.array_equal(arrays.frames[2], paper_robot.kin.chains[2].frames))
     ((3, 3, 4, 4), (3, 3), True)
     """
     n = max(c.n for c in chains)
@@ -141,19 +146,19 @@ def joint_motion(chains: Sequence[poe.Chain], Qs: Sequence[FloatArray]) -> Joint
     return JointMotion(coeffs[:, used], screws[:, used], twists, tuple(c.n for c in chains))
 
 
-def chains_from_arrays(chains: Sequence[poe.Chain], model: LegArrays) -> list[poe.Chain]:
-    """The chains with the frames and leg-end points of ``model`` (all else kept).
+def chains_from_arrays(chains: Sequence[poe.Chain], arrays: LegArrays) -> list[poe.Chain]:
+    """The chains with the frames and leg-end points of ``arrays`` (all else kept).
 
-    >>> model = leg_arrays(paper_robot.kin.chains, anchor_distances(paper_robot))
-    >>> back = chains_from_arrays(paper_robot.kin.chains, model)
+    >>> arrays = leg_arrays(paper_robot.kin.chains, anchor_distances(paper_robot))
+    >>> back = chains_from_arrays(paper_robot.kin.chains, arrays)
     >>> bool(np.array_equal(back[0].tip, paper_robot.kin.chains[0].tip)), back[0].joint_names
     (True, ('leg1_q1', 'leg1_q2', 'leg1_q3'))
     """
     out = []
     for i, c in enumerate(chains):
         tip = c.tip.copy()
-        tip[:3, 3] = model.tips[i]
-        out.append(poe.replace_chain(c, frames=model.frames[i, :c.n], tip=tip))
+        tip[:3, 3] = arrays.tips[i]
+        out.append(poe.replace_chain(c, frames=arrays.frames[i, :c.n], tip=tip))
     return out
 
 
@@ -162,24 +167,25 @@ def chains_from_arrays(chains: Sequence[poe.Chain], model: LegArrays) -> list[po
 # ---------------------------------------------------------------------------
 
 
-def leg_end_points(model: LegArrays, motion: JointMotion) -> FloatArray:
-    """Leg ends ``p`` (k, m, 3) (eq. 8): ``p'`` pushed from the tip to the base,
-    ``x <- T_{j-1,j}(0) exp(s_j^ q_j) x`` for ``j = n..1`` (homogeneous x; the exponential
-    as ``x + sum_t c_t K_t x``, stacked (m, 4) @ (4, 4) products per leg).
+def leg_ends_by_leg(arrays: LegArrays, motion: JointMotion) -> FloatArray:
+    """Leg ends ``p`` (k, m, 3) (eq. 8) without the frames (the fit's trial steps): ``p'``
+    pushed from the tip to the base, ``x <- T_{j-1,j}(0) exp(s_j^ q_j) x`` for ``j = n..1``
+    (homogeneous x; the exponential as ``x + sum_t c_t K_t x``, stacked (m, 4) @ (4, 4)
+    products per leg): :func:`~modular_pkm.model.poe.chain_points` for all legs at once.
 
     The same points as the chain's own forward kinematics:
 
     >>> chains = paper_robot.kin.chains
     >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (4, 3)) for i in range(3)]
-    >>> model, motion = leg_arrays(chains, anchor_distances(paper_robot)), joint_motion(chains, Qs)
-    >>> P = leg_end_points(model, motion)
+    >>> arrays, motion = leg_arrays(chains, anchor_distances(paper_robot)), joint_motion(chains, Qs)
+    >>> P = leg_ends_by_leg(arrays, motion)
     >>> P.shape, bool(np.allclose(P[1], poe.chain_points(chains[1], Qs[1]), atol=1e-14))
     ((3, 4, 3), True)
     """
-    F, C, K = model.frames, motion.coeffs, motion.screws
+    F, C, K = arrays.frames, motion.coeffs, motion.screws
     k, m = F.shape[0], motion.n_poses
     x = np.ones((k, m, 4))
-    x[..., :3] = model.tips[:, None, :]
+    x[..., :3] = arrays.tips[:, None, :]
     for j in range(F.shape[1] - 1, -1, -1):
         x = x + sum(C[j, t][..., None] * (x @ K[j, t].transpose(0, 2, 1)) for t in range(C.shape[1]))
         x = x @ F[:, j].transpose(0, 2, 1)
@@ -187,7 +193,7 @@ def leg_end_points(model: LegArrays, motion: JointMotion) -> FloatArray:
     return P
 
 
-def leg_frames(model: LegArrays, motion: JointMotion) -> FloatArray:
+def leg_frames(arrays: LegArrays, motion: JointMotion) -> FloatArray:
     """``T_{B,j}(q)`` for ``j = 0..n`` (``T_{B,0} = I``), every leg and pose: (n+1, k, m, 4, 4).
 
     ``T_{B,j} = M_j exp(s_j^ q_j) = M_j + sum_t c_t M_j K_t`` with ``M_j = T_{B,j-1} T_{j-1,j}(0)``
@@ -196,12 +202,12 @@ def leg_frames(model: LegArrays, motion: JointMotion) -> FloatArray:
 
     >>> chains = paper_robot.kin.chains
     >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (4, 3)) for i in range(3)]
-    >>> model, motion = leg_arrays(chains, anchor_distances(paper_robot)), joint_motion(chains, Qs)
-    >>> T = leg_frames(model, motion)
+    >>> arrays, motion = leg_arrays(chains, anchor_distances(paper_robot)), joint_motion(chains, Qs)
+    >>> T = leg_frames(arrays, motion)
     >>> T.shape, bool(np.allclose(T[1:, 0, 2], poe.chain_frames(chains[0], Qs[0][2])[:3]))
     ((4, 3, 4, 4, 4), True)
     """
-    F, C, K = model.frames, motion.coeffs, motion.screws
+    F, C, K = arrays.frames, motion.coeffs, motion.screws
     k, n, m = F.shape[0], F.shape[1], motion.n_poses
     out = np.empty((n + 1, k, m, 4, 4))
     out[0] = np.eye(4)
@@ -214,18 +220,17 @@ def leg_frames(model: LegArrays, motion: JointMotion) -> FloatArray:
     return out
 
 
-def leg_ends(T: FloatArray, model: LegArrays) -> FloatArray:
-    """Leg ends ``p = R_{B,n} p' + o_{B,n}`` (k, m, 3) (eq. 8) from the frames of :func:`leg_frames`.
+def _leg_ends_of_frames(T: FloatArray, arrays: LegArrays) -> FloatArray:
+    """Leg ends (k, m, 3) from the frames of :func:`leg_frames` (eq. 8,
+    :func:`~modular_pkm.kinematics.legs.leg_ends_from_frames`).
 
     >>> chains = paper_robot.kin.chains
     >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (4, 3)) for i in range(3)]
-    >>> model, motion = leg_arrays(chains, anchor_distances(paper_robot)), joint_motion(chains, Qs)
-    >>> bool(np.allclose(leg_ends(leg_frames(model, motion), model), leg_end_points(model, motion)))
+    >>> arrays, motion = leg_arrays(chains, anchor_distances(paper_robot)), joint_motion(chains, Qs)
+    >>> bool(np.allclose(_leg_ends_of_frames(leg_frames(arrays, motion), arrays), leg_ends_by_leg(arrays, motion)))
     True
     """
-    R, t = T[-1, ..., :3, :3], model.tips[:, None, None, :]          # R p' column by column (no einsum: 10x slower)
-    P: FloatArray = R[..., 0] * t[..., 0] + R[..., 1] * t[..., 1] + R[..., 2] * t[..., 2] + T[-1, ..., :3, 3]
-    return P
+    return leg_ends_from_frames(T[-1], arrays.tips[:, None, :])
 
 
 def frame_wrenches(T: FloatArray, P: FloatArray, F: FloatArray) -> FloatArray:
@@ -238,15 +243,14 @@ def frame_wrenches(T: FloatArray, P: FloatArray, F: FloatArray) -> FloatArray:
     a twist ``xi = (v, w)`` in frame j, ``f_j.v + tau_j.w = f . dp`` is the work of f on the
     leg end's motion ``dp = R_j v + (R_j w) x (p - o_j)`` (the dual of the twist's adjoint
     map): with ``f`` a unit vector these are the rows of the leg-end Jacobian (eq. 19), with
-    ``f = u_ik`` those of the distance Jacobian (eq. 21-23), per frame correction and, with
-    the joint twists, per joint.
+    ``f = u_ik`` those of the distance Jacobian (eq. 21-23), per frame correction.
 
     The wrench in the base frame (j = 0) of a unit force along x at p is ``(e_x, p x e_x)``:
 
     >>> chains = paper_robot.kin.chains
     >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (4, 3)) for i in range(3)]
-    >>> model, motion = leg_arrays(chains, anchor_distances(paper_robot)), joint_motion(chains, Qs)
-    >>> T, P = leg_frames(model, motion), leg_end_points(model, motion)
+    >>> arrays, motion = leg_arrays(chains, anchor_distances(paper_robot)), joint_motion(chains, Qs)
+    >>> T, P = leg_frames(arrays, motion), leg_ends_by_leg(arrays, motion)
     >>> W = frame_wrenches(T, P, np.broadcast_to([[1.0, 0.0, 0.0]], P.shape[:2] + (1, 3)))
     >>> bool(np.allclose(W[0, 0, 0, 0], np.r_[1.0, 0.0, 0.0, np.cross(P[0, 0], [1.0, 0.0, 0.0])]))
     True
@@ -255,7 +259,7 @@ def frame_wrenches(T: FloatArray, P: FloatArray, F: FloatArray) -> FloatArray:
     n1, k, m, c = T.shape[0], T.shape[1], T.shape[2], F.shape[-2]
     Y = np.empty((n1, k, m, c, 2, 3))                                # per force: f, then tau (in B)
     Y[..., 0, :] = F
-    Y[..., 1, :] = poe.cross((P[None] - o)[:, :, :, None, :], F)
+    Y[..., 1, :] = cross((P[None] - o)[:, :, :, None, :], F)
     W = np.empty(Y.shape)
     W[0] = Y[0]                                                      # T_{B,0} = I
     rows = (n1 - 1, k, m, 2 * c, 3)
@@ -281,43 +285,28 @@ def parameter_rows(W: FloatArray) -> FloatArray:
     return out
 
 
-def joint_rows(W: FloatArray, motion: JointMotion) -> FloatArray:
-    """The rows ``f . dp/dq_j`` (k, m, c, n) in the joint readings: joint j's twist ``s_j`` acts
-    in frame j (after its motion, which it commutes with): ``W_j . s_j`` for j = 1..n.
-
-    A revolute joint about z picks the wrench's torque about z:
-
-    >>> motion = JointMotion(np.zeros((1, 2, 1, 1)), np.zeros((1, 2, 1, 4, 4)), np.array([[[0, 0, 0, 0, 0, 1.0]]]), (1,))
-    >>> W = np.zeros((2, 1, 1, 1, 6)); W[1, ..., 5] = 7.0
-    >>> joint_rows(W, motion).tolist()
-    [[[[7.0]]]]
-    """
-    rows: FloatArray = np.einsum("nkmcs,nks->kmcn", W[1:], motion.twists)
-    return rows
-
-
-def leg_end_jacobians(T: FloatArray, model: LegArrays, motion: JointMotion,
-                      joints: bool = False) -> tuple[FloatArray, ...]:
+def leg_end_jacobians_wrt_parameters(T: FloatArray, arrays: LegArrays) -> tuple[FloatArray, FloatArray]:
     """Leg ends ``p`` (k, m, 3) and ``J`` (k, m, 3, 6n+3) with ``dp = J dt`` (eq. 19), from the
     frames ``T`` of :func:`leg_frames`, by :func:`frame_wrenches` with unit forces.
 
     ``J = [T_{p_B}  R_{B,1} T_{p_1}  ...  R_{B,n-1} T_{p_{n-1}}  R_{B,n}]`` where ``p_j`` is the
-    leg end in frame j and ``T_p = [I -p^]`` (eq. 16).  With ``joints`` also ``J_q`` (k, m, 3, n)
-    = dp/dq.  A padded joint's columns are there (zero in ``J_q``); :func:`per_leg` drops them.
+    leg end in frame j and ``T_p = [I -p^]`` (eq. 16).  A padded joint's columns are there;
+    :func:`per_leg` drops them. The joints' Jacobian is the kinematics'
+    (:func:`modular_pkm.kinematics.leg_end_jacobian_wrt_joints`).
 
-    ``J_q`` against the chain's joint Jacobian (:func:`modular_pkm.kinematics.leg_end_jacobian_wrt_joints`):
+    The last block is ``R_{B,n}``: a leg-end correction dp' in the last frame moves p by R dp':
 
     >>> chains = paper_robot.kin.chains
     >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (4, 3)) for i in range(3)]
-    >>> model, motion = leg_arrays(chains, anchor_distances(paper_robot)), joint_motion(chains, Qs)
-    >>> from modular_pkm.kinematics import leg_end_jacobian_wrt_joints
-    >>> P, J, Jq = leg_end_jacobians(leg_frames(model, motion), model, motion, joints=True)
-    >>> J.shape, bool(np.allclose(Jq[2], leg_end_jacobian_wrt_joints(chains[2], Qs[2])[1]))
+    >>> arrays, motion = leg_arrays(chains, anchor_distances(paper_robot)), joint_motion(chains, Qs)
+    >>> T = leg_frames(arrays, motion)
+    >>> P, J = leg_end_jacobians_wrt_parameters(T, arrays)
+    >>> J.shape, bool(np.allclose(J[..., 18:], T[-1, ..., :3, :3]))
     ((3, 4, 3, 21), True)
     """
-    P = leg_ends(T, model)
+    P = _leg_ends_of_frames(T, arrays)
     W = frame_wrenches(T, P, np.broadcast_to(np.eye(3), P.shape[:2] + (3, 3)))
-    return (P, parameter_rows(W), joint_rows(W, motion)) if joints else (P, parameter_rows(W))
+    return P, parameter_rows(W)
 
 
 # ---------------------------------------------------------------------------
@@ -367,29 +356,32 @@ def _kept_columns(joints: tuple[int, ...], per_joint: int, per_tip: int) -> IntA
     return np.concatenate(cols)
 
 
-def distance_jacobians(T: FloatArray, model: LegArrays, motion: JointMotion,
-                       joints: bool = False) -> tuple[FloatArray, ...]:
+def distance_rows(T: FloatArray, arrays: LegArrays, motion: JointMotion,
+                  joints: bool = False) -> tuple[FloatArray, ...]:
     """Distances ``d`` (m, pairs), their Jacobian (m, pairs, n_frame) in the leg parameters
     (eq. 21-23, the J of eq. 25) and, with ``joints``, in the joint readings (m, pairs, N),
     all legs' joints in ``robot.joint_names`` order; from the frames ``T`` of :func:`leg_frames`.
 
     ``d(a_ik) = u_ik^T (J_k dt_k - J_i dt_i)`` with ``u_ik = (p_k - p_i)/a_ik``: the force
     ``+u_ik`` at leg end k and ``-u_ik`` at leg end i, in the frames of each leg
-    (:func:`frame_wrenches`), gives the rows without forming the legs' J.
+    (:func:`frame_wrenches`), gives the rows without forming the legs' J.  The joint rows
+    are the kinematics' distance Jacobian
+    (:func:`~modular_pkm.kinematics.legs.distance_jacobian_wrt_joints`) of the legs' joint
+    Jacobians on these frames.
 
     The rows are ``u^T (J_k - J_i)`` of the legs' J:
 
     >>> chains = paper_robot.kin.chains
     >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (4, 3)) for i in range(3)]
-    >>> model, motion = leg_arrays(chains, anchor_distances(paper_robot)), joint_motion(chains, Qs)
-    >>> T = leg_frames(model, motion)
-    >>> P, J = leg_end_jacobians(T, model, motion)
-    >>> d, Jd = distance_jacobians(T, model, motion)
+    >>> arrays, motion = leg_arrays(chains, anchor_distances(paper_robot)), joint_motion(chains, Qs)
+    >>> T = leg_frames(arrays, motion)
+    >>> P, J = leg_end_jacobians_wrt_parameters(T, arrays)
+    >>> d, Jd = distance_rows(T, arrays, motion)
     >>> u = (P[1] - P[0]) / d[:, :1]                                 # a12: legs 1 and 2
     >>> bool(np.allclose(Jd[:, 0, 21:42], np.einsum("mi,mij->mj", u, J[1]))), Jd.shape
     (True, (4, 3, 63))
     """
-    P = leg_ends(T, model)
+    P = _leg_ends_of_frames(T, arrays)
     k = P.shape[0]
     first, second = _pair_legs(k)
     diff = P[second] - P[first]                                      # (pairs, m, 3)
@@ -401,7 +393,9 @@ def distance_jacobians(T: FloatArray, model: LegArrays, motion: JointMotion,
     Jd = _pairs_to_columns(parameter_rows(W), index, len(first), _kept_columns(motion.joints, 6, 3))
     if not joints:
         return d.T, Jd
-    return d.T, Jd, _pairs_to_columns(joint_rows(W, motion), index, len(first), _kept_columns(motion.joints, 1, 0))
+    Jq = jacobian_wrt_joints_from_frames(T[1:], motion.twists[:, :, None, :], P)      # (k, m, 3, n)
+    _, Jdq = distance_jacobian_wrt_joints(P, Jq, anchor_pairs(k), widths=motion.joints)
+    return d.T, Jd, Jdq
 
 
 def _pairs_to_columns(G: FloatArray, index: IntArray, n_pairs: int, keep: Optional[IntArray]) -> FloatArray:
@@ -415,7 +409,7 @@ def _pairs_to_columns(G: FloatArray, index: IntArray, n_pairs: int, keep: Option
 
 
 def per_leg(J: FloatArray, joints: Sequence[int]) -> list[FloatArray]:
-    """The legs' parameter Jacobians (k, m, 3, 6n+3) of :func:`leg_end_jacobians` as one
+    """The legs' parameter Jacobians (k, m, 3, 6n+3) of :func:`leg_end_jacobians_wrt_parameters` as one
     (m, 3, 6n_i+3) array per leg, a padded leg's padded columns dropped.
 
     A 2-joint leg padded to 3 joints loses the 6 columns of its padded frame:
@@ -440,7 +434,7 @@ def _exp6(dt: FloatArray) -> FloatArray:
     return out
 
 
-def corrected(model: LegArrays, x: npt.ArrayLike, layout: ParameterLayout) -> LegArrays:
+def corrected(arrays: LegArrays, x: npt.ArrayLike, layout: ParameterLayout) -> LegArrays:
     """The update of eq. (30) for every frame at once: ``T_new = exp(dt^) T_old``,
     ``p'_new = p'_old + dp'``, ``a_new = a_old + da*`` (``layout``: a
     :class:`~.error_model.ParameterLayout`).
@@ -448,15 +442,15 @@ def corrected(model: LegArrays, x: npt.ArrayLike, layout: ParameterLayout) -> Le
     A rotation dw_z = 0.1 rad on leg 2's second frame, and 1 mm on a31:
 
     >>> from modular_pkm.calibration.error_model import ParameterLayout
-    >>> model = leg_arrays(paper_robot.kin.chains, anchor_distances(paper_robot))
+    >>> arrays = leg_arrays(paper_robot.kin.chains, anchor_distances(paper_robot))
     >>> x = np.zeros(66); x[21 + 6 + 5], x[65] = 0.1, 1e-3
-    >>> new = corrected(model, x, ParameterLayout((3, 3, 3)))
-    >>> R = new.frames[1, 1, :3, :3] @ model.frames[1, 1, :3, :3].T
-    >>> round(float(np.arctan2(R[1, 0], R[0, 0])), 12), round(float(new.a[2] - model.a[2]), 12)
+    >>> new = corrected(arrays, x, ParameterLayout((3, 3, 3)))
+    >>> R = new.frames[1, 1, :3, :3] @ arrays.frames[1, 1, :3, :3].T
+    >>> round(float(np.arctan2(R[1, 0], R[0, 0])), 12), round(float(new.a[2] - arrays.a[2]), 12)
     (0.1, 0.001)
     """
     x = np.asarray(x, dtype=float)
-    k, n = model.frames.shape[:2]
+    k, n = arrays.frames.shape[:2]
     if all(nj == n for nj in layout.leg_sizes):                     # no padding: x is (k, 6n+3) leg by leg
         xl = x[:layout.n_frame].reshape(k, 6 * n + 3)
         dt, dp = xl[:, :6 * n].reshape(k, n, 6), xl[:, 6 * n:]
@@ -466,7 +460,7 @@ def corrected(model: LegArrays, x: npt.ArrayLike, layout: ParameterLayout) -> Le
             xi = x[layout.leg_slice(i)]
             dt[i, :nj] = xi[:6 * nj].reshape(nj, 6)
             dp[i] = xi[6 * nj:]
-    return LegArrays(_exp6(dt) @ model.frames, model.tips + dp, model.a + x[layout.distance_slice])
+    return LegArrays(_exp6(dt) @ arrays.frames, arrays.tips + dp, arrays.a + x[layout.distance_slice])
 
 
 # ---------------------------------------------------------------------------
@@ -474,23 +468,23 @@ def corrected(model: LegArrays, x: npt.ArrayLike, layout: ParameterLayout) -> Le
 # ---------------------------------------------------------------------------
 
 
-def scale_direction(model: LegArrays, layout: ParameterLayout) -> FloatArray:
+def scale_direction(arrays: LegArrays, layout: ParameterLayout) -> FloatArray:
     """The first-order uniform scaling of the robot about B as a parameter vector (eq. 27
     layout): each frame's translation grows by itself (``dv = t_{j-1,j}``: ``exp((eps t,
     0)^) T`` moves T's origin by ``eps t``), ``dp' = p'`` and ``da* = a``.
 
     >>> from modular_pkm.calibration.error_model import ParameterLayout
-    >>> model = leg_arrays(paper_robot.kin.chains, anchor_distances(paper_robot))
-    >>> s = scale_direction(model, ParameterLayout((3, 3, 3)))
-    >>> bool(np.array_equal(s[:3], model.frames[0, 0, :3, 3])), bool(np.array_equal(s[63:], model.a))
+    >>> arrays = leg_arrays(paper_robot.kin.chains, anchor_distances(paper_robot))
+    >>> s = scale_direction(arrays, ParameterLayout((3, 3, 3)))
+    >>> bool(np.array_equal(s[:3], arrays.frames[0, 0, :3, 3])), bool(np.array_equal(s[63:], arrays.a))
     (True, True)
     """
     s = np.zeros(layout.n)
     for i, nj in enumerate(layout.leg_sizes):
         o = layout.leg_offsets[i]
-        s[o:o + 6 * nj].reshape(nj, 6)[:, :3] = model.frames[i, :nj, :3, 3]
-        s[o + 6 * nj:o + 6 * nj + 3] = model.tips[i]
-    s[layout.distance_slice] = model.a
+        s[o:o + 6 * nj].reshape(nj, 6)[:, :3] = arrays.frames[i, :nj, :3, 3]
+        s[o + 6 * nj:o + 6 * nj + 3] = arrays.tips[i]
+    s[layout.distance_slice] = arrays.a
     return s
 
 

@@ -17,7 +17,7 @@ from typing import Any, Optional, Sequence
 import numpy as np
 import numpy.typing as npt
 
-from modular_pkm.calibration import batch as legs
+from modular_pkm.calibration import batch
 from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import anchor_distances, anchor_pair_names, anchor_pairs  # noqa: F401  (the examples use anchor_distances)
 from modular_pkm.support.arrays import BoolArray, FloatArray
@@ -127,11 +127,11 @@ def position_transition(p: npt.ArrayLike) -> FloatArray:
     return out
 
 
-def leg_end_jacobian_wrt_parameters(chain: poe.Chain, Q: FloatArray | Sequence[Sequence[float]],
-                                    joints: bool = False) -> tuple[FloatArray, ...]:
-    """Leg ends ``p`` (m, 3) and ``J_i`` (m, 3, 6n+3) with ``dp = J_i dt_i`` (eq. 19); with
-    ``joints`` also ``J_q`` (m, 3, n) = dp/dq.  One leg of :func:`.legs.leg_end_jacobians`
-    (the formulas are there).
+def leg_end_jacobian_wrt_parameters(chain: poe.Chain,
+                                    Q: FloatArray | Sequence[Sequence[float]]) -> tuple[FloatArray, FloatArray]:
+    """Leg ends ``p`` (m, 3) and ``J_i`` (m, 3, 6n+3) with ``dp = J_i dt_i`` (eq. 19): one leg
+    of :func:`.batch.leg_end_jacobians_wrt_parameters` (the formulas are there).  The
+    Jacobian in the joints is :func:`modular_pkm.kinematics.leg_end_jacobian_wrt_joints`.
 
     The leg end's own correction dp' (frame n, after the last joint) moves it by itself,
     rotated into the base frame by ``R_{B,n}``:
@@ -142,8 +142,9 @@ def leg_end_jacobian_wrt_parameters(chain: poe.Chain, Q: FloatArray | Sequence[S
     >>> J.shape, bool(np.allclose(J[0, :, 18:], R_Bn))
     ((1, 3, 21), True)
     """
-    model, motion = legs.leg_arrays([chain], ()), legs.joint_motion([chain], [np.asarray(Q, dtype=float)])
-    return tuple(v[0] for v in legs.leg_end_jacobians(legs.leg_frames(model, motion), model, motion, joints))
+    arrays, motion = batch.leg_arrays([chain], ()), batch.joint_motion([chain], [np.asarray(Q, dtype=float)])
+    P, J = batch.leg_end_jacobians_wrt_parameters(batch.leg_frames(arrays, motion), arrays)
+    return P[0], J[0]
 
 
 # ---------------------------------------------------------------------------
@@ -176,7 +177,7 @@ def distance_jacobian_wrt_parameters(chains: Sequence[poe.Chain], Qs: Sequence[F
     """Distances ``d`` (m, k) and their Jacobian (m, k, n_frame) in the leg parameters
     (eq. 21-23, the matrix J of eq. 25); with ``joints`` also their Jacobian (m, k, N) in
     the joint readings (all legs' joints, ``robot.joint_names`` order):
-    :func:`.legs.distance_jacobians`.
+    :func:`.batch.distance_rows`.
 
     Checked against a finite difference of the distances in leg 1's first dv_x:
 
@@ -188,8 +189,8 @@ def distance_jacobian_wrt_parameters(chains: Sequence[poe.Chain], Qs: Sequence[F
     >>> bool(np.allclose((leg_end_distances(moved, Qs) - d) / 1e-7, J[..., 0], atol=1e-6))
     True
     """
-    model, motion = legs.leg_arrays(chains, ()), legs.joint_motion(chains, Qs)
-    return legs.distance_jacobians(legs.leg_frames(model, motion), model, motion, joints)
+    arrays, motion = batch.leg_arrays(chains, ()), batch.joint_motion(chains, Qs)
+    return batch.distance_rows(batch.leg_frames(arrays, motion), arrays, motion, joints)
 
 
 def stacked_rows(d: FloatArray, Jd: FloatArray, a: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
@@ -238,7 +239,7 @@ def rms_distance_error(d: FloatArray, a: npt.ArrayLike) -> float:
 def apply_correction(chains: Sequence[poe.Chain], a: npt.ArrayLike, x: npt.ArrayLike,
                      layout: Optional[ParameterLayout] = None) -> tuple[list[poe.Chain], FloatArray]:
     """The update of eq. (30): ``T_new = exp(dt^) T_old``, ``p'_new = p'_old + dp'``, ``a_new = a_old + da*``
-    (:func:`.legs.corrected`).
+    (:func:`.batch.corrected`).
 
     A pure translation of leg 1's first frame by 1 mm, and a12 longer by 2 mm:
 
@@ -249,8 +250,8 @@ def apply_correction(chains: Sequence[poe.Chain], a: npt.ArrayLike, x: npt.Array
     ([0.001, 0.0, 0.0], [0.002, 0.0, 0.0])
     """
     layout = layout or ParameterLayout(tuple(c.n for c in chains))
-    new = legs.corrected(legs.leg_arrays(chains, a), x, layout)
-    return legs.chains_from_arrays(chains, new), new.a
+    new = batch.corrected(batch.leg_arrays(chains, a), x, layout)
+    return batch.chains_from_arrays(chains, new), new.a
 
 
 # ---------------------------------------------------------------------------
@@ -261,7 +262,7 @@ def apply_correction(chains: Sequence[poe.Chain], a: npt.ArrayLike, x: npt.Array
 def scale_direction(chains: Sequence[poe.Chain], a: npt.ArrayLike,
                     layout: Optional[ParameterLayout] = None) -> FloatArray:
     """The first-order uniform scaling of the robot about B, as a parameter vector
-    (:func:`.legs.scale_direction`).
+    (:func:`.batch.scale_direction`).
 
     Each frame's translation grows by itself, ``dp' = p'`` and ``da* = a``.  With
     revolute joints only, every leg end scales and ``J s = d`` exactly, so
@@ -274,7 +275,7 @@ def scale_direction(chains: Sequence[poe.Chain], a: npt.ArrayLike,
     (True, True)
     """
     layout = layout or ParameterLayout(tuple(c.n for c in chains))
-    return legs.scale_direction(legs.leg_arrays(chains, a), layout)
+    return batch.scale_direction(batch.leg_arrays(chains, a), layout)
 
 
 def scale_visibility(chains: Sequence[poe.Chain], Qs: Sequence[FloatArray],

@@ -12,7 +12,7 @@ from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
-from modular_pkm.calibration import batch as legs
+from modular_pkm.calibration import batch
 from modular_pkm.calibration import noise as nz
 from modular_pkm.calibration.error_model import ParameterLayout, rms_distance_error
 from modular_pkm.calibration.identification import (
@@ -27,7 +27,13 @@ from modular_pkm.calibration.identification import (
     qr_reduce,
     triangular_factor,
 )
-from modular_pkm.calibration.linearisation import Linearisation, leg_jacobians, linearise, nominal_linearisation, trial_distances
+from modular_pkm.calibration.linearisation import (
+    Linearisation,
+    linearise,
+    nominal_linearisation,
+    per_leg_jacobians_wrt_parameters,
+    trial_distances,
+)
 from modular_pkm.calibration.prior import Prior
 from modular_pkm.model import poe
 from modular_pkm.support.arrays import FloatArray
@@ -87,9 +93,9 @@ class FitResult:
 
 
 
-def damped_step(model: legs.LegArrays, x: FloatArray, layout: ParameterLayout,
-                value: Callable[[legs.LegArrays, float], float],
-                limit: float) -> tuple[bool, float, legs.LegArrays, float, int]:
+def damped_step(arrays: batch.LegArrays, x: FloatArray, layout: ParameterLayout,
+                value: Callable[[batch.LegArrays, float], float],
+                limit: float) -> tuple[bool, float, batch.LegArrays, float, int]:
     """Step halving (Fig. 8's damped step): try lam = 1, 1/2, 1/4, ... (at most MAX_HALVINGS
     times) until the corrected model's ``value(model, lam)`` is finite and <= ``limit``.
 
@@ -99,15 +105,15 @@ def damped_step(model: legs.LegArrays, x: FloatArray, layout: ParameterLayout,
     A value that only accepts steps of at most a quarter: two halvings.
 
     >>> from modular_pkm.model.kinematic_model import anchor_distances
-    >>> model = legs.leg_arrays(paper_robot.kin.chains, anchor_distances(paper_robot))
-    >>> ok, lam, trial, v, halvings = damped_step(model, np.zeros(66), ParameterLayout((3, 3, 3)),
+    >>> arrays = batch.leg_arrays(paper_robot.kin.chains, anchor_distances(paper_robot))
+    >>> ok, lam, trial, v, halvings = damped_step(arrays, np.zeros(66), ParameterLayout((3, 3, 3)),
     ...                                           lambda trial, lam: lam, 0.25)
     >>> ok, lam, halvings
     (True, 0.25, 2)
     """
     lam = 1.0
     for h in range(MAX_HALVINGS):
-        trial = legs.corrected(model, lam * x, layout)
+        trial = batch.corrected(arrays, lam * x, layout)
         v = value(trial, lam)
         if np.isfinite(v) and v <= limit:
             return True, lam, trial, v, h
@@ -146,40 +152,40 @@ def _fit_chains(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence
     against translations in the SVD (default: the mean anchor distance).
     """
     layout = ParameterLayout(tuple(c.n for c in chains))
-    chains0, model = chains, legs.leg_arrays(chains, a_nominal)
-    L = float(length_scale or np.mean(model.a))
+    chains0, arrays = chains, batch.leg_arrays(chains, a_nominal)
+    L = float(length_scale or np.mean(arrays.a))
     cs = column_scale(layout, L)
     m = Qs[0].shape[0]
-    motion = legs.joint_motion(chains, Qs)
-    C0, _ = gauge_constraints(gauge, model.a, layout)
+    motion = batch.joint_motion(chains, Qs)
+    C0, _ = gauge_constraints(gauge, arrays.a, layout)
     basis = constraint_basis(C0 * cs)          # C is constant; only its right-hand side moves
     final_rows: list[FloatArray] = [np.zeros(0)]
 
-    def reduced(model: legs.LegArrays) -> tuple[FloatArray, FloatArray, FloatArray]:
-        y, A, d = linearise(model, motion)
+    def reduced(arrays: batch.LegArrays) -> tuple[FloatArray, FloatArray, FloatArray]:
+        y, A, d = linearise(arrays, motion)
         final_rows[0] = A
         R, qty = qr_reduce((A * cs).reshape(-1, layout.n), y.reshape(-1))
         return R, qty, d
 
-    def scale_gain(R: FloatArray, model: legs.LegArrays, s_max: float) -> float:
+    def scale_gain(R: FloatArray, arrays: batch.LegArrays, s_max: float) -> float:
         # |A s| / (|s| s_max) for the scale direction s (scaled units): ~ the relative RMS
         # residual when every joint is revolute, O(1) when a linear axis sees the scale
-        return _scale_gain(R, model, layout, cs, s_max)
+        return _scale_gain(R, arrays, layout, cs, s_max)
 
-    R, qty, d = reduced(model)
+    R, qty, d = reduced(arrays)
     d_initial = d
-    rms = rms_distance_error(d, model.a)
+    rms = rms_distance_error(d, arrays.a)
     initial = identifiability(R, m, rtol)
-    initial["scale_gain"] = scale_gain(R, model, initial["singular_values"][0])
+    initial["scale_gain"] = scale_gain(R, arrays, initial["singular_values"][0])
     hist, norms, halvings = [rms], [], 0
     converged, reason = False, f"no convergence in {max_iter} iteration{'' if max_iter == 1 else 's'}"
     for _ in range(max_iter):
-        _, r = gauge_constraints(gauge, model.a, layout)
+        _, r = gauge_constraints(gauge, arrays.a, layout)
         step = constrained_tsvd(R, qty, None, r, rtol, basis)
         x = step.x * cs
         # accept ties at round-off: near the floor the RMS is noise
         accepted, lam, trial, trms, h = damped_step(
-            model, x, layout, lambda t, _lam: rms_distance_error(trial_distances(t, motion), t.a),
+            arrays, x, layout, lambda t, _lam: rms_distance_error(trial_distances(t, motion), t.a),
             rms * (1.0 + 1e-9) + 1e-15)
         halvings += h
         snorm = float(np.linalg.norm(lam * step.x))
@@ -188,7 +194,7 @@ def _fit_chains(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence
             reason = ("stalled at a minimum: no damped step lowers the RMS" if converged
                       else "stalled: no damped step lowers the RMS")
             break
-        model = trial
+        arrays = trial
         drms = abs(rms - trms)
         hist.append(trms)
         norms.append(snorm)
@@ -199,21 +205,21 @@ def _fit_chains(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence
             converged, reason = True, f"RMS {rms:.2e} m < {RMS_FLOOR:g} m (round-off)"
         elif drms <= RMS_RTOL * prev:
             converged, reason = True, f"RMS change {drms:.2e} m <= {RMS_RTOL:g} x RMS"
-        R, qty, d = reduced(model)
+        R, qty, d = reduced(arrays)
         if converged:
             break
 
     final = identifiability(R, m, rtol)
-    final["scale_gain"] = scale_gain(R, model, final["singular_values"][0])
-    _, r = gauge_constraints(gauge, model.a, layout)
+    final["scale_gain"] = scale_gain(R, arrays, final["singular_values"][0])
+    _, r = gauge_constraints(gauge, arrays.a, layout)
     step = constrained_tsvd(R, qty, None, r, rtol, basis)
     # resolution of each (scaled) parameter: its squared component in the identified subspace
     resolution = np.sum(step.directions ** 2, axis=1)
-    return FitResult(chains=legs.chains_from_arrays(chains0, model), a=model.a, rms_history=hist, step_norms=norms,
+    return FitResult(chains=batch.chains_from_arrays(chains0, arrays), a=arrays.a, rms_history=hist, step_norms=norms,
                      converged=converged, reason=reason, initial=initial, final=final,
                      gauged_singular_values=step.singular_values, gauged_rank=step.rank,
                      resolution=resolution, length_scale=L, halvings=halvings, d_initial=d_initial, d_final=d,
-                     jacobians=(leg_jacobians(model, motion), final_rows[0]))
+                     jacobians=(per_leg_jacobians_wrt_parameters(arrays, motion), final_rows[0]))
 
 
 # ---------------------------------------------------------------------------
@@ -275,11 +281,11 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
     """
     layout = ParameterLayout(tuple(c.n for c in chains))
     start = start or nominal_linearisation(chains, a_nominal, Qs)
-    chains0, model, motion = chains, start.model, start.motion
-    L = float(length_scale or np.mean(model.a))
+    chains0, arrays, motion = chains, start.arrays, start.motion
+    L = float(length_scale or np.mean(arrays.a))
     cs = column_scale(layout, L)
     m, k = Qs[0].shape[0], len(chains)
-    C0, _ = gauge_constraints(gauge, model.a, layout)
+    C0, _ = gauge_constraints(gauge, arrays.a, layout)
     basis = constraint_basis(C0 * cs)
     Cp, N = basis
     L0 = prior.sqrt_info if prior is not None else np.zeros((0, layout.n))    # no prior: no rows
@@ -291,11 +297,11 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
     joint_rows: list[FloatArray] = [start.Jq]    # the last linearisation's dd/dq (m, k, N): the legs' mobility
     rows: list[FloatArray] = [start.A]           # the last linearisation's A (SI units)
 
-    def whitened_rows(model: legs.LegArrays, done: Optional[tuple[FloatArray, ...]] = None
+    def whitened_rows(arrays: batch.LegArrays, done: Optional[tuple[FloatArray, ...]] = None
                       ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         # A in scaled units (rotation columns per length scale): every use below wants it so;
         # ``done``: linearise's output at this model, if already computed
-        y, A, d, Jq = done or linearise(model, motion, joints=True)
+        y, A, d, Jq = done or linearise(arrays, motion, joints=True)
         joint_rows[0] = Jq
         rows[0] = A
         return y, A * cs, nz.whitening(Jq), d
@@ -305,17 +311,17 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
         Lx = L0 @ x
         return float(w @ t2) / s2 + float(Lx @ Lx)
 
-    y, A, W, d = whitened_rows(model, (start.y, start.A, start.d, start.Jq))
+    y, A, W, d = whitened_rows(arrays, (start.y, start.A, start.d, start.Jq))
     t2 = nz.whitened_norms(W, y)
     # per leg: median |dd/dq_leg|_F, how much the distances move with its joints (trust check)
-    d_initial, mobility_initial = d, legs.leg_mobility(joint_rows[0], motion.joints)
+    d_initial, mobility_initial = d, batch.leg_mobility(joint_rows[0], motion.joints)
     R0 = triangular_factor(A.reshape(m * k, layout.n))
     initial = identifiability(R0, m, rtol)
-    initial["scale_gain"] = _scale_gain(R0, model, layout, cs, initial["singular_values"][0])
+    initial["scale_gain"] = _scale_gain(R0, arrays, layout, cs, initial["singular_values"][0])
     s_init = np.linalg.svd(R0 @ N, compute_uv=False)
     rank_init = int(np.sum(s_init > rtol * s_init[0]))
     n_id = min(rank_init, m * k - 1)           # parameters the readings determine: the dof correction
-    rms_hist, costs, norms, halvings = [rms_distance_error(d, model.a)], [], [], 0
+    rms_hist, costs, norms, halvings = [rms_distance_error(d, arrays.a)], [], [], 0
     converged, reason = False, f"no convergence in {max_iter} iteration{'' if max_iter == 1 else 's'}"
     polish = False
     s2 = noise ** 2 if noise is not None else 1.0
@@ -327,7 +333,7 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
         Ws = np.sqrt(w)[:, None, None] * W           # robust weight folded into the 3x3 whitening
         B = (Ws @ A).reshape(m * k, layout.n)
         rhs = (Ws @ y[..., None])[..., 0].reshape(-1)
-        _, r = gauge_constraints(gauge, model.a, layout)
+        _, r = gauge_constraints(gauge, arrays.a, layout)
         xp = Cp @ r
         if prior is not None and not polish:
             # normal equations of the data in the gauge's null space around xp (B^T B is one BLAS
@@ -367,16 +373,16 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
         costs.append(c0)
         trial_d: list[FloatArray] = [d]        # the last trial's distances (the accepted one's, on acceptance)
 
-        def trial_cost(t: legs.LegArrays, lam_: float) -> float:
+        def trial_cost(t: batch.LegArrays, lam_: float) -> float:
             trial_d[0] = trial_distances(t, motion)
             return cost(nz.whitened_norms(W, t.a[None] - trial_d[0]), s2, w, xt + lam_ * x)
 
-        accepted, lam, trial, _, h = damped_step(model, x, layout, trial_cost, c0 * (1 + 1e-12) + 1e-300)
+        accepted, lam, trial, _, h = damped_step(arrays, x, layout, trial_cost, c0 * (1 + 1e-12) + 1e-300)
         halvings += h
         if not accepted:
             converged, reason = True, "at a minimum: no damped step lowers the cost"
             break
-        model, xt = trial, xt + lam * x
+        arrays, xt = trial, xt + lam * x
         norms.append(float(np.linalg.norm(lam * xs)))
         # a polish step is the plain fit's, and ends as there: shorter than STEP_TOL
         short = polish and norms[-1] < STEP_TOL
@@ -386,10 +392,10 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
             # MAP_STEP_TOL standard deviations (or STEP_TOL), so the rows it came from serve the final
             # figures (the same to first order in the step); only the distances are new, the trial's
             d = trial_d[0]
-            y = model.a[None] - d
+            y = arrays.a[None] - d
         else:
-            y, A, W, d = whitened_rows(model)
-        rms_hist.append(rms_distance_error(d, model.a))
+            y, A, W, d = whitened_rows(arrays)
+        rms_hist.append(rms_distance_error(d, arrays.a))
         t2 = nz.whitened_norms(W, y)
         s_act = math.sqrt(nz.weighted_sigma2(t2, w, k, n_id))
         polish = polish or s_act < POLISH_SIGMA
@@ -415,7 +421,7 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
         w = nz.robust_weights(t2, s2, robust)
     Rf = triangular_factor(A.reshape(m * k, layout.n))
     final = identifiability(Rf, m, rtol)
-    final["scale_gain"] = _scale_gain(Rf, model, layout, cs, final["singular_values"][0])
+    final["scale_gain"] = _scale_gain(Rf, arrays, layout, cs, final["singular_values"][0])
     Bd = ((np.sqrt(w / max(s2, 1e-300))[:, None, None] * W) @ A).reshape(m * k, layout.n)
     Rb = triangular_factor(Bd @ N)
     U, sv, Vt = np.linalg.svd(Rb)
@@ -431,7 +437,7 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
     directions = N @ Vt[:rank].T
     # the gauged singular values of the unweighted problem, as fit_chains reports them
     s_g: FloatArray = np.linalg.svd(Rf @ N, compute_uv=False)
-    return FitResult(chains=legs.chains_from_arrays(chains0, model), a=model.a, rms_history=rms_hist,
+    return FitResult(chains=batch.chains_from_arrays(chains0, arrays), a=arrays.a, rms_history=rms_hist,
                      step_norms=norms, converged=converged,
                      reason=reason, initial=initial, final=final, gauged_singular_values=s_g,
                      gauged_rank=int(np.sum(s_g > rtol * s_g[0])), resolution=np.sum(directions ** 2, axis=1),
@@ -439,8 +445,8 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
                      sigma=math.sqrt(s2), sigma_given=noise is not None, pose_weights=w,
                      pose_t=np.sqrt(t2 / max(s2, 1e-300)), covariance=cov, covariance_data=cov_data, correction=xt,
                      gauged_rank_initial=rank_init, cost_history=costs,
-                     mobility=(mobility_initial, legs.leg_mobility(joint_rows[0], motion.joints)),
-                     jacobians=(leg_jacobians(model, motion), rows[0]))
+                     mobility=(mobility_initial, batch.leg_mobility(joint_rows[0], motion.joints)),
+                     jacobians=(per_leg_jacobians_wrt_parameters(arrays, motion), rows[0]))
 
 
 #: a condition number bound below which the normal equations are solved without a Cholesky test
@@ -475,8 +481,8 @@ def _eigen_range(H: FloatArray) -> tuple[float, float]:
 _EIGEN_RANGES: dict[bytes, tuple[float, float]] = {}
 
 
-def _scale_gain(R: FloatArray, model: legs.LegArrays, layout: ParameterLayout, cs: FloatArray, s_max: float) -> float:
+def _scale_gain(R: FloatArray, arrays: batch.LegArrays, layout: ParameterLayout, cs: FloatArray, s_max: float) -> float:
     """``|A s| / (|s| s_max)`` for the scale direction s (scaled units): ~ the relative RMS
     residual when every joint is revolute, O(1) when a linear axis sees the scale."""
-    sd = legs.scale_direction(model, layout) / cs
+    sd = batch.scale_direction(arrays, layout) / cs
     return float(np.linalg.norm(R @ sd) / (np.linalg.norm(sd) * s_max))

@@ -24,7 +24,7 @@ from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
-from modular_pkm.calibration import batch as legs
+from modular_pkm.calibration import batch
 from modular_pkm.calibration import noise as nz
 from modular_pkm.calibration.error_model import ParameterLayout, distance_jacobian_wrt_parameters
 from modular_pkm.calibration.corrections import frame_corrections
@@ -92,7 +92,7 @@ def leg_mobility(chains: Sequence[poe.Chain], Qs: Sequence[FloatArray]) -> Float
     array([0.43 , 0.537, 0.415])
     """
     _, _, Jq = distance_jacobian_wrt_parameters(chains, Qs, joints=True)
-    return legs.leg_mobility(Jq, [c.n for c in chains])
+    return batch.leg_mobility(Jq, [c.n for c in chains])
 
 
 def whitened_sigma(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArray],

@@ -18,9 +18,9 @@ from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence
 
 import numpy as np
 
-from modular_pkm.calibration import batch as legs
+from modular_pkm.calibration import batch
 from modular_pkm.calibration.error_model import ParameterLayout, identification_matrix, leg_end_jacobian_wrt_parameters
-from modular_pkm.calibration.linearisation import leg_jacobians, linearise
+from modular_pkm.calibration.linearisation import linearise, per_leg_jacobians_wrt_parameters
 from modular_pkm.model import poe
 from modular_pkm.support.arrays import FloatArray, IntArray
 
@@ -175,8 +175,8 @@ def final_jacobians(chains: Sequence[poe.Chain], a: FloatArray,
     >>> [J.shape for J in Js], A.shape
     ([(4, 3, 21), (4, 3, 21), (4, 3, 21)], (4, 3, 66))
     """
-    model, motion = legs.leg_arrays(chains, a), legs.joint_motion(chains, Qs)
-    return leg_jacobians(model, motion), linearise(model, motion)[1]
+    arrays, motion = batch.leg_arrays(chains, a), batch.joint_motion(chains, Qs)
+    return per_leg_jacobians_wrt_parameters(arrays, motion), linearise(arrays, motion)[1]
 
 
 def fit_uncertainty(fit: FitResult, chains: Sequence[poe.Chain], Qs: Sequence[FloatArray],

@@ -62,7 +62,8 @@ def command_files(inputs=(), outputs=(), robots_in=(), robots_out=(), make_folde
     ``force`` (:func:`~modular_pkm.io.outputs.written_by_modular_pkm`). Use as
     ``with command_files(...) as out: ... out.write_text(path, text)``.
     """
-    from modular_pkm.io.outputs import OutputSet, check_input, same_file
+    from modular_pkm.io.inputs import check_input, same_file
+    from modular_pkm.io.outputs import OutputSet
     from modular_pkm.io.sidecar import sidecar_path
 
     ins = [p for p in inputs if p is not None]

@@ -37,7 +37,7 @@ def demo(out_dir: Path, force: bool):
 
     from modular_pkm.description.modules import configs_dir
     from modular_pkm.design.generate import generate as _generate
-    from modular_pkm.io.outputs import read_bytes
+    from modular_pkm.io.inputs import read_bytes
     from modular_pkm.kinematics import load_robot
 
     if out_dir.exists() and not out_dir.is_dir():
@@ -96,7 +96,7 @@ def _demo_calibration(robot: Robot, out_dir: Path, out):
 def _demo_validation(robot: Robot, held, actual, calibrated) -> None:
     """Demo step 4: nominal, calibrated and actual robots on the 10 held-out poses."""
     from modular_pkm.experiment.validation import validate as _validate
-    from modular_pkm.model.robot import anchor_distances
+    from modular_pkm.model.kinematic_model import anchor_distances
 
     click.echo("[4] validate on the 10 held-out poses (passive joints predicted from the active ones):")
     click.echo(f"    {'model':<12s} {'passive RMS':>12s}  failed   a12 / a23 / a31 (m)")

@@ -13,7 +13,7 @@ if TYPE_CHECKING:
 
 def robot_summary(robot: Robot) -> str:
     """A few lines on a loaded robot: legs, joints, loops, anchor distances."""
-    from modular_pkm.model.robot import anchor_distances
+    from modular_pkm.model.kinematic_model import anchor_distances
 
     lines = [f"robot '{robot.name}': {len(robot.legs)} legs, {robot.model.nq} Pinocchio q entries, "
              f"{len(robot.constraint_models)} point closures"]

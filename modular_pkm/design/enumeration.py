@@ -21,8 +21,8 @@ import numpy as np
 from modular_pkm.description.modules import library_dir
 from modular_pkm.design.evaluation import EVALUATION_VERSION, evaluate
 from modular_pkm.design.legs import LegDesign, config_text, design_config, library_catalogue
-from modular_pkm.io.outputs import read_text
-from modular_pkm.io.urdf import write_text_atomic
+from modular_pkm.io.inputs import read_text
+from modular_pkm.io.outputs import write_atomic
 from modular_pkm.support.errors import OutputError, UserError
 from modular_pkm.support.progress import progress as make_progress
 from modular_pkm.support.version import __version__
@@ -90,7 +90,7 @@ def evaluate_cached(design: LegDesign, cache_dir, seed: int = 0, library=None) -
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(f"{path.parent}: cannot use as the cache folder ({exc.strerror or exc})") from None
-    write_text_atomic(path, json.dumps(row))
+    write_atomic(path, json.dumps(row))
     return row
 
 

@@ -8,10 +8,12 @@ from the base B to its leg end A_i,
 and the platform pose T_B,A puts the anchors at p_i = T_B,A p''_i (eq. 11). The
 loops close when each leg end meets its anchor (a spherical joint).
 
-* :mod:`.legs` -- leg-end points and joint Jacobians, limits, index sets.
+* :mod:`.legs` -- leg-end points, their joint Jacobians and the leg-end distances'
+  joint Jacobian (one home for each), limits, index sets.
 * :mod:`.ik` -- inverse kinematics (sec. 3.3), leg by leg: Paden-Kahan
   subproblems where two consecutive revolute axes intersect (the paper's RRR
-  legs), damped least squares on the POE leg Jacobian for any other leg.
+  legs, :mod:`.paden_kahan`), damped least squares on the POE leg Jacobian for
+  any other leg.
 * :mod:`.forward` -- forward displacement (sec. 3.2): sensor-based (all joints
   known: fit the platform frame to the leg ends) and numerical (active joints
   known: Newton on the leg-end distances, eq. 9-10, then the sensor-based fit).
@@ -50,7 +52,6 @@ from modular_pkm.kinematics.forward import (
 from modular_pkm.kinematics.ik import (
                                             IKResult,
                                             PlatformIKResult,
-                                            closed_form_geometry,
                                             leg_ik,
                                             leg_ik_batch,
                                             leg_ik_newton,
@@ -62,10 +63,13 @@ from modular_pkm.kinematics.legs import (
                                             SOLVED_TOL,
                                             Status,
                                             anchors_in_base,
+                                            distance_jacobian_wrt_joints,
                                             index_sets,
+                                            jacobian_wrt_joints_from_frames,
                                             leg_branch_signs,
                                             leg_end_jacobian_wrt_joints,
                                             leg_ends,
+                                            leg_ends_from_frames,
                                             leg_limits,
                                             wrap_into_limits,
 )
@@ -83,6 +87,7 @@ from modular_pkm.kinematics.modes import (
                                             with_geometry,
                                             with_readings_mode,
 )
+from modular_pkm.kinematics.paden_kahan import closed_form_geometry
 from modular_pkm.kinematics.vec3 import rotvec_to_matrix
 from modular_pkm.kinematics.workspace import sample_poses
 from modular_pkm.model.kinematic_model import home_pose, working_mode
@@ -90,8 +95,8 @@ from modular_pkm.model.kinematic_model import home_pose, working_mode
 __all__ = [
     "IKResult", "PlatformIKResult", "FDResult", "Status", "REASONS", "FD_REASONS",
     "SOLVED_TOL", "NEWTON_TOL", "SINGULAR_TOL", "HOME_TIE_RTOL", "CollisionCheck",
-    "leg_limits", "leg_end_jacobian_wrt_joints", "leg_ends", "anchors_in_base", "index_sets", "wrap_into_limits",
-    "leg_branch_signs",
+    "leg_limits", "leg_end_jacobian_wrt_joints", "leg_ends", "leg_ends_from_frames", "jacobian_wrt_joints_from_frames",
+    "distance_jacobian_wrt_joints", "anchors_in_base", "index_sets", "wrap_into_limits", "leg_branch_signs",
     "leg_ik", "leg_ik_batch", "leg_ik_newton", "closed_form_geometry", "platform_ik", "platform_ik_batch",
     "fit_platform", "anchors_with_distances", "sensor_forward_displacement", "sensor_forward_displacement_batch",
     "distance_jacobian_wrt_passive", "forward_displacement", "forward_displacement_batch",

@@ -7,20 +7,23 @@ then the sensor-based fit).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
+import numpy.typing as npt
 
 from modular_pkm.kinematics.held import hold_actives
 from modular_pkm.kinematics.legs import (
     REASONS,
     SOLVED_TOL,
     Status,
+    distance_jacobian_wrt_joints,
     index_sets,
     leg_end_jacobian_wrt_joints,
     leg_ends,
     wrap_into_limits,
 )
-from modular_pkm.kinematics.vec3 import cross, det3, dot, matvec, solve3, unit, vecmat
+from modular_pkm.kinematics.vec3 import cross, det3, dot, matvec, solve3, unit
 from modular_pkm.model.kinematic_model import LegSet, LegsLike, as_legs, working_mode
 from modular_pkm.support.blas import single_threaded_blas
 from modular_pkm.support.errors import UserError
@@ -38,7 +41,13 @@ class FDResult:
     ``joints`` (N,) all joints (``robot.joint_names`` order), ``T_BA`` the platform
     pose, ``ok``, ``iterations`` (Newton steps), ``residual`` (largest leg-end
     distance error, m) and ``reason`` (why not ok: no convergence, another branch,
-    folded self-motion / singular leg, passive joint out of limits)."""
+    folded self-motion / singular leg, passive joints out of limits); what
+    :func:`forward_displacement` returns:
+
+    >>> fd = forward_displacement(paper_robot, paper_robot.kin.mode.home_joints[paper_robot.active_mask])
+    >>> fd.ok, fd.iterations, round(float(fd.T_BA[2, 3]), 4)
+    (True, 0, 0.3848)
+    """
 
     joints: np.ndarray
     T_BA: np.ndarray
@@ -48,14 +57,27 @@ class FDResult:
     reason: str = ""
 
 
-def fit_platform(anchors, points):
+def fit_platform(anchors: npt.ArrayLike, points: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Least-squares rigid fit (Kabsch): T_B,A minimising sum |T p''_i - p_i|^2, batched.
 
     ``anchors`` (k,3) p''_i in the platform frame, ``points`` (m,k,3) leg ends in the
     base. With H = sum (p''_i - c'')(p_i - c)^T = U S V^T, R = V diag(1,1,det(V U^T)) U^T
     and t = c - R c''. Three anchors take the closed form of :func:`_fit_rotation_three`
     (the same R, without a batched SVD). Returns poses (m,4,4) and the RMS fit residual
-    (m,) in m."""
+    (m,) in m.
+
+    Three anchors turned a quarter turn about z and raised 1 m:
+
+    >>> A = np.array([[1.0, 0, 0], [0, 1, 0], [-1, 0, 0]])
+    >>> Rz = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])
+    >>> P = A @ Rz.T + [0, 0, 1]
+    >>> T, rms = fit_platform(A, P[None])
+    >>> T[0].round(12) + 0.0, float(rms[0]) < 1e-15
+    (array([[ 0., -1.,  0.,  0.],
+           [ 1.,  0.,  0.,  0.],
+           [ 0.,  0.,  1.,  1.],
+           [ 0.,  0.,  0.,  1.]]), True)
+    """
     A = np.asarray(anchors, dtype=float)
     P = np.asarray(points, dtype=float)
     ca, cp = A.mean(axis=0), P.mean(axis=1)
@@ -73,7 +95,7 @@ def fit_platform(anchors, points):
     return T, rms
 
 
-def _kabsch(a, p):
+def _kabsch(a: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Rotations R (m,3,3) maximising sum p_i . R a_i for centred a (k,3), p (m,k,3) (SVD)."""
     H = np.swapaxes(p, 1, 2) @ a                                   # (m,3,3): H^T = sum p_i a_i^T
     W, _, Xt = np.linalg.svd(H)                                     # H^T = W S Xt, so U = Xt^T, V = W
@@ -81,10 +103,11 @@ def _kabsch(a, p):
     d = np.sign(np.linalg.det(W) * np.linalg.det(Xt))
     d[d == 0] = 1.0
     W[:, :, 2] *= d[:, None]
-    return W @ Xt
+    R: np.ndarray = W @ Xt
+    return R
 
 
-def _fit_rotation_three(a, p):
+def _fit_rotation_three(a: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Kabsch's R for three centred anchors a (3,3) and points p (m,3,3), in closed form.
 
     Three points span a plane, so H has rank 2 and R maps the anchors' plane normal
@@ -115,14 +138,26 @@ def _fit_rotation_three(a, p):
     return R, good
 
 
-def anchors_with_distances(nominal: np.ndarray, sides) -> np.ndarray:
+def anchors_with_distances(nominal: npt.ArrayLike, sides: npt.ArrayLike) -> np.ndarray:
     """Three anchors (3,3) whose distances are ``sides`` = (a_12, a_23, a_31), as close as
     possible to the ``nominal`` anchors: the triangle with those sides (law of cosines)
     placed by the least-squares rigid fit (:func:`fit_platform`, no scaling), which
     minimises sum |p_i - p_i^0|^2 over all such triangles. For an equilateral nominal and
     equal sides this is the nominal triangle scaled about its centroid.
-    UserError if the sides do not form a triangle."""
-    a12, a23, a31 = (float(x) for x in sides)
+    UserError if the sides do not form a triangle.
+
+    The paper robot's anchors (circumradius 0.41 m) with sides of 0.72 m: the triangle
+    grows about its centre to circumradius 0.72 / sqrt(3) = 0.4157 m:
+
+    >>> anchors_with_distances(paper_robot.anchor_points, [0.72, 0.72, 0.72]).round(4) + 0.0
+    array([[-0.2078, -0.36  ,  0.    ],
+           [ 0.4157,  0.    ,  0.    ],
+           [-0.2078,  0.36  ,  0.    ]])
+    >>> anchors_with_distances(paper_robot.anchor_points, [0.1, 0.1, 0.3])
+    Traceback (most recent call last):
+    modular_pkm.support.errors.UserError: anchor distances 0.100000, 0.100000, 0.300000 m do not form a triangle
+    """
+    a12, a23, a31 = (float(x) for x in np.asarray(sides, dtype=float))
     x = (a12 ** 2 + a31 ** 2 - a23 ** 2) / (2.0 * a12) if a12 > 0 else 0.0
     y2 = a31 ** 2 - x ** 2
     if not (a12 > 0 and y2 > 0):
@@ -132,58 +167,81 @@ def anchors_with_distances(nominal: np.ndarray, sides) -> np.ndarray:
     ct, c0 = tri.mean(axis=0), P0.mean(axis=0)
     # one triangle: one 3x3 SVD (fit_platform's batched closed form costs 15x more for m = 1)
     R = _kabsch(tri - ct, (P0 - c0)[None])[0]
-    return (tri - ct) @ R.T + c0
+    out: np.ndarray = (tri - ct) @ R.T + c0
+    return out
 
 
-def sensor_forward_displacement_batch(robot: LegsLike, joints) -> tuple[np.ndarray, np.ndarray]:
-    """Sensor-based forward displacement (sec. 3.2.1) for joints (m,N): poses (m,4,4), RMS (m,)."""
+def sensor_forward_displacement_batch(robot: LegsLike, joints: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Sensor-based forward displacement (sec. 3.2.1) for joints (m,N): poses (m,4,4), RMS (m,).
+
+    At home the fit is exact; an elbow reading 10 mrad off leaves a residual of 1.2 mm:
+
+    >>> J = paper_robot.kin.mode.home_joints
+    >>> bad = J.copy(); bad[2] += 0.01
+    >>> poses, rms = sensor_forward_displacement_batch(paper_robot, np.stack([J, bad]))
+    >>> np.allclose(poses[0], paper_robot.kin.mode.home_T_BA), rms.round(6)
+    (True, array([0.      , 0.001249]))
+    """
     return fit_platform(as_legs(robot).anchor_points, leg_ends(robot, joints))
 
 
-def sensor_forward_displacement(robot: LegsLike, joints) -> tuple[np.ndarray, float]:
+def sensor_forward_displacement(robot: LegsLike, joints: npt.ArrayLike) -> tuple[np.ndarray, float]:
     """Sensor-based forward displacement (sec. 3.2.1): all joints known.
 
     Each leg end p_i follows from eq. (8); the platform frame is the least-squares
     rigid fit of the anchors p''_i onto them (:func:`fit_platform`). Returns
     (T_B,A (4,4), residual_m: the RMS distance of the fitted anchors from the leg
-    ends, 0 for consistent readings)."""
+    ends, 0 for consistent readings).
+
+    >>> T, residual = sensor_forward_displacement(paper_robot, paper_robot.kin.mode.home_joints)
+    >>> round(float(T[2, 3]), 4), residual < 1e-15
+    (0.3848, True)
+    """
     T, rms = sensor_forward_displacement_batch(robot, np.asarray(joints, dtype=float)[None])
     return T[0], float(rms[0])
 
 
-def distance_jacobian_wrt_passive(robot: LegsLike, joints):
-    """Leg-end distances a (m,P) and J_f = da/dq_passive (m,P,n_p) of eq. (9), batched.
+def distance_jacobian_wrt_passive(robot: LegsLike,
+                                  joints: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, list[np.ndarray], np.ndarray]:
+    """Leg-end distances a (m,P) and J_f = da/dq_passive (m,P,n_p) of eq. (9), batched: the
+    passive columns of :func:`~modular_pkm.kinematics.legs.distance_jacobian_wrt_joints`.
+    Also returns the leg Jacobians (list of (m,3,n_i)) and leg ends (m,k,3).
 
-    a_ab = |p_a - p_b|; with u = (p_a - p_b)/a_ab the row of pair (a,b) is
-    u^T dp_a/dq (leg a's passive columns) and -u^T dp_b/dq (leg b's). Also returns
-    the leg Jacobians (list of (m,3,n_i)) and leg ends (m,k,3)."""
-    model = as_legs(robot)
+    At home the paper robot's leg ends are as far apart as its anchors, 0.41 sqrt(3) m; its
+    three elbows, the passive joints, change the three distances:
+
+    >>> a, Jf, jacs, ends = distance_jacobian_wrt_passive(paper_robot, paper_robot.kin.mode.home_joints)
+    >>> a.round(6), Jf.shape, len(jacs), ends.shape
+    (array([[0.710141, 0.710141, 0.710141]]), (1, 3, 3), 3, (1, 3, 3))
+    """
+    kin = as_legs(robot)
     joints = np.atleast_2d(np.asarray(joints, dtype=float))
-    _, pas, leg_pas = index_sets(model)
+    _, _, leg_pas = index_sets(kin)
     pts, jacs = [], []
-    for L, sl in zip(model.legs, model.joint_slices):
+    for L, sl in zip(kin.legs, kin.joint_slices):
         p, J = leg_end_jacobian_wrt_joints(L.chain, joints[:, sl])
         pts.append(p)
         jacs.append(J)
-    col0 = np.cumsum([0] + [len(lp) for lp in leg_pas])
-    a, Jf = _distances_and_jacobian(pts, [J[:, :, lp] for J, lp in zip(jacs, leg_pas)],
-                                    model.anchor_pairs, col0, len(pas))
+    a, Jf = distance_jacobian_wrt_joints(pts, [J[:, :, lp] for J, lp in zip(jacs, leg_pas)], kin.anchor_pairs)
     return a, Jf, jacs, np.stack(pts, axis=1)
 
 
-def _normalised_det(J):
+def _normalised_det(J: np.ndarray) -> np.ndarray:
     """|det J| / prod |columns| in [0, 1] (Hadamard), signed: 0 at a singularity."""
     norms = np.prod(np.linalg.norm(J, axis=-2), axis=-1)
     det = det3(J) if J.shape[-2:] == (3, 3) else np.linalg.det(J)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(norms > 0, det / norms, 0.0)
+        out: np.ndarray = np.where(norms > 0, det / norms, 0.0)
+    return out
 
 
-def _branch_state(model: LegSet, jacs, Jf):
+def _branch_state(kin: LegSet, jacs: list[np.ndarray], Jf: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Signs that label the assembly branch: det of each square leg Jacobian and of
     J_f (when square), plus per-leg singularity flags (folded, singular)."""
-    signs, folded, singular = [], [], []
-    for L, J in zip(model.legs, jacs):
+    signs: list[np.ndarray] = []
+    folded: list[np.ndarray] = []
+    singular: list[np.ndarray] = []
+    for L, J in zip(kin.legs, jacs):
         act = L.active_mask
         full = np.max(np.linalg.norm(J, axis=1), axis=1)
         if act.any():
@@ -209,7 +267,8 @@ FD_REASONS = {int(s): REASONS[s] for s in (Status.NEWTON_FAILED, Status.OTHER_BR
 
 
 @single_threaded_blas()
-def _fd_core(model: LegSet, active, guesses, max_iter=40, step_cap=0.3):
+def _fd_core(kin: LegSet, active: npt.ArrayLike, guesses: Optional[npt.ArrayLike], max_iter: int = 40,
+             step_cap: float = 0.3) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Batched Newton on the leg-end distances (eq. 9-10) for the passive joints.
 
     q_p <- q_p + J_f^-1 (a0 - a(q)), steps capped at ``step_cap`` rad (m for
@@ -217,33 +276,33 @@ def _fd_core(model: LegSet, active, guesses, max_iter=40, step_cap=0.3):
     active joints once (:func:`~.held.hold_actives`), so a step evaluates only the
     passive joints' motion; rows leave the batch as they converge. Returns joints
     (m,N), poses, code (m,) (:class:`Status`), iterations (m,), residual (m,)."""
-    act, pas, leg_pas = index_sets(model)
+    act, pas, leg_pas = index_sets(kin)
     active = np.atleast_2d(np.asarray(active, dtype=float))
     m = active.shape[0]
-    N = len(model.joint_names)
+    N = len(kin.joint_names)
     if active.shape[1] != len(act):
         raise ValueError(f"{len(act)} active joints expected, got {active.shape[1]}")
     if guesses is None:
-        guesses = working_mode(model).home_joints
+        guesses = working_mode(kin).home_joints
     guesses = np.asarray(guesses, dtype=float)
     # the branch to stay on: one guess for all rows is labelled once, not m times
-    _, Jf0, jacs0, _ = distance_jacobian_wrt_passive(model, guesses.reshape(-1, N))
-    sig0, _, _ = _branch_state(model, jacs0, Jf0)
+    _, Jf0, jacs0, _ = distance_jacobian_wrt_passive(kin, guesses.reshape(-1, N))
+    sig0, _, _ = _branch_state(kin, jacs0, Jf0)
     X = np.array(np.broadcast_to(guesses, (m, N)))
     X[:, act] = active
-    held = [hold_actives(L.chain, lp, X[:, sl]) for L, sl, lp in zip(model.legs, model.joint_slices, leg_pas)]
-    A = model.anchor_points
-    pairs = model.anchor_pairs
+    held = [hold_actives(L.chain, lp, X[:, sl]) for L, sl, lp in zip(kin.legs, kin.joint_slices, leg_pas)]
+    A = kin.anchor_points
+    pairs = kin.anchor_pairs
     a0 = np.array([np.linalg.norm(A[i] - A[j]) for i, j in pairs])
     col0 = np.cumsum([0] + [len(lp) for lp in leg_pas])
-    cap = np.where(model.revolute_mask[pas], step_cap, step_cap / 6)
+    cap = np.where(kin.revolute_mask[pas], step_cap, step_cap / 6)
     Qp = X[:, pas]                       # the passive joints of every row, updated as rows finish
     iters = np.zeros(m, dtype=int)
     resid = np.full(m, np.inf)
     rows, q, legs = np.arange(m), Qp.copy(), held
     for it in range(max_iter + 1):
         ends = [L.end(q[:, col0[i]:col0[i + 1]]) for i, L in enumerate(legs)]
-        a, Jf = _distances_and_jacobian([p for p, _ in ends], [J for _, J in ends], pairs, col0, len(pas))
+        a, Jf = distance_jacobian_wrt_joints([p for p, _ in ends], [J for _, J in ends], pairs)
         e = a0 - a
         resid[rows] = np.max(np.abs(e), axis=1)
         Qp[rows] = q
@@ -264,56 +323,51 @@ def _fd_core(model: LegSet, active, guesses, max_iter=40, step_cap=0.3):
     X[:, pas] = Qp
     code = np.where(resid < SOLVED_TOL, Status.OK, Status.NEWTON_FAILED)
     # wrap the passive joints into their limits
-    X, inside = wrap_into_limits(X, model.lower, model.upper, model.revolute_mask)
+    X, inside = wrap_into_limits(X, kin.lower, kin.upper, kin.revolute_mask)
     # the branch reached: whole leg Jacobians from the held legs (angles mod 2 pi do not matter)
     ends = [L.jacobian(Qp[:, col0[i]:col0[i + 1]]) for i, L in enumerate(held)]
     pts, jacs1 = [p for p, _ in ends], [J for _, J in ends]
-    _, Jf1 = _distances_and_jacobian(pts, [J[:, :, lp] for J, lp in zip(jacs1, leg_pas)], pairs, col0, len(pas))
-    sig1, folded, singular = _branch_state(model, jacs1, Jf1)
+    _, Jf1 = distance_jacobian_wrt_joints(pts, [J[:, :, lp] for J, lp in zip(jacs1, leg_pas)], pairs)
+    sig1, folded, singular = _branch_state(kin, jacs1, Jf1)
     ok0 = code == Status.OK
     code[ok0 & ~inside] = Status.PASSIVE_OUTSIDE_LIMITS
     code[ok0 & singular.any(axis=1)] = Status.SINGULAR
     code[ok0 & folded.any(axis=1)] = Status.FOLDED
     code[ok0 & np.any(sig1 != sig0, axis=1) & ~folded.any(axis=1) & ~singular.any(axis=1)] = Status.OTHER_BRANCH
-    poses, _ = fit_platform(model.anchor_points, np.stack(pts, axis=1))
+    poses, _ = fit_platform(kin.anchor_points, np.stack(pts, axis=1))
     return X, poses, code, iters, resid
 
 
-def _distances_and_jacobian(pts, jacs, pairs, col0, n_passive):
-    """Leg-end distances a (m,P) and J_f (m,P,n_p) (eq. 9) from the leg ends (list of (m,3))
-    and their passive-joint Jacobians (list of (m,3,k_i)): row (a,b) is u^T dp_a/dq_a and
-    -u^T dp_b/dq_b with u = (p_a - p_b)/a_ab."""
-    m = pts[0].shape[0]
-    a = np.empty((m, len(pairs)))
-    Jf = np.zeros((m, len(pairs), n_passive))
-    for r, (ia, ib) in enumerate(pairs):
-        d = pts[ia] - pts[ib]
-        a[:, r] = np.sqrt(dot(d, d))
-        u = d / a[:, r, None]
-        Jf[:, r, col0[ia]:col0[ia + 1]] += vecmat(u, jacs[ia])
-        Jf[:, r, col0[ib]:col0[ib + 1]] -= vecmat(u, jacs[ib])
-    return a, Jf
-
-
-def _lstsq_normal(J, e):
+def _lstsq_normal(J: np.ndarray, e: np.ndarray) -> np.ndarray:
     JtJ = np.einsum("mij,mik->mjk", J, J)
     lam = 1e-14 * np.trace(JtJ, axis1=1, axis2=2)[:, None, None] + 1e-300
-    return np.linalg.solve(JtJ + lam * np.eye(J.shape[2]), np.einsum("mij,mi->mj", J, e)[..., None])[..., 0]
+    out: np.ndarray = np.linalg.solve(JtJ + lam * np.eye(J.shape[2]), np.einsum("mij,mi->mj", J, e)[..., None])[..., 0]
+    return out
 
 
-def forward_displacement_batch(robot: LegsLike, active, guesses=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def forward_displacement_batch(robot: LegsLike, active: npt.ArrayLike,
+                               guesses: Optional[npt.ArrayLike] = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Numerical forward displacement for many active-joint sets, vectorised over poses.
 
     ``active`` (m, n_active) in ``robot.active_names`` order; ``guesses`` (m,N) or
     (N,) full joint vectors to start from (default: the working mode's home). Returns joints
     (m,N), platform poses (m,4,4) and ok (m,) (converged, on the guess's branch,
     not folded or singular, passive joints within limits). See
-    :func:`forward_displacement` for the method."""
+    :func:`forward_displacement` for the method.
+
+    The home actives give home back; every active joint 10 mrad further lowers the platform
+    3.2 mm, on the same branch:
+
+    >>> a = paper_robot.kin.mode.home_joints[paper_robot.active_mask]
+    >>> X, poses, ok = forward_displacement_batch(paper_robot, np.stack([a, a + 0.01]))
+    >>> ok, np.allclose(X[0], paper_robot.kin.mode.home_joints), poses[:, 2, 3].round(4)
+    (array([ True,  True]), True, array([0.3848, 0.3816]))
+    """
     X, poses, code, _, _ = _fd_core(as_legs(robot), active, guesses)
     return X, poses, code == Status.OK
 
 
-def forward_displacement(robot: LegsLike, active, guess=None) -> FDResult:
+def forward_displacement(robot: LegsLike, active: npt.ArrayLike, guess: Optional[npt.ArrayLike] = None) -> FDResult:
     """Numerical forward displacement (sec. 3.2.2): active joints -> passive joints and T_B,A.
 
     The leg ends p_i(q) (eq. 8) must be as far apart as the anchors: for each
@@ -330,6 +384,14 @@ def forward_displacement(robot: LegsLike, active, guess=None) -> FDResult:
     must be those at the guess, no leg may be folded (its end on its active axes:
     the paper robot's q_i3 = pi/2 self-motion) or singular, and the passive
     joints must be within limits. Failure is reported in ``ok``/``reason``.
+
+    >>> a = paper_robot.kin.mode.home_joints[paper_robot.active_mask]
+    >>> fd = forward_displacement(paper_robot, a + 0.01)
+    >>> fd.ok, fd.iterations, fd.residual < 1e-13, fd.joints[2::3].round(4)      # the elbows
+    (True, 3, True, array([0.2651, 0.2651, 0.2651]))
+    >>> far = forward_displacement(paper_robot, a + 1.5)                  # 1.5 rad on every actuator
+    >>> far.ok, far.reason
+    (False, "converged to the folded self-motion (a leg end on its active joints' axes)")
     """
     X, poses, code, iters, resid = _fd_core(as_legs(robot), np.asarray(active, dtype=float)[None], guess)
     c = Status(int(code[0]))
