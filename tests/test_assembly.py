@@ -10,9 +10,9 @@ import pinocchio as pin
 import pytest
 import yaml
 import yourdfpy
-from conftest import SHIPPED_CONFIGS, cli_run, one_error_line
 from lxml import etree
 
+from conftest import SHIPPED_CONFIGS, cli_run, one_error_line
 from modular_pkm.description.assembly import load_config, to_xacro
 from modular_pkm.description.modules import configs_dir, expand_xacro_file, load_catalogue
 from modular_pkm.kinematics import load_robot

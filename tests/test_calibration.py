@@ -16,13 +16,12 @@ import numpy as np
 import pytest
 import scipy.linalg
 import scipy.optimize
-from conftest import cli_run, one_error_line
 
+from conftest import cli_run, one_error_line
 from modular_pkm import calibration as cal
 from modular_pkm.kinematics import load_robot
 from modular_pkm.model import poe
-from modular_pkm.model.kinematic_model import anchor_pairs
-from modular_pkm.model.kinematic_model import anchor_distances
+from modular_pkm.model.kinematic_model import anchor_distances, anchor_pairs
 from modular_pkm.support.errors import UserError
 
 # the PRRS robot (vertical linear axes): kinematics.home_pose's joints, rounded

@@ -14,8 +14,8 @@ import json
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import cli_run, one_error_line
 
+from conftest import cli_run, one_error_line
 from modular_pkm import calibration as cal
 from modular_pkm.calibration.noise import OUTLIER_SIGMAS
 from modular_pkm.experiment.simulation import simulate
@@ -299,7 +299,7 @@ def test_criterion_figures_are_the_quantities_they_name(paper_robot):
 def test_predicted_std_by_kind_splits_metres_from_radians(paper_robot):
     """The translation / rotation split of plan-poses' std line follows the parameters' units
     (ParameterLayout.labels), over the identifiable ones only (std > 0)."""
-    from modular_pkm.calibration.error_model import ParameterLayout
+    from modular_pkm.calibration.parameters import ParameterLayout
     from modular_pkm.calibration.planning import plan_poses, predicted_std_by_kind
 
     plan = plan_poses(paper_robot, n=20, candidates=200, seed=1)

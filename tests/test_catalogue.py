@@ -4,11 +4,11 @@ import copy
 import pytest
 import yaml
 from lxml import etree
-from conftest import cli_run, one_error_line
 
+from conftest import cli_run, one_error_line
+from modular_pkm import design as D
 from modular_pkm.description.catalogue_schema import SOURCE_KINDS, check_catalogue
 from modular_pkm.description.modules import library_dir, load_catalogue
-from modular_pkm import design as D
 from modular_pkm.design.generate import generate
 from modular_pkm.support.errors import UserError
 

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import click
 import pytest
-from conftest import cli_process, cli_run
 
 import modular_pkm.cli
+from conftest import cli_process, cli_run
 from modular_pkm.cli.app import main
 
 PYPROJECT = Path(__file__).resolve().parent.parent / "pyproject.toml"

@@ -10,8 +10,8 @@ import warnings
 
 import numpy as np
 import pytest
-from conftest import cli_run, one_error_line
 
+from conftest import cli_run, one_error_line
 from modular_pkm.io.measurements import read_measurements
 from modular_pkm.kinematics import load_robot
 from modular_pkm.support.errors import UserError

@@ -4,11 +4,11 @@ import math
 import numpy as np
 import pytest
 import yaml
-from conftest import cli_run
 
+from conftest import cli_run
 from modular_pkm.description.modules import configs_dir, load_catalogue
-from modular_pkm.design.generate import generate
 from modular_pkm.design import evaluate
+from modular_pkm.design.generate import generate
 from modular_pkm.kinematics import home_pose, load_robot, sample_poses
 from modular_pkm.model import collisions as C
 

@@ -16,10 +16,10 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import SHIPPED_CONFIGS, cli_process, cli_run, one_error_line
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from conftest import SHIPPED_CONFIGS, cli_process, cli_run, one_error_line
 from modular_pkm.description.assembly import load_config, robot_name_from_stem, urdf_names
 from modular_pkm.description.modules import RESERVED_NAMES, configs_dir
 from modular_pkm.design.generate import generate

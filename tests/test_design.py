@@ -13,15 +13,15 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yaml
-from conftest import cli_run, one_error_line
 
+from conftest import cli_run, one_error_line
 from modular_pkm import design as D
 from modular_pkm.description.modules import configs_dir, library_dir
 from modular_pkm.design import enumeration
 from modular_pkm.design.generate import generate
 from modular_pkm.kinematics import forward_displacement, load_robot, platform_ik, search_home
 from modular_pkm.model import poe
-from modular_pkm.model.robot import anchor_positions, leg_end_position
+from modular_pkm.model.pinocchio_legs import pinocchio_leg_end
 
 SHIPPED = json.loads((library_dir() / "designs.json").read_text())
 ROWS = {r["design"]: r for r in SHIPPED["rows"]}
@@ -178,8 +178,8 @@ def _closure_rank_by_differences(robot, T, J, h=1e-6):
 
     def gaps(x):
         Jx, Tx = J + x[:n], T @ pin.exp6(x[n:]).homogeneous
-        anchors = anchor_positions(robot, Tx)
-        return np.concatenate([leg_end_position(robot, i, Jx[sl]) - anchors[i]
+        anchors = robot.anchor_points @ Tx[:3, :3].T + Tx[:3, 3]     # eq. (11), written out
+        return np.concatenate([pinocchio_leg_end(robot, i, Jx[sl]) - anchors[i]
                                for i, sl in enumerate(robot.joint_slices)])
 
     assert np.abs(gaps(np.zeros(n + 6))).max() < 1e-9          # the home closes every loop

@@ -1,8 +1,8 @@
 """The design space: sizes in a spec, homes off the level, and `new`'s check agreeing with simulate."""
 import numpy as np
 import pytest
-from conftest import cli_run, one_error_line
 
+from conftest import cli_run, one_error_line
 from modular_pkm import design as D
 from modular_pkm.design.generate import generate
 from modular_pkm.experiment.simulation import simulate

@@ -1,7 +1,7 @@
 """enumerate on Dask: same table as serial, cache read before any worker starts, --jobs bounded."""
 import pytest
-from conftest import cli_run, one_error_line
 
+from conftest import cli_run, one_error_line
 from modular_pkm import design as D
 from modular_pkm.design import enumeration
 

@@ -4,8 +4,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yaml
-from conftest import cli_run, one_error_line
 
+from conftest import cli_run, one_error_line
 from modular_pkm.kinematics import home_pose, load_robot
 from modular_pkm.model.robot import configuration, with_kinematics, write_robot
 

@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import cli_process, cli_run, one_error_line
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from conftest import cli_process, cli_run, one_error_line
 from modular_pkm.description.modules import configs_dir
 from modular_pkm.experiment.simulation import simulate
 from modular_pkm.io.measurements import (

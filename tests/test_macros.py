@@ -4,9 +4,9 @@ import shutil
 import subprocess
 
 import pytest
-from conftest import SHIPPED_CONFIGS
 from lxml import etree
 
+from conftest import SHIPPED_CONFIGS
 from modular_pkm.description.modules import MACRO_FILES, MODULE_TYPES, expand_xacro_file, library_dir
 
 XACRO_NS = "http://www.ros.org/wiki/xacro"

@@ -10,8 +10,8 @@ import pinocchio as pin
 import pytest
 import yaml
 from lxml import etree
-from conftest import cli_run, one_error_line
 
+from conftest import cli_run, one_error_line
 from modular_pkm.export.mjcf import robot_to_mjcf
 from modular_pkm.kinematics import home_pose, load_robot
 from modular_pkm.model.robot import configuration

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import cli_run, one_error_line
 
+from conftest import cli_run, one_error_line
 from modular_pkm.cli.app import main
 from modular_pkm.experiment.simulation import simulate
 from modular_pkm.io.measurements import PLANNED_LINE, is_planned, read_measurements, write_measurements

@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import cli_run, one_error_line
 
+from conftest import cli_run, one_error_line
 from modular_pkm.description.modules import MACRO_FILES, configs_dir, library_dir
 from modular_pkm.design.generate import generate
 from modular_pkm.io.calibration_yaml import calibration_path, joint_origins

@@ -6,8 +6,8 @@ import time
 
 import pytest
 from test_viz import browser, canvas_pixels, robot_mask, severe  # noqa: F401  (browser is a fixture)
-from conftest import cli_run
 
+from conftest import cli_run
 from modular_pkm.experiment.simulation import simulate
 from modular_pkm.io.measurements import write_measurements
 from modular_pkm.viz.report_html import calibration_report_html

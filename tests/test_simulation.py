@@ -13,8 +13,8 @@ import shutil
 import numpy as np
 import pytest
 import scipy.linalg
-from conftest import cli_run, one_error_line
 
+from conftest import cli_run, one_error_line
 from modular_pkm import kinematics as K
 from modular_pkm.experiment.simulation import TABLE1, actual_robot_chains, simulate
 from modular_pkm.io.measurements import read_measurements, write_measurements

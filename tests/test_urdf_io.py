@@ -22,9 +22,9 @@ import pinocchio as pin
 import pytest
 
 from modular_pkm.io.urdf import read_urdf_bytes, read_urdf_text, root_link, splice_origins, xyz_rpy_to_origin
+from modular_pkm.kinematics import load_robot
 from modular_pkm.model.poe import chain_fk, replace_chain
 from modular_pkm.model.poe_urdf import chain_from_urdf, chain_joint_origins
-from modular_pkm.kinematics import load_robot
 from modular_pkm.support.errors import OutputError, UserError
 
 ERD = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"

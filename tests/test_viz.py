@@ -16,8 +16,8 @@ import warnings
 import numpy as np
 import pytest
 from lxml import etree
-from conftest import cli_run, one_error_line
 
+from conftest import cli_run, one_error_line
 from modular_pkm.kinematics import forward_displacement_batch, load_robot, sample_poses
 from modular_pkm.model.robot import with_kinematics, write_robot
 from modular_pkm.support.errors import UserError

@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import yaml
-from conftest import cli_run, one_error_line
 
+from conftest import cli_run, one_error_line
 from modular_pkm import kinematics as K
 from modular_pkm.calibration import calibrate
 from modular_pkm.experiment.simulation import simulate

@@ -56,8 +56,8 @@ What this package adds to the paper:
 Validation of a robot against readings is :mod:`modular_pkm.experiment.validation`.
 Units are SI: m and rad.  All per-pose work is vectorised in numpy.
 """
+from modular_pkm.calibration.corrections import frame_corrections, place_anchors
 from modular_pkm.calibration.error_model import (
-                  ParameterLayout,
                   apply_correction,
                   distance_jacobian_wrt_parameters,
                   identification_matrix,
@@ -78,7 +78,6 @@ from modular_pkm.calibration.fit import (
                   fit_chains,
                   fit_map,
 )
-from modular_pkm.calibration.corrections import frame_corrections, place_anchors
 from modular_pkm.calibration.identification import (
                   RANK_RTOL,
                   SCALE_VISIBILITY_TOL,
@@ -93,6 +92,7 @@ from modular_pkm.calibration.identification import (
                   qr_reduce,
                   structural_rank,
 )
+from modular_pkm.calibration.parameters import ParameterLayout
 from modular_pkm.calibration.prior import Prior, catalogue_tolerances, tolerance_prior
 from modular_pkm.calibration.procedure import calibrate
 from modular_pkm.calibration.report import HeldOut, Outliers

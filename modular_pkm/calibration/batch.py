@@ -34,20 +34,18 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Optional, Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from modular_pkm.calibration.parameters import ParameterLayout
 from modular_pkm.kinematics.legs import distance_jacobian_wrt_joints, jacobian_wrt_joints_from_frames, leg_ends_from_frames
 from modular_pkm.kinematics.vec3 import cross
 from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import anchor_distances, anchor_pairs  # noqa: F401  (the examples use anchor_distances)
 from modular_pkm.support.arrays import FloatArray, IntArray
-
-if TYPE_CHECKING:
-    from modular_pkm.calibration.error_model import ParameterLayout
 
 # ---------------------------------------------------------------------------
 # the model and the readings as padded arrays
@@ -437,11 +435,11 @@ def _exp6(dt: FloatArray) -> FloatArray:
 def corrected(arrays: LegArrays, x: npt.ArrayLike, layout: ParameterLayout) -> LegArrays:
     """The update of eq. (30) for every frame at once: ``T_new = exp(dt^) T_old``,
     ``p'_new = p'_old + dp'``, ``a_new = a_old + da*`` (``layout``: a
-    :class:`~.error_model.ParameterLayout`).
+    :class:`~.parameters.ParameterLayout`).
 
     A rotation dw_z = 0.1 rad on leg 2's second frame, and 1 mm on a31:
 
-    >>> from modular_pkm.calibration.error_model import ParameterLayout
+    >>> from modular_pkm.calibration.parameters import ParameterLayout
     >>> arrays = leg_arrays(paper_robot.kin.chains, anchor_distances(paper_robot))
     >>> x = np.zeros(66); x[21 + 6 + 5], x[65] = 0.1, 1e-3
     >>> new = corrected(arrays, x, ParameterLayout((3, 3, 3)))
@@ -473,7 +471,7 @@ def scale_direction(arrays: LegArrays, layout: ParameterLayout) -> FloatArray:
     layout): each frame's translation grows by itself (``dv = t_{j-1,j}``: ``exp((eps t,
     0)^) T`` moves T's origin by ``eps t``), ``dp' = p'`` and ``da* = a``.
 
-    >>> from modular_pkm.calibration.error_model import ParameterLayout
+    >>> from modular_pkm.calibration.parameters import ParameterLayout
     >>> arrays = leg_arrays(paper_robot.kin.chains, anchor_distances(paper_robot))
     >>> s = scale_direction(arrays, ParameterLayout((3, 3, 3)))
     >>> bool(np.array_equal(s[:3], arrays.frames[0, 0, :3, 3])), bool(np.array_equal(s[63:], arrays.a))

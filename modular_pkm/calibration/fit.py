@@ -14,7 +14,7 @@ import numpy as np
 
 from modular_pkm.calibration import batch
 from modular_pkm.calibration import noise as nz
-from modular_pkm.calibration.error_model import ParameterLayout, rms_distance_error
+from modular_pkm.calibration.error_model import rms_distance_error
 from modular_pkm.calibration.identification import (
     RANK_RTOL,
     Gauge,
@@ -34,6 +34,7 @@ from modular_pkm.calibration.linearisation import (
     per_leg_jacobians_wrt_parameters,
     trial_distances,
 )
+from modular_pkm.calibration.parameters import ParameterLayout
 from modular_pkm.calibration.prior import Prior
 from modular_pkm.model import poe
 from modular_pkm.support.arrays import FloatArray

@@ -14,7 +14,8 @@ from typing import Any, Callable, Hashable, Mapping, Optional, Sequence, TypeVar
 import numpy as np
 import numpy.typing as npt
 
-from modular_pkm.calibration.error_model import ParameterLayout, identification_matrix, scale_visibility
+from modular_pkm.calibration.error_model import identification_matrix, scale_visibility
+from modular_pkm.calibration.parameters import ParameterLayout
 from modular_pkm.model import poe
 from modular_pkm.support.arrays import FloatArray
 from modular_pkm.support.blas import single_threaded_blas

@@ -29,7 +29,7 @@ from typing import Optional
 
 import numpy as np
 
-from modular_pkm.calibration.error_model import ParameterLayout, distance_jacobian_wrt_parameters
+from modular_pkm.calibration.error_model import distance_jacobian_wrt_parameters
 from modular_pkm.calibration.identification import (
     RANK_RTOL,
     choose_gauge,
@@ -39,6 +39,7 @@ from modular_pkm.calibration.identification import (
     triangular_factor,
 )
 from modular_pkm.calibration.noise import whitening
+from modular_pkm.calibration.parameters import ParameterLayout
 from modular_pkm.model.kinematic_model import ModelLike, anchor_distances, as_model
 from modular_pkm.support.arrays import FloatArray, IntArray
 from modular_pkm.support.blas import single_threaded_blas

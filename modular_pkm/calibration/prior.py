@@ -24,7 +24,7 @@ from typing import Any, Mapping, Optional
 import numpy as np
 import numpy.typing as npt
 
-from modular_pkm.calibration.error_model import ParameterLayout
+from modular_pkm.calibration.parameters import ParameterLayout
 from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import KinematicModel, ModelLike, as_model
 from modular_pkm.support.arrays import FloatArray

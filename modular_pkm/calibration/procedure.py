@@ -8,12 +8,12 @@ from typing import Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
-from modular_pkm.calibration.error_model import ParameterLayout
 from modular_pkm.calibration.corrections import frame_corrections, place_anchors
 from modular_pkm.calibration.fit import DEFAULT_MAX_ITER, FitResult, fit_chains, fit_map
 from modular_pkm.calibration.identification import RANK_RTOL, Gauge, choose_gauge, gauged_rank, structural_rank
 from modular_pkm.calibration.linearisation import Linearisation, nominal_linearisation
 from modular_pkm.calibration.noise import ROBUST_LOSSES
+from modular_pkm.calibration.parameters import ParameterLayout
 from modular_pkm.calibration.prior import Prior, tolerance_prior
 from modular_pkm.calibration.report import (
     flag_outliers,
@@ -25,9 +25,9 @@ from modular_pkm.calibration.report import (
 from modular_pkm.calibration.result import CalibrationResult
 from modular_pkm.calibration.trust import TrustCheck, trust_checks
 from modular_pkm.calibration.uncertainty import data_covariance, fit_uncertainty
+from modular_pkm.io.measurements import read_readings
 from modular_pkm.kinematics.modes import with_geometry, with_readings_mode
 from modular_pkm.model import poe
-from modular_pkm.io.measurements import read_readings
 from modular_pkm.model.kinematic_model import ModelLike, anchor_distances, anchor_pair_names, as_model
 from modular_pkm.model.readings import CalibrationWarning, check_measurements, count_distinct_rows
 from modular_pkm.support.arrays import FloatArray

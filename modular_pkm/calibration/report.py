@@ -7,10 +7,10 @@ from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
-from modular_pkm.calibration.error_model import ParameterLayout
 from modular_pkm.calibration.fit import POLISH_SIGMA, FitResult
 from modular_pkm.calibration.identification import RANK_RTOL, Gauge
 from modular_pkm.calibration.noise import OUTLIER_SIGMAS
+from modular_pkm.calibration.parameters import ParameterLayout
 from modular_pkm.experiment.validation import predict_passive
 from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import KinematicModel

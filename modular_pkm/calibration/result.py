@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Optional
 
-
 from modular_pkm.calibration.fit import FitResult
 from modular_pkm.calibration.report import HeldOut, Outliers
 from modular_pkm.calibration.trust import TrustCheck

@@ -26,9 +26,10 @@ import numpy as np
 
 from modular_pkm.calibration import batch
 from modular_pkm.calibration import noise as nz
-from modular_pkm.calibration.error_model import ParameterLayout, distance_jacobian_wrt_parameters
 from modular_pkm.calibration.corrections import frame_corrections
+from modular_pkm.calibration.error_model import distance_jacobian_wrt_parameters
 from modular_pkm.calibration.fit import POLISH_SIGMA, FitResult
+from modular_pkm.calibration.parameters import ParameterLayout
 from modular_pkm.calibration.prior import Prior
 from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import anchor_distances  # noqa: F401  (the examples use it)

@@ -19,8 +19,9 @@ from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence
 import numpy as np
 
 from modular_pkm.calibration import batch
-from modular_pkm.calibration.error_model import ParameterLayout, identification_matrix, leg_end_jacobian_wrt_parameters
+from modular_pkm.calibration.error_model import identification_matrix, leg_end_jacobian_wrt_parameters
 from modular_pkm.calibration.linearisation import linearise, per_leg_jacobians_wrt_parameters
+from modular_pkm.calibration.parameters import ParameterLayout
 from modular_pkm.model import poe
 from modular_pkm.support.arrays import FloatArray, IntArray
 
@@ -184,7 +185,7 @@ def fit_uncertainty(fit: FitResult, chains: Sequence[poe.Chain], Qs: Sequence[Fl
     """The :class:`Uncertainty` of a finished fit (SI units; the std of every parameter in the
     layout order): std, correlations and accuracies from the estimator's covariance (MAP: the
     posterior; plain: the identifiable subspace), plus the identifiable-subspace std and
-    leg-end accuracy. ``labels``: the layout's (:meth:`.error_model.ParameterLayout.labels`).
+    leg-end accuracy. ``labels``: the layout's (:meth:`.parameters.ParameterLayout.labels`).
 
     Readings with 1e-4 rad of noise: sigma estimated within 10 %, and each anchor distance
     known to tens of micrometres:

@@ -7,19 +7,20 @@ The public names of the first five are re-exported here, so ``from modular_pkm i
 as D; D.evaluate(D.LegDesign("RRR", "xzy"))`` works; the private helpers stay in their modules.
 ``generate`` is not: the name is its module's (``from modular_pkm.design.generate import generate``).
 """
-from modular_pkm.design.legs import (
-    DEFAULT_AXES,
-    LegDesign,
-    all_designs,
-    axis_vector,
-    catalogue_joint_letters,
-    config_text,
-    design_config,
-    leg_template,
-    library_catalogue,
-)
-from modular_pkm.design.spec import MAX_SPEC_DESIGNS, SPEC_LENGTHS, design_space, load_spec
 from modular_pkm.design.build import build_tree, design_assembly, expand_xacro, robot_description
+from modular_pkm.design.enumeration import (
+    MAX_JOBS,
+    TABLE_COLUMNS,
+    cached_row,
+    check_jobs,
+    default_cache_dir,
+    design_score,
+    enumerate_designs,
+    evaluate_cached,
+    format_table,
+    table_json,
+    works,
+)
 from modular_pkm.design.evaluation import (
     EVALUATION_VERSION,
     HOME_SEARCH,
@@ -35,19 +36,18 @@ from modular_pkm.design.evaluation import (
     simulate_feasibility,
     workspace_estimate,
 )
-from modular_pkm.design.enumeration import (
-    MAX_JOBS,
-    TABLE_COLUMNS,
-    cached_row,
-    check_jobs,
-    default_cache_dir,
-    design_score,
-    enumerate_designs,
-    evaluate_cached,
-    format_table,
-    table_json,
-    works,
+from modular_pkm.design.legs import (
+    DEFAULT_AXES,
+    LegDesign,
+    all_designs,
+    axis_vector,
+    catalogue_joint_letters,
+    config_text,
+    design_config,
+    leg_template,
+    library_catalogue,
 )
+from modular_pkm.design.spec import MAX_SPEC_DESIGNS, SPEC_LENGTHS, design_space, load_spec
 
 __all__ = [
     "DEFAULT_AXES", "LegDesign", "all_designs", "axis_vector", "catalogue_joint_letters", "config_text",

@@ -40,7 +40,7 @@ def expand_xacro(assembly: Assembly, library: Path | None = None, stem: str = "r
     ``generate`` does. A library path with ``*``, ``?`` or ``[`` is refused: xacro would take
     the macros' own includes there for file patterns.
     """
-    import xacro   # here, not at the top: `new --no-check` and a fully cached `enumerate` build no robot
+    import xacro  # here, not at the top: `new --no-check` and a fully cached `enumerate` build no robot
 
     library = Path(library or modules.library_dir()).resolve()
     if re.search(r"[*?[]", str(library)):

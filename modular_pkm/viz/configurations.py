@@ -19,8 +19,13 @@ from typing import Optional
 import numpy as np
 
 from modular_pkm.io.measurements import read_measurements, robot_fingerprint
-from modular_pkm.kinematics import (forward_displacement, forward_displacement_batch, home_pose, load_robot,
-                                    sensor_forward_displacement)
+from modular_pkm.kinematics import (
+    forward_displacement,
+    forward_displacement_batch,
+    home_pose,
+    load_robot,
+    sensor_forward_displacement,
+)
 from modular_pkm.model.robot import Robot, configuration, platform_pose
 from modular_pkm.support.errors import UserError
 

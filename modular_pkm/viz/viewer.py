@@ -48,8 +48,7 @@ from modular_pkm.kinematics import home_pose
 from modular_pkm.model.robot import configuration
 from modular_pkm.support.errors import UserError
 from modular_pkm.viz.alignment import scale_is_free
-from modular_pkm.viz.configurations import (Solved, as_robot, check_same_joints, file_name, pose_rows, solve_poses,
-                                            solve_still)
+from modular_pkm.viz.configurations import Solved, as_robot, check_same_joints, file_name, pose_rows, solve_poses, solve_still
 from modular_pkm.viz.discrepancy import auto_magnification, discrepancy_sentence, leg_end_discrepancy
 from modular_pkm.viz.hud import hud_data, hud_html
 from modular_pkm.viz.model_nodes import FRAMES, ModelNodes, frame_camera, leg_rgb, load_frames, load_segment, segment
