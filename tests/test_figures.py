@@ -12,7 +12,7 @@ from PIL import Image
 
 from modular_pkm.calibration import calibrate
 from modular_pkm.experiment.simulation import simulate
-from modular_pkm.kinematics import load_robot
+from modular_pkm.kinematics import leg_ends, load_robot
 from modular_pkm.model.robot import write_robot
 from modular_pkm.viz import figures as F
 
@@ -90,7 +90,7 @@ def test_singular_values_split_at_the_rank_cut_off(simulated):
 def test_error_map_places_leg_ends_by_the_robot(simulated, paper_robot):
     """The map's points are the leg ends of Pinocchio's kinematics at the readings (a second route)."""
     M = simulated["M"]
-    P = F.leg_end_positions(paper_robot, M)
+    P = leg_ends(paper_robot, M)
     model, data = paper_robot.model, paper_robot.data
     for k in (0, 17):
         q = pin.neutral(model)
@@ -105,7 +105,7 @@ def test_error_map_places_leg_ends_by_the_robot(simulated, paper_robot):
     before = F.leg_end_errors(P, rep["nominal_leg_end_distances_m"])
     np.testing.assert_allclose(np.sqrt(np.mean(before ** 2, axis=1)), rep["pose_rms_before_m"], rtol=1e-9)
     calibrated = simulated["result"].robot
-    P1 = F.leg_end_positions(calibrated, M)
+    P1 = leg_ends(calibrated, M)
     after = F.leg_end_errors(P1, rep["leg_end_distances_m"])
     np.testing.assert_allclose(np.sqrt(np.mean(after ** 2, axis=1)), rep["pose_rms_after_m"], atol=1e-10)
     figs = F.calibration_figures(rep, robot=paper_robot, readings=M, calibrated=calibrated)

@@ -21,9 +21,11 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
+from modular_pkm.kinematics.legs import leg_ends
+
 __all__ = ["PngFigure", "plot_rms_history", "plot_pose_errors", "plot_singular_values",
            "plot_leg_end_error_map", "plot_parameter_errors", "calibration_figure", "calibration_figures",
-           "save_calibration_plot", "png_bytes", "true_corrections", "leg_end_errors", "leg_end_positions"]
+           "save_calibration_plot", "png_bytes", "true_corrections", "leg_end_errors"]
 
 #: per-pose bars up to this many poses; a histogram beyond (bars turn into a moiré)
 BARS_UP_TO = 60
@@ -126,14 +128,6 @@ def plot_singular_values(ax, report: dict):
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(loc="lower left", fontsize=8)
     return ax
-
-
-def leg_end_positions(robot, readings) -> np.ndarray:
-    """Leg-end positions (m, k, 3) in the base frame from each leg's joint readings (POE, eq. 8)."""
-    from modular_pkm.model.poe import chain_points
-
-    M = np.asarray(readings, dtype=float)
-    return np.stack([chain_points(leg.chain, M[:, sl]) for leg, sl in zip(robot.legs, robot.joint_slices)], axis=1)
 
 
 def leg_end_errors(positions, distances_m: dict) -> np.ndarray:
@@ -241,11 +235,11 @@ def _error_maps(report: dict, robot, readings, calibrated=None) -> list:
     (:func:`leg_end_errors`), or, without the ``calibrated`` robot, the report's per-pose RMS after."""
     n = len(report["pose_rms_before_m"])
     M = np.asarray(readings, dtype=float)[:n]
-    P0 = leg_end_positions(robot, M)
+    P0 = leg_ends(robot, M)
     before = (P0, leg_end_errors(P0, report.get("nominal_leg_end_distances_m") or {})
               if report.get("nominal_leg_end_distances_m") else np.asarray(report["pose_rms_before_m"]))
     if calibrated is not None and report.get("leg_end_distances_m"):
-        P1 = leg_end_positions(calibrated, M)
+        P1 = leg_ends(calibrated, M)
         return [before, (P1, leg_end_errors(P1, report["leg_end_distances_m"]))]
     return [before, (P0, np.asarray(report["pose_rms_after_m"]))]
 
