@@ -12,7 +12,14 @@ from __future__ import annotations
 
 import click
 
-from modular_pkm.cli import calibration_commands, demo, design_commands, robot_commands, view_command
+from modular_pkm.cli import (
+    calibration_commands,
+    demo,
+    design_commands,
+    recording_commands,
+    robot_commands,
+    view_command,
+)
 from modular_pkm.support.errors import one_line
 
 
@@ -65,7 +72,7 @@ COMMANDS = (
     robot_commands.generate, robot_commands.configs, robot_commands.info, robot_commands.export,
     robot_commands.new_config,
     calibration_commands.simulate, calibration_commands.calibrate, calibration_commands.validate,
-    calibration_commands.plan_poses,
+    calibration_commands.plan_poses, recording_commands.readings,
     view_command.view, design_commands.enumerate_cmd, demo.demo,
 )
 for _command in COMMANDS:

@@ -77,9 +77,10 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
 @click.option("--holdout", default=0, show_default=True, type=int,
               help="Leave the last K poses out of the fit and predict their passive joints.")
 @click.option("--max-iter", default=30, show_default=True, type=int, help="Maximum iterations.")
-@click.option("--noise", default=None, type=float, metavar="SIGMA",
+@click.option("--noise", default=None, metavar="SIGMA",
               help="Joint-reading noise (std, rad; m for prismatic joints). Default: estimated from the "
-                   "residual. Given, the residual is tested against it (chi-square).")
+                   "residual. Given, the residual is tested against it (chi-square). from-readings: the "
+                   "noise of averaged readings, from the scatter columns `modular-pkm readings` writes.")
 @click.option("--prior", default="catalogue", show_default=True, type=click.Choice(["catalogue", "none"]),
               help="catalogue: MAP fit with the modules' assembly tolerances (catalogue.yaml) as prior and "
                    "noise-whitened poses; none: the paper's plain least squares (section 4.4).")
@@ -123,6 +124,7 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
         require_suffix(html_report, "--html-report", (".html", ".htm"))
         robot = load_robot(urdf)
         readings = read_measurements(measurements, robot, measured=True)
+        noise = _noise_value(noise, measurements, robot)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", CalibrationWarning)
             if holdout >= len(readings):    # (calibrate()'s own check names its parameter, not the option)
@@ -230,6 +232,37 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
     click.echo(f"predicted passive-joint RMS error of the calibrated model over the candidate region: "
                f"{plan.predicted_passive_rms:.3g} rad = {plan.predicted_passive_rms / noise:.3g} x the noise "
                f"({n_poses} random candidates: {plan.random_passive_rms:.3g} rad)")
+
+
+#: ``calibrate --noise from-readings``: the noise of averaged readings, from their scatter columns.
+NOISE_FROM_READINGS = "from-readings"
+
+
+def _noise_value(noise, measurements: Path, robot):
+    """The --noise value as calibrate() takes it: None, a float, or for ``from-readings`` the
+    pooled standard error of the averaged readings in MEASUREMENTS (``sqrt(mean(std^2 / n))``,
+    :func:`modular_pkm.io.recording.pooled_noise`)."""
+    if noise is None:
+        return None
+    if str(noise).strip() == NOISE_FROM_READINGS:
+        from modular_pkm.io.measurements import read_scatter
+        from modular_pkm.io.recording import pooled_noise
+
+        scatter = read_scatter(measurements, robot)
+        if scatter is None:
+            raise UserError(f"--noise {NOISE_FROM_READINGS}: {measurements} has no scatter columns (samples, "
+                            "std_<joint>): only readings averaged by `modular-pkm readings` carry them; give "
+                            "--noise SIGMA")
+        samples, std = scatter
+        sigma = pooled_noise(samples[:, None], std)
+        if not sigma > 0:
+            raise UserError(f"--noise {NOISE_FROM_READINGS}: {measurements} has zero scatter (every averaged "
+                            "sample equal): give --noise SIGMA, your encoders' resolution")
+        return sigma
+    try:
+        return float(noise)
+    except ValueError:
+        raise UserError(f"--noise {noise}: expected a noise in rad (e.g. 1e-4) or {NOISE_FROM_READINGS}") from None
 
 
 def _parse_known(items) -> dict:

@@ -171,7 +171,39 @@ def read_measurements(path: StrPath, robot_or_names: Any, measured: bool = False
     wrong length, or a value that is not a finite number (with its line and column).
     Given a robot (not just names), also for another robot's ``# robot:`` line and
     for a reading outside its joint's limits by more than :data:`LIMIT_MARGIN`.
+    The scatter columns of averaged readings (:data:`SAMPLES_COLUMN`, ``std_<joint>``)
+    are checked and left out: :func:`read_scatter` returns them.
     """
+    return _read_table(path, robot_or_names, measured)[0]
+
+
+def read_scatter(path: StrPath, robot_or_names: Any) -> Optional[tuple[np.ndarray, np.ndarray]]:
+    """(samples (m,), std (m, N)) of a CSV of averaged readings (``modular-pkm readings``): per
+    pose how many samples were averaged (the fewest over its joints) and, per joint, their
+    standard deviation; None for a CSV without these columns. Checked as :func:`read_measurements`.
+
+    >>> p = write_measurements(tmp / "avg.csv", ["q1", "q2"], [[0.5, -1.0]], scatter=([150], [[1e-4, 2e-4]]))
+    >>> p.read_text().splitlines()[0]
+    'q1,q2,samples,std_q1,std_q2'
+    >>> read_measurements(p, ["q1", "q2"]), read_scatter(p, ["q1", "q2"])
+    (array([[ 0.5, -1. ]]), (array([150]), array([[0.0001, 0.0002]])))
+    """
+    return _read_table(path, robot_or_names, False)[1]
+
+
+#: The column of a CSV of averaged readings that says how many samples each pose averaged; beside
+#: it, ``std_<joint>`` holds the samples' standard deviation for each joint (:func:`read_scatter`).
+SAMPLES_COLUMN = "samples"
+STD_PREFIX = "std_"
+
+
+def _scatter_columns(names: Sequence[str]) -> list[str]:
+    return [SAMPLES_COLUMN] + [STD_PREFIX + n for n in names]
+
+
+def _read_table(path: StrPath, robot_or_names: Any,
+                measured: bool) -> tuple[np.ndarray, Optional[tuple[np.ndarray, np.ndarray]]]:
+    """(readings, scatter or None) of :func:`read_measurements` and :func:`read_scatter`."""
     path = Path(path)
     names = _names(robot_or_names)
     text = read_text(path, MeasurementError)
@@ -192,7 +224,8 @@ def read_measurements(path: StrPath, robot_or_names: Any, measured: bool = False
     dup = sorted({c for c in header if header.count(c) > 1})
     if dup:
         raise MeasurementError.at(path, f"duplicate columns {dup}")
-    unknown = [c for c in header if c not in names]
+    scatter_cols = [c for c in _scatter_columns(names) if c not in names]
+    unknown = [c for c in header if c not in names and c not in scatter_cols]
     missing = [n for n in names if n not in header]
     if len(unknown) == len(header):          # not one joint named: say why rather than list them all
         check_header_form(path, rows[0][0], header, names)
@@ -206,10 +239,15 @@ def read_measurements(path: StrPath, robot_or_names: Any, measured: bool = False
         if missing:
             parts.append(f"missing columns {missing}")
         raise MeasurementError.at(path, "; ".join(parts) + " (the header must name the robot's leg joints)")
+    has_scatter = [c for c in scatter_cols if c in header]
+    if has_scatter and len(has_scatter) < len(scatter_cols):
+        raise MeasurementError.at(path, f"scatter columns {[c for c in scatter_cols if c not in header]} missing: "
+                                  f"a file of averaged readings has {SAMPLES_COLUMN} and {STD_PREFIX}<joint> for "
+                                  "every joint, or none of them")
     if len(rows) == 1:
         raise MeasurementError.at(path, "no readings below the header")
-    order = [header.index(n) for n in names]
-    out = np.empty((len(rows) - 1, len(names)))
+    order = [header.index(n) for n in names] + [header.index(c) for c in has_scatter]
+    out = np.empty((len(rows) - 1, len(order)))
     for i, (line, row) in enumerate(rows[1:]):
         if len(row) != len(header):
             raise MeasurementError.at(path, f"line {line}: {len(row)} values, expected {len(header)}")
@@ -222,9 +260,22 @@ def read_measurements(path: StrPath, robot_or_names: Any, measured: bool = False
             if not math.isfinite(v):
                 raise MeasurementError.at(path, f"line {line}, column {header[col]}: {cell!r} is not a finite number")
             out[i, j] = v
+    joints = out[:, :len(names)]
     if hasattr(robot_or_names, "legs"):
-        check_limits(path, robot_or_names, out, [line for line, _ in rows[1:]])
-    return out
+        check_limits(path, robot_or_names, joints, [line for line, _ in rows[1:]])
+    if not has_scatter:
+        return joints, None
+    samples, std = out[:, len(names)], out[:, len(names) + 1:]
+    bad_n = np.flatnonzero((samples < 1) | (samples != np.round(samples)))
+    if bad_n.size:
+        raise MeasurementError.at(path, f"line {rows[1 + int(bad_n[0])][0]}, column {SAMPLES_COLUMN}: "
+                                  f"{samples[bad_n[0]]:g} is not a count of samples (an integer >= 1)")
+    bad_s = np.argwhere(std < 0)
+    if bad_s.size:
+        i, j = bad_s[0]
+        raise MeasurementError.at(path, f"line {rows[1 + int(i)][0]}, column {STD_PREFIX}{names[j]}: "
+                                  f"{std[i, j]:g} is not a standard deviation (>= 0)")
+    return joints, (samples.astype(np.intp), std)
 
 
 def is_planned(text: str) -> bool:
@@ -329,12 +380,14 @@ def _unit_hint(column: np.ndarray, kind: str, lo: float, hi: float) -> str:
 
 
 def write_measurements(path: StrPath, robot_or_names: Any, readings: npt.ArrayLike, out: Optional[OutputSet] = None,
-                       planned: bool = False) -> Path:
+                       planned: bool = False,
+                       scatter: Optional[tuple[npt.ArrayLike, npt.ArrayLike]] = None) -> Path:
     """Write readings (m, N) with a header of joint names, full precision, atomically
     (or into the :class:`~modular_pkm.io.outputs.OutputSet` ``out``). Given a robot
     (not just names), the first line is its :func:`robot_line`. ``planned``: the
     rows are planned poses (passive joints predicted), said by :data:`PLANNED_LINE`
-    below the header.
+    below the header. ``scatter``: (samples (m,), std (m, N)) of averaged readings, written
+    as the columns :data:`SAMPLES_COLUMN` and ``std_<joint>`` after the joints (:func:`read_scatter`).
 
     >>> p = write_measurements(tmp / "m.csv", ["q1", "q2"], [[0.5, -1.0]])
     >>> p.read_text()
@@ -351,11 +404,20 @@ def write_measurements(path: StrPath, robot_or_names: Any, readings: npt.ArrayLi
     if hasattr(robot_or_names, "legs"):
         buf.write(robot_line(robot_or_names, written=True) + "\n")
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(names)
+    if scatter is not None:
+        n, std = np.asarray(scatter[0]).reshape(-1, 1), np.asarray(scatter[1], dtype=float)
+        if n.shape[0] != R.shape[0] or std.shape != R.shape:
+            raise ValueError(f"scatter of shapes {n.shape}, {std.shape} for readings of shape {R.shape}")
+        w.writerow(names + _scatter_columns(names))
+    else:
+        w.writerow(names)
     if planned:
         buf.write(PLANNED_LINE + "\n")
-    for row in R:
-        w.writerow([repr(float(v) + 0.0) for v in row])
+    for i, row in enumerate(R):
+        cells = [repr(float(v) + 0.0) for v in row]
+        if scatter is not None:
+            cells += [str(int(n[i, 0]))] + [repr(float(v) + 0.0) for v in std[i]]
+        w.writerow(cells)
     with joined(out) as o:
         o.write_text(path, buf.getvalue())
     return path
