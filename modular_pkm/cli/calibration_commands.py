@@ -202,10 +202,18 @@ def validate(urdf: Path, measurements: Path):
 @click.option("--noise", default=1e-4, show_default=True, type=float,
               help="Reading noise (rad) for the predicted parameter standard deviations.")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the candidate poses.")
+@click.option("--trajectory", "trajectory", default=None, type=click.Path(path_type=Path), metavar="TOUR.yaml",
+              help="Also write the poses in visiting order from home (short moves, each checked within the "
+                   "limits along its straight joint-space line) as a ROS 2 FollowJointTrajectory goal, and "
+                   "TOUR.csv beside it (pose, arrive_s, leave_s, active joints).")
+@click.option("--dwell", default=2.0, show_default=True, type=float, metavar="S",
+              help="--trajectory: seconds to hold still at each pose (record them all).")
+@click.option("--joint-speed", default=0.2, show_default=True, type=float, metavar="RAD_S",
+              help="--trajectory: the active joints' peak speed on the moves (rad/s, m/s).")
 @force_option
 @user_errors
 def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criterion: str, noise: float, seed: int,
-               force: bool):
+               trajectory, dwell: float, joint_speed: float, force: bool):
     """Choose N calibration poses of URDF by optimal design (greedy exchange on the noise-whitened,
     gauge-fixed identification matrix). Candidates are reachable (every leg's IK within its
     limits, away from singularities) and collision-free (the robot's collision geometry)."""
@@ -216,10 +224,12 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
 
     if not (noise > 0):
         raise UserError(f"--noise {noise}: must be a positive reading noise in rad")
-    with command_files(robots_in=[urdf], outputs=[out_csv], force=force) as out:
+    tour_files = _tour_files(trajectory, dwell, joint_speed)
+    with command_files(robots_in=[urdf], outputs=[out_csv, *tour_files], force=force) as out:
         robot = load_robot(urdf)
         plan = _plan(robot, n=n_poses, candidates=candidates, criterion=criterion, sigma=noise, seed=seed)
         write_measurements(out_csv, robot, plan.joints, out=out, planned=True)
+        tour_line = _write_tour(robot, plan.joints, tour_files, dwell, joint_speed, out) if tour_files else None
     click.echo(f"wrote {out_csv}: {n_poses} poses chosen from {candidates} reachable, collision-free candidates "
                f"by criterion {criterion} ({plan.exchanges} exchanges, rank {plan.rank})")
     click.echo(criterion_line(criterion, plan.value, plan.random_value, n_poses))
@@ -232,6 +242,45 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
     click.echo(f"predicted passive-joint RMS error of the calibrated model over the candidate region: "
                f"{plan.predicted_passive_rms:.3g} rad = {plan.predicted_passive_rms / noise:.3g} x the noise "
                f"({n_poses} random candidates: {plan.random_passive_rms:.3g} rad)")
+    if tour_line:
+        click.echo(tour_line)
+
+
+def _tour_files(trajectory, dwell: float, joint_speed: float) -> list[Path]:
+    """plan-poses --trajectory TOUR.yaml: [TOUR.yaml, TOUR.csv] (none without it), options checked."""
+    if trajectory is None:
+        return []
+    if Path(trajectory).suffix.lower() not in (".yaml", ".yml"):
+        raise UserError(f"--trajectory {trajectory}: writes a YAML goal (and a CSV beside it); "
+                        "give a name ending in .yaml")
+    if not (dwell > 0 and math.isfinite(dwell)):
+        raise UserError(f"--dwell {dwell}: must be a positive number of seconds")
+    if not (joint_speed > 0 and math.isfinite(joint_speed)):
+        raise UserError(f"--joint-speed {joint_speed}: must be a positive speed in rad/s")
+    return [Path(trajectory), Path(trajectory).with_suffix(".csv")]
+
+
+def _write_tour(robot, joints, files: list[Path], dwell: float, joint_speed: float, out) -> str:
+    """Order, check and time the planned poses (experiment.trajectory.plan_tour), write the goal
+    and the CSV into ``out``; the line plan-poses prints about them."""
+    from modular_pkm.experiment.trajectory import plan_tour
+    from modular_pkm.io.trajectory import joint_trajectory_yaml, tour_csv
+
+    tour = plan_tour(robot, joints, dwell=dwell, max_speed=joint_speed)
+    A = tour.joints[1:, tour.active_mask]
+    arrive, leave = tour.arrive[1:], tour.leave[1:]
+    planned = joints[:, tour.active_mask]
+    home = tour.joints[0, tour.active_mask]
+    in_order = float(sum(abs(b - a).max() for a, b in zip([home, *planned[:-1]], planned)))
+    comment = (f"modular-pkm plan-poses: {robot.name}, {len(A)} poses in visiting order from home "
+               f"(start the goal there), {dwell:g} s dwells, peak joint speed {joint_speed:g} rad/s\n"
+               f"pose k of the CSV beside this file is row k of the planned poses")
+    out.write_text(files[0], joint_trajectory_yaml(tour.active_names, A, arrive, leave, comment))
+    out.write_text(files[1], tour_csv(tour.active_names, (tour.order + 1).tolist(), A, arrive, leave))
+    return (f"wrote {files[0]} (+ {files[1].name}): the poses in visiting order from home, {tour.duration:.0f} s "
+            f"with {dwell:g} s dwells; travel {tour.travel:.3g} rad (largest joint move, summed; "
+            f"{in_order:.3g} rad in planned order); {tour.checked_points} points along the straight "
+            "moves checked within the limits")
 
 
 #: ``calibrate --noise from-readings``: the noise of averaged readings, from their scatter columns.
