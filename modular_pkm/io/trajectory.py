@@ -47,7 +47,7 @@ def joint_trajectory_yaml(names: Sequence[str], positions: npt.ArrayLike, arrive
         for t in ((a,) if b <= a else (a, b)):      # own lists: no YAML anchors and aliases
             points.append({"positions": list(q), "velocities": [0.0] * len(q), "time_from_start": _duration(float(t))})
     head = "".join(f"# {line}\n" for line in comment.splitlines())
-    body = yaml.safe_dump({"trajectory": {"joint_names": [str(n) for n in names], "points": points}},
+    body: str = yaml.safe_dump({"trajectory": {"joint_names": [str(n) for n in names], "points": points}},
                           default_flow_style=None, sort_keys=False, width=1000)
     return head + body
 
@@ -63,8 +63,9 @@ def tour_csv(names: Sequence[str], poses: Sequence[int], positions: npt.ArrayLik
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["pose", "arrive_s", "leave_s", *names])
-    for k, row, a, b in zip(poses, np.atleast_2d(np.asarray(positions, dtype=float)), arrive, leave):
-        if not (math.isfinite(float(a)) and math.isfinite(float(b))):
+    times = zip(np.asarray(arrive, dtype=float).tolist(), np.asarray(leave, dtype=float).tolist())
+    for k, row, (a, b) in zip(poses, np.atleast_2d(np.asarray(positions, dtype=float)), times):
+        if not (math.isfinite(a) and math.isfinite(b)):
             raise ValueError(f"pose {k}: times must be finite")
         w.writerow([int(k), repr(float(a)), repr(float(b)), *(repr(float(v) + 0.0) for v in row)])
     return buf.getvalue()
