@@ -92,6 +92,7 @@ nav:
   - Tutorial: tutorial.md
   - How-to guides:
       - Calibrate your own robot: how-to/calibrate-your-robot.md
+      - "From the lab: plan, record, calibrate": how-to/lab-loop.md
       - Design a leg: how-to/design-a-leg.md
       - Export to ROS 2 and MuJoCo: how-to/export.md
   - Concepts:

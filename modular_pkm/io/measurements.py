@@ -28,6 +28,11 @@ A file of planned poses (``plan-poses``) says so in a comment below the header::
 passive columns are what the nominal model predicts, so calibrating it would
 "succeed" with zero corrections: :func:`read_measurements` refuses it where
 measurements are needed (``measured=True``: calibrate, validate); view shows it.
+
+Readings averaged from a recording (``modular-pkm readings``) carry, after the joints, the
+columns ``samples`` (how many samples each pose averaged) and ``std_<joint>`` (their standard
+deviation per joint): all of them or none; :func:`read_scatter` reads them and every other reader
+passes over them, so files without them read as before.
 """
 from __future__ import annotations
 
