@@ -137,6 +137,15 @@ def test_a_short_run_imports_its_three_poses(short_run, paper_urdf, tmp_path, pa
     assert read_measurements(tmp_path / "m.csv", paper_robot).shape == (3, 9)
 
 
+def test_a_long_recording_reports_progress(short_run, paper_urdf, tmp_path, monkeypatch):
+    import modular_pkm.io.rosbag as rosbag
+
+    monkeypatch.setattr(rosbag, "PROGRESS_FROM", 100)
+    res = _bad(tmp_path, paper_urdf, *short_run)
+    assert res.exit_code == 0
+    assert "modular-pkm: messages of /joint_states 601/601" in res.stderr
+
+
 def test_no_such_topic(short_run, paper_urdf, tmp_path):
     res = _bad(tmp_path, paper_urdf, *short_run, "--topic", "/robot/joint_states")
     one_error_line(res, "no topic /robot/joint_states", "its JointState topics: /joint_states")

@@ -263,15 +263,15 @@ def _tour_files(trajectory, dwell: float, joint_speed: float) -> list[Path]:
 def _write_tour(robot, joints, files: list[Path], dwell: float, joint_speed: float, out) -> str:
     """Order, check and time the planned poses (experiment.trajectory.plan_tour), write the goal
     and the CSV into ``out``; the line plan-poses prints about them."""
-    from modular_pkm.experiment.trajectory import plan_tour
+    import numpy as np
+
+    from modular_pkm.experiment.trajectory import plan_tour, travel
     from modular_pkm.io.trajectory import joint_trajectory_yaml, tour_csv
 
     tour = plan_tour(robot, joints, dwell=dwell, max_speed=joint_speed)
     A = tour.joints[1:, tour.active_mask]
     arrive, leave = tour.arrive[1:], tour.leave[1:]
-    planned = joints[:, tour.active_mask]
-    home = tour.joints[0, tour.active_mask]
-    in_order = float(sum(abs(b - a).max() for a, b in zip([home, *planned[:-1]], planned)))
+    in_order = travel(np.vstack([tour.joints[:1], joints])[:, tour.active_mask])     # home, then as planned
     comment = (f"modular-pkm plan-poses: {robot.name}, {len(A)} poses in visiting order from home "
                f"(start the goal there), {dwell:g} s dwells, peak joint speed {joint_speed:g} rad/s\n"
                f"pose k of the CSV beside this file is row k of the planned poses")

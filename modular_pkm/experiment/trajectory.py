@@ -60,9 +60,18 @@ class Tour:
 
     @property
     def travel(self) -> float:
-        """Sum over the moves of ``max_j |dq_j|`` (rad): what the order minimised."""
-        A = self.joints[:, self.active_mask]
-        return float(np.abs(np.diff(A, axis=0)).max(axis=1).sum())
+        """:func:`travel` of the tour (rad): what the order minimised."""
+        return travel(self.joints[:, self.active_mask])
+
+
+def travel(active: npt.ArrayLike) -> float:
+    """Sum over the moves between consecutive rows of ``active`` (n, A) of ``max_j |dq_j|``.
+
+    >>> travel([[0.0, 0.0], [0.3, -0.1], [0.3, 0.4]])
+    0.8
+    """
+    A = np.asarray(active, dtype=float)
+    return float(np.abs(np.diff(A, axis=0)).max(axis=1).sum()) if len(A) > 1 else 0.0
 
 
 def move_time(a: npt.ArrayLike, b: npt.ArrayLike, max_speed: float = MAX_JOINT_SPEED) -> float:

@@ -18,9 +18,12 @@ import numpy.typing as npt
 from modular_pkm.io.recording import JointStates
 from modular_pkm.support.errors import MeasurementError, OutputError, UserError
 from modular_pkm.support.paths import StrPath
+from modular_pkm.support.progress import progress
 
 JOINT_STATE = {"ros2": "sensor_msgs/msg/JointState", "ros1": "sensor_msgs/msg/JointState"}
 DEFAULT_TOPIC = "/joint_states"
+#: Reading more messages than this shows progress (about 10 s of reading; 8 minutes at 100 Hz).
+PROGRESS_FROM = 50_000
 #: The formats :func:`write_joint_states` writes (``ros1``: a ROS 1 ``.bag`` file).
 STORAGES = ("sqlite3", "mcap", "ros1")
 
@@ -70,14 +73,19 @@ def read_joint_states(path: StrPath, topic: str = DEFAULT_TOPIC) -> JointStates:
         rows: list[dict[int, float]] = []
         stamps: list[float] = []
         recorded: list[float] = []
-        for k, (conn, timestamp, raw) in enumerate(reader.messages(connections=conns)):
-            msg: Any = reader.deserialize(raw, conn.msgtype)
-            names, pos = list(msg.name), np.asarray(msg.position, dtype=np.float64).ravel()
-            if len(names) != pos.size:
-                raise MeasurementError.at(src, f"message {k + 1}: {len(names)} joint names but {pos.size} positions")
-            rows.append({columns.setdefault(str(n), len(columns)): float(v) for n, v in zip(names, pos)})
-            stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
-            recorded.append(1e-9 * timestamp)
+        total = sum(c.msgcount for c in conns)
+        with progress(total, f"messages of {topic}", unit="msg", enabled=total > PROGRESS_FROM) as bar:
+            for k, (conn, timestamp, raw) in enumerate(reader.messages(connections=conns)):
+                if k % 1000 == 999:
+                    bar.update(1000)
+                msg: Any = reader.deserialize(raw, conn.msgtype)
+                names, pos = list(msg.name), np.asarray(msg.position, dtype=np.float64).ravel()
+                if len(names) != pos.size:
+                    raise MeasurementError.at(src, f"message {k + 1}: {len(names)} joint names but {pos.size} positions")
+                rows.append({columns.setdefault(str(n), len(columns)): float(v) for n, v in zip(names, pos)})
+                stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+                recorded.append(1e-9 * timestamp)
+            bar.update(len(rows) % 1000)
     finally:
         reader.close()
     if not rows:
