@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from conftest import cli_run, one_error_line
 
+from modular_pkm.calibration.corrections import correction_values
 from modular_pkm.calibration.planning import plan_poses
 from modular_pkm.experiment.simulation import simulate_at
 from modular_pkm.experiment.trajectory import plan_tour, simulated_recording
@@ -80,7 +81,7 @@ def test_calibrating_the_imported_csv_gives_the_simulated_csv_corrections(lab, p
     sigma = float(np.sqrt(np.mean(std ** 2 / n[:, None])))
     assert reports["meas"]["uncertainty"]["sigma"] == pytest.approx(sigma, rel=1e-12)
     assert f"{sigma:.3g}" in cli_run("readings", bag, "--robot", paper_urdf, "-o", meas).output
-    values = {k: _corrections(r) for k, r in reports.items()}
+    values = {k: correction_values(r["corrections"]) for k, r in reports.items()}
     std_of = dict(zip(reports["meas"]["uncertainty"]["parameter_names"],
                       reports["meas"]["uncertainty"]["parameter_std"]))
     assert set(values["sim"]) == set(values["meas"]) and len(values["sim"]) == 66
@@ -94,20 +95,6 @@ def test_calibrating_the_imported_csv_gives_the_simulated_csv_corrections(lab, p
     expected = lab["plan"].predicted_passive_rms / NOISE * sigma     # the plan's prediction at this noise
     assert sim_rms < 1e-10
     assert 0.3 * expected < meas_rms < 2.0 * expected, (meas_rms, expected)
-
-
-def _corrections(report) -> dict:
-    """parameter name -> value of the report's corrections (the eq. 27 layout's names)."""
-    out = {}
-    for c in report["corrections"]:
-        if c.get("distance"):
-            out[c["distance"]] = c["da_m"]
-        elif c["dyad"] == "end":
-            out.update({f"{c['leg']}/end/dp_{a}": v for a, v in zip("xyz", c["dp_m"])})
-        else:
-            keys = [f"{c['leg']}/{c['dyad']}/d{k}_{a}" for k in "vw" for a in "xyz"]
-            out.update(dict(zip(keys, c["dv_m"] + c["dw_rad"])))
-    return out
 
 
 # -- bad recordings: one line each -----------------------------------------------------------------

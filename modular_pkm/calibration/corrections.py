@@ -59,3 +59,25 @@ def frame_corrections(nominal: Sequence[poe.Chain], calibrated: Sequence[poe.Cha
                         "dv_m": v[:3].tolist(), "dw_rad": v[3:].tolist()})
         out.append({"dyad": "end", "joint": None, "dp_m": (cc.tip[:3, 3] - cn.tip[:3, 3]).tolist()})
     return out
+
+
+def correction_values(corrections: Sequence[dict[str, Any]]) -> dict[str, float]:
+    """The report's ``corrections`` entries as one value per parameter, named as the
+    uncertainty's ``parameter_names`` (the eq. 27 layout): ``leg1/0-1/dv_x`` ... ``dw_z`` per
+    frame, ``leg1/end/dp_x`` ... per leg end, ``a12`` ... per anchor distance. What two
+    calibrations of one robot are compared by, parameter by parameter, in their std.
+
+    >>> entries = [{"leg": "leg1", "dyad": "end", "dp_m": [0.0, 1e-3, 0.0]}, {"distance": "a12", "da_m": 2e-4}]
+    >>> correction_values(entries)
+    {'leg1/end/dp_x': 0.0, 'leg1/end/dp_y': 0.001, 'leg1/end/dp_z': 0.0, 'a12': 0.0002}
+    """
+    out: dict[str, float] = {}
+    for c in corrections:
+        if c.get("distance"):
+            out[c["distance"]] = float(c["da_m"])
+        elif c.get("dyad") == "end":
+            out.update({f"{c['leg']}/end/dp_{a}": float(v) for a, v in zip("xyz", c["dp_m"])})
+        else:
+            names = [f"{c['leg']}/{c['dyad']}/d{k}_{a}" for k in "vw" for a in "xyz"]
+            out.update(zip(names, map(float, [*c["dv_m"], *c["dw_rad"]])))
+    return out
