@@ -12,8 +12,9 @@ one from a bag. This module is the pure part, numpy only:
   samples, so encoder noise sigma contributes only ``sigma / (sqrt 2 h)`` and a message that
   lacks a joint is no gap;
 * :func:`still_segments`: maximal runs of messages at which every joint's speed is below a
-  threshold, lasting at least a dwell time. The window keeps the moving samples out: a sample
-  within h of the start of a motion sees that motion's progress at ``t + h``;
+  threshold, lasting at least a dwell time, less h at each end. A sample just after a motion
+  starts can still read slow (its window sees only the motion's first, slow part); trimmed by h,
+  every sample kept has its whole window, and so itself, inside the still run;
 * :func:`average_segments`: each segment's mean (one pose), the samples' standard deviation
   and count per joint;
 * :func:`standard_error`, :func:`pooled_noise`: the noise of the averaged readings,
@@ -183,19 +184,28 @@ def _runs(mask: BoolArray) -> list[tuple[int, int]]:
 
 def still_segments(times: npt.ArrayLike, positions: npt.ArrayLike, max_speed: float = MAX_SPEED,
                    min_still: float = MIN_STILL_S, half_window: float = WINDOW_S) -> list[tuple[int, int]]:
-    """(start, stop) index ranges (stop exclusive) of the runs of messages at which every joint is
-    still (:func:`still_mask`) lasting at least ``min_still`` s (first to last message time).
+    """(start, stop) index ranges (stop exclusive) of the samples to average: the runs of
+    messages at which every joint is still (:func:`still_mask`) lasting at least ``min_still`` s
+    (first to last message time), each less ``half_window`` s at both ends (module docstring).
 
-    Two dwells of 1.5 s joined by a 1 s move at 0.2 rad/s (100 Hz):
+    Two dwells of 1.5 s joined by a 1 s move at 0.2 rad/s (100 Hz): still 0.0-1.4 s and 2.6-3.99 s,
+    averaged 0.1-1.3 s and 2.7-3.89 s:
 
     >>> t = np.arange(0.0, 4.0, 0.01)
     >>> q = np.clip(t - 1.5, 0.0, 1.0)[:, None] * 0.2
     >>> [(round(float(t[a]), 2), round(float(t[b - 1]), 2)) for a, b in still_segments(t, q)]
-    [(0.0, 1.4), (2.6, 3.99)]
+    [(0.1, 1.3), (2.7, 3.89)]
     """
     t = np.asarray(times, dtype=float)
-    return [(a, b) for a, b in _runs(still_mask(t, positions, max_speed, half_window))
-            if t[b - 1] - t[a] >= min_still]
+    out = []
+    for a, b in _runs(still_mask(t, positions, max_speed, half_window)):
+        if t[b - 1] - t[a] < min_still:
+            continue
+        lo = int(np.searchsorted(t, t[a] + half_window - 1e-9, side="left"))
+        hi = int(np.searchsorted(t, t[b - 1] - half_window + 1e-9, side="right"))
+        if hi > lo:
+            out.append((lo, hi))
+    return out
 
 
 def longest_still(times: npt.ArrayLike, positions: npt.ArrayLike, max_speed: float,
