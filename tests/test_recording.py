@@ -53,7 +53,7 @@ def test_a_bag_imports_to_the_simulated_readings_within_the_averaged_noise(lab, 
     n, std = read_scatter(out, paper_robot)
     want = lab["readings"][lab["tour"].order]       # the poses in the order they were visited
     assert A.shape == want.shape == (50, 9)
-    # 2 s dwells at 100 Hz, less the 0.1 s window at each end: ~190 samples each
+    # 2 s dwells at 100 Hz, less the 0.1 s speed window and the 0.1 s trim at each end: ~170 samples each
     assert 150 <= n.min() <= n.max() <= 201
     assert np.allclose(std, NOISE, rtol=0.25)
     z = (A - want) / (std / np.sqrt(n[:, None]))     # each mean's error in its own standard errors
@@ -63,7 +63,7 @@ def test_a_bag_imports_to_the_simulated_readings_within_the_averaged_noise(lab, 
 
 
 def test_calibrating_the_imported_csv_gives_the_simulated_csv_corrections(lab, paper_robot, paper_urdf, tmp_path):
-    """The imported poses are the simulated ones plus the averaged noise (7e-6 rad), so their
+    """The imported poses are the simulated ones plus the averaged noise (7.6e-6 rad), so their
     calibration differs from the exact one by what that noise allows: each correction within 4 of
     its reported standard deviations (the MAP posterior at the pooled noise of the averaged
     readings); gauge-free, the calibrated model predicts fresh poses' passive joints as well as
