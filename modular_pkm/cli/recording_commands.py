@@ -59,6 +59,7 @@ def readings(bag: Path, urdf: Path, out_csv: Path, topic: str, min_still: float,
     """
     import warnings
 
+    from modular_pkm.calibration.noise import median
     from modular_pkm.io.measurements import check_limits, write_measurements
     from modular_pkm.io.recording import pooled_noise, poses_from_joint_states
     from modular_pkm.io.rosbag import read_joint_states
@@ -88,6 +89,6 @@ def readings(bag: Path, urdf: Path, out_csv: Path, topic: str, min_still: float,
     click.echo(f"wrote {out_csv}: {k} poses x {avg.mean.shape[1]} joints, averaged from the still stretches of "
                f"{states.times.size} messages of {topic} ({states.times[-1] - states.times[0]:.1f} s)")
     click.echo(f"samples per pose {int(samples.min())}-{int(samples.max())}; scatter per joint (std) median "
-               f"{float(sorted(avg.std.ravel())[avg.std.size // 2]):.3g}, max {float(avg.std.max()):.3g}; "
+               f"{median(avg.std):.3g}, max {float(avg.std.max()):.3g}; "
                f"noise of the averaged readings {pooled_noise(samples[:, None], avg.std):.3g} "
                "(calibrate --noise from-readings)")
