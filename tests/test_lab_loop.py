@@ -1,7 +1,7 @@
 """docs/how-to/lab-loop.md runs as written: every ``$ `` line of its console blocks, in order, in a
 fresh folder. The two ROS lines (record, send the goal) are the one step a test cannot run: there
 the robot is simulated -- the actual robot (the paper's Table I errors) driven through the goal in
-tour.yaml, joint states at 100 Hz with 1e-4 rad encoder noise, written as the bag `ros2 bag record
+tour.yaml from 3 s at home, joint states at 100 Hz with 1e-4 rad encoder noise, written as the bag `ros2 bag record
 -o run1` would have written."""
 import re
 import shlex
@@ -41,13 +41,13 @@ def drive_and_record(bag: Path) -> None:
     # the planned pose each goal point holds (its passive joints start the forward displacement)
     which = [int(np.argmin(np.abs(planned[:, robot.active_mask] - a).max(axis=1))) for a in active]
     assert sorted(which) == list(range(len(planned)))
-    actual, ok = simulate_at(robot, planned[which])
+    actual, ok = simulate_at(robot, np.vstack([robot.kin.mode.home_joints, planned[which]]))
     assert ok.all()
-    home = robot.kin.mode.home_joints
-    tour = Tour(order=np.arange(len(which)), joints=np.vstack([home, planned[which]]),
+    tour = Tour(order=np.arange(len(which)), joints=actual,
                 arrive=np.r_[0.0, times[0::2]], leave=np.r_[0.0, times[1::2]], active_mask=robot.active_mask,
                 active_names=tuple(goal["joint_names"]), checked_points=0)
-    t, X = simulated_recording(tour, actual, noise=1e-4, seed=7, t0=1.7e9)
+    # 3 s at home before the goal is sent: that still stretch becomes a pose too
+    t, X = simulated_recording(tour, actual[1:], noise=1e-4, seed=7, t0=1.7e9, lead=3.0)
     write_joint_states(bag, t, robot.joint_names, X, storage="sqlite3")
 
 
@@ -81,9 +81,9 @@ def test_the_lab_loop_page_runs_as_written(tmp_path, monkeypatch):
         else:
             proc = subprocess.run(args, capture_output=True, text=True, timeout=120)
             assert proc.returncode == 0, (command, proc.stderr)
-    # readings: 50 poses; calibrate: converged with the noise from the readings; validate: the
+    # readings: home + 50 poses; calibrate: converged with the noise from the readings; validate: the
     # calibrated model predicts the readings' passive joints about 1000 times better than nominal
-    assert "50 poses x 9 joints" in printed[2]
+    assert "51 poses x 9 joints" in printed[2]
     assert "given (--noise)" in printed[3]
     nominal, calibrated = (float(re.search(r"passive-joint RMS ([0-9.e+-]+) rad", p)[1]) for p in printed[4:6])
     assert nominal > 1e-2 and calibrated < 2e-5

@@ -185,13 +185,15 @@ def plan_tour(robot: ModelLike, joints: npt.ArrayLike, *, dwell: float = DWELL_S
 
 
 def simulated_recording(tour: Tour, readings: npt.ArrayLike, *, rate: float = 100.0, noise: float = 0.0,
-                        seed: int = 0, t0: float = 0.0) -> tuple[FloatArray, FloatArray]:
+                        seed: int = 0, t0: float = 0.0, lead: float = 0.0) -> tuple[FloatArray, FloatArray]:
     """(times (k,), positions (k, N)): a joint-state stream at ``rate`` Hz of the robot driven
     through ``tour``, dwelling at each pose with the joints ``readings`` (n, N, in the planned
     poses' order, e.g. :func:`~modular_pkm.experiment.simulation.simulate_at` of the actual robot),
     plus Gaussian encoder noise ``noise`` on every sample. Between dwells every joint follows the
     cubic rest-to-rest move (passive joints too: an approximation of the forward displacement,
-    enough for what the moves are used for, which is being left out). Starts at ``t0`` s at home.
+    enough for what the moves are used for, which is being left out). Starts at ``t0`` s at home
+    (``tour.joints[0]``), where it stands ``lead`` s before the tour starts (the recording started
+    before the goal was sent).
 
     >>> home = paper_robot.kin.mode.home_joints
     >>> tour = plan_tour(paper_robot, np.stack([home + 0.01]), dwell=1.0)
@@ -201,7 +203,7 @@ def simulated_recording(tour: Tour, readings: npt.ArrayLike, *, rate: float = 10
     """
     R = np.asarray(readings, dtype=float)
     stops = np.vstack([tour.joints[:1], R[tour.order]])
-    t = np.arange(0.0, tour.duration + 0.5 / rate, 1.0 / rate)
+    t = np.arange(-lead, tour.duration + 0.5 / rate, 1.0 / rate)      # t < 0: still at home
     X = np.empty((t.size, stops.shape[1]))
     k = np.searchsorted(tour.leave, t, side="right")        # t in [leave[k-1], leave[k])
     k = np.clip(k, 1, len(stops) - 1)
@@ -211,4 +213,4 @@ def simulated_recording(tour: Tour, readings: npt.ArrayLike, *, rate: float = 10
     X[:] = stops[k - 1] + s[:, None] * (stops[k] - stops[k - 1])
     if noise > 0:
         X += np.random.default_rng(seed).normal(0.0, noise, X.shape)
-    return t + t0, X
+    return t + lead + t0, X
