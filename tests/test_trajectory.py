@@ -16,7 +16,11 @@ def test_plan_poses_writes_a_checked_short_tour(paper_urdf, paper_robot, tmp_pat
     assert res.exit_code == 0, res.output
     planned = read_measurements(tmp_path / "poses.csv", paper_robot)
     act = paper_robot.active_mask
-    goal = yaml.safe_load((tmp_path / "tour.yaml").read_text())["trajectory"]
+    text = (tmp_path / "tour.yaml").read_text()
+    goal = yaml.safe_load(text)["trajectory"]
+    home_line = text.splitlines()[1]
+    assert home_line.startswith("# home, where it starts")
+    assert np.allclose(yaml.safe_load(home_line.split(": ", 1)[1]), paper_robot.kin.mode.home_joints[act], atol=1e-9)
     assert goal["joint_names"] == [n for n, a in zip(paper_robot.joint_names, act) if a]
     times = [p["time_from_start"]["sec"] + 1e-9 * p["time_from_start"]["nanosec"] for p in goal["points"]]
     P = np.array([p["positions"] for p in goal["points"]])

@@ -274,6 +274,8 @@ def _write_tour(robot, joints, files: list[Path], dwell: float, joint_speed: flo
     in_order = travel(np.vstack([tour.joints[:1], joints])[:, tour.active_mask])     # home, then as planned
     comment = (f"modular-pkm plan-poses: {robot.name}, {len(A)} poses in visiting order from home "
                f"(start the goal there), {dwell:g} s dwells, peak joint speed {joint_speed:g} rad/s\n"
+               f"home, where it starts (active joints, rad/m): "
+               f"{[round(float(v), 9) for v in tour.joints[0, tour.active_mask]]}\n"
                f"pose k of the CSV beside this file is row k of the planned poses")
     out.write_text(files[0], joint_trajectory_yaml(tour.active_names, A, arrive, leave, comment))
     out.write_text(files[1], tour_csv(tour.active_names, (tour.order + 1).tolist(), A, arrive, leave))
