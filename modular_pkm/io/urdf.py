@@ -449,3 +449,4 @@ def origin_to_xyz_rpy(T: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     T = np.asarray(T, dtype=float)
     rpy = np.asarray(pin.rpy.matrixToRpy(np.ascontiguousarray(T[:3, :3])), dtype=float)
     return T[:3, 3].copy(), rpy
+

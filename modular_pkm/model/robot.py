@@ -30,10 +30,12 @@ from typing import Any, Callable, Optional, Sequence, Union
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
+from lxml import etree
 
 from modular_pkm.io.outputs import OutputSet, joined
 from modular_pkm.io.sidecar import dump_sidecar, read_sidecar, sidecar_path
 from modular_pkm.io.urdf import add_header_comment, decode_urdf_bytes, parse_xml_bytes, read_urdf_bytes, splice_origins
+from modular_pkm.io.urdf_frames import TOOL_LINK, split_world
 from modular_pkm.model.gepetto import infer_legs, with_file_names
 from modular_pkm.model.kinematic_model import KinematicLeg, KinematicModel, LegSet
 from modular_pkm.model.origin_edit import model_with_joint_origins
@@ -82,6 +84,9 @@ class RobotTree:
 
     ``urdf_bytes`` is the URDF the Pinocchio model was first built from: the file as
     read (for a robot derived in memory, :func:`with_kinematics`, its nominal's).
+    ``world_to_base``: T_world,B (4x4) when the URDF's root link is ``world`` above the base
+    on a fixed joint (:func:`~modular_pkm.io.urdf_frames.split_world`), else None: the
+    kinematics stay in B either way.
     ``edited_origins`` are the URDF joint origins (joint name -> 4x4) the model was
     edited to in memory, empty for a robot as read: what :func:`write_robot` splices
     into ``urdf_bytes`` (:func:`written_urdf_bytes`). ``urdf_path`` is the file it was
@@ -106,6 +111,7 @@ class RobotTree:
     sidecar: dict[str, Any]
     urdf_bytes: bytes
     edited_origins: dict[str, np.ndarray]
+    world_to_base: Optional[np.ndarray]
 
     def __repr__(self) -> str:
         return (f"{type(self).__name__}({self.name!r} from {self.urdf_path.name}: {len(self.legs)} legs, "
@@ -115,6 +121,22 @@ class RobotTree:
     def urdf_text(self) -> str:
         """``urdf_bytes`` decoded (the encoding of its XML declaration)."""
         return decode_urdf_bytes(self.urdf_bytes, self.urdf_path)
+
+    @property
+    def platform_to_tool(self) -> Optional[np.ndarray]:
+        """T_A,tool (4x4): the ``tool`` link's frame in the platform frame A, if the URDF has a
+        ``tool`` link fixed to the platform (:func:`with_end_effector`), else None.
+
+        >>> paper_robot.platform_to_tool is None, paper_robot.world_to_base is None
+        (True, True)
+        """
+        m = self.model
+        if not m.existFrame(TOOL_LINK):
+            return None
+        tool, plat = m.frames[m.getFrameId(TOOL_LINK)], m.frames[m.getFrameId(self.platform_link)]
+        if tool.parentJoint != self.platform_joint_id:
+            return None
+        return np.array((plat.placement.inverse() * tool.placement).homogeneous)
 
     @property
     def joint_names(self) -> list[str]:
@@ -268,6 +290,9 @@ def tree_from_urdf(urdf_bytes: bytes, side: dict[str, Any],
     spath = sidecar_path(urdf_path)
     root = parse_xml_bytes(urdf_bytes, urdf_path)      # parsed once: the text and every leg's chain
     urdf_text = decode_urdf_bytes(urdf_bytes, urdf_path, root=root)
+    root, world_to_base = split_world(root, urdf_path)  # the kinematics stay in the base frame
+    if world_to_base is not None:
+        urdf_text = etree.tostring(root, encoding="unicode")
     try:
         with captured_native_stderr() as cpp_lines:  # urdfdom's C++ lines stay off the user's terminal
             pin_model = pin.buildModelFromXML(urdf_text)
@@ -326,7 +351,7 @@ def tree_from_urdf(urdf_bytes: bytes, side: dict[str, Any],
                      platform_link=plat_link, platform_joint_id=plat_jid,
                      platform_idx_q=pin_model.joints[plat_jid].idx_q,
                      constraint_models=loop_closures(pin_model, legs, plat_jid),
-                     sidecar=side, urdf_bytes=urdf_bytes, edited_origins={})
+                     sidecar=side, urdf_bytes=urdf_bytes, edited_origins={}, world_to_base=world_to_base)
     leg_set = LegSet(name=name, source=str(urdf_path), legs=tuple(kin_legs))
     declared = working_mode_from_yaml(side, urdf_path, leg_set.joint_names, [leg.name for leg in kin_legs])
     return tree, leg_set, declared
@@ -402,7 +427,7 @@ def joint_origins(robot: Robot, kin: KinematicModel) -> dict[str, np.ndarray]:
         if tuple(kl.chain.joint_names) != leg.joint_names:
             raise ValueError(f"chain joints {kl.chain.joint_names} do not match leg {leg.name}")
         origins.update(chain_joint_origins(kl.chain))
-        joint = _parent_fixed_joint(robot, leg.anchor_link)
+        joint = parent_fixed_joint(robot, leg.anchor_link)
         T = np.eye(4)
         T[:3, :3] = pin_model.frames[leg.anchor_frame_id].placement.rotation
         T[:3, 3] = kl.anchor_point
@@ -486,7 +511,7 @@ def write_robot(robot: Robot, path: StrPath, *, note: str = "", out: Optional[Ou
     return dst
 
 
-def _parent_fixed_joint(robot: RobotTree, link: str) -> str:
+def parent_fixed_joint(robot: RobotTree, link: str) -> str:
     """Name of the fixed URDF joint whose child is ``link`` (Pinocchio keeps it as a frame)."""
     frame = robot.model.frames[robot.model.getFrameId(link)]
     parent = robot.model.frames[frame.parentFrame]
