@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from modular_pkm.cli.conventions import command_files, force_option, require_suffix, user_errors
-from modular_pkm.cli.summaries import calibration_summary, criterion_line
+from modular_pkm.cli.summaries import calibration_summary, criterion_line, tool_summary
 from modular_pkm.support.errors import UserError
 
 
@@ -24,15 +24,27 @@ from modular_pkm.support.errors import UserError
               help="Measurement CSV to write (header = joint names).")
 @click.option("--truth", "truth", default=None, type=click.Path(path_type=Path),
               help="Write the actual robot here as URDF + sidecar.")
+@click.option("--tracker", "tracker_csv", default=None, type=click.Path(path_type=Path),
+              help="Also write what a tracker in its own world frame reads of a target on the actual platform "
+                   "(CSV: pose,x,y,z[,rx,ry,rz]; the world -> base transform and the tool are drawn from --seed "
+                   "and recorded in --truth).")
+@click.option("--tracker-noise", default=0.0, show_default=True, type=float, metavar="SIGMA_M",
+              help="Tracker noise sigma on each coordinate (m); a frame target's orientation gets SIGMA_M / 0.1 m rad.")
+@click.option("--tracker-kind", default="point", show_default=True, type=click.Choice(["point", "pose"]),
+              help="point: a reflector's position (3 values); pose: a target frame (position + rotation vector).")
+@click.option("--tracker-poses", default=None, type=int, metavar="N",
+              help="The tracker measures N of the poses (chosen at random); default: all.")
 @force_option
 @user_errors
-def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out_csv: Path, truth, force: bool):
+def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out_csv: Path, truth, tracker_csv,
+             tracker_noise: float, tracker_kind: str, tracker_poses, force: bool):
     """Simulate joint readings of an "actual" URDF robot (seed paper, section 5).
 
     The actual robot is URDF with kinematic errors (--errors: the paper's Table I, the same
     sizes with random signs, or none). For N reachable, collision-free platform poses around home,
     the active joints come from the nominal URDF's IK and the passive ones from the actual
     robot's forward displacement, plus encoder noise: what calibrate and validate read.
+    With --tracker, also a tracker's readings of the platform (what `calibrate --tracker` reads).
     """
     from modular_pkm.experiment.simulation import simulate as _simulate
     from modular_pkm.io.measurements import write_measurements
@@ -44,17 +56,33 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
         raise UserError(f"--poses: must be at least 1, got {n_poses}")
     if noise < 0 or not math.isfinite(noise):
         raise UserError(f"--noise: must be a finite number >= 0, got {noise}")
-    with command_files(robots_in=[urdf], outputs=[out_csv], robots_out=[truth], force=force) as out:
+    if not (math.isfinite(tracker_noise) and tracker_noise >= 0):
+        raise UserError(f"--tracker-noise: must be a finite number >= 0 m, got {tracker_noise}")
+    if tracker_poses is not None and not 1 <= tracker_poses <= n_poses:
+        raise UserError(f"--tracker-poses: must be between 1 and --poses ({n_poses}), got {tracker_poses}")
+    with command_files(robots_in=[urdf], outputs=[out_csv, tracker_csv], robots_out=[truth], force=force) as out:
         robot = load_robot(urdf)
         sim = _simulate(robot, n_poses, seed=seed, noise=noise, errors=errors)
         write_measurements(out_csv, robot, sim.readings, out=out)
+        actual, note = sim.actual, sim.note
+        if tracker_csv is not None:
+            from modular_pkm.experiment.tracker import simulate_tracker
+            from modular_pkm.io.tracker import write_tracker
+
+            tr = simulate_tracker(sim, kind=tracker_kind, noise=tracker_noise, poses=tracker_poses)
+            write_tracker(tracker_csv, robot, tr.data, out=out)
+            actual = tr.actual if tr.actual is not None else actual
+            note = f"{sim.note}, in the tracker's world frame with its tool"
         if truth is not None:     # declared above, written with the CSV: both or neither
-            write_robot(sim.actual, truth, note=sim.note, out=out)
+            write_robot(actual, truth, note=note, out=out)
     click.echo(f"wrote {out_csv}: {sim.n_poses} poses x {sim.readings.shape[1]} joints "
                f"({', '.join(robot.joint_names)})")
     click.echo(f"errors={errors}, seed={seed}, noise={noise:g}; {sim.resampled} poses resampled")
+    if tracker_csv is not None:
+        click.echo(f"wrote {tracker_csv}: {tr.data.n} {tracker_kind} readings, tracker noise {tracker_noise:g} m")
     if truth is not None:
-        click.echo(f"actual robot: {truth} (+ {sidecar_path(truth).name})")
+        click.echo(f"actual robot: {truth} (+ {sidecar_path(truth).name})"
+                   + (": with its world and tool frames" if tracker_csv is not None else ""))
     click.echo(f"RMS nominal-IK vs actual passive joints: {sim.passive_rms:.6g} rad")
 
 
@@ -86,10 +114,18 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
                    "noise-whitened poses; none: the paper's plain least squares (section 4.4).")
 @click.option("--robust", default="cauchy", show_default=True, type=click.Choice(["cauchy", "huber", "none"]),
               help="Robust loss against gross reading errors (flagged poses are named in the report).")
+@click.option("--tracker", "tracker_csv", default=None, type=click.Path(path_type=Path),
+              help="External measurements (CSV: pose,x,y,z[,rx,ry,rz], tracker world frame): then also identify "
+                   "the world -> base transform, the tool and the scale (end-effector calibration); OUT gets "
+                   "'world' and 'tool' frames.")
+@click.option("--tracker-holdout", default=0, show_default=True, type=int, metavar="K",
+              help="Leave the last K tracker poses out of the end-effector fit and report the absolute tool error "
+                   "there, before and after, with its predicted value.")
 @force_option
 @user_errors
 def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path, plot_path, html_report, known,
-              holdout: int, max_iter: int, noise, prior: str, robust: str, force: bool):
+              holdout: int, max_iter: int, noise, prior: str, robust: str, tracker_csv, tracker_holdout: int,
+              force: bool):
     """Calibrate URDF from joint readings (MEASUREMENTS: CSV, header = joint names, rad/m).
 
     Leg-end distance errors, seed paper section 4. Writes OUT (+ sidecar) with only
@@ -100,6 +136,11 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     Exit status 1 (report written, no URDF) if the iteration does not converge or the
     result fails a trust check (collapsed rank, leg ends that stop moving, a residual
     unlike the noise, corrections beyond the tolerances, mostly outliers).
+
+    With --tracker (the paper's second step): the world -> base transform, the
+    platform -> tool transform and, when the joints cannot see it, the scale are
+    identified from the tracker's readings on top of the self-calibrated mechanism;
+    OUT then has a `world` link above the base and a `tool` link on the platform.
     """
     import warnings
 
@@ -116,8 +157,10 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     if holdout < 0:
         raise UserError(f"--holdout: must be 0 or more, got {holdout}")
     known_distances = _parse_known(known)
+    if tracker_holdout < 0 or (tracker_holdout and tracker_csv is None):
+        raise UserError(f"--tracker-holdout {tracker_holdout}: must be 0 or more, and needs --tracker")
     # report, plot, HTML page and URDF + sidecar are one set: all of them are written or none
-    with command_files(robots_in=[urdf], inputs=[measurements], robots_out=[out_urdf], force=force,
+    with command_files(robots_in=[urdf], inputs=[measurements, tracker_csv], robots_out=[out_urdf], force=force,
                        outputs=[report_path, plot_path, html_report]) as out:
         out.declare(calibration_path(out_urdf), distinct=True)      # checked now, not after the fit
         require_suffix(plot_path, "--plot", (".png",))
@@ -125,6 +168,7 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
         robot = load_robot(urdf)
         readings = read_measurements(measurements, robot, measured=True)
         noise = _noise_value(noise, measurements, robot)
+        tracker = None if tracker_csv is None else _read_tracker(tracker_csv, robot, len(readings), tracker_holdout)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", CalibrationWarning)
             if holdout >= len(readings):    # (calibrate()'s own check names its parameter, not the option)
@@ -133,10 +177,22 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
             result = _calibrate(robot, readings, known_distances=known_distances, holdout=holdout,
                                 max_iter=max_iter, label=str(measurements), noise=noise, prior=prior,
                                 robust=robust)
+            tool = None
+            if tracker is not None and result.converged:
+                from modular_pkm.calibration.tool import calibrate_tool
+
+                tool = calibrate_tool(result, readings, tracker, holdout=tracker_holdout, label=str(tracker_csv))
         for w in caught:
             click.echo(f"modular-pkm: warning: {w.message}", err=True)
         rep = result.report
-        result.write_report(report_path, out=out)
+        if tracker is not None:
+            import json
+
+            rep = {**rep, "end_effector": tool.report if tool is not None else
+                   {"text": "not identified: the self-calibration did not converge"}}
+            out.write_text(report_path, json.dumps(rep, indent=2) + "\n")
+        else:
+            result.write_report(report_path, out=out)
         if plot_path:
             from modular_pkm.viz.figures import save_calibration_plot  # matplotlib: only for --plot
 
@@ -148,13 +204,26 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
             out.write_text(html_report, calibration_report_html(result, robot, readings, measurements=measurements,
                                                                 calibrated_label=out_urdf))
         if result.converged:
-            result.write(out_urdf, out=out, measurements=measurements)
-            # the corrected joint origins for `xacro robot.urdf.xacro calibration:=FILE`, in the same set
+            calibrated = result.robot
+            if tool is None:
+                result.write(out_urdf, out=out, measurements=measurements)
+            else:
+                from modular_pkm.model.robot import write_robot
+
+                calibrated = tool.placed(robot)
+                write_robot(calibrated, out_urdf, out=out, note=f"calibrated from {result.n_poses} poses of "
+                            f"{Path(measurements).name} and {tool.n_fit} of {Path(tracker_csv).name}")
+            # the corrected joint origins for `xacro robot.urdf.xacro calibration:=FILE`, in the same set (the
+            # xacro's joints: the world and tool frames are the URDF's only)
+            origins = changed_joint_origins(robot.urdf_bytes, written_urdf_bytes(calibrated))
+            origins = {j: o for j, o in origins.items() if j in robot.model.names or robot.model.existFrame(j)}
             out.write_text(calibration_path(out_urdf), calibration_yaml(
-                robot.name, changed_joint_origins(robot.urdf_bytes, written_urdf_bytes(result.robot)),
+                robot.name, origins,
                 {"nominal": Path(urdf).name, "calibrated": Path(out_urdf).name, "measurements": measurements,
                  "poses": rep["n_poses_fit"]}))
     click.echo(calibration_summary(rep))
+    if tool is not None:
+        click.echo(tool_summary(tool))
     if not result.converged:
         more = ", the --max-iter limit" if rep["reason"].startswith("no convergence in") else ""
         click.echo(f"not converged ({rep['reason']}{more}): wrote {report_path} only, no URDF", err=True)
@@ -314,6 +383,21 @@ def _noise_value(noise, measurements: Path, robot):
         return float(noise)
     except ValueError:
         raise UserError(f"--noise {noise}: expected a noise in rad (e.g. 1e-4) or {NOISE_FROM_READINGS}") from None
+
+
+def _read_tracker(path: Path, robot, n_readings: int, holdout: int):
+    """The tracker CSV, refused (one line) when it has too few poses for the end-effector fit."""
+    from modular_pkm.calibration.end_effector import minimum_poses
+    from modular_pkm.io.tracker import read_tracker
+    from modular_pkm.support.errors import MeasurementError
+
+    data = read_tracker(path, robot, n_poses=n_readings)
+    need = minimum_poses(data.kind, True)
+    if data.n - holdout < need:
+        raise MeasurementError.at(path, f"{data.n} tracker poses, {holdout} of them held out: the end-effector fit "
+                                        f"of a {data.kind} target needs at least {need} ({3 * need} or more is "
+                                        "better), at poses turned about different axes")
+    return data
 
 
 def _parse_known(items) -> dict:

@@ -108,3 +108,30 @@ def criterion_line(criterion: str, value: float, random_value: float, n: int) ->
     }[criterion]
     return (f"criterion {criterion}: {text}: {fig(value)}{unit} ({n} random candidates: "
             f"{fig(random_value)}{unit}; {better})")
+
+
+def tool_summary(tool) -> str:
+    """A few lines on an end-effector calibration: the frames, the scale, the held-out tool error."""
+    from modular_pkm.io.urdf import origin_to_xyz_rpy
+
+    lines = [f"end effector ({tool.kind} target, {tool.n_fit} tracker poses, tracker noise "
+             f"{tool.noise_m * 1e6:.3g} um {'given' if tool.noise_given else 'estimated'}):"]
+    for what, T, key in (("world -> base", tool.world_to_base, "world"), ("platform -> tool", tool.platform_to_tool,
+                                                                         "tool")):
+        xyz, rpy = origin_to_xyz_rpy(T)
+        std = max(tool.std(f"{key}_{c}") for c in "xyz")
+        lines.append(f"  {what}: xyz {' '.join(f'{v:.6f}' for v in xyz)} m (std <= {std * 1e6:.3g} um), "
+                     f"rpy {' '.join(f'{v:.6f}' for v in rpy)} rad")
+    lines.append(f"  scale {tool.scale:.9f}" + (f" (std {tool.std('scale'):.2g})" if tool.scale_identified
+                                                else " (not identified: the joint readings fix it)"))
+    if tool.heldout is not None:
+        h = tool.heldout["position_rms_m"]
+        before = f"before {h['before'] * 1e6:.1f} um, " if "before" in h else ""
+        lines.append(f"  held-out tool position error ({tool.heldout['n_poses']} poses): {before}after "
+                     f"{h['after'] * 1e6:.1f} um (expected {h['expected_residual'] * 1e6:.1f} um with the tracker's "
+                     f"noise; the tool itself {h['predicted_after'] * 1e6:.1f} um)")
+        if "orientation_rms_rad" in tool.heldout:
+            o = tool.heldout["orientation_rms_rad"]
+            lines.append("  held-out tool orientation error: " + (f"before {o['before']:.3g} rad, " if "before" in o
+                         else "") + f"after {o['after']:.3g} rad (expected {o['expected_residual']:.3g} rad)")
+    return "\n".join(lines)

@@ -30,6 +30,7 @@ def world_joint(robot: etree._Element, label: object = STRING_LABEL) -> Optional
     URDFError for a ``world`` root whose joint is not one fixed joint (a floating or moving
     world would make the base frame move).
 
+    >>> from modular_pkm.io.urdf import parse_xml_bytes
     >>> world_joint(parse_xml_bytes(b'<robot name="r"><link name="world"/><link name="base"/><joint name="w" '
     ...             b'type="fixed"><parent link="world"/><child link="base"/></joint></robot>', "r")).get("name")
     'w'
@@ -55,6 +56,7 @@ def split_world(robot: etree._Element, label: object = STRING_LABEL) -> tuple[et
 
     >>> urdf = (b'<robot name="r"><link name="world"/><link name="base"/><joint name="w" type="fixed">'
     ...         b'<parent link="world"/><child link="base"/><origin xyz="1 2 3"/></joint></robot>')
+    >>> from modular_pkm.io.urdf import parse_xml_bytes
     >>> tree, T = split_world(parse_xml_bytes(urdf, "r"))
     >>> [el.get("name") for el in tree], T[:3, 3]
     (['base'], array([1., 2., 3.]))
