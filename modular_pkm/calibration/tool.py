@@ -28,7 +28,7 @@ from modular_pkm.support.arrays import FloatArray
 from modular_pkm.support.errors import MeasurementError
 
 #: the whitened tracker Jacobian's condition number beyond which the poses do not determine the unknowns
-MAX_CONDITION = 1e8
+MAX_CONDITION = 1e6
 
 
 @dataclass(frozen=True, eq=False)
@@ -253,12 +253,12 @@ def _heldout(result: Optional[CalibrationResult], model: KinematicModel, Q: Floa
         S = S + A @ Sm @ A.T
     blocks = np.array([S[i * held.dim:(i + 1) * held.dim, i * held.dim:(i + 1) * held.dim] for i in range(held.n)])
     blocks = blocks + sigma_q ** 2 * (Jq_h @ np.swapaxes(Jq_h, 1, 2))
-    pos_var = float(np.mean(np.trace(blocks[:, :3, :3], axis1=1, axis2=2)))
+    pos_var = max(float(np.mean(np.trace(blocks[:, :3, :3], axis1=1, axis2=2))), 0.0)    # (round-off)
     out: dict[str, Any] = {"n_poses": held.n, "position_rms_m": {
         "after": _rms(r[:, :3]), "predicted_after": math.sqrt(pos_var),
         "expected_residual": math.sqrt(pos_var + 3 * fit.noise_m ** 2)}}
     if kind == "pose":
-        rot_var = float(np.mean(np.trace(blocks[:, 3:, 3:], axis1=1, axis2=2)))
+        rot_var = max(float(np.mean(np.trace(blocks[:, 3:, 3:], axis1=1, axis2=2))), 0.0)
         out["orientation_rms_rad"] = {"after": _rms(r[:, 3:]), "predicted_after": math.sqrt(rot_var),
                                       "expected_residual": math.sqrt(rot_var + 3 * (fit.noise_rad or 0.0) ** 2)}
     if result is not None:          # before: the nominal mechanism, its own end-effector fit
