@@ -93,6 +93,7 @@ nav:
   - How-to guides:
       - Calibrate your own robot: how-to/calibrate-your-robot.md
       - "From the lab: plan, record, calibrate": how-to/lab-loop.md
+      - Calibrate the end effector: how-to/end-effector-calibration.md
       - Design a leg: how-to/design-a-leg.md
       - Export to ROS 2 and MuJoCo: how-to/export.md
   - Concepts:

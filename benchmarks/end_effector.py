@@ -90,6 +90,12 @@ def main() -> None:
           f"ratio scatter/reported {true_rms / pred:.3f}")
     print(f"held-out residual vs tracker readings: RMS {resid * 1e6:.1f} um; expected {expected * 1e6:.1f} um; "
           f"ratio {resid / expected:.3f}; before (nominal mechanism + its own world/tool fit) {before * 1e6:.1f} um")
+    from modular_pkm.model.kinematic_model import anchor_distances
+    ratio = anchor_distances(sim.actual).sum() / anchor_distances(robot).sum()
+    s_all = np.array([r["s"] for r in rows])
+    print(f"scale: mean {s_all.mean():.6f} (scatter {s_all.std(ddof=1):.2g}); the actual robot's length ratio "
+          f"{ratio:.6f} (what exact readings give): the scale fits the self-calibrated mechanism, whose own "
+          "noise bias it takes up")
     names = rows[0]["names"]
     R0 = rows[0]["R"]
     est = np.array([np.concatenate([pin.log3(r["R"] @ R0.T), r["p"], r["t"], [r["s"]]]) for r in rows])

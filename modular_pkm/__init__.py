@@ -50,6 +50,8 @@ _LAZY = {
     "Validation": ("modular_pkm.experiment.validation", "Validation"),
     "calibrate": ("modular_pkm.calibration.procedure", "calibrate"),
     "CalibrationResult": ("modular_pkm.calibration.result", "CalibrationResult"),
+    "calibrate_tool": ("modular_pkm.calibration.tool", "calibrate_tool"),
+    "ToolCalibration": ("modular_pkm.calibration.tool", "ToolCalibration"),
     "view": ("modular_pkm.viz.scene", "show"),
     "Viewer": ("modular_pkm.viz.viewer", "Viewer"),
 }
@@ -73,6 +75,7 @@ def __dir__() -> list[str]:
 if TYPE_CHECKING:   # what a type checker and an editor see: the real objects and their signatures
     from modular_pkm.calibration.procedure import calibrate
     from modular_pkm.calibration.result import CalibrationResult
+    from modular_pkm.calibration.tool import ToolCalibration, calibrate_tool
     from modular_pkm.experiment.simulation import Simulation, simulate
     from modular_pkm.experiment.validation import Validation, validate
     from modular_pkm.io.measurements import read_readings, write_readings
@@ -105,4 +108,5 @@ def generate(config: str | os.PathLike[str], out_dir: str | os.PathLike[str], *,
 
 __all__ = ["generate", "load_robot", "read_readings", "write_readings", "simulate", "calibrate", "validate",
            "write_robot", "view", "Viewer", "Robot", "KinematicModel", "WorkingMode", "CalibrationResult", "Simulation",
+           "calibrate_tool", "ToolCalibration",
            "Validation", "UserError", "__version__"]

@@ -23,7 +23,7 @@ from modular_pkm.support.errors import MeasurementError
 #: the names the user documentation is written against (README, docs site)
 PUBLIC = ["generate", "load_robot", "read_readings", "write_readings", "simulate", "calibrate", "validate",
           "write_robot", "view", "Viewer", "Robot", "KinematicModel", "WorkingMode", "CalibrationResult", "Simulation",
-          "Validation", "UserError", "__version__"]
+          "Validation", "UserError", "__version__", "calibrate_tool", "ToolCalibration"]
 
 
 @pytest.fixture(scope="module")
