@@ -189,6 +189,9 @@ def test_commands_simulate_and_calibrate_with_a_tracker(paper_urdf, tmp_path):
     cal = read_robot(out)
     assert cal.world_to_base is not None and cal.platform_to_tool is not None
     assert "world_joint" not in (tmp_path / "cal.calibration.yaml").read_text()
+    for args in (("validate", out, meas), ("info", out), ("export", out, "--mjcf", tmp_path / "cal.xml")):
+        r = cli_run(*args)                     # the rest of the package reads a URDF with a world root
+        assert r.exit_code == 0, r.output
     # the actual robot's tool, predicted by the calibrated URDF: the same point in the world
     act = read_robot(truth)
     q = np.loadtxt(meas, delimiter=",", comments="#", skiprows=2)[:5]
