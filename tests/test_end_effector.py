@@ -138,9 +138,14 @@ def test_world_and_tool_frames_round_trip_and_keep_the_kinematics(paper_robot, t
     q[full.joints[jid].idx_q:full.joints[jid].idx_q + 7] = pin.SE3ToXYZQUAT(pin.SE3(T_BA))
     pin.framesForwardKinematics(full, data, q)
     assert np.abs(data.oMf[full.getFrameId("tool")].homogeneous - W @ T_BA @ T).max() < 1e-12
-    # placed again: the frames move, none is added
-    again = with_end_effector(back, np.eye(4), np.eye(4))
-    assert again.urdf_text.count('<link name="world"/>') == 1 and np.abs(again.world_to_base - np.eye(4)).max() == 0
+    # placed again, in memory and from the file: the frames move, none is added
+    for robot in (placed, back):
+        again = write_robot(with_end_effector(robot, np.eye(4), np.eye(4)), tmp_path / "again.urdf")
+        text = again.read_text()
+        assert text.count('<link name="world"/>') == 1 and text.count('<link name="tool"/>') == 1
+        moved = read_robot(again)
+        assert np.abs(moved.world_to_base - np.eye(4)).max() < 1e-15
+        assert np.abs(moved.platform_to_tool - np.eye(4)).max() < 1e-15
 
 
 def test_a_world_root_on_a_moving_joint_is_refused(paper_robot, tmp_path):

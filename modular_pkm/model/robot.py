@@ -35,7 +35,7 @@ from lxml import etree
 from modular_pkm.io.outputs import OutputSet, joined
 from modular_pkm.io.sidecar import dump_sidecar, read_sidecar, sidecar_path
 from modular_pkm.io.urdf import add_header_comment, decode_urdf_bytes, parse_xml_bytes, read_urdf_bytes, splice_origins
-from modular_pkm.io.urdf_frames import TOOL_LINK, split_world
+from modular_pkm.io.urdf_frames import TOOL_LINK, add_fixed_link, split_world
 from modular_pkm.model.gepetto import infer_legs, with_file_names
 from modular_pkm.model.kinematic_model import KinematicLeg, KinematicModel, LegSet
 from modular_pkm.model.origin_edit import model_with_joint_origins
@@ -86,7 +86,9 @@ class RobotTree:
     read (for a robot derived in memory, :func:`with_kinematics`, its nominal's).
     ``world_to_base``: T_world,B (4x4) when the URDF's root link is ``world`` above the base
     on a fixed joint (:func:`~modular_pkm.io.urdf_frames.split_world`), else None: the
-    kinematics stay in B either way.
+    kinematics stay in B either way. ``added_links``: fixed links added in memory
+    (:func:`~modular_pkm.model.end_effector.with_end_effector`), ``(link, joint, parent, child,
+    origin 4x4)`` each, added to the URDF where it is written.
     ``edited_origins`` are the URDF joint origins (joint name -> 4x4) the model was
     edited to in memory, empty for a robot as read: what :func:`write_robot` splices
     into ``urdf_bytes`` (:func:`written_urdf_bytes`). ``urdf_path`` is the file it was
@@ -112,6 +114,7 @@ class RobotTree:
     urdf_bytes: bytes
     edited_origins: dict[str, np.ndarray]
     world_to_base: Optional[np.ndarray]
+    added_links: tuple[tuple[str, str, str, str, np.ndarray], ...]
 
     def __repr__(self) -> str:
         return (f"{type(self).__name__}({self.name!r} from {self.urdf_path.name}: {len(self.legs)} legs, "
@@ -351,7 +354,8 @@ def tree_from_urdf(urdf_bytes: bytes, side: dict[str, Any],
                      platform_link=plat_link, platform_joint_id=plat_jid,
                      platform_idx_q=pin_model.joints[plat_jid].idx_q,
                      constraint_models=loop_closures(pin_model, legs, plat_jid),
-                     sidecar=side, urdf_bytes=urdf_bytes, edited_origins={}, world_to_base=world_to_base)
+                     sidecar=side, urdf_bytes=urdf_bytes, edited_origins={}, world_to_base=world_to_base,
+                     added_links=())
     leg_set = LegSet(name=name, source=str(urdf_path), legs=tuple(kin_legs))
     declared = working_mode_from_yaml(side, urdf_path, leg_set.joint_names, [leg.name for leg in kin_legs])
     return tree, leg_set, declared
@@ -469,7 +473,8 @@ def written_urdf_bytes(robot: RobotTree) -> bytes:
     """The URDF of ``robot`` as :func:`write_robot` writes it (before its header note):
     ``robot.urdf_bytes`` with the joint origins of its in-memory edits spliced in
     (:func:`~modular_pkm.io.urdf.splice_origins`: only those ``<origin>`` attributes
-    change, every other byte is kept).
+    change, every other byte is kept), and the links added in memory (``added_links``,
+    :func:`~modular_pkm.io.urdf_frames.add_fixed_link`) before ``</robot>``.
 
     >>> ghost = with_kinematics(paper_robot, paper_robot.kin.replace(anchor_points=paper_robot.anchor_points * 1.01))
     >>> written_urdf_bytes(paper_robot) is paper_robot.urdf_bytes
@@ -477,9 +482,12 @@ def written_urdf_bytes(robot: RobotTree) -> bytes:
     >>> len(written_urdf_bytes(ghost).splitlines()) == len(paper_robot.urdf_bytes.splitlines())
     True
     """
-    if not robot.edited_origins:
-        return robot.urdf_bytes
-    return splice_origins(robot.urdf_bytes, robot.edited_origins, label=robot.urdf_path)
+    data = robot.urdf_bytes
+    if robot.edited_origins:
+        data = splice_origins(data, robot.edited_origins, label=robot.urdf_path)
+    for link, joint, parent, child, T in robot.added_links:
+        data = add_fixed_link(data, link, joint, parent, child, T, label=robot.urdf_path)
+    return data
 
 
 def write_robot(robot: Robot, path: StrPath, *, note: str = "", out: Optional[OutputSet] = None) -> Path:
