@@ -51,29 +51,128 @@ def test_figure_shows_inline_in_jupyter_as_png(simulated, paper_robot):
     assert im.size[0] > 500 and im.size[1] > 300
 
 
-def test_labels_in_micrometres_and_titles_with_full_names(simulated, paper_robot, paper_urdf):
+def test_labels_in_micrometres_and_titles_with_the_files(simulated, paper_robot, paper_urdf):
     fig = F.calibration_figure(simulated["report"], robot=paper_robot, readings=simulated["M"],
                                measurements="/some/folder/meas.csv")
     words = texts(fig)
     assert any("\u00b5m" in t for t in words)
-    assert not any(" um" in t or "(um" in t for t in words)
-    title = fig.get_suptitle().replace("\n", "")
-    assert str(paper_urdf) in title and "/some/folder/meas.csv" in title
+    assert not any(" um" in t or "(um" in t or "(mm)" in t.replace("(mm or mrad)", "") for t in words
+                   if "translation" not in t)
+    title = fig.get_suptitle().replace("\n", " ")
+    assert f"{paper_urdf.parent.name}/{paper_urdf.name}" in title and "folder/meas.csv" in title
 
 
-def test_bars_up_to_60_poses_then_a_histogram():
+def test_pose_errors_are_markers_with_a_named_round_off_floor():
+    """Markers (a marker's height is the value, not an axis floor's choice); values below 1 pm on the
+    named round-off line; stems only up to 60 poses."""
     rng = np.random.default_rng(0)
-    for n, kind in ((60, "bars"), (61, "hist"), (400, "hist")):
+    for n in (60, 400):
         before, after = 1e-3 * rng.random(n) + 1e-4, 1e-6 * rng.random(n) + 1e-7
+        after[::7] = 3e-17                                   # round-off
         fig = F.PngFigure()
         ax = F.plot_pose_errors(fig.subplots(), before, after)
-        heights = sorted(p.get_height() for p in ax.patches)
-        if kind == "bars":
-            assert len(ax.patches) == 2 * n and ax.get_xlabel() == "pose"
-            np.testing.assert_allclose(heights, np.sort(np.r_[before, after]) * 1e6)
-        else:
-            assert ax.get_xscale() == "log" and "per pose" in ax.get_xlabel()
-            assert sum(heights) == pytest.approx(2 * n)     # every pose counted once per model
+        lines = {ln.get_label(): ln for ln in ax.lines}
+        assert not ax.patches                                 # no bars
+        np.testing.assert_allclose(lines["nominal"].get_ydata(), before * 1e6)
+        np.testing.assert_allclose(lines["calibrated"].get_ydata(), np.maximum(after, F.ROUND_OFF_M) * 1e6)
+        floor = lines["round-off floor (1 pm)"].get_ydata()[0]
+        assert floor == pytest.approx(F.ROUND_OFF_M * 1e6) and ax.get_ylim()[0] < floor
+        assert len(ax.collections) == (1 if n <= F.BARS_UP_TO else 0)      # the stems
+
+
+@pytest.fixture(scope="module")
+def outlier_run(paper_robot):
+    """50 noisy poses with +0.02 rad planted on one joint of poses 6, 18 and 34 (the issue's case)."""
+    sim = simulate(paper_robot, 50, seed=0, noise=1e-4)
+    M = sim.readings.copy()
+    M[[5, 17, 33], paper_robot.joint_names.index("leg1_q2")] += 0.02
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = calibrate(paper_robot, M)
+    return {"M": M, "result": result, "report": result.report}
+
+
+def test_flagged_poses_are_marked_with_band_and_threshold(outlier_run):
+    rep = outlier_run["report"]
+    assert rep["outliers"]["flagged_poses"] == [6, 18, 34]
+    fig = F.PngFigure()
+    ax = F.plot_pose_errors(fig.subplots(), rep["pose_rms_before_m"], rep["pose_rms_after_m"], rep)
+    flagged = [ln for ln in ax.lines if ln.get_label().startswith("flagged")]
+    assert len(flagged) == 1 and list(flagged[0].get_xdata()) == [6, 18, 34]
+    ring, plain = flagged[0], next(ln for ln in ax.lines if ln.get_label() == "calibrated")
+    assert ring.get_markersize() > plain.get_markersize() and ring.get_markeredgecolor() != plain.get_color()
+    labels = [t.get_text() for t in ax.texts]
+    assert [t.split(":")[0] for t in labels] == ["6", "18", "34"] and all("\u03c3" in t for t in labels)
+    # the threshold step is above every unflagged pose's calibrated error and below every flagged one
+    thr = next(ln for ln in ax.lines if ln.get_label().startswith("flagging threshold"))
+    steps = dict(zip(thr.get_xdata(), thr.get_ydata()))
+    after = np.asarray(rep["pose_rms_after_m"]) * 1e6
+    for pose in range(1, len(after) + 1):
+        assert (after[pose - 1] > steps[pose]) == (pose in (6, 18, 34))
+    # the band: each pose's 1-sigma level, E t^2 = 3 for three distance errors of pure noise
+    one, _ = F.noise_levels(rep)
+    t = np.asarray(rep["outliers"]["residual_sigmas"])
+    np.testing.assert_allclose(one, np.asarray(rep["pose_rms_after_m"]) * np.sqrt(3) / t)
+    assert 0.3 < np.median(t[t < 4]) / np.sqrt(3) < 1.5       # the good poses sit about one sigma up
+
+
+def test_legends_cover_no_data_point(outlier_run, simulated, paper_robot):
+    """Every legend box of the figures (matplotlib bboxes, drawn) is clear of the plotted points."""
+    for run, truth in ((outlier_run, None), (simulated, simulated["truth"])):
+        figs = F.calibration_figures(run["report"], robot=paper_robot, readings=run["M"], truth=truth,
+                                     calibrated=run["result"].robot)
+        figs["all"] = F.calibration_figure(run["report"], robot=paper_robot, readings=run["M"], truth=truth,
+                                           calibrated=run["result"].robot)
+        for name, fig in figs.items():
+            fig.canvas.draw()
+            for ax in fig.axes:
+                legend = ax.get_legend()
+                if legend is None:
+                    continue
+                box = legend.get_window_extent()
+                pts = [ln.get_transform().transform(np.c_[ln.get_xdata(), ln.get_ydata()])
+                       for ln in ax.lines if ln.get_marker() not in (None, "None", "", " ")]
+                pts += [c.get_offset_transform().transform(c.get_offsets()) for c in ax.collections
+                        if len(c.get_offsets())]
+                P = np.vstack(pts)
+                inside = ((P[:, 0] > box.x0) & (P[:, 0] < box.x1) & (P[:, 1] > box.y0) & (P[:, 1] < box.y1))
+                assert not inside.any(), f"{name}: the legend of '{ax.get_title()}' covers {inside.sum()} points"
+
+
+def test_before_and_after_maps_share_one_colour_scale(outlier_run, simulated, paper_robot):
+    for run in (outlier_run, simulated):
+        rep = run["report"]
+        fig = F.calibration_figures(rep, robot=paper_robot, readings=run["M"], calibrated=run["result"].robot)
+        left, right = fig["error_map"].axes[:2]
+        norms = {(c.norm.vmin, c.norm.vmax) for ax in (left, right) for c in ax.collections}
+        assert len(norms) == 1
+        (vmin, vmax), = norms
+        values = np.concatenate([c.get_array() for ax in (left, right) for c in ax.collections])
+        assert vmin == pytest.approx(values.min()) and vmax == pytest.approx(values.max())
+        assert vmin >= F.ROUND_OFF_M * 1e6                  # one round-off value does not set the scale
+        assert len(fig["error_map"].axes) == 3               # one colour bar for both maps
+
+
+def test_titles_say_the_gauged_rank_and_keep_words_whole(simulated):
+    rep = simulated["report"]
+    title = F._title(rep, "/tmp/some/folder/meas.csv", width=60)
+    assert f"rank {rep['rank']} of {rep['n_parameters']} ({rep['rank_gauged']} with the gauge pinned)" \
+        in title.replace("\n", " ")
+    assert "folder/meas.csv" in title and "/tmp/some" not in title
+    for line in title.split("\n"):
+        assert len(line.split()) > 2                          # no value orphaned on a line of its own
+
+
+def test_heldout_panel(paper_robot):
+    sim = simulate(paper_robot, 30, seed=4, noise=1e-4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rep = calibrate(paper_robot, sim.readings, holdout=6).report
+    fig = F.calibration_figure(rep)
+    ax = next(a for a in fig.axes if a.get_title().startswith("held-out"))
+    h = rep["heldout_passive_rms_rad"]
+    np.testing.assert_allclose(ax.lines[0].get_ydata(), [h["before"], h["after"]])
+    assert all(a.get_visible() for a in fig.axes)            # no empty panel
 
 
 def test_singular_values_split_at_the_rank_cut_off(simulated):
@@ -113,7 +212,7 @@ def test_error_map_places_leg_ends_by_the_robot(simulated, paper_robot):
     np.testing.assert_allclose(left.collections[1].get_offsets(), P[:, 1, :2])
     np.testing.assert_allclose(left.collections[1].get_array(), before[:, 1] * 1e6)
     np.testing.assert_allclose(right.collections[2].get_offsets(), P1[:, 2, :2])
-    np.testing.assert_allclose(right.collections[2].get_array(), np.maximum(after[:, 2] * 1e6, 1e-16))
+    np.testing.assert_allclose(right.collections[2].get_array(), np.maximum(after[:, 2], F.ROUND_OFF_M) * 1e6)
 
 
 def test_identified_against_true_parameter_errors(simulated, paper_robot):

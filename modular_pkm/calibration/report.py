@@ -47,8 +47,9 @@ class HeldOut:
 class Outliers:
     """Poses whose whitened residual is beyond ``threshold_sigmas`` (``flagged_poses``:
     1-based numbers of the fit rows, the CSV's data rows; ``flagged_sigmas``: by how
-    much) and each pose's robust weight (``weights``, 1 = a good pose; None for the
-    plain fit).
+    much), each pose's robust weight (``weights``, 1 = a good pose; None for the
+    plain fit) and each pose's whitened residual norm in sigma (``residual_sigmas``,
+    what is compared with the threshold; None when the residual is at round-off).
 
     >>> Outliers(4.03, (7,), (12.5,), None).to_dict()["flagged_poses"]
     [7]
@@ -58,6 +59,7 @@ class Outliers:
     flagged_poses: tuple[int, ...]
     flagged_sigmas: tuple[float, ...]
     weights: Optional[FloatArray]
+    residual_sigmas: Optional[FloatArray] = None
 
     NOTE = ("pose numbers count the fit rows from 1 (the CSV's data rows); a flagged pose's "
             "whitened residual is beyond the threshold; robust weights < 1 reduced its influence")
@@ -65,7 +67,9 @@ class Outliers:
     def to_dict(self) -> dict[str, Any]:
         return {"threshold_sigmas": self.threshold_sigmas, "flagged_poses": list(self.flagged_poses),
                 "flagged_sigmas": list(self.flagged_sigmas),
-                "weights": None if self.weights is None else self.weights.tolist(), "note": self.NOTE}
+                "weights": None if self.weights is None else self.weights.tolist(),
+                "residual_sigmas": None if self.residual_sigmas is None else self.residual_sigmas.tolist(),
+                "note": self.NOTE}
 
 
 def warn_implausible(fit: FitResult, corr: Sequence[Mapping[str, Any]], a0: FloatArray, label: str) -> None:
@@ -188,10 +192,12 @@ def flag_outliers(fit: FitResult) -> Outliers:
     (2,)
     """
     t = fit.pose_t if fit.pose_t is not None else np.zeros(0)
-    bad = np.nonzero(t > OUTLIER_SIGMAS)[0] if not fit.sigma < POLISH_SIGMA else np.zeros(0, dtype=int)
+    noisy = not fit.sigma < POLISH_SIGMA
+    bad = np.nonzero(t > OUTLIER_SIGMAS)[0] if noisy else np.zeros(0, dtype=int)
     return Outliers(threshold_sigmas=OUTLIER_SIGMAS, flagged_poses=tuple(int(i) + 1 for i in bad),
                     flagged_sigmas=tuple(float(t[i]) for i in bad),
-                    weights=None if fit.pose_weights is None else np.asarray(fit.pose_weights, dtype=float))
+                    weights=None if fit.pose_weights is None else np.asarray(fit.pose_weights, dtype=float),
+                    residual_sigmas=np.asarray(t, dtype=float) if noisy and fit.pose_t is not None else None)
 
 
 def holdout_report(nominal: KinematicModel, calibrated: KinematicModel, held: FloatArray) -> HeldOut:
