@@ -328,7 +328,7 @@ def test_cli_plan_poses(paper_robot, tmp_path):
 
 def test_cli_summary_gives_the_gauge_free_distance_std(paper_robot, tmp_path):
     """calibrate's summary line quotes the predicted distance std of each anchor pair (the
-    gauge-free figure) in mm, the report's own numbers, not the leg-end position std that the
+    gauge-free figure) with its unit, the report's own numbers, and the reading noise with its unit, not the leg-end position std that the
     gauge leaves at the prior's size."""
     import json
     import re
@@ -342,9 +342,11 @@ def test_cli_summary_gives_the_gauge_free_distance_std(paper_robot, tmp_path):
                 "--report", tmp_path / "c.json")
     assert r.exit_code == 0, r.output
     line = next(ln for ln in r.output.splitlines() if "predicted leg-end distance std" in ln)
-    shown = dict(re.findall(r"(a\d\d) ([0-9.e+-]+)", line.split("distance std", 1)[1]))
+    shown = {k: (float(v), unit) for k, v, unit in
+             re.findall(r"(a\d\d) ([0-9.e+-]+) (\u00b5m|mm)", line.split("distance std", 1)[1])}
     want = json.loads((tmp_path / "c.json").read_text())["uncertainty"]["distance_std_m"]
     assert set(shown) == set(want) and len(want) == 3
     for k, v in want.items():
-        assert float(shown[k]) == pytest.approx(v * 1e3, rel=5e-3)
+        assert shown[k][0] * {"\u00b5m": 1e-6, "mm": 1e-3}[shown[k][1]] == pytest.approx(v, rel=5e-3)
+    assert re.search(r"reading noise [0-9.e+-]+ rad", line)
     assert "position std" not in r.output

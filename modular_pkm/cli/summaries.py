@@ -55,6 +55,32 @@ def collision_summary(robot, every: bool = False) -> str:
     return f"{head}: {format_pairs(hits, limit=4)} (`modular-pkm info` lists all)"
 
 
+#: lengths below this (1 pm) are round-off for a metre-sized robot: printed as 0
+ROUND_OFF_M = 1e-12
+#: a reading noise estimated below this (rad) is the round-off of exact readings
+ROUND_OFF_NOISE = 1e-12
+
+
+def length_text(v_m: float, pinned: bool = False) -> str:
+    """A small length (m) for people: µm below a millimetre, mm above; round-off as 0, a value the
+    gauge fixes as "0 (pinned)".
+
+    >>> length_text(9.96e-14), length_text(3.6e-5), length_text(0.0, pinned=True), length_text(2e-3)
+    ('0 \u00b5m', '36 \u00b5m', '0 (pinned)', '2 mm')
+    """
+    if pinned:
+        return "0 (pinned)"
+    v = abs(float(v_m))
+    if v < ROUND_OFF_M:
+        return "0 \u00b5m"
+    return f"{v * 1e6:.3g} \u00b5m" if v < 1e-3 else f"{v * 1e3:.3g} mm"
+
+
+def _signed_length(d_m: float) -> str:
+    """A change of length with its sign and unit: ``+2 mm``, ``-36 µm``, ``0`` at round-off."""
+    return "0" if abs(d_m) < ROUND_OFF_M else ("+" if d_m > 0 else "-") + length_text(d_m)
+
+
 def calibration_summary(rep: dict) -> str:
     """A few lines on a calibration report: RMS per iteration, rank, gauge, distances."""
     lines = ["iteration  RMS leg-end distance error (eq. 31)"]
@@ -65,16 +91,22 @@ def calibration_summary(rep: dict) -> str:
                  f"{rep['condition_number']:.3g}, observability O1 {rep['observability_index']:.3g}")
     lines.append(rep["gauge"]["text"])
     lines.append("leg-end distances: " + ", ".join(
-        f"{k} {v:.9f} m ({v - rep['nominal_leg_end_distances_m'][k]:+.2e})"
+        f"{k} {v:.9f} m ({_signed_length(v - rep['nominal_leg_end_distances_m'][k])})"
         for k, v in rep["leg_end_distances_m"].items()))
     u = rep.get("uncertainty")
     if u:
         # the distance std, not the leg-end position std: distances fix no position (the gauge's
         # directions keep the prior's tolerance there), so the position figure reads as an error
         # the calibration does not have; it stays in the JSON report with its note
-        lines.append(f"{rep['estimator']['kind']} fit; reading noise {u['sigma']:.3g} ({u['sigma_source']}); "
-                     "predicted leg-end distance std " + ", ".join(
-                         f"{k} {v * 1e3:.3g}" for k, v in u["distance_std_m"].items()) + " mm")
+        known = (rep.get("gauge") or {}).get("known_distances_m") or {}
+        unit = str(u.get("unit", "rad")).split(":")[0]
+        if u["sigma"] < ROUND_OFF_NOISE:     # exact (simulated) readings: the std is round-off too
+            lines.append(f"{rep['estimator']['kind']} fit; reading noise {u['sigma']:.1g} {unit} "
+                         f"({u['sigma_source']}): noise-free readings, leg-end distance std 0 (round-off)")
+        else:
+            lines.append(f"{rep['estimator']['kind']} fit; reading noise {u['sigma']:.3g} {unit} "
+                         f"({u['sigma_source']}); predicted leg-end distance std " + ", ".join(
+                             f"{k} {length_text(v, pinned=k in known)}" for k, v in u["distance_std_m"].items()))
     if rep.get("outliers", {}).get("flagged_poses"):
         lines.append("suspect poses (residual beyond {:.1f} sigma): {}".format(
             rep["outliers"]["threshold_sigmas"], ", ".join(map(str, rep["outliers"]["flagged_poses"]))))
