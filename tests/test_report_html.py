@@ -34,15 +34,56 @@ def test_page_has_every_section_and_the_reports_numbers(cli_report):
     page, rep, output, tmp = cli_report
     text = page.read_text()
     assert str(page) in output
-    for section in ("summary", "before-after", "figures", "identifiability", "corrections", "poses", "scene"):
+    for section in ("summary", "before-after", "estimator", "trust", "flagged", "figures", "identifiability",
+                    "uncertainty", "corrections", "poses", "scene"):
         assert f'<section id="{section}">' in text
     assert f"{rep['rank']} of {rep['n_parameters']}" in text
     assert f"{rep['rms_history_m'][0]:.3e} m" in text
-    assert text.count('<img alt="') == 4                    # progress, poses, error map, spectrum
+    assert text.count('<img alt="') == 5                    # progress, poses, held-out, error map, spectrum
     assert text.count("<tr><td>") >= 25 + 12                  # the per-pose table and the corrections
     assert str(tmp / "cal.urdf") in text and str(tmp / "meas.csv") in text
     # self-contained: nothing is fetched from elsewhere
     assert not re.search(r'(src|href)="(https?:)?//', text)
+
+
+def test_page_shows_estimator_noise_checks_uncertainty_and_flagged_poses(paper_robot, paper_urdf, tmp_path):
+    """What the JSON has is on the page: the estimator, the estimated noise with its unit, every
+    trust check, the flagged poses with their sigmas, each correction's std; round-off is said as
+    such and numbers are right-aligned; with --truth, identified vs true is drawn."""
+    import json
+
+    sim = simulate(paper_robot, 30, seed=8, noise=1e-4)
+    M = sim.readings.copy()
+    M[[4, 11], paper_robot.joint_names.index("leg2_q1")] += 0.02          # poses 5 and 12: gross errors
+    csv = write_measurements(tmp_path / "meas.csv", paper_robot, M)
+    from modular_pkm.model.robot import write_robot
+
+    truth = write_robot(sim.actual, tmp_path / "actual.urdf")
+    page = tmp_path / "r.html"
+    r = cli_run("calibrate", paper_urdf, csv, "-o", tmp_path / "c.urdf", "--report", tmp_path / "c.json",
+                "--html-report", page, "--truth", truth, "--plot", tmp_path / "c.png")
+    assert r.exit_code == 0, r.output
+    rep, text = json.loads((tmp_path / "c.json").read_text()), page.read_text()
+    assert rep["outliers"]["flagged_poses"] == [5, 12]
+    section = text.split('<section id="flagged">')[1].split("</section>")[0]
+    assert "5, 12" in section and f"{rep['outliers']['flagged_sigmas'][0]:.3g}" in section
+    est = text.split('<section id="estimator">')[1].split("</section>")[0]
+    assert rep["estimator"]["text"] in est and f"{rep['uncertainty']['sigma']:.3g} rad" in est
+    trust = text.split('<section id="trust">')[1].split("</section>")[0]
+    assert trust.count("<tr>") == len(rep["trust_checks"]) + 1
+    unc = text.split('<section id="uncertainty">')[1].split("</section>")[0]
+    assert all(f"{k} {v * 1e6:.3g} &micro;m" in unc for k, v in rep["uncertainty"]["distance_std_m"].items())
+    corr = text.split('<section id="corrections">')[1].split("</section>")[0]
+    std = dict(zip(rep["uncertainty"]["parameter_names"], rep["uncertainty"]["parameter_std"]))
+    first = f"{std['leg1/0-1/dv_x'] * 1e3:.3g}, {std['leg1/0-1/dv_y'] * 1e3:.3g}, {std['leg1/0-1/dv_z'] * 1e3:.3g}"
+    assert "&plusmn; std (mm)" in corr and first in corr
+    assert '<td class="num">' in corr
+    assert "identified against true parameter errors" in text            # --truth: the parameters figure
+    # a field of a newer calibration is shown, not dropped; round-off is not printed as data
+    rep2 = dict(rep, pose_rms_after_m=[3e-17] * len(rep["pose_rms_after_m"]), some_new_field={"sandwich": 1.5})
+    html2 = calibration_report_html(rep2, paper_robot, M, scene=False)
+    assert '<section id="other">' in html2 and "sandwich: 1.5" in html2
+    assert "0 (round-off)" in html2 and "e-11 &micro;m" not in html2
 
 
 def test_untrusted_names_are_escaped(paper_robot, cli_report):
@@ -64,7 +105,7 @@ def test_report_renders_in_chromium(browser, cli_report, paper_urdf, tmp_path): 
     time.sleep(0.5)
     sizes = browser.execute_script(
         "return Array.from(document.images).map(i => [i.complete, i.naturalWidth, i.naturalHeight]);")
-    assert len(sizes) == 4 and all(c and w > 300 and h > 200 for c, w, h in sizes), sizes
+    assert len(sizes) == 5 and all(c and w > 300 and h > 200 for c, w, h in sizes), sizes
     rows = browser.execute_script("return document.querySelectorAll('#poses tbody tr').length")
     assert rows == rep["n_poses_fit"]
     deadline = time.monotonic() + 30

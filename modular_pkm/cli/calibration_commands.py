@@ -99,6 +99,9 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
 @click.option("--html-report", "html_report", default=None, type=click.Path(path_type=Path),
               help="One self-contained HTML page: summary, tables, figures, identifiability, corrections, "
                    "per-pose errors and the 3-D scene of nominal vs calibrated.")
+@click.option("--truth", "truth_urdf", default=None, type=click.Path(path_type=Path),
+              help="The actual robot of a simulation (simulate --truth): the figures and the HTML report "
+                   "add identified vs true parameter errors.")
 @click.option("--known-distance", "known", multiple=True, metavar="NAME=M",
               help="A measured anchor distance in m (a12, a23 or a31; repeatable). Pins the scale; "
                    "default: the nominal perimeter a12+a23+a31.")
@@ -123,8 +126,8 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
                    "there, before and after, with its predicted value.")
 @force_option
 @user_errors
-def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path, plot_path, html_report, known,
-              holdout: int, max_iter: int, noise, prior: str, robust: str, tracker_csv, tracker_holdout: int,
+def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path, plot_path, html_report, truth_urdf,
+              known, holdout: int, max_iter: int, noise, prior: str, robust: str, tracker_csv, tracker_holdout: int,
               force: bool):
     """Calibrate URDF from joint readings (MEASUREMENTS: CSV, header = joint names, rad/m).
 
@@ -160,12 +163,18 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     if tracker_holdout < 0 or (tracker_holdout and tracker_csv is None):
         raise UserError(f"--tracker-holdout {tracker_holdout}: must be 0 or more, and needs --tracker")
     # report, plot, HTML page and URDF + sidecar are one set: all of them are written or none
-    with command_files(robots_in=[urdf], inputs=[measurements, tracker_csv], robots_out=[out_urdf], force=force,
-                       outputs=[report_path, plot_path, html_report]) as out:
+    with command_files(robots_in=[urdf, truth_urdf], inputs=[measurements, tracker_csv],
+                       robots_out=[out_urdf], force=force, outputs=[report_path, plot_path, html_report]) as out:
         out.declare(calibration_path(out_urdf), distinct=True)      # checked now, not after the fit
         require_suffix(plot_path, "--plot", (".png",))
         require_suffix(html_report, "--html-report", (".html", ".htm"))
         robot = load_robot(urdf)
+        truth = None
+        if truth_urdf is not None:
+            from modular_pkm.viz.configurations import check_same_joints
+
+            truth = load_robot(truth_urdf)
+            check_same_joints(robot, truth)
         readings = read_measurements(measurements, robot, measured=True)
         noise = _noise_value(noise, measurements, robot)
         tracker = None if tracker_csv is None else _read_tracker(tracker_csv, robot, len(readings), tracker_holdout)
@@ -196,13 +205,13 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
         if plot_path:
             from modular_pkm.viz.figures import save_calibration_plot  # matplotlib: only for --plot
 
-            save_calibration_plot(rep, plot_path, out=out, robot=robot, readings=readings,
+            save_calibration_plot(rep, plot_path, out=out, robot=robot, readings=readings, truth=truth,
                                   measurements=measurements, calibrated=result.robot if result.converged else None)
         if html_report:
             from modular_pkm.viz.report_html import calibration_report_html
 
             out.write_text(html_report, calibration_report_html(result, robot, readings, measurements=measurements,
-                                                                calibrated_label=out_urdf))
+                                                                truth=truth, calibrated_label=out_urdf))
         if result.converged:
             calibrated = result.robot
             if tool is None:
