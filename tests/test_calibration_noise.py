@@ -328,8 +328,8 @@ def test_cli_plan_poses(paper_robot, tmp_path):
 
 def test_cli_summary_gives_the_gauge_free_distance_std(paper_robot, tmp_path):
     """calibrate's summary line quotes the predicted distance std of each anchor pair (the
-    gauge-free figure) with its unit, the report's own numbers, and the reading noise with its unit, not the leg-end position std that the
-    gauge leaves at the prior's size."""
+    gauge-free figure) with its unit, the report's own numbers, and the reading noise with its
+    unit, not the leg-end position std that the gauge leaves at the prior's size."""
     import json
     import re
 

@@ -224,9 +224,11 @@ def test_animation_frames_are_forward_displacement(paper_robot, poses_csv, anim_
     commands = decode_static_commands(path.read_text())
     times, pos, track = animation_track(commands, "/meshcat/robot/links/platform", "position")
     _, quat, _ = animation_track(commands, "/meshcat/robot/links/platform", "quaternion")
-    # key times are the CSV's pose numbers: the skipped pose 4 (row 3) leaves a gap, the frames after
-    # it do not shift; a closing key at 7 gives the last pose its slot when looping
-    assert times == [0, 1, 2, 4, 5, 6, 7] and track["interpolation"] == 2300
+    # pose p starts at player time p - 1/2 (shown around time p, its number): the skipped pose 4 (row 3)
+    # leaves a gap, the frames after it do not shift; a closing key at 7.5 gives the last pose its slot
+    fps = next(a for a in next(c for c in commands if c["type"] == "set_animation")["animations"]
+               if a["path"] == "/meshcat/robot/links/platform")["clip"]["fps"]
+    assert [t / fps for t in times] == [0.5, 1.5, 2.5, 4.5, 5.5, 6.5, 7.5] and track["interpolation"] == 2300
     np.testing.assert_allclose(pos[:-1], T[ok][:, :3, 3], atol=1e-12)
     np.testing.assert_allclose(pos[-1], pos[-2])
     for k, Tk in enumerate(T[ok]):
@@ -266,7 +268,9 @@ def test_compare_ghost_and_discrepancy(paper_robot, ghost_urdf, anim_view):
     ghost_objects = [c for c in commands if c["type"] == "set_object" and c["path"].startswith("/meshcat/compare/links/")]
     assert {c["path"].split("/")[4] for c in ghost_objects} == set(view.recorder.nodes("meshcat", "robot", "links")) - {"base"}
     assert all(c["object"]["materials"][0]["transparent"] and c["object"]["materials"][0]["opacity"] < 0.5
-               for c in ghost_objects)
+               and c["object"]["materials"][0]["wireframe"] for c in ghost_objects)     # cannot pass for the model
+    assert not any(c["object"]["materials"][0].get("wireframe") for c in commands if c["type"] == "set_object"
+                   and c["path"].startswith("/meshcat/robot/links/"))
     # the ghost leaves out the base and has a colour of its own
     assert "base" not in {c["path"].split("/")[4] for c in ghost_objects}
     part_colours = {c["object"]["materials"][0]["color"] for c in commands if c["type"] == "set_object"
@@ -370,9 +374,11 @@ def test_viewer_play_records_one_frame_per_pose(paper_robot):
     links = set(viewer.recorder.nodes("meshcat", "robot", "links"))
     animated = {a["path"].split("/")[-1] for a in anim["animations"] if a["path"].startswith("/meshcat/robot/links/")}
     assert animated == links
-    # one key per pose at its pose number, and the closing key that holds the last pose for its slot
+    # one key per pose where its slot starts (pose p: time p - 1/2), and the closing key that holds the
+    # last pose for its slot
     times, pos, _ = animation_track(commands, "/meshcat/robot/links/platform", "position")
-    assert times == [0, 1, 2, 3, 4, 5]
+    fps = next(a for a in anim["animations"] if a["path"] == "/meshcat/robot/links/platform")["clip"]["fps"]
+    assert [t / fps for t in times] == [0.5, 1.5, 2.5, 3.5, 4.5, 5.5]
     np.testing.assert_allclose(pos[:-1], T[:, :3, 3], atol=1e-9)
     np.testing.assert_allclose(pos[-1], pos[-2])
     # Pinocchio configurations are played as given: the same frames
@@ -452,12 +458,12 @@ def test_animation_plays_in_chromium(browser, anim_view, paper_urdf):
     path, view, _ = anim_view
     log = load_page(browser, path.as_uri(), len(visual_links_of(paper_urdf)))
     assert severe(log) == [], log
-    assert browser.execute_script("return viewer.animator.duration") == pytest.approx(view.n_poses)
+    assert browser.execute_script("return viewer.animator.duration") == pytest.approx(view.n_poses + 0.5)
     matrices = browser.execute_script(
         "viewer.animator.pause(); var o = viewer.scene_tree.find(['meshcat', 'robot', 'links', 'platform']).object;"
         "var out = []; for (var k of arguments[0]) {"
-        "  viewer.animator.seek(k + 0.5); o.updateMatrix(); out.push(o.matrix.elements.slice()); }"
-        "return out;", view.frames)
+        "  viewer.animator.seek(k + 1); o.updateMatrix(); out.push(o.matrix.elements.slice()); }"
+        "return out;", view.frames)                      # row k is pose k + 1, shown at player time k + 1
     shown = np.array(matrices).reshape(-1, 4, 4).transpose(0, 2, 1)      # three.js: column-major
     np.testing.assert_allclose(shown, view.platform_poses, atol=1e-6)
 
@@ -486,11 +492,11 @@ def test_viewer_pages_render_in_chromium(browser, paper_robot, paper_urdf, tmp_p
     np.testing.assert_allclose(platform_matrix(browser), T[0], atol=1e-6)
     log = load_page(browser, pages["played"].as_uri(), n)
     assert severe(log) == [], log
-    assert browser.execute_script("return viewer.animator.duration") == pytest.approx(4)
+    assert browser.execute_script("return viewer.animator.duration") == pytest.approx(4.5)
     np.testing.assert_allclose(platform_matrix(browser), T[0], atol=1e-6)      # paused at pose 1
     browser.execute_script("viewer.animator.play()")     # meshcat seeks only actions that have been started
     for k in range(4):
-        np.testing.assert_allclose(platform_matrix(browser, k + 0.5), T[k], atol=1e-6)
+        np.testing.assert_allclose(platform_matrix(browser, k + 1), T[k], atol=1e-6)
     log = load_page(browser, pages["home"].as_uri(), n)
     assert severe(log) == [], log
     assert browser.execute_script("return viewer.animator.duration") == 0
@@ -540,19 +546,35 @@ def test_hud_names_files_and_follows_the_pose_number(browser, anim_view, paper_u
         time.sleep(0.35)
         return browser.find_element("id", "pkm-pose").text, browser.find_element("id", "pkm-error").text
 
-    pose, err = at(4.5)                           # row 4 = pose 5, the 4th frame shown
+    # the pose number is the player time rounded (pose 1 also before 1/2, the last up to n + 1/2), and
+    # the scene shows that pose's platform (the held pose 3 for the skipped pose 4), by three.js' player
+    browser.execute_script("viewer.animator.play(); viewer.animator.pause();")    # seek needs started actions
+    T_of_pose = {row + 1: T for row, T in zip(view.frames, view.platform_poses)}
+    T_of_pose[4] = T_of_pose[3]
+    for t, want in ((0.1, 1), (1.49, 1), (1.5, 2), (3.6, 4), (4.5, 5), (6.49, 6), (7.45, 7)):
+        assert at(t)[0] == f"pose {want} of 7", t
+        np.testing.assert_allclose(platform_matrix(browser), T_of_pose[want], atol=1e-6, err_msg=str(t))
+    pose, err = at(5.0)                           # row 4 = pose 5, the 4th frame shown
     assert pose == "pose 5 of 7"
-    assert f"leg 2 {1e3 * view.discrepancy_gauge_free[3, 1]:.3f} mm" in err
-    pose, err = at(3.5)                           # pose 4 could not be solved: marked, pose 3 held
+    assert f"leg 2 {1e3 * view.discrepancy_gauge_free[3, 1]:.3f} mm" in err      # (no-break spaces read as spaces)
+    pose, err = at(4.0)                           # pose 4 could not be solved: marked, pose 3 held
     assert pose == "pose 4 of 7" and "skipped: unreachable" in err and "showing pose 3" in err
-    pose, _ = at(6.5)
+    pose, _ = at(7.0)
     assert pose == "pose 7 of 7"
-    # speed: the select drives the mixer's time scale; play/pause toggles the player
+    # one speed control: meshcat's own time-scale field shows the panel's speed, and a value typed
+    # there is adopted by the panel, not undone
     from selenium.webdriver.support.ui import Select
 
+    field = ("viewer.animator.folder.__folders['default'].__controllers"
+             ".filter(function (c) { return c.property === 'timeScale'; })[0]")
+    assert browser.execute_script(f"return [{field}.getValue(), viewer.animator.mixer.timeScale]") == [2, 2]
+    browser.execute_script(f"{field}.setValue(0.75)")
+    time.sleep(0.4)
+    assert browser.execute_script("return viewer.animator.mixer.timeScale") == 0.75
+    assert Select(browser.find_element("id", "pkm-speed")).first_selected_option.get_attribute("value") == "0.75"
     Select(browser.find_element("id", "pkm-speed")).select_by_value("5")
     time.sleep(0.3)
-    assert browser.execute_script("return viewer.animator.mixer.timeScale") == 5
+    assert browser.execute_script(f"return [{field}.getValue(), viewer.animator.mixer.timeScale]") == [5, 5]
     browser.find_element("id", "pkm-play").click()
     assert browser.execute_script("var p = viewer.animator.playing; viewer.animator.pause(); return p") is True
     # the gauge toggle: the ghost goes back to its raw placement, the raw segments show
@@ -563,6 +585,43 @@ def test_hud_names_files_and_follows_the_pose_number(browser, anim_view, paper_u
         "        (f(['meshcat', 'compare']).updateMatrix(), f(['meshcat', 'compare']).matrix.elements.slice())];")
     assert shown[:2] == [False, True]
     np.testing.assert_allclose(shown[2], np.eye(4).ravel(), atol=1e-12)
+
+
+@pytest.mark.slow
+def test_camera_contains_every_poses_robot(browser, paper_robot, paper_urdf, tmp_path):
+    """Every corner of every pose's visuals, projected by the page's own camera (its matrices in
+    Chromium), lies inside the view; a still picture was framed first, the poses reach beyond it."""
+    from modular_pkm.model.robot import configuration
+
+    _, J = sample_poses(paper_robot, 5, seed=11)
+    viewer = Viewer(paper_robot)
+    viewer.display()
+    viewer.play(J, autoplay=False)
+    page = viewer.write_html(tmp_path / "cam.html")
+    nodes = viewer.nodes[0]
+    corners: list = []
+    for J_k, T_k in zip(viewer.joints, viewer.platform_poses):
+        corners += nodes.outline(configuration(paper_robot, J_k, T_k)).tolist()
+    load_page(browser, page.as_uri(), len(visual_links_of(paper_urdf)))
+    world, view_inv, proj = (np.array(m).reshape(4, 4).T for m in browser.execute_script(
+        "var cam = viewer.camera; cam.updateMatrixWorld(); viewer.scene.updateMatrixWorld(true);"
+        "var root = viewer.scene_tree.find(['meshcat']).object;"
+        "return [root.matrixWorld.elements.slice(), cam.matrixWorldInverse.elements.slice(),"
+        "        cam.projectionMatrix.elements.slice()];"))            # three.js: column-major
+    clip = (proj @ view_inv @ world @ np.c_[np.array(corners), np.ones(len(corners))].T).T
+    ndc = clip[:, :3] / clip[:, 3:]
+    assert np.all(clip[:, 3] > 0)                                  # in front of the camera
+    assert np.all(np.abs(ndc[:, :2]) <= 1.0), f"corners outside the view: {np.abs(ndc[:, :2]).max(axis=0)}"
+    assert np.abs(ndc[:, :2]).max() > 0.75                        # framed, not a speck
+    # and in the picture: at each pose the robot's pixels keep off the canvas border
+    browser.execute_script("viewer.animator.play(); viewer.animator.pause();"
+                           "document.querySelectorAll('.dg.main').forEach(function (e) { e.style.display = 'none'; });")
+    for k in range(len(J)):
+        browser.execute_script("viewer.animator.seek(arguments[0]); viewer.set_dirty();", k + 1)
+        time.sleep(0.3)
+        mask = robot_mask(canvas_pixels(browser))
+        assert mask.mean() > 0.1 and not (mask[:3].any() or mask[-3:].any() or mask[:, :3].any()
+                                          or mask[:, -3:].any()), f"pose {k + 1} touches the border"
 
 
 @pytest.mark.slow

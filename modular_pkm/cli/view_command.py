@@ -14,7 +14,7 @@ from modular_pkm.cli.conventions import command_files, force_option, require_suf
 @click.option("--poses", type=click.Path(path_type=Path),
               help="Measurement CSV (header: joint names): animate the forward displacement of its poses.")
 @click.option("--compare", type=click.Path(path_type=Path),
-              help="A second URDF of the same robot (e.g. calibrated), overlaid as a translucent ghost.")
+              help="A second URDF of the same robot (e.g. calibrated), overlaid as a wireframe ghost.")
 @click.option("--html", type=click.Path(path_type=Path),
               help="Write a self-contained page (opens offline) instead of serving.")
 @click.option("--open", "open_browser", is_flag=True, help="Open the page or the served URL in a browser.")

@@ -94,7 +94,7 @@ def pose_rows(robot, poses) -> tuple[np.ndarray, str]:
     if M.ndim != 2 or M.shape[1] not in (len(robot.joint_names), robot.model.nq):
         raise UserError(f"poses: expected (m, {len(robot.joint_names)}) joint readings in the order "
                         f"{robot.joint_names} or (m, {robot.model.nq}) Pinocchio configurations, got shape {M.shape}")
-    return M, "poses"
+    return M, "an array in memory"
 
 
 def leg_joints(robot, q) -> np.ndarray:

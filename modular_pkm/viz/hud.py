@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from modular_pkm.viz.model_nodes import GHOST_RGBA, PLATFORM_OPACITY, leg_rgb
+from modular_pkm.viz.model_nodes import GHOST_RGBA, MODEL_RGB, PLATFORM_OPACITY, leg_rgb
 
 __all__ = ["hud_html", "hud_data", "css_rgb"]
 
@@ -76,13 +76,19 @@ def hud_data(view) -> dict:
     magnification, colours and one entry per pose slot."""
     k = len(view.robot.legs)
     leg_colors = [css_rgb(leg_rgb(i)) for i in range(k)]
-    legend = [{"color": leg_colors[i], "label": f"leg {i + 1}"} for i in range(k)]
+    legend = [{"color": css_rgb(MODEL_RGB), "label": "model (solid, URDF colours)"}]
+    legend += [{"color": leg_colors[i], "label": f"leg {i + 1}"} for i in range(k)]
     legend.append({"color": css_rgb((0.2, 0.6, 0.3)), "label": f"platform ({PLATFORM_OPACITY:.0%} opaque)"})
     if view.compare is not None:
-        legend.append({"color": css_rgb(GHOST_RGBA), "label": "ghost (no base)"})
+        legend.append({"color": css_rgb(GHOST_RGBA), "label": "ghost (wireframe, no base)"})
     model = getattr(view.robot, "urdf_path", None)
+    roles = getattr(view, "roles", None) or ("model", "ghost")
+    if view.compare is not None:
+        legend[-1]["label"] = f"{roles[1]} (ghost: wireframe, no base)"
     return {
+        "roles": list(roles),
         "model": str(model) if model is not None else view.robot.name,
+        "planned": bool(getattr(view, "poses_planned", False)),
         "ghost": (str(view.compare_label or getattr(view.compare, "urdf_path", None) or view.compare.name)
                   if view.compare is not None else None),
         "poses": view.poses_label,
@@ -110,12 +116,16 @@ _TEMPLATE = r"""
   <div id="pkm-note"></div>
 </div>
 <style>
-  #pkm-hud { position: fixed; left: 6px; top: 6px; max-width: 290px; z-index: 10;
+  #pkm-hud { position: fixed; left: 6px; top: 6px; max-width: 290px; max-height: calc(100vh - 12px);
+             overflow-y: auto; z-index: 10;
              background: rgba(20, 22, 28, 0.78); color: #f2f2f2; border-radius: 6px;
              font: 11px/1.4 system-ui, sans-serif; padding: 6px 8px; }
   #pkm-hud b { font-weight: 600; }
-  #pkm-title { font-size: 12px; font-weight: 600; word-break: break-all; }
-  #pkm-files div { word-break: break-all; }
+  #pkm-title { font-size: 12px; font-weight: 600; overflow-wrap: anywhere; }
+  #pkm-files div { overflow-wrap: anywhere; }
+  #pkm-hud .nb { white-space: nowrap; }
+  #pkm-hint { color: #9fc3ff; font-weight: 400; font-size: 10px; }
+  #pkm-hud.small { max-width: 210px; font-size: 10px; }
   #pkm-pose { font-size: 12px; font-weight: 600; margin-top: 3px; }
   #pkm-hud .sw { display: inline-block; width: 10px; height: 10px; border-radius: 2px;
                  margin: 0 3px -1px 6px; border: 1px solid #000; }
@@ -132,7 +142,7 @@ _TEMPLATE = r"""
 <script>
 (function () {
   var D = JSON.parse(document.getElementById("pkm-hud-data").textContent);
-  var state = {speed: D.speed, loop: true, aligned: true};
+  var state = {speed: D.speed, loop: true, aligned: true, mixer: null};
   function el(tag, text, cls) {
     var e = document.createElement(tag);
     if (text !== undefined && text !== null) e.textContent = text;
@@ -149,17 +159,27 @@ _TEMPLATE = r"""
   }
   function fmt(mm) {
     if (mm === null || mm === undefined) return "-";
-    return (Math.abs(mm) < 0.1) ? (1000 * mm).toFixed(2) + " \u00b5m" : mm.toFixed(3) + " mm";
+    return (Math.abs(mm) < 0.1) ? (1000 * mm).toFixed(2) + "\u00a0\u00b5m" : mm.toFixed(3) + "\u00a0mm";
   }
 
   var hud = document.getElementById("pkm-hud"), title = document.getElementById("pkm-title");
-  title.textContent = "model: " + D.model;
+  var hint = el("span"); hint.id = "pkm-hint";
+  title.appendChild(document.createTextNode(D.roles[0] + ": " + D.model + " "));
+  title.appendChild(hint);
   title.title = "click to show or hide the details";
-  title.addEventListener("click", function () { hud.classList.toggle("collapsed"); });
-  if (window.innerHeight < 500) hud.classList.add("collapsed");     // a small inline view (a notebook: 480 px)
+  function setCollapsed(on) {
+    hud.classList.toggle("collapsed", on);
+    hint.textContent = on ? "\u25b8 details (click)" : "\u25be hide details";
+  }
+  title.addEventListener("click", function () { setCollapsed(!hud.classList.contains("collapsed")); });
+  if (window.innerWidth < 700) hud.classList.add("small");
+  setCollapsed(window.innerHeight < 500);     // a small inline view (a notebook: 480 px) starts collapsed
   var files = document.getElementById("pkm-files");
-  if (D.ghost) files.appendChild(el("div", "ghost: " + D.ghost));
-  if (D.poses) files.appendChild(el("div", "poses: " + D.poses + " (" + D.n_poses + " poses)"));
+  if (D.ghost) files.appendChild(el("div", D.roles[1] + " (ghost): " + D.ghost));
+  if (D.poses) {
+    var what = D.planned ? " planned poses: passive joints predicted, not measured" : " poses";
+    files.appendChild(el("div", "poses: " + D.poses + " (" + D.n_poses + "\u00a0" + what.slice(1) + ")"));
+  }
   if (D.ghost) files.appendChild(el("div", "discrepancy segments drawn " + D.magnify + "\u00d7 their length"));
 
   var controls = document.getElementById("pkm-controls");
@@ -179,9 +199,9 @@ _TEMPLATE = r"""
     var sel = el("select"); sel.id = "pkm-speed";
     [0.25, 0.5, 1, 2, 5, 10, 20].concat([D.speed]).filter(function (v, i, a) { return a.indexOf(v) === i; })
       .sort(function (a, b) { return a - b; }).forEach(function (v) {
-        var o = el("option", v + " poses/s"); o.value = v; if (v === D.speed) o.selected = true; sel.appendChild(o);
+        var o = el("option", v + "\u00a0poses/s"); o.value = v; if (v === D.speed) o.selected = true; sel.appendChild(o);
       });
-    sel.addEventListener("change", function () { state.speed = parseFloat(sel.value); });
+    sel.addEventListener("change", function () { setSpeed(parseFloat(sel.value)); });
     controls.appendChild(document.createTextNode("speed "));
     controls.appendChild(sel);
     checkbox(controls, "loop", true, function (on) {
@@ -210,14 +230,53 @@ _TEMPLATE = r"""
   });
   document.getElementById("pkm-note").textContent = D.note;
 
+  // one speed: the panel's select and meshcat's own "timeScale" field drive the same mixer.timeScale
+  function timeScaleField() {
+    var f = viewer.animator.folder.__folders && viewer.animator.folder.__folders["default"];
+    return f ? f.__controllers.filter(function (c) { return c.property === "timeScale"; })[0] : null;
+  }
+  function showSpeed() {
+    var sel = document.getElementById("pkm-speed");
+    if (sel) {
+      if (!Array.prototype.some.call(sel.options, function (o) { return parseFloat(o.value) === state.speed; })) {
+        var o = el("option", state.speed + "\u00a0poses/s"); o.value = state.speed; sel.appendChild(o);
+      }
+      sel.value = String(Array.prototype.filter.call(sel.options,
+        function (o) { return parseFloat(o.value) === state.speed; })[0].value);
+    }
+    var c = timeScaleField(); if (c) c.updateDisplay();
+  }
+  function setSpeed(v) {
+    state.speed = v;
+    if (typeof viewer !== "undefined" && viewer.animator) viewer.animator.mixer.timeScale = v;
+    showSpeed();
+  }
+  function follow(a) {
+    if (a.mixer !== state.mixer) {          // a new player (the page loaded its animation): our speed
+      state.mixer = a.mixer; a.mixer.timeScale = state.speed; showSpeed();
+    } else if (a.mixer.timeScale !== state.speed) {    // typed into meshcat's field: adopted, not undone
+      state.speed = a.mixer.timeScale; showSpeed();
+    }
+  }
+  // leg-end markers drawn after the translucent platform, so it does not tint them
+  var markersDrawnLast = false;
+  function markersOnTop() {
+    var n = node(["meshcat", "robot", "markers"]);
+    if (!n || !n.object.children.length) return;
+    n.object.traverse(function (o) { o.renderOrder = 10; });
+    markersDrawnLast = true; viewer.set_dirty();
+  }
+
   var pose = document.getElementById("pkm-pose"), error = document.getElementById("pkm-error");
   var shown = -1;
   function update(force) {
     var slot = 0;
+    if (!markersDrawnLast && typeof viewer !== "undefined") markersOnTop();
     if (D.n_poses > 1 && typeof viewer !== "undefined" && viewer.animator) {
       var a = viewer.animator;
-      if (a.mixer.timeScale !== state.speed) a.mixer.timeScale = state.speed;
-      slot = Math.max(0, Math.min(D.n_poses - 1, Math.floor(a.time + 1e-9)));
+      follow(a);
+      // pose k is shown for player times [k - 1/2, k + 1/2): the time rounded is the pose number
+      slot = Math.max(0, Math.min(D.n_poses - 1, Math.round(a.time) - 1));
       var btn = document.getElementById("pkm-play");
       if (btn) btn.textContent = a.playing ? "pause" : "play";
     }
@@ -237,8 +296,10 @@ _TEMPLATE = r"""
                                                : "leg-end discrepancy, raw placement:"));
     var row = el("div");
     vals.forEach(function (v, i) {
-      row.appendChild(swatch(D.leg_colors[i % D.leg_colors.length]));
-      row.appendChild(document.createTextNode("leg " + (i + 1) + " " + fmt(v)));
+      var chip = el("span", null, "nb");
+      chip.appendChild(swatch(D.leg_colors[i % D.leg_colors.length]));
+      chip.appendChild(document.createTextNode("leg\u00a0" + (i + 1) + "\u00a0" + fmt(v) + " "));
+      row.appendChild(chip); row.appendChild(document.createTextNode(" "));
     });
     error.appendChild(row);
     error.appendChild(el("div", "(" + (state.aligned ? "raw" : "gauge removed") + ": max " +

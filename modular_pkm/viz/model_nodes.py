@@ -22,13 +22,15 @@ from modular_pkm.model.poe import chain_frames
 from modular_pkm.support.errors import URDFError, one_line
 
 __all__ = ["ModelNodes", "Visual", "visual_links", "link_placements", "joint_frames", "frame_camera",
-           "GHOST_RGBA", "LEG_RGB", "PLATFORM_OPACITY"]
+           "GHOST_RGBA", "LEG_RGB", "PLATFORM_OPACITY", "MODEL_RGB", "camera_distance", "outline_points"]
 
 #: meshcat paths of the joint frames
 FRAMES = "frames"
 #: colour of the compare model (the "ghost"): cyan, far from every module colour (blues, greys,
 #: greens, the passive joints' orange, the balls' red) and from the leg colours
 GHOST_RGBA = (0.05, 0.85, 0.95, 0.3)
+#: the legend swatch of the model itself (solid, in its URDF colours: the actuator cubes' blue)
+MODEL_RGB = (0.2, 0.4, 0.8)
 #: the ghost's platform, fainter: it would otherwise veil the whole robot
 GHOST_PLATFORM_OPACITY = 0.12
 #: one colour per leg for its leg-end marker, anchor, closure and discrepancy segments
@@ -39,6 +41,8 @@ PLATFORM_OPACITY = 0.3
 ANCHOR_MARKER = 1.5
 _VERTICAL_FOV_DEG = 75.0        # meshcat's default camera
 _VIEW_DIRECTION = np.array([1.0, -0.8, 0.7])
+#: the narrowest view (width / height) the camera is framed for: pages and notebook cells are landscape
+CAMERA_ASPECT = 1.3
 
 
 @dataclass(frozen=True)
@@ -105,6 +109,25 @@ def half_extents(geometry, T) -> np.ndarray:
     return np.full(3, float(lowered.get("radius", 0.0)))
 
 
+def outline_points(geometry, T) -> np.ndarray:
+    """Points (n, 3) in the base frame that outline meshcat ``geometry`` placed at ``T`` (for the
+    camera): a box's 8 corners, a cylinder's two rims (12 points each, axis the node's y), a
+    sphere's 6 poles."""
+    lowered = geometry.lower(None)
+    if lowered["type"] == "BoxGeometry":
+        h = 0.5 * np.array([lowered["width"], lowered["height"], lowered["depth"]], dtype=float)
+        local = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * h
+    elif lowered["type"] == "CylinderGeometry":
+        r, half = max(lowered["radiusTop"], lowered["radiusBottom"]), 0.5 * lowered["height"]
+        a = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+        rim = np.c_[r * np.cos(a), np.zeros(12), r * np.sin(a)]
+        local = np.vstack([rim + [0, -half, 0], rim + [0, half, 0]])
+    else:
+        local = float(lowered.get("radius", 0.0)) * np.vstack([np.eye(3), -np.eye(3)])
+    T = np.asarray(T, dtype=float)
+    return local @ T[:3, :3].T + T[:3, 3]
+
+
 def link_placements(robot, q, links) -> dict[str, np.ndarray]:
     """World (base B) placement 4x4 of each link in ``links`` at Pinocchio configuration ``q``."""
     model, data = robot.model, robot.data
@@ -149,8 +172,8 @@ class ModelNodes:
     """The nodes of one model (its links and markers) under ``root`` and their transforms per configuration.
 
     The main model keeps its URDF colours, with the platform made translucent; the
-    ghost leaves out the base (it would tint the whole scene) and is drawn in one
-    translucent colour. Leg-end and anchor markers are drawn on top of everything
+    ghost leaves out the base (it would tint the whole scene) and is drawn as a
+    wireframe in one colour. Leg-end and anchor markers are drawn on top of everything
     (no depth test) in the leg's colour, so no part hides them.
     """
 
@@ -167,7 +190,9 @@ class ModelNodes:
     def material(self, link: str, rgba):
         if self.ghost:
             opacity = GHOST_PLATFORM_OPACITY if link == self.robot.platform_link else float(GHOST_RGBA[3])
-            return mg.MeshPhongMaterial(color=rgb_int(GHOST_RGBA), opacity=opacity, depthWrite=False)
+            # a wireframe: the solid model and its ghost cannot be mistaken for each other
+            return mg.MeshBasicMaterial(color=rgb_int(GHOST_RGBA), opacity=min(1.0, 1.5 * opacity), wireframe=True,
+                                        depthWrite=False)
         if link == self.robot.platform_link:
             return mg.MeshPhongMaterial(color=rgb_int(rgba), opacity=PLATFORM_OPACITY, depthWrite=False)
         return mg.MeshPhongMaterial(color=rgb_int(rgba), opacity=float(rgba[3]))
@@ -214,6 +239,12 @@ class ModelNodes:
         pin.framesForwardKinematics(self.robot.model, self.robot.data, np.asarray(q, dtype=float))
         return np.array([self.robot.data.oMf[leg.end_frame_id].translation for leg in self.robot.legs])
 
+    def outline(self, q) -> np.ndarray:
+        """Points (n, 3) in the base frame outlining every visual at ``q`` (:func:`outline_points`; the camera fits them)."""
+        P = link_placements(self.robot, q, self.links)
+        return np.vstack([outline_points(v.geometry, P[link] @ v.offset)
+                          for link, visuals in self.visuals.items() for v in visuals])
+
     def extent(self, q) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper corners (3,) of the base-frame box around every visual at ``q`` (for the camera)."""
         P = link_placements(self.robot, q, self.links)
@@ -259,21 +290,44 @@ def load_segment(node, radius: float, rgb):
     node["bar"].set_transform(T)
 
 
-def frame_camera(vis, lo, hi, direction=_VIEW_DIRECTION):
-    """Aim meshcat's default camera at the box [lo, hi] (base frame) so that it fills the view.
+def camera_distance(points, direction=_VIEW_DIRECTION, fov_deg: float = _VERTICAL_FOV_DEG,
+                    aspect: float = CAMERA_ASPECT, margin: float = 0.92) -> float:
+    """The distance from the centre of the box around ``points`` (n, 3), along ``direction``, at
+    which every point lies in the view: within ``margin`` of the half field of view ``fov_deg``
+    vertically and of ``aspect`` (width / height of the view) times it horizontally.
 
-    The orbit target is the origin of ``/Cameras/default``; the camera sits in
-    ``/Cameras/default/rotated``, whose axes are three.js' (y up), so a base-frame
-    offset (x, y, z) is (x, z, -y) there. The distance d puts the box's bounding
-    sphere (radius r) in the vertical field of view: ``d = 0.85 r / tan(fov / 2)``.
+    A point c (from the centre) at depth ``d - c.u`` (u the unit direction to the camera)
+    is in view when ``|c.y_cam| <= t (d - c.u)`` with ``t = margin tan(fov / 2)`` (and the
+    same with ``x_cam`` and ``aspect t``), so ``d = max_c (c.u + |c.y_cam| / t)``; z is up.
+
+    >>> cube = [[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]
+    >>> round(camera_distance(cube, direction=[1, 0, 0], fov_deg=90, aspect=1, margin=1), 6)
+    2.0
+    """
+    P = np.asarray(points, dtype=float).reshape(-1, 3)
+    u = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+    right = np.cross(-u, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, -u)
+    c = P - 0.5 * (P.min(axis=0) + P.max(axis=0))
+    t = margin * np.tan(np.deg2rad(fov_deg) / 2)
+    need = np.maximum(np.abs(c @ up) / t, np.abs(c @ right) / (aspect * t)) + c @ u
+    return max(float(need.max()), 0.1)
+
+
+def frame_camera(vis, points, direction=_VIEW_DIRECTION):
+    """Aim meshcat's default camera at ``points`` (n, 3; base frame, e.g. :meth:`ModelNodes.outline`
+    over every pose) so that every one of them is in view.
+
+    The orbit target is the centre of their box, the origin of ``/Cameras/default``; the
+    camera sits in ``/Cameras/default/rotated``, whose axes are three.js' (y up), so a
+    base-frame offset (x, y, z) is (x, z, -y) there. The distance is :func:`camera_distance`.
     Returns (target, offset) in the base frame.
     """
-    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
-    target = 0.5 * (lo + hi)
-    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 0.05)
-    distance = 0.85 * radius / np.tan(np.deg2rad(_VERTICAL_FOV_DEG) / 2)
+    P = np.asarray(points, dtype=float).reshape(-1, 3)
+    target = 0.5 * (P.min(axis=0) + P.max(axis=0))
     d = np.asarray(direction, dtype=float)
-    offset = distance * d / np.linalg.norm(d)
+    offset = camera_distance(P, d) * d / np.linalg.norm(d)
     vis["/Cameras/default"].set_transform(translation(target))
     # meshcat's 20 m grid sits far outside the framed view and only shows as a sliver on the
     # horizon; the base plate is the floor

@@ -19,10 +19,24 @@ import umsgpack
 from meshcat.animation import Animation
 from meshcat.servers.tree import SceneTree, find_node, walk
 
-__all__ = ["SceneRecorder", "DiscreteAnimation", "decode_static_commands", "HUD_SLOT"]
+__all__ = ["SceneRecorder", "DiscreteAnimation", "decode_static_commands", "HUD_SLOT", "KEYS_PER_SECOND", "key_frame"]
 
 #: three.js THREE.InterpolateDiscrete: hold each pose, no blending between poses
 INTERPOLATE_DISCRETE = 2300
+#: animation frames per unit of player time: pose keys sit on half-integer times
+KEYS_PER_SECOND = 2
+
+
+def key_frame(row: int) -> int:
+    """The animation frame of the key of 0-based pose ``row``: player time ``row + 1/2``, where pose
+    ``row + 1`` starts, so that it is shown around time ``row + 1`` (the pose number).
+
+    >>> key_frame(0) / KEYS_PER_SECOND, key_frame(3) / KEYS_PER_SECOND
+    (0.5, 3.5)
+    """
+    return KEYS_PER_SECOND * int(row) + KEYS_PER_SECOND // 2
+
+
 #: where the heads-up panel goes in the static page
 HUD_SLOT = "<!--modular-pkm-hud-->"
 

@@ -270,7 +270,8 @@ def _scene(robot, readings, calibrated, ghost_label, n_fit, measurements) -> str
     from modular_pkm.viz.scene import build_scene
 
     # paused at pose 1 (the panel's play button starts it): a report should not keep the CPU busy
-    view = build_scene(robot, poses=np.asarray(readings, dtype=float)[:n_fit], compare=calibrated, play=False)
+    view = build_scene(robot, poses=np.asarray(readings, dtype=float)[:n_fit], compare=calibrated, play=False,
+                       roles=("nominal", "calibrated"))
     if ghost_label is not None:
         view.compare_label = str(ghost_label)
     view.poses_label = f"{measurements if measurements is not None else 'readings'}, the {n_fit} fitted poses"

@@ -30,7 +30,8 @@ __all__ = ["build_scene", "show", "default_html_path", "Viewer", "SPEED"]
 
 
 def build_scene(robot, q=None, poses=None, compare=None, window: Optional[SceneRecorder] = None, magnify=None,
-                speed: float = SPEED, frames: bool = False, play: bool = True, serve: bool = False) -> Viewer:
+                speed: float = SPEED, frames: bool = False, play: bool = True, serve: bool = False,
+                roles: tuple[str, str] = ("model", "ghost")) -> Viewer:
     """The :class:`Viewer` of ``robot`` (a Robot or a URDF path) showing ``q`` or playing ``poses``.
 
     ``q``: Pinocchio configuration (nq,) or leg joints (N,), kept as given with the
@@ -38,18 +39,19 @@ def build_scene(robot, q=None, poses=None, compare=None, window: Optional[SceneR
     ``poses``: a measurement CSV path or (m,N) joint readings: a looping animation of
     their forward displacement (:meth:`Viewer.play`). ``speed``: poses per second of
     playback. ``compare``: a second model of the same robot (e.g. the calibrated URDF),
-    drawn as a translucent ghost at the forward displacement of the same active joints,
+    drawn as a wireframe ghost at the forward displacement of the same active joints,
     after the best similarity of its leg ends onto the robot's over all poses
     (:mod:`modular_pkm.viz.alignment`; the page can switch to the raw placement), with
     the discrepancy segments ``magnify`` times their length (default: a 1-2-5 factor
     that draws the largest about 15 % of the robot's size). ``frames``: show the legs'
     local POE joint frames. ``play``: start playing when the page opens (else at pose 1,
     paused). ``window``: a :class:`SceneRecorder` (default: a new one, no server);
-    ``serve``: also serve the scene on localhost.
+    ``serve``: also serve the scene on localhost; ``roles``: what the page calls the model
+    and the ghost (e.g. ``("nominal", "calibrated")``).
     """
     if not (np.isfinite(speed) and speed > 0):
         raise UserError(f"speed: expected a positive number of poses per second, got {speed}")
-    viewer = Viewer(robot, compare, frames=frames, magnify=magnify, window=window, serve=serve)
+    viewer = Viewer(robot, compare, frames=frames, magnify=magnify, window=window, serve=serve, roles=roles)
     try:
         if poses is not None:
             viewer.play(poses, speed=speed, autoplay=play)
@@ -63,10 +65,11 @@ def build_scene(robot, q=None, poses=None, compare=None, window: Optional[SceneR
 
 
 def show(robot, q=None, poses=None, compare=None, html=None, open_browser=False, serve=False,
-         echo=print, magnify=None, speed: float = SPEED, frames: bool = False) -> Viewer:
+         echo=print, magnify=None, speed: float = SPEED, frames: bool = False,
+         roles: tuple[str, str] = ("model", "ghost")) -> Viewer:
     """Show ``robot`` (a Robot or a URDF path) in meshcat; returns the :class:`Viewer`.
 
-    * ``q``, ``poses``, ``compare``, ``magnify``, ``speed``, ``frames``: see :func:`build_scene`.
+    * ``q``, ``poses``, ``compare``, ``magnify``, ``speed``, ``frames``, ``roles``: see :func:`build_scene`.
     * ``html``: write the self-contained static page there (opens offline).
     * ``serve``: also start meshcat's server on localhost (``viewer.url``; stop it
       with ``viewer.close()``, keep it with ``viewer.wait()``).
@@ -79,7 +82,7 @@ def show(robot, q=None, poses=None, compare=None, html=None, open_browser=False,
     """
     say = echo or (lambda *_: None)
     view = build_scene(robot, q=q, poses=poses, compare=compare, magnify=magnify, speed=speed, frames=frames,
-                       serve=serve)
+                       serve=serve, roles=roles)
     for msg in view.messages + view.summary():
         say(msg)
     if html is not None:

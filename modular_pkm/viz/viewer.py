@@ -5,7 +5,7 @@
 configuration and ``play(qs, dt)`` records a sequence of poses as an animation that
 the page plays (meshcat's player, so nothing here sleeps between frames). A second
 model of the same robot (``compare=``, e.g. the calibrated URDF) is drawn as a
-translucent ghost with the leg-end discrepancy between the two. The viewer's window
+wireframe ghost with the leg-end discrepancy between the two. The viewer's window
 is a :class:`~modular_pkm.viz.recorder.SceneRecorder`, so what the calls drew is
 also a self-contained page (``static_html()``, ``write_html(path)``), shown inline
 in a notebook, and, with ``serve=True``, sent live to meshcat's server on localhost.
@@ -20,7 +20,7 @@ Scene layout (meshcat paths under ``/meshcat``)::
     robot/markers/anchor<i>       platform anchor i (the loop's other side), a wire sphere
     robot/markers/closure<i>      a segment leg end -> anchor (zero length when closed)
     frames/leg<i>/j<k>            the local POE joint frames (hidden unless ``frames=True``)
-    compare/...                   the ghost (``compare=``): translucent cyan, without the base;
+    compare/...                   the ghost (``compare=``): a cyan wireframe, without the base;
                                   the node ``compare`` carries the gauge similarity
     discrepancy/leg<i>            segment from leg end i towards the aligned ghost's, magnified
     discrepancy_raw/leg<i>        the same towards the ghost as placed (hidden; the panel switches)
@@ -29,7 +29,8 @@ The page carries a heads-up panel (:mod:`modular_pkm.viz.hud`) naming the files,
 colours and the magnification, with the current pose number and its discrepancy,
 play/pause, speed and looping. The camera is framed on the robot at the first
 ``display``/``play`` (meshcat's default camera sits 3 m away, which shows a one-metre
-robot as a speck); :meth:`Viewer.frame_camera` aims it again.
+robot as a speck) so that every visual's outline in every pose is in view, and again
+whenever later poses reach beyond that box; :meth:`Viewer.frame_camera` aims it again.
 """
 from __future__ import annotations
 
@@ -42,6 +43,8 @@ import meshcat
 import numpy as np
 from meshcat.animation import Animation
 
+from modular_pkm.io.inputs import read_text
+from modular_pkm.io.measurements import is_planned
 from modular_pkm.io.outputs import joined
 from modular_pkm.io.sidecar import sidecar_path
 from modular_pkm.kinematics import home_pose
@@ -52,21 +55,23 @@ from modular_pkm.viz.configurations import Solved, as_robot, check_same_joints, 
 from modular_pkm.viz.discrepancy import auto_magnification, discrepancy_sentence, leg_end_discrepancy
 from modular_pkm.viz.hud import hud_data, hud_html
 from modular_pkm.viz.model_nodes import FRAMES, ModelNodes, frame_camera, leg_rgb, load_frames, load_segment, segment
-from modular_pkm.viz.recorder import HUD_SLOT, DiscreteAnimation, SceneRecorder
+from modular_pkm.viz.recorder import HUD_SLOT, KEYS_PER_SECOND, DiscreteAnimation, SceneRecorder, key_frame
 from modular_pkm.viz.serving import MeshcatServer, start_server
 
 __all__ = ["Viewer", "SPEED", "ROBOT", "COMPARE", "DISCREPANCY", "DISCREPANCY_RAW"]
 
 #: meshcat paths of the two models and of the discrepancy segments
 ROBOT, COMPARE, DISCREPANCY, DISCREPANCY_RAW = "robot", "compare", "discrepancy", "discrepancy_raw"
-#: poses per second of playback (the player's time is the pose number; the page's speed control changes it)
+#: poses per second of playback (the player's time, rounded, is the pose number; the panel's speed control and meshcat's
+#: own time-scale field are one control)
 SPEED = 2.0
 
 
 class Viewer:
     """``robot`` (a Robot or a URDF path) in meshcat, its geometry loaded once.
 
-    ``compare``: a second model of the same robot, drawn as a ghost; ``frames``: show the
+    ``compare``: a second model of the same robot, drawn as a wireframe ghost; ``roles``: what
+    the page calls the model and the ghost (e.g. ``("nominal", "calibrated")``); ``frames``: show the
     legs' local POE joint frames; ``magnify``: the factor the discrepancy segments are
     drawn with (default: chosen per ``display``/``play``); ``window``: a
     :class:`~modular_pkm.viz.recorder.SceneRecorder` (default: a new one); ``serve``:
@@ -81,7 +86,8 @@ class Viewer:
     """
 
     def __init__(self, robot, compare=None, *, frames: bool = False, magnify: Optional[float] = None,
-                 window: Optional[SceneRecorder] = None, serve: bool = False):
+                 window: Optional[SceneRecorder] = None, serve: bool = False,
+                 roles: tuple[str, str] = ("model", "ghost")):
         self.robot = as_robot(robot)
         self.compare = as_robot(compare) if compare is not None else None
         if self.compare is not None:
@@ -90,6 +96,7 @@ class Viewer:
             raise UserError(f"magnify: expected a positive factor, got {magnify}")
         if serve and window is not None:
             raise ValueError("Viewer: give a window or serve=True, not both")
+        self.roles = (str(roles[0]), str(roles[1]))
         self.fixed_magnify = None if magnify is None else float(magnify)
         self.show_frames = bool(frames)
         self.compare_label: Optional[str] = None
@@ -104,7 +111,7 @@ class Viewer:
         self.speed = SPEED
         self.animation: Optional[DiscreteAnimation] = None
         self._clear_record()
-        self._camera_framed = False
+        self._camera_framed: Optional[tuple[np.ndarray, np.ndarray]] = None     # the box the camera is aimed at
         try:
             forward = self.server.window() if self.server else None
             self.vis = meshcat.Visualizer(window=window if window is not None else SceneRecorder(forward=forward))
@@ -119,6 +126,7 @@ class Viewer:
         self.messages: list[str] = []
         self.n_poses = 1
         self.poses_label: Optional[str] = None
+        self.poses_planned = False
         self.joints: Optional[np.ndarray] = None
         self.platform_poses: Optional[np.ndarray] = None
         self.discrepancy: Optional[np.ndarray] = None
@@ -146,7 +154,9 @@ class Viewer:
                 load_segment(self.vis[DISCREPANCY_RAW][f"leg{i}"], 0.45 * r, leg_rgb(i - 1))
             self.vis[DISCREPANCY_RAW].set_property("visible", False)
         T0, J0 = home_pose(self.robot)
-        self._extent = self.nodes[0].extent(configuration(self.robot, J0, T0))
+        q0 = configuration(self.robot, J0, T0)
+        self._extent = self.nodes[0].extent(q0)
+        self._outline = self.nodes[0].outline(q0)
         load_frames(self.vis, self.robot, 0.06 * float(np.linalg.norm(self._extent[1] - self._extent[0])))
         self.display_frames(self.show_frames)
 
@@ -174,7 +184,7 @@ class Viewer:
 
         ``qs``: rows of joint readings (m,N), of Pinocchio configurations (m,nq), or a
         measurement CSV path. The player's time is the pose number (pose k, 1-based, shows
-        from time k-1 to k); a pose whose forward displacement fails is skipped, named in
+        from time k - 1/2 to k + 1/2, pose 1 from 0); a pose whose forward displacement fails is skipped, named in
         ``messages`` and marked in the page, the previous pose held in its slot. ``dt``:
         seconds per pose, or ``speed``: poses per second (default ``SPEED``); ``autoplay``:
         start playing when the page opens (else paused at pose 1).
@@ -183,23 +193,25 @@ class Viewer:
         M, label = pose_rows(self.robot, qs)
         solved = solve_poses(self.robot, self.compare, M, label)
         self.speed = per_second                 # only once the poses are good: a refused call changes nothing
+        from_file = isinstance(qs, (str, os.PathLike))
         self._show(solved, n_poses=len(M), label=label, autoplay=autoplay, still=False,
-                   inputs=[qs] if isinstance(qs, (str, os.PathLike)) else [])
+                   inputs=[qs] if from_file else [], planned=from_file and is_planned(read_text(qs)))
         return self
 
     def _show(self, solved: Solved, n_poses: int, label: Optional[str], autoplay: bool, still: bool,
-              inputs: Sequence = ()):
+              inputs: Sequence = (), planned: bool = False):
         """Draw ``solved`` (the first pose as the nodes' transforms, all of them as an animation
         if there are several) and keep it as what the viewer shows."""
         self._clear_record()
         self.frames = [] if still else list(solved.rows)
         self._inputs = list(inputs)
         self.skipped, self.messages = list(solved.skipped), list(solved.messages)
-        self.n_poses, self.poses_label = n_poses, label
+        self.n_poses, self.poses_label, self.poses_planned = n_poses, label, planned
         self.joints, self.platform_poses = solved.joints, solved.platform_poses
         boxes = [self.nodes[0].extent(q) for q in solved.qs]
         lo, hi = np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
         self._extent = (lo, hi)
+        self._outline = np.vstack([self.nodes[0].outline(q) for q in solved.qs])
         keyframes = [self.nodes[0].transforms(q) for q in solved.qs]
         if self.compare is not None:
             self._add_ghost(keyframes, solved, size=float(np.linalg.norm(hi - lo)))
@@ -210,8 +222,9 @@ class Viewer:
         elif self.animation is not None:              # a still after an animation: stop the player
             self.vis.set_animation(Animation(), play=False)
             self.animation = None
-        if not self._camera_framed:
-            self.frame_camera()
+        framed = self._camera_framed
+        if not framed or np.any(lo < framed[0] - 1e-9) or np.any(hi > framed[1] + 1e-9):
+            self.frame_camera()          # the first picture, or poses that reach beyond the framed box
         self._refresh_served_page()
 
     def _add_ghost(self, keyframes: list[dict], solved: Solved, size: float):
@@ -231,21 +244,23 @@ class Viewer:
                 tf[(DISCREPANCY, f"leg{i + 1}")] = segment(a, a + self.magnify * (d.aligned[k, i] - a))
                 tf[(DISCREPANCY_RAW, f"leg{i + 1}")] = segment(a, a + self.magnify * (B[k, i] - a))
 
-    def _animate(self, keyframes: list[dict], times: list[int], autoplay: bool):
-        """One discrete key per shown pose at its pose number, and a closing key at ``n_poses`` that
-        gives the last pose its full slot when looping (a skipped pose leaves a gap: the previous one held)."""
-        anim = DiscreteAnimation()
-        for t, tf in zip(times, keyframes + keyframes[-1:]):
-            with anim.at_frame(self.vis, t) as frame:
+    def _animate(self, keyframes: list[dict], rows: list[int], autoplay: bool):
+        """One discrete key per shown pose (0-based ``rows``; the last entry is ``n_poses``, a closing
+        key that gives the last pose its full slot when looping): pose p = row + 1 is shown for
+        player times [p - 1/2, p + 1/2), so the player's time rounded is the pose number (pose 1
+        also from 0); a skipped pose leaves a gap, the previous one held."""
+        anim = DiscreteAnimation(fps=KEYS_PER_SECOND)
+        for row, tf in zip(rows, keyframes + keyframes[-1:]):
+            with anim.at_frame(self.vis, key_frame(row)) as frame:
                 for path, T in tf.items():
                     _animate_node(frame["/".join(path)], T, _is_segment(path))
         self.vis.set_animation(anim, play=bool(autoplay), repetitions=float("inf"))
         self.animation = anim
 
     def frame_camera(self):
-        """Aim meshcat's camera at the robot as shown now (every visual over every frame)."""
-        frame_camera(self.vis, *self._extent)
-        self._camera_framed = True
+        """Aim meshcat's camera at the robot as shown now: every visual's outline over every frame in view."""
+        frame_camera(self.vis, self._outline)
+        self._camera_framed = (self._extent[0].copy(), self._extent[1].copy())
 
     # ------------------------------------------------------------ the page
 
@@ -284,7 +299,7 @@ class Viewer:
             shown = ", ".join(str(i + 1) for i in self.frames[:12]) + (", ..." if len(self.frames) > 12 else "")
             n = len(self.frames)
             out.append(f"animation: {n} frame{'s' if n != 1 else ''} of {self.n_poses} poses, looping at "
-                       f"{self.speed:g} poses/s, the player's time is the pose number (poses {shown})"
+                       f"{self.speed:g} poses/s, the player's time (rounded) is the pose number (poses {shown})"
                        + (f"; {len(self.skipped)} skipped, marked in the page" if self.skipped else ""))
         if self.discrepancy is not None:
             out.append(discrepancy_sentence(self))
