@@ -241,3 +241,33 @@ def test_save_writes_a_png(simulated, tmp_path, paper_robot):
                                    readings=simulated["M"], truth=simulated["truth"])
     im = decode(path.read_bytes())
     assert im.format == "PNG" and im.size[0] > 1000
+
+
+def test_plan_figure_shows_the_planned_poses_beside_the_candidates(paper_robot, tmp_path):
+    """plan-poses --plot: the planned poses (red, numbered as the CSV's rows) are candidates, and each
+    one sits where the forward displacement of its CSV row puts the platform (a second route)."""
+    from conftest import cli_run
+    from modular_pkm.calibration.planning import plan_poses
+    from modular_pkm.io.measurements import read_measurements
+    from modular_pkm.kinematics import forward_displacement_batch
+    from modular_pkm.viz.plan_figure import plan_figure, tilt_and_turn
+
+    csv, png = tmp_path / "plan.csv", tmp_path / "plan.png"
+    r = cli_run("plan-poses", paper_robot.urdf_path, "-n", "16", "--candidates", "120", "-o", csv, "--plot", png)
+    assert r.exit_code == 0, r.output
+    assert decode(png.read_bytes()).size[0] > 1000 and str(png) in r.output
+    plan = plan_poses(paper_robot, n=16, candidates=120)
+    fig = plan_figure(plan)
+    top, side, turn = fig.axes[:3]
+    T = plan.candidate_platforms
+    np.testing.assert_allclose(top.collections[0].get_offsets(), T[:, :2, 3] * 1e3)
+    np.testing.assert_allclose(top.collections[1].get_offsets(), T[plan.chosen, :2, 3] * 1e3)
+    np.testing.assert_allclose(side.collections[1].get_offsets(), T[plan.chosen][:, [0, 2], 3] * 1e3)
+    np.testing.assert_allclose(turn.collections[1].get_offsets(), tilt_and_turn(T[plan.chosen])[:, ::-1])
+    assert [t.get_text() for t in top.texts] == [str(k) for k in range(1, 17)]
+    M = read_measurements(csv, paper_robot)
+    cols = [paper_robot.joint_names.index(n) for n in paper_robot.active_names]
+    _, T_fd, ok = forward_displacement_batch(paper_robot, M[:, cols], M)
+    assert ok.all()
+    shown = np.c_[top.collections[1].get_offsets(), side.collections[1].get_offsets()[:, 1]]
+    np.testing.assert_allclose(T_fd[:, :3, 3] * 1e3, shown, atol=1e-6)

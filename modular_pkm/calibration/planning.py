@@ -63,6 +63,8 @@ class PosePlan:
     #: the same two figures for as many candidates drawn at random (what planning gains over that)
     random_value: float = float("nan")
     random_passive_rms: float = float("nan")
+    #: (c, 4, 4) the candidates' platform poses T_BA (``chosen`` indexes them; for a figure)
+    candidate_platforms: Optional[FloatArray] = None
 
 
 def information_rows(robot: ModelLike, joints: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -235,7 +237,7 @@ def plan_poses(robot: ModelLike, n: int = 50, candidates: int = 5000, criterion:
     if len(model.legs) != 3 or n_passive != 3:   # (a traceback before): the paper's three legs
         raise UserError(f"{getattr(robot, 'urdf_path', model.name)}: plan-poses needs three legs with one passive "
                         f"joint each; the robot has {len(model.legs)} legs and {n_passive} passive joints")
-    _, J = sample_poses(robot, candidates, seed=seed, home=home_pose(robot), translation=translation,
+    T, J = sample_poses(robot, candidates, seed=seed, home=home_pose(robot), translation=translation,
                         rotation_deg=rotation_deg)
     with single_threaded_blas():
         G, V, cs, Q = information_rows(robot, J)
@@ -252,7 +254,7 @@ def plan_poses(robot: ModelLike, n: int = 50, candidates: int = 5000, criterion:
         random_passive = passive_rms(G, rnd, Q, sigma)
     return PosePlan(joints=J[chosen], chosen=chosen, criterion=criterion, value=value, rank=r,
                     predicted_std=std, exchanges=done, predicted_passive_rms=passive,
-                    random_value=random_value, random_passive_rms=random_passive)
+                    random_value=random_value, random_passive_rms=random_passive, candidate_platforms=T)
 
 
 def passive_rms(G: FloatArray, chosen: IntArray, Q: FloatArray, sigma: float) -> float:

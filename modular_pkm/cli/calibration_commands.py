@@ -288,10 +288,13 @@ def validate(urdf: Path, measurements: Path):
               help="--trajectory: seconds to hold still at each pose (record them all).")
 @click.option("--joint-speed", default=0.2, show_default=True, type=float, metavar="RAD_S",
               help="--trajectory: the active joints' peak speed on the moves (rad/s, m/s).")
+@click.option("--plot", "plot_path", default=None, type=click.Path(path_type=Path),
+              help="PNG: the planned poses (numbered as the CSV's rows) beside the candidates: platform "
+                   "position from above and the side, and its tilt against its turn.")
 @force_option
 @user_errors
 def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criterion: str, noise: float, seed: int,
-               trajectory, dwell: float, joint_speed: float, force: bool):
+               trajectory, dwell: float, joint_speed: float, plot_path, force: bool):
     """Choose N calibration poses of URDF by optimal design (greedy exchange on the noise-whitened,
     gauge-fixed identification matrix). Candidates are reachable (every leg's IK within its
     limits, away from singularities) and collision-free (the robot's collision geometry)."""
@@ -303,13 +306,20 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
     if not (noise > 0):
         raise UserError(f"--noise {noise}: must be a positive reading noise in rad")
     tour_files = _tour_files(trajectory, dwell, joint_speed)
-    with command_files(robots_in=[urdf], outputs=[out_csv, *tour_files], force=force) as out:
+    with command_files(robots_in=[urdf], outputs=[out_csv, plot_path, *tour_files], force=force) as out:
+        require_suffix(plot_path, "--plot", (".png",))
         robot = load_robot(urdf)
         plan = _plan(robot, n=n_poses, candidates=candidates, criterion=criterion, sigma=noise, seed=seed)
         write_measurements(out_csv, robot, plan.joints, out=out, planned=True)
         tour_line = _write_tour(robot, plan.joints, tour_files, dwell, joint_speed, out) if tour_files else None
+        if plot_path:
+            from modular_pkm.viz.figures import png_bytes       # matplotlib: only for --plot
+            from modular_pkm.viz.plan_figure import plan_figure
+
+            out.write_bytes(plot_path, png_bytes(plan_figure(plan, title=f"{urdf}: {out_csv}")))
     click.echo(f"wrote {out_csv}: {n_poses} poses chosen from {candidates} reachable, collision-free candidates "
-               f"by criterion {criterion} ({plan.exchanges} exchanges, rank {plan.rank})")
+               f"by criterion {criterion} ({plan.exchanges} exchanges, rank {plan.rank})"
+               + (f"; their figure {plot_path}" if plot_path else ""))
     click.echo(criterion_line(criterion, plan.value, plan.random_value, n_poses))
     std = predicted_std_by_kind(plan, robot)
     (t_median, t_max), (r_median, r_max) = std["translation"], std["rotation"]
