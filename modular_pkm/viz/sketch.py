@@ -10,14 +10,16 @@ A :class:`~modular_pkm.viz.figures.PngFigure`, so it shows inline in Jupyter.
 from __future__ import annotations
 
 import numpy as np
+from matplotlib import patheffects
 
 from modular_pkm.model.poe import chain_frames
 from modular_pkm.viz.figures import PngFigure
+from modular_pkm.viz.model_nodes import leg_rgb
 
 __all__ = ["leg_points", "platform_points", "robot_figure"]
 
-#: leg colours on white paper, the hues of the meshcat view's yellow, magenta and lime
-LEG_COLOURS = ("tab:orange", "tab:purple", "tab:green")
+#: a dark outline under each leg's stroke: the meshcat view's yellow and lime stay visible on white paper
+_OUTLINE = [patheffects.Stroke(linewidth=4.0, foreground="0.15"), patheffects.Normal()]
 
 
 def leg_points(robot, joints) -> list[np.ndarray]:
@@ -37,10 +39,10 @@ def platform_points(robot, T_BA) -> np.ndarray:
 def _draw(ax, legs, anchors, dims) -> None:
     """Sticks, leg ends and the platform triangle on ``ax``, in the coordinates ``dims``."""
     for i, P in enumerate(legs):
-        c = LEG_COLOURS[i % len(LEG_COLOURS)]
-        ax.plot(*(P[:, d] for d in dims), "-", color=c, lw=2.2, label=f"leg {i + 1}")
-        ax.plot(*(P[:-1, d] for d in dims), "o", color=c, ms=4.5, mfc="white")       # joints
-        ax.plot(*(P[-1:, d] for d in dims), "o", color=c, ms=7)                         # leg end
+        c = leg_rgb(i)                                      # the meshcat view's leg colours
+        ax.plot(*(P[:, d] for d in dims), "-", color=c, lw=2.2, label=f"leg {i + 1}", path_effects=_OUTLINE)
+        ax.plot(*(P[:-1, d] for d in dims), "o", color=c, ms=4.5, mfc="white", mec="0.15")   # joints
+        ax.plot(*(P[-1:, d] for d in dims), "o", color=c, ms=7, mec="0.15")                  # leg end
     tri = np.vstack([anchors, anchors[:1]])
     ax.plot(*(tri[:, d] for d in dims), "-", color="0.35", lw=1.2, label="platform (anchors)")
     ax.plot(*(anchors[:, d] for d in dims), "x", color="0.1", ms=7)
@@ -50,7 +52,8 @@ def robot_figure(robot, joints=None, T_BA=None, workspace=None, title=None) -> P
     """The robot at ``joints`` with its platform at ``T_BA`` (both default to the working
     mode's home pose): a 3-D view, a side view (x-z) and a top view (x-y). Joint frames are
     open circles, leg ends filled, anchors crosses; the leg end i meets anchor i when the loops
-    are closed. ``workspace`` (m, 4, 4) platform poses (e.g. from
+    are closed; the legs have the meshcat view's colours and the legend sits below the views.
+    ``workspace`` (m, 4, 4) platform poses (e.g. from
     :func:`~modular_pkm.kinematics.sample_poses`) are drawn in the top view, coloured by
     height. All axes in m, equal scales."""
     if joints is None or T_BA is None:
@@ -67,7 +70,7 @@ def robot_figure(robot, joints=None, T_BA=None, workspace=None, title=None) -> P
     mid = 0.5 * (lo + hi)
 
     fig = PngFigure(figsize=(14.5, 4.8))         # fixed margins: constrained layout mis-sizes 3-D axes
-    grid = fig.add_gridspec(1, 3, left=0.02, right=0.95, bottom=0.11, top=0.86, wspace=0.32,
+    grid = fig.add_gridspec(1, 3, left=0.02, right=0.95, bottom=0.16, top=0.86, wspace=0.32,
                             width_ratios=(1.1, 1.0, 1.0))
     ax3 = fig.add_subplot(grid[0], projection="3d")
     _draw(ax3, legs, anchors, (0, 1, 2))
@@ -104,7 +107,7 @@ def robot_figure(robot, joints=None, T_BA=None, workspace=None, title=None) -> P
         ax.set_ylim(mid[b] - half, mid[b] + half)
         ax.set_aspect("equal")
         ax.grid(True, alpha=0.3)
-    top.legend(loc="upper right", fontsize=7)
+    fig.legend(*top.get_legend_handles_labels(), loc="lower center", ncol=4, fontsize=8, frameon=False)
     fig.suptitle(title if title is not None else f"{robot.name}: legs at the given joints, platform anchors",
                  fontsize=9)
     return fig
