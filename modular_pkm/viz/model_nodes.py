@@ -267,11 +267,23 @@ def joint_frames(leg, q) -> np.ndarray:
     return chain_frames(leg.chain, np.asarray(q, dtype=float)[leg.idx_q])[:-1]
 
 
+#: the joint frames' axes: x red, y green, z blue
+AXIS_RGB = ((0.9, 0.1, 0.1), (0.1, 0.75, 0.1), (0.15, 0.3, 1.0))
+
+
 def load_frames(vis, robot, size: float):
-    """One triad (x red, y green, z blue) of ``size`` per leg joint, hidden until switched on."""
+    """One triad per leg joint, hidden until switched on: three bars of length ``size`` (x red,
+    y green, z blue; a tenth as thick, drawn on top), which stay visible where 1-pixel lines
+    would not, and a small ball at the origin in the leg's colour (which leg the frame is on)."""
     for i, leg in enumerate(robot.legs, start=1):
         for j in range(1, leg.chain.n + 1):
-            vis[FRAMES][f"leg{i}"][f"j{j}"].set_object(mg.triad(size))
+            node = vis[FRAMES][f"leg{i}"][f"j{j}"]
+            for axis, rgb in zip("xyz", AXIS_RGB):
+                bar = node[axis]
+                load_segment(bar, 0.05 * size, rgb)
+                bar.set_transform(segment(np.zeros(3), size * np.eye(3)["xyz".index(axis)]))
+            node["origin"].set_object(mg.Sphere(0.09 * size), mg.MeshPhongMaterial(
+                color=rgb_int(leg_rgb(i - 1)), opacity=0.95, depthTest=False))
     vis[FRAMES].set_property("visible", False)
 
 
