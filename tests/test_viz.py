@@ -410,12 +410,13 @@ class CountingRecorder(SceneRecorder):
 def test_viewer_loads_the_geometry_once(paper_robot, paper_urdf, ghost_urdf):
     """Every object is sent by the constructor; display and play only move nodes. The count is
     the URDF's <visual> elements (the ghost's without the base), three markers per leg (end ball,
-    anchor, closure bar), the ghost's leg ends, two discrepancy bars per leg and one triad per joint."""
+    anchor, closure bar), the ghost's leg ends, two discrepancy bars per leg and one triad per joint
+    (three axis bars and its origin ball)."""
     root = etree.parse(str(paper_urdf)).getroot()
     visuals = {link.get("name"): len(link.findall("visual")) for link in root.iter("link")}
     k = len(paper_robot.legs)
     expected = (sum(visuals.values()) + sum(visuals.values()) - visuals[paper_robot.base_link]
-                + 3 * k + k + 2 * k + len(paper_robot.joint_names))
+                + 3 * k + k + 2 * k + 4 * len(paper_robot.joint_names))
     window = CountingRecorder()
     viewer = Viewer(paper_robot, compare=ghost_urdf, window=window)
     assert window.objects == expected
