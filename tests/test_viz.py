@@ -769,3 +769,24 @@ def test_cli_bad_input(case, paper_urdf, generated, poses_csv, paper_robot, tmp_
     line = one_error_line(result)
     assert result.output.strip().splitlines()[-1] == line, result.output     # the last word
     assert not (tmp_path / "x.html").exists()
+
+
+def test_panel_data_names_roles_planned_and_in_memory_poses(paper_robot, ghost_urdf, tmp_path):
+    """The panel says which model is which (roles), that planned poses are not measurements, and
+    what in-memory poses are (not "poses: poses")."""
+    from modular_pkm.io.measurements import PLANNED_LINE
+    from modular_pkm.viz.hud import hud_data
+
+    _, J = sample_poses(paper_robot, 3, seed=6)
+    view = Viewer(paper_robot, compare=ghost_urdf, roles=("nominal", "calibrated")).play(J)
+    data = hud_data(view)
+    assert data["roles"] == ["nominal", "calibrated"] and data["poses"] == "an array in memory"
+    assert not data["planned"]
+    assert data["legend"][0]["label"].startswith("model") and "calibrated (ghost: wireframe" in data["legend"][-1]["label"]
+    planned = tmp_path / "plan.csv"
+    write_csv(planned, paper_robot.joint_names, J)
+    lines = planned.read_text().splitlines()
+    planned.write_text("\n".join([lines[0], PLANNED_LINE] + lines[1:]) + "\n")
+    assert hud_data(Viewer(paper_robot).play(planned))["planned"] is True
+    page = Viewer(paper_robot).play(planned).static_html()
+    assert "planned poses: passive joints predicted, not measured" in page
