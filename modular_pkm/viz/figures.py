@@ -59,6 +59,8 @@ def png_bytes(fig, dpi: int = 110) -> bytes:
 
 #: leg-end distance errors below this (1 pm) are floating-point round-off of a metre-sized robot, not data
 ROUND_OFF_M = 1e-12
+#: joint errors and reading noises below this (rad) are round-off
+ROUND_OFF_ANGLE = 1e-12
 
 
 def _um(values_m) -> np.ndarray:
@@ -184,10 +186,11 @@ def plot_heldout(ax, report: dict):
     x = np.arange(2)
     ax.plot(x, vals, "o", ms=8, color="tab:purple")
     for xi, v, failed in zip(x, vals, (h.get("failed_before", 0), h.get("failed_after", 0))):
-        ax.annotate(f"{v:.3g} {unit}" + (f"\n{failed} failed" if failed else ""), (xi, v), xytext=(8, 0),
+        text = f"{v:.3g} {unit}" if not v < ROUND_OFF_ANGLE else f"{v:.1g} {unit}: round-off"
+        ax.annotate(text + (f"\n{failed} failed" if failed else ""), (xi, v), xytext=(8, 0),
                     textcoords="offset points", va="center", fontsize=8)
     sigma = (report.get("uncertainty") or {}).get("sigma")
-    if sigma is not None and sigma > 0:
+    if sigma is not None and sigma > ROUND_OFF_ANGLE:        # (exact readings: no noise line at round-off)
         ax.axhline(sigma, color="tab:green", lw=0.9, ls="--", label=f"estimated reading noise ({sigma:.3g} {unit})")
     ax.set_yscale("log")
     ax.set_xticks(x, ["nominal", "calibrated"])
