@@ -486,10 +486,12 @@ def test_demo_runs_generate_simulate_calibrate_validate(tmp_path, monkeypatch):
     titles = [ax.get_title() for ax in fig.axes if ax.get_visible() and ax.get_title()]
     assert titles[:2] == ["calibration progress (Fig. 9)", "leg-end distance errors, 50 poses, before and after"]
     assert any(t.startswith("identification matrix: rank 41 of") for t in titles)
-    assert "leg-end distance error after calibration (\u00b5m)" in titles
+    assert "after calibration: per leg end, RMS of its two distance errors" in titles
     assert "identified vs true parameter errors" in titles
-    title = "".join(fig.get_suptitle().split())             # wrapped at blanks and hyphens
-    assert f"{tmp_path / 'demo' / 'robot.urdf'}from{tmp_path / 'demo' / 'measurements.csv'}" in title
+    assert any(t.startswith("held-out poses (10)") for t in titles)         # the sixth panel is not empty
+    assert all(ax.get_visible() for ax in fig.axes if ax.get_title())
+    title = " ".join(fig.get_suptitle().split())            # wrapped at blanks
+    assert "demo/robot.urdf from demo/measurements.csv" in title
     with Image.open(tmp_path / "demo" / "calibration.png") as im:
         assert im.size == tuple(round(v * 110) for v in fig.get_size_inches())
     assert "rank 41 of 66" in r.output and "calibrated" in r.output
