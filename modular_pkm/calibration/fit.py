@@ -81,6 +81,8 @@ class FitResult:
     pose_t: Optional[FloatArray] = None      # each pose's whitened residual norm, in sigma
     covariance: Optional[FloatArray] = None  # posterior covariance of x (n, n), SI units, gauge fixed
     covariance_data: Optional[FloatArray] = None  # ... from the readings alone: in the identifiable subspace
+    #: the MAP estimate's frequentist covariance H^-1 (B^T B / sigma^2) H^-1 (the sandwich; the plain fit: covariance_data)
+    covariance_sandwich: Optional[FloatArray] = None
     correction: Optional[FloatArray] = None  # the total correction x (first order sum of the steps)
     gauged_rank_initial: int = -1  # rank of the gauge-fixed problem at the nominal model
     cost_history: Optional[list[float]] = None
@@ -432,9 +434,13 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
     if prior is not None:
         Rpost = triangular_factor(np.vstack([Rb, LpN]))
         Ri = np.linalg.inv(Rpost)
-        cov = (N @ (Ri @ Ri.T) @ N.T) * np.outer(cs, cs)
+        Hi = Ri @ Ri.T
+        cov = (N @ Hi @ N.T) * np.outer(cs, cs)
+        # over repeated readings of this robot the estimate scatters as H^-1 (data information) H^-1
+        HiRb = Hi @ Rb.T
+        cov_sandwich = (N @ (HiRb @ HiRb.T) @ N.T) * np.outer(cs, cs)
     else:
-        cov = cov_data
+        cov = cov_sandwich = cov_data
     directions = N @ Vt[:rank].T
     # the gauged singular values of the unweighted problem, as fit_chains reports them
     s_g: FloatArray = np.linalg.svd(Rf @ N, compute_uv=False)
@@ -444,7 +450,8 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
                      gauged_rank=int(np.sum(s_g > rtol * s_g[0])), resolution=np.sum(directions ** 2, axis=1),
                      length_scale=L, halvings=halvings, d_initial=d_initial, d_final=d, estimator="map",
                      sigma=math.sqrt(s2), sigma_given=noise is not None, pose_weights=w,
-                     pose_t=np.sqrt(t2 / max(s2, 1e-300)), covariance=cov, covariance_data=cov_data, correction=xt,
+                     pose_t=np.sqrt(t2 / max(s2, 1e-300)), covariance=cov, covariance_data=cov_data,
+                     covariance_sandwich=cov_sandwich, correction=xt,
                      gauged_rank_initial=rank_init, cost_history=costs,
                      mobility=(mobility_initial, batch.leg_mobility(joint_rows[0], motion.joints)),
                      jacobians=(per_leg_jacobians_wrt_parameters(arrays, motion), rows[0]))

@@ -24,7 +24,7 @@ from modular_pkm.calibration.report import (
 )
 from modular_pkm.calibration.result import CalibrationResult
 from modular_pkm.calibration.trust import TrustCheck, trust_checks
-from modular_pkm.calibration.uncertainty import data_covariance, fit_uncertainty
+from modular_pkm.calibration.uncertainty import data_covariance, fit_uncertainty, passive_reading_std
 from modular_pkm.io.measurements import read_readings
 from modular_pkm.kinematics.modes import with_geometry, with_readings_mode
 from modular_pkm.model import poe
@@ -186,8 +186,12 @@ def calibrate(robot: ModelLike, readings: Any, *, known_distances: Optional[Mapp
     if failures:
         why = "; ".join(text for _, text in failures)
         reason = f"not trustworthy: {why}" if fit.converged else f"{fit.reason}; {why}"
-    heldout = (holdout_report(nominal, model, held_rows)
-               if holdout and not any(name == "anchors" for name, _ in failures) else None)
+    uncertainty = fit_uncertainty(fit, fit.chains, Qs, labels, names, passive=~np.asarray(nominal.active_mask))
+    heldout = None
+    if holdout and not any(name == "anchors" for name, _ in failures):
+        assert uncertainty.covariance_recommended is not None
+        std = passive_reading_std(model, held_rows, uncertainty.covariance_recommended, uncertainty.sigma)
+        heldout = holdout_report(nominal, model, held_rows, std=std)
     return CalibrationResult(
         nominal=robot, model=model, fit=fit, converged=bool(fit.converged) and not failures, reason=reason,
         distance_names=tuple(names), distances=np.asarray(fit.a, dtype=float), nominal_distances=a0,
@@ -195,7 +199,7 @@ def calibrate(robot: ModelLike, readings: Any, *, known_distances: Optional[Mapp
         n_parameters=ParameterLayout(tuple(c.n for c in chains0)).n, rank=int(fit.final["rank"]),
         rank_gauged=int(fit.gauged_rank), condition_number=gauged_condition_number(fit),
         observability_index=float(fit.final["observability_index"]),
-        uncertainty=fit_uncertainty(fit, fit.chains, Qs, labels, names), trust_checks=tuple(checks),
+        uncertainty=uncertainty, trust_checks=tuple(checks),
         failed_checks=tuple(name for name, _ in failures), outliers=flag_outliers(fit), heldout=heldout,
         details=details)
 
@@ -217,7 +221,8 @@ def _plain_uncertainty(fit: FitResult, checks: Sequence[TrustCheck], Qs: Sequenc
     whitened estimate (or the stated noise) and sigma^2 (B^T B)^+ at the final model."""
     fit.sigma = noise if noise is not None else float(next(c.figures["sigma"] for c in checks if c.name == "noise"))
     fit.sigma_given = noise is not None
-    fit.covariance = fit.covariance_data = data_covariance(fit.chains, fit.a, Qs, gauge, fit.sigma, RANK_RTOL)
+    cov = data_covariance(fit.chains, fit.a, Qs, gauge, fit.sigma, RANK_RTOL)
+    fit.covariance = fit.covariance_data = fit.covariance_sandwich = cov     # an unbiased estimator: one covariance
 
 
 def describe_estimator(plain: bool, prior: Prior, noise: Optional[float], robust: str) -> dict[str, Any]:

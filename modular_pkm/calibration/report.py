@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
@@ -15,7 +15,7 @@ from modular_pkm.experiment.validation import predict_passive
 from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import KinematicModel
 from modular_pkm.model.readings import CalibrationWarning
-from modular_pkm.support.arrays import FloatArray
+from modular_pkm.support.arrays import BoolArray, FloatArray
 
 #: corrections beyond these are not assembly errors: wrong units, wrong robot or wrong columns
 PLAUSIBLE_TRANSLATION = 0.05    # fraction of the mean anchor distance
@@ -37,10 +37,28 @@ class HeldOut:
     calibrated_rms: float
     nominal_failed: int
     calibrated_failed: int
+    #: per held-out pose and passive joint: the calibrated model's error, its predicted std
+    #: (:func:`.uncertainty.passive_reading_std`) and whether it is inside its 95 % interval
+    errors: Optional[FloatArray] = field(default=None, repr=False)
+    std: Optional[FloatArray] = field(default=None, repr=False)
+    within: Optional[BoolArray] = field(default=None, repr=False)
+
+    @property
+    def coverage(self) -> float:
+        """Fraction of the held-out passive errors inside their 95 % intervals (NaN without them)."""
+        return float("nan") if self.within is None or not self.within.size else float(np.mean(self.within))
 
     def to_dict(self) -> dict[str, Any]:
-        return {"before": self.nominal_rms, "after": self.calibrated_rms, "failed_before": self.nominal_failed,
-                "failed_after": self.calibrated_failed, "unit": self.unit, "n_poses": self.n_poses}
+        out: dict[str, Any] = {"before": self.nominal_rms, "after": self.calibrated_rms,
+                               "failed_before": self.nominal_failed, "failed_after": self.calibrated_failed,
+                               "unit": self.unit, "n_poses": self.n_poses}
+        if self.std is not None and self.errors is not None and self.within is not None:
+            out.update(errors=self.errors.tolist(), std=self.std.tolist(), within_95=self.within.tolist(),
+                       coverage_95=self.coverage,
+                       note="errors: calibrated prediction minus reading per held-out pose and passive joint; "
+                            "std: its predicted standard deviation (recommended covariance and reading noise); "
+                            "within_95: |error| <= 1.96 std (about 95 % of them should be)")
+        return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -200,9 +218,11 @@ def flag_outliers(fit: FitResult) -> Outliers:
                     residual_sigmas=np.asarray(t, dtype=float) if noisy and fit.pose_t is not None else None)
 
 
-def holdout_report(nominal: KinematicModel, calibrated: KinematicModel, held: FloatArray) -> HeldOut:
+def holdout_report(nominal: KinematicModel, calibrated: KinematicModel, held: FloatArray,
+                   std: Optional[FloatArray] = None) -> HeldOut:
     """Passive joints of held-out poses predicted from their active ones (nominal vs
-    calibrated), each started from the working mode's home (:func:`modular_pkm.experiment.validation.validate`).
+    calibrated), each started from the working mode's home (:func:`modular_pkm.experiment.validation.validate`);
+    ``std`` (n, passive joints): each calibrated prediction error's std, for its 95 % interval.
 
     >>> home = paper_robot.kin.mode.home_joints[None]
     >>> holdout_report(paper_robot.kin, paper_robot.kin, home)
@@ -210,5 +230,8 @@ def holdout_report(nominal: KinematicModel, calibrated: KinematicModel, held: Fl
     """
     before = predict_passive(nominal, held)
     after = predict_passive(calibrated, held)
+    if std is not None:
+        after = after.with_intervals(std)
     return HeldOut(n_poses=int(held.shape[0]), unit=before.unit, nominal_rms=before.rms, calibrated_rms=after.rms,
-                   nominal_failed=before.failed, calibrated_failed=after.failed)
+                   nominal_failed=before.failed, calibrated_failed=after.failed, errors=after.errors, std=after.std,
+                   within=after.within)

@@ -9,14 +9,18 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Optional
 
+import numpy as np
+
 from modular_pkm.calibration.fit import FitResult
 from modular_pkm.calibration.report import HeldOut, Outliers
 from modular_pkm.calibration.trust import TrustCheck
-from modular_pkm.calibration.uncertainty import Uncertainty
+from modular_pkm.calibration.uncertainty import Uncertainty, passive_reading_std
+from modular_pkm.experiment.validation import Validation
 from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import KinematicModel, ModelLike, as_model
 from modular_pkm.model.robot import Robot, with_kinematics, write_robot
@@ -170,6 +174,37 @@ class CalibrationResult:
             typed["heldout_passive_rms_rad"] = self.heldout.to_dict()
         both = {**self.details, **typed}
         return {k: both[k] for k in (*REPORT_ORDER, *both) if k in both} if both else {}
+
+    def prediction_std(self, readings: Any) -> FloatArray:
+        """Per pose of ``readings`` (n, N) and passive joint: the std of the error ``validate``
+        measures (the calibrated prediction from the active readings minus the passive
+        readings), from the recommended covariance and the reading noise
+        (:func:`.uncertainty.passive_reading_std`)."""
+        cov = self.uncertainty.covariance_recommended
+        assert cov is not None, "calibrate() gives every result its recommended covariance"
+        return passive_reading_std(self.model, np.asarray(readings, dtype=float), cov, self.noise)
+
+    def validate(self, readings: Any, *, label: Optional[str] = None) -> Validation:
+        """:func:`~modular_pkm.experiment.validation.validate` the calibrated model on ``readings``
+        (array or CSV path) with each error's 95 % interval (``within``, ``coverage``).
+
+        Readings of the same robot the fit did not see: about 95 % of the passive errors are
+        inside their intervals (here 60 of 60):
+
+        >>> sim = mp.simulate(paper_robot, 70, seed=6, noise=1e-4)
+        >>> result = mp.calibrate(paper_robot, sim.readings[:50])
+        >>> v = result.validate(sim.readings[50:])
+        >>> v.within.shape, bool(v.coverage >= 0.9)
+        ((20, 3), True)
+        """
+        from modular_pkm.experiment.validation import validate
+        from modular_pkm.io.measurements import read_readings
+
+        if isinstance(readings, (str, os.PathLike)):
+            label = str(readings) if label is None else label
+            readings = read_readings(readings, self.model)
+        v = validate(self.model, readings, label=label)
+        return v.with_intervals(self.prediction_std(readings))
 
     def to_json(self) -> str:
         """The report as JSON text (what ``modular-pkm calibrate --report`` writes): plain

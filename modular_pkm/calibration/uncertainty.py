@@ -9,11 +9,29 @@ The MAP fit also gives the posterior ``(B^T B / sigma^2 + L^T L)^-1``, in which
 those directions keep the prior's variance.  A leg end's predicted accuracy is
 ``J_i Sigma_i J_i^T`` (eq. 19) at each pose; a distance's is ``a_r Sigma a_r^T``
 for its row ``a_r = [J -I]`` (eq. 27), which is gauge-free.
+
+The MAP fit also gives the estimator's *sandwich* covariance
+``H^-1 (B^T B / sigma^2) H^-1`` (``H`` the posterior information): how its estimate
+scatters over repeated readings of this one robot.  The posterior answers "where
+is this robot, given the catalogue's tolerances and these readings"; the
+sandwich answers "how much would another set of readings move the estimate".
+The posterior is the sandwich plus ``H^-1 H_p H^-1``, the expected square of the
+prior's pull ``-H^-1 H_p x`` over robots built to the tolerances: the estimate's
+mean squared error.  The sandwich alone scatters right but leaves that bias out,
+so its intervals are short at large noise (the prior pulls harder); the
+intervals (:data:`RECOMMENDED`) use the posterior, and both are reported.
+
+Predictions at a pose (eq. 27 linearised): the passive joints solved from the
+active ones move by ``dq_p = -J_p^-1 (J_q e + A dx)`` for reading noise e and
+parameter error dx (``J_p`` the passive columns of ``J_q = dd/dq``), so the
+error of a prediction against a passive reading has covariance
+``J_p^-1 (sigma^2 J_q D^2 J_q^T + A Sigma A^T) J_p^-T`` (D: the joints' relative
+noise); a leg-end distance's is ``sigma^2 J_q D^2 J_q^T + A Sigma A^T``.
 """
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence
 
 import numpy as np
@@ -32,6 +50,10 @@ if TYPE_CHECKING:
 
 CORRELATION_LIMIT = 0.9
 MAX_CORRELATION_PAIRS = 50
+#: the covariance each estimator's intervals use: the MAP fit's sandwich, the plain fit's own
+RECOMMENDED = {"map": "posterior", "plain": "identifiable subspace"}
+#: two-sided 95 % normal quantile: the intervals' half-width in standard deviations
+Z95 = 1.959963984540054
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,12 +78,29 @@ class Uncertainty:
     leg_end_position_std: tuple[float, ...]
     leg_end_position_std_identifiable: tuple[float, ...]
     distance_std: Mapping[str, float]
+    #: which covariance the intervals use (:data:`RECOMMENDED`); the parameters' std and the
+    #: distances' RMS std from the sandwich covariance (the estimate's repeatability); per fit pose
+    #: the std the calibrated model adds to its passive-joint predictions (m, p) and its leg-end
+    #: distances (m, k), from the recommended covariance
+    recommended: str = ""
+    parameter_std_sandwich: FloatArray = field(default_factory=lambda: np.zeros(0))
+    distance_std_sandwich: Mapping[str, float] = field(default_factory=dict)
+    pose_passive_std: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+    pose_distance_std: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+    #: the recommended covariance itself (n, n), SI units: what :meth:`.result.CalibrationResult.predict` uses
+    covariance_recommended: Optional[FloatArray] = field(default=None, repr=False)
 
     NOTE = ("parameter_std: from the estimator's covariance (MAP: the posterior, in which directions the "
             "distances cannot see keep the prior's tolerance); *_identifiable: sigma^2 (B^T B)^+ in the "
             "identifiable subspace (gauge fixed, those directions have no variance). "
             "leg_end_position_std_m: RMS over the fit poses of the predicted leg-end position std; "
-            "distance_std_m: of the leg-end distance errors (gauge-free).")
+            "distance_std_m: of the leg-end distance errors (gauge-free). "
+            "recommended: the covariance the intervals use (95 % = 1.96 std). MAP: the posterior, which is the "
+            "sandwich plus the prior's expected pull: the mean squared error of the estimate for a robot built to "
+            "the catalogue's tolerances. *_sandwich: H^-1 (B^T B/sigma^2) H^-1, how the estimate scatters over "
+            "repeated readings of this one robot (its repeatability; it leaves out the pull toward the nominal, "
+            "so as an interval it is too short when the noise is large). pose_*_std: per fit pose, the std the "
+            "calibrated model adds to a prediction (without the reading noise).")
 
     def to_dict(self) -> dict[str, Any]:
         """The report's ``uncertainty`` section (plain lists and numbers, with its notes)."""
@@ -77,6 +116,11 @@ class Uncertainty:
             "leg_end_position_std_m": list(self.leg_end_position_std),
             "leg_end_position_std_identifiable_m": list(self.leg_end_position_std_identifiable),
             "distance_std_m": dict(self.distance_std),
+            "recommended": self.recommended,
+            "parameter_std_sandwich": self.parameter_std_sandwich.tolist(),
+            "distance_std_sandwich_m": dict(self.distance_std_sandwich),
+            "pose_passive_std": self.pose_passive_std.tolist(),
+            "pose_distance_std_m": self.pose_distance_std.tolist(),
             "note": self.NOTE,
         }
 
@@ -181,12 +225,107 @@ def final_jacobians(chains: Sequence[poe.Chain], a: FloatArray,
     return per_leg_jacobians_wrt_parameters(arrays, motion), linearise(arrays, motion)[1]
 
 
+def prediction_rows(chains: Sequence[poe.Chain], Qs: Sequence[FloatArray]) -> tuple[FloatArray, FloatArray]:
+    """(A (m, k, n) of eq. 27, J_q = dd/dq (m, k, N) in the robot's joint order) at poses ``Qs``
+    (per leg (m, n_i) joints): the rows every prediction std below is made of.
+
+    >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (4, 3)) for i in range(3)]
+    >>> A, Jq = prediction_rows(paper_robot.kin.chains, Qs)
+    >>> A.shape, Jq.shape
+    ((4, 3, 66), (4, 3, 9))
+    """
+    from modular_pkm.calibration.error_model import distance_jacobian_wrt_parameters
+
+    d, Jd, Jq = distance_jacobian_wrt_parameters(chains, Qs, joints=True)
+    m, k = d.shape
+    A = np.concatenate([Jd, np.broadcast_to(-np.eye(k), (m, k, k))], axis=2)
+    return A, Jq
+
+
+def _noise_block(Jq: FloatArray, sigma: float, joint_scale: Optional[FloatArray]) -> FloatArray:
+    """``sigma^2 J_q D^2 J_q^T`` (m, k, k): what the reading noise puts into the distances."""
+    Jw = Jq if joint_scale is None else Jq * np.asarray(joint_scale, dtype=float)
+    out: FloatArray = sigma ** 2 * (Jw @ Jw.transpose(0, 2, 1))
+    return out
+
+
+def distance_prediction_std(A: FloatArray, Jq: FloatArray, cov: FloatArray, sigma: float,
+                            joint_scale: Optional[FloatArray] = None) -> tuple[FloatArray, FloatArray]:
+    """Per pose and anchor pair: (std of the calibrated model's leg-end distance error,
+    sqrt(diag A Sigma A^T); std of the distance error of a reading,
+    sqrt(diag(A Sigma A^T + sigma^2 J_q D^2 J_q^T))), both (m, k) in m.
+
+    Only a12 uncertain (1 mm), no reading noise: 1 mm on the first pair, nothing on the others:
+
+    >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (2, 3)) for i in range(3)]
+    >>> A, Jq = prediction_rows(paper_robot.kin.chains, Qs)
+    >>> cov = np.zeros((66, 66)); cov[63, 63] = 1e-6
+    >>> model, total = distance_prediction_std(A, Jq, cov, 0.0)
+    >>> np.round(model, 9).tolist(), bool(np.allclose(model, total))
+    ([[0.001, 0.0, 0.0], [0.001, 0.0, 0.0]], True)
+    """
+    var_model = np.einsum("mkn,nj,mkj->mk", A, cov, A)
+    var_noise = np.einsum("mkk->mk", _noise_block(Jq, sigma, joint_scale))
+    return np.sqrt(np.clip(var_model, 0.0, None)), np.sqrt(np.clip(var_model + var_noise, 0.0, None))
+
+
+def passive_prediction_std(A: FloatArray, Jq: FloatArray, passive: Any, cov: FloatArray, sigma: float,
+                           joint_scale: Optional[FloatArray] = None) -> tuple[FloatArray, FloatArray]:
+    """Per pose and passive joint (m, p): (std of the passive joints the calibrated model predicts
+    from exact active readings, from ``P Sigma P^T`` with ``P = J_p^-1 A``; std of the prediction
+    from noisy active readings minus a noisy passive reading, from
+    ``J_p^-1 (A Sigma A^T + sigma^2 J_q D^2 J_q^T) J_p^-T``). ``passive`` (N,): the passive joints.
+
+    Checked against a Monte-Carlo of the linearised closure: reading noise only, 1e-3 rad on
+    every joint; the passive error -J_p^-1 J_q e of 4000 draws has the predicted std to 5 %:
+
+    >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (1, 3)) for i in range(3)]
+    >>> A, Jq = prediction_rows(paper_robot.kin.chains, Qs)
+    >>> passive = ~paper_robot.kin.active_mask
+    >>> _, total = passive_prediction_std(A, Jq, passive, np.zeros((66, 66)), 1e-3)
+    >>> e = np.random.default_rng(0).normal(0.0, 1e-3, (4000, 9))
+    >>> dq = -np.linalg.solve(Jq[0][:, passive], Jq[0] @ e.T).T
+    >>> bool(np.all(np.abs(dq.std(axis=0) / total[0] - 1) < 0.05))
+    True
+    """
+    passive = np.asarray(passive, dtype=bool)
+    Jp = Jq[:, :, passive]
+    P = np.linalg.solve(Jp, A)                                   # (m, p, n)
+    var_model = np.einsum("mpn,nj,mpj->mp", P, cov, P)
+    Jn = np.linalg.solve(Jp, _noise_block(Jq, sigma, joint_scale))  # J_p^-1 S
+    Sp = np.linalg.solve(Jp, Jn.transpose(0, 2, 1))              # J_p^-1 S J_p^-T (S symmetric)
+    var_noise = np.einsum("mpp->mp", Sp)
+    return np.sqrt(np.clip(var_model, 0.0, None)), np.sqrt(np.clip(var_model + var_noise, 0.0, None))
+
+
+def passive_reading_std(model: Any, M: FloatArray, cov: FloatArray, sigma: float,
+                        joint_scale: Optional[FloatArray] = None) -> FloatArray:
+    """Per pose of readings M (n, N) and passive joint: the std of a ``validate`` error (the
+    passive joints ``model`` predicts from the pose's active readings minus its passive
+    readings), from the parameters' covariance ``cov`` and the reading noise sigma
+    (:func:`passive_prediction_std`, linearised at the readings).
+
+    No parameter uncertainty: at home the elbows' std is the noise carried through the closure,
+    larger than the noise itself:
+
+    >>> std = passive_reading_std(paper_robot.kin, paper_robot.kin.mode.home_joints[None], np.zeros((66, 66)), 1e-4)
+    >>> std.shape, bool(np.all(std > 1e-4))
+    ((1, 3), True)
+    """
+    M = np.atleast_2d(np.asarray(M, dtype=float))
+    A, Jq = prediction_rows(model.chains, [M[:, sl] for sl in model.joint_slices])
+    return passive_prediction_std(A, Jq, ~np.asarray(model.active_mask), cov, sigma, joint_scale)[1]
+
+
 def fit_uncertainty(fit: FitResult, chains: Sequence[poe.Chain], Qs: Sequence[FloatArray],
-                    labels: Sequence[Mapping[str, Any]], pair_names: Sequence[str]) -> Uncertainty:
+                    labels: Sequence[Mapping[str, Any]], pair_names: Sequence[str],
+                    passive: Optional[Any] = None) -> Uncertainty:
     """The :class:`Uncertainty` of a finished fit (SI units; the std of every parameter in the
     layout order): std, correlations and accuracies from the estimator's covariance (MAP: the
     posterior; plain: the identifiable subspace), plus the identifiable-subspace std and
-    leg-end accuracy. ``labels``: the layout's (:meth:`.parameters.ParameterLayout.labels`).
+    leg-end accuracy, and the :data:`RECOMMENDED` covariance's figures per fit pose
+    (``passive`` (N,): the robot's passive joints, for their prediction std).
+    ``labels``: the layout's (:meth:`.parameters.ParameterLayout.labels`).
 
     Readings with 1e-4 rad of noise: sigma estimated within 10 %, and each anchor distance
     known to tens of micrometres:
@@ -204,6 +343,12 @@ def fit_uncertainty(fit: FitResult, chains: Sequence[poe.Chain], Qs: Sequence[Fl
     cov, cov_d = fit.covariance, fit.covariance_data
     assert cov is not None and cov_d is not None, "the fit has no covariance (calibrate() gives every fit one)"
     Js, rows = fit.jacobians or final_jacobians(chains, fit.a, Qs)
+    recommended = RECOMMENDED[fit.estimator]
+    cov_s = fit.covariance_sandwich if fit.covariance_sandwich is not None else cov_d
+    cov_r = cov if fit.estimator == "map" else cov_d
+    A, Jq = prediction_rows(chains, Qs)
+    pose_passive = (passive_prediction_std(A, Jq, passive, cov_r, 0.0)[0] if passive is not None and np.any(passive)
+                    else np.zeros((A.shape[0], 0)))
     return Uncertainty(
         sigma=float(fit.sigma), sigma_given=fit.sigma_given,
         covariance="posterior (MAP, tolerance prior)" if fit.estimator == "map" else "identifiable subspace",
@@ -212,7 +357,11 @@ def fit_uncertainty(fit: FitResult, chains: Sequence[poe.Chain], Qs: Sequence[Fl
         correlations=tuple(strong_correlations(cov, names)),
         leg_end_position_std=tuple(leg_end_accuracy(chains, Qs, cov, Js)),
         leg_end_position_std_identifiable=tuple(leg_end_accuracy(chains, Qs, cov_d, Js)),
-        distance_std=dict(zip(pair_names, distance_accuracy(chains, fit.a, Qs, cov, rows))))
+        distance_std=dict(zip(pair_names, distance_accuracy(chains, fit.a, Qs, cov, rows))),
+        recommended=recommended, parameter_std_sandwich=standard_deviations(cov_s),
+        distance_std_sandwich=dict(zip(pair_names, distance_accuracy(chains, fit.a, Qs, cov_s, rows))),
+        pose_passive_std=pose_passive, pose_distance_std=distance_prediction_std(A, Jq, cov_r, 0.0)[0],
+        covariance_recommended=cov_r)
 
 
 def data_covariance(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArray], gauge: Gauge,

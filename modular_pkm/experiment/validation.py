@@ -9,6 +9,7 @@ the file, and stays in the machine's assembly mode.
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 from dataclasses import dataclass
 from typing import Any, Mapping, Optional
@@ -27,6 +28,8 @@ from modular_pkm.support.errors import UserError
 PLATFORM_DOF = 6
 SUBSTEP = 0.05          # rad (or m): largest active-joint change per forward-displacement sub-step
 MAX_SUBSTEPS = 40
+#: two-sided 95 % normal quantile: an interval's half-width in standard deviations
+Z95 = 1.959963984540054
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -39,7 +42,10 @@ class Validation:
     ``failed``: poses whose forward displacement failed (no prediction); ``ok`` (n,):
     which poses were solved; ``errors`` (n, passive joints): predicted minus read
     (a failed pose's row is what its last sub-step reached); ``n_poses``; ``robot``:
-    the name of the robot that predicted.
+    the name of the robot that predicted. With intervals (:meth:`with_intervals`, e.g.
+    from :meth:`~modular_pkm.calibration.result.CalibrationResult.validate`): ``std``
+    (n, passive joints), each error's predicted standard deviation, and ``within``, whether
+    a solved pose's error is inside its 95 % interval (``|error| <= 1.96 std``).
 
     ``rms`` is the RMS of ``errors`` over the solved poses:
 
@@ -56,11 +62,33 @@ class Validation:
     errors: FloatArray
     n_poses: int
     robot: str = ""
+    std: Optional[FloatArray] = None
+    within: Optional[BoolArray] = None
+
+    def with_intervals(self, std: FloatArray) -> "Validation":
+        """This validation with each error's predicted std (n, passive joints) and ``within``.
+
+        >>> v = mp.validate(paper_robot, mp.simulate(paper_robot, 2, seed=3).readings)
+        >>> w = v.with_intervals(np.full(v.errors.shape, 1.0))          # 1 rad: every error is inside
+        >>> bool(w.within.all()), w.coverage
+        (True, 1.0)
+        """
+        std = np.asarray(std, dtype=float)
+        within = (np.abs(self.errors) <= Z95 * std) & self.ok[:, None]
+        return dataclasses.replace(self, std=std, within=within)
+
+    @property
+    def coverage(self) -> float:
+        """Fraction of the solved poses' passive errors inside their 95 % intervals (NaN without intervals)."""
+        if self.within is None or not self.ok.any():
+            return float("nan")
+        return float(np.mean(self.within[self.ok]))
 
     def __repr__(self) -> str:
         by = ", ".join(f"{v:.3g} {u}" for u, v in self.rms_by_type.items()) or f"nan {self.unit}"
+        inside = "" if self.within is None else f", {100 * self.coverage:.0f} % within the 95 % intervals"
         return (f"Validation({self.n_poses} poses, robot {self.robot!r}: passive-joint RMS {by}, "
-                f"{self.failed} failed)")
+                f"{self.failed} failed{inside})")
 
 
 def predict_passive(robot: ModelLike, M: FloatArray, guesses: Optional[FloatArray] = None) -> Validation:
