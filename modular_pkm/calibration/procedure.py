@@ -163,7 +163,8 @@ def calibrate(robot: ModelLike, readings: Any, *, known_distances: Optional[Mapp
                       CalibrationWarning, stacklevel=3)
     corrections = frame_corrections(chains0, fit.chains)
     checks = trust_checks(fit, chains0, a0, Qs, prior=tol_prior, noise=noise, rank_initial=rank0,
-                          leg_names=[leg.name for leg in nominal.legs], corrections=corrections)
+                          leg_names=[leg.name for leg in nominal.legs], corrections=corrections, gauge=gauge,
+                          joint_names=[n for leg in nominal.legs for n in leg.joint_names])
     if plain:
         _plain_uncertainty(fit, checks, Qs, gauge, noise)
     warn_implausible(fit, corrections, a0, label)

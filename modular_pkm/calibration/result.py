@@ -63,7 +63,7 @@ class CalibrationResult:
     >>> result.converged, result.gauge, result.estimator, result.flagged_poses, result.failed_checks
     (True, 'perimeter', 'map', (), ())
     >>> round(result.noise, 4), [c.name for c in result.trust_checks]
-    (0.0001, ['rank', 'mobility', 'noise', 'tolerances', 'outliers'])
+    (0.0001, ['rank', 'mobility', 'noise', 'tolerances', 'model', 'outliers'])
 
     The report is the serialisation of these fields; the calibrated robot is written by its
     writer, URDF and sidecar together:

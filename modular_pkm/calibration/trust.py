@@ -15,7 +15,11 @@ real calibration of this robot can be:
   at p = 1e-6) or, with the noise estimated, a noise level an encoder can have;
 * tolerances: no correction exceeds :data:`TOLERANCE_SIGMAS` of the modules'
   assembly tolerances (:mod:`.prior`);
-* outliers: at most :data:`MAX_OUTLIER_FRACTION` of the poses disagree.
+* outliers: at most :data:`MAX_OUTLIER_FRACTION` of the poses disagree;
+* model: the whitened residual has no structure the noise model lacks (a trend,
+  curvature or cyclic error in a joint's readings, one following the other legs:
+  :mod:`.adequacy`), else the readings carry an error the model does not explain
+  and the joints and shapes are named.
 """
 from __future__ import annotations
 
@@ -26,9 +30,11 @@ import numpy as np
 
 from modular_pkm.calibration import batch
 from modular_pkm.calibration import noise as nz
+from modular_pkm.calibration.adequacy import ADEQUACY_P, residual_structure
 from modular_pkm.calibration.corrections import frame_corrections
 from modular_pkm.calibration.error_model import distance_jacobian_wrt_parameters
 from modular_pkm.calibration.fit import POLISH_SIGMA, FitResult
+from modular_pkm.calibration.identification import Gauge
 from modular_pkm.calibration.parameters import ParameterLayout
 from modular_pkm.calibration.prior import Prior
 from modular_pkm.model import poe
@@ -115,6 +121,37 @@ def whitened_sigma(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[Floa
     return float(np.sqrt(np.sum(t2) / max(m * k - n_params, 1))), t2
 
 
+def model_check(fit: FitResult, Qs: Sequence[FloatArray], gauge: Gauge, sigma: float,
+                joint_names: Sequence[str]) -> TrustCheck:
+    """The 'model' check: :func:`.adequacy.residual_structure` of the fit's whitened residual;
+    it fails naming each joint with structure, its shape and size.
+
+    A cyclic error of 0.1 deg, 100 cycles per turn, on leg 1's second joint (1e-4 rad noise):
+
+    >>> from modular_pkm.calibration.identification import Gauge
+    >>> sim = mp.simulate(paper_robot, 60, seed=1, noise=1e-4)
+    >>> R = sim.readings.copy(); R[:, 1] += np.deg2rad(0.1) * np.sin(100 * R[:, 1])
+    >>> fit = mp.calibrate(paper_robot, R).fit
+    >>> gauge = Gauge("perimeter", perimeter_m=float(anchor_distances(paper_robot).sum()))
+    >>> check = model_check(fit, [R[:, sl] for sl in paper_robot.joint_slices], gauge, fit.sigma,
+    ...                     paper_robot.joint_names)
+    >>> check.ok, check.figures["findings"][0]["joint"], check.figures["findings"][0]["shape"]
+    (False, 'leg1_q2', 'periodic-99.9')
+    """
+    findings, n_tests = residual_structure(fit.chains, fit.a, Qs, gauge, sigma, joint_names,
+                                           weights=fit.pose_weights)
+    if not findings:
+        return _check("model", True, f"no structure in the whitened residual beyond the noise ({n_tests} tests of "
+                      f"trends, curvature, cyclic errors and cross-leg terms, family-wise p {ADEQUACY_P:g})",
+                      tests=n_tests, p_limit=ADEQUACY_P, findings=[])
+    what = "; ".join(f"{fd.joint}: {fd.description} (chi-square {fd.statistic:.3g} for {fd.dof} dof, "
+                     f"p {fd.p_value:.1g}, size {fd.amplitude:.2g} rad or m)" for fd in findings[:4])
+    more = f" and {len(findings) - 4} more joints" if len(findings) > 4 else ""
+    return _check("model", False, f"the model does not explain these readings: {what}{more}; a reading error "
+                  "calibration cannot absorb (gain, deflection, cyclic encoder error), or the wrong robot",
+                  tests=n_tests, p_limit=ADEQUACY_P, findings=[fd.to_dict() for fd in findings])
+
+
 def _check(name: str, ok: bool | np.bool_, text: str, **values: Any) -> TrustCheck:
     return TrustCheck(name, bool(ok), text, {k: _plain(v) for k, v in values.items()})
 
@@ -130,9 +167,12 @@ def _plain(v: Any) -> Any:
 def trust_checks(fit: FitResult, chains0: Sequence[poe.Chain], a0: FloatArray, Qs: Sequence[FloatArray],
                  prior: Optional[Prior] = None, noise: Optional[float] = None, rank_initial: Optional[int] = None,
                  leg_names: Optional[Sequence[str]] = None,
-                 corrections: Optional[Sequence[Mapping[str, Any]]] = None) -> list[TrustCheck]:
+                 corrections: Optional[Sequence[Mapping[str, Any]]] = None, gauge: Optional[Gauge] = None,
+                 joint_names: Optional[Sequence[str]] = None) -> list[TrustCheck]:
     """The checks of the module docstring on a finished fit (:class:`TrustCheck`).
-    ``corrections``: :func:`.corrections.frame_corrections` of the fit, if already computed.
+    ``corrections``: :func:`.corrections.frame_corrections` of the fit, if already computed;
+    ``gauge``: the fit's, for the model check (without it that check is not made), which
+    names the joints by ``joint_names`` (default leg1_q1, ...).
 
     A calibration of noisy readings passes every check:
 
@@ -196,6 +236,9 @@ def trust_checks(fit: FitResult, chains0: Sequence[poe.Chain], a0: FloatArray, Q
         out.append(_check("tolerances", ok, f"largest correction {worst:.2g} tolerance std"
                           + ("" if ok else f" > {TOLERANCE_SIGMAS:g}: not an assembly error"),
                           worst_sigmas=worst, limit=TOLERANCE_SIGMAS))
+    if gauge is not None:
+        names = joint_names or [f"{leg}_q{j + 1}" for leg, q in zip(leg_names, Qs) for j in range(q.shape[1])]
+        out.append(model_check(fit, Qs, gauge, sigma, names))
     frac = float(np.mean(~good))
     out.append(_check("outliers", frac <= MAX_OUTLIER_FRACTION,
                       f"{int((~good).sum())} of {m} poses beyond {nz.OUTLIER_SIGMAS:.2f} sigma"
