@@ -243,10 +243,11 @@ SIGMA_FLOOR = 1e-14     # rad: a whitened residual below this is round-off
 def fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[FloatArray], gauge: Gauge,
             prior: Optional[Prior] = None, noise: Optional[float] = None, robust: str = "cauchy",
             max_iter: int = DEFAULT_MAX_ITER, rtol: float = RANK_RTOL, length_scale: Optional[float] = None,
-            start: Optional[Linearisation] = None) -> FitResult:
+            start: Optional[Linearisation] = None, joint_scale: Optional[FloatArray] = None) -> FitResult:
     """The errors-in-variables MAP fit (:mod:`.noise`, :mod:`.prior`), single-threaded BLAS;
     see :func:`_fit_map`. ``start``: :func:`.linearisation.nominal_linearisation` of these
-    chains and readings, if already computed.
+    chains and readings, if already computed; ``joint_scale`` (N,): each joint's noise
+    relative to sigma (:func:`.noise.whitening`; default 1 for every joint).
 
     Readings with 1e-4 rad of noise: the noise level is estimated to about 10 %, and the
     catalogue prior keeps the corrections within the tolerances.
@@ -261,12 +262,14 @@ def fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Flo
     (True, 'map', 0.0001, (66, 66))
     """
     with single_threaded_blas():
-        return _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol, length_scale, start)
+        return _fit_map(chains, a_nominal, Qs, gauge, prior, noise, robust, max_iter, rtol, length_scale, start,
+                        joint_scale)
 
 
 def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[FloatArray], gauge: Gauge,
              prior: Optional[Prior], noise: Optional[float], robust: str, max_iter: int, rtol: float,
-             length_scale: Optional[float], start: Optional[Linearisation] = None) -> FitResult:
+             length_scale: Optional[float], start: Optional[Linearisation] = None,
+             joint_scale: Optional[FloatArray] = None) -> FitResult:
     """Gauss-Newton on ``sum_i w_i |W_i y_i|^2 / sigma^2 + |L x|^2`` subject to the gauge.
 
     Per iteration: whiten each pose by the noise its readings induce (``W_i``,
@@ -307,7 +310,7 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
         y, A, d, Jq = done or linearise(arrays, motion, joints=True)
         joint_rows[0] = Jq
         rows[0] = A
-        return y, A * cs, nz.whitening(Jq), d
+        return y, A * cs, nz.whitening(Jq, joint_scale), d
 
     def cost(t2: FloatArray, s2: float, w: FloatArray, x: FloatArray) -> float:
         # the objective for whitened residual norms t2 (:func:`.noise.whitened_norms`)

@@ -21,7 +21,7 @@ or Huber ``min(1, c sigma / t)``.
 from __future__ import annotations
 
 import math
-from typing import Optional
+from typing import Any, Optional, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -168,3 +168,131 @@ def weighted_sigma2(t2: FloatArray, w: FloatArray, k: int, n_params: int) -> flo
     1.0
     """
     return float(w @ t2) / max(k * float(w.sum()) - n_params, 1.0)
+
+
+def noise_components(Jq: FloatArray, y: FloatArray, groups: npt.ArrayLike, n_params: int = 0,
+                     weights: Optional[FloatArray] = None, iterations: int = 30) -> tuple[FloatArray, FloatArray]:
+    """(sigma_g (G,), standard error of sigma_g^2 (G,)): the reading noise of each group of
+    joints from the residuals y (m, k) alone, by maximum likelihood (Fisher scoring).
+
+    With the noise of group g on its joints (``groups`` (G, N), a row's true entries), a
+    pose's residual is ``y_i ~ N(0, Sigma_i)``, ``Sigma_i = sum_g sigma_g^2 S_ig``,
+    ``S_ig = J_q,g J_q,g^T``.  Score and information of the variances:
+
+        u_g = 1/2 sum_i (y_i^T Sigma_i^-1 S_ig Sigma_i^-1 y_i - tr(Sigma_i^-1 S_ig)),
+        I_gh = 1/2 sum_i tr(Sigma_i^-1 S_ig Sigma_i^-1 S_ih),
+
+    iterated ``s2 <- max(s2 + I^-1 u, 0)`` from a common sigma; then scaled by
+    ``mk / (mk - p)`` for the ``p`` fitted parameters.  ``sqrt(diag I^-1)`` is the standard
+    error: where the groups' S look alike over the poses it is large, and the readings cannot
+    tell the groups' noise apart.  ``weights``: robust pose weights (an outlier is not noise).
+
+    Noise of 1e-3 on the last three joints and none on the others comes back as such:
+
+    >>> rng = np.random.default_rng(0)
+    >>> Jq = rng.normal(size=(3000, 3, 9))
+    >>> e = np.zeros((3000, 9)); e[:, 6:] = rng.normal(0.0, 1e-3, (3000, 3))
+    >>> y = -(Jq @ e[..., None])[..., 0]
+    >>> groups = np.array([[True] * 6 + [False] * 3, [False] * 6 + [True] * 3])
+    >>> sigma, se = noise_components(Jq, y, groups)
+    >>> np.round(sigma, 5).tolist(), bool(np.all(se < 1e-7))
+    ([0.0, 0.001], True)
+    """
+    m, k = y.shape
+    w = np.ones(m) if weights is None else np.asarray(weights, dtype=float)
+    Sg = np.stack([Jq[:, :, g] @ Jq[:, :, g].transpose(0, 2, 1) for g in np.asarray(groups, dtype=bool)])  # (G, m, k, k)
+    G = Sg.shape[0]
+    s2 = np.full(G, float(w @ whitened_norms(whitening(Jq), y)) / max(k * float(w.sum()), 1.0))
+    info = np.eye(G)
+    for _ in range(iterations):
+        Sigma = np.einsum("g,gmij->mij", np.maximum(s2, 1e-12 * s2.max(initial=0.0) + 1e-300), Sg)
+        Si = np.linalg.inv(Sigma)
+        A = Si[None] @ Sg                                                    # Sigma^-1 S_g
+        z = (Si @ y[..., None])[..., 0]                                      # Sigma^-1 y
+        u = 0.5 * (np.einsum("m,mi,gmij,mj->g", w, z, Sg, z) - np.einsum("m,gmii->g", w, A))
+        info = 0.5 * np.einsum("m,gmij,hmji->gh", w, A, A)
+        step = np.linalg.lstsq(info, u, rcond=None)[0]
+        new = np.maximum(s2 + step, 0.0)
+        done = np.all(np.abs(new - s2) <= 1e-6 * max(float(s2.max()), 1e-300))
+        s2 = new
+        if done:
+            break
+    dof = (m * k) / max(m * k - n_params, 1)
+    se = np.sqrt(np.clip(np.diag(np.linalg.pinv(info)), 0.0, None)) * dof
+    sigma: FloatArray = np.sqrt(s2 * dof)
+    return sigma, se
+
+
+#: joint kinds a per-joint noise may name (besides joint names)
+NOISE_KINDS = ("active", "passive", "revolute", "prismatic")
+
+
+def joint_noise(spec: Any, joint_names: Sequence[str], active: npt.ArrayLike,
+                revolute: npt.ArrayLike) -> tuple[Optional[float], Optional[FloatArray]]:
+    """(sigma, joint_scale (N,) or None) of a noise statement: None (estimate it), a number
+    (every joint), or per joint or kind -- ``'active=1e-5,passive=1e-4'``,
+    ``'leg1_q3=2e-4,1e-4'`` (a bare number: the joints nothing else names) or a dict of the
+    same.  Joint names win over kinds (active, passive, revolute, prismatic), kinds over the
+    bare number.  sigma is the largest joint's noise, ``joint_scale`` each joint's relative to it.
+    UserError (naming ``--noise``) for unknown names, non-positive numbers or a joint left without noise.
+
+    >>> names, act, rev = ["a1", "a2", "p1"], [True, True, False], [True, True, True]
+    >>> joint_noise("1e-4", names, act, rev)
+    (0.0001, None)
+    >>> s, scale = joint_noise("active=1e-5,passive=1e-4,a2=5e-5", names, act, rev)
+    >>> s, scale.tolist()
+    (0.0001, [0.1, 0.5, 1.0])
+    >>> joint_noise("active=1e-5", names, act, rev)
+    Traceback (most recent call last):
+    modular_pkm.support.errors.UserError: --noise active=1e-5: no noise for p1; add passive=SIGMA (or a bare SIGMA for the rest)
+    """
+    from modular_pkm.support.errors import UserError
+
+    if spec is None:
+        return None, None
+    text = spec if isinstance(spec, str) else ",".join(f"{k}={v}" for k, v in spec.items()) \
+        if isinstance(spec, dict) else None
+    if text is None or "=" not in text:
+        try:
+            value = float(spec if text is None else text)
+        except (TypeError, ValueError):
+            raise UserError(f"--noise {spec}: a reading noise in rad (m for prismatic joints), or NAME=SIGMA,... "
+                            f"with joint names or kinds ({', '.join(NOISE_KINDS)})") from None
+        if not (math.isfinite(value) and value > 0):
+            raise UserError(f"--noise {spec}: must be a positive reading noise in rad (m for prismatic joints)")
+        return value, None
+    act, rev = np.asarray(active, dtype=bool), np.asarray(revolute, dtype=bool)
+    masks = {"active": act, "passive": ~act, "revolute": rev, "prismatic": ~rev}
+    sigma = np.full(len(joint_names), np.nan)
+    rest, kinds, joints = None, [], []
+    for item in (t.strip() for t in text.split(",") if t.strip()):
+        name, _, val = item.partition("=")
+        try:
+            v = float(val if _ else name)
+        except ValueError:
+            v = float("nan")
+        if not (math.isfinite(v) and v > 0):
+            raise UserError(f"--noise {text}: {item!r}: the noise must be a positive number (rad, m)")
+        name = name.strip()
+        if not _:
+            rest = v
+        elif name in masks:
+            kinds.append((masks[name], v))
+        elif name in joint_names:
+            joints.append((list(joint_names).index(name), v))
+        else:
+            raise UserError(f"--noise {text}: unknown joint or kind {name!r}; use a joint name "
+                            f"({', '.join(joint_names[:3])}, ...) or {', '.join(NOISE_KINDS)}")
+    if rest is not None:
+        sigma[:] = rest
+    for mask, v in kinds:
+        sigma[mask] = v
+    for j, v in joints:
+        sigma[j] = v
+    missing = [n for n, s in zip(joint_names, sigma) if not np.isfinite(s)]
+    if missing:
+        hint = "passive" if np.all(~act[np.isnan(sigma)]) else "active" if np.all(act[np.isnan(sigma)]) else "NAME"
+        raise UserError(f"--noise {text}: no noise for {', '.join(missing)}; add {hint}=SIGMA "
+                        "(or a bare SIGMA for the rest)")
+    ref = float(sigma.max())
+    return ref, sigma / ref

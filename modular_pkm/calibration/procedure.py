@@ -12,7 +12,7 @@ from modular_pkm.calibration.corrections import frame_corrections, place_anchors
 from modular_pkm.calibration.fit import DEFAULT_MAX_ITER, FitResult, fit_chains, fit_map
 from modular_pkm.calibration.identification import RANK_RTOL, Gauge, choose_gauge, gauged_rank, structural_rank
 from modular_pkm.calibration.linearisation import Linearisation, nominal_linearisation
-from modular_pkm.calibration.noise import ROBUST_LOSSES
+from modular_pkm.calibration.noise import ROBUST_LOSSES, joint_noise
 from modular_pkm.calibration.parameters import ParameterLayout
 from modular_pkm.calibration.prior import Prior, tolerance_prior
 from modular_pkm.calibration.report import (
@@ -67,7 +67,7 @@ def known_distance_dict(known: Optional[Mapping[Any, Any]], names: Sequence[str]
 
 @single_threaded_blas()
 def calibrate(robot: ModelLike, readings: Any, *, known_distances: Optional[Mapping[str, float]] = None,
-              holdout: int = 0, max_iter: int = DEFAULT_MAX_ITER, noise: Optional[float] = None,
+              holdout: int = 0, max_iter: int = DEFAULT_MAX_ITER, noise: Union[None, float, str, Mapping[str, float]] = None,
               prior: PriorChoice = "catalogue", robust: str = "cauchy",
               label: Optional[str] = None) -> CalibrationResult:
     """Calibrate ``robot`` (a loaded nominal Robot, or its kinematic model) from joint
@@ -86,7 +86,9 @@ def calibrate(robot: ModelLike, readings: Any, *, known_distances: Optional[Mapp
     induce, the modules' assembly tolerances (``prior='catalogue'``, or a
     tolerances dict) as a Gaussian prior, a robust loss (``robust`` 'cauchy',
     'huber' or 'none') -- with the reading noise ``noise`` (rad, m) given or
-    estimated.  ``prior='none'``: the paper's plain least squares (eq. 28-30).
+    estimated; given per joint or kind, ``'active=1e-5,passive=1e-4'`` or
+    ``{'leg1_q3': 2e-4, ...}`` (:func:`.noise.joint_noise`), each pose is whitened by
+    the noise of its own joints.  ``prior='none'``: the paper's plain least squares (eq. 28-30).
     Either way the result is checked (:mod:`.trust`); a degenerate fit has
     ``converged`` False and the reason in ``result.reason``.
 
@@ -121,8 +123,8 @@ def calibrate(robot: ModelLike, readings: Any, *, known_distances: Optional[Mapp
     k = len(nominal.legs)
     if k != 3:
         raise UserError(f"{nominal.source}: calibration needs three legs, the robot has {k}")
-    if noise is not None and not (math.isfinite(float(noise)) and float(noise) > 0):
-        raise UserError(f"--noise {noise}: must be a positive reading noise in rad (m for prismatic joints)")
+    noise_spec = noise
+    noise, joint_scale = joint_noise(noise, list(nominal.joint_names), nominal.active_mask, nominal.revolute_mask)
     if robust not in ROBUST_LOSSES:
         raise UserError(f"--robust {robust}: choose from {', '.join(ROBUST_LOSSES)}")
     m_all = M.shape[0]
@@ -156,7 +158,7 @@ def calibrate(robot: ModelLike, readings: Any, *, known_distances: Optional[Mapp
                       f"the fit has little redundancy: measure {r_struct} poses or more", CalibrationWarning,
                       stacklevel=3)
 
-    fit, rank0 = _run_fit(plain, chains0, a0, Qs, gauge, tol_prior, noise, robust, max_iter, start)
+    fit, rank0 = _run_fit(plain, chains0, a0, Qs, gauge, tol_prior, noise, robust, max_iter, start, joint_scale)
     if fit.gauged_rank < r_struct:
         warnings.warn(f"{label}: these poses identify only {fit.gauged_rank} of the {r_struct} parameter "
                       "combinations generic poses would; spread the poses over the workspace",
@@ -164,7 +166,8 @@ def calibrate(robot: ModelLike, readings: Any, *, known_distances: Optional[Mapp
     corrections = frame_corrections(chains0, fit.chains)
     checks = trust_checks(fit, chains0, a0, Qs, prior=tol_prior, noise=noise, rank_initial=rank0,
                           leg_names=[leg.name for leg in nominal.legs], corrections=corrections, gauge=gauge,
-                          joint_names=[n for leg in nominal.legs for n in leg.joint_names])
+                          joint_names=[n for leg in nominal.legs for n in leg.joint_names], joint_scale=joint_scale,
+                          active=nominal.active_mask)
     if plain:
         _plain_uncertainty(fit, checks, Qs, gauge, noise)
     warn_implausible(fit, corrections, a0, label)
@@ -177,6 +180,9 @@ def calibrate(robot: ModelLike, readings: Any, *, known_distances: Optional[Mapp
                                                                 [leg.joint_names for leg in nominal.legs])
     details = report_details(nominal, fit, gauge, names, a0, chains0, corrections, anchors, r_struct, labels=labels)
     details["estimator"] = describe_estimator(plain, tol_prior, noise, robust)
+    if joint_scale is not None and noise is not None:
+        details["estimator"]["noise"]["per_joint"] = dict(zip(nominal.joint_names, (noise * joint_scale).tolist()))
+        details["estimator"]["noise"]["stated"] = str(noise_spec)
     failures = [(c.name, c.text) for c in checks if not c.ok]
     try:
         model = with_geometry(nominal, chains=fit.chains, anchor_points=anchors, source=f"{nominal.source} (calibrated)")
@@ -191,7 +197,7 @@ def calibrate(robot: ModelLike, readings: Any, *, known_distances: Optional[Mapp
     heldout = None
     if holdout and not any(name == "anchors" for name, _ in failures):
         assert uncertainty.covariance_recommended is not None
-        std = passive_reading_std(model, held_rows, uncertainty.covariance_recommended, uncertainty.sigma)
+        std = passive_reading_std(model, held_rows, uncertainty.covariance_recommended, uncertainty.sigma, joint_scale)
         heldout = holdout_report(nominal, model, held_rows, std=std)
     return CalibrationResult(
         nominal=robot, model=model, fit=fit, converged=bool(fit.converged) and not failures, reason=reason,
@@ -207,12 +213,15 @@ def calibrate(robot: ModelLike, readings: Any, *, known_distances: Optional[Mapp
 
 def _run_fit(plain: bool, chains0: Sequence[poe.Chain], a0: FloatArray, Qs: Sequence[FloatArray], gauge: Gauge,
              prior: Prior, noise: Optional[float], robust: str, max_iter: int,
-             start: Optional[Linearisation] = None) -> tuple[FitResult, int]:
+             start: Optional[Linearisation] = None,
+             joint_scale: Optional[FloatArray] = None) -> tuple[FitResult, int]:
     """(fit, gauge-fixed rank at the nominal model): the paper's plain iteration or the MAP fit
-    (``start``: its first linearisation, :func:`.fit.nominal_linearisation`)."""
+    (``start``: its first linearisation, :func:`.fit.nominal_linearisation`; ``joint_scale``:
+    the joints' relative noise)."""
     if plain:
         return fit_chains(chains0, a0, Qs, gauge, max_iter=max_iter), gauged_rank(chains0, a0, Qs, gauge)
-    fit = fit_map(chains0, a0, Qs, gauge, prior=prior, noise=noise, robust=robust, max_iter=max_iter, start=start)
+    fit = fit_map(chains0, a0, Qs, gauge, prior=prior, noise=noise, robust=robust, max_iter=max_iter, start=start,
+                  joint_scale=joint_scale)
     return fit, fit.gauged_rank_initial
 
 

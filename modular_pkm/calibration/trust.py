@@ -23,6 +23,7 @@ real calibration of this robot can be:
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Optional, Sequence
 
@@ -103,7 +104,7 @@ def leg_mobility(chains: Sequence[poe.Chain], Qs: Sequence[FloatArray]) -> Float
 
 
 def whitened_sigma(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArray],
-                   n_params: int) -> tuple[float, FloatArray]:
+                   n_params: int, joint_scale: Optional[FloatArray] = None) -> tuple[float, FloatArray]:
     """(sigma, t^2 per pose) of a model's residual whitened by the reading noise (:mod:`.noise`).
 
     At the robot that made the readings the residual is the noise alone: 1e-4 rad comes
@@ -116,13 +117,43 @@ def whitened_sigma(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[Floa
     (0.0001, (40,))
     """
     d, _, Jq = distance_jacobian_wrt_parameters(chains, Qs, joints=True)
-    t2 = nz.whitened_norms(nz.whitening(Jq), np.asarray(a)[None] - d)
+    t2 = nz.whitened_norms(nz.whitening(Jq, joint_scale), np.asarray(a)[None] - d)
     m, k = d.shape
     return float(np.sqrt(np.sum(t2) / max(m * k - n_params, 1))), t2
 
 
+def kind_noise(fit: FitResult, Qs: Sequence[FloatArray], active: Any, n_params: int) -> dict[str, Any]:
+    """{'active': {'sigma', 'variance_se'}, 'passive': ...}: the reading noise of each kind of joint
+    estimated from the fit's residual alone (:func:`.noise.noise_components`; its standard error
+    says how well these poses tell the kinds apart: often poorly).
+
+    >>> sim = mp.simulate(paper_robot, 60, seed=1, noise=1e-4)
+    >>> fit = mp.calibrate(paper_robot, sim.readings).fit
+    >>> Qs = [sim.readings[:, sl] for sl in paper_robot.joint_slices]
+    >>> sorted(kind_noise(fit, Qs, paper_robot.kin.active_mask, fit.gauged_rank))
+    ['active', 'passive']
+    """
+    act = np.asarray(active, dtype=bool)
+    d, _, Jq = distance_jacobian_wrt_parameters(fit.chains, Qs, joints=True)
+    sig, se = nz.noise_components(Jq, np.asarray(fit.a)[None] - d, np.array([act, ~act]), n_params,
+                                  fit.pose_weights)
+    return {kind: {"sigma": float(s_), "variance_se": float(e_)} for kind, s_, e_ in zip(("active", "passive"), sig, se)}
+
+
+def joint_scale_max(joint_scale: Optional[FloatArray], active: Any, kind: str) -> float:
+    """The largest relative noise of a kind's joints (1 without a per-joint noise).
+
+    >>> joint_scale_max(np.array([0.5, 1.0, 0.2]), np.array([True, False, True]), "active")
+    0.5
+    """
+    if joint_scale is None:
+        return 1.0
+    act = np.asarray(active, dtype=bool)
+    return float(np.max(np.asarray(joint_scale)[act if kind == "active" else ~act], initial=0.0))
+
+
 def model_check(fit: FitResult, Qs: Sequence[FloatArray], gauge: Gauge, sigma: float,
-                joint_names: Sequence[str]) -> TrustCheck:
+                joint_names: Sequence[str], joint_scale: Optional[FloatArray] = None) -> TrustCheck:
     """The 'model' check: :func:`.adequacy.residual_structure` of the fit's whitened residual;
     it fails naming each joint with structure, its shape and size.
 
@@ -139,7 +170,7 @@ def model_check(fit: FitResult, Qs: Sequence[FloatArray], gauge: Gauge, sigma: f
     (False, 'leg1_q2', 'periodic-99.9')
     """
     findings, n_tests = residual_structure(fit.chains, fit.a, Qs, gauge, sigma, joint_names,
-                                           weights=fit.pose_weights)
+                                           weights=fit.pose_weights, joint_scale=joint_scale)
     if not findings:
         return _check("model", True, f"no structure in the whitened residual beyond the noise ({n_tests} tests of "
                       f"trends, curvature, cyclic errors and cross-leg terms, family-wise p {ADEQUACY_P:g})",
@@ -168,11 +199,14 @@ def trust_checks(fit: FitResult, chains0: Sequence[poe.Chain], a0: FloatArray, Q
                  prior: Optional[Prior] = None, noise: Optional[float] = None, rank_initial: Optional[int] = None,
                  leg_names: Optional[Sequence[str]] = None,
                  corrections: Optional[Sequence[Mapping[str, Any]]] = None, gauge: Optional[Gauge] = None,
-                 joint_names: Optional[Sequence[str]] = None) -> list[TrustCheck]:
+                 joint_names: Optional[Sequence[str]] = None,
+                 joint_scale: Optional[FloatArray] = None, active: Optional[Any] = None) -> list[TrustCheck]:
     """The checks of the module docstring on a finished fit (:class:`TrustCheck`).
     ``corrections``: :func:`.corrections.frame_corrections` of the fit, if already computed;
     ``gauge``: the fit's, for the model check (without it that check is not made), which
-    names the joints by ``joint_names`` (default leg1_q1, ...).
+    names the joints by ``joint_names`` (default leg1_q1, ...); ``joint_scale``: each joint's
+    noise relative to ``noise`` (a per-joint noise, :func:`.noise.joint_noise`); ``active`` (N,):
+    the active joints, for the noise check's per-kind estimate when it fails.
 
     A calibration of noisy readings passes every check:
 
@@ -205,7 +239,7 @@ def trust_checks(fit: FitResult, chains0: Sequence[poe.Chain], a0: FloatArray, Q
         t = fit.pose_t
         sigma = fit.sigma
     else:
-        sigma, t2 = whitened_sigma(fit.chains, fit.a, Qs, n_id)
+        sigma, t2 = whitened_sigma(fit.chains, fit.a, Qs, n_id, joint_scale)
         sigma = noise if noise is not None else sigma
         t = np.sqrt(t2) / max(sigma, 1e-300)
     good = (t <= nz.OUTLIER_SIGMAS) | (sigma < POLISH_SIGMA)    # exact readings: round-off is no outlier
@@ -214,15 +248,32 @@ def trust_checks(fit: FitResult, chains0: Sequence[poe.Chain], a0: FloatArray, Q
         dof = max(int(k * good.sum()) - n_id, 1)
         import scipy.stats  # only with a stated noise: scipy.stats costs ~0.3 s to import
         lo, hi = float(scipy.stats.chi2.ppf(CHI2_P, dof)), float(scipy.stats.chi2.isf(CHI2_P, dof))
-        if chi2 < lo:
+        kinds: dict[str, Any] = {}
+        if chi2 < lo or chi2 > hi:
+            kinds = kind_noise(fit, Qs, active, n_id) if active is not None else {}
+        by_kind = ", ".join(f"{kd} {v['sigma']:.2g} (resolution {math.sqrt(v['variance_se']):.1g})"
+                            for kd, v in kinds.items())
+        if chi2 < lo and out[0].ok and out[1].ok:
+            # rank and mobility hold: not a degenerate model, but readings quieter than stated somewhere
+            text = (f"the residual is far below the stated noise {noise:g} (chi-square {chi2:.3g} < {lo:.3g} for "
+                    f"{dof} dof): some joints are less noisy than stated (e.g. exact actuators and noisy passive "
+                    "encoders)" + (f"; estimated per kind: {by_kind}" if by_kind else "")
+                    + "; state the noise per joint or kind (--noise active=S1,passive=S2) or let it be estimated")
+        elif chi2 < lo:
             text = (f"the residual is far below the stated noise {noise:g} (chi-square {chi2:.3g} < {lo:.3g} "
                     f"for {dof} dof): the fit explains noise, the model is degenerate")
         elif chi2 > hi:
+            noisier = [kd for kd, v in kinds.items()
+                       if v["sigma"] ** 2 - (noise * (joint_scale_max(joint_scale, active, kd))) ** 2
+                       > 2 * v["variance_se"]]
             text = (f"the residual is far above the stated noise {noise:g} (chi-square {chi2:.3g} > {hi:.3g} "
-                    f"for {dof} dof): the readings do not fit this robot (or --noise is too small)")
+                    f"for {dof} dof): the readings do not fit this robot, or "
+                    + (f"the {' and '.join(noisier)} joints are noisier than stated" if noisier else
+                       "--noise is too small") + (f" (estimated per kind: {by_kind})" if by_kind else ""))
         else:
             text = f"residual consistent with the stated noise {noise:g} (chi-square {chi2:.3g}, {dof} dof)"
-        out.append(_check("noise", lo <= chi2 <= hi, text, chi2=chi2, dof=dof, chi2_low=lo, chi2_high=hi))
+        out.append(_check("noise", lo <= chi2 <= hi, text, chi2=chi2, dof=dof, chi2_low=lo, chi2_high=hi,
+                          **({"per_kind": kinds} if kinds else {})))
     else:
         ok = sigma <= MAX_PLAUSIBLE_NOISE
         out.append(_check("noise", ok, f"estimated reading noise {sigma:.3g} rad"
@@ -238,7 +289,7 @@ def trust_checks(fit: FitResult, chains0: Sequence[poe.Chain], a0: FloatArray, Q
                           worst_sigmas=worst, limit=TOLERANCE_SIGMAS))
     if gauge is not None:
         names = joint_names or [f"{leg}_q{j + 1}" for leg, q in zip(leg_names, Qs) for j in range(q.shape[1])]
-        out.append(model_check(fit, Qs, gauge, sigma, names))
+        out.append(model_check(fit, Qs, gauge, sigma, names, joint_scale))
     frac = float(np.mean(~good))
     out.append(_check("outliers", frac <= MAX_OUTLIER_FRACTION,
                       f"{int((~good).sum())} of {m} poses beyond {nz.OUTLIER_SIGMAS:.2f} sigma"

@@ -108,10 +108,12 @@ def simulate(urdf: Path, n_poses: int, seed: int, noise: float, errors: str, out
 @click.option("--holdout", default=0, show_default=True, type=int,
               help="Leave the last K poses out of the fit and predict their passive joints.")
 @click.option("--max-iter", default=30, show_default=True, type=int, help="Maximum iterations.")
-@click.option("--noise", default=None, metavar="SIGMA",
-              help="Joint-reading noise (std, rad; m for prismatic joints). Default: estimated from the "
-                   "residual. Given, the residual is tested against it (chi-square). from-readings: the "
-                   "noise of averaged readings, from the scatter columns `modular-pkm readings` writes.")
+@click.option("--noise", default=None, type=str, metavar="SIGMA|NAME=SIGMA,...|from-readings",
+              help="Joint-reading noise (std, rad; m for prismatic joints), for every joint or per joint or "
+                   "kind: 'active=1e-5,passive=1e-4', 'leg1_q3=2e-4,1e-4' (a bare number: the other joints). "
+                   "Default: estimated from the residual. Given, the residual is tested against it (chi-square). "
+                   "from-readings: the noise of averaged readings, from the scatter columns `modular-pkm "
+                   "readings` writes.")
 @click.option("--prior", default="catalogue", show_default=True, type=click.Choice(["catalogue", "none"]),
               help="catalogue: MAP fit with the modules' assembly tolerances (catalogue.yaml) as prior and "
                    "noise-whitened poses; none: the paper's plain least squares (section 4.4).")
@@ -323,7 +325,7 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
     click.echo(criterion_line(criterion, plan.value, plan.random_value, n_poses))
     std = predicted_std_by_kind(plan, robot)
     (t_median, t_max), (r_median, r_max) = std["translation"], std["rotation"]
-    click.echo(f"predicted parameter std at noise {noise:g}: translations median "
+    click.echo(f"predicted parameter std at noise {noise:g} rad: translations median "
                f"{t_median * 1e3:.3g} mm, max {t_max * 1e3:.3g} mm; "
                f"rotations median {r_median:.3g} rad, max {r_max:.3g} rad "
                "(identifiable subspace)")
@@ -378,7 +380,8 @@ NOISE_FROM_READINGS = "from-readings"
 
 
 def _noise_value(noise, measurements: Path, robot):
-    """The --noise value as calibrate() takes it: None, a float, or for ``from-readings`` the
+    """The --noise value as calibrate() takes it: None, a float, a per-joint statement
+    (``NAME=SIGMA,...``, passed on), or for ``from-readings`` the
     pooled standard error of the averaged readings in MEASUREMENTS (``sqrt(mean(std^2 / n))``,
     :func:`modular_pkm.io.recording.pooled_noise`)."""
     if noise is None:
@@ -398,10 +401,13 @@ def _noise_value(noise, measurements: Path, robot):
             raise UserError(f"--noise {NOISE_FROM_READINGS}: {measurements} has zero scatter (every averaged "
                             "sample equal): give --noise SIGMA, your encoders' resolution")
         return sigma
+    if "=" in str(noise):         # per joint or kind: calibrate() reads it (calibration.noise.joint_noise)
+        return str(noise)
     try:
         return float(noise)
     except ValueError:
-        raise UserError(f"--noise {noise}: expected a noise in rad (e.g. 1e-4) or {NOISE_FROM_READINGS}") from None
+        raise UserError(f"--noise {noise}: expected a noise in rad (e.g. 1e-4), NAME=SIGMA,... or "
+                        f"{NOISE_FROM_READINGS}") from None
 
 
 def _read_tracker(path: Path, robot, n_readings: int, holdout: int):

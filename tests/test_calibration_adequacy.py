@@ -1,0 +1,94 @@
+"""A model that says when it does not fit (issue 21): the 'model' trust check on reading errors
+calibration cannot absorb, per-joint noise, and the noise check's diagnosis."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import modular_pkm as mp
+from modular_pkm.support.errors import UserError
+
+SIGMA = 1e-4
+
+
+@pytest.fixture(scope="module")
+def clean(paper_robot):
+    return mp.simulate(paper_robot, 60, seed=1).readings
+
+
+def _noisy(clean, seed=0, sigma=SIGMA):
+    return clean + np.random.default_rng(seed).normal(0.0, sigma, clean.shape)
+
+
+def _check(result, name):
+    return next(c for c in result.trust_checks if c.name == name)
+
+
+def test_a_correct_model_passes_the_model_check(paper_robot, clean):
+    res = mp.calibrate(paper_robot, _noisy(clean))
+    check = _check(res, "model")
+    assert res.converged and check.ok and check.figures["tests"] > 100
+
+
+def test_a_cyclic_encoder_error_is_named(paper_robot, clean):
+    """0.1 deg, 100 cycles per turn (a 1:100 gear's motor-side error) on leg 2's first joint, the
+    noise estimated: not converged, the joint and a cycle near 100 per turn named, its size about
+    the 1.75 mrad put in."""
+    R = _noisy(clean)
+    R[:, 3] += np.deg2rad(0.1) * np.sin(100 * clean[:, 3] + 0.4)
+    res = mp.calibrate(paper_robot, R)
+    assert not res.converged and "model" in res.failed_checks
+    top = _check(res, "model").figures["findings"][0]
+    assert top["joint"] == "leg2_q1" and top["shape"].startswith("periodic-")
+    assert 90 <= float(top["shape"].split("-")[1]) <= 110
+    assert 0.5 < top["amplitude"] / np.deg2rad(0.1) < 1.5
+    assert "leg2_q1" in res.reason
+
+
+def test_a_deflection_growing_with_a_reading_is_named(paper_robot, clean):
+    """A deflection of one joint growing with the square of its own reading (a spring loaded
+    more the further it turns) is named as that joint's curvature."""
+    R = _noisy(clean)
+    c = clean[:, 4] - clean[:, 4].mean()
+    R[:, 4] += 0.3 * c ** 2
+    res = mp.calibrate(paper_robot, R)
+    assert not res.converged
+    top = _check(res, "model").figures["findings"][0]
+    assert (top["joint"], top["shape"]) == ("leg2_q2", "curvature")
+
+
+def test_passive_only_noise_is_not_called_degenerate(paper_robot, clean):
+    """Noise on the passive joints only, stated as 1e-4 on every joint: the residual is below it,
+    and the check says some joints are quieter than stated (not 'degenerate'); stated per kind,
+    the fit passes with that noise."""
+    act = paper_robot.kin.active_mask
+    e = np.random.default_rng(2).normal(0.0, SIGMA, clean.shape)
+    e[:, act] = 0.0
+    R = clean + e
+    res = mp.calibrate(paper_robot, R, noise=SIGMA)
+    text = _check(res, "noise").text
+    assert not res.converged and "less noisy than stated" in text and "degenerate" not in text
+    assert "per kind" in text and "passive" in text
+    ok = mp.calibrate(paper_robot, R, noise="active=1e-7,passive=1e-4")
+    assert ok.converged and ok.noise == pytest.approx(SIGMA)
+    assert ok.details["estimator"]["noise"]["per_joint"]["leg1_q3"] == pytest.approx(SIGMA)
+
+
+def test_per_joint_noise_changes_the_whitening_as_stated(paper_robot, clean):
+    """A joint 30x noisier than the others, stated so, weighs less: that fit passes every check;
+    stated at the common value for every joint, most poses look like outliers."""
+    e = np.random.default_rng(4).normal(0.0, SIGMA, clean.shape)
+    e[:, 0] *= 30.0                             # leg1_q1 is 30x noisier
+    R = clean + e
+    stated = mp.calibrate(paper_robot, R, noise=f"{SIGMA},leg1_q1={30 * SIGMA}")
+    assert stated.converged and _check(stated, "noise").ok
+    common = mp.calibrate(paper_robot, R, noise=SIGMA)
+    assert not common.converged and "outliers" in common.failed_checks
+
+
+@pytest.mark.parametrize("spec, words", [("leg9_q1=1e-4", "unknown joint or kind"),
+                                         ("active=1e-4", "no noise for leg1_q3"),
+                                         ("passive=-1", "positive"), ("abc", "a reading noise in rad")])
+def test_bad_noise_statements_are_user_errors(paper_robot, clean, spec, words):
+    with pytest.raises(UserError, match=words):
+        mp.calibrate(paper_robot, clean[:40], noise=spec)
