@@ -48,6 +48,74 @@ CRITERIA = ("I", "D", "O1", "cond")
 MAX_EXCHANGES = 200
 
 
+#: the region ``simulate`` samples (:func:`~modular_pkm.kinematics.sample_poses`' defaults): m, deg
+DEFAULT_TRANSLATION, DEFAULT_ROTATION_DEG = 0.03, 5.0
+#: held-out poses drawn from the region to check a plan on (at most; a CSV region uses its own)
+HELDOUT_POSES = 1000
+
+
+@dataclass(frozen=True, eq=False)
+class Region:
+    """Where the robot will work: a box around home (``translation`` m per base axis,
+    ``rotation_deg`` per axis of the rotation vector, as
+    :func:`~modular_pkm.kinematics.sample_poses`), or the poses themselves (``joints`` (n, N),
+    e.g. from a CSV). The default is the box ``simulate`` samples.
+
+    >>> Region().describe(), Region(0.06, 10).describe()
+    ('box +-30 mm, +-5 deg around home', 'box +-60 mm, +-10 deg around home')
+    >>> Region(joints=np.zeros((7, 9))).describe()
+    '7 given poses'
+    """
+
+    translation: float = DEFAULT_TRANSLATION
+    rotation_deg: float = DEFAULT_ROTATION_DEG
+    joints: Optional[FloatArray] = None
+
+    def describe(self) -> str:
+        if self.joints is not None:
+            return f"{len(self.joints)} given poses"
+        return f"box +-{self.translation * 1e3:.3g} mm, +-{self.rotation_deg:.3g} deg around home"
+
+    def sample(self, robot: ModelLike, n: int, seed: int) -> tuple[FloatArray, FloatArray]:
+        """n poses drawn from the region (a CSV region: its poses, all of them): their platform
+        frames T_BA (n, 4, 4) and joints (n, N)."""
+        from modular_pkm.kinematics import home_pose, sample_poses
+        from modular_pkm.kinematics.forward import sensor_forward_displacement_batch
+
+        if self.joints is not None:
+            J = np.asarray(self.joints, dtype=float)
+            return sensor_forward_displacement_batch(robot, J)[0], J
+        T, J = sample_poses(robot, n, seed=seed, home=home_pose(robot), translation=self.translation,
+                            rotation_deg=self.rotation_deg)
+        return T, J
+
+
+def parse_region(text: Optional[str]) -> Region:
+    """``--region``: 'TRANSLATION_M,ROTATION_DEG' (a box around home) or None (the default box);
+    a CSV path is read by the caller (:class:`Region` with ``joints``).
+
+    >>> parse_region("0.06,10")
+    Region(translation=0.06, rotation_deg=10.0, joints=None)
+    >>> parse_region("0.06")
+    Traceback (most recent call last):
+    modular_pkm.support.errors.UserError: --region 0.06: give TRANSLATION_M,ROTATION_DEG (e.g. 0.03,5) or a CSV of poses
+    """
+    from modular_pkm.support.errors import UserError
+
+    if text is None:
+        return Region()
+    parts = text.split(",")
+    try:
+        t, r = (float(v) for v in parts) if len(parts) == 2 else (math.nan, math.nan)
+    except ValueError:
+        t, r = math.nan, math.nan
+    if not (math.isfinite(t) and math.isfinite(r)):
+        raise UserError(f"--region {text}: give TRANSLATION_M,ROTATION_DEG (e.g. 0.03,5) or a CSV of poses")
+    if not (0 < t <= 1.0 and 0 <= r <= 90):
+        raise UserError(f"--region {text}: the box needs 0 < translation <= 1 m and 0 <= rotation <= 90 deg")
+    return Region(t, r)
+
+
 @dataclass
 class PosePlan:
     """Chosen poses (indices into the candidates, their joints) and what they predict."""
@@ -65,13 +133,21 @@ class PosePlan:
     random_passive_rms: float = float("nan")
     #: (c, 4, 4) the candidates' platform poses T_BA (``chosen`` indexes them; for a figure)
     candidate_platforms: Optional[FloatArray] = None
+    #: the held-out check: passive joints predicted over poses of the region the plan has not
+    #: seen (a CSV region: its own poses), by the plan and by the random poses
+    region: str = ""
+    n_candidates: int = 0
+    heldout_passive_rms: float = float("nan")
+    heldout_random_passive_rms: float = float("nan")
 
 
-def information_rows(robot: ModelLike, joints: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+def information_rows(robot: ModelLike, joints: FloatArray,
+                     targets: Optional[FloatArray] = None) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """(G (m, k, r), V (n, r), column scale (n,), Q (r, r)): whitened, gauge-fixed identification
     rows of each candidate pose at the nominal model, in the identifiable subspace V of all of
     them, and Q = mean of P_i^T P_i over the candidates for the passive-joint prediction rows
-    ``P_i = (dd/dq_passive)^-1 [J -I]_i`` (the I criterion's weight).
+    ``P_i = (dd/dq_passive)^-1 [J -I]_i`` (the I criterion's weight) over the poses ``targets``
+    (default: the candidates themselves).
 
     60 candidates of the paper robot: 41 identifiable combinations (the perimeter pinned):
 
@@ -94,14 +170,32 @@ def information_rows(robot: ModelLike, joints: FloatArray) -> tuple[FloatArray, 
     C, _ = gauge_constraints(gauge, a, layout)
     N = constraint_basis(C * cs)[1]
     G = (whitening(Jq) @ A) * cs @ N
-    # passive joints predicted from the active ones: d(q_passive) = (dd/dq_passive)^-1 [J -I] dx
-    P = np.linalg.solve(Jq[:, :, ~model.active_mask], A) * cs @ N
     # identifiable subspace of all candidates: SVD of the QR-reduced stack (the Gram matrix's
     # eigenvalues could not resolve the 1e-9 relative rank tolerance)
     R = triangular_factor(G.reshape(m * k, -1))
     _, s, Vt = np.linalg.svd(R)
     V = Vt[s > RANK_RTOL * s[0]].T
-    return G @ V, N @ V, cs, np.einsum("mki,mkj->ij", P @ V, P @ V) / m
+    P = passive_rows(model, joints if targets is None else targets, cs) @ N @ V
+    return G @ V, N @ V, cs, np.einsum("mki,mkj->ij", P, P) / P.shape[0]
+
+
+def passive_rows(robot: ModelLike, joints: FloatArray, cs: FloatArray) -> FloatArray:
+    """``P_i = (dd/dq_passive)^-1 [J -I]_i`` (m, p, n) at the nominal model, columns scaled by
+    ``cs``: how the passive joints predicted from the active ones at pose i move with the
+    parameters, ``d(q_passive) = P_i dx`` (first order).
+
+    >>> from modular_pkm.kinematics import sample_poses
+    >>> _, J = sample_poses(paper_robot, 4, seed=0)
+    >>> passive_rows(paper_robot, J, np.ones(66)).shape
+    (4, 3, 66)
+    """
+    model = as_model(robot)
+    Qs = [joints[:, sl] for sl in model.joint_slices]
+    d, Jd, Jq = distance_jacobian_wrt_parameters(model.chains, Qs, joints=True)
+    m, k = d.shape
+    A = np.concatenate([Jd, np.broadcast_to(-np.eye(k), (m, k, k))], axis=2)
+    P: FloatArray = np.linalg.solve(Jq[:, :, ~model.active_mask], A) * cs
+    return P
 
 
 def criterion_value(M: FloatArray, criterion: str, m: int, Q: Optional[FloatArray] = None) -> float:
@@ -214,18 +308,22 @@ def predicted_std(G: FloatArray, V: FloatArray, cs: FloatArray, chosen: IntArray
 
 
 def plan_poses(robot: ModelLike, n: int = 50, candidates: int = 5000, criterion: str = "I", sigma: float = 1e-4,
-               seed: int = 0, translation: float = 0.03, rotation_deg: float = 5.0) -> PosePlan:
-    """n calibration poses chosen among ``candidates`` reachable ones (kinematics.sample_poses:
-    random platform poses around home, every leg's IK within limits, away from singularities,
-    and collision-free when ``robot`` is a Robot with collision geometry).
+               seed: int = 0, region: Optional[Region] = None) -> PosePlan:
+    """n calibration poses chosen among ``candidates`` reachable ones drawn over ``region``
+    (:class:`Region`, default the box ``simulate`` samples; kinematics.sample_poses: every leg's
+    IK within limits, away from singularities, and collision-free when ``robot`` is a Robot
+    with collision geometry; a region of given poses: those are the candidates), then checked
+    on :data:`HELDOUT_POSES` other poses of the region (``heldout_*``).
 
-    16 planned poses predict the passive joints better than 16 drawn at random:
+    16 planned poses predict the passive joints better than 16 drawn at random, on poses of the
+    region they did not see too:
 
     >>> plan = plan_poses(paper_robot, n=16, candidates=120)
     >>> plan.joints.shape, plan.rank, bool(plan.predicted_passive_rms < plan.random_passive_rms)
     ((16, 9), 41, True)
+    >>> plan.region, bool(plan.heldout_passive_rms < plan.heldout_random_passive_rms)
+    ('box +-30 mm, +-5 deg around home', True)
     """
-    from modular_pkm.kinematics import home_pose, sample_poses
     from modular_pkm.support.errors import UserError
 
     if criterion not in CRITERIA:
@@ -237,8 +335,12 @@ def plan_poses(robot: ModelLike, n: int = 50, candidates: int = 5000, criterion:
     if len(model.legs) != 3 or n_passive != 3:   # (a traceback before): the paper's three legs
         raise UserError(f"{getattr(robot, 'urdf_path', model.name)}: plan-poses needs three legs with one passive "
                         f"joint each; the robot has {len(model.legs)} legs and {n_passive} passive joints")
-    T, J = sample_poses(robot, candidates, seed=seed, home=home_pose(robot), translation=translation,
-                        rotation_deg=rotation_deg)
+    region = region or Region()
+    T, J = region.sample(robot, candidates, seed)
+    if len(J) < n:
+        raise UserError(f"--region: {len(J)} poses to choose from, fewer than -n {n}")
+    # the held-out check's poses: the region's own (CSV) or a fresh draw, not the candidates
+    held = J if region.joints is not None else region.sample(robot, min(HELDOUT_POSES, candidates), seed + 7919)[1]
     with single_threaded_blas():
         G, V, cs, Q = information_rows(robot, J)
         r = V.shape[1]
@@ -252,9 +354,13 @@ def plan_poses(robot: ModelLike, n: int = 50, candidates: int = 5000, criterion:
         rnd = np.random.default_rng([seed, 1]).choice(G.shape[0], n, replace=False)
         random_value = criterion_value(np.einsum("mki,mkj->ij", G[rnd], G[rnd]), criterion, n, Q)
         random_passive = passive_rms(G, rnd, Q, sigma)
+        P = passive_rows(robot, held, cs) @ V
+        Q_held = np.einsum("mki,mkj->ij", P, P) / P.shape[0]
     return PosePlan(joints=J[chosen], chosen=chosen, criterion=criterion, value=value, rank=r,
                     predicted_std=std, exchanges=done, predicted_passive_rms=passive,
-                    random_value=random_value, random_passive_rms=random_passive, candidate_platforms=T)
+                    random_value=random_value, random_passive_rms=random_passive, region=region.describe(), n_candidates=len(J),
+                    heldout_passive_rms=passive_rms(G, chosen, Q_held, sigma),
+                    heldout_random_passive_rms=passive_rms(G, rnd, Q_held, sigma), candidate_platforms=T)
 
 
 def passive_rms(G: FloatArray, chosen: IntArray, Q: FloatArray, sigma: float) -> float:

@@ -293,25 +293,33 @@ def validate(urdf: Path, measurements: Path):
 @click.option("--plot", "plot_path", default=None, type=click.Path(path_type=Path),
               help="PNG: the planned poses (numbered as the CSV's rows) beside the candidates: platform "
                    "position from above and the side, and its tilt against its turn.")
+@click.option("--region", default=None, metavar="TRANSLATION_M,ROTATION_DEG|CSV",
+              help="Where the robot will work: a box around home (e.g. 0.06,10: +-60 mm per axis, +-10 deg), or "
+                   "a measurement CSV of the poses it will work at (those are the candidates). Candidates and the "
+                   "held-out check come from it. Default: the box simulate samples (0.03,5).")
 @force_option
 @user_errors
 def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criterion: str, noise: float, seed: int,
-               trajectory, dwell: float, joint_speed: float, plot_path, force: bool):
+               trajectory, dwell: float, joint_speed: float, plot_path, region, force: bool):
     """Choose N calibration poses of URDF by optimal design (greedy exchange on the noise-whitened,
     gauge-fixed identification matrix). Candidates are reachable (every leg's IK within its
     limits, away from singularities) and collision-free (the robot's collision geometry)."""
     from modular_pkm.calibration.planning import plan_poses as _plan
-    from modular_pkm.calibration.planning import predicted_std_by_kind
-    from modular_pkm.io.measurements import write_measurements
+    from modular_pkm.calibration.planning import Region, parse_region, predicted_std_by_kind
+    from modular_pkm.io.measurements import read_measurements, write_measurements
     from modular_pkm.kinematics import load_robot
 
     if not (noise > 0):
         raise UserError(f"--noise {noise}: must be a positive reading noise in rad")
     tour_files = _tour_files(trajectory, dwell, joint_speed)
-    with command_files(robots_in=[urdf], outputs=[out_csv, plot_path, *tour_files], force=force) as out:
+    csv_region = region is not None and Path(region).suffix.lower() == ".csv"
+    with command_files(robots_in=[urdf], outputs=[out_csv, plot_path, *tour_files], force=force,
+                       inputs=[Path(region)] if csv_region else []) as out:
         require_suffix(plot_path, "--plot", (".png",))
         robot = load_robot(urdf)
-        plan = _plan(robot, n=n_poses, candidates=candidates, criterion=criterion, sigma=noise, seed=seed)
+        where = (Region(joints=read_measurements(Path(region), robot)) if csv_region else parse_region(region))
+        plan = _plan(robot, n=n_poses, candidates=candidates, criterion=criterion, sigma=noise, seed=seed,
+                     region=where)
         write_measurements(out_csv, robot, plan.joints, out=out, planned=True)
         tour_line = _write_tour(robot, plan.joints, tour_files, dwell, joint_speed, out) if tour_files else None
         if plot_path:
@@ -319,8 +327,9 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
             from modular_pkm.viz.plan_figure import plan_figure
 
             out.write_bytes(plot_path, png_bytes(plan_figure(plan, title=f"{urdf}: {out_csv}")))
-    click.echo(f"wrote {out_csv}: {n_poses} poses chosen from {candidates} reachable, collision-free candidates "
-               f"by criterion {criterion} ({plan.exchanges} exchanges, rank {plan.rank})"
+    click.echo(f"wrote {out_csv}: {n_poses} poses chosen from {plan.n_candidates} "
+               + ("given poses" if csv_region else f"reachable, collision-free candidates ({plan.region})")
+               + f" by criterion {criterion} ({plan.exchanges} exchanges, rank {plan.rank})"
                + (f"; their figure {plot_path}" if plot_path else ""))
     click.echo(criterion_line(criterion, plan.value, plan.random_value, n_poses))
     std = predicted_std_by_kind(plan, robot)
@@ -332,6 +341,10 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
     click.echo(f"predicted passive-joint RMS error of the calibrated model over the candidate region: "
                f"{plan.predicted_passive_rms:.3g} rad = {plan.predicted_passive_rms / noise:.3g} x the noise "
                f"({n_poses} random candidates: {plan.random_passive_rms:.3g} rad)")
+    gain = 1 - plan.heldout_passive_rms / plan.heldout_random_passive_rms
+    click.echo(f"held-out check over the region ({plan.region}): predicted passive-joint RMS "
+               f"{plan.heldout_passive_rms:.3g} rad, {n_poses} random candidates {plan.heldout_random_passive_rms:.3g} "
+               f"rad ({100 * gain:.0f} % lower)")
     if tour_line:
         click.echo(tour_line)
 
