@@ -89,3 +89,34 @@ def test_the_report_carries_both_covariances_and_the_held_out_intervals(paper_ro
     assert np.array(u["pose_passive_std"]).shape == (50, 3) and np.array(u["pose_distance_std_m"]).shape == (50, 3)
     h = res.report["heldout_passive_rms_rad"]
     assert np.array(h["std"]).shape == (10, 3) and 0.7 <= h["coverage_95"] <= 1.0
+
+
+def test_poses_toward_a_passive_singularity_are_refused_not_answered_on_another_branch(paper_robot):
+    """Active joints on a ray from home into the folded self-motion (every actuator +1.5 rad):
+    validate either predicts a pose as a fine-stepped sweep along the ray does (the working
+    mode's branch, an independent route) or refuses it; near the fold it refuses, and its
+    intervals grow as the passive Jacobian degenerates before that."""
+    from modular_pkm.kinematics import forward_displacement
+
+    kin = paper_robot.kin
+    act = kin.active_mask
+    home = kin.mode.home_joints
+    ts = np.linspace(0.0, 1.5, 16)
+    truth, guess, reached = [], home, []
+    for t in np.linspace(0.0, 1.5, 301):                       # the sweep: 5 mrad steps
+        fd = forward_displacement(paper_robot, home[act] + t, guess)
+        if not fd.ok:
+            break
+        guess = fd.joints
+        if np.any(np.isclose(t, ts)):
+            truth.append(fd.joints)
+            reached.append(t)
+    M = np.tile(home, (len(ts), 1))
+    M[:, act] += ts[:, None]
+    M[:len(truth), ~act] = np.array(truth)[:, ~act]            # passive "readings" where the branch exists
+    v = predict_passive(paper_robot, M)
+    assert len(truth) < len(ts) and not v.ok[-1]                # the fold is reached and refused
+    assert np.all(np.abs(v.errors[:len(truth)][v.ok[:len(truth)]]) < 1e-8)
+    A, Jq = prediction_rows(kin.chains, [M[:len(truth), sl] for sl in kin.joint_slices])
+    _, std = passive_prediction_std(A, Jq, ~act, np.zeros((66, 66)), 1e-4)
+    assert std[-1].max() > 3 * std[0].max()

@@ -1,0 +1,186 @@
+"""Benchmark: calibration that knows what it does not know (issue 21).
+
+    python benchmarks/intervals.py [--robots paper_rrrs,rrrs_roll,prrs] [--sigmas 1e-4,1e-3]
+                                   [--draws 100] [--effect-draws 10] [--parts coverage,effects,passive]
+
+coverage: per robot the Table I actual robot (simulation seed 1), 90 noise-free poses;
+  per draw the first 60 get Gaussian noise sigma on every joint and are calibrated by the
+  default MAP fit; the last 30 are unseen.  Printed: the fraction of the unseen poses'
+  passive-joint errors (prediction from the exact active joints minus the truth) and of
+  their leg-end distance errors inside the nominal 95 % interval (1.96 std) of the
+  posterior (the recommended covariance) and of the sandwich covariance, the scatter /
+  reported std of each, the held-out RMS over the Cramer-Rao floor (the passive-joint
+  std an unbiased estimator has, sigma^2 (B^T B)^+ carried to the unseen poses) as median
+  and worst draw, and the poses predicted far off (> 0.05 rad: another branch) or refused
+  (failed forward displacement).
+effects: readings with an error calibration does not model (1 % gain on leg1_q1; a
+  deflection of leg2_q2 growing with the square of its reading, 0.3 rad per rad^2; a load
+  deflection of every active joint with the platform's height, 0.05 rad per m; a cyclic
+  error of 0.1 deg, 100 cycles per turn, on leg1_q2), noise estimated: how often calibrate
+  fails the 'model' check (exit 1 on the command line), with the joint named, the noise it
+  estimated, and the unseen passive-joint RMS against the truth.
+passive: noise on the passive joints only: the estimated noise, the noise check with the
+  noise stated for every joint (its diagnosis), and with it stated per kind.
+Figures only; not a timed test.  The planning figures are benchmarks/plan_poses.py's.
+"""
+from __future__ import annotations
+
+import argparse
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from modular_pkm import calibration as cal
+from modular_pkm.calibration.error_model import leg_end_distances
+from modular_pkm.calibration.uncertainty import distance_prediction_std, passive_prediction_std, prediction_rows
+from modular_pkm.description.modules import configs_dir
+from modular_pkm.design.generate import generate
+from modular_pkm.experiment.simulation import simulate
+from modular_pkm.experiment.validation import predict_passive
+from modular_pkm.kinematics import load_robot
+
+N_FIT, N_HELD = 60, 30
+Z95 = 1.959963984540054
+
+
+def build(name: str, tmp: Path):
+    return load_robot(generate(configs_dir() / f"{name}.yaml", tmp / name)["urdf"])
+
+
+def coverage(robot, sim, sigma: float, draws: int, seed: int = 0) -> dict:
+    clean = sim.readings
+    held = clean[N_FIT:]
+    Qs = [held[:, sl] for sl in robot.kin.joint_slices]
+    passive = ~robot.kin.active_mask
+    rng = np.random.default_rng(seed)
+    z = {"posterior": [], "sandwich": []}
+    zd = {"posterior": [], "sandwich": []}
+    ratios, far, failed, not_ok = [], 0, 0, 0
+    for _ in range(draws):
+        M = clean[:N_FIT] + rng.normal(0.0, sigma, (N_FIT, clean.shape[1]))
+        res = cal.calibrate(robot, M)
+        not_ok += not res.converged
+        v = predict_passive(res.model, held)
+        ok = v.ok
+        failed += int((~ok).sum())
+        far += int(np.sum(np.abs(v.errors[ok]).max(axis=1) > 0.05))
+        A, Jq = prediction_rows(res.model.chains, Qs)
+        ed = res.distances[None] - leg_end_distances(res.model.chains, Qs)
+        for key, cov in (("posterior", res.fit.covariance), ("sandwich", res.fit.covariance_sandwich)):
+            s, _ = passive_prediction_std(A, Jq, passive, cov, 0.0)
+            z[key].append((v.errors / s)[ok].ravel())
+            sd, _ = distance_prediction_std(A, Jq, cov, 0.0)
+            zd[key].append((ed / sd).ravel())
+        floor, _ = passive_prediction_std(A, Jq, passive, res.fit.covariance_data, 0.0)
+        ratios.append(float(np.sqrt(np.mean(v.errors[ok] ** 2)) / np.sqrt(np.mean(floor[ok] ** 2))))
+    out = {"not_converged": not_ok, "far": far, "failed": failed, "ratio_median": float(np.median(ratios)),
+           "ratio_max": float(np.max(ratios))}
+    for key in z:
+        a, b = np.concatenate(z[key]), np.concatenate(zd[key])
+        out[key] = (float(np.mean(np.abs(a) <= Z95)), float(np.std(a)), float(np.mean(np.abs(b) <= Z95)),
+                    float(np.std(b)))
+    return out
+
+
+def effects(robot, sim, sigma: float, draws: int) -> list[tuple]:
+    clean = sim.readings
+    names = list(robot.joint_names)
+    act = robot.kin.active_mask
+    z = sim.actual_poses[:, 2, 3]
+
+    def gain(R):
+        R[:, 0] *= 1.01
+        return "leg1_q1"
+
+    def bend(R):
+        c = clean[:, 4] - clean[:N_FIT, 4].mean()
+        R[:, 4] += 0.3 * c ** 2
+        return "leg2_q2"
+
+    def load(R):
+        R[:, act] += 0.05 * (z - z[:N_FIT].mean())[:, None]
+        return "(every active joint)"
+
+    def cyclic(R):
+        R[:, 1] += np.deg2rad(0.1) * np.sin(100 * clean[:, 1] + 0.3)
+        return "leg1_q2"
+
+    rows = []
+    for label, effect in (("1 % gain", gain), ("deflection ~ q^2", bend), ("load ~ height", load),
+                          ("cyclic 0.1 deg", cyclic)):
+        flagged, named, sig, held_rms = 0, 0, [], []
+        rng = np.random.default_rng(5)
+        for _ in range(draws):
+            R = clean + rng.normal(0.0, sigma, clean.shape)
+            joint = effect(R)
+            res = cal.calibrate(robot, R[:N_FIT])
+            check = next(c for c in res.trust_checks if c.name == "model")
+            flagged += not check.ok
+            found = [f["joint"] for f in check.figures.get("findings", [])]
+            named += bool(found) and (found[0] == joint or joint.startswith("("))
+            sig.append(res.noise)
+            held_rms.append(predict_passive(res.model, clean[N_FIT:]).rms)
+        rows.append((label, joint, flagged, named, float(np.median(sig)), float(np.median(held_rms))))
+    _ = names
+    return rows
+
+
+def passive_only(robot, sim, sigma: float) -> tuple:
+    act = robot.kin.active_mask
+    e = np.random.default_rng(9).normal(0.0, sigma, sim.readings.shape)
+    e[:, act] = 0.0
+    R = (sim.readings + e)[:N_FIT]
+    est = cal.calibrate(robot, R)
+    stated = cal.calibrate(robot, R, noise=sigma)
+    kinds = cal.calibrate(robot, R, noise=f"active={sigma * 1e-3:g},passive={sigma:g}")
+    text = next(c.text for c in stated.trust_checks if c.name == "noise")
+    return est.noise, stated.converged, text, kinds.converged, kinds.noise
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--robots", default="paper_rrrs,rrrs_roll,prrs")
+    ap.add_argument("--sigmas", default="1e-4,1e-3")
+    ap.add_argument("--draws", type=int, default=100)
+    ap.add_argument("--effect-draws", type=int, default=10)
+    ap.add_argument("--parts", default="coverage,effects,passive")
+    args = ap.parse_args(argv)
+    warnings.simplefilter("ignore")
+    sigmas = [float(s) for s in args.sigmas.split(",")]
+    parts = args.parts.split(",")
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in args.robots.split(","):
+            robot = build(name, Path(tmp))
+            sim = simulate(robot, N_FIT + N_HELD, seed=1)
+            if "coverage" in parts:
+                print(f"\n{name}: {args.draws} draws, {N_FIT} poses fitted, {N_HELD} unseen; coverage of the nominal "
+                      "95 % intervals (passive joints | distances), scatter/std, held-out RMS / Cramer-Rao floor")
+                for sigma in sigmas:
+                    c = coverage(robot, sim, sigma, args.draws)
+                    for key in ("posterior", "sandwich"):
+                        p, ps, d, ds = c[key]
+                        print(f"  sigma {sigma:g} {key:9s}: passive {100 * p:5.1f} % (scatter/std {ps:.2f}) | "
+                              f"distances {100 * d:5.1f} % ({ds:.2f})")
+                    print(f"  sigma {sigma:g} RMS/floor median {c['ratio_median']:.2f}, worst {c['ratio_max']:.2f}; "
+                          f"far-off predictions {c['far']}, refused poses {c['failed']}, fits failing a check "
+                          f"{c['not_converged']}")
+            if "effects" in parts:
+                for sigma in sigmas:
+                    print(f"\n{name}, sigma {sigma:g}, noise estimated, {args.effect_draws} draws: unmodelled effects")
+                    for label, joint, flagged, named, sig, held in effects(robot, sim, sigma, args.effect_draws):
+                        print(f"  {label:17s} on {joint:20s}: model check failed {flagged}/{args.effect_draws}, "
+                              f"joint named first {named}; estimated noise {sig:.2e} (x{sig / sigma:.1f}); "
+                              f"unseen passive RMS {held:.2e}")
+            if "passive" in parts:
+                for sigma in sigmas:
+                    est, stated_ok, text, kinds_ok, kinds_noise = passive_only(robot, sim, sigma)
+                    print(f"\n{name}, noise {sigma:g} on the passive joints only: estimated {est:.2e} "
+                          f"(x{est / sigma:.2f}); stated for every joint: passes={stated_ok}: {text}; "
+                          f"stated per kind: passes={kinds_ok} (sigma {kinds_noise:.2e})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
