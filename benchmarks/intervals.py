@@ -18,7 +18,8 @@ effects: readings with an error calibration does not model (1 % gain on leg1_q1;
   deflection of every active joint with the platform's height, 0.05 rad per m; a cyclic
   error of 0.1 deg, 100 cycles per turn, on leg1_q2), noise estimated: how often calibrate
   fails the 'model' check (exit 1 on the command line), with the joint named, the noise it
-  estimated, and the unseen passive-joint RMS against the truth.
+  estimated, and the unseen passive-joint RMS against the truth, predicted from active
+  readings that carry the same effect (as the robot is used).
 passive: noise on the passive joints only: the estimated noise, the noise check with the
   noise stated for every joint (its diagnosis), and with it stated per kind.
 Figures only; not a timed test.  The planning figures are benchmarks/plan_poses.py's.
@@ -121,7 +122,11 @@ def effects(robot, sim, sigma: float, draws: int) -> list[tuple]:
             found = [f["joint"] for f in check.figures.get("findings", [])]
             named += bool(found) and (found[0] == joint or joint.startswith("("))
             sig.append(res.noise)
-            held_rms.append(predict_passive(res.model, clean[N_FIT:]).rms)
+            # judged as the robot is used: the active readings carry the effect, the truth's passive joints
+            E = clean.copy()
+            effect(E)
+            E[:, ~act] = clean[:, ~act]
+            held_rms.append(predict_passive(res.model, E[N_FIT:]).rms)
         rows.append((label, joint, flagged, named, float(np.median(sig)), float(np.median(held_rms))))
     _ = names
     return rows

@@ -6,7 +6,10 @@ whitened by the covariance the reading noise induces (:mod:`.noise`), in the
 gauge's null space N and restricted to the identifiable subspace V of all
 candidates together (rotation columns scaled by the length scale, as the fit).
 For m chosen poses ``M = sum_i G_i^T G_i`` and the parameters' covariance is
-``sigma^2 V M^-1 V^T``.
+``sigma^2 V M^-1 V^T``; for the default MAP fit the catalogue prior's information
+``M0`` (:func:`prior_information`) adds to M, and the criteria below are taken at
+``M0 + M`` (the Bayesian design: the poses are chosen for what the prior does not
+already fix).
 
 Criteria (larger is better): I, ``-tr(M^-1 Q)`` with Q the mean over the candidates
 of ``P_i^T P_i`` (:func:`information_rows`): minus the variance of the passive joints the
@@ -224,8 +227,11 @@ def criterion_value(M: FloatArray, criterion: str, m: int, Q: Optional[FloatArra
 
 
 def greedy_exchange(G: FloatArray, n: int, criterion: str = "D", max_exchanges: int = MAX_EXCHANGES,
-                    ridge: float = 1e-9, Q: Optional[FloatArray] = None) -> tuple[IntArray, float, int]:
+                    ridge: float = 1e-9, Q: Optional[FloatArray] = None,
+                    M0: Optional[FloatArray] = None) -> tuple[IntArray, float, int]:
     """(indices (n,), criterion value, exchanges made) of n rows of G chosen as the module docstring.
+    ``M0`` (r, r): information the estimate has besides the poses (the prior's, :func:`prior_information`),
+    added to every M.
 
     16 of 60 candidates by D: no exchange improves on the greedy choice here, and the value is
     the log det of the chosen poses' information:
@@ -241,7 +247,8 @@ def greedy_exchange(G: FloatArray, n: int, criterion: str = "D", max_exchanges: 
     m, k, r = G.shape
     info = np.einsum("mki,mkj->mij", G, G)
     reg = ridge * np.trace(info.sum(0)) / (m * r) * np.eye(r)
-    M = reg.copy()
+    base = np.zeros((r, r)) if M0 is None else M0
+    M = reg + base
     chosen: list[int] = []
     free = np.ones(m, dtype=bool)
     eye = np.eye(k)
@@ -254,7 +261,7 @@ def greedy_exchange(G: FloatArray, n: int, criterion: str = "D", max_exchanges: 
         free[i] = False
         M = M + info[i]
     M = M - reg
-    best = criterion_value(M, criterion, n, Q)
+    best = criterion_value(M, criterion, n, Q)      # (M includes M0)
     done = 0
     for _ in range(max_exchanges):
         Minv = np.linalg.inv(M)
@@ -308,12 +315,14 @@ def predicted_std(G: FloatArray, V: FloatArray, cs: FloatArray, chosen: IntArray
 
 
 def plan_poses(robot: ModelLike, n: int = 50, candidates: int = 5000, criterion: str = "I", sigma: float = 1e-4,
-               seed: int = 0, region: Optional[Region] = None) -> PosePlan:
+               seed: int = 0, region: Optional[Region] = None, prior: bool = True) -> PosePlan:
     """n calibration poses chosen among ``candidates`` reachable ones drawn over ``region``
     (:class:`Region`, default the box ``simulate`` samples; kinematics.sample_poses: every leg's
     IK within limits, away from singularities, and collision-free when ``robot`` is a Robot
     with collision geometry; a region of given poses: those are the candidates), then checked
-    on :data:`HELDOUT_POSES` other poses of the region (``heldout_*``).
+    on :data:`HELDOUT_POSES` other poses of the region (``heldout_*``). ``prior``: the design is
+    for the default MAP fit, the catalogue prior's information added to the poses'
+    (:func:`prior_information`; the Bayesian form of each criterion); False: for the plain fit.
 
     16 planned poses predict the passive joints better than 16 drawn at random, on poses of the
     region they did not see too:
@@ -347,23 +356,45 @@ def plan_poses(robot: ModelLike, n: int = 50, candidates: int = 5000, criterion:
         if 3 * n <= r:
             raise UserError(f"-n {n}: {3 * n} distance equations cannot identify {r} parameter combinations; "
                             f"plan at least {r // 3 + 1} poses")
-        chosen, value, done = greedy_exchange(G, n, criterion, Q=Q)
+        M0 = prior_information(robot, V, cs, sigma) if prior else None
+        chosen, value, done = greedy_exchange(G, n, criterion, Q=Q, M0=M0)
         std = predicted_std(G, V, cs, chosen, sigma)
-        passive = passive_rms(G, chosen, Q, sigma)
+        passive = passive_rms(G, chosen, Q, sigma, M0)
         # the baseline: n candidates drawn at random (its own stream, the candidates' seed untouched)
         rnd = np.random.default_rng([seed, 1]).choice(G.shape[0], n, replace=False)
-        random_value = criterion_value(np.einsum("mki,mkj->ij", G[rnd], G[rnd]), criterion, n, Q)
-        random_passive = passive_rms(G, rnd, Q, sigma)
+        random_value = criterion_value(np.einsum("mki,mkj->ij", G[rnd], G[rnd]) + (0.0 if M0 is None else M0),
+                                       criterion, n, Q)
+        random_passive = passive_rms(G, rnd, Q, sigma, M0)
         P = passive_rows(robot, held, cs) @ V
         Q_held = np.einsum("mki,mkj->ij", P, P) / P.shape[0]
     return PosePlan(joints=J[chosen], chosen=chosen, criterion=criterion, value=value, rank=r,
                     predicted_std=std, exchanges=done, predicted_passive_rms=passive,
                     random_value=random_value, random_passive_rms=random_passive, region=region.describe(), n_candidates=len(J),
-                    heldout_passive_rms=passive_rms(G, chosen, Q_held, sigma),
-                    heldout_random_passive_rms=passive_rms(G, rnd, Q_held, sigma), candidate_platforms=T)
+                    heldout_passive_rms=passive_rms(G, chosen, Q_held, sigma, M0),
+                    heldout_random_passive_rms=passive_rms(G, rnd, Q_held, sigma, M0), candidate_platforms=T)
 
 
-def passive_rms(G: FloatArray, chosen: IntArray, Q: FloatArray, sigma: float) -> float:
+def prior_information(robot: ModelLike, V: FloatArray, cs: FloatArray, sigma: float) -> FloatArray:
+    """``sigma^2 (L D V)^T (L D V)`` (r, r): the catalogue prior's information (:mod:`.prior`, L its
+    square root, D the column scale) in the identifiable coordinates V, in the units of the
+    poses' whitened information (sigma^2 per unit): what the default (MAP) fit adds to the poses.
+
+    >>> from modular_pkm.kinematics import sample_poses
+    >>> _, J = sample_poses(paper_robot, 60, seed=0)
+    >>> G, V, cs, Q = information_rows(paper_robot, J)
+    >>> M0 = prior_information(paper_robot, V, cs, 1e-4)
+    >>> M0.shape, bool(np.all(np.linalg.eigvalsh(M0) > 0))
+    ((41, 41), True)
+    """
+    from modular_pkm.calibration.prior import tolerance_prior
+
+    Lz = tolerance_prior(as_model(robot)).sqrt_info @ (cs[:, None] * V)
+    out: FloatArray = sigma ** 2 * (Lz.T @ Lz)
+    return out
+
+
+def passive_rms(G: FloatArray, chosen: IntArray, Q: FloatArray, sigma: float,
+                M0: Optional[FloatArray] = None) -> float:
     """RMS (rad) of the passive joints the model calibrated from the chosen poses predicts over
     the candidates, per joint: ``sigma sqrt(tr(M^-1 Q) / k)`` (first order; inf when the poses
     do not identify the parameters).
@@ -376,7 +407,7 @@ def passive_rms(G: FloatArray, chosen: IntArray, Q: FloatArray, sigma: float) ->
     >>> bool(passive_rms(G, np.arange(60), Q, 1e-4) < passive_rms(G, np.arange(20), Q, 1e-4))
     True
     """
-    M = np.einsum("mki,mkj->ij", G[chosen], G[chosen])
+    M = np.einsum("mki,mkj->ij", G[chosen], G[chosen]) + (0.0 if M0 is None else M0)
     try:
         return sigma * math.sqrt(max(float(np.trace(np.linalg.solve(M, Q))), 0.0) / G.shape[1])
     except np.linalg.LinAlgError:

@@ -42,11 +42,16 @@ class HeldOut:
     errors: Optional[FloatArray] = field(default=None, repr=False)
     std: Optional[FloatArray] = field(default=None, repr=False)
     within: Optional[BoolArray] = field(default=None, repr=False)
+    solved: Optional[BoolArray] = field(default=None, repr=False)     # (n,) poses the calibrated model solved
 
     @property
     def coverage(self) -> float:
-        """Fraction of the held-out passive errors inside their 95 % intervals (NaN without them)."""
-        return float("nan") if self.within is None or not self.within.size else float(np.mean(self.within))
+        """Fraction of the solved held-out poses' passive errors inside their 95 % intervals
+        (NaN without intervals or solved poses)."""
+        if self.within is None:
+            return float("nan")
+        w = self.within if self.solved is None else self.within[self.solved]
+        return float(np.mean(w)) if w.size else float("nan")
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"before": self.nominal_rms, "after": self.calibrated_rms,
@@ -54,7 +59,8 @@ class HeldOut:
                                "unit": self.unit, "n_poses": self.n_poses}
         if self.std is not None and self.errors is not None and self.within is not None:
             out.update(errors=self.errors.tolist(), std=self.std.tolist(), within_95=self.within.tolist(),
-                       coverage_95=self.coverage,
+                       coverage_95=self.coverage, n_inside_95=int(np.sum(self.within)),
+                       n_intervals=int(self.within.size if self.solved is None else self.within[self.solved].size),
                        note="errors: calibrated prediction minus reading per held-out pose and passive joint; "
                             "std: its predicted standard deviation (recommended covariance and reading noise); "
                             "within_95: |error| <= 1.96 std (about 95 % of them should be)")
@@ -234,4 +240,4 @@ def holdout_report(nominal: KinematicModel, calibrated: KinematicModel, held: Fl
         after = after.with_intervals(std)
     return HeldOut(n_poses=int(held.shape[0]), unit=before.unit, nominal_rms=before.rms, calibrated_rms=after.rms,
                    nominal_failed=before.failed, calibrated_failed=after.failed, errors=after.errors, std=after.std,
-                   within=after.within)
+                   within=after.within, solved=after.ok)
