@@ -1,7 +1,7 @@
 """Benchmark: planned calibration poses against random ones (issue 11, pose planning).
 
     python benchmarks/plan_poses.py [--robot paper_rrrs] [--candidates 5000] [--criteria I,D,cond]
-                                    [--seeds 4] [--noise 1e-4] [--region 0.03,5] [--held 30]
+                                    [--seeds 4] [--noise 1e-4] [--region 0.03,5] [--held 30] [--prior]
 
 50 poses planned by ``modular_pkm.calibration.planning.plan_poses`` (each criterion) over
 the region (``--region TRANSLATION_M,ROTATION_DEG``: a box around home; default the one
@@ -40,6 +40,7 @@ def main(argv=None) -> int:
     ap.add_argument("--noise", type=float, default=1e-4)
     ap.add_argument("--region", default=None)
     ap.add_argument("--held", type=int, default=30)
+    ap.add_argument("--prior", action="store_true", help="plan with the catalogue prior's information (Bayesian)")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     region = parse_region(args.region)
@@ -52,7 +53,8 @@ def main(argv=None) -> int:
         sets = {}
         for crit in args.criteria.split(","):
             t = time.perf_counter()
-            sets[crit] = plan_poses(robot, 50, args.candidates, crit, sigma=args.noise, seed=4, region=region).joints
+            sets[crit] = plan_poses(robot, 50, args.candidates, crit, sigma=args.noise, seed=4, region=region,
+                                    prior=args.prior).joints
             print(f"plan {crit}: {time.perf_counter() - t:.2f} s for {args.candidates} candidates")
         errs = {k: [] for k in list(sets) + ["random"]}
         for s in range(args.seeds):

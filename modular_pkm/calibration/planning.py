@@ -6,10 +6,9 @@ whitened by the covariance the reading noise induces (:mod:`.noise`), in the
 gauge's null space N and restricted to the identifiable subspace V of all
 candidates together (rotation columns scaled by the length scale, as the fit).
 For m chosen poses ``M = sum_i G_i^T G_i`` and the parameters' covariance is
-``sigma^2 V M^-1 V^T``; for the default MAP fit the catalogue prior's information
-``M0`` (:func:`prior_information`) adds to M, and the criteria below are taken at
-``M0 + M`` (the Bayesian design: the poses are chosen for what the prior does not
-already fix).
+``sigma^2 V M^-1 V^T``; with ``prior`` the catalogue prior's information ``M0``
+(:func:`prior_information`) adds to M, and the criteria below are taken at ``M0 + M``
+(the Bayesian design, for the MAP fit: poses chosen for what the prior does not fix).
 
 Criteria (larger is better): I, ``-tr(M^-1 Q)`` with Q the mean over the candidates
 of ``P_i^T P_i`` (:func:`information_rows`): minus the variance of the passive joints the
@@ -315,14 +314,15 @@ def predicted_std(G: FloatArray, V: FloatArray, cs: FloatArray, chosen: IntArray
 
 
 def plan_poses(robot: ModelLike, n: int = 50, candidates: int = 5000, criterion: str = "I", sigma: float = 1e-4,
-               seed: int = 0, region: Optional[Region] = None, prior: bool = True) -> PosePlan:
+               seed: int = 0, region: Optional[Region] = None, prior: bool = False) -> PosePlan:
     """n calibration poses chosen among ``candidates`` reachable ones drawn over ``region``
     (:class:`Region`, default the box ``simulate`` samples; kinematics.sample_poses: every leg's
     IK within limits, away from singularities, and collision-free when ``robot`` is a Robot
     with collision geometry; a region of given poses: those are the candidates), then checked
-    on :data:`HELDOUT_POSES` other poses of the region (``heldout_*``). ``prior``: the design is
-    for the default MAP fit, the catalogue prior's information added to the poses'
-    (:func:`prior_information`; the Bayesian form of each criterion); False: for the plain fit.
+    on :data:`HELDOUT_POSES` other poses of the region (``heldout_*``). ``prior``: design for
+    the MAP fit with the catalogue prior's information added to the poses'
+    (:func:`prior_information`, the Bayesian form of each criterion; in benchmarks/plan_poses.py
+    no better than without it so far, so not the default).
 
     16 planned poses predict the passive joints better than 16 drawn at random, on poses of the
     region they did not see too:
