@@ -113,13 +113,17 @@ def _chi2_sf(x: float, dof: int) -> float:
 def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArray], gauge: Gauge,
                        sigma: float, joint_names: Sequence[str], weights: Optional[FloatArray] = None,
                        joint_scale: Optional[FloatArray] = None,
-                       p_limit: float = ADEQUACY_P) -> tuple[list[Finding], int]:
+                       p_limit: float = ADEQUACY_P, estimated: bool = False) -> tuple[list[Finding], int]:
     """(findings with corrected p-value below ``p_limit``, most significant first; the number of
     tests made) for the fitted model (chains, distances a) on the readings Qs (per leg (m, n_i)),
     the geometry's columns taken in the null space of the fit's ``gauge`` (the gauge-free scale
     direction is the residual itself when the model does not fit: it must not absorb it).
     ``weights``: the fit's robust pose weights (an outlier is not structure); ``joint_scale``: the
-    joints' relative noise (:func:`.noise.whitening`).
+    joints' relative noise (:func:`.noise.whitening`). ``estimated``: sigma was estimated from
+    this residual, so an unmodelled effect inflated it; each test then uses the noise left once
+    its shape is taken out, ``T' = T (d - g) / (R - T)`` (R the residual's squared norm in sigma
+    units, d its degrees of freedom: the F test, near chi-square g for d ~ 100), not the
+    inflated sigma.
 
     The robot that made the readings explains them; with a cyclic error of 1 mrad on leg 1's
     first joint, 60 cycles per turn, the cycle is found (its size within 20 %):
@@ -154,6 +158,7 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
     U, s, _ = np.linalg.svd(B, full_matrices=False)
     U = U[:, s > 1e-9 * s[0]] if s.size and s[0] > 0 else U[:, :0]
     r = r - U @ (U.T @ r)                                 # (already so at the optimum; round-off)
+    R, d_free = float(r @ r), max(r.size - U.shape[1], 1)
     Jw = Jq if joint_scale is None else Jq * np.asarray(joint_scale, dtype=float)
     leg_of = np.concatenate([[i] * q.shape[1] for i, q in enumerate(Qs)])
     tests: list[tuple[float, int, float, int, str, str]] = []    # (chi2, dof, amplitude, joint, shape, text)
@@ -181,6 +186,8 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
     n_tests = len(tests)
     findings = []
     for chi2, dof, amp, j, name, text in tests:
+        if estimated:
+            chi2 = chi2 * max(d_free - dof, 1) / max(R - chi2, 1e-12 * R, 1e-300)
         p = min(1.0, _chi2_sf(chi2, dof) * n_tests)
         if p < p_limit:
             findings.append(Finding(str(joint_names[j]), name, text, chi2, dof, p, amp))

@@ -153,9 +153,11 @@ def joint_scale_max(joint_scale: Optional[FloatArray], active: Any, kind: str) -
 
 
 def model_check(fit: FitResult, Qs: Sequence[FloatArray], gauge: Gauge, sigma: float,
-                joint_names: Sequence[str], joint_scale: Optional[FloatArray] = None) -> TrustCheck:
+                joint_names: Sequence[str], joint_scale: Optional[FloatArray] = None,
+                estimated: bool = False) -> TrustCheck:
     """The 'model' check: :func:`.adequacy.residual_structure` of the fit's whitened residual;
-    it fails naming each joint with structure, its shape and size.
+    it fails naming each joint with structure, its shape and size (``estimated``: sigma came
+    from this residual, :func:`.adequacy.residual_structure`).
 
     A cyclic error of 0.1 deg, 100 cycles per turn, on leg 1's second joint (1e-4 rad noise):
 
@@ -170,7 +172,8 @@ def model_check(fit: FitResult, Qs: Sequence[FloatArray], gauge: Gauge, sigma: f
     (False, 'leg1_q2', 'periodic-99.9')
     """
     findings, n_tests = residual_structure(fit.chains, fit.a, Qs, gauge, sigma, joint_names,
-                                           weights=fit.pose_weights, joint_scale=joint_scale)
+                                           weights=fit.pose_weights, joint_scale=joint_scale,
+                                           estimated=estimated)
     if not findings:
         return _check("model", True, f"no structure in the whitened residual beyond the noise ({n_tests} tests of "
                       f"trends, curvature, cyclic errors and cross-leg terms, family-wise p {ADEQUACY_P:g})",
@@ -289,7 +292,7 @@ def trust_checks(fit: FitResult, chains0: Sequence[poe.Chain], a0: FloatArray, Q
                           worst_sigmas=worst, limit=TOLERANCE_SIGMAS))
     if gauge is not None:
         names = joint_names or [f"{leg}_q{j + 1}" for leg, q in zip(leg_names, Qs) for j in range(q.shape[1])]
-        out.append(model_check(fit, Qs, gauge, sigma, names, joint_scale))
+        out.append(model_check(fit, Qs, gauge, sigma, names, joint_scale, estimated=noise is None))
     frac = float(np.mean(~good))
     out.append(_check("outliers", frac <= MAX_OUTLIER_FRACTION,
                       f"{int((~good).sum())} of {m} poses beyond {nz.OUTLIER_SIGMAS:.2f} sigma"
