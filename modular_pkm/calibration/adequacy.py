@@ -19,7 +19,8 @@ and *periodic* components scanned over the frequencies the readings' range resol
 (an encoder's or a gear's cyclic error).  Whatever of a shape the geometry absorbs
 is no evidence against the model (nor does it harm a prediction in the region the
 readings cover).  The p-values are Bonferroni-corrected over all tests, so a correct
-model fails with probability :data:`ADEQUACY_P` whatever the robot.  The noise
+model fails with probability :data:`ADEQUACY_P` whatever the robot; a finding must also explain
+:data:`MIN_SHARE` of the residual (an effect the size of the noise or larger).  The noise
 level used is the fit's (given or estimated); an unmodelled effect that inflates
 an estimated sigma only makes the test conservative.
 """
@@ -39,8 +40,12 @@ from modular_pkm.model import poe
 from modular_pkm.support.arrays import FloatArray
 from modular_pkm.support.blas import single_threaded_blas
 
-#: family-wise false-alarm probability of the adequacy check for a correct model
-ADEQUACY_P = 1e-4
+#: family-wise false-alarm probability of the adequacy check for a correct model (as the noise check's)
+ADEQUACY_P = 1e-6
+#: and a shape must explain at least this share of the residual's squared norm: at 1e-3 rad the
+#: second-order residual of directions the prior holds (weakly seen, not at the truth) shows as a
+#: faint trend (a quarter of the residual at most, benchmarks/intervals.py), which is no reading error
+MIN_SHARE = 0.3
 
 
 #: the largest cyclic frequency tested, in cycles per joint turn (rad: per 2 pi; m: per 2 pi m)
@@ -186,10 +191,11 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
     n_tests = len(tests)
     findings = []
     for chi2, dof, amp, j, name, text in tests:
+        share = chi2 / max(R, 1e-300)           # the part of the residual the shape explains
         if estimated:
             chi2 = chi2 * max(d_free - dof, 1) / max(R - chi2, 1e-12 * R, 1e-300)
         p = min(1.0, _chi2_sf(chi2, dof) * n_tests)
-        if p < p_limit:
+        if p < p_limit and share >= MIN_SHARE:
             findings.append(Finding(str(joint_names[j]), name, text, chi2, dof, p, amp))
     findings.sort(key=lambda fd: (fd.p_value, -fd.statistic))
     return _one_per_joint(findings), n_tests
