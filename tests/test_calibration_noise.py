@@ -249,7 +249,7 @@ def test_gross_errors_are_flagged_and_do_not_spoil_the_fit(paper_robot, paper_cl
 def test_planned_poses_beat_random_ones(paper_robot, paper_clean):
     """sigma = 1e-4, 50 poses: the I-optimal plan from 1,000 reachable candidates against 50 random
     candidates, both measured on the Table I truth, judged on the 30 unseen poses (4 noise seeds).
-    (From 5,000 candidates the plan is >= 30 % better: benchmarks/plan_poses.py; too slow for a test.)"""
+    (On real calibrations from 5,000 candidates: benchmarks/plan_poses.py; too slow for a test.)"""
     from modular_pkm.calibration.planning import plan_poses
     from modular_pkm.experiment.simulation import simulate_at
     from modular_pkm.kinematics import home_pose, sample_poses
