@@ -45,9 +45,18 @@ def test_mjcf_has_the_loops_actuators_and_home(exported, mujoco):
     assert m.nu == len(robot.active_names)
     assert [m.joint(m.actuator_trnid[k][0]).name for k in range(m.nu)] == robot.active_names
     assert m.nkey == 1 and m.key(0).name == "home"
-    # one free body (the platform), on a child of the world
-    free = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
-    assert [m.body(m.jnt_bodyid[j]).name for j in free] == [robot.platform_link]
+    # the platform: a body in the base with three slides and a ball (6 DOF in the base frame)
+    plat = m.body(robot.platform_link)
+    assert m.body(plat.parentid[0]).name == robot.base_link
+    kinds = [m.jnt_type[j] for j in range(m.njnt) if m.jnt_bodyid[j] == plat.id]
+    assert kinds == [mujoco.mjtJoint.mjJNT_SLIDE] * 3 + [mujoco.mjtJoint.mjJNT_BALL]
+    assert not any(m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE for j in range(m.njnt))
+    # actuator stiffness from the effort limits: the full effort at 1 mrad (hinge) / 0.1 mm (slide)
+    for k in range(m.nu):
+        jid = robot.model.getJointId(m.actuator(k).name)
+        effort = robot.model.effortLimit[robot.model.joints[jid].idx_v]
+        slide = m.jnt_type[m.actuator_trnid[k][0]] == mujoco.mjtJoint.mjJNT_SLIDE
+        assert m.actuator_gainprm[k][0] == pytest.approx(effort / (1e-4 if slide else 1e-3))
     # masses: MuJoCo's total is the URDF's (Pinocchio's) total
     assert abs(m.body_subtreemass[0] - sum(I.mass for I in robot.model.inertias)) < 1e-9
     # joint damping and friction: the URDF's <dynamics> as Pinocchio read it
@@ -85,28 +94,70 @@ def test_home_keyframe_matches_pinocchio_and_closes_the_loops(exported, mujoco):
     assert np.abs(d.efc_pos[d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY]).max() < 1e-6
 
 
-def test_two_seconds_under_gravity_the_loops_hold(exported, mujoco):
-    """Position actuators hold home for 2 s under gravity: the loops stay closed (< 1e-3 m,
-    every step) and the platform stays put; with the connects switched off it falls."""
-    robot, _, m = exported
+def _platform_in_base(robot, d):
+    base, plat = d.body(robot.base_link), d.body(robot.platform_link)
+    return base.xmat.reshape(3, 3).T @ (plat.xpos - base.xpos)
+
+
+@pytest.mark.parametrize("base_pos, base_quat", [(None, None), ("1 0.5 0.2", "0.9 0.1 0.2 0.3")])
+def test_two_seconds_under_gravity_the_home_keyframe_holds(exported, mujoco, base_pos, base_quat):
+    """Position actuators hold home for 2 s under gravity: the loops stay closed (< 1e-5 m at
+    the end, < 1e-3 m every step) and the platform stays within 0.1 mm of home in the base
+    frame, with the base where it was exported and attached 1.1 m away, tilted (the keyframe is
+    in the base frame); with the connects switched off it falls."""
+    robot, (T, joints), m = exported
+    if base_pos is not None:
+        m = _with_base_at(mujoco, robot, (T, joints), base_pos, base_quat)
     assert np.allclose(m.opt.gravity, [0, 0, -9.81])
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, 0)
     mujoco.mj_forward(m, d)
-    start = d.body(robot.platform_link).xpos.copy()
+    assert np.abs(_platform_in_base(robot, d) - T[:3, 3]).max() < 1e-9
+    assert _closure_gaps(mujoco, robot, m, d).max() < 1e-9
     worst = 0.0
     while d.time < 2.0:
         mujoco.mj_step(m, d)
         worst = max(worst, _closure_gaps(mujoco, robot, m, d).max())
     assert np.all(np.isfinite(d.qpos))
-    assert worst < 1e-3
-    assert np.linalg.norm(d.body(robot.platform_link).xpos - start) < 0.02
+    assert worst < 1e-3 and _closure_gaps(mujoco, robot, m, d).max() < 1e-5
+    assert np.linalg.norm(_platform_in_base(robot, d) - T[:3, 3]) < 1e-4
+    assert np.abs(d.qvel).max() < 1e-6                  # at rest, not ringing
+    start = d.body(robot.platform_link).xpos.copy()
     # control: without the closures nothing holds the platform
     m.eq_active0[:] = 0
     mujoco.mj_resetDataKeyframe(m, d, 0)
     while d.time < 0.5:
         mujoco.mj_step(m, d)
     assert start[2] - d.body(robot.platform_link).xpos[2] > 0.5 * 0.5 * 9.81 * 0.5 ** 2
+    m.eq_active0[:] = 1
+
+
+def _with_base_at(mujoco, robot, home, pos, quat):
+    """The exported model with its base body moved to ``pos`` and turned by ``quat`` (as a
+    user attaches it in a scene), the keyframe untouched."""
+    text, _ = robot_to_mjcf(robot, home=home)
+    doc = etree.fromstring(text.split("\n", 1)[1].encode())
+    base = doc.find("worldbody/body")
+    assert base.get("name") == robot.base_link
+    base.set("pos", pos)
+    base.set("quat", quat)
+    return mujoco.MjModel.from_xml_string(etree.tostring(doc, encoding="unicode"))
+
+
+def test_the_default_gains_were_too_soft_for_a_slide(generated, mujoco):
+    """The old uniform 20000 (N m/rad = N/m) lets prrs's platform sag millimetres; the gains
+    from the efforts hold it within 0.1 mm: the test above is not passing by chance."""
+    robot = load_robot(generated("prrs"))
+    home = home_pose(robot)
+    sags = []
+    for kp in (20000.0, None):
+        m = mujoco.MjModel.from_xml_string(robot_to_mjcf(robot, home=home, kp=kp)[0])
+        d = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, d, 0)
+        while d.time < 1.0:
+            mujoco.mj_step(m, d)
+        sags.append(np.linalg.norm(_platform_in_base(robot, d) - home[0][:3, 3]))
+    assert sags[0] > 1e-3 > 1e-4 > sags[1]
 
 
 def test_export_command_writes_mjcf_and_refuses_its_input(paper_urdf, tmp_path):

@@ -79,7 +79,8 @@ def info(urdf: Path):
               help="MuJoCo MJCF to write: the tree, one ball-joint `connect` per loop, position "
                    "actuators on the active joints, a keyframe 'home'.")
 @click.option("--kp", default=None, type=float,
-              help="Position-actuator stiffness, N m/rad or N/m (default 20000).")
+              help="One position-actuator stiffness for every actuator, N m/rad or N/m (default: "
+                   "each from its joint's effort limit, the full effort at 1 mrad or 0.1 mm).")
 @force_option
 @user_errors
 def export(urdf: Path, mjcf_path, kp, force: bool):

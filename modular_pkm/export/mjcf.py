@@ -9,22 +9,30 @@ loop closure (``neq = 0``) and leaves the platform a free body that falls.
   ``slide`` (axis in the child frame, at its origin, as in URDF; URDF
   ``<dynamics damping friction>`` -> ``damping``/``frictionloss``), fixed -> a
   body without a joint (welded to its parent);
-* the platform (the link on a URDF ``floating`` joint) as a top-level body
-  with a ``<freejoint/>``: it is held up *only* by the closures below;
+* the platform (the link on a URDF ``floating`` joint) as a body *inside the base
+  body* with three slides along the base axes and a ball joint (MuJoCo allows a
+  ``<freejoint/>`` only on a child of the world, and its qpos is in world
+  coordinates): its 7 qpos entries are T_B,A in the base frame, so the keyframe stays
+  valid wherever a user attaches the base. It is held up *only* by the closures below;
 * one ``<connect site1=leg_end site2=anchor/>`` equality per loop, i.e. a
   ball joint: the centre of the leg's spherical joint and the platform anchor
   coincide. Sites make the constraint independent of ``qpos0`` (a
   body-anchored ``connect`` would be "satisfied at the model's reference
   configuration", where our loops are open);
 * a ``<position>`` actuator on every active joint (``name_mot``), its force
-  limited to the URDF ``effort``;
+  limited to the URDF ``effort`` and its stiffness from that effort: the full
+  effort at :data:`REVOLUTE_DEFLECTION` rad (hinges, N m/rad) or
+  :data:`PRISMATIC_DEFLECTION` m (slides, N/m), so a robot holding a fraction of its
+  limits deflects a fraction of those (``kp`` overrides every gain);
 * a keyframe ``home``: the home of the robot's working mode (:func:`kinematics.home_pose`),
   passive joints and platform included, actuator targets at the home values;
 * URDF box/cylinder/sphere visuals and collisions as geoms (visuals in group 1
   without contacts; collisions in group 3, ``contype=1 conaffinity=0`` so they
   touch a user's scene but not each other: the ball sits inside its socket by
-  design), and each link's ``<inertial>`` as ``<inertial fullinertia>``.
-  Mesh geometry is left out (reported in the returned notes).
+  design), and each link's ``<inertial>`` as ``<inertial fullinertia>``;
+  ``inertiafromgeom="auto"``, so a body a user adds without an inertial gets one
+  from its geoms while ours keep theirs. Mesh geometry is left out (reported in
+  the returned notes).
 
 The document is built with lxml, so every name from the URDF is escaped.
 Angles are radians (``<compiler angle="radian">``), lengths metres.
@@ -39,14 +47,24 @@ from lxml import etree
 
 from modular_pkm.support.errors import UserError
 
-#: Position-actuator gains (SI: N m/rad or N/m, and damping ratio) used unless given.
+#: Position-actuator stiffness where a joint has no effort limit (SI: N m/rad or N/m).
 DEFAULT_KP = 20000.0
 DEFAULT_DAMPRATIO = 1.0
+#: Deflection of a position actuator at its full effort: kp = effort / deflection
+#: (1 mrad for a hinge, 0.1 mm for a slide).
+REVOLUTE_DEFLECTION = 1e-3
+PRISMATIC_DEFLECTION = 1e-4
 #: Closure softness. MuJoCo's default (timeconst 0.02 s, impedance 0.9-0.95) lets the
-#: paper robot's loops open by 3 mm under its own weight; a 5 ms time constant (>= 2
-#: timesteps, so stable) and impedance 0.99-0.999 keep them within 4e-5 m.
-CLOSURE_SOLREF = "0.005 1"
+#: paper robot's loops open by 3 mm under its own weight; a time constant of
+#: CLOSURE_TIMESTEPS time steps (MuJoCo asks >= 2; at most 5 ms) and impedance
+#: 0.99-0.999 keep them within 6e-6 m at the time step the actuators need.
+CLOSURE_TIMESTEPS = 20
 CLOSURE_SOLIMP = "0.99 0.999 0.001"
+#: The time step is at most MAX_TIMESTEP and small enough that the stiffest actuator on
+#: its joint's own inertia (omega = sqrt(kp / M_jj), M from Pinocchio's CRBA at home)
+#: turns by at most STEP_PHASE rad per step: stiffer gains than that ring and grow at 1 ms.
+MAX_TIMESTEP = 1e-3
+STEP_PHASE = 0.2
 
 _HINGE = {"revolute": "hinge", "continuous": "hinge", "prismatic": "slide"}
 
@@ -182,16 +200,58 @@ def joint_element(urdf_joint):
 
 # ---------------------------------------------------------------- the document
 
-def robot_to_mjcf(robot, home=None, kp: float = DEFAULT_KP,
+def actuator_kp(joint_type: str, effort: float) -> float:
+    """A position actuator's stiffness from its joint's effort limit: the full effort at
+    :data:`REVOLUTE_DEFLECTION` (rad, N m/rad) or :data:`PRISMATIC_DEFLECTION` (m, N/m);
+    :data:`DEFAULT_KP` for a joint without an effort limit.
+
+    >>> actuator_kp("revolute", 370.0), actuator_kp("prismatic", 400.0), actuator_kp("revolute", 0.0)
+    (370000.0, 4000000.0, 20000.0)
+    """
+    if not effort > 0:
+        return DEFAULT_KP
+    return float(effort) / (PRISMATIC_DEFLECTION if joint_type == "prismatic" else REVOLUTE_DEFLECTION)
+
+
+def _effort(urdf_joint) -> float:
+    """A URDF joint's ``<limit effort>`` (0 when it has none)."""
+    limit = urdf_joint.find("limit")
+    return float(limit.get("effort", 0) or 0) if limit is not None else 0.0
+
+
+def stable_timestep(robot, home, gains: dict[str, float]) -> float:
+    """The MJCF time step for actuator stiffnesses ``gains`` (joint name -> kp):
+    min(:data:`MAX_TIMESTEP`, :data:`STEP_PHASE` / max_j sqrt(kp_j / M_jj)) with M the
+    joint-space inertia of the tree at ``home`` (``pinocchio.crba``), rounded down to one
+    significant digit (1.17e-4 s -> 1e-4 s)."""
+    from modular_pkm.model.robot import configuration
+
+    T, joints = home
+    M = pin.crba(robot.model, robot.data, configuration(robot, joints, T))
+    omega = max((np.sqrt(k / M[v, v]) for name, k in gains.items()
+                 for v in [robot.model.joints[robot.model.getJointId(name)].idx_v] if M[v, v] > 0), default=0.0)
+    dt = MAX_TIMESTEP if omega * MAX_TIMESTEP <= STEP_PHASE else STEP_PHASE / omega
+    e = np.floor(np.log10(dt))
+    return float(np.floor(dt / 10 ** e) * 10 ** e)
+
+
+def platform_joint_names(name: str) -> tuple[str, str, str, str]:
+    """The MJCF joints that stand for the URDF floating joint ``name``: slides along the
+    base's x, y, z, then a ball (qpos: position, then quaternion w x y z; T_B,A)."""
+    return f"{name}_x", f"{name}_y", f"{name}_z", f"{name}_ball"
+
+
+def robot_to_mjcf(robot, home=None, kp: float | None = None,
                   dampratio: float = DEFAULT_DAMPRATIO) -> tuple[str, list[str]]:
     """The closed-loop MJCF document of ``robot`` and notes on what was left out.
 
     ``home`` = (T_B,A (4,4), joints (N,) in ``robot.joint_names`` order); by
-    default :func:`kinematics.home_pose`. Returns (XML text, notes).
+    default :func:`kinematics.home_pose`. ``kp``: one stiffness for every actuator
+    (N m/rad or N/m) instead of :func:`actuator_kp`'s. Returns (XML text, notes).
     """
     from modular_pkm.io.urdf import parse_urdf
 
-    if not (kp > 0 and np.isfinite(kp)):
+    if kp is not None and not (kp > 0 and np.isfinite(kp)):
         raise UserError(f"--kp {kp!r}: the actuators' stiffness kp must be a positive number (N m/rad or N/m)")
     if home is None:
         from modular_pkm.kinematics import home_pose
@@ -203,13 +263,15 @@ def robot_to_mjcf(robot, home=None, kp: float = DEFAULT_KP,
         children.setdefault(j.find("parent").get("link"), []).append(j)
     notes: list[str] = []
 
+    gains = {j.get("name"): actuator_kp(j.get("type"), _effort(j)) if kp is None else float(kp)
+             for j in root.findall("joint") if j.get("name") in robot.active_names}
+    dt = stable_timestep(robot, home, gains)
     mj = etree.Element("mujoco", model=robot.name)
-    etree.SubElement(mj, "compiler", angle="radian", autolimits="true", inertiafromgeom="false")
-    etree.SubElement(mj, "option", timestep="0.001", integrator="implicitfast")
+    etree.SubElement(mj, "compiler", angle="radian", autolimits="true", inertiafromgeom="auto")
+    etree.SubElement(mj, "option", timestep=repr(dt), integrator="implicitfast")
     world = etree.SubElement(mj, "worldbody")
     ends = {leg.end_link for leg in robot.legs}
     anchors = {leg.anchor_link for leg in robot.legs}
-    free_bodies = []                       # bodies on URDF floating joints, moved to the world below
 
     def build(parent_body, link_name):
         _link_contents(parent_body, links[link_name], notes)
@@ -218,43 +280,38 @@ def robot_to_mjcf(robot, home=None, kp: float = DEFAULT_KP,
         for j in children.get(link_name, []):
             child = j.find("child").get("link")
             jtype = j.get("type")
-            body = etree.Element("body", name=child)
-            _place(body, *origin_pos_quat(j.find("origin")))
-            if jtype == "floating":
-                body.append(etree.Element("freejoint", name=j.get("name")))
-                free_bodies.append(body)
+            body = etree.SubElement(parent_body, "body", name=child)
+            if jtype == "floating":     # at the parent's frame: the joints' qpos is the pose there
+                for axis, jname in zip(np.eye(3), platform_joint_names(j.get("name"))[:3]):
+                    etree.SubElement(body, "joint", name=jname, type="slide", axis=_fmt(axis))
+                etree.SubElement(body, "joint", name=platform_joint_names(j.get("name"))[3], type="ball")
             else:
+                _place(body, *origin_pos_quat(j.find("origin")))
                 if jtype in _HINGE:
                     body.append(joint_element(j))
                 elif jtype != "fixed":
                     raise UserError.at(robot.urdf_path, f"joint '{j.get('name')}' of type '{jtype}' "
                                      "has no MJCF equivalent here")
-                parent_body.append(body)
             build(body, child)
 
-    base = etree.SubElement(world, "body", name=robot.base_link)
+    base = etree.SubElement(world, "body", name=robot.base_link)   # welded to the world at the identity
     build(base, robot.base_link)
-    # MuJoCo allows a free joint only on a child of the world; the base is welded to the
-    # world at the identity (the URDF root is the base frame B), so the pose is unchanged.
-    for body in free_bodies:
-        world.append(body)
 
     eq = etree.SubElement(mj, "equality")
     for leg in robot.legs:
         etree.SubElement(eq, "connect", name=f"{leg.name}_closure", site1=leg.end_link, site2=leg.anchor_link,
-                         solref=CLOSURE_SOLREF, solimp=CLOSURE_SOLIMP)
+                         solref=_fmt([min(0.005, CLOSURE_TIMESTEPS * dt), 1.0]), solimp=CLOSURE_SOLIMP)
 
     act = etree.SubElement(mj, "actuator")
     for j in root.findall("joint"):
         if j.get("name") in robot.active_names:
-            a = etree.SubElement(act, "position", name=j.get("name"), joint=j.get("name"),
-                                 kp=repr(float(kp)), dampratio=repr(float(dampratio)))
             limit = j.find("limit")
+            a = etree.SubElement(act, "position", name=j.get("name"), joint=j.get("name"),
+                                 kp=repr(gains[j.get("name")]), dampratio=repr(float(dampratio)))
             if limit is not None and limit.get("lower") is not None and j.get("type") != "continuous":
                 a.set("ctrlrange", _fmt([float(limit.get("lower")), float(limit.get("upper"))]))
-            if limit is not None and float(limit.get("effort", 0) or 0) > 0:
-                e = float(limit.get("effort"))
-                a.set("forcerange", _fmt([-e, e]))
+            if _effort(j) > 0:
+                a.set("forcerange", _fmt([-_effort(j), _effort(j)]))
 
     qpos, ctrl = home_qpos(robot, home, world), home_ctrl(robot, home, act)
     key = etree.SubElement(mj, "keyframe")
@@ -270,23 +327,31 @@ def robot_to_mjcf(robot, home=None, kp: float = DEFAULT_KP,
 def home_qpos(robot, home, world) -> np.ndarray:
     """MuJoCo's qpos for ``home``, in the MJCF's joint order (document order of the tree).
 
-    Hinge/slide: the joint value (0 for joints in no leg); free joint: the
-    body's world position and quaternion (w, x, y, z) from Pinocchio's
-    forward kinematics of the same configuration.
+    Hinge/slide: the joint value (0 for joints in no leg); the platform's slides and
+    ball (:func:`platform_joint_names`): its position and quaternion (w, x, y, z)
+    in its parent link's frame (the base's), from Pinocchio's forward kinematics of
+    the same configuration. Any platform pose and joints (a closed configuration)
+    give its qpos; nothing in it depends on where the base is in the world.
     """
     from modular_pkm.model.robot import configuration
 
     T, joints = home
     values = dict(zip(robot.joint_names, np.asarray(joints, dtype=float)))
+    model, data = robot.model, robot.data
     q = configuration(robot, joints, T)
-    pin.forwardKinematics(robot.model, robot.data, q)
+    pin.forwardKinematics(model, data, q)
+    pin.updateFramePlacements(model, data)
+    jid = robot.platform_joint_id
+    names = platform_joint_names(model.names[jid])
+    body = next(b for b in world.iter("body") if b.get("name") == robot.platform_link)
+    parent_link = body.getparent().get("name")           # a URDF link: a Pinocchio frame
+    pos, quat = se3_pos_quat(data.oMf[model.getFrameId(parent_link)].actInv(data.oMi[jid]))
+    platform = dict(zip(names, [*pos, quat]))
     out: list[float] = []
-    for el in world.iter("joint", "freejoint"):
-        if el.tag == "freejoint":
-            jid = robot.model.getJointId(el.get("name"))
-            out.extend(np.concatenate(se3_pos_quat(robot.data.oMi[jid])))
-        else:
-            out.append(values.get(el.get("name"), 0.0))
+    for el in world.iter("joint"):
+        name = el.get("name")
+        v = platform.get(name, values.get(name, 0.0))
+        out.extend(np.atleast_1d(v))
     return np.array(out)
 
 
