@@ -346,12 +346,11 @@ def home_qpos(robot, home, world) -> np.ndarray:
     body = next(b for b in world.iter("body") if b.get("name") == robot.platform_link)
     parent_link = body.getparent().get("name")           # a URDF link: a Pinocchio frame
     pos, quat = se3_pos_quat(data.oMf[model.getFrameId(parent_link)].actInv(data.oMi[jid]))
-    platform = dict(zip(names, [*pos, quat]))
+    platform: dict[str, np.ndarray] = dict(zip(names, [*(np.array([x]) for x in pos), quat]))
     out: list[float] = []
     for el in world.iter("joint"):
         name = el.get("name")
-        v = platform.get(name, values.get(name, 0.0))
-        out.extend(np.atleast_1d(v))
+        out.extend(platform[name] if name in platform else [values.get(name, 0.0)])
     return np.array(out)
 
 

@@ -27,6 +27,9 @@ loops close when each leg end meets its anchor (a spherical joint).
   once where a robot is loaded: from the sidecar, the readings, or the documented
   search; :func:`load_robot`.
 * :mod:`.workspace` -- random reachable poses around home.
+* :mod:`.statics` -- closed-loop statics (the active efforts that hold a pose and a
+  payload, Pinocchio's gravity and closure Jacobians), the platform speed the actuators'
+  speed limits allow, and the payload capacity over a set of poses.
 
 Everything works on a :class:`~modular_pkm.model.kinematic_model.KinematicModel` or any
 :class:`~modular_pkm.model.robot.Robot` (its ``kin``), through the legs' POE chains;
@@ -88,6 +91,14 @@ from modular_pkm.kinematics.modes import (
                                             with_readings_mode,
 )
 from modular_pkm.kinematics.paden_kahan import closed_form_geometry
+from modular_pkm.kinematics.statics import (
+                                            Capacity,
+                                            Payload,
+                                            PlatformSpeed,
+                                            holding_efforts,
+                                            payload_capacity,
+                                            platform_speed,
+)
 from modular_pkm.kinematics.vec3 import rotvec_to_matrix
 from modular_pkm.kinematics.workspace import sample_poses
 from modular_pkm.model.kinematic_model import home_pose, working_mode
@@ -104,4 +115,5 @@ __all__ = [
     "working_mode", "search_home", "general_home_pose", "settle_mode", "mode_fits", "readings_branches",
     "resolve_working_mode", "load_robot", "with_readings_mode", "with_geometry",
     "home_pose", "level_pose", "sample_poses", "rotvec_to_matrix",
+    "Payload", "Capacity", "PlatformSpeed", "holding_efforts", "payload_capacity", "platform_speed",
 ]
