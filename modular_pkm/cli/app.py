@@ -16,6 +16,7 @@ from modular_pkm.cli import (
     calibration_commands,
     demo,
     design_commands,
+    loads_command,
     recording_commands,
     robot_commands,
     view_command,
@@ -70,7 +71,7 @@ def main():
 #: Every command, by the module it lives in (``--help`` lists them by name).
 COMMANDS = (
     robot_commands.generate, robot_commands.configs, robot_commands.info, robot_commands.export,
-    robot_commands.new_config,
+    robot_commands.new_config, loads_command.loads_cmd,
     calibration_commands.simulate, calibration_commands.calibrate, calibration_commands.validate,
     calibration_commands.plan_poses, recording_commands.readings,
     view_command.view, design_commands.enumerate_cmd, demo.demo,

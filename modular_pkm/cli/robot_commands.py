@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from modular_pkm.cli.conventions import command_files, force_option, user_errors
-from modular_pkm.cli.summaries import collision_summary, home_summary, robot_summary
+from modular_pkm.cli.summaries import collision_summary, home_loads_summary, home_summary, robot_summary
 from modular_pkm.support.errors import UserError
 
 
@@ -61,8 +61,10 @@ def configs():
 @click.argument("urdf", type=click.Path(path_type=Path))
 @user_errors
 def info(urdf: Path):
-    """Load URDF + its sidecar (robot.yaml beside it) and print the legs, joints and loops,
-    and the pairs of bodies that collide at the home pose."""
+    """Load URDF + its sidecar (robot.yaml beside it) and print the legs, joints and loops, at
+    the home pose the efforts its own weight needs, its payload capacity at the platform
+    origin and the platform speed (see `modular-pkm loads` for the workspace), and the pairs
+    of bodies that collide at home."""
     from modular_pkm.kinematics import load_robot
 
     command_files(robots_in=[urdf])
@@ -70,6 +72,7 @@ def info(urdf: Path):
     click.echo(robot_summary(robot))
     if robot.sidecar.get("working_mode") is not None:     # a found one would be a guess, not the machine's
         click.echo(home_summary(robot.kin.mode))
+    click.echo(home_loads_summary(robot))
     click.echo(collision_summary(robot, every=True))
 
 

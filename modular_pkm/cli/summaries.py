@@ -170,3 +170,88 @@ def tool_summary(tool) -> str:
             lines.append("  held-out tool orientation error: " + (f"before {o['before']:.3g} rad, " if "before" in o
                          else "") + f"after {o['after']:.3g} rad (expected {o['expected_residual']:.3g} rad)")
     return "\n".join(lines)
+
+
+def _unit(robot, joint: str) -> str:
+    kind = robot.legs[0].chain.joint_types[0]
+    for leg in robot.legs:
+        if joint in leg.joint_names:
+            kind = leg.chain.joint_types[leg.joint_names.index(joint)]
+    return "N" if kind == "prismatic" else "N m"
+
+
+def loads_table(robot, result) -> str:
+    """One line per pose: platform position (mm), each active effort / its limit, the largest,
+    the uniform platform speed (m/s)."""
+    names = robot.active_names
+    width = max(7, max(len(n) for n in names))
+    head = f"{'pose':>4} {'x mm':>7} {'y mm':>7} {'z mm':>7}  " + " ".join(f"{n:>{width}}" for n in names)
+    lines = ["effort / limit at each pose (limits: " + ", ".join(
+        f"{n} {lim:g} {_unit(robot, n)}" for n, lim in zip(names, _limits(robot))) + ")",
+        head + f"  {'largest':>7}  {'speed m/s':>9}"]
+    for k, (T, f, s) in enumerate(zip(result.poses, result.fractions, result.speed.linear)):
+        x, y, z = T[:3, 3] * 1e3
+        cells = " ".join(f"{v:>{width}.3f}" if math.isfinite(v) else f"{'singular':>{width}}" for v in f)
+        top = f"{max(f):7.3f}" if all(math.isfinite(v) for v in f) else f"{'-':>7}"
+        flag = "  OVER" if all(math.isfinite(v) for v in f) and max(f) > 1 else ""
+        lines.append(f"{k:4d} {x:7.1f} {y:7.1f} {z:7.1f}  {cells}  {top}  {s:9.3f}{flag}")
+    return "\n".join(lines)
+
+
+def _limits(robot):
+    from modular_pkm.kinematics.statics import effort_limits
+
+    return effort_limits(robot)
+
+
+def loads_summary(robot, result, where: str = "") -> str:
+    """A few lines on a :class:`~modular_pkm.kinematics.statics.Loads`: the largest effort, the
+    capacity, the slowest speed (translation and rotation) and where each is."""
+    import numpy as np
+
+    pay, cap, sp = result.payload, result.capacity, result.speed
+    names = robot.active_names
+    com = ", ".join(f"{c:g}" for c in cap.com)
+    k, j = result.worst
+    f = result.fractions[k, j]
+    many = len(result.poses) > 1
+
+    def at(i):
+        return f" at pose {i}" if many else ""
+
+    lines = []
+    if math.isfinite(f):
+        lines.append(f"largest effort{where}: {f:.3f} of {names[j]}'s limit "
+                     f"({abs(result.efforts[k, j]):.4g} of {_limits(robot)[j]:g} {_unit(robot, names[j])}){at(k)}; "
+                     + (f"the {pay.mass:g} kg payload" if pay.mass > 0 else "its own weight")
+                     + (" is held" if result.holds else " is NOT held") + (" at every pose" if many else ""))
+    else:
+        lines.append(f"singular{at(k)}: no efforts hold it")
+    if cap.holds_itself:
+        lines.append(f"payload capacity{where}: {cap.mass:.4g} kg at ({com}) m in the platform frame "
+                     f"({cap.joint}{at(cap.pose)} reaches its limit); the robot's own weight uses at most "
+                     f"{100 * cap.self_fraction:.1f} % of a limit")
+    else:
+        lines.append(f"payload capacity{where}: 0 kg: the robot cannot hold its own weight "
+                     f"({100 * cap.self_fraction:.0f} % of a limit)")
+    for label, v, d, unit in (("platform speed", sp.linear, sp.linear_direction, "m/s"),
+                              ("platform rotation speed", sp.angular, sp.angular_direction, "rad/s")):
+        if not np.isfinite(v).any():
+            lines.append(f"{label}{where}: none (singular, or not as many active joints as platform DOF)")
+            continue
+        i = int(np.nanargmin(v))
+        lines.append(f"{label}{where}: {v[i]:.4g} {unit} in every direction" + (" at every pose" if many else "")
+                     + (f" (slowest at pose {i}, " if many else " (")
+                     + f"worst direction ({', '.join(f'{c:+.2f}' for c in d[i])}), "
+                     f"limited by {names[(sp.linear_joint if unit == 'm/s' else sp.angular_joint)[i]]})")
+    return "\n".join(lines)
+
+
+def home_loads_summary(robot) -> str:
+    """``loads_summary`` at the working mode's home, no payload (capacity at the platform origin),
+    indented as :func:`robot_summary`'s lines."""
+    from modular_pkm.kinematics.statics import loads
+
+    mode = robot.kin.mode
+    text = loads_summary(robot, loads(robot, mode.home_joints, mode.home_T_BA), where=" at home")
+    return "\n".join("  " + line for line in text.splitlines())

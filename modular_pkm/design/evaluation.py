@@ -69,15 +69,12 @@ def workspace_estimate(robot: Robot, home, n: int = 200, seed: int = 0) -> dict:
     :func:`modular_pkm.model.collisions.collision_free`); and the reachable range along each base
     axis and about each platform axis, walking out from home (5 mm / 1 deg steps, up to the box)."""
     from modular_pkm.kinematics import platform_ik_batch, rotvec_to_matrix
+    from modular_pkm.kinematics.workspace import box_poses
     from modular_pkm.model.collisions import collision_free
 
     T0, J0 = home
     dmax, rmax = WORKSPACE_BOX
-    rng = np.random.default_rng(seed)
-    T = np.broadcast_to(T0, (n, 4, 4)).copy()
-    T[:, :3, 3] += rng.uniform(-dmax, dmax, (n, 3))
-    T[:, :3, :3] = T0[:3, :3] @ rotvec_to_matrix(rng.uniform(-1, 1, (n, 3)) * math.radians(rmax))
-    J, ok = platform_ik_batch(robot, T, J0)
+    T, J, ok = box_poses(robot, n, WORKSPACE_BOX, seed=seed, home=home)
     free = collision_free(robot, J[ok], T[ok]) if ok.any() else np.zeros(0, dtype=bool)
 
     def walk(make):

@@ -43,7 +43,7 @@ import pinocchio as pin
 from modular_pkm.kinematics.actuation import actuation_jacobian
 from modular_pkm.model.robot import Robot, configuration
 
-__all__ = ["Payload", "Capacity", "PlatformSpeed", "holding_efforts", "closure_forces_and_efforts",
+__all__ = ["Payload", "Capacity", "PlatformSpeed", "Loads", "loads", "holding_efforts", "closure_forces_and_efforts",
            "active_velocity_indices", "effort_limits", "speed_limits", "effort_fractions",
            "payload_capacity", "platform_speed", "model_with_payload", "potential_energy"]
 
@@ -319,3 +319,49 @@ def potential_energy(robot: Robot, joints: npt.ArrayLike, pose: npt.ArrayLike, p
         model = model_with_payload(robot, payload)
     return float(pin.computePotentialEnergy(model, model.createData(),
                                             configuration(robot, joints, np.asarray(pose, dtype=float))))
+
+
+@dataclass(frozen=True, eq=False)
+class Loads:
+    """What a set of poses asks of the actuators (:func:`loads`): per pose (m,) the
+    ``efforts`` (m, n_active; N m or N) that hold it with ``payload`` and their ``fractions``
+    of the limits, the ``capacity`` over the poses at the payload's centre of mass and the
+    platform ``speed`` at each pose."""
+
+    poses: np.ndarray
+    joints: np.ndarray
+    payload: Payload
+    efforts: np.ndarray
+    fractions: np.ndarray
+    capacity: Capacity
+    speed: PlatformSpeed
+
+    @property
+    def worst(self) -> tuple[int, int]:
+        """(pose, active joint) of the largest effort fraction (singular poses first)."""
+        f = np.where(np.isfinite(self.fractions), self.fractions, np.inf)
+        pose, j = divmod(int(np.argmax(f)), f.shape[1])
+        return pose, j
+
+    @property
+    def holds(self) -> bool:
+        """Every pose holds the payload with every effort within its limit."""
+        return bool(np.all(np.isfinite(self.fractions)) and self.fractions.max() <= 1.0)
+
+
+def loads(robot: Robot, joints: npt.ArrayLike, poses: npt.ArrayLike, payload: Payload = Payload()) -> Loads:
+    """The efforts, their fractions of the limits, the capacity (at ``payload.com``) and the
+    platform speed over closed configurations ``joints`` (m, N) / ``poses`` (m, 4, 4).
+
+    >>> T, J = paper_robot.kin.mode.home_T_BA, paper_robot.kin.mode.home_joints
+    >>> out = loads(paper_robot, J, T, Payload(5.0, (0, 0, 0.05)))
+    >>> out.holds, round(float(out.fractions.max()), 4), out.capacity.joint in paper_robot.active_names[::2]
+    (True, 0.1404, True)
+    """
+    Q = np.atleast_2d(np.asarray(joints, dtype=float))
+    T = np.asarray(poses, dtype=float).reshape(-1, 4, 4)
+    tau = holding_efforts(robot, Q, T, payload)
+    fractions = effort_fractions(robot, tau)
+    fractions[~np.all(np.isfinite(tau), axis=1)] = np.nan
+    return Loads(poses=T, joints=Q, payload=payload, efforts=tau, fractions=fractions,
+                 capacity=payload_capacity(robot, Q, T, payload.com), speed=platform_speed(robot, Q, T))

@@ -1,6 +1,8 @@
-"""Workspace: random reachable, well-conditioned, collision-free platform poses around home."""
+"""Workspace: random reachable, well-conditioned, collision-free platform poses around home, and
+the uniform box of poses the design evaluation estimates the workspace (and the loads) over."""
 from __future__ import annotations
 
+import math
 from typing import Optional
 
 import numpy as np
@@ -10,6 +12,9 @@ from modular_pkm.kinematics.ik import platform_ik_batch
 from modular_pkm.kinematics.vec3 import rotvec_to_matrix
 from modular_pkm.model.kinematic_model import ModelLike, as_model, home_pose
 from modular_pkm.support.errors import UserError
+
+#: A pose is well-conditioned when its actuation condition is at most this many times home's.
+CONDITION_FACTOR = 3.0
 
 
 def sample_poses(robot: ModelLike, n: int, seed: int = 0, translation: float = 0.03, rotation_deg: float = 5.0,
@@ -44,7 +49,7 @@ def sample_poses(robot: ModelLike, n: int, seed: int = 0, translation: float = 0
     free = collision_checker(robot) if collisions else None
     T0, J0 = home_pose(kin) if home is None else home
     c0 = actuation_condition_batch(kin, J0[None], T0[None])[0]
-    cmax = 3.0 * c0 if max_condition is None else float(max_condition)
+    cmax = CONDITION_FACTOR * c0 if max_condition is None else float(max_condition)
     rng = np.random.default_rng(seed)
     poses: list[np.ndarray] = []
     joints: list[np.ndarray] = []
@@ -73,3 +78,47 @@ def sample_poses(robot: ModelLike, n: int, seed: int = 0, translation: float = 0
         joints.append(J[take])
         got += take.size
     return np.concatenate(poses), np.concatenate(joints)
+
+
+def box_poses(robot: ModelLike, n: int, box: tuple[float, float], seed: int = 0,
+              home: Optional[tuple[np.ndarray, np.ndarray]] = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``n`` platform poses uniform in a box around home and their IK: (poses (n,4,4),
+    joints (n,N), reachable (n,) within the joint limits, in the working mode).
+
+    ``box`` = (+-m per base axis, +-deg per platform axis of a rotation vector); the
+    design evaluation's workspace estimate and its payload capacity use the same poses.
+
+    >>> T, J, ok = box_poses(paper_robot, 20, (0.1, 20.0), seed=0)
+    >>> T.shape, J.shape, bool(np.all(np.abs(T[:, :3, 3] - paper_robot.kin.mode.home_T_BA[:3, 3]) <= 0.1))
+    ((20, 4, 4), (20, 9), True)
+    """
+    kin = as_model(robot)
+    T0, J0 = home_pose(kin) if home is None else home
+    dmax, rmax = box
+    rng = np.random.default_rng(seed)
+    T = np.broadcast_to(T0, (n, 4, 4)).copy()
+    T[:, :3, 3] += rng.uniform(-dmax, dmax, (n, 3))
+    T[:, :3, :3] = T0[:3, :3] @ rotvec_to_matrix(rng.uniform(-1, 1, (n, 3)) * math.radians(rmax))
+    J, ok = platform_ik_batch(kin, T, J0)
+    return T, J, ok
+
+
+def well_conditioned_box_poses(robot: ModelLike, n: int, box: tuple[float, float], seed: int = 0,
+                               home: Optional[tuple[np.ndarray, np.ndarray]] = None
+                               ) -> tuple[np.ndarray, np.ndarray]:
+    """The poses of :func:`box_poses` that every leg reaches with an actuation condition at most
+    :data:`CONDITION_FACTOR` times home's (as :func:`sample_poses` keeps them): (poses (m,4,4),
+    joints (m,N)), m <= n. The workspace the payload capacity and the speed are taken over:
+    near a singularity any load needs unbounded efforts.
+
+    >>> T, J = well_conditioned_box_poses(paper_robot, 20, (0.1, 20.0))
+    >>> T.shape[0] <= 20, T.shape[1:], J.shape[1]
+    (True, (4, 4), 9)
+    """
+    kin = as_model(robot)
+    T0, J0 = home_pose(kin) if home is None else home
+    T, J, ok = box_poses(kin, n, box, seed=seed, home=(T0, J0))
+    if ok.any():
+        c0 = actuation_condition_batch(kin, J0[None], T0[None])[0]
+        ok[ok] = actuation_condition_batch(kin, J[ok], T[ok]) <= CONDITION_FACTOR * c0
+    return T[ok], J[ok]
