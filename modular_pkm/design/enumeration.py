@@ -27,7 +27,8 @@ from modular_pkm.support.errors import OutputError, UserError
 from modular_pkm.support.progress import progress as make_progress
 from modular_pkm.support.version import __version__
 
-TABLE_COLUMNS = ["design", "axes", "assembles", "mobility", "actuation_condition", "reachable_fraction",
+TABLE_COLUMNS = ["design", "axes", "assembles", "mobility", "actuation_condition", "payload_kg", "speed_m_s",
+                 "reachable_fraction",
                  "collision_free_home", "collision_free_fraction", "dx_m", "dy_m", "dz_m",
                  "rx_deg", "ry_deg", "rz_deg", "rank", "n_parameters",
                  "condition_number", "scale_observable", "reason"]
@@ -181,9 +182,11 @@ def design_score(row: dict) -> float:
 
 
 def works(row: dict) -> bool:
-    """A design works when it assembles with as many platform DOF as active joints (6) and a
-    finite actuation condition at home."""
-    return bool(row.get("assembles")) and not row.get("reason") and math.isfinite(row.get("actuation_condition", math.inf))
+    """A design works when it assembles with as many platform DOF as active joints (6), a
+    finite actuation condition at home, and holds its own weight there within every effort
+    limit with the platform free to move (a positive speed)."""
+    return (bool(row.get("assembles")) and not row.get("reason") and math.isfinite(row.get("actuation_condition", math.inf))
+            and row.get("home_effort_fraction", math.inf) <= 1.0 and row.get("home_speed_m_s", 0.0) > 0.0)
 
 
 def table_json(rows: list[dict]) -> str:

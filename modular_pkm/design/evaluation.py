@@ -16,6 +16,7 @@ import pinocchio as pin
 
 from modular_pkm.description.assembly import load_config
 from modular_pkm.design.build import build_tree, design_assembly
+from modular_pkm.design.capacity import home_loads, workspace_loads
 from modular_pkm.design.legs import LegDesign
 from modular_pkm.model.kinematic_model import LegSet, LegsLike, ModelLike, anchor_distances, as_legs, as_model
 from modular_pkm.model.robot import Robot, RobotTree, configuration, robot_with_model
@@ -30,7 +31,7 @@ IDENT_POSES = 50
 #: yaw in 10 deg steps) so that a full enumeration stays in minutes.
 HOME_SEARCH = {"n_grid": 31, "yaw_deg": tuple(range(-60, 61, 10))}
 #: Bump when :func:`evaluate` changes, so cached rows are recomputed.
-EVALUATION_VERSION = 5
+EVALUATION_VERSION = 6
 
 
 def leg_dof(robot: LegsLike, leg: int, samples: int = 20, seed: int = 0) -> int:
@@ -137,7 +138,9 @@ def assess(tree: RobotTree, legs: LegSet, home_search: dict | None = None) -> tu
     Returns the row and the robot in the working mode found (None when there is none). The
     row has ``assembles``, ``reason`` ('' when it works) and, once home is found,
     ``home_T_BA``, ``home_joints``, ``closure_rank``, ``mobility``, ``actuation_condition``,
-    ``collision_free_home`` and ``home_collisions`` (the colliding pairs there, 'link/link').
+    ``collision_free_home``, ``home_collisions`` (the colliding pairs there, 'link/link') and
+    the loads at home (:func:`~modular_pkm.design.capacity.home_loads`: a robot whose own
+    weight needs more than an effort limit there does not work).
     A collision does not make the design fail: the table says so and a builder moves modules.
     """
     from modular_pkm.kinematics import actuation_condition, search_home
@@ -160,11 +163,15 @@ def assess(tree: RobotTree, legs: LegSet, home_search: dict | None = None) -> tu
     out = {"assembles": True, "reason": "", "home_T_BA": T0.tolist(), "home_joints": J0.tolist(),
            "closure_rank": rank, "mobility": mobility, "actuation_condition": float(actuation_condition(robot, J0)),
            "collision_free_home": not hits, "home_collisions": [f"{a}/{b}" for a, b, _ in hits]}
+    out.update(home_loads(robot, (T0, J0)))
     n_active = len(robot.active_names)
     if mobility != n_active:
         out["reason"] = f"platform has {mobility} DOF at home, {n_active} active joints"
     elif not math.isfinite(out["actuation_condition"]):
         out["reason"] = "the actuation Jacobian is singular at home"
+    elif not out["home_effort_fraction"] <= 1.0:
+        out["reason"] = (f"it cannot hold its own weight at home: {out['home_effort_joint']} needs "
+                         f"{out['home_effort_fraction']:.0%} of its effort limit")
     else:
         out["reason"] = simulate_feasibility(robot, (T0, J0))
     return out, robot
@@ -195,8 +202,9 @@ def evaluate(design_or_config, *, seed: int = 0, library=None) -> dict:
 
     Returns a table row: ``assembles`` (a home pose exists within the joint limits),
     ``reason`` when it does not, ``mobility`` (platform DOF at home from the closure
-    Jacobian; 6 expected), ``actuation_condition``, the workspace estimate and the
-    calibration identifiability. ``library``: a module library folder (default the installed one).
+    Jacobian; 6 expected), ``actuation_condition``, the workspace estimate, the payload
+    capacity and platform speed over it (:func:`~modular_pkm.design.capacity.workspace_loads`)
+    and the calibration identifiability. ``library``: a module library folder (default the installed one).
     """
     if isinstance(design_or_config, LegDesign):
         design = design_or_config
@@ -214,6 +222,7 @@ def evaluate(design_or_config, *, seed: int = 0, library=None) -> dict:
         return row
     home = (np.array(row["home_T_BA"]), np.array(row["home_joints"]))
     row.update(workspace_estimate(robot, home, seed=seed))
+    row.update(workspace_loads(robot, home, WORKSPACE_BOX, seed=seed))
     if row["reason"].startswith("simulate's"):   # no room to move around home: nothing to identify
         return row
     try:
