@@ -96,6 +96,7 @@ nav:
       - Calibrate the end effector: how-to/end-effector-calibration.md
       - Design a leg: how-to/design-a-leg.md
       - Export to ROS 2 and MuJoCo: how-to/export.md
+      - Loads, payload and speed: how-to/loads.md
   - Concepts:
       - Local POE: concepts/local-poe.md
       - The gauge: concepts/gauge.md
