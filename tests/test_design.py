@@ -214,7 +214,8 @@ def test_default_designs_are_the_best_working_ones():
         row = ROWS[f"{leg_type}/{axes}"]
         assert D.works(row)
         same = [r for r in SHIPPED["rows"] if r["design"].startswith(leg_type + "/") and D.works(r)]
-        assert D.design_score(row) == max(D.design_score(r) for r in same)
+        # the best, or tied with it to rounding (PRR/zxz and PRR/zxy score the same up to 3e-17)
+        assert D.design_score(row) >= max(D.design_score(r) for r in same) * (1 - 1e-12)
 
 
 def test_enumerate_cli_uses_the_cache(tmp_path):

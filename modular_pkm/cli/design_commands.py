@@ -39,8 +39,9 @@ def enumerate_cmd(catalogue, joints: str, spec_path, out, jobs: int, scheduler, 
 
     For each design (three identical legs; joint types x axis arrangements) it
     reports whether it assembles (a home pose within joint limits), the platform
-    mobility at home (6 expected), the actuation condition number, a workspace
-    estimate and the calibration identifiability (rank of the identification
+    mobility at home (6 expected), the actuation condition number, the payload
+    capacity (kg, platform origin) and slowest platform speed (m/s) over the sampled
+    workspace, a workspace estimate and the calibration identifiability (rank of the identification
     matrix over 50 generic poses, parameters, condition number, scale observable).
     Results are cached per design; cached designs are never sent to a worker.
     """
@@ -97,4 +98,5 @@ def enumerate_cmd(catalogue, joints: str, spec_path, out, jobs: int, scheduler, 
             files.write_text(out, table)
         click.echo(f"wrote {out}")
     n_ok = sum(works(r) for r in rows)
-    click.echo(f"{n_ok} of {len(rows)} designs work (assemble, 6-DOF platform, finite condition)", err=True)
+    click.echo(f"{n_ok} of {len(rows)} designs work (assemble, 6-DOF platform, finite condition, "
+               "hold their own weight at home)", err=True)
