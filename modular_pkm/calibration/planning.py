@@ -45,9 +45,13 @@ from modular_pkm.calibration.parameters import ParameterLayout
 from modular_pkm.model.kinematic_model import ModelLike, anchor_distances, as_model
 from modular_pkm.support.arrays import FloatArray, IntArray
 from modular_pkm.support.blas import single_threaded_blas
+from modular_pkm.support.memory import require_memory
 
 CRITERIA = ("I", "D", "O1", "cond")
 MAX_EXCHANGES = 200
+#: bytes a candidate takes at the peak (tracemalloc, paper robot, 1,000-4,000 candidates: 17 kB; its
+#: rows G, A, the whitening and the exchange's gains): a count beyond the machine is refused up front
+BYTES_PER_CANDIDATE = 18000.0
 
 
 #: the region ``simulate`` samples (:func:`~modular_pkm.kinematics.sample_poses`' defaults): m, deg
@@ -339,6 +343,8 @@ def plan_poses(robot: ModelLike, n: int = 50, candidates: int = 5000, criterion:
         raise UserError(f"--criterion {criterion}: choose from {', '.join(CRITERIA)}")
     if n < 1 or candidates < n:
         raise UserError(f"-n {n} / --candidates {candidates}: need 1 <= n <= candidates")
+    require_memory(f"--candidates {candidates}", candidates, BYTES_PER_CANDIDATE, "candidate",
+                   advice="plan from fewer candidates (5,000 already cover the region; the gain flattens beyond)")
     model = as_model(robot)
     n_passive = int(np.sum(~np.asarray(model.active_mask)))   # information_rows solves for 3 passive joints
     if len(model.legs) != 3 or n_passive != 3:   # (a traceback before): the paper's three legs

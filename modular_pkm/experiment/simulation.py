@@ -26,6 +26,7 @@ from modular_pkm.model.kinematic_model import KinematicModel, ModelLike, as_mode
 from modular_pkm.model.robot import Robot, with_kinematics
 from modular_pkm.support.arrays import BoolArray, FloatArray
 from modular_pkm.support.errors import UserError
+from modular_pkm.support.memory import require_memory
 
 if TYPE_CHECKING:
     from modular_pkm.support.progress import Progress
@@ -42,6 +43,10 @@ TABLE1: dict[str, Any] = {
 }
 
 ERROR_MODES = ("table1", "random", "none")
+
+#: bytes a simulated pose takes at the peak (tracemalloc, paper robot, 1,000-4,000 poses: 5.5 kB; the
+#: sampled candidates, their IK and the four per-pose results): a size beyond the machine is refused
+BYTES_PER_POSE = 6000.0
 
 #: Encoder noise above this (rad for revolute joints, m for prismatic ones), or above
 #: NOISE_RANGE_FRACTION of the smallest joint range of that kind, is warned about: no encoder
@@ -334,6 +339,8 @@ def simulate(robot: ModelLike, n_poses: int, *, seed: int = 0, noise: float = 0.
     """
     if n_poses < 1:
         raise UserError(f"n_poses must be at least 1, got {n_poses}")
+    require_memory(f"{n_poses} poses", n_poses, BYTES_PER_POSE, "pose",
+                   advice="simulate fewer poses per run (another --seed each) and join the CSVs")
     model = as_model(robot)
     check_noise(model, noise)
     if np.all(model.active_mask):   # `active: true` on every joint: nothing follows the actual robot
