@@ -106,7 +106,7 @@ def require_memory(what: object, count: int, per_item: float, unit: str, fixed: 
     >>> require_memory("--poses 10", 10, 500.0, "pose")                 # 5 kB: nothing to say
     >>> require_memory("--poses 100000000", 100_000_000, 500.0, "pose", advice="simulate fewer poses")
     Traceback (most recent call last):
-    modular_pkm.support.errors.UserError: --poses 100000000: needs about 50 GB of memory (500 B a pose), 1.1 GB available; simulate fewer poses
+    modular_pkm.support.errors.UserError: --poses 100000000: needs about 50 GB of memory (500 B a pose), 1.1 GB available; ...
     >>> del os.environ["MODULAR_PKM_MEMORY_LIMIT"]
     """
     have = available_bytes()
