@@ -26,3 +26,65 @@ def test_huge_sizes_are_refused_up_front(paper_urdf, tmp_path, monkeypatch, args
     line = one_error_line(result, *words)
     assert "available" in line
     assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def _numbers(report, path=""):
+    """Every number of a report (nested dicts and lists) by its path."""
+    if isinstance(report, dict):
+        for k, v in report.items():
+            yield from _numbers(v, f"{path}/{k}")
+    elif isinstance(report, (list, tuple)):
+        for i, v in enumerate(report):
+            yield from _numbers(v, f"{path}[{i}]")
+    elif isinstance(report, (int, float)) and not isinstance(report, bool):
+        yield path, float(report)
+
+
+def _streamed(monkeypatch):
+    """Make every fit of more than 100 poses stream its rows, in blocks of 64 poses."""
+    from modular_pkm.calibration import batch, pose_rows
+    monkeypatch.setattr(pose_rows, "STREAM_POSES", 100)
+    monkeypatch.setattr(batch, "POSE_BLOCK", 64)
+
+
+@pytest.mark.parametrize("config", ["paper_rrrs", "prrs"])
+def test_streamed_calibration_equals_the_dense_one(generated, monkeypatch, config):
+    """The same readings calibrated with the rows kept (dense) and streamed over 5 pose blocks: every
+    figure of the report agrees to round-off, amplified by the problem's condition (measured: 4e-10
+    relative for paper_rrrs, 2e-8 for prrs, whose scale the prismatic joints fix), the model too."""
+    import numpy as np
+
+    import modular_pkm as mp
+    from modular_pkm.calibration.pose_rows import streams
+    robot = mp.load_robot(generated(config))
+    readings = mp.simulate(robot, 300, seed=4, noise=1e-4).readings
+    dense = mp.calibrate(robot, readings)
+    assert dense.fit.jacobians is not None          # kept: 300 poses are far below STREAM_POSES
+    _streamed(monkeypatch)
+    assert streams(300)
+    streamed = mp.calibrate(robot, readings)
+    assert streamed.fit.jacobians is None           # made block by block, not kept
+    assert dense.converged and streamed.converged
+    a, b = dict(_numbers(dense.report)), dict(_numbers(streamed.report))
+    assert a.keys() == b.keys()
+    scale = {p.split("[")[0]: max(abs(v) for q, v in a.items() if q.split("[")[0] == p.split("[")[0]) for p in a}
+    off = {p: (a[p], b[p]) for p in a if abs(a[p] - b[p]) > 1e-7 * max(abs(a[p]), 1e-3 * scale[p.split("[")[0]], 1e-300)}
+    assert not off, off
+    for leg_a, leg_b in zip(dense.model.chains, streamed.model.chains):
+        assert np.allclose(leg_a.frames, leg_b.frames, rtol=0, atol=1e-10)     # m, rad: sub-nanometre
+
+
+def test_streamed_fit_of_exact_readings_reaches_round_off(paper_robot, monkeypatch):
+    """Exact readings (the fit ends at round-off, where the directions the distances cannot see are
+    fixed by round-off alone): streamed, the fit still converges to the same residual and model."""
+    import numpy as np
+
+    import modular_pkm as mp
+    readings = mp.simulate(paper_robot, 200, seed=2).readings
+    dense = mp.calibrate(paper_robot, readings)
+    _streamed(monkeypatch)
+    streamed = mp.calibrate(paper_robot, readings)
+    assert streamed.converged and streamed.rms < 1e-12 and dense.rms < 1e-12
+    assert streamed.rank == dense.rank and streamed.rank_gauged == dense.rank_gauged
+    assert np.allclose(streamed.distances, dense.distances, rtol=0, atol=1e-9)
+    assert np.allclose(streamed.fit.d_final, dense.fit.d_final, rtol=0, atol=1e-12)

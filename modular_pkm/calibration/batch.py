@@ -391,9 +391,32 @@ def distance_rows(T: FloatArray, arrays: LegArrays, motion: JointMotion,
     Jd = _pairs_to_columns(parameter_rows(W), index, len(first), _kept_columns(motion.joints, 6, 3))
     if not joints:
         return d.T, Jd
+    return d.T, Jd, _joint_rows(T, P, motion)
+
+
+def distance_joint_rows(T: FloatArray, arrays: LegArrays, motion: JointMotion) -> tuple[FloatArray, FloatArray]:
+    """Distances ``d`` (m, pairs) and their Jacobian (m, pairs, N) in the joint readings from the
+    frames ``T`` of :func:`leg_frames`: :func:`distance_rows` without the parameter rows (what a
+    streamed fit's first pass over the poses needs: the whitening and the residual).
+
+    >>> chains = paper_robot.kin.chains
+    >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (4, 3)) for i in range(3)]
+    >>> arrays, motion = leg_arrays(chains, anchor_distances(paper_robot)), joint_motion(chains, Qs)
+    >>> T = leg_frames(arrays, motion)
+    >>> d, _, Jq = distance_rows(T, arrays, motion, joints=True)
+    >>> [bool(np.array_equal(u, v)) for u, v in zip(distance_joint_rows(T, arrays, motion), (d, Jq))]
+    [True, True]
+    """
+    P = _leg_ends_of_frames(T, arrays)
+    return pair_distances(P), _joint_rows(T, P, motion)
+
+
+def _joint_rows(T: FloatArray, P: FloatArray, motion: JointMotion) -> FloatArray:
+    """The distances' joint Jacobian (m, pairs, N) at leg ends P (k, m, 3), frames T."""
     Jq = jacobian_wrt_joints_from_frames(T[1:], motion.twists[:, :, None, :], P)      # (k, m, 3, n)
-    _, Jdq = distance_jacobian_wrt_joints(P, Jq, anchor_pairs(k), widths=motion.joints)
-    return d.T, Jd, Jdq
+    _, Jdq = distance_jacobian_wrt_joints(P, Jq, anchor_pairs(P.shape[0]), widths=motion.joints)
+    out: FloatArray = Jdq
+    return out
 
 
 def _pairs_to_columns(G: FloatArray, index: IntArray, n_pairs: int, keep: Optional[IntArray]) -> FloatArray:
@@ -497,6 +520,18 @@ def leg_mobility(Jq: FloatArray, joints: Sequence[int]) -> FloatArray:
     """
     from modular_pkm.calibration.noise import column_medians
 
+    return column_medians(leg_motion(Jq, joints))
+
+
+def leg_motion(Jq: FloatArray, joints: Sequence[int]) -> FloatArray:
+    """Per pose and leg ``|dd/dq_leg|_F`` (m, k) of the distances' joint Jacobian ``Jq`` (m, pairs,
+    N): what :func:`leg_mobility` takes the medians of (a streamed fit keeps these, not Jq).
+
+    >>> Jq = np.zeros((1, 3, 9)); Jq[0, :, 4] = 1.0
+    >>> leg_motion(Jq, [3, 3, 3]).tolist()
+    [[0.0, 1.7320508075688772, 0.0]]
+    """
     per_joint = np.sum(Jq * Jq, axis=1)                              # (m, N)
     per_leg = np.add.reduceat(per_joint, np.concatenate([[0], np.cumsum(joints)[:-1]]), axis=1)
-    return column_medians(np.sqrt(per_leg))
+    out: FloatArray = np.sqrt(per_leg)
+    return out

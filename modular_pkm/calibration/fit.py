@@ -30,11 +30,11 @@ from modular_pkm.calibration.identification import (
 from modular_pkm.calibration.linearisation import (
     Linearisation,
     linearise,
-    nominal_linearisation,
     per_leg_jacobians_wrt_parameters,
     trial_distances,
 )
 from modular_pkm.calibration.parameters import ParameterLayout
+from modular_pkm.calibration.pose_rows import pose_rows
 from modular_pkm.calibration.prior import Prior
 from modular_pkm.model import poe
 from modular_pkm.support.arrays import FloatArray
@@ -87,8 +87,11 @@ class FitResult:
     gauged_rank_initial: int = -1  # rank of the gauge-fixed problem at the nominal model
     cost_history: Optional[list[float]] = None
     mobility: Optional[tuple[FloatArray, FloatArray]] = None   # (nominal, final) per leg: median |dd/dq_leg|
-    #: at the final model: (per leg J (m, 3, 6n+3) of eq. 19, the rows A (m, k, n) of eq. 27)
+    #: at the final model: (per leg J (m, 3, 6n+3) of eq. 19, the rows A (m, k, n) of eq. 27); None when
+    #: the fit streamed its rows (:mod:`.pose_rows`): then :mod:`.uncertainty` makes them block by block
     jacobians: Optional[tuple[list[FloatArray], FloatArray]] = None
+    #: (chains, anchor distances) of the model the final rows A are of (the last linearisation's)
+    rows_model: Optional[tuple[list[poe.Chain], FloatArray]] = None
 
     @property
     def iterations(self) -> int:
@@ -286,11 +289,16 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
     identified subspace.
     """
     layout = ParameterLayout(tuple(c.n for c in chains))
-    start = start or nominal_linearisation(chains, a_nominal, Qs)
-    chains0, arrays, motion = chains, start.arrays, start.motion
+    m, k = Qs[0].shape[0], len(chains)
+    if start is None:
+        arrays, motion = batch.leg_arrays(chains, a_nominal), batch.joint_motion(chains, Qs)
+        done = None
+    else:
+        arrays, motion = start.arrays, start.motion
+        done = (start.y, start.A, start.d, start.Jq)
+    chains0 = chains
     L = float(length_scale or np.mean(arrays.a))
     cs = column_scale(layout, L)
-    m, k = Qs[0].shape[0], len(chains)
     C0, _ = gauge_constraints(gauge, arrays.a, layout)
     basis = constraint_basis(C0 * cs)
     Cp, N = basis
@@ -300,28 +308,20 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
     Hp = LpN.T @ LpN
     hp_range = _eigen_range(Hp) if prior is not None else (0.0, 0.0)
     xt = np.zeros(layout.n)
-    joint_rows: list[FloatArray] = [start.Jq]    # the last linearisation's dd/dq (m, k, N): the legs' mobility
-    rows: list[FloatArray] = [start.A]           # the last linearisation's A (SI units)
-
-    def whitened_rows(arrays: batch.LegArrays, done: Optional[tuple[FloatArray, ...]] = None
-                      ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        # A in scaled units (rotation columns per length scale): every use below wants it so;
-        # ``done``: linearise's output at this model, if already computed
-        y, A, d, Jq = done or linearise(arrays, motion, joints=True)
-        joint_rows[0] = Jq
-        rows[0] = A
-        return y, A * cs, nz.whitening(Jq, joint_scale), d
 
     def cost(t2: FloatArray, s2: float, w: FloatArray, x: FloatArray) -> float:
         # the objective for whitened residual norms t2 (:func:`.noise.whitened_norms`)
         Lx = L0 @ x
         return float(w @ t2) / s2 + float(Lx @ Lx)
 
-    y, A, W, d = whitened_rows(arrays, (start.y, start.A, start.d, start.Jq))
+    # the rows A (scaled units: rotation columns per length scale, as every use below wants them)
+    # of the last linearisation, kept whole or streamed over pose blocks (:mod:`.pose_rows`)
+    rows = pose_rows(arrays, motion, cs, done, joint_scale=joint_scale)
+    y, W, d = rows.y, rows.W, rows.d
     t2 = nz.whitened_norms(W, y)
     # per leg: median |dd/dq_leg|_F, how much the distances move with its joints (trust check)
-    d_initial, mobility_initial = d, batch.leg_mobility(joint_rows[0], motion.joints)
-    R0 = triangular_factor(A.reshape(m * k, layout.n))
+    d_initial, mobility_initial = d, nz.column_medians(rows.leg_motion)
+    (R0,) = rows.factors([_unweighted])
     initial = identifiability(R0, m, rtol)
     initial["scale_gain"] = _scale_gain(R0, arrays, layout, cs, initial["singular_values"][0])
     s_init = np.linalg.svd(R0 @ N, compute_uv=False)
@@ -336,18 +336,12 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
     for _ in range(max_iter):
         s2w = noise ** 2 if noise is not None else nz.robust_sigma2(t2, k, n_id)
         w = nz.robust_weights(t2, s2w, robust)
-        Ws = np.sqrt(w)[:, None, None] * W           # robust weight folded into the 3x3 whitening
-        B = (Ws @ A).reshape(m * k, layout.n)
-        rhs = (Ws @ y[..., None])[..., 0].reshape(-1)
         _, r = gauge_constraints(gauge, arrays.a, layout)
         xp = Cp @ r
         if prior is not None and not polish:
-            # normal equations of the data in the gauge's null space around xp (B^T B is one BLAS
-            # call; a QR of the 3m tall rows costs ten times more): the prior bounds their condition
-            BtB, Btr = B.T @ B, B.T @ rhs
-            Hd = N.T @ BtB @ N
-            gd = N.T @ (Btr - BtB @ xp)
-            r0 = rhs - B @ xp
+            # normal equations of the data in the gauge's null space around xp: the prior bounds their condition
+            ne = rows.normal_equations(w, xp, N)
+            Hd, gd = ne.Hd, ne.gd
             pr = -L0 @ xt - Lp @ xp
             dof = max(k * float(w.sum()) - n_id, 1.0)
             gp = LpN.T @ pr
@@ -358,11 +352,9 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
             for _fp in range(1 if noise is not None else 10):
                 H = Hd / sig2 + Hp
                 bound = (hd_max / sig2 + hp_range[1]) / max(hp_range[0], 1e-300)    # >= cond H
-                z = _map_step(H, gd / sig2 + gp, lambda: (B @ N, r0), LpN, pr, sig2, bound)
-                # the step's predicted residual |rhs - B xp - B N z|^2, formed directly (expanding
-                # it cancels catastrophically when the gauge moves xp)
-                e = r0 - B @ (N @ z)
-                new2 = float(e @ e) / dof
+                z = _map_step(H, gd / sig2 + gp, ne.rows, LpN, pr, sig2, bound)
+                # the step's predicted residual |rhs - B xp - B N z|^2 (:class:`.pose_rows.Normal`)
+                new2 = ne.residual2(z) / dof
                 if noise is not None or abs(new2 - sig2) <= 1e-3 * sig2:
                     break
                 sig2 = max(new2, 1e-300)
@@ -371,7 +363,7 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
             mnorm = float(np.sqrt(max(z @ H @ z, 0.0)))
         else:
             s2 = s2w
-            Rr, qty = qr_reduce(B, rhs)
+            Rr, qty = rows.weighted_qr(w)
             xs = constrained_tsvd(Rr, qty, None, r, rtol, basis).x
             mnorm = float(np.linalg.norm(Rr @ xs)) / math.sqrt(max(s2, 1e-300))
         x = xs * cs
@@ -400,7 +392,8 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
             d = trial_d[0]
             y = arrays.a[None] - d
         else:
-            y, A, W, d = whitened_rows(arrays)
+            rows = pose_rows(arrays, motion, cs, joint_scale=joint_scale)
+            y, W, d = rows.y, rows.W, rows.d
         rms_hist.append(rms_distance_error(d, arrays.a))
         t2 = nz.whitened_norms(W, y)
         s_act = math.sqrt(nz.weighted_sigma2(t2, w, k, n_id))
@@ -425,11 +418,10 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
     else:
         s2 = noise ** 2
         w = nz.robust_weights(t2, s2, robust)
-    Rf = triangular_factor(A.reshape(m * k, layout.n))
+    wf = np.sqrt(w / max(s2, 1e-300))
+    Rf, Rb = rows.factors([_unweighted, lambda sl, A: ((wf[sl, None, None] * W[sl]) @ A).reshape(-1, layout.n) @ N])
     final = identifiability(Rf, m, rtol)
     final["scale_gain"] = _scale_gain(Rf, arrays, layout, cs, final["singular_values"][0])
-    Bd = ((np.sqrt(w / max(s2, 1e-300))[:, None, None] * W) @ A).reshape(m * k, layout.n)
-    Rb = triangular_factor(Bd @ N)
     U, sv, Vt = np.linalg.svd(Rb)
     rank = int(np.sum(sv > rtol * sv[0])) if sv.size and sv[0] > 0 else 0
     V = Vt[:rank].T
@@ -456,8 +448,15 @@ def _fit_map(chains: Sequence[poe.Chain], a_nominal: FloatArray, Qs: Sequence[Fl
                      pose_t=np.sqrt(t2 / max(s2, 1e-300)), covariance=cov, covariance_data=cov_data,
                      covariance_sandwich=cov_sandwich, correction=xt,
                      gauged_rank_initial=rank_init, cost_history=costs,
-                     mobility=(mobility_initial, batch.leg_mobility(joint_rows[0], motion.joints)),
-                     jacobians=(per_leg_jacobians_wrt_parameters(arrays, motion), rows[0]))
+                     mobility=(mobility_initial, nz.column_medians(rows.leg_motion)),
+                     jacobians=None if rows.A_si is None else (per_leg_jacobians_wrt_parameters(arrays, motion),
+                                                               rows.A_si),
+                     rows_model=(batch.chains_from_arrays(chains0, rows.arrays), rows.arrays.a))
+
+
+def _unweighted(sl: slice, A: FloatArray) -> FloatArray:
+    """The rows A (3b, n) themselves (a :data:`.pose_rows.RowMaker`)."""
+    return A.reshape(-1, A.shape[2])
 
 
 #: a condition number bound below which the normal equations are solved without a Cholesky test

@@ -162,6 +162,24 @@ def tall_qr_r(A: FloatArray) -> FloatArray:
     return _r_factor(np.concatenate([blocks.reshape(-1, c), A[nb * b:]]))
 
 
+def fold_triangular(R: Optional[FloatArray], rows: FloatArray) -> FloatArray:
+    """The triangular factor of ``R`` (a factor so far, or None) stacked on ``rows``: block by
+    block a streamed :func:`tall_qr_r` (``R^T R`` grows by ``rows^T rows``), so a tall matrix
+    is factorised without ever being held whole.
+
+    >>> A = np.random.default_rng(3).normal(size=(500, 4))
+    >>> R = None
+    >>> for i in range(0, 500, 128):
+    ...     R = fold_triangular(R, A[i:i + 128])
+    >>> R.shape, bool(np.allclose(R.T @ R, A.T @ A))
+    ((4, 4), True)
+    """
+    part = triangular_factor(rows)
+    if R is None:
+        return part
+    return _r_factor(np.concatenate([R, part]))
+
+
 def _r_factor(A: FloatArray) -> FloatArray:
     """numpy's ``qr(A, mode='r')`` (an array, whatever its stubs say), stacks of matrices too."""
     return cast(FloatArray, np.linalg.qr(A, mode="r"))

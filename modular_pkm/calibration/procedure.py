@@ -14,6 +14,7 @@ from modular_pkm.calibration.identification import RANK_RTOL, Gauge, choose_gaug
 from modular_pkm.calibration.linearisation import Linearisation, nominal_linearisation
 from modular_pkm.calibration.noise import ROBUST_LOSSES, joint_noise
 from modular_pkm.calibration.parameters import ParameterLayout
+from modular_pkm.calibration.pose_rows import streams
 from modular_pkm.calibration.prior import Prior, tolerance_prior
 from modular_pkm.calibration.report import (
     flag_outliers,
@@ -144,7 +145,8 @@ def calibrate(robot: ModelLike, readings: Any, *, known_distances: Optional[Mapp
 
     plain = isinstance(prior, str) and prior == "none"
     # the MAP fit's first linearisation also gives the gauge's scale visibility
-    start = None if plain else nominal_linearisation(chains0, a0, Qs)
+    # (not when the fit streams its rows: it makes them block by block, :mod:`.pose_rows`)
+    start = None if plain or streams(m) else nominal_linearisation(chains0, a0, Qs)
     gauge = choose_gauge(chains0, Qs, a0, known_distance_dict(known_distances, names),
                          rows=None if start is None else start.distance_rows)
     r_struct = structural_rank(chains0, a0, gauge, Qs)

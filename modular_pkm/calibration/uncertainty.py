@@ -342,26 +342,66 @@ def fit_uncertainty(fit: FitResult, chains: Sequence[poe.Chain], Qs: Sequence[Fl
                   for lb in labels)
     cov, cov_d = fit.covariance, fit.covariance_data
     assert cov is not None and cov_d is not None, "the fit has no covariance (calibrate() gives every fit one)"
-    Js, rows = fit.jacobians or final_jacobians(chains, fit.a, Qs)
     recommended = RECOMMENDED[fit.estimator]
     cov_s = fit.covariance_sandwich if fit.covariance_sandwich is not None else cov_d
     cov_r = cov if fit.estimator == "map" else cov_d
-    A, Jq = prediction_rows(chains, Qs)
-    pose_passive = (passive_prediction_std(A, Jq, passive, cov_r, 0.0)[0] if passive is not None and np.any(passive)
-                    else np.zeros((A.shape[0], 0)))
+    leg_std, distance_std = _accuracies(fit, chains, Qs, (cov, cov_d, cov_s))
+    pose_passive, pose_distance = _pose_predictions(fit, chains, Qs, passive, cov_r)
     return Uncertainty(
         sigma=float(fit.sigma), sigma_given=fit.sigma_given,
         covariance="posterior (MAP, tolerance prior)" if fit.estimator == "map" else "identifiable subspace",
         parameter_names=names, parameter_std=standard_deviations(cov),
         parameter_std_identifiable=standard_deviations(cov_d),
         correlations=tuple(strong_correlations(cov, names)),
-        leg_end_position_std=tuple(leg_end_accuracy(chains, Qs, cov, Js)),
-        leg_end_position_std_identifiable=tuple(leg_end_accuracy(chains, Qs, cov_d, Js)),
-        distance_std=dict(zip(pair_names, distance_accuracy(chains, fit.a, Qs, cov, rows))),
+        leg_end_position_std=tuple(leg_std[0]), leg_end_position_std_identifiable=tuple(leg_std[1]),
+        distance_std=dict(zip(pair_names, distance_std[0])),
         recommended=recommended, parameter_std_sandwich=standard_deviations(cov_s),
-        distance_std_sandwich=dict(zip(pair_names, distance_accuracy(chains, fit.a, Qs, cov_s, rows))),
-        pose_passive_std=pose_passive, pose_distance_std=distance_prediction_std(A, Jq, cov_r, 0.0)[0],
+        distance_std_sandwich=dict(zip(pair_names, distance_std[2])),
+        pose_passive_std=pose_passive, pose_distance_std=pose_distance,
         covariance_recommended=cov_r)
+
+
+def _accuracies(fit: FitResult, chains: Sequence[poe.Chain], Qs: Sequence[FloatArray],
+                covs: Sequence[FloatArray]) -> tuple[list[list[float]], list[list[float]]]:
+    """(per covariance :func:`leg_end_accuracy`, per covariance :func:`distance_accuracy`) of a
+    finished fit: from the Jacobians it kept, else block by block of poses (a streamed fit,
+    :mod:`.pose_rows`), the RMS over the poses joined from the blocks' mean variances."""
+    if fit.jacobians is not None:
+        Js, rows = fit.jacobians
+        return ([leg_end_accuracy(chains, Qs, c, Js) for c in covs],
+                [distance_accuracy(chains, fit.a, Qs, c, rows) for c in covs])
+    rows_chains, rows_a = fit.rows_model or (list(chains), fit.a)
+    final, at_rows = batch.leg_arrays(chains, fit.a), batch.leg_arrays(rows_chains, rows_a)
+    m = Qs[0].shape[0]
+    leg, dist = np.zeros((len(covs), len(chains))), np.zeros((len(covs), fit.a.size))
+    for sl in batch.pose_blocks(m):
+        part = [Q[sl] for Q in Qs]
+        Js = per_leg_jacobians_wrt_parameters(final, batch.joint_motion(chains, part))
+        A = linearise(at_rows, batch.joint_motion(rows_chains, part))[1]
+        for i, c in enumerate(covs):
+            leg[i] += part[0].shape[0] * np.square(leg_end_accuracy(chains, part, c, Js))
+            dist[i] += part[0].shape[0] * np.square(distance_accuracy(chains, fit.a, part, c, A))
+    return np.sqrt(leg / m).tolist(), np.sqrt(dist / m).tolist()
+
+
+def _pose_predictions(fit: FitResult, chains: Sequence[poe.Chain], Qs: Sequence[FloatArray],
+                      passive: Optional[Any], cov: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Per fit pose (the passive joints' prediction std (m, p), the distances' (m, k)) under
+    ``cov`` (:func:`passive_prediction_std`, :func:`distance_prediction_std` without reading
+    noise): every pose at once when the fit kept its rows, else per block of poses (a streamed
+    fit, :mod:`.pose_rows`; :func:`prediction_rows` hold ~1.8 kB a pose). Each pose's figures
+    are its own, so the blocks give the same numbers."""
+    has_passive = passive is not None and bool(np.any(passive))
+    m = Qs[0].shape[0]
+    blocks = [slice(None)] if fit.jacobians is not None else list(batch.pose_blocks(m))
+    pose_passive = np.zeros((m, int(np.sum(passive)) if has_passive else 0))
+    pose_distance = np.zeros((m, len(chains)))
+    for sl in blocks:
+        A, Jq = prediction_rows(chains, [Q[sl] for Q in Qs])
+        if has_passive:
+            pose_passive[sl] = passive_prediction_std(A, Jq, passive, cov, 0.0)[0]
+        pose_distance[sl] = distance_prediction_std(A, Jq, cov, 0.0)[0]
+    return pose_passive, pose_distance
 
 
 def data_covariance(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArray], gauge: Gauge,
