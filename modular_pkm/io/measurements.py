@@ -44,7 +44,7 @@ import os
 import re
 import warnings
 from pathlib import Path
-from typing import Any, Optional, Sequence
+from typing import Any, Iterator, Optional, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -214,18 +214,16 @@ def _read_table(path: StrPath, robot_or_names: Any,
     text = read_text(path, MeasurementError)
     if hasattr(robot_or_names, "legs"):
         check_robot_line(path, text, robot_or_names)
-    try:
-        rows = [(k + 1, r) for k, r in enumerate(csv.reader(io.StringIO(text)))
-                if any(c.strip() for c in r) and not (r and r[0].lstrip().startswith("#"))]
-    except csv.Error as exc:
-        raise MeasurementError.at(path, f"not a CSV file ({exc})") from None
     if measured and is_planned(text):
         raise MeasurementError.at(path, "planned poses (plan-poses), not measurements: its passive joints are the "
                          "nominal model's predictions; drive the robot to each pose, record all its joints and "
                          "give that file (or delete its '# planned:' line once the rows are readings)")
-    if not rows:
+    # row by row into one array (a list of the rows' strings took ~1 kB a row: 1 GB for a million)
+    rows = _content_rows(path, text)
+    first = next(rows, None)
+    if first is None:
         raise MeasurementError.at(path, "empty file (expected a header row of joint names and one row per pose)")
-    header = [c.strip() for c in rows[0][1]]
+    header_line, header = first[0], [c.strip() for c in first[1]]
     dup = sorted({c for c in header if header.count(c) > 1})
     if dup:
         raise MeasurementError.at(path, f"duplicate columns {dup}")
@@ -233,9 +231,9 @@ def _read_table(path: StrPath, robot_or_names: Any,
     unknown = [c for c in header if c not in names and c not in scatter_cols]
     missing = [n for n in names if n not in header]
     if len(unknown) == len(header):          # not one joint named: say why rather than list them all
-        check_header_form(path, rows[0][0], header, names)
+        check_header_form(path, header_line, header, names)
     if "" in header:                         # a spreadsheet's trailing comma, pandas' index column
-        raise MeasurementError.at(path, f"line {rows[0][0]}: column {header.index('') + 1} of the header has no name "
+        raise MeasurementError.at(path, f"line {header_line}: column {header.index('') + 1} of the header has no name "
                          "(a trailing comma, or pandas' index: write with to_csv(..., index=False))")
     if unknown or missing:
         parts = []
@@ -249,38 +247,59 @@ def _read_table(path: StrPath, robot_or_names: Any,
         raise MeasurementError.at(path, f"scatter columns {[c for c in scatter_cols if c not in header]} missing: "
                                   f"a file of averaged readings has {SAMPLES_COLUMN} and {STD_PREFIX}<joint> for "
                                   "every joint, or none of them")
-    if len(rows) == 1:
-        raise MeasurementError.at(path, "no readings below the header")
     order = [header.index(n) for n in names] + [header.index(c) for c in has_scatter]
-    out = np.empty((len(rows) - 1, len(order)))
-    for i, (line, row) in enumerate(rows[1:]):
+    most = text.count("\n") + 1                  # at least the rows below the header
+    out, lines = np.empty((most, len(order))), np.empty(most, dtype=np.int64)
+    i = 0
+    for line, row in rows:
         if len(row) != len(header):
             raise MeasurementError.at(path, f"line {line}: {len(row)} values, expected {len(header)}")
-        for j, col in enumerate(order):
-            cell = row[col].strip()
-            try:
-                v = float(cell)
-            except ValueError:
-                raise MeasurementError.at(path, f"line {line}, column {header[col]}: {cell!r} is not a number") from None
-            if not math.isfinite(v):
-                raise MeasurementError.at(path, f"line {line}, column {header[col]}: {cell!r} is not a finite number")
-            out[i, j] = v
+        try:
+            vals = [float(row[col]) for col in order]
+        except ValueError:
+            vals = [_number(path, line, header[col], row[col]) for col in order]
+        if not all(map(math.isfinite, vals)):
+            col = order[[math.isfinite(v) for v in vals].index(False)]
+            raise MeasurementError.at(path, f"line {line}, column {header[col]}: {row[col].strip()!r} is not a finite number")
+        out[i], lines[i] = vals, line
+        i += 1
+    if i == 0:
+        raise MeasurementError.at(path, "no readings below the header")
+    out, lines = out[:i], lines[:i]
     joints = out[:, :len(names)]
     if hasattr(robot_or_names, "legs"):
-        check_limits(path, robot_or_names, joints, [line for line, _ in rows[1:]])
+        check_limits(path, robot_or_names, joints, lines)
     if not has_scatter:
         return joints, None
     samples, std = out[:, len(names)], out[:, len(names) + 1:]
     bad_n = np.flatnonzero((samples < 1) | (samples != np.round(samples)))
     if bad_n.size:
-        raise MeasurementError.at(path, f"line {rows[1 + int(bad_n[0])][0]}, column {SAMPLES_COLUMN}: "
+        raise MeasurementError.at(path, f"line {lines[int(bad_n[0])]}, column {SAMPLES_COLUMN}: "
                                   f"{samples[bad_n[0]]:g} is not a count of samples (an integer >= 1)")
     bad_s = np.argwhere(std < 0)
     if bad_s.size:
         i, j = bad_s[0]
-        raise MeasurementError.at(path, f"line {rows[1 + int(i)][0]}, column {STD_PREFIX}{names[j]}: "
+        raise MeasurementError.at(path, f"line {lines[int(i)]}, column {STD_PREFIX}{names[j]}: "
                                   f"{std[i, j]:g} is not a standard deviation (>= 0)")
     return joints, (samples.astype(np.intp), std)
+
+
+def _content_rows(path: StrPath, text: str) -> Iterator[tuple[int, list[str]]]:
+    """(line number, cells) of each CSV row of ``text`` that is neither blank nor a ``#`` comment."""
+    try:
+        for k, r in enumerate(csv.reader(io.StringIO(text))):
+            if any(c.strip() for c in r) and not (r and r[0].lstrip().startswith("#")):
+                yield k + 1, r
+    except csv.Error as exc:
+        raise MeasurementError.at(path, f"not a CSV file ({exc})") from None
+
+
+def _number(path: StrPath, line: int, column: str, cell: str) -> float:
+    """``float(cell)``, or the MeasurementError naming its line and column."""
+    try:
+        return float(cell)
+    except ValueError:
+        raise MeasurementError.at(path, f"line {line}, column {column}: {cell.strip()!r} is not a number") from None
 
 
 def is_planned(text: str) -> bool:
@@ -341,7 +360,8 @@ def check_robot_line(path: StrPath, text: str, robot: RobotLike) -> None:
                      "its joints (names, types or axes) differ")
 
 
-def check_limits(path: StrPath, robot: RobotLike, readings: np.ndarray, lines: Optional[Sequence[int]] = None) -> None:
+def check_limits(path: StrPath, robot: RobotLike, readings: np.ndarray,
+                 lines: Optional[Sequence[int] | np.ndarray] = None) -> None:
     """MeasurementError naming the pose and joint of the first reading outside its joint's
     limits by more than :data:`LIMIT_MARGIN` (revolute angles count modulo 2 pi)."""
     lo = np.asarray(robot.model.lowerPositionLimit, dtype=float)
