@@ -245,6 +245,25 @@ def test_collision_free_agrees_with_the_distances(tmp_path):
     assert np.array_equal(C.collision_free(robot, q), free)   # Pinocchio q's work as well
 
 
+@pytest.mark.parametrize("name", SHIPPED)
+def test_broad_phase_gives_the_per_pair_answer(generated, name):
+    """The broad phase (coal's AABB tree, then only the checked pairs whose boxes meet) and coal's test
+    of every checked pair in turn agree pose by pose: sampled poses, and the same poses with the leg
+    joints thrown up to a radian off (most of those collide), with and without a clearance."""
+    robot = load_robot(generated(name))
+    P, J = sample_poses(robot, 60, seed=3, collisions=False)
+    q = C._configurations(robot, J, P)
+    legs = [i for leg in robot.legs for i in leg.idx_q]
+    thrown = q.copy()
+    thrown[:, legs] += np.random.default_rng(5).uniform(-1.0, 1.0, (len(q), len(legs)))
+    Q = np.vstack([q, thrown])
+    for clearance in (0.0, 0.002):         # the paper robot's closest pair at home: 5 mm
+        batched, by_pairs = C.collision_free(robot, Q, clearance=clearance), C.collision_free_by_pairs(robot, Q,
+                                                                                                     clearance=clearance)
+        assert np.array_equal(batched, by_pairs)
+        assert 0 < by_pairs.sum() < len(Q)          # free and colliding poses both, or the test says nothing
+
+
 def test_pose_sampling_discards_colliding_poses(tmp_path):
     robot = _paper_variant(tmp_path, base_radius=0.62)
     P, J = sample_poses(robot, 60, seed=4)
