@@ -264,6 +264,24 @@ def test_broad_phase_gives_the_per_pair_answer(generated, name):
         assert 0 < by_pairs.sum() < len(Q)          # free and colliding poses both, or the test says nothing
 
 
+def test_batched_configurations_are_pinocchios(paper_robot):
+    """The q's of many poses at once (quaternions by Shepperd's method) place every body where
+    Pinocchio's own SE3ToXYZQUAT q's of the same poses do, half turns included."""
+    import pinocchio as pin
+
+    from modular_pkm.model.robot import configuration, configurations
+    P, J = sample_poses(paper_robot, 40, seed=6, rotation_deg=60.0, collisions=False)
+    P[0, :3, :3] = pin.utils.rotate("x", np.pi)                  # w = 0: the sign is a choice
+    Q = configurations(paper_robot, J, P)
+    model, data = paper_robot.model, paper_robot.model.createData()
+    for q, j, p in zip(Q, J, P):
+        ref = configuration(paper_robot, j, p)
+        pin.forwardKinematics(model, data, q)
+        got = [np.array(M.homogeneous) for M in data.oMi]
+        pin.forwardKinematics(model, data, ref)
+        assert all(np.allclose(g, np.array(M.homogeneous), atol=1e-14) for g, M in zip(got, data.oMi))
+
+
 def test_pose_sampling_discards_colliding_poses(tmp_path):
     robot = _paper_variant(tmp_path, base_radius=0.62)
     P, J = sample_poses(robot, 60, seed=4)

@@ -50,7 +50,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from modular_pkm.model.kinematic_model import HasModel, LegSet
-from modular_pkm.model.robot import Robot, RobotTree, configuration
+from modular_pkm.model.robot import Robot, RobotTree, configurations
 
 #: ``f(joints (m,N), poses (m,4,4)) -> (m,) bool``: True where no two bodies collide.
 CollisionCheck = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -341,9 +341,7 @@ def _configurations(robot: RobotTree, joints: npt.ArrayLike, poses: Optional[npt
         if J.shape[1] != robot.model.nq:
             raise ValueError(f"give platform poses with leg joints, or q's of size {robot.model.nq}")
         return J
-    P = np.asarray(poses, dtype=float).reshape(-1, 4, 4)
-    P = np.broadcast_to(P, (len(J), 4, 4))
-    return np.array([configuration(robot, j, p) for j, p in zip(J, P)])
+    return configurations(robot, J, poses)
 
 
 def pair_distances(robot: RobotTree, joints: npt.ArrayLike, poses: Optional[npt.ArrayLike] = None) -> np.ndarray:

@@ -40,6 +40,7 @@ from modular_pkm.model.gepetto import infer_legs, with_file_names
 from modular_pkm.model.kinematic_model import KinematicLeg, KinematicModel, LegSet
 from modular_pkm.model.origin_edit import model_with_joint_origins
 from modular_pkm.model.poe_urdf import chain_from_urdf, chain_joint_origins
+from modular_pkm.model.quaternions import rotation_quaternions
 from modular_pkm.model.working_mode import WorkingMode, sidecar_with_mode, working_mode_from_yaml
 from modular_pkm.support.errors import URDFError, one_line
 from modular_pkm.support.native_stderr import captured_native_stderr
@@ -400,6 +401,27 @@ def configuration(robot: RobotTree, joints: npt.ArrayLike, platform: Union[npt.A
         M = platform if isinstance(platform, pin.SE3) else pin.SE3(np.asarray(platform))
         q[robot.platform_idx_q:robot.platform_idx_q + 7] = pin.SE3ToXYZQUAT(M)
     return q
+
+
+def configurations(robot: RobotTree, joints: npt.ArrayLike, platforms: Optional[npt.ArrayLike] = None) -> np.ndarray:
+    """:func:`configuration` of many poses at once: q's (m, nq) from leg joints (m, N) and platform
+    poses T_B,A (m, 4, 4) (identity if None), the quaternions by :func:`rotation_quaternions`.
+
+    >>> T = np.eye(4); T[:3, :3] = pin.utils.rotate("z", 0.3); T[:3, 3] = (0.0, 0.0, 0.4)
+    >>> Q = configurations(paper_robot, np.arange(18).reshape(2, 9) / 10, np.array([T, T]))
+    >>> Q.shape, bool(np.allclose(Q[1], configuration(paper_robot, np.arange(9, 18) / 10, T)))
+    ((2, 16), True)
+    """
+    J = np.atleast_2d(np.asarray(joints, dtype=float))
+    Q = np.tile(pin.neutral(robot.model), (len(J), 1))
+    for leg, sl in zip(robot.legs, robot.joint_slices):
+        Q[:, leg.idx_q] = J[:, sl]
+    if platforms is not None:
+        P = np.broadcast_to(np.asarray(platforms, dtype=float).reshape(-1, 4, 4), (len(J), 4, 4))
+        i = robot.platform_idx_q
+        Q[:, i:i + 3] = P[:, :3, 3]
+        Q[:, i + 3:i + 7] = rotation_quaternions(P[:, :3, :3])
+    return Q
 
 
 def platform_pose(robot: RobotTree, q: np.ndarray) -> np.ndarray:
