@@ -88,3 +88,18 @@ def test_streamed_fit_of_exact_readings_reaches_round_off(paper_robot, monkeypat
     assert streamed.rank == dense.rank and streamed.rank_gauged == dense.rank_gauged
     assert np.allclose(streamed.distances, dense.distances, rtol=0, atol=1e-9)
     assert np.allclose(streamed.fit.d_final, dense.fit.d_final, rtol=0, atol=1e-12)
+
+
+def test_validation_in_pose_blocks_equals_one_batch(paper_robot, monkeypatch):
+    """Each pose is predicted on its own, so blocks of 7 poses give every pose's error exactly as
+    one batch of all 30 does."""
+    import numpy as np
+
+    import modular_pkm as mp
+    from modular_pkm.experiment import validation
+    readings = mp.simulate(paper_robot, 30, seed=8, noise=1e-4).readings
+    whole = mp.validate(paper_robot, readings)
+    monkeypatch.setattr(validation, "POSE_BLOCK", 7)
+    blocked = mp.validate(paper_robot, readings)
+    assert np.array_equal(blocked.errors, whole.errors) and np.array_equal(blocked.ok, whole.ok)
+    assert whole.failed == 0 and 1e-4 < whole.rms < 1e-1
