@@ -103,3 +103,25 @@ def test_validation_in_pose_blocks_equals_one_batch(paper_robot, monkeypatch):
     blocked = mp.validate(paper_robot, readings)
     assert np.array_equal(blocked.errors, whole.errors) and np.array_equal(blocked.ok, whole.ok)
     assert whole.failed == 0 and 1e-4 < whole.rms < 1e-1
+
+
+@pytest.mark.parametrize("limit, words", [
+    ("20M", ["needs about 30 MB of memory (1 kB a pose)", "calibrate from a subset"]),   # the fit
+    ("4M", ["of memory (2.5 B a byte of the file)", "split the file"]),                 # reading the file
+])
+def test_calibrating_more_than_the_machine_holds_is_refused_up_front(paper_robot, paper_urdf, tmp_path,
+                                                                      monkeypatch, limit, words):
+    """30,000 poses with 20 MB to spare: refused after reading the file, before the fit (one line,
+    exit 2, nothing written); with 4 MB the file is not even read."""
+    import numpy as np
+
+    import modular_pkm as mp
+    base = mp.simulate(paper_robot, 50, seed=9).readings
+    rows = np.tile(base, (600, 1)) + np.random.default_rng(0).normal(0.0, 1e-6, (30000, base.shape[1]))
+    csv = mp.write_readings(tmp_path / "m.csv", paper_robot, rows)
+    monkeypatch.setenv(memory.LIMIT_VARIABLE, limit)
+    out = tmp_path / "out"
+    out.mkdir()
+    result = cli_run("calibrate", paper_urdf, csv, "-o", out / "c.urdf", "--report", out / "r.json")
+    line = one_error_line(result, str(csv), *words)
+    assert "available" in line and not list(out.iterdir())

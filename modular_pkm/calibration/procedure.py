@@ -33,7 +33,14 @@ from modular_pkm.model.kinematic_model import ModelLike, anchor_distances, ancho
 from modular_pkm.model.readings import CalibrationWarning, check_measurements, count_distinct_rows
 from modular_pkm.support.arrays import FloatArray
 from modular_pkm.support.blas import single_threaded_blas
-from modular_pkm.support.errors import UserError
+from modular_pkm.support.errors import MeasurementError, UserError
+from modular_pkm.support.memory import require_memory
+
+#: bytes a fitted pose takes at calibrate()'s peak, the fit's rows kept (the plain method, and the MAP
+#: fit up to STREAM_POSES; 50,000 poses: 579 MB traced) and streamed (the MAP fit beyond; the slope
+#: from 10,000 to 50,000 poses: 680 B); a size beyond what the machine has is refused before any work
+DENSE_BYTES_PER_POSE = 12_000.0
+STREAMED_BYTES_PER_POSE = 1_000.0
 
 #: A measured anchor distance outside this range (m) is a typo, not a robot.
 KNOWN_DISTANCE_RANGE_M = (1e-3, 100.0)
@@ -134,6 +141,11 @@ def calibrate(robot: ModelLike, readings: Any, *, known_distances: Optional[Mapp
         raise UserError(f"holdout={holdout}: must be between 0 and the number of poses minus one ({m_all - 1})")
     fit_rows, held_rows = M[:m_all - holdout], M[m_all - holdout:]
     m = fit_rows.shape[0]
+    plain = isinstance(prior, str) and prior == "none"
+    require_memory(label, m, STREAMED_BYTES_PER_POSE if streams(m) and not plain else DENSE_BYTES_PER_POSE, "pose",
+                   advice="calibrate from a subset of the poses (beyond a few thousand spread over the "
+                          "workspace they add little)" + ("" if not plain else "; or the default --prior, "
+                                                          "whose fit streams its rows"), kind=MeasurementError)
     Qs = [fit_rows[:, sl] for sl in nominal.joint_slices]
     chains0 = nominal.chains
     names = anchor_pair_names(k)
@@ -143,7 +155,6 @@ def calibrate(robot: ModelLike, readings: Any, *, known_distances: Optional[Mapp
     # the tolerances also bound the corrections of a plain fit (trust checks)
     tol_prior = tolerance_prior(nominal, prior if isinstance(prior, dict) else None)
 
-    plain = isinstance(prior, str) and prior == "none"
     # the MAP fit's first linearisation also gives the gauge's scale visibility
     # (not when the fit streams its rows: it makes them block by block, :mod:`.pose_rows`)
     start = None if plain or streams(m) else nominal_linearisation(chains0, a0, Qs)

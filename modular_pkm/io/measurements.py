@@ -52,6 +52,7 @@ import numpy.typing as npt
 from modular_pkm.io.inputs import read_text
 from modular_pkm.io.outputs import OutputSet, joined
 from modular_pkm.support.errors import MeasurementError
+from modular_pkm.support.memory import require_memory
 from modular_pkm.support.paths import StrPath
 
 #: A robot as this module reads it (a layer below the model: duck-typed): ``name``, ``legs``
@@ -62,6 +63,10 @@ RobotLike = Any
 #: How far (rad for revolute, m for prismatic joints) a reading may lie outside the
 #: joint's limits before it is refused: encoder noise and calibration offsets, not typos.
 LIMIT_MARGIN = {"revolute": 0.1, "prismatic": 0.01}
+
+#: bytes reading a CSV takes per byte of it: the file's bytes and its text while decoding, then the
+#: readings (8 bytes for every ~20 characters of a number): a file beyond the machine is refused unread
+READ_BYTES_PER_BYTE = 2.5
 
 _ROBOT_LINE = re.compile(r"#\s*robot:\s*(?P<name>.*?)\s*sha256:(?P<hash>[0-9a-fA-F]+)"
                          r"(?:\s+\(written by modular-pkm\))?\s*$")
@@ -211,6 +216,8 @@ def _read_table(path: StrPath, robot_or_names: Any,
     """(readings, scatter or None) of :func:`read_measurements` and :func:`read_scatter`."""
     path = Path(path)
     names = _names(robot_or_names)
+    require_memory(path, _size(path), READ_BYTES_PER_BYTE, "byte of the file", kind=MeasurementError,
+                   advice="split the file and use part of it")
     text = read_text(path, MeasurementError)
     if hasattr(robot_or_names, "legs"):
         check_robot_line(path, text, robot_or_names)
@@ -282,6 +289,14 @@ def _read_table(path: StrPath, robot_or_names: Any,
         raise MeasurementError.at(path, f"line {lines[int(i)]}, column {STD_PREFIX}{names[j]}: "
                                   f"{std[i, j]:g} is not a standard deviation (>= 0)")
     return joints, (samples.astype(np.intp), std)
+
+
+def _size(path: Path) -> int:
+    """The file's size in bytes (0 when it cannot be seen: reading it says why)."""
+    try:
+        return path.stat().st_size
+    except OSError:
+        return 0
 
 
 def _content_rows(path: StrPath, text: str) -> Iterator[tuple[int, list[str]]]:

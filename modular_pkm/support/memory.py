@@ -83,16 +83,16 @@ def available_bytes() -> Optional[int]:
 
 
 def human_bytes(n: float) -> str:
-    """``n`` bytes for people: ``47 GB``, ``1.2 MB``, ``512 B`` (powers of 1000).
+    """``n`` bytes for people: ``47 GB``, ``1.2 MB``, ``512 B``, ``2.5 B`` (powers of 1000).
 
-    >>> human_bytes(47.2e9), human_bytes(1234567), human_bytes(512)
-    ('47 GB', '1.2 MB', '512 B')
+    >>> human_bytes(47.2e9), human_bytes(1234567), human_bytes(512), human_bytes(2.5)
+    ('47 GB', '1.2 MB', '512 B', '2.5 B')
     """
     for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
         if n >= size:
             v = n / size
             return f"{v:.2g} {unit}" if v < 10 else f"{v:.0f} {unit}"
-    return f"{n:.0f} B"
+    return f"{n:.2g} B" if n < 10 else f"{n:.0f} B"
 
 
 def require_memory(what: object, count: int, per_item: float, unit: str, fixed: float = 0.0, *,
