@@ -132,7 +132,9 @@ def joint_motion(chains: Sequence[poe.Chain], Qs: Sequence[FloatArray]) -> Joint
     """
     n, k = max(c.n for c in chains), len(chains)
     m = np.atleast_2d(Qs[0]).shape[0]
-    coeffs, screws = np.zeros((n, 3, k, m)), np.zeros((n, 3, k, 4, 4))
+    # no pitched joint: two terms (the terms' matrices do not depend on the readings)
+    terms = max(len(poe.joint_exp_terms(s, [0.0])) for c in chains for s in c.twists)
+    coeffs, screws = np.zeros((n, terms, k, m)), np.zeros((n, terms, k, 4, 4))
     twists = np.zeros((n, k, 6))
     for i, (c, Qi) in enumerate(zip(chains, Qs)):
         Qi = np.atleast_2d(Qi)
@@ -140,8 +142,7 @@ def joint_motion(chains: Sequence[poe.Chain], Qs: Sequence[FloatArray]) -> Joint
         for j in range(c.n):
             for t, (cf, K) in enumerate(poe.joint_exp_terms(c.twists[j], Qi[:, j])):
                 coeffs[j, t, i], screws[j, t, i] = cf, K
-    used = screws.any(axis=(0, 2, 3, 4))             # no pitched joint: two terms
-    return JointMotion(coeffs[:, used], screws[:, used], twists, tuple(c.n for c in chains))
+    return JointMotion(coeffs, screws, twists, tuple(c.n for c in chains))
 
 
 def chains_from_arrays(chains: Sequence[poe.Chain], arrays: LegArrays) -> list[poe.Chain]:

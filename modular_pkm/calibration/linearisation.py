@@ -103,7 +103,7 @@ def by_pose_blocks(fn: Callable[[batch.JointMotion], tuple[FloatArray, ...]],
 
 def trial_distances(arrays: batch.LegArrays, motion: batch.JointMotion) -> FloatArray:
     """Leg-end distances (m, k) of a trial model: leg ends only, no Jacobians (a damped step
-    tries several models per iteration).
+    tries several models per iteration), block by block of poses.
 
     >>> chains = paper_robot.kin.chains
     >>> Qs = [np.random.default_rng(i).uniform(-1, 1, (5, 3)) for i in range(3)]
@@ -111,4 +111,7 @@ def trial_distances(arrays: batch.LegArrays, motion: batch.JointMotion) -> Float
     >>> bool(np.allclose(trial_distances(arrays, motion), linearise(arrays, motion)[2]))
     True
     """
-    return batch.pair_distances(batch.leg_ends_by_leg(arrays, motion))
+    def block(motion: batch.JointMotion) -> tuple[FloatArray, ...]:
+        return (batch.pair_distances(batch.leg_ends_by_leg(arrays, motion)),)
+
+    return by_pose_blocks(block, motion)[0]

@@ -291,6 +291,21 @@ def _read_table(path: StrPath, robot_or_names: Any,
     return joints, (samples.astype(np.intp), std)
 
 
+def text_lines(text: str) -> Iterator[str]:
+    """The lines of ``text``, each with its ``\\n``, one at a time: neither a list of them all
+    (``splitlines``) nor an ``io.StringIO`` copy (4 bytes a character) of a file's text.
+
+    >>> list(text_lines("a,b\\n1,2\\n3"))
+    ['a,b\\n', '1,2\\n', '3']
+    """
+    start = 0
+    while start < len(text):
+        end = text.find("\n", start)
+        end = len(text) if end < 0 else end + 1
+        yield text[start:end]
+        start = end
+
+
 def _size(path: Path) -> int:
     """The file's size in bytes (0 when it cannot be seen: reading it says why)."""
     try:
@@ -302,7 +317,7 @@ def _size(path: Path) -> int:
 def _content_rows(path: StrPath, text: str) -> Iterator[tuple[int, list[str]]]:
     """(line number, cells) of each CSV row of ``text`` that is neither blank nor a ``#`` comment."""
     try:
-        for k, r in enumerate(csv.reader(io.StringIO(text))):
+        for k, r in enumerate(csv.reader(text_lines(text))):
             if any(c.strip() for c in r) and not (r and r[0].lstrip().startswith("#")):
                 yield k + 1, r
     except csv.Error as exc:
@@ -324,7 +339,7 @@ def is_planned(text: str) -> bool:
     >>> is_planned("q1,q2\\n" + PLANNED_LINE + "\\n0.1,0.2\\n"), is_planned("q1,q2\\n0.1,0.2\\n# planned: mine\\n")
     (True, False)
     """
-    for line in text.splitlines():
+    for line in text_lines(text):
         cell = line.strip()
         if _PLANNED.match(cell):
             return True
@@ -356,7 +371,7 @@ def check_header_form(path: StrPath, line: int, header: list[str], names: list[s
 def check_robot_line(path: StrPath, text: str, robot: RobotLike) -> None:
     """MeasurementError if ``text`` starts with a ``# robot:`` line of another robot;
     a :class:`MeasurementWarning` if the line has this robot's :func:`legacy_fingerprint`."""
-    first = text.split("\n", 1)[0].strip()
+    first = next(text_lines(text), "").strip()
     if not first.startswith("#") or "robot:" not in first:
         return
     m = _ROBOT_LINE.match(first)
