@@ -11,11 +11,12 @@ Up to :data:`STREAM_POSES` poses the rows ``A`` (m, k, n) are kept (:class:`Pose
 one BLAS product for ``B^T B``). Beyond, only the per-pose figures above are kept
 (``8 (k + k^2 + k + k) = 192`` bytes a pose for three legs, beside the readings and the joint
 motion's coefficients) and every use of ``A`` makes it again block by block of
-:data:`.batch.POSE_BLOCK` poses: the normal equations come from a QR of ``[B N | r0]`` folded
-block by block (:func:`.identification.fold_triangular`), which also gives the residual of
-any step exactly, ``|r0 - B N z|^2 = |R z - q|^2 + rho^2`` (the normal equations' expansion of
-it cancels at round-off). Memory then stops growing with the rows: the blocks' temporaries are
-a few MB however many poses there are.
+:data:`.batch.POSE_BLOCK` poses: the normal equations are the Gram matrix of ``[B N | r0]``
+summed block by block; a step's residual ``|r0 - B N z|^2`` comes from their expansion while
+that keeps :data:`EXPANDED_RESIDUAL` of ``|r0|^2``, else (it would cancel at round-off: a
+first step on exact readings) from a QR of those rows folded block by block
+(:func:`.identification.fold_triangular`), ``|R z - q|^2 + rho^2``. Memory then stops growing
+with the rows: the blocks' temporaries are a few MB however many poses there are.
 """
 from __future__ import annotations
 
@@ -36,6 +37,10 @@ from modular_pkm.support.arrays import FloatArray
 #: joint rows, the legs' Jacobians); a streamed fit of any size stays within its blocks' few MB plus
 #: the per-pose figures
 STREAM_POSES = 8192
+
+#: a streamed residual |r0 - D z|^2 is taken from the normal equations' expansion when it keeps at
+#: least this fraction of |r0|^2 (then cancellation costs < 1e-9 of it), else from a folded QR
+EXPANDED_RESIDUAL = 1e-6
 
 #: rows of a pose block as a function of (the block's slice, its scaled rows A (b, k, n))
 RowMaker = Callable[[slice, FloatArray], FloatArray]
@@ -132,7 +137,8 @@ class PoseRows:
     def normal_equations(self, w: FloatArray, xp: FloatArray, N: FloatArray) -> Normal:
         """:class:`Normal` of the weighted rows about ``xp`` in the gauge's null space ``N``: dense
         from ``B^T B`` (one BLAS call; a QR of the 3m tall rows costs ten times more), streamed
-        from the folded QR of ``[B N | r0]``."""
+        from the Gram matrix of ``[B N | r0]`` summed block by block (the residual from its
+        expansion, or from the folded QR of those rows where the expansion would cancel)."""
         if self.A is not None:
             B, rhs = self._weighted(w, slice(None), self.A)
             BtB, Btr = B.T @ B, B.T @ rhs
@@ -149,16 +155,32 @@ class PoseRows:
             B, rhs = self._weighted(w, sl, A)
             return np.column_stack([B @ N, rhs - B @ xp])
 
-        (R,) = self.factors([rows])
         c = N.shape[1]
-        D, q = R[:c, :c], R[:c, c]
-        rho2 = float(R[c:, c] @ R[c:, c])
+        G = np.zeros((c + 1, c + 1))                     # [D r0]^T [D r0], block by block
+        for sl, A in self._blocks():
+            Dr = rows(sl, A)
+            G += Dr.T @ Dr
+        Hd, gd, r2 = G[:c, :c], G[:c, c], float(G[c, c])
+        folded: list[tuple[FloatArray, FloatArray, float]] = []
 
-        def folded_residual2(z: FloatArray) -> float:
+        def qr_rows() -> tuple[FloatArray, FloatArray, float]:
+            # the folded QR of [D r0] (one more pass): |r0 - D z|^2 = |R z - q|^2 + rho^2, no cancellation
+            if not folded:
+                (R,) = self.factors([rows])
+                folded.append((R[:c, :c], R[:c, c], float(R[c:, c] @ R[c:, c])))
+            return folded[0]
+
+        def residual2(z: FloatArray) -> float:
+            # |r0|^2 - 2 z.gd + z^T Hd z loses ~eps |r0|^2 to cancellation: exact enough while the
+            # residual keeps EXPANDED_RESIDUAL of |r0|^2 (a first step from far, exact readings: not)
+            e2 = r2 - 2.0 * float(z @ gd) + float(z @ Hd @ z)
+            if e2 > EXPANDED_RESIDUAL * r2:
+                return e2
+            D, q, rho2 = qr_rows()
             e = D @ z - q
             return float(e @ e) + rho2
 
-        return Normal(D.T @ D, D.T @ q, folded_residual2, lambda: (D, q))
+        return Normal(Hd, gd, residual2, lambda: qr_rows()[:2])
 
 
 def pose_rows(arrays: batch.LegArrays, motion: batch.JointMotion, cs: FloatArray,
