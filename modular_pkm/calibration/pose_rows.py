@@ -144,12 +144,12 @@ class PoseRows:
             BtB, Btr = B.T @ B, B.T @ rhs
             r0 = rhs - B @ xp
 
-            def residual2(z: FloatArray) -> float:
+            def direct_residual2(z: FloatArray) -> float:
                 # formed directly: expanding |r0 - B N z|^2 cancels catastrophically when the gauge moves xp
                 e = r0 - B @ (N @ z)
                 return float(e @ e)
 
-            return Normal(N.T @ BtB @ N, N.T @ (Btr - BtB @ xp), residual2, lambda: (B @ N, r0))
+            return Normal(N.T @ BtB @ N, N.T @ (Btr - BtB @ xp), direct_residual2, lambda: (B @ N, r0))
 
         def rows(sl: slice, A: FloatArray) -> FloatArray:
             B, rhs = self._weighted(w, sl, A)
