@@ -391,15 +391,16 @@ def _pose_predictions(fit: FitResult, chains: Sequence[poe.Chain], Qs: Sequence[
     noise): every pose at once when the fit kept its rows, else per block of poses (a streamed
     fit, :mod:`.pose_rows`; :func:`prediction_rows` hold ~1.8 kB a pose). Each pose's figures
     are its own, so the blocks give the same numbers."""
-    has_passive = passive is not None and bool(np.any(passive))
+    mask = np.zeros(0, dtype=bool) if passive is None else np.asarray(passive, dtype=bool)
+    has_passive = bool(np.any(mask))
     m = Qs[0].shape[0]
     blocks = [slice(None)] if fit.jacobians is not None else list(batch.pose_blocks(m))
-    pose_passive = np.zeros((m, int(np.sum(passive)) if has_passive else 0))
+    pose_passive = np.zeros((m, int(np.sum(mask))))
     pose_distance = np.zeros((m, len(chains)))
     for sl in blocks:
         A, Jq = prediction_rows(chains, [Q[sl] for Q in Qs])
         if has_passive:
-            pose_passive[sl] = passive_prediction_std(A, Jq, passive, cov, 0.0)[0]
+            pose_passive[sl] = passive_prediction_std(A, Jq, mask, cov, 0.0)[0]
         pose_distance[sl] = distance_prediction_std(A, Jq, cov, 0.0)[0]
     return pose_passive, pose_distance
 
