@@ -74,6 +74,29 @@ def test_streamed_calibration_equals_the_dense_one(generated, monkeypatch, confi
         assert np.allclose(leg_a.frames, leg_b.frames, rtol=0, atol=1e-10)     # m, rad: sub-nanometre
 
 
+def test_streamed_fit_with_per_joint_noise_equals_the_dense_one(generated, monkeypatch):
+    """A noise stated per kind of joint (each pose whitened by its own joints' noise) and the
+    uncertainty's sandwich and per-pose prediction std: streamed as dense (measured: 3e-10 relative)."""
+    import numpy as np
+
+    import modular_pkm as mp
+    robot = mp.load_robot(generated("paper_rrrs"))
+    readings = mp.simulate(robot, 300, seed=3, noise=1e-4).readings
+    noise = "active=1e-4,passive=5e-5"
+    dense = mp.calibrate(robot, readings, noise=noise)
+    _streamed(monkeypatch)
+    streamed = mp.calibrate(robot, readings, noise=noise)
+    assert dense.fit.jacobians is not None and streamed.fit.jacobians is None
+    ud, us = dense.uncertainty, streamed.uncertainty
+    for a, b in [(dense.rms, streamed.rms), (ud.parameter_std_sandwich, us.parameter_std_sandwich),
+                 (list(ud.distance_std.values()), list(us.distance_std.values())),
+                 (list(ud.distance_std_sandwich.values()), list(us.distance_std_sandwich.values())),
+                 (ud.pose_distance_std, us.pose_distance_std), (ud.pose_passive_std, us.pose_passive_std)]:
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        assert a.shape == b.shape and np.max(np.abs(a - b)) <= 1e-7 * np.max(np.abs(a))
+    assert [(c.name, c.ok) for c in dense.trust_checks] == [(c.name, c.ok) for c in streamed.trust_checks]
+
+
 def test_streamed_fit_of_exact_readings_reaches_round_off(paper_robot, monkeypatch):
     """Exact readings (the fit ends at round-off, where the directions the distances cannot see are
     fixed by round-off alone): streamed, the fit still converges to the same residual and model."""
