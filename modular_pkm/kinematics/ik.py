@@ -1,8 +1,10 @@
 """Inverse kinematics (seed paper, sec. 3.3): per leg, then the whole platform.
 
 Paden-Kahan subproblems where two consecutive revolute axes intersect (the
-paper's RRR legs: :mod:`.paden_kahan`), damped least squares on the POE leg
-Jacobian for any other leg. The robot's solution exists iff every leg's does.
+paper's RRR legs: :mod:`.paden_kahan`), a one-dimensional sweep over joint 1 with
+the other two joints in closed form for every other three-joint R/P leg
+(:mod:`.sweep`), damped least squares on the POE leg Jacobian for any other leg
+(and as the check: ``method='dls'``). The robot's solution exists iff every leg's does.
 """
 from __future__ import annotations
 
@@ -21,6 +23,7 @@ from modular_pkm.kinematics.legs import (
     wrap_into_limits,
 )
 from modular_pkm.kinematics.paden_kahan import closed_form_branches, closed_form_geometry
+from modular_pkm.kinematics.sweep import sweep_branches, sweep_geometry
 from modular_pkm.kinematics.vec3 import dot
 from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import LegSet, LegsLike, as_legs, working_mode
@@ -139,7 +142,8 @@ def _leg_ik_candidates(kin: LegSet, leg: int, X: np.ndarray, S: np.ndarray, meth
 
     Returns candidates (m,c,n), valid (m,c) (a solution within the limits),
     error (m,c) (leg-end error, m) and status (m,) (:class:`Status`: OK if any
-    candidate is valid). Closed form: the (up to) 4 Paden-Kahan branches.
+    candidate is valid). Closed form: the (up to) 4 Paden-Kahan branches; one-dimensional
+    (any other three-joint R/P leg, :mod:`.sweep`): the roots of the joint-1 sweep.
     Damped least squares: from the seed, then from spread starts -- 12 for every
     row when ``all_branches`` (to list the branches), else 4 only where the seed
     fails."""
@@ -150,8 +154,11 @@ def _leg_ik_candidates(kin: LegSet, leg: int, X: np.ndarray, S: np.ndarray, meth
     geo = closed_form_geometry(chain) if method in ("auto", "closed") else None
     if method == "closed" and geo is None:
         raise ValueError(f"leg {L.name} has no closed-form inverse kinematics")
-    if geo is not None:
-        B, real4 = closed_form_branches(geo, X)                       # (m,4,3)
+    sweep = sweep_geometry(chain, lo, hi) if geo is None and method in ("auto", "sweep") else None
+    if method == "sweep" and sweep is None:
+        raise ValueError(f"leg {L.name} has no one-dimensional inverse kinematics")
+    if geo is not None or sweep is not None:
+        B, real4 = closed_form_branches(geo, X) if geo is not None else sweep_branches(sweep, X)   # (m,c,3)
         real = real4.any(axis=1)
         B, inside = wrap_into_limits(B, lo, hi, chain.revolute)
         usable = real4 & inside
@@ -266,9 +273,10 @@ def leg_ik_batch(robot: LegsLike, leg: int, points: npt.ArrayLike, seeds: Option
 
     ``points`` (m,3) in the base frame, ``seeds`` (m,n) or (n,) or None. Returns
     ``Q`` (m,n) and ``ok`` (m,). Closed form (Paden-Kahan subproblems 3 then 2) for
-    RRR legs with two consecutive intersecting axes; the branch nearest the seed
+    RRR legs with two consecutive intersecting axes, the joint-1 sweep
+    (:mod:`.sweep`) for any other three-joint R/P leg; the branch nearest the seed
     (nearest q = 0 without a seed) among those within the joint limits. Otherwise
-    (``method='dls'`` or any other leg) damped least squares from the seed (or
+    (``method='dls'`` or a leg with no sweep) damped least squares from the seed (or
     from q = 0 clipped to the limits, then from spread restarts where that fails).
     Rows with ok=False hold the best iterate found.
 
