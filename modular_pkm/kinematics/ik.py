@@ -158,7 +158,11 @@ def _leg_ik_candidates(kin: LegSet, leg: int, X: np.ndarray, S: np.ndarray, meth
     if method == "sweep" and sweep is None:
         raise ValueError(f"leg {L.name} has no one-dimensional inverse kinematics")
     if geo is not None or sweep is not None:
-        B, real4 = closed_form_branches(geo, X) if geo is not None else sweep_branches(sweep, X)   # (m,c,3)
+        if geo is not None:
+            B, real4 = closed_form_branches(geo, X)                   # (m,4,3)
+        else:
+            assert sweep is not None
+            B, real4 = sweep_branches(sweep, X)                       # (m,2 MAX_ROOTS,3)
         real = real4.any(axis=1)
         B, inside = wrap_into_limits(B, lo, hi, chain.revolute)
         usable = real4 & inside

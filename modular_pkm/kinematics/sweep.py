@@ -133,7 +133,9 @@ def _build(chain: poe.Chain, lower: np.ndarray, upper: np.ndarray) -> Optional[S
     w, r, p0 = _spatial(chain)
     kinds = "".join("R" if x else "P" for x in rev)
     z3, z2 = np.zeros(3), np.zeros((2, 3))
-    M, Minv, s1, phi, rank, t_h = np.zeros((2, 2)), np.zeros((2, 2)), 0.0, 0.0, 0, False
+    M: np.ndarray = np.zeros((2, 2))
+    Minv: np.ndarray = np.zeros((2, 2))
+    s1, phi, rank, t_h = 0.0, 0.0, 0, False
     c = a = b = z3
     e = z2
     if kinds[2] == "R":
@@ -198,23 +200,28 @@ def _rhs(geo: SweepGeometry, Y: np.ndarray) -> np.ndarray:
 
 def _residual(geo: SweepGeometry, Y: np.ndarray) -> np.ndarray:
     """F(Y) (...): zero where joints 2 and 3 reach Y."""
+    f: np.ndarray
     if geo.kinds[2] == "R":
         rhs = _rhs(geo, Y)
         if geo.rank == 2:
             cs = rhs @ geo.Minv.T
-            f: np.ndarray = cs[..., 0] ** 2 + cs[..., 1] ** 2 - 1.0
-            return f
-        return rhs @ geo.Minv[1]
+            f = cs[..., 0] ** 2 + cs[..., 1] ** 2 - 1.0
+        else:
+            f = rhs @ geo.Minv[1]
+        return f
     w2, w3, r2, p0 = geo.w[1], geo.w[2], geo.r[1], geo.p0
     if geo.kinds[1] == "R":
         if geo.t_from_height:
             t = ((Y - p0) @ w2) / (w2 @ w3)
             u = (p0 - r2) + t[..., None] * w3
             dY = Y - r2
-            return dot(u, u) - dot(dY, dY)
-        return (Y - p0) @ w2
+            f = np.asarray(dot(u, u) - dot(dY, dY))
+        else:
+            f = np.asarray((Y - p0) @ w2)
+        return f
     n = np.cross(w2, w3)
-    return (Y - p0) @ (n / np.linalg.norm(n))
+    f = np.asarray((Y - p0) @ (n / np.linalg.norm(n)))
+    return f
 
 
 def _joints23(geo: SweepGeometry, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -358,7 +365,7 @@ def sweep_branches(geo: SweepGeometry, X: np.ndarray) -> tuple[np.ndarray, np.nd
 
 def _forward(geo: SweepGeometry, Q: np.ndarray) -> np.ndarray:
     """Leg ends (...,3) of joints Q (...,3): e^{xi1 q1} e^{xi2 q2} e^{xi3 q3} p0."""
-    p = np.broadcast_to(geo.p0, Q.shape).copy()
+    p: np.ndarray = np.broadcast_to(geo.p0, Q.shape).copy()
     for j in (2, 1, 0):
         if geo.kinds[j] == "R":
             p = rotate_about(geo.w[j], geo.r[j], Q[..., j], p)
