@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from modular_pkm import design as D
-from modular_pkm.description.assembly import load_config
+from modular_pkm.description.assembly import assembly_from_dict, load_config
 from modular_pkm.description.modules import configs_dir, library_dir, library_with_catalogue
 from modular_pkm.design.generate import generate
 from modular_pkm.io.sidecar import read_sidecar
@@ -82,14 +82,18 @@ def test_another_library_is_used_in_memory_too(tmp_path):
     cfg.write_text(D.config_text(D.design_config(design, catalogue=D.library_catalogue(lib)), design))
     urdf, _, _, _ = _file_route(cfg, tmp_path / "out", library=lib)
     assert D.expand_xacro(D.design_assembly(design, lib), lib).encode("utf-8") == urdf
+    assert D.robot_description(D.design_assembly(design, lib), lib)[0].encode("utf-8") == urdf
     assert D.expand_xacro(D.design_assembly(design)).encode("utf-8") != urdf   # the catalogue did change it
 
 
 def test_a_library_path_xacro_would_glob_is_one_line(tmp_path):
     lib = library_with_catalogue(library_dir() / "catalogue.yaml", tmp_path / "lib[1]")
+    assembly = D.design_assembly(D.LegDesign("RRR", "xzy"), lib)
     with pytest.raises(ConfigError, match=r"lib\[1\]: a module library path with") as err:
-        D.build_tree(D.design_assembly(D.LegDesign("RRR", "xzy"), lib), lib)
+        D.expand_xacro(assembly, lib)
     assert "\n" not in str(err.value)
+    # the design loop runs no xacro: such a folder is no problem there
+    assert D.build_tree(assembly, lib)[1].joint_names
 
 
 def test_evaluate_writes_no_file(tmp_path, monkeypatch):
@@ -104,3 +108,20 @@ def test_evaluate_writes_no_file(tmp_path, monkeypatch):
     row = D.evaluate(configs_dir() / "prrs.yaml")
     assert D.works(row), row["reason"]
     assert list(cwd.iterdir()) == [] and list(tmp.iterdir()) == []
+
+
+def test_every_module_type_without_xacro_is_what_xacro_makes(tmp_path):
+    """The macros in Python (description.urdf_text) against xacro's expansion of the same
+    document, for a leg with every module type, defaults and overrides (limits, pivot offset,
+    flange clock, another rotary model)."""
+    from test_config_safety import EVERY_MODULE
+
+    cfg = dict(EVERY_MODULE)
+    cfg["leg_template"] = [dict(m) for m in EVERY_MODULE["leg_template"]]
+    cfg["leg_template"][0].update(lower=-1.5, upper=2.0)
+    cfg["leg_template"][-2].update(offset=0.03, lower=-0.5)
+    cfg["leg_template"].insert(1, {"module": "rotary_actuator", "model": "PR70"})
+    cfg["leg_template"].insert(2, {"module": "flange"})
+    assembly = assembly_from_dict(cfg, tmp_path / "every.yaml")
+    assert D.robot_description(assembly)[0] == D.expand_xacro(assembly)
+    assert D.robot_description(assembly, stem="other")[0] == D.expand_xacro(assembly, stem="other")

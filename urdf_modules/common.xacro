@@ -2,6 +2,10 @@
 <!-- Shared pieces of the modular-pkm module library: the catalogue and inertia helpers.
      Every family file includes this one. All numbers come from catalogue.yaml. -->
 <robot xmlns:xacro="http://www.ros.org/wiki/xacro">
+  <!-- Include guard: every family file includes this one; the catalogue is read (and the macros
+       defined) the first time only. -->
+  <xacro:unless value="${'pkm_common_included' in python.vars()}">
+  <xacro:property name="pkm_common_included" value="1"/>
   <!-- Loaded at include time so the relative path resolves beside this file. -->
   <xacro:property name="catalogue" value="${xacro.load_yaml('catalogue.yaml')}" lazy_eval="false"/>
 
@@ -71,4 +75,5 @@
   <xacro:macro name="port" params="name parent xyz:='0 0 0' rpy:='0 0 0' prefix:=''">
     <xacro:pkm_port prefix="${prefix}" name="${name}" parent="${parent}"><origin xyz="${xyz}" rpy="${rpy}"/></xacro:pkm_port>
   </xacro:macro>
+  </xacro:unless>
 </robot>

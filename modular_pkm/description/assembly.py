@@ -454,6 +454,14 @@ def _xacro(tag: str) -> str:
     return f"{{{XACRO_NS}}}{tag}"
 
 
+def header_comment(assembly: Assembly) -> str:
+    """The comment above the robot in the xacro document (and so in its URDF): who made it from what."""
+    from modular_pkm.support.version import __version__
+
+    return xml_comment_text(f"{GENERATED_MARK} {__version__} from {assembly.source.name}: edit the configuration, "
+                            "not this file. Expand it with: xacro robot.urdf.xacro [calibration:=C.calibration.yaml]")
+
+
 def xacro_tree(assembly: Assembly, include_dir: str = MACROS_DIR,
                calibration_default: str = "") -> etree._ElementTree:
     """The assembled robot as a xacro document (an lxml tree) calling the library's macros.
@@ -463,14 +471,10 @@ def xacro_tree(assembly: Assembly, include_dir: str = MACROS_DIR,
     default of the ``calibration`` argument. Every attribute is a validated name, a
     number we format, or one of those two strings: no configuration text is evaluated.
     """
-    from modular_pkm.support.version import __version__
-
     root = etree.Element("robot", nsmap={"xacro": XACRO_NS})
     root.set("name", assembly.name)
     doc = etree.ElementTree(root)
-    root.addprevious(etree.Comment(xml_comment_text(
-        f"{GENERATED_MARK} {__version__} from {assembly.source.name}: edit the configuration, not this "
-        "file. Expand it with: xacro robot.urdf.xacro [calibration:=C.calibration.yaml]")))
+    root.addprevious(etree.Comment(header_comment(assembly)))
 
     def call(macro: str, **attrs) -> None:
         el = etree.SubElement(root, _xacro(macro))
