@@ -43,7 +43,9 @@ SWEEP_POINTS = 72
 #: Most roots of F kept per target (each gives one or two candidates).
 MAX_ROOTS = 8
 _ILLINOIS_STEPS = 40
-_GOLDEN_STEPS = 24
+_GOLDEN_STEPS = 16
+#: Joint 1 is refined to this (rad or m); the Newton step of :mod:`.ik` makes it exact.
+_Q1_TOL = 1e-10
 #: A candidate farther than this from its target (m) is no solution (the Newton polish of
 #: :mod:`.ik` takes the rest).
 _NEAR = 1e-5
@@ -177,12 +179,25 @@ def _normals(w: np.ndarray) -> np.ndarray:
     return np.stack([e1, np.cross(w, e1)])
 
 
-def _back1(geo: SweepGeometry, q1: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """Y = e^{-xi1 q1} X (...,3) for joint-1 values q1 (...)."""
+def _orbit(geo: SweepGeometry, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Y(q1) = e^{-xi1 q1} X as A + B cos q1 + C sin q1 (R: the circle of X about axis 1,
+    turned backwards) or A + B q1 (P), the coefficients (...,3) computed once per target."""
     if geo.kinds[0] == "R":
-        return rotate_about(geo.w[0], geo.r[0], -q1, X)
-    out: np.ndarray = X - q1[..., None] * geo.w[0]
-    return out
+        w, r = geo.w[0], geo.r[0]
+        u = X - r
+        along = (u @ w)[..., None] * w
+        return r + along, u - along, -cross(np.broadcast_to(w, u.shape), u)
+    return X, np.broadcast_to(-geo.w[0], X.shape), X
+
+
+def _back1(geo: SweepGeometry, orbit: tuple[np.ndarray, np.ndarray, np.ndarray], q1: np.ndarray) -> np.ndarray:
+    """Y = e^{-xi1 q1} X (...,3) for joint-1 values q1 (...) from :func:`_orbit`."""
+    A, B, C = orbit
+    q = q1[..., None]
+    if geo.kinds[0] == "R":
+        out: np.ndarray = A + B * np.cos(q) + C * np.sin(q)
+        return out
+    return A + B * q
 
 
 def _rhs(geo: SweepGeometry, Y: np.ndarray) -> np.ndarray:
@@ -290,7 +305,8 @@ def sweep_branches(geo: SweepGeometry, X: np.ndarray) -> tuple[np.ndarray, np.nd
     m = X.shape[0]
     K = SWEEP_POINTS
     grid = np.linspace(geo.lo1, geo.hi1, K + 1 if geo.periodic else K)
-    F = _residual(geo, _back1(geo, np.broadcast_to(grid, (m, grid.size)), X[:, None, :]))   # (m,G)
+    orbit = _orbit(geo, X)
+    F = _residual(geo, _back1(geo, tuple(o[:, None, :] for o in orbit), np.broadcast_to(grid, (m, grid.size))))   # (m,G)
     Q = np.zeros((m, 2 * MAX_ROOTS, 3))
     ok = np.zeros((m, 2 * MAX_ROOTS), dtype=bool)
     # brackets: cells where F changes sign
@@ -305,24 +321,31 @@ def sweep_branches(geo: SweepGeometry, X: np.ndarray) -> tuple[np.ndarray, np.nd
     er, ek = np.nonzero((np.sign(dF[:, :-1]) != np.sign(dF[:, 1:])) & (pos[:, :-2] == pos[:, 1:-1])
                         & (pos[:, 1:-1] == pos[:, 2:]))
     ek = ek + 1
+    # only where the parabola through the three samples gets near zero (or crosses it)
+    f0, fm, fp = F[er, ek], F[er, ek - 1], F[er, ek + 1]
+    curv = fp - 2.0 * f0 + fm
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vertex = f0 - (fp - fm) ** 2 / (8.0 * curv)
+    near = ~(np.abs(vertex) > 0.25 * np.abs(f0)) | ((vertex >= 0.0) != (f0 >= 0.0))
+    er, ek = er[near], ek[near]
     touch_rows, touch_q1 = np.zeros(0, dtype=int), np.zeros(0)
     if er.size:
         sgn = np.where(pos[er, ek], 1.0, -1.0)
         lo, hi = grid[ek - 1], grid[ek + 1]
-        Xe = X[er]
+        oe = tuple(o[er] for o in orbit)
         g = 0.5 * (np.sqrt(5.0) - 1.0)
         x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
-        f1 = sgn * _residual(geo, _back1(geo, x1, Xe))
-        f2 = sgn * _residual(geo, _back1(geo, x2, Xe))
+        f1 = sgn * _residual(geo, _back1(geo, oe, x1))
+        f2 = sgn * _residual(geo, _back1(geo, oe, x2))
         for _ in range(_GOLDEN_STEPS):                       # minimise sgn * F: towards zero
             left = f1 < f2
             hi, lo = np.where(left, x2, hi), np.where(left, lo, x1)
             x2n, x1n = np.where(left, x1, lo + g * (hi - lo)), np.where(left, hi - g * (hi - lo), x2)
-            fnew = sgn * _residual(geo, _back1(geo, np.where(left, x1n, x2n), Xe))
+            fnew = sgn * _residual(geo, _back1(geo, oe, np.where(left, x1n, x2n)))
             f2, f1 = np.where(left, f1, fnew), np.where(left, fnew, f2)
             x1, x2 = x1n, x2n
         xs = 0.5 * (x1 + x2)
-        fs = _residual(geo, _back1(geo, xs, Xe))
+        fs = _residual(geo, _back1(geo, oe, xs))
         split = (fs >= 0.0) != pos[er, ek]
         lo0, hi0 = grid[ek - 1], grid[ek + 1]
         rows = np.concatenate([rows, er[split], er[split]])
@@ -331,16 +354,18 @@ def sweep_branches(geo: SweepGeometry, X: np.ndarray) -> tuple[np.ndarray, np.nd
         fa = np.concatenate([fa, F[er, ek - 1][split], fs[split]])
         fb = np.concatenate([fb, fs[split], F[er, ek + 1][split]])
         touch_rows, touch_q1 = er[~split], xs[~split]
-    Xr = X[rows]
+    orr = tuple(o[rows] for o in orbit)
+    step = np.full(rows.size, np.inf)
     for _ in range(_ILLINOIS_STEPS):                         # Illinois (modified regula falsi)
-        if rows.size == 0 or np.all((np.abs(b - a) < 1e-13) | (fb == 0.0)):
+        if rows.size == 0 or np.all((np.abs(b - a) < _Q1_TOL) | (step < _Q1_TOL) | (fb == 0.0)):
             break
         den = fb - fa
         x = np.where(den != 0.0, b - fb * (b - a) / np.where(den != 0.0, den, 1.0), 0.5 * (a + b))
         x = np.clip(x, np.minimum(a, b), np.maximum(a, b))
-        fx = _residual(geo, _back1(geo, x, Xr))
+        fx = _residual(geo, _back1(geo, orr, x))
         same = (fx >= 0.0) == (fb >= 0.0)
         # the root is in [a, x] where fx has fb's sign (then halve fa, Illinois), else in [b, x]
+        step = np.abs(x - b)
         a, fa, b, fb = np.where(same, a, b), np.where(same, 0.5 * fa, fb), x, fx
     rows = np.concatenate([rows, touch_rows])
     q1 = np.concatenate([b, touch_q1])
@@ -351,7 +376,7 @@ def sweep_branches(geo: SweepGeometry, X: np.ndarray) -> tuple[np.ndarray, np.nd
     slot = np.arange(rows.size) - np.searchsorted(rows, rows, side="left")
     keep = slot < MAX_ROOTS                                  # the first MAX_ROOTS roots of a row
     rows, q1, slot = rows[keep], q1[keep], slot[keep]
-    J23, ok23 = _joints23(geo, _back1(geo, q1, X[rows]))     # (r,2,2), (r,2)
+    J23, ok23 = _joints23(geo, _back1(geo, tuple(o[rows] for o in orbit), q1))     # (r,2,2), (r,2)
     for k in range(2):
         col = 2 * slot + k
         Q[rows, col, 0] = q1
