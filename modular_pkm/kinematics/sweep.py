@@ -190,14 +190,15 @@ def _orbit(geo: SweepGeometry, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
     return X, np.broadcast_to(-geo.w[0], X.shape), X
 
 
-def _back1(geo: SweepGeometry, orbit: tuple[np.ndarray, np.ndarray, np.ndarray], q1: np.ndarray) -> np.ndarray:
+def _back1(geo: SweepGeometry, orbit: tuple[np.ndarray, ...], q1: np.ndarray) -> np.ndarray:
     """Y = e^{-xi1 q1} X (...,3) for joint-1 values q1 (...) from :func:`_orbit`."""
     A, B, C = orbit
     q = q1[..., None]
     if geo.kinds[0] == "R":
         out: np.ndarray = A + B * np.cos(q) + C * np.sin(q)
-        return out
-    return A + B * q
+    else:
+        out = A + B * q
+    return out
 
 
 def _rhs(geo: SweepGeometry, Y: np.ndarray) -> np.ndarray:
