@@ -20,7 +20,12 @@ from modular_pkm.description import modules
 from modular_pkm.description.assembly import Assembly, assembly_from_dict, sidecar, to_xacro
 from modular_pkm.description.urdf_text import urdf_text, xacro_banner
 from modular_pkm.design.legs import LegDesign, design_config, library_catalogue
+import numpy as np
+
+from modular_pkm.io.urdf import parse_xml_bytes
+from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import LegSet
+from modular_pkm.model.poe_urdf import chain_from_urdf
 from modular_pkm.model.robot import RobotTree, tree_from_urdf
 from modular_pkm.support.errors import ConfigError, UserError, one_line
 from modular_pkm.support.native_stderr import captured_native_stderr
@@ -78,9 +83,29 @@ def build_tree(assembly: Assembly, library: Path | None = None, stem: str = "rob
     """The Pinocchio tree and the legs of ``assembly``, built in memory (its working mode is the
     caller's to find: :func:`modular_pkm.design.evaluation.assess` searches it)."""
     urdf_text, side = robot_description(assembly, library, stem)
+    return tree_of_description(assembly, urdf_text, side, stem)
+
+
+def tree_of_description(assembly: Assembly, urdf_text: str, side: dict, stem: str = "robot") -> tuple[RobotTree, LegSet]:
+    """:func:`build_tree` from the URDF text and sidecar :func:`robot_description` gave."""
     try:
         with captured_native_stderr():
             tree, legs, _ = tree_from_urdf(urdf_text.encode("utf-8"), side, Path(f"{stem}.urdf"))
     except UserError as exc:
         raise ConfigError.at(assembly.source, f"the generated robot does not load: {exc}") from None
     return tree, legs
+
+
+def leg_chains(urdf_text: str, side: dict) -> list[tuple[poe.Chain, np.ndarray, np.ndarray]]:
+    """Each leg's POE chain and joint limits (lower, upper) read from the URDF text with lxml
+    alone: what the cheapest test of a design (its legs' mobility) needs, before Pinocchio
+    builds the robot."""
+    root = parse_xml_bytes(urdf_text.encode("utf-8"), "robot.urdf")
+    out = []
+    for leg in side["legs"]:
+        chain = chain_from_urdf(root, tip=leg["end"])
+        limits = [root.find(f"joint[@name='{j}']/limit") for j in chain.joint_names]
+        lower = np.array([float(el.get("lower", "-inf")) if el is not None else -np.inf for el in limits])
+        upper = np.array([float(el.get("upper", "inf")) if el is not None else np.inf for el in limits])
+        out.append((chain, lower, upper))
+    return out

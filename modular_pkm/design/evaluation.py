@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from modular_pkm.description.assembly import load_config
-from modular_pkm.design.build import build_tree, design_assembly
+from modular_pkm.design.build import design_assembly, leg_chains, robot_description, tree_of_description
 from modular_pkm.design.capacity import home_loads, workspace_loads
 from modular_pkm.design.legs import LegDesign
 from modular_pkm.model.kinematic_model import LegSet, LegsLike, ModelLike, anchor_distances, as_legs, as_model
@@ -37,13 +37,24 @@ EVALUATION_VERSION = 6
 def leg_dof(robot: LegsLike, leg: int, samples: int = 20, seed: int = 0) -> int:
     """Largest rank of the leg-end Jacobian over random joint values within limits: 3 means
     the leg end can move in space, less means its axes (with the links) confine it."""
+    L = as_legs(robot).legs[leg]
+    return chain_dof(L.chain, L.lower, L.upper, samples, seed)
+
+
+def chain_dof(chain, lower, upper, samples: int = 20, seed: int = 0) -> int:
+    """:func:`leg_dof` of a POE chain and its joint limits."""
     from modular_pkm.kinematics import leg_end_jacobian_wrt_joints
 
-    L = as_legs(robot).legs[leg]
     rng = np.random.default_rng(seed)
-    Q = rng.uniform(np.maximum(L.lower, -np.pi), np.minimum(L.upper, np.pi), (samples, L.n))
-    _, J = leg_end_jacobian_wrt_joints(L.chain, Q)
-    return int(max(np.linalg.matrix_rank(Jk, tol=1e-9) for Jk in J))
+    Q = rng.uniform(np.maximum(lower, -np.pi), np.minimum(upper, np.pi), (samples, chain.n))
+    _, J = leg_end_jacobian_wrt_joints(chain, Q)
+    return int(np.max(np.linalg.matrix_rank(J, tol=1e-9)))
+
+
+def _degenerate_leg(legs) -> str:
+    """Why the robot cannot work when a leg end cannot move in space, else ''."""
+    dof = min(chain_dof(c, lo, hi) for c, lo, hi in legs)
+    return "" if dof >= 3 else f"the leg end moves in only {dof} dimension(s): its axes and links are degenerate"
 
 
 def closure_mobility(robot: Robot, joints, T_BA) -> tuple[int, int]:
@@ -78,34 +89,31 @@ def workspace_estimate(robot: Robot, home, n: int = 200, seed: int = 0) -> dict:
     T, J, ok = box_poses(robot, n, WORKSPACE_BOX, seed=seed, home=home)
     free = collision_free(robot, J[ok], T[ok]) if ok.any() else np.zeros(0, dtype=bool)
 
-    def walk(make):
-        steps = np.arange(1, 21) / 20.0
-        out = []
+    # walk out from home along each base axis and about each platform axis, both ways: every
+    # step of the 12 walks in one IK batch; a walk ends before its first unreachable step
+    steps = np.arange(1, 21) / 20.0
+    walks = []
+    for k in range(3):
         for sign in (-1.0, 1.0):
-            P = np.array([make(sign * s) for s in steps])
-            _, good = platform_ik_batch(robot, P, J0)
-            bad = np.flatnonzero(~good)
-            out.append(sign * (steps[bad[0] - 1] if bad.size and bad[0] > 0 else (0.0 if bad.size else 1.0)))
-        return out
-
+            P = np.broadcast_to(T0, (steps.size, 4, 4)).copy()
+            P[:, k, 3] += sign * steps * dmax
+            walks.append(P)
+        for sign in (-1.0, 1.0):
+            v = np.zeros((steps.size, 3))
+            v[:, k] = sign * steps * math.radians(rmax)
+            P = np.broadcast_to(T0, (steps.size, 4, 4)).copy()
+            P[:, :3, :3] = T0[:3, :3] @ rotvec_to_matrix(v)
+            walks.append(P)
+    _, good = platform_ik_batch(robot, np.concatenate(walks), J0)
+    reach = []
+    for g in good.reshape(len(walks), steps.size):
+        bad = np.flatnonzero(~g)
+        reach.append(steps[bad[0] - 1] if bad.size and bad[0] > 0 else (0.0 if bad.size else 1.0))
     ranges = {}
     for k, axis in enumerate("xyz"):
-        def shift(s, k=k):
-            P = T0.copy()
-            P[k, 3] += s * dmax
-            return P
-
-        def turn(s, k=k):
-            P = T0.copy()
-            v = np.zeros(3)
-            v[k] = s * math.radians(rmax)
-            P[:3, :3] = T0[:3, :3] @ rotvec_to_matrix(v[None])[0]
-            return P
-
-        lo, hi = walk(shift)
-        ranges[f"d{axis}_m"] = [round(lo * dmax, 4), round(hi * dmax, 4)]
-        lo, hi = walk(turn)
-        ranges[f"r{axis}_deg"] = [round(lo * rmax, 2), round(hi * rmax, 2)]
+        d_lo, d_hi, r_lo, r_hi = reach[4 * k: 4 * k + 4]
+        ranges[f"d{axis}_m"] = [round(-d_lo * dmax, 4), round(d_hi * dmax, 4)]
+        ranges[f"r{axis}_deg"] = [round(-r_lo * rmax, 2), round(r_hi * rmax, 2)]
     return {"reachable_fraction": float(ok.mean()),
             "collision_free_fraction": float(free.mean()) if free.size else 0.0, **ranges}
 
@@ -146,10 +154,9 @@ def assess(tree: RobotTree, legs: LegSet, home_search: dict | None = None) -> tu
     from modular_pkm.kinematics import actuation_condition, search_home
     from modular_pkm.model.collisions import colliding_pairs, collision_checker
 
-    dofs = [leg_dof(legs, i) for i in range(len(legs.legs))]
-    if min(dofs) < 3:
-        return {"assembles": False,
-                "reason": f"the leg end moves in only {min(dofs)} dimension(s): its axes and links are degenerate"}, None
+    degenerate = _degenerate_leg((L.chain, L.lower, L.upper) for L in legs.legs)
+    if degenerate:
+        return {"assembles": False, "reason": degenerate}, None
     try:
         mode = search_home(legs, **(HOME_SEARCH if home_search is None else home_search),
                            collision_free=collision_checker(tree))
@@ -215,16 +222,20 @@ def evaluate(design_or_config, *, seed: int = 0, library=None) -> dict:
     else:
         assembly = load_config(Path(design_or_config), library)
         row = {"design": Path(design_or_config).stem, "joints": "", "axes": ""}
-    tree, legs = build_tree(assembly, library)
+    # cheapest first: a leg that cannot move its end in space fails before the robot is built
+    urdf, side = robot_description(assembly, library)
+    degenerate = _degenerate_leg(leg_chains(urdf, side))
+    if degenerate:
+        row.update(assembles=False, reason=degenerate)
+        return row
+    tree, legs = tree_of_description(assembly, urdf, side)
     verdict, robot = assess(tree, legs)     # the table's (coarser) home search: HOME_SEARCH
     row.update(verdict)
-    if robot is None:
+    if robot is None or row["reason"]:      # a failed design gets no workspace estimate
         return row
     home = (np.array(row["home_T_BA"]), np.array(row["home_joints"]))
     row.update(workspace_estimate(robot, home, seed=seed))
     row.update(workspace_loads(robot, home, WORKSPACE_BOX, seed=seed))
-    if row["reason"].startswith("simulate's"):   # no room to move around home: nothing to identify
-        return row
     try:
         row.update(identifiability_at(robot, home, seed=seed))
     except UserError as exc:

@@ -67,20 +67,32 @@ def level_pose(robot: LegsLike, z: npt.ArrayLike, yaw: npt.ArrayLike = 0.0) -> n
 
 def _reach(kin: LegSet) -> float:
     """An upper bound on a leg's reach: the lengths along it plus prismatic strokes."""
-    best = 0.0
-    for L in kin.legs:
-        c = L.chain
-        length = sum(np.linalg.norm(f[:3, 3]) for f in c.frames[1:]) + np.linalg.norm(c.tip[:3, 3])
-        stroke = np.nan_to_num(np.maximum(np.abs(L.lower), np.abs(L.upper)), posinf=1.0)
-        best = max(best, float(length + np.sum(stroke[c.prismatic])))
-    return best
+    return max(_leg_reach(kin, i) for i in range(len(kin.legs)))
+
+
+def _leg_reach(kin: LegSet, leg: int) -> float:
+    """An upper bound on how far leg ``leg``'s end gets from its first joint's origin."""
+    L = kin.legs[leg]
+    c = L.chain
+    length = sum(np.linalg.norm(f[:3, 3]) for f in c.frames[1:]) + np.linalg.norm(c.tip[:3, 3])
+    stroke = np.nan_to_num(np.maximum(np.abs(L.lower), np.abs(L.upper)), posinf=1.0)
+    return float(length + np.sum(stroke[c.prismatic]))
 
 
 def _all_legs_ok(kin: LegSet, poses: np.ndarray) -> np.ndarray:
+    """(m,) every leg reaches its anchor within its limits. Cheap first: an anchor beyond a
+    leg's reach (:func:`_leg_reach`) fails without an IK, and each leg is solved only where
+    the legs before it succeeded."""
     P = anchors_in_base(kin, poses)
     ok = np.ones(len(poses), dtype=bool)
     for i in range(len(kin.legs)):
-        ok &= leg_ik_batch(kin, i, P[:, i])[1]
+        origin = kin.legs[i].chain.frames[0][:3, 3]
+        ok &= np.linalg.norm(P[:, i] - origin, axis=1) <= _leg_reach(kin, i) * (1.0 + 1e-9)
+    for i in range(len(kin.legs)):
+        rows = np.flatnonzero(ok)
+        if rows.size == 0:
+            break
+        ok[rows] = leg_ik_batch(kin, i, P[rows, i])[1]
     return ok
 
 

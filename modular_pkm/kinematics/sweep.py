@@ -355,6 +355,12 @@ def sweep_branches(geo: SweepGeometry, X: np.ndarray) -> tuple[np.ndarray, np.nd
         fa = np.concatenate([fa, F[er, ek - 1][split], fs[split]])
         fb = np.concatenate([fb, fs[split], F[er, ek + 1][split]])
         touch_rows, touch_q1 = er[~split], xs[~split]
+    if not geo.periodic:   # a root on a limit of joint 1 (a prismatic joint at 0, say): F ~ 0 there
+        scale = np.max(np.abs(F), axis=1)
+        for k in (0, F.shape[1] - 1):
+            at = np.flatnonzero(np.abs(F[:, k]) <= 1e-9 * scale)
+            touch_rows = np.concatenate([touch_rows, at])
+            touch_q1 = np.concatenate([touch_q1, np.full(at.size, grid[k])])
     orr = tuple(o[rows] for o in orbit)
     step = np.full(rows.size, np.inf)
     for _ in range(_ILLINOIS_STEPS):                         # Illinois (modified regula falsi)
@@ -383,9 +389,9 @@ def sweep_branches(geo: SweepGeometry, X: np.ndarray) -> tuple[np.ndarray, np.nd
         Q[rows, col, 0] = q1
         Q[rows, col, 1:] = J23[:, k]
         ok[rows, col] = ok23[:, k]
-    # a real solution puts the end near X (the touch points of F that are no root do not)
-    d = _forward(geo, Q) - X[:, None, :]
-    ok &= dot(d, d) < _NEAR ** 2
+    if touch_rows.size:   # a touch point of F that is no root does not put the end near X
+        d = _forward(geo, Q) - X[:, None, :]
+        ok &= dot(d, d) < _NEAR ** 2
     return Q, ok
 
 
