@@ -168,13 +168,21 @@ def search_home(robot: LegsLike, n_grid: int = 61, yaw_deg: Any = None, branches
     hi_ok = np.array([zs[r[1]] for _, r in runs])
     lo_bad = np.array([zs[r[0] - 1] if r[0] > 0 else mounts_z for _, r in runs])
     hi_bad = np.array([zs[r[1] + 1] if r[1] + 1 < G else mounts_z + reach for _, r in runs])
-    for _ in range(12):
-        m_lo, m_hi = 0.5 * (lo_ok + lo_bad), 0.5 * (hi_ok + hi_bad)
-        good = _all_legs_ok(kin, level_pose(kin, np.concatenate([m_lo, m_hi]),
-                                              np.concatenate([yaws[ks], yaws[ks]])))
-        g_lo, g_hi = good[: ks.size], good[ks.size:]
-        lo_ok, lo_bad = np.where(g_lo, m_lo, lo_ok), np.where(g_lo, lo_bad, m_lo)
-        hi_ok, hi_bad = np.where(g_hi, m_hi, hi_ok), np.where(g_hi, hi_bad, m_hi)
+    # the ends of each run to 1/4096 of a grid step: three rounds of 15 heights per end, in
+    # one batch each (12 rounds of one height each cost 4x as much), the last good and the
+    # first bad height of each end kept
+    frac = np.arange(1, 16) / 16.0
+    yaw2 = np.concatenate([yaws[ks], yaws[ks]])
+    for _ in range(3):
+        ok_end, bad_end = np.concatenate([lo_ok, hi_ok]), np.concatenate([lo_bad, hi_bad])
+        Z = ok_end[:, None] + frac[None, :] * (bad_end - ok_end)[:, None]          # (2k,15): ok -> bad
+        good = _all_legs_ok(kin, level_pose(kin, Z.ravel(), np.repeat(yaw2, frac.size))).reshape(Z.shape)
+        n_ok = np.argmin(np.concatenate([good, np.zeros((good.shape[0], 1), dtype=bool)], axis=1), axis=1)
+        rows = np.arange(Z.shape[0])
+        Zx = np.concatenate([ok_end[:, None], Z, bad_end[:, None]], axis=1)
+        ok_end, bad_end = Zx[rows, n_ok], Zx[rows, n_ok + 1]
+        lo_ok, hi_ok = ok_end[: ks.size], ok_end[ks.size:]
+        lo_bad, hi_bad = bad_end[: ks.size], bad_end[ks.size:]
     # each yaw's candidate home: every branch combination, all yaws in one batch per leg
     # (IK) and one for the conditions (a call per yaw and leg was most of the search)
     Ts = level_pose(kin, 0.5 * (lo_ok + hi_ok), yaws[ks])

@@ -14,6 +14,9 @@ each pair (joint 2, joint 3):
   mismatch, or (w2 _|_ w3) F is the height mismatch and t solves a quadratic;
 * (P, P): Y - p0 = t2 w2 + t3 w3: F = n.(Y - p0), n = w2 x w3 / |w2 x w3|.
 
+A nearly rank-1 M (singular values in a ratio between 1e-7 and :data:`MIN_CONDITION`) has
+no sweep either: its F is ill-conditioned.
+
 For a full-rank M, (cos, sin) = M^-1 rhs and F = cos^2 + sin^2 - 1 (one q3); for rank 1,
 F = u2.rhs (u2 the left null vector) and cos(q3 - phi) = u1.rhs / s1 (two q3). F is smooth
 in q1, so its roots are bracketed on a grid of :data:`SWEEP_POINTS` values of q1 over the
@@ -40,6 +43,10 @@ __all__ = ["SWEEP_POINTS", "SweepGeometry", "sweep_geometry", "sweep_branches"]
 
 #: Values of joint 1 on which F is sampled to bracket its roots.
 SWEEP_POINTS = 72
+#: Smallest ratio of M's singular values swept as rank 2: below it (down to 1e-7, then rank 1)
+#: F = |M^-1 rhs|^2 - 1 is ill-conditioned, its roots too close for the grid, and the leg is
+#: left to damped least squares (a calibrated copy of a leg whose nominal M has rank 1).
+MIN_CONDITION = 0.05
 #: Most roots of F kept per target (each gives one or two candidates).
 MAX_ROOTS = 8
 _ILLINOIS_STEPS = 40
@@ -157,10 +164,12 @@ def _build(chain: poe.Chain, lower: np.ndarray, upper: np.ndarray) -> Optional[S
         scale = max(float(np.linalg.norm(a)), 1e-300)
         if S[0] < 1e-9 * scale:
             return None
-        if S[1] > 1e-7 * S[0]:
+        if S[1] > MIN_CONDITION * S[0]:
             rank, Minv = 2, np.linalg.inv(M)
-        else:
+        elif S[1] < 1e-7 * S[0]:
             rank, Minv, s1, phi = 1, U.T.copy(), float(S[0]), float(np.arctan2(Vt[0, 1], Vt[0, 0]))
+        else:
+            return None       # nearly rank 1 (a perturbed rank-1 leg): F's two roots crowd into a grid step
     else:
         if kinds[1] == "R":
             t_h = abs(w[1] @ w[2]) > 1e-9
