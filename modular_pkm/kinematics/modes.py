@@ -178,9 +178,9 @@ def search_home(robot: LegsLike, n_grid: int = 61, yaw_deg: Any = None, branches
         Z = ok_end[:, None] + frac[None, :] * (bad_end - ok_end)[:, None]          # (2k,15): ok -> bad
         good = _all_legs_ok(kin, level_pose(kin, Z.ravel(), np.repeat(yaw2, frac.size))).reshape(Z.shape)
         n_ok = np.argmin(np.concatenate([good, np.zeros((good.shape[0], 1), dtype=bool)], axis=1), axis=1)
-        rows = np.arange(Z.shape[0])
+        each = np.arange(Z.shape[0])
         Zx = np.concatenate([ok_end[:, None], Z, bad_end[:, None]], axis=1)
-        ok_end, bad_end = Zx[rows, n_ok], Zx[rows, n_ok + 1]
+        ok_end, bad_end = Zx[each, n_ok], Zx[each, n_ok + 1]
         lo_ok, hi_ok = ok_end[: ks.size], ok_end[ks.size:]
         lo_bad, hi_bad = bad_end[: ks.size], bad_end[ks.size:]
     # each yaw's candidate home: every branch combination, all yaws in one batch per leg
