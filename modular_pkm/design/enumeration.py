@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import functools
 import hashlib
 import io
 import json
@@ -49,11 +50,19 @@ def _cache_key(design: LegDesign, library=None) -> str:
     """Hash of what a row depends on: the configuration text, the catalogue and our version."""
     h = hashlib.sha256()
     h.update(config_text(design_config(design, catalogue=library_catalogue(library)), design).encode())
-    lib = Path(library) if library else library_dir()
-    for f in sorted(lib.glob("*.xacro")) + [lib / "catalogue.yaml"]:
-        h.update(f.read_bytes())
+    h.update(_library_digest(str(Path(library) if library else library_dir())))
     h.update(f"{__version__}/{EVALUATION_VERSION}".encode())
     return h.hexdigest()[:20]
+
+
+@functools.lru_cache(maxsize=8)
+def _library_digest(lib: str) -> bytes:
+    """The bytes of a module library's macros and catalogue, hashed once per process (a
+    10,000-design spec would read them 20,000 times)."""
+    h = hashlib.sha256()
+    for f in sorted(Path(lib).glob("*.xacro")) + [Path(lib) / "catalogue.yaml"]:
+        h.update(f.read_bytes())
+    return h.digest()
 
 
 def default_cache_dir() -> Path:
