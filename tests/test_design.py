@@ -4,6 +4,7 @@ The table's tests check what a row promises (a working design has a 6-DOF platfo
 home that closes its loops, a finite condition, a reachable workspace; a failing one says
 why), on the shipped table and on rows computed afresh, not the shipped figures themselves.
 """
+import csv
 import json
 import math
 import shutil
@@ -246,11 +247,15 @@ def test_enumerate_respects_the_catalogue(tmp_path):
 def test_table_never_shows_minus_zero():
     """A value that rounds to zero prints as 0, not -0 (designs.md showed '-0')."""
     row = {"design": "RRR/xyz", "dx_m": -1e-5, "dy_m": -0.0, "rx_deg": -0.0004, "dz_m": -0.0123, "rank": [-0.0, 1.0]}
-    md = D.format_table([row], "md").splitlines()[2]
-    cells = [c.strip() for c in md.strip("|").split("|")]
+    cells = next(csv.reader([D.format_table([row], "csv").splitlines()[1]]))
     assert "-0" not in cells and "[0, 1]" in cells
     assert cells[D.TABLE_COLUMNS.index("dz_m")] == "-0.0123"           # real negatives keep their sign
     assert cells[D.TABLE_COLUMNS.index("dx_m")] == "-1e-05"            # small but not zero at 3 digits
+    md = D.format_table([dict(row, assembles=True, reason="", actuation_condition=2.0, reachable_fraction=0.0,
+                              collision_free_fraction=-0.0, dx_m=[-0.0, 0.1],
+                              dy_m=[-0.1, 0.1], dz_m=[-0.1, 0.1], rx_deg=[-0.0, 1.0], ry_deg=[-1.0, 1.0],
+                              rz_deg=[-1.0, 1.0])], "md").splitlines()[2]
+    assert "-0" not in [c.strip() for c in md.strip("|").split("|")]
 
 
 def test_shipped_markdown_table_is_the_json_table_without_minus_zero():

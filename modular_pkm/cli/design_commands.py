@@ -56,8 +56,8 @@ def enumerate_cmd(catalogue, joints: str, spec_path, out, jobs: int, scheduler, 
         enumerate_designs,
         format_table,
         load_spec,
+        summary,
         table_json,
-        works,
     )
 
     if out is not None and out.suffix not in (".md", ".csv", ".json"):
@@ -97,6 +97,4 @@ def enumerate_cmd(catalogue, joints: str, spec_path, out, jobs: int, scheduler, 
         with files:
             files.write_text(out, table)
         click.echo(f"wrote {out}")
-    n_ok = sum(works(r) for r in rows)
-    click.echo(f"{n_ok} of {len(rows)} designs work (assemble, 6-DOF platform, finite condition, "
-               "hold their own weight at home)", err=True)
+    click.echo(summary(rows), err=True)

@@ -1,19 +1,18 @@
-"""Enumerating a design space: every design evaluated once (cached), serially or on Dask,
-and the table of the results (Markdown, CSV, JSON).
+"""Enumerating a design space: every design evaluated once (cached), serially or on Dask;
+the table of the results is :mod:`modular_pkm.design.table`.
 
 A row is cached under a hash of what it depends on (the design's configuration text, the
 module library, the package and evaluation versions), so a cached design never reaches a
-worker; :func:`works` and :func:`design_score` read a row.
+worker, and a run that was stopped (Ctrl-C, a kill, a lost worker) resumes where it was:
+each row is written (atomically) as it arrives.
 """
 from __future__ import annotations
 
 import contextlib
-import csv
 import functools
 import hashlib
-import io
+import itertools
 import json
-import math
 import os
 from pathlib import Path
 
@@ -27,12 +26,6 @@ from modular_pkm.io.outputs import write_atomic
 from modular_pkm.support.errors import OutputError, UserError
 from modular_pkm.support.progress import progress as make_progress
 from modular_pkm.support.version import __version__
-
-TABLE_COLUMNS = ["design", "axes", "assembles", "mobility", "actuation_condition", "payload_kg", "speed_m_s",
-                 "reachable_fraction",
-                 "collision_free_home", "collision_free_fraction", "dx_m", "dy_m", "dz_m",
-                 "rx_deg", "ry_deg", "rz_deg", "rank", "n_parameters",
-                 "condition_number", "scale_observable", "reason"]
 
 
 def _plain(value):
@@ -159,70 +152,48 @@ def enumerate_designs(designs, cache_dir=None, seed: int = 0, jobs: int = 1, pro
     return rows
 
 
+#: Designs in flight per worker on Dask: enough to keep each busy, few enough that the
+#: scheduler of a 10,000-design spec is not buried under futures (it was: its comms timed out).
+IN_FLIGHT_PER_WORKER = 4
+#: Dask's comm timeouts for enumerate: a loaded machine answers slowly, not never.
+DASK_TIMEOUTS = {"distributed.comm.timeouts.connect": "120s", "distributed.comm.timeouts.tcp": "600s"}
+
+
 def _run_on_dask(args, index, jobs: int, scheduler: str | None):
-    """Yield (index, row) as each job finishes on a Dask cluster (local or at ``scheduler``)."""
+    """Yield (index, row) as each job finishes on a Dask cluster (local or at ``scheduler``),
+    at most :data:`IN_FLIGHT_PER_WORKER` designs per worker submitted at a time."""
     try:
+        import dask
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError:
         raise UserError("enumerate on more than one worker needs Dask: pip install 'modular-pkm[dask]'") from None
 
     with contextlib.ExitStack() as stack:
+        stack.enter_context(dask.config.set(DASK_TIMEOUTS))
         if scheduler:
             try:
                 client = stack.enter_context(Client(scheduler, timeout="10s"))
             except (OSError, TimeoutError) as exc:
                 raise UserError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+            workers = max(1, len(client.scheduler_info().get("workers", {})))
         else:
-            cluster = stack.enter_context(LocalCluster(n_workers=min(jobs, len(args)), threads_per_worker=1,
+            workers = min(jobs, len(args))
+            cluster = stack.enter_context(LocalCluster(n_workers=workers, threads_per_worker=1,
                                                        processes=True, dashboard_address=None))
             client = stack.enter_context(Client(cluster))
-        futures = [client.submit(_evaluate_job, a, key=f"design-{i}-{a[0].slug}", pure=False)
-                   for i, a in zip(index, args)]
-        where = {f.key: i for f, i in zip(futures, index)}
-        for fut in as_completed(futures):
-            yield where[fut.key], fut.result()
+        todo = iter(zip(index, args))
+        where: dict = {}
+        running = as_completed()
 
+        def submit(n: int) -> None:
+            for i, a in itertools.islice(todo, n):
+                fut = client.submit(_evaluate_job, a, key=f"design-{i}-{a[0].slug}", pure=False)
+                where[fut.key] = i
+                running.add(fut)
 
-def design_score(row: dict) -> float:
-    """How good a working design is, for picking defaults: the fraction of the workspace box
-    reached without a collision over the actuation condition number at home."""
-    free = float(row.get("collision_free_fraction", 1.0)) if row.get("collision_free_home", True) else 0.0
-    return float(row["reachable_fraction"]) * free / float(row["actuation_condition"])
-
-
-def works(row: dict) -> bool:
-    """A design works when it assembles with as many platform DOF as active joints (6), a
-    finite actuation condition at home, and holds its own weight there within every effort
-    limit with the platform free to move (a positive speed)."""
-    return (bool(row.get("assembles")) and not row.get("reason") and math.isfinite(row.get("actuation_condition", math.inf))
-            and row.get("home_effort_fraction", math.inf) <= 1.0 and row.get("home_speed_m_s", 0.0) > 0.0)
-
-
-def table_json(rows: list[dict]) -> str:
-    """The rows (with each working design's home pose) as JSON."""
-    return json.dumps({"generated_by": f"modular-pkm {__version__}: modular-pkm enumerate",
-                       "columns": TABLE_COLUMNS, "rows": rows}, indent=1) + "\n"
-
-
-def format_table(rows: list[dict], fmt: str = "md") -> str:
-    """The enumeration as a Markdown or CSV table (one row per design)."""
-    def cell(row, col):
-        v = row.get(col, "")
-        if isinstance(v, bool):
-            return "yes" if v else "no"
-        if isinstance(v, float):
-            return f"{v + 0.0:.3g}"      # + 0.0: no '-0'
-        if isinstance(v, list):
-            return "[" + ", ".join(f"{x + 0.0:g}" for x in v) + "]"
-        return str(v)
-
-    if fmt == "csv":
-        buf = io.StringIO()
-        w = csv.writer(buf)
-        w.writerow(TABLE_COLUMNS)
-        for row in rows:
-            w.writerow([cell(row, c) for c in TABLE_COLUMNS])
-        return buf.getvalue()
-    lines = ["| " + " | ".join(TABLE_COLUMNS) + " |", "|" + "---|" * len(TABLE_COLUMNS)]
-    lines += ["| " + " | ".join(cell(r, c).replace("|", "\\|") for c in TABLE_COLUMNS) + " |" for r in rows]
-    return "\n".join(lines) + "\n"
+        submit(IN_FLIGHT_PER_WORKER * workers)
+        for fut in running:
+            row = fut.result()
+            yield where.pop(fut.key), row
+            fut.release()
+            submit(1)

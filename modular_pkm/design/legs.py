@@ -272,7 +272,7 @@ def library_catalogue(library) -> dict | None:
 
 
 #: The default axes `modular-pkm new` uses for each leg type: the working design with the best
-#: :func:`modular_pkm.design.enumeration.design_score` (collision-free workspace over conditioning)
+#: :func:`modular_pkm.design.table.design_score` (collision-free workspace over conditioning)
 #: in the shipped table (``urdf_modules/designs.json``, made by
 #: ``modular-pkm enumerate -o urdf_modules/designs.json``).
 #: PPP has no working design with the default sizes (its legs cannot reach anchors on a 0.41 m

@@ -373,7 +373,7 @@ def write_atomic(path: StrPath, data: Union[str, bytes], inputs: Iterable[Option
 #: ... by modular-pkm" (the note write_robot adds to a calibrated or simulated-actual URDF).
 BY_US = b"by modular-pkm"
 #: The header rows of `enumerate`'s tables (design.TABLE_COLUMNS; not imported: design is heavy).
-TABLE_HEADS = {".csv": b"design,axes,assembles,", ".md": b"| design | axes | assembles |"}
+TABLE_HEADS = {".csv": (b"design,axes,assembles,",), ".md": (b"| design | works |", b"| design | axes | assembles |")}
 #: The <meta> of the HTML pages we write (calibrate --html-report, view --html).
 HTML_GENERATOR = '<meta name="generator" content="modular-pkm">'
 
