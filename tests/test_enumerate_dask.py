@@ -54,3 +54,37 @@ def test_scheduler_address_runs_on_that_cluster(tmp_path):
     assert "design" in prefixes            # the design task ran on that cluster's scheduler
     one_error_line(cli_run("enumerate", "--spec", spec, "--cache", tmp_path / "d", "--scheduler", "tcp://127.0.0.1:9"),
                    "--scheduler tcp://127.0.0.1:9: cannot connect")
+
+
+def test_a_killed_run_resumes_from_its_cache(tmp_path):
+    """enumerate killed (SIGKILL) half-way leaves only whole rows in its cache; the rerun takes
+    them as they are (not recomputed: same files, same times) and computes the rest."""
+    import json
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    spec = tmp_path / "s.yaml"
+    spec.write_text("joints: [RRR]\naxes: [yyy, xyx, xzy, yyz]\n")   # two quick (degenerate), two slow
+    cache = tmp_path / "cache"
+    cmd = [sys.executable, "-m", "modular_pkm.cli", "enumerate", "--spec", str(spec), "--cache", str(cache),
+           "-o", str(tmp_path / "t.csv")]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and len(list(cache.glob("*.json"))) < 2 and proc.poll() is None:
+            time.sleep(0.05)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    first = {p.name: p.stat().st_mtime_ns for p in cache.glob("*.json")}
+    assert 2 <= len(first) < 4 and not (tmp_path / "t.csv").exists()     # killed before the end
+    assert all(json.loads(p.read_text())["design"] for p in cache.glob("*.json"))   # whole rows only
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    assert {p: cache.joinpath(p).stat().st_mtime_ns for p in first} == first   # taken, not recomputed
+    assert len(list(cache.glob("*.json"))) == 4
+    table = (tmp_path / "t.csv").read_text().splitlines()
+    assert len(table) == 5 and {ln.split(",")[0] for ln in table[1:]} == {"RRR/yyy", "RRR/xyx", "RRR/xzy", "RRR/yyz"}
