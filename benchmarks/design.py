@@ -9,7 +9,8 @@ Prints, in one run, so each figure is a ratio on the same machine under the same
   RPR, RRP]``, ``axes: [xzy, yyz, zyz, xyx]``, ``link1: [0.25, 0.35]``), cold (an empty cache
   folder) and serial, as a fresh process; its time over ``import pinocchio``'s (target: at most
   25x);
-* leg IK per leg type (a working design of each, ``--targets`` reachable leg-end points):
+* leg IK per leg type (a working design of each, ``--targets`` leg-end points, half of them
+  reachable, no seed, as on the home search's grid):
   ``leg_ik_batch`` (Paden-Kahan for RRR legs whose axes meet, the joint-1 sweep for every
   other leg) beside ``method='dls'``, the damped least squares every non-RRR leg used before;
 * a design's URDF built by :func:`modular_pkm.description.urdf_text.urdf_text` beside
@@ -74,7 +75,7 @@ def enumerate_figures(repeat: int) -> None:
 
 
 def ik_figures(targets: int, repeat: int) -> None:
-    print(f"\nleg IK, {targets} reachable leg-end points per leg type (solves/s, wall best; CPU)")
+    print(f"\nleg IK, {targets} leg-end points per leg type, half reachable, no seed (solves/s, wall best; CPU)")
     print(f"  {'leg':10s} {'solver':>12s} {'new /s':>12s} {'CPU /s':>12s} {'dls /s':>12s} {'CPU /s':>12s} {'ratio':>7s}")
     for joints, axes in sorted(D.DEFAULT_AXES.items()):
         _, legs = D.build_tree(D.design_assembly(D.LegDesign(joints, axes)))
@@ -82,10 +83,13 @@ def ik_figures(targets: int, repeat: int) -> None:
         rng = np.random.default_rng(0)
         Q = rng.uniform(np.maximum(L.lower, -np.pi), np.minimum(L.upper, np.pi), (targets, L.n))
         X = poe.chain_points(L.chain, Q)
-        new_t, (Qn, okn) = timings(lambda: ik.leg_ik_batch(legs, 0, X, seeds=Q + 0.05), repeat)
-        old_t, _ = timings(lambda: ik.leg_ik_batch(legs, 0, X, seeds=Q + 0.05, method="dls"), repeat)
+        X[targets // 2:] += rng.normal(0.0, 0.1, (targets - targets // 2, 3))   # half of them: likely out of reach
+        # no seed (q = 0), as on the home search's grid of level poses
+        new_t, (Qn, okn) = timings(lambda: ik.leg_ik_batch(legs, 0, X), repeat)
+        old_t, (_, oko) = timings(lambda: ik.leg_ik_batch(legs, 0, X, method="dls"), repeat)
         err = np.linalg.norm(poe.chain_points(L.chain, Qn[okn]) - X[okn], axis=1)
-        assert okn.mean() > 0.95 and err.max() < 1e-9, (joints, okn.mean(), err.max())
+        assert okn[: targets // 2].mean() > 0.95 and err.max() < 1e-9, (joints, okn.mean(), err.max())
+        assert not (oko & ~okn).any(), joints        # what DLS solves, the new solver solves too
         solver = "closed form" if ik.closed_form_geometry(L.chain) is not None else "sweep"
         nw, nc = targets / min(w for w, _ in new_t), targets / min(c for _, c in new_t)
         ow, oc = targets / min(w for w, _ in old_t), targets / min(c for _, c in old_t)
