@@ -45,7 +45,11 @@ def test_a_design_too_weak_for_its_own_weight_does_not_work(weak_library, row):
 
 def test_the_table_lists_capacity_and_speed(row):
     assert D.works(row) and row["payload_kg"] > 0 and row["speed_m_s"] > 0 and row["load_poses"] > 10
-    header = D.format_table([row], "md").splitlines()[0]
-    assert "payload_kg" in header and "speed_m_s" in header
-    cells = [c.strip() for c in D.format_table([row], "md").splitlines()[2].strip("|").split("|")]
-    assert float(cells[D.TABLE_COLUMNS.index("payload_kg")]) == pytest.approx(row["payload_kg"], rel=1e-2)
+    md = D.format_table([row], "md").splitlines()
+    heads = [c.strip() for c in md[0].strip("|").split("|")]
+    cells = [c.strip() for c in md[2].strip("|").split("|")]
+    assert float(cells[heads.index("payload kg")]) == pytest.approx(row["payload_kg"], rel=1e-2)
+    assert float(cells[heads.index("speed m/s")]) == pytest.approx(row["speed_m_s"], rel=1e-2)
+    csv_rows = D.format_table([row], "csv").splitlines()
+    csv_cells = dict(zip(csv_rows[0].split(","), csv_rows[1].split(",")))
+    assert float(csv_cells["payload_kg"]) == pytest.approx(row["payload_kg"], rel=1e-2)

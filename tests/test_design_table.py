@@ -9,7 +9,8 @@ def _row(name, **kw):
     base = {"design": name, "axes": "", "assembles": True, "reason": "", "mobility": 6, "actuation_condition": 2.0,
             "reachable_fraction": 0.5, "collision_free_home": True, "collision_free_fraction": 0.5,
             "dx_m": [-0.1, 0.1], "dy_m": [-0.05, 0.1], "dz_m": [-0.1, 0.02], "rx_deg": [-20, 20], "ry_deg": [-20, 20],
-            "rz_deg": [-3, 20], "rank": 41, "n_parameters": 66, "condition_number": 1e4, "scale_observable": False}
+            "rz_deg": [-3, 20], "rank": 41, "n_parameters": 66, "condition_number": 1e4, "scale_observable": False,
+            "home_effort_fraction": 0.5, "home_speed_m_s": 0.3, "payload_kg": 12.0, "speed_m_s": 0.2}
     base.update(kw)
     return base
 
@@ -39,11 +40,11 @@ def test_markdown_has_a_works_column_short_rows_and_grouped_reasons():
     md = D.format_table(ROWS, "md")
     lines = md.splitlines()
     heads = [c.strip() for c in lines[0].strip("|").split("|")]
-    assert heads[:4] == ["design", "works", "score", "failed check"] and len(heads) == len(D.SUMMARY_COLUMNS) <= 12
+    assert heads[:4] == ["design", "works", "score", "failed check"] and len(heads) == len(D.SUMMARY_COLUMNS) <= 13
     body = lines[2:2 + len(ROWS)]
     cells = [[c.strip() for c in line.strip("|").split("|")] for line in body]
     assert [c[1] for c in cells] == ["yes", "yes", "no", "no", "no", "no"]
-    assert cells[0][7] == "100 / 50 / 20" and cells[0][8] == "20 / 20 / 3"       # symmetric reach about home
+    assert cells[0][heads.index("± mm (x / y / z)")] == "100 / 50 / 20" and cells[0][heads.index("± deg (x / y / z)")] == "20 / 20 / 3"       # symmetric reach about home
     assert max(len(line) for line in body) < 140                 # no reason in a row: one screen line
     assert "simulate's" not in "\n".join(body)
     summary = D.summary(ROWS)
@@ -56,12 +57,13 @@ def test_markdown_has_a_works_column_short_rows_and_grouped_reasons():
 
 
 def test_csv_keeps_every_column_and_takes_new_row_keys():
-    rows = [dict(r, payload_kg=1.5) if r["design"] == "RRR/best" else r for r in ROWS]
+    rows = [dict(r, stiffness_n_m=1.5) if r["design"] == "RRR/best" else r for r in ROWS]
     table = list(csv.reader(D.format_table(rows, "csv").splitlines()))
-    assert table[0][:len(D.TABLE_COLUMNS)] == D.TABLE_COLUMNS and table[0][-1] == "payload_kg"
+    assert table[0][:len(D.TABLE_COLUMNS)] == D.TABLE_COLUMNS and table[0][-1] == "stiffness_n_m"
     best = dict(zip(table[0], table[1]))
-    assert best["design"] == "RRR/best" and best["works"] == "yes" and best["score"] == "0.25" and best["payload_kg"] == "1.5"
-    assert dict(zip(table[0], table[-1]))["payload_kg"] == ""
+    assert best["design"] == "RRR/best" and best["works"] == "yes" and best["score"] == "0.25"
+    assert best["stiffness_n_m"] == "1.5" and best["payload_kg"] == "12"
+    assert dict(zip(table[0], table[-1]))["stiffness_n_m"] == ""
 
 
 def test_cli_summary_names_the_failed_checks(tmp_path):
