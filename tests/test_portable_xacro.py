@@ -106,7 +106,7 @@ def _install(pkg_dir: Path, name: str, prefix: Path, stub: Path) -> dict:
     environment in which `$(find NAME)` resolves."""
     share = prefix / "share" / name
     share.mkdir(parents=True)
-    for part in ("urdf", "config"):          # what its CMakeLists.txt installs
+    for part in ("urdf",):                  # what its CMakeLists.txt installs
         shutil.copytree(pkg_dir / part, share / part)
     shutil.copy(pkg_dir / "package.xml", share / "package.xml")
     marker = prefix / "share" / "ament_index" / "resource_index" / "packages" / name
@@ -134,14 +134,16 @@ def test_ros_package_layout(ros_package):
 
     pkg, _, _ = ros_package
     for f in ["package.xml", "CMakeLists.txt", "urdf/robot.urdf.xacro", "urdf/robot.urdf", "urdf/robot.yaml",
-              "config/calibration.yaml"] + [f"urdf/modules/{m}" for m in MACRO_FILES]:
+              ] + [f"urdf/modules/{m}" for m in MACRO_FILES]:
         assert (pkg / f).is_file(), f
+    assert not (pkg / "config").exists()      # no calibration file for xacro to load (it would evaluate it)
     package = etree.parse(str(pkg / "package.xml")).getroot()
     assert package.get("format") == "3" and package.findtext("name") == "pkm_description"
     assert package.findtext("buildtool_depend") == "ament_cmake" and package.findtext("exec_depend") == "xacro"
     xacro_text = (pkg / "urdf" / "robot.urdf.xacro").read_text()
     assert 'filename="$(find pkm_description)/urdf/modules/common.xacro"' in xacro_text
-    assert 'default="$(find pkm_description)/config/calibration.yaml"' in xacro_text
+    assert '<xacro:arg name="calibration" default=""/>' in xacro_text
+    assert "load_yaml(xacro.arg" not in xacro_text
     assert len(load_robot(pkg / "urdf" / "robot.urdf").legs) == 3
 
 
@@ -164,7 +166,7 @@ def test_bad_ros_package_name(tmp_path):
     assert not (tmp_path / "p").exists()
 
 
-# ---- calibration:=FILE ----------------------------------------------------------------------
+# ---- calibration:="$(modular-pkm check-calibration FILE --xacro-arg)" ---------------------------
 
 @pytest.fixture(scope="module")
 def calibrated(portable, tmp_path_factory):
@@ -197,29 +199,26 @@ def test_calibration_file_content(calibrated):
 def test_xacro_with_calibration_reproduces_the_calibrated_urdf(portable, calibrated):
     nominal, target = joint_origins(portable / "robot.urdf"), joint_origins(calibrated)
     assert _max_origin_difference(nominal, target) > 1e-4       # the calibration did move joints
-    local = portable / "C.calibration.yaml"
-    shutil.copy(calibration_path(calibrated), local)
-    try:
-        for arg in [str(calibration_path(calibrated)), "C.calibration.yaml"]:   # absolute, beside the xacro
-            out = run_xacro(["robot.urdf.xacro", f"calibration:={arg}"], cwd=portable)
-            assert _max_origin_difference(joint_origins(out), target) < 1e-9
-    finally:
-        local.unlink()
+    out = run_xacro(["robot.urdf.xacro", _xacro_arg(calibration_path(calibrated))], cwd=portable)
+    assert _max_origin_difference(joint_origins(out), target) == 0.0     # repr of every float: exactly
     plain = run_xacro(["robot.urdf.xacro"], cwd=portable)
     assert _max_origin_difference(joint_origins(plain), nominal) == 0.0
 
 
+def _xacro_arg(calibration_file) -> str:
+    """What `modular-pkm check-calibration FILE --xacro-arg` prints (the documented route)."""
+    res = cli_run("check-calibration", calibration_file, "--xacro-arg")
+    assert res.exit_code == 0, res.output
+    arg = res.stdout.strip()
+    assert arg.startswith("calibration:=robot=") and "\n" not in arg
+    return arg
+
+
 def test_calibrated_ros_package(ros_package, calibrated):
-    """Replacing config/calibration.yaml by a calibration calibrates the package (as UR's kinematics file)."""
+    """The installed package calibrated by the argument a launch file passes (no file is read)."""
     _, share, env = ros_package
-    default = (share / "config" / "calibration.yaml").read_text()
-    assert yaml.safe_load(default)["joint_origins"] == {}
-    try:
-        shutil.copy(calibration_path(calibrated), share / "config" / "calibration.yaml")
-        out = run_xacro(["robot.urdf.xacro"], cwd=share / "urdf", env=env)
-    finally:
-        (share / "config" / "calibration.yaml").write_text(default)
-    assert _max_origin_difference(joint_origins(out), joint_origins(calibrated)) < 1e-9
+    out = run_xacro(["robot.urdf.xacro", _xacro_arg(calibration_path(calibrated))], cwd=share / "urdf", env=env)
+    assert _max_origin_difference(joint_origins(out), joint_origins(calibrated)) == 0.0
 
 
 def test_calibrated_urdf_header_says_what_it_was_calibrated_from(calibrated):
@@ -234,9 +233,14 @@ def test_another_robots_calibration_is_refused(portable, calibrated, tmp_path):
     other = tmp_path / "other.calibration.yaml"
     other.write_text(yaml.safe_dump(cal))
     proc = subprocess.run([sys.executable, "-c", "import xacro; xacro.main()", "robot.urdf.xacro",
-                           f"calibration:={other}"], cwd=portable, capture_output=True, text=True)
-    assert proc.returncode != 0
-    assert f"calibration:={other} is a calibration of robot prrs not of paper_rrrs" in proc.stderr
+                           _xacro_arg(other)], cwd=portable, capture_output=True, text=True)
+    assert proc.returncode == 2 and not proc.stdout
+    assert "calibration:= is a calibration of robot prrs not of paper_rrrs" in proc.stderr
+    # and check-calibration --robot says so before xacro runs: exit 1, one line
+    res = cli_run("check-calibration", other, "--robot", portable / "robot.urdf")
+    assert res.exit_code == 1 and not res.stdout
+    assert res.stderr.splitlines() == [f"modular-pkm: error: {other}: is a calibration of robot prrs, "
+                                       f"not of paper_rrrs ({portable / 'robot.urdf'})"]
 
 
 def test_generate_is_reproducible(tmp_path):

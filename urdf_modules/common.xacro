@@ -11,13 +11,18 @@
 
   <!-- Calibration: corrected joint origins by joint name ({name: {xyz: [..], rpy: [..]}}, m and rad).
        Empty here (the nominal robot); a generated robot.urdf.xacro sets it from its argument
-       calibration:=FILE (the joint_origins of a FILE written by `modular-pkm calibrate`). -->
+       calibration:="robot=NAME JOINT=x,y,z,roll,pitch,yaw ..." (numbers given on the command line,
+       as the check-calibration command of modular-pkm prints them: no file is read, so
+       nothing a calibration file holds is evaluated). calibration_used lists the joints
+       whose origin was replaced (the generated xacro refuses a calibration of other joints). -->
   <xacro:property name="calibration" value="${dict()}"/>
+  <xacro:property name="calibration_used" value="${list()}" lazy_eval="false"/>
 
   <!-- The <origin> of joint `joint`: its calibrated one if the calibration lists it, else xyz/rpy. -->
   <xacro:macro name="joint_origin" params="joint xyz:='0 0 0' rpy:='0 0 0'">
     <xacro:if value="${joint in calibration}">
       <xacro:property name="o" value="${calibration[joint]}"/>
+      <xacro:property name="used" value="${calibration_used.append(joint)}" lazy_eval="false"/>
       <origin xyz="${o['xyz'][0]} ${o['xyz'][1]} ${o['xyz'][2]}" rpy="${o['rpy'][0]} ${o['rpy'][1]} ${o['rpy'][2]}"/>
     </xacro:if>
     <xacro:unless value="${joint in calibration}">

@@ -73,7 +73,7 @@ COMMANDS = (
     robot_commands.generate, robot_commands.configs, robot_commands.info, robot_commands.export,
     robot_commands.new_config, loads_command.loads_cmd,
     calibration_commands.simulate, calibration_commands.calibrate, calibration_commands.validate,
-    calibration_commands.plan_poses, recording_commands.readings,
+    calibration_commands.plan_poses, calibration_commands.check_calibration, recording_commands.readings,
     view_command.view, design_commands.enumerate_cmd, demo.demo,
 )
 for _command in COMMANDS:

@@ -135,7 +135,7 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
 
     Leg-end distance errors, seed paper section 4. Writes OUT (+ sidecar) with only
     the affected joint origins changed, OUT's .calibration.yaml (those origins, for
-    `xacro robot.urdf.xacro calibration:=FILE`) and the JSON report. By default an
+    `modular-pkm check-calibration FILE --xacro-arg` gives them to xacro) and the JSON report. By default an
     errors-in-variables MAP fit (noise-whitened poses, the catalogue's assembly
     tolerances as prior, a robust loss); --prior none is the paper's plain method.
     Exit status 1 (report written, no URDF) if the iteration does not converge or the
@@ -224,7 +224,7 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
                 calibrated = tool.placed(robot)
                 write_robot(calibrated, out_urdf, out=out, note=f"calibrated from {result.n_poses} poses of "
                             f"{Path(measurements).name} and {tool.n_fit} of {Path(tracker_csv).name}")
-            # the corrected joint origins for `xacro robot.urdf.xacro calibration:=FILE`, in the same set (the
+            # the corrected joint origins (data for `check-calibration --xacro-arg`), in the same set (the
             # xacro's joints: the world and tool frames are the URDF's only)
             origins = changed_joint_origins(robot.urdf_bytes, written_urdf_bytes(calibrated))
             origins = {j: o for j, o in origins.items() if j in robot.model.names or robot.model.existFrame(j)}
@@ -463,3 +463,61 @@ def _parse_known(items) -> dict:
             raise UserError(f"--known-distance {item!r}: must be a length between {lo:g} m and {hi:g} m")
         out[name.strip()] = v
     return out
+
+
+@click.command("check-calibration", short_help="Check that a calibration file is plain data; print it for xacro.")
+@click.argument("calibration", type=click.Path(path_type=Path))
+@click.option("--robot", "urdf", default=None, type=click.Path(path_type=Path),
+              help="Also check it is a calibration of this URDF: its robot name, and only joints it has.")
+@click.option("--xacro-arg", "xacro_arg", is_flag=True,
+              help="Print only the xacro argument calibration:=... (for xacro robot.urdf.xacro \"$(...)\").")
+def check_calibration(calibration: Path, urdf, xacro_arg: bool):
+    """Check that CALIBRATION (a .calibration.yaml written by `modular-pkm calibrate`, or
+    one someone sent you) is plain data: a robot name and joint origins of 3 + 3 finite
+    numbers (m, rad), no YAML tags, nothing else. Exit 0 if so, 1 (one line on stderr)
+    if the file is refused, 2 if it cannot be read.
+
+    A generated robot.urdf.xacro is never given the file (xacro evaluates the tags of
+    the YAML it loads): it takes the numbers as one argument, which --xacro-arg prints:
+
+        xacro robot.urdf.xacro "$(modular-pkm check-calibration C.calibration.yaml --xacro-arg)"
+
+    (if the file is refused nothing is printed and xacro fails: no silently nominal robot).
+    """
+    from modular_pkm.io.calibration_yaml import check_calibration as check, joint_origins, xacro_argument
+    from modular_pkm.io.inputs import read_text
+    from modular_pkm.io.safe_yaml import MAX_BYTES, load_yaml_text
+    from modular_pkm.support.errors import ConfigError, one_line
+
+    def fail(exc: Exception, status: int):
+        click.echo(f"modular-pkm: error: {one_line(exc)}", err=True)
+        sys.exit(status)
+
+    try:
+        text = read_text(calibration, ConfigError, limit=MAX_BYTES)
+        robot_joints = joint_origins(urdf) if urdf is not None else None
+        robot_name = _urdf_robot_name(urdf) if urdf is not None else None
+    except UserError as exc:
+        fail(exc, 2)
+    try:
+        robot, origins = check(load_yaml_text(text, calibration, ConfigError), calibration)
+        if robot_joints is not None:
+            if robot != robot_name:
+                raise ConfigError.at(calibration, f"is a calibration of robot {robot}, not of {robot_name} ({urdf})")
+            unknown = sorted(set(origins) - set(robot_joints))
+            if unknown:
+                raise ConfigError.at(calibration, f"joints {urdf} does not have: {' '.join(unknown)}")
+    except UserError as exc:
+        fail(exc, 1)
+    if xacro_arg:
+        click.echo(xacro_argument(robot, origins))
+    else:
+        click.echo(f"{calibration}: plain data, the joint origins of {len(origins)} joints of robot {robot}"
+                   + (f" (all joints of {urdf})" if urdf is not None else ""))
+
+
+def _urdf_robot_name(urdf: Path) -> str:
+    from modular_pkm.io.urdf import parse_urdf
+
+    _, root = parse_urdf(urdf)
+    return str(root.get("name"))

@@ -17,7 +17,7 @@ from modular_pkm.support.errors import UserError
               help="Output folder: robot.urdf, robot.yaml (sidecar), robot.urdf.xacro and the macros it "
                    "uses (urdf_modules/), a self-contained description.")
 @click.option("--ros-package", "ros_package", default=None, metavar="NAME",
-              help="Make OUT a ROS 2 description package NAME instead (package.xml, urdf/, config/; "
+              help="Make OUT a ROS 2 description package NAME instead (package.xml, urdf/; "
                    "the xacro includes $(find NAME)/urdf/modules/...).")
 @click.option("--force", is_flag=True, help="Overwrite files in OUT that modular-pkm did not write.")
 @user_errors
@@ -28,8 +28,9 @@ def generate(config: Path, out_dir: Path, ros_package, force: bool):
     CONFIG may also be the name of a shipped example (paper_rrrs, ...); see
     `modular-pkm configs`. OUT also gets robot.urdf.xacro with copies of the
     macros it uses, so `xacro robot.urdf.xacro` there (or in a copy of OUT)
-    gives robot.urdf again; `xacro robot.urdf.xacro calibration:=C.calibration.yaml`
-    gives the robot calibrated by `modular-pkm calibrate ... -o C.urdf`.
+    gives robot.urdf again; `xacro robot.urdf.xacro "$(modular-pkm check-calibration
+    C.calibration.yaml --xacro-arg)"` gives the robot calibrated by
+    `modular-pkm calibrate ... -o C.urdf` (xacro is given numbers, never the file).
     """
     from modular_pkm.design.generate import generate as _generate
     from modular_pkm.kinematics import load_robot

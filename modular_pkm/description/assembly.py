@@ -431,15 +431,47 @@ def _wrap(a: float) -> float:
 
 XACRO_NS = "http://www.ros.org/wiki/xacro"
 MACROS_DIR = "urdf_modules"          # where a portable folder keeps its copy of the macros
-#: The xacro expressions that read ``calibration:=FILE`` (a file of corrected joint origins,
-#: see :mod:`modular_pkm.io.calibration_yaml`) and apply it if it is a calibration of this robot
-#: (``{robot}``: the validated robot name); without the argument they keep the macros' default
-#: (no corrections). A relative FILE is found beside the top-level xacro file.
-CALIBRATION_FILE_EXPR = ("${xacro.load_yaml(xacro.arg('calibration')) if xacro.arg('calibration') "
-                         "else dict(robot='{robot}', joint_origins=calibration)}")
-CALIBRATION_EXPR = ("${calibration_file['joint_origins'] if calibration_file['robot'] == '{robot}' else "
-                    "xacro.fatal('calibration:=' + xacro.arg('calibration'), 'is a calibration of robot', "
-                    "calibration_file['robot'], 'not of {robot}')}")
+#: The xacro properties that read ``calibration:="robot=NAME JOINT=x,y,z,roll,pitch,yaw ..."``
+#: (corrected joint origins, m and rad, as ``modular-pkm check-calibration FILE --xacro-arg``
+#: prints them) into ``calibration`` (``{joint: {xyz: [..], rpy: [..]}}``), in order; ``{robot}``
+#: is the validated robot name. The argument is command-line text, never a file: xacro's only
+#: file readers evaluate what they read (``xacro.load_yaml`` runs the text of ``!radians``
+#: tags as Python, an include is xacro code), so a calibration a user got from someone else
+#: must not reach them (docs/concepts/trust.md). Each check is a ``lazy_eval="false"`` property,
+#: empty or ``xacro.fatal`` (xacro exits 2, no URDF); the values are split and parsed by
+#: ``float()`` only after every one of them is made of digits, ``.``, ``e``, ``+`` and ``-``.
+CALIBRATION_PROPERTIES = (
+    ("calibration_pairs", "${[t.split('=') for t in xacro.tokenize(xacro.arg('calibration'), ' \\t\\r\\n')]}"),
+    ("calibration_form", "${xacro.fatal('calibration:=' + xacro.arg('calibration')[:60], 'is not robot={robot} "
+                         "JOINT=x,y,z,roll,pitch,yaw ... (what `modular-pkm check-calibration FILE --xacro-arg` "
+                         "prints; xacro is not given the file itself)') "
+                         "if [p for p in calibration_pairs if len(p) != 2] else ''}"),
+    ("calibration_robot", "${xacro.fatal('calibration:= is a calibration of robot', "
+                          "' '.join([v for k, v in calibration_pairs if k == 'robot']) or '(none: no robot=NAME)', "
+                          "'not of {robot}') if calibration_pairs and "
+                          "[v for k, v in calibration_pairs if k == 'robot'] != ['{robot}'] else ''}"),
+    ("calibration_values", "${[(k, v.split(',')) for k, v in calibration_pairs if k != 'robot']}"),
+    ("calibration_shape", "${xacro.fatal('calibration:= gives joint', ' '.join(python.sorted(python.set("
+                          "[k for k, v in calibration_values if [j for j, w in calibration_values].count(k) > 1]))), "
+                          "'twice') if python.len(python.set([k for k, v in calibration_values])) != "
+                          "python.len(calibration_values) else "
+                          "xacro.fatal('calibration:= gives joint', ' '.join([k for k, v in calibration_values "
+                          "if python.len(v) != 6 or [x for x in v if not x or x.strip('0123456789.eE+-')]]), "
+                          "'other than 6 plain numbers x,y,z,roll,pitch,yaw') if [k for k, v in calibration_values "
+                          "if python.len(v) != 6 or [x for x in v if not x or x.strip('0123456789.eE+-')]] else ''}"),
+    ("calibration", "${dict([(k, dict(xyz=[python.float(x) for x in v[:3]], rpy=[python.float(x) for x in v[3:]])) "
+                    "for k, v in calibration_values])}"),
+    ("calibration_finite", "${xacro.fatal('calibration:= gives joint', ' '.join([k for k, o in calibration.items() "
+                           "if not python.all([x - x == 0 for x in o['xyz'] + o['rpy']])]), 'a number that is not "
+                           "finite') if [k for k, o in calibration.items() if not python.all([x - x == 0 for x in "
+                           "o['xyz'] + o['rpy']])] else ''}"),
+)
+#: After every module: a calibration of joints the robot does not have is refused (it would
+#: silently give the nominal robot); ``calibration_used`` is filled by ``joint_origin``.
+CALIBRATION_CHECK_USED = ("calibration_unknown",
+                          "${xacro.fatal('calibration:= gives joints robot {robot} does not have:', "
+                          "' '.join(python.sorted(python.set(calibration) - python.set(calibration_used)))) "
+                          "if python.set(calibration) - python.set(calibration_used) else ''}")
 
 
 def _f(x: float) -> str:
@@ -483,10 +515,10 @@ def xacro_tree(assembly: Assembly, include_dir: str = MACROS_DIR,
 
     for f in modules.MACRO_FILES:
         call("include", filename=f"{include_dir}/{f}")
-    # calibration:=FILE replaces the nominal origins of the joints it lists (after the
+    # calibration:=... replaces the nominal origins of the joints it lists (after the
     # includes, so it overrides common.xacro's empty default).
     call("arg", name="calibration", default=calibration_default)
-    for prop, expr in (("calibration_file", CALIBRATION_FILE_EXPR), ("calibration", CALIBRATION_EXPR)):
+    for prop, expr in CALIBRATION_PROPERTIES:
         call("property", name=prop, value=expr.replace("{robot}", assembly.name), lazy_eval="false")
     call("base_plate", name=assembly.base_link, radius=_f(assembly.base_radius))
     for leg in assembly.legs:
@@ -503,6 +535,8 @@ def xacro_tree(assembly: Assembly, include_dir: str = MACROS_DIR,
     call("platform", name=assembly.platform_link, parent=assembly.base_link, radius=_f(assembly.platform_radius))
     for name, p in assembly.anchors:
         call("platform_anchor", name=name, parent=assembly.platform_link, xyz=_vec(p))
+    call("property", name=CALIBRATION_CHECK_USED[0], value=CALIBRATION_CHECK_USED[1].replace("{robot}", assembly.name),
+         lazy_eval="false")
     return doc
 
 

@@ -2,8 +2,8 @@
 
 Plain: ``robot.urdf.xacro`` with copies of the macro files and catalogue it uses
 in ``urdf_modules/`` (relative includes), and the sidecar ``robot.yaml``. Or a
-ROS 2 description package (``package.xml``, ``CMakeLists.txt``, ``urdf/``,
-``config/``) whose xacro includes ``$(find PKG)/urdf/modules/...``. Either way
+ROS 2 description package (``package.xml``, ``CMakeLists.txt``, ``urdf/``)
+whose xacro includes ``$(find PKG)/urdf/modules/...``. Either way
 the folder reproduces its ``robot.urdf`` without this package installed, and an
 upgrade of modular-pkm cannot change it. ``generate`` writes the folder as one
 :class:`~modular_pkm.io.outputs.OutputSet`: all of its files or none.
@@ -61,7 +61,7 @@ def _cmakelists(package: str) -> str:
             "cmake_minimum_required(VERSION 3.8)\n"
             f"project({package} NONE)\n"
             "find_package(ament_cmake REQUIRED)\n"
-            "install(DIRECTORY urdf config DESTINATION share/${PROJECT_NAME})\n"
+            "install(DIRECTORY urdf DESTINATION share/${PROJECT_NAME})\n"
             "ament_package()\n")
 
 
@@ -72,11 +72,10 @@ def description_layout(assembly: Assembly, library: Path, stem: str = "robot",
     Plain: ``STEM.urdf.xacro`` with ``urdf_modules/*.xacro`` (+ catalogue) beside it and
     the sidecar ``STEM.yaml``. ROS 2 package ``ros_package``: ``package.xml``,
     ``CMakeLists.txt``, ``urdf/STEM.urdf.xacro`` (including ``$(find PKG)/urdf/modules/...``),
-    ``urdf/modules/``, ``urdf/STEM.yaml`` and ``config/calibration.yaml`` (no corrections:
-    the default ``calibration`` argument; replace it by a calibration to calibrate the package).
+    ``urdf/modules/`` and ``urdf/STEM.yaml``. The package's xacro reads no calibration file
+    (xacro would evaluate its tags): a launch file passes the ``calibration:=...`` argument
+    that ``modular-pkm check-calibration FILE --xacro-arg`` prints.
     """
-    from modular_pkm.io.calibration_yaml import calibration_yaml
-
     macros = _macro_copies(library)
     side = dump_sidecar(sidecar(assembly), assembly.source.name)
     if ros_package is None:
@@ -87,9 +86,7 @@ def description_layout(assembly: Assembly, library: Path, stem: str = "robot",
         raise ConfigError(f"ROS package name {ros_package!r}: use lower-case letters, digits and _, "
                           "starting with a letter (REP 144), 2 to 64 characters")
     files = {"package.xml": _package_xml(ros_package, assembly), "CMakeLists.txt": _cmakelists(ros_package),
-             f"urdf/{stem}.urdf.xacro": to_xacro(assembly, f"$(find {ros_package})/urdf/modules",
-                                                 f"$(find {ros_package})/config/calibration.yaml"),
-             f"urdf/{stem}.yaml": side,
-             "config/calibration.yaml": calibration_yaml(assembly.name, {}, {"nominal": f"{stem}.urdf"}, date="")}
+             f"urdf/{stem}.urdf.xacro": to_xacro(assembly, f"$(find {ros_package})/urdf/modules"),
+             f"urdf/{stem}.yaml": side}
     files.update({f"urdf/modules/{f}": t for f, t in macros.items()})
     return files

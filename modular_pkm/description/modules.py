@@ -174,7 +174,8 @@ def expand_xacro_file(path: Path, args: dict | None = None) -> str:
     xacro resolves ``<xacro:include>`` relative to the file it processes, so
     the assembled robot is written to disk first and expanded from there.
     ``args``: xacro arguments, as ``name:=value`` on xacro's command line
-    (e.g. ``{"calibration": "C.calibration.yaml"}``).
+    (e.g. ``{"calibration": "robot=paper_rrrs leg1_q1=0,0,0.1,0,0,0"}``, see
+    :func:`modular_pkm.io.calibration_yaml.xacro_argument`).
     """
     import xacro
 

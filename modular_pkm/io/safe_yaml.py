@@ -56,6 +56,11 @@ class _Limits:
     _depth = 0
     _nodes = 0          # nodes composed, and aliases met, in this document
     _aliases = 0
+    # Our own copy of the safe constructors (plain data only): xacro.load_yaml adds its unit tags
+    # (!radians "<python expression>", ...) to yaml.SafeLoader itself, once per process, so a
+    # loader that inherited SafeLoader's table would evaluate them after any xacro expansion.
+    yaml_constructors = dict(yaml.constructor.SafeConstructor.yaml_constructors)
+    yaml_multi_constructors = dict(yaml.constructor.SafeConstructor.yaml_multi_constructors)
 
     if TYPE_CHECKING:    # what the PyYAML loader this is mixed into provides
         def peek_event(self) -> Any: ...
