@@ -102,6 +102,7 @@ nav:
       - The gauge: concepts/gauge.md
       - Identifiability: concepts/identifiability.md
       - The working mode: concepts/working-mode.md
+      - What is code and what is data: concepts/trust.md
   - Reference:
       - Configuration format: reference/configuration.md
       - Module catalogue: reference/catalogue.md
