@@ -21,6 +21,7 @@ from modular_pkm.cli import (
     robot_commands,
     view_command,
 )
+from modular_pkm.cli.conventions import clean_up_on_sigterm
 from modular_pkm.support.errors import one_line
 
 
@@ -66,6 +67,7 @@ def main():
     Build a robot from modules (generate), move it (simulate), calibrate it from
     joint readings (calibrate, validate), look at it (view). Units are SI (m, rad).
     """
+    clean_up_on_sigterm()
 
 
 #: Every command, by the module it lives in (``--help`` lists them by name).

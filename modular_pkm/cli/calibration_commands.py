@@ -465,7 +465,7 @@ def _parse_known(items) -> dict:
     return out
 
 
-@click.command("check-calibration", short_help="Check that a calibration file is plain data; print it for xacro.")
+@click.command("check-calibration", short_help="Check a calibration file is plain data.")
 @click.argument("calibration", type=click.Path(path_type=Path))
 @click.option("--robot", "urdf", default=None, type=click.Path(path_type=Path),
               help="Also check it is a calibration of this URDF: its robot name, and only joints it has.")

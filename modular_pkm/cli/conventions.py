@@ -42,6 +42,27 @@ def user_errors(fn):
     return wrapper
 
 
+def clean_up_on_sigterm() -> None:
+    """Make SIGTERM (``kill PID``, a CI timeout, a closing terminal's SIGHUP) end a command as
+    Ctrl-C does: an exception that unwinds every ``with`` block, so each
+    :class:`~modular_pkm.io.outputs.OutputSet` removes its temp files and no output is
+    half-written; then exit status 128 + the signal (143 for SIGTERM). Only the main thread
+    can set a handler: elsewhere (a command run from a worker thread) this does nothing."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def terminate(signum, frame):
+        signal.signal(signum, signal.SIG_DFL)     # a second signal ends at once
+        raise SystemExit(128 + signum)
+
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), terminate)
+
+
 def _warning_line(show, message, category, filename, lineno, file=None, line=None):
     """A UserWarning (doubtful input, e.g. a CSV's old robot line) as one line
     ``modular-pkm: warning: ...``; any other warning as ``show`` (Python's) shows it."""

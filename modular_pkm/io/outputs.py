@@ -19,19 +19,25 @@ another output of the set, a folder, a FIFO or device (``/dev/null``), in a
 missing folder or in one we cannot write. Temp files are made by
 :func:`tempfile.mkstemp` (``O_CREAT | O_EXCL``, a random name, mode 0600), so a
 symlink planted in the folder is never followed. The renames run under an
-``flock`` of each target folder, so two runs writing the same folder at once
-leave one run's complete set, never a mix. A command may also refuse a symlink
+``flock`` of each target folder (where the system has ``fcntl``), so two runs writing
+the same folder at once leave one run's complete set, never a mix.
+
+A temp file's name says whose it is: ``.NAME.mpkmPID-xxxxxxxx.tmp`` (and
+``.NAME.mpkmPID-xxxxxxxxxxxx.bak`` for the moment a replaced file is kept to put back).
+A run killed outright (SIGKILL, a power cut) cannot remove its own; the next set that
+writes into that folder removes every such file whose process ``PID`` is no longer
+running and that belongs to the same user (:func:`sweep_dead_temps`), and nothing else. A command may also refuse a symlink
 at an output path (``declare(..., refuse_links=True)``, as ``generate`` does).
 
 Every command's outputs follow one rule: an existing file is replaced only if
-modular-pkm wrote it (:func:`written_by_modular_pkm`: the mark each kind of file
-we write carries), or with ``--force`` (``OutputSet(only_ours=True)``, which
+modular-pkm wrote it and it is of the kind being written there
+(:mod:`modular_pkm.io.ours`: the mark each kind of file we write carries), or with
+``--force`` (``OutputSet(only_ours=True)``, which
 :func:`modular_pkm.cli.conventions.command_files` makes unless ``--force``). A hand-made CSV
 of real readings at ``simulate -o`` is refused, never replaced.
 """
 from __future__ import annotations
 
-import fcntl
 import os
 import re
 import stat
@@ -40,11 +46,12 @@ from pathlib import Path
 from types import TracebackType
 from typing import Iterable, NamedTuple, Optional, Union
 
-from modular_pkm.io.inputs import os_error_reason, read_regular, same_file
+from modular_pkm.io.inputs import os_error_reason, same_file
+from modular_pkm.io.ours import existing_kind, file_kind, written_by_modular_pkm
 from modular_pkm.support.errors import OutputError, UserError
 from modular_pkm.support.paths import StrPath
 
-__all__ = ["OutputSet", "joined", "write_atomic", "written_by_modular_pkm"]
+__all__ = ["OutputSet", "joined", "write_atomic", "written_by_modular_pkm", "sweep_dead_temps"]
 
 
 class _Rules(NamedTuple):
@@ -76,6 +83,7 @@ class OutputSet:
         self._declared: dict[Path, _Rules] = {}   # output -> how it may be written
         self._temps: dict[Path, str] = {}     # target -> temp file path
         self._made_dirs: list[Path] = []      # folders we created, deepest last
+        self._swept: set[Path] = set()        # folders whose dead runs' temp files are removed
         self._done = False
         self.add_inputs(*inputs)
 
@@ -199,12 +207,22 @@ class OutputSet:
             self._check_output(path, self._declared[path])
         else:
             self.declare(path)
+        rules = self._declared[path]
+        if rules.only_ours and os.path.lexists(path):
+            old_kind, new_kind = existing_kind(path), file_kind(bytes(data[:1 << 16]))
+            if new_kind is not None and old_kind != new_kind:
+                raise OutputError.at(path, f"exists and is a {old_kind} modular-pkm wrote, not a {new_kind} "
+                                     "(--force replaces it)")
         self._make_folders(path.parent)
+        if path.parent not in self._swept:
+            self._swept.add(path.parent)
+            sweep_dead_temps(path.parent)
         old = self._temps.pop(path, None)
         if old is not None:
             _unlink_quietly(old)
         try:
-            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{TEMP_TAG}{os.getpid()}-",
+                                       suffix=".tmp")
         except OSError as exc:
             raise OutputError.at(path, f"cannot write: {os_error_reason(exc)}") from None
         self._temps[path] = tmp
@@ -247,12 +265,9 @@ class OutputSet:
         current: Path | str = "output"
         try:
             for f in folders:
-                fd = os.open(f, os.O_RDONLY)
-                locks.append(fd)
-                try:
-                    fcntl.flock(fd, fcntl.LOCK_EX)
-                except OSError:         # a file system without flock: the renames still happen
-                    pass
+                fd = _lock_folder(f)
+                if fd is not None:
+                    locks.append(fd)
             for target, tmp in self._temps.items():
                 current = target
                 os.chmod(tmp, _mode_for(target))
@@ -368,58 +383,6 @@ def write_atomic(path: StrPath, data: Union[str, bytes], inputs: Iterable[Option
 
 # ------------------------------------------------------------------ helpers
 
-#: The words every text file we write says in its header comment: "generated by modular-pkm"
-#: (generate, sidecars, calibration YAML), "written by modular-pkm" (MJCF), "calibrated from
-#: ... by modular-pkm" (the note write_robot adds to a calibrated or simulated-actual URDF).
-BY_US = b"by modular-pkm"
-#: The header rows of `enumerate`'s tables (design.TABLE_COLUMNS; not imported: design is heavy).
-TABLE_HEADS = {".csv": (b"design,axes,assembles,",), ".md": (b"| design | works |", b"| design | axes | assembles |")}
-#: The <meta> of the HTML pages we write (calibrate --html-report, view --html).
-HTML_GENERATOR = '<meta name="generator" content="modular-pkm">'
-
-
-def written_by_modular_pkm(path: StrPath) -> bool:
-    """Whether the existing regular file ``path`` carries the mark of a file modular-pkm
-    writes, so a command may replace it without ``--force``. The mark, by the kind of file
-    its name says:
-
-    * ``.urdf``, ``.xacro``, ``.xml`` (URDF, xacro macros, MJCF, package.xml): :data:`BY_US`
-      in the prolog (the comments before the root element);
-    * ``.csv``: a ``# robot:`` first line ending in ``(written by modular-pkm)`` (simulate,
-      plan-poses, demo; not the bare line a user adds to their own readings), or enumerate's header;
-    * ``.md``: enumerate's header row; ``.json``: a calibration report (``"rms_history_m"``)
-      or enumerate's ``"generated_by": "modular-pkm``;
-    * ``.png``: a PNG whose ``Software`` chunk (first 400 bytes) says Matplotlib;
-    * ``.html`` / ``.htm``: :data:`HTML_GENERATOR` in the first 600 characters;
-    * any other file (``.yaml``, CMakeLists.txt): :data:`BY_US` in its first 600 characters.
-
-    A file we cannot read (a folder, a FIFO, no permission) is not ours.
-    """
-    path = Path(path)
-    kind = path.suffix.lower()
-    try:
-        head = read_regular(path, OutputError, 1 << 16)
-    except (UserError, OSError):
-        return False
-    if kind in (".urdf", ".xacro", ".xml"):
-        root = re.search(rb"<[A-Za-z_]", head)
-        return BY_US in head[:root.start() if root else len(head)]
-    if kind in TABLE_HEADS and head.startswith(TABLE_HEADS[kind]):
-        return True
-    if kind == ".csv":
-        first = head.split(b"\n", 1)[0].rstrip()
-        return first.startswith(b"# robot: ") and first.endswith(b"(written by modular-pkm)")
-    if kind == ".json":
-        top = head[:4096]
-        return top.lstrip().startswith(b"{") and (b'"rms_history_m"' in top
-                                                  or b'"generated_by": "modular-pkm' in top)
-    if kind == ".png":
-        return head.startswith(b"\x89PNG") and b"Matplotlib" in head[:400]
-    if kind in (".html", ".htm"):
-        return HTML_GENERATOR in head[:2400].decode("utf-8", errors="replace")[:600]
-    return BY_US in head[:2400].decode("utf-8", errors="replace")[:600].encode()
-
-
 def _mode_for(target: Path) -> int:
     """The mode of the file ``target`` replaces, else ``0o666 & ~umask``."""
     try:
@@ -435,7 +398,7 @@ def _backup(target: Path) -> str | None:
     if not os.path.lexists(target):
         return None
     for _ in range(5):
-        name = str(target.parent / f".{target.name}.{os.urandom(6).hex()}.bak")
+        name = str(target.parent / f".{target.name}.{TEMP_TAG}{os.getpid()}-{os.urandom(6).hex()}.bak")
         try:
             os.link(target, name, follow_symlinks=False)
             return name
@@ -444,6 +407,65 @@ def _backup(target: Path) -> str | None:
         except OSError:
             return None
     return None
+
+
+#: What the names of our temp files say after the target's name: ``.NAME.mpkmPID-...``.
+TEMP_TAG = "mpkm"
+_TEMP_NAME = re.compile(rf"\..+\.{TEMP_TAG}([0-9]+)-[A-Za-z0-9_]+\.(tmp|bak)")
+
+
+def sweep_dead_temps(folder: StrPath) -> list[Path]:
+    """Remove the temp files that a modular-pkm run killed outright left in ``folder``: regular
+    files named ``.NAME.mpkmPID-....tmp`` / ``.bak`` (:data:`TEMP_TAG`), owned by this user,
+    whose process ``PID`` is not running. Nothing else is touched (a live run's files, another
+    user's, a name we do not make). POSIX only (Windows has no harmless "is it alive" probe).
+    The files removed."""
+    if os.name != "posix":
+        return []
+    removed = []
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return []
+    for entry in entries:
+        m = _TEMP_NAME.fullmatch(entry.name)
+        if m is None or int(m.group(1)) == os.getpid():
+            continue
+        try:
+            st = entry.stat(follow_symlinks=False)
+        except OSError:
+            continue
+        if not stat.S_ISREG(st.st_mode) or st.st_uid != os.getuid() or _alive(int(m.group(1))):
+            continue
+        _unlink_quietly(entry.path)
+        removed.append(Path(entry.path))
+    return removed
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` exists (signal 0 checks without sending anything)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True          # someone else's (or not a pid at all): not ours to remove
+    return True
+
+
+def _lock_folder(folder: str) -> int | None:
+    """An open descriptor of ``folder`` holding an exclusive ``flock``, or None where there is
+    no such lock (Windows: no ``fcntl``; the renames happen unlocked)."""
+    try:
+        import fcntl        # POSIX only: imported here so the package imports on Windows
+    except ImportError:
+        return None
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+    except OSError:         # a file system without flock: the renames still happen
+        pass
+    return fd
 
 
 def _unlink_quietly(path: StrPath) -> None:
