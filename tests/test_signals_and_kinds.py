@@ -1,6 +1,5 @@
 """Hostile input, second round (issue 22): signals and leftover temp files (item 3), replacing
 only what modular-pkm wrote *of the same kind* (item 4), portability and reproducibility (7)."""
-import os
 import signal
 import subprocess
 import sys
@@ -136,3 +135,20 @@ def test_the_package_imports_without_fcntl(tmp_path):
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.stdout.strip() == "ok", proc.stderr
     assert (tmp_path / "a.txt").read_text() == "x"
+
+
+def test_colliding_pairs_come_in_one_order(tmp_path):
+    """The variant with its clevis offset 0 collides at home, leg by leg in mirror image: pairs of
+    equal depth are listed by name, and a design row lists its pairs by name (a table that is the
+    same from run to run, whatever float noise reorders)."""
+    from modular_pkm.design.evaluation import evaluate
+    from modular_pkm.model import collisions as C
+    from test_collisions import _paper_variant
+
+    robot = _paper_variant(tmp_path, offset=0.0)
+    hits = C.home_collisions(robot)
+    depths = [round(d, 12) for _, _, d in hits]
+    assert len(set(depths)) < len(depths)                  # there are ties ...
+    assert hits == sorted(hits, key=lambda t: (round(t[2], 12), t[0], t[1]))   # ... broken by name
+    row = evaluate(tmp_path / "variant.yaml")
+    assert row["home_collisions"] == sorted(row["home_collisions"]) and len(row["home_collisions"]) > 3

@@ -146,9 +146,10 @@ def assess(tree: RobotTree, legs: LegSet, home_search: dict | None = None) -> tu
     Returns the row and the robot in the working mode found (None when there is none). The
     row has ``assembles``, ``reason`` ('' when it works) and, once home is found,
     ``home_T_BA``, ``home_joints``, ``closure_rank``, ``mobility``, ``actuation_condition``,
-    ``collision_free_home``, ``home_collisions`` (the colliding pairs there, 'link/link') and
-    the loads at home (:func:`~modular_pkm.design.capacity.home_loads`: a robot whose own
-    weight needs more than an effort limit there does not work).
+    ``collision_free_home``, ``home_collisions`` (the colliding pairs there, 'link/link', by name:
+    a table that is the same from run to run) and the loads at home
+    (:func:`~modular_pkm.design.capacity.home_loads`: a robot whose own weight needs more than an
+    effort limit there does not work).
     A collision does not make the design fail: the table says so and a builder moves modules.
     """
     from modular_pkm.kinematics import actuation_condition, search_home
@@ -169,7 +170,7 @@ def assess(tree: RobotTree, legs: LegSet, home_search: dict | None = None) -> tu
     hits = colliding_pairs(robot, J0, T0)
     out = {"assembles": True, "reason": "", "home_T_BA": T0.tolist(), "home_joints": J0.tolist(),
            "closure_rank": rank, "mobility": mobility, "actuation_condition": float(actuation_condition(robot, J0)),
-           "collision_free_home": not hits, "home_collisions": [f"{a}/{b}" for a, b, _ in hits]}
+           "collision_free_home": not hits, "home_collisions": sorted(f"{a}/{b}" for a, b, _ in hits)}
     out.update(home_loads(robot, (T0, J0)))
     n_active = len(robot.active_names)
     if mobility != n_active:

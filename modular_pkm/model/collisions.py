@@ -426,7 +426,9 @@ def colliding_pairs(robot: RobotTree, joints: npt.ArrayLike, poses: Optional[npt
     cm = collision_model(robot)
     d = pair_distances(robot, joints, None if poses is None else np.asarray(poses)[None])[0]
     bad = np.flatnonzero(d < clearance - TOUCH_TOL)
-    return sorted(((*cm.pairs[k], float(d[k])) for k in bad), key=lambda t: t[2])
+    # worst first; equal distances (mirror-image pairs) by name, so the order never depends on
+    # which of two equal floats the distance computation happened to make a hair smaller
+    return sorted(((*cm.pairs[k], float(d[k])) for k in bad), key=lambda t: (round(t[2], 12), t[0], t[1]))
 
 
 def home_collisions(robot: Robot) -> list[tuple[str, str, float]]:
