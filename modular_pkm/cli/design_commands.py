@@ -25,7 +25,8 @@ from modular_pkm.support.errors import UserError
               help="Worker processes: more than 1 runs the uncached designs on a Dask LocalCluster "
               "of that many workers (needs modular-pkm[dask]).")
 @click.option("--scheduler", default=None, metavar="ADDRESS",
-              help="Run the uncached designs on the Dask cluster at ADDRESS (e.g. tcp://host:8786).")
+              help="Run the uncached designs on the Dask cluster at ADDRESS (tcp://HOST:PORT, e.g. "
+              "tcp://host:8786); checked first: a scheduler must answer there within 10 s.")
 @click.option("--progress/--no-progress", default=True, show_default=True,
               help="Progress on stderr: a bar on a terminal, a log line every 10 s otherwise.")
 @click.option("--cache", "cache_dir", type=click.Path(path_type=Path), default=None,
@@ -66,6 +67,9 @@ def enumerate_cmd(catalogue, joints: str, spec_path, out, jobs: int, scheduler, 
     if cache_dir is not None and os.path.exists(cache_dir) and not os.path.isdir(cache_dir):
         raise UserError(f"{cache_dir}: is not a folder (--cache takes the cache folder)")
     check_jobs(jobs)
+    if scheduler is not None:        # before any work: a Dask scheduler answers there within 10 s
+        from modular_pkm.design.scheduler import check_scheduler
+        check_scheduler(scheduler)
     cores = os.cpu_count() or 1
     if jobs > cores and scheduler is None:     # a local cluster: more workers than cores only thrash
         click.echo(f"modular-pkm: warning: --jobs {jobs}: this machine has {cores} cores; using {cores}",

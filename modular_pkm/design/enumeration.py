@@ -21,9 +21,10 @@ import numpy as np
 from modular_pkm.description.modules import library_dir
 from modular_pkm.design.evaluation import EVALUATION_VERSION, evaluate
 from modular_pkm.design.legs import LegDesign, config_text, design_config, library_catalogue
+from modular_pkm.design.scheduler import check_scheduler
 from modular_pkm.io.inputs import read_text
 from modular_pkm.io.outputs import write_atomic
-from modular_pkm.support.errors import OutputError, UserError
+from modular_pkm.support.errors import OutputError, UserError, one_line
 from modular_pkm.support.progress import progress as make_progress
 from modular_pkm.support.version import __version__
 
@@ -171,10 +172,11 @@ def _run_on_dask(args, index, jobs: int, scheduler: str | None):
     with contextlib.ExitStack() as stack:
         stack.enter_context(dask.config.set(DASK_TIMEOUTS))
         if scheduler:
+            address = check_scheduler(scheduler)         # a Dask scheduler answers there, within 10 s
             try:
-                client = stack.enter_context(Client(scheduler, timeout="10s"))
-            except (OSError, TimeoutError) as exc:
-                raise UserError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+                client = stack.enter_context(Client(address, timeout="10s"))
+            except Exception as exc:     # dask's ValueError, TypeError, OSError, ...: one line
+                raise UserError(f"--scheduler {scheduler}: cannot connect ({one_line(exc)})") from None
             workers = max(1, len(client.scheduler_info().get("workers", {})))
         else:
             workers = min(jobs, len(args))
