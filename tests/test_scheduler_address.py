@@ -109,5 +109,5 @@ def test_fuzz_scheduler_addresses(address):
 def test_a_real_scheduler_passes():
     """The probe reads a real Dask scheduler's handshake (so the refusals above could fail)."""
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster:
+    with distributed.LocalCluster(n_workers=0, processes=False, protocol="tcp://", dashboard_address=None) as cluster:
         assert check_scheduler(cluster.scheduler_address, deadline=5) == cluster.scheduler_address
