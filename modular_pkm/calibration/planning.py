@@ -337,8 +337,10 @@ def plan_poses(robot: ModelLike, n: int = 50, candidates: int = 5000, criterion:
     >>> plan.region, bool(plan.heldout_passive_rms < plan.heldout_random_passive_rms)
     ('box +-30 mm, +-5 deg around home', True)
     """
+    from modular_pkm.kinematics import as_robot
     from modular_pkm.support.errors import UserError
 
+    robot = as_robot(robot)              # a Robot, a model, or a URDF path
     if criterion not in CRITERIA:
         raise UserError(f"--criterion {criterion}: choose from {', '.join(CRITERIA)}")
     if n < 1 or candidates < n:

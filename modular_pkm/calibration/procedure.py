@@ -27,7 +27,7 @@ from modular_pkm.calibration.result import CalibrationResult
 from modular_pkm.calibration.trust import TrustCheck, trust_checks
 from modular_pkm.calibration.uncertainty import data_covariance, fit_uncertainty, passive_reading_std
 from modular_pkm.io.measurements import read_readings
-from modular_pkm.kinematics.modes import with_geometry, with_readings_mode
+from modular_pkm.kinematics.modes import as_robot, with_geometry, with_readings_mode
 from modular_pkm.model import poe
 from modular_pkm.model.kinematic_model import ModelLike, anchor_distances, anchor_pair_names, as_model
 from modular_pkm.model.readings import CalibrationWarning, check_measurements, count_distinct_rows
@@ -74,11 +74,24 @@ def known_distance_dict(known: Optional[Mapping[Any, Any]], names: Sequence[str]
 
 
 @single_threaded_blas()
+def check_max_iter(max_iter: Any) -> int:
+    """``max_iter`` if it is a whole number of iterations >= 1, else the UserError the
+    command line shows for ``--max-iter``.
+
+    >>> check_max_iter(0)
+    Traceback (most recent call last):
+    modular_pkm.support.errors.UserError: --max-iter: must be at least 1, got 0
+    """
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+        raise UserError(f"--max-iter: must be at least 1, got {max_iter!r}")
+    return int(max_iter)
+
+
 def calibrate(robot: ModelLike, readings: Any, *, known_distances: Optional[Mapping[str, float]] = None,
               holdout: int = 0, max_iter: int = DEFAULT_MAX_ITER, noise: Union[None, float, str, Mapping[str, float]] = None,
               prior: PriorChoice = "catalogue", robust: str = "cauchy",
               label: Optional[str] = None) -> CalibrationResult:
-    """Calibrate ``robot`` (a loaded nominal Robot, or its kinematic model) from joint
+    """Calibrate ``robot`` (a loaded nominal Robot, its kinematic model, or its URDF path) from joint
     readings: an (m, N) array in ``robot.joint_names`` order, or the path of a
     measurement CSV (read with the robot's checks, :func:`~modular_pkm.io.measurements.read_readings`).
 
@@ -121,6 +134,8 @@ def calibrate(robot: ModelLike, readings: Any, *, known_distances: Optional[Mapp
     >>> float(np.round(result.distances.sum() - result.nominal_distances.sum(), 12))
     0.0
     """
+    robot = as_robot(robot)              # a Robot, a model, or a URDF path
+    check_max_iter(max_iter)
     if isinstance(readings, (str, os.PathLike)):
         label = str(readings) if label is None else label
         readings = read_readings(readings, robot)

@@ -157,8 +157,8 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
     from modular_pkm.kinematics import load_robot
     from modular_pkm.model.robot import written_urdf_bytes
 
-    if max_iter < 1:
-        raise UserError(f"--max-iter: must be at least 1, got {max_iter}")
+    from modular_pkm.calibration.procedure import check_max_iter
+    check_max_iter(max_iter)
     if holdout < 0:
         raise UserError(f"--holdout: must be 0 or more, got {holdout}")
     known_distances = _parse_known(known)

@@ -337,6 +337,7 @@ def simulate(robot: ModelLike, n_poses: int, *, seed: int = 0, noise: float = 0.
     >>> float(np.sqrt(np.mean(d ** 2)))
     0.0081
     """
+    robot = kin.as_robot(robot)          # a Robot, a model, or a URDF path
     if n_poses < 1:
         raise UserError(f"n_poses must be at least 1, got {n_poses}")
     require_memory(f"{n_poses} poses", n_poses, BYTES_PER_POSE, "pose",

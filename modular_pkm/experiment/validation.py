@@ -164,8 +164,9 @@ def validate(robot: ModelLike, readings: Any, *, label: Optional[str] = None) ->
     >>> bool(mp.validate(sim.actual, sim.readings).rms < 1e-9)
     True
     """
-    from modular_pkm.kinematics import with_readings_mode
+    from modular_pkm.kinematics import as_robot, with_readings_mode
 
+    robot = as_robot(robot)              # a Robot, a model, or a URDF path
     if isinstance(readings, (str, os.PathLike)):
         label = str(readings) if label is None else label
         readings = read_readings(readings, robot)

@@ -39,6 +39,33 @@ STRING_LABEL = "<urdf string>"
 # ---------------------------------------------------------------------------
 
 
+def urdf_file(urdf: Any, what: str = "a robot") -> StrPath:
+    """``urdf`` if it can be the path of a URDF file (str or os.PathLike), else a URDFError that
+    says what was given without echoing it: URDF text (a robot is a URDF *and* its sidecar, so
+    it is read from files), a string that cannot be a file name (a newline, or longer than
+    4096 characters), or another object.
+
+    >>> urdf_file('<robot name="r"/>')
+    Traceback (most recent call last):
+    modular_pkm.support.errors.URDFError: a robot: given URDF text (17 characters), expected the path of a .urdf file ...
+    >>> urdf_file(3)
+    Traceback (most recent call last):
+    modular_pkm.support.errors.URDFError: a robot: expected the path of a .urdf file, got int
+    """
+    if isinstance(urdf, bytes):
+        urdf = urdf.decode("utf-8", errors="replace")
+    if isinstance(urdf, str):
+        if urdf.lstrip().startswith("<"):
+            raise URDFError.at(what, f"given URDF text ({len(urdf)} characters), expected the path of a .urdf "
+                               "file (with its sidecar .yaml beside it); write the text to a file first")
+        if "\n" in urdf or len(urdf) > 4096:
+            raise URDFError.at(what, f"given {len(urdf)} characters of text, expected the path of a .urdf file")
+        return urdf
+    if isinstance(urdf, os.PathLike):
+        return urdf
+    raise URDFError.at(what, f"expected the path of a .urdf file, got {type(urdf).__name__}")
+
+
 def read_urdf_bytes(path: StrPath) -> bytes:
     """The raw bytes of the file ``path``; URDFError if it is not a readable regular file,
     or is named ``.yaml``/``.yml`` (a configuration or a sidecar given where the URDF goes).

@@ -89,6 +89,7 @@ from modular_pkm.kinematics.modes import (
                                             settle_mode,
                                             with_geometry,
                                             with_readings_mode,
+                                            as_robot,
 )
 from modular_pkm.kinematics.paden_kahan import closed_form_geometry
 from modular_pkm.kinematics.statics import (
@@ -113,7 +114,7 @@ __all__ = [
     "distance_jacobian_wrt_passive", "forward_displacement", "forward_displacement_batch",
     "actuation_jacobian", "actuation_condition", "actuation_condition_batch",
     "working_mode", "search_home", "general_home_pose", "settle_mode", "mode_fits", "readings_branches",
-    "resolve_working_mode", "load_robot", "with_readings_mode", "with_geometry",
+    "resolve_working_mode", "load_robot", "as_robot", "with_readings_mode", "with_geometry",
     "home_pose", "level_pose", "sample_poses", "rotvec_to_matrix",
     "Payload", "Capacity", "PlatformSpeed", "holding_efforts", "payload_capacity", "platform_speed",
 ]

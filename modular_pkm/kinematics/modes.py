@@ -19,7 +19,6 @@ parent's mode, settled on its own geometry (:func:`with_geometry`).
 from __future__ import annotations
 
 import itertools
-from pathlib import Path
 from typing import Any, Callable, Optional, Sequence, TypeVar, cast
 
 import numpy as np
@@ -413,7 +412,22 @@ def load_robot(urdf: Any, *, readings: Any = None) -> Robot:
     def resolve(tree: RobotTree, legs: LegSet, declared: Optional[WorkingMode]) -> WorkingMode:
         return resolve_working_mode(tree, legs, declared, readings)
 
-    return read_robot(Path(urdf), resolve_mode=resolve)
+    return read_robot(urdf, resolve_mode=resolve)      # read_robot refuses URDF text, not a path
+
+
+def as_robot(robot: Any) -> Any:
+    """``robot`` itself (a Robot or a kinematic model), or the Robot :func:`load_robot` reads
+    when it is the path of a URDF (str or os.PathLike): the API's functions take either, as
+    the command line takes a file. URDF text or another object is a one-line URDFError.
+
+    >>> as_robot(paper_robot) is paper_robot, as_robot(paper_robot.urdf_path).name
+    (True, 'paper_rrrs')
+    """
+    from modular_pkm.io.urdf import urdf_file
+
+    if isinstance(robot, (LegSet, RobotTree)):
+        return robot
+    return load_robot(urdf_file(robot))
 
 
 Derived = TypeVar("Derived", bound=ModelLike)

@@ -38,6 +38,8 @@ def check_measurements(robot: ModelLike, readings: npt.ArrayLike, label: str = "
     if M.ndim != 2 or M.shape[1] != len(names):
         raise MeasurementError.at(label, f"expected a table of {len(names)} columns ({', '.join(names)}), "
                                 f"got shape {M.shape}")
+    if M.shape[0] == 0:
+        raise MeasurementError.at(label, "no readings (a table of 0 poses)")
     bad = np.argwhere(~np.isfinite(M))
     if bad.size:
         i, j = bad[0]

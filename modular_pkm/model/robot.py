@@ -34,7 +34,8 @@ from lxml import etree
 
 from modular_pkm.io.outputs import OutputSet, joined
 from modular_pkm.io.sidecar import dump_sidecar, read_sidecar, sidecar_path
-from modular_pkm.io.urdf import add_header_comment, decode_urdf_bytes, parse_xml_bytes, read_urdf_bytes, splice_origins
+from modular_pkm.io.urdf import (add_header_comment, decode_urdf_bytes, parse_xml_bytes, read_urdf_bytes, splice_origins,
+                                 urdf_file)
 from modular_pkm.io.urdf_frames import TOOL_LINK, add_fixed_link, split_world
 from modular_pkm.model.gepetto import infer_legs, with_file_names
 from modular_pkm.model.kinematic_model import KinematicLeg, KinematicModel, LegSet
@@ -222,7 +223,7 @@ def read_robot(urdf_path: StrPath, *, resolve_mode: Optional[ModeResolver] = Non
     Traceback (most recent call last):
     modular_pkm.support.errors.URDFError: ...robot.urdf: file not found
     """
-    path = Path(urdf_path)
+    path = Path(urdf_file(urdf_path))
     return robot_from_urdf(read_urdf_bytes(path), read_sidecar(path), path, resolve_mode=resolve_mode)
 
 
@@ -235,7 +236,7 @@ def read_tree(urdf_path: StrPath) -> tuple[RobotTree, LegSet, Optional[WorkingMo
     >>> tree, legs, declared.branches
     (RobotTree('paper_rrrs' from robot.urdf: 3 legs, nq=16), LegSet('paper_rrrs', 3 legs, 9 joints), (1, 1, 1))
     """
-    path = Path(urdf_path)
+    path = Path(urdf_file(urdf_path))
     return tree_from_urdf(read_urdf_bytes(path), read_sidecar(path), path)
 
 
