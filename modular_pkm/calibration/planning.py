@@ -341,6 +341,8 @@ def plan_poses(robot: ModelLike, n: int = 50, candidates: int = 5000, criterion:
     from modular_pkm.support.errors import UserError
 
     robot = as_robot(robot)              # a Robot, a model, or a URDF path
+    if not (math.isfinite(sigma) and sigma > 0):      # inf would whiten every pose to nothing
+        raise UserError(f"--noise {sigma}: must be a positive, finite reading noise in rad")
     if criterion not in CRITERIA:
         raise UserError(f"--criterion {criterion}: choose from {', '.join(CRITERIA)}")
     if n < 1 or candidates < n:

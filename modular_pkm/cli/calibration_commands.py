@@ -309,8 +309,6 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
     from modular_pkm.io.measurements import read_measurements, write_measurements
     from modular_pkm.kinematics import load_robot
 
-    if not (noise > 0):
-        raise UserError(f"--noise {noise}: must be a positive reading noise in rad")
     tour_files = _tour_files(trajectory, dwell, joint_speed)
     csv_region = region is not None and Path(region).suffix.lower() == ".csv"
     with command_files(robots_in=[urdf], outputs=[out_csv, plot_path, *tour_files], force=force,

@@ -9,6 +9,7 @@ command writes all of its outputs or none.
 """
 from __future__ import annotations
 
+import errno
 import functools
 import sys
 import warnings
@@ -19,12 +20,20 @@ import click
 from modular_pkm.support.errors import OutputError, UserError, one_line
 
 
+#: errno values of a disk that is full or read-only (ENOSPC, EDQUOT, EROFS).
+_FULL_OR_READ_ONLY = {errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC), errno.EROFS}
+
+
 def user_errors(fn):
-    """Turn UserError into 'modular-pkm: error: ...' and exit status 2 (no traceback)."""
+    """Turn UserError into 'modular-pkm: error: ...' and exit status 2 (no traceback); the
+    environment the command reads (MODULAR_PKM_PROGRESS_INTERVAL) is checked first."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
+        from modular_pkm.support.progress import env_interval
+
         try:
+            env_interval()          # a bad MODULAR_PKM_PROGRESS_INTERVAL is refused before any work
             with warnings.catch_warnings():
                 warnings.showwarning = functools.partial(_warning_line, warnings.showwarning)
                 return fn(*args, **kwargs)
@@ -34,6 +43,14 @@ def user_errors(fn):
         except OSError as exc:
             # a file the system refused (disk full, read-only, ...) that no check caught: the
             # user's environment, not a bug, so one line too; without a file name it is a bug
+            if exc.filename is None and exc.errno in _FULL_OR_READ_ONLY:
+                # a write that names no file (a full or read-only disk, mid-write): say where the
+                # temporary files go, the usual culprit, and how to move them
+                import tempfile
+
+                click.echo(f"modular-pkm: error: {one_line(exc.strerror or exc)} while writing (temporary files go "
+                           f"to {tempfile.gettempdir()}: set TMPDIR to a folder with room)", err=True)
+                sys.exit(2)
             if exc.filename is None:
                 raise
             click.echo(f"modular-pkm: error: {exc.filename}: {one_line(exc.strerror or exc)}", err=True)

@@ -47,6 +47,7 @@ from pathlib import Path
 from lxml import etree
 
 from modular_pkm.description import modules
+from modular_pkm.description.catalogue_schema import NAME_MAX, NAME_PATTERN  # names here and in the catalogue
 from modular_pkm.io.safe_yaml import load_yaml_file
 from modular_pkm.io.sidecar import GENERATED_MARK
 from modular_pkm.io.urdf import xml_comment_text  # noqa: F401  (description imports it from here)
@@ -54,9 +55,6 @@ from modular_pkm.support.errors import ConfigError
 
 _MODULE_KEYS = {"module", "name", "model", "xyz", "rpy", "rpy_deg", "active"}
 
-#: The identifier grammar of every name in a configuration.
-NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
-NAME_MAX = 64
 SIZE_MIN, SIZE_MAX = 1e-4, 10.0          # m
 POSITION_MAX = 10.0                      # m
 ANGLE_MAX = 4 * math.pi                  # rad

@@ -11,8 +11,16 @@ field.
 from __future__ import annotations
 
 import math
+import re
 
 from modular_pkm.support.errors import UserError
+
+#: The identifier grammar of every name in a configuration and of every model in a catalogue
+#: (a model name becomes part of link names and of the generated xacro's attributes).
+NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+NAME_MAX = 64
+#: Largest magnitude of any catalogue number (SI units: no module is 1e6 m, kg or N m).
+VALUE_MAX = 1e6
 
 #: Section -> (whether it maps model names to entries, {model or '*': required numeric fields}).
 REQUIRED: dict[str, tuple[bool, dict[str, tuple[str, ...]]]] = {
@@ -58,6 +66,10 @@ def check_catalogue(cat, where) -> dict:
             raise UserError(f"{where}: {section}: expected a mapping")
         entries = value.items() if by_model else [(None, value)]
         for model, entry in entries:
+            if model is not None and not (isinstance(model, str) and len(model) <= NAME_MAX
+                                          and NAME_PATTERN.fullmatch(model)):
+                raise UserError(f"{where}: {section}: model name {model!r} is not a name (a letter, then "
+                                f"letters, digits or _, at most {NAME_MAX} characters)")
             name = f"{section}.{model}" if model is not None else section
             fields = required.get(model if model is not None else "*", required.get("*"))
             if fields is None:
@@ -89,6 +101,8 @@ def _check_entry(entry, fields, where: str) -> None:
             continue
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise UserError(f"{where}.{key}: expected a finite number, got {value!r}")
+        if abs(value) > VALUE_MAX:
+            raise UserError(f"{where}.{key}: {value!r} is beyond {VALUE_MAX:g} (SI units: m, kg, N, rad)")
         if not text.startswith(SOURCE_KINDS) or not text.split(":", 1)[1].strip():
             raise UserError(f"{where}.{key}: source {text!r} must start with one of "
                             f"{', '.join(SOURCE_KINDS)} (estimated: give the reason)")

@@ -43,9 +43,11 @@ def configs_dir() -> Path:
 
 def resolve_config(config: str | os.PathLike[str]) -> Path:
     """A configuration path as given, or the shipped example of that name (``"paper_rrrs"``:
-    a name with no suffix that is no file); UserError naming the shipped ones for a typo."""
+    a name with no suffix that is no file: a folder of that name, e.g. the output of
+    ``generate paper_rrrs -o paper_rrrs``, does not hide the example); UserError naming the
+    shipped ones for a typo."""
     config = Path(config)
-    if config.exists() or config.suffix:
+    if config.suffix or (config.exists() and not (config.is_dir() and (configs_dir() / f"{config}.yaml").is_file())):
         return config
     shipped = configs_dir() / f"{config}.yaml"
     if not shipped.exists():    # a typo of a shipped name would only say "file not found"

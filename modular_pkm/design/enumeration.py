@@ -65,6 +65,22 @@ def default_cache_dir() -> Path:
     return Path(base) / "modular-pkm" / "enumerate"
 
 
+def check_cache_dir(cache_dir) -> Path:
+    """``cache_dir`` (a Path) if rows can be stored there: a folder, or a path whose nearest
+    existing folder we may write into (the rest is made when the first row is stored); else an
+    OutputError now, before the first design is built (a read-only cache would otherwise fail
+    only once a design's row is computed)."""
+    cache_dir = Path(cache_dir)
+    folder = cache_dir
+    while not os.path.lexists(folder) and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise OutputError(f"{cache_dir}: cannot use as the cache folder ({folder} is not a folder)")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"{cache_dir}: cannot use as the cache folder ({folder} is read-only)")
+    return cache_dir
+
+
 def _cache_path(design: LegDesign, cache_dir, seed: int, library=None):
     return Path(cache_dir) / f"{design.slug}-{seed}-{_cache_key(design, library)}.json"
 
@@ -131,6 +147,8 @@ def enumerate_designs(designs, cache_dir=None, seed: int = 0, jobs: int = 1, pro
     designs = list(designs)
     rows: list = [cached_row(d, cache_dir, seed, library) for d in designs]
     todo = [i for i, r in enumerate(rows) if r is None]
+    if todo:                 # rows will be stored: a read-only cache is refused now, not after a design
+        check_cache_dir(cache_dir)
 
     def done(i, row):
         rows[i] = row

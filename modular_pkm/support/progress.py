@@ -18,6 +18,7 @@ count at that rate.
 """
 from __future__ import annotations
 
+import math
 import os
 import sys
 import time
@@ -25,6 +26,30 @@ from typing import Any, Callable, Literal, Optional, TextIO
 
 #: Seconds between log lines when the stream is not a terminal (env MODULAR_PKM_PROGRESS_INTERVAL).
 DEFAULT_INTERVAL = 10.0
+
+
+def env_interval() -> float:
+    """Seconds between log lines: ``MODULAR_PKM_PROGRESS_INTERVAL`` if set, else
+    :data:`DEFAULT_INTERVAL`; a UserError (one line) if it is not a positive finite number.
+
+    >>> os.environ["MODULAR_PKM_PROGRESS_INTERVAL"] = "abc"
+    >>> env_interval()
+    Traceback (most recent call last):
+    modular_pkm.support.errors.UserError: MODULAR_PKM_PROGRESS_INTERVAL=abc: must be a number of seconds > 0
+    >>> del os.environ["MODULAR_PKM_PROGRESS_INTERVAL"]
+    """
+    from modular_pkm.support.errors import UserError
+
+    text = os.environ.get("MODULAR_PKM_PROGRESS_INTERVAL")
+    if text is None:
+        return DEFAULT_INTERVAL
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise UserError(f"MODULAR_PKM_PROGRESS_INTERVAL={text[:40]!s}: must be a number of seconds > 0")
+    return value
 
 
 def format_duration(seconds: float) -> str:
@@ -55,7 +80,7 @@ class Progress:
         self.stream = sys.stderr if stream is None else stream
         self.enabled = bool(enabled) and self.total > 0
         if interval is None:
-            interval = float(os.environ.get("MODULAR_PKM_PROGRESS_INTERVAL", DEFAULT_INTERVAL))
+            interval = env_interval()
         self.interval = interval
         self.clock = clock
         self.n = 0
