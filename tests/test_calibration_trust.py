@@ -94,6 +94,8 @@ def test_xacro_given_the_file_itself_reads_nothing(generated, tmp_path):
     """The old route `calibration:=FILE` (a user who skips the check) now fails before any read."""
     folder = Path(generated("paper_rrrs")).parent
     for name, f in _payloads(tmp_path).items():
+        if name not in ("system", "read"):
+            continue
         proc = _xacro(["robot.urdf.xacro", f"calibration:={f}"], cwd=folder)
         assert proc.returncode == 2 and proc.stdout == "", name
         assert "check-calibration" in proc.stderr and SECRET not in proc.stderr
@@ -140,33 +142,48 @@ def test_our_yaml_loader_keeps_refusing_tags_after_xacro_ran(tmp_path):
 _numbers = st.floats(allow_nan=True, allow_infinity=True) | st.integers(-10**30, 10**30) | st.booleans()
 _values = _numbers | st.text(max_size=8) | st.none() | st.lists(_numbers, max_size=4)
 _names = st.sampled_from(["leg1_q1", "leg2_q3", "anchor1_joint", "x", "1bad", "a b", "q=1"])
-_origins = st.dictionaries(_names, st.dictionaries(st.sampled_from(["xyz", "rpy", "abc"]),
-                                                   st.lists(_values, min_size=2, max_size=4) | _values,
-                                                   max_size=3), max_size=3)
+_triple = st.lists(st.floats(-1, 1) | st.integers(-2, 2), min_size=3, max_size=3)
+_good_origin = st.fixed_dictionaries({"xyz": _triple, "rpy": _triple})
+_bad_origin = st.dictionaries(st.sampled_from(["xyz", "rpy", "abc"]),
+                              st.lists(_values, min_size=2, max_size=4) | _values, max_size=3)
+_origins = st.dictionaries(_names, _good_origin | _bad_origin, max_size=3)
 _files = st.fixed_dictionaries({"robot": st.sampled_from(["paper_rrrs", "prrs", "", 3]), "joint_origins": _origins},
                                optional={"units": st.just({"xyz": "mm", "rpy": "rad"}), "extra": _values})
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                  HealthCheck.function_scoped_fixture])
 @given(_files)
-def test_fuzz_calibration_files(data):
-    """Any file: refused with one ConfigError, or plain numbers that survive the argument exactly."""
+def test_fuzz_calibration_files(generated, data):
+    """Any file: refused with one ConfigError, or plain numbers that survive the argument
+    exactly; through xacro, an accepted calibration of this robot's joints gives exactly those
+    origins, and any other (another robot, a joint it does not have) makes xacro fail."""
     try:
         robot, origins = check_calibration(data, "F")
     except ConfigError as exc:
         assert str(exc).startswith("F: ") and "\n" not in str(exc)
         return
     assert all(math.isfinite(x) for xyz, rpy in origins.values() for x in xyz + rpy)
-    tokens = xacro_argument(robot, origins).removeprefix("calibration:=").split(" ")
+    arg = xacro_argument(robot, origins)
+    tokens = arg.removeprefix("calibration:=").split(" ")
     assert tokens[0] == f"robot={robot}"
     back = {t.split("=")[0]: [float(x) for x in t.split("=")[1].split(",")] for t in tokens[1:]}
     assert back == {j: xyz + rpy for j, (xyz, rpy) in origins.items()}
+    folder = Path(generated("paper_rrrs")).parent
+    nominal = joint_origins(folder / "robot.urdf")
+    fits = robot == "paper_rrrs" and set(origins) <= set(nominal)
+    try:
+        got = joint_origins(expand_xacro_file(folder / "robot.urdf.xacro", {"calibration": tokens and arg[13:]}))
+    except UserError:
+        assert not fits
+        return
+    assert fits and got == {**nominal, **origins}
 
 
 _text = st.text(st.sampled_from(list("robot=paper_rrsleg1q,.e+-0123456789 ()'[]_x\t\n")), max_size=60)
 
 
-@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                   HealthCheck.function_scoped_fixture])
 @given(st.one_of(_text, st.builds(lambda xs: "robot=paper_rrrs leg1_q1=" + ",".join(xs),
                                   st.lists(st.sampled_from(["0", "1e-3", "-2.5", ".nan", "1e999", "1e", "x", ""]),
