@@ -65,7 +65,7 @@ def _origins(path: str) -> dict:
 def test_the_lab_loop_page_runs_as_written(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     commands = page_commands(PAGE.read_text())
-    assert [c.split()[0] for c in commands] == ["modular-pkm"] * 2 + ["ros2"] * 2 + ["modular-pkm"] * 4 + \
+    assert [c.split()[0] for c in commands] == ["modular-pkm"] * 2 + ["ros2"] * 2 + ["modular-pkm"] * 5 + \
         ["xacro", "check_urdf"]
     printed = []
     for command in commands:
@@ -78,7 +78,12 @@ def test_the_lab_loop_page_runs_as_written(tmp_path, monkeypatch):
             res = cli_run(*args[1:])
             assert res.exit_code == 0, (command, res.output)
             printed.append(res.output)
-        else:
+        else:       # "$(modular-pkm ...)" as the shell substitutes it: the command's stdout
+            for i, a in enumerate(args):
+                if a.startswith("$(modular-pkm ") and a.endswith(")"):
+                    res = cli_run(*shlex.split(a[2:-1])[1:])
+                    assert res.exit_code == 0, (a, res.output)
+                    args[i] = res.stdout.strip()
             proc = subprocess.run(args, capture_output=True, text=True, timeout=120)
             assert proc.returncode == 0, (command, proc.stderr)
     # readings: home + 50 poses; calibrate: converged with the noise from the readings; validate: the
