@@ -1,10 +1,9 @@
-"""Calibration the ROS way: a YAML file of corrected joint origins that the xacro reads.
+"""Calibration files: YAML data of corrected joint origins, and the xacro argument made of them.
 
-As UR's description reads ``default_kinematics.yaml``, a generated
-``robot.urdf.xacro`` takes ``calibration:=FILE`` and replaces the nominal
-``<origin>`` of every joint FILE lists::
+A generated ``robot.urdf.xacro`` replaces the nominal ``<origin>`` of every joint a
+calibration lists, given as numbers on its command line (not as the file: see below)::
 
-    xacro robot.urdf.xacro calibration:=C.calibration.yaml   # = the joint origins of C.urdf
+    xacro robot.urdf.xacro "$(modular-pkm check-calibration C.calibration.yaml --xacro-arg)"   # = C.urdf's origins
 
 ``modular-pkm calibrate -o C.urdf`` writes ``C.calibration.yaml`` beside
 ``C.urdf``. Its format (SI units, URDF conventions)::
