@@ -25,7 +25,7 @@ def parse_com(text: str) -> tuple[float, float, float]:
     return x, y, z
 
 
-@click.command("loads", short_help="Efforts, payload capacity and platform speed over the workspace.")
+@click.command("loads", short_help="Efforts, payload capacity and speed over the workspace.")
 @click.argument("urdf", type=click.Path(path_type=Path))
 @click.option("--payload", "mass", default=0.0, show_default=True, type=float,
               help="Payload mass on the platform (kg).")

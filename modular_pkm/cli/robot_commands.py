@@ -45,7 +45,7 @@ def generate(config: Path, out_dir: Path, ros_package, force: bool):
     click.echo(collision_summary(robot))
 
 
-@click.command()
+@click.command(short_help="List the shipped example configurations.")
 def configs():
     """List the example configurations shipped with the package."""
     from modular_pkm.description.modules import configs_dir
