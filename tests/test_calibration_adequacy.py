@@ -92,3 +92,18 @@ def test_per_joint_noise_changes_the_whitening_as_stated(paper_robot, clean):
 def test_bad_noise_statements_are_user_errors(paper_robot, clean, spec, words):
     with pytest.raises(UserError, match=words):
         mp.calibrate(paper_robot, clean[:40], noise=spec)
+
+
+def test_many_poses_are_checked_on_an_evenly_spaced_subset(paper_robot, clean, monkeypatch):
+    """Beyond ADEQUACY_MAX_POSES the check tests an evenly spaced subset (bounded memory for a
+    streamed fit): the cyclic error is still named, and the text says how many poses it saw."""
+    from modular_pkm.calibration import trust
+
+    monkeypatch.setattr(trust, "ADEQUACY_MAX_POSES", 45)
+    R = _noisy(clean)
+    R[:, 3] += np.deg2rad(0.1) * np.sin(100 * clean[:, 3] + 0.4)
+    check = _check(mp.calibrate(paper_robot, R), "model")
+    assert not check.ok and check.figures["findings"][0]["joint"] == "leg2_q1"
+    assert "on 45 of 60 poses, evenly spaced" in check.text
+    clean_check = _check(mp.calibrate(paper_robot, _noisy(clean)), "model")
+    assert clean_check.ok and "on 45 of 60 poses" in clean_check.text

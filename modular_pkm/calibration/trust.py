@@ -47,6 +47,10 @@ CHI2_P = 1e-6                # two-sided chi-square test of the stated noise
 MAX_PLAUSIBLE_NOISE = 1e-2   # rad (or m): an estimated reading noise beyond this is no encoder
 TOLERANCE_SIGMAS = 10.0      # a correction beyond this many tolerance std is no assembly error
 MAX_OUTLIER_FRACTION = 0.25
+#: Poses the model check tests at most, evenly spaced over the readings: its regressors take
+#: ~20 kB a pose, so a streamed fit of 50,000 poses would need a gigabyte for them, and a few
+#: thousand poses already resolve an effect of the noise's order (the check's tests use 60).
+ADEQUACY_MAX_POSES = 4096
 
 
 @dataclass(frozen=True)
@@ -171,17 +175,25 @@ def model_check(fit: FitResult, Qs: Sequence[FloatArray], gauge: Gauge, sigma: f
     >>> check.ok, check.figures["findings"][0]["joint"], check.figures["findings"][0]["shape"]
     (False, 'leg1_q2', 'periodic-99.9')
     """
+    m = Qs[0].shape[0]
+    weights = fit.pose_weights
+    subset = ""
+    if m > ADEQUACY_MAX_POSES:       # memory stays bounded: an evenly spaced subset of the poses
+        pick = np.unique(np.linspace(0, m - 1, ADEQUACY_MAX_POSES).round().astype(int))
+        Qs = [np.asarray(q)[pick] for q in Qs]
+        weights = None if weights is None else np.asarray(weights)[pick]
+        subset = f" on {pick.size} of {m} poses, evenly spaced"
     findings, n_tests = residual_structure(fit.chains, fit.a, Qs, gauge, sigma, joint_names,
-                                           weights=fit.pose_weights, joint_scale=joint_scale,
+                                           weights=weights, joint_scale=joint_scale,
                                            estimated=estimated)
     if not findings:
-        return _check("model", True, f"no structure in the whitened residual beyond the noise ({n_tests} tests of "
+        return _check("model", True, f"no structure in the whitened residual beyond the noise{subset} ({n_tests} tests of "
                       f"trends, curvature, cyclic errors and cross-leg terms, family-wise p {ADEQUACY_P:g})",
                       tests=n_tests, p_limit=ADEQUACY_P, findings=[])
     what = "; ".join(f"{fd.joint}: {fd.description} (chi-square {fd.statistic:.3g} for {fd.dof} dof, "
                      f"p {fd.p_value:.1g}, size {fd.amplitude:.2g} rad or m)" for fd in findings[:4])
     more = f" and {len(findings) - 4} more joints" if len(findings) > 4 else ""
-    return _check("model", False, f"the model does not explain these readings: {what}{more}; a reading error "
+    return _check("model", False, f"the model does not explain these readings{subset}: {what}{more}; a reading error "
                   "calibration cannot absorb (gain, deflection, cyclic encoder error), or the wrong robot",
                   tests=n_tests, p_limit=ADEQUACY_P, findings=[fd.to_dict() for fd in findings])
 
