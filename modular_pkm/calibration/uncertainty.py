@@ -38,7 +38,6 @@ import numpy as np
 
 from modular_pkm.calibration import batch
 from modular_pkm.calibration.error_model import identification_matrix, leg_end_jacobian_wrt_parameters
-from modular_pkm.calibration.identification import column_scale
 from modular_pkm.calibration.linearisation import linearise, per_leg_jacobians_wrt_parameters
 from modular_pkm.calibration.parameters import ParameterLayout
 from modular_pkm.model import poe
@@ -444,19 +443,12 @@ def data_covariance(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[Flo
 
 def estimate_covariance(fit: FitResult) -> Optional[FloatArray]:
     """The covariance of the fit's estimate over noise draws (SI units), what the errors of a
-    quantity computed from the calibrated model scatter with: for the MAP fit the sandwich
-    ``C (B^T B / sigma^2) C`` of the posterior C = (B^T B / sigma^2 + L^T L)^-1 (the prior
-    narrows the scatter of weakly seen directions, it does not add to it), the information
-    ``B^T B / sigma^2`` being the pseudo-inverse of ``covariance_data``; for a plain fit
+    quantity computed from the calibrated model scatter with: for the MAP fit its sandwich
+    ``C (B^T B / sigma^2) C`` (``fit.covariance_sandwich``, C the posterior: the prior narrows
+    the scatter of weakly seen directions, it does not add to it); for a plain fit
     ``covariance_data`` itself. None when the fit has no covariance. Checked against the
     scatter over noise draws by ``benchmarks/end_effector.py`` (the tool's error it predicts).
     """
-    if fit.covariance is None or fit.covariance_data is None:
-        return None
-    if fit.estimator != "map":
-        return fit.covariance_data
-    S = np.outer(*(2 * [column_scale(ParameterLayout(tuple(c.n for c in fit.chains)), fit.length_scale)]))
-    Cp, Cd = fit.covariance / S, fit.covariance_data / S        # scaled units: rotations per length scale
-    info = np.linalg.pinv(Cd, rcond=1e-12, hermitian=True)
-    out: FloatArray = (Cp @ info @ Cp) * S
-    return out
+    if fit.estimator == "map":
+        return fit.covariance_sandwich
+    return fit.covariance_data
