@@ -790,3 +790,97 @@ def test_panel_data_names_roles_planned_and_in_memory_poses(paper_robot, ghost_u
     assert hud_data(Viewer(paper_robot).play(planned))["planned"] is True
     page = Viewer(paper_robot).play(planned).static_html()
     assert "planned poses: passive joints predicted, not measured" in page
+
+
+@pytest.fixture(scope="module")
+def actual_urdf(paper_robot, tmp_path_factory):
+    """A third model of the paper robot (a stand-in for the actual one): anchors moved otherwise than the ghost's."""
+    anchors = paper_robot.anchor_points + np.array([[0.006, 0.0, 0.0], [0.0, -0.001, 0.002], [0.001, 0.0, 0.002]])
+    actual = with_kinematics(paper_robot, paper_robot.kin.replace(anchor_points=anchors))
+    return write_robot(actual, tmp_path_factory.mktemp("actual") / "actual.urdf")
+
+
+def test_three_models_in_one_page(paper_urdf, paper_robot, ghost_urdf, actual_urdf, poses_csv, tmp_path):
+    """nominal, calibrated and actual in one page: three role labels in the panel's data and legend,
+    the two ghosts wireframes of two colours far from each other and from every part of the solid model,
+    the third placed by its own forward displacement of the same active joints."""
+    import json
+    import re
+
+    from modular_pkm.kinematics import leg_ends
+    from modular_pkm.viz.model_nodes import ACTUAL_RGBA
+
+    out = tmp_path / "three.html"
+    result = cli_run("view", paper_urdf, "--compare", ghost_urdf, "--actual", actual_urdf,
+                     "--poses", poses_csv[0], "--html", out)
+    assert result.exit_code == 0, result.output
+    assert "leg-end discrepancy to actual.urdf" in result.output and "leg-end discrepancy to ghost.urdf" in result.output
+    page = out.read_text()
+    data = json.loads(re.search(r'id="pkm-hud-data">(.*?)</script>', page, re.S).group(1))
+    assert data["roles"] == ["nominal", "calibrated", "actual"]
+    assert data["ghost"] == str(ghost_urdf) and data["actual"] == str(actual_urdf)
+    labels = [item["label"] for item in data["legend"]]
+    for role in ("nominal (solid", "calibrated (ghost: cyan wireframe", "actual (ghost: violet wireframe"):
+        assert sum(label.startswith(role) for label in labels) == 1, labels
+    swatches = {item["label"].split(" ")[0]: item["color"] for item in data["legend"]}
+    assert len({swatches["nominal"], swatches["calibrated"], swatches["actual"]}) == 3
+
+    def rgb(c):
+        return np.array([(c >> 16) & 255, (c >> 8) & 255, c & 255]) / 255
+
+    commands = [c for c in decode_static_commands(page) if c["type"] == "set_object"]
+    parts = {root: [c["object"]["materials"][0] for c in commands if c["path"].startswith(f"/meshcat/{root}/links/")]
+             for root in ("robot", "compare", "actual")}
+    assert parts["compare"] and len(parts["actual"]) == len(parts["compare"])
+    assert not any(m.get("wireframe") for m in parts["robot"])
+    assert all(m["wireframe"] for m in parts["compare"] + parts["actual"])
+    assert {m["color"] for m in parts["compare"]} == {rgb_int(GHOST_RGBA)}
+    assert {m["color"] for m in parts["actual"]} == {rgb_int(ACTUAL_RGBA)}
+    assert np.linalg.norm(np.array(GHOST_RGBA[:3]) - ACTUAL_RGBA[:3]) > 0.8
+    ghost_colours = [np.array(GHOST_RGBA[:3]), np.array(ACTUAL_RGBA[:3])]
+    assert min(np.linalg.norm(rgb(m["color"]) - g) for m in parts["robot"] for g in ghost_colours) > 0.4
+    assert min(np.linalg.norm(np.array(c) - ACTUAL_RGBA[:3]) for c in LEG_RGB) > 0.4
+    # the third model: its own forward displacement of the model's active joints (second route: the batch solver)
+    view = Viewer(paper_robot, compare=ghost_urdf, actual=actual_urdf).play(poses_csv[0])
+    actual = load_robot(actual_urdf)
+    cols = [paper_robot.joint_names.index(n) for n in paper_robot.active_names]
+    Ja, _, ok = forward_displacement_batch(actual, view.joints[:, cols], view.joints)
+    assert ok.all()
+    expected = np.linalg.norm(leg_ends(paper_robot, view.joints) - leg_ends(actual, Ja), axis=2)
+    np.testing.assert_allclose(view.actual_discrepancy.raw, expected, atol=1e-9)
+    assert not np.allclose(view.actual_discrepancy.raw, view.discrepancy)
+
+
+@pytest.mark.parametrize("case", ["other robot", "no compare"])
+def test_cli_bad_third_model(case, paper_urdf, ghost_urdf, generated, tmp_path):
+    """A third model of another robot, or --actual without --compare: one line, exit 2, nothing written."""
+    args = [paper_urdf, "--html", tmp_path / "x.html", "--actual"]
+    if case == "other robot":
+        args += [generated("prrs"), "--compare", ghost_urdf]
+        line = one_error_line(cli_run("view", *args), "prrs", "compare models of the same robot")
+    else:
+        args += [ghost_urdf]
+        line = one_error_line(cli_run("view", *args), "--actual needs --compare")
+    assert line
+    assert not (tmp_path / "x.html").exists()
+
+
+@pytest.mark.slow
+def test_three_model_page_in_chromium(browser, paper_robot, paper_urdf, ghost_urdf, actual_urdf, tmp_path):
+    """The three-model page renders with an empty console; the actual model has its own checkbox, and the
+    gauge toggle puts it back at its raw placement too (its node's matrix the identity; its gauge before)."""
+    _, J = sample_poses(paper_robot, 3, seed=6)
+    view = Viewer(paper_robot, compare=ghost_urdf, actual=actual_urdf).play(J, autoplay=False)
+    page = view.write_html(tmp_path / "three.html")
+    log = load_page(browser, page.as_uri(), len(visual_links_of(paper_urdf)))
+    assert severe(log) == [], log
+    matrix = ("var n = viewer.scene_tree.find(['meshcat', 'actual']).object; n.updateMatrix();"
+              "return [n.visible, n.matrix.elements.slice()];")
+    visible, M = browser.execute_script(matrix)
+    assert visible and not np.allclose(view.actual_discrepancy.gauge.matrix, np.eye(4), atol=1e-6)
+    np.testing.assert_allclose(np.array(M).reshape(4, 4).T, view.actual_discrepancy.gauge.matrix, atol=1e-9)
+    browser.find_element("xpath", "//label[normalize-space(.)='actual']/input").click()
+    assert browser.execute_script(matrix)[0] is False
+    browser.find_element("xpath", "//label[contains(., 'remove gauge motion')]/input").click()
+    np.testing.assert_allclose(browser.execute_script(matrix)[1], np.eye(4).ravel(), atol=1e-12)
+    assert browser.execute_script("return viewer.scene_tree.find(['meshcat', 'compare']).object.visible") is True

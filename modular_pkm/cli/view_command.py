@@ -15,6 +15,9 @@ from modular_pkm.cli.conventions import command_files, force_option, require_suf
               help="Measurement CSV (header: joint names): animate the forward displacement of its poses.")
 @click.option("--compare", type=click.Path(path_type=Path),
               help="A second URDF of the same robot (e.g. calibrated), overlaid as a wireframe ghost.")
+@click.option("--actual", type=click.Path(path_type=Path),
+              help="With --compare: a third URDF of the same robot (e.g. the actual one, as simulated), "
+                   "a violet wireframe; the page then names URDF nominal, --compare calibrated, this actual.")
 @click.option("--html", type=click.Path(path_type=Path),
               help="Write a self-contained page (opens offline) instead of serving.")
 @click.option("--open", "open_browser", is_flag=True, help="Open the page or the served URL in a browser.")
@@ -28,7 +31,7 @@ from modular_pkm.cli.conventions import command_files, force_option, require_suf
 @click.option("--frames", is_flag=True, help="Show the legs' local POE joint frames (a toggle in the page).")
 @force_option
 @user_errors
-def view(urdf: Path, poses, compare, html, open_browser: bool, wait, magnify, speed, frames, force: bool):
+def view(urdf: Path, poses, compare, actual, html, open_browser: bool, wait, magnify, speed, frames, force: bool):
     """Show URDF (+ sidecar) in meshcat: modules, platform, spherical joints, loops.
 
     Without --html it serves meshcat on localhost, prints the URL and keeps
@@ -40,10 +43,12 @@ def view(urdf: Path, poses, compare, html, open_browser: bool, wait, magnify, sp
     if wait is None:
         wait = sys.stdin.isatty() and sys.stdout.isatty()
     serve = html is None and wait
+    if actual is not None and compare is None:
+        raise click.UsageError("--actual needs --compare (the calibrated model to stand beside)")
     # the page is view's only output: checked here, written atomically by show()
-    command_files(inputs=[poses], robots_in=[urdf, compare], outputs=[html], force=force)
+    command_files(inputs=[poses], robots_in=[urdf, compare, actual], outputs=[html], force=force)
     require_suffix(html, "--html", (".html", ".htm"))
-    shown = show(urdf, poses=poses, compare=compare, html=html, open_browser=open_browser,
+    shown = show(urdf, poses=poses, compare=compare, actual=actual, html=html, open_browser=open_browser,
                  serve=serve, echo=click.echo, magnify=magnify, speed=speed, frames=frames)
     if not serve and html is None and shown.html_path is None:
         # a fresh private folder, never a path built from names in the robot's files

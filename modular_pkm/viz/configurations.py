@@ -35,11 +35,11 @@ __all__ = ["Solved", "as_robot", "check_same_joints", "pose_rows", "fitted_confi
 
 @dataclass
 class Solved:
-    """The configurations to draw: one per shown pose, of the model and (if any) of the ghost.
+    """The configurations to draw: one per shown pose, of the model and of each compared model (ghost).
 
     ``rows``: the pose numbers (0-based) shown; ``skipped``: (pose number, reason) of the
     ones left out; ``joints`` (n,N) and ``platform_poses`` (n,4,4) of the model;
-    ``qs`` and ``qs_ghost`` the Pinocchio configurations; ``messages``: what was left out or
+    ``qs`` the Pinocchio configurations, ``qs_ghosts`` one such list per compared model; ``messages``: what was left out or
     drawn another way, in words.
     """
 
@@ -47,7 +47,7 @@ class Solved:
     joints: np.ndarray
     platform_poses: np.ndarray
     qs: list
-    qs_ghost: list = field(default_factory=list)
+    qs_ghosts: list = field(default_factory=list)
     skipped: list = field(default_factory=list)
     messages: list = field(default_factory=list)
 
@@ -131,8 +131,16 @@ def _ghost_still(other, joints) -> tuple[np.ndarray, list[str]]:
         "platform fitted to its leg ends"]
 
 
-def solve_still(robot, other, q=None) -> Solved:
-    """One pose: ``q`` None (the working mode's home), Pinocchio's q (nq,) as given, or joint readings (N,)
+def _others(others) -> list:
+    """None, one compared model or a sequence of them, as a list."""
+    if others is None:
+        return []
+    return [others] if isinstance(others, Robot) else [o for o in others if o is not None]
+
+
+def solve_still(robot, others, q=None) -> Solved:
+    """One pose (each of ``others``, the compared models, by its own forward displacement of the same active
+    joints): ``q`` None (the working mode's home), Pinocchio's q (nq,) as given, or joint readings (N,)
     placed by the forward displacement of their active joints (a UserError if it fails)."""
     if q is None:
         T0, J0 = home_pose(robot)
@@ -153,9 +161,10 @@ def solve_still(robot, other, q=None) -> Solved:
                             f"({len(robot.joint_names)}: {robot.joint_names}), got {q.size} values")
     joints = leg_joints(robot, q0)
     out = Solved(rows=[], joints=joints[None], platform_poses=platform_pose(robot, q0)[None], qs=[q0])
-    if other is not None:
-        q_ghost, out.messages = _ghost_still(other, joints)
-        out.qs_ghost = [q_ghost]
+    for other in _others(others):
+        q_ghost, said = _ghost_still(other, joints)
+        out.qs_ghosts.append([q_ghost])
+        out.messages += said
     return out
 
 
@@ -171,8 +180,9 @@ def _placed_rows(robot, M) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return J, T, np.asarray(ok, dtype=bool)
 
 
-def solve_poses(robot, other, M, label: Optional[str] = None) -> Solved:
-    """Every row of ``M`` (see :func:`pose_rows`) placed; rows the model or the ghost cannot solve skipped.
+def solve_poses(robot, others, M, label: Optional[str] = None) -> Solved:
+    """Every row of ``M`` (see :func:`pose_rows`) placed; rows the model or a compared model (``others``) cannot
+    solve skipped.
 
     Raises a UserError when no row is left.
     """
@@ -180,13 +190,15 @@ def solve_poses(robot, other, M, label: Optional[str] = None) -> Solved:
     J, T, ok = _placed_rows(robot, M)
     cols = np.flatnonzero(robot.active_mask)
     skipped = [(int(i), f"unreachable: {_fd_reason(robot, M[i, cols], M[i])}") for i in np.flatnonzero(~ok)]
-    if other is not None:
-        G = J if M.shape[1] == robot.model.nq else M      # readings: the ghost starts from them too
+    G = J if M.shape[1] == robot.model.nq else M      # readings: the ghosts start from them too
+    placed = []
+    for other in _others(others):
         Jc, Tc, okc = forward_displacement_batch(other, G[:, cols], G)
         okc = np.asarray(okc, dtype=bool)
         skipped += [(int(i), f"unreachable for {file_name(other)}: {_fd_reason(other, G[i, cols], G[i])}")
                     for i in np.flatnonzero(ok & ~okc)]
         ok = ok & okc
+        placed.append((other, Jc, Tc))
     skipped.sort()
     rows = [int(i) for i in np.flatnonzero(ok)]
     if not rows:
@@ -195,6 +207,5 @@ def solve_poses(robot, other, M, label: Optional[str] = None) -> Solved:
     out = Solved(rows=rows, joints=J[ok], platform_poses=T[ok],
                  qs=[configuration(robot, j, t) for j, t in zip(J[ok], T[ok])], skipped=skipped,
                  messages=[f"{label}: skipped pose {i + 1} of {len(M)}: {why}" for i, why in skipped])
-    if other is not None:
-        out.qs_ghost = [configuration(other, j, t) for j, t in zip(Jc[ok], Tc[ok])]
+    out.qs_ghosts = [[configuration(other, j, t) for j, t in zip(Jc[ok], Tc[ok])] for other, Jc, Tc in placed]
     return out

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 
@@ -73,13 +74,19 @@ def auto_magnification(largest: float, size: float, marker_radius: float) -> flo
     return min(MAX_AUTO_MAGNIFY, nice_magnification(target, largest))
 
 
-def discrepancy_sentence(view) -> str:
-    """One sentence with both figures and which is which (the CLI and the page say it)."""
-    d, g = view.discrepancy, view.discrepancy_gauge_free
-    what = "rigid motion and scale" if view.scale_free else "rigid motion"
-    drawn = (f"drawn {view.magnify:g}x from the leg ends" if g.max() >= VISIBLE_DISCREPANCY or view.magnify != 1
-             else "below 1 µm: nothing to magnify")
-    ghost = Path(view.compare_label).name if view.compare_label else file_name(view.compare)
+def discrepancy_sentence(view, other: Optional[Discrepancy] = None, robot=None) -> str:
+    """One sentence with both figures and which is which (the CLI and the page say it): of the
+    view's ghost, or of ``other``, the discrepancy of the compared model ``robot`` (not drawn as segments)."""
+    if other is None:
+        d, g, scale_free = view.discrepancy, view.discrepancy_gauge_free, view.scale_free
+        drawn = (f"drawn {view.magnify:g}x from the leg ends" if g.max() >= VISIBLE_DISCREPANCY or view.magnify != 1
+                 else "below 1 µm: nothing to magnify")
+        ghost = Path(view.compare_label).name if view.compare_label else file_name(view.compare)
+    else:
+        d, g, scale_free = other.raw, other.gauge_free, other.scale_free
+        drawn = "not drawn (the segments are the first ghost's)"
+        ghost = Path(view.actual_label).name if getattr(view, "actual_label", None) else file_name(robot)
+    what = "rigid motion and scale" if scale_free else "rigid motion"
     return (f"leg-end discrepancy to {ghost} after removing the best {what} (the gauge "
             f"the joint readings cannot see): max {_mm(g.max())}, RMS {_mm(np.sqrt(np.mean(g ** 2)))}; "
             f"raw, as each model places its base: max {_mm(d.max())}, RMS {_mm(np.sqrt(np.mean(d ** 2)))}, "

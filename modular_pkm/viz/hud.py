@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from modular_pkm.viz.model_nodes import GHOST_RGBA, MODEL_RGB, PLATFORM_OPACITY, leg_rgb
+from modular_pkm.viz.model_nodes import ACTUAL_RGBA, GHOST_RGBA, MODEL_RGB, PLATFORM_OPACITY, leg_rgb
 
 __all__ = ["hud_html", "hud_data", "css_rgb"]
 
@@ -66,8 +66,13 @@ def _note(view) -> str:
             "at the base centre are the base frame B.")
     if view.compare is not None:
         what = "rigid motion and scale" if view.scale_free else "rigid motion"
-        note = (f"The ghost is moved by the best {what} of its leg ends onto the model's (the gauge "
+        ghost = f"The {view.roles[1]} model" if getattr(view, "actual", None) is not None else "The ghost"
+        note = (f"{ghost} is moved by the best {what} of its leg ends onto the model's (the gauge "
                 "leg-end distances cannot see); untick 'remove gauge motion' for the raw placement. " + note)
+    if getattr(view, "actual", None) is not None:
+        roles = view.roles
+        note = (f"The {roles[2]} model (violet wireframe) is moved by its own best {what} onto the {roles[0]} one; "
+                f"the bars and figures are the {roles[1]} model's (cyan wireframe). " + note)
     return note
 
 
@@ -82,15 +87,23 @@ def hud_data(view) -> dict:
     if view.compare is not None:
         legend.append({"color": css_rgb(GHOST_RGBA), "label": "ghost (wireframe, no base)"})
     model = getattr(view.robot, "urdf_path", None)
-    roles = getattr(view, "roles", None) or ("model", "ghost")
+    roles: tuple[str, ...] = tuple(getattr(view, "roles", None) or ("model", "ghost"))
+    actual = getattr(view, "actual", None)
     if view.compare is not None:
-        legend[-1]["label"] = f"{roles[1]} (ghost: wireframe, no base)"
+        legend[-1]["label"] = f"{roles[1]} (ghost: {'cyan ' if actual is not None else ''}wireframe, no base)"
+    if actual is not None:
+        legend[0]["label"] = f"{roles[0]} (solid, URDF colours)"
+        legend.append({"color": css_rgb(ACTUAL_RGBA), "label": f"{roles[2]} (ghost: violet wireframe, no base)"})
     return {
         "roles": list(roles),
         "model": str(model) if model is not None else view.robot.name,
         "planned": bool(getattr(view, "poses_planned", False)),
         "ghost": (str(view.compare_label or getattr(view.compare, "urdf_path", None) or view.compare.name)
                   if view.compare is not None else None),
+        "actual": (str(view.actual_label or getattr(actual, "urdf_path", None) or actual.name)
+                   if actual is not None else None),
+        "actual_gauge_matrix": ([float(x) for x in view.actual_discrepancy.gauge.matrix.T.ravel()]
+                                if getattr(view, "actual_discrepancy", None) is not None else None),
         "poses": view.poses_label,
         "n_poses": int(view.n_poses),
         "speed": float(view.speed),
@@ -175,7 +188,8 @@ _TEMPLATE = r"""
   if (window.innerWidth < 700) hud.classList.add("small");
   setCollapsed(window.innerHeight < 500);     // a small inline view (a notebook: 480 px) starts collapsed
   var files = document.getElementById("pkm-files");
-  if (D.ghost) files.appendChild(el("div", D.roles[1] + " (ghost): " + D.ghost));
+  if (D.ghost) files.appendChild(el("div", D.roles[1] + (D.actual ? " (cyan ghost): " : " (ghost): ") + D.ghost));
+  if (D.actual) files.appendChild(el("div", D.roles[2] + " (violet ghost): " + D.actual));
   if (D.poses) {
     var what = D.planned ? " planned poses: passive joints predicted, not measured" : " poses";
     files.appendChild(el("div", "poses: " + D.poses + " (" + D.n_poses + "\u00a0" + what.slice(1) + ")"));
@@ -211,11 +225,14 @@ _TEMPLATE = r"""
   }
   checkbox(toggles, "joint frames (local POE)", D.frames, function (on) { setVisible(["meshcat", "frames"], on); });
   if (D.ghost) {
-    checkbox(toggles, "ghost", true, function (on) { setVisible(["meshcat", "compare"], on); });
+    checkbox(toggles, D.actual ? D.roles[1] : "ghost", true, function (on) { setVisible(["meshcat", "compare"], on); });
+    if (D.actual) checkbox(toggles, D.roles[2], true, function (on) { setVisible(["meshcat", "actual"], on); });
     checkbox(toggles, "remove gauge motion", true, function (on) {
       state.aligned = on;
       var n = node(["meshcat", "compare"]);
       if (n) n.set_transform(on ? D.gauge_matrix : [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]);
+      var m = D.actual_gauge_matrix && node(["meshcat", "actual"]);
+      if (m) m.set_transform(on ? D.actual_gauge_matrix : [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]);
       setVisible(["meshcat", "discrepancy"], on);
       setVisible(["meshcat", "discrepancy_raw"], !on);
       update(true);

@@ -22,13 +22,17 @@ from modular_pkm.model.poe import chain_frames
 from modular_pkm.support.errors import URDFError, one_line
 
 __all__ = ["ModelNodes", "Visual", "visual_links", "link_placements", "joint_frames", "frame_camera",
-           "GHOST_RGBA", "LEG_RGB", "PLATFORM_OPACITY", "MODEL_RGB", "camera_distance", "outline_points"]
+           "GHOST_RGBA", "ACTUAL_RGBA", "LEG_RGB", "PLATFORM_OPACITY", "MODEL_RGB", "camera_distance", "outline_points"]
 
 #: meshcat paths of the joint frames
 FRAMES = "frames"
 #: colour of the compare model (the "ghost"): cyan, far from every module colour (blues, greys,
 #: greens, the passive joints' orange, the balls' red) and from the leg colours
 GHOST_RGBA = (0.05, 0.85, 0.95, 0.3)
+#: colour of a second compared model (e.g. the actual robot beside nominal and calibrated): violet, a
+#: wireframe like the cyan ghost (so neither passes for the solid model), far from cyan, the leg colours and
+#: every module colour (orange would pass for the passive joints' orange)
+ACTUAL_RGBA = (0.5, 0.0, 1.0, 0.3)
 #: the legend swatch of the model itself (solid, in its URDF colours: the actuator cubes' blue)
 MODEL_RGB = (0.2, 0.4, 0.8)
 #: the ghost's platform, fainter: it would otherwise veil the whole robot
@@ -177,8 +181,8 @@ class ModelNodes:
     (no depth test) in the leg's colour, so no part hides them.
     """
 
-    def __init__(self, robot, root: str, ghost: bool):
-        self.robot, self.root, self.ghost = robot, root, ghost
+    def __init__(self, robot, root: str, ghost: bool, rgba: tuple = GHOST_RGBA):
+        self.robot, self.root, self.ghost, self.rgba = robot, root, ghost, rgba
         self.visuals = visual_links(robot)
         if ghost:
             self.visuals.pop(robot.base_link, None)
@@ -189,9 +193,9 @@ class ModelNodes:
 
     def material(self, link: str, rgba):
         if self.ghost:
-            opacity = GHOST_PLATFORM_OPACITY if link == self.robot.platform_link else float(GHOST_RGBA[3])
+            opacity = GHOST_PLATFORM_OPACITY if link == self.robot.platform_link else float(self.rgba[3])
             # a wireframe: the solid model and its ghost cannot be mistaken for each other
-            return mg.MeshBasicMaterial(color=rgb_int(GHOST_RGBA), opacity=min(1.0, 1.5 * opacity), wireframe=True,
+            return mg.MeshBasicMaterial(color=rgb_int(self.rgba), opacity=min(1.0, 1.5 * opacity), wireframe=True,
                                         depthWrite=False)
         if link == self.robot.platform_link:
             return mg.MeshPhongMaterial(color=rgb_int(rgba), opacity=PLATFORM_OPACITY, depthWrite=False)
@@ -210,7 +214,7 @@ class ModelNodes:
             rgb = leg_rgb(i - 1)
             if self.ghost:
                 m[f"end{i}"].set_object(mg.Sphere(0.5 * r), mg.MeshPhongMaterial(
-                    color=rgb_int(GHOST_RGBA), opacity=0.9, depthTest=False))
+                    color=rgb_int(self.rgba), opacity=0.9, depthTest=False))
                 continue
             m[f"end{i}"].set_object(mg.Sphere(r), mg.MeshPhongMaterial(
                 color=rgb_int(rgb), opacity=0.95, depthTest=False))

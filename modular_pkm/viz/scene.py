@@ -16,7 +16,7 @@ What is drawn and how: :mod:`modular_pkm.viz.viewer` (the scene layout),
 from __future__ import annotations
 
 import os
-from typing import Optional
+from typing import Optional, Sequence
 
 import numpy as np
 
@@ -31,7 +31,7 @@ __all__ = ["build_scene", "show", "default_html_path", "Viewer", "SPEED"]
 
 def build_scene(robot, q=None, poses=None, compare=None, window: Optional[SceneRecorder] = None, magnify=None,
                 speed: float = SPEED, frames: bool = False, play: bool = True, serve: bool = False,
-                roles: tuple[str, str] = ("model", "ghost")) -> Viewer:
+                roles: Optional[Sequence[str]] = None, actual=None) -> Viewer:
     """The :class:`Viewer` of ``robot`` (a Robot or a URDF path) showing ``q`` or playing ``poses``.
 
     ``q``: Pinocchio configuration (nq,) or leg joints (N,), kept as given with the
@@ -46,12 +46,16 @@ def build_scene(robot, q=None, poses=None, compare=None, window: Optional[SceneR
     that draws the largest about 15 % of the robot's size). ``frames``: show the legs'
     local POE joint frames. ``play``: start playing when the page opens (else at pose 1,
     paused). ``window``: a :class:`SceneRecorder` (default: a new one, no server);
-    ``serve``: also serve the scene on localhost; ``roles``: what the page calls the model
-    and the ghost (e.g. ``("nominal", "calibrated")``).
+    ``serve``: also serve the scene on localhost; ``actual``: a third model of the same
+    robot (with ``compare``), e.g. the actual robot beside the nominal and the calibrated
+    one, drawn as a violet wireframe after its own best similarity; ``roles``: what the
+    page calls the model and the ghosts (default ``("model", "ghost")``, with ``actual``
+    ``("nominal", "calibrated", "actual")``).
     """
     if not (np.isfinite(speed) and speed > 0):
         raise UserError(f"speed: expected a positive number of poses per second, got {speed}")
-    viewer = Viewer(robot, compare, frames=frames, magnify=magnify, window=window, serve=serve, roles=roles)
+    viewer = Viewer(robot, compare, frames=frames, magnify=magnify, window=window, serve=serve, roles=roles,
+                    actual=actual)
     try:
         if poses is not None:
             viewer.play(poses, speed=speed, autoplay=play)
@@ -66,10 +70,10 @@ def build_scene(robot, q=None, poses=None, compare=None, window: Optional[SceneR
 
 def show(robot, q=None, poses=None, compare=None, html=None, open_browser=False, serve=False,
          echo=print, magnify=None, speed: float = SPEED, frames: bool = False,
-         roles: tuple[str, str] = ("model", "ghost")) -> Viewer:
+         roles: Optional[Sequence[str]] = None, actual=None) -> Viewer:
     """Show ``robot`` (a Robot or a URDF path) in meshcat; returns the :class:`Viewer`.
 
-    * ``q``, ``poses``, ``compare``, ``magnify``, ``speed``, ``frames``, ``roles``: see :func:`build_scene`.
+    * ``q``, ``poses``, ``compare``, ``magnify``, ``speed``, ``frames``, ``roles``, ``actual``: see :func:`build_scene`.
     * ``html``: write the self-contained static page there (opens offline).
     * ``serve``: also start meshcat's server on localhost (``viewer.url``; stop it
       with ``viewer.close()``, keep it with ``viewer.wait()``).
@@ -82,7 +86,7 @@ def show(robot, q=None, poses=None, compare=None, html=None, open_browser=False,
     """
     say = echo or (lambda *_: None)
     view = build_scene(robot, q=q, poses=poses, compare=compare, magnify=magnify, speed=speed, frames=frames,
-                       serve=serve, roles=roles)
+                       serve=serve, roles=roles, actual=actual)
     for msg in view.messages + view.summary():
         say(msg)
     if html is not None:

@@ -22,6 +22,8 @@ Scene layout (meshcat paths under ``/meshcat``)::
     frames/leg<i>/j<k>            the local POE joint frames (hidden unless ``frames=True``)
     compare/...                   the ghost (``compare=``): a cyan wireframe, without the base;
                                   the node ``compare`` carries the gauge similarity
+    actual/...                    a second ghost (``actual=``, e.g. the actual robot beside nominal
+                                  and calibrated): a violet wireframe, its own gauge on ``actual``
     discrepancy/leg<i>            segment from leg end i towards the aligned ghost's, magnified
     discrepancy_raw/leg<i>        the same towards the ghost as placed (hidden; the panel switches)
 
@@ -54,14 +56,16 @@ from modular_pkm.viz.alignment import scale_is_free
 from modular_pkm.viz.configurations import Solved, as_robot, check_same_joints, file_name, pose_rows, solve_poses, solve_still
 from modular_pkm.viz.discrepancy import auto_magnification, discrepancy_sentence, leg_end_discrepancy
 from modular_pkm.viz.hud import hud_data, hud_html
-from modular_pkm.viz.model_nodes import FRAMES, ModelNodes, frame_camera, leg_rgb, load_frames, load_segment, segment
+from modular_pkm.viz.model_nodes import ACTUAL_RGBA, FRAMES, ModelNodes, frame_camera, leg_rgb, load_frames, load_segment, segment
 from modular_pkm.viz.recorder import HUD_SLOT, KEYS_PER_SECOND, DiscreteAnimation, SceneRecorder, key_frame
 from modular_pkm.viz.serving import MeshcatServer, start_server
 
-__all__ = ["Viewer", "SPEED", "ROBOT", "COMPARE", "DISCREPANCY", "DISCREPANCY_RAW"]
+__all__ = ["Viewer", "SPEED", "ROBOT", "COMPARE", "ACTUAL", "DISCREPANCY", "DISCREPANCY_RAW"]
 
 #: meshcat paths of the two models and of the discrepancy segments
 ROBOT, COMPARE, DISCREPANCY, DISCREPANCY_RAW = "robot", "compare", "discrepancy", "discrepancy_raw"
+#: meshcat path of the second compared model (``actual=``)
+ACTUAL = "actual"
 #: poses per second of playback (the player's time, rounded, is the pose number; the panel's speed control and meshcat's
 #: own time-scale field are one control)
 SPEED = 2.0
@@ -70,8 +74,10 @@ SPEED = 2.0
 class Viewer:
     """``robot`` (a Robot or a URDF path) in meshcat, its geometry loaded once.
 
-    ``compare``: a second model of the same robot, drawn as a wireframe ghost; ``roles``: what
-    the page calls the model and the ghost (e.g. ``("nominal", "calibrated")``); ``frames``: show the
+    ``compare``: a second model of the same robot, drawn as a wireframe ghost; ``actual``: a third
+    one (with ``compare``), drawn as a wireframe of another colour, e.g. the actual robot beside the
+    nominal and the calibrated model; ``roles``: what the page calls the model and the ghosts (default
+    ``("model", "ghost")``, with ``actual`` ``("nominal", "calibrated", "actual")``); ``frames``: show the
     legs' local POE joint frames; ``magnify``: the factor the discrepancy segments are
     drawn with (default: chosen per ``display``/``play``); ``window``: a
     :class:`~modular_pkm.viz.recorder.SceneRecorder` (default: a new one); ``serve``:
@@ -82,28 +88,35 @@ class Viewer:
     ``skipped`` (pose number, reason), ``n_poses``, ``joints`` (n,N) and ``platform_poses``
     (n,4,4), ``discrepancy`` (n,k) the raw leg-end distance (m) to the ghost,
     ``discrepancy_gauge_free`` the same after the best similarity ``gauge`` (with scale iff
-    ``scale_free``), ``magnify``, ``animation`` and ``messages``.
+    ``scale_free``), ``magnify``, ``animation`` and ``messages``; with ``actual``,
+    ``actual_discrepancy`` (a :class:`~modular_pkm.viz.discrepancy.Discrepancy` to the model; the
+    segments and the panel's figures are the first ghost's).
     """
 
     def __init__(self, robot, compare=None, *, frames: bool = False, magnify: Optional[float] = None,
                  window: Optional[SceneRecorder] = None, serve: bool = False,
-                 roles: tuple[str, str] = ("model", "ghost")):
+                 roles: Optional[Sequence[str]] = None, actual=None):
         self.robot = as_robot(robot)
+        if actual is not None and compare is None:
+            raise UserError("actual: a third model needs a second one (compare=) to stand beside")
         self.compare = as_robot(compare) if compare is not None else None
-        if self.compare is not None:
-            check_same_joints(self.robot, self.compare)
+        self.actual = as_robot(actual) if actual is not None else None
+        for other in (self.compare, self.actual):
+            if other is not None:
+                check_same_joints(self.robot, other)
         if magnify is not None and not (np.isfinite(magnify) and magnify > 0):
             raise UserError(f"magnify: expected a positive factor, got {magnify}")
         if serve and window is not None:
             raise ValueError("Viewer: give a window or serve=True, not both")
-        self.roles = (str(roles[0]), str(roles[1]))
+        if roles is None:
+            roles = ("nominal", "calibrated", "actual") if self.actual is not None else ("model", "ghost")
+        roles = tuple(str(r) for r in roles)
+        if len(roles) < 2 or (self.actual is not None and len(roles) == 2):
+            roles = roles + ("model", "ghost", "actual")[len(roles):]
+        self.roles: tuple[str, ...] = roles
         self.fixed_magnify = None if magnify is None else float(magnify)
         self.show_frames = bool(frames)
-        self.compare_label: Optional[str] = None
-        other = self.compare
-        if other is not None and other is not self.robot and file_name(other) == file_name(self.robot) \
-                and getattr(other, "urdf_path", None) == getattr(self.robot, "urdf_path", None):
-            self.compare_label = f"{other.urdf_path} (a model derived in memory)"   # e.g. CalibrationResult.robot
+        self.compare_label, self.actual_label = self._label(self.compare), self._label(self.actual)
         self.server: Optional[MeshcatServer] = start_server() if serve else None
         self.url: Optional[str] = self.server.web_url if self.server else getattr(window, "web_url", None)
         self.html_path: Optional[Path] = None
@@ -120,6 +133,14 @@ class Viewer:
             self.close()
             raise
 
+    def _label(self, other) -> Optional[str]:
+        """How the page names a compared model derived in memory from the model's file (e.g.
+        ``CalibrationResult.robot``, ``Simulation.actual``); None: by its own file."""
+        if other is not None and other is not self.robot and file_name(other) == file_name(self.robot) \
+                and getattr(other, "urdf_path", None) == getattr(self.robot, "urdf_path", None):
+            return f"{other.urdf_path} (a model derived in memory)"
+        return None
+
     def _clear_record(self) -> None:
         self.frames: list[int] = []
         self.skipped: list[tuple[int, str]] = []
@@ -132,6 +153,7 @@ class Viewer:
         self.discrepancy: Optional[np.ndarray] = None
         self.discrepancy_gauge_free: Optional[np.ndarray] = None
         self.gauge: Any = None
+        self.actual_discrepancy: Any = None
         self.scale_free: Optional[bool] = None
         self.magnify: Optional[float] = None
         self._inputs: list = []
@@ -145,6 +167,8 @@ class Viewer:
         self.nodes = [ModelNodes(self.robot, ROBOT, ghost=False)]
         if self.compare is not None:
             self.nodes.append(ModelNodes(self.compare, COMPARE, ghost=True))
+        if self.actual is not None:
+            self.nodes.append(ModelNodes(self.actual, ACTUAL, ghost=True, rgba=ACTUAL_RGBA))
         for model in self.nodes:
             model.load(self.vis)
         r = self.nodes[0].marker_radius
@@ -175,7 +199,7 @@ class Viewer:
         displacement of its active joints (the vector is the guess). The ghost is placed
         by its own forward displacement of the same active joints.
         """
-        self._show(solve_still(self.robot, self.compare, q), n_poses=1, label=None, autoplay=False, still=True)
+        self._show(solve_still(self.robot, self.ghosts, q), n_poses=1, label=None, autoplay=False, still=True)
         return self
 
     def play(self, qs, dt: Optional[float] = None, *, speed: Optional[float] = None,
@@ -191,7 +215,7 @@ class Viewer:
         """
         per_second = _speed(dt, speed)
         M, label = pose_rows(self.robot, qs)
-        solved = solve_poses(self.robot, self.compare, M, label)
+        solved = solve_poses(self.robot, self.ghosts, M, label)
         self.speed = per_second                 # only once the poses are good: a refused call changes nothing
         from_file = isinstance(qs, (str, os.PathLike))
         self._show(solved, n_poses=len(M), label=label, autoplay=autoplay, still=False,
@@ -230,15 +254,20 @@ class Viewer:
     def _add_ghost(self, keyframes: list[dict], solved: Solved, size: float):
         """The ghost's transforms and the discrepancy segments into ``keyframes``; the gauge on the ghost's node."""
         A = np.array([self.nodes[0].leg_ends(q) for q in solved.qs])
-        B = np.array([self.nodes[1].leg_ends(q) for q in solved.qs_ghost])
+        B = np.array([self.nodes[1].leg_ends(q) for q in solved.qs_ghosts[0]])
         d = leg_end_discrepancy(A, B, scale_free=scale_is_free(self.robot))
         self.discrepancy, self.discrepancy_gauge_free = d.raw, d.gauge_free
         self.gauge, self.scale_free = d.gauge, d.scale_free
         self.magnify = (self.fixed_magnify if self.fixed_magnify is not None
                         else auto_magnification(float(d.gauge_free.max()), size, self.nodes[0].marker_radius))
         self.vis[COMPARE].set_transform(d.gauge.matrix)
+        if self.actual is not None:      # its own best similarity onto the model, on its node
+            C = np.array([self.nodes[2].leg_ends(q) for q in solved.qs_ghosts[1]])
+            self.actual_discrepancy = leg_end_discrepancy(A, C, scale_free=d.scale_free)
+            self.vis[ACTUAL].set_transform(self.actual_discrepancy.gauge.matrix)
         for k, tf in enumerate(keyframes):
-            tf.update(self.nodes[1].transforms(solved.qs_ghost[k]))
+            for nodes, qs in zip(self.nodes[1:], solved.qs_ghosts):
+                tf.update(nodes.transforms(qs[k]))
             for i in range(len(self.robot.legs)):
                 a = A[k, i]
                 tf[(DISCREPANCY, f"leg{i + 1}")] = segment(a, a + self.magnify * (d.aligned[k, i] - a))
@@ -265,6 +294,11 @@ class Viewer:
     # ------------------------------------------------------------ the page
 
     @property
+    def ghosts(self) -> list:
+        """The compared models, in order: ``compare`` then ``actual`` (those given)."""
+        return [r for r in (self.compare, self.actual) if r is not None]
+
+    @property
     def recorder(self) -> SceneRecorder:
         return self.vis.window
 
@@ -276,7 +310,7 @@ class Viewer:
         """Write the static page to ``path`` (atomically, or as part of the OutputSet ``out``);
         refused if ``path`` is one of the files the scene was built from (or ``inputs``)."""
         path = Path(path)
-        robots = [r for r in (self.robot, self.compare) if r is not None]
+        robots = [self.robot] + self.ghosts
         inputs = [p for r in robots for p in (r.urdf_path, sidecar_path(r.urdf_path))] + self._inputs + list(inputs)
         with joined(out, inputs) as o:
             o.write_text(path, self.static_html())
@@ -303,12 +337,16 @@ class Viewer:
                        + (f"; {len(self.skipped)} skipped, marked in the page" if self.skipped else ""))
         if self.discrepancy is not None:
             out.append(discrepancy_sentence(self))
+        if self.actual_discrepancy is not None:
+            out.append(discrepancy_sentence(self, self.actual_discrepancy, self.actual))
         return out
 
     def __repr__(self) -> str:
         parts = [f"{len(self.frames)} frames, {len(self.skipped)} skipped" if self.frames else "still"]
         if self.compare is not None:
             parts.append(f"compare {file_name(self.compare)}")
+        if self.actual is not None:
+            parts.append(f"actual {file_name(self.actual)}")
         if self.html_path is not None:
             parts.append(f"html {self.html_path}")
         if self.url is not None:
