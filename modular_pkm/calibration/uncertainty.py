@@ -41,11 +41,17 @@ from modular_pkm.calibration.error_model import identification_matrix, leg_end_j
 from modular_pkm.calibration.linearisation import linearise, per_leg_jacobians_wrt_parameters
 from modular_pkm.calibration.parameters import ParameterLayout
 from modular_pkm.model import poe
+
 from modular_pkm.support.arrays import FloatArray, IntArray
 
 if TYPE_CHECKING:
     from modular_pkm.calibration.fit import FitResult
     from modular_pkm.calibration.identification import Gauge
+
+#: Fit poses up to which the report lists each pose's prediction std (``pose_*_std``); beyond,
+#: the report gives their median and largest per column and the API result keeps every pose
+#: (two (m, 3) lists of a million poses would cost the report a gigabyte as Python objects).
+REPORT_POSE_STD_UP_TO = 8192
 
 CORRELATION_LIMIT = 0.9
 MAX_CORRELATION_PAIRS = 50
@@ -118,10 +124,27 @@ class Uncertainty:
             "recommended": self.recommended,
             "parameter_std_sandwich": self.parameter_std_sandwich.tolist(),
             "distance_std_sandwich_m": dict(self.distance_std_sandwich),
-            "pose_passive_std": self.pose_passive_std.tolist(),
-            "pose_distance_std_m": self.pose_distance_std.tolist(),
+            **_per_pose("pose_passive_std", self.pose_passive_std),
+            **_per_pose("pose_distance_std_m", self.pose_distance_std),
             "note": self.NOTE,
         }
+
+
+def _per_pose(key: str, std: FloatArray) -> dict[str, Any]:
+    """``{key: every pose's row}``, or beyond :data:`REPORT_POSE_STD_UP_TO` poses
+    ``{key: None, key_summary: median and largest per column}``.
+
+    >>> _per_pose("s", np.ones((2, 3)))
+    {'s': [[1.0, 1.0, 1.0], [1.0, 1.0, 1.0]]}
+    >>> _per_pose("s", np.ones((REPORT_POSE_STD_UP_TO + 1, 1)))["s_summary"]
+    {'poses': 8193, 'median': [1.0], 'max': [1.0], 'note': 'per pose on the API result (result.uncertainty)'}
+    """
+    std = np.asarray(std, dtype=float)
+    if std.shape[0] <= REPORT_POSE_STD_UP_TO:
+        return {key: std.tolist()}
+    return {key: None, f"{key}_summary": {"poses": int(std.shape[0]), "median": np.median(std, axis=0).tolist(),
+                                           "max": std.max(axis=0).tolist(),
+                                           "note": "per pose on the API result (result.uncertainty)"}}
 
 
 def standard_deviations(cov: FloatArray) -> FloatArray:
