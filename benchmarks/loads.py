@@ -31,7 +31,7 @@ from lxml import etree
 from modular_pkm.description.modules import configs_dir
 from modular_pkm.design.evaluation import WORKSPACE_BOX
 from modular_pkm.design.generate import generate
-from modular_pkm.export.mjcf import home_qpos, robot_to_mjcf
+from modular_pkm.export.mjcf import home_qpos, mjcf_with_payload, robot_to_mjcf
 from modular_pkm.kinematics import forward_displacement_batch, load_robot, sample_poses
 from modular_pkm.kinematics.statics import Payload, holding_efforts, payload_capacity, platform_speed, potential_energy
 from modular_pkm.kinematics.workspace import well_conditioned_box_poses
@@ -55,18 +55,15 @@ def virtual_work_error(robot, poses, joints, payload, h=1e-6):
 
 
 def mujoco_error(mujoco, robot, poses, joints, payload, tau, settle):
-    text, _ = robot_to_mjcf(robot)
-    doc = etree.fromstring(text.split("\n", 1)[1].encode())
-    plat = next(b for b in doc.iter("body") if b.get("name") == robot.platform_link)
-    load = etree.SubElement(plat, "body", name="payload", pos=" ".join(map(repr, payload.com)))
-    etree.SubElement(load, "geom", type="sphere", size="0.02", contype="0", conaffinity="0", mass=repr(payload.mass))
-    m = mujoco.MjModel.from_xml_string(etree.tostring(doc, encoding="unicode"))
+    text = mjcf_with_payload(robot, payload.mass, payload.com)
+    m = mujoco.MjModel.from_xml_string(text)
+    world = etree.fromstring(text).find("worldbody")
     d = mujoco.MjData(m)
     dofs = [m.jnt_dofadr[m.joint(n).id] for n in robot.active_names]
     worst = 0.0
     for k in range(len(poses)):
         mujoco.mj_resetData(m, d)
-        d.qpos[:] = home_qpos(robot, (poses[k], joints[k]), doc.find("worldbody"))
+        d.qpos[:] = home_qpos(robot, (poses[k], joints[k]), world)
         d.ctrl[:] = joints[k][robot.active_mask]
         while d.time < settle:
             mujoco.mj_step(m, d)

@@ -6,7 +6,7 @@ import pinocchio as pin
 import pytest
 from lxml import etree
 
-from modular_pkm.export.mjcf import home_qpos, robot_to_mjcf
+from modular_pkm.export.mjcf import home_qpos, mjcf_with_payload
 from modular_pkm.kinematics import forward_displacement_batch, load_robot, sample_poses
 from modular_pkm.kinematics.statics import (
     Payload,
@@ -127,12 +127,9 @@ def test_efforts_match_mujoco_actuator_forces_at_equilibrium(posed, mujoco):
     softness leave), and the robot is at rest."""
     robot, poses, joints = posed
     tau = holding_efforts(robot, joints, poses, PAYLOAD)
-    text, _ = robot_to_mjcf(robot)
-    doc = etree.fromstring(text.split("\n", 1)[1].encode())
-    platform = next(b for b in doc.iter("body") if b.get("name") == robot.platform_link)
-    load = etree.SubElement(platform, "body", name="payload", pos=" ".join(map(repr, PAYLOAD.com)))
-    etree.SubElement(load, "geom", type="sphere", size="0.02", contype="0", conaffinity="0", mass=repr(PAYLOAD.mass))
-    m = mujoco.MjModel.from_xml_string(etree.tostring(doc, encoding="unicode"))
+    text = mjcf_with_payload(robot, PAYLOAD.mass, PAYLOAD.com)
+    m = mujoco.MjModel.from_xml_string(text)
+    world = etree.fromstring(text).find("worldbody")
     assert abs(m.body("payload").mass[0] - PAYLOAD.mass) < 1e-12      # inertia from its geom (auto)
     d = mujoco.MjData(m)
     dofs = [m.jnt_dofadr[m.joint(n).id] for n in robot.active_names]
@@ -140,7 +137,7 @@ def test_efforts_match_mujoco_actuator_forces_at_equilibrium(posed, mujoco):
     worst = 0.0
     for k in range(len(poses)):
         mujoco.mj_resetData(m, d)
-        d.qpos[:] = home_qpos(robot, (poses[k], joints[k]), doc.find("worldbody"))
+        d.qpos[:] = home_qpos(robot, (poses[k], joints[k]), world)
         d.ctrl[:] = joints[k][robot.active_mask]
         while d.time < 0.4:
             mujoco.mj_step(m, d)

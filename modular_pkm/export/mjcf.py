@@ -324,6 +324,18 @@ def robot_to_mjcf(robot, home=None, kp: float | None = None,
     return head + etree.tostring(mj, encoding="unicode") + "\n", notes
 
 
+def mjcf_with_payload(robot, mass: float, com, **options) -> str:
+    """:func:`robot_to_mjcf`'s document (``options`` passed on) with a payload on the platform:
+    a body ``payload`` at ``com`` (m, platform frame) holding a sphere geom of ``mass`` kg that
+    collides with nothing, its inertia from the geom (the document's ``inertiafromgeom="auto"``)."""
+    text, _ = robot_to_mjcf(robot, **options)
+    doc = etree.fromstring(text.split("\n", 1)[1].encode())          # after the header comment
+    platform = next(b for b in doc.iter("body") if b.get("name") == robot.platform_link)
+    load = etree.SubElement(platform, "body", name="payload", pos=" ".join(map(repr, map(float, com))))
+    etree.SubElement(load, "geom", type="sphere", size="0.02", contype="0", conaffinity="0", mass=repr(float(mass)))
+    return etree.tostring(doc, encoding="unicode")
+
+
 def home_qpos(robot, home, world) -> np.ndarray:
     """MuJoCo's qpos for ``home``, in the MJCF's joint order (document order of the tree).
 
