@@ -7,6 +7,7 @@ them), read the console log and screenshot the canvas.
 """
 from __future__ import annotations
 
+import base64
 import io
 import shutil
 import tempfile
@@ -410,13 +411,16 @@ class CountingRecorder(SceneRecorder):
 def test_viewer_loads_the_geometry_once(paper_robot, paper_urdf, ghost_urdf):
     """Every object is sent by the constructor; display and play only move nodes. The count is
     the URDF's <visual> elements (the ghost's without the base), three markers per leg (end ball,
-    anchor, closure bar), the ghost's leg ends, two discrepancy bars per leg and one triad per joint
-    (three axis bars and its origin ball)."""
+    anchor, closure bar), the ghost's leg ends, two discrepancy bars per leg, one triad per joint
+    (three axis bars, their letters and its origin ball) and a name label per point of a leg's joints."""
+    from modular_pkm.viz.model_nodes import frame_label_groups
+
     root = etree.parse(str(paper_urdf)).getroot()
     visuals = {link.get("name"): len(link.findall("visual")) for link in root.iter("link")}
     k = len(paper_robot.legs)
+    points = sum(len(frame_label_groups(leg.chain, 1e-6)) for leg in paper_robot.legs)
     expected = (sum(visuals.values()) + sum(visuals.values()) - visuals[paper_robot.base_link]
-                + 3 * k + k + 2 * k + 4 * len(paper_robot.joint_names))
+                + 3 * k + k + 2 * k + 7 * len(paper_robot.joint_names) + points)
     window = CountingRecorder()
     viewer = Viewer(paper_robot, compare=ghost_urdf, window=window)
     assert window.objects == expected
@@ -680,6 +684,99 @@ def test_joint_frames_are_the_local_poe_frames(paper_robot):
     hidden = viz.build_scene(paper_robot)
     props = [umsgpack.unpackb(p) for p in hidden.recorder.tree["meshcat"]["frames"].properties]
     assert {"property": "visible", "value": False}.items() <= props[-1].items()
+
+
+def test_joint_frame_labels_name_each_joint_once(paper_robot, generated):
+    """Every joint's URDF name is written once beside its frame; names share a label exactly when
+    Pinocchio puts their joints at one point (a second route to the grouping); x, y, z sit past the tips."""
+    import io
+
+    import pinocchio as pin
+    import umsgpack
+    from PIL import Image
+
+    from modular_pkm.model.robot import configuration
+    from modular_pkm.viz.labels import label_png
+
+    def matrix(node):
+        return np.array(umsgpack.unpackb(node.transform)["matrix"]).reshape(4, 4).T
+
+    for robot in (paper_robot, load_robot(generated("prrs"))):
+        view = viz.build_scene(robot, frames=True)
+        q = configuration(robot, view.joints[0], view.platform_poses[0])
+        pin.forwardKinematics(robot.model, robot.data, q)
+        nodes = view.recorder.tree["meshcat"]["frames"]
+        for i, leg in enumerate(robot.legs, start=1):
+            names = leg.chain.joint_names
+            covered, carriers = [], []
+            for j in range(1, leg.chain.n + 1):
+                frame = nodes[f"leg{i}"][f"j{j}"]
+                for axis in "xyz":                                   # the letter just past its bar's tip
+                    np.testing.assert_allclose(matrix(frame["labels"][axis])[:3, 3],
+                                               1.15 * matrix(frame[axis])[:3, 0], atol=1e-12)
+                if "name" not in frame["labels"].keys():
+                    continue
+                obj = umsgpack.unpackb(frame["labels"]["name"].object)["object"]    # the set_object's three.js JSON
+                assert obj["object"]["type"] == "Sprite" and obj["materials"][0]["depthTest"] is False
+                png = base64.b64decode(obj["images"][0]["url"].split(",", 1)[1])
+                alpha = np.asarray(Image.open(io.BytesIO(png)).convert("RGBA"))[..., 3]
+                assert alpha.max() == 255 and 0.1 < (alpha > 0).mean() < 0.9     # drawn text, not a blank
+                group = [names[j - 1:j - 1 + k] for k in range(1, len(names) - j + 2)
+                         if png == label_png(", ".join(names[j - 1:j - 1 + k])).data]
+                assert len(group) == 1, f"leg{i} j{j}: the label is not the names from joint {j} on"
+                covered += group[0]
+                carriers.append(j)
+            assert tuple(covered) == names                           # each joint named once, in order
+            for k in range(1, leg.chain.n + 1):
+                at = robot.data.oMi[leg.joint_ids[k - 1]].translation
+                first = max(c for c in carriers if c <= k)
+                gap = np.linalg.norm(at - robot.data.oMi[leg.joint_ids[first - 1]].translation)
+                if k == first and k > 1:          # a label of its own: not at the previous joint's point
+                    assert np.linalg.norm(at - robot.data.oMi[leg.joint_ids[k - 2]].translation) > 1e-3
+                else:                              # named on an earlier frame: the same point
+                    assert gap < 1e-9
+
+
+@pytest.mark.slow
+def test_expanded_panel_leaves_the_robot_clear(browser, paper_robot, paper_urdf, tmp_path):
+    """In a wide page and a notebook-cell-sized one, with the panel expanded and collapsed, every
+    corner of the robot's visuals, projected by the page's own camera, lies in the canvas and
+    outside the panel's box."""
+    from modular_pkm.model.robot import configuration
+
+    viewer = Viewer(paper_robot, frames=True)
+    viewer.display()
+    page = viewer.write_html(tmp_path / "panel.html")
+    corners = viewer.nodes[0].outline(configuration(paper_robot, viewer.joints[0], viewer.platform_poses[0]))
+    try:
+        for size in ((1000, 700), (1200, 560), (900, 520)):
+            browser.set_window_size(*size)
+            load_page(browser, page.as_uri(), len(visual_links_of(paper_urdf)))
+            for collapsed in (False, True):
+                browser.execute_script("var h = document.getElementById('pkm-hud');"
+                                       "if (h.classList.contains('collapsed') !== arguments[0])"
+                                       "  document.getElementById('pkm-title').click();", collapsed)
+                time.sleep(0.5)
+                world, view_inv, proj, rect, canvas = browser.execute_script(
+                    "var cam = viewer.camera; cam.updateMatrixWorld(); viewer.scene.updateMatrixWorld(true);"
+                    "var root = viewer.scene_tree.find(['meshcat']).object;"
+                    "var r = document.getElementById('pkm-hud').getBoundingClientRect();"
+                    "var c = viewer.renderer.domElement.getBoundingClientRect();"
+                    "return [root.matrixWorld.elements.slice(), cam.matrixWorldInverse.elements.slice(),"
+                    "        cam.projectionMatrix.elements.slice(), [r.left, r.top, r.right, r.bottom],"
+                    "        [c.left, c.top, c.width, c.height]];")
+                M = [np.array(m).reshape(4, 4).T for m in (world, view_inv, proj)]
+                clip = (M[2] @ M[1] @ M[0] @ np.c_[corners, np.ones(len(corners))].T).T
+                ndc = clip[:, :2] / clip[:, 3:]
+                x = canvas[0] + (ndc[:, 0] + 1) / 2 * canvas[2]
+                y = canvas[1] + (1 - ndc[:, 1]) / 2 * canvas[3]
+                where = f"{size}, panel {'collapsed' if collapsed else 'expanded'}"
+                assert np.all(np.abs(ndc) <= 1.0), f"{where}: corners outside the view"
+                under = (x < rect[2]) & (y < rect[3])
+                assert not under.any(), f"{where}: {under.sum()} corners under the panel {rect}"
+                assert np.ptp(x) > 0.3 * canvas[2]                     # still framed, not a speck
+    finally:
+        browser.set_window_size(1000, 700)
 
 
 @pytest.mark.slow

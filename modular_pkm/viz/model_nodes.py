@@ -19,9 +19,11 @@ import numpy as np
 import pinocchio as pin
 
 from modular_pkm.model.poe import chain_frames
+from modular_pkm.viz.labels import load_label
 from modular_pkm.support.errors import URDFError, one_line
 
 __all__ = ["ModelNodes", "Visual", "visual_links", "link_placements", "joint_frames", "frame_camera",
+           "frame_label_groups",
            "GHOST_RGBA", "ACTUAL_RGBA", "LEG_RGB", "PLATFORM_OPACITY", "MODEL_RGB", "camera_distance", "outline_points"]
 
 #: meshcat paths of the joint frames
@@ -278,17 +280,50 @@ AXIS_RGB = ((0.9, 0.1, 0.1), (0.1, 0.75, 0.1), (0.15, 0.3, 1.0))
 def load_frames(vis, robot, size: float):
     """One triad per leg joint, hidden until switched on: three bars of length ``size`` (x red,
     y green, z blue; a tenth as thick, drawn on top), which stay visible where 1-pixel lines
-    would not, and a small ball at the origin in the leg's colour (which leg the frame is on)."""
+    would not, a small ball at the origin in the leg's colour (which leg the frame is on), the
+    joint's URDF name beside the origin and the letters x, y, z at the bars' tips."""
     for i, leg in enumerate(robot.legs, start=1):
         for j in range(1, leg.chain.n + 1):
             node = vis[FRAMES][f"leg{i}"][f"j{j}"]
             for axis, rgb in zip("xyz", AXIS_RGB):
                 bar = node[axis]
                 load_segment(bar, 0.05 * size, rgb)
-                bar.set_transform(segment(np.zeros(3), size * np.eye(3)["xyz".index(axis)]))
+                tip = size * np.eye(3)["xyz".index(axis)]
+                bar.set_transform(segment(np.zeros(3), tip))
+                load_label(node["labels"][axis], axis, 0.22 * size, offset=1.15 * tip)
             node["origin"].set_object(mg.Sphere(0.09 * size), mg.MeshPhongMaterial(
                 color=rgb_int(leg_rgb(i - 1)), opacity=0.95, depthTest=False))
+        for j, names in frame_label_groups(leg.chain, 0.25 * size):
+            # beside the origin, off the axes (between -x and -y), so the name does not hide a bar
+            load_label(vis[FRAMES][f"leg{i}"][f"j{j}"]["labels"]["name"], ", ".join(names), 0.3 * size,
+                       offset=size * np.array([-0.45, -0.45, 0.0]))
     vis[FRAMES].set_property("visible", False)
+
+
+def frame_label_groups(chain, within: float) -> list[tuple[int, tuple[str, ...]]]:
+    """The joint names to write beside the frames of ``chain``: ``(j, names)`` with ``j`` the
+    1-based frame that carries them. A joint whose origin lies within ``within`` (m) of the
+    previous revolute joint's (a pivot or a spherical joint built of revolutes: their frames
+    share a point at every pose, since a turn about an axis through the origin does not move
+    it) joins that joint's label, so the names of one point do not print over each other.
+
+    >>> from modular_pkm.model.poe import Chain
+    >>> Tz = np.eye(4); Tz[2, 3] = 0.5
+    >>> leg = Chain("B", "t", ("q1", "q2", "q3"), ("revolute",) * 3, frames=[np.eye(4), Tz, np.eye(4)],
+    ...             twists=[[0, 0, 0, 0, 0, 1]] * 3)
+    >>> frame_label_groups(leg, 0.01)
+    [(1, ('q1',)), (2, ('q2', 'q3'))]
+    """
+    groups: list[tuple[int, tuple[str, ...]]] = []
+    for j, name in enumerate(chain.joint_names):
+        shared = (j > 0 and bool(chain.revolute[j - 1])
+                  and float(np.linalg.norm(chain.frames[j][:3, 3])) < within)
+        if shared:
+            first, names = groups[-1]
+            groups[-1] = (first, names + (name,))
+        else:
+            groups.append((j + 1, (name,)))
+    return groups
 
 
 def load_segment(node, radius: float, rgb):
