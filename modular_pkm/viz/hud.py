@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from modular_pkm.viz.model_nodes import ACTUAL_RGBA, GHOST_RGBA, MODEL_RGB, PLATFORM_OPACITY, leg_rgb
+from modular_pkm.viz.model_nodes import ACTUAL_RGBA, CAMERA_ASPECT, GHOST_RGBA, MODEL_RGB, PLATFORM_OPACITY, leg_rgb
 
 __all__ = ["hud_html", "hud_data", "css_rgb"]
 
@@ -62,7 +62,8 @@ def _slots(view) -> list[dict]:
 def _note(view) -> str:
     note = ("Per leg: ball = leg end, wire sphere = its platform anchor"
             + (", bar = its discrepancy" if view.compare is not None else "")
-            + ", all drawn on top of the parts. Joint frames: x red, y green, z blue; the long axes "
+            + ", all drawn on top of the parts. Joint frames: x red, y green, z blue, each named after its "
+            "joint (the joints of one point share a name label); the long axes "
             "at the base centre are the base frame B.")
     if view.compare is not None:
         what = "rigid motion and scale" if view.scale_free else "rigid motion"
@@ -109,6 +110,7 @@ def hud_data(view) -> dict:
         "speed": float(view.speed),
         "magnify": float(view.magnify) if view.magnify is not None else None,
         "frames": bool(view.show_frames),
+        "camera_aspect": float(CAMERA_ASPECT),
         "leg_colors": leg_colors,
         "legend": legend,
         "note": _note(view),
@@ -281,7 +283,32 @@ _TEMPLATE = r"""
     var n = node(["meshcat", "robot", "markers"]);
     if (!n || !n.object.children.length) return;
     n.object.traverse(function (o) { o.renderOrder = 10; });
+    var f = node(["meshcat", "frames"]);       // the joint frames' bars too (their labels carry their own order)
+    if (f) f.object.traverse(function (o) { if (!o.isSprite) o.renderOrder = 10; });
     markersDrawnLast = true; viewer.set_dirty();
+  }
+
+  // The robot is framed (Python's camera_distance) inside a centred box D.camera_aspect x the view's
+  // height. The expanded panel covers the left of the view, so the picture is shifted right, to the
+  // middle of the part the panel leaves free, and zoomed out if that part is narrower than the box:
+  // three.js's view offset, centre x_c = (W + left) / 2, zoom-out s; the orbit controls are untouched.
+  var framedFor = "";
+  function clearOfPanel() {
+    if (typeof viewer === "undefined" || !viewer.camera || !viewer.camera.setViewOffset) return;
+    if (hud.style.display === "none") return;             // hidden for a moment (a screenshot): keep the framing
+    var canvas = viewer.renderer.domElement, c = canvas.getBoundingClientRect(), r = hud.getBoundingClientRect();
+    var W = c.width, H = c.height, left = Math.max(0, r.right - c.left + 6);
+    var key = [W, H, left].join(",");
+    if (key === framedFor && viewer.camera.view) return;
+    framedFor = key;
+    var cam = viewer.camera, free = W - left;
+    if (!(W > 0 && H > 0) || left <= 6 || r.width === 0 || free < 0.4 * W) {
+      cam.clearViewOffset();          // no panel, or one too wide to frame beside (it is collapsed then)
+    } else {
+      var s = Math.max(1, D.camera_aspect * H / free), xc = (W + left) / 2;
+      cam.setViewOffset(W, H, 0.5 * W - s * xc, 0.5 * H * (1 - s), s * W, s * H);
+    }
+    viewer.set_dirty();
   }
 
   var pose = document.getElementById("pkm-pose"), error = document.getElementById("pkm-error");
@@ -289,6 +316,7 @@ _TEMPLATE = r"""
   function update(force) {
     var slot = 0;
     if (!markersDrawnLast && typeof viewer !== "undefined") markersOnTop();
+    clearOfPanel();
     if (D.n_poses > 1 && typeof viewer !== "undefined" && viewer.animator) {
       var a = viewer.animator;
       follow(a);
