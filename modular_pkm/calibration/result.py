@@ -182,7 +182,9 @@ class CalibrationResult:
         (:func:`.uncertainty.passive_reading_std`)."""
         cov = self.uncertainty.covariance_recommended
         assert cov is not None, "calibrate() gives every result its recommended covariance"
-        return passive_reading_std(self.model, np.asarray(readings, dtype=float), cov, self.noise)
+        per_joint = self.details["estimator"]["noise"].get("per_joint")      # a noise stated per joint or kind
+        scale = None if per_joint is None else np.array([per_joint[n] for n in self.model.joint_names]) / self.noise
+        return passive_reading_std(self.model, np.asarray(readings, dtype=float), cov, self.noise, scale)
 
     def validate(self, readings: Any, *, label: Optional[str] = None) -> Validation:
         """:func:`~modular_pkm.experiment.validation.validate` the calibrated model on ``readings``

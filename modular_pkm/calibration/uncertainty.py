@@ -124,6 +124,9 @@ class Uncertainty:
             "recommended": self.recommended,
             "parameter_std_sandwich": self.parameter_std_sandwich.tolist(),
             "distance_std_sandwich_m": dict(self.distance_std_sandwich),
+            # what validate --report puts intervals on new readings with (layout order, SI units)
+            "covariance_recommended": (None if self.covariance_recommended is None
+                                       else self.covariance_recommended.tolist()),
             **_per_pose("pose_passive_std", self.pose_passive_std),
             **_per_pose("pose_distance_std_m", self.pose_distance_std),
             "note": self.NOTE,
@@ -339,6 +342,16 @@ def passive_reading_std(model: Any, M: FloatArray, cov: FloatArray, sigma: float
     return passive_prediction_std(A, Jq, ~np.asarray(model.active_mask), cov, sigma, joint_scale)[1]
 
 
+def parameter_names(labels: Sequence[Mapping[str, Any]]) -> tuple[str, ...]:
+    """The report's name of each parameter, ``leg/dyad/component`` (a distance: its component).
+
+    >>> parameter_names(ParameterLayout((1,)).labels(["leg1"], [["q1"]]))[:2]
+    ('leg1/0-1/dv_x', 'leg1/0-1/dv_y')
+    """
+    return tuple(f"{lb['leg']}/{lb['dyad']}/{lb['component']}" if lb["leg"] else str(lb["component"])
+                 for lb in labels)
+
+
 def fit_uncertainty(fit: FitResult, chains: Sequence[poe.Chain], Qs: Sequence[FloatArray],
                     labels: Sequence[Mapping[str, Any]], pair_names: Sequence[str],
                     passive: Optional[Any] = None) -> Uncertainty:
@@ -360,8 +373,7 @@ def fit_uncertainty(fit: FitResult, chains: Sequence[poe.Chain], Qs: Sequence[Fl
     >>> round(u.sigma, 4), u.parameter_names[3], all(1e-6 < v < 1e-4 for v in u.distance_std.values())
     (0.0001, 'leg1/0-1/dw_x', True)
     """
-    names = tuple(f"{lb['leg']}/{lb['dyad']}/{lb['component']}" if lb["leg"] else str(lb["component"])
-                  for lb in labels)
+    names = parameter_names(labels)
     cov, cov_d = fit.covariance, fit.covariance_data
     assert cov is not None and cov_d is not None, "the fit has no covariance (calibrate() gives every fit one)"
     recommended = RECOMMENDED[fit.estimator]
