@@ -4,11 +4,12 @@ from __future__ import annotations
 import math
 import sys
 from pathlib import Path
+from typing import Optional
 
 import click
 
 from modular_pkm.cli.conventions import command_files, force_option, require_suffix, user_errors
-from modular_pkm.cli.summaries import calibration_summary, criterion_line, tool_summary
+from modular_pkm.cli.summaries import calibration_summary, criterion_line, interval_lines, tool_summary
 from modular_pkm.support.errors import UserError
 
 
@@ -246,8 +247,12 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
 @click.command(short_help="Compare a model's passive joints with readings.")
 @click.argument("urdf", type=click.Path(path_type=Path))
 @click.argument("measurements", type=click.Path(path_type=Path))
+@click.option("--report", "report", type=click.Path(path_type=Path), default=None,
+              help="The JSON report calibrate --report wrote with URDF: each passive error gets its 95 % "
+                   "interval (the report's recommended covariance and reading noise), and the errors "
+                   "outside are named.")
 @user_errors
-def validate(urdf: Path, measurements: Path):
+def validate(urdf: Path, measurements: Path, report: Optional[Path]):
     """Predict each pose's passive joints from its active ones (forward displacement of URDF)
     and compare with MEASUREMENTS: a gauge-free measure of how good a model is.
 
@@ -257,15 +262,23 @@ def validate(urdf: Path, measurements: Path):
     from modular_pkm.io.measurements import read_measurements
     from modular_pkm.kinematics import load_robot
 
-    command_files(robots_in=[urdf], inputs=[measurements])
+    command_files(robots_in=[urdf], inputs=[measurements] + ([report] if report is not None else []))
     robot = load_robot(urdf)
-    out = _validate(robot, read_measurements(measurements, robot, measured=True), label=str(measurements))
+    readings = read_measurements(measurements, robot, measured=True)
+    intervals = None
+    if report is not None:          # checked before the (longer) predictions
+        from modular_pkm.calibration.report_intervals import read_report_intervals
+
+        intervals = read_report_intervals(report, robot.kin)
+    out = _validate(robot, readings, label=str(measurements))
     if out.failed == out.n_poses:     # an unreachable pose is a user mistake (README): exit 2
         raise UserError(f"{measurements}: none of its {out.n_poses} poses can be reached by the "
                         f"forward displacement of {urdf} (another robot's readings, or wrong units?)")
     by = ", ".join(f"{v:.3e} {u}" for u, v in out.rms_by_type.items())
     click.echo(f"{urdf}: {out.n_poses} poses, passive-joint RMS {by}; "
                f"{out.failed} of {out.n_poses} poses failed in the forward displacement")
+    if intervals is not None:
+        click.echo(interval_lines(out.with_intervals(intervals.passive_std(robot.kin, readings)), robot, report))
 
 
 @click.command("plan-poses", short_help="Choose N calibration poses by optimal design.")

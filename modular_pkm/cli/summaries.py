@@ -124,6 +124,34 @@ def calibration_summary(rep: dict) -> str:
     return "\n".join(lines)
 
 
+#: validate --report names at most this many errors outside their intervals, the largest first
+OUTSIDE_SHOWN = 5
+
+
+def interval_lines(v, robot, report) -> str:
+    """``validate --report``'s lines: how many passive errors ``v`` (a validation with intervals)
+    has inside their 95 % intervals, and the largest outside, in standard deviations."""
+    import numpy as np
+
+    passive = [n for n, a in zip(robot.kin.joint_names, robot.kin.active_mask) if not a]
+    n = int(v.ok.sum()) * v.errors.shape[1]
+    inside = int(v.within[v.ok].sum())
+    share = inside / n if n else float("nan")
+    lines = [f"passive errors inside their 95 % intervals ({report}): {inside} of {n} "
+             f"({100 * share:.0f} %; about 95 % expected)"]
+    z = np.abs(v.errors) / np.where(v.std > 0, v.std, np.inf)
+    out = [(float(z[i, j]), i, j) for i, j in zip(*np.nonzero(~v.within & v.ok[:, None]))]
+    if out:
+        shown = ", ".join(f"pose {i + 1} {passive[j]} {v.errors[i, j]:+.3g} ({zz:.1f} std)"
+                          for zz, i, j in sorted(out, reverse=True)[:OUTSIDE_SHOWN])
+        lines.append(f"outside: {shown}" + (f" and {len(out) - OUTSIDE_SHOWN} more" if len(out) > OUTSIDE_SHOWN else ""))
+    if n >= 20 and share < 0.8:
+        lines.append("far fewer inside than expected: these readings do not fit the calibrated model as it "
+                     "was measured (another robot or a changed one, readings noisier than the calibration's, "
+                     "or an effect the model lacks)")
+    return "\n".join(lines)
+
+
 def criterion_line(criterion: str, value: float, random_value: float, n: int) -> str:
     """plan-poses' criterion in words, with its figure
     (:func:`~modular_pkm.calibration.planning.criterion_figure`) for the plan and for as many
