@@ -489,7 +489,8 @@ def header_comment(assembly: Assembly) -> str:
     from modular_pkm.support.version import __version__
 
     return xml_comment_text(f"{GENERATED_MARK} {__version__} from {assembly.source.name}: edit the configuration, "
-                            "not this file. Expand it with: xacro robot.urdf.xacro [calibration:=C.calibration.yaml]")
+                            "not this file. Expand it with: xacro robot.urdf.xacro (calibrated: add the one argument that "
+                            "modular-pkm check-calibration prints for C.calibration.yaml with its xacro-arg option)")
 
 
 def xacro_tree(assembly: Assembly, include_dir: str = MACROS_DIR,
