@@ -153,8 +153,11 @@ def _check_row(row):
 
 
 def test_shipped_table_covers_the_design_space_and_keeps_its_promises():
-    """One row per design of all_designs(), in its order; every row as _check_row says."""
-    assert [r["design"] for r in SHIPPED["rows"]] == [d.name for d in D.all_designs()]
+    """One row per design of all_designs(), in the table's order (working designs first, best
+    score first: what enumerate -o writes); every row as _check_row says."""
+    names = [r["design"] for r in SHIPPED["rows"]]
+    assert sorted(names) == sorted(d.name for d in D.all_designs()) and len(set(names)) == len(names)
+    assert names == [r["design"] for r in D.sorted_rows(SHIPPED["rows"])]
     for r in SHIPPED["rows"]:
         _check_row(r)
 
@@ -264,3 +267,22 @@ def test_shipped_markdown_table_is_the_json_table_without_minus_zero():
     assert md == D.format_table(rows, "md")
     cells = [c.strip() for line in md.splitlines()[2:] for c in line.split("|")]
     assert not [c for c in cells if c == "-0" or c.startswith("[-0,") or c.endswith(", -0]")]
+
+
+def test_home_search_gives_way_to_a_yaw_whose_home_does_not_collide():
+    """RRP/xyz: the level home of best condition sinks the legs into the base; with the robot's
+    collision test the search takes the next yaw's, whose robot is clear, at a worse condition.
+    Both answers are checked with coal's pair distances (a second route to the collision test)."""
+    from modular_pkm.design.evaluation import HOME_SEARCH
+    from modular_pkm.kinematics import actuation_condition
+    from modular_pkm.model.collisions import collision_checker, pair_distances
+
+    tree, legs = D.build_tree(D.design_assembly(D.LegDesign("RRP", "xyz")))
+    blind = search_home(legs, **HOME_SEARCH)
+    seeing = search_home(legs, **HOME_SEARCH, collision_free=collision_checker(tree))
+
+    def closest(mode):
+        return float(pair_distances(tree, mode.home_joints[None], mode.home_T_BA[None]).min())
+
+    assert closest(blind) < 0 < closest(seeing)
+    assert actuation_condition(legs, blind.home_joints) < actuation_condition(legs, seeing.home_joints)

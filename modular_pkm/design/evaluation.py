@@ -31,7 +31,7 @@ IDENT_POSES = 50
 #: yaw in 10 deg steps) so that a full enumeration stays in minutes.
 HOME_SEARCH = {"n_grid": 31, "yaw_deg": tuple(range(-60, 61, 10))}
 #: Bump when :func:`evaluate` changes, so cached rows are recomputed.
-EVALUATION_VERSION = 7
+EVALUATION_VERSION = 8
 
 
 def leg_dof(robot: LegsLike, leg: int, samples: int = 20, seed: int = 0) -> int:

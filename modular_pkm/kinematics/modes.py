@@ -137,8 +137,9 @@ def search_home(robot: LegsLike, n_grid: int = 61, yaw_deg: Any = None, branches
     ``branches`` (one sign per leg, 0 = any): only branch combinations with these
     signs compete, when some level home has them (the mode joint readings are in,
     :func:`with_readings_mode`; the paper robot's mirror home has the opposite signs).
-    ``collision_free`` (``f(joints, poses) -> ok``) is the collision test of the
-    general search (:func:`general_home_pose`); none, no test. The mode's ``origin``
+    ``collision_free`` (``f(joints, poses) -> ok``): a yaw whose home collides gives way to
+    the next best yaw's (the colliding one stays only when every yaw's collides), and it is the
+    collision test of the general search (:func:`general_home_pose`); none, no test. The mode's ``origin``
     is ``"search"``, or ``"readings"`` with ``branches``.
 
     The paper robot's tie, and the mirror home on the other branches:
@@ -208,10 +209,29 @@ def search_home(robot: LegsLike, n_grid: int = 61, yaw_deg: Any = None, branches
             found.append((float(cond[j]), abs(yaw), -yaw, Ts[r], J[j].copy()))
     if not found:
         return _general_mode(robot, "every reachable level platform pose is singular", collision_free, origin)
-    c_min = min(f[0] for f in found)
-    best = min((f for f in found if f[0] <= c_min * (1.0 + HOME_TIE_RTOL)), key=lambda f: (f[1], f[2]))
+    best = _preferred(found)
+    if collision_free is not None:
+        # a yaw whose best home collides yields to the next one (a check per yaw, at most);
+        # when every yaw's collides, the best stays (the caller reports the collision)
+        free: Optional[_HomeCandidate] = best
+        while free is not None and not bool(collision_free(free[4][None], free[3][None])[0]):
+            found = [f for f in found if f is not free]
+            free = _preferred(found) if found else None
+        best = best if free is None else free
     T, J = best[3], best[4]
     return WorkingMode(home_T_BA=T, home_joints=J, branches=tuple(leg_branch_signs(kin, J)[0]), origin=origin)
+
+
+#: a level home candidate: (actuation condition, |yaw|, -yaw, T_B,A (4,4), joints (N,))
+_HomeCandidate = tuple[float, float, float, np.ndarray, np.ndarray]
+
+
+def _preferred(found: list[_HomeCandidate]) -> _HomeCandidate:
+    """The home of the candidates :func:`search_home` takes: the smallest condition, ties
+    (:data:`HOME_TIE_RTOL`) to the smaller |yaw|, then the positive yaw."""
+    c_min = min(f[0] for f in found)
+    best: _HomeCandidate = min((f for f in found if f[0] <= c_min * (1.0 + HOME_TIE_RTOL)), key=lambda f: (f[1], f[2]))
+    return best
 
 
 def _general_mode(robot: LegsLike, level_reason: str, collision_free: Optional[CollisionCheck],
