@@ -88,3 +88,33 @@ def test_a_killed_run_resumes_from_its_cache(tmp_path):
     assert len(list(cache.glob("*.json"))) == 4
     table = (tmp_path / "t.csv").read_text().splitlines()
     assert len(table) == 5 and {ln.split(",")[0] for ln in table[1:]} == {"RRR/yyy", "RRR/xyx", "RRR/xzy", "RRR/yyz"}
+
+
+@pytest.mark.slow
+def test_a_cluster_that_fails_mid_run_is_one_line(tmp_path):
+    """The scheduler of --scheduler shut down while enumerate runs: exit 2, one line that names the
+    cluster and the cache the finished rows are in, no traceback; the rerun resumes from them."""
+    import subprocess
+    import sys
+    import time
+
+    distributed = pytest.importorskip("dask.distributed")
+    spec = tmp_path / "s.yaml"
+    spec.write_text("joints: [RRR]\naxes: [yyy, xyx, xzy, yyz, xxy, xxz]\n")
+    cache = tmp_path / "cache"
+    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None)
+    address = cluster.scheduler_address
+    cmd = [sys.executable, "-m", "modular_pkm.cli", "enumerate", "--spec", str(spec), "--cache", str(cache),
+           "--scheduler", address, "-o", str(tmp_path / "t.csv"), "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and len(list(cache.glob("*.json"))) < 2 and proc.poll() is None:
+            time.sleep(0.05)
+    finally:
+        cluster.close()
+    _, err = proc.communicate(timeout=300)
+    lines = [ln for ln in err.splitlines() if ln.startswith("modular-pkm: error:")]
+    assert proc.returncode == 2 and len(lines) == 1, err
+    assert f"the Dask cluster {address} failed" in lines[0] and str(cache) in lines[0], lines[0]
+    assert "Traceback" not in err and not (tmp_path / "t.csv").exists()

@@ -13,6 +13,7 @@ import functools
 import hashlib
 import itertools
 import json
+import logging
 import os
 from pathlib import Path
 
@@ -182,13 +183,20 @@ def _run_on_dask(args, index, jobs: int, scheduler: str | None):
     """Yield (index, row) as each job finishes on a Dask cluster (local or at ``scheduler``),
     at most :data:`IN_FLIGHT_PER_WORKER` designs per worker submitted at a time."""
     try:
+        from concurrent.futures import CancelledError
+
         import dask
-        from dask.distributed import Client, LocalCluster, as_completed
+        from dask.distributed import Client, KilledWorker, LocalCluster, as_completed
+        from distributed.comm.core import CommClosedError
     except ImportError:
         raise UserError("enumerate on more than one worker needs Dask: pip install 'modular-pkm[dask]'") from None
 
     with contextlib.ExitStack() as stack:
         stack.enter_context(dask.config.set(DASK_TIMEOUTS))
+        # a lost scheduler is reported once, in the error below, not also as distributed's log lines
+        client_log = logging.getLogger("distributed.client")
+        stack.callback(client_log.setLevel, client_log.level)
+        client_log.setLevel(logging.CRITICAL)
         if scheduler:
             address = check_scheduler(scheduler)         # a Dask scheduler answers there, within 10 s
             try:
@@ -213,7 +221,14 @@ def _run_on_dask(args, index, jobs: int, scheduler: str | None):
 
         submit(IN_FLIGHT_PER_WORKER * workers)
         for fut in running:
-            row = fut.result()
+            try:
+                row = fut.result()
+            except (CancelledError, KilledWorker, CommClosedError, TimeoutError) as exc:
+                # the cluster failed (its scheduler gone, a worker killed): one line, and where the
+                # finished rows are; an error inside a design's evaluation is not caught here
+                raise UserError(f"the Dask cluster {scheduler or '(local)'} failed: {one_line(exc).rstrip('.')}; "
+                                f"the designs finished so far are cached in {args[0][1]}: the same command "
+                                "resumes from them") from None
             yield where.pop(fut.key), row
             fut.release()
             submit(1)
