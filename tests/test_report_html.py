@@ -139,3 +139,26 @@ def test_not_converged_still_writes_the_page_without_a_scene(cli_report, paper_u
     text = page.read_text()
     assert "No 3-D scene: the calibration did not converge." in text and "<iframe" not in text
     assert "False (" in text and not (tmp / "x.urdf").exists()
+
+
+def test_page_shows_the_end_effector_calibration(paper_urdf, tmp_path):
+    """calibrate --tracker --html-report: the page's end-effector section gives the JSON's frames,
+    scale and held-out tool error (in µm), not only the joints' self-calibration."""
+    import json
+
+    sim = cli_run("simulate", paper_urdf, "--poses", "40", "--noise", "1e-4", "--seed", "3", "-o", tmp_path / "m.csv",
+                  "--tracker", tmp_path / "t.csv", "--tracker-noise", "5e-5")
+    assert sim.exit_code == 0, sim.output
+    page = tmp_path / "r.html"
+    res = cli_run("calibrate", paper_urdf, tmp_path / "m.csv", "-o", tmp_path / "cal.urdf", "--report",
+                  tmp_path / "cal.json", "--tracker", tmp_path / "t.csv", "--tracker-holdout", "8", "--html-report", page)
+    assert res.exit_code == 0, res.output
+    ee = json.loads((tmp_path / "cal.json").read_text())["end_effector"]
+    text = page.read_text()
+    section = text.split('<section id="end-effector">', 1)[1].split("</section>", 1)[0]
+    held = ee["heldout"]["position_rms_m"]
+    for key in ("before", "after", "expected_residual", "predicted_after"):
+        assert f"{held[key] * 1e6:.4g} &micro;m" in section, key
+    assert f"{ee['scale']['value']:.9f}" in section
+    assert ", ".join(f"{v:.6f}" for v in ee["world_to_base"]["xyz_m"]) + " m" in section
+    assert held["after"] < 0.5 * held["before"]              # the tool fit helps: the figure is the real one

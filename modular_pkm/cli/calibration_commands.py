@@ -214,7 +214,8 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
             from modular_pkm.viz.report_html import calibration_report_html
 
             out.write_text(html_report, calibration_report_html(result, robot, readings, measurements=measurements,
-                                                                truth=truth, calibrated_label=out_urdf))
+                                                                truth=truth, calibrated_label=out_urdf,
+                                                                end_effector=rep.get("end_effector")))
         if result.converged:
             calibrated = result.robot
             if tool is None:

@@ -175,6 +175,41 @@ def _estimator(rep: dict) -> str:
     return _table(["", ""], rows, "kv")
 
 
+def _frame_rows(name: str, frame: dict) -> list[tuple[str, str]]:
+    xyz, std = frame.get("xyz_m") or [], frame.get("std_xyz_m") or []
+    rows = [(f"{name}: position", ", ".join(_num(v, ".6f") for v in xyz) + " m"
+             + (" (std " + ", ".join(_um(v, ".3g") for v in std) + ")" if std else "")),
+            (f"{name}: roll, pitch, yaw", ", ".join(_num(v, ".6f") for v in frame.get("rpy_rad") or []) + " rad")]
+    if frame.get("std_rotation_rad"):
+        rows.append((f"{name}: rotation std", ", ".join(_num(v, ".3g") for v in frame["std_rotation_rad"]) + " rad"))
+    return rows
+
+
+def _end_effector(ee: dict) -> str:
+    """The end-effector calibration (``calibrate --tracker``): its frames, scale and held-out tool error."""
+    if "world_to_base" not in ee:
+        return f"<p>{_e(ee.get('text', 'not identified'))}</p>"
+    noise = ee.get("noise") or {}
+    scale = ee.get("scale") or {}
+    rows = [("target", f"{_e(ee.get('kind', ''))}, {_e(ee.get('n_poses_fit', ''))} tracker poses fitted, "
+                       f"{_e(ee.get('n_poses_heldout', 0))} held out"),
+            ("tracker noise", _um(noise.get("position_m"), ".3g") + (" (given)" if noise.get("given") else " (estimated)"))]
+    rows += _frame_rows("world &rarr; base", ee["world_to_base"])
+    rows += _frame_rows("platform &rarr; tool", ee.get("platform_to_tool") or {})
+    rows.append(("scale", _num(scale.get("value"), ".9f") + (f" (std {_num(scale.get('std'), '.2g')})" if scale.get("identified")
+                                                          else " (not identified: the joint readings fix it)")))
+    rows.append(("fit RMS", _um(ee.get("fit_rms_m"), ".4g")))
+    out = _table(["", ""], rows, "kv")
+    held = (ee.get("heldout") or {}).get("position_rms_m")
+    if held:
+        out += _table(["held-out tool position error", "before", "after", "expected with the tracker's noise",
+                       "the tool itself (predicted)"],
+                      [("RMS", _um(held.get("before"), ".4g"), _um(held.get("after"), ".4g"),
+                        _um(held.get("expected_residual"), ".4g"), _um(held.get("predicted_after"), ".4g"))])
+        out += f"<p>{_e(ee['heldout'].get('text', ''))}</p>"
+    return out
+
+
 def _trust(rep: dict) -> str:
     checks = rep.get("trust_checks") or []
     if not checks:
@@ -284,14 +319,15 @@ def _scene(robot, readings, calibrated, ghost_label, n_fit, measurements) -> str
 
 
 def calibration_report_html(result, robot, readings, measurements=None, truth=None, calibrated=None,
-                            calibrated_label=None, scene: bool = True) -> str:
+                            calibrated_label=None, scene: bool = True, end_effector=None) -> str:
     """The page for a calibration ``result`` (:class:`~modular_pkm.calibration.CalibrationResult`,
     or just its report dict) of ``robot`` from ``readings`` (m, N).
 
     ``measurements``: the file name to show; ``truth``: the actual robot of a
     simulation (adds identified vs true parameter errors); ``calibrated``: the
     calibrated robot for the 3-D scene (default ``result.robot``), named
-    ``calibrated_label`` in the page; ``scene=False`` leaves the scene out.
+    ``calibrated_label`` in the page; ``scene=False`` leaves the scene out; ``end_effector``: the
+    report of an end-effector calibration (:attr:`.calibration.tool.ToolCalibration.report`), a section of its own.
     """
     from modular_pkm.viz.figures import calibration_figures
 
@@ -325,6 +361,7 @@ def calibration_report_html(result, robot, readings, measurements=None, truth=No
         ("uncertainty", "Uncertainty", _uncertainty(rep)),
         ("corrections", "Corrections", _corrections(rep)),
         ("poses", "Per pose", _per_pose(rep)),
+        *([("end-effector", "End effector (tracker)", _end_effector(end_effector))] if end_effector else []),
         ("scene", "3-D comparison: nominal with the calibrated model as a ghost", scene_html),
     ]
     extra = {k: v for k, v in rep.items() if k not in _KNOWN}
