@@ -246,31 +246,34 @@ def test_gross_errors_are_flagged_and_do_not_spoil_the_fit(paper_robot, paper_cl
 
 # ---------------------------------------------------------------- pose planning
 
-def test_planned_poses_beat_random_ones(paper_robot, paper_clean):
-    """sigma = 1e-4, 50 poses: the I-optimal plan from 1,000 reachable candidates against 50 random
-    candidates, both measured on the Table I truth, judged on the 30 unseen poses (4 noise seeds).
-    (On real calibrations from 5,000 candidates: benchmarks/plan_poses.py; too slow for a test.)"""
-    from modular_pkm.calibration.planning import plan_poses
+def test_planned_poses_beat_random_ones(paper_robot):
+    """sigma = 1e-4, 50 poses: the Bayesian I-optimal plan from 1,000 candidates of the default
+    region (half on its bounds) against 50 poses drawn from the region by simulate's sampler, both
+    measured on the Table I truth with the same noise seeds, calibrated by the default fit and
+    judged on 100 unseen noise-free poses of the region (6 noise seeds): lower by at least 0.6x the
+    first-order held-out gain the plan predicts (40 % predicted, 32 % measured here; the >= 30 % of
+    issue 21 is measured by benchmarks/plan_poses.py: 5,000 candidates, 300 held-out poses, 100 runs)."""
+    from modular_pkm.calibration.planning import Region, plan_poses
     from modular_pkm.experiment.simulation import simulate_at
-    from modular_pkm.kinematics import home_pose, sample_poses
 
     plan = plan_poses(paper_robot, n=50, candidates=1000, criterion="I", sigma=1e-4, seed=4)
     assert plan.joints.shape == (50, 9) and len(set(plan.chosen.tolist())) == 50
     assert plan.rank == 41 and np.all(plan.predicted_std >= 0)
-    _, cand = sample_poses(paper_robot, 1000, seed=4, home=home_pose(paper_robot))
+    _, cand, u = Region().candidates(paper_robot, 1000, seed=4)
     assert np.allclose(cand[plan.chosen], plan.joints)    # the plan is made of reachable candidates
+    assert (plan.chosen >= u).sum() > 10                  # ... many of them on the region's bounds
     errs = {"planned": [], "random": []}
-    for s in range(4):
-        idx = np.random.default_rng(s).choice(1000, 50, replace=False)
-        for kind, J in (("planned", plan.joints), ("random", cand[idx])):
+    held = simulate_at(paper_robot, Region().sample(paper_robot, 100, seed=99)[1])[0]
+    for s in range(6):
+        for kind, J in (("planned", plan.joints), ("random", Region().sample(paper_robot, 50, seed=100 + s)[1])):
             M, ok = simulate_at(paper_robot, J, noise=1e-4, seed=s)
             assert ok.all()
-            res = cal.calibrate(paper_robot, M)
-            held = paper_clean[60:]
-            errs[kind].append(predict_passive(res.robot, held).rms)
-    assert np.mean(errs["planned"]) < 0.85 * np.mean(errs["random"]), errs
-    # the plan's own prediction of that error (sigma^2 tr(M^-1 Q), first order) is about right
-    assert 0.5 < np.mean(errs["planned"]) / plan.predicted_passive_rms < 2.0
+            errs[kind].append(predict_passive(cal.calibrate(paper_robot, M).robot, held).rms)
+    predicted_gain = 1 - plan.heldout_passive_rms / plan.heldout_random_passive_rms
+    assert predicted_gain > 0.3
+    assert 1 - np.mean(errs["planned"]) / np.mean(errs["random"]) > 0.6 * predicted_gain, errs
+    # the plan's own prediction of that error (sigma^2 tr((M0 + M)^-1 Q), first order) is about right
+    assert 0.7 < np.mean(errs["planned"]) / plan.predicted_passive_rms < 1.4
 
 
 def test_criterion_figures_are_the_quantities_they_name(paper_robot):
@@ -280,7 +283,7 @@ def test_criterion_figures_are_the_quantities_they_name(paper_robot):
     from modular_pkm.kinematics import home_pose, sample_poses
 
     _, J = sample_poses(paper_robot, 40, seed=2, home=home_pose(paper_robot))
-    G, _, _, Q = information_rows(paper_robot, J)
+    G, _, _, Q, _ = information_rows(paper_robot, J)
     m, B = G.shape[0], G.reshape(-1, G.shape[2])
     s = np.linalg.svd(B, compute_uv=False)
     M = B.T @ B

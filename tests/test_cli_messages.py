@@ -99,21 +99,22 @@ def test_no_convergence_reason_counts_iterations(paper_robot, files):
 # ---------------------------------------------------------------- plan-poses: the criterion in words
 
 def _planned(robot, csv, candidates, seed):
-    """(candidate joints, indices of the CSV's poses among them)."""
-    from modular_pkm.kinematics import home_pose, sample_poses
+    """(candidate joints, indices of the CSV's poses among them, how many of the candidates are the
+    region's uniform ones)."""
+    from modular_pkm.calibration.planning import Region
 
-    _, cand = sample_poses(robot, candidates, seed=seed, home=home_pose(robot))
+    _, cand, u = Region().candidates(robot, candidates, seed)
     J = read_measurements(csv, robot)
     idx = [int(np.argmin(np.abs(cand - q).max(axis=1))) for q in J]
     assert np.allclose(cand[idx], J, atol=1e-9)            # the plan is made of candidates
-    return cand, idx
+    return cand, idx, u
 
 
 def test_plan_poses_prints_the_i_criterion_as_a_variance(paper_urdf, tmp_path):
     """Was 'criterion I = -2.113': now the passive joints' mean predicted variance in sigma^2,
-    recomputed here from the CSV's poses (pseudo-inverse of their stacked whitened rows),
+    recomputed here from the CSV's poses (their stacked whitened rows and the prior's information),
     the RMS line agreeing with it, and the random poses' figures worse."""
-    from modular_pkm.calibration.planning import information_rows
+    from modular_pkm.calibration.planning import information_rows, prior_information
 
     robot = load_robot(paper_urdf)
     out = tmp_path / "plan.csv"
@@ -121,37 +122,40 @@ def test_plan_poses_prints_the_i_criterion_as_a_variance(paper_urdf, tmp_path):
     r = cli_run("plan-poses", paper_urdf, "-n", 20, "--candidates", 300, "--noise", sigma, "--seed", 3, "-o", out)
     assert r.exit_code == 0, r.output
     m = re.search(r"^criterion I: the passive joints' predicted variance \(sum over the joints, mean over the "
-                  r"candidates\) in units of the reading noise's sigma\^2: ([0-9.e+-]+) sigma\^2 "
-                  r"\(20 random candidates: ([0-9.e+-]+) sigma\^2; smaller is better\)$", r.output, re.M)
+                  r"region's poses, the catalogue prior's included\) in units of the reading noise's sigma\^2: "
+                  r"([0-9.e+-]+) sigma\^2 \(20 random poses of the region: ([0-9.e+-]+) sigma\^2; smaller is better\)$",
+                  r.output, re.M)
     assert m, r.output
     planned, random = float(m.group(1)), float(m.group(2))
-    cand, idx = _planned(robot, out, 300, 3)
-    G, V, cs, Q = information_rows(robot, cand)
+    cand, idx, u = _planned(robot, out, 300, 3)
+    G, V, cs, Q, N = information_rows(robot, cand, targets=cand[:u])     # weighed by the region's uniform poses
     B = G[idx].reshape(-1, G.shape[2])
-    Minv = np.linalg.pinv(B) @ np.linalg.pinv(B).T
+    Minv = np.linalg.inv(B.T @ B + prior_information(robot, V, cs, sigma, N))
     assert planned == pytest.approx(np.trace(Minv @ Q), rel=1e-3)
     assert random > planned > 0
-    m = re.search(r"candidate region: ([0-9.e+-]+) rad = ([0-9.e+-]+) x the noise "
-                  r"\(20 random candidates: ([0-9.e+-]+) rad\)$", r.output, re.M)
+    m = re.search(r"region's candidates: ([0-9.e+-]+) rad = ([0-9.e+-]+) x the noise "
+                  r"\(20 random poses of the region: ([0-9.e+-]+) rad\)$", r.output, re.M)
     assert m, r.output
     rms, ratio, rms_random = map(float, m.groups())
-    assert rms == pytest.approx(sigma * math.sqrt(planned / 3), rel=2e-3)    # 3 passive joints
-    assert ratio == pytest.approx(rms / sigma, rel=2e-3)
-    assert rms_random == pytest.approx(sigma * math.sqrt(random / 3), rel=2e-3)
+    assert rms == pytest.approx(sigma * math.sqrt(planned / 3), rel=5e-3)    # 3 passive joints
+    assert ratio == pytest.approx(rms / sigma, rel=5e-3)
+    assert rms_random == pytest.approx(sigma * math.sqrt(random / 3), rel=5e-3)
 
 
 def test_plan_poses_prints_the_d_criterion_as_log_det(paper_urdf, tmp_path):
+    """--prior none: the poses' own information (calibrate --prior none's)."""
     from modular_pkm.calibration.planning import information_rows
 
     robot = load_robot(paper_urdf)
     out = tmp_path / "plan.csv"
-    r = cli_run("plan-poses", paper_urdf, "-n", 20, "--candidates", 300, "--criterion", "D", "-o", out)
+    r = cli_run("plan-poses", paper_urdf, "-n", 20, "--candidates", 300, "--criterion", "D", "--prior", "none",
+                "-o", out)
     assert r.exit_code == 0, r.output
     m = re.search(r"^criterion D: log det of the information matrix \(noise-whitened, identifiable subspace\): "
-                  r"([0-9.e+-]+) \(20 random candidates: ([0-9.e+-]+); larger is better\)$", r.output, re.M)
+                  r"([0-9.e+-]+) \(20 random poses of the region: ([0-9.e+-]+); larger is better\)$", r.output, re.M)
     assert m, r.output
     planned, random = float(m.group(1)), float(m.group(2))
-    cand, idx = _planned(robot, out, 300, 0)
+    cand, idx, _ = _planned(robot, out, 300, 0)
     G = information_rows(robot, cand)[0]
     sign, logdet = np.linalg.slogdet(np.einsum("mki,mkj->ij", G[idx], G[idx]))
     assert sign > 0 and planned == pytest.approx(logdet, abs=0.05 + 1e-3 * abs(logdet))

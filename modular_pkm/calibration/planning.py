@@ -6,28 +6,39 @@ whitened by the covariance the reading noise induces (:mod:`.noise`), in the
 gauge's null space N and restricted to the identifiable subspace V of all
 candidates together (rotation columns scaled by the length scale, as the fit).
 For m chosen poses ``M = sum_i G_i^T G_i`` and the parameters' covariance is
-``sigma^2 V M^-1 V^T``; with ``prior`` the catalogue prior's information ``M0``
-(:func:`prior_information`) adds to M, and the criteria below are taken at ``M0 + M``
-(the Bayesian design, for the MAP fit: poses chosen for what the prior does not fix).
+``sigma^2 V M^-1 V^T``; with ``prior`` (the default) the catalogue prior's information ``M0``
+(:func:`prior_information`, the precision ``calibrate``'s MAP fit uses) adds to M, and the
+criteria below are taken at ``M0 + M`` (the Bayesian design: ``sigma^2 (M0 + M)^-1`` is the
+MAP estimate's posterior covariance, so poses are chosen for what the prior does not fix).
 
-Criteria (larger is better): I, ``-tr(M^-1 Q)`` with Q the mean over the candidates
+Criteria (larger is better): I, ``-tr(M^-1 Q)`` with Q the mean over the region's poses
 of ``P_i^T P_i`` (:func:`information_rows`): minus the variance of the passive joints the
-calibrated model predicts from the active ones, summed over the passive joints and averaged
-over the candidates, in units of sigma^2; D, ``log det M`` (the volume of the confidence
+calibrated model predicts from the active ones -- the quantity a held-out check measures --
+summed over the passive joints and averaged over the region, in units of sigma^2 (the
+Bayesian I-optimal design); D, ``log det M`` (the volume of the confidence
 ellipsoid); O1, ``log (det M)^(1/2r) / sqrt(m)`` (Borm & Menq's observability
 index, monotone in det M at fixed m, so it selects the same poses as D); cond,
 ``-log(s_1 / s_r)`` (the condition number of the identification matrix).
 
-The search is DETMAX-like (Mitchell 1974): a greedy forward selection by the D
-gain ``log det(I + G_i M^-1 G_i^T)`` (Sherman-Morrison-Woodbury, all
-candidates at once), then exchanges -- add the best candidate, drop the
-chosen pose whose removal costs least -- while the criterion improves.
+The candidates of a box region (:meth:`Region.candidates`) are half drawn uniformly over it,
+as ``simulate`` samples (those weigh Q), and half with coordinates on its faces, edges and
+corners: extreme poses carry the most information, and within the box.  The search is
+DETMAX-like (Mitchell 1974): a greedy forward selection by the D gain
+``log det(I + G_i M^-1 G_i^T)`` (Sherman-Morrison-Woodbury, all candidates at once), then
+exchanges -- add the best candidate, drop the chosen pose whose removal costs least -- while
+the criterion improves (full Fedorov passes, the best swap for each chosen pose, improved the
+I value of 50 poses by < 0.5 % more at 2-3 s per pass: not used).
+
+Measured (``python benchmarks/plan_poses.py --plans 5 --seeds 20 [--region 0.06,10]``, real
+``calibrate`` runs, 300 held-out poses of the region): 50 planned poses give a held-out
+passive-joint error 38 % (default box) and 46 % (+-60 mm, +-10 deg) below 50 random poses of
+the region; with uniform candidates only it was 30 % and 38 %.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import NamedTuple, Optional
 
 import numpy as np
 
@@ -42,6 +53,7 @@ from modular_pkm.calibration.identification import (
 )
 from modular_pkm.calibration.noise import whitening
 from modular_pkm.calibration.parameters import ParameterLayout
+from modular_pkm.calibration.prior import tolerance_prior
 from modular_pkm.model.kinematic_model import ModelLike, anchor_distances, as_model
 from modular_pkm.support.arrays import FloatArray, IntArray
 from modular_pkm.support.blas import single_threaded_blas
@@ -58,6 +70,10 @@ BYTES_PER_CANDIDATE = 18000.0
 DEFAULT_TRANSLATION, DEFAULT_ROTATION_DEG = 0.03, 5.0
 #: held-out poses drawn from the region to check a plan on (at most; a CSV region uses its own)
 HELDOUT_POSES = 1000
+#: a box region's candidates: this share drawn with each coordinate on the box's bound with
+#: probability :data:`BOUNDARY` (faces, edges, corners: extreme poses inform most), the rest
+#: uniformly as ``simulate`` samples (those also weigh the I criterion: the poses the robot works at)
+BOUNDARY_SHARE, BOUNDARY = 0.5, 0.5
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,9 +98,10 @@ class Region:
             return f"{len(self.joints)} given poses"
         return f"box +-{self.translation * 1e3:.3g} mm, +-{self.rotation_deg:.3g} deg around home"
 
-    def sample(self, robot: ModelLike, n: int, seed: int) -> tuple[FloatArray, FloatArray]:
+    def sample(self, robot: ModelLike, n: int, seed: int, boundary: float = 0.0) -> tuple[FloatArray, FloatArray]:
         """n poses drawn from the region (a CSV region: its poses, all of them): their platform
-        frames T_BA (n, 4, 4) and joints (n, N)."""
+        frames T_BA (n, 4, 4) and joints (n, N); ``boundary``: as :func:`~modular_pkm.kinematics.sample_poses`
+        (0, the default: uniform over the box, as ``simulate`` samples)."""
         from modular_pkm.kinematics import home_pose, sample_poses
         from modular_pkm.kinematics.forward import sensor_forward_displacement_batch
 
@@ -92,8 +109,29 @@ class Region:
             J = np.asarray(self.joints, dtype=float)
             return sensor_forward_displacement_batch(robot, J)[0], J
         T, J = sample_poses(robot, n, seed=seed, home=home_pose(robot), translation=self.translation,
-                            rotation_deg=self.rotation_deg)
+                            rotation_deg=self.rotation_deg, boundary=boundary)
         return T, J
+
+    def candidates(self, robot: ModelLike, n: int, seed: int,
+                   uniform_at_least: int = 0) -> tuple[FloatArray, FloatArray, int]:
+        """The planner's n candidates (a CSV region: its poses): (T_BA (n, 4, 4), joints (n, N), u),
+        the first u (at least ``uniform_at_least``, at most n) drawn uniformly over the box (the
+        region's own distribution), the rest with coordinates on its bounds (:data:`BOUNDARY_SHARE`,
+        :data:`BOUNDARY`).
+
+        >>> T, J, u = Region().candidates(paper_robot, 10, seed=0)
+        >>> J.shape, u
+        ((10, 9), 5)
+        """
+        if self.joints is not None:
+            T, J = self.sample(robot, n, seed)
+            return T, J, len(J)
+        u = min(n, max(n - int(round(BOUNDARY_SHARE * n)), uniform_at_least))
+        Tu, Ju = self.sample(robot, u, seed)
+        if u == n:
+            return Tu, Ju, u
+        Tb, Jb = self.sample(robot, n - u, seed + 104729, boundary=BOUNDARY)
+        return np.concatenate([Tu, Tb]), np.concatenate([Ju, Jb]), u
 
 
 def parse_region(text: Optional[str]) -> Region:
@@ -147,21 +185,33 @@ class PosePlan:
     heldout_random_passive_rms: float = float("nan")
 
 
-def information_rows(robot: ModelLike, joints: FloatArray,
-                     targets: Optional[FloatArray] = None) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """(G (m, k, r), V (n, r), column scale (n,), Q (r, r)): whitened, gauge-fixed identification
-    rows of each candidate pose at the nominal model, in the identifiable subspace V of all of
-    them, and Q = mean of P_i^T P_i over the candidates for the passive-joint prediction rows
+class DesignRows(NamedTuple):
+    """What :func:`information_rows` gives: the candidates' whitened rows ``G`` (m, k, r) in the
+    identifiable coordinates, their basis ``V`` (n, r) in the column-scaled parameters, the column
+    scale ``cs`` (n,), the I criterion's weight ``Q`` (r, r) and the gauge's null-space basis
+    ``N`` (n, g) that V lies in (the prior's marginal needs it, :func:`prior_information`)."""
+
+    G: FloatArray
+    V: FloatArray
+    cs: FloatArray
+    Q: FloatArray
+    N: FloatArray
+
+
+def information_rows(robot: ModelLike, joints: FloatArray, targets: Optional[FloatArray] = None) -> DesignRows:
+    """(G (m, k, r), V (n, r), column scale (n,), Q (r, r), N (n, g)): whitened, gauge-fixed
+    identification rows of each candidate pose at the nominal model, in the identifiable subspace
+    V of all of them, and Q = mean of P_i^T P_i for the passive-joint prediction rows
     ``P_i = (dd/dq_passive)^-1 [J -I]_i`` (the I criterion's weight) over the poses ``targets``
-    (default: the candidates themselves).
+    (default: the candidates themselves); N, the gauge's null space (:class:`DesignRows`).
 
     60 candidates of the paper robot: 41 identifiable combinations (the perimeter pinned):
 
     >>> from modular_pkm.kinematics import sample_poses
     >>> _, J = sample_poses(paper_robot, 60, seed=0)
-    >>> G, V, cs, Q = information_rows(paper_robot, J)
-    >>> G.shape, V.shape, Q.shape
-    ((60, 3, 41), (66, 41), (41, 41))
+    >>> G, V, cs, Q, N = information_rows(paper_robot, J)
+    >>> G.shape, V.shape, Q.shape, N.shape
+    ((60, 3, 41), (66, 41), (41, 41), (66, 65))
     """
     model = as_model(robot)
     chains = model.chains
@@ -182,7 +232,7 @@ def information_rows(robot: ModelLike, joints: FloatArray,
     _, s, Vt = np.linalg.svd(R)
     V = Vt[s > RANK_RTOL * s[0]].T
     P = passive_rows(model, joints if targets is None else targets, cs) @ N @ V
-    return G @ V, N @ V, cs, np.einsum("mki,mkj->ij", P, P) / P.shape[0]
+    return DesignRows(G @ V, N @ V, cs, np.einsum("mki,mkj->ij", P, P) / P.shape[0], N)
 
 
 def passive_rows(robot: ModelLike, joints: FloatArray, cs: FloatArray) -> FloatArray:
@@ -241,7 +291,7 @@ def greedy_exchange(G: FloatArray, n: int, criterion: str = "D", max_exchanges: 
 
     >>> from modular_pkm.kinematics import sample_poses
     >>> _, J = sample_poses(paper_robot, 60, seed=0)
-    >>> G, V, cs, Q = information_rows(paper_robot, J)
+    >>> G, V, cs, Q, N = information_rows(paper_robot, J)
     >>> chosen, value, exchanges = greedy_exchange(G, 16, "D")
     >>> M = np.einsum("mki,mkj->ij", G[chosen], G[chosen])
     >>> len(set(chosen.tolist())), exchanges, bool(np.isclose(value, np.linalg.slogdet(M)[1]))
@@ -298,35 +348,39 @@ def greedy_exchange(G: FloatArray, n: int, criterion: str = "D", max_exchanges: 
     return np.array(chosen), best, done
 
 
-def predicted_std(G: FloatArray, V: FloatArray, cs: FloatArray, chosen: IntArray, sigma: float) -> FloatArray:
+def predicted_std(G: FloatArray, V: FloatArray, cs: FloatArray, chosen: IntArray, sigma: float,
+                  M0: Optional[FloatArray] = None) -> FloatArray:
     """Each parameter's std (n,) for reading noise sigma with the chosen poses:
-    ``sqrt(diag(sigma^2 V M^-1 V^T))`` in SI units (identifiable subspace, gauge fixed).
+    ``sqrt(diag(sigma^2 V M^-1 V^T))`` in SI units (identifiable subspace, gauge fixed); with the
+    prior's information ``M0`` the posterior std (M0 + M in place of M).
 
     Linear in sigma:
 
     >>> from modular_pkm.kinematics import sample_poses
     >>> _, J = sample_poses(paper_robot, 60, seed=0)
-    >>> G, V, cs, Q = information_rows(paper_robot, J)
+    >>> G, V, cs, Q, N = information_rows(paper_robot, J)
     >>> chosen = np.arange(20)
     >>> bool(np.allclose(predicted_std(G, V, cs, chosen, 2e-4), 2 * predicted_std(G, V, cs, chosen, 1e-4)))
     True
     """
-    M = np.einsum("mki,mkj->ij", G[chosen], G[chosen])
+    M = np.einsum("mki,mkj->ij", G[chosen], G[chosen]) + (0.0 if M0 is None else M0)
     cov = sigma ** 2 * (V @ np.linalg.inv(M) @ V.T)
     std: FloatArray = np.sqrt(np.clip(np.diag(cov), 0.0, None)) * cs
     return std
 
 
 def plan_poses(robot: ModelLike, n: int = 50, candidates: int = 5000, criterion: str = "I", sigma: float = 1e-4,
-               seed: int = 0, region: Optional[Region] = None, prior: bool = False) -> PosePlan:
+               seed: int = 0, region: Optional[Region] = None, prior: bool = True) -> PosePlan:
     """n calibration poses chosen among ``candidates`` reachable ones drawn over ``region``
     (:class:`Region`, default the box ``simulate`` samples; kinematics.sample_poses: every leg's
     IK within limits, away from singularities, and collision-free when ``robot`` is a Robot
     with collision geometry; a region of given poses: those are the candidates), then checked
-    on :data:`HELDOUT_POSES` other poses of the region (``heldout_*``). ``prior``: design for
-    the MAP fit with the catalogue prior's information added to the poses'
-    (:func:`prior_information`, the Bayesian form of each criterion; in benchmarks/plan_poses.py
-    no better than without it so far, so not the default).
+    on :data:`HELDOUT_POSES` other poses of the region (``heldout_*``). ``prior`` (default):
+    design for the MAP fit ``calibrate`` runs by default, the catalogue prior's information added
+    to the poses' (:func:`prior_information`, the Bayesian form of each criterion; the predicted
+    figures are then posterior ones); False: for ``calibrate --prior none`` (plain least squares).
+    In benchmarks/plan_poses.py both plan equally well (38 % vs 38 % lower held-out error than random,
+    default box); the Bayesian plan's own predicted gain is the closer to that (41 % vs 50 %).
 
     16 planned poses predict the passive joints better than 16 drawn at random, on poses of the
     region they did not see too:
@@ -355,23 +409,25 @@ def plan_poses(robot: ModelLike, n: int = 50, candidates: int = 5000, criterion:
         raise UserError(f"{getattr(robot, 'urdf_path', model.name)}: plan-poses needs three legs with one passive "
                         f"joint each; the robot has {len(model.legs)} legs and {n_passive} passive joints")
     region = region or Region()
-    T, J = region.sample(robot, candidates, seed)
+    T, J, n_uniform = region.candidates(robot, candidates, seed, uniform_at_least=n)   # n for the random baseline
     if len(J) < n:
         raise UserError(f"--region: {len(J)} poses to choose from, fewer than -n {n}")
     # the held-out check's poses: the region's own (CSV) or a fresh draw, not the candidates
     held = J if region.joints is not None else region.sample(robot, min(HELDOUT_POSES, candidates), seed + 7919)[1]
     with single_threaded_blas():
-        G, V, cs, Q = information_rows(robot, J)
+        # the I criterion weighs the region's own poses (the uniform candidates), not the extreme ones
+        G, V, cs, Q, N = information_rows(robot, J, targets=J[:n_uniform])
         r = V.shape[1]
         if 3 * n <= r:
             raise UserError(f"-n {n}: {3 * n} distance equations cannot identify {r} parameter combinations; "
                             f"plan at least {r // 3 + 1} poses")
-        M0 = prior_information(robot, V, cs, sigma) if prior else None
+        M0 = prior_information(robot, V, cs, sigma, N) if prior else None
         chosen, value, done = greedy_exchange(G, n, criterion, Q=Q, M0=M0)
-        std = predicted_std(G, V, cs, chosen, sigma)
+        std = predicted_std(G, V, cs, chosen, sigma, M0)
         passive = passive_rms(G, chosen, Q, sigma, M0)
-        # the baseline: n candidates drawn at random (its own stream, the candidates' seed untouched)
-        rnd = np.random.default_rng([seed, 1]).choice(G.shape[0], n, replace=False)
+        # the baseline: n of the uniform candidates drawn at random (as simulate samples; its own
+        # stream, the candidates' seed untouched)
+        rnd = np.random.default_rng([seed, 1]).choice(n_uniform, n, replace=False)
         random_value = criterion_value(np.einsum("mki,mkj->ij", G[rnd], G[rnd]) + (0.0 if M0 is None else M0),
                                        criterion, n, Q)
         random_passive = passive_rms(G, rnd, Q, sigma, M0)
@@ -384,23 +440,34 @@ def plan_poses(robot: ModelLike, n: int = 50, candidates: int = 5000, criterion:
                     heldout_random_passive_rms=passive_rms(G, rnd, Q_held, sigma, M0), candidate_platforms=T)
 
 
-def prior_information(robot: ModelLike, V: FloatArray, cs: FloatArray, sigma: float) -> FloatArray:
-    """``sigma^2 (L D V)^T (L D V)`` (r, r): the catalogue prior's information (:mod:`.prior`, L its
-    square root, D the column scale) in the identifiable coordinates V, in the units of the
-    poses' whitened information (sigma^2 per unit): what the default (MAP) fit adds to the poses.
+def prior_information(robot: ModelLike, V: FloatArray, cs: FloatArray, sigma: float, N: FloatArray) -> FloatArray:
+    """``(B^T K^-1 B)^-1`` (r, r) with ``K = sigma^2 (L D N)^T (L D N)``, ``B = N^T V``: the
+    catalogue prior's information (:mod:`.prior`, L its square root, D the column scale) on the
+    identifiable coordinates V, in the units of the poses' whitened information (sigma^2 per
+    unit): what the default (MAP) fit adds to the poses.  K is the prior's information on the
+    gauge's null space N (the fit holds the gauge exactly); the identifiable coordinates get its
+    marginal (the Schur complement over the directions the poses do not see), not the prior
+    restricted to V, which claimed up to 1.5x the information and predicted a held-out error 11 %
+    below the scatter of real calibrations (tests/test_plan_region.py).
 
     >>> from modular_pkm.kinematics import sample_poses
     >>> _, J = sample_poses(paper_robot, 60, seed=0)
-    >>> G, V, cs, Q = information_rows(paper_robot, J)
-    >>> M0 = prior_information(paper_robot, V, cs, 1e-4)
+    >>> G, V, cs, Q, N = information_rows(paper_robot, J)
+    >>> M0 = prior_information(paper_robot, V, cs, 1e-4, N)
     >>> M0.shape, bool(np.all(np.linalg.eigvalsh(M0) > 0))
     ((41, 41), True)
-    """
-    from modular_pkm.calibration.prior import tolerance_prior
 
-    Lz = tolerance_prior(as_model(robot)).sqrt_info @ (cs[:, None] * V)
-    out: FloatArray = sigma ** 2 * (Lz.T @ Lz)
-    return out
+    Never more than the prior restricted to V (a marginal knows less than a conditional):
+
+    >>> Lv = tolerance_prior(paper_robot).sqrt_info @ (cs[:, None] * V)
+    >>> bool(np.linalg.eigvalsh(1e-8 * (Lv.T @ Lv) - M0).min() > -1e-9 * np.abs(M0).max())
+    True
+    """
+    Ln = tolerance_prior(as_model(robot)).sqrt_info @ (cs[:, None] * N)
+    K = sigma ** 2 * (Ln.T @ Ln)
+    B = N.T @ V
+    out: FloatArray = np.linalg.inv(B.T @ np.linalg.solve(K, B))
+    return 0.5 * (out + out.T)
 
 
 def passive_rms(G: FloatArray, chosen: IntArray, Q: FloatArray, sigma: float,
@@ -413,7 +480,7 @@ def passive_rms(G: FloatArray, chosen: IntArray, Q: FloatArray, sigma: float,
 
     >>> from modular_pkm.kinematics import sample_poses
     >>> _, J = sample_poses(paper_robot, 60, seed=0)
-    >>> G, V, cs, Q = information_rows(paper_robot, J)
+    >>> G, V, cs, Q, N = information_rows(paper_robot, J)
     >>> bool(passive_rms(G, np.arange(60), Q, 1e-4) < passive_rms(G, np.arange(20), Q, 1e-4))
     True
     """

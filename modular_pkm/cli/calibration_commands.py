@@ -288,11 +288,15 @@ def validate(urdf: Path, measurements: Path, report: Optional[Path]):
 @click.option("-o", "--out", "out_csv", required=True, type=click.Path(path_type=Path),
               help="Measurement CSV to write: active joints to command, passive joints the model expects.")
 @click.option("--candidates", default=5000, show_default=True, type=int,
-              help="Reachable, collision-free candidate poses to choose from (random platform poses around home).")
+              help="Reachable, collision-free candidate poses to choose from: half random platform poses of "
+                   "the region, half on its faces, edges and corners (extreme poses inform most).")
 @click.option("--criterion", default="I", show_default=True, type=click.Choice(["I", "D", "O1", "cond"]),
-              help="I: mean predicted variance of the passive joints over the candidates (what a "
+              help="I: mean predicted variance of the passive joints over the region's poses (what a "
                    "held-out check measures); D: log det of the information; O1: observability index "
                    "(same poses as D); cond: condition number of the identification matrix.")
+@click.option("--prior", "prior", default="catalogue", show_default=True, type=click.Choice(["catalogue", "none"]),
+              help="Plan for the fit calibrate will run: catalogue (its default MAP fit, the module tolerances' "
+                   "information added to the poses': a Bayesian design) or none (calibrate --prior none).")
 @click.option("--noise", default=1e-4, show_default=True, type=float,
               help="Reading noise (rad) for the predicted parameter standard deviations.")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the candidate poses.")
@@ -313,8 +317,8 @@ def validate(urdf: Path, measurements: Path, report: Optional[Path]):
                    "held-out check come from it. Default: the box simulate samples (0.03,5).")
 @force_option
 @user_errors
-def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criterion: str, noise: float, seed: int,
-               trajectory, dwell: float, joint_speed: float, plot_path, region, force: bool):
+def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criterion: str, prior: str, noise: float,
+               seed: int, trajectory, dwell: float, joint_speed: float, plot_path, region, force: bool):
     """Choose N calibration poses of URDF by optimal design (greedy exchange on the noise-whitened,
     gauge-fixed identification matrix). Candidates are reachable (every leg's IK within its
     limits, away from singularities) and collision-free (the robot's collision geometry)."""
@@ -331,7 +335,7 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
         robot = load_robot(urdf)
         where = (Region(joints=read_measurements(Path(region), robot)) if csv_region else parse_region(region))
         plan = _plan(robot, n=n_poses, candidates=candidates, criterion=criterion, sigma=noise, seed=seed,
-                     region=where)
+                     region=where, prior=prior == "catalogue")
         write_measurements(out_csv, robot, plan.joints, out=out, planned=True)
         tour_line = _write_tour(robot, plan.joints, tour_files, dwell, joint_speed, out) if tour_files else None
         if plot_path:
@@ -343,19 +347,19 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
                + ("given poses" if csv_region else f"reachable, collision-free candidates ({plan.region})")
                + f" by criterion {criterion} ({plan.exchanges} exchanges, rank {plan.rank})"
                + (f"; their figure {plot_path}" if plot_path else ""))
-    click.echo(criterion_line(criterion, plan.value, plan.random_value, n_poses))
+    click.echo(criterion_line(criterion, plan.value, plan.random_value, n_poses, prior=prior == "catalogue"))
     std = predicted_std_by_kind(plan, robot)
     (t_median, t_max), (r_median, r_max) = std["translation"], std["rotation"]
     click.echo(f"predicted parameter std at noise {noise:g} rad: translations median "
                f"{t_median * 1e3:.3g} mm, max {t_max * 1e3:.3g} mm; "
                f"rotations median {r_median:.3g} rad, max {r_max:.3g} rad "
-               "(identifiable subspace)")
-    click.echo(f"predicted passive-joint RMS error of the calibrated model over the candidate region: "
+               "(identifiable subspace" + (", with the catalogue prior)" if prior == "catalogue" else ")"))
+    click.echo(f"predicted passive-joint RMS error of the calibrated model over the region's candidates: "
                f"{plan.predicted_passive_rms:.3g} rad = {plan.predicted_passive_rms / noise:.3g} x the noise "
-               f"({n_poses} random candidates: {plan.random_passive_rms:.3g} rad)")
+               f"({n_poses} random poses of the region: {plan.random_passive_rms:.3g} rad)")
     gain = 1 - plan.heldout_passive_rms / plan.heldout_random_passive_rms
     click.echo(f"held-out check over the region ({plan.region}): predicted passive-joint RMS "
-               f"{plan.heldout_passive_rms:.3g} rad, {n_poses} random candidates {plan.heldout_random_passive_rms:.3g} "
+               f"{plan.heldout_passive_rms:.3g} rad, {n_poses} random poses {plan.heldout_random_passive_rms:.3g} "
                f"rad ({100 * gain:.0f} % lower)")
     if tour_line:
         click.echo(tour_line)

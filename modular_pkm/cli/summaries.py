@@ -152,24 +152,27 @@ def interval_lines(v, robot, report) -> str:
     return "\n".join(lines)
 
 
-def criterion_line(criterion: str, value: float, random_value: float, n: int) -> str:
+def criterion_line(criterion: str, value: float, random_value: float, n: int, prior: bool = True) -> str:
     """plan-poses' criterion in words, with its figure
     (:func:`~modular_pkm.calibration.planning.criterion_figure`) for the plan and for as many
-    random candidates; a criterion value that is not finite (the poses identify nothing) is "singular"."""
+    random poses of the region (``prior``: the figures include the catalogue prior's information,
+    the Bayesian design); a criterion value that is not finite (the poses identify nothing) is "singular"."""
     from modular_pkm.calibration.planning import criterion_figure
 
     def fig(v):
         return "singular" if not math.isfinite(v) else f"{criterion_figure(criterion, v):.4g}"
 
+    with_prior = ", the catalogue prior's included" if prior else ""
     text, unit, better = {
-        "I": ("the passive joints' predicted variance (sum over the joints, mean over the candidates) "
+        "I": (f"the passive joints' predicted variance (sum over the joints, mean over the region's poses{with_prior}) "
               "in units of the reading noise's sigma^2", " sigma^2", "smaller is better"),
-        "D": ("log det of the information matrix (noise-whitened, identifiable subspace)", "", "larger is better"),
+        "D": (f"log det of the information matrix (noise-whitened, identifiable subspace{with_prior})", "",
+              "larger is better"),
         "O1": ("observability index (s_1...s_r)^(1/r)/sqrt(m) of the noise-whitened identification matrix",
                "", "larger is better"),
         "cond": ("condition number s_1/s_r of the noise-whitened identification matrix", "", "smaller is better"),
     }[criterion]
-    return (f"criterion {criterion}: {text}: {fig(value)}{unit} ({n} random candidates: "
+    return (f"criterion {criterion}: {text}: {fig(value)}{unit} ({n} random poses of the region: "
             f"{fig(random_value)}{unit}; {better})")
 
 

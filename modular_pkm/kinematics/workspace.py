@@ -19,11 +19,15 @@ CONDITION_FACTOR = 3.0
 
 def sample_poses(robot: ModelLike, n: int, seed: int = 0, translation: float = 0.03, rotation_deg: float = 5.0,
                  max_condition: float | None = None, home: Optional[tuple[np.ndarray, np.ndarray]] = None,
-                 collisions: bool = True, max_tries: int = 50) -> tuple[np.ndarray, np.ndarray]:
+                 collisions: bool = True, max_tries: int = 50,
+                 boundary: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """``n`` random reachable platform poses around home: (poses (n,4,4), joints (n,N)).
 
     Translations uniform in +-``translation`` m per base axis, rotations about the
     platform origin by a rotation vector uniform in +-``rotation_deg`` per axis;
+    ``boundary`` > 0: each of those six coordinates is put on its bound (+- the
+    extent, either sign alike) with that probability, so the poses lie on the box's
+    faces, edges and corners (the pose planner's extreme candidates);
     kept when every leg's IK (seeded by the working mode's home joints, so in that
     mode) is within limits and the actuation condition is at most
     ``max_condition`` (default 3x home's), so away from singularities, and, for a
@@ -41,6 +45,12 @@ def sample_poses(robot: ModelLike, n: int, seed: int = 0, translation: float = 0
     >>> bool(np.all(np.abs(poses[:, :3, 3] - paper_robot.kin.mode.home_T_BA[:3, 3]) <= 0.03))
     True
     >>> float(np.abs(leg_ends(paper_robot, joints) - anchors_in_base(paper_robot, poses)).max()) < 1e-9
+    True
+
+    ``boundary=1``: corners of the box, every translation at +-3 cm:
+
+    >>> poses, _ = sample_poses(paper_robot, 5, seed=1, collisions=False, boundary=1.0)
+    >>> bool(np.allclose(np.abs(poses[:, :3, 3] - paper_robot.kin.mode.home_T_BA[:3, 3]), 0.03))
     True
     """
     from modular_pkm.model.collisions import collision_checker  # coal: only where poses are sampled
@@ -63,6 +73,10 @@ def sample_poses(robot: ModelLike, n: int, seed: int = 0, translation: float = 0
         k = max(2 * (n - got), 16)
         dp = rng.uniform(-translation, translation, (k, 3))
         rv = rng.uniform(-1.0, 1.0, (k, 3)) * np.deg2rad(rotation_deg)
+        if boundary > 0:          # (an extra draw only then: the uniform stream stays as it was)
+            on = rng.random((k, 6)) < boundary
+            dp[on[:, :3]] = np.copysign(translation, dp[on[:, :3]])
+            rv[on[:, 3:]] = np.copysign(np.deg2rad(rotation_deg), rv[on[:, 3:]])
         T = np.broadcast_to(T0, (k, 4, 4)).copy()
         T[:, :3, :3] = T0[:3, :3] @ rotvec_to_matrix(rv)
         T[:, :3, 3] += dp
