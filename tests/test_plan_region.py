@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import cli_run, one_error_line
+from modular_pkm import calibration as cal
 from modular_pkm.calibration.planning import Region, plan_poses
 
 
@@ -66,3 +67,80 @@ def test_cli_noise_per_kind(paper_robot, tmp_path, spec, ok):
     else:
         one_error_line(r, "unknown joint or kind", "leg9_q1")
         assert not (tmp_path / "c.json").exists()
+
+
+# ------------------------------------------------- the planner's design (issue 21, >= 30 % over random)
+
+def test_candidates_half_uniform_half_on_the_bounds(paper_robot):
+    """Region.candidates: the first u are simulate's uniform draws (no coordinate on a bound), the
+    rest have coordinates on the box's faces; all inside the box."""
+    from modular_pkm.calibration.planning import Region
+    from modular_pkm.kinematics import home_pose
+
+    T, J, u = Region(0.04, 6.0).candidates(paper_robot, 60, seed=3)
+    assert T.shape == (60, 4, 4) and J.shape == (60, 9) and u == 30
+    dp = np.abs(T[:, :3, 3] - home_pose(paper_robot)[0][:3, 3])
+    assert dp.max() <= 0.04 + 1e-12
+    on_bound = np.isclose(dp, 0.04, rtol=0, atol=1e-12)
+    assert not on_bound[:u].any() and on_bound[u:].mean() > 0.3     # P(on a bound) = 0.5 per coordinate
+    # a CSV region's candidates are its poses, all of them "uniform" (they weigh the criterion)
+    _, J2, u2 = Region(joints=J[:20]).candidates(paper_robot, 5000, seed=0)
+    assert u2 == 20 and np.array_equal(J2, J[:20])
+
+
+@pytest.mark.parametrize("criterion", ["I", "D"])
+def test_exchanges_never_worsen_the_criterion(paper_robot, criterion):
+    """Each exchange improves the Bayesian criterion (prior information M0 added): the value after
+    k exchanges is non-decreasing in k, above the greedy start, and equals the criterion recomputed
+    from the chosen poses with numpy's inverse / slogdet."""
+    from modular_pkm.calibration.planning import Region, greedy_exchange, information_rows, prior_information
+
+    _, J, u = Region().candidates(paper_robot, 200, seed=1)
+    G, V, cs, Q, N = information_rows(paper_robot, J, targets=J[:u])
+    M0 = prior_information(paper_robot, V, cs, 1e-4, N)
+    values = []
+    for k in (0, 1, 2, 4, 200):
+        chosen, value, done = greedy_exchange(G, 20, criterion, max_exchanges=k, Q=Q, M0=M0)
+        assert done <= k and len(set(chosen.tolist())) == 20
+        M = np.einsum("mki,mkj->ij", G[chosen], G[chosen]) + M0
+        direct = -np.trace(np.linalg.inv(M) @ Q) if criterion == "I" else np.linalg.slogdet(M)[1]
+        assert value == pytest.approx(direct, rel=1e-6)
+        values.append(value)
+    assert all(b >= a for a, b in zip(values, values[1:])), values
+    if criterion == "I":                       # the greedy start picks by the D gain: I exchanges find more
+        assert values[-1] > values[0]
+
+
+def test_predicted_error_is_the_scatter_of_real_calibrations(paper_robot):
+    """The planner's matrices against real fits (independent route: Pinocchio forward displacement,
+    calibrate's MAP fit, 45 poses, 16 noise draws, the nominal robot as the truth so the prior adds no bias):
+    the held-out passive RMS of sigma^2 tr(Q A M A) / 3, A = (M + M0)^-1, is the Monte Carlo's
+    within 10 % (its own sd ~3.5 %); the prior restricted to the identifiable coordinates (the
+    conditional, not the marginal of prior_information) was 12 % off (1.03 vs 1.12)."""
+    from modular_pkm.calibration.planning import Region, information_rows, prior_information
+    from modular_pkm.calibration.prior import tolerance_prior
+    from modular_pkm.experiment.simulation import simulate_at
+    from modular_pkm.experiment.validation import predict_passive
+
+    sigma = 1e-4
+    _, J = Region().sample(paper_robot, 45, seed=3)
+    _, H = Region().sample(paper_robot, 60, seed=8)
+    G, V, cs, Q, N = information_rows(paper_robot, J, targets=H)
+    M = np.einsum("mki,mkj->ij", G, G)
+
+    def predicted(M0):
+        A = np.linalg.inv(M + M0)
+        return sigma * np.sqrt(np.trace(Q @ A @ M @ A) / 3)
+
+    squares = []
+    for s in range(16):
+        readings, ok = simulate_at(paper_robot, J, noise=sigma, errors="none", seed=s)
+        assert ok.all()
+        fit = cal.calibrate(paper_robot, readings, noise=sigma, robust="none")
+        squares.append(np.mean(predict_passive(fit.robot, H).errors ** 2))
+    measured = np.sqrt(np.mean(squares))
+    marginal = measured / predicted(prior_information(paper_robot, V, cs, sigma, N))
+    Lv = tolerance_prior(paper_robot).sqrt_info @ (cs[:, None] * V)
+    restricted = measured / predicted(sigma ** 2 * Lv.T @ Lv)
+    assert 0.9 < marginal < 1.1, (marginal, restricted)
+    assert abs(restricted - 1) > 2 * abs(marginal - 1), (marginal, restricted)

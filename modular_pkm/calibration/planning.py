@@ -466,8 +466,9 @@ def prior_information(robot: ModelLike, V: FloatArray, cs: FloatArray, sigma: fl
     Ln = tolerance_prior(as_model(robot)).sqrt_info @ (cs[:, None] * N)
     K = sigma ** 2 * (Ln.T @ Ln)
     B = N.T @ V
-    out: FloatArray = np.linalg.inv(B.T @ np.linalg.solve(K, B))
-    return 0.5 * (out + out.T)
+    inv = np.linalg.inv(B.T @ np.linalg.solve(K, B))
+    out: FloatArray = 0.5 * (inv + inv.T)
+    return out
 
 
 def passive_rms(G: FloatArray, chosen: IntArray, Q: FloatArray, sigma: float,
