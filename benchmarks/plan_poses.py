@@ -2,7 +2,7 @@
 
     python benchmarks/plan_poses.py [--robot paper_rrrs] [--candidates 5000] [--criteria I]
                                     [--plans 3] [--seeds 20] [--noise 1e-4] [--region 0.03,5]
-                                    [--held 300] [--prior]
+                                    [--held 300] [--prior catalogue|none] [--uniform]
 
 What a user gets: for each of ``--plans`` candidate draws (the plan's ``seed``), 50 poses
 planned by ``modular_pkm.calibration.planning.plan_poses`` (each criterion) over the region
@@ -23,6 +23,7 @@ noise seeds.  Figures only; not a timed test.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import tempfile
 import time
 import warnings
@@ -31,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from modular_pkm import calibration as cal
+from modular_pkm.calibration import planning
 from modular_pkm.calibration.planning import parse_region, plan_poses
 from modular_pkm.description.modules import configs_dir
 from modular_pkm.design.generate import generate
@@ -48,6 +50,17 @@ def heldout_error(robot, joints, held, noise: float, seed: int) -> float:
     return float(predict_passive(cal.calibrate(robot, readings).robot, held).rms)
 
 
+@contextlib.contextmanager
+def uniform_candidates(on: bool):
+    """--uniform: no candidates on the region's bounds (planning.BOUNDARY_SHARE 0) while planning."""
+    share = planning.BOUNDARY_SHARE
+    planning.BOUNDARY_SHARE = 0.0 if on else share
+    try:
+        yield
+    finally:
+        planning.BOUNDARY_SHARE = share
+
+
 def reduction(planned: np.ndarray, random: np.ndarray) -> float:
     """Percent by which the mean held-out error of the planned sets is below the random sets'."""
     return float(100 * (1 - np.mean(planned) / np.mean(random)))
@@ -63,7 +76,10 @@ def main(argv=None) -> int:
     ap.add_argument("--noise", type=float, default=1e-4)
     ap.add_argument("--region", default=None)
     ap.add_argument("--held", type=int, default=300)
-    ap.add_argument("--prior", action="store_true", help="plan with the catalogue prior's information (Bayesian)")
+    ap.add_argument("--prior", default="catalogue", choices=["catalogue", "none"],
+                    help="plan with the catalogue prior's information (Bayesian, the default) or without")
+    ap.add_argument("--uniform", action="store_true",
+                    help="candidates uniform over the region only (none on its bounds), for comparison")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     region = parse_region(args.region)
@@ -81,8 +97,9 @@ def main(argv=None) -> int:
             rows, times, firsts = [], [], []
             for p in range(args.plans):
                 t = time.perf_counter()
-                plan = plan_poses(robot, POSES, args.candidates, crit, sigma=args.noise, seed=4 + p, region=region,
-                                  prior=args.prior)
+                with uniform_candidates(args.uniform):
+                    plan = plan_poses(robot, POSES, args.candidates, crit, sigma=args.noise, seed=4 + p,
+                                      region=region, prior=args.prior == "catalogue")
                 times.append(time.perf_counter() - t)
                 firsts.append(100 * (1 - plan.heldout_passive_rms / plan.heldout_random_passive_rms))
                 rows.append([heldout_error(robot, plan.joints, held, args.noise, s) for s in range(args.seeds)])
@@ -90,7 +107,8 @@ def main(argv=None) -> int:
             print(f"plan {crit}: {np.mean(times):.2f} s for {args.candidates} candidates (mean of {args.plans}); "
                   f"first-order held-out figure plan-poses prints: {np.mean(firsts):.0f} % lower than random")
     print(f"\n{args.robot}, sigma {args.noise:g}, {POSES} poses, region {region.describe()}, {len(held)} unseen "
-          f"poses of it, {args.seeds} noise seeds: held-out passive-joint RMS (rad)")
+          f"poses of it, {args.seeds} noise seeds, candidates {'uniform' if args.uniform else 'half on the bounds'}, "
+          f"prior {args.prior}: held-out passive-joint RMS (rad)")
     print(f"  random   mean {rnd.mean():.3e}  (sd over seeds {rnd.std(ddof=1):.1e})")
     boot = np.random.default_rng(0).integers(0, args.seeds, (1000, args.seeds))
     for crit, E in errs.items():

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple, Optional
+from typing import Callable, NamedTuple, Optional
 
 import numpy as np
 
@@ -58,12 +58,15 @@ from modular_pkm.model.kinematic_model import ModelLike, anchor_distances, as_mo
 from modular_pkm.support.arrays import FloatArray, IntArray
 from modular_pkm.support.blas import single_threaded_blas
 from modular_pkm.support.memory import require_memory
+from modular_pkm.support.progress import progress as support_progress
 
 CRITERIA = ("I", "D", "O1", "cond")
 MAX_EXCHANGES = 200
 #: bytes a candidate takes at the peak (tracemalloc, paper robot, 1,000-4,000 candidates: 17 kB; its
 #: rows G, A, the whitening and the exchange's gains): a count beyond the machine is refused up front
 BYTES_PER_CANDIDATE = 18000.0
+#: plan_poses reports progress from this many candidates on (5,000: ~3 s on one idle core)
+PROGRESS_CANDIDATES = 20000
 
 
 #: the region ``simulate`` samples (:func:`~modular_pkm.kinematics.sample_poses`' defaults): m, deg
@@ -280,9 +283,10 @@ def criterion_value(M: FloatArray, criterion: str, m: int, Q: Optional[FloatArra
 
 
 def greedy_exchange(G: FloatArray, n: int, criterion: str = "D", max_exchanges: int = MAX_EXCHANGES,
-                    ridge: float = 1e-9, Q: Optional[FloatArray] = None,
-                    M0: Optional[FloatArray] = None) -> tuple[IntArray, float, int]:
-    """(indices (n,), criterion value, exchanges made) of n rows of G chosen as the module docstring.
+                    ridge: float = 1e-9, Q: Optional[FloatArray] = None, M0: Optional[FloatArray] = None,
+                    on_pick: Optional[Callable[[], None]] = None) -> tuple[IntArray, float, int]:
+    """(indices (n,), criterion value, exchanges made) of n rows of G chosen as the module docstring
+    (``on_pick``: called after each greedy pick, for progress).
     ``M0`` (r, r): information the estimate has besides the poses (the prior's, :func:`prior_information`),
     added to every M.
 
@@ -313,6 +317,8 @@ def greedy_exchange(G: FloatArray, n: int, criterion: str = "D", max_exchanges: 
         chosen.append(i)
         free[i] = False
         M = M + info[i]
+        if on_pick is not None:
+            on_pick()
     M = M - reg
     best = criterion_value(M, criterion, n, Q)      # (M includes M0)
     done = 0
@@ -370,7 +376,8 @@ def predicted_std(G: FloatArray, V: FloatArray, cs: FloatArray, chosen: IntArray
 
 
 def plan_poses(robot: ModelLike, n: int = 50, candidates: int = 5000, criterion: str = "I", sigma: float = 1e-4,
-               seed: int = 0, region: Optional[Region] = None, prior: bool = True) -> PosePlan:
+               seed: int = 0, region: Optional[Region] = None, prior: bool = True,
+               progress: Optional[bool] = None) -> PosePlan:
     """n calibration poses chosen among ``candidates`` reachable ones drawn over ``region``
     (:class:`Region`, default the box ``simulate`` samples; kinematics.sample_poses: every leg's
     IK within limits, away from singularities, and collision-free when ``robot`` is a Robot
@@ -379,6 +386,8 @@ def plan_poses(robot: ModelLike, n: int = 50, candidates: int = 5000, criterion:
     design for the MAP fit ``calibrate`` runs by default, the catalogue prior's information added
     to the poses' (:func:`prior_information`, the Bayesian form of each criterion; the predicted
     figures are then posterior ones); False: for ``calibrate --prior none`` (plain least squares).
+    ``progress``: report the steps on stderr (:mod:`modular_pkm.support.progress`; default: from
+    :data:`PROGRESS_CANDIDATES` candidates on, ~10 s of work).
     In benchmarks/plan_poses.py both plan equally well (38 % vs 38 % lower held-out error than random,
     default box); the Bayesian plan's own predicted gain is the closer to that (41 % vs 50 %).
 
@@ -409,33 +418,50 @@ def plan_poses(robot: ModelLike, n: int = 50, candidates: int = 5000, criterion:
         raise UserError(f"{getattr(robot, 'urdf_path', model.name)}: plan-poses needs three legs with one passive "
                         f"joint each; the robot has {len(model.legs)} legs and {n_passive} passive joints")
     region = region or Region()
-    T, J, n_uniform = region.candidates(robot, candidates, seed, uniform_at_least=n)   # n for the random baseline
-    if len(J) < n:
-        raise UserError(f"--region: {len(J)} poses to choose from, fewer than -n {n}")
-    # the held-out check's poses: the region's own (CSV) or a fresh draw, not the candidates
-    held = J if region.joints is not None else region.sample(robot, min(HELDOUT_POSES, candidates), seed + 7919)[1]
-    with single_threaded_blas():
-        # the I criterion weighs the region's own poses (the uniform candidates), not the extreme ones
-        G, V, cs, Q, N = information_rows(robot, J, targets=J[:n_uniform])
-        r = V.shape[1]
-        if 3 * n <= r:
-            raise UserError(f"-n {n}: {3 * n} distance equations cannot identify {r} parameter combinations; "
-                            f"plan at least {r // 3 + 1} poses")
-        M0 = prior_information(robot, V, cs, sigma, N) if prior else None
-        chosen, value, done = greedy_exchange(G, n, criterion, Q=Q, M0=M0)
-        std = predicted_std(G, V, cs, chosen, sigma, M0)
-        passive = passive_rms(G, chosen, Q, sigma, M0)
-        # the baseline: n of the uniform candidates drawn at random (as simulate samples; its own
-        # stream, the candidates' seed untouched)
-        rnd = np.random.default_rng([seed, 1]).choice(n_uniform, n, replace=False)
-        random_value = criterion_value(np.einsum("mki,mkj->ij", G[rnd], G[rnd]) + (0.0 if M0 is None else M0),
-                                       criterion, n, Q)
-        random_passive = passive_rms(G, rnd, Q, sigma, M0)
-        P = passive_rows(robot, held, cs) @ V
-        Q_held = np.einsum("mki,mkj->ij", P, P) / P.shape[0]
+    # steps: the candidates drawn, their rows, then each greedy pick
+    with support_progress(n + 2, "plan-poses steps", unit="step",
+                          enabled=candidates >= PROGRESS_CANDIDATES if progress is None else progress) as bar:
+        T, J, n_uniform = region.candidates(robot, candidates, seed, uniform_at_least=n)   # n for the random baseline
+        if len(J) < n:
+            raise UserError(f"--region: {len(J)} poses to choose from, fewer than -n {n}")
+        # the held-out check's poses: the region's own (CSV) or a fresh draw, not the candidates
+        held = J if region.joints is not None else region.sample(robot, min(HELDOUT_POSES, candidates), seed + 7919)[1]
+        bar.update()
+        with single_threaded_blas():
+            # the I criterion weighs the region's own poses (the uniform candidates), not the extreme ones
+            G, V, cs, Q, N = information_rows(robot, J, targets=J[:n_uniform])
+            bar.update()
+            return _choose(robot, n, criterion, sigma, seed, prior, region, T, J, n_uniform, held,
+                           DesignRows(G, V, cs, Q, N), bar.update)
+
+
+def _choose(robot: ModelLike, n: int, criterion: str, sigma: float, seed: int, prior: bool, region: Region,
+            T: FloatArray, J: FloatArray, n_uniform: int, held: FloatArray, rows: DesignRows,
+            on_pick: Callable[[], None]) -> PosePlan:
+    """plan_poses once the candidates and their rows are made: the choice, its figures, the baseline."""
+    from modular_pkm.support.errors import UserError
+
+    G, V, cs, Q, N = rows
+    r = V.shape[1]
+    if 3 * n <= r:
+        raise UserError(f"-n {n}: {3 * n} distance equations cannot identify {r} parameter combinations; "
+                        f"plan at least {r // 3 + 1} poses")
+    M0 = prior_information(robot, V, cs, sigma, N) if prior else None
+    chosen, value, done = greedy_exchange(G, n, criterion, Q=Q, M0=M0, on_pick=on_pick)
+    std = predicted_std(G, V, cs, chosen, sigma, M0)
+    passive = passive_rms(G, chosen, Q, sigma, M0)
+    # the baseline: n of the uniform candidates drawn at random (as simulate samples; its own
+    # stream, the candidates' seed untouched)
+    rnd = np.random.default_rng([seed, 1]).choice(n_uniform, n, replace=False)
+    random_value = criterion_value(np.einsum("mki,mkj->ij", G[rnd], G[rnd]) + (0.0 if M0 is None else M0),
+                                   criterion, n, Q)
+    random_passive = passive_rms(G, rnd, Q, sigma, M0)
+    P = passive_rows(robot, held, cs) @ V
+    Q_held = np.einsum("mki,mkj->ij", P, P) / P.shape[0]
     return PosePlan(joints=J[chosen], chosen=chosen, criterion=criterion, value=value, rank=r,
                     predicted_std=std, exchanges=done, predicted_passive_rms=passive,
-                    random_value=random_value, random_passive_rms=random_passive, region=region.describe(), n_candidates=len(J),
+                    random_value=random_value, random_passive_rms=random_passive, region=region.describe(),
+                    n_candidates=len(J),
                     heldout_passive_rms=passive_rms(G, chosen, Q_held, sigma, M0),
                     heldout_random_passive_rms=passive_rms(G, rnd, Q_held, sigma, M0), candidate_platforms=T)
 
