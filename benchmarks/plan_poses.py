@@ -32,8 +32,9 @@ from pathlib import Path
 import numpy as np
 
 from modular_pkm import calibration as cal
-from modular_pkm.calibration import planning
-from modular_pkm.calibration.planning import parse_region, plan_poses
+from modular_pkm.calibration import region as regions
+from modular_pkm.calibration.planning import plan_poses
+from modular_pkm.calibration.region import parse_region
 from modular_pkm.description.modules import configs_dir
 from modular_pkm.design.generate import generate
 from modular_pkm.experiment.simulation import simulate_at
@@ -52,13 +53,13 @@ def heldout_error(robot, joints, held, noise: float, seed: int) -> float:
 
 @contextlib.contextmanager
 def uniform_candidates(on: bool):
-    """--uniform: no candidates on the region's bounds (planning.BOUNDARY_SHARE 0) while planning."""
-    share = planning.BOUNDARY_SHARE
-    planning.BOUNDARY_SHARE = 0.0 if on else share
+    """--uniform: no candidates on the region's bounds (region.BOUNDARY_SHARE 0) while planning."""
+    share = regions.BOUNDARY_SHARE
+    regions.BOUNDARY_SHARE = 0.0 if on else share
     try:
         yield
     finally:
-        planning.BOUNDARY_SHARE = share
+        regions.BOUNDARY_SHARE = share
 
 
 def reduction(planned: np.ndarray, random: np.ndarray) -> float:

@@ -323,7 +323,8 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
     gauge-fixed identification matrix). Candidates are reachable (every leg's IK within its
     limits, away from singularities) and collision-free (the robot's collision geometry)."""
     from modular_pkm.calibration.planning import plan_poses as _plan
-    from modular_pkm.calibration.planning import Region, parse_region, predicted_std_by_kind
+    from modular_pkm.calibration.planning import predicted_std_by_kind
+    from modular_pkm.calibration.region import Region, parse_region
     from modular_pkm.io.measurements import read_measurements, write_measurements
     from modular_pkm.kinematics import load_robot
 
