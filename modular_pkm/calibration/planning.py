@@ -31,8 +31,8 @@ I value of 50 poses by < 0.5 % more at 2-3 s per pass: not used).
 
 Measured (``python benchmarks/plan_poses.py --plans 5 --seeds 20 [--region 0.06,10]``, real
 ``calibrate`` runs, 300 held-out poses of the region): 50 planned poses give a held-out
-passive-joint error 38 % (default box) and 46 % (+-60 mm, +-10 deg) below 50 random poses of
-the region; with uniform candidates only it was 30 % and 38 %.
+passive-joint error 39 % (default box) and 48 % (+-60 mm, +-10 deg) below 50 random poses of
+the region; with uniform candidates only it was 30 % and 38.5 %.
 """
 from __future__ import annotations
 
@@ -66,7 +66,7 @@ MAX_EXCHANGES = 200
 #: bytes a candidate takes at the peak (tracemalloc, paper robot, 1,000-4,000 candidates: 17 kB; its
 #: rows G, A, the whitening and the exchange's gains): a count beyond the machine is refused up front
 BYTES_PER_CANDIDATE = 18000.0
-#: plan_poses reports progress from this many candidates on (5,000: ~3 s on one idle core)
+#: plan_poses reports progress from this many candidates on (5,000 take 1.6 s of one core, 20,000 7 s)
 PROGRESS_CANDIDATES = 20000
 
 
@@ -85,7 +85,7 @@ class PosePlan:
     rank: int
     predicted_std: FloatArray    # (n_params,) SI units at the given sigma (identifiable subspace)
     exchanges: int
-    predicted_passive_rms: float = float("nan")   # rad: passive joints predicted over the candidates
+    predicted_passive_rms: float = float("nan")   # rad: passive joints predicted over the region's candidates
     #: the same two figures for as many candidates drawn at random (what planning gains over that)
     random_value: float = float("nan")
     random_passive_rms: float = float("nan")
@@ -299,8 +299,8 @@ def plan_poses(robot: ModelLike, n: int = 50, candidates: int = 5000, criterion:
     figures are then posterior ones); False: for ``calibrate --prior none`` (plain least squares).
     ``progress``: report the steps on stderr (:mod:`modular_pkm.support.progress`; default: from
     :data:`PROGRESS_CANDIDATES` candidates on, ~10 s of work).
-    In benchmarks/plan_poses.py both plan equally well (38 % vs 38 % lower held-out error than random,
-    default box); the Bayesian plan's own predicted gain is the closer to that (41 % vs 50 %).
+    In benchmarks/plan_poses.py both plan about equally well (39 % and 38 % lower held-out error than
+    random, default box); the Bayesian plan's own predicted gain is the closer to that (44 % vs 50 %).
 
     16 planned poses predict the passive joints better than 16 drawn at random, on poses of the
     region they did not see too:

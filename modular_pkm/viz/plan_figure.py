@@ -65,8 +65,8 @@ def plan_figure(plan, title: str = "") -> PngFigure:
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, fontsize=7, frameon=False)
     for ax in axes[:2]:
         ax.set_aspect("equal", adjustable="datalim")
-    sub = (f"rank {plan.rank}; predicted passive-joint RMS over the candidates {plan.predicted_passive_rms:.3g} rad"
-           + (f" ({len(chosen)} random candidates: {plan.random_passive_rms:.3g} rad)"
+    sub = (f"rank {plan.rank}; predicted passive-joint RMS over the region {plan.predicted_passive_rms:.3g} rad"
+           + (f" ({len(chosen)} random poses of it: {plan.random_passive_rms:.3g} rad)"
               if math.isfinite(plan.random_passive_rms) else ""))
     fig.suptitle((title + "\n" if title else "") + sub, fontsize=9)
     return fig
