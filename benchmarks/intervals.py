@@ -1,9 +1,10 @@
 """Benchmark: calibration that knows what it does not know (issue 21).
 
     python benchmarks/intervals.py [--robots paper_rrrs,rrrs_roll,prrs] [--sigmas 1e-4,1e-3]
-                                   [--draws 100] [--effect-draws 10] [--parts coverage,effects,passive]
+                                   [--draws 100] [--effect-draws 10] [--clean-draws 20]
+                                   [--parts coverage,effects,passive,clean,gain]
 
-coverage: per robot the Table I actual robot (simulation seed 1), 90 noise-free poses;
+coverage: per robot the Table I actual robot (simulation seed 1, --sim-seed), 90 noise-free poses;
   per draw the first 60 get Gaussian noise sigma on every joint and are calibrated by the
   default MAP fit; the last 30 are unseen.  Printed: the fraction of the unseen poses'
   passive-joint errors (prediction from the exact active joints minus the truth) and of
@@ -22,6 +23,17 @@ effects: readings with an error calibration does not model (1 % gain on leg1_q1;
   readings that carry the same effect (as the robot is used).
 passive: noise on the passive joints only: the estimated noise, the noise check with the
   noise stated for every joint (its diagnosis), and with it stated per kind.
+clean: false alarms of the 'model' check on readings with nothing but noise (--clean-draws
+  draws per sigma, noise estimated).
+gain: a 1 % encoder gain (the reading times 1.01, counted from the joint's zero) over three
+  regions (boxes around home: simulate's +-30 mm, +-5 deg, then +-60 mm, +-10 deg and
+  +-100 mm, +-20 deg; 60 poses): per joint and for every encoder of a leg, the fraction of its
+  whitened effect the geometry leaves (adequacy.unabsorbed) and the chi-square that part gives
+  at sigma 1e-4 against the check's threshold; then, over --effect-draws draws at sigma
+  1e-4 with the noise estimated, how often the gain on leg1_q1 (active), leg1_q2 (active),
+  leg1_q3 (passive) and on all of leg 1's encoders is reported (the joint or the leg named
+  first), and the unseen passive RMS with the gain over that without it (same noise; against
+  the passive encoders' noise-free readings, a gain on them included, as validate compares).
 Figures only; not a timed test.  The planning figures are benchmarks/plan_poses.py's.
 """
 from __future__ import annotations
@@ -34,16 +46,20 @@ from pathlib import Path
 import numpy as np
 
 from modular_pkm import calibration as cal
+from modular_pkm.calibration import adequacy
+from modular_pkm.calibration.identification import Gauge
 from modular_pkm.calibration.error_model import leg_end_distances
 from modular_pkm.calibration.uncertainty import distance_prediction_std, passive_prediction_std, prediction_rows
 from modular_pkm.description.modules import configs_dir
 from modular_pkm.design.generate import generate
-from modular_pkm.experiment.simulation import simulate
+from modular_pkm.experiment.simulation import simulate, simulate_at
 from modular_pkm.experiment.validation import predict_passive
-from modular_pkm.kinematics import load_robot
+from modular_pkm.kinematics import load_robot, sample_poses
+from modular_pkm.model.kinematic_model import anchor_distances
 
 N_FIT, N_HELD = 60, 30
 Z95 = 1.959963984540054
+REGIONS = ((0.03, 5.0), (0.06, 10.0), (0.1, 20.0))
 
 
 def build(name: str, tmp: Path):
@@ -102,7 +118,7 @@ def effects(robot, sim, sigma: float, draws: int) -> list[tuple]:
 
     def load(R):
         R[:, act] += 0.05 * (z - z[:N_FIT].mean())[:, None]
-        return "(every active joint)"
+        return "the active joints"
 
     def cyclic(R):
         R[:, 1] += np.deg2rad(0.1) * np.sin(100 * clean[:, 1] + 0.3)
@@ -120,7 +136,7 @@ def effects(robot, sim, sigma: float, draws: int) -> list[tuple]:
             check = next(c for c in res.trust_checks if c.name == "model")
             flagged += not check.ok
             found = [f["joint"] for f in check.figures.get("findings", [])]
-            named += bool(found) and (found[0] == joint or joint.startswith("("))
+            named += bool(found) and found[0] == joint
             sig.append(res.noise)
             # judged as the robot is used: the active readings carry the effect, the truth's passive joints
             E = clean.copy()
@@ -144,13 +160,115 @@ def passive_only(robot, sim, sigma: float) -> tuple:
     return est.noise, stated.converged, text, kinds.converged, kinds.noise
 
 
+def _model_check(res):
+    check = next(c for c in res.trust_checks if c.name == "model")
+    return check, check.figures.get("findings", [])
+
+
+def clean_alarms(robot, sim, sigma: float, draws: int) -> tuple[int, list[str], float, float]:
+    """(false alarms of the model check in ``draws`` clean draws, what they named, the largest
+    share of the residual a shape significant at the check's p took, with no share rule, and
+    the smallest share the rule asked of those draws)."""
+    rng = np.random.default_rng(11)
+    a = anchor_distances(robot)
+    gauge = Gauge("perimeter", perimeter_m=float(a.sum()))
+    alarms, what, worst, asked = 0, [], 0.0, 1.0
+    for _ in range(draws):
+        R = (sim.readings + rng.normal(0.0, sigma, sim.readings.shape))[:N_FIT]
+        res = cal.calibrate(robot, R)
+        check, found = _model_check(res)
+        alarms += not check.ok
+        what += [f"{f['joint']} {f['shape']} (share {f['share']:.2f})" for f in found[:1]]
+        floor, top = adequacy.SHARE_FLOOR, adequacy.MIN_SHARE
+        adequacy.SHARE_FLOOR = adequacy.MIN_SHARE = -1.0          # every significant shape, whatever its share
+        try:
+            Qs = [R[:, sl] for sl in robot.kin.joint_slices]
+            all_found, _ = adequacy.residual_structure(res.fit.chains, res.fit.a, Qs, gauge, res.noise,
+                                                       list(robot.joint_names), weights=res.fit.pose_weights,
+                                                       estimated=True, active=robot.kin.active_mask)
+        finally:
+            adequacy.SHARE_FLOOR, adequacy.MIN_SHARE = floor, top
+        worst = max([worst] + [f.share for f in all_found])
+        y, U, _ = adequacy._whitened(res.fit.chains, res.fit.a, Qs, gauge, res.fit.pose_weights)
+        r = y.reshape(-1) / res.noise
+        asked = min(asked, adequacy.min_share(float(np.sum((U.T @ r) ** 2)), float(r @ r)))
+    return alarms, what, worst, asked
+
+
+def region_readings(robot, translation: float, rotation_deg: float) -> np.ndarray:
+    """N_FIT + N_HELD noise-free readings of the Table I actual robot (seed 1) at poses of a box."""
+    _, J = sample_poses(robot, 2 * (N_FIT + N_HELD), seed=1, translation=translation, rotation_deg=rotation_deg)
+    R, ok = simulate_at(robot, J, errors="table1", seed=1)
+    return R[ok][:N_FIT + N_HELD]
+
+
+def gain_columns(robot, clean: np.ndarray, sigma: float = 1e-4) -> list[tuple[str, float, float]]:
+    """Per joint and per leg (every encoder): (name, fraction of a 1 % gain's whitened effect the
+    geometry leaves, the chi-square that part gives at ``sigma`` on the fit poses)."""
+    Q = clean[:N_FIT]
+    Qs = [Q[:, sl] for sl in robot.kin.joint_slices]
+    a = anchor_distances(robot)
+    gauge = Gauge("perimeter", perimeter_m=float(a.sum()))
+    names, act = list(robot.joint_names), robot.kin.active_mask
+    sets = [(f"{n}{'*' if act[j] else ''}", [j]) for j, n in enumerate(names)]
+    sets += [(f"leg{i + 1} all", list(range(sl.start, sl.stop))) for i, sl in enumerate(robot.kin.joint_slices)]
+    out = []
+    for label, idx in sets:
+        E = np.zeros_like(Q)
+        E[:, idx] = 0.01 * Q[:, idx]
+        left, chi2 = adequacy.unabsorbed(robot.kin.chains, a, Qs, gauge, E)
+        out.append((label, left, chi2 / sigma ** 2))
+    return out
+
+
+def chi2_threshold(n_tests: int = 410, dof: int = 1) -> float:
+    """The chi-square a single test needs to pass the check's family-wise p (bisection)."""
+    lo, hi = 0.0, 500.0
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if adequacy._chi2_sf(mid, dof) * n_tests > adequacy.ADEQUACY_P else (lo, mid)
+    return hi
+
+
+def gain_detection(robot, clean: np.ndarray, sigma: float, draws: int) -> list[tuple]:
+    """Per setup (leg1_q1, leg1_q2, leg1_q3, all of leg 1): (label, reported, named first,
+    the first finding's shape, median estimated noise / sigma, median unseen passive RMS with
+    the gain / without it)."""
+    names = list(robot.joint_names)
+    leg1 = list(range(robot.kin.joint_slices[0].start, robot.kin.joint_slices[0].stop))
+    rows = []
+    for label, idx in [(names[j], [j]) for j in leg1] + [("leg1 (every encoder)", leg1)]:
+        rng = np.random.default_rng(5)
+        flagged = named = 0
+        shapes, sig, ratio = [], [], []
+        for _ in range(draws):
+            noisy = clean + rng.normal(0.0, sigma, clean.shape)
+            G = noisy.copy()
+            G[:, idx] *= 1.01
+            base, res = cal.calibrate(robot, noisy[:N_FIT]), cal.calibrate(robot, G[:N_FIT])
+            check, found = _model_check(res)
+            flagged += not check.ok
+            top = found[0]["joint"] if found else ""
+            named += bool(found) and (top in [names[j] for j in idx] or top.startswith("leg1"))
+            shapes += [found[0]["shape"]] if found else []
+            sig.append(res.noise / sigma)
+            E = clean.copy()                        # as the robot is used and validated: the encoders' noise-free
+            E[:, idx] *= 1.01                       # readings, the gain included
+            ratio.append(predict_passive(res.model, E[N_FIT:]).rms / predict_passive(base.model, clean[N_FIT:]).rms)
+        top_shape = max(set(shapes), key=shapes.count) if shapes else "-"
+        rows.append((label, flagged, named, top_shape, float(np.median(sig)), float(np.median(ratio))))
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--robots", default="paper_rrrs,rrrs_roll,prrs")
     ap.add_argument("--sigmas", default="1e-4,1e-3")
     ap.add_argument("--draws", type=int, default=100)
     ap.add_argument("--effect-draws", type=int, default=10)
-    ap.add_argument("--parts", default="coverage,effects,passive")
+    ap.add_argument("--clean-draws", type=int, default=20)
+    ap.add_argument("--sim-seed", type=int, default=1, help="simulation seed of the poses and the actual robot")
+    ap.add_argument("--parts", default="coverage,effects,passive,clean,gain")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     sigmas = [float(s) for s in args.sigmas.split(",")]
@@ -158,7 +276,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.robots.split(","):
             robot = build(name, Path(tmp))
-            sim = simulate(robot, N_FIT + N_HELD, seed=1)
+            sim = simulate(robot, N_FIT + N_HELD, seed=args.sim_seed)
             if "coverage" in parts:
                 print(f"\n{name}: {args.draws} draws, {N_FIT} poses fitted, {N_HELD} unseen; coverage of the nominal "
                       "95 % intervals (passive joints | distances), scatter/std, held-out RMS / Cramer-Rao floor")
@@ -184,6 +302,26 @@ def main(argv=None) -> int:
                     print(f"\n{name}, noise {sigma:g} on the passive joints only: estimated {est:.2e} "
                           f"(x{est / sigma:.2f}); stated for every joint: passes={stated_ok}: {text}; "
                           f"stated per kind: passes={kinds_ok} (sigma {kinds_noise:.2e})")
+            if "clean" in parts:
+                for sigma in sigmas:
+                    alarms, what, worst, asked = clean_alarms(robot, sim, sigma, args.clean_draws)
+                    print(f"\n{name}, sigma {sigma:g}, clean readings, noise estimated: model check failed "
+                          f"{alarms}/{args.clean_draws}" + (f" ({'; '.join(what)})" if what else "")
+                          + f"; largest share of a shape significant at p {adequacy.ADEQUACY_P:g}: {worst:.2f} "
+                          f"(the rule asked at least {asked:.2f})")
+            if "gain" in parts:
+                crit = chi2_threshold()
+                for tr, rot in REGIONS:
+                    clean = region_readings(robot, tr, rot)
+                    cols = gain_columns(robot, clean)
+                    print(f"\n{name}, box +-{tr * 1e3:g} mm, +-{rot:g} deg, {N_FIT} poses: a 1 % gain, fraction "
+                          f"of its effect the geometry leaves | chi-square at 1e-4 (threshold ~{crit:.0f}; * active)")
+                    print("  " + "; ".join(f"{lab} {left:.1e} | {chi2:.3g}" for lab, left, chi2 in cols))
+                    for label, flagged, named, shape, sig, ratio in gain_detection(robot, clean, 1e-4,
+                                                                                   args.effect_draws):
+                        print(f"  gain on {label:20s}: reported {flagged}/{args.effect_draws}, named first {named} "
+                              f"(shape {shape}); estimated noise x{sig:.2f}; unseen passive RMS x{ratio:.2f} "
+                              "of the fit without the gain")
     return 0
 
 

@@ -107,3 +107,103 @@ def test_many_poses_are_checked_on_an_evenly_spaced_subset(paper_robot, clean, m
     assert "on 45 of 60 poses, evenly spaced" in check.text
     clean_check = _check(mp.calibrate(paper_robot, _noisy(clean)), "model")
     assert clean_check.ok and "on 45 of 60 poses" in clean_check.text
+
+
+def _gauge(robot):
+    from modular_pkm.calibration.identification import Gauge
+    from modular_pkm.model.kinematic_model import anchor_distances
+
+    a = anchor_distances(robot)
+    return a, Gauge("perimeter", perimeter_m=float(a.sum()))
+
+
+def _box_readings(robot, n, translation, rotation_deg):
+    """Noise-free readings of the Table I actual robot at n poses of a box around home."""
+    from modular_pkm.experiment.simulation import simulate_at
+    from modular_pkm.kinematics import sample_poses
+
+    _, J = sample_poses(robot, 2 * n, seed=1, translation=translation, rotation_deg=rotation_deg)
+    R, ok = simulate_at(robot, J, seed=1)
+    return R[ok][:n]
+
+
+def test_the_gain_test_is_the_trend_and_a_zero_error_is_absorbed(paper_robot, clean):
+    """A gain counted from the joint's zero is its trend plus a zero error: the geometry absorbs
+    the zero error exactly (an offset leaves nothing), so the gain and the centred trend leave the
+    same part; that part, computed to first order, matches the finite difference of the distances
+    (the effect of the gain on the leg-end distances, taken out of the geometry's span)."""
+    from modular_pkm.calibration.adequacy import _whitened, unabsorbed
+    from modular_pkm.calibration.error_model import leg_end_distances
+
+    a, gauge = _gauge(paper_robot)
+    chains, slices = paper_robot.kin.chains, paper_robot.joint_slices
+    Qs = [clean[:, sl] for sl in slices]
+    q = clean[:, 0]
+    E = np.zeros_like(clean)
+    E[:, 0] = 1e-3
+    assert unabsorbed(chains, a, Qs, gauge, E)[0] < 1e-7
+    E[:, 0] = 0.01 * q
+    left, chi2 = unabsorbed(chains, a, Qs, gauge, E)
+    E[:, 0] = 0.01 * (q - q.mean())
+    assert unabsorbed(chains, a, Qs, gauge, E)[1] == pytest.approx(chi2, rel=1e-6)
+    _, U, cols = _whitened(chains, a, Qs, gauge)
+    h = 1e-3                                         # a 0.1 % gain, finite difference of the distances
+    G = clean.copy()
+    G[:, 0] *= 1 + h
+    dd = leg_end_distances(chains, [G[:, sl] for sl in slices]) - leg_end_distances(chains, Qs)
+    from modular_pkm.calibration import noise as nz
+    from modular_pkm.calibration.uncertainty import prediction_rows
+
+    W = nz.whitening(prediction_rows(chains, Qs)[1], None)
+    e = (W @ dd[..., None])[..., 0].reshape(-1) * (0.01 / h)
+    fd = e - U @ (U.T @ e)
+    assert float(fd @ fd) == pytest.approx(chi2, rel=0.05)
+    assert 1e-4 < left < 1e-2                        # absorbed but for a few thousandths here
+
+
+def test_a_gain_is_named_where_the_region_shows_it(paper_robot):
+    """A 1 % gain on leg 1's first encoder: over a box of +-100 mm, +-20 deg its unabsorbed part is
+    several times the check's threshold at 1e-4 rad, and the check names the joint and a gain of
+    about 1 %; over simulate's box (+-30 mm, +-5 deg) the geometry absorbs it (the part left is
+    below the noise) and the check passes, claiming nothing."""
+    from modular_pkm.calibration.adequacy import unabsorbed
+
+    a, gauge = _gauge(paper_robot)
+    wide = _box_readings(paper_robot, 60, 0.1, 20.0)
+    E = np.zeros_like(wide)
+    E[:, 0] = 0.01 * wide[:, 0]
+    chi2 = unabsorbed(paper_robot.kin.chains, a, [wide[:, sl] for sl in paper_robot.joint_slices], gauge, E)[1]
+    assert chi2 / SIGMA ** 2 > 100
+    R = _noisy(wide) + E
+    res = mp.calibrate(paper_robot, R)
+    assert not res.converged and "model" in res.failed_checks
+    top = _check(res, "model").figures["findings"][0]
+    assert (top["joint"], top["shape"]) == ("leg1_q1", "gain")
+    assert 0.6 < top["amplitude"] / 0.01 < 1.4
+    narrow = mp.simulate(paper_robot, 60, seed=1).readings
+    R = _noisy(narrow)
+    R[:, 0] *= 1.01
+    assert _check(mp.calibrate(paper_robot, R), "model").ok
+
+
+def test_a_load_on_every_actuator_is_named_as_the_platforms_height(generated):
+    """A deflection of every active joint growing with the platform's height (0.05 rad per m, a
+    load) is named as the active joints following the height; no single joint's shape explains it."""
+    robot = mp.load_robot(generated("prrs"))
+    sim = mp.simulate(robot, 60, seed=1)
+    R = _noisy(sim.readings)
+    z = sim.actual_poses[:, 2, 3]
+    R[:, robot.kin.active_mask] += 0.05 * (z - z.mean())[:, None]
+    res = mp.calibrate(robot, R)
+    top = _check(res, "model").figures["findings"][0]
+    assert not res.converged and (top["joint"], top["shape"]) == ("the active joints", "height")
+    assert "the active joints" in res.reason
+
+
+def test_a_clean_calibration_at_large_noise_passes(paper_robot, clean):
+    """At 1e-3 rad the prior holds directions the readings see weakly; the second-order trace of
+    that pull is smooth (a gain- or curvature-like share of the residual) and must not be called
+    a reading error: the share a finding needs grows with the pull."""
+    res = mp.calibrate(paper_robot, _noisy(clean, seed=3, sigma=1e-3))
+    check = _check(res, "model")
+    assert check.ok, check.text

@@ -12,17 +12,29 @@ columns ``W_i A_i``, eq. 27); the rest, ``c_perp``, is the evidence.  The score
     T = r^T C (C^T C)^-1 C^T r,    C = the columns c_perp of the shape's g regressors,
 
 chi-square with g degrees of freedom when the model is right.  Shapes tested for
-every joint (:func:`joint_shapes`): a *trend* and a *curvature* in the joint's own
-reading (a gain error, a deflection growing with the angle), a *cross-leg* trend with
+every joint (:func:`joint_shapes`): a *gain* and a *curvature* in the joint's own
+reading (an encoder gain, a deflection growing with the angle), a *cross-leg* trend with
 the mean reading of the other legs' joints (a load shared between legs, cross-talk),
 and *periodic* components scanned over the frequencies the readings' range resolves
-(an encoder's or a gear's cyclic error).  Whatever of a shape the geometry absorbs
-is no evidence against the model (nor does it harm a prediction in the region the
-readings cover).  The p-values are Bonferroni-corrected over all tests, so a correct
-model fails with probability :data:`ADEQUACY_P` whatever the robot; a finding must also explain
-:data:`MIN_SHARE` of the residual (an effect the size of the noise or larger).  The noise
-level used is the fit's (given or estimated); an unmodelled effect that inflates
-an estimated sigma only makes the test conservative.
+(an encoder's or a gear's cyclic error); and for the active joints together, errors
+growing with the platform's height (a load: one coefficient per joint).  A gain counted
+from the joint's zero, ``q_read = (1 + g) q``, is the centred trend plus a zero error
+``g mean(q)`` the geometry absorbs exactly, so the gain test is the trend's.
+
+Whatever of a shape the geometry absorbs is no evidence against the model (nor does
+it harm a prediction in the region the readings cover); :func:`unabsorbed` says how
+much of a given reading error is left.  Over the small box ``simulate`` samples a
+1 % gain is absorbed but for 0.05-8 % of its effect (0.0005-0.07: the largest, a
+prismatic actuator, whose reading's zero is far from its range) and is found in no
+robot with 60 poses at 1e-4 rad, and its predictions are at most 1.3x worse; over wider
+regions it is found (``benchmarks/intervals.py --parts gain``).
+
+The p-values are Bonferroni-corrected over all tests, so a correct model fails with
+probability :data:`ADEQUACY_P` whatever the robot; a finding must also explain a share
+of the residual beyond the noise's (:func:`min_share`: :data:`SHARE_FLOOR`, more where the
+prior holds the fit away from the readings' own optimum, up to :data:`MIN_SHARE`).  The
+noise level used is the fit's (given or estimated); with it estimated, each test uses the
+noise left once its shape is removed.
 """
 from __future__ import annotations
 
@@ -42,10 +54,14 @@ from modular_pkm.support.blas import single_threaded_blas
 
 #: family-wise false-alarm probability of the adequacy check for a correct model (as the noise check's)
 ADEQUACY_P = 1e-6
-#: and a shape must explain at least this share of the residual's squared norm: at 1e-3 rad the
-#: second-order residual of directions the prior holds (weakly seen, not at the truth) shows as a
-#: faint trend (a quarter of the residual at most, benchmarks/intervals.py), which is no reading error
+#: the largest share of the residual's squared norm a finding must explain (:func:`min_share`): at
+#: 1e-3 rad the second-order residual of directions the prior holds (weakly seen, not at the truth)
+#: shows as a faint gain or curvature (a quarter of the residual at most, benchmarks/intervals.py),
+#: which is no reading error
 MIN_SHARE = 0.3
+#: the share a finding must explain however little the prior pulls (an effect of about a third of
+#: the noise per reading): the pull's second-order trace is never quite nothing
+SHARE_FLOOR = 0.1
 
 
 #: the largest cyclic frequency tested, in cycles per joint turn (rad: per 2 pi; m: per 2 pi m)
@@ -55,20 +71,21 @@ MAX_CYCLES = 400.0
 def joint_shapes(q: FloatArray, others: FloatArray) -> list[tuple[str, str, FloatArray]]:
     """The shapes tested for one joint with readings q (m,) (``others``: the mean reading of
     the other legs' joints), each as (name, what it looks like, regressors (m, g)): a *trend*
-    and a *curvature* in its own reading, a *cross-leg* trend, and *periodic* components
+    (a *gain*) and a *curvature* in its own reading, a *cross-leg* trend, and *periodic* components
     ``sin, cos(h q)`` at frequencies h spaced by half the resolution the readings' range R
     gives (pi / R, from one cycle over the range, 2 pi / R, up to :data:`MAX_CYCLES`); slower
     cycles look like a trend and a curvature over the range and are tested as those.
 
-    Readings over 0.5 rad: trend, curvature, cross-leg, then cycles from 12.6 per turn in steps of 6.3:
+    Readings over 0.5 rad: gain, curvature, cross-leg, then cycles from 12.6 per turn in steps of 6.3:
 
     >>> shapes = joint_shapes(np.linspace(0.0, 0.5, 20), np.zeros(20))
     >>> [name for name, _, _ in shapes[:5]], len(shapes), shapes[3][2].shape
-    (['trend', 'curvature', 'cross-leg', 'periodic-12.6', 'periodic-18.8'], 65, (20, 2))
+    (['gain', 'curvature', 'cross-leg', 'periodic-12.6', 'periodic-18.8'], 65, (20, 2))
     """
     c = q - q.mean()
     span = float(np.ptp(q)) if q.size else 0.0
-    out = [("trend", "an error growing with its reading (gain-like, or a deflection)", c[:, None]),
+    out = [("gain", "an error growing with its reading (an encoder gain: the reading times 1 + g from the "
+                    "joint's zero, its offset part a zero error the geometry absorbs; or a deflection)", c[:, None]),
            ("curvature", "an error growing with the square of its reading (a deflection, a bent scale)",
             (c ** 2 - np.mean(c ** 2))[:, None]),
            ("cross-leg", "an error following the other legs' readings (a shared load, cross-talk)",
@@ -95,30 +112,81 @@ class Finding:
     dof: int
     p_value: float
     amplitude: float
+    share: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return {"joint": self.joint, "shape": self.shape, "description": self.description,
-                "chi2": self.statistic, "dof": self.dof, "p_value": self.p_value, "amplitude": self.amplitude}
+                "chi2": self.statistic, "dof": self.dof, "p_value": self.p_value, "amplitude": self.amplitude,
+                "share": self.share}
 
 
 def _chi2_sf(x: float, dof: int) -> float:
-    """Survival function of chi-square for 1 or 2 degrees of freedom (closed forms).
+    """Survival function of chi-square for ``dof`` >= 1 degrees of freedom (closed forms: the
+    Poisson sum for even dof, erfc and its series for odd).
 
-    >>> round(_chi2_sf(3.841458820694124, 1), 6), round(_chi2_sf(5.991464547107979, 2), 6)
-    (0.05, 0.05)
+    >>> [round(_chi2_sf(x, g), 6) for x, g in ((3.841458820694124, 1), (5.991464547107979, 2),
+    ...                                        (11.070497693516351, 5), (12.591587243743977, 6))]
+    [0.05, 0.05, 0.05, 0.05]
     """
-    if dof == 2:
-        return math.exp(-0.5 * x)
-    if dof == 1:
-        return math.erfc(math.sqrt(max(x, 0.0) / 2.0))
-    raise ValueError(f"chi-square survival for {dof} dof is not needed here")
+    if dof < 1:
+        raise ValueError(f"chi-square survival needs dof >= 1, got {dof}")
+    x = max(float(x), 0.0)
+    h = 0.5 * x
+    if dof % 2 == 0:
+        term = total = math.exp(-h)
+        for i in range(1, dof // 2):
+            term *= h / i
+            total += term
+        return min(total, 1.0)
+    total = math.erfc(math.sqrt(h))
+    term = math.sqrt(2.0 * x / math.pi) * math.exp(-h)    # 2 sqrt(x) phi(sqrt x): the dof-3 increment
+    for i in range(1, (dof + 1) // 2):
+        total += term
+        term *= x / (2 * i + 1)
+    return min(total, 1.0)
+
+
+def min_share(pull: float, residual: float) -> float:
+    """The share of the residual a finding must explain: :data:`SHARE_FLOOR`, or the share the
+    prior's pull takes (``pull``: the squared norm of the residual's part in the geometry's span,
+    0 at the readings' own least-squares optimum) up to :data:`MIN_SHARE`. Where the prior holds
+    the fit away from what the readings say (large noise, directions they see weakly), the
+    second-order trace of that pull is smooth structure no reading error made; it is at most
+    about as large as the pull itself (benchmarks/intervals.py: a tenth to a quarter of the
+    residual on clean readings at 1e-3 rad, where the pull is 0.2-0.45 of it).
+
+    >>> min_share(8.0, 100.0), min_share(40.0, 100.0), min_share(20.0, 100.0)
+    (0.1, 0.3, 0.2)
+    """
+    return float(min(MIN_SHARE, max(SHARE_FLOOR, pull / max(residual, 1e-300))))
+
+
+def _group_columns(chains: Sequence[poe.Chain], Qs: Sequence[FloatArray], cols: FloatArray,
+                   active: Optional[Sequence[bool]]) -> tuple[FloatArray, list[tuple[str, str, str, int]]]:
+    """Columns (m k, G) and blocks of the tests of several joints at once: the active joints
+    (every joint, without ``active``) deflecting with the platform's height (a load: compliance
+    under the platform's weight grows as it is lifted and tilted), one coefficient each;
+    ``cols`` (m, k, N): each joint's whitened unit effect.  (Gains of several joints together
+    are not tested as one: at large noise the prior's pull leaves a gain-like trace spread over
+    joints, and a single joint's gain test finds any gain that is visible.)"""
+    m, k, n_joints = cols.shape
+    height = np.mean([poe.chain_points(ch, q)[:, 2] for ch, q in zip(chains, Qs)], axis=0)
+    height = height - height.mean()
+    act = np.ones(n_joints, dtype=bool) if active is None else np.asarray(active, dtype=bool)
+    idx = np.flatnonzero(act)
+    if idx.size < 2:
+        return np.zeros((m * k, 0)), []
+    return ((cols[:, :, idx] * height[:, None, None]).reshape(m * k, -1),
+            [("the active joints", "height", "errors growing with the platform's height (a load, compliance)",
+              idx.size)])
 
 
 @single_threaded_blas()
 def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArray], gauge: Gauge,
                        sigma: float, joint_names: Sequence[str], weights: Optional[FloatArray] = None,
                        joint_scale: Optional[FloatArray] = None,
-                       p_limit: float = ADEQUACY_P, estimated: bool = False) -> tuple[list[Finding], int]:
+                       p_limit: float = ADEQUACY_P, estimated: bool = False,
+                       active: Optional[Sequence[bool]] = None) -> tuple[list[Finding], int]:
     """(findings with corrected p-value below ``p_limit``, most significant first; the number of
     tests made) for the fitted model (chains, distances a) on the readings Qs (per leg (m, n_i)),
     the geometry's columns taken in the null space of the fit's ``gauge`` (the gauge-free scale
@@ -149,56 +217,117 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
     """
     m, k = Qs[0].shape[0], len(chains)
     Q = np.concatenate(Qs, axis=1)                        # (m, N) in the robot's joint order
+    y, U, cols = _whitened(chains, a, Qs, gauge, weights, joint_scale)
+    r = y.reshape(-1) / max(sigma, 1e-300)
+    R0 = float(r @ r)
+    pull = float(np.sum((U.T @ r) ** 2))                  # 0 at the readings' own optimum; the prior's pull
+    r = r - U @ (U.T @ r)
+    R, d_free = float(r @ r), max(r.size - U.shape[1], 1)
+    leg_of = np.concatenate([[i] * q.shape[1] for i, q in enumerate(Qs)])
+    tests: list[tuple[float, int, float, str, str, str]] = []    # (chi2, dof, amplitude, joint, shape, text)
+    for j in range(Q.shape[1]):
+        col = cols[:, :, j]                               # (m, k): the whitened effect of a unit error on joint j
+        others = Q[:, leg_of != leg_of[j]].mean(axis=1)
+        shapes = joint_shapes(Q[:, j], others)
+        F = np.concatenate([f for _, _, f in shapes], axis=1)            # (m, G): every shape's regressors
+        C0 = (col[:, :, None] * F[:, None, :]).reshape(m * k, -1)
+        tests += _score_tests(C0, [(str(joint_names[j]), name, text, f.shape[1]) for name, text, f in shapes],
+                              U, r, sigma)
+    tests += _score_tests(*_group_columns(chains, Qs, cols, active), U, r, sigma)
+    n_tests = len(tests)
+    share_min = min_share(pull, R0)
+    findings = []
+    for chi2, dof, amp, joint, name, text in tests:
+        share = (chi2 - dof) / max(R, 1e-300)   # the part of the residual the shape explains beyond the noise's
+        if estimated:
+            chi2 = chi2 * max(d_free - dof, 1) / max(R - chi2, 1e-12 * R, 1e-300)
+        p = min(1.0, _chi2_sf(chi2, dof) * n_tests)
+        if p < p_limit and share >= share_min:
+            findings.append(Finding(joint, name, text, chi2, dof, p, amp, share))
+    findings.sort(key=lambda fd: (fd.p_value, -fd.statistic))
+    return _one_per_joint(findings), n_tests
+
+
+def _score_tests(C0: FloatArray, shapes: Sequence[tuple[str, str, str, int]], U: FloatArray, r: FloatArray,
+                 sigma: float) -> list[tuple[float, int, float, str, str, str]]:
+    """Score tests of the residual r (sigma units, already out of the geometry's span U) on the
+    consecutive column blocks of C0 (whitened effects of unit shapes), one per (joint, shape,
+    text, number of columns) of ``shapes``: (chi2 = r^T C (C^T C)^-1 C^T r with C = C0 out of
+    span U, its dof, |theta| in the readings' units, joint, shape, text); a block the geometry
+    absorbs to round-off is no test."""
+    C = C0 - U @ (U.T @ C0)                               # what the geometry cannot absorb
+    G, cr = C.T @ C, C.T @ r
+    floor = 1e-12 * np.einsum("ij,ij->j", C0, C0)         # a column absorbed to round-off is no evidence
+    out = []
+    start = 0
+    for joint, name, text, g_n in shapes:
+        g = slice(start, start + g_n)
+        start += g_n
+        ev, V = np.linalg.eigh(G[g, g])
+        keep = ev > max(float(floor[g].max()), 1e-300)
+        if not keep.any():
+            continue                                      # the geometry absorbs this shape entirely
+        z = V[:, keep].T @ cr[g]                          # T = cr^T G^-1 cr on the columns that remain
+        theta = V[:, keep] @ (z / ev[keep]) * sigma
+        out.append((float(np.sum(z * z / ev[keep])), int(keep.sum()), float(np.linalg.norm(theta)), joint,
+                    name, text))
+    return out
+
+
+def _whitened(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArray], gauge: Gauge,
+              weights: Optional[FloatArray] = None,
+              joint_scale: Optional[FloatArray] = None) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(the whitened distance residual (m, k) in the readings' units, an orthonormal basis U
+    (m k, r) of what the gauge-fixed geometry can absorb, each joint's whitened effect of a unit
+    reading error (m, k, N)) at the model (chains, a) and readings Qs."""
+    m, k = Qs[0].shape[0], len(chains)
     A, Jq = prediction_rows(chains, Qs)
-    d = _distances(chains, Qs)
-    y = np.asarray(a, dtype=float)[None] - d
+    y = np.asarray(a, dtype=float)[None] - _distances(chains, Qs)
     W = nz.whitening(Jq, joint_scale)
     sw = np.ones(m) if weights is None else np.sqrt(np.clip(np.asarray(weights, dtype=float), 0.0, 1.0))
     Ws = sw[:, None, None] * W
-    r = (Ws @ y[..., None])[..., 0].reshape(-1) / max(sigma, 1e-300)
     layout = ParameterLayout(tuple(c.n for c in chains))
     cs = column_scale(layout, float(np.mean(a)))
     N = constraint_basis(gauge_constraints(gauge, np.asarray(a, dtype=float), layout)[0] * cs)[1]
     B = (Ws @ A).reshape(m * k, -1) * cs @ N
     U, s, _ = np.linalg.svd(B, full_matrices=False)
     U = U[:, s > 1e-9 * s[0]] if s.size and s[0] > 0 else U[:, :0]
-    r = r - U @ (U.T @ r)                                 # (already so at the optimum; round-off)
-    R, d_free = float(r @ r), max(r.size - U.shape[1], 1)
     Jw = Jq if joint_scale is None else Jq * np.asarray(joint_scale, dtype=float)
-    leg_of = np.concatenate([[i] * q.shape[1] for i, q in enumerate(Qs)])
-    tests: list[tuple[float, int, float, int, str, str]] = []    # (chi2, dof, amplitude, joint, shape, text)
-    for j in range(Q.shape[1]):
-        col = (Ws @ Jw[:, :, j:j + 1])[..., 0]            # (m, k): the whitened effect of a unit error on joint j
-        others = Q[:, leg_of != leg_of[j]].mean(axis=1)
-        shapes = joint_shapes(Q[:, j], others)
-        F = np.concatenate([f for _, _, f in shapes], axis=1)            # (m, G): every shape's regressors
-        C0 = (col[:, :, None] * F[:, None, :]).reshape(m * k, -1)
-        C = C0 - U @ (U.T @ C0)                           # what the geometry cannot absorb
-        G, cr = C.T @ C, C.T @ r
-        floor = 1e-12 * np.einsum("ij,ij->j", C0, C0)     # a column absorbed to round-off is no evidence
-        start = 0
-        for name, text, f in shapes:
-            g = slice(start, start + f.shape[1])
-            start += f.shape[1]
-            ev, V = np.linalg.eigh(G[g, g])
-            keep = ev > max(float(floor[g].max()), 1e-300)
-            if not keep.any():
-                continue                                  # the geometry absorbs this shape entirely
-            z = V[:, keep].T @ cr[g]                      # T = cr^T G^-1 cr on the columns that remain
-            theta = V[:, keep] @ (z / ev[keep]) * sigma
-            tests.append((float(np.sum(z * z / ev[keep])), int(keep.sum()), float(np.linalg.norm(theta)), j,
-                          name, text))
-    n_tests = len(tests)
-    findings = []
-    for chi2, dof, amp, j, name, text in tests:
-        share = chi2 / max(R, 1e-300)           # the part of the residual the shape explains
-        if estimated:
-            chi2 = chi2 * max(d_free - dof, 1) / max(R - chi2, 1e-12 * R, 1e-300)
-        p = min(1.0, _chi2_sf(chi2, dof) * n_tests)
-        if p < p_limit and share >= MIN_SHARE:
-            findings.append(Finding(str(joint_names[j]), name, text, chi2, dof, p, amp))
-    findings.sort(key=lambda fd: (fd.p_value, -fd.statistic))
-    return _one_per_joint(findings), n_tests
+    cols = np.einsum("mkl,mlj->mkj", Ws, Jw)
+    return (Ws @ y[..., None])[..., 0], U, cols
+
+
+def unabsorbed(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArray], gauge: Gauge,
+               error: FloatArray, joint_scale: Optional[FloatArray] = None) -> tuple[float, float]:
+    """How much of a reading error ``error`` (m, N: added to the readings, rad or m) the
+    geometry cannot absorb: (the fraction of its whitened effect on the leg-end distances left
+    out of the geometry's span, first order; that part's squared norm in units of the noise,
+    i.e. the expected chi-square its score test gains at sigma = 1). Divide the latter by
+    sigma^2 for a noise sigma: the effect is found when that is well above the test's
+    threshold (:func:`residual_structure`) and a share of the residual.
+
+    A reading offset is a joint-zero error, which the geometry absorbs exactly; a 1 % gain of
+    leg 1's first joint (q counted from the joint's zero) is absorbed but for a few thousandths
+    over the region ``simulate`` samples:
+
+    >>> from modular_pkm.calibration.identification import Gauge
+    >>> from modular_pkm.model.kinematic_model import anchor_distances
+    >>> Q = mp.simulate(paper_robot, 60, seed=1, errors="none").readings
+    >>> Qs, a = [Q[:, sl] for sl in paper_robot.joint_slices], anchor_distances(paper_robot)
+    >>> gauge = Gauge("perimeter", perimeter_m=float(a.sum()))
+    >>> E = np.zeros_like(Q); E[:, 0] = 0.01
+    >>> unabsorbed(paper_robot.kin.chains, a, Qs, gauge, E)[0] < 1e-6
+    True
+    >>> E[:, 0] = 0.01 * Q[:, 0]
+    >>> left, chi2 = unabsorbed(paper_robot.kin.chains, a, Qs, gauge, E)
+    >>> 1e-4 < left < 1e-2, chi2 / 1e-4 ** 2 < 10
+    (True, True)
+    """
+    _, U, cols = _whitened(chains, a, Qs, gauge, None, joint_scale)
+    e = np.einsum("mkj,mj->mk", cols, np.asarray(error, dtype=float)).reshape(-1)
+    left = e - U @ (U.T @ e)
+    norm = float(np.linalg.norm(e))
+    return (float(np.linalg.norm(left)) / norm if norm > 0 else 0.0), float(left @ left)
 
 
 def _one_per_joint(findings: Sequence[Finding]) -> list[Finding]:

@@ -16,10 +16,10 @@ real calibration of this robot can be:
 * tolerances: no correction exceeds :data:`TOLERANCE_SIGMAS` of the modules'
   assembly tolerances (:mod:`.prior`);
 * outliers: at most :data:`MAX_OUTLIER_FRACTION` of the poses disagree;
-* model: the whitened residual has no structure the noise model lacks (a trend,
-  curvature or cyclic error in a joint's readings, one following the other legs:
-  :mod:`.adequacy`), else the readings carry an error the model does not explain
-  and the joints and shapes are named.
+* model: the whitened residual has no structure the noise model lacks (a gain,
+  curvature or cyclic error in a joint's readings, one following the other legs, the
+  actuators deflecting with the platform's height: :mod:`.adequacy`), else the readings
+  carry an error the model does not explain and the joints and shapes are named.
 """
 from __future__ import annotations
 
@@ -158,10 +158,10 @@ def joint_scale_max(joint_scale: Optional[FloatArray], active: Any, kind: str) -
 
 def model_check(fit: FitResult, Qs: Sequence[FloatArray], gauge: Gauge, sigma: float,
                 joint_names: Sequence[str], joint_scale: Optional[FloatArray] = None,
-                estimated: bool = False) -> TrustCheck:
+                estimated: bool = False, active: Optional[Any] = None) -> TrustCheck:
     """The 'model' check: :func:`.adequacy.residual_structure` of the fit's whitened residual;
     it fails naming each joint with structure, its shape and size (``estimated``: sigma came
-    from this residual, :func:`.adequacy.residual_structure`).
+    from this residual; ``active`` (N,): the active joints, for the tests of them together).
 
     A cyclic error of 0.1 deg, 100 cycles per turn, on leg 1's second joint (1e-4 rad noise):
 
@@ -185,10 +185,10 @@ def model_check(fit: FitResult, Qs: Sequence[FloatArray], gauge: Gauge, sigma: f
         subset = f" on {pick.size} of {m} poses, evenly spaced"
     findings, n_tests = residual_structure(fit.chains, fit.a, Qs, gauge, sigma, joint_names,
                                            weights=weights, joint_scale=joint_scale,
-                                           estimated=estimated)
+                                           estimated=estimated, active=active)
     if not findings:
         return _check("model", True, f"no structure in the whitened residual beyond the noise{subset} ({n_tests} tests of "
-                      f"trends, curvature, cyclic errors and cross-leg terms, family-wise p {ADEQUACY_P:g})",
+                      f"gains, curvature, cyclic errors, cross-leg terms and a load, family-wise p {ADEQUACY_P:g})",
                       tests=n_tests, p_limit=ADEQUACY_P, findings=[])
     what = "; ".join(f"{fd.joint}: {fd.description} (chi-square {fd.statistic:.3g} for {fd.dof} dof, "
                      f"p {fd.p_value:.1g}, size {fd.amplitude:.2g} rad or m)" for fd in findings[:4])
@@ -304,7 +304,7 @@ def trust_checks(fit: FitResult, chains0: Sequence[poe.Chain], a0: FloatArray, Q
                           worst_sigmas=worst, limit=TOLERANCE_SIGMAS))
     if gauge is not None:
         names = joint_names or [f"{leg}_q{j + 1}" for leg, q in zip(leg_names, Qs) for j in range(q.shape[1])]
-        out.append(model_check(fit, Qs, gauge, sigma, names, joint_scale, estimated=noise is None))
+        out.append(model_check(fit, Qs, gauge, sigma, names, joint_scale, estimated=noise is None, active=active))
     frac = float(np.mean(~good))
     out.append(_check("outliers", frac <= MAX_OUTLIER_FRACTION,
                       f"{int((~good).sum())} of {m} poses beyond {nz.OUTLIER_SIGMAS:.2f} sigma"
