@@ -22,7 +22,9 @@ effects: readings with an error calibration does not model (1 % gain on leg1_q1;
   estimated, and the unseen passive-joint RMS against the truth, predicted from active
   readings that carry the same effect (as the robot is used).
 passive: noise on the passive joints only: the estimated noise, the noise check with the
-  noise stated for every joint (its diagnosis), and with it stated per kind.
+  noise stated for every joint (its diagnosis), and with it stated per kind; over
+  --effect-draws draws, how often the noise estimated is said to be on the passive joints
+  (and, as a false diagnosis, how often for noise on every joint).
 clean: false alarms of the 'model' check on readings with nothing but noise (--clean-draws
   draws per sigma, noise estimated).
 gain: a 1 % encoder gain (the reading times 1.01, counted from the joint's zero) over three
@@ -33,7 +35,8 @@ gain: a 1 % encoder gain (the reading times 1.01, counted from the joint's zero)
   1e-4 with the noise estimated, how often the gain on leg1_q1 (active), leg1_q2 (active),
   leg1_q3 (passive) and on all of leg 1's encoders is reported (the joint or the leg named
   first), and the unseen passive RMS with the gain over that without it (same noise; against
-  the passive encoders' noise-free readings, a gain on them included, as validate compares).
+  the passive encoders' noise-free readings, a gain on them included, as validate compares;
+  poses either fit predicts more than 0.05 rad off, on another branch, left out and counted).
 Figures only; not a timed test.  The planning figures are benchmarks/plan_poses.py's.
 """
 from __future__ import annotations
@@ -60,6 +63,7 @@ from modular_pkm.model.kinematic_model import anchor_distances
 N_FIT, N_HELD = 60, 30
 Z95 = 1.959963984540054
 REGIONS = ((0.03, 5.0), (0.06, 10.0), (0.1, 20.0))
+FAR = 0.05          # rad: a passive prediction this far off is on another branch, not an accuracy
 
 
 def build(name: str, tmp: Path):
@@ -148,17 +152,30 @@ def effects(robot, sim, sigma: float, draws: int) -> list[tuple]:
     return rows
 
 
-def passive_only(robot, sim, sigma: float) -> tuple:
+def passive_only(robot, sim, sigma: float, draws: int) -> tuple:
+    """Noise on the passive joints only: one draw's estimated noise and noise check text, the
+    noise check with the noise stated for every joint and per kind; then, over ``draws`` draws,
+    how often the noise estimated says the noise is on the passive joints, and how often it says
+    so (wrongly) for the same noise on every joint."""
     act = robot.kin.active_mask
     e = np.random.default_rng(9).normal(0.0, sigma, sim.readings.shape)
     e[:, act] = 0.0
     R = (sim.readings + e)[:N_FIT]
     est = cal.calibrate(robot, R)
+    est_text = next(c.text for c in est.trust_checks if c.name == "noise")
     stated = cal.calibrate(robot, R, noise=sigma)
     kinds = cal.calibrate(robot, R, noise=f"active={sigma * 1e-3:g},passive={sigma:g}")
     text = next(c.text for c in stated.trust_checks if c.name == "noise")
-    return est.noise, stated.converged, text, kinds.converged, kinds.noise
-
+    said = {"passive-only": 0, "common": 0}
+    rng = np.random.default_rng(13)
+    for _ in range(draws):
+        for kind in said:
+            e = rng.normal(0.0, sigma, sim.readings.shape)
+            if kind == "passive-only":
+                e[:, act] = 0.0
+            check = next(c for c in cal.calibrate(robot, (sim.readings + e)[:N_FIT]).trust_checks if c.name == "noise")
+            said[kind] += "on the passive joints" in check.figures.get("kinds_differ", "")
+    return est.noise, est_text, stated.converged, text, kinds.converged, kinds.noise, said
 
 def _model_check(res):
     check = next(c for c in res.trust_checks if c.name == "model")
@@ -167,12 +184,12 @@ def _model_check(res):
 
 def clean_alarms(robot, sim, sigma: float, draws: int) -> tuple[int, list[str], float, float]:
     """(false alarms of the model check in ``draws`` clean draws, what they named, the largest
-    share of the residual a shape significant at the check's p took, with no share rule, and
-    the smallest share the rule asked of those draws)."""
+    share of the residual a shape significant at the check's p took (no share rule; 0 if no
+    shape was significant), and the share the rule asked of that draw)."""
     rng = np.random.default_rng(11)
     a = anchor_distances(robot)
     gauge = Gauge("perimeter", perimeter_m=float(a.sum()))
-    alarms, what, worst, asked = 0, [], 0.0, 1.0
+    alarms, what, worst, asked = 0, [], 0.0, float("nan")
     for _ in range(draws):
         R = (sim.readings + rng.normal(0.0, sigma, sim.readings.shape))[:N_FIT]
         res = cal.calibrate(robot, R)
@@ -188,10 +205,12 @@ def clean_alarms(robot, sim, sigma: float, draws: int) -> tuple[int, list[str], 
                                                        estimated=True, active=robot.kin.active_mask)
         finally:
             adequacy.SHARE_FLOOR, adequacy.MIN_SHARE = floor, top
-        worst = max([worst] + [f.share for f in all_found])
         y, U, _ = adequacy._whitened(res.fit.chains, res.fit.a, Qs, gauge, res.fit.pose_weights)
         r = y.reshape(-1) / res.noise
-        asked = min(asked, adequacy.min_share(float(np.sum((U.T @ r) ** 2)), float(r @ r)))
+        need = adequacy.min_share(float(np.sum((U.T @ r) ** 2)), float(r @ r))
+        top_share = max([f.share for f in all_found], default=-1.0)
+        if top_share > worst:
+            worst, asked = top_share, need
     return alarms, what, worst, asked
 
 
@@ -239,7 +258,7 @@ def gain_detection(robot, clean: np.ndarray, sigma: float, draws: int) -> list[t
     rows = []
     for label, idx in [(names[j], [j]) for j in leg1] + [("leg1 (every encoder)", leg1)]:
         rng = np.random.default_rng(5)
-        flagged = named = 0
+        flagged = named = far = 0
         shapes, sig, ratio = [], [], []
         for _ in range(draws):
             noisy = clean + rng.normal(0.0, sigma, clean.shape)
@@ -254,9 +273,12 @@ def gain_detection(robot, clean: np.ndarray, sigma: float, draws: int) -> list[t
             sig.append(res.noise / sigma)
             E = clean.copy()                        # as the robot is used and validated: the encoders' noise-free
             E[:, idx] *= 1.01                       # readings, the gain included
-            ratio.append(predict_passive(res.model, E[N_FIT:]).rms / predict_passive(base.model, clean[N_FIT:]).rms)
+            vg, v0 = predict_passive(res.model, E[N_FIT:]), predict_passive(base.model, clean[N_FIT:])
+            near = vg.ok & v0.ok & (np.abs(vg.errors).max(axis=1) < FAR) & (np.abs(v0.errors).max(axis=1) < FAR)
+            far += int(near.size - near.sum())
+            ratio.append(float(np.sqrt(np.mean(vg.errors[near] ** 2) / np.mean(v0.errors[near] ** 2))))
         top_shape = max(set(shapes), key=shapes.count) if shapes else "-"
-        rows.append((label, flagged, named, top_shape, float(np.median(sig)), float(np.median(ratio))))
+        rows.append((label, flagged, named, top_shape, float(np.median(sig)), float(np.median(ratio)), far))
     return rows
 
 
@@ -298,17 +320,20 @@ def main(argv=None) -> int:
                               f"unseen passive RMS {held:.2e}")
             if "passive" in parts:
                 for sigma in sigmas:
-                    est, stated_ok, text, kinds_ok, kinds_noise = passive_only(robot, sim, sigma)
+                    est, est_text, stated_ok, text, kinds_ok, kinds_noise, said = passive_only(
+                        robot, sim, sigma, args.effect_draws)
                     print(f"\n{name}, noise {sigma:g} on the passive joints only: estimated {est:.2e} "
-                          f"(x{est / sigma:.2f}); stated for every joint: passes={stated_ok}: {text}; "
-                          f"stated per kind: passes={kinds_ok} (sigma {kinds_noise:.2e})")
+                          f"(x{est / sigma:.2f}): {est_text}; stated for every joint: passes={stated_ok}: {text}; "
+                          f"stated per kind: passes={kinds_ok} (sigma {kinds_noise:.2e}); noise estimated, "
+                          f"'on the passive joints' said in {said['passive-only']}/{args.effect_draws} draws, "
+                          f"and in {said['common']}/{args.effect_draws} draws of noise on every joint")
             if "clean" in parts:
                 for sigma in sigmas:
                     alarms, what, worst, asked = clean_alarms(robot, sim, sigma, args.clean_draws)
                     print(f"\n{name}, sigma {sigma:g}, clean readings, noise estimated: model check failed "
                           f"{alarms}/{args.clean_draws}" + (f" ({'; '.join(what)})" if what else "")
                           + f"; largest share of a shape significant at p {adequacy.ADEQUACY_P:g}: {worst:.2f} "
-                          f"(the rule asked at least {asked:.2f})")
+                          f"(the rule asked {asked:.2f} of that draw)")
             if "gain" in parts:
                 crit = chi2_threshold()
                 for tr, rot in REGIONS:
@@ -317,11 +342,12 @@ def main(argv=None) -> int:
                     print(f"\n{name}, box +-{tr * 1e3:g} mm, +-{rot:g} deg, {N_FIT} poses: a 1 % gain, fraction "
                           f"of its effect the geometry leaves | chi-square at 1e-4 (threshold ~{crit:.0f}; * active)")
                     print("  " + "; ".join(f"{lab} {left:.1e} | {chi2:.3g}" for lab, left, chi2 in cols))
-                    for label, flagged, named, shape, sig, ratio in gain_detection(robot, clean, 1e-4,
-                                                                                   args.effect_draws):
+                    for label, flagged, named, shape, sig, ratio, far in gain_detection(robot, clean, 1e-4,
+                                                                                        args.effect_draws):
                         print(f"  gain on {label:20s}: reported {flagged}/{args.effect_draws}, named first {named} "
                               f"(shape {shape}); estimated noise x{sig:.2f}; unseen passive RMS x{ratio:.2f} "
-                              "of the fit without the gain")
+                              f"of the fit without the gain" + (f" ({far} pose-draws > {FAR} rad off left out)"
+                                                                 if far else ""))
     return 0
 
 

@@ -203,7 +203,29 @@ def test_a_load_on_every_actuator_is_named_as_the_platforms_height(generated):
 def test_a_clean_calibration_at_large_noise_passes(paper_robot, clean):
     """At 1e-3 rad the prior holds directions the readings see weakly; the second-order trace of
     that pull is smooth (a gain- or curvature-like share of the residual) and must not be called
-    a reading error: the share a finding needs grows with the pull."""
-    res = mp.calibrate(paper_robot, _noisy(clean, seed=3, sigma=1e-3))
-    check = _check(res, "model")
-    assert check.ok, check.text
+    a reading error: the share a finding needs grows with the pull. (These two draws have a
+    leg2_q1 curvature and gain significant at the check's p and taking 0.19 and 0.21 of the
+    residual: a fixed share of 0.1 would call them reading errors.)"""
+    for seed in (30, 34):
+        check = _check(mp.calibrate(paper_robot, _noisy(clean, seed=seed, sigma=1e-3)), "model")
+        assert check.ok, check.text
+
+
+def test_passive_only_noise_estimated_is_said_to_be_on_the_passive_joints(generated):
+    """rrrs_roll, 1e-4 rad on the passive joints only, the noise estimated: the fit passes, and the
+    noise check and a warning say the noise is on the passive joints (the per-kind estimate tells
+    the kinds apart there); the same noise on every joint is not said to be on one kind."""
+    from modular_pkm.calibration.procedure import CalibrationWarning
+
+    robot = mp.load_robot(generated("rrrs_roll"))
+    clean = mp.simulate(robot, 60, seed=1).readings
+    e = np.random.default_rng(0).normal(0.0, SIGMA, clean.shape)
+    common = mp.calibrate(robot, clean + e)
+    assert "kinds_differ" not in _check(common, "noise").figures
+    e[:, robot.kin.active_mask] = 0.0
+    with pytest.warns(CalibrationWarning, match="on the passive joints"):
+        res = mp.calibrate(robot, clean + e)
+    check = _check(res, "noise")
+    assert res.converged and "the reading noise is on the passive joints" in check.text
+    kinds = check.figures["per_kind"]
+    assert kinds["passive"]["sigma"] > 3 * kinds["active"]["sigma"]

@@ -24,10 +24,10 @@ from the joint's zero, ``q_read = (1 + g) q``, is the centred trend plus a zero 
 Whatever of a shape the geometry absorbs is no evidence against the model (nor does
 it harm a prediction in the region the readings cover); :func:`unabsorbed` says how
 much of a given reading error is left.  Over the small box ``simulate`` samples a
-1 % gain is absorbed but for 0.05-8 % of its effect (0.0005-0.07: the largest, a
-prismatic actuator, whose reading's zero is far from its range) and is found in no
-robot with 60 poses at 1e-4 rad, and its predictions are at most 1.3x worse; over wider
-regions it is found (``benchmarks/intervals.py --parts gain``).
+1 % gain is absorbed but for 0.05-7 % of its effect (the most on prrs's prismatic
+actuators) and is found on no shipped robot with 60 poses at 1e-4 rad, with predictions
+there at most 1.4x worse; over wider regions it is found (``benchmarks/intervals.py
+--parts gain``, docs: concepts/identifiability).
 
 The p-values are Bonferroni-corrected over all tests, so a correct model fails with
 probability :data:`ADEQUACY_P` whatever the robot; a finding must also explain a share

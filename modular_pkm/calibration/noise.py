@@ -171,9 +171,11 @@ def weighted_sigma2(t2: FloatArray, w: FloatArray, k: int, n_params: int) -> flo
 
 
 def noise_components(Jq: FloatArray, y: FloatArray, groups: npt.ArrayLike, n_params: int = 0,
-                     weights: Optional[FloatArray] = None, iterations: int = 30) -> tuple[FloatArray, FloatArray]:
-    """(sigma_g (G,), standard error of sigma_g^2 (G,)): the reading noise of each group of
-    joints from the residuals y (m, k) alone, by maximum likelihood (Fisher scoring).
+                     weights: Optional[FloatArray] = None,
+                     iterations: int = 30) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(sigma_g (G,), standard error of sigma_g^2 (G,), covariance of the sigma_g^2 (G, G)): the
+    reading noise of each group of joints from the residuals y (m, k) alone, by maximum
+    likelihood (Fisher scoring).
 
     With the noise of group g on its joints (``groups`` (G, N), a row's true entries), a
     pose's residual is ``y_i ~ N(0, Sigma_i)``, ``Sigma_i = sum_g sigma_g^2 S_ig``,
@@ -184,8 +186,9 @@ def noise_components(Jq: FloatArray, y: FloatArray, groups: npt.ArrayLike, n_par
 
     iterated ``s2 <- max(s2 + I^-1 u, 0)`` from a common sigma; then scaled by
     ``mk / (mk - p)`` for the ``p`` fitted parameters.  ``sqrt(diag I^-1)`` is the standard
-    error: where the groups' S look alike over the poses it is large, and the readings cannot
-    tell the groups' noise apart.  ``weights``: robust pose weights (an outlier is not noise).
+    error (``I^-1`` the covariance): where the groups' S look alike over the poses it is large
+    (and the groups' estimates anticorrelated), and the readings cannot tell the groups' noise
+    apart.  ``weights``: robust pose weights (an outlier is not noise).
 
     Noise of 1e-3 on the last three joints and none on the others comes back as such:
 
@@ -194,7 +197,7 @@ def noise_components(Jq: FloatArray, y: FloatArray, groups: npt.ArrayLike, n_par
     >>> e = np.zeros((3000, 9)); e[:, 6:] = rng.normal(0.0, 1e-3, (3000, 3))
     >>> y = -(Jq @ e[..., None])[..., 0]
     >>> groups = np.array([[True] * 6 + [False] * 3, [False] * 6 + [True] * 3])
-    >>> sigma, se = noise_components(Jq, y, groups)
+    >>> sigma, se, _ = noise_components(Jq, y, groups)
     >>> np.round(sigma, 5).tolist(), bool(np.all(se < 1e-7))
     ([0.0, 0.001], True)
     """
@@ -218,9 +221,10 @@ def noise_components(Jq: FloatArray, y: FloatArray, groups: npt.ArrayLike, n_par
         if done:
             break
     dof = (m * k) / max(m * k - n_params, 1)
-    se = np.sqrt(np.clip(np.diag(np.linalg.pinv(info)), 0.0, None)) * dof
+    cov: FloatArray = np.linalg.pinv(info) * dof ** 2
+    se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     sigma: FloatArray = np.sqrt(s2 * dof)
-    return sigma, se
+    return sigma, se, cov
 
 
 #: joint kinds a per-joint noise may name (besides joint names)

@@ -198,6 +198,9 @@ def calibrate(robot: ModelLike, readings: Any, *, known_distances: Optional[Mapp
                           active=nominal.active_mask)
     if plain:
         _plain_uncertainty(fit, checks, Qs, gauge, noise)
+    split = next((c.figures.get("kinds_differ") for c in checks if c.name == "noise"), None)
+    if split:                       # passive-only noise, say: the fit is sound, its weights and intervals are not
+        warnings.warn(f"{label}: {split}", CalibrationWarning, stacklevel=3)
     warn_implausible(fit, corrections, a0, label)
     try:
         anchors = place_anchors(nominal.anchor_points, fit.a)

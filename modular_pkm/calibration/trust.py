@@ -47,6 +47,9 @@ CHI2_P = 1e-6                # two-sided chi-square test of the stated noise
 MAX_PLAUSIBLE_NOISE = 1e-2   # rad (or m): an estimated reading noise beyond this is no encoder
 TOLERANCE_SIGMAS = 10.0      # a correction beyond this many tolerance std is no assembly error
 MAX_OUTLIER_FRACTION = 0.25
+#: with the noise estimated, the kinds' variances (active, passive) this many standard errors apart
+#: are reported as noise on one kind (passive-only noise, :func:`kinds_differ`)
+KIND_Z = 3.0
 #: Poses the model check tests at most, evenly spaced over the readings: its regressors take
 #: ~20 kB a pose, so a streamed fit of 50,000 poses would need a gigabyte for them, and a few
 #: thousand poses already resolve an effect of the noise's order (the check's tests use 60).
@@ -126,22 +129,50 @@ def whitened_sigma(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[Floa
     return float(np.sqrt(np.sum(t2) / max(m * k - n_params, 1))), t2
 
 
-def kind_noise(fit: FitResult, Qs: Sequence[FloatArray], active: Any, n_params: int) -> dict[str, Any]:
-    """{'active': {'sigma', 'variance_se'}, 'passive': ...}: the reading noise of each kind of joint
+def kind_noise(fit: FitResult, Qs: Sequence[FloatArray], active: Any, n_params: int,
+               pick: Optional[Any] = None) -> dict[str, Any]:
+    """{'active': {'sigma', 'variance_se'}, 'passive': ..., 'difference_se': the standard error of
+    the difference of their variances}: the reading noise of each kind of joint
     estimated from the fit's residual alone (:func:`.noise.noise_components`; its standard error
-    says how well these poses tell the kinds apart: often poorly).
+    says how well these poses tell the kinds apart: often poorly); ``pick``: only these poses.
 
     >>> sim = mp.simulate(paper_robot, 60, seed=1, noise=1e-4)
     >>> fit = mp.calibrate(paper_robot, sim.readings).fit
     >>> Qs = [sim.readings[:, sl] for sl in paper_robot.joint_slices]
     >>> sorted(kind_noise(fit, Qs, paper_robot.kin.active_mask, fit.gauged_rank))
-    ['active', 'passive']
+    ['active', 'difference_se', 'passive']
     """
     act = np.asarray(active, dtype=bool)
+    w = fit.pose_weights
+    if pick is not None:
+        Qs = [np.asarray(q)[pick] for q in Qs]
+        w = None if w is None else np.asarray(w)[pick]
     d, _, Jq = distance_jacobian_wrt_parameters(fit.chains, Qs, joints=True)
-    sig, se = nz.noise_components(Jq, np.asarray(fit.a)[None] - d, np.array([act, ~act]), n_params,
-                                  fit.pose_weights)
-    return {kind: {"sigma": float(s_), "variance_se": float(e_)} for kind, s_, e_ in zip(("active", "passive"), sig, se)}
+    sig, se, cov = nz.noise_components(Jq, np.asarray(fit.a)[None] - d, np.array([act, ~act]), n_params, w)
+    out: dict[str, Any] = {kind: {"sigma": float(s_), "variance_se": float(e_)}
+                           for kind, s_, e_ in zip(("active", "passive"), sig, se)}
+    out["difference_se"] = float(np.sqrt(max(cov[0, 0] + cov[1, 1] - 2 * cov[0, 1], 0.0)))
+    return out
+
+
+def kinds_differ(kinds: Mapping[str, Any], z_limit: float = KIND_Z) -> str:
+    """With the noise estimated as one sigma: a sentence when the per-kind estimate (:func:`kind_noise`)
+    tells the kinds apart, the difference of their variances beyond ``z_limit`` of its standard
+    error (``difference_se``, from the estimates' covariance), else ''.
+
+    >>> kinds_differ({"active": {"sigma": 1e-5}, "passive": {"sigma": 1e-4}, "difference_se": 2e-9})[:42]
+    'the reading noise is on the passive joints'
+    >>> kinds_differ({"active": {"sigma": 1e-4}, "passive": {"sigma": 1.2e-4}, "difference_se": 5e-9})
+    ''
+    """
+    a, p = kinds["active"], kinds["passive"]
+    z = (p["sigma"] ** 2 - a["sigma"] ** 2) / max(kinds["difference_se"], 1e-300)
+    if abs(z) < z_limit:
+        return ""
+    louder = "passive" if z > 0 else "active"
+    return (f"the reading noise is on the {louder} joints (estimated per kind: active {a['sigma']:.2g}, passive "
+            f"{p['sigma']:.2g} rad, {abs(z):.1f} standard errors apart): the common sigma weighs every joint "
+            f"alike; state the noise per kind (--noise active={a['sigma']:.2g},passive={p['sigma']:.2g})")
 
 
 def joint_scale_max(joint_scale: Optional[FloatArray], active: Any, kind: str) -> float:
@@ -266,8 +297,9 @@ def trust_checks(fit: FitResult, chains0: Sequence[poe.Chain], a0: FloatArray, Q
         kinds: dict[str, Any] = {}
         if chi2 < lo or chi2 > hi:
             kinds = kind_noise(fit, Qs, active, n_id) if active is not None else {}
+        per_kind = {kd: v for kd, v in kinds.items() if kd in ("active", "passive")}
         by_kind = ", ".join(f"{kd} {v['sigma']:.2g} (resolution {math.sqrt(v['variance_se']):.1g})"
-                            for kd, v in kinds.items())
+                            for kd, v in per_kind.items())
         if chi2 < lo and out[0].ok and out[1].ok:
             # rank and mobility hold: not a degenerate model, but readings quieter than stated somewhere
             text = (f"the residual is far below the stated noise {noise:g} (chi-square {chi2:.3g} < {lo:.3g} for "
@@ -278,7 +310,7 @@ def trust_checks(fit: FitResult, chains0: Sequence[poe.Chain], a0: FloatArray, Q
             text = (f"the residual is far below the stated noise {noise:g} (chi-square {chi2:.3g} < {lo:.3g} "
                     f"for {dof} dof): the fit explains noise, the model is degenerate")
         elif chi2 > hi:
-            noisier = [kd for kd, v in kinds.items()
+            noisier = [kd for kd, v in per_kind.items()
                        if v["sigma"] ** 2 - (noise * (joint_scale_max(joint_scale, active, kd))) ** 2
                        > 2 * v["variance_se"]]
             text = (f"the residual is far above the stated noise {noise:g} (chi-square {chi2:.3g} > {hi:.3g} "
@@ -291,10 +323,19 @@ def trust_checks(fit: FitResult, chains0: Sequence[poe.Chain], a0: FloatArray, Q
                           **({"per_kind": kinds} if kinds else {})))
     else:
         ok = sigma <= MAX_PLAUSIBLE_NOISE
+        split, kinds = "", {}
+        act = None if active is None else np.asarray(active, dtype=bool)
+        if ok and sigma > POLISH_SIGMA and act is not None and act.any() and not act.all() and joint_scale is None:
+            pick = (None if m <= ADEQUACY_MAX_POSES          # the same bounded subset as the model check
+                    else np.unique(np.linspace(0, m - 1, ADEQUACY_MAX_POSES).round().astype(int)))
+            kinds = kind_noise(fit, Qs, act, n_id, pick)
+            split = kinds_differ(kinds)
         out.append(_check("noise", ok, f"estimated reading noise {sigma:.3g} rad"
                           + ("" if ok else f" > {MAX_PLAUSIBLE_NOISE:g}: no encoder is this noisy; the readings "
-                             "do not belong to this robot (other design, wrong columns, units?)"),
-                          sigma=sigma, limit=MAX_PLAUSIBLE_NOISE))
+                             "do not belong to this robot (other design, wrong columns, units?)")
+                          + (f"; {split}" if split else ""),
+                          sigma=sigma, limit=MAX_PLAUSIBLE_NOISE,
+                          **({"per_kind": kinds, "kinds_differ": split} if split else {})))
     if prior is not None:
         x = correction_vector(chains0, fit.chains, a0, fit.a, layout, corrections)
         worst = float(np.max(np.abs(prior.whitened(x))))
