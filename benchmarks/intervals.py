@@ -332,8 +332,9 @@ def main(argv=None) -> int:
                     alarms, what, worst, asked = clean_alarms(robot, sim, sigma, args.clean_draws)
                     print(f"\n{name}, sigma {sigma:g}, clean readings, noise estimated: model check failed "
                           f"{alarms}/{args.clean_draws}" + (f" ({'; '.join(what)})" if what else "")
-                          + f"; largest share of a shape significant at p {adequacy.ADEQUACY_P:g}: {worst:.2f} "
-                          f"(the rule asked {asked:.2f} of that draw)")
+                          + (f"; largest share of a shape significant at p {adequacy.ADEQUACY_P:g}: {worst:.2f} "
+                             f"(the rule asked {asked:.2f} of that draw)" if worst > 0 else
+                             f"; no shape significant at p {adequacy.ADEQUACY_P:g}"))
             if "gain" in parts:
                 crit = chi2_threshold()
                 for tr, rot in REGIONS:
