@@ -99,3 +99,28 @@ def test_a_report_that_does_not_belong_is_refused_in_one_line(calibrated, paper_
     line = one_error_line(r, str(report), *words)
     assert "Traceback" not in r.output, line
     assert sorted(p.name for p in d.iterdir()) == before
+
+
+def test_a_tracker_calibration_keeps_its_intervals(paper_urdf, paper_robot, tmp_path):
+    """With --tracker the URDF is the mechanism times the tracker's scale: its report still fits
+    it, and the passive stds equal the self-calibration's own (angles do not see a scale: a second
+    route), however the lengths were scaled."""
+    from modular_pkm.calibration.report_intervals import read_report_intervals
+    from modular_pkm.kinematics import load_robot
+
+    r = cli_run("simulate", paper_urdf, "--poses", "45", "--noise", "1e-4", "--seed", "3", "-o", tmp_path / "m.csv",
+                "--tracker", tmp_path / "t.csv", "--tracker-noise", "5e-5")
+    assert r.exit_code == 0, r.output
+    r = cli_run("calibrate", paper_urdf, tmp_path / "m.csv", "-o", tmp_path / "cal.urdf", "--report",
+                tmp_path / "cal.json", "--tracker", tmp_path / "t.csv")
+    assert r.exit_code == 0, r.output
+    report = json.loads((tmp_path / "cal.json").read_text())
+    assert report["end_effector"]["scale"]["identified"] and report["end_effector"]["scale"]["value"] != 1.0
+    new = mp.simulate(paper_robot, 10, seed=8, noise=SIGMA).readings
+    cal = load_robot(tmp_path / "cal.urdf")
+    got = read_report_intervals(tmp_path / "cal.json", cal.kin).passive_std(cal.kin, new)
+    result = mp.calibrate(paper_robot, mp.read_readings(tmp_path / "m.csv", paper_robot))
+    np.testing.assert_allclose(got, result.prediction_std(new), rtol=1e-6)
+    write_readings(tmp_path / "new.csv", paper_robot, new)
+    v = cli_run("validate", str(tmp_path / "cal.urdf"), str(tmp_path / "new.csv"), "--report", str(tmp_path / "cal.json"))
+    assert v.exit_code == 0 and "inside their 95 % intervals" in v.output, v.output

@@ -10,7 +10,9 @@ so). With them each passive error ``validate`` measures gets its standard deviat
 The report is a file, so it is checked before it is used: plain JSON (no NaN or Infinity),
 the parameter names of this robot, leg-end distances equal to this URDF's (a report of
 another calibration, or of the nominal robot, is refused), a finite symmetric covariance
-with no negative direction beyond round-off.
+with no negative direction beyond round-off. After an end-effector calibration the URDF is
+the self-calibrated mechanism times the tracker's scale: the lengths among the parameters
+(and their covariance) are scaled alike, the angles not.
 """
 from __future__ import annotations
 
@@ -94,6 +96,23 @@ def _noise(report: dict[str, Any], model: KinematicModel, path: str) -> tuple[fl
     return float(values.max()), values / values.max()
 
 
+#: the parameters that are lengths (frame translations, leg-end points, anchor distances): an
+#: end-effector calibration's scale multiplies them; the rotations (``dw``) it leaves
+_LENGTH_COMPONENTS = ("dv_", "dp_", "a")
+
+
+def _tool_scale(report: dict[str, Any], path: str) -> float:
+    """The scale an end-effector calibration (``calibrate --tracker``) gave the written mechanism, else 1."""
+    ee = report.get("end_effector")
+    scale = ee.get("scale") if isinstance(ee, dict) else None
+    if not isinstance(scale, dict) or not scale.get("identified"):
+        return 1.0
+    value = scale.get("value")
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.5 < value < 2.0:
+        raise UserError.at(path, f"end_effector.scale.value {value!r} is not a scale near 1")
+    return float(value)
+
+
 def read_report_intervals(path: Any, model: KinematicModel) -> ReportIntervals:
     """The intervals of the calibration report at ``path`` for the calibrated ``model``;
     :class:`UserError` (one line naming the file) when it is not such a report.
@@ -125,7 +144,9 @@ def read_report_intervals(path: Any, model: KinematicModel) -> ReportIntervals:
         theirs = np.array([distances[p] for p in pairs], dtype=float)
     except (KeyError, TypeError, ValueError):
         raise UserError.at(where, f"leg_end_distances_m does not give {', '.join(pairs)} as numbers") from None
-    gap = float(np.max(np.abs(theirs - anchor_distances(model)), initial=0.0))
+    # with a tracker the URDF is the mechanism times the tool fit's scale (lengths scaled, angles not)
+    scale = _tool_scale(report, where)
+    gap = float(np.max(np.abs(scale * theirs - anchor_distances(model)), initial=0.0))
     if not gap <= SAME_DISTANCE_M:
         raise UserError.at(where, f"a report of another calibration: its leg-end distances differ from the "
                                   f"model's by up to {gap:.3g} m")
@@ -134,4 +155,6 @@ def read_report_intervals(path: Any, model: KinematicModel) -> ReportIntervals:
         raise UserError.at(where, "has no covariance (a report written by an older modular-pkm, or streamed "
                                   "without one): re-run calibrate --report")
     sigma, joint_scale = _noise(report, model, where)
-    return ReportIntervals(_matrix(cov, layout.n, where), sigma, joint_scale, where)
+    lengths = np.array([n.rsplit("/", 1)[-1].startswith(_LENGTH_COMPONENTS) for n in mine])
+    D = np.where(lengths, scale, 1.0)
+    return ReportIntervals(D[:, None] * _matrix(cov, layout.n, where) * D[None, :], sigma, joint_scale, where)
