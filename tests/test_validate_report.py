@@ -124,3 +124,15 @@ def test_a_tracker_calibration_keeps_its_intervals(paper_urdf, paper_robot, tmp_
     write_readings(tmp_path / "new.csv", paper_robot, new)
     v = cli_run("validate", str(tmp_path / "cal.urdf"), str(tmp_path / "new.csv"), "--report", str(tmp_path / "cal.json"))
     assert v.exit_code == 0 and "inside their 95 % intervals" in v.output, v.output
+
+
+def test_noise_free_holdout_says_round_off_not_a_coverage(paper_urdf, paper_robot, tmp_path):
+    """Exact readings: the held-out errors and their intervals are both round-off, so calibrate
+    says so instead of a coverage that is chance (the demo printed "10 of 30 (33 %)")."""
+    sim = mp.simulate(paper_robot, 40, seed=2)
+    write_readings(tmp_path / "exact.csv", paper_robot, sim.readings)
+    r = cli_run("calibrate", str(paper_urdf), str(tmp_path / "exact.csv"), "-o", str(tmp_path / "c.urdf"),
+                "--holdout", "5")
+    assert r.exit_code == 0, r.output
+    assert "round-off of noise-free readings (no intervals to check)" in r.output
+    assert "inside their 95 % intervals" not in r.output

@@ -118,7 +118,10 @@ def calibration_summary(rep: dict) -> str:
         lines.append(f"held-out {h['n_poses']} poses, passive RMS: nominal {h['before']:.3e} {h['unit']} "
                      f"({h['failed_before']} failed), calibrated {h['after']:.3e} {h['unit']} "
                      f"({h['failed_after']} failed)")
-        if "within_95" in h:
+        if "within_95" in h and u and u["sigma"] < ROUND_OFF_NOISE:
+            # exact readings: errors and intervals are both round-off, and which is larger is chance
+            lines.append("held-out passive errors: round-off of noise-free readings (no intervals to check)")
+        elif "within_95" in h:
             lines.append(f"held-out passive errors inside their 95 % intervals: {h['n_inside_95']} of {h['n_intervals']} "
                          f"({100 * h['coverage_95']:.0f} %; about 95 % expected)")
     return "\n".join(lines)
