@@ -132,7 +132,7 @@ def test_noise_free_holdout_says_round_off_not_a_coverage(paper_urdf, paper_robo
     sim = mp.simulate(paper_robot, 40, seed=2)
     write_readings(tmp_path / "exact.csv", paper_robot, sim.readings)
     r = cli_run("calibrate", str(paper_urdf), str(tmp_path / "exact.csv"), "-o", str(tmp_path / "c.urdf"),
-                "--holdout", "5")
+                "--report", str(tmp_path / "c.json"), "--holdout", "5")
     assert r.exit_code == 0, r.output
     assert "round-off of noise-free readings (no intervals to check)" in r.output
     assert "inside their 95 % intervals" not in r.output
