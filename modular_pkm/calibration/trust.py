@@ -129,6 +129,18 @@ def whitened_sigma(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[Floa
     return float(np.sqrt(np.sum(t2) / max(m * k - n_params, 1))), t2
 
 
+def checked_poses(m: int) -> Optional[np.ndarray]:
+    """The poses of m the model check and the per-kind noise estimate test: None (all of them) up
+    to :data:`ADEQUACY_MAX_POSES`, else that many evenly spaced (their memory stays bounded).
+
+    >>> checked_poses(60), checked_poses(2 * ADEQUACY_MAX_POSES).size == ADEQUACY_MAX_POSES
+    (None, True)
+    """
+    if m <= ADEQUACY_MAX_POSES:
+        return None
+    return np.unique(np.linspace(0, m - 1, ADEQUACY_MAX_POSES).round().astype(int))
+
+
 def kind_noise(fit: FitResult, Qs: Sequence[FloatArray], active: Any, n_params: int,
                pick: Optional[Any] = None) -> dict[str, Any]:
     """{'active': {'sigma', 'variance_se'}, 'passive': ..., 'difference_se': the standard error of
@@ -209,8 +221,8 @@ def model_check(fit: FitResult, Qs: Sequence[FloatArray], gauge: Gauge, sigma: f
     m = Qs[0].shape[0]
     weights = fit.pose_weights
     subset = ""
-    if m > ADEQUACY_MAX_POSES:       # memory stays bounded: an evenly spaced subset of the poses
-        pick = np.unique(np.linspace(0, m - 1, ADEQUACY_MAX_POSES).round().astype(int))
+    pick = checked_poses(m)
+    if pick is not None:
         Qs = [np.asarray(q)[pick] for q in Qs]
         weights = None if weights is None else np.asarray(weights)[pick]
         subset = f" on {pick.size} of {m} poses, evenly spaced"
@@ -326,9 +338,7 @@ def trust_checks(fit: FitResult, chains0: Sequence[poe.Chain], a0: FloatArray, Q
         split, kinds = "", {}
         act = None if active is None else np.asarray(active, dtype=bool)
         if ok and sigma > POLISH_SIGMA and act is not None and act.any() and not act.all() and joint_scale is None:
-            pick = (None if m <= ADEQUACY_MAX_POSES          # the same bounded subset as the model check
-                    else np.unique(np.linspace(0, m - 1, ADEQUACY_MAX_POSES).round().astype(int)))
-            kinds = kind_noise(fit, Qs, act, n_id, pick)
+            kinds = kind_noise(fit, Qs, act, n_id, checked_poses(m))
             split = kinds_differ(kinds)
         out.append(_check("noise", ok, f"estimated reading noise {sigma:.3g} rad"
                           + ("" if ok else f" > {MAX_PLAUSIBLE_NOISE:g}: no encoder is this noisy; the readings "
