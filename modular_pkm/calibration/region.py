@@ -14,11 +14,12 @@ from typing import Optional
 
 import numpy as np
 
+from modular_pkm.kinematics.workspace import SAMPLE_ROTATION_DEG, SAMPLE_TRANSLATION
 from modular_pkm.model.kinematic_model import ModelLike
 from modular_pkm.support.arrays import FloatArray
 
 #: the region ``simulate`` samples (:func:`~modular_pkm.kinematics.sample_poses`' defaults): m, deg
-DEFAULT_TRANSLATION, DEFAULT_ROTATION_DEG = 0.03, 5.0
+DEFAULT_TRANSLATION, DEFAULT_ROTATION_DEG = SAMPLE_TRANSLATION, SAMPLE_ROTATION_DEG
 #: a box region's candidates: this share drawn with each coordinate on the box's bound with
 #: probability :data:`BOUNDARY` (faces, edges, corners: extreme poses inform most), the rest
 #: uniformly as ``simulate`` samples (those also weigh the I criterion: the poses the robot works at)
@@ -57,9 +58,8 @@ class Region:
         if self.joints is not None:
             J = np.asarray(self.joints, dtype=float)
             return sensor_forward_displacement_batch(robot, J)[0], J
-        T, J = sample_poses(robot, n, seed=seed, home=home_pose(robot), translation=self.translation,
+        return sample_poses(robot, n, seed=seed, home=home_pose(robot), translation=self.translation,
                             rotation_deg=self.rotation_deg, boundary=boundary)
-        return T, J
 
     def candidates(self, robot: ModelLike, n: int, seed: int,
                    uniform_at_least: int = 0) -> tuple[FloatArray, FloatArray, int]:

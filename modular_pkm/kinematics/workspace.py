@@ -15,9 +15,12 @@ from modular_pkm.support.errors import UserError
 
 #: A pose is well-conditioned when its actuation condition is at most this many times home's.
 CONDITION_FACTOR = 3.0
+#: the box around home :func:`sample_poses` (so ``simulate``) draws from by default: m per base axis, deg per axis
+SAMPLE_TRANSLATION, SAMPLE_ROTATION_DEG = 0.03, 5.0
 
 
-def sample_poses(robot: ModelLike, n: int, seed: int = 0, translation: float = 0.03, rotation_deg: float = 5.0,
+def sample_poses(robot: ModelLike, n: int, seed: int = 0, translation: float = SAMPLE_TRANSLATION,
+                 rotation_deg: float = SAMPLE_ROTATION_DEG,
                  max_condition: float | None = None, home: Optional[tuple[np.ndarray, np.ndarray]] = None,
                  collisions: bool = True, max_tries: int = 50,
                  boundary: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
