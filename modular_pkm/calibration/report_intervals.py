@@ -62,6 +62,19 @@ def _section(report: Any, path: str, *keys: str) -> Any:
     return node
 
 
+def _optional(report: Any, *keys: str) -> Any:
+    """The value under ``keys`` (nested dicts), or None where a level is missing or not a dict."""
+    node = report
+    for key in keys:
+        node = node.get(key) if isinstance(node, dict) else None
+    return node
+
+
+def _number(value: Any) -> float:
+    """A JSON number as a float, NaN for anything else (a bool, a string, a list)."""
+    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else float("nan")
+
+
 def _matrix(value: Any, n: int, path: str) -> FloatArray:
     try:
         cov = np.array(value, dtype=float)
@@ -79,18 +92,17 @@ def _matrix(value: Any, n: int, path: str) -> FloatArray:
 
 
 def _noise(report: dict[str, Any], model: KinematicModel, path: str) -> tuple[float, Optional[FloatArray]]:
-    sigma = _section(report, path, "uncertainty", "sigma")
-    if isinstance(sigma, bool) or not isinstance(sigma, (int, float)) or not np.isfinite(sigma) or sigma < 0:
-        raise UserError.at(path, f"uncertainty.sigma {sigma!r} is not a reading noise (a number >= 0)")
-    per_joint = report.get("estimator", {}).get("noise", {}).get("per_joint") if isinstance(
-        report.get("estimator"), dict) and isinstance(report["estimator"].get("noise"), dict) else None
+    given = _section(report, path, "uncertainty", "sigma")
+    sigma = _number(given)
+    if not (np.isfinite(sigma) and sigma >= 0):
+        raise UserError.at(path, f"uncertainty.sigma {given!r} is not a reading noise (a number >= 0)")
+    per_joint = _optional(report, "estimator", "noise", "per_joint")
     if per_joint is None:
-        return float(sigma), None
+        return sigma, None
     names = list(model.joint_names)
     if not isinstance(per_joint, dict) or sorted(per_joint) != sorted(names):
         raise UserError.at(path, "estimator.noise.per_joint does not name this robot's joints")
-    values = np.array([per_joint[n] if isinstance(per_joint[n], (int, float)) and not isinstance(per_joint[n], bool)
-                       else np.nan for n in names], dtype=float)
+    values = np.array([_number(per_joint[n]) for n in names])
     if not np.all(np.isfinite(values) & (values > 0)):
         raise UserError.at(path, "estimator.noise.per_joint has a noise that is not a number > 0")
     return float(values.max()), values / values.max()
@@ -103,14 +115,13 @@ _LENGTH_COMPONENTS = ("dv_", "dp_", "a")
 
 def _tool_scale(report: dict[str, Any], path: str) -> float:
     """The scale an end-effector calibration (``calibrate --tracker``) gave the written mechanism, else 1."""
-    ee = report.get("end_effector")
-    scale = ee.get("scale") if isinstance(ee, dict) else None
-    if not isinstance(scale, dict) or not scale.get("identified"):
+    if not _optional(report, "end_effector", "scale", "identified"):
         return 1.0
-    value = scale.get("value")
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.5 < value < 2.0:
-        raise UserError.at(path, f"end_effector.scale.value {value!r} is not a scale near 1")
-    return float(value)
+    given = _optional(report, "end_effector", "scale", "value")
+    value = _number(given)
+    if not 0.5 < value < 2.0:                        # NaN included
+        raise UserError.at(path, f"end_effector.scale.value {given!r} is not a scale near 1")
+    return value
 
 
 def read_report_intervals(path: Any, model: KinematicModel) -> ReportIntervals:
