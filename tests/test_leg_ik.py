@@ -25,14 +25,19 @@ def _wrapped(d, revolute):
     return np.where(revolute, (d + np.pi) % (2 * np.pi) - np.pi, d)
 
 
+def _drawn_leg_ends(leg_tree, n: int, seed: int):
+    """Leg 1, n joint vectors drawn within its limits (and +-pi), and their leg ends by Pinocchio."""
+    tree, legs = leg_tree
+    L = legs.legs[0]
+    Q = np.random.default_rng(seed).uniform(np.maximum(L.lower, -np.pi), np.minimum(L.upper, np.pi), (n, L.n))
+    return L, Q, np.array([pinocchio_leg_end(tree, 0, q) for q in Q])
+
+
 def test_sweep_finds_the_joints_pinocchio_places(leg_tree):
     """Random joints within the limits -> the leg end by Pinocchio -> the sweep's branches:
     every branch puts the end there (POE and Pinocchio), and one of them is the joints we drew."""
     tree, legs = leg_tree
-    L = legs.legs[0]
-    rng = np.random.default_rng(7)
-    Q = rng.uniform(np.maximum(L.lower, -np.pi), np.minimum(L.upper, np.pi), (24, L.n))
-    X = np.array([pinocchio_leg_end(tree, 0, q) for q in Q])
+    L, Q, X = _drawn_leg_ends(leg_tree, 24, seed=7)
     branches = ik.leg_branches_batch(legs, 0, X, method="sweep")
     found = 0
     for q, x, sols in zip(Q, X, branches):
@@ -48,10 +53,7 @@ def test_sweep_agrees_with_damped_least_squares(leg_tree):
     """What the iterative solver finds from spread starts, the sweep finds too (a superset of
     branches); the nearest-to-seed pick of leg_ik_batch is a solution either way."""
     tree, legs = leg_tree
-    L = legs.legs[0]
-    rng = np.random.default_rng(3)
-    Q = rng.uniform(np.maximum(L.lower, -np.pi), np.minimum(L.upper, np.pi), (6, L.n))
-    X = np.array([pinocchio_leg_end(tree, 0, q) for q in Q])
+    L, Q, X = _drawn_leg_ends(leg_tree, 6, seed=3)
     by_sweep = ik.leg_branches_batch(legs, 0, X, method="sweep")
     by_dls = ik.leg_branches_batch(legs, 0, X, method="dls")
     for s_sols, d_sols in zip(by_sweep, by_dls):

@@ -115,6 +115,19 @@ def load_page(driver, url, n_links):
     return driver.get_log("browser")
 
 
+def project_in_page(driver, points):
+    """Base-frame points (n, 3) through the page's own scene and camera matrices (three.js,
+    column-major): their clip coordinates (n, 4) and normalised device coordinates (n, 3)."""
+    world, view_inv, proj = (np.array(m).reshape(4, 4).T for m in driver.execute_script(
+        "var cam = viewer.camera; cam.updateMatrixWorld(); viewer.scene.updateMatrixWorld(true);"
+        "var root = viewer.scene_tree.find(['meshcat']).object;"
+        "return [root.matrixWorld.elements.slice(), cam.matrixWorldInverse.elements.slice(),"
+        "        cam.projectionMatrix.elements.slice()];"))
+    P = np.asarray(points, dtype=float)
+    clip = (proj @ view_inv @ world @ np.c_[P, np.ones(len(P))].T).T
+    return clip, clip[:, :3] / clip[:, 3:]
+
+
 def canvas_pixels(driver) -> np.ndarray:
     """The canvas as drawn (the heads-up panel hidden: its colour swatches are not the scene)."""
     from PIL import Image
@@ -608,13 +621,7 @@ def test_camera_contains_every_poses_robot(browser, paper_robot, paper_urdf, tmp
     for J_k, T_k in zip(viewer.joints, viewer.platform_poses):
         corners += nodes.outline(configuration(paper_robot, J_k, T_k)).tolist()
     load_page(browser, page.as_uri(), len(visual_links_of(paper_urdf)))
-    world, view_inv, proj = (np.array(m).reshape(4, 4).T for m in browser.execute_script(
-        "var cam = viewer.camera; cam.updateMatrixWorld(); viewer.scene.updateMatrixWorld(true);"
-        "var root = viewer.scene_tree.find(['meshcat']).object;"
-        "return [root.matrixWorld.elements.slice(), cam.matrixWorldInverse.elements.slice(),"
-        "        cam.projectionMatrix.elements.slice()];"))            # three.js: column-major
-    clip = (proj @ view_inv @ world @ np.c_[np.array(corners), np.ones(len(corners))].T).T
-    ndc = clip[:, :3] / clip[:, 3:]
+    clip, ndc = project_in_page(browser, corners)
     assert np.all(clip[:, 3] > 0)                                  # in front of the camera
     assert np.all(np.abs(ndc[:, :2]) <= 1.0), f"corners outside the view: {np.abs(ndc[:, :2]).max(axis=0)}"
     assert np.abs(ndc[:, :2]).max() > 0.75                        # framed, not a speck
@@ -757,17 +764,11 @@ def test_expanded_panel_leaves_the_robot_clear(browser, paper_robot, paper_urdf,
                                        "if (h.classList.contains('collapsed') !== arguments[0])"
                                        "  document.getElementById('pkm-title').click();", collapsed)
                 time.sleep(0.5)
-                world, view_inv, proj, rect, canvas = browser.execute_script(
-                    "var cam = viewer.camera; cam.updateMatrixWorld(); viewer.scene.updateMatrixWorld(true);"
-                    "var root = viewer.scene_tree.find(['meshcat']).object;"
+                rect, canvas = browser.execute_script(
                     "var r = document.getElementById('pkm-hud').getBoundingClientRect();"
                     "var c = viewer.renderer.domElement.getBoundingClientRect();"
-                    "return [root.matrixWorld.elements.slice(), cam.matrixWorldInverse.elements.slice(),"
-                    "        cam.projectionMatrix.elements.slice(), [r.left, r.top, r.right, r.bottom],"
-                    "        [c.left, c.top, c.width, c.height]];")
-                M = [np.array(m).reshape(4, 4).T for m in (world, view_inv, proj)]
-                clip = (M[2] @ M[1] @ M[0] @ np.c_[corners, np.ones(len(corners))].T).T
-                ndc = clip[:, :2] / clip[:, 3:]
+                    "return [[r.left, r.top, r.right, r.bottom], [c.left, c.top, c.width, c.height]];")
+                ndc = project_in_page(browser, corners)[1][:, :2]
                 x = canvas[0] + (ndc[:, 0] + 1) / 2 * canvas[2]
                 y = canvas[1] + (1 - ndc[:, 1]) / 2 * canvas[3]
                 where = f"{size}, panel {'collapsed' if collapsed else 'expanded'}"
