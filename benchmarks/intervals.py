@@ -200,9 +200,9 @@ def clean_alarms(robot, sim, sigma: float, draws: int) -> tuple[int, list[str], 
         adequacy.SHARE_FLOOR = adequacy.MIN_SHARE = -1.0          # every significant shape, whatever its share
         try:
             Qs = [R[:, sl] for sl in robot.kin.joint_slices]
-            all_found, _ = adequacy.residual_structure(res.fit.chains, res.fit.a, Qs, gauge, res.noise,
-                                                       list(robot.joint_names), weights=res.fit.pose_weights,
-                                                       estimated=True, active=robot.kin.active_mask)
+            all_found = adequacy.residual_structure(res.fit.chains, res.fit.a, Qs, gauge, res.noise,
+                                                    list(robot.joint_names), weights=res.fit.pose_weights,
+                                                       estimated=True, active=robot.kin.active_mask).findings
         finally:
             adequacy.SHARE_FLOOR, adequacy.MIN_SHARE = floor, top
         y, U, _ = adequacy._whitened(res.fit.chains, res.fit.a, Qs, gauge, res.fit.pose_weights)

@@ -229,3 +229,56 @@ def test_passive_only_noise_estimated_is_said_to_be_on_the_passive_joints(genera
     assert res.converged and "the reading noise is on the passive joints" in check.text
     kinds = check.figures["per_kind"]
     assert kinds["passive"]["sigma"] > 3 * kinds["active"]["sigma"]
+
+
+def test_the_gain_limit_says_which_gains_pass_unseen(paper_robot, clean):
+    """The model check states, per joint, the encoder gain below which it cannot tell it from
+    geometry in these poses. Checked by its definition on a second route (the chi-square
+    ``adequacy.unabsorbed`` gives a gain of that size reaches the check's threshold) and by
+    calibrating: at twice leg 1's actuator limit the gain is found and named nearly always, at
+    half of it almost never; a 1 % gain there is below it, as benchmarks/intervals.py finds."""
+    from modular_pkm.calibration import adequacy
+
+    res = mp.calibrate(paper_robot, _noisy(clean))
+    check = _check(res, "model")
+    limits = check.figures["gain_limits"]
+    assert check.ok and set(limits) == set(paper_robot.joint_names)
+    assert "passes as geometry in these poses" in check.text
+    limit = limits["leg1_q1"]
+    assert 0.01 < limit < 0.2
+
+    # second route, without the fit's robust pose weights (unabsorbed takes none): the chi-square a
+    # gain of the limit's size leaves is what a finding needs
+    _, gauge = _gauge(paper_robot)
+    Qs = [clean[:, sl] for sl in paper_robot.joint_slices]
+    plain = adequacy.residual_structure(res.fit.chains, res.fit.a, Qs, gauge, res.noise,
+                                        list(paper_robot.joint_names), estimated=True,
+                                        active=paper_robot.kin.active_mask)
+    threshold = adequacy.chi2_critical(adequacy.ADEQUACY_P / plain.tests) - 1.0
+    assert plain.needed >= threshold * (1 - 1e-9)
+    E = np.zeros_like(clean)
+    E[:, 0] = plain.gain_limits["leg1_q1"] * (clean[:, 0] - clean[:, 0].mean())
+    _, chi2 = adequacy.unabsorbed(res.fit.chains, res.fit.a, Qs, gauge, E)
+    assert chi2 / res.noise ** 2 == pytest.approx(plain.needed, rel=1e-6)
+
+    def found(factor):
+        n = 0
+        for seed in range(8):
+            R = _noisy(clean, seed=10 + seed)
+            R[:, 0] *= 1.0 + factor * limit
+            c = _check(mp.calibrate(paper_robot, R), "model")
+            n += (not c.ok) and c.figures["findings"][0]["joint"] == "leg1_q1"
+        return n
+
+    assert found(2.0) >= 6 and found(0.5) <= 1
+
+
+def test_per_joint_noise_keeps_a_findings_size_in_the_readings_units(paper_robot, clean):
+    """With leg 2's first joint stated 3x noisier, its cyclic error is still sized in rad."""
+    e = np.random.default_rng(6).normal(0.0, SIGMA, clean.shape)
+    e[:, 3] *= 3.0
+    R = clean + e
+    R[:, 3] += np.deg2rad(0.1) * np.sin(100 * clean[:, 3] + 0.4)
+    res = mp.calibrate(paper_robot, R, noise=f"{SIGMA},leg2_q1={3 * SIGMA}")
+    top = _check(res, "model").figures["findings"][0]
+    assert top["joint"] == "leg2_q1" and 0.6 < top["amplitude"] / np.deg2rad(0.1) < 1.4

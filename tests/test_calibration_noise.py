@@ -353,3 +353,9 @@ def test_cli_summary_gives_the_gauge_free_distance_std(paper_robot, tmp_path):
         assert shown[k][0] * {"\u00b5m": 1e-6, "mm": 1e-3}[shown[k][1]] == pytest.approx(v, rel=5e-3)
     assert re.search(r"reading noise [0-9.e+-]+ rad", line)
     assert "position std" not in r.output
+    # what the passed model check cannot see, as the report has it
+    limits = next(c for c in json.loads((tmp_path / "c.json").read_text())["trust_checks"]
+                  if c["check"] == "model")["gain_limits"]
+    lo = min(limits, key=limits.get)
+    seen = re.search(r"model check passed \(\d+ tests\); an encoder gain below ([0-9.]+) % \((\w+)\)", r.output)
+    assert seen and seen[2] == lo and float(seen[1]) == pytest.approx(100 * limits[lo], rel=0.05)

@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Optional, Sequence
+from typing import Any, NamedTuple, Optional, Sequence
 
 import numpy as np
 
@@ -146,6 +146,22 @@ def _chi2_sf(x: float, dof: int) -> float:
     return min(total, 1.0)
 
 
+def chi2_critical(p: float, dof: int = 1) -> float:
+    """The chi-square value with ``dof`` degrees of freedom exceeded with probability ``p``
+    (bisection on :func:`_chi2_sf`, to 1e-9 relative).
+
+    >>> round(chi2_critical(0.05), 4), round(chi2_critical(0.05, 2), 4)
+    (3.8415, 5.9915)
+    """
+    lo, hi = 0.0, max(10.0, 4.0 * dof)
+    while _chi2_sf(hi, dof) > p:
+        hi *= 2.0
+    while hi - lo > 1e-9 * hi:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _chi2_sf(mid, dof) > p else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
 def min_share(pull: float, residual: float) -> float:
     """The share of the residual a finding must explain: :data:`SHARE_FLOOR`, or the share the
     prior's pull takes (``pull``: the squared norm of the residual's part in the geometry's span,
@@ -181,14 +197,29 @@ def _group_columns(chains: Sequence[poe.Chain], Qs: Sequence[FloatArray], cols: 
               idx.size)])
 
 
+class Structure(NamedTuple):
+    """What :func:`residual_structure` found: the ``findings`` (most significant first), the
+    number of ``tests`` made, and per joint the encoder gain below which the check cannot tell
+    it from geometry in these poses at this noise (``gain_limits``, 0.01 = 1 %; ``inf`` where
+    the geometry absorbs a gain entirely).  At the limit a gain is found about half the time
+    where first order holds (an active joint's gain of a few %); below it, rarely.  ``needed``:
+    the chi-square beyond its dof a one-regressor finding needs (threshold and share), which a
+    gain at its limit gives."""
+
+    findings: list[Finding]
+    tests: int
+    gain_limits: dict[str, float]
+    needed: float
+
+
 @single_threaded_blas()
 def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArray], gauge: Gauge,
                        sigma: float, joint_names: Sequence[str], weights: Optional[FloatArray] = None,
                        joint_scale: Optional[FloatArray] = None,
                        p_limit: float = ADEQUACY_P, estimated: bool = False,
-                       active: Optional[Sequence[bool]] = None) -> tuple[list[Finding], int]:
-    """(findings with corrected p-value below ``p_limit``, most significant first; the number of
-    tests made) for the fitted model (chains, distances a) on the readings Qs (per leg (m, n_i)),
+                       active: Optional[Sequence[bool]] = None) -> Structure:
+    """The findings with corrected p-value below ``p_limit`` (:class:`Structure`) for the fitted
+    model (chains, distances a) on the readings Qs (per leg (m, n_i)),
     the geometry's columns taken in the null space of the fit's ``gauge`` (the gauge-free scale
     direction is the residual itself when the model does not fit: it must not absorb it).
     ``weights``: the fit's robust pose weights (an outlier is not structure); ``joint_scale``: the
@@ -197,6 +228,11 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
     its shape is taken out, ``T' = T (d - g) / (R - T)`` (R the residual's squared norm in sigma
     units, d its degrees of freedom: the F test, near chi-square g for d ~ 100), not the
     inflated sigma.
+
+    A gain g of joint j adds ``g c_perp`` to the residual (c_perp: the part of its unit effect
+    the geometry leaves), so its statistic is about ``1 + g^2 |c_perp|^2 / sigma^2``; the gain
+    limit is the g at which that reaches both the test's threshold and the share a finding
+    must explain.
 
     The robot that made the readings explains them; with a cyclic error of 1 mrad on leg 1's
     first joint, 60 cycles per turn, the cycle is found (its size within 20 %):
@@ -208,10 +244,11 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
     >>> from modular_pkm.model.kinematic_model import anchor_distances
     >>> a, chains = anchor_distances(paper_robot), paper_robot.kin.chains
     >>> gauge = Gauge("perimeter", perimeter_m=float(a.sum()))
-    >>> residual_structure(chains, a, Qs, gauge, 1e-4, names)[0]
+    >>> residual_structure(chains, a, Qs, gauge, 1e-4, names).findings
     []
     >>> R = sim.readings.copy(); R[:, 0] += 1e-3 * np.sin(60 * R[:, 0])
-    >>> found, n = residual_structure(chains, a, [R[:, sl] for sl in paper_robot.joint_slices], gauge, 1e-4, names)
+    >>> found = residual_structure(chains, a, [R[:, sl] for sl in paper_robot.joint_slices], gauge, 1e-4,
+    ...                            names).findings
     >>> found[0].joint, found[0].shape[:9], abs(found[0].amplitude / 1e-3 - 1) < 0.2
     ('leg1_q1', 'periodic-', True)
     """
@@ -225,6 +262,7 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
     R, d_free = float(r @ r), max(r.size - U.shape[1], 1)
     leg_of = np.concatenate([[i] * q.shape[1] for i, q in enumerate(Qs)])
     tests: list[tuple[float, int, float, str, str, str]] = []    # (chi2, dof, amplitude, joint, shape, text)
+    gain_effect = np.zeros(Q.shape[1])                    # |c_perp|^2 of a unit gain, per joint
     for j in range(Q.shape[1]):
         col = cols[:, :, j]                               # (m, k): the whitened effect of a unit error on joint j
         others = Q[:, leg_of != leg_of[j]].mean(axis=1)
@@ -233,9 +271,13 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
         C0 = (col[:, :, None] * F[:, None, :]).reshape(m * k, -1)
         tests += _score_tests(C0, [(str(joint_names[j]), name, text, f.shape[1]) for name, text, f in shapes],
                               U, r, sigma)
+        gain_effect[j] = _unabsorbed_norm2(C0[:, 0], U)   # shape 0 is the gain
     tests += _score_tests(*_group_columns(chains, Qs, cols, active), U, r, sigma)
     n_tests = len(tests)
     share_min = min_share(pull, R0)
+    need = max(chi2_critical(p_limit / max(n_tests, 1)) - 1.0, share_min * R)
+    limits = {str(name): (sigma * math.sqrt(need / e) if e > 0 else math.inf)
+              for name, e in zip(joint_names, gain_effect)}
     findings = []
     for chi2, dof, amp, joint, name, text in tests:
         share = (chi2 - dof) / max(R, 1e-300)   # the part of the residual the shape explains beyond the noise's
@@ -245,7 +287,15 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
         if p < p_limit and share >= share_min:
             findings.append(Finding(joint, name, text, chi2, dof, p, amp, share))
     findings.sort(key=lambda fd: (fd.p_value, -fd.statistic))
-    return _one_per_joint(findings), n_tests
+    return Structure(_one_per_joint(findings), n_tests, limits, need)
+
+
+def _unabsorbed_norm2(c0: FloatArray, U: FloatArray) -> float:
+    """|c_perp|^2 for the column c0 (0 when the geometry's span U absorbs it to round-off, as
+    :func:`_score_tests` drops such a test)."""
+    c = c0 - U @ (U.T @ c0)
+    n2 = float(c @ c)
+    return n2 if n2 > 1e-12 * float(c0 @ c0) else 0.0
 
 
 def _score_tests(C0: FloatArray, shapes: Sequence[tuple[str, str, str, int]], U: FloatArray, r: FloatArray,
@@ -292,8 +342,7 @@ def _whitened(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArra
     B = (Ws @ A).reshape(m * k, -1) * cs @ N
     U, s, _ = np.linalg.svd(B, full_matrices=False)
     U = U[:, s > 1e-9 * s[0]] if s.size and s[0] > 0 else U[:, :0]
-    Jw = Jq if joint_scale is None else Jq * np.asarray(joint_scale, dtype=float)
-    cols = np.einsum("mkl,mlj->mkj", Ws, Jw)
+    cols = np.einsum("mkl,mlj->mkj", Ws, Jq)             # a unit (1 rad or 1 m) error, whatever its noise
     return (Ws @ y[..., None])[..., 0], U, cols
 
 

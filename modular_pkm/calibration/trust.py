@@ -226,19 +226,45 @@ def model_check(fit: FitResult, Qs: Sequence[FloatArray], gauge: Gauge, sigma: f
         Qs = [np.asarray(q)[pick] for q in Qs]
         weights = None if weights is None else np.asarray(weights)[pick]
         subset = f" on {pick.size} of {m} poses, evenly spaced"
-    findings, n_tests = residual_structure(fit.chains, fit.a, Qs, gauge, sigma, joint_names,
-                                           weights=weights, joint_scale=joint_scale,
-                                           estimated=estimated, active=active)
+    found = residual_structure(fit.chains, fit.a, Qs, gauge, sigma, joint_names, weights=weights,
+                               joint_scale=joint_scale, estimated=estimated, active=active)
+    findings, n_tests, limits = found.findings, found.tests, found.gain_limits
     if not findings:
         return _check("model", True, f"no structure in the whitened residual beyond the noise{subset} ({n_tests} tests of "
-                      f"gains, curvature, cyclic errors, cross-leg terms and a load, family-wise p {ADEQUACY_P:g})",
-                      tests=n_tests, p_limit=ADEQUACY_P, findings=[])
+                      f"gains, curvature, cyclic errors, cross-leg terms and a load, family-wise p {ADEQUACY_P:g}); "
+                      f"{gain_limits_text(limits)}",
+                      tests=n_tests, p_limit=ADEQUACY_P, findings=[], gain_limits=limits,
+                      chi2_needed=found.needed)
     what = "; ".join(f"{fd.joint}: {fd.description} (chi-square {fd.statistic:.3g} for {fd.dof} dof, "
                      f"p {fd.p_value:.1g}, size {fd.amplitude:.2g} rad or m)" for fd in findings[:4])
     more = f" and {len(findings) - 4} more joints" if len(findings) > 4 else ""
     return _check("model", False, f"the model does not explain these readings{subset}: {what}{more}; a reading error "
                   "calibration cannot absorb (gain, deflection, cyclic encoder error), or the wrong robot",
-                  tests=n_tests, p_limit=ADEQUACY_P, findings=[fd.to_dict() for fd in findings])
+                  tests=n_tests, p_limit=ADEQUACY_P, findings=[fd.to_dict() for fd in findings], gain_limits=limits,
+                  chi2_needed=found.needed)
+
+
+def gain_limits_text(limits: Mapping[str, float]) -> str:
+    """What the check cannot see, for people: the range of the encoder gains it cannot tell
+    from geometry in these poses (:class:`.adequacy.Structure`).
+
+    >>> gain_limits_text({"leg1_q1": 0.057, "leg1_q2": 0.4, "leg2_q1": 0.061})
+    'an encoder gain below 5.7 % (leg1_q1) to 40 % (leg1_q2), by joint, passes as geometry in these poses'
+    >>> gain_limits_text({"leg1_q1": float("inf")})
+    'an encoder gain of any size passes as geometry in these poses'
+    """
+    seen = {k: v for k, v in limits.items() if math.isfinite(v)}
+    if not seen:
+        return "an encoder gain of any size passes as geometry in these poses"
+    lo, hi = min(seen, key=seen.__getitem__), max(seen, key=seen.__getitem__)
+    return (f"an encoder gain below {_percent(seen[lo])} % ({lo}) to {_percent(seen[hi])} % ({hi}), by joint, "
+            "passes as geometry in these poses")
+
+
+def _percent(fraction: float) -> str:
+    """Two significant digits, never in exponent notation (0.057 -> '5.7', 12.3 -> '1230')."""
+    x = 100.0 * fraction
+    return f"{x:.2g}" if x < 100 else f"{x:.0f}"
 
 
 def _check(name: str, ok: bool | np.bool_, text: str, **values: Any) -> TrustCheck:

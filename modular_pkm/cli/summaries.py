@@ -83,6 +83,8 @@ def _signed_length(d_m: float) -> str:
 
 def calibration_summary(rep: dict) -> str:
     """A few lines on a calibration report: RMS per iteration, rank, gauge, distances."""
+    from modular_pkm.calibration.trust import gain_limits_text
+
     lines = ["iteration  RMS leg-end distance error (eq. 31)"]
     lines += [f"  {k:3d}      {v:.3e} m" for k, v in enumerate(rep["rms_history_m"])]
     lines.append(f"converged: {rep['converged']} ({rep['reason']}), {rep['iterations']} iterations")
@@ -113,6 +115,9 @@ def calibration_summary(rep: dict) -> str:
     for c in rep.get("trust_checks", []):
         if not c["ok"]:
             lines.append(f"FAILED check {c['check']}: {c['text']}")
+        elif c["check"] == "model" and c.get("gain_limits") and u and u["sigma"] >= ROUND_OFF_NOISE:
+            # what a passed check cannot see: the encoder gains the geometry absorbs in these poses
+            lines.append(f"model check passed ({c['tests']} tests); {gain_limits_text(c['gain_limits'])}")
     h = rep.get("heldout_passive_rms_rad")
     if h:
         lines.append(f"held-out {h['n_poses']} poses, passive RMS: nominal {h['before']:.3e} {h['unit']} "
