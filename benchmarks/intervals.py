@@ -2,7 +2,7 @@
 
     python benchmarks/intervals.py [--robots paper_rrrs,rrrs_roll,prrs] [--sigmas 1e-4,1e-3]
                                    [--draws 100] [--effect-draws 10] [--clean-draws 20]
-                                   [--parts coverage,effects,passive,clean,gain]
+                                   [--parts coverage,effects,passive,clean,gain] [--fit-poses 60]
 
 coverage: per robot the Table I actual robot (simulation seed 1, --sim-seed), 90 noise-free poses;
   per draw the first 60 get Gaussian noise sigma on every joint and are calibrated by the
@@ -283,6 +283,7 @@ def gain_detection(robot, clean: np.ndarray, sigma: float, draws: int) -> list[t
 
 
 def main(argv=None) -> int:
+    global N_FIT
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--robots", default="paper_rrrs,rrrs_roll,prrs")
     ap.add_argument("--sigmas", default="1e-4,1e-3")
@@ -290,8 +291,10 @@ def main(argv=None) -> int:
     ap.add_argument("--effect-draws", type=int, default=10)
     ap.add_argument("--clean-draws", type=int, default=20)
     ap.add_argument("--sim-seed", type=int, default=1, help="simulation seed of the poses and the actual robot")
+    ap.add_argument("--fit-poses", type=int, default=N_FIT, help="poses each calibration fits")
     ap.add_argument("--parts", default="coverage,effects,passive,clean,gain")
     args = ap.parse_args(argv)
+    N_FIT = args.fit_poses
     warnings.simplefilter("ignore")
     sigmas = [float(s) for s in args.sigmas.split(",")]
     parts = args.parts.split(",")

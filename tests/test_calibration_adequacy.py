@@ -186,6 +186,24 @@ def test_a_gain_is_named_where_the_region_shows_it(paper_robot):
     assert _check(mp.calibrate(paper_robot, R), "model").ok
 
 
+def test_a_gain_on_every_encoder_of_a_leg_is_named_as_the_legs(generated):
+    """rrrs_roll, a 1 % gain on all three of leg 1's encoders over +-100 mm, +-20 deg: the three
+    effects partly cancel in the leg-end distances, so no single joint's test (nor a load) holds
+    most of it; the leg's own test, one gain per encoder, names the leg, and its gains are about
+    the 1 % put in. The same readings without the gain pass."""
+    robot = mp.load_robot(generated("rrrs_roll"))
+    wide = _box_readings(robot, 60, 0.1, 20.0)
+    leg1 = robot.kin.joint_slices[0]
+    R = _noisy(wide)
+    assert _check(mp.calibrate(robot, R), "model").ok
+    R[:, leg1] *= 1.01
+    res = mp.calibrate(robot, R)
+    top = _check(res, "model").figures["findings"][0]
+    names = ", ".join(robot.joint_names[leg1])
+    assert not res.converged and (top["joint"], top["shape"]) == (names, "leg-gain")
+    assert 0.5 < top["amplitude"] / (0.01 * np.sqrt(3)) < 1.5     # |theta| of three gains of 1 %
+
+
 def test_a_load_on_every_actuator_is_named_as_the_platforms_height(generated):
     """A deflection of every active joint growing with the platform's height (0.05 rad per m, a
     load) is named as the active joints following the height; no single joint's shape explains it."""
@@ -229,6 +247,13 @@ def test_passive_only_noise_estimated_is_said_to_be_on_the_passive_joints(genera
     assert res.converged and "the reading noise is on the passive joints" in check.text
     kinds = check.figures["per_kind"]
     assert kinds["passive"]["sigma"] > 3 * kinds["active"]["sigma"]
+    # the --noise it suggests is one calibrate takes (an active estimate of 0 is stated at its
+    # resolution, not as 0), and with it the noise is what was put on the passive joints
+    import re
+
+    spec = re.search(r"--noise (active=[0-9.e+-]+,passive=[0-9.e+-]+)", check.text)[1]
+    stated = mp.calibrate(robot, clean + e, noise=spec)
+    assert stated.details["estimator"]["noise"]["per_joint"]["leg1_q3"] == pytest.approx(SIGMA, rel=0.3)
 
 
 def test_the_gain_limit_says_which_gains_pass_unseen(paper_robot, clean):

@@ -16,8 +16,9 @@ every joint (:func:`joint_shapes`): a *gain* and a *curvature* in the joint's ow
 reading (an encoder gain, a deflection growing with the angle), a *cross-leg* trend with
 the mean reading of the other legs' joints (a load shared between legs, cross-talk),
 and *periodic* components scanned over the frequencies the readings' range resolves
-(an encoder's or a gear's cyclic error); and for the active joints together, errors
-growing with the platform's height (a load: one coefficient per joint).  A gain counted
+(an encoder's or a gear's cyclic error); for the active joints together, errors
+growing with the platform's height (a load: one coefficient per joint); and per leg, a gain
+on each of its encoders (one coefficient per joint).  A gain counted
 from the joint's zero, ``q_read = (1 + g) q``, is the centred trend plus a zero error
 ``g mean(q)`` the geometry absorbs exactly, so the gain test is the trend's.
 
@@ -32,7 +33,8 @@ there at most 1.4x worse; over wider regions it is found (``benchmarks/intervals
 The p-values are Bonferroni-corrected over all tests, so a correct model fails with
 probability :data:`ADEQUACY_P` whatever the robot; a finding must also explain a share
 of the residual beyond the noise's (:func:`min_share`: :data:`SHARE_FLOOR`, more where the
-prior holds the fit away from the readings' own optimum, up to :data:`MIN_SHARE`).  The
+prior holds the fit away from the readings' own optimum, up to :data:`MIN_SHARE`; a leg's
+gains together, that most).  The
 noise level used is the fit's (given or estimated); with it estimated, each test uses the
 noise left once its shape is removed.
 """
@@ -178,23 +180,40 @@ def min_share(pull: float, residual: float) -> float:
 
 
 def _group_columns(chains: Sequence[poe.Chain], Qs: Sequence[FloatArray], cols: FloatArray,
-                   active: Optional[Sequence[bool]]) -> tuple[FloatArray, list[tuple[str, str, str, int]]]:
-    """Columns (m k, G) and blocks of the tests of several joints at once: the active joints
-    (every joint, without ``active``) deflecting with the platform's height (a load: compliance
-    under the platform's weight grows as it is lifted and tilted), one coefficient each;
-    ``cols`` (m, k, N): each joint's whitened unit effect.  (Gains of several joints together
-    are not tested as one: at large noise the prior's pull leaves a gain-like trace spread over
-    joints, and a single joint's gain test finds any gain that is visible.)"""
+                   active: Optional[Sequence[bool]],
+                   joint_names: Sequence[str]) -> tuple[FloatArray, list[tuple[str, str, str, int]]]:
+    """Columns (m k, G) and blocks of the tests of several joints at once, one coefficient per
+    joint: the active joints (every joint, without ``active``) deflecting with the platform's
+    height (a load: compliance under the platform's weight grows as it is lifted and tilted); and
+    per leg, a gain on each of its encoders (its joints' gains can cancel in the leg-end distances,
+    so that no single joint's test sees what is left, while its passive predictions are off).
+    ``cols`` (m, k, N): each joint's whitened unit effect.  (Gains of joints of several legs
+    together are not tested as one: at large noise the prior's pull leaves a gain-like trace
+    spread over the legs.)"""
     m, k, n_joints = cols.shape
+    Q = np.concatenate(Qs, axis=1)
     height = np.mean([poe.chain_points(ch, q)[:, 2] for ch, q in zip(chains, Qs)], axis=0)
     height = height - height.mean()
     act = np.ones(n_joints, dtype=bool) if active is None else np.asarray(active, dtype=bool)
+    blocks, out = [], []
     idx = np.flatnonzero(act)
-    if idx.size < 2:
+    if idx.size >= 2:
+        blocks.append(cols[:, :, idx] * height[:, None, None])
+        out.append(("the active joints", "height", "errors growing with the platform's height (a load, compliance)",
+                    idx.size))
+    start = 0
+    for q in Qs:
+        leg = np.arange(start, start + q.shape[1])
+        start += q.shape[1]
+        if leg.size < 2:
+            continue
+        blocks.append(cols[:, :, leg] * (Q[:, leg] - Q[:, leg].mean(axis=0))[:, None, :])
+        out.append((", ".join(str(joint_names[j]) for j in leg), "leg-gain",
+                    "a gain on each of the leg's encoders (one per joint: their effects partly cancel "
+                    "in the leg-end distances)", leg.size))
+    if not blocks:
         return np.zeros((m * k, 0)), []
-    return ((cols[:, :, idx] * height[:, None, None]).reshape(m * k, -1),
-            [("the active joints", "height", "errors growing with the platform's height (a load, compliance)",
-              idx.size)])
+    return np.concatenate(blocks, axis=2).reshape(m * k, -1), out
 
 
 class Structure(NamedTuple):
@@ -272,7 +291,7 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
         tests += _score_tests(C0, [(str(joint_names[j]), name, text, f.shape[1]) for name, text, f in shapes],
                               U, r, sigma)
         gain_effect[j] = _unabsorbed_norm2(C0[:, 0], U)   # shape 0 is the gain
-    tests += _score_tests(*_group_columns(chains, Qs, cols, active), U, r, sigma)
+    tests += _score_tests(*_group_columns(chains, Qs, cols, active, joint_names), U, r, sigma)
     n_tests = len(tests)
     share_min = min_share(pull, R0)
     need = max(chi2_critical(p_limit / max(n_tests, 1)) - 1.0, share_min * R)
@@ -284,7 +303,9 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
         if estimated:
             chi2 = chi2 * max(d_free - dof, 1) / max(R - chi2, 1e-12 * R, 1e-300)
         p = min(1.0, _chi2_sf(chi2, dof) * n_tests)
-        if p < p_limit and share >= share_min:
+        # a leg's gains, one per encoder, fit the pull's smooth trace best (up to 0.22 of the residual
+        # at 1e-3 rad on clean readings, 0.36 and more for a 1 % gain): they must explain the most
+        if p < p_limit and share >= (MIN_SHARE if name == "leg-gain" else share_min):
             findings.append(Finding(joint, name, text, chi2, dof, p, amp, share))
     findings.sort(key=lambda fd: (fd.p_value, -fd.statistic))
     return Structure(_one_per_joint(findings), n_tests, limits, need)

@@ -174,6 +174,9 @@ def kinds_differ(kinds: Mapping[str, Any], z_limit: float = KIND_Z) -> str:
 
     >>> kinds_differ({"active": {"sigma": 1e-5}, "passive": {"sigma": 1e-4}, "difference_se": 2e-9})[:42]
     'the reading noise is on the passive joints'
+    >>> kinds_differ({"active": {"sigma": 0.0, "variance_se": 4e-10}, "passive": {"sigma": 1e-4},
+    ...               "difference_se": 2e-9}).split("--noise ")[1]
+    'active=2e-05,passive=0.0001)'
     >>> kinds_differ({"active": {"sigma": 1e-4}, "passive": {"sigma": 1.2e-4}, "difference_se": 5e-9})
     ''
     """
@@ -184,7 +187,13 @@ def kinds_differ(kinds: Mapping[str, Any], z_limit: float = KIND_Z) -> str:
     louder = "passive" if z > 0 else "active"
     return (f"the reading noise is on the {louder} joints (estimated per kind: active {a['sigma']:.2g}, passive "
             f"{p['sigma']:.2g} rad, {abs(z):.1f} standard errors apart): the common sigma weighs every joint "
-            f"alike; state the noise per kind (--noise active={a['sigma']:.2g},passive={p['sigma']:.2g})")
+            f"alike; state the noise per kind (--noise active={_stated(a):.2g},passive={_stated(p):.2g})")
+
+
+def _stated(kind: Mapping[str, Any]) -> float:
+    """A kind's estimated noise as a value ``--noise`` takes: not below the estimate's resolution
+    (an estimate of 0 says the kind's noise is under it, and a stated noise must be positive)."""
+    return max(float(kind["sigma"]), math.sqrt(max(float(kind.get("variance_se", 0.0)), 0.0)), 1e-12)
 
 
 def joint_scale_max(joint_scale: Optional[FloatArray], active: Any, kind: str) -> float:
