@@ -182,36 +182,30 @@ def _model_check(res):
     return check, check.figures.get("findings", [])
 
 
-def clean_alarms(robot, sim, sigma: float, draws: int) -> tuple[int, list[str], float, float]:
+def clean_alarms(robot, sim, sigma: float, draws: int) -> tuple[int, list[str], float]:
     """(false alarms of the model check in ``draws`` clean draws, what they named, the largest
-    share of the residual a shape significant at the check's p took (no share rule; 0 if no
-    shape was significant), and the share the rule asked of that draw)."""
+    share of the residual a shape significant at the check's p took, without the share rule (0 if
+    no shape was significant))."""
     rng = np.random.default_rng(11)
     a = anchor_distances(robot)
     gauge = Gauge("perimeter", perimeter_m=float(a.sum()))
-    alarms, what, worst, asked = 0, [], 0.0, float("nan")
+    alarms, what, worst = 0, [], 0.0
     for _ in range(draws):
         R = (sim.readings + rng.normal(0.0, sigma, sim.readings.shape))[:N_FIT]
         res = cal.calibrate(robot, R)
         check, found = _model_check(res)
         alarms += not check.ok
         what += [f"{f['joint']} {f['shape']} (share {f['share']:.2f})" for f in found[:1]]
-        floor, top = adequacy.SHARE_FLOOR, adequacy.MIN_SHARE
-        adequacy.SHARE_FLOOR = adequacy.MIN_SHARE = -1.0          # every significant shape, whatever its share
+        floor, adequacy.SHARE_FLOOR = adequacy.SHARE_FLOOR, -1.0     # every significant shape, whatever its share
         try:
             Qs = [R[:, sl] for sl in robot.kin.joint_slices]
             all_found = adequacy.residual_structure(res.fit.chains, res.fit.a, Qs, gauge, res.noise,
                                                     list(robot.joint_names), weights=res.fit.pose_weights,
-                                                       estimated=True, active=robot.kin.active_mask).findings
+                                                    estimated=True, active=robot.kin.active_mask).findings
         finally:
-            adequacy.SHARE_FLOOR, adequacy.MIN_SHARE = floor, top
-        y, U, _ = adequacy._whitened(res.fit.chains, res.fit.a, Qs, gauge, res.fit.pose_weights)
-        r = y.reshape(-1) / res.noise
-        need = adequacy.min_share(float(np.sum((U.T @ r) ** 2)), float(r @ r))
-        top_share = max([f.share for f in all_found], default=-1.0)
-        if top_share > worst:
-            worst, asked = top_share, need
-    return alarms, what, worst, asked
+            adequacy.SHARE_FLOOR = floor
+        worst = max([worst] + [f.share for f in all_found])
+    return alarms, what, worst
 
 
 def region_readings(robot, translation: float, rotation_deg: float) -> np.ndarray:
@@ -332,11 +326,11 @@ def main(argv=None) -> int:
                           f"and in {said['common']}/{args.effect_draws} draws of noise on every joint")
             if "clean" in parts:
                 for sigma in sigmas:
-                    alarms, what, worst, asked = clean_alarms(robot, sim, sigma, args.clean_draws)
+                    alarms, what, worst = clean_alarms(robot, sim, sigma, args.clean_draws)
                     print(f"\n{name}, sigma {sigma:g}, clean readings, noise estimated: model check failed "
                           f"{alarms}/{args.clean_draws}" + (f" ({'; '.join(what)})" if what else "")
                           + (f"; largest share of a shape significant at p {adequacy.ADEQUACY_P:g}: {worst:.2f} "
-                             f"(the rule asked {asked:.2f} of that draw)" if worst > 0 else
+                             f"(the rule asks {adequacy.SHARE_FLOOR:g})" if worst > 0 else
                              f"; no shape significant at p {adequacy.ADEQUACY_P:g}"))
             if "gain" in parts:
                 crit = chi2_threshold()

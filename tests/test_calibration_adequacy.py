@@ -219,11 +219,10 @@ def test_a_load_on_every_actuator_is_named_as_the_platforms_height(generated):
 
 
 def test_a_clean_calibration_at_large_noise_passes(paper_robot, clean):
-    """At 1e-3 rad the prior holds directions the readings see weakly; the second-order trace of
-    that pull is smooth (a gain- or curvature-like share of the residual) and must not be called
-    a reading error: the share a finding needs grows with the pull. (These two draws have a
-    leg2_q1 curvature and gain significant at the check's p and taking 0.19 and 0.21 of the
-    residual: a fixed share of 0.1 would call them reading errors.)"""
+    """At 1e-3 rad a regressor built on the readings as read shares their noise with the residual
+    (errors in the variables): these two draws had a leg2_q1 curvature and gain significant at the
+    check's p, taking 0.19 and 0.21 of the residual, with nothing but noise in the readings. On the
+    readings moved onto the model (adequacy.adjusted_readings) they are not significant."""
     for seed in (30, 34):
         check = _check(mp.calibrate(paper_robot, _noisy(clean, seed=seed, sigma=1e-3)), "model")
         assert check.ok, check.text
@@ -284,7 +283,8 @@ def test_the_gain_limit_says_which_gains_pass_unseen(paper_robot, clean):
     E = np.zeros_like(clean)
     E[:, 0] = plain.gain_limits["leg1_q1"] * (clean[:, 0] - clean[:, 0].mean())
     _, chi2 = adequacy.unabsorbed(res.fit.chains, res.fit.a, Qs, gauge, E)
-    assert chi2 / res.noise ** 2 == pytest.approx(plain.needed, rel=1e-6)
+    # (the check works at the readings moved onto the fitted model: a 1e-4 change of them)
+    assert chi2 / res.noise ** 2 == pytest.approx(plain.needed, rel=0.01)
 
     def found(factor):
         n = 0

@@ -32,11 +32,10 @@ there at most 1.4x worse; over wider regions it is found (``benchmarks/intervals
 
 The p-values are Bonferroni-corrected over all tests, so a correct model fails with
 probability :data:`ADEQUACY_P` whatever the robot; a finding must also explain a share
-of the residual beyond the noise's (:func:`min_share`: :data:`SHARE_FLOOR`, more where the
-prior holds the fit away from the readings' own optimum, up to :data:`MIN_SHARE`; a leg's
-gains together, that most).  The
-noise level used is the fit's (given or estimated); with it estimated, each test uses the
-noise left once its shape is removed.
+:data:`SHARE_FLOOR` of the residual beyond the noise's.  The regressors are built on the
+readings moved onto the model (:func:`adjusted_readings`), whose noise the residual does not
+share.  The noise level used is the fit's (given or estimated); with it estimated, each test
+uses the noise left once its shape is removed.
 """
 from __future__ import annotations
 
@@ -56,13 +55,9 @@ from modular_pkm.support.blas import single_threaded_blas
 
 #: family-wise false-alarm probability of the adequacy check for a correct model (as the noise check's)
 ADEQUACY_P = 1e-6
-#: the largest share of the residual's squared norm a finding must explain (:func:`min_share`): at
-#: 1e-3 rad the second-order residual of directions the prior holds (weakly seen, not at the truth)
-#: shows as a faint gain or curvature (a quarter of the residual at most, benchmarks/intervals.py),
-#: which is no reading error
-MIN_SHARE = 0.3
-#: the share a finding must explain however little the prior pulls (an effect of about a third of
-#: the noise per reading): the pull's second-order trace is never quite nothing
+#: the share of the residual's squared norm beyond the noise's a finding must explain (an effect
+#: of about a third of the noise per reading): with many poses a smaller one is significant, but
+#: too small to fail a calibration for
 SHARE_FLOOR = 0.1
 
 
@@ -164,21 +159,6 @@ def chi2_critical(p: float, dof: int = 1) -> float:
     return 0.5 * (lo + hi)
 
 
-def min_share(pull: float, residual: float) -> float:
-    """The share of the residual a finding must explain: :data:`SHARE_FLOOR`, or the share the
-    prior's pull takes (``pull``: the squared norm of the residual's part in the geometry's span,
-    0 at the readings' own least-squares optimum) up to :data:`MIN_SHARE`. Where the prior holds
-    the fit away from what the readings say (large noise, directions they see weakly), the
-    second-order trace of that pull is smooth structure no reading error made; it is at most
-    about as large as the pull itself (benchmarks/intervals.py: a tenth to a quarter of the
-    residual on clean readings at 1e-3 rad, where the pull is 0.2-0.45 of it).
-
-    >>> min_share(8.0, 100.0), min_share(40.0, 100.0), min_share(20.0, 100.0)
-    (0.1, 0.3, 0.2)
-    """
-    return float(min(MIN_SHARE, max(SHARE_FLOOR, pull / max(residual, 1e-300))))
-
-
 def _group_columns(chains: Sequence[poe.Chain], Qs: Sequence[FloatArray], cols: FloatArray,
                    active: Optional[Sequence[bool]],
                    joint_names: Sequence[str]) -> tuple[FloatArray, list[tuple[str, str, str, int]]]:
@@ -187,9 +167,7 @@ def _group_columns(chains: Sequence[poe.Chain], Qs: Sequence[FloatArray], cols: 
     height (a load: compliance under the platform's weight grows as it is lifted and tilted); and
     per leg, a gain on each of its encoders (its joints' gains can cancel in the leg-end distances,
     so that no single joint's test sees what is left, while its passive predictions are off).
-    ``cols`` (m, k, N): each joint's whitened unit effect.  (Gains of joints of several legs
-    together are not tested as one: at large noise the prior's pull leaves a gain-like trace
-    spread over the legs.)"""
+    ``cols`` (m, k, N): each joint's whitened unit effect."""
     m, k, n_joints = cols.shape
     Q = np.concatenate(Qs, axis=1)
     height = np.mean([poe.chain_points(ch, q)[:, 2] for ch, q in zip(chains, Qs)], axis=0)
@@ -272,11 +250,14 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
     ('leg1_q1', 'periodic-', True)
     """
     m, k = Qs[0].shape[0], len(chains)
+    y = _whitened(chains, a, Qs, gauge, weights, joint_scale)[0]
+    # the regressors, each joint's effect and the geometry's span at the readings moved onto the
+    # model: built on the readings as read they share their noise with the residual (errors in
+    # the variables), a score mean that grows with the number of poses
+    Qs = adjusted_readings(chains, a, Qs, joint_scale)
     Q = np.concatenate(Qs, axis=1)                        # (m, N) in the robot's joint order
-    y, U, cols = _whitened(chains, a, Qs, gauge, weights, joint_scale)
+    _, U, cols = _whitened(chains, a, Qs, gauge, weights, joint_scale)
     r = y.reshape(-1) / max(sigma, 1e-300)
-    R0 = float(r @ r)
-    pull = float(np.sum((U.T @ r) ** 2))                  # 0 at the readings' own optimum; the prior's pull
     r = r - U @ (U.T @ r)
     R, d_free = float(r @ r), max(r.size - U.shape[1], 1)
     leg_of = np.concatenate([[i] * q.shape[1] for i, q in enumerate(Qs)])
@@ -293,8 +274,7 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
         gain_effect[j] = _unabsorbed_norm2(C0[:, 0], U)   # shape 0 is the gain
     tests += _score_tests(*_group_columns(chains, Qs, cols, active, joint_names), U, r, sigma)
     n_tests = len(tests)
-    share_min = min_share(pull, R0)
-    need = max(chi2_critical(p_limit / max(n_tests, 1)) - 1.0, share_min * R)
+    need = max(chi2_critical(p_limit / max(n_tests, 1)) - 1.0, SHARE_FLOOR * R)
     limits = {str(name): (sigma * math.sqrt(need / e) if e > 0 else math.inf)
               for name, e in zip(joint_names, gain_effect)}
     findings = []
@@ -303,9 +283,7 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
         if estimated:
             chi2 = chi2 * max(d_free - dof, 1) / max(R - chi2, 1e-12 * R, 1e-300)
         p = min(1.0, _chi2_sf(chi2, dof) * n_tests)
-        # a leg's gains, one per encoder, fit the pull's smooth trace best (up to 0.22 of the residual
-        # at 1e-3 rad on clean readings, 0.36 and more for a 1 % gain): they must explain the most
-        if p < p_limit and share >= (MIN_SHARE if name == "leg-gain" else share_min):
+        if p < p_limit and share >= SHARE_FLOOR:
             findings.append(Finding(joint, name, text, chi2, dof, p, amp, share))
     findings.sort(key=lambda fd: (fd.p_value, -fd.statistic))
     return Structure(_one_per_joint(findings), n_tests, limits, need)
@@ -342,6 +320,42 @@ def _score_tests(C0: FloatArray, shapes: Sequence[tuple[str, str, str, int]], U:
         theta = V[:, keep] @ (z / ev[keep]) * sigma
         out.append((float(np.sum(z * z / ev[keep])), int(keep.sum()), float(np.linalg.norm(theta)), joint,
                     name, text))
+    return out
+
+
+def adjusted_readings(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArray],
+                      joint_scale: Optional[FloatArray] = None) -> list[FloatArray]:
+    """The readings Qs (per leg (m, n_i)) moved onto the model (chains, a), each pose by the
+    change its noise makes most likely (one Gauss-Newton step, metric S = diag(joint_scale^2)):
+
+        q_hat = q + S J_q^T (J_q S J_q^T)^-1 (a - d(q)).
+
+    Their noise is the part of the readings' noise that leaves the leg-end distances alone, so
+    it is uncorrelated with the distance residual (``W J_q S (I - J_q^T W^T W J_q S) = 0``):
+    regressors of q_hat carry no score mean under a correct model, those of q do, growing with
+    the number of poses (on clean readings of prrs at 1e-3 rad with 240 poses, a passive joint's
+    gain failed 4 of 10 calibrations; none on q_hat: ``benchmarks/intervals.py --parts clean
+    --sigmas 1e-3 --fit-poses 240``).
+
+    >>> R = mp.simulate(paper_robot, 5, seed=1, noise=1e-3, errors="none").readings
+    >>> Qs = [R[:, sl] for sl in paper_robot.joint_slices]
+    >>> from modular_pkm.model.kinematic_model import anchor_distances
+    >>> a = anchor_distances(paper_robot)
+    >>> hat = adjusted_readings(paper_robot.kin.chains, a, Qs)
+    >>> off = lambda Q: float(np.abs(a[None] - _distances(paper_robot.kin.chains, Q)).max())
+    >>> off(Qs) > 1e-4, off(hat) < 1e-6
+    (True, True)
+    """
+    _, Jq = prediction_rows(chains, Qs)
+    y = np.asarray(a, dtype=float)[None] - _distances(chains, Qs)
+    W = nz.whitening(Jq, joint_scale)                     # W^T W = (J_q S J_q^T)^-1
+    S = np.ones(Jq.shape[2]) if joint_scale is None else np.asarray(joint_scale, dtype=float) ** 2
+    delta = S[None, :] * np.einsum("mkj,mlk,mlp,mp->mj", Jq, W, W, y)
+    Q = np.concatenate(Qs, axis=1) + delta
+    out, start = [], 0
+    for q in Qs:
+        out.append(Q[:, start:start + q.shape[1]])
+        start += q.shape[1]
     return out
 
 

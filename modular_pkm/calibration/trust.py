@@ -224,8 +224,9 @@ def model_check(fit: FitResult, Qs: Sequence[FloatArray], gauge: Gauge, sigma: f
     >>> gauge = Gauge("perimeter", perimeter_m=float(anchor_distances(paper_robot).sum()))
     >>> check = model_check(fit, [R[:, sl] for sl in paper_robot.joint_slices], gauge, fit.sigma,
     ...                     paper_robot.joint_names)
-    >>> check.ok, check.figures["findings"][0]["joint"], check.figures["findings"][0]["shape"]
-    (False, 'leg1_q2', 'periodic-99.9')
+    >>> top = check.figures["findings"][0]
+    >>> check.ok, top["joint"], top["shape"][:9], abs(float(top["shape"][9:]) - 100) < 5
+    (False, 'leg1_q2', 'periodic-', True)
     """
     m = Qs[0].shape[0]
     weights = fit.pose_weights
