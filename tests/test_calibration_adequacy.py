@@ -307,3 +307,47 @@ def test_per_joint_noise_keeps_a_findings_size_in_the_readings_units(paper_robot
     res = mp.calibrate(paper_robot, R, noise=f"{SIGMA},leg2_q1={3 * SIGMA}")
     top = _check(res, "model").figures["findings"][0]
     assert top["joint"] == "leg2_q1" and 0.6 < top["amplitude"] / np.deg2rad(0.1) < 1.4
+
+
+def test_regressors_of_the_adjusted_readings_carry_no_score_mean(paper_robot):
+    """At the true model, 1e-3 rad of noise: a gain regressor of an actuator's reading as read
+    shares that reading's noise with the residual, and its score z has a mean far from 0 over
+    noise draws (errors in the variables); built on the readings moved onto the model
+    (adequacy.adjusted_readings) it has none."""
+    from modular_pkm.calibration import adequacy
+
+    a, gauge = _gauge(paper_robot)
+    chains = paper_robot.kin.chains
+    clean = mp.simulate(paper_robot, 60, seed=1, errors="none").readings
+    split = lambda Q: [Q[:, sl] for sl in paper_robot.joint_slices]    # noqa: E731
+    z = {"read": [], "adjusted": []}
+    for seed in range(30):
+        R = clean + np.random.default_rng(seed).normal(0.0, 1e-3, clean.shape)
+        y = adequacy._whitened(chains, a, split(R), gauge)[0].reshape(-1) / 1e-3
+        for key, Qs in (("read", split(R)), ("adjusted", adequacy.adjusted_readings(chains, a, split(R)))):
+            _, U, cols = adequacy._whitened(chains, a, Qs, gauge)
+            r = y - U @ (U.T @ y)
+            q = np.concatenate(Qs, axis=1)[:, 0]
+            C = (cols[:, :, 0] * (q - q.mean())[:, None]).reshape(-1)
+            C = C - U @ (U.T @ C)
+            z[key].append(C @ r / np.sqrt(C @ C))
+    t = {key: np.mean(v) / (np.std(v) / np.sqrt(len(v))) for key, v in z.items()}
+    assert t["read"] < -8 and abs(t["adjusted"]) < 3, t
+
+
+def test_large_noise_and_many_poses_name_a_load_and_pass_clean_readings(generated):
+    """prrs at 1e-3 rad with 240 poses: clean readings pass the model check (regressors of the
+    readings as read failed 4 of 10 such calibrations on a passive joint's gain); the paper
+    robot's actuators deflecting with the height are named."""
+    robot = mp.load_robot(generated("prrs"))
+    clean = mp.simulate(robot, 240, seed=1).readings
+    for seed in (0, 1):
+        check = _check(mp.calibrate(robot, _noisy(clean, seed=seed, sigma=1e-3)), "model")
+        assert check.ok, check.text
+    paper = mp.load_robot(generated("paper_rrrs"))
+    sim = mp.simulate(paper, 240, seed=1)
+    R = _noisy(sim.readings, seed=2, sigma=1e-3)
+    z = sim.actual_poses[:, 2, 3]
+    R[:, paper.kin.active_mask] += 0.05 * (z - z.mean())[:, None]
+    top = _check(mp.calibrate(paper, R), "model").figures["findings"][0]
+    assert (top["joint"], top["shape"]) == ("the active joints", "height")
