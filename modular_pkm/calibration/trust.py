@@ -238,7 +238,9 @@ def model_check(fit: FitResult, Qs: Sequence[FloatArray], gauge: Gauge, sigma: f
         subset = f" on {pick.size} of {m} poses, evenly spaced"
     found = residual_structure(fit.chains, fit.a, Qs, gauge, sigma, joint_names, weights=weights,
                                joint_scale=joint_scale, estimated=estimated, active=active)
-    findings, n_tests, limits = found.findings, found.tests, found.gain_limits
+    findings, n_tests = found.findings, found.tests
+    # JSON has no infinity: a gain the geometry absorbs entirely has no limit (null)
+    limits = {k: (v if math.isfinite(v) else None) for k, v in found.gain_limits.items()}
     if not findings:
         return _check("model", True, f"no structure in the whitened residual beyond the noise{subset} ({n_tests} tests of "
                       f"gains, curvature, cyclic errors, cross-leg terms and a load, family-wise p {ADEQUACY_P:g}); "
@@ -254,16 +256,16 @@ def model_check(fit: FitResult, Qs: Sequence[FloatArray], gauge: Gauge, sigma: f
                   chi2_needed=found.needed)
 
 
-def gain_limits_text(limits: Mapping[str, float]) -> str:
+def gain_limits_text(limits: Mapping[str, Optional[float]]) -> str:
     """What the check cannot see, for people: the range of the encoder gains it cannot tell
     from geometry in these poses (:class:`.adequacy.Structure`).
 
     >>> gain_limits_text({"leg1_q1": 0.057, "leg1_q2": 0.4, "leg2_q1": 0.061})
     'an encoder gain below 5.7 % (leg1_q1) to 40 % (leg1_q2), by joint, passes as geometry in these poses'
-    >>> gain_limits_text({"leg1_q1": float("inf")})
+    >>> gain_limits_text({"leg1_q1": None})
     'an encoder gain of any size passes as geometry in these poses'
     """
-    seen = {k: v for k, v in limits.items() if math.isfinite(v)}
+    seen = {k: float(v) for k, v in limits.items() if v is not None and math.isfinite(v)}
     if not seen:
         return "an encoder gain of any size passes as geometry in these poses"
     lo, hi = min(seen, key=seen.__getitem__), max(seen, key=seen.__getitem__)
