@@ -211,7 +211,7 @@ class CalibrationResult:
     def to_json(self) -> str:
         """The report as JSON text (what ``modular-pkm calibrate --report`` writes): plain
         numbers and lists, so any JSON reader takes it."""
-        return json.dumps(self.report, indent=2) + "\n"
+        return report_json(self.report)
 
     def write(self, path: Any, force: bool = False, out: Any = None, measurements: Any = None) -> Path:
         """Write the calibrated URDF + sidecar (only the affected origins change; the
@@ -241,6 +241,26 @@ class CalibrationResult:
         return (f"CalibrationResult({as_model(self.nominal).name!r}: {state}; RMS {self.rms:.3g} m after "
                 f"{self.iterations} iterations, rank {self.rank_gauged} of {self.n_parameters}, {self.n_poses} poses, "
                 f"reading noise {self.noise:.3g} ({'given' if self.uncertainty.sigma_given else 'estimated'}))")
+
+
+def report_json(report: Mapping[str, Any]) -> str:
+    """A report as JSON text any reader takes: a number that is not finite (a figure that could
+    not be computed) is written as null, since JSON has no NaN or Infinity.
+
+    >>> report_json({"a": [1.5, float("nan")], "b": {"c": float("inf")}}).split()
+    ['{', '"a":', '[', '1.5,', 'null', '],', '"b":', '{', '"c":', 'null', '}', '}']
+    """
+    return json.dumps(_finite(report), indent=2, allow_nan=False) + "\n"
+
+
+def _finite(v: Any) -> Any:
+    if isinstance(v, float):
+        return v if np.isfinite(v) else None
+    if isinstance(v, Mapping):
+        return {k: _finite(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_finite(x) for x in v]
+    return v
 
 
 def _clip(text: str, n: int) -> str:

@@ -198,11 +198,11 @@ def calibrate(urdf: Path, measurements: Path, out_urdf: Path, report_path: Path,
             click.echo(f"modular-pkm: warning: {w.message}", err=True)
         rep = result.report
         if tracker is not None:
-            import json
+            from modular_pkm.calibration.result import report_json
 
             rep = {**rep, "end_effector": tool.report if tool is not None else
                    {"text": "not identified: the self-calibration did not converge"}}
-            out.write_text(report_path, json.dumps(rep, indent=2) + "\n")
+            out.write_text(report_path, report_json(rep))
         else:
             result.write_report(report_path, out=out)
         if plot_path:
