@@ -250,7 +250,7 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
     ('leg1_q1', 'periodic-', True)
     """
     m, k = Qs[0].shape[0], len(chains)
-    y = _whitened(chains, a, Qs, gauge, weights, joint_scale)[0]
+    y = _whitened_residual(chains, a, Qs, weights, joint_scale)
     # the regressors, each joint's effect and the geometry's span at the readings moved onto the
     # model: built on the readings as read they share their noise with the residual (errors in
     # the variables), a score mean that grows with the number of poses
@@ -359,6 +359,23 @@ def adjusted_readings(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[F
     return out
 
 
+def _whitened_residual(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArray],
+                       weights: Optional[FloatArray] = None,
+                       joint_scale: Optional[FloatArray] = None) -> FloatArray:
+    """The whitened distance residual (m, k) in the readings' units at the model and readings Qs
+    (:func:`_whitened`'s first part, without the geometry's span)."""
+    _, Jq = prediction_rows(chains, Qs)
+    y = np.asarray(a, dtype=float)[None] - _distances(chains, Qs)
+    Ws = _root_weights(weights, y.shape[0])[:, None, None] * nz.whitening(Jq, joint_scale)
+    out: FloatArray = (Ws @ y[..., None])[..., 0]
+    return out
+
+
+def _root_weights(weights: Optional[FloatArray], m: int) -> FloatArray:
+    """The square roots of the robust pose weights, clipped to [0, 1] (ones without)."""
+    return np.ones(m) if weights is None else np.sqrt(np.clip(np.asarray(weights, dtype=float), 0.0, 1.0))
+
+
 def _whitened(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArray], gauge: Gauge,
               weights: Optional[FloatArray] = None,
               joint_scale: Optional[FloatArray] = None) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -368,9 +385,7 @@ def _whitened(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArra
     m, k = Qs[0].shape[0], len(chains)
     A, Jq = prediction_rows(chains, Qs)
     y = np.asarray(a, dtype=float)[None] - _distances(chains, Qs)
-    W = nz.whitening(Jq, joint_scale)
-    sw = np.ones(m) if weights is None else np.sqrt(np.clip(np.asarray(weights, dtype=float), 0.0, 1.0))
-    Ws = sw[:, None, None] * W
+    Ws = _root_weights(weights, m)[:, None, None] * nz.whitening(Jq, joint_scale)
     layout = ParameterLayout(tuple(c.n for c in chains))
     cs = column_scale(layout, float(np.mean(a)))
     N = constraint_basis(gauge_constraints(gauge, np.asarray(a, dtype=float), layout)[0] * cs)[1]
