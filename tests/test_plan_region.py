@@ -144,3 +144,34 @@ def test_predicted_error_is_the_scatter_of_real_calibrations(paper_robot):
     restricted = measured / predicted(sigma ** 2 * Lv.T @ Lv)
     assert 0.9 < marginal < 1.1, (marginal, restricted)
     assert abs(restricted - 1) > 2 * abs(marginal - 1), (marginal, restricted)
+
+
+def test_the_plan_says_which_gains_its_poses_will_not_show(paper_robot, tmp_path):
+    """A plan states each joint's gain limit for its poses; calibrating readings at those poses
+    (the Table I robot's, 1e-4 rad) finds a gain of twice the smallest limit and names its joint
+    nearly always, and half of it almost never. The CLI prints the plan's and random poses' range."""
+    import modular_pkm as mp
+    from modular_pkm.experiment.simulation import simulate_at
+
+    plan = plan_poses(paper_robot, n=50, candidates=1000, seed=0)
+    assert set(plan.gain_limits) == set(paper_robot.joint_names)
+    joint = min(plan.gain_limits, key=plan.gain_limits.get)
+    limit = plan.gain_limits[joint]
+    assert 0.005 < limit < 0.2
+    clean, ok = simulate_at(paper_robot, plan.joints, seed=1)
+    j = list(paper_robot.joint_names).index(joint)
+
+    def found(factor):
+        n = 0
+        for seed in range(6):
+            R = clean[ok] + np.random.default_rng(seed).normal(0.0, 1e-4, clean[ok].shape)
+            R[:, j] *= 1.0 + factor * limit
+            check = next(c for c in mp.calibrate(paper_robot, R).trust_checks if c.name == "model")
+            n += (not check.ok) and check.figures["findings"][0]["joint"].startswith(joint)
+        return n
+
+    assert found(2.0) >= 5 and found(0.5) <= 1
+    r = cli_run("plan-poses", paper_robot.urdf_path, "-n", "50", "-o", tmp_path / "p.csv", "--candidates", "1000")
+    assert r.exit_code == 0, r.output
+    line = next(ln for ln in r.output.splitlines() if ln.startswith("model check on these poses"))
+    assert f"below {100 * limit:.2g} % ({joint})" in line and "random poses of the region" in line

@@ -207,6 +207,7 @@ class Structure(NamedTuple):
     tests: int
     gain_limits: dict[str, float]
     needed: float
+    dof: int = 0                  #: the residual's degrees of freedom out of the geometry's span
 
 
 @single_threaded_blas()
@@ -286,7 +287,30 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
         if p < p_limit and share >= SHARE_FLOOR:
             findings.append(Finding(joint, name, text, chi2, dof, p, amp, share))
     findings.sort(key=lambda fd: (fd.p_value, -fd.statistic))
-    return Structure(_one_per_joint(findings), n_tests, limits, need)
+    return Structure(_one_per_joint(findings), n_tests, limits, need, d_free)
+
+
+def expected_gain_limits(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArray], gauge: Gauge,
+                         sigma: float, joint_names: Sequence[str],
+                         joint_scale: Optional[FloatArray] = None) -> dict[str, float]:
+    """The gain limits (:class:`Structure`) a calibration on readings at poses Qs would state
+    at noise ``sigma``, before they are read: :func:`residual_structure`'s at the model, the
+    residual's squared norm taken at its expectation under the model (its degrees of freedom).
+
+    The paper robot's actuators at 50 poses of ``simulate``'s box, 1e-4 rad: a gain of a few %:
+
+    >>> from modular_pkm.calibration.identification import Gauge
+    >>> from modular_pkm.model.kinematic_model import anchor_distances
+    >>> Q = mp.simulate(paper_robot, 50, seed=1, errors="none").readings
+    >>> a = anchor_distances(paper_robot)
+    >>> lim = expected_gain_limits(paper_robot.kin.chains, a, [Q[:, sl] for sl in paper_robot.joint_slices],
+    ...                            Gauge("perimeter", perimeter_m=float(a.sum())), 1e-4, paper_robot.joint_names)
+    >>> 0.01 < lim["leg1_q1"] < 0.2
+    True
+    """
+    st = residual_structure(chains, a, Qs, gauge, sigma, joint_names, joint_scale=joint_scale)
+    need = max(chi2_critical(ADEQUACY_P / max(st.tests, 1)) - 1.0, SHARE_FLOOR * st.dof)
+    return {k: v * math.sqrt(need / st.needed) for k, v in st.gain_limits.items()}
 
 
 def _unabsorbed_norm2(c0: FloatArray, U: FloatArray) -> float:

@@ -37,7 +37,7 @@ the region; with uniform candidates only it was 30 % and 38.5 %.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, NamedTuple, Optional
 
 import numpy as np
@@ -97,6 +97,10 @@ class PosePlan:
     n_candidates: int = 0
     heldout_passive_rms: float = float("nan")
     heldout_random_passive_rms: float = float("nan")
+    #: per joint, the encoder gain the model check cannot tell from geometry in the chosen poses
+    #: (and in the random ones) at sigma (:func:`gain_limits_at`)
+    gain_limits: dict[str, float] = field(default_factory=dict)
+    random_gain_limits: dict[str, float] = field(default_factory=dict)
 
 
 class DesignRows(NamedTuple):
@@ -374,7 +378,22 @@ def _choose(robot: ModelLike, n: int, criterion: str, sigma: float, seed: int, p
                     random_value=random_value, random_passive_rms=random_passive, region=region.describe(),
                     n_candidates=len(J),
                     heldout_passive_rms=passive_rms(G, chosen, Q_held, sigma, M0),
-                    heldout_random_passive_rms=passive_rms(G, rnd, Q_held, sigma, M0), candidate_platforms=T)
+                    heldout_random_passive_rms=passive_rms(G, rnd, Q_held, sigma, M0), candidate_platforms=T,
+                    gain_limits=gain_limits_at(robot, J[chosen], sigma),
+                    random_gain_limits=gain_limits_at(robot, J[rnd], sigma))
+
+
+def gain_limits_at(robot: ModelLike, joints: FloatArray, sigma: float) -> dict[str, float]:
+    """Per joint, the encoder gain below which a calibration on readings at these poses (n, N)
+    cannot tell it from geometry at noise ``sigma`` (:func:`.adequacy.expected_gain_limits`, at
+    the nominal model): what its model check will not see."""
+    from modular_pkm.calibration.adequacy import expected_gain_limits
+
+    model = as_model(robot)
+    a = anchor_distances(model)
+    Qs = [joints[:, sl] for sl in model.joint_slices]
+    return expected_gain_limits(model.chains, a, Qs, choose_gauge(model.chains, Qs, a, {}), sigma,
+                                model.joint_names)
 
 
 def prior_information(robot: ModelLike, V: FloatArray, cs: FloatArray, sigma: float, N: FloatArray) -> FloatArray:

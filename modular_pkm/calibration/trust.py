@@ -273,6 +273,16 @@ def gain_limits_text(limits: Mapping[str, Optional[float]]) -> str:
             "passes as geometry in these poses")
 
 
+def gain_limits_range(limits: Mapping[str, Optional[float]]) -> str:
+    """The smallest and the largest gain limit, for a comparison in one line.
+
+    >>> gain_limits_range({"leg1_q1": 0.053, "leg1_q2": 0.26, "leg1_q3": None}), gain_limits_range({})
+    ('5.3-26 %', 'any size')
+    """
+    seen = [float(v) for v in limits.values() if v is not None and math.isfinite(v)]
+    return f"{_percent(min(seen))}-{_percent(max(seen))} %" if seen else "any size"
+
+
 def _percent(fraction: float) -> str:
     """Two significant digits, never in exponent notation (0.057 -> '5.7', 12.3 -> '1230')."""
     x = 100.0 * fraction

@@ -325,6 +325,7 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
     from modular_pkm.calibration.planning import plan_poses as _plan
     from modular_pkm.calibration.planning import predicted_std_by_kind
     from modular_pkm.calibration.region import Region, parse_region
+    from modular_pkm.calibration.trust import gain_limits_range, gain_limits_text
     from modular_pkm.io.measurements import read_measurements, write_measurements
     from modular_pkm.kinematics import load_robot
 
@@ -362,6 +363,8 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
     click.echo(f"held-out check over the region ({plan.region}): predicted passive-joint RMS "
                f"{plan.heldout_passive_rms:.3g} rad, {n_poses} random poses {plan.heldout_random_passive_rms:.3g} "
                f"rad ({100 * gain:.0f} % lower)")
+    click.echo(f"model check on these poses at noise {noise:g}: {gain_limits_text(plan.gain_limits)} "
+               f"({n_poses} random poses of the region: {gain_limits_range(plan.random_gain_limits)})")
     if tour_line:
         click.echo(tour_line)
 
