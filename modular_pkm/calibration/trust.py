@@ -284,7 +284,8 @@ def gain_limits_range(limits: Mapping[str, Optional[float]]) -> str:
 
 
 def _percent(fraction: float) -> str:
-    """Two significant digits, never in exponent notation (0.057 -> '5.7', 12.3 -> '1230')."""
+    """A fraction in %, two significant digits (0.057 -> '5.7', 12.3 -> '1230'); exponent notation
+    only for the round-off limits of noise-free readings, under 0.01 %."""
     x = 100.0 * fraction
     return f"{x:.2g}" if x < 100 else f"{x:.0f}"
 
