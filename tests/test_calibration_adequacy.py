@@ -351,3 +351,25 @@ def test_large_noise_and_many_poses_name_a_load_and_pass_clean_readings(generate
     R[:, paper.kin.active_mask] += 0.05 * (z - z.mean())[:, None]
     top = _check(mp.calibrate(paper, R), "model").figures["findings"][0]
     assert (top["joint"], top["shape"]) == ("the active joints", "height")
+
+
+def test_the_cyclic_limit_says_which_cycles_pass_as_noise(paper_robot, clean):
+    """A passed check states per joint the cyclic error it cannot tell from noise (the median
+    over the frequencies tested): a cycle of 100 per turn on leg 1's second joint at twice that
+    amplitude is found and named nearly always, at half of it almost never."""
+    res = mp.calibrate(paper_robot, _noisy(clean, seed=99))
+    check = _check(res, "model")
+    limit = check.figures["cyclic_limits"]["leg1_q2"]
+    assert check.ok and 1e-5 < limit < np.deg2rad(0.1)       # the 0.1 deg the docs' example finds
+    assert "a cyclic error below" in check.text
+
+    def found(factor):
+        n = 0
+        for seed in range(8):
+            R = _noisy(clean, seed=seed)
+            R[:, 1] += factor * limit * np.sin(100 * clean[:, 1] + 0.3 + seed)
+            c = _check(mp.calibrate(paper_robot, R), "model")
+            n += (not c.ok) and c.figures["findings"][0]["joint"] == "leg1_q2"
+        return n
+
+    assert found(2.0) >= 7 and found(0.5) <= 1

@@ -201,13 +201,16 @@ class Structure(NamedTuple):
     the geometry absorbs a gain entirely).  At the limit a gain is found about half the time
     where first order holds (an active joint's gain of a few %); below it, rarely.  ``needed``:
     the chi-square beyond its dof a one-regressor finding needs (threshold and share), which a
-    gain at its limit gives."""
+    gain at its limit gives.  ``cyclic_limits``: per joint, the amplitude (rad or m) below which
+    a cyclic error passes as noise, the median over the frequencies tested (at a random phase).
+    ``dof``: the residual's degrees of freedom out of the geometry's span."""
 
     findings: list[Finding]
     tests: int
     gain_limits: dict[str, float]
     needed: float
-    dof: int = 0                  #: the residual's degrees of freedom out of the geometry's span
+    dof: int
+    cyclic_limits: dict[str, float]
 
 
 @single_threaded_blas()
@@ -215,7 +218,7 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
                        sigma: float, joint_names: Sequence[str], weights: Optional[FloatArray] = None,
                        joint_scale: Optional[FloatArray] = None,
                        p_limit: float = ADEQUACY_P, estimated: bool = False,
-                       active: Optional[Sequence[bool]] = None) -> Structure:
+                       active: Optional[Sequence[bool]] = None, at_expectation: bool = False) -> Structure:
     """The findings with corrected p-value below ``p_limit`` (:class:`Structure`) for the fitted
     model (chains, distances a) on the readings Qs (per leg (m, n_i)),
     the geometry's columns taken in the null space of the fit's ``gauge`` (the gauge-free scale
@@ -230,7 +233,9 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
     A gain g of joint j adds ``g c_perp`` to the residual (c_perp: the part of its unit effect
     the geometry leaves), so its statistic is about ``1 + g^2 |c_perp|^2 / sigma^2``; the gain
     limit is the g at which that reaches both the test's threshold and the share a finding
-    must explain.
+    must explain (a cycle's the same with its two regressors' mean ``|c_perp|^2``).
+    ``at_expectation``: the limits for the residual's expected squared norm (its degrees of
+    freedom), not this one's: what readings at these poses would give.
 
     The robot that made the readings explains them; with a cyclic error of 1 mrad on leg 1's
     first joint, 60 cycles per turn, the cycle is found (its size within 20 %):
@@ -262,8 +267,7 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
     r = r - U @ (U.T @ r)
     R, d_free = float(r @ r), max(r.size - U.shape[1], 1)
     leg_of = np.concatenate([[i] * q.shape[1] for i, q in enumerate(Qs)])
-    tests: list[tuple[float, int, float, str, str, str]] = []    # (chi2, dof, amplitude, joint, shape, text)
-    gain_effect = np.zeros(Q.shape[1])                    # |c_perp|^2 of a unit gain, per joint
+    tests: list[tuple[float, int, float, str, str, str, float]] = []   # :func:`_score_tests`' rows
     for j in range(Q.shape[1]):
         col = cols[:, :, j]                               # (m, k): the whitened effect of a unit error on joint j
         others = Q[:, leg_of != leg_of[j]].mean(axis=1)
@@ -272,14 +276,19 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
         C0 = (col[:, :, None] * F[:, None, :]).reshape(m * k, -1)
         tests += _score_tests(C0, [(str(joint_names[j]), name, text, f.shape[1]) for name, text, f in shapes],
                               U, r, sigma)
-        gain_effect[j] = _unabsorbed_norm2(C0[:, 0], U)   # shape 0 is the gain
     tests += _score_tests(*_group_columns(chains, Qs, cols, active, joint_names), U, r, sigma)
     n_tests = len(tests)
-    need = max(chi2_critical(p_limit / max(n_tests, 1)) - 1.0, SHARE_FLOOR * R)
-    limits = {str(name): (sigma * math.sqrt(need / e) if e > 0 else math.inf)
-              for name, e in zip(joint_names, gain_effect)}
+    needs = {g: max(chi2_critical(p_limit / max(n_tests, 1), g) - g, SHARE_FLOOR * (d_free if at_expectation else R))
+             for g in (1, 2)}
+    gains = {joint: sigma * math.sqrt(needs[1] / e) for _, _, _, joint, name, _, e in tests if name == "gain"}
+    cycles: dict[str, list[float]] = {}
+    for _, dof, _, joint, name, _, e in tests:
+        if name.startswith("periodic-"):
+            cycles.setdefault(joint, []).append(sigma * math.sqrt(needs[2] / e))
+    gain_limits = {str(n): gains.get(str(n), math.inf) for n in joint_names}
+    cyclic_limits = {str(n): float(np.median(cycles[str(n)])) if str(n) in cycles else math.inf for n in joint_names}
     findings = []
-    for chi2, dof, amp, joint, name, text in tests:
+    for chi2, dof, amp, joint, name, text, _ in tests:
         share = (chi2 - dof) / max(R, 1e-300)   # the part of the residual the shape explains beyond the noise's
         if estimated:
             chi2 = chi2 * max(d_free - dof, 1) / max(R - chi2, 1e-12 * R, 1e-300)
@@ -287,7 +296,7 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
         if p < p_limit and share >= SHARE_FLOOR:
             findings.append(Finding(joint, name, text, chi2, dof, p, amp, share))
     findings.sort(key=lambda fd: (fd.p_value, -fd.statistic))
-    return Structure(_one_per_joint(findings), n_tests, limits, need, d_free)
+    return Structure(_one_per_joint(findings), n_tests, gain_limits, needs[1], d_free, cyclic_limits)
 
 
 def expected_gain_limits(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArray], gauge: Gauge,
@@ -308,26 +317,18 @@ def expected_gain_limits(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequenc
     >>> 0.01 < lim["leg1_q1"] < 0.2
     True
     """
-    st = residual_structure(chains, a, Qs, gauge, sigma, joint_names, joint_scale=joint_scale)
-    need = max(chi2_critical(ADEQUACY_P / max(st.tests, 1)) - 1.0, SHARE_FLOOR * st.dof)
-    return {k: v * math.sqrt(need / st.needed) for k, v in st.gain_limits.items()}
-
-
-def _unabsorbed_norm2(c0: FloatArray, U: FloatArray) -> float:
-    """|c_perp|^2 for the column c0 (0 when the geometry's span U absorbs it to round-off, as
-    :func:`_score_tests` drops such a test)."""
-    c = c0 - U @ (U.T @ c0)
-    n2 = float(c @ c)
-    return n2 if n2 > 1e-12 * float(c0 @ c0) else 0.0
+    return residual_structure(chains, a, Qs, gauge, sigma, joint_names, joint_scale=joint_scale,
+                              at_expectation=True).gain_limits
 
 
 def _score_tests(C0: FloatArray, shapes: Sequence[tuple[str, str, str, int]], U: FloatArray, r: FloatArray,
-                 sigma: float) -> list[tuple[float, int, float, str, str, str]]:
+                 sigma: float) -> list[tuple[float, int, float, str, str, str, float]]:
     """Score tests of the residual r (sigma units, already out of the geometry's span U) on the
     consecutive column blocks of C0 (whitened effects of unit shapes), one per (joint, shape,
     text, number of columns) of ``shapes``: (chi2 = r^T C (C^T C)^-1 C^T r with C = C0 out of
-    span U, its dof, |theta| in the readings' units, joint, shape, text); a block the geometry
-    absorbs to round-off is no test."""
+    span U, its dof, |theta| in the readings' units, joint, shape, text, the mean ``|c_perp|^2``
+    of the block's unit regressors: what a unit effect in a random direction of the block adds
+    to chi2, in sigma^2); a block the geometry absorbs to round-off is no test."""
     C = C0 - U @ (U.T @ C0)                               # what the geometry cannot absorb
     G, cr = C.T @ C, C.T @ r
     floor = 1e-12 * np.einsum("ij,ij->j", C0, C0)         # a column absorbed to round-off is no evidence
@@ -343,7 +344,7 @@ def _score_tests(C0: FloatArray, shapes: Sequence[tuple[str, str, str, int]], U:
         z = V[:, keep].T @ cr[g]                          # T = cr^T G^-1 cr on the columns that remain
         theta = V[:, keep] @ (z / ev[keep]) * sigma
         out.append((float(np.sum(z * z / ev[keep])), int(keep.sum()), float(np.linalg.norm(theta)), joint,
-                    name, text))
+                    name, text, float(np.sum(ev[keep])) / g_n))
     return out
 
 

@@ -241,19 +241,20 @@ def model_check(fit: FitResult, Qs: Sequence[FloatArray], gauge: Gauge, sigma: f
     findings, n_tests = found.findings, found.tests
     # JSON has no infinity: a gain the geometry absorbs entirely has no limit (null)
     limits = {k: (v if math.isfinite(v) else None) for k, v in found.gain_limits.items()}
+    cyclic = {k: (v if math.isfinite(v) else None) for k, v in found.cyclic_limits.items()}
     if not findings:
         return _check("model", True, f"no structure in the whitened residual beyond the noise{subset} ({n_tests} tests of "
                       f"gains, curvature, cyclic errors, cross-leg terms and a load, family-wise p {ADEQUACY_P:g}); "
-                      f"{gain_limits_text(limits)}",
+                      f"{gain_limits_text(limits)}; {cyclic_limits_text(cyclic)}",
                       tests=n_tests, p_limit=ADEQUACY_P, findings=[], gain_limits=limits,
-                      chi2_needed=found.needed)
+                      chi2_needed=found.needed, cyclic_limits=cyclic)
     what = "; ".join(f"{fd.joint}: {fd.description} (chi-square {fd.statistic:.3g} for {fd.dof} dof, "
                      f"p {fd.p_value:.1g}, size {fd.amplitude:.2g} rad or m)" for fd in findings[:4])
     more = f" and {len(findings) - 4} more joints" if len(findings) > 4 else ""
     return _check("model", False, f"the model does not explain these readings{subset}: {what}{more}; a reading error "
                   "calibration cannot absorb (gain, deflection, cyclic encoder error), or the wrong robot",
                   tests=n_tests, p_limit=ADEQUACY_P, findings=[fd.to_dict() for fd in findings], gain_limits=limits,
-                  chi2_needed=found.needed)
+                  chi2_needed=found.needed, cyclic_limits=cyclic)
 
 
 def gain_limits_text(limits: Mapping[str, Optional[float]]) -> str:
@@ -271,6 +272,20 @@ def gain_limits_text(limits: Mapping[str, Optional[float]]) -> str:
     lo, hi = min(seen, key=seen.__getitem__), max(seen, key=seen.__getitem__)
     return (f"an encoder gain below {_percent(seen[lo])} % ({lo}) to {_percent(seen[hi])} % ({hi}), by joint, "
             "passes as geometry in these poses")
+
+
+def cyclic_limits_text(limits: Mapping[str, Optional[float]]) -> str:
+    """The range of the cyclic errors the check cannot tell from noise (:class:`.adequacy.Structure`).
+
+    >>> cyclic_limits_text({"leg1_q1": 3.1e-4, "leg1_q2": 1.2e-3, "leg1_q3": None})
+    'a cyclic error below 0.31 mrad (leg1_q1) to 1.2 mrad (leg1_q2), by joint (mm for a prismatic one; ...), passes as noise'
+    """
+    seen = {k: float(v) for k, v in limits.items() if v is not None and math.isfinite(v)}
+    if not seen:
+        return "no cyclic error is tested (the readings do not move enough)"
+    lo, hi = min(seen, key=seen.__getitem__), max(seen, key=seen.__getitem__)
+    return (f"a cyclic error below {seen[lo] * 1e3:.2g} mrad ({lo}) to {seen[hi] * 1e3:.2g} mrad ({hi}), by joint "
+            "(mm for a prismatic one; the median over the frequencies tested), passes as noise")
 
 
 def gain_limits_range(limits: Mapping[str, Optional[float]]) -> str:

@@ -83,7 +83,7 @@ def _signed_length(d_m: float) -> str:
 
 def calibration_summary(rep: dict) -> str:
     """A few lines on a calibration report: RMS per iteration, rank, gauge, distances."""
-    from modular_pkm.calibration.trust import gain_limits_text
+    from modular_pkm.calibration.trust import cyclic_limits_text, gain_limits_text
 
     lines = ["iteration  RMS leg-end distance error (eq. 31)"]
     lines += [f"  {k:3d}      {v:.3e} m" for k, v in enumerate(rep["rms_history_m"])]
@@ -118,6 +118,8 @@ def calibration_summary(rep: dict) -> str:
         elif c["check"] == "model" and c.get("gain_limits") and u and u["sigma"] >= ROUND_OFF_NOISE:
             # what a passed check cannot see: the encoder gains the geometry absorbs in these poses
             lines.append(f"model check passed ({c['tests']} tests); {gain_limits_text(c['gain_limits'])}")
+            if c.get("cyclic_limits"):
+                lines.append(f"  and {cyclic_limits_text(c['cyclic_limits'])}")
     h = rep.get("heldout_passive_rms_rad")
     if h:
         lines.append(f"held-out {h['n_poses']} poses, passive RMS: nominal {h['before']:.3e} {h['unit']} "
