@@ -48,8 +48,10 @@ def test_sigterm_during_generate_leaves_nothing_behind(tmp_path, delay):
     assert "Traceback" not in proc.stderr.read()
     if out.exists():
         assert _leftovers(out) == []
-        if rc != 0:         # all or nothing: no robot.urdf without its sidecar and xacro
-            assert not (out / "robot.urdf").exists()
+        # all or nothing: no robot.urdf without its sidecar and xacro (a SIGTERM after the set was
+        # renamed into place, on a loaded machine, exits 143 with the whole set written)
+        if rc != 0 and (out / "robot.urdf").exists():
+            assert (out / "robot.yaml").exists() and (out / "robot.urdf.xacro").exists()
 
 
 def test_the_next_run_sweeps_what_a_killed_run_left_and_only_that(tmp_path, paper_urdf):

@@ -286,7 +286,7 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
         if name.startswith("periodic-"):
             cycles.setdefault(joint, []).append(sigma * math.sqrt(needs[2] / e))
     gain_limits = {str(n): gains.get(str(n), math.inf) for n in joint_names}
-    cyclic_limits = {str(n): float(np.median(cycles[str(n)])) if str(n) in cycles else math.inf for n in joint_names}
+    cyclic_limits = {str(n): _median(cycles[str(n)]) if str(n) in cycles else math.inf for n in joint_names}
     findings = []
     for chi2, dof, amp, joint, name, text, _ in tests:
         share = (chi2 - dof) / max(R, 1e-300)   # the part of the residual the shape explains beyond the noise's
@@ -319,6 +319,16 @@ def expected_gain_limits(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequenc
     """
     return residual_structure(chains, a, Qs, gauge, sigma, joint_names, joint_scale=joint_scale,
                               at_expectation=True).gain_limits
+
+
+def _median(values: Sequence[float]) -> float:
+    """The median (numpy's imports numpy.ma, which the calibrate command does not load otherwise).
+
+    >>> _median([3.0, 1.0, 2.0]), _median([4.0, 1.0, 2.0, 3.0])
+    (2.0, 2.5)
+    """
+    v = sorted(values)
+    return 0.5 * (v[len(v) // 2] + v[(len(v) - 1) // 2])
 
 
 def _score_tests(C0: FloatArray, shapes: Sequence[tuple[str, str, str, int]], U: FloatArray, r: FloatArray,
