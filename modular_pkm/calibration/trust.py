@@ -266,12 +266,11 @@ def gain_limits_text(limits: Mapping[str, Optional[float]]) -> str:
     >>> gain_limits_text({"leg1_q1": None})
     'an encoder gain of any size passes as geometry in these poses'
     """
-    seen = {k: float(v) for k, v in limits.items() if v is not None and math.isfinite(v)}
-    if not seen:
+    ends = _extremes(limits)
+    if ends is None:
         return "an encoder gain of any size passes as geometry in these poses"
-    lo, hi = min(seen, key=seen.__getitem__), max(seen, key=seen.__getitem__)
-    return (f"an encoder gain below {_percent(seen[lo])} % ({lo}) to {_percent(seen[hi])} % ({hi}), by joint, "
-            "passes as geometry in these poses")
+    (lo, a), (hi, b) = ends
+    return f"an encoder gain below {_percent(a)} % ({lo}) to {_percent(b)} % ({hi}), by joint, passes as geometry in these poses"
 
 
 def cyclic_limits_text(limits: Mapping[str, Optional[float]]) -> str:
@@ -280,11 +279,11 @@ def cyclic_limits_text(limits: Mapping[str, Optional[float]]) -> str:
     >>> cyclic_limits_text({"leg1_q1": 3.1e-4, "leg1_q2": 1.2e-3, "leg1_q3": None})
     'a cyclic error below 0.31 mrad (leg1_q1) to 1.2 mrad (leg1_q2), by joint (mm for a prismatic one; ...), passes as noise'
     """
-    seen = {k: float(v) for k, v in limits.items() if v is not None and math.isfinite(v)}
-    if not seen:
+    ends = _extremes(limits)
+    if ends is None:
         return "no cyclic error is tested (the readings do not move enough)"
-    lo, hi = min(seen, key=seen.__getitem__), max(seen, key=seen.__getitem__)
-    return (f"a cyclic error below {seen[lo] * 1e3:.2g} mrad ({lo}) to {seen[hi] * 1e3:.2g} mrad ({hi}), by joint "
+    (lo, a), (hi, b) = ends
+    return (f"a cyclic error below {a * 1e3:.2g} mrad ({lo}) to {b * 1e3:.2g} mrad ({hi}), by joint "
             "(mm for a prismatic one; the median over the frequencies tested), passes as noise")
 
 
@@ -294,8 +293,17 @@ def gain_limits_range(limits: Mapping[str, Optional[float]]) -> str:
     >>> gain_limits_range({"leg1_q1": 0.053, "leg1_q2": 0.26, "leg1_q3": None}), gain_limits_range({})
     ('5.3-26 %', 'any size')
     """
-    seen = [float(v) for v in limits.values() if v is not None and math.isfinite(v)]
-    return f"{_percent(min(seen))}-{_percent(max(seen))} %" if seen else "any size"
+    ends = _extremes(limits)
+    return "any size" if ends is None else f"{_percent(ends[0][1])}-{_percent(ends[1][1])} %"
+
+
+def _extremes(limits: Mapping[str, Optional[float]]) -> Optional[tuple[tuple[str, float], tuple[str, float]]]:
+    """The joints with the smallest and the largest finite limit, with them (None if no limit is)."""
+    seen = {k: float(v) for k, v in limits.items() if v is not None and math.isfinite(v)}
+    if not seen:
+        return None
+    lo, hi = min(seen, key=seen.__getitem__), max(seen, key=seen.__getitem__)
+    return (lo, seen[lo]), (hi, seen[hi])
 
 
 def _percent(fraction: float) -> str:
