@@ -256,11 +256,13 @@ def residual_structure(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[
     ('leg1_q1', 'periodic-', True)
     """
     m, k = Qs[0].shape[0], len(chains)
-    y = _whitened_residual(chains, a, Qs, weights, joint_scale)
+    y_read, Jq = _residual_rows(chains, a, Qs)
+    W = nz.whitening(Jq, joint_scale)
+    y = (_root_weights(weights, m)[:, None, None] * W @ y_read[..., None])[..., 0]
     # the regressors, each joint's effect and the geometry's span at the readings moved onto the
     # model: built on the readings as read they share their noise with the residual (errors in
     # the variables), a score mean that grows with the number of poses
-    Qs = adjusted_readings(chains, a, Qs, joint_scale)
+    Qs = _moved(Qs, y_read, Jq, W, joint_scale)
     Q = np.concatenate(Qs, axis=1)                        # (m, N) in the robot's joint order
     _, U, cols = _whitened(chains, a, Qs, gauge, weights, joint_scale)
     r = y.reshape(-1) / max(sigma, 1e-300)
@@ -381,29 +383,23 @@ def adjusted_readings(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[F
     >>> off(Qs) > 1e-4, off(hat) < 1e-6
     (True, True)
     """
+    y, Jq = _residual_rows(chains, a, Qs)
+    return _moved(Qs, y, Jq, nz.whitening(Jq, joint_scale), joint_scale)
+
+
+def _residual_rows(chains: Sequence[poe.Chain], a: FloatArray,
+                   Qs: Sequence[FloatArray]) -> tuple[FloatArray, FloatArray]:
+    """(the distance residual ``a - d(q)`` (m, k), ``J_q`` (m, k, N)) at the readings Qs."""
     _, Jq = prediction_rows(chains, Qs)
-    y = np.asarray(a, dtype=float)[None] - _distances(chains, Qs)
-    W = nz.whitening(Jq, joint_scale)                     # W^T W = (J_q S J_q^T)^-1
+    return np.asarray(a, dtype=float)[None] - _distances(chains, Qs), Jq
+
+
+def _moved(Qs: Sequence[FloatArray], y: FloatArray, Jq: FloatArray, W: FloatArray,
+           joint_scale: Optional[FloatArray]) -> list[FloatArray]:
+    """:func:`adjusted_readings` from the residual y, J_q and the whitening W (``W^T W = (J_q S J_q^T)^-1``)."""
     S = np.ones(Jq.shape[2]) if joint_scale is None else np.asarray(joint_scale, dtype=float) ** 2
-    delta = S[None, :] * np.einsum("mkj,mlk,mlp,mp->mj", Jq, W, W, y)
-    Q = np.concatenate(Qs, axis=1) + delta
-    out, start = [], 0
-    for q in Qs:
-        out.append(Q[:, start:start + q.shape[1]])
-        start += q.shape[1]
-    return out
-
-
-def _whitened_residual(chains: Sequence[poe.Chain], a: FloatArray, Qs: Sequence[FloatArray],
-                       weights: Optional[FloatArray] = None,
-                       joint_scale: Optional[FloatArray] = None) -> FloatArray:
-    """The whitened distance residual (m, k) in the readings' units at the model and readings Qs
-    (:func:`_whitened`'s first part, without the geometry's span)."""
-    _, Jq = prediction_rows(chains, Qs)
-    y = np.asarray(a, dtype=float)[None] - _distances(chains, Qs)
-    Ws = _root_weights(weights, y.shape[0])[:, None, None] * nz.whitening(Jq, joint_scale)
-    out: FloatArray = (Ws @ y[..., None])[..., 0]
-    return out
+    Q = np.concatenate(Qs, axis=1) + S[None, :] * np.einsum("mkj,mlk,mlp,mp->mj", Jq, W, W, y)
+    return np.split(Q, np.cumsum([q.shape[1] for q in Qs])[:-1], axis=1)
 
 
 def _root_weights(weights: Optional[FloatArray], m: int) -> FloatArray:
