@@ -18,8 +18,6 @@ from modular_pkm.kinematics.workspace import SAMPLE_ROTATION_DEG, SAMPLE_TRANSLA
 from modular_pkm.model.kinematic_model import ModelLike
 from modular_pkm.support.arrays import FloatArray
 
-#: the region ``simulate`` samples (:func:`~modular_pkm.kinematics.sample_poses`' defaults): m, deg
-DEFAULT_TRANSLATION, DEFAULT_ROTATION_DEG = SAMPLE_TRANSLATION, SAMPLE_ROTATION_DEG
 #: a box region's candidates: this share drawn with each coordinate on the box's bound with
 #: probability :data:`BOUNDARY` (faces, edges, corners: extreme poses inform most), the rest
 #: uniformly as ``simulate`` samples (those also weigh the I criterion: the poses the robot works at)
@@ -39,8 +37,8 @@ class Region:
     '7 given poses'
     """
 
-    translation: float = DEFAULT_TRANSLATION
-    rotation_deg: float = DEFAULT_ROTATION_DEG
+    translation: float = SAMPLE_TRANSLATION          # the box simulate samples, by default
+    rotation_deg: float = SAMPLE_ROTATION_DEG
     joints: Optional[FloatArray] = None
 
     def describe(self) -> str:
