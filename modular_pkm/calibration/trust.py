@@ -141,6 +141,14 @@ def checked_poses(m: int) -> Optional[np.ndarray]:
     return np.unique(np.linspace(0, m - 1, ADEQUACY_MAX_POSES).round().astype(int))
 
 
+def _picked(Qs: Sequence[FloatArray], weights: Optional[FloatArray],
+            pick: Optional[Any]) -> tuple[list[FloatArray], Optional[FloatArray]]:
+    """The readings (per leg) and robust pose weights of the poses ``pick`` (all of them: None)."""
+    if pick is None:
+        return list(Qs), weights
+    return [np.asarray(q)[pick] for q in Qs], (None if weights is None else np.asarray(weights)[pick])
+
+
 def kind_noise(fit: FitResult, Qs: Sequence[FloatArray], active: Any, n_params: int,
                pick: Optional[Any] = None) -> dict[str, Any]:
     """{'active': {'sigma', 'variance_se'}, 'passive': ..., 'difference_se': the standard error of
@@ -155,10 +163,7 @@ def kind_noise(fit: FitResult, Qs: Sequence[FloatArray], active: Any, n_params: 
     ['active', 'difference_se', 'passive']
     """
     act = np.asarray(active, dtype=bool)
-    w = fit.pose_weights
-    if pick is not None:
-        Qs = [np.asarray(q)[pick] for q in Qs]
-        w = None if w is None else np.asarray(w)[pick]
+    Qs, w = _picked(Qs, fit.pose_weights, pick)
     d, _, Jq = distance_jacobian_wrt_parameters(fit.chains, Qs, joints=True)
     sig, se, cov = nz.noise_components(Jq, np.asarray(fit.a)[None] - d, np.array([act, ~act]), n_params, w)
     out: dict[str, Any] = {kind: {"sigma": float(s_), "variance_se": float(e_)}
@@ -229,19 +234,13 @@ def model_check(fit: FitResult, Qs: Sequence[FloatArray], gauge: Gauge, sigma: f
     (False, 'leg1_q2', 'periodic-', True)
     """
     m = Qs[0].shape[0]
-    weights = fit.pose_weights
-    subset = ""
     pick = checked_poses(m)
-    if pick is not None:
-        Qs = [np.asarray(q)[pick] for q in Qs]
-        weights = None if weights is None else np.asarray(weights)[pick]
-        subset = f" on {pick.size} of {m} poses, evenly spaced"
+    Qs, weights = _picked(Qs, fit.pose_weights, pick)
+    subset = "" if pick is None else f" on {pick.size} of {m} poses, evenly spaced"
     found = residual_structure(fit.chains, fit.a, Qs, gauge, sigma, joint_names, weights=weights,
                                joint_scale=joint_scale, estimated=estimated, active=active)
     findings, n_tests = found.findings, found.tests
-    # JSON has no infinity: a gain the geometry absorbs entirely has no limit (null)
-    limits = {k: (v if math.isfinite(v) else None) for k, v in found.gain_limits.items()}
-    cyclic = {k: (v if math.isfinite(v) else None) for k, v in found.cyclic_limits.items()}
+    limits, cyclic = _json_limits(found.gain_limits), _json_limits(found.cyclic_limits)
     if not findings:
         return _check("model", True, f"no structure in the whitened residual beyond the noise{subset} ({n_tests} tests of "
                       f"gains, curvature, cyclic errors, cross-leg terms and a load, family-wise p {ADEQUACY_P:g}); "
@@ -255,6 +254,11 @@ def model_check(fit: FitResult, Qs: Sequence[FloatArray], gauge: Gauge, sigma: f
                   "calibration cannot absorb (gain, deflection, cyclic encoder error), or the wrong robot",
                   tests=n_tests, p_limit=ADEQUACY_P, findings=[fd.to_dict() for fd in findings], gain_limits=limits,
                   chi2_needed=found.needed, cyclic_limits=cyclic)
+
+
+def _json_limits(limits: Mapping[str, float]) -> dict[str, Optional[float]]:
+    """Limits for the report: JSON has no infinity, so a shape the geometry absorbs entirely has none (null)."""
+    return {k: (v if math.isfinite(v) else None) for k, v in limits.items()}
 
 
 def gain_limits_text(limits: Mapping[str, Optional[float]]) -> str:
