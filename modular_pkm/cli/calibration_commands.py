@@ -9,7 +9,7 @@ from typing import Optional
 import click
 
 from modular_pkm.cli.conventions import command_files, force_option, require_suffix, user_errors
-from modular_pkm.cli.summaries import calibration_summary, criterion_line, interval_lines, tool_summary
+from modular_pkm.cli.summaries import calibration_summary, interval_lines, plan_summary, tool_summary
 from modular_pkm.support.errors import UserError
 
 
@@ -323,9 +323,7 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
     gauge-fixed identification matrix). Candidates are reachable (every leg's IK within its
     limits, away from singularities) and collision-free (the robot's collision geometry)."""
     from modular_pkm.calibration.planning import plan_poses as _plan
-    from modular_pkm.calibration.planning import predicted_std_by_kind
     from modular_pkm.calibration.region import Region, parse_region
-    from modular_pkm.calibration.trust import gain_limits_range, gain_limits_text
     from modular_pkm.io.measurements import read_measurements, write_measurements
     from modular_pkm.kinematics import load_robot
 
@@ -349,22 +347,7 @@ def plan_poses(urdf: Path, n_poses: int, out_csv: Path, candidates: int, criteri
                + ("given poses" if csv_region else f"reachable, collision-free candidates ({plan.region})")
                + f" by criterion {criterion} ({plan.exchanges} exchanges, rank {plan.rank})"
                + (f"; their figure {plot_path}" if plot_path else ""))
-    click.echo(criterion_line(criterion, plan.value, plan.random_value, n_poses, prior=prior == "catalogue"))
-    std = predicted_std_by_kind(plan, robot)
-    (t_median, t_max), (r_median, r_max) = std["translation"], std["rotation"]
-    click.echo(f"predicted parameter std at noise {noise:g} rad: translations median "
-               f"{t_median * 1e3:.3g} mm, max {t_max * 1e3:.3g} mm; "
-               f"rotations median {r_median:.3g} rad, max {r_max:.3g} rad "
-               "(identifiable subspace" + (", with the catalogue prior)" if prior == "catalogue" else ")"))
-    click.echo(f"predicted passive-joint RMS error of the calibrated model over the region's candidates: "
-               f"{plan.predicted_passive_rms:.3g} rad = {plan.predicted_passive_rms / noise:.3g} x the noise "
-               f"({n_poses} random poses of the region: {plan.random_passive_rms:.3g} rad)")
-    gain = 1 - plan.heldout_passive_rms / plan.heldout_random_passive_rms
-    click.echo(f"held-out check over the region ({plan.region}): predicted passive-joint RMS "
-               f"{plan.heldout_passive_rms:.3g} rad, {n_poses} random poses {plan.heldout_random_passive_rms:.3g} "
-               f"rad ({100 * gain:.0f} % lower)")
-    click.echo(f"model check on these poses at noise {noise:g}: {gain_limits_text(plan.gain_limits)} "
-               f"({n_poses} random poses of the region: {gain_limits_range(plan.random_gain_limits)})")
+    click.echo(plan_summary(plan, robot, noise, prior=prior == "catalogue"))
     if tour_line:
         click.echo(tour_line)
 

@@ -162,6 +162,32 @@ def interval_lines(v, robot, report) -> str:
     return "\n".join(lines)
 
 
+def plan_summary(plan, robot, noise: float, prior: bool = True) -> str:
+    """plan-poses' lines on a plan: its criterion, the parameter std and passive-joint error it
+    predicts, the held-out check over the region and the gains its model check will not see,
+    each beside as many random poses of the region's (``prior``: planned for the MAP fit)."""
+    from modular_pkm.calibration.planning import predicted_std_by_kind
+    from modular_pkm.calibration.trust import gain_limits_range, gain_limits_text
+
+    n = len(plan.chosen)
+    std = predicted_std_by_kind(plan, robot)
+    (t_median, t_max), (r_median, r_max) = std["translation"], std["rotation"]
+    gain = 1 - plan.heldout_passive_rms / plan.heldout_random_passive_rms
+    return "\n".join([
+        criterion_line(plan.criterion, plan.value, plan.random_value, n, prior=prior),
+        f"predicted parameter std at noise {noise:g} rad: translations median {t_median * 1e3:.3g} mm, max "
+        f"{t_max * 1e3:.3g} mm; rotations median {r_median:.3g} rad, max {r_max:.3g} rad "
+        "(identifiable subspace" + (", with the catalogue prior)" if prior else ")"),
+        f"predicted passive-joint RMS error of the calibrated model over the region's candidates: "
+        f"{plan.predicted_passive_rms:.3g} rad = {plan.predicted_passive_rms / noise:.3g} x the noise "
+        f"({n} random poses of the region: {plan.random_passive_rms:.3g} rad)",
+        f"held-out check over the region ({plan.region}): predicted passive-joint RMS "
+        f"{plan.heldout_passive_rms:.3g} rad, {n} random poses {plan.heldout_random_passive_rms:.3g} "
+        f"rad ({100 * gain:.0f} % lower)",
+        f"model check on these poses at noise {noise:g}: {gain_limits_text(plan.gain_limits)} "
+        f"({n} random poses of the region: {gain_limits_range(plan.random_gain_limits)})"])
+
+
 def criterion_line(criterion: str, value: float, random_value: float, n: int, prior: bool = True) -> str:
     """plan-poses' criterion in words, with its figure
     (:func:`~modular_pkm.calibration.planning.criterion_figure`) for the plan and for as many
