@@ -17,6 +17,7 @@ the self-calibrated mechanism times the tracker's scale: the lengths among the p
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from typing import Any, Optional
 
 import numpy as np
@@ -37,11 +38,14 @@ REPORT_BYTES_LIMIT = 64 * 2 ** 20
 SAME_DISTANCE_M = 1e-8
 
 
+@dataclass(frozen=True, eq=False)
 class ReportIntervals:
     """The covariance ``cov`` (n, n), noise ``sigma`` and per-joint ``joint_scale`` (N,) or None of a report."""
 
-    def __init__(self, cov: FloatArray, sigma: float, joint_scale: Optional[FloatArray], path: str):
-        self.cov, self.sigma, self.joint_scale, self.path = cov, sigma, joint_scale, path
+    cov: FloatArray
+    sigma: float
+    joint_scale: Optional[FloatArray]
+    path: str
 
     def passive_std(self, model: KinematicModel, readings: FloatArray) -> FloatArray:
         """Per pose of ``readings`` (n, N) and passive joint: the std of its ``validate`` error."""

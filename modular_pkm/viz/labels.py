@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import io
 from pathlib import Path
+from typing import NamedTuple
 
 import meshcat.geometry as mg
 import numpy as np
@@ -24,12 +25,11 @@ _STROKE_PX = 4
 LABEL_RENDER_ORDER = 20
 
 
-class LabelPng:
+class LabelPng(NamedTuple):
     """A label's PNG bytes and its aspect (width / height), for the sprite's scale."""
 
-    def __init__(self, data: bytes, aspect: float):
-        self.data = data
-        self.aspect = aspect
+    data: bytes
+    aspect: float
 
 
 @functools.lru_cache(maxsize=1)
