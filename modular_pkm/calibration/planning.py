@@ -42,6 +42,7 @@ from typing import Callable, NamedTuple, Optional
 
 import numpy as np
 
+from modular_pkm.calibration.adequacy import expected_gain_limits
 from modular_pkm.calibration.error_model import distance_jacobian_wrt_parameters
 from modular_pkm.calibration.identification import (
     RANK_RTOL,
@@ -387,8 +388,6 @@ def gain_limits_at(robot: ModelLike, joints: FloatArray, sigma: float) -> dict[s
     """Per joint, the encoder gain below which a calibration on readings at these poses (n, N)
     cannot tell it from geometry at noise ``sigma`` (:func:`.adequacy.expected_gain_limits`, at
     the nominal model): what its model check will not see."""
-    from modular_pkm.calibration.adequacy import expected_gain_limits
-
     model = as_model(robot)
     a = anchor_distances(model)
     Qs = [joints[:, sl] for sl in model.joint_slices]
